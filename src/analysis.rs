@@ -1,0 +1,313 @@
+//! The paper's pipeline for one run: output rate (Eq. 4) → minus the mean →
+//! angle-time curve (Eq. 6) → fit (Eq. 7) → scale-factor change terms
+//! (Eq. 10) → installation-angle drift → corrected output (Fig. 4b).
+//!
+//! Definitions and units follow the project's design notes, §1:
+//!
+//! | quantity | definition | unit |
+//! |---|---|---|
+//! | ω_i | (N_i − K_n·1296000)/(K_n·T_i) | deg/h |
+//! | t_i | T_1 + … + T_i | s |
+//! | Ω_m | Σ ω_i T_i / Σ T_i | deg/h |
+//! | Θ_i | Σ_{j≤i} (ω_j − Ω_m) T_j | arcsec |
+//! | Ω_r | 1296000·n / Σ T_i | arcsec/s |
+//! | ΔSFC0 | b1/Ω_r | ppm |
+//! | ΔSFC1 | 2 b2/Ω_r | ppm/h |
+//! | ΔSFC2 | −α b3/Ω_r | ppm |
+//! | dθ/dt | ΔSFC1/(−sin θ) | arcsec/h |
+//!
+//! deg/h and arcsec/s are numerically identical, so ω and Θ/t mix freely.
+
+use crate::error::{Error, Result};
+use crate::fit::{self, ExpPolyFit, FitError, Terms, TimeConstantRange};
+use crate::ingest::{median, Run, RunForm};
+use serde::Serialize;
+
+/// Arcseconds in one revolution (360·3600).
+pub const ARCSEC_PER_REV: f64 = 1_296_000.0;
+/// Arcseconds per radian.
+pub const ARCSEC_PER_RAD: f64 = 206_264.806_247_096_36;
+
+/// Parameters the user sets.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Settings {
+    /// Nominal scale factor K_n (pulse/arcsec); overrides the file's.
+    pub kn_pulse_per_arcsec: Option<f64>,
+    /// Installation angle θ (deg) for dθ/dt; the paper uses 1°.
+    pub theta_deg: f64,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            kn_pulse_per_arcsec: None,
+            theta_deg: 1.0,
+        }
+    }
+}
+
+/// Where the K_n used came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum KnSource {
+    /// Given by the user (command line or page field).
+    User,
+    /// A `# kn = …` comment line in the file.
+    File,
+    /// Not needed: the run gives rates in deg/h.
+    NotNeeded,
+}
+
+/// Terms of the scale-factor change (Eq. 10) from one fit.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SfcTerms {
+    /// ΔSFC0 = b1/Ω_r (ppm), relative to the run's mean.
+    pub dsfc0_ppm: f64,
+    /// ΔSFC1 = 2 b2/Ω_r (ppm/h).
+    pub dsfc1_ppm_per_h: f64,
+    /// ΔSFC2 = −α b3/Ω_r (ppm).
+    pub dsfc2_ppm: f64,
+    /// α (1/s).
+    pub alpha_per_s: f64,
+    /// 1/α (s).
+    pub thermal_delay_s: f64,
+    /// dθ/dt = ΔSFC1/(−sin θ) (arcsec/h).
+    pub dtheta_arcsec_per_h: f64,
+}
+
+impl SfcTerms {
+    /// Eq. (10) from a fit, with Ω_r in arcsec/s and θ in degrees.
+    pub fn from_fit(fit: &ExpPolyFit, rotation_rate_arcsec_s: f64, theta_deg: f64) -> Self {
+        let dsfc1_per_s = 2.0 * fit.b2_arcsec_per_s2 / rotation_rate_arcsec_s;
+        let dsfc1_per_h = dsfc1_per_s * 3600.0;
+        SfcTerms {
+            dsfc0_ppm: fit.b1_arcsec_per_s / rotation_rate_arcsec_s * 1e6,
+            dsfc1_ppm_per_h: dsfc1_per_h * 1e6,
+            dsfc2_ppm: -fit.alpha_per_s * fit.b3_arcsec / rotation_rate_arcsec_s * 1e6,
+            alpha_per_s: fit.alpha_per_s,
+            thermal_delay_s: 1.0 / fit.alpha_per_s,
+            dtheta_arcsec_per_h: dsfc1_per_h / -theta_deg.to_radians().sin() * ARCSEC_PER_RAD,
+        }
+    }
+
+    /// ΔSFC(t) in ppm (Eq. 10), split into (constant, linear, exponential).
+    pub fn at(&self, t_s: f64) -> (f64, f64, f64) {
+        (
+            self.dsfc0_ppm,
+            self.dsfc1_ppm_per_h * t_s / 3600.0,
+            self.dsfc2_ppm * (-self.alpha_per_s * t_s).exp(),
+        )
+    }
+}
+
+/// Everything computed for one run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunAnalysis {
+    pub name: String,
+    pub form: RunForm,
+    pub kn_pulse_per_arcsec: Option<f64>,
+    pub kn_source: KnSource,
+    pub theta_deg: f64,
+    /// t_i = T_1 + … + T_i (s).
+    pub time_s: Vec<f64>,
+    pub period_s: Vec<f64>,
+    /// ω_i (deg/h), Eq. (4).
+    pub rate_deg_h: Vec<f64>,
+    /// Θ_i (arcsec), Eq. (6).
+    pub theta_arcsec: Vec<f64>,
+    /// Ω_m (deg/h).
+    pub mean_rate_deg_h: f64,
+    /// Ω_r (arcsec/s).
+    pub rotation_rate_arcsec_s: f64,
+    pub fit4: ExpPolyFit,
+    pub fit3: ExpPolyFit,
+    /// Eq. (10) from the 4-term fit: the reported terms.
+    pub terms: SfcTerms,
+    /// ω_i − dΘ/dt(t_i) (deg/h), Fig. 4(b).
+    pub corrected_rate_deg_h: Vec<f64>,
+    pub notes: Vec<String>,
+    /// Search range used for 1/α.
+    pub time_constant_range: TimeConstantRange,
+}
+
+impl RunAnalysis {
+    pub fn revolutions(&self) -> usize {
+        self.time_s.len()
+    }
+
+    pub fn duration_s(&self) -> f64 {
+        self.time_s.last().copied().unwrap_or(0.0)
+    }
+
+    /// Standard deviation of a series (deg/h), the "noise" of Fig. 2 / 4b.
+    pub fn std_dev(values: &[f64]) -> f64 {
+        let n = values.len() as f64;
+        let mean = values.iter().sum::<f64>() / n;
+        (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0)).sqrt()
+    }
+}
+
+/// Output rate ω_i of Eq. (4) (deg/h) from counts and periods.
+pub fn output_rate_deg_h(count: &[f64], period_s: &[f64], kn_pulse_per_arcsec: f64) -> Vec<f64> {
+    let nominal = kn_pulse_per_arcsec * ARCSEC_PER_REV;
+    count
+        .iter()
+        .zip(period_s)
+        .map(|(&n, &t)| (n - nominal) / (kn_pulse_per_arcsec * t))
+        .collect()
+}
+
+/// Ω_m = Σ ω_i T_i / Σ T_i (deg/h): time-weighted, so Θ ends at 0.
+pub fn mean_rate_deg_h(rate_deg_h: &[f64], period_s: &[f64]) -> f64 {
+    let (weighted, total) = rate_deg_h
+        .iter()
+        .zip(period_s)
+        .fold((0.0, 0.0), |(w, s), (&r, &t)| (w + r * t, s + t));
+    weighted / total
+}
+
+/// Θ_i = Σ_{j≤i} (ω_j − Ω_m)·T_j (arcsec), Eq. (6).
+pub fn angle_time_curve_arcsec(rate_deg_h: &[f64], period_s: &[f64], mean_rate_deg_h: f64) -> Vec<f64> {
+    let mut theta = 0.0;
+    rate_deg_h
+        .iter()
+        .zip(period_s)
+        .map(|(&r, &t)| {
+            theta += (r - mean_rate_deg_h) * t;
+            theta
+        })
+        .collect()
+}
+
+/// t_i = T_1 + … + T_i (s).
+pub fn cumulative_time_s(period_s: &[f64]) -> Vec<f64> {
+    let mut t = 0.0;
+    period_s
+        .iter()
+        .map(|&p| {
+            t += p;
+            t
+        })
+        .collect()
+}
+
+/// Runs the whole pipeline on one run.
+pub fn analyze(run: &Run, settings: &Settings) -> Result<RunAnalysis> {
+    let name = run.name.as_str();
+    if !(settings.theta_deg.is_finite() && settings.theta_deg != 0.0 && settings.theta_deg.abs() < 90.0) {
+        return Err(Error::file(
+            name,
+            format!(
+                "installation angle θ = {}° cannot be used; expected a non-zero angle between −90° and 90° (the paper uses 1°)",
+                settings.theta_deg
+            ),
+        ));
+    }
+    let (rate_deg_h, kn, kn_source) = match (run.form, &run.count, &run.rate_deg_h) {
+        (RunForm::TimeRate, _, Some(rate)) => (rate.clone(), None, KnSource::NotNeeded),
+        (_, Some(count), _) => {
+            let (kn, source) = match (settings.kn_pulse_per_arcsec, run.kn_from_file) {
+                (Some(kn), _) => (kn, KnSource::User),
+                (None, Some(kn)) => (kn, KnSource::File),
+                (None, None) => {
+                    return Err(Error::file(
+                        name,
+                        "no nominal scale factor K_n for this count run; give it with --kn PULSE_PER_ARCSEC (on the page: the K_n field), or add a comment line \"# kn = 2.1442501069\" to the file",
+                    ))
+                }
+            };
+            if !(kn.is_finite() && kn > 0.0) {
+                return Err(Error::file(name, format!("K_n = {kn} cannot be used; expected a positive scale factor in pulse/arcsec")));
+            }
+            (output_rate_deg_h(count, &run.period_s, kn), Some(kn), source)
+        }
+        _ => return Err(Error::file(name, "the run has neither counts nor rates")),
+    };
+    let needed = fit::minimum_points(Terms::Four);
+    if run.len() < needed {
+        return Err(Error::file(
+            name,
+            format!(
+                "{} revolutions are too few; the 4-term fit needs at least {needed}",
+                run.len()
+            ),
+        ));
+    }
+    let period_s = run.period_s.clone();
+    let time_s = cumulative_time_s(&period_s);
+    let mean_rate = mean_rate_deg_h(&rate_deg_h, &period_s);
+    let theta = angle_time_curve_arcsec(&rate_deg_h, &period_s, mean_rate);
+    let duration_s = time_s[time_s.len() - 1];
+    let rotation_rate_arcsec_s = ARCSEC_PER_REV * run.len() as f64 / duration_s;
+    let range = TimeConstantRange::for_run(median(&mut period_s.clone()), duration_s);
+
+    let fit_or_explain = |terms: Terms| -> Result<ExpPolyFit> {
+        fit::fit_exp_poly(&time_s, &theta, terms, range).map_err(|e| match e {
+            FitError::TooFewPoints { points, needed } => Error::file(
+                name,
+                format!("{points} revolutions are too few; the fit needs at least {needed}"),
+            ),
+            FitError::NoVariation => Error::file(
+                name,
+                "the angle-time curve is flat (every revolution gives the same rate): the run carries no information on the scale factor",
+            ),
+            FitError::NotFinite => Error::file(
+                name,
+                "the angle-time curve has non-finite values; check for zero or absurd periods and counts",
+            ),
+        })
+    };
+    let fit4 = fit_or_explain(Terms::Four)?;
+    let fit3 = fit_or_explain(Terms::Three)?;
+    let terms = SfcTerms::from_fit(&fit4, rotation_rate_arcsec_s, settings.theta_deg);
+    let corrected_rate_deg_h = rate_deg_h
+        .iter()
+        .zip(&time_s)
+        .map(|(&w, &t)| w - fit4.model.slope_arcsec_per_s(t))
+        .collect();
+    let mut notes = run.notes.clone();
+    if kn_source == KnSource::File {
+        notes.push(format!("K_n = {} pulse/arcsec from the file's comment line", kn.unwrap_or(0.0)));
+    }
+    Ok(RunAnalysis {
+        name: run.name.clone(),
+        form: run.form,
+        kn_pulse_per_arcsec: kn,
+        kn_source,
+        theta_deg: settings.theta_deg,
+        time_s,
+        period_s,
+        rate_deg_h,
+        theta_arcsec: theta,
+        mean_rate_deg_h: mean_rate,
+        rotation_rate_arcsec_s,
+        fit4,
+        fit3,
+        terms,
+        corrected_rate_deg_h,
+        notes,
+        time_constant_range: range,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn angle_curve_ends_at_zero() {
+        let rate = [7.0, 7.5, 8.0, 6.5];
+        let period = [1.48, 1.47, 1.49, 1.48];
+        let m = mean_rate_deg_h(&rate, &period);
+        let theta = angle_time_curve_arcsec(&rate, &period, m);
+        assert!(theta[3].abs() < 1e-12);
+    }
+
+    #[test]
+    fn rate_of_eq4() {
+        let kn = 2.1442501069;
+        // One pulse above nominal in 1.5 s: 1/(K_n·1.5) deg/h.
+        let w = output_rate_deg_h(&[kn * ARCSEC_PER_REV + 1.0], &[1.5], kn);
+        assert!((w[0] - 1.0 / (kn * 1.5)).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,169 @@
+//! `rlg-sfc`: the command-line shell around the rlg-sfc core.
+
+use clap::{Args, Parser, Subcommand};
+use rlg_sfc::analysis::Settings;
+use rlg_sfc::ingest::ColumnMapping;
+use rlg_sfc::pipeline::{analyze_file, report_of, FileOutcome};
+use rlg_sfc::report::{series_csv, text_report};
+use rlg_sfc::simulate::{simulate, SimulationSpec};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "rlg-sfc",
+    version,
+    about = "Scale-factor change analysis of constant-rate-biased ring laser gyro runs (Qin, Huang, Wang 2007)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Analyse runs: rate, angle-time curve, 4- and 3-term fits, ΔSFC terms, dθ.
+    Analyze(AnalyzeArgs),
+    /// Write a simulated run as CSV (for trying the tool and for tests).
+    Simulate(SimulateArgs),
+}
+
+#[derive(Args)]
+struct InputArgs {
+    /// Nominal scale factor K_n (pulse/arcsec); overrides a "# kn = …" line in the file.
+    #[arg(long, value_name = "PULSE_PER_ARCSEC")]
+    kn: Option<f64>,
+    /// Installation angle θ (deg) for the installation-angle drift dθ.
+    #[arg(
+        long,
+        value_name = "DEG",
+        default_value_t = 1.0,
+        allow_hyphen_values = true
+    )]
+    theta_deg: f64,
+    /// Column (1-based) holding end-of-revolution time stamps (s).
+    #[arg(long, value_name = "COL")]
+    time_col: Option<usize>,
+    /// Column (1-based) holding pulse counts.
+    #[arg(long, value_name = "COL")]
+    count_col: Option<usize>,
+    /// Column (1-based) holding revolution periods (s).
+    #[arg(long, value_name = "COL")]
+    period_col: Option<usize>,
+    /// Column (1-based) holding the output rate (deg/h).
+    #[arg(long, value_name = "COL")]
+    rate_col: Option<usize>,
+    /// Run files (CSV, one row per revolution).
+    #[arg(required = true)]
+    files: Vec<PathBuf>,
+}
+
+#[derive(Args)]
+struct AnalyzeArgs {
+    #[command(flatten)]
+    input: InputArgs,
+    /// Print the JSON report {"runs": [...], "summary": {...}} instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Write the per-revolution series (t, rate, Θ, fits, corrected rate) of the first run as CSV.
+    #[arg(long, value_name = "OUT.csv")]
+    series: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct SimulateArgs {
+    /// Revolutions to simulate.
+    #[arg(long, default_value_t = 19615)]
+    revolutions: usize,
+    /// Random seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Output file (default: stdout).
+    #[arg(long, short)]
+    output: Option<PathBuf>,
+}
+
+fn read_and_analyse(input: &InputArgs) -> Vec<FileOutcome> {
+    let settings = Settings {
+        kn_pulse_per_arcsec: input.kn,
+        theta_deg: input.theta_deg,
+    };
+    let mapping = ColumnMapping {
+        time: input.time_col,
+        count: input.count_col,
+        period: input.period_col,
+        rate: input.rate_col,
+    };
+    input
+        .files
+        .iter()
+        .map(|path| {
+            let name = path.display().to_string();
+            match std::fs::read(path) {
+                Ok(bytes) => analyze_file(&name, &bytes, &mapping, &settings),
+                Err(e) => Err(rlg_sfc::Error::file(
+                    &name,
+                    format!("cannot read the file ({e})"),
+                )),
+            }
+        })
+        .collect()
+}
+
+fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
+    let outcomes = read_and_analyse(&args.input);
+    let mut failed = false;
+    for e in outcomes.iter().filter_map(|o| o.as_ref().err()) {
+        eprintln!("error: {e}");
+        failed = true;
+    }
+    let report = report_of(&outcomes);
+    if args.json {
+        println!("{}", report.to_json());
+    } else {
+        print!("{}", text_report(&report));
+    }
+    if let Some(path) = &args.series {
+        match outcomes.iter().find_map(|o| o.as_ref().ok()) {
+            Some(first) => {
+                if let Err(e) = std::fs::write(path, series_csv(first)) {
+                    eprintln!("error: cannot write {}: {e}", path.display());
+                    failed = true;
+                }
+            }
+            None => {
+                eprintln!("error: no run was analysed, so there is no series to write");
+                failed = true;
+            }
+        }
+    }
+    if failed {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    }
+}
+
+fn simulate_command(args: &SimulateArgs) -> ExitCode {
+    let mut spec = SimulationSpec::paper_like(args.seed);
+    spec.revolutions = args.revolutions;
+    let csv = simulate(&spec).to_csv();
+    match &args.output {
+        Some(path) => {
+            if let Err(e) = std::fs::write(path, csv) {
+                eprintln!("error: cannot write {}: {e}", path.display());
+                return ExitCode::FAILURE;
+            }
+        }
+        None => print!("{csv}"),
+    }
+    ExitCode::SUCCESS
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match &cli.command {
+        Command::Analyze(args) => analyze_command(args),
+        Command::Simulate(args) => simulate_command(args),
+    }
+}

@@ -1,0 +1,97 @@
+//! The one error type of rlg-sfc: everything a user needs to fix the input.
+
+use serde::Serialize;
+use std::fmt;
+
+/// A rejected input or an analysis that cannot proceed.
+///
+/// Every field that is known is filled: the file, the 1-based line of the
+/// file, the column (by header name or number), the offending value and what
+/// was expected instead. `Display` renders it as one readable sentence, e.g.
+///
+/// ```text
+/// run7.csv, line 58, column "period_s": found "-1.48"; expected a positive period in seconds
+/// ```
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Error {
+    /// File (run) name as the user gave it.
+    pub file: String,
+    /// 1-based line in the file, when the problem is on one line.
+    pub line: Option<u64>,
+    /// Column name (header) or `#k` for a 1-based column number.
+    pub column: Option<String>,
+    /// The offending text, as found.
+    pub value: Option<String>,
+    /// What was expected, or what to do.
+    pub expected: String,
+}
+
+impl Error {
+    /// An error about the file as a whole.
+    pub fn file(file: &str, expected: impl Into<String>) -> Self {
+        Error {
+            file: file.to_string(),
+            line: None,
+            column: None,
+            value: None,
+            expected: expected.into(),
+        }
+    }
+
+    /// An error about one line of the file.
+    pub fn at_line(file: &str, line: u64, expected: impl Into<String>) -> Self {
+        Error {
+            line: Some(line),
+            ..Error::file(file, expected)
+        }
+    }
+
+    /// An error about one value of one line.
+    pub fn at_value(
+        file: &str,
+        line: u64,
+        column: &str,
+        value: &str,
+        expected: impl Into<String>,
+    ) -> Self {
+        Error {
+            file: file.to_string(),
+            line: Some(line),
+            column: Some(column.to_string()),
+            value: Some(shorten(value)),
+            expected: expected.into(),
+        }
+    }
+}
+
+/// Keeps messages readable when a "value" is a megabyte of binary garbage.
+fn shorten(value: &str) -> String {
+    const MAX_CHARS: usize = 60;
+    if value.chars().count() <= MAX_CHARS {
+        value.to_string()
+    } else {
+        let head: String = value.chars().take(MAX_CHARS).collect();
+        format!("{head}…")
+    }
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.file)?;
+        if let Some(line) = self.line {
+            write!(f, ", line {line}")?;
+        }
+        if let Some(column) = &self.column {
+            write!(f, ", column \"{column}\"")?;
+        }
+        match &self.value {
+            Some(value) => write!(f, ": found {value:?}; expected {}", self.expected),
+            None => write!(f, ": {}", self.expected),
+        }
+    }
+}
+
+impl std::error::Error for Error {}
+
+/// Result with the rlg-sfc [`Error`].
+pub type Result<T> = std::result::Result<T, Error>;

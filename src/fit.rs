@@ -1,0 +1,628 @@
+//! Least-squares fit of the angle-time curve to Eq. (7) of the paper,
+//! `Θ(t) = b0 + b1 t + b2 t² + b3 e^(−αt)`, and of its 3-term form (b2 = 0).
+//!
+//! # Method
+//!
+//! The model is linear in b0..b3 and nonlinear in α only (a separable, or
+//! *variable projection*, problem). rlg-sfc
+//!
+//! 1. scales the variables: `u = (t − t₁)/h − 1 ∈ [−1, 1]` with `h` half
+//!    the time span, Θ divided by max|Θ|, and `e^(−αt)` written as
+//!    `e^(−a(u+1))` with `a = α h`, so every column is O(1);
+//! 2. evaluates the projected residual `RSS(α) = min_b ‖Θ − A(α) b‖²` on a
+//!    logarithmic grid of time constants `1/α` from a few revolutions to many
+//!    times the run length (no initial guess from the user), on an evenly
+//!    strided subsample of at most [`SEARCH_POINTS`] points;
+//! 3. refines the best grid point by Brent's method on `ln α` (same subsample);
+//! 4. refines all parameters jointly on every point by Levenberg–Marquardt in
+//!    `(c, ln a)`.
+//!
+//! Every linear least-squares problem is solved by Householder QR of the
+//! augmented matrix `[J | r]`, accumulated block by block
+//! ([`StreamingQr`]): O(n) time, O(1) memory, and normal equations are never
+//! formed.
+//!
+//! # References
+//!
+//! Qin, Huang, Wang, Chin. Opt. Lett. 5(2), 2007: Eq. (7) model, Eq. (8) fit.
+//! Golub & Pereyra, "The differentiation of pseudo-inverses and nonlinear
+//! least squares problems whose variables separate", SIAM J. Numer. Anal.
+//! 10 (1973).
+
+use nalgebra::{DMatrix, DVector};
+use serde::Serialize;
+
+/// Points used for the α search (grid and Brent); the joint refinement uses all.
+pub const SEARCH_POINTS: usize = 20_000;
+/// Grid points per decade of time constant.
+const GRID_PER_DECADE: f64 = 8.0;
+const MAX_ITERATIONS: usize = 100;
+
+/// Which form of Eq. (7) to fit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Terms {
+    /// `b0 + b1 t + b2 t² + b3 e^(−αt)` (Fig. 3a).
+    Four,
+    /// `b0 + b1 t + b3 e^(−αt)`, b2 = 0 (Fig. 3b).
+    Three,
+}
+
+impl Terms {
+    /// Number of polynomial columns (1, t[, t²]).
+    fn poly_columns(self) -> usize {
+        match self {
+            Terms::Four => 3,
+            Terms::Three => 2,
+        }
+    }
+    /// Number of fitted parameters including α.
+    pub fn parameters(self) -> usize {
+        self.poly_columns() + 2
+    }
+}
+
+/// How the fit ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FitStatus {
+    /// Converged to an interior minimum.
+    Converged,
+    /// The best time constant is the shortest searched: α is not identifiable.
+    AlphaAtShortestTimeConstant,
+    /// The best time constant is the longest searched: the exponential is
+    /// indistinguishable from the polynomial; α is not identifiable.
+    AlphaAtLongestTimeConstant,
+    /// The iteration limit was reached (the result is the best point found).
+    IterationLimit,
+}
+
+/// Search range for the time constant 1/α (s).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TimeConstantRange {
+    pub shortest_s: f64,
+    pub longest_s: f64,
+}
+
+impl TimeConstantRange {
+    /// From three revolutions to a hundred times the run length.
+    pub fn for_run(median_period_s: f64, duration_s: f64) -> Self {
+        TimeConstantRange {
+            shortest_s: 3.0 * median_period_s,
+            longest_s: 100.0 * duration_s,
+        }
+    }
+}
+
+/// The scaled form in which the model is fitted and evaluated:
+/// `Θ(t)/y_scale = c0 + c1 u + c2 u² + c3 e^(−a(u+1))`, `u = (t − t_origin)/h − 1`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ScaledModel {
+    pub t_origin_s: f64,
+    pub half_span_s: f64,
+    pub y_scale_arcsec: f64,
+    pub c: [f64; 4],
+    /// `a = α h` (dimensionless).
+    pub a: f64,
+}
+
+impl ScaledModel {
+    fn u(&self, t_s: f64) -> f64 {
+        (t_s - self.t_origin_s) / self.half_span_s - 1.0
+    }
+
+    /// Θ(t) in arcsec.
+    pub fn value_arcsec(&self, t_s: f64) -> f64 {
+        let u = self.u(t_s);
+        let [c0, c1, c2, c3] = self.c;
+        self.y_scale_arcsec * (c0 + u * (c1 + u * c2) + c3 * (-self.a * (u + 1.0)).exp())
+    }
+
+    /// dΘ/dt in arcsec/s (Eq. 9): `b1 + 2 b2 t − α b3 e^(−αt)`.
+    pub fn slope_arcsec_per_s(&self, t_s: f64) -> f64 {
+        let u = self.u(t_s);
+        let [_, c1, c2, c3] = self.c;
+        self.y_scale_arcsec / self.half_span_s
+            * (c1 + 2.0 * c2 * u - self.a * c3 * (-self.a * (u + 1.0)).exp())
+    }
+
+    /// The paper's coefficients (b0, b1, b2, b3, α) in arcsec, arcsec/s,
+    /// arcsec/s², arcsec, 1/s.
+    pub fn paper_coefficients(&self) -> [f64; 5] {
+        let h = self.half_span_s;
+        let s = self.y_scale_arcsec;
+        let tc = self.t_origin_s + h; // u = (t − tc)/h
+        let [c0, c1, c2, c3] = self.c;
+        let alpha = self.a / h;
+        let b2 = s * c2 / (h * h);
+        let b1 = s * (c1 / h - 2.0 * c2 * tc / (h * h));
+        let b0 = s * (c0 - c1 * tc / h + c2 * tc * tc / (h * h));
+        let b3 = s * c3 * (alpha * self.t_origin_s).exp();
+        [b0, b1, b2, b3, alpha]
+    }
+}
+
+/// Result of fitting one model. A doubtful fit is still a result: `status`
+/// says why it is doubtful.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ExpPolyFit {
+    pub terms: Terms,
+    pub b0_arcsec: f64,
+    pub b1_arcsec_per_s: f64,
+    pub b2_arcsec_per_s2: f64,
+    pub b3_arcsec: f64,
+    pub alpha_per_s: f64,
+    /// Residual sum of squares (arcsec²).
+    pub rss_arcsec2: f64,
+    /// √(RSS/n) (arcsec).
+    pub rms_arcsec: f64,
+    pub status: FitStatus,
+    /// Levenberg–Marquardt iterations of the joint refinement.
+    pub iterations: usize,
+    #[serde(skip)]
+    pub model: ScaledModel,
+}
+
+/// Why a fit could not be attempted at all.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FitError {
+    TooFewPoints { points: usize, needed: usize },
+    NoVariation,
+    NotFinite,
+}
+
+/// Minimum points for a fit: parameters + 5 degrees of freedom.
+pub fn minimum_points(terms: Terms) -> usize {
+    terms.parameters() + 5
+}
+
+/// Householder QR of a tall matrix accumulated block by block.
+///
+/// Rows `[j₁ … j_p | r]` are pushed one at a time; `finish` returns the
+/// (p+1)×(p+1) upper-triangular `R` of the whole matrix. Its last diagonal
+/// entry has |R[p,p]| = min_x ‖J x − r‖, and `R[..p, p]` = (Qᵀr)[..p].
+pub struct StreamingQr {
+    width: usize,
+    block: DMatrix<f64>,
+    rows_in_block: usize,
+}
+
+const BLOCK_ROWS: usize = 1024;
+
+impl StreamingQr {
+    pub fn new(width: usize) -> Self {
+        StreamingQr {
+            width,
+            block: DMatrix::zeros(BLOCK_ROWS + width, width),
+            rows_in_block: width, // the first `width` rows hold R (zeros at start)
+        }
+    }
+
+    pub fn push_row(&mut self, row: &[f64]) {
+        debug_assert_eq!(row.len(), self.width);
+        let i = self.rows_in_block;
+        for (j, &v) in row.iter().enumerate() {
+            self.block[(i, j)] = v;
+        }
+        self.rows_in_block += 1;
+        if self.rows_in_block == self.block.nrows() {
+            self.compress();
+        }
+    }
+
+    /// Replaces the block by its R factor (kept in the first `width` rows).
+    fn compress(&mut self) {
+        let rows = self.rows_in_block;
+        let w = self.width;
+        let used = self.block.rows(0, rows).into_owned();
+        let r = used.qr().r(); // min(rows, w) × w
+        self.block.fill(0.0);
+        let k = r.nrows();
+        self.block.view_mut((0, 0), (k, w)).copy_from(&r);
+        self.rows_in_block = w;
+    }
+
+    pub fn finish(mut self) -> DMatrix<f64> {
+        self.compress();
+        self.block.rows(0, self.width).into_owned()
+    }
+}
+
+/// Columns of the scaled model for one point, in order
+/// `[1, u, (u²), g]` with `g = e^(−a(u+1))`.
+fn basis(terms: Terms, u: f64, a: f64, out: &mut [f64]) {
+    out[0] = 1.0;
+    out[1] = u;
+    let g = (-a * (u + 1.0)).exp();
+    match terms {
+        Terms::Four => {
+            out[2] = u * u;
+            out[3] = g;
+        }
+        Terms::Three => out[2] = g,
+    }
+}
+
+/// Jacobian row of the scaled model with respect to `(c…, ln a)`:
+/// `[1, u, (u²), g, −c₃ a (u+1) g]`. Returns the model value.
+pub fn jacobian_row(terms: Terms, u: f64, c: &[f64], ln_a: f64, out: &mut [f64]) -> f64 {
+    let a = ln_a.exp();
+    let p = terms.poly_columns();
+    basis(terms, u, a, out);
+    let g = out[p];
+    let c3 = c[p];
+    out[p + 1] = -c3 * a * (u + 1.0) * g;
+    (0..=p).map(|j| c[j] * out[j]).sum()
+}
+
+/// The scaled data of one fit.
+struct Scaled {
+    u: Vec<f64>,
+    y: Vec<f64>,
+}
+
+/// Linear least squares at fixed `a` on the points `idx` (stride): returns
+/// (c, RSS) with RSS in scaled units.
+fn solve_linear(terms: Terms, data: &Scaled, a: f64, stride: usize) -> (Vec<f64>, f64) {
+    let p = terms.poly_columns() + 1;
+    let mut qr = StreamingQr::new(p + 1);
+    let mut row = vec![0.0; p + 1];
+    for i in (0..data.u.len()).step_by(stride) {
+        basis(terms, data.u[i], a, &mut row[..p]);
+        row[p] = data.y[i];
+        qr.push_row(&row);
+    }
+    let r = qr.finish();
+    let rss = r[(p, p)] * r[(p, p)];
+    let c = solve_upper(&r.view((0, 0), (p, p)).into_owned(), &r.view((0, p), (p, 1)).column(0).into_owned());
+    (c, rss)
+}
+
+/// Back substitution that tolerates an exactly singular R (zero pivots give 0).
+fn solve_upper(r: &DMatrix<f64>, z: &DVector<f64>) -> Vec<f64> {
+    let p = r.nrows();
+    let scale = (0..p).map(|i| r[(i, i)].abs()).fold(0.0, f64::max);
+    let mut x = vec![0.0; p];
+    for i in (0..p).rev() {
+        let mut s = z[i];
+        for j in i + 1..p {
+            s -= r[(i, j)] * x[j];
+        }
+        let d = r[(i, i)];
+        x[i] = if d.abs() > scale * 1e-14 { s / d } else { 0.0 };
+    }
+    x
+}
+
+/// Fits `terms` to the angle-time curve (t_s, theta_arcsec).
+pub fn fit_exp_poly(
+    t_s: &[f64],
+    theta_arcsec: &[f64],
+    terms: Terms,
+    range: TimeConstantRange,
+) -> Result<ExpPolyFit, FitError> {
+    let n = t_s.len();
+    let needed = minimum_points(terms);
+    if n < needed || theta_arcsec.len() != n {
+        return Err(FitError::TooFewPoints { points: n, needed });
+    }
+    if t_s.iter().chain(theta_arcsec).any(|v| !v.is_finite()) {
+        return Err(FitError::NotFinite);
+    }
+    let t_origin_s = t_s[0];
+    let half_span_s = 0.5 * (t_s[n - 1] - t_s[0]);
+    let y_scale_arcsec = theta_arcsec.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if !(half_span_s > 0.0) || !(y_scale_arcsec > 0.0) {
+        return Err(FitError::NoVariation);
+    }
+    let data = Scaled {
+        u: t_s.iter().map(|t| (t - t_origin_s) / half_span_s - 1.0).collect(),
+        y: theta_arcsec.iter().map(|y| y / y_scale_arcsec).collect(),
+    };
+    let stride = n.div_ceil(SEARCH_POINTS).max(1);
+
+    // 2. Grid over ln a, a = h/τ.
+    let ln_a_max = (half_span_s / range.shortest_s).ln();
+    let ln_a_min = (half_span_s / range.longest_s).ln();
+    let steps = (((ln_a_max - ln_a_min) / std::f64::consts::LN_10) * GRID_PER_DECADE).ceil() as usize;
+    let steps = steps.max(2);
+    let grid: Vec<f64> = (0..=steps)
+        .map(|k| ln_a_min + (ln_a_max - ln_a_min) * k as f64 / steps as f64)
+        .collect();
+    let rss_at = |ln_a: f64| solve_linear(terms, &data, ln_a.exp(), stride).1;
+    let grid_rss: Vec<f64> = grid.iter().map(|&s| rss_at(s)).collect();
+    let best = grid_rss
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .map(|(k, _)| k)
+        .unwrap_or(0);
+
+    // 3. Brent on ln a between the neighbours of the best grid point.
+    let status_edge = if best == 0 {
+        Some(FitStatus::AlphaAtLongestTimeConstant)
+    } else if best == steps {
+        Some(FitStatus::AlphaAtShortestTimeConstant)
+    } else {
+        None
+    };
+    let ln_a_start = match status_edge {
+        Some(_) => grid[best],
+        None => brent_minimize(&rss_at, grid[best - 1], grid[best], grid[best + 1], 1e-10, 200),
+    };
+
+    // 4. Joint Levenberg–Marquardt on all points.
+    let (c_start, _) = solve_linear(terms, &data, ln_a_start.exp(), 1);
+    let mut params = c_start;
+    params.push(ln_a_start);
+    let (params, iterations, hit_limit, left_range) = match status_edge {
+        Some(_) => (params, 0, false, None),
+        None => levenberg_marquardt(terms, &data, params, (ln_a_min, ln_a_max)),
+    };
+    let status = match (status_edge, left_range) {
+        (Some(s), _) => s,
+        (None, Some(s)) => s,
+        (None, None) if hit_limit => FitStatus::IterationLimit,
+        (None, None) => FitStatus::Converged,
+    };
+    let p = terms.poly_columns();
+    let mut c = [0.0; 4];
+    match terms {
+        Terms::Four => c.copy_from_slice(&params[..4]),
+        Terms::Three => {
+            c[0] = params[0];
+            c[1] = params[1];
+            c[3] = params[2];
+        }
+    }
+    let model = ScaledModel {
+        t_origin_s,
+        half_span_s,
+        y_scale_arcsec,
+        c,
+        a: params[p + 1].exp(),
+    };
+    let rss_arcsec2: f64 = t_s
+        .iter()
+        .zip(theta_arcsec)
+        .map(|(&t, &y)| (y - model.value_arcsec(t)).powi(2))
+        .sum();
+    let [b0, b1, b2, b3, alpha] = model.paper_coefficients();
+    Ok(ExpPolyFit {
+        terms,
+        b0_arcsec: b0,
+        b1_arcsec_per_s: b1,
+        b2_arcsec_per_s2: b2,
+        b3_arcsec: b3,
+        alpha_per_s: alpha,
+        rss_arcsec2,
+        rms_arcsec: (rss_arcsec2 / n as f64).sqrt(),
+        status,
+        iterations,
+        model,
+    })
+}
+
+/// One pass: the QR of `[J | r]` at `params`; returns R.
+fn jacobian_qr(terms: Terms, data: &Scaled, params: &[f64]) -> DMatrix<f64> {
+    let k = terms.parameters();
+    let p = terms.poly_columns();
+    let mut qr = StreamingQr::new(k + 1);
+    let mut row = vec![0.0; k + 1];
+    let ln_a = params[p + 1];
+    for (&u, &y) in data.u.iter().zip(&data.y) {
+        let f = jacobian_row(terms, u, &params[..=p], ln_a, &mut row[..k]);
+        row[k] = y - f;
+        qr.push_row(&row);
+    }
+    qr.finish()
+}
+
+/// Levenberg–Marquardt (Moré's scaling by the column norms of R) from
+/// `params`, keeping ln a inside `ln_a_bounds`.
+///
+/// Returns (params, iterations, iteration limit hit, left the search range).
+fn levenberg_marquardt(
+    terms: Terms,
+    data: &Scaled,
+    mut params: Vec<f64>,
+    ln_a_bounds: (f64, f64),
+) -> (Vec<f64>, usize, bool, Option<FitStatus>) {
+    let k = terms.parameters();
+    let mut r = jacobian_qr(terms, data, &params);
+    let mut rss = r[(k, k)].powi(2);
+    let mut lambda: f64 = 1e-3;
+    for iteration in 1..=MAX_ITERATIONS {
+        // Column scaling D = diag of the column norms of J (= of R).
+        let d: Vec<f64> = (0..k)
+            .map(|j| (0..=j).map(|i| r[(i, j)].powi(2)).sum::<f64>().sqrt().max(1e-300))
+            .collect();
+        let mut improved = false;
+        for _ in 0..30 {
+            // min ‖R δ − z‖² + λ ‖D δ‖², as one small QR.
+            let mut m = DMatrix::zeros(2 * k, k + 1);
+            m.view_mut((0, 0), (k, k)).copy_from(&r.view((0, 0), (k, k)));
+            m.view_mut((0, k), (k, 1)).copy_from(&r.view((0, k), (k, 1)));
+            for j in 0..k {
+                m[(k + j, j)] = lambda.sqrt() * d[j];
+            }
+            let rr = m.qr().r();
+            let delta = solve_upper(
+                &rr.view((0, 0), (k, k)).into_owned(),
+                &rr.view((0, k), (k, 1)).column(0).into_owned(),
+            );
+            let mut trial: Vec<f64> = params.iter().zip(&delta).map(|(p, d)| p + d).collect();
+            let ln_a = &mut trial[k - 1];
+            *ln_a = ln_a.clamp(ln_a_bounds.0, ln_a_bounds.1);
+            let r_trial = jacobian_qr(terms, data, &trial);
+            let rss_trial = r_trial[(k, k)].powi(2);
+            if rss_trial <= rss {
+                let step: f64 = delta.iter().zip(&d).map(|(x, s)| (x * s).powi(2)).sum::<f64>().sqrt();
+                let size: f64 = params.iter().zip(&d).map(|(x, s)| (x * s).powi(2)).sum::<f64>().sqrt();
+                let reduction = (rss - rss_trial) / rss.max(1e-300);
+                params = trial;
+                r = r_trial;
+                rss = rss_trial;
+                lambda = (lambda * 0.1).max(1e-12);
+                improved = true;
+                let ln_a = params[k - 1];
+                if ln_a <= ln_a_bounds.0 {
+                    return (params, iteration, false, Some(FitStatus::AlphaAtLongestTimeConstant));
+                }
+                if ln_a >= ln_a_bounds.1 {
+                    return (params, iteration, false, Some(FitStatus::AlphaAtShortestTimeConstant));
+                }
+                if step <= 1e-13 * (size + 1e-13) || reduction <= 1e-16 {
+                    return (params, iteration, false, None);
+                }
+                break;
+            }
+            lambda *= 10.0;
+            if lambda > 1e16 {
+                break;
+            }
+        }
+        if !improved {
+            // No step reduces the RSS: at a minimum to machine precision.
+            return (params, iteration, false, None);
+        }
+    }
+    (params, MAX_ITERATIONS, true, None)
+}
+
+/// Brent's minimisation of `f` on [lo, hi] starting from `mid`.
+fn brent_minimize(f: &dyn Fn(f64) -> f64, lo: f64, mid: f64, hi: f64, tol: f64, max_iter: usize) -> f64 {
+    const GOLD: f64 = 0.381_966_011_250_105_1;
+    let (mut a, mut b) = (lo, hi);
+    let (mut x, mut w, mut v) = (mid, mid, mid);
+    let mut fx = f(x);
+    let (mut fw, mut fv) = (fx, fx);
+    let (mut d, mut e) = (0.0f64, 0.0f64);
+    for _ in 0..max_iter {
+        let m = 0.5 * (a + b);
+        let tol1 = tol * x.abs() + 1e-12;
+        let tol2 = 2.0 * tol1;
+        if (x - m).abs() <= tol2 - 0.5 * (b - a) {
+            break;
+        }
+        let mut golden = true;
+        if e.abs() > tol1 {
+            let r = (x - w) * (fx - fv);
+            let mut q = (x - v) * (fx - fw);
+            let mut p = (x - v) * q - (x - w) * r;
+            q = 2.0 * (q - r);
+            if q > 0.0 {
+                p = -p;
+            }
+            q = q.abs();
+            if p.abs() < (0.5 * q * e).abs() && p > q * (a - x) && p < q * (b - x) {
+                e = d;
+                d = p / q;
+                let u = x + d;
+                if u - a < tol2 || b - u < tol2 {
+                    d = if x < m { tol1 } else { -tol1 };
+                }
+                golden = false;
+            }
+        }
+        if golden {
+            e = if x < m { b - x } else { a - x };
+            d = GOLD * e;
+        }
+        let u = if d.abs() >= tol1 { x + d } else { x + tol1.copysign(d) };
+        let fu = f(u);
+        if fu <= fx {
+            if u < x { b = x } else { a = x }
+            v = w;
+            fv = fw;
+            w = x;
+            fw = fx;
+            x = u;
+            fx = fu;
+        } else {
+            if u < x { a = u } else { b = u }
+            if fu <= fw || w == x {
+                v = w;
+                fv = fw;
+                w = u;
+                fw = fu;
+            } else if fu <= fv || v == x || v == w {
+                v = u;
+                fv = fu;
+            }
+        }
+    }
+    x
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        for terms in [Terms::Four, Terms::Three] {
+            let k = terms.parameters();
+            let params: Vec<f64> = match terms {
+                Terms::Four => vec![0.3, -0.7, 0.2, 1.1, 0.9f64.ln()],
+                Terms::Three => vec![0.3, -0.7, 1.1, 2.5f64.ln()],
+            };
+            let p = terms.poly_columns();
+            for &u in &[-1.0, -0.3, 0.4, 1.0] {
+                let mut row = vec![0.0; k];
+                jacobian_row(terms, u, &params[..=p], params[p + 1], &mut row);
+                for j in 0..k {
+                    let h = 1e-6;
+                    let mut plus = params.clone();
+                    let mut minus = params.clone();
+                    plus[j] += h;
+                    minus[j] -= h;
+                    let mut scratch = vec![0.0; k];
+                    let fp = jacobian_row(terms, u, &plus[..=p], plus[p + 1], &mut scratch);
+                    let fm = jacobian_row(terms, u, &minus[..=p], minus[p + 1], &mut scratch);
+                    let fd = (fp - fm) / (2.0 * h);
+                    assert!((fd - row[j]).abs() < 1e-8, "{terms:?} u={u} j={j}: {fd} vs {}", row[j]);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn streaming_qr_matches_direct_least_squares() {
+        let n = 3000;
+        let mut qr = StreamingQr::new(3);
+        let mut a = DMatrix::zeros(n, 2);
+        let mut y = DVector::zeros(n);
+        for i in 0..n {
+            let x = i as f64 / n as f64;
+            let yi = 1.0 + 2.0 * x + (i as f64 * 0.37).sin() * 0.01;
+            qr.push_row(&[1.0, x, yi]);
+            a[(i, 0)] = 1.0;
+            a[(i, 1)] = x;
+            y[i] = yi;
+        }
+        let r = qr.finish();
+        let coef = solve_upper(&r.view((0, 0), (2, 2)).into_owned(), &r.view((0, 2), (2, 1)).column(0).into_owned());
+        let svd = a.clone().svd(true, true);
+        let direct = svd.solve(&y, 1e-14).unwrap();
+        assert!((coef[0] - direct[0]).abs() < 1e-12 && (coef[1] - direct[1]).abs() < 1e-12);
+        let rss: f64 = (&a * &direct - &y).norm_squared();
+        assert!((r[(2, 2)].powi(2) - rss).abs() < 1e-12 * rss.max(1.0));
+    }
+
+    #[test]
+    fn exact_model_is_recovered_without_a_guess() {
+        let t: Vec<f64> = (1..=5000).map(|i| i as f64 * 1.48).collect();
+        let truth = [-156.133, -0.01275, 6.3e-7, 152.324, 4.8e-4];
+        let y: Vec<f64> = t
+            .iter()
+            .map(|&t| truth[0] + truth[1] * t + truth[2] * t * t + truth[3] * (-truth[4] * t).exp())
+            .collect();
+        let fit = fit_exp_poly(&t, &y, Terms::Four, TimeConstantRange::for_run(1.48, 7400.0)).unwrap();
+        assert_eq!(fit.status, FitStatus::Converged);
+        let got = [fit.b0_arcsec, fit.b1_arcsec_per_s, fit.b2_arcsec_per_s2, fit.b3_arcsec, fit.alpha_per_s];
+        for (g, w) in got.iter().zip(truth) {
+            assert!(((g - w) / w).abs() < 1e-7, "{g} vs {w}");
+        }
+    }
+}

@@ -1,0 +1,866 @@
+//! Reading runs: one CSV file, one row per 360° turntable revolution.
+//!
+//! Accepted, because labs write all of it: comma, semicolon (with decimal
+//! commas), tab or runs of spaces as delimiter; an optional header; a UTF-8
+//! BOM; CRLF; comment lines starting with `#` (a `# kn = 2.1442501069` line
+//! gives K_n); a truncated last line (dropped, with a note). Non-UTF-8
+//! headers are read as Latin-1.
+//!
+//! Three forms of run (see [`RunForm`]): count + period, count + time stamps,
+//! and time + rate in deg/h. Columns are recognised by header name
+//! ([`ColumnRole::from_header`]) or, without a header, inferred from the
+//! values; [`ColumnMapping`] overrides both.
+
+use crate::error::{Error, Result};
+use serde::Serialize;
+
+/// What a column of the file holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ColumnRole {
+    /// End-of-revolution time stamp (s).
+    Time,
+    /// Pulse count N of the revolution (pulses).
+    Count,
+    /// Revolution period T (s).
+    Period,
+    /// Output rate ω (deg/h).
+    Rate,
+    /// A row number; ignored.
+    Index,
+}
+
+impl ColumnRole {
+    /// Recognises a header name, case-insensitively, with or without a unit
+    /// (`time`, `t`, `time_s`, `Time (s)`; `count`, `N`, `pulses`; `period`,
+    /// `T`, `period_s`, `Period (ms)`; `rate`, `rate_deg_h`). A single `T` is
+    /// the period and a single `t` the time, as in the paper.
+    ///
+    /// Returns the role and the factor that converts the column's unit to
+    /// seconds (1 for non-time columns).
+    pub fn from_header(header: &str) -> Option<(ColumnRole, f64)> {
+        let (base, unit) = split_unit(header);
+        if base == "T" {
+            return Some((ColumnRole::Period, unit_to_seconds(&unit)?));
+        }
+        if base == "t" {
+            return Some((ColumnRole::Time, unit_to_seconds(&unit)?));
+        }
+        let lower = base.to_lowercase().replace([' ', '-', '.'], "_");
+        let (stem, suffix_unit) = strip_unit_suffix(&lower);
+        let unit = if unit.is_empty() { suffix_unit } else { unit };
+        let role = match stem {
+            "time" | "timestamp" | "time_stamp" | "elapsed" | "elapsed_time" | "t_end"
+            | "end_time" => ColumnRole::Time,
+            "count" | "counts" | "n" | "pulses" | "pulse" | "pulse_count" | "pulse_counts"
+            | "n_pulses" | "npulses" => ColumnRole::Count,
+            "period" | "periods" | "rev_period" | "revolution_period" | "t_rev" | "dt" => {
+                ColumnRole::Period
+            }
+            "rate" | "omega" | "output" | "output_rate" | "gyro_rate" | "w" => ColumnRole::Rate,
+            "i" | "index" | "idx" | "rev" | "revs" | "revolution" | "revolutions" | "cycle"
+            | "sample" | "row" | "k" | "no" | "nr" | "number" => ColumnRole::Index,
+            _ => return None,
+        };
+        let factor = match role {
+            ColumnRole::Time | ColumnRole::Period => unit_to_seconds(&unit)?,
+            _ => 1.0,
+        };
+        Some((role, factor))
+    }
+
+    fn label(self) -> &'static str {
+        match self {
+            ColumnRole::Time => "time",
+            ColumnRole::Count => "count",
+            ColumnRole::Period => "period",
+            ColumnRole::Rate => "rate",
+            ColumnRole::Index => "index",
+        }
+    }
+}
+
+/// Splits `"Time (s)"` into `("Time", "s")`, `"rate [deg/h]"` into
+/// `("rate", "deg/h")`.
+fn split_unit(header: &str) -> (String, String) {
+    let h = header.trim().trim_matches('"').trim();
+    for (open, close) in [('(', ')'), ('[', ']'), ('{', '}')] {
+        if let (Some(a), Some(b)) = (h.find(open), h.rfind(close)) {
+            if a < b {
+                return (
+                    h[..a].trim().to_string(),
+                    h[a + 1..b].trim().to_lowercase(),
+                );
+            }
+        }
+    }
+    (h.to_string(), String::new())
+}
+
+/// Splits `time_ms` into `("time", "ms")`; unknown suffixes stay in the stem.
+fn strip_unit_suffix(name: &str) -> (&str, String) {
+    for suffix in [
+        "_deg_per_h",
+        "_deg_h",
+        "_dph",
+        "_pulses",
+        "_pulse",
+        "_sec",
+        "_ms",
+        "_us",
+        "_s",
+    ] {
+        if let Some(stem) = name.strip_suffix(suffix) {
+            if !stem.is_empty() {
+                return (stem, suffix.trim_start_matches('_').to_string());
+            }
+        }
+    }
+    (name, String::new())
+}
+
+/// Seconds per unit of a time column; `None` for a unit rlg-sfc cannot use.
+fn unit_to_seconds(unit: &str) -> Option<f64> {
+    match unit {
+        "" | "s" | "sec" | "secs" | "second" | "seconds" => Some(1.0),
+        "ms" | "msec" => Some(1e-3),
+        "us" | "µs" | "μs" | "usec" => Some(1e-6),
+        "min" => Some(60.0),
+        "h" | "hour" | "hours" => Some(3600.0),
+        // Units of other columns that happen to share a name stem.
+        "deg/h" | "deg_h" | "°/h" | "dph" | "pulses" | "pulse" | "counts" | "1" => Some(1.0),
+        _ => None,
+    }
+}
+
+/// The three forms of run rlg-sfc analyses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RunForm {
+    /// Pulse count N and period T per revolution (time, if present, kept for display).
+    CountPeriod,
+    /// Pulse count N and end-of-revolution time stamps (T from differences).
+    CountTime,
+    /// Time stamps and output rate ω in deg/h (needs no K_n).
+    TimeRate,
+}
+
+/// Explicit column choices (1-based column numbers) that override headers
+/// and inference.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct ColumnMapping {
+    pub time: Option<usize>,
+    pub count: Option<usize>,
+    pub period: Option<usize>,
+    pub rate: Option<usize>,
+}
+
+impl ColumnMapping {
+    fn is_empty(&self) -> bool {
+        self.time.is_none() && self.count.is_none() && self.period.is_none() && self.rate.is_none()
+    }
+}
+
+/// One run as read from its file, before analysis.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Run {
+    /// File name (or the name the user gave the run).
+    pub name: String,
+    pub form: RunForm,
+    /// Revolution periods T_i (s).
+    pub period_s: Vec<f64>,
+    /// Pulse counts N_i (pulses); for count forms.
+    pub count: Option<Vec<f64>>,
+    /// Output rate ω_i (deg/h); for the rate form.
+    pub rate_deg_h: Option<Vec<f64>>,
+    /// The file's own time stamps (s), when it has them; kept for display.
+    pub file_time_s: Option<Vec<f64>>,
+    /// 1-based file line of each revolution.
+    pub line: Vec<u64>,
+    /// K_n from a `# kn = …` comment line (pulse/arcsec).
+    pub kn_from_file: Option<f64>,
+    /// What was inferred or dropped while reading, in plain words.
+    pub notes: Vec<String>,
+}
+
+impl Run {
+    /// Number of revolutions.
+    pub fn len(&self) -> usize {
+        self.period_s.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.period_s.is_empty()
+    }
+}
+
+/// Parsed table: numeric rows with their line numbers.
+struct Table {
+    headers: Option<Vec<String>>,
+    columns: Vec<Vec<f64>>,
+    lines: Vec<u64>,
+    notes: Vec<String>,
+}
+
+/// Reads one run from the bytes of its file.
+///
+/// `name` is used in every message. `mapping` overrides the column roles.
+pub fn read_run(name: &str, bytes: &[u8], mapping: &ColumnMapping) -> Result<Run> {
+    let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
+    if bytes.iter().all(|b| b.is_ascii_whitespace()) {
+        return Err(Error::file(
+            name,
+            "the file is empty; expected one row per revolution (e.g. \"period_s,count\")",
+        ));
+    }
+    if looks_binary(bytes) {
+        return Err(Error::file(
+            name,
+            "this is not a text file (it contains binary data); expected a CSV run with one row per revolution",
+        ));
+    }
+    let kn_from_file = find_kn_comment(name, bytes)?;
+    let table = parse_table(name, bytes)?;
+    let mut run = assign_columns(name, table, mapping)?;
+    run.kn_from_file = kn_from_file;
+    Ok(run)
+}
+
+fn looks_binary(bytes: &[u8]) -> bool {
+    let head = &bytes[..bytes.len().min(8192)];
+    head.iter()
+        .any(|&b| b == 0 || (b < 0x20 && !matches!(b, b'\t' | b'\n' | b'\r' | 0x0c)))
+}
+
+/// Finds `# kn = 2.1442501069` (also `# K_n: …`, `# Kn=…`) in comment lines.
+fn find_kn_comment(name: &str, bytes: &[u8]) -> Result<Option<f64>> {
+    for (index, raw) in bytes.split(|&b| b == b'\n').enumerate() {
+        let line = decode_text(raw);
+        let Some(comment) = line.trim_start().strip_prefix('#') else {
+            continue;
+        };
+        let comment = comment.trim();
+        let Some(pos) = comment.find(['=', ':']) else {
+            continue;
+        };
+        let key = comment[..pos].trim().to_lowercase().replace(['_', ' '], "");
+        if key != "kn" && !key.starts_with("kn(") && !key.starts_with("kn[") {
+            continue;
+        }
+        let value = comment[pos + 1..].split_whitespace().next().unwrap_or("");
+        return match value.parse::<f64>() {
+            Ok(kn) if kn.is_finite() && kn > 0.0 => Ok(Some(kn)),
+            _ => Err(Error::at_value(
+                name,
+                index as u64 + 1,
+                "# kn",
+                value,
+                "a positive K_n in pulse/arcsec, e.g. \"# kn = 2.1442501069\"",
+            )),
+        };
+    }
+    Ok(None)
+}
+
+/// Text of a line: UTF-8 when it is, otherwise Latin-1.
+fn decode_text(raw: &[u8]) -> String {
+    match std::str::from_utf8(raw) {
+        Ok(s) => s.trim_end_matches('\r').to_string(),
+        Err(_) => raw
+            .iter()
+            .map(|&b| b as char)
+            .collect::<String>()
+            .trim_end_matches('\r')
+            .to_string(),
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Delimiter {
+    Comma,
+    Semicolon,
+    Tab,
+    Spaces,
+}
+
+impl Delimiter {
+    fn byte(self) -> u8 {
+        match self {
+            Delimiter::Comma => b',',
+            Delimiter::Semicolon => b';',
+            Delimiter::Tab => b'\t',
+            Delimiter::Spaces => b' ',
+        }
+    }
+}
+
+/// Picks the delimiter from the first data lines: the one of `,` `;` tab
+/// that every sampled line has; otherwise runs of spaces.
+fn sniff_delimiter(bytes: &[u8]) -> Delimiter {
+    let sample: Vec<&[u8]> = bytes
+        .split(|&b| b == b'\n')
+        .filter(|l| {
+            let t = l.trim_ascii();
+            !t.is_empty() && !t.starts_with(b"#")
+        })
+        .take(20)
+        .collect();
+    let in_all = |c: u8| !sample.is_empty() && sample.iter().all(|l| l.contains(&c));
+    if in_all(b';') {
+        Delimiter::Semicolon
+    } else if in_all(b'\t') {
+        Delimiter::Tab
+    } else if in_all(b',') {
+        Delimiter::Comma
+    } else {
+        Delimiter::Spaces
+    }
+}
+
+/// Parses a number as labs write it: `1.48`, `1,48` (semicolon files), `1e-3`.
+fn parse_number(field: &str, delimiter: Delimiter) -> Option<f64> {
+    let f = field.trim().trim_matches('"').trim();
+    let parsed = f.parse::<f64>().ok().or_else(|| {
+        if delimiter == Delimiter::Semicolon && f.matches(',').count() == 1 {
+            f.replace(',', ".").parse::<f64>().ok()
+        } else {
+            None
+        }
+    });
+    // "nan", "inf" parse in Rust; they are never valid data.
+    parsed
+}
+
+fn parse_table(name: &str, bytes: &[u8]) -> Result<Table> {
+    let delimiter = sniff_delimiter(bytes);
+    let ends_with_newline = bytes.ends_with(b"\n");
+    let mut reader = csv::ReaderBuilder::new()
+        .delimiter(delimiter.byte())
+        .has_headers(false)
+        .flexible(true)
+        .comment(Some(b'#'))
+        .trim(csv::Trim::All)
+        .from_reader(bytes);
+
+    let mut headers: Option<Vec<String>> = None;
+    let mut columns: Vec<Vec<f64>> = Vec::new();
+    let mut lines: Vec<u64> = Vec::new();
+    let mut notes = Vec::new();
+    let mut record = csv::ByteRecord::new();
+    let mut fields: Vec<String> = Vec::new();
+    let mut width = 0usize;
+    let mut first_data_line = 0u64;
+    let mut pending_bad: Option<Error> = None;
+
+    loop {
+        match reader.read_byte_record(&mut record) {
+            Ok(false) => break,
+            Ok(true) => {}
+            Err(e) => {
+                let line = e.position().map(|p| p.line()).unwrap_or(0);
+                return Err(Error::at_line(name, line, format!("unreadable CSV ({e})")));
+            }
+        }
+        let line = record.position().map(|p| p.line()).unwrap_or(0);
+        fields.clear();
+        fields.extend(
+            record
+                .iter()
+                .map(decode_text)
+                .filter(|f| delimiter != Delimiter::Spaces || !f.is_empty()),
+        );
+        if fields.iter().all(|f| f.is_empty()) {
+            continue;
+        }
+        // A bad row is only an error when another row follows it; a bad last
+        // row without an end of line is a truncated write.
+        if let Some(err) = pending_bad.take() {
+            return Err(err);
+        }
+        let numbers: Vec<Option<f64>> =
+            fields.iter().map(|f| parse_number(f, delimiter)).collect();
+        if headers.is_none() && columns.is_empty() {
+            if numbers.iter().any(|n| n.is_none()) {
+                headers = Some(fields.clone());
+                width = fields.len();
+                continue;
+            }
+            width = fields.len();
+            columns = vec![Vec::new(); width];
+            first_data_line = line;
+        }
+        if columns.is_empty() {
+            columns = vec![Vec::new(); width];
+            first_data_line = line;
+        }
+        if fields.len() != width {
+            let what = match &headers {
+                Some(_) => "the header".to_string(),
+                None => format!("line {first_data_line}"),
+            };
+            pending_bad = Some(Error::at_line(
+                name,
+                line,
+                format!(
+                    "{} fields, expected {width} as in {what} (delimiter {:?})",
+                    fields.len(),
+                    delimiter
+                ),
+            ));
+            continue;
+        }
+        let mut bad = None;
+        for (k, (field, number)) in fields.iter().zip(&numbers).enumerate() {
+            match number {
+                Some(v) if v.is_finite() => {}
+                _ => {
+                    let column = column_label(&headers, k);
+                    bad = Some(Error::at_value(
+                        name,
+                        line,
+                        &column,
+                        field,
+                        "a finite number",
+                    ));
+                    break;
+                }
+            }
+        }
+        if let Some(err) = bad {
+            pending_bad = Some(err);
+            continue;
+        }
+        for (column, number) in columns.iter_mut().zip(&numbers) {
+            column.push(number.unwrap_or(f64::NAN));
+        }
+        lines.push(line);
+    }
+    if let Some(err) = pending_bad {
+        if ends_with_newline {
+            return Err(err);
+        }
+        notes.push(format!(
+            "line {} looks truncated (no end of line) and was ignored: {}",
+            err.line.unwrap_or(0),
+            err.expected
+        ));
+    } else if !ends_with_newline && drop_truncated_last_row(&mut columns, &mut lines) {
+        notes.push(format!(
+            "the last line looks truncated (no end of line, a value shorter than in every other row) and was ignored (line {})",
+            lines.last().map(|l| l + 1).unwrap_or(0)
+        ));
+    }
+    if columns.first().map_or(true, |c| c.is_empty()) {
+        let expected = if headers.is_some() {
+            "the file has a header but no data rows; expected one row per revolution"
+        } else {
+            "the file has no data rows; expected one row per revolution"
+        };
+        return Err(Error::file(name, expected));
+    }
+    Ok(Table {
+        headers,
+        columns,
+        lines,
+        notes,
+    })
+}
+
+/// A last row written half-way (e.g. `1.48,27791` for `1.48,2779123`) has a
+/// value with fewer digits than every other row's; drop it.
+fn drop_truncated_last_row(columns: &mut [Vec<f64>], lines: &mut Vec<u64>) -> bool {
+    let n = lines.len();
+    if n < 3 {
+        return false;
+    }
+    let truncated = columns.iter().any(|c| {
+        let last = c[n - 1].abs();
+        let smallest_other = c[..n - 1]
+            .iter()
+            .map(|v| v.abs())
+            .fold(f64::INFINITY, f64::min);
+        let largest_other = c[..n - 1].iter().map(|v| v.abs()).fold(0.0, f64::max);
+        // Integer-valued columns (counts) lose whole digits.
+        let integer = c[..n - 1].iter().all(|v| v.fract() == 0.0);
+        integer && smallest_other > 1000.0 && last * 5.0 < smallest_other && largest_other < smallest_other * 2.0
+    });
+    if truncated {
+        for c in columns.iter_mut() {
+            c.pop();
+        }
+        lines.pop();
+    }
+    truncated
+}
+
+fn column_label(headers: &Option<Vec<String>>, k: usize) -> String {
+    match headers {
+        Some(h) => h.get(k).cloned().unwrap_or_else(|| format!("#{}", k + 1)),
+        None => format!("#{}", k + 1),
+    }
+}
+
+/// Statistics of one headerless column used to infer its role.
+struct ColumnShape {
+    integer: bool,
+    increasing: bool,
+    step_one: bool,
+    positive: bool,
+    mean: f64,
+    relative_spread: f64,
+}
+
+fn column_shape(values: &[f64]) -> ColumnShape {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    ColumnShape {
+        integer: values.iter().all(|v| v.fract() == 0.0),
+        increasing: values.len() > 1 && values.windows(2).all(|w| w[1] > w[0]),
+        step_one: values.len() > 1 && values.windows(2).all(|w| w[1] - w[0] == 1.0),
+        positive: values.iter().all(|&v| v > 0.0),
+        mean,
+        relative_spread: if mean != 0.0 {
+            var.sqrt() / mean.abs()
+        } else {
+            f64::INFINITY
+        },
+    }
+}
+
+/// Infers roles of headerless columns: monotonic time stamps, integer-valued
+/// counts, periods near a constant, an index 1, 2, 3, …; a remaining column
+/// beside time stamps is a rate.
+fn infer_roles(columns: &[Vec<f64>]) -> Vec<Option<ColumnRole>> {
+    let shapes: Vec<ColumnShape> = columns.iter().map(|c| column_shape(c)).collect();
+    let mut roles: Vec<Option<ColumnRole>> = shapes
+        .iter()
+        .map(|s| {
+            if s.integer && s.step_one {
+                Some(ColumnRole::Index)
+            } else if s.integer && s.positive && s.mean > 1000.0 && !s.increasing {
+                Some(ColumnRole::Count)
+            } else if s.increasing && s.positive {
+                Some(ColumnRole::Time)
+            } else if s.positive && !s.integer && s.relative_spread < 0.2 {
+                Some(ColumnRole::Period)
+            } else {
+                None
+            }
+        })
+        .collect();
+    let has_count = roles.contains(&Some(ColumnRole::Count));
+    let has_time = roles.contains(&Some(ColumnRole::Time));
+    if !has_count && has_time {
+        // time + rate: the first unassigned column (or a "period" that is really a slowly varying rate).
+        if let Some(k) = roles.iter().position(|r| r.is_none()) {
+            roles[k] = Some(ColumnRole::Rate);
+        } else if let Some(k) = roles.iter().position(|r| *r == Some(ColumnRole::Period)) {
+            if roles.iter().filter(|r| **r == Some(ColumnRole::Period)).count() == 1 {
+                roles[k] = Some(ColumnRole::Rate);
+            }
+        }
+    }
+    roles
+}
+
+fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<Run> {
+    let Table {
+        headers,
+        columns,
+        lines,
+        mut notes,
+    } = table;
+    let width = columns.len();
+    let mut roles: Vec<Option<(ColumnRole, f64)>> = vec![None; width];
+
+    if let Some(h) = &headers {
+        for (k, header) in h.iter().enumerate() {
+            roles[k] = ColumnRole::from_header(header);
+        }
+    }
+    let by_header = roles.iter().any(|r| matches!(r, Some((role, _)) if *role != ColumnRole::Index));
+    if !by_header && mapping.is_empty() {
+        let inferred = infer_roles(&columns);
+        let mut said = Vec::new();
+        for (k, role) in inferred.iter().enumerate() {
+            if let Some(role) = role {
+                roles[k] = Some((*role, 1.0));
+                said.push(format!("column {} = {}", k + 1, role.label()));
+            }
+        }
+        let reason = if headers.is_some() {
+            "no header name was recognised"
+        } else {
+            "no header"
+        };
+        notes.push(format!(
+            "{reason}; inferred from the values: {} (override with the column mapping options)",
+            if said.is_empty() { "nothing".to_string() } else { said.join(", ") }
+        ));
+    }
+    for (role, column) in [
+        (ColumnRole::Time, mapping.time),
+        (ColumnRole::Count, mapping.count),
+        (ColumnRole::Period, mapping.period),
+        (ColumnRole::Rate, mapping.rate),
+    ] {
+        if let Some(c) = column {
+            if c == 0 || c > width {
+                return Err(Error::file(
+                    name,
+                    format!(
+                        "the {} column was set to {c}, but the file has columns 1 to {width}",
+                        role.label()
+                    ),
+                ));
+            }
+            for r in roles.iter_mut() {
+                if matches!(r, Some((existing, _)) if *existing == role) {
+                    *r = None;
+                }
+            }
+            roles[c - 1] = Some((role, 1.0));
+        }
+    }
+
+    let find = |role: ColumnRole| -> Result<Option<(usize, f64)>> {
+        let found: Vec<usize> = (0..width)
+            .filter(|&k| matches!(roles[k], Some((r, _)) if r == role))
+            .collect();
+        match found.len() {
+            0 => Ok(None),
+            1 => Ok(Some((found[0], roles[found[0]].map(|r| r.1).unwrap_or(1.0)))),
+            _ => Err(Error::file(
+                name,
+                format!(
+                    "columns {} all look like the {} column; choose one with the column mapping options",
+                    found.iter().map(|k| column_label(&headers, *k)).collect::<Vec<_>>().join(", "),
+                    role.label()
+                ),
+            )),
+        }
+    };
+    let time = find(ColumnRole::Time)?;
+    let count = find(ColumnRole::Count)?;
+    let period = find(ColumnRole::Period)?;
+    let rate = find(ColumnRole::Rate)?;
+
+    let scaled = |(k, factor): (usize, f64)| -> Vec<f64> {
+        columns[k].iter().map(|v| v * factor).collect()
+    };
+    let time_s = time.map(scaled);
+    let header_line = lines.first().copied().unwrap_or(1).saturating_sub(1).max(1);
+    let described = describe_columns(&headers, &roles);
+
+    let (form, period_s, count_v, rate_v, line) = match (count, period, time, rate) {
+        (Some(c), Some(p), _, _) => {
+            let period_s = scaled(p);
+            check_periods(name, &period_s, &lines, &column_label(&headers, p.0))?;
+            let counts = columns[c.0].clone();
+            check_counts(name, &counts, &lines, &column_label(&headers, c.0))?;
+            (RunForm::CountPeriod, period_s, Some(counts), None, lines.clone())
+        }
+        (Some(c), None, Some(t), _) => {
+            let (period_s, keep_from) =
+                periods_from_time_stamps(name, &scaled(t), &lines, &column_label(&headers, t.0), &mut notes)?;
+            let counts = columns[c.0][keep_from..].to_vec();
+            check_counts(name, &counts, &lines[keep_from..], &column_label(&headers, c.0))?;
+            (RunForm::CountTime, period_s, Some(counts), None, lines[keep_from..].to_vec())
+        }
+        (None, _, Some(t), Some(r)) => {
+            let (period_s, keep_from) =
+                periods_from_time_stamps(name, &scaled(t), &lines, &column_label(&headers, t.0), &mut notes)?;
+            let rates = columns[r.0][keep_from..].to_vec();
+            (RunForm::TimeRate, period_s, None, Some(rates), lines[keep_from..].to_vec())
+        }
+        (None, Some(p), _, Some(r)) => {
+            let period_s = scaled(p);
+            check_periods(name, &period_s, &lines, &column_label(&headers, p.0))?;
+            (RunForm::TimeRate, period_s, None, Some(columns[r.0].clone()), lines.clone())
+        }
+        _ => {
+            return Err(Error::at_line(
+                name,
+                header_line,
+                format!(
+                    "cannot tell what the columns hold ({described}); expected count + period, count + time, or time + rate (deg/h) columns, e.g. a header \"period_s,count\"; name them in a header or choose them with the column mapping options"
+                ),
+            ))
+        }
+    };
+    let file_time_s = time_s.map(|t| {
+        let skip = t.len() - period_s.len();
+        t[skip..].to_vec()
+    });
+    if let Some(h) = &headers {
+        let ignored: Vec<&str> = h
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| roles[*k].is_none())
+            .map(|(_, s)| s.as_str())
+            .collect();
+        if !ignored.is_empty() {
+            notes.push(format!("ignored columns: {}", ignored.join(", ")));
+        }
+    }
+    Ok(Run {
+        name: name.to_string(),
+        form,
+        period_s,
+        count: count_v,
+        rate_deg_h: rate_v,
+        file_time_s,
+        line,
+        kn_from_file: None,
+        notes,
+    })
+}
+
+fn describe_columns(headers: &Option<Vec<String>>, roles: &[Option<(ColumnRole, f64)>]) -> String {
+    roles
+        .iter()
+        .enumerate()
+        .map(|(k, r)| {
+            format!(
+                "{}: {}",
+                column_label(headers, k),
+                r.map(|(role, _)| role.label()).unwrap_or("unknown")
+            )
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn check_periods(name: &str, period_s: &[f64], lines: &[u64], column: &str) -> Result<()> {
+    for (k, &p) in period_s.iter().enumerate() {
+        if p <= 0.0 {
+            return Err(Error::at_value(
+                name,
+                lines[k],
+                column,
+                &format!("{p}"),
+                "a positive revolution period in seconds",
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn check_counts(name: &str, counts: &[f64], lines: &[u64], column: &str) -> Result<()> {
+    for (k, &c) in counts.iter().enumerate() {
+        if c.fract() != 0.0 || c <= 0.0 {
+            return Err(Error::at_value(
+                name,
+                lines[k],
+                column,
+                &format!("{c}"),
+                "a positive whole number of pulses per revolution",
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Periods from end-of-revolution time stamps: T_i = t_i − t_{i−1}.
+///
+/// Row 1's period is t_1 when the time origin is the start of revolution 1
+/// (t_1 within half a period of the median period); otherwise row 1 only
+/// marks the origin and is not a revolution of its own. Returns the periods
+/// and the index of the first row kept.
+fn periods_from_time_stamps(
+    name: &str,
+    time_s: &[f64],
+    lines: &[u64],
+    column: &str,
+    notes: &mut Vec<String>,
+) -> Result<(Vec<f64>, usize)> {
+    for k in 1..time_s.len() {
+        if time_s[k] <= time_s[k - 1] {
+            return Err(Error::at_value(
+                name,
+                lines[k],
+                column,
+                &format!("{}", time_s[k]),
+                &format!(
+                    "time stamps that increase (the line before has {})",
+                    time_s[k - 1]
+                ),
+            ));
+        }
+    }
+    let mut diffs: Vec<f64> = time_s.windows(2).map(|w| w[1] - w[0]).collect();
+    if diffs.is_empty() {
+        return Err(Error::file(name, "one time stamp gives no period; expected one row per revolution"));
+    }
+    let median = median(&mut diffs.clone());
+    if (time_s[0] - median).abs() < 0.5 * median {
+        diffs.insert(0, time_s[0]);
+        notes.push("periods from time stamp differences; row 1's period is its time stamp (origin at the start of revolution 1)".to_string());
+        Ok((diffs, 0))
+    } else {
+        notes.push(format!(
+            "periods from time stamp differences; line {} (t = {} s) is the time origin and not a revolution of its own",
+            lines[0], time_s[0]
+        ));
+        Ok((diffs, 1))
+    }
+}
+
+/// Median (sorts its argument).
+pub(crate) fn median(values: &mut [f64]) -> f64 {
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    values.sort_by(|a, b| a.total_cmp(b));
+    let n = values.len();
+    if n % 2 == 1 {
+        values[n / 2]
+    } else {
+        0.5 * (values[n / 2 - 1] + values[n / 2])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn header_names_with_units_are_recognised() {
+        let cases = [
+            ("time", ColumnRole::Time, 1.0),
+            ("t", ColumnRole::Time, 1.0),
+            ("time_s", ColumnRole::Time, 1.0),
+            ("Time (s)", ColumnRole::Time, 1.0),
+            ("Time [ms]", ColumnRole::Time, 1e-3),
+            ("count", ColumnRole::Count, 1.0),
+            ("N", ColumnRole::Count, 1.0),
+            ("pulses", ColumnRole::Count, 1.0),
+            ("period", ColumnRole::Period, 1.0),
+            ("T", ColumnRole::Period, 1.0),
+            ("period_s", ColumnRole::Period, 1.0),
+            ("Period (s)", ColumnRole::Period, 1.0),
+            ("period_ms", ColumnRole::Period, 1e-3),
+            ("rate", ColumnRole::Rate, 1.0),
+            ("rate_deg_h", ColumnRole::Rate, 1.0),
+            ("Rate (deg/h)", ColumnRole::Rate, 1.0),
+            ("rev", ColumnRole::Index, 1.0),
+        ];
+        for (header, role, factor) in cases {
+            assert_eq!(ColumnRole::from_header(header), Some((role, factor)), "{header}");
+        }
+        assert_eq!(ColumnRole::from_header("temperature_C"), None);
+    }
+
+    #[test]
+    fn kn_comment_is_found() {
+        let text = b"# lab 3\n# K_n: 2.1442501069\nperiod,count\n1.48,2779123\n";
+        assert_eq!(find_kn_comment("a.csv", text).unwrap(), Some(2.1442501069));
+    }
+
+    #[test]
+    fn median_of_even_and_odd() {
+        assert_eq!(median(&mut [3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(&mut [4.0, 1.0, 2.0, 3.0]), 2.5);
+    }
+}

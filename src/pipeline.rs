@@ -1,0 +1,29 @@
+//! From files to a report: the one entry point the command-line tool and
+//! the page share, so both give the same numbers for the same input.
+
+use crate::analysis::{analyze, RunAnalysis, Settings};
+use crate::error::Error;
+use crate::ingest::{read_run, ColumnMapping};
+use crate::report::{Report, RunReport};
+
+/// The outcome for one input file: its analysis, or why there is none.
+pub type FileOutcome = Result<RunAnalysis, Error>;
+
+/// Reads and analyses one file.
+pub fn analyze_file(name: &str, bytes: &[u8], mapping: &ColumnMapping, settings: &Settings) -> FileOutcome {
+    let run = read_run(name, bytes, mapping)?;
+    analyze(&run, settings)
+}
+
+/// The report document for a set of outcomes, in the order given.
+pub fn report_of<'a>(outcomes: impl IntoIterator<Item = &'a FileOutcome>) -> Report {
+    let mut runs = Vec::new();
+    let mut errors = Vec::new();
+    for outcome in outcomes {
+        match outcome {
+            Ok(a) => runs.push(RunReport::from(a)),
+            Err(e) => errors.push(e.clone()),
+        }
+    }
+    Report::new(runs, errors)
+}

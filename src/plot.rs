@@ -1,0 +1,1 @@
+//! Figures (placeholder until the plotting module lands).

@@ -1,0 +1,341 @@
+//! The report format of rlg-sfc: one JSON document
+//! `{"runs": [...], "summary": {...}}`, written by `rlg-sfc analyze --json`
+//! and by the page's "Download JSON"; plus the readable table and the
+//! per-revolution series CSV.
+
+use crate::analysis::{KnSource, RunAnalysis};
+use crate::error::Error;
+use crate::fit::{ExpPolyFit, FitStatus, Terms};
+use crate::ingest::RunForm;
+use serde::Serialize;
+use std::fmt::Write as _;
+
+/// Version of the report's layout.
+pub const REPORT_FORMAT: &str = "rlg-sfc-report/1";
+
+/// One fitted model, in the paper's units.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FitReport {
+    pub terms: Terms,
+    pub b0_arcsec: f64,
+    pub b1_arcsec_per_s: f64,
+    pub b2_arcsec_per_s2: f64,
+    pub b3_arcsec: f64,
+    pub alpha_per_s: f64,
+    pub thermal_delay_s: f64,
+    pub rms_arcsec: f64,
+    pub rss_arcsec2: f64,
+    pub status: FitStatus,
+    pub iterations: usize,
+}
+
+impl From<&ExpPolyFit> for FitReport {
+    fn from(f: &ExpPolyFit) -> Self {
+        FitReport {
+            terms: f.terms,
+            b0_arcsec: f.b0_arcsec,
+            b1_arcsec_per_s: f.b1_arcsec_per_s,
+            b2_arcsec_per_s2: f.b2_arcsec_per_s2,
+            b3_arcsec: f.b3_arcsec,
+            alpha_per_s: f.alpha_per_s,
+            thermal_delay_s: 1.0 / f.alpha_per_s,
+            rms_arcsec: f.rms_arcsec,
+            rss_arcsec2: f.rss_arcsec2,
+            status: f.status,
+            iterations: f.iterations,
+        }
+    }
+}
+
+/// Everything reported for one run. Field names carry their units.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunReport {
+    pub name: String,
+    pub form: RunForm,
+    pub revolutions: usize,
+    pub duration_s: f64,
+    pub kn_pulse_per_arcsec: Option<f64>,
+    pub kn_source: KnSource,
+    pub mean_period_s: f64,
+    pub rotation_rate_deg_s: f64,
+    pub rotation_rate_arcsec_s: f64,
+    pub mean_rate_deg_h: f64,
+    pub rate_noise_deg_h: f64,
+    pub corrected_noise_deg_h: f64,
+    pub fit4: FitReport,
+    pub fit3: FitReport,
+    pub dsfc0_ppm: f64,
+    pub dsfc1_ppm_per_h: f64,
+    pub dsfc2_ppm: f64,
+    pub alpha_per_s: f64,
+    pub thermal_delay_s: f64,
+    pub thermal_delay_min: f64,
+    pub theta_deg: f64,
+    pub dtheta_arcsec_per_h: f64,
+    pub time_constant_search_s: [f64; 2],
+    pub notes: Vec<String>,
+}
+
+impl From<&RunAnalysis> for RunReport {
+    fn from(a: &RunAnalysis) -> Self {
+        let n = a.revolutions();
+        let t = &a.terms;
+        RunReport {
+            name: a.name.clone(),
+            form: a.form,
+            revolutions: n,
+            duration_s: a.duration_s(),
+            kn_pulse_per_arcsec: a.kn_pulse_per_arcsec,
+            kn_source: a.kn_source,
+            mean_period_s: a.duration_s() / n as f64,
+            rotation_rate_deg_s: a.rotation_rate_arcsec_s / 3600.0,
+            rotation_rate_arcsec_s: a.rotation_rate_arcsec_s,
+            mean_rate_deg_h: a.mean_rate_deg_h,
+            rate_noise_deg_h: RunAnalysis::std_dev(&a.rate_deg_h),
+            corrected_noise_deg_h: RunAnalysis::std_dev(&a.corrected_rate_deg_h),
+            fit4: (&a.fit4).into(),
+            fit3: (&a.fit3).into(),
+            dsfc0_ppm: t.dsfc0_ppm,
+            dsfc1_ppm_per_h: t.dsfc1_ppm_per_h,
+            dsfc2_ppm: t.dsfc2_ppm,
+            alpha_per_s: t.alpha_per_s,
+            thermal_delay_s: t.thermal_delay_s,
+            thermal_delay_min: t.thermal_delay_s / 60.0,
+            theta_deg: a.theta_deg,
+            dtheta_arcsec_per_h: t.dtheta_arcsec_per_h,
+            time_constant_search_s: [a.time_constant_range.shortest_s, a.time_constant_range.longest_s],
+            notes: a.notes.clone(),
+        }
+    }
+}
+
+/// Mean, standard deviation (n − 1), min and max of one quantity across runs.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Spread {
+    pub mean: f64,
+    pub std: Option<f64>,
+    pub min: f64,
+    pub max: f64,
+}
+
+impl Spread {
+    pub fn of(values: &[f64]) -> Option<Spread> {
+        if values.is_empty() {
+            return None;
+        }
+        let n = values.len() as f64;
+        let mean = values.iter().sum::<f64>() / n;
+        let std = (values.len() > 1)
+            .then(|| (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt());
+        Some(Spread {
+            mean,
+            std,
+            min: values.iter().copied().fold(f64::INFINITY, f64::min),
+            max: values.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        })
+    }
+}
+
+/// The summary across the runs that were analysed.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    pub runs_analysed: usize,
+    pub runs_failed: usize,
+    pub alpha_per_s: Option<Spread>,
+    pub thermal_delay_s: Option<Spread>,
+    pub dsfc0_ppm: Option<Spread>,
+    pub dsfc1_ppm_per_h: Option<Spread>,
+    pub dsfc2_ppm: Option<Spread>,
+    pub dtheta_arcsec_per_h: Option<Spread>,
+}
+
+impl Summary {
+    pub fn of(runs: &[RunReport], failed: usize) -> Summary {
+        let pick = |f: fn(&RunReport) -> f64| Spread::of(&runs.iter().map(f).collect::<Vec<_>>());
+        Summary {
+            runs_analysed: runs.len(),
+            runs_failed: failed,
+            alpha_per_s: pick(|r| r.alpha_per_s),
+            thermal_delay_s: pick(|r| r.thermal_delay_s),
+            dsfc0_ppm: pick(|r| r.dsfc0_ppm),
+            dsfc1_ppm_per_h: pick(|r| r.dsfc1_ppm_per_h),
+            dsfc2_ppm: pick(|r| r.dsfc2_ppm),
+            dtheta_arcsec_per_h: pick(|r| r.dtheta_arcsec_per_h),
+        }
+    }
+}
+
+/// The whole report document.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Report {
+    pub format: &'static str,
+    pub runs: Vec<RunReport>,
+    pub errors: Vec<Error>,
+    pub summary: Summary,
+}
+
+impl Report {
+    pub fn new(runs: Vec<RunReport>, errors: Vec<Error>) -> Report {
+        let summary = Summary::of(&runs, errors.len());
+        Report {
+            format: REPORT_FORMAT,
+            runs,
+            errors,
+            summary,
+        }
+    }
+
+    pub fn to_json(&self) -> String {
+        // Serialising plain structs of numbers and strings cannot fail;
+        // non-finite floats become null.
+        serde_json::to_string_pretty(self).unwrap_or_else(|e| format!("{{\"error\":\"{e}\"}}"))
+    }
+}
+
+/// Significant-digit formatting for people (α to 4 digits, not 17).
+pub fn sig(value: f64, digits: usize) -> String {
+    if !value.is_finite() {
+        return format!("{value}");
+    }
+    if value == 0.0 {
+        return "0".to_string();
+    }
+    let magnitude = value.abs().log10().floor() as i32;
+    if !(-4..6).contains(&magnitude) {
+        return format!("{:.*e}", digits.saturating_sub(1), value);
+    }
+    let decimals = (digits as i32 - 1 - magnitude).max(0) as usize;
+    format!("{value:.decimals$}")
+}
+
+/// Rows of the per-run table: (quantity, value, unit).
+pub fn table_rows(r: &RunReport) -> Vec<(&'static str, String, &'static str)> {
+    let mut rows = vec![
+        ("revolutions", r.revolutions.to_string(), ""),
+        ("duration", sig(r.duration_s, 6), "s"),
+        ("rotation rate Ω_r", sig(r.rotation_rate_deg_s, 6), "deg/s"),
+        ("mean output Ω_m", sig(r.mean_rate_deg_h, 5), "deg/h"),
+        ("output noise (1σ per revolution)", sig(r.rate_noise_deg_h, 3), "deg/h"),
+        ("corrected noise (1σ)", sig(r.corrected_noise_deg_h, 3), "deg/h"),
+    ];
+    if let Some(kn) = r.kn_pulse_per_arcsec {
+        rows.push(("K_n", format!("{kn}"), "pulse/arcsec"));
+    }
+    let fits: [(&FitReport, [&'static str; 6]); 2] = [
+        (&r.fit4, ["4-term b0", "4-term b1", "4-term b2", "4-term b3", "4-term α", "4-term fit RMS"]),
+        (&r.fit3, ["3-term b0", "3-term b1", "3-term b2", "3-term b3", "3-term α", "3-term fit RMS"]),
+    ];
+    for (f, label) in fits {
+        rows.push((label[0], sig(f.b0_arcsec, 6), "arcsec"));
+        rows.push((label[1], sig(f.b1_arcsec_per_s, 5), "arcsec/s"));
+        if f.terms == Terms::Four {
+            rows.push((label[2], sig(f.b2_arcsec_per_s2, 4), "arcsec/s²"));
+        }
+        rows.push((label[3], sig(f.b3_arcsec, 6), "arcsec"));
+        rows.push((label[4], sig(f.alpha_per_s, 4), "1/s"));
+        rows.push((label[5], sig(f.rms_arcsec, 3), "arcsec"));
+    }
+    rows.extend([
+        ("ΔSFC0 (relative to the run mean)", sig(r.dsfc0_ppm, 4), "ppm"),
+        ("ΔSFC1", sig(r.dsfc1_ppm_per_h, 4), "ppm/h"),
+        ("ΔSFC2", sig(r.dsfc2_ppm, 4), "ppm"),
+        ("α", sig(r.alpha_per_s, 4), "1/s"),
+        ("thermal delay time 1/α", sig(r.thermal_delay_s, 4), "s"),
+        ("thermal delay time 1/α", sig(r.thermal_delay_min, 4), "min"),
+        ("installation angle θ", sig(r.theta_deg, 4), "deg"),
+        ("installation-angle drift dθ", sig(r.dtheta_arcsec_per_h, 3), "arcsec/h"),
+    ]);
+    rows
+}
+
+/// The readable text report.
+pub fn text_report(report: &Report) -> String {
+    let mut out = String::new();
+    for r in &report.runs {
+        let _ = writeln!(out, "{}", r.name);
+        for (q, v, u) in table_rows(r) {
+            let _ = writeln!(out, "  {q:<36} {v:>16} {u}");
+        }
+        if r.fit4.status != FitStatus::Converged {
+            let _ = writeln!(out, "  warning: 4-term fit {:?}", r.fit4.status);
+        }
+        for note in &r.notes {
+            let _ = writeln!(out, "  note: {note}");
+        }
+        out.push('\n');
+    }
+    if report.runs.len() > 1 {
+        let s = &report.summary;
+        let _ = writeln!(out, "summary of {} runs (mean ± std, min … max)", s.runs_analysed);
+        for (label, unit, spread) in [
+            ("α", "1/s", &s.alpha_per_s),
+            ("1/α", "s", &s.thermal_delay_s),
+            ("ΔSFC0", "ppm", &s.dsfc0_ppm),
+            ("ΔSFC1", "ppm/h", &s.dsfc1_ppm_per_h),
+            ("ΔSFC2", "ppm", &s.dsfc2_ppm),
+            ("dθ", "arcsec/h", &s.dtheta_arcsec_per_h),
+        ] {
+            if let Some(sp) = spread {
+                let _ = writeln!(
+                    out,
+                    "  {label:<8} {} ± {} {unit}   ({} … {})",
+                    sig(sp.mean, 4),
+                    sp.std.map(|v| sig(v, 2)).unwrap_or_else(|| "–".into()),
+                    sig(sp.min, 4),
+                    sig(sp.max, 4)
+                );
+            }
+        }
+    }
+    out
+}
+
+/// The per-revolution series as CSV: t, file time, rate, Θ, both fits, the
+/// scale-factor change and the corrected rate.
+pub fn series_csv(a: &RunAnalysis) -> String {
+    let mut out = String::with_capacity(a.revolutions() * 120);
+    out.push_str("revolution,t_s,period_s,rate_deg_h,theta_arcsec,fit4_arcsec,fit3_arcsec,residual4_arcsec,residual3_arcsec,sfc_change_deg_h,corrected_rate_deg_h\n");
+    for i in 0..a.revolutions() {
+        let t = a.time_s[i];
+        let f4 = a.fit4.model.value_arcsec(t);
+        let f3 = a.fit3.model.value_arcsec(t);
+        let _ = writeln!(
+            out,
+            "{},{},{},{},{},{},{},{},{},{},{}",
+            i + 1,
+            t,
+            a.period_s[i],
+            a.rate_deg_h[i],
+            a.theta_arcsec[i],
+            f4,
+            f3,
+            a.theta_arcsec[i] - f4,
+            a.theta_arcsec[i] - f3,
+            a.fit4.model.slope_arcsec_per_s(t),
+            a.corrected_rate_deg_h[i]
+        );
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn significant_digits() {
+        assert_eq!(sig(4.8123e-4, 4), "0.0004812");
+        assert_eq!(sig(4.8123e-5, 4), "4.812e-5");
+        assert_eq!(sig(2083.33, 4), "2083");
+        assert_eq!(sig(-0.014612, 3), "-0.0146");
+        assert_eq!(sig(0.0, 3), "0");
+    }
+
+    #[test]
+    fn spread_uses_n_minus_one() {
+        let s = Spread::of(&[1.0, 2.0, 3.0]).unwrap();
+        assert_eq!(s.mean, 2.0);
+        assert_eq!(s.std, Some(1.0));
+        assert_eq!((s.min, s.max), (1.0, 3.0));
+    }
+}

@@ -1,0 +1,252 @@
+//! A simulator of constant-rate-biased RLG runs, realistic enough to test
+//! the analysis on (design notes §2):
+//!
+//! - the pulse counter is cumulative and sampled at each 360° trigger, so the
+//!   counts N_i are integers whose quantization does not accumulate in Θ;
+//! - most noise is *white angle noise* (trigger/readout jitter) that does not
+//!   accumulate; a smaller *angle random walk* does;
+//! - periods come from a free-running timer (e.g. 10 MHz) with a slightly
+//!   jittery turntable;
+//! - optional defects: missed triggers (two revolutions in one row) and
+//!   spikes.
+//!
+//! The scale factor is `K = K_n (1 + ΔSFC(t))` with Eq. (10):
+//! `ΔSFC(t) = ΔSFC0 + ΔSFC1·t + ΔSFC2·e^(−αt)`.
+
+use crate::analysis::ARCSEC_PER_REV;
+use crate::ingest::{Run, RunForm};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal, Uniform};
+use serde::{Deserialize, Serialize};
+
+/// Everything that defines a simulated run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimulationSpec {
+    pub revolutions: usize,
+    /// Nominal revolution period (s).
+    pub period_s: f64,
+    /// Nominal scale factor K_n (pulse/arcsec).
+    pub kn_pulse_per_arcsec: f64,
+    /// Input rate seen by the gyro besides the turntable: earth rate
+    /// component plus drift (deg/h).
+    pub input_rate_deg_h: f64,
+    /// Constant term ΔSFC0 (ppm).
+    pub dsfc0_ppm: f64,
+    /// Linear term ΔSFC1 (ppm/h).
+    pub dsfc1_ppm_per_h: f64,
+    /// Exponential amplitude ΔSFC2 (ppm).
+    pub dsfc2_ppm: f64,
+    /// Exponential rate α (1/s).
+    pub alpha_per_s: f64,
+    /// White angle noise at each trigger, RMS (arcsec).
+    pub white_angle_noise_arcsec: f64,
+    /// Angle random walk (deg/√h).
+    pub arw_deg_per_sqrt_h: f64,
+    /// Timer frequency of the period measurement (Hz); 0 for exact periods.
+    pub timer_hz: f64,
+    /// Relative RMS jitter of the turntable period.
+    pub period_jitter_relative: f64,
+    /// Rows (0-based revolution index) whose trigger is missed: the row holds
+    /// this revolution and the next.
+    pub missed_triggers: Vec<usize>,
+    /// Spikes: (0-based revolution index, size in deg/h).
+    pub spikes: Vec<(usize, f64)>,
+    pub seed: u64,
+}
+
+impl SimulationSpec {
+    /// A run like the paper's (Qin et al. 2007, Fig. 2 and Eq. 8): 19615
+    /// revolutions in 29018 s, K_n = 2.1442501069, Ω_m ≈ 7.365 deg/h, noise
+    /// ≈ 0.4 deg/h per revolution, and the scale-factor terms that Eq. (8)
+    /// implies through Eq. (10) with Ω_r = 876 060 arcsec/s.
+    pub fn paper_like(seed: u64) -> Self {
+        let omega_r = ARCSEC_PER_REV * 19615.0 / 29018.0;
+        SimulationSpec {
+            revolutions: 19615,
+            period_s: 29018.0 / 19615.0,
+            kn_pulse_per_arcsec: 2.1442501069,
+            input_rate_deg_h: 7.365,
+            dsfc0_ppm: -0.0146,
+            dsfc1_ppm_per_h: 2.0 * 6.3e-7 / omega_r * 3600.0 * 1e6,
+            dsfc2_ppm: -4.8e-4 * 152.324 / omega_r * 1e6,
+            alpha_per_s: 4.8e-4,
+            white_angle_noise_arcsec: 0.4,
+            arw_deg_per_sqrt_h: 0.002,
+            timer_hz: 10e6,
+            period_jitter_relative: 1e-5,
+            missed_triggers: Vec::new(),
+            spikes: Vec::new(),
+            seed,
+        }
+    }
+
+    /// ΔSFC(t) as a fraction (not ppm).
+    fn sfc_integral(&self, t_s: f64) -> f64 {
+        // ∫₀ᵗ ΔSFC(s) ds
+        let c0 = self.dsfc0_ppm * 1e-6;
+        let c1 = self.dsfc1_ppm_per_h * 1e-6 / 3600.0;
+        let c2 = self.dsfc2_ppm * 1e-6;
+        let exp_part = if self.alpha_per_s > 0.0 {
+            c2 * (-(-self.alpha_per_s * t_s).exp_m1()) / self.alpha_per_s
+        } else {
+            c2 * t_s
+        };
+        c0 * t_s + 0.5 * c1 * t_s * t_s + exp_part
+    }
+}
+
+/// A simulated run as the acquisition would write it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimulatedRun {
+    /// Measured end-of-revolution time stamps (s).
+    pub time_s: Vec<f64>,
+    /// Measured periods (s).
+    pub period_s: Vec<f64>,
+    /// Pulse counts (pulses).
+    pub count: Vec<u64>,
+    pub spec: SimulationSpec,
+}
+
+/// Simulates a run.
+pub fn simulate(spec: &SimulationSpec) -> SimulatedRun {
+    let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
+    let normal = StandardNormal;
+    let kn = spec.kn_pulse_per_arcsec;
+    let n = spec.revolutions;
+    let arw_arcsec_per_sqrt_s = spec.arw_deg_per_sqrt_h * 60.0;
+    let initial_phase_pulses: f64 = Uniform::new(0.0, 1.0).sample(&mut rng);
+
+    let mut true_t = 0.0f64;
+    let mut walk_arcsec = 0.0f64;
+    let mut sfc_angle_arcsec = 0.0f64; // ∫ ΔSFC dΦ_turntable
+    let mut previous_integral = 0.0f64;
+    let jitter0: f64 = normal.sample(&mut rng);
+    let phase0 = initial_phase_pulses + kn * spec.white_angle_noise_arcsec * jitter0;
+    let mut previous_counter = phase0.floor();
+    let mut previous_stamp = 0.0f64;
+    let quantize = |t: f64| {
+        if spec.timer_hz > 0.0 {
+            (t * spec.timer_hz).floor() / spec.timer_hz
+        } else {
+            t
+        }
+    };
+
+    let mut time_s = Vec::with_capacity(n);
+    let mut period_s = Vec::with_capacity(n);
+    let mut count = Vec::with_capacity(n);
+    for k in 1..=n {
+        let z: f64 = normal.sample(&mut rng);
+        let true_period = spec.period_s * (1.0 + spec.period_jitter_relative * z);
+        true_t += true_period;
+        // The turntable turns 360° in this revolution: the scale-factor change
+        // acts on the turntable angle, averaged over the revolution.
+        let integral = spec.sfc_integral(true_t);
+        sfc_angle_arcsec += ARCSEC_PER_REV * (integral - previous_integral) / true_period;
+        previous_integral = integral;
+        let w: f64 = normal.sample(&mut rng);
+        walk_arcsec += arw_arcsec_per_sqrt_s * true_period.sqrt() * w;
+        let white: f64 = normal.sample(&mut rng);
+        let angle_arcsec = ARCSEC_PER_REV * k as f64
+            + spec.input_rate_deg_h * true_t
+            + sfc_angle_arcsec
+            + walk_arcsec;
+        let phase = initial_phase_pulses
+            + kn * angle_arcsec
+            + kn * spec.white_angle_noise_arcsec * white;
+        let counter = phase.floor();
+        let stamp = quantize(true_t);
+        count.push((counter - previous_counter) as u64);
+        period_s.push(stamp - previous_stamp);
+        time_s.push(stamp);
+        previous_counter = counter;
+        previous_stamp = stamp;
+    }
+    for &(k, size_deg_h) in &spec.spikes {
+        if k < n {
+            let extra = (size_deg_h * kn * period_s[k]).round();
+            count[k] = (count[k] as f64 + extra).max(0.0) as u64;
+        }
+    }
+    let mut missed: Vec<usize> = spec.missed_triggers.iter().copied().filter(|&k| k + 1 < n).collect();
+    missed.sort_unstable();
+    missed.dedup();
+    for &k in missed.iter().rev() {
+        count[k] += count[k + 1];
+        period_s[k] += period_s[k + 1];
+        time_s[k] = time_s[k + 1];
+        count.remove(k + 1);
+        period_s.remove(k + 1);
+        time_s.remove(k + 1);
+    }
+    SimulatedRun {
+        time_s,
+        period_s,
+        count,
+        spec: spec.clone(),
+    }
+}
+
+impl SimulatedRun {
+    /// The run as the analysis reads it (count + period form).
+    pub fn to_run(&self, name: &str) -> Run {
+        Run {
+            name: name.to_string(),
+            form: RunForm::CountPeriod,
+            period_s: self.period_s.clone(),
+            count: Some(self.count.iter().map(|&c| c as f64).collect()),
+            rate_deg_h: None,
+            file_time_s: Some(self.time_s.clone()),
+            line: (0..self.count.len() as u64).map(|k| k + 3).collect(),
+            kn_from_file: Some(self.spec.kn_pulse_per_arcsec),
+            notes: Vec::new(),
+        }
+    }
+
+    /// The run as a CSV file: a `# kn = …` comment, a header and one row per
+    /// revolution (`time_s,period_s,count`).
+    pub fn to_csv(&self) -> String {
+        let mut out = String::with_capacity(self.count.len() * 32 + 256);
+        out.push_str(&format!(
+            "# rlg-sfc simulated run: {} revolutions, seed {}\n# kn = {}\ntime_s,period_s,count\n",
+            self.count.len(),
+            self.spec.seed,
+            self.spec.kn_pulse_per_arcsec
+        ));
+        for ((t, p), c) in self.time_s.iter().zip(&self.period_s).zip(&self.count) {
+            out.push_str(&format!("{t:.7},{p:.7},{c}\n"));
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn counts_are_near_nominal_and_reproducible() {
+        let mut spec = SimulationSpec::paper_like(7);
+        spec.revolutions = 500;
+        let a = simulate(&spec);
+        let b = simulate(&spec);
+        assert_eq!(a, b);
+        let nominal = spec.kn_pulse_per_arcsec * ARCSEC_PER_REV;
+        for &c in &a.count {
+            // 7.4 deg/h × 1.48 s ≈ 11″ ≈ 23 pulses above nominal, a few pulses of noise.
+            assert!((c as f64 - nominal - 23.4).abs() < 10.0, "{c}");
+        }
+    }
+
+    #[test]
+    fn missed_trigger_merges_two_rows() {
+        let mut spec = SimulationSpec::paper_like(3);
+        spec.revolutions = 100;
+        let clean = simulate(&spec);
+        spec.missed_triggers = vec![40];
+        let missed = simulate(&spec);
+        assert_eq!(missed.count.len(), 99);
+        assert_eq!(missed.count[40], clean.count[40] + clean.count[41]);
+    }
+}
