@@ -167,7 +167,11 @@ pub fn mean_rate_deg_h(rate_deg_h: &[f64], period_s: &[f64]) -> f64 {
 }
 
 /// Θ_i = Σ_{j≤i} (ω_j − Ω_m)·T_j (arcsec), Eq. (6).
-pub fn angle_time_curve_arcsec(rate_deg_h: &[f64], period_s: &[f64], mean_rate_deg_h: f64) -> Vec<f64> {
+pub fn angle_time_curve_arcsec(
+    rate_deg_h: &[f64],
+    period_s: &[f64],
+    mean_rate_deg_h: f64,
+) -> Vec<f64> {
     let mut theta = 0.0;
     rate_deg_h
         .iter()
@@ -194,7 +198,10 @@ pub fn cumulative_time_s(period_s: &[f64]) -> Vec<f64> {
 /// Runs the whole pipeline on one run.
 pub fn analyze(run: &Run, settings: &Settings) -> Result<RunAnalysis> {
     let name = run.name.as_str();
-    if !(settings.theta_deg.is_finite() && settings.theta_deg != 0.0 && settings.theta_deg.abs() < 90.0) {
+    if !(settings.theta_deg.is_finite()
+        && settings.theta_deg != 0.0
+        && settings.theta_deg.abs() < 90.0)
+    {
         return Err(Error::file(
             name,
             format!(
@@ -219,7 +226,11 @@ pub fn analyze(run: &Run, settings: &Settings) -> Result<RunAnalysis> {
             if !(kn.is_finite() && kn > 0.0) {
                 return Err(Error::file(name, format!("K_n = {kn} cannot be used; expected a positive scale factor in pulse/arcsec")));
             }
-            (output_rate_deg_h(count, &run.period_s, kn), Some(kn), source)
+            (
+                output_rate_deg_h(count, &run.period_s, kn),
+                Some(kn),
+                source,
+            )
         }
         _ => return Err(Error::file(name, "the run has neither counts nor rates")),
     };
@@ -267,7 +278,10 @@ pub fn analyze(run: &Run, settings: &Settings) -> Result<RunAnalysis> {
         .collect();
     let mut notes = run.notes.clone();
     if kn_source == KnSource::File {
-        notes.push(format!("K_n = {} pulse/arcsec from the file's comment line", kn.unwrap_or(0.0)));
+        notes.push(format!(
+            "K_n = {} pulse/arcsec from the file's comment line",
+            kn.unwrap_or(0.0)
+        ));
     }
     Ok(RunAnalysis {
         name: run.name.clone(),

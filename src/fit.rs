@@ -274,7 +274,10 @@ fn solve_linear(terms: Terms, data: &Scaled, a: f64, stride: usize) -> (Vec<f64>
     }
     let r = qr.finish();
     let rss = r[(p, p)] * r[(p, p)];
-    let c = solve_upper(&r.view((0, 0), (p, p)).into_owned(), &r.view((0, p), (p, 1)).column(0).into_owned());
+    let c = solve_upper(
+        &r.view((0, 0), (p, p)).into_owned(),
+        &r.view((0, p), (p, 1)).column(0).into_owned(),
+    );
     (c, rss)
 }
 
@@ -316,7 +319,10 @@ pub fn fit_exp_poly(
         return Err(FitError::NoVariation);
     }
     let data = Scaled {
-        u: t_s.iter().map(|t| (t - t_origin_s) / half_span_s - 1.0).collect(),
+        u: t_s
+            .iter()
+            .map(|t| (t - t_origin_s) / half_span_s - 1.0)
+            .collect(),
         y: theta_arcsec.iter().map(|y| y / y_scale_arcsec).collect(),
     };
     let stride = n.div_ceil(SEARCH_POINTS).max(1);
@@ -324,7 +330,8 @@ pub fn fit_exp_poly(
     // 2. Grid over ln a, a = h/τ.
     let ln_a_max = (half_span_s / range.shortest_s).ln();
     let ln_a_min = (half_span_s / range.longest_s).ln();
-    let steps = (((ln_a_max - ln_a_min) / std::f64::consts::LN_10) * GRID_PER_DECADE).ceil() as usize;
+    let steps =
+        (((ln_a_max - ln_a_min) / std::f64::consts::LN_10) * GRID_PER_DECADE).ceil() as usize;
     let steps = steps.max(2);
     let grid: Vec<f64> = (0..=steps)
         .map(|k| ln_a_min + (ln_a_max - ln_a_min) * k as f64 / steps as f64)
@@ -348,7 +355,14 @@ pub fn fit_exp_poly(
     };
     let ln_a_start = match status_edge {
         Some(_) => grid[best],
-        None => brent_minimize(&rss_at, grid[best - 1], grid[best], grid[best + 1], 1e-10, 200),
+        None => brent_minimize(
+            &rss_at,
+            grid[best - 1],
+            grid[best],
+            grid[best + 1],
+            1e-10,
+            200,
+        ),
     };
 
     // 4. Joint Levenberg–Marquardt on all points.
@@ -435,14 +449,22 @@ fn levenberg_marquardt(
     for iteration in 1..=MAX_ITERATIONS {
         // Column scaling D = diag of the column norms of J (= of R).
         let d: Vec<f64> = (0..k)
-            .map(|j| (0..=j).map(|i| r[(i, j)].powi(2)).sum::<f64>().sqrt().max(1e-300))
+            .map(|j| {
+                (0..=j)
+                    .map(|i| r[(i, j)].powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+                    .max(1e-300)
+            })
             .collect();
         let mut improved = false;
         for _ in 0..30 {
             // min ‖R δ − z‖² + λ ‖D δ‖², as one small QR.
             let mut m = DMatrix::zeros(2 * k, k + 1);
-            m.view_mut((0, 0), (k, k)).copy_from(&r.view((0, 0), (k, k)));
-            m.view_mut((0, k), (k, 1)).copy_from(&r.view((0, k), (k, 1)));
+            m.view_mut((0, 0), (k, k))
+                .copy_from(&r.view((0, 0), (k, k)));
+            m.view_mut((0, k), (k, 1))
+                .copy_from(&r.view((0, k), (k, 1)));
             for j in 0..k {
                 m[(k + j, j)] = lambda.sqrt() * d[j];
             }
@@ -457,8 +479,18 @@ fn levenberg_marquardt(
             let r_trial = jacobian_qr(terms, data, &trial);
             let rss_trial = r_trial[(k, k)].powi(2);
             if rss_trial <= rss {
-                let step: f64 = delta.iter().zip(&d).map(|(x, s)| (x * s).powi(2)).sum::<f64>().sqrt();
-                let size: f64 = params.iter().zip(&d).map(|(x, s)| (x * s).powi(2)).sum::<f64>().sqrt();
+                let step: f64 = delta
+                    .iter()
+                    .zip(&d)
+                    .map(|(x, s)| (x * s).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                let size: f64 = params
+                    .iter()
+                    .zip(&d)
+                    .map(|(x, s)| (x * s).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
                 let reduction = (rss - rss_trial) / rss.max(1e-300);
                 params = trial;
                 r = r_trial;
@@ -467,10 +499,20 @@ fn levenberg_marquardt(
                 improved = true;
                 let ln_a = params[k - 1];
                 if ln_a <= ln_a_bounds.0 {
-                    return (params, iteration, false, Some(FitStatus::AlphaAtLongestTimeConstant));
+                    return (
+                        params,
+                        iteration,
+                        false,
+                        Some(FitStatus::AlphaAtLongestTimeConstant),
+                    );
                 }
                 if ln_a >= ln_a_bounds.1 {
-                    return (params, iteration, false, Some(FitStatus::AlphaAtShortestTimeConstant));
+                    return (
+                        params,
+                        iteration,
+                        false,
+                        Some(FitStatus::AlphaAtShortestTimeConstant),
+                    );
                 }
                 if step <= 1e-13 * (size + 1e-13) || reduction <= 1e-16 {
                     return (params, iteration, false, None);
@@ -491,7 +533,14 @@ fn levenberg_marquardt(
 }
 
 /// Brent's minimisation of `f` on [lo, hi] starting from `mid`.
-fn brent_minimize(f: &dyn Fn(f64) -> f64, lo: f64, mid: f64, hi: f64, tol: f64, max_iter: usize) -> f64 {
+fn brent_minimize(
+    f: &dyn Fn(f64) -> f64,
+    lo: f64,
+    mid: f64,
+    hi: f64,
+    tol: f64,
+    max_iter: usize,
+) -> f64 {
     const GOLD: f64 = 0.381_966_011_250_105_1;
     let (mut a, mut b) = (lo, hi);
     let (mut x, mut w, mut v) = (mid, mid, mid);
@@ -529,10 +578,18 @@ fn brent_minimize(f: &dyn Fn(f64) -> f64, lo: f64, mid: f64, hi: f64, tol: f64, 
             e = if x < m { b - x } else { a - x };
             d = GOLD * e;
         }
-        let u = if d.abs() >= tol1 { x + d } else { x + tol1.copysign(d) };
+        let u = if d.abs() >= tol1 {
+            x + d
+        } else {
+            x + tol1.copysign(d)
+        };
         let fu = f(u);
         if fu <= fx {
-            if u < x { b = x } else { a = x }
+            if u < x {
+                b = x
+            } else {
+                a = x
+            }
             v = w;
             fv = fw;
             w = x;
@@ -540,7 +597,11 @@ fn brent_minimize(f: &dyn Fn(f64) -> f64, lo: f64, mid: f64, hi: f64, tol: f64, 
             x = u;
             fx = fu;
         } else {
-            if u < x { a = u } else { b = u }
+            if u < x {
+                a = u
+            } else {
+                b = u
+            }
             if fu <= fw || w == x {
                 v = w;
                 fv = fw;
@@ -581,7 +642,11 @@ mod tests {
                     let fp = jacobian_row(terms, u, &plus[..=p], plus[p + 1], &mut scratch);
                     let fm = jacobian_row(terms, u, &minus[..=p], minus[p + 1], &mut scratch);
                     let fd = (fp - fm) / (2.0 * h);
-                    assert!((fd - row[j]).abs() < 1e-8, "{terms:?} u={u} j={j}: {fd} vs {}", row[j]);
+                    assert!(
+                        (fd - row[j]).abs() < 1e-8,
+                        "{terms:?} u={u} j={j}: {fd} vs {}",
+                        row[j]
+                    );
                 }
             }
         }
@@ -602,7 +667,10 @@ mod tests {
             y[i] = yi;
         }
         let r = qr.finish();
-        let coef = solve_upper(&r.view((0, 0), (2, 2)).into_owned(), &r.view((0, 2), (2, 1)).column(0).into_owned());
+        let coef = solve_upper(
+            &r.view((0, 0), (2, 2)).into_owned(),
+            &r.view((0, 2), (2, 1)).column(0).into_owned(),
+        );
         let svd = a.clone().svd(true, true);
         let direct = svd.solve(&y, 1e-14).unwrap();
         assert!((coef[0] - direct[0]).abs() < 1e-12 && (coef[1] - direct[1]).abs() < 1e-12);
@@ -618,9 +686,21 @@ mod tests {
             .iter()
             .map(|&t| truth[0] + truth[1] * t + truth[2] * t * t + truth[3] * (-truth[4] * t).exp())
             .collect();
-        let fit = fit_exp_poly(&t, &y, Terms::Four, TimeConstantRange::for_run(1.48, 7400.0)).unwrap();
+        let fit = fit_exp_poly(
+            &t,
+            &y,
+            Terms::Four,
+            TimeConstantRange::for_run(1.48, 7400.0),
+        )
+        .unwrap();
         assert_eq!(fit.status, FitStatus::Converged);
-        let got = [fit.b0_arcsec, fit.b1_arcsec_per_s, fit.b2_arcsec_per_s2, fit.b3_arcsec, fit.alpha_per_s];
+        let got = [
+            fit.b0_arcsec,
+            fit.b1_arcsec_per_s,
+            fit.b2_arcsec_per_s2,
+            fit.b3_arcsec,
+            fit.alpha_per_s,
+        ];
         for (g, w) in got.iter().zip(truth) {
             assert!(((g - w) / w).abs() < 1e-7, "{g} vs {w}");
         }

@@ -87,10 +87,7 @@ fn split_unit(header: &str) -> (String, String) {
     for (open, close) in [('(', ')'), ('[', ']'), ('{', '}')] {
         if let (Some(a), Some(b)) = (h.find(open), h.rfind(close)) {
             if a < b {
-                return (
-                    h[..a].trim().to_string(),
-                    h[a + 1..b].trim().to_lowercase(),
-                );
+                return (h[..a].trim().to_string(), h[a + 1..b].trim().to_lowercase());
             }
         }
     }
@@ -377,8 +374,7 @@ fn parse_table(name: &str, bytes: &[u8]) -> Result<Table> {
         if let Some(err) = pending_bad.take() {
             return Err(err);
         }
-        let numbers: Vec<Option<f64>> =
-            fields.iter().map(|f| parse_number(f, delimiter)).collect();
+        let numbers: Vec<Option<f64>> = fields.iter().map(|f| parse_number(f, delimiter)).collect();
         if headers.is_none() && columns.is_empty() {
             if numbers.iter().any(|n| n.is_none()) {
                 headers = Some(fields.clone());
@@ -482,7 +478,10 @@ fn drop_truncated_last_row(columns: &mut [Vec<f64>], lines: &mut Vec<u64>) -> bo
         let largest_other = c[..n - 1].iter().map(|v| v.abs()).fold(0.0, f64::max);
         // Integer-valued columns (counts) lose whole digits.
         let integer = c[..n - 1].iter().all(|v| v.fract() == 0.0);
-        integer && smallest_other > 1000.0 && last * 5.0 < smallest_other && largest_other < smallest_other * 2.0
+        integer
+            && smallest_other > 1000.0
+            && last * 5.0 < smallest_other
+            && largest_other < smallest_other * 2.0
     });
     if truncated {
         for c in columns.iter_mut() {
@@ -556,7 +555,12 @@ fn infer_roles(columns: &[Vec<f64>]) -> Vec<Option<ColumnRole>> {
         if let Some(k) = roles.iter().position(|r| r.is_none()) {
             roles[k] = Some(ColumnRole::Rate);
         } else if let Some(k) = roles.iter().position(|r| *r == Some(ColumnRole::Period)) {
-            if roles.iter().filter(|r| **r == Some(ColumnRole::Period)).count() == 1 {
+            if roles
+                .iter()
+                .filter(|r| **r == Some(ColumnRole::Period))
+                .count()
+                == 1
+            {
                 roles[k] = Some(ColumnRole::Rate);
             }
         }
@@ -579,7 +583,9 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
             roles[k] = ColumnRole::from_header(header);
         }
     }
-    let by_header = roles.iter().any(|r| matches!(r, Some((role, _)) if *role != ColumnRole::Index));
+    let by_header = roles
+        .iter()
+        .any(|r| matches!(r, Some((role, _)) if *role != ColumnRole::Index));
     if !by_header && mapping.is_empty() {
         let inferred = infer_roles(&columns);
         let mut said = Vec::new();
@@ -596,7 +602,11 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
         };
         notes.push(format!(
             "{reason}; inferred from the values: {} (override with the column mapping options)",
-            if said.is_empty() { "nothing".to_string() } else { said.join(", ") }
+            if said.is_empty() {
+                "nothing".to_string()
+            } else {
+                said.join(", ")
+            }
         ));
     }
     for (role, column) in [
@@ -646,9 +656,8 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
     let period = find(ColumnRole::Period)?;
     let rate = find(ColumnRole::Rate)?;
 
-    let scaled = |(k, factor): (usize, f64)| -> Vec<f64> {
-        columns[k].iter().map(|v| v * factor).collect()
-    };
+    let scaled =
+        |(k, factor): (usize, f64)| -> Vec<f64> { columns[k].iter().map(|v| v * factor).collect() };
     let time_s = time.map(scaled);
     let header_line = lines.first().copied().unwrap_or(1).saturating_sub(1).max(1);
     let described = describe_columns(&headers, &roles);
@@ -791,7 +800,10 @@ fn periods_from_time_stamps(
     }
     let mut diffs: Vec<f64> = time_s.windows(2).map(|w| w[1] - w[0]).collect();
     if diffs.is_empty() {
-        return Err(Error::file(name, "one time stamp gives no period; expected one row per revolution"));
+        return Err(Error::file(
+            name,
+            "one time stamp gives no period; expected one row per revolution",
+        ));
     }
     let median = median(&mut diffs.clone());
     if (time_s[0] - median).abs() < 0.5 * median {
@@ -847,7 +859,11 @@ mod tests {
             ("rev", ColumnRole::Index, 1.0),
         ];
         for (header, role, factor) in cases {
-            assert_eq!(ColumnRole::from_header(header), Some((role, factor)), "{header}");
+            assert_eq!(
+                ColumnRole::from_header(header),
+                Some((role, factor)),
+                "{header}"
+            );
         }
         assert_eq!(ColumnRole::from_header("temperature_C"), None);
     }

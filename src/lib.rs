@@ -18,8 +18,7 @@
 //!
 //! ```
 //! use rlg_sfc::{analysis, ingest, simulate};
-//! let mut spec = simulate::SimulationSpec::paper_like(1);
-//! spec.revolutions = 4000;
+//! let spec = simulate::SimulationSpec::paper_like(1); // 19615 revolutions, 8 h
 //! let csv = simulate::simulate(&spec).to_csv();
 //! let run = ingest::read_run("example.csv", csv.as_bytes(), &Default::default()).unwrap();
 //! let result = analysis::analyze(&run, &analysis::Settings::default()).unwrap();

@@ -10,7 +10,12 @@ use crate::report::{Report, RunReport};
 pub type FileOutcome = Result<RunAnalysis, Error>;
 
 /// Reads and analyses one file.
-pub fn analyze_file(name: &str, bytes: &[u8], mapping: &ColumnMapping, settings: &Settings) -> FileOutcome {
+pub fn analyze_file(
+    name: &str,
+    bytes: &[u8],
+    mapping: &ColumnMapping,
+    settings: &Settings,
+) -> FileOutcome {
     let run = read_run(name, bytes, mapping)?;
     analyze(&run, settings)
 }

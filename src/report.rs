@@ -103,7 +103,10 @@ impl From<&RunAnalysis> for RunReport {
             thermal_delay_min: t.thermal_delay_s / 60.0,
             theta_deg: a.theta_deg,
             dtheta_arcsec_per_h: t.dtheta_arcsec_per_h,
-            time_constant_search_s: [a.time_constant_range.shortest_s, a.time_constant_range.longest_s],
+            time_constant_search_s: [
+                a.time_constant_range.shortest_s,
+                a.time_constant_range.longest_s,
+            ],
             notes: a.notes.clone(),
         }
     }
@@ -215,15 +218,43 @@ pub fn table_rows(r: &RunReport) -> Vec<(&'static str, String, &'static str)> {
         ("duration", sig(r.duration_s, 6), "s"),
         ("rotation rate Ω_r", sig(r.rotation_rate_deg_s, 6), "deg/s"),
         ("mean output Ω_m", sig(r.mean_rate_deg_h, 5), "deg/h"),
-        ("output noise (1σ per revolution)", sig(r.rate_noise_deg_h, 3), "deg/h"),
-        ("corrected noise (1σ)", sig(r.corrected_noise_deg_h, 3), "deg/h"),
+        (
+            "output noise (1σ per revolution)",
+            sig(r.rate_noise_deg_h, 3),
+            "deg/h",
+        ),
+        (
+            "corrected noise (1σ)",
+            sig(r.corrected_noise_deg_h, 3),
+            "deg/h",
+        ),
     ];
     if let Some(kn) = r.kn_pulse_per_arcsec {
         rows.push(("K_n", format!("{kn}"), "pulse/arcsec"));
     }
     let fits: [(&FitReport, [&'static str; 6]); 2] = [
-        (&r.fit4, ["4-term b0", "4-term b1", "4-term b2", "4-term b3", "4-term α", "4-term fit RMS"]),
-        (&r.fit3, ["3-term b0", "3-term b1", "3-term b2", "3-term b3", "3-term α", "3-term fit RMS"]),
+        (
+            &r.fit4,
+            [
+                "4-term b0",
+                "4-term b1",
+                "4-term b2",
+                "4-term b3",
+                "4-term α",
+                "4-term fit RMS",
+            ],
+        ),
+        (
+            &r.fit3,
+            [
+                "3-term b0",
+                "3-term b1",
+                "3-term b2",
+                "3-term b3",
+                "3-term α",
+                "3-term fit RMS",
+            ],
+        ),
     ];
     for (f, label) in fits {
         rows.push((label[0], sig(f.b0_arcsec, 6), "arcsec"));
@@ -236,14 +267,22 @@ pub fn table_rows(r: &RunReport) -> Vec<(&'static str, String, &'static str)> {
         rows.push((label[5], sig(f.rms_arcsec, 3), "arcsec"));
     }
     rows.extend([
-        ("ΔSFC0 (relative to the run mean)", sig(r.dsfc0_ppm, 4), "ppm"),
+        (
+            "ΔSFC0 (relative to the run mean)",
+            sig(r.dsfc0_ppm, 4),
+            "ppm",
+        ),
         ("ΔSFC1", sig(r.dsfc1_ppm_per_h, 4), "ppm/h"),
         ("ΔSFC2", sig(r.dsfc2_ppm, 4), "ppm"),
         ("α", sig(r.alpha_per_s, 4), "1/s"),
         ("thermal delay time 1/α", sig(r.thermal_delay_s, 4), "s"),
         ("thermal delay time 1/α", sig(r.thermal_delay_min, 4), "min"),
         ("installation angle θ", sig(r.theta_deg, 4), "deg"),
-        ("installation-angle drift dθ", sig(r.dtheta_arcsec_per_h, 3), "arcsec/h"),
+        (
+            "installation-angle drift dθ",
+            sig(r.dtheta_arcsec_per_h, 3),
+            "arcsec/h",
+        ),
     ]);
     rows
 }
@@ -266,7 +305,11 @@ pub fn text_report(report: &Report) -> String {
     }
     if report.runs.len() > 1 {
         let s = &report.summary;
-        let _ = writeln!(out, "summary of {} runs (mean ± std, min … max)", s.runs_analysed);
+        let _ = writeln!(
+            out,
+            "summary of {} runs (mean ± std, min … max)",
+            s.runs_analysed
+        );
         for (label, unit, spread) in [
             ("α", "1/s", &s.alpha_per_s),
             ("1/α", "s", &s.thermal_delay_s),

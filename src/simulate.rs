@@ -152,9 +152,8 @@ pub fn simulate(spec: &SimulationSpec) -> SimulatedRun {
             + spec.input_rate_deg_h * true_t
             + sfc_angle_arcsec
             + walk_arcsec;
-        let phase = initial_phase_pulses
-            + kn * angle_arcsec
-            + kn * spec.white_angle_noise_arcsec * white;
+        let phase =
+            initial_phase_pulses + kn * angle_arcsec + kn * spec.white_angle_noise_arcsec * white;
         let counter = phase.floor();
         let stamp = quantize(true_t);
         count.push((counter - previous_counter) as u64);
@@ -169,7 +168,12 @@ pub fn simulate(spec: &SimulationSpec) -> SimulatedRun {
             count[k] = (count[k] as f64 + extra).max(0.0) as u64;
         }
     }
-    let mut missed: Vec<usize> = spec.missed_triggers.iter().copied().filter(|&k| k + 1 < n).collect();
+    let mut missed: Vec<usize> = spec
+        .missed_triggers
+        .iter()
+        .copied()
+        .filter(|&k| k + 1 < n)
+        .collect();
     missed.sort_unstable();
     missed.dedup();
     for &k in missed.iter().rev() {
