@@ -28,10 +28,12 @@
 pub mod analysis;
 pub mod error;
 pub mod fit;
+pub mod html;
 pub mod ingest;
 pub mod pipeline;
 pub mod plot;
 pub mod report;
+pub mod session;
 pub mod simulate;
 
 #[cfg(target_arch = "wasm32")]

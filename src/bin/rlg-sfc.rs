@@ -4,6 +4,7 @@ use clap::{Args, Parser, Subcommand};
 use rlg_sfc::analysis::Settings;
 use rlg_sfc::ingest::ColumnMapping;
 use rlg_sfc::pipeline::{analyze_file, report_of, FileOutcome};
+use rlg_sfc::plot::{comparison_svg, figure_svg, Figure, Theme};
 use rlg_sfc::report::{series_csv, text_report};
 use rlg_sfc::simulate::{simulate, SimulationSpec};
 use std::path::PathBuf;
@@ -24,6 +25,8 @@ struct Cli {
 enum Command {
     /// Analyse runs: rate, angle-time curve, 4- and 3-term fits, ΔSFC terms, dθ.
     Analyze(AnalyzeArgs),
+    /// Write the figures of each run (and the comparison of several) as SVG files.
+    Plot(PlotArgs),
     /// Write a simulated run as CSV (for trying the tool and for tests).
     Simulate(SimulateArgs),
 }
@@ -71,6 +74,21 @@ struct AnalyzeArgs {
 }
 
 #[derive(Args)]
+struct PlotArgs {
+    #[command(flatten)]
+    input: InputArgs,
+    /// Directory for the SVG files (created if missing).
+    #[arg(long, value_name = "DIR", default_value = "figures")]
+    out_dir: PathBuf,
+    /// Figure width (px).
+    #[arg(long, default_value_t = 900)]
+    width: u32,
+    /// Figure height (px).
+    #[arg(long, default_value_t = 520)]
+    height: u32,
+}
+
+#[derive(Args)]
 struct SimulateArgs {
     /// Revolutions to simulate.
     #[arg(long, default_value_t = 19615)]
@@ -81,6 +99,12 @@ struct SimulateArgs {
     /// Output file (default: stdout).
     #[arg(long, short)]
     output: Option<PathBuf>,
+}
+
+/// Writes to stdout; a closed pipe (e.g. `| head`) is not an error worth a panic.
+fn emit(text: &str) {
+    use std::io::Write;
+    let _ = std::io::stdout().lock().write_all(text.as_bytes());
 }
 
 fn read_and_analyse(input: &InputArgs) -> Vec<FileOutcome> {
@@ -119,9 +143,9 @@ fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
     }
     let report = report_of(&outcomes);
     if args.json {
-        println!("{}", report.to_json());
+        emit(&format!("{}\n", report.to_json()));
     } else {
-        print!("{}", text_report(&report));
+        emit(&text_report(&report));
     }
     if let Some(path) = &args.series {
         match outcomes.iter().find_map(|o| o.as_ref().ok()) {
@@ -144,6 +168,55 @@ fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
     }
 }
 
+fn plot_command(args: &PlotArgs) -> ExitCode {
+    let outcomes = read_and_analyse(&args.input);
+    let mut failed = false;
+    for e in outcomes.iter().filter_map(|o| o.as_ref().err()) {
+        eprintln!("error: {e}");
+        failed = true;
+    }
+    if let Err(e) = std::fs::create_dir_all(&args.out_dir) {
+        eprintln!("error: cannot create {}: {e}", args.out_dir.display());
+        return ExitCode::FAILURE;
+    }
+    let theme = Theme::light(1.0);
+    let analysed: Vec<&rlg_sfc::analysis::RunAnalysis> =
+        outcomes.iter().filter_map(|o| o.as_ref().ok()).collect();
+    let mut write = |file: String, svg: Result<String, String>| {
+        let path = args.out_dir.join(file);
+        match svg.and_then(|s| std::fs::write(&path, s).map_err(|e| e.to_string())) {
+            Ok(()) => emit(&format!("{}\n", path.display())),
+            Err(e) => {
+                eprintln!("error: {}: {e}", path.display());
+                failed = true;
+            }
+        }
+    };
+    for a in &analysed {
+        let stem = std::path::Path::new(&a.name)
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "run".into());
+        for figure in Figure::ALL {
+            write(
+                format!("{stem}-{}.svg", figure.id()),
+                figure_svg(figure, a, args.width, args.height, &theme),
+            );
+        }
+    }
+    if analysed.len() > 1 {
+        write(
+            "comparison.svg".to_string(),
+            comparison_svg(&analysed, args.width, args.height, &theme),
+        );
+    }
+    if failed {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    }
+}
+
 fn simulate_command(args: &SimulateArgs) -> ExitCode {
     let mut spec = SimulationSpec::paper_like(args.seed);
     spec.revolutions = args.revolutions;
@@ -155,7 +228,7 @@ fn simulate_command(args: &SimulateArgs) -> ExitCode {
                 return ExitCode::FAILURE;
             }
         }
-        None => print!("{csv}"),
+        None => emit(&csv),
     }
     ExitCode::SUCCESS
 }
@@ -164,6 +237,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match &cli.command {
         Command::Analyze(args) => analyze_command(args),
+        Command::Plot(args) => plot_command(args),
         Command::Simulate(args) => simulate_command(args),
     }
 }

@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# Builds the static site into dist/: index.html, www/ (script, styles) and
+# www/pkg/ (the wasm module and its generated bindings).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+scripts/setup.sh build
+
+cargo build --lib --target wasm32-unknown-unknown --profile wasm
+rm -rf www/pkg
+wasm-bindgen --target web --no-typescript --out-dir www/pkg target/wasm32-unknown-unknown/wasm/rlg_sfc.wasm
+if [ -x node_modules/.bin/wasm-opt ]; then
+  node_modules/.bin/wasm-opt -Oz --enable-bulk-memory --enable-nontrapping-float-to-int --enable-sign-ext --enable-mutable-globals --enable-reference-types --enable-multivalue \
+    www/pkg/rlg_sfc_bg.wasm -o www/pkg/rlg_sfc_bg.wasm.opt && mv www/pkg/rlg_sfc_bg.wasm.opt www/pkg/rlg_sfc_bg.wasm
+fi
+
+rm -rf dist
+mkdir -p dist/www/pkg
+cp index.html dist/
+cp www/app.js www/style.css dist/www/
+cp www/pkg/rlg_sfc.js www/pkg/rlg_sfc_bg.wasm dist/www/pkg/
+raw=$(du -cb dist | tail -1 | cut -f1)
+gz=$(find dist -type f -exec gzip -9 -c {} \; | wc -c)
+echo "build: dist/ is $raw bytes ($gz bytes gzipped); wasm $(stat -c %s dist/www/pkg/rlg_sfc_bg.wasm) bytes"

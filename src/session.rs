@@ -1,0 +1,334 @@
+//! The page's state without the page: the runs loaded, the settings, and
+//! every view the page shows, as plain data. The wasm bindings wrap this;
+//! native tests drive it directly.
+
+use crate::analysis::{KnSource, RunAnalysis, Settings};
+use crate::error::Error;
+use crate::fit::FitStatus;
+use crate::html::html_report;
+use crate::ingest::ColumnMapping;
+use crate::pipeline::{analyze_file, report_of, FileOutcome};
+use crate::report::{sig, table_rows, Report, RunReport, Spread};
+use crate::simulate::{simulate, SimulationSpec};
+use serde::Serialize;
+
+/// One loaded file.
+struct Entry {
+    id: u32,
+    name: String,
+    bytes: Vec<u8>,
+    example: bool,
+    outcome: FileOutcome,
+}
+
+/// All runs of a page session.
+pub struct Session {
+    entries: Vec<Entry>,
+    settings: Settings,
+    mapping: ColumnMapping,
+    next_id: u32,
+}
+
+impl Default for Session {
+    fn default() -> Self {
+        Session {
+            entries: Vec::new(),
+            settings: Settings::default(),
+            mapping: ColumnMapping::default(),
+            next_id: 1,
+        }
+    }
+}
+
+/// A line of the run list.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunListItem {
+    pub id: u32,
+    pub name: String,
+    pub example: bool,
+    pub ok: bool,
+    pub revolutions: Option<usize>,
+    pub duration_s: Option<f64>,
+    pub summary: String,
+    pub error: Option<String>,
+    pub warning: Option<String>,
+}
+
+/// A headline number.
+#[derive(Debug, Clone, Serialize)]
+pub struct Card {
+    pub label: String,
+    pub value: String,
+    pub unit: String,
+    pub detail: String,
+}
+
+/// Everything the page shows for one run besides the figures.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunView {
+    pub id: u32,
+    pub name: String,
+    pub example: bool,
+    pub cards: Vec<Card>,
+    pub rows: Vec<(String, String, String)>,
+    pub kn_note: String,
+    pub notes: Vec<String>,
+    pub warnings: Vec<String>,
+}
+
+/// The table across runs.
+#[derive(Debug, Clone, Serialize)]
+pub struct ComparisonView {
+    pub columns: Vec<String>,
+    pub rows: Vec<Vec<String>>,
+    pub footer: Vec<Vec<String>>,
+}
+
+impl Session {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Adds a file and analyses it; returns its id. A file that fails is
+    /// kept with its error; nothing else is touched.
+    pub fn add_file(&mut self, name: &str, bytes: Vec<u8>) -> u32 {
+        self.push(name, bytes, false)
+    }
+
+    /// Adds the embedded example: a simulated paper-like run.
+    pub fn add_example(&mut self) -> u32 {
+        let csv = simulate(&SimulationSpec::paper_like(1)).to_csv();
+        self.push(
+            "example: simulated paper-like run.csv",
+            csv.into_bytes(),
+            true,
+        )
+    }
+
+    fn push(&mut self, name: &str, bytes: Vec<u8>, example: bool) -> u32 {
+        let id = self.next_id;
+        self.next_id += 1;
+        let outcome = analyze_file(name, &bytes, &self.mapping, &self.settings);
+        self.entries.push(Entry {
+            id,
+            name: name.to_string(),
+            bytes,
+            example,
+            outcome,
+        });
+        id
+    }
+
+    pub fn remove(&mut self, id: u32) -> bool {
+        let before = self.entries.len();
+        self.entries.retain(|e| e.id != id);
+        self.entries.len() != before
+    }
+
+    /// Removes the example runs (when the user brings data of their own).
+    pub fn remove_examples(&mut self) {
+        self.entries.retain(|e| !e.example);
+    }
+
+    pub fn settings(&self) -> Settings {
+        self.settings
+    }
+
+    /// New K_n / θ: every run is analysed again.
+    pub fn set_settings(&mut self, settings: Settings) {
+        self.settings = settings;
+        for e in &mut self.entries {
+            e.outcome = analyze_file(&e.name, &e.bytes, &self.mapping, &self.settings);
+        }
+    }
+
+    pub fn analysis(&self, id: u32) -> Option<&RunAnalysis> {
+        self.entries
+            .iter()
+            .find(|e| e.id == id)
+            .and_then(|e| e.outcome.as_ref().ok())
+    }
+
+    /// Analysed runs, in load order.
+    pub fn analysed(&self) -> Vec<&RunAnalysis> {
+        self.entries
+            .iter()
+            .filter_map(|e| e.outcome.as_ref().ok())
+            .collect()
+    }
+
+    pub fn ids(&self) -> Vec<u32> {
+        self.entries.iter().map(|e| e.id).collect()
+    }
+
+    /// Runs as listed on the page.
+    pub fn list(&self) -> Vec<RunListItem> {
+        self.entries
+            .iter()
+            .map(|e| match &e.outcome {
+                Ok(a) => RunListItem {
+                    id: e.id,
+                    name: e.name.clone(),
+                    example: e.example,
+                    ok: true,
+                    revolutions: Some(a.revolutions()),
+                    duration_s: Some(a.duration_s()),
+                    summary: format!("{} rev · {:.2} h", a.revolutions(), a.duration_s() / 3600.0),
+                    error: None,
+                    warning: fit_warning(a),
+                },
+                Err(err) => RunListItem {
+                    id: e.id,
+                    name: e.name.clone(),
+                    example: e.example,
+                    ok: false,
+                    revolutions: None,
+                    duration_s: None,
+                    summary: "not analysed".to_string(),
+                    error: Some(err.to_string()),
+                    warning: None,
+                },
+            })
+            .collect()
+    }
+
+    pub fn run_view(&self, id: u32) -> Option<RunView> {
+        let entry = self.entries.iter().find(|e| e.id == id)?;
+        let a = entry.outcome.as_ref().ok()?;
+        let r = RunReport::from(a);
+        let cards = vec![
+            Card {
+                label: "α".into(),
+                value: sig(r.alpha_per_s, 4),
+                unit: "1/s".into(),
+                detail: "exponential rate (Eq. 7)".into(),
+            },
+            Card {
+                label: "thermal delay 1/α".into(),
+                value: sig(r.thermal_delay_s, 4),
+                unit: "s".into(),
+                detail: format!("{} min", sig(r.thermal_delay_min, 3)),
+            },
+            Card {
+                label: "ΔSFC0".into(),
+                value: sig(r.dsfc0_ppm, 3),
+                unit: "ppm".into(),
+                detail: "relative to the run mean".into(),
+            },
+            Card {
+                label: "ΔSFC1".into(),
+                value: sig(r.dsfc1_ppm_per_h, 3),
+                unit: "ppm/h".into(),
+                detail: "linear term".into(),
+            },
+            Card {
+                label: "ΔSFC2".into(),
+                value: sig(r.dsfc2_ppm, 3),
+                unit: "ppm".into(),
+                detail: "exponential term".into(),
+            },
+            Card {
+                label: "dθ".into(),
+                value: sig(r.dtheta_arcsec_per_h, 3),
+                unit: "″/h".into(),
+                detail: format!("installation angle θ = {}°", sig(r.theta_deg, 3)),
+            },
+        ];
+        let kn_note = match (a.kn_source, a.kn_pulse_per_arcsec) {
+            (KnSource::User, Some(kn)) => format!("K_n = {kn} pulse/arcsec from the K_n field"),
+            (KnSource::File, Some(kn)) => format!(
+                "K_n = {kn} pulse/arcsec from the file's comment line (the K_n field is empty)"
+            ),
+            _ => "rates given in deg/h: K_n not needed".to_string(),
+        };
+        Some(RunView {
+            id,
+            name: entry.name.clone(),
+            example: entry.example,
+            cards,
+            rows: table_rows(&r)
+                .into_iter()
+                .map(|(q, v, u)| (q.to_string(), v, u.to_string()))
+                .collect(),
+            kn_note,
+            notes: a.notes.clone(),
+            warnings: fit_warning(a).into_iter().collect(),
+        })
+    }
+
+    /// The table across analysed runs, with mean and standard deviation.
+    pub fn comparison(&self) -> ComparisonView {
+        let reports: Vec<RunReport> = self.analysed().into_iter().map(RunReport::from).collect();
+        let quantities: [(&str, fn(&RunReport) -> f64, usize); 6] = [
+            ("α (1/s)", |r| r.alpha_per_s, 4),
+            ("1/α (s)", |r| r.thermal_delay_s, 4),
+            ("ΔSFC0 (ppm)", |r| r.dsfc0_ppm, 3),
+            ("ΔSFC1 (ppm/h)", |r| r.dsfc1_ppm_per_h, 3),
+            ("ΔSFC2 (ppm)", |r| r.dsfc2_ppm, 3),
+            ("dθ (″/h)", |r| r.dtheta_arcsec_per_h, 3),
+        ];
+        let mut columns = vec!["run".to_string()];
+        columns.extend(quantities.iter().map(|q| q.0.to_string()));
+        let rows = reports
+            .iter()
+            .map(|r| {
+                let mut row = vec![r.name.clone()];
+                row.extend(quantities.iter().map(|(_, f, d)| sig(f(r), *d)));
+                row
+            })
+            .collect();
+        let spreads: Vec<Option<Spread>> = quantities
+            .iter()
+            .map(|(_, f, _)| Spread::of(&reports.iter().map(f).collect::<Vec<_>>()))
+            .collect();
+        let line = |label: &str, pick: &dyn Fn(&Spread) -> Option<f64>| {
+            let mut row = vec![label.to_string()];
+            row.extend(spreads.iter().zip(&quantities).map(|(s, q)| {
+                s.as_ref()
+                    .and_then(pick)
+                    .map(|v| sig(v, q.2))
+                    .unwrap_or_else(|| "–".into())
+            }));
+            row
+        };
+        let footer = vec![
+            line("mean", &|s| Some(s.mean)),
+            line("standard deviation", &|s| s.std),
+        ];
+        ComparisonView {
+            columns,
+            rows,
+            footer,
+        }
+    }
+
+    /// The JSON report, as `rlg-sfc analyze --json` writes it.
+    pub fn report(&self) -> Report {
+        report_of(self.entries.iter().map(|e| &e.outcome))
+    }
+
+    pub fn errors(&self) -> Vec<&Error> {
+        self.entries
+            .iter()
+            .filter_map(|e| e.outcome.as_ref().err())
+            .collect()
+    }
+
+    /// The self-contained HTML report of every analysed run.
+    pub fn html_report(&self) -> String {
+        html_report(&self.report(), &self.analysed())
+    }
+}
+
+fn fit_warning(a: &RunAnalysis) -> Option<String> {
+    match a.fit4.status {
+        FitStatus::Converged => None,
+        FitStatus::AlphaAtLongestTimeConstant => Some(
+            "α not identifiable: the best time constant is the longest searched (the exponential cannot be told from the polynomial in this run)".into(),
+        ),
+        FitStatus::AlphaAtShortestTimeConstant => Some(
+            "α not identifiable: the best time constant is the shortest searched (a few revolutions)".into(),
+        ),
+        FitStatus::IterationLimit => Some("the fit stopped at its iteration limit; treat the numbers as doubtful".into()),
+    }
+}

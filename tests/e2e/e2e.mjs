@@ -1,0 +1,198 @@
+// End-to-end test of the built page (dist/) in Debian's Chromium, driven
+// like a person: the example is shown, runs are uploaded through the file
+// input, the JSON download is compared with the command-line tool's, a bad
+// file shows its error beside a good one, markup in a file name stays text,
+// no request leaves the origin, the console stays clean. Screenshots
+// (normal and deviceScaleFactor 2) go to tests/e2e/out/.
+//
+// Run: node tests/e2e/e2e.mjs   (after scripts/build.sh and cargo build --release)
+import { chromium } from 'playwright-core';
+import { createServer } from 'node:http';
+import { readFile, mkdir, writeFile, mkdtemp } from 'node:fs/promises';
+import { execFileSync } from 'node:child_process';
+import { tmpdir } from 'node:os';
+import path from 'node:path';
+import assert from 'node:assert/strict';
+
+const root = path.resolve(path.dirname(new URL(import.meta.url).pathname), '../..');
+const dist = path.join(root, 'dist');
+const out = path.join(root, 'tests/e2e/out');
+const cli = path.join(root, 'target/release/rlg-sfc');
+await mkdir(out, { recursive: true });
+
+const types = { '.html': 'text/html', '.js': 'text/javascript', '.css': 'text/css', '.wasm': 'application/wasm', '.json': 'application/json' };
+const server = createServer(async (req, res) => {
+  const url = new URL(req.url, 'http://x');
+  const file = path.join(dist, decodeURIComponent(url.pathname === '/' ? '/index.html' : url.pathname));
+  if (!file.startsWith(dist)) { res.writeHead(403).end(); return; }
+  try {
+    const body = await readFile(file);
+    res.writeHead(200, { 'content-type': types[path.extname(file)] ?? 'application/octet-stream' }).end(body);
+  } catch {
+    res.writeHead(404).end('not found');
+  }
+});
+await new Promise((r) => server.listen(0, '127.0.0.1', r));
+const origin = `http://127.0.0.1:${server.address().port}`;
+
+// Inputs, and the CLI's report on them (run from their folder so names match).
+const work = await mkdtemp(path.join(tmpdir(), 'rlg-sfc-e2e-'));
+execFileSync(cli, ['simulate', '--revolutions', '20000', '--seed', '11', '-o', path.join(work, 'run-20k.csv')]);
+await writeFile(path.join(work, 'bad.csv'), 'period_s,count\n1.48,2779000\n1.48,27x9000\n1.48,2779001\n');
+const cliJson = JSON.parse(execFileSync(cli, ['analyze', '--json', 'run-20k.csv'], { cwd: work }).toString());
+
+const chromeArgs = ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking', '--disable-component-update', '--disable-sync', '--disable-dev-shm-usage'];
+const browser = await chromium.launch({ executablePath: '/usr/bin/chromium', args: chromeArgs });
+
+const failures = [];
+function check(name, fn) {
+  try { fn(); console.log(`ok   ${name}`); } catch (e) { failures.push(name); console.log(`FAIL ${name}\n     ${e.message.split('\n').join('\n     ')}`); }
+}
+
+function closeEnough(a, b, where = '') {
+  if (typeof a === 'number' && typeof b === 'number') {
+    // wasm's exp() and glibc's differ in the last bit; ill-conditioned
+    // coefficients (a 3-term fit with a long time constant) amplify that to
+    // ~1e-7 relative, well inside what the data determine.
+    const tol = 1e-6 * Math.max(1e-300, Math.abs(a), Math.abs(b));
+    assert.ok(Math.abs(a - b) <= tol, `${where}: ${a} vs ${b}`);
+  } else if (Array.isArray(a)) {
+    assert.equal(a.length, b.length, `${where}: length`);
+    a.forEach((v, i) => closeEnough(v, b[i], `${where}[${i}]`));
+  } else if (a && typeof a === 'object') {
+    assert.deepEqual(Object.keys(a).sort(), Object.keys(b).sort(), `${where}: keys`);
+    for (const k of Object.keys(a)) closeEnough(a[k], b[k], `${where}.${k}`);
+  } else {
+    assert.equal(a, b, where);
+  }
+}
+
+async function session(deviceScaleFactor) {
+  const context = await browser.newContext({ viewport: { width: 1400, height: 1000 }, deviceScaleFactor, acceptDownloads: true });
+  const page = await context.newPage();
+  const requests = [];
+  const consoleErrors = [];
+  const dialogs = [];
+  page.on('request', (r) => requests.push(r.url()));
+  page.on('console', (m) => { if (m.type() === 'error' || m.type() === 'warning') consoleErrors.push(m.text() + ' @' + JSON.stringify(m.location())); });
+  page.on('pageerror', (e) => consoleErrors.push(String(e)));
+  page.on('dialog', (d) => { dialogs.push(d.message()); d.dismiss(); });
+  await page.goto(origin + '/');
+  await page.waitForSelector('body[data-state="ready"]', { timeout: 30_000 });
+  return { context, page, requests, consoleErrors, dialogs };
+}
+
+try {
+  // ---- HiDPI look -----------------------------------------------------------
+  {
+    const { context, page } = await session(2);
+    await page.screenshot({ path: path.join(out, 'page-hidpi.png'), fullPage: true, caret: 'initial' });
+    const backing = await page.$eval('#fig-theta4', (c) => [c.width, c.clientWidth]);
+    check('HiDPI: canvas backing store is 2× its CSS width', () => assert.ok(Math.abs(backing[0] - 2 * backing[1]) <= 2, String(backing)));
+    await context.close();
+  }
+
+  const { context, page, requests, consoleErrors, dialogs } = await session(1);
+
+  // ---- the example ----------------------------------------------------------
+  const exampleName = await page.textContent('#run-name');
+  const badgeVisible = await page.isVisible('#example-badge');
+  const cards = await page.$$eval('#cards .card', (cs) => cs.map((c) => c.textContent));
+  check('opens with the example analysed and labelled', () => {
+    assert.match(exampleName, /example/);
+    assert.ok(badgeVisible);
+    assert.equal(cards.length, 6);
+    assert.ok(cards.some((c) => /thermal delay/.test(c)));
+  });
+  await page.screenshot({ path: path.join(out, 'page.png'), fullPage: true, caret: 'initial' });
+
+  // ---- upload a good and a bad file -----------------------------------------
+  const started = Date.now();
+  await page.setInputFiles('#file-input', [path.join(work, 'run-20k.csv'), path.join(work, 'bad.csv')]);
+  await page.waitForFunction(() => document.body.dataset.state === 'ready' && document.querySelectorAll('#run-list li').length === 2, null, { timeout: 60_000 });
+  const wallMs = Date.now() - started;
+  const pageMs = Number(await page.getAttribute('body', 'data-last-ms'));
+  console.log(`info 20 000-revolution run + bad file: ${pageMs} ms in the page (${wallMs} ms wall, drop to all figures drawn)`);
+  const items = await page.$$eval('#run-list li', (lis) => lis.map((li) => ({ ok: li.dataset.ok, text: li.textContent })));
+  check('bad file shows its error (file, line, expected) beside the good run', () => {
+    const bad = items.find((i) => i.ok === 'false');
+    const good = items.find((i) => i.ok === 'true');
+    assert.ok(good && /run-20k\.csv/.test(good.text), JSON.stringify(items));
+    assert.ok(bad, JSON.stringify(items));
+    assert.match(bad.text, /bad\.csv, line 3, column "count": found "27x9000"; expected a finite number/);
+  });
+  const selectedName = await page.textContent('#run-name');
+  check('the uploaded run is selected and the example is gone', () => {
+    assert.match(selectedName, /run-20k\.csv/);
+    assert.ok(!items.some((i) => /example/.test(i.text)), JSON.stringify(items));
+  });
+
+  // ---- download-json equals the CLI's JSON ------------------------------------
+  const [download] = await Promise.all([page.waitForEvent('download'), page.click('#download-json')]);
+  const pageJson = JSON.parse(await readFile(await download.path(), 'utf8'));
+  check('download-json gives the CLI\'s JSON for the uploaded run', () => {
+    assert.equal(pageJson.runs.length, 1);
+    // `iterations` is a diagnostic: wasm's and glibc's exp() differ in the last
+    // bit, which can change the count by one without moving the result.
+    const strip = (r) => ({ ...r, fit4: { ...r.fit4, iterations: 0 }, fit3: { ...r.fit3, iterations: 0 } });
+    closeEnough(strip(pageJson.runs[0]), strip(cliJson.runs[0]), 'runs[0]');
+    closeEnough(pageJson.summary.alpha_per_s, cliJson.summary.alpha_per_s, 'summary.alpha_per_s');
+    assert.equal(pageJson.errors.length, 1);
+    assert.equal(pageJson.errors[0].file, 'bad.csv');
+    assert.equal(pageJson.errors[0].line, 3);
+  });
+  const shown = await page.$$eval('#numbers tbody tr', (rows) => Object.fromEntries(rows.map((r) => [r.cells[0].textContent + ' ' + r.cells[2].textContent, r.cells[1].textContent])));
+  check('the page table shows the CLI numbers', () => {
+    const alpha = Number(shown['α 1/s']);
+    assert.ok(Math.abs(alpha / cliJson.runs[0].alpha_per_s - 1) < 1e-3, `${alpha} vs ${cliJson.runs[0].alpha_per_s}`);
+    assert.equal(shown['revolutions '], String(cliJson.runs[0].revolutions));
+  });
+
+  // ---- K_n and θ re-analyse ---------------------------------------------------
+  await page.fill('#theta-deg', '2');
+  await page.waitForFunction(() => /θ = 2°/.test(document.getElementById('status').textContent), null, { timeout: 20_000 });
+  const dtheta2 = await page.$eval('#numbers tbody', (b) => [...b.rows].find((r) => /installation-angle drift/.test(r.cells[0].textContent)).cells[1].textContent);
+  check('changing θ re-analyses: dθ halves for θ = 2°', () => {
+    const ratio = Number(dtheta2) / cliJson.runs[0].dtheta_arcsec_per_h;
+    assert.ok(Math.abs(ratio - Math.sin(Math.PI / 180) / Math.sin(2 * Math.PI / 180)) < 0.01, `ratio ${ratio}`);
+  });
+
+  // ---- markup in a file name stays text ----------------------------------------
+  const evil = '<img src=x onerror=alert(1)>.csv';
+  const csv = await readFile(path.join(work, 'run-20k.csv'));
+  await page.setInputFiles('#file-input', [{ name: evil, mimeType: 'text/csv', buffer: csv }]);
+  await page.waitForFunction(() => document.body.dataset.state === 'ready' && document.querySelectorAll('#run-list li').length === 3, null, { timeout: 60_000 });
+  const listText = await page.textContent('#run-list');
+  const injected = await page.$$('#run-list img, #run-name img');
+  const [htmlDownload] = await Promise.all([page.waitForEvent('download'), page.click('#download-html')]);
+  const html = await readFile(await htmlDownload.path(), 'utf8');
+  check('a file name with HTML is shown as text, in the page and in the HTML report', () => {
+    assert.ok(listText.includes(evil));
+    assert.equal(injected.length, 0);
+    assert.equal(dialogs.length, 0);
+    assert.ok(!html.includes('<img src=x'), 'raw markup in the HTML report');
+    assert.ok(html.includes('&lt;img src=x onerror=alert(1)&gt;.csv'));
+  });
+  check('the HTML report is self-contained', () => {
+    assert.ok(!/(src|href)=["']?(https?:)?\/\//i.test(html), 'external reference in the report');
+    assert.ok((html.match(/<svg/g) ?? []).length >= 6);
+  });
+  await page.screenshot({ path: path.join(out, 'page-runs.png'), fullPage: true, caret: 'initial' });
+
+  // ---- privacy and console ----------------------------------------------------
+  check('no request leaves the page\'s origin', () => {
+    const outside = requests.filter((u) => !u.startsWith(origin + '/') && !u.startsWith('blob:' + origin) && !u.startsWith('data:'));
+    assert.deepEqual(outside, []);
+  });
+  check('no console errors or warnings', () => assert.deepEqual([...new Set(consoleErrors)].slice(0, 5), []));
+  await context.close();
+} finally {
+  await browser.close();
+  server.close();
+}
+
+if (failures.length) {
+  console.log(`\n${failures.length} end-to-end check(s) failed`);
+  process.exit(1);
+}
+console.log('\nend-to-end: all checks passed');
