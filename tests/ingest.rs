@@ -913,13 +913,17 @@ fn numbered(d: &Data, prelude: &str, eol: &str, bad: bool) -> String {
     text
 }
 
-fn check_line_numbers(what: &str, text_bad: &str, text_good: &str, n: usize) {
+fn check_line_numbers(what: &str, text_bad: &str, text_good: &str, n: usize, after_comment: bool) {
     let e = reject(what, text_bad);
     assert_eq!(e.line, Some(4 + 20 + 1 + 1), "{what}: {e}");
     let run = read(what, text_good);
     assert_eq!(run.line[0], 5, "{what}: first revolution");
-    assert_eq!(run.line[10], 16, "{what}: revolution 11");
+    assert_eq!(run.line[9], 14, "{what}: revolution 10");
+    assert_eq!(run.line[11], 17, "{what}: revolution 12");
     assert_eq!(run.line[n - 1], 4 + n as u64 + 1, "{what}: last revolution");
+    if after_comment {
+        assert_eq!(run.line[10], 16, "{what}: revolution 11, right after a comment line");
+    }
 }
 
 #[test]
@@ -930,13 +934,14 @@ fn line_numbers_count_comment_lines() {
         numbered(&d, prelude, "\n", true),
         numbered(&d, prelude, "\n", false),
     );
-    check_line_numbers("LF with comments", &bad, &good, d.n());
+    check_line_numbers("LF with comments", &bad, &good, d.n(), false);
 }
 
 /// BUG (src/ingest.rs, parse_table): line numbers come from
 /// `csv::ByteRecord::position().line()`, which csv 1.4 gets wrong for CRLF
 /// input (every record reports the line before it; BurntSushi/rust-csv#395)
-/// and for the first record after a blank line (rust-csv#208). Windows
+/// and for the first record after a blank line (rust-csv#208) or after a
+/// comment line (it reports the line where the comment began). Windows
 /// loggers write CRLF, so every error line in their files is one too small.
 #[test]
 #[ignore = "known bug: csv's Position::line is wrong for CRLF and after blank lines (see report)"]
@@ -947,13 +952,16 @@ fn bug_line_numbers_with_crlf_and_blank_lines() {
         numbered(&d, prelude, "\r\n", true),
         numbered(&d, prelude, "\r\n", false),
     );
-    check_line_numbers("CRLF", &bad, &good, d.n());
+    check_line_numbers("CRLF", &bad, &good, d.n(), true);
     let prelude = "# kn = 2.1442501069\n\n# after a blank line\nperiod_s,count\n";
     let (bad, good) = (
         numbered(&d, prelude, "\n", true),
         numbered(&d, prelude, "\n", false),
     );
-    check_line_numbers("LF with a blank line", &bad, &good, d.n());
+    check_line_numbers("LF with a blank line", &bad, &good, d.n(), true);
+    let prelude = "# kn = 2.1442501069\n# second comment\n# third comment\nperiod_s,count\n";
+    let (bad, good) = (numbered(&d, prelude, "\n", true), numbered(&d, prelude, "\n", false));
+    check_line_numbers("LF, record after a comment line", &bad, &good, d.n(), true);
     // The first record after a blank line.
     let text = with_row(&d, 30, "nan,2779232").replacen(
         &format!("\n{},", d.period[28]),

@@ -1,0 +1,16 @@
+# rlg-sfc — the two commands of the setup contract, and a few more.
+#   make serve   build the page into dist/ and serve it on http://127.0.0.1:8080/
+#   make test    every test: native, wasm in headless Chromium, end-to-end
+.PHONY: serve build test bench cli
+
+serve:
+	scripts/serve.sh
+
+build:
+	scripts/build.sh
+
+test:
+	scripts/test.sh
+
+cli:
+	cargo build --release
