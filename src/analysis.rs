@@ -21,6 +21,10 @@
 use crate::error::{Error, Result};
 use crate::fit::{self, ExpPolyFit, FitError, Terms, TimeConstantRange};
 use crate::ingest::{median, Run, RunForm};
+use crate::uncertainty::{
+    estimate_noise, parameter_covariance, uncertainties, verdicts, NoiseModel, ParameterCovariance,
+    TermVerdicts, Uncertainties,
+};
 use serde::Serialize;
 
 /// Arcseconds in one revolution (360·3600).
@@ -78,14 +82,32 @@ pub struct SfcTerms {
 impl SfcTerms {
     /// Eq. (10) from a fit, with Ω_r in arcsec/s and θ in degrees.
     pub fn from_fit(fit: &ExpPolyFit, rotation_rate_arcsec_s: f64, theta_deg: f64) -> Self {
-        let dsfc1_per_s = 2.0 * fit.b2_arcsec_per_s2 / rotation_rate_arcsec_s;
-        let dsfc1_per_h = dsfc1_per_s * 3600.0;
+        Self::from_coefficients(
+            fit.b1_arcsec_per_s,
+            fit.b2_arcsec_per_s2,
+            fit.b3_arcsec,
+            fit.alpha_per_s,
+            rotation_rate_arcsec_s,
+            theta_deg,
+        )
+    }
+
+    /// Eq. (10) from b1 (arcsec/s), b2 (arcsec/s²), b3 (arcsec), α (1/s).
+    pub fn from_coefficients(
+        b1_arcsec_per_s: f64,
+        b2_arcsec_per_s2: f64,
+        b3_arcsec: f64,
+        alpha_per_s: f64,
+        rotation_rate_arcsec_s: f64,
+        theta_deg: f64,
+    ) -> Self {
+        let dsfc1_per_h = 2.0 * b2_arcsec_per_s2 / rotation_rate_arcsec_s * 3600.0;
         SfcTerms {
-            dsfc0_ppm: fit.b1_arcsec_per_s / rotation_rate_arcsec_s * 1e6,
+            dsfc0_ppm: b1_arcsec_per_s / rotation_rate_arcsec_s * 1e6,
             dsfc1_ppm_per_h: dsfc1_per_h * 1e6,
-            dsfc2_ppm: -fit.alpha_per_s * fit.b3_arcsec / rotation_rate_arcsec_s * 1e6,
-            alpha_per_s: fit.alpha_per_s,
-            thermal_delay_s: 1.0 / fit.alpha_per_s,
+            dsfc2_ppm: -alpha_per_s * b3_arcsec / rotation_rate_arcsec_s * 1e6,
+            alpha_per_s,
+            thermal_delay_s: 1.0 / alpha_per_s,
             dtheta_arcsec_per_h: dsfc1_per_h / -theta_deg.to_radians().sin() * ARCSEC_PER_RAD,
         }
     }
@@ -128,6 +150,14 @@ pub struct RunAnalysis {
     pub notes: Vec<String>,
     /// Search range used for 1/α.
     pub time_constant_range: TimeConstantRange,
+    /// Noise of Θ estimated from the 4-term residuals.
+    pub noise: NoiseModel,
+    /// Covariance of the 4-term parameters; `None` for a degenerate fit.
+    pub covariance: Option<ParameterCovariance>,
+    /// Uncertainties under the noise model, and the naive ones beside them.
+    pub uncertainty: Option<Uncertainties>,
+    pub naive_uncertainty: Option<Uncertainties>,
+    pub verdicts: Option<TermVerdicts>,
 }
 
 impl RunAnalysis {
@@ -250,7 +280,8 @@ pub fn analyze(run: &Run, settings: &Settings) -> Result<RunAnalysis> {
     let theta = angle_time_curve_arcsec(&rate_deg_h, &period_s, mean_rate);
     let duration_s = time_s[time_s.len() - 1];
     let rotation_rate_arcsec_s = ARCSEC_PER_REV * run.len() as f64 / duration_s;
-    let range = TimeConstantRange::for_run(median(&mut period_s.clone()), duration_s);
+    let median_period_s = median(&mut period_s.clone());
+    let range = TimeConstantRange::for_run(median_period_s, duration_s);
 
     let fit_or_explain = |terms: Terms| -> Result<ExpPolyFit> {
         fit::fit_exp_poly(&time_s, &theta, terms, range).map_err(|e| match e {
@@ -276,6 +307,34 @@ pub fn analyze(run: &Run, settings: &Settings) -> Result<RunAnalysis> {
         .zip(&time_s)
         .map(|(&w, &t)| w - fit4.model.slope_arcsec_per_s(t))
         .collect();
+    let residual: Vec<f64> = time_s
+        .iter()
+        .zip(&theta)
+        .map(|(&t, &y)| y - fit4.model.value_arcsec(t))
+        .collect();
+    let noise = estimate_noise(&residual, &period_s);
+    let covariance = parameter_covariance(&fit4, &time_s, &period_s, &noise);
+    let uncertainty = covariance.as_ref().map(|c| {
+        uncertainties(
+            &fit4,
+            &c.covariance,
+            rotation_rate_arcsec_s,
+            settings.theta_deg,
+        )
+    });
+    let naive_uncertainty = covariance
+        .as_ref()
+        .map(|c| uncertainties(&fit4, &c.naive, rotation_rate_arcsec_s, settings.theta_deg));
+    let term_verdicts = match (&covariance, &uncertainty) {
+        (Some(c), Some(u)) => Some(verdicts(
+            &fit4,
+            &c.covariance,
+            u,
+            median_period_s,
+            duration_s,
+        )),
+        _ => None,
+    };
     let mut notes = run.notes.clone();
     if kn_source == KnSource::File {
         notes.push(format!(
@@ -301,6 +360,11 @@ pub fn analyze(run: &Run, settings: &Settings) -> Result<RunAnalysis> {
         corrected_rate_deg_h,
         notes,
         time_constant_range: range,
+        noise,
+        covariance,
+        uncertainty,
+        naive_uncertainty,
+        verdicts: term_verdicts,
     })
 }
 

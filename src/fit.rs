@@ -107,8 +107,28 @@ pub struct ScaledModel {
 }
 
 impl ScaledModel {
-    fn u(&self, t_s: f64) -> f64 {
+    /// Scaled time u ∈ [−1, 1] of t (s).
+    pub fn u(&self, t_s: f64) -> f64 {
         (t_s - self.t_origin_s) / self.half_span_s - 1.0
+    }
+
+    /// The fitted parameters `(c…, ln a)` in the order of [`jacobian_row`].
+    pub fn parameters(&self, terms: Terms) -> Vec<f64> {
+        let [c0, c1, c2, c3] = self.c;
+        match terms {
+            Terms::Four => vec![c0, c1, c2, c3, self.a.ln()],
+            Terms::Three => vec![c0, c1, c3, self.a.ln()],
+        }
+    }
+
+    /// The same scaling with other parameters `(c…, ln a)`.
+    pub fn with_parameters(&self, terms: Terms, p: &[f64]) -> ScaledModel {
+        let c = match terms {
+            Terms::Four => [p[0], p[1], p[2], p[3]],
+            Terms::Three => [p[0], p[1], 0.0, p[2]],
+        };
+        let a = p[p.len() - 1].exp();
+        ScaledModel { c, a, ..*self }
     }
 
     /// Θ(t) in arcsec.
@@ -282,7 +302,7 @@ fn solve_linear(terms: Terms, data: &Scaled, a: f64, stride: usize) -> (Vec<f64>
 }
 
 /// Back substitution that tolerates an exactly singular R (zero pivots give 0).
-fn solve_upper(r: &DMatrix<f64>, z: &DVector<f64>) -> Vec<f64> {
+pub(crate) fn solve_upper(r: &DMatrix<f64>, z: &DVector<f64>) -> Vec<f64> {
     let p = r.nrows();
     let scale = (0..p).map(|i| r[(i, i)].abs()).fold(0.0, f64::max);
     let mut x = vec![0.0; p];
@@ -533,7 +553,7 @@ fn levenberg_marquardt(
 }
 
 /// Brent's minimisation of `f` on [lo, hi] starting from `mid`.
-fn brent_minimize(
+pub(crate) fn brent_minimize(
     f: &dyn Fn(f64) -> f64,
     lo: f64,
     mid: f64,

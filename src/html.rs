@@ -73,13 +73,14 @@ pub fn html_report(report: &Report, runs: &[&RunAnalysis]) -> String {
     }
     for (r, a) in report.runs.iter().zip(runs) {
         let _ = write!(h, "<h2>{}</h2><table>", escape(&r.name));
-        for (q, v, u) in table_rows(r) {
+        for row in table_rows(r) {
             let _ = write!(
                 h,
-                "<tr><td>{}</td><td class=\"v\">{}</td><td>{}</td></tr>",
-                escape(q),
-                escape(&v),
-                escape(u)
+                "<tr><td>{}</td><td class=\"v\">{}</td><td>{}</td><td class=\"note\">{}</td></tr>",
+                escape(row.quantity),
+                escape(&row.value),
+                escape(row.unit),
+                escape(&row.uncertainty)
             );
         }
         h.push_str("</table>");

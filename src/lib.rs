@@ -25,6 +25,7 @@
 //! assert!(result.terms.thermal_delay_s > 1000.0 && result.terms.thermal_delay_s < 4000.0);
 //! ```
 
+pub mod allan;
 pub mod analysis;
 pub mod error;
 pub mod fit;
@@ -35,6 +36,8 @@ pub mod plot;
 pub mod report;
 pub mod session;
 pub mod simulate;
+pub mod uncertainty;
+pub mod validation;
 
 #[cfg(target_arch = "wasm32")]
 pub mod web;

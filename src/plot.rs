@@ -6,6 +6,7 @@
 //! million revolutions is still drawn.
 
 use crate::analysis::{RunAnalysis, ARCSEC_PER_REV};
+use crate::uncertainty::{bands_at, Estimate, Z95};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -21,6 +22,8 @@ pub mod palette {
     pub const BLUE: RGBColor = RGBColor(0x00, 0x72, 0xB2);
     pub const VERMILLION: RGBColor = RGBColor(0xD5, 0x5E, 0x00);
     pub const PURPLE: RGBColor = RGBColor(0xCC, 0x79, 0xA7);
+    /// Vermillion at about a third of its strength, for confidence bands in legends.
+    pub const VERMILLION_BAND: RGBColor = RGBColor(0xEE, 0xBE, 0x99);
     /// Series colours in order of use.
     pub const SERIES: [RGBColor; 7] = [BLUE, VERMILLION, GREEN, ORANGE, PURPLE, SKY_BLUE, YELLOW];
 }
@@ -227,6 +230,48 @@ fn curve(t0_s: f64, t1_s: f64, columns: usize, f: impl Fn(f64) -> f64) -> Vec<(f
 
 type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
+/// The 95% band of the 4-term fit (`value`: Θ in arcsec, or dΘ/dt + `offset`
+/// in deg/h) as (t in h, lower, upper), sampled at `columns` points; empty
+/// without uncertainties.
+fn band(a: &RunAnalysis, columns: usize, slope: bool, offset: f64) -> Vec<(f64, f64, f64)> {
+    let Some(cov) = &a.covariance else {
+        return Vec::new();
+    };
+    let (t0, t1) = (a.time_s[0], a.duration_s());
+    let m = columns.max(2);
+    (0..m)
+        .map(|k| {
+            let t = t0 + (t1 - t0) * k as f64 / (m - 1) as f64;
+            let (s_theta, s_slope) = bands_at(&a.fit4, &cov.covariance, t);
+            let (center, s) = if slope {
+                (a.fit4.model.slope_arcsec_per_s(t) + offset, s_slope)
+            } else {
+                (a.fit4.model.value_arcsec(t), s_theta)
+            };
+            (t / HOUR_S, center - Z95 * s, center + Z95 * s)
+        })
+        .collect()
+}
+
+fn draw_band<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    band: &[(f64, f64, f64)],
+    color: RGBColor,
+) -> PlotResult {
+    if band.is_empty() {
+        return Ok(());
+    }
+    let mut outline: Vec<(f64, f64)> = band.iter().map(|p| (p.0, p.2)).collect();
+    outline.extend(band.iter().rev().map(|p| (p.0, p.1)));
+    chart
+        .draw_series(std::iter::once(Polygon::new(
+            outline,
+            color.mix(0.25).filled(),
+        )))
+        .map_err(err)?;
+    Ok(())
+}
+
 /// One chart panel: title, axes with units, mesh.
 fn panel<'a, DB: DrawingBackend>(
     area: &'a DrawingArea<DB, Shift>,
@@ -422,6 +467,16 @@ fn draw_theta<DB: DrawingBackend>(
     let y = padded_range(data.iter().map(|p| p.1).chain(fitted.iter().map(|p| p.1)));
     let mut chart = panel(&top, theme, None, x.clone(), y, "", "Θ (arcsec)")?;
     let mut entries = Vec::new();
+    if four {
+        let b = band(a, columns / 2, false, 0.0);
+        draw_band(&mut chart, &b, palette::VERMILLION)?;
+        if !b.is_empty() {
+            entries.push((
+                "95% band of the fit (noise model)".to_string(),
+                palette::VERMILLION_BAND,
+            ));
+        }
+    }
     chart
         .draw_series(LineSeries::new(data, line_style(palette::BLUE, theme, 1.5)))
         .map_err(err)?;
@@ -493,6 +548,14 @@ fn draw_sfc_change<DB: DrawingBackend>(
     );
     let mut chart = panel(area, theme, None, x, y, "t (h)", "rate (deg/h)")?;
     let mut entries = Vec::new();
+    let b = band(a, columns / 2, true, a.mean_rate_deg_h);
+    draw_band(&mut chart, &b, palette::VERMILLION)?;
+    if !b.is_empty() {
+        entries.push((
+            "95% band of dΘ/dt (noise model)".to_string(),
+            palette::VERMILLION_BAND,
+        ));
+    }
     chart
         .draw_series(LineSeries::new(
             trend_pts,
@@ -686,18 +749,35 @@ pub fn draw_comparison<DB: DrawingBackend>(
     if runs.len() <= 12 {
         legend(&chart, &entries, theme)?;
     }
-    let quantities: [(&str, fn(&RunAnalysis) -> f64); 5] = [
-        ("α (1/s)", |a| a.terms.alpha_per_s),
-        ("1/α (s)", |a| a.terms.thermal_delay_s),
-        ("ΔSFC0 (ppm)", |a| a.terms.dsfc0_ppm),
-        ("ΔSFC1 (ppm/h)", |a| a.terms.dsfc1_ppm_per_h),
-        ("ΔSFC2 (ppm)", |a| a.terms.dsfc2_ppm),
+    type Pick = fn(&RunAnalysis) -> Option<Estimate>;
+    let quantities: [(&str, Pick); 5] = [
+        ("α (1/s)", |a| a.uncertainty.map(|u| u.alpha_per_s)),
+        ("1/α (s)", |a| a.uncertainty.map(|u| u.thermal_delay_s)),
+        ("ΔSFC0 (ppm)", |a| a.uncertainty.map(|u| u.dsfc0_ppm)),
+        ("ΔSFC1 (ppm/h)", |a| {
+            a.uncertainty.map(|u| u.dsfc1_ppm_per_h)
+        }),
+        ("ΔSFC2 (ppm)", |a| a.uncertainty.map(|u| u.dsfc2_ppm)),
+    ];
+    let values_of: [fn(&RunAnalysis) -> f64; 5] = [
+        |a| a.terms.alpha_per_s,
+        |a| a.terms.thermal_delay_s,
+        |a| a.terms.dsfc0_ppm,
+        |a| a.terms.dsfc1_ppm_per_h,
+        |a| a.terms.dsfc2_ppm,
     ];
     let cells = right.split_evenly((quantities.len(), 1));
-    for (cell, (label, f)) in cells.iter().zip(quantities) {
-        let values: Vec<f64> = runs.iter().map(|a| f(a)).collect();
+    for ((cell, (label, pick)), value_of) in cells.iter().zip(quantities).zip(values_of) {
+        let values: Vec<f64> = runs.iter().map(|a| value_of(a)).collect();
+        // 95% intervals as error bars, where the run has them.
+        let bars: Vec<Option<[f64; 2]>> = runs.iter().map(|a| pick(a).map(|e| e.ci95)).collect();
         let x = -0.5..(runs.len() as f64 - 0.5);
-        let y = padded_range(values.iter().copied());
+        let y = padded_range(
+            values
+                .iter()
+                .copied()
+                .chain(bars.iter().flatten().flat_map(|b| [b[0], b[1]])),
+        );
         let mut chart = ChartBuilder::on(cell)
             .margin(theme.px(4.0))
             .x_label_area_size(theme.px(6.0))
@@ -717,6 +797,26 @@ pub fn draw_comparison<DB: DrawingBackend>(
             .y_labels(3)
             .y_label_formatter(&|v| short_number(*v))
             .draw()
+            .map_err(err)?;
+        chart
+            .draw_series(
+                bars.iter()
+                    .zip(&values)
+                    .enumerate()
+                    .filter_map(|(k, (b, &v))| {
+                        b.map(|[lo, hi]| {
+                            ErrorBar::new_vertical(
+                                k as f64,
+                                lo,
+                                v,
+                                hi,
+                                palette::SERIES[k % palette::SERIES.len()]
+                                    .stroke_width(theme.px(1.5)),
+                                theme.px(8.0),
+                            )
+                        })
+                    }),
+            )
             .map_err(err)?;
         chart
             .draw_series(values.iter().enumerate().map(|(k, &v)| {

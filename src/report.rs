@@ -7,6 +7,7 @@ use crate::analysis::{KnSource, RunAnalysis};
 use crate::error::Error;
 use crate::fit::{ExpPolyFit, FitStatus, Terms};
 use crate::ingest::RunForm;
+use crate::uncertainty::{Estimate, NoiseModel, TermVerdicts, Uncertainties};
 use serde::Serialize;
 use std::fmt::Write as _;
 
@@ -73,7 +74,33 @@ pub struct RunReport {
     pub theta_deg: f64,
     pub dtheta_arcsec_per_h: f64,
     pub time_constant_search_s: [f64; 2],
+    /// Standard errors and 95% intervals under the two-component noise model.
+    pub uncertainty: Option<Uncertainties>,
+    /// The naive s²(JᵀJ)⁻¹ intervals, for comparison only (too narrow).
+    pub uncertainty_naive: Option<Uncertainties>,
+    pub noise: NoiseReport,
+    pub terms: Option<TermVerdicts>,
     pub notes: Vec<String>,
+}
+
+/// The noise of Θ estimated from the run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct NoiseReport {
+    pub white_angle_noise_arcsec: f64,
+    pub arw_deg_per_sqrt_h: f64,
+    pub random_walk_arcsec2_per_s: f64,
+    pub method: &'static str,
+}
+
+impl From<&NoiseModel> for NoiseReport {
+    fn from(n: &NoiseModel) -> Self {
+        NoiseReport {
+            white_angle_noise_arcsec: n.white_angle_noise_arcsec,
+            arw_deg_per_sqrt_h: n.arw_deg_per_sqrt_h(),
+            random_walk_arcsec2_per_s: n.random_walk_arcsec2_per_s,
+            method: "maximum likelihood on the first differences of the 4-term residuals, model: white angle noise + angle random walk",
+        }
+    }
 }
 
 impl From<&RunAnalysis> for RunReport {
@@ -107,6 +134,10 @@ impl From<&RunAnalysis> for RunReport {
                 a.time_constant_range.shortest_s,
                 a.time_constant_range.longest_s,
             ],
+            uncertainty: a.uncertainty,
+            uncertainty_naive: a.naive_uncertainty,
+            noise: (&a.noise).into(),
+            terms: a.verdicts.clone(),
             notes: a.notes.clone(),
         }
     }
@@ -211,26 +242,65 @@ pub fn sig(value: f64, digits: usize) -> String {
     format!("{value:.decimals$}")
 }
 
-/// Rows of the per-run table: (quantity, value, unit).
-pub fn table_rows(r: &RunReport) -> Vec<(&'static str, String, &'static str)> {
+/// One row of the per-run table.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Row {
+    pub quantity: &'static str,
+    pub value: String,
+    /// "± 1σ (95%: lo … hi)", empty when the quantity has no uncertainty.
+    pub uncertainty: String,
+    pub unit: &'static str,
+}
+
+fn row(quantity: &'static str, value: String, unit: &'static str) -> Row {
+    Row {
+        quantity,
+        value,
+        uncertainty: String::new(),
+        unit,
+    }
+}
+
+/// "± σ (95%: lo … hi)" with `digits` significant digits.
+pub fn uncertainty_text(e: &Estimate, digits: usize) -> String {
+    format!(
+        "± {} (95%: {} … {})",
+        sig(e.stderr, 2),
+        sig(e.ci95[0], digits),
+        sig(e.ci95[1], digits)
+    )
+}
+
+/// Rows of the per-run table.
+pub fn table_rows(r: &RunReport) -> Vec<Row> {
     let mut rows = vec![
-        ("revolutions", r.revolutions.to_string(), ""),
-        ("duration", sig(r.duration_s, 6), "s"),
-        ("rotation rate Ω_r", sig(r.rotation_rate_deg_s, 6), "deg/s"),
-        ("mean output Ω_m", sig(r.mean_rate_deg_h, 5), "deg/h"),
-        (
+        row("revolutions", r.revolutions.to_string(), ""),
+        row("duration", sig(r.duration_s, 6), "s"),
+        row("rotation rate Ω_r", sig(r.rotation_rate_deg_s, 6), "deg/s"),
+        row("mean output Ω_m", sig(r.mean_rate_deg_h, 5), "deg/h"),
+        row(
             "output noise (1σ per revolution)",
             sig(r.rate_noise_deg_h, 3),
             "deg/h",
         ),
-        (
+        row(
             "corrected noise (1σ)",
             sig(r.corrected_noise_deg_h, 3),
             "deg/h",
         ),
+        row(
+            "white angle noise σ_φ",
+            sig(r.noise.white_angle_noise_arcsec, 3),
+            "arcsec",
+        ),
+        row(
+            "angle random walk",
+            sig(r.noise.arw_deg_per_sqrt_h, 3),
+            "deg/√h",
+        ),
     ];
     if let Some(kn) = r.kn_pulse_per_arcsec {
-        rows.push(("K_n", format!("{kn}"), "pulse/arcsec"));
+        rows.push(row("K_n", format!("{kn}"), "pulse/arcsec"));
     }
     let fits: [(&FitReport, [&'static str; 6]); 2] = [
         (
@@ -257,33 +327,68 @@ pub fn table_rows(r: &RunReport) -> Vec<(&'static str, String, &'static str)> {
         ),
     ];
     for (f, label) in fits {
-        rows.push((label[0], sig(f.b0_arcsec, 6), "arcsec"));
-        rows.push((label[1], sig(f.b1_arcsec_per_s, 5), "arcsec/s"));
+        rows.push(row(label[0], sig(f.b0_arcsec, 6), "arcsec"));
+        rows.push(row(label[1], sig(f.b1_arcsec_per_s, 5), "arcsec/s"));
         if f.terms == Terms::Four {
-            rows.push((label[2], sig(f.b2_arcsec_per_s2, 4), "arcsec/s²"));
+            rows.push(row(label[2], sig(f.b2_arcsec_per_s2, 4), "arcsec/s²"));
         }
-        rows.push((label[3], sig(f.b3_arcsec, 6), "arcsec"));
-        rows.push((label[4], sig(f.alpha_per_s, 4), "1/s"));
-        rows.push((label[5], sig(f.rms_arcsec, 3), "arcsec"));
+        rows.push(row(label[3], sig(f.b3_arcsec, 6), "arcsec"));
+        rows.push(row(label[4], sig(f.alpha_per_s, 4), "1/s"));
+        rows.push(row(label[5], sig(f.rms_arcsec, 3), "arcsec"));
     }
+    let u = r.uncertainty.as_ref();
+    let with = |quantity: &'static str,
+                value: f64,
+                digits: usize,
+                unit: &'static str,
+                pick: fn(&Uncertainties) -> &Estimate| Row {
+        quantity,
+        value: sig(value, digits),
+        uncertainty: u
+            .map(|u| uncertainty_text(pick(u), digits))
+            .unwrap_or_default(),
+        unit,
+    };
     rows.extend([
-        (
+        with(
             "ΔSFC0 (relative to the run mean)",
-            sig(r.dsfc0_ppm, 4),
+            r.dsfc0_ppm,
+            4,
             "ppm",
+            |u| &u.dsfc0_ppm,
         ),
-        ("ΔSFC1", sig(r.dsfc1_ppm_per_h, 4), "ppm/h"),
-        ("ΔSFC2", sig(r.dsfc2_ppm, 4), "ppm"),
-        ("α", sig(r.alpha_per_s, 4), "1/s"),
-        ("thermal delay time 1/α", sig(r.thermal_delay_s, 4), "s"),
-        ("thermal delay time 1/α", sig(r.thermal_delay_min, 4), "min"),
-        ("installation angle θ", sig(r.theta_deg, 4), "deg"),
-        (
+        with("ΔSFC1", r.dsfc1_ppm_per_h, 4, "ppm/h", |u| {
+            &u.dsfc1_ppm_per_h
+        }),
+        with("ΔSFC2", r.dsfc2_ppm, 4, "ppm", |u| &u.dsfc2_ppm),
+        with("α", r.alpha_per_s, 4, "1/s", |u| &u.alpha_per_s),
+        with("thermal delay time 1/α", r.thermal_delay_s, 4, "s", |u| {
+            &u.thermal_delay_s
+        }),
+        row("thermal delay time 1/α", sig(r.thermal_delay_min, 4), "min"),
+        row("installation angle θ", sig(r.theta_deg, 4), "deg"),
+        with(
             "installation-angle drift dθ",
-            sig(r.dtheta_arcsec_per_h, 3),
+            r.dtheta_arcsec_per_h,
+            3,
             "arcsec/h",
+            |u| &u.dtheta_arcsec_per_h,
         ),
     ]);
+    if let Some(v) = &r.terms {
+        rows.push(Row {
+            quantity: "b2 term (Wald z)",
+            value: format!("{:.1}", v.quadratic.z),
+            uncertainty: v.quadratic.message.clone(),
+            unit: "",
+        });
+        rows.push(Row {
+            quantity: "exponential term (Wald z)",
+            value: format!("{:.1}", v.exponential.z),
+            uncertainty: v.exponential.message.clone(),
+            unit: "",
+        });
+    }
     rows
 }
 
@@ -292,8 +397,15 @@ pub fn text_report(report: &Report) -> String {
     let mut out = String::new();
     for r in &report.runs {
         let _ = writeln!(out, "{}", r.name);
-        for (q, v, u) in table_rows(r) {
-            let _ = writeln!(out, "  {q:<36} {v:>16} {u}");
+        for row in table_rows(r) {
+            let _ = writeln!(
+                out,
+                "  {:<36} {:>16} {:<12} {}",
+                row.quantity, row.value, row.unit, row.uncertainty
+            );
+        }
+        if let Some(v) = &r.terms {
+            let _ = writeln!(out, "  {}", v.alpha_message);
         }
         if r.fit4.status != FitStatus::Converged {
             let _ = writeln!(out, "  warning: 4-term fit {:?}", r.fit4.status);

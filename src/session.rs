@@ -8,8 +8,9 @@ use crate::fit::FitStatus;
 use crate::html::html_report;
 use crate::ingest::ColumnMapping;
 use crate::pipeline::{analyze_file, report_of, FileOutcome};
-use crate::report::{sig, table_rows, Report, RunReport, Spread};
+use crate::report::{sig, table_rows, Report, Row, RunReport, Spread};
 use crate::simulate::{simulate, SimulationSpec};
+use crate::uncertainty::Estimate;
 use serde::Serialize;
 
 /// One loaded file.
@@ -59,6 +60,10 @@ pub struct RunListItem {
 pub struct Card {
     pub label: String,
     pub value: String,
+    /// "± σ" under the noise model (empty without uncertainties).
+    pub plus_minus: String,
+    /// "95% interval lo … hi unit".
+    pub interval: String,
     pub unit: String,
     pub detail: String,
 }
@@ -70,10 +75,13 @@ pub struct RunView {
     pub name: String,
     pub example: bool,
     pub cards: Vec<Card>,
-    pub rows: Vec<(String, String, String)>,
+    pub rows: Vec<Row>,
     pub kn_note: String,
     pub notes: Vec<String>,
     pub warnings: Vec<String>,
+    /// The verdict on each term, in words.
+    pub verdicts: Vec<String>,
+    pub noise: String,
 }
 
 /// The table across runs.
@@ -196,43 +204,79 @@ impl Session {
         let entry = self.entries.iter().find(|e| e.id == id)?;
         let a = entry.outcome.as_ref().ok()?;
         let r = RunReport::from(a);
+        let u = r.uncertainty.as_ref();
+        let card = |label: &str,
+                    e: Option<&Estimate>,
+                    value: f64,
+                    digits: usize,
+                    unit: &str,
+                    detail: String| Card {
+            label: label.into(),
+            value: sig(value, digits),
+            plus_minus: e
+                .map(|e| format!("± {}", sig(e.stderr, 2)))
+                .unwrap_or_default(),
+            interval: e
+                .map(|e| {
+                    format!(
+                        "95% interval {} … {} {unit}",
+                        sig(e.ci95[0], digits),
+                        sig(e.ci95[1], digits)
+                    )
+                })
+                .unwrap_or_default(),
+            unit: unit.into(),
+            detail,
+        };
         let cards = vec![
-            Card {
-                label: "α".into(),
-                value: sig(r.alpha_per_s, 4),
-                unit: "1/s".into(),
-                detail: "exponential rate (Eq. 7)".into(),
-            },
-            Card {
-                label: "thermal delay 1/α".into(),
-                value: sig(r.thermal_delay_s, 4),
-                unit: "s".into(),
-                detail: format!("{} min", sig(r.thermal_delay_min, 3)),
-            },
-            Card {
-                label: "ΔSFC0".into(),
-                value: sig(r.dsfc0_ppm, 3),
-                unit: "ppm".into(),
-                detail: "relative to the run mean".into(),
-            },
-            Card {
-                label: "ΔSFC1".into(),
-                value: sig(r.dsfc1_ppm_per_h, 3),
-                unit: "ppm/h".into(),
-                detail: "linear term".into(),
-            },
-            Card {
-                label: "ΔSFC2".into(),
-                value: sig(r.dsfc2_ppm, 3),
-                unit: "ppm".into(),
-                detail: "exponential term".into(),
-            },
-            Card {
-                label: "dθ".into(),
-                value: sig(r.dtheta_arcsec_per_h, 3),
-                unit: "″/h".into(),
-                detail: format!("installation angle θ = {}°", sig(r.theta_deg, 3)),
-            },
+            card(
+                "α",
+                u.map(|u| &u.alpha_per_s),
+                r.alpha_per_s,
+                4,
+                "1/s",
+                "exponential rate (Eq. 7)".into(),
+            ),
+            card(
+                "thermal delay 1/α",
+                u.map(|u| &u.thermal_delay_s),
+                r.thermal_delay_s,
+                4,
+                "s",
+                format!("{} min", sig(r.thermal_delay_min, 3)),
+            ),
+            card(
+                "ΔSFC0",
+                u.map(|u| &u.dsfc0_ppm),
+                r.dsfc0_ppm,
+                3,
+                "ppm",
+                "relative to the run mean".into(),
+            ),
+            card(
+                "ΔSFC1",
+                u.map(|u| &u.dsfc1_ppm_per_h),
+                r.dsfc1_ppm_per_h,
+                3,
+                "ppm/h",
+                "linear term".into(),
+            ),
+            card(
+                "ΔSFC2",
+                u.map(|u| &u.dsfc2_ppm),
+                r.dsfc2_ppm,
+                3,
+                "ppm",
+                "exponential term".into(),
+            ),
+            card(
+                "dθ",
+                u.map(|u| &u.dtheta_arcsec_per_h),
+                r.dtheta_arcsec_per_h,
+                3,
+                "″/h",
+                format!("installation angle θ = {}°", sig(r.theta_deg, 3)),
+            ),
         ];
         let kn_note = match (a.kn_source, a.kn_pulse_per_arcsec) {
             (KnSource::User, Some(kn)) => format!("K_n = {kn} pulse/arcsec from the K_n field"),
@@ -246,13 +290,32 @@ impl Session {
             name: entry.name.clone(),
             example: entry.example,
             cards,
-            rows: table_rows(&r)
-                .into_iter()
-                .map(|(q, v, u)| (q.to_string(), v, u.to_string()))
-                .collect(),
+            rows: table_rows(&r),
             kn_note,
             notes: a.notes.clone(),
-            warnings: fit_warning(a).into_iter().collect(),
+            warnings: fit_warning(a)
+                .into_iter()
+                .chain(a.verdicts.iter().flat_map(|v| {
+                    let mut w = Vec::new();
+                    if !v.exponential.supported {
+                        w.push(v.exponential.message.clone());
+                    }
+                    if !v.quadratic.supported {
+                        w.push(v.quadratic.message.clone());
+                    }
+                    w
+                }))
+                .collect(),
+            verdicts: a
+                .verdicts
+                .iter()
+                .flat_map(|v| [v.quadratic.message.clone(), v.exponential.message.clone(), v.alpha_message.clone()])
+                .collect(),
+            noise: format!(
+                "noise of Θ from the residuals: white angle noise {} arcsec per revolution, angle random walk {} deg/√h (maximum likelihood, white + random-walk model)",
+                sig(a.noise.white_angle_noise_arcsec, 3),
+                sig(a.noise.arw_deg_per_sqrt_h(), 3)
+            ),
         })
     }
 
@@ -291,9 +354,31 @@ impl Session {
             }));
             row
         };
+        // Run-to-run spread beside the uncertainty each run reports.
+        let stderr_of: [fn(&RunReport) -> Option<f64>; 6] = [
+            |r| r.uncertainty.map(|u| u.alpha_per_s.stderr),
+            |r| r.uncertainty.map(|u| u.thermal_delay_s.stderr),
+            |r| r.uncertainty.map(|u| u.dsfc0_ppm.stderr),
+            |r| r.uncertainty.map(|u| u.dsfc1_ppm_per_h.stderr),
+            |r| r.uncertainty.map(|u| u.dsfc2_ppm.stderr),
+            |r| r.uncertainty.map(|u| u.dtheta_arcsec_per_h.stderr),
+        ];
+        let mut reported = vec!["reported σ (RMS over runs)".to_string()];
+        reported.extend(stderr_of.iter().zip(&quantities).map(|(f, q)| {
+            let s: Vec<f64> = reports.iter().filter_map(f).collect();
+            if s.is_empty() {
+                "–".to_string()
+            } else {
+                sig(
+                    (s.iter().map(|v| v * v).sum::<f64>() / s.len() as f64).sqrt(),
+                    q.2.min(3),
+                )
+            }
+        }));
         let footer = vec![
             line("mean", &|s| Some(s.mean)),
-            line("standard deviation", &|s| s.std),
+            line("standard deviation (run to run)", &|s| s.std),
+            reported,
         ];
         ComparisonView {
             columns,

@@ -14,10 +14,22 @@ use wasm_bindgen_test::*;
 wasm_bindgen_test_configure!(run_in_browser);
 
 fn canvas(width_px: u32, height_px: u32) -> web_sys::HtmlCanvasElement {
-    let document = web_sys::window().and_then(|w| w.document()).expect("a document in the test page");
-    let canvas: web_sys::HtmlCanvasElement = document.create_element("canvas").expect("canvas").dyn_into().expect("is a canvas");
-    canvas.set_attribute("width", &width_px.to_string()).expect("width");
-    document.body().expect("body").append_child(&canvas).expect("append");
+    let document = web_sys::window()
+        .and_then(|w| w.document())
+        .expect("a document in the test page");
+    let canvas: web_sys::HtmlCanvasElement = document
+        .create_element("canvas")
+        .expect("canvas")
+        .dyn_into()
+        .expect("is a canvas");
+    canvas
+        .set_attribute("width", &width_px.to_string())
+        .expect("width");
+    document
+        .body()
+        .expect("body")
+        .append_child(&canvas)
+        .expect("append");
     let _ = height_px;
     canvas
 }
@@ -32,9 +44,12 @@ fn small_run(seed: u64) -> Vec<u8> {
 fn example_is_analysed_and_reported() {
     let mut session = WebSession::new();
     let id = session.add_example();
-    let report: serde_json::Value = serde_json::from_str(&session.report_json()).expect("report is JSON");
+    let report: serde_json::Value =
+        serde_json::from_str(&session.report_json()).expect("report is JSON");
     assert_eq!(report["runs"][0]["revolutions"], 19615);
-    let tau = report["runs"][0]["thermal_delay_s"].as_f64().expect("a number");
+    let tau = report["runs"][0]["thermal_delay_s"]
+        .as_f64()
+        .expect("a number");
     assert!(tau > 1000.0 && tau < 4000.0, "1/α = {tau}");
     assert!(session.run_view(id).expect("view").is_object());
 }
@@ -43,13 +58,19 @@ fn example_is_analysed_and_reported() {
 fn a_bad_file_keeps_its_error_and_the_good_one_is_analysed() {
     let mut session = WebSession::new();
     let good = session.add_file("good.csv", small_run(3));
-    let bad = session.add_file("bad.csv", b"period_s,count\n1.48,2779000\n-1.48,2779000\n1.48,2779001\n".to_vec());
+    let bad = session.add_file(
+        "bad.csv",
+        b"period_s,count\n1.48,2779000\n-1.48,2779000\n1.48,2779001\n".to_vec(),
+    );
     let report: serde_json::Value = serde_json::from_str(&session.report_json()).expect("JSON");
     assert_eq!(report["runs"].as_array().map(|a| a.len()), Some(1));
     assert_eq!(report["errors"][0]["file"], "bad.csv");
     assert_eq!(report["errors"][0]["line"], 3);
     let view = session.run_view(bad).expect("view");
-    assert!(view.is_null() || view.is_undefined(), "a failed run has no view");
+    assert!(
+        view.is_null() || view.is_undefined(),
+        "a failed run has no view"
+    );
     assert!(session.run_view(good).expect("view").is_object());
 }
 
@@ -57,14 +78,25 @@ fn a_bad_file_keeps_its_error_and_the_good_one_is_analysed() {
 fn every_figure_draws_on_a_canvas() {
     let mut session = WebSession::new();
     let id = session.add_file("run.csv", small_run(4));
-    for figure in ["rate", "theta4", "theta3", "sfc-change", "corrected", "sfc-terms"] {
+    for figure in [
+        "rate",
+        "theta4",
+        "theta3",
+        "sfc-change",
+        "corrected",
+        "sfc-terms",
+    ] {
         let c = canvas(600, 360);
         session.draw(id, figure, c.clone(), false).expect(figure);
         assert!(c.width() >= 300, "{figure}: backing store sized");
     }
     session.add_file("run2.csv", small_run(5));
-    session.draw_comparison(canvas(800, 360), true).expect("comparison");
-    assert!(session.draw(id, "no-such-figure", canvas(300, 200), false).is_err());
+    session
+        .draw_comparison(canvas(800, 360), true)
+        .expect("comparison");
+    assert!(session
+        .draw(id, "no-such-figure", canvas(300, 200), false)
+        .is_err());
 }
 
 #[wasm_bindgen_test]
@@ -76,7 +108,8 @@ fn settings_are_checked_and_reanalyse() {
     assert!(session.set_settings(None, 0.0).is_err());
     session.set_settings(None, 2.0).expect("valid settings");
     let after: serde_json::Value = serde_json::from_str(&session.report_json()).expect("JSON");
-    let ratio = after["runs"][0]["dtheta_arcsec_per_h"].as_f64().unwrap() / before["runs"][0]["dtheta_arcsec_per_h"].as_f64().unwrap();
+    let ratio = after["runs"][0]["dtheta_arcsec_per_h"].as_f64().unwrap()
+        / before["runs"][0]["dtheta_arcsec_per_h"].as_f64().unwrap();
     let expected = 1f64.to_radians().sin() / 2f64.to_radians().sin();
     assert!((ratio - expected).abs() < 1e-9, "{ratio} vs {expected}");
 }

@@ -109,12 +109,15 @@ function renderRun() {
   $('example-badge').hidden = !view.example;
   $('kn-note').textContent = view.kn_note;
   $('warnings').replaceChildren(...view.warnings.map((w) => el('li', { role: 'alert' }, w)));
-  $('cards').replaceChildren(...view.cards.map((c) => el('div', { class: 'card', title: c.detail },
+  $('cards').replaceChildren(...view.cards.map((c) => el('div', { class: 'card', title: c.interval || c.detail, tabindex: '0' },
     el('div', { class: 'label' }, c.label),
     el('div', { class: 'value' }, c.value, el('span', { class: 'unit' }, c.unit)),
-    el('div', { class: 'detail' }, c.detail))));
-  $('numbers').tBodies[0].replaceChildren(...view.rows.map(([q, v, u]) =>
-    el('tr', {}, el('td', {}, q), el('td', { class: 'v' }, v), el('td', {}, u))));
+    c.plus_minus ? el('div', { class: 'pm' }, `${c.plus_minus} ${c.unit}`) : null,
+    el('div', { class: 'detail' }, c.interval || c.detail),
+    c.interval ? el('div', { class: 'detail' }, c.detail) : null)));
+  $('numbers').tBodies[0].replaceChildren(...view.rows.map((r) =>
+    el('tr', {}, el('td', {}, r.quantity), el('td', { class: 'v' }, r.value), el('td', {}, r.unit), el('td', { class: 'unc' }, r.uncertainty))));
+  $('verdicts').replaceChildren(...view.verdicts.map((v) => el('li', {}, v)), el('li', {}, view.noise));
   $('notes').replaceChildren(...view.notes.map((n) => el('li', {}, n)));
 }
 

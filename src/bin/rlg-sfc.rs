@@ -27,6 +27,8 @@ enum Command {
     Analyze(AnalyzeArgs),
     /// Write the figures of each run (and the comparison of several) as SVG files.
     Plot(PlotArgs),
+    /// Monte Carlo check of the 95% intervals and the term verdicts on simulated runs.
+    Validate(ValidateArgs),
     /// Write a simulated run as CSV (for trying the tool and for tests).
     Simulate(SimulateArgs),
 }
@@ -86,6 +88,16 @@ struct PlotArgs {
     /// Figure height (px).
     #[arg(long, default_value_t = 520)]
     height: u32,
+}
+
+#[derive(Args)]
+struct ValidateArgs {
+    /// Simulated runs for the coverage study (and for each verdict check).
+    #[arg(long, default_value_t = 200)]
+    runs: usize,
+    /// First random seed.
+    #[arg(long, default_value_t = 1000)]
+    seed: u64,
 }
 
 #[derive(Args)]
@@ -217,6 +229,25 @@ fn plot_command(args: &PlotArgs) -> ExitCode {
     }
 }
 
+fn validate_command(args: &ValidateArgs) -> ExitCode {
+    use rlg_sfc::validation::{
+        coverage_study, format_study, no_exponential_rejection, paper_like_kept, study_specs,
+    };
+    let study = coverage_study(&study_specs(args.runs, args.seed));
+    emit(&format_study(&study));
+    let (rejected, analysed) = no_exponential_rejection(args.runs, args.seed + 100_000);
+    emit(&format!(
+        "runs without an exponential term, verdict \"not supported\": {:.1}% ({rejected}/{analysed})\n",
+        100.0 * rejected as f64 / analysed.max(1) as f64
+    ));
+    let (kept, analysed) = paper_like_kept(args.runs, args.seed + 200_000);
+    emit(&format!(
+        "paper-like runs, exponential and b2 both kept: {:.1}% ({kept}/{analysed})\n",
+        100.0 * kept as f64 / analysed.max(1) as f64
+    ));
+    ExitCode::SUCCESS
+}
+
 fn simulate_command(args: &SimulateArgs) -> ExitCode {
     let mut spec = SimulationSpec::paper_like(args.seed);
     spec.revolutions = args.revolutions;
@@ -239,5 +270,6 @@ fn main() -> ExitCode {
         Command::Analyze(args) => analyze_command(args),
         Command::Plot(args) => plot_command(args),
         Command::Simulate(args) => simulate_command(args),
+        Command::Validate(args) => validate_command(args),
     }
 }

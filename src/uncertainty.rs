@@ -1,0 +1,467 @@
+//! Uncertainties that hold for this noise, and a verdict on each term.
+//!
+//! # Why the textbook error bar is wrong here
+//!
+//! Θ is a cumulative sum, so its residuals are strongly correlated: the
+//! covariance `s²(JᵀJ)⁻¹` that a curve-fitting routine reports assumes
+//! independent residuals and is tens of times too small for α. rlg-sfc models
+//! the noise of Θ as the sum of
+//!
+//! - *white angle noise*, variance σ_φ² per sample (trigger/readout jitter
+//!   and counter quantization: it does not accumulate), and
+//! - an *angle random walk*, variance q·t (arcsec²; ARW = √q/60 deg/√h),
+//!
+//! so `Cov(Θ_i, Θ_j) = σ_φ² δ_ij + q·min(t_i, t_j)`.
+//!
+//! # Noise estimate
+//!
+//! The first differences `e_i = r_i − r_{i−1}` of the residuals have a
+//! *tridiagonal* covariance (diagonal 2σ_φ² + q T_i, off-diagonal −σ_φ²), so
+//! the Gaussian likelihood is evaluated exactly in O(n) by an LDLᵀ recursion.
+//! σ_φ² is profiled out in closed form and the ratio q/σ_φ² is found by a
+//! logarithmic grid and Brent's method ([`estimate_noise`]).
+//!
+//! # Covariance of the fit
+//!
+//! The least-squares estimate keeps its (unweighted, as in the paper)
+//! definition; its covariance is the sandwich
+//! `C = (JᵀJ)⁻¹ JᵀΣJ (JᵀJ)⁻¹` with
+//! `JᵀΣJ = σ_φ² JᵀJ + q Σ_k T_k c_k c_kᵀ`, `c_k = Σ_{i≥k} J_i` (O(n p²)).
+//! Both Gram matrices are carried as triangular QR factors, never formed.
+//!
+//! # Derived quantities
+//!
+//! ΔSFC0/1/2 and dθ get delta-method standard errors and symmetric 95%
+//! intervals (±1.96σ). α is fitted as ln α, so its interval is
+//! `exp(ln α ± 1.96 σ_lnα)`: positive and asymmetric; 1/α's interval is the
+//! reciprocal of α's (exact under the same normal approximation in ln α).
+//!
+//! # Verdicts
+//!
+//! b2 is tested by its Wald statistic z = b2/σ(b2) (supported when |z| > 1.96,
+//! a 5% two-sided test). The exponential term is tested by z = ΔSFC2/σ(ΔSFC2)
+//! with a threshold of 3: α is searched, which inflates the statistic under
+//! "no exponential" (Davies' problem); the threshold was calibrated with the
+//! Monte Carlo study in [`crate::validation`]. α is *not identifiable* when
+//! the fit ended at the end of the search range or its time constant is
+//! shorter than three revolutions or longer than the run.
+//!
+//! # References
+//!
+//! Design notes §3; Qin, Huang, Wang (2007) Eq. (7), (10); IEEE Std 647
+//! (noise terms of laser gyros).
+
+use crate::analysis::SfcTerms;
+use crate::fit::{brent_minimize, jacobian_row, ExpPolyFit, FitStatus, StreamingQr, Terms};
+use crate::report::sig;
+use nalgebra::DMatrix;
+use serde::Serialize;
+
+/// Standard normal quantile for 95% two-sided intervals.
+pub const Z95: f64 = 1.959_963_984_540_054;
+/// Threshold of the exponential term's z statistic (see the module docs).
+pub const EXPONENTIAL_Z_THRESHOLD: f64 = 3.0;
+
+/// The two-component noise model of Θ.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct NoiseModel {
+    /// σ_φ: white angle noise per sample (arcsec).
+    pub white_angle_noise_arcsec: f64,
+    /// q: variance rate of the angle random walk (arcsec²/s).
+    pub random_walk_arcsec2_per_s: f64,
+}
+
+impl NoiseModel {
+    /// ARW = √q / 60 (deg/√h): √q arcsec/√s = √q·3600/60 arcsec/√h.
+    pub fn arw_deg_per_sqrt_h(&self) -> f64 {
+        self.random_walk_arcsec2_per_s.sqrt() / 60.0
+    }
+}
+
+/// −log profile likelihood of the differenced residuals for ratio
+/// ρ = q/σ_φ² (1/s); returns (value, σ_φ² estimate).
+fn profile_neg_log_likelihood(e: &[f64], period_s: &[f64], rho: f64) -> (f64, f64) {
+    let n = e.len() as f64;
+    let (mut d_prev, mut z_prev) = (1.0, 0.0);
+    let (mut quadratic, mut log_det) = (0.0, 0.0);
+    for (i, (&ei, &t)) in e.iter().zip(period_s).enumerate() {
+        let (d, z) = if i == 0 {
+            (1.0 + rho * t, ei)
+        } else {
+            (2.0 + rho * t - 1.0 / d_prev, ei + z_prev / d_prev)
+        };
+        quadratic += z * z / d;
+        log_det += d.ln();
+        d_prev = d;
+        z_prev = z;
+    }
+    let s2 = (quadratic / n).max(f64::MIN_POSITIVE);
+    (0.5 * n * s2.ln() + 0.5 * log_det, s2)
+}
+
+/// Maximum-likelihood σ_φ² and q from the fit residuals (arcsec) and the
+/// revolution periods (s).
+pub fn estimate_noise(residual_arcsec: &[f64], period_s: &[f64]) -> NoiseModel {
+    let mut e = Vec::with_capacity(residual_arcsec.len());
+    let mut previous = 0.0;
+    for &r in residual_arcsec {
+        e.push(r - previous);
+        previous = r;
+    }
+    let mean_period = period_s.iter().sum::<f64>() / period_s.len().max(1) as f64;
+    // ρ·T from 1e-7 (white noise only) to 1e3 (random walk only).
+    let lo = (1e-7 / mean_period).ln();
+    let hi = (1e3 / mean_period).ln();
+    let f = |ln_rho: f64| profile_neg_log_likelihood(&e, period_s, ln_rho.exp()).0;
+    let steps = 40;
+    let grid: Vec<f64> = (0..=steps)
+        .map(|k| lo + (hi - lo) * k as f64 / steps as f64)
+        .collect();
+    let values: Vec<f64> = grid.iter().map(|&x| f(x)).collect();
+    let best = values
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .map(|(k, _)| k)
+        .unwrap_or(0);
+    let ln_rho = if best == 0 || best == steps {
+        grid[best]
+    } else {
+        brent_minimize(&f, grid[best - 1], grid[best], grid[best + 1], 1e-8, 100)
+    };
+    let rho = ln_rho.exp();
+    let (_, s2) = profile_neg_log_likelihood(&e, period_s, rho);
+    NoiseModel {
+        white_angle_noise_arcsec: s2.sqrt(),
+        random_walk_arcsec2_per_s: rho * s2,
+    }
+}
+
+/// Covariance of the 4-term fit's parameters `(c0, c1, c2, c3, ln a)` in the
+/// fit's scaled units (Θ / y_scale).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParameterCovariance {
+    pub parameters: Vec<f64>,
+    /// Under the two-component noise model (sandwich).
+    pub covariance: DMatrix<f64>,
+    /// The naive `s²(JᵀJ)⁻¹`, for comparison.
+    pub naive: DMatrix<f64>,
+}
+
+/// Upper-triangular inverse of the p×p block of R; `None` if singular.
+fn triangular_inverse(r: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+    let p = r.nrows();
+    let scale = (0..p).map(|i| r[(i, i)].abs()).fold(0.0, f64::max);
+    if (0..p).any(|i| !(r[(i, i)].abs() > scale * 1e-15)) {
+        return None;
+    }
+    r.solve_upper_triangular(&DMatrix::identity(p, p))
+}
+
+/// The sandwich covariance of a 4-term fit for the noise `noise`.
+pub fn parameter_covariance(
+    fit: &ExpPolyFit,
+    t_s: &[f64],
+    period_s: &[f64],
+    noise: &NoiseModel,
+) -> Option<ParameterCovariance> {
+    let terms = fit.terms;
+    let k = terms.parameters();
+    let model = &fit.model;
+    let params = model.parameters(terms);
+    let poly = k - 2;
+    let ln_a = params[k - 1];
+    let mut row = vec![0.0; k];
+    let mut qr = StreamingQr::new(k);
+    for &t in t_s {
+        jacobian_row(terms, model.u(t), &params[..=poly], ln_a, &mut row);
+        qr.push_row(&row);
+    }
+    let r = qr.finish();
+    // Random walk: rows √T_k c_k with c_k = Σ_{i≥k} J_i.
+    let mut suffix = vec![0.0; k];
+    let mut walk = StreamingQr::new(k);
+    let mut scaled = vec![0.0; k];
+    for i in (0..t_s.len()).rev() {
+        jacobian_row(terms, model.u(t_s[i]), &params[..=poly], ln_a, &mut row);
+        let w = period_s[i].sqrt();
+        for j in 0..k {
+            suffix[j] += row[j];
+            scaled[j] = w * suffix[j];
+        }
+        walk.push_row(&scaled);
+    }
+    let r_walk = walk.finish();
+    let r_inv = triangular_inverse(&r)?;
+    let y2 = model.y_scale_arcsec * model.y_scale_arcsec;
+    let white = noise.white_angle_noise_arcsec.powi(2) / y2;
+    let q = noise.random_walk_arcsec2_per_s / y2;
+    // (JᵀJ)⁻¹ = R⁻¹R⁻ᵀ;  R⁻¹(R⁻ᵀ M R⁻¹)R⁻ᵀ = HᵀH with H = R_w R⁻¹ R⁻ᵀ.
+    let jtj_inv = &r_inv * r_inv.transpose();
+    let h = &r_walk * &jtj_inv;
+    let covariance = &jtj_inv * white + h.transpose() * &h * q;
+    let n = t_s.len() as f64;
+    let s2 = fit.rss_arcsec2 / y2 / (n - k as f64).max(1.0);
+    Some(ParameterCovariance {
+        parameters: params,
+        naive: &jtj_inv * s2,
+        covariance,
+    })
+}
+
+/// A value with its standard error and 95% interval.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Estimate {
+    pub value: f64,
+    pub stderr: f64,
+    pub ci95: [f64; 2],
+}
+
+impl Estimate {
+    fn symmetric(value: f64, stderr: f64) -> Self {
+        Estimate {
+            value,
+            stderr,
+            ci95: [value - Z95 * stderr, value + Z95 * stderr],
+        }
+    }
+
+    /// Whether `truth` lies in the 95% interval.
+    pub fn covers(&self, truth: f64) -> bool {
+        self.ci95[0] <= truth && truth <= self.ci95[1]
+    }
+}
+
+/// Uncertainties of the reported quantities (keys as in the run report).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Uncertainties {
+    pub alpha_per_s: Estimate,
+    pub thermal_delay_s: Estimate,
+    pub dsfc0_ppm: Estimate,
+    pub dsfc1_ppm_per_h: Estimate,
+    pub dsfc2_ppm: Estimate,
+    pub dtheta_arcsec_per_h: Estimate,
+}
+
+/// The derived quantities as a function of the scaled parameters.
+fn derived(fit: &ExpPolyFit, p: &[f64], rotation_rate_arcsec_s: f64, theta_deg: f64) -> SfcTerms {
+    let m = fit.model.with_parameters(fit.terms, p);
+    let [_, b1, b2, b3, alpha] = m.paper_coefficients();
+    SfcTerms::from_coefficients(b1, b2, b3, alpha, rotation_rate_arcsec_s, theta_deg)
+}
+
+fn as_array(t: &SfcTerms) -> [f64; 4] {
+    [
+        t.dsfc0_ppm,
+        t.dsfc1_ppm_per_h,
+        t.dsfc2_ppm,
+        t.dtheta_arcsec_per_h,
+    ]
+}
+
+/// Delta-method uncertainties of α, 1/α, ΔSFC0/1/2, dθ from a parameter
+/// covariance (`cov` in the fit's scaled units).
+pub fn uncertainties(
+    fit: &ExpPolyFit,
+    cov: &DMatrix<f64>,
+    rotation_rate_arcsec_s: f64,
+    theta_deg: f64,
+) -> Uncertainties {
+    let p = fit.model.parameters(fit.terms);
+    let k = p.len();
+    let center = derived(fit, &p, rotation_rate_arcsec_s, theta_deg);
+    // Central-difference gradients of the four linear-scale quantities.
+    let mut grad = [[0.0; 5]; 4];
+    for j in 0..k {
+        let h = 1e-6 * p[j].abs().max(1e-3);
+        let mut plus = p.clone();
+        let mut minus = p.clone();
+        plus[j] += h;
+        minus[j] -= h;
+        let fp = as_array(&derived(fit, &plus, rotation_rate_arcsec_s, theta_deg));
+        let fm = as_array(&derived(fit, &minus, rotation_rate_arcsec_s, theta_deg));
+        for q in 0..4 {
+            grad[q][j] = (fp[q] - fm[q]) / (2.0 * h);
+        }
+    }
+    let variance = |g: &[f64; 5]| -> f64 {
+        let mut v = 0.0;
+        for a in 0..k {
+            for b in 0..k {
+                v += g[a] * cov[(a, b)] * g[b];
+            }
+        }
+        v.max(0.0)
+    };
+    let values = as_array(&center);
+    let sym: Vec<Estimate> = (0..4)
+        .map(|q| Estimate::symmetric(values[q], variance(&grad[q]).sqrt()))
+        .collect();
+    // ln α = ln a − ln h: its standard error is that of the last parameter.
+    let se_ln_alpha = cov[(k - 1, k - 1)].max(0.0).sqrt();
+    let alpha = center.alpha_per_s;
+    let (lo, hi) = (
+        alpha * (-Z95 * se_ln_alpha).exp(),
+        alpha * (Z95 * se_ln_alpha).exp(),
+    );
+    Uncertainties {
+        alpha_per_s: Estimate {
+            value: alpha,
+            stderr: alpha * se_ln_alpha,
+            ci95: [lo, hi],
+        },
+        thermal_delay_s: Estimate {
+            value: 1.0 / alpha,
+            stderr: se_ln_alpha / alpha,
+            ci95: [1.0 / hi, 1.0 / lo],
+        },
+        dsfc0_ppm: sym[0],
+        dsfc1_ppm_per_h: sym[1],
+        dsfc2_ppm: sym[2],
+        dtheta_arcsec_per_h: sym[3],
+    }
+}
+
+/// A verdict on one term.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TermVerdict {
+    /// Wald statistic z = estimate / standard error.
+    pub z: f64,
+    pub threshold: f64,
+    pub supported: bool,
+    pub message: String,
+}
+
+/// Verdicts on b2 (Fig. 3b's question) and on the exponential term.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TermVerdicts {
+    pub quadratic: TermVerdict,
+    pub exponential: TermVerdict,
+    pub alpha_identifiable: bool,
+    pub alpha_message: String,
+}
+
+/// Verdicts from the 4-term fit and its uncertainties.
+pub fn verdicts(
+    fit: &ExpPolyFit,
+    cov: &DMatrix<f64>,
+    u: &Uncertainties,
+    median_period_s: f64,
+    duration_s: f64,
+) -> TermVerdicts {
+    let p = fit.model.parameters(Terms::Four);
+    let z_b2 = p[2] / cov[(2, 2)].max(f64::MIN_POSITIVE).sqrt();
+    let quadratic_supported = z_b2.abs() > Z95;
+    let quadratic = TermVerdict {
+        z: z_b2,
+        threshold: Z95,
+        supported: quadratic_supported,
+        message: if quadratic_supported {
+            format!("b2 term supported (|z| = {:.1} > {:.2}): keep the 4-term model, as the paper argues from Fig. 3b", z_b2.abs(), Z95)
+        } else {
+            format!(
+                "b2 term not supported by this run (|z| = {:.1} ≤ {:.2})",
+                z_b2.abs(),
+                Z95
+            )
+        },
+    };
+    let tau = 1.0 / fit.alpha_per_s;
+    let (alpha_identifiable, alpha_message) = match fit.status {
+        FitStatus::AlphaAtLongestTimeConstant => (false, "α not identifiable: the best time constant is the longest searched (the exponential cannot be told from the polynomial)".to_string()),
+        FitStatus::AlphaAtShortestTimeConstant => (false, "α not identifiable: the best time constant is the shortest searched (a few revolutions)".to_string()),
+        _ if tau < 3.0 * median_period_s => (false, format!("α not identifiable: 1/α = {} s is shorter than three revolutions", sig(tau, 3))),
+        _ if tau > duration_s => (false, format!("α not identifiable: 1/α = {} s is longer than the run ({} s)", sig(tau, 3), sig(duration_s, 3))),
+        FitStatus::IterationLimit => (false, "α doubtful: the fit stopped at its iteration limit".to_string()),
+        FitStatus::Converged => (true, format!("α identifiable: 1/α = {} s lies within the run (95% interval {} … {} s)", sig(tau, 4), sig(u.thermal_delay_s.ci95[0], 3), sig(u.thermal_delay_s.ci95[1], 3))),
+    };
+    let z_exp = if u.dsfc2_ppm.stderr > 0.0 {
+        u.dsfc2_ppm.value / u.dsfc2_ppm.stderr
+    } else {
+        0.0
+    };
+    let exponential_supported = alpha_identifiable && z_exp.abs() > EXPONENTIAL_Z_THRESHOLD;
+    let exponential = TermVerdict {
+        z: z_exp,
+        threshold: EXPONENTIAL_Z_THRESHOLD,
+        supported: exponential_supported,
+        message: if exponential_supported {
+            format!(
+                "exponential term supported (|z| = {:.1} > {EXPONENTIAL_Z_THRESHOLD})",
+                z_exp.abs()
+            )
+        } else if !alpha_identifiable {
+            "exponential term not supported by this run: α is not identifiable".to_string()
+        } else {
+            format!("exponential term not supported by this run (|z| = {:.1} ≤ {EXPONENTIAL_Z_THRESHOLD})", z_exp.abs())
+        },
+    };
+    TermVerdicts {
+        quadratic,
+        exponential,
+        alpha_identifiable,
+        alpha_message,
+    }
+}
+
+/// 1σ of the fitted Θ(t) (arcsec) and of dΘ/dt (arcsec/s) at `t_s`.
+pub fn bands_at(fit: &ExpPolyFit, cov: &DMatrix<f64>, t_s: f64) -> (f64, f64) {
+    let m = &fit.model;
+    let p = m.parameters(Terms::Four);
+    let mut g = vec![0.0; 5];
+    let u = m.u(t_s);
+    jacobian_row(Terms::Four, u, &p[..4], p[4], &mut g);
+    let a = m.a;
+    let e = (-a * (u + 1.0)).exp();
+    let k = m.y_scale_arcsec / m.half_span_s;
+    let slope = [
+        0.0,
+        k,
+        2.0 * k * u,
+        -k * a * e,
+        -k * p[3] * a * e * (1.0 - a * (u + 1.0)),
+    ];
+    let quad = |v: &[f64]| -> f64 {
+        let mut s = 0.0;
+        for i in 0..5 {
+            for j in 0..5 {
+                s += v[i] * cov[(i, j)] * v[j];
+            }
+        }
+        s.max(0.0).sqrt()
+    };
+    (m.y_scale_arcsec * quad(&g), quad(&slope))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, StandardNormal};
+
+    #[test]
+    fn noise_components_are_recovered() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let n = 20_000;
+        let period = vec![1.5; n];
+        let (sigma, q) = (0.4, 0.0144);
+        let mut walk = 0.0;
+        let r: Vec<f64> = (0..n)
+            .map(|_| {
+                let w: f64 = StandardNormal.sample(&mut rng);
+                let v: f64 = StandardNormal.sample(&mut rng);
+                walk += (q * 1.5f64).sqrt() * w;
+                walk + sigma * v
+            })
+            .collect();
+        let est = estimate_noise(&r, &period);
+        assert!(
+            (est.white_angle_noise_arcsec / sigma - 1.0).abs() < 0.05,
+            "{est:?}"
+        );
+        assert!(
+            (est.random_walk_arcsec2_per_s / q - 1.0).abs() < 0.15,
+            "{est:?}"
+        );
+    }
+}
