@@ -463,7 +463,7 @@ pub fn identify_noise(rate_deg_h: &[f64], tau0_s: f64) -> Option<NoiseFigures> {
 /// by weighted non-negative least squares on σ̂², exact NNLS by trying every
 /// subset of the five terms (the optimum is the unconstrained fit on its own
 /// support). Var(σ̂²) ≈ 2σ⁴/edf, so the weights are edf/σ⁴ with σ⁴ taken
-/// first from the data and then (10 passes) from the model, which avoids
+/// first from the data and then (up to 10 passes) from the model, which avoids
 /// favouring points that happen to fall low. A term the curve does not
 /// support comes out exactly 0 and is listed in `notes`.
 ///
@@ -505,7 +505,7 @@ pub fn noise_figures(curve: &[AllanPoint]) -> Option<NoiseFigures> {
             .zip(&coef)
             .all(|(a, b)| (a - b).abs() <= 1e-10 * a.abs().max(b.abs()).max(f64::MIN_POSITIVE));
         coef = new;
-        if converged || model.iter().any(|v| !(*v > 0.0)) {
+        if converged || model.iter().any(|v| v.is_nan() || *v <= 0.0) {
             break;
         }
         scale = model;
@@ -558,7 +558,7 @@ pub fn noise_figures(curve: &[AllanPoint]) -> Option<NoiseFigures> {
             read.white_angle_slope, read.white_angle_tau_s
         ));
     }
-    if !(chi2 <= 4.0) {
+    if chi2.is_nan() || chi2 > 4.0 {
         notes.push(format!(
             "the five-term model does not explain the curve (reduced χ² {chi2:.1}): other noise or systematic effects"
         ));
@@ -671,7 +671,7 @@ fn nnls_subsets(f: &[[f64; N_TERMS]], y: &[f64], w: &[f64]) -> Option<[f64; N_TE
             c[k] = x[i] / norms[k];
         }
         let cost = cost_of(&c);
-        if best.map_or(true, |(bc, _)| cost < bc) {
+        if best.is_none_or(|(bc, _)| cost < bc) {
             best = Some((cost, c));
         }
     }
@@ -682,6 +682,7 @@ fn nnls_subsets(f: &[[f64; N_TERMS]], y: &[f64], w: &[f64]) -> Option<[f64; N_TE
 // χ² distribution
 
 /// ln Γ(x) for x > 0 (Lanczos, g = 7, 9 terms; ≈ 1e−15 relative).
+#[allow(clippy::excessive_precision)]
 fn ln_gamma(x: f64) -> f64 {
     const G: [f64; 9] = [
         0.999_999_999_999_809_93,
@@ -759,7 +760,7 @@ fn gamma_pq(a: f64, x: f64) -> (f64, f64) {
 
 /// χ² cumulative distribution function `P(df/2, x/2)`.
 pub fn chi2_cdf(x: f64, df: f64) -> f64 {
-    if !(df > 0.0) || x.is_nan() {
+    if df.is_nan() || df <= 0.0 || x.is_nan() {
         return f64::NAN;
     }
     gamma_pq(0.5 * df, 0.5 * x.max(0.0)).0
@@ -823,12 +824,12 @@ fn normal_quantile_approx(p: f64) -> f64 {
 ///
 /// Start: Wilson–Hilferty `x ≈ df·(1 − 2/(9df) + z√(2/(9df)))³` (or the
 /// small-x expansion `x ≈ 2(p·Γ(df/2+1))^{2/df}` in the lower tail for
-/// df < 2 or where W–H is not positive); then safeguarded Newton steps on P (on Q in the
-/// upper tail, for accuracy), falling back to bisection. Relative accuracy
+/// df < 2 or where W–H is not positive); then safeguarded Newton steps on P
+/// (on Q in the upper tail, for accuracy), falling back to bisection. Relative accuracy
 /// ≈ 1e−12 or better for 0.1 ≤ df ≤ 1e6, 1e−12 ≤ p ≤ 1 − 1e−12.
 /// Returns 0 for p = 0, ∞ for p = 1, NaN for invalid input.
 pub fn chi2_quantile(p: f64, df: f64) -> f64 {
-    if !(df > 0.0) || !(0.0..=1.0).contains(&p) {
+    if df.is_nan() || df <= 0.0 || !(0.0..=1.0).contains(&p) {
         return f64::NAN;
     }
     if p == 0.0 {
@@ -994,7 +995,8 @@ mod tests {
     }
 
     /// The √3 of `σ(τ) = √3 σ_φ/τ` for rates formed as angle differences,
-    /// verified by simulation at every octave τ (and against √2 and 2).
+    /// verified by simulation at octave τ from 1.48 s to 379 s (the 2 %
+    /// tolerance excludes √2 and 2, the usual mistakes).
     #[test]
     fn white_angle_noise_constant_is_sqrt3() {
         let (tau0, sigma_phi) = (1.48, 0.4);

@@ -391,7 +391,15 @@ pub fn fit_exp_poly(
     params.push(ln_a_start);
     let (params, iterations, hit_limit, left_range) = match status_edge {
         Some(_) => (params, 0, false, None),
-        None => levenberg_marquardt(terms, &data, params, (ln_a_min, ln_a_max)),
+        None => {
+            let (params, iterations, hit_limit, left_range) =
+                levenberg_marquardt(terms, &data, params, (ln_a_min, ln_a_max));
+            let params = match left_range {
+                None => gauss_newton_polish(terms, &data, params, (ln_a_min, ln_a_max)),
+                Some(_) => params,
+            };
+            (params, iterations, hit_limit, left_range)
+        }
     };
     let status = match (status_edge, left_range) {
         (Some(s), _) => s,
@@ -450,6 +458,48 @@ fn jacobian_qr(terms: Terms, data: &Scaled, params: &[f64]) -> DMatrix<f64> {
         qr.push_row(&row);
     }
     qr.finish()
+}
+
+/// Gauss–Newton steps from an LM solution until the step stops shrinking.
+///
+/// LM stops when the RSS no longer drops in its 16th digit, but near a
+/// minimum the RSS is flat to second order: that happens ~1e-8 (relative)
+/// from the stationary point. The Gauss–Newton step δ = R⁻¹(Qᵀr) is linear in
+/// the distance, so iterating it until |δ| stops decreasing reaches the
+/// stationary point to rounding (cond(J) < 1e3 in the scaled variables).
+fn gauss_newton_polish(
+    terms: Terms,
+    data: &Scaled,
+    mut params: Vec<f64>,
+    ln_a_bounds: (f64, f64),
+) -> Vec<f64> {
+    let k = terms.parameters();
+    let mut last = f64::INFINITY;
+    for _ in 0..20 {
+        let r = jacobian_qr(terms, data, &params);
+        let delta = solve_upper(
+            &r.view((0, 0), (k, k)).into_owned(),
+            &r.view((0, k), (k, 1)).column(0).into_owned(),
+        );
+        let size = delta
+            .iter()
+            .zip(&params)
+            .map(|(d, p)| (d / p.abs().max(1e-3)).abs())
+            .fold(0.0, f64::max);
+        if !(size < last) || !size.is_finite() {
+            break;
+        }
+        let trial: Vec<f64> = params.iter().zip(&delta).map(|(p, d)| p + d).collect();
+        if !(ln_a_bounds.0 < trial[k - 1] && trial[k - 1] < ln_a_bounds.1) {
+            break;
+        }
+        params = trial;
+        last = size;
+        if size < 1e-15 {
+            break;
+        }
+    }
+    params
 }
 
 /// Levenberg–Marquardt (Moré's scaling by the column norms of R) from

@@ -152,12 +152,6 @@ pub struct ColumnMapping {
     pub rate: Option<usize>,
 }
 
-impl ColumnMapping {
-    fn is_empty(&self) -> bool {
-        self.time.is_none() && self.count.is_none() && self.period.is_none() && self.rate.is_none()
-    }
-}
-
 /// One run as read from its file, before analysis.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Run {
@@ -331,14 +325,6 @@ fn parse_number(field: &str, delimiter: Delimiter) -> Option<f64> {
 fn parse_table(name: &str, bytes: &[u8]) -> Result<Table> {
     let delimiter = sniff_delimiter(bytes);
     let ends_with_newline = bytes.ends_with(b"\n");
-    let mut reader = csv::ReaderBuilder::new()
-        .delimiter(delimiter.byte())
-        .has_headers(false)
-        .flexible(true)
-        .comment(Some(b'#'))
-        .trim(csv::Trim::All)
-        .from_reader(bytes);
-
     let mut headers: Option<Vec<String>> = None;
     let mut columns: Vec<Vec<f64>> = Vec::new();
     let mut lines: Vec<u64> = Vec::new();
@@ -349,16 +335,30 @@ fn parse_table(name: &str, bytes: &[u8]) -> Result<Table> {
     let mut first_data_line = 0u64;
     let mut pending_bad: Option<Error> = None;
 
+    // One csv reader for the whole file; line numbers are counted from the
+    // record's byte offset, because csv's Position::line is wrong for CRLF
+    // input and for the first record after a blank or comment line
+    // (rust-csv #395, #208).
+    let mut reader = csv::ReaderBuilder::new()
+        .delimiter(delimiter.byte())
+        .has_headers(false)
+        .flexible(true)
+        .comment(Some(b'#'))
+        .trim(csv::Trim::All)
+        .from_reader(bytes);
+    let mut lines_seen = LineCounter::new(bytes);
     loop {
         match reader.read_byte_record(&mut record) {
             Ok(false) => break,
             Ok(true) => {}
             Err(e) => {
-                let line = e.position().map(|p| p.line()).unwrap_or(0);
+                let byte = e.position().map(|p| p.byte()).unwrap_or(0);
+                let line = lines_seen.line_of_record(byte as usize);
                 return Err(Error::at_line(name, line, format!("unreadable CSV ({e})")));
             }
         }
-        let line = record.position().map(|p| p.line()).unwrap_or(0);
+        let byte = record.position().map(|p| p.byte()).unwrap_or(0);
+        let line = lines_seen.line_of_record(byte as usize);
         fields.clear();
         fields.extend(
             record
@@ -460,6 +460,50 @@ fn parse_table(name: &str, bytes: &[u8]) -> Result<Table> {
         lines,
         notes,
     })
+}
+
+/// 1-based line numbers from byte offsets, advancing through the file once.
+struct LineCounter<'a> {
+    bytes: &'a [u8],
+    position: usize,
+    line: u64,
+}
+
+impl<'a> LineCounter<'a> {
+    fn new(bytes: &'a [u8]) -> Self {
+        LineCounter {
+            bytes,
+            position: 0,
+            line: 1,
+        }
+    }
+
+    /// The line of the first data (not blank, not comment) line at or after
+    /// `byte`. Offsets must not decrease between calls.
+    fn line_of_record(&mut self, byte: usize) -> u64 {
+        let target = byte.min(self.bytes.len());
+        if target > self.position {
+            self.line += self.bytes[self.position..target]
+                .iter()
+                .filter(|&&b| b == b'\n')
+                .count() as u64;
+            self.position = target;
+        }
+        // Skip blank and comment lines that the offset may still point at.
+        loop {
+            let rest = &self.bytes[self.position..];
+            let end = rest.iter().position(|&b| b == b'\n');
+            let text = &rest[..end.unwrap_or(rest.len())];
+            let trimmed = text.trim_ascii();
+            match end {
+                Some(e) if trimmed.is_empty() || trimmed.starts_with(b"#") => {
+                    self.position += e + 1;
+                    self.line += 1;
+                }
+                _ => return self.line,
+            }
+        }
+    }
 }
 
 /// A last row written half-way (e.g. `1.48,27791` for `1.48,2779123`) has a
@@ -586,7 +630,7 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
     let by_header = roles
         .iter()
         .any(|r| matches!(r, Some((role, _)) if *role != ColumnRole::Index));
-    if !by_header && mapping.is_empty() {
+    if !by_header {
         let inferred = infer_roles(&columns);
         let mut said = Vec::new();
         for (k, role) in inferred.iter().enumerate() {

@@ -546,7 +546,6 @@ fn time_stamps_give_the_same_numbers_as_periods() {
 /// 1e-14 (time stamps in ms vs s) then give ΔSFC0 differing by 1.1e-8, where
 /// converged fits (make_reference.py) agree to 1.6e-14.
 #[test]
-#[ignore = "known bug: LM stops ~1e-8 short of the minimum (see report)"]
 fn bug_fit_stops_short_of_the_minimum() {
     let d = data();
     let plain_report = report(
@@ -713,7 +712,6 @@ fn explicit_column_mapping_overrides_headers_and_inference() {
 /// with "cannot tell what the columns hold (#1: period, #2: unknown, …)".
 /// With a header, a partial mapping keeps the other header roles.
 #[test]
-#[ignore = "known bug: a partial ColumnMapping disables inference of the other columns (see report)"]
 fn bug_partial_mapping_keeps_inferred_roles() {
     let d = data();
     let plain = read("plain.csv", d.plain());
@@ -987,7 +985,6 @@ fn line_numbers_count_comment_lines() {
 /// comment line (it reports the line where the comment began). Windows
 /// loggers write CRLF, so every error line in their files is one too small.
 #[test]
-#[ignore = "known bug: csv's Position::line is wrong for CRLF and after blank lines (see report)"]
 fn bug_line_numbers_with_crlf_and_blank_lines() {
     let d = data();
     let prelude = "# kn = 2.1442501069\n# second comment\n# third comment\nperiod_s,count\n";

@@ -234,7 +234,14 @@ fn validate_command(args: &ValidateArgs) -> ExitCode {
         coverage_study, format_study, no_exponential_rejection, paper_like_kept, study_specs,
     };
     let study = coverage_study(&study_specs(args.runs, args.seed));
+    emit("Varied runs (white angle noise 0.2/0.4/0.8″, ARW 0.0007/0.002/0.004 deg/√h, 1/α 1000/2083/4000 s, 12000/19615/30000 revolutions)\n");
     emit(&format_study(&study));
+    let paper: Vec<_> = (0..args.runs as u64)
+        .map(|k| rlg_sfc::simulate::SimulationSpec::paper_like(args.seed + 300_000 + k))
+        .collect();
+    emit("\nPaper-like runs (the paper's terms and noise, different seeds)\n");
+    emit(&format_study(&coverage_study(&paper)));
+    emit("\n");
     let (rejected, analysed) = no_exponential_rejection(args.runs, args.seed + 100_000);
     emit(&format!(
         "runs without an exponential term, verdict \"not supported\": {:.1}% ({rejected}/{analysed})\n",
