@@ -18,6 +18,7 @@
 //!
 //! deg/h and arcsec/s are numerically identical, so ω and Θ/t mix freely.
 
+use crate::allan::{allan_curve, noise_figures, AllanPoint, NoiseFigures};
 use crate::error::{Error, Result};
 use crate::fit::{self, ExpPolyFit, FitError, Terms, TimeConstantRange};
 use crate::ingest::{median, Run, RunForm};
@@ -158,6 +159,14 @@ pub struct RunAnalysis {
     pub uncertainty: Option<Uncertainties>,
     pub naive_uncertainty: Option<Uncertainties>,
     pub verdicts: Option<TermVerdicts>,
+    /// Overlapping Allan deviation of the output rate before and after the
+    /// correction (deg/h), octave-spaced τ from one revolution to a third of
+    /// the run.
+    pub allan_before: Vec<AllanPoint>,
+    pub allan_after: Vec<AllanPoint>,
+    /// Noise figures read from those curves (IEEE Std 647/952 conventions).
+    pub allan_noise_before: Option<NoiseFigures>,
+    pub allan_noise_after: Option<NoiseFigures>,
 }
 
 impl RunAnalysis {
@@ -225,6 +234,36 @@ pub fn cumulative_time_s(period_s: &[f64]) -> Vec<f64> {
         .collect()
 }
 
+/// The output rate ω_i (deg/h) of a run (Eq. 4, or as given for the rate
+/// form), with the K_n used and where it came from.
+pub fn output_rate_of(run: &Run, settings: &Settings) -> Result<(Vec<f64>, Option<f64>, KnSource)> {
+    let name = run.name.as_str();
+    match (run.form, &run.count, &run.rate_deg_h) {
+        (RunForm::TimeRate, _, Some(rate)) => Ok((rate.clone(), None, KnSource::NotNeeded)),
+        (_, Some(count), _) => {
+            let (kn, source) = match (settings.kn_pulse_per_arcsec, run.kn_from_file) {
+                (Some(kn), _) => (kn, KnSource::User),
+                (None, Some(kn)) => (kn, KnSource::File),
+                (None, None) => {
+                    return Err(Error::file(
+                        name,
+                        "no nominal scale factor K_n for this count run; give it with --kn PULSE_PER_ARCSEC (on the page: the K_n field), or add a comment line \"# kn = 2.1442501069\" to the file",
+                    ))
+                }
+            };
+            if !(kn.is_finite() && kn > 0.0) {
+                return Err(Error::file(name, format!("K_n = {kn} cannot be used; expected a positive scale factor in pulse/arcsec")));
+            }
+            Ok((
+                output_rate_deg_h(count, &run.period_s, kn),
+                Some(kn),
+                source,
+            ))
+        }
+        _ => Err(Error::file(name, "the run has neither counts nor rates")),
+    }
+}
+
 /// Runs the whole pipeline on one run.
 pub fn analyze(run: &Run, settings: &Settings) -> Result<RunAnalysis> {
     let name = run.name.as_str();
@@ -240,30 +279,7 @@ pub fn analyze(run: &Run, settings: &Settings) -> Result<RunAnalysis> {
             ),
         ));
     }
-    let (rate_deg_h, kn, kn_source) = match (run.form, &run.count, &run.rate_deg_h) {
-        (RunForm::TimeRate, _, Some(rate)) => (rate.clone(), None, KnSource::NotNeeded),
-        (_, Some(count), _) => {
-            let (kn, source) = match (settings.kn_pulse_per_arcsec, run.kn_from_file) {
-                (Some(kn), _) => (kn, KnSource::User),
-                (None, Some(kn)) => (kn, KnSource::File),
-                (None, None) => {
-                    return Err(Error::file(
-                        name,
-                        "no nominal scale factor K_n for this count run; give it with --kn PULSE_PER_ARCSEC (on the page: the K_n field), or add a comment line \"# kn = 2.1442501069\" to the file",
-                    ))
-                }
-            };
-            if !(kn.is_finite() && kn > 0.0) {
-                return Err(Error::file(name, format!("K_n = {kn} cannot be used; expected a positive scale factor in pulse/arcsec")));
-            }
-            (
-                output_rate_deg_h(count, &run.period_s, kn),
-                Some(kn),
-                source,
-            )
-        }
-        _ => return Err(Error::file(name, "the run has neither counts nor rates")),
-    };
+    let (rate_deg_h, kn, kn_source) = output_rate_of(run, settings)?;
     let needed = fit::minimum_points(Terms::Four);
     if run.len() < needed {
         return Err(Error::file(
@@ -302,11 +318,16 @@ pub fn analyze(run: &Run, settings: &Settings) -> Result<RunAnalysis> {
     let fit4 = fit_or_explain(Terms::Four)?;
     let fit3 = fit_or_explain(Terms::Three)?;
     let terms = SfcTerms::from_fit(&fit4, rotation_rate_arcsec_s, settings.theta_deg);
-    let corrected_rate_deg_h = rate_deg_h
+    let corrected_rate_deg_h: Vec<f64> = rate_deg_h
         .iter()
         .zip(&time_s)
         .map(|(&w, &t)| w - fit4.model.slope_arcsec_per_s(t))
         .collect();
+    let tau0_s = duration_s / run.len() as f64;
+    let allan_before = allan_curve(&rate_deg_h, tau0_s);
+    let allan_after = allan_curve(&corrected_rate_deg_h, tau0_s);
+    let allan_noise_before = noise_figures(&allan_before);
+    let allan_noise_after = noise_figures(&allan_after);
     let residual: Vec<f64> = time_s
         .iter()
         .zip(&theta)
@@ -365,6 +386,10 @@ pub fn analyze(run: &Run, settings: &Settings) -> Result<RunAnalysis> {
         uncertainty,
         naive_uncertainty,
         verdicts: term_verdicts,
+        allan_before,
+        allan_after,
+        allan_noise_before,
+        allan_noise_after,
     })
 }
 

@@ -27,10 +27,12 @@
 
 pub mod allan;
 pub mod analysis;
+pub mod defects;
 pub mod error;
 pub mod fit;
 pub mod html;
 pub mod ingest;
+pub mod model;
 pub mod pipeline;
 pub mod plot;
 pub mod report;

@@ -5,6 +5,7 @@
 //! the maximum of each pixel column ([`decimate_min_max`]), so a spike in a
 //! million revolutions is still drawn.
 
+use crate::allan::AllanPoint;
 use crate::analysis::{RunAnalysis, ARCSEC_PER_REV};
 use crate::uncertainty::{bands_at, Estimate, Z95};
 use plotters::coord::types::RangedCoordf64;
@@ -87,16 +88,19 @@ pub enum Figure {
     Corrected,
     /// ΔSFC(t) in ppm and its three terms (Eq. 10).
     SfcTerms,
+    /// Allan deviation of the output rate before and after the correction.
+    Allan,
 }
 
 impl Figure {
-    pub const ALL: [Figure; 6] = [
+    pub const ALL: [Figure; 7] = [
         Figure::Rate,
         Figure::Theta4,
         Figure::Theta3,
         Figure::SfcChange,
         Figure::Corrected,
         Figure::SfcTerms,
+        Figure::Allan,
     ];
 
     /// Stable identifier (file names, element ids).
@@ -108,6 +112,7 @@ impl Figure {
             Figure::SfcChange => "sfc-change",
             Figure::Corrected => "corrected",
             Figure::SfcTerms => "sfc-terms",
+            Figure::Allan => "allan",
         }
     }
 
@@ -124,6 +129,7 @@ impl Figure {
             Figure::SfcChange => "Fig. 4a-like: scale-factor change dΘ/dt + Ω_m",
             Figure::Corrected => "Fig. 4b-like: corrected output",
             Figure::SfcTerms => "Eq. 10: ΔSFC(t) and its three terms",
+            Figure::Allan => "Allan deviation of the output, before and after the correction",
         }
     }
 }
@@ -335,15 +341,14 @@ fn short_number(v: f64) -> String {
 /// series. Drawn by hand (not with plotters' series labels) so that all text
 /// is measured by the backend itself: on a canvas that is `measureText`,
 /// which needs no DOM and no inline styles.
-fn legend<'a, DB: DrawingBackend + 'a>(
-    chart: &Chart<'a, DB>,
+fn legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
     entries: &[(String, RGBColor)],
     theme: &Theme,
 ) -> PlotResult {
     if entries.is_empty() {
         return Ok(());
     }
-    let area = chart.plotting_area().strip_coord_spec();
     let font = theme.font(11.0);
     let pad = theme.px(6.0) as i32;
     let swatch = theme.px(18.0) as i32;
@@ -402,6 +407,7 @@ pub fn draw_figure<DB: DrawingBackend>(
         Figure::SfcChange => draw_sfc_change(area, a, theme, columns),
         Figure::Corrected => draw_corrected(area, a, theme, columns),
         Figure::SfcTerms => draw_sfc_terms(area, a, theme, columns),
+        Figure::Allan => draw_allan(area, &a.allan_before, &a.allan_after, theme),
     }
 }
 
@@ -445,7 +451,7 @@ fn draw_rate<DB: DrawingBackend>(
         ))
         .map_err(err)?;
     entries.push((format!("Ω_m = {:.4} deg/h", m), palette::VERMILLION));
-    legend(&chart, &entries, theme)
+    legend(&chart.plotting_area().strip_coord_spec(), &entries, theme)
 }
 
 fn draw_theta<DB: DrawingBackend>(
@@ -495,7 +501,7 @@ fn draw_theta<DB: DrawingBackend>(
         ))
         .map_err(err)?;
     entries.push((label.to_string(), palette::VERMILLION));
-    legend(&chart, &entries, theme)?;
+    legend(&chart.plotting_area().strip_coord_spec(), &entries, theme)?;
     let residual: Vec<f64> = a
         .time_s
         .iter()
@@ -570,7 +576,7 @@ fn draw_sfc_change<DB: DrawingBackend>(
         ))
         .map_err(err)?;
     entries.push(("dΘ/dt + Ω_m (Eq. 9)".to_string(), palette::VERMILLION));
-    legend(&chart, &entries, theme)
+    legend(&chart.plotting_area().strip_coord_spec(), &entries, theme)
 }
 
 fn draw_corrected<DB: DrawingBackend>(
@@ -624,7 +630,7 @@ fn draw_corrected<DB: DrawingBackend>(
         format!("after, moving mean: σ {:.4} deg/h", sd_after_trend),
         palette::BLUE,
     ));
-    legend(&chart, &entries, theme)
+    legend(&chart.plotting_area().strip_coord_spec(), &entries, theme)
 }
 
 fn draw_sfc_terms<DB: DrawingBackend>(
@@ -699,7 +705,77 @@ fn draw_sfc_terms<DB: DrawingBackend>(
             )))
             .map_err(err)?;
     }
-    legend(&chart, &entries, theme)
+    legend(&chart.plotting_area().strip_coord_spec(), &entries, theme)
+}
+
+/// Overlapping Allan deviation (deg/h) vs τ (s) on log-log axes, with 95%
+/// intervals (χ², equivalent degrees of freedom), before and after.
+pub fn draw_allan<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    before: &[AllanPoint],
+    after: &[AllanPoint],
+    theme: &Theme,
+) -> PlotResult {
+    let all = || before.iter().chain(after);
+    if all().next().is_none() {
+        return Ok(());
+    }
+    let (t_lo, t_hi) = all().fold((f64::INFINITY, 0.0f64), |(a, b), p| {
+        (a.min(p.tau_s), b.max(p.tau_s))
+    });
+    let (s_lo, s_hi) = all().fold((f64::INFINITY, 0.0f64), |(a, b), p| {
+        (a.min(p.ci95[0].max(p.adev * 0.2)), b.max(p.ci95[1]))
+    });
+    let x = (t_lo / 1.5)..(t_hi * 1.5);
+    let y = (s_lo / 1.5).max(1e-12)..(s_hi * 1.5).max(1e-11);
+    let mut chart = ChartBuilder::on(area)
+        .margin(theme.px(8.0))
+        .x_label_area_size(theme.px(34.0))
+        .y_label_area_size(theme.px(62.0))
+        .build_cartesian_2d(x.log_scale(), y.clone().log_scale())
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .light_line_style(theme.background)
+        .bold_line_style(theme.grid)
+        .axis_style(theme.foreground)
+        .label_style(theme.font(11.0))
+        .axis_desc_style(theme.font(12.0))
+        .x_desc("averaging time τ (s)")
+        .y_desc("Allan deviation σ(τ) (deg/h)")
+        .x_label_formatter(&|v| short_number(*v))
+        .y_label_formatter(&|v| short_number(*v))
+        .draw()
+        .map_err(err)?;
+    let mut entries = Vec::new();
+    for (points, color, label) in [
+        (before, palette::ORANGE, "before correction"),
+        (after, palette::BLUE, "after correction"),
+    ] {
+        if points.is_empty() {
+            continue;
+        }
+        chart
+            .draw_series(points.iter().map(|p| {
+                ErrorBar::new_vertical(
+                    p.tau_s,
+                    p.ci95[0].max(y.start),
+                    p.adev,
+                    p.ci95[1],
+                    color.stroke_width(theme.px(1.0)),
+                    theme.px(5.0),
+                )
+            }))
+            .map_err(err)?;
+        chart
+            .draw_series(LineSeries::new(
+                points.iter().map(|p| (p.tau_s, p.adev)),
+                line_style(color, theme, 2.0),
+            ))
+            .map_err(err)?;
+        entries.push((format!("{label} (95% intervals)"), color));
+    }
+    legend(&chart.plotting_area().strip_coord_spec(), &entries, theme)
 }
 
 /// Several runs: their ΔSFC(t) curves overlaid (left) and α, 1/α, ΔSFC0/1/2
@@ -747,7 +823,7 @@ pub fn draw_comparison<DB: DrawingBackend>(
         entries.push((name.to_string(), color));
     }
     if runs.len() <= 12 {
-        legend(&chart, &entries, theme)?;
+        legend(&chart.plotting_area().strip_coord_spec(), &entries, theme)?;
     }
     type Pick = fn(&RunAnalysis) -> Option<Estimate>;
     let quantities: [(&str, Pick); 5] = [

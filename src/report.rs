@@ -3,6 +3,7 @@
 //! and by the page's "Download JSON"; plus the readable table and the
 //! per-revolution series CSV.
 
+use crate::allan::{AllanPoint, NoiseFigures};
 use crate::analysis::{KnSource, RunAnalysis};
 use crate::error::Error;
 use crate::fit::{ExpPolyFit, FitStatus, Terms};
@@ -80,7 +81,18 @@ pub struct RunReport {
     pub uncertainty_naive: Option<Uncertainties>,
     pub noise: NoiseReport,
     pub terms: Option<TermVerdicts>,
+    /// Allan deviation of the output rate before and after the correction.
+    pub allan: AllanReport,
     pub notes: Vec<String>,
+}
+
+/// Allan deviation curves (deg/h) and the noise figures read from them.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AllanReport {
+    pub before: Vec<AllanPoint>,
+    pub after: Vec<AllanPoint>,
+    pub noise_before: Option<NoiseFigures>,
+    pub noise_after: Option<NoiseFigures>,
 }
 
 /// The noise of Θ estimated from the run.
@@ -138,6 +150,12 @@ impl From<&RunAnalysis> for RunReport {
             uncertainty_naive: a.naive_uncertainty,
             noise: (&a.noise).into(),
             terms: a.verdicts.clone(),
+            allan: AllanReport {
+                before: a.allan_before.clone(),
+                after: a.allan_after.clone(),
+                noise_before: a.allan_noise_before.clone(),
+                noise_after: a.allan_noise_after.clone(),
+            },
             notes: a.notes.clone(),
         }
     }
@@ -375,6 +393,29 @@ pub fn table_rows(r: &RunReport) -> Vec<Row> {
             |u| &u.dtheta_arcsec_per_h,
         ),
     ]);
+    for (label, figures) in [
+        ("before correction", &r.allan.noise_before),
+        ("after correction", &r.allan.noise_after),
+    ] {
+        if let Some(f) = figures {
+            let q: [&'static str; 3] = if label.starts_with("before") {
+                [
+                    "Allan: angle random walk, before correction",
+                    "Allan: bias instability, before correction",
+                    "Allan: white angle noise, before correction",
+                ]
+            } else {
+                [
+                    "Allan: angle random walk, after correction",
+                    "Allan: bias instability, after correction",
+                    "Allan: white angle noise, after correction",
+                ]
+            };
+            rows.push(row(q[0], sig(f.arw_deg_per_sqrt_h, 3), "deg/√h"));
+            rows.push(row(q[1], sig(f.bias_instability_deg_h, 3), "deg/h"));
+            rows.push(row(q[2], sig(f.white_angle_noise_arcsec, 3), "arcsec"));
+        }
+    }
     if let Some(v) = &r.terms {
         rows.push(Row {
             quantity: "b2 term (Wald z)",

@@ -2,7 +2,8 @@
 
 use clap::{Args, Parser, Subcommand};
 use rlg_sfc::analysis::Settings;
-use rlg_sfc::ingest::ColumnMapping;
+use rlg_sfc::ingest::{read_run, ColumnMapping};
+use rlg_sfc::model::{apply_model, SavedModel};
 use rlg_sfc::pipeline::{analyze_file, report_of, FileOutcome};
 use rlg_sfc::plot::{comparison_svg, figure_svg, Figure, Theme};
 use rlg_sfc::report::{series_csv, text_report};
@@ -25,6 +26,8 @@ struct Cli {
 enum Command {
     /// Analyse runs: rate, angle-time curve, 4- and 3-term fits, ΔSFC terms, dθ.
     Analyze(AnalyzeArgs),
+    /// Correct runs with a saved model: corrected output, its noise and Allan deviation before and after.
+    Correct(CorrectArgs),
     /// Write the figures of each run (and the comparison of several) as SVG files.
     Plot(PlotArgs),
     /// Monte Carlo check of the 95% intervals and the term verdicts on simulated runs.
@@ -73,6 +76,24 @@ struct AnalyzeArgs {
     /// Write the per-revolution series (t, rate, Θ, fits, corrected rate) of the first run as CSV.
     #[arg(long, value_name = "OUT.csv")]
     series: Option<PathBuf>,
+    /// Save the fitted scale-factor model of the first run (for `rlg-sfc correct`).
+    #[arg(long, value_name = "MODEL.json")]
+    save_model: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct CorrectArgs {
+    /// A model saved with `rlg-sfc analyze --save-model` (or the page's "Save model").
+    #[arg(long, value_name = "MODEL.json")]
+    model: PathBuf,
+    #[command(flatten)]
+    input: InputArgs,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Write t, rate and corrected rate of the first run as CSV.
+    #[arg(long, value_name = "OUT.csv")]
+    series: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -119,17 +140,21 @@ fn emit(text: &str) {
     let _ = std::io::stdout().lock().write_all(text.as_bytes());
 }
 
+fn mapping_of(input: &InputArgs) -> ColumnMapping {
+    ColumnMapping {
+        time: input.time_col,
+        count: input.count_col,
+        period: input.period_col,
+        rate: input.rate_col,
+    }
+}
+
 fn read_and_analyse(input: &InputArgs) -> Vec<FileOutcome> {
     let settings = Settings {
         kn_pulse_per_arcsec: input.kn,
         theta_deg: input.theta_deg,
     };
-    let mapping = ColumnMapping {
-        time: input.time_col,
-        count: input.count_col,
-        period: input.period_col,
-        rate: input.rate_col,
-    };
+    let mapping = mapping_of(input);
     input
         .files
         .iter()
@@ -171,6 +196,98 @@ fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
                 eprintln!("error: no run was analysed, so there is no series to write");
                 failed = true;
             }
+        }
+    }
+    if let Some(path) = &args.save_model {
+        match outcomes.iter().find_map(|o| o.as_ref().ok()) {
+            Some(first) => {
+                if let Err(e) = std::fs::write(path, SavedModel::from_analysis(first).to_json()) {
+                    eprintln!("error: cannot write {}: {e}", path.display());
+                    failed = true;
+                }
+            }
+            None => {
+                eprintln!("error: no run was analysed, so there is no model to save");
+                failed = true;
+            }
+        }
+    }
+    if failed {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    }
+}
+
+fn correct_command(args: &CorrectArgs) -> ExitCode {
+    let model_name = args.model.display().to_string();
+    let model = match std::fs::read_to_string(&args.model)
+        .map_err(|e| rlg_sfc::Error::file(&model_name, format!("cannot read the model ({e})")))
+        .and_then(|text| SavedModel::from_json(&model_name, &text))
+    {
+        Ok(m) => m,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let settings = Settings {
+        kn_pulse_per_arcsec: args.input.kn,
+        theta_deg: args.input.theta_deg,
+    };
+    let mapping = mapping_of(&args.input);
+    let mut failed = false;
+    let mut corrections = Vec::new();
+    for path in &args.input.files {
+        let name = path.display().to_string();
+        let result = std::fs::read(path)
+            .map_err(|e| rlg_sfc::Error::file(&name, format!("cannot read the file ({e})")))
+            .and_then(|bytes| read_run(&name, &bytes, &mapping))
+            .and_then(|run| apply_model(&model, &run, &settings));
+        match result {
+            Ok(c) => corrections.push(c),
+            Err(e) => {
+                eprintln!("error: {e}");
+                failed = true;
+            }
+        }
+    }
+    if args.json {
+        emit(&format!(
+            "{}\n",
+            serde_json::to_string_pretty(
+                &serde_json::json!({ "model": &model, "corrections": &corrections })
+            )
+            .unwrap_or_default()
+        ));
+    } else {
+        for c in &corrections {
+            emit(&format!(
+                "{} corrected with the model of {}\n  per-revolution noise   {:.4} → {:.4} deg/h\n  drift (moving mean σ)  {:.4} → {:.4} deg/h\n",
+                c.name, c.model_source, c.rate_noise_before_deg_h, c.rate_noise_after_deg_h, c.trend_before_deg_h, c.trend_after_deg_h
+            ));
+            if let (Some(b), Some(a)) = (&c.noise_before, &c.noise_after) {
+                emit(&format!(
+                    "  Allan: ARW {:.4} → {:.4} deg/√h, bias instability {:.4} → {:.4} deg/h, white angle noise {:.3} → {:.3} arcsec\n",
+                    b.arw_deg_per_sqrt_h, a.arw_deg_per_sqrt_h, b.bias_instability_deg_h, a.bias_instability_deg_h, b.white_angle_noise_arcsec, a.white_angle_noise_arcsec
+                ));
+            }
+            for w in &c.warnings {
+                emit(&format!("  warning: {w}\n"));
+            }
+        }
+    }
+    if let (Some(path), Some(c)) = (&args.series, corrections.first()) {
+        let mut csv = String::from("t_s,rate_deg_h,corrected_rate_deg_h\n");
+        for i in 0..c.time_s.len() {
+            csv.push_str(&format!(
+                "{},{},{}\n",
+                c.time_s[i], c.rate_deg_h[i], c.corrected_rate_deg_h[i]
+            ));
+        }
+        if let Err(e) = std::fs::write(path, csv) {
+            eprintln!("error: cannot write {}: {e}", path.display());
+            failed = true;
         }
     }
     if failed {
@@ -276,6 +393,7 @@ fn main() -> ExitCode {
     match &cli.command {
         Command::Analyze(args) => analyze_command(args),
         Command::Plot(args) => plot_command(args),
+        Command::Correct(args) => correct_command(args),
         Command::Simulate(args) => simulate_command(args),
         Command::Validate(args) => validate_command(args),
     }

@@ -1,0 +1,1545 @@
+//! Screening a run for defects before the analysis: missed and extra
+//! triggers, spikes, counter restarts, gaps in time, and a turntable rate
+//! that changes mid-run.
+//!
+//! [`screen`] looks at every row of a [`Run`] and returns a [`Screening`]:
+//! the cleaned run (rows split, merged or removed, notes added), one
+//! [`RowFinding`] per row it touched, and the run-level [`RunFinding`]s. A
+//! defect that the fit cannot absorb (a rate change, a long gap, too many bad
+//! rows) *rejects* the run with an [`Error`] that names the line and the
+//! values: it is reported, never silently fitted. Every finding names the
+//! file line (`run.line[row]`) and the values.
+//!
+//! # Why rows can be removed without spoiling Θ
+//!
+//! The pulse count of a row is the difference of a cumulative counter read at
+//! two triggers, and Θ (Eq. 6) is the running sum
+//! `Θ_i = Σ_{j≤i} (N_j/K_n − 1 296 000) − Ω_m t_i`. Removing row k removes
+//! its increment `N_k/K_n − 1 296 000 − Ω_m T_k`, which for a good row is
+//! noise (≈ 0.5″) and for a bad row is the error itself; what follows keeps
+//! its shape. The price is that the time axis (built from the periods) closes
+//! up by `T_k` after the row; [`ScreenSummary::closed_time_s`] reports it.
+//!
+//! # Rules (robust statistics throughout; medians, not means)
+//!
+//! With `r = T_k / median(T)` and `c = N_k / median(N)`, and `tol` =
+//! [`ScreenOptions::ratio_tolerance`] (5 %):
+//!
+//! | row | kind | action |
+//! |---|---|---|
+//! | r ≈ c ≈ 2 (±tol), rate per revolution normal | missed trigger | split in two |
+//! | r ≈ c ≈ m ≥ 3, or a missed trigger whose rate is a spike | missed trigger | excluded |
+//! | N ≤ 0, or r ≈ 1 and c < 0.5 or c > 1.5 | counter reset | excluded |
+//! | two consecutive rows with r, c < 1 whose sums are ≈ 1 | extra trigger | merged |
+//! | r < 1 and c < 1 otherwise | partial revolution | excluded |
+//! | c ≈ 1 but r > 1 (periods from time stamps) | gap | excluded; gap reported |
+//! | c ≈ 1 but r < 1, or r and c that agree with no whole number of revolutions | period outlier | excluded |
+//! | \|ω_k − running median\| > k·1.4826·MAD (k = 6) | spike | excluded (or flagged) |
+//! | the time column jumps by more than the period + ½ median period | gap | flagged |
+//!
+//! Rates for the spike test are Eq. (4) with K_n (given, from the file, or,
+//! without one, K̂ = median(N)/1 296 000: an error in K only offsets the rates
+//! and changes their spread by ~1e−5, whereas raw N/T carries the turntable's
+//! period jitter, ~20× the rate noise).
+//!
+//! **Spikes and Θ.** A spike in one row's count either stays in Θ (a bad count
+//! in that row only: Θ steps by the spike for the rest of the run) or is
+//! undone by the next row (a bad readout of the cumulative counter at one
+//! trigger: +e then −e, the pair's sum is right, only Θ at the trigger
+//! between them is wrong). rlg-sfc tells them apart: a spike whose neighbour
+//! carries an opposite excess that cancels at least half of it is a *pair*,
+//! and both rows are excluded; otherwise the spike row alone is excluded.
+//! Either way Θ after the spike is as it would be without the defect. Merging
+//! the pair into one 720° row is not possible (every row is one revolution in
+//! Eq. 4 and in Ω_r), and splitting the merged pair back in two would put an
+//! interpolated point where a measured one was: excluding both is honest and
+//! costs only ~3 s of time axis.
+//!
+//! **Missed trigger split.** The row holds two revolutions; the split gives
+//! two rows with half the period each and ⌊N/2⌋, ⌈N/2⌉ pulses. The true
+//! trigger between them is unknown; the split puts it at the middle. Θ at the
+//! row's end is exact (the counter is cumulative); the inserted point lies on
+//! the chord between its neighbours, off the true curve by at most half a
+//! pulse plus the curvature over 3 s (≪ 0.01″).
+//!
+//! **Rate change.** The analysis assumes one turntable rate: Ω_r is one
+//! number, and a K_n error only cancels through Ω_m if every row has the same
+//! rotation rate. A step in the period larger than
+//! [`ScreenOptions::rate_change_tolerance`] (0.1 %) between block medians
+//! rejects the run, naming the line and both rates.
+//!
+//! # References
+//!
+//! Qin, Huang, Wang (2007), Eq. (4) (rate), Eq. (6) (angle-time curve),
+//! Eq. (10) (Ω_r); design notes §1–2.
+
+use crate::analysis::{analyze, RunAnalysis, Settings, ARCSEC_PER_REV};
+use crate::error::Error;
+use crate::ingest::{Run, RunForm};
+use serde::Serialize;
+
+/// Thresholds and choices of the screening.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ScreenOptions {
+    /// Exclude spike rows (`true`) or only flag them and keep them in the fit.
+    pub exclude_spikes: bool,
+    /// Spike threshold k in robust standard deviations (1.4826·MAD of the
+    /// rate about its running median).
+    pub spike_threshold_mad: f64,
+    /// Rows in the running median of the rate (neighbours, the row itself not
+    /// counted).
+    pub spike_window: usize,
+    /// Split a missed-trigger row in two (`true`) or exclude it.
+    pub split_missed_triggers: bool,
+    /// How close T/median(T) and N/median(N) must be to a whole number of
+    /// revolutions (relative).
+    pub ratio_tolerance: f64,
+    /// Relative step of the turntable period that counts as a rate change.
+    pub rate_change_tolerance: f64,
+    /// Longest gap in time (in median revolutions) that is closed and
+    /// reported; a longer one rejects the run.
+    pub max_gap_revolutions: f64,
+    /// Largest fraction of rows that may be excluded before the run is
+    /// rejected as not isolated defects.
+    pub max_excluded_fraction: f64,
+}
+
+impl Default for ScreenOptions {
+    fn default() -> Self {
+        ScreenOptions {
+            exclude_spikes: true,
+            spike_threshold_mad: 6.0,
+            spike_window: 30,
+            split_missed_triggers: true,
+            ratio_tolerance: 0.05,
+            rate_change_tolerance: 1e-3,
+            max_gap_revolutions: 5.0,
+            max_excluded_fraction: 0.05,
+        }
+    }
+}
+
+/// What is wrong with a row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DefectKind {
+    /// About m× the median period and count: m revolutions in one row.
+    MissedTrigger,
+    /// Two short rows that together make one revolution.
+    ExtraTrigger,
+    /// An isolated outlier in rate (or one of an opposite pair).
+    Spike,
+    /// A count that is not positive or far from one revolution's.
+    CounterReset,
+    /// Time missing before this row.
+    Gap,
+    /// A short row with a proportionally small count.
+    PartialRevolution,
+    /// A period that does not agree with the row's count.
+    PeriodOutlier,
+    /// The time column disagrees with the period column (not a gap).
+    TimeStamp,
+    /// A non-finite or non-positive value.
+    Invalid,
+}
+
+/// What the screening did with a row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RowAction {
+    /// Replaced by two rows of one revolution each.
+    SplitInTwo,
+    /// Merged with the next row into one revolution.
+    MergedWithNext,
+    /// Not used by the analysis.
+    Excluded,
+    /// Kept, but reported.
+    Flagged,
+}
+
+/// One row the screening touched.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RowFinding {
+    /// 1-based file line (`run.line[row]`).
+    pub line: u64,
+    /// 0-based row of the input run.
+    pub row: usize,
+    pub kind: DefectKind,
+    pub action: RowAction,
+    /// Plain words with the values, starting with "line L: ".
+    pub detail: String,
+}
+
+/// Run-level findings.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RunIssue {
+    /// The turntable period steps mid-run.
+    RateChange,
+    /// The turntable period drifts slowly over the run (not a step).
+    RateDrift,
+    /// Time missing inside the run.
+    TimeGap,
+    /// The pulse counter restarted (or was misread).
+    CounterRestart,
+    /// The time column disagrees with the periods on many rows.
+    TimeColumn,
+    /// Too many rows are defective.
+    TooManyDefects,
+    /// The run's columns cannot be screened (lengths differ, no values).
+    Unscreenable,
+}
+
+/// A finding about the run as a whole.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunFinding {
+    pub kind: RunIssue,
+    /// The file line where it happens, when it is at one line.
+    pub line: Option<u64>,
+    /// Whether the run is rejected because of it.
+    pub fatal: bool,
+    pub detail: String,
+}
+
+/// Which rates the spike test used.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case", tag = "source")]
+pub enum RateBasis {
+    /// Eq. (4) with the given (or file's) K_n.
+    Kn { kn_pulse_per_arcsec: f64 },
+    /// Eq. (4) with K̂ = median(N)/1 296 000 (no K_n known).
+    EstimatedKn { kn_pulse_per_arcsec: f64 },
+    /// The file's rates.
+    FileRates,
+}
+
+/// Figures of the screening.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ScreenSummary {
+    pub rows_in: usize,
+    pub rows_out: usize,
+    /// Rows split in two (each gives two rows).
+    pub split: usize,
+    /// Pairs of rows merged into one.
+    pub merged: usize,
+    /// Rows not used.
+    pub excluded: usize,
+    /// Rows kept but reported.
+    pub flagged: usize,
+    pub median_period_s: f64,
+    pub median_count: Option<f64>,
+    pub rate_basis: RateBasis,
+    /// Robust standard deviation of the rate about its running median (deg/h).
+    pub rate_sigma_deg_h: f64,
+    /// Spike threshold k·σ (deg/h).
+    pub spike_threshold_deg_h: f64,
+    /// Time the time axis loses to excluded rows and closed gaps (s).
+    pub closed_time_s: f64,
+}
+
+/// The outcome of [`screen`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Screening {
+    /// The cleaned run: analyse this one. Unchanged when rejected.
+    pub run: Run,
+    /// For each row of `run`, the 0-based row of the input it came from
+    /// (split rows appear twice, merged rows name the first).
+    pub source_row: Vec<usize>,
+    /// Every row touched, in file order.
+    pub rows: Vec<RowFinding>,
+    pub findings: Vec<RunFinding>,
+    /// `Some` when the run must not be analysed; the first fatal finding.
+    pub rejection: Option<Error>,
+    pub summary: ScreenSummary,
+}
+
+impl Screening {
+    /// Whether the cleaned run may be analysed.
+    pub fn is_usable(&self) -> bool {
+        self.rejection.is_none()
+    }
+
+    /// The cleaned run, or why there is none.
+    pub fn usable_run(&self) -> Result<&Run, Error> {
+        match &self.rejection {
+            Some(e) => Err(e.clone()),
+            None => Ok(&self.run),
+        }
+    }
+
+    /// The rows the analysis does not use, with why.
+    pub fn rows_not_used(&self) -> impl Iterator<Item = &RowFinding> {
+        self.rows.iter().filter(|f| f.action == RowAction::Excluded)
+    }
+}
+
+/// Screens a run, then analyses the cleaned run unless it is rejected.
+///
+/// K_n for the screening comes from `settings` (or the file), like the
+/// analysis'.
+pub fn analyze_screened(
+    run: &Run,
+    settings: &Settings,
+    options: &ScreenOptions,
+) -> (Screening, crate::Result<RunAnalysis>) {
+    let screening = screen(run, settings.kn_pulse_per_arcsec, options);
+    let result = match screening.usable_run() {
+        Ok(clean) => analyze(clean, settings),
+        Err(e) => Err(e),
+    };
+    (screening, result)
+}
+
+/// How a row goes into the cleaned run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Plan {
+    Keep,
+    Split,
+    Exclude,
+    MergeNext,
+    Consumed,
+}
+
+/// The classification of a row by its period and count ratios.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Class {
+    Normal,
+    Invalid,
+    Multi(u32),
+    CounterReset,
+    Gap,
+    Partial,
+    PeriodOutlier,
+}
+
+struct Finder<'a> {
+    run: &'a Run,
+    rows: Vec<RowFinding>,
+    findings: Vec<RunFinding>,
+}
+
+impl Finder<'_> {
+    fn line(&self, k: usize) -> u64 {
+        self.run.line.get(k).copied().unwrap_or(k as u64 + 1)
+    }
+
+    fn row(&mut self, k: usize, kind: DefectKind, action: RowAction, detail: String) {
+        let line = self.line(k);
+        self.rows.push(RowFinding {
+            line,
+            row: k,
+            kind,
+            action,
+            detail: format!("line {line}: {detail}"),
+        });
+    }
+
+    fn run_finding(&mut self, kind: RunIssue, row: Option<usize>, fatal: bool, detail: String) {
+        let line = row.map(|k| self.line(k));
+        self.findings.push(RunFinding {
+            kind,
+            line,
+            fatal,
+            detail,
+        });
+    }
+}
+
+/// Screens a run for defects (see the module documentation for the rules).
+///
+/// `kn` is the user's K_n (pulse/arcsec); without it the file's, and without
+/// that an estimate from the counts (only the spread of the rates matters
+/// here). Never panics, whatever the run holds.
+pub fn screen(run: &Run, kn: Option<f64>, options: &ScreenOptions) -> Screening {
+    let n = run.len();
+    let name = run.name.as_str();
+    let mut f = Finder {
+        run,
+        rows: Vec::new(),
+        findings: Vec::new(),
+    };
+    let period = &run.period_s;
+    let counts: Option<&[f64]> = match (run.form, &run.count, &run.rate_deg_h) {
+        (RunForm::TimeRate, _, Some(_)) => None,
+        (_, Some(c), _) => Some(c.as_slice()),
+        _ => None,
+    };
+    let file_rates: Option<&[f64]> = if counts.is_none() {
+        run.rate_deg_h.as_deref()
+    } else {
+        None
+    };
+    let k_thr = if options.spike_threshold_mad.is_finite() && options.spike_threshold_mad > 0.0 {
+        options.spike_threshold_mad
+    } else {
+        ScreenOptions::default().spike_threshold_mad
+    };
+    let tol = if options.ratio_tolerance.is_finite() && options.ratio_tolerance > 0.0 {
+        options.ratio_tolerance.min(0.25)
+    } else {
+        ScreenOptions::default().ratio_tolerance
+    };
+
+    let empty_summary = |basis: RateBasis| ScreenSummary {
+        rows_in: n,
+        rows_out: n,
+        split: 0,
+        merged: 0,
+        excluded: 0,
+        flagged: 0,
+        median_period_s: f64::NAN,
+        median_count: None,
+        rate_basis: basis,
+        rate_sigma_deg_h: f64::NAN,
+        spike_threshold_deg_h: f64::NAN,
+        closed_time_s: 0.0,
+    };
+    let unscreened = |f: Finder, detail: String, basis: RateBasis| {
+        let mut findings = f.findings;
+        findings.push(RunFinding {
+            kind: RunIssue::Unscreenable,
+            line: None,
+            fatal: true,
+            detail: detail.clone(),
+        });
+        Screening {
+            run: run.clone(),
+            source_row: (0..n).collect(),
+            rows: f.rows,
+            findings,
+            rejection: Some(Error::file(name, detail)),
+            summary: empty_summary(basis),
+        }
+    };
+    if n == 0 {
+        return unscreened(
+            f,
+            "the run has no revolutions".to_string(),
+            RateBasis::FileRates,
+        );
+    }
+    let values: &[f64] = match (counts, file_rates) {
+        (Some(c), _) => c,
+        (None, Some(r)) => r,
+        (None, None) => {
+            return unscreened(
+                f,
+                "the run has neither counts nor rates".to_string(),
+                RateBasis::FileRates,
+            )
+        }
+    };
+    if values.len() != n {
+        return unscreened(
+            f,
+            format!(
+                "the run has {n} periods but {} {}; every row needs both",
+                values.len(),
+                if counts.is_some() { "counts" } else { "rates" }
+            ),
+            RateBasis::FileRates,
+        );
+    }
+    let file_time = run.file_time_s.as_deref().filter(|t| t.len() == n);
+
+    // 0. Values that cannot be used at all.
+    let mut class = vec![Class::Normal; n];
+    for k in 0..n {
+        let t = period[k];
+        let v = values[k];
+        if !(t.is_finite() && t > 0.0) {
+            class[k] = Class::Invalid;
+            f.row(
+                k,
+                DefectKind::Invalid,
+                RowAction::Excluded,
+                format!("period {t} s is not a positive number: excluded"),
+            );
+        } else if !v.is_finite() {
+            class[k] = Class::Invalid;
+            let what = if counts.is_some() { "count" } else { "rate" };
+            f.row(
+                k,
+                DefectKind::Invalid,
+                RowAction::Excluded,
+                format!("{what} {v} is not a number: excluded"),
+            );
+        }
+    }
+    let valid: Vec<usize> = (0..n).filter(|&k| class[k] != Class::Invalid).collect();
+    let t_med = median(&mut valid.iter().map(|&k| period[k]).collect::<Vec<_>>());
+    let n_med = counts.map(|c| {
+        median(
+            &mut valid
+                .iter()
+                .map(|&k| c[k])
+                .filter(|&v| v > 0.0)
+                .collect::<Vec<_>>(),
+        )
+    });
+    let basis = match counts {
+        None => RateBasis::FileRates,
+        Some(_) => match kn.or(run.kn_from_file) {
+            Some(k) if k.is_finite() && k > 0.0 => RateBasis::Kn {
+                kn_pulse_per_arcsec: k,
+            },
+            _ => RateBasis::EstimatedKn {
+                kn_pulse_per_arcsec: n_med.unwrap_or(f64::NAN) / ARCSEC_PER_REV,
+            },
+        },
+    };
+    if !(t_med.is_finite() && t_med > 0.0) || n_med.is_some_and(|m| !(m.is_finite() && m > 0.0)) {
+        return unscreened(
+            f,
+            "no row has a usable period and count; expected one row per revolution".to_string(),
+            basis,
+        );
+    }
+    let kn_used = match basis {
+        RateBasis::Kn {
+            kn_pulse_per_arcsec,
+        }
+        | RateBasis::EstimatedKn {
+            kn_pulse_per_arcsec,
+        } => kn_pulse_per_arcsec,
+        RateBasis::FileRates => f64::NAN,
+    };
+    // Rate of a row holding m revolutions (deg/h, Eq. 4 per revolution).
+    let rate_of = |k: usize, m: f64| -> f64 {
+        match counts {
+            Some(c) => (c[k] - m * kn_used * ARCSEC_PER_REV) / (kn_used * period[k]),
+            None => values[k],
+        }
+    };
+
+    // 1. A turntable rate that changes mid-run: reject.
+    let valid_periods: Vec<f64> = valid.iter().map(|&k| period[k]).collect();
+    let (steps, drift) = rate_steps(&valid_periods, options.rate_change_tolerance, t_med);
+    if !steps.is_empty() {
+        let mut first: Option<Error> = None;
+        for s in &steps {
+            let k = valid[s.at];
+            let line = f.line(k);
+            let detail = format!(
+                "line {line}: the turntable rate changes: the period is {} s ({} deg/s) before line {line} and {} s ({} deg/s) from it on, a change of {:+.3} %; the analysis assumes one turntable rate (one Ω_r, and K_n errors cancel through Ω_m only at one rate), so this run is not analysed as one: split the file at line {line} and analyse the parts separately",
+                fmt_s(s.before_s),
+                fmt_sig(360.0 / s.before_s, 6),
+                fmt_s(s.after_s),
+                fmt_sig(360.0 / s.after_s, 6),
+                (s.after_s / s.before_s - 1.0) * 100.0
+            );
+            f.run_finding(RunIssue::RateChange, Some(k), true, detail.clone());
+            first.get_or_insert_with(|| Error::at_line(name, line, detail));
+        }
+        let rows = std::mem::take(&mut f.rows);
+        return Screening {
+            run: run.clone(),
+            source_row: (0..n).collect(),
+            rows,
+            findings: f.findings,
+            rejection: first,
+            summary: ScreenSummary {
+                median_period_s: t_med,
+                median_count: n_med,
+                ..empty_summary(basis)
+            },
+        };
+    }
+    if let Some(d) = drift {
+        let (k0, k1) = (valid[0], valid[valid.len() - 1]);
+        let detail = format!(
+            "the turntable period drifts from {} s at the start (line {}) to {} s at the end (line {}), {:+.3} %, without a step; Ω_r is taken as one number, so small K_n errors no longer cancel exactly",
+            fmt_s(d.0),
+            f.line(k0),
+            fmt_s(d.1),
+            f.line(k1),
+            (d.1 / d.0 - 1.0) * 100.0
+        );
+        f.run_finding(RunIssue::RateDrift, None, false, detail);
+    }
+
+    // 2. Rows by their period and count ratios.
+    let near = |x: f64, target: f64| (x / target - 1.0).abs() <= tol;
+    for &k in &valid {
+        let r = period[k] / t_med;
+        class[k] = match (counts, n_med) {
+            (Some(c), Some(nm)) => {
+                let cr = c[k] / nm;
+                let m = r.round();
+                if c[k] <= 0.0 {
+                    Class::CounterReset
+                } else if near(r, 1.0) && near(cr, 1.0) {
+                    Class::Normal
+                } else if m >= 2.0 && near(r, m) && near(cr, m) {
+                    Class::Multi(m.min(u32::MAX as f64) as u32)
+                } else if near(r, 1.0) && !(0.5..=1.5).contains(&cr) {
+                    Class::CounterReset
+                } else if near(r, 1.0) {
+                    // A count far off but not absurd: the spike test decides.
+                    Class::Normal
+                } else if near(cr, 1.0) && r > 1.0 {
+                    Class::Gap
+                } else if r < 1.0 && cr < 1.0 {
+                    Class::Partial
+                } else {
+                    Class::PeriodOutlier
+                }
+            }
+            _ => {
+                let m = r.round();
+                if near(r, 1.0) {
+                    Class::Normal
+                } else if m >= 2.0 && m - 1.0 <= options.max_gap_revolutions && near(r, m) {
+                    Class::Multi(m as u32)
+                } else if r < 1.0 {
+                    Class::Partial
+                } else {
+                    Class::Gap
+                }
+            }
+        };
+    }
+    let mut plan = vec![Plan::Keep; n];
+    for k in 0..n {
+        if class[k] == Class::Invalid {
+            plan[k] = Plan::Exclude;
+        }
+    }
+    let count_text = |k: usize| -> String {
+        match counts {
+            Some(c) => format!("count {}", fmt_count(c[k])),
+            None => format!("rate {} deg/h", fmt_sig(values[k], 6)),
+        }
+    };
+    let med_text = match n_med {
+        Some(nm) => format!(
+            "median period {} s, median count {}",
+            fmt_s(t_med),
+            fmt_count(nm)
+        ),
+        None => format!("median period {} s", fmt_s(t_med)),
+    };
+
+    // Extra triggers: two consecutive partial rows that make one revolution.
+    let mut k = 0;
+    while k + 1 < n {
+        if class[k] == Class::Partial && class[k + 1] == Class::Partial {
+            let r = (period[k] + period[k + 1]) / t_med;
+            let one = match (counts, n_med) {
+                (Some(c), Some(nm)) => near(r, 1.0) && near((c[k] + c[k + 1]) / nm, 1.0),
+                _ => near(r, 1.0),
+            };
+            if one {
+                plan[k] = Plan::MergeNext;
+                plan[k + 1] = Plan::Consumed;
+                let next_line = f.line(k + 1);
+                let together = match counts {
+                    Some(c) => format!(
+                        "{} s and {} pulses",
+                        fmt_s(period[k] + period[k + 1]),
+                        fmt_count(c[k] + c[k + 1])
+                    ),
+                    None => format!("{} s", fmt_s(period[k] + period[k + 1])),
+                };
+                f.row(
+                    k,
+                    DefectKind::ExtraTrigger,
+                    RowAction::MergedWithNext,
+                    format!(
+                        "period {} s, {} and line {next_line}: period {} s, {} are two parts of one revolution ({med_text}); together {together}: an extra trigger, merged into one row",
+                        fmt_s(period[k]), count_text(k), fmt_s(period[k + 1]), count_text(k + 1)
+                    ),
+                );
+                k += 2;
+                continue;
+            }
+        }
+        k += 1;
+    }
+
+    // Gaps (missing time) found so far or below: (row, missing seconds).
+    let mut gaps: Vec<(usize, f64, String)> = Vec::new();
+    for k in 0..n {
+        if plan[k] != Plan::Keep {
+            continue;
+        }
+        let r = period[k] / t_med;
+        match class[k] {
+            Class::CounterReset => {
+                plan[k] = Plan::Exclude;
+                let c = counts.map(|c| c[k]).unwrap_or(f64::NAN);
+                let nm = n_med.unwrap_or(f64::NAN);
+                let why = if c <= 0.0 {
+                    "is not positive".to_string()
+                } else {
+                    format!("is {}× the median {}", fmt_sig(c / nm, 3), fmt_count(nm))
+                };
+                f.row(
+                    k,
+                    DefectKind::CounterReset,
+                    RowAction::Excluded,
+                    format!(
+                        "count {} {why} for a normal period of {} s: the pulse counter restarted or was misread; the row is excluded and the angle continues from the next row",
+                        fmt_count(c),
+                        fmt_s(period[k])
+                    ),
+                );
+                let line = f.line(k);
+                f.run_finding(
+                    RunIssue::CounterRestart,
+                    Some(k),
+                    false,
+                    format!(
+                        "line {line}: the pulse counter restarted or was misread (count {}, median {}); the row is excluded",
+                        fmt_count(c),
+                        fmt_count(nm)
+                    ),
+                );
+            }
+            Class::Partial => {
+                plan[k] = Plan::Exclude;
+                f.row(
+                    k,
+                    DefectKind::PartialRevolution,
+                    RowAction::Excluded,
+                    format!(
+                        "period {} s ({}× the median) and {} are less than one revolution ({med_text}) and the next row does not complete it: excluded",
+                        fmt_s(period[k]),
+                        fmt_sig(r, 3),
+                        count_text(k)
+                    ),
+                );
+            }
+            Class::PeriodOutlier => {
+                plan[k] = Plan::Exclude;
+                f.row(
+                    k,
+                    DefectKind::PeriodOutlier,
+                    RowAction::Excluded,
+                    format!(
+                        "period {} s is {}× the median but {} does not match it ({med_text}): the period or the count is wrong; excluded",
+                        fmt_s(period[k]),
+                        fmt_sig(r, 3),
+                        count_text(k)
+                    ),
+                );
+            }
+            Class::Gap => {
+                plan[k] = Plan::Exclude;
+                let missing = period[k] - t_med;
+                let what = match counts {
+                    Some(_) => format!("but {} is one revolution's", count_text(k)),
+                    None => "and matches no whole number of revolutions".to_string(),
+                };
+                f.row(
+                    k,
+                    DefectKind::Gap,
+                    RowAction::Excluded,
+                    format!(
+                        "period {} s is {}× the median {} s {what}: about {} s ({} revolutions) are missing before this row; excluded",
+                        fmt_s(period[k]),
+                        fmt_sig(r, 3),
+                        fmt_s(t_med),
+                        fmt_sig(missing, 4),
+                        fmt_sig(missing / t_med, 3)
+                    ),
+                );
+                gaps.push((
+                    k,
+                    missing,
+                    format!("the period {} s of this row", fmt_s(period[k])),
+                ));
+            }
+            _ => {}
+        }
+    }
+
+    // 3. Spikes: rate against its running median, robust σ.
+    let npos: Vec<usize> = (0..n)
+        .filter(|&k| plan[k] == Plan::Keep && class[k] == Class::Normal)
+        .collect();
+    let nrate: Vec<f64> = npos.iter().map(|&k| rate_of(k, 1.0)).collect();
+    let half = (options.spike_window / 2).max(2);
+    let mut buf = Vec::with_capacity(2 * half + 1);
+    let local: Vec<f64> = npos
+        .iter()
+        .map(|&k| local_median(&npos, &nrate, k, half, &mut buf))
+        .collect();
+    let res: Vec<f64> = nrate.iter().zip(&local).map(|(w, m)| w - m).collect();
+    let quantum = match counts {
+        Some(_) => 1.0 / (kn_used * t_med),
+        None => 0.0,
+    };
+    let sigma = robust_sigma(&res, quantum, &nrate);
+    let threshold = k_thr * sigma;
+    let spike_action = if options.exclude_spikes {
+        (Plan::Exclude, RowAction::Excluded)
+    } else {
+        (Plan::Keep, RowAction::Flagged)
+    };
+    let thr_text = format!(
+        "threshold {} × {} = {} deg/h",
+        fmt_sig(k_thr, 3),
+        fmt_sig(sigma, 3),
+        fmt_sig(threshold, 3)
+    );
+    if threshold.is_finite() && npos.len() >= 3 {
+        let mut taken = vec![false; npos.len()];
+        for j in 0..npos.len() {
+            if taken[j] || !(res[j].abs() > threshold) {
+                continue;
+            }
+            let k = npos[j];
+            let e_k = res[j] * period[k];
+            // An opposite excess next door that cancels at least half: a pair.
+            let mut partner: Option<(usize, f64)> = None;
+            for jp in [j.wrapping_sub(1), j + 1] {
+                if jp >= npos.len() || taken[jp] || npos[jp].abs_diff(k) != 1 {
+                    continue;
+                }
+                let e_p = res[jp] * period[npos[jp]];
+                let sum = (e_k + e_p).abs();
+                if e_p * e_k < 0.0
+                    && res[jp].abs() > 0.5 * threshold
+                    && sum < 0.5 * e_k.abs()
+                    && partner.is_none_or(|(_, s)| sum < s)
+                {
+                    partner = Some((jp, sum));
+                }
+            }
+            taken[j] = true;
+            let verb = if options.exclude_spikes {
+                "excluded"
+            } else {
+                "flagged and kept (spike exclusion is off)"
+            };
+            match partner {
+                None => {
+                    plan[k] = spike_action.0;
+                    f.row(
+                        k,
+                        DefectKind::Spike,
+                        spike_action.1,
+                        format!(
+                            "rate {} deg/h is {} deg/h from the running median {} deg/h ({thr_text}), {}: an isolated spike ({} arcsec in the angle); {verb}{}",
+                            fmt_sig(nrate[j], 6),
+                            fmt_signed(res[j]),
+                            fmt_sig(local[j], 6),
+                            count_text(k),
+                            fmt_signed(e_k),
+                            if options.exclude_spikes { ", so the angle-time curve carries no step from it" } else { "" }
+                        ),
+                    );
+                }
+                Some((jp, _)) => {
+                    taken[jp] = true;
+                    let kp = npos[jp];
+                    plan[k] = spike_action.0;
+                    plan[kp] = spike_action.0;
+                    let (a, b) = if k < kp { (j, jp) } else { (jp, j) };
+                    let (ka, kb) = (npos[a], npos[b]);
+                    let pair_rate =
+                        (nrate[a] * period[ka] + nrate[b] * period[kb]) / (period[ka] + period[kb]);
+                    let (la, lb) = (f.line(ka), f.line(kb));
+                    for (x, other) in [(a, lb), (b, la)] {
+                        let kx = npos[x];
+                        f.row(
+                            kx,
+                            DefectKind::Spike,
+                            spike_action.1,
+                            format!(
+                                "rate {} deg/h is {} deg/h from the running median {} deg/h ({thr_text}), {}; with line {other} it forms an opposite pair ({} and {} arcsec) whose mean rate {} deg/h is normal: one bad readout of the cumulative counter at the trigger between lines {la} and {lb}; both rows {verb}, the angle after the pair is unaffected",
+                                fmt_sig(nrate[x], 6),
+                                fmt_signed(res[x]),
+                                fmt_sig(local[x], 6),
+                                count_text(kx),
+                                fmt_signed(res[a] * period[ka]),
+                                fmt_signed(res[b] * period[kb]),
+                                fmt_sig(pair_rate, 6)
+                            ),
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    // Missed triggers: split (m = 2 and a normal rate) or exclude.
+    for k in 0..n {
+        let Class::Multi(m) = class[k] else { continue };
+        if plan[k] != Plan::Keep {
+            continue;
+        }
+        let mf = m as f64;
+        let w = rate_of(k, mf);
+        let lm = local_median(&npos, &nrate, k, half, &mut buf);
+        let dev = w - lm;
+        let base = format!(
+            "period {} s and {} are {}× and {}× the medians ({med_text}): a missed trigger, the row holds {m} revolutions",
+            fmt_s(period[k]),
+            count_text(k),
+            fmt_sig(period[k] / t_med, 4),
+            match (counts, n_med) {
+                (Some(c), Some(nm)) => fmt_sig(c[k] / nm, 4),
+                _ => "—".to_string(),
+            }
+        );
+        let rate_ok = !(dev.abs() > threshold) || !threshold.is_finite();
+        if m == 2 && rate_ok && options.split_missed_triggers {
+            plan[k] = Plan::Split;
+            let halves = match counts {
+                Some(c) => {
+                    let (lo, hi) = split_count(c[k]);
+                    format!("with {} and {} pulses", fmt_count(lo), fmt_count(hi))
+                }
+                None => format!("with the rate {} deg/h", fmt_sig(values[k], 6)),
+            };
+            f.row(
+                k,
+                DefectKind::MissedTrigger,
+                RowAction::SplitInTwo,
+                format!(
+                    "{base}; split into two rows of {} s {halves}; the unknown true trigger is put at the middle: the angle at the row's end is exact, the inserted point lies on the chord between its neighbours",
+                    fmt_s(period[k] / 2.0)
+                ),
+            );
+        } else {
+            plan[k] = Plan::Exclude;
+            let why = if !rate_ok {
+                format!(
+                    "but its rate per revolution {} deg/h is {} deg/h from the running median ({thr_text}): excluded",
+                    fmt_sig(w, 6),
+                    fmt_signed(dev)
+                )
+            } else if m != 2 {
+                "; more than one missed trigger in a row: excluded".to_string()
+            } else {
+                "; excluded (splitting is off)".to_string()
+            };
+            f.row(
+                k,
+                DefectKind::MissedTrigger,
+                RowAction::Excluded,
+                format!("{base}{why}"),
+            );
+        }
+    }
+
+    // 4. The time column against the periods (count + period runs).
+    if run.form == RunForm::CountPeriod {
+        if let Some(t) = file_time {
+            let mut stamp: Vec<(usize, f64)> = Vec::new();
+            for k in 1..n {
+                if !(t[k].is_finite() && t[k - 1].is_finite() && period[k].is_finite()) {
+                    continue;
+                }
+                let excess = (t[k] - t[k - 1]) - period[k];
+                if excess.abs() > 0.5 * t_med {
+                    stamp.push((k, excess));
+                }
+            }
+            let many = stamp.len() > 10.max(n / 100);
+            if many {
+                let (k0, e0) = stamp[0];
+                let detail = format!(
+                    "the time column disagrees with the periods on {} rows (first at line {}: the time stamps step by {} s where the period is {} s); it is not used (the time axis comes from the periods)",
+                    stamp.len(),
+                    f.line(k0),
+                    fmt_sig(e0 + period[k0], 6),
+                    fmt_s(period[k0])
+                );
+                f.run_finding(RunIssue::TimeColumn, Some(k0), false, detail);
+            } else {
+                for (k, excess) in stamp {
+                    let prev_line = f.line(k - 1);
+                    if excess > 0.0 {
+                        f.row(
+                            k,
+                            DefectKind::Gap,
+                            RowAction::Flagged,
+                            format!(
+                                "the time stamps jump from {} s (line {prev_line}) to {} s, {} s more than this row's period {} s: about {} revolutions are missing before it (or the clock jumped)",
+                                fmt_sig(t[k - 1], 9),
+                                fmt_sig(t[k], 9),
+                                fmt_sig(excess, 4),
+                                fmt_s(period[k]),
+                                fmt_sig(excess / t_med, 3)
+                            ),
+                        );
+                        gaps.push((
+                            k,
+                            excess,
+                            format!(
+                                "the time stamps jump from {} s to {} s",
+                                fmt_sig(t[k - 1], 9),
+                                fmt_sig(t[k], 9)
+                            ),
+                        ));
+                    } else {
+                        f.row(
+                            k,
+                            DefectKind::TimeStamp,
+                            RowAction::Flagged,
+                            format!(
+                                "the time stamp {} s is {} s after the one on line {prev_line} ({} s) but the period is {} s: the time column is wrong here; it is not used (the time axis comes from the periods)",
+                                fmt_sig(t[k], 9),
+                                fmt_sig(t[k] - t[k - 1], 6),
+                                fmt_sig(t[k - 1], 9),
+                                fmt_s(period[k])
+                            ),
+                        );
+                    }
+                }
+            }
+        }
+    }
+    // Gap policy: close and report short gaps, reject long ones.
+    let max_gap = options.max_gap_revolutions.max(0.0);
+    for (k, missing, what) in &gaps {
+        let revs = missing / t_med;
+        let fatal = !(revs <= max_gap);
+        let line = f.line(*k);
+        let detail = if fatal {
+            format!(
+                "line {line}: {what}: {} s (about {} revolutions) are missing from the run, more than the {} revolutions that can be closed; the fit needs a continuous time axis and closing the gap would shift every later revolution by {} s: split the file at line {line} and analyse the parts separately",
+                fmt_sig(*missing, 4),
+                fmt_sig(revs, 3),
+                fmt_sig(max_gap, 3),
+                fmt_sig(*missing, 4)
+            )
+        } else {
+            format!(
+                "line {line}: {what}: {} s (about {} revolutions) are missing; the time axis closes the gap, so later revolutions are {} s earlier than in the file",
+                fmt_sig(*missing, 4),
+                fmt_sig(revs, 3),
+                fmt_sig(*missing, 4)
+            )
+        };
+        f.run_finding(RunIssue::TimeGap, Some(*k), fatal, detail);
+    }
+
+    // 5. The cleaned run.
+    let mut out = Run {
+        name: run.name.clone(),
+        form: run.form,
+        period_s: Vec::with_capacity(n + 8),
+        count: counts.map(|_| Vec::with_capacity(n + 8)),
+        rate_deg_h: match (counts, &run.rate_deg_h) {
+            (None, Some(_)) => Some(Vec::with_capacity(n + 8)),
+            _ => None,
+        },
+        file_time_s: file_time.map(|_| Vec::with_capacity(n + 8)),
+        line: Vec::with_capacity(n + 8),
+        kn_from_file: run.kn_from_file,
+        notes: run.notes.clone(),
+    };
+    let mut source_row = Vec::with_capacity(n + 8);
+    let rate_in = run.rate_deg_h.as_deref().filter(|r| r.len() == n);
+    let push = |out: &mut Run,
+                source_row: &mut Vec<usize>,
+                k: usize,
+                t: f64,
+                v: Option<f64>,
+                r: Option<f64>,
+                ft: Option<f64>| {
+        out.period_s.push(t);
+        if let (Some(c), Some(v)) = (out.count.as_mut(), v) {
+            c.push(v);
+        }
+        if let (Some(rr), Some(r)) = (out.rate_deg_h.as_mut(), r) {
+            rr.push(r);
+        }
+        if let (Some(tt), Some(ft)) = (out.file_time_s.as_mut(), ft) {
+            tt.push(ft);
+        }
+        out.line
+            .push(run.line.get(k).copied().unwrap_or(k as u64 + 1));
+        source_row.push(k);
+    };
+    let (mut split, mut merged, mut excluded, mut closed) = (0usize, 0usize, 0usize, 0.0f64);
+    for k in 0..n {
+        let c = counts.map(|c| c[k]);
+        let r = rate_in.map(|r| r[k]);
+        let ft = file_time.map(|t| t[k]);
+        match plan[k] {
+            Plan::Keep => push(&mut out, &mut source_row, k, period[k], c, r, ft),
+            Plan::Split => {
+                split += 1;
+                let half_t = period[k] / 2.0;
+                let (lo, hi) = match c {
+                    Some(c) => split_count(c),
+                    None => (f64::NAN, f64::NAN),
+                };
+                push(
+                    &mut out,
+                    &mut source_row,
+                    k,
+                    half_t,
+                    c.map(|_| lo),
+                    r,
+                    ft.map(|t| t - half_t),
+                );
+                push(&mut out, &mut source_row, k, half_t, c.map(|_| hi), r, ft);
+            }
+            Plan::MergeNext => {
+                merged += 1;
+                let t2 = period[k] + period[k + 1];
+                let c2 = counts.map(|c| c[k] + c[k + 1]);
+                let r2 = rate_in.map(|r| (r[k] * period[k] + r[k + 1] * period[k + 1]) / t2);
+                push(
+                    &mut out,
+                    &mut source_row,
+                    k,
+                    t2,
+                    c2,
+                    r2,
+                    file_time.map(|t| t[k + 1]),
+                );
+            }
+            Plan::Exclude => {
+                excluded += 1;
+                if period[k].is_finite() && period[k] > 0.0 {
+                    closed += period[k];
+                }
+            }
+            Plan::Consumed => {}
+        }
+    }
+    // File-time gaps of count + period runs close the time axis too.
+    for (k, missing, _) in &gaps {
+        if class[*k] != Class::Gap {
+            closed += missing;
+        }
+    }
+    let flagged = f
+        .rows
+        .iter()
+        .filter(|r| r.action == RowAction::Flagged)
+        .count();
+
+    // 6. Too many defects: not isolated any more.
+    let max_frac = options.max_excluded_fraction;
+    if excluded as f64 > max_frac * n as f64 && excluded > 0 {
+        f.run_finding(
+            RunIssue::TooManyDefects,
+            None,
+            true,
+            format!(
+                "{excluded} of {n} rows ({:.2} %) are defective and would be excluded, more than the {:.2} % that isolated defects explain; check the acquisition (trigger, counter, time base) before analysing this run",
+                100.0 * excluded as f64 / n as f64,
+                100.0 * max_frac
+            ),
+        );
+    }
+
+    f.rows.sort_by_key(|r| r.row);
+    let rows_out = out.len();
+    if !f.rows.is_empty() || !f.findings.is_empty() {
+        let mut note = format!(
+            "screening: {n} rows in, {rows_out} used: {split} missed trigger(s) split in two, {merged} extra trigger(s) merged, {excluded} row(s) excluded, {flagged} flagged (spike threshold {} deg/h)",
+            fmt_sig(threshold, 3)
+        );
+        if closed > 0.0 {
+            note.push_str(&format!(
+                "; the time axis closes up {} s where rows are excluded or missing",
+                fmt_sig(closed, 4)
+            ));
+        }
+        out.notes.push(note);
+        if let RateBasis::EstimatedKn {
+            kn_pulse_per_arcsec,
+        } = basis
+        {
+            out.notes.push(format!(
+                "screening: no K_n known, rates for the spike test use K = median count/1296000 = {} pulse/arcsec",
+                fmt_sig(kn_pulse_per_arcsec, 11)
+            ));
+        }
+        const SHOWN: usize = 20;
+        for r in f.rows.iter().take(SHOWN) {
+            out.notes.push(format!("screening: {}", r.detail));
+        }
+        if f.rows.len() > SHOWN {
+            out.notes.push(format!(
+                "screening: … and {} more rows (see the screening findings)",
+                f.rows.len() - SHOWN
+            ));
+        }
+        for r in &f.findings {
+            if r.kind != RunIssue::CounterRestart {
+                out.notes.push(format!("screening: {}", r.detail));
+            }
+        }
+    }
+    let rejection = f.findings.iter().find(|r| r.fatal).map(|r| match r.line {
+        Some(line) => Error::at_line(name, line, r.detail.clone()),
+        None => Error::file(name, r.detail.clone()),
+    });
+    let run_out = if rejection.is_some() {
+        run.clone()
+    } else {
+        out
+    };
+    let source_row = if rejection.is_some() {
+        (0..n).collect()
+    } else {
+        source_row
+    };
+    Screening {
+        summary: ScreenSummary {
+            rows_in: n,
+            rows_out: run_out.len(),
+            split,
+            merged,
+            excluded,
+            flagged,
+            median_period_s: t_med,
+            median_count: n_med,
+            rate_basis: basis,
+            rate_sigma_deg_h: sigma,
+            spike_threshold_deg_h: threshold,
+            closed_time_s: closed,
+        },
+        run: run_out,
+        source_row,
+        rows: f.rows,
+        findings: f.findings,
+        rejection,
+    }
+}
+
+/// ⌊N/2⌋ and ⌈N/2⌉ for a whole count (N/2 twice otherwise).
+fn split_count(c: f64) -> (f64, f64) {
+    if c.fract() == 0.0 {
+        let lo = (c / 2.0).floor();
+        (lo, c - lo)
+    } else {
+        (c / 2.0, c / 2.0)
+    }
+}
+
+/// A step of the turntable period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct RateStep {
+    /// Index into the period series of the first row at the new rate.
+    at: usize,
+    before_s: f64,
+    after_s: f64,
+}
+
+/// Steps of the period between block medians two blocks apart (robust to
+/// isolated defects), and a slow drift between the first and last blocks.
+///
+/// A step counts when it exceeds both `tol`·median and 10× the noise of the
+/// block medians (from the first differences, so a step does not inflate
+/// it). It is then placed at the row that best separates the two levels
+/// (least absolute deviations).
+fn rate_steps(p: &[f64], tol: f64, t_med: f64) -> (Vec<RateStep>, Option<(f64, f64)>) {
+    let n = p.len();
+    let tol = if tol.is_finite() && tol > 0.0 {
+        tol
+    } else {
+        1e-3
+    };
+    if n < 48 {
+        return (Vec::new(), None);
+    }
+    let b = (n / 24).clamp(16, 512);
+    let nb = n / b;
+    if nb < 3 {
+        return (Vec::new(), None);
+    }
+    let bounds =
+        |i: usize| -> (usize, usize) { (i * b, if i + 1 == nb { n } else { (i + 1) * b }) };
+    let med: Vec<f64> = (0..nb)
+        .map(|i| {
+            let (s, e) = bounds(i);
+            median(&mut p[s..e].to_vec())
+        })
+        .collect();
+    let mut d: Vec<f64> = p.windows(2).map(|w| w[1] - w[0]).collect();
+    let md = median(&mut d.clone());
+    for v in d.iter_mut() {
+        *v = (*v - md).abs();
+    }
+    let sigma = 1.4826 * median(&mut d) / std::f64::consts::SQRT_2;
+    let noise = 1.2533 * sigma / (b as f64).sqrt() * std::f64::consts::SQRT_2;
+    let thr = (tol * t_med).max(10.0 * noise);
+    let mut steps = Vec::new();
+    let mut i = 1;
+    while i + 1 < nb {
+        let delta = med[i + 1] - med[i - 1];
+        if !(delta.abs() > thr) {
+            i += 1;
+            continue;
+        }
+        // The strongest of a run of consecutive detections.
+        let mut best = i;
+        let mut j = i + 1;
+        while j + 1 < nb && (med[j + 1] - med[j - 1]).abs() > thr {
+            if (med[j + 1] - med[j - 1]).abs() > (med[best + 1] - med[best - 1]).abs() {
+                best = j;
+            }
+            j += 1;
+        }
+        let (l1, l2) = (med[best - 1], med[best + 1]);
+        let (s, _) = bounds(best - 1);
+        let (_, e) = bounds(best + 1);
+        // cost(k) = Σ_{s≤i<k} |p−l1| + Σ_{k≤i<e} |p−l2|
+        let mut after: f64 = p[s..e].iter().map(|v| (v - l2).abs()).sum();
+        let mut before = 0.0;
+        let (mut at, mut cost) = (s, after);
+        for k in s..e {
+            before += (p[k] - l1).abs();
+            after -= (p[k] - l2).abs();
+            if before + after < cost {
+                cost = before + after;
+                at = k + 1;
+            }
+        }
+        let at = at.clamp(1, n - 1);
+        let before_s = median(&mut p[at.saturating_sub(b)..at].to_vec());
+        let after_s = median(&mut p[at..(at + b).min(n)].to_vec());
+        if ((after_s / before_s) - 1.0).abs() > tol {
+            steps.push(RateStep {
+                at,
+                before_s,
+                after_s,
+            });
+        }
+        i = j + 1;
+    }
+    let drift = if steps.is_empty() && ((med[nb - 1] / med[0]) - 1.0).abs() > tol {
+        Some((med[0], med[nb - 1]))
+    } else {
+        None
+    };
+    (steps, drift)
+}
+
+/// Median of the rates of the normal rows nearest to row `k` (up to
+/// 2·`half` of them, row `k` itself left out).
+fn local_median(npos: &[usize], nrate: &[f64], k: usize, half: usize, buf: &mut Vec<f64>) -> f64 {
+    let len = npos.len();
+    let p = npos.partition_point(|&i| i < k);
+    let own = usize::from(p < len && npos[p] == k);
+    let want = (2 * half).min(len - own);
+    if want == 0 {
+        return f64::NAN;
+    }
+    let span = want + own;
+    let hi = (p.saturating_sub(half) + span).min(len);
+    let lo = hi.saturating_sub(span);
+    buf.clear();
+    for i in lo..hi {
+        if own == 1 && i == p {
+            continue;
+        }
+        buf.push(nrate[i]);
+    }
+    median(buf)
+}
+
+/// 1.4826·MAD of the residuals; the mean absolute deviation when the MAD
+/// is zero (quantized data); never below a quarter of one pulse in rate
+/// units (or a relative 1e−9 of the rates for rate runs).
+fn robust_sigma(res: &[f64], quantum: f64, rates: &[f64]) -> f64 {
+    let finite: Vec<f64> = res.iter().copied().filter(|v| v.is_finite()).collect();
+    if finite.is_empty() {
+        return f64::NAN;
+    }
+    let m = median(&mut finite.clone());
+    let mut dev: Vec<f64> = finite.iter().map(|v| (v - m).abs()).collect();
+    let mut s = 1.4826 * median(&mut dev);
+    if s == 0.0 {
+        s = 1.2533 * dev.iter().sum::<f64>() / dev.len() as f64;
+    }
+    let level = median(
+        &mut rates
+            .iter()
+            .map(|v| v.abs())
+            .filter(|v| v.is_finite())
+            .collect::<Vec<_>>(),
+    );
+    let floor = (0.25 * quantum).max(1e-9 * level.max(1.0));
+    if s.is_finite() {
+        s.max(floor)
+    } else {
+        floor
+    }
+}
+
+/// Median (sorts its argument); NaN for none.
+fn median(values: &mut [f64]) -> f64 {
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    values.sort_unstable_by(|a, b| a.total_cmp(b));
+    let n = values.len();
+    if n % 2 == 1 {
+        values[n / 2]
+    } else {
+        0.5 * (values[n / 2 - 1] + values[n / 2])
+    }
+}
+
+fn fmt_s(v: f64) -> String {
+    format!("{v:.6}")
+}
+
+fn fmt_count(v: f64) -> String {
+    if v.fract() == 0.0 && v.abs() < 1e15 {
+        format!("{v:.0}")
+    } else {
+        format!("{v}")
+    }
+}
+
+fn fmt_signed(v: f64) -> String {
+    let s = fmt_sig(v, 4);
+    if v >= 0.0 {
+        format!("+{s}")
+    } else {
+        s
+    }
+}
+
+/// `digits` significant digits, plain notation for ordinary magnitudes.
+fn fmt_sig(v: f64, digits: usize) -> String {
+    if !v.is_finite() {
+        return format!("{v}");
+    }
+    if v == 0.0 {
+        return "0".to_string();
+    }
+    let mag = v.abs().log10().floor() as i32;
+    if !(-5..=12).contains(&mag) {
+        return format!("{v:.*e}", digits.saturating_sub(1));
+    }
+    let decimals = (digits as i32 - 1 - mag).max(0) as usize;
+    format!("{v:.decimals$}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run_of(period: Vec<f64>, count: Vec<f64>) -> Run {
+        let n = period.len();
+        Run {
+            name: "t.csv".into(),
+            form: RunForm::CountPeriod,
+            period_s: period,
+            count: Some(count),
+            rate_deg_h: None,
+            file_time_s: None,
+            line: (0..n as u64).map(|k| k + 2).collect(),
+            kn_from_file: Some(2.1442501069),
+            notes: vec![],
+        }
+    }
+
+    /// Counts with a few pulses of deterministic noise.
+    fn clean(n: usize) -> Run {
+        let kn = 2.1442501069;
+        let nominal = (kn * ARCSEC_PER_REV).round() + 23.0;
+        let count = (0..n)
+            .map(|k| nominal + ((k * 7919) % 5) as f64 - 2.0)
+            .collect();
+        let period = (0..n)
+            .map(|k| 1.4794 + 1e-6 * ((k * 104729) % 7) as f64)
+            .collect();
+        run_of(period, count)
+    }
+
+    #[test]
+    fn split_count_is_whole() {
+        assert_eq!(split_count(5_558_461.0), (2_779_230.0, 2_779_231.0));
+        assert_eq!(split_count(10.0), (5.0, 5.0));
+    }
+
+    #[test]
+    fn clean_run_has_no_findings() {
+        let s = screen(&clean(500), None, &ScreenOptions::default());
+        assert!(s.rows.is_empty(), "{:?}", s.rows);
+        assert!(s.findings.is_empty());
+        assert!(s.is_usable());
+        assert_eq!(s.run, clean(500));
+    }
+
+    #[test]
+    fn missed_trigger_is_split_and_spike_pair_excluded() {
+        let mut run = clean(300);
+        let c = run.count.as_mut().unwrap();
+        c[100] += c[101];
+        c.remove(101);
+        run.period_s[100] += run.period_s[101];
+        run.period_s.remove(101);
+        run.line.pop();
+        c[200] += 60.0;
+        c[201] -= 60.0;
+        let s = screen(&run, None, &ScreenOptions::default());
+        let kinds: Vec<_> = s.rows.iter().map(|r| (r.row, r.kind, r.action)).collect();
+        assert_eq!(
+            kinds,
+            vec![
+                (100, DefectKind::MissedTrigger, RowAction::SplitInTwo),
+                (200, DefectKind::Spike, RowAction::Excluded),
+                (201, DefectKind::Spike, RowAction::Excluded),
+            ]
+        );
+        assert!(
+            s.rows[1].detail.contains("opposite pair"),
+            "{}",
+            s.rows[1].detail
+        );
+        assert_eq!(s.run.len(), 299 + 1 - 2);
+        assert_eq!(s.source_row[100], 100);
+        assert_eq!(s.source_row[101], 100);
+        assert_eq!(s.run.line[100], s.run.line[101]);
+    }
+
+    #[test]
+    fn extra_trigger_is_merged() {
+        let mut run = clean(200);
+        let c = run.count.as_mut().unwrap();
+        let (c0, t0) = (c[50], run.period_s[50]);
+        c[50] = (0.4 * c0).round();
+        c.insert(51, c0 - (0.4 * c0).round());
+        run.period_s[50] = 0.4 * t0;
+        run.period_s.insert(51, 0.6 * t0);
+        run.line.push(1000);
+        let s = screen(&run, None, &ScreenOptions::default());
+        assert_eq!(s.rows.len(), 1, "{:?}", s.rows);
+        assert_eq!(s.rows[0].action, RowAction::MergedWithNext);
+        assert_eq!(s.run.len(), 200);
+        assert_eq!(s.run.count.as_ref().unwrap()[50], c0);
+    }
+
+    #[test]
+    fn hostile_values_do_not_panic() {
+        for run in [
+            run_of(vec![], vec![]),
+            run_of(vec![1.0], vec![f64::NAN]),
+            run_of(vec![f64::INFINITY, -1.0, 0.0], vec![1.0, 2.0, 3.0]),
+            run_of(vec![1.0; 3], vec![-5.0, 0.0, 1e300]),
+            run_of(vec![1.0; 5], vec![7.0; 4]),
+        ] {
+            let s = screen(&run, Some(f64::NAN), &ScreenOptions::default());
+            let _ = s.summary;
+        }
+    }
+
+    #[test]
+    fn rate_step_is_placed() {
+        let mut p: Vec<f64> = (0..1000)
+            .map(|k| 1.48 + 1e-6 * ((k * 31) % 5) as f64)
+            .collect();
+        for v in p.iter_mut().skip(613) {
+            *v *= 1.01;
+        }
+        let (steps, _) = rate_steps(&p, 1e-3, 1.48);
+        assert_eq!(steps.len(), 1);
+        assert_eq!(steps[0].at, 613);
+    }
+}

@@ -1,0 +1,234 @@
+//! A run's fitted scale-factor model, saved as a small JSON file and applied
+//! to another run: the real-time correction the paper proposes.
+//!
+//! The model is Eq. (10), `ΔSFC(t) = ΔSFC0 + ΔSFC1·t + ΔSFC2·e^(−αt)`, with t
+//! from the start of the run (power-on). Applied to a new run, the
+//! correction of revolution i is `ω_i − ΔSFC(t_i)·Ω_r`, with the new run's
+//! own Ω_r; for the run the model came from this is exactly
+//! `ω_i − dΘ/dt(t_i)` (Fig. 4b).
+
+use crate::allan::{allan_curve, noise_figures, AllanPoint, NoiseFigures};
+use crate::analysis::{cumulative_time_s, output_rate_of, RunAnalysis, Settings, ARCSEC_PER_REV};
+use crate::error::{Error, Result};
+use crate::ingest::Run;
+use crate::plot::moving_average;
+use crate::report::sig;
+use serde::{Deserialize, Serialize};
+
+/// Format tag of the model file.
+pub const MODEL_FORMAT: &str = "rlg-sfc-model/1";
+
+/// The terms of Eq. (10).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ModelTerms {
+    pub dsfc0_ppm: f64,
+    pub dsfc1_ppm_per_h: f64,
+    pub dsfc2_ppm: f64,
+    pub alpha_per_s: f64,
+}
+
+/// The conditions of the run the model was fitted on.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ModelConditions {
+    pub rotation_rate_deg_s: f64,
+    pub mean_period_s: f64,
+    pub revolutions: usize,
+    pub duration_s: f64,
+    pub kn_pulse_per_arcsec: Option<f64>,
+    pub mean_rate_deg_h: f64,
+}
+
+/// The saved model file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SavedModel {
+    pub format: String,
+    /// Name of the run the model was fitted on.
+    pub source_run: String,
+    pub terms: ModelTerms,
+    pub conditions: ModelConditions,
+    /// The time origin of the model.
+    pub time_origin: String,
+    /// Units of every number in the file.
+    pub units: std::collections::BTreeMap<String, String>,
+}
+
+impl SavedModel {
+    /// The model of an analysed run (its 4-term fit).
+    pub fn from_analysis(a: &RunAnalysis) -> SavedModel {
+        let units = [
+            ("dsfc0_ppm", "ppm"),
+            ("dsfc1_ppm_per_h", "ppm/h"),
+            ("dsfc2_ppm", "ppm"),
+            ("alpha_per_s", "1/s"),
+            ("rotation_rate_deg_s", "deg/s"),
+            ("mean_period_s", "s"),
+            ("duration_s", "s"),
+            ("kn_pulse_per_arcsec", "pulse/arcsec"),
+            ("mean_rate_deg_h", "deg/h"),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect();
+        SavedModel {
+            format: MODEL_FORMAT.to_string(),
+            source_run: a.name.clone(),
+            terms: ModelTerms {
+                dsfc0_ppm: a.terms.dsfc0_ppm,
+                dsfc1_ppm_per_h: a.terms.dsfc1_ppm_per_h,
+                dsfc2_ppm: a.terms.dsfc2_ppm,
+                alpha_per_s: a.terms.alpha_per_s,
+            },
+            conditions: ModelConditions {
+                rotation_rate_deg_s: a.rotation_rate_arcsec_s / 3600.0,
+                mean_period_s: a.duration_s() / a.revolutions() as f64,
+                revolutions: a.revolutions(),
+                duration_s: a.duration_s(),
+                kn_pulse_per_arcsec: a.kn_pulse_per_arcsec,
+                mean_rate_deg_h: a.mean_rate_deg_h,
+            },
+            time_origin: "t = 0 at the start of revolution 1 (power-on of the run)".to_string(),
+            units,
+        }
+    }
+
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).unwrap_or_default()
+    }
+
+    /// Reads a model file; `name` is used in messages.
+    pub fn from_json(name: &str, text: &str) -> Result<SavedModel> {
+        let model: SavedModel = serde_json::from_str(text).map_err(|e| {
+            Error::at_line(
+                name,
+                e.line() as u64,
+                format!("not an rlg-sfc model file ({e}); expected the JSON that \"Save model\" or `rlg-sfc analyze --save-model` writes"),
+            )
+        })?;
+        if model.format != MODEL_FORMAT {
+            return Err(Error::file(
+                name,
+                format!("model format {:?} is not {MODEL_FORMAT:?}", model.format),
+            ));
+        }
+        let t = &model.terms;
+        if ![t.dsfc0_ppm, t.dsfc1_ppm_per_h, t.dsfc2_ppm, t.alpha_per_s]
+            .iter()
+            .all(|v| v.is_finite())
+            || t.alpha_per_s <= 0.0
+        {
+            return Err(Error::file(
+                name,
+                "the model's terms are not finite numbers with α > 0",
+            ));
+        }
+        Ok(model)
+    }
+
+    /// ΔSFC(t) (ppm), Eq. (10).
+    pub fn dsfc_ppm(&self, t_s: f64) -> f64 {
+        let m = &self.terms;
+        m.dsfc0_ppm + m.dsfc1_ppm_per_h * t_s / 3600.0 + m.dsfc2_ppm * (-m.alpha_per_s * t_s).exp()
+    }
+}
+
+/// A run corrected with a saved model.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Correction {
+    pub name: String,
+    pub model_source: String,
+    pub revolutions: usize,
+    pub duration_s: f64,
+    pub rotation_rate_deg_s: f64,
+    /// Per-revolution noise (1σ) of the output, before and after (deg/h).
+    pub rate_noise_before_deg_h: f64,
+    pub rate_noise_after_deg_h: f64,
+    /// 1σ of the moving mean (1/200 of the run): the drift the correction removes (deg/h).
+    pub trend_before_deg_h: f64,
+    pub trend_after_deg_h: f64,
+    pub allan_before: Vec<AllanPoint>,
+    pub allan_after: Vec<AllanPoint>,
+    pub noise_before: Option<NoiseFigures>,
+    pub noise_after: Option<NoiseFigures>,
+    /// Where the new run's conditions differ from the model's.
+    pub warnings: Vec<String>,
+    #[serde(skip)]
+    pub time_s: Vec<f64>,
+    #[serde(skip)]
+    pub rate_deg_h: Vec<f64>,
+    #[serde(skip)]
+    pub corrected_rate_deg_h: Vec<f64>,
+}
+
+fn std_dev(v: &[f64]) -> f64 {
+    RunAnalysis::std_dev(v)
+}
+
+/// Applies `model` to `run`.
+pub fn apply_model(model: &SavedModel, run: &Run, settings: &Settings) -> Result<Correction> {
+    let (rate, kn, _) = output_rate_of(run, settings)?;
+    if run.len() < 3 {
+        return Err(Error::file(&run.name, "too few revolutions to correct"));
+    }
+    let time_s = cumulative_time_s(&run.period_s);
+    let duration_s = time_s[time_s.len() - 1];
+    let rotation_rate_arcsec_s = ARCSEC_PER_REV * run.len() as f64 / duration_s;
+    let corrected: Vec<f64> = rate
+        .iter()
+        .zip(&time_s)
+        .map(|(&w, &t)| w - model.dsfc_ppm(t) * 1e-6 * rotation_rate_arcsec_s)
+        .collect();
+    let c = &model.conditions;
+    let mut warnings = Vec::new();
+    let rotation_rate_deg_s = rotation_rate_arcsec_s / 3600.0;
+    let rate_change = rotation_rate_deg_s / c.rotation_rate_deg_s - 1.0;
+    if rate_change.abs() > 0.005 {
+        warnings.push(format!(
+            "rotation rate differs from the model's: {} deg/s here, {} deg/s in {} ({:+.2}%)",
+            sig(rotation_rate_deg_s, 5),
+            sig(c.rotation_rate_deg_s, 5),
+            model.source_run,
+            100.0 * rate_change
+        ));
+    }
+    if duration_s > 1.2 * c.duration_s {
+        warnings.push(format!(
+            "this run ({} s) is longer than the model's ({} s): the linear term is extrapolated beyond what was fitted",
+            sig(duration_s, 4),
+            sig(c.duration_s, 4)
+        ));
+    } else if duration_s < 0.5 * c.duration_s {
+        warnings.push(format!(
+            "this run ({} s) is much shorter than the model's ({} s)",
+            sig(duration_s, 4),
+            sig(c.duration_s, 4)
+        ));
+    }
+    if let (Some(a), Some(b)) = (kn, c.kn_pulse_per_arcsec) {
+        if (a / b - 1.0).abs() > 1e-9 {
+            warnings.push(format!("K_n differs from the model's ({a} here, {b} in the model's run); ΔSFC0 is relative to each K_n"));
+        }
+    }
+    let window = (run.len() / 200).max(5);
+    let tau0 = duration_s / run.len() as f64;
+    let allan_before = allan_curve(&rate, tau0);
+    let allan_after = allan_curve(&corrected, tau0);
+    Ok(Correction {
+        name: run.name.clone(),
+        model_source: model.source_run.clone(),
+        revolutions: run.len(),
+        duration_s,
+        rotation_rate_deg_s,
+        rate_noise_before_deg_h: std_dev(&rate),
+        rate_noise_after_deg_h: std_dev(&corrected),
+        trend_before_deg_h: std_dev(&moving_average(&rate, window)),
+        trend_after_deg_h: std_dev(&moving_average(&corrected, window)),
+        noise_before: noise_figures(&allan_before),
+        noise_after: noise_figures(&allan_after),
+        allan_before,
+        allan_after,
+        warnings,
+        time_s,
+        rate_deg_h: rate,
+        corrected_rate_deg_h: corrected,
+    })
+}
