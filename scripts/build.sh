@@ -18,6 +18,7 @@ mkdir -p dist/www/pkg
 cp index.html dist/
 cp www/app.js www/style.css dist/www/
 cp www/pkg/rlg_sfc.js www/pkg/rlg_sfc_bg.wasm dist/www/pkg/
-raw=$(du -cb dist | tail -1 | cut -f1)
-gz=$(find dist -type f -exec gzip -9 -c {} \; | wc -c)
-echo "build: dist/ is $raw bytes ($gz bytes gzipped); wasm $(stat -c %s dist/www/pkg/rlg_sfc_bg.wasm) bytes"
+python3 scripts/single_file.py
+raw=$(du -cb --exclude=rlg-sfc.html dist | tail -1 | cut -f1)
+gz=$(find dist -type f ! -name rlg-sfc.html -exec gzip -9 -c {} \; | wc -c)
+echo "build: dist/ is $raw bytes ($gz bytes gzipped) besides the single file; wasm $(stat -c %s dist/www/pkg/rlg_sfc_bg.wasm) bytes"

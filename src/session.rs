@@ -6,7 +6,8 @@ use crate::analysis::{KnSource, RunAnalysis, Settings};
 use crate::error::Error;
 use crate::fit::FitStatus;
 use crate::html::html_report;
-use crate::ingest::ColumnMapping;
+use crate::ingest::{read_run, ColumnMapping};
+use crate::model::{apply_model, Correction, SavedModel};
 use crate::pipeline::{analyze_file, report_of, FileOutcome};
 use crate::report::{sig, table_rows, Report, Row, RunReport, Spread};
 use crate::simulate::{simulate, SimulationSpec};
@@ -28,6 +29,7 @@ pub struct Session {
     settings: Settings,
     mapping: ColumnMapping,
     next_id: u32,
+    model: Option<SavedModel>,
 }
 
 impl Default for Session {
@@ -37,6 +39,7 @@ impl Default for Session {
             settings: Settings::default(),
             mapping: ColumnMapping::default(),
             next_id: 1,
+            model: None,
         }
     }
 }
@@ -82,6 +85,15 @@ pub struct RunView {
     /// The verdict on each term, in words.
     pub verdicts: Vec<String>,
     pub noise: String,
+}
+
+/// A run corrected with a saved model: (quantity, before, after, unit) rows.
+#[derive(Debug, Clone, Serialize)]
+pub struct ModelView {
+    pub source: String,
+    pub rows: Vec<(String, String, String, String)>,
+    pub warnings: Vec<String>,
+    pub error: Option<String>,
 }
 
 /// The table across runs.
@@ -397,6 +409,94 @@ impl Session {
             .iter()
             .filter_map(|e| e.outcome.as_ref().err())
             .collect()
+    }
+
+    /// The saved-model file of one analysed run.
+    pub fn model_json(&self, id: u32) -> Option<String> {
+        self.analysis(id)
+            .map(|a| SavedModel::from_analysis(a).to_json())
+    }
+
+    /// Loads a saved model to apply to every run.
+    pub fn set_model(&mut self, name: &str, text: &str) -> Result<(), Error> {
+        self.model = Some(SavedModel::from_json(name, text)?);
+        Ok(())
+    }
+
+    pub fn clear_model(&mut self) {
+        self.model = None;
+    }
+
+    /// One run corrected with the loaded model.
+    pub fn correction(&self, id: u32) -> Option<Result<Correction, Error>> {
+        let model = self.model.as_ref()?;
+        let entry = self.entries.iter().find(|e| e.id == id)?;
+        Some(
+            read_run(&entry.name, &entry.bytes, &self.mapping)
+                .and_then(|run| apply_model(model, &run, &self.settings)),
+        )
+    }
+
+    /// What the page shows of a run corrected with the loaded model.
+    pub fn model_view(&self, id: u32) -> Option<ModelView> {
+        let model = self.model.as_ref()?;
+        let result = self.correction(id)?;
+        Some(match result {
+            Ok(c) => {
+                let mut rows = vec![
+                    (
+                        "per-revolution noise (1σ)".to_string(),
+                        sig(c.rate_noise_before_deg_h, 4),
+                        sig(c.rate_noise_after_deg_h, 4),
+                        "deg/h".to_string(),
+                    ),
+                    (
+                        "drift: σ of the moving mean".to_string(),
+                        sig(c.trend_before_deg_h, 3),
+                        sig(c.trend_after_deg_h, 3),
+                        "deg/h".to_string(),
+                    ),
+                ];
+                if let (Some(b), Some(a)) = (&c.noise_before, &c.noise_after) {
+                    rows.push((
+                        "Allan: angle random walk".into(),
+                        sig(b.arw_deg_per_sqrt_h, 3),
+                        sig(a.arw_deg_per_sqrt_h, 3),
+                        "deg/√h".into(),
+                    ));
+                    rows.push((
+                        "Allan: bias instability".into(),
+                        sig(b.bias_instability_deg_h, 3),
+                        sig(a.bias_instability_deg_h, 3),
+                        "deg/h".into(),
+                    ));
+                    rows.push((
+                        "Allan: white angle noise".into(),
+                        sig(b.white_angle_noise_arcsec, 3),
+                        sig(a.white_angle_noise_arcsec, 3),
+                        "arcsec".into(),
+                    ));
+                }
+                ModelView {
+                    source: format!(
+                        "corrected with the saved model of {} (1/α = {} s, ΔSFC1 = {} ppm/h, ΔSFC2 = {} ppm)",
+                        model.source_run,
+                        sig(1.0 / model.terms.alpha_per_s, 4),
+                        sig(model.terms.dsfc1_ppm_per_h, 3),
+                        sig(model.terms.dsfc2_ppm, 3)
+                    ),
+                    rows,
+                    warnings: c.warnings.clone(),
+                    error: None,
+                }
+            }
+            Err(e) => ModelView {
+                source: format!("saved model of {}", model.source_run),
+                rows: Vec::new(),
+                warnings: Vec::new(),
+                error: Some(e.to_string()),
+            },
+        })
     }
 
     /// The self-contained HTML report of every analysed run.

@@ -5,7 +5,7 @@
 
 use crate::analysis::Settings;
 use crate::plot::{
-    draw_comparison, draw_figure, estimated_text_size, Figure, Theme, WithTextMeasure,
+    draw_allan, draw_comparison, draw_figure, estimated_text_size, Figure, Theme, WithTextMeasure,
 };
 use crate::session::Session;
 use plotters::prelude::*;
@@ -139,6 +139,60 @@ impl WebSession {
             .analysis(id)
             .map(crate::report::series_csv)
             .ok_or_else(|| JsError::new("this run has no analysis"))
+    }
+
+    /// The saved-model JSON of one run (for "Save model").
+    #[wasm_bindgen(js_name = modelJson)]
+    pub fn model_json(&self, id: u32) -> Result<String, JsError> {
+        self.inner
+            .model_json(id)
+            .ok_or_else(|| JsError::new("this run has no analysis"))
+    }
+
+    /// Loads a saved model (its JSON text) to apply to every run.
+    #[wasm_bindgen(js_name = setModel)]
+    pub fn set_model(&mut self, name: &str, text: &str) -> Result<(), JsError> {
+        self.inner
+            .set_model(name, text)
+            .map_err(|e| JsError::new(&e.to_string()))
+    }
+
+    #[wasm_bindgen(js_name = clearModel)]
+    pub fn clear_model(&mut self) {
+        self.inner.clear_model()
+    }
+
+    /// The run corrected with the loaded model (`undefined` without a model).
+    #[wasm_bindgen(js_name = modelView)]
+    pub fn model_view(&self, id: u32) -> Result<JsValue, JsError> {
+        to_js(&self.inner.model_view(id))
+    }
+
+    /// Allan deviation before and after the saved model's correction.
+    #[wasm_bindgen(js_name = drawModelAllan)]
+    pub fn draw_model_allan(
+        &self,
+        id: u32,
+        canvas: HtmlCanvasElement,
+        dark: bool,
+    ) -> Result<(), JsError> {
+        let correction = match self.inner.correction(id) {
+            Some(Ok(c)) => c,
+            Some(Err(e)) => return Err(JsError::new(&e.to_string())),
+            None => return Err(JsError::new("no saved model is loaded")),
+        };
+        let theme = prepare(&canvas, dark);
+        let area = measured_canvas(canvas)?.into_drawing_area();
+        area.fill(&theme.background)
+            .map_err(|e| JsError::new(&format!("{e:?}")))?;
+        draw_allan(
+            &area,
+            &correction.allan_before,
+            &correction.allan_after,
+            &theme,
+        )
+        .map_err(|e| JsError::new(&e))?;
+        area.present().map_err(|e| JsError::new(&format!("{e:?}")))
     }
 
     /// The self-contained HTML report.

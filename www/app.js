@@ -133,6 +133,24 @@ function drawFigures() {
   }
 }
 
+function renderModel() {
+  const view = selectedId === null ? null : session.modelView(selectedId);
+  $('model-view').hidden = !view;
+  $('clear-model').hidden = !view;
+  if (!view) return;
+  $('model-source').textContent = view.error ? `${view.source}: ${view.error}` : view.source;
+  $('model-warnings').replaceChildren(...view.warnings.map((w) => el('li', { role: 'alert' }, w)));
+  $('model-table').tBodies[0].replaceChildren(...view.rows.map(([q, before, after, unit]) =>
+    el('tr', {}, el('td', {}, q), el('td', { class: 'v' }, before), el('td', { class: 'v' }, after), el('td', {}, unit))));
+  if (!view.error) {
+    try {
+      session.drawModelAllan(selectedId, $('model-allan'), darkQuery.matches);
+    } catch (e) {
+      setStatus(`Saved-model figure: ${e.message ?? e}`, true);
+    }
+  }
+}
+
 function renderComparison() {
   const cmp = session.comparison();
   const show = cmp.rows.length >= 2;
@@ -155,6 +173,7 @@ function renderAll() {
   renderList();
   renderRun();
   drawFigures();
+  renderModel();
   renderComparison();
   const runs = session.list();
   const bad = runs.filter((r) => !r.ok).length;
@@ -248,11 +267,31 @@ function wireExports() {
     download(`${stem(name)}-series.csv`, session.seriesCsv(selectedId), 'text/csv');
   });
   $('download-html').addEventListener('click', () => download('rlg-sfc-report.html', session.htmlReport(), 'text/html'));
+  $('save-model').addEventListener('click', () => {
+    if (selectedId === null) return setStatus('No analysed run to save a model of.', true);
+    const name = session.runView(selectedId)?.name ?? 'run';
+    download(`${stem(name)}-model.json`, session.modelJson(selectedId), 'application/json');
+  });
+  $('model-input').addEventListener('change', async (e) => {
+    const file = e.target.files?.[0];
+    e.target.value = '';
+    if (!file) return;
+    try {
+      session.setModel(file.name, await file.text());
+      $('model-note').textContent = `Model ${file.name} applied to every run; see "Corrected with a saved model" above the figures.`;
+      renderAll();
+      setStatus(`Saved model ${file.name} applied.`);
+    } catch (err) {
+      setStatus(err.message ?? String(err), true);
+    }
+  });
+  $('clear-model').addEventListener('click', () => { session.clearModel(); renderAll(); setStatus('Saved model removed.'); });
 }
 
 async function main() {
   try {
-    await init();
+    // The single-file build (rlg-sfc.html) carries the module inline.
+    await init(globalThis.rlgSfcWasm ? { module_or_path: globalThis.rlgSfcWasm } : undefined);
   } catch (e) {
     setStatus(`The analysis module could not be loaded: ${e.message ?? e}`, true);
     return;

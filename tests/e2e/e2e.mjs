@@ -157,6 +157,21 @@ try {
     assert.ok(Math.abs(ratio - Math.sin(Math.PI / 180) / Math.sin(2 * Math.PI / 180)) < 0.01, `ratio ${ratio}`);
   });
 
+  // ---- save the model, apply it ------------------------------------------------
+  const [modelDownload] = await Promise.all([page.waitForEvent('download'), page.click('#save-model')]);
+  const modelPath = path.join(work, 'model.json');
+  await writeFile(modelPath, await readFile(await modelDownload.path()));
+  const model = JSON.parse(await readFile(modelPath, 'utf8'));
+  await page.setInputFiles('#model-input', modelPath);
+  await page.waitForSelector('#model-view:not([hidden])', { timeout: 20_000 });
+  const modelRows = await page.$$eval('#model-table tbody tr', (rows) => rows.map((r) => [...r.cells].map((c) => c.textContent)));
+  check('a saved model downloads and applies to the run', () => {
+    assert.equal(model.format, 'rlg-sfc-model/1');
+    closeEnough(model.terms.alpha_per_s, cliJson.runs[0].alpha_per_s, 'model α');
+    const drift = modelRows.find((r) => /drift/.test(r[0]));
+    assert.ok(drift && Number(drift[2]) < Number(drift[1]), JSON.stringify(modelRows));
+  });
+
   // ---- markup in a file name stays text ----------------------------------------
   const evil = '<img src=x onerror=alert(1)>.csv';
   const csv = await readFile(path.join(work, 'run-20k.csv'));
@@ -186,6 +201,30 @@ try {
   });
   check('no console errors or warnings', () => assert.deepEqual([...new Set(consoleErrors)].slice(0, 5), []));
   await context.close();
+
+  // ---- the single-file build, opened from disk ---------------------------------
+  {
+    const context = await browser.newContext({ viewport: { width: 1400, height: 1000 } });
+    const page = await context.newPage();
+    const errors = [];
+    const requests = [];
+    page.on('console', (m) => { if (m.type() === 'error' || m.type() === 'warning') errors.push(m.text()); });
+    page.on('pageerror', (e) => errors.push(String(e)));
+    page.on('request', (r) => requests.push(r.url()));
+    const fileUrl = 'file://' + path.join(dist, 'rlg-sfc.html');
+    await page.goto(fileUrl);
+    await page.waitForSelector('body[data-state="ready"]', { timeout: 30_000 });
+    await page.setInputFiles('#file-input', [path.join(work, 'run-20k.csv')]);
+    await page.waitForFunction(() => document.body.dataset.state === 'ready' && /run-20k/.test(document.getElementById('run-name').textContent), null, { timeout: 60_000 });
+    const alphaText = await page.$eval('#numbers tbody', (b) => [...b.rows].find((r) => r.cells[0].textContent === 'α').cells[1].textContent);
+    await page.screenshot({ path: path.join(out, 'single-file.png'), caret: 'initial' });
+    check('rlg-sfc.html works from file:// with no server and analyses a run', () => {
+      assert.ok(Math.abs(Number(alphaText) / cliJson.runs[0].alpha_per_s - 1) < 1e-3, alphaText);
+      assert.deepEqual(requests.filter((u) => u !== fileUrl && !u.startsWith('blob:') && !u.startsWith('data:')), []);
+      assert.deepEqual(errors, []);
+    });
+    await context.close();
+  }
 } finally {
   await browser.close();
   server.close();
