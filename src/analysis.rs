@@ -22,6 +22,7 @@ use crate::allan::{allan_curve, noise_figures, AllanPoint, NoiseFigures};
 use crate::error::{Error, Result};
 use crate::fit::{self, ExpPolyFit, FitError, Terms, TimeConstantRange};
 use crate::ingest::{median, Run, RunForm};
+use crate::report::ScreeningReport;
 use crate::uncertainty::{
     estimate_noise, parameter_covariance, uncertainties, verdicts, NoiseModel, ParameterCovariance,
     TermVerdicts, Uncertainties,
@@ -167,6 +168,8 @@ pub struct RunAnalysis {
     /// Noise figures read from those curves (IEEE Std 647/952 conventions).
     pub allan_noise_before: Option<NoiseFigures>,
     pub allan_noise_after: Option<NoiseFigures>,
+    /// What the defect screening found and did (set by `pipeline::analyze_run`).
+    pub screening: Option<ScreeningReport>,
 }
 
 impl RunAnalysis {
@@ -390,6 +393,7 @@ pub fn analyze(run: &Run, settings: &Settings) -> Result<RunAnalysis> {
         allan_after,
         allan_noise_before,
         allan_noise_after,
+        screening: None,
     })
 }
 

@@ -5,6 +5,7 @@
 
 use crate::allan::{AllanPoint, NoiseFigures};
 use crate::analysis::{KnSource, RunAnalysis};
+use crate::defects::{RowFinding, RunFinding, ScreenSummary};
 use crate::error::Error;
 use crate::fit::{ExpPolyFit, FitStatus, Terms};
 use crate::ingest::RunForm;
@@ -83,7 +84,17 @@ pub struct RunReport {
     pub terms: Option<TermVerdicts>,
     /// Allan deviation of the output rate before and after the correction.
     pub allan: AllanReport,
+    /// Defects found in the run and what was done with those rows.
+    pub screening: Option<ScreeningReport>,
     pub notes: Vec<String>,
+}
+
+/// The defect screening of a run: every row not used as read, and why.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ScreeningReport {
+    pub rows: Vec<RowFinding>,
+    pub findings: Vec<RunFinding>,
+    pub summary: ScreenSummary,
 }
 
 /// Allan deviation curves (deg/h) and the noise figures read from them.
@@ -156,6 +167,7 @@ impl From<&RunAnalysis> for RunReport {
                 noise_before: a.allan_noise_before.clone(),
                 noise_after: a.allan_noise_after.clone(),
             },
+            screening: a.screening.clone(),
             notes: a.notes.clone(),
         }
     }

@@ -6,9 +6,9 @@ use crate::analysis::{KnSource, RunAnalysis, Settings};
 use crate::error::Error;
 use crate::fit::FitStatus;
 use crate::html::html_report;
-use crate::ingest::{read_run, ColumnMapping};
+use crate::ingest::{read_run, ColumnMapping, Run};
 use crate::model::{apply_model, Correction, SavedModel};
-use crate::pipeline::{analyze_file, report_of, FileOutcome};
+use crate::pipeline::{analyze_run, report_of, FileOutcome};
 use crate::report::{sig, table_rows, Report, Row, RunReport, Spread};
 use crate::simulate::{simulate, SimulationSpec};
 use crate::uncertainty::Estimate;
@@ -18,7 +18,8 @@ use serde::Serialize;
 struct Entry {
     id: u32,
     name: String,
-    bytes: Vec<u8>,
+    /// The run as read (kept instead of the file's bytes, which are larger).
+    run: Result<Run, Error>,
     example: bool,
     outcome: FileOutcome,
 }
@@ -128,11 +129,16 @@ impl Session {
     fn push(&mut self, name: &str, bytes: Vec<u8>, example: bool) -> u32 {
         let id = self.next_id;
         self.next_id += 1;
-        let outcome = analyze_file(name, &bytes, &self.mapping, &self.settings);
+        let run = read_run(name, &bytes, &self.mapping);
+        drop(bytes);
+        let outcome = run
+            .as_ref()
+            .map_err(Error::clone)
+            .and_then(|r| analyze_run(r, &self.settings));
         self.entries.push(Entry {
             id,
             name: name.to_string(),
-            bytes,
+            run,
             example,
             outcome,
         });
@@ -158,7 +164,11 @@ impl Session {
     pub fn set_settings(&mut self, settings: Settings) {
         self.settings = settings;
         for e in &mut self.entries {
-            e.outcome = analyze_file(&e.name, &e.bytes, &self.mapping, &self.settings);
+            e.outcome = e
+                .run
+                .as_ref()
+                .map_err(Error::clone)
+                .and_then(|r| analyze_run(r, &self.settings));
         }
     }
 
@@ -432,8 +442,11 @@ impl Session {
         let model = self.model.as_ref()?;
         let entry = self.entries.iter().find(|e| e.id == id)?;
         Some(
-            read_run(&entry.name, &entry.bytes, &self.mapping)
-                .and_then(|run| apply_model(model, &run, &self.settings)),
+            entry
+                .run
+                .as_ref()
+                .map_err(Error::clone)
+                .and_then(|run| apply_model(model, run, &self.settings)),
         )
     }
 

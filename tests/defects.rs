@@ -1,0 +1,434 @@
+//! Screening of defective runs (issue 6, "Defects in real data"): missed
+//! triggers, spikes, counter restarts, gaps and rate changes are detected
+//! exactly, and the fit on the screened run agrees with the clean run's.
+
+use rlg_sfc::analysis::{analyze, RunAnalysis, Settings};
+use rlg_sfc::defects::{
+    analyze_screened, screen, DefectKind, RowAction, RunIssue, ScreenOptions, Screening,
+};
+use rlg_sfc::ingest::{read_run, Run};
+use rlg_sfc::simulate::{simulate, SimulationSpec};
+
+const MISSED: [usize; 3] = [3000, 9000, 15000];
+const SPIKES: [(usize, f64); 5] = [
+    (1200, 20.0),
+    (5000, -20.0),
+    (8800, 20.0),
+    (12345, -20.0),
+    (17000, 20.0),
+];
+
+fn spec(seed: u64) -> SimulationSpec {
+    SimulationSpec::paper_like(seed)
+}
+
+fn run_of(spec: &SimulationSpec) -> Run {
+    simulate(spec).to_run("sim.csv")
+}
+
+fn screened(run: &Run) -> Screening {
+    screen(run, None, &ScreenOptions::default())
+}
+
+/// Row index of revolution `k` after the missed triggers merged rows.
+fn row_after_merges(k: usize, missed: &[usize]) -> usize {
+    k - missed.iter().filter(|&&m| m < k).count()
+}
+
+/// The screened run's α, ΔSFC1, ΔSFC2 agree with the clean run's within
+/// the clean run's standard error; returns the largest |Δ|/stderr.
+fn assert_same_fit(clean: &RunAnalysis, dirty: &RunAnalysis, what: &str) -> f64 {
+    let u = clean.uncertainty.expect("clean run has uncertainties");
+    let pairs = [
+        (
+            "alpha",
+            clean.terms.alpha_per_s,
+            dirty.terms.alpha_per_s,
+            u.alpha_per_s.stderr,
+        ),
+        (
+            "dsfc1",
+            clean.terms.dsfc1_ppm_per_h,
+            dirty.terms.dsfc1_ppm_per_h,
+            u.dsfc1_ppm_per_h.stderr,
+        ),
+        (
+            "dsfc2",
+            clean.terms.dsfc2_ppm,
+            dirty.terms.dsfc2_ppm,
+            u.dsfc2_ppm.stderr,
+        ),
+    ];
+    let mut worst = 0.0f64;
+    for (name, a, b, se) in pairs {
+        let z = (a - b).abs() / se;
+        eprintln!(
+            "{what}: {name} clean {a:.6e} screened {b:.6e} stderr {se:.3e} |Δ|/stderr {z:.4}"
+        );
+        assert!(z < 1.0, "{what}: {name} {a} vs {b}, stderr {se}");
+        worst = worst.max(z);
+    }
+    worst
+}
+
+fn settings() -> Settings {
+    Settings::default()
+}
+
+#[test]
+fn clean_runs_have_no_findings() {
+    for seed in [1, 2, 3, 4, 5] {
+        let run = run_of(&spec(seed));
+        let s = screened(&run);
+        assert!(s.rows.is_empty(), "seed {seed}: {:?}", s.rows);
+        assert!(s.findings.is_empty(), "seed {seed}: {:?}", s.findings);
+        assert!(s.is_usable());
+        assert_eq!(s.run, run, "seed {seed}: a clean run passes unchanged");
+        // And without K_n (rates from the estimated K).
+        let mut no_kn = run.clone();
+        no_kn.kn_from_file = None;
+        let s = screened(&no_kn);
+        assert!(s.rows.is_empty(), "seed {seed} without K_n: {:?}", s.rows);
+    }
+}
+
+#[test]
+fn missed_triggers_are_split_and_the_fit_is_unchanged() {
+    for seed in [1, 2] {
+        let clean_spec = spec(seed);
+        let mut dirty_spec = clean_spec.clone();
+        dirty_spec.missed_triggers = MISSED.to_vec();
+        let clean = run_of(&clean_spec);
+        let dirty = run_of(&dirty_spec);
+        let s = screened(&dirty);
+        let expected: Vec<usize> = MISSED
+            .iter()
+            .map(|&k| row_after_merges(k, &MISSED))
+            .collect();
+        let found: Vec<usize> = s.rows.iter().map(|r| r.row).collect();
+        assert_eq!(found, expected, "{:#?}", s.rows);
+        for r in &s.rows {
+            assert_eq!(r.kind, DefectKind::MissedTrigger);
+            assert_eq!(r.action, RowAction::SplitInTwo);
+            assert_eq!(r.line, dirty.line[r.row]);
+            assert!(
+                r.detail.starts_with(&format!("line {}:", r.line)),
+                "{}",
+                r.detail
+            );
+            assert!(r.detail.contains("split into two rows"), "{}", r.detail);
+        }
+        // Two revolutions per split row: back to the clean length, integer
+        // counts whose sum is the row's.
+        assert_eq!(s.run.len(), clean.len());
+        let counts = s.run.count.as_ref().unwrap();
+        assert!(counts.iter().all(|c| c.fract() == 0.0));
+        let total: f64 = counts.iter().sum();
+        assert_eq!(total, dirty.count.as_ref().unwrap().iter().sum::<f64>());
+        let a_clean = analyze(&clean, &settings()).unwrap();
+        let a = analyze(&s.run, &settings()).unwrap();
+        assert_same_fit(&a_clean, &a, &format!("missed triggers, seed {seed}"));
+    }
+}
+
+#[test]
+fn spikes_are_excluded_and_the_fit_is_unchanged() {
+    for seed in [1, 2] {
+        let clean_spec = spec(seed);
+        let mut dirty_spec = clean_spec.clone();
+        dirty_spec.spikes = SPIKES.to_vec();
+        let clean = run_of(&clean_spec);
+        let dirty = run_of(&dirty_spec);
+        let s = screened(&dirty);
+        let found: Vec<usize> = s.rows.iter().map(|r| r.row).collect();
+        let expected: Vec<usize> = SPIKES.iter().map(|&(k, _)| k).collect();
+        assert_eq!(found, expected, "{:#?}", s.rows);
+        for r in &s.rows {
+            assert_eq!(r.kind, DefectKind::Spike);
+            assert_eq!(r.action, RowAction::Excluded);
+            assert!(r.detail.contains("isolated spike"), "{}", r.detail);
+        }
+        assert_eq!(s.rows_not_used().count(), 5);
+        assert_eq!(s.run.len(), dirty.len() - 5);
+        // Without screening the spikes move the fit (each leaves a ~30″
+        // step in Θ); with it the answer is the clean run's.
+        let a_clean = analyze(&clean, &settings()).unwrap();
+        let (s2, a) = analyze_screened(&dirty, &settings(), &ScreenOptions::default());
+        assert_eq!(s2, s);
+        let worst = assert_same_fit(&a_clean, &a.unwrap(), &format!("spikes, seed {seed}"));
+        eprintln!("spikes seed {seed}: worst |Δ|/stderr {worst:.4}");
+    }
+}
+
+#[test]
+fn missed_triggers_and_spikes_together() {
+    let clean_spec = spec(3);
+    let mut dirty_spec = clean_spec.clone();
+    dirty_spec.missed_triggers = MISSED.to_vec();
+    dirty_spec.spikes = SPIKES.to_vec();
+    let clean = run_of(&clean_spec);
+    let dirty = run_of(&dirty_spec);
+    let s = screened(&dirty);
+    let mut expected: Vec<(usize, DefectKind)> = MISSED
+        .iter()
+        .map(|&k| (row_after_merges(k, &MISSED), DefectKind::MissedTrigger))
+        .chain(
+            SPIKES
+                .iter()
+                .map(|&(k, _)| (row_after_merges(k, &MISSED), DefectKind::Spike)),
+        )
+        .collect();
+    expected.sort_by_key(|e| e.0);
+    let found: Vec<(usize, DefectKind)> = s.rows.iter().map(|r| (r.row, r.kind)).collect();
+    assert_eq!(found, expected, "{:#?}", s.rows);
+    assert_eq!(s.summary.split, 3);
+    assert_eq!(s.summary.excluded, 5);
+    assert_eq!(s.run.len(), clean.len() - 5);
+    // The run's notes list every row touched, with its line.
+    for r in &s.rows {
+        assert!(
+            s.run.notes.iter().any(|n| n.contains(&r.detail)),
+            "missing note for line {}",
+            r.line
+        );
+    }
+    let a_clean = analyze(&clean, &settings()).unwrap();
+    let a = analyze(&s.run, &settings()).unwrap();
+    assert_same_fit(&a_clean, &a, "missed triggers + spikes");
+}
+
+#[test]
+fn spikes_can_be_flagged_only() {
+    let mut dirty_spec = spec(4);
+    dirty_spec.spikes = SPIKES.to_vec();
+    let dirty = run_of(&dirty_spec);
+    let options = ScreenOptions {
+        exclude_spikes: false,
+        ..ScreenOptions::default()
+    };
+    let s = screen(&dirty, None, &options);
+    assert_eq!(s.rows.len(), 5);
+    assert!(s.rows.iter().all(|r| r.action == RowAction::Flagged));
+    assert_eq!(s.run.len(), dirty.len());
+}
+
+#[test]
+fn a_bad_counter_readout_excludes_both_rows_of_the_pair() {
+    // One wrong readout of the cumulative counter at the trigger ending row
+    // 7000: +e in row 7000, −e in row 7001; the sum is right.
+    let clean_spec = spec(5);
+    let clean = run_of(&clean_spec);
+    let mut dirty = clean.clone();
+    let c = dirty.count.as_mut().unwrap();
+    c[7000] += 63.0;
+    c[7001] -= 63.0;
+    let s = screened(&dirty);
+    let found: Vec<(usize, DefectKind, RowAction)> =
+        s.rows.iter().map(|r| (r.row, r.kind, r.action)).collect();
+    assert_eq!(
+        found,
+        vec![
+            (7000, DefectKind::Spike, RowAction::Excluded),
+            (7001, DefectKind::Spike, RowAction::Excluded)
+        ]
+    );
+    assert!(
+        s.rows[0].detail.contains("opposite pair"),
+        "{}",
+        s.rows[0].detail
+    );
+    assert!(s.rows[0]
+        .detail
+        .contains(&format!("line {}", dirty.line[7001])));
+    let a_clean = analyze(&clean, &settings()).unwrap();
+    let a = analyze(&s.run, &settings()).unwrap();
+    assert_same_fit(&a_clean, &a, "bad readout pair");
+}
+
+#[test]
+fn a_counter_reset_row_is_excluded_with_a_note() {
+    let clean = run_of(&spec(6));
+    let mut dirty = clean.clone();
+    dirty.count.as_mut().unwrap()[4321] = 12.0;
+    let s = screened(&dirty);
+    assert_eq!(s.rows.len(), 1, "{:#?}", s.rows);
+    let r = &s.rows[0];
+    assert_eq!(
+        (r.row, r.kind, r.action),
+        (4321, DefectKind::CounterReset, RowAction::Excluded)
+    );
+    assert_eq!(r.line, dirty.line[4321]);
+    assert!(r.detail.contains("count 12 "), "{}", r.detail);
+    assert!(s
+        .findings
+        .iter()
+        .any(|f| f.kind == RunIssue::CounterRestart && f.line == Some(r.line) && !f.fatal));
+    assert!(s
+        .run
+        .notes
+        .iter()
+        .any(|n| n.contains(&format!("line {}", r.line)) && n.contains("counter")));
+    assert!(s.is_usable());
+    assert_eq!(s.run.len(), dirty.len() - 1);
+    let a_clean = analyze(&clean, &settings()).unwrap();
+    let a = analyze(&s.run, &settings()).unwrap();
+    assert_same_fit(&a_clean, &a, "counter reset");
+}
+
+#[test]
+fn a_turntable_rate_change_rejects_the_run() {
+    let mut first = spec(7);
+    first.revolutions = 4000;
+    let mut second = spec(8);
+    second.revolutions = 4000;
+    second.period_s *= 1.01;
+    let a = simulate(&first);
+    let b = simulate(&second);
+    let t_end = *a.time_s.last().unwrap();
+    let mut run = a.to_run("rate_change.csv");
+    run.period_s.extend(&b.period_s);
+    run.count
+        .as_mut()
+        .unwrap()
+        .extend(b.count.iter().map(|&c| c as f64));
+    run.file_time_s
+        .as_mut()
+        .unwrap()
+        .extend(b.time_s.iter().map(|t| t + t_end));
+    run.line = (0..8000u64).map(|k| k + 3).collect();
+    let s = screened(&run);
+    assert!(!s.is_usable());
+    let f: Vec<_> = s
+        .findings
+        .iter()
+        .filter(|f| f.kind == RunIssue::RateChange)
+        .collect();
+    assert_eq!(f.len(), 1, "{:#?}", s.findings);
+    let line = run.line[4000];
+    assert_eq!(f[0].line, Some(line));
+    assert!(f[0].fatal);
+    eprintln!("{}", f[0].detail);
+    assert!(f[0].detail.contains(&format!("line {line}")));
+    assert!(
+        f[0].detail.contains("243.") && f[0].detail.contains("240."),
+        "{}",
+        f[0].detail
+    );
+    let e = s.rejection.as_ref().unwrap();
+    assert_eq!(e.line, Some(line));
+    let (_, result) = analyze_screened(&run, &settings(), &ScreenOptions::default());
+    assert!(result.is_err());
+    // The same run at one rate passes.
+    let mut one_rate = spec(7);
+    one_rate.revolutions = 8000;
+    assert!(screened(&run_of(&one_rate)).findings.is_empty());
+}
+
+#[test]
+fn a_gap_in_the_time_stamps_is_reported() {
+    let clean = run_of(&{
+        let mut s = spec(9);
+        s.revolutions = 3000;
+        s
+    });
+    // 100 s of rows lost from the file (count + period run with time column).
+    let mut long = clean.clone();
+    for t in long.file_time_s.as_mut().unwrap()[1500..].iter_mut() {
+        *t += 100.0;
+    }
+    let s = screened(&long);
+    assert_eq!(s.rows.len(), 1, "{:#?}", s.rows);
+    assert_eq!((s.rows[0].row, s.rows[0].kind), (1500, DefectKind::Gap));
+    let gap = s
+        .findings
+        .iter()
+        .find(|f| f.kind == RunIssue::TimeGap)
+        .unwrap();
+    assert!(gap.fatal, "100 s (68 revolutions) is too long to close");
+    assert_eq!(gap.line, Some(long.line[1500]));
+    assert!(gap.detail.contains("split the file"), "{}", gap.detail);
+    assert!(!s.is_usable());
+
+    // A gap of two revolutions is closed and reported.
+    let mut short = clean.clone();
+    for t in short.file_time_s.as_mut().unwrap()[1500..].iter_mut() {
+        *t += 3.0;
+    }
+    let s = screened(&short);
+    assert!(s.is_usable());
+    assert_eq!(s.rows.len(), 1);
+    assert_eq!(s.rows[0].action, RowAction::Flagged);
+    let gap = s
+        .findings
+        .iter()
+        .find(|f| f.kind == RunIssue::TimeGap)
+        .unwrap();
+    assert!(!gap.fatal);
+    assert!((s.summary.closed_time_s - 3.0).abs() < 1e-6);
+
+    // A count + time file with rows missing: the row after the gap has a
+    // long period and one revolution's count.
+    let sim = simulate(&{
+        let mut s = spec(10);
+        s.revolutions = 3000;
+        s
+    });
+    let mut csv = format!("# kn = {}\ntime_s,count\n", sim.spec.kn_pulse_per_arcsec);
+    for k in (0..3000).filter(|k| !(1500..1503).contains(k)) {
+        csv.push_str(&format!("{:.7},{}\n", sim.time_s[k], sim.count[k]));
+    }
+    let run = read_run("gap.csv", csv.as_bytes(), &Default::default()).unwrap();
+    let s = screened(&run);
+    assert_eq!(s.rows.len(), 1, "{:#?}", s.rows);
+    let r = &s.rows[0];
+    assert_eq!((r.kind, r.action), (DefectKind::Gap, RowAction::Excluded));
+    // Line 3 is the first data line; row 1500 of the file is on line 1503.
+    assert_eq!(r.line, 1503);
+    assert!(
+        s.is_usable(),
+        "three revolutions are closed: {:#?}",
+        s.findings
+    );
+    assert!(analyze(&s.run, &settings()).is_ok());
+}
+
+/// Many seeds and all three forms (slow; `cargo test --release --test
+/// defects -- --ignored`).
+#[test]
+#[ignore]
+fn no_false_positives_over_many_seeds_and_forms() {
+    for seed in 100..140 {
+        let sim = simulate(&spec(seed));
+        let run = sim.to_run("sim.csv");
+        let s = screened(&run);
+        assert!(
+            s.rows.is_empty() && s.findings.is_empty(),
+            "seed {seed}: {:#?} {:#?}",
+            s.rows,
+            s.findings
+        );
+        // count + time and time + rate files.
+        let mut ct = format!("# kn = {}\ntime_s,count\n", sim.spec.kn_pulse_per_arcsec);
+        let mut tr = String::from("time_s,rate_deg_h\n");
+        let kn = sim.spec.kn_pulse_per_arcsec;
+        for k in 0..sim.count.len() {
+            ct.push_str(&format!("{:.7},{}\n", sim.time_s[k], sim.count[k]));
+            let w = (sim.count[k] as f64 - kn * 1_296_000.0) / (kn * sim.period_s[k]);
+            tr.push_str(&format!("{:.7},{:.6}\n", sim.time_s[k], w));
+        }
+        for (form, csv) in [("count_time", ct), ("time_rate", tr)] {
+            let run = read_run("f.csv", csv.as_bytes(), &Default::default()).unwrap();
+            let s = screened(&run);
+            assert!(
+                s.rows.is_empty() && s.findings.is_empty(),
+                "seed {seed} {form}: {:#?} {:#?}",
+                s.rows,
+                s.findings
+            );
+        }
+        eprintln!(
+            "seed {seed}: sigma {:.4} deg/h threshold {:.3}",
+            s.summary.rate_sigma_deg_h, s.summary.spike_threshold_deg_h
+        );
+    }
+}
