@@ -17,14 +17,22 @@ dist = root / "dist"
 html = (root / "index.html").read_text(encoding="utf-8")
 css = (root / "www" / "style.css").read_text(encoding="utf-8")
 app = (root / "www" / "app.js").read_text(encoding="utf-8")
+engine = (root / "www" / "engine.js").read_text(encoding="utf-8")
 glue = (root / "www" / "pkg" / "rlg_sfc.js").read_text(encoding="utf-8")
 wasm = (root / "www" / "pkg" / "rlg_sfc_bg.wasm").read_bytes()
 
-# The bindings become plain declarations in the same module as the app.
-import_line = "import init, { Session } from './pkg/rlg_sfc.js';"
-if import_line not in app:
-    sys.exit("single_file.py: www/app.js no longer imports the bindings as expected")
-app = app.replace(import_line, "const init = __wbg_init;")
+# The bindings, the engine and the app become one module: imports between
+# them turn into plain declarations. From file:// the app runs the engine on
+# its own thread (a module worker needs an http origin).
+def drop_import(text, line, replacement, what):
+    if line not in text:
+        sys.exit("single_file.py: %s no longer imports as expected: %s" % (what, line))
+    return text.replace(line, replacement)
+
+
+engine = drop_import(engine, "import init, { Session } from './pkg/rlg_sfc.js';", "const init = __wbg_init;", "www/engine.js")
+engine = re.sub(r"^export function ", "function ", engine, flags=re.M)
+app = drop_import(app, "import { createEngine } from './engine.js';", "", "www/app.js")
 glue = re.sub(r"^export \{[^}]*\};?\s*$", "", glue, flags=re.M)
 glue = re.sub(r"^export default [^;]+;\s*$", "", glue, flags=re.M)
 glue = re.sub(r"^export (class|function|const|let|async function) ", r"\1 ", glue, flags=re.M)
@@ -33,7 +41,7 @@ if re.search(r"^export ", glue, flags=re.M):
 # The bindings would fetch the wasm relative to import.meta.url when called
 # without a module; the app passes the inline bytes instead.
 boot = "globalThis.rlgSfcWasm = Uint8Array.from(atob(\"%s\"), (c) => c.charCodeAt(0));" % base64.b64encode(wasm).decode("ascii")
-module = glue + "\n" + app
+module = glue + "\n" + engine + "\n" + app
 
 
 def sha256(text):

@@ -239,11 +239,17 @@ type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoor
 /// The 95% band of the 4-term fit (`value`: Θ in arcsec, or dΘ/dt + `offset`
 /// in deg/h) as (t in h, lower, upper), sampled at `columns` points; empty
 /// without uncertainties.
-fn band(a: &RunAnalysis, columns: usize, slope: bool, offset: f64) -> Vec<(f64, f64, f64)> {
+fn band(
+    a: &RunAnalysis,
+    w: &Span,
+    columns: usize,
+    slope: bool,
+    offset: f64,
+) -> Vec<(f64, f64, f64)> {
     let Some(cov) = &a.covariance else {
         return Vec::new();
     };
-    let (t0, t1) = (a.time_s[0], a.duration_s());
+    let (t0, t1) = (w.t0_s, w.t1_s);
     let m = columns.max(2);
     (0..m)
         .map(|k| {
@@ -397,16 +403,67 @@ pub fn draw_figure<DB: DrawingBackend>(
     a: &RunAnalysis,
     theme: &Theme,
 ) -> PlotResult {
+    draw_figure_window(area, figure, a, theme, None)
+}
+
+/// The part of a run a figure shows: a time window, at full resolution
+/// (decimation happens after the window is cut).
+pub struct Span<'a> {
+    pub t0_s: f64,
+    pub t1_s: f64,
+    pub time_s: &'a [f64],
+    pub rate_deg_h: &'a [f64],
+    pub theta_arcsec: &'a [f64],
+    pub corrected_rate_deg_h: &'a [f64],
+}
+
+impl<'a> Span<'a> {
+    /// The revolutions with `t0 ≤ t ≤ t1` (s), or the whole run when the
+    /// window is absent or holds fewer than 10 revolutions.
+    pub fn of(a: &'a RunAnalysis, window_s: Option<(f64, f64)>) -> Span<'a> {
+        let n = a.time_s.len();
+        let (i0, i1) = match window_s {
+            Some((t0, t1)) if t1 > t0 => {
+                let i0 = a.time_s.partition_point(|&t| t < t0);
+                let i1 = a.time_s.partition_point(|&t| t <= t1);
+                if i1 >= i0 + 10 {
+                    (i0, i1)
+                } else {
+                    (0, n)
+                }
+            }
+            _ => (0, n),
+        };
+        Span {
+            t0_s: a.time_s[i0],
+            t1_s: a.time_s[i1 - 1],
+            time_s: &a.time_s[i0..i1],
+            rate_deg_h: &a.rate_deg_h[i0..i1],
+            theta_arcsec: &a.theta_arcsec[i0..i1],
+            corrected_rate_deg_h: &a.corrected_rate_deg_h[i0..i1],
+        }
+    }
+}
+
+/// Draws one figure of one run over a time window (s) of it.
+pub fn draw_figure_window<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    figure: Figure,
+    a: &RunAnalysis,
+    theme: &Theme,
+    window_s: Option<(f64, f64)>,
+) -> PlotResult {
     area.fill(&theme.background).map_err(err)?;
-    let (w, _) = area.dim_in_pixel();
-    let columns = (w as usize).max(50);
+    let (width, _) = area.dim_in_pixel();
+    let columns = (width as usize).max(50);
+    let w = &Span::of(a, window_s);
     match figure {
-        Figure::Rate => draw_rate(area, a, theme, columns),
-        Figure::Theta4 => draw_theta(area, a, theme, columns, true),
-        Figure::Theta3 => draw_theta(area, a, theme, columns, false),
-        Figure::SfcChange => draw_sfc_change(area, a, theme, columns),
-        Figure::Corrected => draw_corrected(area, a, theme, columns),
-        Figure::SfcTerms => draw_sfc_terms(area, a, theme, columns),
+        Figure::Rate => draw_rate(area, a, w, theme, columns),
+        Figure::Theta4 => draw_theta(area, a, w, theme, columns, true),
+        Figure::Theta3 => draw_theta(area, a, w, theme, columns, false),
+        Figure::SfcChange => draw_sfc_change(area, a, w, theme, columns),
+        Figure::Corrected => draw_corrected(area, w, theme, columns),
+        Figure::SfcTerms => draw_sfc_terms(area, a, w, theme, columns),
         Figure::Allan => draw_allan(area, &a.allan_before, &a.allan_after, theme),
     }
 }
@@ -418,12 +475,13 @@ fn line_style(color: RGBColor, theme: &Theme, width: f64) -> ShapeStyle {
 fn draw_rate<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     a: &RunAnalysis,
+    w: &Span,
     theme: &Theme,
     columns: usize,
 ) -> PlotResult {
-    let th = hours(&a.time_s);
-    let raw = decimate_min_max(&th, &a.rate_deg_h, columns);
-    let trend = moving_average(&a.rate_deg_h, trend_window(a.revolutions()));
+    let th = hours(w.time_s);
+    let raw = decimate_min_max(&th, w.rate_deg_h, columns);
+    let trend = moving_average(w.rate_deg_h, trend_window(w.time_s.len()));
     let trend_pts = decimate_min_max(&th, &trend, columns);
     let x = padded_range(th.iter().copied());
     let y = padded_range(raw.iter().map(|p| p.1));
@@ -440,7 +498,7 @@ fn draw_rate<DB: DrawingBackend>(
         ))
         .map_err(err)?;
     entries.push((
-        format!("moving mean ({} rev)", trend_window(a.revolutions())),
+        format!("moving mean ({} rev)", trend_window(w.time_s.len())),
         palette::BLUE,
     ));
     let m = a.mean_rate_deg_h;
@@ -457,6 +515,7 @@ fn draw_rate<DB: DrawingBackend>(
 fn draw_theta<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     a: &RunAnalysis,
+    w: &Span,
     theme: &Theme,
     columns: usize,
     four: bool,
@@ -465,16 +524,16 @@ fn draw_theta<DB: DrawingBackend>(
     let (h, _) = area.dim_in_pixel();
     let _ = h;
     let (top, bottom) = area.split_vertically(area.dim_in_pixel().1 * 64 / 100);
-    let th = hours(&a.time_s);
-    let data = decimate_min_max(&th, &a.theta_arcsec, columns);
-    let (t0, t1) = (a.time_s[0], a.duration_s());
+    let th = hours(w.time_s);
+    let data = decimate_min_max(&th, w.theta_arcsec, columns);
+    let (t0, t1) = (w.t0_s, w.t1_s);
     let fitted = curve(t0, t1, columns, |t| fit.model.value_arcsec(t));
     let x = padded_range(th.iter().copied());
     let y = padded_range(data.iter().map(|p| p.1).chain(fitted.iter().map(|p| p.1)));
     let mut chart = panel(&top, theme, None, x.clone(), y, "", "Θ (arcsec)")?;
     let mut entries = Vec::new();
     if four {
-        let b = band(a, columns / 2, false, 0.0);
+        let b = band(a, w, columns / 2, false, 0.0);
         draw_band(&mut chart, &b, palette::VERMILLION)?;
         if !b.is_empty() {
             entries.push((
@@ -502,10 +561,10 @@ fn draw_theta<DB: DrawingBackend>(
         .map_err(err)?;
     entries.push((label.to_string(), palette::VERMILLION));
     legend(&chart.plotting_area().strip_coord_spec(), &entries, theme)?;
-    let residual: Vec<f64> = a
+    let residual: Vec<f64> = w
         .time_s
         .iter()
-        .zip(&a.theta_arcsec)
+        .zip(w.theta_arcsec)
         .map(|(&t, &y)| y - fit.model.value_arcsec(t))
         .collect();
     let res = decimate_min_max(&th, &residual, columns);
@@ -534,14 +593,15 @@ fn draw_theta<DB: DrawingBackend>(
 fn draw_sfc_change<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     a: &RunAnalysis,
+    w: &Span,
     theme: &Theme,
     columns: usize,
 ) -> PlotResult {
-    let th = hours(&a.time_s);
-    let window = trend_window(a.revolutions());
-    let trend = moving_average(&a.rate_deg_h, window);
+    let th = hours(w.time_s);
+    let window = trend_window(w.time_s.len());
+    let trend = moving_average(w.rate_deg_h, window);
     let trend_pts = decimate_min_max(&th, &trend, columns);
-    let (t0, t1) = (a.time_s[0], a.duration_s());
+    let (t0, t1) = (w.t0_s, w.t1_s);
     let model = curve(t0, t1, columns, |t| {
         a.fit4.model.slope_arcsec_per_s(t) + a.mean_rate_deg_h
     });
@@ -554,7 +614,7 @@ fn draw_sfc_change<DB: DrawingBackend>(
     );
     let mut chart = panel(area, theme, None, x, y, "t (h)", "rate (deg/h)")?;
     let mut entries = Vec::new();
-    let b = band(a, columns / 2, true, a.mean_rate_deg_h);
+    let b = band(a, w, columns / 2, true, a.mean_rate_deg_h);
     draw_band(&mut chart, &b, palette::VERMILLION)?;
     if !b.is_empty() {
         entries.push((
@@ -581,21 +641,21 @@ fn draw_sfc_change<DB: DrawingBackend>(
 
 fn draw_corrected<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
-    a: &RunAnalysis,
+    w: &Span,
     theme: &Theme,
     columns: usize,
 ) -> PlotResult {
-    let th = hours(&a.time_s);
-    let window = trend_window(a.revolutions());
-    let before = moving_average(&a.rate_deg_h, window);
-    let after = moving_average(&a.corrected_rate_deg_h, window);
-    let raw = decimate_min_max(&th, &a.corrected_rate_deg_h, columns);
+    let th = hours(w.time_s);
+    let window = trend_window(w.time_s.len());
+    let before = moving_average(w.rate_deg_h, window);
+    let after = moving_average(w.corrected_rate_deg_h, window);
+    let raw = decimate_min_max(&th, w.corrected_rate_deg_h, columns);
     let before_pts = decimate_min_max(&th, &before, columns);
     let after_pts = decimate_min_max(&th, &after, columns);
     let x = padded_range(th.iter().copied());
     let y = padded_range(raw.iter().map(|p| p.1));
-    let sd_before = RunAnalysis::std_dev(&a.rate_deg_h);
-    let sd_after = RunAnalysis::std_dev(&a.corrected_rate_deg_h);
+    let sd_before = RunAnalysis::std_dev(w.rate_deg_h);
+    let sd_after = RunAnalysis::std_dev(w.corrected_rate_deg_h);
     let sd_before_trend = RunAnalysis::std_dev(&before);
     let sd_after_trend = RunAnalysis::std_dev(&after);
     let mut chart = panel(area, theme, None, x, y, "t (h)", "ω − dΘ/dt (deg/h)")?;
@@ -636,11 +696,12 @@ fn draw_corrected<DB: DrawingBackend>(
 fn draw_sfc_terms<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     a: &RunAnalysis,
+    w: &Span,
     theme: &Theme,
     columns: usize,
 ) -> PlotResult {
     let terms = a.terms;
-    let (t0, t1) = (a.time_s[0], a.duration_s());
+    let (t0, t1) = (w.t0_s, w.t1_s);
     let sum = curve(t0, t1, columns, |t| {
         let (c, l, e) = terms.at(t);
         c + l + e

@@ -5,13 +5,16 @@
 
 use crate::analysis::Settings;
 use crate::plot::{
-    draw_allan, draw_comparison, draw_figure, estimated_text_size, Figure, Theme, WithTextMeasure,
+    draw_allan, draw_comparison, draw_figure_window, estimated_text_size, Figure, Theme,
 };
 use crate::session::Session;
+use plotters::coord::Shift;
 use plotters::prelude::*;
-use plotters_canvas::CanvasBackend;
+use plotters_backend::text_anchor::{HPos, VPos};
+use plotters_backend::{
+    BackendColor, BackendCoord, BackendStyle, BackendTextStyle, DrawingErrorKind, FontTransform,
+};
 use wasm_bindgen::prelude::*;
-use web_sys::{CanvasRenderingContext2d, HtmlCanvasElement};
 
 /// Installs the panic hook: a panic (there should be none) is logged to the
 /// console and shown on the page through `globalThis.rlgSfcPanic(message)`.
@@ -40,6 +43,8 @@ fn to_js<T: serde::Serialize>(value: &T) -> Result<JsValue, JsError> {
 #[wasm_bindgen(js_name = Session)]
 pub struct WebSession {
     inner: Session,
+    /// The file being read in chunks.
+    upload: Vec<u8>,
 }
 
 impl Default for WebSession {
@@ -54,6 +59,7 @@ impl WebSession {
     pub fn new() -> WebSession {
         WebSession {
             inner: Session::new(),
+            upload: Vec::new(),
         }
     }
 
@@ -168,47 +174,60 @@ impl WebSession {
         to_js(&self.inner.model_view(id))
     }
 
-    /// Allan deviation before and after the saved model's correction.
-    #[wasm_bindgen(js_name = drawModelAllan)]
-    pub fn draw_model_allan(
-        &self,
-        id: u32,
-        canvas: HtmlCanvasElement,
-        dark: bool,
-    ) -> Result<(), JsError> {
-        let correction = match self.inner.correction(id) {
-            Some(Ok(c)) => c,
-            Some(Err(e)) => return Err(JsError::new(&e.to_string())),
-            None => return Err(JsError::new("no saved model is loaded")),
-        };
-        let theme = prepare(&canvas, dark);
-        let area = measured_canvas(canvas)?.into_drawing_area();
-        area.fill(&theme.background)
-            .map_err(|e| JsError::new(&format!("{e:?}")))?;
-        draw_allan(
-            &area,
-            &correction.allan_before,
-            &correction.allan_after,
-            &theme,
-        )
-        .map_err(|e| JsError::new(&e))?;
-        area.present().map_err(|e| JsError::new(&format!("{e:?}")))
-    }
-
     /// The self-contained HTML report.
     #[wasm_bindgen(js_name = htmlReport)]
     pub fn html_report(&self) -> String {
         self.inner.html_report()
     }
 
-    /// Draws one figure of one run on `canvas`, with a backing store of CSS
-    /// size × devicePixelRatio so it is crisp on HiDPI screens.
+    /// Starts reading a file of `size_bytes` in chunks (see `uploadChunk`).
+    #[wasm_bindgen(js_name = uploadBegin)]
+    pub fn upload_begin(&mut self, size_bytes: f64) -> Result<(), JsError> {
+        if !(size_bytes >= 0.0) || size_bytes > MAX_FILE_BYTES as f64 {
+            return Err(JsError::new(&format!(
+                "the file is {:.0} MB; rlg-sfc reads runs up to {} MB (a million revolutions is about 33 MB)",
+                size_bytes / 1e6,
+                MAX_FILE_BYTES / 1_000_000
+            )));
+        }
+        self.upload = Vec::with_capacity(size_bytes as usize);
+        Ok(())
+    }
+
+    /// Appends a chunk of the file being read.
+    #[wasm_bindgen(js_name = uploadChunk)]
+    pub fn upload_chunk(&mut self, chunk: &[u8]) -> Result<(), JsError> {
+        if self.upload.len() + chunk.len() > MAX_FILE_BYTES {
+            return Err(JsError::new("the file is larger than it said"));
+        }
+        self.upload.extend_from_slice(chunk);
+        Ok(())
+    }
+
+    /// Analyses the file read with `uploadChunk`; returns its id.
+    #[wasm_bindgen(js_name = uploadFinish)]
+    pub fn upload_finish(&mut self, name: &str) -> u32 {
+        let bytes = std::mem::take(&mut self.upload);
+        self.inner.add_file(name, bytes)
+    }
+
+    /// Draws one figure of one run on `canvas` (an `HTMLCanvasElement` or an
+    /// `OffscreenCanvas`) of CSS size `css_width × css_height`, with a backing
+    /// store of that size × `pixel_ratio` so it is crisp on HiDPI screens.
+    /// `t0_h`/`t1_h` restrict the time figures to a window (hours), drawn
+    /// from the full-resolution data.
+    #[allow(clippy::too_many_arguments)]
     pub fn draw(
         &self,
         id: u32,
         figure: &str,
-        canvas: HtmlCanvasElement,
+        canvas: JsValue,
+        css_width: f64,
+        css_height: f64,
+        pixel_ratio: f64,
         dark: bool,
+        t0_h: Option<f64>,
+        t1_h: Option<f64>,
     ) -> Result<(), JsError> {
         let figure = Figure::from_id(figure)
             .ok_or_else(|| JsError::new(&format!("no figure {figure:?}")))?;
@@ -216,63 +235,438 @@ impl WebSession {
             .inner
             .analysis(id)
             .ok_or_else(|| JsError::new("this run has no analysis"))?;
-        let theme = prepare(&canvas, dark);
-        let area = measured_canvas(canvas)?.into_drawing_area();
-        draw_figure(&area, figure, analysis, &theme).map_err(|e| JsError::new(&e))?;
-        area.present().map_err(|e| JsError::new(&format!("{e:?}")))
+        let window = match (t0_h, t1_h) {
+            (Some(a), Some(b)) => Some((a * 3600.0, b * 3600.0)),
+            _ => None,
+        };
+        with_canvas(
+            canvas,
+            css_width,
+            css_height,
+            pixel_ratio,
+            dark,
+            |area, theme| draw_figure_window(area, figure, analysis, theme, window),
+        )
     }
 
-    /// Draws the comparison of all analysed runs on `canvas`.
+    /// Draws the comparison of all analysed runs.
     #[wasm_bindgen(js_name = drawComparison)]
-    pub fn draw_comparison(&self, canvas: HtmlCanvasElement, dark: bool) -> Result<(), JsError> {
-        let theme = prepare(&canvas, dark);
-        let area = measured_canvas(canvas)?.into_drawing_area();
-        draw_comparison(&area, &self.inner.analysed(), &theme).map_err(|e| JsError::new(&e))?;
-        area.present().map_err(|e| JsError::new(&format!("{e:?}")))
+    pub fn draw_comparison(
+        &self,
+        canvas: JsValue,
+        css_width: f64,
+        css_height: f64,
+        pixel_ratio: f64,
+        dark: bool,
+    ) -> Result<(), JsError> {
+        let runs = self.inner.analysed();
+        with_canvas(
+            canvas,
+            css_width,
+            css_height,
+            pixel_ratio,
+            dark,
+            |area, theme| draw_comparison(area, &runs, theme),
+        )
+    }
+
+    /// Allan deviation before and after the saved model's correction.
+    #[wasm_bindgen(js_name = drawModelAllan)]
+    pub fn draw_model_allan(
+        &self,
+        id: u32,
+        canvas: JsValue,
+        css_width: f64,
+        css_height: f64,
+        pixel_ratio: f64,
+        dark: bool,
+    ) -> Result<(), JsError> {
+        let correction = match self.inner.correction(id) {
+            Some(Ok(c)) => c,
+            Some(Err(e)) => return Err(JsError::new(&e.to_string())),
+            None => return Err(JsError::new("no saved model is loaded")),
+        };
+        with_canvas(
+            canvas,
+            css_width,
+            css_height,
+            pixel_ratio,
+            dark,
+            |area, theme| {
+                area.fill(&theme.background).map_err(|e| format!("{e:?}"))?;
+                draw_allan(
+                    area,
+                    &correction.allan_before,
+                    &correction.allan_after,
+                    theme,
+                )
+            },
+        )
     }
 }
 
-/// Sizes the canvas backing store to CSS size × devicePixelRatio and returns
-/// the theme scaled to match.
-fn prepare(canvas: &HtmlCanvasElement, dark: bool) -> Theme {
-    let ratio = web_sys::window()
-        .map(|w| w.device_pixel_ratio())
-        .unwrap_or(1.0)
-        .max(1.0);
-    let css_w = canvas.client_width().max(300) as f64;
-    let css_h = canvas.client_height().max(200) as f64;
-    canvas.set_width((css_w * ratio).round() as u32);
-    canvas.set_height((css_h * ratio).round() as u32);
-    if dark {
+/// Largest file the page reads (bytes).
+pub const MAX_FILE_BYTES: usize = 512_000_000;
+
+/// Sizes `canvas` to CSS size × pixel ratio, wraps its 2D context as a
+/// plotters backend and draws with `f`.
+fn with_canvas(
+    canvas: JsValue,
+    css_width: f64,
+    css_height: f64,
+    pixel_ratio: f64,
+    dark: bool,
+    f: impl FnOnce(&DrawingArea<ContextBackend, Shift>, &Theme) -> Result<(), String>,
+) -> Result<(), JsError> {
+    let ratio = if pixel_ratio.is_finite() {
+        pixel_ratio.clamp(1.0, 4.0)
+    } else {
+        1.0
+    };
+    let width = (css_width.clamp(200.0, 4000.0) * ratio).round() as u32;
+    let height = (css_height.clamp(150.0, 3000.0) * ratio).round() as u32;
+    let canvas: AnyCanvas = canvas.unchecked_into();
+    canvas.set_width(width);
+    canvas.set_height(height);
+    let context = canvas
+        .get_context("2d")
+        .map_err(|_| JsError::new("the canvas has no 2D context"))?;
+    if context.is_null() || context.is_undefined() {
+        return Err(JsError::new("the canvas has no 2D context"));
+    }
+    let backend = ContextBackend {
+        context: context.unchecked_into(),
+        size: (width, height),
+    };
+    let theme = if dark {
         Theme::dark(ratio)
     } else {
         Theme::light(ratio)
+    };
+    let area = backend.into_drawing_area();
+    f(&area, &theme).map_err(|e| JsError::new(&e))?;
+    area.present().map_err(|e| JsError::new(&format!("{e:?}")))
+}
+
+#[wasm_bindgen]
+extern "C" {
+    /// An `HTMLCanvasElement` or an `OffscreenCanvas`: the same properties,
+    /// called structurally.
+    type AnyCanvas;
+    #[wasm_bindgen(method, setter = width)]
+    fn set_width(this: &AnyCanvas, value: u32);
+    #[wasm_bindgen(method, setter = height)]
+    fn set_height(this: &AnyCanvas, value: u32);
+    #[wasm_bindgen(method, catch, js_name = getContext)]
+    fn get_context(this: &AnyCanvas, kind: &str) -> Result<JsValue, JsValue>;
+
+    /// A `CanvasRenderingContext2D` or an `OffscreenCanvasRenderingContext2D`.
+    type Context2d;
+    #[wasm_bindgen(method, setter = strokeStyle)]
+    fn set_stroke_style(this: &Context2d, value: &str);
+    #[wasm_bindgen(method, setter = fillStyle)]
+    fn set_fill_style(this: &Context2d, value: &str);
+    #[wasm_bindgen(method, setter = lineWidth)]
+    fn set_line_width(this: &Context2d, value: f64);
+    #[wasm_bindgen(method, setter = font)]
+    fn set_font(this: &Context2d, value: &str);
+    #[wasm_bindgen(method, setter = textAlign)]
+    fn set_text_align(this: &Context2d, value: &str);
+    #[wasm_bindgen(method, setter = textBaseline)]
+    fn set_text_baseline(this: &Context2d, value: &str);
+    #[wasm_bindgen(method, js_name = fillRect)]
+    fn fill_rect(this: &Context2d, x: f64, y: f64, w: f64, h: f64);
+    #[wasm_bindgen(method, js_name = strokeRect)]
+    fn stroke_rect(this: &Context2d, x: f64, y: f64, w: f64, h: f64);
+    #[wasm_bindgen(method, js_name = beginPath)]
+    fn begin_path(this: &Context2d);
+    #[wasm_bindgen(method, js_name = closePath)]
+    fn close_path(this: &Context2d);
+    #[wasm_bindgen(method, js_name = moveTo)]
+    fn move_to(this: &Context2d, x: f64, y: f64);
+    #[wasm_bindgen(method, js_name = lineTo)]
+    fn line_to(this: &Context2d, x: f64, y: f64);
+    #[wasm_bindgen(method)]
+    fn stroke(this: &Context2d);
+    #[wasm_bindgen(method)]
+    fn fill(this: &Context2d);
+    #[wasm_bindgen(method, catch)]
+    fn arc(this: &Context2d, x: f64, y: f64, r: f64, a0: f64, a1: f64) -> Result<(), JsValue>;
+    #[wasm_bindgen(method)]
+    fn save(this: &Context2d);
+    #[wasm_bindgen(method)]
+    fn restore(this: &Context2d);
+    #[wasm_bindgen(method)]
+    fn translate(this: &Context2d, x: f64, y: f64);
+    #[wasm_bindgen(method)]
+    fn rotate(this: &Context2d, angle: f64);
+    #[wasm_bindgen(method, catch, js_name = fillText)]
+    fn fill_text(this: &Context2d, text: &str, x: f64, y: f64) -> Result<(), JsValue>;
+    #[wasm_bindgen(method, js_name = measureText)]
+    fn measure_text(this: &Context2d, text: &str) -> TextMetrics;
+
+    type TextMetrics;
+    #[wasm_bindgen(method, getter)]
+    fn width(this: &TextMetrics) -> f64;
+}
+
+/// A plotters backend on any 2D canvas context, so the figures can be drawn
+/// on an `OffscreenCanvas` inside the page's Web Worker as well as on a
+/// canvas of the page. (plotters-canvas takes only an `HtmlCanvasElement`,
+/// which a worker does not have.) Text is measured by the context itself.
+struct ContextBackend {
+    context: Context2d,
+    size: (u32, u32),
+}
+
+/// A drawing error of the canvas (a JavaScript exception, as text).
+#[derive(Debug)]
+struct CanvasError(String);
+
+impl std::fmt::Display for CanvasError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "canvas: {}", self.0)
     }
 }
 
-/// plotters' canvas backend with text measured by the canvas itself
-/// (`measureText`); see [`WithTextMeasure`].
-fn measured_canvas(
-    canvas: HtmlCanvasElement,
-) -> Result<WithTextMeasure<CanvasBackend, impl Fn(&str, &str, f64) -> (u32, u32)>, JsError> {
-    let no_context = || JsError::new("the canvas has no 2D context");
-    let context = canvas
-        .get_context("2d")
-        .map_err(|_| no_context())?
-        .ok_or_else(no_context)?
-        .dyn_into::<CanvasRenderingContext2d>()
-        .map_err(|_| no_context())?;
-    let inner = CanvasBackend::with_canvas_object(canvas).ok_or_else(no_context)?;
-    let measure = move |text: &str, font: &str, size: f64| {
-        // The same font string the canvas backend draws with.
-        context.set_font(font);
-        match context.measure_text(text) {
-            Ok(m) => (
-                m.width().ceil().max(0.0) as u32,
-                size.ceil().max(0.0) as u32,
-            ),
-            Err(_) => estimated_text_size(text, size),
+impl std::error::Error for CanvasError {}
+
+fn canvas_error(e: JsValue) -> DrawingErrorKind<CanvasError> {
+    DrawingErrorKind::DrawingError(CanvasError(
+        e.as_string().unwrap_or_else(|| format!("{e:?}")),
+    ))
+}
+
+fn css_color(c: BackendColor) -> String {
+    let (r, g, b) = c.rgb;
+    format!("rgba({r},{g},{b},{})", c.alpha)
+}
+
+impl ContextBackend {
+    fn stroke_with(&self, style: &impl BackendStyle) {
+        self.context.set_stroke_style(&css_color(style.color()));
+        self.context.set_line_width(style.stroke_width() as f64);
+    }
+}
+
+type DrawResult = Result<(), DrawingErrorKind<CanvasError>>;
+
+impl DrawingBackend for ContextBackend {
+    type ErrorType = CanvasError;
+
+    fn get_size(&self) -> (u32, u32) {
+        self.size
+    }
+    fn ensure_prepared(&mut self) -> DrawResult {
+        Ok(())
+    }
+    fn present(&mut self) -> DrawResult {
+        Ok(())
+    }
+    fn draw_pixel(&mut self, point: BackendCoord, color: BackendColor) -> DrawResult {
+        if color.alpha > 0.0 {
+            self.context.set_fill_style(&css_color(color));
+            self.context
+                .fill_rect(point.0 as f64, point.1 as f64, 1.0, 1.0);
         }
-    };
-    Ok(WithTextMeasure { inner, measure })
+        Ok(())
+    }
+    fn draw_line<S: BackendStyle>(
+        &mut self,
+        from: BackendCoord,
+        to: BackendCoord,
+        style: &S,
+    ) -> DrawResult {
+        if style.color().alpha == 0.0 {
+            return Ok(());
+        }
+        // Half-pixel offsets keep 1-px horizontal and vertical lines sharp.
+        let (fx, fy, tx, ty) = if from.0 == to.0 {
+            (
+                from.0 as f64 + 0.5,
+                from.1 as f64,
+                to.0 as f64 + 0.5,
+                to.1 as f64,
+            )
+        } else if from.1 == to.1 {
+            (
+                from.0 as f64,
+                from.1 as f64 + 0.5,
+                to.0 as f64,
+                to.1 as f64 + 0.5,
+            )
+        } else {
+            (from.0 as f64, from.1 as f64, to.0 as f64, to.1 as f64)
+        };
+        self.stroke_with(style);
+        self.context.begin_path();
+        self.context.move_to(fx, fy);
+        self.context.line_to(tx, ty);
+        self.context.stroke();
+        Ok(())
+    }
+    fn draw_rect<S: BackendStyle>(
+        &mut self,
+        ul: BackendCoord,
+        br: BackendCoord,
+        style: &S,
+        fill: bool,
+    ) -> DrawResult {
+        if style.color().alpha == 0.0 {
+            return Ok(());
+        }
+        let (x, y, w, h) = (
+            ul.0 as f64,
+            ul.1 as f64,
+            (br.0 - ul.0) as f64,
+            (br.1 - ul.1) as f64,
+        );
+        if fill {
+            self.context.set_fill_style(&css_color(style.color()));
+            self.context.fill_rect(x, y, w, h);
+        } else {
+            self.stroke_with(style);
+            self.context.stroke_rect(x, y, w, h);
+        }
+        Ok(())
+    }
+    fn draw_path<S: BackendStyle, I: IntoIterator<Item = BackendCoord>>(
+        &mut self,
+        path: I,
+        style: &S,
+    ) -> DrawResult {
+        if style.color().alpha == 0.0 {
+            return Ok(());
+        }
+        let mut points = path.into_iter();
+        if let Some(first) = points.next() {
+            self.stroke_with(style);
+            self.context.begin_path();
+            self.context.move_to(first.0 as f64, first.1 as f64);
+            for p in points {
+                self.context.line_to(p.0 as f64, p.1 as f64);
+            }
+            self.context.stroke();
+        }
+        Ok(())
+    }
+    fn fill_polygon<S: BackendStyle, I: IntoIterator<Item = BackendCoord>>(
+        &mut self,
+        vert: I,
+        style: &S,
+    ) -> DrawResult {
+        if style.color().alpha == 0.0 {
+            return Ok(());
+        }
+        let mut points = vert.into_iter();
+        if let Some(first) = points.next() {
+            self.context.set_fill_style(&css_color(style.color()));
+            self.context.begin_path();
+            self.context.move_to(first.0 as f64, first.1 as f64);
+            for p in points {
+                self.context.line_to(p.0 as f64, p.1 as f64);
+            }
+            self.context.close_path();
+            self.context.fill();
+        }
+        Ok(())
+    }
+    fn draw_circle<S: BackendStyle>(
+        &mut self,
+        center: BackendCoord,
+        radius: u32,
+        style: &S,
+        fill: bool,
+    ) -> DrawResult {
+        if style.color().alpha == 0.0 {
+            return Ok(());
+        }
+        if fill {
+            self.context.set_fill_style(&css_color(style.color()));
+        } else {
+            self.stroke_with(style);
+        }
+        self.context.begin_path();
+        self.context
+            .arc(
+                center.0 as f64,
+                center.1 as f64,
+                radius as f64,
+                0.0,
+                std::f64::consts::TAU,
+            )
+            .map_err(canvas_error)?;
+        if fill {
+            self.context.fill();
+        } else {
+            self.context.stroke();
+        }
+        Ok(())
+    }
+    fn draw_text<S: BackendTextStyle>(
+        &mut self,
+        text: &str,
+        style: &S,
+        pos: BackendCoord,
+    ) -> DrawResult {
+        let color = style.color();
+        if color.alpha == 0.0 {
+            return Ok(());
+        }
+        let angle = match style.transform() {
+            FontTransform::None => 0.0,
+            FontTransform::Rotate90 => 90.0f64,
+            FontTransform::Rotate180 => 180.0,
+            FontTransform::Rotate270 => 270.0,
+        }
+        .to_radians();
+        let (mut x, mut y) = (pos.0 as f64, pos.1 as f64);
+        if angle != 0.0 {
+            self.context.save();
+            self.context.translate(x, y);
+            self.context.rotate(angle);
+            x = 0.0;
+            y = 0.0;
+        }
+        self.context.set_text_baseline(match style.anchor().v_pos {
+            VPos::Top => "top",
+            VPos::Center => "middle",
+            VPos::Bottom => "bottom",
+        });
+        self.context.set_text_align(match style.anchor().h_pos {
+            HPos::Left => "start",
+            HPos::Right => "end",
+            HPos::Center => "center",
+        });
+        self.context.set_fill_style(&css_color(color));
+        self.context.set_font(&font_string(style));
+        let result = self.context.fill_text(text, x, y).map_err(canvas_error);
+        if angle != 0.0 {
+            self.context.restore();
+        }
+        result
+    }
+    fn estimate_text_size<S: BackendTextStyle>(
+        &self,
+        text: &str,
+        style: &S,
+    ) -> Result<(u32, u32), DrawingErrorKind<CanvasError>> {
+        self.context.set_font(&font_string(style));
+        let width = self.context.measure_text(text).width();
+        let size = style.size();
+        if width.is_finite() {
+            Ok((width.ceil().max(0.0) as u32, size.ceil().max(0.0) as u32))
+        } else {
+            Ok(estimated_text_size(text, size))
+        }
+    }
+}
+
+fn font_string<S: BackendTextStyle>(style: &S) -> String {
+    format!(
+        "{} {}px {}",
+        style.style().as_str(),
+        style.size(),
+        style.family().as_str()
+    )
 }

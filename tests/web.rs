@@ -14,6 +14,7 @@ use wasm_bindgen_test::*;
 wasm_bindgen_test_configure!(run_in_browser);
 
 fn canvas(width_px: u32, height_px: u32) -> web_sys::HtmlCanvasElement {
+    // Sized by `draw`; the arguments document the intended CSS size.
     let document = web_sys::window()
         .and_then(|w| w.document())
         .expect("a document in the test page");

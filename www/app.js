@@ -1,12 +1,18 @@
-// rlg-sfc page: wires DOM events to the Rust session (www/pkg). The numbers,
-// tables and figures all come from Rust; this file only moves them into the
-// page, always as text (never as HTML), so file contents cannot run as code.
-import init, { Session } from './pkg/rlg_sfc.js';
+// rlg-sfc page: wires DOM events to the engine (www/engine.js), which owns
+// the Rust session and draws the figures, in a Web Worker when it can. The
+// numbers, tables and figures all come from Rust; this file only moves them
+// into the page, always as text (never as HTML), so file contents cannot run
+// as code.
+import { createEngine } from './engine.js';
 
 const $ = (id) => document.getElementById(id);
 const statusLine = $('status');
-let session = null;
+const darkQuery = window.matchMedia('(prefers-color-scheme: dark)');
+let engine = null;
 let selectedId = null;
+let current = null; // last state from the engine
+let batchStarted = 0;
+let batch = 0;
 
 function setStatus(text, bad = false) {
   statusLine.textContent = text;
@@ -30,10 +36,8 @@ function el(tag, props = {}, ...children) {
   return node;
 }
 
-const darkQuery = window.matchMedia('(prefers-color-scheme: dark)');
-
-function download(filename, text, type) {
-  const url = URL.createObjectURL(new Blob([text], { type }));
+function downloadBlob(filename, blob) {
+  const url = URL.createObjectURL(blob);
   const a = el('a', { href: url, download: filename });
   document.body.append(a);
   a.click();
@@ -45,64 +49,99 @@ function stem(name) {
   return name.replace(/\.[^.]*$/, '').replace(/[^A-Za-z0-9._-]+/g, '_').slice(0, 80) || 'run';
 }
 
-// ---- runs -----------------------------------------------------------------
+// ---- the engine -------------------------------------------------------------
 
-function renderList() {
+function startEngine(onMessage) {
+  // A module worker needs an http(s) origin; from file:// (the single-file
+  // build) the engine runs on this thread.
+  if (typeof Worker !== 'undefined' && location.protocol !== 'file:') {
+    const worker = new Worker(new URL('./worker.js', import.meta.url), { type: 'module' });
+    worker.onmessage = (event) => onMessage(event.data);
+    worker.onerror = (event) => setStatus(`The analysis worker failed: ${event.message ?? 'unknown error'}`, true);
+    return { post: (message, transfer) => worker.postMessage(message, transfer ?? []), inWorker: true };
+  }
+  const local = createEngine((message) => setTimeout(() => onMessage(message), 0));
+  return { post: (message) => local.handle(message), inWorker: false };
+}
+
+// ---- figures ------------------------------------------------------------------
+
+const canvasKeys = new Map(); // canvas element -> engine key
+
+function cssSize(canvas) {
+  const r = canvas.getBoundingClientRect();
+  return [Math.round(r.width), Math.round(r.height)];
+}
+
+function buildFigures(figures) {
+  const box = $('figures');
+  for (const [id, title] of figures) {
+    const canvas = el('canvas', { class: 'plot', id: `fig-${id}`, role: 'img', 'aria-label': title });
+    const png = el('button', { type: 'button', class: 'png', 'aria-label': `Download PNG: ${title}`, onclick: () => engine.post({ type: 'png', key: `fig-${id}` }) }, 'PNG');
+    box.append(el('figure', { class: 'figure' }, el('figcaption', {}, el('span', {}, title), png), canvas));
+    canvasKeys.set(canvas, `fig-${id}`);
+  }
+  canvasKeys.set($('compare-canvas'), 'compare');
+  canvasKeys.set($('model-allan'), 'model-allan');
+  const transfer = [];
+  const list = [];
+  const sizes = {};
+  for (const [canvas, key] of canvasKeys) {
+    sizes[key] = cssSize(canvas);
+    const offscreen = canvas.transferControlToOffscreen();
+    list.push([key, offscreen]);
+    transfer.push(offscreen);
+  }
+  engine.post({ type: 'canvases', canvases: list, sizes, ratio: window.devicePixelRatio || 1, dark: darkQuery.matches }, transfer);
+  let pending = {};
+  let frame = 0;
+  const observer = new ResizeObserver((entries) => {
+    for (const entry of entries) {
+      const key = canvasKeys.get(entry.target);
+      const [w, h] = cssSize(entry.target);
+      if (key && w > 0 && h > 0) pending[key] = [w, h];
+    }
+    cancelAnimationFrame(frame);
+    frame = requestAnimationFrame(() => {
+      if (Object.keys(pending).length) engine.post({ type: 'resize', sizes: pending, ratio: window.devicePixelRatio || 1 });
+      pending = {};
+    });
+  });
+  for (const canvas of canvasKeys.keys()) observer.observe(canvas);
+  darkQuery.addEventListener('change', () => engine.post({ type: 'theme', dark: darkQuery.matches }));
+}
+
+// ---- views --------------------------------------------------------------------
+
+function renderList(state, queueItems = lastQueue) {
   const list = $('run-list');
   list.replaceChildren();
-  for (const run of session.list()) {
-    const item = el('li', { class: 'run-item' + (run.id === selectedId ? ' selected' : ''), dataset: { runId: run.id, ok: run.ok } });
+  for (const run of state.list) {
+    const item = el('li', { class: 'run-item' + (run.id === state.selected ? ' selected' : ''), dataset: { runId: run.id, ok: run.ok } });
     const select = el('button', {
       type: 'button', class: 'select ' + (run.ok ? 'mark-ok' : 'mark-bad'),
-      'aria-current': run.id === selectedId ? 'true' : 'false',
-      onclick: () => { selectedId = run.id; renderAll(); },
+      'aria-current': run.id === state.selected ? 'true' : 'false',
+      onclick: () => engine.post({ type: 'select', id: run.id }),
     }, run.name);
-    if (!run.ok) select.disabled = false;
     const remove = el('button', {
       type: 'button', class: 'remove', 'aria-label': `Remove ${run.name}`, title: 'Remove this run',
-      onclick: () => { session.remove(run.id); if (selectedId === run.id) selectedId = null; renderAll(); },
+      onclick: () => engine.post({ type: 'remove', id: run.id }),
     }, '×');
     item.append(select, remove, el('span', { class: 'meta' }, run.summary));
     if (run.error) item.append(el('span', { class: 'err', role: 'alert' }, run.error));
     if (run.warning) item.append(el('span', { class: 'warn' }, run.warning));
     list.append(item);
   }
-}
-
-function firstGoodId() {
-  const good = session.list().find((r) => r.ok);
-  return good ? good.id : null;
-}
-
-// ---- the selected run -------------------------------------------------------
-
-const figureCanvases = new Map();
-
-function buildFigures() {
-  const box = $('figures');
-  for (const [id, title] of Session.figures()) {
-    const canvas = el('canvas', { class: 'plot', id: `fig-${id}`, role: 'img', 'aria-label': title });
-    const png = el('button', { type: 'button', class: 'png', 'aria-label': `Download PNG: ${title}`, onclick: () => savePng(canvas, id) }, 'PNG');
-    box.append(el('figure', { class: 'figure' }, el('figcaption', {}, el('span', {}, title), png), canvas));
-    figureCanvases.set(id, canvas);
+  for (const q of queueItems) {
+    const label = q.state === 'reading' ? `reading ${Math.round(100 * q.fraction)}%` : q.state === 'analysing' ? 'analysing…' : 'waiting';
+    list.append(el('li', { class: 'run-item pending', dataset: { pending: q.key } },
+      el('span', { class: 'select' }, q.name),
+      el('button', { type: 'button', class: 'remove', 'aria-label': `Cancel ${q.name}`, title: 'Cancel', onclick: () => engine.post({ type: 'cancel', key: q.key }) }, '×'),
+      el('span', { class: 'meta' }, `${(q.size / 1e6).toFixed(1)} MB · ${label}`)));
   }
 }
 
-function savePng(canvas, id) {
-  canvas.toBlob((blob) => {
-    if (!blob) return;
-    const url = URL.createObjectURL(blob);
-    const name = session.runView(selectedId)?.name ?? 'run';
-    const a = el('a', { href: url, download: `${stem(name)}-${id}.png` });
-    document.body.append(a);
-    a.click();
-    a.remove();
-    setTimeout(() => URL.revokeObjectURL(url), 10_000);
-  }, 'image/png');
-}
-
-function renderRun() {
-  const view = selectedId === null ? null : session.runView(selectedId);
+function renderRun(view) {
   $('run-view').hidden = !view;
   if (!view) return;
   $('run-name').textContent = view.name;
@@ -121,20 +160,7 @@ function renderRun() {
   $('notes').replaceChildren(...view.notes.map((n) => el('li', {}, n)));
 }
 
-function drawFigures() {
-  if (selectedId === null || !session.runView(selectedId)) return;
-  const dark = darkQuery.matches;
-  for (const [id, canvas] of figureCanvases) {
-    try {
-      session.draw(selectedId, id, canvas, dark);
-    } catch (e) {
-      setStatus(`Figure ${id}: ${e.message ?? e}`, true);
-    }
-  }
-}
-
-function renderModel() {
-  const view = selectedId === null ? null : session.modelView(selectedId);
+function renderModel(view) {
   $('model-view').hidden = !view;
   $('clear-model').hidden = !view;
   if (!view) return;
@@ -142,17 +168,9 @@ function renderModel() {
   $('model-warnings').replaceChildren(...view.warnings.map((w) => el('li', { role: 'alert' }, w)));
   $('model-table').tBodies[0].replaceChildren(...view.rows.map(([q, before, after, unit]) =>
     el('tr', {}, el('td', {}, q), el('td', { class: 'v' }, before), el('td', { class: 'v' }, after), el('td', {}, unit))));
-  if (!view.error) {
-    try {
-      session.drawModelAllan(selectedId, $('model-allan'), darkQuery.matches);
-    } catch (e) {
-      setStatus(`Saved-model figure: ${e.message ?? e}`, true);
-    }
-  }
 }
 
-function renderComparison() {
-  const cmp = session.comparison();
+function renderComparison(cmp) {
   const show = cmp.rows.length >= 2;
   $('comparison').hidden = !show;
   if (!show) return;
@@ -161,56 +179,111 @@ function renderComparison() {
   const row = (cells) => el('tr', {}, ...cells.map((c, i) => el('td', { class: i ? 'v' : '' }, c)));
   table.tBodies[0].replaceChildren(...cmp.rows.map(row));
   table.tFoot.replaceChildren(...cmp.footer.map(row));
-  try {
-    session.drawComparison($('compare-canvas'), darkQuery.matches);
-  } catch (e) {
-    setStatus(`Comparison figure: ${e.message ?? e}`, true);
+}
+
+function renderWindow(win) {
+  $('window-from').value = win ? String(win[0]) : '';
+  $('window-to').value = win ? String(win[1]) : '';
+}
+
+function render(state) {
+  current = state;
+  selectedId = state.selected;
+  renderList(state);
+  renderRun(state.view);
+  renderModel(state.model);
+  renderComparison(state.comparison);
+  renderWindow(state.window);
+  document.body.dataset.runs = String(state.list.length);
+}
+
+// ---- progress -------------------------------------------------------------------
+
+let lastQueue = [];
+
+function renderQueue(items) {
+  lastQueue = items;
+  const box = $('progress');
+  box.hidden = items.length === 0;
+  if (current) renderList(current, items);
+  if (!items.length) return;
+  const total = totalInBatch || items.length;
+  const done = Math.max(0, total - items.length);
+  const head = items[0];
+  const fraction = (done + (head.state === 'analysing' ? 0.95 : head.fraction * 0.9)) / total;
+  $('progress-bar').value = Math.min(1, fraction);
+  $('progress-text').textContent = `${head.state === 'analysing' ? 'Analysing' : head.state === 'reading' ? 'Reading' : 'Waiting for'} ${head.name}` +
+    (total > 1 ? ` (${done + 1} of ${total})` : '') + (head.state === 'reading' ? ` — ${Math.round(100 * head.fraction)}%` : '');
+}
+
+let totalInBatch = 0;
+
+// ---- messages from the engine -------------------------------------------------
+
+function onMessage(msg) {
+  switch (msg.type) {
+    case 'figures':
+      buildFigures(msg.figures);
+      break;
+    case 'ready':
+      document.body.dataset.state = 'ready';
+      setStatus(`Example analysed in ${Math.round(msg.ms)} ms${engine.inWorker ? ' (in a background worker)' : ''}. Drop your own CSV runs anywhere on the page.`);
+      break;
+    case 'state':
+      render(msg);
+      break;
+    case 'queue':
+      renderQueue(msg.items);
+      break;
+    case 'drawn':
+      if (msg.errors.length) setStatus(`Figures: ${msg.errors.join('; ')}`, true);
+      // The backing-store size of each figure (CSS size × devicePixelRatio).
+      for (const [key, w, h] of msg.backing) {
+        const canvas = [...canvasKeys].find(([, k]) => k === key)?.[0];
+        if (canvas) canvas.dataset.backing = `${w}x${h}`;
+      }
+      break;
+    case 'batch': {
+      const ms = Math.round(performance.now() - batchStarted);
+      totalInBatch = 0;
+      document.body.dataset.lastMs = String(ms);
+      document.body.dataset.state = 'ready';
+      const runs = current?.list.length ?? 0;
+      const bad = current?.list.filter((r) => !r.ok).length ?? 0;
+      setStatus(`${msg.analysed + msg.failed} file${msg.analysed + msg.failed === 1 ? '' : 's'} analysed and drawn in ${ms} ms; ${runs - bad} of ${runs} runs OK${bad ? ` — ${bad} could not be analysed (see the run list)` : ''}.`, bad > 0);
+      break;
+    }
+    case 'settings':
+      setStatus(`Re-analysed with ${msg.kn === undefined ? 'K_n from each file' : `K_n = ${msg.kn}`} and θ = ${msg.theta}° in ${Math.round(msg.ms)} ms.`);
+      break;
+    case 'export': {
+      const names = { json: 'rlg-sfc-report.json', html: 'rlg-sfc-report.html', csv: `${stem(msg.name)}-series.csv`, model: `${stem(msg.name)}-model.json` };
+      const types = { json: 'application/json', html: 'text/html', csv: 'text/csv', model: 'application/json' };
+      downloadBlob(names[msg.kind], new Blob([msg.text], { type: types[msg.kind] }));
+      break;
+    }
+    case 'png':
+      downloadBlob(`${stem(msg.name)}-${msg.key.replace(/^fig-/, '')}.png`, msg.blob);
+      break;
+    case 'error':
+      if (msg.where === 'settings') $('param-error').textContent = msg.message;
+      else setStatus(msg.message, true);
+      break;
+    default:
+      break;
   }
 }
 
-function renderAll() {
-  if (selectedId === null || !session.runView(selectedId)) selectedId = firstGoodId();
-  renderList();
-  renderRun();
-  drawFigures();
-  renderModel();
-  renderComparison();
-  const runs = session.list();
-  const bad = runs.filter((r) => !r.ok).length;
-  document.body.dataset.runs = String(runs.length);
-  return { runs: runs.length, bad };
-}
+// ---- input ------------------------------------------------------------------------
 
-// ---- input ------------------------------------------------------------------
-
-async function addFiles(fileList) {
+function addFiles(fileList) {
   const files = [...fileList];
   if (!files.length) return;
-  const started = performance.now();
+  batchStarted = performance.now();
+  totalInBatch += files.length;
   document.body.dataset.state = 'busy';
-  session.removeExamples();
-  let firstNew = null;
-  for (const [k, file] of files.entries()) {
-    setStatus(`Reading ${file.name} (${k + 1} of ${files.length})…`);
-    await new Promise((r) => setTimeout(r, 0)); // let the status paint
-    let bytes;
-    try {
-      bytes = new Uint8Array(await file.arrayBuffer());
-    } catch (e) {
-      setStatus(`${file.name}: cannot read the file (${e.message ?? e})`, true);
-      continue;
-    }
-    setStatus(`Analysing ${file.name} (${k + 1} of ${files.length})…`);
-    await new Promise((r) => setTimeout(r, 0));
-    const id = session.addFile(file.name, bytes);
-    if (firstNew === null && session.runView(id)) firstNew = id;
-  }
-  if (firstNew !== null) selectedId = firstNew;
-  const { runs, bad } = renderAll();
-  const ms = Math.round(performance.now() - started);
-  document.body.dataset.lastMs = String(ms);
-  document.body.dataset.state = 'ready';
-  setStatus(`${files.length} file${files.length > 1 ? 's' : ''} analysed and drawn in ${ms} ms; ${runs - bad} of ${runs} runs OK${bad ? ` — ${bad} could not be analysed (see the run list)` : ''}.`, bad > 0);
+  setStatus(`Reading ${files.length} file${files.length > 1 ? 's' : ''}…`);
+  engine.post({ type: 'files', files, batch: ++batch });
 }
 
 function parseNumber(text) {
@@ -232,16 +305,19 @@ function onSettings() {
     $('param-error').textContent = problems.join(' ');
     $('kn').setAttribute('aria-invalid', String(problems.some((p) => p.startsWith('K_n'))));
     $('theta-deg').setAttribute('aria-invalid', String(problems.some((p) => p.startsWith('θ'))));
-    if (problems.length) return;
-    try {
-      const started = performance.now();
-      session.setSettings(kn, theta);
-      renderAll();
-      setStatus(`Re-analysed with ${kn === undefined ? 'K_n from each file' : `K_n = ${kn}`} and θ = ${theta}° in ${Math.round(performance.now() - started)} ms.`);
-    } catch (e) {
-      $('param-error').textContent = e.message ?? String(e);
-    }
+    if (!problems.length) engine.post({ type: 'settings', kn, theta });
   }, 200);
+}
+
+function onWindow(event) {
+  event.preventDefault();
+  const from = parseNumber($('window-from').value);
+  const to = parseNumber($('window-to').value);
+  if (from === undefined && to === undefined) return engine.post({ type: 'window', window: null });
+  if (!(Number.isFinite(from) && Number.isFinite(to) && to > from)) {
+    return setStatus('The time window needs two numbers in hours, "from" below "to".', true);
+  }
+  engine.post({ type: 'window', window: [from, to] });
 }
 
 function wireDragAndDrop() {
@@ -259,61 +335,33 @@ function wireDragAndDrop() {
   });
 }
 
-function wireExports() {
-  $('download-json').addEventListener('click', () => download('rlg-sfc-report.json', session.reportJson(), 'application/json'));
-  $('download-csv').addEventListener('click', () => {
-    if (selectedId === null) return setStatus('No analysed run to export.', true);
-    const name = session.runView(selectedId)?.name ?? 'run';
-    download(`${stem(name)}-series.csv`, session.seriesCsv(selectedId), 'text/csv');
-  });
-  $('download-html').addEventListener('click', () => download('rlg-sfc-report.html', session.htmlReport(), 'text/html'));
-  $('save-model').addEventListener('click', () => {
-    if (selectedId === null) return setStatus('No analysed run to save a model of.', true);
-    const name = session.runView(selectedId)?.name ?? 'run';
-    download(`${stem(name)}-model.json`, session.modelJson(selectedId), 'application/json');
-  });
+function wireControls() {
+  $('file-input').addEventListener('change', (e) => { addFiles(e.target.files); e.target.value = ''; });
+  $('kn').addEventListener('input', onSettings);
+  $('theta-deg').addEventListener('input', onSettings);
+  $('window-form').addEventListener('submit', onWindow);
+  $('window-reset').addEventListener('click', () => engine.post({ type: 'window', window: null }));
+  $('cancel').addEventListener('click', () => engine.post({ type: 'cancel', all: true }));
+  $('download-json').addEventListener('click', () => engine.post({ type: 'export', kind: 'json' }));
+  $('download-csv').addEventListener('click', () => engine.post({ type: 'export', kind: 'csv' }));
+  $('download-html').addEventListener('click', () => engine.post({ type: 'export', kind: 'html' }));
+  $('save-model').addEventListener('click', () => engine.post({ type: 'export', kind: 'model' }));
   $('model-input').addEventListener('change', async (e) => {
     const file = e.target.files?.[0];
     e.target.value = '';
     if (!file) return;
-    try {
-      session.setModel(file.name, await file.text());
-      $('model-note').textContent = `Model ${file.name} applied to every run; see "Corrected with a saved model" above the figures.`;
-      renderAll();
-      setStatus(`Saved model ${file.name} applied.`);
-    } catch (err) {
-      setStatus(err.message ?? String(err), true);
-    }
+    $('model-note').textContent = `Model ${file.name} applied to every run; see "Corrected with a saved model" above the figures.`;
+    engine.post({ type: 'model', name: file.name, text: await file.text() });
   });
-  $('clear-model').addEventListener('click', () => { session.clearModel(); renderAll(); setStatus('Saved model removed.'); });
+  $('clear-model').addEventListener('click', () => engine.post({ type: 'clearModel' }));
 }
 
-async function main() {
-  try {
-    // The single-file build (rlg-sfc.html) carries the module inline.
-    await init(globalThis.rlgSfcWasm ? { module_or_path: globalThis.rlgSfcWasm } : undefined);
-  } catch (e) {
-    setStatus(`The analysis module could not be loaded: ${e.message ?? e}`, true);
-    return;
-  }
-  session = new Session();
-  buildFigures();
+function main() {
+  engine = startEngine(onMessage);
   wireDragAndDrop();
-  wireExports();
-  $('file-input').addEventListener('change', (e) => { addFiles(e.target.files); e.target.value = ''; });
-  $('kn').addEventListener('input', onSettings);
-  $('theta-deg').addEventListener('input', onSettings);
-  const started = performance.now();
-  selectedId = session.addExample();
-  renderAll();
-  let resizeFrame = 0;
-  new ResizeObserver(() => {
-    cancelAnimationFrame(resizeFrame);
-    resizeFrame = requestAnimationFrame(() => { drawFigures(); renderComparison(); });
-  }).observe($('figures'));
-  darkQuery.addEventListener('change', () => { drawFigures(); renderComparison(); });
-  document.body.dataset.state = 'ready';
-  setStatus(`Example analysed in ${Math.round(performance.now() - started)} ms. Drop your own CSV runs anywhere on the page.`);
+  wireControls();
+  // The single-file build carries the wasm module inline.
+  engine.post({ type: 'init', wasm: globalThis.rlgSfcWasm });
 }
 
 main();

@@ -87,7 +87,8 @@ try {
   {
     const { context, page } = await session(2);
     await page.screenshot({ path: path.join(out, 'page-hidpi.png'), fullPage: true, caret: 'initial' });
-    const backing = await page.$eval('#fig-theta4', (c) => [c.width, c.clientWidth]);
+    await page.waitForSelector('#fig-theta4[data-backing]');
+    const backing = await page.$eval('#fig-theta4', (c) => [Number(c.dataset.backing.split('x')[0]), c.getBoundingClientRect().width]);
     check('HiDPI: canvas backing store is 2× its CSS width', () => assert.ok(Math.abs(backing[0] - 2 * backing[1]) <= 2, String(backing)));
     await context.close();
   }

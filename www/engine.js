@@ -1,0 +1,261 @@
+// rlg-sfc engine: owns the Rust session and the figures' OffscreenCanvases.
+// It runs in a Web Worker (www/worker.js), so reading, parsing and fitting
+// never block the page; where a module worker cannot start (the single-file
+// build opened from disk) the page runs it on its own thread, unchanged.
+//
+// Messages in:  init, canvases, files, cancel, remove, select, settings, resize,
+//               theme, window, export, png, model, clearModel
+// Messages out: figures, ready, state (run list and views), queue (files waiting or being
+//               read, with progress), drawn, export, png, error
+import init, { Session } from './pkg/rlg_sfc.js';
+
+const CHUNK_REPORT_MS = 60;
+
+export function createEngine(post) {
+  let session = null;
+  const canvases = new Map(); // key -> OffscreenCanvas
+  let sizes = {}; // key -> [css width, css height]
+  let ratio = 1;
+  let dark = false;
+  let selected = null;
+  let windowH = null; // [t0, t1] in hours, or null for the whole run
+  const queue = []; // { key, file, state, fraction }
+  const cancelled = new Set();
+  let working = false;
+  let userFilesSeen = false;
+
+  const postQueue = () => post({ type: 'queue', items: queue.map(({ key, file, state, fraction }) => ({ key, name: file.name, size: file.size, state, fraction })) });
+
+  function firstGood() {
+    const good = session.list().find((r) => r.ok);
+    return good ? good.id : null;
+  }
+
+  function state(reason) {
+    if (selected === null || !session.runView(selected)) selected = firstGood();
+    return {
+      type: 'state',
+      reason,
+      selected,
+      window: windowH,
+      list: session.list(),
+      view: selected === null ? null : session.runView(selected) ?? null,
+      comparison: session.comparison(),
+      model: selected === null ? null : session.modelView(selected) ?? null,
+    };
+  }
+
+  function draw() {
+    const started = performance.now();
+    const errors = [];
+    const size = (key) => sizes[key] ?? [640, 380];
+    const run = selected !== null && session.runView(selected) ? selected : null;
+    for (const [key, canvas] of canvases) {
+      const [w, h] = size(key);
+      if (w < 10 || h < 10) continue;
+      try {
+        if (key.startsWith('fig-') && run !== null) {
+          session.draw(run, key.slice(4), canvas, w, h, ratio, dark, windowH?.[0], windowH?.[1]);
+        } else if (key === 'compare' && session.comparison().rows.length >= 2) {
+          session.drawComparison(canvas, w, h, ratio, dark);
+        } else if (key === 'model-allan' && run !== null && session.modelView(run) && !session.modelView(run).error) {
+          session.drawModelAllan(run, canvas, w, h, ratio, dark);
+        }
+      } catch (e) {
+        errors.push(`${key}: ${e.message ?? e}`);
+      }
+    }
+    const backing = [...canvases].map(([key, c]) => [key, c.width, c.height]);
+    post({ type: 'drawn', ms: performance.now() - started, errors, backing });
+  }
+
+  function publish(reason) {
+    post(state(reason));
+    draw();
+  }
+
+  async function readInto(entry) {
+    const { file } = entry;
+    session.uploadBegin(file.size);
+    const reader = file.stream().getReader();
+    let read = 0;
+    let lastReport = 0;
+    for (;;) {
+      if (cancelled.has(entry.key)) {
+        await reader.cancel();
+        session.uploadBegin(0);
+        return false;
+      }
+      const { done, value } = await reader.read();
+      if (done) break;
+      session.uploadChunk(value);
+      read += value.length;
+      const now = performance.now();
+      if (now - lastReport > CHUNK_REPORT_MS) {
+        entry.fraction = file.size ? read / file.size : 1;
+        postQueue();
+        lastReport = now;
+      }
+    }
+    return true;
+  }
+
+  async function work() {
+    if (working) return;
+    working = true;
+    const started = performance.now();
+    let analysed = 0;
+    let failed = 0;
+    while (queue.length) {
+      const entry = queue[0];
+      if (!cancelled.has(entry.key)) {
+        entry.state = 'reading';
+        entry.fraction = 0;
+        postQueue();
+        let complete = false;
+        try {
+          complete = await readInto(entry);
+        } catch (e) {
+          post({ type: 'error', message: `${entry.file.name}: ${e.message ?? e}` });
+          failed++;
+        }
+        if (complete && !cancelled.has(entry.key)) {
+          entry.state = 'analysing';
+          entry.fraction = 1;
+          postQueue();
+          if (!userFilesSeen) {
+            session.removeExamples();
+            userFilesSeen = true;
+            selected = null;
+          }
+          const id = session.uploadFinish(entry.file.name);
+          const ok = !!session.runView(id);
+          if (ok && (selected === null || !session.runView(selected))) selected = id;
+          ok ? analysed++ : failed++;
+          // The run list follows every file; the figures are drawn at the end.
+          post(state('file'));
+        }
+      }
+      cancelled.delete(entry.key);
+      queue.shift();
+      postQueue();
+      // Let messages (cancel, select, resize) in between files.
+      await new Promise((resolve) => setTimeout(resolve, 0));
+    }
+    working = false;
+    windowH = null;
+    post(state('batch'));
+    draw();
+    post({ type: 'batch', ms: performance.now() - started, analysed, failed });
+  }
+
+  async function handle(msg) {
+    switch (msg.type) {
+      case 'init':
+        await init(msg.wasm ? { module_or_path: msg.wasm } : undefined);
+        session = new Session();
+        post({ type: 'figures', figures: Session.figures() });
+        break;
+      case 'canvases': {
+        for (const [key, canvas] of msg.canvases) canvases.set(key, canvas);
+        sizes = msg.sizes;
+        ratio = msg.ratio;
+        dark = msg.dark;
+        const started = performance.now();
+        selected = session.addExample();
+        publish('example');
+        post({ type: 'ready', ms: performance.now() - started });
+        break;
+      }
+      case 'files':
+        for (const [k, file] of msg.files.entries()) queue.push({ key: `${msg.batch}-${k}`, file, state: 'waiting', fraction: 0 });
+        postQueue();
+        work();
+        break;
+      case 'cancel':
+        for (const entry of queue) if (msg.all || entry.key === msg.key) cancelled.add(entry.key);
+        break;
+      case 'remove':
+        session.remove(msg.id);
+        if (selected === msg.id) selected = null;
+        publish('remove');
+        break;
+      case 'select':
+        selected = msg.id;
+        windowH = null;
+        publish('select');
+        break;
+      case 'settings':
+        try {
+          const started = performance.now();
+          session.setSettings(msg.kn, msg.theta);
+          publish('settings');
+          post({ type: 'settings', ms: performance.now() - started, kn: msg.kn, theta: msg.theta });
+        } catch (e) {
+          post({ type: 'error', where: 'settings', message: e.message ?? String(e) });
+        }
+        break;
+      case 'resize':
+        sizes = { ...sizes, ...msg.sizes };
+        ratio = msg.ratio ?? ratio;
+        draw();
+        break;
+      case 'theme':
+        dark = msg.dark;
+        draw();
+        break;
+      case 'window':
+        windowH = msg.window;
+        post(state('window'));
+        draw();
+        break;
+      case 'export': {
+        const id = selected;
+        const name = id !== null ? session.runView(id)?.name ?? 'run' : 'run';
+        try {
+          const text = {
+            json: () => session.reportJson(),
+            html: () => session.htmlReport(),
+            csv: () => session.seriesCsv(id),
+            model: () => session.modelJson(id),
+          }[msg.kind]();
+          post({ type: 'export', kind: msg.kind, name, text });
+        } catch (e) {
+          post({ type: 'error', message: e.message ?? String(e) });
+        }
+        break;
+      }
+      case 'png': {
+        const canvas = canvases.get(msg.key);
+        if (!canvas) break;
+        const blob = await canvas.convertToBlob({ type: 'image/png' });
+        post({ type: 'png', key: msg.key, name: selected !== null ? session.runView(selected)?.name ?? 'run' : 'run', blob });
+        break;
+      }
+      case 'model':
+        try {
+          session.setModel(msg.name, msg.text);
+          publish('model');
+        } catch (e) {
+          post({ type: 'error', where: 'model', message: e.message ?? String(e) });
+        }
+        break;
+      case 'clearModel':
+        session.clearModel();
+        publish('model');
+        break;
+      default:
+        post({ type: 'error', message: `unknown message ${msg.type}` });
+    }
+  }
+
+  // One message at a time, in order (the wasm module must be ready before
+  // the canvases arrive); a long batch runs in `work` between messages.
+  let chain = Promise.resolve();
+  return {
+    handle(msg) {
+      chain = chain.then(() => handle(msg)).catch((e) => post({ type: 'error', message: e.message ?? String(e) }));
+      return chain;
+    },
+  };
+}
