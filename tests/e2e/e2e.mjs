@@ -203,6 +203,63 @@ try {
   check('no console errors or warnings', () => assert.deepEqual([...new Set(consoleErrors)].slice(0, 5), []));
   await context.close();
 
+  // ---- a million revolutions, and a batch of 50 runs -----------------------------
+  // Measured, not asserted: how long from the drop to every number and figure,
+  // and the longest main-thread stall while the worker reads and fits.
+  {
+    execFileSync(cli, ['simulate', '--revolutions', '1000000', '--seed', '12', '-o', path.join(work, 'run-1M.csv')]);
+    const batchDir = path.join(work, 'batch');
+    await mkdir(batchDir, { recursive: true });
+    const batchFiles = [];
+    for (let k = 0; k < 50; k++) {
+      const f = path.join(batchDir, `run-${String(k).padStart(2, '0')}.csv`);
+      execFileSync(cli, ['simulate', '--revolutions', '20000', '--seed', String(100 + k), '-o', f]);
+      batchFiles.push(f);
+    }
+    const context = await browser.newContext({ viewport: { width: 1400, height: 1000 } });
+    const page = await context.newPage();
+    const errors = [];
+    page.on('pageerror', (e) => errors.push(String(e)));
+    await page.goto(origin + '/');
+    await page.waitForSelector('body[data-state="ready"]', { timeout: 30_000 });
+    const watch = () => page.evaluate(() => {
+      globalThis.maxGap = 0;
+      globalThis.progressSeen = false;
+      let last = performance.now();
+      const tick = (now) => {
+        globalThis.maxGap = Math.max(globalThis.maxGap, now - last);
+        last = now;
+        if (!document.getElementById('progress').hidden) globalThis.progressSeen = true;
+        if (document.body.dataset.state !== 'ready' || !globalThis.stopWatch) requestAnimationFrame(tick);
+      };
+      globalThis.stopWatch = false;
+      requestAnimationFrame(tick);
+    });
+    const stop = () => page.evaluate(() => { globalThis.stopWatch = true; return { maxGap: globalThis.maxGap, progressSeen: globalThis.progressSeen }; });
+    await watch();
+    await page.setInputFiles('#file-input', [path.join(work, 'run-1M.csv')]);
+    await page.waitForFunction(() => document.body.dataset.state === 'ready' && /run-1M/.test(document.getElementById('run-name').textContent), null, { timeout: 120_000 });
+    const million = await stop();
+    const millionMs = Number(await page.getAttribute('body', 'data-last-ms'));
+    const millionRevs = await page.$eval('#numbers tbody', (b) => [...b.rows].find((r) => r.cells[0].textContent === 'revolutions').cells[1].textContent);
+    console.log(`info 1 000 000 revolutions (${(await readFile(path.join(work, 'run-1M.csv'))).length / 1e6} MB): ${millionMs} ms from drop to all numbers and figures; longest main-thread frame gap ${Math.round(million.maxGap)} ms`);
+    await watch();
+    const t0 = Date.now();
+    await page.setInputFiles('#file-input', batchFiles);
+    await page.waitForFunction(() => document.body.dataset.state === 'ready' && document.querySelectorAll('#run-list li[data-ok="true"]').length >= 51, null, { timeout: 300_000 });
+    const batchStats = await stop();
+    console.log(`info 50 runs of 20 000 revolutions: ${Date.now() - t0} ms for the batch; longest main-thread frame gap ${Math.round(batchStats.maxGap)} ms`);
+    const compareRows = await page.$$eval('#compare-table tbody tr', (rows) => rows.length);
+    check('a 1M-revolution run and a 50-run batch are analysed in the worker with a progress bar', () => {
+      assert.equal(millionRevs, '1000000');
+      assert.ok(million.progressSeen && batchStats.progressSeen, 'progress bar shown');
+      assert.equal(compareRows, 51);
+      assert.deepEqual(errors, []);
+    });
+    await page.screenshot({ path: path.join(out, 'page-batch.png'), caret: 'initial' });
+    await context.close();
+  }
+
   // ---- the single-file build, opened from disk ---------------------------------
   {
     const context = await browser.newContext({ viewport: { width: 1400, height: 1000 } });
