@@ -14,3 +14,7 @@ test:
 
 cli:
 	cargo build --release
+
+# Native, wasm (node) and pandas+scipy side by side on 20 000 and 1 000 000 revolutions.
+bench:
+	scripts/bench.sh

@@ -75,7 +75,7 @@
 
 use crate::analysis::{analyze, RunAnalysis, Settings, ARCSEC_PER_REV};
 use crate::error::Error;
-use crate::ingest::{Run, RunForm};
+use crate::ingest::{median, Run, RunForm};
 use serde::Serialize;
 
 /// Thresholds and choices of the screening.
@@ -1366,20 +1366,6 @@ fn robust_sigma(res: &[f64], quantum: f64, rates: &[f64]) -> f64 {
         s.max(floor)
     } else {
         floor
-    }
-}
-
-/// Median (sorts its argument); NaN for none.
-fn median(values: &mut [f64]) -> f64 {
-    if values.is_empty() {
-        return f64::NAN;
-    }
-    values.sort_unstable_by(|a, b| a.total_cmp(b));
-    let n = values.len();
-    if n % 2 == 1 {
-        values[n / 2]
-    } else {
-        0.5 * (values[n / 2 - 1] + values[n / 2])
     }
 }
 

@@ -385,20 +385,42 @@ pub fn fit_exp_poly(
         ),
     };
 
-    // 4. Joint Levenberg–Marquardt on all points.
-    let (c_start, _) = solve_linear(terms, &data, ln_a_start.exp(), 1);
+    // 4. Joint refinement of all parameters: Levenberg–Marquardt on the
+    //    subsample (cheap), then Gauss–Newton on every point from there (a
+    //    few passes: the subsample's optimum is close); Levenberg–Marquardt
+    //    on every point only if that does not converge.
+    let bounds = (ln_a_min, ln_a_max);
+    let (c_start, _) = solve_linear(terms, &data, ln_a_start.exp(), stride);
     let mut params = c_start;
     params.push(ln_a_start);
     let (params, iterations, hit_limit, left_range) = match status_edge {
         Some(_) => (params, 0, false, None),
         None => {
-            let (params, iterations, hit_limit, left_range) =
-                levenberg_marquardt(terms, &data, params, (ln_a_min, ln_a_max));
-            let params = match left_range {
-                None => gauss_newton_polish(terms, &data, params, (ln_a_min, ln_a_max)),
-                Some(_) => params,
+            let (start, sub_iterations, _, sub_left) = if stride > 1 {
+                let sub = Scaled {
+                    u: data.u.iter().step_by(stride).copied().collect(),
+                    y: data.y.iter().step_by(stride).copied().collect(),
+                };
+                levenberg_marquardt(terms, &sub, params.clone(), bounds)
+            } else {
+                (params.clone(), 0, false, Some(FitStatus::IterationLimit))
             };
-            (params, iterations, hit_limit, left_range)
+            let polished = match sub_left {
+                None => gauss_newton_polish(terms, &data, start, bounds),
+                Some(_) => None,
+            };
+            match polished {
+                Some(p) => (p, sub_iterations, false, None),
+                None => {
+                    let (p, iterations, hit_limit, left_range) =
+                        levenberg_marquardt(terms, &data, params, bounds);
+                    let p = match left_range {
+                        None => gauss_newton_polish(terms, &data, p.clone(), bounds).unwrap_or(p),
+                        Some(_) => p,
+                    };
+                    (p, iterations, hit_limit, left_range)
+                }
+            }
         }
     };
     let status = match (status_edge, left_range) {
@@ -451,13 +473,45 @@ fn jacobian_qr(terms: Terms, data: &Scaled, params: &[f64]) -> DMatrix<f64> {
     let p = terms.poly_columns();
     let mut qr = StreamingQr::new(k + 1);
     let mut row = vec![0.0; k + 1];
-    let ln_a = params[p + 1];
+    // jacobian_row, with e^(ln a) taken once per pass instead of per row.
+    let a = params[p + 1].exp();
+    let c3 = params[p];
     for (&u, &y) in data.u.iter().zip(&data.y) {
-        let f = jacobian_row(terms, u, &params[..=p], ln_a, &mut row[..k]);
+        let g = (-a * (u + 1.0)).exp();
+        row[0] = 1.0;
+        row[1] = u;
+        let f = match terms {
+            Terms::Four => {
+                row[2] = u * u;
+                params[0] + u * (params[1] + u * params[2])
+            }
+            Terms::Three => params[0] + u * params[1],
+        } + c3 * g;
+        row[p] = g;
+        row[p + 1] = -c3 * a * (u + 1.0) * g;
         row[k] = y - f;
         qr.push_row(&row);
     }
     qr.finish()
+}
+
+/// Σ (y − f)² at `params` (scaled units): one cheap pass, no QR.
+fn residual_sum_of_squares(terms: Terms, data: &Scaled, params: &[f64]) -> f64 {
+    let p = terms.poly_columns();
+    let a = params[p + 1].exp();
+    let c3 = params[p];
+    data.u
+        .iter()
+        .zip(&data.y)
+        .map(|(&u, &y)| {
+            let poly = match terms {
+                Terms::Four => params[0] + u * (params[1] + u * params[2]),
+                Terms::Three => params[0] + u * params[1],
+            };
+            let r = y - poly - c3 * (-a * (u + 1.0)).exp();
+            r * r
+        })
+        .sum()
 }
 
 /// Gauss–Newton steps from an LM solution until the step stops shrinking.
@@ -467,12 +521,15 @@ fn jacobian_qr(terms: Terms, data: &Scaled, params: &[f64]) -> DMatrix<f64> {
 /// from the stationary point. The Gauss–Newton step δ = R⁻¹(Qᵀr) is linear in
 /// the distance, so iterating it until |δ| stops decreasing reaches the
 /// stationary point to rounding (cond(J) < 1e3 in the scaled variables).
+///
+/// Returns `None` when the steps do not shrink to rounding (the start was
+/// too far for Gauss–Newton alone).
 fn gauss_newton_polish(
     terms: Terms,
     data: &Scaled,
     mut params: Vec<f64>,
     ln_a_bounds: (f64, f64),
-) -> Vec<f64> {
+) -> Option<Vec<f64>> {
     let k = terms.parameters();
     let mut last = f64::INFINITY;
     for _ in 0..20 {
@@ -486,12 +543,16 @@ fn gauss_newton_polish(
             .zip(&params)
             .map(|(d, p)| (d / p.abs().max(1e-3)).abs())
             .fold(0.0, f64::max);
-        if !(size < last) || !size.is_finite() {
+        if !size.is_finite() {
+            return None;
+        }
+        if !(size < last) {
+            // The step stopped shrinking: at the rounding floor, or diverging.
             break;
         }
         let trial: Vec<f64> = params.iter().zip(&delta).map(|(p, d)| p + d).collect();
         if !(ln_a_bounds.0 < trial[k - 1] && trial[k - 1] < ln_a_bounds.1) {
-            break;
+            return None;
         }
         params = trial;
         last = size;
@@ -499,7 +560,9 @@ fn gauss_newton_polish(
             break;
         }
     }
-    params
+    // Quadratic convergence ends far below 1e-9; a larger last step means
+    // Gauss–Newton alone did not get there.
+    (last < 1e-9).then_some(params)
 }
 
 /// Levenberg–Marquardt (Moré's scaling by the column norms of R) from
@@ -527,6 +590,12 @@ fn levenberg_marquardt(
                     .max(1e-300)
             })
             .collect();
+        let size: f64 = params
+            .iter()
+            .zip(&d)
+            .map(|(x, s)| (x * s).powi(2))
+            .sum::<f64>()
+            .sqrt();
         let mut improved = false;
         for _ in 0..30 {
             // min ‖R δ − z‖² + λ ‖D δ‖², as one small QR.
@@ -543,24 +612,25 @@ fn levenberg_marquardt(
                 &rr.view((0, 0), (k, k)).into_owned(),
                 &rr.view((0, k), (k, 1)).column(0).into_owned(),
             );
+            let step: f64 = delta
+                .iter()
+                .zip(&d)
+                .map(|(x, s)| (x * s).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            // A step below rounding changes nothing: stop without another pass
+            // over the data (the Gauss–Newton polish finishes the job).
+            if step <= 1e-13 * (size + 1e-13) {
+                return (params, iteration, false, None);
+            }
             let mut trial: Vec<f64> = params.iter().zip(&delta).map(|(p, d)| p + d).collect();
             let ln_a = &mut trial[k - 1];
             *ln_a = ln_a.clamp(ln_a_bounds.0, ln_a_bounds.1);
-            let r_trial = jacobian_qr(terms, data, &trial);
-            let rss_trial = r_trial[(k, k)].powi(2);
+            // A trial costs a residual pass; the QR only once it is accepted.
+            let rss_trial = residual_sum_of_squares(terms, data, &trial);
             if rss_trial <= rss {
-                let step: f64 = delta
-                    .iter()
-                    .zip(&d)
-                    .map(|(x, s)| (x * s).powi(2))
-                    .sum::<f64>()
-                    .sqrt();
-                let size: f64 = params
-                    .iter()
-                    .zip(&d)
-                    .map(|(x, s)| (x * s).powi(2))
-                    .sum::<f64>()
-                    .sqrt();
+                let r_trial = jacobian_qr(terms, data, &trial);
+                let rss_trial = r_trial[(k, k)].powi(2);
                 let reduction = (rss - rss_trial) / rss.max(1e-300);
                 params = trial;
                 r = r_trial;

@@ -330,7 +330,8 @@ fn parse_table(name: &str, bytes: &[u8]) -> Result<Table> {
     let mut lines: Vec<u64> = Vec::new();
     let mut notes = Vec::new();
     let mut record = csv::ByteRecord::new();
-    let mut fields: Vec<String> = Vec::new();
+    let mut numbers: Vec<Option<f64>> = Vec::new();
+    let mut field_ranges: Vec<std::ops::Range<usize>> = Vec::new();
     let mut width = 0usize;
     let mut first_data_line = 0u64;
     let mut pending_bad: Option<Error> = None;
@@ -359,13 +360,19 @@ fn parse_table(name: &str, bytes: &[u8]) -> Result<Table> {
         }
         let byte = record.position().map(|p| p.byte()).unwrap_or(0);
         let line = lines_seen.line_of_record(byte as usize);
-        fields.clear();
-        fields.extend(
-            record
-                .iter()
-                .map(decode_text)
-                .filter(|f| delimiter != Delimiter::Spaces || !f.is_empty()),
+        // Fields as bytes: text is decoded only for headers and messages, so
+        // a million-row file costs no allocation per field.
+        field_ranges.clear();
+        field_ranges.extend(
+            (0..record.len())
+                .filter_map(|i| record.range(i))
+                .filter(|r| delimiter != Delimiter::Spaces || !r.is_empty()),
         );
+        let all = record.as_slice();
+        let fields = FieldList {
+            all,
+            ranges: &field_ranges,
+        };
         if fields.iter().all(|f| f.is_empty()) {
             continue;
         }
@@ -374,10 +381,15 @@ fn parse_table(name: &str, bytes: &[u8]) -> Result<Table> {
         if let Some(err) = pending_bad.take() {
             return Err(err);
         }
-        let numbers: Vec<Option<f64>> = fields.iter().map(|f| parse_number(f, delimiter)).collect();
+        numbers.clear();
+        numbers.extend(fields.iter().map(|f| {
+            std::str::from_utf8(f)
+                .ok()
+                .and_then(|t| parse_number(t, delimiter))
+        }));
         if headers.is_none() && columns.is_empty() {
             if numbers.iter().any(|n| n.is_none()) {
-                headers = Some(fields.clone());
+                headers = Some(fields.iter().map(|f| decode_text(f)).collect());
                 width = fields.len();
                 continue;
             }
@@ -415,7 +427,7 @@ fn parse_table(name: &str, bytes: &[u8]) -> Result<Table> {
                         name,
                         line,
                         &column,
-                        field,
+                        &decode_text(field),
                         "a finite number",
                     ));
                     break;
@@ -460,6 +472,21 @@ fn parse_table(name: &str, bytes: &[u8]) -> Result<Table> {
         lines,
         notes,
     })
+}
+
+/// The fields of one record as byte slices, without a per-row allocation.
+struct FieldList<'a> {
+    all: &'a [u8],
+    ranges: &'a [std::ops::Range<usize>],
+}
+
+impl<'a> FieldList<'a> {
+    fn len(&self) -> usize {
+        self.ranges.len()
+    }
+    fn iter(&self) -> impl Iterator<Item = &'a [u8]> + '_ {
+        self.ranges.iter().map(|r| &self.all[r.clone()])
+    }
 }
 
 /// 1-based line numbers from byte offsets, advancing through the file once.
@@ -868,12 +895,15 @@ pub(crate) fn median(values: &mut [f64]) -> f64 {
     if values.is_empty() {
         return f64::NAN;
     }
-    values.sort_by(|a, b| a.total_cmp(b));
+    // O(n) selection, not a sort: medians run on every row of long runs.
     let n = values.len();
+    let (lower, upper, _) = values.select_nth_unstable_by(n / 2, |a, b| a.total_cmp(b));
+    let upper = *upper;
     if n % 2 == 1 {
-        values[n / 2]
+        upper
     } else {
-        0.5 * (values[n / 2 - 1] + values[n / 2])
+        let lower_max = lower.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        0.5 * (lower_max + upper)
     }
 }
 

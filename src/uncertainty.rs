@@ -108,12 +108,36 @@ pub fn estimate_noise(residual_arcsec: &[f64], period_s: &[f64]) -> NoiseModel {
         e.push(r - previous);
         previous = r;
     }
+    // Beyond 200 000 revolutions, eight evenly spaced blocks of 25 000 carry
+    // far more information on two variances than needed; their likelihoods
+    // add (the blocks' correlation is one lag at each seam).
+    let (e, period_s) = if e.len() > 200_000 {
+        let block = 25_000;
+        let step = e.len() / 8;
+        let mut eb = Vec::with_capacity(8 * block);
+        let mut pb = Vec::with_capacity(8 * block);
+        for b in 0..8 {
+            let start = b * step;
+            // Each block starts with a difference whose variance is 2σ²+qT;
+            // drop its first element so the recursion's 1+ρT start fits.
+            eb.push(0.0);
+            pb.push(period_s[start]);
+            eb.extend_from_slice(&e[start + 1..start + block]);
+            pb.extend_from_slice(&period_s[start + 1..start + block]);
+        }
+        (eb, pb)
+    } else {
+        (e, period_s.to_vec())
+    };
+    let period_s = &period_s[..];
     let mean_period = period_s.iter().sum::<f64>() / period_s.len().max(1) as f64;
     // ρ·T from 1e-7 (white noise only) to 1e3 (random walk only).
     let lo = (1e-7 / mean_period).ln();
     let hi = (1e3 / mean_period).ln();
     let f = |ln_rho: f64| profile_neg_log_likelihood(&e, period_s, ln_rho.exp()).0;
-    let steps = 40;
+    // The profile likelihood is smooth and unimodal in ln ρ: a coarse grid
+    // brackets it and Brent finishes (each evaluation is one pass).
+    let steps = 20;
     let grid: Vec<f64> = (0..=steps)
         .map(|k| lo + (hi - lo) * k as f64 / steps as f64)
         .collect();
@@ -127,7 +151,7 @@ pub fn estimate_noise(residual_arcsec: &[f64], period_s: &[f64]) -> NoiseModel {
     let ln_rho = if best == 0 || best == steps {
         grid[best]
     } else {
-        brent_minimize(&f, grid[best - 1], grid[best], grid[best + 1], 1e-8, 100)
+        brent_minimize(&f, grid[best - 1], grid[best], grid[best + 1], 1e-6, 60)
     };
     let rho = ln_rho.exp();
     let (_, s2) = profile_neg_log_likelihood(&e, period_s, rho);

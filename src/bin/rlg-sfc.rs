@@ -4,7 +4,7 @@ use clap::{Args, Parser, Subcommand};
 use rlg_sfc::analysis::Settings;
 use rlg_sfc::ingest::{read_run, ColumnMapping};
 use rlg_sfc::model::{apply_model, SavedModel};
-use rlg_sfc::pipeline::{analyze_file, report_of, FileOutcome};
+use rlg_sfc::pipeline::{analyze_run, report_of, FileOutcome};
 use rlg_sfc::plot::{comparison_svg, figure_svg, Figure, Theme};
 use rlg_sfc::report::{series_csv, text_report};
 use rlg_sfc::simulate::{simulate, SimulationSpec};
@@ -160,13 +160,12 @@ fn read_and_analyse(input: &InputArgs) -> Vec<FileOutcome> {
         .iter()
         .map(|path| {
             let name = path.display().to_string();
-            match std::fs::read(path) {
-                Ok(bytes) => analyze_file(&name, &bytes, &mapping, &settings),
-                Err(e) => Err(rlg_sfc::Error::file(
-                    &name,
-                    format!("cannot read the file ({e})"),
-                )),
-            }
+            // The file's bytes are dropped once read: only the run's columns
+            // stay in memory during the analysis.
+            let run = std::fs::read(path)
+                .map_err(|e| rlg_sfc::Error::file(&name, format!("cannot read the file ({e})")))
+                .and_then(|bytes| read_run(&name, &bytes, &mapping));
+            run.and_then(|run| analyze_run(&run, &settings))
         })
         .collect()
 }

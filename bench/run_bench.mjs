@@ -1,0 +1,223 @@
+// Driver of `make bench` (scripts/bench.sh builds and generates the runs,
+// then calls this): times native, wasm-under-node and pandas+scipy on the
+// same files, side by side, best of a few repetitions; checks that they
+// agree; prints the table and writes it to bench/RESULTS.md.
+//
+//   node bench/run_bench.mjs --reps 3 --py-reps 2 [--no-python] \
+//        --case LABEL:FILE[:P0] ...
+//
+// P0 (optional) is the pandas+scipy script's hand-made guess
+// "b0,b1,b2,b3,alpha" for a run that does not look like the paper's.
+import { spawnSync } from "node:child_process";
+import { existsSync, readFileSync, statSync, writeFileSync } from "node:fs";
+import { cpus, totalmem } from "node:os";
+
+const args = process.argv.slice(2);
+let reps = 3;
+let pyReps = 2;
+let python = true;
+let out = "bench/RESULTS.md";
+const cases = [];
+for (let i = 0; i < args.length; i++) {
+  const a = args[i];
+  if (a === "--reps") reps = Number(args[++i]);
+  else if (a === "--py-reps") pyReps = Number(args[++i]);
+  else if (a === "--no-python") python = false;
+  else if (a === "--out") out = args[++i];
+  else if (a === "--case") {
+    const [label, file, p0] = args[++i].split(":");
+    cases.push({ label, file, p0 });
+  } else throw new Error(`unknown argument ${a}`);
+}
+
+const CLI = "target/release/rlg-sfc";
+const haveTime = existsSync("/usr/bin/time");
+const lines = [];
+const say = (s = "") => {
+  console.log(s);
+  lines.push(s);
+};
+const now = () => Number(process.hrtime.bigint()) / 1e9;
+const sh = (cmd) => spawnSync("sh", ["-c", cmd], { encoding: "utf8" }).stdout.trim();
+
+/** Runs a command, returning {seconds, stdout, stderr, status, maxRssKb}. */
+function run(cmd, argv) {
+  let full = [cmd, ...argv];
+  let rssFile = null;
+  if (haveTime) {
+    full = ["/usr/bin/time", "-v", ...full];
+  } else {
+    // Peak RSS of the child from python's resource module.
+    rssFile = `target/bench-rss-${process.pid}.txt`;
+    full = [
+      "python3",
+      "-c",
+      "import resource,subprocess,sys;r=subprocess.run(sys.argv[2:]);open(sys.argv[1],'w').write(str(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss));sys.exit(r.returncode)",
+      rssFile,
+      cmd,
+      ...argv,
+    ];
+  }
+  const t0 = now();
+  const r = spawnSync(full[0], full.slice(1), { encoding: "utf8", maxBuffer: 1 << 30 });
+  const seconds = now() - t0;
+  let maxRssKb = null;
+  if (haveTime) {
+    const m = /Maximum resident set size \(kbytes\): (\d+)/.exec(r.stderr ?? "");
+    if (m) maxRssKb = Number(m[1]);
+  } else if (rssFile && existsSync(rssFile)) {
+    maxRssKb = Number(readFileSync(rssFile, "utf8"));
+  }
+  return { seconds, stdout: r.stdout ?? "", stderr: r.stderr ?? "", status: r.status, maxRssKb };
+}
+
+function best(n, f) {
+  let b = null;
+  for (let k = 0; k < n; k++) {
+    const r = f();
+    if (r.failed) return r;
+    if (!b || r.seconds < b.seconds) b = { ...r, maxRssKb: Math.max(r.maxRssKb ?? 0, b?.maxRssKb ?? 0) };
+  }
+  return b;
+}
+
+function native(file) {
+  return best(reps, () => {
+    const r = run(CLI, ["analyze", "--json", file]);
+    // Exit status 1 only flags warnings per run; the report is on stdout.
+    let report;
+    try {
+      report = JSON.parse(r.stdout);
+    } catch {
+      return { failed: true, why: `native: no JSON (${r.stderr.slice(-300)})` };
+    }
+    const run0 = report.runs?.[0];
+    if (!run0) return { failed: true, why: `native: no run in the report (${JSON.stringify(report.errors ?? "").slice(0, 300)})` };
+    return { seconds: r.seconds, maxRssKb: r.maxRssKb, run: run0 };
+  });
+}
+
+function wasm(file) {
+  return best(reps, () => {
+    const r = run("node", ["bench/wasm_bench.mjs", file]);
+    if (r.status !== 0) return { failed: true, why: `wasm: ${r.stderr.slice(-400)}` };
+    const j = JSON.parse(r.stdout.trim().split("\n").pop());
+    // The analysis (read + Session + addFile + reportJson), not node's start
+    // and the module's compilation (load_s, reported separately).
+    return { seconds: j.analysis_s, processSeconds: r.seconds, loadSeconds: j.load_s, maxRssKb: j.max_rss_kb, baselineKb: j.baseline_rss_kb, alpha: j.alpha_per_s, j };
+  });
+}
+
+function scipy(file, p0) {
+  return best(pyReps, () => {
+    const argv = ["bench/pandas_scipy.py", file, "--json"];
+    if (p0) argv.push(`--p0=${p0}`);
+    const r = run("python3", argv);
+    if (r.status !== 0) return { failed: true, why: `pandas+scipy: ${r.stderr.slice(-400)}` };
+    const j = JSON.parse(r.stdout.replace(/\bNaN\b/g, "null"));
+    return { seconds: r.seconds, maxRssKb: r.maxRssKb, run: j };
+  });
+}
+
+const pythonOk =
+  python && spawnSync("python3", ["-c", "import numpy, pandas, scipy"], { encoding: "utf8" }).status === 0;
+
+// ---------------------------------------------------------------- machine
+const cpuModel = sh("grep -m1 'model name' /proc/cpuinfo | cut -d: -f2-").trim() || cpus()[0]?.model || "?";
+const memGiB = (totalmem() / 2 ** 30).toFixed(1);
+const versions = [
+  sh("rustc --version"),
+  `node ${process.version}`,
+  pythonOk
+    ? sh("python3 -c \"import sys,numpy,pandas,scipy;print('python',sys.version.split()[0],'numpy',numpy.__version__,'pandas',pandas.__version__,'scipy',scipy.__version__)\"")
+    : "python3 with numpy+pandas+scipy: not importable (pandas+scipy column skipped)",
+].join("; ");
+const load = readFileSync("/proc/loadavg", "utf8").split(" ").slice(0, 3).join(" ");
+
+say("# rlg-sfc benchmark (issue 5)");
+say();
+say(`Machine: ${sh("nproc")} cores (nproc), ${cpuModel}, ${memGiB} GiB memory; ${sh("uname -sr")}.`);
+say(`Load average at start: ${load} (other builds on the machine make times noisy).`);
+say(`Tools: ${versions}.`);
+say(`Date: ${new Date().toISOString()}. Best of ${reps} (native, wasm) and ${pyReps} (pandas+scipy) repetitions; peak RSS is the largest of them${haveTime ? " (/usr/bin/time -v)" : " (python resource)"}.`);
+say();
+say("- native: `rlg-sfc analyze --json FILE` wall time of the whole process (read, both fits, uncertainties, report).");
+say("- wasm: bench/wasm_bench.mjs under node, the page's wasm: read file into a Uint8Array, `new Session()`, `addFile`, `reportJson`; excludes node start-up and module compilation (shown as +load).");
+say("- pandas+scipy: bench/pandas_scipy.py wall time of the whole process (imports ≈ 1 s included; its analysis alone in brackets): read_csv, Eq. 4, Θ, `curve_fit` of both models from a hand-made p0.");
+say();
+
+const results = [];
+for (const c of cases) {
+  const bytes = statSync(c.file).size;
+  process.stderr.write(`bench: ${c.label} (${c.file}, ${(bytes / 1e6).toFixed(1)} MB)…\n`);
+  const n = native(c.file);
+  const w = wasm(c.file);
+  const p = pythonOk ? scipy(c.file, c.p0) : null;
+  results.push({ c, bytes, n, w, p });
+}
+
+const f = (x, d = 3) => (x == null || Number.isNaN(x) ? "—" : x.toFixed(d));
+const ratio = (a, b) => (a == null || b == null ? "—" : (a / b).toFixed(1) + "×");
+say("| run | revolutions | file MB | native s | wasm s (+load) | wasm/native | pandas+scipy s (analysis) | scipy/native | native peak RSS (× file) | wasm node peak RSS (× file; above node's own) |");
+say("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+for (const { c, bytes, n, w, p } of results) {
+  const mbFile = bytes / 1e6;
+  const revs = n.run?.revolutions ?? "?";
+  const ns = n.failed ? null : n.seconds;
+  const ws = w.failed ? null : w.seconds;
+  const ps = !p || p.failed ? null : p.seconds;
+  const pa = !p || p.failed ? null : p.run.timing_s.analysis_total;
+  const nr = n.failed ? "—" : `${(n.maxRssKb / 1024).toFixed(0)} MB (${((n.maxRssKb * 1024) / bytes).toFixed(2)}×)`;
+  const wr = w.failed
+    ? "—"
+    : `${(w.maxRssKb / 1024).toFixed(0)} MB (${((w.maxRssKb * 1024) / bytes).toFixed(2)}×; ${(((w.maxRssKb - w.baselineKb) * 1024) / bytes).toFixed(2)}×)`;
+  say(
+    `| ${c.label} | ${revs} | ${mbFile.toFixed(1)} | ${f(ns)} | ${f(ws)} (+${f(w.loadSeconds, 3)}) | ${ratio(ws, ns)} | ${p ? (p.failed ? "failed" : `${f(ps, 2)} (${f(pa, 2)})`) : "skipped"} | ${ratio(ps, ns)} | ${nr} | ${wr} |`,
+  );
+}
+say();
+
+// ---------------------------------------------------------------- agreement
+say("Agreement (4-term α; 3-term α; RMS of the 4-term fit). rlg-sfc's fit status is shown: a fit whose α ended at the edge of the searched time-constant range is not comparable with a local curve_fit minimum.");
+say();
+say("| run | native α4 (status) | wasm α4 | \\|wasm−native\\|/native | scipy α4 | \\|scipy−native\\|/native | native α3 | scipy α3 | RMS4 native / scipy (arcsec) | verdict | scipy notes |");
+say("|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---|");
+let allAgree = true;
+for (const { c, n, w, p } of results) {
+  if (n.failed) {
+    say(`| ${c.label} | ${n.why} | | | | | | | | |`);
+    allAgree = false;
+    continue;
+  }
+  const a4 = n.run.fit4.alpha_per_s;
+  const a3 = n.run.fit3.alpha_per_s;
+  const wa = w.failed ? null : w.alpha;
+  const rw = wa == null ? null : Math.abs(wa - a4) / Math.abs(a4);
+  const pr = p && !p.failed ? p.run : null;
+  const pa4 = pr?.fit4.alpha_per_s ?? null;
+  const pa3 = pr?.fit3.alpha_per_s ?? null;
+  const rp = pa4 == null ? null : Math.abs(pa4 - a4) / Math.abs(a4);
+  const e = (x) => (x == null ? "—" : x.toExponential(6));
+  const e1 = (x) => (x == null ? "—" : x.toExponential(1));
+  const notes = !p ? "skipped" : p.failed ? p.why.replace(/\|/g, "/").replace(/\n/g, " ").slice(0, 160) : Object.entries(pr.failures ?? {}).map(([k, v]) => `${k} failed: ${String(v).slice(0, 90)}`).join("; ") || "converged";
+  const wasmOk = rw != null && rw <= 1e-6;
+  const scipyOk = rp == null || rp <= 1e-6;
+  let verdict;
+  if (!wasmOk) verdict = "wasm differs from native";
+  else if (rp == null) verdict = "wasm = native (no scipy)";
+  else if (scipyOk) verdict = "all three agree";
+  else if (pr && n.run.fit4.rms_arcsec < pr.fit4.rms_arcsec)
+    verdict = `scipy differs: rlg-sfc's global search found a lower RMS (${n.run.fit4.status}); curve_fit stopped in the local minimum near its p0`;
+  else verdict = "scipy differs (and has the lower RMS)";
+  if (!wasmOk || !scipyOk) allAgree = false;
+  say(
+    `| ${c.label} | ${e(a4)} (${n.run.fit4.status}) | ${e(wa)} | ${e1(rw)} | ${e(pa4)} | ${e1(rp)} | ${e(a3)} | ${e(pa3)} | ${f(n.run.fit4.rms_arcsec, 4)} / ${pr ? f(pr.fit4.rms_arcsec, 4) : "—"} | ${verdict} | ${notes} |`,
+  );
+}
+say();
+say(allAgree ? "All three agree on α to ≤ 1e-6 relative." : "NOT all three agree on α to 1e-6 relative on every run: see the verdict column.");
+say();
+say("Goals (issue 5): CLI ≥ 50× faster than pandas+scipy on 1M revolutions; wasm within 2× of native; peak memory well under 3× the file size.");
+
+writeFileSync(out, lines.join("\n") + "\n");
+process.stderr.write(`bench: wrote ${out}\n`);

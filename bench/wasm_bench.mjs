@@ -1,0 +1,66 @@
+// The rlg-sfc analysis in WebAssembly under node: the same wasm the page
+// uses (target/wasm32-unknown-unknown/wasm/rlg_sfc.wasm), bound with
+// `wasm-bindgen --target nodejs --out-dir target/bench-node`.
+//
+//   node bench/wasm_bench.mjs RUN.csv [--pkg target/bench-node] [--report OUT.json]
+//
+// Times what the page does with a dropped file: read it into a Uint8Array,
+// `new Session()`, `addFile(name, bytes)` (parse + both fits + uncertainties),
+// `reportJson()`. Prints one JSON line: {file, bytes, load_s, analysis_s,
+// read_s, add_file_s, report_s, max_rss_kb, baseline_rss_kb, alpha_per_s}.
+// Run it once per repetition (a fresh process each time), so that the peak
+// RSS belongs to one analysis.
+import { readFileSync, writeFileSync } from "node:fs";
+import { createRequire } from "node:module";
+import { resolve, basename } from "node:path";
+import { performance } from "node:perf_hooks";
+
+const args = process.argv.slice(2);
+let file = null;
+let pkg = "target/bench-node";
+let reportPath = null;
+for (let i = 0; i < args.length; i++) {
+  if (args[i] === "--pkg") pkg = args[++i];
+  else if (args[i] === "--report") reportPath = args[++i];
+  else file = args[i];
+}
+if (!file) {
+  console.error("usage: node bench/wasm_bench.mjs RUN.csv [--pkg DIR] [--report OUT.json]");
+  process.exit(2);
+}
+
+const baselineRssKb = Math.round(process.memoryUsage().rss / 1024);
+const t0 = performance.now();
+const require = createRequire(import.meta.url);
+const bindings = require(resolve(pkg, "rlg_sfc.js")); // compiles and instantiates the module
+const t1 = performance.now();
+
+const bytes = new Uint8Array(readFileSync(file));
+const t2 = performance.now();
+const session = new bindings.Session();
+const id = session.addFile(basename(file), bytes);
+const t3 = performance.now();
+const json = session.reportJson();
+const t4 = performance.now();
+
+const report = JSON.parse(json);
+if (!report.runs || report.runs.length !== 1) {
+  console.error(`wasm: no analysis for ${file}: ${JSON.stringify(report.errors ?? report).slice(0, 500)}`);
+  process.exit(1);
+}
+if (reportPath) writeFileSync(reportPath, json);
+console.log(
+  JSON.stringify({
+    file,
+    id,
+    bytes: bytes.length,
+    load_s: (t1 - t0) / 1000,
+    read_s: (t2 - t1) / 1000,
+    add_file_s: (t3 - t2) / 1000,
+    report_s: (t4 - t3) / 1000,
+    analysis_s: (t4 - t1) / 1000,
+    max_rss_kb: process.resourceUsage().maxRSS,
+    baseline_rss_kb: baselineRssKb,
+    alpha_per_s: report.runs[0].fit4.alpha_per_s,
+  }),
+);

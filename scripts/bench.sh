@@ -1,0 +1,67 @@
+#!/usr/bin/env bash
+# make bench — the benchmark of issue 5: native CLI vs the page's wasm under
+# node vs the engineer's pandas + scipy script, on the same simulated runs,
+# side by side on this machine. Prints a table and writes bench/RESULTS.md.
+#
+#   scripts/bench.sh            (BENCH_REPS=3, BENCH_PY_REPS=2 by default)
+#   BENCH_REPS=5 BENCH_PY_REPS=1 scripts/bench.sh
+#   BENCH_NO_PYTHON=1 scripts/bench.sh   skip pandas+scipy even if importable
+#
+# Runs (target/bench-data/, made by the core's simulator, seed 1):
+#   run_20000.csv        rlg-sfc simulate --revolutions 20000     (paper-like, ≈ 8 h)
+#   run_1000000.csv      rlg-sfc simulate --revolutions 1000000   (paper-like terms over 17 days:
+#                        the 1-hour thermal transient is swamped by the angle random walk, the
+#                        least-squares α is at the edge of the search range, no LM runs)
+#   stretched_1000000.csv  the paper-like run stretched in time to 1M revolutions (α and ΔSFC1
+#                        divided by 1e6/19615), written by rlg_sfc::simulate through
+#                        `cargo run --release --example varpro_compare -- --write-stretched`:
+#                        α is identifiable, so both fits iterate on all points.
+# Needs: cargo, the wasm32 target and wasm-bindgen-cli (scripts/setup.sh build), node.
+# Never installs Python packages: without numpy+pandas+scipy the pandas+scipy column is skipped.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+reps="${BENCH_REPS:-3}"
+py_reps="${BENCH_PY_REPS:-2}"
+data=target/bench-data
+mkdir -p "$data"
+
+command -v node >/dev/null || { echo "bench: node is needed for the wasm timing" >&2; exit 1; }
+if ! command -v wasm-bindgen >/dev/null || ! rustup target list --installed 2>/dev/null | grep -qx wasm32-unknown-unknown; then
+  scripts/setup.sh build
+fi
+
+echo "bench: building the CLI (release) and the wasm (profile wasm, as the page)" >&2
+cargo build --release
+cargo build --lib --target wasm32-unknown-unknown --profile wasm
+rm -rf target/bench-node
+wasm-bindgen --target nodejs --out-dir target/bench-node target/wasm32-unknown-unknown/wasm/rlg_sfc.wasm
+# The crate's package.json says "type": "module"; the nodejs bindings are CommonJS.
+echo '{ "type": "commonjs" }' > target/bench-node/package.json
+
+cli=target/release/rlg-sfc
+echo "bench: generating runs in $data" >&2
+[ -s "$data/run_20000.csv" ] || "$cli" simulate --revolutions 20000 --seed 1 -o "$data/run_20000.csv"
+[ -s "$data/run_1000000.csv" ] || "$cli" simulate --revolutions 1000000 --seed 1 -o "$data/run_1000000.csv"
+stretched=()
+if [ -s "$data/stretched_1000000.csv" ] ||
+   { cargo build --release --example varpro_compare &&
+     target/release/examples/varpro_compare --write-stretched 1000000 "$data/stretched_1000000.csv"; }; then
+  # The engineer's hand-made guess for this run (b0,b1,b2,b3,alpha), read off its curve.
+  stretched=(--case "1M stretched (α identifiable):$data/stretched_1000000.csv:-7800,-0.0128,1.2e-8,7800,1e-5")
+else
+  echo "bench: could not build the example that writes the stretched run; skipping it" >&2
+fi
+
+py_flag=()
+if [ -n "${BENCH_NO_PYTHON:-}" ]; then
+  py_flag=(--no-python)
+elif ! python3 -c "import numpy, pandas, scipy" 2>/dev/null; then
+  echo "bench: python3 with numpy, pandas and scipy is not importable: skipping the pandas+scipy column (not installing anything)" >&2
+  py_flag=(--no-python)
+fi
+
+node bench/run_bench.mjs --reps "$reps" --py-reps "$py_reps" "${py_flag[@]}" --out bench/RESULTS.md \
+  --case "20k paper-like:$data/run_20000.csv" \
+  --case "1M paper-like:$data/run_1000000.csv" \
+  "${stretched[@]}"
