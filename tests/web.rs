@@ -90,12 +90,36 @@ fn every_figure_draws_on_a_canvas() {
     ] {
         let c = canvas(600, 360);
         session
-            .draw(id, figure, c.clone().into(), 600.0, 360.0, 2.0, false, None, None)
+            .draw(
+                id,
+                figure,
+                c.clone().into(),
+                600.0,
+                360.0,
+                2.0,
+                false,
+                None,
+                None,
+            )
             .expect(figure);
-        assert_eq!((c.width(), c.height()), (1200, 720), "{figure}: backing store is CSS size × pixel ratio");
+        assert_eq!(
+            (c.width(), c.height()),
+            (1200, 720),
+            "{figure}: backing store is CSS size × pixel ratio"
+        );
         // A time window, drawn from the full-resolution data.
         session
-            .draw(id, figure, c.clone().into(), 600.0, 360.0, 1.0, true, Some(0.5), Some(1.0))
+            .draw(
+                id,
+                figure,
+                c.clone().into(),
+                600.0,
+                360.0,
+                1.0,
+                true,
+                Some(0.5),
+                Some(1.0),
+            )
             .expect(figure);
     }
     session.add_file("run2.csv", small_run(5));
@@ -103,12 +127,24 @@ fn every_figure_draws_on_a_canvas() {
         .draw_comparison(canvas(800, 360).into(), 800.0, 360.0, 1.0, true)
         .expect("comparison");
     assert!(session
-        .draw(id, "no-such-figure", canvas(300, 200).into(), 300.0, 200.0, 1.0, false, None, None)
+        .draw(
+            id,
+            "no-such-figure",
+            canvas(300, 200).into(),
+            300.0,
+            200.0,
+            1.0,
+            false,
+            None,
+            None
+        )
         .is_err());
     // An OffscreenCanvas, as in the page's worker.
     let offscreen = js_sys::eval("new OffscreenCanvas(10, 10)").expect("OffscreenCanvas");
     session
-        .draw(id, "theta4", offscreen, 500.0, 300.0, 1.0, false, None, None)
+        .draw(
+            id, "theta4", offscreen, 500.0, 300.0, 1.0, false, None, None,
+        )
         .expect("offscreen");
 }
 
