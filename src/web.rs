@@ -1,5 +1,5 @@
-//! The page's bindings: the only Rust that touches `wasm_bindgen` and
-//! `web_sys`. Everything here is a thin wrapper around
+//! The page's bindings: the only Rust that touches `wasm_bindgen` and the
+//! browser. Everything here is a thin wrapper around
 //! [`crate::session::Session`] and [`crate::plot`]; every export returns
 //! `Result<_, JsError>` instead of panicking.
 

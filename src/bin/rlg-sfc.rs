@@ -134,6 +134,14 @@ struct SimulateArgs {
     output: Option<PathBuf>,
 }
 
+fn exit_code(failed: bool) -> ExitCode {
+    if failed {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    }
+}
+
 /// Writes to stdout; a closed pipe (e.g. `| head`) is not an error worth a panic.
 fn emit(text: &str) {
     use std::io::Write;
@@ -211,11 +219,7 @@ fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
             }
         }
     }
-    if failed {
-        ExitCode::FAILURE
-    } else {
-        ExitCode::SUCCESS
-    }
+    exit_code(failed)
 }
 
 fn correct_command(args: &CorrectArgs) -> ExitCode {
@@ -289,11 +293,7 @@ fn correct_command(args: &CorrectArgs) -> ExitCode {
             failed = true;
         }
     }
-    if failed {
-        ExitCode::FAILURE
-    } else {
-        ExitCode::SUCCESS
-    }
+    exit_code(failed)
 }
 
 fn plot_command(args: &PlotArgs) -> ExitCode {
@@ -338,11 +338,7 @@ fn plot_command(args: &PlotArgs) -> ExitCode {
             comparison_svg(&analysed, args.width, args.height, &theme),
         );
     }
-    if failed {
-        ExitCode::FAILURE
-    } else {
-        ExitCode::SUCCESS
-    }
+    exit_code(failed)
 }
 
 fn validate_command(args: &ValidateArgs) -> ExitCode {
