@@ -301,6 +301,19 @@ pub fn analyze(run: &Run, settings: &Settings) -> Result<RunAnalysis> {
     let rotation_rate_arcsec_s = ARCSEC_PER_REV * run.len() as f64 / duration_s;
     let median_period_s = median(&mut period_s.clone());
     let range = TimeConstantRange::for_run(median_period_s, duration_s);
+    // Equal rates (every row identical) leave only rounding noise in Θ, from
+    // which the fit would report a confident α; refuse instead.
+    let (lowest, highest) = rate_deg_h
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &r| {
+            (lo.min(r), hi.max(r))
+        });
+    if highest - lowest <= 64.0 * f64::EPSILON * lowest.abs().max(highest.abs()) {
+        return Err(Error::file(
+            name,
+            format!("every revolution gives the same rate ({} deg/h), so the angle-time curve is flat: the run carries no information on the scale factor", crate::report::sig(lowest, 6)),
+        ));
+    }
 
     let fit_or_explain = |terms: Terms| -> Result<ExpPolyFit> {
         fit::fit_exp_poly(&time_s, &theta, terms, range).map_err(|e| match e {

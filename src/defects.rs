@@ -529,7 +529,7 @@ pub fn screen(run: &Run, kn: Option<f64>, options: &ScreenOptions) -> Screening 
                 (s.after_s / s.before_s - 1.0) * 100.0
             );
             f.run_finding(RunIssue::RateChange, Some(k), true, detail.clone());
-            first.get_or_insert_with(|| Error::at_line(name, line, detail));
+            first.get_or_insert_with(|| line_error(name, line, &detail));
         }
         let rows = std::mem::take(&mut f.rows);
         return Screening {
@@ -1172,7 +1172,7 @@ pub fn screen(run: &Run, kn: Option<f64>, options: &ScreenOptions) -> Screening 
         }
     }
     let rejection = f.findings.iter().find(|r| r.fatal).map(|r| match r.line {
-        Some(line) => Error::at_line(name, line, r.detail.clone()),
+        Some(line) => line_error(name, line, &r.detail),
         None => Error::file(name, r.detail.clone()),
     });
     let run_out = if rejection.is_some() {
@@ -1369,13 +1369,29 @@ fn robust_sigma(res: &[f64], quantum: f64, rates: &[f64]) -> f64 {
     }
 }
 
+/// An error at `line` whose detail already starts "line N: " (for the
+/// report's list): without the repeat, since Error's Display names the line.
+fn line_error(name: &str, line: u64, detail: &str) -> Error {
+    let detail = detail
+        .strip_prefix(&format!("line {line}: "))
+        .unwrap_or(detail);
+    Error::at_line(name, line, detail)
+}
+
 fn fmt_s(v: f64) -> String {
-    format!("{v:.6}")
+    // 1e308 would print with 300 digits.
+    if v.is_finite() && v.abs() < 1e9 {
+        format!("{v:.6}")
+    } else {
+        fmt_sig(v, 7)
+    }
 }
 
 fn fmt_count(v: f64) -> String {
     if v.fract() == 0.0 && v.abs() < 1e15 {
         format!("{v:.0}")
+    } else if v.is_finite() && v.fract() == 0.0 {
+        format!("{v:e}")
     } else {
         format!("{v}")
     }

@@ -193,10 +193,34 @@ struct Table {
     notes: Vec<String>,
 }
 
+/// Largest file rlg-sfc reads (bytes): 512 MiB, about 25 million
+/// revolutions (over a year of a 1.5 s turntable). Larger files are refused
+/// with a message instead of exhausting the memory of the page (wasm32 has
+/// at most 4 GiB, and the file, its text and the columns all need room).
+pub const MAX_FILE_BYTES: u64 = 512 * 1024 * 1024;
+
+/// Refuses a file larger than [`MAX_FILE_BYTES`]; callers that know the
+/// size before reading (the command line's file metadata, the page's
+/// `File.size`) call this first, so a 1 GB file is never loaded.
+pub fn check_file_size(name: &str, size_bytes: u64) -> Result<()> {
+    if size_bytes > MAX_FILE_BYTES {
+        return Err(Error::file(
+            name,
+            format!(
+                "the file is {} MB, more than the {} MB rlg-sfc reads; split the run into parts (e.g. one file per hour) and analyse them separately",
+                size_bytes.div_ceil(1024 * 1024),
+                MAX_FILE_BYTES / (1024 * 1024)
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Reads one run from the bytes of its file.
 ///
 /// `name` is used in every message. `mapping` overrides the column roles.
 pub fn read_run(name: &str, bytes: &[u8], mapping: &ColumnMapping) -> Result<Run> {
+    check_file_size(name, bytes.len() as u64)?;
     let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
     if bytes.iter().all(|b| b.is_ascii_whitespace()) {
         return Err(Error::file(
@@ -275,6 +299,15 @@ enum Delimiter {
 }
 
 impl Delimiter {
+    fn describe(self) -> &'static str {
+        match self {
+            Delimiter::Comma => "\",\"",
+            Delimiter::Semicolon => "\";\"",
+            Delimiter::Tab => "tab",
+            Delimiter::Spaces => "spaces",
+        }
+    }
+
     fn byte(self) -> u8 {
         match self {
             Delimiter::Comma => b',',
@@ -296,12 +329,17 @@ fn sniff_delimiter(bytes: &[u8]) -> Delimiter {
         })
         .take(20)
         .collect();
-    let in_all = |c: u8| !sample.is_empty() && sample.iter().all(|l| l.contains(&c));
-    if in_all(b';') {
+    // The delimiter of most sampled lines, so that one ragged or foreign line
+    // among the first 20 is reported at its own line instead of turning the
+    // whole file into one column.
+    let in_most = |c: u8| {
+        !sample.is_empty() && 2 * sample.iter().filter(|l| l.contains(&c)).count() > sample.len()
+    };
+    if in_most(b';') {
         Delimiter::Semicolon
-    } else if in_all(b'\t') {
+    } else if in_most(b'\t') {
         Delimiter::Tab
-    } else if in_all(b',') {
+    } else if in_most(b',') {
         Delimiter::Comma
     } else {
         Delimiter::Spaces
@@ -406,13 +444,22 @@ fn parse_table(name: &str, bytes: &[u8]) -> Result<Table> {
                 Some(_) => "the header".to_string(),
                 None => format!("line {first_data_line}"),
             };
+            let foreign = [(';', "semicolons"), ('\t', "tabs"), (',', "commas")]
+                .into_iter()
+                .filter(|(c, _)| *c as u8 != delimiter.byte())
+                // Decimal commas are normal in semicolon files.
+                .filter(|(c, _)| !(*c == ',' && delimiter == Delimiter::Semicolon))
+                .find(|(c, _)| fields.iter().any(|f| f.contains(&(*c as u8))))
+                .map(|(_, what)| format!("; this line is written with {what}"))
+                .unwrap_or_default();
             pending_bad = Some(Error::at_line(
                 name,
                 line,
                 format!(
-                    "{} fields, expected {width} as in {what} (delimiter {:?})",
+                    "{} field{}; expected {width} fields as in {what} (delimiter {}){foreign}",
                     fields.len(),
-                    delimiter
+                    if fields.len() == 1 { "" } else { "s" },
+                    delimiter.describe()
                 ),
             ));
             continue;
@@ -737,6 +784,7 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
         (Some(c), Some(p), _, _) => {
             let period_s = scaled(p);
             check_periods(name, &period_s, &lines, &column_label(&headers, p.0))?;
+            check_period_unit(name, &period_s, &lines, &column_label(&headers, p.0), "period")?;
             let counts = columns[c.0].clone();
             check_counts(name, &counts, &lines, &column_label(&headers, c.0))?;
             (RunForm::CountPeriod, period_s, Some(counts), None, lines.clone())
@@ -744,6 +792,7 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
         (Some(c), None, Some(t), _) => {
             let (period_s, keep_from) =
                 periods_from_time_stamps(name, &scaled(t), &lines, &column_label(&headers, t.0), &mut notes)?;
+            check_period_unit(name, &period_s, &lines[keep_from..], &column_label(&headers, t.0), "time")?;
             let counts = columns[c.0][keep_from..].to_vec();
             check_counts(name, &counts, &lines[keep_from..], &column_label(&headers, c.0))?;
             (RunForm::CountTime, period_s, Some(counts), None, lines[keep_from..].to_vec())
@@ -751,12 +800,14 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
         (None, _, Some(t), Some(r)) => {
             let (period_s, keep_from) =
                 periods_from_time_stamps(name, &scaled(t), &lines, &column_label(&headers, t.0), &mut notes)?;
+            check_period_unit(name, &period_s, &lines[keep_from..], &column_label(&headers, t.0), "time")?;
             let rates = columns[r.0][keep_from..].to_vec();
             (RunForm::TimeRate, period_s, None, Some(rates), lines[keep_from..].to_vec())
         }
         (None, Some(p), _, Some(r)) => {
             let period_s = scaled(p);
             check_periods(name, &period_s, &lines, &column_label(&headers, p.0))?;
+            check_period_unit(name, &period_s, &lines, &column_label(&headers, p.0), "period")?;
             (RunForm::TimeRate, period_s, None, Some(columns[r.0].clone()), lines.clone())
         }
         _ => {
@@ -825,6 +876,56 @@ fn check_periods(name: &str, period_s: &[f64], lines: &[u64], column: &str) -> R
         }
     }
     Ok(())
+}
+
+/// Shortest revolution period rlg-sfc accepts (s): a turntable does not turn
+/// 1000 times a second; shorter "periods" are a column in the wrong unit.
+pub const MIN_PERIOD_S: f64 = 1e-3;
+/// Longest revolution period rlg-sfc accepts (s), as the median of the run.
+pub const MAX_PERIOD_S: f64 = 60.0;
+
+/// The unit check: the run's median period must lie within
+/// [`MIN_PERIOD_S`, `MAX_PERIOD_S`]; otherwise the column is in another unit
+/// than its header (or rlg-sfc) assumes, e.g. ms in a `period_s` column, and
+/// the message says which unit the numbers look like.
+fn check_period_unit(
+    name: &str,
+    period_s: &[f64],
+    lines: &[u64],
+    column: &str,
+    stem: &str,
+) -> Result<()> {
+    let med = median(&mut period_s.to_vec());
+    if period_s.is_empty() || (MIN_PERIOD_S..=MAX_PERIOD_S).contains(&med) {
+        return Ok(());
+    }
+    let looks_like = if (MIN_PERIOD_S..=MAX_PERIOD_S).contains(&(med * 1e-3)) {
+        format!(
+            "which looks like milliseconds: if so, name the column \"{stem}_ms\" or \"{stem} (ms)\""
+        )
+    } else if (MIN_PERIOD_S..=MAX_PERIOD_S).contains(&(med * 1e-6)) {
+        format!(
+            "which looks like microseconds: if so, name the column \"{stem}_us\" or \"{stem} (us)\""
+        )
+    } else if med < MIN_PERIOD_S {
+        format!(
+            "too short for a turntable revolution: check the column's unit (e.g. \"{stem} (min)\" for minutes) or choose another column with the column mapping options"
+        )
+    } else {
+        "too long for a turntable revolution: check the column's unit or choose another column with the column mapping options".to_string()
+    };
+    Err(Error::at_value(
+        name,
+        lines.first().copied().unwrap_or(1),
+        column,
+        &format!("{}", period_s[0]),
+        format!(
+            "revolution periods in seconds between {} ms and {} s; the median period read as seconds is {} s, {looks_like}",
+            MIN_PERIOD_S * 1e3,
+            MAX_PERIOD_S,
+            crate::report::sig(med, 4),
+        ),
+    ))
 }
 
 fn check_counts(name: &str, counts: &[f64], lines: &[u64], column: &str) -> Result<()> {

@@ -4,6 +4,7 @@
 //! `Result<_, JsError>` instead of panicking.
 
 use crate::analysis::Settings;
+use crate::ingest::{check_file_size, MAX_FILE_BYTES};
 use crate::plot::{
     draw_allan, draw_comparison, draw_figure_window, estimated_text_size, Figure, Theme,
 };
@@ -182,22 +183,21 @@ impl WebSession {
 
     /// Starts reading a file of `size_bytes` in chunks (see `uploadChunk`).
     #[wasm_bindgen(js_name = uploadBegin)]
-    pub fn upload_begin(&mut self, size_bytes: f64) -> Result<(), JsError> {
-        if !(size_bytes >= 0.0) || size_bytes > MAX_FILE_BYTES as f64 {
-            return Err(JsError::new(&format!(
-                "the file is {:.0} MB; rlg-sfc reads runs up to {} MB (a million revolutions is about 33 MB)",
-                size_bytes / 1e6,
-                MAX_FILE_BYTES / 1_000_000
-            )));
-        }
-        self.upload = Vec::with_capacity(size_bytes as usize);
+    pub fn upload_begin(&mut self, name: &str, size_bytes: f64) -> Result<(), JsError> {
+        let size = if size_bytes.is_finite() && size_bytes >= 0.0 {
+            size_bytes as u64
+        } else {
+            u64::MAX
+        };
+        check_file_size(name, size).map_err(|e| JsError::new(&e.to_string()))?;
+        self.upload = Vec::with_capacity(size as usize);
         Ok(())
     }
 
     /// Appends a chunk of the file being read.
     #[wasm_bindgen(js_name = uploadChunk)]
     pub fn upload_chunk(&mut self, chunk: &[u8]) -> Result<(), JsError> {
-        if self.upload.len() + chunk.len() > MAX_FILE_BYTES {
+        if (self.upload.len() + chunk.len()) as u64 > MAX_FILE_BYTES {
             return Err(JsError::new("the file is larger than it said"));
         }
         self.upload.extend_from_slice(chunk);
@@ -304,9 +304,6 @@ impl WebSession {
         )
     }
 }
-
-/// Largest file the page reads (bytes).
-pub const MAX_FILE_BYTES: usize = 512_000_000;
 
 /// Sizes `canvas` to CSS size × pixel ratio, wraps its 2D context as a
 /// plotters backend and draws with `f`.

@@ -76,14 +76,14 @@ export function createEngine(post) {
 
   async function readInto(entry) {
     const { file } = entry;
-    session.uploadBegin(file.size);
+    session.uploadBegin(file.name, file.size);
     const reader = file.stream().getReader();
     let read = 0;
     let lastReport = 0;
     for (;;) {
       if (cancelled.has(entry.key)) {
         await reader.cancel();
-        session.uploadBegin(0);
+        session.uploadBegin(file.name, 0);
         return false;
       }
       const { done, value } = await reader.read();

@@ -2,7 +2,7 @@
 
 use clap::{Args, Parser, Subcommand};
 use rlg_sfc::analysis::Settings;
-use rlg_sfc::ingest::{read_run, ColumnMapping};
+use rlg_sfc::ingest::{check_file_size, read_run, ColumnMapping};
 use rlg_sfc::model::{apply_model, SavedModel};
 use rlg_sfc::pipeline::{analyze_run, report_of, FileOutcome};
 use rlg_sfc::plot::{comparison_svg, figure_svg, Figure, Theme};
@@ -170,8 +170,14 @@ fn read_and_analyse(input: &InputArgs) -> Vec<FileOutcome> {
             let name = path.display().to_string();
             // The file's bytes are dropped once read: only the run's columns
             // stay in memory during the analysis.
-            let run = std::fs::read(path)
-                .map_err(|e| rlg_sfc::Error::file(&name, format!("cannot read the file ({e})")))
+            // A huge file is refused before it is read into memory.
+            let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+            let run = check_file_size(&name, size)
+                .and_then(|()| {
+                    std::fs::read(path).map_err(|e| {
+                        rlg_sfc::Error::file(&name, format!("cannot read the file ({e})"))
+                    })
+                })
                 .and_then(|bytes| read_run(&name, &bytes, &mapping));
             run.and_then(|run| analyze_run(&run, &settings))
         })

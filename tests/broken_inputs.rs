@@ -1,0 +1,339 @@
+//! The catalogue of broken inputs (`tests/fixtures/broken/<case>/`) and the
+//! fuzzers' regression inputs (`tests/fixtures/broken/fuzz-*/`).
+//!
+//! Each case folder holds the file as dropped (`input.csv` or `input.bin`)
+//! and `expected.txt`, the outcome rlg-sfc must give: lines `key: value`,
+//!
+//! ```text
+//! outcome: error            # or: ok, or: no-panic (fuzz findings: anything but a panic or hang)
+//! kn: none                  # K_n setting; default 2.1442501069
+//! line: 8                   # Error.line (or "none")
+//! column: count             # Error.column (or "none")
+//! value: NaN                # Error.value
+//! words: a finite number    # words of the message (Display); repeatable
+//! note: ignored columns     # ok: words of one of the notes; repeatable
+//! mean_period_s: 1.48       # ok: the run's mean period, to 1e-3 s
+//! min_revolutions: 250      # ok: at least this many revolutions used
+//! ```
+//!
+//! Every case also goes through the report (`report_of` → `to_json`, and
+//! the text report), which must give valid JSON, and must take under a few
+//! seconds. See tests/fixtures/broken/README.md for the catalogue.
+
+use rlg_sfc::analysis::Settings;
+use rlg_sfc::ingest::{read_run, ColumnMapping};
+use rlg_sfc::pipeline::{analyze_file, report_of, FileOutcome};
+use rlg_sfc::report::text_report;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+const KN: f64 = 2.1442501069;
+
+fn broken_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/broken")
+}
+
+/// `key: value` lines; repeated keys collect; `#` starts a comment.
+fn expectations(text: &str) -> BTreeMap<String, Vec<String>> {
+    let mut map: BTreeMap<String, Vec<String>> = BTreeMap::new();
+    for raw in text.lines() {
+        let line = raw.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let (key, value) = line
+            .split_once(':')
+            .unwrap_or_else(|| panic!("expected.txt: not a `key: value` line: {raw:?}"));
+        map.entry(key.trim().to_string())
+            .or_default()
+            .push(value.trim().to_string());
+    }
+    map
+}
+
+struct Case {
+    name: String,
+    input: PathBuf,
+    expected: BTreeMap<String, Vec<String>>,
+}
+
+fn cases() -> Vec<Case> {
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(broken_dir())
+        .expect("tests/fixtures/broken exists")
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.is_dir())
+        .collect();
+    dirs.sort();
+    dirs.into_iter()
+        .map(|dir| {
+            let name = dir.file_name().unwrap().to_string_lossy().to_string();
+            let input = ["input.csv", "input.bin"]
+                .iter()
+                .map(|f| dir.join(f))
+                .find(|p| p.exists())
+                .unwrap_or_else(|| panic!("{name}: no input.csv or input.bin"));
+            let text = std::fs::read_to_string(dir.join("expected.txt"))
+                .unwrap_or_else(|_| panic!("{name}: no expected.txt"));
+            Case {
+                name,
+                input,
+                expected: expectations(&text),
+            }
+        })
+        .collect()
+}
+
+fn one<'a>(e: &'a BTreeMap<String, Vec<String>>, key: &str) -> Option<&'a str> {
+    e.get(key).and_then(|v| v.last()).map(|s| s.as_str())
+}
+
+fn settings_of(e: &BTreeMap<String, Vec<String>>) -> Settings {
+    let kn = match one(e, "kn") {
+        None => Some(KN),
+        Some("none") => None,
+        Some(v) => Some(v.parse().expect("kn: a number or none")),
+    };
+    Settings {
+        kn_pulse_per_arcsec: kn,
+        theta_deg: 1.0,
+    }
+}
+
+/// Checks one case; returns the problems found (empty when it passes).
+fn check(case: &Case) -> Vec<String> {
+    let mut problems = Vec::new();
+    let bytes = std::fs::read(&case.input).unwrap();
+    let file = case
+        .input
+        .file_name()
+        .unwrap()
+        .to_string_lossy()
+        .to_string();
+    let e = &case.expected;
+    let settings = settings_of(e);
+    let started = Instant::now();
+    let outcome: FileOutcome = analyze_file(&file, &bytes, &ColumnMapping::default(), &settings);
+    let elapsed = started.elapsed();
+    // Debug builds are ~20× slower than release; a hang is far beyond this.
+    if elapsed > Duration::from_secs(20) {
+        problems.push(format!("took {elapsed:?}"));
+    }
+
+    // The report of any outcome is valid JSON and renders as text.
+    let report = report_of([&outcome]);
+    match serde_json::from_str::<serde_json::Value>(&report.to_json()) {
+        Ok(v) if v.is_object() => {}
+        _ => problems.push("the JSON report does not parse".to_string()),
+    }
+    let _ = text_report(&report);
+
+    let want = one(e, "outcome").unwrap_or("error");
+    match (&outcome, want) {
+        (_, "no-panic") => {}
+        (Err(err), "error") => {
+            let message = err.to_string();
+            if err.file != file {
+                problems.push(format!("file {:?}, expected {file:?}", err.file));
+            }
+            if !message.starts_with(&file) {
+                problems.push(format!("message does not start with the file name: {message}"));
+            }
+            match one(e, "line") {
+                None => {}
+                Some("none") if err.line.is_some() => {
+                    problems.push(format!("line {:?}, expected none", err.line))
+                }
+                Some("none") => {}
+                Some(l) => {
+                    let l: u64 = l.parse().expect("line: a number");
+                    if err.line != Some(l) {
+                        problems.push(format!("line {:?}, expected {l}", err.line));
+                    }
+                    if !message.contains(&format!("line {l}")) {
+                        problems.push(format!("message does not say \"line {l}\": {message}"));
+                    }
+                }
+            }
+            match one(e, "column") {
+                None => {}
+                Some("none") if err.column.is_some() => {
+                    problems.push(format!("column {:?}, expected none", err.column))
+                }
+                Some("none") => {}
+                Some(c) if err.column.as_deref() != Some(c) => {
+                    problems.push(format!("column {:?}, expected {c:?}", err.column))
+                }
+                Some(_) => {}
+            }
+            if let Some(v) = one(e, "value") {
+                if err.value.as_deref() != Some(v) {
+                    problems.push(format!("value {:?}, expected {v:?}", err.value));
+                }
+            }
+            let lower = message.to_lowercase();
+            for w in e.get("words").into_iter().flatten() {
+                if !lower.contains(&w.to_lowercase()) {
+                    problems.push(format!("message lacks {w:?}: {message}"));
+                }
+            }
+            if message.chars().count() > 1200 {
+                problems.push(format!("message of {} characters", message.chars().count()));
+            }
+            if message.contains("0000000000000000000000") {
+                problems.push(format!("message prints an absurd number in full: {message}"));
+            }
+        }
+        (Ok(a), "ok") => {
+            for w in e.get("note").into_iter().flatten() {
+                if !a.notes.iter().any(|n| n.contains(w.as_str())) {
+                    problems.push(format!("no note with {w:?}; notes: {:?}", a.notes));
+                }
+            }
+            for n in &a.notes {
+                if n.contains("0000000000000000000000") {
+                    problems.push(format!("a note prints an absurd number in full: {n}"));
+                }
+            }
+            if let Some(t) = one(e, "mean_period_s") {
+                let t: f64 = t.parse().unwrap();
+                let mean = a.duration_s() / a.revolutions() as f64;
+                if (mean - t).abs() > 1e-3 {
+                    problems.push(format!("mean period {mean} s, expected {t} s"));
+                }
+            }
+            if let Some(m) = one(e, "min_revolutions") {
+                let m: usize = m.parse().unwrap();
+                if a.revolutions() < m {
+                    problems.push(format!("{} revolutions used, expected ≥ {m}", a.revolutions()));
+                }
+            }
+            if !(a.terms.alpha_per_s.is_finite() && a.terms.dsfc1_ppm_per_h.is_finite()) {
+                problems.push(format!("non-finite terms {:?}", a.terms));
+            }
+        }
+        (Ok(a), _) => problems.push(format!(
+            "analysed ({} revolutions, mean period {} s, α = {} 1/s, notes {:?}), expected an error",
+            a.revolutions(),
+            a.duration_s() / a.revolutions() as f64,
+            a.terms.alpha_per_s,
+            a.notes
+        )),
+        (Err(err), _) => problems.push(format!("error, expected {want}: {err}")),
+    }
+    problems
+}
+
+#[test]
+fn catalogue_of_broken_inputs() {
+    let cases = cases();
+    assert!(cases.len() >= 20, "only {} cases", cases.len());
+    let mut failures = Vec::new();
+    for case in &cases {
+        let problems = check(case);
+        if !problems.is_empty() {
+            failures.push(format!("{}:\n    {}", case.name, problems.join("\n    ")));
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "{} of {} cases fail:\n{}",
+        failures.len(),
+        cases.len(),
+        failures.join("\n")
+    );
+}
+
+#[test]
+fn the_catalogue_covers_the_required_cases() {
+    let names: Vec<String> = cases().into_iter().map(|c| c.name).collect();
+    for required in [
+        "empty",
+        "header-only",
+        "too-few-rows",
+        "binary",
+        "latin1-header",
+        "nan-count",
+        "inf-period",
+        "huge-period",
+        "huge-count",
+        "negative-period",
+        "zero-period",
+        "ragged-long-row",
+        "ragged-short-row",
+        "non-monotonic-time",
+        "period-ms-in-s-column",
+        "period-ms-header",
+        "decimal-counts",
+        "mixed-delimiters",
+        "constant-run",
+    ] {
+        assert!(names.iter().any(|n| n == required), "no case {required}");
+    }
+}
+
+/// The same numbers whether the periods are written in s or in ms with a
+/// `period_ms` header.
+#[test]
+fn periods_in_ms_with_an_ms_header_give_the_same_result_as_seconds() {
+    let ms = std::fs::read(broken_dir().join("period-ms-header/input.csv")).unwrap();
+    let text = String::from_utf8(ms.clone()).unwrap();
+    let mut seconds = String::from("period_s,count\n");
+    for line in text.lines().skip(1) {
+        let (p, c) = line.split_once(',').unwrap();
+        // 4 decimals in ms are 7 in s: the same decimal digits.
+        let p_ms: f64 = p.parse().unwrap();
+        seconds.push_str(&format!("{:.7},{c}\n", p_ms / 1e3));
+    }
+    let settings = Settings {
+        kn_pulse_per_arcsec: Some(KN),
+        theta_deg: 1.0,
+    };
+    let m = ColumnMapping::default();
+    let a = analyze_file("ms.csv", &ms, &m, &settings).expect("ms run is analysed");
+    let b = analyze_file("s.csv", seconds.as_bytes(), &m, &settings).expect("s run is analysed");
+    assert_eq!(a.revolutions(), b.revolutions());
+    let rel = |x: f64, y: f64| (x - y).abs() / y.abs().max(1e-300);
+    assert!(rel(a.duration_s(), b.duration_s()) < 1e-12);
+    assert!(
+        rel(a.terms.alpha_per_s, b.terms.alpha_per_s) < 1e-6,
+        "{:?} vs {:?}",
+        a.terms,
+        b.terms
+    );
+    assert!(rel(a.terms.dsfc1_ppm_per_h, b.terms.dsfc1_ppm_per_h) < 1e-6);
+}
+
+/// A 1 GiB file is refused at once with a message about its size, before
+/// any of it is parsed. The buffer is zeroed (calloc'd), so the operating
+/// system hands out pages lazily and the test costs no real memory; a
+/// reader that scanned the whole buffer would take seconds and 1 GiB.
+#[test]
+fn a_1_gib_file_is_refused_by_size() {
+    let size = 1usize << 30;
+    let bytes = vec![0u8; size];
+    let started = Instant::now();
+    let err = read_run("huge.csv", &bytes, &ColumnMapping::default())
+        .expect_err("a 1 GiB file is refused");
+    let elapsed = started.elapsed();
+    assert!(elapsed < Duration::from_secs(2), "took {elapsed:?}");
+    let message = err.to_string();
+    assert_eq!(err.file, "huge.csv");
+    assert!(err.line.is_none());
+    for w in ["1024 MB", "512 MB", "split"] {
+        assert!(message.contains(w), "lacks {w:?}: {message}");
+    }
+}
+
+/// The size limit does not touch ordinary files.
+#[test]
+fn small_files_are_not_refused_by_size() {
+    let run = read_run(
+        "ok.csv",
+        b"period_s,count\n1.48,2778975\n1.48,2778976\n",
+        &ColumnMapping::default(),
+    )
+    .expect("a small file is read");
+    assert_eq!(run.len(), 2);
+}
