@@ -270,11 +270,25 @@ fn draw_band<'a, DB: DrawingBackend + 'a>(
     band: &[(f64, f64, f64)],
     color: RGBColor,
 ) -> PlotResult {
-    if band.is_empty() {
+    if band.is_empty()
+        || band
+            .iter()
+            .any(|p| !(p.0.is_finite() && p.1.is_finite() && p.2.is_finite()))
+    {
         return Ok(());
     }
-    let mut outline: Vec<(f64, f64)> = band.iter().map(|p| (p.0, p.2)).collect();
-    outline.extend(band.iter().rev().map(|p| (p.0, p.1)));
+    // A band far wider than the axes (a badly determined fit) would map to
+    // pixels beyond i32 and overflow in plotters: clip it to the axes, with
+    // a margin so that no edge of the polygon shows.
+    let y = chart.y_range();
+    let margin = (y.end - y.start).abs();
+    let (lo, hi) = (y.start.min(y.end) - margin, y.start.max(y.end) + margin);
+    if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+        return Ok(());
+    }
+    let clip = |v: f64| v.clamp(lo, hi);
+    let mut outline: Vec<(f64, f64)> = band.iter().map(|p| (p.0, clip(p.2))).collect();
+    outline.extend(band.iter().rev().map(|p| (p.0, clip(p.1))));
     chart
         .draw_series(std::iter::once(Polygon::new(
             outline,

@@ -17,13 +17,15 @@
 //! ```
 //!
 //! Every case also goes through the report (`report_of` → `to_json`, and
-//! the text report), which must give valid JSON, and must take under a few
-//! seconds. See tests/fixtures/broken/README.md for the catalogue.
+//! the text report), which must give valid JSON; an analysed run also
+//! through every figure (SVG) and the series CSV. Nothing may panic (debug
+//! builds check integer overflow, also in plotters) or take more than 20 s. See tests/fixtures/broken/README.md for the catalogue.
 
 use rlg_sfc::analysis::Settings;
 use rlg_sfc::ingest::{read_run, ColumnMapping};
 use rlg_sfc::pipeline::{analyze_file, report_of, FileOutcome};
-use rlg_sfc::report::text_report;
+use rlg_sfc::plot::{figure_svg, Figure, Theme};
+use rlg_sfc::report::{series_csv, text_report};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -128,6 +130,14 @@ fn check(case: &Case) -> Vec<String> {
         _ => problems.push("the JSON report does not parse".to_string()),
     }
     let _ = text_report(&report);
+    // What the page shows of an analysed run: every figure (a panic in
+    // plotting kills the page's wasm module) and the series CSV.
+    if let Ok(a) = &outcome {
+        for figure in Figure::ALL {
+            let _ = figure_svg(figure, a, 320, 200, &Theme::light(1.0));
+        }
+        let _ = series_csv(a);
+    }
 
     let want = one(e, "outcome").unwrap_or("error");
     match (&outcome, want) {
@@ -231,7 +241,16 @@ fn catalogue_of_broken_inputs() {
     assert!(cases.len() >= 20, "only {} cases", cases.len());
     let mut failures = Vec::new();
     for case in &cases {
-        let problems = check(case);
+        // A panic is a failure of its case; the other cases still run.
+        let problems = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| check(case)))
+            .unwrap_or_else(|panic| {
+                let what = panic
+                    .downcast_ref::<String>()
+                    .cloned()
+                    .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                    .unwrap_or_default();
+                vec![format!("PANICKED: {what}")]
+            });
         if !problems.is_empty() {
             failures.push(format!("{}:\n    {}", case.name, problems.join("\n    ")));
         }
