@@ -43,8 +43,9 @@
 //! with a threshold of 3: α is searched, which inflates the statistic under
 //! "no exponential" (Davies' problem); the threshold was calibrated with the
 //! Monte Carlo study in [`crate::validation`]. α is *not identifiable* when
-//! the fit ended at the end of the search range or its time constant is
-//! shorter than three revolutions or longer than the run.
+//! the fit ended at the end of the search range, its time constant is
+//! shorter than three revolutions or longer than the run, or the 95%
+//! interval of 1/α spans more than a factor 100.
 //!
 //! # References
 //!
@@ -59,6 +60,8 @@ use serde::Serialize;
 
 /// Standard normal quantile for 95% two-sided intervals.
 pub const Z95: f64 = 1.959_963_984_540_054;
+/// Widest 95% interval of 1/α (upper/lower) for α to count as identifiable.
+pub const MAX_TIME_CONSTANT_SPREAD: f64 = 100.0;
 /// Threshold of the exponential term's z statistic (see the module docs).
 pub const EXPONENTIAL_Z_THRESHOLD: f64 = 3.0;
 
@@ -396,6 +399,14 @@ pub fn verdicts(
         FitStatus::AlphaAtShortestTimeConstant => (false, "α not identifiable: the best time constant is the shortest searched (a few revolutions)".to_string()),
         _ if tau < 3.0 * median_period_s => (false, format!("α not identifiable: 1/α = {} s is shorter than three revolutions", sig(tau, 3))),
         _ if tau > duration_s => (false, format!("α not identifiable: 1/α = {} s is longer than the run ({} s)", sig(tau, 3), sig(duration_s, 3))),
+        _ if u.thermal_delay_s.ci95[1] > MAX_TIME_CONSTANT_SPREAD * u.thermal_delay_s.ci95[0] => (
+            false,
+            format!(
+                "α not identifiable: the 95% interval of 1/α ({} … {} s) spans more than a factor {MAX_TIME_CONSTANT_SPREAD}",
+                sig(u.thermal_delay_s.ci95[0], 3),
+                sig(u.thermal_delay_s.ci95[1], 3)
+            ),
+        ),
         FitStatus::IterationLimit => (false, "α doubtful: the fit stopped at its iteration limit".to_string()),
         FitStatus::Converged => (true, format!("α identifiable: 1/α = {} s lies within the run (95% interval {} … {} s)", sig(tau, 4), sig(u.thermal_delay_s.ci95[0], 3), sig(u.thermal_delay_s.ci95[1], 3))),
     };
