@@ -1361,7 +1361,10 @@ fn robust_sigma(res: &[f64], quantum: f64, rates: &[f64]) -> f64 {
             .filter(|v| v.is_finite())
             .collect::<Vec<_>>(),
     );
-    let floor = (0.25 * quantum).max(1e-9 * level.max(1.0));
+    // Counting whole pulses alone gives each rate a triangular error of
+    // ±1 pulse (σ = 1/√6 pulse): the noise estimate never goes below it,
+    // so quiet runs do not flag two-pulse steps as spikes.
+    let floor = (quantum / 6f64.sqrt()).max(1e-9 * level.max(1.0));
     if s.is_finite() {
         s.max(floor)
     } else {
