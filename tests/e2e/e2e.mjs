@@ -175,19 +175,31 @@ try {
 
   // ---- markup in a file name stays text ----------------------------------------
   const evil = '<img src=x onerror=alert(1)>.csv';
-  const csv = await readFile(path.join(work, 'run-20k.csv'));
+  // The same markup as an extra column's header: it is reported as an
+  // ignored column, in the notes and in the HTML report.
+  const evilHeader = '<svg onload=alert(2)>';
+  const csv = Buffer.from((await readFile(path.join(work, 'run-20k.csv'), 'utf8'))
+    .split('\n')
+    .map((l) => (l === '' || l.startsWith('#') ? l : l.startsWith('time_s') ? `${l},${evilHeader}` : `${l},0`))
+    .join('\n'));
   await page.setInputFiles('#file-input', [{ name: evil, mimeType: 'text/csv', buffer: csv }]);
   await page.waitForFunction(() => document.body.dataset.state === 'ready' && document.querySelectorAll('#run-list li').length === 3, null, { timeout: 60_000 });
   const listText = await page.textContent('#run-list');
-  const injected = await page.$$('#run-list img, #run-name img');
+  // Select the run with markup in its name and header.
+  await page.click(`#run-list li:nth-child(3) button.select`);
+  await page.waitForFunction((n) => document.getElementById('run-name').textContent === n, evil, { timeout: 20_000 });
+  const notesText = await page.textContent('#notes');
+  const injected = await page.$$('#run-list img, #run-name img, #notes svg, #notes img');
   const [htmlDownload] = await Promise.all([page.waitForEvent('download'), page.click('#download-html')]);
   const html = await readFile(await htmlDownload.path(), 'utf8');
-  check('a file name with HTML is shown as text, in the page and in the HTML report', () => {
+  check('a file name and a column header with HTML are shown as text, in the page and in the HTML report', () => {
     assert.ok(listText.includes(evil));
+    assert.ok(notesText.includes(evilHeader), notesText);
     assert.equal(injected.length, 0);
     assert.equal(dialogs.length, 0);
     assert.ok(!html.includes('<img src=x'), 'raw markup in the HTML report');
     assert.ok(html.includes('&lt;img src=x onerror=alert(1)&gt;.csv'));
+    assert.ok(!html.includes(evilHeader) && html.includes('&lt;svg onload=alert(2)&gt;'), 'header markup escaped in the report');
   });
   check('the HTML report is self-contained', () => {
     assert.ok(!/(src|href)=["']?(https?:)?\/\//i.test(html), 'external reference in the report');
