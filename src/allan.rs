@@ -540,6 +540,7 @@ pub fn noise_figures(curve: &[AllanPoint]) -> Option<NoiseFigures> {
             ));
         }
     }
+    // `tau` has at least three points (checked on entry), so `last` exists.
     if read.bias_tau_s >= *tau.last().unwrap() {
         notes.push(format!(
             "σ(τ) is lowest at the longest τ ({:.0} s): no floor reached, the read bias instability is an upper bound",
@@ -606,6 +607,8 @@ fn point_readings(tau: &[f64], pts: &[&AllanPoint]) -> PointReadings {
                 .total_cmp(&(slope[b] - target).abs())
         })
     };
+    // `pts` is never empty here (noise_figures needs three points), so the
+    // unfiltered search and the minimum always find one.
     let ja = nearest(-0.5, &|j: usize| pts[j].edf >= 10.0)
         .or_else(|| nearest(-0.5, &|_| true))
         .unwrap();
