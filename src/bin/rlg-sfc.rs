@@ -2,7 +2,7 @@
 
 use clap::{Args, Parser, Subcommand};
 use rlg_sfc::analysis::Settings;
-use rlg_sfc::ingest::{check_file_size, read_run, ColumnMapping};
+use rlg_sfc::ingest::{check_file_size, read_run, ColumnMapping, Run};
 use rlg_sfc::model::{apply_model, SavedModel};
 use rlg_sfc::pipeline::{analyze_run, report_of, FileOutcome};
 use rlg_sfc::plot::{comparison_svg, figure_svg, Figure, Theme};
@@ -166,22 +166,20 @@ fn read_and_analyse(input: &InputArgs) -> Vec<FileOutcome> {
     input
         .files
         .iter()
-        .map(|path| {
-            let name = path.display().to_string();
-            // The file's bytes are dropped once read: only the run's columns
-            // stay in memory during the analysis.
-            // A huge file is refused before it is read into memory.
-            let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
-            let run = check_file_size(&name, size)
-                .and_then(|()| {
-                    std::fs::read(path).map_err(|e| {
-                        rlg_sfc::Error::file(&name, format!("cannot read the file ({e})"))
-                    })
-                })
-                .and_then(|bytes| read_run(&name, &bytes, &mapping));
-            run.and_then(|run| analyze_run(&run, &settings))
-        })
+        .map(|path| read_input_run(path, &mapping).and_then(|run| analyze_run(&run, &settings)))
         .collect()
+}
+
+/// Reads one run file. A huge file is refused before it is read into
+/// memory, and the file's bytes are dropped once parsed: only the run's
+/// columns stay in memory during the analysis.
+fn read_input_run(path: &std::path::Path, mapping: &ColumnMapping) -> rlg_sfc::Result<Run> {
+    let name = path.display().to_string();
+    let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    check_file_size(&name, size)?;
+    let bytes = std::fs::read(path)
+        .map_err(|e| rlg_sfc::Error::file(&name, format!("cannot read the file ({e})")))?;
+    read_run(&name, &bytes, mapping)
 }
 
 fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
@@ -248,11 +246,8 @@ fn correct_command(args: &CorrectArgs) -> ExitCode {
     let mut failed = false;
     let mut corrections = Vec::new();
     for path in &args.input.files {
-        let name = path.display().to_string();
-        let result = std::fs::read(path)
-            .map_err(|e| rlg_sfc::Error::file(&name, format!("cannot read the file ({e})")))
-            .and_then(|bytes| read_run(&name, &bytes, &mapping))
-            .and_then(|run| apply_model(&model, &run, &settings));
+        let result =
+            read_input_run(path, &mapping).and_then(|run| apply_model(&model, &run, &settings));
         match result {
             Ok(c) => corrections.push(c),
             Err(e) => {
