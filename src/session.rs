@@ -4,14 +4,13 @@
 
 use crate::analysis::{KnSource, RunAnalysis, Settings};
 use crate::error::Error;
-use crate::fit::FitStatus;
 use crate::html::html_report;
 use crate::ingest::{read_run, ColumnMapping, Run};
 use crate::model::{apply_model, Correction, SavedModel};
 use crate::pipeline::{analyze_run, report_of, FileOutcome};
 use crate::report::{sig, table_rows, Report, Row, RunReport, Spread};
 use crate::simulate::{simulate, SimulationSpec};
-use crate::uncertainty::Estimate;
+use crate::uncertainty::{fit_status_problem, Estimate};
 use serde::Serialize;
 
 /// One loaded file.
@@ -315,19 +314,19 @@ impl Session {
             rows: table_rows(&r),
             kn_note,
             notes: a.notes.clone(),
-            warnings: fit_warning(a)
+            // With verdicts, they say what is doubtful (α's message covers a
+            // fit that ended at the edge of the search); without, the status.
+            warnings: match &a.verdicts {
+                Some(v) => [
+                    (!v.alpha_identifiable).then(|| v.alpha_message.clone()),
+                    (v.alpha_identifiable && !v.exponential.supported).then(|| v.exponential.message.clone()),
+                    (!v.quadratic.supported).then(|| v.quadratic.message.clone()),
+                ]
                 .into_iter()
-                .chain(a.verdicts.iter().flat_map(|v| {
-                    let mut w = Vec::new();
-                    if !v.exponential.supported {
-                        w.push(v.exponential.message.clone());
-                    }
-                    if !v.quadratic.supported {
-                        w.push(v.quadratic.message.clone());
-                    }
-                    w
-                }))
+                .flatten()
                 .collect(),
+                None => fit_warning(a).into_iter().collect(),
+            },
             verdicts: a
                 .verdicts
                 .iter()
@@ -519,14 +518,5 @@ impl Session {
 }
 
 fn fit_warning(a: &RunAnalysis) -> Option<String> {
-    match a.fit4.status {
-        FitStatus::Converged => None,
-        FitStatus::AlphaAtLongestTimeConstant => Some(
-            "α not identifiable: the best time constant is the longest searched (the exponential cannot be told from the polynomial in this run)".into(),
-        ),
-        FitStatus::AlphaAtShortestTimeConstant => Some(
-            "α not identifiable: the best time constant is the shortest searched (a few revolutions)".into(),
-        ),
-        FitStatus::IterationLimit => Some("the fit stopped at its iteration limit; treat the numbers as doubtful".into()),
-    }
+    fit_status_problem(a.fit4.status).map(str::to_string)
 }

@@ -368,6 +368,20 @@ pub struct TermVerdicts {
     pub alpha_message: String,
 }
 
+/// What is wrong with a fit that did not converge to an interior minimum.
+pub fn fit_status_problem(status: FitStatus) -> Option<&'static str> {
+    match status {
+        FitStatus::Converged => None,
+        FitStatus::AlphaAtLongestTimeConstant => Some(
+            "α not identifiable: the best time constant is the longest searched (the exponential cannot be told from the polynomial in this run)",
+        ),
+        FitStatus::AlphaAtShortestTimeConstant => {
+            Some("α not identifiable: the best time constant is the shortest searched (a few revolutions)")
+        }
+        FitStatus::IterationLimit => Some("α doubtful: the fit stopped at its iteration limit; treat the numbers as doubtful"),
+    }
+}
+
 /// Verdicts from the 4-term fit and its uncertainties.
 pub fn verdicts(
     fit: &ExpPolyFit,
@@ -395,8 +409,9 @@ pub fn verdicts(
     };
     let tau = 1.0 / fit.alpha_per_s;
     let (alpha_identifiable, alpha_message) = match fit.status {
-        FitStatus::AlphaAtLongestTimeConstant => (false, "α not identifiable: the best time constant is the longest searched (the exponential cannot be told from the polynomial)".to_string()),
-        FitStatus::AlphaAtShortestTimeConstant => (false, "α not identifiable: the best time constant is the shortest searched (a few revolutions)".to_string()),
+        FitStatus::AlphaAtLongestTimeConstant | FitStatus::AlphaAtShortestTimeConstant => {
+            (false, fit_status_problem(fit.status).unwrap_or_default().to_string())
+        }
         _ if tau < 3.0 * median_period_s => (false, format!("α not identifiable: 1/α = {} s is shorter than three revolutions", sig(tau, 3))),
         _ if tau > duration_s => (false, format!("α not identifiable: 1/α = {} s is longer than the run ({} s)", sig(tau, 3), sig(duration_s, 3))),
         _ if u.thermal_delay_s.ci95[1] > MAX_TIME_CONSTANT_SPREAD * u.thermal_delay_s.ci95[0] => (
@@ -407,7 +422,7 @@ pub fn verdicts(
                 sig(u.thermal_delay_s.ci95[1], 3)
             ),
         ),
-        FitStatus::IterationLimit => (false, "α doubtful: the fit stopped at its iteration limit".to_string()),
+        FitStatus::IterationLimit => (false, fit_status_problem(fit.status).unwrap_or_default().to_string()),
         FitStatus::Converged => (true, format!("α identifiable: 1/α = {} s lies within the run (95% interval {} … {} s)", sig(tau, 4), sig(u.thermal_delay_s.ci95[0], 3), sig(u.thermal_delay_s.ci95[1], 3))),
     };
     let z_exp = if u.dsfc2_ppm.stderr > 0.0 {
