@@ -11,7 +11,10 @@
 //! ([`ColumnRole::from_header`]) or, without a header, inferred from the
 //! values; [`ColumnMapping`] overrides both.
 
+mod plain;
+
 use crate::error::{Error, Result};
+use plain::{NotPlain, PlainTable};
 use serde::Serialize;
 
 /// What a column of the file holds.
@@ -219,6 +222,8 @@ pub fn check_file_size(name: &str, size_bytes: u64) -> Result<()> {
 /// Reads one run from the bytes of its file.
 ///
 /// `name` is used in every message. `mapping` overrides the column roles.
+/// Plain numeric files take the fast reader ([`plain`]); anything else, and
+/// every error, the general one.
 pub fn read_run(name: &str, bytes: &[u8], mapping: &ColumnMapping) -> Result<Run> {
     check_file_size(name, bytes.len() as u64)?;
     let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
@@ -234,11 +239,189 @@ pub fn read_run(name: &str, bytes: &[u8], mapping: &ColumnMapping) -> Result<Run
             "this is not a text file (it contains binary data); expected a CSV run with one row per revolution",
         ));
     }
+    let delimiter = sniff_delimiter(bytes);
+    if let Ok((table, kn_from_file)) = read_plain(bytes, delimiter) {
+        let mut run = assign_columns(name, table, mapping)?;
+        run.kn_from_file = kn_from_file;
+        return Ok(run);
+    }
     let kn_from_file = find_kn_comment(name, bytes)?;
-    let table = parse_table(name, bytes)?;
+    let table = parse_table(name, bytes, delimiter)?;
     let mut run = assign_columns(name, table, mapping)?;
     run.kn_from_file = kn_from_file;
     Ok(run)
+}
+
+/// All of `bytes` through the fast reader.
+fn read_plain(bytes: &[u8], delimiter: Delimiter) -> std::result::Result<(Table, Option<f64>), NotPlain> {
+    let mut table = PlainTable::new(delimiter, bytes.len());
+    let mut line = 1u64;
+    let mut rest = bytes;
+    while let Some(end) = memchr::memchr(b'\n', rest) {
+        table.feed_line(&rest[..end], line)?;
+        rest = &rest[end + 1..];
+        line += 1;
+    }
+    if !rest.is_empty() {
+        table.feed_line(rest, line)?;
+    }
+    let kn = table.kn();
+    Ok((table.finish(bytes.ends_with(b"\n"))?, kn))
+}
+
+/// Reads a run from its file in chunks, as they arrive (the page's file
+/// stream, the command line's reads), without holding the whole file.
+///
+/// Only plain numeric files are read this way (see [`plain`]): when
+/// [`RunReader::finish`] returns `None`, or [`RunReader::gave_up`] is true,
+/// read the whole file with [`read_run`], which also reports every error
+/// with its line. Both give the same run for the same bytes.
+pub struct RunReader {
+    name: String,
+    mapping: ColumnMapping,
+    size_hint_bytes: usize,
+    bytes_seen: u64,
+    /// The start of the file, until the delimiter is known.
+    head: Vec<u8>,
+    /// An incomplete line carried over to the next chunk.
+    carry: Vec<u8>,
+    table: Option<PlainTable>,
+    next_line: u64,
+    gave_up: bool,
+}
+
+/// Bytes the reader collects before choosing the delimiter, unless the
+/// file ends sooner (20 data lines are needed, see `sniff_delimiter`).
+const HEAD_BYTES: usize = 64 * 1024;
+
+impl RunReader {
+    /// A reader for the file `name` of about `size_hint_bytes` (0 if unknown).
+    pub fn new(name: &str, mapping: &ColumnMapping, size_hint_bytes: u64) -> RunReader {
+        RunReader {
+            name: name.to_string(),
+            mapping: mapping.clone(),
+            size_hint_bytes: size_hint_bytes.min(MAX_FILE_BYTES) as usize,
+            bytes_seen: 0,
+            head: Vec::new(),
+            carry: Vec::new(),
+            table: None,
+            next_line: 1,
+            gave_up: false,
+        }
+    }
+
+    /// True once the file is known not to be plain: stop reading in chunks
+    /// and give the whole file to [`read_run`].
+    pub fn gave_up(&self) -> bool {
+        self.gave_up
+    }
+
+    /// Reads the next chunk of the file.
+    pub fn push(&mut self, chunk: &[u8]) {
+        if self.gave_up {
+            return;
+        }
+        self.bytes_seen += chunk.len() as u64;
+        if self.bytes_seen > MAX_FILE_BYTES {
+            return self.give_up();
+        }
+        if self.table.is_none() {
+            self.head.extend_from_slice(chunk);
+            if self.head.len() >= HEAD_BYTES {
+                self.start(false);
+            }
+            return;
+        }
+        self.feed(chunk);
+    }
+
+    /// The run, or `None` when the file must be read whole with [`read_run`].
+    pub fn finish(mut self) -> Option<Result<Run>> {
+        if self.table.is_none() && !self.gave_up {
+            self.start(true);
+        }
+        if self.gave_up {
+            return None;
+        }
+        let mut table = self.table.take()?;
+        let ends_with_newline = self.carry.is_empty();
+        if !self.carry.is_empty() {
+            table.feed_line(&self.carry, self.next_line).ok()?;
+        }
+        let kn = table.kn();
+        let table = table.finish(ends_with_newline).ok()?;
+        Some(assign_columns(&self.name, table, &self.mapping).map(|mut run| {
+            run.kn_from_file = kn;
+            run
+        }))
+    }
+
+    fn give_up(&mut self) {
+        self.gave_up = true;
+        self.table = None;
+        self.head = Vec::new();
+        self.carry = Vec::new();
+    }
+
+    /// Chooses the delimiter from the head and reads it; `at_end` when the
+    /// head is the whole file.
+    fn start(&mut self, at_end: bool) {
+        let head = std::mem::take(&mut self.head);
+        let text = head.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(&head);
+        // Errors (empty, binary) are the general reader's to describe.
+        if text.iter().all(|b| b.is_ascii_whitespace()) || looks_binary(text) {
+            return self.give_up();
+        }
+        // The delimiter from complete lines only, as in the whole file.
+        let complete = if at_end {
+            text
+        } else {
+            &text[..memchr::memrchr(b'\n', text).map_or(0, |e| e + 1)]
+        };
+        if !at_end && sample_lines(complete).count() < 20 {
+            if head.len() > 16 * HEAD_BYTES {
+                return self.give_up();
+            }
+            self.head = head;
+            return;
+        }
+        self.table = Some(PlainTable::new(sniff_delimiter(complete), self.size_hint_bytes));
+        let text = text.to_vec();
+        self.feed(&text);
+    }
+
+    /// Reads the complete lines of `chunk`, keeping an incomplete last line.
+    fn feed(&mut self, chunk: &[u8]) {
+        let Some(table) = self.table.as_mut() else {
+            return;
+        };
+        let mut rest = chunk;
+        if !self.carry.is_empty() {
+            match memchr::memchr(b'\n', rest) {
+                Some(end) => {
+                    self.carry.extend_from_slice(&rest[..end]);
+                    rest = &rest[end + 1..];
+                    let line = std::mem::take(&mut self.carry);
+                    if table.feed_line(&line, self.next_line).is_err() {
+                        return self.give_up();
+                    }
+                    self.next_line += 1;
+                }
+                None => {
+                    self.carry.extend_from_slice(rest);
+                    return;
+                }
+            }
+        }
+        while let Some(end) = memchr::memchr(b'\n', rest) {
+            if table.feed_line(&rest[..end], self.next_line).is_err() {
+                return self.give_up();
+            }
+            rest = &rest[end + 1..];
+            self.next_line += 1;
+        }
+        self.carry.extend_from_slice(rest);
+    }
 }
 
 fn looks_binary(bytes: &[u8]) -> bool {
@@ -250,31 +433,41 @@ fn looks_binary(bytes: &[u8]) -> bool {
 /// Finds `# kn = 2.1442501069` (also `# K_n: …`, `# Kn=…`) in comment lines.
 fn find_kn_comment(name: &str, bytes: &[u8]) -> Result<Option<f64>> {
     for (index, raw) in bytes.split(|&b| b == b'\n').enumerate() {
-        let line = decode_text(raw);
-        let Some(comment) = line.trim_start().strip_prefix('#') else {
-            continue;
-        };
-        let comment = comment.trim();
-        let Some(pos) = comment.find(['=', ':']) else {
-            continue;
-        };
-        let key = comment[..pos].trim().to_lowercase().replace(['_', ' '], "");
-        if key != "kn" && !key.starts_with("kn(") && !key.starts_with("kn[") {
+        if raw.trim_ascii_start().first() != Some(&b'#') {
             continue;
         }
-        let value = comment[pos + 1..].split_whitespace().next().unwrap_or("");
-        return match value.parse::<f64>() {
-            Ok(kn) if kn.is_finite() && kn > 0.0 => Ok(Some(kn)),
-            _ => Err(Error::at_value(
-                name,
-                index as u64 + 1,
-                "# kn",
-                value,
-                "a positive K_n in pulse/arcsec, e.g. \"# kn = 2.1442501069\"",
-            )),
-        };
+        if let Some(kn) = kn_of_comment_line(name, raw, index as u64 + 1)? {
+            return Ok(Some(kn));
+        }
     }
     Ok(None)
+}
+
+/// K_n from one comment line (`raw`, at 1-based `line`), if it is a K_n line.
+fn kn_of_comment_line(name: &str, raw: &[u8], line: u64) -> Result<Option<f64>> {
+    let text = decode_text(raw);
+    let Some(comment) = text.trim_start().strip_prefix('#') else {
+        return Ok(None);
+    };
+    let comment = comment.trim();
+    let Some(pos) = comment.find(['=', ':']) else {
+        return Ok(None);
+    };
+    let key = comment[..pos].trim().to_lowercase().replace(['_', ' '], "");
+    if key != "kn" && !key.starts_with("kn(") && !key.starts_with("kn[") {
+        return Ok(None);
+    }
+    let value = comment[pos + 1..].split_whitespace().next().unwrap_or("");
+    match value.parse::<f64>() {
+        Ok(kn) if kn.is_finite() && kn > 0.0 => Ok(Some(kn)),
+        _ => Err(Error::at_value(
+            name,
+            line,
+            "# kn",
+            value,
+            "a positive K_n in pulse/arcsec, e.g. \"# kn = 2.1442501069\"",
+        )),
+    }
 }
 
 /// Text of a line: UTF-8 when it is, otherwise Latin-1.
@@ -318,17 +511,22 @@ impl Delimiter {
     }
 }
 
-/// Picks the delimiter from the first data lines: the one of `,` `;` tab
-/// that every sampled line has; otherwise runs of spaces.
-fn sniff_delimiter(bytes: &[u8]) -> Delimiter {
-    let sample: Vec<&[u8]> = bytes
+/// The first 20 data lines (not blank, not comments), as the delimiter is
+/// chosen from them.
+fn sample_lines(bytes: &[u8]) -> impl Iterator<Item = &[u8]> {
+    bytes
         .split(|&b| b == b'\n')
         .filter(|l| {
             let t = l.trim_ascii();
             !t.is_empty() && !t.starts_with(b"#")
         })
         .take(20)
-        .collect();
+}
+
+/// Picks the delimiter from the first data lines: the one of `,` `;` tab
+/// that every sampled line has; otherwise runs of spaces.
+fn sniff_delimiter(bytes: &[u8]) -> Delimiter {
+    let sample: Vec<&[u8]> = sample_lines(bytes).collect();
     // The delimiter of most sampled lines, so that one ragged or foreign line
     // among the first 20 is reported at its own line instead of turning the
     // whole file into one column.
@@ -360,8 +558,7 @@ fn parse_number(field: &str, delimiter: Delimiter) -> Option<f64> {
     parsed
 }
 
-fn parse_table(name: &str, bytes: &[u8]) -> Result<Table> {
-    let delimiter = sniff_delimiter(bytes);
+fn parse_table(name: &str, bytes: &[u8], delimiter: Delimiter) -> Result<Table> {
     let ends_with_newline = bytes.ends_with(b"\n");
     let mut headers: Option<Vec<String>> = None;
     let mut columns: Vec<Vec<f64>> = Vec::new();
@@ -500,10 +697,7 @@ fn parse_table(name: &str, bytes: &[u8]) -> Result<Table> {
             err.expected
         ));
     } else if !ends_with_newline && drop_truncated_last_row(&mut columns, &mut lines) {
-        notes.push(format!(
-            "the last line looks truncated (no end of line, a value shorter than in every other row) and was ignored (line {})",
-            lines.last().map(|l| l + 1).unwrap_or(0)
-        ));
+        notes.push(truncated_last_row_note(&lines));
     }
     if columns.first().map_or(true, |c| c.is_empty()) {
         let expected = if headers.is_some() {
@@ -608,6 +802,14 @@ fn drop_truncated_last_row(columns: &mut [Vec<f64>], lines: &mut Vec<u64>) -> bo
         lines.pop();
     }
     truncated
+}
+
+/// The note for a row dropped by [`drop_truncated_last_row`].
+fn truncated_last_row_note(lines: &[u64]) -> String {
+    format!(
+        "the last line looks truncated (no end of line, a value shorter than in every other row) and was ignored (line {})",
+        lines.last().map(|l| l + 1).unwrap_or(0)
+    )
 }
 
 fn column_label(headers: &Option<Vec<String>>, k: usize) -> String {
@@ -774,41 +976,53 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
     let period = find(ColumnRole::Period)?;
     let rate = find(ColumnRole::Rate)?;
 
-    let scaled =
-        |(k, factor): (usize, f64)| -> Vec<f64> { columns[k].iter().map(|v| v * factor).collect() };
-    let time_s = time.map(scaled);
+    // The columns are moved out of the table and scaled in place, not copied.
+    let mut columns = columns;
+    let mut take = |(k, factor): (usize, f64)| -> Vec<f64> {
+        let mut values = std::mem::take(&mut columns[k]);
+        if factor != 1.0 {
+            values.iter_mut().for_each(|v| *v *= factor);
+        }
+        values
+    };
+    let label = |(k, _): (usize, f64)| column_label(&headers, k);
+    let mut time_s = time.map(&mut take);
+    let count_v = count.map(&mut take);
+    let period_v = period.map(&mut take);
+    let rate_v = rate.map(&mut take);
+    let mut lines = lines;
     let header_line = lines.first().copied().unwrap_or(1).saturating_sub(1).max(1);
     let described = describe_columns(&headers, &roles);
 
-    let (form, period_s, count_v, rate_v, line) = match (count, period, time, rate) {
-        (Some(c), Some(p), _, _) => {
-            let period_s = scaled(p);
-            check_periods(name, &period_s, &lines, &column_label(&headers, p.0))?;
-            check_period_unit(name, &period_s, &lines, &column_label(&headers, p.0), "period")?;
-            let counts = columns[c.0].clone();
-            check_counts(name, &counts, &lines, &column_label(&headers, c.0))?;
-            (RunForm::CountPeriod, period_s, Some(counts), None, lines.clone())
+    let (form, period_s, count_v, rate_v) = match (count_v, period_v, time_s.as_deref(), rate_v) {
+        (Some(mut counts), Some(period_s), _, _) => {
+            check_periods(name, &period_s, &lines, &label(period.unwrap_or_default()))?;
+            check_period_unit(name, &period_s, &lines, &label(period.unwrap_or_default()), "period")?;
+            check_counts(name, &counts, &lines, &label(count.unwrap_or_default()))?;
+            counts.shrink_to_fit();
+            (RunForm::CountPeriod, period_s, Some(counts), None)
         }
-        (Some(c), None, Some(t), _) => {
-            let (period_s, keep_from) =
-                periods_from_time_stamps(name, &scaled(t), &lines, &column_label(&headers, t.0), &mut notes)?;
-            check_period_unit(name, &period_s, &lines[keep_from..], &column_label(&headers, t.0), "time")?;
-            let counts = columns[c.0][keep_from..].to_vec();
-            check_counts(name, &counts, &lines[keep_from..], &column_label(&headers, c.0))?;
-            (RunForm::CountTime, period_s, Some(counts), None, lines[keep_from..].to_vec())
+        (Some(mut counts), None, Some(t), _) => {
+            let column = label(time.unwrap_or_default());
+            let (period_s, keep_from) = periods_from_time_stamps(name, t, &lines, &column, &mut notes)?;
+            lines.drain(..keep_from);
+            counts.drain(..keep_from);
+            check_period_unit(name, &period_s, &lines, &column, "time")?;
+            check_counts(name, &counts, &lines, &label(count.unwrap_or_default()))?;
+            (RunForm::CountTime, period_s, Some(counts), None)
         }
-        (None, _, Some(t), Some(r)) => {
-            let (period_s, keep_from) =
-                periods_from_time_stamps(name, &scaled(t), &lines, &column_label(&headers, t.0), &mut notes)?;
-            check_period_unit(name, &period_s, &lines[keep_from..], &column_label(&headers, t.0), "time")?;
-            let rates = columns[r.0][keep_from..].to_vec();
-            (RunForm::TimeRate, period_s, None, Some(rates), lines[keep_from..].to_vec())
+        (None, _, Some(t), Some(mut rates)) => {
+            let column = label(time.unwrap_or_default());
+            let (period_s, keep_from) = periods_from_time_stamps(name, t, &lines, &column, &mut notes)?;
+            lines.drain(..keep_from);
+            rates.drain(..keep_from);
+            check_period_unit(name, &period_s, &lines, &column, "time")?;
+            (RunForm::TimeRate, period_s, None, Some(rates))
         }
-        (None, Some(p), _, Some(r)) => {
-            let period_s = scaled(p);
-            check_periods(name, &period_s, &lines, &column_label(&headers, p.0))?;
-            check_period_unit(name, &period_s, &lines, &column_label(&headers, p.0), "period")?;
-            (RunForm::TimeRate, period_s, None, Some(columns[r.0].clone()), lines.clone())
+        (None, Some(period_s), _, Some(rates)) => {
+            check_periods(name, &period_s, &lines, &label(period.unwrap_or_default()))?;
+            check_period_unit(name, &period_s, &lines, &label(period.unwrap_or_default()), "period")?;
+            (RunForm::TimeRate, period_s, None, Some(rates))
         }
         _ => {
             return Err(Error::at_line(
@@ -820,10 +1034,12 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
             ))
         }
     };
-    let file_time_s = time_s.map(|t| {
+    if let Some(t) = time_s.as_mut() {
         let skip = t.len() - period_s.len();
-        t[skip..].to_vec()
-    });
+        t.drain(..skip);
+    }
+    let file_time_s = time_s;
+    let line = lines;
     if let Some(h) = &headers {
         let ignored: Vec<&str> = h
             .iter()
@@ -1011,6 +1227,116 @@ pub(crate) fn median(values: &mut [f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Files the fast reader must read exactly as the general one (or leave
+    /// to it): the fixtures, hand-made variants, and random edits of them.
+    fn differential_corpus() -> Vec<Vec<u8>> {
+        fn walk(dir: &std::path::Path, out: &mut Vec<Vec<u8>>) {
+            let Ok(entries) = std::fs::read_dir(dir) else { return };
+            for entry in entries.flatten() {
+                let path = entry.path();
+                if path.is_dir() {
+                    walk(&path, out);
+                } else if path.metadata().map_or(false, |m| m.len() < 4 << 20) {
+                    out.push(std::fs::read(&path).unwrap());
+                }
+            }
+        }
+        let mut corpus = Vec::new();
+        walk(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures")), &mut corpus);
+        let base = "# kn = 2.1442501069\ntime_s,period_s,count\n".to_string()
+            + &(1..=40)
+                .map(|k| format!("{:.7},1.47938{:02},27789{:02}\n", 1.4793829 * k as f64, k % 97, 60 + k % 13))
+                .collect::<String>();
+        let variants = [
+            base.clone(),
+            base.replace('\n', "\r\n"),
+            base.replace(',', ";"),
+            base.replace(',', ";").replace('.', ","),
+            base.replace(',', "\t"),
+            base.replace(',', "   "),
+            base.replace(',', " , "),
+            base.replace("time_s,period_s,count\n", ""),
+            base.replace("1.4793829,", "\"1.4793829\","),
+            base.replace("\n2.9", "\n\n  \n,,\n# note\n2.9"),
+            base.replace("\n2.9", "\n  # kn = 3\n2.9"),
+            base.replace("# kn = 2.1442501069", "# kn = -1"),
+            base.replace("# kn = 2.1442501069", "# K_n: 2.5 pulse/arcsec"),
+            base.replace("\n4.4", "\r4.4"),
+            base.replace("\n4.4", "\n4.4e0"),
+            base.replace("\n4.4", "\n+4.4"),
+            base.replace("\n4.4", "\nnan"),
+            base.trim_end().to_string(),
+            base.clone() + "59.1753,1.4793,27",
+            base.clone() + "59.1753,1.4793",
+            "\u{feff}".to_string() + &base,
+            "1.5,2778971\n1.5,2778972\n".repeat(30),
+        ];
+        corpus.extend(variants.iter().map(|v| v.as_bytes().to_vec()));
+        let mut state = 0x2545f4914f6cdd1du64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let inserts: &[&[u8]] = &[b",", b";", b"\t", b" ", b"\n", b"\r", b"\"", b"#", b"-", b".", b"e", b"x", b"0", b"\r\n", b"\xe9"];
+        for _ in 0..600 {
+            let mut file = variants[(next() % variants.len() as u64) as usize].as_bytes().to_vec();
+            for _ in 0..1 + next() % 3 {
+                let at = (next() % (file.len() as u64 + 1)) as usize;
+                if next() % 3 == 0 && at < file.len() {
+                    file.remove(at);
+                } else {
+                    let s = inserts[(next() % inserts.len() as u64) as usize];
+                    file.splice(at..at, s.iter().copied());
+                }
+            }
+            corpus.push(file);
+        }
+        corpus
+    }
+
+    #[test]
+    fn fast_reader_reads_what_the_general_reader_reads() {
+        let mut fast = 0;
+        for file in differential_corpus() {
+            let bytes = file.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(&file);
+            let delimiter = sniff_delimiter(bytes);
+            let Ok((table, kn)) = read_plain(bytes, delimiter) else { continue };
+            fast += 1;
+            let text = String::from_utf8_lossy(&file);
+            let general = parse_table("f.csv", bytes, delimiter)
+                .unwrap_or_else(|e| panic!("fast reader read, general refused ({e}):\n{text}"));
+            assert_eq!(kn, find_kn_comment("f.csv", bytes).unwrap(), "{text}");
+            assert_eq!(table.headers, general.headers, "{text}");
+            assert_eq!(table.lines, general.lines, "{text}");
+            assert_eq!(table.notes, general.notes, "{text}");
+            let bits = |t: &Table| t.columns.iter().map(|c| c.iter().map(|v| v.to_bits()).collect::<Vec<_>>()).collect::<Vec<_>>();
+            assert_eq!(bits(&table), bits(&general), "{text}");
+        }
+        assert!(fast > 100, "only {fast} files took the fast reader");
+    }
+
+    #[test]
+    fn reading_in_chunks_gives_the_run_read_whole() {
+        let mapping = ColumnMapping::default();
+        let mut streamed = 0;
+        for file in differential_corpus() {
+            let whole = read_run("f.csv", &file, &mapping);
+            for chunk in [1usize, 7, 4096, 1 << 20] {
+                let mut reader = RunReader::new("f.csv", &mapping, file.len() as u64);
+                for piece in file.chunks(chunk) {
+                    reader.push(piece);
+                }
+                if let Some(run) = reader.finish() {
+                    streamed += 1;
+                    assert_eq!(run, whole, "chunks of {chunk}:\n{}", String::from_utf8_lossy(&file));
+                }
+            }
+        }
+        assert!(streamed > 400, "only {streamed} streamed reads");
+    }
 
     #[test]
     fn header_names_with_units_are_recognised() {

@@ -1,0 +1,267 @@
+//! The fast reader for plain numeric CSV: the files rlg-sfc sees nearly
+//! always (an optional header, numbers, `#` comment lines, one delimiter, no
+//! quotes), read line by line in one pass, in chunks, with no allocation per
+//! row.
+//!
+//! It gives exactly the table the general reader (the `csv` crate, in
+//! `parse_table`) gives for such a file, or gives up: on a quote, a lone
+//! carriage return, a ragged or non-numeric row, a number it cannot prove
+//! finite, a decimal comma, an invalid `# kn` line or a file with no data
+//! rows, [`PlainTable::feed_line`] returns [`NotPlain`] and the caller reads
+//! the file with the general reader, which also writes every error message.
+//! Measured on the 1 000 000-revolution benchmark run (33 MB, bench/README.md):
+//! csv `ByteRecord`s + `str::parse` ≈ 290–390 ms, this reader ≈ 40 ms.
+
+use super::{decode_text, kn_of_comment_line, Delimiter, Table};
+
+/// The file is not plain numeric CSV; read it with the general reader.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) struct NotPlain;
+
+/// A table being read line by line.
+pub(super) struct PlainTable {
+    delimiter: Delimiter,
+    headers: Option<Vec<String>>,
+    columns: Vec<Vec<f64>>,
+    lines: Vec<u64>,
+    /// Rows expected (for the first reservation), from the file size.
+    rows_hint: usize,
+    /// The first `# kn = …` value and whether one was seen.
+    kn: Option<f64>,
+    kn_seen: bool,
+    /// Reused per row: the row's numbers.
+    row: Vec<f64>,
+}
+
+impl PlainTable {
+    pub(super) fn new(delimiter: Delimiter, size_hint_bytes: usize) -> PlainTable {
+        PlainTable {
+            delimiter,
+            headers: None,
+            columns: Vec::new(),
+            lines: Vec::new(),
+            rows_hint: size_hint_bytes,
+            kn: None,
+            kn_seen: false,
+            row: Vec::new(),
+        }
+    }
+
+    /// K_n from the first `# kn = …` comment line.
+    pub(super) fn kn(&self) -> Option<f64> {
+        self.kn
+    }
+
+    /// Reads one line (`raw` without its `\n`) at 1-based line `line`.
+    pub(super) fn feed_line(&mut self, raw: &[u8], line: u64) -> Result<(), NotPlain> {
+        let text = raw.strip_suffix(b"\r").unwrap_or(raw);
+        if memchr::memchr2(b'\r', b'"', text).is_some() {
+            return Err(NotPlain);
+        }
+        if text.first() == Some(&b'#') {
+            if !self.kn_seen {
+                // The general reader scans comment lines for K_n the same way.
+                match kn_of_comment_line("", text, line) {
+                    Ok(Some(kn)) => {
+                        self.kn = Some(kn);
+                        self.kn_seen = true;
+                    }
+                    Ok(None) => {}
+                    Err(_) => return Err(NotPlain),
+                }
+            }
+            return Ok(());
+        }
+        let trimmed = text.trim_ascii();
+        if trimmed.is_empty() {
+            return Ok(());
+        }
+        if trimmed[0] == b'#' {
+            // A comment for the K_n scan but data for csv: leave it to csv.
+            return Err(NotPlain);
+        }
+        let delimiter = self.delimiter;
+        let byte = delimiter.byte();
+        let fields = text
+            .split(move |&b| b == byte)
+            .map(<[u8]>::trim_ascii)
+            .filter(move |f| delimiter != Delimiter::Spaces || !f.is_empty());
+        if self.headers.is_none() && self.columns.is_empty() {
+            return self.first_row(fields, line);
+        }
+        self.row.clear();
+        for field in fields.clone() {
+            match number(field, delimiter) {
+                Some(v) => self.row.push(v),
+                // A row of empty fields is skipped, as by the general reader.
+                None if fields.clone().all(<[u8]>::is_empty) => return Ok(()),
+                None => return Err(NotPlain),
+            }
+        }
+        if self.row.len() != self.columns.len() {
+            return Err(NotPlain);
+        }
+        if self.row.iter().any(|v| !v.is_finite()) {
+            return Err(NotPlain);
+        }
+        for (column, &v) in self.columns.iter_mut().zip(&self.row) {
+            column.push(v);
+        }
+        self.lines.push(line);
+        Ok(())
+    }
+
+    /// The first non-blank row: the header when a field is not a number.
+    fn first_row<'a>(
+        &mut self,
+        fields: impl Iterator<Item = &'a [u8]>,
+        line: u64,
+    ) -> Result<(), NotPlain> {
+        let fields: Vec<&[u8]> = fields.collect();
+        if fields.iter().all(|f| f.is_empty()) {
+            return Ok(());
+        }
+        let numbers: Vec<Option<f64>> = fields.iter().map(|f| number(f, self.delimiter)).collect();
+        if self.delimiter == Delimiter::Semicolon && fields.iter().any(|f| f.contains(&b',')) {
+            // Decimal commas: the general reader knows them.
+            return Err(NotPlain);
+        }
+        let width = fields.len();
+        // Rows expected: the file's size over this line's length, with room.
+        let line_bytes = fields.iter().map(|f| f.len() + 1).sum::<usize>().max(8);
+        let rows = (self.rows_hint / line_bytes + 16).min(1 << 26);
+        self.columns = (0..width).map(|_| Vec::with_capacity(rows)).collect();
+        self.lines = Vec::with_capacity(rows);
+        if numbers.iter().any(Option::is_none) {
+            self.headers = Some(fields.iter().map(|f| decode_text(f)).collect());
+            return Ok(());
+        }
+        if numbers.iter().any(|v| !v.unwrap_or(f64::NAN).is_finite()) {
+            return Err(NotPlain);
+        }
+        for (column, v) in self.columns.iter_mut().zip(numbers) {
+            column.push(v.unwrap_or(f64::NAN));
+        }
+        self.lines.push(line);
+        Ok(())
+    }
+
+    /// The table, once every line is read; `ends_with_newline` as in the file.
+    pub(super) fn finish(mut self, ends_with_newline: bool) -> Result<Table, NotPlain> {
+        if self.columns.first().is_none_or(|c| c.is_empty()) {
+            return Err(NotPlain);
+        }
+        let mut notes = Vec::new();
+        if !ends_with_newline && super::drop_truncated_last_row(&mut self.columns, &mut self.lines)
+        {
+            notes.push(super::truncated_last_row_note(&self.lines));
+        }
+        for c in self.columns.iter_mut() {
+            c.shrink_to_fit();
+        }
+        self.lines.shrink_to_fit();
+        Ok(Table {
+            headers: self.headers,
+            columns: self.columns,
+            lines: self.lines,
+            notes,
+        })
+    }
+}
+
+/// A field as a number, exactly as `str::parse::<f64>` reads it (no decimal
+/// commas: [`PlainTable::feed_line`] gives those to the general reader).
+fn number(field: &[u8], delimiter: Delimiter) -> Option<f64> {
+    if let Some(v) = plain_decimal(field) {
+        return Some(v);
+    }
+    if delimiter == Delimiter::Semicolon && field.contains(&b',') {
+        return None;
+    }
+    std::str::from_utf8(field).ok()?.parse::<f64>().ok()
+}
+
+/// Exact powers of ten up to 10^22, the largest exactly representable.
+const POW10: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
+    1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+];
+
+/// `[+-]digits[.digits]` with at most 19 digits, a mantissa below 2^53 and
+/// at most 22 decimals: the mantissa and the power of ten are exact doubles,
+/// so one IEEE division gives the correctly rounded value, the same bits
+/// `str::parse` gives (Clinger's fast path). `None` for anything else.
+fn plain_decimal(field: &[u8]) -> Option<f64> {
+    let (negative, digits) = match field.first()? {
+        b'-' => (true, &field[1..]),
+        b'+' => (false, &field[1..]),
+        _ => (false, field),
+    };
+    let mut mantissa: u64 = 0;
+    let mut count = 0usize;
+    let mut decimals = 0usize;
+    let mut dot = false;
+    for &b in digits {
+        match b {
+            b'0'..=b'9' => {
+                count += 1;
+                if count > 19 {
+                    return None;
+                }
+                mantissa = mantissa * 10 + u64::from(b - b'0');
+                decimals += usize::from(dot);
+            }
+            b'.' if !dot => dot = true,
+            _ => return None,
+        }
+    }
+    if count == 0 || mantissa > (1 << 53) || decimals >= POW10.len() {
+        return None;
+    }
+    let magnitude = mantissa as f64 / POW10[decimals];
+    Some(if negative { -magnitude } else { magnitude })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plain_decimals_are_read_as_str_parse_reads_them() {
+        let mut state = 0x9e3779b97f4a7c15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let alphabet = b"0123456789.-+e";
+        for _ in 0..200_000 {
+            let len = 1 + (next() % 22) as usize;
+            let s: Vec<u8> = (0..len)
+                .map(|_| alphabet[(next() % alphabet.len() as u64) as usize])
+                .collect();
+            let text = std::str::from_utf8(&s).unwrap();
+            let std_value = text.parse::<f64>().ok();
+            if let Some(v) = plain_decimal(&s) {
+                let w = std_value.unwrap_or_else(|| panic!("{text}: fast path read {v}, str::parse refused"));
+                assert_eq!(v.to_bits(), w.to_bits(), "{text}");
+            }
+        }
+        for text in [
+            "1.4793829", "2778971", "-0", "0.", ".5", "+.5", "9007199254740992", "0.0000000000000000000001",
+            "123456789.0123456789", "1.0000000000000002", "4.35", "0.1", "-17.25",
+        ] {
+            let fast = plain_decimal(text.as_bytes());
+            let std_value = text.parse::<f64>().unwrap();
+            if let Some(v) = fast {
+                assert_eq!(v.to_bits(), std_value.to_bits(), "{text}");
+            }
+        }
+        assert!(plain_decimal(b"1.4793829").is_some());
+        assert!(plain_decimal(b"2778971").is_some());
+        for refused in ["", "-", ".", "1.2.3", "1e5", "nan", "inf", "1,5", "12345678901234567890"] {
+            assert_eq!(plain_decimal(refused.as_bytes()), None, "{refused}");
+        }
+    }
+}
