@@ -761,10 +761,7 @@ pub fn screen(run: &Run, kn: Option<f64>, options: &ScreenOptions) -> Screening 
     let nrate: Vec<f64> = npos.iter().map(|&k| rate_of(k, 1.0)).collect();
     let half = (options.spike_window / 2).max(2);
     let mut buf = Vec::with_capacity(2 * half + 1);
-    let local: Vec<f64> = npos
-        .iter()
-        .map(|&k| local_median(&npos, &nrate, k, half, &mut buf))
-        .collect();
+    let local = running_medians(&nrate, half);
     let res: Vec<f64> = nrate.iter().zip(&local).map(|(w, m)| w - m).collect();
     let quantum = match counts {
         Some(_) => 1.0 / (kn_used * t_med),
@@ -1317,6 +1314,47 @@ fn rate_steps(p: &[f64], tol: f64, t_med: f64) -> (Vec<RateStep>, Option<(f64, f
     (steps, drift)
 }
 
+/// [`local_median`] for every normal row at once, `out[j]` for row
+/// `npos[j]`: the window slides along a sorted copy (binary-search insert
+/// and remove), O(n log w) instead of a selection per row; the same order
+/// statistics, so the same bits.
+fn running_medians(nrate: &[f64], half: usize) -> Vec<f64> {
+    let len = nrate.len();
+    let want = (2 * half).min(len.saturating_sub(1));
+    if want == 0 {
+        return vec![f64::NAN; len];
+    }
+    let span = want + 1;
+    let position = |window: &[f64], v: f64| window.partition_point(|x| x.total_cmp(&v).is_lt());
+    let mut window: Vec<f64> = Vec::with_capacity(span + 1);
+    let (mut lo, mut hi) = (0usize, 0usize);
+    let mut out = Vec::with_capacity(len);
+    for j in 0..len {
+        let new_hi = (j.saturating_sub(half) + span).min(len);
+        let new_lo = new_hi - span;
+        while hi < new_hi {
+            let v = nrate[hi];
+            window.insert(position(&window, v), v);
+            hi += 1;
+        }
+        while lo < new_lo {
+            let at = position(&window, nrate[lo]);
+            window.remove(at);
+            lo += 1;
+        }
+        // The median of the window without row j's own rate.
+        let own = position(&window, nrate[j]);
+        let rest = |i: usize| if i < own { window[i] } else { window[i + 1] };
+        let m = span - 1;
+        out.push(if m % 2 == 1 {
+            rest(m / 2)
+        } else {
+            0.5 * (rest(m / 2 - 1) + rest(m / 2))
+        });
+    }
+    out
+}
+
 /// Median of the rates of the normal rows nearest to row `k` (up to
 /// 2·`half` of them, row `k` itself left out).
 fn local_median(npos: &[usize], nrate: &[f64], k: usize, half: usize, buf: &mut Vec<f64>) -> f64 {
@@ -1455,6 +1493,35 @@ mod tests {
             .map(|k| 1.4794 + 1e-6 * ((k * 104729) % 7) as f64)
             .collect();
         run_of(period, count)
+    }
+
+    #[test]
+    fn running_medians_are_the_local_medians() {
+        let mut state = 7u64;
+        let mut next = move || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 33) as f64 / (1u64 << 31) as f64
+        };
+        for len in [1usize, 2, 3, 5, 16, 31, 32, 33, 200] {
+            for half in [2usize, 3, 15] {
+                // Ties and signed zeros too: rates of whole pulses repeat.
+                let rates: Vec<f64> = (0..len)
+                    .map(|_| match (next() * 4.0) as u32 {
+                        0 => 0.0,
+                        1 => -0.0,
+                        _ => (next() * 8.0).round() - 4.0,
+                    })
+                    .collect();
+                let npos: Vec<usize> = (0..len).map(|j| 3 * j + 1).collect();
+                let mut buf = Vec::new();
+                let slow: Vec<u64> = npos
+                    .iter()
+                    .map(|&k| local_median(&npos, &rates, k, half, &mut buf).to_bits())
+                    .collect();
+                let fast: Vec<u64> = running_medians(&rates, half).iter().map(|v| v.to_bits()).collect();
+                assert_eq!(fast, slow, "len {len} half {half}");
+            }
+        }
     }
 
     #[test]

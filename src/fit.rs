@@ -203,7 +203,10 @@ pub fn minimum_points(terms: Terms) -> usize {
 /// entry has |R[p,p]| = min_x ‖J x − r‖, and `R[..p, p]` = (Qᵀr)[..p].
 pub struct StreamingQr {
     width: usize,
-    block: DMatrix<f64>,
+    /// Rows the block holds: R's `width` rows and [`BLOCK_ROWS`] new ones.
+    capacity: usize,
+    /// Column-major `capacity × width`; rows `0..width` hold R.
+    block: Vec<f64>,
     rows_in_block: usize,
 }
 
@@ -211,9 +214,11 @@ const BLOCK_ROWS: usize = 1024;
 
 impl StreamingQr {
     pub fn new(width: usize) -> Self {
+        let capacity = BLOCK_ROWS + width;
         StreamingQr {
             width,
-            block: DMatrix::zeros(BLOCK_ROWS + width, width),
+            capacity,
+            block: vec![0.0; capacity * width],
             rows_in_block: width, // the first `width` rows hold R (zeros at start)
         }
     }
@@ -222,29 +227,53 @@ impl StreamingQr {
         debug_assert_eq!(row.len(), self.width);
         let i = self.rows_in_block;
         for (j, &v) in row.iter().enumerate() {
-            self.block[(i, j)] = v;
+            self.block[j * self.capacity + i] = v;
         }
         self.rows_in_block += 1;
-        if self.rows_in_block == self.block.nrows() {
+        if self.rows_in_block == self.capacity {
             self.compress();
         }
     }
 
-    /// Replaces the block by its R factor (kept in the first `width` rows).
+    /// Replaces the block by its R factor (kept in the first `width` rows):
+    /// Householder reflections in place, one per column, on contiguous
+    /// columns; nothing is allocated. (nalgebra's `qr()` of a copy of the
+    /// block did the same at ≈ 3× the time, bench/README.md.)
     fn compress(&mut self) {
-        let rows = self.rows_in_block;
-        let w = self.width;
-        let used = self.block.rows(0, rows).into_owned();
-        let r = used.qr().r(); // min(rows, w) × w
-        self.block.fill(0.0);
-        let k = r.nrows();
-        self.block.view_mut((0, 0), (k, w)).copy_from(&r);
+        let (w, cap, rows) = (self.width, self.capacity, self.rows_in_block);
+        for j in 0..w.min(rows) {
+            let (done, rest) = self.block.split_at_mut((j + 1) * cap);
+            let v = &mut done[j * cap + j..j * cap + rows];
+            let x0 = v[0];
+            let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if norm == 0.0 {
+                continue;
+            }
+            // v = x − αe₁ with α = −sign(x₀)‖x‖ (no cancellation); H = I − 2vvᵀ/vᵀv.
+            let alpha = if x0 >= 0.0 { -norm } else { norm };
+            v[0] = x0 - alpha;
+            // vᵀv = 2‖x‖(‖x‖ + |x₀|) = 2‖x‖|v₀|, without cancellation.
+            let vtv = 2.0 * norm * v[0].abs();
+            for k in 0..w - j - 1 {
+                let col = &mut rest[k * cap + j..k * cap + rows];
+                let dot: f64 = v.iter().zip(col.iter()).map(|(a, b)| a * b).sum();
+                let f = 2.0 * dot / vtv;
+                for (c, a) in col.iter_mut().zip(v.iter()) {
+                    *c -= f * a;
+                }
+            }
+            v[0] = alpha;
+            v[1..].fill(0.0);
+        }
+        // Every row below R is zero now, ready for the next block.
         self.rows_in_block = w;
     }
 
+    /// The `width × width` upper-triangular R of every row pushed.
     pub fn finish(mut self) -> DMatrix<f64> {
         self.compress();
-        self.block.rows(0, self.width).into_owned()
+        let (w, cap) = (self.width, self.capacity);
+        DMatrix::from_fn(w, w, |i, j| if i <= j { self.block[j * cap + i] } else { 0.0 })
     }
 }
 
