@@ -331,26 +331,46 @@ pub fn analyze(run: &Run, settings: &Settings) -> Result<RunAnalysis> {
             ),
         })
     };
-    let fit4 = fit_or_explain(Terms::Four)?;
-    let fit3 = fit_or_explain(Terms::Three)?;
+    // fit4 → noise → covariance on one thread; fit3 and the Allan curve of
+    // the rate (which need no fit4) on the other; see [`crate::parallel`].
+    let after_fit4 = |fit4: &ExpPolyFit| {
+        let corrected_rate_deg_h: Vec<f64> = rate_deg_h
+            .iter()
+            .zip(&time_s)
+            .map(|(&w, &t)| w - fit4.model.slope_arcsec_per_s(t))
+            .collect();
+        let tau0_s = duration_s / run.len() as f64;
+        let allan_after = allan_curve(&corrected_rate_deg_h, tau0_s);
+        (corrected_rate_deg_h, allan_after)
+    };
+    let noise_of = |fit4: &ExpPolyFit| {
+        let residual: Vec<f64> = time_s
+            .iter()
+            .zip(&theta)
+            .map(|(&t, &y)| y - fit4.model.value_arcsec(t))
+            .collect();
+        let noise = estimate_noise(&residual, &period_s);
+        drop(residual);
+        let covariance = parameter_covariance(fit4, &time_s, &period_s, &noise);
+        (noise, covariance)
+    };
+    let (four, (fit3, allan_before)) = crate::parallel::join(
+        || {
+            let fit4 = fit_or_explain(Terms::Four)?;
+            let (after, noise) = crate::parallel::join(|| after_fit4(&fit4), || noise_of(&fit4));
+            Ok::<_, Error>((fit4, after, noise))
+        },
+        || {
+            let fit3 = fit_or_explain(Terms::Three);
+            let allan_before = allan_curve(&rate_deg_h, duration_s / run.len() as f64);
+            (fit3, allan_before)
+        },
+    );
+    let (fit4, (corrected_rate_deg_h, allan_after), (noise, covariance)) = four?;
+    let fit3 = fit3?;
     let terms = SfcTerms::from_fit(&fit4, rotation_rate_arcsec_s, settings.theta_deg);
-    let corrected_rate_deg_h: Vec<f64> = rate_deg_h
-        .iter()
-        .zip(&time_s)
-        .map(|(&w, &t)| w - fit4.model.slope_arcsec_per_s(t))
-        .collect();
-    let tau0_s = duration_s / run.len() as f64;
-    let allan_before = allan_curve(&rate_deg_h, tau0_s);
-    let allan_after = allan_curve(&corrected_rate_deg_h, tau0_s);
     let allan_noise_before = noise_figures(&allan_before);
     let allan_noise_after = noise_figures(&allan_after);
-    let residual: Vec<f64> = time_s
-        .iter()
-        .zip(&theta)
-        .map(|(&t, &y)| y - fit4.model.value_arcsec(t))
-        .collect();
-    let noise = estimate_noise(&residual, &period_s);
-    let covariance = parameter_covariance(&fit4, &time_s, &period_s, &noise);
     let uncertainty = covariance.as_ref().map(|c| {
         uncertainties(
             &fit4,

@@ -76,6 +76,7 @@
 use crate::analysis::{analyze, RunAnalysis, Settings, ARCSEC_PER_REV};
 use crate::error::Error;
 use crate::ingest::{median, Run, RunForm};
+use std::borrow::Cow;
 use serde::Serialize;
 
 /// Thresholds and choices of the screening.
@@ -239,12 +240,14 @@ pub struct ScreenSummary {
 
 /// The outcome of [`screen`].
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Screening {
-    /// The cleaned run: analyse this one. Unchanged when rejected.
-    pub run: Run,
+pub struct Screening<'a> {
+    /// The cleaned run: analyse this one. The input itself (borrowed, not
+    /// copied) when no row changed and nothing was noted, or when rejected.
+    pub run: Cow<'a, Run>,
     /// For each row of `run`, the 0-based row of the input it came from
-    /// (split rows appear twice, merged rows name the first).
-    pub source_row: Vec<usize>,
+    /// (split rows appear twice, merged rows name the first); `None` when
+    /// row k is input row k (see [`Screening::source_row`]).
+    source_rows: Option<Vec<usize>>,
     /// Every row touched, in file order.
     pub rows: Vec<RowFinding>,
     pub findings: Vec<RunFinding>,
@@ -253,7 +256,12 @@ pub struct Screening {
     pub summary: ScreenSummary,
 }
 
-impl Screening {
+impl Screening<'_> {
+    /// The 0-based input row that row `k` of the cleaned run came from.
+    pub fn source_row(&self, k: usize) -> usize {
+        self.source_rows.as_ref().map_or(k, |rows| rows[k])
+    }
+
     /// Whether the cleaned run may be analysed.
     pub fn is_usable(&self) -> bool {
         self.rejection.is_none()
@@ -263,7 +271,7 @@ impl Screening {
     pub fn usable_run(&self) -> Result<&Run, Error> {
         match &self.rejection {
             Some(e) => Err(e.clone()),
-            None => Ok(&self.run),
+            None => Ok(self.run.as_ref()),
         }
     }
 
@@ -277,11 +285,11 @@ impl Screening {
 ///
 /// K_n for the screening comes from `settings` (or the file), like the
 /// analysis'.
-pub fn analyze_screened(
-    run: &Run,
+pub fn analyze_screened<'a>(
+    run: &'a Run,
     settings: &Settings,
     options: &ScreenOptions,
-) -> (Screening, crate::Result<RunAnalysis>) {
+) -> (Screening<'a>, crate::Result<RunAnalysis>) {
     let screening = screen(run, settings.kn_pulse_per_arcsec, options);
     let result = match screening.usable_run() {
         Ok(clean) => analyze(clean, settings),
@@ -350,7 +358,7 @@ impl Finder<'_> {
 /// `kn` is the user's K_n (pulse/arcsec); without it the file's, and without
 /// that an estimate from the counts (only the spread of the rates matters
 /// here). Never panics, whatever the run holds.
-pub fn screen(run: &Run, kn: Option<f64>, options: &ScreenOptions) -> Screening {
+pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Screening<'a> {
     let n = run.len();
     let name = run.name.as_str();
     let mut f = Finder {
@@ -403,8 +411,8 @@ pub fn screen(run: &Run, kn: Option<f64>, options: &ScreenOptions) -> Screening 
             detail: detail.clone(),
         });
         Screening {
-            run: run.clone(),
-            source_row: (0..n).collect(),
+            run: Cow::Borrowed(run),
+            source_rows: None,
             rows: f.rows,
             findings,
             rejection: Some(Error::file(name, detail)),
@@ -533,8 +541,8 @@ pub fn screen(run: &Run, kn: Option<f64>, options: &ScreenOptions) -> Screening 
         }
         let rows = std::mem::take(&mut f.rows);
         return Screening {
-            run: run.clone(),
-            source_row: (0..n).collect(),
+            run: Cow::Borrowed(run),
+            source_rows: None,
             rows,
             findings: f.findings,
             rejection: first,
@@ -1015,22 +1023,29 @@ pub fn screen(run: &Run, kn: Option<f64>, options: &ScreenOptions) -> Screening 
         f.run_finding(RunIssue::TimeGap, Some(*k), fatal, detail);
     }
 
-    // 5. The cleaned run.
+    // 5. The cleaned run: the input itself when every row is kept as it is
+    // (the usual case; no copy of a long run), else built row by row.
+    let unchanged = plan.iter().all(|p| *p == Plan::Keep)
+        && run.line.len() == n
+        && run.count.is_some() == counts.is_some()
+        && run.rate_deg_h.as_ref().is_some_and(|r| r.len() == n) == counts.is_none()
+        && run.file_time_s.as_ref().map_or(true, |t| t.len() == n);
+    let rows_cap = if unchanged { 0 } else { n + 8 };
     let mut out = Run {
         name: run.name.clone(),
         form: run.form,
-        period_s: Vec::with_capacity(n + 8),
-        count: counts.map(|_| Vec::with_capacity(n + 8)),
+        period_s: Vec::with_capacity(rows_cap),
+        count: counts.map(|_| Vec::with_capacity(rows_cap)),
         rate_deg_h: match (counts, &run.rate_deg_h) {
-            (None, Some(_)) => Some(Vec::with_capacity(n + 8)),
+            (None, Some(_)) => Some(Vec::with_capacity(rows_cap)),
             _ => None,
         },
-        file_time_s: file_time.map(|_| Vec::with_capacity(n + 8)),
-        line: Vec::with_capacity(n + 8),
+        file_time_s: file_time.map(|_| Vec::with_capacity(rows_cap)),
+        line: Vec::with_capacity(rows_cap),
         kn_from_file: run.kn_from_file,
         notes: run.notes.clone(),
     };
-    let mut source_row = Vec::with_capacity(n + 8);
+    let mut source_row = Vec::with_capacity(rows_cap);
     let rate_in = run.rate_deg_h.as_deref().filter(|r| r.len() == n);
     let push = |out: &mut Run,
                 source_row: &mut Vec<usize>,
@@ -1054,7 +1069,7 @@ pub fn screen(run: &Run, kn: Option<f64>, options: &ScreenOptions) -> Screening 
         source_row.push(k);
     };
     let (mut split, mut merged, mut excluded, mut closed) = (0usize, 0usize, 0usize, 0.0f64);
-    for k in 0..n {
+    for k in (0..n).filter(|_| !unchanged) {
         let c = counts.map(|c| c[k]);
         let r = rate_in.map(|r| r[k]);
         let ft = file_time.map(|t| t[k]);
@@ -1130,7 +1145,7 @@ pub fn screen(run: &Run, kn: Option<f64>, options: &ScreenOptions) -> Screening 
     }
 
     f.rows.sort_by_key(|r| r.row);
-    let rows_out = out.len();
+    let rows_out = if unchanged { n } else { out.len() };
     if !f.rows.is_empty() || !f.findings.is_empty() {
         let mut note = format!(
             "screening: {n} rows in, {rows_out} used: {split} missed trigger(s) split in two, {merged} extra trigger(s) merged, {excluded} row(s) excluded, {flagged} flagged (spike threshold {} deg/h)",
@@ -1172,20 +1187,22 @@ pub fn screen(run: &Run, kn: Option<f64>, options: &ScreenOptions) -> Screening 
         Some(line) => line_error(name, line, &r.detail),
         None => Error::file(name, r.detail.clone()),
     });
-    let run_out = if rejection.is_some() {
-        run.clone()
+    let noted = out.notes.len() > run.notes.len();
+    let (run_out, source_rows) = if rejection.is_some() {
+        (Cow::Borrowed(run), None)
+    } else if unchanged && !noted {
+        (Cow::Borrowed(run), None)
+    } else if unchanged {
+        let mut copy = run.clone();
+        copy.notes = out.notes;
+        (Cow::Owned(copy), None)
     } else {
-        out
-    };
-    let source_row = if rejection.is_some() {
-        (0..n).collect()
-    } else {
-        source_row
+        (Cow::Owned(out), Some(source_row))
     };
     Screening {
         summary: ScreenSummary {
             rows_in: n,
-            rows_out: run_out.len(),
+            rows_out,
             split,
             merged,
             excluded,
@@ -1198,7 +1215,7 @@ pub fn screen(run: &Run, kn: Option<f64>, options: &ScreenOptions) -> Screening 
             closed_time_s: closed,
         },
         run: run_out,
-        source_row,
+        source_rows,
         rows: f.rows,
         findings: f.findings,
         rejection,
@@ -1315,9 +1332,10 @@ fn rate_steps(p: &[f64], tol: f64, t_med: f64) -> (Vec<RateStep>, Option<(f64, f
 }
 
 /// [`local_median`] for every normal row at once, `out[j]` for row
-/// `npos[j]`: the window slides along a sorted copy (binary-search insert
-/// and remove), O(n log w) instead of a selection per row; the same order
-/// statistics, so the same bits.
+/// `npos[j]`: the window slides along a sorted copy (binary search, one
+/// `copy_within` per step), O(n log w) instead of a selection per row. The
+/// rates are sorted as integer keys in `f64::total_cmp`'s order, so the
+/// order statistics, and the bits, are those of the selection (tested).
 fn running_medians(nrate: &[f64], half: usize) -> Vec<f64> {
     let len = nrate.len();
     let want = (2 * half).min(len.saturating_sub(1));
@@ -1325,27 +1343,52 @@ fn running_medians(nrate: &[f64], half: usize) -> Vec<f64> {
         return vec![f64::NAN; len];
     }
     let span = want + 1;
-    let position = |window: &[f64], v: f64| window.partition_point(|x| x.total_cmp(&v).is_lt());
-    let mut window: Vec<f64> = Vec::with_capacity(span + 1);
+    // total_cmp's order as unsigned integers, and back.
+    let key = |v: f64| {
+        let bits = v.to_bits();
+        if bits >> 63 == 1 {
+            !bits
+        } else {
+            bits | 1 << 63
+        }
+    };
+    let value = |k: u64| f64::from_bits(if k >> 63 == 1 { k & !(1 << 63) } else { !k });
+    let position = |window: &[u64], k: u64| window.partition_point(|&x| x < k);
+    let mut window: Vec<u64> = Vec::with_capacity(span + 1);
     let (mut lo, mut hi) = (0usize, 0usize);
     let mut out = Vec::with_capacity(len);
+    let m = span - 1;
     for j in 0..len {
         let new_hi = (j.saturating_sub(half) + span).min(len);
         let new_lo = new_hi - span;
+        if hi < new_hi && lo < new_lo && window.len() == span {
+            // The window slides by one: the oldest rate out, the next in.
+            let (old, new) = (key(nrate[lo]), key(nrate[hi]));
+            let i = position(&window, old);
+            let at = position(&window, new);
+            if at > i {
+                window.copy_within(i + 1..at, i);
+                window[at - 1] = new;
+            } else {
+                window.copy_within(at..i, at + 1);
+                window[at] = new;
+            }
+            lo += 1;
+            hi += 1;
+        }
         while hi < new_hi {
-            let v = nrate[hi];
-            window.insert(position(&window, v), v);
+            let k = key(nrate[hi]);
+            window.insert(position(&window, k), k);
             hi += 1;
         }
         while lo < new_lo {
-            let at = position(&window, nrate[lo]);
+            let at = position(&window, key(nrate[lo]));
             window.remove(at);
             lo += 1;
         }
         // The median of the window without row j's own rate.
-        let own = position(&window, nrate[j]);
-        let rest = |i: usize| if i < own { window[i] } else { window[i + 1] };
-        let m = span - 1;
+        let own = position(&window, key(nrate[j]));
+        let rest = |i: usize| value(if i < own { window[i] } else { window[i + 1] });
         out.push(if m % 2 == 1 {
             rest(m / 2)
         } else {
@@ -1532,11 +1575,12 @@ mod tests {
 
     #[test]
     fn clean_run_has_no_findings() {
-        let s = screen(&clean(500), None, &ScreenOptions::default());
+        let run = clean(500);
+        let s = screen(&run, None, &ScreenOptions::default());
         assert!(s.rows.is_empty(), "{:?}", s.rows);
         assert!(s.findings.is_empty());
         assert!(s.is_usable());
-        assert_eq!(s.run, clean(500));
+        assert_eq!(*s.run, clean(500));
     }
 
     #[test]
@@ -1566,8 +1610,8 @@ mod tests {
             s.rows[1].detail
         );
         assert_eq!(s.run.len(), 299 + 1 - 2);
-        assert_eq!(s.source_row[100], 100);
-        assert_eq!(s.source_row[101], 100);
+        assert_eq!(s.source_row(100), 100);
+        assert_eq!(s.source_row(101), 100);
         assert_eq!(s.run.line[100], s.run.line[101]);
     }
 

@@ -33,6 +33,7 @@ pub mod fit;
 pub mod html;
 pub mod ingest;
 pub mod model;
+pub mod parallel;
 pub mod pipeline;
 pub mod plot;
 pub mod report;
