@@ -252,10 +252,42 @@ pub fn read_run(name: &str, bytes: &[u8], mapping: &ColumnMapping) -> Result<Run
     Ok(run)
 }
 
-/// All of `bytes` through the fast reader.
+/// All of `bytes` through the fast reader; a large file in two halves at
+/// once (see [`crate::parallel`]), joined.
 fn read_plain(bytes: &[u8], delimiter: Delimiter) -> std::result::Result<(Table, Option<f64>), NotPlain> {
+    read_plain_parts(bytes, delimiter, 4 << 20)
+}
+
+/// [`read_plain`], in two parts from `two_parts_bytes` on.
+fn read_plain_parts(
+    bytes: &[u8],
+    delimiter: Delimiter,
+    two_parts_bytes: usize,
+) -> std::result::Result<(Table, Option<f64>), NotPlain> {
     let mut table = PlainTable::new(delimiter, bytes.len());
-    let mut line = 1u64;
+    if bytes.len() < two_parts_bytes {
+        read_lines(&mut table, bytes, 1)?;
+    } else {
+        let middle = bytes.len() / 2;
+        let cut = memchr::memchr(b'\n', &bytes[middle..]).map_or(bytes.len(), |e| middle + e + 1);
+        let (first, second) = bytes.split_at(cut);
+        let (head, rest) = crate::parallel::join(
+            || read_lines(&mut table, first, 1),
+            || {
+                let mut rest = PlainTable::continuation(delimiter, second.len());
+                let line = 1 + memchr::memchr_iter(b'\n', first).count() as u64;
+                read_lines(&mut rest, second, line).map(|()| rest)
+            },
+        );
+        head?;
+        table.append(rest?)?;
+    }
+    let kn = table.kn();
+    Ok((table.finish(bytes.ends_with(b"\n"))?, kn))
+}
+
+/// Feeds the lines of `bytes`, the first at 1-based `line`, to `table`.
+fn read_lines(table: &mut PlainTable, bytes: &[u8], mut line: u64) -> std::result::Result<(), NotPlain> {
     let mut rest = bytes;
     while let Some(end) = memchr::memchr(b'\n', rest) {
         table.feed_line(&rest[..end], line)?;
@@ -265,8 +297,7 @@ fn read_plain(bytes: &[u8], delimiter: Delimiter) -> std::result::Result<(Table,
     if !rest.is_empty() {
         table.feed_line(rest, line)?;
     }
-    let kn = table.kn();
-    Ok((table.finish(bytes.ends_with(b"\n"))?, kn))
+    Ok(())
 }
 
 /// Reads a run from its file in chunks, as they arrive (the page's file
@@ -1303,7 +1334,12 @@ mod tests {
         for file in differential_corpus() {
             let bytes = file.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(&file);
             let delimiter = sniff_delimiter(bytes);
-            let Ok((table, kn)) = read_plain(bytes, delimiter) else { continue };
+            let whole = read_plain(bytes, delimiter);
+            let halves = read_plain_parts(bytes, delimiter, 0);
+            if let (Ok(w), Ok(h)) = (&whole, &halves) {
+                assert_eq!((&w.0.columns, &w.0.lines, &w.1), (&h.0.columns, &h.0.lines, &h.1));
+            }
+            let Ok((table, kn)) = halves.or(whole) else { continue };
             fast += 1;
             let text = String::from_utf8_lossy(&file);
             let general = parse_table("f.csv", bytes, delimiter)

@@ -31,6 +31,8 @@ pub(super) struct PlainTable {
     kn_seen: bool,
     /// Reused per row: the row's numbers.
     row: Vec<f64>,
+    /// Reads the second part of a file: its first row is data, not a header.
+    continuation: bool,
 }
 
 impl PlainTable {
@@ -44,7 +46,38 @@ impl PlainTable {
             kn: None,
             kn_seen: false,
             row: Vec::new(),
+            continuation: false,
         }
+    }
+
+    /// A table for the rest of a file whose start another table reads
+    /// (see [`PlainTable::append`]).
+    pub(super) fn continuation(delimiter: Delimiter, size_hint_bytes: usize) -> PlainTable {
+        PlainTable {
+            continuation: true,
+            ..PlainTable::new(delimiter, size_hint_bytes)
+        }
+    }
+
+    /// Appends the rows of `rest`, the continuation that read the lines
+    /// after this table's.
+    pub(super) fn append(&mut self, rest: PlainTable) -> Result<(), NotPlain> {
+        if rest.columns.is_empty() {
+            // Only blank and comment lines.
+        } else if self.columns.len() != rest.columns.len() {
+            // Ragged, or no header nor data in the first part: general reader.
+            return Err(NotPlain);
+        } else {
+            for (column, more) in self.columns.iter_mut().zip(rest.columns) {
+                column.extend_from_slice(&more);
+            }
+            self.lines.extend_from_slice(&rest.lines);
+        }
+        if !self.kn_seen {
+            self.kn = rest.kn;
+            self.kn_seen = rest.kn_seen;
+        }
+        Ok(())
     }
 
     /// K_n from the first `# kn = …` comment line.
@@ -133,6 +166,9 @@ impl PlainTable {
         self.columns = (0..width).map(|_| Vec::with_capacity(rows)).collect();
         self.lines = Vec::with_capacity(rows);
         if numbers.iter().any(Option::is_none) {
+            if self.continuation {
+                return Err(NotPlain);
+            }
             self.headers = Some(fields.iter().map(|f| decode_text(f)).collect());
             return Ok(());
         }
