@@ -475,16 +475,20 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         }
     }
     let valid: Vec<usize> = (0..n).filter(|&k| class[k] != Class::Invalid).collect();
-    let t_med = median(&mut valid.iter().map(|&k| period[k]).collect::<Vec<_>>());
-    let n_med = counts.map(|c| {
-        median(
-            &mut valid
-                .iter()
-                .map(|&k| c[k])
-                .filter(|&v| v > 0.0)
-                .collect::<Vec<_>>(),
-        )
-    });
+    let (t_med, n_med) = crate::parallel::join(
+        || median(&mut valid.iter().map(|&k| period[k]).collect::<Vec<_>>()),
+        || {
+            counts.map(|c| {
+                median(
+                    &mut valid
+                        .iter()
+                        .map(|&k| c[k])
+                        .filter(|&v| v > 0.0)
+                        .collect::<Vec<_>>(),
+                )
+            })
+        },
+    );
     let basis = match counts {
         None => RateBasis::FileRates,
         Some(_) => match kn.or(run.kn_from_file) {
@@ -1338,11 +1342,27 @@ fn rate_steps(p: &[f64], tol: f64, t_med: f64) -> (Vec<RateStep>, Option<(f64, f
 /// order statistics, and the bits, are those of the selection (tested).
 fn running_medians(nrate: &[f64], half: usize) -> Vec<f64> {
     let len = nrate.len();
+    if len < 100_000 {
+        return running_medians_of(nrate, half, 0..len);
+    }
+    // Two halves at once (see crate::parallel); each starts its own window.
+    let (mut first, second) = crate::parallel::join(
+        || running_medians_of(nrate, half, 0..len / 2),
+        || running_medians_of(nrate, half, len / 2..len),
+    );
+    first.extend(second);
+    first
+}
+
+/// [`running_medians`] for the rows `rows` only.
+fn running_medians_of(nrate: &[f64], half: usize, rows: std::ops::Range<usize>) -> Vec<f64> {
+    let len = nrate.len();
     let want = (2 * half).min(len.saturating_sub(1));
     if want == 0 {
-        return vec![f64::NAN; len];
+        return vec![f64::NAN; rows.len()];
     }
     let span = want + 1;
+    let window_end = |j: usize| (j.saturating_sub(half) + span).min(len);
     // total_cmp's order as unsigned integers, and back.
     let key = |v: f64| {
         let bits = v.to_bits();
@@ -1355,11 +1375,12 @@ fn running_medians(nrate: &[f64], half: usize) -> Vec<f64> {
     let value = |k: u64| f64::from_bits(if k >> 63 == 1 { k & !(1 << 63) } else { !k });
     let position = |window: &[u64], k: u64| window.partition_point(|&x| x < k);
     let mut window: Vec<u64> = Vec::with_capacity(span + 1);
-    let (mut lo, mut hi) = (0usize, 0usize);
-    let mut out = Vec::with_capacity(len);
+    let start = window_end(rows.start) - span;
+    let (mut lo, mut hi) = (start, start);
+    let mut out = Vec::with_capacity(rows.len());
     let m = span - 1;
-    for j in 0..len {
-        let new_hi = (j.saturating_sub(half) + span).min(len);
+    for j in rows {
+        let new_hi = window_end(j);
         let new_lo = new_hi - span;
         if hi < new_hi && lo < new_lo && window.len() == span {
             // The window slides by one: the oldest rate out, the next in.
@@ -1429,19 +1450,26 @@ fn robust_sigma(res: &[f64], quantum: f64, rates: &[f64]) -> f64 {
     if finite.is_empty() {
         return f64::NAN;
     }
-    let m = median(&mut finite.clone());
-    let mut dev: Vec<f64> = finite.iter().map(|v| (v - m).abs()).collect();
-    let mut s = 1.4826 * median(&mut dev);
-    if s == 0.0 {
-        s = 1.2533 * dev.iter().sum::<f64>() / dev.len() as f64;
-    }
-    let level = median(
-        &mut rates
-            .iter()
-            .map(|v| v.abs())
-            .filter(|v| v.is_finite())
-            .collect::<Vec<_>>(),
-    );
+    let scale = || {
+        let m = median(&mut finite.clone());
+        let mut dev: Vec<f64> = finite.iter().map(|v| (v - m).abs()).collect();
+        let s = 1.4826 * median(&mut dev);
+        if s == 0.0 {
+            1.2533 * dev.iter().sum::<f64>() / dev.len() as f64
+        } else {
+            s
+        }
+    };
+    let level = || {
+        median(
+            &mut rates
+                .iter()
+                .map(|v| v.abs())
+                .filter(|v| v.is_finite())
+                .collect::<Vec<_>>(),
+        )
+    };
+    let (s, level) = crate::parallel::join(scale, level);
     // Counting whole pulses alone gives each rate a triangular error of
     // ±1 pulse (σ = 1/√6 pulse): the noise estimate never goes below it,
     // so quiet runs do not flag two-pulse steps as spikes.
@@ -1563,6 +1591,12 @@ mod tests {
                     .collect();
                 let fast: Vec<u64> = running_medians(&rates, half).iter().map(|v| v.to_bits()).collect();
                 assert_eq!(fast, slow, "len {len} half {half}");
+                // In parts, as long runs are computed.
+                let cut = len / 3;
+                let mut parts = running_medians_of(&rates, half, 0..cut);
+                parts.extend(running_medians_of(&rates, half, cut..len));
+                let parts: Vec<u64> = parts.iter().map(|v| v.to_bits()).collect();
+                assert_eq!(parts, slow, "len {len} half {half} in parts");
             }
         }
     }

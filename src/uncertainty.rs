@@ -85,19 +85,28 @@ impl NoiseModel {
 /// ρ = q/σ_φ² (1/s); returns (value, σ_φ² estimate).
 fn profile_neg_log_likelihood(e: &[f64], period_s: &[f64], rho: f64) -> (f64, f64) {
     let n = e.len() as f64;
-    let (mut d_prev, mut z_prev) = (1.0, 0.0);
+    let (mut d, mut z) = (1.0, 0.0);
     let (mut quadratic, mut log_det) = (0.0, 0.0);
+    // ln det = Σ ln d_i, taken as one ln per 16 pivots: every d_i lies in
+    // [1, 2 + ρT], and ρT ≤ 1e3 on the searched range, so a product of 16
+    // stays far inside f64's range (one ln per row was half the time).
+    let mut product = 1.0;
     for (i, (&ei, &t)) in e.iter().zip(period_s).enumerate() {
-        let (d, z) = if i == 0 {
+        // LDLᵀ of the tridiagonal covariance: one reciprocal per row.
+        let inv = 1.0 / d;
+        (d, z) = if i == 0 {
             (1.0 + rho * t, ei)
         } else {
-            (2.0 + rho * t - 1.0 / d_prev, ei + z_prev / d_prev)
+            (2.0 + rho * t - inv, ei + z * inv)
         };
         quadratic += z * z / d;
-        log_det += d.ln();
-        d_prev = d;
-        z_prev = z;
+        product *= d;
+        if i % 16 == 15 {
+            log_det += product.ln();
+            product = 1.0;
+        }
     }
+    log_det += product.ln();
     let s2 = (quadratic / n).max(f64::MIN_POSITIVE);
     (0.5 * n * s2.ln() + 0.5 * log_det, s2)
 }
@@ -144,7 +153,13 @@ pub fn estimate_noise(residual_arcsec: &[f64], period_s: &[f64]) -> NoiseModel {
     let grid: Vec<f64> = (0..=steps)
         .map(|k| lo + (hi - lo) * k as f64 / steps as f64)
         .collect();
-    let values: Vec<f64> = grid.iter().map(|&x| f(x)).collect();
+    // The grid in two halves at once (see crate::parallel).
+    let (first, second) = grid.split_at(grid.len() / 2);
+    let (mut values, rest) = crate::parallel::join(
+        || first.iter().map(|&x| f(x)).collect::<Vec<f64>>(),
+        || second.iter().map(|&x| f(x)).collect::<Vec<f64>>(),
+    );
+    values.extend(rest);
     let best = values
         .iter()
         .enumerate()
@@ -198,27 +213,38 @@ pub fn parameter_covariance(
     let params = model.parameters(terms);
     let poly = k - 2;
     let ln_a = params[k - 1];
-    let mut row = vec![0.0; k];
-    let mut qr = StreamingQr::new(k);
-    for &t in t_s {
-        jacobian_row(terms, model.u(t), &params[..=poly], ln_a, &mut row);
-        qr.push_row(&row);
-    }
-    let r = qr.finish();
-    // Random walk: rows √T_k c_k with c_k = Σ_{i≥k} J_i.
-    let mut suffix = vec![0.0; k];
-    let mut walk = StreamingQr::new(k);
-    let mut scaled = vec![0.0; k];
-    for i in (0..t_s.len()).rev() {
-        jacobian_row(terms, model.u(t_s[i]), &params[..=poly], ln_a, &mut row);
-        let w = period_s[i].sqrt();
-        for j in 0..k {
-            suffix[j] += row[j];
-            scaled[j] = w * suffix[j];
-        }
-        walk.push_row(&scaled);
-    }
-    let r_walk = walk.finish();
+    let jacobian = |t: f64, row: &mut [f64]| {
+        jacobian_row(terms, model.u(t), &params[..=poly], ln_a, row);
+    };
+    // R of J (white noise) and R_w of the random walk's rows, at once.
+    let (r, r_walk) = crate::parallel::join(
+        || {
+            let mut row = vec![0.0; k];
+            let mut qr = StreamingQr::new(k);
+            for &t in t_s {
+                jacobian(t, &mut row);
+                qr.push_row(&row);
+            }
+            qr.finish()
+        },
+        || {
+            // Random walk: rows √T_k c_k with c_k = Σ_{i≥k} J_i.
+            let mut row = vec![0.0; k];
+            let mut suffix = vec![0.0; k];
+            let mut walk = StreamingQr::new(k);
+            let mut scaled = vec![0.0; k];
+            for i in (0..t_s.len()).rev() {
+                jacobian(t_s[i], &mut row);
+                let w = period_s[i].sqrt();
+                for j in 0..k {
+                    suffix[j] += row[j];
+                    scaled[j] = w * suffix[j];
+                }
+                walk.push_row(&scaled);
+            }
+            walk.finish()
+        },
+    );
     let r_inv = triangular_inverse(&r)?;
     let y2 = model.y_scale_arcsec * model.y_scale_arcsec;
     let white = noise.white_angle_noise_arcsec.powi(2) / y2;
