@@ -515,6 +515,12 @@ fn phases(path: &str) {
     let (run, p) = with_peak(|| read_csv(path, &bytes));
     step("ingest::read_run", start.elapsed().as_secs_f64(), p);
     let start = Instant::now();
+    let (screening, p) = with_peak(|| {
+        rlg_sfc::defects::screen(&run, run.kn_from_file, &rlg_sfc::defects::ScreenOptions::default())
+    });
+    step("defects::screen", start.elapsed().as_secs_f64(), p);
+    drop(screening);
+    let start = Instant::now();
     let (curve, p) = with_peak(|| curve_of(&run));
     step(
         "rate, t, Ω_m, Θ (analysis::*)",

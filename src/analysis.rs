@@ -24,7 +24,7 @@ use crate::fit::{self, ExpPolyFit, FitError, Terms, TimeConstantRange};
 use crate::ingest::{median, Run, RunForm};
 use crate::report::ScreeningReport;
 use crate::uncertainty::{
-    estimate_noise, parameter_covariance, uncertainties, verdicts, NoiseModel, ParameterCovariance,
+    estimate_noise_of, parameter_covariance, uncertainties, verdicts, NoiseModel, ParameterCovariance,
     TermVerdicts, Uncertainties,
 };
 use serde::Serialize;
@@ -344,13 +344,7 @@ pub fn analyze(run: &Run, settings: &Settings) -> Result<RunAnalysis> {
         (corrected_rate_deg_h, allan_after)
     };
     let noise_of = |fit4: &ExpPolyFit| {
-        let residual: Vec<f64> = time_s
-            .iter()
-            .zip(&theta)
-            .map(|(&t, &y)| y - fit4.model.value_arcsec(t))
-            .collect();
-        let noise = estimate_noise(&residual, &period_s);
-        drop(residual);
+        let noise = estimate_noise_of(|i| theta[i] - fit4.model.value_arcsec(time_s[i]), &period_s);
         let covariance = parameter_covariance(fit4, &time_s, &period_s, &noise);
         (noise, covariance)
     };

@@ -304,10 +304,37 @@ pub fn jacobian_row(terms: Terms, u: f64, c: &[f64], ln_a: f64, out: &mut [f64])
     (0..=p).map(|j| c[j] * out[j]).sum()
 }
 
-/// The scaled data of one fit.
-struct Scaled {
-    u: Vec<f64>,
-    y: Vec<f64>,
+/// The scaled data of one fit, u = (t − t₀)/h − 1 ∈ [−1, 1] and y = Θ/max|Θ|,
+/// computed as the points are visited (no scaled copy of a long run), at
+/// every `stride`-th point (the search's subsample).
+#[derive(Clone, Copy)]
+struct Scaled<'a> {
+    t_s: &'a [f64],
+    theta_arcsec: &'a [f64],
+    stride: usize,
+    t_origin_s: f64,
+    half_span_s: f64,
+    y_scale_arcsec: f64,
+}
+
+impl<'a> Scaled<'a> {
+    /// The points (u, y).
+    fn points(&self) -> impl Iterator<Item = (f64, f64)> + 'a {
+        let Scaled { t_origin_s, half_span_s, y_scale_arcsec, .. } = *self;
+        self.t_s
+            .iter()
+            .zip(self.theta_arcsec)
+            .step_by(self.stride)
+            .map(move |(&t, &y)| ((t - t_origin_s) / half_span_s - 1.0, y / y_scale_arcsec))
+    }
+
+    /// Every `stride`-th of these points.
+    fn every(self, stride: usize) -> Scaled<'a> {
+        Scaled {
+            stride: self.stride * stride,
+            ..self
+        }
+    }
 }
 
 /// Linear least squares at fixed `a` on the points `idx` (stride): returns
@@ -316,9 +343,9 @@ fn solve_linear(terms: Terms, data: &Scaled, a: f64, stride: usize) -> (Vec<f64>
     let p = terms.poly_columns() + 1;
     let mut qr = StreamingQr::new(p + 1);
     let mut row = vec![0.0; p + 1];
-    for i in (0..data.u.len()).step_by(stride) {
-        basis(terms, data.u[i], a, &mut row[..p]);
-        row[p] = data.y[i];
+    for (u, y) in data.every(stride).points() {
+        basis(terms, u, a, &mut row[..p]);
+        row[p] = y;
         qr.push_row(&row);
     }
     let r = qr.finish();
@@ -368,11 +395,12 @@ pub fn fit_exp_poly(
         return Err(FitError::NoVariation);
     }
     let data = Scaled {
-        u: t_s
-            .iter()
-            .map(|t| (t - t_origin_s) / half_span_s - 1.0)
-            .collect(),
-        y: theta_arcsec.iter().map(|y| y / y_scale_arcsec).collect(),
+        t_s,
+        theta_arcsec,
+        stride: 1,
+        t_origin_s,
+        half_span_s,
+        y_scale_arcsec,
     };
     let stride = n.div_ceil(SEARCH_POINTS).max(1);
 
@@ -426,11 +454,7 @@ pub fn fit_exp_poly(
         Some(_) => (params, 0, false, None),
         None => {
             let (start, sub_iterations, _, sub_left) = if stride > 1 {
-                let sub = Scaled {
-                    u: data.u.iter().step_by(stride).copied().collect(),
-                    y: data.y.iter().step_by(stride).copied().collect(),
-                };
-                levenberg_marquardt(terms, &sub, params.clone(), bounds)
+                levenberg_marquardt(terms, &data.every(stride), params.clone(), bounds)
             } else {
                 (params.clone(), 0, false, Some(FitStatus::IterationLimit))
             };
@@ -505,7 +529,7 @@ fn jacobian_qr(terms: Terms, data: &Scaled, params: &[f64]) -> DMatrix<f64> {
     // jacobian_row, with e^(ln a) taken once per pass instead of per row.
     let a = params[p + 1].exp();
     let c3 = params[p];
-    for (&u, &y) in data.u.iter().zip(&data.y) {
+    for (u, y) in data.points() {
         let g = (-a * (u + 1.0)).exp();
         row[0] = 1.0;
         row[1] = u;
@@ -529,10 +553,8 @@ fn residual_sum_of_squares(terms: Terms, data: &Scaled, params: &[f64]) -> f64 {
     let p = terms.poly_columns();
     let a = params[p + 1].exp();
     let c3 = params[p];
-    data.u
-        .iter()
-        .zip(&data.y)
-        .map(|(&u, &y)| {
+    data.points()
+        .map(|(u, y)| {
             let poly = match terms {
                 Terms::Four => params[0] + u * (params[1] + u * params[2]),
                 Terms::Three => params[0] + u * params[1],

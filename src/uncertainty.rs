@@ -114,18 +114,21 @@ fn profile_neg_log_likelihood(e: &[f64], period_s: &[f64], rho: f64) -> (f64, f6
 /// Maximum-likelihood σ_φ² and q from the fit residuals (arcsec) and the
 /// revolution periods (s).
 pub fn estimate_noise(residual_arcsec: &[f64], period_s: &[f64]) -> NoiseModel {
-    let mut e = Vec::with_capacity(residual_arcsec.len());
-    let mut previous = 0.0;
-    for &r in residual_arcsec {
-        e.push(r - previous);
-        previous = r;
-    }
+    estimate_noise_of(|i| residual_arcsec[i], period_s)
+}
+
+/// [`estimate_noise`] with residual `i` computed on demand by
+/// `residual_arcsec(i)`, for i < `period_s.len()`: a long run's residuals
+/// are only visited in the blocks the estimate uses, never stored.
+pub fn estimate_noise_of(residual_arcsec: impl Fn(usize) -> f64, period_s: &[f64]) -> NoiseModel {
+    let n = period_s.len();
+    let difference = |i: usize| residual_arcsec(i) - if i == 0 { 0.0 } else { residual_arcsec(i - 1) };
     // Beyond 200 000 revolutions, eight evenly spaced blocks of 25 000 carry
     // far more information on two variances than needed; their likelihoods
     // add (the blocks' correlation is one lag at each seam).
-    let (e, period_s) = if e.len() > 200_000 {
+    let (e, period_s) = if n > 200_000 {
         let block = 25_000;
-        let step = e.len() / 8;
+        let step = n / 8;
         let mut eb = Vec::with_capacity(8 * block);
         let mut pb = Vec::with_capacity(8 * block);
         for b in 0..8 {
@@ -134,12 +137,12 @@ pub fn estimate_noise(residual_arcsec: &[f64], period_s: &[f64]) -> NoiseModel {
             // drop its first element so the recursion's 1+ρT start fits.
             eb.push(0.0);
             pb.push(period_s[start]);
-            eb.extend_from_slice(&e[start + 1..start + block]);
+            eb.extend((start + 1..start + block).map(difference));
             pb.extend_from_slice(&period_s[start + 1..start + block]);
         }
         (eb, pb)
     } else {
-        (e, period_s.to_vec())
+        ((0..n).map(difference).collect(), period_s.to_vec())
     };
     let period_s = &period_s[..];
     let mean_period = period_s.iter().sum::<f64>() / period_s.len().max(1) as f64;

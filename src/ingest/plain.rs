@@ -120,7 +120,10 @@ impl PlainTable {
             .map(<[u8]>::trim_ascii)
             .filter(move |f| delimiter != Delimiter::Spaces || !f.is_empty());
         if self.headers.is_none() && self.columns.is_empty() {
-            return self.first_row(fields, line);
+            return self.first_row(fields, line, raw.len() + 1);
+        }
+        if self.lines.capacity() == 0 {
+            self.reserve(raw.len() + 1);
         }
         self.row.clear();
         for field in fields.clone() {
@@ -149,6 +152,7 @@ impl PlainTable {
         &mut self,
         fields: impl Iterator<Item = &'a [u8]>,
         line: u64,
+        line_bytes: usize,
     ) -> Result<(), NotPlain> {
         let fields: Vec<&[u8]> = fields.collect();
         if fields.iter().all(|f| f.is_empty()) {
@@ -160,11 +164,7 @@ impl PlainTable {
             return Err(NotPlain);
         }
         let width = fields.len();
-        // Rows expected: the file's size over this line's length, with room.
-        let line_bytes = fields.iter().map(|f| f.len() + 1).sum::<usize>().max(8);
-        let rows = (self.rows_hint / line_bytes + 16).min(1 << 26);
-        self.columns = (0..width).map(|_| Vec::with_capacity(rows)).collect();
-        self.lines = Vec::with_capacity(rows);
+        self.columns = vec![Vec::new(); width];
         if numbers.iter().any(Option::is_none) {
             if self.continuation {
                 return Err(NotPlain);
@@ -175,11 +175,24 @@ impl PlainTable {
         if numbers.iter().any(|v| !v.unwrap_or(f64::NAN).is_finite()) {
             return Err(NotPlain);
         }
+        self.reserve(line_bytes);
         for (column, v) in self.columns.iter_mut().zip(numbers) {
             column.push(v.unwrap_or(f64::NAN));
         }
         self.lines.push(line);
         Ok(())
+    }
+
+    /// Room for the rows expected: the file's size over the first data
+    /// line's length, with 3% to spare (the columns are the run's largest
+    /// memory; doubling a short guess would hold twice what is needed).
+    fn reserve(&mut self, line_bytes: usize) {
+        let rows = (self.rows_hint / line_bytes.max(4)) * 103 / 100 + 16;
+        let rows = rows.min(1 << 26);
+        for column in self.columns.iter_mut() {
+            column.reserve_exact(rows);
+        }
+        self.lines.reserve_exact(rows);
     }
 
     /// The table, once every line is read; `ends_with_newline` as in the file.
