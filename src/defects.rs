@@ -525,8 +525,12 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
     };
 
     // 1. A turntable rate that changes mid-run: reject.
-    let valid_periods: Vec<f64> = valid.iter().map(|&k| period[k]).collect();
-    let (steps, drift) = rate_steps(&valid_periods, options.rate_change_tolerance, t_med);
+    let (steps, drift) = if valid.len() == n {
+        rate_steps(period, options.rate_change_tolerance, t_med)
+    } else {
+        let valid_periods: Vec<f64> = valid.iter().map(|&k| period[k]).collect();
+        rate_steps(&valid_periods, options.rate_change_tolerance, t_med)
+    };
     if !steps.is_empty() {
         let mut first: Option<Error> = None;
         for s in &steps {
@@ -773,8 +777,11 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
     let nrate: Vec<f64> = npos.iter().map(|&k| rate_of(k, 1.0)).collect();
     let half = (options.spike_window / 2).max(2);
     let mut buf = Vec::with_capacity(2 * half + 1);
-    let local = running_medians(&nrate, half);
-    let res: Vec<f64> = nrate.iter().zip(&local).map(|(w, m)| w - m).collect();
+    // Residuals about the running median, in the medians' own buffer; the
+    // few messages that quote a median compute it again (same bits).
+    let mut res = running_medians(&nrate, half);
+    res.iter_mut().zip(&nrate).for_each(|(m, w)| *m = w - *m);
+    let local = |j: usize| local_median(&npos, &nrate, npos[j], half, &mut Vec::new());
     let quantum = match counts {
         Some(_) => 1.0 / (kn_used * t_med),
         None => 0.0,
@@ -833,7 +840,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                             "rate {} deg/h is {} deg/h from the running median {} deg/h ({thr_text}), {}: an isolated spike ({} arcsec in the angle); {verb}{}",
                             fmt_sig(nrate[j], 6),
                             fmt_signed(res[j]),
-                            fmt_sig(local[j], 6),
+                            fmt_sig(local(j), 6),
                             count_text(k),
                             fmt_signed(e_k),
                             if options.exclude_spikes { ", so the angle-time curve carries no step from it" } else { "" }
@@ -860,7 +867,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                                 "rate {} deg/h is {} deg/h from the running median {} deg/h ({thr_text}), {}; with line {other} it forms an opposite pair ({} and {} arcsec) whose mean rate {} deg/h is normal: one bad readout of the cumulative counter at the trigger between lines {la} and {lb}; both rows {verb}, the angle after the pair is unaffected",
                                 fmt_sig(nrate[x], 6),
                                 fmt_signed(res[x]),
-                                fmt_sig(local[x], 6),
+                                fmt_sig(local(x), 6),
                                 count_text(kx),
                                 fmt_signed(res[a] * period[ka]),
                                 fmt_signed(res[b] * period[kb]),
@@ -1450,9 +1457,11 @@ fn robust_sigma(res: &[f64], quantum: f64, rates: &[f64]) -> f64 {
     if finite.is_empty() {
         return f64::NAN;
     }
-    let scale = || {
-        let m = median(&mut finite.clone());
-        let mut dev: Vec<f64> = finite.iter().map(|v| (v - m).abs()).collect();
+    let scale = move || {
+        // One buffer: the residuals, then (in place) their deviations.
+        let mut dev = finite;
+        let m = median(&mut dev);
+        dev.iter_mut().for_each(|v| *v = (*v - m).abs());
         let s = 1.4826 * median(&mut dev);
         if s == 0.0 {
             1.2533 * dev.iter().sum::<f64>() / dev.len() as f64
