@@ -88,6 +88,18 @@ impl PlainTable {
     /// Reads one line (`raw` without its `\n`) at 1-based line `line`.
     pub(super) fn feed_line(&mut self, raw: &[u8], line: u64) -> Result<(), NotPlain> {
         let text = raw.strip_suffix(b"\r").unwrap_or(raw);
+        // The usual row, read in one scan; anything else goes the long way.
+        if !self.columns.is_empty()
+            && self.lines.capacity() > 0
+            && self.delimiter != Delimiter::Spaces
+            && plain_row(text, self.delimiter.byte(), &mut self.row) == Some(self.columns.len())
+        {
+            for (column, &v) in self.columns.iter_mut().zip(&self.row) {
+                column.push(v);
+            }
+            self.lines.push(line);
+            return Ok(());
+        }
         if memchr::memchr2(b'\r', b'"', text).is_some() {
             return Err(NotPlain);
         }
@@ -228,6 +240,53 @@ fn number(field: &[u8], delimiter: Delimiter) -> Option<f64> {
         return None;
     }
     std::str::from_utf8(field).ok()?.parse::<f64>().ok()
+}
+
+/// A row of [`plain_decimal`] fields split by `delimiter`, nothing else (no
+/// blanks, quotes or exponents), scanned once into `row`; returns the number
+/// of fields, or `None` for any other line.
+fn plain_row(text: &[u8], delimiter: u8, row: &mut Vec<f64>) -> Option<usize> {
+    row.clear();
+    let mut i = 0;
+    loop {
+        let negative = match text.get(i) {
+            Some(b'-') => {
+                i += 1;
+                true
+            }
+            Some(b'+') => {
+                i += 1;
+                false
+            }
+            _ => false,
+        };
+        let (mut mantissa, mut count, mut decimals, mut dot) = (0u64, 0usize, 0usize, false);
+        while let Some(&b) = text.get(i) {
+            if b.is_ascii_digit() {
+                count += 1;
+                if count > 19 {
+                    return None;
+                }
+                mantissa = mantissa * 10 + u64::from(b - b'0');
+                decimals += usize::from(dot);
+            } else if b == b'.' && !dot {
+                dot = true;
+            } else {
+                break;
+            }
+            i += 1;
+        }
+        if count == 0 || mantissa > (1 << 53) || decimals >= POW10.len() {
+            return None;
+        }
+        let magnitude = mantissa as f64 / POW10[decimals];
+        row.push(if negative { -magnitude } else { magnitude });
+        match text.get(i) {
+            None => return Some(row.len()),
+            Some(&b) if b == delimiter => i += 1,
+            Some(_) => return None,
+        }
+    }
 }
 
 /// Exact powers of ten up to 10^22, the largest exactly representable.
