@@ -474,15 +474,22 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
             );
         }
     }
-    let valid: Vec<usize> = (0..n).filter(|&k| class[k] != Class::Invalid).collect();
+    // The rows with usable values: every row, as a rule, so the list of
+    // them is only kept when some are not.
+    let is_valid = |k: &usize| class[*k] != Class::Invalid;
+    let valid: Option<Vec<usize>> = class
+        .contains(&Class::Invalid)
+        .then(|| (0..n).filter(is_valid).collect());
+    let valid_count = valid.as_ref().map_or(n, Vec::len);
+    let valid_row = |i: usize| valid.as_ref().map_or(i, |v| v[i]);
     let (t_med, n_med) = crate::parallel::join(
-        || median(&mut valid.iter().map(|&k| period[k]).collect::<Vec<_>>()),
+        || median(&mut (0..n).filter(is_valid).map(|k| period[k]).collect::<Vec<_>>()),
         || {
             counts.map(|c| {
                 median(
-                    &mut valid
-                        .iter()
-                        .map(|&k| c[k])
+                    &mut (0..n)
+                        .filter(is_valid)
+                        .map(|k| c[k])
                         .filter(|&v| v > 0.0)
                         .collect::<Vec<_>>(),
                 )
@@ -525,16 +532,16 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
     };
 
     // 1. A turntable rate that changes mid-run: reject.
-    let (steps, drift) = if valid.len() == n {
+    let (steps, drift) = if valid_count == n {
         rate_steps(period, options.rate_change_tolerance, t_med)
     } else {
-        let valid_periods: Vec<f64> = valid.iter().map(|&k| period[k]).collect();
+        let valid_periods: Vec<f64> = (0..n).filter(is_valid).map(|k| period[k]).collect();
         rate_steps(&valid_periods, options.rate_change_tolerance, t_med)
     };
     if !steps.is_empty() {
         let mut first: Option<Error> = None;
         for s in &steps {
-            let k = valid[s.at];
+            let k = valid_row(s.at);
             let line = f.line(k);
             let detail = format!(
                 "line {line}: the turntable rate changes: the period is {} s ({} deg/s) before line {line} and {} s ({} deg/s) from it on, a change of {:+.3} %; the analysis assumes one turntable rate (one Ω_r, and K_n errors cancel through Ω_m only at one rate), so this run is not analysed as one: split the file at line {line} and analyse the parts separately",
@@ -562,7 +569,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         };
     }
     if let Some(d) = drift {
-        let (k0, k1) = (valid[0], valid[valid.len() - 1]);
+        let (k0, k1) = (valid_row(0), valid_row(valid_count - 1));
         let detail = format!(
             "the turntable period drifts from {} s at the start (line {}) to {} s at the end (line {}), {:+.3} %, without a step; Ω_r is taken as one number, so small K_n errors no longer cancel exactly",
             fmt_s(d.0),
@@ -576,7 +583,10 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
 
     // 2. Rows by their period and count ratios.
     let near = |x: f64, target: f64| (x / target - 1.0).abs() <= tol;
-    for &k in &valid {
+    for k in 0..n {
+        if class[k] == Class::Invalid {
+            continue;
+        }
         let r = period[k] / t_med;
         class[k] = match (counts, n_med) {
             (Some(c), Some(nm)) => {
@@ -1469,10 +1479,13 @@ fn robust_sigma(res: &[f64], quantum: f64, rates: &[f64]) -> f64 {
             s
         }
     };
+    // The rates' typical size, for a floor far below any noise: from at
+    // most 65 536 of them.
     let level = || {
         median(
             &mut rates
                 .iter()
+                .step_by((rates.len() >> 16).max(1))
                 .map(|v| v.abs())
                 .filter(|v| v.is_finite())
                 .collect::<Vec<_>>(),

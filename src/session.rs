@@ -5,7 +5,7 @@
 use crate::analysis::{KnSource, RunAnalysis, Settings};
 use crate::error::Error;
 use crate::html::html_report;
-use crate::ingest::{read_run, ColumnMapping, Run};
+use crate::ingest::{read_run, ColumnMapping, Run, RunReader};
 use crate::model::{apply_model, Correction, SavedModel};
 use crate::pipeline::{analyze_run, report_of, FileOutcome};
 use crate::report::{sig, table_rows, Report, Row, RunReport, Spread};
@@ -125,11 +125,27 @@ impl Session {
         )
     }
 
+    /// A reader for a file that arrives in chunks (see [`Session::add_read`]).
+    pub fn run_reader(&self, name: &str, size_bytes: u64) -> RunReader {
+        RunReader::new(name, &self.mapping, size_bytes)
+    }
+
+    /// Adds a run read by [`Session::run_reader`] and analyses it; `None`
+    /// when the reader gave up (read the whole file with `add_file`).
+    pub fn add_read(&mut self, name: &str, reader: RunReader) -> Option<u32> {
+        let run = reader.finish()?;
+        Some(self.push_run(name, run, false))
+    }
+
     fn push(&mut self, name: &str, bytes: Vec<u8>, example: bool) -> u32 {
-        let id = self.next_id;
-        self.next_id += 1;
         let run = read_run(name, &bytes, &self.mapping);
         drop(bytes);
+        self.push_run(name, run, example)
+    }
+
+    fn push_run(&mut self, name: &str, run: Result<Run, Error>, example: bool) -> u32 {
+        let id = self.next_id;
+        self.next_id += 1;
         let outcome = run
             .as_ref()
             .map_err(Error::clone)

@@ -4,7 +4,7 @@
 //! `Result<_, JsError>` instead of panicking.
 
 use crate::analysis::Settings;
-use crate::ingest::{check_file_size, MAX_FILE_BYTES};
+use crate::ingest::{check_file_size, RunReader};
 use crate::plot::{
     draw_allan, draw_comparison, draw_figure_window, estimated_text_size, Figure, Theme,
 };
@@ -45,7 +45,7 @@ fn to_js<T: serde::Serialize>(value: &T) -> Result<JsValue, JsError> {
 pub struct WebSession {
     inner: Session,
     /// The file being read in chunks.
-    upload: Vec<u8>,
+    upload: Option<RunReader>,
 }
 
 impl Default for WebSession {
@@ -60,7 +60,7 @@ impl WebSession {
     pub fn new() -> WebSession {
         WebSession {
             inner: Session::new(),
-            upload: Vec::new(),
+            upload: None,
         }
     }
 
@@ -190,25 +190,32 @@ impl WebSession {
             u64::MAX
         };
         check_file_size(name, size).map_err(|e| JsError::new(&e.to_string()))?;
-        self.upload = Vec::with_capacity(size as usize);
+        self.upload = Some(self.inner.run_reader(name, size));
         Ok(())
     }
 
-    /// Appends a chunk of the file being read.
+    /// Reads the next chunk of the file (parsed as it arrives; the file is
+    /// never held whole). `false` when this file needs reading whole: stop
+    /// sending chunks, and give the whole file to `addFile` after
+    /// `uploadFinish` returns `undefined`.
     #[wasm_bindgen(js_name = uploadChunk)]
-    pub fn upload_chunk(&mut self, chunk: &[u8]) -> Result<(), JsError> {
-        if (self.upload.len() + chunk.len()) as u64 > MAX_FILE_BYTES {
-            return Err(JsError::new("the file is larger than it said"));
+    pub fn upload_chunk(&mut self, chunk: &[u8]) -> bool {
+        match self.upload.as_mut() {
+            Some(reader) => {
+                reader.push(chunk);
+                !reader.gave_up()
+            }
+            None => false,
         }
-        self.upload.extend_from_slice(chunk);
-        Ok(())
     }
 
-    /// Analyses the file read with `uploadChunk`; returns its id.
+    /// Analyses the file read with `uploadChunk`; returns its id, or
+    /// `undefined` when it must be read whole with `addFile` (a file that is
+    /// not plain numeric CSV, or has an error to report with its line).
     #[wasm_bindgen(js_name = uploadFinish)]
-    pub fn upload_finish(&mut self, name: &str) -> u32 {
-        let bytes = std::mem::take(&mut self.upload);
-        self.inner.add_file(name, bytes)
+    pub fn upload_finish(&mut self, name: &str) -> Option<u32> {
+        let reader = self.upload.take()?;
+        self.inner.add_read(name, reader)
     }
 
     /// Draws one figure of one run on `canvas` (an `HTMLCanvasElement` or an

@@ -88,7 +88,12 @@ export function createEngine(post) {
       }
       const { done, value } = await reader.read();
       if (done) break;
-      session.uploadChunk(value);
+      if (!session.uploadChunk(value)) {
+        // Not plain numeric CSV (or an error to report by line): uploadFinish
+        // says so and the file is read whole.
+        await reader.cancel();
+        break;
+      }
       read += value.length;
       const now = performance.now();
       if (now - lastReport > CHUNK_REPORT_MS) {
@@ -128,7 +133,10 @@ export function createEngine(post) {
             userFilesSeen = true;
             selected = null;
           }
-          const id = session.uploadFinish(entry.file.name);
+          let id = session.uploadFinish(entry.file.name);
+          if (id === undefined) {
+            id = session.addFile(entry.file.name, new Uint8Array(await entry.file.arrayBuffer()));
+          }
           const ok = !!session.runView(id);
           if (ok && (selected === null || !session.runView(selected))) selected = id;
           ok ? analysed++ : failed++;
