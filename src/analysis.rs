@@ -18,6 +18,7 @@
 //!
 //! deg/h and arcsec/s are numerically identical, so ω and Θ/t mix freely.
 
+use std::borrow::Cow;
 use crate::allan::{allan_curve, noise_figures, AllanPoint, NoiseFigures};
 use crate::error::{Error, Result};
 use crate::fit::{self, ExpPolyFit, FitError, Terms, TimeConstantRange};
@@ -269,6 +270,18 @@ pub fn output_rate_of(run: &Run, settings: &Settings) -> Result<(Vec<f64>, Optio
 
 /// Runs the whole pipeline on one run.
 pub fn analyze(run: &Run, settings: &Settings) -> Result<RunAnalysis> {
+    analyze_cow(Cow::Borrowed(run), settings)
+}
+
+/// [`analyze`] of a run that is not needed afterwards (the command line's
+/// path): its periods move into the analysis and its counts, line numbers
+/// and time stamps are freed as soon as the rates are known, instead of a
+/// long run staying in memory beside its analysis.
+pub fn analyze_owned(run: Run, settings: &Settings) -> Result<RunAnalysis> {
+    analyze_cow(Cow::Owned(run), settings)
+}
+
+fn analyze_cow(run: Cow<'_, Run>, settings: &Settings) -> Result<RunAnalysis> {
     let name = run.name.as_str();
     if !(settings.theta_deg.is_finite()
         && settings.theta_deg != 0.0
@@ -282,7 +295,7 @@ pub fn analyze(run: &Run, settings: &Settings) -> Result<RunAnalysis> {
             ),
         ));
     }
-    let (rate_deg_h, kn, kn_source) = output_rate_of(run, settings)?;
+    let (rate_deg_h, kn, kn_source) = output_rate_of(&run, settings)?;
     let needed = fit::minimum_points(Terms::Four);
     if run.len() < needed {
         return Err(Error::file(
@@ -293,12 +306,17 @@ pub fn analyze(run: &Run, settings: &Settings) -> Result<RunAnalysis> {
             ),
         ));
     }
-    let period_s = run.period_s.clone();
+    let revolutions = run.len();
+    let (run_name, form, run_notes, period_s) = match run {
+        Cow::Borrowed(r) => (r.name.clone(), r.form, r.notes.clone(), r.period_s.clone()),
+        Cow::Owned(r) => (r.name, r.form, r.notes, r.period_s),
+    };
+    let name = run_name.as_str();
     let time_s = cumulative_time_s(&period_s);
     let mean_rate = mean_rate_deg_h(&rate_deg_h, &period_s);
     let theta = angle_time_curve_arcsec(&rate_deg_h, &period_s, mean_rate);
     let duration_s = time_s[time_s.len() - 1];
-    let rotation_rate_arcsec_s = ARCSEC_PER_REV * run.len() as f64 / duration_s;
+    let rotation_rate_arcsec_s = ARCSEC_PER_REV * revolutions as f64 / duration_s;
     let median_period_s = median(&mut period_s.clone());
     let range = TimeConstantRange::for_run(median_period_s, duration_s);
     // Equal rates (every row identical) leave only rounding noise in Θ, from
@@ -339,7 +357,7 @@ pub fn analyze(run: &Run, settings: &Settings) -> Result<RunAnalysis> {
             .zip(&time_s)
             .map(|(&w, &t)| w - fit4.model.slope_arcsec_per_s(t))
             .collect();
-        let tau0_s = duration_s / run.len() as f64;
+        let tau0_s = duration_s / revolutions as f64;
         let allan_after = allan_curve(&corrected_rate_deg_h, tau0_s);
         (corrected_rate_deg_h, allan_after)
     };
@@ -356,7 +374,7 @@ pub fn analyze(run: &Run, settings: &Settings) -> Result<RunAnalysis> {
         },
         || {
             let fit3 = fit_or_explain(Terms::Three);
-            let allan_before = allan_curve(&rate_deg_h, duration_s / run.len() as f64);
+            let allan_before = allan_curve(&rate_deg_h, duration_s / revolutions as f64);
             (fit3, allan_before)
         },
     );
@@ -386,7 +404,7 @@ pub fn analyze(run: &Run, settings: &Settings) -> Result<RunAnalysis> {
         )),
         _ => None,
     };
-    let mut notes = run.notes.clone();
+    let mut notes = run_notes;
     if kn_source == KnSource::File {
         notes.push(format!(
             "K_n = {} pulse/arcsec from the file's comment line",
@@ -394,8 +412,8 @@ pub fn analyze(run: &Run, settings: &Settings) -> Result<RunAnalysis> {
         ));
     }
     Ok(RunAnalysis {
-        name: run.name.clone(),
-        form: run.form,
+        name: run_name.clone(),
+        form,
         kn_pulse_per_arcsec: kn,
         kn_source,
         theta_deg: settings.theta_deg,

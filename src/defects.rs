@@ -483,16 +483,13 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
     let valid_count = valid.as_ref().map_or(n, Vec::len);
     let valid_row = |i: usize| valid.as_ref().map_or(i, |v| v[i]);
     let (t_med, n_med) = crate::parallel::join(
-        || median(&mut (0..n).filter(is_valid).map(|k| period[k]).collect::<Vec<_>>()),
+        || median(&mut reserved(n, (0..n).filter(is_valid).map(|k| period[k]))),
         || {
             counts.map(|c| {
-                median(
-                    &mut (0..n)
-                        .filter(is_valid)
-                        .map(|k| c[k])
-                        .filter(|&v| v > 0.0)
-                        .collect::<Vec<_>>(),
-                )
+                median(&mut reserved(
+                    n,
+                    (0..n).filter(is_valid).map(|k| c[k]).filter(|&v| v > 0.0),
+                ))
             })
         },
     );
@@ -781,9 +778,8 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
     }
 
     // 3. Spikes: rate against its running median, robust σ.
-    let npos: Vec<usize> = (0..n)
-        .filter(|&k| plan[k] == Plan::Keep && class[k] == Class::Normal)
-        .collect();
+    let mut npos: Vec<usize> = Vec::with_capacity(n);
+    npos.extend((0..n).filter(|&k| plan[k] == Plan::Keep && class[k] == Class::Normal));
     let nrate: Vec<f64> = npos.iter().map(|&k| rate_of(k, 1.0)).collect();
     let half = (options.spike_window / 2).max(2);
     let mut buf = Vec::with_capacity(2 * half + 1);
@@ -1209,9 +1205,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         None => Error::file(name, r.detail.clone()),
     });
     let noted = out.notes.len() > run.notes.len();
-    let (run_out, source_rows) = if rejection.is_some() {
-        (Cow::Borrowed(run), None)
-    } else if unchanged && !noted {
+    let (run_out, source_rows) = if rejection.is_some() || (unchanged && !noted) {
         (Cow::Borrowed(run), None)
     } else if unchanged {
         let mut copy = run.clone();
@@ -1241,6 +1235,14 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         findings: f.findings,
         rejection,
     }
+}
+
+/// The values of `iter` (at most `n`) in a Vec reserved for `n`: filtered
+/// iterators otherwise grow by doubling, holding up to 1.5× their values.
+fn reserved(n: usize, iter: impl Iterator<Item = f64>) -> Vec<f64> {
+    let mut v = Vec::with_capacity(n);
+    v.extend(iter);
+    v
 }
 
 /// ⌊N/2⌋ and ⌈N/2⌉ for a whole count (N/2 twice otherwise).
@@ -1360,23 +1362,29 @@ fn rate_steps(p: &[f64], tol: f64, t_med: f64) -> (Vec<RateStep>, Option<(f64, f
 fn running_medians(nrate: &[f64], half: usize) -> Vec<f64> {
     let len = nrate.len();
     if len < 100_000 {
-        return running_medians_of(nrate, half, 0..len);
+        let mut out = vec![0.0; len];
+        running_medians_into(nrate, half, 0, &mut out);
+        return out;
     }
-    // Two halves at once (see crate::parallel); each starts its own window.
-    let (mut first, second) = crate::parallel::join(
-        || running_medians_of(nrate, half, 0..len / 2),
-        || running_medians_of(nrate, half, len / 2..len),
+    // Two halves at once (see crate::parallel), each with its own window,
+    // each into its half of the result.
+    let mut out = vec![0.0; len];
+    let (first, second) = out.split_at_mut(len / 2);
+    crate::parallel::join(
+        || running_medians_into(nrate, half, 0, first),
+        || running_medians_into(nrate, half, len / 2, second),
     );
-    first.extend(second);
-    first
+    out
 }
 
-/// [`running_medians`] for the rows `rows` only.
-fn running_medians_of(nrate: &[f64], half: usize, rows: std::ops::Range<usize>) -> Vec<f64> {
+/// [`running_medians`] of the rows from `start` on, one per element of `out`.
+fn running_medians_into(nrate: &[f64], half: usize, start: usize, out: &mut [f64]) {
     let len = nrate.len();
+    let rows = start..start + out.len();
     let want = (2 * half).min(len.saturating_sub(1));
     if want == 0 {
-        return vec![f64::NAN; rows.len()];
+        out.fill(f64::NAN);
+        return;
     }
     let span = want + 1;
     let window_end = |j: usize| (j.saturating_sub(half) + span).min(len);
@@ -1392,9 +1400,8 @@ fn running_medians_of(nrate: &[f64], half: usize, rows: std::ops::Range<usize>) 
     let value = |k: u64| f64::from_bits(if k >> 63 == 1 { k & !(1 << 63) } else { !k });
     let position = |window: &[u64], k: u64| window.partition_point(|&x| x < k);
     let mut window: Vec<u64> = Vec::with_capacity(span + 1);
-    let start = window_end(rows.start) - span;
-    let (mut lo, mut hi) = (start, start);
-    let mut out = Vec::with_capacity(rows.len());
+    let first = window_end(rows.start) - span;
+    let (mut lo, mut hi) = (first, first);
     let m = span - 1;
     for j in rows {
         let new_hi = window_end(j);
@@ -1427,13 +1434,12 @@ fn running_medians_of(nrate: &[f64], half: usize, rows: std::ops::Range<usize>) 
         // The median of the window without row j's own rate.
         let own = position(&window, key(nrate[j]));
         let rest = |i: usize| value(if i < own { window[i] } else { window[i + 1] });
-        out.push(if m % 2 == 1 {
+        out[j - start] = if m % 2 == 1 {
             rest(m / 2)
         } else {
             0.5 * (rest(m / 2 - 1) + rest(m / 2))
-        });
+        };
     }
-    out
 }
 
 /// Median of the rates of the normal rows nearest to row `k` (up to
@@ -1463,7 +1469,9 @@ fn local_median(npos: &[usize], nrate: &[f64], k: usize, half: usize, buf: &mut 
 /// is zero (quantized data); never below a quarter of one pulse in rate
 /// units (or a relative 1e−9 of the rates for rate runs).
 fn robust_sigma(res: &[f64], quantum: f64, rates: &[f64]) -> f64 {
-    let finite: Vec<f64> = res.iter().copied().filter(|v| v.is_finite()).collect();
+    // Reserved, not grown: a doubling Vec would hold 1.5× the residuals.
+    let mut finite = Vec::with_capacity(res.len());
+    finite.extend(res.iter().copied().filter(|v| v.is_finite()));
     if finite.is_empty() {
         return f64::NAN;
     }
@@ -1615,8 +1623,10 @@ mod tests {
                 assert_eq!(fast, slow, "len {len} half {half}");
                 // In parts, as long runs are computed.
                 let cut = len / 3;
-                let mut parts = running_medians_of(&rates, half, 0..cut);
-                parts.extend(running_medians_of(&rates, half, cut..len));
+                let mut parts = vec![0.0; len];
+                let (a, b) = parts.split_at_mut(cut);
+                running_medians_into(&rates, half, 0, a);
+                running_medians_into(&rates, half, cut, b);
                 let parts: Vec<u64> = parts.iter().map(|v| v.to_bits()).collect();
                 assert_eq!(parts, slow, "len {len} half {half} in parts");
             }

@@ -1,8 +1,9 @@
 //! From files to a report: the one entry point the command-line tool and
 //! the page share, so both give the same numbers for the same input.
 
-use crate::analysis::{analyze, RunAnalysis, Settings};
-use crate::defects::{screen, ScreenOptions};
+use crate::analysis::{analyze, analyze_owned, RunAnalysis, Settings};
+use crate::defects::{screen, ScreenOptions, Screening};
+use std::borrow::Cow;
 use crate::error::Error;
 use crate::ingest::{read_run, ColumnMapping, Run};
 use crate::report::{Report, RunReport, ScreeningReport};
@@ -17,8 +18,7 @@ pub fn analyze_file(
     mapping: &ColumnMapping,
     settings: &Settings,
 ) -> FileOutcome {
-    let run = read_run(name, bytes, mapping)?;
-    analyze_run(&run, settings)
+    analyze_run_owned(read_run(name, bytes, mapping)?, settings)
 }
 
 /// Screens a run for defects (missed triggers, spikes, counter resets, gaps,
@@ -37,6 +37,35 @@ pub fn analyze_run(run: &Run, settings: &Settings) -> FileOutcome {
     Ok(analysis)
 }
 
+/// [`analyze_run`] of a run not needed afterwards (the command line's
+/// path, see [`analyze_owned`]): the same numbers, without a long run's
+/// columns staying in memory beside its analysis.
+pub fn analyze_run_owned(run: Run, settings: &Settings) -> FileOutcome {
+    let kn = settings.kn_pulse_per_arcsec.or(run.kn_from_file);
+    let Screening {
+        run: cleaned,
+        rows,
+        findings,
+        summary,
+        rejection,
+        ..
+    } = screen(&run, kn, &ScreenOptions::default());
+    if let Some(e) = rejection {
+        return Err(e);
+    }
+    let cleaned = match cleaned {
+        Cow::Owned(cleaned) => Some(cleaned),
+        Cow::Borrowed(_) => None,
+    };
+    let mut analysis = analyze_owned(cleaned.unwrap_or(run), settings)?;
+    analysis.screening = Some(ScreeningReport {
+        rows,
+        findings,
+        summary,
+    });
+    Ok(analysis)
+}
+
 /// The report document for a set of outcomes, in the order given.
 pub fn report_of<'a>(outcomes: impl IntoIterator<Item = &'a FileOutcome>) -> Report {
     let mut runs = Vec::new();
@@ -48,4 +77,28 @@ pub fn report_of<'a>(outcomes: impl IntoIterator<Item = &'a FileOutcome>) -> Rep
         }
     }
     Report::new(runs, errors)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::simulate::{simulate, SimulationSpec};
+
+    #[test]
+    fn owned_and_borrowed_runs_give_the_same_analysis() {
+        let mut spec = SimulationSpec::paper_like(3);
+        spec.revolutions = 4000;
+        let clean = simulate(&spec).to_run("clean.csv");
+        let mut dirty = clean.clone();
+        dirty.name = "dirty.csv".into();
+        let counts = dirty.count.as_mut().expect("counts");
+        counts[1234] += 40.0; // a spike: the screening cleans a copy
+        for (run, run_was_dirty) in [(clean, false), (dirty, true)] {
+            let settings = Settings::default();
+            let borrowed = analyze_run(&run, &settings).expect("analysed");
+            let owned = analyze_run_owned(run, &settings).expect("analysed");
+            assert!(borrowed.screening.as_ref().is_some_and(|s| s.rows.len() == usize::from(run_was_dirty)));
+            assert_eq!(report_of([&Ok(borrowed)]).to_json(), report_of([&Ok(owned)]).to_json());
+        }
+    }
 }

@@ -2,9 +2,9 @@
 
 use clap::{Args, Parser, Subcommand};
 use rlg_sfc::analysis::Settings;
-use rlg_sfc::ingest::{check_file_size, read_run, ColumnMapping, Run};
+use rlg_sfc::ingest::{check_file_size, read_run, ColumnMapping, Run, RunReader};
 use rlg_sfc::model::{apply_model, SavedModel};
-use rlg_sfc::pipeline::{analyze_run, report_of, FileOutcome};
+use rlg_sfc::pipeline::{analyze_run_owned, report_of, FileOutcome};
 use rlg_sfc::plot::{comparison_svg, figure_svg, Figure, Theme};
 use rlg_sfc::report::{series_csv, text_report};
 use rlg_sfc::simulate::{simulate, SimulationSpec};
@@ -166,20 +166,76 @@ fn read_and_analyse(input: &InputArgs) -> Vec<FileOutcome> {
     input
         .files
         .iter()
-        .map(|path| read_input_run(path, &mapping).and_then(|run| analyze_run(&run, &settings)))
+        .map(|path| read_input_run(path, &mapping).and_then(|run| analyze_run_owned(run, &settings)))
         .collect()
 }
 
-/// Reads one run file. A huge file is refused before it is read into
-/// memory, and the file's bytes are dropped once parsed: only the run's
-/// columns stay in memory during the analysis.
+/// Reads one run file. A huge file is refused before it is read; a plain
+/// numeric file is parsed as it is read, in chunks (see [`stream_run`]), so
+/// the whole file is never in memory beside its columns; any other file,
+/// and every error, goes through [`read_run`] on the whole file.
 fn read_input_run(path: &std::path::Path, mapping: &ColumnMapping) -> rlg_sfc::Result<Run> {
     let name = path.display().to_string();
     let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
     check_file_size(&name, size)?;
-    let bytes = std::fs::read(path)
-        .map_err(|e| rlg_sfc::Error::file(&name, format!("cannot read the file ({e})")))?;
+    let cannot_read = |e: std::io::Error| rlg_sfc::Error::file(&name, format!("cannot read the file ({e})"));
+    if let Some(run) = stream_run(path, &name, mapping, size).map_err(cannot_read)? {
+        return run;
+    }
+    let bytes = std::fs::read(path).map_err(cannot_read)?;
     read_run(&name, &bytes, mapping)
+}
+
+/// Reads `path` in 1 MiB chunks on a second thread while this one parses
+/// them with a [`RunReader`]; `None` when the reader leaves the file to
+/// [`read_run`]. Three buffers go round between the threads.
+fn stream_run(
+    path: &std::path::Path,
+    name: &str,
+    mapping: &ColumnMapping,
+    size: u64,
+) -> std::io::Result<Option<rlg_sfc::Result<Run>>> {
+    use std::io::Read;
+    use std::sync::mpsc::sync_channel;
+    const CHUNK_BYTES: usize = 1 << 20;
+    let mut file = std::fs::File::open(path)?;
+    let mut reader = RunReader::new(name, mapping, size);
+    let (full_tx, full_rx) = sync_channel::<std::io::Result<Vec<u8>>>(3);
+    let (empty_tx, empty_rx) = sync_channel::<Vec<u8>>(3);
+    for _ in 0..3 {
+        let _ = empty_tx.send(vec![0; CHUNK_BYTES]);
+    }
+    let complete = std::thread::scope(|scope| {
+        scope.spawn(move || {
+            while let Ok(mut buffer) = empty_rx.recv() {
+                buffer.resize(CHUNK_BYTES, 0);
+                let read = file.read(&mut buffer);
+                let done = !matches!(read, Ok(n) if n > 0);
+                let sent = full_tx.send(read.map(|n| {
+                    buffer.truncate(n);
+                    buffer
+                }));
+                if done || sent.is_err() {
+                    return;
+                }
+            }
+        });
+        // Owns the channel ends, so the reading thread ends with this loop.
+        let (full_rx, empty_tx) = (full_rx, empty_tx);
+        while let Ok(chunk) = full_rx.recv() {
+            let chunk = chunk?;
+            if chunk.is_empty() {
+                break;
+            }
+            reader.push(&chunk);
+            if reader.gave_up() {
+                return Ok::<bool, std::io::Error>(false);
+            }
+            let _ = empty_tx.send(chunk);
+        }
+        Ok(true)
+    })?;
+    Ok(if complete { reader.finish() } else { None })
 }
 
 fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
