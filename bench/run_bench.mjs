@@ -41,7 +41,7 @@ const now = () => Number(process.hrtime.bigint()) / 1e9;
 const sh = (cmd) => spawnSync("sh", ["-c", cmd], { encoding: "utf8" }).stdout.trim();
 
 /** Runs a command, returning {seconds, stdout, stderr, status, maxRssKb}. */
-function run(cmd, argv) {
+function run(cmd, argv, env = {}) {
   let full = [cmd, ...argv];
   let rssFile = null;
   if (haveTime) {
@@ -59,7 +59,7 @@ function run(cmd, argv) {
     ];
   }
   const t0 = now();
-  const r = spawnSync(full[0], full.slice(1), { encoding: "utf8", maxBuffer: 1 << 30 });
+  const r = spawnSync(full[0], full.slice(1), { encoding: "utf8", maxBuffer: 1 << 30, env: { ...process.env, ...env } });
   const seconds = now() - t0;
   let maxRssKb = null;
   if (haveTime) {
@@ -81,9 +81,9 @@ function best(n, f) {
   return b;
 }
 
-function native(file) {
+function native(file, env = {}) {
   return best(reps, () => {
-    const r = run(CLI, ["analyze", "--json", file]);
+    const r = run(CLI, ["analyze", "--json", file], env);
     // Exit status 1 only flags warnings per run; the report is on stdout.
     let report;
     try {
@@ -141,8 +141,8 @@ say(`Load average at start: ${load} (other builds on the machine make times nois
 say(`Tools: ${versions}.`);
 say(`Date: ${new Date().toISOString()}. Best of ${reps} (native, wasm) and ${pyReps} (pandas+scipy) repetitions; peak RSS is the largest of them${haveTime ? " (/usr/bin/time -v)" : " (python resource)"}.`);
 say();
-say("- native: `rlg-sfc analyze --json FILE` wall time of the whole process (read, both fits, uncertainties, report).");
-say("- wasm: bench/wasm_bench.mjs under node, the page's wasm: read file into a Uint8Array, `new Session()`, `addFile`, `reportJson`; excludes node start-up and module compilation (shown as +load).");
+say("- native: `rlg-sfc analyze --json FILE` wall time of the whole process (read, both fits, uncertainties, report), on two threads where the work splits (src/parallel.rs); native 1 thread: the same with `RLG_SFC_THREADS=1`. The page's wasm has one thread.");
+say("- wasm: bench/wasm_bench.mjs under node, the page's wasm as the page drives it: `new Session()`, the file in 1 MiB chunks through `uploadBegin`/`uploadChunk`/`uploadFinish`, `reportJson`; excludes node start-up and module compilation (shown as +load).");
 say("- pandas+scipy: bench/pandas_scipy.py wall time of the whole process (imports ≈ 1 s included; its analysis alone in brackets): read_csv, Eq. 4, Θ, `curve_fit` of both models from a hand-made p0.");
 say();
 
@@ -151,20 +151,22 @@ for (const c of cases) {
   const bytes = statSync(c.file).size;
   process.stderr.write(`bench: ${c.label} (${c.file}, ${(bytes / 1e6).toFixed(1)} MB)…\n`);
   const n = native(c.file);
+  const n1 = native(c.file, { RLG_SFC_THREADS: "1" });
   const w = wasm(c.file);
   const p = pythonOk ? scipy(c.file, c.p0) : null;
-  results.push({ c, bytes, n, w, p });
+  results.push({ c, bytes, n, n1, w, p });
 }
 
 const f = (x, d = 3) => (x == null || Number.isNaN(x) ? "—" : x.toFixed(d));
 const ratio = (a, b) => (a == null || b == null ? "—" : (a / b).toFixed(1) + "×");
-say("| run | revolutions | file MB | native s | wasm s (+load) | wasm/native | pandas+scipy s (analysis) | scipy/native | native peak RSS (× file) | wasm node peak RSS (× file; above node's own) |");
-say("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
-for (const { c, bytes, n, w, p } of results) {
+say("| run | revolutions | file MB | native s | native 1 thread s | wasm s (+load) | wasm/native (/1 thread) | pandas+scipy s (analysis) | scipy/native | native peak RSS (× file) | wasm node peak RSS (× file; above node's own) |");
+say("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+for (const { c, bytes, n, n1, w, p } of results) {
   const mbFile = bytes / 1e6;
   const revs = n.run?.revolutions ?? "?";
   const ns = n.failed ? null : n.seconds;
   const ws = w.failed ? null : w.seconds;
+  const n1s = n1.failed ? null : n1.seconds;
   const ps = !p || p.failed ? null : p.seconds;
   const pa = !p || p.failed ? null : p.run.timing_s.analysis_total;
   const nr = n.failed ? "—" : `${(n.maxRssKb / 1024).toFixed(0)} MB (${((n.maxRssKb * 1024) / bytes).toFixed(2)}×)`;
@@ -172,7 +174,7 @@ for (const { c, bytes, n, w, p } of results) {
     ? "—"
     : `${(w.maxRssKb / 1024).toFixed(0)} MB (${((w.maxRssKb * 1024) / bytes).toFixed(2)}×; ${(((w.maxRssKb - w.baselineKb) * 1024) / bytes).toFixed(2)}×)`;
   say(
-    `| ${c.label} | ${revs} | ${mbFile.toFixed(1)} | ${f(ns)} | ${f(ws)} (+${f(w.loadSeconds, 3)}) | ${ratio(ws, ns)} | ${p ? (p.failed ? "failed" : `${f(ps, 2)} (${f(pa, 2)})`) : "skipped"} | ${ratio(ps, ns)} | ${nr} | ${wr} |`,
+    `| ${c.label} | ${revs} | ${mbFile.toFixed(1)} | ${f(ns)} | ${f(n1s)} | ${f(ws)} (+${f(w.loadSeconds, 3)}) | ${ratio(ws, ns)} (${ratio(ws, n1s)}) | ${p ? (p.failed ? "failed" : `${f(ps, 2)} (${f(pa, 2)})`) : "skipped"} | ${ratio(ps, ns)} | ${nr} | ${wr} |`,
   );
 }
 say();

@@ -4,13 +4,15 @@
 //
 //   node bench/wasm_bench.mjs RUN.csv [--pkg target/bench-node] [--report OUT.json]
 //
-// Times what the page does with a dropped file: read it into a Uint8Array,
-// `new Session()`, `addFile(name, bytes)` (parse + both fits + uncertainties),
+// Times what the page does with a dropped file: `new Session()`, the file
+// read in 1 MiB chunks into `uploadBegin`/`uploadChunk`/`uploadFinish` (parsed
+// as it arrives, then both fits + uncertainties; `addFile` with the whole file
+// when the reader leaves it to the general parser, as the page does),
 // `reportJson()`. Prints one JSON line: {file, bytes, load_s, analysis_s,
 // read_s, add_file_s, report_s, max_rss_kb, baseline_rss_kb, alpha_per_s}.
 // Run it once per repetition (a fresh process each time), so that the peak
 // RSS belongs to one analysis.
-import { readFileSync, writeFileSync } from "node:fs";
+import { readFileSync, writeFileSync, statSync, openSync, readSync, closeSync } from "node:fs";
 import { createRequire } from "node:module";
 import { resolve, basename } from "node:path";
 import { performance } from "node:perf_hooks";
@@ -35,11 +37,27 @@ const require = createRequire(import.meta.url);
 const bindings = require(resolve(pkg, "rlg_sfc.js")); // compiles and instantiates the module
 const t1 = performance.now();
 
-const bytes = new Uint8Array(readFileSync(file));
-const t2 = performance.now();
 const session = new bindings.Session();
-const id = session.addFile(basename(file), bytes);
+const name = basename(file);
+const t2 = performance.now();
+const size = statSync(file).size;
+const fd = openSync(file, "r");
+const chunk = new Uint8Array(1 << 20);
+session.uploadBegin(name, size);
+let streamed = true;
+for (;;) {
+  const n = readSync(fd, chunk, 0, chunk.length, null);
+  if (n === 0) break;
+  if (!session.uploadChunk(chunk.subarray(0, n))) {
+    streamed = false;
+    break;
+  }
+}
+closeSync(fd);
+let id = session.uploadFinish(name);
+if (id === undefined) id = session.addFile(name, new Uint8Array(readFileSync(file)));
 const t3 = performance.now();
+const bytes = { length: size };
 const json = session.reportJson();
 const t4 = performance.now();
 
@@ -53,6 +71,7 @@ console.log(
   JSON.stringify({
     file,
     id,
+    streamed,
     bytes: bytes.length,
     load_s: (t1 - t0) / 1000,
     read_s: (t2 - t1) / 1000,
