@@ -233,15 +233,38 @@ fn prefix_sums(rate: &[f64]) -> Option<Vec<f64>> {
 fn sum_sq_diffs(s: &[f64], m: usize, stride: usize) -> (f64, usize) {
     let n = s.len() - 1;
     let inv_m = 1.0 / m as f64;
-    let mut sum = 0.0;
-    let mut count = 0;
-    let mut k = 0;
-    while k + 2 * m <= n {
-        let d = (s[k + 2 * m] - 2.0 * s[k + m] + s[k]) * inv_m;
-        sum += d * d;
-        count += 1;
-        k += stride;
+    if n < 2 * m {
+        return (0.0, 0);
     }
+    let count = (n - 2 * m) / stride + 1;
+    if stride != 1 {
+        let sum = (0..count)
+            .map(|i| {
+                let k = i * stride;
+                let d = (s[k + 2 * m] - 2.0 * s[k + m] + s[k]) * inv_m;
+                d * d
+            })
+            .sum();
+        return (sum, count);
+    }
+    // Overlapping: every k, in four interleaved partial sums (one pass per
+    // τ over a million points is the Allan curve's whole cost).
+    let (a, b, c) = (&s[..count], &s[m..m + count], &s[2 * m..2 * m + count]);
+    let mut acc = [0.0f64; 4];
+    let whole = count / 4 * 4;
+    for i in (0..whole).step_by(4) {
+        for l in 0..4 {
+            let d = c[i + l] - 2.0 * b[i + l] + a[i + l];
+            acc[l] += d * d;
+        }
+    }
+    let tail: f64 = (whole..count)
+        .map(|i| {
+            let d = c[i] - 2.0 * b[i] + a[i];
+            d * d
+        })
+        .sum();
+    let sum = ((acc[0] + acc[2]) + (acc[1] + acc[3]) + tail) * (inv_m * inv_m);
     (sum, count)
 }
 

@@ -245,7 +245,7 @@ impl StreamingQr {
             let (done, rest) = self.block.split_at_mut((j + 1) * cap);
             let v = &mut done[j * cap + j..j * cap + rows];
             let x0 = v[0];
-            let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let norm = dot(v, v).sqrt();
             if norm == 0.0 {
                 continue;
             }
@@ -256,8 +256,7 @@ impl StreamingQr {
             let vtv = 2.0 * norm * v[0].abs();
             for k in 0..w - j - 1 {
                 let col = &mut rest[k * cap + j..k * cap + rows];
-                let dot: f64 = v.iter().zip(col.iter()).map(|(a, b)| a * b).sum();
-                let f = 2.0 * dot / vtv;
+                let f = 2.0 * dot(v, col) / vtv;
                 for (c, a) in col.iter_mut().zip(v.iter()) {
                     *c -= f * a;
                 }
@@ -275,6 +274,24 @@ impl StreamingQr {
         let (w, cap) = (self.width, self.capacity);
         DMatrix::from_fn(w, w, |i, j| if i <= j { self.block[j * cap + i] } else { 0.0 })
     }
+}
+
+/// Σ aᵢbᵢ over the shorter slice, in four interleaved partial sums: the
+/// additions do not wait on each other, so the loop runs at the speed of
+/// the loads (and vectorises) instead of one add latency per element.
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 4];
+    let (a4, b4) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (a4.remainder(), b4.remainder());
+    for (x, y) in a4.zip(b4) {
+        for l in 0..4 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    let tail: f64 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
+    (acc[0] + acc[2]) + (acc[1] + acc[3]) + tail
 }
 
 /// Columns of the scaled model for one point, in order
