@@ -516,7 +516,11 @@ fn phases(path: &str) {
     step("ingest::read_run", start.elapsed().as_secs_f64(), p);
     let start = Instant::now();
     let (screening, p) = with_peak(|| {
-        rlg_sfc::defects::screen(&run, run.kn_from_file, &rlg_sfc::defects::ScreenOptions::default())
+        rlg_sfc::defects::screen(
+            &run,
+            run.kn_from_file,
+            &rlg_sfc::defects::ScreenOptions::default(),
+        )
     });
     step("defects::screen", start.elapsed().as_secs_f64(), p);
     drop(screening);
@@ -544,7 +548,7 @@ fn phases(path: &str) {
             let start = Instant::now();
             let (_, p) = with_peak(|| grid_search_a(&curve, terms));
             step(
-                "  of which: α grid (re-implemented here)",
+                "  for comparison: the α grid by StreamingQr (the search before the projected one)",
                 start.elapsed().as_secs_f64(),
                 p,
             );

@@ -15,12 +15,15 @@
 //!    strided subsample of at most [`SEARCH_POINTS`] points;
 //! 3. refines the best grid point by Brent's method on `ln α` (same subsample);
 //! 4. refines all parameters jointly on every point by Levenberg–Marquardt in
-//!    `(c, ln a)`.
+//!    `(c, ln a)`; a best α at the edge of the searched range is kept, and
+//!    b0..b3 are then the least-squares values at that α on every point.
 //!
-//! Every linear least-squares problem is solved by Householder QR of the
-//! augmented matrix `[J | r]`, accumulated block by block
-//! ([`StreamingQr`]): O(n) time, O(1) memory, and normal equations are never
-//! formed.
+//! In the search, the polynomial columns do not depend on α: they are
+//! orthonormalised once ([`ProjectedSearch`]) and each trial α costs one
+//! exponential per point and its projection. Every other linear
+//! least-squares problem is solved by Householder QR of the augmented matrix
+//! `[J | r]`, accumulated block by block ([`StreamingQr`]): O(n) time, O(1)
+//! memory, and normal equations are never formed.
 //!
 //! # References
 //!
@@ -272,7 +275,11 @@ impl StreamingQr {
     pub fn finish(mut self) -> DMatrix<f64> {
         self.compress();
         let (w, cap) = (self.width, self.capacity);
-        DMatrix::from_fn(w, w, |i, j| if i <= j { self.block[j * cap + i] } else { 0.0 })
+        DMatrix::from_fn(
+            w,
+            w,
+            |i, j| if i <= j { self.block[j * cap + i] } else { 0.0 },
+        )
     }
 }
 
@@ -337,7 +344,12 @@ struct Scaled<'a> {
 impl<'a> Scaled<'a> {
     /// The points (u, y).
     fn points(&self) -> impl Iterator<Item = (f64, f64)> + 'a {
-        let Scaled { t_origin_s, half_span_s, y_scale_arcsec, .. } = *self;
+        let Scaled {
+            t_origin_s,
+            half_span_s,
+            y_scale_arcsec,
+            ..
+        } = *self;
         self.t_s
             .iter()
             .zip(self.theta_arcsec)
@@ -350,6 +362,74 @@ impl<'a> Scaled<'a> {
         Scaled {
             stride: self.stride * stride,
             ..self
+        }
+    }
+}
+
+/// `RSS(a) = min_c ‖y − A(a) c‖²` of the search's subsample, by variable
+/// projection with the α-free columns eliminated once (Golub & Pereyra):
+/// with Q an orthonormal basis of the polynomial columns and
+/// `r_y = (I − QQᵀ) y`, `r_g = (I − QQᵀ) g` for `g = e^(−a(u+1))`,
+/// `RSS = ‖r_y‖² − (r_gᵀ r_y)² / ‖r_g‖²`. Both projections are done twice
+/// (classical Gram–Schmidt with reorthogonalisation, accurate to rounding
+/// in `g` even where `g` is nearly a quadratic, at long time constants).
+struct ProjectedSearch {
+    u: Vec<f64>,
+    /// Orthonormal columns spanning 1, u(, u²) on the subsample.
+    q: Vec<Vec<f64>>,
+    r_y: Vec<f64>,
+    r_y_sq: f64,
+    /// Scratch for g, reused by every trial.
+    g: std::cell::RefCell<Vec<f64>>,
+}
+
+impl ProjectedSearch {
+    fn new(terms: Terms, data: &Scaled) -> Self {
+        let (u, y): (Vec<f64>, Vec<f64>) = data.points().unzip();
+        let mut q: Vec<Vec<f64>> = Vec::with_capacity(terms.poly_columns());
+        for power in 0..terms.poly_columns() {
+            let mut col: Vec<f64> = u.iter().map(|&x| x.powi(power as i32)).collect();
+            project_out(&q, &mut col);
+            let norm = dot(&col, &col).sqrt();
+            if norm > 0.0 {
+                col.iter_mut().for_each(|v| *v /= norm);
+                q.push(col);
+            }
+        }
+        let mut r_y = y;
+        project_out(&q, &mut r_y);
+        let r_y_sq = dot(&r_y, &r_y);
+        let g = std::cell::RefCell::new(vec![0.0; u.len()]);
+        ProjectedSearch {
+            u,
+            q,
+            r_y,
+            r_y_sq,
+            g,
+        }
+    }
+
+    fn rss(&self, a: f64) -> f64 {
+        let mut g = self.g.borrow_mut();
+        for (gi, &u) in g.iter_mut().zip(&self.u) {
+            *gi = (-a * (u + 1.0)).exp();
+        }
+        project_out(&self.q, &mut g);
+        let g_sq = dot(&g, &g);
+        if !(g_sq > 0.0) {
+            return self.r_y_sq;
+        }
+        let g_y = dot(&g, &self.r_y);
+        (self.r_y_sq - g_y * g_y / g_sq).max(0.0)
+    }
+}
+
+/// `x ← (I − QQᵀ)² x` for orthonormal columns Q (two Gram–Schmidt passes).
+fn project_out(q: &[Vec<f64>], x: &mut [f64]) {
+    for _ in 0..2 {
+        for col in q {
+            let c = dot(col, x);
+            x.iter_mut().zip(col).for_each(|(v, &w)| *v -= c * w);
         }
     }
 }
@@ -430,7 +510,8 @@ pub fn fit_exp_poly(
     let grid: Vec<f64> = (0..=steps)
         .map(|k| ln_a_min + (ln_a_max - ln_a_min) * k as f64 / steps as f64)
         .collect();
-    let rss_at = |ln_a: f64| solve_linear(terms, &data, ln_a.exp(), stride).1;
+    let search = ProjectedSearch::new(terms, &data.every(stride));
+    let rss_at = |ln_a: f64| search.rss(ln_a.exp());
     let grid_rss: Vec<f64> = grid.iter().map(|&s| rss_at(s)).collect();
     let best = grid_rss
         .iter()
@@ -464,7 +545,9 @@ pub fn fit_exp_poly(
     //    few passes: the subsample's optimum is close); Levenberg–Marquardt
     //    on every point only if that does not converge.
     let bounds = (ln_a_min, ln_a_max);
-    let (c_start, _) = solve_linear(terms, &data, ln_a_start.exp(), stride);
+    // At an edge α nothing is refined: its coefficients come from every point.
+    let linear_stride = if status_edge.is_some() { 1 } else { stride };
+    let (c_start, _) = solve_linear(terms, &data, ln_a_start.exp(), linear_stride);
     let mut params = c_start;
     params.push(ln_a_start);
     let (params, iterations, hit_limit, left_range) = match status_edge {
@@ -858,6 +941,111 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A run whose best time constant is the longest searched: a cubic
+    /// trend (which e^(−αt) approaches only as α → 0) plus a deterministic
+    /// wiggle.
+    fn quadratic_run(n: usize) -> (Vec<f64>, Vec<f64>) {
+        let t: Vec<f64> = (0..n).map(|i| 1.5 * i as f64).collect();
+        let y: Vec<f64> = t
+            .iter()
+            .enumerate()
+            .map(|(i, &t)| {
+                3.0 + 2e-3 * t - 4e-9 * t * t + 5e-14 * t * t * t + 0.7 * ((i as f64) * 0.37).sin()
+            })
+            .collect();
+        (t, y)
+    }
+
+    #[test]
+    fn projected_search_rss_matches_the_qr() {
+        let (t, y) = quadratic_run(5000);
+        let data = Scaled {
+            t_s: &t,
+            theta_arcsec: &y,
+            stride: 1,
+            t_origin_s: t[0],
+            half_span_s: 0.5 * (t[t.len() - 1] - t[0]),
+            y_scale_arcsec: y.iter().fold(0.0f64, |m, v| m.max(v.abs())),
+        };
+        for terms in [Terms::Four, Terms::Three] {
+            let search = ProjectedSearch::new(terms, &data.every(3));
+            for a in [1e-3, 0.05, 0.7, 3.0, 40.0, 2000.0] {
+                let by_qr = solve_linear(terms, &data, a, 3).1;
+                let projected = search.rss(a);
+                assert!(
+                    (projected - by_qr).abs() <= 1e-9 * by_qr,
+                    "{terms:?} a={a}: projected {projected} vs QR {by_qr}"
+                );
+            }
+        }
+    }
+
+    /// With α at the edge of the range nothing is refined, so b0..b3 must be
+    /// the least-squares values at that α on every point, not on the search's
+    /// subsample. Checked by what defines them: no other coefficients give a
+    /// smaller sum of squares over every point — neither a dense Householder
+    /// QR (nalgebra) nor an SVD solve of the full design, while the
+    /// subsample's solution gives a larger one.
+    #[test]
+    fn coefficients_at_an_edge_alpha_use_every_point() {
+        let n = 3 * SEARCH_POINTS + 17;
+        let (t, y) = quadratic_run(n);
+        let range = TimeConstantRange::for_run(1.5, t[n - 1] - t[0]);
+        let fit = fit_exp_poly(&t, &y, Terms::Four, range).expect("fit");
+        assert_eq!(fit.status, FitStatus::AlphaAtLongestTimeConstant);
+        let m = fit.model;
+        let columns = |i: usize| {
+            let u = m.u(t[i]);
+            [1.0, u, u * u, (-m.a * (u + 1.0)).exp()]
+        };
+        let rss_of = |c: &[f64]| -> f64 {
+            (0..n)
+                .map(|i| {
+                    let col = columns(i);
+                    let f: f64 = (0..4).map(|j| c[j] * col[j]).sum();
+                    (y[i] - m.y_scale_arcsec * f).powi(2)
+                })
+                .sum()
+        };
+        let ours = rss_of(&m.c);
+        let design = DMatrix::from_fn(n, 4, |i, j| columns(i)[j]);
+        let rhs = DVector::from_iterator(n, y.iter().map(|v| v / m.y_scale_arcsec));
+        let qr = design.clone().qr();
+        let c_qr = qr
+            .r()
+            .solve_upper_triangular(&(qr.q().transpose() * &rhs))
+            .expect("qr");
+        let c_svd = design.svd(true, true).solve(&rhs, 0.0).expect("svd");
+        let data = Scaled {
+            t_s: &t,
+            theta_arcsec: &y,
+            stride: 1,
+            t_origin_s: m.t_origin_s,
+            half_span_s: m.half_span_s,
+            y_scale_arcsec: m.y_scale_arcsec,
+        };
+        let (c_sub, _) = solve_linear(Terms::Four, &data, m.a, n.div_ceil(SEARCH_POINTS));
+        let (dense, svd, sub) = (
+            rss_of(c_qr.as_slice()),
+            rss_of(c_svd.as_slice()),
+            rss_of(&c_sub),
+        );
+        assert!(
+            ours <= dense * (1.0 + 1e-12),
+            "RSS {ours} vs dense QR {dense}"
+        );
+        assert!(ours <= svd * (1.0 + 1e-12), "RSS {ours} vs SVD {svd}");
+        assert!(
+            sub > ours * (1.0 + 1e-9),
+            "subsample RSS {sub} vs every point {ours}"
+        );
+        assert!(
+            (fit.rss_arcsec2 - ours).abs() <= 1e-9 * ours,
+            "{} vs {ours}",
+            fit.rss_arcsec2
+        );
     }
 
     #[test]
