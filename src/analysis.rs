@@ -18,17 +18,17 @@
 //!
 //! deg/h and arcsec/s are numerically identical, so ω and Θ/t mix freely.
 
-use std::borrow::Cow;
 use crate::allan::{allan_curve, noise_figures, AllanPoint, NoiseFigures};
 use crate::error::{Error, Result};
 use crate::fit::{self, ExpPolyFit, FitError, Terms, TimeConstantRange};
-use crate::ingest::{median, Run, RunForm};
+use crate::ingest::{median_of_mapped, Run, RunForm};
 use crate::report::ScreeningReport;
 use crate::uncertainty::{
-    estimate_noise_of, parameter_covariance, uncertainties, verdicts, NoiseModel, ParameterCovariance,
-    TermVerdicts, Uncertainties,
+    estimate_noise_of, parameter_covariance, uncertainties, verdicts, NoiseModel,
+    ParameterCovariance, TermVerdicts, Uncertainties,
 };
 use serde::Serialize;
+use std::borrow::Cow;
 
 /// Arcseconds in one revolution (360·3600).
 pub const ARCSEC_PER_REV: f64 = 1_296_000.0;
@@ -317,7 +317,7 @@ fn analyze_cow(run: Cow<'_, Run>, settings: &Settings) -> Result<RunAnalysis> {
     let theta = angle_time_curve_arcsec(&rate_deg_h, &period_s, mean_rate);
     let duration_s = time_s[time_s.len() - 1];
     let rotation_rate_arcsec_s = ARCSEC_PER_REV * revolutions as f64 / duration_s;
-    let median_period_s = median(&mut period_s.clone());
+    let median_period_s = median_of_mapped(&period_s, |v| v);
     let range = TimeConstantRange::for_run(median_period_s, duration_s);
     // Equal rates (every row identical) leave only rounding noise in Θ, from
     // which the fit would report a confident α; refuse instead.

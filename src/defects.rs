@@ -75,9 +75,9 @@
 
 use crate::analysis::{analyze, RunAnalysis, Settings, ARCSEC_PER_REV};
 use crate::error::Error;
-use crate::ingest::{median, Run, RunForm};
-use std::borrow::Cow;
+use crate::ingest::{median, median_of, median_of_mapped, Run, RunForm};
 use serde::Serialize;
+use std::borrow::Cow;
 
 /// Thresholds and choices of the screening.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -482,17 +482,24 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         .then(|| (0..n).filter(is_valid).collect());
     let valid_count = valid.as_ref().map_or(n, Vec::len);
     let valid_row = |i: usize| valid.as_ref().map_or(i, |v| v[i]);
-    let (t_med, n_med) = crate::parallel::join(
-        || median(&mut reserved(n, (0..n).filter(is_valid).map(|k| period[k]))),
-        || {
+    // Every row valid and every count positive, as a rule: medians of the
+    // columns themselves.
+    let (t_med, n_med) = match valid {
+        None => (
+            median_of_mapped(period, |v| v),
             counts.map(|c| {
-                median(&mut reserved(
-                    n,
-                    (0..n).filter(is_valid).map(|k| c[k]).filter(|&v| v > 0.0),
-                ))
-            })
-        },
-    );
+                if c.iter().all(|&v| v > 0.0) {
+                    median_of_mapped(c, |v| v)
+                } else {
+                    median_of(c.iter().copied().filter(|&v| v > 0.0))
+                }
+            }),
+        ),
+        Some(_) => (
+            median_of((0..n).filter(is_valid).map(|k| period[k])),
+            counts.map(|c| median_of((0..n).filter(is_valid).map(|k| c[k]).filter(|&v| v > 0.0))),
+        ),
+    };
     let basis = match counts {
         None => RateBasis::FileRates,
         Some(_) => match kn.or(run.kn_from_file) {
@@ -1237,14 +1244,6 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
     }
 }
 
-/// The values of `iter` (at most `n`) in a Vec reserved for `n`: filtered
-/// iterators otherwise grow by doubling, holding up to 1.5× their values.
-fn reserved(n: usize, iter: impl Iterator<Item = f64>) -> Vec<f64> {
-    let mut v = Vec::with_capacity(n);
-    v.extend(iter);
-    v
-}
-
 /// ⌊N/2⌋ and ⌈N/2⌉ for a whole count (N/2 twice otherwise).
 fn split_count(c: f64) -> (f64, f64) {
     if c.fract() == 0.0 {
@@ -1469,37 +1468,40 @@ fn local_median(npos: &[usize], nrate: &[f64], k: usize, half: usize, buf: &mut 
 /// is zero (quantized data); never below a quarter of one pulse in rate
 /// units (or a relative 1e−9 of the rates for rate runs).
 fn robust_sigma(res: &[f64], quantum: f64, rates: &[f64]) -> f64 {
-    // Reserved, not grown: a doubling Vec would hold 1.5× the residuals.
-    let mut finite = Vec::with_capacity(res.len());
-    finite.extend(res.iter().copied().filter(|v| v.is_finite()));
-    if finite.is_empty() {
-        return f64::NAN;
-    }
-    let scale = move || {
-        // One buffer: the residuals, then (in place) their deviations.
-        let mut dev = finite;
-        let m = median(&mut dev);
-        dev.iter_mut().for_each(|v| *v = (*v - m).abs());
-        let s = 1.4826 * median(&mut dev);
-        if s == 0.0 {
-            1.2533 * dev.iter().sum::<f64>() / dev.len() as f64
-        } else {
-            s
+    // Without a copy of the residuals: medians over them (finite, as a rule).
+    let s = if res.iter().all(|v| v.is_finite()) {
+        if res.is_empty() {
+            return f64::NAN;
+        }
+        let m = median_of_mapped(res, |v| v);
+        match 1.4826 * median_of_mapped(res, |v| (v - m).abs()) {
+            s if s == 0.0 => {
+                1.2533 * res.iter().map(|v| (v - m).abs()).sum::<f64>() / res.len() as f64
+            }
+            s => s,
+        }
+    } else {
+        let finite = || res.iter().copied().filter(|v| v.is_finite());
+        if finite().next().is_none() {
+            return f64::NAN;
+        }
+        let m = median_of(finite());
+        let deviations = || finite().map(move |v| (v - m).abs());
+        match 1.4826 * median_of(deviations()) {
+            s if s == 0.0 => 1.2533 * deviations().sum::<f64>() / deviations().count() as f64,
+            s => s,
         }
     };
     // The rates' typical size, for a floor far below any noise: from at
     // most 65 536 of them.
-    let level = || {
-        median(
-            &mut rates
-                .iter()
-                .step_by((rates.len() >> 16).max(1))
-                .map(|v| v.abs())
-                .filter(|v| v.is_finite())
-                .collect::<Vec<_>>(),
-        )
-    };
-    let (s, level) = crate::parallel::join(scale, level);
+    let level = median(
+        &mut rates
+            .iter()
+            .step_by((rates.len() >> 16).max(1))
+            .map(|v| v.abs())
+            .filter(|v| v.is_finite())
+            .collect::<Vec<_>>(),
+    );
     // Counting whole pulses alone gives each rate a triangular error of
     // ±1 pulse (σ = 1/√6 pulse): the noise estimate never goes below it,
     // so quiet runs do not flag two-pulse steps as spikes.
@@ -1600,7 +1602,9 @@ mod tests {
     fn running_medians_are_the_local_medians() {
         let mut state = 7u64;
         let mut next = move || {
-            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (state >> 33) as f64 / (1u64 << 31) as f64
         };
         for len in [1usize, 2, 3, 5, 16, 31, 32, 33, 200] {
@@ -1619,7 +1623,10 @@ mod tests {
                     .iter()
                     .map(|&k| local_median(&npos, &rates, k, half, &mut buf).to_bits())
                     .collect();
-                let fast: Vec<u64> = running_medians(&rates, half).iter().map(|v| v.to_bits()).collect();
+                let fast: Vec<u64> = running_medians(&rates, half)
+                    .iter()
+                    .map(|v| v.to_bits())
+                    .collect();
                 assert_eq!(fast, slow, "len {len} half {half}");
                 // In parts, as long runs are computed.
                 let cut = len / 3;

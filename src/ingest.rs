@@ -254,7 +254,10 @@ pub fn read_run(name: &str, bytes: &[u8], mapping: &ColumnMapping) -> Result<Run
 
 /// All of `bytes` through the fast reader; a large file in two halves at
 /// once (see [`crate::parallel`]), joined.
-fn read_plain(bytes: &[u8], delimiter: Delimiter) -> std::result::Result<(Table, Option<f64>), NotPlain> {
+fn read_plain(
+    bytes: &[u8],
+    delimiter: Delimiter,
+) -> std::result::Result<(Table, Option<f64>), NotPlain> {
     read_plain_parts(bytes, delimiter, 4 << 20)
 }
 
@@ -287,7 +290,11 @@ fn read_plain_parts(
 }
 
 /// Feeds the lines of `bytes`, the first at 1-based `line`, to `table`.
-fn read_lines(table: &mut PlainTable, bytes: &[u8], mut line: u64) -> std::result::Result<(), NotPlain> {
+fn read_lines(
+    table: &mut PlainTable,
+    bytes: &[u8],
+    mut line: u64,
+) -> std::result::Result<(), NotPlain> {
     let mut rest = bytes;
     while let Some(end) = memchr::memchr(b'\n', rest) {
         table.feed_line(&rest[..end], line)?;
@@ -381,10 +388,12 @@ impl RunReader {
         }
         let kn = table.kn();
         let table = table.finish(ends_with_newline).ok()?;
-        Some(assign_columns(&self.name, table, &self.mapping).map(|mut run| {
-            run.kn_from_file = kn;
-            run
-        }))
+        Some(
+            assign_columns(&self.name, table, &self.mapping).map(|mut run| {
+                run.kn_from_file = kn;
+                run
+            }),
+        )
     }
 
     fn give_up(&mut self) {
@@ -416,7 +425,10 @@ impl RunReader {
             self.head = head;
             return;
         }
-        self.table = Some(PlainTable::new(sniff_delimiter(complete), self.size_hint_bytes));
+        self.table = Some(PlainTable::new(
+            sniff_delimiter(complete),
+            self.size_hint_bytes,
+        ));
         let text = text.to_vec();
         self.feed(&text);
     }
@@ -1142,7 +1154,7 @@ fn check_period_unit(
     column: &str,
     stem: &str,
 ) -> Result<()> {
-    let med = median(&mut period_s.to_vec());
+    let med = median_of_mapped(period_s, |v| v);
     if period_s.is_empty() || (MIN_PERIOD_S..=MAX_PERIOD_S).contains(&med) {
         return Ok(());
     }
@@ -1224,7 +1236,7 @@ fn periods_from_time_stamps(
             "one time stamp gives no period; expected one row per revolution",
         ));
     }
-    let median = median(&mut diffs.clone());
+    let median = median_of_mapped(&diffs, |v| v);
     if (time_s[0] - median).abs() < 0.5 * median {
         diffs.insert(0, time_s[0]);
         notes.push("periods from time stamp differences; row 1's period is its time stamp (origin at the start of revolution 1)".to_string());
@@ -1255,15 +1267,181 @@ pub(crate) fn median(values: &mut [f64]) -> f64 {
     }
 }
 
+/// Sample size of the bracketed median.
+const MEDIAN_SAMPLE: usize = 4096;
+
+/// The median of `f(v)` over a slice, bit for bit as [`median`] of the
+/// mapped values collected, without a copy of them: a strided sample of
+/// 4 096 brackets the middle ranks, one pass counts the values below and
+/// at the ends of the bracket, a second keeps those inside it (≈ 7 %), and
+/// the selection runs on those (Floyd & Rivest, CACM 18(3), 1975). A full
+/// copy only when the bracket misses (never seen for a run's periods or
+/// residuals; an ordering periodic with the sample's stride can cause it).
+pub(crate) fn median_of_mapped(values: &[f64], f: impl Fn(f64) -> f64 + Copy) -> f64 {
+    let n = values.len();
+    let copied = || median(&mut values.iter().map(|&v| f(v)).collect::<Vec<_>>());
+    if n <= 8 * MEDIAN_SAMPLE {
+        return copied();
+    }
+    let mut sample: Vec<f64> = values
+        .iter()
+        .step_by(n / MEDIAN_SAMPLE)
+        .map(|&v| f(v))
+        .collect();
+    sample.sort_unstable_by(f64::total_cmp);
+    let s = sample.len();
+    // A sample rank has σ ≈ √s/2 about the population's; 4σ either side.
+    let spread = 2 * (s as f64).sqrt() as usize + 8;
+    let (lo, hi) = (sample[s / 2 - spread], sample[(s / 2 + spread).min(s - 1)]);
+    // total_cmp's order as signed integers.
+    let key = |v: f64| {
+        let bits = v.to_bits() as i64;
+        bits ^ (((bits >> 63) as u64) >> 1) as i64
+    };
+    let (key_lo, key_hi) = (key(lo), key(hi));
+    // key_lo < k < key_hi as one unsigned comparison (two unpredictable
+    // branches ran 4× slower).
+    let width = (key_hi.wrapping_sub(key_lo) as u64).saturating_sub(1);
+    let inside = |k: i64| (k.wrapping_sub(key_lo) as u64).wrapping_sub(1) < width;
+    let (mut below, mut at_lo, mut at_hi, mut strictly_inside) = (0usize, 0usize, 0usize, 0usize);
+    for &v in values {
+        let k = key(f(v));
+        below += usize::from(k < key_lo);
+        at_lo += usize::from(k == key_lo);
+        at_hi += usize::from(k == key_hi);
+        strictly_inside += usize::from(inside(k));
+    }
+    if key_lo == key_hi {
+        at_hi = 0;
+    }
+    // Ranks in total order: [0, below) below the bracket, then `at_lo`
+    // copies of lo, the values strictly inside, `at_hi` copies of hi.
+    let rank_high = n / 2;
+    let rank_low = if n % 2 == 0 { rank_high - 1 } else { rank_high };
+    let first_between = below + at_lo;
+    let after_between = first_between + strictly_inside;
+    if rank_low < below || rank_high >= after_between + at_hi {
+        return copied();
+    }
+    let mut between = Vec::with_capacity(strictly_inside);
+    for &v in values {
+        let w = f(v);
+        if inside(key(w)) {
+            between.push(w);
+        }
+    }
+    let pick = |rank: usize, between: &mut Vec<f64>| {
+        if rank < first_between {
+            lo
+        } else if rank < after_between {
+            *between
+                .select_nth_unstable_by(rank - first_between, f64::total_cmp)
+                .1
+        } else {
+            hi
+        }
+    };
+    let upper = pick(rank_high, &mut between);
+    if n % 2 == 1 {
+        return upper;
+    }
+    // Its lower neighbour: after a selection at rank_high, every value
+    // ranked below it comes first.
+    let lower =
+        if rank_low >= first_between && rank_low < after_between && rank_high < after_between {
+            between[..rank_high - first_between]
+                .iter()
+                .copied()
+                .fold(f64::NEG_INFINITY, f64::max)
+        } else {
+            pick(rank_low, &mut between)
+        };
+    0.5 * (lower + upper)
+}
+
+/// [`median`] of the values of an iterator (collected: for the rare
+/// columns with unusable rows; [`median_of_mapped`] reads slices without a
+/// copy).
+pub(crate) fn median_of(values: impl Iterator<Item = f64>) -> f64 {
+    median(&mut values.collect::<Vec<_>>())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn median_of_is_the_median_bit_for_bit() {
+        let mut state = 0x2545f4914f6cdd1du64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        for case in 0..40 {
+            let n = [40_000, 40_001, 100_000, 250_001][case % 4] + case;
+            let values: Vec<f64> = (0..n)
+                .map(|i| {
+                    let r = (next() >> 11) as f64 / (1u64 << 53) as f64;
+                    match case % 5 {
+                        // A run's periods: a drifting level and noise.
+                        0 => 1.48 + 1e-6 * i as f64 / n as f64 + 1e-7 * (r - 0.5),
+                        // Few distinct values, many ties (counts).
+                        1 => (r * 7.0).floor() - 3.0,
+                        // Signed zeros and sorted order (worst for a strided sample).
+                        2 => {
+                            if i % 3 == 0 {
+                                -0.0
+                            } else {
+                                i as f64 - n as f64 / 2.0
+                            }
+                        }
+                        // Residuals with outliers.
+                        3 => (r - 0.5) * if i % 1000 == 0 { 1e6 } else { 1.0 },
+                        // Periodic with the sample's stride: the bracket misses.
+                        _ => {
+                            if i % (n / 4096) == 0 {
+                                1e9
+                            } else {
+                                r
+                            }
+                        }
+                    }
+                })
+                .collect();
+            let expected = median(&mut values.clone());
+            let got = median_of(values.iter().copied());
+            assert_eq!(
+                got.to_bits(),
+                expected.to_bits(),
+                "case {case}: {got} vs {expected}"
+            );
+            let got = median_of_mapped(&values, |v| v);
+            assert_eq!(
+                got.to_bits(),
+                expected.to_bits(),
+                "case {case}: {got} vs {expected}"
+            );
+            let expected = median(&mut values.iter().map(|v| (v - 0.25).abs()).collect::<Vec<_>>());
+            let got = median_of_mapped(&values, |v| (v - 0.25).abs());
+            assert_eq!(
+                got.to_bits(),
+                expected.to_bits(),
+                "case {case}, mapped: {got} vs {expected}"
+            );
+        }
+        assert!(median_of(std::iter::empty()).is_nan());
+        assert_eq!(median_of([2.0, 1.0].into_iter()), 1.5);
+    }
 
     /// Files the fast reader must read exactly as the general one (or leave
     /// to it): the fixtures, hand-made variants, and random edits of them.
     fn differential_corpus() -> Vec<Vec<u8>> {
         fn walk(dir: &std::path::Path, out: &mut Vec<Vec<u8>>) {
-            let Ok(entries) = std::fs::read_dir(dir) else { return };
+            let Ok(entries) = std::fs::read_dir(dir) else {
+                return;
+            };
             for entry in entries.flatten() {
                 let path = entry.path();
                 if path.is_dir() {
@@ -1274,10 +1452,20 @@ mod tests {
             }
         }
         let mut corpus = Vec::new();
-        walk(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures")), &mut corpus);
+        walk(
+            std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures")),
+            &mut corpus,
+        );
         let base = "# kn = 2.1442501069\ntime_s,period_s,count\n".to_string()
             + &(1..=40)
-                .map(|k| format!("{:.7},1.47938{:02},27789{:02}\n", 1.4793829 * k as f64, k % 97, 60 + k % 13))
+                .map(|k| {
+                    format!(
+                        "{:.7},1.47938{:02},27789{:02}\n",
+                        1.4793829 * k as f64,
+                        k % 97,
+                        60 + k % 13
+                    )
+                })
                 .collect::<String>();
         let variants = [
             base.clone(),
@@ -1311,9 +1499,14 @@ mod tests {
             state ^= state << 17;
             state
         };
-        let inserts: &[&[u8]] = &[b",", b";", b"\t", b" ", b"\n", b"\r", b"\"", b"#", b"-", b".", b"e", b"x", b"0", b"\r\n", b"\xe9"];
+        let inserts: &[&[u8]] = &[
+            b",", b";", b"\t", b" ", b"\n", b"\r", b"\"", b"#", b"-", b".", b"e", b"x", b"0",
+            b"\r\n", b"\xe9",
+        ];
         for _ in 0..600 {
-            let mut file = variants[(next() % variants.len() as u64) as usize].as_bytes().to_vec();
+            let mut file = variants[(next() % variants.len() as u64) as usize]
+                .as_bytes()
+                .to_vec();
             for _ in 0..1 + next() % 3 {
                 let at = (next() % (file.len() as u64 + 1)) as usize;
                 if next() % 3 == 0 && at < file.len() {
@@ -1337,9 +1530,14 @@ mod tests {
             let whole = read_plain(bytes, delimiter);
             let halves = read_plain_parts(bytes, delimiter, 0);
             if let (Ok(w), Ok(h)) = (&whole, &halves) {
-                assert_eq!((&w.0.columns, &w.0.lines, &w.1), (&h.0.columns, &h.0.lines, &h.1));
+                assert_eq!(
+                    (&w.0.columns, &w.0.lines, &w.1),
+                    (&h.0.columns, &h.0.lines, &h.1)
+                );
             }
-            let Ok((table, kn)) = halves.or(whole) else { continue };
+            let Ok((table, kn)) = halves.or(whole) else {
+                continue;
+            };
             fast += 1;
             let text = String::from_utf8_lossy(&file);
             let general = parse_table("f.csv", bytes, delimiter)
@@ -1348,7 +1546,12 @@ mod tests {
             assert_eq!(table.headers, general.headers, "{text}");
             assert_eq!(table.lines, general.lines, "{text}");
             assert_eq!(table.notes, general.notes, "{text}");
-            let bits = |t: &Table| t.columns.iter().map(|c| c.iter().map(|v| v.to_bits()).collect::<Vec<_>>()).collect::<Vec<_>>();
+            let bits = |t: &Table| {
+                t.columns
+                    .iter()
+                    .map(|c| c.iter().map(|v| v.to_bits()).collect::<Vec<_>>())
+                    .collect::<Vec<_>>()
+            };
             assert_eq!(bits(&table), bits(&general), "{text}");
         }
         assert!(fast > 100, "only {fast} files took the fast reader");
@@ -1367,7 +1570,12 @@ mod tests {
                 }
                 if let Some(run) = reader.finish() {
                     streamed += 1;
-                    assert_eq!(run, whole, "chunks of {chunk}:\n{}", String::from_utf8_lossy(&file));
+                    assert_eq!(
+                        run,
+                        whole,
+                        "chunks of {chunk}:\n{}",
+                        String::from_utf8_lossy(&file)
+                    );
                 }
             }
         }

@@ -17,7 +17,9 @@ pub fn join<A: Send, B: Send>(
     #[cfg(not(target_arch = "wasm32"))]
     {
         static ONE_THREAD: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-        if *ONE_THREAD.get_or_init(|| std::env::var("RLG_SFC_THREADS").is_ok_and(|v| v.trim() == "1")) {
+        if *ONE_THREAD
+            .get_or_init(|| std::env::var("RLG_SFC_THREADS").is_ok_and(|v| v.trim() == "1"))
+        {
             return (a(), b());
         }
         std::thread::scope(|scope| {

@@ -3,10 +3,10 @@
 
 use crate::analysis::{analyze, analyze_owned, RunAnalysis, Settings};
 use crate::defects::{screen, ScreenOptions, Screening};
-use std::borrow::Cow;
 use crate::error::Error;
 use crate::ingest::{read_run, ColumnMapping, Run};
 use crate::report::{Report, RunReport, ScreeningReport};
+use std::borrow::Cow;
 
 /// The outcome for one input file: its analysis, or why there is none.
 pub type FileOutcome = Result<RunAnalysis, Error>;
@@ -97,8 +97,14 @@ mod tests {
             let settings = Settings::default();
             let borrowed = analyze_run(&run, &settings).expect("analysed");
             let owned = analyze_run_owned(run, &settings).expect("analysed");
-            assert!(borrowed.screening.as_ref().is_some_and(|s| s.rows.len() == usize::from(run_was_dirty)));
-            assert_eq!(report_of([&Ok(borrowed)]).to_json(), report_of([&Ok(owned)]).to_json());
+            assert!(borrowed
+                .screening
+                .as_ref()
+                .is_some_and(|s| s.rows.len() == usize::from(run_was_dirty)));
+            assert_eq!(
+                report_of([&Ok(borrowed)]).to_json(),
+                report_of([&Ok(owned)]).to_json()
+            );
         }
     }
 }

@@ -122,7 +122,8 @@ pub fn estimate_noise(residual_arcsec: &[f64], period_s: &[f64]) -> NoiseModel {
 /// are only visited in the blocks the estimate uses, never stored.
 pub fn estimate_noise_of(residual_arcsec: impl Fn(usize) -> f64, period_s: &[f64]) -> NoiseModel {
     let n = period_s.len();
-    let difference = |i: usize| residual_arcsec(i) - if i == 0 { 0.0 } else { residual_arcsec(i - 1) };
+    let difference =
+        |i: usize| residual_arcsec(i) - if i == 0 { 0.0 } else { residual_arcsec(i - 1) };
     // Beyond 200 000 revolutions, eight evenly spaced blocks of 25 000 carry
     // far more information on two variances than needed; their likelihoods
     // add (the blocks' correlation is one lag at each seam).

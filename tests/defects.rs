@@ -84,7 +84,10 @@ fn clean_runs_have_no_findings() {
         assert!(s.findings.is_empty(), "seed {seed}: {:?}", s.findings);
         assert!(s.is_usable());
         assert_eq!(*s.run, run, "seed {seed}: a clean run passes unchanged");
-        assert!(matches!(s.run, std::borrow::Cow::Borrowed(_)), "seed {seed}: and is not copied");
+        assert!(
+            matches!(s.run, std::borrow::Cow::Borrowed(_)),
+            "seed {seed}: and is not copied"
+        );
         // And without K_n (rates from the estimated K).
         let mut no_kn = run.clone();
         no_kn.kn_from_file = None;

@@ -81,18 +81,29 @@ fn a_file_read_in_chunks_matches_the_file_read_whole() {
     let mut whole = WebSession::new();
     whole.add_file("run.csv", bytes.clone());
     let mut chunked = WebSession::new();
-    chunked.upload_begin("run.csv", bytes.len() as f64).expect("size is fine");
+    chunked
+        .upload_begin("run.csv", bytes.len() as f64)
+        .expect("size is fine");
     for piece in bytes.chunks(1000) {
-        assert!(chunked.upload_chunk(piece), "a plain file streams to the end");
+        assert!(
+            chunked.upload_chunk(piece),
+            "a plain file streams to the end"
+        );
     }
     assert!(chunked.upload_finish("run.csv").is_some());
     assert_eq!(chunked.report_json(), whole.report_json());
 
     // A bad row: the reader gives up, and the whole file gives the error.
     let bad = b"period_s,count\n1.48,2779000\n1.48,27x9000\n1.48,2779001\n".to_vec();
-    chunked.upload_begin("bad.csv", bad.len() as f64).expect("size is fine");
+    chunked
+        .upload_begin("bad.csv", bad.len() as f64)
+        .expect("size is fine");
     let streamed = bad.chunks(7).all(|piece| chunked.upload_chunk(piece));
-    let id = if streamed { chunked.upload_finish("bad.csv") } else { None };
+    let id = if streamed {
+        chunked.upload_finish("bad.csv")
+    } else {
+        None
+    };
     assert_eq!(id, None, "the page must read this file whole");
     chunked.add_file("bad.csv", bad);
     let report: serde_json::Value = serde_json::from_str(&chunked.report_json()).expect("JSON");

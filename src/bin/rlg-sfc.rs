@@ -166,7 +166,9 @@ fn read_and_analyse(input: &InputArgs) -> Vec<FileOutcome> {
     input
         .files
         .iter()
-        .map(|path| read_input_run(path, &mapping).and_then(|run| analyze_run_owned(run, &settings)))
+        .map(|path| {
+            read_input_run(path, &mapping).and_then(|run| analyze_run_owned(run, &settings))
+        })
         .collect()
 }
 
@@ -178,7 +180,8 @@ fn read_input_run(path: &std::path::Path, mapping: &ColumnMapping) -> rlg_sfc::R
     let name = path.display().to_string();
     let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
     check_file_size(&name, size)?;
-    let cannot_read = |e: std::io::Error| rlg_sfc::Error::file(&name, format!("cannot read the file ({e})"));
+    let cannot_read =
+        |e: std::io::Error| rlg_sfc::Error::file(&name, format!("cannot read the file ({e})"));
     if let Some(run) = stream_run(path, &name, mapping, size).map_err(cannot_read)? {
         return run;
     }

@@ -352,13 +352,25 @@ mod tests {
             let text = std::str::from_utf8(&s).unwrap();
             let std_value = text.parse::<f64>().ok();
             if let Some(v) = plain_decimal(&s) {
-                let w = std_value.unwrap_or_else(|| panic!("{text}: fast path read {v}, str::parse refused"));
+                let w = std_value
+                    .unwrap_or_else(|| panic!("{text}: fast path read {v}, str::parse refused"));
                 assert_eq!(v.to_bits(), w.to_bits(), "{text}");
             }
         }
         for text in [
-            "1.4793829", "2778971", "-0", "0.", ".5", "+.5", "9007199254740992", "0.0000000000000000000001",
-            "123456789.0123456789", "1.0000000000000002", "4.35", "0.1", "-17.25",
+            "1.4793829",
+            "2778971",
+            "-0",
+            "0.",
+            ".5",
+            "+.5",
+            "9007199254740992",
+            "0.0000000000000000000001",
+            "123456789.0123456789",
+            "1.0000000000000002",
+            "4.35",
+            "0.1",
+            "-17.25",
         ] {
             let fast = plain_decimal(text.as_bytes());
             let std_value = text.parse::<f64>().unwrap();
@@ -368,7 +380,17 @@ mod tests {
         }
         assert!(plain_decimal(b"1.4793829").is_some());
         assert!(plain_decimal(b"2778971").is_some());
-        for refused in ["", "-", ".", "1.2.3", "1e5", "nan", "inf", "1,5", "12345678901234567890"] {
+        for refused in [
+            "",
+            "-",
+            ".",
+            "1.2.3",
+            "1e5",
+            "nan",
+            "inf",
+            "1,5",
+            "12345678901234567890",
+        ] {
             assert_eq!(plain_decimal(refused.as_bytes()), None, "{refused}");
         }
     }
