@@ -319,7 +319,12 @@ fn basis(terms: Terms, u: f64, a: f64, out: &mut [f64]) {
 /// Jacobian row of the scaled model with respect to `(c…, ln a)`:
 /// `[1, u, (u²), g, −c₃ a (u+1) g]`. Returns the model value.
 pub fn jacobian_row(terms: Terms, u: f64, c: &[f64], ln_a: f64, out: &mut [f64]) -> f64 {
-    let a = ln_a.exp();
+    jacobian_row_at(terms, u, c, ln_a.exp(), out)
+}
+
+/// [`jacobian_row`] with `a = e^(ln a)` given, for passes over many rows
+/// (one exponential per row instead of two).
+pub fn jacobian_row_at(terms: Terms, u: f64, c: &[f64], a: f64, out: &mut [f64]) -> f64 {
     let p = terms.poly_columns();
     basis(terms, u, a, out);
     let g = out[p];

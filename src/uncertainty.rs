@@ -53,7 +53,9 @@
 //! (noise terms of laser gyros).
 
 use crate::analysis::SfcTerms;
-use crate::fit::{brent_minimize, jacobian_row, ExpPolyFit, FitStatus, StreamingQr, Terms};
+use crate::fit::{
+    brent_minimize, jacobian_row, jacobian_row_at, ExpPolyFit, FitStatus, StreamingQr, Terms,
+};
 use crate::report::sig;
 use nalgebra::DMatrix;
 use serde::Serialize;
@@ -216,9 +218,9 @@ pub fn parameter_covariance(
     let model = &fit.model;
     let params = model.parameters(terms);
     let poly = k - 2;
-    let ln_a = params[k - 1];
+    let a = params[k - 1].exp();
     let jacobian = |t: f64, row: &mut [f64]| {
-        jacobian_row(terms, model.u(t), &params[..=poly], ln_a, row);
+        jacobian_row_at(terms, model.u(t), &params[..=poly], a, row);
     };
     // R of J (white noise) and R_w of the random walk's rows, at once.
     let (r, r_walk) = crate::parallel::join(
