@@ -1468,29 +1468,21 @@ fn local_median(npos: &[usize], nrate: &[f64], k: usize, half: usize, buf: &mut 
 /// is zero (quantized data); never below a quarter of one pulse in rate
 /// units (or a relative 1e−9 of the rates for rate runs).
 fn robust_sigma(res: &[f64], quantum: f64, rates: &[f64]) -> f64 {
-    // Without a copy of the residuals: medians over them (finite, as a rule).
-    let s = if res.iter().all(|v| v.is_finite()) {
-        if res.is_empty() {
-            return f64::NAN;
-        }
-        let m = median_of_mapped(res, |v| v);
-        match 1.4826 * median_of_mapped(res, |v| (v - m).abs()) {
-            s if s == 0.0 => {
-                1.2533 * res.iter().map(|v| (v - m).abs()).sum::<f64>() / res.len() as f64
-            }
-            s => s,
-        }
+    // Medians over the residuals themselves (all finite, as a rule).
+    let finite: Cow<[f64]> = if res.iter().all(|v| v.is_finite()) {
+        Cow::Borrowed(res)
     } else {
-        let finite = || res.iter().copied().filter(|v| v.is_finite());
-        if finite().next().is_none() {
-            return f64::NAN;
-        }
-        let m = median_of(finite());
-        let deviations = || finite().map(move |v| (v - m).abs());
-        match 1.4826 * median_of(deviations()) {
-            s if s == 0.0 => 1.2533 * deviations().sum::<f64>() / deviations().count() as f64,
-            s => s,
-        }
+        Cow::Owned(res.iter().copied().filter(|v| v.is_finite()).collect())
+    };
+    if finite.is_empty() {
+        return f64::NAN;
+    }
+    let m = median_of_mapped(&finite, |v| v);
+    let mad_sigma = 1.4826 * median_of_mapped(&finite, |v| (v - m).abs());
+    let s = if mad_sigma == 0.0 {
+        1.2533 * finite.iter().map(|v| (v - m).abs()).sum::<f64>() / finite.len() as f64
+    } else {
+        mad_sigma
     };
     // The rates' typical size, for a floor far below any noise: from at
     // most 65 536 of them.
