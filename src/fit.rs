@@ -32,6 +32,7 @@
 //! least squares problems whose variables separate", SIAM J. Numer. Anal.
 //! 10 (1973).
 
+use crate::exp::exp;
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
@@ -138,7 +139,7 @@ impl ScaledModel {
     pub fn value_arcsec(&self, t_s: f64) -> f64 {
         let u = self.u(t_s);
         let [c0, c1, c2, c3] = self.c;
-        self.y_scale_arcsec * (c0 + u * (c1 + u * c2) + c3 * (-self.a * (u + 1.0)).exp())
+        self.y_scale_arcsec * (c0 + u * (c1 + u * c2) + c3 * exp(-self.a * (u + 1.0)))
     }
 
     /// dΘ/dt in arcsec/s (Eq. 9): `b1 + 2 b2 t − α b3 e^(−αt)`.
@@ -146,7 +147,7 @@ impl ScaledModel {
         let u = self.u(t_s);
         let [_, c1, c2, c3] = self.c;
         self.y_scale_arcsec / self.half_span_s
-            * (c1 + 2.0 * c2 * u - self.a * c3 * (-self.a * (u + 1.0)).exp())
+            * (c1 + 2.0 * c2 * u - self.a * c3 * exp(-self.a * (u + 1.0)))
     }
 
     /// The paper's coefficients (b0, b1, b2, b3, α) in arcsec, arcsec/s,
@@ -306,7 +307,7 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
 fn basis(terms: Terms, u: f64, a: f64, out: &mut [f64]) {
     out[0] = 1.0;
     out[1] = u;
-    let g = (-a * (u + 1.0)).exp();
+    let g = exp(-a * (u + 1.0));
     match terms {
         Terms::Four => {
             out[2] = u * u;
@@ -417,7 +418,7 @@ impl ProjectedSearch {
     fn rss(&self, a: f64) -> f64 {
         let mut g = self.g.borrow_mut();
         for (gi, &u) in g.iter_mut().zip(&self.u) {
-            *gi = (-a * (u + 1.0)).exp();
+            *gi = exp(-a * (u + 1.0));
         }
         project_out(&self.q, &mut g);
         let g_sq = dot(&g, &g);
@@ -635,7 +636,7 @@ fn jacobian_qr(terms: Terms, data: &Scaled, params: &[f64]) -> DMatrix<f64> {
     let a = params[p + 1].exp();
     let c3 = params[p];
     for (u, y) in data.points() {
-        let g = (-a * (u + 1.0)).exp();
+        let g = exp(-a * (u + 1.0));
         row[0] = 1.0;
         row[1] = u;
         let f = match terms {
@@ -664,7 +665,7 @@ fn residual_sum_of_squares(terms: Terms, data: &Scaled, params: &[f64]) -> f64 {
                 Terms::Four => params[0] + u * (params[1] + u * params[2]),
                 Terms::Three => params[0] + u * params[1],
             };
-            let r = y - poly - c3 * (-a * (u + 1.0)).exp();
+            let r = y - poly - c3 * exp(-a * (u + 1.0));
             r * r
         })
         .sum()

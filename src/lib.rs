@@ -29,6 +29,7 @@ pub mod allan;
 pub mod analysis;
 pub mod defects;
 pub mod error;
+pub mod exp;
 pub mod fit;
 pub mod html;
 pub mod ingest;
