@@ -308,12 +308,13 @@ enum Plan {
     Consumed,
 }
 
-/// The classification of a row by its period and count ratios.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The classification of a row by its period and count ratios (one byte a
+/// row: a multi-revolution row's count is [`revolutions_in`] it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Class {
     Normal,
     Invalid,
-    Multi(u32),
+    Multi,
     CounterReset,
     Gap,
     Partial,
@@ -601,7 +602,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                 } else if near(r, 1.0) && near(cr, 1.0) {
                     Class::Normal
                 } else if m >= 2.0 && near(r, m) && near(cr, m) {
-                    Class::Multi(m.min(u32::MAX as f64) as u32)
+                    Class::Multi
                 } else if near(r, 1.0) && !(0.5..=1.5).contains(&cr) {
                     Class::CounterReset
                 } else if near(r, 1.0) {
@@ -620,7 +621,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                 if near(r, 1.0) {
                     Class::Normal
                 } else if m >= 2.0 && m - 1.0 <= options.max_gap_revolutions && near(r, m) {
-                    Class::Multi(m as u32)
+                    Class::Multi
                 } else if r < 1.0 {
                     Class::Partial
                 } else {
@@ -895,10 +896,10 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
 
     // Missed triggers: split (m = 2 and a normal rate) or exclude.
     for k in 0..n {
-        let Class::Multi(m) = class[k] else { continue };
-        if plan[k] != Plan::Keep {
+        if class[k] != Class::Multi || plan[k] != Plan::Keep {
             continue;
         }
+        let m = revolutions_in(period[k], t_med);
         let mf = m as f64;
         let w = rate_of(k, mf);
         let lm = local_median(&npos, &nrate, k, half, &mut buf);
@@ -1242,6 +1243,12 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         findings: f.findings,
         rejection,
     }
+}
+
+/// Revolutions in a row of `period_s` at the median period: the nearest
+/// whole number, as the classification rounds it.
+fn revolutions_in(period_s: f64, t_med: f64) -> u32 {
+    (period_s / t_med).round().min(u32::MAX as f64) as u32
 }
 
 /// ⌊N/2⌋ and ⌈N/2⌉ for a whole count (N/2 twice otherwise).
