@@ -104,7 +104,7 @@ function wasm(file) {
     const j = JSON.parse(r.stdout.trim().split("\n").pop());
     // The analysis (read + Session + addFile + reportJson), not node's start
     // and the module's compilation (load_s, reported separately).
-    return { seconds: j.analysis_s, processSeconds: r.seconds, loadSeconds: j.load_s, maxRssKb: j.max_rss_kb, baselineKb: j.baseline_rss_kb, alpha: j.alpha_per_s, j };
+    return { seconds: j.analysis_s, processSeconds: r.seconds, loadSeconds: j.load_s, maxRssKb: j.max_rss_kb, wasmMemoryKb: j.wasm_memory_kb, baselineKb: j.baseline_rss_kb, alpha: j.alpha_per_s, j };
   });
 }
 
@@ -159,8 +159,8 @@ for (const c of cases) {
 
 const f = (x, d = 3) => (x == null || Number.isNaN(x) ? "—" : x.toFixed(d));
 const ratio = (a, b) => (a == null || b == null ? "—" : (a / b).toFixed(1) + "×");
-say("| run | revolutions | file MB | native s | native 1 thread s | wasm s (+load) | wasm/native (/1 thread) | pandas+scipy s (analysis) | scipy/native | native peak RSS (× file) | wasm node peak RSS (× file; above node's own) |");
-say("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+say("| run | revolutions | file MB | native s | native 1 thread s | wasm s (+load) | wasm/native (/1 thread) | pandas+scipy s (analysis) | scipy/native | native peak RSS (× file) | wasm node peak RSS (× file; above node's own) | wasm linear memory (× file) |");
+say("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
 for (const { c, bytes, n, n1, w, p } of results) {
   const mbFile = bytes / 1e6;
   const revs = n.run?.revolutions ?? "?";
@@ -173,8 +173,9 @@ for (const { c, bytes, n, n1, w, p } of results) {
   const wr = w.failed
     ? "—"
     : `${(w.maxRssKb / 1024).toFixed(0)} MB (${((w.maxRssKb * 1024) / bytes).toFixed(2)}×; ${(((w.maxRssKb - w.baselineKb) * 1024) / bytes).toFixed(2)}×)`;
+  const wm = w.failed || w.wasmMemoryKb == null ? "—" : `${(w.wasmMemoryKb / 1024).toFixed(0)} MB (${((w.wasmMemoryKb * 1024) / bytes).toFixed(2)}×)`;
   say(
-    `| ${c.label} | ${revs} | ${mbFile.toFixed(1)} | ${f(ns)} | ${f(n1s)} | ${f(ws)} (+${f(w.loadSeconds, 3)}) | ${ratio(ws, ns)} (${ratio(ws, n1s)}) | ${p ? (p.failed ? "failed" : `${f(ps, 2)} (${f(pa, 2)})`) : "skipped"} | ${ratio(ps, ns)} | ${nr} | ${wr} |`,
+    `| ${c.label} | ${revs} | ${mbFile.toFixed(1)} | ${f(ns)} | ${f(n1s)} | ${f(ws)} (+${f(w.loadSeconds, 3)}) | ${ratio(ws, ns)} (${ratio(ws, n1s)}) | ${p ? (p.failed ? "failed" : `${f(ps, 2)} (${f(pa, 2)})`) : "skipped"} | ${ratio(ps, ns)} | ${nr} | ${wr} | ${wm} |`,
   );
 }
 say();

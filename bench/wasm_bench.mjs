@@ -9,7 +9,7 @@
 // as it arrives, then both fits + uncertainties; `addFile` with the whole file
 // when the reader leaves it to the general parser, as the page does),
 // `reportJson()`. Prints one JSON line: {file, bytes, load_s, analysis_s,
-// read_s, add_file_s, report_s, max_rss_kb, baseline_rss_kb, alpha_per_s}.
+// read_s, add_file_s, report_s, max_rss_kb, wasm_memory_kb, baseline_rss_kb, alpha_per_s}.
 // Run it once per repetition (a fresh process each time), so that the peak
 // RSS belongs to one analysis.
 import { readFileSync, writeFileSync, statSync, openSync, readSync, closeSync } from "node:fs";
@@ -79,6 +79,9 @@ console.log(
     report_s: (t4 - t3) / 1000,
     analysis_s: (t4 - t1) / 1000,
     max_rss_kb: process.resourceUsage().maxRSS,
+    // The module's linear memory (node counts it as "external"); it never
+    // shrinks, so this is its high-water mark.
+    wasm_memory_kb: Math.round(process.memoryUsage().external / 1024),
     baseline_rss_kb: baselineRssKb,
     alpha_per_s: report.runs[0].fit4.alpha_per_s,
   }),
