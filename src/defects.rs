@@ -488,13 +488,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
     let (t_med, n_med) = match valid {
         None => (
             median_of_mapped(period, |v| v),
-            counts.map(|c| {
-                if c.iter().all(|&v| v > 0.0) {
-                    median_of_mapped(c, |v| v)
-                } else {
-                    median_of(c.iter().copied().filter(|&v| v > 0.0))
-                }
-            }),
+            counts.map(|c| median_of_mapped(&kept(c, |v| v > 0.0), |v| v)),
         ),
         Some(_) => (
             median_of((0..n).filter(is_valid).map(|k| period[k])),
@@ -1245,6 +1239,16 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
     }
 }
 
+/// The values that pass `keep`: the slice itself when all do (the rule),
+/// else a filtered copy.
+fn kept(values: &[f64], keep: impl Fn(f64) -> bool) -> Cow<'_, [f64]> {
+    if values.iter().all(|&v| keep(v)) {
+        Cow::Borrowed(values)
+    } else {
+        Cow::Owned(values.iter().copied().filter(|&v| keep(v)).collect())
+    }
+}
+
 /// Revolutions in a row of `period_s` at the median period: the nearest
 /// whole number, as the classification rounds it.
 fn revolutions_in(period_s: f64, t_med: f64) -> u32 {
@@ -1476,11 +1480,7 @@ fn local_median(npos: &[usize], nrate: &[f64], k: usize, half: usize, buf: &mut 
 /// units (or a relative 1e−9 of the rates for rate runs).
 fn robust_sigma(res: &[f64], quantum: f64, rates: &[f64]) -> f64 {
     // Medians over the residuals themselves (all finite, as a rule).
-    let finite: Cow<[f64]> = if res.iter().all(|v| v.is_finite()) {
-        Cow::Borrowed(res)
-    } else {
-        Cow::Owned(res.iter().copied().filter(|v| v.is_finite()).collect())
-    };
+    let finite = kept(res, f64::is_finite);
     if finite.is_empty() {
         return f64::NAN;
     }

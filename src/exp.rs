@@ -11,6 +11,7 @@
 //! arguments by the test below), against musl's 0.52 ulp: results of the
 //! page and the command line may differ in the last bits, as they already
 //! did (bench/README.md).
+#![allow(clippy::excessive_precision)]
 
 /// `e^x`: [`fdlibm_exp`] in WebAssembly, `f64::exp` elsewhere.
 #[inline]
@@ -25,9 +26,12 @@ pub fn exp(x: f64) -> f64 {
     }
 }
 
+// fdlibm's constants as its source prints them (each rounds to the double
+// it means; clippy's excessive_precision would have them shortened).
 const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-1;
 const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
-const INV_LN2: f64 = 1.442_695_040_888_963_387_00;
+/// 1/ln 2 (fdlibm's `invln2`, the same double).
+const INV_LN2: f64 = std::f64::consts::LOG2_E;
 const P1: f64 = 1.666_666_666_666_660_190_37e-1;
 const P2: f64 = -2.777_777_777_701_559_338_42e-3;
 const P3: f64 = 6.613_756_321_437_934_361_17e-5;
@@ -76,10 +80,7 @@ mod tests {
     use super::*;
 
     fn ulps(a: f64, b: f64) -> u64 {
-        let key = |v: f64| {
-            let bits = v.to_bits() as i64;
-            bits ^ (((bits >> 63) as u64) >> 1) as i64
-        };
+        let key = crate::ingest::total_order_key;
         key(a).abs_diff(key(b))
     }
 

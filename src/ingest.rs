@@ -1267,6 +1267,14 @@ pub(crate) fn median(values: &mut [f64]) -> f64 {
     }
 }
 
+/// `f64::total_cmp`'s order as signed integers: `a.total_cmp(&b)` is
+/// `total_order_key(a).cmp(&total_order_key(b))`, and adjacent floats have
+/// adjacent keys (so their difference counts ulps).
+pub(crate) fn total_order_key(v: f64) -> i64 {
+    let bits = v.to_bits() as i64;
+    bits ^ (((bits >> 63) as u64) >> 1) as i64
+}
+
 /// Sample size of the bracketed median.
 const MEDIAN_SAMPLE: usize = 4096;
 
@@ -1293,11 +1301,7 @@ pub(crate) fn median_of_mapped(values: &[f64], f: impl Fn(f64) -> f64 + Copy) ->
     // A sample rank has σ ≈ √s/2 about the population's; 4σ either side.
     let spread = 2 * (s as f64).sqrt() as usize + 8;
     let (lo, hi) = (sample[s / 2 - spread], sample[(s / 2 + spread).min(s - 1)]);
-    // total_cmp's order as signed integers.
-    let key = |v: f64| {
-        let bits = v.to_bits() as i64;
-        bits ^ (((bits >> 63) as u64) >> 1) as i64
-    };
+    let key = total_order_key;
     let (key_lo, key_hi) = (key(lo), key(hi));
     // key_lo < k < key_hi as one unsigned comparison (two unpredictable
     // branches ran 4× slower).
@@ -1317,7 +1321,11 @@ pub(crate) fn median_of_mapped(values: &[f64], f: impl Fn(f64) -> f64 + Copy) ->
     // Ranks in total order: [0, below) below the bracket, then `at_lo`
     // copies of lo, the values strictly inside, `at_hi` copies of hi.
     let rank_high = n / 2;
-    let rank_low = if n % 2 == 0 { rank_high - 1 } else { rank_high };
+    let rank_low = if n.is_multiple_of(2) {
+        rank_high - 1
+    } else {
+        rank_high
+    };
     let first_between = below + at_lo;
     let after_between = first_between + strictly_inside;
     if rank_low < below || rank_high >= after_between + at_hi {
