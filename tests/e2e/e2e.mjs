@@ -86,10 +86,12 @@ try {
   // ---- HiDPI look -----------------------------------------------------------
   {
     const { context, page } = await session(2);
-    await page.screenshot({ path: path.join(out, 'page-hidpi.png'), fullPage: true, caret: 'initial' });
+    // Once the worker has drawn the figures ("ready" comes first: taken
+    // then, the screenshot caught canvases mid-draw and looked mis-scaled).
     await page.waitForSelector('#fig-theta4[data-backing]');
     const backing = await page.$eval('#fig-theta4', (c) => [Number(c.dataset.backing.split('x')[0]), c.getBoundingClientRect().width]);
     check('HiDPI: canvas backing store is 2× its CSS width', () => assert.ok(Math.abs(backing[0] - 2 * backing[1]) <= 2, String(backing)));
+    await page.screenshot({ path: path.join(out, 'page-hidpi.png'), fullPage: true, caret: 'initial' });
     await context.close();
   }
 
