@@ -97,9 +97,9 @@ function native(file, env = {}) {
   });
 }
 
-function wasm(file) {
+function wasm(file, flags = []) {
   return best(reps, () => {
-    const r = run("node", ["bench/wasm_bench.mjs", file]);
+    const r = run("node", ["bench/wasm_bench.mjs", file, ...flags]);
     if (r.status !== 0) return { failed: true, why: `wasm: ${r.stderr.slice(-400)}` };
     const j = JSON.parse(r.stdout.trim().split("\n").pop());
     // The analysis (read + Session + addFile + reportJson), not node's start
@@ -142,7 +142,8 @@ say(`Tools: ${versions}.`);
 say(`Date: ${new Date().toISOString()}. Best of ${reps} (native, wasm) and ${pyReps} (pandas+scipy) repetitions; peak RSS is the largest of them${haveTime ? " (/usr/bin/time -v)" : " (python resource)"}.`);
 say();
 say("- native: `rlg-sfc analyze --json FILE` wall time of the whole process (read, both fits, uncertainties, report), on two threads where the work splits (src/parallel.rs); native 1 thread: the same with `RLG_SFC_THREADS=1`. The page's wasm has one thread.");
-say("- wasm: bench/wasm_bench.mjs under node, the page's wasm as the page drives it: `new Session()`, the file in 1 MiB chunks through `uploadBegin`/`uploadChunk`/`uploadFinish`, `reportJson`; excludes node start-up and module compilation (shown as +load).");
+say("- wasm: bench/wasm_bench.mjs under node, the page's wasm as the page drives it: `new Session()`, the file in 1 MiB chunks through `uploadBegin`/`uploadChunk`/`uploadFinish`, `reportJson`; excludes node start-up and module compilation (shown as +load). A fresh module: every function starts in V8's baseline tier.");
+say("- wasm after the example: the same, in a session that has first analysed the embedded example (untimed) and removes it when the file arrives, as the page's worker does: V8 moves a wasm function to its optimizing tier only after it has run for a while, so the page's first file finds most of the module optimized.");
 say("- pandas+scipy: bench/pandas_scipy.py wall time of the whole process (imports ≈ 1 s included; its analysis alone in brackets): read_csv, Eq. 4, Θ, `curve_fit` of both models from a hand-made p0.");
 say();
 
@@ -153,20 +154,22 @@ for (const c of cases) {
   const n = native(c.file);
   const n1 = native(c.file, { RLG_SFC_THREADS: "1" });
   const w = wasm(c.file);
+  const wp = wasm(c.file, ["--after-example"]);
   const p = pythonOk ? scipy(c.file, c.p0) : null;
-  results.push({ c, bytes, n, n1, w, p });
+  results.push({ c, bytes, n, n1, w, wp, p });
 }
 
 const f = (x, d = 3) => (x == null || Number.isNaN(x) ? "—" : x.toFixed(d));
 const ratio = (a, b) => (a == null || b == null ? "—" : (a / b).toFixed(1) + "×");
-say("| run | revolutions | file MB | native s | native 1 thread s | wasm s (+load) | wasm/native (/1 thread) | pandas+scipy s (analysis) | scipy/native | native peak RSS (× file) | wasm node peak RSS (× file; above node's own) | wasm linear memory (× file) |");
-say("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
-for (const { c, bytes, n, n1, w, p } of results) {
+say("| run | revolutions | file MB | native s | native 1 thread s | wasm s (+load) | wasm/native (/1 thread) | wasm after the example s | its wasm/native (/1 thread) | pandas+scipy s (analysis) | scipy/native | native peak RSS (× file) | wasm node peak RSS (× file; above node's own) | wasm linear memory (× file) |");
+say("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+for (const { c, bytes, n, n1, w, wp, p } of results) {
   const mbFile = bytes / 1e6;
   const revs = n.run?.revolutions ?? "?";
   const ns = n.failed ? null : n.seconds;
   const ws = w.failed ? null : w.seconds;
   const n1s = n1.failed ? null : n1.seconds;
+  const wps = wp.failed ? null : wp.seconds;
   const ps = !p || p.failed ? null : p.seconds;
   const pa = !p || p.failed ? null : p.run.timing_s.analysis_total;
   const nr = n.failed ? "—" : `${(n.maxRssKb / 1024).toFixed(0)} MB (${((n.maxRssKb * 1024) / bytes).toFixed(2)}×)`;
@@ -175,7 +178,7 @@ for (const { c, bytes, n, n1, w, p } of results) {
     : `${(w.maxRssKb / 1024).toFixed(0)} MB (${((w.maxRssKb * 1024) / bytes).toFixed(2)}×; ${(((w.maxRssKb - w.baselineKb) * 1024) / bytes).toFixed(2)}×)`;
   const wm = w.failed || w.wasmMemoryKb == null ? "—" : `${(w.wasmMemoryKb / 1024).toFixed(0)} MB (${((w.wasmMemoryKb * 1024) / bytes).toFixed(2)}×)`;
   say(
-    `| ${c.label} | ${revs} | ${mbFile.toFixed(1)} | ${f(ns)} | ${f(n1s)} | ${f(ws)} (+${f(w.loadSeconds, 3)}) | ${ratio(ws, ns)} (${ratio(ws, n1s)}) | ${p ? (p.failed ? "failed" : `${f(ps, 2)} (${f(pa, 2)})`) : "skipped"} | ${ratio(ps, ns)} | ${nr} | ${wr} | ${wm} |`,
+    `| ${c.label} | ${revs} | ${mbFile.toFixed(1)} | ${f(ns)} | ${f(n1s)} | ${f(ws)} (+${f(w.loadSeconds, 3)}) | ${ratio(ws, ns)} (${ratio(ws, n1s)}) | ${f(wps)} | ${ratio(wps, ns)} (${ratio(wps, n1s)}) | ${p ? (p.failed ? "failed" : `${f(ps, 2)} (${f(pa, 2)})`) : "skipped"} | ${ratio(ps, ns)} | ${nr} | ${wr} | ${wm} |`,
   );
 }
 say();

@@ -2,13 +2,18 @@
 // uses (target/wasm32-unknown-unknown/wasm/rlg_sfc.wasm), bound with
 // `wasm-bindgen --target nodejs --out-dir target/bench-node`.
 //
-//   node bench/wasm_bench.mjs RUN.csv [--pkg target/bench-node] [--report OUT.json]
+//   node bench/wasm_bench.mjs RUN.csv [--pkg target/bench-node] [--report OUT.json] [--after-example]
 //
 // Times what the page does with a dropped file: `new Session()`, the file
 // read in 1 MiB chunks into `uploadBegin`/`uploadChunk`/`uploadFinish` (parsed
 // as it arrives, then both fits + uncertainties; `addFile` with the whole file
 // when the reader leaves it to the general parser, as the page does),
-// `reportJson()`. Prints one JSON line: {file, bytes, load_s, analysis_s,
+// `reportJson()`. With `--after-example`, the session first analyses the
+// embedded example, untimed, as the page's worker does when it opens, and
+// removes it before the file's analysis, as the page does with the first
+// file of the user's own: V8 compiles a wasm function with its optimizing
+// tier only once it has run for a while, and the page's first file finds
+// the module warmed by the example. Prints one JSON line: {file, bytes, load_s, analysis_s,
 // read_s, add_file_s, report_s, max_rss_kb, wasm_memory_kb, baseline_rss_kb, alpha_per_s}.
 // Run it once per repetition (a fresh process each time), so that the peak
 // RSS belongs to one analysis.
@@ -21,8 +26,10 @@ const args = process.argv.slice(2);
 let file = null;
 let pkg = "target/bench-node";
 let reportPath = null;
+let afterExample = false;
 for (let i = 0; i < args.length; i++) {
   if (args[i] === "--pkg") pkg = args[++i];
+  else if (args[i] === "--after-example") afterExample = true;
   else if (args[i] === "--report") reportPath = args[++i];
   else file = args[i];
 }
@@ -39,6 +46,12 @@ const t1 = performance.now();
 
 const session = new bindings.Session();
 const name = basename(file);
+let exampleS = null;
+if (afterExample) {
+  const e0 = performance.now();
+  session.addExample();
+  exampleS = (performance.now() - e0) / 1000;
+}
 const t2 = performance.now();
 const size = statSync(file).size;
 const fd = openSync(file, "r");
@@ -54,6 +67,7 @@ for (;;) {
   }
 }
 closeSync(fd);
+if (afterExample) session.removeExamples();
 let id = session.uploadFinish(name);
 if (id === undefined) id = session.addFile(name, new Uint8Array(readFileSync(file)));
 const t3 = performance.now();
@@ -77,7 +91,10 @@ console.log(
     read_s: (t2 - t1) / 1000,
     add_file_s: (t3 - t2) / 1000,
     report_s: (t4 - t3) / 1000,
-    analysis_s: (t4 - t1) / 1000,
+    // Without the example: the session's creation too (t1); with it, from
+    // the file's first chunk (t2).
+    analysis_s: (t4 - (afterExample ? t2 : t1)) / 1000,
+    example_s: exampleS,
     max_rss_kb: process.resourceUsage().maxRSS,
     // The module's linear memory (node counts it as "external"); it never
     // shrinks, so this is its high-water mark.

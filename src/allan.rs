@@ -85,6 +85,7 @@
 //! - E. B. Wilson, M. M. Hilferty, "The distribution of chi-square",
 //!   PNAS 17 (1931).
 
+use crate::passes::for_each_block;
 use serde::{Deserialize, Serialize};
 
 /// IEEE Std 952/647 factor between the flicker floor and the bias
@@ -214,17 +215,24 @@ pub fn confidence_interval(adev: f64, edf: f64, coverage: f64) -> [f64; 2] {
 /// Centred prefix sums `S_0 = 0, S_k = Σ_{i<k} (y_i − ȳ)`; None if the data
 /// are empty or not all finite.
 fn prefix_sums(rate: &[f64]) -> Option<Vec<f64>> {
-    if rate.is_empty() || rate.iter().any(|v| !v.is_finite()) {
+    let (mut finite, mut sum) = (true, 0.0);
+    for_each_block(0..rate.len(), |b| {
+        finite &= rate[b.clone()].iter().all(|v| v.is_finite());
+        sum = rate[b].iter().fold(sum, |acc, v| acc + v);
+    });
+    if rate.is_empty() || !finite {
         return None;
     }
-    let mean = rate.iter().sum::<f64>() / rate.len() as f64;
+    let mean = sum / rate.len() as f64;
     let mut s = Vec::with_capacity(rate.len() + 1);
     let mut acc = 0.0;
     s.push(0.0);
-    for &y in rate {
-        acc += y - mean;
-        s.push(acc);
-    }
+    for_each_block(0..rate.len(), |b| {
+        s.extend(rate[b].iter().map(|&y| {
+            acc += y - mean;
+            acc
+        }))
+    });
     Some(s)
 }
 

@@ -22,6 +22,7 @@ use crate::allan::{allan_curve, noise_figures, AllanPoint, NoiseFigures};
 use crate::error::{Error, Result};
 use crate::fit::{self, ExpPolyFit, FitError, Terms, TimeConstantRange};
 use crate::ingest::{median_of_mapped, Run, RunForm};
+use crate::passes::for_each_block;
 use crate::report::ScreeningReport;
 use crate::uncertainty::{
     estimate_noise_of, parameter_covariance, uncertainties, verdicts, NoiseModel,
@@ -185,27 +186,45 @@ impl RunAnalysis {
     /// Standard deviation of a series (deg/h), the "noise" of Fig. 2 / 4b.
     pub fn std_dev(values: &[f64]) -> f64 {
         let n = values.len() as f64;
-        let mean = values.iter().sum::<f64>() / n;
-        (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0)).sqrt()
+        let (mut sum, mut squares) = (0.0, 0.0);
+        for_each_block(0..values.len(), |b| {
+            sum = values[b].iter().fold(sum, |acc, v| acc + v)
+        });
+        let mean = sum / n;
+        for_each_block(0..values.len(), |b| {
+            squares = values[b]
+                .iter()
+                .fold(squares, |acc, v| acc + (v - mean).powi(2))
+        });
+        (squares / (n - 1.0).max(1.0)).sqrt()
     }
 }
 
 /// Output rate ω_i of Eq. (4) (deg/h) from counts and periods.
 pub fn output_rate_deg_h(count: &[f64], period_s: &[f64], kn_pulse_per_arcsec: f64) -> Vec<f64> {
     let nominal = kn_pulse_per_arcsec * ARCSEC_PER_REV;
-    count
-        .iter()
-        .zip(period_s)
-        .map(|(&n, &t)| (n - nominal) / (kn_pulse_per_arcsec * t))
-        .collect()
+    let rows = count.len().min(period_s.len());
+    let mut rate = Vec::with_capacity(rows);
+    for_each_block(0..rows, |b| {
+        rate.extend(
+            count[b.clone()]
+                .iter()
+                .zip(&period_s[b])
+                .map(|(&n, &t)| (n - nominal) / (kn_pulse_per_arcsec * t)),
+        )
+    });
+    rate
 }
 
 /// Ω_m = Σ ω_i T_i / Σ T_i (deg/h): time-weighted, so Θ ends at 0.
 pub fn mean_rate_deg_h(rate_deg_h: &[f64], period_s: &[f64]) -> f64 {
-    let (weighted, total) = rate_deg_h
-        .iter()
-        .zip(period_s)
-        .fold((0.0, 0.0), |(w, s), (&r, &t)| (w + r * t, s + t));
+    let (mut weighted, mut total) = (0.0, 0.0);
+    for_each_block(0..rate_deg_h.len().min(period_s.len()), |b| {
+        (weighted, total) = rate_deg_h[b.clone()]
+            .iter()
+            .zip(&period_s[b])
+            .fold((weighted, total), |(w, s), (&r, &t)| (w + r * t, s + t));
+    });
     weighted / total
 }
 
@@ -215,27 +234,34 @@ pub fn angle_time_curve_arcsec(
     period_s: &[f64],
     mean_rate_deg_h: f64,
 ) -> Vec<f64> {
+    let rows = rate_deg_h.len().min(period_s.len());
+    let mut curve = Vec::with_capacity(rows);
     let mut theta = 0.0;
-    rate_deg_h
-        .iter()
-        .zip(period_s)
-        .map(|(&r, &t)| {
-            theta += (r - mean_rate_deg_h) * t;
-            theta
-        })
-        .collect()
+    for_each_block(0..rows, |b| {
+        curve.extend(
+            rate_deg_h[b.clone()]
+                .iter()
+                .zip(&period_s[b])
+                .map(|(&r, &t)| {
+                    theta += (r - mean_rate_deg_h) * t;
+                    theta
+                }),
+        )
+    });
+    curve
 }
 
 /// t_i = T_1 + … + T_i (s).
 pub fn cumulative_time_s(period_s: &[f64]) -> Vec<f64> {
+    let mut time = Vec::with_capacity(period_s.len());
     let mut t = 0.0;
-    period_s
-        .iter()
-        .map(|&p| {
+    for_each_block(0..period_s.len(), |b| {
+        time.extend(period_s[b].iter().map(|&p| {
             t += p;
             t
-        })
-        .collect()
+        }))
+    });
+    time
 }
 
 /// The output rate ω_i (deg/h) of a run (Eq. 4, or as given for the rate
@@ -321,11 +347,12 @@ fn analyze_cow(run: Cow<'_, Run>, settings: &Settings) -> Result<RunAnalysis> {
     let range = TimeConstantRange::for_run(median_period_s, duration_s);
     // Equal rates (every row identical) leave only rounding noise in Θ, from
     // which the fit would report a confident α; refuse instead.
-    let (lowest, highest) = rate_deg_h
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &r| {
-            (lo.min(r), hi.max(r))
-        });
+    let (mut lowest, mut highest) = (f64::INFINITY, f64::NEG_INFINITY);
+    for_each_block(0..rate_deg_h.len(), |b| {
+        (lowest, highest) = rate_deg_h[b]
+            .iter()
+            .fold((lowest, highest), |(lo, hi), &r| (lo.min(r), hi.max(r)));
+    });
     if highest - lowest <= 64.0 * f64::EPSILON * lowest.abs().max(highest.abs()) {
         return Err(Error::file(
             name,
@@ -352,11 +379,15 @@ fn analyze_cow(run: Cow<'_, Run>, settings: &Settings) -> Result<RunAnalysis> {
     // fit4 → noise → covariance on one thread; fit3 and the Allan curve of
     // the rate (which need no fit4) on the other; see [`crate::parallel`].
     let after_fit4 = |fit4: &ExpPolyFit| {
-        let corrected_rate_deg_h: Vec<f64> = rate_deg_h
-            .iter()
-            .zip(&time_s)
-            .map(|(&w, &t)| w - fit4.model.slope_arcsec_per_s(t))
-            .collect();
+        let mut corrected_rate_deg_h: Vec<f64> = Vec::with_capacity(revolutions);
+        for_each_block(0..revolutions, |b| {
+            corrected_rate_deg_h.extend(
+                rate_deg_h[b.clone()]
+                    .iter()
+                    .zip(&time_s[b])
+                    .map(|(&w, &t)| w - fit4.model.slope_arcsec_per_s(t)),
+            )
+        });
         let tau0_s = duration_s / revolutions as f64;
         let allan_after = allan_curve(&corrected_rate_deg_h, tau0_s);
         (corrected_rate_deg_h, allan_after)

@@ -76,6 +76,7 @@
 use crate::analysis::{analyze, RunAnalysis, Settings, ARCSEC_PER_REV};
 use crate::error::Error;
 use crate::ingest::{median, median_of, median_of_mapped, Run, RunForm};
+use crate::passes::{for_each_block, for_each_row, rows_where};
 use serde::Serialize;
 use std::borrow::Cow;
 
@@ -453,7 +454,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
 
     // 0. Values that cannot be used at all.
     let mut class = vec![Class::Normal; n];
-    for k in 0..n {
+    for_each_row(0..n, |k| {
         let t = period[k];
         let v = values[k];
         if !(t.is_finite() && t > 0.0) {
@@ -474,7 +475,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                 format!("{what} {v} is not a number: excluded"),
             );
         }
-    }
+    });
     // The rows with usable values: every row, as a rule, so the list of
     // them is only kept when some are not.
     let is_valid = |k: &usize| class[*k] != Class::Invalid;
@@ -582,9 +583,9 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
 
     // 2. Rows by their period and count ratios.
     let near = |x: f64, target: f64| (x / target - 1.0).abs() <= tol;
-    for k in 0..n {
+    for_each_row(0..n, |k| {
         if class[k] == Class::Invalid {
-            continue;
+            return;
         }
         let r = period[k] / t_med;
         class[k] = match (counts, n_med) {
@@ -623,13 +624,13 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                 }
             }
         };
-    }
+    });
     let mut plan = vec![Plan::Keep; n];
-    for k in 0..n {
+    for_each_row(0..n, |k| {
         if class[k] == Class::Invalid {
             plan[k] = Plan::Exclude;
         }
-    }
+    });
     let count_text = |k: usize| -> String {
         match counts {
             Some(c) => format!("count {}", fmt_count(c[k])),
@@ -646,9 +647,12 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
     };
 
     // Extra triggers: two consecutive partial rows that make one revolution.
-    let mut k = 0;
-    while k + 1 < n {
-        if class[k] == Class::Partial && class[k + 1] == Class::Partial {
+    let partial = rows_where(0..n.saturating_sub(1), |k| {
+        class[k] == Class::Partial && class[k + 1] == Class::Partial
+    });
+    let mut next_free = 0;
+    for k in partial {
+        if k >= next_free {
             let r = (period[k] + period[k + 1]) / t_med;
             let one = match (counts, n_med) {
                 (Some(c), Some(nm)) => near(r, 1.0) && near((c[k] + c[k + 1]) / nm, 1.0),
@@ -675,19 +679,17 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                         fmt_s(period[k]), count_text(k), fmt_s(period[k + 1]), count_text(k + 1)
                     ),
                 );
-                k += 2;
-                continue;
+                next_free = k + 2;
             }
         }
-        k += 1;
     }
 
     // Gaps (missing time) found so far or below: (row, missing seconds).
     let mut gaps: Vec<(usize, f64, String)> = Vec::new();
-    for k in 0..n {
-        if plan[k] != Plan::Keep {
-            continue;
-        }
+    let unusual = rows_where(0..n, |k| {
+        plan[k] == Plan::Keep && !matches!(class[k], Class::Normal | Class::Multi)
+    });
+    for k in unusual {
         let r = period[k] / t_med;
         match class[k] {
             Class::CounterReset => {
@@ -780,15 +782,22 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
     }
 
     // 3. Spikes: rate against its running median, robust σ.
-    let mut npos: Vec<usize> = Vec::with_capacity(n);
-    npos.extend((0..n).filter(|&k| plan[k] == Plan::Keep && class[k] == Class::Normal));
-    let nrate: Vec<f64> = npos.iter().map(|&k| rate_of(k, 1.0)).collect();
+    let npos = rows_where(0..n, |k| plan[k] == Plan::Keep && class[k] == Class::Normal);
+    let mut nrate: Vec<f64> = Vec::with_capacity(npos.len());
+    for_each_block(0..npos.len(), |block| {
+        nrate.extend(npos[block].iter().map(|&k| rate_of(k, 1.0)))
+    });
     let half = (options.spike_window / 2).max(2);
     let mut buf = Vec::with_capacity(2 * half + 1);
     // Residuals about the running median, in the medians' own buffer; the
     // few messages that quote a median compute it again (same bits).
     let mut res = running_medians(&nrate, half);
-    res.iter_mut().zip(&nrate).for_each(|(m, w)| *m = w - *m);
+    for_each_block(0..res.len(), |block| {
+        res[block.clone()]
+            .iter_mut()
+            .zip(&nrate[block])
+            .for_each(|(m, w)| *m = w - *m)
+    });
     let local = |j: usize| local_median(&npos, &nrate, npos[j], half, &mut Vec::new());
     let quantum = match counts {
         Some(_) => 1.0 / (kn_used * t_med),
@@ -809,8 +818,8 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
     );
     if threshold.is_finite() && npos.len() >= 3 {
         let mut taken = vec![false; npos.len()];
-        for j in 0..npos.len() {
-            if taken[j] || !(res[j].abs() > threshold) {
+        for j in rows_where(0..npos.len(), |j| res[j].abs() > threshold) {
+            if taken[j] {
                 continue;
             }
             let k = npos[j];
@@ -889,8 +898,8 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
     }
 
     // Missed triggers: split (m = 2 and a normal rate) or exclude.
-    for k in 0..n {
-        if class[k] != Class::Multi || plan[k] != Plan::Keep {
+    for k in rows_where(0..n, |k| class[k] == Class::Multi) {
+        if plan[k] != Plan::Keep {
             continue;
         }
         let m = revolutions_in(period[k], t_med);
@@ -952,16 +961,16 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
     // 4. The time column against the periods (count + period runs).
     if run.form == RunForm::CountPeriod {
         if let Some(t) = file_time {
-            let mut stamp: Vec<(usize, f64)> = Vec::new();
-            for k in 1..n {
-                if !(t[k].is_finite() && t[k - 1].is_finite() && period[k].is_finite()) {
-                    continue;
-                }
-                let excess = (t[k] - t[k - 1]) - period[k];
-                if excess.abs() > 0.5 * t_med {
-                    stamp.push((k, excess));
-                }
-            }
+            let excess = |k: usize| (t[k] - t[k - 1]) - period[k];
+            let stamp: Vec<(usize, f64)> = rows_where(1..n, |k| {
+                t[k].is_finite()
+                    && t[k - 1].is_finite()
+                    && period[k].is_finite()
+                    && excess(k).abs() > 0.5 * t_med
+            })
+            .into_iter()
+            .map(|k| (k, excess(k)))
+            .collect();
             let many = stamp.len() > 10.max(n / 100);
             if many {
                 let (k0, e0) = stamp[0];
@@ -1304,12 +1313,12 @@ fn rate_steps(p: &[f64], tol: f64, t_med: f64) -> (Vec<RateStep>, Option<(f64, f
             median(&mut p[s..e].to_vec())
         })
         .collect();
-    let mut d: Vec<f64> = p.windows(2).map(|w| w[1] - w[0]).collect();
-    let md = median(&mut d.clone());
-    for v in d.iter_mut() {
-        *v = (*v - md).abs();
-    }
-    let sigma = 1.4826 * median(&mut d) / std::f64::consts::SQRT_2;
+    let mut d: Vec<f64> = Vec::with_capacity(n - 1);
+    for_each_block(1..n, |rows| {
+        d.extend(p[rows.start - 1..rows.end].windows(2).map(|w| w[1] - w[0]))
+    });
+    let md = median_of_mapped(&d, |v| v);
+    let sigma = 1.4826 * median_of_mapped(&d, |v| (v - md).abs()) / std::f64::consts::SQRT_2;
     let noise = 1.2533 * sigma / (b as f64).sqrt() * std::f64::consts::SQRT_2;
     let thr = (tol * t_med).max(10.0 * noise);
     let mut steps = Vec::new();
@@ -1387,8 +1396,16 @@ fn running_medians(nrate: &[f64], half: usize) -> Vec<f64> {
     out
 }
 
-/// [`running_medians`] of the rows from `start` on, one per element of `out`.
+/// [`running_medians`] of the rows from `start` on, one per element of `out`
+/// (in short calls: see [`crate::passes`]; each block fills its own window).
 fn running_medians_into(nrate: &[f64], half: usize, start: usize, out: &mut [f64]) {
+    crate::passes::for_each_block(0..out.len(), |block| {
+        running_medians_block(nrate, half, start + block.start, &mut out[block])
+    });
+}
+
+/// [`running_medians_into`] for one block of rows.
+fn running_medians_block(nrate: &[f64], half: usize, start: usize, out: &mut [f64]) {
     let len = nrate.len();
     let rows = start..start + out.len();
     let want = (2 * half).min(len.saturating_sub(1));
@@ -1606,7 +1623,21 @@ mod tests {
                 .wrapping_add(1442695040888963407);
             (state >> 33) as f64 / (1u64 << 31) as f64
         };
-        for len in [1usize, 2, 3, 5, 16, 31, 32, 33, 200] {
+        // Across blocks of calls too (crate::passes).
+        let block = crate::passes::ROWS_PER_CALL;
+        for len in [
+            1usize,
+            2,
+            3,
+            5,
+            16,
+            31,
+            32,
+            33,
+            200,
+            block + 5,
+            2 * block + 77,
+        ] {
             for half in [2usize, 3, 15] {
                 // Ties and signed zeros too: rates of whole pulses repeat.
                 let rates: Vec<f64> = (0..len)

@@ -488,12 +488,21 @@ pub fn fit_exp_poly(
     if n < needed || theta_arcsec.len() != n {
         return Err(FitError::TooFewPoints { points: n, needed });
     }
-    if t_s.iter().chain(theta_arcsec).any(|v| !v.is_finite()) {
+    let (mut finite, mut y_scale_arcsec) = (true, 0.0f64);
+    crate::passes::for_each_block(0..n, |b| {
+        finite &= t_s[b.clone()]
+            .iter()
+            .chain(&theta_arcsec[b.clone()])
+            .all(|v| v.is_finite());
+        y_scale_arcsec = theta_arcsec[b]
+            .iter()
+            .fold(y_scale_arcsec, |m, v| m.max(v.abs()));
+    });
+    if !finite {
         return Err(FitError::NotFinite);
     }
     let t_origin_s = t_s[0];
     let half_span_s = 0.5 * (t_s[n - 1] - t_s[0]);
-    let y_scale_arcsec = theta_arcsec.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     if !(half_span_s > 0.0) || !(y_scale_arcsec > 0.0) {
         return Err(FitError::NoVariation);
     }

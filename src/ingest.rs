@@ -14,6 +14,7 @@
 mod plain;
 
 use crate::error::{Error, Result};
+use crate::passes::for_each_block;
 use plain::{NotPlain, PlainTable};
 use serde::Serialize;
 
@@ -1308,13 +1309,16 @@ pub(crate) fn median_of_mapped(values: &[f64], f: impl Fn(f64) -> f64 + Copy) ->
     let width = (key_hi.wrapping_sub(key_lo) as u64).saturating_sub(1);
     let inside = |k: i64| (k.wrapping_sub(key_lo) as u64).wrapping_sub(1) < width;
     let (mut below, mut at_lo, mut at_hi, mut strictly_inside) = (0usize, 0usize, 0usize, 0usize);
-    for &v in values {
-        let k = key(f(v));
-        below += usize::from(k < key_lo);
-        at_lo += usize::from(k == key_lo);
-        at_hi += usize::from(k == key_hi);
-        strictly_inside += usize::from(inside(k));
-    }
+    // Both passes in short calls (crate::passes).
+    for_each_block(0..n, |block| {
+        for &v in &values[block] {
+            let k = key(f(v));
+            below += usize::from(k < key_lo);
+            at_lo += usize::from(k == key_lo);
+            at_hi += usize::from(k == key_hi);
+            strictly_inside += usize::from(inside(k));
+        }
+    });
     if key_lo == key_hi {
         at_hi = 0;
     }
@@ -1332,12 +1336,14 @@ pub(crate) fn median_of_mapped(values: &[f64], f: impl Fn(f64) -> f64 + Copy) ->
         return copied();
     }
     let mut between = Vec::with_capacity(strictly_inside);
-    for &v in values {
-        let w = f(v);
-        if inside(key(w)) {
-            between.push(w);
-        }
-    }
+    for_each_block(0..n, |block| {
+        between.extend(
+            values[block]
+                .iter()
+                .map(|&v| f(v))
+                .filter(|&w| inside(key(w))),
+        )
+    });
     let pick = |rank: usize, between: &mut Vec<f64>| {
         if rank < first_between {
             lo

@@ -35,6 +35,7 @@ pub mod html;
 pub mod ingest;
 pub mod model;
 pub mod parallel;
+pub mod passes;
 pub mod pipeline;
 pub mod plot;
 pub mod report;
