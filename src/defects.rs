@@ -1425,7 +1425,20 @@ fn running_medians_block(nrate: &[f64], half: usize, start: usize, out: &mut [f6
         }
     };
     let value = |k: u64| f64::from_bits(if k >> 63 == 1 { k & !(1 << 63) } else { !k });
-    let position = |window: &[u64], k: u64| window.partition_point(|&x| x < k);
+    // How many keys of the sorted window are below k: a binary search of
+    // fixed steps, each a conditional move (no branch to mispredict).
+    let position = |window: &[u64], k: u64| {
+        if window.is_empty() {
+            return 0;
+        }
+        let (mut base, mut size) = (0usize, window.len());
+        while size > 1 {
+            let half = size / 2;
+            base = std::hint::select_unpredictable(window[base + half] < k, base + half, base);
+            size -= half;
+        }
+        base + usize::from(window[base] < k)
+    };
     let mut window: Vec<u64> = Vec::with_capacity(span + 1);
     let first = window_end(rows.start) - span;
     let (mut lo, mut hi) = (first, first);
@@ -1435,16 +1448,23 @@ fn running_medians_block(nrate: &[f64], half: usize, start: usize, out: &mut [f6
         let new_lo = new_hi - span;
         if hi < new_hi && lo < new_lo && window.len() == span {
             // The window slides by one: the oldest rate out, the next in.
+            // The new rate takes the old one's place and moves to its own,
+            // the rates in between shifting by one (fewer steps, as a rule,
+            // than a second binary search and a move).
             let (old, new) = (key(nrate[lo]), key(nrate[hi]));
-            let i = position(&window, old);
-            let at = position(&window, new);
-            if at > i {
-                window.copy_within(i + 1..at, i);
-                window[at - 1] = new;
+            let mut at = position(&window, old);
+            if new > old {
+                while at + 1 < span && window[at + 1] < new {
+                    window[at] = window[at + 1];
+                    at += 1;
+                }
             } else {
-                window.copy_within(at..i, at + 1);
-                window[at] = new;
+                while at > 0 && window[at - 1] > new {
+                    window[at] = window[at - 1];
+                    at -= 1;
+                }
             }
+            window[at] = new;
             lo += 1;
             hi += 1;
         }
@@ -1458,9 +1478,17 @@ fn running_medians_block(nrate: &[f64], half: usize, start: usize, out: &mut [f6
             window.remove(at);
             lo += 1;
         }
-        // The median of the window without row j's own rate.
-        let own = position(&window, key(nrate[j]));
-        let rest = |i: usize| value(if i < own { window[i] } else { window[i + 1] });
+        // The median of the window without row j's own rate: the i-th
+        // smallest of the rest is window[i] when that is below the own rate
+        // (i lies before the own rate's place), else window[i + 1].
+        let own = key(nrate[j]);
+        let rest = |i: usize| {
+            value(if window[i] < own {
+                window[i]
+            } else {
+                window[i + 1]
+            })
+        };
         out[j - start] = if m % 2 == 1 {
             rest(m / 2)
         } else {
