@@ -8,7 +8,7 @@
 //! defect that the fit cannot absorb (a rate change, a long gap, too many bad
 //! rows) *rejects* the run with an [`Error`] that names the line and the
 //! values: it is reported, never silently fitted. Every finding names the
-//! file line (`run.line[row]`) and the values.
+//! file line (`run.line.line(row)`) and the values.
 //!
 //! # Why rows can be removed without spoiling Θ
 //!
@@ -75,7 +75,7 @@
 
 use crate::analysis::{analyze, RunAnalysis, Settings, ARCSEC_PER_REV};
 use crate::error::Error;
-use crate::ingest::{median, median_of, median_of_mapped, Run, RunForm};
+use crate::ingest::{median, median_of, median_of_mapped, RowLines, Run, RunForm};
 use crate::passes::{for_each_block, for_each_row, rows_where};
 use serde::Serialize;
 use std::borrow::Cow;
@@ -162,7 +162,7 @@ pub enum RowAction {
 /// One row the screening touched.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RowFinding {
-    /// 1-based file line (`run.line[row]`).
+    /// 1-based file line (`run.line.line(row)`).
     pub line: u64,
     /// 0-based row of the input run.
     pub row: usize,
@@ -330,7 +330,7 @@ struct Finder<'a> {
 
 impl Finder<'_> {
     fn line(&self, k: usize) -> u64 {
-        self.run.line.get(k).copied().unwrap_or(k as u64 + 1)
+        self.run.line.line(k)
     }
 
     fn row(&mut self, k: usize, kind: DefectKind, action: RowAction, detail: String) {
@@ -1069,7 +1069,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
             _ => None,
         },
         file_time_s: file_time.map(|_| Vec::with_capacity(rows_cap)),
-        line: Vec::with_capacity(rows_cap),
+        line: RowLines::new(),
         kn_from_file: run.kn_from_file,
         notes: run.notes.clone(),
     };
@@ -1092,8 +1092,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         if let (Some(tt), Some(ft)) = (out.file_time_s.as_mut(), ft) {
             tt.push(ft);
         }
-        out.line
-            .push(run.line.get(k).copied().unwrap_or(k as u64 + 1));
+        out.line.push(run.line.line(k));
         source_row.push(k);
     };
     let (mut split, mut merged, mut excluded, mut closed) = (0usize, 0usize, 0usize, 0.0f64);
@@ -1743,7 +1742,7 @@ mod tests {
         assert_eq!(s.run.len(), 299 + 1 - 2);
         assert_eq!(s.source_row(100), 100);
         assert_eq!(s.source_row(101), 100);
-        assert_eq!(s.run.line[100], s.run.line[101]);
+        assert_eq!(s.run.line.line(100), s.run.line.line(101));
     }
 
     #[test]

@@ -11,7 +11,9 @@
 //! ([`ColumnRole::from_header`]) or, without a header, inferred from the
 //! values; [`ColumnMapping`] overrides both.
 
+mod lines;
 mod plain;
+pub use lines::RowLines;
 
 use crate::error::{Error, Result};
 use crate::passes::for_each_block;
@@ -171,7 +173,7 @@ pub struct Run {
     /// The file's own time stamps (s), when it has them; kept for display.
     pub file_time_s: Option<Vec<f64>>,
     /// 1-based file line of each revolution.
-    pub line: Vec<u64>,
+    pub line: RowLines,
     /// K_n from a `# kn = …` comment line (pulse/arcsec).
     pub kn_from_file: Option<f64>,
     /// What was inferred or dropped while reading, in plain words.
@@ -193,7 +195,7 @@ impl Run {
 struct Table {
     headers: Option<Vec<String>>,
     columns: Vec<Vec<f64>>,
-    lines: Vec<u64>,
+    lines: RowLines,
     notes: Vec<String>,
 }
 
@@ -606,7 +608,7 @@ fn parse_table(name: &str, bytes: &[u8], delimiter: Delimiter) -> Result<Table> 
     let ends_with_newline = bytes.ends_with(b"\n");
     let mut headers: Option<Vec<String>> = None;
     let mut columns: Vec<Vec<f64>> = Vec::new();
-    let mut lines: Vec<u64> = Vec::new();
+    let mut lines = RowLines::new();
     let mut notes = Vec::new();
     let mut record = csv::ByteRecord::new();
     let mut numbers: Vec<Option<f64>> = Vec::new();
@@ -820,7 +822,7 @@ impl<'a> LineCounter<'a> {
 
 /// A last row written half-way (e.g. `1.48,27791` for `1.48,2779123`) has a
 /// value with fewer digits than every other row's; drop it.
-fn drop_truncated_last_row(columns: &mut [Vec<f64>], lines: &mut Vec<u64>) -> bool {
+fn drop_truncated_last_row(columns: &mut [Vec<f64>], lines: &mut RowLines) -> bool {
     let n = lines.len();
     if n < 3 {
         return false;
@@ -849,7 +851,7 @@ fn drop_truncated_last_row(columns: &mut [Vec<f64>], lines: &mut Vec<u64>) -> bo
 }
 
 /// The note for a row dropped by [`drop_truncated_last_row`].
-fn truncated_last_row_note(lines: &[u64]) -> String {
+fn truncated_last_row_note(lines: &RowLines) -> String {
     format!(
         "the last line looks truncated (no end of line, a value shorter than in every other row) and was ignored (line {})",
         lines.last().map(|l| l + 1).unwrap_or(0)
@@ -1035,7 +1037,7 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
     let period_v = period.map(&mut take);
     let rate_v = rate.map(&mut take);
     let mut lines = lines;
-    let header_line = lines.first().copied().unwrap_or(1).saturating_sub(1).max(1);
+    let header_line = lines.first().unwrap_or(1).saturating_sub(1).max(1);
     let described = describe_columns(&headers, &roles);
 
     let (form, period_s, count_v, rate_v) = match (count_v, period_v, time_s.as_deref(), rate_v) {
@@ -1049,7 +1051,7 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
         (Some(mut counts), None, Some(t), _) => {
             let column = label(time.unwrap_or_default());
             let (period_s, keep_from) = periods_from_time_stamps(name, t, &lines, &column, &mut notes)?;
-            lines.drain(..keep_from);
+            lines.drop_first(keep_from);
             counts.drain(..keep_from);
             check_period_unit(name, &period_s, &lines, &column, "time")?;
             check_counts(name, &counts, &lines, &label(count.unwrap_or_default()))?;
@@ -1058,7 +1060,7 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
         (None, _, Some(t), Some(mut rates)) => {
             let column = label(time.unwrap_or_default());
             let (period_s, keep_from) = periods_from_time_stamps(name, t, &lines, &column, &mut notes)?;
-            lines.drain(..keep_from);
+            lines.drop_first(keep_from);
             rates.drain(..keep_from);
             check_period_unit(name, &period_s, &lines, &column, "time")?;
             (RunForm::TimeRate, period_s, None, Some(rates))
@@ -1123,12 +1125,12 @@ fn describe_columns(headers: &Option<Vec<String>>, roles: &[Option<(ColumnRole, 
         .join(", ")
 }
 
-fn check_periods(name: &str, period_s: &[f64], lines: &[u64], column: &str) -> Result<()> {
+fn check_periods(name: &str, period_s: &[f64], lines: &RowLines, column: &str) -> Result<()> {
     for (k, &p) in period_s.iter().enumerate() {
         if p <= 0.0 {
             return Err(Error::at_value(
                 name,
-                lines[k],
+                lines.line(k),
                 column,
                 &format!("{p}"),
                 "a positive revolution period in seconds",
@@ -1151,7 +1153,7 @@ pub const MAX_PERIOD_S: f64 = 60.0;
 fn check_period_unit(
     name: &str,
     period_s: &[f64],
-    lines: &[u64],
+    lines: &RowLines,
     column: &str,
     stem: &str,
 ) -> Result<()> {
@@ -1176,7 +1178,7 @@ fn check_period_unit(
     };
     Err(Error::at_value(
         name,
-        lines.first().copied().unwrap_or(1),
+        lines.first().unwrap_or(1),
         column,
         &format!("{}", period_s[0]),
         format!(
@@ -1188,12 +1190,12 @@ fn check_period_unit(
     ))
 }
 
-fn check_counts(name: &str, counts: &[f64], lines: &[u64], column: &str) -> Result<()> {
+fn check_counts(name: &str, counts: &[f64], lines: &RowLines, column: &str) -> Result<()> {
     for (k, &c) in counts.iter().enumerate() {
         if c.fract() != 0.0 || c <= 0.0 {
             return Err(Error::at_value(
                 name,
-                lines[k],
+                lines.line(k),
                 column,
                 &format!("{c}"),
                 "a positive whole number of pulses per revolution",
@@ -1212,7 +1214,7 @@ fn check_counts(name: &str, counts: &[f64], lines: &[u64], column: &str) -> Resu
 fn periods_from_time_stamps(
     name: &str,
     time_s: &[f64],
-    lines: &[u64],
+    lines: &RowLines,
     column: &str,
     notes: &mut Vec<String>,
 ) -> Result<(Vec<f64>, usize)> {
@@ -1220,7 +1222,7 @@ fn periods_from_time_stamps(
         if time_s[k] <= time_s[k - 1] {
             return Err(Error::at_value(
                 name,
-                lines[k],
+                lines.line(k),
                 column,
                 &format!("{}", time_s[k]),
                 &format!(
@@ -1245,7 +1247,7 @@ fn periods_from_time_stamps(
     } else {
         notes.push(format!(
             "periods from time stamp differences; line {} (t = {} s) is the time origin and not a revolution of its own",
-            lines[0], time_s[0]
+            lines.line(0), time_s[0]
         ));
         Ok((diffs, 1))
     }

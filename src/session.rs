@@ -179,6 +179,9 @@ impl Session {
     pub fn set_settings(&mut self, settings: Settings) {
         self.settings = settings;
         for e in &mut self.entries {
+            // The old analysis goes first, so that a long run's series are
+            // never held twice.
+            e.outcome = Err(Error::file(&e.name, "being analysed again"));
             e.outcome = e
                 .run
                 .as_ref()

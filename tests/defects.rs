@@ -114,7 +114,7 @@ fn missed_triggers_are_split_and_the_fit_is_unchanged() {
         for r in &s.rows {
             assert_eq!(r.kind, DefectKind::MissedTrigger);
             assert_eq!(r.action, RowAction::SplitInTwo);
-            assert_eq!(r.line, dirty.line[r.row]);
+            assert_eq!(r.line, dirty.line.line(r.row));
             assert!(
                 r.detail.starts_with(&format!("line {}:", r.line)),
                 "{}",
@@ -243,7 +243,7 @@ fn a_bad_counter_readout_excludes_both_rows_of_the_pair() {
     );
     assert!(s.rows[0]
         .detail
-        .contains(&format!("line {}", dirty.line[7001])));
+        .contains(&format!("line {}", dirty.line.line(7001))));
     let a_clean = analyze(&clean, &settings()).unwrap();
     let a = analyze(&s.run, &settings()).unwrap();
     assert_same_fit(&a_clean, &a, "bad readout pair");
@@ -261,7 +261,7 @@ fn a_counter_reset_row_is_excluded_with_a_note() {
         (r.row, r.kind, r.action),
         (4321, DefectKind::CounterReset, RowAction::Excluded)
     );
-    assert_eq!(r.line, dirty.line[4321]);
+    assert_eq!(r.line, dirty.line.line(4321));
     assert!(r.detail.contains("count 12 "), "{}", r.detail);
     assert!(s
         .findings
@@ -308,7 +308,7 @@ fn a_turntable_rate_change_rejects_the_run() {
         .filter(|f| f.kind == RunIssue::RateChange)
         .collect();
     assert_eq!(f.len(), 1, "{:#?}", s.findings);
-    let line = run.line[4000];
+    let line = run.line.line(4000);
     assert_eq!(f[0].line, Some(line));
     assert!(f[0].fatal);
     eprintln!("{}", f[0].detail);
@@ -349,7 +349,7 @@ fn a_gap_in_the_time_stamps_is_reported() {
         .find(|f| f.kind == RunIssue::TimeGap)
         .unwrap();
     assert!(gap.fatal, "100 s (68 revolutions) is too long to close");
-    assert_eq!(gap.line, Some(long.line[1500]));
+    assert_eq!(gap.line, Some(long.line.line(1500)));
     assert!(gap.detail.contains("split the file"), "{}", gap.detail);
     assert!(!s.is_usable());
 

@@ -523,7 +523,7 @@ fn time_stamps_give_the_same_numbers_as_periods() {
     }
     let run = read("origin row", &text);
     assert_eq!(run.form, RunForm::CountTime);
-    assert_eq!(run.line[0], 3, "first revolution is on line 3");
+    assert_eq!(run.line.line(0), 3, "first revolution is on line 3");
     assert_same_run("origin row", &run, &plain, 1e-11);
     assert!(
         run.notes.iter().any(|n| n.contains("origin")),
@@ -955,13 +955,18 @@ fn check_line_numbers(what: &str, text_bad: &str, text_good: &str, n: usize, aft
     let e = reject(what, text_bad);
     assert_eq!(e.line, Some(4 + 20 + 1 + 1), "{what}: {e}");
     let run = read(what, text_good);
-    assert_eq!(run.line[0], 5, "{what}: first revolution");
-    assert_eq!(run.line[9], 14, "{what}: revolution 10");
-    assert_eq!(run.line[11], 17, "{what}: revolution 12");
-    assert_eq!(run.line[n - 1], 4 + n as u64 + 1, "{what}: last revolution");
+    assert_eq!(run.line.line(0), 5, "{what}: first revolution");
+    assert_eq!(run.line.line(9), 14, "{what}: revolution 10");
+    assert_eq!(run.line.line(11), 17, "{what}: revolution 12");
+    assert_eq!(
+        run.line.line(n - 1),
+        4 + n as u64 + 1,
+        "{what}: last revolution"
+    );
     if after_comment {
         assert_eq!(
-            run.line[10], 16,
+            run.line.line(10),
+            16,
             "{what}: revolution 11, right after a comment line"
         );
     }

@@ -12,7 +12,7 @@
 //! Measured on the 1 000 000-revolution benchmark run (33 MB, bench/README.md):
 //! csv `ByteRecord`s + `str::parse` ≈ 290–390 ms, this reader ≈ 40 ms.
 
-use super::{decode_text, kn_of_comment_line, Delimiter, Table};
+use super::{decode_text, kn_of_comment_line, Delimiter, RowLines, Table};
 
 /// The file is not plain numeric CSV; read it with the general reader.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -23,7 +23,9 @@ pub(super) struct PlainTable {
     delimiter: Delimiter,
     headers: Option<Vec<String>>,
     columns: Vec<Vec<f64>>,
-    lines: Vec<u64>,
+    lines: RowLines,
+    /// Whether the columns have their room for the rows expected.
+    reserved: bool,
     /// Rows expected (for the first reservation), from the file size.
     rows_hint: usize,
     /// The first `# kn = …` value and whether one was seen.
@@ -41,7 +43,8 @@ impl PlainTable {
             delimiter,
             headers: None,
             columns: Vec::new(),
-            lines: Vec::new(),
+            lines: RowLines::new(),
+            reserved: false,
             rows_hint: size_hint_bytes,
             kn: None,
             kn_seen: false,
@@ -71,7 +74,7 @@ impl PlainTable {
             for (column, more) in self.columns.iter_mut().zip(rest.columns) {
                 column.extend_from_slice(&more);
             }
-            self.lines.extend_from_slice(&rest.lines);
+            self.lines.append(&rest.lines);
         }
         if !self.kn_seen {
             self.kn = rest.kn;
@@ -90,7 +93,7 @@ impl PlainTable {
         let text = raw.strip_suffix(b"\r").unwrap_or(raw);
         // The usual row, read in one scan; anything else goes the long way.
         if !self.columns.is_empty()
-            && self.lines.capacity() > 0
+            && self.reserved
             && self.delimiter != Delimiter::Spaces
             && plain_row(text, self.delimiter.byte(), &mut self.row) == Some(self.columns.len())
         {
@@ -134,7 +137,7 @@ impl PlainTable {
         if self.headers.is_none() && self.columns.is_empty() {
             return self.first_row(fields, line, raw.len() + 1);
         }
-        if self.lines.capacity() == 0 {
+        if !self.reserved {
             self.reserve(raw.len() + 1);
         }
         self.row.clear();
@@ -204,7 +207,7 @@ impl PlainTable {
         for column in self.columns.iter_mut() {
             column.reserve_exact(rows);
         }
-        self.lines.reserve_exact(rows);
+        self.reserved = true;
     }
 
     /// The table, once every line is read; `ends_with_newline` as in the file.
