@@ -29,7 +29,6 @@ use crate::uncertainty::{
     ParameterCovariance, TermVerdicts, Uncertainties,
 };
 use serde::Serialize;
-use std::borrow::Cow;
 
 /// Arcseconds in one revolution (360·3600).
 pub const ARCSEC_PER_REV: f64 = 1_296_000.0;
@@ -296,7 +295,7 @@ pub fn output_rate_of(run: &Run, settings: &Settings) -> Result<(Vec<f64>, Optio
 
 /// Runs the whole pipeline on one run.
 pub fn analyze(run: &Run, settings: &Settings) -> Result<RunAnalysis> {
-    analyze_cow(Cow::Borrowed(run), settings)
+    analyze_source(Source::Borrowed(run), settings)
 }
 
 /// [`analyze`] of a run that is not needed afterwards (the command line's
@@ -304,10 +303,37 @@ pub fn analyze(run: &Run, settings: &Settings) -> Result<RunAnalysis> {
 /// and time stamps are freed as soon as the rates are known, instead of a
 /// long run staying in memory beside its analysis.
 pub fn analyze_owned(run: Run, settings: &Settings) -> Result<RunAnalysis> {
-    analyze_cow(Cow::Owned(run), settings)
+    analyze_source(Source::Owned(run), settings)
 }
 
-fn analyze_cow(run: Cow<'_, Run>, settings: &Settings) -> Result<RunAnalysis> {
+/// [`analyze`] of a run kept to be analysed again (the page's session):
+/// on success its periods move into the analysis's `period_s` (bit for
+/// bit) and `run.period_s` is left empty, so that a long run's periods are
+/// not held twice; give them back (e.g. `std::mem::take(&mut
+/// analysis.period_s)`) before the run is used again. On failure the run
+/// is as it was.
+pub fn analyze_lending(run: &mut Run, settings: &Settings) -> Result<RunAnalysis> {
+    analyze_source(Source::Lent(run), settings)
+}
+
+/// A run to analyse, and what becomes of its periods.
+enum Source<'a> {
+    /// Copied into the analysis.
+    Borrowed(&'a Run),
+    /// Moved into the analysis; the rest of the run freed once the rates
+    /// are known.
+    Owned(Run),
+    /// Moved into the analysis, the rest of the run kept; moved back if
+    /// the analysis fails.
+    Lent(&'a mut Run),
+}
+
+fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis> {
+    let run: &Run = match &source {
+        Source::Borrowed(r) => r,
+        Source::Owned(r) => r,
+        Source::Lent(r) => r,
+    };
     let name = run.name.as_str();
     if !(settings.theta_deg.is_finite()
         && settings.theta_deg != 0.0
@@ -321,7 +347,7 @@ fn analyze_cow(run: Cow<'_, Run>, settings: &Settings) -> Result<RunAnalysis> {
             ),
         ));
     }
-    let (rate_deg_h, kn, kn_source) = output_rate_of(&run, settings)?;
+    let (rate_deg_h, kn, kn_source) = output_rate_of(run, settings)?;
     let needed = fit::minimum_points(Terms::Four);
     if run.len() < needed {
         return Err(Error::file(
@@ -333,9 +359,26 @@ fn analyze_cow(run: Cow<'_, Run>, settings: &Settings) -> Result<RunAnalysis> {
         ));
     }
     let revolutions = run.len();
-    let (run_name, form, run_notes, period_s) = match run {
-        Cow::Borrowed(r) => (r.name.clone(), r.form, r.notes.clone(), r.period_s.clone()),
-        Cow::Owned(r) => (r.name, r.form, r.notes, r.period_s),
+    let (run_name, form, run_notes, period_s, mut lender) = match source {
+        Source::Borrowed(r) => (
+            r.name.clone(),
+            r.form,
+            r.notes.clone(),
+            r.period_s.clone(),
+            None,
+        ),
+        Source::Owned(r) => (r.name, r.form, r.notes, r.period_s, None),
+        Source::Lent(r) => {
+            let periods = std::mem::take(&mut r.period_s);
+            (r.name.clone(), r.form, r.notes.clone(), periods, Some(r))
+        }
+    };
+    // A failure from here on gives lent periods back.
+    let fail = |e: Error, period_s: Vec<f64>, lender: Option<&mut Run>| {
+        if let Some(r) = lender {
+            r.period_s = period_s;
+        }
+        Err(e)
     };
     let name = run_name.as_str();
     let time_s = cumulative_time_s(&period_s);
@@ -354,10 +397,11 @@ fn analyze_cow(run: Cow<'_, Run>, settings: &Settings) -> Result<RunAnalysis> {
             .fold((lowest, highest), |(lo, hi), &r| (lo.min(r), hi.max(r)));
     });
     if highest - lowest <= 64.0 * f64::EPSILON * lowest.abs().max(highest.abs()) {
-        return Err(Error::file(
+        let e = Error::file(
             name,
             format!("every revolution gives the same rate ({} deg/h), so the angle-time curve is flat: the run carries no information on the scale factor", crate::report::sig(lowest, 6)),
-        ));
+        );
+        return fail(e, period_s, lender.take());
     }
 
     let fit_or_explain = |terms: Terms| -> Result<ExpPolyFit> {
@@ -409,8 +453,11 @@ fn analyze_cow(run: Cow<'_, Run>, settings: &Settings) -> Result<RunAnalysis> {
             (fit3, allan_before)
         },
     );
-    let (fit4, (corrected_rate_deg_h, allan_after), (noise, covariance)) = four?;
-    let fit3 = fit3?;
+    let (fit4, (corrected_rate_deg_h, allan_after), (noise, covariance), fit3) = match (four, fit3)
+    {
+        (Ok((fit4, after, noise)), Ok(fit3)) => (fit4, after, noise, fit3),
+        (Err(e), _) | (_, Err(e)) => return fail(e, period_s, lender.take()),
+    };
     let terms = SfcTerms::from_fit(&fit4, rotation_rate_arcsec_s, settings.theta_deg);
     let allan_noise_before = noise_figures(&allan_before);
     let allan_noise_after = noise_figures(&allan_after);

@@ -1,7 +1,7 @@
 //! From files to a report: the one entry point the command-line tool and
 //! the page share, so both give the same numbers for the same input.
 
-use crate::analysis::{analyze, analyze_owned, RunAnalysis, Settings};
+use crate::analysis::{analyze, analyze_lending, analyze_owned, RunAnalysis, Settings};
 use crate::defects::{screen, ScreenOptions, Screening};
 use crate::error::Error;
 use crate::ingest::{read_run, ColumnMapping, Run};
@@ -58,6 +58,40 @@ pub fn analyze_run_owned(run: Run, settings: &Settings) -> FileOutcome {
         Cow::Borrowed(_) => None,
     };
     let mut analysis = analyze_owned(cleaned.unwrap_or(run), settings)?;
+    analysis.screening = Some(ScreeningReport {
+        rows,
+        findings,
+        summary,
+    });
+    Ok(analysis)
+}
+
+/// [`analyze_run`] of a run kept to be analysed again (the page's
+/// session): when the screening leaves the run as it is (the rule), its
+/// periods move into the analysis (see [`analyze_lending`]) and
+/// `run.period_s` is left empty; a run the screening cleaned is analysed
+/// from the cleaned copy and kept whole.
+pub fn analyze_run_lending(run: &mut Run, settings: &Settings) -> FileOutcome {
+    let kn = settings.kn_pulse_per_arcsec.or(run.kn_from_file);
+    let Screening {
+        run: cleaned,
+        rows,
+        findings,
+        summary,
+        rejection,
+        ..
+    } = screen(run, kn, &ScreenOptions::default());
+    if let Some(e) = rejection {
+        return Err(e);
+    }
+    let cleaned = match cleaned {
+        Cow::Owned(cleaned) => Some(cleaned),
+        Cow::Borrowed(_) => None,
+    };
+    let mut analysis = match cleaned {
+        Some(cleaned) => analyze_owned(cleaned, settings)?,
+        None => analyze_lending(run, settings)?,
+    };
     analysis.screening = Some(ScreeningReport {
         rows,
         findings,

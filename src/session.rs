@@ -7,20 +7,58 @@ use crate::error::Error;
 use crate::html::html_report;
 use crate::ingest::{read_run, ColumnMapping, Run, RunReader};
 use crate::model::{apply_model, Correction, SavedModel};
-use crate::pipeline::{analyze_run, report_of, FileOutcome};
+use crate::pipeline::{analyze_run_lending, report_of, FileOutcome};
 use crate::report::{sig, table_rows, Report, Row, RunReport, Spread};
 use crate::simulate::{simulate, SimulationSpec};
 use crate::uncertainty::{fit_status_problem, Estimate};
 use serde::Serialize;
+use std::borrow::Cow;
 
 /// One loaded file.
 struct Entry {
     id: u32,
     name: String,
-    /// The run as read (kept instead of the file's bytes, which are larger).
+    /// The run as read (kept instead of the file's bytes, which are
+    /// larger), to be analysed again when K_n or θ change. Its periods are
+    /// the analysis's `period_s` when the screening left the run as it was
+    /// (`run.period_s` is then empty, see [`Entry::run`]).
     run: Result<Run, Error>,
     example: bool,
     outcome: FileOutcome,
+}
+
+impl Entry {
+    /// Analyses the run (again) with `settings`. Periods lent to the last
+    /// analysis come back first, and the last analysis goes before the new
+    /// one is made, so that a long run's series are never held twice.
+    fn analyse(&mut self, settings: &Settings) {
+        let last = std::mem::replace(
+            &mut self.outcome,
+            Err(Error::file(&self.name, "being analysed")),
+        );
+        if let (Ok(run), Ok(mut last)) = (self.run.as_mut(), last) {
+            if run.period_s.is_empty() {
+                run.period_s = std::mem::take(&mut last.period_s);
+            }
+        }
+        self.outcome = match &mut self.run {
+            Ok(run) => analyze_run_lending(run, settings),
+            Err(e) => Err(e.clone()),
+        };
+    }
+
+    /// The run as read, with its periods (a copy when they are lent to the
+    /// analysis).
+    fn run(&self) -> Result<Cow<'_, Run>, Error> {
+        let run = self.run.as_ref().map_err(Error::clone)?;
+        Ok(match &self.outcome {
+            Ok(analysis) if run.period_s.is_empty() => Cow::Owned(Run {
+                period_s: analysis.period_s.clone(),
+                ..run.clone()
+            }),
+            _ => Cow::Borrowed(run),
+        })
+    }
 }
 
 /// All runs of a page session.
@@ -146,17 +184,15 @@ impl Session {
     fn push_run(&mut self, name: &str, run: Result<Run, Error>, example: bool) -> u32 {
         let id = self.next_id;
         self.next_id += 1;
-        let outcome = run
-            .as_ref()
-            .map_err(Error::clone)
-            .and_then(|r| analyze_run(r, &self.settings));
-        self.entries.push(Entry {
+        let mut entry = Entry {
             id,
             name: name.to_string(),
             run,
             example,
-            outcome,
-        });
+            outcome: Err(Error::file(name, "not analysed yet")),
+        };
+        entry.analyse(&self.settings);
+        self.entries.push(entry);
         id
     }
 
@@ -179,14 +215,7 @@ impl Session {
     pub fn set_settings(&mut self, settings: Settings) {
         self.settings = settings;
         for e in &mut self.entries {
-            // The old analysis goes first, so that a long run's series are
-            // never held twice.
-            e.outcome = Err(Error::file(&e.name, "being analysed again"));
-            e.outcome = e
-                .run
-                .as_ref()
-                .map_err(Error::clone)
-                .and_then(|r| analyze_run(r, &self.settings));
+            e.analyse(&self.settings);
         }
     }
 
@@ -461,10 +490,8 @@ impl Session {
         let entry = self.entries.iter().find(|e| e.id == id)?;
         Some(
             entry
-                .run
-                .as_ref()
-                .map_err(Error::clone)
-                .and_then(|run| apply_model(model, run, &self.settings)),
+                .run()
+                .and_then(|run| apply_model(model, &run, &self.settings)),
         )
     }
 
@@ -538,4 +565,109 @@ impl Session {
 
 fn fit_warning(a: &RunAnalysis) -> Option<String> {
     fit_status_problem(a.fit4.status).map(str::to_string)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::analysis::analyze;
+    use crate::ingest::read_run;
+    use crate::pipeline::analyze_run;
+
+    fn csv(spec: &SimulationSpec) -> Vec<u8> {
+        simulate(spec).to_csv().into_bytes()
+    }
+
+    fn json(outcome: &FileOutcome) -> String {
+        report_of([outcome]).to_json()
+    }
+
+    #[test]
+    fn a_run_lends_its_periods_to_its_analysis_and_gets_them_back() {
+        let spec = SimulationSpec {
+            revolutions: 6000,
+            ..SimulationSpec::paper_like(3)
+        };
+        let bytes = csv(&spec);
+        let as_read = read_run("lent.csv", &bytes, &ColumnMapping::default()).unwrap();
+        let mut session = Session::new();
+        let id = session.add_file("lent.csv", bytes);
+        let entry = &session.entries[0];
+        assert!(
+            entry.run.as_ref().unwrap().period_s.is_empty(),
+            "periods held twice"
+        );
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(
+            bits(&session.analysis(id).unwrap().period_s),
+            bits(&as_read.period_s)
+        );
+        assert_eq!(*entry.run().unwrap(), as_read, "the run with its periods");
+        let fresh = |settings: &Settings| json(&analyze_run(&as_read, settings));
+        assert_eq!(json(&entry.outcome), fresh(&session.settings()));
+
+        // Analysed again (new K_n, then θ, then back): as a fresh analysis.
+        let first = session.settings();
+        for settings in [
+            Settings {
+                kn_pulse_per_arcsec: Some(spec.kn_pulse_per_arcsec * (1.0 + 2e-6)),
+                ..first
+            },
+            Settings {
+                theta_deg: 2.0,
+                ..first
+            },
+            first,
+        ] {
+            session.set_settings(settings);
+            let entry = &session.entries[0];
+            assert!(entry.run.as_ref().unwrap().period_s.is_empty());
+            assert_eq!(json(&entry.outcome), fresh(&settings));
+        }
+
+        // The saved model applied to the run: as to the run as read.
+        let model = session.model_json(id).unwrap();
+        session.set_model("model.json", &model).unwrap();
+        let saved = session.model.clone().unwrap();
+        let expected = apply_model(&saved, &as_read, &session.settings()).unwrap();
+        let corrected = session.correction(id).unwrap().unwrap();
+        assert_eq!(format!("{corrected:?}"), format!("{expected:?}"));
+    }
+
+    #[test]
+    fn a_cleaned_run_and_a_failed_one_keep_their_periods() {
+        // A spike: the screening analyses a cleaned copy; the run stays whole.
+        let spec = SimulationSpec {
+            revolutions: 6000,
+            spikes: vec![(2500, 40.0)],
+            ..SimulationSpec::paper_like(4)
+        };
+        let bytes = csv(&spec);
+        let as_read = read_run("spike.csv", &bytes, &ColumnMapping::default()).unwrap();
+        let mut session = Session::new();
+        session.add_file("spike.csv", bytes);
+        assert_eq!(session.entries[0].run.as_ref().unwrap(), &as_read);
+        assert!(session.entries[0].outcome.is_ok());
+
+        // Every row alike: the analysis fails after taking the periods and
+        // gives them back.
+        let flat: String = std::iter::once("period_s,count\n".to_string())
+            .chain((0..100).map(|_| "1.5,2779137\n".to_string()))
+            .collect();
+        let as_read = read_run("flat.csv", flat.as_bytes(), &ColumnMapping::default()).unwrap();
+        let kn = Settings {
+            kn_pulse_per_arcsec: Some(2.1442501069),
+            ..Settings::default()
+        };
+        let mut lent = as_read.clone();
+        let failed = crate::analysis::analyze_lending(&mut lent, &kn).unwrap_err();
+        assert!(failed.expected.contains("same rate"), "{failed:?}");
+        assert_eq!(lent, as_read);
+        assert!(analyze(&as_read, &kn).is_err());
+        session.set_settings(kn);
+        let id = session.add_file("flat.csv", flat.into_bytes());
+        let entry = session.entries.iter().find(|e| e.id == id).unwrap();
+        assert!(entry.outcome.is_err());
+        assert_eq!(entry.run.as_ref().unwrap(), &as_read);
+    }
 }
