@@ -88,7 +88,16 @@ try {
     const { context, page } = await session(2);
     // Once the worker has drawn the figures ("ready" comes first: taken
     // then, the screenshot caught canvases mid-draw and looked mis-scaled).
-    await page.waitForSelector('#fig-theta4[data-backing]');
+    // The first draw may come before layout has given the canvases their
+    // size (the resize observer then redraws them): wait for the steady
+    // state, and fail below if it never comes.
+    await page
+      .waitForFunction(() => {
+        const c = document.querySelector('#fig-theta4');
+        const w = Number(c?.dataset.backing?.split('x')[0]);
+        return w > 0 && Math.abs(w - 2 * c.getBoundingClientRect().width) <= 2;
+      }, null, { timeout: 10_000 })
+      .catch(() => {});
     const backing = await page.$eval('#fig-theta4', (c) => [Number(c.dataset.backing.split('x')[0]), c.getBoundingClientRect().width]);
     check('HiDPI: canvas backing store is 2× its CSS width', () => assert.ok(Math.abs(backing[0] - 2 * backing[1]) <= 2, String(backing)));
     await page.screenshot({ path: path.join(out, 'page-hidpi.png'), fullPage: true, caret: 'initial' });
