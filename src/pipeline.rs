@@ -25,15 +25,12 @@ pub fn analyze_file(
 /// rate changes; see [`crate::defects`]) and analyses what can be used; the
 /// analysis carries the screening.
 pub fn analyze_run(run: &Run, settings: &Settings) -> FileOutcome {
-    let kn = settings.kn_pulse_per_arcsec.or(run.kn_from_file);
-    let screening = screen(run, kn, &ScreenOptions::default());
-    let clean = screening.usable_run()?;
-    let mut analysis = analyze(clean, settings)?;
-    analysis.screening = Some(ScreeningReport {
-        rows: screening.rows.clone(),
-        findings: screening.findings.clone(),
-        summary: screening.summary.clone(),
-    });
+    let (cleaned, screening) = screened(run, settings)?;
+    let mut analysis = match cleaned {
+        Some(cleaned) => analyze_owned(cleaned, settings)?,
+        None => analyze(run, settings)?,
+    };
+    analysis.screening = Some(screening);
     Ok(analysis)
 }
 
@@ -41,28 +38,9 @@ pub fn analyze_run(run: &Run, settings: &Settings) -> FileOutcome {
 /// path, see [`analyze_owned`]): the same numbers, without a long run's
 /// columns staying in memory beside its analysis.
 pub fn analyze_run_owned(run: Run, settings: &Settings) -> FileOutcome {
-    let kn = settings.kn_pulse_per_arcsec.or(run.kn_from_file);
-    let Screening {
-        run: cleaned,
-        rows,
-        findings,
-        summary,
-        rejection,
-        ..
-    } = screen(&run, kn, &ScreenOptions::default());
-    if let Some(e) = rejection {
-        return Err(e);
-    }
-    let cleaned = match cleaned {
-        Cow::Owned(cleaned) => Some(cleaned),
-        Cow::Borrowed(_) => None,
-    };
+    let (cleaned, screening) = screened(&run, settings)?;
     let mut analysis = analyze_owned(cleaned.unwrap_or(run), settings)?;
-    analysis.screening = Some(ScreeningReport {
-        rows,
-        findings,
-        summary,
-    });
+    analysis.screening = Some(screening);
     Ok(analysis)
 }
 
@@ -72,6 +50,19 @@ pub fn analyze_run_owned(run: Run, settings: &Settings) -> FileOutcome {
 /// `run.period_s` is left empty; a run the screening cleaned is analysed
 /// from the cleaned copy and kept whole.
 pub fn analyze_run_lending(run: &mut Run, settings: &Settings) -> FileOutcome {
+    let (cleaned, screening) = screened(run, settings)?;
+    let mut analysis = match cleaned {
+        Some(cleaned) => analyze_owned(cleaned, settings)?,
+        None => analyze_lending(run, settings)?,
+    };
+    analysis.screening = Some(screening);
+    Ok(analysis)
+}
+
+/// The screening of a run with the K_n in use: the cleaned copy when it
+/// made one (`None` when the run is usable as it is) and its report, or
+/// why the run cannot be analysed.
+fn screened(run: &Run, settings: &Settings) -> Result<(Option<Run>, ScreeningReport), Error> {
     let kn = settings.kn_pulse_per_arcsec.or(run.kn_from_file);
     let Screening {
         run: cleaned,
@@ -88,16 +79,14 @@ pub fn analyze_run_lending(run: &mut Run, settings: &Settings) -> FileOutcome {
         Cow::Owned(cleaned) => Some(cleaned),
         Cow::Borrowed(_) => None,
     };
-    let mut analysis = match cleaned {
-        Some(cleaned) => analyze_owned(cleaned, settings)?,
-        None => analyze_lending(run, settings)?,
-    };
-    analysis.screening = Some(ScreeningReport {
-        rows,
-        findings,
-        summary,
-    });
-    Ok(analysis)
+    Ok((
+        cleaned,
+        ScreeningReport {
+            rows,
+            findings,
+            summary,
+        },
+    ))
 }
 
 /// The report document for a set of outcomes, in the order given.
