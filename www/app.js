@@ -247,6 +247,7 @@ function onMessage(msg) {
       const ms = Math.round(performance.now() - batchStarted);
       totalInBatch = 0;
       document.body.dataset.lastMs = String(ms);
+      document.body.dataset.phasesMs = JSON.stringify(Object.fromEntries(Object.entries(msg.phases ?? {}).map(([k, v]) => [k, Math.round(v)])));
       document.body.dataset.state = 'ready';
       const runs = current?.list.length ?? 0;
       const bad = current?.list.filter((r) => !r.ok).length ?? 0;

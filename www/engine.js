@@ -111,6 +111,9 @@ export function createEngine(post) {
     const started = performance.now();
     let analysed = 0;
     let failed = 0;
+    // Where the batch's time went (ms), for the status line's tooltip and the tests.
+    const phases = { reading: 0, analysing: 0, views: 0, drawing: 0 };
+    const since = (t) => performance.now() - t;
     while (queue.length) {
       const entry = queue[0];
       if (!cancelled.has(entry.key)) {
@@ -118,13 +121,16 @@ export function createEngine(post) {
         entry.fraction = 0;
         postQueue();
         let complete = false;
+        const readStarted = performance.now();
         try {
           complete = await readInto(entry);
         } catch (e) {
           post({ type: 'error', message: `${entry.file.name}: ${e.message ?? e}` });
           failed++;
         }
+        phases.reading += since(readStarted);
         if (complete && !cancelled.has(entry.key)) {
+          const analysisStarted = performance.now();
           entry.state = 'analysing';
           entry.fraction = 1;
           postQueue();
@@ -137,11 +143,14 @@ export function createEngine(post) {
           if (id === undefined) {
             id = session.addFile(entry.file.name, new Uint8Array(await entry.file.arrayBuffer()));
           }
+          phases.analysing += since(analysisStarted);
+          const viewsStarted = performance.now();
           const ok = !!session.runView(id);
           if (ok && (selected === null || !session.runView(selected))) selected = id;
           ok ? analysed++ : failed++;
           // The run list follows every file; the figures are drawn at the end.
           post(state('file'));
+          phases.views += since(viewsStarted);
         }
       }
       cancelled.delete(entry.key);
@@ -152,9 +161,13 @@ export function createEngine(post) {
     }
     working = false;
     windowH = null;
+    const viewsStarted = performance.now();
     post(state('batch'));
+    phases.views += since(viewsStarted);
+    const drawStarted = performance.now();
     draw();
-    post({ type: 'batch', ms: performance.now() - started, analysed, failed });
+    phases.drawing += since(drawStarted);
+    post({ type: 'batch', ms: performance.now() - started, analysed, failed, phases });
   }
 
   async function handle(msg) {

@@ -265,7 +265,8 @@ try {
     const million = await stop();
     const millionMs = Number(await page.getAttribute('body', 'data-last-ms'));
     const millionRevs = await page.$eval('#numbers tbody', (b) => [...b.rows].find((r) => r.cells[0].textContent === 'revolutions').cells[1].textContent);
-    console.log(`info 1 000 000 revolutions (${(await readFile(path.join(work, 'run-1M.csv'))).length / 1e6} MB): ${millionMs} ms from drop to all numbers and figures; longest main-thread frame gap ${Math.round(million.maxGap)} ms`);
+    const millionPhases = await page.getAttribute('body', 'data-phases-ms');
+    console.log(`info 1 000 000 revolutions (${(await readFile(path.join(work, 'run-1M.csv'))).length / 1e6} MB): ${millionMs} ms from drop to all numbers and figures (in the worker, ms: ${millionPhases}); longest main-thread frame gap ${Math.round(million.maxGap)} ms`);
     await watch();
     const t0 = Date.now();
     await page.setInputFiles('#file-input', batchFiles);
