@@ -187,6 +187,14 @@ function renderWindow(win) {
 }
 
 function render(state) {
+  if (state.partial) {
+    // The run list only (a file of a batch): the rest stays as it is.
+    current = { ...(current ?? { view: null, comparison: null, model: null }), list: state.list, selected: state.selected };
+    selectedId = state.selected;
+    renderList(current);
+    document.body.dataset.runs = String(state.list.length);
+    return;
+  }
   current = state;
   selectedId = state.selected;
   renderList(state);

@@ -145,11 +145,17 @@ export function createEngine(post) {
           }
           phases.analysing += since(analysisStarted);
           const viewsStarted = performance.now();
-          const ok = !!session.runView(id);
-          if (ok && (selected === null || !session.runView(selected))) selected = id;
+          const list = session.list();
+          const isOk = (runId) => list.some((r) => r.id === runId && r.ok);
+          const ok = isOk(id);
+          const before = selected;
+          if (ok && (selected === null || !isOk(selected))) selected = id;
           ok ? analysed++ : failed++;
-          // The run list follows every file; the figures are drawn at the end.
-          post(state('file'));
+          // The run list follows every file, the selected run's numbers when
+          // the selection changes; the comparison and the figures come at the
+          // end of the batch (all of them for every file of a batch of 50 had
+          // been a sixth of its time).
+          post(selected !== before ? state('file') : { type: 'state', reason: 'file', partial: true, selected, window: windowH, list });
           phases.views += since(viewsStarted);
         }
       }

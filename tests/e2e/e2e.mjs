@@ -272,7 +272,8 @@ try {
     await page.setInputFiles('#file-input', batchFiles);
     await page.waitForFunction(() => document.body.dataset.state === 'ready' && document.querySelectorAll('#run-list li[data-ok="true"]').length >= 51, null, { timeout: 300_000 });
     const batchStats = await stop();
-    console.log(`info 50 runs of 20 000 revolutions: ${Date.now() - t0} ms for the batch; longest main-thread frame gap ${Math.round(batchStats.maxGap)} ms`);
+    const batchPhases = await page.getAttribute('body', 'data-phases-ms');
+    console.log(`info 50 runs of 20 000 revolutions: ${Date.now() - t0} ms for the batch (in the worker, ms: ${batchPhases}); longest main-thread frame gap ${Math.round(batchStats.maxGap)} ms`);
     const compareRows = await page.$$eval('#compare-table tbody tr', (rows) => rows.length);
     check('a 1M-revolution run and a 50-run batch are analysed in the worker with a progress bar', () => {
       assert.equal(millionRevs, '1000000');
