@@ -14,9 +14,13 @@
 //!    times the run length (no initial guess from the user), on an evenly
 //!    strided subsample of at most [`SEARCH_POINTS`] points;
 //! 3. refines the best grid point by Brent's method on `ln α` (same subsample);
-//! 4. refines all parameters jointly on every point by Levenberg–Marquardt in
-//!    `(c, ln a)`; a best α at the edge of the searched range is kept, and
-//!    b0..b3 are then the least-squares values at that α on every point.
+//! 4. refines all parameters jointly by Levenberg–Marquardt in `(c, ln a)`
+//!    on the subsample, then by Newton steps on every point (the Hessian
+//!    JᵀJ less the residual-weighted curvature, solved through R: a few
+//!    passes even where the residuals are large), with Levenberg–Marquardt
+//!    on every point where that does not converge; a best α at the edge of
+//!    the searched range is kept, and b0..b3 are then the least-squares
+//!    values at that α on every point.
 //!
 //! In the search, the polynomial columns do not depend on α: they are
 //! orthonormalised once ([`ProjectedSearch`]) and each trial α costs one
@@ -556,7 +560,7 @@ pub fn fit_exp_poly(
     };
 
     // 4. Joint refinement of all parameters: Levenberg–Marquardt on the
-    //    subsample (cheap), then Gauss–Newton on every point from there (a
+    //    subsample (cheap), then Newton on every point from there (a
     //    few passes: the subsample's optimum is close); Levenberg–Marquardt
     //    on every point only if that does not converge.
     let bounds = (ln_a_min, ln_a_max);
@@ -574,7 +578,7 @@ pub fn fit_exp_poly(
                 (params.clone(), 0, false, Some(FitStatus::IterationLimit))
             };
             let polished = match sub_left {
-                None => gauss_newton_polish(terms, &data, start, bounds),
+                None => newton_polish(terms, &data, start, bounds),
                 Some(_) => None,
             };
             match polished {
@@ -583,7 +587,7 @@ pub fn fit_exp_poly(
                     let (p, iterations, hit_limit, left_range) =
                         levenberg_marquardt(terms, &data, params, bounds);
                     let p = match left_range {
-                        None => gauss_newton_polish(terms, &data, p.clone(), bounds).unwrap_or(p),
+                        None => newton_polish(terms, &data, p.clone(), bounds).unwrap_or(p),
                         Some(_) => p,
                     };
                     (p, iterations, hit_limit, left_range)
@@ -637,6 +641,20 @@ pub fn fit_exp_poly(
 
 /// One pass: the QR of `[J | r]` at `params`; returns R.
 fn jacobian_qr(terms: Terms, data: &Scaled, params: &[f64]) -> DMatrix<f64> {
+    jacobian_qr_and_curvature(terms, data, params).0
+}
+
+/// The residual-weighted second derivatives of the model, Σ rᵢ ∂²fᵢ/∂θ∂θ:
+/// only those in c₃ and ln a are not zero (the model is linear in the
+/// rest), `[∂²/∂c₃∂ln a, ∂²/∂ln a²]`.
+type Curvature = [f64; 2];
+
+/// [`jacobian_qr`], and in the same pass the [`Curvature`] at `params`.
+fn jacobian_qr_and_curvature(
+    terms: Terms,
+    data: &Scaled,
+    params: &[f64],
+) -> (DMatrix<f64>, Curvature) {
     let k = terms.parameters();
     let p = terms.poly_columns();
     let mut qr = StreamingQr::new(k + 1);
@@ -644,6 +662,7 @@ fn jacobian_qr(terms: Terms, data: &Scaled, params: &[f64]) -> DMatrix<f64> {
     // jacobian_row, with e^(ln a) taken once per pass instead of per row.
     let a = params[p + 1].exp();
     let c3 = params[p];
+    let mut curvature = [0.0; 2];
     for (u, y) in data.points() {
         let g = exp(-a * (u + 1.0));
         row[0] = 1.0;
@@ -657,10 +676,42 @@ fn jacobian_qr(terms: Terms, data: &Scaled, params: &[f64]) -> DMatrix<f64> {
         } + c3 * g;
         row[p] = g;
         row[p + 1] = -c3 * a * (u + 1.0) * g;
-        row[k] = y - f;
+        let at = a * (u + 1.0);
+        let r = y - f;
+        row[k] = r;
         qr.push_row(&row);
+        // ∂²f/∂c₃∂ln a = −a(u+1)g, ∂²f/∂ln a² = c₃ a(u+1) g (a(u+1) − 1).
+        curvature[0] -= r * at * g;
+        curvature[1] += r * c3 * at * g * (at - 1.0);
     }
-    qr.finish()
+    (qr.finish(), curvature)
+}
+
+/// The Newton step of the least squares from one [`jacobian_qr_and_curvature`]
+/// pass, as the right-hand side `w = Rδ` for the back substitution: the
+/// Hessian is JᵀJ − S (S the [`Curvature`]) and the gradient Jᵀr = Rᵀz, so
+/// (I − R⁻ᵀSR⁻¹) w = z, solved by Cholesky (k × k, no normal equations
+/// of J). Gauss–Newton drops S and converges only linearly when the
+/// residuals are not small (the 3-term fit to a curve with a t² term);
+/// this converges quadratically. `None`
+/// when I − R⁻ᵀSR⁻¹ is not positive definite (far from a minimum).
+fn newton_rhs(terms: Terms, r: &DMatrix<f64>, curvature: Curvature) -> Option<DVector<f64>> {
+    let k = terms.parameters();
+    let p = terms.poly_columns();
+    let rk = r.view((0, 0), (k, k)).into_owned();
+    let z = r.view((0, k), (k, 1)).column(0).into_owned();
+    let mut s = DMatrix::zeros(k, k);
+    s[(p, p + 1)] = curvature[0];
+    s[(p + 1, p)] = curvature[0];
+    s[(p + 1, p + 1)] = curvature[1];
+    // M = R⁻ᵀ S R⁻¹ by two triangular solves: Rᵀ Y = S, then Rᵀ M = Yᵀ.
+    let y = rk.tr_solve_upper_triangular(&s)?;
+    let m = rk.tr_solve_upper_triangular(&y.transpose())?;
+    if !m.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let hessian = DMatrix::identity(k, k) - (&m + m.transpose()) * 0.5;
+    Some(nalgebra::Cholesky::new(hessian)?.solve(&z))
 }
 
 /// Σ (y − f)² at `params` (scaled units): one cheap pass, no QR.
@@ -680,17 +731,21 @@ fn residual_sum_of_squares(terms: Terms, data: &Scaled, params: &[f64]) -> f64 {
         .sum()
 }
 
-/// Gauss–Newton steps from an LM solution until the step stops shrinking.
+/// Newton steps (Gauss–Newton where Newton's is the wilder one) from an LM
+/// solution until the step stops shrinking.
 ///
 /// LM stops when the RSS no longer drops in its 16th digit, but near a
 /// minimum the RSS is flat to second order: that happens ~1e-8 (relative)
-/// from the stationary point. The Gauss–Newton step δ = R⁻¹(Qᵀr) is linear in
-/// the distance, so iterating it until |δ| stops decreasing reaches the
-/// stationary point to rounding (cond(J) < 1e3 in the scaled variables).
+/// from the stationary point. The steps are linear in the distance, so
+/// iterating them until |δ| stops decreasing reaches the stationary point
+/// to rounding (cond(J) < 1e3 in the scaled variables); Newton's
+/// ([`newton_rhs`]) in a few passes even where the residuals are large.
+/// On the stretched 1M-revolution run: 6 → 3 passes for the 4-term fit,
+/// 18 → 6 for the 3-term fit.
 ///
 /// Returns `None` when the steps do not shrink to rounding (the start was
-/// too far for Gauss–Newton alone).
-fn gauss_newton_polish(
+/// too far for the polish alone).
+fn newton_polish(
     terms: Terms,
     data: &Scaled,
     mut params: Vec<f64>,
@@ -699,17 +754,28 @@ fn gauss_newton_polish(
     let k = terms.parameters();
     let mut last = f64::INFINITY;
     for _ in 0..20 {
-        let r = jacobian_qr(terms, data, &params);
-        let delta = solve_upper(
-            &r.view((0, 0), (k, k)).into_owned(),
-            &r.view((0, k), (k, 1)).column(0).into_owned(),
-        );
-        let size = delta
-            .iter()
-            .zip(&params)
-            .map(|(d, p)| (d / p.abs().max(1e-3)).abs())
-            .fold(0.0, f64::max);
-        if !size.is_finite() {
+        let (r, curvature) = jacobian_qr_and_curvature(terms, data, &params);
+        let rk = r.view((0, 0), (k, k)).into_owned();
+        let size_of = |delta: &[f64]| {
+            delta
+                .iter()
+                .zip(&params)
+                .map(|(d, p)| (d / p.abs().max(1e-3)).abs())
+                .fold(0.0, f64::max)
+        };
+        // The Newton step where it is no wilder than the Gauss–Newton one
+        // (near the minimum the two agree but for Newton's faster
+        // convergence; farther off Gauss–Newton is the safer guide).
+        let gauss_newton = solve_upper(&rk, &r.view((0, k), (k, 1)).column(0).into_owned());
+        let newton = newton_rhs(terms, &r, curvature).map(|w| solve_upper(&rk, &w));
+        let delta = match newton {
+            Some(n) if size_of(&n) <= 2.0 * size_of(&gauss_newton) => n,
+            _ => gauss_newton,
+        };
+        let size = size_of(&delta);
+        // A step of half a parameter is no polish: the start is not near
+        // the minimum, Levenberg–Marquardt has to get there.
+        if !(size <= 0.5) {
             return None;
         }
         if !(size < last) {
@@ -1115,5 +1181,78 @@ mod tests {
         for (g, w) in got.iter().zip(truth) {
             assert!(((g - w) / w).abs() < 1e-7, "{g} vs {w}");
         }
+    }
+
+    /// The Newton step from the pass's R and curvature is −H⁻¹∇ of the
+    /// sum of squares, H and ∇ by central differences of the sum itself
+    /// (the 3-term model on a curve with a t² term: residuals far from
+    /// small, where Gauss–Newton's step is not Newton's).
+    #[test]
+    fn newton_step_is_the_finite_difference_newton_step() {
+        let n = 4000;
+        let t: Vec<f64> = (0..n).map(|i| 1.5 * i as f64).collect();
+        let y: Vec<f64> = t
+            .iter()
+            .enumerate()
+            .map(|(i, &t)| {
+                5.0 - 3e-3 * t + 2e-7 * t * t - 4.0 * (-t / 900.0).exp()
+                    + 0.05 * ((i as f64) * 0.37).sin()
+            })
+            .collect();
+        let data = Scaled {
+            t_s: &t,
+            theta_arcsec: &y,
+            stride: 1,
+            t_origin_s: t[0],
+            half_span_s: 0.5 * (t[n - 1] - t[0]),
+            y_scale_arcsec: y.iter().fold(0.0f64, |m, v| m.max(v.abs())),
+        };
+        let terms = Terms::Three;
+        let k = terms.parameters();
+        // Near the minimum (where the polish runs), not at it.
+        let range = TimeConstantRange::for_run(1.5, t[n - 1] - t[0]);
+        let best = fit_exp_poly(&t, &y, terms, range)
+            .expect("fit")
+            .model
+            .parameters(terms);
+        let params: Vec<f64> = best
+            .iter()
+            .enumerate()
+            .map(|(i, p)| p * (1.0 + 0.01 * (i as f64 + 1.0)))
+            .collect();
+        let (r, curvature) = jacobian_qr_and_curvature(terms, &data, &params);
+        let rk = r.view((0, 0), (k, k)).into_owned();
+        let newton = solve_upper(
+            &rk,
+            &newton_rhs(terms, &r, curvature).expect("positive definite"),
+        );
+        let gauss_newton = solve_upper(&rk, &r.view((0, k), (k, 1)).column(0).into_owned());
+
+        let f = |p: &[f64]| 0.5 * residual_sum_of_squares(terms, &data, p);
+        let h = 1e-4;
+        let shifted = |i: usize, di: f64, j: usize, dj: f64| {
+            let mut p = params.clone();
+            p[i] += di;
+            p[j] += dj;
+            f(&p)
+        };
+        let gradient = DVector::from_fn(k, |i, _| {
+            (shifted(i, h, i, 0.0) - shifted(i, -h, i, 0.0)) / (2.0 * h)
+        });
+        let hessian = DMatrix::from_fn(k, k, |i, j| {
+            (shifted(i, h, j, h) - shifted(i, h, j, -h) - shifted(i, -h, j, h)
+                + shifted(i, -h, j, -h))
+                / (4.0 * h * h)
+        });
+        let expected = -hessian.lu().solve(&gradient).expect("invertible");
+        let scale = expected.amax();
+        for i in 0..k {
+            assert!(
+                (newton[i] - expected[i]).abs() <= 1e-5 * scale,
+                "{i}: {newton:?} vs {expected}"
+            );
+        }
+        // Gauss–Newton's step is another one here (else the test would not tell).
+        assert!((0..k).any(|i| (gauss_newton[i] - expected[i]).abs() > 1e-2 * scale));
     }
 }
