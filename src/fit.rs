@@ -741,7 +741,7 @@ fn residual_sum_of_squares(terms: Terms, data: &Scaled, params: &[f64]) -> f64 {
 /// to rounding (cond(J) < 1e3 in the scaled variables); Newton's
 /// ([`newton_rhs`]) in a few passes even where the residuals are large.
 /// On the stretched 1M-revolution run: 6 → 3 passes for the 4-term fit,
-/// 18 → 6 for the 3-term fit.
+/// 18 → 4 for the 3-term fit.
 ///
 /// Returns `None` when the steps do not shrink to rounding (the start was
 /// too far for the polish alone).
@@ -788,7 +788,10 @@ fn newton_polish(
         }
         params = trial;
         last = size;
-        if size < 1e-15 {
+        // Within 1e-13 (relative) of the stationary point the steps are
+        // rounding (their floor is 1e-16 to 1e-14, by the conditioning):
+        // another pass would only confirm it.
+        if size < 1e-13 {
             break;
         }
     }
