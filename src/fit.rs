@@ -800,6 +800,10 @@ fn newton_polish(
     (last < 1e-9).then_some(params)
 }
 
+/// Relative decrease of the RSS below which Levenberg–Marquardt stops
+/// (MINPACK's `ftol` default is √ε ≈ 1.5e-8).
+const LM_FTOL: f64 = 1e-8;
+
 /// Levenberg–Marquardt (Moré's scaling by the column norms of R) from
 /// `params`, keeping ln a inside `ln_a_bounds`.
 ///
@@ -812,7 +816,11 @@ fn levenberg_marquardt(
 ) -> (Vec<f64>, usize, bool, Option<FitStatus>) {
     let k = terms.parameters();
     let mut r = jacobian_qr(terms, data, &params);
-    let mut rss = r[(k, k)].powi(2);
+    // The RSS at `params`: the squared norm of the residual column of
+    // [J | r] after the QR (R[k,k]² alone would be the linearised minimum,
+    // which a damped step cannot reach: comparing trials with it refused
+    // every step where the linear model overstates the gain).
+    let mut rss = (0..=k).map(|i| r[(i, k)].powi(2)).sum::<f64>();
     let mut lambda: f64 = 1e-3;
     for iteration in 1..=MAX_ITERATIONS {
         // Column scaling D = diag of the column norms of J (= of R).
@@ -854,8 +862,20 @@ fn levenberg_marquardt(
                 .sum::<f64>()
                 .sqrt();
             // A step below rounding changes nothing: stop without another pass
-            // over the data (the Gauss–Newton polish finishes the job).
+            // over the data (the Newton polish finishes the job).
             if step <= 1e-13 * (size + 1e-13) {
+                return (params, iteration, false, None);
+            }
+            // Nor does one whose predicted decrease of the RSS, ‖z‖² − ‖z − Rδ‖²,
+            // is below what the sum of a long run's squares resolves (its
+            // rounding is ~1e-13 of it): converged, as MINPACK's ftol test
+            // (which allows 1e-8), without the ~20 trial passes that raising
+            // λ to 1e16 would take.
+            let r_delta = r.view((0, 0), (k, k)) * DVector::from_column_slice(&delta);
+            let predicted: f64 = (0..k)
+                .map(|i| r_delta[i] * (2.0 * r[(i, k)] - r_delta[i]))
+                .sum();
+            if !(predicted > 1e-12 * rss) {
                 return (params, iteration, false, None);
             }
             let mut trial: Vec<f64> = params.iter().zip(&delta).map(|(p, d)| p + d).collect();
@@ -863,9 +883,20 @@ fn levenberg_marquardt(
             *ln_a = ln_a.clamp(ln_a_bounds.0, ln_a_bounds.1);
             // A trial costs a residual pass; the QR only once it is accepted.
             let rss_trial = residual_sum_of_squares(terms, data, &trial);
+            // MINPACK's test: the actual and the predicted relative decrease
+            // both below LM_FTOL. Where the minimum is well determined the
+            // Newton polish then goes on to rounding; where it is not (a
+            // flat valley along α), LM would creep along it for dozens of
+            // passes while the RSS changes in its 9th digit.
+            let actual = (rss - rss_trial) / rss.max(1e-300);
+            if actual.abs() <= LM_FTOL && predicted <= LM_FTOL * rss {
+                if rss_trial <= rss {
+                    params = trial;
+                }
+                return (params, iteration, false, None);
+            }
             if rss_trial <= rss {
                 let r_trial = jacobian_qr(terms, data, &trial);
-                let rss_trial = r_trial[(k, k)].powi(2);
                 let reduction = (rss - rss_trial) / rss.max(1e-300);
                 params = trial;
                 r = r_trial;
