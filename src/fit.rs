@@ -1289,4 +1289,44 @@ mod tests {
         // Gauss–Newton's step is another one here (else the test would not tell).
         assert!((0..k).any(|i| (gauss_newton[i] - expected[i]).abs() > 1e-2 * scale));
     }
+
+    /// From a start well off the minimum, where the linear model overstates
+    /// what a step gains, Levenberg–Marquardt still goes downhill (it had
+    /// compared each trial with the linearised minimum, refused them all
+    /// and reported the start as converged).
+    #[test]
+    fn levenberg_marquardt_goes_downhill_where_the_linear_model_overstates() {
+        let n = 2000;
+        let t: Vec<f64> = (0..n).map(|i| i as f64).collect();
+        let half = 0.5 * (n - 1) as f64;
+        let y: Vec<f64> = t
+            .iter()
+            .map(|&t| {
+                let u = t / half - 1.0;
+                1.0 + 0.5 * u + 2.0 * (-3.0 * (u + 1.0)).exp()
+            })
+            .collect();
+        let data = Scaled {
+            t_s: &t,
+            theta_arcsec: &y,
+            stride: 1,
+            t_origin_s: 0.0,
+            half_span_s: half,
+            y_scale_arcsec: 1.0,
+        };
+        let terms = Terms::Three;
+        let ln_a_start = 3.0f64.ln() + 1.5;
+        let (mut start, _) = solve_linear(terms, &data, ln_a_start.exp(), 1);
+        start.push(ln_a_start);
+        let rss_start = residual_sum_of_squares(terms, &data, &start);
+        let (end, _, _, left) = levenberg_marquardt(terms, &data, start, (-5.0, 8.0));
+        assert!(left.is_none());
+        let rss_end = residual_sum_of_squares(terms, &data, &end);
+        assert!(rss_end < 1e-6 * rss_start, "RSS {rss_start} → {rss_end}");
+        assert!(
+            (end[3].exp() / 3.0 - 1.0).abs() < 1e-3,
+            "a = {}",
+            end[3].exp()
+        );
+    }
 }
