@@ -734,9 +734,10 @@ fn residual_sum_of_squares(terms: Terms, data: &Scaled, params: &[f64]) -> f64 {
 /// Newton steps (Gauss–Newton where Newton's is the wilder one) from an LM
 /// solution until the step stops shrinking.
 ///
-/// LM stops when the RSS no longer drops in its 16th digit, but near a
-/// minimum the RSS is flat to second order: that happens ~1e-8 (relative)
-/// from the stationary point. The steps are linear in the distance, so
+/// LM stops once the RSS no longer drops in its 8th digit ([`LM_FTOL`]);
+/// near a minimum the RSS is flat to second order, so that can be ~1e-4
+/// (relative) from the stationary point. The steps are linear in the
+/// distance, so
 /// iterating them until |δ| stops decreasing reaches the stationary point
 /// to rounding (cond(J) < 1e3 in the scaled variables); Newton's
 /// ([`newton_rhs`]) in a few passes even where the residuals are large.
