@@ -263,21 +263,18 @@ fn plain_row(text: &[u8], delimiter: u8, row: &mut Vec<f64>) -> Option<usize> {
             }
             _ => false,
         };
-        let (mut mantissa, mut count, mut decimals, mut dot) = (0u64, 0usize, 0usize, false);
-        while let Some(&b) = text.get(i) {
-            if b.is_ascii_digit() {
-                count += 1;
-                if count > 19 {
-                    return None;
-                }
-                mantissa = mantissa * 10 + u64::from(b - b'0');
-                decimals += usize::from(dot);
-            } else if b == b'.' && !dot {
-                dot = true;
-            } else {
-                break;
-            }
+        let (mut mantissa, mut count) = digit_run(text, &mut i)?;
+        let mut decimals = 0;
+        if text.get(i) == Some(&b'.') {
             i += 1;
+            let (fraction, digits) = digit_run(text, &mut i)?;
+            count += digits;
+            if count > 19 {
+                return None;
+            }
+            // < 10^19: no overflow.
+            mantissa = mantissa * POW10_INT[digits] + fraction;
+            decimals = digits;
         }
         if count == 0 || mantissa > (1 << 53) || decimals >= POW10.len() {
             return None;
@@ -291,6 +288,73 @@ fn plain_row(text: &[u8], delimiter: u8, row: &mut Vec<f64>) -> Option<usize> {
         }
     }
 }
+
+/// The decimal digits of `text` from `*i` on, as a number and their count
+/// (`*i` moved past them); `None` for more than 19. Eight bytes at a time
+/// where the line has them (SWAR: the digits found by nibble tests on one
+/// u64 and combined by three multiplications, Lemire's method): the
+/// 1M-revolution run's lines natively in 28–34 ms instead of 51–59 (one
+/// thread); in wasm the difference is below the benchmark's noise.
+fn digit_run(text: &[u8], i: &mut usize) -> Option<(u64, usize)> {
+    const ZEROS: u64 = 0x3030_3030_3030_3030;
+    const HIGH_NIBBLES: u64 = 0xF0F0_F0F0_F0F0_F0F0;
+    let (mut value, mut count) = (0u64, 0usize);
+    while let Some(chunk) = text.get(*i..*i + 8) {
+        let x = u64::from_le_bytes(chunk.try_into().ok()?);
+        // A digit byte is 0x30..=0x39: high nibble 3, and still 3 after
+        // adding 6. A carry out of a non-digit byte only disturbs the
+        // bytes after it, which are not read.
+        let not_digit = ((x & HIGH_NIBBLES) ^ ZEROS)
+            | ((x.wrapping_add(0x0606_0606_0606_0606) & HIGH_NIBBLES) ^ ZEROS);
+        let digits = (not_digit.trailing_zeros() / 8) as usize;
+        if digits == 0 {
+            return Some((value, count));
+        }
+        count += digits;
+        if count > 19 {
+            return None;
+        }
+        // The digits moved to the low-order end of an 8-digit number
+        // (zeros before them); what follows them is shifted out.
+        let v = x.wrapping_sub(ZEROS) << (8 * (8 - digits));
+        value = value * POW10_INT[digits] + eight_digits(v);
+        *i += digits;
+        if digits < 8 {
+            return Some((value, count));
+        }
+    }
+    while let Some(&b) = text.get(*i) {
+        if !b.is_ascii_digit() {
+            break;
+        }
+        count += 1;
+        if count > 19 {
+            return None;
+        }
+        value = value * 10 + u64::from(b - b'0');
+        *i += 1;
+    }
+    Some((value, count))
+}
+
+/// The number written by 8 digit values, one per byte, the first digit in
+/// the lowest byte.
+fn eight_digits(v: u64) -> u64 {
+    let v = (v & 0x0F0F_0F0F_0F0F_0F0F).wrapping_mul(2561) >> 8;
+    let v = (v & 0x00FF_00FF_00FF_00FF).wrapping_mul(6_553_601) >> 16;
+    (v & 0x0000_FFFF_0000_FFFF).wrapping_mul(42_949_672_960_001) >> 32
+}
+
+/// 10^k as integers, k ≤ 19.
+const POW10_INT: [u64; 20] = {
+    let mut p = [1u64; 20];
+    let mut k = 1;
+    while k < 20 {
+        p[k] = p[k - 1] * 10;
+        k += 1;
+    }
+    p
+};
 
 /// Exact powers of ten up to 10^22, the largest exactly representable.
 const POW10: [f64; 23] = [
@@ -336,6 +400,103 @@ fn plain_decimal(field: &[u8]) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rows_are_read_as_a_byte_at_a_time_reads_them() {
+        // The byte loop plain_row had before reading eight digits at once.
+        fn bytewise(text: &[u8], delimiter: u8, row: &mut Vec<f64>) -> Option<usize> {
+            row.clear();
+            let mut i = 0;
+            loop {
+                let negative = match text.get(i) {
+                    Some(b'-') => {
+                        i += 1;
+                        true
+                    }
+                    Some(b'+') => {
+                        i += 1;
+                        false
+                    }
+                    _ => false,
+                };
+                let (mut mantissa, mut count, mut decimals, mut dot) =
+                    (0u64, 0usize, 0usize, false);
+                while let Some(&b) = text.get(i) {
+                    if b.is_ascii_digit() {
+                        count += 1;
+                        if count > 19 {
+                            return None;
+                        }
+                        mantissa = mantissa * 10 + u64::from(b - b'0');
+                        decimals += usize::from(dot);
+                    } else if b == b'.' && !dot {
+                        dot = true;
+                    } else {
+                        break;
+                    }
+                    i += 1;
+                }
+                if count == 0 || mantissa > (1 << 53) || decimals >= POW10.len() {
+                    return None;
+                }
+                let magnitude = mantissa as f64 / POW10[decimals];
+                row.push(if negative { -magnitude } else { magnitude });
+                match text.get(i) {
+                    None => return Some(row.len()),
+                    Some(&b) if b == delimiter => i += 1,
+                    Some(_) => return None,
+                }
+            }
+        }
+        let mut state = 0x2545f4914f6cdd1du64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        // Digits mostly, in runs of every length around 8 and 19, with the
+        // bytes that end or spoil a number, and some beyond ASCII.
+        let others = b".,.-+e ;\t\xff\xfa/:";
+        let (mut fast, mut slow) = (Vec::new(), Vec::new());
+        for case in 0..300_000 {
+            let len = (next() % 48) as usize;
+            let line: Vec<u8> = (0..len)
+                .map(|_| {
+                    let r = next();
+                    if r % 100 < 80 {
+                        b'0' + (r >> 8) as u8 % 10
+                    } else {
+                        others[((r >> 8) % others.len() as u64) as usize]
+                    }
+                })
+                .collect();
+            let a = plain_row(&line, b',', &mut fast);
+            let b = bytewise(&line, b',', &mut slow);
+            assert_eq!(a, b, "case {case}: {:?}", String::from_utf8_lossy(&line));
+            if a.is_some() {
+                let bits = |v: &Vec<f64>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(
+                    bits(&fast),
+                    bits(&slow),
+                    "case {case}: {:?}",
+                    String::from_utf8_lossy(&line)
+                );
+            }
+        }
+        for line in [
+            "1479358.8148538,1.4793566,2778977",
+            "12345678,123456789.12345678,0.1234567890123456789",
+            "99999999999999999999",
+            "1234567812345678123",
+            ".5,5.,-0",
+        ] {
+            let a = plain_row(line.as_bytes(), b',', &mut fast);
+            let b = bytewise(line.as_bytes(), b',', &mut slow);
+            assert_eq!(a, b, "{line}");
+            assert_eq!(fast, slow, "{line}");
+        }
+    }
 
     #[test]
     fn plain_decimals_are_read_as_str_parse_reads_them() {
