@@ -86,13 +86,8 @@ mod tests {
 
     #[test]
     fn fdlibm_exp_is_within_one_ulp_of_the_platform_exp() {
-        let mut state = 0x853c49e6748fea9bu64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut bits = crate::test_rng::xorshift64(0x853c49e6748fea9bu64);
+        let mut next = move || (bits() >> 11) as f64 / (1u64 << 53) as f64;
         let mut worst = 0;
         for i in 0..4_000_000 {
             // The fit's range (−2a ≤ x ≤ 0) densely, then every finite result.

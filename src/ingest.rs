@@ -1388,13 +1388,7 @@ mod tests {
 
     #[test]
     fn median_of_is_the_median_bit_for_bit() {
-        let mut state = 0x2545f4914f6cdd1du64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut next = crate::test_rng::xorshift64(0x2545f4914f6cdd1du64);
         for case in 0..40 {
             let n = [40_000, 40_001, 100_000, 250_001][case % 4] + case;
             let values: Vec<f64> = (0..n)
@@ -1508,13 +1502,7 @@ mod tests {
             "1.5,2778971\n1.5,2778972\n".repeat(30),
         ];
         corpus.extend(variants.iter().map(|v| v.as_bytes().to_vec()));
-        let mut state = 0x2545f4914f6cdd1du64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut next = crate::test_rng::xorshift64(0x2545f4914f6cdd1du64);
         let inserts: &[&[u8]] = &[
             b",", b";", b"\t", b" ", b"\n", b"\r", b"\"", b"#", b"-", b".", b"e", b"x", b"0",
             b"\r\n", b"\xe9",

@@ -48,3 +48,18 @@ pub mod validation;
 pub mod web;
 
 pub use error::{Error, Result};
+
+/// Reproducible pseudo-random bits for the unit tests' generated cases.
+#[cfg(test)]
+pub(crate) mod test_rng {
+    /// Marsaglia's xorshift64 from `seed` (not zero).
+    pub(crate) fn xorshift64(seed: u64) -> impl FnMut() -> u64 {
+        let mut state = seed;
+        move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        }
+    }
+}

@@ -403,58 +403,16 @@ mod tests {
 
     #[test]
     fn rows_are_read_as_a_byte_at_a_time_reads_them() {
-        // The byte loop plain_row had before reading eight digits at once.
+        // What plain_row read before it took eight digits at once: every
+        // field, split at the delimiter, a plain_decimal.
         fn bytewise(text: &[u8], delimiter: u8, row: &mut Vec<f64>) -> Option<usize> {
             row.clear();
-            let mut i = 0;
-            loop {
-                let negative = match text.get(i) {
-                    Some(b'-') => {
-                        i += 1;
-                        true
-                    }
-                    Some(b'+') => {
-                        i += 1;
-                        false
-                    }
-                    _ => false,
-                };
-                let (mut mantissa, mut count, mut decimals, mut dot) =
-                    (0u64, 0usize, 0usize, false);
-                while let Some(&b) = text.get(i) {
-                    if b.is_ascii_digit() {
-                        count += 1;
-                        if count > 19 {
-                            return None;
-                        }
-                        mantissa = mantissa * 10 + u64::from(b - b'0');
-                        decimals += usize::from(dot);
-                    } else if b == b'.' && !dot {
-                        dot = true;
-                    } else {
-                        break;
-                    }
-                    i += 1;
-                }
-                if count == 0 || mantissa > (1 << 53) || decimals >= POW10.len() {
-                    return None;
-                }
-                let magnitude = mantissa as f64 / POW10[decimals];
-                row.push(if negative { -magnitude } else { magnitude });
-                match text.get(i) {
-                    None => return Some(row.len()),
-                    Some(&b) if b == delimiter => i += 1,
-                    Some(_) => return None,
-                }
+            for field in text.split(|&b| b == delimiter) {
+                row.push(plain_decimal(field)?);
             }
+            Some(row.len())
         }
-        let mut state = 0x2545f4914f6cdd1du64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut next = crate::test_rng::xorshift64(0x2545f4914f6cdd1du64);
         // Digits mostly, in runs of every length around 8 and 19, with the
         // bytes that end or spoil a number, and some beyond ASCII.
         let others = b".,.-+e ;\t\xff\xfa/:";
@@ -500,13 +458,7 @@ mod tests {
 
     #[test]
     fn plain_decimals_are_read_as_str_parse_reads_them() {
-        let mut state = 0x9e3779b97f4a7c15u64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut next = crate::test_rng::xorshift64(0x9e3779b97f4a7c15u64);
         let alphabet = b"0123456789.-+e";
         for _ in 0..200_000 {
             let len = 1 + (next() % 22) as usize;
