@@ -27,7 +27,7 @@ data=target/bench-data
 mkdir -p "$data"
 
 command -v node >/dev/null || { echo "bench: node is needed for the wasm timing" >&2; exit 1; }
-if ! command -v wasm-bindgen >/dev/null || ! rustup target list --installed 2>/dev/null | grep -qx wasm32-unknown-unknown; then
+if [ ! -x node_modules/.bin/wasm-opt ] || ! command -v wasm-bindgen >/dev/null || ! rustup target list --installed 2>/dev/null | grep -qx wasm32-unknown-unknown; then
   scripts/setup.sh build
 fi
 
@@ -36,6 +36,7 @@ cargo build --release
 cargo build --lib --target wasm32-unknown-unknown --profile wasm
 rm -rf target/bench-node
 wasm-bindgen --target nodejs --out-dir target/bench-node target/wasm32-unknown-unknown/wasm/rlg_sfc.wasm
+scripts/wasm_opt.sh target/bench-node/rlg_sfc_bg.wasm
 # The crate's package.json says "type": "module"; the nodejs bindings are CommonJS.
 echo '{ "type": "commonjs" }' > target/bench-node/package.json
 

@@ -8,10 +8,7 @@ scripts/setup.sh build
 cargo build --lib --target wasm32-unknown-unknown --profile wasm
 rm -rf www/pkg
 wasm-bindgen --target web --no-typescript --out-dir www/pkg target/wasm32-unknown-unknown/wasm/rlg_sfc.wasm
-if [ -x node_modules/.bin/wasm-opt ]; then
-  node_modules/.bin/wasm-opt -Oz --enable-bulk-memory --enable-nontrapping-float-to-int --enable-sign-ext --enable-mutable-globals --enable-reference-types --enable-multivalue \
-    www/pkg/rlg_sfc_bg.wasm -o www/pkg/rlg_sfc_bg.wasm.opt && mv www/pkg/rlg_sfc_bg.wasm.opt www/pkg/rlg_sfc_bg.wasm
-fi
+scripts/wasm_opt.sh www/pkg/rlg_sfc_bg.wasm
 
 rm -rf dist
 mkdir -p dist/www/pkg

@@ -179,7 +179,12 @@ export function createEngine(post) {
   async function handle(msg) {
     switch (msg.type) {
       case 'init':
-        await init(msg.wasm ? { module_or_path: msg.wasm } : undefined);
+        try {
+          await init(msg.wasm ? { module_or_path: msg.wasm } : undefined);
+        } catch (e) {
+          // The module uses WebAssembly SIMD: a browser without it fails here.
+          throw new Error(`this browser cannot run rlg-sfc's WebAssembly module (it needs WebAssembly SIMD: Chrome or Edge 91+, Firefox 89+, Safari 16.4+): ${e.message ?? e}`);
+        }
         session = new Session();
         post({ type: 'figures', figures: Session.figures() });
         break;
