@@ -394,7 +394,10 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
     for_each_block(0..rate_deg_h.len(), |b| {
         (lowest, highest) = rate_deg_h[b]
             .iter()
-            .fold((lowest, highest), |(lo, hi), &r| (lo.min(r), hi.max(r)));
+            .fold((lowest, highest), |(lo, hi), &r| {
+                // Comparisons, not f64::min/max: in wasm those are calls.
+                (if r < lo { r } else { lo }, if r > hi { r } else { hi })
+            });
     });
     if highest - lowest <= 64.0 * f64::EPSILON * lowest.abs().max(highest.abs()) {
         let e = Error::file(

@@ -583,6 +583,9 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
 
     // 2. Rows by their period and count ratios.
     let near = |x: f64, target: f64| (x / target - 1.0).abs() <= tol;
+    // The whole number ≥ 2 of periods that r is near, if any; rounded only
+    // off the common path (in wasm `round` is a call).
+    let multiple_of = |r: f64| Some(r.round()).filter(|&m| m >= 2.0 && near(r, m));
     for_each_row(0..n, |k| {
         if class[k] == Class::Invalid {
             return;
@@ -591,12 +594,11 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         class[k] = match (counts, n_med) {
             (Some(c), Some(nm)) => {
                 let cr = c[k] / nm;
-                let m = r.round();
                 if c[k] <= 0.0 {
                     Class::CounterReset
                 } else if near(r, 1.0) && near(cr, 1.0) {
                     Class::Normal
-                } else if m >= 2.0 && near(r, m) && near(cr, m) {
+                } else if multiple_of(r).is_some_and(|m| near(cr, m)) {
                     Class::Multi
                 } else if near(r, 1.0) && !(0.5..=1.5).contains(&cr) {
                     Class::CounterReset
@@ -612,10 +614,9 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                 }
             }
             _ => {
-                let m = r.round();
                 if near(r, 1.0) {
                     Class::Normal
-                } else if m >= 2.0 && m - 1.0 <= options.max_gap_revolutions && near(r, m) {
+                } else if multiple_of(r).is_some_and(|m| m - 1.0 <= options.max_gap_revolutions) {
                     Class::Multi
                 } else if r < 1.0 {
                     Class::Partial

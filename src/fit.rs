@@ -500,7 +500,8 @@ pub fn fit_exp_poly(
             .all(|v| v.is_finite());
         y_scale_arcsec = theta_arcsec[b]
             .iter()
-            .fold(y_scale_arcsec, |m, v| m.max(v.abs()));
+            // A comparison, not f64::max (a call in wasm); NaN is refused above.
+            .fold(y_scale_arcsec, |m, v| if v.abs() > m { v.abs() } else { m });
     });
     if !finite {
         return Err(FitError::NotFinite);
