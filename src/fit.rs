@@ -788,12 +788,17 @@ fn newton_polish(
         if !(ln_a_bounds.0 < trial[k - 1] && trial[k - 1] < ln_a_bounds.1) {
             return None;
         }
-        params = trial;
-        last = size;
         // Within 1e-13 (relative) of the stationary point the steps are
         // rounding (their floor is 1e-16 to 1e-14, by the conditioning):
-        // another pass would only confirm it.
-        if size < 1e-13 {
+        // another pass would only confirm it. The next step is at most this
+        // one times the last ratio of steps (the ratio shrinks where Newton
+        // converges, stays where Gauss–Newton does): below 1e-13 too, it
+        // would be no more than rounding, so it is not taken (one pass of
+        // a million rows fewer per fit, bench/README.md).
+        let next_at_most = if last.is_finite() { size * (size / last) } else { f64::INFINITY };
+        params = trial;
+        last = size;
+        if size < 1e-13 || next_at_most < 1e-13 {
             break;
         }
     }
