@@ -24,7 +24,8 @@
 //!
 //! In the search, the polynomial columns do not depend on α: they are
 //! orthonormalised once ([`ProjectedSearch`]) and each trial α costs one
-//! exponential per point and its projection. Every other linear
+//! exponential per point and one or two fused passes over the subsample
+//! (its projection by classical Gram–Schmidt). Every other linear
 //! least-squares problem is solved by Householder QR of the augmented matrix
 //! `[J | r]`, accumulated block by block ([`StreamingQr`]): O(n) time, O(1)
 //! memory, and normal equations are never formed.
@@ -380,9 +381,10 @@ impl<'a> Scaled<'a> {
 /// projection with the α-free columns eliminated once (Golub & Pereyra):
 /// with Q an orthonormal basis of the polynomial columns and
 /// `r_y = (I − QQᵀ) y`, `r_g = (I − QQᵀ) g` for `g = e^(−a(u+1))`,
-/// `RSS = ‖r_y‖² − (r_gᵀ r_y)² / ‖r_g‖²`. Both projections are done twice
-/// (classical Gram–Schmidt with reorthogonalisation, accurate to rounding
-/// in `g` even where `g` is nearly a quadratic, at long time constants).
+/// `RSS = ‖r_y‖² − (r_gᵀ r_y)² / ‖r_g‖²`. The projections are classical
+/// Gram–Schmidt with a second round (accurate to rounding in `g` even
+/// where `g` is nearly a quadratic, at long time constants); for `g` only
+/// the sums they need are formed, in one or two passes ([`Self::rss`]).
 struct ProjectedSearch {
     u: Vec<f64>,
     /// Orthonormal columns spanning 1, u(, u²) on the subsample.
@@ -391,6 +393,8 @@ struct ProjectedSearch {
     r_y_sq: f64,
     /// Scratch for g, reused by every trial.
     g: std::cell::RefCell<Vec<f64>>,
+    /// Zeros in place of the columns the 3-term model does not have.
+    zeros: Vec<f64>,
 }
 
 impl ProjectedSearch {
@@ -410,27 +414,64 @@ impl ProjectedSearch {
         project_out(&q, &mut r_y);
         let r_y_sq = dot(&r_y, &r_y);
         let g = std::cell::RefCell::new(vec![0.0; u.len()]);
+        let zeros = vec![0.0; u.len()];
         ProjectedSearch {
             u,
             q,
             r_y,
             r_y_sq,
             g,
+            zeros,
         }
     }
 
     fn rss(&self, a: f64) -> f64 {
         let mut g = self.g.borrow_mut();
-        for (gi, &u) in g.iter_mut().zip(&self.u) {
-            *gi = exp(-a * (u + 1.0));
+        let column = |j: usize| self.q.get(j).unwrap_or(&self.zeros);
+        let columns = || column(0).iter().zip(column(1)).zip(column(2));
+        // Pass 1: g with ‖g‖², gᵀr_y and c = Qᵀg.
+        let (mut g_sq, mut g_y, mut c) = (0.0, 0.0, [0.0; 3]);
+        let points = g.iter_mut().zip(&self.u).zip(&self.r_y);
+        for (((gi, &u), &ry), ((&q0, &q1), &q2)) in points.zip(columns()) {
+            let v = exp(-a * (u + 1.0));
+            *gi = v;
+            g_sq += v * v;
+            g_y += v * ry;
+            c[0] += v * q0;
+            c[1] += v * q1;
+            c[2] += v * q2;
         }
-        project_out(&self.q, &mut g);
-        let g_sq = dot(&g, &g);
         if !(g_sq > 0.0) {
             return self.r_y_sq;
         }
-        let g_y = dot(&g, &self.r_y);
-        (self.r_y_sq - g_y * g_y / g_sq).max(0.0)
+        let in_span: f64 = c.iter().map(|c| c * c).sum();
+        // As r_y ⊥ Q, r_gᵀr_y = gᵀr_y and ‖r_g‖² = ‖g‖² − ‖c‖². Where the
+        // difference keeps at least half of ‖g‖² (it loses at most one bit;
+        // short time constants, a third of the trials on the benchmark's
+        // runs) that is the answer. Otherwise much of g lies
+        // in the polynomials' span (long time constants) and pass 2 takes
+        // x = g − Qc (classical Gram–Schmidt) with ‖x‖², xᵀr_y and Qᵀx:
+        // x is orthogonal to Q but for rounding, so ‖r_g‖² = ‖x‖² − ‖Qᵀx‖²
+        // (the second Gram–Schmidt round, without its pass) is accurate to
+        // rounding in g, however small r_g is.
+        let (r_g_sq, r_g_y) = if in_span <= 0.5 * g_sq {
+            (g_sq - in_span, g_y)
+        } else {
+            let (mut x_sq, mut x_y, mut q_x) = (0.0, 0.0, [0.0; 3]);
+            for ((&gi, &ry), ((&q0, &q1), &q2)) in g.iter().zip(&self.r_y).zip(columns()) {
+                let x = gi - (c[0] * q0 + c[1] * q1 + c[2] * q2);
+                x_sq += x * x;
+                x_y += x * ry;
+                q_x[0] += x * q0;
+                q_x[1] += x * q1;
+                q_x[2] += x * q2;
+            }
+            (x_sq - q_x.iter().map(|c| c * c).sum::<f64>(), x_y)
+        };
+        if !(r_g_sq > 0.0) {
+            return self.r_y_sq;
+        }
+        (self.r_y_sq - r_g_y * r_g_y / r_g_sq).max(0.0)
     }
 }
 
