@@ -447,13 +447,14 @@ impl ProjectedSearch {
         let in_span: f64 = c.iter().map(|c| c * c).sum();
         // As r_y ⊥ Q, r_gᵀr_y = gᵀr_y and ‖r_g‖² = ‖g‖² − ‖c‖². Where the
         // difference keeps at least half of ‖g‖² (it loses at most one bit;
-        // short time constants, a third of the trials on the benchmark's
-        // runs) that is the answer. Otherwise much of g lies
-        // in the polynomials' span (long time constants) and pass 2 takes
+        // short time constants, a third or more of the trials on the
+        // benchmark's runs) that is the answer. Otherwise much of g lies in
+        // the polynomials' span (long time constants) and pass 2 takes
         // x = g − Qc (classical Gram–Schmidt) with ‖x‖², xᵀr_y and Qᵀx:
         // x is orthogonal to Q but for rounding, so ‖r_g‖² = ‖x‖² − ‖Qᵀx‖²
-        // (the second Gram–Schmidt round, without its pass) is accurate to
-        // rounding in g, however small r_g is.
+        // (the second Gram–Schmidt round, without its pass) loses nothing,
+        // and r_g is as accurate as the rounding in g allows, as with an
+        // explicit second round (tested against the QR).
         let (r_g_sq, r_g_y) = if in_span <= 0.5 * g_sq {
             (g_sq - in_span, g_y)
         } else {
@@ -831,15 +832,20 @@ fn newton_polish(
         }
         // Within 1e-13 (relative) of the stationary point the steps are
         // rounding (their floor is 1e-16 to 1e-14, by the conditioning):
-        // another pass would only confirm it. The next step is at most this
-        // one times the last ratio of steps (the ratio shrinks where Newton
-        // converges, stays where Gauss–Newton does): below 1e-13 too, it
-        // would be no more than rounding, so it is not taken (one pass of
-        // a million rows fewer per fit, bench/README.md).
-        let next_at_most = if last.is_finite() { size * (size / last) } else { f64::INFINITY };
+        // another pass would only confirm it. The next step is about this
+        // one times the last ratio of steps, or less (the ratio shrinks where
+        // Newton converges, stays where Gauss–Newton does): where that is
+        // below 1e-13 too, the next step would be no more than rounding and
+        // is not taken (one pass of a million rows fewer per fit on the
+        // stretched benchmark run, bench/README.md).
+        let next_step_about = if last.is_finite() {
+            size * (size / last)
+        } else {
+            f64::INFINITY
+        };
         params = trial;
         last = size;
-        if size < 1e-13 || next_at_most < 1e-13 {
+        if size < 1e-13 || next_step_about < 1e-13 {
             break;
         }
     }
