@@ -7,7 +7,9 @@
 //! [`table_exp`] instead, the table-driven algorithm of glibc's and musl's
 //! `exp` (Szabolcs Nagy, Arm, 2018): x = k·ln2/128 + r, e^x = 2^(k/128)·e^r
 //! with 2^(k/128) from a 128-entry table and e^r from a degree-5
-//! polynomial: no division, no `round()` call. Error ≈ 0.51 ulp (checked
+//! polynomial: no division, no `round()` call (node microbenchmark:
+//! 4.6 ns a call, against 11.5 for `f64::exp` and 6.9 for fdlibm's
+//! rational `exp`, used here before). Error ≈ 0.51 ulp (checked
 //! against the platform's `exp` over 4 million arguments by the test
 //! below): results of the page and the command line may differ in the
 //! last bits, as they already did (bench/README.md).
