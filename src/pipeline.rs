@@ -26,12 +26,7 @@ pub fn analyze_file(
 /// analysis carries the screening.
 pub fn analyze_run(run: &Run, settings: &Settings) -> FileOutcome {
     let (cleaned, screening) = screened(run, settings)?;
-    let mut analysis = match cleaned {
-        Some(cleaned) => analyze_owned(cleaned, settings)?,
-        None => analyze(run, settings)?,
-    };
-    analysis.screening = Some(screening);
-    Ok(analysis)
+    with_screening(cleaned, screening, settings, || analyze(run, settings))
 }
 
 /// [`analyze_run`] of a run not needed afterwards (the command line's
@@ -39,9 +34,9 @@ pub fn analyze_run(run: &Run, settings: &Settings) -> FileOutcome {
 /// columns staying in memory beside its analysis.
 pub fn analyze_run_owned(run: Run, settings: &Settings) -> FileOutcome {
     let (cleaned, screening) = screened(&run, settings)?;
-    let mut analysis = analyze_owned(cleaned.unwrap_or(run), settings)?;
-    analysis.screening = Some(screening);
-    Ok(analysis)
+    with_screening(cleaned, screening, settings, || {
+        analyze_owned(run, settings)
+    })
 }
 
 /// [`analyze_run`] of a run kept to be analysed again (the page's
@@ -51,9 +46,27 @@ pub fn analyze_run_owned(run: Run, settings: &Settings) -> FileOutcome {
 /// from the cleaned copy and kept whole.
 pub fn analyze_run_lending(run: &mut Run, settings: &Settings) -> FileOutcome {
     let (cleaned, screening) = screened(run, settings)?;
+    with_screening(cleaned, screening, settings, || {
+        analyze_lending(run, settings)
+    })
+}
+
+/// The analysis after [`screened`]: of the cleaned copy when the screening
+/// made one, else `as_read()` (the run itself, borrowed, owned or lent),
+/// carrying the screening's report.
+fn with_screening(
+    cleaned: Option<Run>,
+    screening: ScreeningReport,
+    settings: &Settings,
+    as_read: impl FnOnce() -> Result<RunAnalysis, Error>,
+) -> FileOutcome {
     let mut analysis = match cleaned {
-        Some(cleaned) => analyze_owned(cleaned, settings)?,
-        None => analyze_lending(run, settings)?,
+        Some(cleaned) => {
+            // An owned run (in `as_read`) is freed before the copy is analysed.
+            drop(as_read);
+            analyze_owned(cleaned, settings)?
+        }
+        None => as_read()?,
     };
     analysis.screening = Some(screening);
     Ok(analysis)
