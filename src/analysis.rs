@@ -19,21 +19,19 @@
 //! deg/h and arcsec/s are numerically identical, so ω and Θ/t mix freely.
 
 use crate::allan::{allan_curve, noise_figures, AllanPoint, NoiseFigures};
-use crate::error::{Error, Result};
+use crate::error::{Error, ErrorKind, Result};
 use crate::fit::{self, ExpPolyFit, FitError, Terms, TimeConstantRange};
-use crate::ingest::{median_of_mapped, Run, RunForm};
+use crate::ingest::{Run, RunForm};
+use crate::stats::median_of_mapped;
+use crate::terms::SfcTerms;
+use crate::units::ARCSEC_PER_REV;
 use crate::passes::for_each_block;
-use crate::report::ScreeningReport;
+use crate::screening::ScreeningReport;
 use crate::uncertainty::{
     estimate_noise_of, parameter_covariance, uncertainties, verdicts, NoiseModel,
     ParameterCovariance, TermVerdicts, Uncertainties,
 };
 use serde::Serialize;
-
-/// Arcseconds in one revolution (360·3600).
-pub const ARCSEC_PER_REV: f64 = 1_296_000.0;
-/// Arcseconds per radian.
-pub const ARCSEC_PER_RAD: f64 = 206_264.806_247_096_36;
 
 /// Parameters the user sets.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -63,66 +61,6 @@ pub enum KnSource {
     File,
     /// Not needed: the run gives rates in deg/h.
     NotNeeded,
-}
-
-/// Terms of the scale-factor change (Eq. 10) from one fit.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct SfcTerms {
-    /// ΔSFC0 = b1/Ω_r (ppm), relative to the run's mean.
-    pub dsfc0_ppm: f64,
-    /// ΔSFC1 = 2 b2/Ω_r (ppm/h).
-    pub dsfc1_ppm_per_h: f64,
-    /// ΔSFC2 = −α b3/Ω_r (ppm).
-    pub dsfc2_ppm: f64,
-    /// α (1/s).
-    pub alpha_per_s: f64,
-    /// 1/α (s).
-    pub thermal_delay_s: f64,
-    /// dθ/dt = ΔSFC1/(−sin θ) (arcsec/h).
-    pub dtheta_arcsec_per_h: f64,
-}
-
-impl SfcTerms {
-    /// Eq. (10) from a fit, with Ω_r in arcsec/s and θ in degrees.
-    pub fn from_fit(fit: &ExpPolyFit, rotation_rate_arcsec_s: f64, theta_deg: f64) -> Self {
-        Self::from_coefficients(
-            fit.b1_arcsec_per_s,
-            fit.b2_arcsec_per_s2,
-            fit.b3_arcsec,
-            fit.alpha_per_s,
-            rotation_rate_arcsec_s,
-            theta_deg,
-        )
-    }
-
-    /// Eq. (10) from b1 (arcsec/s), b2 (arcsec/s²), b3 (arcsec), α (1/s).
-    pub fn from_coefficients(
-        b1_arcsec_per_s: f64,
-        b2_arcsec_per_s2: f64,
-        b3_arcsec: f64,
-        alpha_per_s: f64,
-        rotation_rate_arcsec_s: f64,
-        theta_deg: f64,
-    ) -> Self {
-        let dsfc1_per_h = 2.0 * b2_arcsec_per_s2 / rotation_rate_arcsec_s * 3600.0;
-        SfcTerms {
-            dsfc0_ppm: b1_arcsec_per_s / rotation_rate_arcsec_s * 1e6,
-            dsfc1_ppm_per_h: dsfc1_per_h * 1e6,
-            dsfc2_ppm: -alpha_per_s * b3_arcsec / rotation_rate_arcsec_s * 1e6,
-            alpha_per_s,
-            thermal_delay_s: 1.0 / alpha_per_s,
-            dtheta_arcsec_per_h: dsfc1_per_h / -theta_deg.to_radians().sin() * ARCSEC_PER_RAD,
-        }
-    }
-
-    /// ΔSFC(t) in ppm (Eq. 10), split into (constant, linear, exponential).
-    pub fn at(&self, t_s: f64) -> (f64, f64, f64) {
-        (
-            self.dsfc0_ppm,
-            self.dsfc1_ppm_per_h * t_s / 3600.0,
-            self.dsfc2_ppm * (-self.alpha_per_s * t_s).exp(),
-        )
-    }
 }
 
 /// Everything computed for one run.
@@ -180,22 +118,6 @@ impl RunAnalysis {
 
     pub fn duration_s(&self) -> f64 {
         self.time_s.last().copied().unwrap_or(0.0)
-    }
-
-    /// Standard deviation of a series (deg/h), the "noise" of Fig. 2 / 4b.
-    pub fn std_dev(values: &[f64]) -> f64 {
-        let n = values.len() as f64;
-        let (mut sum, mut squares) = (0.0, 0.0);
-        for_each_block(0..values.len(), |b| {
-            sum = values[b].iter().fold(sum, |acc, v| acc + v)
-        });
-        let mean = sum / n;
-        for_each_block(0..values.len(), |b| {
-            squares = values[b]
-                .iter()
-                .fold(squares, |acc, v| acc + (v - mean).powi(2))
-        });
-        (squares / (n - 1.0).max(1.0)).sqrt()
     }
 }
 
@@ -274,14 +196,14 @@ pub fn output_rate_of(run: &Run, settings: &Settings) -> Result<(Vec<f64>, Optio
                 (Some(kn), _) => (kn, KnSource::User),
                 (None, Some(kn)) => (kn, KnSource::File),
                 (None, None) => {
-                    return Err(Error::file(
+                    return Err(Error::file(ErrorKind::Settings, 
                         name,
                         "no nominal scale factor K_n for this count run; give it with --kn PULSE_PER_ARCSEC (on the page: the K_n field), or add a comment line \"# kn = 2.1442501069\" to the file",
                     ))
                 }
             };
             if !(kn.is_finite() && kn > 0.0) {
-                return Err(Error::file(name, format!("K_n = {kn} cannot be used; expected a positive scale factor in pulse/arcsec")));
+                return Err(Error::file(ErrorKind::Settings, name, format!("K_n = {kn} cannot be used; expected a positive scale factor in pulse/arcsec")));
             }
             Ok((
                 output_rate_deg_h(count, &run.period_s, kn),
@@ -289,7 +211,7 @@ pub fn output_rate_of(run: &Run, settings: &Settings) -> Result<(Vec<f64>, Optio
                 source,
             ))
         }
-        _ => Err(Error::file(name, "the run has neither counts nor rates")),
+        _ => Err(Error::file(ErrorKind::Value, name, "the run has neither counts nor rates")),
     }
 }
 
@@ -339,7 +261,7 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         && settings.theta_deg != 0.0
         && settings.theta_deg.abs() < 90.0)
     {
-        return Err(Error::file(
+        return Err(Error::file(ErrorKind::Settings, 
             name,
             format!(
                 "installation angle θ = {}° cannot be used; expected a non-zero angle between −90° and 90° (the paper uses 1°)",
@@ -350,7 +272,7 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
     let (rate_deg_h, kn, kn_source) = output_rate_of(run, settings)?;
     let needed = fit::minimum_points(Terms::Four);
     if run.len() < needed {
-        return Err(Error::file(
+        return Err(Error::file(ErrorKind::TooFew, 
             name,
             format!(
                 "{} revolutions are too few; the 4-term fit needs at least {needed}",
@@ -400,24 +322,24 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
             });
     });
     if highest - lowest <= 64.0 * f64::EPSILON * lowest.abs().max(highest.abs()) {
-        let e = Error::file(
+        let e = Error::file(ErrorKind::NoInformation, 
             name,
-            format!("every revolution gives the same rate ({} deg/h), so the angle-time curve is flat: the run carries no information on the scale factor", crate::report::sig(lowest, 6)),
+            format!("every revolution gives the same rate ({} deg/h), so the angle-time curve is flat: the run carries no information on the scale factor", crate::format::sig(lowest, 6)),
         );
         return fail(e, period_s, lender.take());
     }
 
     let fit_or_explain = |terms: Terms| -> Result<ExpPolyFit> {
         fit::fit_exp_poly(&time_s, &theta, terms, range).map_err(|e| match e {
-            FitError::TooFewPoints { points, needed } => Error::file(
+            FitError::TooFewPoints { points, needed } => Error::file(ErrorKind::TooFew, 
                 name,
                 format!("{points} revolutions are too few; the fit needs at least {needed}"),
             ),
-            FitError::NoVariation => Error::file(
+            FitError::NoVariation => Error::file(ErrorKind::NoInformation, 
                 name,
                 "the angle-time curve is flat (every revolution gives the same rate): the run carries no information on the scale factor",
             ),
-            FitError::NotFinite => Error::file(
+            FitError::NotFinite => Error::file(ErrorKind::NoInformation, 
                 name,
                 "the angle-time curve has non-finite values; check for zero or absurd periods and counts",
             ),

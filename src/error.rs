@@ -3,6 +3,45 @@
 use serde::Serialize;
 use std::fmt;
 
+/// What kind of problem an [`Error`] is: for programs and tests to match on,
+/// while the message (`expected`) is for people and may be reworded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ErrorKind {
+    /// The file could not be read, or an output not written.
+    Io,
+    /// Larger than rlg-sfc reads: the file, a line, or its columns.
+    TooLarge,
+    /// Empty, or no data rows.
+    Empty,
+    /// Not text: binary data.
+    NotText,
+    /// Not CSV as rlg-sfc reads it: an unreadable record, a ragged row.
+    Syntax,
+    /// Which columns hold what cannot be decided, or a column mapping does
+    /// not fit the file.
+    Columns,
+    /// A value that is not a usable number: not numeric, not finite, out of
+    /// range (a negative period, time going back).
+    Value,
+    /// Plausible numbers in the wrong unit (milliseconds in a seconds column).
+    Units,
+    /// A setting the analysis needs (K_n, θ) is missing or cannot be used.
+    Settings,
+    /// Too few revolutions for the analysis.
+    TooFew,
+    /// The run carries no information on the scale factor (a flat or
+    /// non-finite angle-time curve).
+    NoInformation,
+    /// The defect screening refused the run (too many defects, a rate
+    /// change, a counter restart).
+    Defects,
+    /// A saved model file that cannot be used.
+    Model,
+    /// Not analysed yet (the page's session, while a run is being read).
+    Pending,
+}
+
 /// A rejected input or an analysis that cannot proceed.
 ///
 /// Every field that is known is filled: the file, the 1-based line of the
@@ -14,6 +53,8 @@ use std::fmt;
 /// ```
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Error {
+    /// What kind of problem this is.
+    pub kind: ErrorKind,
     /// File (run) name as the user gave it.
     pub file: String,
     /// 1-based line in the file, when the problem is on one line.
@@ -28,8 +69,9 @@ pub struct Error {
 
 impl Error {
     /// An error about the file as a whole.
-    pub fn file(file: &str, expected: impl Into<String>) -> Self {
+    pub fn file(kind: ErrorKind, file: &str, expected: impl Into<String>) -> Self {
         Error {
+            kind,
             file: file.to_string(),
             line: None,
             column: None,
@@ -39,15 +81,16 @@ impl Error {
     }
 
     /// An error about one line of the file.
-    pub fn at_line(file: &str, line: u64, expected: impl Into<String>) -> Self {
+    pub fn at_line(kind: ErrorKind, file: &str, line: u64, expected: impl Into<String>) -> Self {
         Error {
             line: Some(line),
-            ..Error::file(file, expected)
+            ..Error::file(kind, file, expected)
         }
     }
 
     /// An error about one value of one line.
     pub fn at_value(
+        kind: ErrorKind,
         file: &str,
         line: u64,
         column: &str,
@@ -55,6 +98,7 @@ impl Error {
         expected: impl Into<String>,
     ) -> Self {
         Error {
+            kind,
             file: file.to_string(),
             line: Some(line),
             column: Some(column.to_string()),

@@ -128,7 +128,7 @@ mod tests {
     use super::*;
 
     fn ulps(a: f64, b: f64) -> u64 {
-        let key = crate::ingest::total_order_key;
+        let key = crate::stats::total_order_key;
         key(a).abs_diff(key(b))
     }
 

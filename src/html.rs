@@ -4,7 +4,8 @@
 
 use crate::analysis::RunAnalysis;
 use crate::plot::{comparison_svg, figure_svg, Figure, Theme};
-use crate::report::{sig, table_rows, Report, REPORT_FORMAT};
+use crate::format::sig;
+use crate::report::{table_rows, Report, REPORT_FORMAT};
 use std::fmt::Write as _;
 
 /// Escapes text for HTML element content and attribute values.

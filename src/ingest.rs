@@ -15,8 +15,8 @@ mod lines;
 mod plain;
 pub use lines::RowLines;
 
-use crate::error::{Error, Result};
-use crate::passes::for_each_block;
+use crate::error::{Error, ErrorKind, Result};
+use crate::stats::median_of_mapped;
 use plain::{NotPlain, PlainTable};
 use serde::Serialize;
 
@@ -210,7 +210,7 @@ pub const MAX_FILE_BYTES: u64 = 512 * 1024 * 1024;
 /// `File.size`) call this first, so a 1 GB file is never loaded.
 pub fn check_file_size(name: &str, size_bytes: u64) -> Result<()> {
     if size_bytes > MAX_FILE_BYTES {
-        return Err(Error::file(
+        return Err(Error::file(ErrorKind::TooLarge, 
             name,
             format!(
                 "the file is {} MB, more than the {} MB rlg-sfc reads; split the run into parts (e.g. one file per hour) and analyse them separately",
@@ -231,13 +231,13 @@ pub fn read_run(name: &str, bytes: &[u8], mapping: &ColumnMapping) -> Result<Run
     check_file_size(name, bytes.len() as u64)?;
     let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
     if bytes.iter().all(|b| b.is_ascii_whitespace()) {
-        return Err(Error::file(
+        return Err(Error::file(ErrorKind::Empty, 
             name,
             "the file is empty; expected one row per revolution (e.g. \"period_s,count\")",
         ));
     }
     if looks_binary(bytes) {
-        return Err(Error::file(
+        return Err(Error::file(ErrorKind::NotText, 
             name,
             "this is not a text file (it contains binary data); expected a CSV run with one row per revolution",
         ));
@@ -506,7 +506,7 @@ fn kn_of_comment_line(name: &str, raw: &[u8], line: u64) -> Result<Option<f64>> 
     let value = comment[pos + 1..].split_whitespace().next().unwrap_or("");
     match value.parse::<f64>() {
         Ok(kn) if kn.is_finite() && kn > 0.0 => Ok(Some(kn)),
-        _ => Err(Error::at_value(
+        _ => Err(Error::at_value(ErrorKind::Value, 
             name,
             line,
             "# kn",
@@ -636,7 +636,7 @@ fn parse_table(name: &str, bytes: &[u8], delimiter: Delimiter) -> Result<Table> 
             Err(e) => {
                 let byte = e.position().map(|p| p.byte()).unwrap_or(0);
                 let line = lines_seen.line_of_record(byte as usize);
-                return Err(Error::at_line(name, line, format!("unreadable CSV ({e})")));
+                return Err(Error::at_line(ErrorKind::Syntax, name, line, format!("unreadable CSV ({e})")));
             }
         }
         let byte = record.position().map(|p| p.byte()).unwrap_or(0);
@@ -695,7 +695,7 @@ fn parse_table(name: &str, bytes: &[u8], delimiter: Delimiter) -> Result<Table> 
                 .find(|(c, _)| fields.iter().any(|f| f.contains(&(*c as u8))))
                 .map(|(_, what)| format!("; this line is written with {what}"))
                 .unwrap_or_default();
-            pending_bad = Some(Error::at_line(
+            pending_bad = Some(Error::at_line(ErrorKind::Syntax, 
                 name,
                 line,
                 format!(
@@ -713,7 +713,7 @@ fn parse_table(name: &str, bytes: &[u8], delimiter: Delimiter) -> Result<Table> 
                 Some(v) if v.is_finite() => {}
                 _ => {
                     let column = column_label(&headers, k);
-                    bad = Some(Error::at_value(
+                    bad = Some(Error::at_value(ErrorKind::Value, 
                         name,
                         line,
                         &column,
@@ -751,7 +751,7 @@ fn parse_table(name: &str, bytes: &[u8], delimiter: Delimiter) -> Result<Table> 
         } else {
             "the file has no data rows; expected one row per revolution"
         };
-        return Err(Error::file(name, expected));
+        return Err(Error::file(ErrorKind::Empty, name, expected));
     }
     Ok(Table {
         headers,
@@ -983,7 +983,7 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
     ] {
         if let Some(c) = column {
             if c == 0 || c > width {
-                return Err(Error::file(
+                return Err(Error::file(ErrorKind::Columns, 
                     name,
                     format!(
                         "the {} column was set to {c}, but the file has columns 1 to {width}",
@@ -1007,7 +1007,7 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
         match found.len() {
             0 => Ok(None),
             1 => Ok(Some((found[0], roles[found[0]].map(|r| r.1).unwrap_or(1.0)))),
-            _ => Err(Error::file(
+            _ => Err(Error::file(ErrorKind::Columns, 
                 name,
                 format!(
                     "columns {} all look like the {} column; choose one with the column mapping options",
@@ -1071,7 +1071,7 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
             (RunForm::TimeRate, period_s, None, Some(rates))
         }
         _ => {
-            return Err(Error::at_line(
+            return Err(Error::at_line(ErrorKind::Columns, 
                 name,
                 header_line,
                 format!(
@@ -1128,7 +1128,7 @@ fn describe_columns(headers: &Option<Vec<String>>, roles: &[Option<(ColumnRole, 
 fn check_periods(name: &str, period_s: &[f64], lines: &RowLines, column: &str) -> Result<()> {
     for (k, &p) in period_s.iter().enumerate() {
         if p <= 0.0 {
-            return Err(Error::at_value(
+            return Err(Error::at_value(ErrorKind::Value, 
                 name,
                 lines.line(k),
                 column,
@@ -1176,7 +1176,7 @@ fn check_period_unit(
     } else {
         "too long for a turntable revolution: check the column's unit or choose another column with the column mapping options".to_string()
     };
-    Err(Error::at_value(
+    Err(Error::at_value(ErrorKind::Units, 
         name,
         lines.first().unwrap_or(1),
         column,
@@ -1185,7 +1185,7 @@ fn check_period_unit(
             "revolution periods in seconds between {} ms and {} s; the median period read as seconds is {} s, {looks_like}",
             MIN_PERIOD_S * 1e3,
             MAX_PERIOD_S,
-            crate::report::sig(med, 4),
+            crate::format::sig(med, 4),
         ),
     ))
 }
@@ -1193,7 +1193,7 @@ fn check_period_unit(
 fn check_counts(name: &str, counts: &[f64], lines: &RowLines, column: &str) -> Result<()> {
     for (k, &c) in counts.iter().enumerate() {
         if c.fract() != 0.0 || c <= 0.0 {
-            return Err(Error::at_value(
+            return Err(Error::at_value(ErrorKind::Value, 
                 name,
                 lines.line(k),
                 column,
@@ -1220,7 +1220,7 @@ fn periods_from_time_stamps(
 ) -> Result<(Vec<f64>, usize)> {
     for k in 1..time_s.len() {
         if time_s[k] <= time_s[k - 1] {
-            return Err(Error::at_value(
+            return Err(Error::at_value(ErrorKind::Value, 
                 name,
                 lines.line(k),
                 column,
@@ -1234,7 +1234,7 @@ fn periods_from_time_stamps(
     }
     let mut diffs: Vec<f64> = time_s.windows(2).map(|w| w[1] - w[0]).collect();
     if diffs.is_empty() {
-        return Err(Error::file(
+        return Err(Error::file(ErrorKind::TooFew, 
             name,
             "one time stamp gives no period; expected one row per revolution",
         ));
@@ -1253,197 +1253,9 @@ fn periods_from_time_stamps(
     }
 }
 
-/// Median (sorts its argument).
-pub(crate) fn median(values: &mut [f64]) -> f64 {
-    if values.is_empty() {
-        return f64::NAN;
-    }
-    // O(n) selection, not a sort: medians run on every row of long runs.
-    let n = values.len();
-    let (lower, upper, _) = values.select_nth_unstable_by(n / 2, |a, b| a.total_cmp(b));
-    let upper = *upper;
-    if n % 2 == 1 {
-        upper
-    } else {
-        let lower_max = lower.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        0.5 * (lower_max + upper)
-    }
-}
-
-/// `f64::total_cmp`'s order as signed integers: `a.total_cmp(&b)` is
-/// `total_order_key(a).cmp(&total_order_key(b))`, and adjacent floats have
-/// adjacent keys (so their difference counts ulps).
-pub(crate) fn total_order_key(v: f64) -> i64 {
-    let bits = v.to_bits() as i64;
-    bits ^ (((bits >> 63) as u64) >> 1) as i64
-}
-
-/// Sample size of the bracketed median.
-const MEDIAN_SAMPLE: usize = 4096;
-
-/// The median of `f(v)` over a slice, bit for bit as [`median`] of the
-/// mapped values collected, without a copy of them: a strided sample of
-/// 4 096 brackets the middle ranks, one pass counts the values below and
-/// at the ends of the bracket, a second keeps those inside it (≈ 7 %), and
-/// the selection runs on those (Floyd & Rivest, CACM 18(3), 1975). A full
-/// copy only when the bracket misses (never seen for a run's periods or
-/// residuals; an ordering periodic with the sample's stride can cause it).
-pub(crate) fn median_of_mapped(values: &[f64], f: impl Fn(f64) -> f64 + Copy) -> f64 {
-    let n = values.len();
-    let copied = || median(&mut values.iter().map(|&v| f(v)).collect::<Vec<_>>());
-    if n <= 8 * MEDIAN_SAMPLE {
-        return copied();
-    }
-    let mut sample: Vec<f64> = values
-        .iter()
-        .step_by(n / MEDIAN_SAMPLE)
-        .map(|&v| f(v))
-        .collect();
-    sample.sort_unstable_by(f64::total_cmp);
-    let s = sample.len();
-    // A sample rank has σ ≈ √s/2 about the population's; 4σ either side.
-    let spread = 2 * (s as f64).sqrt() as usize + 8;
-    let (lo, hi) = (sample[s / 2 - spread], sample[(s / 2 + spread).min(s - 1)]);
-    let key = total_order_key;
-    let (key_lo, key_hi) = (key(lo), key(hi));
-    // key_lo < k < key_hi as one unsigned comparison (two unpredictable
-    // branches ran 4× slower).
-    let width = (key_hi.wrapping_sub(key_lo) as u64).saturating_sub(1);
-    let inside = |k: i64| (k.wrapping_sub(key_lo) as u64).wrapping_sub(1) < width;
-    let (mut below, mut at_lo, mut at_hi, mut strictly_inside) = (0usize, 0usize, 0usize, 0usize);
-    // Both passes in short calls (crate::passes).
-    for_each_block(0..n, |block| {
-        for &v in &values[block] {
-            let k = key(f(v));
-            below += usize::from(k < key_lo);
-            at_lo += usize::from(k == key_lo);
-            at_hi += usize::from(k == key_hi);
-            strictly_inside += usize::from(inside(k));
-        }
-    });
-    if key_lo == key_hi {
-        at_hi = 0;
-    }
-    // Ranks in total order: [0, below) below the bracket, then `at_lo`
-    // copies of lo, the values strictly inside, `at_hi` copies of hi.
-    let rank_high = n / 2;
-    let rank_low = if n.is_multiple_of(2) {
-        rank_high - 1
-    } else {
-        rank_high
-    };
-    let first_between = below + at_lo;
-    let after_between = first_between + strictly_inside;
-    if rank_low < below || rank_high >= after_between + at_hi {
-        return copied();
-    }
-    let mut between = Vec::with_capacity(strictly_inside);
-    for_each_block(0..n, |block| {
-        between.extend(
-            values[block]
-                .iter()
-                .map(|&v| f(v))
-                .filter(|&w| inside(key(w))),
-        )
-    });
-    let pick = |rank: usize, between: &mut Vec<f64>| {
-        if rank < first_between {
-            lo
-        } else if rank < after_between {
-            *between
-                .select_nth_unstable_by(rank - first_between, f64::total_cmp)
-                .1
-        } else {
-            hi
-        }
-    };
-    let upper = pick(rank_high, &mut between);
-    if n % 2 == 1 {
-        return upper;
-    }
-    // Its lower neighbour: after a selection at rank_high, every value
-    // ranked below it comes first.
-    let lower =
-        if rank_low >= first_between && rank_low < after_between && rank_high < after_between {
-            between[..rank_high - first_between]
-                .iter()
-                .copied()
-                .fold(f64::NEG_INFINITY, f64::max)
-        } else {
-            pick(rank_low, &mut between)
-        };
-    0.5 * (lower + upper)
-}
-
-/// [`median`] of the values of an iterator (collected: for the rare
-/// columns with unusable rows; [`median_of_mapped`] reads slices without a
-/// copy).
-pub(crate) fn median_of(values: impl Iterator<Item = f64>) -> f64 {
-    median(&mut values.collect::<Vec<_>>())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn median_of_is_the_median_bit_for_bit() {
-        let mut next = crate::test_rng::xorshift64(0x2545f4914f6cdd1du64);
-        for case in 0..40 {
-            let n = [40_000, 40_001, 100_000, 250_001][case % 4] + case;
-            let values: Vec<f64> = (0..n)
-                .map(|i| {
-                    let r = (next() >> 11) as f64 / (1u64 << 53) as f64;
-                    match case % 5 {
-                        // A run's periods: a drifting level and noise.
-                        0 => 1.48 + 1e-6 * i as f64 / n as f64 + 1e-7 * (r - 0.5),
-                        // Few distinct values, many ties (counts).
-                        1 => (r * 7.0).floor() - 3.0,
-                        // Signed zeros and sorted order (worst for a strided sample).
-                        2 => {
-                            if i % 3 == 0 {
-                                -0.0
-                            } else {
-                                i as f64 - n as f64 / 2.0
-                            }
-                        }
-                        // Residuals with outliers.
-                        3 => (r - 0.5) * if i % 1000 == 0 { 1e6 } else { 1.0 },
-                        // Periodic with the sample's stride: the bracket misses.
-                        _ => {
-                            if i % (n / 4096) == 0 {
-                                1e9
-                            } else {
-                                r
-                            }
-                        }
-                    }
-                })
-                .collect();
-            let expected = median(&mut values.clone());
-            let got = median_of(values.iter().copied());
-            assert_eq!(
-                got.to_bits(),
-                expected.to_bits(),
-                "case {case}: {got} vs {expected}"
-            );
-            let got = median_of_mapped(&values, |v| v);
-            assert_eq!(
-                got.to_bits(),
-                expected.to_bits(),
-                "case {case}: {got} vs {expected}"
-            );
-            let expected = median(&mut values.iter().map(|v| (v - 0.25).abs()).collect::<Vec<_>>());
-            let got = median_of_mapped(&values, |v| (v - 0.25).abs());
-            assert_eq!(
-                got.to_bits(),
-                expected.to_bits(),
-                "case {case}, mapped: {got} vs {expected}"
-            );
-        }
-        assert!(median_of(std::iter::empty()).is_nan());
-        assert_eq!(median_of([2.0, 1.0].into_iter()), 1.5);
-    }
 
     /// Files the fast reader must read exactly as the general one (or leave
     /// to it): the fixtures, hand-made variants, and random edits of them.
@@ -1621,11 +1433,5 @@ mod tests {
     fn kn_comment_is_found() {
         let text = b"# lab 3\n# K_n: 2.1442501069\nperiod,count\n1.48,2779123\n";
         assert_eq!(find_kn_comment("a.csv", text).unwrap(), Some(2.1442501069));
-    }
-
-    #[test]
-    fn median_of_even_and_odd() {
-        assert_eq!(median(&mut [3.0, 1.0, 2.0]), 2.0);
-        assert_eq!(median(&mut [4.0, 1.0, 2.0, 3.0]), 2.5);
     }
 }

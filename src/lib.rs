@@ -27,8 +27,9 @@
 
 pub mod allan;
 pub mod analysis;
-pub mod defects;
+pub mod screening;
 pub mod error;
+pub mod format;
 pub mod exp;
 pub mod fit;
 pub mod html;
@@ -41,13 +42,16 @@ pub mod plot;
 pub mod report;
 pub mod session;
 pub mod simulate;
+pub mod stats;
+pub mod terms;
 pub mod uncertainty;
+pub mod units;
 pub mod validation;
 
 #[cfg(target_arch = "wasm32")]
 pub mod web;
 
-pub use error::{Error, Result};
+pub use error::{Error, ErrorKind, Result};
 
 /// Reproducible pseudo-random bits for the unit tests' generated cases.
 #[cfg(test)]

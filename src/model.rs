@@ -8,24 +8,18 @@
 //! `ω_i − dΘ/dt(t_i)` (Fig. 4b).
 
 use crate::allan::{allan_curve, noise_figures, AllanPoint, NoiseFigures};
-use crate::analysis::{cumulative_time_s, output_rate_of, RunAnalysis, Settings, ARCSEC_PER_REV};
-use crate::error::{Error, Result};
+use crate::analysis::{cumulative_time_s, output_rate_of, RunAnalysis, Settings};
+use crate::screening::ScreeningReport;
+use crate::terms::DsfcModel;
+use crate::units::ARCSEC_PER_REV;
+use crate::error::{Error, ErrorKind, Result};
 use crate::ingest::Run;
-use crate::plot::moving_average;
-use crate::report::sig;
+use crate::stats::{moving_average, std_dev};
+use crate::format::sig;
 use serde::{Deserialize, Serialize};
 
 /// Format tag of the model file.
 pub const MODEL_FORMAT: &str = "rlg-sfc-model/1";
-
-/// The terms of Eq. (10).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct ModelTerms {
-    pub dsfc0_ppm: f64,
-    pub dsfc1_ppm_per_h: f64,
-    pub dsfc2_ppm: f64,
-    pub alpha_per_s: f64,
-}
 
 /// The conditions of the run the model was fitted on.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -44,7 +38,7 @@ pub struct SavedModel {
     pub format: String,
     /// Name of the run the model was fitted on.
     pub source_run: String,
-    pub terms: ModelTerms,
+    pub terms: DsfcModel,
     pub conditions: ModelConditions,
     /// The time origin of the model.
     pub time_origin: String,
@@ -72,12 +66,7 @@ impl SavedModel {
         SavedModel {
             format: MODEL_FORMAT.to_string(),
             source_run: a.name.clone(),
-            terms: ModelTerms {
-                dsfc0_ppm: a.terms.dsfc0_ppm,
-                dsfc1_ppm_per_h: a.terms.dsfc1_ppm_per_h,
-                dsfc2_ppm: a.terms.dsfc2_ppm,
-                alpha_per_s: a.terms.alpha_per_s,
-            },
+            terms: a.terms.model(),
             conditions: ModelConditions {
                 rotation_rate_deg_s: a.rotation_rate_arcsec_s / 3600.0,
                 mean_period_s: a.duration_s() / a.revolutions() as f64,
@@ -98,14 +87,14 @@ impl SavedModel {
     /// Reads a model file; `name` is used in messages.
     pub fn from_json(name: &str, text: &str) -> Result<SavedModel> {
         let model: SavedModel = serde_json::from_str(text).map_err(|e| {
-            Error::at_line(
+            Error::at_line(ErrorKind::Model, 
                 name,
                 e.line() as u64,
                 format!("not an rlg-sfc model file ({e}); expected the JSON that \"Save model\" or `rlg-sfc analyze --save-model` writes"),
             )
         })?;
         if model.format != MODEL_FORMAT {
-            return Err(Error::file(
+            return Err(Error::file(ErrorKind::Model, 
                 name,
                 format!("model format {:?} is not {MODEL_FORMAT:?}", model.format),
             ));
@@ -116,7 +105,7 @@ impl SavedModel {
             .all(|v| v.is_finite())
             || t.alpha_per_s <= 0.0
         {
-            return Err(Error::file(
+            return Err(Error::file(ErrorKind::Model, 
                 name,
                 "the model's terms are not finite numbers with α > 0",
             ));
@@ -126,8 +115,7 @@ impl SavedModel {
 
     /// ΔSFC(t) (ppm), Eq. (10).
     pub fn dsfc_ppm(&self, t_s: f64) -> f64 {
-        let m = &self.terms;
-        m.dsfc0_ppm + m.dsfc1_ppm_per_h * t_s / 3600.0 + m.dsfc2_ppm * (-m.alpha_per_s * t_s).exp()
+        self.terms.total_ppm(t_s)
     }
 }
 
@@ -151,6 +139,8 @@ pub struct Correction {
     pub noise_after: Option<NoiseFigures>,
     /// Where the new run's conditions differ from the model's.
     pub warnings: Vec<String>,
+    /// What the defect screening found and did (set by `pipeline::correct_run`).
+    pub screening: Option<ScreeningReport>,
     #[serde(skip)]
     pub time_s: Vec<f64>,
     #[serde(skip)]
@@ -159,15 +149,12 @@ pub struct Correction {
     pub corrected_rate_deg_h: Vec<f64>,
 }
 
-fn std_dev(v: &[f64]) -> f64 {
-    RunAnalysis::std_dev(v)
-}
-
-/// Applies `model` to `run`.
+/// Applies `model` to `run` as it is, without screening it: use
+/// [`crate::pipeline::correct_run`], which screens first.
 pub fn apply_model(model: &SavedModel, run: &Run, settings: &Settings) -> Result<Correction> {
     let (rate, kn, _) = output_rate_of(run, settings)?;
     if run.len() < 3 {
-        return Err(Error::file(&run.name, "too few revolutions to correct"));
+        return Err(Error::file(ErrorKind::TooFew, &run.name, "too few revolutions to correct"));
     }
     let time_s = cumulative_time_s(&run.period_s);
     let duration_s = time_s[time_s.len() - 1];
@@ -227,6 +214,7 @@ pub fn apply_model(model: &SavedModel, run: &Run, settings: &Settings) -> Result
         allan_before,
         allan_after,
         warnings,
+        screening: None,
         time_s,
         rate_deg_h: rate,
         corrected_rate_deg_h: corrected,

@@ -1,11 +1,15 @@
-//! From files to a report: the one entry point the command-line tool and
-//! the page share, so both give the same numbers for the same input.
+//! The one orchestrator of rlg-sfc: file → [`Run`] (ingest) → screening →
+//! analysis (Eq. 4, 6, 7, 10, uncertainty, Allan) or correction with a saved
+//! model → report. The command line (`analyze`, `correct`, `plot`), the
+//! Monte Carlo study and the page all come through here, so every path
+//! screens a run the same way and gives the same numbers for the same input.
 
 use crate::analysis::{analyze, analyze_lending, analyze_owned, RunAnalysis, Settings};
-use crate::defects::{screen, ScreenOptions, Screening};
+use crate::screening::{screen, ScreenOptions, Screening, ScreeningReport};
 use crate::error::Error;
 use crate::ingest::{read_run, ColumnMapping, Run};
-use crate::report::{Report, RunReport, ScreeningReport};
+use crate::model::{apply_model, Correction, SavedModel};
+use crate::report::{Report, RunReport};
 use std::borrow::Cow;
 
 /// The outcome for one input file: its analysis, or why there is none.
@@ -22,7 +26,7 @@ pub fn analyze_file(
 }
 
 /// Screens a run for defects (missed triggers, spikes, counter resets, gaps,
-/// rate changes; see [`crate::defects`]) and analyses what can be used; the
+/// rate changes; see [`crate::screening`]) and analyses what can be used; the
 /// analysis carries the screening.
 pub fn analyze_run(run: &Run, settings: &Settings) -> FileOutcome {
     let (cleaned, screening) = screened(run, settings)?;
@@ -100,6 +104,16 @@ fn screened(run: &Run, settings: &Settings) -> Result<(Option<Run>, ScreeningRep
             summary,
         },
     ))
+}
+
+/// Screens a run exactly as [`analyze_run`] does and corrects the rows it
+/// keeps with a saved model; the correction carries the screening, so the
+/// report lists every row excluded, split or merged.
+pub fn correct_run(model: &SavedModel, run: &Run, settings: &Settings) -> Result<Correction, Error> {
+    let (cleaned, screening) = screened(run, settings)?;
+    let mut correction = apply_model(model, cleaned.as_ref().unwrap_or(run), settings)?;
+    correction.screening = Some(screening);
+    Ok(correction)
 }
 
 /// The report document for a set of outcomes, in the order given.

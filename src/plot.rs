@@ -6,7 +6,9 @@
 //! million revolutions is still drawn.
 
 use crate::allan::AllanPoint;
-use crate::analysis::{RunAnalysis, ARCSEC_PER_REV};
+use crate::analysis::RunAnalysis;
+use crate::stats::{moving_average, std_dev};
+use crate::units::ARCSEC_PER_REV;
 use crate::uncertainty::{bands_at, Estimate, Z95};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
@@ -168,24 +170,6 @@ pub fn decimate_min_max(x: &[f64], y: &[f64], columns: usize) -> Vec<(f64, f64)>
         }
     }
     out
-}
-
-/// Centred moving average over `window` points (shrinking at the ends).
-pub fn moving_average(y: &[f64], window: usize) -> Vec<f64> {
-    let n = y.len();
-    let half = window / 2;
-    let mut prefix = Vec::with_capacity(n + 1);
-    prefix.push(0.0);
-    for v in y {
-        prefix.push(prefix[prefix.len() - 1] + v);
-    }
-    (0..n)
-        .map(|i| {
-            let lo = i.saturating_sub(half);
-            let hi = (i + half + 1).min(n);
-            (prefix[hi] - prefix[lo]) / (hi - lo) as f64
-        })
-        .collect()
 }
 
 /// Smoothing window for trend lines: about 1/200 of the run, at least 5.
@@ -668,10 +652,10 @@ fn draw_corrected<DB: DrawingBackend>(
     let after_pts = decimate_min_max(&th, &after, columns);
     let x = padded_range(th.iter().copied());
     let y = padded_range(raw.iter().map(|p| p.1));
-    let sd_before = RunAnalysis::std_dev(w.rate_deg_h);
-    let sd_after = RunAnalysis::std_dev(w.corrected_rate_deg_h);
-    let sd_before_trend = RunAnalysis::std_dev(&before);
-    let sd_after_trend = RunAnalysis::std_dev(&after);
+    let sd_before = std_dev(w.rate_deg_h);
+    let sd_after = std_dev(w.corrected_rate_deg_h);
+    let sd_before_trend = std_dev(&before);
+    let sd_after_trend = std_dev(&after);
     let mut chart = panel(area, theme, None, x, y, "t (h)", "ω − dΘ/dt (deg/h)")?;
     let mut entries = Vec::new();
     chart

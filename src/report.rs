@@ -5,10 +5,12 @@
 
 use crate::allan::{AllanPoint, NoiseFigures};
 use crate::analysis::{KnSource, RunAnalysis};
-use crate::defects::{RowFinding, RunFinding, ScreenSummary};
+use crate::screening::ScreeningReport;
 use crate::error::Error;
+use crate::format::sig;
 use crate::fit::{ExpPolyFit, FitStatus, Terms};
 use crate::ingest::RunForm;
+use crate::stats::std_dev;
 use crate::uncertainty::{Estimate, NoiseModel, TermVerdicts, Uncertainties};
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -89,14 +91,6 @@ pub struct RunReport {
     pub notes: Vec<String>,
 }
 
-/// The defect screening of a run: every row not used as read, and why.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct ScreeningReport {
-    pub rows: Vec<RowFinding>,
-    pub findings: Vec<RunFinding>,
-    pub summary: ScreenSummary,
-}
-
 /// Allan deviation curves (deg/h) and the noise figures read from them.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct AllanReport {
@@ -141,8 +135,8 @@ impl From<&RunAnalysis> for RunReport {
             rotation_rate_deg_s: a.rotation_rate_arcsec_s / 3600.0,
             rotation_rate_arcsec_s: a.rotation_rate_arcsec_s,
             mean_rate_deg_h: a.mean_rate_deg_h,
-            rate_noise_deg_h: RunAnalysis::std_dev(&a.rate_deg_h),
-            corrected_noise_deg_h: RunAnalysis::std_dev(&a.corrected_rate_deg_h),
+            rate_noise_deg_h: std_dev(&a.rate_deg_h),
+            corrected_noise_deg_h: std_dev(&a.corrected_rate_deg_h),
             fit4: (&a.fit4).into(),
             fit3: (&a.fit3).into(),
             dsfc0_ppm: t.dsfc0_ppm,
@@ -254,22 +248,6 @@ impl Report {
         // non-finite floats become null.
         serde_json::to_string_pretty(self).unwrap_or_else(|e| format!("{{\"error\":\"{e}\"}}"))
     }
-}
-
-/// Significant-digit formatting for people (α to 4 digits, not 17).
-pub fn sig(value: f64, digits: usize) -> String {
-    if !value.is_finite() {
-        return format!("{value}");
-    }
-    if value == 0.0 {
-        return "0".to_string();
-    }
-    let magnitude = value.abs().log10().floor() as i32;
-    if !(-4..6).contains(&magnitude) {
-        return format!("{:.*e}", digits.saturating_sub(1), value);
-    }
-    let decimals = (digits as i32 - 1 - magnitude).max(0) as usize;
-    format!("{value:.decimals$}")
 }
 
 /// One row of the per-run table.

@@ -3,12 +3,13 @@
 //! native tests drive it directly.
 
 use crate::analysis::{KnSource, RunAnalysis, Settings};
-use crate::error::Error;
+use crate::error::{Error, ErrorKind};
 use crate::html::html_report;
 use crate::ingest::{read_run, ColumnMapping, Run, RunReader};
-use crate::model::{apply_model, Correction, SavedModel};
-use crate::pipeline::{analyze_run_lending, report_of, FileOutcome};
-use crate::report::{sig, table_rows, Report, Row, RunReport, Spread};
+use crate::model::{Correction, SavedModel};
+use crate::pipeline::{analyze_run_lending, correct_run, report_of, FileOutcome};
+use crate::format::sig;
+use crate::report::{table_rows, Report, Row, RunReport, Spread};
 use crate::simulate::{simulate, SimulationSpec};
 use crate::uncertainty::{fit_status_problem, Estimate};
 use serde::Serialize;
@@ -34,7 +35,7 @@ impl Entry {
     fn analyse(&mut self, settings: &Settings) {
         let last = std::mem::replace(
             &mut self.outcome,
-            Err(Error::file(&self.name, "being analysed")),
+            Err(Error::file(ErrorKind::Pending, &self.name, "being analysed")),
         );
         if let (Ok(run), Ok(mut last)) = (self.run.as_mut(), last) {
             if run.period_s.is_empty() {
@@ -189,7 +190,7 @@ impl Session {
             name: name.to_string(),
             run,
             example,
-            outcome: Err(Error::file(name, "not analysed yet")),
+            outcome: Err(Error::file(ErrorKind::Pending, name, "not analysed yet")),
         };
         entry.analyse(&self.settings);
         self.entries.push(entry);
@@ -491,7 +492,7 @@ impl Session {
         Some(
             entry
                 .run()
-                .and_then(|run| apply_model(model, &run, &self.settings)),
+                .and_then(|run| correct_run(model, &run, &self.settings)),
         )
     }
 
@@ -629,7 +630,7 @@ mod tests {
         let model = session.model_json(id).unwrap();
         session.set_model("model.json", &model).unwrap();
         let saved = session.model.clone().unwrap();
-        let expected = apply_model(&saved, &as_read, &session.settings()).unwrap();
+        let expected = correct_run(&saved, &as_read, &session.settings()).unwrap();
         let corrected = session.correction(id).unwrap().unwrap();
         assert_eq!(format!("{corrected:?}"), format!("{expected:?}"));
     }

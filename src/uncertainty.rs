@@ -52,11 +52,11 @@
 //! Design notes §3; Qin, Huang, Wang (2007) Eq. (7), (10); IEEE Std 647
 //! (noise terms of laser gyros).
 
-use crate::analysis::SfcTerms;
+use crate::terms::SfcTerms;
 use crate::fit::{
     brent_minimize, jacobian_row, jacobian_row_at, ExpPolyFit, FitStatus, StreamingQr, Terms,
 };
-use crate::report::sig;
+use crate::format::sig;
 use nalgebra::DMatrix;
 use serde::Serialize;
 

@@ -129,14 +129,27 @@ fn check(case: &Case) -> Vec<String> {
         Ok(v) if v.is_object() => {}
         _ => problems.push("the JSON report does not parse".to_string()),
     }
-    let _ = text_report(&report);
+    let text = text_report(&report);
+    if let Ok(a) = &outcome {
+        if !text.contains(&a.name) {
+            problems.push("the text report does not name the run".to_string());
+        }
+    }
     // What the page shows of an analysed run: every figure (a panic in
-    // plotting kills the page's wasm module) and the series CSV.
+    // plotting kills the page's wasm module, an error leaves a blank figure)
+    // and the series CSV, one line per revolution under its header.
     if let Ok(a) = &outcome {
         for figure in Figure::ALL {
-            let _ = figure_svg(figure, a, 320, 200, &Theme::light(1.0));
+            match figure_svg(figure, a, 320, 200, &Theme::light(1.0)) {
+                Ok(svg) if svg.contains("<svg") => {}
+                Ok(_) => problems.push(format!("figure {} is not an SVG", figure.id())),
+                Err(e) => problems.push(format!("figure {} failed: {e}", figure.id())),
+            }
         }
-        let _ = series_csv(a);
+        let lines = series_csv(a).lines().count();
+        if lines != a.revolutions() + 1 {
+            problems.push(format!("series CSV has {lines} lines for {} revolutions", a.revolutions()));
+        }
     }
 
     let want = one(e, "outcome").unwrap_or("error");
@@ -149,6 +162,12 @@ fn check(case: &Case) -> Vec<String> {
             }
             if !message.starts_with(&file) {
                 problems.push(format!("message does not start with the file name: {message}"));
+            }
+            if let Some(kind) = one(e, "kind") {
+                let got = serde_json::to_value(err.kind).unwrap_or_default();
+                if got.as_str() != Some(kind) {
+                    problems.push(format!("error kind {got} instead of {kind}: {err}"));
+                }
             }
             match one(e, "line") {
                 None => {}

@@ -153,7 +153,7 @@ const CORE_KEYS: [&str; 20] = [
 /// identical too; otherwise the statistics of the residuals (noise
 /// estimates, uncertainties, term tests) are held to 1e-5 and their texts
 /// are not compared: they amplify the fit's stopping error (see
-/// bug_fit_stops_short_of_the_minimum). Names, notes and the K_n source
+/// fit_converges_to_the_minimum_in_any_time_unit). Names, notes and the K_n source
 /// are not numbers of the run.
 fn assert_same_report(what: &str, got: &Value, want: &Value, tol: f64) {
     fn walk(what: &str, path: &str, got: &Value, want: &Value, tol: f64, core: bool) {
@@ -501,7 +501,7 @@ fn time_stamps_give_the_same_numbers_as_periods() {
         let r = report(what, text, &ColumnMapping::default(), &kn_settings());
         // Converged fits of the two inputs agree to ~1e-14 (checked with
         // make_reference.py's fit); rlg-sfc's LM stops ~1e-8 from the
-        // minimum (see bug_fit_stops_short_of_the_minimum), hence 1e-7.
+        // minimum (see fit_converges_to_the_minimum_in_any_time_unit), hence 1e-7.
         assert_same_report(what, &r, &plain_report, 1e-7);
     }
     // Time stamps in milliseconds.
@@ -539,14 +539,14 @@ fn time_stamps_give_the_same_numbers_as_periods() {
     assert_same_report("origin row", &r, &plain_report, 1e-7);
 }
 
-/// BUG (src/fit.rs, levenberg_marquardt): the iteration stops when the
+/// Regression (fixed in src/fit.rs, levenberg_marquardt): the iteration stopped when the
 /// relative RSS reduction is ≤ 1e-16 or when no trial lowers the RSS, but
 /// near a minimum the RSS is flat to second order, so that happens ~1e-8
 /// (relative) away from the stationary point. Two inputs that differ by
 /// 1e-14 (time stamps in ms vs s) then give ΔSFC0 differing by 1.1e-8, where
 /// converged fits (make_reference.py) agree to 1.6e-14.
 #[test]
-fn bug_fit_stops_short_of_the_minimum() {
+fn fit_converges_to_the_minimum_in_any_time_unit() {
     let d = data();
     let plain_report = report(
         "plain.csv",
@@ -712,7 +712,7 @@ fn explicit_column_mapping_overrides_headers_and_inference() {
 /// with "cannot tell what the columns hold (#1: period, #2: unknown, …)".
 /// With a header, a partial mapping keeps the other header roles.
 #[test]
-fn bug_partial_mapping_keeps_inferred_roles() {
+fn partial_mapping_keeps_inferred_roles() {
     let d = data();
     let plain = read("plain.csv", d.plain());
     let text = d.table(None, "\n", |i| {
@@ -983,14 +983,14 @@ fn line_numbers_count_comment_lines() {
     check_line_numbers("LF with comments", &bad, &good, d.n(), false);
 }
 
-/// BUG (src/ingest.rs, parse_table): line numbers come from
+/// Regression (fixed in src/ingest.rs, parse_table): line numbers came from
 /// `csv::ByteRecord::position().line()`, which csv 1.4 gets wrong for CRLF
 /// input (every record reports the line before it; BurntSushi/rust-csv#395)
 /// and for the first record after a blank line (rust-csv#208) or after a
 /// comment line (it reports the line where the comment began). Windows
 /// loggers write CRLF, so every error line in their files is one too small.
 #[test]
-fn bug_line_numbers_with_crlf_and_blank_lines() {
+fn line_numbers_are_right_with_crlf_and_blank_lines() {
     let d = data();
     let prelude = "# kn = 2.1442501069\n# second comment\n# third comment\nperiod_s,count\n";
     let (bad, good) = (

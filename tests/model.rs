@@ -75,6 +75,87 @@ struct RunAnalysisTrend;
 impl RunAnalysisTrend {
     fn of(rate: &[f64]) -> f64 {
         let w = (rate.len() / 200).max(5);
-        rlg_sfc::analysis::RunAnalysis::std_dev(&rlg_sfc::plot::moving_average(rate, w))
+        rlg_sfc::stats::std_dev(&rlg_sfc::stats::moving_average(rate, w))
+    }
+}
+
+/// A simulated run as the CSV a file would hold, with one data row edited.
+fn csv_with(spec: &SimulationSpec, edit: impl Fn(&mut Vec<[f64; 3]>)) -> String {
+    let clean = simulate(spec).to_csv();
+    let mut header = Vec::new();
+    let mut rows: Vec<[f64; 3]> = Vec::new();
+    for line in clean.lines() {
+        let fields: Vec<f64> = line.split(',').filter_map(|f| f.parse().ok()).collect();
+        match fields[..] {
+            [t, p, n] => rows.push([t, p, n]),
+            _ => header.push(line.to_string()),
+        }
+    }
+    edit(&mut rows);
+    let mut out = header.join("\n");
+    for [t, p, n] in rows {
+        out.push_str(&format!("\n{t},{p},{n}"));
+    }
+    out.push('\n');
+    out
+}
+
+/// `correct` screens a run exactly as `analyze` does: it uses the rows the
+/// analysis keeps, reports what it excluded or split, and corrects the
+/// damaged run as well as the clean one (without screening, one missed
+/// trigger left a drift of hundreds of deg/h).
+#[test]
+fn correct_screens_like_analyze() {
+    use rlg_sfc::ingest::{read_run, ColumnMapping};
+    use rlg_sfc::pipeline::{analyze_run, correct_run};
+    use rlg_sfc::screening::{DefectKind, RowAction};
+    let settings = Settings::default();
+    let model_run = simulate(&SimulationSpec::paper_like(31)).to_run("model.csv");
+    let model = SavedModel::from_analysis(&analyze(&model_run, &settings).expect("analysed"));
+    let spec = SimulationSpec::paper_like(32);
+    let read = |name: &str, csv: &str| read_run(name, csv.as_bytes(), &ColumnMapping::default());
+    let clean = read("clean.csv", &csv_with(&spec, |_| {})).expect("clean run reads");
+    let clean_correction = correct_run(&model, &clean, &settings).expect("corrected");
+    assert!(clean_correction.screening.as_ref().is_some_and(|s| s.rows.is_empty()));
+    let k = 7000;
+    let damaged: [(&str, DefectKind, RowAction, Box<dyn Fn(&mut Vec<[f64; 3]>)>); 3] = [
+        (
+            "missed-trigger.csv",
+            DefectKind::MissedTrigger,
+            RowAction::SplitInTwo,
+            Box::new(move |rows: &mut Vec<[f64; 3]>| {
+                let next = rows.remove(k + 1);
+                rows[k] = [next[0], rows[k][1] + next[1], rows[k][2] + next[2]];
+            }),
+        ),
+        (
+            "spike.csv",
+            DefectKind::Spike,
+            RowAction::Excluded,
+            Box::new(move |rows: &mut Vec<[f64; 3]>| rows[k][2] += 4000.0),
+        ),
+        (
+            "overflow.csv",
+            DefectKind::CounterReset,
+            RowAction::Excluded,
+            Box::new(move |rows: &mut Vec<[f64; 3]>| rows[k][2] = 18_446_744_073_709_551_615.0),
+        ),
+    ];
+    for (name, kind, action, edit) in damaged {
+        let run = read(name, &csv_with(&spec, edit)).expect("damaged run reads");
+        let analysis = analyze_run(&run, &settings).expect("analysed");
+        let correction = correct_run(&model, &run, &settings).expect("corrected");
+        let screening = correction.screening.as_ref().expect("screened");
+        assert_eq!(screening, analysis.screening.as_ref().expect("screened"), "{name}");
+        assert_eq!(screening.rows.len(), 1, "{name}: {:?}", screening.rows);
+        assert_eq!((screening.rows[0].kind, screening.rows[0].action), (kind, action), "{name}");
+        // The rows corrected are the rows analysed, bit for bit.
+        assert_eq!(correction.time_s, analysis.time_s, "{name}");
+        assert_eq!(correction.rate_deg_h, analysis.rate_deg_h, "{name}");
+        // And the damaged run is corrected as well as the clean one.
+        let ratio = correction.trend_after_deg_h / clean_correction.trend_after_deg_h;
+        assert!((ratio - 1.0).abs() < 0.05, "{name}: drift {} vs clean {}", correction.trend_after_deg_h, clean_correction.trend_after_deg_h);
+        let ratio = correction.rate_noise_after_deg_h / clean_correction.rate_noise_after_deg_h;
+        assert!((ratio - 1.0).abs() < 0.05, "{name}: noise {} vs clean {}", correction.rate_noise_after_deg_h, clean_correction.rate_noise_after_deg_h);
     }
 }

@@ -3,8 +3,8 @@
 use clap::{Args, Parser, Subcommand};
 use rlg_sfc::analysis::Settings;
 use rlg_sfc::ingest::{check_file_size, read_run, ColumnMapping, Run, RunReader};
-use rlg_sfc::model::{apply_model, SavedModel};
-use rlg_sfc::pipeline::{analyze_run_owned, report_of, FileOutcome};
+use rlg_sfc::model::SavedModel;
+use rlg_sfc::pipeline::{analyze_run_owned, correct_run, report_of, FileOutcome};
 use rlg_sfc::plot::{comparison_svg, figure_svg, Figure, Theme};
 use rlg_sfc::report::{series_csv, text_report};
 use rlg_sfc::simulate::{simulate, SimulationSpec};
@@ -181,7 +181,7 @@ fn read_input_run(path: &std::path::Path, mapping: &ColumnMapping) -> rlg_sfc::R
     let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
     check_file_size(&name, size)?;
     let cannot_read =
-        |e: std::io::Error| rlg_sfc::Error::file(&name, format!("cannot read the file ({e})"));
+        |e: std::io::Error| rlg_sfc::Error::file(rlg_sfc::ErrorKind::Io, &name, format!("cannot read the file ({e})"));
     if let Some(run) = stream_run(path, &name, mapping, size).map_err(cannot_read)? {
         return run;
     }
@@ -288,7 +288,7 @@ fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
 fn correct_command(args: &CorrectArgs) -> ExitCode {
     let model_name = args.model.display().to_string();
     let model = match std::fs::read_to_string(&args.model)
-        .map_err(|e| rlg_sfc::Error::file(&model_name, format!("cannot read the model ({e})")))
+        .map_err(|e| rlg_sfc::Error::file(rlg_sfc::ErrorKind::Io, &model_name, format!("cannot read the model ({e})")))
         .and_then(|text| SavedModel::from_json(&model_name, &text))
     {
         Ok(m) => m,
@@ -306,7 +306,7 @@ fn correct_command(args: &CorrectArgs) -> ExitCode {
     let mut corrections = Vec::new();
     for path in &args.input.files {
         let result =
-            read_input_run(path, &mapping).and_then(|run| apply_model(&model, &run, &settings));
+            read_input_run(path, &mapping).and_then(|run| correct_run(&model, &run, &settings));
         match result {
             Ok(c) => corrections.push(c),
             Err(e) => {
@@ -337,6 +337,12 @@ fn correct_command(args: &CorrectArgs) -> ExitCode {
             }
             for w in &c.warnings {
                 emit(&format!("  warning: {w}\n"));
+            }
+            for finding in c.screening.iter().flat_map(|s| &s.rows) {
+                emit(&format!("  screening: {}\n", finding.detail));
+            }
+            for finding in c.screening.iter().flat_map(|s| &s.findings) {
+                emit(&format!("  screening: {}\n", finding.detail));
             }
         }
     }

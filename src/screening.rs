@@ -73,9 +73,11 @@
 //! Qin, Huang, Wang (2007), Eq. (4) (rate), Eq. (6) (angle-time curve),
 //! Eq. (10) (Ω_r); design notes §1–2.
 
-use crate::analysis::{analyze, RunAnalysis, Settings, ARCSEC_PER_REV};
-use crate::error::Error;
-use crate::ingest::{median, median_of, median_of_mapped, RowLines, Run, RunForm};
+use crate::error::{Error, ErrorKind};
+use crate::format;
+use crate::ingest::{RowLines, Run, RunForm};
+use crate::stats::{median, median_of, median_of_mapped};
+use crate::units::ARCSEC_PER_REV;
 use crate::passes::{for_each_block, for_each_row, rows_where};
 use serde::Serialize;
 use std::borrow::Cow;
@@ -282,21 +284,12 @@ impl Screening<'_> {
     }
 }
 
-/// Screens a run, then analyses the cleaned run unless it is rejected.
-///
-/// K_n for the screening comes from `settings` (or the file), like the
-/// analysis'.
-pub fn analyze_screened<'a>(
-    run: &'a Run,
-    settings: &Settings,
-    options: &ScreenOptions,
-) -> (Screening<'a>, crate::Result<RunAnalysis>) {
-    let screening = screen(run, settings.kn_pulse_per_arcsec, options);
-    let result = match screening.usable_run() {
-        Ok(clean) => analyze(clean, settings),
-        Err(e) => Err(e),
-    };
-    (screening, result)
+/// The defect screening of a run: every row not used as read, and why.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ScreeningReport {
+    pub rows: Vec<RowFinding>,
+    pub findings: Vec<RunFinding>,
+    pub summary: ScreenSummary,
 }
 
 /// How a row goes into the cleaned run.
@@ -417,7 +410,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
             source_rows: None,
             rows: f.rows,
             findings,
-            rejection: Some(Error::file(name, detail)),
+            rejection: Some(Error::file(ErrorKind::Defects, name, detail)),
             summary: empty_summary(basis),
         }
     };
@@ -545,10 +538,10 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
             let line = f.line(k);
             let detail = format!(
                 "line {line}: the turntable rate changes: the period is {} s ({} deg/s) before line {line} and {} s ({} deg/s) from it on, a change of {:+.3} %; the analysis assumes one turntable rate (one Ω_r, and K_n errors cancel through Ω_m only at one rate), so this run is not analysed as one: split the file at line {line} and analyse the parts separately",
-                fmt_s(s.before_s),
-                fmt_sig(360.0 / s.before_s, 6),
-                fmt_s(s.after_s),
-                fmt_sig(360.0 / s.after_s, 6),
+                format::seconds(s.before_s),
+                format::sig(360.0 / s.before_s, 6),
+                format::seconds(s.after_s),
+                format::sig(360.0 / s.after_s, 6),
                 (s.after_s / s.before_s - 1.0) * 100.0
             );
             f.run_finding(RunIssue::RateChange, Some(k), true, detail.clone());
@@ -572,9 +565,9 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         let (k0, k1) = (valid_row(0), valid_row(valid_count - 1));
         let detail = format!(
             "the turntable period drifts from {} s at the start (line {}) to {} s at the end (line {}), {:+.3} %, without a step; Ω_r is taken as one number, so small K_n errors no longer cancel exactly",
-            fmt_s(d.0),
+            format::seconds(d.0),
             f.line(k0),
-            fmt_s(d.1),
+            format::seconds(d.1),
             f.line(k1),
             (d.1 / d.0 - 1.0) * 100.0
         );
@@ -634,17 +627,17 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
     });
     let count_text = |k: usize| -> String {
         match counts {
-            Some(c) => format!("count {}", fmt_count(c[k])),
-            None => format!("rate {} deg/h", fmt_sig(values[k], 6)),
+            Some(c) => format!("count {}", format::count(c[k])),
+            None => format!("rate {} deg/h", format::sig(values[k], 6)),
         }
     };
     let med_text = match n_med {
         Some(nm) => format!(
             "median period {} s, median count {}",
-            fmt_s(t_med),
-            fmt_count(nm)
+            format::seconds(t_med),
+            format::count(nm)
         ),
-        None => format!("median period {} s", fmt_s(t_med)),
+        None => format!("median period {} s", format::seconds(t_med)),
     };
 
     // Extra triggers: two consecutive partial rows that make one revolution.
@@ -666,10 +659,10 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                 let together = match counts {
                     Some(c) => format!(
                         "{} s and {} pulses",
-                        fmt_s(period[k] + period[k + 1]),
-                        fmt_count(c[k] + c[k + 1])
+                        format::seconds(period[k] + period[k + 1]),
+                        format::count(c[k] + c[k + 1])
                     ),
-                    None => format!("{} s", fmt_s(period[k] + period[k + 1])),
+                    None => format!("{} s", format::seconds(period[k] + period[k + 1])),
                 };
                 f.row(
                     k,
@@ -677,7 +670,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                     RowAction::MergedWithNext,
                     format!(
                         "period {} s, {} and line {next_line}: period {} s, {} are two parts of one revolution ({med_text}); together {together}: an extra trigger, merged into one row",
-                        fmt_s(period[k]), count_text(k), fmt_s(period[k + 1]), count_text(k + 1)
+                        format::seconds(period[k]), count_text(k), format::seconds(period[k + 1]), count_text(k + 1)
                     ),
                 );
                 next_free = k + 2;
@@ -700,7 +693,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                 let why = if c <= 0.0 {
                     "is not positive".to_string()
                 } else {
-                    format!("is {}× the median {}", fmt_sig(c / nm, 3), fmt_count(nm))
+                    format!("is {}× the median {}", format::sig(c / nm, 3), format::count(nm))
                 };
                 f.row(
                     k,
@@ -708,8 +701,8 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                     RowAction::Excluded,
                     format!(
                         "count {} {why} for a normal period of {} s: the pulse counter restarted or was misread; the row is excluded and the angle continues from the next row",
-                        fmt_count(c),
-                        fmt_s(period[k])
+                        format::count(c),
+                        format::seconds(period[k])
                     ),
                 );
                 let line = f.line(k);
@@ -719,8 +712,8 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                     false,
                     format!(
                         "line {line}: the pulse counter restarted or was misread (count {}, median {}); the row is excluded",
-                        fmt_count(c),
-                        fmt_count(nm)
+                        format::count(c),
+                        format::count(nm)
                     ),
                 );
             }
@@ -732,8 +725,8 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                     RowAction::Excluded,
                     format!(
                         "period {} s ({}× the median) and {} are less than one revolution ({med_text}) and the next row does not complete it: excluded",
-                        fmt_s(period[k]),
-                        fmt_sig(r, 3),
+                        format::seconds(period[k]),
+                        format::sig(r, 3),
                         count_text(k)
                     ),
                 );
@@ -746,8 +739,8 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                     RowAction::Excluded,
                     format!(
                         "period {} s is {}× the median but {} does not match it ({med_text}): the period or the count is wrong; excluded",
-                        fmt_s(period[k]),
-                        fmt_sig(r, 3),
+                        format::seconds(period[k]),
+                        format::sig(r, 3),
                         count_text(k)
                     ),
                 );
@@ -765,17 +758,17 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                     RowAction::Excluded,
                     format!(
                         "period {} s is {}× the median {} s {what}: about {} s ({} revolutions) are missing before this row; excluded",
-                        fmt_s(period[k]),
-                        fmt_sig(r, 3),
-                        fmt_s(t_med),
-                        fmt_sig(missing, 4),
-                        fmt_sig(missing / t_med, 3)
+                        format::seconds(period[k]),
+                        format::sig(r, 3),
+                        format::seconds(t_med),
+                        format::sig(missing, 4),
+                        format::sig(missing / t_med, 3)
                     ),
                 );
                 gaps.push((
                     k,
                     missing,
-                    format!("the period {} s of this row", fmt_s(period[k])),
+                    format!("the period {} s of this row", format::seconds(period[k])),
                 ));
             }
             _ => {}
@@ -813,9 +806,9 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
     };
     let thr_text = format!(
         "threshold {} × {} = {} deg/h",
-        fmt_sig(k_thr, 3),
-        fmt_sig(sigma, 3),
-        fmt_sig(threshold, 3)
+        format::sig(k_thr, 3),
+        format::sig(sigma, 3),
+        format::sig(threshold, 3)
     );
     if threshold.is_finite() && npos.len() >= 3 {
         let mut taken = vec![false; npos.len()];
@@ -856,11 +849,11 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                         spike_action.1,
                         format!(
                             "rate {} deg/h is {} deg/h from the running median {} deg/h ({thr_text}), {}: an isolated spike ({} arcsec in the angle); {verb}{}",
-                            fmt_sig(nrate[j], 6),
-                            fmt_signed(res[j]),
-                            fmt_sig(local(j), 6),
+                            format::sig(nrate[j], 6),
+                            format::signed(res[j]),
+                            format::sig(local(j), 6),
                             count_text(k),
-                            fmt_signed(e_k),
+                            format::signed(e_k),
                             if options.exclude_spikes { ", so the angle-time curve carries no step from it" } else { "" }
                         ),
                     );
@@ -883,13 +876,13 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                             spike_action.1,
                             format!(
                                 "rate {} deg/h is {} deg/h from the running median {} deg/h ({thr_text}), {}; with line {other} it forms an opposite pair ({} and {} arcsec) whose mean rate {} deg/h is normal: one bad readout of the cumulative counter at the trigger between lines {la} and {lb}; both rows {verb}, the angle after the pair is unaffected",
-                                fmt_sig(nrate[x], 6),
-                                fmt_signed(res[x]),
-                                fmt_sig(local(x), 6),
+                                format::sig(nrate[x], 6),
+                                format::signed(res[x]),
+                                format::sig(local(x), 6),
                                 count_text(kx),
-                                fmt_signed(res[a] * period[ka]),
-                                fmt_signed(res[b] * period[kb]),
-                                fmt_sig(pair_rate, 6)
+                                format::signed(res[a] * period[ka]),
+                                format::signed(res[b] * period[kb]),
+                                format::sig(pair_rate, 6)
                             ),
                         );
                     }
@@ -910,11 +903,11 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         let dev = w - lm;
         let base = format!(
             "period {} s and {} are {}× and {}× the medians ({med_text}): a missed trigger, the row holds {m} revolutions",
-            fmt_s(period[k]),
+            format::seconds(period[k]),
             count_text(k),
-            fmt_sig(period[k] / t_med, 4),
+            format::sig(period[k] / t_med, 4),
             match (counts, n_med) {
-                (Some(c), Some(nm)) => fmt_sig(c[k] / nm, 4),
+                (Some(c), Some(nm)) => format::sig(c[k] / nm, 4),
                 _ => "—".to_string(),
             }
         );
@@ -924,9 +917,9 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
             let halves = match counts {
                 Some(c) => {
                     let (lo, hi) = split_count(c[k]);
-                    format!("with {} and {} pulses", fmt_count(lo), fmt_count(hi))
+                    format!("with {} and {} pulses", format::count(lo), format::count(hi))
                 }
-                None => format!("with the rate {} deg/h", fmt_sig(values[k], 6)),
+                None => format!("with the rate {} deg/h", format::sig(values[k], 6)),
             };
             f.row(
                 k,
@@ -934,7 +927,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                 RowAction::SplitInTwo,
                 format!(
                     "{base}; split into two rows of {} s {halves}; the unknown true trigger is put at the middle: the angle at the row's end is exact, the inserted point lies on the chord between its neighbours",
-                    fmt_s(period[k] / 2.0)
+                    format::seconds(period[k] / 2.0)
                 ),
             );
         } else {
@@ -942,8 +935,8 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
             let why = if !rate_ok {
                 format!(
                     "but its rate per revolution {} deg/h is {} deg/h from the running median ({thr_text}): excluded",
-                    fmt_sig(w, 6),
-                    fmt_signed(dev)
+                    format::sig(w, 6),
+                    format::signed(dev)
                 )
             } else if m != 2 {
                 "; more than one missed trigger in a row: excluded".to_string()
@@ -979,8 +972,8 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                     "the time column disagrees with the periods on {} rows (first at line {}: the time stamps step by {} s where the period is {} s); it is not used (the time axis comes from the periods)",
                     stamp.len(),
                     f.line(k0),
-                    fmt_sig(e0 + period[k0], 6),
-                    fmt_s(period[k0])
+                    format::sig(e0 + period[k0], 6),
+                    format::seconds(period[k0])
                 );
                 f.run_finding(RunIssue::TimeColumn, Some(k0), false, detail);
             } else {
@@ -993,11 +986,11 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                             RowAction::Flagged,
                             format!(
                                 "the time stamps jump from {} s (line {prev_line}) to {} s, {} s more than this row's period {} s: about {} revolutions are missing before it (or the clock jumped)",
-                                fmt_sig(t[k - 1], 9),
-                                fmt_sig(t[k], 9),
-                                fmt_sig(excess, 4),
-                                fmt_s(period[k]),
-                                fmt_sig(excess / t_med, 3)
+                                format::sig(t[k - 1], 9),
+                                format::sig(t[k], 9),
+                                format::sig(excess, 4),
+                                format::seconds(period[k]),
+                                format::sig(excess / t_med, 3)
                             ),
                         );
                         gaps.push((
@@ -1005,8 +998,8 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                             excess,
                             format!(
                                 "the time stamps jump from {} s to {} s",
-                                fmt_sig(t[k - 1], 9),
-                                fmt_sig(t[k], 9)
+                                format::sig(t[k - 1], 9),
+                                format::sig(t[k], 9)
                             ),
                         ));
                     } else {
@@ -1016,10 +1009,10 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                             RowAction::Flagged,
                             format!(
                                 "the time stamp {} s is {} s after the one on line {prev_line} ({} s) but the period is {} s: the time column is wrong here; it is not used (the time axis comes from the periods)",
-                                fmt_sig(t[k], 9),
-                                fmt_sig(t[k] - t[k - 1], 6),
-                                fmt_sig(t[k - 1], 9),
-                                fmt_s(period[k])
+                                format::sig(t[k], 9),
+                                format::sig(t[k] - t[k - 1], 6),
+                                format::sig(t[k - 1], 9),
+                                format::seconds(period[k])
                             ),
                         );
                     }
@@ -1036,17 +1029,17 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         let detail = if fatal {
             format!(
                 "line {line}: {what}: {} s (about {} revolutions) are missing from the run, more than the {} revolutions that can be closed; the fit needs a continuous time axis and closing the gap would shift every later revolution by {} s: split the file at line {line} and analyse the parts separately",
-                fmt_sig(*missing, 4),
-                fmt_sig(revs, 3),
-                fmt_sig(max_gap, 3),
-                fmt_sig(*missing, 4)
+                format::sig(*missing, 4),
+                format::sig(revs, 3),
+                format::sig(max_gap, 3),
+                format::sig(*missing, 4)
             )
         } else {
             format!(
                 "line {line}: {what}: {} s (about {} revolutions) are missing; the time axis closes the gap, so later revolutions are {} s earlier than in the file",
-                fmt_sig(*missing, 4),
-                fmt_sig(revs, 3),
-                fmt_sig(*missing, 4)
+                format::sig(*missing, 4),
+                format::sig(revs, 3),
+                format::sig(*missing, 4)
             )
         };
         f.run_finding(RunIssue::TimeGap, Some(*k), fatal, detail);
@@ -1177,12 +1170,12 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
     if !f.rows.is_empty() || !f.findings.is_empty() {
         let mut note = format!(
             "screening: {n} rows in, {rows_out} used: {split} missed trigger(s) split in two, {merged} extra trigger(s) merged, {excluded} row(s) excluded, {flagged} flagged (spike threshold {} deg/h)",
-            fmt_sig(threshold, 3)
+            format::sig(threshold, 3)
         );
         if closed > 0.0 {
             note.push_str(&format!(
                 "; the time axis closes up {} s where rows are excluded or missing",
-                fmt_sig(closed, 4)
+                format::sig(closed, 4)
             ));
         }
         out.notes.push(note);
@@ -1192,7 +1185,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         {
             out.notes.push(format!(
                 "screening: no K_n known, rates for the spike test use K = median count/1296000 = {} pulse/arcsec",
-                fmt_sig(kn_pulse_per_arcsec, 11)
+                format::sig(kn_pulse_per_arcsec, 11)
             ));
         }
         const SHOWN: usize = 20;
@@ -1213,7 +1206,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
     }
     let rejection = f.findings.iter().find(|r| r.fatal).map(|r| match r.line {
         Some(line) => line_error(name, line, &r.detail),
-        None => Error::file(name, r.detail.clone()),
+        None => Error::file(ErrorKind::Defects, name, r.detail.clone()),
     });
     let noted = out.notes.len() > run.notes.len();
     let (run_out, source_rows) = if rejection.is_some() || (unchanged && !noted) {
@@ -1563,51 +1556,7 @@ fn line_error(name: &str, line: u64, detail: &str) -> Error {
     let detail = detail
         .strip_prefix(&format!("line {line}: "))
         .unwrap_or(detail);
-    Error::at_line(name, line, detail)
-}
-
-fn fmt_s(v: f64) -> String {
-    // 1e308 would print with 300 digits.
-    if v.is_finite() && v.abs() < 1e9 {
-        format!("{v:.6}")
-    } else {
-        fmt_sig(v, 7)
-    }
-}
-
-fn fmt_count(v: f64) -> String {
-    if v.fract() == 0.0 && v.abs() < 1e15 {
-        format!("{v:.0}")
-    } else if v.is_finite() && v.fract() == 0.0 {
-        format!("{v:e}")
-    } else {
-        format!("{v}")
-    }
-}
-
-fn fmt_signed(v: f64) -> String {
-    let s = fmt_sig(v, 4);
-    if v >= 0.0 {
-        format!("+{s}")
-    } else {
-        s
-    }
-}
-
-/// `digits` significant digits, plain notation for ordinary magnitudes.
-fn fmt_sig(v: f64, digits: usize) -> String {
-    if !v.is_finite() {
-        return format!("{v}");
-    }
-    if v == 0.0 {
-        return "0".to_string();
-    }
-    let mag = v.abs().log10().floor() as i32;
-    if !(-5..=12).contains(&mag) {
-        return format!("{v:.*e}", digits.saturating_sub(1));
-    }
-    let decimals = (digits as i32 - 1 - mag).max(0) as usize;
-    format!("{v:.decimals$}")
+    Error::at_line(ErrorKind::Defects, name, line, detail)
 }
 
 #[cfg(test)]
@@ -1773,7 +1722,15 @@ mod tests {
             run_of(vec![1.0; 5], vec![7.0; 4]),
         ] {
             let s = screen(&run, Some(f64::NAN), &ScreenOptions::default());
-            let _ = s.summary;
+            // Either refused with a reason, or a cleaned run of valid rows
+            // that the summary accounts for.
+            match &s.rejection {
+                Some(e) => assert!(!e.expected.is_empty()),
+                None => {
+                    assert_eq!(s.summary.rows_out, s.run.len(), "{:?}", s.summary);
+                    assert!(s.run.period_s.iter().all(|p| p.is_finite() && *p > 0.0));
+                }
+            }
         }
     }
 

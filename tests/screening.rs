@@ -3,9 +3,8 @@
 //! exactly, and the fit on the screened run agrees with the clean run's.
 
 use rlg_sfc::analysis::{analyze, RunAnalysis, Settings};
-use rlg_sfc::defects::{
-    analyze_screened, screen, DefectKind, RowAction, RunIssue, ScreenOptions, Screening,
-};
+use rlg_sfc::pipeline::analyze_run;
+use rlg_sfc::screening::{screen, DefectKind, RowAction, RunIssue, ScreenOptions, Screening};
 use rlg_sfc::ingest::{read_run, Run};
 use rlg_sfc::simulate::{simulate, SimulationSpec};
 
@@ -157,9 +156,10 @@ fn spikes_are_excluded_and_the_fit_is_unchanged() {
         // Without screening the spikes move the fit (each leaves a ~30″
         // step in Θ); with it the answer is the clean run's.
         let a_clean = analyze(&clean, &settings()).unwrap();
-        let (s2, a) = analyze_screened(&dirty, &settings(), &ScreenOptions::default());
-        assert_eq!(s2, s);
-        let worst = assert_same_fit(&a_clean, &a.unwrap(), &format!("spikes, seed {seed}"));
+        let a = analyze_run(&dirty, &settings()).unwrap();
+        let report = a.screening.as_ref().expect("the pipeline screens");
+        assert_eq!((&report.rows, &report.findings), (&s.rows, &s.findings));
+        let worst = assert_same_fit(&a_clean, &a, &format!("spikes, seed {seed}"));
         eprintln!("spikes seed {seed}: worst |Δ|/stderr {worst:.4}");
     }
 }
@@ -320,8 +320,7 @@ fn a_turntable_rate_change_rejects_the_run() {
     );
     let e = s.rejection.as_ref().unwrap();
     assert_eq!(e.line, Some(line));
-    let (_, result) = analyze_screened(&run, &settings(), &ScreenOptions::default());
-    assert!(result.is_err());
+    assert_eq!(analyze_run(&run, &settings()).err().as_ref(), Some(e));
     // The same run at one rate passes.
     let mut one_rate = spec(7);
     one_rate.revolutions = 8000;

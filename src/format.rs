@@ -1,0 +1,87 @@
+//! Numbers for people: the one formatter of rlg-sfc's messages, tables and
+//! figures. The JSON report carries full-precision numbers; this module is
+//! only for text.
+//!
+//! One rule everywhere: `digits` significant digits in plain notation for
+//! magnitudes 1e-4 ≤ |v| < 1e13, in exponent notation outside (so that 1e300
+//! never prints with 300 digits, and a time stamp of 1.7e9 s still reads as
+//! one).
+
+/// Magnitudes (powers of ten) printed in plain notation.
+const PLAIN_MAGNITUDES: std::ops::RangeInclusive<i32> = -4..=12;
+
+/// `value` with `digits` significant digits (α to 4 digits, not 17).
+/// Whole numbers larger than `digits` digits keep all their integer digits.
+pub fn sig(value: f64, digits: usize) -> String {
+    if !value.is_finite() {
+        return format!("{value}");
+    }
+    if value == 0.0 {
+        return "0".to_string();
+    }
+    let magnitude = value.abs().log10().floor() as i32;
+    if !PLAIN_MAGNITUDES.contains(&magnitude) {
+        return format!("{:.*e}", digits.saturating_sub(1), value);
+    }
+    let decimals = (digits as i32 - 1 - magnitude).max(0) as usize;
+    format!("{value:.decimals$}")
+}
+
+/// A time or period in seconds to the microsecond (the resolution of the
+/// files' time stamps), or [`sig`] for absurd magnitudes.
+pub fn seconds(value_s: f64) -> String {
+    if value_s.is_finite() && value_s.abs() < 1e9 {
+        format!("{value_s:.6}")
+    } else {
+        sig(value_s, 7)
+    }
+}
+
+/// A pulse count as read: whole counts without a decimal point.
+pub fn count(value: f64) -> String {
+    if value.fract() == 0.0 && value.abs() < 1e15 {
+        format!("{value:.0}")
+    } else if value.is_finite() && value.fract() == 0.0 {
+        format!("{value:e}")
+    } else {
+        format!("{value}")
+    }
+}
+
+/// [`sig`] with 4 digits and an explicit sign ("+0.5", "−" as '-').
+pub fn signed(value: f64) -> String {
+    let s = sig(value, 4);
+    if value >= 0.0 {
+        format!("+{s}")
+    } else {
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn significant_digits_in_plain_and_exponent_notation() {
+        assert_eq!(sig(0.000_499_123, 4), "0.0004991");
+        assert_eq!(sig(2083.33, 4), "2083");
+        assert_eq!(sig(876_044.3, 5), "876044");
+        assert_eq!(sig(1_734_567_890.0, 7), "1734567890");
+        assert_eq!(sig(0.000_012_34, 3), "1.23e-5");
+        assert_eq!(sig(1e300, 4), "1.000e300");
+        assert_eq!(sig(-0.0, 4), "0");
+        assert_eq!(sig(f64::NAN, 4), "NaN");
+    }
+
+    #[test]
+    fn seconds_counts_and_signs() {
+        assert_eq!(seconds(1.48), "1.480000");
+        assert_eq!(seconds(1e308), "1.000000e308");
+        assert_eq!(count(2_778_971.0), "2778971");
+        assert_eq!(count(2.5), "2.5");
+        assert_eq!(count(1e300), "1e300");
+        assert_eq!(signed(0.5), "+0.5000");
+        assert_eq!(signed(-2.0), "-2.000");
+    }
+}

@@ -1,0 +1,239 @@
+//! Robust statistics of a run's columns: medians (exact, in O(n)) and the
+//! standard deviation and moving mean of a series.
+//!
+//! A leaf module: numbers in, numbers out; every stage uses it.
+
+use crate::passes::for_each_block;
+
+/// Median (sorts its argument).
+pub fn median(values: &mut [f64]) -> f64 {
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    // O(n) selection, not a sort: medians run on every row of long runs.
+    let n = values.len();
+    let (lower, upper, _) = values.select_nth_unstable_by(n / 2, |a, b| a.total_cmp(b));
+    let upper = *upper;
+    if n % 2 == 1 {
+        upper
+    } else {
+        let lower_max = lower.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        0.5 * (lower_max + upper)
+    }
+}
+
+/// `f64::total_cmp`'s order as signed integers: `a.total_cmp(&b)` is
+/// `total_order_key(a).cmp(&total_order_key(b))`, and adjacent floats have
+/// adjacent keys (so their difference counts ulps).
+pub fn total_order_key(v: f64) -> i64 {
+    let bits = v.to_bits() as i64;
+    bits ^ (((bits >> 63) as u64) >> 1) as i64
+}
+
+/// Sample size of the bracketed median.
+const MEDIAN_SAMPLE: usize = 4096;
+
+/// The median of `f(v)` over a slice, bit for bit as [`median`] of the
+/// mapped values collected, without a copy of them: a strided sample of
+/// 4 096 brackets the middle ranks, one pass counts the values below and
+/// at the ends of the bracket, a second keeps those inside it (≈ 7 %), and
+/// the selection runs on those (Floyd & Rivest, CACM 18(3), 1975). A full
+/// copy only when the bracket misses (never seen for a run's periods or
+/// residuals; an ordering periodic with the sample's stride can cause it).
+pub fn median_of_mapped(values: &[f64], f: impl Fn(f64) -> f64 + Copy) -> f64 {
+    let n = values.len();
+    let copied = || median(&mut values.iter().map(|&v| f(v)).collect::<Vec<_>>());
+    if n <= 8 * MEDIAN_SAMPLE {
+        return copied();
+    }
+    let mut sample: Vec<f64> = values
+        .iter()
+        .step_by(n / MEDIAN_SAMPLE)
+        .map(|&v| f(v))
+        .collect();
+    sample.sort_unstable_by(f64::total_cmp);
+    let s = sample.len();
+    // A sample rank has σ ≈ √s/2 about the population's; 4σ either side.
+    let spread = 2 * (s as f64).sqrt() as usize + 8;
+    let (lo, hi) = (sample[s / 2 - spread], sample[(s / 2 + spread).min(s - 1)]);
+    let key = total_order_key;
+    let (key_lo, key_hi) = (key(lo), key(hi));
+    // key_lo < k < key_hi as one unsigned comparison (two unpredictable
+    // branches ran 4× slower).
+    let width = (key_hi.wrapping_sub(key_lo) as u64).saturating_sub(1);
+    let inside = |k: i64| (k.wrapping_sub(key_lo) as u64).wrapping_sub(1) < width;
+    let (mut below, mut at_lo, mut at_hi, mut strictly_inside) = (0usize, 0usize, 0usize, 0usize);
+    // Both passes in short calls (crate::passes).
+    for_each_block(0..n, |block| {
+        for &v in &values[block] {
+            let k = key(f(v));
+            below += usize::from(k < key_lo);
+            at_lo += usize::from(k == key_lo);
+            at_hi += usize::from(k == key_hi);
+            strictly_inside += usize::from(inside(k));
+        }
+    });
+    if key_lo == key_hi {
+        at_hi = 0;
+    }
+    // Ranks in total order: [0, below) below the bracket, then `at_lo`
+    // copies of lo, the values strictly inside, `at_hi` copies of hi.
+    let rank_high = n / 2;
+    let rank_low = if n.is_multiple_of(2) {
+        rank_high - 1
+    } else {
+        rank_high
+    };
+    let first_between = below + at_lo;
+    let after_between = first_between + strictly_inside;
+    if rank_low < below || rank_high >= after_between + at_hi {
+        return copied();
+    }
+    let mut between = Vec::with_capacity(strictly_inside);
+    for_each_block(0..n, |block| {
+        between.extend(
+            values[block]
+                .iter()
+                .map(|&v| f(v))
+                .filter(|&w| inside(key(w))),
+        )
+    });
+    let pick = |rank: usize, between: &mut Vec<f64>| {
+        if rank < first_between {
+            lo
+        } else if rank < after_between {
+            *between
+                .select_nth_unstable_by(rank - first_between, f64::total_cmp)
+                .1
+        } else {
+            hi
+        }
+    };
+    let upper = pick(rank_high, &mut between);
+    if n % 2 == 1 {
+        return upper;
+    }
+    // Its lower neighbour: after a selection at rank_high, every value
+    // ranked below it comes first.
+    let lower =
+        if rank_low >= first_between && rank_low < after_between && rank_high < after_between {
+            between[..rank_high - first_between]
+                .iter()
+                .copied()
+                .fold(f64::NEG_INFINITY, f64::max)
+        } else {
+            pick(rank_low, &mut between)
+        };
+    0.5 * (lower + upper)
+}
+
+/// [`median`] of the values of an iterator (collected: for the rare
+/// columns with unusable rows; [`median_of_mapped`] reads slices without a
+/// copy).
+pub fn median_of(values: impl Iterator<Item = f64>) -> f64 {
+    median(&mut values.collect::<Vec<_>>())
+}
+
+/// Sample standard deviation (n − 1) of a series: the "noise" of Fig. 2 and 4b.
+pub fn std_dev(values: &[f64]) -> f64 {
+    let n = values.len() as f64;
+    let (mut sum, mut squares) = (0.0, 0.0);
+    for_each_block(0..values.len(), |b| {
+        sum = values[b].iter().fold(sum, |acc, v| acc + v)
+    });
+    let mean = sum / n;
+    for_each_block(0..values.len(), |b| {
+        squares = values[b]
+            .iter()
+            .fold(squares, |acc, v| acc + (v - mean).powi(2))
+    });
+    (squares / (n - 1.0).max(1.0)).sqrt()
+}
+
+/// Centred moving average over `window` points (shrinking at the ends).
+pub fn moving_average(y: &[f64], window: usize) -> Vec<f64> {
+    let n = y.len();
+    let half = window / 2;
+    let mut prefix = Vec::with_capacity(n + 1);
+    prefix.push(0.0);
+    for v in y {
+        prefix.push(prefix[prefix.len() - 1] + v);
+    }
+    (0..n)
+        .map(|i| {
+            let lo = i.saturating_sub(half);
+            let hi = (i + half + 1).min(n);
+            (prefix[hi] - prefix[lo]) / (hi - lo) as f64
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn median_of_is_the_median_bit_for_bit() {
+        let mut next = crate::test_rng::xorshift64(0x2545f4914f6cdd1du64);
+        for case in 0..40 {
+            let n = [40_000, 40_001, 100_000, 250_001][case % 4] + case;
+            let values: Vec<f64> = (0..n)
+                .map(|i| {
+                    let r = (next() >> 11) as f64 / (1u64 << 53) as f64;
+                    match case % 5 {
+                        // A run's periods: a drifting level and noise.
+                        0 => 1.48 + 1e-6 * i as f64 / n as f64 + 1e-7 * (r - 0.5),
+                        // Few distinct values, many ties (counts).
+                        1 => (r * 7.0).floor() - 3.0,
+                        // Signed zeros and sorted order (worst for a strided sample).
+                        2 => {
+                            if i % 3 == 0 {
+                                -0.0
+                            } else {
+                                i as f64 - n as f64 / 2.0
+                            }
+                        }
+                        // Residuals with outliers.
+                        3 => (r - 0.5) * if i % 1000 == 0 { 1e6 } else { 1.0 },
+                        // Periodic with the sample's stride: the bracket misses.
+                        _ => {
+                            if i % (n / 4096) == 0 {
+                                1e9
+                            } else {
+                                r
+                            }
+                        }
+                    }
+                })
+                .collect();
+            let expected = median(&mut values.clone());
+            let got = median_of(values.iter().copied());
+            assert_eq!(
+                got.to_bits(),
+                expected.to_bits(),
+                "case {case}: {got} vs {expected}"
+            );
+            let got = median_of_mapped(&values, |v| v);
+            assert_eq!(
+                got.to_bits(),
+                expected.to_bits(),
+                "case {case}: {got} vs {expected}"
+            );
+            let expected = median(&mut values.iter().map(|v| (v - 0.25).abs()).collect::<Vec<_>>());
+            let got = median_of_mapped(&values, |v| (v - 0.25).abs());
+            assert_eq!(
+                got.to_bits(),
+                expected.to_bits(),
+                "case {case}, mapped: {got} vs {expected}"
+            );
+        }
+        assert!(median_of(std::iter::empty()).is_nan());
+        assert_eq!(median_of([2.0, 1.0].into_iter()), 1.5);
+    }
+
+    #[test]
+    fn median_of_even_and_odd() {
+        assert_eq!(median(&mut [3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(&mut [4.0, 1.0, 2.0, 3.0]), 2.5);
+    }
+}
