@@ -3,7 +3,7 @@
 
     python3 bench/pandas_scipy.py RUN.csv [--kn 2.1442501069] [--p0 b0,b1,b2,b3,alpha] [--json]
 
-What a lab engineer writes today for one run (definitions: DESIGN.md §1):
+What a lab engineer writes today for one run (definitions: docs/DESIGN.md §1):
 pandas.read_csv, the rate of Eq. (4), the time-weighted mean Ω_m, the
 angle-time curve Θ of Eq. (6), then scipy.optimize.curve_fit of the 4-term
 model Θ = b0 + b1 t + b2 t² + b3 e^(−αt) (Eq. 7) and of the 3-term model

@@ -34,12 +34,13 @@
 //! Peak heap is measured with a counting global allocator.
 
 use nalgebra_varpro::DVector;
-use rlg_sfc::analysis::{
-    analyze, angle_time_curve_arcsec, cumulative_time_s, mean_rate_deg_h, output_rate_deg_h,
-    Settings,
-};
+use rlg_sfc::analysis::analyze;
 use rlg_sfc::fit::{fit_exp_poly, ScaledModel, StreamingQr, Terms, TimeConstantRange};
 use rlg_sfc::ingest::{read_run, ColumnMapping, Run};
+use rlg_sfc::series::{
+    angle_time_curve_arcsec, cumulative_time_s, mean_rate_deg_h, output_rate_deg_h,
+};
+use rlg_sfc::settings::Settings;
 use rlg_sfc::simulate::{simulate, SimulationSpec};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -516,10 +517,10 @@ fn phases(path: &str) {
     step("ingest::read_run", start.elapsed().as_secs_f64(), p);
     let start = Instant::now();
     let (screening, p) = with_peak(|| {
-        rlg_sfc::defects::screen(
+        rlg_sfc::screening::screen(
             &run,
             run.kn_from_file,
-            &rlg_sfc::defects::ScreenOptions::default(),
+            &rlg_sfc::screening::ScreenOptions::default(),
         )
     });
     step("defects::screen", start.elapsed().as_secs_f64(), p);
@@ -587,7 +588,7 @@ fn phases(path: &str) {
     );
     let start = Instant::now();
     let outcome = Ok(analysis);
-    let (json, p) = with_peak(|| rlg_sfc::pipeline::report_of([&outcome]).to_json());
+    let (json, p) = with_peak(|| rlg_sfc::report::report_of([&outcome]).to_json());
     step("report_of(..).to_json()", start.elapsed().as_secs_f64(), p);
     drop(json);
     drop(outcome);

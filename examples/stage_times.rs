@@ -1,8 +1,9 @@
 //! Times each stage of the pipeline on one file: `cargo run --release --example stage_times -- FILE`.
-use rlg_sfc::analysis::{analyze, Settings};
-use rlg_sfc::defects::{screen, ScreenOptions};
+use rlg_sfc::analysis::analyze;
 use rlg_sfc::fit::{fit_exp_poly, Terms, TimeConstantRange};
 use rlg_sfc::ingest::{read_run, ColumnMapping};
+use rlg_sfc::screening::{screen, ScreenOptions};
+use rlg_sfc::settings::Settings;
 use std::time::Instant;
 
 fn main() {

@@ -1,67 +1,27 @@
-//! The paper's pipeline for one run: output rate (Eq. 4) → minus the mean →
-//! angle-time curve (Eq. 6) → fit (Eq. 7) → scale-factor change terms
-//! (Eq. 10) → installation-angle drift → corrected output (Fig. 4b).
-//!
-//! Definitions and units follow the project's design notes, §1:
-//!
-//! | quantity | definition | unit |
-//! |---|---|---|
-//! | ω_i | (N_i − K_n·1296000)/(K_n·T_i) | deg/h |
-//! | t_i | T_1 + … + T_i | s |
-//! | Ω_m | Σ ω_i T_i / Σ T_i | deg/h |
-//! | Θ_i | Σ_{j≤i} (ω_j − Ω_m) T_j | arcsec |
-//! | Ω_r | 1296000·n / Σ T_i | arcsec/s |
-//! | ΔSFC0 | b1/Ω_r | ppm |
-//! | ΔSFC1 | 2 b2/Ω_r | ppm/h |
-//! | ΔSFC2 | −α b3/Ω_r | ppm |
-//! | dθ/dt | ΔSFC1/(−sin θ) | arcsec/h |
-//!
-//! deg/h and arcsec/s are numerically identical, so ω and Θ/t mix freely.
+//! One run's analysis: stages 3–7 of the paper's chain on a screened run —
+//! the series (Eq. 4, 6, [`crate::series`]), the 4- and 3-term fits (Eq. 7,
+//! [`crate::fit`]), the scale-factor change terms and dθ (Eq. 10,
+//! [`crate::terms`]), the noise model and intervals
+//! ([`crate::uncertainty`]), the Allan deviation before and after the
+//! correction ([`crate::allan`]) and the corrected output (Fig. 4b) —
+//! assembled into one [`RunAnalysis`]. Definitions and units:
+//! docs/DESIGN.md §1.
 
 use crate::allan::{allan_curve, noise_figures, AllanPoint, NoiseFigures};
 use crate::error::{Error, ErrorKind, Result};
 use crate::fit::{self, ExpPolyFit, FitError, Terms, TimeConstantRange};
 use crate::ingest::{Run, RunForm};
-use crate::stats::median_of_mapped;
-use crate::terms::SfcTerms;
-use crate::units::ARCSEC_PER_REV;
 use crate::passes::for_each_block;
 use crate::screening::ScreeningReport;
+use crate::series::{angle_time_curve_arcsec, cumulative_time_s, mean_rate_deg_h, output_rate_of};
+use crate::settings::{check_theta, KnSource, Settings};
+use crate::stats::median_of_mapped;
+use crate::terms::SfcTerms;
 use crate::uncertainty::{
     estimate_noise_of, parameter_covariance, uncertainties, verdicts, NoiseModel,
     ParameterCovariance, TermVerdicts, Uncertainties,
 };
-use serde::Serialize;
-
-/// Parameters the user sets.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Settings {
-    /// Nominal scale factor K_n (pulse/arcsec); overrides the file's.
-    pub kn_pulse_per_arcsec: Option<f64>,
-    /// Installation angle θ (deg) for dθ/dt; the paper uses 1°.
-    pub theta_deg: f64,
-}
-
-impl Default for Settings {
-    fn default() -> Self {
-        Settings {
-            kn_pulse_per_arcsec: None,
-            theta_deg: 1.0,
-        }
-    }
-}
-
-/// Where the K_n used came from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum KnSource {
-    /// Given by the user (command line or page field).
-    User,
-    /// A `# kn = …` comment line in the file.
-    File,
-    /// Not needed: the run gives rates in deg/h.
-    NotNeeded,
-}
+use crate::units::ARCSEC_PER_REV;
 
 /// Everything computed for one run.
 #[derive(Debug, Clone, PartialEq)]
@@ -121,101 +81,9 @@ impl RunAnalysis {
     }
 }
 
-/// Output rate ω_i of Eq. (4) (deg/h) from counts and periods.
-pub fn output_rate_deg_h(count: &[f64], period_s: &[f64], kn_pulse_per_arcsec: f64) -> Vec<f64> {
-    let nominal = kn_pulse_per_arcsec * ARCSEC_PER_REV;
-    let rows = count.len().min(period_s.len());
-    let mut rate = Vec::with_capacity(rows);
-    for_each_block(0..rows, |b| {
-        rate.extend(
-            count[b.clone()]
-                .iter()
-                .zip(&period_s[b])
-                .map(|(&n, &t)| (n - nominal) / (kn_pulse_per_arcsec * t)),
-        )
-    });
-    rate
-}
-
-/// Ω_m = Σ ω_i T_i / Σ T_i (deg/h): time-weighted, so Θ ends at 0.
-pub fn mean_rate_deg_h(rate_deg_h: &[f64], period_s: &[f64]) -> f64 {
-    let (mut weighted, mut total) = (0.0, 0.0);
-    for_each_block(0..rate_deg_h.len().min(period_s.len()), |b| {
-        (weighted, total) = rate_deg_h[b.clone()]
-            .iter()
-            .zip(&period_s[b])
-            .fold((weighted, total), |(w, s), (&r, &t)| (w + r * t, s + t));
-    });
-    weighted / total
-}
-
-/// Θ_i = Σ_{j≤i} (ω_j − Ω_m)·T_j (arcsec), Eq. (6).
-pub fn angle_time_curve_arcsec(
-    rate_deg_h: &[f64],
-    period_s: &[f64],
-    mean_rate_deg_h: f64,
-) -> Vec<f64> {
-    let rows = rate_deg_h.len().min(period_s.len());
-    let mut curve = Vec::with_capacity(rows);
-    let mut theta = 0.0;
-    for_each_block(0..rows, |b| {
-        curve.extend(
-            rate_deg_h[b.clone()]
-                .iter()
-                .zip(&period_s[b])
-                .map(|(&r, &t)| {
-                    theta += (r - mean_rate_deg_h) * t;
-                    theta
-                }),
-        )
-    });
-    curve
-}
-
-/// t_i = T_1 + … + T_i (s).
-pub fn cumulative_time_s(period_s: &[f64]) -> Vec<f64> {
-    let mut time = Vec::with_capacity(period_s.len());
-    let mut t = 0.0;
-    for_each_block(0..period_s.len(), |b| {
-        time.extend(period_s[b].iter().map(|&p| {
-            t += p;
-            t
-        }))
-    });
-    time
-}
-
-/// The output rate ω_i (deg/h) of a run (Eq. 4, or as given for the rate
-/// form), with the K_n used and where it came from.
-pub fn output_rate_of(run: &Run, settings: &Settings) -> Result<(Vec<f64>, Option<f64>, KnSource)> {
-    let name = run.name.as_str();
-    match (run.form, &run.count, &run.rate_deg_h) {
-        (RunForm::TimeRate, _, Some(rate)) => Ok((rate.clone(), None, KnSource::NotNeeded)),
-        (_, Some(count), _) => {
-            let (kn, source) = match (settings.kn_pulse_per_arcsec, run.kn_from_file) {
-                (Some(kn), _) => (kn, KnSource::User),
-                (None, Some(kn)) => (kn, KnSource::File),
-                (None, None) => {
-                    return Err(Error::file(ErrorKind::Settings, 
-                        name,
-                        "no nominal scale factor K_n for this count run; give it with --kn PULSE_PER_ARCSEC (on the page: the K_n field), or add a comment line \"# kn = 2.1442501069\" to the file",
-                    ))
-                }
-            };
-            if !(kn.is_finite() && kn > 0.0) {
-                return Err(Error::file(ErrorKind::Settings, name, format!("K_n = {kn} cannot be used; expected a positive scale factor in pulse/arcsec")));
-            }
-            Ok((
-                output_rate_deg_h(count, &run.period_s, kn),
-                Some(kn),
-                source,
-            ))
-        }
-        _ => Err(Error::file(ErrorKind::Value, name, "the run has neither counts nor rates")),
-    }
-}
-
-/// Runs the whole pipeline on one run.
+/// Stages 3–7 on one run as it is (screening is the pipeline's:
+/// [`crate::pipeline::analyze_run`]): Eq. 4 and 6, the 4- and 3-term fits
+/// (Eq. 7), Eq. 10, the noise model and intervals, the Allan deviation.
 pub fn analyze(run: &Run, settings: &Settings) -> Result<RunAnalysis> {
     analyze_source(Source::Borrowed(run), settings)
 }
@@ -257,22 +125,14 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         Source::Lent(r) => r,
     };
     let name = run.name.as_str();
-    if !(settings.theta_deg.is_finite()
-        && settings.theta_deg != 0.0
-        && settings.theta_deg.abs() < 90.0)
-    {
-        return Err(Error::file(ErrorKind::Settings, 
-            name,
-            format!(
-                "installation angle θ = {}° cannot be used; expected a non-zero angle between −90° and 90° (the paper uses 1°)",
-                settings.theta_deg
-            ),
-        ));
+    if let Err(problem) = check_theta(settings.theta_deg) {
+        return Err(Error::file(ErrorKind::Settings, name, problem.to_string()));
     }
     let (rate_deg_h, kn, kn_source) = output_rate_of(run, settings)?;
     let needed = fit::minimum_points(Terms::Four);
     if run.len() < needed {
-        return Err(Error::file(ErrorKind::TooFew, 
+        return Err(Error::file(
+            ErrorKind::TooFew,
             name,
             format!(
                 "{} revolutions are too few; the 4-term fit needs at least {needed}",
@@ -322,7 +182,7 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
             });
     });
     if highest - lowest <= 64.0 * f64::EPSILON * lowest.abs().max(highest.abs()) {
-        let e = Error::file(ErrorKind::NoInformation, 
+        let e = Error::file(ErrorKind::NoInformation,
             name,
             format!("every revolution gives the same rate ({} deg/h), so the angle-time curve is flat: the run carries no information on the scale factor", crate::format::sig(lowest, 6)),
         );
@@ -331,15 +191,15 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
 
     let fit_or_explain = |terms: Terms| -> Result<ExpPolyFit> {
         fit::fit_exp_poly(&time_s, &theta, terms, range).map_err(|e| match e {
-            FitError::TooFewPoints { points, needed } => Error::file(ErrorKind::TooFew, 
+            FitError::TooFewPoints { points, needed } => Error::file(ErrorKind::TooFew,
                 name,
                 format!("{points} revolutions are too few; the fit needs at least {needed}"),
             ),
-            FitError::NoVariation => Error::file(ErrorKind::NoInformation, 
+            FitError::NoVariation => Error::file(ErrorKind::NoInformation,
                 name,
                 "the angle-time curve is flat (every revolution gives the same rate): the run carries no information on the scale factor",
             ),
-            FitError::NotFinite => Error::file(ErrorKind::NoInformation, 
+            FitError::NotFinite => Error::file(ErrorKind::NoInformation,
                 name,
                 "the angle-time curve has non-finite values; check for zero or absurd periods and counts",
             ),
@@ -443,26 +303,4 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         allan_noise_after,
         screening: None,
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn angle_curve_ends_at_zero() {
-        let rate = [7.0, 7.5, 8.0, 6.5];
-        let period = [1.48, 1.47, 1.49, 1.48];
-        let m = mean_rate_deg_h(&rate, &period);
-        let theta = angle_time_curve_arcsec(&rate, &period, m);
-        assert!(theta[3].abs() < 1e-12);
-    }
-
-    #[test]
-    fn rate_of_eq4() {
-        let kn = 2.1442501069;
-        // One pulse above nominal in 1.5 s: 1/(K_n·1.5) deg/h.
-        let w = output_rate_deg_h(&[kn * ARCSEC_PER_REV + 1.0], &[1.5], kn);
-        assert!((w[0] - 1.0 / (kn * 1.5)).abs() < 1e-9);
-    }
 }

@@ -3,8 +3,8 @@
 //! Every text that came from a file (run names, messages) is escaped.
 
 use crate::analysis::RunAnalysis;
-use crate::plot::{comparison_svg, figure_svg, Figure, Theme};
 use crate::format::sig;
+use crate::plot::{comparison_svg, figure_svg, Figure, Theme};
 use crate::report::{table_rows, Report, REPORT_FORMAT};
 use std::fmt::Write as _;
 

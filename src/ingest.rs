@@ -210,7 +210,7 @@ pub const MAX_FILE_BYTES: u64 = 512 * 1024 * 1024;
 /// `File.size`) call this first, so a 1 GB file is never loaded.
 pub fn check_file_size(name: &str, size_bytes: u64) -> Result<()> {
     if size_bytes > MAX_FILE_BYTES {
-        return Err(Error::file(ErrorKind::TooLarge, 
+        return Err(Error::file(ErrorKind::TooLarge,
             name,
             format!(
                 "the file is {} MB, more than the {} MB rlg-sfc reads; split the run into parts (e.g. one file per hour) and analyse them separately",
@@ -231,13 +231,14 @@ pub fn read_run(name: &str, bytes: &[u8], mapping: &ColumnMapping) -> Result<Run
     check_file_size(name, bytes.len() as u64)?;
     let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
     if bytes.iter().all(|b| b.is_ascii_whitespace()) {
-        return Err(Error::file(ErrorKind::Empty, 
+        return Err(Error::file(
+            ErrorKind::Empty,
             name,
             "the file is empty; expected one row per revolution (e.g. \"period_s,count\")",
         ));
     }
     if looks_binary(bytes) {
-        return Err(Error::file(ErrorKind::NotText, 
+        return Err(Error::file(ErrorKind::NotText,
             name,
             "this is not a text file (it contains binary data); expected a CSV run with one row per revolution",
         ));
@@ -506,7 +507,8 @@ fn kn_of_comment_line(name: &str, raw: &[u8], line: u64) -> Result<Option<f64>> 
     let value = comment[pos + 1..].split_whitespace().next().unwrap_or("");
     match value.parse::<f64>() {
         Ok(kn) if kn.is_finite() && kn > 0.0 => Ok(Some(kn)),
-        _ => Err(Error::at_value(ErrorKind::Value, 
+        _ => Err(Error::at_value(
+            ErrorKind::Value,
             name,
             line,
             "# kn",
@@ -636,7 +638,12 @@ fn parse_table(name: &str, bytes: &[u8], delimiter: Delimiter) -> Result<Table> 
             Err(e) => {
                 let byte = e.position().map(|p| p.byte()).unwrap_or(0);
                 let line = lines_seen.line_of_record(byte as usize);
-                return Err(Error::at_line(ErrorKind::Syntax, name, line, format!("unreadable CSV ({e})")));
+                return Err(Error::at_line(
+                    ErrorKind::Syntax,
+                    name,
+                    line,
+                    format!("unreadable CSV ({e})"),
+                ));
             }
         }
         let byte = record.position().map(|p| p.byte()).unwrap_or(0);
@@ -695,7 +702,8 @@ fn parse_table(name: &str, bytes: &[u8], delimiter: Delimiter) -> Result<Table> 
                 .find(|(c, _)| fields.iter().any(|f| f.contains(&(*c as u8))))
                 .map(|(_, what)| format!("; this line is written with {what}"))
                 .unwrap_or_default();
-            pending_bad = Some(Error::at_line(ErrorKind::Syntax, 
+            pending_bad = Some(Error::at_line(
+                ErrorKind::Syntax,
                 name,
                 line,
                 format!(
@@ -713,7 +721,8 @@ fn parse_table(name: &str, bytes: &[u8], delimiter: Delimiter) -> Result<Table> 
                 Some(v) if v.is_finite() => {}
                 _ => {
                     let column = column_label(&headers, k);
-                    bad = Some(Error::at_value(ErrorKind::Value, 
+                    bad = Some(Error::at_value(
+                        ErrorKind::Value,
                         name,
                         line,
                         &column,
@@ -983,7 +992,8 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
     ] {
         if let Some(c) = column {
             if c == 0 || c > width {
-                return Err(Error::file(ErrorKind::Columns, 
+                return Err(Error::file(
+                    ErrorKind::Columns,
                     name,
                     format!(
                         "the {} column was set to {c}, but the file has columns 1 to {width}",
@@ -1007,7 +1017,7 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
         match found.len() {
             0 => Ok(None),
             1 => Ok(Some((found[0], roles[found[0]].map(|r| r.1).unwrap_or(1.0)))),
-            _ => Err(Error::file(ErrorKind::Columns, 
+            _ => Err(Error::file(ErrorKind::Columns,
                 name,
                 format!(
                     "columns {} all look like the {} column; choose one with the column mapping options",
@@ -1071,7 +1081,7 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
             (RunForm::TimeRate, period_s, None, Some(rates))
         }
         _ => {
-            return Err(Error::at_line(ErrorKind::Columns, 
+            return Err(Error::at_line(ErrorKind::Columns,
                 name,
                 header_line,
                 format!(
@@ -1128,7 +1138,8 @@ fn describe_columns(headers: &Option<Vec<String>>, roles: &[Option<(ColumnRole, 
 fn check_periods(name: &str, period_s: &[f64], lines: &RowLines, column: &str) -> Result<()> {
     for (k, &p) in period_s.iter().enumerate() {
         if p <= 0.0 {
-            return Err(Error::at_value(ErrorKind::Value, 
+            return Err(Error::at_value(
+                ErrorKind::Value,
                 name,
                 lines.line(k),
                 column,
@@ -1176,7 +1187,7 @@ fn check_period_unit(
     } else {
         "too long for a turntable revolution: check the column's unit or choose another column with the column mapping options".to_string()
     };
-    Err(Error::at_value(ErrorKind::Units, 
+    Err(Error::at_value(ErrorKind::Units,
         name,
         lines.first().unwrap_or(1),
         column,
@@ -1193,7 +1204,8 @@ fn check_period_unit(
 fn check_counts(name: &str, counts: &[f64], lines: &RowLines, column: &str) -> Result<()> {
     for (k, &c) in counts.iter().enumerate() {
         if c.fract() != 0.0 || c <= 0.0 {
-            return Err(Error::at_value(ErrorKind::Value, 
+            return Err(Error::at_value(
+                ErrorKind::Value,
                 name,
                 lines.line(k),
                 column,
@@ -1220,7 +1232,8 @@ fn periods_from_time_stamps(
 ) -> Result<(Vec<f64>, usize)> {
     for k in 1..time_s.len() {
         if time_s[k] <= time_s[k - 1] {
-            return Err(Error::at_value(ErrorKind::Value, 
+            return Err(Error::at_value(
+                ErrorKind::Value,
                 name,
                 lines.line(k),
                 column,
@@ -1234,7 +1247,8 @@ fn periods_from_time_stamps(
     }
     let mut diffs: Vec<f64> = time_s.windows(2).map(|w| w[1] - w[0]).collect();
     if diffs.is_empty() {
-        return Err(Error::file(ErrorKind::TooFew, 
+        return Err(Error::file(
+            ErrorKind::TooFew,
             name,
             "one time stamp gives no period; expected one row per revolution",
         ));

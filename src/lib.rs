@@ -27,11 +27,10 @@
 
 pub mod allan;
 pub mod analysis;
-pub mod screening;
 pub mod error;
-pub mod format;
 pub mod exp;
 pub mod fit;
+pub mod format;
 pub mod html;
 pub mod ingest;
 pub mod model;
@@ -40,7 +39,10 @@ pub mod passes;
 pub mod pipeline;
 pub mod plot;
 pub mod report;
+pub mod screening;
+pub mod series;
 pub mod session;
+pub mod settings;
 pub mod simulate;
 pub mod stats;
 pub mod terms;

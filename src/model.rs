@@ -8,14 +8,16 @@
 //! `ω_i − dΘ/dt(t_i)` (Fig. 4b).
 
 use crate::allan::{allan_curve, noise_figures, AllanPoint, NoiseFigures};
-use crate::analysis::{cumulative_time_s, output_rate_of, RunAnalysis, Settings};
+use crate::analysis::RunAnalysis;
+use crate::error::{Error, ErrorKind, Result};
+use crate::format::sig;
+use crate::ingest::Run;
 use crate::screening::ScreeningReport;
+use crate::series::{cumulative_time_s, output_rate_of};
+use crate::settings::Settings;
+use crate::stats::{moving_average, std_dev};
 use crate::terms::DsfcModel;
 use crate::units::ARCSEC_PER_REV;
-use crate::error::{Error, ErrorKind, Result};
-use crate::ingest::Run;
-use crate::stats::{moving_average, std_dev};
-use crate::format::sig;
 use serde::{Deserialize, Serialize};
 
 /// Format tag of the model file.
@@ -87,14 +89,15 @@ impl SavedModel {
     /// Reads a model file; `name` is used in messages.
     pub fn from_json(name: &str, text: &str) -> Result<SavedModel> {
         let model: SavedModel = serde_json::from_str(text).map_err(|e| {
-            Error::at_line(ErrorKind::Model, 
+            Error::at_line(ErrorKind::Model,
                 name,
                 e.line() as u64,
                 format!("not an rlg-sfc model file ({e}); expected the JSON that \"Save model\" or `rlg-sfc analyze --save-model` writes"),
             )
         })?;
         if model.format != MODEL_FORMAT {
-            return Err(Error::file(ErrorKind::Model, 
+            return Err(Error::file(
+                ErrorKind::Model,
                 name,
                 format!("model format {:?} is not {MODEL_FORMAT:?}", model.format),
             ));
@@ -105,7 +108,8 @@ impl SavedModel {
             .all(|v| v.is_finite())
             || t.alpha_per_s <= 0.0
         {
-            return Err(Error::file(ErrorKind::Model, 
+            return Err(Error::file(
+                ErrorKind::Model,
                 name,
                 "the model's terms are not finite numbers with α > 0",
             ));
@@ -154,7 +158,11 @@ pub struct Correction {
 pub fn apply_model(model: &SavedModel, run: &Run, settings: &Settings) -> Result<Correction> {
     let (rate, kn, _) = output_rate_of(run, settings)?;
     if run.len() < 3 {
-        return Err(Error::file(ErrorKind::TooFew, &run.name, "too few revolutions to correct"));
+        return Err(Error::file(
+            ErrorKind::TooFew,
+            &run.name,
+            "too few revolutions to correct",
+        ));
     }
     let time_s = cumulative_time_s(&run.period_s);
     let duration_s = time_s[time_s.len() - 1];

@@ -4,12 +4,12 @@
 //! Monte Carlo study and the page all come through here, so every path
 //! screens a run the same way and gives the same numbers for the same input.
 
-use crate::analysis::{analyze, analyze_lending, analyze_owned, RunAnalysis, Settings};
-use crate::screening::{screen, ScreenOptions, Screening, ScreeningReport};
+use crate::analysis::{analyze, analyze_lending, analyze_owned, RunAnalysis};
 use crate::error::Error;
 use crate::ingest::{read_run, ColumnMapping, Run};
 use crate::model::{apply_model, Correction, SavedModel};
-use crate::report::{Report, RunReport};
+use crate::screening::{screen, ScreenOptions, Screening, ScreeningReport};
+use crate::settings::Settings;
 use std::borrow::Cow;
 
 /// The outcome for one input file: its analysis, or why there is none.
@@ -109,24 +109,15 @@ fn screened(run: &Run, settings: &Settings) -> Result<(Option<Run>, ScreeningRep
 /// Screens a run exactly as [`analyze_run`] does and corrects the rows it
 /// keeps with a saved model; the correction carries the screening, so the
 /// report lists every row excluded, split or merged.
-pub fn correct_run(model: &SavedModel, run: &Run, settings: &Settings) -> Result<Correction, Error> {
+pub fn correct_run(
+    model: &SavedModel,
+    run: &Run,
+    settings: &Settings,
+) -> Result<Correction, Error> {
     let (cleaned, screening) = screened(run, settings)?;
     let mut correction = apply_model(model, cleaned.as_ref().unwrap_or(run), settings)?;
     correction.screening = Some(screening);
     Ok(correction)
-}
-
-/// The report document for a set of outcomes, in the order given.
-pub fn report_of<'a>(outcomes: impl IntoIterator<Item = &'a FileOutcome>) -> Report {
-    let mut runs = Vec::new();
-    let mut errors = Vec::new();
-    for outcome in outcomes {
-        match outcome {
-            Ok(a) => runs.push(RunReport::from(a)),
-            Err(e) => errors.push(e.clone()),
-        }
-    }
-    Report::new(runs, errors)
 }
 
 #[cfg(test)]
@@ -152,8 +143,8 @@ mod tests {
                 .as_ref()
                 .is_some_and(|s| s.rows.len() == usize::from(run_was_dirty)));
             assert_eq!(
-                report_of([&Ok(borrowed)]).to_json(),
-                report_of([&Ok(owned)]).to_json()
+                crate::report::report_of([&Ok(borrowed)]).to_json(),
+                crate::report::report_of([&Ok(owned)]).to_json()
             );
         }
     }

@@ -8,8 +8,8 @@
 use crate::allan::AllanPoint;
 use crate::analysis::RunAnalysis;
 use crate::stats::{moving_average, std_dev};
-use crate::units::ARCSEC_PER_REV;
 use crate::uncertainty::{bands_at, Estimate, Z95};
+use crate::units::ARCSEC_PER_REV;
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;

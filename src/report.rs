@@ -4,12 +4,13 @@
 //! per-revolution series CSV.
 
 use crate::allan::{AllanPoint, NoiseFigures};
-use crate::analysis::{KnSource, RunAnalysis};
-use crate::screening::ScreeningReport;
+use crate::analysis::RunAnalysis;
 use crate::error::Error;
-use crate::format::sig;
 use crate::fit::{ExpPolyFit, FitStatus, Terms};
+use crate::format::sig;
 use crate::ingest::RunForm;
+use crate::screening::ScreeningReport;
+use crate::settings::KnSource;
 use crate::stats::std_dev;
 use crate::uncertainty::{Estimate, NoiseModel, TermVerdicts, Uncertainties};
 use serde::Serialize;
@@ -248,6 +249,19 @@ impl Report {
         // non-finite floats become null.
         serde_json::to_string_pretty(self).unwrap_or_else(|e| format!("{{\"error\":\"{e}\"}}"))
     }
+}
+
+/// The report document for a set of outcomes, in the order given.
+pub fn report_of<'a>(outcomes: impl IntoIterator<Item = &'a Result<RunAnalysis, Error>>) -> Report {
+    let mut runs = Vec::new();
+    let mut errors = Vec::new();
+    for outcome in outcomes {
+        match outcome {
+            Ok(a) => runs.push(RunReport::from(a)),
+            Err(e) => errors.push(e.clone()),
+        }
+    }
+    Report::new(runs, errors)
 }
 
 /// One row of the per-run table.

@@ -76,9 +76,9 @@
 use crate::error::{Error, ErrorKind};
 use crate::format;
 use crate::ingest::{RowLines, Run, RunForm};
+use crate::passes::{for_each_block, for_each_row, rows_where};
 use crate::stats::{median, median_of, median_of_mapped};
 use crate::units::ARCSEC_PER_REV;
-use crate::passes::{for_each_block, for_each_row, rows_where};
 use serde::Serialize;
 use std::borrow::Cow;
 
@@ -693,7 +693,11 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                 let why = if c <= 0.0 {
                     "is not positive".to_string()
                 } else {
-                    format!("is {}× the median {}", format::sig(c / nm, 3), format::count(nm))
+                    format!(
+                        "is {}× the median {}",
+                        format::sig(c / nm, 3),
+                        format::count(nm)
+                    )
                 };
                 f.row(
                     k,
@@ -917,7 +921,11 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
             let halves = match counts {
                 Some(c) => {
                     let (lo, hi) = split_count(c[k]);
-                    format!("with {} and {} pulses", format::count(lo), format::count(hi))
+                    format!(
+                        "with {} and {} pulses",
+                        format::count(lo),
+                        format::count(hi)
+                    )
                 }
                 None => format!("with the rate {} deg/h", format::sig(values[k], 6)),
             };

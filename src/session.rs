@@ -2,14 +2,16 @@
 //! every view the page shows, as plain data. The wasm bindings wrap this;
 //! native tests drive it directly.
 
-use crate::analysis::{KnSource, RunAnalysis, Settings};
+use crate::analysis::RunAnalysis;
 use crate::error::{Error, ErrorKind};
+use crate::format::sig;
 use crate::html::html_report;
 use crate::ingest::{read_run, ColumnMapping, Run, RunReader};
 use crate::model::{Correction, SavedModel};
-use crate::pipeline::{analyze_run_lending, correct_run, report_of, FileOutcome};
-use crate::format::sig;
+use crate::pipeline::{analyze_run_lending, correct_run, FileOutcome};
+use crate::report::report_of;
 use crate::report::{table_rows, Report, Row, RunReport, Spread};
+use crate::settings::{KnSource, Settings};
 use crate::simulate::{simulate, SimulationSpec};
 use crate::uncertainty::{fit_status_problem, Estimate};
 use serde::Serialize;
@@ -35,7 +37,11 @@ impl Entry {
     fn analyse(&mut self, settings: &Settings) {
         let last = std::mem::replace(
             &mut self.outcome,
-            Err(Error::file(ErrorKind::Pending, &self.name, "being analysed")),
+            Err(Error::file(
+                ErrorKind::Pending,
+                &self.name,
+                "being analysed",
+            )),
         );
         if let (Ok(run), Ok(mut last)) = (self.run.as_mut(), last) {
             if run.period_s.is_empty() {

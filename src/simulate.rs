@@ -13,8 +13,8 @@
 //! The scale factor is `K = K_n (1 + ΔSFC(t))` with Eq. (10):
 //! `ΔSFC(t) = ΔSFC0 + ΔSFC1·t + ΔSFC2·e^(−αt)`.
 
-use crate::units::ARCSEC_PER_REV;
 use crate::ingest::{Run, RunForm};
+use crate::units::ARCSEC_PER_REV;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal, Uniform};

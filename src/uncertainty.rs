@@ -52,11 +52,11 @@
 //! Design notes §3; Qin, Huang, Wang (2007) Eq. (7), (10); IEEE Std 647
 //! (noise terms of laser gyros).
 
-use crate::terms::SfcTerms;
 use crate::fit::{
     brent_minimize, jacobian_row, jacobian_row_at, ExpPolyFit, FitStatus, StreamingQr, Terms,
 };
 use crate::format::sig;
+use crate::terms::SfcTerms;
 use nalgebra::DMatrix;
 use serde::Serialize;
 

@@ -6,7 +6,8 @@
 //! `rlg-sfc validate --runs 200` runs the full study; the test suite runs a
 //! small version with a loose band.
 
-use crate::analysis::{analyze, Settings};
+use crate::analysis::analyze;
+use crate::settings::Settings;
 use crate::simulate::{simulate, SimulationSpec};
 use crate::uncertainty::{Estimate, Uncertainties};
 use serde::Serialize;

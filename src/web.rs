@@ -3,12 +3,12 @@
 //! [`crate::session::Session`] and [`crate::plot`]; every export returns
 //! `Result<_, JsError>` instead of panicking.
 
-use crate::analysis::Settings;
 use crate::ingest::{check_file_size, RunReader};
 use crate::plot::{
     draw_allan, draw_comparison, draw_figure_window, estimated_text_size, Figure, Theme,
 };
 use crate::session::Session;
+use crate::settings::Settings;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters_backend::text_anchor::{HPos, VPos};
@@ -94,20 +94,14 @@ impl WebSession {
         kn_pulse_per_arcsec: Option<f64>,
         theta_deg: f64,
     ) -> Result<(), JsError> {
-        if let Some(kn) = kn_pulse_per_arcsec {
-            if !(kn.is_finite() && kn > 0.0) {
-                return Err(JsError::new(&format!("K_n = {kn} cannot be used: expected a positive number in pulse/arcsec, e.g. 2.1442501069")));
-            }
-        }
-        if !(theta_deg.is_finite() && theta_deg != 0.0 && theta_deg.abs() < 90.0) {
-            return Err(JsError::new(&format!(
-                "θ = {theta_deg}° cannot be used: expected a non-zero angle between −90° and 90°"
-            )));
-        }
-        self.inner.set_settings(Settings {
+        let settings = Settings {
             kn_pulse_per_arcsec,
             theta_deg,
-        });
+        };
+        settings
+            .check()
+            .map_err(|problem| JsError::new(&problem.to_string()))?;
+        self.inner.set_settings(settings);
         Ok(())
     }
 

@@ -21,11 +21,12 @@
 //! through every figure (SVG) and the series CSV. Nothing may panic (debug
 //! builds check integer overflow, also in plotters) or take more than 20 s. See tests/fixtures/broken/README.md for the catalogue.
 
-use rlg_sfc::analysis::Settings;
 use rlg_sfc::ingest::{read_run, ColumnMapping};
-use rlg_sfc::pipeline::{analyze_file, report_of, FileOutcome};
+use rlg_sfc::pipeline::{analyze_file, FileOutcome};
 use rlg_sfc::plot::{figure_svg, Figure, Theme};
+use rlg_sfc::report::report_of;
 use rlg_sfc::report::{series_csv, text_report};
+use rlg_sfc::settings::Settings;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -148,7 +149,10 @@ fn check(case: &Case) -> Vec<String> {
         }
         let lines = series_csv(a).lines().count();
         if lines != a.revolutions() + 1 {
-            problems.push(format!("series CSV has {lines} lines for {} revolutions", a.revolutions()));
+            problems.push(format!(
+                "series CSV has {lines} lines for {} revolutions",
+                a.revolutions()
+            ));
         }
     }
 

@@ -2,10 +2,10 @@
 //! numbers as the plain comma version of the same data, and every rejection
 //! names the file, the line, the column and the value where they apply.
 
-use rlg_sfc::analysis::{KnSource, Settings};
 use rlg_sfc::ingest::{read_run, ColumnMapping, Run, RunForm};
 use rlg_sfc::pipeline::analyze_file;
 use rlg_sfc::report::RunReport;
+use rlg_sfc::settings::{KnSource, Settings};
 use rlg_sfc::simulate::{simulate, SimulationSpec};
 use rlg_sfc::Error;
 use serde_json::Value;

@@ -1,8 +1,9 @@
 //! A model fitted on one simulated run corrects a second run simulated with
 //! the same terms (issue: "Correct a new run with a saved model").
 
-use rlg_sfc::analysis::{analyze, Settings};
+use rlg_sfc::analysis::analyze;
 use rlg_sfc::model::{apply_model, SavedModel};
+use rlg_sfc::settings::Settings;
 use rlg_sfc::simulate::{simulate, SimulationSpec};
 
 #[test]
@@ -116,7 +117,10 @@ fn correct_screens_like_analyze() {
     let read = |name: &str, csv: &str| read_run(name, csv.as_bytes(), &ColumnMapping::default());
     let clean = read("clean.csv", &csv_with(&spec, |_| {})).expect("clean run reads");
     let clean_correction = correct_run(&model, &clean, &settings).expect("corrected");
-    assert!(clean_correction.screening.as_ref().is_some_and(|s| s.rows.is_empty()));
+    assert!(clean_correction
+        .screening
+        .as_ref()
+        .is_some_and(|s| s.rows.is_empty()));
     let k = 7000;
     let damaged: [(&str, DefectKind, RowAction, Box<dyn Fn(&mut Vec<[f64; 3]>)>); 3] = [
         (
@@ -146,16 +150,34 @@ fn correct_screens_like_analyze() {
         let analysis = analyze_run(&run, &settings).expect("analysed");
         let correction = correct_run(&model, &run, &settings).expect("corrected");
         let screening = correction.screening.as_ref().expect("screened");
-        assert_eq!(screening, analysis.screening.as_ref().expect("screened"), "{name}");
+        assert_eq!(
+            screening,
+            analysis.screening.as_ref().expect("screened"),
+            "{name}"
+        );
         assert_eq!(screening.rows.len(), 1, "{name}: {:?}", screening.rows);
-        assert_eq!((screening.rows[0].kind, screening.rows[0].action), (kind, action), "{name}");
+        assert_eq!(
+            (screening.rows[0].kind, screening.rows[0].action),
+            (kind, action),
+            "{name}"
+        );
         // The rows corrected are the rows analysed, bit for bit.
         assert_eq!(correction.time_s, analysis.time_s, "{name}");
         assert_eq!(correction.rate_deg_h, analysis.rate_deg_h, "{name}");
         // And the damaged run is corrected as well as the clean one.
         let ratio = correction.trend_after_deg_h / clean_correction.trend_after_deg_h;
-        assert!((ratio - 1.0).abs() < 0.05, "{name}: drift {} vs clean {}", correction.trend_after_deg_h, clean_correction.trend_after_deg_h);
+        assert!(
+            (ratio - 1.0).abs() < 0.05,
+            "{name}: drift {} vs clean {}",
+            correction.trend_after_deg_h,
+            clean_correction.trend_after_deg_h
+        );
         let ratio = correction.rate_noise_after_deg_h / clean_correction.rate_noise_after_deg_h;
-        assert!((ratio - 1.0).abs() < 0.05, "{name}: noise {} vs clean {}", correction.rate_noise_after_deg_h, clean_correction.rate_noise_after_deg_h);
+        assert!(
+            (ratio - 1.0).abs() < 0.05,
+            "{name}: noise {} vs clean {}",
+            correction.rate_noise_after_deg_h,
+            clean_correction.rate_noise_after_deg_h
+        );
     }
 }

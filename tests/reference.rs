@@ -14,10 +14,10 @@
 //! to ~1e-12, so 1e-8 only leaves room for summation order, not for a
 //! half-converged fit.
 
-use rlg_sfc::analysis::Settings;
 use rlg_sfc::ingest::ColumnMapping;
 use rlg_sfc::pipeline::analyze_file;
 use rlg_sfc::report::RunReport;
+use rlg_sfc::settings::Settings;
 use serde_json::Value;
 use std::path::PathBuf;
 

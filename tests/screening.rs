@@ -2,10 +2,11 @@
 //! triggers, spikes, counter restarts, gaps and rate changes are detected
 //! exactly, and the fit on the screened run agrees with the clean run's.
 
-use rlg_sfc::analysis::{analyze, RunAnalysis, Settings};
+use rlg_sfc::analysis::{analyze, RunAnalysis};
+use rlg_sfc::ingest::{read_run, Run};
 use rlg_sfc::pipeline::analyze_run;
 use rlg_sfc::screening::{screen, DefectKind, RowAction, RunIssue, ScreenOptions, Screening};
-use rlg_sfc::ingest::{read_run, Run};
+use rlg_sfc::settings::Settings;
 use rlg_sfc::simulate::{simulate, SimulationSpec};
 
 const MISSED: [usize; 3] = [3000, 9000, 15000];

@@ -5,9 +5,10 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use rlg_sfc::analysis::Settings;
+use rlg_sfc::settings::Settings;
 use rlg_sfc::ingest::ColumnMapping;
-use rlg_sfc::pipeline::{analyze_file, report_of};
+use rlg_sfc::pipeline::analyze_file;
+use rlg_sfc::report::report_of;
 use rlg_sfc::report::{series_csv, text_report};
 
 fuzz_target!(|data: &[u8]| {

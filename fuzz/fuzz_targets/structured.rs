@@ -11,9 +11,10 @@
 
 use arbitrary::Arbitrary;
 use libfuzzer_sys::fuzz_target;
-use rlg_sfc::analysis::Settings;
+use rlg_sfc::settings::Settings;
 use rlg_sfc::ingest::ColumnMapping;
-use rlg_sfc::pipeline::{analyze_file, report_of};
+use rlg_sfc::pipeline::analyze_file;
+use rlg_sfc::report::report_of;
 use rlg_sfc::plot::{figure_svg, Figure, Theme};
 
 const KN: f64 = 2.1442501069;

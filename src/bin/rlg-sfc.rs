@@ -1,12 +1,13 @@
 //! `rlg-sfc`: the command-line shell around the rlg-sfc core.
 
 use clap::{Args, Parser, Subcommand};
-use rlg_sfc::analysis::Settings;
 use rlg_sfc::ingest::{check_file_size, read_run, ColumnMapping, Run, RunReader};
 use rlg_sfc::model::SavedModel;
-use rlg_sfc::pipeline::{analyze_run_owned, correct_run, report_of, FileOutcome};
+use rlg_sfc::pipeline::{analyze_run_owned, correct_run, FileOutcome};
 use rlg_sfc::plot::{comparison_svg, figure_svg, Figure, Theme};
+use rlg_sfc::report::report_of;
 use rlg_sfc::report::{series_csv, text_report};
+use rlg_sfc::settings::Settings;
 use rlg_sfc::simulate::{simulate, SimulationSpec};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -180,8 +181,13 @@ fn read_input_run(path: &std::path::Path, mapping: &ColumnMapping) -> rlg_sfc::R
     let name = path.display().to_string();
     let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
     check_file_size(&name, size)?;
-    let cannot_read =
-        |e: std::io::Error| rlg_sfc::Error::file(rlg_sfc::ErrorKind::Io, &name, format!("cannot read the file ({e})"));
+    let cannot_read = |e: std::io::Error| {
+        rlg_sfc::Error::file(
+            rlg_sfc::ErrorKind::Io,
+            &name,
+            format!("cannot read the file ({e})"),
+        )
+    };
     if let Some(run) = stream_run(path, &name, mapping, size).map_err(cannot_read)? {
         return run;
     }
@@ -288,7 +294,13 @@ fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
 fn correct_command(args: &CorrectArgs) -> ExitCode {
     let model_name = args.model.display().to_string();
     let model = match std::fs::read_to_string(&args.model)
-        .map_err(|e| rlg_sfc::Error::file(rlg_sfc::ErrorKind::Io, &model_name, format!("cannot read the model ({e})")))
+        .map_err(|e| {
+            rlg_sfc::Error::file(
+                rlg_sfc::ErrorKind::Io,
+                &model_name,
+                format!("cannot read the model ({e})"),
+            )
+        })
         .and_then(|text| SavedModel::from_json(&model_name, &text))
     {
         Ok(m) => m,

@@ -1,0 +1,118 @@
+//! The parameters a user sets — the nominal scale factor K_n and the
+//! installation angle θ — and the one check of both, shared by the
+//! analysis, the command line and the page.
+
+use serde::Serialize;
+
+/// The paper's installation angle (deg), the default θ.
+pub const PAPER_THETA_DEG: f64 = 1.0;
+
+/// Smallest |θ| (deg) accepted: below it dθ/dt = ΔSFC1/(−sin θ) is not a
+/// meaningful number (and sin θ underflows towards 1e-320).
+pub const MIN_THETA_DEG: f64 = 1e-6;
+
+/// Parameters the user sets.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Settings {
+    /// Nominal scale factor K_n (pulse/arcsec); overrides the file's.
+    pub kn_pulse_per_arcsec: Option<f64>,
+    /// Installation angle θ (deg) for dθ/dt; the paper uses 1°.
+    pub theta_deg: f64,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            kn_pulse_per_arcsec: None,
+            theta_deg: PAPER_THETA_DEG,
+        }
+    }
+}
+
+/// Where the K_n used came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum KnSource {
+    /// Given by the user (command line or page field).
+    User,
+    /// A `# kn = …` comment line in the file.
+    File,
+    /// Not needed: the run gives rates in deg/h.
+    NotNeeded,
+}
+
+/// Why a setting cannot be used, in words for the user.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SettingProblem {
+    /// K_n is not a positive finite number.
+    Kn(f64),
+    /// θ is not a non-zero angle between −90° and 90°.
+    Theta(f64),
+}
+
+impl std::fmt::Display for SettingProblem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            SettingProblem::Kn(kn) => write!(
+                f,
+                "K_n = {} cannot be used; expected a positive scale factor in pulse/arcsec, e.g. 2.1442501069",
+                crate::format::sig(kn, 6)
+            ),
+            SettingProblem::Theta(theta) => write!(
+                f,
+                "installation angle θ = {}° cannot be used; expected a non-zero angle between −90° and 90° (|θ| ≥ {MIN_THETA_DEG}°; the paper uses 1°)",
+                crate::format::sig(theta, 6)
+            ),
+        }
+    }
+}
+
+/// Whether `kn` (pulse/arcsec) can be a nominal scale factor.
+pub fn check_kn(kn: f64) -> Result<(), SettingProblem> {
+    if kn.is_finite() && kn > 0.0 {
+        Ok(())
+    } else {
+        Err(SettingProblem::Kn(kn))
+    }
+}
+
+/// Whether `theta_deg` can be an installation angle.
+pub fn check_theta(theta_deg: f64) -> Result<(), SettingProblem> {
+    if theta_deg.is_finite() && theta_deg.abs() >= MIN_THETA_DEG && theta_deg.abs() < 90.0 {
+        Ok(())
+    } else {
+        Err(SettingProblem::Theta(theta_deg))
+    }
+}
+
+impl Settings {
+    /// Both settings checked: the first problem, if any.
+    pub fn check(&self) -> Result<(), SettingProblem> {
+        if let Some(kn) = self.kn_pulse_per_arcsec {
+            check_kn(kn)?;
+        }
+        check_theta(self.theta_deg)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn settings_are_checked() {
+        assert!(Settings::default().check().is_ok());
+        for bad in [0.0, -2.1, f64::NAN, f64::INFINITY] {
+            assert!(matches!(check_kn(bad), Err(SettingProblem::Kn(_))), "{bad}");
+        }
+        for bad in [0.0, 90.0, -90.0, 1e-320, f64::NAN, 1e308] {
+            assert!(check_theta(bad).is_err(), "{bad}");
+        }
+        assert!(check_theta(-1.0).is_ok() && check_theta(89.9).is_ok());
+        let message = SettingProblem::Theta(1e308).to_string();
+        assert!(
+            message.contains("1.00000e308") && message.len() < 200,
+            "{message}"
+        );
+    }
+}
