@@ -7,7 +7,7 @@
 //! cargo run --release --example varpro_compare -- --write-stretched N FILE
 //! ```
 //!
-//! The comparison fits the same angle-time curve Θ(t) (DESIGN.md §1,
+//! The comparison fits the same angle-time curve Θ(t) (docs/DESIGN.md §1,
 //! computed with `rlg_sfc::analysis`) with
 //!
 //! 1. `rlg_sfc::fit::fit_exp_poly` (variable projection grid + Brent on a
@@ -103,7 +103,7 @@ fn mb(bytes: usize) -> f64 {
 // ---------------------------------------------------------------------------
 // Data
 
-/// Θ(t) of one run, as DESIGN.md §1 defines it.
+/// Θ(t) of one run, as docs/DESIGN.md §1 defines it.
 struct Curve {
     name: String,
     t_s: Vec<f64>,

@@ -8,7 +8,7 @@ cd "$(dirname "$0")/.."
 scripts/setup.sh test
 
 echo "== native tests"
-cargo test --release
+cargo test --profile test-release
 
 echo "== wasm tests in headless Chromium"
 CHROMEDRIVER="$(command -v chromedriver)" cargo test --target wasm32-unknown-unknown --release --test web

@@ -11,44 +11,74 @@
 //! (Eq. 7) → ΔSFC0, ΔSFC1, ΔSFC2, α (Eq. 10), the thermal delay time 1/α and
 //! the installation-angle drift dθ per hour → corrected output (Fig. 4b).
 //!
-//! The core ([`ingest`], [`analysis`], [`fit`], [`report`], [`simulate`],
-//! [`plot`]) is pure Rust with no wasm, DOM or CLI types; the command-line
-//! tool (`src/bin/rlg-sfc.rs`) and the page's bindings (`web`, wasm32 only)
-//! are thin shells around it.
+//! # The stages, in the paper's order
+//!
+//! Each stage owns one output type; numbers live in the lower layers and
+//! words only in the presentation layer. A module uses only its own or lower
+//! layers (held by `tests/layering.rs`; docs/DESIGN.md §4).
+//!
+//! | stage | module | in → out |
+//! |---|---|---|
+//! | 1 | [`ingest`] | CSV bytes → [`ingest::Run`] (delimiters, headers, units, rejections) |
+//! | 2 | [`screening`] | `Run` → [`screening::Screening`]: missed triggers, spikes, resets, gaps, rate changes |
+//! | 3 | [`series`] | Eq. 4 and 6: ω_i, t_i, Ω_m, Θ_i |
+//! | 4 | [`fit`] | Eq. 7: Θ(t) = b0 + b1 t + b2 t² + b3 e^(−αt) → [`fit::ExpPolyFit`] |
+//! | 5 | [`terms`] | Eq. 10: ΔSFC0, ΔSFC1, ΔSFC2, 1/α, dθ → [`terms::SfcTerms`] |
+//! | 6 | [`uncertainty`] | noise model, covariance, intervals, verdicts |
+//! | 7 | [`allan`] | Allan deviation before and after the correction |
+//! | | [`analysis`] | stages 3–7 on one run → [`analysis::RunAnalysis`] |
+//! | | [`model`] | a saved ΔSFC(t) model and the correction of another run |
+//! | | [`pipeline`] | the one orchestrator: file → screening → analysis or correction |
+//! | | [`validation`] | the Monte Carlo coverage study on [`simulate`]d runs |
+//!
+//! Below the stages: [`units`], [`format`] (the one number formatter),
+//! [`stats`] (medians), [`error`] ([`Error`] with an [`ErrorKind`] and the
+//! file, line, column and value), [`settings`] (K_n, θ and their check),
+//! and the loops' helpers [`passes`], [`parallel`], [`exp`].
+//! Above them, the presentation: [`report`] (JSON, text table, series CSV),
+//! [`plot`] (the figures, over any plotters backend), [`html`] (the
+//! self-contained report) and [`session`] (the page's state and views).
+//! The shells are thin: the command-line tool (`src/bin/rlg-sfc.rs`) and
+//! the page's bindings (`web`, wasm32 only).
 //!
 //! ```
-//! use rlg_sfc::{analysis, ingest, simulate};
+//! use rlg_sfc::{ingest, pipeline, settings::Settings, simulate};
 //! let spec = simulate::SimulationSpec::paper_like(1); // 19615 revolutions, 8 h
 //! let csv = simulate::simulate(&spec).to_csv();
 //! let run = ingest::read_run("example.csv", csv.as_bytes(), &Default::default()).unwrap();
-//! let result = analysis::analyze(&run, &analysis::Settings::default()).unwrap();
+//! let result = pipeline::analyze_run(&run, &Settings::default()).unwrap();
 //! assert!(result.terms.thermal_delay_s > 1000.0 && result.terms.thermal_delay_s < 4000.0);
 //! ```
 
-pub mod allan;
-pub mod analysis;
+// Leaf modules: constants, numbers, errors, settings, loops.
 pub mod error;
 pub mod exp;
-pub mod fit;
 pub mod format;
-pub mod html;
-pub mod ingest;
-pub mod model;
 pub mod parallel;
 pub mod passes;
-pub mod pipeline;
-pub mod plot;
-pub mod report;
+pub mod settings;
+pub mod stats;
+pub mod units;
+
+// The stages, in the paper's order.
+pub mod ingest;
+pub mod simulate;
 pub mod screening;
 pub mod series;
-pub mod session;
-pub mod settings;
-pub mod simulate;
-pub mod stats;
+pub mod fit;
 pub mod terms;
 pub mod uncertainty;
-pub mod units;
+pub mod allan;
+pub mod analysis;
+pub mod model;
+pub mod pipeline;
 pub mod validation;
+
+// Presentation.
+pub mod report;
+pub mod plot;
+pub mod html;
+pub mod session;
 
 #[cfg(target_arch = "wasm32")]
 pub mod web;

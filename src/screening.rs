@@ -71,7 +71,7 @@
 //! # References
 //!
 //! Qin, Huang, Wang (2007), Eq. (4) (rate), Eq. (6) (angle-time curve),
-//! Eq. (10) (Ω_r); design notes §1–2.
+//! Eq. (10) (Ω_r); docs/DESIGN.md §1–2.
 
 use crate::error::{Error, ErrorKind};
 use crate::format;

@@ -1,5 +1,5 @@
 //! A simulator of constant-rate-biased RLG runs, realistic enough to test
-//! the analysis on (design notes §2):
+//! the analysis on (docs/DESIGN.md §2):
 //!
 //! - the pulse counter is cumulative and sampled at each 360° trigger, so the
 //!   counts N_i are integers whose quantization does not accumulate in Θ;

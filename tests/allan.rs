@@ -9,9 +9,8 @@ use rlg_sfc::allan::{
     overlapping_adev, AllanPoint, NoiseFigures, PointReadings,
 };
 
-fn rel(a: f64, b: f64) -> f64 {
-    (a - b).abs() / b.abs()
-}
+mod common;
+use common::rel;
 
 /// NIST SP 1065 §12.1 "1000-point" test data: n(i+1) = 16807·n(i) mod
 /// 2147483647, n(0) = 1234567890, values n(i)/2147483647, i in `range`.

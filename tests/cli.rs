@@ -5,36 +5,13 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+mod common;
+use common::{rel, FIT_KEYS, RESULT_KEYS};
+
 const BIN: &str = env!("CARGO_BIN_EXE_rlg-sfc");
 
-/// Keys every run in the JSON report carries (DESIGN.md §1 quantities).
-const RUN_KEYS: [&str; 11] = [
-    "revolutions",
-    "duration_s",
-    "rotation_rate_deg_s",
-    "mean_rate_deg_h",
-    "dsfc0_ppm",
-    "dsfc1_ppm_per_h",
-    "dsfc2_ppm",
-    "alpha_per_s",
-    "thermal_delay_s",
-    "dtheta_arcsec_per_h",
-    "kn_pulse_per_arcsec",
-];
-const FIT_KEYS: [&str; 6] = [
-    "b0_arcsec",
-    "b1_arcsec_per_s",
-    "b2_arcsec_per_s2",
-    "b3_arcsec",
-    "alpha_per_s",
-    "rms_arcsec",
-];
-
 fn fixture(case: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/fixtures")
-        .join(case)
-        .join("input.csv")
+    common::fixture_dir(case).join("input.csv")
 }
 
 fn expected(case: &str) -> Value {
@@ -71,14 +48,6 @@ fn run(args: &[&str]) -> Output {
 
 fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()
-}
-
-fn rel(a: f64, b: f64) -> f64 {
-    if a == b {
-        0.0
-    } else {
-        (a - b).abs() / a.abs().max(b.abs())
-    }
 }
 
 #[test]
@@ -123,7 +92,7 @@ fn good_and_bad_file_together() {
     assert_eq!(runs.len(), 1, "only the good run is analysed");
     let r = &runs[0];
     assert_eq!(r["name"], good.to_str().unwrap());
-    for key in RUN_KEYS {
+    for key in RESULT_KEYS.iter().chain(&["kn_pulse_per_arcsec"]) {
         assert!(
             r.get(key).is_some_and(|v| !v.is_null()),
             "run has no {key}: {r}"

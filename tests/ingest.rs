@@ -116,15 +116,10 @@ fn report(
     serde_json::to_value(RunReport::from(&a)).unwrap()
 }
 
-fn rel(a: f64, b: f64) -> f64 {
-    if a == b {
-        0.0
-    } else {
-        (a - b).abs() / a.abs().max(b.abs())
-    }
-}
+mod common;
+use common::rel;
 
-/// The report's quantities of DESIGN.md §1 (and the fits).
+/// The report's quantities of docs/DESIGN.md §1 (and the fits).
 const CORE_KEYS: [&str; 20] = [
     "revolutions",
     "duration_s",
@@ -786,7 +781,7 @@ fn kn_from_the_file_and_from_settings() {
 
 #[test]
 fn k_n_does_not_move_the_time_varying_terms() {
-    // DESIGN.md §1: an error in K_n shifts every ω by the same amount,
+    // docs/DESIGN.md §1: an error in K_n shifts every ω by the same amount,
     // which Ω_m absorbs.
     let d = data();
     let a = report(

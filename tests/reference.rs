@@ -2,7 +2,7 @@
 //!
 //! `tests/fixtures/make_reference.py` (numpy + scipy, no Rust involved)
 //! simulates each run, writes `input.csv`, and computes every reported
-//! quantity from DESIGN.md §1 with its own least-squares fit (scaled
+//! quantity from docs/DESIGN.md §1 with its own least-squares fit (scaled
 //! variables, log-τ scan, scipy `least_squares` LM with an analytic Jacobian,
 //! Gauss–Newton polish, refits from perturbed starts agreeing to 1e-10).
 //! Its numbers are in `expected.json`.
@@ -24,33 +24,11 @@ use std::path::PathBuf;
 /// Relative tolerance of every Rust-vs-Python comparison (see the module doc).
 const REL_TOL: f64 = 1e-8;
 
-const TOP_KEYS: [&str; 11] = [
-    "revolutions",
-    "duration_s",
-    "rotation_rate_deg_s",
-    "mean_rate_deg_h",
-    "dsfc0_ppm",
-    "dsfc1_ppm_per_h",
-    "dsfc2_ppm",
-    "alpha_per_s",
-    "thermal_delay_s",
-    "dtheta_arcsec_per_h",
-    // fits handled separately
-    "fit4",
-];
-const FIT_KEYS: [&str; 6] = [
-    "b0_arcsec",
-    "b1_arcsec_per_s",
-    "b2_arcsec_per_s2",
-    "b3_arcsec",
-    "alpha_per_s",
-    "rms_arcsec",
-];
+mod common;
+use common::{rel, FIT_KEYS, RESULT_KEYS};
 
 fn fixture(case: &str) -> (Vec<u8>, Value) {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/fixtures")
-        .join(case);
+    let dir = common::fixture_dir(case);
     let input = std::fs::read(dir.join("input.csv")).expect("input.csv");
     let expected: Value =
         serde_json::from_slice(&std::fs::read(dir.join("expected.json")).expect("expected.json"))
@@ -81,14 +59,6 @@ fn rust_report(case: &str) -> (Value, Value) {
     (value, expected)
 }
 
-fn rel_diff(a: f64, b: f64) -> f64 {
-    if a == b {
-        0.0
-    } else {
-        (a - b).abs() / a.abs().max(b.abs())
-    }
-}
-
 /// Every compared quantity with (rust, python, relative difference).
 fn differences(case: &str) -> Vec<(String, f64, f64, f64)> {
     let (rust, expected) = rust_report(case);
@@ -98,16 +68,16 @@ fn differences(case: &str) -> Vec<(String, f64, f64, f64)> {
             .and_then(Value::as_f64)
             .unwrap_or_else(|| panic!("{case}: {what} has no number {key:?}"))
     };
-    for key in TOP_KEYS.iter().filter(|k| !k.starts_with("fit")) {
+    for key in RESULT_KEYS {
         let r = num(&rust, key, "Rust report");
         let p = num(&expected, key, "expected.json");
-        out.push((key.to_string(), r, p, rel_diff(r, p)));
+        out.push((key.to_string(), r, p, rel(r, p)));
     }
     for fit in ["fit4", "fit3"] {
         for key in FIT_KEYS {
             let r = num(&rust[fit], key, fit);
             let p = num(&expected[fit], key, fit);
-            out.push((format!("{fit}.{key}"), r, p, rel_diff(r, p)));
+            out.push((format!("{fit}.{key}"), r, p, rel(r, p)));
         }
     }
     out
@@ -162,7 +132,7 @@ fn fits_of_the_fixtures_converged() {
 /// The paper-like run recovers the true ΔSFC1, ΔSFC2 and α within ±4σ of
 /// the run-to-run spread, σ from the Monte Carlo in make_reference.py (the
 /// same simulator with other seeds; the fit's own (JᵀJ)⁻¹s² would be far too
-/// small, DESIGN.md §3).
+/// small, docs/DESIGN.md §3).
 #[test]
 fn paper_like_recovers_the_true_terms() {
     let (rust, expected) = rust_report("paper_like");
@@ -203,10 +173,10 @@ fn derived_terms_follow_from_the_fit() {
         let b2 = rust["fit4"]["b2_arcsec_per_s2"].as_f64().unwrap();
         let b3 = rust["fit4"]["b3_arcsec"].as_f64().unwrap();
         let alpha = rust["fit4"]["alpha_per_s"].as_f64().unwrap();
-        assert!(rel_diff(f("dsfc0_ppm"), b1 / omega_r * 1e6) < 1e-12);
-        assert!(rel_diff(f("dsfc1_ppm_per_h"), 2.0 * b2 / omega_r * 3.6e9) < 1e-12);
-        assert!(rel_diff(f("dsfc2_ppm"), -alpha * b3 / omega_r * 1e6) < 1e-12);
-        assert!(rel_diff(f("thermal_delay_s"), 1.0 / alpha) < 1e-12);
+        assert!(rel(f("dsfc0_ppm"), b1 / omega_r * 1e6) < 1e-12);
+        assert!(rel(f("dsfc1_ppm_per_h"), 2.0 * b2 / omega_r * 3.6e9) < 1e-12);
+        assert!(rel(f("dsfc2_ppm"), -alpha * b3 / omega_r * 1e6) < 1e-12);
+        assert!(rel(f("thermal_delay_s"), 1.0 / alpha) < 1e-12);
         assert_eq!(rust["fit3"]["b2_arcsec_per_s2"].as_f64(), Some(0.0));
     }
 }

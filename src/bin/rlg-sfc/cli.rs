@@ -1,4 +1,4 @@
-//! `rlg-sfc`: the command-line shell around the rlg-sfc core.
+//! The command line: arguments → [`rlg_sfc::pipeline`] → text, JSON, CSV and SVG.
 
 use clap::{Args, Parser, Subcommand};
 use rlg_sfc::ingest::{check_file_size, read_run, ColumnMapping, Run, RunReader};
@@ -461,7 +461,7 @@ fn simulate_command(args: &SimulateArgs) -> ExitCode {
     ExitCode::SUCCESS
 }
 
-fn main() -> ExitCode {
+pub fn main() -> ExitCode {
     let cli = Cli::parse();
     match &cli.command {
         Command::Analyze(args) => analyze_command(args),
