@@ -18,10 +18,11 @@ html = (root / "index.html").read_text(encoding="utf-8")
 css = (root / "www" / "style.css").read_text(encoding="utf-8")
 app = (root / "www" / "app.js").read_text(encoding="utf-8")
 engine = (root / "www" / "engine.js").read_text(encoding="utf-8")
+protocol = (root / "www" / "protocol.js").read_text(encoding="utf-8")
 glue = (root / "www" / "pkg" / "rlg_sfc.js").read_text(encoding="utf-8")
 wasm = (root / "www" / "pkg" / "rlg_sfc_bg.wasm").read_bytes()
 
-# The bindings, the engine and the app become one module: imports between
+# The bindings, the protocol, the engine and the app become one module: imports between
 # them turn into plain declarations. From file:// the app runs the engine on
 # its own thread (a module worker needs an http origin).
 def drop_import(text, line, replacement, what):
@@ -31,8 +32,13 @@ def drop_import(text, line, replacement, what):
 
 
 engine = drop_import(engine, "import init, { Session } from './pkg/rlg_sfc.js';", "const init = __wbg_init;", "www/engine.js")
+engine = drop_import(engine, "import { checked, fromEngine, toEngine } from './protocol.js';", "", "www/engine.js")
 engine = re.sub(r"^export function ", "function ", engine, flags=re.M)
+protocol = re.sub(r"^export (const|function) ", r"\1 ", protocol, flags=re.M)
+if re.search(r"^export ", protocol, flags=re.M):
+    sys.exit("single_file.py: unexpected export left in www/protocol.js")
 app = drop_import(app, "import { createEngine } from './engine.js';", "", "www/app.js")
+app = drop_import(app, "import { checked, fromEngine, toEngine } from './protocol.js';", "", "www/app.js")
 glue = re.sub(r"^export \{[^}]*\};?\s*$", "", glue, flags=re.M)
 glue = re.sub(r"^export default [^;]+;\s*$", "", glue, flags=re.M)
 glue = re.sub(r"^export (class|function|const|let|async function) ", r"\1 ", glue, flags=re.M)
@@ -41,7 +47,7 @@ if re.search(r"^export ", glue, flags=re.M):
 # The bindings would fetch the wasm relative to import.meta.url when called
 # without a module; the app passes the inline bytes instead.
 boot = "globalThis.rlgSfcWasm = Uint8Array.from(atob(\"%s\"), (c) => c.charCodeAt(0));" % base64.b64encode(wasm).decode("ascii")
-module = glue + "\n" + engine + "\n" + app
+module = glue + "\n" + protocol + "\n" + engine + "\n" + app
 
 
 def sha256(text):

@@ -5,11 +5,9 @@
 //! function's *next* call: there is no on-stack replacement for wasm. A
 //! pass over a million rows made in one call therefore runs in baseline
 //! code from start to end, several times slower; made as calls of
-//! [`ROWS_PER_CALL`] rows, it runs optimized after the first few calls.
-//! On the paper-like 1M-revolution run (a fresh module under node) this
-//! took the wasm analysis from 0.66–0.68 to 0.62–0.64 s, best of 5, three
-//! rounds side by side; natively the split costs nothing measurable
-//! (0.27–0.28 s either way).
+//! [`ROWS_PER_CALL`] rows, it runs optimized after the first few calls
+//! (measured: bench/README.md, "What moved the numbers"); natively the
+//! split costs nothing measurable.
 
 use std::ops::Range;
 

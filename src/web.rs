@@ -105,6 +105,33 @@ impl WebSession {
         Ok(())
     }
 
+    /// The first of K_n and θ that cannot be used, as `{field: "kn" |
+    /// "theta", message}`, or `undefined` when both can (the page shows it
+    /// at the field; [`crate::settings`] is the one check).
+    #[wasm_bindgen(js_name = checkSettings)]
+    pub fn check_settings(
+        kn_pulse_per_arcsec: Option<f64>,
+        theta_deg: f64,
+    ) -> Result<JsValue, JsError> {
+        use crate::settings::SettingProblem;
+        #[derive(serde::Serialize)]
+        struct Problem {
+            field: &'static str,
+            message: String,
+        }
+        let settings = Settings {
+            kn_pulse_per_arcsec,
+            theta_deg,
+        };
+        to_js(&settings.check().err().map(|problem| Problem {
+            field: match problem {
+                SettingProblem::Kn(_) => "kn",
+                SettingProblem::Theta(_) => "theta",
+            },
+            message: problem.to_string(),
+        }))
+    }
+
     /// The run list: `[{id, name, example, ok, summary, error, warning, …}]`.
     pub fn list(&self) -> Result<JsValue, JsError> {
         to_js(&self.inner.list())
@@ -186,6 +213,12 @@ impl WebSession {
         check_file_size(name, size).map_err(|e| JsError::new(&e.to_string()))?;
         self.upload = Some(self.inner.run_reader(name, size));
         Ok(())
+    }
+
+    /// Drops the file being read (the user cancelled it).
+    #[wasm_bindgen(js_name = uploadCancel)]
+    pub fn upload_cancel(&mut self) {
+        self.upload = None;
     }
 
     /// Reads the next chunk of the file (parsed as it arrives; the file is

@@ -6,6 +6,7 @@
 //!
 //! ```text
 //! outcome: error            # or: ok, or: no-panic (fuzz findings: anything but a panic or hang)
+//! kind: value               # Error.kind (ErrorKind, snake_case)
 //! kn: none                  # K_n setting; default 2.1442501069
 //! line: 8                   # Error.line (or "none")
 //! column: count             # Error.column (or "none")

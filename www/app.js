@@ -4,6 +4,7 @@
 // into the page, always as text (never as HTML), so file contents cannot run
 // as code.
 import { createEngine } from './engine.js';
+import { checked, fromEngine, toEngine } from './protocol.js';
 
 const $ = (id) => document.getElementById(id);
 const statusLine = $('status');
@@ -77,7 +78,7 @@ function buildFigures(figures) {
   const box = $('figures');
   for (const [id, title] of figures) {
     const canvas = el('canvas', { class: 'plot', id: `fig-${id}`, role: 'img', 'aria-label': title });
-    const png = el('button', { type: 'button', class: 'png', 'aria-label': `Download PNG: ${title}`, onclick: () => engine.post({ type: 'png', key: `fig-${id}` }) }, 'PNG');
+    const png = el('button', { type: 'button', class: 'png', 'aria-label': `Download PNG: ${title}`, onclick: () => engine.post(toEngine.png(`fig-${id}`)) }, 'PNG');
     box.append(el('figure', { class: 'figure' }, el('figcaption', {}, el('span', {}, title), png), canvas));
     canvasKeys.set(canvas, `fig-${id}`);
   }
@@ -92,7 +93,7 @@ function buildFigures(figures) {
     list.push([key, offscreen]);
     transfer.push(offscreen);
   }
-  engine.post({ type: 'canvases', canvases: list, sizes, ratio: window.devicePixelRatio || 1, dark: darkQuery.matches }, transfer);
+  engine.post(toEngine.canvases(list, sizes, window.devicePixelRatio || 1, darkQuery.matches), transfer);
   let pending = {};
   let frame = 0;
   const observer = new ResizeObserver((entries) => {
@@ -103,12 +104,12 @@ function buildFigures(figures) {
     }
     cancelAnimationFrame(frame);
     frame = requestAnimationFrame(() => {
-      if (Object.keys(pending).length) engine.post({ type: 'resize', sizes: pending, ratio: window.devicePixelRatio || 1 });
+      if (Object.keys(pending).length) engine.post(toEngine.resize(pending, window.devicePixelRatio || 1));
       pending = {};
     });
   });
   for (const canvas of canvasKeys.keys()) observer.observe(canvas);
-  darkQuery.addEventListener('change', () => engine.post({ type: 'theme', dark: darkQuery.matches }));
+  darkQuery.addEventListener('change', () => engine.post(toEngine.theme(darkQuery.matches)));
 }
 
 // ---- views --------------------------------------------------------------------
@@ -121,11 +122,11 @@ function renderList(state, queueItems = lastQueue) {
     const select = el('button', {
       type: 'button', class: 'select ' + (run.ok ? 'mark-ok' : 'mark-bad'),
       'aria-current': run.id === state.selected ? 'true' : 'false',
-      onclick: () => engine.post({ type: 'select', id: run.id }),
+      onclick: () => engine.post(toEngine.select(run.id)),
     }, run.name);
     const remove = el('button', {
       type: 'button', class: 'remove', 'aria-label': `Remove ${run.name}`, title: 'Remove this run',
-      onclick: () => engine.post({ type: 'remove', id: run.id }),
+      onclick: () => engine.post(toEngine.remove(run.id)),
     }, '×');
     item.append(select, remove, el('span', { class: 'meta' }, run.summary));
     if (run.error) item.append(el('span', { class: 'err', role: 'alert' }, run.error));
@@ -136,7 +137,7 @@ function renderList(state, queueItems = lastQueue) {
     const label = q.state === 'reading' ? `reading ${Math.round(100 * q.fraction)}%` : q.state === 'analysing' ? 'analysing…' : 'waiting';
     list.append(el('li', { class: 'run-item pending', dataset: { pending: q.key } },
       el('span', { class: 'select' }, q.name),
-      el('button', { type: 'button', class: 'remove', 'aria-label': `Cancel ${q.name}`, title: 'Cancel', onclick: () => engine.post({ type: 'cancel', key: q.key }) }, '×'),
+      el('button', { type: 'button', class: 'remove', 'aria-label': `Cancel ${q.name}`, title: 'Cancel', onclick: () => engine.post(toEngine.cancel(q.key)) }, '×'),
       el('span', { class: 'meta' }, `${(q.size / 1e6).toFixed(1)} MB · ${label}`)));
   }
 }
@@ -229,7 +230,7 @@ let totalInBatch = 0;
 // ---- messages from the engine -------------------------------------------------
 
 function onMessage(msg) {
-  switch (msg.type) {
+  switch (checked(fromEngine, msg).type) {
     case 'figures':
       buildFigures(msg.figures);
       break;
@@ -263,6 +264,7 @@ function onMessage(msg) {
       break;
     }
     case 'settings':
+      showSettingsProblem(null, '');
       setStatus(`Re-analysed with ${msg.kn === undefined ? 'K_n from each file' : `K_n = ${msg.kn}`} and θ = ${msg.theta}° in ${Math.round(msg.ms)} ms.`);
       break;
     case 'export': {
@@ -275,7 +277,7 @@ function onMessage(msg) {
       downloadBlob(`${stem(msg.name)}-${msg.key.replace(/^fig-/, '')}.png`, msg.blob);
       break;
     case 'error':
-      if (msg.where === 'settings') $('param-error').textContent = msg.message;
+      if (msg.where === 'kn' || msg.where === 'theta' || msg.where === 'settings') showSettingsProblem(msg.where, msg.message);
       else setStatus(msg.message, true);
       break;
     default:
@@ -292,7 +294,7 @@ function addFiles(fileList) {
   totalInBatch += files.length;
   document.body.dataset.state = 'busy';
   setStatus(`Reading ${files.length} file${files.length > 1 ? 's' : ''}…`);
-  engine.post({ type: 'files', files, batch: ++batch });
+  engine.post(toEngine.files(files, ++batch));
 }
 
 function parseNumber(text) {
@@ -302,31 +304,32 @@ function parseNumber(text) {
   return Number.isFinite(v) ? v : NaN;
 }
 
+// K_n and θ as typed; the engine checks them (rlg_sfc::settings, the one
+// check) and answers with an error at the field that cannot be used.
 let settingsTimer = 0;
 function onSettings() {
   clearTimeout(settingsTimer);
   settingsTimer = setTimeout(() => {
-    const kn = parseNumber($('kn').value);
     const theta = parseNumber($('theta-deg').value);
-    const problems = [];
-    if (Number.isNaN(kn) || (kn !== undefined && kn <= 0)) problems.push('K_n must be a positive number in pulse/arcsec, e.g. 2.1442501069 (or empty to use each file\'s # kn line).');
-    if (theta === undefined || Number.isNaN(theta) || theta === 0 || Math.abs(theta) >= 90) problems.push('θ must be a non-zero angle in degrees between −90 and 90 (the paper uses 1).');
-    $('param-error').textContent = problems.join(' ');
-    $('kn').setAttribute('aria-invalid', String(problems.some((p) => p.startsWith('K_n'))));
-    $('theta-deg').setAttribute('aria-invalid', String(problems.some((p) => p.startsWith('θ'))));
-    if (!problems.length) engine.post({ type: 'settings', kn, theta });
+    engine.post(toEngine.settings(parseNumber($('kn').value), theta === undefined ? NaN : theta));
   }, 200);
+}
+
+function showSettingsProblem(field, message) {
+  $('param-error').textContent = message;
+  $('kn').setAttribute('aria-invalid', String(field === 'kn'));
+  $('theta-deg').setAttribute('aria-invalid', String(field === 'theta'));
 }
 
 function onWindow(event) {
   event.preventDefault();
   const from = parseNumber($('window-from').value);
   const to = parseNumber($('window-to').value);
-  if (from === undefined && to === undefined) return engine.post({ type: 'window', window: null });
+  if (from === undefined && to === undefined) return engine.post(toEngine.window(null));
   if (!(Number.isFinite(from) && Number.isFinite(to) && to > from)) {
     return setStatus('The time window needs two numbers in hours, "from" below "to".', true);
   }
-  engine.post({ type: 'window', window: [from, to] });
+  engine.post(toEngine.window([from, to]));
 }
 
 function wireDragAndDrop() {
@@ -349,20 +352,20 @@ function wireControls() {
   $('kn').addEventListener('input', onSettings);
   $('theta-deg').addEventListener('input', onSettings);
   $('window-form').addEventListener('submit', onWindow);
-  $('window-reset').addEventListener('click', () => engine.post({ type: 'window', window: null }));
-  $('cancel').addEventListener('click', () => engine.post({ type: 'cancel', all: true }));
-  $('download-json').addEventListener('click', () => engine.post({ type: 'export', kind: 'json' }));
-  $('download-csv').addEventListener('click', () => engine.post({ type: 'export', kind: 'csv' }));
-  $('download-html').addEventListener('click', () => engine.post({ type: 'export', kind: 'html' }));
-  $('save-model').addEventListener('click', () => engine.post({ type: 'export', kind: 'model' }));
+  $('window-reset').addEventListener('click', () => engine.post(toEngine.window(null)));
+  $('cancel').addEventListener('click', () => engine.post(toEngine.cancel()));
+  $('download-json').addEventListener('click', () => engine.post(toEngine.export('json')));
+  $('download-csv').addEventListener('click', () => engine.post(toEngine.export('csv')));
+  $('download-html').addEventListener('click', () => engine.post(toEngine.export('html')));
+  $('save-model').addEventListener('click', () => engine.post(toEngine.export('model')));
   $('model-input').addEventListener('change', async (e) => {
     const file = e.target.files?.[0];
     e.target.value = '';
     if (!file) return;
     $('model-note').textContent = `Model ${file.name} applied to every run; see "Corrected with a saved model" above the figures.`;
-    engine.post({ type: 'model', name: file.name, text: await file.text() });
+    engine.post(toEngine.model(file.name, await file.text()));
   });
-  $('clear-model').addEventListener('click', () => engine.post({ type: 'clearModel' }));
+  $('clear-model').addEventListener('click', () => engine.post(toEngine.clearModel()));
 }
 
 function main() {
@@ -370,7 +373,7 @@ function main() {
   wireDragAndDrop();
   wireControls();
   // The single-file build carries the wasm module inline.
-  engine.post({ type: 'init', wasm: globalThis.rlgSfcWasm });
+  engine.post(toEngine.init(globalThis.rlgSfcWasm));
 }
 
 main();

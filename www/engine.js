@@ -3,11 +3,10 @@
 // never block the page; where a module worker cannot start (the single-file
 // build opened from disk) the page runs it on its own thread, unchanged.
 //
-// Messages in:  init, canvases, files, cancel, remove, select, settings, resize,
-//               theme, window, export, png, model, clearModel
-// Messages out: figures, ready, state (run list and views), queue (files waiting or being
-//               read, with progress), drawn, export, png, error
+// The messages in and out are www/protocol.js's: one table, both directions.
+// Every update computes the views once (`state`) and draws from them.
 import init, { Session } from './pkg/rlg_sfc.js';
+import { checked, fromEngine, toEngine } from './protocol.js';
 
 const CHUNK_REPORT_MS = 60;
 
@@ -23,8 +22,11 @@ export function createEngine(post) {
   const cancelled = new Set();
   let working = false;
   let userFilesSeen = false;
+  // The views of the last full state: what `draw` draws from, so that an
+  // update computes each view (a model view corrects the whole run) once.
+  let views = { run: null, view: null, model: null, comparisonRuns: 0 };
 
-  const postQueue = () => post({ type: 'queue', items: queue.map(({ key, file, state, fraction }) => ({ key, name: file.name, size: file.size, state, fraction })) });
+  const postQueue = () => post(fromEngine.queue(queue.map(({ key, file, state, fraction }) => ({ key, name: file.name, size: file.size, state, fraction }))));
 
   function firstGood() {
     const good = session.list().find((r) => r.ok);
@@ -32,33 +34,31 @@ export function createEngine(post) {
   }
 
   function state(reason) {
-    if (selected === null || !session.runView(selected)) selected = firstGood();
-    return {
-      type: 'state',
-      reason,
-      selected,
-      window: windowH,
-      list: session.list(),
-      view: selected === null ? null : session.runView(selected) ?? null,
-      comparison: session.comparison(),
-      model: selected === null ? null : session.modelView(selected) ?? null,
-    };
+    let view = selected === null ? null : session.runView(selected) ?? null;
+    if (!view) {
+      selected = firstGood();
+      view = selected === null ? null : session.runView(selected) ?? null;
+    }
+    const model = selected === null ? null : session.modelView(selected) ?? null;
+    const comparison = session.comparison();
+    views = { run: view ? selected : null, view, model, comparisonRuns: comparison.rows.length };
+    return fromEngine.state({ reason, selected, window: windowH, list: session.list(), view, comparison, model });
   }
 
   function draw() {
     const started = performance.now();
     const errors = [];
     const size = (key) => sizes[key] ?? [640, 380];
-    const run = selected !== null && session.runView(selected) ? selected : null;
+    const run = views.run;
     for (const [key, canvas] of canvases) {
       const [w, h] = size(key);
       if (w < 10 || h < 10) continue;
       try {
         if (key.startsWith('fig-') && run !== null) {
           session.draw(run, key.slice(4), canvas, w, h, ratio, dark, windowH?.[0], windowH?.[1]);
-        } else if (key === 'compare' && session.comparison().rows.length >= 2) {
+        } else if (key === 'compare' && views.comparisonRuns >= 2) {
           session.drawComparison(canvas, w, h, ratio, dark);
-        } else if (key === 'model-allan' && run !== null && session.modelView(run) && !session.modelView(run).error) {
+        } else if (key === 'model-allan' && run !== null && views.model && !views.model.error) {
           session.drawModelAllan(run, canvas, w, h, ratio, dark);
         }
       } catch (e) {
@@ -66,7 +66,7 @@ export function createEngine(post) {
       }
     }
     const backing = [...canvases].map(([key, c]) => [key, c.width, c.height]);
-    post({ type: 'drawn', ms: performance.now() - started, errors, backing });
+    post(fromEngine.drawn(performance.now() - started, errors, backing));
   }
 
   function publish(reason) {
@@ -83,7 +83,7 @@ export function createEngine(post) {
     for (;;) {
       if (cancelled.has(entry.key)) {
         await reader.cancel();
-        session.uploadBegin(file.name, 0);
+        session.uploadCancel();
         return false;
       }
       const { done, value } = await reader.read();
@@ -125,7 +125,7 @@ export function createEngine(post) {
         try {
           complete = await readInto(entry);
         } catch (e) {
-          post({ type: 'error', message: `${entry.file.name}: ${e.message ?? e}` });
+          post(fromEngine.error(`${entry.file.name}: ${e.message ?? e}`));
           failed++;
         }
         phases.reading += since(readStarted);
@@ -155,7 +155,7 @@ export function createEngine(post) {
           // the selection changes; the comparison and the figures come at the
           // end of the batch (all of them for every file of a batch of 50 had
           // been a sixth of its time).
-          post(selected !== before ? state('file') : { type: 'state', reason: 'file', partial: true, selected, window: windowH, list });
+          post(selected !== before ? state('file') : fromEngine.state({ reason: 'file', partial: true, selected, window: windowH, list }));
           phases.views += since(viewsStarted);
         }
       }
@@ -173,11 +173,11 @@ export function createEngine(post) {
     const drawStarted = performance.now();
     draw();
     phases.drawing += since(drawStarted);
-    post({ type: 'batch', ms: performance.now() - started, analysed, failed, phases });
+    post(fromEngine.batch(performance.now() - started, analysed, failed, phases));
   }
 
   async function handle(msg) {
-    switch (msg.type) {
+    switch (checked(toEngine, msg).type) {
       case 'init':
         try {
           await init(msg.wasm ? { module_or_path: msg.wasm } : undefined);
@@ -186,7 +186,7 @@ export function createEngine(post) {
           throw new Error(`this browser cannot run rlg-sfc's WebAssembly module (it needs WebAssembly SIMD: Chrome or Edge 91+, Firefox 89+, Safari 16.4+): ${e.message ?? e}`);
         }
         session = new Session();
-        post({ type: 'figures', figures: Session.figures() });
+        post(fromEngine.figures(Session.figures()));
         break;
       case 'canvases': {
         for (const [key, canvas] of msg.canvases) canvases.set(key, canvas);
@@ -196,7 +196,7 @@ export function createEngine(post) {
         const started = performance.now();
         selected = session.addExample();
         publish('example');
-        post({ type: 'ready', ms: performance.now() - started });
+        post(fromEngine.ready(performance.now() - started));
         break;
       }
       case 'files':
@@ -219,12 +219,17 @@ export function createEngine(post) {
         break;
       case 'settings':
         try {
+          const problem = Session.checkSettings(msg.kn, msg.theta);
+          if (problem) {
+            post(fromEngine.error(problem.message, problem.field));
+            break;
+          }
           const started = performance.now();
           session.setSettings(msg.kn, msg.theta);
           publish('settings');
-          post({ type: 'settings', ms: performance.now() - started, kn: msg.kn, theta: msg.theta });
+          post(fromEngine.settings(performance.now() - started, msg.kn, msg.theta));
         } catch (e) {
-          post({ type: 'error', where: 'settings', message: e.message ?? String(e) });
+          post(fromEngine.error(e.message ?? String(e), 'settings'));
         }
         break;
       case 'resize':
@@ -238,12 +243,11 @@ export function createEngine(post) {
         break;
       case 'window':
         windowH = msg.window;
-        post(state('window'));
-        draw();
+        publish('window');
         break;
       case 'export': {
         const id = selected;
-        const name = id !== null ? session.runView(id)?.name ?? 'run' : 'run';
+        const name = views.view?.name ?? 'run';
         try {
           const text = {
             json: () => session.reportJson(),
@@ -251,9 +255,9 @@ export function createEngine(post) {
             csv: () => session.seriesCsv(id),
             model: () => session.modelJson(id),
           }[msg.kind]();
-          post({ type: 'export', kind: msg.kind, name, text });
+          post(fromEngine.export(msg.kind, name, text));
         } catch (e) {
-          post({ type: 'error', message: e.message ?? String(e) });
+          post(fromEngine.error(e.message ?? String(e)));
         }
         break;
       }
@@ -261,7 +265,7 @@ export function createEngine(post) {
         const canvas = canvases.get(msg.key);
         if (!canvas) break;
         const blob = await canvas.convertToBlob({ type: 'image/png' });
-        post({ type: 'png', key: msg.key, name: selected !== null ? session.runView(selected)?.name ?? 'run' : 'run', blob });
+        post(fromEngine.png(msg.key, views.view?.name ?? 'run', blob));
         break;
       }
       case 'model':
@@ -269,7 +273,7 @@ export function createEngine(post) {
           session.setModel(msg.name, msg.text);
           publish('model');
         } catch (e) {
-          post({ type: 'error', where: 'model', message: e.message ?? String(e) });
+          post(fromEngine.error(e.message ?? String(e), 'model'));
         }
         break;
       case 'clearModel':
@@ -277,7 +281,7 @@ export function createEngine(post) {
         publish('model');
         break;
       default:
-        post({ type: 'error', message: `unknown message ${msg.type}` });
+        post(fromEngine.error(`message ${msg.type} is in the protocol but not handled`));
     }
   }
 
@@ -286,7 +290,7 @@ export function createEngine(post) {
   let chain = Promise.resolve();
   return {
     handle(msg) {
-      chain = chain.then(() => handle(msg)).catch((e) => post({ type: 'error', message: e.message ?? String(e) }));
+      chain = chain.then(() => handle(msg)).catch((e) => post(fromEngine.error(e.message ?? String(e))));
       return chain;
     },
   };

@@ -9,8 +9,9 @@
 //! finite, a decimal comma, an invalid `# kn` line or a file with no data
 //! rows, [`PlainTable::feed_line`] returns [`NotPlain`] and the caller reads
 //! the file with the general reader, which also writes every error message.
-//! Measured on the 1 000 000-revolution benchmark run (33 MB, bench/README.md):
-//! csv `ByteRecord`s + `str::parse` ≈ 290–390 ms, this reader ≈ 40 ms.
+//! Why a reader of its own: it parses several times faster than csv
+//! records + `str::parse` (measured: bench/README.md, "What moved the
+//! numbers").
 
 use super::{decode_text, kn_of_comment_line, Delimiter, RowLines, Table};
 
@@ -292,9 +293,8 @@ fn plain_row(text: &[u8], delimiter: u8, row: &mut Vec<f64>) -> Option<usize> {
 /// The decimal digits of `text` from `*i` on, as a number and their count
 /// (`*i` moved past them); `None` for more than 19. Eight bytes at a time
 /// where the line has them (SWAR: the digits found by nibble tests on one
-/// u64 and combined by three multiplications, Lemire's method): the
-/// 1M-revolution run's lines natively in 28–34 ms instead of 51–59 (one
-/// thread); in wasm the difference is below the benchmark's noise.
+/// u64 and combined by three multiplications, Lemire's method; measured
+/// in bench/README.md).
 fn digit_run(text: &[u8], i: &mut usize) -> Option<(u64, usize)> {
     const ZEROS: u64 = 0x3030_3030_3030_3030;
     const HIGH_NIBBLES: u64 = 0xF0F0_F0F0_F0F0_F0F0;

@@ -169,6 +169,18 @@ try {
     assert.ok(Math.abs(ratio - Math.sin(Math.PI / 180) / Math.sin(2 * Math.PI / 180)) < 0.01, `ratio ${ratio}`);
   });
 
+  // A K_n that is not a number: the engine's one check answers at the field,
+  // the runs keep their numbers, and a valid K_n clears the message.
+  await page.fill('#kn', 'abc');
+  await page.waitForFunction(() => /K_n/.test(document.getElementById('param-error').textContent), null, { timeout: 20_000 });
+  const knError = await page.evaluate(() => [document.getElementById('param-error').textContent, document.getElementById('kn').getAttribute('aria-invalid'), document.getElementById('theta-deg').getAttribute('aria-invalid')]);
+  check('an unusable K_n is reported at its field by the engine\'s check', () => {
+    assert.match(knError[0], /K_n = NaN cannot be used; expected a positive scale factor/);
+    assert.deepEqual(knError.slice(1), ['true', 'false']);
+  });
+  await page.fill('#kn', '');
+  await page.waitForFunction(() => document.getElementById('param-error').textContent === '' && /Re-analysed/.test(document.getElementById('status').textContent), null, { timeout: 20_000 });
+
   // ---- save the model, apply it ------------------------------------------------
   const [modelDownload] = await Promise.all([page.waitForEvent('download'), page.click('#save-model')]);
   const modelPath = path.join(work, 'model.json');

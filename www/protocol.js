@@ -1,0 +1,68 @@
+// The messages between the page (www/app.js) and the engine (www/engine.js,
+// in a Web Worker or on the page's thread), both directions in one table.
+// Each side builds its messages only through these constructors, so a
+// message type or field exists in one place; `checked` refuses anything else.
+
+/** Page → engine. */
+export const toEngine = Object.freeze({
+  /** Load the wasm module (`wasm`: its bytes, inline in the single file). */
+  init: (wasm) => ({ type: 'init', wasm }),
+  /** The figures' canvases (transferred), their CSS sizes, devicePixelRatio and theme; analyses the example. */
+  canvases: (canvases, sizes, ratio, dark) => ({ type: 'canvases', canvases, sizes, ratio, dark }),
+  /** Files to read and analyse, in order; `batch` numbers the drop. */
+  files: (files, batch) => ({ type: 'files', files, batch }),
+  /** Stop reading or waiting for one queued file (`key`), or all of them. */
+  cancel: (key) => ({ type: 'cancel', key: key ?? null, all: key === undefined }),
+  /** Remove a run from the session. */
+  remove: (id) => ({ type: 'remove', id }),
+  /** Show a run. */
+  select: (id) => ({ type: 'select', id }),
+  /** K_n (pulse/arcsec, `undefined` for each file's) and θ (deg), as typed: the engine checks them. */
+  settings: (kn, theta) => ({ type: 'settings', kn, theta }),
+  /** New CSS sizes ({key: [w, h]}) and devicePixelRatio. */
+  resize: (sizes, ratio) => ({ type: 'resize', sizes, ratio }),
+  /** Dark or light figures. */
+  theme: (dark) => ({ type: 'theme', dark }),
+  /** Draw the figures over [t0, t1] hours, or the whole run (`null`). */
+  window: (hours) => ({ type: 'window', window: hours }),
+  /** A download: 'json' | 'html' | 'csv' | 'model'. */
+  export: (kind) => ({ type: 'export', kind }),
+  /** One figure as PNG. */
+  png: (key) => ({ type: 'png', key }),
+  /** A saved model's text, to correct every run with. */
+  model: (name, text) => ({ type: 'model', name, text }),
+  /** Stop correcting with a saved model. */
+  clearModel: () => ({ type: 'clearModel' }),
+});
+
+/** Engine → page. */
+export const fromEngine = Object.freeze({
+  /** Figure ids and titles, in page order (after `init`). */
+  figures: (figures) => ({ type: 'figures', figures }),
+  /** The example is analysed and drawn, in `ms`. */
+  ready: (ms) => ({ type: 'ready', ms }),
+  /** The run list, and unless `partial` the selected run's views, the comparison and the model view. */
+  state: (fields) => ({ type: 'state', ...fields }),
+  /** Files waiting or being read: [{key, name, size, state, fraction}]. */
+  queue: (items) => ({ type: 'queue', items }),
+  /** Figures drawn in `ms`; errors per figure; each canvas's backing-store size. */
+  drawn: (ms, errors, backing) => ({ type: 'drawn', ms, errors, backing }),
+  /** A batch of files is done. */
+  batch: (ms, analysed, failed, phases) => ({ type: 'batch', ms, analysed, failed, phases }),
+  /** Settings applied and every run analysed again. */
+  settings: (ms, kn, theta) => ({ type: 'settings', ms, kn, theta }),
+  /** The text of a download. */
+  export: (kind, name, text) => ({ type: 'export', kind, name, text }),
+  /** A figure's PNG. */
+  png: (key, name, blob) => ({ type: 'png', key, name, blob }),
+  /** Something failed; `where` names the control it belongs to ('settings', 'model') when there is one. */
+  error: (message, where) => ({ type: 'error', message, where: where ?? null }),
+});
+
+/** `msg` when its type is one of `table`'s, else an Error naming it. */
+export function checked(table, msg) {
+  if (!msg || typeof msg.type !== 'string' || !Object.hasOwn(table, msg.type)) {
+    throw new Error(`unknown message ${JSON.stringify(msg?.type)}`);
+  }
+  return msg;
+}
