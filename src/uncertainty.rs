@@ -85,7 +85,18 @@ impl NoiseModel {
 
 /// −log profile likelihood of the differenced residuals for ratio
 /// ρ = q/σ_φ² (1/s); returns (value, σ_φ² estimate).
-fn profile_neg_log_likelihood(e: &[f64], period_s: &[f64], rho: f64) -> (f64, f64) {
+///
+/// `e` holds segments of consecutive first differences, each starting at
+/// an index of `segment_starts`; differences are correlated only with their
+/// neighbours, so separate segments are independent and the recursion
+/// starts afresh at each (first pivot 2 + ρT, exact for a difference whose
+/// predecessor is not in the data).
+fn profile_neg_log_likelihood(
+    e: &[f64],
+    period_s: &[f64],
+    segment_starts: &[usize],
+    rho: f64,
+) -> (f64, f64) {
     let n = e.len() as f64;
     let (mut d, mut z) = (1.0, 0.0);
     let (mut quadratic, mut log_det) = (0.0, 0.0);
@@ -93,14 +104,16 @@ fn profile_neg_log_likelihood(e: &[f64], period_s: &[f64], rho: f64) -> (f64, f6
     // [1, 2 + ρT], and ρT ≤ 1e3 on the searched range, so a product of 16
     // stays far inside f64's range (one ln per row was half the time).
     let mut product = 1.0;
+    let mut starts = segment_starts.iter().copied().peekable();
     for (i, (&ei, &t)) in e.iter().zip(period_s).enumerate() {
         // LDLᵀ of the tridiagonal covariance: one reciprocal per row.
-        let inv = 1.0 / d;
-        (d, z) = if i == 0 {
-            (1.0 + rho * t, ei)
+        if starts.peek() == Some(&i) {
+            starts.next();
+            (d, z) = (2.0 + rho * t, ei);
         } else {
-            (2.0 + rho * t - inv, ei + z * inv)
-        };
+            let inv = 1.0 / d;
+            (d, z) = (2.0 + rho * t - inv, ei + z * inv);
+        }
         quadratic += z * z / d;
         product *= d;
         if i % 16 == 15 {
@@ -124,35 +137,41 @@ pub fn estimate_noise(residual_arcsec: &[f64], period_s: &[f64]) -> NoiseModel {
 /// are only visited in the blocks the estimate uses, never stored.
 pub fn estimate_noise_of(residual_arcsec: impl Fn(usize) -> f64, period_s: &[f64]) -> NoiseModel {
     let n = period_s.len();
-    let difference =
-        |i: usize| residual_arcsec(i) - if i == 0 { 0.0 } else { residual_arcsec(i - 1) };
+    // The differences r_i − r_{i−1} from i = 1: the first residual r_0 is
+    // not a difference of two noise samples (Θ_0 = 0 is fixed and b0 moves
+    // the fitted curve off zero at t = 0), and taken as one it biased the
+    // random walk high by 5% on average.
+    let difference = |i: usize| residual_arcsec(i) - residual_arcsec(i - 1);
     // Beyond 200 000 revolutions, eight evenly spaced blocks of 25 000 carry
     // far more information on two variances than needed; their likelihoods
-    // add (the blocks' correlation is one lag at each seam).
-    let (e, period_s) = if n > 200_000 {
+    // add (differences are correlated only with their neighbours, so
+    // separate blocks are independent).
+    let (e, period_s, segment_starts) = if n > 200_000 {
         let block = 25_000;
         let step = n / 8;
         let mut eb = Vec::with_capacity(8 * block);
         let mut pb = Vec::with_capacity(8 * block);
+        let mut starts = Vec::with_capacity(8);
         for b in 0..8 {
             let start = b * step;
-            // Each block starts with a difference whose variance is 2σ²+qT;
-            // drop its first element so the recursion's 1+ρT start fits.
-            eb.push(0.0);
-            pb.push(period_s[start]);
+            starts.push(eb.len());
             eb.extend((start + 1..start + block).map(difference));
             pb.extend_from_slice(&period_s[start + 1..start + block]);
         }
-        (eb, pb)
+        (eb, pb, starts)
     } else {
-        ((0..n).map(difference).collect(), period_s.to_vec())
+        (
+            (1..n).map(difference).collect(),
+            period_s.get(1..).unwrap_or_default().to_vec(),
+            vec![0],
+        )
     };
     let period_s = &period_s[..];
     let mean_period = period_s.iter().sum::<f64>() / period_s.len().max(1) as f64;
     // ρ·T from 1e-7 (white noise only) to 1e3 (random walk only).
     let lo = (1e-7 / mean_period).ln();
     let hi = (1e3 / mean_period).ln();
-    let f = |ln_rho: f64| profile_neg_log_likelihood(&e, period_s, ln_rho.exp()).0;
+    let f = |ln_rho: f64| profile_neg_log_likelihood(&e, period_s, &segment_starts, ln_rho.exp()).0;
     // The profile likelihood is smooth and unimodal in ln ρ: a coarse grid
     // brackets it and Brent finishes (each evaluation is one pass).
     let steps = 20;
@@ -178,7 +197,7 @@ pub fn estimate_noise_of(residual_arcsec: impl Fn(usize) -> f64, period_s: &[f64
         brent_minimize(&f, grid[best - 1], grid[best], grid[best + 1], 1e-6, 60)
     };
     let rho = ln_rho.exp();
-    let (_, s2) = profile_neg_log_likelihood(&e, period_s, rho);
+    let (_, s2) = profile_neg_log_likelihood(&e, period_s, &segment_starts, rho);
     NoiseModel {
         white_angle_noise_arcsec: s2.sqrt(),
         random_walk_arcsec2_per_s: rho * s2,

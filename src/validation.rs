@@ -6,7 +6,7 @@
 //! `rlg-sfc validate --runs 200` runs the full study; the test suite runs a
 //! small version with a loose band.
 
-use crate::analysis::analyze;
+use crate::pipeline::analyze_run_owned;
 use crate::settings::Settings;
 use crate::simulate::{simulate, SimulationSpec};
 use crate::uncertainty::{Estimate, Uncertainties};
@@ -86,7 +86,7 @@ pub fn coverage_study(specs: &[SimulationSpec]) -> CoverageStudy {
     for spec in specs {
         study.runs += 1;
         let run = simulate(spec).to_run("mc.csv");
-        let Ok(a) = analyze(&run, &Settings::default()) else {
+        let Ok(a) = analyze_run_owned(run, &Settings::default()) else {
             study.failed += 1;
             continue;
         };
@@ -126,7 +126,7 @@ pub fn no_exponential_rejection(runs: usize, first_seed: u64) -> (usize, usize) 
         let mut spec = spec;
         spec.dsfc2_ppm = 0.0;
         let run = simulate(&spec).to_run("mc.csv");
-        if let Ok(a) = analyze(&run, &Settings::default()) {
+        if let Ok(a) = analyze_run_owned(run, &Settings::default()) {
             analysed += 1;
             let supported = a
                 .verdicts
@@ -178,7 +178,7 @@ pub fn paper_like_kept(runs: usize, first_seed: u64) -> (usize, usize) {
     let mut analysed = 0;
     for k in 0..runs {
         let run = simulate(&SimulationSpec::paper_like(first_seed + k as u64)).to_run("mc.csv");
-        if let Ok(a) = analyze(&run, &Settings::default()) {
+        if let Ok(a) = analyze_run_owned(run, &Settings::default()) {
             analysed += 1;
             kept += a
                 .verdicts
