@@ -31,12 +31,16 @@ td,th{padding:.2rem .7rem;border-bottom:1px solid #e4e4e4;text-align:left}td.v{t
 .err{color:#a40000}.note{color:#555;font-size:.9em}figure{margin:1rem 0}figcaption{font-weight:600}
 svg{max-width:100%;height:auto}";
 
+/// The report's own Content-Security-Policy: no script, no request, only its
+/// inline style and inline SVG, wherever the file is opened.
+const CSP: &str = "default-src 'none'; style-src 'unsafe-inline'; img-src data:; base-uri 'none'; form-action 'none'";
+
 /// The HTML report of `report` with the figures of `runs`.
 pub fn html_report(report: &Report, runs: &[&RunAnalysis]) -> String {
     let mut h = String::new();
     let _ = write!(
         h,
-        "<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>rlg-sfc report</title><style>{STYLE}</style></head><body>"
+        "<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><meta http-equiv=\"Content-Security-Policy\" content=\"{CSP}\"><title>rlg-sfc report</title><style>{STYLE}</style></head><body>"
     );
     let _ = write!(
         h,

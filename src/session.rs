@@ -170,6 +170,12 @@ impl Session {
         )
     }
 
+    /// Lists a file that was refused before it was read (e.g. too large),
+    /// with its error, like any other failed file; returns its id.
+    pub fn add_refused(&mut self, name: &str, error: Error) -> u32 {
+        self.push_run(name, Err(error), false)
+    }
+
     /// A reader for a file that arrives in chunks (see [`Session::add_read`]).
     pub fn run_reader(&self, name: &str, size_bytes: u64) -> RunReader {
         RunReader::new(name, &self.mapping, size_bytes)

@@ -202,6 +202,19 @@ impl WebSession {
         self.inner.html_report()
     }
 
+    /// Refuses a file too large to read before any of it is read: lists it
+    /// with its error and returns its id, or `undefined` when it may be read.
+    #[wasm_bindgen(js_name = refuseIfTooLarge)]
+    pub fn refuse_if_too_large(&mut self, name: &str, size_bytes: f64) -> Option<u32> {
+        let size = if size_bytes.is_finite() && size_bytes >= 0.0 {
+            size_bytes as u64
+        } else {
+            u64::MAX
+        };
+        let refusal = check_file_size(name, size).err()?;
+        Some(self.inner.add_refused(name, refusal))
+    }
+
     /// Starts reading a file of `size_bytes` in chunks (see `uploadChunk`).
     #[wasm_bindgen(js_name = uploadBegin)]
     pub fn upload_begin(&mut self, name: &str, size_bytes: f64) -> Result<(), JsError> {

@@ -71,8 +71,14 @@ fn arw_estimate_is_unbiased_over_noise_levels() {
             let mean = ratios.iter().sum::<f64>() / n;
             let sd = (ratios.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
             let tolerance = (3.0 * sd / n.sqrt()).max(0.03);
-            eprintln!("white {white}″ ARW {arw}: mean ratio {mean:.4} ± {:.4} (sd {sd:.3})", sd / n.sqrt());
-            assert!((mean - 1.0).abs() < tolerance, "white {white}, ARW {arw}: mean ratio {mean} (tolerance {tolerance})");
+            eprintln!(
+                "white {white}″ ARW {arw}: mean ratio {mean:.4} ± {:.4} (sd {sd:.3})",
+                sd / n.sqrt()
+            );
+            assert!(
+                (mean - 1.0).abs() < tolerance,
+                "white {white}, ARW {arw}: mean ratio {mean} (tolerance {tolerance})"
+            );
             all.extend(ratios);
         }
     }

@@ -76,6 +76,7 @@ export function createEngine(post) {
 
   async function readInto(entry) {
     const { file } = entry;
+    if (cancelled.has(entry.key)) return false;
     session.uploadBegin(file.name, file.size);
     const reader = file.stream().getReader();
     let read = 0;
@@ -122,6 +123,11 @@ export function createEngine(post) {
         postQueue();
         let complete = false;
         const readStarted = performance.now();
+        if (session.refuseIfTooLarge(entry.file.name, entry.file.size) !== undefined) {
+          // Listed with its error, like any file that fails; nothing is read.
+          failed++;
+          cancelled.add(entry.key);
+        }
         try {
           complete = await readInto(entry);
         } catch (e) {

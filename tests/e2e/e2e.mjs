@@ -8,7 +8,7 @@
 // Run: node tests/e2e/e2e.mjs   (after scripts/build.sh and cargo build --release)
 import { chromium } from 'playwright-core';
 import { createServer } from 'node:http';
-import { readFile, mkdir, writeFile, mkdtemp } from 'node:fs/promises';
+import { readFile, mkdir, writeFile, mkdtemp, truncate } from 'node:fs/promises';
 import { execFileSync } from 'node:child_process';
 import { tmpdir } from 'node:os';
 import path from 'node:path';
@@ -224,9 +224,26 @@ try {
     assert.ok(html.includes('&lt;img src=x onerror=alert(1)&gt;.csv'));
     assert.ok(!html.includes(evilHeader) && html.includes('&lt;svg onload=alert(2)&gt;'), 'header markup escaped in the report');
   });
-  check('the HTML report is self-contained', () => {
+  check('the HTML report is self-contained and carries its own CSP (no script)', () => {
     assert.ok(!/(src|href)=["']?(https?:)?\/\//i.test(html), 'external reference in the report');
     assert.ok((html.match(/<svg/g) ?? []).length >= 6);
+    assert.match(html, /<meta http-equiv="Content-Security-Policy" content="default-src 'none'/);
+    assert.ok(!/<script/i.test(html));
+  });
+
+  // A file above the size limit (sparse, nothing to read) is refused before
+  // it is read, and stays in the run list with its error.
+  const hugePath = path.join(work, 'huge-600MB.csv');
+  await writeFile(hugePath, '');
+  await truncate(hugePath, 600 * 1024 * 1024);
+  await page.setInputFiles('#file-input', [hugePath]);
+  await page.waitForFunction(() => document.body.dataset.state === 'ready' && document.querySelectorAll('#run-list li').length === 4, null, { timeout: 60_000 });
+  const hugeItem = await page.$eval('#run-list li:nth-child(4)', (li) => [li.dataset.ok, li.textContent]);
+  const statusAfterHuge = await page.textContent('#status');
+  check('a file above the size limit is listed with its refusal, not hidden', () => {
+    assert.equal(hugeItem[0], 'false');
+    assert.match(hugeItem[1], /huge-600MB\.csv.*the file is 600 MB, more than the 512 MB rlg-sfc reads/s);
+    assert.match(statusAfterHuge, /could not be analysed/);
   });
   await page.screenshot({ path: path.join(out, 'page-runs.png'), fullPage: true, caret: 'initial' });
 
