@@ -64,6 +64,11 @@ impl Error {
     }
 }
 
+/// [`shorten`] for other text quoted in messages (names, tags from files).
+pub fn shorten_text(value: &str) -> String {
+    shorten(value)
+}
+
 /// Keeps messages readable when a "value" is a megabyte of binary garbage.
 fn shorten(value: &str) -> String {
     const MAX_CHARS: usize = 60;

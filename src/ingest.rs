@@ -222,6 +222,198 @@ pub fn check_file_size(name: &str, size_bytes: u64) -> Result<()> {
     Ok(())
 }
 
+/// Longest line rlg-sfc reads (bytes): a row of a run is a few numbers, a
+/// header a few names; a longer line is refused before it is split.
+pub const MAX_LINE_BYTES: usize = 1 << 20;
+
+/// Most columns a row may have: a run has two to a few columns; a row of
+/// more is refused before its fields are stored.
+pub const MAX_COLUMNS: usize = 1024;
+
+/// Fields of a long line shown in the message about it.
+const FIELDS_SHOWN: usize = 10;
+
+/// An over-long or over-wide line, counted as it is read (it need not be
+/// held): its length and how often each delimiter occurs in it.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct LongLine {
+    bytes: u64,
+    /// Occurrences of `,` `;` tab and space.
+    counts: [u64; 4],
+}
+
+impl LongLine {
+    /// Counts `part`, the next bytes of the line (without its `\n`).
+    pub(crate) fn add(&mut self, part: &[u8]) {
+        self.bytes += part.len() as u64;
+        for (count, byte) in self.counts.iter_mut().zip([b',', b';', b'\t', b' ']) {
+            *count += memchr::memchr_iter(byte, part).count() as u64;
+        }
+    }
+
+    /// Whether the line counted so far is beyond [`MAX_LINE_BYTES`].
+    pub(crate) fn too_long(&self) -> bool {
+        self.bytes > MAX_LINE_BYTES as u64
+    }
+
+    /// The delimiter of the line: the file's when known, else the most
+    /// frequent of `,` `;` tab.
+    fn delimiter(&self, known: Option<Delimiter>) -> Delimiter {
+        known.unwrap_or_else(|| {
+            let [comma, semicolon, tab, _] = self.counts;
+            if semicolon > comma && semicolon >= tab {
+                Delimiter::Semicolon
+            } else if tab > comma {
+                Delimiter::Tab
+            } else if comma > 0 {
+                Delimiter::Comma
+            } else {
+                Delimiter::Spaces
+            }
+        })
+    }
+
+    /// The error for line `line` of `name`, whose first bytes are `head`,
+    /// when it is too long or has too many fields; `None` when it is neither.
+    /// For runs of spaces the count is of spaces (an upper bound) unless
+    /// `head` is the whole line.
+    fn error(
+        &self,
+        name: &str,
+        line: u64,
+        head: &[u8],
+        known: Option<Delimiter>,
+    ) -> Option<Error> {
+        let delimiter = self.delimiter(known);
+        let whole = head.len() as u64 == self.bytes;
+        let fields = match delimiter {
+            Delimiter::Spaces if whole => head
+                .split(|&b| b == b' ')
+                .filter(|f| !f.trim_ascii().is_empty())
+                .count() as u64,
+            Delimiter::Comma => self.counts[0] + 1,
+            Delimiter::Semicolon => self.counts[1] + 1,
+            Delimiter::Tab => self.counts[2] + 1,
+            Delimiter::Spaces => self.counts[3] + 1,
+        };
+        let shown = || {
+            let byte = delimiter.byte();
+            let mut list: Vec<String> = head
+                .split(move |&b| b == byte)
+                .map(<[u8]>::trim_ascii)
+                .filter(|f| delimiter != Delimiter::Spaces || !f.is_empty())
+                .take(FIELDS_SHOWN)
+                .map(|f| format!("{:?}", short_text(&decode_text(f), 16)))
+                .collect();
+            let rest = fields.saturating_sub(list.len() as u64);
+            if rest > 0 {
+                list.push(format!("…and {} more columns", group_digits(rest)));
+            }
+            list.join(", ")
+        };
+        if fields > MAX_COLUMNS as u64 {
+            return Some(Error::at_line(
+                name,
+                line,
+                format!(
+                    "{} fields (delimiter {}), more than the {MAX_COLUMNS} columns rlg-sfc reads in a row; expected one row per revolution with a few columns, e.g. \"period_s,count\"; the row begins {}",
+                    group_digits(fields),
+                    delimiter.describe(),
+                    shown()
+                ),
+            ));
+        }
+        if self.too_long() {
+            return Some(Error::at_line(
+                name,
+                line,
+                format!(
+                    "a line of {} bytes, more than the {} MB rlg-sfc reads in one line; expected one row per revolution with a few numbers, e.g. \"1.4793829,2778971\"; the line begins {}",
+                    group_digits(self.bytes),
+                    MAX_LINE_BYTES >> 20,
+                    shown()
+                ),
+            ));
+        }
+        None
+    }
+}
+
+/// `12 345 678`: digits in groups of three, for counts in messages.
+fn group_digits(n: u64) -> String {
+    let digits = n.to_string();
+    let mut out = String::with_capacity(digits.len() * 4 / 3);
+    for (k, c) in digits.chars().enumerate() {
+        if k > 0 && (digits.len() - k) % 3 == 0 {
+            out.push(' ');
+        }
+        out.push(c);
+    }
+    out
+}
+
+/// At most `chars` characters of `text`, with `…` when cut.
+fn short_text(text: &str, chars: usize) -> String {
+    match text.char_indices().nth(chars) {
+        Some((at, _)) => format!("{}…", &text[..at]),
+        None => text.to_string(),
+    }
+}
+
+/// The error for a long line as a stream reader meets it: line `line`,
+/// `head` its first bytes, `census` all of it counted (see [`LongLine`]).
+pub(crate) fn long_line_error(name: &str, line: u64, head: &[u8], census: &LongLine) -> Error {
+    census
+        .error(name, line, head, None)
+        .unwrap_or_else(|| Error::at_line(name, line, "a line too long to read"))
+}
+
+/// Refuses the first line of `bytes` longer than [`MAX_LINE_BYTES`] or with
+/// more than [`MAX_COLUMNS`] fields, before the general reader splits it
+/// into fields (a 20 MB row of 10 million columns would take gigabytes).
+fn check_line_sizes(name: &str, bytes: &[u8], delimiter: Delimiter) -> Result<()> {
+    let byte = delimiter.byte();
+    let mut line = 1u64;
+    let mut rest = bytes;
+    loop {
+        let end = memchr::memchr(b'\n', rest).unwrap_or(rest.len());
+        let text = &rest[..end];
+        // Cheap for the usual line: its length, and (for a line that could
+        // hold more fields than allowed) its delimiters.
+        if text.len() > MAX_LINE_BYTES
+            || (text.len() >= MAX_COLUMNS
+                && memchr::memchr_iter(byte, text).nth(MAX_COLUMNS - 1).is_some())
+        {
+            let mut census = LongLine::default();
+            census.add(text);
+            if let Some(e) = census.error(name, line, text, Some(delimiter)) {
+                return Err(e);
+            }
+        }
+        if end == rest.len() {
+            return Ok(());
+        }
+        rest = &rest[end + 1..];
+        line += 1;
+    }
+}
+
+/// A list of names for a message: the first few, then how many more.
+fn short_list(items: &[String], separator: &str) -> String {
+    let mut shown: Vec<String> = items
+        .iter()
+        .take(FIELDS_SHOWN)
+        .map(|s| short_text(s, 40))
+        .collect();
+    if items.len() > FIELDS_SHOWN {
+        shown.push(format!(
+            "…and {} more columns",
+            group_digits((items.len() - FIELDS_SHOWN) as u64)
+        ));
+    }
+    shown.join(separator)
+}
+
 /// Reads one run from the bytes of its file.
 ///
 /// `name` is used in every message. `mapping` overrides the column roles.
@@ -248,6 +440,7 @@ pub fn read_run(name: &str, bytes: &[u8], mapping: &ColumnMapping) -> Result<Run
         run.kn_from_file = kn_from_file;
         return Ok(run);
     }
+    check_line_sizes(name, bytes, delimiter)?;
     let kn_from_file = find_kn_comment(name, bytes)?;
     let table = parse_table(name, bytes, delimiter)?;
     let mut run = assign_columns(name, table, mapping)?;
@@ -470,7 +663,7 @@ impl RunReader {
     }
 }
 
-fn looks_binary(bytes: &[u8]) -> bool {
+pub(crate) fn looks_binary(bytes: &[u8]) -> bool {
     let head = &bytes[..bytes.len().min(8192)];
     head.iter()
         .any(|&b| b == 0 || (b < 0x20 && !matches!(b, b'\t' | b'\n' | b'\r' | 0x0c)))
@@ -1011,7 +1204,7 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
                 name,
                 format!(
                     "columns {} all look like the {} column; choose one with the column mapping options",
-                    found.iter().map(|k| column_label(&headers, *k)).collect::<Vec<_>>().join(", "),
+                    short_list(&found.iter().map(|k| column_label(&headers, *k)).collect::<Vec<_>>(), ", "),
                     role.label()
                 ),
             )),
@@ -1094,7 +1287,8 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
             .map(|(_, s)| s.as_str())
             .collect();
         if !ignored.is_empty() {
-            notes.push(format!("ignored columns: {}", ignored.join(", ")));
+            let ignored: Vec<String> = ignored.iter().map(|s| s.to_string()).collect();
+            notes.push(format!("ignored columns: {}", short_list(&ignored, ", ")));
         }
     }
     Ok(Run {
@@ -1111,18 +1305,26 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
 }
 
 fn describe_columns(headers: &Option<Vec<String>>, roles: &[Option<(ColumnRole, f64)>]) -> String {
-    roles
+    let mut text = roles
         .iter()
         .enumerate()
+        .take(FIELDS_SHOWN)
         .map(|(k, r)| {
             format!(
                 "{}: {}",
-                column_label(headers, k),
+                short_text(&column_label(headers, k), 40),
                 r.map(|(role, _)| role.label()).unwrap_or("unknown")
             )
         })
         .collect::<Vec<_>>()
-        .join(", ")
+        .join(", ");
+    if roles.len() > FIELDS_SHOWN {
+        text.push_str(&format!(
+            ", …and {} more columns",
+            group_digits((roles.len() - FIELDS_SHOWN) as u64)
+        ));
+    }
+    text
 }
 
 fn check_periods(name: &str, period_s: &[f64], lines: &RowLines, column: &str) -> Result<()> {

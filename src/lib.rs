@@ -33,6 +33,7 @@ pub mod exp;
 pub mod fit;
 pub mod html;
 pub mod ingest;
+pub mod input;
 pub mod model;
 pub mod parallel;
 pub mod passes;

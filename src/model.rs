@@ -20,6 +20,7 @@ pub const MODEL_FORMAT: &str = "rlg-sfc-model/1";
 
 /// The terms of Eq. (10).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ModelTerms {
     pub dsfc0_ppm: f64,
     pub dsfc1_ppm_per_h: f64,
@@ -29,6 +30,7 @@ pub struct ModelTerms {
 
 /// The conditions of the run the model was fitted on.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ModelConditions {
     pub rotation_rate_deg_s: f64,
     pub mean_period_s: f64,
@@ -40,6 +42,7 @@ pub struct ModelConditions {
 
 /// The saved model file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SavedModel {
     pub format: String,
     /// Name of the run the model was fitted on.
@@ -95,33 +98,107 @@ impl SavedModel {
         serde_json::to_string_pretty(self).unwrap_or_default()
     }
 
-    /// Reads a model file; `name` is used in messages.
+    /// Reads a model file from its bytes (UTF-8, an optional BOM); `name`
+    /// is used in messages.
+    pub fn from_json_bytes(name: &str, bytes: &[u8]) -> Result<SavedModel> {
+        let text = std::str::from_utf8(bytes).map_err(|e| {
+            Error::file(
+                name,
+                format!("not an rlg-sfc model file (not UTF-8 text: {e}); expected the JSON that \"Save model\" or `rlg-sfc analyze --save-model` writes"),
+            )
+        })?;
+        Self::from_json(name, text)
+    }
+
+    /// Reads a model file; `name` is used in messages. Strict: a leading
+    /// BOM is skipped (as the page's text decoding does), but every field
+    /// must be there with its JSON type (objects as objects, not arrays),
+    /// no other field is accepted, and every number must be one a fitted
+    /// model can have (see [`SavedModel::validate`]).
     pub fn from_json(name: &str, text: &str) -> Result<SavedModel> {
-        let model: SavedModel = serde_json::from_str(text).map_err(|e| {
+        let text = text.strip_prefix('\u{FEFF}').unwrap_or(text);
+        let not_a_model = |e: serde_json::Error| {
             Error::at_line(
                 name,
                 e.line() as u64,
                 format!("not an rlg-sfc model file ({e}); expected the JSON that \"Save model\" or `rlg-sfc analyze --save-model` writes"),
             )
-        })?;
+        };
+        let model: SavedModel = serde_json::from_str(text).map_err(not_a_model)?;
+        // serde also reads a struct from an array of its fields in order
+        // ("terms": [1, 2, 3, 4]); a model file has objects only.
+        let value: serde_json::Value = serde_json::from_str(text).map_err(not_a_model)?;
+        for (what, v) in [
+            ("the model", Some(&value)),
+            ("\"terms\"", value.get("terms")),
+            ("\"conditions\"", value.get("conditions")),
+        ] {
+            if !v.is_some_and(serde_json::Value::is_object) {
+                return Err(Error::file(
+                    name,
+                    format!("not an rlg-sfc model file: {what} is not a JSON object with named fields; expected the JSON that \"Save model\" or `rlg-sfc analyze --save-model` writes"),
+                ));
+            }
+        }
         if model.format != MODEL_FORMAT {
             return Err(Error::file(
                 name,
-                format!("model format {:?} is not {MODEL_FORMAT:?}", model.format),
+                format!(
+                    "model format {:?} is not {MODEL_FORMAT:?}",
+                    crate::error::shorten_text(&model.format)
+                ),
             ));
         }
-        let t = &model.terms;
-        if ![t.dsfc0_ppm, t.dsfc1_ppm_per_h, t.dsfc2_ppm, t.alpha_per_s]
-            .iter()
-            .all(|v| v.is_finite())
-            || t.alpha_per_s <= 0.0
-        {
-            return Err(Error::file(
-                name,
-                "the model's terms are not finite numbers with α > 0",
-            ));
-        }
+        model.validate(name)?;
         Ok(model)
+    }
+
+    /// Refuses a number no fitted model has: non-finite terms, |ΔSFC0|,
+    /// |ΔSFC2| above 10⁶ ppm or |ΔSFC1| above 10⁶ ppm/h (a scale factor off
+    /// by 100%), α outside (0, 1000] 1/s, a rotation rate or period outside
+    /// what rlg-sfc reads as a run, a duration, K_n or mean rate that is not
+    /// a positive (for the rate: finite) number.
+    pub fn validate(&self, name: &str) -> Result<()> {
+        use crate::ingest::{MAX_PERIOD_S, MIN_PERIOD_S};
+        let t = &self.terms;
+        let c = &self.conditions;
+        let within = |v: f64, lo: f64, hi: f64| v.is_finite() && v >= lo && v <= hi;
+        let checks: [(&str, f64, bool, String); 10] = [
+            ("terms.dsfc0_ppm", t.dsfc0_ppm, within(t.dsfc0_ppm.abs(), 0.0, 1e6), "a ΔSFC0 within ±10⁶ ppm".into()),
+            ("terms.dsfc1_ppm_per_h", t.dsfc1_ppm_per_h, within(t.dsfc1_ppm_per_h.abs(), 0.0, 1e6), "a ΔSFC1 within ±10⁶ ppm/h".into()),
+            ("terms.dsfc2_ppm", t.dsfc2_ppm, within(t.dsfc2_ppm.abs(), 0.0, 1e6), "a ΔSFC2 within ±10⁶ ppm".into()),
+            ("terms.alpha_per_s", t.alpha_per_s, t.alpha_per_s > 0.0 && within(t.alpha_per_s, 0.0, 1e3), "α > 0 and at most 1000 1/s".into()),
+            (
+                "conditions.rotation_rate_deg_s",
+                c.rotation_rate_deg_s,
+                within(c.rotation_rate_deg_s, 360.0 / MAX_PERIOD_S, 360.0 / MIN_PERIOD_S),
+                format!("a turntable rate between {} and {} deg/s", 360.0 / MAX_PERIOD_S, 360.0 / MIN_PERIOD_S),
+            ),
+            (
+                "conditions.mean_period_s",
+                c.mean_period_s,
+                within(c.mean_period_s, MIN_PERIOD_S, MAX_PERIOD_S),
+                format!("a revolution period between {MIN_PERIOD_S} and {MAX_PERIOD_S} s"),
+            ),
+            ("conditions.revolutions", c.revolutions as f64, c.revolutions > 0, "at least one revolution".into()),
+            ("conditions.duration_s", c.duration_s, c.duration_s > 0.0 && c.duration_s.is_finite(), "a positive duration in seconds".into()),
+            (
+                "conditions.kn_pulse_per_arcsec",
+                c.kn_pulse_per_arcsec.unwrap_or(1.0),
+                c.kn_pulse_per_arcsec.is_none_or(|k| k > 0.0 && k.is_finite()),
+                "a positive K_n in pulse/arcsec, or null".into(),
+            ),
+            ("conditions.mean_rate_deg_h", c.mean_rate_deg_h, c.mean_rate_deg_h.is_finite(), "a finite mean rate in deg/h".into()),
+        ];
+        for (field, value, ok, expected) in checks {
+            if !ok {
+                return Err(Error::file(
+                    name,
+                    format!("the model's {field} = {} cannot be used; expected {expected}", sig(value, 6)),
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// ΔSFC(t) (ppm), Eq. (10).
@@ -205,7 +282,11 @@ pub fn apply_model(model: &SavedModel, run: &Run, settings: &Settings) -> Result
     }
     if let (Some(a), Some(b)) = (kn, c.kn_pulse_per_arcsec) {
         if (a / b - 1.0).abs() > 1e-9 {
-            warnings.push(format!("K_n differs from the model's ({a} here, {b} in the model's run); ΔSFC0 is relative to each K_n"));
+            warnings.push(format!(
+                "K_n differs from the model's ({} here, {} in the model's run); ΔSFC0 is relative to each K_n",
+                sig(a, 11),
+                sig(b, 11)
+            ));
         }
     }
     let window = (run.len() / 200).max(5);

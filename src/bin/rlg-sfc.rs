@@ -2,7 +2,7 @@
 
 use clap::{Args, Parser, Subcommand};
 use rlg_sfc::analysis::Settings;
-use rlg_sfc::ingest::{check_file_size, read_run, ColumnMapping, Run, RunReader};
+use rlg_sfc::ingest::{ColumnMapping, Run};
 use rlg_sfc::model::{apply_model, SavedModel};
 use rlg_sfc::pipeline::{analyze_run_owned, report_of, FileOutcome};
 use rlg_sfc::plot::{comparison_svg, figure_svg, Figure, Theme};
@@ -142,10 +142,25 @@ fn exit_code(failed: bool) -> ExitCode {
     }
 }
 
-/// Writes to stdout; a closed pipe (e.g. `| head`) is not an error worth a panic.
+/// Set once a write to stdout failed (see [`emit`]).
+static STDOUT_FAILED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Writes to stdout. A failed write (a full disk, `> /dev/full`, a closed
+/// pipe) is not a panic: the first is said on stderr, and the exit status
+/// is a failure (see [`main`]); later output is not attempted.
 fn emit(text: &str) {
     use std::io::Write;
-    let _ = std::io::stdout().lock().write_all(text.as_bytes());
+    use std::sync::atomic::Ordering;
+    if STDOUT_FAILED.load(Ordering::Relaxed) {
+        return;
+    }
+    let mut out = std::io::stdout().lock();
+    if let Err(e) = out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        STDOUT_FAILED.store(true, Ordering::Relaxed);
+        if e.kind() != std::io::ErrorKind::BrokenPipe {
+            eprintln!("error: cannot write to standard output ({e})");
+        }
+    }
 }
 
 fn mapping_of(input: &InputArgs) -> ColumnMapping {
@@ -172,73 +187,10 @@ fn read_and_analyse(input: &InputArgs) -> Vec<FileOutcome> {
         .collect()
 }
 
-/// Reads one run file. A huge file is refused before it is read; a plain
-/// numeric file is parsed as it is read, in chunks (see [`stream_run`]), so
-/// the whole file is never in memory beside its columns; any other file,
-/// and every error, goes through [`read_run`] on the whole file.
+/// Reads one run file: opened once and read once, whatever it is (a
+/// file, a pipe, a FIFO, a device), within the limits of [`rlg_sfc::input`].
 fn read_input_run(path: &std::path::Path, mapping: &ColumnMapping) -> rlg_sfc::Result<Run> {
-    let name = path.display().to_string();
-    let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
-    check_file_size(&name, size)?;
-    let cannot_read =
-        |e: std::io::Error| rlg_sfc::Error::file(&name, format!("cannot read the file ({e})"));
-    if let Some(run) = stream_run(path, &name, mapping, size).map_err(cannot_read)? {
-        return run;
-    }
-    let bytes = std::fs::read(path).map_err(cannot_read)?;
-    read_run(&name, &bytes, mapping)
-}
-
-/// Reads `path` in 1 MiB chunks on a second thread while this one parses
-/// them with a [`RunReader`]; `None` when the reader leaves the file to
-/// [`read_run`]. Three buffers go round between the threads.
-fn stream_run(
-    path: &std::path::Path,
-    name: &str,
-    mapping: &ColumnMapping,
-    size: u64,
-) -> std::io::Result<Option<rlg_sfc::Result<Run>>> {
-    use std::io::Read;
-    use std::sync::mpsc::sync_channel;
-    const CHUNK_BYTES: usize = 1 << 20;
-    let mut file = std::fs::File::open(path)?;
-    let mut reader = RunReader::new(name, mapping, size);
-    let (full_tx, full_rx) = sync_channel::<std::io::Result<Vec<u8>>>(3);
-    let (empty_tx, empty_rx) = sync_channel::<Vec<u8>>(3);
-    for _ in 0..3 {
-        let _ = empty_tx.send(vec![0; CHUNK_BYTES]);
-    }
-    let complete = std::thread::scope(|scope| {
-        scope.spawn(move || {
-            while let Ok(mut buffer) = empty_rx.recv() {
-                buffer.resize(CHUNK_BYTES, 0);
-                let read = file.read(&mut buffer);
-                let done = !matches!(read, Ok(n) if n > 0);
-                let sent = full_tx.send(read.map(|n| {
-                    buffer.truncate(n);
-                    buffer
-                }));
-                if done || sent.is_err() {
-                    return;
-                }
-            }
-        });
-        // Owns the channel ends, so the reading thread ends with this loop.
-        let (full_rx, empty_tx) = (full_rx, empty_tx);
-        while let Ok(chunk) = full_rx.recv() {
-            let chunk = chunk?;
-            if chunk.is_empty() {
-                break;
-            }
-            reader.push(&chunk);
-            if reader.gave_up() {
-                return Ok::<bool, std::io::Error>(false);
-            }
-            let _ = empty_tx.send(chunk);
-        }
-        Ok(true)
-    })?;
-    Ok(if complete { reader.finish() } else { None })
+    rlg_sfc::input::read_run_path(&path.display().to_string(), path, mapping)
 }
 
 fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
@@ -287,9 +239,8 @@ fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
 
 fn correct_command(args: &CorrectArgs) -> ExitCode {
     let model_name = args.model.display().to_string();
-    let model = match std::fs::read_to_string(&args.model)
-        .map_err(|e| rlg_sfc::Error::file(&model_name, format!("cannot read the model ({e})")))
-        .and_then(|text| SavedModel::from_json(&model_name, &text))
+    let model = match rlg_sfc::input::read_model_path(&model_name, &args.model)
+        .and_then(|bytes| SavedModel::from_json_bytes(&model_name, &bytes))
     {
         Ok(m) => m,
         Err(e) => {
@@ -445,11 +396,15 @@ fn simulate_command(args: &SimulateArgs) -> ExitCode {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    match &cli.command {
+    let code = match &cli.command {
         Command::Analyze(args) => analyze_command(args),
         Command::Plot(args) => plot_command(args),
         Command::Correct(args) => correct_command(args),
         Command::Simulate(args) => simulate_command(args),
         Command::Validate(args) => validate_command(args),
+    };
+    if STDOUT_FAILED.load(std::sync::atomic::Ordering::Relaxed) {
+        return ExitCode::FAILURE;
     }
+    code
 }

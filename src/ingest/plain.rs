@@ -90,6 +90,10 @@ impl PlainTable {
 
     /// Reads one line (`raw` without its `\n`) at 1-based line `line`.
     pub(super) fn feed_line(&mut self, raw: &[u8], line: u64) -> Result<(), NotPlain> {
+        if raw.len() > super::MAX_LINE_BYTES {
+            // The general reader refuses it with its line.
+            return Err(NotPlain);
+        }
         let text = raw.strip_suffix(b"\r").unwrap_or(raw);
         // The usual row, read in one scan; anything else goes the long way.
         if !self.columns.is_empty()
@@ -169,7 +173,12 @@ impl PlainTable {
         line: u64,
         line_bytes: usize,
     ) -> Result<(), NotPlain> {
-        let fields: Vec<&[u8]> = fields.collect();
+        // One more than allowed is enough to know (the general reader
+        // writes the message).
+        let fields: Vec<&[u8]> = fields.take(super::MAX_COLUMNS + 1).collect();
+        if fields.len() > super::MAX_COLUMNS {
+            return Err(NotPlain);
+        }
         if fields.iter().all(|f| f.is_empty()) {
             return Ok(());
         }
