@@ -694,6 +694,11 @@ fn nnls_subsets(f: &[[f64; N_TERMS]], y: &[f64], w: &[f64]) -> Option<[f64; N_TE
         let a = DMatrix::from_fn(rows, cols.len(), |j, i| {
             sw[j] * f[j][cols[i]] / norms[cols[i]]
         });
+        // nalgebra's SVD panics on NaN ("Singular value was NaN"): a curve
+        // with non-finite points (a run of absurd periods) has no fit.
+        if !(a.iter().all(|v| v.is_finite()) && b.iter().all(|v| v.is_finite())) {
+            continue;
+        }
         let Ok(x) = a.svd(true, true).solve(&b, 1e-13) else {
             continue;
         };

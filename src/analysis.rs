@@ -268,7 +268,10 @@ pub fn cumulative_time_s(period_s: &[f64]) -> Vec<f64> {
 pub fn output_rate_of(run: &Run, settings: &Settings) -> Result<(Vec<f64>, Option<f64>, KnSource)> {
     let name = run.name.as_str();
     match (run.form, &run.count, &run.rate_deg_h) {
-        (RunForm::TimeRate, _, Some(rate)) => Ok((rate.clone(), None, KnSource::NotNeeded)),
+        (RunForm::TimeRate, _, Some(rate)) => {
+            check_plausible_rates(run, rate, None)?;
+            Ok((rate.clone(), None, KnSource::NotNeeded))
+        }
         (_, Some(count), _) => {
             let (kn, source) = match (settings.kn_pulse_per_arcsec, run.kn_from_file) {
                 (Some(kn), _) => (kn, KnSource::User),
@@ -281,17 +284,73 @@ pub fn output_rate_of(run: &Run, settings: &Settings) -> Result<(Vec<f64>, Optio
                 }
             };
             if !(kn.is_finite() && kn > 0.0) {
-                return Err(Error::file(name, format!("K_n = {kn} cannot be used; expected a positive scale factor in pulse/arcsec")));
+                return Err(Error::file(name, format!("K_n = {} cannot be used; expected a positive scale factor in pulse/arcsec", crate::report::sig(kn, 6))));
             }
-            Ok((
-                output_rate_deg_h(count, &run.period_s, kn),
-                Some(kn),
-                source,
-            ))
+            let rate = output_rate_deg_h(count, &run.period_s, kn);
+            check_plausible_rates(run, &rate, Some(kn))?;
+            Ok((rate, Some(kn), source))
         }
         _ => Err(Error::file(name, "the run has neither counts nor rates")),
     }
 }
+
+/// Largest typical |ω|·T / 1 296 000 accepted (the median over the run):
+/// for counts, |N/(K_n·1 296 000) − 1|. A gyro's output beyond the
+/// turntable's rotation is a few deg/h against some 876 000 deg/h (about
+/// 1e-5); half the turntable's rate is a K_n in another unit, counts or
+/// rates in the wrong column, or garbage (counts of 1e300), whose results
+/// would overflow.
+pub const MAX_RELATIVE_RATE: f64 = 0.5;
+
+/// Refuses rates that cannot come from a gyro on a turntable: a
+/// non-finite rate (at its line), or rates whose typical size is more
+/// than [`MAX_RELATIVE_RATE`] of the turntable's (see there). `kn` is the
+/// K_n of a count run (`None` for rates read from the file).
+fn check_plausible_rates(run: &Run, rate_deg_h: &[f64], kn: Option<f64>) -> Result<()> {
+    use crate::report::sig;
+    let name = run.name.as_str();
+    if let Some(k) = rate_deg_h.iter().position(|w| !w.is_finite()) {
+        return Err(Error::at_line(
+            name,
+            run.line.line(k),
+            "this row's output rate is not a finite number (check its count and period)",
+        ));
+    }
+    if rate_deg_h.is_empty() || run.period_s.len() != rate_deg_h.len() {
+        return Ok(());
+    }
+    // Medians of |ω| and T: the check is for factors, not percent.
+    let typical_rate = median_of_mapped(rate_deg_h, f64::abs);
+    let typical_period = median_of_mapped(&run.period_s, |v| v);
+    let relative = typical_rate * typical_period / ARCSEC_PER_REV;
+    if relative.is_finite() && relative <= MAX_RELATIVE_RATE {
+        return Ok(());
+    }
+    let turntable_deg_h = ARCSEC_PER_REV / typical_period;
+    let expected = match kn {
+        Some(kn) => {
+            let counts = run.count.as_deref().unwrap_or_default();
+            format!(
+                "the counts (median {} pulses) are {} times the nominal K_n·1296000 = {} pulses per revolution (K_n = {} pulse/arcsec); expected counts within a few ppm of it: check K_n (--kn, the file's \"# kn\" line, or the page's K_n field; in pulse/arcsec) and that the count column holds pulses per revolution",
+                sig(median_of_mapped(counts, |v| v), 6),
+                sig(median_of_mapped(counts, |v| v) / (kn * ARCSEC_PER_REV), 6),
+                sig(kn * ARCSEC_PER_REV, 6),
+                crate::report::given_number(kn),
+            )
+        }
+        None => format!(
+            "the output rates (median |ω| = {} deg/h) are {} of the turntable's own rate ({} deg/h); expected the gyro's output beyond the turntable's rotation (Eq. 4), a few deg/h: check the rate column and its unit (deg/h)",
+            sig(typical_rate, 6),
+            if relative.is_finite() { format!("{}×", sig(relative, 3)) } else { "far more than".to_string() },
+            sig(turntable_deg_h, 6),
+        ),
+    };
+    Err(Error::file(name, format!("implausible run: {expected}")))
+}
+
+/// Smallest |θ| (deg) accepted: below it sin θ is so small that dθ/dt
+/// (ΔSFC1/(−sin θ)) means nothing.
+pub const MIN_THETA_DEG: f64 = 1e-6;
 
 /// Runs the whole pipeline on one run.
 pub fn analyze(run: &Run, settings: &Settings) -> Result<RunAnalysis> {
@@ -336,14 +395,15 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
     };
     let name = run.name.as_str();
     if !(settings.theta_deg.is_finite()
-        && settings.theta_deg != 0.0
+        && settings.theta_deg.abs() >= MIN_THETA_DEG
         && settings.theta_deg.abs() < 90.0)
     {
         return Err(Error::file(
             name,
             format!(
-                "installation angle θ = {}° cannot be used; expected a non-zero angle between −90° and 90° (the paper uses 1°)",
-                settings.theta_deg
+                "installation angle θ = {}° cannot be used; expected an angle between {}° and 90° in size, positive or negative (the paper uses 1°)",
+                crate::report::sig(settings.theta_deg, 6),
+                crate::report::given_number(MIN_THETA_DEG)
             ),
         ));
     }
@@ -462,6 +522,25 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         (Err(e), _) | (_, Err(e)) => return fail(e, period_s, lender.take()),
     };
     let terms = SfcTerms::from_fit(&fit4, rotation_rate_arcsec_s, settings.theta_deg);
+    let derived = [
+        terms.dsfc0_ppm,
+        terms.dsfc1_ppm_per_h,
+        terms.dsfc2_ppm,
+        terms.alpha_per_s,
+        terms.thermal_delay_s,
+        terms.dtheta_arcsec_per_h,
+        fit4.rms_arcsec,
+        fit3.rms_arcsec,
+        rotation_rate_arcsec_s,
+        mean_rate,
+    ];
+    if derived.iter().any(|v| !v.is_finite()) {
+        let e = Error::file(
+            name,
+            "the fit of this run gives non-finite numbers (an overflow from absurd counts, periods or rates); check the file's values and units",
+        );
+        return fail(e, period_s, lender.take());
+    }
     let allan_noise_before = noise_figures(&allan_before);
     let allan_noise_after = noise_figures(&allan_after);
     let uncertainty = covariance.as_ref().map(|c| {
@@ -489,7 +568,7 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
     if kn_source == KnSource::File {
         notes.push(format!(
             "K_n = {} pulse/arcsec from the file's comment line",
-            kn.unwrap_or(0.0)
+            crate::report::given_number(kn.unwrap_or(0.0))
         ));
     }
     Ok(RunAnalysis {

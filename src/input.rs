@@ -44,7 +44,7 @@ fn regular_size(file: &std::fs::File) -> Option<u64> {
 
 fn open(name: &str, path: &Path, what: &str) -> Result<std::fs::File> {
     std::fs::File::open(path)
-        .map_err(|e| Error::file(name, format!("cannot open the {what} ({e})")))
+        .map_err(|e| Error::file(name, format!("cannot read the {what} ({e})")))
 }
 
 /// Reads the run file at `path` (opened once, read once); `name` is the

@@ -249,6 +249,18 @@ pub fn apply_model(model: &SavedModel, run: &Run, settings: &Settings) -> Result
     let time_s = cumulative_time_s(&run.period_s);
     let duration_s = time_s[time_s.len() - 1];
     let rotation_rate_arcsec_s = ARCSEC_PER_REV * run.len() as f64 / duration_s;
+    let mean_period_s = duration_s / run.len() as f64;
+    if !(crate::ingest::MIN_PERIOD_S..=crate::ingest::MAX_PERIOD_S).contains(&mean_period_s) {
+        return Err(Error::file(
+            &run.name,
+            format!(
+                "the mean revolution period is {} s, outside {} … {} s: a row with an absurd period or a long gap (`rlg-sfc analyze` reports which)",
+                sig(mean_period_s, 4),
+                crate::ingest::MIN_PERIOD_S,
+                crate::ingest::MAX_PERIOD_S
+            ),
+        ));
+    }
     let corrected: Vec<f64> = rate
         .iter()
         .zip(&time_s)
@@ -284,8 +296,8 @@ pub fn apply_model(model: &SavedModel, run: &Run, settings: &Settings) -> Result
         if (a / b - 1.0).abs() > 1e-9 {
             warnings.push(format!(
                 "K_n differs from the model's ({} here, {} in the model's run); ΔSFC0 is relative to each K_n",
-                sig(a, 11),
-                sig(b, 11)
+                crate::report::given_number(a),
+                crate::report::given_number(b)
             ));
         }
     }

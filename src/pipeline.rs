@@ -5,6 +5,7 @@ use crate::analysis::{analyze, analyze_lending, analyze_owned, RunAnalysis, Sett
 use crate::defects::{screen, ScreenOptions, Screening};
 use crate::error::Error;
 use crate::ingest::{read_run, ColumnMapping, Run};
+use crate::model::{apply_model, Correction, SavedModel};
 use crate::report::{Report, RunReport, ScreeningReport};
 use std::borrow::Cow;
 
@@ -100,6 +101,24 @@ fn screened(run: &Run, settings: &Settings) -> Result<(Option<Run>, ScreeningRep
             summary,
         },
     ))
+}
+
+/// Corrects a run with a saved model after the same screening as
+/// [`analyze_run`]: a run the screening refuses (a gap too long to close,
+/// absurd values) is refused here too, and a run it cleans is corrected
+/// from the cleaned copy, with a warning saying how many rows were
+/// changed or left out.
+pub fn correct_run(model: &SavedModel, run: &Run, settings: &Settings) -> Result<Correction, Error> {
+    let (cleaned, screening) = screened(run, settings)?;
+    let mut correction = apply_model(model, cleaned.as_ref().unwrap_or(run), settings)?;
+    if !screening.rows.is_empty() {
+        correction.warnings.push(format!(
+            "{} row{} changed or left out by the screening (as in `rlg-sfc analyze`; its report lists them)",
+            screening.rows.len(),
+            if screening.rows.len() == 1 { " was" } else { "s were" }
+        ));
+    }
+    Ok(correction)
 }
 
 /// The report document for a set of outcomes, in the order given.

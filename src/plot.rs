@@ -803,6 +803,18 @@ pub fn draw_allan<DB: DrawingBackend>(
     });
     let x = (t_lo / 1.5)..(t_hi * 1.5);
     let y = (s_lo / 1.5).max(1e-12)..(s_hi * 1.5).max(1e-11);
+    // plotters lists the log axis's key points from one end to the other:
+    // with an infinite or absurd end (a run of counts of 1e300) that list
+    // is gigabytes. Such a curve is not drawn.
+    let sane = |r: &std::ops::Range<f64>| {
+        r.start.is_finite() && r.end.is_finite() && r.start > 0.0 && r.end / r.start < 1e30
+    };
+    if !(sane(&x) && sane(&y)) {
+        return Err(
+            "the Allan deviation has non-finite or absurd values (check the run's counts and periods); not drawn"
+                .to_string(),
+        );
+    }
     let mut chart = ChartBuilder::on(area)
         .margin(theme.px(8.0))
         .x_label_area_size(theme.px(34.0))
@@ -1160,6 +1172,36 @@ mod tests {
         assert!(d.iter().any(|p| p.1 == 50.0 && p.0 == 54_321.0));
         assert!(d.iter().any(|p| p.1 == -20.0));
         assert!(d.windows(2).all(|w| w[0].0 <= w[1].0));
+    }
+
+    #[test]
+    fn an_allan_curve_of_absurd_values_is_refused_not_drawn() {
+        let point = |tau_s: f64, adev: f64| AllanPoint {
+            tau_s,
+            adev,
+            m: 1,
+            n_terms: 10,
+            edf: 10.0,
+            ci68: [adev * 0.8, adev * 1.2],
+            ci95: [adev * 0.5, adev * 2.0],
+        };
+        for curve in [
+            vec![point(1.5, 1.0), point(3.0, f64::INFINITY)],
+            vec![point(1.5, 1e-300), point(3.0, 1e300)],
+        ] {
+            let mut svg = String::new();
+            let area = svg_area(&mut svg, 320, 200);
+            assert!(draw_allan(&area, &curve, &[], &Theme::light(1.0)).is_err());
+        }
+        // A NaN point is left out by the ranges; drawing does not panic.
+        let mut svg = String::new();
+        let area = svg_area(&mut svg, 320, 200);
+        let _ = draw_allan(
+            &area,
+            &[point(f64::NAN, 1.0), point(3.0, 1.0)],
+            &[],
+            &Theme::light(1.0),
+        );
     }
 
     #[test]

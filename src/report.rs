@@ -272,6 +272,26 @@ pub fn sig(value: f64, digits: usize) -> String {
     format!("{value:.decimals$}")
 }
 
+/// A number as given (the shortest text that reads back to it), with an
+/// exponent outside 1e-4 ≤ |v| < 1e9 instead of hundreds of digits: for
+/// numbers a user typed, such as K_n.
+pub fn given_number(value: f64) -> String {
+    if value == 0.0 || !value.is_finite() || (1e-4..1e9).contains(&value.abs()) {
+        format!("{value}")
+    } else {
+        format!("{value:e}")
+    }
+}
+
+/// A test statistic: one decimal, or 3 significant digits when huge.
+fn statistic(z: f64) -> String {
+    if z.abs() < 1e6 {
+        format!("{z:.1}")
+    } else {
+        sig(z, 3)
+    }
+}
+
 /// One row of the per-run table.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Row {
@@ -431,13 +451,13 @@ pub fn table_rows(r: &RunReport) -> Vec<Row> {
     if let Some(v) = &r.terms {
         rows.push(Row {
             quantity: "b2 term (Wald z)",
-            value: format!("{:.1}", v.quadratic.z),
+            value: statistic(v.quadratic.z),
             uncertainty: v.quadratic.message.clone(),
             unit: "",
         });
         rows.push(Row {
             quantity: "exponential term (Wald z)",
-            value: format!("{:.1}", v.exponential.z),
+            value: statistic(v.exponential.z),
             uncertainty: v.exponential.message.clone(),
             unit: "",
         });

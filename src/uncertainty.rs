@@ -414,6 +414,15 @@ pub fn fit_status_problem(status: FitStatus) -> Option<&'static str> {
     }
 }
 
+/// |z| for a message: one decimal, or 3 significant digits when huge.
+fn z_text(z: f64) -> String {
+    if z.abs() < 1e6 {
+        format!("{:.1}", z.abs())
+    } else {
+        sig(z.abs(), 3)
+    }
+}
+
 /// Verdicts from the 4-term fit and its uncertainties.
 pub fn verdicts(
     fit: &ExpPolyFit,
@@ -430,11 +439,11 @@ pub fn verdicts(
         threshold: Z95,
         supported: quadratic_supported,
         message: if quadratic_supported {
-            format!("b2 term supported (|z| = {:.1} > {:.2}): keep the 4-term model, as the paper argues from Fig. 3b", z_b2.abs(), Z95)
+            format!("b2 term supported (|z| = {} > {:.2}): keep the 4-term model, as the paper argues from Fig. 3b", z_text(z_b2), Z95)
         } else {
             format!(
-                "b2 term not supported by this run (|z| = {:.1} ≤ {:.2})",
-                z_b2.abs(),
+                "b2 term not supported by this run (|z| = {} ≤ {:.2})",
+                z_text(z_b2),
                 Z95
             )
         },
@@ -469,13 +478,13 @@ pub fn verdicts(
         supported: exponential_supported,
         message: if exponential_supported {
             format!(
-                "exponential term supported (|z| = {:.1} > {EXPONENTIAL_Z_THRESHOLD})",
-                z_exp.abs()
+                "exponential term supported (|z| = {} > {EXPONENTIAL_Z_THRESHOLD})",
+                z_text(z_exp)
             )
         } else if !alpha_identifiable {
             "exponential term not supported by this run: α is not identifiable".to_string()
         } else {
-            format!("exponential term not supported by this run (|z| = {:.1} ≤ {EXPONENTIAL_Z_THRESHOLD})", z_exp.abs())
+            format!("exponential term not supported by this run (|z| = {} ≤ {EXPONENTIAL_Z_THRESHOLD})", z_text(z_exp))
         },
     };
     TermVerdicts {

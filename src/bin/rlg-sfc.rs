@@ -3,8 +3,8 @@
 use clap::{Args, Parser, Subcommand};
 use rlg_sfc::analysis::Settings;
 use rlg_sfc::ingest::{ColumnMapping, Run};
-use rlg_sfc::model::{apply_model, SavedModel};
-use rlg_sfc::pipeline::{analyze_run_owned, report_of, FileOutcome};
+use rlg_sfc::model::SavedModel;
+use rlg_sfc::pipeline::{analyze_run_owned, correct_run, report_of, FileOutcome};
 use rlg_sfc::plot::{comparison_svg, figure_svg, Figure, Theme};
 use rlg_sfc::report::{series_csv, text_report};
 use rlg_sfc::simulate::{simulate, SimulationSpec};
@@ -39,27 +39,28 @@ enum Command {
 #[derive(Args)]
 struct InputArgs {
     /// Nominal scale factor K_n (pulse/arcsec); overrides a "# kn = …" line in the file.
-    #[arg(long, value_name = "PULSE_PER_ARCSEC")]
+    #[arg(long, value_name = "PULSE_PER_ARCSEC", value_parser = positive_number)]
     kn: Option<f64>,
     /// Installation angle θ (deg) for the installation-angle drift dθ.
     #[arg(
         long,
         value_name = "DEG",
         default_value_t = 1.0,
-        allow_hyphen_values = true
+        allow_hyphen_values = true,
+        value_parser = installation_angle
     )]
     theta_deg: f64,
     /// Column (1-based) holding end-of-revolution time stamps (s).
-    #[arg(long, value_name = "COL")]
+    #[arg(long, value_name = "COL", value_parser = column_number())]
     time_col: Option<usize>,
     /// Column (1-based) holding pulse counts.
-    #[arg(long, value_name = "COL")]
+    #[arg(long, value_name = "COL", value_parser = column_number())]
     count_col: Option<usize>,
     /// Column (1-based) holding revolution periods (s).
-    #[arg(long, value_name = "COL")]
+    #[arg(long, value_name = "COL", value_parser = column_number())]
     period_col: Option<usize>,
     /// Column (1-based) holding the output rate (deg/h).
-    #[arg(long, value_name = "COL")]
+    #[arg(long, value_name = "COL", value_parser = column_number())]
     rate_col: Option<usize>,
     /// Run files (CSV, one row per revolution).
     #[arg(required = true)]
@@ -103,28 +104,28 @@ struct PlotArgs {
     /// Directory for the SVG files (created if missing).
     #[arg(long, value_name = "DIR", default_value = "figures")]
     out_dir: PathBuf,
-    /// Figure width (px).
-    #[arg(long, default_value_t = 900)]
+    /// Figure width (px), 64 to 16384.
+    #[arg(long, default_value_t = 900, value_parser = clap::value_parser!(u32).range(64..=16384))]
     width: u32,
-    /// Figure height (px).
-    #[arg(long, default_value_t = 520)]
+    /// Figure height (px), 64 to 16384.
+    #[arg(long, default_value_t = 520, value_parser = clap::value_parser!(u32).range(64..=16384))]
     height: u32,
 }
 
 #[derive(Args)]
 struct ValidateArgs {
-    /// Simulated runs for the coverage study (and for each verdict check).
-    #[arg(long, default_value_t = 200)]
+    /// Simulated runs for the coverage study (and for each verdict check), 1 to 100000.
+    #[arg(long, default_value_t = 200, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100_000))]
     runs: usize,
-    /// First random seed.
-    #[arg(long, default_value_t = 1000)]
+    /// First random seed (below 2^62, so that the seeds after it do not wrap).
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(0..(1u64 << 62)))]
     seed: u64,
 }
 
 #[derive(Args)]
 struct SimulateArgs {
-    /// Revolutions to simulate.
-    #[arg(long, default_value_t = 19615)]
+    /// Revolutions to simulate, 10 to 10000000 (a larger run would be more than rlg-sfc reads).
+    #[arg(long, default_value_t = 19615, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(10..=MAX_SIMULATED_REVOLUTIONS))]
     revolutions: usize,
     /// Random seed.
     #[arg(long, default_value_t = 1)]
@@ -132,6 +133,43 @@ struct SimulateArgs {
     /// Output file (default: stdout).
     #[arg(long, short)]
     output: Option<PathBuf>,
+}
+
+/// Most revolutions `simulate` writes: about 330 MB of CSV, within what
+/// rlg-sfc reads (512 MiB).
+const MAX_SIMULATED_REVOLUTIONS: u64 = 10_000_000;
+
+/// `--kn`: a positive finite number.
+fn positive_number(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        Ok(v) => Err(format!(
+            "{} is not a positive finite number",
+            rlg_sfc::report::given_number(v)
+        )),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
+/// `--theta-deg`: an angle whose size is within [MIN_THETA_DEG, 90) degrees.
+fn installation_angle(text: &str) -> Result<f64, String> {
+    use rlg_sfc::analysis::MIN_THETA_DEG;
+    let v = text.trim().parse::<f64>().map_err(|e| e.to_string())?;
+    if v.is_finite() && v.abs() >= MIN_THETA_DEG && v.abs() < 90.0 {
+        Ok(v)
+    } else {
+        Err(format!(
+            "θ = {}° cannot be used; expected an angle between {}° and 90° in size, positive or negative (the paper uses 1°)",
+            rlg_sfc::report::sig(v, 6),
+            rlg_sfc::report::given_number(MIN_THETA_DEG)
+        ))
+    }
+}
+
+/// `--…-col`: a column number from 1 to the most columns rlg-sfc reads.
+fn column_number() -> clap::builder::RangedU64ValueParser<usize> {
+    clap::builder::RangedU64ValueParser::<usize>::new()
+        .range(1..=rlg_sfc::ingest::MAX_COLUMNS as u64)
 }
 
 fn exit_code(failed: bool) -> ExitCode {
@@ -257,7 +295,7 @@ fn correct_command(args: &CorrectArgs) -> ExitCode {
     let mut corrections = Vec::new();
     for path in &args.input.files {
         let result =
-            read_input_run(path, &mapping).and_then(|run| apply_model(&model, &run, &settings));
+            read_input_run(path, &mapping).and_then(|run| correct_run(&model, &run, &settings));
         match result {
             Ok(c) => corrections.push(c),
             Err(e) => {
@@ -331,11 +369,7 @@ fn plot_command(args: &PlotArgs) -> ExitCode {
             }
         }
     };
-    for a in &analysed {
-        let stem = std::path::Path::new(&a.name)
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "run".into());
+    for (a, stem) in analysed.iter().zip(figure_stems(&analysed)) {
         for figure in Figure::ALL {
             write(
                 format!("{stem}-{}.svg", figure.id()),
@@ -352,6 +386,41 @@ fn plot_command(args: &PlotArgs) -> ExitCode {
     exit_code(failed)
 }
 
+/// The file-name stem of each run's figures: the file's stem, with `-2`,
+/// `-3`, … for a run whose stem an earlier run has (`a/run.csv` and
+/// `b/run.csv`), said on stderr, so that no figure overwrites another.
+fn figure_stems(runs: &[&rlg_sfc::analysis::RunAnalysis]) -> Vec<String> {
+    let stems: Vec<String> = runs
+        .iter()
+        .map(|a| {
+            std::path::Path::new(&a.name)
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "run".into())
+        })
+        .collect();
+    let mut taken: std::collections::HashSet<String> = std::collections::HashSet::new();
+    let mut out = Vec::with_capacity(stems.len());
+    for (k, stem) in stems.iter().enumerate() {
+        let mut chosen = stem.clone();
+        let mut n = 2;
+        // Not a stem taken before, nor the plain stem of another run.
+        while taken.contains(&chosen) || (chosen != *stem && stems.contains(&chosen)) {
+            chosen = format!("{stem}-{n}");
+            n += 1;
+        }
+        if chosen != *stem {
+            eprintln!(
+                "note: figures of {} are written as {chosen}-*.svg ({stem}-*.svg are another run's)",
+                runs[k].name
+            );
+        }
+        taken.insert(chosen.clone());
+        out.push(chosen);
+    }
+    out
+}
+
 fn validate_command(args: &ValidateArgs) -> ExitCode {
     use rlg_sfc::validation::{
         coverage_study, format_study, no_exponential_rejection, paper_like_kept, study_specs,
@@ -360,17 +429,21 @@ fn validate_command(args: &ValidateArgs) -> ExitCode {
     emit("Varied runs (white angle noise 0.2/0.4/0.8″, ARW 0.0007/0.002/0.004 deg/√h, 1/α 1000/2083/4000 s, 12000/19615/30000 revolutions)\n");
     emit(&format_study(&study));
     let paper: Vec<_> = (0..args.runs as u64)
-        .map(|k| rlg_sfc::simulate::SimulationSpec::paper_like(args.seed + 300_000 + k))
+        .map(|k| {
+            rlg_sfc::simulate::SimulationSpec::paper_like(
+                args.seed.wrapping_add(300_000).wrapping_add(k),
+            )
+        })
         .collect();
     emit("\nPaper-like runs (the paper's terms and noise, different seeds)\n");
     emit(&format_study(&coverage_study(&paper)));
     emit("\n");
-    let (rejected, analysed) = no_exponential_rejection(args.runs, args.seed + 100_000);
+    let (rejected, analysed) = no_exponential_rejection(args.runs, args.seed.wrapping_add(100_000));
     emit(&format!(
         "runs without an exponential term, verdict \"not supported\": {:.1}% ({rejected}/{analysed})\n",
         100.0 * rejected as f64 / analysed.max(1) as f64
     ));
-    let (kept, analysed) = paper_like_kept(args.runs, args.seed + 200_000);
+    let (kept, analysed) = paper_like_kept(args.runs, args.seed.wrapping_add(200_000));
     emit(&format!(
         "paper-like runs, exponential and b2 both kept: {:.1}% ({kept}/{analysed})\n",
         100.0 * kept as f64 / analysed.max(1) as f64
