@@ -14,7 +14,15 @@
 //! note: ignored columns     # ok: words of one of the notes; repeatable
 //! mean_period_s: 1.48       # ok: the run's mean period, to 1e-3 s
 //! min_revolutions: 250      # ok: at least this many revolutions used
+//! revolutions: 300          # ok: exactly this many revolutions used
+//! correct: error            # `correct_run` with a saved model: error or ok
 //! ```
+//!
+//! Every run case is also corrected with a saved model
+//! (`pipeline::correct_run`), which must not panic. A folder with
+//! `model.json` instead is a model file: `SavedModel::from_json_bytes`
+//! must give the outcome (file, line, words as above), and a model that
+//! reads must correct a simulated run.
 //!
 //! Every case also goes through the report (`report_of` → `to_json`, and
 //! the text report), which must give valid JSON; an analysed run also
@@ -23,7 +31,9 @@
 
 use rlg_sfc::analysis::Settings;
 use rlg_sfc::ingest::{read_run, ColumnMapping};
-use rlg_sfc::pipeline::{analyze_file, report_of, FileOutcome};
+use rlg_sfc::model::SavedModel;
+use rlg_sfc::pipeline::{analyze_file, analyze_run, correct_run, report_of, FileOutcome};
+use rlg_sfc::simulate::{simulate, SimulationSpec};
 use rlg_sfc::plot::{figure_svg, Figure, Theme};
 use rlg_sfc::report::{series_csv, text_report};
 use std::collections::BTreeMap;
@@ -71,11 +81,11 @@ fn cases() -> Vec<Case> {
     dirs.into_iter()
         .map(|dir| {
             let name = dir.file_name().unwrap().to_string_lossy().to_string();
-            let input = ["input.csv", "input.bin"]
+            let input = ["input.csv", "input.bin", "model.json"]
                 .iter()
                 .map(|f| dir.join(f))
                 .find(|p| p.exists())
-                .unwrap_or_else(|| panic!("{name}: no input.csv or input.bin"));
+                .unwrap_or_else(|| panic!("{name}: no input.csv, input.bin or model.json"));
             let text = std::fs::read_to_string(dir.join("expected.txt"))
                 .unwrap_or_else(|_| panic!("{name}: no expected.txt"));
             Case {
@@ -103,10 +113,87 @@ fn settings_of(e: &BTreeMap<String, Vec<String>>) -> Settings {
     }
 }
 
+/// A model saved from a short simulated run, for `correct_run`.
+fn saved_model() -> &'static SavedModel {
+    static MODEL: std::sync::OnceLock<SavedModel> = std::sync::OnceLock::new();
+    MODEL.get_or_init(|| {
+        let mut spec = SimulationSpec::paper_like(5);
+        spec.revolutions = 2000;
+        let run = simulate(&spec).to_run("model-run.csv");
+        SavedModel::from_analysis(&analyze_run(&run, &Settings::default()).expect("analysed"))
+    })
+}
+
+/// The problems of an error against the case's `file`, `line`, `column`,
+/// `value` and `words`.
+fn error_problems(err: &rlg_sfc::Error, file: &str, e: &BTreeMap<String, Vec<String>>) -> Vec<String> {
+    let mut problems = Vec::new();
+    let message = err.to_string();
+    if err.file != file {
+        problems.push(format!("file {:?}, expected {file:?}", err.file));
+    }
+    if !message.starts_with(file) {
+        problems.push(format!("message does not start with the file name: {message}"));
+    }
+    match one(e, "line") {
+        None => {}
+        Some("none") if err.line.is_some() => {
+            problems.push(format!("line {:?}, expected none", err.line))
+        }
+        Some("none") => {}
+        Some(l) => {
+            let l: u64 = l.parse().expect("line: a number");
+            if err.line != Some(l) {
+                problems.push(format!("line {:?}, expected {l}", err.line));
+            }
+            if !message.contains(&format!("line {l}")) {
+                problems.push(format!("message does not say \"line {l}\": {message}"));
+            }
+        }
+    }
+    let lower = message.to_lowercase();
+    for w in e.get("words").into_iter().flatten() {
+        if !lower.contains(&w.to_lowercase()) {
+            problems.push(format!("message lacks {w:?}: {message}"));
+        }
+    }
+    if message.chars().count() > 1200 {
+        problems.push(format!("message of {} characters", message.chars().count()));
+    }
+    if message.contains("0000000000000000000000") {
+        problems.push(format!("message prints an absurd number in full: {message}"));
+    }
+    problems
+}
+
+/// Checks a model file case.
+fn check_model(case: &Case, bytes: &[u8]) -> Vec<String> {
+    let file = "model.json";
+    let e = &case.expected;
+    match (SavedModel::from_json_bytes(file, bytes), one(e, "outcome").unwrap_or("error")) {
+        (Err(err), "error") => error_problems(&err, file, e),
+        (Ok(model), "ok") => {
+            let mut spec = SimulationSpec::paper_like(6);
+            spec.revolutions = 2000;
+            let run = simulate(&spec).to_run("new-run.csv");
+            match correct_run(&model, &run, &Settings::default()) {
+                Ok(c) if c.revolutions == 2000 => vec![],
+                Ok(c) => vec![format!("{} revolutions corrected, expected 2000", c.revolutions)],
+                Err(err) => vec![format!("the model reads but does not correct a run: {err}")],
+            }
+        }
+        (Ok(model), want) => vec![format!("read as a model ({:?}), expected {want}", model.terms)],
+        (Err(err), want) => vec![format!("error, expected {want}: {err}")],
+    }
+}
+
 /// Checks one case; returns the problems found (empty when it passes).
 fn check(case: &Case) -> Vec<String> {
     let mut problems = Vec::new();
     let bytes = std::fs::read(&case.input).unwrap();
+    if case.input.ends_with("model.json") {
+        return check_model(case, &bytes);
+    }
     let file = case
         .input
         .file_name()
@@ -117,6 +204,17 @@ fn check(case: &Case) -> Vec<String> {
     let settings = settings_of(e);
     let started = Instant::now();
     let outcome: FileOutcome = analyze_file(&file, &bytes, &ColumnMapping::default(), &settings);
+    // `rlg-sfc correct` on the same file: screened as analyze screens.
+    let corrected = read_run(&file, &bytes, &ColumnMapping::default())
+        .and_then(|run| correct_run(saved_model(), &run, &settings));
+    match (one(e, "correct"), &corrected) {
+        (None, _) | (Some("error"), Err(_)) | (Some("ok"), Ok(_)) => {}
+        (Some(want), Ok(c)) => problems.push(format!(
+            "correct gave {} revolutions, expected {want}",
+            c.revolutions
+        )),
+        (Some(want), Err(err)) => problems.push(format!("correct: {err}, expected {want}")),
+    }
     let elapsed = started.elapsed();
     // Debug builds are ~20× slower than release; a hang is far beyond this.
     if elapsed > Duration::from_secs(20) {
@@ -213,6 +311,12 @@ fn check(case: &Case) -> Vec<String> {
                     problems.push(format!("mean period {mean} s, expected {t} s"));
                 }
             }
+            if let Some(m) = one(e, "revolutions") {
+                let m: usize = m.parse().unwrap();
+                if a.revolutions() != m {
+                    problems.push(format!("{} revolutions used, expected {m}", a.revolutions()));
+                }
+            }
             if let Some(m) = one(e, "min_revolutions") {
                 let m: usize = m.parse().unwrap();
                 if a.revolutions() < m {
@@ -287,6 +391,16 @@ fn the_catalogue_covers_the_required_cases() {
         "decimal-counts",
         "mixed-delimiters",
         "constant-run",
+        "quoted-field-late",
+        "wide-rows",
+        "counts-1e300",
+        "kn-1e300",
+        "model-terms-array",
+        "model-terms-1e308",
+        "model-zero-rotation-rate",
+        "model-unknown-field",
+        "model-mistyped-field",
+        "model-bom",
     ] {
         assert!(names.iter().any(|n| n == required), "no case {required}");
     }
