@@ -94,7 +94,7 @@ pub fn read_bounded(
     reserve(name, &mut bytes, size_hint.min(limit) as usize + 1)?;
     let mut chunk = vec![0u8; CHUNK_BYTES];
     loop {
-        let read = read_chunk(name, &mut reader, &mut chunk, &mut bytes)?;
+        let read = read_chunk(name, &mut reader, &mut chunk, &mut bytes, limit)?;
         if read == 0 {
             return Ok(bytes);
         }
@@ -118,7 +118,7 @@ fn read_text(name: &str, mut reader: impl Read, size_hint: u64) -> Result<Vec<u8
     let mut chunk = vec![0u8; CHUNK_BYTES];
     loop {
         let scanned = bytes.len();
-        let read = read_chunk(name, &mut reader, &mut chunk, &mut bytes)?;
+        let read = read_chunk(name, &mut reader, &mut chunk, &mut bytes, MAX_FILE_BYTES)?;
         if !checked_binary && (bytes.len() >= BINARY_HEAD_BYTES || read == 0) {
             checked_binary = true;
             let text = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(&bytes);
@@ -199,14 +199,17 @@ fn read_chunk(
     reader: &mut impl Read,
     chunk: &mut [u8],
     bytes: &mut Vec<u8>,
+    limit: u64,
 ) -> Result<usize> {
     loop {
         match reader.read(chunk) {
             Ok(n) => {
                 if bytes.capacity() - bytes.len() < n {
-                    // Doubling, as Vec would, but fallible; a file read with
-                    // its size reserved (and one byte more) never grows.
-                    let more = bytes.len().max(CHUNK_BYTES);
+                    // Doubling, as Vec would, but fallible and not far past
+                    // the limit; a file read with its size reserved (and one
+                    // byte more) never grows.
+                    let cap = (limit as usize).saturating_add(CHUNK_BYTES);
+                    let more = bytes.len().max(CHUNK_BYTES).min(cap.saturating_sub(bytes.len())).max(n);
                     reserve(name, bytes, more)?;
                 }
                 bytes.extend_from_slice(&chunk[..n]);

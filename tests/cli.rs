@@ -336,3 +336,345 @@ fn series_with_no_good_run_is_an_error() {
     );
     assert!(!series.exists());
 }
+
+// ---------------------------------------------------------------------------
+// Issue 15: inputs read once as streams, bounded work, no panic, stdout errors.
+
+/// Runs `script` with `sh -c` (or `bash -c`) under coreutils' `timeout`,
+/// which kills the whole process group: a hang fails the test instead of
+/// blocking it. `$B` is the binary; `vars` are more environment variables.
+fn shell_with(shell: &str, script: &str, vars: &[(&str, &Path)], seconds: u32) -> Output {
+    let mut command = Command::new("timeout");
+    command
+        .arg(seconds.to_string())
+        .arg(shell)
+        .arg("-c")
+        .arg(script)
+        .env("B", BIN);
+    for (k, v) in vars {
+        command.env(k, v);
+    }
+    let out = command
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run timeout {shell}: {e}"));
+    assert_ne!(
+        out.status.code(),
+        Some(124),
+        "timed out after {seconds} s: {script}\nstderr: {}",
+        text(&out.stderr)
+    );
+    out
+}
+
+fn shell(script: &str, vars: &[(&str, &Path)], seconds: u32) -> Output {
+    shell_with("sh", script, vars, seconds)
+}
+
+/// A simulated run of `revolutions` with the count of one row near the end
+/// in quotes (a file only the general reader reads).
+fn quoted_run(dir: &Path, revolutions: usize) -> PathBuf {
+    let plain = dir.join("plain.csv");
+    let out = run(&[
+        "simulate",
+        "--revolutions",
+        &revolutions.to_string(),
+        "-o",
+        plain.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let csv = std::fs::read_to_string(&plain).unwrap();
+    let mut lines: Vec<String> = csv.lines().map(str::to_string).collect();
+    let at = lines.len() - 50;
+    let (head, count) = lines[at].rsplit_once(',').unwrap();
+    lines[at] = format!("{head},\"{count}\"");
+    let path = dir.join("quoted.csv");
+    std::fs::write(&path, lines.join("\n") + "\n").unwrap();
+    path
+}
+
+/// Revolutions and 1/α of each run of a JSON report, and its error count.
+fn runs_of(out: &Output) -> (Vec<(u64, f64)>, usize) {
+    let report: Value = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{e}: stdout {}\nstderr {}", text(&out.stdout), text(&out.stderr)));
+    let runs = report["runs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            (
+                r["revolutions"].as_u64().unwrap(),
+                r["thermal_delay_s"].as_f64().unwrap(),
+            )
+        })
+        .collect();
+    (runs, report["errors"].as_array().unwrap().len())
+}
+
+#[test]
+fn pipes_fifos_and_process_substitution_read_every_revolution() {
+    let dir = scratch("pipes");
+    let quoted = quoted_run(&dir, 20_000);
+    let plain = dir.join("plain.csv");
+    let direct = run(&["analyze", "--json", quoted.to_str().unwrap()]);
+    assert!(direct.status.success(), "{}", text(&direct.stderr));
+    let (want, _) = runs_of(&direct);
+    assert_eq!(want.len(), 1);
+    assert_eq!(want[0].0, 20_000, "the file's revolutions, read directly");
+    let fifo = dir.join("fifo");
+    let _ = std::fs::remove_file(&fifo);
+    let made = Command::new("mkfifo").arg(&fifo).status().unwrap();
+    assert!(made.success());
+    let vars = [("F", quoted.as_path()), ("P", fifo.as_path()), ("G", plain.as_path())];
+    for (what, shell_name, script) in [
+        ("pipe", "sh", r#"cat "$F" | "$B" analyze --json /dev/stdin"#),
+        ("redirect", "sh", r#""$B" analyze --json /dev/stdin < "$F""#),
+        ("pipe, -", "sh", r#"cat "$F" | "$B" analyze --json /dev/fd/0"#),
+        ("FIFO", "sh", r#"cat "$F" > "$P" & exec "$B" analyze --json "$P""#),
+        ("process substitution", "bash", r#""$B" analyze --json <(cat "$F")"#),
+    ] {
+        let out = shell_with(shell_name, script, &vars, 120);
+        assert!(out.status.success(), "{what}: {}", text(&out.stderr));
+        let (runs, errors) = runs_of(&out);
+        assert_eq!(errors, 0, "{what}");
+        assert_eq!(runs.len(), 1, "{what}");
+        assert_eq!(runs[0].0, 20_000, "{what}: every revolution");
+        assert_eq!(runs[0].1, want[0].1, "{what}: the same 1/α as the file read directly");
+    }
+    // A pipe beside a file and a bad file: each is read, nothing lost.
+    let bad = bad_file(&dir);
+    let vars = [("F", quoted.as_path()), ("G", plain.as_path()), ("X", bad.as_path())];
+    let out = shell(
+        r#"cat "$F" | "$B" analyze --json "$G" /dev/stdin "$X""#,
+        &vars,
+        120,
+    );
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
+    let (runs, errors) = runs_of(&out);
+    assert_eq!(errors, 1);
+    assert_eq!(runs.iter().map(|r| r.0).collect::<Vec<_>>(), [20_000, 20_000]);
+    assert!(text(&out.stderr).contains("line 4"), "{}", text(&out.stderr));
+}
+
+#[test]
+fn endless_streams_and_devices_stop_with_a_clear_error() {
+    let dir = scratch("endless");
+    let good = fixture("paper_like");
+    let vars = [("G", good.as_path())];
+    // Zeros: binary, at the first chunk; the good file is still analysed.
+    let out = shell(r#""$B" analyze --json /dev/zero "$G""#, &vars, 60);
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = text(&out.stderr);
+    assert!(stderr.contains("/dev/zero") && stderr.contains("binary data"), "{stderr}");
+    assert_eq!(runs_of(&out).0.len(), 1);
+    // An endless valid run: stops at the 512 MiB limit, in bounded memory.
+    let out = shell(
+        r#"ulimit -v 3000000; yes 2778971,1.4793829 | "$B" analyze --kn 2.1442501069 /dev/stdin"#,
+        &vars,
+        300,
+    );
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = text(&out.stderr);
+    assert!(
+        stderr.contains("/dev/stdin") && stderr.contains("longer than the 512 MB"),
+        "{stderr}"
+    );
+    // One endless line: stops at the line limit.
+    let out = shell(
+        r#"ulimit -v 3000000; yes 2778971, | tr -d '\n' | head -c 50000000 | "$B" analyze /dev/stdin"#,
+        &vars,
+        120,
+    );
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = text(&out.stderr);
+    assert!(
+        stderr.contains("/dev/stdin, line 1") && stderr.contains("more than the 1024 columns"),
+        "{stderr}"
+    );
+    // A model of zeros: stops at the model limit.
+    let out = shell(r#""$B" correct --model /dev/zero "$G""#, &vars, 60);
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = text(&out.stderr);
+    assert!(
+        stderr.contains("/dev/zero") && stderr.contains("longer than the 16 MB"),
+        "{stderr}"
+    );
+    // A model through a pipe reads as a file.
+    let model = dir.join("model.json");
+    let out = run(&["analyze", "--save-model", model.to_str().unwrap(), good.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let vars = [("G", good.as_path()), ("M", model.as_path())];
+    let out = shell(r#"cat "$M" | "$B" correct --json --model /dev/stdin "$G""#, &vars, 60);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["corrections"].as_array().unwrap().len(), 1);
+}
+
+#[test]
+fn ten_million_columns_fail_fast_in_little_memory_with_a_short_message() {
+    let dir = scratch("wide");
+    let wide = dir.join("wide.csv");
+    let row = "1,".repeat(10_000_000 - 1) + "1\n";
+    std::fs::write(&wide, row.repeat(2)).unwrap();
+    let started = std::time::Instant::now();
+    // Was 2.7 GB of peak memory: 600 MB of address space is plenty now.
+    let out = shell(
+        r#"ulimit -v 600000; exec "$B" analyze "$W""#,
+        &[("W", wide.as_path())],
+        60,
+    );
+    let elapsed = started.elapsed();
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
+    let stderr = text(&out.stderr);
+    for word in [
+        "wide.csv, line 1",
+        "10 000 000 fields",
+        "more than the 1024 columns",
+        "…and 9 999 990 more columns",
+    ] {
+        assert!(stderr.contains(word), "lacks {word:?}: {stderr}");
+    }
+    assert!(stderr.len() < 1000, "a message of {} bytes", stderr.len());
+    assert!(elapsed < std::time::Duration::from_secs(20), "took {elapsed:?}");
+}
+
+#[test]
+fn stdout_write_errors_are_errors() {
+    let good = fixture("paper_like");
+    let vars = [("G", good.as_path())];
+    for script in [
+        r#""$B" analyze --json "$G" > /dev/full"#,
+        r#""$B" analyze "$G" > /dev/full"#,
+        r#""$B" simulate --revolutions 100 > /dev/full"#,
+    ] {
+        let out = shell(script, &vars, 60);
+        assert_eq!(out.status.code(), Some(1), "{script}");
+        let stderr = text(&out.stderr);
+        assert!(
+            stderr.contains("cannot write to standard output"),
+            "{script}: {stderr}"
+        );
+    }
+}
+
+#[test]
+fn arguments_out_of_range_are_refused() {
+    let good = fixture("paper_like");
+    let g = good.to_str().unwrap();
+    for (args, words) in [
+        (vec!["plot", "--width", "4294967295", g], vec!["--width", "64..=16384"]),
+        (vec!["plot", "--height", "0", g], vec!["--height", "64..=16384"]),
+        (
+            vec!["simulate", "--revolutions", "18446744073709551615"],
+            vec!["--revolutions", "10..=10000000"],
+        ),
+        (vec!["validate", "--runs", "18446744073709551615"], vec!["--runs"]),
+        (vec!["analyze", "--theta-deg", "1e308", g], vec!["1.00000e308", "1e-6°"]),
+        (vec!["analyze", "--theta-deg", "1e-320", g], vec!["--theta-deg", "1e-6°"]),
+        (vec!["analyze", "--theta-deg", "nan", g], vec!["--theta-deg"]),
+        (vec!["analyze", "--kn", "0", g], vec!["--kn", "positive"]),
+        (vec!["analyze", "--kn", "inf", g], vec!["--kn"]),
+        (vec!["analyze", "--time-col", "0", g], vec!["--time-col"]),
+    ] {
+        let out = run(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let stderr = text(&out.stderr);
+        for w in words {
+            assert!(stderr.contains(w), "{args:?}: lacks {w:?}: {stderr}");
+        }
+        assert!(!stderr.contains("0000000000"), "{args:?}: {stderr}");
+        assert!(stderr.len() < 1000, "{args:?}: {stderr}");
+    }
+}
+
+#[test]
+fn correct_and_plot_refuse_what_analyze_refuses_without_panicking() {
+    let dir = scratch("refuse");
+    let broken = |case: &str| {
+        PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/fixtures/broken")
+            .join(case)
+    };
+    let model = dir.join("model.json");
+    let good = fixture("paper_like");
+    let out = run(&["analyze", "--save-model", model.to_str().unwrap(), good.to_str().unwrap()]);
+    assert!(out.status.success());
+    // One period of 1e308 s: a panic in nalgebra's SVD (exit 101) before.
+    let huge = broken("huge-period").join("input.csv");
+    for command in ["analyze", "correct"] {
+        let mut args = vec![command, "--kn", "2.1442501069"];
+        if command == "correct" {
+            args.extend(["--model", model.to_str().unwrap()]);
+        }
+        args.extend([huge.to_str().unwrap(), good.to_str().unwrap()]);
+        let out = run(&args);
+        assert_eq!(out.status.code(), Some(1), "{command}: {}", text(&out.stderr));
+        let stderr = text(&out.stderr);
+        assert!(stderr.contains("input.csv, line 101"), "{command}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{command}: {stderr}");
+        // The good run is still done.
+        assert!(text(&out.stdout).contains("paper_like"), "{command}");
+    }
+    // Counts of 1e300: plot aborted allocating 4-17 GB before.
+    let absurd = broken("counts-1e300").join("input.csv");
+    let figures = dir.join("figures");
+    let out = run(&[
+        "plot",
+        "--kn",
+        "2.1442501069",
+        "--out-dir",
+        figures.to_str().unwrap(),
+        absurd.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
+    assert!(text(&out.stderr).contains("implausible run"), "{}", text(&out.stderr));
+    // A strict model: terms as an array are refused.
+    let out = run(&[
+        "correct",
+        "--model",
+        broken("model-terms-array").join("model.json").to_str().unwrap(),
+        good.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains("model.json: not an rlg-sfc model file"));
+}
+
+#[test]
+fn plot_keeps_the_figures_of_runs_with_the_same_file_stem() {
+    let dir = scratch("same_stem");
+    let mut inputs = Vec::new();
+    for (sub, seed) in [("a", "1"), ("b", "2")] {
+        std::fs::create_dir_all(dir.join(sub)).unwrap();
+        let path = dir.join(sub).join("run.csv");
+        let out = run(&[
+            "simulate",
+            "--revolutions",
+            "2000",
+            "--seed",
+            seed,
+            "-o",
+            path.to_str().unwrap(),
+        ]);
+        assert!(out.status.success());
+        inputs.push(path);
+    }
+    let figures = dir.join("figures");
+    let _ = std::fs::remove_dir_all(&figures);
+    let out = run(&[
+        "plot",
+        "--width",
+        "320",
+        "--height",
+        "200",
+        "--out-dir",
+        figures.to_str().unwrap(),
+        inputs[0].to_str().unwrap(),
+        inputs[1].to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let a = std::fs::read(figures.join("run-rate.svg")).unwrap();
+    let b = std::fs::read(figures.join("run-2-rate.svg")).unwrap();
+    assert_ne!(a, b, "the second run's figure is its own");
+    let svgs = std::fs::read_dir(&figures).unwrap().count();
+    assert_eq!(svgs, 2 * 7 + 1, "7 figures per run and the comparison");
+    assert!(text(&out.stderr).contains("run-2-*.svg"), "{}", text(&out.stderr));
+}
