@@ -284,7 +284,13 @@ pub fn output_rate_of(run: &Run, settings: &Settings) -> Result<(Vec<f64>, Optio
                 }
             };
             if !(kn.is_finite() && kn > 0.0) {
-                return Err(Error::file(name, format!("K_n = {} cannot be used; expected a positive scale factor in pulse/arcsec", crate::report::sig(kn, 6))));
+                return Err(Error::file(
+                    name,
+                    format!(
+                        "K_n = {} cannot be used; expected a positive scale factor in pulse/arcsec",
+                        crate::report::sig(kn, 6)
+                    ),
+                ));
             }
             let rate = output_rate_deg_h(count, &run.period_s, kn);
             check_plausible_rates(run, &rate, Some(kn))?;

@@ -277,13 +277,7 @@ impl LongLine {
     /// when it is too long or has too many fields; `None` when it is neither.
     /// For runs of spaces the count is of spaces (an upper bound) unless
     /// `head` is the whole line.
-    fn error(
-        &self,
-        name: &str,
-        line: u64,
-        head: &[u8],
-        known: Option<Delimiter>,
-    ) -> Option<Error> {
+    fn error(&self, name: &str, line: u64, head: &[u8], known: Option<Delimiter>) -> Option<Error> {
         let delimiter = self.delimiter(known);
         let whole = head.len() as u64 == self.bytes;
         let fields = match delimiter {
@@ -382,7 +376,9 @@ fn check_line_sizes(name: &str, bytes: &[u8], delimiter: Delimiter) -> Result<()
         // hold more fields than allowed) its delimiters.
         if text.len() > MAX_LINE_BYTES
             || (text.len() >= MAX_COLUMNS
-                && memchr::memchr_iter(byte, text).nth(MAX_COLUMNS - 1).is_some())
+                && memchr::memchr_iter(byte, text)
+                    .nth(MAX_COLUMNS - 1)
+                    .is_some())
         {
             let mut census = LongLine::default();
             census.add(text);

@@ -137,13 +137,24 @@ fn read_text(name: &str, mut reader: impl Read, size_hint: u64) -> Result<Vec<u8
             if end - line_start > MAX_LINE_BYTES {
                 let mut census = LongLine::default();
                 census.add(&bytes[line_start..end]);
-                return Err(long_line_error(name, line, &bytes[line_start..end], &census));
+                return Err(long_line_error(
+                    name,
+                    line,
+                    &bytes[line_start..end],
+                    &census,
+                ));
             }
             line += 1;
             line_start = end + 1;
         }
         if bytes.len() - line_start > MAX_LINE_BYTES {
-            return Err(long_line(name, &mut reader, &mut chunk, line, &bytes[line_start..]));
+            return Err(long_line(
+                name,
+                &mut reader,
+                &mut chunk,
+                line,
+                &bytes[line_start..],
+            ));
         }
     }
 }
@@ -209,7 +220,11 @@ fn read_chunk(
                     // the limit; a file read with its size reserved (and one
                     // byte more) never grows.
                     let cap = (limit as usize).saturating_add(CHUNK_BYTES);
-                    let more = bytes.len().max(CHUNK_BYTES).min(cap.saturating_sub(bytes.len())).max(n);
+                    let more = bytes
+                        .len()
+                        .max(CHUNK_BYTES)
+                        .min(cap.saturating_sub(bytes.len()))
+                        .max(n);
                     reserve(name, bytes, more)?;
                 }
                 bytes.extend_from_slice(&chunk[..n]);
@@ -226,8 +241,13 @@ fn read_chunk(
 fn too_large(name: &str, what: &str, limit: u64, size: Option<u64>) -> Error {
     let limit_mb = limit / (1024 * 1024);
     let found = match size {
-        Some(s) => format!("the {what} is {} MB, more than the {limit_mb} MB rlg-sfc reads", s.div_ceil(1024 * 1024)),
-        None => format!("the {what} is longer than the {limit_mb} MB rlg-sfc reads (reading stopped there)"),
+        Some(s) => format!(
+            "the {what} is {} MB, more than the {limit_mb} MB rlg-sfc reads",
+            s.div_ceil(1024 * 1024)
+        ),
+        None => format!(
+            "the {what} is longer than the {limit_mb} MB rlg-sfc reads (reading stopped there)"
+        ),
     };
     let advice = if what == "model file" {
         "; expected a model saved by rlg-sfc (a few kB)"

@@ -164,15 +164,43 @@ impl SavedModel {
         let c = &self.conditions;
         let within = |v: f64, lo: f64, hi: f64| v.is_finite() && v >= lo && v <= hi;
         let checks: [(&str, f64, bool, String); 10] = [
-            ("terms.dsfc0_ppm", t.dsfc0_ppm, within(t.dsfc0_ppm.abs(), 0.0, 1e6), "a ΔSFC0 within ±10⁶ ppm".into()),
-            ("terms.dsfc1_ppm_per_h", t.dsfc1_ppm_per_h, within(t.dsfc1_ppm_per_h.abs(), 0.0, 1e6), "a ΔSFC1 within ±10⁶ ppm/h".into()),
-            ("terms.dsfc2_ppm", t.dsfc2_ppm, within(t.dsfc2_ppm.abs(), 0.0, 1e6), "a ΔSFC2 within ±10⁶ ppm".into()),
-            ("terms.alpha_per_s", t.alpha_per_s, t.alpha_per_s > 0.0 && within(t.alpha_per_s, 0.0, 1e3), "α > 0 and at most 1000 1/s".into()),
+            (
+                "terms.dsfc0_ppm",
+                t.dsfc0_ppm,
+                within(t.dsfc0_ppm.abs(), 0.0, 1e6),
+                "a ΔSFC0 within ±10⁶ ppm".into(),
+            ),
+            (
+                "terms.dsfc1_ppm_per_h",
+                t.dsfc1_ppm_per_h,
+                within(t.dsfc1_ppm_per_h.abs(), 0.0, 1e6),
+                "a ΔSFC1 within ±10⁶ ppm/h".into(),
+            ),
+            (
+                "terms.dsfc2_ppm",
+                t.dsfc2_ppm,
+                within(t.dsfc2_ppm.abs(), 0.0, 1e6),
+                "a ΔSFC2 within ±10⁶ ppm".into(),
+            ),
+            (
+                "terms.alpha_per_s",
+                t.alpha_per_s,
+                t.alpha_per_s > 0.0 && within(t.alpha_per_s, 0.0, 1e3),
+                "α > 0 and at most 1000 1/s".into(),
+            ),
             (
                 "conditions.rotation_rate_deg_s",
                 c.rotation_rate_deg_s,
-                within(c.rotation_rate_deg_s, 360.0 / MAX_PERIOD_S, 360.0 / MIN_PERIOD_S),
-                format!("a turntable rate between {} and {} deg/s", 360.0 / MAX_PERIOD_S, 360.0 / MIN_PERIOD_S),
+                within(
+                    c.rotation_rate_deg_s,
+                    360.0 / MAX_PERIOD_S,
+                    360.0 / MIN_PERIOD_S,
+                ),
+                format!(
+                    "a turntable rate between {} and {} deg/s",
+                    360.0 / MAX_PERIOD_S,
+                    360.0 / MIN_PERIOD_S
+                ),
             ),
             (
                 "conditions.mean_period_s",
@@ -180,21 +208,40 @@ impl SavedModel {
                 within(c.mean_period_s, MIN_PERIOD_S, MAX_PERIOD_S),
                 format!("a revolution period between {MIN_PERIOD_S} and {MAX_PERIOD_S} s"),
             ),
-            ("conditions.revolutions", c.revolutions as f64, c.revolutions > 0, "at least one revolution".into()),
-            ("conditions.duration_s", c.duration_s, c.duration_s > 0.0 && c.duration_s.is_finite(), "a positive duration in seconds".into()),
+            (
+                "conditions.revolutions",
+                c.revolutions as f64,
+                c.revolutions > 0,
+                "at least one revolution".into(),
+            ),
+            (
+                "conditions.duration_s",
+                c.duration_s,
+                c.duration_s > 0.0 && c.duration_s.is_finite(),
+                "a positive duration in seconds".into(),
+            ),
             (
                 "conditions.kn_pulse_per_arcsec",
                 c.kn_pulse_per_arcsec.unwrap_or(1.0),
-                c.kn_pulse_per_arcsec.is_none_or(|k| k > 0.0 && k.is_finite()),
+                c.kn_pulse_per_arcsec
+                    .is_none_or(|k| k > 0.0 && k.is_finite()),
                 "a positive K_n in pulse/arcsec, or null".into(),
             ),
-            ("conditions.mean_rate_deg_h", c.mean_rate_deg_h, c.mean_rate_deg_h.is_finite(), "a finite mean rate in deg/h".into()),
+            (
+                "conditions.mean_rate_deg_h",
+                c.mean_rate_deg_h,
+                c.mean_rate_deg_h.is_finite(),
+                "a finite mean rate in deg/h".into(),
+            ),
         ];
         for (field, value, ok, expected) in checks {
             if !ok {
                 return Err(Error::file(
                     name,
-                    format!("the model's {field} = {} cannot be used; expected {expected}", sig(value, 6)),
+                    format!(
+                        "the model's {field} = {} cannot be used; expected {expected}",
+                        sig(value, 6)
+                    ),
                 ));
             }
         }

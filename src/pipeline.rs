@@ -108,7 +108,11 @@ fn screened(run: &Run, settings: &Settings) -> Result<(Option<Run>, ScreeningRep
 /// absurd values) is refused here too, and a run it cleans is corrected
 /// from the cleaned copy, with a warning saying how many rows were
 /// changed or left out.
-pub fn correct_run(model: &SavedModel, run: &Run, settings: &Settings) -> Result<Correction, Error> {
+pub fn correct_run(
+    model: &SavedModel,
+    run: &Run,
+    settings: &Settings,
+) -> Result<Correction, Error> {
     let (cleaned, screening) = screened(run, settings)?;
     let mut correction = apply_model(model, cleaned.as_ref().unwrap_or(run), settings)?;
     if !screening.rows.is_empty() {

@@ -484,7 +484,10 @@ pub fn verdicts(
         } else if !alpha_identifiable {
             "exponential term not supported by this run: α is not identifiable".to_string()
         } else {
-            format!("exponential term not supported by this run (|z| = {} ≤ {EXPONENTIAL_Z_THRESHOLD})", z_text(z_exp))
+            format!(
+                "exponential term not supported by this run (|z| = {} ≤ {EXPONENTIAL_Z_THRESHOLD})",
+                z_text(z_exp)
+            )
         },
     };
     TermVerdicts {

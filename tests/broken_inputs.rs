@@ -33,9 +33,9 @@ use rlg_sfc::analysis::Settings;
 use rlg_sfc::ingest::{read_run, ColumnMapping};
 use rlg_sfc::model::SavedModel;
 use rlg_sfc::pipeline::{analyze_file, analyze_run, correct_run, report_of, FileOutcome};
-use rlg_sfc::simulate::{simulate, SimulationSpec};
 use rlg_sfc::plot::{figure_svg, Figure, Theme};
 use rlg_sfc::report::{series_csv, text_report};
+use rlg_sfc::simulate::{simulate, SimulationSpec};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -124,16 +124,22 @@ fn saved_model() -> &'static SavedModel {
     })
 }
 
-/// The problems of an error against the case's `file`, `line`, `column`,
-/// `value` and `words`.
-fn error_problems(err: &rlg_sfc::Error, file: &str, e: &BTreeMap<String, Vec<String>>) -> Vec<String> {
+/// The problems of an error against the case's `file`, `line` and `words`
+/// (for model files; run cases check `column` and `value` too).
+fn error_problems(
+    err: &rlg_sfc::Error,
+    file: &str,
+    e: &BTreeMap<String, Vec<String>>,
+) -> Vec<String> {
     let mut problems = Vec::new();
     let message = err.to_string();
     if err.file != file {
         problems.push(format!("file {:?}, expected {file:?}", err.file));
     }
     if !message.starts_with(file) {
-        problems.push(format!("message does not start with the file name: {message}"));
+        problems.push(format!(
+            "message does not start with the file name: {message}"
+        ));
     }
     match one(e, "line") {
         None => {}
@@ -161,7 +167,9 @@ fn error_problems(err: &rlg_sfc::Error, file: &str, e: &BTreeMap<String, Vec<Str
         problems.push(format!("message of {} characters", message.chars().count()));
     }
     if message.contains("0000000000000000000000") {
-        problems.push(format!("message prints an absurd number in full: {message}"));
+        problems.push(format!(
+            "message prints an absurd number in full: {message}"
+        ));
     }
     problems
 }
@@ -170,7 +178,10 @@ fn error_problems(err: &rlg_sfc::Error, file: &str, e: &BTreeMap<String, Vec<Str
 fn check_model(case: &Case, bytes: &[u8]) -> Vec<String> {
     let file = "model.json";
     let e = &case.expected;
-    match (SavedModel::from_json_bytes(file, bytes), one(e, "outcome").unwrap_or("error")) {
+    match (
+        SavedModel::from_json_bytes(file, bytes),
+        one(e, "outcome").unwrap_or("error"),
+    ) {
         (Err(err), "error") => error_problems(&err, file, e),
         (Ok(model), "ok") => {
             let mut spec = SimulationSpec::paper_like(6);
@@ -178,11 +189,17 @@ fn check_model(case: &Case, bytes: &[u8]) -> Vec<String> {
             let run = simulate(&spec).to_run("new-run.csv");
             match correct_run(&model, &run, &Settings::default()) {
                 Ok(c) if c.revolutions == 2000 => vec![],
-                Ok(c) => vec![format!("{} revolutions corrected, expected 2000", c.revolutions)],
+                Ok(c) => vec![format!(
+                    "{} revolutions corrected, expected 2000",
+                    c.revolutions
+                )],
                 Err(err) => vec![format!("the model reads but does not correct a run: {err}")],
             }
         }
-        (Ok(model), want) => vec![format!("read as a model ({:?}), expected {want}", model.terms)],
+        (Ok(model), want) => vec![format!(
+            "read as a model ({:?}), expected {want}",
+            model.terms
+        )],
         (Err(err), want) => vec![format!("error, expected {want}: {err}")],
     }
 }

@@ -394,8 +394,13 @@ fn quoted_run(dir: &Path, revolutions: usize) -> PathBuf {
 
 /// Revolutions and 1/α of each run of a JSON report, and its error count.
 fn runs_of(out: &Output) -> (Vec<(u64, f64)>, usize) {
-    let report: Value = serde_json::from_slice(&out.stdout)
-        .unwrap_or_else(|e| panic!("{e}: stdout {}\nstderr {}", text(&out.stdout), text(&out.stderr)));
+    let report: Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "{e}: stdout {}\nstderr {}",
+            text(&out.stdout),
+            text(&out.stderr)
+        )
+    });
     let runs = report["runs"]
         .as_array()
         .unwrap()
@@ -424,13 +429,29 @@ fn pipes_fifos_and_process_substitution_read_every_revolution() {
     let _ = std::fs::remove_file(&fifo);
     let made = Command::new("mkfifo").arg(&fifo).status().unwrap();
     assert!(made.success());
-    let vars = [("F", quoted.as_path()), ("P", fifo.as_path()), ("G", plain.as_path())];
+    let vars = [
+        ("F", quoted.as_path()),
+        ("P", fifo.as_path()),
+        ("G", plain.as_path()),
+    ];
     for (what, shell_name, script) in [
         ("pipe", "sh", r#"cat "$F" | "$B" analyze --json /dev/stdin"#),
         ("redirect", "sh", r#""$B" analyze --json /dev/stdin < "$F""#),
-        ("pipe, -", "sh", r#"cat "$F" | "$B" analyze --json /dev/fd/0"#),
-        ("FIFO", "sh", r#"cat "$F" > "$P" & exec "$B" analyze --json "$P""#),
-        ("process substitution", "bash", r#""$B" analyze --json <(cat "$F")"#),
+        (
+            "pipe, -",
+            "sh",
+            r#"cat "$F" | "$B" analyze --json /dev/fd/0"#,
+        ),
+        (
+            "FIFO",
+            "sh",
+            r#"cat "$F" > "$P" & exec "$B" analyze --json "$P""#,
+        ),
+        (
+            "process substitution",
+            "bash",
+            r#""$B" analyze --json <(cat "$F")"#,
+        ),
     ] {
         let out = shell_with(shell_name, script, &vars, 120);
         assert!(out.status.success(), "{what}: {}", text(&out.stderr));
@@ -438,11 +459,18 @@ fn pipes_fifos_and_process_substitution_read_every_revolution() {
         assert_eq!(errors, 0, "{what}");
         assert_eq!(runs.len(), 1, "{what}");
         assert_eq!(runs[0].0, 20_000, "{what}: every revolution");
-        assert_eq!(runs[0].1, want[0].1, "{what}: the same 1/α as the file read directly");
+        assert_eq!(
+            runs[0].1, want[0].1,
+            "{what}: the same 1/α as the file read directly"
+        );
     }
     // A pipe beside a file and a bad file: each is read, nothing lost.
     let bad = bad_file(&dir);
-    let vars = [("F", quoted.as_path()), ("G", plain.as_path()), ("X", bad.as_path())];
+    let vars = [
+        ("F", quoted.as_path()),
+        ("G", plain.as_path()),
+        ("X", bad.as_path()),
+    ];
     let out = shell(
         r#"cat "$F" | "$B" analyze --json "$G" /dev/stdin "$X""#,
         &vars,
@@ -451,8 +479,15 @@ fn pipes_fifos_and_process_substitution_read_every_revolution() {
     assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
     let (runs, errors) = runs_of(&out);
     assert_eq!(errors, 1);
-    assert_eq!(runs.iter().map(|r| r.0).collect::<Vec<_>>(), [20_000, 20_000]);
-    assert!(text(&out.stderr).contains("line 4"), "{}", text(&out.stderr));
+    assert_eq!(
+        runs.iter().map(|r| r.0).collect::<Vec<_>>(),
+        [20_000, 20_000]
+    );
+    assert!(
+        text(&out.stderr).contains("line 4"),
+        "{}",
+        text(&out.stderr)
+    );
 }
 
 #[test]
@@ -464,7 +499,10 @@ fn endless_streams_and_devices_stop_with_a_clear_error() {
     let out = shell(r#""$B" analyze --json /dev/zero "$G""#, &vars, 60);
     assert_eq!(out.status.code(), Some(1));
     let stderr = text(&out.stderr);
-    assert!(stderr.contains("/dev/zero") && stderr.contains("binary data"), "{stderr}");
+    assert!(
+        stderr.contains("/dev/zero") && stderr.contains("binary data"),
+        "{stderr}"
+    );
     assert_eq!(runs_of(&out).0.len(), 1);
     // An endless valid run: stops at the 512 MiB limit, in bounded memory.
     let out = shell(
@@ -500,10 +538,19 @@ fn endless_streams_and_devices_stop_with_a_clear_error() {
     );
     // A model through a pipe reads as a file.
     let model = dir.join("model.json");
-    let out = run(&["analyze", "--save-model", model.to_str().unwrap(), good.to_str().unwrap()]);
+    let out = run(&[
+        "analyze",
+        "--save-model",
+        model.to_str().unwrap(),
+        good.to_str().unwrap(),
+    ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let vars = [("G", good.as_path()), ("M", model.as_path())];
-    let out = shell(r#"cat "$M" | "$B" correct --json --model /dev/stdin "$G""#, &vars, 60);
+    let out = shell(
+        r#"cat "$M" | "$B" correct --json --model /dev/stdin "$G""#,
+        &vars,
+        60,
+    );
     assert!(out.status.success(), "{}", text(&out.stderr));
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["corrections"].as_array().unwrap().len(), 1);
@@ -534,7 +581,10 @@ fn ten_million_columns_fail_fast_in_little_memory_with_a_short_message() {
         assert!(stderr.contains(word), "lacks {word:?}: {stderr}");
     }
     assert!(stderr.len() < 1000, "a message of {} bytes", stderr.len());
-    assert!(elapsed < std::time::Duration::from_secs(20), "took {elapsed:?}");
+    assert!(
+        elapsed < std::time::Duration::from_secs(20),
+        "took {elapsed:?}"
+    );
 }
 
 #[test]
@@ -561,16 +611,34 @@ fn arguments_out_of_range_are_refused() {
     let good = fixture("paper_like");
     let g = good.to_str().unwrap();
     for (args, words) in [
-        (vec!["plot", "--width", "4294967295", g], vec!["--width", "64..=16384"]),
-        (vec!["plot", "--height", "0", g], vec!["--height", "64..=16384"]),
+        (
+            vec!["plot", "--width", "4294967295", g],
+            vec!["--width", "64..=16384"],
+        ),
+        (
+            vec!["plot", "--height", "0", g],
+            vec!["--height", "64..=16384"],
+        ),
         (
             vec!["simulate", "--revolutions", "18446744073709551615"],
             vec!["--revolutions", "10..=10000000"],
         ),
-        (vec!["validate", "--runs", "18446744073709551615"], vec!["--runs"]),
-        (vec!["analyze", "--theta-deg", "1e308", g], vec!["1.00000e308", "1e-6°"]),
-        (vec!["analyze", "--theta-deg", "1e-320", g], vec!["--theta-deg", "1e-6°"]),
-        (vec!["analyze", "--theta-deg", "nan", g], vec!["--theta-deg"]),
+        (
+            vec!["validate", "--runs", "18446744073709551615"],
+            vec!["--runs"],
+        ),
+        (
+            vec!["analyze", "--theta-deg", "1e308", g],
+            vec!["1.00000e308", "1e-6°"],
+        ),
+        (
+            vec!["analyze", "--theta-deg", "1e-320", g],
+            vec!["--theta-deg", "1e-6°"],
+        ),
+        (
+            vec!["analyze", "--theta-deg", "nan", g],
+            vec!["--theta-deg"],
+        ),
         (vec!["analyze", "--kn", "0", g], vec!["--kn", "positive"]),
         (vec!["analyze", "--kn", "inf", g], vec!["--kn"]),
         (vec!["analyze", "--time-col", "0", g], vec!["--time-col"]),
@@ -596,7 +664,12 @@ fn correct_and_plot_refuse_what_analyze_refuses_without_panicking() {
     };
     let model = dir.join("model.json");
     let good = fixture("paper_like");
-    let out = run(&["analyze", "--save-model", model.to_str().unwrap(), good.to_str().unwrap()]);
+    let out = run(&[
+        "analyze",
+        "--save-model",
+        model.to_str().unwrap(),
+        good.to_str().unwrap(),
+    ]);
     assert!(out.status.success());
     // One period of 1e308 s: a panic in nalgebra's SVD (exit 101) before.
     let huge = broken("huge-period").join("input.csv");
@@ -607,9 +680,17 @@ fn correct_and_plot_refuse_what_analyze_refuses_without_panicking() {
         }
         args.extend([huge.to_str().unwrap(), good.to_str().unwrap()]);
         let out = run(&args);
-        assert_eq!(out.status.code(), Some(1), "{command}: {}", text(&out.stderr));
+        assert_eq!(
+            out.status.code(),
+            Some(1),
+            "{command}: {}",
+            text(&out.stderr)
+        );
         let stderr = text(&out.stderr);
-        assert!(stderr.contains("input.csv, line 101"), "{command}: {stderr}");
+        assert!(
+            stderr.contains("input.csv, line 101"),
+            "{command}: {stderr}"
+        );
         assert!(!stderr.contains("panicked"), "{command}: {stderr}");
         // The good run is still done.
         assert!(text(&out.stdout).contains("paper_like"), "{command}");
@@ -626,12 +707,19 @@ fn correct_and_plot_refuse_what_analyze_refuses_without_panicking() {
         absurd.to_str().unwrap(),
     ]);
     assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
-    assert!(text(&out.stderr).contains("implausible run"), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("implausible run"),
+        "{}",
+        text(&out.stderr)
+    );
     // A strict model: terms as an array are refused.
     let out = run(&[
         "correct",
         "--model",
-        broken("model-terms-array").join("model.json").to_str().unwrap(),
+        broken("model-terms-array")
+            .join("model.json")
+            .to_str()
+            .unwrap(),
         good.to_str().unwrap(),
     ]);
     assert_eq!(out.status.code(), Some(1));
@@ -676,5 +764,9 @@ fn plot_keeps_the_figures_of_runs_with_the_same_file_stem() {
     assert_ne!(a, b, "the second run's figure is its own");
     let svgs = std::fs::read_dir(&figures).unwrap().count();
     assert_eq!(svgs, 2 * 7 + 1, "7 figures per run and the comparison");
-    assert!(text(&out.stderr).contains("run-2-*.svg"), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("run-2-*.svg"),
+        "{}",
+        text(&out.stderr)
+    );
 }
