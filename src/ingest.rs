@@ -1330,7 +1330,7 @@ fn check_periods(name: &str, period_s: &[f64], lines: &RowLines, column: &str) -
                 name,
                 lines.line(k),
                 column,
-                &format!("{p}"),
+                &crate::report::given_number(p),
                 "a positive revolution period in seconds",
             ));
         }
@@ -1395,7 +1395,7 @@ fn check_counts(name: &str, counts: &[f64], lines: &RowLines, column: &str) -> R
                 name,
                 lines.line(k),
                 column,
-                &format!("{c}"),
+                &crate::report::given_number(c),
                 "a positive whole number of pulses per revolution",
             ));
         }
@@ -1422,10 +1422,10 @@ fn periods_from_time_stamps(
                 name,
                 lines.line(k),
                 column,
-                &format!("{}", time_s[k]),
+                &crate::report::given_number(time_s[k]),
                 &format!(
                     "time stamps that increase (the line before has {})",
-                    time_s[k - 1]
+                    crate::report::given_number(time_s[k - 1])
                 ),
             ));
         }
@@ -1445,7 +1445,7 @@ fn periods_from_time_stamps(
     } else {
         notes.push(format!(
             "periods from time stamp differences; line {} (t = {} s) is the time origin and not a revolution of its own",
-            lines.line(0), time_s[0]
+            lines.line(0), crate::report::given_number(time_s[0])
         ));
         Ok((diffs, 1))
     }

@@ -604,6 +604,14 @@ fn stdout_write_errors_are_errors() {
             "{script}: {stderr}"
         );
     }
+    // Nowhere to write the error either: still no panic (exit 101).
+    let bad = bad_file(&scratch("stderr_full"));
+    let out = shell(
+        r#""$B" analyze "$X" > /dev/full 2> /dev/full"#,
+        &[("X", bad.as_path())],
+        60,
+    );
+    assert_eq!(out.status.code(), Some(1));
 }
 
 #[test]

@@ -11,6 +11,15 @@ use rlg_sfc::simulate::{simulate, SimulationSpec};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+/// `eprintln!` without its panic when stderr cannot be written (`2>/dev/full`):
+/// there is nowhere left to say it, and the exit status already tells.
+macro_rules! eprintln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
+}
+
 #[derive(Parser)]
 #[command(
     name = "rlg-sfc",

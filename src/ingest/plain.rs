@@ -214,7 +214,9 @@ impl PlainTable {
         let rows = (self.rows_hint / line_bytes.max(4)) * 103 / 100 + 16;
         let rows = rows.min(1 << 26);
         for column in self.columns.iter_mut() {
-            column.reserve_exact(rows);
+            // A guess from the input's size: when there is no room for it
+            // (wasm's 4 GiB), the columns grow as they are read instead.
+            let _ = column.try_reserve_exact(rows);
         }
         self.reserved = true;
     }
