@@ -244,6 +244,26 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         (Err(e), _) | (_, Err(e)) => return fail(e, period_s, lender.take()),
     };
     let terms = SfcTerms::from_fit(&fit4, rotation_rate_arcsec_s, settings.theta_deg);
+    let derived = [
+        terms.dsfc0_ppm,
+        terms.dsfc1_ppm_per_h,
+        terms.dsfc2_ppm,
+        terms.alpha_per_s,
+        terms.thermal_delay_s,
+        terms.dtheta_arcsec_per_h,
+        fit4.rms_arcsec,
+        fit3.rms_arcsec,
+        rotation_rate_arcsec_s,
+        mean_rate,
+    ];
+    if derived.iter().any(|v| !v.is_finite()) {
+        let e = Error::file(
+            ErrorKind::NoInformation,
+            name,
+            "the fit of this run gives non-finite numbers (an overflow from absurd counts, periods or rates); check the file's values and units",
+        );
+        return fail(e, period_s, lender.take());
+    }
     let allan_noise_before = noise_figures(&allan_before);
     let allan_noise_after = noise_figures(&allan_after);
     let uncertainty = covariance.as_ref().map(|c| {
@@ -271,7 +291,7 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
     if kn_source == KnSource::File {
         notes.push(format!(
             "K_n = {} pulse/arcsec from the file's comment line",
-            kn.unwrap_or(0.0)
+            crate::format::given(kn.unwrap_or(0.0))
         ));
     }
     Ok(RunAnalysis {

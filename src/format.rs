@@ -58,6 +58,26 @@ pub fn signed(value: f64) -> String {
     }
 }
 
+/// A number as given (the shortest text that reads back to it), with an
+/// exponent outside 1e-4 ≤ |v| < 1e9 instead of hundreds of digits: for
+/// numbers a user typed, such as K_n.
+pub fn given(value: f64) -> String {
+    if value == 0.0 || !value.is_finite() || (1e-4..1e9).contains(&value.abs()) {
+        format!("{value}")
+    } else {
+        format!("{value:e}")
+    }
+}
+
+/// A test statistic: one decimal, or [`sig`] with 3 digits when huge.
+pub fn statistic(z: f64) -> String {
+    if z.abs() < 1e6 {
+        format!("{z:.1}")
+    } else {
+        sig(z, 3)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

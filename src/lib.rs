@@ -61,6 +61,7 @@ pub mod stats;
 pub mod units;
 
 // The stages, in the paper's order.
+pub mod input;
 pub mod ingest;
 pub mod simulate;
 pub mod screening;

@@ -7,7 +7,7 @@ use crate::allan::{AllanPoint, NoiseFigures};
 use crate::analysis::RunAnalysis;
 use crate::error::Error;
 use crate::fit::{ExpPolyFit, FitStatus, Terms};
-use crate::format::sig;
+use crate::format::{sig, statistic};
 use crate::ingest::RunForm;
 use crate::screening::ScreeningReport;
 use crate::settings::KnSource;
@@ -423,13 +423,13 @@ pub fn table_rows(r: &RunReport) -> Vec<Row> {
     if let Some(v) = &r.terms {
         rows.push(Row {
             quantity: "b2 term (Wald z)",
-            value: format!("{:.1}", v.quadratic.z),
+            value: statistic(v.quadratic.z),
             uncertainty: v.quadratic.message.clone(),
             unit: "",
         });
         rows.push(Row {
             quantity: "exponential term (Wald z)",
-            value: format!("{:.1}", v.exponential.z),
+            value: statistic(v.exponential.z),
             uncertainty: v.exponential.message.clone(),
             unit: "",
         });

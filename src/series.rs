@@ -15,6 +15,7 @@ use crate::error::{Error, ErrorKind, Result};
 use crate::ingest::{Run, RunForm};
 use crate::passes::for_each_block;
 use crate::settings::{check_kn, KnSource, Settings};
+use crate::stats::median_of_mapped;
 use crate::units::ARCSEC_PER_REV;
 
 /// Output rate ω_i of Eq. (4) (deg/h) from counts and periods.
@@ -86,7 +87,10 @@ pub fn cumulative_time_s(period_s: &[f64]) -> Vec<f64> {
 pub fn output_rate_of(run: &Run, settings: &Settings) -> Result<(Vec<f64>, Option<f64>, KnSource)> {
     let name = run.name.as_str();
     match (run.form, &run.count, &run.rate_deg_h) {
-        (RunForm::TimeRate, _, Some(rate)) => Ok((rate.clone(), None, KnSource::NotNeeded)),
+        (RunForm::TimeRate, _, Some(rate)) => {
+            check_plausible_rates(run, rate, None)?;
+            Ok((rate.clone(), None, KnSource::NotNeeded))
+        }
         (_, Some(count), _) => {
             let (kn, source) = match (settings.kn_pulse_per_arcsec, run.kn_from_file) {
                 (Some(kn), _) => (kn, KnSource::User),
@@ -101,11 +105,9 @@ pub fn output_rate_of(run: &Run, settings: &Settings) -> Result<(Vec<f64>, Optio
             if let Err(problem) = check_kn(kn) {
                 return Err(Error::file(ErrorKind::Settings, name, problem.to_string()));
             }
-            Ok((
-                output_rate_deg_h(count, &run.period_s, kn),
-                Some(kn),
-                source,
-            ))
+            let rate = output_rate_deg_h(count, &run.period_s, kn);
+            check_plausible_rates(run, &rate, Some(kn))?;
+            Ok((rate, Some(kn), source))
         }
         _ => Err(Error::file(
             ErrorKind::Value,
@@ -113,6 +115,65 @@ pub fn output_rate_of(run: &Run, settings: &Settings) -> Result<(Vec<f64>, Optio
             "the run has neither counts nor rates",
         )),
     }
+}
+
+/// Largest typical |ω|·T / 1 296 000 accepted (the median over the run):
+/// for counts, |N/(K_n·1 296 000) − 1|. A gyro's output beyond the
+/// turntable's rotation is a few deg/h against some 876 000 deg/h (about
+/// 1e-5); half the turntable's rate is a K_n in another unit, counts or
+/// rates in the wrong column, or garbage (counts of 1e300), whose results
+/// would overflow.
+pub const MAX_RELATIVE_RATE: f64 = 0.5;
+
+/// Refuses rates that cannot come from a gyro on a turntable: a
+/// non-finite rate (at its line), or rates whose typical size is more
+/// than [`MAX_RELATIVE_RATE`] of the turntable's (see there). `kn` is the
+/// K_n of a count run (`None` for rates read from the file).
+fn check_plausible_rates(run: &Run, rate_deg_h: &[f64], kn: Option<f64>) -> Result<()> {
+    use crate::format::sig;
+    let name = run.name.as_str();
+    if let Some(k) = rate_deg_h.iter().position(|w| !w.is_finite()) {
+        return Err(Error::at_line(
+            ErrorKind::Value,
+            name,
+            run.line.line(k),
+            "this row's output rate is not a finite number (check its count and period)",
+        ));
+    }
+    if rate_deg_h.is_empty() || run.period_s.len() != rate_deg_h.len() {
+        return Ok(());
+    }
+    // Medians of |ω| and T: the check is for factors, not percent.
+    let typical_rate = median_of_mapped(rate_deg_h, f64::abs);
+    let typical_period = median_of_mapped(&run.period_s, |v| v);
+    let relative = typical_rate * typical_period / ARCSEC_PER_REV;
+    if relative.is_finite() && relative <= MAX_RELATIVE_RATE {
+        return Ok(());
+    }
+    let turntable_deg_h = ARCSEC_PER_REV / typical_period;
+    let expected = match kn {
+        Some(kn) => {
+            let counts = run.count.as_deref().unwrap_or_default();
+            format!(
+                "the counts (median {} pulses) are {} times the nominal K_n·1296000 = {} pulses per revolution (K_n = {} pulse/arcsec); expected counts within a few ppm of it: check K_n (--kn, the file's \"# kn\" line, or the page's K_n field; in pulse/arcsec) and that the count column holds pulses per revolution",
+                sig(median_of_mapped(counts, |v| v), 6),
+                sig(median_of_mapped(counts, |v| v) / (kn * ARCSEC_PER_REV), 6),
+                sig(kn * ARCSEC_PER_REV, 6),
+                crate::format::given(kn),
+            )
+        }
+        None => format!(
+            "the output rates (median |ω| = {} deg/h) are {} of the turntable's own rate ({} deg/h); expected the gyro's output beyond the turntable's rotation (Eq. 4), a few deg/h: check the rate column and its unit (deg/h)",
+            sig(typical_rate, 6),
+            if relative.is_finite() { format!("{}×", sig(relative, 3)) } else { "far more than".to_string() },
+            sig(turntable_deg_h, 6),
+        ),
+    };
+    Err(Error::file(
+        ErrorKind::Units,
+        name,
+        format!("implausible run: {expected}"),
+    ))
 }
 
 #[cfg(test)]

@@ -85,6 +85,7 @@ impl SfcTerms {
 
 /// ΔSFC(t) of Eq. (10): the three terms and α, as a saved model carries them.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct DsfcModel {
     pub dsfc0_ppm: f64,
     pub dsfc1_ppm_per_h: f64,

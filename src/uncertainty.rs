@@ -449,11 +449,11 @@ pub fn verdicts(
         threshold: Z95,
         supported: quadratic_supported,
         message: if quadratic_supported {
-            format!("b2 term supported (|z| = {:.1} > {:.2}): keep the 4-term model, as the paper argues from Fig. 3b", z_b2.abs(), Z95)
+            format!("b2 term supported (|z| = {} > {:.2}): keep the 4-term model, as the paper argues from Fig. 3b", crate::format::statistic(z_b2.abs()), Z95)
         } else {
             format!(
-                "b2 term not supported by this run (|z| = {:.1} ≤ {:.2})",
-                z_b2.abs(),
+                "b2 term not supported by this run (|z| = {} ≤ {:.2})",
+                crate::format::statistic(z_b2.abs()),
                 Z95
             )
         },
@@ -488,13 +488,16 @@ pub fn verdicts(
         supported: exponential_supported,
         message: if exponential_supported {
             format!(
-                "exponential term supported (|z| = {:.1} > {EXPONENTIAL_Z_THRESHOLD})",
-                z_exp.abs()
+                "exponential term supported (|z| = {} > {EXPONENTIAL_Z_THRESHOLD})",
+                crate::format::statistic(z_exp)
             )
         } else if !alpha_identifiable {
             "exponential term not supported by this run: α is not identifiable".to_string()
         } else {
-            format!("exponential term not supported by this run (|z| = {:.1} ≤ {EXPONENTIAL_Z_THRESHOLD})", z_exp.abs())
+            format!(
+                "exponential term not supported by this run (|z| = {} ≤ {EXPONENTIAL_Z_THRESHOLD})",
+                crate::format::statistic(z_exp)
+            )
         },
     };
     TermVerdicts {

@@ -25,7 +25,10 @@ const LAYERS: &[(&str, &[&str])] = &[
             "settings",
         ],
     ),
-    ("stage 1, ingest: file → Run", &["ingest"]),
+    (
+        "stage 1, ingest: file → Run (read once, bounded)",
+        &["input", "ingest"],
+    ),
     ("simulated runs (make Runs)", &["simulate"]),
     ("stage 2, screening: Run → Screening", &["screening"]),
     ("stage 3, series: Eq. 4 and 6", &["series"]),

@@ -1,7 +1,7 @@
 //! The command line: arguments → [`rlg_sfc::pipeline`] → text, JSON, CSV and SVG.
 
 use clap::{Args, Parser, Subcommand};
-use rlg_sfc::ingest::{check_file_size, read_run, ColumnMapping, Run, RunReader};
+use rlg_sfc::ingest::{ColumnMapping, Run};
 use rlg_sfc::model::SavedModel;
 use rlg_sfc::pipeline::{analyze_run_owned, correct_run, FileOutcome};
 use rlg_sfc::plot::{comparison_svg, figure_svg, Figure, Theme};
@@ -11,6 +11,15 @@ use rlg_sfc::settings::Settings;
 use rlg_sfc::simulate::{simulate, SimulationSpec};
 use std::path::PathBuf;
 use std::process::ExitCode;
+
+/// `eprintln!` without its panic when stderr cannot be written (`2>/dev/full`):
+/// there is nowhere left to say it, and the exit status already tells.
+macro_rules! eprintln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
+}
 
 #[derive(Parser)]
 #[command(
@@ -40,27 +49,28 @@ enum Command {
 #[derive(Args)]
 struct InputArgs {
     /// Nominal scale factor K_n (pulse/arcsec); overrides a "# kn = …" line in the file.
-    #[arg(long, value_name = "PULSE_PER_ARCSEC")]
+    #[arg(long, value_name = "PULSE_PER_ARCSEC", value_parser = positive_number)]
     kn: Option<f64>,
     /// Installation angle θ (deg) for the installation-angle drift dθ.
     #[arg(
         long,
         value_name = "DEG",
         default_value_t = 1.0,
-        allow_hyphen_values = true
+        allow_hyphen_values = true,
+        value_parser = installation_angle
     )]
     theta_deg: f64,
     /// Column (1-based) holding end-of-revolution time stamps (s).
-    #[arg(long, value_name = "COL")]
+    #[arg(long, value_name = "COL", value_parser = column_number())]
     time_col: Option<usize>,
     /// Column (1-based) holding pulse counts.
-    #[arg(long, value_name = "COL")]
+    #[arg(long, value_name = "COL", value_parser = column_number())]
     count_col: Option<usize>,
     /// Column (1-based) holding revolution periods (s).
-    #[arg(long, value_name = "COL")]
+    #[arg(long, value_name = "COL", value_parser = column_number())]
     period_col: Option<usize>,
     /// Column (1-based) holding the output rate (deg/h).
-    #[arg(long, value_name = "COL")]
+    #[arg(long, value_name = "COL", value_parser = column_number())]
     rate_col: Option<usize>,
     /// Run files (CSV, one row per revolution).
     #[arg(required = true)]
@@ -104,28 +114,28 @@ struct PlotArgs {
     /// Directory for the SVG files (created if missing).
     #[arg(long, value_name = "DIR", default_value = "figures")]
     out_dir: PathBuf,
-    /// Figure width (px).
-    #[arg(long, default_value_t = 900)]
+    /// Figure width (px), 64 to 16384.
+    #[arg(long, default_value_t = 900, value_parser = clap::value_parser!(u32).range(64..=16384))]
     width: u32,
-    /// Figure height (px).
-    #[arg(long, default_value_t = 520)]
+    /// Figure height (px), 64 to 16384.
+    #[arg(long, default_value_t = 520, value_parser = clap::value_parser!(u32).range(64..=16384))]
     height: u32,
 }
 
 #[derive(Args)]
 struct ValidateArgs {
-    /// Simulated runs for the coverage study (and for each verdict check).
-    #[arg(long, default_value_t = 200)]
+    /// Simulated runs for the coverage study (and for each verdict check), 1 to 100000.
+    #[arg(long, default_value_t = 200, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100_000))]
     runs: usize,
-    /// First random seed.
-    #[arg(long, default_value_t = 1000)]
+    /// First random seed (below 2^62, so that the seeds after it do not wrap).
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(0..(1u64 << 62)))]
     seed: u64,
 }
 
 #[derive(Args)]
 struct SimulateArgs {
-    /// Revolutions to simulate.
-    #[arg(long, default_value_t = 19615)]
+    /// Revolutions to simulate, 10 to 10000000 (a larger run would be more than rlg-sfc reads).
+    #[arg(long, default_value_t = 19615, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(10..=MAX_SIMULATED_REVOLUTIONS))]
     revolutions: usize,
     /// Random seed.
     #[arg(long, default_value_t = 1)]
@@ -133,6 +143,30 @@ struct SimulateArgs {
     /// Output file (default: stdout).
     #[arg(long, short)]
     output: Option<PathBuf>,
+}
+
+/// Most revolutions `simulate` writes: about 330 MB of CSV, within what
+/// rlg-sfc reads (512 MiB).
+const MAX_SIMULATED_REVOLUTIONS: u64 = 10_000_000;
+
+/// `--kn`: a number that [`rlg_sfc::settings::check_kn`] accepts.
+fn positive_number(text: &str) -> Result<f64, String> {
+    let v = text.trim().parse::<f64>().map_err(|e| e.to_string())?;
+    rlg_sfc::settings::check_kn(v).map_err(|problem| problem.to_string())?;
+    Ok(v)
+}
+
+/// `--theta-deg`: an angle that [`rlg_sfc::settings::check_theta`] accepts.
+fn installation_angle(text: &str) -> Result<f64, String> {
+    let v = text.trim().parse::<f64>().map_err(|e| e.to_string())?;
+    rlg_sfc::settings::check_theta(v).map_err(|problem| problem.to_string())?;
+    Ok(v)
+}
+
+/// `--…-col`: a column number from 1 to the most columns rlg-sfc reads.
+fn column_number() -> clap::builder::RangedU64ValueParser<usize> {
+    clap::builder::RangedU64ValueParser::<usize>::new()
+        .range(1..=rlg_sfc::ingest::MAX_COLUMNS as u64)
 }
 
 fn exit_code(failed: bool) -> ExitCode {
@@ -143,10 +177,25 @@ fn exit_code(failed: bool) -> ExitCode {
     }
 }
 
-/// Writes to stdout; a closed pipe (e.g. `| head`) is not an error worth a panic.
+/// Set once a write to stdout failed (see [`emit`]).
+static STDOUT_FAILED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Writes to stdout. A failed write (a full disk, `> /dev/full`, a closed
+/// pipe) is not a panic: the first is said on stderr, and the exit status
+/// is a failure (see [`main`]); later output is not attempted.
 fn emit(text: &str) {
     use std::io::Write;
-    let _ = std::io::stdout().lock().write_all(text.as_bytes());
+    use std::sync::atomic::Ordering;
+    if STDOUT_FAILED.load(Ordering::Relaxed) {
+        return;
+    }
+    let mut out = std::io::stdout().lock();
+    if let Err(e) = out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        STDOUT_FAILED.store(true, Ordering::Relaxed);
+        if e.kind() != std::io::ErrorKind::BrokenPipe {
+            eprintln!("error: cannot write to standard output ({e})");
+        }
+    }
 }
 
 fn mapping_of(input: &InputArgs) -> ColumnMapping {
@@ -173,78 +222,10 @@ fn read_and_analyse(input: &InputArgs) -> Vec<FileOutcome> {
         .collect()
 }
 
-/// Reads one run file. A huge file is refused before it is read; a plain
-/// numeric file is parsed as it is read, in chunks (see [`stream_run`]), so
-/// the whole file is never in memory beside its columns; any other file,
-/// and every error, goes through [`read_run`] on the whole file.
+/// Reads one run file: opened once and read once, whatever it is (a
+/// file, a pipe, a FIFO, a device), within the limits of [`rlg_sfc::input`].
 fn read_input_run(path: &std::path::Path, mapping: &ColumnMapping) -> rlg_sfc::Result<Run> {
-    let name = path.display().to_string();
-    let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
-    check_file_size(&name, size)?;
-    let cannot_read = |e: std::io::Error| {
-        rlg_sfc::Error::file(
-            rlg_sfc::ErrorKind::Io,
-            &name,
-            format!("cannot read the file ({e})"),
-        )
-    };
-    if let Some(run) = stream_run(path, &name, mapping, size).map_err(cannot_read)? {
-        return run;
-    }
-    let bytes = std::fs::read(path).map_err(cannot_read)?;
-    read_run(&name, &bytes, mapping)
-}
-
-/// Reads `path` in 1 MiB chunks on a second thread while this one parses
-/// them with a [`RunReader`]; `None` when the reader leaves the file to
-/// [`read_run`]. Three buffers go round between the threads.
-fn stream_run(
-    path: &std::path::Path,
-    name: &str,
-    mapping: &ColumnMapping,
-    size: u64,
-) -> std::io::Result<Option<rlg_sfc::Result<Run>>> {
-    use std::io::Read;
-    use std::sync::mpsc::sync_channel;
-    const CHUNK_BYTES: usize = 1 << 20;
-    let mut file = std::fs::File::open(path)?;
-    let mut reader = RunReader::new(name, mapping, size);
-    let (full_tx, full_rx) = sync_channel::<std::io::Result<Vec<u8>>>(3);
-    let (empty_tx, empty_rx) = sync_channel::<Vec<u8>>(3);
-    for _ in 0..3 {
-        let _ = empty_tx.send(vec![0; CHUNK_BYTES]);
-    }
-    let complete = std::thread::scope(|scope| {
-        scope.spawn(move || {
-            while let Ok(mut buffer) = empty_rx.recv() {
-                buffer.resize(CHUNK_BYTES, 0);
-                let read = file.read(&mut buffer);
-                let done = !matches!(read, Ok(n) if n > 0);
-                let sent = full_tx.send(read.map(|n| {
-                    buffer.truncate(n);
-                    buffer
-                }));
-                if done || sent.is_err() {
-                    return;
-                }
-            }
-        });
-        // Owns the channel ends, so the reading thread ends with this loop.
-        let (full_rx, empty_tx) = (full_rx, empty_tx);
-        while let Ok(chunk) = full_rx.recv() {
-            let chunk = chunk?;
-            if chunk.is_empty() {
-                break;
-            }
-            reader.push(&chunk);
-            if reader.gave_up() {
-                return Ok::<bool, std::io::Error>(false);
-            }
-            let _ = empty_tx.send(chunk);
-        }
-        Ok(true)
-    })?;
-    Ok(if complete { reader.finish() } else { None })
+    rlg_sfc::input::read_run_path(&path.display().to_string(), path, mapping)
 }
 
 fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
@@ -293,15 +274,8 @@ fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
 
 fn correct_command(args: &CorrectArgs) -> ExitCode {
     let model_name = args.model.display().to_string();
-    let model = match std::fs::read_to_string(&args.model)
-        .map_err(|e| {
-            rlg_sfc::Error::file(
-                rlg_sfc::ErrorKind::Io,
-                &model_name,
-                format!("cannot read the model ({e})"),
-            )
-        })
-        .and_then(|text| SavedModel::from_json(&model_name, &text))
+    let model = match rlg_sfc::input::read_model_path(&model_name, &args.model)
+        .and_then(|bytes| SavedModel::from_json_bytes(&model_name, &bytes))
     {
         Ok(m) => m,
         Err(e) => {
@@ -398,11 +372,7 @@ fn plot_command(args: &PlotArgs) -> ExitCode {
             }
         }
     };
-    for a in &analysed {
-        let stem = std::path::Path::new(&a.name)
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "run".into());
+    for (a, stem) in analysed.iter().zip(figure_stems(&analysed)) {
         for figure in Figure::ALL {
             write(
                 format!("{stem}-{}.svg", figure.id()),
@@ -419,6 +389,41 @@ fn plot_command(args: &PlotArgs) -> ExitCode {
     exit_code(failed)
 }
 
+/// The file-name stem of each run's figures: the file's stem, with `-2`,
+/// `-3`, … for a run whose stem an earlier run has (`a/run.csv` and
+/// `b/run.csv`), said on stderr, so that no figure overwrites another.
+fn figure_stems(runs: &[&rlg_sfc::analysis::RunAnalysis]) -> Vec<String> {
+    let stems: Vec<String> = runs
+        .iter()
+        .map(|a| {
+            std::path::Path::new(&a.name)
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "run".into())
+        })
+        .collect();
+    let mut taken: std::collections::HashSet<String> = std::collections::HashSet::new();
+    let mut out = Vec::with_capacity(stems.len());
+    for (k, stem) in stems.iter().enumerate() {
+        let mut chosen = stem.clone();
+        let mut n = 2;
+        // Not a stem taken before, nor the plain stem of another run.
+        while taken.contains(&chosen) || (chosen != *stem && stems.contains(&chosen)) {
+            chosen = format!("{stem}-{n}");
+            n += 1;
+        }
+        if chosen != *stem {
+            eprintln!(
+                "note: figures of {} are written as {chosen}-*.svg ({stem}-*.svg are another run's)",
+                runs[k].name
+            );
+        }
+        taken.insert(chosen.clone());
+        out.push(chosen);
+    }
+    out
+}
+
 fn validate_command(args: &ValidateArgs) -> ExitCode {
     use rlg_sfc::validation::{
         coverage_study, format_study, no_exponential_rejection, paper_like_kept, study_specs,
@@ -427,17 +432,21 @@ fn validate_command(args: &ValidateArgs) -> ExitCode {
     emit("Varied runs (white angle noise 0.2/0.4/0.8″, ARW 0.0007/0.002/0.004 deg/√h, 1/α 1000/2083/4000 s, 12000/19615/30000 revolutions)\n");
     emit(&format_study(&study));
     let paper: Vec<_> = (0..args.runs as u64)
-        .map(|k| rlg_sfc::simulate::SimulationSpec::paper_like(args.seed + 300_000 + k))
+        .map(|k| {
+            rlg_sfc::simulate::SimulationSpec::paper_like(
+                args.seed.wrapping_add(300_000).wrapping_add(k),
+            )
+        })
         .collect();
     emit("\nPaper-like runs (the paper's terms and noise, different seeds)\n");
     emit(&format_study(&coverage_study(&paper)));
     emit("\n");
-    let (rejected, analysed) = no_exponential_rejection(args.runs, args.seed + 100_000);
+    let (rejected, analysed) = no_exponential_rejection(args.runs, args.seed.wrapping_add(100_000));
     emit(&format!(
         "runs without an exponential term, verdict \"not supported\": {:.1}% ({rejected}/{analysed})\n",
         100.0 * rejected as f64 / analysed.max(1) as f64
     ));
-    let (kept, analysed) = paper_like_kept(args.runs, args.seed + 200_000);
+    let (kept, analysed) = paper_like_kept(args.runs, args.seed.wrapping_add(200_000));
     emit(&format!(
         "paper-like runs, exponential and b2 both kept: {:.1}% ({kept}/{analysed})\n",
         100.0 * kept as f64 / analysed.max(1) as f64
@@ -463,11 +472,15 @@ fn simulate_command(args: &SimulateArgs) -> ExitCode {
 
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
-    match &cli.command {
+    let code = match &cli.command {
         Command::Analyze(args) => analyze_command(args),
         Command::Plot(args) => plot_command(args),
         Command::Correct(args) => correct_command(args),
         Command::Simulate(args) => simulate_command(args),
         Command::Validate(args) => validate_command(args),
+    };
+    if STDOUT_FAILED.load(std::sync::atomic::Ordering::Relaxed) {
+        return ExitCode::FAILURE;
     }
+    code
 }
