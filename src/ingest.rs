@@ -306,7 +306,7 @@ impl LongLine {
             list.join(", ")
         };
         if fields > MAX_COLUMNS as u64 {
-            return Some(Error::at_line(ErrorKind::TooLarge, 
+            return Some(Error::at_line(ErrorKind::TooLarge,
                 name,
                 line,
                 format!(
@@ -318,7 +318,7 @@ impl LongLine {
             ));
         }
         if self.too_long() {
-            return Some(Error::at_line(ErrorKind::TooLarge, 
+            return Some(Error::at_line(ErrorKind::TooLarge,
                 name,
                 line,
                 format!(

@@ -193,7 +193,7 @@ fn long_line(
 /// Room for `more` bytes, or an error naming `name`.
 fn reserve(name: &str, bytes: &mut Vec<u8>, more: usize) -> Result<()> {
     bytes.try_reserve(more).map_err(|_| {
-        Error::file(ErrorKind::TooLarge, 
+        Error::file(ErrorKind::TooLarge,
             name,
             format!(
                 "not enough memory to read {} MB of this file; close other programs or split the run",

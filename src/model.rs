@@ -92,7 +92,7 @@ impl SavedModel {
     /// is used in messages.
     pub fn from_json_bytes(name: &str, bytes: &[u8]) -> Result<SavedModel> {
         let text = std::str::from_utf8(bytes).map_err(|e| {
-            Error::file(ErrorKind::Model, 
+            Error::file(ErrorKind::Model,
                 name,
                 format!("not an rlg-sfc model file (not UTF-8 text: {e}); expected the JSON that \"Save model\" or `rlg-sfc analyze --save-model` writes"),
             )
@@ -108,7 +108,7 @@ impl SavedModel {
     pub fn from_json(name: &str, text: &str) -> Result<SavedModel> {
         let text = text.strip_prefix('\u{FEFF}').unwrap_or(text);
         let not_a_model = |e: serde_json::Error| {
-            Error::at_line(ErrorKind::Model, 
+            Error::at_line(ErrorKind::Model,
                 name,
                 e.line() as u64,
                 format!("not an rlg-sfc model file ({e}); expected the JSON that \"Save model\" or `rlg-sfc analyze --save-model` writes"),
@@ -124,7 +124,7 @@ impl SavedModel {
             ("\"conditions\"", value.get("conditions")),
         ] {
             if !v.is_some_and(serde_json::Value::is_object) {
-                return Err(Error::file(ErrorKind::Model, 
+                return Err(Error::file(ErrorKind::Model,
                     name,
                     format!("not an rlg-sfc model file: {what} is not a JSON object with named fields; expected the JSON that \"Save model\" or `rlg-sfc analyze --save-model` writes"),
                 ));
@@ -292,7 +292,7 @@ pub fn apply_model(model: &SavedModel, run: &Run, settings: &Settings) -> Result
     let rotation_rate_arcsec_s = ARCSEC_PER_REV * run.len() as f64 / duration_s;
     let mean_period_s = duration_s / run.len() as f64;
     if !(crate::ingest::MIN_PERIOD_S..=crate::ingest::MAX_PERIOD_S).contains(&mean_period_s) {
-        return Err(Error::file(ErrorKind::Value, 
+        return Err(Error::file(ErrorKind::Value,
             &run.name,
             format!(
                 "the mean revolution period is {} s, outside {} … {} s: a row with an absurd period or a long gap (`rlg-sfc analyze` reports which)",
