@@ -33,6 +33,7 @@ pub mod exp;
 pub mod fit;
 pub mod html;
 pub mod ingest;
+pub mod ml;
 pub mod model;
 pub mod parallel;
 pub mod passes;

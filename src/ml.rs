@@ -1,0 +1,1692 @@
+//! Maximum-likelihood estimation of the paper's terms from the increments of
+//! the angle-time curve (issue 14; DESIGN.md §3b).
+//!
+//! # The model
+//!
+//! The paper fits the angle-time curve Θ(t) (Eq. 6) with
+//! `Θ(t) = b0 + b1 t + b2 t² + b3 e^(−αt)` (Eq. 7) by unweighted least
+//! squares. Θ is a running sum, so its noise is white angle noise (trigger
+//! and read-out jitter of the cumulative pulse counter, variance σ_φ², which
+//! does not accumulate) plus an angle random walk (white rate noise, q
+//! arcsec²/s, which does). Residuals of Θ are therefore strongly correlated
+//! and the unweighted fit throws information away.
+//!
+//! Here the estimate is built on the increments of the curve,
+//! `d_i = Θ_i − Θ_{i−1} = (ω_i − Ω_m)·T_i`, i = 1..n, Θ_0 = 0 at t_0. Eq. (7)
+//! gives them exactly, with b0 gone:
+//!
+//! `d_i = b1·T_i + b2·(t_i² − t_{i−1}²) + b3·(e^(−αt_i) − e^(−αt_{i−1})) + ε_i`
+//!
+//! and the noise ε is tridiagonal: the white angle error φ_j of trigger j
+//! enters d_j with + and d_{j+1} with −, and the random walk adds an
+//! independent step of variance q·T_i to each increment, so
+//! `Var ε_i = 2σ_φ² + q·T_i`, `Cov(ε_i, ε_{i+1}) = −σ_φ²`, zero beyond.
+//!
+//! **The first increment.** Θ_0 := 0 is a definition, not a noiseless
+//! measurement: Θ_i is the counter read at trigger i minus the counter read
+//! at trigger 0, and the read-out at trigger 0 has its own jitter φ_0 like
+//! every other (the crate's simulator draws it; a real counter is sampled at
+//! the start trigger too). So d_1 = f(t_1) − f(t_0) + φ_1 − φ_0 + w_1 and
+//! `Var ε_1 = 2σ_φ² + q·T_1`, the same form as every other increment; φ_0
+//! is common to all Θ_i, which is why the paper's b0 can absorb it. (Using
+//! σ_φ² + q·T_1 would claim that the counter's first reading is exact.) The
+//! random walk, on the other hand, is exactly zero at t_0: Θ is measured
+//! from the start. That is why the increments carry slightly more
+//! information than Θ with a free b0.
+//!
+//! # The estimator
+//!
+//! Write `Σ = σ_φ²·A(ρ)`, ρ = q/σ_φ². Every likelihood evaluation is O(n):
+//! the LDLᵀ factorisation of the tridiagonal A is a two-term recurrence
+//! (`D_1 = A_11`, `D_i = A_ii − 1/D_{i−1}`), `log det A = Σ ln D_i`, and the
+//! columns and data are whitened by one forward sweep (`z_i = x_i +
+//! z_{i−1}/D_{i−1}`, `w_i = z_i/√D_i`). For fixed (α, ρ) the b's are
+//! generalised least squares, solved by a Givens QR of the whitened columns
+//! accumulated row by row (the normal equations are never formed), and σ_φ²
+//! profiles out as `RSS_w/n`. Maximum likelihood is then a search in two
+//! dimensions, (ln α, ln ρ), done in a bounded number of O(n) passes:
+//!
+//! 1. the increments are summed in blocks to at most [`AGGREGATED_POINTS`]
+//!    (a block sum is again an increment of Θ, between the blocks' end
+//!    times, with exactly the same model and noise form: `Var = 2σ_φ² +
+//!    q·ΣT`, neighbours −σ_φ²), and on these a log grid of the time constant
+//!    1/α over the search range, ρ profiled at each α by Brent, finds the
+//!    best α without any initial guess; Brent refines it;
+//! 2. on every increment: Brent on ln ρ at that α, then Gauss–Newton steps
+//!    in α with the b's profiled (the derivative column is one more column
+//!    of the same QR pass); the noise parameters are asymptotically
+//!    orthogonal to the mean parameters, so one sweep of each suffices.
+//!
+//! The time is scaled to s = (t − t_0)/h ∈ [0, 1] (h the run length) and the
+//! quadratic column is built from u = 2s − 1 ∈ [−1, 1], so the columns are
+//! of comparable size and nearly orthogonal; the paper's b's are mapped back
+//! at the end.
+//!
+//! # What it reports
+//!
+//! The coefficients, σ_φ and q, the log-likelihood, the covariance of
+//! (b1, b2, b3, α) from the Fisher information JᵀΣ⁻¹J at the optimum
+//! (J: the three columns and `b3·(t_{i−1}e^(−αt_{i−1}) − t_i e^(−αt_i))`
+//! for α), α's 95% interval by profile likelihood (`2(ℓ_max − ℓ_prof(α)) ≤
+//! 3.84`, asymmetric, open-ended where it reaches the end of the search
+//! range), likelihood-ratio tests of b2 (4-term vs b2 = 0) and of the
+//! exponential (vs b3 = 0), and a check of the noise model on the whitened
+//! residuals.
+//!
+//! **Restricted likelihood.** The ML σ̂_φ² = RSS_w/n is biased low by the
+//! p = 4 fitted mean parameters, (n − p)/n: for runs of thousands of
+//! revolutions that is 0.1 % or less, and the covariance uses the restricted
+//! σ_φ² = RSS_w/(n − p) anyway ([`MlFit::sigma_phi_reml_arcsec`]). Where the
+//! restriction matters more is q: the random walk is seen only at the low
+//! frequencies, below f ≈ √(qT/σ_φ²)/(2π) cycles per revolution, and the
+//! fitted smooth terms take up a few of those degrees of freedom. With
+//! n·f of a few dozen (short runs, low ARW) q̂ is biased low by several per
+//! cent; the paper-like runs have n·f ≈ 1000 and the bias is well below 1 %.
+//!
+//! **The mean subtraction.** The pipeline's d_i already have Ω_m·T_i
+//! subtracted; T_i is the b1 column, so this only moves b1 (ΔSFC0 is
+//! relative to the run's mean) and leaves b2, b3, α, the noise and the
+//! likelihood untouched. b1's standard error is that of the un-subtracted
+//! slope.
+//!
+//! # References
+//!
+//! - Qin, Huang & Wang 2007, Eqs. (6) (Θ), (7) (the model), (10) (ΔSFC0 =
+//!   b1/Ω_r, ΔSFC1 = 2b2/Ω_r, ΔSFC2 = −αb3/Ω_r).
+//! - Davies, "Hypothesis testing when a nuisance parameter is present only
+//!   under the alternative", Biometrika 74 (1987) 33–43: the p-value of the
+//!   exponential term, whose α does not exist when b3 = 0.
+//! - Ljung & Box, Biometrika 65 (1978) 297–303: the portmanteau test.
+
+use serde::Serialize;
+use std::fmt;
+
+/// Most points of the coarse search (block sums of the increments).
+pub const AGGREGATED_POINTS: usize = 4000;
+/// Grid points per decade of time constant in the coarse search.
+const GRID_PER_DECADE: f64 = 6.0;
+/// Grid points per decade for the exponential test's Davies bound.
+const DAVIES_GRID_PER_DECADE: f64 = 24.0;
+/// Range of κ = ρ·T̄ = q·T̄/σ_φ² (ARW variance per revolution over the
+/// white angle variance), dimensionless.
+const KAPPA_MIN: f64 = 1e-9;
+const KAPPA_MAX: f64 = 1e9;
+/// Fewest revolutions accepted.
+pub const MIN_REVOLUTIONS: usize = 16;
+/// χ²₁ 95% point: the profile-likelihood threshold.
+const CHI2_1_95: f64 = 3.841_458_820_694_124;
+/// Up to this many revolutions the profile of α re-maximises ρ at every α;
+/// above, ρ is held at ρ̂ (the error is O(1/n) in 2Δℓ, see [`MlFit`]).
+pub const EXACT_PROFILE_MAX_POINTS: usize = 50_000;
+/// Lags of the Ljung–Box test.
+pub const LJUNG_BOX_LAGS: usize = 10;
+/// Significance below which the noise model is declared not to hold.
+pub const NOISE_MODEL_ALPHA: f64 = 0.01;
+
+/// Which form of Eq. (7).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MlModel {
+    /// `b1 t + b2 t² + b3 e^(−αt)` (Fig. 3a), in the increments.
+    FourTerm,
+    /// `b1 t + b3 e^(−αt)`, b2 = 0 (Fig. 3b).
+    ThreeTerm,
+}
+
+/// Why no estimate could be made.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MlError {
+    TooFewPoints {
+        points: usize,
+        needed: usize,
+    },
+    LengthMismatch {
+        time: usize,
+        period: usize,
+        increment: usize,
+    },
+    /// A value (0-based row) is NaN or infinite.
+    NotFinite {
+        row: usize,
+    },
+    /// A period (0-based row) is not positive.
+    NonPositivePeriod {
+        row: usize,
+    },
+    /// The time stamps do not increase at this row (0-based).
+    TimeNotIncreasing {
+        row: usize,
+    },
+    /// The time-constant range is not 0 < shortest < longest.
+    InvalidRange,
+    /// Every increment is zero, or the model fits them exactly: no noise to
+    /// estimate.
+    NoVariation,
+    /// Invalid noise or parameters given to [`cramer_rao_bound`].
+    InvalidParameters,
+}
+
+impl fmt::Display for MlError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            MlError::TooFewPoints { points, needed } => {
+                write!(f, "{points} revolutions; the maximum-likelihood fit needs at least {needed}")
+            }
+            MlError::LengthMismatch { time, period, increment } => write!(
+                f,
+                "series of different lengths: {time} times, {period} periods, {increment} increments"
+            ),
+            MlError::NotFinite { row } => write!(f, "row {}: a value is not a finite number", row + 1),
+            MlError::NonPositivePeriod { row } => write!(f, "row {}: the period is not positive", row + 1),
+            MlError::TimeNotIncreasing { row } => {
+                write!(f, "row {}: the time does not increase", row + 1)
+            }
+            MlError::InvalidRange => write!(f, "the time-constant range is not 0 < shortest < longest"),
+            MlError::NoVariation => write!(f, "no noise left to estimate: the increments are constant or fit exactly"),
+            MlError::InvalidParameters => write!(f, "invalid noise or parameters"),
+        }
+    }
+}
+
+impl std::error::Error for MlError {}
+
+/// The mean parameters of Eq. (7) in the increments (b0 drops out).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MlParameters {
+    pub b1_arcsec_per_s: f64,
+    pub b2_arcsec_per_s2: f64,
+    pub b3_arcsec: f64,
+    pub alpha_per_s: f64,
+}
+
+/// How the search ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MlStatus {
+    /// An interior maximum in α.
+    Converged,
+    /// The best time constant is the shortest searched: α is not identifiable.
+    AlphaAtShortestTimeConstant,
+    /// The best time constant is the longest searched: the exponential is
+    /// indistinguishable from the polynomial; α is not identifiable.
+    AlphaAtLongestTimeConstant,
+}
+
+/// A 95% profile-likelihood interval; `None` where it reaches the end of the
+/// search range (unbounded on that side).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ProfileInterval {
+    pub lower: Option<f64>,
+    pub upper: Option<f64>,
+}
+
+/// A likelihood-ratio test of a nested model.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LikelihoodRatio {
+    /// 2(ℓ_model − ℓ_nested), ≥ 0.
+    pub statistic: f64,
+    /// P(statistic ≥ observed | nested model).
+    pub p_value: f64,
+    /// Log-likelihood of the nested model.
+    pub nested_log_likelihood: f64,
+}
+
+/// The check of the noise model on the whitened residuals
+/// `e = L⁻¹(d − Xb̂)/σ̂`, which are white N(0, 1) when the model holds.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Whiteness {
+    /// Ljung–Box Q over lags 1..=`ljung_box_lags`.
+    pub ljung_box_statistic: f64,
+    pub ljung_box_lags: usize,
+    pub ljung_box_p_value: f64,
+    /// Low-frequency test: for block sizes B = 4, 16, 64, … the sum over
+    /// blocks of (block sum)²/B is χ² with one degree of freedom per block;
+    /// excess at large B is the signature of bias instability, a rate random
+    /// walk or an unmodelled ramp. Bonferroni over the block sizes.
+    pub low_frequency_p_value: f64,
+    /// Block size with the smallest p-value, and the ratio of the observed
+    /// to the expected variance of its block means.
+    pub worst_block_size: usize,
+    pub worst_block_variance_ratio: f64,
+    /// Both tests together (Bonferroni).
+    pub p_value: f64,
+    /// `p_value ≥ NOISE_MODEL_ALPHA`: when false, the ML intervals are
+    /// over-confident and not to be trusted.
+    pub noise_model_holds: bool,
+}
+
+/// A maximum-likelihood fit of the increments.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MlFit {
+    pub model: MlModel,
+    pub revolutions: usize,
+    pub b1_arcsec_per_s: f64,
+    /// 0 for the three-term model.
+    pub b2_arcsec_per_s2: f64,
+    pub b3_arcsec: f64,
+    pub alpha_per_s: f64,
+    /// White angle noise per trigger, ML (arcsec).
+    pub sigma_phi_arcsec: f64,
+    /// The same, restricted: RSS_w/(n − p).
+    pub sigma_phi_reml_arcsec: f64,
+    /// Angle random walk, ML (arcsec²/s); ARW in deg/√h is √q/60.
+    pub q_arcsec2_per_s: f64,
+    pub log_likelihood: f64,
+    /// Covariance of (b1, b2, b3, α) from (JᵀΣ⁻¹J)⁻¹ at the optimum, σ_φ²
+    /// restricted; `None` when the information matrix is singular (e.g.
+    /// b3 = 0). For the three-term model b2's row and column are 0.
+    pub covariance: Option<[[f64; 4]; 4]>,
+    /// α's 95% interval (1/s) by profile likelihood.
+    pub alpha_ci95_per_s: ProfileInterval,
+    /// Whether the profile re-maximised ρ at every α (true up to
+    /// [`EXACT_PROFILE_MAX_POINTS`] revolutions) or held it at ρ̂.
+    pub profile_exact_in_noise: bool,
+    /// 4-term against b2 = 0 (χ²₁); `None` for the three-term model.
+    pub lr_b2: Option<LikelihoodRatio>,
+    /// Against b3 = 0 (no exponential). α does not exist under the null, so
+    /// the p-value is Davies' (1987) upper bound, not χ²₁.
+    pub lr_exponential: LikelihoodRatio,
+    pub status: MlStatus,
+    /// q̂ is at the lower end of its range (no random walk seen) or σ̂_φ at
+    /// its lower end (no white angle noise seen).
+    pub noise_at_bound: bool,
+    pub whiteness: Whiteness,
+    /// Likelihood evaluations on every increment (each one O(n) pass).
+    pub full_passes: usize,
+    /// Evaluations on the block sums of the coarse search.
+    pub coarse_passes: usize,
+}
+
+impl MlFit {
+    /// The fitted mean parameters.
+    pub fn parameters(&self) -> MlParameters {
+        MlParameters {
+            b1_arcsec_per_s: self.b1_arcsec_per_s,
+            b2_arcsec_per_s2: self.b2_arcsec_per_s2,
+            b3_arcsec: self.b3_arcsec,
+            alpha_per_s: self.alpha_per_s,
+        }
+    }
+
+    /// Standard errors of (b1, b2, b3, α).
+    pub fn stderr(&self) -> Option<[f64; 4]> {
+        let c = self.covariance?;
+        Some([0, 1, 2, 3].map(|k| c[k][k].max(0.0).sqrt()))
+    }
+
+    /// Variance of `g·(b1, b2, b3, α)` (the delta method for a derived
+    /// quantity with gradient g, e.g. ΔSFC2 ∝ αb3: g = (0, 0, α, b3)).
+    pub fn variance_of(&self, g: [f64; 4]) -> Option<f64> {
+        let c = self.covariance?;
+        let mut v = 0.0;
+        for i in 0..4 {
+            for j in 0..4 {
+                v += g[i] * c[i][j] * g[j];
+            }
+        }
+        Some(v.max(0.0))
+    }
+}
+
+/// Maximum-likelihood fit of the four-term model (Eq. 7) to the increments.
+///
+/// Per revolution i = 1..n: end time `time_s[i]` (t_0 = `time_s[0] −
+/// period_s[0]`, 0 when the times are the cumulative periods), period T_i,
+/// increment d_i = Θ_i − Θ_{i−1} (arcsec). α is searched over time
+/// constants 1/α in `tau_range_s` = (shortest, longest), without an initial
+/// guess. b1, b2 and b3 are referred to t_0 (the paper's t = 0).
+pub fn fit_ml(
+    time_s: &[f64],
+    period_s: &[f64],
+    increment_arcsec: &[f64],
+    tau_range_s: (f64, f64),
+) -> Result<MlFit, MlError> {
+    fit_ml_model(
+        MlModel::FourTerm,
+        time_s,
+        period_s,
+        increment_arcsec,
+        tau_range_s,
+    )
+}
+
+/// The same with b2 = 0 (Fig. 3b).
+pub fn fit_ml_three_term(
+    time_s: &[f64],
+    period_s: &[f64],
+    increment_arcsec: &[f64],
+    tau_range_s: (f64, f64),
+) -> Result<MlFit, MlError> {
+    fit_ml_model(
+        MlModel::ThreeTerm,
+        time_s,
+        period_s,
+        increment_arcsec,
+        tau_range_s,
+    )
+}
+
+/// [`fit_ml`] or [`fit_ml_three_term`] by `model`.
+pub fn fit_ml_model(
+    model: MlModel,
+    time_s: &[f64],
+    period_s: &[f64],
+    increment_arcsec: &[f64],
+    tau_range_s: (f64, f64),
+) -> Result<MlFit, MlError> {
+    let series = Series::new(time_s, period_s, increment_arcsec)?;
+    let (tau_short_s, tau_long_s) = tau_range_s;
+    if !(tau_short_s.is_finite()
+        && tau_long_s.is_finite()
+        && tau_short_s > 0.0
+        && tau_long_s > tau_short_s)
+    {
+        return Err(MlError::InvalidRange);
+    }
+    if !series.d.iter().any(|&v| v != 0.0) {
+        return Err(MlError::NoVariation);
+    }
+    let range = LnARange {
+        lo: (series.h_s / tau_long_s).ln(),
+        hi: (series.h_s / tau_short_s).ln(),
+    };
+    let coarse = series.aggregated(AGGREGATED_POINTS);
+    let mut counter = Counter::default();
+    let mean = match model {
+        MlModel::FourTerm => Mean::Four,
+        MlModel::ThreeTerm => Mean::Three,
+    };
+
+    // The model itself.
+    let best = fit_mean(&series, coarse.as_ref(), mean, range, &mut counter);
+    let n = series.len();
+    let sigma2 = best.eval.rss / n as f64;
+    let mean_d2 = series.d.iter().map(|v| v * v).sum::<f64>() / n as f64;
+    if !(sigma2 > 1e-24 * mean_d2) || !best.eval.log_likelihood.is_finite() {
+        return Err(MlError::NoVariation);
+    }
+
+    // The profile interval of α.
+    let exact = n <= EXACT_PROFILE_MAX_POINTS;
+    // At an end of the range the maximum is not a stationary point; the
+    // interval is then open on that side.
+    let alpha_ci = profile_interval(&series, mean, &best, range, exact, &mut counter);
+
+    // Nested models for the likelihood-ratio tests.
+    let lr_b2 = match mean {
+        Mean::Four => {
+            let nested = fit_mean(&series, coarse.as_ref(), Mean::Three, range, &mut counter);
+            let stat = (2.0 * (best.eval.log_likelihood - nested.eval.log_likelihood)).max(0.0);
+            Some(LikelihoodRatio {
+                statistic: stat,
+                p_value: chi2_sf(stat, 1.0),
+                nested_log_likelihood: nested.eval.log_likelihood,
+            })
+        }
+        _ => None,
+    };
+    let no_exp = mean.without_exponential();
+    let nested = fit_noise_only(&series, coarse.as_ref(), no_exp, &mut counter);
+    let stat = (2.0 * (best.eval.log_likelihood - nested.eval.log_likelihood)).max(0.0);
+    let davies_length = davies_arc_length(
+        coarse.as_ref().unwrap_or(&series),
+        no_exp,
+        nested.ln_kappa,
+        range,
+        &mut counter,
+    );
+    let lr_exponential = LikelihoodRatio {
+        statistic: stat,
+        p_value: (chi2_sf(stat, 1.0) + davies_length / std::f64::consts::PI * (-0.5 * stat).exp())
+            .min(1.0),
+        nested_log_likelihood: nested.eval.log_likelihood,
+    };
+
+    // Whiteness of the whitened residuals.
+    let residuals = whitened_residuals(
+        &series,
+        mean,
+        best.ln_a.exp(),
+        best.ln_kappa.exp(),
+        &best.eval.beta,
+        sigma2,
+    );
+    counter.full += 1;
+    let whiteness = whiteness(&residuals);
+
+    Ok(assemble(
+        model,
+        &series,
+        &best,
+        alpha_ci,
+        exact,
+        lr_b2,
+        lr_exponential,
+        whiteness,
+        &counter,
+    ))
+}
+
+/// The Cramér–Rao bound `(JᵀΣ⁻¹J)⁻¹` of (b1, b2, b3, α) for the four-term
+/// model at `truth`, with the tridiagonal Σ of white angle noise σ_φ
+/// (arcsec) and random walk q (arcsec²/s). The noise parameters are
+/// orthogonal to the mean parameters in the Fisher information, so this
+/// block is the bound whether or not the noise is known.
+pub fn cramer_rao_bound(
+    time_s: &[f64],
+    period_s: &[f64],
+    truth: &MlParameters,
+    sigma_phi_arcsec: f64,
+    q_arcsec2_per_s: f64,
+) -> Result<[[f64; 4]; 4], MlError> {
+    let zeros = vec![0.0; time_s.len()];
+    let series = Series::new(time_s, period_s, &zeros)?;
+    let sigma2 = sigma_phi_arcsec * sigma_phi_arcsec;
+    if !(sigma2 > 0.0
+        && sigma2.is_finite()
+        && q_arcsec2_per_s >= 0.0
+        && q_arcsec2_per_s.is_finite())
+        || !(truth.alpha_per_s > 0.0
+            && truth.alpha_per_s.is_finite()
+            && truth.b3_arcsec.is_finite()
+            && truth.b3_arcsec != 0.0)
+    {
+        return Err(MlError::InvalidParameters);
+    }
+    let kappa = q_arcsec2_per_s * series.mean_period_s / sigma2;
+    let a = truth.alpha_per_s * series.h_s;
+    let eval = evaluate(&series, Mean::Four, a, kappa, true);
+    let jac = eval.jacobian_r.ok_or(MlError::InvalidParameters)?;
+    covariance_from_r(&jac, Mean::Four, truth.b3_arcsec, sigma2, series.h_s)
+        .ok_or(MlError::InvalidParameters)
+}
+
+// ---------------------------------------------------------------------------
+// Data
+
+/// The increments in scaled time, and the block sums of the coarse search.
+struct Series {
+    /// s_i = (t_i − t_0)/h ∈ (0, 1], end of increment i (s_0 = 0).
+    s: Vec<f64>,
+    /// T_i/h: the b1 column.
+    x1: Vec<f64>,
+    /// d_i (arcsec).
+    d: Vec<f64>,
+    h_s: f64,
+    t0_s: f64,
+    /// T̄ (s) of the full series: κ = ρ·T̄.
+    mean_period_s: f64,
+}
+
+impl Series {
+    fn new(time_s: &[f64], period_s: &[f64], increment_arcsec: &[f64]) -> Result<Series, MlError> {
+        let n = time_s.len();
+        if period_s.len() != n || increment_arcsec.len() != n {
+            return Err(MlError::LengthMismatch {
+                time: n,
+                period: period_s.len(),
+                increment: increment_arcsec.len(),
+            });
+        }
+        if n < MIN_REVOLUTIONS {
+            return Err(MlError::TooFewPoints {
+                points: n,
+                needed: MIN_REVOLUTIONS,
+            });
+        }
+        for i in 0..n {
+            if !(time_s[i].is_finite()
+                && period_s[i].is_finite()
+                && increment_arcsec[i].is_finite())
+            {
+                return Err(MlError::NotFinite { row: i });
+            }
+            if !(period_s[i] > 0.0) {
+                return Err(MlError::NonPositivePeriod { row: i });
+            }
+            if i > 0 && !(time_s[i] > time_s[i - 1]) {
+                return Err(MlError::TimeNotIncreasing { row: i });
+            }
+        }
+        let t0_s = time_s[0] - period_s[0];
+        let h_s = time_s[n - 1] - t0_s;
+        let total_period_s: f64 = period_s.iter().sum();
+        if !(h_s > 0.0 && h_s.is_finite() && total_period_s.is_finite()) {
+            return Err(MlError::TimeNotIncreasing { row: 0 });
+        }
+        Ok(Series {
+            s: time_s.iter().map(|t| (t - t0_s) / h_s).collect(),
+            x1: period_s.iter().map(|p| p / h_s).collect(),
+            d: increment_arcsec.to_vec(),
+            h_s,
+            t0_s,
+            mean_period_s: total_period_s / n as f64,
+        })
+    }
+
+    fn len(&self) -> usize {
+        self.d.len()
+    }
+
+    /// Block sums to at most `target` points; `None` when the series is
+    /// short enough already.
+    fn aggregated(&self, target: usize) -> Option<Series> {
+        let n = self.len();
+        if n <= 2 * target {
+            return None;
+        }
+        let k = n.div_ceil(target);
+        let blocks = n.div_ceil(k);
+        let mut s = Vec::with_capacity(blocks);
+        let mut x1 = Vec::with_capacity(blocks);
+        let mut d = Vec::with_capacity(blocks);
+        for (cs, (cx, cd)) in self
+            .s
+            .chunks(k)
+            .zip(self.x1.chunks(k).zip(self.d.chunks(k)))
+        {
+            s.push(cs.last().copied().unwrap_or(0.0));
+            x1.push(cx.iter().sum());
+            d.push(cd.iter().sum());
+        }
+        Some(Series {
+            s,
+            x1,
+            d,
+            h_s: self.h_s,
+            t0_s: self.t0_s,
+            mean_period_s: self.mean_period_s,
+        })
+    }
+}
+
+/// Which columns the mean has.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Mean {
+    /// X1, X2, X3.
+    Four,
+    /// X1, X3.
+    Three,
+    /// X1, X2 (b3 = 0 in the four-term model).
+    Quadratic,
+    /// X1 (b3 = 0 in the three-term model).
+    Linear,
+}
+
+impl Mean {
+    fn without_exponential(self) -> Mean {
+        match self {
+            Mean::Four | Mean::Quadratic => Mean::Quadratic,
+            Mean::Three | Mean::Linear => Mean::Linear,
+        }
+    }
+    fn has_exponential(self) -> bool {
+        matches!(self, Mean::Four | Mean::Three)
+    }
+    /// Fitted mean parameters including α.
+    fn parameters(self) -> usize {
+        match self {
+            Mean::Four => 4,
+            Mean::Three | Mean::Quadratic => 3,
+            Mean::Linear => 1,
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------
+// One O(n) pass: LDLᵀ, whitening sweep, Givens QR
+
+/// Upper-triangular R of the whitened columns `[X… | d]`, one row at a time.
+struct Givens<const W: usize> {
+    r: [[f64; W]; W],
+}
+
+impl<const W: usize> Givens<W> {
+    fn new() -> Self {
+        Givens { r: [[0.0; W]; W] }
+    }
+
+    #[inline(always)]
+    fn push(&mut self, mut w: [f64; W]) {
+        for k in 0..W {
+            let b = w[k];
+            if b == 0.0 {
+                continue;
+            }
+            let a = self.r[k][k];
+            let rr = (a * a + b * b).sqrt();
+            let (c, s) = (a / rr, b / rr);
+            self.r[k][k] = rr;
+            for j in k + 1..W {
+                let rkj = self.r[k][j];
+                let wj = w[j];
+                self.r[k][j] = c * rkj + s * wj;
+                w[j] = c * wj - s * rkj;
+            }
+        }
+    }
+}
+
+/// Whitens rows `row(i)` of `[X… | d]` by the LDLᵀ of A(κ) (diagonal
+/// `2 + κ·T_i/T̄`, off-diagonal −1) and accumulates their QR.
+/// Returns R and log det A.
+fn pass<const W: usize>(
+    series: &Series,
+    kappa: f64,
+    mut row: impl FnMut(usize) -> [f64; W],
+) -> ([[f64; W]; W], f64) {
+    let c = kappa * series.h_s / series.mean_period_s; // κ·T_i/T̄ = c·x1_i
+    let mut qr = Givens::<W>::new();
+    let mut z = [0.0f64; W];
+    let mut inv_prev = 0.0f64; // 1/D_{i−1}; no coupling before the first
+    let (mut log_det, mut product) = (0.0f64, 1.0f64);
+    for i in 0..series.len() {
+        let diag = 2.0 + c * series.x1[i];
+        let dd = diag - inv_prev; // D_i ≥ 1
+        let inv = 1.0 / dd;
+        let scale = inv.sqrt();
+        let x = row(i);
+        let mut w = [0.0f64; W];
+        for j in 0..W {
+            z[j] = x[j] + z[j] * inv_prev;
+            w[j] = z[j] * scale;
+        }
+        qr.push(w);
+        inv_prev = inv;
+        if product > 1e200 {
+            log_det += product.ln();
+            product = 1.0;
+        }
+        product *= dd;
+    }
+    (qr.r, log_det + product.ln())
+}
+
+/// The exponential columns at scaled rate a: X3_i = e^(−a s_i) − e^(−a s_{i−1})
+/// and its derivative ∂X3/∂a = s_{i−1}e^(−a s_{i−1}) − s_i e^(−a s_i).
+struct ExpColumns {
+    a: f64,
+    e_prev: f64,
+    s_prev: f64,
+}
+
+impl ExpColumns {
+    fn new(a: f64) -> Self {
+        ExpColumns {
+            a,
+            e_prev: 1.0,
+            s_prev: 0.0,
+        }
+    }
+    #[inline(always)]
+    fn next(&mut self, s: f64) -> (f64, f64) {
+        let e = crate::exp::exp(-self.a * s);
+        let x3 = e - self.e_prev;
+        let dx3 = self.s_prev * self.e_prev - s * e;
+        self.e_prev = e;
+        self.s_prev = s;
+        (x3, dx3)
+    }
+}
+
+/// The quadratic column X2_i = u_i² − u_{i−1}², u = 2s − 1.
+struct QuadColumn {
+    u_prev: f64,
+}
+
+impl QuadColumn {
+    fn new() -> Self {
+        QuadColumn { u_prev: -1.0 }
+    }
+    #[inline(always)]
+    fn next(&mut self, s: f64) -> f64 {
+        let u = 2.0 * s - 1.0;
+        let x2 = (u - self.u_prev) * (u + self.u_prev);
+        self.u_prev = u;
+        x2
+    }
+}
+
+/// One likelihood evaluation at (a, κ), the b's profiled by GLS.
+#[derive(Debug, Clone)]
+struct Eval {
+    log_likelihood: f64,
+    /// Whitened residual sum of squares (σ_φ² = rss/n).
+    rss: f64,
+    /// Scaled coefficients (β1, β2, β3) of X1, X2, X3 (0 where absent).
+    beta: [f64; 3],
+    /// R of the whitened Jacobian columns in the order (X1, X2, X3, ∂X3/∂a)
+    /// (a 4×4 block; b2's row/column zero for the three-term model), when
+    /// asked for.
+    jacobian_r: Option<[[f64; 4]; 4]>,
+    /// Gauss–Newton step in a, when asked for.
+    gn_step_a: f64,
+}
+
+/// Back substitution R x = z over the leading `p` rows; zero pivots
+/// (relative to the largest) give 0.
+fn solve_upper<const W: usize>(r: &[[f64; W]; W], p: usize, rhs_col: usize) -> [f64; W] {
+    let scale = (0..p).map(|i| r[i][i].abs()).fold(0.0, f64::max);
+    let mut x = [0.0f64; W];
+    for i in (0..p).rev() {
+        let mut s = r[i][rhs_col];
+        for j in i + 1..p {
+            s -= r[i][j] * x[j];
+        }
+        let d = r[i][i];
+        x[i] = if d.abs() > scale * 1e-13 && d != 0.0 {
+            s / d
+        } else {
+            0.0
+        };
+    }
+    x
+}
+
+/// Finishes an evaluation from R (columns: `p` mean columns, optionally the
+/// derivative column, then d).
+fn finish<const W: usize>(
+    n: usize,
+    r: &[[f64; W]; W],
+    p: usize,
+    log_det: f64,
+) -> (f64, f64, [f64; W]) {
+    let rhs = W - 1;
+    let coef = solve_upper(r, p, rhs);
+    let rss: f64 = (p..W).map(|k| r[k][rhs] * r[k][rhs]).sum();
+    let rss = rss.max(f64::MIN_POSITIVE);
+    let nf = n as f64;
+    let ll = -0.5 * nf * ((2.0 * std::f64::consts::PI * rss / nf).ln() + 1.0) - 0.5 * log_det;
+    (
+        if ll.is_finite() {
+            ll
+        } else {
+            f64::NEG_INFINITY
+        },
+        rss,
+        coef,
+    )
+}
+
+fn evaluate(series: &Series, mean: Mean, a: f64, kappa: f64, derivative: bool) -> Eval {
+    let n = series.len();
+    let s = &series.s;
+    let x1 = &series.x1;
+    let d = &series.d;
+    let mut ex = ExpColumns::new(a);
+    let mut qc = QuadColumn::new();
+    let plain = |ll, rss, beta| Eval {
+        log_likelihood: ll,
+        rss,
+        beta,
+        jacobian_r: None,
+        gn_step_a: 0.0,
+    };
+    match (mean, derivative) {
+        (Mean::Four, false) => {
+            let (r, ld) = pass::<4>(series, kappa, |i| {
+                let (x3, _) = ex.next(s[i]);
+                [x1[i], qc.next(s[i]), x3, d[i]]
+            });
+            let (ll, rss, c) = finish(n, &r, 3, ld);
+            plain(ll, rss, [c[0], c[1], c[2]])
+        }
+        (Mean::Four, true) => {
+            let (r, ld) = pass::<5>(series, kappa, |i| {
+                let (x3, dx3) = ex.next(s[i]);
+                [x1[i], qc.next(s[i]), x3, dx3, d[i]]
+            });
+            let (ll, rss, c) = finish(n, &r, 3, ld);
+            let full = solve_upper(&r, 4, 4);
+            let mut jr = [[0.0; 4]; 4];
+            for (i, row) in jr.iter_mut().enumerate() {
+                row.copy_from_slice(&r[i][..4]);
+            }
+            let step = if c[2] != 0.0 { full[3] / c[2] } else { 0.0 };
+            Eval {
+                log_likelihood: ll,
+                rss,
+                beta: [c[0], c[1], c[2]],
+                jacobian_r: Some(jr),
+                gn_step_a: step,
+            }
+        }
+        (Mean::Three, false) => {
+            let (r, ld) = pass::<3>(series, kappa, |i| {
+                let (x3, _) = ex.next(s[i]);
+                [x1[i], x3, d[i]]
+            });
+            let (ll, rss, c) = finish(n, &r, 2, ld);
+            plain(ll, rss, [c[0], 0.0, c[1]])
+        }
+        (Mean::Three, true) => {
+            let (r, ld) = pass::<4>(series, kappa, |i| {
+                let (x3, dx3) = ex.next(s[i]);
+                [x1[i], x3, dx3, d[i]]
+            });
+            let (ll, rss, c) = finish(n, &r, 2, ld);
+            let full = solve_upper(&r, 3, 3);
+            // Embed (X1, X3, ∂X3) into the (X1, X2, X3, ∂X3) order; X2's
+            // row and column are left 0 (the caller treats them as fixed).
+            let idx = [0usize, 2, 3];
+            let mut jr = [[0.0; 4]; 4];
+            for (i, &ii) in idx.iter().enumerate() {
+                for (j, &jj) in idx.iter().enumerate() {
+                    jr[ii][jj] = r[i][j];
+                }
+            }
+            let step = if c[1] != 0.0 { full[2] / c[1] } else { 0.0 };
+            Eval {
+                log_likelihood: ll,
+                rss,
+                beta: [c[0], 0.0, c[1]],
+                jacobian_r: Some(jr),
+                gn_step_a: step,
+            }
+        }
+        (Mean::Quadratic, _) => {
+            let (r, ld) = pass::<3>(series, kappa, |i| [x1[i], qc.next(s[i]), d[i]]);
+            let (ll, rss, c) = finish(n, &r, 2, ld);
+            plain(ll, rss, [c[0], c[1], 0.0])
+        }
+        (Mean::Linear, _) => {
+            let (r, ld) = pass::<2>(series, kappa, |i| [x1[i], d[i]]);
+            let (ll, rss, c) = finish(n, &r, 1, ld);
+            plain(ll, rss, [c[0], 0.0, 0.0])
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------
+// The search
+
+#[derive(Debug, Clone, Copy)]
+struct LnARange {
+    lo: f64,
+    hi: f64,
+}
+
+#[derive(Debug, Default)]
+struct Counter {
+    full: usize,
+    coarse: usize,
+}
+
+/// Brent's method maximising f on [lo, hi], starting at x0 (clamped).
+/// Returns (x, f(x)). `tol` is absolute in x.
+fn brent_max(
+    f: &mut dyn FnMut(f64) -> f64,
+    lo: f64,
+    hi: f64,
+    x0: f64,
+    tol: f64,
+    max_iter: usize,
+) -> (f64, f64) {
+    const GOLD: f64 = 0.381_966_011_250_105_1;
+    let (mut a, mut b) = (lo.min(hi), lo.max(hi));
+    let mut x = x0.clamp(a, b);
+    let (mut w, mut v) = (x, x);
+    let mut fx = -f(x);
+    let (mut fw, mut fv) = (fx, fx);
+    let (mut d, mut e) = (0.0f64, 0.0f64);
+    for _ in 0..max_iter {
+        let m = 0.5 * (a + b);
+        let tol1 = tol;
+        let tol2 = 2.0 * tol1;
+        if (x - m).abs() <= tol2 - 0.5 * (b - a) {
+            break;
+        }
+        let mut golden = true;
+        if e.abs() > tol1 {
+            let r = (x - w) * (fx - fv);
+            let mut q = (x - v) * (fx - fw);
+            let mut p = (x - v) * q - (x - w) * r;
+            q = 2.0 * (q - r);
+            if q > 0.0 {
+                p = -p;
+            }
+            q = q.abs();
+            if p.abs() < (0.5 * q * e).abs() && p > q * (a - x) && p < q * (b - x) {
+                e = d;
+                d = p / q;
+                let u = x + d;
+                if u - a < tol2 || b - u < tol2 {
+                    d = if x < m { tol1 } else { -tol1 };
+                }
+                golden = false;
+            }
+        }
+        if golden {
+            e = if x < m { b - x } else { a - x };
+            d = GOLD * e;
+        }
+        let u = if d.abs() >= tol1 {
+            x + d
+        } else {
+            x + tol1.copysign(d)
+        };
+        let fu = -f(u);
+        // NaN is not produced (evaluate returns −∞ instead); compare as is.
+        if fu <= fx {
+            if u < x {
+                b = x
+            } else {
+                a = x
+            }
+            v = w;
+            fv = fw;
+            w = x;
+            fw = fx;
+            x = u;
+            fx = fu;
+        } else {
+            if u < x {
+                a = u
+            } else {
+                b = u
+            }
+            if fu <= fw || w == x {
+                v = w;
+                fv = fw;
+                w = u;
+                fw = fu;
+            } else if fu <= fv || v == x || v == w {
+                v = u;
+                fv = fu;
+            }
+        }
+    }
+    (x, -fx)
+}
+
+/// max over ln κ of ℓ at fixed a: Brent in a bracket of ±`half_width`
+/// around `guess` (the whole range when `None`), widened to the whole range
+/// when the maximum lands on the bracket's edge.
+fn profile_kappa(
+    series: &Series,
+    mean: Mean,
+    a: f64,
+    guess: Option<f64>,
+    half_width: f64,
+    tol: f64,
+    calls: &mut usize,
+) -> (f64, f64) {
+    let (lo_all, hi_all) = (KAPPA_MIN.ln(), KAPPA_MAX.ln());
+    let mut f = |lk: f64| {
+        *calls += 1;
+        evaluate(series, mean, a, lk.exp(), false).log_likelihood
+    };
+    if let Some(g) = guess {
+        let (lo, hi) = ((g - half_width).max(lo_all), (g + half_width).min(hi_all));
+        let (x, fx) = brent_max(&mut f, lo, hi, g, tol, 60);
+        let at_edge = (x - lo < 3.0 * tol && lo > lo_all) || (hi - x < 3.0 * tol && hi < hi_all);
+        if !at_edge {
+            return (x, fx);
+        }
+        let start = x;
+        return brent_max(&mut f, lo_all, hi_all, start, tol, 100);
+    }
+    brent_max(&mut f, lo_all, hi_all, 0.5 * (lo_all + hi_all), tol, 100)
+}
+
+/// The maximum of one mean model.
+#[derive(Debug, Clone)]
+struct Best {
+    ln_a: f64,
+    ln_kappa: f64,
+    eval: Eval,
+    status: MlStatus,
+}
+
+/// Coarse search on the block sums (or the series itself when short), then
+/// the refinement on every increment.
+fn fit_mean(
+    series: &Series,
+    coarse: Option<&Series>,
+    mean: Mean,
+    range: LnARange,
+    counter: &mut Counter,
+) -> Best {
+    let small = coarse.unwrap_or(series);
+    let mut small_calls = 0usize;
+
+    // 1. Grid over ln a, ρ profiled at each point (warm-started).
+    let steps = (((range.hi - range.lo) / std::f64::consts::LN_10) * GRID_PER_DECADE)
+        .ceil()
+        .max(2.0) as usize;
+    let grid: Vec<f64> = (0..=steps)
+        .map(|k| range.lo + (range.hi - range.lo) * k as f64 / steps as f64)
+        .collect();
+    let mut guess: Option<f64> = None;
+    let mut values = Vec::with_capacity(grid.len());
+    for &ln_a in &grid {
+        let (lk, ll) = profile_kappa(small, mean, ln_a.exp(), guess, 2.3, 0.05, &mut small_calls);
+        guess = Some(lk);
+        values.push((ll, lk));
+    }
+    let best_k = values
+        .iter()
+        .enumerate()
+        .max_by(|x, y| x.1 .0.total_cmp(&y.1 .0))
+        .map(|(k, _)| k)
+        .unwrap_or(0);
+    let status = if best_k == 0 {
+        MlStatus::AlphaAtLongestTimeConstant
+    } else if best_k == steps {
+        MlStatus::AlphaAtShortestTimeConstant
+    } else {
+        MlStatus::Converged
+    };
+    let (mut ln_a, mut ln_kappa) = (grid[best_k], values[best_k].1);
+
+    // 2. Brent on ln a between the neighbours, ρ profiled.
+    if status == MlStatus::Converged {
+        let kappa_guess = ln_kappa;
+        let mut inner_kappa = kappa_guess;
+        let mut f = |x: f64| {
+            let (lk, ll) = profile_kappa(
+                small,
+                mean,
+                x.exp(),
+                Some(kappa_guess),
+                1.5,
+                0.01,
+                &mut small_calls,
+            );
+            inner_kappa = lk;
+            ll
+        };
+        let (x, _) = brent_max(
+            &mut f,
+            grid[best_k - 1],
+            grid[best_k + 1],
+            grid[best_k],
+            1e-4,
+            60,
+        );
+        ln_a = x;
+        let (lk, _) = profile_kappa(
+            small,
+            mean,
+            x.exp(),
+            Some(inner_kappa),
+            1.5,
+            0.01,
+            &mut small_calls,
+        );
+        ln_kappa = lk;
+    }
+    counter.coarse += if coarse.is_some() { small_calls } else { 0 };
+    counter.full += if coarse.is_some() { 0 } else { small_calls };
+
+    // 3. Every increment: ρ by Brent at this α, then Gauss–Newton in α.
+    let mut calls = 0usize;
+    let half_width = if coarse.is_some() { 1.5 } else { 0.3 };
+    let (lk, _) = profile_kappa(
+        series,
+        mean,
+        ln_a.exp(),
+        Some(ln_kappa),
+        half_width,
+        2e-3,
+        &mut calls,
+    );
+    ln_kappa = lk;
+    let kappa = ln_kappa.exp();
+    let mut eval = evaluate(series, mean, ln_a.exp(), kappa, true);
+    calls += 1;
+    if status == MlStatus::Converged {
+        for _ in 0..8 {
+            let a = ln_a.exp();
+            let step_ln = (eval.gn_step_a / a).clamp(-0.5, 0.5);
+            if !step_ln.is_finite() || step_ln.abs() < 1e-9 {
+                break;
+            }
+            let mut accepted = false;
+            let mut t = 1.0;
+            for _ in 0..6 {
+                let trial = (ln_a + t * step_ln).clamp(range.lo, range.hi);
+                let e = evaluate(series, mean, trial.exp(), kappa, true);
+                calls += 1;
+                if e.log_likelihood >= eval.log_likelihood {
+                    ln_a = trial;
+                    eval = e;
+                    accepted = true;
+                    break;
+                }
+                t *= 0.5;
+            }
+            if !accepted || (t * step_ln).abs() < 1e-7 {
+                break;
+            }
+        }
+    }
+    counter.full += calls;
+    Best {
+        ln_a,
+        ln_kappa,
+        eval,
+        status,
+    }
+}
+
+/// A model without α: only ρ to search (b3 = 0).
+fn fit_noise_only(
+    series: &Series,
+    coarse: Option<&Series>,
+    mean: Mean,
+    counter: &mut Counter,
+) -> Best {
+    let mut calls = 0usize;
+    let guess = coarse.map(|small| {
+        let (lk, _) = profile_kappa(small, mean, 1.0, None, 0.0, 0.02, &mut calls);
+        counter.coarse += calls;
+        calls = 0;
+        lk
+    });
+    let (lk, _) = profile_kappa(series, mean, 1.0, guess, 1.5, 2e-3, &mut calls);
+    let eval = evaluate(series, mean, 1.0, lk.exp(), false);
+    counter.full += calls + 1;
+    Best {
+        ln_a: 0.0,
+        ln_kappa: lk,
+        eval,
+        status: MlStatus::Converged,
+    }
+}
+
+/// α's 95% profile-likelihood interval: the ln a where
+/// `2(ℓ_max − ℓ_prof) = 3.84`, found by the secant method on the signed
+/// root `√(2(ℓ_max − ℓ_prof)) − 1.96`, which is nearly linear in ln a.
+fn profile_interval(
+    series: &Series,
+    mean: Mean,
+    best: &Best,
+    range: LnARange,
+    exact: bool,
+    counter: &mut Counter,
+) -> ProfileInterval {
+    let ll_max = best.eval.log_likelihood;
+    let z = CHI2_1_95.sqrt();
+    let mut calls = 0usize;
+    let root = |ln_a: f64, calls: &mut usize| -> f64 {
+        let ll = if exact {
+            profile_kappa(
+                series,
+                mean,
+                ln_a.exp(),
+                Some(best.ln_kappa),
+                0.5,
+                2e-3,
+                calls,
+            )
+            .1
+        } else {
+            *calls += 1;
+            evaluate(series, mean, ln_a.exp(), best.ln_kappa.exp(), false).log_likelihood
+        };
+        (2.0 * (ll_max - ll)).max(0.0).sqrt() - z
+    };
+    // Linearised standard error of ln a as the first step.
+    let se_ln_a = best
+        .eval
+        .jacobian_r
+        .and_then(|r| {
+            let sigma2 = best.eval.rss / series.len() as f64;
+            let beta3 = best.eval.beta[2];
+            let cov = scaled_covariance(&r, mean, beta3, sigma2)?;
+            Some(cov[3][3].max(0.0).sqrt() / best.ln_a.exp())
+        })
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .unwrap_or(0.05)
+        .clamp(1e-8, 2.0);
+    let side = |dir: f64, calls: &mut usize| -> Option<f64> {
+        let x0 = best.ln_a;
+        let end = if dir < 0.0 { range.lo } else { range.hi };
+        // Bracket: inside (h < 0) at x_in, outside (h > 0) at x_out.
+        let (mut x_in, mut h_in) = (x0, -z);
+        let mut step = z * se_ln_a;
+        let mut x_out = None;
+        for _ in 0..40 {
+            let x = x0 + dir * step;
+            let x = if dir < 0.0 { x.max(end) } else { x.min(end) };
+            let h = root(x, calls);
+            if h >= 0.0 {
+                x_out = Some((x, h));
+                break;
+            }
+            if h > h_in || x_in == x0 {
+                x_in = x;
+                h_in = h;
+            }
+            if x == end {
+                return None;
+            }
+            // Secant extrapolation from the last two inside points, at least doubling.
+            step *= 2.0;
+        }
+        let (mut xo, mut ho) = x_out?;
+        let (mut xi, mut hi) = (x_in, h_in);
+        // Illinois false position, guarded.
+        let mut last_side = 0i8;
+        for _ in 0..30 {
+            if (xo - xi).abs() < 1e-9 * (1.0 + xi.abs()) {
+                break;
+            }
+            let x = xi - hi * (xo - xi) / (ho - hi);
+            let x = if x.is_finite() { x } else { 0.5 * (xi + xo) };
+            let h = root(x, calls);
+            if h.abs() < 1e-4 {
+                return Some(x);
+            }
+            if h < 0.0 {
+                xi = x;
+                hi = h;
+                if last_side == -1 {
+                    ho *= 0.5;
+                }
+                last_side = -1;
+            } else {
+                xo = x;
+                ho = h;
+                if last_side == 1 {
+                    hi *= 0.5;
+                }
+                last_side = 1;
+            }
+        }
+        Some(xi - hi * (xo - xi) / (ho - hi))
+    };
+    let lower = side(-1.0, &mut calls).map(|x| x.exp() / series.h_s);
+    let upper = side(1.0, &mut calls).map(|x| x.exp() / series.h_s);
+    counter.full += calls;
+    ProfileInterval { lower, upper }
+}
+
+/// Total arc length of the unit vector of the whitened, projected
+/// exponential column over the α grid: the V of Davies' bound
+/// `P(sup LR > u) ≤ P(χ²₁ > u) + V e^(−u/2)/π`.
+fn davies_arc_length(
+    series: &Series,
+    null: Mean,
+    ln_kappa: f64,
+    range: LnARange,
+    counter: &mut Counter,
+) -> f64 {
+    let steps = (((range.hi - range.lo) / std::f64::consts::LN_10) * DAVIES_GRID_PER_DECADE)
+        .ceil()
+        .max(2.0) as usize;
+    let kappa = ln_kappa.exp();
+    let s = &series.s;
+    let x1 = &series.x1;
+    let mut total = 0.0;
+    let mut ln_a_prev = range.lo;
+    for k in 1..=steps {
+        let ln_a = range.lo + (range.hi - range.lo) * k as f64 / steps as f64;
+        let mut e0 = ExpColumns::new(ln_a_prev.exp());
+        let mut e1 = ExpColumns::new(ln_a.exp());
+        let mut qc = QuadColumn::new();
+        // R of [null columns | c_prev | c], then the angle between the two
+        // projected columns: atan2(|R11|, R01·sign R00).
+        let (r00, r01, r11) = match null {
+            Mean::Quadratic => {
+                let (r, _) = pass::<4>(series, kappa, |i| {
+                    [x1[i], qc.next(s[i]), e0.next(s[i]).0, e1.next(s[i]).0]
+                });
+                (r[2][2], r[2][3], r[3][3])
+            }
+            _ => {
+                let (r, _) =
+                    pass::<3>(series, kappa, |i| [x1[i], e0.next(s[i]).0, e1.next(s[i]).0]);
+                (r[1][1], r[1][2], r[2][2])
+            }
+        };
+        counter.coarse += 1;
+        let angle = r11.abs().atan2(r01 * r00.signum());
+        if angle.is_finite() {
+            // The sign of the column does not matter to |Z|: fold to [0, π/2].
+            total += angle.min(std::f64::consts::PI - angle);
+        }
+        ln_a_prev = ln_a;
+    }
+    total
+}
+
+// ---------------------------------------------------------------------------
+// Covariance and results
+
+/// σ² (S R_Jᵀ R_J S)⁻¹ in the scaled parameters (β1, β2, β3, a), S =
+/// diag(1, 1, 1, β3). For the three-term model b2's row/column stay 0.
+fn scaled_covariance(
+    r: &[[f64; 4]; 4],
+    mean: Mean,
+    beta3: f64,
+    sigma2: f64,
+) -> Option<[[f64; 4]; 4]> {
+    let idx: &[usize] = match mean {
+        Mean::Four => &[0, 1, 2, 3],
+        Mean::Three => &[0, 2, 3],
+        _ => return None,
+    };
+    let p = idx.len();
+    let mut rr = [[0.0f64; 4]; 4];
+    for (i, &ii) in idx.iter().enumerate() {
+        for (j, &jj) in idx.iter().enumerate() {
+            rr[i][j] = r[ii][jj];
+        }
+    }
+    // Column scaling of the α derivative by β3.
+    for row in rr.iter_mut().take(p) {
+        row[p - 1] *= beta3;
+    }
+    let scale = (0..p).map(|i| rr[i][i].abs()).fold(0.0, f64::max);
+    if !(scale > 0.0) || (0..p).any(|i| !(rr[i][i].abs() > 1e-13 * scale)) {
+        return None;
+    }
+    // R⁻¹ (upper triangular), then C = σ² R⁻¹ R⁻ᵀ.
+    let mut inv = [[0.0f64; 4]; 4];
+    for col in 0..p {
+        for i in (0..=col).rev() {
+            let mut s = if i == col { 1.0 } else { 0.0 };
+            for j in i + 1..=col {
+                s -= rr[i][j] * inv[j][col];
+            }
+            inv[i][col] = s / rr[i][i];
+        }
+    }
+    let mut c = [[0.0f64; 4]; 4];
+    for (i, &ii) in idx.iter().enumerate() {
+        for (j, &jj) in idx.iter().enumerate() {
+            let mut s = 0.0;
+            for k in 0..p {
+                s += inv[i][k] * inv[j][k];
+            }
+            c[ii][jj] = sigma2 * s;
+        }
+    }
+    if c.iter().flatten().all(|v| v.is_finite()) {
+        Some(c)
+    } else {
+        None
+    }
+}
+
+/// The physical covariance of (b1, b2, b3, α) from the scaled one:
+/// b1 = (β1 − 4β2)/h, b2 = 4β2/h², b3 = β3, α = a/h (times referred to t_0).
+fn covariance_from_r(
+    r: &[[f64; 4]; 4],
+    mean: Mean,
+    beta3: f64,
+    sigma2: f64,
+    h: f64,
+) -> Option<[[f64; 4]; 4]> {
+    let c = scaled_covariance(r, mean, beta3, sigma2)?;
+    let m = [
+        [1.0 / h, -4.0 / h, 0.0, 0.0],
+        [0.0, 4.0 / (h * h), 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0 / h],
+    ];
+    let mut out = [[0.0f64; 4]; 4];
+    for i in 0..4 {
+        for j in 0..4 {
+            let mut s = 0.0;
+            for k in 0..4 {
+                for l in 0..4 {
+                    s += m[i][k] * c[k][l] * m[j][l];
+                }
+            }
+            out[i][j] = s;
+        }
+    }
+    Some(out)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn assemble(
+    model: MlModel,
+    series: &Series,
+    best: &Best,
+    alpha_ci95_per_s: ProfileInterval,
+    exact: bool,
+    lr_b2: Option<LikelihoodRatio>,
+    lr_exponential: LikelihoodRatio,
+    whiteness: Whiteness,
+    counter: &Counter,
+) -> MlFit {
+    let n = series.len();
+    let mean = match model {
+        MlModel::FourTerm => Mean::Four,
+        MlModel::ThreeTerm => Mean::Three,
+    };
+    let h = series.h_s;
+    let [beta1, beta2, beta3] = best.eval.beta;
+    let a = best.ln_a.exp();
+    let sigma2 = best.eval.rss / n as f64;
+    let sigma2_reml = best.eval.rss / (n.saturating_sub(mean.parameters())).max(1) as f64;
+    let kappa = best.ln_kappa.exp();
+    let covariance = best
+        .eval
+        .jacobian_r
+        .and_then(|r| covariance_from_r(&r, mean, beta3, sigma2_reml, h));
+    let lk = best.ln_kappa;
+    let noise_at_bound = lk < KAPPA_MIN.ln() + 0.1 || lk > KAPPA_MAX.ln() - 0.1;
+    MlFit {
+        model,
+        revolutions: n,
+        b1_arcsec_per_s: (beta1 - 4.0 * beta2) / h,
+        b2_arcsec_per_s2: 4.0 * beta2 / (h * h),
+        b3_arcsec: beta3,
+        alpha_per_s: a / h,
+        sigma_phi_arcsec: sigma2.sqrt(),
+        sigma_phi_reml_arcsec: sigma2_reml.sqrt(),
+        q_arcsec2_per_s: kappa * sigma2 / series.mean_period_s,
+        log_likelihood: best.eval.log_likelihood,
+        covariance,
+        alpha_ci95_per_s,
+        profile_exact_in_noise: exact,
+        lr_b2,
+        lr_exponential,
+        status: best.status,
+        noise_at_bound,
+        whiteness,
+        full_passes: counter.full,
+        coarse_passes: counter.coarse,
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Model check
+
+/// `L⁻¹(d − Xβ)/(σ √D)`: the whitened residuals, N(0, 1) and white when the
+/// model holds.
+fn whitened_residuals(
+    series: &Series,
+    mean: Mean,
+    a: f64,
+    kappa: f64,
+    beta: &[f64; 3],
+    sigma2: f64,
+) -> Vec<f64> {
+    let c = kappa * series.h_s / series.mean_period_s;
+    let mut ex = ExpColumns::new(a);
+    let mut qc = QuadColumn::new();
+    let sigma = sigma2.sqrt();
+    let mut out = Vec::with_capacity(series.len());
+    let (mut z, mut inv_prev) = (0.0f64, 0.0f64);
+    for i in 0..series.len() {
+        let s = series.s[i];
+        let mut fitted = beta[0] * series.x1[i];
+        if matches!(mean, Mean::Four | Mean::Quadratic) {
+            fitted += beta[1] * qc.next(s);
+        }
+        if mean.has_exponential() {
+            fitted += beta[2] * ex.next(s).0;
+        }
+        let dd = 2.0 + c * series.x1[i] - inv_prev;
+        let inv = 1.0 / dd;
+        z = (series.d[i] - fitted) + z * inv_prev;
+        out.push(z * inv.sqrt() / sigma);
+        inv_prev = inv;
+    }
+    out
+}
+
+fn whiteness(e: &[f64]) -> Whiteness {
+    let n = e.len();
+    let nf = n as f64;
+    let mean = e.iter().sum::<f64>() / nf;
+    let c0: f64 = e.iter().map(|v| (v - mean) * (v - mean)).sum();
+    let lags = LJUNG_BOX_LAGS.min(n / 4).max(1);
+    let mut q = 0.0;
+    for k in 1..=lags {
+        let ck: f64 = e
+            .windows(k + 1)
+            .map(|w| (w[0] - mean) * (w[k] - mean))
+            .sum();
+        let rk = if c0 > 0.0 { ck / c0 } else { 0.0 };
+        q += rk * rk / (nf - k as f64);
+    }
+    let q = nf * (nf + 2.0) * q;
+    let lb_p = chi2_sf(q, lags as f64);
+
+    // Block sums: under the model Σ_j (S_j²/B) ~ χ²(blocks).
+    let mut sizes = Vec::new();
+    let mut b = 4usize;
+    while n / b >= 16 {
+        sizes.push(b);
+        b *= 4;
+    }
+    let mut low_p = 1.0f64;
+    let (mut worst_b, mut worst_ratio) = (0usize, 1.0f64);
+    for &b in &sizes {
+        let blocks = n / b;
+        let v: f64 = e
+            .chunks_exact(b)
+            .map(|c| {
+                let s: f64 = c.iter().sum();
+                s * s / b as f64
+            })
+            .sum();
+        let p = chi2_sf(v, blocks as f64);
+        if p < low_p || worst_b == 0 {
+            if p < low_p {
+                low_p = p;
+            }
+            worst_b = b;
+            worst_ratio = v / blocks as f64;
+        }
+    }
+    let low_p = (low_p * sizes.len().max(1) as f64).min(1.0);
+    let p = (2.0 * lb_p.min(low_p)).min(1.0);
+    Whiteness {
+        ljung_box_statistic: q,
+        ljung_box_lags: lags,
+        ljung_box_p_value: lb_p,
+        low_frequency_p_value: low_p,
+        worst_block_size: worst_b,
+        worst_block_variance_ratio: worst_ratio,
+        p_value: p,
+        noise_model_holds: p >= NOISE_MODEL_ALPHA,
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Distributions
+
+/// ln Γ(x), x > 0 (Lanczos, g = 7, 9 terms; ~1e-15 relative).
+fn ln_gamma(x: f64) -> f64 {
+    const G: [f64; 9] = [
+        0.999_999_999_999_809_9,
+        676.520_368_121_885_1,
+        -1_259.139_216_722_402_8,
+        771.323_428_777_653_1,
+        -176.615_029_162_140_6,
+        12.507_343_278_686_905,
+        -0.138_571_095_265_720_12,
+        9.984_369_578_019_572e-6,
+        1.505_632_735_149_311_6e-7,
+    ];
+    if x < 0.5 {
+        let pi = std::f64::consts::PI;
+        return (pi / (pi * x).sin()).ln() - ln_gamma(1.0 - x);
+    }
+    let x = x - 1.0;
+    let mut a = G[0];
+    let t = x + 7.5;
+    for (i, g) in G.iter().enumerate().skip(1) {
+        a += g / (x + i as f64);
+    }
+    0.5 * (2.0 * std::f64::consts::PI).ln() + (x + 0.5) * t.ln() - t + a.ln()
+}
+
+/// Regularised upper incomplete gamma Q(a, x) (series / continued fraction).
+fn gamma_q(a: f64, x: f64) -> f64 {
+    if !(x > 0.0) {
+        return 1.0;
+    }
+    let ln_pre = -x + a * x.ln() - ln_gamma(a);
+    if x < a + 1.0 {
+        let (mut sum, mut del, mut ap) = (1.0 / a, 1.0 / a, a);
+        for _ in 0..100_000 {
+            ap += 1.0;
+            del *= x / ap;
+            sum += del;
+            if del.abs() < sum.abs() * 1e-16 {
+                break;
+            }
+        }
+        (1.0 - sum * ln_pre.exp()).clamp(0.0, 1.0)
+    } else {
+        let tiny = 1e-300;
+        let mut b = x + 1.0 - a;
+        let mut c = 1.0 / tiny;
+        let mut d = 1.0 / b;
+        let mut h = d;
+        for i in 1..100_000 {
+            let an = -(i as f64) * (i as f64 - a);
+            b += 2.0;
+            d = an * d + b;
+            if d.abs() < tiny {
+                d = tiny;
+            }
+            c = b + an / c;
+            if c.abs() < tiny {
+                c = tiny;
+            }
+            d = 1.0 / d;
+            let del = d * c;
+            h *= del;
+            if (del - 1.0).abs() < 1e-16 {
+                break;
+            }
+        }
+        (ln_pre.exp() * h).clamp(0.0, 1.0)
+    }
+}
+
+/// P(χ²_ν > x).
+pub fn chi2_sf(x: f64, nu: f64) -> f64 {
+    if !(x > 0.0) {
+        return 1.0;
+    }
+    if !x.is_finite() {
+        return 0.0;
+    }
+    if nu > 2000.0 {
+        // Wilson–Hilferty: (χ²/ν)^(1/3) ≈ N(1 − 2/(9ν), 2/(9ν)).
+        let v = 2.0 / (9.0 * nu);
+        let z = ((x / nu).cbrt() - (1.0 - v)) / v.sqrt();
+        return 0.5 * erfc(z / std::f64::consts::SQRT_2);
+    }
+    gamma_q(0.5 * nu, 0.5 * x)
+}
+
+/// erfc(x) from the regularised incomplete gamma: erfc(x) = Q(1/2, x²), x ≥ 0.
+fn erfc(x: f64) -> f64 {
+    if x >= 0.0 {
+        gamma_q(0.5, x * x)
+    } else {
+        2.0 - gamma_q(0.5, x * x)
+    }
+}
