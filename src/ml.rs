@@ -1690,3 +1690,207 @@ fn erfc(x: f64) -> f64 {
         2.0 - gamma_q(0.5, x * x)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, DVector};
+
+    /// A small deterministic run: paper-like terms, white angle noise and
+    /// a random walk from a xorshift generator (Box–Muller).
+    fn run(n: usize, seed: u64, sigma: f64, q: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let mut next = crate::test_rng::xorshift64(seed);
+        let mut uniform = move || ((next() >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
+        let mut normal = move || {
+            let (u, v) = (uniform(), uniform());
+            (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
+        };
+        let (b1, b2, b3, alpha) = (-0.01275, 6.3e-7, 152.324, 4.8e-4);
+        let (mut t, mut phi_prev) = (0.0f64, sigma * normal());
+        let (mut time, mut period, mut d) = (vec![], vec![], vec![]);
+        for _ in 0..n {
+            let p = 1.48 * (1.0 + 1e-5 * normal());
+            let t1 = t + p;
+            let phi = sigma * normal();
+            let model = b1 * p + b2 * (t1 * t1 - t * t) + b3 * ((-alpha * t1).exp() - (-alpha * t).exp());
+            d.push(model + phi - phi_prev + (q * p).sqrt() * normal());
+            phi_prev = phi;
+            time.push(t1);
+            period.push(p);
+            t = t1;
+        }
+        (time, period, d)
+    }
+
+    /// The dense log-likelihood and GLS coefficients at (α, σ², q), from a
+    /// Cholesky factorisation of the full Σ and a QR of the whitened columns.
+    fn dense(time: &[f64], period: &[f64], d: &[f64], alpha: f64, sigma2: f64, q: f64) -> (f64, DVector<f64>) {
+        let n = d.len();
+        let mut sigma = DMatrix::<f64>::zeros(n, n);
+        for i in 0..n {
+            sigma[(i, i)] = 2.0 * sigma2 + q * period[i];
+            if i + 1 < n {
+                sigma[(i, i + 1)] = -sigma2;
+                sigma[(i + 1, i)] = -sigma2;
+            }
+        }
+        let chol = sigma.cholesky().expect("positive definite");
+        let l = chol.l();
+        let mut x = DMatrix::<f64>::zeros(n, 3);
+        for i in 0..n {
+            let tp = if i == 0 { time[0] - period[0] } else { time[i - 1] };
+            x[(i, 0)] = period[i];
+            x[(i, 1)] = time[i] * time[i] - tp * tp;
+            x[(i, 2)] = (-alpha * time[i]).exp() - (-alpha * tp).exp();
+        }
+        // Columns of unit norm (the fit is invariant; the SVD's cut-off is not).
+        let norms: Vec<f64> = (0..3).map(|k| x.column(k).norm()).collect();
+        for k in 0..3 {
+            x.column_mut(k).scale_mut(1.0 / norms[k]);
+        }
+        let xw = l.solve_lower_triangular(&x).expect("solve");
+        let dw = l.solve_lower_triangular(&DVector::from_column_slice(d)).expect("solve");
+        let b = xw.clone().svd(true, true).solve(&dw, 1e-15).expect("lstsq");
+        let r = &dw - &xw * &b;
+        let b = DVector::from_iterator(3, (0..3).map(|k| b[k] / norms[k]));
+        let log_det: f64 = (0..n).map(|i| 2.0 * l[(i, i)].ln()).sum();
+        let ll = -0.5 * (n as f64 * (2.0 * std::f64::consts::PI).ln() + log_det + r.dot(&r));
+        (ll, b)
+    }
+
+    #[test]
+    fn tridiagonal_pass_matches_the_dense_likelihood() {
+        let (time, period, d) = run(60, 3, 0.4, 0.0144);
+        let series = Series::new(&time, &period, &d).unwrap();
+        for &(alpha, sigma2, q) in &[(4.8e-4, 0.16, 0.0144), (1e-2, 0.3, 1e-4), (1e-5, 0.01, 0.5)] {
+            let kappa = q * series.mean_period_s / sigma2;
+            let e = evaluate(&series, Mean::Four, alpha * series.h_s, kappa, false);
+            // ℓ at the profiled σ² = RSS_w/n; the dense one at that σ² must agree.
+            let s2 = e.rss / series.len() as f64;
+            let (ll, b) = dense(&time, &period, &d, alpha, s2, kappa * s2 / series.mean_period_s);
+            assert!((ll - e.log_likelihood).abs() < 1e-8 * ll.abs(), "{ll} {}", e.log_likelihood);
+            let h = series.h_s;
+            let [b1, b2, b3] = e.beta;
+            let phys = [(b1 - 4.0 * b2) / h, 4.0 * b2 / (h * h), b3];
+            for k in 0..3 {
+                assert!((phys[k] - b[k]).abs() < 1e-6 * b[k].abs().max(1e-12), "{k}: {} {}", phys[k], b[k]);
+            }
+        }
+    }
+
+    #[test]
+    fn derivative_column_matches_finite_differences() {
+        let (time, period, d) = run(50, 9, 0.4, 0.0144);
+        let series = Series::new(&time, &period, &d).unwrap();
+        let a = 4.8e-4 * series.h_s;
+        let h = 1e-3 * a;
+        let mut plus = ExpColumns::new(a + h);
+        let mut minus = ExpColumns::new(a - h);
+        let mut at = ExpColumns::new(a);
+        for &s in &series.s {
+            let fd = (plus.next(s).0 - minus.next(s).0) / (2.0 * h);
+            let (_, dx3) = at.next(s);
+            assert!((fd - dx3).abs() < 1e-7 * dx3.abs().max(1e-12), "{fd} {dx3}");
+        }
+    }
+
+    #[test]
+    fn block_sums_keep_the_model() {
+        // The block sum of increments is the increment between block ends.
+        let (time, period, d) = run(10_000, 5, 0.4, 0.0144);
+        let series = Series::new(&time, &period, &d).unwrap();
+        let small = series.aggregated(1000).unwrap();
+        assert!(small.len() <= 1000);
+        let a = 2.0;
+        let mut fine = ExpColumns::new(a);
+        let mut coarse = ExpColumns::new(a);
+        let k = series.len().div_ceil(1000);
+        let (mut sum, mut j) = (0.0, 0);
+        for (i, &s) in series.s.iter().enumerate() {
+            sum += fine.next(s).0;
+            if (i + 1) % k == 0 || i + 1 == series.len() {
+                let x = coarse.next(small.s[j]).0;
+                assert!((x - sum).abs() < 1e-12, "{x} {sum}");
+                sum = 0.0;
+                j += 1;
+            }
+        }
+        let total: f64 = small.d.iter().sum::<f64>() - d.iter().sum::<f64>();
+        assert!(total.abs() < 1e-9);
+    }
+
+    #[test]
+    fn recovers_the_terms_of_a_quiet_run() {
+        let (time, period, d) = run(6000, 11, 0.05, 1e-5);
+        let fit = fit_ml(&time, &period, &d, (4.4, 1e6)).unwrap();
+        assert_eq!(fit.status, MlStatus::Converged);
+        assert!((fit.alpha_per_s / 4.8e-4 - 1.0).abs() < 0.01, "{}", fit.alpha_per_s);
+        assert!((fit.b2_arcsec_per_s2 / 6.3e-7 - 1.0).abs() < 0.02, "{}", fit.b2_arcsec_per_s2);
+        assert!((fit.b3_arcsec / 152.324 - 1.0).abs() < 0.01, "{}", fit.b3_arcsec);
+        assert!((fit.sigma_phi_arcsec / 0.05 - 1.0).abs() < 0.05, "{}", fit.sigma_phi_arcsec);
+        let (lo, hi) = (fit.alpha_ci95_per_s.lower.unwrap(), fit.alpha_ci95_per_s.upper.unwrap());
+        assert!(lo < fit.alpha_per_s && fit.alpha_per_s < hi);
+        let se = fit.stderr().unwrap()[3];
+        // The profile interval is close to ±1.96 se here (a well-determined α).
+        assert!(((hi - lo) / (2.0 * 1.96 * se) - 1.0).abs() < 0.1, "{lo} {hi} {se}");
+        assert!(fit.lr_b2.unwrap().statistic > 20.0);
+        assert!(fit.lr_exponential.p_value < 1e-6);
+        assert!(fit.whiteness.noise_model_holds, "{:?}", fit.whiteness);
+    }
+
+    #[test]
+    fn refuses_bad_input_without_panicking() {
+        let (time, period, d) = run(100, 1, 0.4, 0.0144);
+        let r = (4.4, 1e6);
+        assert!(matches!(fit_ml(&time[..10], &period[..10], &d[..10], r), Err(MlError::TooFewPoints { .. })));
+        assert!(matches!(fit_ml(&time, &period[..99], &d, r), Err(MlError::LengthMismatch { .. })));
+        let mut bad = d.clone();
+        bad[7] = f64::NAN;
+        assert_eq!(fit_ml(&time, &period, &bad, r), Err(MlError::NotFinite { row: 7 }));
+        let mut bad = period.clone();
+        bad[3] = 0.0;
+        assert_eq!(fit_ml(&time, &bad, &d, r), Err(MlError::NonPositivePeriod { row: 3 }));
+        let mut bad = time.clone();
+        bad[5] = bad[4];
+        assert_eq!(fit_ml(&bad, &period, &d, r), Err(MlError::TimeNotIncreasing { row: 5 }));
+        assert_eq!(fit_ml(&time, &period, &d, (10.0, 1.0)), Err(MlError::InvalidRange));
+        assert_eq!(fit_ml(&time, &period, &d, (0.0, 1.0)), Err(MlError::InvalidRange));
+        assert_eq!(fit_ml(&time, &period, &vec![0.0; 100], r), Err(MlError::NoVariation));
+        // Exactly the model, no noise: nothing to estimate the noise from.
+        let exact: Vec<f64> = period.iter().map(|p| 0.3 * p).collect();
+        assert_eq!(fit_ml(&time, &period, &exact, r), Err(MlError::NoVariation));
+        let truth = MlParameters { b1_arcsec_per_s: 0.0, b2_arcsec_per_s2: 0.0, b3_arcsec: 1.0, alpha_per_s: 1e-3 };
+        assert_eq!(cramer_rao_bound(&time, &period, &truth, 0.0, 0.01), Err(MlError::InvalidParameters));
+    }
+
+    #[test]
+    fn odd_runs_give_a_result_or_an_error_not_a_panic() {
+        let (time, period, d) = run(400, 2, 0.4, 0.0144);
+        let r = (4.4, 1e6);
+        // Pure white noise, no trend; pure random walk; a huge spike; tiny and huge scales.
+        let white: Vec<f64> = d.iter().zip(&period).map(|(x, p)| x - (-0.01275 * p)).collect();
+        let _ = fit_ml(&time, &period, &white, r);
+        let mut spike = d.clone();
+        spike[200] += 1e12;
+        let _ = fit_ml(&time, &period, &spike, r);
+        let tiny: Vec<f64> = d.iter().map(|x| x * 1e-200).collect();
+        let _ = fit_ml(&time, &period, &tiny, r);
+        let huge: Vec<f64> = d.iter().map(|x| x * 1e200).collect();
+        let _ = fit_ml(&time, &period, &huge, r);
+        let _ = fit_ml_three_term(&time, &period, &d, (1e-3, 1e-2));
+        let _ = fit_ml(&time, &period, &d, (1e-300, 1e300));
+        let late: Vec<f64> = time.iter().map(|t| t + 1e9).collect();
+        let _ = fit_ml(&late, &period, &d, r);
+    }
+
+    #[test]
+    fn chi_square_tail() {
+        assert!((chi2_sf(3.841458820694124, 1.0) - 0.05).abs() < 1e-12);
+        assert!((chi2_sf(18.307038053275146, 10.0) - 0.05).abs() < 1e-12);
+        assert!((chi2_sf(2.0, 2.0) - (-1.0f64).exp()).abs() < 1e-14);
+        // Wilson–Hilferty for many degrees of freedom: 95% point of χ²(5000) ≈ 5165.6.
+        assert!((chi2_sf(5165.6, 5000.0) - 0.05).abs() < 2e-3);
+        assert_eq!(chi2_sf(0.0, 3.0), 1.0);
+        assert_eq!(chi2_sf(f64::INFINITY, 3.0), 0.0);
+    }
+}
