@@ -102,7 +102,7 @@ use serde::Serialize;
 use std::fmt;
 
 /// Most points of the coarse search (block sums of the increments).
-pub const AGGREGATED_POINTS: usize = 4000;
+pub const AGGREGATED_POINTS: usize = 2000;
 /// Grid points per decade of time constant in the coarse search.
 const GRID_PER_DECADE: f64 = 6.0;
 /// Grid points per decade for the exponential test's Davies bound.
@@ -501,6 +501,37 @@ pub fn cramer_rao_bound(
         .ok_or(MlError::InvalidParameters)
 }
 
+/// The profile log-likelihood of α: ℓ maximised over the b's, σ_φ and q at
+/// each given α (1/s), for a figure of the profile or a check of the
+/// interval. Each value costs a one-dimensional search over ρ.
+pub fn alpha_profile(
+    model: MlModel,
+    time_s: &[f64],
+    period_s: &[f64],
+    increment_arcsec: &[f64],
+    alpha_per_s: &[f64],
+) -> Result<Vec<f64>, MlError> {
+    let series = Series::new(time_s, period_s, increment_arcsec)?;
+    if !series.d.iter().any(|&v| v != 0.0) {
+        return Err(MlError::NoVariation);
+    }
+    let mean = match model {
+        MlModel::FourTerm => Mean::Four,
+        MlModel::ThreeTerm => Mean::Three,
+    };
+    let mut calls = 0;
+    Ok(alpha_per_s
+        .iter()
+        .map(|&alpha| {
+            if alpha > 0.0 && alpha.is_finite() {
+                profile_kappa(&series, mean, alpha * series.h_s, None, 0.0, 1e-4, &mut calls).1
+            } else {
+                f64::NEG_INFINITY
+            }
+        })
+        .collect())
+}
+
 // ---------------------------------------------------------------------------
 // Data
 
@@ -569,25 +600,36 @@ impl Series {
     }
 
     /// Block sums to at most `target` points; `None` when the series is
-    /// short enough already.
+    /// short enough already. Half the block ends are spaced geometrically
+    /// from the first revolution (the exponential lives at the start: a
+    /// time constant of a few revolutions stays resolved), half uniformly.
+    /// Any partition keeps the model and the noise form exact.
     fn aggregated(&self, target: usize) -> Option<Series> {
         let n = self.len();
-        if n <= 2 * target {
+        let half = (target / 2).max(1);
+        if n <= target + target / 2 {
             return None;
         }
-        let k = n.div_ceil(target);
-        let blocks = n.div_ceil(k);
-        let mut s = Vec::with_capacity(blocks);
-        let mut x1 = Vec::with_capacity(blocks);
-        let mut d = Vec::with_capacity(blocks);
-        for (cs, (cx, cd)) in self
-            .s
-            .chunks(k)
-            .zip(self.x1.chunks(k).zip(self.d.chunks(k)))
-        {
-            s.push(cs.last().copied().unwrap_or(0.0));
-            x1.push(cx.iter().sum());
-            d.push(cd.iter().sum());
+        let nf = n as f64;
+        let mut ends: Vec<usize> = (1..=half)
+            .map(|j| (nf.powf(j as f64 / half as f64).round() as usize).clamp(1, n))
+            .chain((1..=half).map(|j| (n * j).div_ceil(half)))
+            .collect();
+        ends.sort_unstable();
+        ends.dedup();
+        let mut s = Vec::with_capacity(ends.len());
+        let mut x1 = Vec::with_capacity(ends.len());
+        let mut d = Vec::with_capacity(ends.len());
+        let mut begin = 0usize;
+        for &end in &ends {
+            let end = end.min(n);
+            if end <= begin {
+                continue;
+            }
+            s.push(self.s[end - 1]);
+            x1.push(self.x1[begin..end].iter().sum());
+            d.push(self.d[begin..end].iter().sum());
+            begin = end;
         }
         Some(Series {
             s,
@@ -1245,25 +1287,29 @@ fn profile_interval(
         let end = if dir < 0.0 { range.lo } else { range.hi };
         // Bracket: inside (h < 0) at x_in, outside (h > 0) at x_out.
         let (mut x_in, mut h_in) = (x0, -z);
-        let mut step = z * se_ln_a;
+        // Step outwards (the first step the linearised 1.96 se, then growing
+        // by half, at most 0.5 in ln a at a time) to the first point outside:
+        // the interval is the connected part of {2Δℓ ≤ 3.84} around α̂. The
+        // profile need not be monotone far out (as α → 0 the exponential
+        // turns into a cubic), so no step may jump far past a crossing.
+        let mut offset = (z * se_ln_a).min(0.5);
+        let mut increment = offset;
         let mut x_out = None;
-        for _ in 0..40 {
-            let x = x0 + dir * step;
+        for _ in 0..400 {
+            let x = x0 + dir * offset;
             let x = if dir < 0.0 { x.max(end) } else { x.min(end) };
             let h = root(x, calls);
             if h >= 0.0 {
                 x_out = Some((x, h));
                 break;
             }
-            if h > h_in || x_in == x0 {
-                x_in = x;
-                h_in = h;
-            }
+            x_in = x;
+            h_in = h;
             if x == end {
                 return None;
             }
-            // Secant extrapolation from the last two inside points, at least doubling.
-            step *= 2.0;
+            increment = (1.5 * increment).min(0.5);
+            offset += increment;
         }
         let (mut xo, mut ho) = x_out?;
         let (mut xi, mut hi) = (x_in, h_in);
@@ -1804,17 +1850,20 @@ mod tests {
         let a = 2.0;
         let mut fine = ExpColumns::new(a);
         let mut coarse = ExpColumns::new(a);
-        let k = series.len().div_ceil(1000);
         let (mut sum, mut j) = (0.0, 0);
-        for (i, &s) in series.s.iter().enumerate() {
+        for &s in &series.s {
             sum += fine.next(s).0;
-            if (i + 1) % k == 0 || i + 1 == series.len() {
+            if j < small.len() && s == small.s[j] {
                 let x = coarse.next(small.s[j]).0;
                 assert!((x - sum).abs() < 1e-12, "{x} {sum}");
                 sum = 0.0;
                 j += 1;
             }
         }
+        assert_eq!(j, small.len());
+        // The first blocks are single revolutions.
+        assert_eq!(small.s[0], series.s[0]);
+        assert_eq!(small.s[1], series.s[1]);
         let total: f64 = small.d.iter().sum::<f64>() - d.iter().sum::<f64>();
         assert!(total.abs() < 1e-9);
     }

@@ -1,0 +1,338 @@
+//! The maximum-likelihood fit (src/ml.rs) against an independent dense
+//! numpy/scipy computation (tests/fixtures/ml/make_ml_reference.py), a
+//! Monte Carlo of its efficiency against the paper's unweighted fit, and
+//! its check of the noise model.
+
+use rlg_sfc::ml::{cramer_rao_bound, fit_ml, MlParameters};
+use serde_json::Value;
+
+fn fixture(case: &str) -> ((Vec<f64>, Vec<f64>, Vec<f64>), Value) {
+    let dir = format!("{}/tests/fixtures/ml/{case}/", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(format!("{dir}input.csv")).expect("input.csv");
+    let (mut t, mut p, mut d) = (vec![], vec![], vec![]);
+    for line in text.lines().filter(|l| !l.starts_with('#')).skip(1) {
+        let v: Vec<f64> = line.split(',').map(|x| x.trim().parse().expect("number")).collect();
+        t.push(v[0]);
+        p.push(v[1]);
+        d.push(v[2]);
+    }
+    let expected: Value =
+        serde_json::from_str(&std::fs::read_to_string(format!("{dir}expected.json")).expect("expected.json"))
+            .expect("json");
+    ((t, p, d), expected)
+}
+
+fn num(v: &Value, path: &[&str]) -> f64 {
+    let mut x = v;
+    for k in path {
+        x = &x[*k];
+    }
+    x.as_f64().unwrap_or_else(|| panic!("{path:?} is not a number"))
+}
+
+fn close(name: &str, got: f64, want: f64, tol: f64) {
+    assert!((got - want).abs() <= tol, "{name}: got {got}, want {want} (± {tol})");
+    println!("{name}: {got:.6e} vs {want:.6e} (diff {:.2e}, tol {tol:.1e})", got - want);
+}
+
+#[test]
+fn matches_the_dense_reference_paper_terms() {
+    // 3000 revolutions of the paper's terms: α is barely determined and its
+    // profile is open towards long time constants.
+    matches_the_dense_reference("paper");
+}
+
+#[test]
+fn matches_the_dense_reference_fast_exponential() {
+    matches_the_dense_reference("fast");
+}
+
+fn matches_the_dense_reference(case: &str) {
+    let ((t, p, d), e) = fixture(case);
+    let range = (e["tau_range_s"][0].as_f64().expect("range"), e["tau_range_s"][1].as_f64().expect("range"));
+    let fit = fit_ml(&t, &p, &d, range).expect("fit");
+    let ml = &e["ml"];
+    let cov = &ml["covariance"];
+    let se = |k: usize| cov[k][k].as_f64().expect("cov").sqrt();
+    // Mean parameters within 1% of their standard error; noise and ℓ
+    // within what the searches' tolerances allow (ln κ to ~1e-3).
+    close("b1", fit.b1_arcsec_per_s, num(ml, &["b1_arcsec_per_s"]), 0.01 * se(0));
+    close("b2", fit.b2_arcsec_per_s2, num(ml, &["b2_arcsec_per_s2"]), 0.01 * se(1));
+    close("b3", fit.b3_arcsec, num(ml, &["b3_arcsec"]), 0.01 * se(2));
+    close("alpha", fit.alpha_per_s, num(ml, &["alpha_per_s"]), 0.01 * se(3));
+    close("sigma_phi", fit.sigma_phi_arcsec, num(ml, &["sigma_phi_arcsec"]), 1e-4 * num(ml, &["sigma_phi_arcsec"]));
+    close("q", fit.q_arcsec2_per_s, num(ml, &["q_arcsec2_per_s"]), 2e-3 * num(ml, &["q_arcsec2_per_s"]));
+    close("log_likelihood", fit.log_likelihood, num(ml, &["log_likelihood"]), 1e-3);
+    // The profile interval (κ re-maximised at each α in both).
+    let ci = &ml["alpha_ci95_per_s"];
+    for (got, want, name) in [
+        (fit.alpha_ci95_per_s.lower, ci[0].as_f64(), "alpha_ci95.lower"),
+        (fit.alpha_ci95_per_s.upper, ci[1].as_f64(), "alpha_ci95.upper"),
+    ] {
+        match (got, want) {
+            (Some(g), Some(w)) => close(name, g, w, 2e-3 * w),
+            (None, None) => println!("{name}: unbounded in both"),
+            other => panic!("{name}: {other:?}"),
+        }
+    }
+    let lr_b2 = fit.lr_b2.expect("lr_b2");
+    close("lr_b2", lr_b2.statistic, num(&e, &["lr_b2"]), 0.01);
+    close("lr_exponential", fit.lr_exponential.statistic, num(&e, &["lr_exponential"]), 0.01);
+    close("three_term_ll", lr_b2.nested_log_likelihood, num(&e, &["three_term", "log_likelihood"]), 1e-3);
+    let c = fit.covariance.expect("covariance");
+    for i in 0..4 {
+        for j in 0..4 {
+            let want = cov[i][j].as_f64().expect("cov");
+            let scale = (se(i) * se(j)).max(f64::MIN_POSITIVE);
+            assert!((c[i][j] - want).abs() <= 0.01 * scale, "cov[{i}][{j}]: {} vs {want}", c[i][j]);
+        }
+    }
+    close("ljung_box", fit.whiteness.ljung_box_statistic, num(ml, &["ljung_box_10"]), 1e-3 * num(ml, &["ljung_box_10"]));
+}
+
+#[test]
+fn cramer_rao_bound_matches_the_dense_one() {
+    for case in ["paper", "fast"] {
+        cramer_rao_bound_matches(case);
+    }
+}
+
+fn cramer_rao_bound_matches(case: &str) {
+    let ((t, p, _), e) = fixture(case);
+    let truth = &e["truth"];
+    let params = MlParameters {
+        b1_arcsec_per_s: num(truth, &["b1_arcsec_per_s"]),
+        b2_arcsec_per_s2: num(truth, &["b2_arcsec_per_s2"]),
+        b3_arcsec: num(truth, &["b3_arcsec"]),
+        alpha_per_s: num(truth, &["alpha_per_s"]),
+    };
+    let crb = cramer_rao_bound(&t, &p, &params, num(truth, &["sigma_phi_arcsec"]), num(truth, &["q_arcsec2_per_s"]))
+        .expect("bound");
+    let want = &e["cramer_rao_bound"];
+    for i in 0..4 {
+        for j in 0..4 {
+            let w = want[i][j].as_f64().expect("crb");
+            let scale = (want[i][i].as_f64().expect("crb") * want[j][j].as_f64().expect("crb")).sqrt();
+            assert!((crb[i][j] - w).abs() <= 1e-6 * scale, "crb[{i}][{j}]: {} vs {w}", crb[i][j]);
+        }
+    }
+}
+
+#[test]
+#[ignore]
+fn print_profile() {
+    let ((t, p, d), _) = fixture("paper");
+    let alphas: Vec<f64> = (0..40).map(|k| 2.25e-6 * (1e3f64).powf(k as f64 / 39.0)).collect();
+    let prof = rlg_sfc::ml::alpha_profile(rlg_sfc::ml::MlModel::FourTerm, &t, &p, &d, &alphas).unwrap();
+    for (a, l) in alphas.iter().zip(prof) {
+        println!("{a:.4e} {l:.5}");
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Monte Carlo and the check of the noise model, on this test's own simulator.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use rlg_sfc::fit::{fit_exp_poly, Terms, TimeConstantRange};
+
+#[derive(Clone, Copy)]
+struct Spec {
+    revolutions: usize,
+    b3_arcsec: f64,
+    alpha_per_s: f64,
+    sigma_phi_arcsec: f64,
+    arw_deg_per_sqrt_h: f64,
+    /// Rate random walk (arcsec/s per √s) not in the model.
+    rrw: f64,
+    /// Gauss–Markov rate (bias instability): (RMS arcsec/s, correlation time s).
+    markov: (f64, f64),
+    /// A rate ramp (arcsec/s²) starting half-way.
+    late_ramp: f64,
+    seed: u64,
+}
+
+const B1: f64 = -0.01275;
+const B2: f64 = 6.3e-7;
+const PERIOD_S: f64 = 1.48;
+
+impl Spec {
+    fn paper(revolutions: usize, seed: u64) -> Spec {
+        Spec {
+            revolutions,
+            b3_arcsec: 152.324,
+            alpha_per_s: 4.8e-4,
+            sigma_phi_arcsec: 0.4,
+            arw_deg_per_sqrt_h: 0.002,
+            rrw: 0.0,
+            markov: (0.0, 1.0),
+            late_ramp: 0.0,
+            seed,
+        }
+    }
+    fn q(&self) -> f64 {
+        (self.arw_deg_per_sqrt_h * 60.0).powi(2)
+    }
+    fn truth(&self) -> MlParameters {
+        MlParameters { b1_arcsec_per_s: B1, b2_arcsec_per_s2: B2, b3_arcsec: self.b3_arcsec, alpha_per_s: self.alpha_per_s }
+    }
+}
+
+/// Increments d_i = (ω_i − Ω_m)T_i of a run, the pipeline's mean subtracted.
+fn simulate(spec: &Spec) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
+    let mut z = || -> f64 { StandardNormal.sample(&mut rng) };
+    let (n, q) = (spec.revolutions, spec.q());
+    let (mut t, mut phi_prev) = (0.0f64, spec.sigma_phi_arcsec * z());
+    let (mut rate_walk, mut markov) = (0.0f64, spec.markov.0 * z());
+    let t_mid = 0.5 * n as f64 * PERIOD_S;
+    let (mut time, mut period, mut d) = (vec![], vec![], vec![]);
+    for _ in 0..n {
+        let p = PERIOD_S * (1.0 + 1e-5 * z());
+        let t1 = t + p;
+        let phi = spec.sigma_phi_arcsec * z();
+        let model = B1 * p
+            + B2 * (t1 * t1 - t * t)
+            + spec.b3_arcsec * ((-spec.alpha_per_s * t1).exp() - (-spec.alpha_per_s * t).exp());
+        rate_walk += spec.rrw * p.sqrt() * z();
+        let (sd, tau) = spec.markov;
+        let decay = (-p / tau).exp();
+        markov = markov * decay + sd * (1.0 - decay * decay).sqrt() * z();
+        let ramp = spec.late_ramp * (0.5 * (t + t1) - t_mid).max(0.0);
+        d.push(model + phi - phi_prev + (q * p).sqrt() * z() + (rate_walk + markov + ramp) * p);
+        phi_prev = phi;
+        time.push(t1);
+        period.push(p);
+        t = t1;
+    }
+    let mean_rate = d.iter().sum::<f64>() / period.iter().sum::<f64>();
+    for (x, p) in d.iter_mut().zip(&period) {
+        *x -= mean_rate * p;
+    }
+    (time, period, d)
+}
+
+fn range_of(time: &[f64]) -> (f64, f64) {
+    let r = TimeConstantRange::for_run(PERIOD_S, time[time.len() - 1]);
+    (r.shortest_s, r.longest_s)
+}
+
+fn spread(v: &[f64]) -> f64 {
+    let m = v.iter().sum::<f64>() / v.len() as f64;
+    (v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
+}
+
+fn env_usize(name: &str, default: usize) -> usize {
+    std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+}
+
+/// ML against the paper's unweighted Θ fit on the same runs: spread of α,
+/// ΔSFC1 (∝ b2) and ΔSFC2 (∝ αb3), efficiency against the Cramér–Rao
+/// bound and coverage of the profile interval. `ML_MC_RUNS` and
+/// `ML_MC_REVOLUTIONS` override the size (defaults 30 × 5000).
+#[test]
+fn monte_carlo_ml_beats_the_unweighted_fit() {
+    let runs = env_usize("ML_MC_RUNS", 30);
+    let revolutions = env_usize("ML_MC_REVOLUTIONS", 5000);
+    let alpha = std::env::var("ML_MC_ALPHA").ok().and_then(|v| v.parse().ok()).unwrap_or(1e-3);
+    let (mut ml, mut paper) = (vec![], vec![]);
+    let (mut covered, mut bounded, mut flagged) = (0usize, 0usize, 0usize);
+    let mut crb = None;
+    let started = std::time::Instant::now();
+    for k in 0..runs {
+        let spec = Spec { alpha_per_s: alpha, ..Spec::paper(revolutions, 1000 + k as u64) };
+        let (t, p, d) = simulate(&spec);
+        let fit = fit_ml(&t, &p, &d, range_of(&t)).expect("ml fit");
+        let theta: Vec<f64> = d.iter().scan(0.0, |s, x| { *s += x; Some(*s) }).collect();
+        let r = TimeConstantRange::for_run(PERIOD_S, t[t.len() - 1]);
+        let pf = fit_exp_poly(&t, &theta, Terms::Four, r).expect("paper fit");
+        ml.push([fit.alpha_per_s, fit.b2_arcsec_per_s2, fit.alpha_per_s * fit.b3_arcsec]);
+        paper.push([pf.alpha_per_s, pf.b2_arcsec_per_s2, pf.alpha_per_s * pf.b3_arcsec]);
+        let ci = fit.alpha_ci95_per_s;
+        if ci.lower.unwrap_or(0.0) <= alpha && alpha <= ci.upper.unwrap_or(f64::INFINITY) {
+            covered += 1;
+        }
+        if ci.lower.is_some() && ci.upper.is_some() {
+            bounded += 1;
+        }
+        if !fit.whiteness.noise_model_holds {
+            flagged += 1;
+        }
+        if crb.is_none() {
+            let c = cramer_rao_bound(&t, &p, &spec.truth(), spec.sigma_phi_arcsec, spec.q()).expect("crb");
+            let g = [0.0, 0.0, alpha, spec.b3_arcsec]; // ∂(αb3)
+            let v_ab3: f64 = (0..4).map(|i| (0..4).map(|j| g[i] * c[i][j] * g[j]).sum::<f64>()).sum();
+            crb = Some([c[3][3].sqrt(), c[1][1].sqrt(), v_ab3.sqrt()]);
+        }
+    }
+    let crb = crb.expect("at least one run");
+    println!("{runs} runs × {revolutions} revolutions, α = {alpha}: {:.1} s", started.elapsed().as_secs_f64());
+    let names = ["α", "ΔSFC1 (b2)", "ΔSFC2 (αb3)"];
+    for k in 0..3 {
+        let s_ml = spread(&ml.iter().map(|v| v[k]).collect::<Vec<_>>());
+        let s_paper = spread(&paper.iter().map(|v| v[k]).collect::<Vec<_>>());
+        let efficiency = (crb[k] / s_ml).powi(2);
+        let paper_efficiency = (crb[k] / s_paper).powi(2);
+        println!(
+            "{}: spread ML {s_ml:.3e}, paper {s_paper:.3e}, ratio {:.2}; CRB {:.3e}: efficiency ML {efficiency:.2}, paper {paper_efficiency:.2}",
+            names[k],
+            s_ml / s_paper,
+            crb[k]
+        );
+        assert!(s_ml < 0.9 * s_paper, "{}: ML spread {s_ml} not below the paper's {s_paper}", names[k]);
+        // 30 runs estimate a variance to ±26%: a loose floor.
+        assert!(efficiency > 0.5, "{}: efficiency {efficiency}", names[k]);
+    }
+    println!("profile interval of α: covers {covered}/{runs}, bounded on both sides {bounded}/{runs}; noise model flagged {flagged}/{runs}");
+    assert!(covered as f64 >= 0.85 * runs as f64, "coverage {covered}/{runs}");
+    assert!(flagged as f64 <= 0.1 * runs as f64 + 1.0, "clean runs flagged {flagged}/{runs}");
+}
+
+#[test]
+fn whiteness_flags_unmodelled_noise_and_keeps_clean_runs() {
+    let revolutions = 5000;
+    for seed in 1..=3 {
+        let spec = Spec::paper(revolutions, seed);
+        let (t, p, d) = simulate(&spec);
+        let fit = fit_ml(&t, &p, &d, range_of(&t)).expect("fit");
+        println!("clean seed {seed}: {:?}", fit.whiteness);
+        assert!(fit.whiteness.noise_model_holds, "clean run {seed} flagged: {:?}", fit.whiteness);
+    }
+    let cases = [
+        ("rate random walk 3e-5 ″/s/√s", Spec { rrw: 3e-5, ..Spec::paper(revolutions, 7) }),
+        ("bias instability 0.005 °/h, 300 s", Spec { markov: (0.005, 300.0), ..Spec::paper(revolutions, 8) }),
+        ("rate ramp 3e-6 ″/s² from half-way", Spec { late_ramp: 3e-6, ..Spec::paper(revolutions, 9) }),
+    ];
+    for (name, spec) in cases {
+        let (t, p, d) = simulate(&spec);
+        let fit = fit_ml(&t, &p, &d, range_of(&t)).expect("fit");
+        println!("{name}: {:?}", fit.whiteness);
+        assert!(!fit.whiteness.noise_model_holds, "{name} not flagged: {:?}", fit.whiteness);
+    }
+}
+
+/// `cargo test --release --test ml time_a_million -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn time_a_million_revolutions() {
+    let revolutions = env_usize("ML_TIME_REVOLUTIONS", 1_000_000);
+    let spec = Spec::paper(revolutions, 42);
+    let (t, p, d) = simulate(&spec);
+    for _ in 0..2 {
+        let started = std::time::Instant::now();
+        let fit = fit_ml(&t, &p, &d, range_of(&t)).expect("fit");
+        let elapsed = started.elapsed().as_secs_f64();
+        println!(
+            "{revolutions} revolutions: {elapsed:.3} s, {} full passes, {} coarse passes; α = {:.5e} CI {:?}, b2 = {:.4e}, σ = {:.4}, q = {:.5}, white: {}",
+            fit.full_passes,
+            fit.coarse_passes,
+            fit.alpha_per_s,
+            fit.alpha_ci95_per_s,
+            fit.b2_arcsec_per_s2,
+            fit.sigma_phi_arcsec,
+            fit.q_arcsec2_per_s,
+            fit.whiteness.noise_model_holds
+        );
+    }
+}
