@@ -398,7 +398,17 @@ pub fn fit_ml_model(
     };
 
     // The model itself.
-    let best = fit_mean(&series, coarse.as_ref(), mean, range, &mut counter);
+    let kappa_start = KappaStart::Moments {
+        sigma2_full: moment_sigma2(&series.d),
+    };
+    let best = fit_mean(
+        &series,
+        coarse.as_ref(),
+        mean,
+        range,
+        kappa_start,
+        &mut counter,
+    );
     let n = series.len();
     let sigma2 = best.eval.rss / n as f64;
     let mean_d2 = series.d.iter().map(|v| v * v).sum::<f64>() / n as f64;
@@ -415,7 +425,18 @@ pub fn fit_ml_model(
     // Nested models for the likelihood-ratio tests.
     let lr_b2 = match mean {
         Mean::Four => {
-            let nested = fit_mean(&series, coarse.as_ref(), Mean::Three, range, &mut counter);
+            let start = KappaStart::Shift {
+                full: best.ln_kappa,
+                coarse: best.coarse_ln_kappa,
+            };
+            let nested = fit_mean(
+                &series,
+                coarse.as_ref(),
+                Mean::Three,
+                range,
+                start,
+                &mut counter,
+            );
             let stat = (2.0 * (best.eval.log_likelihood - nested.eval.log_likelihood)).max(0.0);
             Some(LikelihoodRatio {
                 statistic: stat,
@@ -426,7 +447,7 @@ pub fn fit_ml_model(
         _ => None,
     };
     let no_exp = mean.without_exponential();
-    let nested = fit_noise_only(&series, coarse.as_ref(), no_exp, &mut counter);
+    let nested = fit_noise_only(&series, coarse.as_ref(), no_exp, &best, &mut counter);
     let stat = (2.0 * (best.eval.log_likelihood - nested.eval.log_likelihood)).max(0.0);
     let davies_length = davies_arc_length(
         coarse.as_ref().unwrap_or(&series),
@@ -524,7 +545,16 @@ pub fn alpha_profile(
         .iter()
         .map(|&alpha| {
             if alpha > 0.0 && alpha.is_finite() {
-                profile_kappa(&series, mean, alpha * series.h_s, None, 0.0, 1e-4, &mut calls).1
+                profile_kappa(
+                    &series,
+                    mean,
+                    alpha * series.h_s,
+                    None,
+                    0.0,
+                    1e-4,
+                    &mut calls,
+                )
+                .1
             } else {
                 f64::NEG_INFINITY
             }
@@ -718,7 +748,15 @@ fn pass<const W: usize>(
     mut row: impl FnMut(usize) -> [f64; W],
 ) -> ([[f64; W]; W], f64) {
     let c = kappa * series.h_s / series.mean_period_s; // κ·T_i/T̄ = c·x1_i
-    let mut qr = Givens::<W>::new();
+                                                       // Four interleaved accumulators (row i into i mod 4), merged at the end:
+                                                       // the QR of stacked rows does not depend on their order, and this
+                                                       // breaks the square-root/division latency chain through R's diagonal.
+    let mut qr = [
+        Givens::<W>::new(),
+        Givens::<W>::new(),
+        Givens::<W>::new(),
+        Givens::<W>::new(),
+    ];
     let mut z = [0.0f64; W];
     let mut inv_prev = 0.0f64; // 1/D_{i−1}; no coupling before the first
     let (mut log_det, mut product) = (0.0f64, 1.0f64);
@@ -733,7 +771,7 @@ fn pass<const W: usize>(
             z[j] = x[j] + z[j] * inv_prev;
             w[j] = z[j] * scale;
         }
-        qr.push(w);
+        qr[i & 3].push(w);
         inv_prev = inv;
         if product > 1e200 {
             log_det += product.ln();
@@ -741,7 +779,13 @@ fn pass<const W: usize>(
         }
         product *= dd;
     }
-    (qr.r, log_det + product.ln())
+    let [mut total, q1, q2, q3] = qr;
+    for part in [q1, q2, q3] {
+        for row in part.r {
+            total.push(row);
+        }
+    }
+    (total.r, log_det + product.ln())
 }
 
 /// The exponential columns at scaled rate a: X3_i = e^(−a s_i) − e^(−a s_{i−1})
@@ -1041,6 +1085,103 @@ fn brent_max(
     (x, -fx)
 }
 
+/// Successive parabolic interpolation maximising f near x0 (first points
+/// x0 ± δ), expanding outwards while the maximum is not bracketed; stays in
+/// [lo, hi]. For the smooth, nearly quadratic profile in ln κ from a good
+/// start this takes 4–5 evaluations where Brent takes 8–10.
+fn parabolic_max(
+    f: &mut dyn FnMut(f64) -> f64,
+    x0: f64,
+    delta: f64,
+    lo: f64,
+    hi: f64,
+    tol: f64,
+) -> (f64, f64) {
+    let x0 = x0.clamp(lo, hi);
+    let mut pts: Vec<(f64, f64)> = Vec::with_capacity(8);
+    for x in [x0 - delta, x0, x0 + delta] {
+        let x = x.clamp(lo, hi);
+        if pts.iter().all(|p| p.0 != x) {
+            pts.push((x, f(x)));
+        }
+    }
+    let best_of = |pts: &[(f64, f64)]| {
+        pts.iter()
+            .copied()
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap_or((x0, f64::NEG_INFINITY))
+    };
+    for _ in 0..40 {
+        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let (bx, bf) = best_of(&pts);
+        let k = pts.iter().position(|p| p.0 == bx).unwrap_or(0);
+        if pts.len() < 3 {
+            return (bx, bf);
+        }
+        if k == 0 || k == pts.len() - 1 {
+            // Not bracketed: step outwards, doubling the spacing.
+            let (edge, next) = if k == 0 {
+                (pts[0].0, pts[1].0)
+            } else {
+                (pts[k].0, pts[k - 1].0)
+            };
+            let x = (edge + 2.0 * (edge - next)).clamp(lo, hi);
+            if x == edge {
+                return (bx, bf);
+            }
+            pts.push((x, f(x)));
+            continue;
+        }
+        let (a, fa) = pts[k - 1];
+        let (b, fb) = pts[k];
+        let (c, fc) = pts[k + 1];
+        let num = (b - a) * (b - a) * (fb - fc) - (b - c) * (b - c) * (fb - fa);
+        let den = (b - a) * (fb - fc) - (b - c) * (fb - fa);
+        let mut x = if den != 0.0 {
+            b - 0.5 * num / den
+        } else {
+            0.5 * (a + c)
+        };
+        if !(x > a && x < c) {
+            x = if b - a > c - b {
+                0.5 * (a + b)
+            } else {
+                0.5 * (b + c)
+            };
+        }
+        if (x - b).abs() < tol || c - a < 2.0 * tol {
+            let fx = f(x);
+            return if fx > bf { (x, fx) } else { (bx, bf) };
+        }
+        let fx = f(x);
+        pts = vec![(a, fa), (b, fb), (c, fc), (x, fx)];
+        // Keep the best point and its neighbours.
+        pts.sort_by(|p, q| p.0.total_cmp(&q.0));
+        let (bx, _) = best_of(&pts);
+        let k = pts.iter().position(|p| p.0 == bx).unwrap_or(0);
+        let from = k.saturating_sub(1).min(pts.len().saturating_sub(3));
+        pts = pts[from..(from + 3).min(pts.len())].to_vec();
+    }
+    best_of(&pts)
+}
+
+/// ℓ maximised over ln κ at fixed a by [`parabolic_max`] from `start`.
+fn refine_kappa(
+    series: &Series,
+    mean: Mean,
+    a: f64,
+    start: f64,
+    delta: f64,
+    tol: f64,
+    calls: &mut usize,
+) -> (f64, f64) {
+    let mut f = |lk: f64| {
+        *calls += 1;
+        evaluate(series, mean, a, lk.exp(), false).log_likelihood
+    };
+    parabolic_max(&mut f, start, delta, KAPPA_MIN.ln(), KAPPA_MAX.ln(), tol)
+}
+
 /// max over ln κ of ℓ at fixed a: Brent in a bracket of ±`half_width`
 /// around `guess` (the whole range when `None`), widened to the whole range
 /// when the maximum lands on the bracket's edge.
@@ -1076,8 +1217,38 @@ fn profile_kappa(
 struct Best {
     ln_a: f64,
     ln_kappa: f64,
+    /// ln κ of the coarse search (for the start of nested models).
+    coarse_ln_kappa: f64,
     eval: Eval,
     status: MlStatus,
+}
+
+/// Where the search on every increment starts in ln κ.
+#[derive(Debug, Clone, Copy)]
+enum KappaStart {
+    /// q from the coarse search, σ_φ² (given) from the moments of all
+    /// increments.
+    Moments { sigma2_full: f64 },
+    /// A nested model: the full model's ln κ shifted by the difference of
+    /// the two coarse searches.
+    Shift { full: f64, coarse: f64 },
+}
+
+/// σ_φ² from the lag structure of the second differences of d, which the
+/// smooth terms do not reach: with g_i = d_{i+1} − d_i, E g² = 6σ_φ² + 2qT
+/// and E g_i g_{i+1} = −4σ_φ² − qT, so σ_φ² = −(E g² + 2 E g_i g_{i+1})/2.
+fn moment_sigma2(d: &[f64]) -> f64 {
+    let (mut g0, mut g1, mut count) = (0.0f64, 0.0f64, 0usize);
+    for w in d.windows(3) {
+        let (ga, gb) = (w[1] - w[0], w[2] - w[1]);
+        g0 += ga * ga;
+        g1 += ga * gb;
+        count += 1;
+    }
+    if count == 0 {
+        return 0.0;
+    }
+    -(g0 + 2.0 * g1) / (2.0 * count as f64)
 }
 
 /// Coarse search on the block sums (or the series itself when short), then
@@ -1087,6 +1258,7 @@ fn fit_mean(
     coarse: Option<&Series>,
     mean: Mean,
     range: LnARange,
+    kappa_start: KappaStart,
     counter: &mut Counter,
 ) -> Best {
     let small = coarse.unwrap_or(series);
@@ -1161,18 +1333,30 @@ fn fit_mean(
     counter.coarse += if coarse.is_some() { small_calls } else { 0 };
     counter.full += if coarse.is_some() { 0 } else { small_calls };
 
-    // 3. Every increment: ρ by Brent at this α, then Gauss–Newton in α.
+    // 3. Every increment: ρ by parabolic interpolation at this α, from a
+    //    start that knows the white noise (which the block sums hardly
+    //    see), then Gauss–Newton in α.
+    let coarse_ln_kappa = ln_kappa;
     let mut calls = 0usize;
-    let half_width = if coarse.is_some() { 1.5 } else { 0.3 };
-    let (lk, _) = profile_kappa(
-        series,
-        mean,
-        ln_a.exp(),
-        Some(ln_kappa),
-        half_width,
-        2e-3,
-        &mut calls,
-    );
+    let start = match (coarse, kappa_start) {
+        (None, _) => ln_kappa,
+        (Some(_), KappaStart::Shift { full, coarse }) => full + (ln_kappa - coarse),
+        (Some(small), KappaStart::Moments { sigma2_full }) => {
+            // q from the block sums, σ_φ² from the lag structure of all increments.
+            let e = evaluate(small, mean, ln_a.exp(), ln_kappa.exp(), false);
+            counter.coarse += 1;
+            let sigma2_c = e.rss / small.len() as f64;
+            let q_tbar = ln_kappa.exp() * sigma2_c;
+            if sigma2_full > 0.0 && q_tbar > 0.0 {
+                (q_tbar / sigma2_full)
+                    .ln()
+                    .clamp(KAPPA_MIN.ln(), KAPPA_MAX.ln())
+            } else {
+                ln_kappa
+            }
+        }
+    };
+    let (lk, _) = refine_kappa(series, mean, ln_a.exp(), start, 0.1, 2e-3, &mut calls);
     ln_kappa = lk;
     let kappa = ln_kappa.exp();
     let mut eval = evaluate(series, mean, ln_a.exp(), kappa, true);
@@ -1207,6 +1391,7 @@ fn fit_mean(
     Best {
         ln_a,
         ln_kappa,
+        coarse_ln_kappa,
         eval,
         status,
     }
@@ -1217,21 +1402,34 @@ fn fit_noise_only(
     series: &Series,
     coarse: Option<&Series>,
     mean: Mean,
+    full_model: &Best,
     counter: &mut Counter,
 ) -> Best {
     let mut calls = 0usize;
-    let guess = coarse.map(|small| {
-        let (lk, _) = profile_kappa(small, mean, 1.0, None, 0.0, 0.02, &mut calls);
-        counter.coarse += calls;
-        calls = 0;
-        lk
-    });
-    let (lk, _) = profile_kappa(series, mean, 1.0, guess, 1.5, 2e-3, &mut calls);
+    let start = match coarse {
+        Some(small) => {
+            let (lk, _) = profile_kappa(
+                small,
+                mean,
+                1.0,
+                Some(full_model.coarse_ln_kappa),
+                2.3,
+                0.01,
+                &mut calls,
+            );
+            counter.coarse += calls;
+            calls = 0;
+            full_model.ln_kappa + (lk - full_model.coarse_ln_kappa)
+        }
+        None => full_model.ln_kappa,
+    };
+    let (lk, _) = refine_kappa(series, mean, 1.0, start, 0.1, 2e-3, &mut calls);
     let eval = evaluate(series, mean, 1.0, lk.exp(), false);
     counter.full += calls + 1;
     Best {
         ln_a: 0.0,
         ln_kappa: lk,
+        coarse_ln_kappa: lk,
         eval,
         status: MlStatus::Converged,
     }
@@ -1758,7 +1956,8 @@ mod tests {
             let p = 1.48 * (1.0 + 1e-5 * normal());
             let t1 = t + p;
             let phi = sigma * normal();
-            let model = b1 * p + b2 * (t1 * t1 - t * t) + b3 * ((-alpha * t1).exp() - (-alpha * t).exp());
+            let model =
+                b1 * p + b2 * (t1 * t1 - t * t) + b3 * ((-alpha * t1).exp() - (-alpha * t).exp());
             d.push(model + phi - phi_prev + (q * p).sqrt() * normal());
             phi_prev = phi;
             time.push(t1);
@@ -1770,7 +1969,14 @@ mod tests {
 
     /// The dense log-likelihood and GLS coefficients at (α, σ², q), from a
     /// Cholesky factorisation of the full Σ and a QR of the whitened columns.
-    fn dense(time: &[f64], period: &[f64], d: &[f64], alpha: f64, sigma2: f64, q: f64) -> (f64, DVector<f64>) {
+    fn dense(
+        time: &[f64],
+        period: &[f64],
+        d: &[f64],
+        alpha: f64,
+        sigma2: f64,
+        q: f64,
+    ) -> (f64, DVector<f64>) {
         let n = d.len();
         let mut sigma = DMatrix::<f64>::zeros(n, n);
         for i in 0..n {
@@ -1784,7 +1990,11 @@ mod tests {
         let l = chol.l();
         let mut x = DMatrix::<f64>::zeros(n, 3);
         for i in 0..n {
-            let tp = if i == 0 { time[0] - period[0] } else { time[i - 1] };
+            let tp = if i == 0 {
+                time[0] - period[0]
+            } else {
+                time[i - 1]
+            };
             x[(i, 0)] = period[i];
             x[(i, 1)] = time[i] * time[i] - tp * tp;
             x[(i, 2)] = (-alpha * time[i]).exp() - (-alpha * tp).exp();
@@ -1795,7 +2005,9 @@ mod tests {
             x.column_mut(k).scale_mut(1.0 / norms[k]);
         }
         let xw = l.solve_lower_triangular(&x).expect("solve");
-        let dw = l.solve_lower_triangular(&DVector::from_column_slice(d)).expect("solve");
+        let dw = l
+            .solve_lower_triangular(&DVector::from_column_slice(d))
+            .expect("solve");
         let b = xw.clone().svd(true, true).solve(&dw, 1e-15).expect("lstsq");
         let r = &dw - &xw * &b;
         let b = DVector::from_iterator(3, (0..3).map(|k| b[k] / norms[k]));
@@ -1813,13 +2025,29 @@ mod tests {
             let e = evaluate(&series, Mean::Four, alpha * series.h_s, kappa, false);
             // ℓ at the profiled σ² = RSS_w/n; the dense one at that σ² must agree.
             let s2 = e.rss / series.len() as f64;
-            let (ll, b) = dense(&time, &period, &d, alpha, s2, kappa * s2 / series.mean_period_s);
-            assert!((ll - e.log_likelihood).abs() < 1e-8 * ll.abs(), "{ll} {}", e.log_likelihood);
+            let (ll, b) = dense(
+                &time,
+                &period,
+                &d,
+                alpha,
+                s2,
+                kappa * s2 / series.mean_period_s,
+            );
+            assert!(
+                (ll - e.log_likelihood).abs() < 1e-8 * ll.abs(),
+                "{ll} {}",
+                e.log_likelihood
+            );
             let h = series.h_s;
             let [b1, b2, b3] = e.beta;
             let phys = [(b1 - 4.0 * b2) / h, 4.0 * b2 / (h * h), b3];
             for k in 0..3 {
-                assert!((phys[k] - b[k]).abs() < 1e-6 * b[k].abs().max(1e-12), "{k}: {} {}", phys[k], b[k]);
+                assert!(
+                    (phys[k] - b[k]).abs() < 1e-6 * b[k].abs().max(1e-12),
+                    "{k}: {} {}",
+                    phys[k],
+                    b[k]
+                );
             }
         }
     }
@@ -1873,15 +2101,37 @@ mod tests {
         let (time, period, d) = run(6000, 11, 0.05, 1e-5);
         let fit = fit_ml(&time, &period, &d, (4.4, 1e6)).unwrap();
         assert_eq!(fit.status, MlStatus::Converged);
-        assert!((fit.alpha_per_s / 4.8e-4 - 1.0).abs() < 0.01, "{}", fit.alpha_per_s);
-        assert!((fit.b2_arcsec_per_s2 / 6.3e-7 - 1.0).abs() < 0.02, "{}", fit.b2_arcsec_per_s2);
-        assert!((fit.b3_arcsec / 152.324 - 1.0).abs() < 0.01, "{}", fit.b3_arcsec);
-        assert!((fit.sigma_phi_arcsec / 0.05 - 1.0).abs() < 0.05, "{}", fit.sigma_phi_arcsec);
-        let (lo, hi) = (fit.alpha_ci95_per_s.lower.unwrap(), fit.alpha_ci95_per_s.upper.unwrap());
+        assert!(
+            (fit.alpha_per_s / 4.8e-4 - 1.0).abs() < 0.01,
+            "{}",
+            fit.alpha_per_s
+        );
+        assert!(
+            (fit.b2_arcsec_per_s2 / 6.3e-7 - 1.0).abs() < 0.02,
+            "{}",
+            fit.b2_arcsec_per_s2
+        );
+        assert!(
+            (fit.b3_arcsec / 152.324 - 1.0).abs() < 0.01,
+            "{}",
+            fit.b3_arcsec
+        );
+        assert!(
+            (fit.sigma_phi_arcsec / 0.05 - 1.0).abs() < 0.05,
+            "{}",
+            fit.sigma_phi_arcsec
+        );
+        let (lo, hi) = (
+            fit.alpha_ci95_per_s.lower.unwrap(),
+            fit.alpha_ci95_per_s.upper.unwrap(),
+        );
         assert!(lo < fit.alpha_per_s && fit.alpha_per_s < hi);
         let se = fit.stderr().unwrap()[3];
         // The profile interval is close to ±1.96 se here (a well-determined α).
-        assert!(((hi - lo) / (2.0 * 1.96 * se) - 1.0).abs() < 0.1, "{lo} {hi} {se}");
+        assert!(
+            ((hi - lo) / (2.0 * 1.96 * se) - 1.0).abs() < 0.1,
+            "{lo} {hi} {se}"
+        );
         assert!(fit.lr_b2.unwrap().statistic > 20.0);
         assert!(fit.lr_exponential.p_value < 1e-6);
         assert!(fit.whiteness.noise_model_holds, "{:?}", fit.whiteness);
@@ -1891,25 +2141,57 @@ mod tests {
     fn refuses_bad_input_without_panicking() {
         let (time, period, d) = run(100, 1, 0.4, 0.0144);
         let r = (4.4, 1e6);
-        assert!(matches!(fit_ml(&time[..10], &period[..10], &d[..10], r), Err(MlError::TooFewPoints { .. })));
-        assert!(matches!(fit_ml(&time, &period[..99], &d, r), Err(MlError::LengthMismatch { .. })));
+        assert!(matches!(
+            fit_ml(&time[..10], &period[..10], &d[..10], r),
+            Err(MlError::TooFewPoints { .. })
+        ));
+        assert!(matches!(
+            fit_ml(&time, &period[..99], &d, r),
+            Err(MlError::LengthMismatch { .. })
+        ));
         let mut bad = d.clone();
         bad[7] = f64::NAN;
-        assert_eq!(fit_ml(&time, &period, &bad, r), Err(MlError::NotFinite { row: 7 }));
+        assert_eq!(
+            fit_ml(&time, &period, &bad, r),
+            Err(MlError::NotFinite { row: 7 })
+        );
         let mut bad = period.clone();
         bad[3] = 0.0;
-        assert_eq!(fit_ml(&time, &bad, &d, r), Err(MlError::NonPositivePeriod { row: 3 }));
+        assert_eq!(
+            fit_ml(&time, &bad, &d, r),
+            Err(MlError::NonPositivePeriod { row: 3 })
+        );
         let mut bad = time.clone();
         bad[5] = bad[4];
-        assert_eq!(fit_ml(&bad, &period, &d, r), Err(MlError::TimeNotIncreasing { row: 5 }));
-        assert_eq!(fit_ml(&time, &period, &d, (10.0, 1.0)), Err(MlError::InvalidRange));
-        assert_eq!(fit_ml(&time, &period, &d, (0.0, 1.0)), Err(MlError::InvalidRange));
-        assert_eq!(fit_ml(&time, &period, &vec![0.0; 100], r), Err(MlError::NoVariation));
+        assert_eq!(
+            fit_ml(&bad, &period, &d, r),
+            Err(MlError::TimeNotIncreasing { row: 5 })
+        );
+        assert_eq!(
+            fit_ml(&time, &period, &d, (10.0, 1.0)),
+            Err(MlError::InvalidRange)
+        );
+        assert_eq!(
+            fit_ml(&time, &period, &d, (0.0, 1.0)),
+            Err(MlError::InvalidRange)
+        );
+        assert_eq!(
+            fit_ml(&time, &period, &vec![0.0; 100], r),
+            Err(MlError::NoVariation)
+        );
         // Exactly the model, no noise: nothing to estimate the noise from.
         let exact: Vec<f64> = period.iter().map(|p| 0.3 * p).collect();
         assert_eq!(fit_ml(&time, &period, &exact, r), Err(MlError::NoVariation));
-        let truth = MlParameters { b1_arcsec_per_s: 0.0, b2_arcsec_per_s2: 0.0, b3_arcsec: 1.0, alpha_per_s: 1e-3 };
-        assert_eq!(cramer_rao_bound(&time, &period, &truth, 0.0, 0.01), Err(MlError::InvalidParameters));
+        let truth = MlParameters {
+            b1_arcsec_per_s: 0.0,
+            b2_arcsec_per_s2: 0.0,
+            b3_arcsec: 1.0,
+            alpha_per_s: 1e-3,
+        };
+        assert_eq!(
+            cramer_rao_bound(&time, &period, &truth, 0.0, 0.01),
+            Err(MlError::InvalidParameters)
+        );
     }
 
     #[test]
@@ -1917,7 +2199,11 @@ mod tests {
         let (time, period, d) = run(400, 2, 0.4, 0.0144);
         let r = (4.4, 1e6);
         // Pure white noise, no trend; pure random walk; a huge spike; tiny and huge scales.
-        let white: Vec<f64> = d.iter().zip(&period).map(|(x, p)| x - (-0.01275 * p)).collect();
+        let white: Vec<f64> = d
+            .iter()
+            .zip(&period)
+            .map(|(x, p)| x - (-0.01275 * p))
+            .collect();
         let _ = fit_ml(&time, &period, &white, r);
         let mut spike = d.clone();
         spike[200] += 1e12;
