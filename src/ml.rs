@@ -401,6 +401,7 @@ pub fn fit_ml_model(
     let kappa_start = KappaStart::Moments {
         sigma2_full: moment_sigma2(&series.d),
     };
+    let mut warm = Warm::default();
     let best = fit_mean(
         &series,
         coarse.as_ref(),
@@ -408,6 +409,7 @@ pub fn fit_ml_model(
         range,
         kappa_start,
         &mut counter,
+        &mut warm,
     );
     let n = series.len();
     let sigma2 = best.eval.rss / n as f64;
@@ -420,7 +422,7 @@ pub fn fit_ml_model(
     let exact = n <= EXACT_PROFILE_MAX_POINTS;
     // At an end of the range the maximum is not a stationary point; the
     // interval is then open on that side.
-    let alpha_ci = profile_interval(&series, mean, &best, range, exact, &mut counter);
+    let alpha_ci = profile_interval(&series, mean, &best, range, exact, &mut counter, &mut warm);
 
     // Nested models for the likelihood-ratio tests.
     let lr_b2 = match mean {
@@ -436,6 +438,7 @@ pub fn fit_ml_model(
                 range,
                 start,
                 &mut counter,
+                &mut warm,
             );
             let stat = (2.0 * (best.eval.log_likelihood - nested.eval.log_likelihood)).max(0.0);
             Some(LikelihoodRatio {
@@ -447,7 +450,14 @@ pub fn fit_ml_model(
         _ => None,
     };
     let no_exp = mean.without_exponential();
-    let nested = fit_noise_only(&series, coarse.as_ref(), no_exp, &best, &mut counter);
+    let nested = fit_noise_only(
+        &series,
+        coarse.as_ref(),
+        no_exp,
+        &best,
+        &mut counter,
+        &mut warm,
+    );
     let stat = (2.0 * (best.eval.log_likelihood - nested.eval.log_likelihood)).max(0.0);
     let davies_length = davies_arc_length(
         coarse.as_ref().unwrap_or(&series),
@@ -516,7 +526,7 @@ pub fn cramer_rao_bound(
     }
     let kappa = q_arcsec2_per_s * series.mean_period_s / sigma2;
     let a = truth.alpha_per_s * series.h_s;
-    let eval = evaluate(&series, Mean::Four, a, kappa, true);
+    let eval = evaluate(&series, Mean::Four, a, kappa, true, None);
     let jac = eval.jacobian_r.ok_or(MlError::InvalidParameters)?;
     covariance_from_r(&jac, Mean::Four, truth.b3_arcsec, sigma2, series.h_s)
         .ok_or(MlError::InvalidParameters)
@@ -711,23 +721,31 @@ impl Mean {
 /// Upper-triangular R of the whitened columns `[X… | d]`, one row at a time.
 struct Givens<const W: usize> {
     r: [[f64; W]; W],
+    /// Σ of the squared last entries (the residual sum of squares).
+    rss: f64,
 }
 
 impl<const W: usize> Givens<W> {
     fn new() -> Self {
-        Givens { r: [[0.0; W]; W] }
+        Givens {
+            r: [[0.0; W]; W],
+            rss: 0.0,
+        }
     }
 
     #[inline(always)]
     fn push(&mut self, mut w: [f64; W]) {
-        for k in 0..W {
+        // Rotations for the columns; the last (the data) only accumulates
+        // its residual square.
+        for k in 0..W - 1 {
             let b = w[k];
             if b == 0.0 {
                 continue;
             }
             let a = self.r[k][k];
             let rr = (a * a + b * b).sqrt();
-            let (c, s) = (a / rr, b / rr);
+            let inv = 1.0 / rr;
+            let (c, s) = (a * inv, b * inv);
             self.r[k][k] = rr;
             for j in k + 1..W {
                 let rkj = self.r[k][j];
@@ -736,29 +754,85 @@ impl<const W: usize> Givens<W> {
                 w[j] = c * wj - s * rkj;
             }
         }
+        let last = w[W - 1];
+        self.rss += last * last;
+    }
+
+    /// R with the residual norm in the last diagonal entry.
+    fn finish(mut self) -> [[f64; W]; W] {
+        self.r[W - 1][W - 1] = self.rss.sqrt();
+        self.r
     }
 }
 
 /// Whitens rows `row(i)` of `[X… | d]` by the LDLᵀ of A(κ) (diagonal
 /// `2 + κ·T_i/T̄`, off-diagonal −1) and accumulates their QR.
 /// Returns R and log det A.
-fn pass<const W: usize>(
+///
+/// With a previous R (`warm`, from a nearby α or κ of the same model) the
+/// rows are first multiplied by P = R_prev⁻¹, which makes the columns
+/// nearly orthonormal; the Gram matrix of those is then perfectly
+/// conditioned, its Cholesky factor R_u is as accurate as a QR, and
+/// R = R_u·R_prev (preconditioned Cholesky-QR: about three times cheaper a
+/// row than Givens rotations, which need a square root and a division per
+/// column). When the preconditioned columns are not close to orthonormal
+/// (a pivot below 1e−6 of its column's norm²) the pass is redone by Givens.
+/// Normal equations of the raw columns are never formed.
+fn pass<const W: usize, R: FnMut(usize) -> [f64; W]>(
+    series: &Series,
+    kappa: f64,
+    make_row: impl Fn() -> R,
+    warm: Option<(&mut Option<[[f64; W]; W]>, &mut Ldl)>,
+) -> ([[f64; W]; W], f64) {
+    match warm {
+        Some((slot, ldl)) => {
+            let tried = match slot.as_ref() {
+                Some(rp) => invert_upper(rp).and_then(|p| {
+                    pass_preconditioned(series, kappa, make_row(), &p, rp, Some(&mut *ldl))
+                }),
+                None => None,
+            };
+            let out = match tried {
+                Some(out) => out,
+                None => pass_givens(series, kappa, make_row(), Some(ldl)),
+            };
+            *slot = Some(out.0);
+            out
+        }
+        None => pass_givens(series, kappa, make_row(), None),
+    }
+}
+
+/// The LDLᵀ sweep shared by both accumulations: calls `sink(w)` with each
+/// whitened row and returns log det A.
+#[inline(always)]
+fn sweep<const W: usize>(
     series: &Series,
     kappa: f64,
     mut row: impl FnMut(usize) -> [f64; W],
-) -> ([[f64; W]; W], f64) {
-    let c = kappa * series.h_s / series.mean_period_s; // κ·T_i/T̄ = c·x1_i
-                                                       // Four interleaved accumulators (row i into i mod 4), merged at the end:
-                                                       // the QR of stacked rows does not depend on their order, and this
-                                                       // breaks the square-root/division latency chain through R's diagonal.
-    let mut qr = [
-        Givens::<W>::new(),
-        Givens::<W>::new(),
-        Givens::<W>::new(),
-        Givens::<W>::new(),
-    ];
+    mut sink: impl FnMut(usize, [f64; W]),
+    ldl: Option<&mut Ldl>,
+) -> f64 {
     let mut z = [0.0f64; W];
     let mut inv_prev = 0.0f64; // 1/D_{i−1}; no coupling before the first
+    if let Some(cache) = ldl {
+        if cache.kappa != kappa || cache.inv.len() != series.len() {
+            cache.fill(series, kappa);
+        }
+        for i in 0..series.len() {
+            let x = row(i);
+            let scale = cache.scale[i];
+            let mut w = [0.0f64; W];
+            for j in 0..W {
+                z[j] = x[j] + z[j] * inv_prev;
+                w[j] = z[j] * scale;
+            }
+            sink(i, w);
+            inv_prev = cache.inv[i];
+        }
+        return cache.log_det;
+    }
+    let c = kappa * series.h_s / series.mean_period_s; // κ·T_i/T̄ = c·x1_i
     let (mut log_det, mut product) = (0.0f64, 1.0f64);
     for i in 0..series.len() {
         let diag = 2.0 + c * series.x1[i];
@@ -771,7 +845,7 @@ fn pass<const W: usize>(
             z[j] = x[j] + z[j] * inv_prev;
             w[j] = z[j] * scale;
         }
-        qr[i & 3].push(w);
+        sink(i, w);
         inv_prev = inv;
         if product > 1e200 {
             log_det += product.ln();
@@ -779,13 +853,174 @@ fn pass<const W: usize>(
         }
         product *= dd;
     }
+    log_det + product.ln()
+}
+
+/// The LDLᵀ factor of A(κ) on every increment, kept for the passes at the
+/// same κ (the Gauss–Newton steps and the profile of α change only α): its
+/// recurrence, a division in a chain, is then not redone.
+#[derive(Debug, Default, Clone)]
+struct Ldl {
+    kappa: f64,
+    /// 1/D_i.
+    inv: Vec<f64>,
+    /// 1/√D_i.
+    scale: Vec<f64>,
+    log_det: f64,
+}
+
+impl Ldl {
+    fn fill(&mut self, series: &Series, kappa: f64) {
+        let n = series.len();
+        let c = kappa * series.h_s / series.mean_period_s;
+        self.inv.clear();
+        self.scale.clear();
+        self.inv.reserve(n);
+        self.scale.reserve(n);
+        let mut inv_prev = 0.0f64;
+        let (mut log_det, mut product) = (0.0f64, 1.0f64);
+        for &x1 in &series.x1 {
+            let dd = 2.0 + c * x1 - inv_prev;
+            let inv = 1.0 / dd;
+            self.inv.push(inv);
+            self.scale.push(inv.sqrt());
+            inv_prev = inv;
+            if product > 1e200 {
+                log_det += product.ln();
+                product = 1.0;
+            }
+            product *= dd;
+        }
+        self.kappa = kappa;
+        self.log_det = log_det + product.ln();
+    }
+}
+
+fn pass_givens<const W: usize>(
+    series: &Series,
+    kappa: f64,
+    row: impl FnMut(usize) -> [f64; W],
+    ldl: Option<&mut Ldl>,
+) -> ([[f64; W]; W], f64) {
+    // Four interleaved accumulators (row i into i mod 4), merged at the
+    // end: the QR of stacked rows does not depend on their order, and this
+    // breaks the square-root/division latency chain through R's diagonal.
+    let mut qr = [
+        Givens::<W>::new(),
+        Givens::<W>::new(),
+        Givens::<W>::new(),
+        Givens::<W>::new(),
+    ];
+    let log_det = sweep(series, kappa, row, |i, w| qr[i & 3].push(w), ldl);
     let [mut total, q1, q2, q3] = qr;
     for part in [q1, q2, q3] {
-        for row in part.r {
+        for row in part.finish() {
             total.push(row);
         }
     }
-    (total.r, log_det + product.ln())
+    (total.finish(), log_det)
+}
+
+fn pass_preconditioned<const W: usize>(
+    series: &Series,
+    kappa: f64,
+    row: impl FnMut(usize) -> [f64; W],
+    p: &[[f64; W]; W],
+    r_prev: &[[f64; W]; W],
+    ldl: Option<&mut Ldl>,
+) -> Option<([[f64; W]; W], f64)> {
+    let mut g = [[0.0f64; W]; W];
+    let log_det = sweep(
+        series,
+        kappa,
+        row,
+        |_, w| {
+            let mut u = [0.0f64; W];
+            for j in 0..W {
+                let mut acc = 0.0;
+                for k in 0..=j {
+                    acc += w[k] * p[k][j];
+                }
+                u[j] = acc;
+            }
+            for j in 0..W {
+                for l in j..W {
+                    g[j][l] += u[j] * u[l];
+                }
+            }
+        },
+        ldl,
+    );
+    // Cholesky G = R_uᵀ R_u, refusing a poorly preconditioned column.
+    let mut ru = [[0.0f64; W]; W];
+    for j in 0..W {
+        let mut sjj = g[j][j];
+        for row in ru.iter().take(j) {
+            sjj -= row[j] * row[j];
+        }
+        let ok = if j + 1 < W {
+            sjj > 1e-6 * g[j][j]
+        } else {
+            sjj > 0.0
+        };
+        if !(ok && sjj.is_finite()) {
+            return None;
+        }
+        let rjj = sjj.sqrt();
+        ru[j][j] = rjj;
+        for l in j + 1..W {
+            let mut sjl = g[j][l];
+            for row in ru.iter().take(j) {
+                sjl -= row[j] * row[l];
+            }
+            ru[j][l] = sjl / rjj;
+        }
+    }
+    // R = R_u · R_prev.
+    let mut r = [[0.0f64; W]; W];
+    for i in 0..W {
+        for j in i..W {
+            let mut acc = 0.0;
+            for k in i..=j {
+                acc += ru[i][k] * r_prev[k][j];
+            }
+            r[i][j] = acc;
+        }
+    }
+    if r.iter().flatten().all(|v| v.is_finite()) {
+        Some((r, log_det))
+    } else {
+        None
+    }
+}
+
+/// The inverse of an upper-triangular R; `None` if a pivot is zero.
+fn invert_upper<const W: usize>(r: &[[f64; W]; W]) -> Option<[[f64; W]; W]> {
+    let mut inv = [[0.0f64; W]; W];
+    for col in 0..W {
+        for i in (0..=col).rev() {
+            let mut s = if i == col { 1.0 } else { 0.0 };
+            for j in i + 1..=col {
+                s -= r[i][j] * inv[j][col];
+            }
+            if !(r[i][i] != 0.0 && r[i][i].is_finite()) {
+                return None;
+            }
+            inv[i][col] = s / r[i][i];
+        }
+    }
+    Some(inv)
+}
+
+/// Previous R factors of each model on every increment, the
+/// preconditioners of [`pass`].
+#[derive(Debug, Default, Clone)]
+struct Warm {
+    four: Option<[[f64; 5]; 5]>,
+    three: Option<[[f64; 4]; 4]>,
+    quadratic: Option<[[f64; 3]; 3]>,
+    linear: Option<[[f64; 2]; 2]>,
+    ldl: Ldl,
 }
 
 /// The exponential columns at scaled rate a: X3_i = e^(−a s_i) − e^(−a s_{i−1})
@@ -894,13 +1129,21 @@ fn finish<const W: usize>(
     )
 }
 
-fn evaluate(series: &Series, mean: Mean, a: f64, kappa: f64, derivative: bool) -> Eval {
+/// One evaluation at (a, κ). With `warm` the exponential models always
+/// carry the derivative column (one preconditioner a model).
+fn evaluate(
+    series: &Series,
+    mean: Mean,
+    a: f64,
+    kappa: f64,
+    derivative: bool,
+    warm: Option<&mut Warm>,
+) -> Eval {
     let n = series.len();
     let s = &series.s;
     let x1 = &series.x1;
     let d = &series.d;
-    let mut ex = ExpColumns::new(a);
-    let mut qc = QuadColumn::new();
+    let derivative = derivative || (warm.is_some() && mean.has_exponential());
     let plain = |ll, rss, beta| Eval {
         log_likelihood: ll,
         rss,
@@ -910,18 +1153,33 @@ fn evaluate(series: &Series, mean: Mean, a: f64, kappa: f64, derivative: bool) -
     };
     match (mean, derivative) {
         (Mean::Four, false) => {
-            let (r, ld) = pass::<4>(series, kappa, |i| {
-                let (x3, _) = ex.next(s[i]);
-                [x1[i], qc.next(s[i]), x3, d[i]]
-            });
+            let (r, ld) = pass::<4, _>(
+                series,
+                kappa,
+                || {
+                    let mut ex = ExpColumns::new(a);
+                    let mut qc = QuadColumn::new();
+                    move |i| [x1[i], qc.next(s[i]), ex.next(s[i]).0, d[i]]
+                },
+                None,
+            );
             let (ll, rss, c) = finish(n, &r, 3, ld);
             plain(ll, rss, [c[0], c[1], c[2]])
         }
         (Mean::Four, true) => {
-            let (r, ld) = pass::<5>(series, kappa, |i| {
-                let (x3, dx3) = ex.next(s[i]);
-                [x1[i], qc.next(s[i]), x3, dx3, d[i]]
-            });
+            let (r, ld) = pass::<5, _>(
+                series,
+                kappa,
+                || {
+                    let mut ex = ExpColumns::new(a);
+                    let mut qc = QuadColumn::new();
+                    move |i| {
+                        let (x3, dx3) = ex.next(s[i]);
+                        [x1[i], qc.next(s[i]), x3, dx3, d[i]]
+                    }
+                },
+                warm.map(|w| (&mut w.four, &mut w.ldl)),
+            );
             let (ll, rss, c) = finish(n, &r, 3, ld);
             let full = solve_upper(&r, 4, 4);
             let mut jr = [[0.0; 4]; 4];
@@ -938,18 +1196,31 @@ fn evaluate(series: &Series, mean: Mean, a: f64, kappa: f64, derivative: bool) -
             }
         }
         (Mean::Three, false) => {
-            let (r, ld) = pass::<3>(series, kappa, |i| {
-                let (x3, _) = ex.next(s[i]);
-                [x1[i], x3, d[i]]
-            });
+            let (r, ld) = pass::<3, _>(
+                series,
+                kappa,
+                || {
+                    let mut ex = ExpColumns::new(a);
+                    move |i| [x1[i], ex.next(s[i]).0, d[i]]
+                },
+                None,
+            );
             let (ll, rss, c) = finish(n, &r, 2, ld);
             plain(ll, rss, [c[0], 0.0, c[1]])
         }
         (Mean::Three, true) => {
-            let (r, ld) = pass::<4>(series, kappa, |i| {
-                let (x3, dx3) = ex.next(s[i]);
-                [x1[i], x3, dx3, d[i]]
-            });
+            let (r, ld) = pass::<4, _>(
+                series,
+                kappa,
+                || {
+                    let mut ex = ExpColumns::new(a);
+                    move |i| {
+                        let (x3, dx3) = ex.next(s[i]);
+                        [x1[i], x3, dx3, d[i]]
+                    }
+                },
+                warm.map(|w| (&mut w.three, &mut w.ldl)),
+            );
             let (ll, rss, c) = finish(n, &r, 2, ld);
             let full = solve_upper(&r, 3, 3);
             // Embed (X1, X3, ∂X3) into the (X1, X2, X3, ∂X3) order; X2's
@@ -971,12 +1242,25 @@ fn evaluate(series: &Series, mean: Mean, a: f64, kappa: f64, derivative: bool) -
             }
         }
         (Mean::Quadratic, _) => {
-            let (r, ld) = pass::<3>(series, kappa, |i| [x1[i], qc.next(s[i]), d[i]]);
+            let (r, ld) = pass::<3, _>(
+                series,
+                kappa,
+                || {
+                    let mut qc = QuadColumn::new();
+                    move |i| [x1[i], qc.next(s[i]), d[i]]
+                },
+                warm.map(|w| (&mut w.quadratic, &mut w.ldl)),
+            );
             let (ll, rss, c) = finish(n, &r, 2, ld);
             plain(ll, rss, [c[0], c[1], 0.0])
         }
         (Mean::Linear, _) => {
-            let (r, ld) = pass::<2>(series, kappa, |i| [x1[i], d[i]]);
+            let (r, ld) = pass::<2, _>(
+                series,
+                kappa,
+                || |i| [x1[i], d[i]],
+                warm.map(|w| (&mut w.linear, &mut w.ldl)),
+            );
             let (ll, rss, c) = finish(n, &r, 1, ld);
             plain(ll, rss, [c[0], 0.0, 0.0])
         }
@@ -1166,6 +1450,7 @@ fn parabolic_max(
 }
 
 /// ℓ maximised over ln κ at fixed a by [`parabolic_max`] from `start`.
+#[allow(clippy::too_many_arguments)]
 fn refine_kappa(
     series: &Series,
     mean: Mean,
@@ -1174,10 +1459,11 @@ fn refine_kappa(
     delta: f64,
     tol: f64,
     calls: &mut usize,
+    warm: &mut Warm,
 ) -> (f64, f64) {
     let mut f = |lk: f64| {
         *calls += 1;
-        evaluate(series, mean, a, lk.exp(), false).log_likelihood
+        evaluate(series, mean, a, lk.exp(), false, Some(&mut *warm)).log_likelihood
     };
     parabolic_max(&mut f, start, delta, KAPPA_MIN.ln(), KAPPA_MAX.ln(), tol)
 }
@@ -1197,7 +1483,7 @@ fn profile_kappa(
     let (lo_all, hi_all) = (KAPPA_MIN.ln(), KAPPA_MAX.ln());
     let mut f = |lk: f64| {
         *calls += 1;
-        evaluate(series, mean, a, lk.exp(), false).log_likelihood
+        evaluate(series, mean, a, lk.exp(), false, None).log_likelihood
     };
     if let Some(g) = guess {
         let (lo, hi) = ((g - half_width).max(lo_all), (g + half_width).min(hi_all));
@@ -1260,6 +1546,7 @@ fn fit_mean(
     range: LnARange,
     kappa_start: KappaStart,
     counter: &mut Counter,
+    warm: &mut Warm,
 ) -> Best {
     let small = coarse.unwrap_or(series);
     let mut small_calls = 0usize;
@@ -1343,7 +1630,7 @@ fn fit_mean(
         (Some(_), KappaStart::Shift { full, coarse }) => full + (ln_kappa - coarse),
         (Some(small), KappaStart::Moments { sigma2_full }) => {
             // q from the block sums, σ_φ² from the lag structure of all increments.
-            let e = evaluate(small, mean, ln_a.exp(), ln_kappa.exp(), false);
+            let e = evaluate(small, mean, ln_a.exp(), ln_kappa.exp(), false, None);
             counter.coarse += 1;
             let sigma2_c = e.rss / small.len() as f64;
             let q_tbar = ln_kappa.exp() * sigma2_c;
@@ -1356,10 +1643,10 @@ fn fit_mean(
             }
         }
     };
-    let (lk, _) = refine_kappa(series, mean, ln_a.exp(), start, 0.1, 2e-3, &mut calls);
+    let (lk, _) = refine_kappa(series, mean, ln_a.exp(), start, 0.1, 2e-3, &mut calls, warm);
     ln_kappa = lk;
     let kappa = ln_kappa.exp();
-    let mut eval = evaluate(series, mean, ln_a.exp(), kappa, true);
+    let mut eval = evaluate(series, mean, ln_a.exp(), kappa, true, Some(&mut *warm));
     calls += 1;
     if status == MlStatus::Converged {
         for _ in 0..8 {
@@ -1372,7 +1659,7 @@ fn fit_mean(
             let mut t = 1.0;
             for _ in 0..6 {
                 let trial = (ln_a + t * step_ln).clamp(range.lo, range.hi);
-                let e = evaluate(series, mean, trial.exp(), kappa, true);
+                let e = evaluate(series, mean, trial.exp(), kappa, true, Some(&mut *warm));
                 calls += 1;
                 if e.log_likelihood >= eval.log_likelihood {
                     ln_a = trial;
@@ -1404,6 +1691,7 @@ fn fit_noise_only(
     mean: Mean,
     full_model: &Best,
     counter: &mut Counter,
+    warm: &mut Warm,
 ) -> Best {
     let mut calls = 0usize;
     let start = match coarse {
@@ -1423,8 +1711,8 @@ fn fit_noise_only(
         }
         None => full_model.ln_kappa,
     };
-    let (lk, _) = refine_kappa(series, mean, 1.0, start, 0.1, 2e-3, &mut calls);
-    let eval = evaluate(series, mean, 1.0, lk.exp(), false);
+    let (lk, _) = refine_kappa(series, mean, 1.0, start, 0.1, 2e-3, &mut calls, warm);
+    let eval = evaluate(series, mean, 1.0, lk.exp(), false, Some(warm));
     counter.full += calls + 1;
     Best {
         ln_a: 0.0,
@@ -1445,25 +1733,35 @@ fn profile_interval(
     range: LnARange,
     exact: bool,
     counter: &mut Counter,
+    warm: &mut Warm,
 ) -> ProfileInterval {
     let ll_max = best.eval.log_likelihood;
     let z = CHI2_1_95.sqrt();
     let mut calls = 0usize;
-    let root = |ln_a: f64, calls: &mut usize| -> f64 {
+    let root = |ln_a: f64, calls: &mut usize, warm: &mut Warm| -> f64 {
         let ll = if exact {
-            profile_kappa(
+            refine_kappa(
                 series,
                 mean,
                 ln_a.exp(),
-                Some(best.ln_kappa),
-                0.5,
-                2e-3,
+                best.ln_kappa,
+                0.05,
+                1e-3,
                 calls,
+                warm,
             )
             .1
         } else {
             *calls += 1;
-            evaluate(series, mean, ln_a.exp(), best.ln_kappa.exp(), false).log_likelihood
+            evaluate(
+                series,
+                mean,
+                ln_a.exp(),
+                best.ln_kappa.exp(),
+                false,
+                Some(warm),
+            )
+            .log_likelihood
         };
         (2.0 * (ll_max - ll)).max(0.0).sqrt() - z
     };
@@ -1480,7 +1778,7 @@ fn profile_interval(
         .filter(|v| v.is_finite() && *v > 0.0)
         .unwrap_or(0.05)
         .clamp(1e-8, 2.0);
-    let side = |dir: f64, calls: &mut usize| -> Option<f64> {
+    let side = |dir: f64, calls: &mut usize, warm: &mut Warm| -> Option<f64> {
         let x0 = best.ln_a;
         let end = if dir < 0.0 { range.lo } else { range.hi };
         // Bracket: inside (h < 0) at x_in, outside (h > 0) at x_out.
@@ -1496,7 +1794,7 @@ fn profile_interval(
         for _ in 0..400 {
             let x = x0 + dir * offset;
             let x = if dir < 0.0 { x.max(end) } else { x.min(end) };
-            let h = root(x, calls);
+            let h = root(x, calls, warm);
             if h >= 0.0 {
                 x_out = Some((x, h));
                 break;
@@ -1519,7 +1817,7 @@ fn profile_interval(
             }
             let x = xi - hi * (xo - xi) / (ho - hi);
             let x = if x.is_finite() { x } else { 0.5 * (xi + xo) };
-            let h = root(x, calls);
+            let h = root(x, calls, warm);
             if h.abs() < 1e-4 {
                 return Some(x);
             }
@@ -1541,8 +1839,8 @@ fn profile_interval(
         }
         Some(xi - hi * (xo - xi) / (ho - hi))
     };
-    let lower = side(-1.0, &mut calls).map(|x| x.exp() / series.h_s);
-    let upper = side(1.0, &mut calls).map(|x| x.exp() / series.h_s);
+    let lower = side(-1.0, &mut calls, warm).map(|x| x.exp() / series.h_s);
+    let upper = side(1.0, &mut calls, warm).map(|x| x.exp() / series.h_s);
     counter.full += calls;
     ProfileInterval { lower, upper }
 }
@@ -1574,14 +1872,21 @@ fn davies_arc_length(
         // projected columns: atan2(|R11|, R01·sign R00).
         let (r00, r01, r11) = match null {
             Mean::Quadratic => {
-                let (r, _) = pass::<4>(series, kappa, |i| {
-                    [x1[i], qc.next(s[i]), e0.next(s[i]).0, e1.next(s[i]).0]
-                });
+                let (r, _) = pass_givens::<4>(
+                    series,
+                    kappa,
+                    |i| [x1[i], qc.next(s[i]), e0.next(s[i]).0, e1.next(s[i]).0],
+                    None,
+                );
                 (r[2][2], r[2][3], r[3][3])
             }
             _ => {
-                let (r, _) =
-                    pass::<3>(series, kappa, |i| [x1[i], e0.next(s[i]).0, e1.next(s[i]).0]);
+                let (r, _) = pass_givens::<3>(
+                    series,
+                    kappa,
+                    |i| [x1[i], e0.next(s[i]).0, e1.next(s[i]).0],
+                    None,
+                );
                 (r[1][1], r[1][2], r[2][2])
             }
         };
@@ -2022,7 +2327,7 @@ mod tests {
         let series = Series::new(&time, &period, &d).unwrap();
         for &(alpha, sigma2, q) in &[(4.8e-4, 0.16, 0.0144), (1e-2, 0.3, 1e-4), (1e-5, 0.01, 0.5)] {
             let kappa = q * series.mean_period_s / sigma2;
-            let e = evaluate(&series, Mean::Four, alpha * series.h_s, kappa, false);
+            let e = evaluate(&series, Mean::Four, alpha * series.h_s, kappa, false, None);
             // ℓ at the profiled σ² = RSS_w/n; the dense one at that σ² must agree.
             let s2 = e.rss / series.len() as f64;
             let (ll, b) = dense(
@@ -2227,5 +2532,69 @@ mod tests {
         assert!((chi2_sf(5165.6, 5000.0) - 0.05).abs() < 2e-3);
         assert_eq!(chi2_sf(0.0, 3.0), 1.0);
         assert_eq!(chi2_sf(f64::INFINITY, 3.0), 0.0);
+    }
+}
+
+#[cfg(test)]
+mod bench {
+    use super::*;
+
+    /// `cargo test --release --lib ml::bench -- --ignored --nocapture`
+    #[test]
+    #[ignore]
+    fn pass_costs() {
+        let n = 1_000_000;
+        let time: Vec<f64> = (1..=n).map(|i| 1.48 * i as f64).collect();
+        let period = vec![1.48; n];
+        let d: Vec<f64> = (0..n)
+            .map(|i| ((i * 7919) % 1000) as f64 * 1e-3 - 0.5)
+            .collect();
+        let series = Series::new(&time, &period, &d).unwrap();
+        let a = 4.8e-4 * series.h_s;
+        let time_it = |name: &str, f: &dyn Fn() -> f64| {
+            let t = std::time::Instant::now();
+            let mut acc = 0.0;
+            for _ in 0..5 {
+                acc += f();
+            }
+            println!(
+                "{name}: {:.2} ms ({acc:.3})",
+                t.elapsed().as_secs_f64() * 1e3 / 5.0
+            );
+        };
+        time_it("four", &|| {
+            evaluate(&series, Mean::Four, a, 0.1, false, None).log_likelihood
+        });
+        time_it("four+derivative", &|| {
+            evaluate(&series, Mean::Four, a, 0.1, true, None).log_likelihood
+        });
+        time_it("three", &|| {
+            evaluate(&series, Mean::Three, a, 0.1, false, None).log_likelihood
+        });
+        time_it("quadratic", &|| {
+            evaluate(&series, Mean::Quadratic, a, 0.1, false, None).log_likelihood
+        });
+        time_it("linear", &|| {
+            evaluate(&series, Mean::Linear, a, 0.1, false, None).log_likelihood
+        });
+        let mut warm = Warm::default();
+        let _ = evaluate(&series, Mean::Four, a, 0.1, true, Some(&mut warm));
+        let warm = std::cell::RefCell::new(warm);
+        time_it("four, preconditioned", &|| {
+            evaluate(
+                &series,
+                Mean::Four,
+                a * 1.001,
+                0.1,
+                true,
+                Some(&mut warm.borrow_mut()),
+            )
+            .log_likelihood
+        });
+        time_it("exp only", &|| {
+            let mut e = ExpColumns::new(a);
+            series.s.iter().map(|&s| e.next(s).0).sum()
+        });
+        time_it("moments", &|| moment_sigma2(&series.d));
     }
 }
