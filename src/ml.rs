@@ -1468,9 +1468,9 @@ fn refine_kappa(
     parabolic_max(&mut f, start, delta, KAPPA_MIN.ln(), KAPPA_MAX.ln(), tol)
 }
 
-/// max over ln κ of ℓ at fixed a: Brent in a bracket of ±`half_width`
-/// around `guess` (the whole range when `None`), widened to the whole range
-/// when the maximum lands on the bracket's edge.
+/// max over ln κ of ℓ at fixed a: successive parabolas from `guess` (first
+/// spacing `half_width`, at most 0.5), or Brent over the whole range when
+/// there is no guess.
 fn profile_kappa(
     series: &Series,
     mean: Mean,
@@ -1486,14 +1486,9 @@ fn profile_kappa(
         evaluate(series, mean, a, lk.exp(), false, None).log_likelihood
     };
     if let Some(g) = guess {
-        let (lo, hi) = ((g - half_width).max(lo_all), (g + half_width).min(hi_all));
-        let (x, fx) = brent_max(&mut f, lo, hi, g, tol, 60);
-        let at_edge = (x - lo < 3.0 * tol && lo > lo_all) || (hi - x < 3.0 * tol && hi < hi_all);
-        if !at_edge {
-            return (x, fx);
-        }
-        let start = x;
-        return brent_max(&mut f, lo_all, hi_all, start, tol, 100);
+        // Successive parabolas from the guess (they step outwards, doubling,
+        // while the maximum is not bracketed).
+        return parabolic_max(&mut f, g, half_width.clamp(0.05, 0.5), lo_all, hi_all, tol);
     }
     brent_max(&mut f, lo_all, hi_all, 0.5 * (lo_all + hi_all), tol, 100)
 }
@@ -1652,7 +1647,15 @@ fn fit_mean(
         for _ in 0..8 {
             let a = ln_a.exp();
             let step_ln = (eval.gn_step_a / a).clamp(-0.5, 0.5);
-            if !step_ln.is_finite() || step_ln.abs() < 1e-9 {
+            // Converged when the step is a thousandth of ln α's standard
+            // error (it then moves ℓ by ~1e−6).
+            let se = eval
+                .jacobian_r
+                .and_then(|r| scaled_covariance(&r, mean, eval.beta[2], eval.rss / series.len() as f64))
+                .map(|c| c[3][3].max(0.0).sqrt() / a)
+                .filter(|v| v.is_finite() && *v > 0.0)
+                .unwrap_or(1e-6);
+            if !step_ln.is_finite() || step_ln.abs() < 1e-3 * se.min(1.0) {
                 break;
             }
             let mut accepted = false;
@@ -1818,7 +1821,7 @@ fn profile_interval(
             let x = xi - hi * (xo - xi) / (ho - hi);
             let x = if x.is_finite() { x } else { 0.5 * (xi + xo) };
             let h = root(x, calls, warm);
-            if h.abs() < 1e-4 {
+            if h.abs() < 1e-3 {
                 return Some(x);
             }
             if h < 0.0 {
