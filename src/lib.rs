@@ -67,6 +67,7 @@ pub mod simulate;
 pub mod screening;
 pub mod series;
 pub mod fit;
+pub mod ml;
 pub mod terms;
 pub mod uncertainty;
 pub mod allan;
