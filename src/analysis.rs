@@ -11,15 +11,16 @@ use crate::allan::{allan_curve, noise_figures, AllanPoint, NoiseFigures};
 use crate::error::{Error, ErrorKind, Result};
 use crate::fit::{self, ExpPolyFit, FitError, Terms, TimeConstantRange};
 use crate::ingest::{Run, RunForm};
+use crate::ml::fit_ml;
 use crate::passes::for_each_block;
 use crate::screening::ScreeningReport;
 use crate::series::{angle_time_curve_arcsec, cumulative_time_s, mean_rate_deg_h, output_rate_of};
-use crate::settings::{check_theta, KnSource, Settings};
+use crate::settings::{check_theta, Estimator, KnSource, Settings};
 use crate::stats::median_of_mapped;
 use crate::terms::SfcTerms;
 use crate::uncertainty::{
-    estimate_noise_of, parameter_covariance, uncertainties, verdicts, NoiseModel,
-    ParameterCovariance, TermVerdicts, Uncertainties,
+    estimate_noise_of, ml_estimate, parameter_covariance, uncertainties, verdicts, MlEstimate,
+    NoiseModel, ParameterCovariance, TermVerdicts, Uncertainties,
 };
 use crate::units::ARCSEC_PER_REV;
 
@@ -69,6 +70,26 @@ pub struct RunAnalysis {
     pub allan_noise_after: Option<NoiseFigures>,
     /// What the defect screening found and did (set by `pipeline::analyze_run`).
     pub screening: Option<ScreeningReport>,
+    /// Which estimate fills `terms`, `noise`, `uncertainty`, `verdicts` and
+    /// the corrected output.
+    pub estimator: Estimator,
+    /// The maximum-likelihood estimate of the increments (docs/DESIGN.md
+    /// §3), whichever estimator is chosen; `None` when it could not be made
+    /// (the reason is in `notes`).
+    pub ml: Option<MlEstimate>,
+    /// The paper's least-squares estimate when the maximum-likelihood one
+    /// fills the fields above (so that neither is lost).
+    pub paper: Option<PaperEstimate>,
+}
+
+/// The paper's estimate (Eq. 7 by unweighted least squares) of the terms,
+/// kept beside the maximum-likelihood one when that is the chosen estimator.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PaperEstimate {
+    pub terms: SfcTerms,
+    pub noise: NoiseModel,
+    pub uncertainty: Option<Uncertainties>,
+    pub verdicts: Option<TermVerdicts>,
 }
 
 impl RunAnalysis {
@@ -205,28 +226,55 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
             ),
         })
     };
-    // fit4 → noise → covariance on one thread; fit3 and the Allan curve of
-    // the rate (which need no fit4) on the other; see [`crate::parallel`].
-    let after_fit4 = |fit4: &ExpPolyFit| {
+    // fit4 → noise → covariance on one thread; fit3, the Allan curve of the
+    // rate and the maximum-likelihood fit (which need no fit4) on the other;
+    // see [`crate::parallel`].
+    let tau0_s = duration_s / revolutions as f64;
+    let corrected_by = |slope_arcsec_per_s: &dyn Fn(f64) -> f64| {
         let mut corrected_rate_deg_h: Vec<f64> = Vec::with_capacity(revolutions);
         for_each_block(0..revolutions, |b| {
             corrected_rate_deg_h.extend(
                 rate_deg_h[b.clone()]
                     .iter()
                     .zip(&time_s[b])
-                    .map(|(&w, &t)| w - fit4.model.slope_arcsec_per_s(t)),
+                    .map(|(&w, &t)| w - slope_arcsec_per_s(t)),
             )
         });
-        let tau0_s = duration_s / revolutions as f64;
         let allan_after = allan_curve(&corrected_rate_deg_h, tau0_s);
         (corrected_rate_deg_h, allan_after)
+    };
+    let after_fit4 = |fit4: &ExpPolyFit| {
+        if settings.estimator == Estimator::Ml {
+            // Corrected below, with the maximum-likelihood terms.
+            (Vec::new(), Vec::new())
+        } else {
+            corrected_by(&|t| fit4.model.slope_arcsec_per_s(t))
+        }
     };
     let noise_of = |fit4: &ExpPolyFit| {
         let noise = estimate_noise_of(|i| theta[i] - fit4.model.value_arcsec(time_s[i]), &period_s);
         let covariance = parameter_covariance(fit4, &time_s, &period_s, &noise);
         (noise, covariance)
     };
-    let (four, (fit3, allan_before)) = crate::parallel::join(
+    // The increments d_i = Θ_i − Θ_{i−1} = (ω_i − Ω_m)·T_i of the paper's curve.
+    let ml_of = || {
+        let mut increment_arcsec = Vec::with_capacity(revolutions);
+        let mut previous = 0.0;
+        for_each_block(0..revolutions, |b| {
+            increment_arcsec.extend(theta[b].iter().map(|&v| {
+                let d = v - previous;
+                previous = v;
+                d
+            }))
+        });
+        fit_ml(
+            &time_s,
+            &period_s,
+            &increment_arcsec,
+            (range.shortest_s, range.longest_s),
+        )
+    };
+    let (four, (fit3, allan_before, ml_fit)) = crate::parallel::join(
         || {
             let fit4 = fit_or_explain(Terms::Four)?;
             let (after, noise) = crate::parallel::join(|| after_fit4(&fit4), || noise_of(&fit4));
@@ -234,8 +282,8 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         },
         || {
             let fit3 = fit_or_explain(Terms::Three);
-            let allan_before = allan_curve(&rate_deg_h, duration_s / revolutions as f64);
-            (fit3, allan_before)
+            let allan_before = allan_curve(&rate_deg_h, tau0_s);
+            (fit3, allan_before, ml_of())
         },
     );
     let (fit4, (corrected_rate_deg_h, allan_after), (noise, covariance), fit3) = match (four, fit3)
@@ -264,8 +312,6 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         );
         return fail(e, period_s, lender.take());
     }
-    let allan_noise_before = noise_figures(&allan_before);
-    let allan_noise_after = noise_figures(&allan_after);
     let uncertainty = covariance.as_ref().map(|c| {
         uncertainties(
             &fit4,
@@ -294,6 +340,99 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
             crate::format::given(kn.unwrap_or(0.0))
         ));
     }
+    let ml = match ml_fit {
+        Ok(fit) => {
+            let estimate = ml_estimate(
+                fit,
+                rotation_rate_arcsec_s,
+                settings.theta_deg,
+                median_period_s,
+                duration_s,
+                (range.shortest_s, range.longest_s),
+            );
+            let finite = [
+                estimate.terms.dsfc0_ppm,
+                estimate.terms.dsfc1_ppm_per_h,
+                estimate.terms.dsfc2_ppm,
+                estimate.terms.alpha_per_s,
+            ]
+            .iter()
+            .all(|v| v.is_finite());
+            if !finite {
+                notes.push("maximum-likelihood estimate: not finite for this run; only the paper's estimate is given".to_string());
+                None
+            } else {
+                if !estimate.fit.whiteness.noise_model_holds {
+                    notes.push(format!(
+                        "maximum-likelihood estimate: the noise model (white angle noise + angle random walk) does not hold for this run (whitened increments fail the whiteness test, p = {}): its intervals are over-confident; bias instability or an unmodelled rate change is likely",
+                        crate::format::sig(estimate.fit.whiteness.p_value, 2)
+                    ));
+                }
+                Some(estimate)
+            }
+        }
+        Err(e) => {
+            notes.push(format!("maximum-likelihood estimate not made: {e}"));
+            None
+        }
+    };
+    let mut estimate = PaperEstimate {
+        terms,
+        noise,
+        uncertainty,
+        verdicts: term_verdicts,
+    };
+    let (estimator, paper, corrected_rate_deg_h, allan_after, naive_uncertainty) = match (
+        &ml,
+        settings.estimator,
+    ) {
+        (Some(m), Estimator::Ml) => {
+            let b = (
+                m.fit.b1_arcsec_per_s,
+                m.fit.b2_arcsec_per_s2,
+                m.fit.b3_arcsec,
+                m.fit.alpha_per_s,
+            );
+            let (corrected, allan_after) =
+                corrected_by(&|t| b.0 + 2.0 * b.1 * t - b.3 * b.2 * (-b.3 * t).exp());
+            let paper = std::mem::replace(
+                &mut estimate,
+                PaperEstimate {
+                    terms: m.terms,
+                    noise: m.noise,
+                    uncertainty: m.uncertainty,
+                    verdicts: Some(m.verdicts.clone()),
+                },
+            );
+            (Estimator::Ml, Some(paper), corrected, allan_after, None)
+        }
+        (None, Estimator::Ml) => {
+            notes.push("the maximum-likelihood estimate was asked for but could not be made: the paper's estimate is reported".to_string());
+            let (corrected, allan_after) = corrected_by(&|t| fit4.model.slope_arcsec_per_s(t));
+            (
+                Estimator::Paper,
+                None,
+                corrected,
+                allan_after,
+                naive_uncertainty,
+            )
+        }
+        (_, Estimator::Paper) => (
+            Estimator::Paper,
+            None,
+            corrected_rate_deg_h,
+            allan_after,
+            naive_uncertainty,
+        ),
+    };
+    let allan_noise_before = noise_figures(&allan_before);
+    let allan_noise_after = noise_figures(&allan_after);
+    let PaperEstimate {
+        terms,
+        noise,
+        uncertainty,
+        verdicts: term_verdicts,
+    } = estimate;
     Ok(RunAnalysis {
         name: run_name.clone(),
         form,
@@ -322,5 +461,8 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         allan_noise_before,
         allan_noise_after,
         screening: None,
+        estimator,
+        ml,
+        paper,
     })
 }

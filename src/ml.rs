@@ -1651,7 +1651,9 @@ fn fit_mean(
             // error (it then moves ℓ by ~1e−6).
             let se = eval
                 .jacobian_r
-                .and_then(|r| scaled_covariance(&r, mean, eval.beta[2], eval.rss / series.len() as f64))
+                .and_then(|r| {
+                    scaled_covariance(&r, mean, eval.beta[2], eval.rss / series.len() as f64)
+                })
                 .map(|c| c[3][3].max(0.0).sqrt() / a)
                 .filter(|v| v.is_finite() && *v > 0.0)
                 .unwrap_or(1e-6);

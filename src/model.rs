@@ -14,7 +14,7 @@ use crate::format::sig;
 use crate::ingest::Run;
 use crate::screening::ScreeningReport;
 use crate::series::{cumulative_time_s, output_rate_of};
-use crate::settings::Settings;
+use crate::settings::{Estimator, Settings};
 use crate::stats::{moving_average, std_dev};
 use crate::terms::DsfcModel;
 use crate::units::ARCSEC_PER_REV;
@@ -48,10 +48,14 @@ pub struct SavedModel {
     pub time_origin: String,
     /// Units of every number in the file.
     pub units: std::collections::BTreeMap<String, String>,
+    /// The estimate the terms come from (files saved before it was recorded
+    /// are the paper's).
+    #[serde(default)]
+    pub estimator: Estimator,
 }
 
 impl SavedModel {
-    /// The model of an analysed run (its 4-term fit).
+    /// The model of an analysed run: the terms of its chosen estimator.
     pub fn from_analysis(a: &RunAnalysis) -> SavedModel {
         let units = [
             ("dsfc0_ppm", "ppm"),
@@ -81,6 +85,7 @@ impl SavedModel {
             },
             time_origin: "t = 0 at the start of revolution 1 (power-on of the run)".to_string(),
             units,
+            estimator: a.estimator,
         }
     }
 

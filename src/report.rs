@@ -9,9 +9,11 @@ use crate::error::Error;
 use crate::fit::{ExpPolyFit, FitStatus, Terms};
 use crate::format::{sig, statistic};
 use crate::ingest::RunForm;
+use crate::ml::MlFit;
 use crate::screening::ScreeningReport;
 use crate::settings::KnSource;
 use crate::stats::std_dev;
+use crate::terms::SfcTerms;
 use crate::uncertainty::{Estimate, NoiseModel, TermVerdicts, Uncertainties};
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -90,7 +92,73 @@ pub struct RunReport {
     /// Defects found in the run and what was done with those rows.
     pub screening: Option<ScreeningReport>,
     pub notes: Vec<String>,
+    /// Which estimate fills the numbers above: "paper" (least squares of
+    /// Θ, Eq. 7) or "ml" (maximum likelihood of its increments).
+    pub estimator: &'static str,
+    /// The maximum-likelihood estimate, whichever fills the numbers above.
+    pub ml: Option<MlReport>,
+    /// The paper's estimate, when the maximum-likelihood one fills the
+    /// numbers above.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub paper: Option<EstimateReport>,
 }
+
+/// One estimate of the paper's quantities, with its noise, intervals and
+/// verdicts (the same keys as a run's top level).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EstimateReport {
+    pub dsfc0_ppm: f64,
+    pub dsfc1_ppm_per_h: f64,
+    pub dsfc2_ppm: f64,
+    pub alpha_per_s: f64,
+    pub thermal_delay_s: f64,
+    pub thermal_delay_min: f64,
+    pub dtheta_arcsec_per_h: f64,
+    pub uncertainty: Option<Uncertainties>,
+    pub noise: NoiseReport,
+    pub terms: Option<TermVerdicts>,
+}
+
+impl EstimateReport {
+    fn of(
+        t: &SfcTerms,
+        uncertainty: Option<Uncertainties>,
+        noise: NoiseReport,
+        terms: Option<TermVerdicts>,
+    ) -> Self {
+        EstimateReport {
+            dsfc0_ppm: t.dsfc0_ppm,
+            dsfc1_ppm_per_h: t.dsfc1_ppm_per_h,
+            dsfc2_ppm: t.dsfc2_ppm,
+            alpha_per_s: t.alpha_per_s,
+            thermal_delay_s: t.thermal_delay_s,
+            thermal_delay_min: t.thermal_delay_s / 60.0,
+            dtheta_arcsec_per_h: t.dtheta_arcsec_per_h,
+            uncertainty,
+            noise,
+            terms,
+        }
+    }
+}
+
+/// The maximum-likelihood estimate: the paper's quantities, and the fit
+/// itself (coefficients, noise, likelihood-ratio tests, the profile
+/// interval of α, the check of the noise model on the whitened increments).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MlReport {
+    #[serde(flatten)]
+    pub estimate: EstimateReport,
+    pub b1_arcsec_per_s: f64,
+    pub b2_arcsec_per_s2: f64,
+    pub b3_arcsec: f64,
+    /// Whether the noise model holds (the whitened increments are white):
+    /// when false, the intervals are over-confident.
+    pub noise_model_holds: bool,
+    pub fit: MlFit,
+}
+
+/// The method of the maximum-likelihood estimate's noise.
+const ML_NOISE_METHOD: &str = "maximum likelihood jointly with the terms, on the increments of the angle-time curve; model: white angle noise + angle random walk";
 
 /// Allan deviation curves (deg/h) and the noise figures read from them.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -112,11 +180,17 @@ pub struct NoiseReport {
 
 impl From<&NoiseModel> for NoiseReport {
     fn from(n: &NoiseModel) -> Self {
+        NoiseReport::with_method(n, "maximum likelihood on the first differences of the 4-term residuals, model: white angle noise + angle random walk")
+    }
+}
+
+impl NoiseReport {
+    fn with_method(n: &NoiseModel, method: &'static str) -> Self {
         NoiseReport {
             white_angle_noise_arcsec: n.white_angle_noise_arcsec,
             arw_deg_per_sqrt_h: n.arw_deg_per_sqrt_h(),
             random_walk_arcsec2_per_s: n.random_walk_arcsec2_per_s,
-            method: "maximum likelihood on the first differences of the 4-term residuals, model: white angle noise + angle random walk",
+            method,
         }
     }
 }
@@ -164,6 +238,28 @@ impl From<&RunAnalysis> for RunReport {
             },
             screening: a.screening.clone(),
             notes: a.notes.clone(),
+            estimator: a.estimator.name(),
+            ml: a.ml.as_ref().map(|m| MlReport {
+                estimate: EstimateReport::of(
+                    &m.terms,
+                    m.uncertainty,
+                    NoiseReport::with_method(&m.noise, ML_NOISE_METHOD),
+                    Some(m.verdicts.clone()),
+                ),
+                b1_arcsec_per_s: m.fit.b1_arcsec_per_s,
+                b2_arcsec_per_s2: m.fit.b2_arcsec_per_s2,
+                b3_arcsec: m.fit.b3_arcsec,
+                noise_model_holds: m.fit.whiteness.noise_model_holds,
+                fit: m.fit.clone(),
+            }),
+            paper: a.paper.as_ref().map(|p| {
+                EstimateReport::of(
+                    &p.terms,
+                    p.uncertainty,
+                    (&p.noise).into(),
+                    p.verdicts.clone(),
+                )
+            }),
         }
     }
 }
@@ -422,13 +518,21 @@ pub fn table_rows(r: &RunReport) -> Vec<Row> {
     }
     if let Some(v) = &r.terms {
         rows.push(Row {
-            quantity: "b2 term (Wald z)",
+            quantity: if r.estimator == "ml" {
+                "b2 term (signed √LR)"
+            } else {
+                "b2 term (Wald z)"
+            },
             value: statistic(v.quadratic.z),
             uncertainty: v.quadratic.message.clone(),
             unit: "",
         });
         rows.push(Row {
-            quantity: "exponential term (Wald z)",
+            quantity: if r.estimator == "ml" {
+                "exponential term (signed √LR)"
+            } else {
+                "exponential term (Wald z)"
+            },
             value: statistic(v.exponential.z),
             uncertainty: v.exponential.message.clone(),
             unit: "",

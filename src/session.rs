@@ -114,6 +114,9 @@ pub struct Card {
     pub interval: String,
     pub unit: String,
     pub detail: String,
+    /// The same quantity by the other estimator ("maximum likelihood: v ± σ
+    /// unit" or "paper: …"), empty when there is none.
+    pub other: String,
 }
 
 /// Everything the page shows for one run besides the figures.
@@ -309,6 +312,31 @@ impl Session {
                 .unwrap_or_default(),
             unit: unit.into(),
             detail,
+            other: String::new(),
+        };
+        // The other estimate of each card's quantity (the report's "ml", or
+        // its "paper" when the maximum-likelihood one is reported).
+        let other: Option<(&str, &crate::report::EstimateReport)> = match (&r.paper, &r.ml) {
+            (Some(p), _) => Some(("paper", p)),
+            (None, Some(m)) => Some(("maximum likelihood", &m.estimate)),
+            _ => None,
+        };
+        let other_text = |pick: fn(&crate::report::EstimateReport) -> (f64, Option<Estimate>),
+                          digits: usize,
+                          unit: &str| {
+            other
+                .map(|(label, e)| {
+                    let (value, u) = pick(e);
+                    match u {
+                        Some(u) => format!(
+                            "{label}: {} ± {} {unit}",
+                            sig(value, digits),
+                            sig(u.stderr, 2)
+                        ),
+                        None => format!("{label}: {} {unit}", sig(value, digits)),
+                    }
+                })
+                .unwrap_or_default()
         };
         let cards = vec![
             card(
@@ -360,6 +388,48 @@ impl Session {
                 format!("installation angle θ = {}°", sig(r.theta_deg, 3)),
             ),
         ];
+        let others = [
+            other_text(
+                |e| (e.alpha_per_s, e.uncertainty.map(|u| u.alpha_per_s)),
+                4,
+                "1/s",
+            ),
+            other_text(
+                |e| (e.thermal_delay_s, e.uncertainty.map(|u| u.thermal_delay_s)),
+                4,
+                "s",
+            ),
+            other_text(
+                |e| (e.dsfc0_ppm, e.uncertainty.map(|u| u.dsfc0_ppm)),
+                3,
+                "ppm",
+            ),
+            other_text(
+                |e| (e.dsfc1_ppm_per_h, e.uncertainty.map(|u| u.dsfc1_ppm_per_h)),
+                3,
+                "ppm/h",
+            ),
+            other_text(
+                |e| (e.dsfc2_ppm, e.uncertainty.map(|u| u.dsfc2_ppm)),
+                3,
+                "ppm",
+            ),
+            other_text(
+                |e| {
+                    (
+                        e.dtheta_arcsec_per_h,
+                        e.uncertainty.map(|u| u.dtheta_arcsec_per_h),
+                    )
+                },
+                3,
+                "″/h",
+            ),
+        ];
+        let cards: Vec<Card> = cards
+            .into_iter()
+            .zip(others)
+            .map(|(card, other)| Card { other, ..card })
+            .collect();
         let kn_note = match (a.kn_source, a.kn_pulse_per_arcsec) {
             (KnSource::User, Some(kn)) => format!("K_n = {kn} pulse/arcsec from the K_n field"),
             (KnSource::File, Some(kn)) => format!(

@@ -11,6 +11,37 @@ pub const PAPER_THETA_DEG: f64 = 1.0;
 /// meaningful number (and sin θ underflows towards 1e-320).
 pub const MIN_THETA_DEG: f64 = 1e-6;
 
+/// Which estimate of the ΔSFC terms fills the report's top-level numbers,
+/// the saved model and the correction (both are always computed).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Estimator {
+    /// The paper's: unweighted least squares of Θ(t) (Eq. 7).
+    #[default]
+    Paper,
+    /// Maximum likelihood of the increments of Θ under the white angle
+    /// noise + angle random walk model (docs/DESIGN.md §3): the same terms,
+    /// about half the spread.
+    Ml,
+}
+
+impl Estimator {
+    /// The name used in the report and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Estimator::Paper => "paper",
+            Estimator::Ml => "ml",
+        }
+    }
+
+    /// The estimator of a [`name`](Estimator::name).
+    pub fn from_name(name: &str) -> Option<Estimator> {
+        [Estimator::Paper, Estimator::Ml]
+            .into_iter()
+            .find(|e| e.name() == name)
+    }
+}
+
 /// Parameters the user sets.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Settings {
@@ -18,6 +49,8 @@ pub struct Settings {
     pub kn_pulse_per_arcsec: Option<f64>,
     /// Installation angle θ (deg) for dθ/dt; the paper uses 1°.
     pub theta_deg: f64,
+    /// Which estimate the report, the model and the correction use.
+    pub estimator: Estimator,
 }
 
 impl Default for Settings {
@@ -25,6 +58,7 @@ impl Default for Settings {
         Settings {
             kn_pulse_per_arcsec: None,
             theta_deg: PAPER_THETA_DEG,
+            estimator: Estimator::Paper,
         }
     }
 }
@@ -60,8 +94,9 @@ impl std::fmt::Display for SettingProblem {
             ),
             SettingProblem::Theta(theta) => write!(
                 f,
-                "installation angle θ = {}° cannot be used; expected a non-zero angle between −90° and 90° (|θ| ≥ {MIN_THETA_DEG}°; the paper uses 1°)",
-                crate::format::sig(theta, 6)
+                "installation angle θ = {}° cannot be used; expected an angle between {}° and 90° in size, positive or negative (the paper uses 1°)",
+                crate::format::sig(theta, 6),
+                crate::format::given(MIN_THETA_DEG)
             ),
         }
     }

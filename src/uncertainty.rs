@@ -56,7 +56,9 @@ use crate::fit::{
     brent_minimize, jacobian_row, jacobian_row_at, ExpPolyFit, FitStatus, StreamingQr, Terms,
 };
 use crate::format::sig;
+use crate::ml::{LikelihoodRatio, MlFit, MlStatus};
 use crate::terms::SfcTerms;
+use crate::units::ARCSEC_PER_RAD;
 use nalgebra::DMatrix;
 use serde::Serialize;
 
@@ -296,7 +298,7 @@ pub struct Estimate {
 }
 
 impl Estimate {
-    fn symmetric(value: f64, stderr: f64) -> Self {
+    pub fn symmetric(value: f64, stderr: f64) -> Self {
         Estimate {
             value,
             stderr,
@@ -403,11 +405,15 @@ pub fn uncertainties(
 /// A verdict on one term.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TermVerdict {
-    /// Wald statistic z = estimate / standard error.
+    /// Wald statistic z = estimate / standard error (for the maximum-
+    /// likelihood estimate: the signed root of the likelihood ratio).
     pub z: f64,
     pub threshold: f64,
     pub supported: bool,
     pub message: String,
+    /// The likelihood-ratio test's p-value (maximum-likelihood estimate only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub p_value: Option<f64>,
 }
 
 /// Verdicts on b2 (Fig. 3b's question) and on the exponential term.
@@ -457,6 +463,7 @@ pub fn verdicts(
                 Z95
             )
         },
+        p_value: None,
     };
     let tau = 1.0 / fit.alpha_per_s;
     let (alpha_identifiable, alpha_message) = match fit.status {
@@ -499,12 +506,190 @@ pub fn verdicts(
                 crate::format::statistic(z_exp)
             )
         },
+        p_value: None,
     };
     TermVerdicts {
         quadratic,
         exponential,
         alpha_identifiable,
         alpha_message,
+    }
+}
+
+/// Significance of the maximum-likelihood tests of b2 (χ²₁) and of the
+/// exponential term (Davies' bound, α searched): 5% and 1%.
+pub const ML_B2_P: f64 = 0.05;
+pub const ML_EXPONENTIAL_P: f64 = 0.01;
+
+/// The maximum-likelihood estimate with its uncertainties and verdicts.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MlEstimate {
+    pub fit: MlFit,
+    pub terms: SfcTerms,
+    pub noise: NoiseModel,
+    /// `None` when the information matrix is singular.
+    pub uncertainty: Option<Uncertainties>,
+    pub verdicts: TermVerdicts,
+}
+
+/// Eq. (10), intervals and verdicts of a maximum-likelihood fit (see
+/// [`crate::ml`]): delta-method standard errors from `(JᵀΣ⁻¹J)⁻¹`, α's and
+/// 1/α's intervals from the profile likelihood (an end open within the
+/// search range is put at the range's end), verdicts from the likelihood
+/// ratios.
+pub fn ml_estimate(
+    fit: MlFit,
+    rotation_rate_arcsec_s: f64,
+    theta_deg: f64,
+    median_period_s: f64,
+    duration_s: f64,
+    time_constant_range_s: (f64, f64),
+) -> MlEstimate {
+    let terms = SfcTerms::from_coefficients(
+        fit.b1_arcsec_per_s,
+        fit.b2_arcsec_per_s2,
+        fit.b3_arcsec,
+        fit.alpha_per_s,
+        rotation_rate_arcsec_s,
+        theta_deg,
+    );
+    let noise = NoiseModel {
+        white_angle_noise_arcsec: fit.sigma_phi_arcsec,
+        random_walk_arcsec2_per_s: fit.q_arcsec2_per_s,
+    };
+    let (shortest_s, longest_s) = time_constant_range_s;
+    let alpha_ci = [
+        fit.alpha_ci95_per_s.lower.unwrap_or(1.0 / longest_s),
+        fit.alpha_ci95_per_s.upper.unwrap_or(1.0 / shortest_s),
+    ];
+    let omega = rotation_rate_arcsec_s;
+    let per_h = 3600.0;
+    let dtheta_per_dsfc1 = ARCSEC_PER_RAD / -theta_deg.to_radians().sin();
+    let uncertainty = fit.covariance.map(|_| {
+        let se = |g: [f64; 4]| fit.variance_of(g).unwrap_or(f64::NAN).sqrt();
+        let alpha_se = se([0.0, 0.0, 0.0, 1.0]);
+        Uncertainties {
+            alpha_per_s: Estimate {
+                value: fit.alpha_per_s,
+                stderr: alpha_se,
+                ci95: alpha_ci,
+            },
+            thermal_delay_s: Estimate {
+                value: 1.0 / fit.alpha_per_s,
+                stderr: alpha_se / (fit.alpha_per_s * fit.alpha_per_s),
+                ci95: [1.0 / alpha_ci[1], 1.0 / alpha_ci[0]],
+            },
+            dsfc0_ppm: Estimate::symmetric(terms.dsfc0_ppm, se([1e6 / omega, 0.0, 0.0, 0.0])),
+            dsfc1_ppm_per_h: Estimate::symmetric(
+                terms.dsfc1_ppm_per_h,
+                se([0.0, 2.0 * per_h * 1e6 / omega, 0.0, 0.0]),
+            ),
+            dsfc2_ppm: Estimate::symmetric(
+                terms.dsfc2_ppm,
+                se([
+                    0.0,
+                    0.0,
+                    -fit.alpha_per_s * 1e6 / omega,
+                    -fit.b3_arcsec * 1e6 / omega,
+                ]),
+            ),
+            dtheta_arcsec_per_h: Estimate::symmetric(
+                terms.dtheta_arcsec_per_h,
+                se([0.0, 2.0 * per_h / omega * dtheta_per_dsfc1, 0.0, 0.0]),
+            ),
+        }
+    });
+    let signed_root =
+        |lr: &LikelihoodRatio, sign: f64| sign.signum() * lr.statistic.max(0.0).sqrt();
+    let quadratic = match &fit.lr_b2 {
+        Some(lr) => {
+            let supported = lr.p_value < ML_B2_P;
+            TermVerdict {
+                z: signed_root(lr, fit.b2_arcsec_per_s2),
+                threshold: Z95,
+                supported,
+                message: if supported {
+                    format!(
+                        "b2 term supported (likelihood ratio 2Δℓ = {}, p = {} < {ML_B2_P}): keep the 4-term model",
+                        crate::format::statistic(lr.statistic),
+                        sig(lr.p_value, 2)
+                    )
+                } else {
+                    format!(
+                        "b2 term not supported by this run (likelihood ratio 2Δℓ = {}, p = {} ≥ {ML_B2_P})",
+                        crate::format::statistic(lr.statistic),
+                        sig(lr.p_value, 2)
+                    )
+                },
+                p_value: Some(lr.p_value),
+            }
+        }
+        None => TermVerdict {
+            z: 0.0,
+            threshold: Z95,
+            supported: false,
+            message: "b2 term not fitted".to_string(),
+            p_value: None,
+        },
+    };
+    let tau = 1.0 / fit.alpha_per_s;
+    let tau_ci = [1.0 / alpha_ci[1], 1.0 / alpha_ci[0]];
+    let open_ended = fit.alpha_ci95_per_s.lower.is_none() || fit.alpha_ci95_per_s.upper.is_none();
+    let (alpha_identifiable, alpha_message) = match fit.status {
+        MlStatus::AlphaAtShortestTimeConstant | MlStatus::AlphaAtLongestTimeConstant => (
+            false,
+            "α not identifiable: the likelihood is highest at the end of the searched time constants".to_string(),
+        ),
+        _ if tau < 3.0 * median_period_s => (false, format!("α not identifiable: 1/α = {} s is shorter than three revolutions", sig(tau, 3))),
+        _ if tau > duration_s => (false, format!("α not identifiable: 1/α = {} s is longer than the run ({} s)", sig(tau, 3), sig(duration_s, 3))),
+        _ if open_ended || tau_ci[1] > MAX_TIME_CONSTANT_SPREAD * tau_ci[0] => (
+            false,
+            format!(
+                "α not identifiable: the 95% profile-likelihood interval of 1/α ({} … {} s{}) spans more than a factor {MAX_TIME_CONSTANT_SPREAD}",
+                sig(tau_ci[0], 3),
+                sig(tau_ci[1], 3),
+                if open_ended { ", open at the end of the search range" } else { "" }
+            ),
+        ),
+        MlStatus::Converged => (
+            true,
+            format!(
+                "α identifiable: 1/α = {} s lies within the run (95% profile-likelihood interval {} … {} s)",
+                sig(tau, 4),
+                sig(tau_ci[0], 3),
+                sig(tau_ci[1], 3)
+            ),
+        ),
+    };
+    let lr = &fit.lr_exponential;
+    let exponential_supported = alpha_identifiable && lr.p_value < ML_EXPONENTIAL_P;
+    let exponential = TermVerdict {
+        z: signed_root(lr, terms.dsfc2_ppm),
+        threshold: EXPONENTIAL_Z_THRESHOLD,
+        supported: exponential_supported,
+        message: if !alpha_identifiable {
+            "exponential term not supported by this run: α is not identifiable".to_string()
+        } else {
+            format!(
+                "exponential term {} (likelihood ratio 2Δℓ = {}, p ≤ {} by Davies' bound; threshold {ML_EXPONENTIAL_P})",
+                if exponential_supported { "supported" } else { "not supported by this run" },
+                crate::format::statistic(lr.statistic),
+                sig(lr.p_value, 2)
+            )
+        },
+        p_value: Some(lr.p_value),
+    };
+    MlEstimate {
+        terms,
+        noise,
+        uncertainty,
+        verdicts: TermVerdicts {
+            quadratic,
+            exponential,
+            alpha_identifiable,
+            alpha_message,
+        },
+        fit,
     }
 }
 

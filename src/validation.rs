@@ -189,3 +189,219 @@ pub fn paper_like_kept(runs: usize, first_seed: u64) -> (usize, usize) {
     }
     (kept, analysed)
 }
+
+/// One regime of the estimator study: a simulated run and how many seeds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Regime {
+    pub name: &'static str,
+    pub spec: SimulationSpec,
+}
+
+/// The regimes of the estimator study: the paper's run, each noise level,
+/// time constant and length of the coverage study on its own, and the
+/// harder cases: short runs (5000 revolutions), a long time constant
+/// (1/α = 8000 s) and high ARW (0.006 deg/√h).
+pub fn estimator_regimes() -> Vec<Regime> {
+    let paper = SimulationSpec::paper_like(0);
+    let with = |name: &'static str, change: &dyn Fn(&mut SimulationSpec)| {
+        let mut spec = paper.clone();
+        change(&mut spec);
+        Regime { name, spec }
+    };
+    vec![
+        with(
+            "paper-like (0.4″, 0.002 deg/√h, 2083 s, 19 615 rev)",
+            &|_| {},
+        ),
+        with("white angle noise 0.2″", &|s| {
+            s.white_angle_noise_arcsec = 0.2
+        }),
+        with("white angle noise 0.8″", &|s| {
+            s.white_angle_noise_arcsec = 0.8
+        }),
+        with("ARW 0.0007 deg/√h", &|s| s.arw_deg_per_sqrt_h = 0.0007),
+        with("ARW 0.004 deg/√h", &|s| s.arw_deg_per_sqrt_h = 0.004),
+        with("1/α = 1000 s", &|s| s.alpha_per_s = 1.0 / 1000.0),
+        with("1/α = 4000 s", &|s| s.alpha_per_s = 1.0 / 4000.0),
+        with("12 000 revolutions", &|s| s.revolutions = 12_000),
+        with("30 000 revolutions", &|s| s.revolutions = 30_000),
+        with("short: 5000 revolutions", &|s| s.revolutions = 5000),
+        with("long time constant: 1/α = 8000 s", &|s| {
+            s.alpha_per_s = 1.0 / 8000.0
+        }),
+        with("high ARW: 0.006 deg/√h", &|s| {
+            s.arw_deg_per_sqrt_h = 0.006
+        }),
+    ]
+}
+
+/// One estimator's record of one quantity over a regime's runs.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct EstimatorRecord {
+    pub runs: usize,
+    pub covered: usize,
+    /// Σ (estimate − truth), Σ (estimate − truth)², Σ z².
+    pub sum_error: f64,
+    pub sum_error2: f64,
+    pub sum_z2: f64,
+    /// Σ of the Cramér–Rao variance at the truth (the same for both
+    /// estimators; kept per record for the ratio).
+    pub sum_bound_variance: f64,
+}
+
+impl EstimatorRecord {
+    fn add(&mut self, e: &Estimate, truth: f64, bound_variance: f64) {
+        let error = e.value - truth;
+        if !(error.is_finite() && bound_variance.is_finite()) {
+            return;
+        }
+        self.runs += 1;
+        self.covered += e.covers(truth) as usize;
+        self.sum_error += error;
+        self.sum_error2 += error * error;
+        let z = error / e.stderr;
+        self.sum_z2 += if z.is_finite() { z * z } else { 0.0 };
+        self.sum_bound_variance += bound_variance;
+    }
+
+    /// Fraction of the 95% intervals that contain the truth.
+    pub fn coverage(&self) -> f64 {
+        self.covered as f64 / self.runs.max(1) as f64
+    }
+
+    /// RMS of (estimate − truth)/stderr: 1 when the standard errors are right.
+    pub fn rms_z(&self) -> f64 {
+        (self.sum_z2 / self.runs.max(1) as f64).sqrt()
+    }
+
+    /// √(mean squared error) across the runs.
+    pub fn spread(&self) -> f64 {
+        (self.sum_error2 / self.runs.max(1) as f64).sqrt()
+    }
+
+    /// Cramér–Rao variance over the observed mean squared error (1 for an
+    /// efficient estimator; above 1 only by chance).
+    pub fn efficiency(&self) -> f64 {
+        self.sum_bound_variance / self.sum_error2
+    }
+}
+
+/// Both estimators on one regime: α, ΔSFC1 and ΔSFC2.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct RegimeStudy {
+    pub name: String,
+    pub runs: usize,
+    pub failed: usize,
+    /// [α, ΔSFC1, ΔSFC2] for the paper's estimate and the maximum-likelihood one.
+    pub paper: [EstimatorRecord; 3],
+    pub ml: [EstimatorRecord; 3],
+    /// Runs whose whitened increments failed the noise-model check.
+    pub noise_model_rejected: usize,
+}
+
+/// Simulates `runs` seeds of a regime, analyses each with both estimators
+/// and compares them with each other and with the Cramér–Rao bound of the
+/// simulated noise model.
+pub fn estimator_study(regime: &Regime, runs: usize, first_seed: u64) -> RegimeStudy {
+    use crate::ml::{cramer_rao_bound, MlParameters};
+    let mut study = RegimeStudy {
+        name: regime.name.to_string(),
+        ..RegimeStudy::default()
+    };
+    for k in 0..runs {
+        let mut spec = regime.spec.clone();
+        spec.seed = first_seed + k as u64;
+        study.runs += 1;
+        let run = simulate(&spec).to_run("mc.csv");
+        let Ok(a) = analyze_run_owned(run, &Settings::default()) else {
+            study.failed += 1;
+            continue;
+        };
+        let (Some(paper), Some(ml)) = (a.uncertainty, a.ml.as_ref()) else {
+            study.failed += 1;
+            continue;
+        };
+        let Some(ml_u) = ml.uncertainty else {
+            study.failed += 1;
+            continue;
+        };
+        // The truth in the coefficients of Eq. (7), through Eq. (10).
+        let omega = a.rotation_rate_arcsec_s;
+        let b2 = spec.dsfc1_ppm_per_h * omega / (2.0 * 3600.0 * 1e6);
+        let b3 = -spec.dsfc2_ppm * omega / (spec.alpha_per_s * 1e6);
+        let truth = MlParameters {
+            b1_arcsec_per_s: 0.0,
+            b2_arcsec_per_s2: b2,
+            b3_arcsec: b3,
+            alpha_per_s: spec.alpha_per_s,
+        };
+        let q = (spec.arw_deg_per_sqrt_h * 60.0).powi(2);
+        let Ok(c) = cramer_rao_bound(
+            &a.time_s,
+            &a.period_s,
+            &truth,
+            spec.white_angle_noise_arcsec,
+            q,
+        ) else {
+            study.failed += 1;
+            continue;
+        };
+        let quadratic_form = |g: [f64; 4]| {
+            let mut v = 0.0;
+            for i in 0..4 {
+                for j in 0..4 {
+                    v += g[i] * c[i][j] * g[j];
+                }
+            }
+            v
+        };
+        let bound = [
+            c[3][3],
+            quadratic_form([0.0, 2.0 * 3600.0 * 1e6 / omega, 0.0, 0.0]),
+            quadratic_form([0.0, 0.0, -spec.alpha_per_s * 1e6 / omega, -b3 * 1e6 / omega]),
+        ];
+        let truths = [spec.alpha_per_s, spec.dsfc1_ppm_per_h, spec.dsfc2_ppm];
+        for (k, (p, m)) in [
+            (paper.alpha_per_s, ml_u.alpha_per_s),
+            (paper.dsfc1_ppm_per_h, ml_u.dsfc1_ppm_per_h),
+            (paper.dsfc2_ppm, ml_u.dsfc2_ppm),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            study.paper[k].add(&p, truths[k], bound[k]);
+            study.ml[k].add(&m, truths[k], bound[k]);
+        }
+        study.noise_model_rejected += (!ml.fit.whiteness.noise_model_holds) as usize;
+    }
+    study
+}
+
+/// The estimator study as a readable table: per regime and quantity, each
+/// estimator's 95% coverage, RMS z, spread and efficiency, and the ratio of
+/// the spreads.
+pub fn format_estimator_study(studies: &[RegimeStudy]) -> String {
+    let mut out = String::from(
+        "regime / quantity              paper: coverage  RMS z  efficiency | ML: coverage  RMS z  efficiency | spread ML/paper\n",
+    );
+    for s in studies {
+        out.push_str(&format!(
+            "{} ({} runs, {} failed, noise model rejected in {})\n",
+            s.name, s.runs, s.failed, s.noise_model_rejected
+        ));
+        for (k, name) in ["α", "ΔSFC1", "ΔSFC2"].iter().enumerate() {
+            let (p, m) = (&s.paper[k], &s.ml[k]);
+            out.push_str(&format!(
+                "  {name:<29}{:>14.1}% {:>6.2} {:>11.2} | {:>11.1}% {:>6.2} {:>11.2} | {:>8.2}\n",
+                100.0 * p.coverage(),
+                p.rms_z(),
+                p.efficiency(),
+                100.0 * m.coverage(),
+                m.rms_z(),
+                m.efficiency(),
+                m.spread() / p.spread()
+            ));
+        }
+    }
+    out
+}

@@ -86,17 +86,25 @@ impl WebSession {
         self.inner.remove_examples()
     }
 
-    /// Sets K_n (pulse/arcsec; `undefined` to use each file's comment line)
-    /// and θ (deg), and analyses every run again.
+    /// Sets K_n (pulse/arcsec; `undefined` to use each file's comment line),
+    /// θ (deg) and the estimator ("paper" or "ml"), and analyses every run
+    /// again.
     #[wasm_bindgen(js_name = setSettings)]
     pub fn set_settings(
         &mut self,
         kn_pulse_per_arcsec: Option<f64>,
         theta_deg: f64,
+        estimator: &str,
     ) -> Result<(), JsError> {
+        let estimator = crate::settings::Estimator::from_name(estimator).ok_or_else(|| {
+            JsError::new(&format!(
+                "estimator {estimator:?} is not \"paper\" or \"ml\""
+            ))
+        })?;
         let settings = Settings {
             kn_pulse_per_arcsec,
             theta_deg,
+            estimator,
         };
         settings
             .check()
@@ -122,6 +130,7 @@ impl WebSession {
         let settings = Settings {
             kn_pulse_per_arcsec,
             theta_deg,
+            ..Settings::default()
         };
         to_js(&settings.check().err().map(|problem| Problem {
             field: match problem {

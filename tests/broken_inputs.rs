@@ -112,6 +112,7 @@ fn settings_of(e: &BTreeMap<String, Vec<String>>) -> Settings {
     Settings {
         kn_pulse_per_arcsec: kn,
         theta_deg: 1.0,
+        ..Settings::default()
     }
 }
 
@@ -463,6 +464,7 @@ fn periods_in_ms_with_an_ms_header_give_the_same_result_as_seconds() {
     let settings = Settings {
         kn_pulse_per_arcsec: Some(KN),
         theta_deg: 1.0,
+        ..Settings::default()
     };
     let m = ColumnMapping::default();
     let a = analyze_file("ms.csv", &ms, &m, &settings).expect("ms run is analysed");

@@ -97,6 +97,7 @@ fn kn_settings() -> Settings {
     Settings {
         kn_pulse_per_arcsec: Some(KN),
         theta_deg: 1.0,
+        ..Settings::default()
     }
 }
 
@@ -793,6 +794,7 @@ fn k_n_does_not_move_the_time_varying_terms() {
     let settings = Settings {
         kn_pulse_per_arcsec: Some(KN * (1.0 + 2e-6)),
         theta_deg: 1.0,
+        ..Settings::default()
     };
     let b = report("plain.csv", d.plain(), &ColumnMapping::default(), &settings);
     for key in ["dsfc1_ppm_per_h", "dsfc2_ppm", "alpha_per_s"] {

@@ -32,7 +32,10 @@ const LAYERS: &[(&str, &[&str])] = &[
     ("simulated runs (make Runs)", &["simulate"]),
     ("stage 2, screening: Run → Screening", &["screening"]),
     ("stage 3, series: Eq. 4 and 6", &["series"]),
-    ("stage 4, fit: Eq. 7 (least squares; maximum likelihood of the increments)", &["fit", "ml"]),
+    (
+        "stage 4, fit: Eq. 7 (least squares; maximum likelihood of the increments)",
+        &["fit", "ml"],
+    ),
     ("stage 5, terms: Eq. 10", &["terms"]),
     ("stage 6, uncertainty", &["uncertainty"]),
     ("stage 7, Allan deviation", &["allan"]),

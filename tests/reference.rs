@@ -43,6 +43,7 @@ fn rust_report(case: &str) -> (Value, Value) {
     let settings = Settings {
         kn_pulse_per_arcsec: expected.get("kn").and_then(Value::as_f64),
         theta_deg: 1.0,
+        ..Settings::default()
     };
     let analysis = analyze_file(
         &format!("{case}/input.csv"),

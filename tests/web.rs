@@ -188,9 +188,12 @@ fn settings_are_checked_and_reanalyse() {
     let mut session = WebSession::new();
     session.add_file("run.csv", small_run(6));
     let before: serde_json::Value = serde_json::from_str(&session.report_json()).expect("JSON");
-    assert!(session.set_settings(Some(-1.0), 1.0).is_err());
-    assert!(session.set_settings(None, 0.0).is_err());
-    session.set_settings(None, 2.0).expect("valid settings");
+    assert!(session.set_settings(Some(-1.0), 1.0, "paper").is_err());
+    assert!(session.set_settings(None, 0.0, "paper").is_err());
+    assert!(session.set_settings(None, 1.0, "bayes").is_err());
+    session
+        .set_settings(None, 2.0, "paper")
+        .expect("valid settings");
     let after: serde_json::Value = serde_json::from_str(&session.report_json()).expect("JSON");
     let ratio = after["runs"][0]["dtheta_arcsec_per_h"].as_f64().unwrap()
         / before["runs"][0]["dtheta_arcsec_per_h"].as_f64().unwrap();

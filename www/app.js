@@ -154,7 +154,8 @@ function renderRun(view) {
     el('div', { class: 'value' }, c.value, el('span', { class: 'unit' }, c.unit)),
     c.plus_minus ? el('div', { class: 'pm' }, `${c.plus_minus} ${c.unit}`) : null,
     el('div', { class: 'detail' }, c.interval || c.detail),
-    c.interval ? el('div', { class: 'detail' }, c.detail) : null)));
+    c.interval ? el('div', { class: 'detail' }, c.detail) : null,
+    c.other ? el('div', { class: 'detail other' }, c.other) : null)));
   $('numbers').tBodies[0].replaceChildren(...view.rows.map((r) =>
     el('tr', {}, el('td', {}, r.quantity), el('td', { class: 'v' }, r.value), el('td', {}, r.unit), el('td', { class: 'unc' }, r.uncertainty))));
   $('verdicts').replaceChildren(...view.verdicts.map((v) => el('li', {}, v)), el('li', {}, view.noise));
@@ -265,7 +266,7 @@ function onMessage(msg) {
     }
     case 'settings':
       showSettingsProblem(null, '');
-      setStatus(`Re-analysed with ${msg.kn === undefined ? 'K_n from each file' : `K_n = ${msg.kn}`} and θ = ${msg.theta}° in ${Math.round(msg.ms)} ms.`);
+      setStatus(`Re-analysed with ${msg.kn === undefined ? 'K_n from each file' : `K_n = ${msg.kn}`}, θ = ${msg.theta}° and the ${msg.estimator === 'ml' ? 'maximum-likelihood' : 'paper\'s'} estimate in ${Math.round(msg.ms)} ms.`);
       break;
     case 'export': {
       const names = { json: 'rlg-sfc-report.json', html: 'rlg-sfc-report.html', csv: `${stem(msg.name)}-series.csv`, model: `${stem(msg.name)}-model.json` };
@@ -311,7 +312,7 @@ function onSettings() {
   clearTimeout(settingsTimer);
   settingsTimer = setTimeout(() => {
     const theta = parseNumber($('theta-deg').value);
-    engine.post(toEngine.settings(parseNumber($('kn').value), theta === undefined ? NaN : theta));
+    engine.post(toEngine.settings(parseNumber($('kn').value), theta === undefined ? NaN : theta, $('estimator').value));
   }, 200);
 }
 
@@ -351,6 +352,7 @@ function wireControls() {
   $('file-input').addEventListener('change', (e) => { addFiles(e.target.files); e.target.value = ''; });
   $('kn').addEventListener('input', onSettings);
   $('theta-deg').addEventListener('input', onSettings);
+  $('estimator').addEventListener('change', onSettings);
   $('window-form').addEventListener('submit', onWindow);
   $('window-reset').addEventListener('click', () => engine.post(toEngine.window(null)));
   $('cancel').addEventListener('click', () => engine.post(toEngine.cancel()));

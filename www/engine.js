@@ -231,9 +231,9 @@ export function createEngine(post) {
             break;
           }
           const started = performance.now();
-          session.setSettings(msg.kn, msg.theta);
+          session.setSettings(msg.kn, msg.theta, msg.estimator);
           publish('settings');
-          post(fromEngine.settings(performance.now() - started, msg.kn, msg.theta));
+          post(fromEngine.settings(performance.now() - started, msg.kn, msg.theta, msg.estimator));
         } catch (e) {
           post(fromEngine.error(e.message ?? String(e), 'settings'));
         }

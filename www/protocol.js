@@ -17,8 +17,8 @@ export const toEngine = Object.freeze({
   remove: (id) => ({ type: 'remove', id }),
   /** Show a run. */
   select: (id) => ({ type: 'select', id }),
-  /** K_n (pulse/arcsec, `undefined` for each file's) and θ (deg), as typed: the engine checks them. */
-  settings: (kn, theta) => ({ type: 'settings', kn, theta }),
+  /** K_n (pulse/arcsec, `undefined` for each file's), θ (deg) as typed (the engine checks them) and the estimator ('paper' | 'ml'). */
+  settings: (kn, theta, estimator) => ({ type: 'settings', kn, theta, estimator }),
   /** New CSS sizes ({key: [w, h]}) and devicePixelRatio. */
   resize: (sizes, ratio) => ({ type: 'resize', sizes, ratio }),
   /** Dark or light figures. */
@@ -50,7 +50,7 @@ export const fromEngine = Object.freeze({
   /** A batch of files is done. */
   batch: (ms, analysed, failed, phases) => ({ type: 'batch', ms, analysed, failed, phases }),
   /** Settings applied and every run analysed again. */
-  settings: (ms, kn, theta) => ({ type: 'settings', ms, kn, theta }),
+  settings: (ms, kn, theta, estimator) => ({ type: 'settings', ms, kn, theta, estimator }),
   /** The text of a download. */
   export: (kind, name, text) => ({ type: 'export', kind, name, text }),
   /** A figure's PNG. */

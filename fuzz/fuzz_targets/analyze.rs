@@ -16,10 +16,12 @@ fuzz_target!(|data: &[u8]| {
     let with_kn = Settings {
         kn_pulse_per_arcsec: Some(2.1442501069),
         theta_deg: 1.0,
+        ..Settings::default()
     };
     let without_kn = Settings {
         kn_pulse_per_arcsec: None,
         theta_deg: 1.0,
+        ..Settings::default()
     };
     let outcomes = [
         analyze_file("fuzz.csv", data, &mapping, &with_kn),

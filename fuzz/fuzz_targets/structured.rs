@@ -342,6 +342,7 @@ fuzz_target!(|input: Input| {
     let settings = Settings {
         kn_pulse_per_arcsec: if input.kn_given { Some(KN) } else { None },
         theta_deg: if input.theta_deg == 0 { 1.0 } else { input.theta_deg as f64 },
+        ..Settings::default()
     };
     let outcome = analyze_file("structured.csv", &bytes, &ColumnMapping::default(), &settings);
     if let Ok(a) = &outcome {

@@ -7,7 +7,7 @@ use rlg_sfc::pipeline::{analyze_run_owned, correct_run, FileOutcome};
 use rlg_sfc::plot::{comparison_svg, figure_svg, Figure, Theme};
 use rlg_sfc::report::report_of;
 use rlg_sfc::report::{series_csv, text_report};
-use rlg_sfc::settings::Settings;
+use rlg_sfc::settings::{Estimator, Settings};
 use rlg_sfc::simulate::{simulate, SimulationSpec};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -60,6 +60,12 @@ struct InputArgs {
         value_parser = installation_angle
     )]
     theta_deg: f64,
+    /// Which estimate fills the report's numbers, the saved model and the
+    /// corrected output: "paper" (least squares of Θ, Eq. 7, as the paper)
+    /// or "ml" (maximum likelihood of Θ's increments: the same terms, about
+    /// half the spread). The report carries both.
+    #[arg(long, value_name = "paper|ml", default_value = "paper", value_parser = estimator_name)]
+    estimator: Estimator,
     /// Column (1-based) holding end-of-revolution time stamps (s).
     #[arg(long, value_name = "COL", value_parser = column_number())]
     time_col: Option<usize>,
@@ -130,6 +136,11 @@ struct ValidateArgs {
     /// First random seed (below 2^62, so that the seeds after it do not wrap).
     #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(0..(1u64 << 62)))]
     seed: u64,
+    /// Simulated runs per regime of the estimator study (the paper's
+    /// estimate against maximum likelihood and the Cramér–Rao bound);
+    /// 0 skips it.
+    #[arg(long, default_value_t = 40, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(0..=100_000))]
+    estimator_runs: usize,
 }
 
 #[derive(Args)]
@@ -154,6 +165,12 @@ fn positive_number(text: &str) -> Result<f64, String> {
     let v = text.trim().parse::<f64>().map_err(|e| e.to_string())?;
     rlg_sfc::settings::check_kn(v).map_err(|problem| problem.to_string())?;
     Ok(v)
+}
+
+/// `--estimator`: "paper" or "ml".
+fn estimator_name(text: &str) -> Result<Estimator, String> {
+    Estimator::from_name(text.trim())
+        .ok_or_else(|| format!("{text:?} is not an estimator; expected \"paper\" or \"ml\""))
 }
 
 /// `--theta-deg`: an angle that [`rlg_sfc::settings::check_theta`] accepts.
@@ -211,6 +228,7 @@ fn read_and_analyse(input: &InputArgs) -> Vec<FileOutcome> {
     let settings = Settings {
         kn_pulse_per_arcsec: input.kn,
         theta_deg: input.theta_deg,
+        estimator: input.estimator,
     };
     let mapping = mapping_of(input);
     input
@@ -286,6 +304,7 @@ fn correct_command(args: &CorrectArgs) -> ExitCode {
     let settings = Settings {
         kn_pulse_per_arcsec: args.input.kn,
         theta_deg: args.input.theta_deg,
+        estimator: args.input.estimator,
     };
     let mapping = mapping_of(&args.input);
     let mut failed = false;
@@ -451,6 +470,22 @@ fn validate_command(args: &ValidateArgs) -> ExitCode {
         "paper-like runs, exponential and b2 both kept: {:.1}% ({kept}/{analysed})\n",
         100.0 * kept as f64 / analysed.max(1) as f64
     ));
+    if args.estimator_runs > 0 {
+        use rlg_sfc::validation::{estimator_regimes, estimator_study, format_estimator_study};
+        emit(&format!("\nEstimators: the paper's least squares against maximum likelihood of the increments, {} runs per regime; efficiency = Cramér–Rao variance / mean squared error\n", args.estimator_runs));
+        let studies: Vec<_> = estimator_regimes()
+            .iter()
+            .enumerate()
+            .map(|(k, regime)| {
+                estimator_study(
+                    regime,
+                    args.estimator_runs,
+                    args.seed + 400_000 + 10_000 * k as u64,
+                )
+            })
+            .collect();
+        emit(&format_estimator_study(&studies));
+    }
     ExitCode::SUCCESS
 }
 
