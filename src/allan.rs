@@ -25,18 +25,85 @@
 //! ≈ 1e−12 or better for 0.1 ≤ df ≤ 1e6 (checked against SciPy in the
 //! tests), far below the uncertainty of any EDF approximation.
 //!
+//! # Noise type at each τ
+//!
+//! [`allan_curve`] identifies the power-law type (`S_y(f) ∝ f^α`,
+//! [`PowerLawNoise`]) at every m by the lag-1 autocorrelation method of
+//! Riley & Greenhall (2004), for frequency data as in NIST's allantools
+//! (`autocorr_noise_id`), [`lag1_noise_id`]:
+//!
+//! 1. the τ-averages `z_k = ȳ_k(m)`, less their least-squares line in k;
+//! 2. `r1` = their lag-1 autocorrelation (about the mean),
+//!    `ρ = r1/(1 + r1)`;
+//! 3. while `ρ ≥ 0.25` and fewer than d_max = 2 differences were taken:
+//!    difference the series and return to 2;
+//! 4. `α = −round(2ρ) − 2d`, clamped to −2 … +2 (white PM, flicker PM,
+//!    white FM, flicker FM, random-walk FM); `rho`, d and the unrounded
+//!    `−2(ρ + d)` are in [`NoiseId`].
+//!
+//! It needs ⌊n/m⌋ ≥ [`NOISE_ID_MIN_AVERAGES`] = 30 averages; a point with
+//! fewer takes the type of the largest m that had enough (white FM if none
+//! had). The identified type is `noise` of each [`AllanPoint`]. Two
+//! choices differ from allantools (numbers from 500 simulated series of
+//! 4000 samples each kind):
+//!
+//! - *every phase.* "Lag 1" of the averages is lag m of the averages
+//!   `z_k` started at every k, so the sums run over all m phases of the
+//!   block averages instead of one. For white PM the phases are nearly
+//!   independent: at m = 16–128 (250–31 averages) one phase called 5–37 %
+//!   of the white-PM series flicker PM, all phases none;
+//! - *never whiter at longer τ.* The type at m is the redder of the one
+//!   identified there and the one at m/2. For a sum of independent
+//!   power-law noises the term that dominates σ²(τ) can only move to
+//!   smaller α as τ grows (σ²(τ) ∝ τ^(−α−1) for −3 < α ≤ 1, τ⁻² for α = 2);
+//!   at 30–60 averages r1 has a standard deviation of 0.13–0.18, and
+//!   without the rule 5–21 % of white-FM series were called flicker PM at
+//!   m = 64–128, whose Table 5 EDF is ≈ 8× too large there (coverage
+//!   81–87 % from m = 128 on).
+//!   A type red at short τ (a drift, a slow oscillation) thus keeps the
+//!   intervals at longer τ wide, on the safe side.
+//!
+//! All of it is read from the prefix sums: the line from sums that
+//! telescope (O(m)), the correlation in one pass over `S_k, S_{k+m},
+//! S_{k+2m}` (about the cost of the variance itself); only red noise that
+//! needs differences stores the series. O(n) per point.
+//!
 //! # Equivalent degrees of freedom
 //!
-//! - overlapping: the simple approximations of NIST SP 1065 §5.3 Table 5
-//!   (Howe, Allan & Barnes 1981), with N = n + 1 phase points, for the noise
-//!   type given ([`PowerLawNoise`]); [`overlapping_adev`] and
-//!   [`allan_curve`] assume **white FM** (= angle random walk for a gyro):
-//!   `edf = [3(N−1)/(2m) − 2(N−2)/N] · 4m²/(4m²+5)`. A unit test checks it
-//!   against the exact white-FM EDF computed from the autocovariance of the
-//!   differences: within 2 % at every octave m ≤ n/3 for n = 1000 and
-//!   19615;
-//! - non-overlapping: exact for white FM: consecutive differences have
-//!   lag-1 correlation −1/2 and none beyond, so `edf = T²/(T + (T−1)/2)`.
+//! The curve's points use [`edf_allan`] for their type:
+//!
+//! - **white FM** (angle random walk), exact for Gaussian data
+//!   ([`edf_overlapping_white_fm_exact`]): the `T = n − 2m + 1` differences
+//!   `d_k = ȳ_{k+m} − ȳ_k = (1/m)(Σ_{i<m} y_{k+m+i} − Σ_{i<m} y_{k+i})` have
+//!   autocovariance `R(0) = 2σ²/m`, `R(l) = (2m − 3l)σ²/m²` for
+//!   0 ≤ l ≤ m and `−(2m − l)σ²/m²` for m ≤ l ≤ 2m (count the overlapping
+//!   samples of equal and of opposite sign), 0 beyond; the `d_k²` then have
+//!   correlation `ρ_l²` and `edf = 2E²/Var = T²/(T + 2 Σ_{l≥1} (T − l) ρ_l²)`
+//!   (O(m));
+//! - **white PM** (white angle noise: `y_i = (x_{i+1} − x_i)/τ0`, x white),
+//!   exact ([`edf_overlapping_white_pm_exact`]): `d_k ∝ x_{k+2m} − 2x_{k+m} +
+//!   x_k` has variance 6σ_x²/τ², correlation −2/3 at lag m, 1/6 at lag 2m
+//!   and none elsewhere;
+//! - **flicker PM, flicker FM, random-walk FM**: the simple approximations
+//!   of NIST SP 1065 §5.3 Table 5 (Howe, Allan & Barnes 1981), with
+//!   N = n + 1 phase points ([`edf_overlapping`]).
+//!
+//! Both exact EDFs are checked against the full covariance of the `d_k`
+//! (to 1e−12) and against the Monte Carlo variance of σ̂² in the tests.
+//! Table 5's white-FM formula `[3(N−1)/(2m) − 2(N−2)/N] · 4m²/(4m²+5)` is
+//! within 3 % of the exact one for most m, but 6 % low at m ≈ n/3 for
+//! n = 12 345. [`overlapping_adev`] (a single τ, no identification) uses
+//! the exact white-FM EDF; the `_with_noise` functions the EDF of the type
+//! given. Coverage of the 95 % interval (1000 series of 4096, m = 1 …
+//! 1024): 94.5–96.3 % at every m on white PM, 93.8–96.8 % on white FM;
+//! with the white-FM EDF at every τ on white PM, 91.4 % at m = 1, 98.6 %
+//! at m = 4, ≥ 99.9 % from m = 8.
+//! Where the EDF is small (m ≈ n/4 … n/3 on white FM, edf 2.7–4) the χ²
+//! interval over-covers even with the exact EDF (96.9–97.4 %): σ̂² is a
+//! few unequal χ² terms, less skewed than χ²(edf).
+//!
+//! Non-overlapping: exact for white FM: consecutive differences have
+//! lag-1 correlation −1/2 and none beyond, so `edf = T²/(T + (T−1)/2)`.
 //!
 //! Values are clamped to ≥ 1.
 //!
@@ -76,7 +143,13 @@
 //!
 //! - W. J. Riley, *Handbook of Frequency Stability Analysis*, NIST Special
 //!   Publication 1065 (2008): §5.2 (AVAR), §5.3 (confidence, Table 5 EDF),
-//!   §12 (the "1000-point" test data, Table 31).
+//!   §5.6 (noise identification), §12 (the "1000-point" test data,
+//!   Table 31).
+//! - W. J. Riley, C. A. Greenhall, "Power law noise identification using
+//!   the lag 1 autocorrelation", Proc. 18th European Frequency and Time
+//!   Forum (EFTF), 2004.
+//! - A. Wallin et al., allantools (`autocorr_noise_id`, `edf_simple`),
+//!   https://github.com/aewallin/allantools.
 //! - IEEE Std 952-1997, *Specification format guide and test procedure for
 //!   single-axis interferometric fiber optic gyros*, Annex C (Allan
 //!   variance noise terms); IEEE Std 647-2006 (same for laser gyros).
@@ -120,10 +193,16 @@ pub struct AllanPoint {
     pub ci68: [f64; 2],
     /// 95 % χ² interval for σ: `[lo, hi]`.
     pub ci95: [f64; 2],
+    /// Noise type whose EDF `edf` is (identified by the lag-1
+    /// autocorrelation in [`allan_curve`], given in the `_with_noise`
+    /// functions); serialized `"white_pm"`, `"flicker_pm"`, `"white_fm"`,
+    /// `"flicker_fm"` or `"random_walk_fm"`.
+    #[serde(default)]
+    pub noise: PowerLawNoise,
 }
 
 /// Power-law noise type assumed for the EDF (`S_y(f) ∝ f^α`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PowerLawNoise {
     /// α = +2: white phase (angle) noise.
@@ -131,11 +210,44 @@ pub enum PowerLawNoise {
     /// α = +1: flicker phase noise.
     FlickerPm,
     /// α = 0: white frequency (rate) noise = angle random walk.
+    #[default]
     WhiteFm,
     /// α = −1: flicker frequency noise = bias instability.
     FlickerFm,
     /// α = −2: random-walk frequency noise = rate random walk.
     RandomWalkFm,
+}
+
+impl PowerLawNoise {
+    /// The five types, from α = +2 to α = −2.
+    pub const ALL: [PowerLawNoise; 5] = [
+        PowerLawNoise::WhitePm,
+        PowerLawNoise::FlickerPm,
+        PowerLawNoise::WhiteFm,
+        PowerLawNoise::FlickerFm,
+        PowerLawNoise::RandomWalkFm,
+    ];
+
+    /// The exponent α of `S_y(f) ∝ f^α`.
+    pub fn alpha(self) -> i32 {
+        match self {
+            PowerLawNoise::WhitePm => 2,
+            PowerLawNoise::FlickerPm => 1,
+            PowerLawNoise::WhiteFm => 0,
+            PowerLawNoise::FlickerFm => -1,
+            PowerLawNoise::RandomWalkFm => -2,
+        }
+    }
+
+    /// The type of exponent α rounded to the nearest integer and clamped
+    /// to −2 … +2 (None for NaN).
+    pub fn from_alpha(alpha: f64) -> Option<PowerLawNoise> {
+        if alpha.is_nan() {
+            return None;
+        }
+        let a = alpha.round().clamp(-2.0, 2.0) as i32;
+        PowerLawNoise::ALL.into_iter().find(|t| t.alpha() == a)
+    }
 }
 
 /// EDF of the overlapping Allan variance, NIST SP 1065 §5.3 Table 5
@@ -187,19 +299,75 @@ pub fn edf_non_overlapping_white_fm(n_rate: usize, m: usize) -> f64 {
     edf_from_correlations(n_rate / m - 1, &[-0.5])
 }
 
+/// Exact EDF of the overlapping Allan variance for white FM (white rate
+/// noise, angle random walk) of Gaussian data: the `T = n_rate − 2m + 1`
+/// differences `d_k = ȳ_{k+m} − ȳ_k` have correlation
+/// `ρ(l) = (2m − 3l)/(2m)` for 0 ≤ l ≤ m, `−(2m − l)/(2m)` for
+/// m ≤ l ≤ 2m and 0 beyond (module docs), and
+/// `edf = T²/(T + 2 Σ_{l≥1} (T − l) ρ_l²)`. O(m). NaN if m < 1 or
+/// n_rate < 2m.
+pub fn edf_overlapping_white_fm_exact(n_rate: usize, m: usize) -> f64 {
+    if m == 0 || n_rate < 2 * m {
+        return f64::NAN;
+    }
+    let mf = m as f64;
+    let rho = |l: usize| {
+        let l = l as f64;
+        if l <= mf {
+            (2.0 * mf - 3.0 * l) / (2.0 * mf)
+        } else {
+            -(2.0 * mf - l) / (2.0 * mf)
+        }
+    };
+    edf_from_correlation_fn(n_rate - 2 * m + 1, (1..2 * m).map(|l| (l, rho(l))))
+}
+
+/// Exact EDF of the overlapping Allan variance for white PM (white angle
+/// noise: rates `y_i = (x_{i+1} − x_i)/τ0` of white, Gaussian `x`): the
+/// differences `d_k ∝ x_{k+2m} − 2x_{k+m} + x_k` are correlated only at
+/// lags m (`ρ = −2/3`) and 2m (`ρ = 1/6`). NaN if m < 1 or n_rate < 2m.
+pub fn edf_overlapping_white_pm_exact(n_rate: usize, m: usize) -> f64 {
+    if m == 0 || n_rate < 2 * m {
+        return f64::NAN;
+    }
+    edf_from_correlation_fn(
+        n_rate - 2 * m + 1,
+        [(m, -2.0 / 3.0), (2 * m, 1.0 / 6.0)].into_iter(),
+    )
+}
+
+/// The EDF of the overlapping Allan variance that the curve uses for a
+/// noise type: exact for white PM ([`edf_overlapping_white_pm_exact`]) and
+/// white FM ([`edf_overlapping_white_fm_exact`]), NIST SP 1065 Table 5
+/// ([`edf_overlapping`]) for flicker PM, flicker FM and random-walk FM.
+/// Clamped to ≥ 1; NaN if m < 1 or n_rate < 2m.
+pub fn edf_allan(noise: PowerLawNoise, n_rate: usize, m: usize) -> f64 {
+    let edf = match noise {
+        PowerLawNoise::WhitePm => edf_overlapping_white_pm_exact(n_rate, m),
+        PowerLawNoise::WhiteFm => edf_overlapping_white_fm_exact(n_rate, m),
+        _ => return edf_overlapping(noise, n_rate, m),
+    };
+    if edf.is_nan() {
+        edf
+    } else {
+        edf.max(1.0)
+    }
+}
+
 /// EDF of a mean of T squared, stationary Gaussian terms with
 /// correlation `rho[l]` at lag l = 1, 2, … (zero beyond):
 /// `edf = T² / (T + 2 Σ_l (T−l) ρ_l²)`.
 fn edf_from_correlations(t: usize, rho: &[f64]) -> f64 {
+    edf_from_correlation_fn(t, rho.iter().enumerate().map(|(i, &r)| (i + 1, r)))
+}
+
+/// [`edf_from_correlations`] with the correlations as (lag ≥ 1, ρ) pairs;
+/// lags ≥ T (no pair of terms that far apart) are skipped.
+fn edf_from_correlation_fn(t: usize, rho: impl Iterator<Item = (usize, f64)>) -> f64 {
     let tf = t as f64;
-    let mut s = tf;
-    for (i, r) in rho.iter().enumerate() {
-        let l = i + 1;
-        if l >= t {
-            break;
-        }
-        s += 2.0 * (tf - l as f64) * r * r;
-    }
+    let s = rho
+        .filter(|&(l, _)| l >= 1 && l < t)
+        .fold(tf, |s, (l, r)| s + 2.0 * (tf - l as f64) * r * r);
     tf * tf / s
 }
 
@@ -276,7 +444,14 @@ fn sum_sq_diffs(s: &[f64], m: usize, stride: usize) -> (f64, usize) {
     (sum, count)
 }
 
-fn make_point(tau_s: f64, avar: f64, m: usize, n_terms: usize, edf: f64) -> AllanPoint {
+fn make_point(
+    tau_s: f64,
+    avar: f64,
+    m: usize,
+    n_terms: usize,
+    edf: f64,
+    noise: PowerLawNoise,
+) -> AllanPoint {
     let adev = avar.max(0.0).sqrt();
     AllanPoint {
         tau_s,
@@ -286,6 +461,7 @@ fn make_point(tau_s: f64, avar: f64, m: usize, n_terms: usize, edf: f64) -> Alla
         edf,
         ci68: confidence_interval(adev, edf, COVERAGE_68),
         ci95: confidence_interval(adev, edf, COVERAGE_95),
+        noise,
     }
 }
 
@@ -304,24 +480,27 @@ fn overlapping_from_prefix(
         return None;
     }
     let (sum, count) = sum_sq_diffs(s, m, 1);
-    let edf = edf_overlapping(noise, n, m);
+    let edf = edf_allan(noise, n, m);
     Some(make_point(
         m as f64 * tau0_s,
         sum / (2.0 * count as f64),
         m,
         count,
         edf,
+        noise,
     ))
 }
 
 /// Overlapping Allan deviation at τ = m·τ0 of rate data sampled every τ0
-/// (s), with the white-FM EDF of SP 1065 Table 5. None if m = 0, n < 2m,
-/// τ0 ≤ 0 or any value is not finite.
+/// (s), with the exact white-FM EDF (no identification at a single τ: use
+/// [`allan_curve`] for that). None if m = 0, n < 2m, τ0 ≤ 0 or any value
+/// is not finite.
 pub fn overlapping_adev(rate: &[f64], tau0_s: f64, m: usize) -> Option<AllanPoint> {
     overlapping_adev_with_noise(rate, tau0_s, m, PowerLawNoise::WhiteFm)
 }
 
-/// [`overlapping_adev`] with the EDF for a chosen noise type.
+/// [`overlapping_adev`] with the EDF for a chosen noise type
+/// ([`edf_allan`]).
 pub fn overlapping_adev_with_noise(
     rate: &[f64],
     tau0_s: f64,
@@ -350,6 +529,7 @@ pub fn non_overlapping_adev(rate: &[f64], tau0_s: f64, m: usize) -> Option<Allan
         m,
         count,
         edf,
+        PowerLawNoise::WhiteFm,
     ))
 }
 
@@ -365,13 +545,37 @@ pub fn octave_factors(n: usize) -> Vec<usize> {
 }
 
 /// Overlapping Allan deviation curve at m = 1, 2, 4, … ≤ n/3 (τ from one
-/// sample to a third of the run), white-FM EDF. Empty if n < 3 or the
-/// input is invalid.
+/// sample to a third of the run), each point with the EDF of the noise
+/// type identified at its τ (module docs, "Noise type at each τ"). Empty if
+/// n < 3 or the input is invalid. O(n) per point.
 pub fn allan_curve(rate: &[f64], tau0_s: f64) -> Vec<AllanPoint> {
-    allan_curve_with_noise(rate, tau0_s, PowerLawNoise::WhiteFm)
+    if !valid_tau0(tau0_s) {
+        return Vec::new();
+    }
+    let Some(s) = prefix_sums(rate) else {
+        return Vec::new();
+    };
+    let (total, mut buf) = (sum_all(&s), Vec::new());
+    let mut noise: Option<PowerLawNoise> = None;
+    octave_factors(rate.len())
+        .into_iter()
+        .filter_map(|m| {
+            // Once random-walk FM, nothing redder is left to find.
+            if noise != Some(PowerLawNoise::RandomWalkFm) {
+                if let Some(id) = lag1_noise_id_from_prefix(&s, total, m, &mut buf) {
+                    noise = Some(match noise {
+                        Some(prev) if prev.alpha() < id.noise.alpha() => prev,
+                        _ => id.noise,
+                    });
+                }
+            }
+            overlapping_from_prefix(&s, tau0_s, m, noise.unwrap_or_default())
+        })
+        .collect()
 }
 
-/// [`allan_curve`] with the EDF for a chosen noise type.
+/// [`allan_curve`] with the EDF for one chosen noise type at every τ
+/// ([`edf_allan`]), no identification.
 pub fn allan_curve_with_noise(rate: &[f64], tau0_s: f64, noise: PowerLawNoise) -> Vec<AllanPoint> {
     if !valid_tau0(tau0_s) {
         return Vec::new();
@@ -383,6 +587,219 @@ pub fn allan_curve_with_noise(rate: &[f64], tau0_s: f64, noise: PowerLawNoise) -
         .into_iter()
         .filter_map(|m| overlapping_from_prefix(&s, tau0_s, m, noise))
         .collect()
+}
+
+// ---------------------------------------------------------------------------
+// Power-law noise type at one τ (lag-1 autocorrelation)
+
+/// Fewest non-overlapping τ-averages ⌊n/m⌋ with which the lag-1
+/// autocorrelation identifies a noise type (Riley & Greenhall 2004).
+pub const NOISE_ID_MIN_AVERAGES: usize = 30;
+
+/// Most differences taken by the identification (2 for the Allan
+/// variance: it reaches α = −2).
+pub const NOISE_ID_MAX_DIFFERENCES: usize = 2;
+
+/// Noise type at one averaging factor, by the lag-1 autocorrelation.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct NoiseId {
+    /// The identified type: α = −round(2ρ) − 2d, clamped to −2 … +2.
+    pub noise: PowerLawNoise,
+    /// The unrounded estimate `−2(ρ + d)`.
+    pub alpha: f64,
+    /// `ρ = r1/(1 + r1)` of the last series examined.
+    pub rho: f64,
+    /// Number of differences taken.
+    pub d: usize,
+}
+
+/// Power-law noise type of rate data at τ = m·τ0 by the lag-1
+/// autocorrelation of the τ-averages (module docs, "Noise type at each
+/// τ"). None if m = 0, fewer than [`NOISE_ID_MIN_AVERAGES`] averages fit,
+/// a value is not finite or the data are constant. O(n).
+pub fn lag1_noise_id(rate: &[f64], m: usize) -> Option<NoiseId> {
+    let s = prefix_sums(rate)?;
+    lag1_noise_id_from_prefix(&s, sum_all(&s), m, &mut Vec::new())
+}
+
+/// [`lag1_noise_id`] from the prefix sums `s` and `total = Σ_j S_j`
+/// ([`sum_all`]); `buf` is scratch space, used only if differences are
+/// needed.
+fn lag1_noise_id_from_prefix(
+    s: &[f64],
+    total: f64,
+    m: usize,
+    buf: &mut Vec<f64>,
+) -> Option<NoiseId> {
+    let n = s.len() - 1;
+    if m == 0 || n / m < NOISE_ID_MIN_AVERAGES {
+        return None;
+    }
+    // τ-averages at every start k (all m phases of the block averages),
+    // z_k = S_{k+m} − S_k without the factor 1/m, which does not change a
+    // correlation; read from the prefix sums, not stored.
+    let len = n - m + 1;
+    let (s0, s1, s2) = (&s[..len - m], &s[m..len], &s[2 * m..]);
+    // The least-squares line a + b·k through z (frequency drift), from
+    // sums that telescope: with H = Σ_{j<m} S_j and E = Σ_{j≥L} S_j (m
+    // terms each), Σ_k z_k = E − H and
+    // Σ_k k·z_k = −m·Σ_{m≤j<L} S_j + Σ_{j≥L} (j − m)·S_j − Σ_{j<m} j·S_j,
+    // where Σ_{m≤j<L} S_j = total − H − E (total: once per curve). O(m).
+    let (mut h, mut hj, mut e, mut ej) = (0.0, 0.0, 0.0, 0.0);
+    for j in 0..m {
+        h += s[j];
+        hj += j as f64 * s[j];
+        e += s[len + j];
+        ej += (len + j - m) as f64 * s[len + j];
+    }
+    let sz = e - h;
+    let skz = -(m as f64) * (total - h - e) + ej - hj;
+    let (lf, c) = (len as f64, 0.5 * (len - 1) as f64);
+    let stt = lf * (lf * lf - 1.0) / 12.0;
+    let slope = if stt > 0.0 { (skz - c * sz) / stt } else { 0.0 };
+    let a = sz / lf - slope * c;
+    // Pass 2: the lag-m correlation of the residuals u_k = z_k − a − b·k.
+    let resid = |k: usize, hi: f64, lo: f64| hi - lo - (a + slope * k as f64);
+    let (mut su, mut suu, mut sum_uu_lag) = (0.0, 0.0, 0.0);
+    for_each_block(0..len - m, |r| {
+        let (x0, x1, x2) = (&s0[r.clone()], &s1[r.clone()], &s2[r.clone()]);
+        // Line at k and at k + m, stepped by 4 per chunk.
+        let step = 4.0 * slope;
+        let mut line = [0.0f64; 4];
+        for (l, v) in line.iter_mut().enumerate() {
+            *v = a + slope * (r.start + l) as f64;
+        }
+        let lag = slope * m as f64;
+        let (mut a0, mut a1, mut a2) = ([0.0f64; 4], [0.0f64; 4], [0.0f64; 4]);
+        let (c0, c1, c2) = (x0.chunks_exact(4), x1.chunks_exact(4), x2.chunks_exact(4));
+        let whole = x0.len() / 4 * 4;
+        for ((p0, p1), p2) in c0.zip(c1).zip(c2) {
+            for l in 0..4 {
+                let u = p1[l] - p0[l] - line[l];
+                let w = p2[l] - p1[l] - (line[l] + lag);
+                a0[l] += u;
+                a1[l] += u * u;
+                a2[l] += u * w;
+                line[l] += step;
+            }
+        }
+        for i in whole..x0.len() {
+            let k = r.start + i;
+            let (u, w) = (resid(k, x1[i], x0[i]), resid(k + m, x2[i], x1[i]));
+            su += u;
+            suu += u * u;
+            sum_uu_lag += u * w;
+        }
+        su += (a0[0] + a0[2]) + (a0[1] + a0[3]);
+        suu += (a1[0] + a1[2]) + (a1[1] + a1[3]);
+        sum_uu_lag += (a2[0] + a2[2]) + (a2[1] + a2[3]);
+    });
+    // The last m residuals (no partner at lag m).
+    let mut su_tail = 0.0;
+    for k in len - m..len {
+        let u = resid(k, s[k + m], s[k]);
+        su_tail += u;
+        suu += u * u;
+    }
+    let su_head: f64 = (0..m).map(|k| resid(k, s[k + m], s[k])).sum();
+    let mean = (su + su_tail) / lf;
+    // Σ (u_k − ū)(u_{k+m} − ū) over k < L − m and Σ (u_k − ū)² over all k.
+    let num = sum_uu_lag - mean * (su + (su + su_tail - su_head)) + (len - m) as f64 * mean * mean;
+    let den = suu - lf * mean * mean;
+    let mut r1 = num / den;
+    if !(den > 0.0 && r1.is_finite()) {
+        return None;
+    }
+    let mut d = 0;
+    loop {
+        if d > 0 {
+            r1 = lag_autocorrelation(buf, m)?;
+        }
+        let rho = r1 / (1.0 + r1);
+        if rho < 0.25 || d >= NOISE_ID_MAX_DIFFERENCES {
+            let di = d as f64;
+            let noise = PowerLawNoise::from_alpha(-(2.0 * rho).round() - 2.0 * di)
+                .unwrap_or(PowerLawNoise::WhitePm);
+            return Some(NoiseId {
+                noise,
+                alpha: -2.0 * (rho + di),
+                rho,
+                d,
+            });
+        }
+        if d == 0 {
+            // Differences are needed (red noise): now store the residuals.
+            buf.clear();
+            buf.extend((0..len).map(|k| resid(k, s[k + m], s[k])));
+        }
+        // Next difference at lag m, in place, m values at a time: each
+        // chunk reads the next one before that is overwritten. (A line
+        // differenced is a constant, which the mean removes.)
+        let keep = buf.len() - m;
+        for j in (0..keep).step_by(m) {
+            let w = m.min(keep - j);
+            let (lo, hi) = buf.split_at_mut(j + m);
+            for (x, y) in lo[j..j + w].iter_mut().zip(&hi[..w]) {
+                *x = y - *x;
+            }
+        }
+        buf.truncate(keep);
+        d += 1;
+    }
+}
+
+/// Σ_j x_j.
+fn sum_all(x: &[f64]) -> f64 {
+    let mut total = 0.0;
+    for_each_block(0..x.len(), |r| {
+        total += sum_pairs(&x[r.clone()], &x[r], |u, _| u)
+    });
+    total
+}
+
+/// Σ f(a_i, b_i) over the shorter slice, in four interleaved partial sums
+/// (no serial chain of additions: this is most of the identification's
+/// cost).
+fn sum_pairs(a: &[f64], b: &[f64], f: impl Fn(f64, f64) -> f64) -> f64 {
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(&u, &v)| f(u, v))
+        .sum();
+    let mut acc = [0.0f64; 4];
+    for (u, v) in ca.zip(cb) {
+        for l in 0..4 {
+            acc[l] += f(u[l], v[l]);
+        }
+    }
+    (acc[0] + acc[2]) + (acc[1] + acc[3]) + tail
+}
+
+/// Autocorrelation of `z` at lag `lag` about its mean:
+/// `Σ_{k<L−lag} (z_k − z̄)(z_{k+lag} − z̄) / Σ_{k<L} (z_k − z̄)²`. None if
+/// `z` is not longer than `lag` or has no variance.
+fn lag_autocorrelation(z: &[f64], lag: usize) -> Option<f64> {
+    let len = z.len();
+    if len <= lag {
+        return None;
+    }
+    let mut sum = 0.0;
+    for_each_block(0..len, |b| sum += sum_pairs(&z[b.clone()], &z[b], |u, _| u));
+    let mean = sum / len as f64;
+    let (mut num, mut den) = (0.0, 0.0);
+    for_each_block(0..len, |b| {
+        let u = &z[b.clone()];
+        den += sum_pairs(u, u, |x, _| (x - mean) * (x - mean));
+    });
+    for_each_block(0..len - lag, |b| {
+        num += sum_pairs(&z[b.clone()], &z[b.start + lag..b.end + lag], |x, y| {
+            (x - mean) * (y - mean)
+        });
+    });
+    let r = num / den;
+    (den > 0.0 && r.is_finite()).then_some(r)
 }
 
 // ---------------------------------------------------------------------------
@@ -1000,12 +1417,20 @@ mod tests {
             for m in octave_factors(n) {
                 let approx = edf_overlapping(PowerLawNoise::WhiteFm, n, m);
                 let exact = exact_white_fm_edf(n, m);
+                assert!(rel(edf_overlapping_white_fm_exact(n, m), exact) < 1e-12);
                 assert!(
                     rel(approx, exact) < 0.03,
                     "n={n} m={m}: {approx} vs {exact}"
                 );
             }
         }
+        // …but not everywhere: 6 % low at m ≈ n/3 for n = 12 345.
+        let (approx, exact) = (
+            edf_overlapping(PowerLawNoise::WhiteFm, 12_345, 4096),
+            edf_overlapping_white_fm_exact(12_345, 4096),
+        );
+        eprintln!("n = 12345, m = 4096: Table 5 {approx:.4}, exact {exact:.4}");
+        assert!((0.05..0.07).contains(&(1.0 - approx / exact)));
         // Non-overlapping formula = generic computation with ρ1 = −1/2.
         assert!(
             rel(
@@ -1041,6 +1466,79 @@ mod tests {
             let np = non_overlapping_adev(&rate, tau0, p.m).unwrap();
             assert!(rel(np.adev * np.tau_s / sigma_phi, WHITE_ANGLE_FACTOR) < 0.05);
         }
+    }
+
+    /// The identification written out plainly: store the τ-averages at
+    /// every start, fit and subtract the line, take lag-m correlations and
+    /// differences.
+    fn plain_lag1_id(y: &[f64], m: usize) -> (f64, usize) {
+        let n = y.len();
+        let mut z: Vec<f64> = (0..=n - m)
+            .map(|k| y[k..k + m].iter().sum::<f64>() / m as f64)
+            .collect();
+        let l = z.len() as f64;
+        let kbar = (l - 1.0) / 2.0;
+        let zbar = z.iter().sum::<f64>() / l;
+        let sxy: f64 = z
+            .iter()
+            .enumerate()
+            .map(|(k, v)| (k as f64 - kbar) * (v - zbar))
+            .sum();
+        let sxx: f64 = (0..z.len()).map(|k| (k as f64 - kbar).powi(2)).sum();
+        let b = sxy / sxx;
+        for (k, v) in z.iter_mut().enumerate() {
+            *v -= zbar + b * (k as f64 - kbar);
+        }
+        let mut d = 0;
+        loop {
+            let mu = z.iter().sum::<f64>() / z.len() as f64;
+            let num: f64 = (0..z.len() - m)
+                .map(|k| (z[k] - mu) * (z[k + m] - mu))
+                .sum();
+            let den: f64 = z.iter().map(|v| (v - mu).powi(2)).sum();
+            let rho = (num / den) / (1.0 + num / den);
+            if rho < 0.25 || d == 2 {
+                return (rho, d);
+            }
+            z = (0..z.len() - m).map(|k| z[k + m] - z[k]).collect();
+            d += 1;
+        }
+    }
+
+    #[test]
+    fn lag1_id_matches_a_plain_computation() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut walk = 0.0;
+        let n = 3001;
+        // White, white + a strong drift, random walk (d = 1 and 2 paths).
+        let white: Vec<f64> = (0..n).map(|_| StandardNormal.sample(&mut rng)).collect();
+        let drift: Vec<f64> = white
+            .iter()
+            .enumerate()
+            .map(|(i, v)| 40.0 + v + 1e-2 * i as f64)
+            .collect();
+        let rw: Vec<f64> = (0..n)
+            .map(|_| {
+                let z: f64 = StandardNormal.sample(&mut rng);
+                walk += z;
+                walk
+            })
+            .collect();
+        for y in [&white, &drift, &rw] {
+            for m in [1, 2, 3, 7, 16, 64, 100] {
+                let id = lag1_noise_id(y, m).unwrap();
+                let (rho, d) = plain_lag1_id(y, m);
+                assert_eq!(id.d, d, "m={m}");
+                assert!((id.rho - rho).abs() < 1e-9, "m={m}: {} vs {rho}", id.rho);
+            }
+            assert!(lag1_noise_id(y, n / 30 + 1).is_none());
+        }
+        // The drift is removed: white with or without it is white FM.
+        assert_eq!(
+            lag1_noise_id(&drift, 8).unwrap().noise,
+            PowerLawNoise::WhiteFm
+        );
+        assert!(lag1_noise_id(&[1.0; 100], 1).is_none());
     }
 
     #[test]

@@ -5,8 +5,10 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use rlg_sfc::allan::{
-    allan_curve, confidence_interval, identify_noise, noise_figures, non_overlapping_adev,
-    overlapping_adev, AllanPoint, NoiseFigures, PointReadings,
+    allan_curve, allan_curve_with_noise, confidence_interval, edf_allan, edf_overlapping,
+    identify_noise, lag1_noise_id, noise_figures, non_overlapping_adev, octave_factors,
+    overlapping_adev, AllanPoint, NoiseFigures, PointReadings, PowerLawNoise,
+    NOISE_ID_MIN_AVERAGES,
 };
 
 mod common;
@@ -237,6 +239,7 @@ fn five_term_fit_recovers_an_exact_model_curve() {
                 edf: 1e4 / m as f64,
                 ci68: [adev; 2],
                 ci95: [adev; 2],
+                noise: PowerLawNoise::WhiteFm,
             }
         })
         .collect();
@@ -266,6 +269,266 @@ fn allan_point_serializes() {
     let p = overlapping_adev(&white(100, 1.0, 3), 1.5, 4).unwrap();
     let s = serde_json::to_string(&p).unwrap();
     assert!(s.contains("\"tau_s\":6.0") && s.contains("\"ci95\":["));
+    assert!(s.contains("\"noise\":\"white_fm\""), "{s}");
     let back: AllanPoint = serde_json::from_str(&s).unwrap();
     assert_eq!(back, p);
+}
+
+// ---------------------------------------------------------------------------
+// EDF of the noise type identified at each τ
+
+/// Rates of white angle (phase) noise: `y_i = (x_{i+1} − x_i)/τ0` with
+/// `x` white of RMS σ_x, so σ²(τ) = 3σ_x²/(mτ0)² at every m.
+fn white_pm_rates(n: usize, sigma_x: f64, tau0: f64, rng: &mut ChaCha8Rng) -> Vec<f64> {
+    let mut prev = sigma_x * normal(rng);
+    (0..n)
+        .map(|_| {
+            let x = sigma_x * normal(rng);
+            let y = 7.365 + (x - prev) / tau0;
+            prev = x;
+            y
+        })
+        .collect()
+}
+
+/// `ρ`-free brute force: the differences `D = A u` are linear in the
+/// underlying white variables `u`, so with `C = A Aᵀ` the mean of the D_k²
+/// has `E = tr C / T`, `Var = 2‖C‖²_F / T²` (Gaussian) and
+/// `edf = 2E²/Var = (tr C)² / ‖C‖²_F`.
+fn brute_force_edf(rows: &[Vec<f64>]) -> f64 {
+    let t = rows.len();
+    let (mut trace, mut frob) = (0.0, 0.0);
+    for i in 0..t {
+        for j in 0..t {
+            let c: f64 = rows[i].iter().zip(&rows[j]).map(|(a, b)| a * b).sum();
+            if i == j {
+                trace += c;
+            }
+            frob += c * c;
+        }
+    }
+    trace * trace / frob
+}
+
+#[test]
+fn exact_white_edfs_match_the_full_covariance_of_the_differences() {
+    for n in [6usize, 7, 12, 25, 40, 64] {
+        for m in 1..=n / 2 {
+            let t = n - 2 * m + 1;
+            // White FM: u = y (n values), D_k = ȳ_{k+m} − ȳ_k.
+            let fm: Vec<Vec<f64>> = (0..t)
+                .map(|k| {
+                    let mut row = vec![0.0; n];
+                    for j in 0..m {
+                        row[k + j] -= 1.0 / m as f64;
+                        row[k + m + j] += 1.0 / m as f64;
+                    }
+                    row
+                })
+                .collect();
+            // White PM: u = x (n + 1 values), D_k ∝ x_{k+2m} − 2x_{k+m} + x_k.
+            let pm: Vec<Vec<f64>> = (0..t)
+                .map(|k| {
+                    let mut row = vec![0.0; n + 1];
+                    row[k] += 1.0;
+                    row[k + m] -= 2.0;
+                    row[k + 2 * m] += 1.0;
+                    row
+                })
+                .collect();
+            for (noise, rows) in [(PowerLawNoise::WhiteFm, fm), (PowerLawNoise::WhitePm, pm)] {
+                let (got, want) = (edf_allan(noise, n, m), brute_force_edf(&rows));
+                assert!(
+                    rel(got, want) < 1e-12,
+                    "{noise:?} n={n} m={m}: {got} vs {want}"
+                );
+            }
+        }
+    }
+}
+
+/// The exact EDFs are those of the σ̂² that the curve computes: EDF from
+/// the Monte Carlo mean and variance of σ̂², `2 E[σ̂²]² / Var σ̂²`, over
+/// 6000 series of 64 samples. Its relative standard error is
+/// √(2/N + excess kurtosis/N) ≈ √((2 + 12/edf)/6000) ≤ 3.5 % for edf ≥ 2
+/// (χ² kurtosis), so the tolerance of 12 % is > 3.4σ.
+#[test]
+fn exact_white_edfs_match_monte_carlo() {
+    let (n, series) = (64, 6000);
+    let ms = octave_factors(n);
+    for noise in [PowerLawNoise::WhiteFm, PowerLawNoise::WhitePm] {
+        let mut rng = ChaCha8Rng::seed_from_u64(77);
+        let (mut s1, mut s2) = (vec![0.0; ms.len()], vec![0.0; ms.len()]);
+        for _ in 0..series {
+            let y = match noise {
+                PowerLawNoise::WhitePm => white_pm_rates(n, 1.0, 1.0, &mut rng),
+                _ => (0..n).map(|_| normal(&mut rng)).collect(),
+            };
+            for (j, p) in allan_curve_with_noise(&y, 1.0, noise).iter().enumerate() {
+                let v = p.adev * p.adev;
+                s1[j] += v;
+                s2[j] += v * v;
+            }
+        }
+        for (j, &m) in ms.iter().enumerate() {
+            let mean = s1[j] / series as f64;
+            let var = s2[j] / series as f64 - mean * mean;
+            let mc = 2.0 * mean * mean / var;
+            let exact = edf_allan(noise, n, m);
+            eprintln!("{noise:?} n={n} m={m}: edf exact {exact:.3}, Monte Carlo {mc:.3}");
+            assert!(rel(mc, exact) < 0.12, "{noise:?} m={m}: {mc} vs {exact}");
+        }
+    }
+}
+
+/// Fraction of `series` runs of n samples in which each point's interval
+/// contains the true σ(τ), for the curve as computed (identified types),
+/// for the white-FM EDF at every τ (exact), and for the white-FM EDF of
+/// SP 1065 Table 5 at every τ (what the curve used before).
+fn coverage(noise: PowerLawNoise, n: usize, series: usize, seed: u64) -> [Vec<f64>; 3] {
+    let (tau0, sigma) = (1.48, 0.4);
+    let ms = octave_factors(n);
+    let truth: Vec<f64> = ms
+        .iter()
+        .map(|&m| match noise {
+            PowerLawNoise::WhitePm => 3f64.sqrt() * sigma / (m as f64 * tau0),
+            _ => sigma / (m as f64).sqrt(),
+        })
+        .collect();
+    let mut hits = [vec![0usize; ms.len()], vec![0; ms.len()], vec![0; ms.len()]];
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let inside = |ci: [f64; 2], t: f64| (ci[0] <= t && t <= ci[1]) as usize;
+    for _ in 0..series {
+        let y = match noise {
+            PowerLawNoise::WhitePm => white_pm_rates(n, sigma, tau0, &mut rng),
+            _ => (0..n).map(|_| 5.0 + sigma * normal(&mut rng)).collect(),
+        };
+        let curve = allan_curve(&y, tau0);
+        let fixed = allan_curve_with_noise(&y, tau0, PowerLawNoise::WhiteFm);
+        assert_eq!(curve.len(), ms.len());
+        for j in 0..ms.len() {
+            let (p, q) = (&curve[j], &fixed[j]);
+            assert_eq!(p.adev, q.adev);
+            hits[0][j] += inside(p.ci95, truth[j]);
+            hits[1][j] += inside(q.ci95, truth[j]);
+            let table5 = edf_overlapping(PowerLawNoise::WhiteFm, n, ms[j]);
+            hits[2][j] += inside(confidence_interval(q.adev, table5, 0.95), truth[j]);
+        }
+    }
+    hits.map(|h| h.iter().map(|&k| k as f64 / series as f64).collect())
+}
+
+/// The 95 % intervals of the curve cover the truth 93–97 % of the time at
+/// every τ on pure white-PM (white angle noise) and pure white-FM (ARW)
+/// runs. 1000 series of 4096 samples (m = 1 … 1024): the binomial σ of a
+/// true 95 % is 0.69 %, so the band is ±2.9σ.
+///
+/// Where the EDF is small (< 10: white FM at m = 512, 1024) the χ²
+/// interval itself, with the exact EDF, covers more than 95 %: σ̂² is a
+/// sum of few, unequally weighted χ² terms, less skewed than χ²(edf).
+/// Measured with 20 000–40 000 series: 96.0 % at edf 9.8, 96.9 % at edf 4
+/// (m = n/4), 97.4 % at edf 2.7 (m = n/3). There the band is 93–98.5 %
+/// (96.9 % ± 2.3σ), which still fails the white-FM EDF on white PM.
+///
+/// The white-FM EDF at every τ (exact or Table 5) does not pass on white
+/// PM: it over-covers from m = 4 on.
+#[test]
+fn ci95_coverage_with_identified_noise() {
+    let (n, series) = (4096, 1000);
+    let ms = octave_factors(n);
+    for (noise, seed) in [
+        (PowerLawNoise::WhitePm, 2024),
+        (PowerLawNoise::WhiteFm, 4048),
+    ] {
+        let [ided, white_fm, table5] = coverage(noise, n, series, seed);
+        let edf: Vec<f64> = ms.iter().map(|&m| edf_allan(noise, n, m)).collect();
+        eprintln!("{noise:?}, {series} series of {n}: 95% coverage per m");
+        eprintln!("  m        identified  white-FM exact  white-FM Table 5");
+        for j in 0..ms.len() {
+            eprintln!(
+                "  {:<8} {:<11.3} {:<15.3} {:.3}",
+                ms[j], ided[j], white_fm[j], table5[j]
+            );
+        }
+        for (j, c) in ided.iter().enumerate() {
+            let hi = if edf[j] < 10.0 { 0.985 } else { 0.97 };
+            assert!(
+                (0.93..=hi).contains(c),
+                "{noise:?} m={} edf {:.1}: coverage {c}",
+                ms[j],
+                edf[j]
+            );
+        }
+        if noise == PowerLawNoise::WhitePm {
+            for fixed in [&white_fm, &table5] {
+                assert!(fixed.iter().any(|c| !(0.93..=0.97).contains(c)));
+                assert!(fixed[ms.len() - 1] > 0.99);
+            }
+        }
+    }
+}
+
+/// Kasdin–Walter discrete 1/f noise (S ∝ f^−1), the full filter.
+fn flicker(n: usize, rng: &mut ChaCha8Rng) -> Vec<f64> {
+    let mut h = vec![1.0; n];
+    for k in 1..n {
+        h[k] = h[k - 1] * (k as f64 - 0.5) / k as f64;
+    }
+    let w: Vec<f64> = (0..n).map(|_| normal(rng)).collect();
+    (0..n)
+        .map(|i| (0..=i).map(|k| h[k] * w[i - k]).sum())
+        .collect()
+}
+
+fn power_law_rates(noise: PowerLawNoise, n: usize, rng: &mut ChaCha8Rng) -> Vec<f64> {
+    let diff = |x: Vec<f64>| x.windows(2).map(|w| w[1] - w[0]).collect::<Vec<f64>>();
+    match noise {
+        PowerLawNoise::WhitePm => white_pm_rates(n, 1.0, 1.0, rng),
+        PowerLawNoise::FlickerPm => diff(flicker(n + 1, rng)),
+        PowerLawNoise::WhiteFm => (0..n).map(|_| normal(rng)).collect(),
+        PowerLawNoise::FlickerFm => flicker(n, rng),
+        PowerLawNoise::RandomWalkFm => {
+            let mut acc = 0.0;
+            (0..n)
+                .map(|_| {
+                    acc += normal(rng);
+                    acc
+                })
+                .collect()
+        }
+    }
+}
+
+/// The lag-1 autocorrelation names each of the five types on long pure
+/// series (16 384 samples, three seeds each, at m = 1, 2, 4: ≥ 4096
+/// averages), and the unrounded α is within ±0.5 of the truth; on white PM
+/// and white FM every point of the curve carries the right type, including
+/// those beyond ⌊n/m⌋ ≥ 30 that inherit it.
+#[test]
+fn lag1_autocorrelation_identifies_each_power_law() {
+    let n = 16_384;
+    for noise in PowerLawNoise::ALL {
+        for seed in 0..3 {
+            let mut rng = ChaCha8Rng::seed_from_u64(500 + seed);
+            let y = power_law_rates(noise, n, &mut rng);
+            for m in [1, 2, 4] {
+                let id = lag1_noise_id(&y, m).unwrap();
+                assert_eq!(id.noise, noise, "seed {seed} m={m}: {id:?}");
+                assert!(
+                    (id.alpha - noise.alpha() as f64).abs() < 0.5,
+                    "{noise:?} seed {seed} m={m}: {id:?}"
+                );
+            }
+            assert!(lag1_noise_id(&y, n / NOISE_ID_MIN_AVERAGES).is_some());
+            assert!(lag1_noise_id(&y, n / NOISE_ID_MIN_AVERAGES + 1).is_none());
+            if matches!(noise, PowerLawNoise::WhitePm | PowerLawNoise::WhiteFm) {
+                let curve = allan_curve(&y, 1.0);
+                assert_eq!(curve.last().unwrap().m, 4096);
+                for p in &curve {
+                    assert_eq!(p.noise, noise, "seed {seed} m={}", p.m);
+                    assert_eq!(p.edf, edf_allan(noise, n, p.m));
+                }
+            }
+        }
+    }
 }
