@@ -1168,6 +1168,7 @@ mod tests {
             edf: 10.0,
             ci68: [adev * 0.8, adev * 1.2],
             ci95: [adev * 0.5, adev * 2.0],
+            noise: crate::allan::PowerLawNoise::WhiteFm,
         };
         for curve in [
             vec![point(1.5, 1.0), point(3.0, f64::INFINITY)],

@@ -156,7 +156,17 @@ fn assert_same_report(what: &str, got: &Value, want: &Value, tol: f64) {
         match (got, want) {
             (Value::Object(g), Value::Object(w)) => {
                 for (k, wv) in w {
-                    if ["name", "notes", "kn_source", "iterations", "form"].contains(&k.as_str()) {
+                    if [
+                        "name",
+                        "notes",
+                        "kn_source",
+                        "iterations",
+                        "full_passes",
+                        "coarse_passes",
+                        "form",
+                    ]
+                    .contains(&k.as_str())
+                    {
                         continue;
                     }
                     let gv = g.get(k).unwrap_or_else(|| panic!("{what}: no {path}.{k}"));
