@@ -958,11 +958,9 @@ fn pass_preconditioned<const W: usize>(
         for row in ru.iter().take(j) {
             sjj -= row[j] * row[j];
         }
-        let ok = if j + 1 < W {
-            sjj > 1e-6 * g[j][j]
-        } else {
-            sjj > 0.0
-        };
+        // Also the data column: its residual fraction bounds the relative
+        // accuracy of the RSS (ε/1e−6).
+        let ok = sjj > 1e-6 * g[j][j];
         if !(ok && sjj.is_finite()) {
             return None;
         }
@@ -1010,6 +1008,16 @@ fn invert_upper<const W: usize>(r: &[[f64; W]; W]) -> Option<[[f64; W]; W]> {
         }
     }
     Some(inv)
+}
+
+impl Warm {
+    /// Takes the R factors `other` has where this has none.
+    fn seed(&mut self, other: &Warm) {
+        self.four = self.four.or(other.four);
+        self.three = self.three.or(other.three);
+        self.quadratic = self.quadratic.or(other.quadratic);
+        self.linear = self.linear.or(other.linear);
+    }
 }
 
 /// Previous R factors of each model on every increment, the
@@ -1620,14 +1628,29 @@ fn fit_mean(
     //    see), then Gauss–Newton in α.
     let coarse_ln_kappa = ln_kappa;
     let mut calls = 0usize;
-    let start = match (coarse, kappa_start) {
+    // The coarse optimum's R preconditions the first pass on every
+    // increment (block sums have nearly the same whitened Gram matrix of
+    // the smooth columns).
+    let coarse_eval = coarse.map(|small| {
+        let mut seed = Warm::default();
+        let e = evaluate(
+            small,
+            mean,
+            ln_a.exp(),
+            ln_kappa.exp(),
+            true,
+            Some(&mut seed),
+        );
+        counter.coarse += 1;
+        warm.seed(&seed);
+        e
+    });
+    let start = match (coarse_eval, kappa_start) {
         (None, _) => ln_kappa,
         (Some(_), KappaStart::Shift { full, coarse }) => full + (ln_kappa - coarse),
-        (Some(small), KappaStart::Moments { sigma2_full }) => {
+        (Some(e), KappaStart::Moments { sigma2_full }) => {
             // q from the block sums, σ_φ² from the lag structure of all increments.
-            let e = evaluate(small, mean, ln_a.exp(), ln_kappa.exp(), false, None);
-            counter.coarse += 1;
-            let sigma2_c = e.rss / small.len() as f64;
+            let sigma2_c = e.rss / coarse.map_or(1, |c| c.len()) as f64;
             let q_tbar = ln_kappa.exp() * sigma2_c;
             if sigma2_full > 0.0 && q_tbar > 0.0 {
                 (q_tbar / sigma2_full)
@@ -1651,7 +1674,9 @@ fn fit_mean(
             // error (it then moves ℓ by ~1e−6).
             let se = eval
                 .jacobian_r
-                .and_then(|r| scaled_covariance(&r, mean, eval.beta[2], eval.rss / series.len() as f64))
+                .and_then(|r| {
+                    scaled_covariance(&r, mean, eval.beta[2], eval.rss / series.len() as f64)
+                })
                 .map(|c| c[3][3].max(0.0).sqrt() / a)
                 .filter(|v| v.is_finite() && *v > 0.0)
                 .unwrap_or(1e-6);
@@ -1699,6 +1724,17 @@ fn fit_noise_only(
     let mut calls = 0usize;
     let start = match coarse {
         Some(small) => {
+            let mut seed = Warm::default();
+            let _ = evaluate(
+                small,
+                mean,
+                1.0,
+                full_model.coarse_ln_kappa.exp(),
+                false,
+                Some(&mut seed),
+            );
+            counter.coarse += 1;
+            warm.seed(&seed);
             let (lk, _) = profile_kappa(
                 small,
                 mean,
@@ -2583,16 +2619,25 @@ mod bench {
         let mut warm = Warm::default();
         let _ = evaluate(&series, Mean::Four, a, 0.1, true, Some(&mut warm));
         let warm = std::cell::RefCell::new(warm);
-        time_it("four, preconditioned", &|| {
-            evaluate(
-                &series,
-                Mean::Four,
-                a * 1.001,
-                0.1,
-                true,
-                Some(&mut warm.borrow_mut()),
-            )
-            .log_likelihood
+        time_it("four, preconditioned, same κ", &|| {
+            let mut w = warm.borrow_mut();
+            evaluate(&series, Mean::Four, a * 1.001, 0.1, true, Some(&mut w)).log_likelihood
+        });
+        let k = std::cell::Cell::new(0.1);
+        time_it("four, preconditioned, new κ", &|| {
+            k.set(k.get() * 1.01);
+            let mut w = warm.borrow_mut();
+            evaluate(&series, Mean::Four, a, k.get(), true, Some(&mut w)).log_likelihood
+        });
+        time_it("LDL fill", &|| {
+            let mut l = Ldl::default();
+            l.fill(&series, 0.2);
+            l.log_det
+        });
+        time_it("series", &|| {
+            Series::new(&time, &period, &d)
+                .map(|s| s.h_s)
+                .unwrap_or(0.0)
         });
         time_it("exp only", &|| {
             let mut e = ExpColumns::new(a);

@@ -319,12 +319,21 @@ fn time_a_million_revolutions() {
     let revolutions = env_usize("ML_TIME_REVOLUTIONS", 1_000_000);
     let spec = Spec::paper(revolutions, 42);
     let (t, p, d) = simulate(&spec);
-    for _ in 0..2 {
+    // CPU time of this thread (the machine may be shared): schedstat's first field, ns.
+    let cpu_s = || -> f64 {
+        std::fs::read_to_string("/proc/thread-self/schedstat")
+            .ok()
+            .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse::<f64>().ok()))
+            .map_or(f64::NAN, |ns| ns * 1e-9)
+    };
+    for _ in 0..3 {
         let started = std::time::Instant::now();
+        let cpu0 = cpu_s();
         let fit = fit_ml(&t, &p, &d, range_of(&t)).expect("fit");
         let elapsed = started.elapsed().as_secs_f64();
+        let cpu = cpu_s() - cpu0;
         println!(
-            "{revolutions} revolutions: {elapsed:.3} s, {} full passes, {} coarse passes; α = {:.5e} CI {:?}, b2 = {:.4e}, σ = {:.4}, q = {:.5}, white: {}",
+            "{revolutions} revolutions: {elapsed:.3} s wall, {cpu:.3} s CPU, {} full passes, {} coarse passes; α = {:.5e} CI {:?}, b2 = {:.4e}, σ = {:.4}, q = {:.5}, white: {}",
             fit.full_passes,
             fit.coarse_passes,
             fit.alpha_per_s,
