@@ -239,7 +239,8 @@ pub struct Whiteness {
     pub ljung_box_statistic: f64,
     pub ljung_box_lags: usize,
     pub ljung_box_p_value: f64,
-    /// Low-frequency test: for block sizes B = 4, 16, 64, … the sum over
+    /// Low-frequency test: for block sizes B = 4, 16, 64, … (at least four
+    /// blocks) the sum over
     /// blocks of (block sum)²/B is χ² with one degree of freedom per block;
     /// excess at large B is the signature of bias instability, a rate random
     /// walk or an unmodelled ramp. Bonferroni over the block sizes.
@@ -2138,10 +2139,13 @@ fn whiteness(e: &[f64]) -> Whiteness {
     let q = nf * (nf + 2.0) * q;
     let lb_p = chi2_sf(q, lags as f64);
 
-    // Block sums: under the model Σ_j (S_j²/B) ~ χ²(blocks).
+    // Block sums: under the model Σ_j (S_j²/B) ~ χ²(blocks). Down to four
+    // blocks: a smooth misfit (an unmodelled ramp) shows only at the
+    // largest scales. The fitted smooth terms take out a few of the lowest
+    // frequencies, which makes the largest scales conservative.
     let mut sizes = Vec::new();
     let mut b = 4usize;
-    while n / b >= 16 {
+    while n / b >= 4 {
         sizes.push(b);
         b *= 4;
     }
