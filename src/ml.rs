@@ -47,12 +47,16 @@
 //! dimensions, (ln α, ln ρ), done in a bounded number of O(n) passes:
 //!
 //! 1. the increments are summed in blocks to at most [`AGGREGATED_POINTS`]
+//!    (half the block ends geometric from the start, where the exponential
+//!    lives, half uniform)
 //!    (a block sum is again an increment of Θ, between the blocks' end
 //!    times, with exactly the same model and noise form: `Var = 2σ_φ² +
 //!    q·ΣT`, neighbours −σ_φ²), and on these a log grid of the time constant
 //!    1/α over the search range, ρ profiled at each α by Brent, finds the
 //!    best α without any initial guess; Brent refines it;
-//! 2. on every increment: Brent on ln ρ at that α, then Gauss–Newton steps
+//! 2. on every increment: successive parabolas in ln ρ at that α (started
+//!    from q of the block sums and σ_φ² from the lag moments of all
+//!    increments, which the block sums hardly see), then Gauss–Newton steps
 //!    in α with the b's profiled (the derivative column is one more column
 //!    of the same QR pass); the noise parameters are asymptotically
 //!    orthogonal to the mean parameters, so one sweep of each suffices.
@@ -75,13 +79,35 @@
 //!
 //! **Restricted likelihood.** The ML σ̂_φ² = RSS_w/n is biased low by the
 //! p = 4 fitted mean parameters, (n − p)/n: for runs of thousands of
-//! revolutions that is 0.1 % or less, and the covariance uses the restricted
-//! σ_φ² = RSS_w/(n − p) anyway ([`MlFit::sigma_phi_reml_arcsec`]). Where the
-//! restriction matters more is q: the random walk is seen only at the low
-//! frequencies, below f ≈ √(qT/σ_φ²)/(2π) cycles per revolution, and the
-//! fitted smooth terms take up a few of those degrees of freedom. With
-//! n·f of a few dozen (short runs, low ARW) q̂ is biased low by several per
-//! cent; the paper-like runs have n·f ≈ 1000 and the bias is well below 1 %.
+//! revolutions that is 0.1 % or less; the covariance uses RSS_w/(n − p).
+//! Where the restriction matters is q: the random walk is seen only at the
+//! low frequencies, below f ≈ √(qT/σ_φ²)/(2π) cycles per revolution, and the
+//! fitted smooth terms take up a few of those degrees of freedom. With n·f
+//! of a few dozen (short runs, low ARW) q̂ is biased low by several per
+//! cent (measured: −4 % at 5000 revolutions and −8 % at 2000, 0.0005 °/√h);
+//! the restricted likelihood of the noise at the ML α (the linear terms
+//! integrated out: `−½ log det X_wᵀX_w` more, n − p degrees of freedom,
+//! both from the same R) is reported beside it and is within 1–1.5 % there
+//! ([`MlFit::q_reml_arcsec2_per_s`]). The likelihood-ratio tests and the
+//! profile of α use the ordinary likelihood, as they must (restricted
+//! likelihoods of different mean models are not comparable).
+//!
+//! **Cost.** The coarse search costs a few hundred passes over at most
+//! [`AGGREGATED_POINTS`] block sums; on every increment about 30 passes
+//! remain (measured on 1M revolutions: 28, 0.6 s of CPU in release on a
+//! loaded 2-core machine). After the first, each pass on every increment
+//! is preconditioned by the previous R (see [`pass`]), and passes at an
+//! unchanged ρ reuse its LDLᵀ factor.
+//!
+//! **The model check** has two parts: Ljung–Box on lags 1–10 of the
+//! whitened residuals, and the variance of their block sums against χ² at
+//! block sizes 4, 16, 64, … (Bonferroni). On simulated 10 000-revolution
+//! runs it flags a rate random walk of 1e−3 ″/s/√s, a Gauss–Markov bias
+//! instability of 0.02 °/h (300 s) and a rate ramp of 9e−5 ″/s² over the
+//! second half, and none of 30 clean runs; smaller unmodelled terms are
+//! largely absorbed by b1, b2, the exponential and q̂ and go unseen (a
+//! 3e−5 ″/s² late ramp, p ≈ 0.5) — the check is a guard against gross
+//! misfit, not a proof of the model.
 //!
 //! **The mean subtraction.** The pipeline's d_i already have Ω_m·T_i
 //! subtracted; T_i is the b1 column, so this only moves b1 (ΔSFC0 is
@@ -97,6 +123,10 @@
 //!   under the alternative", Biometrika 74 (1987) 33–43: the p-value of the
 //!   exponential term, whose α does not exist when b3 = 0.
 //! - Ljung & Box, Biometrika 65 (1978) 297–303: the portmanteau test.
+
+// `!(x > 0.0)` is meant: it refuses NaN too. Index loops mirror the
+// formulas of the small triangular algebra.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 
 use serde::Serialize;
 use std::fmt;
@@ -268,10 +298,15 @@ pub struct MlFit {
     pub alpha_per_s: f64,
     /// White angle noise per trigger, ML (arcsec).
     pub sigma_phi_arcsec: f64,
-    /// The same, restricted: RSS_w/(n − p).
+    /// The same, restricted (REML at the ML α): RSS_w/(n − p).
     pub sigma_phi_reml_arcsec: f64,
     /// Angle random walk, ML (arcsec²/s); ARW in deg/√h is √q/60.
     pub q_arcsec2_per_s: f64,
+    /// The random walk by restricted likelihood at the ML α: less biased
+    /// than q̂ on short or low-ARW runs (mean q̂/q over 100 simulated runs
+    /// at 0.0005 °/√h: ML 0.963 and 0.917, REML 0.990 and 0.987 on 5000
+    /// and 2000 revolutions; both within 1 % on 10 000 at 0.002 °/√h).
+    pub q_reml_arcsec2_per_s: f64,
     pub log_likelihood: f64,
     /// Covariance of (b1, b2, b3, α) from (JᵀΣ⁻¹J)⁻¹ at the optimum, σ_φ²
     /// restricted; `None` when the information matrix is singular (e.g.
@@ -486,6 +521,36 @@ pub fn fit_ml_model(
     counter.full += 1;
     let whiteness = whiteness(&residuals);
 
+    // The restricted (REML) noise at the ML α: the linear terms integrated
+    // out, which removes the downward bias of q̂ where few frequencies
+    // carry the random walk.
+    let mut calls = 0usize;
+    let (ln_kappa_reml, _) = refine_kappa_by(
+        &series,
+        mean,
+        best.ln_a.exp(),
+        best.ln_kappa,
+        0.05,
+        2e-3,
+        &mut calls,
+        &mut warm,
+        true,
+    );
+    let reml = evaluate(
+        &series,
+        mean,
+        best.ln_a.exp(),
+        ln_kappa_reml.exp(),
+        false,
+        Some(&mut warm),
+    );
+    counter.full += calls + 1;
+    let sigma2_reml = reml.rss / (n.saturating_sub(mean.parameters())).max(1) as f64;
+    let noise_reml = (
+        sigma2_reml,
+        ln_kappa_reml.exp() * sigma2_reml / series.mean_period_s,
+    );
+
     Ok(assemble(
         model,
         &series,
@@ -495,6 +560,7 @@ pub fn fit_ml_model(
         lr_b2,
         lr_exponential,
         whiteness,
+        noise_reml,
         &counter,
     ))
 }
@@ -1081,6 +1147,8 @@ impl QuadColumn {
 #[derive(Debug, Clone)]
 struct Eval {
     log_likelihood: f64,
+    /// The restricted log-likelihood of the noise at this α (see [`finish`]).
+    restricted_log_likelihood: f64,
     /// Whitened residual sum of squares (σ_φ² = rss/n).
     rss: f64,
     /// Scaled coefficients (β1, β2, β3) of X1, X2, X3 (0 where absent).
@@ -1115,27 +1183,32 @@ fn solve_upper<const W: usize>(r: &[[f64; W]; W], p: usize, rhs_col: usize) -> [
 
 /// Finishes an evaluation from R (columns: `p` mean columns, optionally the
 /// derivative column, then d).
+///
+/// Also returns the restricted (REML) log-likelihood of the noise at this
+/// α, the p linear columns integrated out:
+/// `−(n−p)/2·(ln(2π RSS/(n−p)) + 1) − ½ log det A − ½ log det(X_wᵀX_w)`,
+/// with `log det(X_wᵀX_w) = 2 Σ ln|R_kk|` from the same R (up to a
+/// constant from the column scaling).
 fn finish<const W: usize>(
     n: usize,
     r: &[[f64; W]; W],
     p: usize,
     log_det: f64,
-) -> (f64, f64, [f64; W]) {
+) -> (f64, f64, [f64; W], f64) {
     let rhs = W - 1;
     let coef = solve_upper(r, p, rhs);
     let rss: f64 = (p..W).map(|k| r[k][rhs] * r[k][rhs]).sum();
     let rss = rss.max(f64::MIN_POSITIVE);
     let nf = n as f64;
-    let ll = -0.5 * nf * ((2.0 * std::f64::consts::PI * rss / nf).ln() + 1.0) - 0.5 * log_det;
-    (
-        if ll.is_finite() {
-            ll
-        } else {
-            f64::NEG_INFINITY
-        },
-        rss,
-        coef,
-    )
+    let two_pi = 2.0 * std::f64::consts::PI;
+    let ll = -0.5 * nf * ((two_pi * rss / nf).ln() + 1.0) - 0.5 * log_det;
+    let dof = (n.saturating_sub(p)).max(1) as f64;
+    let log_det_xtx: f64 = (0..p)
+        .map(|k| 2.0 * r[k][k].abs().max(f64::MIN_POSITIVE).ln())
+        .sum();
+    let llr = -0.5 * dof * ((two_pi * rss / dof).ln() + 1.0) - 0.5 * log_det - 0.5 * log_det_xtx;
+    let finite_or = |v: f64| if v.is_finite() { v } else { f64::NEG_INFINITY };
+    (finite_or(ll), rss, coef, finite_or(llr))
 }
 
 /// One evaluation at (a, κ). With `warm` the exponential models always
@@ -1153,8 +1226,9 @@ fn evaluate(
     let x1 = &series.x1;
     let d = &series.d;
     let derivative = derivative || (warm.is_some() && mean.has_exponential());
-    let plain = |ll, rss, beta| Eval {
+    let plain = |ll, rss, beta, llr| Eval {
         log_likelihood: ll,
+        restricted_log_likelihood: llr,
         rss,
         beta,
         jacobian_r: None,
@@ -1172,8 +1246,8 @@ fn evaluate(
                 },
                 None,
             );
-            let (ll, rss, c) = finish(n, &r, 3, ld);
-            plain(ll, rss, [c[0], c[1], c[2]])
+            let (ll, rss, c, llr) = finish(n, &r, 3, ld);
+            plain(ll, rss, [c[0], c[1], c[2]], llr)
         }
         (Mean::Four, true) => {
             let (r, ld) = pass::<5, _>(
@@ -1189,7 +1263,7 @@ fn evaluate(
                 },
                 warm.map(|w| (&mut w.four, &mut w.ldl)),
             );
-            let (ll, rss, c) = finish(n, &r, 3, ld);
+            let (ll, rss, c, llr) = finish(n, &r, 3, ld);
             let full = solve_upper(&r, 4, 4);
             let mut jr = [[0.0; 4]; 4];
             for (i, row) in jr.iter_mut().enumerate() {
@@ -1198,6 +1272,7 @@ fn evaluate(
             let step = if c[2] != 0.0 { full[3] / c[2] } else { 0.0 };
             Eval {
                 log_likelihood: ll,
+                restricted_log_likelihood: llr,
                 rss,
                 beta: [c[0], c[1], c[2]],
                 jacobian_r: Some(jr),
@@ -1214,8 +1289,8 @@ fn evaluate(
                 },
                 None,
             );
-            let (ll, rss, c) = finish(n, &r, 2, ld);
-            plain(ll, rss, [c[0], 0.0, c[1]])
+            let (ll, rss, c, llr) = finish(n, &r, 2, ld);
+            plain(ll, rss, [c[0], 0.0, c[1]], llr)
         }
         (Mean::Three, true) => {
             let (r, ld) = pass::<4, _>(
@@ -1230,7 +1305,7 @@ fn evaluate(
                 },
                 warm.map(|w| (&mut w.three, &mut w.ldl)),
             );
-            let (ll, rss, c) = finish(n, &r, 2, ld);
+            let (ll, rss, c, llr) = finish(n, &r, 2, ld);
             let full = solve_upper(&r, 3, 3);
             // Embed (X1, X3, ∂X3) into the (X1, X2, X3, ∂X3) order; X2's
             // row and column are left 0 (the caller treats them as fixed).
@@ -1244,6 +1319,7 @@ fn evaluate(
             let step = if c[1] != 0.0 { full[2] / c[1] } else { 0.0 };
             Eval {
                 log_likelihood: ll,
+                restricted_log_likelihood: llr,
                 rss,
                 beta: [c[0], 0.0, c[1]],
                 jacobian_r: Some(jr),
@@ -1260,8 +1336,8 @@ fn evaluate(
                 },
                 warm.map(|w| (&mut w.quadratic, &mut w.ldl)),
             );
-            let (ll, rss, c) = finish(n, &r, 2, ld);
-            plain(ll, rss, [c[0], c[1], 0.0])
+            let (ll, rss, c, llr) = finish(n, &r, 2, ld);
+            plain(ll, rss, [c[0], c[1], 0.0], llr)
         }
         (Mean::Linear, _) => {
             let (r, ld) = pass::<2, _>(
@@ -1270,8 +1346,8 @@ fn evaluate(
                 || |i| [x1[i], d[i]],
                 warm.map(|w| (&mut w.linear, &mut w.ldl)),
             );
-            let (ll, rss, c) = finish(n, &r, 1, ld);
-            plain(ll, rss, [c[0], 0.0, 0.0])
+            let (ll, rss, c, llr) = finish(n, &r, 1, ld);
+            plain(ll, rss, [c[0], 0.0, 0.0], llr)
         }
     }
 }
@@ -1470,9 +1546,30 @@ fn refine_kappa(
     calls: &mut usize,
     warm: &mut Warm,
 ) -> (f64, f64) {
+    refine_kappa_by(series, mean, a, start, delta, tol, calls, warm, false)
+}
+
+/// [`refine_kappa`] of the likelihood or (`restricted`) of the REML criterion.
+#[allow(clippy::too_many_arguments)]
+fn refine_kappa_by(
+    series: &Series,
+    mean: Mean,
+    a: f64,
+    start: f64,
+    delta: f64,
+    tol: f64,
+    calls: &mut usize,
+    warm: &mut Warm,
+    restricted: bool,
+) -> (f64, f64) {
     let mut f = |lk: f64| {
         *calls += 1;
-        evaluate(series, mean, a, lk.exp(), false, Some(&mut *warm)).log_likelihood
+        let e = evaluate(series, mean, a, lk.exp(), false, Some(&mut *warm));
+        if restricted {
+            e.restricted_log_likelihood
+        } else {
+            e.log_likelihood
+        }
     };
     parabolic_max(&mut f, start, delta, KAPPA_MIN.ln(), KAPPA_MAX.ln(), tol)
 }
@@ -2041,6 +2138,7 @@ fn assemble(
     lr_b2: Option<LikelihoodRatio>,
     lr_exponential: LikelihoodRatio,
     whiteness: Whiteness,
+    noise_reml: (f64, f64),
     counter: &Counter,
 ) -> MlFit {
     let n = series.len();
@@ -2052,6 +2150,7 @@ fn assemble(
     let [beta1, beta2, beta3] = best.eval.beta;
     let a = best.ln_a.exp();
     let sigma2 = best.eval.rss / n as f64;
+    // The covariance is scaled by σ_φ² = RSS_w/(n − p) at the ML noise ratio.
     let sigma2_reml = best.eval.rss / (n.saturating_sub(mean.parameters())).max(1) as f64;
     let kappa = best.ln_kappa.exp();
     let covariance = best
@@ -2068,7 +2167,8 @@ fn assemble(
         b3_arcsec: beta3,
         alpha_per_s: a / h,
         sigma_phi_arcsec: sigma2.sqrt(),
-        sigma_phi_reml_arcsec: sigma2_reml.sqrt(),
+        sigma_phi_reml_arcsec: noise_reml.0.sqrt(),
+        q_reml_arcsec2_per_s: noise_reml.1,
         q_arcsec2_per_s: kappa * sigma2 / series.mean_period_s,
         log_likelihood: best.eval.log_likelihood,
         covariance,

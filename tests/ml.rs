@@ -11,14 +11,18 @@ fn fixture(case: &str) -> ((Vec<f64>, Vec<f64>, Vec<f64>), Value) {
     let text = std::fs::read_to_string(format!("{dir}input.csv")).expect("input.csv");
     let (mut t, mut p, mut d) = (vec![], vec![], vec![]);
     for line in text.lines().filter(|l| !l.starts_with('#')).skip(1) {
-        let v: Vec<f64> = line.split(',').map(|x| x.trim().parse().expect("number")).collect();
+        let v: Vec<f64> = line
+            .split(',')
+            .map(|x| x.trim().parse().expect("number"))
+            .collect();
         t.push(v[0]);
         p.push(v[1]);
         d.push(v[2]);
     }
-    let expected: Value =
-        serde_json::from_str(&std::fs::read_to_string(format!("{dir}expected.json")).expect("expected.json"))
-            .expect("json");
+    let expected: Value = serde_json::from_str(
+        &std::fs::read_to_string(format!("{dir}expected.json")).expect("expected.json"),
+    )
+    .expect("json");
     ((t, p, d), expected)
 }
 
@@ -27,12 +31,19 @@ fn num(v: &Value, path: &[&str]) -> f64 {
     for k in path {
         x = &x[*k];
     }
-    x.as_f64().unwrap_or_else(|| panic!("{path:?} is not a number"))
+    x.as_f64()
+        .unwrap_or_else(|| panic!("{path:?} is not a number"))
 }
 
 fn close(name: &str, got: f64, want: f64, tol: f64) {
-    assert!((got - want).abs() <= tol, "{name}: got {got}, want {want} (± {tol})");
-    println!("{name}: {got:.6e} vs {want:.6e} (diff {:.2e}, tol {tol:.1e})", got - want);
+    assert!(
+        (got - want).abs() <= tol,
+        "{name}: got {got}, want {want} (± {tol})"
+    );
+    println!(
+        "{name}: {got:.6e} vs {want:.6e} (diff {:.2e}, tol {tol:.1e})",
+        got - want
+    );
 }
 
 #[test]
@@ -49,25 +60,66 @@ fn matches_the_dense_reference_fast_exponential() {
 
 fn matches_the_dense_reference(case: &str) {
     let ((t, p, d), e) = fixture(case);
-    let range = (e["tau_range_s"][0].as_f64().expect("range"), e["tau_range_s"][1].as_f64().expect("range"));
+    let range = (
+        e["tau_range_s"][0].as_f64().expect("range"),
+        e["tau_range_s"][1].as_f64().expect("range"),
+    );
     let fit = fit_ml(&t, &p, &d, range).expect("fit");
     let ml = &e["ml"];
     let cov = &ml["covariance"];
     let se = |k: usize| cov[k][k].as_f64().expect("cov").sqrt();
     // Mean parameters within 1% of their standard error; noise and ℓ
     // within what the searches' tolerances allow (ln κ to ~1e-3).
-    close("b1", fit.b1_arcsec_per_s, num(ml, &["b1_arcsec_per_s"]), 0.01 * se(0));
-    close("b2", fit.b2_arcsec_per_s2, num(ml, &["b2_arcsec_per_s2"]), 0.01 * se(1));
+    close(
+        "b1",
+        fit.b1_arcsec_per_s,
+        num(ml, &["b1_arcsec_per_s"]),
+        0.01 * se(0),
+    );
+    close(
+        "b2",
+        fit.b2_arcsec_per_s2,
+        num(ml, &["b2_arcsec_per_s2"]),
+        0.01 * se(1),
+    );
     close("b3", fit.b3_arcsec, num(ml, &["b3_arcsec"]), 0.01 * se(2));
-    close("alpha", fit.alpha_per_s, num(ml, &["alpha_per_s"]), 0.01 * se(3));
-    close("sigma_phi", fit.sigma_phi_arcsec, num(ml, &["sigma_phi_arcsec"]), 1e-4 * num(ml, &["sigma_phi_arcsec"]));
-    close("q", fit.q_arcsec2_per_s, num(ml, &["q_arcsec2_per_s"]), 2e-3 * num(ml, &["q_arcsec2_per_s"]));
-    close("log_likelihood", fit.log_likelihood, num(ml, &["log_likelihood"]), 1e-3);
+    close(
+        "alpha",
+        fit.alpha_per_s,
+        num(ml, &["alpha_per_s"]),
+        0.01 * se(3),
+    );
+    close(
+        "sigma_phi",
+        fit.sigma_phi_arcsec,
+        num(ml, &["sigma_phi_arcsec"]),
+        1e-4 * num(ml, &["sigma_phi_arcsec"]),
+    );
+    close(
+        "q",
+        fit.q_arcsec2_per_s,
+        num(ml, &["q_arcsec2_per_s"]),
+        2e-3 * num(ml, &["q_arcsec2_per_s"]),
+    );
+    close(
+        "log_likelihood",
+        fit.log_likelihood,
+        num(ml, &["log_likelihood"]),
+        1e-3,
+    );
     // The profile interval (κ re-maximised at each α in both).
     let ci = &ml["alpha_ci95_per_s"];
     for (got, want, name) in [
-        (fit.alpha_ci95_per_s.lower, ci[0].as_f64(), "alpha_ci95.lower"),
-        (fit.alpha_ci95_per_s.upper, ci[1].as_f64(), "alpha_ci95.upper"),
+        (
+            fit.alpha_ci95_per_s.lower,
+            ci[0].as_f64(),
+            "alpha_ci95.lower",
+        ),
+        (
+            fit.alpha_ci95_per_s.upper,
+            ci[1].as_f64(),
+            "alpha_ci95.upper",
+        ),
     ] {
         match (got, want) {
             (Some(g), Some(w)) => close(name, g, w, 2e-3 * w),
@@ -77,17 +129,36 @@ fn matches_the_dense_reference(case: &str) {
     }
     let lr_b2 = fit.lr_b2.expect("lr_b2");
     close("lr_b2", lr_b2.statistic, num(&e, &["lr_b2"]), 0.01);
-    close("lr_exponential", fit.lr_exponential.statistic, num(&e, &["lr_exponential"]), 0.01);
-    close("three_term_ll", lr_b2.nested_log_likelihood, num(&e, &["three_term", "log_likelihood"]), 1e-3);
+    close(
+        "lr_exponential",
+        fit.lr_exponential.statistic,
+        num(&e, &["lr_exponential"]),
+        0.01,
+    );
+    close(
+        "three_term_ll",
+        lr_b2.nested_log_likelihood,
+        num(&e, &["three_term", "log_likelihood"]),
+        1e-3,
+    );
     let c = fit.covariance.expect("covariance");
     for i in 0..4 {
         for j in 0..4 {
             let want = cov[i][j].as_f64().expect("cov");
             let scale = (se(i) * se(j)).max(f64::MIN_POSITIVE);
-            assert!((c[i][j] - want).abs() <= 0.01 * scale, "cov[{i}][{j}]: {} vs {want}", c[i][j]);
+            assert!(
+                (c[i][j] - want).abs() <= 0.01 * scale,
+                "cov[{i}][{j}]: {} vs {want}",
+                c[i][j]
+            );
         }
     }
-    close("ljung_box", fit.whiteness.ljung_box_statistic, num(ml, &["ljung_box_10"]), 1e-3 * num(ml, &["ljung_box_10"]));
+    close(
+        "ljung_box",
+        fit.whiteness.ljung_box_statistic,
+        num(ml, &["ljung_box_10"]),
+        1e-3 * num(ml, &["ljung_box_10"]),
+    );
 }
 
 #[test]
@@ -106,27 +177,48 @@ fn cramer_rao_bound_matches(case: &str) {
         b3_arcsec: num(truth, &["b3_arcsec"]),
         alpha_per_s: num(truth, &["alpha_per_s"]),
     };
-    let crb = cramer_rao_bound(&t, &p, &params, num(truth, &["sigma_phi_arcsec"]), num(truth, &["q_arcsec2_per_s"]))
-        .expect("bound");
+    let crb = cramer_rao_bound(
+        &t,
+        &p,
+        &params,
+        num(truth, &["sigma_phi_arcsec"]),
+        num(truth, &["q_arcsec2_per_s"]),
+    )
+    .expect("bound");
     let want = &e["cramer_rao_bound"];
     for i in 0..4 {
         for j in 0..4 {
             let w = want[i][j].as_f64().expect("crb");
-            let scale = (want[i][i].as_f64().expect("crb") * want[j][j].as_f64().expect("crb")).sqrt();
-            assert!((crb[i][j] - w).abs() <= 1e-6 * scale, "crb[{i}][{j}]: {} vs {w}", crb[i][j]);
+            let scale =
+                (want[i][i].as_f64().expect("crb") * want[j][j].as_f64().expect("crb")).sqrt();
+            assert!(
+                (crb[i][j] - w).abs() <= 1e-6 * scale,
+                "crb[{i}][{j}]: {} vs {w}",
+                crb[i][j]
+            );
         }
     }
 }
 
+/// The paper case's profile stays within 3.84 of the maximum down to the
+/// longest time constant searched, so its interval is open there (the
+/// dense reference agrees); `alpha_profile` shows it.
 #[test]
-#[ignore]
-fn print_profile() {
-    let ((t, p, d), _) = fixture("paper");
-    let alphas: Vec<f64> = (0..40).map(|k| 2.25e-6 * (1e3f64).powf(k as f64 / 39.0)).collect();
-    let prof = rlg_sfc::ml::alpha_profile(rlg_sfc::ml::MlModel::FourTerm, &t, &p, &d, &alphas).unwrap();
-    for (a, l) in alphas.iter().zip(prof) {
-        println!("{a:.4e} {l:.5}");
+fn paper_case_profile_is_open_towards_long_time_constants() {
+    let ((t, p, d), e) = fixture("paper");
+    let range = (
+        e["tau_range_s"][0].as_f64().expect("range"),
+        e["tau_range_s"][1].as_f64().expect("range"),
+    );
+    let fit = fit_ml(&t, &p, &d, range).expect("fit");
+    let alphas = [1.0 / range.1, 1e-5, 1e-4, fit.alpha_per_s];
+    let prof = rlg_sfc::ml::alpha_profile(rlg_sfc::ml::MlModel::FourTerm, &t, &p, &d, &alphas)
+        .expect("profile");
+    for (a, l) in alphas.iter().zip(&prof) {
+        println!("α = {a:.4e}: 2Δℓ = {:.4}", 2.0 * (fit.log_likelihood - l));
+        assert!(2.0 * (fit.log_likelihood - l) < 3.84 && fit.log_likelihood - l > -1e-3);
     }
+    assert!(fit.alpha_ci95_per_s.lower.is_none());
 }
 
 // ---------------------------------------------------------------------------
@@ -175,7 +267,12 @@ impl Spec {
         (self.arw_deg_per_sqrt_h * 60.0).powi(2)
     }
     fn truth(&self) -> MlParameters {
-        MlParameters { b1_arcsec_per_s: B1, b2_arcsec_per_s2: B2, b3_arcsec: self.b3_arcsec, alpha_per_s: self.alpha_per_s }
+        MlParameters {
+            b1_arcsec_per_s: B1,
+            b2_arcsec_per_s2: B2,
+            b3_arcsec: self.b3_arcsec,
+            alpha_per_s: self.alpha_per_s,
+        }
     }
 }
 
@@ -224,7 +321,10 @@ fn spread(v: &[f64]) -> f64 {
 }
 
 fn env_usize(name: &str, default: usize) -> usize {
-    std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
 }
 
 /// ML against the paper's unweighted Θ fit on the same runs: spread of α,
@@ -238,11 +338,18 @@ fn env_usize(name: &str, default: usize) -> usize {
 fn monte_carlo_ml_beats_the_unweighted_fit() {
     let runs = env_usize("ML_MC_RUNS", 30);
     let revolutions = env_usize("ML_MC_REVOLUTIONS", 10_000);
-    let alpha = std::env::var("ML_MC_ALPHA").ok().and_then(|v| v.parse().ok()).unwrap_or(4.8e-4);
-    let arw = std::env::var("ML_MC_ARW").ok().and_then(|v| v.parse().ok()).unwrap_or(0.002);
+    let alpha = std::env::var("ML_MC_ALPHA")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(4.8e-4);
+    let arw = std::env::var("ML_MC_ARW")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0.002);
     let (mut ml, mut paper) = (vec![], vec![]);
     let (mut covered, mut bounded, mut flagged) = (0usize, 0usize, 0usize);
     let mut crb = None;
+    let (mut q_ratio, mut sigma_ratio, mut q_reml_ratio) = (0.0, 0.0, 0.0);
     let started = std::time::Instant::now();
     for k in 0..runs {
         let spec = Spec {
@@ -252,7 +359,13 @@ fn monte_carlo_ml_beats_the_unweighted_fit() {
         };
         let (t, p, d) = simulate(&spec);
         let fit = fit_ml(&t, &p, &d, range_of(&t)).expect("ml fit");
-        let theta: Vec<f64> = d.iter().scan(0.0, |s, x| { *s += x; Some(*s) }).collect();
+        let theta: Vec<f64> = d
+            .iter()
+            .scan(0.0, |s, x| {
+                *s += x;
+                Some(*s)
+            })
+            .collect();
         let r = TimeConstantRange::for_run(PERIOD_S, t[t.len() - 1]);
         let pf = fit_exp_poly(&t, &theta, Terms::Four, r).expect("paper fit");
         if std::env::var("ML_MC_VERBOSE").is_ok() {
@@ -262,8 +375,19 @@ fn monte_carlo_ml_beats_the_unweighted_fit() {
                 pf.alpha_per_s, pf.b2_arcsec_per_s2, pf.alpha_per_s * pf.b3_arcsec, pf.status
             );
         }
-        ml.push([fit.alpha_per_s, fit.b2_arcsec_per_s2, fit.alpha_per_s * fit.b3_arcsec]);
-        paper.push([pf.alpha_per_s, pf.b2_arcsec_per_s2, pf.alpha_per_s * pf.b3_arcsec]);
+        ml.push([
+            fit.alpha_per_s,
+            fit.b2_arcsec_per_s2,
+            fit.alpha_per_s * fit.b3_arcsec,
+        ]);
+        q_ratio += fit.q_arcsec2_per_s / spec.q() / runs as f64;
+        q_reml_ratio += fit.q_reml_arcsec2_per_s / spec.q() / runs as f64;
+        sigma_ratio += fit.sigma_phi_arcsec / spec.sigma_phi_arcsec / runs as f64;
+        paper.push([
+            pf.alpha_per_s,
+            pf.b2_arcsec_per_s2,
+            pf.alpha_per_s * pf.b3_arcsec,
+        ]);
         let ci = fit.alpha_ci95_per_s;
         if ci.lower.unwrap_or(0.0) <= alpha && alpha <= ci.upper.unwrap_or(f64::INFINITY) {
             covered += 1;
@@ -275,14 +399,23 @@ fn monte_carlo_ml_beats_the_unweighted_fit() {
             flagged += 1;
         }
         if crb.is_none() {
-            let c = cramer_rao_bound(&t, &p, &spec.truth(), spec.sigma_phi_arcsec, spec.q()).expect("crb");
+            let c = cramer_rao_bound(&t, &p, &spec.truth(), spec.sigma_phi_arcsec, spec.q())
+                .expect("crb");
             let g = [0.0, 0.0, alpha, spec.b3_arcsec]; // ∂(αb3)
-            let v_ab3: f64 = (0..4).map(|i| (0..4).map(|j| g[i] * c[i][j] * g[j]).sum::<f64>()).sum();
+            let v_ab3: f64 = (0..4)
+                .map(|i| (0..4).map(|j| g[i] * c[i][j] * g[j]).sum::<f64>())
+                .sum();
             crb = Some([c[3][3].sqrt(), c[1][1].sqrt(), v_ab3.sqrt()]);
         }
     }
     let crb = crb.expect("at least one run");
-    println!("{runs} runs × {revolutions} revolutions, α = {alpha}, ARW {arw}: {:.1} s", started.elapsed().as_secs_f64());
+    println!(
+        "{runs} runs × {revolutions} revolutions, α = {alpha}, ARW {arw}: {:.1} s",
+        started.elapsed().as_secs_f64()
+    );
+    println!(
+        "noise: mean q̂/q {q_ratio:.4} (REML {q_reml_ratio:.4}), mean σ̂_φ/σ_φ {sigma_ratio:.4}"
+    );
     let names = ["α", "ΔSFC1 (b2)", "ΔSFC2 (αb3)"];
     for k in 0..3 {
         let s_ml = spread(&ml.iter().map(|v| v[k]).collect::<Vec<_>>());
@@ -295,7 +428,11 @@ fn monte_carlo_ml_beats_the_unweighted_fit() {
             s_ml / s_paper,
             crb[k]
         );
-        assert!(s_ml < 0.9 * s_paper, "{}: ML spread {s_ml} not below the paper's {s_paper}", names[k]);
+        assert!(
+            s_ml < 0.9 * s_paper,
+            "{}: ML spread {s_ml} not below the paper's {s_paper}",
+            names[k]
+        );
         // 30 runs estimate a variance to ±26% (and the tails of the
         // nonlinear estimate are heavier): a loose floor, which the paper's
         // estimator (0.2–0.4 here) does not reach. Over 100 runs ML's
@@ -303,8 +440,14 @@ fn monte_carlo_ml_beats_the_unweighted_fit() {
         assert!(efficiency > 0.4, "{}: efficiency {efficiency}", names[k]);
     }
     println!("profile interval of α: covers {covered}/{runs}, bounded on both sides {bounded}/{runs}; noise model flagged {flagged}/{runs}");
-    assert!(covered as f64 >= 0.85 * runs as f64, "coverage {covered}/{runs}");
-    assert!(flagged as f64 <= 0.1 * runs as f64 + 1.0, "clean runs flagged {flagged}/{runs}");
+    assert!(
+        covered as f64 >= 0.85 * runs as f64,
+        "coverage {covered}/{runs}"
+    );
+    assert!(
+        flagged as f64 <= 0.1 * runs as f64 + 1.0,
+        "clean runs flagged {flagged}/{runs}"
+    );
 }
 
 #[test]
@@ -315,18 +458,43 @@ fn whiteness_flags_unmodelled_noise_and_keeps_clean_runs() {
         let (t, p, d) = simulate(&spec);
         let fit = fit_ml(&t, &p, &d, range_of(&t)).expect("fit");
         println!("clean seed {seed}: {:?}", fit.whiteness);
-        assert!(fit.whiteness.noise_model_holds, "clean run {seed} flagged: {:?}", fit.whiteness);
+        assert!(
+            fit.whiteness.noise_model_holds,
+            "clean run {seed} flagged: {:?}",
+            fit.whiteness
+        );
     }
-    let scale: f64 = std::env::var("ML_WHITE_SCALE").ok().and_then(|v| v.parse().ok()).unwrap_or(1.0);
+    let scale: f64 = std::env::var("ML_WHITE_SCALE")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1.0);
     let cases = [
         // A rate random walk of 1e−3 ″/s/√s (0.06 °/h/√h).
-        ("rate random walk", Spec { rrw: 1e-3 * scale, ..Spec::paper(revolutions, 7) }),
+        (
+            "rate random walk",
+            Spec {
+                rrw: 1e-3 * scale,
+                ..Spec::paper(revolutions, 7)
+            },
+        ),
         // A Gauss–Markov rate of 0.02 °/h RMS, correlation time 300 s.
-        ("bias instability", Spec { markov: (0.02 * scale, 300.0), ..Spec::paper(revolutions, 8) }),
+        (
+            "bias instability",
+            Spec {
+                markov: (0.02 * scale, 300.0),
+                ..Spec::paper(revolutions, 8)
+            },
+        ),
         // The rate ramps by 9e−5 ″/s² over the second half (0.67 °/h in
         // all). A smaller ramp, 3e−5 ″/s², is mostly absorbed by b1, b2
         // and the exponential and is not detected (p ≈ 0.5).
-        ("rate ramp from half-way", Spec { late_ramp: 9e-5 * scale, ..Spec::paper(revolutions, 9) }),
+        (
+            "rate ramp from half-way",
+            Spec {
+                late_ramp: 9e-5 * scale,
+                ..Spec::paper(revolutions, 9)
+            },
+        ),
     ];
     let mut missed = vec![];
     for (name, spec) in cases {
@@ -351,7 +519,11 @@ fn time_a_million_revolutions() {
     let cpu_s = || -> f64 {
         std::fs::read_to_string("/proc/thread-self/schedstat")
             .ok()
-            .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse::<f64>().ok()))
+            .and_then(|s| {
+                s.split_whitespace()
+                    .next()
+                    .and_then(|v| v.parse::<f64>().ok())
+            })
             .map_or(f64::NAN, |ns| ns * 1e-9)
     };
     for _ in 0..3 {
