@@ -24,6 +24,12 @@ use crate::uncertainty::{
 };
 use crate::units::ARCSEC_PER_REV;
 
+/// Runs up to this many revolutions get the maximum-likelihood estimate
+/// beside the paper's whichever estimator is chosen; longer runs get it
+/// when it is the chosen one (it costs about 0.8 s per million revolutions
+/// natively, more than the rest of the analysis).
+pub const ML_BY_DEFAULT_MAX_REVOLUTIONS: usize = 200_000;
+
 /// Everything computed for one run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunAnalysis {
@@ -257,7 +263,12 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         (noise, covariance)
     };
     // The increments d_i = Θ_i − Θ_{i−1} = (ω_i − Ω_m)·T_i of the paper's curve.
+    let ml_wanted =
+        settings.estimator == Estimator::Ml || revolutions <= ML_BY_DEFAULT_MAX_REVOLUTIONS;
     let ml_of = || {
+        if !ml_wanted {
+            return None;
+        }
         let mut increment_arcsec = Vec::with_capacity(revolutions);
         let mut previous = 0.0;
         for_each_block(0..revolutions, |b| {
@@ -267,12 +278,12 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
                 d
             }))
         });
-        fit_ml(
+        Some(fit_ml(
             &time_s,
             &period_s,
             &increment_arcsec,
             (range.shortest_s, range.longest_s),
-        )
+        ))
     };
     let (four, (fit3, allan_before, ml_fit)) = crate::parallel::join(
         || {
@@ -341,7 +352,14 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         ));
     }
     let ml = match ml_fit {
-        Ok(fit) => {
+        None => {
+            notes.push(format!(
+                "maximum-likelihood estimate not made: runs over {} revolutions get it when it is the chosen estimator (--estimator ml, or the page's estimator switch); it costs about a second per million revolutions",
+                ML_BY_DEFAULT_MAX_REVOLUTIONS
+            ));
+            None
+        }
+        Some(Ok(fit)) => {
             let estimate = ml_estimate(
                 fit,
                 rotation_rate_arcsec_s,
@@ -371,7 +389,7 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
                 Some(estimate)
             }
         }
-        Err(e) => {
+        Some(Err(e)) => {
             notes.push(format!("maximum-likelihood estimate not made: {e}"));
             None
         }
