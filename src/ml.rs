@@ -524,18 +524,31 @@ pub fn fit_ml_model(
     // The restricted (REML) noise at the ML α: the linear terms integrated
     // out, which removes the downward bias of q̂ where few frequencies
     // carry the random walk.
+    // It is within O(p/n) of the ML ρ̂: one parabola through ρ̂ and ρ̂e^(±0.03)
+    // (ℓ_R at ρ̂ comes with the ML evaluation), the full search only if the
+    // vertex lands farther out.
     let mut calls = 0usize;
-    let (ln_kappa_reml, _) = refine_kappa_by(
-        &series,
-        mean,
-        best.ln_a.exp(),
-        best.ln_kappa,
-        0.05,
-        2e-3,
-        &mut calls,
-        &mut warm,
-        true,
-    );
+    let (a_hat, lk_hat, delta) = (best.ln_a.exp(), best.ln_kappa, 0.03);
+    let f0 = best.eval.restricted_log_likelihood;
+    let mut at = |lk: f64, warm: &mut Warm| {
+        calls += 1;
+        evaluate(&series, mean, a_hat, lk.exp(), false, Some(warm)).restricted_log_likelihood
+    };
+    let (fm, fp) = (at(lk_hat - delta, &mut warm), at(lk_hat + delta, &mut warm));
+    let curvature = fm - 2.0 * f0 + fp;
+    let step = if curvature < 0.0 {
+        0.5 * delta * (fm - fp) / curvature
+    } else {
+        f64::INFINITY
+    };
+    let ln_kappa_reml = if step.abs() <= 3.0 * delta {
+        (lk_hat + step).clamp(KAPPA_MIN.ln(), KAPPA_MAX.ln())
+    } else {
+        refine_kappa_by(
+            &series, mean, a_hat, lk_hat, delta, 2e-3, &mut calls, &mut warm, true,
+        )
+        .0
+    };
     let reml = evaluate(
         &series,
         mean,
