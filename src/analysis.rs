@@ -14,7 +14,9 @@ use crate::ingest::{Run, RunForm};
 use crate::ml::fit_ml;
 use crate::passes::for_each_block;
 use crate::screening::ScreeningReport;
-use crate::series::{angle_time_curve_arcsec, cumulative_time_s, mean_rate_deg_h, output_rate_of};
+use crate::series::{
+    angle_time_curve_arcsec, cumulative_time_s, kn_check, mean_rate_deg_h, output_rate_of, KnCheck,
+};
 use crate::settings::{check_theta, Estimator, KnSource, Settings};
 use crate::stats::median_of_mapped;
 use crate::terms::SfcTerms;
@@ -76,6 +78,8 @@ pub struct RunAnalysis {
     pub allan_noise_after: Option<NoiseFigures>,
     /// What the defect screening found and did (set by `pipeline::analyze_run`).
     pub screening: Option<ScreeningReport>,
+    /// The K_n used beside the K_n the counts imply (count runs).
+    pub kn_check: Option<KnCheck>,
     /// Which estimate fills `terms`, `noise`, `uncertainty`, `verdicts` and
     /// the corrected output.
     pub estimator: Estimator,
@@ -156,6 +160,10 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         return Err(Error::file(ErrorKind::Settings, name, problem.to_string()));
     }
     let (rate_deg_h, kn, kn_source) = output_rate_of(run, settings)?;
+    let kn_checked = match (&run.count, kn) {
+        (Some(count), Some(kn)) => kn_check(count, kn),
+        _ => None,
+    };
     let needed = fit::minimum_points(Terms::Four);
     if run.len() < needed {
         return Err(Error::file(
@@ -345,6 +353,9 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         _ => None,
     };
     let mut notes = run_notes;
+    if let Some(warning) = kn_checked.as_ref().and_then(|c| c.warning.clone()) {
+        notes.push(warning);
+    }
     if kn_source == KnSource::File {
         notes.push(format!(
             "K_n = {} pulse/arcsec from the file's comment line",
@@ -479,6 +490,7 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         allan_noise_before,
         allan_noise_after,
         screening: None,
+        kn_check: kn_checked,
         estimator,
         ml,
         paper,

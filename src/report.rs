@@ -11,6 +11,7 @@ use crate::format::{sig, statistic};
 use crate::ingest::RunForm;
 use crate::ml::MlFit;
 use crate::screening::ScreeningReport;
+use crate::series::KnCheck;
 use crate::settings::KnSource;
 use crate::stats::std_dev;
 use crate::terms::SfcTerms;
@@ -92,6 +93,9 @@ pub struct RunReport {
     /// Defects found in the run and what was done with those rows.
     pub screening: Option<ScreeningReport>,
     pub notes: Vec<String>,
+    /// The K_n used beside the K_n the counts imply, with a warning when
+    /// they differ by more than 1e-3 (count runs; null for rate runs).
+    pub kn_check: Option<KnCheck>,
     /// Which estimate fills the numbers above: "paper" (least squares of
     /// Θ, Eq. 7) or "ml" (maximum likelihood of its increments).
     pub estimator: &'static str,
@@ -238,6 +242,7 @@ impl From<&RunAnalysis> for RunReport {
             },
             screening: a.screening.clone(),
             notes: a.notes.clone(),
+            kn_check: a.kn_check.clone(),
             estimator: a.estimator.name(),
             ml: a.ml.as_ref().map(|m| MlReport {
                 estimate: EstimateReport::of(

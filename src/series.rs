@@ -17,6 +17,7 @@ use crate::passes::for_each_block;
 use crate::settings::{check_kn, KnSource, Settings};
 use crate::stats::median_of_mapped;
 use crate::units::ARCSEC_PER_REV;
+use serde::Serialize;
 
 /// Output rate ω_i of Eq. (4) (deg/h) from counts and periods.
 pub fn output_rate_deg_h(count: &[f64], period_s: &[f64], kn_pulse_per_arcsec: f64) -> Vec<f64> {
@@ -115,6 +116,53 @@ pub fn output_rate_of(run: &Run, settings: &Settings) -> Result<(Vec<f64>, Optio
             "the run has neither counts nor rates",
         )),
     }
+}
+
+/// Relative difference between the K_n used and the K_n the counts imply
+/// above which the report warns: the counts give K_n to ~1e-5 (the gyro's
+/// own output is a few deg/h against the turntable's ~876 000 deg/h), and
+/// an error above ~1e-4 already couples the turntable's period jitter into
+/// the rates, moving ΔSFC1, ΔSFC2 and α (docs/DESIGN.md §1).
+pub const KN_CHECK_TOLERANCE: f64 = 1e-3;
+
+/// The K_n used beside the K_n a count run's own counts imply.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct KnCheck {
+    /// K_n used for Eq. (4) (pulse/arcsec).
+    pub kn_used: f64,
+    /// median(N_i) / 1 296 000 (pulse/arcsec): exact but for the gyro's own
+    /// output, a relative ~Ω_in·T/1 296 000 ≈ 1e-5.
+    pub kn_from_counts: f64,
+    /// kn_used / kn_from_counts − 1.
+    pub relative_difference: f64,
+    /// A sentence when the two differ by more than [`KN_CHECK_TOLERANCE`].
+    pub warning: Option<String>,
+}
+
+/// Checks K_n against the counts (`None` without counts or K_n).
+pub fn kn_check(count: &[f64], kn_used: f64) -> Option<KnCheck> {
+    if count.is_empty() || !(kn_used.is_finite() && kn_used > 0.0) {
+        return None;
+    }
+    let kn_from_counts = median_of_mapped(count, |v| v) / ARCSEC_PER_REV;
+    if !(kn_from_counts.is_finite() && kn_from_counts > 0.0) {
+        return None;
+    }
+    let relative_difference = kn_used / kn_from_counts - 1.0;
+    let warning = (relative_difference.abs() > KN_CHECK_TOLERANCE).then(|| {
+        format!(
+            "K_n = {} pulse/arcsec differs by {}% from the K_n the counts imply ({} pulse/arcsec = median count / 1 296 000): a typo or another gyro's K_n? A K_n error couples the turntable's period jitter into the rates and moves ΔSFC1, ΔSFC2 and α",
+            crate::format::given(kn_used),
+            crate::format::sig(100.0 * relative_difference, 3),
+            crate::format::sig(kn_from_counts, 8)
+        )
+    });
+    Some(KnCheck {
+        kn_used,
+        kn_from_counts,
+        relative_difference,
+        warning,
+    })
 }
 
 /// Largest typical |ω|·T / 1 296 000 accepted (the median over the run):

@@ -128,6 +128,9 @@ pub struct RunView {
     pub cards: Vec<Card>,
     pub rows: Vec<Row>,
     pub kn_note: String,
+    /// The K_n check's warning (K_n differs from what the counts imply), or
+    /// empty: shown at the K_n field.
+    pub kn_warning: String,
     pub notes: Vec<String>,
     pub warnings: Vec<String>,
     /// The verdict on each term, in words.
@@ -444,6 +447,11 @@ impl Session {
             cards,
             rows: table_rows(&r),
             kn_note,
+            kn_warning: a
+                .kn_check
+                .as_ref()
+                .and_then(|c| c.warning.clone())
+                .unwrap_or_default(),
             notes: a.notes.clone(),
             // With verdicts, they say what is doubtful (α's message covers a
             // fit that ended at the edge of the search); without, the status.

@@ -747,3 +747,35 @@ fn plot_keeps_the_figures_of_runs_with_the_same_file_stem() {
         text(&out.stderr)
     );
 }
+
+/// A K_n typo of 2.6% is reported beside the K_n used, in the JSON
+/// (`kn_check`) and as a note, while the file's own K_n passes; the K_n the
+/// counts imply is within 1e-4 of the true one (the gyro's own output is a
+/// few deg/h against ~876 000 deg/h).
+#[test]
+fn a_wrong_kn_is_warned_and_the_counts_give_the_right_one() {
+    let file = fixture("paper_like");
+    let out = run(&["analyze", "--json", file.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let report: Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let check = &report["runs"][0]["kn_check"];
+    assert!(check["warning"].is_null(), "{check}");
+    let kn = check["kn_used"].as_f64().expect("kn_used");
+    assert!(
+        rel(check["kn_from_counts"].as_f64().unwrap(), kn) < 1e-4,
+        "{check}"
+    );
+    let typo = format!("{}", kn * 1.026);
+    let out = run(&["analyze", "--json", "--kn", &typo, file.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let report: Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let r = &report["runs"][0];
+    let warning = r["kn_check"]["warning"].as_str().expect("a warning");
+    assert!(warning.contains("differs by 2.6"), "{warning}");
+    assert!((r["kn_check"]["relative_difference"].as_f64().unwrap() - 0.026).abs() < 1e-3);
+    assert!(r["notes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|n| n.as_str() == Some(warning)));
+}

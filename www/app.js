@@ -147,7 +147,8 @@ function renderRun(view) {
   if (!view) return;
   $('run-name').textContent = view.name;
   $('example-badge').hidden = !view.example;
-  $('kn-note').textContent = view.kn_note;
+  $('kn-note').textContent = view.kn_warning ? `${view.kn_note}. Warning: ${view.kn_warning}.` : view.kn_note;
+  $('kn-note').classList.toggle('warn', Boolean(view.kn_warning));
   $('warnings').replaceChildren(...view.warnings.map((w) => el('li', { role: 'alert' }, w)));
   $('cards').replaceChildren(...view.cards.map((c) => el('div', { class: 'card', title: c.interval || c.detail, tabindex: '0' },
     el('div', { class: 'label' }, c.label),
