@@ -146,7 +146,7 @@ try {
     assert.equal(pageJson.runs.length, 1);
     // `iterations` is a diagnostic: wasm's and glibc's exp() differ in the last
     // bit, which can change the count by one without moving the result.
-    const strip = (r) => ({ ...r, fit4: { ...r.fit4, iterations: 0 }, fit3: { ...r.fit3, iterations: 0 } });
+    const strip = (r) => ({ ...r, fit4: { ...r.fit4, iterations: 0 }, fit3: { ...r.fit3, iterations: 0 }, ml: r.ml && { ...r.ml, fit: { ...r.ml.fit, full_passes: 0, coarse_passes: 0 } } });
     closeEnough(strip(pageJson.runs[0]), strip(cliJson.runs[0]), 'runs[0]');
     closeEnough(pageJson.summary.alpha_per_s, cliJson.summary.alpha_per_s, 'summary.alpha_per_s');
     assert.equal(pageJson.errors.length, 1);
@@ -168,6 +168,23 @@ try {
     const ratio = Number(dtheta2) / cliJson.runs[0].dtheta_arcsec_per_h;
     assert.ok(Math.abs(ratio - Math.sin(Math.PI / 180) / Math.sin(2 * Math.PI / 180)) < 0.01, `ratio ${ratio}`);
   });
+
+  // The estimator switch: the maximum-likelihood estimate fills the numbers
+  // and the JSON download, the paper's is kept beside it; and back.
+  await page.selectOption('#estimator', 'ml');
+  await page.waitForFunction(() => /maximum-likelihood estimate/.test(document.getElementById('status').textContent), null, { timeout: 20_000 });
+  const [mlDownload] = await Promise.all([page.waitForEvent('download'), page.click('#download-json')]);
+  const mlJson = JSON.parse(await readFile(await mlDownload.path(), 'utf8'));
+  const mlCard = await page.$eval('#cards .card', (c) => c.textContent);
+  check('the estimator switch reaches the numbers, the cards and the JSON download', () => {
+    assert.equal(pageJson.runs[0].estimator, 'paper');
+    assert.equal(mlJson.runs[0].estimator, 'ml');
+    closeEnough(mlJson.runs[0].alpha_per_s, pageJson.runs[0].ml.alpha_per_s, 'ML α on top');
+    closeEnough(mlJson.runs[0].paper.alpha_per_s, pageJson.runs[0].alpha_per_s, 'paper α kept');
+    assert.match(mlCard, /paper: /);
+  });
+  await page.selectOption('#estimator', 'paper');
+  await page.waitForFunction(() => /paper's estimate/.test(document.getElementById('status').textContent), null, { timeout: 20_000 });
 
   // A K_n that is not a number: the engine's one check answers at the field,
   // the runs keep their numbers, and a valid K_n clears the message.
