@@ -40,6 +40,9 @@ pub enum ErrorKind {
     Model,
     /// Not analysed yet (the page's session, while a run is being read).
     Pending,
+    /// rlg-sfc itself failed on this file (a trap of the page's engine, which
+    /// restarted without it): a bug to report, not a problem of the file.
+    Internal,
 }
 
 /// A rejected input or an analysis that cannot proceed.

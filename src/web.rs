@@ -211,6 +211,26 @@ impl WebSession {
         self.inner.html_report()
     }
 
+    /// Lists a file on which a previous engine failed (it trapped and was
+    /// restarted without it), with that failure as its error.
+    #[wasm_bindgen(js_name = addFailed)]
+    pub fn add_failed(&mut self, name: &str, message: &str) -> u32 {
+        let error = crate::error::Error::file(
+            crate::error::ErrorKind::Internal,
+            name,
+            format!("rlg-sfc failed on this file ({}) and restarted without it; the other files are kept. Please report it with the file", crate::error::shorten_text(message)),
+        );
+        self.inner.add_refused(name, error)
+    }
+
+    /// Panics on purpose: the end-to-end test's way to check that the page
+    /// restarts a failed engine. The page calls it only when opened with
+    /// `#test-hooks` in its address.
+    #[wasm_bindgen(js_name = crashForTest)]
+    pub fn crash_for_test(&self) {
+        panic!("crash requested by the test hook");
+    }
+
     /// Refuses a file too large to read before any of it is read: lists it
     /// with its error and returns its id, or `undefined` when it may be read.
     #[wasm_bindgen(js_name = refuseIfTooLarge)]

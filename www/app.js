@@ -58,11 +58,11 @@ function startEngine(onMessage) {
   if (typeof Worker !== 'undefined' && location.protocol !== 'file:') {
     const worker = new Worker(new URL('./worker.js', import.meta.url), { type: 'module' });
     worker.onmessage = (event) => onMessage(event.data);
-    worker.onerror = (event) => setStatus(`The analysis worker failed: ${event.message ?? 'unknown error'}`, true);
-    return { post: (message, transfer) => worker.postMessage(message, transfer ?? []), inWorker: true };
+    worker.onerror = (event) => onMessage(fromEngine.crashed(event.message ?? 'the analysis worker failed', null, null));
+    return { post: (message, transfer) => worker.postMessage(message, transfer ?? []), inWorker: true, terminate: () => worker.terminate() };
   }
   const local = createEngine((message) => setTimeout(() => onMessage(message), 0));
-  return { post: (message) => local.handle(message), inWorker: false };
+  return { post: (message) => local.handle(message), inWorker: false, terminate: () => {} };
 }
 
 // ---- figures ------------------------------------------------------------------
@@ -74,6 +74,8 @@ function cssSize(canvas) {
   return [Math.round(r.width), Math.round(r.height)];
 }
 
+let resizeObserver = null;
+
 function buildFigures(figures) {
   const box = $('figures');
   for (const [id, title] of figures) {
@@ -84,19 +86,9 @@ function buildFigures(figures) {
   }
   canvasKeys.set($('compare-canvas'), 'compare');
   canvasKeys.set($('model-allan'), 'model-allan');
-  const transfer = [];
-  const list = [];
-  const sizes = {};
-  for (const [canvas, key] of canvasKeys) {
-    sizes[key] = cssSize(canvas);
-    const offscreen = canvas.transferControlToOffscreen();
-    list.push([key, offscreen]);
-    transfer.push(offscreen);
-  }
-  engine.post(toEngine.canvases(list, sizes, window.devicePixelRatio || 1, darkQuery.matches), transfer);
   let pending = {};
   let frame = 0;
-  const observer = new ResizeObserver((entries) => {
+  resizeObserver = new ResizeObserver((entries) => {
     for (const entry of entries) {
       const key = canvasKeys.get(entry.target);
       const [w, h] = cssSize(entry.target);
@@ -108,8 +100,90 @@ function buildFigures(figures) {
       pending = {};
     });
   });
-  for (const canvas of canvasKeys.keys()) observer.observe(canvas);
+  for (const canvas of canvasKeys.keys()) resizeObserver.observe(canvas);
   darkQuery.addEventListener('change', () => engine.post(toEngine.theme(darkQuery.matches)));
+  handOverCanvases();
+}
+
+// Gives the engine the figures' canvases. A canvas hands its drawing over
+// only once, so a restarted engine gets fresh canvases in their places.
+function handOverCanvases(fresh = false) {
+  if (fresh) {
+    for (const [canvas, key] of [...canvasKeys]) {
+      const replacement = canvas.cloneNode(false);
+      canvas.replaceWith(replacement);
+      canvasKeys.delete(canvas);
+      canvasKeys.set(replacement, key);
+      resizeObserver?.unobserve(canvas);
+      resizeObserver?.observe(replacement);
+    }
+  }
+  const transfer = [];
+  const list = [];
+  const sizes = {};
+  for (const [canvas, key] of canvasKeys) {
+    sizes[key] = cssSize(canvas);
+    const offscreen = canvas.transferControlToOffscreen();
+    list.push([key, offscreen]);
+    transfer.push(offscreen);
+  }
+  engine.post(toEngine.canvases(list, sizes, window.devicePixelRatio || 1, darkQuery.matches), transfer);
+}
+
+// ---- recovery -------------------------------------------------------------------
+
+// Every file given to the engine, in order, so that a restarted engine gets
+// them again (all but the one it failed on, and those the user removed).
+const sentFiles = []; // { key, file, removed }
+let restarting = null; // { key, name, message } while a new engine starts
+
+let restartTimes = [];
+
+function restartEngine(msg) {
+  restartTimes = [...restartTimes.filter((t) => performance.now() - t < 60_000), performance.now()];
+  if (!engine.inWorker || restartTimes.length > 3) {
+    setStatus(`rlg-sfc failed (${msg.message}); reload the page to go on.`, true);
+    return;
+  }
+  // A failure outside any file (drawing a run's figures) is blamed on the
+  // run shown, so that the restarted engine does not meet it again.
+  if (msg.key === null && current?.view?.name) {
+    const shown = sentFiles.find((s) => !s.removed && s.file.name === current.view.name);
+    if (shown) msg = { ...msg, key: shown.key, name: shown.file.name };
+  }
+  engine.terminate();
+  restarting = msg;
+  setStatus(`rlg-sfc failed${msg.name ? ` on ${msg.name}` : ''} and is restarting without it…`, true);
+  engine = startEngine(onMessage);
+  engine.post(toEngine.init(globalThis.rlgSfcWasm));
+}
+
+// After the restarted engine has analysed its example: the settings as
+// shown, the failed file with its error, then every other file again.
+function resumeAfterRestart() {
+  const failed = restarting;
+  restarting = null;
+  const theta = parseNumber($('theta-deg').value);
+  engine.post(toEngine.settings(parseNumber($('kn').value), theta === undefined ? NaN : theta, $('estimator').value));
+  const again = sentFiles.filter((s) => !s.removed && s.key !== failed.key);
+  if (failed.key !== null) {
+    const entry = sentFiles.find((s) => s.key === failed.key);
+    if (entry) entry.removed = true;
+  }
+  if (failed.name) engine.post(toEngine.failed(failed.name, failed.message));
+  if (again.length) {
+    totalInBatch = again.length;
+    batchStarted = performance.now();
+    document.body.dataset.state = 'busy';
+    engine.post(toEngine.files(again.map((s) => s.file), ++batch));
+    again.forEach((s, k) => { s.key = `${batch}-${k}`; });
+  }
+  document.body.dataset.restarts = String(Number(document.body.dataset.restarts ?? 0) + 1);
+}
+
+function markRemoved(name) {
+  const entry = sentFiles.find((s) => !s.removed && s.file.name === name);
+  if (entry) entry.removed = true;
 }
 
 // ---- views --------------------------------------------------------------------
@@ -126,7 +200,7 @@ function renderList(state, queueItems = lastQueue) {
     }, run.name);
     const remove = el('button', {
       type: 'button', class: 'remove', 'aria-label': `Remove ${run.name}`, title: 'Remove this run',
-      onclick: () => engine.post(toEngine.remove(run.id)),
+      onclick: () => { markRemoved(run.name); engine.post(toEngine.remove(run.id)); },
     }, '×');
     item.append(select, remove, el('span', { class: 'meta' }, run.summary));
     if (run.error) item.append(el('span', { class: 'err', role: 'alert' }, run.error));
@@ -137,7 +211,7 @@ function renderList(state, queueItems = lastQueue) {
     const label = q.state === 'reading' ? `reading ${Math.round(100 * q.fraction)}%` : q.state === 'analysing' ? 'analysing…' : 'waiting';
     list.append(el('li', { class: 'run-item pending', dataset: { pending: q.key } },
       el('span', { class: 'select' }, q.name),
-      el('button', { type: 'button', class: 'remove', 'aria-label': `Cancel ${q.name}`, title: 'Cancel', onclick: () => engine.post(toEngine.cancel(q.key)) }, '×'),
+      el('button', { type: 'button', class: 'remove', 'aria-label': `Cancel ${q.name}`, title: 'Cancel', onclick: () => { const e = sentFiles.find((s) => s.key === q.key); if (e) e.removed = true; engine.post(toEngine.cancel(q.key)); } }, '×'),
       el('span', { class: 'meta' }, `${(q.size / 1e6).toFixed(1)} MB · ${label}`)));
   }
 }
@@ -191,10 +265,11 @@ function renderWindow(win) {
 
 function render(state) {
   if (state.partial) {
-    // The run list only (a file of a batch): the rest stays as it is.
+    // The run list only (a file of a batch): the rest stays as it is, and
+    // the list is redrawn with the queue, at most once a frame.
     current = { ...(current ?? { view: null, comparison: null, model: null }), list: state.list, selected: state.selected };
     selectedId = state.selected;
-    renderList(current);
+    renderQueue(lastQueue);
     document.body.dataset.runs = String(state.list.length);
     return;
   }
@@ -212,8 +287,16 @@ function render(state) {
 
 let lastQueue = [];
 
+// The queue changes with every chunk read: the page redraws it (and the run
+// list it is part of) at most once a frame, so that a drop of hundreds of
+// files does not rebuild hundreds of list items hundreds of times.
+let queueFrame = 0;
 function renderQueue(items) {
   lastQueue = items;
+  if (!queueFrame) queueFrame = requestAnimationFrame(() => { queueFrame = 0; drawQueue(lastQueue); });
+}
+
+function drawQueue(items) {
   const box = $('progress');
   box.hidden = items.length === 0;
   if (current) renderList(current, items);
@@ -234,9 +317,17 @@ let totalInBatch = 0;
 function onMessage(msg) {
   switch (checked(fromEngine, msg).type) {
     case 'figures':
-      buildFigures(msg.figures);
+      if (canvasKeys.size) handOverCanvases(true);
+      else buildFigures(msg.figures);
+      break;
+    case 'crashed':
+      restartEngine(msg);
       break;
     case 'ready':
+      if (restarting) {
+        resumeAfterRestart();
+        break;
+      }
       document.body.dataset.state = 'ready';
       setStatus(`Example analysed in ${Math.round(msg.ms)} ms${engine.inWorker ? ' (in a background worker)' : ''}. Drop your own CSV runs anywhere on the page.`);
       break;
@@ -297,6 +388,7 @@ function addFiles(fileList) {
   document.body.dataset.state = 'busy';
   setStatus(`Reading ${files.length} file${files.length > 1 ? 's' : ''}…`);
   engine.post(toEngine.files(files, ++batch));
+  files.forEach((file, k) => sentFiles.push({ key: `${batch}-${k}`, file, removed: false }));
 }
 
 function parseNumber(text) {
@@ -356,7 +448,10 @@ function wireControls() {
   $('estimator').addEventListener('change', onSettings);
   $('window-form').addEventListener('submit', onWindow);
   $('window-reset').addEventListener('click', () => engine.post(toEngine.window(null)));
-  $('cancel').addEventListener('click', () => engine.post(toEngine.cancel()));
+  $('cancel').addEventListener('click', () => {
+    for (const q of lastQueue) { const e = sentFiles.find((s) => s.key === q.key); if (e) e.removed = true; }
+    engine.post(toEngine.cancel());
+  });
   $('download-json').addEventListener('click', () => engine.post(toEngine.export('json')));
   $('download-csv').addEventListener('click', () => engine.post(toEngine.export('csv')));
   $('download-html').addEventListener('click', () => engine.post(toEngine.export('html')));
@@ -372,6 +467,8 @@ function wireControls() {
 }
 
 function main() {
+  // The end-to-end test's handle on the restart (only with #test-hooks).
+  if (location.hash === '#test-hooks') globalThis.rlgSfcTestHooks = { crash: () => engine.post(toEngine.crashTest()) };
   engine = startEngine(onMessage);
   wireDragAndDrop();
   wireControls();

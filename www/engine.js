@@ -106,7 +106,29 @@ export function createEngine(post) {
     return true;
   }
 
+  // A trap of the wasm module (a panic, memory exhausted) leaves it unusable:
+  // say so once, with the file being worked on, and take no more messages;
+  // the page starts a new engine without that file.
+  let dead = false;
+  const isTrap = (e) => e instanceof WebAssembly.RuntimeError || /unreachable|RuntimeError|memory access out of bounds/i.test(String(e?.message ?? e));
+  function died(e) {
+    if (dead) return;
+    dead = true;
+    const entry = queue[0];
+    post(fromEngine.crashed(String(e?.message ?? e), entry ? entry.key : null, entry ? entry.file.name : null));
+  }
+
   async function work() {
+    try {
+      await workBatch();
+    } catch (e) {
+      working = false;
+      if (isTrap(e)) died(e);
+      else post(fromEngine.error(e.message ?? String(e)));
+    }
+  }
+
+  async function workBatch() {
     if (working) return;
     working = true;
     const started = performance.now();
@@ -183,6 +205,7 @@ export function createEngine(post) {
   }
 
   async function handle(msg) {
+    if (dead) return;
     switch (checked(toEngine, msg).type) {
       case 'init':
         try {
@@ -286,6 +309,12 @@ export function createEngine(post) {
         session.clearModel();
         publish('model');
         break;
+      case 'failed':
+        session.addFailed(msg.name, msg.message);
+        break;
+      case 'crashTest':
+        session.crashForTest();
+        break;
       default:
         post(fromEngine.error(`message ${msg.type} is in the protocol but not handled`));
     }
@@ -296,7 +325,7 @@ export function createEngine(post) {
   let chain = Promise.resolve();
   return {
     handle(msg) {
-      chain = chain.then(() => handle(msg)).catch((e) => post(fromEngine.error(e.message ?? String(e))));
+      chain = chain.then(() => handle(msg)).catch((e) => (isTrap(e) ? died(e) : post(fromEngine.error(e.message ?? String(e)))));
       return chain;
     },
   };

@@ -33,6 +33,10 @@ export const toEngine = Object.freeze({
   model: (name, text) => ({ type: 'model', name, text }),
   /** Stop correcting with a saved model. */
   clearModel: () => ({ type: 'clearModel' }),
+  /** List a file on which a previous engine failed, with that failure. */
+  failed: (name, message) => ({ type: 'failed', name, message }),
+  /** Make the engine fail (the end-to-end test's check of the restart; sent only with #test-hooks). */
+  crashTest: () => ({ type: 'crashTest' }),
 });
 
 /** Engine → page. */
@@ -55,6 +59,8 @@ export const fromEngine = Object.freeze({
   export: (kind, name, text) => ({ type: 'export', kind, name, text }),
   /** A figure's PNG. */
   png: (key, name, blob) => ({ type: 'png', key, name, blob }),
+  /** The engine's wasm module trapped (a bug): it takes no more messages; `key`/`name`: the file it was working on, if any. */
+  crashed: (message, key, name) => ({ type: 'crashed', message, key, name }),
   /** Something failed; `where` names the control it belongs to ('settings', 'model') when there is one. */
   error: (message, where) => ({ type: 'error', message, where: where ?? null }),
 });

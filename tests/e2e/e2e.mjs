@@ -77,7 +77,8 @@ async function session(deviceScaleFactor) {
   page.on('console', (m) => { if (m.type() === 'error' || m.type() === 'warning') consoleErrors.push(m.text() + ' @' + JSON.stringify(m.location())); });
   page.on('pageerror', (e) => consoleErrors.push(String(e)));
   page.on('dialog', (d) => { dialogs.push(d.message()); d.dismiss(); });
-  await page.goto(origin + '/');
+  // #test-hooks: the page exposes a way to make its engine fail (checked below).
+  await page.goto(origin + '/#test-hooks');
   await page.waitForSelector('body[data-state="ready"]', { timeout: 30_000 });
   return { context, page, requests, consoleErrors, dialogs };
 }
@@ -262,6 +263,22 @@ try {
     assert.match(hugeItem[1], /huge-600MB\.csv.*the file is 600 MB, more than the 512 MB rlg-sfc reads/s);
     assert.match(statusAfterHuge, /could not be analysed/);
   });
+
+  // The engine fails (a trap in its wasm module, made on purpose): the page
+  // starts a new one, lists the run it was drawing with the failure, and
+  // analyses every other file again; later files are analysed as before.
+  const shownBeforeCrash = await page.textContent('#run-name');
+  await page.evaluate(() => globalThis.rlgSfcTestHooks.crash());
+  await page.waitForFunction(() => document.body.dataset.restarts === '1' && document.body.dataset.state === 'ready', null, { timeout: 60_000 });
+  await page.waitForFunction(() => document.querySelectorAll('#run-list li').length === 4, null, { timeout: 60_000 });
+  const afterCrash = await page.$$eval('#run-list li', (lis) => lis.map((li) => ({ ok: li.dataset.ok, text: li.textContent })));
+  check('a failed engine is restarted: the run it failed on is listed with the failure, the others are analysed again', () => {
+    const failed = afterCrash.find((i) => i.text.includes(shownBeforeCrash));
+    assert.ok(failed && failed.ok === 'false' && /rlg-sfc failed on this file/.test(failed.text), JSON.stringify(afterCrash));
+    assert.ok(afterCrash.some((i) => /run-20k\.csv/.test(i.text) && i.ok === 'true'), JSON.stringify(afterCrash));
+    assert.ok(afterCrash.some((i) => /bad\.csv/.test(i.text) && i.ok === 'false'), JSON.stringify(afterCrash));
+    assert.ok(afterCrash.some((i) => /huge-600MB\.csv/.test(i.text) && i.ok === 'false'), JSON.stringify(afterCrash));
+  });
   await page.screenshot({ path: path.join(out, 'page-runs.png'), fullPage: true, caret: 'initial' });
 
   // ---- privacy and console ----------------------------------------------------
@@ -269,7 +286,9 @@ try {
     const outside = requests.filter((u) => !u.startsWith(origin + '/') && !u.startsWith('blob:' + origin) && !u.startsWith('data:'));
     assert.deepEqual(outside, []);
   });
-  check('no console errors or warnings', () => assert.deepEqual([...new Set(consoleErrors)].slice(0, 5), []));
+  // The one expected message: the panic made on purpose by the restart check.
+  const unexpected = consoleErrors.filter((m) => !/crash requested by the test hook|RuntimeError: unreachable/.test(m));
+  check('no console errors or warnings', () => assert.deepEqual([...new Set(unexpected)].slice(0, 5), []));
   await context.close();
 
   // ---- a million revolutions, and a batch of 50 runs -----------------------------
