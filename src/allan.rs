@@ -1137,94 +1137,17 @@ fn nnls_subsets(f: &[[f64; N_TERMS]], y: &[f64], w: &[f64]) -> Option<[f64; N_TE
 // ---------------------------------------------------------------------------
 // χ² distribution
 
-/// ln Γ(x) for x > 0 (Lanczos, g = 7, 9 terms; ≈ 1e−15 relative).
-#[allow(clippy::excessive_precision)]
-fn ln_gamma(x: f64) -> f64 {
-    const G: [f64; 9] = [
-        0.999_999_999_999_809_93,
-        676.520_368_121_885_1,
-        -1_259.139_216_722_402_8,
-        771.323_428_777_653_13,
-        -176.615_029_162_140_59,
-        12.507_343_278_686_905,
-        -0.138_571_095_265_720_12,
-        9.984_369_578_019_571_6e-6,
-        1.505_632_735_149_311_6e-7,
-    ];
-    if x < 0.5 {
-        // Reflection: Γ(x)Γ(1−x) = π / sin(πx).
-        return (std::f64::consts::PI / (std::f64::consts::PI * x).sin()).ln() - ln_gamma(1.0 - x);
-    }
-    let x = x - 1.0;
-    let mut a = G[0];
-    let t = x + 7.5;
-    for (i, g) in G.iter().enumerate().skip(1) {
-        a += g / (x + i as f64);
-    }
-    0.5 * (2.0 * std::f64::consts::PI).ln() + (x + 0.5) * t.ln() - t + a.ln()
-}
-
-/// Regularized incomplete gamma functions (P, Q) for a > 0, x ≥ 0:
-/// series for x < a + 1, Lentz continued fraction otherwise.
-fn gamma_pq(a: f64, x: f64) -> (f64, f64) {
-    if x <= 0.0 {
-        return (0.0, 1.0);
-    }
-    let ln_pre = -x + a * x.ln() - ln_gamma(a);
-    if x < a + 1.0 {
-        let mut term = 1.0 / a;
-        let mut sum = term;
-        let mut ap = a;
-        for _ in 0..10_000_000 {
-            ap += 1.0;
-            term *= x / ap;
-            sum += term;
-            if term.abs() < sum.abs() * 1e-17 {
-                break;
-            }
-        }
-        let p = (sum.ln() + ln_pre).exp().min(1.0);
-        (p, 1.0 - p)
-    } else {
-        const TINY: f64 = 1e-300;
-        let mut b = x + 1.0 - a;
-        let mut c = 1.0 / TINY;
-        let mut d = 1.0 / b;
-        let mut h = d;
-        for i in 1..10_000_000u64 {
-            let an = -(i as f64) * (i as f64 - a);
-            b += 2.0;
-            d = an * d + b;
-            if d.abs() < TINY {
-                d = TINY;
-            }
-            c = b + an / c;
-            if c.abs() < TINY {
-                c = TINY;
-            }
-            d = 1.0 / d;
-            let del = d * c;
-            h *= del;
-            if (del - 1.0).abs() < 1e-16 {
-                break;
-            }
-        }
-        let q = (h.ln() + ln_pre).exp().min(1.0);
-        (1.0 - q, q)
-    }
-}
-
 /// χ² cumulative distribution function `P(df/2, x/2)`.
 pub fn chi2_cdf(x: f64, df: f64) -> f64 {
     if df.is_nan() || df <= 0.0 || x.is_nan() {
         return f64::NAN;
     }
-    gamma_pq(0.5 * df, 0.5 * x.max(0.0)).0
+    crate::stats::gamma_pq(0.5 * df, 0.5 * x.max(0.0)).0
 }
 
 fn chi2_ln_pdf(x: f64, df: f64) -> f64 {
     let a = 0.5 * df;
-    (a - 1.0) * (0.5 * x).ln() - 0.5 * x - ln_gamma(a) - std::f64::consts::LN_2
+    (a - 1.0) * (0.5 * x).ln() - 0.5 * x - crate::stats::ln_gamma(a) - std::f64::consts::LN_2
 }
 
 /// Standard normal quantile (Acklam's rational approximation, ≈ 1e−9);
@@ -1301,7 +1224,7 @@ pub fn chi2_quantile(p: f64, df: f64) -> f64 {
     let z = normal_quantile_approx(p);
     let h = 2.0 / (9.0 * df);
     let wh = df * (1.0 - h + z * h.sqrt()).powi(3);
-    let small = 2.0 * ((p.ln() + ln_gamma(a + 1.0)) / a).exp();
+    let small = 2.0 * ((p.ln() + crate::stats::ln_gamma(a + 1.0)) / a).exp();
     let mut x = if wh > 0.0 && (df >= 2.0 || p >= 0.5) {
         wh
     } else if wh > 0.0 {
@@ -1315,7 +1238,7 @@ pub fn chi2_quantile(p: f64, df: f64) -> f64 {
 
     let (mut lo, mut hi) = (0.0_f64, f64::INFINITY);
     for _ in 0..300 {
-        let (pl, qu) = gamma_pq(a, 0.5 * x);
+        let (pl, qu) = crate::stats::gamma_pq(a, 0.5 * x);
         // excess > 0 ⇔ x is too large.
         let excess = if upper { target - qu } else { pl - target };
         if excess == 0.0 {
@@ -1389,11 +1312,11 @@ mod tests {
 
     #[test]
     fn ln_gamma_known_values() {
-        assert!(ln_gamma(1.0).abs() < 1e-14);
-        assert!(ln_gamma(2.0).abs() < 1e-14);
-        assert!(rel(ln_gamma(0.5), 0.5 * std::f64::consts::PI.ln()) < 1e-14);
-        assert!(rel(ln_gamma(10.0), (362880.0f64).ln()) < 1e-14);
-        assert!(rel(ln_gamma(0.1), 2.252712651734206) < 1e-13);
+        assert!(crate::stats::ln_gamma(1.0).abs() < 1e-14);
+        assert!(crate::stats::ln_gamma(2.0).abs() < 1e-14);
+        assert!(rel(crate::stats::ln_gamma(0.5), 0.5 * std::f64::consts::PI.ln()) < 1e-14);
+        assert!(rel(crate::stats::ln_gamma(10.0), (362880.0f64).ln()) < 1e-14);
+        assert!(rel(crate::stats::ln_gamma(0.1), 2.252712651734206) < 1e-13);
     }
 
     /// Exact white-FM EDF of the overlapping estimator from the correlation
