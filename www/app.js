@@ -135,6 +135,7 @@ function handOverCanvases(fresh = false) {
 // Every file given to the engine, in order, so that a restarted engine gets
 // them again (all but the one it failed on, and those the user removed).
 const sentFiles = []; // { key, file, removed }
+let lastModel = null; // { name, text } of the saved model applied, if any
 let restarting = null; // { key, name, message } while a new engine starts
 
 let restartTimes = [];
@@ -170,6 +171,7 @@ function resumeAfterRestart() {
     const entry = sentFiles.find((s) => s.key === failed.key);
     if (entry) entry.removed = true;
   }
+  if (lastModel) engine.post(toEngine.model(lastModel.name, lastModel.text));
   if (failed.name) engine.post(toEngine.failed(failed.name, failed.message));
   if (again.length) {
     totalInBatch = again.length;
@@ -461,9 +463,10 @@ function wireControls() {
     e.target.value = '';
     if (!file) return;
     $('model-note').textContent = `Model ${file.name} applied to every run; see "Corrected with a saved model" above the figures.`;
-    engine.post(toEngine.model(file.name, await file.text()));
+    lastModel = { name: file.name, text: await file.text() };
+    engine.post(toEngine.model(lastModel.name, lastModel.text));
   });
-  $('clear-model').addEventListener('click', () => engine.post(toEngine.clearModel()));
+  $('clear-model').addEventListener('click', () => { lastModel = null; engine.post(toEngine.clearModel()); });
 }
 
 function main() {
