@@ -111,6 +111,7 @@ fn strip_unit_suffix(name: &str) -> (&str, String) {
         "_sec",
         "_ms",
         "_us",
+        "_min",
         "_s",
     ] {
         if let Some(stem) = name.strip_suffix(suffix) {
@@ -1355,6 +1356,10 @@ pub const MIN_PERIOD_S: f64 = 1e-3;
 /// Longest revolution period rlg-sfc accepts (s), as the median of the run.
 pub const MAX_PERIOD_S: f64 = 60.0;
 
+/// Periods (s) below which a column whose values × 60 are a plausible
+/// period is taken for minutes and refused (a turntable above 3600 deg/s).
+pub const MINUTES_PERIOD_S: f64 = 0.1;
+
 /// The unit check: the run's median period must lie within
 /// [`MIN_PERIOD_S`, `MAX_PERIOD_S`]; otherwise the column is in another unit
 /// than its header (or rlg-sfc) assumes, e.g. ms in a `period_s` column, and
@@ -1367,7 +1372,28 @@ fn check_period_unit(
     stem: &str,
 ) -> Result<()> {
     let med = median_of_mapped(period_s, |v| v);
-    if period_s.is_empty() || (MIN_PERIOD_S..=MAX_PERIOD_S).contains(&med) {
+    if period_s.is_empty() {
+        return Ok(());
+    }
+    // Minutes read as seconds: 1.48 s becomes 0.0247 "s", a turntable at
+    // 14 600 deg/s. Below MINUTES_PERIOD_S (3600 deg/s) with a plausible
+    // period once multiplied by 60, the column is refused.
+    if (MIN_PERIOD_S..MINUTES_PERIOD_S).contains(&med) && (0.36..=MAX_PERIOD_S).contains(&(med * 60.0)) {
+        return Err(Error::at_value(
+            ErrorKind::Units,
+            name,
+            lines.first().unwrap_or(1),
+            column,
+            &format!("{}", period_s[0]),
+            format!(
+                "revolution periods in seconds; the median period read as seconds is {} s, a turntable at {} deg/s, which looks like minutes ({} s per revolution): if so, name the column \"{stem}_min\" or \"{stem} (min)\"",
+                crate::format::sig(med, 4),
+                crate::format::sig(360.0 / med, 4),
+                crate::format::sig(med * 60.0, 4),
+            ),
+        ));
+    }
+    if (MIN_PERIOD_S..=MAX_PERIOD_S).contains(&med) {
         return Ok(());
     }
     let looks_like = if (MIN_PERIOD_S..=MAX_PERIOD_S).contains(&(med * 1e-3)) {

@@ -66,7 +66,29 @@
 //! number, and a K_n error only cancels through Ω_m if every row has the same
 //! rotation rate. A step in the period larger than
 //! [`ScreenOptions::rate_change_tolerance`] (0.1 %) between block medians
-//! rejects the run, naming the line and both rates.
+//! rejects the run, naming the line and both rates. A smaller step is a
+//! warning when it exceeds 10× the white noise of the block medians, 6× the
+//! robust spread of their differences and [`SMALL_STEP_RELATIVE`] (1e-5):
+//! on the paper-like run (seeds 1–2, step at mid-run, counts unchanged) a
+//! step moves ΔSFC1 by 0.03 standard errors at 1e-5, 0.09 at 3e-5, 0.3 at
+//! 1e-4, 0.9 at 3e-4 and 3.1 at 1e-3 (0.0050 → 0.0029 ppm/h).
+//!
+//! **Rows written twice** (count + period files; with time stamps a repeat
+//! is a zero period, refused when reading): rows equal bit for bit to the
+//! row before (period and count) are dropped, each listed, when there are
+//! more than chance gives (see `duplicate_rows`: `E + 5√E + 2` with E from
+//! rows two apart); they close no time and do not count as defects.
+//!
+//! **Concatenated runs.** Time stamps that start again (back to within 10
+//! periods of the first row's, after at least 20) refuse the run at the
+//! first row of the second run. Without time stamps, an abrupt jump of the
+//! output rate back toward the run's starting rate (the warm-up starting
+//! again) of more than [`RESTART_Z`] robust standard deviations is a
+//! warning naming the line (see `rate_restart`).
+//!
+//! **Fast turntables.** A median period under [`FAST_PERIOD_S`] (0.36 s,
+//! 1000 deg/s) is a warning; reading refuses periods under 0.1 s that are
+//! plausible × 60 (minutes read as seconds).
 //!
 //! # References
 //!
@@ -145,6 +167,9 @@ pub enum DefectKind {
     TimeStamp,
     /// A non-finite or non-positive value.
     Invalid,
+    /// The row repeats the row before it exactly (period and count or
+    /// rate): written twice.
+    Duplicate,
 }
 
 /// What the screening did with a row.
@@ -192,6 +217,15 @@ pub enum RunIssue {
     TooManyDefects,
     /// The run's columns cannot be screened (lengths differ, no values).
     Unscreenable,
+    /// Rows repeat the row before them far more often than chance: rows
+    /// written twice (dropped).
+    DuplicateRows,
+    /// Two runs pasted one after the other: the time stamps restart, or the
+    /// output rate jumps back as when the warm-up starts again.
+    ConcatenatedRuns,
+    /// A turntable faster than 1000 deg/s (period under 0.36 s): the
+    /// period or time column may be in another unit.
+    FastTurntable,
 }
 
 /// A finding about the run as a whole.
@@ -308,6 +342,7 @@ enum Plan {
 enum Class {
     Normal,
     Invalid,
+    Duplicate,
     Multi,
     CounterReset,
     Gap,
@@ -469,12 +504,57 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
             );
         }
     });
+    // 0b. Rows written twice (see `duplicate_rows`): dropped, reported.
+    // Only where the periods are a column of their own: periods from time
+    // stamps make a repeated row a zero period, which reading refuses.
+    let duplicates = if run.form == RunForm::CountPeriod {
+        duplicate_rows(period, values, &class)
+    } else {
+        None
+    };
+    if let Some(dups) = &duplicates {
+        let what = if counts.is_some() { "count" } else { "rate" };
+        for &k in dups {
+            class[k] = Class::Duplicate;
+            let prev = f.line(k - 1);
+            f.row(
+                k,
+                DefectKind::Duplicate,
+                RowAction::Excluded,
+                format!(
+                    "period {} s and {what} {} repeat line {prev} exactly: the row is written twice; dropped (it is not a revolution of its own)",
+                    format::seconds(period[k]),
+                    match counts {
+                        Some(_) => format::count(values[k]),
+                        None => format::sig(values[k], 9),
+                    }
+                ),
+            );
+        }
+        let (k0, d) = (dups[0], dups.len());
+        let pattern = if 2 * d + 2 >= n {
+            "every row is written twice".to_string()
+        } else {
+            format!("{d} of {n} rows repeat the row before them")
+        };
+        f.run_finding(
+            RunIssue::DuplicateRows,
+            Some(k0),
+            false,
+            format!(
+                "line {}: {pattern} (period and {what} identical to the previous row, from line {} on), far more often than chance (rows 2 apart agree on {} rows): rows written twice by the acquisition or the export; the {d} repeated rows are dropped, which would otherwise add revolutions that never happened (each doubles the weight of its neighbour and stretches the time axis, e.g. doubling 1/α for a fully doubled file); check the export",
+                f.line(k0),
+                f.line(k0),
+                lag_matches(period, values, 2)
+            ),
+        );
+    }
     // The rows with usable values: every row, as a rule, so the list of
     // them is only kept when some are not.
-    let is_valid = |k: &usize| class[*k] != Class::Invalid;
-    let valid: Option<Vec<usize>> = class
-        .contains(&Class::Invalid)
-        .then(|| (0..n).filter(is_valid).collect());
+    let is_valid = |k: &usize| !matches!(class[*k], Class::Invalid | Class::Duplicate);
+    let valid: Option<Vec<usize>> = (class.contains(&Class::Invalid)
+        || class.contains(&Class::Duplicate))
+    .then(|| (0..n).filter(is_valid).collect());
     let valid_count = valid.as_ref().map_or(n, Vec::len);
     let valid_row = |i: usize| valid.as_ref().map_or(i, |v| v[i]);
     // Every row valid and every count positive, as a rule: medians of the
@@ -525,12 +605,39 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
     };
 
     // 1. A turntable rate that changes mid-run: reject.
-    let (steps, drift) = if valid_count == n {
+    let (steps, small_steps, drift) = if valid_count == n {
         rate_steps(period, options.rate_change_tolerance, t_med)
     } else {
         let valid_periods: Vec<f64> = (0..n).filter(is_valid).map(|k| period[k]).collect();
         rate_steps(&valid_periods, options.rate_change_tolerance, t_med)
     };
+    for s in &small_steps {
+        let k = valid_row(s.at);
+        let line = f.line(k);
+        let rel = s.after_s / s.before_s - 1.0;
+        let detail = format!(
+            "line {line}: the turntable rate steps: the period is {} s before line {line} and {} s from it on, a change of {:+.4} % ({}× the noise of the period's block medians); below the {} % that rejects a run, but not harmless: on a paper-like run a step of 0.01 % at mid-run moves ΔSFC1 by about 0.3 standard errors and one of 0.1 % by 3 (a step changes the output rate wherever the counts do not follow the period); split the file at line {line} and compare the parts",
+            format::seconds(s.before_s),
+            format::seconds(s.after_s),
+            rel * 100.0,
+            format::sig(s.significance, 3),
+            format::sig(options.rate_change_tolerance * 100.0, 3),
+        );
+        f.run_finding(RunIssue::RateChange, Some(k), false, detail);
+    }
+    if t_med < FAST_PERIOD_S {
+        f.run_finding(
+            RunIssue::FastTurntable,
+            None,
+            false,
+            format!(
+                "the median period {} s is a turntable at {} deg/s, faster than 1000 deg/s: check the unit of the {} column (minutes or milliseconds read as seconds give such rates); the analysis goes on with the periods as read",
+                format::seconds(t_med),
+                format::sig(360.0 / t_med, 4),
+                if run.form == RunForm::CountPeriod { "period" } else { "time" }
+            ),
+        );
+    }
     if !steps.is_empty() {
         let mut first: Option<Error> = None;
         for s in &steps {
@@ -580,7 +687,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
     // off the common path (in wasm `round` is a call).
     let multiple_of = |r: f64| Some(r.round()).filter(|&m| m >= 2.0 && near(r, m));
     for_each_row(0..n, |k| {
-        if class[k] == Class::Invalid {
+        if matches!(class[k], Class::Invalid | Class::Duplicate) {
             return;
         }
         let r = period[k] / t_med;
@@ -621,7 +728,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
     });
     let mut plan = vec![Plan::Keep; n];
     for_each_row(0..n, |k| {
-        if class[k] == Class::Invalid {
+        if matches!(class[k], Class::Invalid | Class::Duplicate) {
             plan[k] = Plan::Exclude;
         }
     });
@@ -895,6 +1002,21 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         }
     }
 
+    // 3b. Two runs pasted together: the output rate jumps back toward the
+    // rate the run started at (rows kept so far, spikes out).
+    let restart_rows = rows_where(0..npos.len(), |j| plan[npos[j]] == Plan::Keep);
+    let rate_jump = if restart_rows.len() >= 400 {
+        let r: Vec<f64> = restart_rows.iter().map(|&j| nrate[j]).collect();
+        let p: Vec<f64> = restart_rows.iter().map(|&j| period[npos[j]]).collect();
+        let quantum_arcsec = match counts {
+            Some(_) => 1.0 / kn_used,
+            None => 0.0,
+        };
+        rate_restart(&r, &p, quantum_arcsec).map(|x| (npos[restart_rows[x.at]], x))
+    } else {
+        None
+    };
+
     // Missed triggers: split (m = 2 and a normal rate) or exclude.
     for k in rows_where(0..n, |k| class[k] == Class::Multi) {
         if plan[k] != Plan::Keep {
@@ -961,13 +1083,38 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
     }
 
     // 4. The time column against the periods (count + period runs).
+    let mut time_restart = false;
     if run.form == RunForm::CountPeriod {
         if let Some(t) = file_time {
+            // Time stamps that start again from the first one's: a second
+            // run pasted after the first. Unambiguous: refused.
+            let t0 = t[0];
+            let restarts = rows_where(1..n, |k| {
+                t[k] < t[k - 1] && t[k] - t0 <= 10.0 * t_med && t[k - 1] - t0 > 20.0 * t_med
+            });
+            for &k in &restarts {
+                let line = f.line(k);
+                time_restart = true;
+                f.run_finding(
+                    RunIssue::ConcatenatedRuns,
+                    Some(k),
+                    true,
+                    format!(
+                        "line {line}: concatenated runs: the time stamps start again at {} s after {} s on line {} (the first row's is {} s): a second run is pasted after the first; one fit across both would mix two warm-ups (two runs of 2000 s each gave 1/α 811 s against 2513 s for either half): split the file at line {line} and analyse the parts separately",
+                        format::sig(t[k], 6),
+                        format::sig(t[k - 1], 9),
+                        f.line(k - 1),
+                        format::sig(t0, 6)
+                    ),
+                );
+            }
             let excess = |k: usize| (t[k] - t[k - 1]) - period[k];
             let stamp: Vec<(usize, f64)> = rows_where(1..n, |k| {
                 t[k].is_finite()
                     && t[k - 1].is_finite()
                     && period[k].is_finite()
+                    && class[k] != Class::Duplicate
+                    && !restarts.contains(&k)
                     && excess(k).abs() > 0.5 * t_med
             })
             .into_iter()
@@ -1027,6 +1174,23 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                 }
             }
         }
+    }
+    if let (Some((k, x)), false) = (rate_jump, time_restart) {
+        let line = f.line(k);
+        f.run_finding(
+            RunIssue::ConcatenatedRuns,
+            Some(k),
+            false,
+            format!(
+                "line {line}: concatenated runs? the output rate jumps at about line {line} from {} deg/h to {} deg/h, back toward the {} deg/h the run started at ({} robust standard deviations of the slope change over {} rows; a continuous run stays below {}): a second run pasted after the first (its warm-up starts again) looks like this; one fit across both mixes two warm-ups and its α and ΔSFC are wrong: if the file holds two runs, split it at line {line} and analyse the parts separately",
+                format::sig(x.before, 5),
+                format::sig(x.after, 5),
+                format::sig(x.start, 5),
+                format::sig(x.z.abs(), 3),
+                x.window,
+                format::sig(RESTART_Z, 2)
+            ),
+        );
     }
     // Gap policy: close and report short gaps, reject long ones.
     let max_gap = options.max_gap_revolutions.max(0.0);
@@ -1098,6 +1262,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         source_row.push(k);
     };
     let (mut split, mut merged, mut excluded, mut closed) = (0usize, 0usize, 0usize, 0.0f64);
+    let mut dropped_duplicates = 0usize;
     for k in (0..n).filter(|_| !unchanged) {
         let c = counts.map(|c| c[k]);
         let r = rate_in.map(|r| r[k]);
@@ -1139,7 +1304,10 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
             }
             Plan::Exclude => {
                 excluded += 1;
-                if period[k].is_finite() && period[k] > 0.0 {
+                if class[k] == Class::Duplicate {
+                    // Not a revolution: no time is lost with it.
+                    dropped_duplicates += 1;
+                } else if period[k].is_finite() && period[k] > 0.0 {
                     closed += period[k];
                 }
             }
@@ -1159,15 +1327,18 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         .count();
 
     // 6. Too many defects: not isolated any more.
+    // Dropped duplicates are not defects of the measurement: not counted.
     let max_frac = options.max_excluded_fraction;
-    if excluded as f64 > max_frac * n as f64 && excluded > 0 {
+    let excluded_defects = excluded - dropped_duplicates;
+    let n_real = n - dropped_duplicates;
+    if excluded_defects as f64 > max_frac * n_real as f64 && excluded_defects > 0 {
         f.run_finding(
             RunIssue::TooManyDefects,
             None,
             true,
             format!(
-                "{excluded} of {n} rows ({:.2} %) are defective and would be excluded, more than the {:.2} % that isolated defects explain; check the acquisition (trigger, counter, time base) before analysing this run",
-                100.0 * excluded as f64 / n as f64,
+                "{excluded_defects} of {n_real} rows ({:.2} %) are defective and would be excluded, more than the {:.2} % that isolated defects explain; check the acquisition (trigger, counter, time base) before analysing this run",
+                100.0 * excluded_defects as f64 / n_real as f64,
                 100.0 * max_frac
             ),
         );
@@ -1177,7 +1348,12 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
     let rows_out = if unchanged { n } else { out.len() };
     if !f.rows.is_empty() || !f.findings.is_empty() {
         let mut note = format!(
-            "screening: {n} rows in, {rows_out} used: {split} missed trigger(s) split in two, {merged} extra trigger(s) merged, {excluded} row(s) excluded, {flagged} flagged (spike threshold {} deg/h)",
+            "screening: {n} rows in, {rows_out} used: {split} missed trigger(s) split in two, {merged} extra trigger(s) merged, {excluded} row(s) excluded{}, {flagged} flagged (spike threshold {} deg/h)",
+            if dropped_duplicates > 0 {
+                format!(" ({dropped_duplicates} of them rows written twice)")
+            } else {
+                String::new()
+            },
             format::sig(threshold, 3)
         );
         if closed > 0.0 {
@@ -1282,6 +1458,8 @@ struct RateStep {
     at: usize,
     before_s: f64,
     after_s: f64,
+    /// |after − before| in units of the block medians' white noise.
+    significance: f64,
 }
 
 /// Steps of the period between block medians two blocks apart (robust to
@@ -1291,7 +1469,7 @@ struct RateStep {
 /// block medians (from the first differences, so a step does not inflate
 /// it). It is then placed at the row that best separates the two levels
 /// (least absolute deviations).
-fn rate_steps(p: &[f64], tol: f64, t_med: f64) -> (Vec<RateStep>, Option<(f64, f64)>) {
+fn rate_steps(p: &[f64], tol: f64, t_med: f64) -> (Vec<RateStep>, Vec<RateStep>, Option<(f64, f64)>) {
     let n = p.len();
     let tol = if tol.is_finite() && tol > 0.0 {
         tol
@@ -1299,12 +1477,12 @@ fn rate_steps(p: &[f64], tol: f64, t_med: f64) -> (Vec<RateStep>, Option<(f64, f
         1e-3
     };
     if n < 48 {
-        return (Vec::new(), None);
+        return (Vec::new(), Vec::new(), None);
     }
     let b = (n / 24).clamp(16, 512);
     let nb = n / b;
     if nb < 3 {
-        return (Vec::new(), None);
+        return (Vec::new(), Vec::new(), None);
     }
     let bounds =
         |i: usize| -> (usize, usize) { (i * b, if i + 1 == nb { n } else { (i + 1) * b }) };
@@ -1322,7 +1500,25 @@ fn rate_steps(p: &[f64], tol: f64, t_med: f64) -> (Vec<RateStep>, Option<(f64, f
     let sigma = 1.4826 * median_of_mapped(&d, |v| (v - md).abs()) / std::f64::consts::SQRT_2;
     let noise = 1.2533 * sigma / (b as f64).sqrt() * std::f64::consts::SQRT_2;
     let thr = (tol * t_med).max(10.0 * noise);
+    // The smaller steps that are still reported (not rejected): 10× the
+    // white noise of the block medians, 6× the robust spread of the
+    // differences themselves (a turntable that wanders more than white
+    // jitter is not one step), and at least SMALL_STEP_RELATIVE.
+    let diffs: Vec<f64> = (1..nb - 1).map(|i| med[i + 1] - med[i - 1]).collect();
+    let spread = if diffs.len() >= 8 {
+        let m = median_of_mapped(&diffs, |v| v);
+        1.4826 * median_of_mapped(&diffs, |v| (v - m).abs())
+    } else {
+        0.0
+    };
+    let thr_small = (SMALL_STEP_RELATIVE * t_med)
+        .max(10.0 * noise)
+        .max(6.0 * spread)
+        .min(thr);
+    let scale = noise.max(f64::MIN_POSITIVE);
+    let thr = thr_small;
     let mut steps = Vec::new();
+    let mut small = Vec::new();
     let mut i = 1;
     while i + 1 < nb {
         let delta = med[i + 1] - med[i - 1];
@@ -1357,12 +1553,16 @@ fn rate_steps(p: &[f64], tol: f64, t_med: f64) -> (Vec<RateStep>, Option<(f64, f
         let at = at.clamp(1, n - 1);
         let before_s = median(&mut p[at.saturating_sub(b)..at].to_vec());
         let after_s = median(&mut p[at..(at + b).min(n)].to_vec());
+        let step = RateStep {
+            at,
+            before_s,
+            after_s,
+            significance: (after_s - before_s).abs() / scale,
+        };
         if ((after_s / before_s) - 1.0).abs() > tol {
-            steps.push(RateStep {
-                at,
-                before_s,
-                after_s,
-            });
+            steps.push(step);
+        } else if (after_s - before_s).abs() > thr_small {
+            small.push(step);
         }
         i = j + 1;
     }
@@ -1371,7 +1571,160 @@ fn rate_steps(p: &[f64], tol: f64, t_med: f64) -> (Vec<RateStep>, Option<(f64, f
     } else {
         None
     };
-    (steps, drift)
+    (steps, small, drift)
+}
+
+/// Below this period (s) the turntable turns faster than 1000 deg/s: warned.
+pub const FAST_PERIOD_S: f64 = 0.36;
+
+/// The smallest relative period step reported (when significant): on the
+/// paper-like run a step of 1e-5 at mid-run moves ΔSFC1 by 0.03 standard
+/// errors, 1e-4 by 0.3 and 1e-3 by 3 (measured; docs in the module).
+pub const SMALL_STEP_RELATIVE: f64 = 1e-5;
+
+/// Rows that repeat the row before them exactly (bit for bit: period and
+/// count, or period and rate), when they are far more than chance gives:
+/// `None` otherwise.
+///
+/// Chance: a clean run repeats its previous row when both its period and
+/// its count happen to repeat (whole pulses, a timer's quantum). The
+/// expected number is estimated from rows two apart, which writing rows
+/// twice does not touch: `E = (n − 1)·P(T_k = T_{k−2})·P(N_k = N_{k−2})`.
+/// Rows count as written twice when there are more than `E + 5√E + 2`
+/// repeats and more than 2E (a constant run repeats every row at every
+/// lag, and is not a run of duplicates).
+fn duplicate_rows(period: &[f64], values: &[f64], class: &[Class]) -> Option<Vec<usize>> {
+    let n = period.len();
+    if n < 4 || values.len() != n {
+        return None;
+    }
+    let same = |a: usize, b: usize| {
+        period[a].to_bits() == period[b].to_bits()
+            && values[a].to_bits() == values[b].to_bits()
+            && class[a] != Class::Invalid
+            && class[b] != Class::Invalid
+    };
+    let dups = rows_where(1..n, |k| same(k, k - 1));
+    if dups.len() < 3 {
+        return None;
+    }
+    let (mut pt, mut pv) = (0usize, 0usize);
+    for k in 2..n {
+        pt += usize::from(period[k].to_bits() == period[k - 2].to_bits());
+        pv += usize::from(values[k].to_bits() == values[k - 2].to_bits());
+    }
+    let m = (n - 2) as f64;
+    let expected = (n - 1) as f64 * (pt as f64 / m) * (pv as f64 / m);
+    let d = dups.len() as f64;
+    (d > expected + 5.0 * expected.sqrt() + 2.0 && d > 2.0 * expected).then_some(dups)
+}
+
+/// Rows equal (period and value) to the row `lag` before them.
+fn lag_matches(period: &[f64], values: &[f64], lag: usize) -> usize {
+    (lag..period.len().min(values.len()))
+        .filter(|&k| {
+            period[k].to_bits() == period[k - lag].to_bits()
+                && values[k].to_bits() == values[k - lag].to_bits()
+        })
+        .count()
+}
+
+/// A place where the output rate jumps (see [`rate_restart`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Restart {
+    /// Index into the rows given: the first row after the jump.
+    at: usize,
+    /// The jump in robust standard deviations.
+    z: f64,
+    /// Mean rates (deg/h): the run's first window, just before, just after.
+    start: f64,
+    before: f64,
+    after: f64,
+    window: usize,
+}
+
+/// Threshold of [`rate_restart`], in robust standard deviations. Clean
+/// paper-like runs reach 4.5 (8 seeds), two of them pasted 10–16.
+pub const RESTART_Z: f64 = 8.0;
+
+/// The strongest abrupt jump of the output rate back toward the rate the
+/// run started at: a second run pasted after the first (its warm-up
+/// starts again), found from the rows' rates and periods alone.
+///
+/// The angle-time curve's slope over `w` rows after each row minus the
+/// slope over `w` rows before it (w = n/50, 20…2000) is a smooth function
+/// of the row for a continuous run (curvature × w) and jumps by the rate
+/// step at a restart. Its largest deviation from the median, in robust
+/// standard deviations (1.4826·MAD over all rows), counts when it exceeds
+/// [`RESTART_Z`] and the rate after the jump is nearer to the run's
+/// starting rate than the rate before it. The place is then refined with
+/// a window of w/4.
+fn rate_restart(rate: &[f64], period: &[f64], quantum_arcsec: f64) -> Option<Restart> {
+    let m = rate.len();
+    if m < 400 || period.len() != m {
+        return None;
+    }
+    if !rate.iter().chain(period).all(|v| v.is_finite()) {
+        return None;
+    }
+    let total_t: f64 = period.iter().sum();
+    let mean = rate.iter().zip(period).map(|(r, t)| r * t).sum::<f64>() / total_t;
+    let mut th = Vec::with_capacity(m + 1);
+    let mut t = Vec::with_capacity(m + 1);
+    let (mut a, mut s) = (0.0f64, 0.0f64);
+    th.push(0.0);
+    t.push(0.0);
+    for (r, p) in rate.iter().zip(period) {
+        a += (r - mean) * p;
+        s += p;
+        th.push(a);
+        t.push(s);
+    }
+    let slope = |a: usize, b: usize| (th[b] - th[a]) / (t[b] - t[a]);
+    let w = (m / 50).clamp(20, 2000);
+    let ds = |k: usize, w: usize| slope(k, k + w) - slope(k - w, k);
+    let all: Vec<f64> = (w..=m - w).map(|k| ds(k, w)).collect();
+    let med = median_of_mapped(&all, |v| v);
+    // Never below one quantum of angle (a pulse) over the window, nor a
+    // relative 1e-9 of the rate: deterministic test data has no scatter.
+    let floor = (quantum_arcsec / (w as f64 * total_t / m as f64)).max(1e-9 * mean.abs());
+    let sigma = (1.4826 * median_of_mapped(&all, |v| (v - med).abs())).max(floor);
+    if !(sigma.is_finite() && sigma > 0.0) {
+        return None;
+    }
+    let start = slope(0, w);
+    // The strongest deviation that moves the rate back toward the start,
+    // not in the run's first 2w rows (the warm-up itself).
+    let mut best: Option<(usize, f64)> = None;
+    for (j, v) in all.iter().enumerate() {
+        let k = j + w;
+        if k < 2 * w {
+            continue;
+        }
+        let z = (v - med) / sigma;
+        if z.abs() > RESTART_Z && best.is_none_or(|(_, b)| z.abs() > b.abs()) {
+            let (before, after) = (slope(k - w, k), slope(k, k + w));
+            if (after - start).abs() < (before - start).abs() {
+                best = Some((k, z));
+            }
+        }
+    }
+    let (k0, z) = best?;
+    let w2 = (w / 4).max(5);
+    let sign = z.signum();
+    let lo = k0.saturating_sub(w).max(w2);
+    let hi = (k0 + w).min(m - w2);
+    let at = (lo..=hi)
+        .max_by(|&a, &b| (sign * ds(a, w2)).total_cmp(&(sign * ds(b, w2))))
+        .unwrap_or(k0);
+    Some(Restart {
+        at,
+        z,
+        start: start + mean,
+        before: slope(k0 - w, k0) + mean,
+        after: slope(k0, k0 + w) + mean,
+        window: w,
+    })
 }
 
 /// [`local_median`] for every normal row at once, `out[j]` for row
@@ -1666,7 +2019,7 @@ mod tests {
         let run = clean(500);
         let s = screen(&run, None, &ScreenOptions::default());
         assert!(s.rows.is_empty(), "{:?}", s.rows);
-        assert!(s.findings.is_empty());
+        assert!(s.findings.is_empty(), "{:?}", s.findings);
         assert!(s.is_usable());
         assert_eq!(*s.run, clean(500));
     }
@@ -1750,7 +2103,7 @@ mod tests {
         for v in p.iter_mut().skip(613) {
             *v *= 1.01;
         }
-        let (steps, _) = rate_steps(&p, 1e-3, 1.48);
+        let (steps, _, _) = rate_steps(&p, 1e-3, 1.48);
         assert_eq!(steps.len(), 1);
         assert_eq!(steps[0].at, 613);
     }

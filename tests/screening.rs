@@ -436,3 +436,218 @@ fn no_false_positives_over_many_seeds_and_forms() {
         );
     }
 }
+
+// Issue 15: plausible-looking but wrong input gets a warning or a refusal.
+
+fn findings_of(s: &Screening, kind: RunIssue) -> Vec<rlg_sfc::screening::RunFinding> {
+    s.findings.iter().filter(|f| f.kind == kind).cloned().collect()
+}
+
+/// Two simulated runs one after the other, as one file would hold them.
+fn pasted(a: &Run, b: &Run, time: bool) -> Run {
+    let mut run = a.clone();
+    run.period_s.extend_from_slice(&b.period_s);
+    run.count
+        .as_mut()
+        .unwrap()
+        .extend_from_slice(b.count.as_ref().unwrap());
+    run.line = (0..run.period_s.len() as u64).map(|k| k + 3).collect();
+    run.file_time_s = if time {
+        let mut t = a.file_time_s.clone().unwrap();
+        t.extend_from_slice(b.file_time_s.as_ref().unwrap());
+        Some(t)
+    } else {
+        None
+    };
+    run
+}
+
+#[test]
+fn rows_written_twice_are_dropped_and_reported() {
+    for seed in [1, 2] {
+        let clean = run_of(&spec(seed));
+        let a_clean = analyze(&clean, &settings()).unwrap();
+        // Every row twice, with and without the time column.
+        for time in [true, false] {
+            let mut dup = clean.clone();
+            let twice = |v: &[f64]| v.iter().flat_map(|&x| [x, x]).collect::<Vec<f64>>();
+            dup.period_s = twice(&clean.period_s);
+            dup.count = Some(twice(clean.count.as_ref().unwrap()));
+            dup.file_time_s = time.then(|| twice(clean.file_time_s.as_ref().unwrap()));
+            dup.line = (0..dup.period_s.len() as u64).map(|k| k + 3).collect();
+            let s = screened(&dup);
+            let f = findings_of(&s, RunIssue::DuplicateRows);
+            assert_eq!(f.len(), 1, "seed {seed}: {:?}", s.findings);
+            assert!(!f[0].fatal);
+            assert!(
+                f[0].detail.contains("every row is written twice"),
+                "{}",
+                f[0].detail
+            );
+            assert!(s.is_usable(), "{:?}", s.rejection);
+            // Back to the clean run but for the few rows that repeat their
+            // neighbour by chance (whole pulses, a 10 MHz timer).
+            let lost = clean.len() - s.run.len();
+            assert!(lost < 20, "seed {seed}: {lost} rows lost");
+            assert!(s
+                .rows
+                .iter()
+                .all(|r| r.kind == DefectKind::Duplicate && r.action == RowAction::Excluded));
+            assert!(findings_of(&s, RunIssue::TimeColumn).is_empty());
+            let a = analyze(&s.run, &settings()).unwrap();
+            assert_same_fit(&a_clean, &a, &format!("doubled rows, seed {seed}"));
+        }
+        // A stretch of 60 rows repeating one row (a logger that froze).
+        let mut frozen = clean.clone();
+        for k in 5001..5061 {
+            frozen.period_s[k] = frozen.period_s[5000];
+            let c = frozen.count.as_mut().unwrap();
+            c[k] = c[5000];
+        }
+        frozen.file_time_s = None;
+        let s = screened(&frozen);
+        let f = findings_of(&s, RunIssue::DuplicateRows);
+        assert_eq!(f.len(), 1, "seed {seed}: {:?}", s.findings);
+        let dups: Vec<usize> = s
+            .rows
+            .iter()
+            .filter(|r| r.kind == DefectKind::Duplicate)
+            .map(|r| r.row)
+            .collect();
+        assert!((5001..5061).all(|k| dups.contains(&k)), "{dups:?}");
+    }
+}
+
+#[test]
+fn concatenated_runs_are_reported() {
+    for (sa, sb) in [(1, 2), (3, 4), (5, 6)] {
+        let a = run_of(&spec(sa));
+        let b = run_of(&spec(sb));
+        // The pasted run's line of its row a.len() (lines are row + 3).
+        let start = a.len() as u64 + 3;
+        // Period-only files, and time stamps that go on counting: a warning
+        // at the line where the second run starts.
+        for time_continues in [false, true] {
+            let mut run = pasted(&a, &b, false);
+            if time_continues {
+                let end = *a.file_time_s.as_ref().unwrap().last().unwrap();
+                let mut t = a.file_time_s.clone().unwrap();
+                t.extend(b.file_time_s.as_ref().unwrap().iter().map(|x| x + end));
+                run.file_time_s = Some(t);
+            }
+            let s = screened(&run);
+            let f = findings_of(&s, RunIssue::ConcatenatedRuns);
+            assert_eq!(f.len(), 1, "seeds {sa}+{sb}: {:?}", s.findings);
+            assert!(!f[0].fatal);
+            let line = f[0].line.unwrap();
+            assert!(
+                line.abs_diff(start) <= 60,
+                "seeds {sa}+{sb}: found at line {line}, the second run starts at {start}"
+            );
+            assert!(f[0].detail.contains("split it at line"), "{}", f[0].detail);
+            assert!(s.run.notes.iter().any(|n| n.contains("concatenated runs")));
+        }
+        // Time stamps that start again: refused, at the first row of the
+        // second run.
+        let run = pasted(&a, &b, true);
+        let s = screened(&run);
+        let e = s.rejection.as_ref().expect("refused");
+        assert_eq!(e.line, Some(start), "{e}");
+        assert!(e.to_string().contains("concatenated runs"), "{e}");
+        assert!(e.to_string().contains("split the file"), "{e}");
+    }
+    // Half runs (12 000 revolutions each) too.
+    let a = run_of(&spec(7));
+    let mut b = run_of(&spec(8));
+    let mut a = a;
+    for r in [&mut a, &mut b] {
+        r.period_s.truncate(12000);
+        r.count.as_mut().unwrap().truncate(12000);
+        r.file_time_s.as_mut().unwrap().truncate(12000);
+        r.line = (0..12000u64).map(|k| k + 3).collect();
+    }
+    let run = pasted(&a, &b, false);
+    let s = screened(&run);
+    assert_eq!(findings_of(&s, RunIssue::ConcatenatedRuns).len(), 1, "{:?}", s.findings);
+}
+
+/// The paper-like run with its periods scaled by 1 + `step` from row
+/// `at` on (the counts unchanged).
+fn with_period_step(seed: u64, at: usize, step: f64) -> Run {
+    let mut run = run_of(&spec(seed));
+    for p in run.period_s.iter_mut().skip(at) {
+        *p *= 1.0 + step;
+    }
+    run.file_time_s = None;
+    run
+}
+
+#[test]
+fn small_rate_steps_are_reported() {
+    for seed in [1, 2, 3, 4] {
+        // 0.1 %: it moves ΔSFC1 by ~3 standard errors; reported (refused
+        // or warned, it sits at the rejection threshold).
+        let run = with_period_step(seed, 9000, 1e-3);
+        let s = screened(&run);
+        let f = findings_of(&s, RunIssue::RateChange);
+        assert_eq!(f.len(), 1, "seed {seed}: {:?}", s.findings);
+        assert!(f[0].line.unwrap().abs_diff(run.line.line(9000)) <= 2, "{:?}", f[0]);
+        // 0.05 % and 0.01 %: a warning, the run is analysed.
+        for step in [5e-4, -1e-4, 3e-5] {
+            let run = with_period_step(seed, 12000, step);
+            let s = screened(&run);
+            let f = findings_of(&s, RunIssue::RateChange);
+            assert_eq!(f.len(), 1, "seed {seed} step {step}: {:?}", s.findings);
+            assert!(!f[0].fatal, "{:?}", f[0]);
+            assert!(s.is_usable());
+            assert!(f[0].line.unwrap().abs_diff(run.line.line(12000)) <= 2, "{:?}", f[0]);
+            assert!(s.run.notes.iter().any(|n| n.contains("turntable rate steps")));
+        }
+        // Below the floor (3e-6): nothing.
+        let run = with_period_step(seed, 12000, 3e-6);
+        let s = screened(&run);
+        assert!(findings_of(&s, RunIssue::RateChange).is_empty(), "seed {seed}");
+    }
+}
+
+#[test]
+fn periods_or_time_stamps_in_minutes_are_refused() {
+    let sim = simulate(&spec(1));
+    let rows = |f: &dyn Fn(usize) -> String| -> String {
+        (0..2000).map(|k| f(k) + "\n").collect::<String>()
+    };
+    let period_min = format!(
+        "# kn = 2.1442501069\nperiod_s,count\n{}",
+        rows(&|k| format!("{:.9},{}", sim.period_s[k] / 60.0, sim.count[k]))
+    );
+    let time_min = format!(
+        "# kn = 2.1442501069\ntime_s,count\n{}",
+        rows(&|k| format!("{:.9},{}", sim.time_s[k] / 60.0, sim.count[k]))
+    );
+    for (csv, column) in [(&period_min, "period_s"), (&time_min, "time_s")] {
+        let e = read_run("min.csv", csv.as_bytes(), &Default::default()).unwrap_err();
+        assert_eq!(e.kind, rlg_sfc::error::ErrorKind::Units, "{e}");
+        assert_eq!(e.column.as_deref(), Some(column), "{e}");
+        let text = e.to_string();
+        assert!(text.contains("minutes"), "{text}");
+        assert!(text.contains("14601 deg/s"), "{text}");
+    }
+    // Named in minutes: read as such.
+    for (csv, header) in [(&period_min, "period_min"), (&time_min, "time_min")] {
+        let csv = csv.replace(if header == "period_min" { "period_s" } else { "time_s" }, header);
+        let run = read_run("min.csv", csv.as_bytes(), &Default::default()).unwrap();
+        let mean = run.period_s.iter().sum::<f64>() / run.len() as f64;
+        assert!((mean - 1.4794).abs() < 1e-3, "{header}: {mean}");
+    }
+    // A fast turntable (0.3 s, 1200 deg/s): analysed, with a warning.
+    let fast = format!(
+        "# kn = 2.1442501069\nperiod_s,count\n{}",
+        rows(&|k| format!("{:.9},{}", sim.period_s[k] * 0.2, sim.count[k]))
+    );
+    let run = read_run("fast.csv", fast.as_bytes(), &Default::default()).unwrap();
+    let s = screened(&run);
+    let f = findings_of(&s, RunIssue::FastTurntable);
+    assert_eq!(f.len(), 1, "{:?}", s.findings);
+    assert!(f[0].detail.contains("1217 deg/s"), "{}", f[0].detail);
+    assert!(s.is_usable());
+}
