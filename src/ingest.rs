@@ -1378,7 +1378,9 @@ fn check_period_unit(
     // Minutes read as seconds: 1.48 s becomes 0.0247 "s", a turntable at
     // 14 600 deg/s. Below MINUTES_PERIOD_S (3600 deg/s) with a plausible
     // period once multiplied by 60, the column is refused.
-    if (MIN_PERIOD_S..MINUTES_PERIOD_S).contains(&med) && (0.36..=MAX_PERIOD_S).contains(&(med * 60.0)) {
+    if (MIN_PERIOD_S..MINUTES_PERIOD_S).contains(&med)
+        && (0.36..=MAX_PERIOD_S).contains(&(med * 60.0))
+    {
         return Err(Error::at_value(
             ErrorKind::Units,
             name,

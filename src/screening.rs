@@ -1469,7 +1469,11 @@ struct RateStep {
 /// block medians (from the first differences, so a step does not inflate
 /// it). It is then placed at the row that best separates the two levels
 /// (least absolute deviations).
-fn rate_steps(p: &[f64], tol: f64, t_med: f64) -> (Vec<RateStep>, Vec<RateStep>, Option<(f64, f64)>) {
+fn rate_steps(
+    p: &[f64],
+    tol: f64,
+    t_med: f64,
+) -> (Vec<RateStep>, Vec<RateStep>, Option<(f64, f64)>) {
     let n = p.len();
     let tol = if tol.is_finite() && tol > 0.0 {
         tol

@@ -440,7 +440,11 @@ fn no_false_positives_over_many_seeds_and_forms() {
 // Issue 15: plausible-looking but wrong input gets a warning or a refusal.
 
 fn findings_of(s: &Screening, kind: RunIssue) -> Vec<rlg_sfc::screening::RunFinding> {
-    s.findings.iter().filter(|f| f.kind == kind).cloned().collect()
+    s.findings
+        .iter()
+        .filter(|f| f.kind == kind)
+        .cloned()
+        .collect()
 }
 
 /// Two simulated runs one after the other, as one file would hold them.
@@ -568,7 +572,12 @@ fn concatenated_runs_are_reported() {
     }
     let run = pasted(&a, &b, false);
     let s = screened(&run);
-    assert_eq!(findings_of(&s, RunIssue::ConcatenatedRuns).len(), 1, "{:?}", s.findings);
+    assert_eq!(
+        findings_of(&s, RunIssue::ConcatenatedRuns).len(),
+        1,
+        "{:?}",
+        s.findings
+    );
 }
 
 /// The paper-like run with its periods scaled by 1 + `step` from row
@@ -591,7 +600,11 @@ fn small_rate_steps_are_reported() {
         let s = screened(&run);
         let f = findings_of(&s, RunIssue::RateChange);
         assert_eq!(f.len(), 1, "seed {seed}: {:?}", s.findings);
-        assert!(f[0].line.unwrap().abs_diff(run.line.line(9000)) <= 2, "{:?}", f[0]);
+        assert!(
+            f[0].line.unwrap().abs_diff(run.line.line(9000)) <= 2,
+            "{:?}",
+            f[0]
+        );
         // 0.05 % and 0.01 %: a warning, the run is analysed.
         for step in [5e-4, -1e-4, 3e-5] {
             let run = with_period_step(seed, 12000, step);
@@ -600,13 +613,24 @@ fn small_rate_steps_are_reported() {
             assert_eq!(f.len(), 1, "seed {seed} step {step}: {:?}", s.findings);
             assert!(!f[0].fatal, "{:?}", f[0]);
             assert!(s.is_usable());
-            assert!(f[0].line.unwrap().abs_diff(run.line.line(12000)) <= 2, "{:?}", f[0]);
-            assert!(s.run.notes.iter().any(|n| n.contains("turntable rate steps")));
+            assert!(
+                f[0].line.unwrap().abs_diff(run.line.line(12000)) <= 2,
+                "{:?}",
+                f[0]
+            );
+            assert!(s
+                .run
+                .notes
+                .iter()
+                .any(|n| n.contains("turntable rate steps")));
         }
         // Below the floor (3e-6): nothing.
         let run = with_period_step(seed, 12000, 3e-6);
         let s = screened(&run);
-        assert!(findings_of(&s, RunIssue::RateChange).is_empty(), "seed {seed}");
+        assert!(
+            findings_of(&s, RunIssue::RateChange).is_empty(),
+            "seed {seed}"
+        );
     }
 }
 
@@ -634,7 +658,14 @@ fn periods_or_time_stamps_in_minutes_are_refused() {
     }
     // Named in minutes: read as such.
     for (csv, header) in [(&period_min, "period_min"), (&time_min, "time_min")] {
-        let csv = csv.replace(if header == "period_min" { "period_s" } else { "time_s" }, header);
+        let csv = csv.replace(
+            if header == "period_min" {
+                "period_s"
+            } else {
+                "time_s"
+            },
+            header,
+        );
         let run = read_run("min.csv", csv.as_bytes(), &Default::default()).unwrap();
         let mean = run.period_s.iter().sum::<f64>() / run.len() as f64;
         assert!((mean - 1.4794).abs() < 1e-3, "{header}: {mean}");

@@ -22,7 +22,10 @@ struct Short<'a> {
 impl Read for Short<'_> {
     fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
         self.calls += 1;
-        let pick = self.lengths.get(self.calls % self.lengths.len().max(1)).copied();
+        let pick = self
+            .lengths
+            .get(self.calls % self.lengths.len().max(1))
+            .copied();
         if pick == Some(0) && self.calls % 7 == 0 {
             return Err(io::Error::new(io::ErrorKind::Interrupted, "again"));
         }

@@ -30,9 +30,15 @@ fuzz_target!(|input: &[u8]| {
     let outcome = analyze_file("fuzz.csv", data, &ColumnMapping::default(), &settings);
     if let Ok(a) = &outcome {
         if pick & 0x80 == 0 {
-            assert!(check_kn(kn).is_ok(), "K_n {kn} analysed though the check refuses it");
+            assert!(
+                check_kn(kn).is_ok(),
+                "K_n {kn} analysed though the check refuses it"
+            );
         }
-        assert!(check_theta(theta).is_ok(), "θ {theta} analysed though the check refuses it");
+        assert!(
+            check_theta(theta).is_ok(),
+            "θ {theta} analysed though the check refuses it"
+        );
         let figure = Figure::ALL[(pick as usize & 0x7f) % Figure::ALL.len()];
         let (w, h) = match pick % 3 {
             0 => (16, 16),
