@@ -5,7 +5,9 @@
 use crate::analysis::RunAnalysis;
 use crate::format::sig;
 use crate::plot::{comparison_svg, figure_svg, Figure, Theme};
+use crate::provenance::Provenance;
 use crate::report::{table_rows, Report, REPORT_FORMAT};
+use crate::settings::KnSource;
 use std::fmt::Write as _;
 
 /// Escapes text for HTML element content and attribute values.
@@ -28,12 +30,66 @@ const STYLE: &str = "body{font:15px/1.45 system-ui,sans-serif;margin:2rem auto;m
 h1{font-size:1.5rem}h2{font-size:1.2rem;margin-top:2.5rem;border-bottom:1px solid #ccc}
 table{border-collapse:collapse;font-variant-numeric:tabular-nums;margin:.5rem 0}
 td,th{padding:.2rem .7rem;border-bottom:1px solid #e4e4e4;text-align:left}td.v{text-align:right}
-.err{color:#a40000}.note{color:#555;font-size:.9em}figure{margin:1rem 0}figcaption{font-weight:600}
-svg{max-width:100%;height:auto}";
+.note{color:#555;font-size:.9em}figure{margin:1rem 0;break-inside:avoid}figcaption{font-weight:600}
+table.record th{font-weight:600;color:#444;padding-left:0}td.hash{font-family:ui-monospace,monospace;font-size:.85em;word-break:break-all}
+svg{max-width:100%;height:auto}
+@media print{body{margin:0;max-width:none;padding:0;font-size:11pt}h2{break-after:avoid}}";
+
+/// Figures in the report: drawn at this size (px) with text scaled by
+/// [`FIGURE_TEXT_SCALE`], so that the smallest text (the residual panels'
+/// 10 px tick labels, which the SVG backend writes at 1/1.24 of that) stays
+/// ≥ 11 px when a figure is shrunk to the ~680 px of an A4 page's width.
+const FIGURE_SIZE: (u32, u32) = (720, 430);
+const FIGURE_TEXT_SCALE: f64 = 1.6;
 
 /// The report's own Content-Security-Policy: no script, no request, only its
 /// inline style and inline SVG, wherever the file is opened.
 const CSP: &str = "default-src 'none'; style-src 'unsafe-inline'; img-src data:; base-uri 'none'; form-action 'none'";
+
+/// The record's header: software, date, gyro serial, operator, settings,
+/// and each input file with its size and SHA-256 (and what became of it).
+fn provenance_header(h: &mut String, p: &Provenance, report: &Report) {
+    let dash = |v: &Option<String>| v.as_deref().map(escape).unwrap_or_else(|| "–".into());
+    let kn = match p.settings.kn_pulse_per_arcsec {
+        Some(kn) => format!("{kn} pulse/arcsec (set by the user)"),
+        None => "from each file's <code># kn = …</code> line".into(),
+    };
+    let estimator = match p.settings.estimator {
+        "ml" => "maximum likelihood of the increments of Θ",
+        _ => "the paper's least squares of Θ (Eq. 7)",
+    };
+    let _ = write!(
+        h,
+        "<table class=\"record\"><tr><th>software</th><td>{} {}</td></tr><tr><th>created (UTC)</th><td>{}</td></tr><tr><th>gyro serial</th><td>{}</td></tr><tr><th>operator</th><td>{}</td></tr><tr><th>K_n</th><td>{kn}</td></tr><tr><th>installation angle θ</th><td>{}°</td></tr><tr><th>estimator</th><td>{estimator}</td></tr></table>",
+        escape(p.software),
+        escape(p.version),
+        escape(&p.created_utc),
+        dash(&p.gyro_serial),
+        dash(&p.operator),
+        p.settings.theta_deg,
+    );
+    h.push_str("<h2>Input files</h2><table><tr><th>file</th><th>bytes</th><th>SHA-256</th><th>K_n used</th></tr>");
+    for input in &p.inputs {
+        let run = report.runs.iter().find(|r| r.name == input.name);
+        let used = match run {
+            Some(r) => match (r.kn_pulse_per_arcsec, r.kn_source) {
+                (Some(kn), KnSource::User) => format!("{kn} (setting)"),
+                (Some(kn), KnSource::File) => format!("{kn} (file's comment line)"),
+                _ => "not needed (rates in deg/h)".into(),
+            },
+            None => "not analysed".into(),
+        };
+        let _ = write!(
+            h,
+            "<tr><td>{}</td><td class=\"v\">{}</td><td class=\"hash\">{}</td><td>{}</td></tr>",
+            escape(&input.name),
+            input.size_bytes,
+            escape(&input.sha256),
+            escape(&used)
+        );
+    }
+    h.push_str("</table>");
+}
 
 /// The HTML report of `report` with the figures of `runs`.
 pub fn html_report(report: &Report, runs: &[&RunAnalysis]) -> String {
@@ -42,17 +98,14 @@ pub fn html_report(report: &Report, runs: &[&RunAnalysis]) -> String {
         h,
         "<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><meta http-equiv=\"Content-Security-Policy\" content=\"{CSP}\"><title>rlg-sfc report</title><style>{STYLE}</style></head><body>"
     );
+    h.push_str("<h1>rlg-sfc report</h1>");
+    if let Some(p) = &report.provenance {
+        provenance_header(&mut h, p, report);
+    }
     let _ = write!(
         h,
-        "<h1>rlg-sfc report</h1><p class=\"note\">Scale-factor change analysis of constant-rate-biased RLG runs after Qin, Huang &amp; Wang (2007). Format {REPORT_FORMAT}. ΔSFC0 is relative to each run's mean output. Computed entirely on the user's machine.</p>"
+        "<p class=\"note\">Scale-factor change analysis of constant-rate-biased RLG runs after Qin, Huang &amp; Wang (2007). Format {REPORT_FORMAT}. ΔSFC0 is relative to each run's mean output. Computed entirely on the user's machine.</p>"
     );
-    if !report.errors.is_empty() {
-        h.push_str("<h2>Files not analysed</h2><ul>");
-        for e in &report.errors {
-            let _ = write!(h, "<li class=\"err\">{}</li>", escape(&e.to_string()));
-        }
-        h.push_str("</ul>");
-    }
     if runs.len() > 1 {
         h.push_str("<h2>Comparison</h2><table><tr><th>run</th><th>α (1/s)</th><th>1/α (s)</th><th>ΔSFC0 (ppm)</th><th>ΔSFC1 (ppm/h)</th><th>ΔSFC2 (ppm)</th><th>dθ (″/h)</th></tr>");
         for r in &report.runs {
@@ -69,7 +122,12 @@ pub fn html_report(report: &Report, runs: &[&RunAnalysis]) -> String {
             );
         }
         h.push_str("</table>");
-        if let Ok(svg) = comparison_svg(runs, 900, 520, &Theme::light(1.0)) {
+        if let Ok(svg) = comparison_svg(
+            runs,
+            FIGURE_SIZE.0,
+            FIGURE_SIZE.1 + 60,
+            &Theme::light(FIGURE_TEXT_SCALE),
+        ) {
             let _ = write!(
                 h,
                 "<figure><figcaption>Runs compared</figcaption>{svg}</figure>"
@@ -93,7 +151,13 @@ pub fn html_report(report: &Report, runs: &[&RunAnalysis]) -> String {
             let _ = write!(h, "<p class=\"note\">{}</p>", escape(note));
         }
         for figure in Figure::ALL {
-            if let Ok(svg) = figure_svg(figure, a, 900, 480, &Theme::light(1.0)) {
+            if let Ok(svg) = figure_svg(
+                figure,
+                a,
+                FIGURE_SIZE.0,
+                FIGURE_SIZE.1,
+                &Theme::light(FIGURE_TEXT_SCALE),
+            ) {
                 let _ = write!(
                     h,
                     "<figure><figcaption>{}</figcaption>{svg}</figure>",
@@ -101,6 +165,13 @@ pub fn html_report(report: &Report, runs: &[&RunAnalysis]) -> String {
                 );
             }
         }
+    }
+    if !report.errors.is_empty() {
+        h.push_str("<h2>Files not analysed</h2><ul>");
+        for e in &report.errors {
+            let _ = write!(h, "<li>{}</li>", escape(&e.to_string()));
+        }
+        h.push_str("</ul>");
     }
     h.push_str("</body></html>\n");
     h

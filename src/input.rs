@@ -21,6 +21,7 @@ use crate::ingest::{
     check_file_size, long_line_error, looks_binary, read_run, ColumnMapping, LongLine, Run,
     MAX_FILE_BYTES, MAX_LINE_BYTES,
 };
+use crate::provenance::InputFile;
 use std::io::Read;
 use std::path::Path;
 
@@ -50,13 +51,35 @@ fn open(name: &str, path: &Path, what: &str) -> Result<std::fs::File> {
 /// Reads the run file at `path` (opened once, read once); `name` is the
 /// name in messages.
 pub fn read_run_path(name: &str, path: &Path, mapping: &ColumnMapping) -> Result<Run> {
-    let file = open(name, path, "file")?;
-    let size = regular_size(&file);
-    if let Some(size) = size {
-        // Refused before any of it is read.
-        check_file_size(name, size)?;
+    read_run_path_recorded(name, path, mapping).0
+}
+
+/// [`read_run_path`], with the record of the bytes read (name, size,
+/// SHA-256) for the report's provenance: `None` when the file could not be
+/// read to its end (refused, unreadable, or binary, of which only the
+/// first chunk is read).
+pub fn read_run_path_recorded(
+    name: &str,
+    path: &Path,
+    mapping: &ColumnMapping,
+) -> (Result<Run>, Option<InputFile>) {
+    let read = || -> Result<(Vec<u8>, Option<u64>)> {
+        let file = open(name, path, "file")?;
+        let size = regular_size(&file);
+        if let Some(size) = size {
+            // Refused before any of it is read.
+            check_file_size(name, size)?;
+        }
+        Ok((read_text(name, file, size.unwrap_or(0))?, size))
+    };
+    match read() {
+        Ok((text, size)) => {
+            let whole = size.is_none_or(|s| s == text.len() as u64);
+            let input = whole.then(|| InputFile::of(name, &text));
+            (read_run(name, &text, mapping), input)
+        }
+        Err(e) => (Err(e), None),
     }
-    read_run_from(name, file, size.unwrap_or(0), mapping)
 }
 
 /// Reads a run from any stream (see the module's description);

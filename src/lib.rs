@@ -56,6 +56,7 @@ pub mod exp;
 pub mod format;
 pub mod parallel;
 pub mod passes;
+pub mod provenance;
 pub mod settings;
 pub mod stats;
 pub mod units;

@@ -12,6 +12,7 @@ use crate::analysis::RunAnalysis;
 use crate::error::{Error, ErrorKind, Result};
 use crate::format::sig;
 use crate::ingest::Run;
+use crate::provenance::ModelProvenance;
 use crate::screening::ScreeningReport;
 use crate::series::{cumulative_time_s, output_rate_of};
 use crate::settings::{Estimator, Settings};
@@ -52,6 +53,10 @@ pub struct SavedModel {
     /// are the paper's).
     #[serde(default)]
     pub estimator: Estimator,
+    /// Software, version, date and the source file's SHA-256 (files saved
+    /// before it was recorded have none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub provenance: Option<ModelProvenance>,
 }
 
 impl SavedModel {
@@ -86,7 +91,14 @@ impl SavedModel {
             time_origin: "t = 0 at the start of revolution 1 (power-on of the run)".to_string(),
             units,
             estimator: a.estimator,
+            provenance: None,
         }
+    }
+
+    /// The model with its provenance.
+    pub fn with_provenance(mut self, provenance: ModelProvenance) -> SavedModel {
+        self.provenance = Some(provenance);
+        self
     }
 
     pub fn to_json(&self) -> String {

@@ -10,6 +10,7 @@ use crate::fit::{ExpPolyFit, FitStatus, Terms};
 use crate::format::{sig, statistic};
 use crate::ingest::RunForm;
 use crate::ml::MlFit;
+use crate::provenance::Provenance;
 use crate::screening::ScreeningReport;
 use crate::series::KnCheck;
 use crate::settings::KnSource;
@@ -329,6 +330,11 @@ impl Summary {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Report {
     pub format: &'static str,
+    /// Software, date, settings, gyro serial, operator and every input's
+    /// SHA-256: set by the shell that writes the record (see
+    /// [`Report::with_provenance`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub provenance: Option<Provenance>,
     pub runs: Vec<RunReport>,
     pub errors: Vec<Error>,
     pub summary: Summary,
@@ -339,10 +345,17 @@ impl Report {
         let summary = Summary::of(&runs, errors.len());
         Report {
             format: REPORT_FORMAT,
+            provenance: None,
             runs,
             errors,
             summary,
         }
+    }
+
+    /// The report as a test record, with its provenance.
+    pub fn with_provenance(mut self, provenance: Provenance) -> Report {
+        self.provenance = Some(provenance);
+        self
     }
 
     pub fn to_json(&self) -> String {

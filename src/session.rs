@@ -9,6 +9,7 @@ use crate::html::html_report;
 use crate::ingest::{read_run, ColumnMapping, Run, RunReader};
 use crate::model::{Correction, SavedModel};
 use crate::pipeline::{analyze_run_lending, correct_run, FileOutcome};
+use crate::provenance::{InputFile, ModelProvenance, Provenance};
 use crate::report::report_of;
 use crate::report::{table_rows, Report, Row, RunReport, Spread};
 use crate::settings::{KnSource, Settings};
@@ -28,6 +29,9 @@ struct Entry {
     run: Result<Run, Error>,
     example: bool,
     outcome: FileOutcome,
+    /// Name, size and SHA-256 of the bytes read (none for a file refused
+    /// before it was read).
+    input: Option<InputFile>,
 }
 
 impl Entry {
@@ -75,6 +79,9 @@ pub struct Session {
     mapping: ColumnMapping,
     next_id: u32,
     model: Option<SavedModel>,
+    /// The record's optional gyro serial number and operator.
+    gyro_serial: Option<String>,
+    operator: Option<String>,
 }
 
 impl Default for Session {
@@ -85,6 +92,8 @@ impl Default for Session {
             mapping: ColumnMapping::default(),
             next_id: 1,
             model: None,
+            gyro_serial: None,
+            operator: None,
         }
     }
 }
@@ -147,6 +156,15 @@ pub struct ModelView {
     pub error: Option<String>,
 }
 
+/// The title, provenance line and PNG text of an exported figure.
+#[derive(Debug, Clone, Serialize)]
+pub struct FigureRecord {
+    pub title: String,
+    /// Two lines: software, date, SHA-256; settings, serial, operator.
+    pub subtitle: [String; 2],
+    pub text: Vec<(String, String)>,
+}
+
 /// The table across runs.
 #[derive(Debug, Clone, Serialize)]
 pub struct ComparisonView {
@@ -179,7 +197,7 @@ impl Session {
     /// Lists a file that was refused before it was read (e.g. too large),
     /// with its error, like any other failed file; returns its id.
     pub fn add_refused(&mut self, name: &str, error: Error) -> u32 {
-        self.push_run(name, Err(error), false)
+        self.push_run(name, Err(error), false, None)
     }
 
     /// A reader for a file that arrives in chunks (see [`Session::add_read`]).
@@ -189,18 +207,31 @@ impl Session {
 
     /// Adds a run read by [`Session::run_reader`] and analyses it; `None`
     /// when the reader gave up (read the whole file with `add_file`).
-    pub fn add_read(&mut self, name: &str, reader: RunReader) -> Option<u32> {
+    /// `input` is the record of the bytes read (hashed as they arrived).
+    pub fn add_read(
+        &mut self,
+        name: &str,
+        reader: RunReader,
+        input: Option<InputFile>,
+    ) -> Option<u32> {
         let run = reader.finish()?;
-        Some(self.push_run(name, run, false))
+        Some(self.push_run(name, run, false, input))
     }
 
     fn push(&mut self, name: &str, bytes: Vec<u8>, example: bool) -> u32 {
+        let input = InputFile::of(name, &bytes);
         let run = read_run(name, &bytes, &self.mapping);
         drop(bytes);
-        self.push_run(name, run, example)
+        self.push_run(name, run, example, Some(input))
     }
 
-    fn push_run(&mut self, name: &str, run: Result<Run, Error>, example: bool) -> u32 {
+    fn push_run(
+        &mut self,
+        name: &str,
+        run: Result<Run, Error>,
+        example: bool,
+        input: Option<InputFile>,
+    ) -> u32 {
         let id = self.next_id;
         self.next_id += 1;
         let mut entry = Entry {
@@ -209,6 +240,7 @@ impl Session {
             run,
             example,
             outcome: Err(Error::file(ErrorKind::Pending, name, "not analysed yet")),
+            input,
         };
         entry.analyse(&self.settings);
         self.entries.push(entry);
@@ -547,9 +579,35 @@ impl Session {
         }
     }
 
-    /// The JSON report, as `rlg-sfc analyze --json` writes it.
+    /// The JSON report, as `rlg-sfc analyze --json` writes it, without its
+    /// provenance (see [`Session::record`]).
     pub fn report(&self) -> Report {
         report_of(self.entries.iter().map(|e| &e.outcome))
+    }
+
+    /// Sets the record's optional gyro serial number and operator (blank is
+    /// none).
+    pub fn set_record(&mut self, gyro_serial: Option<&str>, operator: Option<&str>) {
+        let p = Provenance::new(String::new(), &self.settings, Vec::new())
+            .with_record(gyro_serial, operator);
+        self.gyro_serial = p.gyro_serial;
+        self.operator = p.operator;
+    }
+
+    /// The provenance of a record made at `created_utc` (RFC 3339): the
+    /// settings, gyro serial, operator and every file read.
+    pub fn provenance(&self, created_utc: &str) -> Provenance {
+        Provenance::new(
+            created_utc.to_string(),
+            &self.settings,
+            self.entries.iter().filter_map(|e| e.input.clone()).collect(),
+        )
+        .with_record(self.gyro_serial.as_deref(), self.operator.as_deref())
+    }
+
+    /// The JSON report as a test record made at `created_utc`.
+    pub fn record(&self, created_utc: &str) -> Report {
+        self.report().with_provenance(self.provenance(created_utc))
     }
 
     pub fn errors(&self) -> Vec<&Error> {
@@ -559,10 +617,84 @@ impl Session {
             .collect()
     }
 
-    /// The saved-model file of one analysed run.
-    pub fn model_json(&self, id: u32) -> Option<String> {
-        self.analysis(id)
-            .map(|a| SavedModel::from_analysis(a).to_json())
+    /// The saved-model file of one analysed run, made at `created_utc`.
+    pub fn model_json(&self, id: u32, created_utc: &str) -> Option<String> {
+        let entry = self.entries.iter().find(|e| e.id == id)?;
+        let a = entry.outcome.as_ref().ok()?;
+        let provenance = ModelProvenance::of(&self.provenance(created_utc), entry.input.clone());
+        Some(
+            SavedModel::from_analysis(a)
+                .with_provenance(provenance)
+                .to_json(),
+        )
+    }
+
+    /// What an exported figure of run `id` carries: its title line (the
+    /// figure's title and the run's name), a provenance line drawn under
+    /// it, and the PNG text entries (keyword, text) of the file.
+    pub fn figure_record(
+        &self,
+        id: u32,
+        figure_title: &str,
+        created_utc: &str,
+    ) -> Option<FigureRecord> {
+        let entry = self.entries.iter().find(|e| e.id == id)?;
+        let a = entry.outcome.as_ref().ok()?;
+        let p = self.provenance(created_utc);
+        let kn = match (a.kn_pulse_per_arcsec, a.kn_source) {
+            (Some(kn), KnSource::User) => format!("K_n = {kn} (setting)"),
+            (Some(kn), KnSource::File) => format!("K_n = {kn} (file)"),
+            _ => "K_n not needed".to_string(),
+        };
+        let mut first = vec![
+            format!("{} {}", p.software, p.version),
+            created_utc.to_string(),
+        ];
+        if let Some(input) = &entry.input {
+            first.push(format!("SHA-256 {}…", &input.sha256[..16]));
+        }
+        let mut line = vec![kn.clone()];
+        line.push(format!("θ = {}°", a.theta_deg));
+        line.push(format!("{} estimate", a.estimator.name()));
+        if let Some(serial) = &p.gyro_serial {
+            line.push(format!("gyro {serial}"));
+        }
+        if let Some(operator) = &p.operator {
+            line.push(format!("operator {operator}"));
+        }
+        let title = format!("{figure_title} — {}", entry.name);
+        let mut text = vec![
+            ("Title".to_string(), title.clone()),
+            ("Software".to_string(), format!("{} {}", p.software, p.version)),
+            ("Creation Time".to_string(), created_utc.to_string()),
+            (
+                "Source".to_string(),
+                match &entry.input {
+                    Some(i) => format!("{} ({} bytes, SHA-256 {})", i.name, i.size_bytes, i.sha256),
+                    None => entry.name.clone(),
+                },
+            ),
+            (
+                "Description".to_string(),
+                format!("{kn}, θ = {}°, {} estimate", a.theta_deg, a.estimator.name()),
+            ),
+        ];
+        if let Some(operator) = &p.operator {
+            text.push(("Author".to_string(), operator.clone()));
+        }
+        if let Some(serial) = &p.gyro_serial {
+            text.push(("Comment".to_string(), format!("gyro serial {serial}")));
+        }
+        Some(FigureRecord {
+            title,
+            subtitle: [first.join(" · "), line.join(" · ")],
+            text,
+        })
+    }
+
+    /// The input record (name, size, SHA-256) of one run.
+    pub fn input(&self, id: u32) -> Option<&InputFile> {
+        self.entries.iter().find(|e| e.id == id)?.input.as_ref()
     }
 
     /// Loads a saved model to apply to every run.
@@ -648,9 +780,10 @@ impl Session {
         })
     }
 
-    /// The self-contained HTML report of every analysed run.
-    pub fn html_report(&self) -> String {
-        html_report(&self.report(), &self.analysed())
+    /// The self-contained HTML report of every analysed run, made at
+    /// `created_utc`, led by its provenance.
+    pub fn html_report(&self, created_utc: &str) -> String {
+        html_report(&self.record(created_utc), &self.analysed())
     }
 }
 
@@ -717,7 +850,7 @@ mod tests {
         }
 
         // The saved model applied to the run: as to the run as read.
-        let model = session.model_json(id).unwrap();
+        let model = session.model_json(id, "2024-01-01T00:00:00Z").unwrap();
         session.set_model("model.json", &model).unwrap();
         let saved = session.model.clone().unwrap();
         let expected = correct_run(&saved, &as_read, &session.settings()).unwrap();

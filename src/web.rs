@@ -7,7 +7,13 @@ use crate::ingest::{check_file_size, RunReader};
 use crate::plot::{
     draw_allan, draw_comparison, draw_figure_window, estimated_text_size, Figure, Theme,
 };
+use crate::provenance::{now_utc, InputHasher};
 use crate::session::Session;
+
+/// CSS size of an exported figure (drawn at 2×: 1600 × 1000 px).
+const EXPORT_CSS_SIZE: (f64, f64) = (800.0, 500.0);
+/// Height of its title band (CSS px).
+const EXPORT_HEADER_CSS: f64 = 66.0;
 use crate::settings::Settings;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -44,8 +50,8 @@ fn to_js<T: serde::Serialize>(value: &T) -> Result<JsValue, JsError> {
 #[wasm_bindgen(js_name = Session)]
 pub struct WebSession {
     inner: Session,
-    /// The file being read in chunks.
-    upload: Option<RunReader>,
+    /// The file being read in chunks, and the SHA-256 of its bytes so far.
+    upload: Option<(RunReader, InputHasher)>,
 }
 
 impl Default for WebSession {
@@ -163,10 +169,19 @@ impl WebSession {
         to_js(&list)
     }
 
-    /// The JSON report, as `rlg-sfc analyze --json` writes it.
+    /// The JSON report, as `rlg-sfc analyze --json` writes it, with its
+    /// provenance (made now).
     #[wasm_bindgen(js_name = reportJson)]
     pub fn report_json(&self) -> String {
-        self.inner.report().to_json()
+        self.inner.record(&now_utc()).to_json()
+    }
+
+    /// The record's optional gyro serial number and operator (blank or
+    /// `undefined` is none).
+    #[wasm_bindgen(js_name = setRecord)]
+    pub fn set_record(&mut self, gyro_serial: Option<String>, operator: Option<String>) {
+        self.inner
+            .set_record(gyro_serial.as_deref(), operator.as_deref())
     }
 
     /// Per-revolution series CSV of one run.
@@ -182,7 +197,7 @@ impl WebSession {
     #[wasm_bindgen(js_name = modelJson)]
     pub fn model_json(&self, id: u32) -> Result<String, JsError> {
         self.inner
-            .model_json(id)
+            .model_json(id, &now_utc())
             .ok_or_else(|| JsError::new("this run has no analysis"))
     }
 
@@ -208,7 +223,7 @@ impl WebSession {
     /// The self-contained HTML report.
     #[wasm_bindgen(js_name = htmlReport)]
     pub fn html_report(&self) -> String {
-        self.inner.html_report()
+        self.inner.html_report(&now_utc())
     }
 
     /// Refuses a file too large to read before any of it is read: lists it
@@ -233,7 +248,7 @@ impl WebSession {
             u64::MAX
         };
         check_file_size(name, size).map_err(|e| JsError::new(&e.to_string()))?;
-        self.upload = Some(self.inner.run_reader(name, size));
+        self.upload = Some((self.inner.run_reader(name, size), InputHasher::default()));
         Ok(())
     }
 
@@ -250,7 +265,8 @@ impl WebSession {
     #[wasm_bindgen(js_name = uploadChunk)]
     pub fn upload_chunk(&mut self, chunk: &[u8]) -> bool {
         match self.upload.as_mut() {
-            Some(reader) => {
+            Some((reader, hasher)) => {
+                hasher.update(chunk);
                 reader.push(chunk);
                 !reader.gave_up()
             }
@@ -263,8 +279,8 @@ impl WebSession {
     /// not plain numeric CSV, or has an error to report with its line).
     #[wasm_bindgen(js_name = uploadFinish)]
     pub fn upload_finish(&mut self, name: &str) -> Option<u32> {
-        let reader = self.upload.take()?;
-        self.inner.add_read(name, reader)
+        let (reader, hasher) = self.upload.take()?;
+        self.inner.add_read(name, reader, Some(hasher.finish(name)))
     }
 
     /// Draws one figure of one run on `canvas` (an `HTMLCanvasElement` or an
@@ -303,6 +319,59 @@ impl WebSession {
             dark,
             |area, theme| draw_figure_window(area, figure, analysis, theme, window),
         )
+    }
+
+    /// Draws one figure of one run for export on `canvas` (an
+    /// `OffscreenCanvas`): at the print size, [`EXPORT_CSS_SIZE`] × 2 px
+    /// (1600 × 1000), light theme, with the figure's title, the run's name
+    /// and the record's provenance drawn above it. Returns the PNG text
+    /// entries (`[[keyword, text], …]`: Title, Source, Software, Creation
+    /// Time, …) for the file.
+    #[wasm_bindgen(js_name = drawExport)]
+    pub fn draw_export(
+        &self,
+        id: u32,
+        figure: &str,
+        canvas: JsValue,
+        t0_h: Option<f64>,
+        t1_h: Option<f64>,
+    ) -> Result<JsValue, JsError> {
+        let figure = Figure::from_id(figure)
+            .ok_or_else(|| JsError::new(&format!("no figure {figure:?}")))?;
+        let analysis = self
+            .inner
+            .analysis(id)
+            .ok_or_else(|| JsError::new("this run has no analysis"))?;
+        let record = self
+            .inner
+            .figure_record(id, figure.title(), &now_utc())
+            .ok_or_else(|| JsError::new("this run has no analysis"))?;
+        let window = match (t0_h, t1_h) {
+            (Some(a), Some(b)) => Some((a * 3600.0, b * 3600.0)),
+            _ => None,
+        };
+        let (w, h) = EXPORT_CSS_SIZE;
+        with_canvas(canvas, w, h, 2.0, false, |area, theme| {
+            area.fill(&theme.background).map_err(|e| format!("{e:?}"))?;
+            let s = theme.scale;
+            let (head, body) = area.split_vertically((EXPORT_HEADER_CSS * s).round() as u32);
+            let title = ("sans-serif", 17.0 * s)
+                .into_font()
+                .style(FontStyle::Bold)
+                .color(&theme.foreground);
+            let line = ("sans-serif", 11.5 * s)
+                .into_font()
+                .color(&theme.foreground);
+            let at = |x: f64, y: f64| ((x * s).round() as i32, (y * s).round() as i32);
+            head.draw_text(&record.title, &title, at(12.0, 9.0))
+                .map_err(|e| format!("{e:?}"))?;
+            for (k, text) in record.subtitle.iter().enumerate() {
+                head.draw_text(text, &line, at(12.0, 31.0 + 15.0 * k as f64))
+                    .map_err(|e| format!("{e:?}"))?;
+            }
+            draw_figure_window(&body, figure, analysis, theme, window)
+        })?;
+        to_js(&record.text)
     }
 
     /// Draws the comparison of all analysed runs.

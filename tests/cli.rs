@@ -779,3 +779,142 @@ fn a_wrong_kn_is_warned_and_the_counts_give_the_right_one() {
         .iter()
         .any(|n| n.as_str() == Some(warning)));
 }
+
+/// SHA-256 of a file, computed apart from rlg-sfc: by coreutils'
+/// `sha256sum` when there is one, else by the `sha2` crate.
+fn sha256_of(path: &Path) -> String {
+    if let Ok(out) = Command::new("sha256sum").arg(path).output() {
+        if out.status.success() {
+            return text(&out.stdout)
+                .split_whitespace()
+                .next()
+                .unwrap()
+                .to_string();
+        }
+    }
+    use sha2::Digest;
+    sha2::Sha256::digest(std::fs::read(path).unwrap())
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+#[test]
+fn every_export_is_a_test_record() {
+    let dir = scratch("records");
+    let good = fixture("paper_like");
+    let bad = bad_file(&dir);
+    let html = dir.join("report.html");
+    let model = dir.join("model.json");
+    let out = Command::new(BIN)
+        .env("SOURCE_DATE_EPOCH", "1714564800")
+        .args([
+            "analyze",
+            "--json",
+            "--kn",
+            "2.1442501069",
+            "--theta-deg",
+            "1.5",
+            "--estimator",
+            "ml",
+            "--gyro-serial",
+            "RLG-0042",
+            "--operator",
+            "A. <Tester>",
+            "--html",
+            html.to_str().unwrap(),
+            "--save-model",
+            model.to_str().unwrap(),
+            good.to_str().unwrap(),
+            bad.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let report: Value = serde_json::from_slice(&out.stdout).expect("JSON report");
+    let p = &report["provenance"];
+    assert_eq!(p["software"], "rlg-sfc");
+    assert_eq!(p["version"], env!("CARGO_PKG_VERSION"));
+    assert_eq!(p["created_utc"], "2024-05-01T12:00:00Z");
+    assert_eq!(p["settings"]["kn_pulse_per_arcsec"], 2.1442501069);
+    assert_eq!(p["settings"]["kn_source"], "setting");
+    assert_eq!(p["settings"]["theta_deg"], 1.5);
+    assert_eq!(p["settings"]["estimator"], "ml");
+    assert_eq!(p["gyro_serial"], "RLG-0042");
+    assert_eq!(p["operator"], "A. <Tester>");
+    let inputs = p["inputs"].as_array().unwrap();
+    assert_eq!(inputs.len(), 2, "{p}");
+    for (input, path) in inputs.iter().zip([&good, &bad]) {
+        assert_eq!(input["name"], path.display().to_string());
+        assert_eq!(input["sha256"], sha256_of(path));
+        assert_eq!(
+            input["size_bytes"],
+            std::fs::metadata(path).unwrap().len()
+        );
+    }
+    assert_eq!(report["runs"][0]["kn_source"], "user");
+
+    // The HTML report opens with that header; the failed file comes after
+    // the results, not as an alarm.
+    let html = std::fs::read_to_string(&html).unwrap();
+    for field in &[
+        format!("rlg-sfc {}", env!("CARGO_PKG_VERSION")).as_str(),
+        "2024-05-01T12:00:00Z",
+        "RLG-0042",
+        "A. &lt;Tester&gt;",
+        "2.1442501069 pulse/arcsec",
+        "1.5°",
+        "maximum likelihood",
+        sha256_of(&good).as_str(),
+        sha256_of(&bad).as_str(),
+    ] {
+        assert!(html.contains(*field), "{field} not in the HTML report");
+    }
+    let at = |s: &str| html.find(s).unwrap_or_else(|| panic!("{s} not found"));
+    assert!(at("RLG-0042") < at("<svg"), "the header leads the report");
+    assert!(at("Files not analysed") > html.rfind("<svg").unwrap());
+    assert!(!html.contains("class=\"err\""));
+    // Every figure's text is ≥ 11 px with the figure shrunk to the 680 px
+    // of an A4 page's width.
+    for svg in html.split("<svg ").skip(1) {
+        let attr = |s: &str, name: &str| -> f64 {
+            let at = s.find(&format!("{name}=\"")).unwrap() + name.len() + 2;
+            s[at..at + s[at..].find('"').unwrap()].parse().unwrap()
+        };
+        let width = attr(svg, "width");
+        let svg = &svg[..svg.find("</svg>").unwrap()];
+        for piece in svg.split("font-size=").skip(1) {
+            let size = attr(&format!("font-size={piece}"), "font-size");
+            assert!(size * 680.0 / width.max(680.0) >= 11.0, "{size} px text in a {width} px figure");
+        }
+    }
+
+    // The saved model carries its provenance, and a model file without it
+    // (saved before) still applies.
+    let saved: Value = serde_json::from_slice(&std::fs::read(&model).unwrap()).unwrap();
+    assert_eq!(saved["provenance"]["version"], env!("CARGO_PKG_VERSION"));
+    assert_eq!(saved["provenance"]["created_utc"], "2024-05-01T12:00:00Z");
+    assert_eq!(saved["provenance"]["source"]["sha256"], sha256_of(&good));
+    assert_eq!(saved["provenance"]["gyro_serial"], "RLG-0042");
+    let mut old = saved.clone();
+    old.as_object_mut().unwrap().remove("provenance");
+    let old_model = dir.join("old-model.json");
+    std::fs::write(&old_model, old.to_string()).unwrap();
+    for m in [&model, &old_model] {
+        let out = run(&["correct", "--model", m.to_str().unwrap(), good.to_str().unwrap()]);
+        assert!(out.status.success(), "{}", text(&out.stderr));
+    }
+
+    // Without SOURCE_DATE_EPOCH: the clock, as RFC 3339 UTC.
+    let out = Command::new(BIN)
+        .env_remove("SOURCE_DATE_EPOCH")
+        .args(["analyze", "--json", good.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let report: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let date = report["provenance"]["created_utc"].as_str().unwrap();
+    assert_eq!(date.len(), 20, "{date}");
+    assert!(date.ends_with('Z') && date.as_bytes()[10] == b'T', "{date}");
+    assert!(date >= "2024", "{date}");
+    assert_eq!(report["provenance"]["settings"]["kn_source"], "file");
+    assert!(report["provenance"]["gyro_serial"].is_null());
+}

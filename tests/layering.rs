@@ -23,6 +23,7 @@ const LAYERS: &[(&str, &[&str])] = &[
             "exp",
             "stats",
             "settings",
+            "provenance",
         ],
     ),
     (

@@ -91,7 +91,28 @@ fn a_file_read_in_chunks_matches_the_file_read_whole() {
         );
     }
     assert!(chunked.upload_finish("run.csv").is_some());
-    assert_eq!(chunked.report_json(), whole.report_json());
+    // The same report, and the same provenance (the SHA-256 hashed chunk by
+    // chunk as of the whole file) but for the time it was made.
+    let without_date = |json: String| {
+        let mut v: serde_json::Value = serde_json::from_str(&json).expect("JSON");
+        v["provenance"]["created_utc"] = serde_json::Value::Null;
+        v
+    };
+    let (chunked_report, whole_report) = (
+        without_date(chunked.report_json()),
+        without_date(whole.report_json()),
+    );
+    assert_eq!(chunked_report, whole_report);
+    assert_eq!(
+        chunked_report["provenance"]["inputs"][0]["size_bytes"],
+        bytes.len()
+    );
+    assert_eq!(
+        chunked_report["provenance"]["inputs"][0]["sha256"]
+            .as_str()
+            .map(str::len),
+        Some(64)
+    );
 
     // A bad row: the reader gives up, and the whole file gives the error.
     let bad = b"period_s,count\n1.48,2779000\n1.48,27x9000\n1.48,2779001\n".to_vec();

@@ -14,6 +14,13 @@ let selectedId = null;
 let current = null; // last state from the engine
 let batchStarted = 0;
 let batch = 0;
+// The JSON report and the selected run's model as of the engine's last
+// update (`exports`), so that their downloads start within the click.
+// They are current when the engine has handled every message that changes
+// them (`seq`); otherwise the download asks the engine.
+let latestExports = null;
+let changesSent = 0;
+const CHANGES = new Set(['files', 'cancel', 'remove', 'select', 'settings', 'window', 'record', 'model', 'clearModel']);
 
 function setStatus(text, bad = false) {
   statusLine.textContent = text;
@@ -52,6 +59,26 @@ function stem(name) {
 
 // ---- the engine -------------------------------------------------------------
 
+// Each message carries the number of the last change sent (see latestExports).
+function numbered(message) {
+  if (CHANGES.has(message.type)) changesSent++;
+  return { ...message, seq: changesSent };
+}
+
+const exportNames = (kind, name) => ({ json: 'rlg-sfc-report.json', html: 'rlg-sfc-report.html', csv: `${stem(name)}-series.csv`, model: `${stem(name)}-model.json` })[kind];
+const exportTypes = { json: 'application/json', html: 'text/html', csv: 'text/csv', model: 'application/json' };
+
+// A download started within the click from the texts the page holds, or
+// (not yet current, or another kind) asked of the engine.
+function download(kind) {
+  const ready = latestExports && latestExports.seq === changesSent ? latestExports[kind] : null;
+  if (typeof ready === 'string') {
+    downloadBlob(exportNames(kind, latestExports.name), new Blob([ready], { type: exportTypes[kind] }));
+  } else {
+    engine.post(toEngine.export(kind));
+  }
+}
+
 function startEngine(onMessage) {
   // A module worker needs an http(s) origin; from file:// (the single-file
   // build) the engine runs on this thread.
@@ -59,10 +86,10 @@ function startEngine(onMessage) {
     const worker = new Worker(new URL('./worker.js', import.meta.url), { type: 'module' });
     worker.onmessage = (event) => onMessage(event.data);
     worker.onerror = (event) => setStatus(`The analysis worker failed: ${event.message ?? 'unknown error'}`, true);
-    return { post: (message, transfer) => worker.postMessage(message, transfer ?? []), inWorker: true };
+    return { post: (message, transfer) => worker.postMessage(numbered(message), transfer ?? []), inWorker: true };
   }
   const local = createEngine((message) => setTimeout(() => onMessage(message), 0));
-  return { post: (message) => local.handle(message), inWorker: false };
+  return { post: (message) => local.handle(numbered(message)), inWorker: false };
 }
 
 // ---- figures ------------------------------------------------------------------
@@ -269,12 +296,12 @@ function onMessage(msg) {
       showSettingsProblem(null, '');
       setStatus(`Re-analysed with ${msg.kn === undefined ? 'K_n from each file' : `K_n = ${msg.kn}`}, θ = ${msg.theta}° and the ${msg.estimator === 'ml' ? 'maximum-likelihood' : 'paper\'s'} estimate in ${Math.round(msg.ms)} ms.`);
       break;
-    case 'export': {
-      const names = { json: 'rlg-sfc-report.json', html: 'rlg-sfc-report.html', csv: `${stem(msg.name)}-series.csv`, model: `${stem(msg.name)}-model.json` };
-      const types = { json: 'application/json', html: 'text/html', csv: 'text/csv', model: 'application/json' };
-      downloadBlob(names[msg.kind], new Blob([msg.text], { type: types[msg.kind] }));
+    case 'export':
+      downloadBlob(exportNames(msg.kind, msg.name), new Blob([msg.text], { type: exportTypes[msg.kind] }));
       break;
-    }
+    case 'exports':
+      latestExports = msg;
+      break;
     case 'png':
       downloadBlob(`${stem(msg.name)}-${msg.key.replace(/^fig-/, '')}.png`, msg.blob);
       break;
@@ -357,10 +384,17 @@ function wireControls() {
   $('window-form').addEventListener('submit', onWindow);
   $('window-reset').addEventListener('click', () => engine.post(toEngine.window(null)));
   $('cancel').addEventListener('click', () => engine.post(toEngine.cancel()));
-  $('download-json').addEventListener('click', () => engine.post(toEngine.export('json')));
+  $('download-json').addEventListener('click', () => download('json'));
   $('download-csv').addEventListener('click', () => engine.post(toEngine.export('csv')));
   $('download-html').addEventListener('click', () => engine.post(toEngine.export('html')));
-  $('save-model').addEventListener('click', () => engine.post(toEngine.export('model')));
+  $('save-model').addEventListener('click', () => download('model'));
+  let recordTimer = 0;
+  const onRecord = () => {
+    clearTimeout(recordTimer);
+    recordTimer = setTimeout(() => engine.post(toEngine.record($('gyro-serial').value, $('operator').value)), 150);
+  };
+  $('gyro-serial').addEventListener('input', onRecord);
+  $('operator').addEventListener('input', onRecord);
   $('model-input').addEventListener('change', async (e) => {
     const file = e.target.files?.[0];
     e.target.value = '';

@@ -10,6 +10,35 @@ import { checked, fromEngine, toEngine } from './protocol.js';
 
 const CHUNK_REPORT_MS = 60;
 
+// A PNG with iTXt chunks (UTF-8 `[keyword, text]` pairs) before its IEND.
+const CRC_TABLE = Array.from({ length: 256 }, (_, n) => {
+  let c = n;
+  for (let k = 0; k < 8; k++) c = c & 1 ? 0xedb88320 ^ (c >>> 1) : c >>> 1;
+  return c >>> 0;
+});
+
+function crc32(bytes) {
+  let c = 0xffffffff;
+  for (const b of bytes) c = CRC_TABLE[(c ^ b) & 0xff] ^ (c >>> 8);
+  return (c ^ 0xffffffff) >>> 0;
+}
+
+export async function withPngText(blob, entries) {
+  const png = new Uint8Array(await blob.arrayBuffer());
+  const utf8 = new TextEncoder();
+  const chunks = entries.map(([keyword, text]) => {
+    const body = new Uint8Array([...utf8.encode('iTXt'), ...utf8.encode(keyword), 0, 0, 0, 0, 0, ...utf8.encode(text)]);
+    const chunk = new Uint8Array(body.length + 8);
+    const view = new DataView(chunk.buffer);
+    view.setUint32(0, body.length - 4);
+    chunk.set(body, 4);
+    view.setUint32(body.length + 4, crc32(body));
+    return chunk;
+  });
+  const iend = png.length - 12; // IEND: length, type, CRC, no data
+  return new Blob([png.subarray(0, iend), ...chunks, png.subarray(iend)], { type: 'image/png' });
+}
+
 export function createEngine(post) {
   let session = null;
   const canvases = new Map(); // key -> OffscreenCanvas
@@ -71,7 +100,22 @@ export function createEngine(post) {
 
   function publish(reason) {
     post(state(reason));
+    postExports();
     draw();
+  }
+
+  // The downloads the page starts within the click (a download after a
+  // round trip to the worker is outside the user's gesture, which Chrome
+  // throttles): the JSON report and the selected run's model, made now.
+  let seq = 0; // the last page message handled
+  function postExports() {
+    let model = null;
+    try {
+      if (views.run !== null) model = session.modelJson(views.run);
+    } catch {
+      model = null;
+    }
+    post(fromEngine.exports(seq, session.reportJson(), model, views.view?.name ?? 'run'));
   }
 
   async function readInto(entry) {
@@ -175,6 +219,7 @@ export function createEngine(post) {
     windowH = null;
     const viewsStarted = performance.now();
     post(state('batch'));
+    postExports();
     phases.views += since(viewsStarted);
     const drawStarted = performance.now();
     draw();
@@ -183,6 +228,7 @@ export function createEngine(post) {
   }
 
   async function handle(msg) {
+    if (typeof msg?.seq === 'number') seq = msg.seq;
     switch (checked(toEngine, msg).type) {
       case 'init':
         try {
@@ -268,12 +314,19 @@ export function createEngine(post) {
         break;
       }
       case 'png': {
-        const canvas = canvases.get(msg.key);
-        if (!canvas) break;
+        // At the print size (1600 × 1000 px), light, with the figure's
+        // title, the run's name and the provenance drawn and in the file.
+        if (views.run === null || !msg.key.startsWith('fig-')) break;
+        const canvas = new OffscreenCanvas(1, 1);
+        const text = session.drawExport(views.run, msg.key.slice(4), canvas, windowH?.[0], windowH?.[1]);
         const blob = await canvas.convertToBlob({ type: 'image/png' });
-        post(fromEngine.png(msg.key, views.view?.name ?? 'run', blob));
+        post(fromEngine.png(msg.key, views.view?.name ?? 'run', await withPngText(blob, text)));
         break;
       }
+      case 'record':
+        session.setRecord(msg.gyroSerial, msg.operator);
+        postExports();
+        break;
       case 'model':
         try {
           session.setModel(msg.name, msg.text);

@@ -29,6 +29,8 @@ export const toEngine = Object.freeze({
   export: (kind) => ({ type: 'export', kind }),
   /** One figure as PNG. */
   png: (key) => ({ type: 'png', key }),
+  /** The record's optional gyro serial number and operator (every export carries them). */
+  record: (gyroSerial, operator) => ({ type: 'record', gyroSerial, operator }),
   /** A saved model's text, to correct every run with. */
   model: (name, text) => ({ type: 'model', name, text }),
   /** Stop correcting with a saved model. */
@@ -53,6 +55,8 @@ export const fromEngine = Object.freeze({
   settings: (ms, kn, theta, estimator) => ({ type: 'settings', ms, kn, theta, estimator }),
   /** The text of a download. */
   export: (kind, name, text) => ({ type: 'export', kind, name, text }),
+  /** The JSON report and the selected run's model, ready for a download within the click; `seq` is the last page message handled. */
+  exports: (seq, json, model, name) => ({ type: 'exports', seq, json, model, name }),
   /** A figure's PNG. */
   png: (key, name, blob) => ({ type: 'png', key, name, blob }),
   /** Something failed; `where` names the control it belongs to ('settings', 'model') when there is one. */

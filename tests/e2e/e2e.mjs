@@ -11,6 +11,7 @@ import { createServer } from 'node:http';
 import { readFile, mkdir, writeFile, mkdtemp, truncate } from 'node:fs/promises';
 import { execFileSync } from 'node:child_process';
 import { tmpdir } from 'node:os';
+import { createHash } from 'node:crypto';
 import path from 'node:path';
 import assert from 'node:assert/strict';
 
@@ -40,6 +41,34 @@ const work = await mkdtemp(path.join(tmpdir(), 'rlg-sfc-e2e-'));
 execFileSync(cli, ['simulate', '--revolutions', '20000', '--seed', '11', '-o', path.join(work, 'run-20k.csv')]);
 await writeFile(path.join(work, 'bad.csv'), 'period_s,count\n1.48,2779000\n1.48,27x9000\n1.48,2779001\n');
 const cliJson = JSON.parse(execFileSync(cli, ['analyze', '--json', 'run-20k.csv'], { cwd: work }).toString());
+const sha256 = async (file) => createHash('sha256').update(await readFile(file)).digest('hex');
+const run20kSha = await sha256(path.join(work, 'run-20k.csv'));
+const run20kSize = (await readFile(path.join(work, 'run-20k.csv'))).length;
+const rfc3339 = /^\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ$/;
+
+// The iTXt/tEXt entries and the size of a PNG file.
+function pngInfo(bytes) {
+  const view = new DataView(bytes.buffer, bytes.byteOffset, bytes.byteLength);
+  const info = { width: view.getUint32(16), height: view.getUint32(20), text: {} };
+  for (let at = 8; at < bytes.length;) {
+    const length = view.getUint32(at);
+    const type = bytes.subarray(at + 4, at + 8).toString('latin1');
+    const data = bytes.subarray(at + 8, at + 8 + length);
+    if (type === 'iTXt' || type === 'tEXt') {
+      const zero = data.indexOf(0);
+      const keyword = data.subarray(0, zero).toString('latin1');
+      let rest = data.subarray(zero + 1);
+      if (type === 'iTXt') {
+        rest = rest.subarray(2);
+        rest = rest.subarray(rest.indexOf(0) + 1);
+        rest = rest.subarray(rest.indexOf(0) + 1);
+      }
+      info.text[keyword] = rest.toString('utf8');
+    }
+    at += 12 + length;
+  }
+  return info;
+}
 
 const chromeArgs = ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking', '--disable-component-update', '--disable-sync', '--disable-dev-shm-usage'];
 const browser = await chromium.launch({ executablePath: '/usr/bin/chromium', args: chromeArgs });
@@ -140,6 +169,10 @@ try {
   });
 
   // ---- download-json equals the CLI's JSON ------------------------------------
+  // The record's optional fields reach every export.
+  await page.fill('#gyro-serial', 'RLG-0042 ☆');
+  await page.fill('#operator', 'A. <Tester>');
+  await page.waitForTimeout(400);
   const [download] = await Promise.all([page.waitForEvent('download'), page.click('#download-json')]);
   const pageJson = JSON.parse(await readFile(await download.path(), 'utf8'));
   check('download-json gives the CLI\'s JSON for the uploaded run', () => {
@@ -152,6 +185,38 @@ try {
     assert.equal(pageJson.errors.length, 1);
     assert.equal(pageJson.errors[0].file, 'bad.csv');
     assert.equal(pageJson.errors[0].line, 3);
+  });
+  check('the JSON download carries the provenance: version, date, settings, serial, operator, each file\'s SHA-256 as the CLI\'s', () => {
+    const p = pageJson.provenance;
+    const c = cliJson.provenance;
+    assert.equal(p.software, 'rlg-sfc');
+    assert.equal(p.version, c.version);
+    assert.match(p.created_utc, rfc3339);
+    assert.ok(Math.abs(Date.parse(p.created_utc) - Date.now()) < 3600e3, p.created_utc);
+    assert.deepEqual(p.settings, c.settings);
+    assert.equal(p.gyro_serial, 'RLG-0042 ☆');
+    assert.equal(p.operator, 'A. <Tester>');
+    const run = p.inputs.find((i) => i.name === 'run-20k.csv');
+    assert.deepEqual(run, c.inputs[0]);
+    assert.equal(run.sha256, run20kSha);
+    assert.equal(run.size_bytes, run20kSize);
+    assert.ok(p.inputs.some((i) => i.name === 'bad.csv' && i.sha256.length === 64), JSON.stringify(p.inputs));
+  });
+
+  // ---- a figure as PNG: print size, title, run name, provenance ---------------
+  const [pngDownload] = await Promise.all([page.waitForEvent('download'), page.click('#figures figure:nth-child(2) button.png')]);
+  const pngBytes = await readFile(await pngDownload.path());
+  await writeFile(path.join(out, 'export-figure.png'), pngBytes);
+  const png = pngInfo(pngBytes);
+  const secondTitle = await page.textContent('#figures figure:nth-child(2) figcaption span');
+  check('a PNG export is 1600 × 1000 px with the figure\'s title, the run\'s name and the provenance', () => {
+    assert.deepEqual([png.width, png.height], [1600, 1000]);
+    assert.ok(png.text.Title.includes(secondTitle) && png.text.Title.includes('run-20k.csv'), JSON.stringify(png.text));
+    assert.equal(png.text.Software, `rlg-sfc ${cliJson.provenance.version}`);
+    assert.match(png.text['Creation Time'], rfc3339);
+    assert.ok(png.text.Source.includes(run20kSha), png.text.Source);
+    assert.match(png.text.Comment, /RLG-0042 ☆/);
+    assert.equal(png.text.Author, 'A. <Tester>');
   });
   const shown = await page.$$eval('#numbers tbody tr', (rows) => Object.fromEntries(rows.map((r) => [r.cells[0].textContent + ' ' + r.cells[2].textContent, r.cells[1].textContent])));
   check('the page table shows the CLI numbers', () => {
@@ -199,6 +264,32 @@ try {
   await page.waitForFunction(() => document.getElementById('param-error').textContent === '' && /Re-analysed/.test(document.getElementById('status').textContent), null, { timeout: 20_000 });
 
   // ---- save the model, apply it ------------------------------------------------
+  // Downloads start within the click: ten quick clicks, ten files.
+  const quick = [];
+  const onDownload = (d) => quick.push(d);
+  page.on('download', onDownload);
+  // Each download's link is clicked while the button's click is dispatched.
+  await page.evaluate(() => {
+    globalThis.linkClicks = [];
+    let inSave = false;
+    window.addEventListener('click', (e) => { if (e.target.id === 'save-model') inSave = true; }, true);
+    window.addEventListener('click', (e) => { if (e.target.id === 'save-model') inSave = false; });
+    const click = HTMLAnchorElement.prototype.click;
+    HTMLAnchorElement.prototype.click = function () { globalThis.linkClicks.push(inSave); return click.call(this); };
+  });
+  for (let k = 0; k < 10; k++) await page.click('#save-model', { noWaitAfter: true });
+  await page.waitForFunction(() => true);
+  for (let t = 0; t < 50 && quick.length < 10; t++) await page.waitForTimeout(100);
+  page.off('download', onDownload);
+  const quickNames = quick.map((d) => d.suggestedFilename());
+  const linkClicks = await page.evaluate(() => globalThis.linkClicks);
+  const quickModels = await Promise.all(quick.map(async (d) => JSON.parse(await readFile(await d.path(), 'utf8'))));
+  check('ten quick clicks on Save model give ten downloads, each a model with its provenance', () => {
+    assert.equal(quick.length, 10, JSON.stringify(quickNames));
+    assert.deepEqual(linkClicks, Array(10).fill(true), 'each download starts within its click');
+    assert.ok(quickNames.every((n) => n === 'run-20k-model.json'), JSON.stringify(quickNames));
+    assert.ok(quickModels.every((m) => m.provenance?.source?.sha256 === run20kSha), JSON.stringify(quickModels[0]?.provenance));
+  });
   const [modelDownload] = await Promise.all([page.waitForEvent('download'), page.click('#save-model')]);
   const modelPath = path.join(work, 'model.json');
   await writeFile(modelPath, await readFile(await modelDownload.path()));
@@ -208,6 +299,10 @@ try {
   const modelRows = await page.$$eval('#model-table tbody tr', (rows) => rows.map((r) => [...r.cells].map((c) => c.textContent)));
   check('a saved model downloads and applies to the run', () => {
     assert.equal(model.format, 'rlg-sfc-model/1');
+    assert.equal(model.provenance.version, cliJson.provenance.version);
+    assert.match(model.provenance.created_utc, rfc3339);
+    assert.deepEqual(model.provenance.source, cliJson.provenance.inputs[0]);
+    assert.equal(model.provenance.operator, 'A. <Tester>');
     closeEnough(model.terms.alpha_per_s, cliJson.runs[0].alpha_per_s, 'model α');
     const drift = modelRows.find((r) => /drift/.test(r[0]));
     assert.ok(drift && Number(drift[2]) < Number(drift[1]), JSON.stringify(modelRows));
@@ -240,6 +335,25 @@ try {
     assert.ok(!html.includes('<img src=x'), 'raw markup in the HTML report');
     assert.ok(html.includes('&lt;img src=x onerror=alert(1)&gt;.csv'));
     assert.ok(!html.includes(evilHeader) && html.includes('&lt;svg onload=alert(2)&gt;'), 'header markup escaped in the report');
+  });
+  await writeFile(path.join(out, 'report.html'), html);
+  {
+    // The report as opened from disk, at about an A4 page's width.
+    const view = await context.newPage();
+    await view.setViewportSize({ width: 720, height: 1000 });
+    await view.goto('file://' + path.join(out, 'report.html'));
+    await view.screenshot({ path: path.join(out, 'report-top.png') });
+    await view.$eval('figure', (f) => f.scrollIntoView());
+    await view.screenshot({ path: path.join(out, 'report-figure.png') });
+    await view.close();
+  }
+  check('the HTML report is led by the provenance header, failed files after the results', () => {
+    const header = html.slice(0, html.indexOf('<svg'));
+    for (const field of [`rlg-sfc ${cliJson.provenance.version}`, run20kSha, 'RLG-0042 ☆', 'A. &lt;Tester&gt;', 'created (UTC)', 'installation angle θ', 'estimator']) {
+      assert.ok(header.includes(field), `${field} not in the report's header`);
+    }
+    assert.ok(html.indexOf('Files not analysed') > html.lastIndexOf('<svg'), 'failed files after the figures');
+    assert.ok(!/class="err"/.test(html));
   });
   check('the HTML report is self-contained and carries its own CSP (no script)', () => {
     assert.ok(!/(src|href)=["']?(https?:)?\/\//i.test(html), 'external reference in the report');

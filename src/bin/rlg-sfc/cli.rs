@@ -5,6 +5,8 @@ use rlg_sfc::ingest::{ColumnMapping, Run};
 use rlg_sfc::model::SavedModel;
 use rlg_sfc::pipeline::{analyze_run_owned, correct_run, FileOutcome};
 use rlg_sfc::plot::{comparison_svg, figure_svg, Figure, Theme};
+use rlg_sfc::html::html_report;
+use rlg_sfc::provenance::{now_utc, InputFile, ModelProvenance, Provenance};
 use rlg_sfc::report::report_of;
 use rlg_sfc::report::{series_csv, text_report};
 use rlg_sfc::settings::{Estimator, Settings};
@@ -96,6 +98,15 @@ struct AnalyzeArgs {
     /// Save the fitted scale-factor model of the first run (for `rlg-sfc correct`).
     #[arg(long, value_name = "MODEL.json")]
     save_model: Option<PathBuf>,
+    /// Write the self-contained HTML report (numbers and SVG figures).
+    #[arg(long, value_name = "OUT.html")]
+    html: Option<PathBuf>,
+    /// Gyro serial number, recorded in the report's provenance.
+    #[arg(long, value_name = "TEXT")]
+    gyro_serial: Option<String>,
+    /// Operator, recorded in the report's provenance.
+    #[arg(long, value_name = "TEXT")]
+    operator: Option<String>,
 }
 
 #[derive(Args)]
@@ -224,20 +235,35 @@ fn mapping_of(input: &InputArgs) -> ColumnMapping {
     }
 }
 
-fn read_and_analyse(input: &InputArgs) -> Vec<FileOutcome> {
-    let settings = Settings {
+fn settings_of(input: &InputArgs) -> Settings {
+    Settings {
         kn_pulse_per_arcsec: input.kn,
         theta_deg: input.theta_deg,
         estimator: input.estimator,
-    };
+    }
+}
+
+fn read_and_analyse(input: &InputArgs) -> Vec<FileOutcome> {
+    read_and_analyse_recorded(input).0
+}
+
+/// Each file's outcome, and the record (name, size, SHA-256) of the bytes
+/// read, for the provenance.
+fn read_and_analyse_recorded(input: &InputArgs) -> (Vec<FileOutcome>, Vec<Option<InputFile>>) {
+    let settings = settings_of(input);
     let mapping = mapping_of(input);
     input
         .files
         .iter()
         .map(|path| {
-            read_input_run(path, &mapping).and_then(|run| analyze_run_owned(run, &settings))
+            let (run, record) = rlg_sfc::input::read_run_path_recorded(
+                &path.display().to_string(),
+                path,
+                &mapping,
+            );
+            (run.and_then(|run| analyze_run_owned(run, &settings)), record)
         })
-        .collect()
+        .unzip()
 }
 
 /// Reads one run file: opened once and read once, whatever it is (a
@@ -247,13 +273,26 @@ fn read_input_run(path: &std::path::Path, mapping: &ColumnMapping) -> rlg_sfc::R
 }
 
 fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
-    let outcomes = read_and_analyse(&args.input);
+    let (outcomes, records) = read_and_analyse_recorded(&args.input);
     let mut failed = false;
     for e in outcomes.iter().filter_map(|o| o.as_ref().err()) {
         eprintln!("error: {e}");
         failed = true;
     }
-    let report = report_of(&outcomes);
+    let provenance = Provenance::new(
+        now_utc(),
+        &settings_of(&args.input),
+        records.iter().flatten().cloned().collect(),
+    )
+    .with_record(args.gyro_serial.as_deref(), args.operator.as_deref());
+    let report = report_of(&outcomes).with_provenance(provenance.clone());
+    if let Some(path) = &args.html {
+        let analysed: Vec<_> = outcomes.iter().filter_map(|o| o.as_ref().ok()).collect();
+        if let Err(e) = std::fs::write(path, html_report(&report, &analysed)) {
+            eprintln!("error: cannot write {}: {e}", path.display());
+            failed = true;
+        }
+    }
     if args.json {
         emit(&format!("{}\n", report.to_json()));
     } else {
@@ -274,9 +313,15 @@ fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
         }
     }
     if let Some(path) = &args.save_model {
-        match outcomes.iter().find_map(|o| o.as_ref().ok()) {
-            Some(first) => {
-                if let Err(e) = std::fs::write(path, SavedModel::from_analysis(first).to_json()) {
+        match outcomes
+            .iter()
+            .zip(&records)
+            .find_map(|(o, r)| o.as_ref().ok().map(|a| (a, r)))
+        {
+            Some((first, record)) => {
+                let model = SavedModel::from_analysis(first)
+                    .with_provenance(ModelProvenance::of(&provenance, record.clone()));
+                if let Err(e) = std::fs::write(path, model.to_json()) {
                     eprintln!("error: cannot write {}: {e}", path.display());
                     failed = true;
                 }
@@ -301,11 +346,7 @@ fn correct_command(args: &CorrectArgs) -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    let settings = Settings {
-        kn_pulse_per_arcsec: args.input.kn,
-        theta_deg: args.input.theta_deg,
-        estimator: args.input.estimator,
-    };
+    let settings = settings_of(&args.input);
     let mapping = mapping_of(&args.input);
     let mut failed = false;
     let mut corrections = Vec::new();
