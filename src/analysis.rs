@@ -8,6 +8,7 @@
 //! docs/DESIGN.md §1.
 
 use crate::allan::{allan_curve, noise_figures, AllanPoint, NoiseFigures};
+use crate::earth::{earth_rate, lock_in_ppm, lock_in_sfc_ppm, EarthRate};
 use crate::error::{Error, ErrorKind, Result};
 use crate::fit::{self, ExpPolyFit, FitError, Terms, TimeConstantRange};
 use crate::ingest::{Run, RunForm};
@@ -17,7 +18,7 @@ use crate::screening::ScreeningReport;
 use crate::series::{
     angle_time_curve_arcsec, cumulative_time_s, kn_check, mean_rate_deg_h, output_rate_of, KnCheck,
 };
-use crate::settings::{check_theta, Estimator, KnSource, Settings};
+use crate::settings::{check_latitude, check_lock_in, check_theta, Estimator, KnSource, Settings};
 use crate::stats::median_of_mapped;
 use crate::terms::SfcTerms;
 use crate::uncertainty::{
@@ -90,6 +91,16 @@ pub struct RunAnalysis {
     /// The paper's least-squares estimate when the maximum-likelihood one
     /// fills the fields above (so that neither is lost).
     pub paper: Option<PaperEstimate>,
+    /// The Earth rate at the latitude given (the setting, else the file's
+    /// `# latitude` line), the bias Ω_m − Ω_e and the tilt it implies
+    /// ([`crate::earth`]); `None` without a latitude.
+    pub earth: Option<EarthRate>,
+    /// The lock-in term (Ω₁/KΩ_r)² of Eq. (1) (ppm) for the threshold
+    /// given; `None` without one.
+    pub lock_in_ppm: Option<f64>,
+    /// The exact lock-in scale-factor term √(1 − (Ω₁/KΩ_r)²) − 1 (ppm);
+    /// `None` without a threshold or when Ω_r is inside the lock-in band.
+    pub lock_in_sfc_ppm: Option<f64>,
 }
 
 /// The paper's estimate (Eq. 7 by unweighted least squares) of the terms,
@@ -156,9 +167,16 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         Source::Lent(r) => r,
     };
     let name = run.name.as_str();
-    if let Err(problem) = check_theta(settings.theta_deg) {
+    if let Err(problem) = check_theta(settings.theta_deg)
+        .and(settings.latitude_deg.map_or(Ok(()), check_latitude))
+        .and(settings.lock_in_deg_h.map_or(Ok(()), check_lock_in))
+    {
         return Err(Error::file(ErrorKind::Settings, name, problem.to_string()));
     }
+    let (latitude_deg, latitude_from_file) = match (settings.latitude_deg, run.latitude_from_file) {
+        (Some(l), _) => (Some(l), false),
+        (None, file) => (file, file.is_some()),
+    };
     let (rate_deg_h, kn, kn_source) = output_rate_of(run, settings)?;
     let kn_checked = match (&run.count, kn) {
         (Some(count), Some(kn)) => kn_check(count, kn),
@@ -462,6 +480,32 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         uncertainty,
         verdicts: term_verdicts,
     } = estimate;
+    // Ω_r in arcsec/s is Ω_r in deg/h (crate::units).
+    let earth = latitude_deg.map(|latitude| {
+        earth_rate(
+            latitude,
+            mean_rate,
+            noise.white_angle_noise_arcsec,
+            noise.random_walk_arcsec2_per_s,
+            duration_s,
+        )
+    });
+    if latitude_from_file {
+        notes.push(format!(
+            "latitude {}° from the file's comment line",
+            crate::format::given(latitude_deg.unwrap_or(0.0))
+        ));
+    }
+    let lock_in = settings
+        .lock_in_deg_h
+        .map(|l| (lock_in_ppm(l, rotation_rate_arcsec_s), lock_in_sfc_ppm(l, rotation_rate_arcsec_s)));
+    if let Some((_, None)) = lock_in {
+        notes.push(format!(
+            "lock-in threshold {} deg/h is not below the rotation rate Ω_r = {} deg/h: the gyro would be locked in, the exact lock-in term is not given",
+            crate::format::given(settings.lock_in_deg_h.unwrap_or(0.0)),
+            crate::format::sig(rotation_rate_arcsec_s, 6)
+        ));
+    }
     Ok(RunAnalysis {
         name: run_name.clone(),
         form,
@@ -494,5 +538,8 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         estimator,
         ml,
         paper,
+        earth,
+        lock_in_ppm: lock_in.map(|l| l.0),
+        lock_in_sfc_ppm: lock_in.and_then(|l| l.1),
     })
 }

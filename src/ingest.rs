@@ -177,6 +177,8 @@ pub struct Run {
     pub line: RowLines,
     /// K_n from a `# kn = …` comment line (pulse/arcsec).
     pub kn_from_file: Option<f64>,
+    /// Latitude of the test site from a `# latitude = …` comment line (deg).
+    pub latitude_from_file: Option<f64>,
     /// What was inferred or dropped while reading, in plain words.
     pub notes: Vec<String>,
 }
@@ -433,16 +435,16 @@ pub fn read_run(name: &str, bytes: &[u8], mapping: &ColumnMapping) -> Result<Run
         ));
     }
     let delimiter = sniff_delimiter(bytes);
-    if let Ok((table, kn_from_file)) = read_plain(bytes, delimiter) {
+    if let Ok((table, comments)) = read_plain(bytes, delimiter) {
         let mut run = assign_columns(name, table, mapping)?;
-        run.kn_from_file = kn_from_file;
+        comments.fill(&mut run);
         return Ok(run);
     }
     check_line_sizes(name, bytes, delimiter)?;
-    let kn_from_file = find_kn_comment(name, bytes)?;
+    let comments = find_comments(name, bytes)?;
     let table = parse_table(name, bytes, delimiter)?;
     let mut run = assign_columns(name, table, mapping)?;
-    run.kn_from_file = kn_from_file;
+    comments.fill(&mut run);
     Ok(run)
 }
 
@@ -451,7 +453,7 @@ pub fn read_run(name: &str, bytes: &[u8], mapping: &ColumnMapping) -> Result<Run
 fn read_plain(
     bytes: &[u8],
     delimiter: Delimiter,
-) -> std::result::Result<(Table, Option<f64>), NotPlain> {
+) -> std::result::Result<(Table, FileComments), NotPlain> {
     read_plain_parts(bytes, delimiter, 4 << 20)
 }
 
@@ -460,7 +462,7 @@ fn read_plain_parts(
     bytes: &[u8],
     delimiter: Delimiter,
     two_parts_bytes: usize,
-) -> std::result::Result<(Table, Option<f64>), NotPlain> {
+) -> std::result::Result<(Table, FileComments), NotPlain> {
     let mut table = PlainTable::new(delimiter, bytes.len());
     if bytes.len() < two_parts_bytes {
         read_lines(&mut table, bytes, 1)?;
@@ -479,8 +481,8 @@ fn read_plain_parts(
         head?;
         table.append(rest?)?;
     }
-    let kn = table.kn();
-    Ok((table.finish(bytes.ends_with(b"\n"))?, kn))
+    let comments = table.comments();
+    Ok((table.finish(bytes.ends_with(b"\n"))?, comments))
 }
 
 /// Feeds the lines of `bytes`, the first at 1-based `line`, to `table`.
@@ -580,11 +582,11 @@ impl RunReader {
         if !self.carry.is_empty() {
             table.feed_line(&self.carry, self.next_line).ok()?;
         }
-        let kn = table.kn();
+        let comments = table.comments();
         let table = table.finish(ends_with_newline).ok()?;
         Some(
             assign_columns(&self.name, table, &self.mapping).map(|mut run| {
-                run.kn_from_file = kn;
+                comments.fill(&mut run);
                 run
             }),
         )
@@ -667,45 +669,111 @@ pub(crate) fn looks_binary(bytes: &[u8]) -> bool {
         .any(|&b| b == 0 || (b < 0x20 && !matches!(b, b'\t' | b'\n' | b'\r' | 0x0c)))
 }
 
-/// Finds `# kn = 2.1442501069` (also `# K_n: …`, `# Kn=…`) in comment lines.
-fn find_kn_comment(name: &str, bytes: &[u8]) -> Result<Option<f64>> {
+/// The settings a file gives in its comment lines: the first `# kn = …`
+/// and the first `# latitude = …` (later lines of the same key are not
+/// read).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(crate) struct FileComments {
+    /// K_n (pulse/arcsec).
+    pub kn: Option<f64>,
+    /// Latitude of the test site (deg).
+    pub latitude_deg: Option<f64>,
+}
+
+impl FileComments {
+    /// Reads one comment line (`raw`, at 1-based `line`): a K_n line
+    /// (`# kn = 2.1442501069`, `# K_n: …`, `# Kn=…`) or a latitude line
+    /// (`# latitude = 28.2`, `# lat: …`, `# latitude_deg = …`), unless that
+    /// key was already given; other comments are skipped.
+    pub(crate) fn read_line(&mut self, name: &str, raw: &[u8], line: u64) -> Result<()> {
+        let text = decode_text(raw);
+        let Some(comment) = text.trim_start().strip_prefix('#') else {
+            return Ok(());
+        };
+        let comment = comment.trim();
+        let Some(pos) = comment.find(['=', ':']) else {
+            return Ok(());
+        };
+        let key = comment[..pos].trim().to_lowercase().replace(['_', ' '], "");
+        let unit_of = |stem: &str| {
+            key == stem
+                || key.strip_prefix(stem).is_some_and(|rest| {
+                    rest.starts_with('(') || rest.starts_with('[') || rest == "deg"
+                })
+        };
+        let value = comment[pos + 1..].split_whitespace().next().unwrap_or("");
+        if key == "kn" || key.starts_with("kn(") || key.starts_with("kn[") {
+            if self.kn.is_some() {
+                return Ok(());
+            }
+            match value.parse::<f64>() {
+                Ok(kn) if kn.is_finite() && kn > 0.0 => self.kn = Some(kn),
+                _ => {
+                    return Err(Error::at_value(
+                        ErrorKind::Value,
+                        name,
+                        line,
+                        "# kn",
+                        value,
+                        "a positive K_n in pulse/arcsec, e.g. \"# kn = 2.1442501069\"",
+                    ))
+                }
+            }
+        } else if unit_of("latitude") || unit_of("lat") {
+            if self.latitude_deg.is_some() {
+                return Ok(());
+            }
+            match value.parse::<f64>() {
+                Ok(v) if crate::settings::check_latitude(v).is_ok() => self.latitude_deg = Some(v),
+                _ => {
+                    return Err(Error::at_value(
+                        ErrorKind::Value,
+                        name,
+                        line,
+                        "# latitude",
+                        value,
+                        "the test site's latitude in degrees from −90 to 90, e.g. \"# latitude = 28.2\"",
+                    ))
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The first of each key in `other` that this one lacks.
+    pub(crate) fn or(self, other: FileComments) -> FileComments {
+        FileComments {
+            kn: self.kn.or(other.kn),
+            latitude_deg: self.latitude_deg.or(other.latitude_deg),
+        }
+    }
+
+    /// Puts these settings into the run read from the same file.
+    fn fill(self, run: &mut Run) {
+        run.kn_from_file = self.kn;
+        run.latitude_from_file = self.latitude_deg;
+    }
+}
+
+/// Finds the comment-line settings ([`FileComments`]) of a file.
+fn find_comments(name: &str, bytes: &[u8]) -> Result<FileComments> {
+    let mut comments = FileComments::default();
     for (index, raw) in bytes.split(|&b| b == b'\n').enumerate() {
         if raw.trim_ascii_start().first() != Some(&b'#') {
             continue;
         }
-        if let Some(kn) = kn_of_comment_line(name, raw, index as u64 + 1)? {
-            return Ok(Some(kn));
+        comments.read_line(name, raw, index as u64 + 1)?;
+        if comments.kn.is_some() && comments.latitude_deg.is_some() {
+            break;
         }
     }
-    Ok(None)
+    Ok(comments)
 }
 
-/// K_n from one comment line (`raw`, at 1-based `line`), if it is a K_n line.
-fn kn_of_comment_line(name: &str, raw: &[u8], line: u64) -> Result<Option<f64>> {
-    let text = decode_text(raw);
-    let Some(comment) = text.trim_start().strip_prefix('#') else {
-        return Ok(None);
-    };
-    let comment = comment.trim();
-    let Some(pos) = comment.find(['=', ':']) else {
-        return Ok(None);
-    };
-    let key = comment[..pos].trim().to_lowercase().replace(['_', ' '], "");
-    if key != "kn" && !key.starts_with("kn(") && !key.starts_with("kn[") {
-        return Ok(None);
-    }
-    let value = comment[pos + 1..].split_whitespace().next().unwrap_or("");
-    match value.parse::<f64>() {
-        Ok(kn) if kn.is_finite() && kn > 0.0 => Ok(Some(kn)),
-        _ => Err(Error::at_value(
-            ErrorKind::Value,
-            name,
-            line,
-            "# kn",
-            value,
-            "a positive K_n in pulse/arcsec, e.g. \"# kn = 2.1442501069\"",
-        )),
-    }
+/// K_n from the first `# kn = …` comment line of a file.
+#[cfg(test)]
+fn find_kn_comment(name: &str, bytes: &[u8]) -> Result<Option<f64>> {
+    find_comments(name, bytes).map(|c| c.kn)
 }
 
 /// Text of a line: UTF-8 when it is, otherwise Latin-1.
@@ -1307,6 +1375,7 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
         file_time_s,
         line,
         kn_from_file: None,
+        latitude_from_file: None,
         notes,
     })
 }
@@ -1543,6 +1612,8 @@ mod tests {
             base.replace("\n2.9", "\n  # kn = 3\n2.9"),
             base.replace("# kn = 2.1442501069", "# kn = -1"),
             base.replace("# kn = 2.1442501069", "# K_n: 2.5 pulse/arcsec"),
+            base.replace("\n2.9", "\n# latitude = 28.2\n2.9"),
+            base.replace("\n2.9", "\n# latitude = 95\n2.9"),
             base.replace("\n4.4", "\r4.4"),
             base.replace("\n4.4", "\n4.4e0"),
             base.replace("\n4.4", "\n+4.4"),
@@ -1598,7 +1669,7 @@ mod tests {
             let text = String::from_utf8_lossy(&file);
             let general = parse_table("f.csv", bytes, delimiter)
                 .unwrap_or_else(|e| panic!("fast reader read, general refused ({e}):\n{text}"));
-            assert_eq!(kn, find_kn_comment("f.csv", bytes).unwrap(), "{text}");
+            assert_eq!(kn, find_comments("f.csv", bytes).unwrap(), "{text}");
             assert_eq!(table.headers, general.headers, "{text}");
             assert_eq!(table.lines, general.lines, "{text}");
             assert_eq!(table.notes, general.notes, "{text}");
@@ -1673,5 +1744,22 @@ mod tests {
     fn kn_comment_is_found() {
         let text = b"# lab 3\n# K_n: 2.1442501069\nperiod,count\n1.48,2779123\n";
         assert_eq!(find_kn_comment("a.csv", text).unwrap(), Some(2.1442501069));
+    }
+
+    #[test]
+    fn latitude_comment_is_found_and_checked() {
+        let text = b"# K_n: 2.1442501069\n# latitude = 28.2 deg N\nperiod,count\n1.48,2779123\n";
+        let comments = find_comments("a.csv", text).unwrap();
+        assert_eq!(comments.kn, Some(2.1442501069));
+        assert_eq!(comments.latitude_deg, Some(28.2));
+        let text = b"# lat(deg): -33.9\nperiod,count\n1.48,2779123\n";
+        assert_eq!(find_comments("a.csv", text).unwrap().latitude_deg, Some(-33.9));
+        let e = find_comments("a.csv", b"# latitude = 95\nperiod,count\n").unwrap_err();
+        assert!(e.to_string().contains("latitude"), "{e}");
+        // A later line of the same key is not read.
+        let text = b"# latitude = 28.2\n# latitude = 95\n";
+        assert_eq!(find_comments("a.csv", text).unwrap().latitude_deg, Some(28.2));
+        // Comment text that only mentions a latitude is no setting.
+        assert_eq!(find_comments("a.csv", b"# lateral tilt checked\n").unwrap(), FileComments::default());
     }
 }

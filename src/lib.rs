@@ -24,6 +24,7 @@
 //! | 3 | [`series`] | Eq. 4 and 6: ω_i, t_i, Ω_m, Θ_i |
 //! | 4 | [`fit`] | Eq. 7: Θ(t) = b0 + b1 t + b2 t² + b3 e^(−αt) → [`fit::ExpPolyFit`] |
 //! | 5 | [`terms`] | Eq. 10: ΔSFC0, ΔSFC1, ΔSFC2, 1/α, dθ → [`terms::SfcTerms`] |
+//! | | [`earth`] | the Earth rate Ω_E·sin φ, the bias Ω_m − Ω_e and its tilt; the lock-in term of Eq. 1 |
 //! | 6 | [`uncertainty`] | noise model, covariance, intervals, verdicts |
 //! | 7 | [`allan`] | Allan deviation before and after the correction |
 //! | | [`analysis`] | stages 3–7 on one run → [`analysis::RunAnalysis`] |
@@ -70,6 +71,7 @@ pub mod series;
 pub mod fit;
 pub mod ml;
 pub mod terms;
+pub mod earth;
 pub mod uncertainty;
 pub mod allan;
 pub mod analysis;

@@ -5,6 +5,7 @@
 
 use crate::allan::{AllanPoint, NoiseFigures};
 use crate::analysis::RunAnalysis;
+use crate::earth::EarthRate;
 use crate::error::Error;
 use crate::fit::{ExpPolyFit, FitStatus, Terms};
 use crate::format::{sig, statistic};
@@ -106,6 +107,16 @@ pub struct RunReport {
     /// numbers above.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub paper: Option<EstimateReport>,
+    /// `{latitude_deg, earth_rate_deg_h, bias_deg_h, bias_stderr_deg_h,
+    /// bias_ci95, implied_tilt_arcsec, implied_tilt_ci95}`: the Earth rate
+    /// Ω_E·sin φ of a vertical axis, the bias Ω_m − Ω_e and the meridian
+    /// tilt it implies; null without a latitude.
+    pub earth: Option<EarthRate>,
+    /// The lock-in term (Ω₁/KΩ_r)² of Eq. (1) (ppm); null without a
+    /// lock-in threshold.
+    pub lock_in_ppm: Option<f64>,
+    /// The exact lock-in scale-factor term √(1 − (Ω₁/KΩ_r)²) − 1 (ppm).
+    pub lock_in_sfc_ppm: Option<f64>,
 }
 
 /// One estimate of the paper's quantities, with its noise, intervals and
@@ -266,6 +277,9 @@ impl From<&RunAnalysis> for RunReport {
                     p.verdicts.clone(),
                 )
             }),
+            earth: a.earth,
+            lock_in_ppm: a.lock_in_ppm,
+            lock_in_sfc_ppm: a.lock_in_sfc_ppm,
         }
     }
 }
@@ -407,6 +421,45 @@ pub fn uncertainty_text(e: &Estimate, digits: usize) -> String {
     )
 }
 
+/// The Earth-rate line of a run, in words: Ω_e, the bias Ω_m − Ω_e with
+/// its interval, and the tilt it implies.
+pub fn earth_rate_line(e: &EarthRate) -> String {
+    let tilt = match e.implied_tilt_arcsec {
+        Some(t) => format!(
+            "; if it is all tilt of the sensitive axis in the meridian, a tilt of {}″ ({}°)",
+            sig(t, 3),
+            sig(t / 3600.0, 3)
+        ),
+        None => " (at a pole a tilt changes Ω_e only to second order)".to_string(),
+    };
+    format!(
+        "Earth rate: Ω_e = Ω_E·sin φ = {} deg/h at latitude {}° (vertical sensitive axis); bias Ω_m − Ω_e = {} ± {} deg/h (95%: {} … {}){tilt}",
+        sig(e.earth_rate_deg_h, 4),
+        sig(e.latitude_deg, 6),
+        sig(e.bias_deg_h, 4),
+        sig(e.bias_stderr_deg_h, 2),
+        sig(e.bias_ci95[0], 4),
+        sig(e.bias_ci95[1], 4),
+    )
+}
+
+/// The lock-in line of a run, in words, when a threshold was given.
+pub fn lock_in_line(r: &RunReport) -> Option<String> {
+    let ppm = r.lock_in_ppm?;
+    Some(match r.lock_in_sfc_ppm {
+        Some(exact) => format!(
+            "Lock-in: (Ω₁/KΩ_r)² = {} ppm (Eq. 1; the exact scale-factor term √(1 − (Ω₁/KΩ_r)²) − 1 = {} ppm), against ΔSFC0 = {} ppm",
+            sig(ppm, 3),
+            sig(exact, 3),
+            sig(r.dsfc0_ppm, 3)
+        ),
+        None => format!(
+            "Lock-in: the threshold is not below the rotation rate ((Ω₁/KΩ_r)² = {} ppm): the gyro would be locked in",
+            sig(ppm, 3)
+        ),
+    })
+}
+
 /// Rows of the per-run table.
 pub fn table_rows(r: &RunReport) -> Vec<Row> {
     let mut rows = vec![
@@ -511,6 +564,32 @@ pub fn table_rows(r: &RunReport) -> Vec<Row> {
             |u| &u.dtheta_arcsec_per_h,
         ),
     ]);
+    if let Some(l) = r.lock_in_ppm {
+        rows.push(row("lock-in term (Ω₁/KΩ_r)², Eq. 1", sig(l, 3), "ppm"));
+    }
+    if let Some(l) = r.lock_in_sfc_ppm {
+        rows.push(row("lock-in scale-factor term √(1−(Ω₁/KΩ_r)²)−1", sig(l, 3), "ppm"));
+    }
+    if let Some(e) = &r.earth {
+        rows.push(row("latitude φ", sig(e.latitude_deg, 6), "deg"));
+        rows.push(row("Earth rate Ω_e = Ω_E·sin φ", sig(e.earth_rate_deg_h, 5), "deg/h"));
+        rows.push(Row {
+            quantity: "bias Ω_m − Ω_e",
+            value: sig(e.bias_deg_h, 4),
+            uncertainty: uncertainty_text(
+                &Estimate {
+                    value: e.bias_deg_h,
+                    stderr: e.bias_stderr_deg_h,
+                    ci95: e.bias_ci95,
+                },
+                4,
+            ),
+            unit: "deg/h",
+        });
+        if let Some(t) = e.implied_tilt_arcsec {
+            rows.push(row("tilt in the meridian, if the bias is all tilt", sig(t, 4), "arcsec"));
+        }
+    }
     for (label, figures) in [
         ("before correction", &r.allan.noise_before),
         ("after correction", &r.allan.noise_after),

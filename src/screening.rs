@@ -1237,6 +1237,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         file_time_s: file_time.map(|_| Vec::with_capacity(rows_cap)),
         line: RowLines::new(),
         kn_from_file: run.kn_from_file,
+        latitude_from_file: run.latitude_from_file,
         notes: run.notes.clone(),
     };
     let mut source_row = Vec::with_capacity(rows_cap);
@@ -1939,6 +1940,7 @@ mod tests {
             file_time_s: None,
             line: (0..n as u64).map(|k| k + 2).collect(),
             kn_from_file: Some(2.1442501069),
+            latitude_from_file: None,
             notes: vec![],
         }
     }

@@ -502,6 +502,8 @@ impl Session {
                 .verdicts
                 .iter()
                 .flat_map(|v| [v.quadratic.message.clone(), v.exponential.message.clone(), v.alpha_message.clone()])
+                .chain(r.earth.as_ref().map(crate::report::earth_rate_line))
+                .chain(crate::report::lock_in_line(&r))
                 .collect(),
             noise: format!(
                 "noise of Θ from the residuals: white angle noise {} arcsec per revolution, angle random walk {} deg/√h (maximum likelihood, white + random-walk model)",

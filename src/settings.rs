@@ -51,6 +51,11 @@ pub struct Settings {
     pub theta_deg: f64,
     /// Which estimate the report, the model and the correction use.
     pub estimator: Estimator,
+    /// Latitude φ of the test site (deg, −90 to 90) for the Earth rate
+    /// Ω_E·sin φ; overrides a `# latitude = …` line in the file.
+    pub latitude_deg: Option<f64>,
+    /// Lock-in threshold Ω₁/K (deg/h) for the neglected term of Eq. (1).
+    pub lock_in_deg_h: Option<f64>,
 }
 
 impl Default for Settings {
@@ -59,6 +64,8 @@ impl Default for Settings {
             kn_pulse_per_arcsec: None,
             theta_deg: PAPER_THETA_DEG,
             estimator: Estimator::Paper,
+            latitude_deg: None,
+            lock_in_deg_h: None,
         }
     }
 }
@@ -82,6 +89,10 @@ pub enum SettingProblem {
     Kn(f64),
     /// θ is not a non-zero angle between −90° and 90°.
     Theta(f64),
+    /// The latitude is not an angle from −90° to 90°.
+    Latitude(f64),
+    /// The lock-in threshold is not a finite number ≥ 0.
+    LockIn(f64),
 }
 
 impl std::fmt::Display for SettingProblem {
@@ -97,6 +108,16 @@ impl std::fmt::Display for SettingProblem {
                 "installation angle θ = {}° cannot be used; expected an angle between {}° and 90° in size, positive or negative (the paper uses 1°)",
                 crate::format::sig(theta, 6),
                 crate::format::given(MIN_THETA_DEG)
+            ),
+            SettingProblem::Latitude(latitude) => write!(
+                f,
+                "latitude = {}° cannot be used; expected the test site's latitude from −90° to 90° (north positive)",
+                crate::format::sig(latitude, 6)
+            ),
+            SettingProblem::LockIn(lock_in) => write!(
+                f,
+                "lock-in threshold = {} deg/h cannot be used; expected a finite threshold Ω₁/K ≥ 0 in deg/h (the paper quotes about 100 deg/h)",
+                crate::format::sig(lock_in, 6)
             ),
         }
     }
@@ -120,13 +141,38 @@ pub fn check_theta(theta_deg: f64) -> Result<(), SettingProblem> {
     }
 }
 
+/// Whether `latitude_deg` can be a latitude (−90° to 90°).
+pub fn check_latitude(latitude_deg: f64) -> Result<(), SettingProblem> {
+    if latitude_deg.is_finite() && latitude_deg.abs() <= 90.0 {
+        Ok(())
+    } else {
+        Err(SettingProblem::Latitude(latitude_deg))
+    }
+}
+
+/// Whether `lock_in_deg_h` can be a lock-in threshold (finite, ≥ 0).
+pub fn check_lock_in(lock_in_deg_h: f64) -> Result<(), SettingProblem> {
+    if lock_in_deg_h.is_finite() && lock_in_deg_h >= 0.0 {
+        Ok(())
+    } else {
+        Err(SettingProblem::LockIn(lock_in_deg_h))
+    }
+}
+
 impl Settings {
-    /// Both settings checked: the first problem, if any.
+    /// Every setting checked: the first problem, if any.
     pub fn check(&self) -> Result<(), SettingProblem> {
         if let Some(kn) = self.kn_pulse_per_arcsec {
             check_kn(kn)?;
         }
-        check_theta(self.theta_deg)
+        check_theta(self.theta_deg)?;
+        if let Some(latitude) = self.latitude_deg {
+            check_latitude(latitude)?;
+        }
+        if let Some(lock_in) = self.lock_in_deg_h {
+            check_lock_in(lock_in)?;
+        }
+        Ok(())
     }
 }
 
@@ -144,6 +190,24 @@ mod tests {
             assert!(check_theta(bad).is_err(), "{bad}");
         }
         assert!(check_theta(-1.0).is_ok() && check_theta(89.9).is_ok());
+        for bad in [95.0, -90.5, f64::NAN, f64::INFINITY] {
+            assert!(matches!(check_latitude(bad), Err(SettingProblem::Latitude(_))), "{bad}");
+        }
+        assert!(check_latitude(90.0).is_ok() && check_latitude(-28.2).is_ok());
+        for bad in [-1.0, f64::NAN, f64::INFINITY] {
+            assert!(matches!(check_lock_in(bad), Err(SettingProblem::LockIn(_))), "{bad}");
+        }
+        assert!(check_lock_in(0.0).is_ok() && check_lock_in(100.0).is_ok());
+        let with = |latitude_deg, lock_in_deg_h| Settings {
+            latitude_deg,
+            lock_in_deg_h,
+            ..Settings::default()
+        };
+        assert!(with(Some(95.0), None).check().is_err());
+        assert!(with(None, Some(-3.0)).check().is_err());
+        assert!(with(Some(28.2), Some(100.0)).check().is_ok());
+        let message = SettingProblem::Latitude(95.0).to_string();
+        assert!(message.contains("95") && message.contains("−90° to 90°"), "{message}");
         let message = SettingProblem::Theta(1e308).to_string();
         assert!(
             message.contains("1.00000e308") && message.len() < 200,

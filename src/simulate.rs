@@ -204,6 +204,7 @@ impl SimulatedRun {
             file_time_s: Some(self.time_s.clone()),
             line: (0..self.count.len() as u64).map(|k| k + 3).collect(),
             kn_from_file: Some(self.spec.kn_pulse_per_arcsec),
+            latitude_from_file: None,
             notes: Vec::new(),
         }
     }

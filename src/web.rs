@@ -93,7 +93,9 @@ impl WebSession {
     }
 
     /// Sets K_n (pulse/arcsec; `undefined` to use each file's comment line),
-    /// θ (deg) and the estimator ("paper" or "ml"), and analyses every run
+    /// θ (deg), the estimator ("paper" or "ml"), the latitude (deg;
+    /// `undefined` to use each file's `# latitude` line) and the lock-in
+    /// threshold (deg/h; `undefined` for none), and analyses every run
     /// again.
     #[wasm_bindgen(js_name = setSettings)]
     pub fn set_settings(
@@ -101,6 +103,8 @@ impl WebSession {
         kn_pulse_per_arcsec: Option<f64>,
         theta_deg: f64,
         estimator: &str,
+        latitude_deg: Option<f64>,
+        lock_in_deg_h: Option<f64>,
     ) -> Result<(), JsError> {
         let estimator = crate::settings::Estimator::from_name(estimator).ok_or_else(|| {
             JsError::new(&format!(
@@ -111,6 +115,8 @@ impl WebSession {
             kn_pulse_per_arcsec,
             theta_deg,
             estimator,
+            latitude_deg,
+            lock_in_deg_h,
         };
         settings
             .check()
@@ -119,13 +125,16 @@ impl WebSession {
         Ok(())
     }
 
-    /// The first of K_n and θ that cannot be used, as `{field: "kn" |
-    /// "theta", message}`, or `undefined` when both can (the page shows it
-    /// at the field; [`crate::settings`] is the one check).
+    /// The first of K_n, θ, the latitude and the lock-in threshold that
+    /// cannot be used, as `{field: "kn" | "theta" | "latitude" | "lock_in",
+    /// message}`, or `undefined` when all can (the page shows it at the
+    /// field; [`crate::settings`] is the one check).
     #[wasm_bindgen(js_name = checkSettings)]
     pub fn check_settings(
         kn_pulse_per_arcsec: Option<f64>,
         theta_deg: f64,
+        latitude_deg: Option<f64>,
+        lock_in_deg_h: Option<f64>,
     ) -> Result<JsValue, JsError> {
         use crate::settings::SettingProblem;
         #[derive(serde::Serialize)]
@@ -136,12 +145,16 @@ impl WebSession {
         let settings = Settings {
             kn_pulse_per_arcsec,
             theta_deg,
+            latitude_deg,
+            lock_in_deg_h,
             ..Settings::default()
         };
         to_js(&settings.check().err().map(|problem| Problem {
             field: match problem {
                 SettingProblem::Kn(_) => "kn",
                 SettingProblem::Theta(_) => "theta",
+                SettingProblem::Latitude(_) => "latitude",
+                SettingProblem::LockIn(_) => "lock_in",
             },
             message: problem.to_string(),
         }))

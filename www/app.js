@@ -191,8 +191,7 @@ function restartEngine(msg) {
 function resumeAfterRestart() {
   const failed = restarting;
   restarting = null;
-  const theta = parseNumber($('theta-deg').value);
-  engine.post(toEngine.settings(parseNumber($('kn').value), theta === undefined ? NaN : theta, $('estimator').value));
+  postSettings();
   const again = sentFiles.filter((s) => !s.removed && s.key !== failed.key);
   if (failed.key !== null) {
     const entry = sentFiles.find((s) => s.key === failed.key);
@@ -400,7 +399,7 @@ function onMessage(msg) {
       downloadBlob(`${stem(msg.name)}-${msg.key.replace(/^fig-/, '')}.png`, msg.blob);
       break;
     case 'error':
-      if (msg.where === 'kn' || msg.where === 'theta' || msg.where === 'settings') showSettingsProblem(msg.where, msg.message);
+      if (['kn', 'theta', 'latitude', 'lock_in', 'settings'].includes(msg.where)) showSettingsProblem(msg.where, msg.message);
       else setStatus(msg.message, true);
       break;
     default:
@@ -434,15 +433,29 @@ let settingsTimer = 0;
 function onSettings() {
   clearTimeout(settingsTimer);
   settingsTimer = setTimeout(() => {
-    const theta = parseNumber($('theta-deg').value);
-    engine.post(toEngine.settings(parseNumber($('kn').value), theta === undefined ? NaN : theta, $('estimator').value));
+    postSettings();
   }, 200);
+}
+
+// The Parameters panel's settings as typed: K_n, θ, the estimator, the
+// latitude and the lock-in threshold (empty fields are `undefined`).
+function postSettings() {
+  const theta = parseNumber($('theta-deg').value);
+  engine.post(toEngine.settings(
+    parseNumber($('kn').value),
+    theta === undefined ? NaN : theta,
+    $('estimator').value,
+    parseNumber($('latitude-deg').value),
+    parseNumber($('lock-in-deg-h').value),
+  ));
 }
 
 function showSettingsProblem(field, message) {
   $('param-error').textContent = message;
   $('kn').setAttribute('aria-invalid', String(field === 'kn'));
   $('theta-deg').setAttribute('aria-invalid', String(field === 'theta'));
+  $('latitude-deg').setAttribute('aria-invalid', String(field === 'latitude'));
+  $('lock-in-deg-h').setAttribute('aria-invalid', String(field === 'lock_in'));
 }
 
 function onWindow(event) {
@@ -475,6 +488,8 @@ function wireControls() {
   $('file-input').addEventListener('change', (e) => { addFiles(e.target.files); e.target.value = ''; });
   $('kn').addEventListener('input', onSettings);
   $('theta-deg').addEventListener('input', onSettings);
+  $('latitude-deg').addEventListener('input', onSettings);
+  $('lock-in-deg-h').addEventListener('input', onSettings);
   $('estimator').addEventListener('change', onSettings);
   $('window-form').addEventListener('submit', onWindow);
   $('window-reset').addEventListener('click', () => engine.post(toEngine.window(null)));

@@ -294,15 +294,15 @@ export function createEngine(post) {
         break;
       case 'settings':
         try {
-          const problem = Session.checkSettings(msg.kn, msg.theta);
+          const problem = Session.checkSettings(msg.kn, msg.theta, msg.latitude, msg.lockIn);
           if (problem) {
             post(fromEngine.error(problem.message, problem.field));
             break;
           }
           const started = performance.now();
-          session.setSettings(msg.kn, msg.theta, msg.estimator);
+          session.setSettings(msg.kn, msg.theta, msg.estimator, msg.latitude, msg.lockIn);
           publish('settings');
-          post(fromEngine.settings(performance.now() - started, msg.kn, msg.theta, msg.estimator));
+          post(fromEngine.settings(performance.now() - started, msg.kn, msg.theta, msg.estimator, msg.latitude, msg.lockIn));
         } catch (e) {
           post(fromEngine.error(e.message ?? String(e), 'settings'));
         }

@@ -17,8 +17,8 @@ export const toEngine = Object.freeze({
   remove: (id) => ({ type: 'remove', id }),
   /** Show a run. */
   select: (id) => ({ type: 'select', id }),
-  /** K_n (pulse/arcsec, `undefined` for each file's), θ (deg) as typed (the engine checks them) and the estimator ('paper' | 'ml'). */
-  settings: (kn, theta, estimator) => ({ type: 'settings', kn, theta, estimator }),
+  /** K_n (pulse/arcsec, `undefined` for each file's), θ (deg) as typed (the engine checks them), the estimator ('paper' | 'ml'), the latitude (deg, `undefined` for each file's) and the lock-in threshold (deg/h, `undefined` for none). */
+  settings: (kn, theta, estimator, latitude, lockIn) => ({ type: 'settings', kn, theta, estimator, latitude, lockIn }),
   /** New CSS sizes ({key: [w, h]}) and devicePixelRatio. */
   resize: (sizes, ratio) => ({ type: 'resize', sizes, ratio }),
   /** Dark or light figures. */
@@ -56,7 +56,7 @@ export const fromEngine = Object.freeze({
   /** A batch of files is done. */
   batch: (ms, analysed, failed, phases) => ({ type: 'batch', ms, analysed, failed, phases }),
   /** Settings applied and every run analysed again. */
-  settings: (ms, kn, theta, estimator) => ({ type: 'settings', ms, kn, theta, estimator }),
+  settings: (ms, kn, theta, estimator, latitude, lockIn) => ({ type: 'settings', ms, kn, theta, estimator, latitude, lockIn }),
   /** The text of a download. */
   export: (kind, name, text) => ({ type: 'export', kind, name, text }),
   /** The JSON report and the selected run's model, ready for a download within the click; `seq` is the last page message handled. */

@@ -13,7 +13,7 @@
 //! records + `str::parse` (measured: bench/README.md, "What moved the
 //! numbers").
 
-use super::{decode_text, kn_of_comment_line, Delimiter, RowLines, Table};
+use super::{decode_text, Delimiter, FileComments, RowLines, Table};
 
 /// The file is not plain numeric CSV; read it with the general reader.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -29,9 +29,8 @@ pub(super) struct PlainTable {
     reserved: bool,
     /// Rows expected (for the first reservation), from the file size.
     rows_hint: usize,
-    /// The first `# kn = …` value and whether one was seen.
-    kn: Option<f64>,
-    kn_seen: bool,
+    /// The first `# kn = …` and `# latitude = …` values.
+    comments: FileComments,
     /// Reused per row: the row's numbers.
     row: Vec<f64>,
     /// Reads the second part of a file: its first row is data, not a header.
@@ -47,8 +46,7 @@ impl PlainTable {
             lines: RowLines::new(),
             reserved: false,
             rows_hint: size_hint_bytes,
-            kn: None,
-            kn_seen: false,
+            comments: FileComments::default(),
             row: Vec::new(),
             continuation: false,
         }
@@ -77,16 +75,14 @@ impl PlainTable {
             }
             self.lines.append(&rest.lines);
         }
-        if !self.kn_seen {
-            self.kn = rest.kn;
-            self.kn_seen = rest.kn_seen;
-        }
+        self.comments = self.comments.or(rest.comments);
         Ok(())
     }
 
-    /// K_n from the first `# kn = …` comment line.
-    pub(super) fn kn(&self) -> Option<f64> {
-        self.kn
+    /// K_n and the latitude from the first `# kn = …` and `# latitude = …`
+    /// comment lines.
+    pub(super) fn comments(&self) -> FileComments {
+        self.comments
     }
 
     /// Reads one line (`raw` without its `\n`) at 1-based line `line`.
@@ -112,16 +108,9 @@ impl PlainTable {
             return Err(NotPlain);
         }
         if text.first() == Some(&b'#') {
-            if !self.kn_seen {
-                // The general reader scans comment lines for K_n the same way.
-                match kn_of_comment_line("", text, line) {
-                    Ok(Some(kn)) => {
-                        self.kn = Some(kn);
-                        self.kn_seen = true;
-                    }
-                    Ok(None) => {}
-                    Err(_) => return Err(NotPlain),
-                }
+            // The general reader scans comment lines the same way.
+            if self.comments.read_line("", text, line).is_err() {
+                return Err(NotPlain);
             }
             return Ok(());
         }

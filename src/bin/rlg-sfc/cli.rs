@@ -68,6 +68,16 @@ struct InputArgs {
     /// half the spread). The report carries both.
     #[arg(long, value_name = "paper|ml", default_value = "paper", value_parser = estimator_name)]
     estimator: Estimator,
+    /// Latitude φ of the test site (deg, −90 to 90, north positive): the
+    /// report gives the Earth rate Ω_E·sin φ seen by a vertical sensitive
+    /// axis, the bias Ω_m − Ω_e and the tilt it implies; overrides a
+    /// "# latitude = …" line in the file.
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true, value_parser = latitude)]
+    latitude_deg: Option<f64>,
+    /// Lock-in threshold Ω₁/K (deg/h): the report gives the lock-in term
+    /// (Ω₁/KΩ_r)² of Eq. (1) in ppm, which the paper neglects.
+    #[arg(long, value_name = "DEG_PER_H", value_parser = lock_in_threshold)]
+    lock_in_deg_h: Option<f64>,
     /// Column (1-based) holding end-of-revolution time stamps (s).
     #[arg(long, value_name = "COL", value_parser = column_number())]
     time_col: Option<usize>,
@@ -191,6 +201,20 @@ fn installation_angle(text: &str) -> Result<f64, String> {
     Ok(v)
 }
 
+/// `--latitude-deg`: an angle that [`rlg_sfc::settings::check_latitude`] accepts.
+fn latitude(text: &str) -> Result<f64, String> {
+    let v = text.trim().parse::<f64>().map_err(|e| e.to_string())?;
+    rlg_sfc::settings::check_latitude(v).map_err(|problem| problem.to_string())?;
+    Ok(v)
+}
+
+/// `--lock-in-deg-h`: a threshold that [`rlg_sfc::settings::check_lock_in`] accepts.
+fn lock_in_threshold(text: &str) -> Result<f64, String> {
+    let v = text.trim().parse::<f64>().map_err(|e| e.to_string())?;
+    rlg_sfc::settings::check_lock_in(v).map_err(|problem| problem.to_string())?;
+    Ok(v)
+}
+
 /// `--…-col`: a column number from 1 to the most columns rlg-sfc reads.
 fn column_number() -> clap::builder::RangedU64ValueParser<usize> {
     clap::builder::RangedU64ValueParser::<usize>::new()
@@ -240,6 +264,8 @@ fn settings_of(input: &InputArgs) -> Settings {
         kn_pulse_per_arcsec: input.kn,
         theta_deg: input.theta_deg,
         estimator: input.estimator,
+        latitude_deg: input.latitude_deg,
+        lock_in_deg_h: input.lock_in_deg_h,
     }
 }
 
