@@ -64,7 +64,11 @@ pub struct EarthRate {
 /// Standard error of Ω_m = Φ/D (deg/h) with white angle noise σ_φ
 /// (arcsec), angle random walk q (arcsec²/s) and duration D (s):
 /// √(2σ_φ² + q·D)/D.
-pub fn mean_rate_stderr_deg_h(white_arcsec: f64, random_walk_arcsec2_per_s: f64, duration_s: f64) -> f64 {
+pub fn mean_rate_stderr_deg_h(
+    white_arcsec: f64,
+    random_walk_arcsec2_per_s: f64,
+    duration_s: f64,
+) -> f64 {
     (2.0 * white_arcsec * white_arcsec + random_walk_arcsec2_per_s * duration_s).sqrt() / duration_s
 }
 
@@ -129,10 +133,17 @@ mod tests {
         // δ = 0.265/(15.041067·cos 28.166°) rad = 0.01998 rad ≈ 4121″.
         let tilt = e.implied_tilt_arcsec.unwrap();
         let expected = 0.265 / (EARTH_RATE_DEG_H * latitude.to_radians().cos()) * ARCSEC_PER_RAD;
-        assert!((tilt - expected).abs() < 1e-9 && (tilt - 4121.0).abs() < 2.0, "{tilt}");
+        assert!(
+            (tilt - expected).abs() < 1e-9 && (tilt - 4121.0).abs() < 2.0,
+            "{tilt}"
+        );
         // √(2·0.25 + 1e-4·29018)/29018 = 6.35e-5 deg/h.
         let se = ((0.5 + 2.9018_f64).sqrt()) / 29_018.0;
-        assert!((e.bias_stderr_deg_h - se).abs() < 1e-15, "{}", e.bias_stderr_deg_h);
+        assert!(
+            (e.bias_stderr_deg_h - se).abs() < 1e-15,
+            "{}",
+            e.bias_stderr_deg_h
+        );
         assert!(e.bias_ci95[0] < 0.265 && 0.265 < e.bias_ci95[1]);
         assert!(((e.bias_ci95[1] - e.bias_ci95[0]) / 2.0 - 1.96 * se).abs() < 1e-8);
         let [lo, hi] = e.implied_tilt_ci95.unwrap();
@@ -149,7 +160,10 @@ mod tests {
         // At the equator a 1 deg/h bias is a tilt of 1/15.041067 rad.
         let equator = earth_rate(0.0, 1.0, 0.5, 1e-4, 3600.0);
         let tilt = equator.implied_tilt_arcsec.unwrap();
-        assert!((tilt - ARCSEC_PER_RAD / EARTH_RATE_DEG_H).abs() < 1e-6, "{tilt}");
+        assert!(
+            (tilt - ARCSEC_PER_RAD / EARTH_RATE_DEG_H).abs() < 1e-6,
+            "{tilt}"
+        );
     }
 
     /// Eq. (1): Ω₁/K ≈ 100 deg/h, Ω ≥ 100 deg/s → (Ω₁/KΩ)² ≤ 0.077 ppm.

@@ -568,7 +568,7 @@ pub fn table_rows(r: &RunReport) -> Vec<Row> {
         rows.push(row("lock-in term (Ω₁/KΩ_r)², Eq. 1", sig(l, 3), "ppm"));
     }
     if let Some(l) = r.lock_in_sfc_ppm {
-        rows.push(row("lock-in scale-factor term √(1−(Ω₁/KΩ_r)²)−1", sig(l, 3), "ppm"));
+        rows.push(row("lock-in SF term √(1−(Ω₁/KΩ_r)²)−1", sig(l, 3), "ppm"));
     }
     if let Some(e) = &r.earth {
         rows.push(row("latitude φ", sig(e.latitude_deg, 6), "deg"));
@@ -587,7 +587,7 @@ pub fn table_rows(r: &RunReport) -> Vec<Row> {
             unit: "deg/h",
         });
         if let Some(t) = e.implied_tilt_arcsec {
-            rows.push(row("tilt in the meridian, if the bias is all tilt", sig(t, 4), "arcsec"));
+            rows.push(row("tilt in the meridian (all bias)", sig(t, 4), "arcsec"));
         }
     }
     for (label, figures) in [

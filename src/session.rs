@@ -809,6 +809,35 @@ mod tests {
     }
 
     #[test]
+    fn the_earth_rate_and_lock_in_lines_follow_the_settings() {
+        let spec = SimulationSpec {
+            revolutions: 3000,
+            ..SimulationSpec::paper_like(5)
+        };
+        let mut session = Session::new();
+        let id = session.add_file("earth.csv", csv(&spec));
+        let before = session.run_view(id).unwrap();
+        assert!(!before.verdicts.iter().any(|v| v.starts_with("Earth rate") || v.starts_with("Lock-in")));
+        session.set_settings(Settings {
+            latitude_deg: Some(28.166_862_695),
+            lock_in_deg_h: Some(100.0),
+            ..Settings::default()
+        });
+        let view = session.run_view(id).unwrap();
+        let earth = view.verdicts.iter().find(|v| v.starts_with("Earth rate")).unwrap();
+        assert!(earth.contains("Ω_e = Ω_E·sin φ = 7.100 deg/h"), "{earth}");
+        assert!(view.verdicts.iter().any(|v| v.starts_with("Lock-in: (Ω₁/KΩ_r)² = 0.0130 ppm")), "{:?}", view.verdicts);
+        assert!(view.rows.iter().any(|r| r.quantity == "bias Ω_m − Ω_e" && !r.uncertainty.is_empty()));
+        // Cards and the other rows are as before.
+        assert_eq!(view.cards.len(), before.cards.len());
+        for (a, b) in view.cards.iter().zip(&before.cards) {
+            assert_eq!(a.value, b.value);
+        }
+        session.set_settings(Settings::default());
+        assert_eq!(session.run_view(id).unwrap().rows.len(), before.rows.len());
+    }
+
+    #[test]
     fn a_run_lends_its_periods_to_its_analysis_and_gets_them_back() {
         let spec = SimulationSpec {
             revolutions: 6000,

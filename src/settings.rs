@@ -112,12 +112,12 @@ impl std::fmt::Display for SettingProblem {
             SettingProblem::Latitude(latitude) => write!(
                 f,
                 "latitude = {}° cannot be used; expected the test site's latitude from −90° to 90° (north positive)",
-                crate::format::sig(latitude, 6)
+                crate::format::given(latitude)
             ),
             SettingProblem::LockIn(lock_in) => write!(
                 f,
                 "lock-in threshold = {} deg/h cannot be used; expected a finite threshold Ω₁/K ≥ 0 in deg/h (the paper quotes about 100 deg/h)",
-                crate::format::sig(lock_in, 6)
+                crate::format::given(lock_in)
             ),
         }
     }

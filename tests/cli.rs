@@ -918,3 +918,95 @@ fn every_export_is_a_test_record() {
     assert_eq!(report["provenance"]["settings"]["kn_source"], "file");
     assert!(report["provenance"]["gyro_serial"].is_null());
 }
+
+/// The Earth's sidereal rate Ω_E (deg/h), as `rlg_sfc::earth`.
+const EARTH_RATE_DEG_H: f64 = 15.041_067;
+
+#[test]
+fn earth_rate_and_lock_in_from_the_command_line_and_the_file() {
+    let dir = scratch("earth_rate");
+    let good = fixture("paper_like");
+    let g = good.to_str().unwrap();
+    let json = |args: &[&str]| -> Value {
+        let out = run(args);
+        assert!(out.status.success(), "{args:?}: {}", text(&out.stderr));
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    // Without a latitude or a threshold: the new keys are null, nothing else moves.
+    let plain = json(&["analyze", "--json", g]);
+    let p = &plain["runs"][0];
+    for key in ["earth", "lock_in_ppm", "lock_in_sfc_ppm"] {
+        assert!(p[key].is_null(), "{key}: {}", p[key]);
+    }
+    // The paper's site: Ω_e = 7.1 deg/h.
+    let latitude = (7.1 / EARTH_RATE_DEG_H).asin().to_degrees();
+    let latitude_text = format!("{latitude}");
+    let with = json(&[
+        "analyze",
+        "--json",
+        "--latitude-deg",
+        &latitude_text,
+        "--lock-in-deg-h",
+        "100",
+        g,
+    ]);
+    let r = &with["runs"][0];
+    for key in RESULT_KEYS.iter().chain(["rate_noise_deg_h"].iter()) {
+        assert_eq!(r[key], p[key], "{key} moved with the latitude");
+    }
+    let e = &r["earth"];
+    let f = |v: &Value| v.as_f64().unwrap();
+    assert!((f(&e["latitude_deg"]) - latitude).abs() < 1e-12);
+    assert!((f(&e["earth_rate_deg_h"]) - 7.1).abs() < 1e-9, "{e}");
+    let mean = f(&r["mean_rate_deg_h"]);
+    let bias = f(&e["bias_deg_h"]);
+    assert!((bias - (mean - 7.1)).abs() < 1e-9, "{bias} {mean}");
+    let [lo, hi] = [f(&e["bias_ci95"][0]), f(&e["bias_ci95"][1])];
+    assert!(lo < bias && bias < hi && hi - lo < 0.01, "{e}");
+    let tilt = f(&e["implied_tilt_arcsec"]);
+    let want = bias / (EARTH_RATE_DEG_H * latitude.to_radians().cos()) * 206_264.806_247_096_36;
+    assert!(rel(tilt, want) < 1e-9, "{tilt} {want}");
+    // (Ω₁/KΩ_r)² with Ω_r in deg/h; the exact term is about half of it, negative.
+    let omega_r_deg_h = f(&r["rotation_rate_deg_s"]) * 3600.0;
+    let lock_in = f(&r["lock_in_ppm"]);
+    assert!(rel(lock_in, (100.0 / omega_r_deg_h).powi(2) * 1e6) < 1e-9, "{lock_in}");
+    assert!(lock_in > 0.01 && lock_in < 0.077, "{lock_in}");
+    assert!(rel(-f(&r["lock_in_sfc_ppm"]), lock_in / 2.0) < 1e-6);
+    // The text table and its Earth-rate rows.
+    let out = run(&["analyze", "--latitude-deg", &latitude_text, "--lock-in-deg-h", "100", g]);
+    let table = text(&out.stdout);
+    for word in ["Earth rate", "bias Ω_m − Ω_e", "lock-in term", "tilt in the meridian"] {
+        assert!(table.contains(word), "lacks {word:?}:\n{table}");
+    }
+    // A `# latitude = …` comment line; the command line overrides it.
+    let source = std::fs::read_to_string(&good).unwrap();
+    let with_line = dir.join("latitude.csv");
+    std::fs::write(&with_line, format!("# latitude = 28.2\n{source}")).unwrap();
+    let l = with_line.to_str().unwrap();
+    let from_file = json(&["analyze", "--json", l]);
+    let r = &from_file["runs"][0];
+    assert_eq!(r["earth"]["latitude_deg"], 28.2);
+    assert!(r["lock_in_ppm"].is_null());
+    let notes = r["notes"].to_string();
+    assert!(notes.contains("latitude 28.2° from the file's comment line"), "{notes}");
+    let overridden = json(&["analyze", "--json", "--latitude-deg", "-33.9", l]);
+    assert_eq!(overridden["runs"][0]["earth"]["latitude_deg"], -33.9);
+    // Refusals: on the command line before reading, in the file at its line.
+    let out = run(&["analyze", "--latitude-deg", "95", g]);
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = text(&out.stderr);
+    for word in ["--latitude-deg", "latitude = 95°", "−90° to 90°"] {
+        assert!(stderr.contains(word), "lacks {word:?}: {stderr}");
+    }
+    let out = run(&["analyze", "--lock-in-deg-h", "-1", g]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("lock-in threshold"), "{}", text(&out.stderr));
+    let bad_line = dir.join("latitude95.csv");
+    std::fs::write(&bad_line, format!("# latitude = 95\n{source}")).unwrap();
+    let out = run(&["analyze", bad_line.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let stderr = text(&out.stderr);
+    for word in ["line 1", "# latitude", "\"95\"", "−90 to 90"] {
+        assert!(stderr.contains(word), "lacks {word:?}: {stderr}");
+    }
+}

@@ -76,7 +76,7 @@ struct InputArgs {
     latitude_deg: Option<f64>,
     /// Lock-in threshold Ω₁/K (deg/h): the report gives the lock-in term
     /// (Ω₁/KΩ_r)² of Eq. (1) in ppm, which the paper neglects.
-    #[arg(long, value_name = "DEG_PER_H", value_parser = lock_in_threshold)]
+    #[arg(long, value_name = "DEG_PER_H", allow_hyphen_values = true, value_parser = lock_in_threshold)]
     lock_in_deg_h: Option<f64>,
     /// Column (1-based) holding end-of-revolution time stamps (s).
     #[arg(long, value_name = "COL", value_parser = column_number())]
