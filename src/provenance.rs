@@ -74,6 +74,13 @@ pub struct SettingsRecord {
     pub theta_deg: f64,
     /// "paper" or "ml".
     pub estimator: &'static str,
+    /// The latitude setting (deg), when given (else each file's
+    /// `# latitude = …` line, if any).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub latitude_deg: Option<f64>,
+    /// The lock-in threshold (deg/h), when given.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lock_in_deg_h: Option<f64>,
 }
 
 impl From<&Settings> for SettingsRecord {
@@ -87,6 +94,8 @@ impl From<&Settings> for SettingsRecord {
             },
             theta_deg: s.theta_deg,
             estimator: s.estimator.name(),
+            latitude_deg: s.latitude_deg,
+            lock_in_deg_h: s.lock_in_deg_h,
         }
     }
 }
