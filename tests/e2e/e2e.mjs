@@ -264,6 +264,21 @@ try {
   await page.fill('#kn', '');
   await page.waitForFunction(() => document.getElementById('param-error').textContent === '' && /Re-analysed/.test(document.getElementById('status').textContent), null, { timeout: 20_000 });
 
+  // The latitude field: refused at 95°, an Earth-rate line at the paper's site.
+  await page.fill('#latitude-deg', '95');
+  await page.waitForFunction(() => /latitude/.test(document.getElementById('param-error').textContent), null, { timeout: 20_000 });
+  const latitudeError = await page.evaluate(() => [document.getElementById('param-error').textContent, document.getElementById('latitude-deg').getAttribute('aria-invalid')]);
+  await page.fill('#latitude-deg', '28.1669');
+  await page.waitForFunction(() => [...document.querySelectorAll('#verdicts li')].some((li) => li.textContent.startsWith('Earth rate')), null, { timeout: 20_000 });
+  const earthLine = await page.evaluate(() => [...document.querySelectorAll('#verdicts li')].find((li) => li.textContent.startsWith('Earth rate')).textContent);
+  check('the latitude field is checked and gives the Earth-rate line', () => {
+    assert.match(latitudeError[0], /latitude = 95° cannot be used/);
+    assert.equal(latitudeError[1], 'true');
+    assert.match(earthLine, /Ω_e = Ω_E·sin φ = 7\.100 deg\/h/);
+  });
+  await page.fill('#latitude-deg', '');
+  await page.waitForFunction(() => ![...document.querySelectorAll('#verdicts li')].some((li) => li.textContent.startsWith('Earth rate')), null, { timeout: 20_000 });
+
   // ---- save the model, apply it ------------------------------------------------
   // Downloads start within the click: ten quick clicks, ten files.
   const quick = [];
