@@ -496,9 +496,12 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
             crate::format::given(latitude_deg.unwrap_or(0.0))
         ));
     }
-    let lock_in = settings
-        .lock_in_deg_h
-        .map(|l| (lock_in_ppm(l, rotation_rate_arcsec_s), lock_in_sfc_ppm(l, rotation_rate_arcsec_s)));
+    let lock_in = settings.lock_in_deg_h.map(|l| {
+        (
+            lock_in_ppm(l, rotation_rate_arcsec_s),
+            lock_in_sfc_ppm(l, rotation_rate_arcsec_s),
+        )
+    });
     if let Some((_, None)) = lock_in {
         notes.push(format!(
             "lock-in threshold {} deg/h is not below the rotation rate Ω_r = {} deg/h: the gyro would be locked in, the exact lock-in term is not given",

@@ -1753,13 +1753,22 @@ mod tests {
         assert_eq!(comments.kn, Some(2.1442501069));
         assert_eq!(comments.latitude_deg, Some(28.2));
         let text = b"# lat(deg): -33.9\nperiod,count\n1.48,2779123\n";
-        assert_eq!(find_comments("a.csv", text).unwrap().latitude_deg, Some(-33.9));
+        assert_eq!(
+            find_comments("a.csv", text).unwrap().latitude_deg,
+            Some(-33.9)
+        );
         let e = find_comments("a.csv", b"# latitude = 95\nperiod,count\n").unwrap_err();
         assert!(e.to_string().contains("latitude"), "{e}");
         // A later line of the same key is not read.
         let text = b"# latitude = 28.2\n# latitude = 95\n";
-        assert_eq!(find_comments("a.csv", text).unwrap().latitude_deg, Some(28.2));
+        assert_eq!(
+            find_comments("a.csv", text).unwrap().latitude_deg,
+            Some(28.2)
+        );
         // Comment text that only mentions a latitude is no setting.
-        assert_eq!(find_comments("a.csv", b"# lateral tilt checked\n").unwrap(), FileComments::default());
+        assert_eq!(
+            find_comments("a.csv", b"# lateral tilt checked\n").unwrap(),
+            FileComments::default()
+        );
     }
 }

@@ -572,7 +572,11 @@ pub fn table_rows(r: &RunReport) -> Vec<Row> {
     }
     if let Some(e) = &r.earth {
         rows.push(row("latitude φ", sig(e.latitude_deg, 6), "deg"));
-        rows.push(row("Earth rate Ω_e = Ω_E·sin φ", sig(e.earth_rate_deg_h, 5), "deg/h"));
+        rows.push(row(
+            "Earth rate Ω_e = Ω_E·sin φ",
+            sig(e.earth_rate_deg_h, 5),
+            "deg/h",
+        ));
         rows.push(Row {
             quantity: "bias Ω_m − Ω_e",
             value: sig(e.bias_deg_h, 4),

@@ -602,7 +602,10 @@ impl Session {
         Provenance::new(
             created_utc.to_string(),
             &self.settings,
-            self.entries.iter().filter_map(|e| e.input.clone()).collect(),
+            self.entries
+                .iter()
+                .filter_map(|e| e.input.clone())
+                .collect(),
         )
         .with_record(self.gyro_serial.as_deref(), self.operator.as_deref())
     }
@@ -667,7 +670,10 @@ impl Session {
         let title = format!("{figure_title} — {}", entry.name);
         let mut text = vec![
             ("Title".to_string(), title.clone()),
-            ("Software".to_string(), format!("{} {}", p.software, p.version)),
+            (
+                "Software".to_string(),
+                format!("{} {}", p.software, p.version),
+            ),
             ("Creation Time".to_string(), created_utc.to_string()),
             (
                 "Source".to_string(),
@@ -678,7 +684,11 @@ impl Session {
             ),
             (
                 "Description".to_string(),
-                format!("{kn}, θ = {}°, {} estimate", a.theta_deg, a.estimator.name()),
+                format!(
+                    "{kn}, θ = {}°, {} estimate",
+                    a.theta_deg,
+                    a.estimator.name()
+                ),
             ),
         ];
         if let Some(operator) = &p.operator {
@@ -817,17 +827,33 @@ mod tests {
         let mut session = Session::new();
         let id = session.add_file("earth.csv", csv(&spec));
         let before = session.run_view(id).unwrap();
-        assert!(!before.verdicts.iter().any(|v| v.starts_with("Earth rate") || v.starts_with("Lock-in")));
+        assert!(!before
+            .verdicts
+            .iter()
+            .any(|v| v.starts_with("Earth rate") || v.starts_with("Lock-in")));
         session.set_settings(Settings {
             latitude_deg: Some(28.166_862_695),
             lock_in_deg_h: Some(100.0),
             ..Settings::default()
         });
         let view = session.run_view(id).unwrap();
-        let earth = view.verdicts.iter().find(|v| v.starts_with("Earth rate")).unwrap();
+        let earth = view
+            .verdicts
+            .iter()
+            .find(|v| v.starts_with("Earth rate"))
+            .unwrap();
         assert!(earth.contains("Ω_e = Ω_E·sin φ = 7.100 deg/h"), "{earth}");
-        assert!(view.verdicts.iter().any(|v| v.starts_with("Lock-in: (Ω₁/KΩ_r)² = 0.0130 ppm")), "{:?}", view.verdicts);
-        assert!(view.rows.iter().any(|r| r.quantity == "bias Ω_m − Ω_e" && !r.uncertainty.is_empty()));
+        assert!(
+            view.verdicts
+                .iter()
+                .any(|v| v.starts_with("Lock-in: (Ω₁/KΩ_r)² = 0.0130 ppm")),
+            "{:?}",
+            view.verdicts
+        );
+        assert!(view
+            .rows
+            .iter()
+            .any(|r| r.quantity == "bias Ω_m − Ω_e" && !r.uncertainty.is_empty()));
         // Cards and the other rows are as before.
         assert_eq!(view.cards.len(), before.cards.len());
         for (a, b) in view.cards.iter().zip(&before.cards) {

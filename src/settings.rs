@@ -191,11 +191,17 @@ mod tests {
         }
         assert!(check_theta(-1.0).is_ok() && check_theta(89.9).is_ok());
         for bad in [95.0, -90.5, f64::NAN, f64::INFINITY] {
-            assert!(matches!(check_latitude(bad), Err(SettingProblem::Latitude(_))), "{bad}");
+            assert!(
+                matches!(check_latitude(bad), Err(SettingProblem::Latitude(_))),
+                "{bad}"
+            );
         }
         assert!(check_latitude(90.0).is_ok() && check_latitude(-28.2).is_ok());
         for bad in [-1.0, f64::NAN, f64::INFINITY] {
-            assert!(matches!(check_lock_in(bad), Err(SettingProblem::LockIn(_))), "{bad}");
+            assert!(
+                matches!(check_lock_in(bad), Err(SettingProblem::LockIn(_))),
+                "{bad}"
+            );
         }
         assert!(check_lock_in(0.0).is_ok() && check_lock_in(100.0).is_ok());
         let with = |latitude_deg, lock_in_deg_h| Settings {
@@ -207,7 +213,10 @@ mod tests {
         assert!(with(None, Some(-3.0)).check().is_err());
         assert!(with(Some(28.2), Some(100.0)).check().is_ok());
         let message = SettingProblem::Latitude(95.0).to_string();
-        assert!(message.contains("95") && message.contains("−90° to 90°"), "{message}");
+        assert!(
+            message.contains("95") && message.contains("−90° to 90°"),
+            "{message}"
+        );
         let message = SettingProblem::Theta(1e308).to_string();
         assert!(
             message.contains("1.00000e308") && message.len() < 200,

@@ -846,10 +846,7 @@ fn every_export_is_a_test_record() {
     for (input, path) in inputs.iter().zip([&good, &bad]) {
         assert_eq!(input["name"], path.display().to_string());
         assert_eq!(input["sha256"], sha256_of(path));
-        assert_eq!(
-            input["size_bytes"],
-            std::fs::metadata(path).unwrap().len()
-        );
+        assert_eq!(input["size_bytes"], std::fs::metadata(path).unwrap().len());
     }
     assert_eq!(report["runs"][0]["kn_source"], "user");
 
@@ -884,7 +881,10 @@ fn every_export_is_a_test_record() {
         let svg = &svg[..svg.find("</svg>").unwrap()];
         for piece in svg.split("font-size=").skip(1) {
             let size = attr(&format!("font-size={piece}"), "font-size");
-            assert!(size * 680.0 / width.max(680.0) >= 11.0, "{size} px text in a {width} px figure");
+            assert!(
+                size * 680.0 / width.max(680.0) >= 11.0,
+                "{size} px text in a {width} px figure"
+            );
         }
     }
 
@@ -900,7 +900,12 @@ fn every_export_is_a_test_record() {
     let old_model = dir.join("old-model.json");
     std::fs::write(&old_model, old.to_string()).unwrap();
     for m in [&model, &old_model] {
-        let out = run(&["correct", "--model", m.to_str().unwrap(), good.to_str().unwrap()]);
+        let out = run(&[
+            "correct",
+            "--model",
+            m.to_str().unwrap(),
+            good.to_str().unwrap(),
+        ]);
         assert!(out.status.success(), "{}", text(&out.stderr));
     }
 
@@ -969,13 +974,28 @@ fn earth_rate_and_lock_in_from_the_command_line_and_the_file() {
     // (Ω₁/KΩ_r)² with Ω_r in deg/h; the exact term is about half of it, negative.
     let omega_r_deg_h = f(&r["rotation_rate_deg_s"]) * 3600.0;
     let lock_in = f(&r["lock_in_ppm"]);
-    assert!(rel(lock_in, (100.0 / omega_r_deg_h).powi(2) * 1e6) < 1e-9, "{lock_in}");
+    assert!(
+        rel(lock_in, (100.0 / omega_r_deg_h).powi(2) * 1e6) < 1e-9,
+        "{lock_in}"
+    );
     assert!(lock_in > 0.01 && lock_in < 0.077, "{lock_in}");
     assert!(rel(-f(&r["lock_in_sfc_ppm"]), lock_in / 2.0) < 1e-6);
     // The text table and its Earth-rate rows.
-    let out = run(&["analyze", "--latitude-deg", &latitude_text, "--lock-in-deg-h", "100", g]);
+    let out = run(&[
+        "analyze",
+        "--latitude-deg",
+        &latitude_text,
+        "--lock-in-deg-h",
+        "100",
+        g,
+    ]);
     let table = text(&out.stdout);
-    for word in ["Earth rate", "bias Ω_m − Ω_e", "lock-in term", "tilt in the meridian"] {
+    for word in [
+        "Earth rate",
+        "bias Ω_m − Ω_e",
+        "lock-in term",
+        "tilt in the meridian",
+    ] {
         assert!(table.contains(word), "lacks {word:?}:\n{table}");
     }
     // A `# latitude = …` comment line; the command line overrides it.
@@ -988,7 +1008,10 @@ fn earth_rate_and_lock_in_from_the_command_line_and_the_file() {
     assert_eq!(r["earth"]["latitude_deg"], 28.2);
     assert!(r["lock_in_ppm"].is_null());
     let notes = r["notes"].to_string();
-    assert!(notes.contains("latitude 28.2° from the file's comment line"), "{notes}");
+    assert!(
+        notes.contains("latitude 28.2° from the file's comment line"),
+        "{notes}"
+    );
     let overridden = json(&["analyze", "--json", "--latitude-deg", "-33.9", l]);
     assert_eq!(overridden["runs"][0]["earth"]["latitude_deg"], -33.9);
     // Refusals: on the command line before reading, in the file at its line.
@@ -1000,7 +1023,11 @@ fn earth_rate_and_lock_in_from_the_command_line_and_the_file() {
     }
     let out = run(&["analyze", "--lock-in-deg-h", "-1", g]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(text(&out.stderr).contains("lock-in threshold"), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("lock-in threshold"),
+        "{}",
+        text(&out.stderr)
+    );
     let bad_line = dir.join("latitude95.csv");
     std::fs::write(&bad_line, format!("# latitude = 95\n{source}")).unwrap();
     let out = run(&["analyze", bad_line.to_str().unwrap()]);

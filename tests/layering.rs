@@ -37,7 +37,10 @@ const LAYERS: &[(&str, &[&str])] = &[
         "stage 4, fit: Eq. 7 (least squares; maximum likelihood of the increments)",
         &["fit", "ml"],
     ),
-    ("stage 5, terms: Eq. 10; Earth rate and lock-in", &["terms", "earth"]),
+    (
+        "stage 5, terms: Eq. 10; Earth rate and lock-in",
+        &["terms", "earth"],
+    ),
     ("stage 6, uncertainty", &["uncertainty"]),
     ("stage 7, Allan deviation", &["allan"]),
     ("one run's analysis: stages 3–7", &["analysis"]),

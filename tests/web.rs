@@ -209,11 +209,21 @@ fn settings_are_checked_and_reanalyse() {
     let mut session = WebSession::new();
     session.add_file("run.csv", small_run(6));
     let before: serde_json::Value = serde_json::from_str(&session.report_json()).expect("JSON");
-    assert!(session.set_settings(Some(-1.0), 1.0, "paper", None, None).is_err());
-    assert!(session.set_settings(None, 0.0, "paper", None, None).is_err());
-    assert!(session.set_settings(None, 1.0, "bayes", None, None).is_err());
-    assert!(session.set_settings(None, 1.0, "paper", Some(95.0), None).is_err());
-    assert!(session.set_settings(None, 1.0, "paper", None, Some(-1.0)).is_err());
+    assert!(session
+        .set_settings(Some(-1.0), 1.0, "paper", None, None)
+        .is_err());
+    assert!(session
+        .set_settings(None, 0.0, "paper", None, None)
+        .is_err());
+    assert!(session
+        .set_settings(None, 1.0, "bayes", None, None)
+        .is_err());
+    assert!(session
+        .set_settings(None, 1.0, "paper", Some(95.0), None)
+        .is_err());
+    assert!(session
+        .set_settings(None, 1.0, "paper", None, Some(-1.0))
+        .is_err());
     assert!(before["runs"][0]["earth"].is_null() && before["runs"][0]["lock_in_ppm"].is_null());
     let problem = WebSession::check_settings(None, 1.0, Some(95.0), None).expect("checked");
     let field = js_sys::Reflect::get(&problem, &"field".into()).expect("field");

@@ -1,11 +1,11 @@
 //! The command line: arguments → [`rlg_sfc::pipeline`] → text, JSON, CSV and SVG.
 
 use clap::{Args, Parser, Subcommand};
+use rlg_sfc::html::html_report;
 use rlg_sfc::ingest::{ColumnMapping, Run};
 use rlg_sfc::model::SavedModel;
 use rlg_sfc::pipeline::{analyze_run_owned, correct_run, FileOutcome};
 use rlg_sfc::plot::{comparison_svg, figure_svg, Figure, Theme};
-use rlg_sfc::html::html_report;
 use rlg_sfc::provenance::{now_utc, InputFile, ModelProvenance, Provenance};
 use rlg_sfc::report::report_of;
 use rlg_sfc::report::{series_csv, text_report};
@@ -282,12 +282,12 @@ fn read_and_analyse_recorded(input: &InputArgs) -> (Vec<FileOutcome>, Vec<Option
         .files
         .iter()
         .map(|path| {
-            let (run, record) = rlg_sfc::input::read_run_path_recorded(
-                &path.display().to_string(),
-                path,
-                &mapping,
-            );
-            (run.and_then(|run| analyze_run_owned(run, &settings)), record)
+            let (run, record) =
+                rlg_sfc::input::read_run_path_recorded(&path.display().to_string(), path, &mapping);
+            (
+                run.and_then(|run| analyze_run_owned(run, &settings)),
+                record,
+            )
         })
         .unzip()
 }
