@@ -5,7 +5,8 @@
 #   scripts/fuzz.sh 1200 analyze    # 20 min of one target
 #   scripts/fuzz.sh replay          # run every target once over the seeds and the
 #                                   # regression inputs tests/fixtures/broken/*/input.*
-#                                   # (structured: tests/fixtures/broken/*/structured.bin)
+#                                   # (structured: tests/fixtures/broken/*/structured.bin;
+#                                   # model: also tests/fixtures/broken/*/model.json)
 #
 # Only the stable toolchain is needed: RUSTC_BOOTSTRAP=1 lets cargo-fuzz pass
 # its nightly-only flags. The build has debug assertions and overflow checks
@@ -40,6 +41,9 @@ if [ "$mode" = replay ]; then
         if [ "$t" = structured ]; then
             # The structured target's own inputs (arbitrary-crate bytes).
             inputs=(../tests/fixtures/broken/*/structured.bin)
+        elif [ "$t" = model ]; then
+            # Model files as well as the run inputs.
+            inputs=(../tests/fixtures/broken/*/model.json ../tests/fixtures/broken/*/input.* seeds/csv/*)
         else
             inputs=(../tests/fixtures/broken/*/input.* seeds/csv/*)
         fi
@@ -67,6 +71,7 @@ for t in "${targets[@]}"; do
     mkdir -p "corpus/$t"
     seeds=seeds/csv
     [ "$t" = structured ] && seeds=seeds/structured && mkdir -p "$seeds"
+    [ "$t" = model ] && seeds=seeds/model
     echo "== $t for ${seconds}s"
     log="logs/$t-$(date +%Y%m%dT%H%M%S).log"
     # -jobs=1 runs the fuzzer in a child whose output goes to fuzz-0.log.
