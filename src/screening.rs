@@ -1006,13 +1006,31 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
     // rate the run started at (rows kept so far, spikes out).
     let restart_rows = rows_where(0..npos.len(), |j| plan[npos[j]] == Plan::Keep);
     let rate_jump = if restart_rows.len() >= 400 {
-        let r: Vec<f64> = restart_rows.iter().map(|&j| nrate[j]).collect();
-        let p: Vec<f64> = restart_rows.iter().map(|&j| period[npos[j]]).collect();
+        // Long runs are searched in blocks of `b` consecutive kept rows
+        // (their time-weighted mean rate and summed period: the same
+        // angle-time curve sampled every b rows), at most RESTART_MAX_POINTS
+        // of them, so that a million-row run costs no more than a 50 000-row
+        // one and keeps no row-length copies.
+        let b = restart_rows.len().div_ceil(RESTART_MAX_POINTS).max(1);
+        let (mut r, mut p) = (Vec::new(), Vec::new());
+        for block in restart_rows.chunks(b) {
+            let (mut angle, mut time) = (0.0, 0.0);
+            for &j in block {
+                angle += nrate[j] * period[npos[j]];
+                time += period[npos[j]];
+            }
+            r.push(angle / time);
+            p.push(time);
+        }
         let quantum_arcsec = match counts {
             Some(_) => 1.0 / kn_used,
             None => 0.0,
         };
-        rate_restart(&r, &p, quantum_arcsec).map(|x| (npos[restart_rows[x.at]], x))
+        rate_restart(&r, &p, quantum_arcsec).map(|mut x| {
+            x.at = (x.at * b).min(restart_rows.len() - 1);
+            x.window *= b;
+            (npos[restart_rows[x.at]], x)
+        })
     } else {
         None
     };
@@ -1647,6 +1665,10 @@ struct Restart {
     after: f64,
     window: usize,
 }
+
+/// Most points [`rate_restart`] is given: longer runs are searched in blocks
+/// of consecutive rows.
+const RESTART_MAX_POINTS: usize = 50_000;
 
 /// Threshold of [`rate_restart`], in robust standard deviations. Clean
 /// paper-like runs reach 4.5 (8 seeds), two of them pasted 10–16.
