@@ -39,6 +39,21 @@ pub fn start() {
     }));
 }
 
+/// The figure named `figure` and the analysis of run `id`, or why there is
+/// none (for the draw calls).
+fn figure_of_run<'a>(
+    session: &'a Session,
+    id: u32,
+    figure: &str,
+) -> Result<(Figure, &'a crate::analysis::RunAnalysis), JsError> {
+    let figure =
+        Figure::from_id(figure).ok_or_else(|| JsError::new(&format!("no figure {figure:?}")))?;
+    let analysis = session
+        .analysis(id)
+        .ok_or_else(|| JsError::new("this run has no analysis"))?;
+    Ok((figure, analysis))
+}
+
 fn to_js<T: serde::Serialize>(value: &T) -> Result<JsValue, JsError> {
     let serializer = serde_wasm_bindgen::Serializer::new().serialize_maps_as_objects(true);
     value
@@ -334,12 +349,7 @@ impl WebSession {
         t0_h: Option<f64>,
         t1_h: Option<f64>,
     ) -> Result<(), JsError> {
-        let figure = Figure::from_id(figure)
-            .ok_or_else(|| JsError::new(&format!("no figure {figure:?}")))?;
-        let analysis = self
-            .inner
-            .analysis(id)
-            .ok_or_else(|| JsError::new("this run has no analysis"))?;
+        let (figure, analysis) = figure_of_run(&self.inner, id, figure)?;
         let window = match (t0_h, t1_h) {
             (Some(a), Some(b)) => Some((a * 3600.0, b * 3600.0)),
             _ => None,
@@ -369,12 +379,7 @@ impl WebSession {
         t0_h: Option<f64>,
         t1_h: Option<f64>,
     ) -> Result<JsValue, JsError> {
-        let figure = Figure::from_id(figure)
-            .ok_or_else(|| JsError::new(&format!("no figure {figure:?}")))?;
-        let analysis = self
-            .inner
-            .analysis(id)
-            .ok_or_else(|| JsError::new("this run has no analysis"))?;
+        let (figure, analysis) = figure_of_run(&self.inner, id, figure)?;
         let record = self
             .inner
             .figure_record(id, figure.title(), &now_utc())
