@@ -159,6 +159,63 @@ pub struct ColumnMapping {
     pub rate: Option<usize>,
 }
 
+impl ColumnMapping {
+    /// Whether the mapping chooses 1-based column `column` for a role.
+    fn chooses(&self, column: usize) -> bool {
+        [self.time, self.count, self.period, self.rate].contains(&Some(column))
+    }
+}
+
+/// The roles a header row names, with each name's unit factor.
+fn header_roles(headers: &[String]) -> Vec<Option<(ColumnRole, f64)>> {
+    headers.iter().map(|h| ColumnRole::from_header(h)).collect()
+}
+
+/// Whether a header names the run's columns (an index alone does not);
+/// otherwise the roles are inferred from the values.
+fn named_by_header(roles: &[Option<(ColumnRole, f64)>]) -> bool {
+    roles
+        .iter()
+        .any(|r| matches!(r, Some((role, _)) if *role != ColumnRole::Index))
+}
+
+/// Columns whose values are read when the roles are inferred from the
+/// values (no header, or a header that names no role): a run has two to
+/// four columns, and reading all of a wide row's one-digit fields as
+/// numbers would take four times the file's size.
+pub const INFERRED_COLUMNS: usize = 8;
+
+/// The columns a table stores, of `width`: those the header names, or
+/// without one the first [`INFERRED_COLUMNS`], and any the column mapping
+/// chooses. The others are checked as numbers but not kept.
+fn stored_columns(headers: Option<&[String]>, width: usize, mapping: &ColumnMapping) -> Vec<bool> {
+    let roles = headers.map(header_roles);
+    let by_header = roles.as_deref().is_some_and(named_by_header);
+    (0..width)
+        .map(|k| {
+            mapping.chooses(k + 1)
+                || match &roles {
+                    Some(roles) if by_header => roles.get(k).is_some_and(Option::is_some),
+                    _ => k < INFERRED_COLUMNS,
+                }
+        })
+        .collect()
+}
+
+/// Appends a row's values to the stored columns.
+fn store_row<T: Copy>(
+    columns: &mut [Vec<f64>],
+    row: &[T],
+    stored: &[bool],
+    value: impl Fn(T) -> f64,
+) {
+    for ((column, &v), &keep) in columns.iter_mut().zip(row).zip(stored) {
+        if keep {
+            column.push(value(v));
+        }
+    }
+}
+
 /// One run as read from its file, before analysis.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Run {
@@ -435,14 +492,14 @@ pub fn read_run(name: &str, bytes: &[u8], mapping: &ColumnMapping) -> Result<Run
         ));
     }
     let delimiter = sniff_delimiter(bytes);
-    if let Ok((table, comments)) = read_plain(bytes, delimiter) {
+    if let Ok((table, comments)) = read_plain(bytes, delimiter, mapping) {
         let mut run = assign_columns(name, table, mapping)?;
         comments.fill(&mut run);
         return Ok(run);
     }
     check_line_sizes(name, bytes, delimiter)?;
     let comments = find_comments(name, bytes)?;
-    let table = parse_table(name, bytes, delimiter)?;
+    let table = parse_table(name, bytes, delimiter, mapping)?;
     let mut run = assign_columns(name, table, mapping)?;
     comments.fill(&mut run);
     Ok(run)
@@ -453,22 +510,34 @@ pub fn read_run(name: &str, bytes: &[u8], mapping: &ColumnMapping) -> Result<Run
 fn read_plain(
     bytes: &[u8],
     delimiter: Delimiter,
+    mapping: &ColumnMapping,
 ) -> std::result::Result<(Table, FileComments), NotPlain> {
-    read_plain_parts(bytes, delimiter, 4 << 20)
+    read_plain_parts(bytes, delimiter, mapping, 4 << 20)
 }
 
 /// [`read_plain`], in two parts from `two_parts_bytes` on.
 fn read_plain_parts(
     bytes: &[u8],
     delimiter: Delimiter,
+    mapping: &ColumnMapping,
     two_parts_bytes: usize,
 ) -> std::result::Result<(Table, FileComments), NotPlain> {
-    let mut table = PlainTable::new(delimiter, bytes.len());
-    if bytes.len() < two_parts_bytes {
+    let mut table = PlainTable::new(delimiter, bytes.len(), mapping);
+    let middle = bytes.len() / 2;
+    let cut = memchr::memchr(b'\n', &bytes[middle..]).map_or(bytes.len(), |e| middle + e + 1);
+    // The second part stores every column until it is joined: a wide file
+    // (which stores only some) is read in one part.
+    let wide = || {
+        let next = &bytes[cut..];
+        let line = &next[..memchr::memchr(b'\n', next).unwrap_or(next.len())];
+        line.split(|&b| b == delimiter.byte())
+            .filter(|f| delimiter != Delimiter::Spaces || !f.trim_ascii().is_empty())
+            .count()
+            > INFERRED_COLUMNS
+    };
+    if bytes.len() < two_parts_bytes || wide() {
         read_lines(&mut table, bytes, 1)?;
     } else {
-        let middle = bytes.len() / 2;
-        let cut = memchr::memchr(b'\n', &bytes[middle..]).map_or(bytes.len(), |e| middle + e + 1);
         let (first, second) = bytes.split_at(cut);
         let (head, rest) = crate::parallel::join(
             || read_lines(&mut table, first, 1),
@@ -624,6 +693,7 @@ impl RunReader {
         self.table = Some(PlainTable::new(
             sniff_delimiter(complete),
             self.size_hint_bytes,
+            &self.mapping,
         ));
         let text = text.to_vec();
         self.feed(&text);
@@ -864,10 +934,16 @@ fn parse_number(field: &str, delimiter: Delimiter) -> Option<f64> {
     parsed
 }
 
-fn parse_table(name: &str, bytes: &[u8], delimiter: Delimiter) -> Result<Table> {
+fn parse_table(
+    name: &str,
+    bytes: &[u8],
+    delimiter: Delimiter,
+    mapping: &ColumnMapping,
+) -> Result<Table> {
     let ends_with_newline = bytes.ends_with(b"\n");
     let mut headers: Option<Vec<String>> = None;
     let mut columns: Vec<Vec<f64>> = Vec::new();
+    let mut stored: Vec<bool> = Vec::new();
     let mut lines = RowLines::new();
     let mut notes = Vec::new();
     let mut record = csv::ByteRecord::new();
@@ -941,10 +1017,12 @@ fn parse_table(name: &str, bytes: &[u8], delimiter: Delimiter) -> Result<Table> 
             }
             width = fields.len();
             columns = vec![Vec::new(); width];
+            stored = stored_columns(None, width, mapping);
             first_data_line = line;
         }
         if columns.is_empty() {
             columns = vec![Vec::new(); width];
+            stored = stored_columns(headers.as_deref(), width, mapping);
             first_data_line = line;
         }
         if fields.len() != width {
@@ -995,9 +1073,7 @@ fn parse_table(name: &str, bytes: &[u8], delimiter: Delimiter) -> Result<Table> 
             pending_bad = Some(err);
             continue;
         }
-        for (column, number) in columns.iter_mut().zip(&numbers) {
-            column.push(number.unwrap_or(f64::NAN));
-        }
+        store_row(&mut columns, &numbers, &stored, |n| n.unwrap_or(f64::NAN));
         lines.push(line);
     }
     if let Some(err) = pending_bad {
@@ -1012,7 +1088,7 @@ fn parse_table(name: &str, bytes: &[u8], delimiter: Delimiter) -> Result<Table> 
     } else if !ends_with_newline && drop_truncated_last_row(&mut columns, &mut lines) {
         notes.push(truncated_last_row_note(&lines));
     }
-    if columns.first().map_or(true, |c| c.is_empty()) {
+    if lines.is_empty() {
         let expected = if headers.is_some() {
             "the file has a header but no data rows; expected one row per revolution"
         } else {
@@ -1094,7 +1170,7 @@ fn drop_truncated_last_row(columns: &mut [Vec<f64>], lines: &mut RowLines) -> bo
     if n < 3 {
         return false;
     }
-    let truncated = columns.iter().any(|c| {
+    let truncated = columns.iter().filter(|c| !c.is_empty()).any(|c| {
         let last = c[n - 1].abs();
         let smallest_other = c[..n - 1]
             .iter()
@@ -1167,8 +1243,12 @@ fn infer_roles(columns: &[Vec<f64>]) -> Vec<Option<ColumnRole>> {
     let shapes: Vec<ColumnShape> = columns.iter().map(|c| column_shape(c)).collect();
     let mut roles: Vec<Option<ColumnRole>> = shapes
         .iter()
-        .map(|s| {
-            if s.integer && s.step_one {
+        .zip(columns)
+        .map(|(s, values)| {
+            if values.is_empty() {
+                // Not read (see `stored_columns`).
+                None
+            } else if s.integer && s.step_one {
                 Some(ColumnRole::Index)
             } else if s.integer && s.positive && s.mean > 1000.0 && !s.increasing {
                 Some(ColumnRole::Count)
@@ -1185,7 +1265,8 @@ fn infer_roles(columns: &[Vec<f64>]) -> Vec<Option<ColumnRole>> {
     let has_time = roles.contains(&Some(ColumnRole::Time));
     if !has_count && has_time {
         // time + rate: the first unassigned column (or a "period" that is really a slowly varying rate).
-        if let Some(k) = roles.iter().position(|r| r.is_none()) {
+        if let Some(k) = (0..roles.len()).position(|k| roles[k].is_none() && !columns[k].is_empty())
+        {
             roles[k] = Some(ColumnRole::Rate);
         } else if let Some(k) = roles.iter().position(|r| *r == Some(ColumnRole::Period)) {
             if roles
@@ -1212,13 +1293,11 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
     let mut roles: Vec<Option<(ColumnRole, f64)>> = vec![None; width];
 
     if let Some(h) = &headers {
-        for (k, header) in h.iter().enumerate() {
-            roles[k] = ColumnRole::from_header(header);
+        for (k, role) in header_roles(h).into_iter().enumerate() {
+            roles[k] = role;
         }
     }
-    let by_header = roles
-        .iter()
-        .any(|r| matches!(r, Some((role, _)) if *role != ColumnRole::Index));
+    let by_header = named_by_header(&roles);
     if !by_header {
         let inferred = infer_roles(&columns);
         let mut said = Vec::new();
@@ -1241,6 +1320,18 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
                 said.join(", ")
             }
         ));
+    }
+    if !by_header && width > INFERRED_COLUMNS {
+        let unread = columns[INFERRED_COLUMNS..]
+            .iter()
+            .filter(|c| c.is_empty())
+            .count();
+        if unread > 0 {
+            notes.push(format!(
+                "{unread} of columns {}–{width} not read: roles are inferred from the first {INFERRED_COLUMNS} columns (name the columns in a header or choose them with the column mapping options)",
+                INFERRED_COLUMNS + 1
+            ));
+        }
     }
     for (role, column) in [
         (ColumnRole::Time, mapping.time),
@@ -1654,8 +1745,8 @@ mod tests {
         for file in differential_corpus() {
             let bytes = file.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(&file);
             let delimiter = sniff_delimiter(bytes);
-            let whole = read_plain(bytes, delimiter);
-            let halves = read_plain_parts(bytes, delimiter, 0);
+            let whole = read_plain(bytes, delimiter, &ColumnMapping::default());
+            let halves = read_plain_parts(bytes, delimiter, &ColumnMapping::default(), 0);
             if let (Ok(w), Ok(h)) = (&whole, &halves) {
                 assert_eq!(
                     (&w.0.columns, &w.0.lines, &w.1),
@@ -1667,7 +1758,7 @@ mod tests {
             };
             fast += 1;
             let text = String::from_utf8_lossy(&file);
-            let general = parse_table("f.csv", bytes, delimiter)
+            let general = parse_table("f.csv", bytes, delimiter, &ColumnMapping::default())
                 .unwrap_or_else(|e| panic!("fast reader read, general refused ({e}):\n{text}"));
             assert_eq!(kn, find_comments("f.csv", bytes).unwrap(), "{text}");
             assert_eq!(table.headers, general.headers, "{text}");

@@ -510,7 +510,7 @@ pub fn fit_ml_model(
     };
 
     // Whiteness of the whitened residuals.
-    let residuals = whitened_residuals(
+    let whiteness = whiteness_of_fit(
         &series,
         mean,
         best.ln_a.exp(),
@@ -519,7 +519,6 @@ pub fn fit_ml_model(
         sigma2,
     );
     counter.full += 1;
-    let whiteness = whiteness(&residuals);
 
     // The restricted (REML) noise at the ML α: the linear terms integrated
     // out, which removes the downward bias of q̂ where few frequencies
@@ -656,21 +655,25 @@ pub fn alpha_profile(
 // Data
 
 /// The increments in scaled time, and the block sums of the coarse search.
-struct Series {
+struct Series<'a> {
     /// s_i = (t_i − t_0)/h ∈ (0, 1], end of increment i (s_0 = 0).
     s: Vec<f64>,
     /// T_i/h: the b1 column.
     x1: Vec<f64>,
-    /// d_i (arcsec).
-    d: Vec<f64>,
+    /// d_i (arcsec): the caller's increments, or their block sums.
+    d: std::borrow::Cow<'a, [f64]>,
     h_s: f64,
     t0_s: f64,
     /// T̄ (s) of the full series: κ = ρ·T̄.
     mean_period_s: f64,
 }
 
-impl Series {
-    fn new(time_s: &[f64], period_s: &[f64], increment_arcsec: &[f64]) -> Result<Series, MlError> {
+impl<'a> Series<'a> {
+    fn new(
+        time_s: &[f64],
+        period_s: &[f64],
+        increment_arcsec: &'a [f64],
+    ) -> Result<Series<'a>, MlError> {
         let n = time_s.len();
         if period_s.len() != n || increment_arcsec.len() != n {
             return Err(MlError::LengthMismatch {
@@ -708,7 +711,7 @@ impl Series {
         Ok(Series {
             s: time_s.iter().map(|t| (t - t0_s) / h_s).collect(),
             x1: period_s.iter().map(|p| p / h_s).collect(),
-            d: increment_arcsec.to_vec(),
+            d: std::borrow::Cow::Borrowed(increment_arcsec),
             h_s,
             t0_s,
             mean_period_s: total_period_s / n as f64,
@@ -724,7 +727,7 @@ impl Series {
     /// from the first revolution (the exponential lives at the start: a
     /// time constant of a few revolutions stays resolved), half uniformly.
     /// Any partition keeps the model and the noise form exact.
-    fn aggregated(&self, target: usize) -> Option<Series> {
+    fn aggregated(&self, target: usize) -> Option<Series<'static>> {
         let n = self.len();
         let half = (target / 2).max(1);
         if n <= target + target / 2 {
@@ -754,7 +757,7 @@ impl Series {
         Some(Series {
             s,
             x1,
-            d,
+            d: std::borrow::Cow::Owned(d),
             h_s: self.h_s,
             t0_s: self.t0_s,
             mean_period_s: self.mean_period_s,
@@ -901,7 +904,7 @@ fn sweep<const W: usize>(
         }
         for i in 0..series.len() {
             let x = row(i);
-            let scale = cache.scale[i];
+            let scale = cache.inv[i].sqrt();
             let mut w = [0.0f64; W];
             for j in 0..W {
                 z[j] = x[j] + z[j] * inv_prev;
@@ -942,10 +945,9 @@ fn sweep<const W: usize>(
 #[derive(Debug, Default, Clone)]
 struct Ldl {
     kappa: f64,
-    /// 1/D_i.
+    /// 1/D_i (1/√D_i is taken where it is used: a square root costs less
+    /// than a second million-row array).
     inv: Vec<f64>,
-    /// 1/√D_i.
-    scale: Vec<f64>,
     log_det: f64,
 }
 
@@ -954,16 +956,13 @@ impl Ldl {
         let n = series.len();
         let c = kappa * series.h_s / series.mean_period_s;
         self.inv.clear();
-        self.scale.clear();
         self.inv.reserve(n);
-        self.scale.reserve(n);
         let mut inv_prev = 0.0f64;
         let (mut log_det, mut product) = (0.0f64, 1.0f64);
         for &x1 in &series.x1 {
             let dd = 2.0 + c * x1 - inv_prev;
             let inv = 1.0 / dd;
             self.inv.push(inv);
-            self.scale.push(inv.sqrt());
             inv_prev = inv;
             if product > 1e200 {
                 log_det += product.ln();
@@ -2200,21 +2199,22 @@ fn assemble(
 // ---------------------------------------------------------------------------
 // Model check
 
-/// `L⁻¹(d − Xβ)/(σ √D)`: the whitened residuals, N(0, 1) and white when the
-/// model holds.
-fn whitened_residuals(
+/// The whiteness test of `L⁻¹(d − Xβ)/(σ √D)`, the whitened residuals
+/// (N(0, 1) and white when the model holds), computed as they are made:
+/// a million-row run keeps no array of them.
+fn whiteness_of_fit(
     series: &Series,
     mean: Mean,
     a: f64,
     kappa: f64,
     beta: &[f64; 3],
     sigma2: f64,
-) -> Vec<f64> {
+) -> Whiteness {
     let c = kappa * series.h_s / series.mean_period_s;
     let mut ex = ExpColumns::new(a);
     let mut qc = QuadColumn::new();
     let sigma = sigma2.sqrt();
-    let mut out = Vec::with_capacity(series.len());
+    let mut sums = WhitenessSums::new(series.len());
     let (mut z, mut inv_prev) = (0.0f64, 0.0f64);
     for i in 0..series.len() {
         let s = series.s[i];
@@ -2228,71 +2228,133 @@ fn whitened_residuals(
         let dd = 2.0 + c * series.x1[i] - inv_prev;
         let inv = 1.0 / dd;
         z = (series.d[i] - fitted) + z * inv_prev;
-        out.push(z * inv.sqrt() / sigma);
+        sums.push(z * inv.sqrt() / sigma);
         inv_prev = inv;
     }
-    out
+    sums.finish()
 }
 
-fn whiteness(e: &[f64]) -> Whiteness {
-    let n = e.len();
-    let nf = n as f64;
-    let mean = e.iter().sum::<f64>() / nf;
-    let c0: f64 = e.iter().map(|v| (v - mean) * (v - mean)).sum();
-    let lags = LJUNG_BOX_LAGS.min(n / 4).max(1);
-    let mut q = 0.0;
-    for k in 1..=lags {
-        let ck: f64 = e
-            .windows(k + 1)
-            .map(|w| (w[0] - mean) * (w[k] - mean))
-            .sum();
-        let rk = if c0 > 0.0 { ck / c0 } else { 0.0 };
-        q += rk * rk / (nf - k as f64);
-    }
-    let q = nf * (nf + 2.0) * q;
-    let lb_p = chi2_sf(q, lags as f64);
+/// The sums behind [`Whiteness`], taken one residual at a time: the
+/// lag products Σ e_i e_(i+k) of the Ljung–Box statistic (the mean is
+/// taken out at the end), and the block sums at block sizes 4, 16, 64, …
+struct WhitenessSums {
+    n: usize,
+    seen: usize,
+    lags: usize,
+    /// The last `lags` residuals, oldest first at `seen % lags`.
+    recent: Vec<f64>,
+    /// Σ e_i e_(i+k), k = 1..=lags.
+    lag_products: Vec<f64>,
+    sum: f64,
+    sum_squares: f64,
+    /// Σ of the first and of the last `lags` residuals.
+    head: Vec<f64>,
+    /// Block size, running sum of the current block, Σ S_j²/B.
+    blocks: Vec<(usize, f64, f64)>,
+}
 
-    // Block sums: under the model Σ_j (S_j²/B) ~ χ²(blocks). Down to four
-    // blocks: a smooth misfit (an unmodelled ramp) shows only at the
-    // largest scales. The fitted smooth terms take out a few of the lowest
-    // frequencies, which makes the largest scales conservative.
-    let mut sizes = Vec::new();
-    let mut b = 4usize;
-    while n / b >= 4 {
-        sizes.push(b);
-        b *= 4;
-    }
-    let mut low_p = 1.0f64;
-    let (mut worst_b, mut worst_ratio) = (0usize, 1.0f64);
-    for &b in &sizes {
-        let blocks = n / b;
-        let v: f64 = e
-            .chunks_exact(b)
-            .map(|c| {
-                let s: f64 = c.iter().sum();
-                s * s / b as f64
-            })
-            .sum();
-        let p = chi2_sf(v, blocks as f64);
-        if p < low_p || worst_b == 0 {
-            if p < low_p {
-                low_p = p;
-            }
-            worst_b = b;
-            worst_ratio = v / blocks as f64;
+impl WhitenessSums {
+    fn new(n: usize) -> WhitenessSums {
+        let lags = LJUNG_BOX_LAGS.min(n / 4).max(1);
+        let mut blocks = Vec::new();
+        let mut b = 4usize;
+        while n / b >= 4 {
+            blocks.push((b, 0.0, 0.0));
+            b *= 4;
+        }
+        WhitenessSums {
+            n,
+            seen: 0,
+            lags,
+            recent: vec![0.0; lags],
+            lag_products: vec![0.0; lags],
+            sum: 0.0,
+            sum_squares: 0.0,
+            head: Vec::with_capacity(lags),
+            blocks,
         }
     }
-    let low_p = (low_p * sizes.len().max(1) as f64).min(1.0);
-    let p = (2.0 * lb_p.min(low_p)).min(1.0);
-    Whiteness {
-        ljung_box_statistic: q,
-        ljung_box_lags: lags,
-        ljung_box_p_value: lb_p,
-        low_frequency_p_value: low_p,
-        worst_block_size: worst_b,
-        worst_block_variance_ratio: worst_ratio,
-        p_value: p,
-        noise_model_holds: p >= NOISE_MODEL_ALPHA,
+
+    fn push(&mut self, e: f64) {
+        let i = self.seen;
+        for k in 1..=self.lags.min(i) {
+            self.lag_products[k - 1] += e * self.recent[(i - k) % self.lags];
+        }
+        self.recent[i % self.lags] = e;
+        if self.head.len() < self.lags {
+            self.head.push(e);
+        }
+        self.sum += e;
+        self.sum_squares += e * e;
+        for (b, running, total) in self.blocks.iter_mut() {
+            // Complete blocks only, as `chunks_exact`.
+            if i < (self.n / *b) * *b {
+                *running += e;
+                if (i + 1) % *b == 0 {
+                    *total += *running * *running / *b as f64;
+                    *running = 0.0;
+                }
+            }
+        }
+        self.seen += 1;
+    }
+
+    fn finish(self) -> Whiteness {
+        let n = self.seen;
+        let nf = n as f64;
+        let mean = self.sum / nf;
+        let c0 = (self.sum_squares - nf * mean * mean).max(0.0);
+        // Σ over i < n−k of (e_i − m)(e_(i+k) − m), from the lag products.
+        let mut q = 0.0;
+        let mut head_sum = 0.0;
+        let mut tail_sum = 0.0;
+        for k in 1..=self.lags {
+            head_sum += self.head.get(k - 1).copied().unwrap_or(0.0);
+            tail_sum += if k <= n {
+                self.recent[(n - k) % self.lags]
+            } else {
+                0.0
+            };
+            let first = self.sum - tail_sum; // Σ e_i, i < n − k
+            let last = self.sum - head_sum; // Σ e_i, i ≥ k
+            let ck =
+                self.lag_products[k - 1] - mean * (first + last) + (nf - k as f64) * mean * mean;
+            let rk = if c0 > 0.0 { ck / c0 } else { 0.0 };
+            q += rk * rk / (nf - k as f64);
+        }
+        let lags = self.lags;
+        let q = nf * (nf + 2.0) * q;
+        let lb_p = chi2_sf(q, lags as f64);
+
+        // Block sums: under the model Σ_j (S_j²/B) ~ χ²(blocks). Down to four
+        // blocks: a smooth misfit (an unmodelled ramp) shows only at the
+        // largest scales. The fitted smooth terms take out a few of the lowest
+        // frequencies, which makes the largest scales conservative.
+        let mut low_p = 1.0f64;
+        let (mut worst_b, mut worst_ratio) = (0usize, 1.0f64);
+        for &(b, _, v) in &self.blocks {
+            let blocks = n / b;
+            let p = chi2_sf(v, blocks as f64);
+            if p < low_p || worst_b == 0 {
+                if p < low_p {
+                    low_p = p;
+                }
+                worst_b = b;
+                worst_ratio = v / blocks as f64;
+            }
+        }
+        let low_p = (low_p * self.blocks.len().max(1) as f64).min(1.0);
+        let p = (2.0 * lb_p.min(low_p)).min(1.0);
+        Whiteness {
+            ljung_box_statistic: q,
+            ljung_box_lags: lags,
+            ljung_box_p_value: lb_p,
+            low_frequency_p_value: low_p,
+            worst_block_size: worst_b,
+            worst_block_variance_ratio: worst_ratio,
+            p_value: p,
+            noise_model_holds: p >= NOISE_MODEL_ALPHA,
+        }
     }
 }
 
@@ -2334,6 +2396,69 @@ fn erfc(x: f64) -> f64 {
 mod tests {
     use super::*;
     use nalgebra::{DMatrix, DVector};
+
+    /// The one-pass sums give the statistics of the residuals held whole
+    /// (Ljung–Box from centred lag products, complete blocks only).
+    #[test]
+    fn whiteness_sums_match_the_residuals_held_whole() {
+        fn held_whole(e: &[f64]) -> (f64, Vec<(usize, f64)>) {
+            let nf = e.len() as f64;
+            let mean = e.iter().sum::<f64>() / nf;
+            let c0: f64 = e.iter().map(|v| (v - mean) * (v - mean)).sum();
+            let lags = LJUNG_BOX_LAGS.min(e.len() / 4).max(1);
+            let mut q = 0.0;
+            for k in 1..=lags {
+                let ck: f64 = e
+                    .windows(k + 1)
+                    .map(|w| (w[0] - mean) * (w[k] - mean))
+                    .sum();
+                q += (ck / c0).powi(2) / (nf - k as f64);
+            }
+            let mut blocks = Vec::new();
+            let mut b = 4usize;
+            while e.len() / b >= 4 {
+                let v = e
+                    .chunks_exact(b)
+                    .map(|c| c.iter().sum::<f64>().powi(2) / b as f64)
+                    .sum();
+                blocks.push((b, v));
+                b *= 4;
+            }
+            (nf * (nf + 2.0) * q, blocks)
+        }
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        for n in [16usize, 17, 41, 1000, 4099] {
+            // Correlated, off-centre values: an AR(1) around 0.3.
+            let mut e = Vec::with_capacity(n);
+            let mut prev = 0.0;
+            for _ in 0..n {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                let u = (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+                prev = 0.4 * prev + u;
+                e.push(0.3 + prev);
+            }
+            let mut sums = WhitenessSums::new(n);
+            e.iter().for_each(|&v| sums.push(v));
+            let blocks: Vec<(usize, f64)> = sums.blocks.iter().map(|&(b, _, v)| (b, v)).collect();
+            let got = sums.finish();
+            let (q, want_blocks) = held_whole(&e);
+            assert!(
+                (got.ljung_box_statistic - q).abs() <= 1e-9 * q,
+                "n {n}: {} vs {q}",
+                got.ljung_box_statistic
+            );
+            assert_eq!(blocks.len(), want_blocks.len());
+            for ((b, v), (wb, wv)) in blocks.iter().zip(&want_blocks) {
+                assert_eq!(b, wb);
+                assert!(
+                    (v - wv).abs() <= 1e-12 * wv.abs().max(1.0),
+                    "n {n} b {b}: {v} vs {wv}"
+                );
+            }
+        }
+    }
 
     /// A small deterministic run: paper-like terms, white angle noise and
     /// a random walk from a xorshift generator (Box–Muller).

@@ -1037,3 +1037,129 @@ fn earth_rate_and_lock_in_from_the_command_line_and_the_file() {
         assert!(stderr.contains(word), "lacks {word:?}: {stderr}");
     }
 }
+
+/// Runs the binary and returns its output and its peak resident memory
+/// (bytes), from the kernel's accounting of the child (`wait4`).
+#[cfg(target_os = "linux")]
+fn run_measured(args: &[&str]) -> (Output, u64) {
+    use std::io::Read;
+    let mut child = Command::new(BIN)
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("cannot run {BIN}: {e}"));
+    let (mut out, mut err) = (child.stdout.take().unwrap(), child.stderr.take().unwrap());
+    let reader = std::thread::spawn(move || {
+        let mut text = Vec::new();
+        err.read_to_end(&mut text).unwrap();
+        text
+    });
+    let mut stdout = Vec::new();
+    out.read_to_end(&mut stdout).unwrap();
+    let stderr = reader.join().unwrap();
+    let mut status = 0i32;
+    // SAFETY: an all-zero rusage is a valid value; wait4 fills it for our child.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    let pid = child.id() as libc::pid_t;
+    let waited = unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
+    assert_eq!(waited, pid, "wait4 failed");
+    use std::os::unix::process::ExitStatusExt;
+    let output = Output {
+        status: std::process::ExitStatus::from_raw(status),
+        stdout,
+        stderr,
+    };
+    (output, usage.ru_maxrss as u64 * 1024)
+}
+
+/// Peak memory stays under 3× the file on accepted inputs that used to
+/// amplify it: a run with a thousand one-digit extra columns (7× before:
+/// every field was kept as an 8-byte number), the same without a header,
+/// and the maximum-likelihood estimate of a million revolutions (3.3×).
+#[cfg(target_os = "linux")]
+#[test]
+fn peak_memory_stays_under_three_times_the_file() {
+    let dir = scratch("memory");
+    let narrow = dir.join("narrow.csv");
+    let status = Command::new(BIN)
+        .args(["simulate", "--revolutions", "20000", "--seed", "5", "-o"])
+        .arg(&narrow)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let text_in = std::fs::read_to_string(&narrow).unwrap();
+    let extra: String = (0..1021).map(|k| format!(",{}", k % 10)).collect();
+    let (mut with_header, mut without_header) = (String::new(), String::new());
+    for line in text_in.lines() {
+        if line.starts_with('#') {
+            with_header += &format!("{line}\n");
+            without_header += &format!("{line}\n");
+        } else if line.starts_with("time_s") {
+            let names: String = (4..=1024).map(|k| format!(",x{k}")).collect();
+            with_header += &format!("{line}{names}\n");
+        } else {
+            with_header += &format!("{line}{extra}\n");
+            without_header += &format!("{line}{extra}\n");
+        }
+    }
+    let wide = dir.join("wide.csv");
+    let wide_headerless = dir.join("wide_headerless.csv");
+    std::fs::write(&wide, &with_header).unwrap();
+    std::fs::write(&wide_headerless, &without_header).unwrap();
+    let narrow_json = run(&["analyze", "--json", narrow.to_str().unwrap()]);
+    assert!(
+        narrow_json.status.success(),
+        "{}",
+        text(&narrow_json.stderr)
+    );
+    let narrow_report: Value = serde_json::from_slice(&narrow_json.stdout).unwrap();
+    for path in [&wide, &wide_headerless] {
+        let (out, peak_bytes) = run_measured(&["analyze", "--json", path.to_str().unwrap()]);
+        assert!(
+            out.status.success(),
+            "{}: {}",
+            path.display(),
+            text(&out.stderr)
+        );
+        let size = std::fs::metadata(path).unwrap().len();
+        assert!(
+            (peak_bytes as f64) < 3.0 * size as f64,
+            "{}: peak {peak_bytes} bytes for a file of {size}",
+            path.display()
+        );
+        // The extra columns change nothing.
+        let report: Value = serde_json::from_slice(&out.stdout).unwrap();
+        for key in ["alpha_per_s", "dsfc1_ppm_per_h", "dsfc2_ppm"] {
+            assert_eq!(
+                report["runs"][0][key],
+                narrow_report["runs"][0][key],
+                "{}: {key}",
+                path.display()
+            );
+        }
+    }
+
+    let million = dir.join("million.csv");
+    let status = Command::new(BIN)
+        .args(["simulate", "--revolutions", "1000000", "--seed", "1", "-o"])
+        .arg(&million)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let (out, peak_bytes) = run_measured(&[
+        "analyze",
+        "--estimator",
+        "ml",
+        "--json",
+        million.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let size = std::fs::metadata(&million).unwrap().len();
+    assert!(
+        (peak_bytes as f64) < 3.0 * size as f64,
+        "ML on 1M revolutions: peak {peak_bytes} bytes for a file of {size}"
+    );
+    let report: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["runs"][0]["estimator"], "ml");
+}

@@ -13,7 +13,9 @@
 //! records + `str::parse` (measured: bench/README.md, "What moved the
 //! numbers").
 
-use super::{decode_text, Delimiter, FileComments, RowLines, Table};
+use super::{
+    decode_text, store_row, stored_columns, ColumnMapping, Delimiter, FileComments, RowLines, Table,
+};
 
 /// The file is not plain numeric CSV; read it with the general reader.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -24,6 +26,11 @@ pub(super) struct PlainTable {
     delimiter: Delimiter,
     headers: Option<Vec<String>>,
     columns: Vec<Vec<f64>>,
+    /// Which columns are kept (see `stored_columns`); the others are read
+    /// as numbers and dropped.
+    stored: Vec<bool>,
+    /// The column choices, for `stored`.
+    mapping: ColumnMapping,
     lines: RowLines,
     /// Whether the columns have their room for the rows expected.
     reserved: bool,
@@ -38,11 +45,17 @@ pub(super) struct PlainTable {
 }
 
 impl PlainTable {
-    pub(super) fn new(delimiter: Delimiter, size_hint_bytes: usize) -> PlainTable {
+    pub(super) fn new(
+        delimiter: Delimiter,
+        size_hint_bytes: usize,
+        mapping: &ColumnMapping,
+    ) -> PlainTable {
         PlainTable {
             delimiter,
             headers: None,
             columns: Vec::new(),
+            stored: Vec::new(),
+            mapping: mapping.clone(),
             lines: RowLines::new(),
             reserved: false,
             rows_hint: size_hint_bytes,
@@ -53,11 +66,12 @@ impl PlainTable {
     }
 
     /// A table for the rest of a file whose start another table reads
-    /// (see [`PlainTable::append`]).
+    /// (see [`PlainTable::append`]): it stores every column, the first
+    /// table's header chooses.
     pub(super) fn continuation(delimiter: Delimiter, size_hint_bytes: usize) -> PlainTable {
         PlainTable {
             continuation: true,
-            ..PlainTable::new(delimiter, size_hint_bytes)
+            ..PlainTable::new(delimiter, size_hint_bytes, &ColumnMapping::default())
         }
     }
 
@@ -70,8 +84,12 @@ impl PlainTable {
             // Ragged, or no header nor data in the first part: general reader.
             return Err(NotPlain);
         } else {
-            for (column, more) in self.columns.iter_mut().zip(rest.columns) {
-                column.extend_from_slice(&more);
+            for ((column, more), &keep) in
+                self.columns.iter_mut().zip(rest.columns).zip(&self.stored)
+            {
+                if keep {
+                    column.extend_from_slice(&more);
+                }
             }
             self.lines.append(&rest.lines);
         }
@@ -98,9 +116,7 @@ impl PlainTable {
             && self.delimiter != Delimiter::Spaces
             && plain_row(text, self.delimiter.byte(), &mut self.row) == Some(self.columns.len())
         {
-            for (column, &v) in self.columns.iter_mut().zip(&self.row) {
-                column.push(v);
-            }
+            store_row(&mut self.columns, &self.row, &self.stored, |v| v);
             self.lines.push(line);
             return Ok(());
         }
@@ -149,9 +165,7 @@ impl PlainTable {
         if self.row.iter().any(|v| !v.is_finite()) {
             return Err(NotPlain);
         }
-        for (column, &v) in self.columns.iter_mut().zip(&self.row) {
-            column.push(v);
-        }
+        store_row(&mut self.columns, &self.row, &self.stored, |v| v);
         self.lines.push(line);
         Ok(())
     }
@@ -183,16 +197,23 @@ impl PlainTable {
             if self.continuation {
                 return Err(NotPlain);
             }
-            self.headers = Some(fields.iter().map(|f| decode_text(f)).collect());
+            let headers: Vec<String> = fields.iter().map(|f| decode_text(f)).collect();
+            self.stored = stored_columns(Some(&headers), width, &self.mapping);
+            self.headers = Some(headers);
             return Ok(());
         }
+        self.stored = if self.continuation {
+            vec![true; width]
+        } else {
+            stored_columns(None, width, &self.mapping)
+        };
         if numbers.iter().any(|v| !v.unwrap_or(f64::NAN).is_finite()) {
             return Err(NotPlain);
         }
         self.reserve(line_bytes);
-        for (column, v) in self.columns.iter_mut().zip(numbers) {
-            column.push(v.unwrap_or(f64::NAN));
-        }
+        store_row(&mut self.columns, &numbers, &self.stored, |v| {
+            v.unwrap_or(f64::NAN)
+        });
         self.lines.push(line);
         Ok(())
     }
@@ -203,7 +224,13 @@ impl PlainTable {
     fn reserve(&mut self, line_bytes: usize) {
         let rows = (self.rows_hint / line_bytes.max(4)) * 103 / 100 + 16;
         let rows = rows.min(1 << 26);
-        for column in self.columns.iter_mut() {
+        for column in self
+            .columns
+            .iter_mut()
+            .zip(&self.stored)
+            .filter(|c| *c.1)
+            .map(|c| c.0)
+        {
             // A guess from the input's size: when there is no room for it
             // (wasm's 4 GiB), the columns grow as they are read instead.
             let _ = column.try_reserve_exact(rows);
@@ -213,7 +240,7 @@ impl PlainTable {
 
     /// The table, once every line is read; `ends_with_newline` as in the file.
     pub(super) fn finish(mut self, ends_with_newline: bool) -> Result<Table, NotPlain> {
-        if self.columns.first().is_none_or(|c| c.is_empty()) {
+        if self.lines.is_empty() {
             return Err(NotPlain);
         }
         let mut notes = Vec::new();
