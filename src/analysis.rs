@@ -101,6 +101,9 @@ pub struct RunAnalysis {
     /// The exact lock-in scale-factor term √(1 − (Ω₁/KΩ_r)²) − 1 (ppm);
     /// `None` without a threshold or when Ω_r is inside the lock-in band.
     pub lock_in_sfc_ppm: Option<f64>,
+    /// The file's counts were negative (a counter-clockwise run), analysed
+    /// as −N_i ([`crate::ingest::Run::counts_negated`]).
+    pub counts_negated: bool,
 }
 
 /// The paper's estimate (Eq. 7 by unweighted least squares) of the terms,
@@ -167,6 +170,7 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         Source::Lent(r) => r,
     };
     let name = run.name.as_str();
+    let counts_negated = run.counts_negated;
     if let Err(problem) = check_theta(settings.theta_deg)
         .and(settings.latitude_deg.map_or(Ok(()), check_latitude))
         .and(settings.lock_in_deg_h.map_or(Ok(()), check_lock_in))
@@ -480,11 +484,14 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         uncertainty,
         verdicts: term_verdicts,
     } = estimate;
-    // Ω_r in arcsec/s is Ω_r in deg/h (crate::units).
+    // Ω_r in arcsec/s is Ω_r in deg/h (crate::units). A counter-clockwise
+    // run, held as −N, has Ω_m = −(Ω_e + drift): the Earth rate is compared
+    // with −Ω_m.
+    let input_sign = if counts_negated { -1.0 } else { 1.0 };
     let earth = latitude_deg.map(|latitude| {
         earth_rate(
             latitude,
-            mean_rate,
+            input_sign * mean_rate,
             noise.white_angle_noise_arcsec,
             noise.random_walk_arcsec2_per_s,
             duration_s,
@@ -544,5 +551,6 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         earth,
         lock_in_ppm: lock_in.map(|l| l.0),
         lock_in_sfc_ppm: lock_in.and_then(|l| l.1),
+        counts_negated,
     })
 }

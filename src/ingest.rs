@@ -179,6 +179,9 @@ pub struct Run {
     pub kn_from_file: Option<f64>,
     /// Latitude of the test site from a `# latitude = …` comment line (deg).
     pub latitude_from_file: Option<f64>,
+    /// The file's counts were negative (a counter-clockwise run) and are
+    /// held here as −N_i (see `check_counts`).
+    pub counts_negated: bool,
     /// What was inferred or dropped while reading, in plain words.
     pub notes: Vec<String>,
 }
@@ -686,22 +689,16 @@ impl FileComments {
     /// (`# latitude = 28.2`, `# lat: …`, `# latitude_deg = …`), unless that
     /// key was already given; other comments are skipped.
     pub(crate) fn read_line(&mut self, name: &str, raw: &[u8], line: u64) -> Result<()> {
-        let text = decode_text(raw);
-        let Some(comment) = text.trim_start().strip_prefix('#') else {
+        let Some((key, value)) = comment_key_value(raw) else {
             return Ok(());
         };
-        let comment = comment.trim();
-        let Some(pos) = comment.find(['=', ':']) else {
-            return Ok(());
-        };
-        let key = comment[..pos].trim().to_lowercase().replace(['_', ' '], "");
         let unit_of = |stem: &str| {
             key == stem
                 || key.strip_prefix(stem).is_some_and(|rest| {
                     rest.starts_with('(') || rest.starts_with('[') || rest == "deg"
                 })
         };
-        let value = comment[pos + 1..].split_whitespace().next().unwrap_or("");
+        let value = value.split_whitespace().next().unwrap_or("");
         if key == "kn" || key.starts_with("kn(") || key.starts_with("kn[") {
             if self.kn.is_some() {
                 return Ok(());
@@ -753,6 +750,18 @@ impl FileComments {
         run.kn_from_file = self.kn;
         run.latitude_from_file = self.latitude_deg;
     }
+}
+
+/// A comment line's key and value: `# Soak_C = 60 °C` → (`"soakc"`,
+/// `"60 °C"`), the key lower-cased without `_` and spaces, the value
+/// trimmed; `None` for a line that is not a `# key = value` (or
+/// `# key: value`) comment.
+pub fn comment_key_value(raw: &[u8]) -> Option<(String, String)> {
+    let text = decode_text(raw);
+    let comment = text.trim_start().strip_prefix('#')?.trim();
+    let pos = comment.find(['=', ':'])?;
+    let key = comment[..pos].trim().to_lowercase().replace(['_', ' '], "");
+    Some((key, comment[pos + 1..].trim().to_string()))
 }
 
 /// Finds the comment-line settings ([`FileComments`]) of a file.
@@ -1307,12 +1316,13 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
     let mut lines = lines;
     let header_line = lines.first().unwrap_or(1).saturating_sub(1).max(1);
     let described = describe_columns(&headers, &roles);
+    let mut negated = false;
 
     let (form, period_s, count_v, rate_v) = match (count_v, period_v, time_s.as_deref(), rate_v) {
         (Some(mut counts), Some(period_s), _, _) => {
             check_periods(name, &period_s, &lines, &label(period.unwrap_or_default()))?;
             check_period_unit(name, &period_s, &lines, &label(period.unwrap_or_default()), "period")?;
-            check_counts(name, &counts, &lines, &label(count.unwrap_or_default()))?;
+            negated = check_counts(name, &mut counts, &lines, &label(count.unwrap_or_default()), &mut notes)?;
             counts.shrink_to_fit();
             (RunForm::CountPeriod, period_s, Some(counts), None)
         }
@@ -1322,7 +1332,7 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
             lines.drop_first(keep_from);
             counts.drain(..keep_from);
             check_period_unit(name, &period_s, &lines, &column, "time")?;
-            check_counts(name, &counts, &lines, &label(count.unwrap_or_default()))?;
+            negated = check_counts(name, &mut counts, &lines, &label(count.unwrap_or_default()), &mut notes)?;
             (RunForm::CountTime, period_s, Some(counts), None)
         }
         (None, _, Some(t), Some(mut rates)) => {
@@ -1376,6 +1386,7 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
         line,
         kn_from_file: None,
         latitude_from_file: None,
+        counts_negated: negated,
         notes,
     })
 }
@@ -1496,20 +1507,50 @@ fn check_period_unit(
     ))
 }
 
-fn check_counts(name: &str, counts: &[f64], lines: &RowLines, column: &str) -> Result<()> {
+/// Checks the counts: whole numbers, none zero, all of one sign. The sign
+/// of the counts is the sense of the turntable against the gyro's positive
+/// input axis: positive counts are a clockwise run (the gyro's positive
+/// sense, in which the Earth rate adds), negative counts a counter-clockwise
+/// one. A counter-clockwise run is held as −N_i (returns `true`), so that
+/// Eq. (4) and every later stage see one revolution as +K·1 296 000 pulses
+/// and the scale-factor terms keep their sign (docs/DESIGN.md §1).
+fn check_counts(
+    name: &str,
+    counts: &mut [f64],
+    lines: &RowLines,
+    column: &str,
+    notes: &mut Vec<String>,
+) -> Result<bool> {
+    let negative = counts.first().is_some_and(|&c| c < 0.0);
     for (k, &c) in counts.iter().enumerate() {
-        if c.fract() != 0.0 || c <= 0.0 {
+        if c.fract() != 0.0 || c == 0.0 || (c < 0.0) != negative || !c.is_finite() {
+            let expected = if c.fract() == 0.0 && c != 0.0 && c.is_finite() {
+                format!(
+                    "a whole number of pulses per revolution of the run's sign ({}, as on line {}): a run turns one way, so its counts are all positive (clockwise) or all negative (counter-clockwise)",
+                    if negative { "negative" } else { "positive" },
+                    lines.line(0)
+                )
+            } else {
+                "a whole number of pulses per revolution, not zero (positive: clockwise; negative: counter-clockwise)".to_string()
+            };
             return Err(Error::at_value(
                 ErrorKind::Value,
                 name,
                 lines.line(k),
                 column,
                 &crate::format::given(c),
-                "a positive whole number of pulses per revolution",
+                expected,
             ));
         }
     }
-    Ok(())
+    if negative {
+        counts.iter_mut().for_each(|c| *c = -*c);
+        notes.push(
+            "negative counts: a counter-clockwise run, analysed on −N (the scale-factor terms keep their sign; the mean output is −(Earth rate + drift))"
+                .to_string(),
+        );
+    }
+    Ok(negative)
 }
 
 /// Periods from end-of-revolution time stamps: T_i = t_i − t_{i−1}.

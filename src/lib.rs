@@ -30,7 +30,8 @@
 //! | | [`analysis`] | stages 3–7 on one run → [`analysis::RunAnalysis`] |
 //! | | [`model`] | a saved ΔSFC(t) model and the correction of another run |
 //! | | [`pipeline`] | the one orchestrator: file → screening → analysis or correction |
-//! | | [`validation`] | the Monte Carlo coverage study on [`simulate`]d runs |
+//! | | [`campaign`] | many runs of one or more gyros → nonlinearity, asymmetry, temperature coefficient, pooled terms |
+//! | | [`validation`] | the Monte Carlo coverage studies on [`simulate`]d runs and campaigns |
 //!
 //! Below the stages: [`units`], [`format`] (the one number formatter),
 //! [`stats`] (medians), [`error`] ([`Error`] with an [`ErrorKind`] and the
@@ -77,6 +78,7 @@ pub mod allan;
 pub mod analysis;
 pub mod model;
 pub mod pipeline;
+pub mod campaign;
 pub mod validation;
 
 // Presentation.

@@ -117,6 +117,10 @@ pub struct RunReport {
     pub lock_in_ppm: Option<f64>,
     /// The exact lock-in scale-factor term √(1 − (Ω₁/KΩ_r)²) − 1 (ppm).
     pub lock_in_sfc_ppm: Option<f64>,
+    /// The turntable's sense from the sign of the counts: "cw" (positive
+    /// counts, the gyro's positive sense) or "ccw" (negative counts,
+    /// analysed as −N); "cw" for rate runs.
+    pub direction: &'static str,
 }
 
 /// One estimate of the paper's quantities, with its noise, intervals and
@@ -280,6 +284,7 @@ impl From<&RunAnalysis> for RunReport {
             earth: a.earth,
             lock_in_ppm: a.lock_in_ppm,
             lock_in_sfc_ppm: a.lock_in_sfc_ppm,
+            direction: if a.counts_negated { "ccw" } else { "cw" },
         }
     }
 }

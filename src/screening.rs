@@ -1256,6 +1256,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         line: RowLines::new(),
         kn_from_file: run.kn_from_file,
         latitude_from_file: run.latitude_from_file,
+        counts_negated: run.counts_negated,
         notes: run.notes.clone(),
     };
     let mut source_row = Vec::with_capacity(rows_cap);
@@ -1963,6 +1964,7 @@ mod tests {
             line: (0..n as u64).map(|k| k + 2).collect(),
             kn_from_file: Some(2.1442501069),
             latitude_from_file: None,
+            counts_negated: false,
             notes: vec![],
         }
     }

@@ -205,6 +205,7 @@ impl SimulatedRun {
             line: (0..self.count.len() as u64).map(|k| k + 3).collect(),
             kn_from_file: Some(self.spec.kn_pulse_per_arcsec),
             latitude_from_file: None,
+            counts_negated: false,
             notes: Vec::new(),
         }
     }

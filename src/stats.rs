@@ -248,9 +248,103 @@ pub fn gamma_pq(a: f64, x: f64) -> (f64, f64) {
     }
 }
 
+/// The regularized incomplete beta function I_x(a, b) (continued fraction,
+/// modified Lentz; Numerical Recipes §6.4), for a, b > 0 and 0 ≤ x ≤ 1.
+pub fn incomplete_beta(a: f64, b: f64, x: f64) -> f64 {
+    if x <= 0.0 {
+        return 0.0;
+    }
+    if x >= 1.0 {
+        return 1.0;
+    }
+    let ln_front = ln_gamma(a + b) - ln_gamma(a) - ln_gamma(b) + a * x.ln() + b * (1.0 - x).ln();
+    // The fraction converges fast for x < (a + 1)/(a + b + 2); else by symmetry.
+    let fraction = |a: f64, b: f64, x: f64| {
+        const TINY: f64 = 1e-300;
+        let (qab, qap, qam) = (a + b, a + 1.0, a - 1.0);
+        let mut c = 1.0;
+        let mut d = 1.0 - qab * x / qap;
+        d = 1.0 / if d.abs() < TINY { TINY } else { d };
+        let mut h = d;
+        for m in 1..10_000 {
+            let m = m as f64;
+            let m2 = 2.0 * m;
+            for aa in [
+                m * (b - m) * x / ((qam + m2) * (a + m2)),
+                -(a + m) * (qab + m) * x / ((a + m2) * (qap + m2)),
+            ] {
+                d = 1.0 + aa * d;
+                d = 1.0 / if d.abs() < TINY { TINY } else { d };
+                c = 1.0 + aa / c;
+                if c.abs() < TINY {
+                    c = TINY;
+                }
+                h *= d * c;
+            }
+            if (d * c - 1.0).abs() < 1e-16 {
+                break;
+            }
+        }
+        h
+    };
+    if x < (a + 1.0) / (a + b + 2.0) {
+        (ln_front.exp() * fraction(a, b, x) / a).clamp(0.0, 1.0)
+    } else {
+        (1.0 - ln_front.exp() * fraction(b, a, 1.0 - x) / b).clamp(0.0, 1.0)
+    }
+}
+
+/// Student's t distribution function with `df` degrees of freedom.
+pub fn student_t_cdf(t: f64, df: f64) -> f64 {
+    let tail = 0.5 * incomplete_beta(0.5 * df, 0.5, df / (df + t * t));
+    if t >= 0.0 {
+        1.0 - tail
+    } else {
+        tail
+    }
+}
+
+/// Student's t quantile: the t with `student_t_cdf(t, df) = p` (bisection
+/// to 1e−12 relative; NaN for p outside (0, 1) or df ≤ 0).
+pub fn student_t_quantile(p: f64, df: f64) -> f64 {
+    if !(p > 0.0 && p < 1.0 && df > 0.0) {
+        return f64::NAN;
+    }
+    if p < 0.5 {
+        return -student_t_quantile(1.0 - p, df);
+    }
+    let (mut lo, mut hi) = (0.0f64, 1.0f64);
+    while student_t_cdf(hi, df) < p {
+        hi *= 2.0;
+        if hi > 1e12 {
+            return f64::INFINITY;
+        }
+    }
+    while hi - lo > 1e-12 * hi {
+        let mid = 0.5 * (lo + hi);
+        if student_t_cdf(mid, df) < p {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn student_t_quantiles_match_the_tables() {
+        // Two-sided 95% points t_{0.975, ν} (any statistics table; scipy.stats.t.ppf).
+        for (df, t) in [(1.0, 12.706_204_736), (2.0, 4.302_652_730), (4.0, 2.776_445_105), (10.0, 2.228_138_852), (100.0, 1.983_971_519)] {
+            let q = student_t_quantile(0.975, df);
+            assert!((q - t).abs() < 1e-8 * t, "df {df}: {q} vs {t}");
+            assert!((student_t_cdf(-t, df) - 0.025).abs() < 1e-10);
+        }
+        assert!((incomplete_beta(2.0, 3.0, 0.4) - 0.5248).abs() < 1e-12);
+    }
 
     #[test]
     fn median_of_is_the_median_bit_for_bit() {

@@ -46,6 +46,7 @@ const LAYERS: &[(&str, &[&str])] = &[
     ("one run's analysis: stages 3–7", &["analysis"]),
     ("saved models and correction", &["model"]),
     ("the orchestrator", &["pipeline"]),
+    ("across runs: test campaigns", &["campaign"]),
     ("the Monte Carlo study", &["validation"]),
     (
         "presentation: words and pictures",

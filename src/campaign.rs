@@ -1,0 +1,1311 @@
+//! Test campaigns: many runs of one or more gyros → the scale-factor report
+//! a gyro is accepted on (IEEE Std 647's nonlinearity, asymmetry,
+//! temperature sensitivity and repeatability), in numbers only.
+//!
+//! A campaign run is an analysed run ([`RunAnalysis`]) with what tells it
+//! from the others ([`RunMeta`]: serial, direction, turntable rate, soak
+//! temperature, turn-on), from a manifest ([`read_manifest`]) or the
+//! file's comment lines ([`meta_of_comments`]). Definitions: docs/DESIGN.md
+//! §9.
+//!
+//! **Absolute scale factor of a run.** The known input over the kept
+//! revolutions is the turntable's n·1 296 000″ in the run's sense plus the
+//! Earth rate Ω_e = Ω_E·sin φ over the duration D. A run is held with its
+//! counts positive (a counter-clockwise run as −N, see
+//! [`crate::ingest::Run::counts_negated`]); in that frame the Earth rate
+//! adds for a clockwise run and subtracts for a counter-clockwise one:
+//! ΣN = K·(n·1 296 000 + s·Ω_e·D), s = ±1, and ΣN = K_n·(n·1 296 000 +
+//! Ω_m·D) by Eq. (4), so K = K_n·(A + Ω_m·D)/(A + s·Ω_e·D) with A =
+//! n·1 296 000″. Its standard error is the noise of Ω_m
+//! ([`crate::earth::mean_rate_stderr_deg_h`]) carried through; the gyro's
+//! drift is not a known input and stays in K as drift/Ω_r (0.3 ppm for
+//! the paper's 0.265 deg/h at 243 deg/s), with the opposite sign in the
+//! other direction (so it is part of the asymmetry).
+//!
+//! **Per gyro: the scale-factor model.** With y_j = 10⁶·(K_j/K_ref − 1)
+//! (ppm of the gyro's first K_n), the runs are fitted by least squares (QR)
+//! to y = μ + β·x + c·x² + A·s/2 + τ·(T − T̄) + ε, x the turntable rate
+//! mapped to [−1, 1] over the campaign's span, s = +1 cw / −1 ccw, T the
+//! soak temperature; a column enters only when the campaign varies it
+//! (two or more rates for β, three for c, both directions for A, two
+//! temperatures for τ). ε is the run-to-run (turn-on to turn-on) scatter,
+//! N(0, σ²), far above each run's own noise (≈ 10⁻³ ppm), so the residual
+//! variance s² with ν = n − p degrees of freedom estimates σ², the
+//! coefficients' intervals are Student-t with ν degrees of freedom and σ's
+//! is the χ² interval — exact under normal scatter, for any number of runs.
+//! Nonlinearity = c: the residual of the scale factor from its least-squares
+//! line over the span is c·(x² − ⅓), whose peak-to-peak is |c| (the sign
+//! says whether the span's ends lie above the line). Asymmetry = A =
+//! K_cw − K_ccw in ppm; temperature coefficient = τ (ppm/°C).
+//!
+//! **Per gyro: repeatability of the paper's terms.** Each of α, 1/α,
+//! ΔSFC0/1/2 and dθ is pooled over the gyro's runs by a random-effects
+//! model y_i ~ N(μ, s_i² + τ²) with each run's standard error s_i: τ² by
+//! Paule–Mandel (the generalised Q statistic equal to k − 1), μ weighted by
+//! 1/(s_i² + τ²), its interval the Knapp–Hartung t interval with k − 1
+//! degrees of freedom (variance factor at least 1), τ's interval by the
+//! Q-profile (the generalised Q at the χ²_{k−1} 2.5% and 97.5% points),
+//! I² = (Q − (k − 1))/Q from the fixed-effect Q, and the within-run sd the
+//! typical within-run variance (Higgins & Thompson 2002).
+//!
+//! **Across gyros.** Per term, one point per gyro with its centre line (the
+//! median) and limits (median ± 3 × 1.4826 × MAD); gyros outside are flagged.
+
+use crate::allan::chi2_quantile;
+use crate::analysis::RunAnalysis;
+use crate::earth::{mean_rate_stderr_deg_h, vertical_earth_rate_deg_h};
+use crate::error::{Error, ErrorKind, Result};
+use crate::fit::StreamingQr;
+use crate::ingest::{comment_key_value, RunForm};
+use crate::stats::{median, student_t_quantile};
+use crate::uncertainty::Estimate;
+use crate::units::{ARCSEC_PER_REV, PPM};
+use serde::Serialize;
+
+/// Version of the campaign document's layout.
+pub const CAMPAIGN_FORMAT: &str = "rlg-sfc-campaign/1";
+
+/// Relative difference between a given turntable rate and the one the
+/// periods measure above which the run is refused (a mislabelled file).
+pub const RATE_TOLERANCE: f64 = 0.01;
+
+/// The terms pooled across a gyro's runs, with their report keys.
+pub const POOLED_TERMS: [&str; 6] = [
+    "alpha_per_s",
+    "thermal_delay_s",
+    "dsfc0_ppm",
+    "dsfc1_ppm_per_h",
+    "dsfc2_ppm",
+    "dtheta_arcsec_per_h",
+];
+
+/// The turntable's sense against the gyro's positive input axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Direction {
+    /// Clockwise: positive counts, the gyro's positive sense.
+    Cw,
+    /// Counter-clockwise: negative counts.
+    Ccw,
+}
+
+impl Direction {
+    /// `cw`/`clockwise`/`+`/`+1`/`positive` or `ccw`/`counterclockwise`/
+    /// `counter-clockwise`/`acw`/`-`/`-1`/`negative`, any case.
+    pub fn from_text(text: &str) -> Option<Direction> {
+        let raw = text.trim();
+        let word = raw.to_lowercase().replace(['-', '_', ' '], "");
+        match (raw, word.as_str()) {
+            ("-1" | "-", _) => Some(Direction::Ccw),
+            (_, "cw" | "clockwise" | "+1" | "+" | "positive") => Some(Direction::Cw),
+            (_, "ccw" | "counterclockwise" | "anticlockwise" | "acw" | "negative") => {
+                Some(Direction::Ccw)
+            }
+            _ => None,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Direction::Cw => "cw",
+            Direction::Ccw => "ccw",
+        }
+    }
+
+    /// s = +1 for cw, −1 for ccw.
+    pub fn sign(self) -> f64 {
+        match self {
+            Direction::Cw => 1.0,
+            Direction::Ccw => -1.0,
+        }
+    }
+}
+
+/// What the words of a direction may be, for messages.
+const DIRECTION_WORDS: &str = "cw or ccw (also clockwise, counter-clockwise, +1, -1)";
+
+/// What distinguishes a run in a campaign; `None` where not given.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct RunMeta {
+    pub serial: Option<String>,
+    pub direction: Option<Direction>,
+    /// Turntable rate (deg/s, magnitude).
+    pub rate_deg_s: Option<f64>,
+    /// Soak temperature (°C).
+    pub soak_c: Option<f64>,
+    /// Turn-on (power cycle) label.
+    pub turn_on: Option<String>,
+    /// Where the direction was given, for messages ("manifest M.csv line 4").
+    #[serde(skip)]
+    pub direction_source: Option<String>,
+}
+
+impl RunMeta {
+    /// Each field of `self`, else of `other` (a manifest over comment lines).
+    pub fn or(self, other: RunMeta) -> RunMeta {
+        let direction_source = if self.direction.is_some() {
+            self.direction_source
+        } else {
+            other.direction_source
+        };
+        RunMeta {
+            serial: self.serial.or(other.serial),
+            direction: self.direction.or(other.direction),
+            rate_deg_s: self.rate_deg_s.or(other.rate_deg_s),
+            soak_c: self.soak_c.or(other.soak_c),
+            turn_on: self.turn_on.or(other.turn_on),
+            direction_source,
+        }
+    }
+}
+
+/// The campaign field a key names (comment line or manifest column), keys
+/// lower-cased without `_`, `-` and spaces.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Field {
+    Serial,
+    Direction,
+    RateDegS,
+    SoakC,
+    TurnOn,
+}
+
+fn field_of(key: &str) -> Option<Field> {
+    let key = key.replace('-', "");
+    match key.as_str() {
+        "serial" | "gyroserial" | "serialnumber" | "gyro" | "sn" => Some(Field::Serial),
+        "direction" | "dir" | "sense" => Some(Field::Direction),
+        "ratedegs" | "ratedeg/s" | "rate(deg/s)" | "turntableratedegs" | "tableratedegs" => {
+            Some(Field::RateDegS)
+        }
+        "soakc" | "soak" | "soak(c)" | "soaktemperaturec" | "temperaturec" | "soaktempc" => {
+            Some(Field::SoakC)
+        }
+        "turnon" | "turnonid" | "poweron" => Some(Field::TurnOn),
+        _ => None,
+    }
+}
+
+impl RunMeta {
+    /// Sets one field from its text; `where_` names the place for messages
+    /// (file, line, column).
+    fn set(&mut self, field: Field, value: &str, place: &Place<'_>) -> Result<()> {
+        let value = value.trim();
+        if value.is_empty() {
+            return Ok(());
+        }
+        let number = |what: &str, ok: &dyn Fn(f64) -> bool| -> Result<f64> {
+            let token = value.split_whitespace().next().unwrap_or("");
+            match token.parse::<f64>() {
+                Ok(v) if v.is_finite() && ok(v) => Ok(v),
+                _ => Err(place.error(value, what)),
+            }
+        };
+        match field {
+            Field::Serial => self.serial = Some(value.to_string()),
+            Field::TurnOn => self.turn_on = Some(value.to_string()),
+            Field::Direction => {
+                self.direction = Some(
+                    Direction::from_text(value)
+                        .ok_or_else(|| place.error(value, DIRECTION_WORDS))?,
+                );
+                self.direction_source = Some(place.describe());
+            }
+            Field::RateDegS => {
+                self.rate_deg_s = Some(number(
+                    "the turntable rate in deg/s, a number above 0, e.g. \"# rate_deg_s = 200\"",
+                    &|v| v > 0.0,
+                )?)
+            }
+            Field::SoakC => {
+                self.soak_c = Some(number(
+                    "the soak temperature in °C between −273.15 and 1000, e.g. \"# soak_c = 60\"",
+                    &|v| (-273.15..=1000.0).contains(&v),
+                )?)
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Where a metadata value was read, for its error.
+struct Place<'a> {
+    file: &'a str,
+    line: u64,
+    column: String,
+}
+
+impl Place<'_> {
+    fn error(&self, value: &str, expected: &str) -> Error {
+        Error::at_value(
+            ErrorKind::Value,
+            self.file,
+            self.line,
+            &self.column,
+            value,
+            expected,
+        )
+    }
+
+    fn describe(&self) -> String {
+        format!("{} line {}", self.file, self.line)
+    }
+}
+
+/// The campaign keys of a file's comment lines (`# serial = RLG-07`,
+/// `# direction = ccw`, `# soak_c = 60`, `# rate_deg_s = 200`,
+/// `# turn_on = 3`); the first line of each key counts.
+pub fn meta_of_comments(name: &str, bytes: &[u8]) -> Result<RunMeta> {
+    let mut meta = RunMeta::default();
+    let mut seen: Vec<Field> = Vec::new();
+    for (index, raw) in bytes.split(|&b| b == b'\n').enumerate() {
+        let first = raw.iter().find(|b| !b.is_ascii_whitespace());
+        if first != Some(&b'#') {
+            continue;
+        }
+        let Some((key, value)) = comment_key_value(raw) else {
+            continue;
+        };
+        let Some(field) = field_of(&key) else {
+            continue;
+        };
+        if seen.contains(&field) {
+            continue;
+        }
+        seen.push(field);
+        let place = Place {
+            file: name,
+            line: index as u64 + 1,
+            column: format!("# {key}"),
+        };
+        meta.set(field, &value, &place)?;
+    }
+    Ok(meta)
+}
+
+/// One manifest row: the file it names and its metadata.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ManifestEntry {
+    pub file: String,
+    /// 1-based line (CSV) or entry number (JSON).
+    pub line: u64,
+    pub meta: RunMeta,
+}
+
+/// A manifest: CSV with a header naming `file` and any of `serial`,
+/// `direction`, `rate_deg_s`, `soak_c`, `turn_on`; or JSON, a list (or
+/// `{"runs": [...]}`) of objects with the same keys.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Manifest {
+    pub name: String,
+    pub entries: Vec<ManifestEntry>,
+}
+
+/// The column names a manifest may have, for messages.
+const MANIFEST_COLUMNS: &str =
+    "file, and any of serial, direction, rate_deg_s, soak_c, turn_on";
+
+/// Reads a manifest (CSV or JSON, told by its first non-blank character).
+pub fn read_manifest(name: &str, bytes: &[u8]) -> Result<Manifest> {
+    let text = std::str::from_utf8(bytes)
+        .map_err(|_| Error::file(ErrorKind::NotText, name, "a manifest in UTF-8 text (CSV or JSON)"))?;
+    let text = text.trim_start_matches('\u{feff}');
+    let entries = match text.trim_start().chars().next() {
+        Some('[') | Some('{') => manifest_json(name, text)?,
+        Some(_) => manifest_csv(name, text)?,
+        None => {
+            return Err(Error::file(
+                ErrorKind::Empty,
+                name,
+                format!("a manifest with a header ({MANIFEST_COLUMNS}) and one row per run file"),
+            ))
+        }
+    };
+    for (k, e) in entries.iter().enumerate() {
+        if let Some(first) = entries[..k].iter().find(|f| f.file == e.file) {
+            return Err(Error::at_value(
+                ErrorKind::Value,
+                name,
+                e.line,
+                "file",
+                &e.file,
+                format!("each run file named once (already on line {})", first.line),
+            ));
+        }
+    }
+    Ok(Manifest {
+        name: name.to_string(),
+        entries,
+    })
+}
+
+fn normalized_key(key: &str) -> String {
+    key.trim().to_lowercase().replace(['_', ' '], "")
+}
+
+fn manifest_csv(name: &str, text: &str) -> Result<Vec<ManifestEntry>> {
+    let delimiter = if text.lines().next().is_some_and(|h| h.contains('\t')) {
+        b'\t'
+    } else if text.lines().next().is_some_and(|h| h.contains(';') && !h.contains(',')) {
+        b';'
+    } else {
+        b','
+    };
+    let mut reader = csv::ReaderBuilder::new()
+        .delimiter(delimiter)
+        .comment(Some(b'#'))
+        .flexible(false)
+        .trim(csv::Trim::All)
+        .from_reader(text.as_bytes());
+    let syntax = |e: csv::Error| {
+        let line = e.position().map(|p| p.line()).unwrap_or(1);
+        Error::at_line(
+            ErrorKind::Syntax,
+            name,
+            line,
+            format!("a CSV manifest with the same number of fields on every row ({e})"),
+        )
+    };
+    let headers: Vec<String> = reader
+        .headers()
+        .map_err(syntax)?
+        .iter()
+        .map(normalized_key)
+        .collect();
+    let file_column = headers
+        .iter()
+        .position(|h| matches!(h.as_str(), "file" | "filename" | "path" | "run"))
+        .ok_or_else(|| {
+            Error::at_line(
+                ErrorKind::Columns,
+                name,
+                1,
+                format!("a header naming the columns {MANIFEST_COLUMNS}"),
+            )
+        })?;
+    let fields: Vec<Option<Field>> = headers.iter().map(|h| field_of(h)).collect();
+    let mut entries = Vec::new();
+    for record in reader.records() {
+        let record = record.map_err(syntax)?;
+        let line = record.position().map(|p| p.line()).unwrap_or(0);
+        let file = record.get(file_column).unwrap_or("").to_string();
+        if file.is_empty() {
+            return Err(Error::at_value(
+                ErrorKind::Value,
+                name,
+                line,
+                "file",
+                "",
+                "the name of a run file",
+            ));
+        }
+        let mut meta = RunMeta::default();
+        for (k, value) in record.iter().enumerate() {
+            if let Some(field) = fields[k] {
+                let place = Place {
+                    file: name,
+                    line,
+                    column: headers[k].clone(),
+                };
+                meta.set(field, value, &place)?;
+            }
+        }
+        entries.push(ManifestEntry { file, line, meta });
+    }
+    Ok(entries)
+}
+
+fn manifest_json(name: &str, text: &str) -> Result<Vec<ManifestEntry>> {
+    let value: serde_json::Value = serde_json::from_str(text).map_err(|e| {
+        Error::at_line(
+            ErrorKind::Syntax,
+            name,
+            e.line() as u64,
+            format!("a JSON manifest, a list of {{\"file\": …, \"serial\": …}} objects ({e})"),
+        )
+    })?;
+    let list = match &value {
+        serde_json::Value::Array(list) => list,
+        serde_json::Value::Object(o) => match o.get("runs") {
+            Some(serde_json::Value::Array(list)) => list,
+            _ => {
+                return Err(Error::file(
+                    ErrorKind::Syntax,
+                    name,
+                    "a JSON manifest: a list of run objects, or {\"runs\": [...]}",
+                ))
+            }
+        },
+        _ => unreachable!("told by the first character"),
+    };
+    let mut entries = Vec::new();
+    for (k, item) in list.iter().enumerate() {
+        let line = k as u64 + 1;
+        let place_of = |key: &str| Place {
+            file: name,
+            line,
+            column: format!("runs[{k}].{key}"),
+        };
+        let serde_json::Value::Object(object) = item else {
+            return Err(place_of("").error(&item.to_string(), "an object {\"file\": …, …}"));
+        };
+        let mut file = None;
+        let mut meta = RunMeta::default();
+        for (key, v) in object {
+            let text = match v {
+                serde_json::Value::String(s) => s.clone(),
+                serde_json::Value::Number(n) => n.to_string(),
+                serde_json::Value::Null => continue,
+                other => other.to_string(),
+            };
+            let norm = normalized_key(key);
+            if matches!(norm.as_str(), "file" | "filename" | "path" | "run") {
+                file = Some(text);
+            } else if let Some(field) = field_of(&norm) {
+                meta.set(field, &text, &place_of(key))?;
+            }
+        }
+        let file = file.filter(|f| !f.is_empty()).ok_or_else(|| {
+            place_of("file").error("", "the name of a run file in \"file\"")
+        })?;
+        entries.push(ManifestEntry { file, line, meta });
+    }
+    Ok(entries)
+}
+
+impl Manifest {
+    /// The entry naming `file`: the same path, or the same last component.
+    pub fn entry_for(&self, file: &str) -> Option<&ManifestEntry> {
+        let base = |p: &str| p.rsplit(['/', '\\']).next().unwrap_or(p).to_string();
+        self.entries
+            .iter()
+            .find(|e| e.file == file)
+            .or_else(|| self.entries.iter().find(|e| base(&e.file) == base(file)))
+    }
+
+    /// Entries naming none of `files`: an error each (a manifest naming a
+    /// missing file).
+    pub fn missing(&self, files: &[String]) -> Vec<Error> {
+        let base = |p: &str| p.rsplit(['/', '\\']).next().unwrap_or(p).to_string();
+        self.entries
+            .iter()
+            .filter(|e| !files.iter().any(|f| *f == e.file || base(f) == base(&e.file)))
+            .map(|e| {
+                Error::at_value(
+                    ErrorKind::Io,
+                    &self.name,
+                    e.line,
+                    "file",
+                    &e.file,
+                    "a run file given to the campaign (this one was not among the files)",
+                )
+            })
+            .collect()
+    }
+}
+
+/// A value with its standard error.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ValueStderr {
+    pub value: f64,
+    pub stderr: f64,
+}
+
+/// One run of a campaign: its metadata, absolute scale factor and terms.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CampaignRun {
+    pub name: String,
+    /// The gyro's serial; runs without one are one gyro, "unnamed".
+    pub serial: String,
+    pub direction: Direction,
+    /// The turntable rate the periods measure, 360/mean period (deg/s).
+    pub rate_deg_s: f64,
+    /// The rate given in the manifest or file (deg/s).
+    pub rate_deg_s_given: Option<f64>,
+    pub soak_c: Option<f64>,
+    pub turn_on: Option<String>,
+    pub revolutions: usize,
+    pub duration_s: f64,
+    pub kn_pulse_per_arcsec: Option<f64>,
+    pub latitude_deg: Option<f64>,
+    /// K = K_n·(A + Ω_m·D)/(A + s·Ω_e·D) (pulse/arcsec); null without K_n
+    /// (rate runs) or without a latitude.
+    pub scale_factor_pulse_per_arcsec: Option<ValueStderr>,
+    /// 10⁶·(K/K_n − 1) (ppm).
+    pub scale_factor_error_ppm: Option<f64>,
+    /// The six pooled terms: value and standard error (null without one).
+    pub terms: Vec<(&'static str, f64, Option<f64>)>,
+    pub notes: Vec<String>,
+}
+
+/// The campaign run of an analysed run, or why it cannot be one (its
+/// direction disagrees with the sign of its counts, its given rate with
+/// its periods).
+pub fn campaign_run(analysis: &RunAnalysis, meta: &RunMeta) -> Result<CampaignRun> {
+    let name = analysis.name.as_str();
+    let counted = if analysis.counts_negated {
+        Direction::Ccw
+    } else {
+        Direction::Cw
+    };
+    let direction = match meta.direction {
+        Some(d) if d != counted && analysis.form != RunForm::TimeRate => {
+            return Err(Error::file(
+                ErrorKind::Value,
+                name,
+                format!(
+                    "direction {} ({}) disagrees with the sign of the counts: {} counts are a {} run; give the direction that matches the counts, or none (it is taken from their sign)",
+                    d.name(),
+                    meta.direction_source.as_deref().unwrap_or("given"),
+                    if analysis.counts_negated { "negative" } else { "positive" },
+                    counted.name()
+                ),
+            ))
+        }
+        Some(d) => d,
+        None => counted,
+    };
+    let n = analysis.revolutions();
+    let duration_s = analysis.duration_s();
+    let rate_deg_s = 360.0 * n as f64 / duration_s;
+    if let Some(given) = meta.rate_deg_s {
+        if (given / rate_deg_s - 1.0).abs() > RATE_TOLERANCE {
+            return Err(Error::file(
+                ErrorKind::Value,
+                name,
+                format!(
+                    "turntable rate {} deg/s given, but the periods measure {} deg/s: expected a rate within {}% of the measured one (is the manifest row or the comment line for another file?)",
+                    crate::format::given(given),
+                    crate::format::sig(rate_deg_s, 6),
+                    RATE_TOLERANCE * 100.0
+                ),
+            ));
+        }
+    }
+    let mut notes = Vec::new();
+    let latitude_deg = analysis.earth.map(|e| e.latitude_deg);
+    let scale_factor = match (analysis.kn_pulse_per_arcsec, latitude_deg) {
+        (Some(kn), Some(latitude)) => {
+            let a = ARCSEC_PER_REV * n as f64;
+            let known = a + direction.sign() * vertical_earth_rate_deg_h(latitude) * duration_s;
+            let k = kn * (a + analysis.mean_rate_deg_h * duration_s) / known;
+            let rate_stderr = mean_rate_stderr_deg_h(
+                analysis.noise.white_angle_noise_arcsec,
+                analysis.noise.random_walk_arcsec2_per_s,
+                duration_s,
+            );
+            Some(ValueStderr {
+                value: k,
+                stderr: kn * rate_stderr * duration_s / known,
+            })
+        }
+        (None, _) => {
+            notes.push("no absolute scale factor: the run has rates, not counts".into());
+            None
+        }
+        (_, None) => {
+            notes.push(
+                "no absolute scale factor: the Earth rate needs the latitude (--latitude-deg, or a \"# latitude = …\" line)".into(),
+            );
+            None
+        }
+    };
+    let u = analysis.uncertainty.as_ref();
+    let t = &analysis.terms;
+    let stderr = |f: fn(&crate::uncertainty::Uncertainties) -> Estimate| u.map(|u| f(u).stderr);
+    let terms = vec![
+        ("alpha_per_s", t.alpha_per_s, stderr(|u| u.alpha_per_s)),
+        ("thermal_delay_s", t.thermal_delay_s, stderr(|u| u.thermal_delay_s)),
+        ("dsfc0_ppm", t.dsfc0_ppm, stderr(|u| u.dsfc0_ppm)),
+        ("dsfc1_ppm_per_h", t.dsfc1_ppm_per_h, stderr(|u| u.dsfc1_ppm_per_h)),
+        ("dsfc2_ppm", t.dsfc2_ppm, stderr(|u| u.dsfc2_ppm)),
+        ("dtheta_arcsec_per_h", t.dtheta_arcsec_per_h, stderr(|u| u.dtheta_arcsec_per_h)),
+    ];
+    Ok(CampaignRun {
+        name: analysis.name.clone(),
+        serial: meta.serial.clone().unwrap_or_else(|| "unnamed".into()),
+        direction,
+        rate_deg_s,
+        rate_deg_s_given: meta.rate_deg_s,
+        soak_c: meta.soak_c,
+        turn_on: meta.turn_on.clone(),
+        revolutions: n,
+        duration_s,
+        kn_pulse_per_arcsec: analysis.kn_pulse_per_arcsec,
+        latitude_deg,
+        scale_factor_error_ppm: scale_factor
+            .zip(analysis.kn_pulse_per_arcsec)
+            .map(|(k, kn)| (k.value / kn - 1.0) * PPM),
+        scale_factor_pulse_per_arcsec: scale_factor,
+        terms,
+        notes,
+    })
+}
+
+/// One point of the scale-factor model: a run's y = 10⁶(K/K_ref − 1) (ppm)
+/// with what it was measured at.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScalePoint {
+    pub y_ppm: f64,
+    pub rate_deg_s: f64,
+    pub direction: Direction,
+    pub soak_c: Option<f64>,
+}
+
+/// The least-squares scale-factor model of one gyro (see the module's
+/// description); each term `None` when the campaign does not vary what it
+/// needs, or leaves no degree of freedom.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ScaleModel {
+    /// μ: the scale factor at the span's middle, mean direction and soak (ppm of K_ref).
+    pub offset_ppm: Estimate,
+    /// β per deg/s.
+    pub rate_slope_ppm_per_deg_s: Option<Estimate>,
+    pub nonlinearity_ppm: Option<Estimate>,
+    pub asymmetry_ppm: Option<Estimate>,
+    pub temperature_coefficient_ppm_per_c: Option<Estimate>,
+    /// σ, the run-to-run scatter (ppm), its χ² interval; stderr σ/√(2ν).
+    pub between_run_sd_ppm: Option<Estimate>,
+    /// The largest |residual| from the least-squares line over the rates
+    /// after the direction and temperature terms, IEEE Std 647's reading
+    /// (ppm).
+    pub max_residual_from_line_ppm: Option<f64>,
+    pub degrees_of_freedom: usize,
+}
+
+/// Fits the scale-factor model to a gyro's points; `None` for fewer than
+/// two points.
+pub fn scale_model(points: &[ScalePoint]) -> Option<ScaleModel> {
+    let n = points.len();
+    if n < 2 {
+        return None;
+    }
+    let mut rates: Vec<f64> = points.iter().map(|p| p.rate_deg_s).collect();
+    let distinct_rates = distinct(&mut rates, 1e-3);
+    let both = points.iter().any(|p| p.direction == Direction::Cw)
+        && points.iter().any(|p| p.direction == Direction::Ccw);
+    let all_soaked = points.iter().all(|p| p.soak_c.is_some());
+    let mut soaks: Vec<f64> = points.iter().filter_map(|p| p.soak_c).collect();
+    let distinct_soaks = if all_soaked { distinct(&mut soaks, 1e-6) } else { 0 };
+    let (lo, hi) = (rates[0], rates[rates.len() - 1]);
+    let (mid, half) = (0.5 * (lo + hi), 0.5 * (hi - lo));
+    let soak_mean = if all_soaked {
+        points.iter().filter_map(|p| p.soak_c).sum::<f64>() / n as f64
+    } else {
+        0.0
+    };
+    #[derive(PartialEq, Clone, Copy)]
+    enum Col {
+        One,
+        Rate,
+        Curve,
+        Asym,
+        Temp,
+    }
+    let mut cols = vec![Col::One];
+    if distinct_rates >= 2 {
+        cols.push(Col::Rate);
+    }
+    if distinct_rates >= 3 {
+        cols.push(Col::Curve);
+    }
+    if both {
+        cols.push(Col::Asym);
+    }
+    if distinct_soaks >= 2 {
+        cols.push(Col::Temp);
+    }
+    let row_of = |p: &ScalePoint, c: Col| {
+        let x = if half > 0.0 { (p.rate_deg_s - mid) / half } else { 0.0 };
+        match c {
+            Col::One => 1.0,
+            Col::Rate => x,
+            Col::Curve => x * x,
+            Col::Asym => 0.5 * p.direction.sign(),
+            Col::Temp => p.soak_c.unwrap_or(soak_mean) - soak_mean,
+        }
+    };
+    let fit = |cols: &[Col]| least_squares(points, cols.len(), |p, j| row_of(p, cols[j]), |p| p.y_ppm);
+    // A column the design cannot separate (rank) is dropped, last first.
+    let mut ls = fit(&cols);
+    while ls.is_none() && cols.len() > 1 {
+        cols.pop();
+        ls = fit(&cols);
+    }
+    let ls = ls?;
+    let dof = n - cols.len();
+    let sigma = (dof > 0).then(|| (ls.rss / dof as f64).sqrt());
+    let t = (dof > 0).then(|| student_t_quantile(0.975, dof as f64));
+    let coefficient = |c: Col, scale: f64| -> Option<Estimate> {
+        let j = cols.iter().position(|&k| k == c)?;
+        let (s, t) = (sigma?, t?);
+        let value = ls.beta[j] * scale;
+        let stderr = s * ls.unscaled_sd[j] * scale.abs();
+        Some(Estimate {
+            value,
+            stderr,
+            ci95: [value - t * stderr, value + t * stderr],
+        })
+    };
+    let offset_ppm = coefficient(Col::One, 1.0).unwrap_or(Estimate {
+        value: ls.beta[0],
+        stderr: f64::NAN,
+        ci95: [f64::NAN, f64::NAN],
+    });
+    let between = sigma.map(|s| {
+        let nu = dof as f64;
+        Estimate {
+            value: s,
+            stderr: s / (2.0 * nu).sqrt(),
+            ci95: [
+                s * (nu / chi2_quantile(0.975, nu)).sqrt(),
+                s * (nu / chi2_quantile(0.025, nu)).sqrt(),
+            ],
+        }
+    });
+    // IEEE reading: residuals of y minus the direction and temperature
+    // terms from the least-squares line over the rates.
+    let max_residual = (distinct_rates >= 3).then(|| {
+        let adjusted: Vec<ScalePoint> = points
+            .iter()
+            .map(|p| {
+                let mut q = *p;
+                for (j, &c) in cols.iter().enumerate() {
+                    if matches!(c, Col::Asym | Col::Temp) {
+                        q.y_ppm -= ls.beta[j] * row_of(p, c);
+                    }
+                }
+                q
+            })
+            .collect();
+        let line = least_squares(&adjusted, 2, |p, j| [1.0, p.rate_deg_s - mid][j], |p| p.y_ppm);
+        line.map_or(f64::NAN, |l| {
+            adjusted
+                .iter()
+                .map(|p| (p.y_ppm - l.beta[0] - l.beta[1] * (p.rate_deg_s - mid)).abs())
+                .fold(0.0, f64::max)
+        })
+    });
+    Some(ScaleModel {
+        offset_ppm,
+        rate_slope_ppm_per_deg_s: coefficient(Col::Rate, if half > 0.0 { 1.0 / half } else { 0.0 }),
+        nonlinearity_ppm: coefficient(Col::Curve, 1.0),
+        asymmetry_ppm: coefficient(Col::Asym, 1.0),
+        temperature_coefficient_ppm_per_c: coefficient(Col::Temp, 1.0),
+        between_run_sd_ppm: between,
+        max_residual_from_line_ppm: max_residual,
+        degrees_of_freedom: dof,
+    })
+}
+
+/// Sorts `values` and counts those apart by more than `tolerance`
+/// (relative to the largest magnitude).
+fn distinct(values: &mut [f64], tolerance: f64) -> usize {
+    values.sort_by(f64::total_cmp);
+    let scale = values.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1.0);
+    let mut count = 0;
+    let mut last = f64::NEG_INFINITY;
+    for &v in values.iter() {
+        if v - last > tolerance * scale {
+            count += 1;
+            last = v;
+        }
+    }
+    count
+}
+
+/// An ordinary least-squares solution by QR ([`StreamingQr`]).
+struct LeastSquares {
+    beta: Vec<f64>,
+    rss: f64,
+    /// √((XᵀX)⁻¹)_jj: the coefficient's standard error per unit σ.
+    unscaled_sd: Vec<f64>,
+}
+
+/// Least squares of y(p) on the `width` columns x(p, j); `None` when the
+/// columns are (numerically) dependent.
+fn least_squares<P>(
+    points: &[P],
+    width: usize,
+    x: impl Fn(&P, usize) -> f64,
+    y: impl Fn(&P) -> f64,
+) -> Option<LeastSquares> {
+    if points.len() < width {
+        return None;
+    }
+    let mut qr = StreamingQr::new(width + 1);
+    let mut row = vec![0.0; width + 1];
+    let mut column_norm = vec![0.0f64; width];
+    for p in points {
+        for j in 0..width {
+            row[j] = x(p, j);
+            column_norm[j] += row[j] * row[j];
+        }
+        row[width] = y(p);
+        qr.push_row(&row);
+    }
+    let r = qr.finish();
+    for j in 0..width {
+        if !(r[(j, j)].abs() > 1e-9 * column_norm[j].sqrt()) {
+            return None;
+        }
+    }
+    let rp = r.view((0, 0), (width, width)).into_owned();
+    let qty = r.view((0, width), (width, 1)).into_owned();
+    let beta = rp.solve_upper_triangular(&qty)?;
+    let r_inv = rp.solve_upper_triangular(&nalgebra::DMatrix::identity(width, width))?;
+    // (XᵀX)⁻¹ = R⁻¹R⁻ᵀ: its diagonal is the squared row norms of R⁻¹.
+    let unscaled_sd = (0..width).map(|j| r_inv.row(j).norm()).collect();
+    Some(LeastSquares {
+        beta: beta.iter().copied().collect(),
+        rss: r[(width, width)] * r[(width, width)],
+        unscaled_sd,
+    })
+}
+
+/// A random-effects pooled estimate of one term over a gyro's runs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Pooled {
+    pub pooled: f64,
+    pub stderr: f64,
+    /// Knapp–Hartung t interval (k − 1 degrees of freedom).
+    pub ci95: [f64; 2],
+    /// τ, Paule–Mandel.
+    pub between_run_sd: f64,
+    /// Q-profile interval of τ.
+    pub between_run_sd_ci95: [f64; 2],
+    /// √ of the typical within-run variance.
+    pub within_run_sd: f64,
+    /// I² (0 to 1): the share of the spread that is between runs.
+    pub i2: f64,
+    /// Cochran's Q (fixed-effect weights) and its χ²_{k−1} p-value.
+    pub q: f64,
+    pub q_p_value: f64,
+    pub runs: usize,
+}
+
+/// The generalised Q(τ²) = Σ w(y − μ_w)² with w = 1/(s² + τ²), and μ_w, Σw.
+fn generalised_q(y: &[f64], s: &[f64], tau2: f64) -> (f64, f64, f64) {
+    let w: Vec<f64> = s.iter().map(|s| 1.0 / (s * s + tau2)).collect();
+    let sw: f64 = w.iter().sum();
+    let mu = w.iter().zip(y).map(|(w, y)| w * y).sum::<f64>() / sw;
+    let q = w.iter().zip(y).map(|(w, y)| w * (y - mu) * (y - mu)).sum();
+    (q, mu, sw)
+}
+
+/// The τ² ≥ 0 at which Q(τ²) = target (Q decreases in τ²); 0 when Q(0)
+/// is already at or below it.
+fn tau2_at(y: &[f64], s: &[f64], target: f64) -> f64 {
+    if generalised_q(y, s, 0.0).0 <= target {
+        return 0.0;
+    }
+    let k = y.len() as f64;
+    let mean = y.iter().sum::<f64>() / k;
+    let spread = y.iter().map(|v| (v - mean).powi(2)).sum::<f64>().max(f64::MIN_POSITIVE);
+    let mut hi = spread / target.max(1e-3) + s.iter().fold(0.0f64, |m, s| m.max(s * s));
+    while generalised_q(y, s, hi).0 > target {
+        hi *= 2.0;
+    }
+    let mut lo = 0.0;
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if generalised_q(y, s, mid).0 > target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+        if hi - lo <= 1e-14 * hi {
+            break;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// Pools values with their standard errors (random effects, see the
+/// module's description); `None` for fewer than two usable runs (finite
+/// value, positive finite standard error).
+pub fn pool(values: &[f64], stderrs: &[f64]) -> Option<Pooled> {
+    let (y, s): (Vec<f64>, Vec<f64>) = values
+        .iter()
+        .zip(stderrs)
+        .filter(|(v, s)| v.is_finite() && s.is_finite() && **s > 0.0)
+        .map(|(v, s)| (*v, *s))
+        .unzip();
+    let k = y.len();
+    if k < 2 {
+        return None;
+    }
+    let df = (k - 1) as f64;
+    let (q_fixed, _, _) = generalised_q(&y, &s, 0.0);
+    let tau2 = tau2_at(&y, &s, df);
+    let (q_at, mu, sw) = generalised_q(&y, &s, tau2);
+    let stderr = (q_at / df).max(1.0).sqrt() / sw.sqrt();
+    let t = student_t_quantile(0.975, df);
+    let w: Vec<f64> = s.iter().map(|s| 1.0 / (s * s)).collect();
+    let (sw0, sw0_2) = (w.iter().sum::<f64>(), w.iter().map(|w| w * w).sum::<f64>());
+    let typical = df * sw0 / (sw0 * sw0 - sw0_2);
+    let (_, q_p_value) = crate::stats::gamma_pq(0.5 * df, 0.5 * q_fixed);
+    Some(Pooled {
+        pooled: mu,
+        stderr,
+        ci95: [mu - t * stderr, mu + t * stderr],
+        between_run_sd: tau2.sqrt(),
+        between_run_sd_ci95: [
+            tau2_at(&y, &s, chi2_quantile(0.975, df)).sqrt(),
+            tau2_at(&y, &s, chi2_quantile(0.025, df)).sqrt(),
+        ],
+        within_run_sd: typical.sqrt(),
+        i2: if q_fixed > df { (q_fixed - df) / q_fixed } else { 0.0 },
+        q: q_fixed,
+        q_p_value,
+        runs: k,
+    })
+}
+
+/// Everything reported for one gyro (keys as the campaign document's).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GyroSummary {
+    pub serial: String,
+    pub runs: Vec<String>,
+    /// The mean scale factor over the gyro's runs (pulse/arcsec): the
+    /// model's μ as K_ref·(1 + μ·10⁻⁶).
+    pub scale_factor_pulse_per_arcsec: Option<ValueStderr>,
+    pub nonlinearity_ppm: Option<Estimate>,
+    pub asymmetry_ppm: Option<Estimate>,
+    pub temperature_coefficient_ppm_per_c: Option<Estimate>,
+    pub rate_slope_ppm_per_deg_s: Option<Estimate>,
+    pub between_run_sd_ppm: Option<Estimate>,
+    pub max_residual_from_line_ppm: Option<f64>,
+    pub degrees_of_freedom: Option<usize>,
+    pub rates_deg_s: Vec<f64>,
+    pub directions: Vec<Direction>,
+    pub soaks_c: Vec<f64>,
+    /// `{alpha_per_s: {pooled, ci95, between_run_sd, within_run_sd, i2, …}, …}`.
+    pub repeatability: serde_json::Map<String, serde_json::Value>,
+    #[serde(skip)]
+    pub pooled: Vec<(&'static str, Option<Pooled>)>,
+}
+
+/// The summary of one gyro's runs.
+pub fn gyro_summary(serial: &str, runs: &[&CampaignRun]) -> GyroSummary {
+    let with_k: Vec<&&CampaignRun> = runs
+        .iter()
+        .filter(|r| r.scale_factor_pulse_per_arcsec.is_some())
+        .collect();
+    let k_ref = with_k.first().and_then(|r| r.kn_pulse_per_arcsec);
+    let points: Vec<ScalePoint> = match k_ref {
+        Some(k_ref) => with_k
+            .iter()
+            .filter_map(|r| {
+                Some(ScalePoint {
+                    y_ppm: (r.scale_factor_pulse_per_arcsec?.value / k_ref - 1.0) * PPM,
+                    rate_deg_s: r.rate_deg_s,
+                    direction: r.direction,
+                    soak_c: r.soak_c,
+                })
+            })
+            .collect(),
+        None => Vec::new(),
+    };
+    let model = scale_model(&points);
+    let scale_factor = match (k_ref, &model, with_k.as_slice()) {
+        (Some(k_ref), Some(m), _) if m.offset_ppm.stderr.is_finite() => Some(ValueStderr {
+            value: k_ref * (1.0 + m.offset_ppm.value / PPM),
+            stderr: k_ref * m.offset_ppm.stderr / PPM,
+        }),
+        (_, _, [only]) => only.scale_factor_pulse_per_arcsec,
+        _ => None,
+    };
+    let pooled: Vec<(&'static str, Option<Pooled>)> = POOLED_TERMS
+        .iter()
+        .enumerate()
+        .map(|(j, &term)| {
+            let (v, s): (Vec<f64>, Vec<f64>) = runs
+                .iter()
+                .map(|r| (r.terms[j].1, r.terms[j].2.unwrap_or(f64::NAN)))
+                .unzip();
+            (term, pool(&v, &s))
+        })
+        .collect();
+    let repeatability = pooled
+        .iter()
+        .map(|(term, p)| {
+            (
+                term.to_string(),
+                serde_json::to_value(p).unwrap_or(serde_json::Value::Null),
+            )
+        })
+        .collect();
+    let mut rates: Vec<f64> = runs.iter().map(|r| r.rate_deg_s).collect();
+    rates.sort_by(f64::total_cmp);
+    rates.dedup_by(|a, b| (*a - *b).abs() <= 1e-3 * b.abs());
+    let mut directions: Vec<Direction> = runs.iter().map(|r| r.direction).collect();
+    directions.sort();
+    directions.dedup();
+    let mut soaks: Vec<f64> = runs.iter().filter_map(|r| r.soak_c).collect();
+    soaks.sort_by(f64::total_cmp);
+    soaks.dedup();
+    let pick = |f: fn(&ScaleModel) -> Option<Estimate>| model.as_ref().and_then(f);
+    GyroSummary {
+        serial: serial.to_string(),
+        runs: runs.iter().map(|r| r.name.clone()).collect(),
+        scale_factor_pulse_per_arcsec: scale_factor,
+        nonlinearity_ppm: pick(|m| m.nonlinearity_ppm),
+        asymmetry_ppm: pick(|m| m.asymmetry_ppm),
+        temperature_coefficient_ppm_per_c: pick(|m| m.temperature_coefficient_ppm_per_c),
+        rate_slope_ppm_per_deg_s: pick(|m| m.rate_slope_ppm_per_deg_s),
+        between_run_sd_ppm: pick(|m| m.between_run_sd_ppm),
+        max_residual_from_line_ppm: model.as_ref().and_then(|m| m.max_residual_from_line_ppm),
+        degrees_of_freedom: model.as_ref().map(|m| m.degrees_of_freedom),
+        rates_deg_s: rates,
+        directions,
+        soaks_c: soaks,
+        repeatability,
+        pooled,
+    }
+}
+
+/// One gyro's point on a control chart.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ChartPoint {
+    pub serial: String,
+    pub value: f64,
+    /// Outside the limits.
+    pub outlier: bool,
+}
+
+/// A control chart of one term across gyros: centre line (median), limits
+/// median ± 3 × 1.4826 × MAD, the points and which are outside.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ControlChart {
+    pub term: String,
+    pub center: f64,
+    pub limits: [f64; 2],
+    pub points: Vec<ChartPoint>,
+}
+
+/// Robust control limits: 3 normal-equivalent MADs around the median.
+pub const CONTROL_LIMIT_SIGMAS: f64 = 3.0;
+
+/// The control chart of `values` (serial, value), `None` for fewer than
+/// three gyros (no spread to chart against).
+pub fn control_chart(term: &str, values: &[(String, f64)]) -> Option<ControlChart> {
+    let finite: Vec<&(String, f64)> = values.iter().filter(|(_, v)| v.is_finite()).collect();
+    if finite.len() < 3 {
+        return None;
+    }
+    let mut v: Vec<f64> = finite.iter().map(|(_, v)| *v).collect();
+    let center = median(&mut v);
+    let mut dev: Vec<f64> = v.iter().map(|x| (x - center).abs()).collect();
+    let sigma = 1.4826 * median(&mut dev);
+    let half = CONTROL_LIMIT_SIGMAS * sigma;
+    let limits = [center - half, center + half];
+    Some(ControlChart {
+        term: term.to_string(),
+        center,
+        limits,
+        points: finite
+            .iter()
+            .map(|(serial, value)| ChartPoint {
+                serial: serial.clone(),
+                value: *value,
+                outlier: sigma > 0.0 && (*value < limits[0] || *value > limits[1]),
+            })
+            .collect(),
+    })
+}
+
+/// The whole campaign: gyros (in order of first appearance), runs, the
+/// across-gyro charts, and every file that failed.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Campaign {
+    pub format: &'static str,
+    pub gyros: Vec<GyroSummary>,
+    pub runs: Vec<CampaignRun>,
+    pub errors: Vec<Error>,
+    /// One chart per gyro-level term (scale factor error, nonlinearity,
+    /// asymmetry, temperature coefficient, between-run sd, the pooled
+    /// terms); only with three or more gyros.
+    pub charts: Vec<ControlChart>,
+}
+
+/// The campaign of its runs and errors.
+pub fn campaign(runs: Vec<CampaignRun>, errors: Vec<Error>) -> Campaign {
+    let mut serials: Vec<&str> = Vec::new();
+    for r in &runs {
+        if !serials.contains(&r.serial.as_str()) {
+            serials.push(&r.serial);
+        }
+    }
+    let gyros: Vec<GyroSummary> = serials
+        .iter()
+        .map(|s| {
+            let own: Vec<&CampaignRun> = runs.iter().filter(|r| r.serial == *s).collect();
+            gyro_summary(s, &own)
+        })
+        .collect();
+    let charts = charts_of(&gyros);
+    Campaign {
+        format: CAMPAIGN_FORMAT,
+        gyros,
+        runs,
+        errors,
+        charts,
+    }
+}
+
+/// The gyro-level values charted across gyros, by term.
+pub fn chart_values(g: &GyroSummary) -> Vec<(String, Option<f64>)> {
+    let est = |e: Option<Estimate>| e.map(|e| e.value);
+    let mut out = vec![
+        (
+            "scale_factor_pulse_per_arcsec".to_string(),
+            g.scale_factor_pulse_per_arcsec.map(|k| k.value),
+        ),
+        ("nonlinearity_ppm".into(), est(g.nonlinearity_ppm)),
+        ("asymmetry_ppm".into(), est(g.asymmetry_ppm)),
+        (
+            "temperature_coefficient_ppm_per_c".into(),
+            est(g.temperature_coefficient_ppm_per_c),
+        ),
+        ("between_run_sd_ppm".into(), est(g.between_run_sd_ppm)),
+    ];
+    for (term, p) in &g.pooled {
+        out.push((term.to_string(), p.map(|p| p.pooled)));
+    }
+    out
+}
+
+fn charts_of(gyros: &[GyroSummary]) -> Vec<ControlChart> {
+    let per_gyro: Vec<Vec<(String, Option<f64>)>> = gyros.iter().map(chart_values).collect();
+    let Some(first) = per_gyro.first() else {
+        return Vec::new();
+    };
+    (0..first.len())
+        .filter_map(|j| {
+            let values: Vec<(String, f64)> = gyros
+                .iter()
+                .zip(&per_gyro)
+                .filter_map(|(g, v)| v[j].1.map(|x| (g.serial.clone(), x)))
+                .collect();
+            control_chart(&first[j].0, &values)
+        })
+        .collect()
+}
+
+impl Campaign {
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).unwrap_or_else(|e| format!("{{\"error\":\"{e}\"}}"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn directions_read_as_words_and_signs() {
+        for t in ["cw", "CW", "clockwise", "+1"] {
+            assert_eq!(Direction::from_text(t), Some(Direction::Cw), "{t}");
+        }
+        for t in ["ccw", "Counter-Clockwise", "anticlockwise", "-1", "ACW"] {
+            assert_eq!(Direction::from_text(t), Some(Direction::Ccw), "{t}");
+        }
+        for t in ["", "up", "2", "cww"] {
+            assert_eq!(Direction::from_text(t), None, "{t}");
+        }
+    }
+
+    #[test]
+    fn comment_lines_give_the_metadata_and_name_bad_values() {
+        let text = b"# serial = RLG-07\n# direction: ccw\n# soak_c = 60 C\n# rate_deg_s = 200\ntime_s,count\n";
+        let m = meta_of_comments("a.csv", text).unwrap();
+        assert_eq!(m.serial.as_deref(), Some("RLG-07"));
+        assert_eq!(m.direction, Some(Direction::Ccw));
+        assert_eq!(m.soak_c, Some(60.0));
+        assert_eq!(m.rate_deg_s, Some(200.0));
+        let e = meta_of_comments("a.csv", b"# kn = 2\n# direction = up\n").unwrap_err();
+        let text = e.to_string();
+        assert!(text.contains("a.csv") && text.contains("line 2") && text.contains("up") && text.contains("ccw"), "{text}");
+        let e = meta_of_comments("b.csv", b"# soak_c = hot\n").unwrap_err();
+        assert!(e.to_string().contains("hot") && e.to_string().contains("°C"), "{e}");
+    }
+
+    #[test]
+    fn manifests_read_as_csv_and_json_with_errors_naming_the_line() {
+        let csv = b"file,serial,direction,soak_c\na.csv,G1,cw,20\nb.csv,G1,ccw,60\n";
+        let m = read_manifest("m.csv", csv).unwrap();
+        assert_eq!(m.entries.len(), 2);
+        assert_eq!(m.entries[1].meta.direction, Some(Direction::Ccw));
+        assert_eq!(m.entry_for("dir/b.csv").map(|e| e.line), Some(3));
+        let missing = m.missing(&["a.csv".into()]);
+        assert_eq!(missing.len(), 1);
+        assert!(missing[0].to_string().contains("b.csv"), "{}", missing[0]);
+        let json = br#"{"runs": [{"file": "a.csv", "serial": "G2", "soak_c": 25, "direction": "-1"}]}"#;
+        let m = read_manifest("m.json", json).unwrap();
+        assert_eq!(m.entries[0].meta.soak_c, Some(25.0));
+        assert_eq!(m.entries[0].meta.direction, Some(Direction::Ccw));
+        let e = read_manifest("m.csv", b"file,direction\na.csv,sideways\n").unwrap_err();
+        assert!(e.to_string().contains("line 2") && e.to_string().contains("sideways"), "{e}");
+        let e = read_manifest("m.csv", b"name,serial\na.csv,G1\n").unwrap_err();
+        assert!(e.to_string().contains("file"), "{e}");
+    }
+
+    #[test]
+    fn scale_model_recovers_exact_terms() {
+        // y = 3 + 0.01·(r − 250) + 2·x² + 1.5·s/2 + 0.05·(T − T̄), plus a
+        // small alternating scatter.
+        let mut points = Vec::new();
+        let mut k = 0;
+        for &rate in &[100.0, 250.0, 400.0] {
+            for dir in [Direction::Cw, Direction::Ccw] {
+                for &soak in &[-20.0, 20.0, 60.0] {
+                    let x: f64 = (rate - 250.0) / 150.0;
+                    let scatter = if k % 2 == 0 { 1e-3 } else { -1e-3 };
+                    k += 1;
+                    points.push(ScalePoint {
+                        y_ppm: 3.0 + 0.01 * (rate - 250.0) + 2.0 * x * x + 0.75 * dir.sign()
+                            + 0.05 * (soak - 20.0)
+                            + scatter,
+                        rate_deg_s: rate,
+                        direction: dir,
+                        soak_c: Some(soak),
+                    });
+                }
+            }
+        }
+        let m = scale_model(&points).unwrap();
+        assert!((m.nonlinearity_ppm.unwrap().value - 2.0).abs() < 1e-2);
+        assert!((m.asymmetry_ppm.unwrap().value - 1.5).abs() < 1e-2);
+        assert!((m.temperature_coefficient_ppm_per_c.unwrap().value - 0.05).abs() < 1e-4);
+        assert!((m.rate_slope_ppm_per_deg_s.unwrap().value - 0.01).abs() < 1e-4);
+        assert_eq!(m.degrees_of_freedom, 18 - 5);
+        // One rate, one direction: only the offset and σ.
+        let flat: Vec<ScalePoint> = points.iter().filter(|p| p.rate_deg_s == 100.0 && p.direction == Direction::Cw).copied().map(|mut p| { p.soak_c = None; p }).collect();
+        let m = scale_model(&flat).unwrap();
+        assert!(m.nonlinearity_ppm.is_none() && m.asymmetry_ppm.is_none() && m.temperature_coefficient_ppm_per_c.is_none());
+        assert!(m.between_run_sd_ppm.is_some());
+    }
+
+    #[test]
+    fn pooling_without_spread_is_the_weighted_mean() {
+        let p = pool(&[1.0, 1.0, 1.0], &[0.1, 0.2, 0.3]).unwrap();
+        assert_eq!(p.between_run_sd, 0.0);
+        assert_eq!(p.i2, 0.0);
+        assert!((p.pooled - 1.0).abs() < 1e-12);
+        assert!(pool(&[1.0], &[0.1]).is_none());
+        assert!(pool(&[1.0, f64::NAN], &[0.1, 0.1]).is_none());
+    }
+
+    #[test]
+    fn control_chart_flags_the_gyro_far_out() {
+        let values: Vec<(String, f64)> = [1.0, 1.1, 0.9, 1.05, 0.95, 5.0]
+            .iter()
+            .enumerate()
+            .map(|(k, v)| (format!("G{k}"), *v))
+            .collect();
+        let c = control_chart("x", &values).unwrap();
+        let flagged: Vec<&str> = c.points.iter().filter(|p| p.outlier).map(|p| p.serial.as_str()).collect();
+        assert_eq!(flagged, ["G5"]);
+    }
+}
