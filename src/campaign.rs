@@ -56,7 +56,9 @@ use crate::analysis::RunAnalysis;
 use crate::earth::{mean_rate_stderr_deg_h, vertical_earth_rate_deg_h};
 use crate::error::{Error, ErrorKind, Result};
 use crate::fit::StreamingQr;
-use crate::ingest::{comment_key_value, RunForm};
+use crate::ingest::{comment_key_value, ColumnMapping, RunForm};
+use crate::pipeline::analyze_file;
+use crate::settings::Settings;
 use crate::stats::{median, student_t_quantile};
 use crate::uncertainty::Estimate;
 use crate::units::{ARCSEC_PER_REV, PPM};
@@ -640,6 +642,23 @@ pub fn campaign_run(analysis: &RunAnalysis, meta: &RunMeta) -> Result<CampaignRu
         terms,
         notes,
     })
+}
+
+/// One campaign file, read, screened and analysed by the pipeline
+/// ([`analyze_file`]); its metadata is the manifest's entry (`given`) over
+/// the file's comment lines.
+pub fn campaign_file(
+    name: &str,
+    bytes: &[u8],
+    given: Option<&RunMeta>,
+    mapping: &ColumnMapping,
+    settings: &Settings,
+) -> Result<(CampaignRun, RunAnalysis)> {
+    let comments = meta_of_comments(name, bytes)?;
+    let meta = given.cloned().unwrap_or_default().or(comments);
+    let analysis = analyze_file(name, bytes, mapping, settings)?;
+    let run = campaign_run(&analysis, &meta)?;
+    Ok((run, analysis))
 }
 
 /// One point of the scale-factor model: a run's y = 10⁶(K/K_ref − 1) (ppm)

@@ -27,10 +27,8 @@
 //! [`lock_in_ppm`] is that number and [`lock_in_sfc_ppm`] the exact
 //! scale-factor term √(1 − (Ω₁/KΩ)²) − 1 (about half of it, negative).
 
+pub use crate::units::EARTH_RATE_DEG_H;
 use crate::units::{ARCSEC_PER_RAD, PPM};
-
-/// The Earth's sidereal rate Ω_E (deg/h): 7.292 115e-5 rad/s.
-pub const EARTH_RATE_DEG_H: f64 = 15.041_067;
 
 /// The normal quantile of a two-sided 95% interval.
 const Z95: f64 = 1.959_963_984_540_054;

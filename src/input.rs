@@ -63,6 +63,14 @@ pub fn read_run_path_recorded(
     path: &Path,
     mapping: &ColumnMapping,
 ) -> (Result<Run>, Option<InputFile>) {
+    let (text, input) = read_text_path_recorded(name, path);
+    (text.and_then(|text| read_run(name, &text, mapping)), input)
+}
+
+/// The text of the run file at `path` (opened once, read once, within the
+/// limits of [`read_run_path`]) with the record of the bytes read; for
+/// callers that read more than the run from it (a campaign's comment lines).
+pub fn read_text_path_recorded(name: &str, path: &Path) -> (Result<Vec<u8>>, Option<InputFile>) {
     let read = || -> Result<(Vec<u8>, Option<u64>)> {
         let file = open(name, path, "file")?;
         let size = regular_size(&file);
@@ -76,10 +84,23 @@ pub fn read_run_path_recorded(
         Ok((text, size)) => {
             let whole = size.is_none_or(|s| s == text.len() as u64);
             let input = whole.then(|| InputFile::of(name, &text));
-            (read_run(name, &text, mapping), input)
+            (Ok(text), input)
         }
         Err(e) => (Err(e), None),
     }
+}
+
+/// Largest campaign manifest rlg-sfc reads (bytes).
+pub const MAX_MANIFEST_BYTES: u64 = 16 * 1024 * 1024;
+
+/// Reads a whole campaign manifest at `path`, at most [`MAX_MANIFEST_BYTES`].
+pub fn read_manifest_path(name: &str, path: &Path) -> Result<Vec<u8>> {
+    let file = open(name, path, "manifest")?;
+    let size = regular_size(&file);
+    if size.is_some_and(|s| s > MAX_MANIFEST_BYTES) {
+        return Err(too_large(name, "manifest", MAX_MANIFEST_BYTES, size));
+    }
+    read_bounded(name, "manifest", file, MAX_MANIFEST_BYTES, size.unwrap_or(0))
 }
 
 /// Reads a run from any stream (see the module's description);

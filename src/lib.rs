@@ -38,6 +38,7 @@
 //! file, line, column and value), [`settings`] (K_n, θ and their check),
 //! and the loops' helpers [`passes`], [`parallel`], [`exp`].
 //! Above them, the presentation: [`report`] (JSON, text table, series CSV),
+//! [`fleet`] (the campaign's table and the one-row-per-run export, CSV and Parquet),
 //! [`plot`] (the figures, over any plotters backend), [`html`] (the
 //! self-contained report) and [`session`] (the page's state and views).
 //! The shells are thin: the command-line tool (`src/bin/rlg-sfc.rs`) and
@@ -83,6 +84,7 @@ pub mod validation;
 
 // Presentation.
 pub mod report;
+pub mod fleet;
 pub mod plot;
 pub mod html;
 pub mod session;

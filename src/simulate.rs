@@ -14,7 +14,7 @@
 //! `ΔSFC(t) = ΔSFC0 + ΔSFC1·t + ΔSFC2·e^(−αt)`.
 
 use crate::ingest::{Run, RunForm};
-use crate::units::ARCSEC_PER_REV;
+use crate::units::{ARCSEC_PER_REV, EARTH_RATE_DEG_H};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal, Uniform};
@@ -213,6 +213,13 @@ impl SimulatedRun {
     /// The run as a CSV file: a `# kn = …` comment, a header and one row per
     /// revolution (`time_s,period_s,count`).
     pub fn to_csv(&self) -> String {
+        self.to_csv_signed(false)
+    }
+
+    /// [`SimulatedRun::to_csv`], the counts negative when `negative` (a
+    /// counter-clockwise run).
+    pub fn to_csv_signed(&self, negative: bool) -> String {
+        let sign = if negative { "-" } else { "" };
         let mut out = String::with_capacity(self.count.len() * 32 + 256);
         out.push_str(&format!(
             "# rlg-sfc simulated run: {} revolutions, seed {}\n# kn = {}\ntime_s,period_s,count\n",
@@ -221,10 +228,195 @@ impl SimulatedRun {
             self.spec.kn_pulse_per_arcsec
         ));
         for ((t, p), c) in self.time_s.iter().zip(&self.period_s).zip(&self.count) {
-            out.push_str(&format!("{t:.7},{p:.7},{c}\n"));
+            out.push_str(&format!("{t:.7},{p:.7},{sign}{c}\n"));
         }
         out
     }
+}
+
+/// A simulated test campaign (docs/DESIGN.md §9): `gyros` gyros, each run
+/// at every turntable rate, in both directions (or clockwise only), at
+/// every soak temperature, `turn_ons` times each (a power cycle between
+/// runs), with a known scale-factor model per run:
+/// ΔK = offset_g + β·(r − r_mid) + c·x² + A·s/2 + τ·(T − T̄) + ε (ppm),
+/// x = (r − r_mid)/half-span, s = ±1 (cw/ccw), ε ~ N(0, σ²) per run; it is
+/// the run's ΔSFC0, with the time-varying terms of `base` on top.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CampaignSpec {
+    pub gyros: usize,
+    pub rates_deg_s: Vec<f64>,
+    pub soaks_c: Vec<f64>,
+    pub both_directions: bool,
+    pub turn_ons: usize,
+    /// Each run's duration (s): the number of revolutions follows the rate.
+    pub duration_s: f64,
+    pub latitude_deg: f64,
+    /// The gyro's drift beside the Earth rate (deg/h).
+    pub drift_deg_h: f64,
+    /// c (ppm): the peak-to-peak residual from the least-squares line over the span.
+    pub nonlinearity_ppm: f64,
+    /// β (ppm per deg/s).
+    pub rate_slope_ppm_per_deg_s: f64,
+    /// A = K_cw − K_ccw (ppm).
+    pub asymmetry_ppm: f64,
+    /// τ (ppm/°C).
+    pub temperature_coefficient_ppm_per_c: f64,
+    /// σ of ε (ppm).
+    pub between_run_sd_ppm: f64,
+    /// Spread of the gyros' offsets (ppm).
+    pub gyro_offset_sd_ppm: f64,
+    /// Between-run spread of ΔSFC1 around `base.dsfc1_ppm_per_h` (ppm/h).
+    pub dsfc1_between_run_sd_ppm_per_h: f64,
+    /// Noise, K_n, the time-varying terms and timer of every run.
+    pub base: SimulationSpec,
+    pub seed: u64,
+}
+
+impl CampaignSpec {
+    /// A typical acceptance campaign: 3 rates × 2 directions × 2 soaks × 2
+    /// turn-ons = 24 runs of one hour per gyro, the paper's noise and
+    /// time-varying terms, nonlinearity 2 ppm, asymmetry 1 ppm, 0.05 ppm/°C,
+    /// run-to-run σ 0.5 ppm.
+    pub fn typical(gyros: usize, seed: u64) -> CampaignSpec {
+        CampaignSpec {
+            gyros,
+            rates_deg_s: vec![100.0, 250.0, 400.0],
+            soaks_c: vec![20.0, 60.0],
+            both_directions: true,
+            turn_ons: 2,
+            duration_s: 3600.0,
+            latitude_deg: 28.2,
+            drift_deg_h: 0.0,
+            nonlinearity_ppm: 2.0,
+            rate_slope_ppm_per_deg_s: 0.004,
+            asymmetry_ppm: 1.0,
+            temperature_coefficient_ppm_per_c: 0.05,
+            between_run_sd_ppm: 0.5,
+            gyro_offset_sd_ppm: 3.0,
+            dsfc1_between_run_sd_ppm_per_h: 0.01,
+            base: SimulationSpec::paper_like(seed),
+            seed,
+        }
+    }
+
+    /// A repeatability campaign: 8 turn-ons of one gyro at the paper's
+    /// rate, clockwise, one soak, paper-like runs of 19615 revolutions
+    /// (8 h), ΔSFC1 scattering 0.001 ppm/h between turn-ons (about its
+    /// within-run standard error), σ 0.5 ppm.
+    pub fn repeatability(seed: u64) -> CampaignSpec {
+        let base = SimulationSpec::paper_like(seed);
+        CampaignSpec {
+            rates_deg_s: vec![360.0 / base.period_s],
+            soaks_c: vec![20.0],
+            both_directions: false,
+            turn_ons: 8,
+            duration_s: base.period_s * base.revolutions as f64,
+            dsfc1_between_run_sd_ppm_per_h: 0.001,
+            base,
+            ..CampaignSpec::typical(1, seed)
+        }
+    }
+
+    /// Runs per gyro.
+    pub fn runs_per_gyro(&self) -> usize {
+        self.rates_deg_s.len()
+            * self.soaks_c.len().max(1)
+            * if self.both_directions { 2 } else { 1 }
+            * self.turn_ons
+    }
+}
+
+/// One simulated campaign run: its file name and text, and its truth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CampaignRunTruth {
+    pub name: String,
+    pub serial: String,
+    pub counter_clockwise: bool,
+    pub rate_deg_s: f64,
+    pub soak_c: f64,
+    /// The run's ΔSFC0 (ppm): the scale-factor model's value for this run.
+    pub dsfc0_ppm: f64,
+    /// The run's ΔSFC1 (ppm/h).
+    pub dsfc1_ppm_per_h: f64,
+    /// The file as written: comment lines (`# serial`, `# direction`,
+    /// `# rate_deg_s`, `# soak_c`, `# turn_on`, `# latitude`, `# kn`), a
+    /// header and the rows; a counter-clockwise run's counts negative.
+    pub csv: String,
+}
+
+/// Simulates every run of a campaign (gyro by gyro; within a gyro the
+/// configurations in turn, each turn-on after the other).
+pub fn simulate_campaign(spec: &CampaignSpec) -> Vec<CampaignRunTruth> {
+    let mut rng = ChaCha8Rng::seed_from_u64(spec.seed ^ 0x5ca1_ab1e);
+    let normal = StandardNormal;
+    let (lo, hi) = spec
+        .rates_deg_s
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &r| (l.min(r), h.max(r)));
+    let (mid, half) = (0.5 * (lo + hi), 0.5 * (hi - lo));
+    let soaks = if spec.soaks_c.is_empty() { vec![20.0] } else { spec.soaks_c.clone() };
+    let soak_mean = soaks.iter().sum::<f64>() / soaks.len() as f64;
+    let directions: &[bool] = if spec.both_directions { &[false, true] } else { &[false] };
+    let earth = EARTH_RATE_DEG_H * spec.latitude_deg.to_radians().sin();
+    let mut out = Vec::new();
+    let mut seed = spec.seed.wrapping_mul(1_000_003);
+    for g in 0..spec.gyros {
+        let serial = format!("SIM-{:03}", g + 1);
+        let z: f64 = normal.sample(&mut rng);
+        let offset = spec.gyro_offset_sd_ppm * z;
+        for turn_on in 1..=spec.turn_ons {
+            for &rate in &spec.rates_deg_s {
+                for &ccw in directions {
+                    for &soak in &soaks {
+                        let x = if half > 0.0 { (rate - mid) / half } else { 0.0 };
+                        let s = if ccw { -1.0 } else { 1.0 };
+                        let e: f64 = normal.sample(&mut rng);
+                        let e1: f64 = normal.sample(&mut rng);
+                        let dsfc0 = offset
+                            + spec.rate_slope_ppm_per_deg_s * (rate - mid)
+                            + spec.nonlinearity_ppm * x * x
+                            + 0.5 * spec.asymmetry_ppm * s
+                            + spec.temperature_coefficient_ppm_per_c * (soak - soak_mean)
+                            + spec.between_run_sd_ppm * e;
+                        let dsfc1 = spec.base.dsfc1_ppm_per_h + spec.dsfc1_between_run_sd_ppm_per_h * e1;
+                        seed = seed.wrapping_add(1);
+                        let period_s = 360.0 / rate;
+                        let run_spec = SimulationSpec {
+                            revolutions: (spec.duration_s / period_s).round() as usize,
+                            period_s,
+                            // Held as −N, a counter-clockwise run sees −(Ω_e + drift).
+                            input_rate_deg_h: s * (earth + spec.drift_deg_h),
+                            dsfc0_ppm: dsfc0,
+                            dsfc1_ppm_per_h: dsfc1,
+                            seed,
+                            ..spec.base.clone()
+                        };
+                        let run = simulate(&run_spec);
+                        let name = format!(
+                            "{serial}_r{rate}_{}_t{soak}_on{turn_on}.csv",
+                            if ccw { "ccw" } else { "cw" }
+                        );
+                        let header = format!(
+                            "# serial = {serial}\n# direction = {}\n# rate_deg_s = {rate}\n# soak_c = {soak}\n# turn_on = {turn_on}\n# latitude = {}\n",
+                            if ccw { "ccw" } else { "cw" },
+                            spec.latitude_deg
+                        );
+                        out.push(CampaignRunTruth {
+                            name,
+                            serial: serial.clone(),
+                            counter_clockwise: ccw,
+                            rate_deg_s: rate,
+                            soak_c: soak,
+                            dsfc0_ppm: dsfc0,
+                            dsfc1_ppm_per_h: dsfc1,
+                            csv: header + &run.to_csv_signed(ccw),
+                        });
+                    }
+                }
+            }
+        }
+    }
+    out
 }
 
 #[cfg(test)]

@@ -12,3 +12,6 @@ pub const ARCSEC_PER_RAD: f64 = 206_264.806_247_096_36;
 pub const SECONDS_PER_HOUR: f64 = 3600.0;
 /// Parts per million.
 pub const PPM: f64 = 1e6;
+/// The Earth's sidereal rate Ω_E (deg/h): 7.292 115e-5 rad/s (here so
+/// that the simulator, below [`crate::earth`], shares it).
+pub const EARTH_RATE_DEG_H: f64 = 15.041_067;

@@ -6,9 +6,11 @@
 //! `rlg-sfc validate --runs 200` runs the full study; the test suite runs a
 //! small version with a loose band.
 
+use crate::campaign::{campaign, campaign_file};
+use crate::ingest::ColumnMapping;
 use crate::pipeline::analyze_run_owned;
 use crate::settings::Settings;
-use crate::simulate::{simulate, SimulationSpec};
+use crate::simulate::{simulate, simulate_campaign, CampaignSpec, SimulationSpec};
 use crate::uncertainty::{Estimate, Uncertainties};
 use serde::Serialize;
 
@@ -403,5 +405,115 @@ pub fn format_estimator_study(studies: &[RegimeStudy]) -> String {
             ));
         }
     }
+    out
+}
+
+/// How often one quantity's 95% interval held the truth.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct IntervalCoverage {
+    pub covered: usize,
+    pub trials: usize,
+}
+
+impl IntervalCoverage {
+    fn add(&mut self, interval: Option<[f64; 2]>, truth: f64) {
+        if let Some([lo, hi]) = interval {
+            self.trials += 1;
+            self.covered += (lo <= truth && truth <= hi) as usize;
+        }
+    }
+
+    pub fn fraction(&self) -> f64 {
+        self.covered as f64 / self.trials.max(1) as f64
+    }
+}
+
+/// The campaign study: each simulated gyro's nonlinearity, asymmetry,
+/// temperature coefficient and run-to-run σ of the scale factor, and the
+/// pooled ΔSFC1 with its between-run sd, against their truth.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct CampaignStudy {
+    pub campaigns: usize,
+    pub gyros: usize,
+    pub runs: usize,
+    pub failed_runs: usize,
+    pub nonlinearity_ppm: IntervalCoverage,
+    pub asymmetry_ppm: IntervalCoverage,
+    pub temperature_coefficient_ppm_per_c: IntervalCoverage,
+    pub between_run_sd_ppm: IntervalCoverage,
+    pub dsfc1_pooled: IntervalCoverage,
+    pub dsfc1_between_run_sd: IntervalCoverage,
+}
+
+/// Simulates `campaigns` campaigns like `spec` (seeds from `spec.seed` on),
+/// analyses every file as the command line does (comment-line metadata,
+/// screening, analysis, campaign) and counts the intervals that hold the
+/// truth.
+pub fn campaign_study(spec: &CampaignSpec, campaigns: usize) -> CampaignStudy {
+    let settings = Settings::default();
+    let mapping = ColumnMapping::default();
+    let mut study = CampaignStudy {
+        campaigns,
+        ..Default::default()
+    };
+    for k in 0..campaigns {
+        let mut spec = spec.clone();
+        spec.seed = spec.seed.wrapping_add(k as u64);
+        spec.base.seed = spec.seed;
+        let files = simulate_campaign(&spec);
+        let mut runs = Vec::new();
+        for f in &files {
+            study.runs += 1;
+            match campaign_file(&f.name, f.csv.as_bytes(), None, &mapping, &settings) {
+                Ok((run, _)) => runs.push(run),
+                Err(_) => study.failed_runs += 1,
+            }
+        }
+        let c = campaign(runs, Vec::new());
+        for g in &c.gyros {
+            study.gyros += 1;
+            let ci = |e: Option<Estimate>| e.map(|e| e.ci95);
+            study.nonlinearity_ppm.add(ci(g.nonlinearity_ppm), spec.nonlinearity_ppm);
+            study.asymmetry_ppm.add(ci(g.asymmetry_ppm), spec.asymmetry_ppm);
+            study.temperature_coefficient_ppm_per_c.add(
+                ci(g.temperature_coefficient_ppm_per_c),
+                spec.temperature_coefficient_ppm_per_c,
+            );
+            study.between_run_sd_ppm.add(ci(g.between_run_sd_ppm), spec.between_run_sd_ppm);
+            let dsfc1 = g
+                .pooled
+                .iter()
+                .find(|(term, _)| *term == "dsfc1_ppm_per_h")
+                .and_then(|(_, p)| *p);
+            study.dsfc1_pooled.add(dsfc1.map(|p| p.ci95), spec.base.dsfc1_ppm_per_h);
+            study.dsfc1_between_run_sd.add(
+                dsfc1.map(|p| p.between_run_sd_ci95),
+                spec.dsfc1_between_run_sd_ppm_per_h,
+            );
+        }
+    }
+    study
+}
+
+/// The campaign study as text, one line per quantity.
+pub fn format_campaign_study(s: &CampaignStudy) -> String {
+    let line = |name: &str, c: &IntervalCoverage| {
+        format!(
+            "  {name:<44} {:>5.1}%  ({}/{})\n",
+            100.0 * c.fraction(),
+            c.covered,
+            c.trials
+        )
+    };
+    let mut out = format!(
+        "{} campaigns, {} gyros, {} runs ({} failed); 95% intervals holding the truth:\n",
+        s.campaigns, s.gyros, s.runs, s.failed_runs
+    );
+    out.push_str(&line("nonlinearity_ppm (t, n − p dof)", &s.nonlinearity_ppm));
+    out.push_str(&line("asymmetry_ppm (t)", &s.asymmetry_ppm));
+    out.push_str(&line("temperature_coefficient_ppm_per_c (t)", &s.temperature_coefficient_ppm_per_c));
+    out.push_str(&line("between_run_sd_ppm (χ²)", &s.between_run_sd_ppm));
+    out.push_str(&line("dsfc1_ppm_per_h pooled (Knapp–Hartung)", &s.dsfc1_pooled));
+    out.push_str(&line("dsfc1_ppm_per_h between_run_sd (Q-profile)", &s.dsfc1_between_run_sd));
     out
 }

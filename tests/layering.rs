@@ -50,7 +50,7 @@ const LAYERS: &[(&str, &[&str])] = &[
     ("the Monte Carlo study", &["validation"]),
     (
         "presentation: words and pictures",
-        &["report", "plot", "html", "session"],
+        &["report", "fleet", "plot", "html", "session"],
     ),
     ("the page's bindings", &["web"]),
 ];

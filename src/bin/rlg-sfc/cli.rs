@@ -1,6 +1,7 @@
 //! The command line: arguments → [`rlg_sfc::pipeline`] → text, JSON, CSV and SVG.
 
 use clap::{Args, Parser, Subcommand};
+use rlg_sfc::fleet::{campaign_text, fleet_table, parquet_metadata, to_parquet, FleetRow};
 use rlg_sfc::html::html_report;
 use rlg_sfc::ingest::{ColumnMapping, Run};
 use rlg_sfc::model::SavedModel;
@@ -46,6 +47,10 @@ enum Command {
     Validate(ValidateArgs),
     /// Write a simulated run as CSV (for trying the tool and for tests).
     Simulate(SimulateArgs),
+    /// Analyse a test campaign: per gyro the scale factor, nonlinearity,
+    /// asymmetry, temperature coefficient and the pooled repeatability of
+    /// the paper's terms; across gyros control charts.
+    Campaign(CampaignArgs),
 }
 
 #[derive(Args)]
@@ -117,6 +122,30 @@ struct AnalyzeArgs {
     /// Operator, recorded in the report's provenance.
     #[arg(long, value_name = "TEXT")]
     operator: Option<String>,
+    /// Write the fleet table: one row per file (every number, its
+    /// uncertainty, the verdicts, the provenance) as Parquet.
+    #[arg(long, value_name = "OUT.parquet")]
+    parquet: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct CampaignArgs {
+    #[command(flatten)]
+    input: InputArgs,
+    /// The manifest: CSV (header: file, serial, direction, rate_deg_s,
+    /// soak_c, turn_on) or JSON (a list of such objects) naming each file;
+    /// its values come before the files' comment lines.
+    #[arg(long, value_name = "M.csv")]
+    manifest: Option<PathBuf>,
+    /// Print the campaign document {"format": "rlg-sfc-campaign/1", "gyros": [...], "runs": [...], "errors": [...]}.
+    #[arg(long)]
+    json: bool,
+    /// Write the fleet table (one row per file, with the campaign's columns) as Parquet.
+    #[arg(long, value_name = "OUT.parquet")]
+    parquet: Option<PathBuf>,
+    /// Operator, recorded in the provenance.
+    #[arg(long, value_name = "TEXT")]
+    operator: Option<String>,
 }
 
 #[derive(Args)]
@@ -151,9 +180,15 @@ struct PlotArgs {
 
 #[derive(Args)]
 struct ValidateArgs {
-    /// Simulated runs for the coverage study (and for each verdict check), 1 to 100000.
-    #[arg(long, default_value_t = 200, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100_000))]
+    /// Simulated runs for the coverage study (and for each verdict check),
+    /// 0 to 100000 (0 skips them).
+    #[arg(long, default_value_t = 200, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(0..=100_000))]
     runs: usize,
+    /// Simulated test campaigns for the campaign study (a gyro of 24 runs
+    /// each: 3 rates × 2 directions × 2 soaks × 2 turn-ons), and a quarter
+    /// as many repeatability campaigns (8 turn-ons of 8 h runs); 0 skips it.
+    #[arg(long, default_value_t = 0, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(0..=100_000))]
+    campaigns: usize,
     /// First random seed (below 2^62, so that the seeds after it do not wrap).
     #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(0..(1u64 << 62)))]
     seed: u64,
@@ -175,6 +210,18 @@ struct SimulateArgs {
     /// Output file (default: stdout).
     #[arg(long, short)]
     output: Option<PathBuf>,
+    /// Write a simulated test campaign into this folder instead: one CSV
+    /// per run (with `# serial`, `# direction`, `# rate_deg_s`, `# soak_c`,
+    /// `# turn_on`, `# latitude` lines) and manifest.csv.
+    #[arg(long, value_name = "DIR")]
+    campaign: Option<PathBuf>,
+    /// Gyros of the simulated campaign (24 runs each: 3 rates × 2
+    /// directions × 2 soaks × 2 turn-ons).
+    #[arg(long, default_value_t = 1, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=1000))]
+    gyros: usize,
+    /// Duration of each campaign run (s).
+    #[arg(long, default_value_t = 3600.0, value_parser = positive_number)]
+    run_duration_s: f64,
 }
 
 /// Most revolutions `simulate` writes: about 330 MB of CSV, within what
@@ -323,6 +370,27 @@ fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
         emit(&format!("{}\n", report.to_json()));
     } else {
         emit(&text_report(&report));
+    }
+    if let Some(path) = &args.parquet {
+        let mut reports = report.runs.iter();
+        let mut errors = report.errors.iter();
+        let rows: Vec<FleetRow> = outcomes
+            .iter()
+            .zip(&args.input.files)
+            .zip(&records)
+            .filter_map(|((o, path), record)| {
+                Some(FleetRow {
+                    file: path.to_str().unwrap_or("?"),
+                    input: record.as_ref(),
+                    outcome: match o {
+                        Ok(_) => Ok(reports.next()?),
+                        Err(_) => Err(errors.next()?),
+                    },
+                    campaign: None,
+                })
+            })
+            .collect();
+        failed |= !write_parquet(path, &rows, &provenance);
     }
     if let Some(path) = &args.series {
         match outcomes.iter().find_map(|o| o.as_ref().ok()) {
@@ -510,10 +578,34 @@ fn figure_stems(runs: &[&rlg_sfc::analysis::RunAnalysis]) -> Vec<String> {
     out
 }
 
+/// Each run's duration in the acceptance-campaign study (s): the
+/// scale-factor statistics rest on the run-to-run scatter, not the run's
+/// length, so short runs keep a thousand campaigns to minutes.
+const CAMPAIGN_STUDY_RUN_S: f64 = 900.0;
+
 fn validate_command(args: &ValidateArgs) -> ExitCode {
     use rlg_sfc::validation::{
         coverage_study, format_study, no_exponential_rejection, paper_like_kept, study_specs,
     };
+    if args.campaigns > 0 {
+        use rlg_sfc::validation::{campaign_study, format_campaign_study};
+        use rlg_sfc::simulate::CampaignSpec;
+        let mut spec = CampaignSpec::typical(1, args.seed.wrapping_add(500_000));
+        spec.duration_s = CAMPAIGN_STUDY_RUN_S;
+        emit("Acceptance campaigns: one gyro, 3 rates × 2 directions × 2 soaks × 2 turn-ons = 24 runs of 15 min; nonlinearity 2 ppm, asymmetry 1 ppm, 0.05 ppm/°C, run-to-run σ 0.5 ppm\n");
+        emit(&format_campaign_study(&campaign_study(&spec, args.campaigns)));
+        let repeat = CampaignSpec::repeatability(args.seed.wrapping_add(600_000));
+        let repeat_campaigns = args.campaigns.div_ceil(4);
+        emit("\nRepeatability campaigns: 8 turn-ons of paper-like 8 h runs; ΔSFC1 between-run sd 0.001 ppm/h, σ 0.5 ppm\n");
+        emit(&format_campaign_study(&campaign_study(&repeat, repeat_campaigns)));
+        if args.runs == 0 {
+            return ExitCode::SUCCESS;
+        }
+        emit("\n");
+    }
+    if args.runs == 0 {
+        return ExitCode::SUCCESS;
+    }
     let study = coverage_study(&study_specs(args.runs, args.seed));
     emit("Varied runs (white angle noise 0.2/0.4/0.8″, ARW 0.0007/0.002/0.004 deg/√h, 1/α 1000/2083/4000 s, 12000/19615/30000 revolutions)\n");
     emit(&format_study(&study));
@@ -557,6 +649,9 @@ fn validate_command(args: &ValidateArgs) -> ExitCode {
 }
 
 fn simulate_command(args: &SimulateArgs) -> ExitCode {
+    if let Some(dir) = &args.campaign {
+        return simulate_campaign_command(args, dir);
+    }
     let mut spec = SimulationSpec::paper_like(args.seed);
     spec.revolutions = args.revolutions;
     let csv = simulate(&spec).to_csv();
@@ -572,6 +667,138 @@ fn simulate_command(args: &SimulateArgs) -> ExitCode {
     ExitCode::SUCCESS
 }
 
+/// `simulate --campaign DIR`: the files of a simulated campaign and their manifest.
+fn simulate_campaign_command(args: &SimulateArgs, dir: &std::path::Path) -> ExitCode {
+    let mut spec = rlg_sfc::simulate::CampaignSpec::typical(args.gyros, args.seed);
+    spec.duration_s = args.run_duration_s;
+    let runs = rlg_sfc::simulate::simulate_campaign(&spec);
+    let write = || -> std::io::Result<()> {
+        std::fs::create_dir_all(dir)?;
+        let mut manifest = String::from("file,serial,direction,rate_deg_s,soak_c,turn_on\n");
+        for r in &runs {
+            std::fs::write(dir.join(&r.name), &r.csv)?;
+            manifest.push_str(&format!(
+                "{},{},{},{},{},{}\n",
+                r.name,
+                r.serial,
+                if r.counter_clockwise { "ccw" } else { "cw" },
+                r.rate_deg_s,
+                r.soak_c,
+                r.name.rsplit("_on").next().unwrap_or("1").trim_end_matches(".csv")
+            ));
+        }
+        std::fs::write(dir.join("manifest.csv"), manifest)
+    };
+    match write() {
+        Ok(()) => {
+            eprintln!("wrote {} runs and manifest.csv to {}", runs.len(), dir.display());
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: cannot write the campaign to {}: {e}", dir.display());
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Writes the fleet table of `rows` as Parquet; says why not on stderr.
+fn write_parquet(path: &std::path::Path, rows: &[FleetRow], provenance: &Provenance) -> bool {
+    let table = fleet_table(rows, provenance);
+    match to_parquet(&table, &parquet_metadata(provenance)) {
+        Ok(bytes) => match std::fs::write(path, bytes) {
+            Ok(()) => true,
+            Err(e) => {
+                eprintln!("error: cannot write {}: {e}", path.display());
+                false
+            }
+        },
+        Err(e) => {
+            eprintln!("error: cannot make the Parquet file {}: {e}", path.display());
+            false
+        }
+    }
+}
+
+fn campaign_command(args: &CampaignArgs) -> ExitCode {
+    use rlg_sfc::campaign::{campaign, campaign_file, read_manifest, Manifest};
+    let settings = settings_of(&args.input);
+    let mapping = mapping_of(&args.input);
+    let manifest = match &args.manifest {
+        Some(path) => {
+            let name = path.display().to_string();
+            match rlg_sfc::input::read_manifest_path(&name, path)
+                .and_then(|bytes| read_manifest(&name, &bytes))
+            {
+                Ok(m) => Some(m),
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    let c = campaign(Vec::new(), vec![e]);
+                    if args.json {
+                        emit(&format!("{}\n", c.to_json()));
+                    }
+                    return ExitCode::FAILURE;
+                }
+            }
+        }
+        None => None,
+    };
+    let names: Vec<String> = args.input.files.iter().map(|p| p.display().to_string()).collect();
+    let mut runs = Vec::new();
+    let mut reports = Vec::new();
+    let mut errors = Vec::new();
+    let mut records = Vec::new();
+    // (file index, run index or error index)
+    let mut order: Vec<(usize, Result<usize, usize>)> = Vec::new();
+    for (k, (path, name)) in args.input.files.iter().zip(&names).enumerate() {
+        let (bytes, record) = rlg_sfc::input::read_text_path_recorded(name, path);
+        records.push(record);
+        let given = manifest.as_ref().and_then(|m: &Manifest| m.entry_for(name)).map(|e| &e.meta);
+        match bytes.and_then(|b| campaign_file(name, &b, given, &mapping, &settings)) {
+            Ok((run, analysis)) => {
+                // The report is kept, the analysis (its series) freed.
+                reports.push(rlg_sfc::report::RunReport::from(&analysis));
+                runs.push(run);
+                order.push((k, Ok(runs.len() - 1)));
+            }
+            Err(e) => {
+                errors.push(e);
+                order.push((k, Err(errors.len() - 1)));
+            }
+        }
+    }
+    if let Some(m) = &manifest {
+        errors.extend(m.missing(&names));
+    }
+    for e in &errors {
+        eprintln!("error: {e}");
+    }
+    let mut failed = !errors.is_empty();
+    let provenance = Provenance::new(now_utc(), &settings, records.iter().flatten().cloned().collect())
+        .with_record(None, args.operator.as_deref());
+    let c = campaign(runs, errors);
+    if let Some(path) = &args.parquet {
+        let rows: Vec<FleetRow> = order
+            .iter()
+            .map(|&(k, at)| FleetRow {
+                file: &names[k],
+                input: records[k].as_ref(),
+                outcome: match at {
+                    Ok(j) => Ok(&reports[j]),
+                    Err(j) => Err(&c.errors[j]),
+                },
+                campaign: at.ok().map(|j| &c.runs[j]),
+            })
+            .collect();
+        failed |= !write_parquet(path, &rows, &provenance);
+    }
+    if args.json {
+        emit(&format!("{}\n", c.to_json()));
+    } else {
+        emit(&campaign_text(&c));
+    }
+    exit_code(failed)
+}
+
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let code = match &cli.command {
@@ -580,6 +807,7 @@ pub fn main() -> ExitCode {
         Command::Correct(args) => correct_command(args),
         Command::Simulate(args) => simulate_command(args),
         Command::Validate(args) => validate_command(args),
+        Command::Campaign(args) => campaign_command(args),
     };
     if STDOUT_FAILED.load(std::sync::atomic::Ordering::Relaxed) {
         return ExitCode::FAILURE;

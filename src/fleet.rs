@@ -1,0 +1,516 @@
+//! The fleet export and the campaign's words: one row per run (every
+//! number of its report, its uncertainty, the verdicts, the campaign's
+//! metadata and the provenance: serial, file name and SHA-256, settings,
+//! software version) as a column table, written as CSV anywhere and as
+//! Parquet natively; and the campaign's text table.
+//!
+//! A run's report (its JSON, [`RunReport`]) is flattened into columns:
+//! nested keys joined by `_` (`uncertainty_dsfc1_ppm_per_h_stderr`), a
+//! two-number array into `_lo`/`_hi` (`…_ci95_lo`), a list of words into
+//! one text (`notes`, joined by "; "), any other list (the Allan curves,
+//! the screening's rows) into its length (`…_count`). A file that failed
+//! is a row too, with `status` "error" and the error's fields.
+
+use crate::campaign::{Campaign, CampaignRun};
+use crate::error::Error;
+use crate::format::sig;
+use crate::provenance::{InputFile, Provenance};
+use crate::report::RunReport;
+use crate::uncertainty::Estimate;
+use serde_json::Value;
+use std::collections::HashMap;
+
+/// The values of one column; `None` is a null.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Values {
+    Float(Vec<Option<f64>>),
+    Int(Vec<Option<i64>>),
+    Text(Vec<Option<String>>),
+    Bool(Vec<Option<bool>>),
+}
+
+impl Values {
+    fn len(&self) -> usize {
+        match self {
+            Values::Float(v) => v.len(),
+            Values::Int(v) => v.len(),
+            Values::Text(v) => v.len(),
+            Values::Bool(v) => v.len(),
+        }
+    }
+
+    fn push_null(&mut self) {
+        match self {
+            Values::Float(v) => v.push(None),
+            Values::Int(v) => v.push(None),
+            Values::Text(v) => v.push(None),
+            Values::Bool(v) => v.push(None),
+        }
+    }
+
+    /// The text of row `k` for CSV (empty for null).
+    fn text(&self, k: usize) -> String {
+        match self {
+            Values::Float(v) => v[k].map(|x| format!("{x:e}")).unwrap_or_default(),
+            Values::Int(v) => v[k].map(|x| x.to_string()).unwrap_or_default(),
+            Values::Text(v) => v[k].clone().unwrap_or_default(),
+            Values::Bool(v) => v[k].map(|x| x.to_string()).unwrap_or_default(),
+        }
+    }
+
+    /// As text (a column that holds numbers in one row and words in another).
+    fn into_text(self) -> Values {
+        let rows = self.len();
+        Values::Text((0..rows).map(|k| Some(self.text(k)).filter(|t| !t.is_empty())).collect())
+    }
+}
+
+/// One cell as it is added.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Cell {
+    Float(f64),
+    Int(i64),
+    Text(String),
+    Bool(bool),
+}
+
+/// A named column.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Column {
+    pub name: String,
+    pub values: Values,
+}
+
+/// Columns of equal length, in the order first seen.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Table {
+    pub columns: Vec<Column>,
+    pub rows: usize,
+    index: HashMap<String, usize>,
+}
+
+impl Table {
+    /// Adds a row: a column first seen is null in the earlier rows, a
+    /// column the row lacks is null in it.
+    pub fn push_row(&mut self, cells: Vec<(String, Cell)>) {
+        for (name, cell) in cells {
+            let k = match self.index.get(&name) {
+                Some(&k) => k,
+                None => {
+                    let mut values = match cell {
+                        Cell::Float(_) => Values::Float(Vec::new()),
+                        Cell::Int(_) => Values::Int(Vec::new()),
+                        Cell::Text(_) => Values::Text(Vec::new()),
+                        Cell::Bool(_) => Values::Bool(Vec::new()),
+                    };
+                    (0..self.rows).for_each(|_| values.push_null());
+                    self.columns.push(Column {
+                        name: name.clone(),
+                        values,
+                    });
+                    self.index.insert(name, self.columns.len() - 1);
+                    self.columns.len() - 1
+                }
+            };
+            let column = &mut self.columns[k].values;
+            if column.len() > self.rows {
+                continue; // a name given twice in one row: the first counts
+            }
+            match (column, cell) {
+                (Values::Float(v), Cell::Float(x)) => v.push(Some(x)),
+                (Values::Float(v), Cell::Int(x)) => v.push(Some(x as f64)),
+                (Values::Int(v), Cell::Int(x)) => v.push(Some(x)),
+                (Values::Text(v), Cell::Text(x)) => v.push(Some(x)),
+                (Values::Bool(v), Cell::Bool(x)) => v.push(Some(x)),
+                (Values::Text(v), other) => v.push(Some(cell_text(&other))),
+                (column @ Values::Int(_), Cell::Float(x)) => {
+                    let Values::Int(ints) = std::mem::replace(column, Values::Bool(Vec::new())) else {
+                        unreachable!("matched as Int")
+                    };
+                    let mut floats: Vec<Option<f64>> = ints.iter().map(|i| i.map(|i| i as f64)).collect();
+                    floats.push(Some(x));
+                    *column = Values::Float(floats);
+                }
+                (column, other) => {
+                    let text = std::mem::replace(column, Values::Bool(Vec::new())).into_text();
+                    *column = text;
+                    if let Values::Text(v) = column {
+                        v.push(Some(cell_text(&other)));
+                    }
+                }
+            }
+        }
+        self.rows += 1;
+        for c in &mut self.columns {
+            if c.values.len() < self.rows {
+                c.values.push_null();
+            }
+        }
+    }
+
+    /// The table as CSV (a header, one line per row; numbers in full
+    /// precision, null empty).
+    pub fn to_csv(&self) -> String {
+        let mut out = String::new();
+        let quote = |t: &str| {
+            if t.contains([',', '"', '\n', '\r']) {
+                format!("\"{}\"", t.replace('"', "\"\""))
+            } else {
+                t.to_string()
+            }
+        };
+        let header: Vec<String> = self.columns.iter().map(|c| quote(&c.name)).collect();
+        out.push_str(&header.join(","));
+        out.push('\n');
+        for k in 0..self.rows {
+            let row: Vec<String> = self.columns.iter().map(|c| quote(&c.values.text(k))).collect();
+            out.push_str(&row.join(","));
+            out.push('\n');
+        }
+        out
+    }
+
+    pub fn column(&self, name: &str) -> Option<&Column> {
+        self.index.get(name).map(|&k| &self.columns[k])
+    }
+}
+
+fn cell_text(c: &Cell) -> String {
+    match c {
+        Cell::Float(x) => format!("{x:e}"),
+        Cell::Int(x) => x.to_string(),
+        Cell::Text(t) => t.clone(),
+        Cell::Bool(b) => b.to_string(),
+    }
+}
+
+/// Flattens a JSON value into cells (see the module's description).
+pub fn flatten(prefix: &str, value: &Value, out: &mut Vec<(String, Cell)>) {
+    let join = |key: &str| {
+        if prefix.is_empty() {
+            key.to_string()
+        } else {
+            format!("{prefix}_{key}")
+        }
+    };
+    match value {
+        Value::Null => {}
+        Value::Bool(b) => out.push((prefix.to_string(), Cell::Bool(*b))),
+        Value::Number(n) => {
+            // Integers only from integer fields: an f64 serialises as a float.
+            let cell = match (n.as_i64(), n.as_f64()) {
+                (Some(i), _) => Cell::Int(i),
+                (_, Some(x)) => Cell::Float(x),
+                _ => return,
+            };
+            out.push((prefix.to_string(), cell));
+        }
+        Value::String(s) => out.push((prefix.to_string(), Cell::Text(s.clone()))),
+        Value::Object(map) => {
+            for (key, v) in map {
+                flatten(&join(key), v, out);
+            }
+        }
+        Value::Array(items) => match items.as_slice() {
+            [Value::Number(a), Value::Number(b)] => {
+                if let (Some(a), Some(b)) = (a.as_f64(), b.as_f64()) {
+                    out.push((join("lo"), Cell::Float(a)));
+                    out.push((join("hi"), Cell::Float(b)));
+                }
+            }
+            _ if items.iter().all(Value::is_string) => {
+                let words: Vec<&str> = items.iter().filter_map(Value::as_str).collect();
+                out.push((prefix.to_string(), Cell::Text(words.join("; "))));
+            }
+            _ => out.push((join("count"), Cell::Int(items.len() as i64))),
+        },
+    }
+}
+
+/// What one row of the fleet export is made of.
+pub struct FleetRow<'a> {
+    /// The file's name as given.
+    pub file: &'a str,
+    /// The bytes read (name, size, SHA-256), when the file was read whole.
+    pub input: Option<&'a InputFile>,
+    /// The run's report, or the error that stopped it.
+    pub outcome: Result<&'a RunReport, &'a Error>,
+    /// The run as a campaign run (the campaign command).
+    pub campaign: Option<&'a CampaignRun>,
+}
+
+/// The fleet table: one row per file (see the module's description).
+pub fn fleet_table(rows: &[FleetRow<'_>], provenance: &Provenance) -> Table {
+    let mut table = Table::default();
+    let mut head = Vec::new();
+    flatten("", &serde_json::json!({
+        "software": provenance.software,
+        "software_version": provenance.version,
+        "created_utc": provenance.created_utc,
+        "operator": provenance.operator,
+    }), &mut head);
+    let mut settings = Vec::new();
+    flatten(
+        "settings",
+        &serde_json::to_value(&provenance.settings).unwrap_or(Value::Null),
+        &mut settings,
+    );
+    for row in rows {
+        let text = |s: &str| Cell::Text(s.to_string());
+        let serial = row
+            .campaign
+            .map(|c| c.serial.clone())
+            .or_else(|| provenance.gyro_serial.clone());
+        let mut cells = vec![("file".to_string(), text(row.file))];
+        if let Some(serial) = serial {
+            cells.push(("serial".into(), Cell::Text(serial)));
+        }
+        if let Some(input) = row.input {
+            cells.push(("sha256".into(), text(&input.sha256)));
+            cells.push(("size_bytes".into(), Cell::Int(input.size_bytes as i64)));
+        }
+        cells.push((
+            "status".into(),
+            text(if row.outcome.is_ok() { "ok" } else { "error" }),
+        ));
+        cells.extend(head.iter().cloned());
+        cells.extend(settings.iter().cloned());
+        if let Some(c) = row.campaign {
+            let mut v = serde_json::to_value(c).unwrap_or(Value::Null);
+            if let Value::Object(map) = &mut v {
+                // Its name is the file's; its terms are the report's.
+                map.remove("name");
+                map.remove("terms");
+                map.remove("serial");
+            }
+            flatten("campaign", &v, &mut cells);
+        }
+        match row.outcome {
+            Ok(report) => flatten(
+                "",
+                &serde_json::to_value(report).unwrap_or(Value::Null),
+                &mut cells,
+            ),
+            Err(e) => {
+                cells.push(("error".into(), Cell::Text(e.to_string())));
+                flatten(
+                    "error",
+                    &serde_json::to_value(e).unwrap_or(Value::Null),
+                    &mut cells,
+                );
+            }
+        }
+        table.push_row(cells);
+    }
+    table
+}
+
+/// The table as a Parquet file: one row group, plain encoding, no
+/// compression, every column optional (DOUBLE, INT64, BOOLEAN, or
+/// BYTE_ARRAY as UTF-8 strings), `metadata` as the file's key-value
+/// metadata.
+#[cfg(not(target_arch = "wasm32"))]
+pub fn to_parquet(table: &Table, metadata: &[(&str, String)]) -> Result<Vec<u8>, String> {
+    use parquet::basic::{Compression, LogicalType, Repetition, Type as Physical};
+    use parquet::data_type::{BoolType, ByteArray, ByteArrayType, DoubleType, Int64Type};
+    use parquet::file::metadata::KeyValue;
+    use parquet::file::properties::WriterProperties;
+    use parquet::file::writer::SerializedFileWriter;
+    use parquet::schema::types::Type;
+    use std::sync::Arc;
+
+    let e = |e: parquet::errors::ParquetError| e.to_string();
+    let fields = table
+        .columns
+        .iter()
+        .map(|c| {
+            let (physical, logical) = match c.values {
+                Values::Float(_) => (Physical::DOUBLE, None),
+                Values::Int(_) => (Physical::INT64, None),
+                Values::Bool(_) => (Physical::BOOLEAN, None),
+                Values::Text(_) => (Physical::BYTE_ARRAY, Some(LogicalType::String)),
+            };
+            Type::primitive_type_builder(&c.name, physical)
+                .with_repetition(Repetition::OPTIONAL)
+                .with_logical_type(logical)
+                .build()
+                .map(Arc::new)
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(e)?;
+    let schema = Arc::new(
+        Type::group_type_builder("rlg_sfc_run")
+            .with_fields(fields)
+            .build()
+            .map_err(e)?,
+    );
+    let properties = WriterProperties::builder()
+        .set_compression(Compression::UNCOMPRESSED)
+        .set_created_by(format!("{} {}", crate::provenance::SOFTWARE, crate::provenance::VERSION))
+        .set_key_value_metadata(Some(
+            metadata
+                .iter()
+                .map(|(k, v)| KeyValue::new(k.to_string(), v.clone()))
+                .collect(),
+        ))
+        .build();
+    let mut bytes = Vec::new();
+    let mut writer = SerializedFileWriter::new(&mut bytes, schema, Arc::new(properties)).map_err(e)?;
+    let mut group = writer.next_row_group().map_err(e)?;
+    for column in &table.columns {
+        let Some(mut out) = group.next_column().map_err(e)? else {
+            return Err("the Parquet schema has fewer columns than the table".into());
+        };
+        fn levels<T: Clone>(v: &[Option<T>]) -> (Vec<T>, Vec<i16>) {
+            let present = v.iter().flatten().cloned().collect();
+            (present, v.iter().map(|x| i16::from(x.is_some())).collect())
+        }
+        match &column.values {
+            Values::Float(v) => {
+                let (values, def) = levels(v);
+                out.typed::<DoubleType>().write_batch(&values, Some(&def), None)
+            }
+            Values::Int(v) => {
+                let (values, def) = levels(v);
+                out.typed::<Int64Type>().write_batch(&values, Some(&def), None)
+            }
+            Values::Bool(v) => {
+                let (values, def) = levels(v);
+                out.typed::<BoolType>().write_batch(&values, Some(&def), None)
+            }
+            Values::Text(v) => {
+                let (values, def) = levels(v);
+                let values: Vec<ByteArray> =
+                    values.into_iter().map(|s| ByteArray::from(s.into_bytes())).collect();
+                out.typed::<ByteArrayType>().write_batch(&values, Some(&def), None)
+            }
+        }
+        .map_err(e)?;
+        out.close().map_err(e)?;
+    }
+    group.close().map_err(e)?;
+    writer.close().map_err(e)?;
+    Ok(bytes)
+}
+
+/// The Parquet file's key-value metadata: the layout and the software.
+pub fn parquet_metadata(provenance: &Provenance) -> Vec<(&'static str, String)> {
+    vec![
+        ("format", FLEET_FORMAT.to_string()),
+        ("software", format!("{} {}", provenance.software, provenance.version)),
+        ("created_utc", provenance.created_utc.clone()),
+    ]
+}
+
+/// Version of the fleet table's layout (the Parquet file's `format` key).
+pub const FLEET_FORMAT: &str = "rlg-sfc-fleet/1";
+
+/// A `{value, stderr, ci95}` as "value ± stderr", or "—".
+fn estimate_text(e: Option<Estimate>) -> String {
+    match e {
+        Some(e) => format!("{} ± {}", sig(e.value, 4), sig(e.stderr, 2)),
+        None => "—".into(),
+    }
+}
+
+/// The campaign as text: a table per gyro, the control charts' outliers,
+/// then the errors.
+pub fn campaign_text(c: &Campaign) -> String {
+    let mut out = String::new();
+    out.push_str(&format!(
+        "Campaign: {} gyros, {} runs, {} errors\n",
+        c.gyros.len(),
+        c.runs.len(),
+        c.errors.len()
+    ));
+    for g in &c.gyros {
+        out.push_str(&format!("\nGyro {} ({} runs", g.serial, g.runs.len()));
+        if let Some(dof) = g.degrees_of_freedom {
+            out.push_str(&format!(", {dof} degrees of freedom"));
+        }
+        out.push_str(")\n");
+        let k = g
+            .scale_factor_pulse_per_arcsec
+            .map(|k| format!("{} ± {}", sig(k.value, 11), sig(k.stderr, 2)))
+            .unwrap_or_else(|| "—".into());
+        let rows = [
+            ("scale factor (pulse/arcsec)", k),
+            ("nonlinearity (ppm)", estimate_text(g.nonlinearity_ppm)),
+            ("asymmetry cw − ccw (ppm)", estimate_text(g.asymmetry_ppm)),
+            (
+                "temperature coefficient (ppm/°C)",
+                estimate_text(g.temperature_coefficient_ppm_per_c),
+            ),
+            ("run-to-run σ (ppm)", estimate_text(g.between_run_sd_ppm)),
+        ];
+        for (name, value) in rows {
+            out.push_str(&format!("  {name:<34} {value}\n"));
+        }
+        out.push_str("  repeatability (random effects): pooled [95%]; between-run sd; within-run sd; I²\n");
+        for (term, p) in &g.pooled {
+            match p {
+                Some(p) => out.push_str(&format!(
+                    "    {term:<22} {} [{} … {}]; {}; {}; {:.0}%\n",
+                    sig(p.pooled, 4),
+                    sig(p.ci95[0], 3),
+                    sig(p.ci95[1], 3),
+                    sig(p.between_run_sd, 2),
+                    sig(p.within_run_sd, 2),
+                    100.0 * p.i2
+                )),
+                None => out.push_str(&format!("    {term:<22} —\n")),
+            }
+        }
+    }
+    let flagged: Vec<String> = c
+        .charts
+        .iter()
+        .flat_map(|ch| {
+            ch.points
+                .iter()
+                .filter(|p| p.outlier)
+                .map(move |p| format!("{} {} = {}", p.serial, ch.term, sig(p.value, 4)))
+        })
+        .collect();
+    if !flagged.is_empty() {
+        out.push_str("\nOutside the control limits (median ± 3 robust σ across gyros):\n");
+        for f in flagged {
+            out.push_str(&format!("  {f}\n"));
+        }
+    }
+    for e in &c.errors {
+        out.push_str(&format!("\nerror: {e}"));
+    }
+    if !c.errors.is_empty() {
+        out.push('\n');
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_with_different_columns_line_up() {
+        let mut t = Table::default();
+        t.push_row(vec![("a".into(), Cell::Float(1.0))]);
+        t.push_row(vec![("b".into(), Cell::Text("x".into())), ("a".into(), Cell::Int(2))]);
+        t.push_row(vec![("a".into(), Cell::Text("three".into()))]);
+        assert_eq!(t.rows, 3);
+        assert_eq!(t.column("a").unwrap().values, Values::Text(vec![Some("1e0".into()), Some("2e0".into()), Some("three".into())]));
+        assert_eq!(t.column("b").unwrap().values, Values::Text(vec![None, Some("x".into()), None]));
+        assert_eq!(t.to_csv(), "a,b\n1e0,\n2e0,x\nthree,\n");
+    }
+
+    #[test]
+    fn json_flattens_into_named_columns() {
+        let mut cells = Vec::new();
+        let v = serde_json::json!({"u": {"x_ppm": {"value": 1.0, "ci95": [0.5, 1.5]}}, "notes": ["a", "b"], "allan": [{"t": 1}], "n": 3, "none": null});
+        flatten("", &v, &mut cells);
+        let names: Vec<&str> = cells.iter().map(|(n, _)| n.as_str()).collect();
+        assert_eq!(names, ["allan_count", "n", "notes", "u_x_ppm_ci95_lo", "u_x_ppm_ci95_hi", "u_x_ppm_value"]);
+        assert_eq!(cells[5].1, Cell::Float(1.0));
+        assert_eq!(cells[1].1, Cell::Int(3));
+    }
+}
