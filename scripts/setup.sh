@@ -24,6 +24,12 @@ if [ ! -x node_modules/.bin/wasm-opt ] || [ ! -d node_modules/playwright-core ];
 fi
 
 if [ "$what" = "test" ]; then
+  # pyarrow: the independent Parquet reader of tests/campaign.rs; duckdb: the README's query.
+  if ! python3 -c "import pyarrow, duckdb" 2>/dev/null; then
+    echo "setup: installing pyarrow and duckdb (pip)"
+    python3 -m pip install --quiet pyarrow duckdb 2>/dev/null \
+      || python3 -m pip install --quiet --break-system-packages pyarrow duckdb
+  fi
   if ! command -v chromium >/dev/null || ! command -v chromedriver >/dev/null; then
     sudo_cmd=""
     [ "$(id -u)" -ne 0 ] && sudo_cmd="sudo"

@@ -1,0 +1,412 @@
+//! Test campaigns: the statistics against an independent numpy/scipy
+//! computation (tests/fixtures/campaign/make_campaign_reference.py), the
+//! `campaign` command end to end on a simulated campaign, its errors, and
+//! the Parquet files read back by an independent reader (pyarrow).
+
+use rlg_sfc::campaign::{pool, scale_model, Direction, ScalePoint};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+mod common;
+use common::rel;
+
+const BIN: &str = env!("CARGO_BIN_EXE_rlg-sfc");
+
+fn reference() -> Value {
+    let path = common::fixture_dir("campaign").join("expected.json");
+    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
+}
+
+fn scratch(test: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("campaign").join(test);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn f(v: &Value) -> f64 {
+    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
+}
+
+/// Relative agreement with the reference: the same formulas in double
+/// precision, different algorithms (QR against lstsq, bisection against
+/// Brent), so 1e-9 leaves room for rounding only.
+const TOLERANCE: f64 = 1e-9;
+
+fn close(what: &str, got: f64, want: &Value) {
+    let want = f(want);
+    assert!(
+        rel(got, want) < TOLERANCE || (got - want).abs() < 1e-12,
+        "{what}: {got} against the reference {want}"
+    );
+}
+
+fn close_estimate(what: &str, got: Option<rlg_sfc::uncertainty::Estimate>, want: &Value) {
+    let got = got.unwrap_or_else(|| panic!("{what}: none"));
+    close(&format!("{what}.value"), got.value, &want["value"]);
+    if want.get("stderr").is_some() {
+        close(&format!("{what}.stderr"), got.stderr, &want["stderr"]);
+    }
+    close(&format!("{what}.ci95[0]"), got.ci95[0], &want["ci95"][0]);
+    close(&format!("{what}.ci95[1]"), got.ci95[1], &want["ci95"][1]);
+}
+
+#[test]
+fn scale_model_matches_numpy_least_squares() {
+    for case in reference()["scale"].as_array().unwrap() {
+        let points: Vec<ScalePoint> = case["points"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| ScalePoint {
+                y_ppm: f(&p["y_ppm"]),
+                rate_deg_s: f(&p["rate_deg_s"]),
+                direction: Direction::from_text(p["direction"].as_str().unwrap()).unwrap(),
+                soak_c: Some(f(&p["soak_c"])),
+            })
+            .collect();
+        let m = scale_model(&points).unwrap();
+        assert_eq!(m.degrees_of_freedom as u64, case["degrees_of_freedom"].as_u64().unwrap());
+        close_estimate("nonlinearity", m.nonlinearity_ppm, &case["nonlinearity_ppm"]);
+        close_estimate("asymmetry", m.asymmetry_ppm, &case["asymmetry_ppm"]);
+        close_estimate(
+            "temperature coefficient",
+            m.temperature_coefficient_ppm_per_c,
+            &case["temperature_coefficient_ppm_per_c"],
+        );
+        close_estimate("rate slope", m.rate_slope_ppm_per_deg_s, &case["rate_slope_ppm_per_deg_s"]);
+        close_estimate("between-run sd", m.between_run_sd_ppm, &case["between_run_sd_ppm"]);
+    }
+}
+
+#[test]
+fn random_effects_pool_matches_scipy() {
+    for (k, case) in reference()["pool"].as_array().unwrap().iter().enumerate() {
+        let values: Vec<f64> = case["values"].as_array().unwrap().iter().map(f).collect();
+        let stderrs: Vec<f64> = case["stderrs"].as_array().unwrap().iter().map(f).collect();
+        let p = pool(&values, &stderrs).unwrap();
+        let what = |s: &str| format!("pool case {k}: {s}");
+        close(&what("pooled"), p.pooled, &case["pooled"]);
+        close(&what("stderr"), p.stderr, &case["stderr"]);
+        close(&what("ci95 lo"), p.ci95[0], &case["ci95"][0]);
+        close(&what("ci95 hi"), p.ci95[1], &case["ci95"][1]);
+        // τ from a root find: bisection here, Brent there, to 1e-14 of τ².
+        for (got, want) in [
+            (p.between_run_sd, &case["between_run_sd"]),
+            (p.between_run_sd_ci95[0], &case["between_run_sd_ci95"][0]),
+            (p.between_run_sd_ci95[1], &case["between_run_sd_ci95"][1]),
+        ] {
+            assert!(
+                (got - f(want)).abs() <= 1e-7 * f(want).max(1e-300) || got == f(want),
+                "{}: {got} against {want}",
+                what("between-run sd")
+            );
+        }
+        close(&what("within_run_sd"), p.within_run_sd, &case["within_run_sd"]);
+        close(&what("i2"), p.i2, &case["i2"]);
+        close(&what("q"), p.q, &case["q"]);
+        assert!(rel(p.q_p_value, f(&case["q_p_value"])) < 1e-8, "{}", what("q p-value"));
+    }
+}
+
+fn run(args: &[&str]) -> Output {
+    Command::new(BIN).args(args).output().expect("rlg-sfc runs")
+}
+
+/// A simulated campaign of `gyros` gyros (24 runs of 15 min each) in `dir`.
+fn simulated_campaign(dir: &Path, gyros: usize) -> Vec<String> {
+    let out = run(&[
+        "simulate",
+        "--campaign",
+        dir.to_str().unwrap(),
+        "--gyros",
+        &gyros.to_string(),
+        "--run-duration-s",
+        "900",
+        "--seed",
+        "11",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let mut files: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path().display().to_string())
+        .filter(|p| p.ends_with(".csv") && !p.ends_with("manifest.csv"))
+        .collect();
+    files.sort();
+    assert_eq!(files.len(), 24 * gyros);
+    files
+}
+
+#[test]
+fn campaign_json_has_the_keys_and_recovers_the_simulated_terms() {
+    let dir = scratch("json");
+    let files = simulated_campaign(&dir, 3);
+    let manifest = dir.join("manifest.csv");
+    let mut args = vec!["campaign", "--json", "--manifest", manifest.to_str().unwrap()];
+    args.extend(files.iter().map(String::as_str));
+    let out = run(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let doc: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(doc["format"], "rlg-sfc-campaign/1");
+    assert_eq!(doc["runs"].as_array().unwrap().len(), 72);
+    assert_eq!(doc["errors"].as_array().unwrap().len(), 0);
+    let gyros = doc["gyros"].as_array().unwrap();
+    assert_eq!(gyros.len(), 3);
+    // Simulated truth (CampaignSpec::typical): 2 ppm, 1 ppm, 0.05 ppm/°C, σ 0.5 ppm.
+    let truth = [
+        ("nonlinearity_ppm", 2.0),
+        ("asymmetry_ppm", 1.0),
+        ("temperature_coefficient_ppm_per_c", 0.05),
+        ("between_run_sd_ppm", 0.5),
+    ];
+    let mut covered = 0;
+    for g in gyros {
+        assert!(g["serial"].as_str().unwrap().starts_with("SIM-"));
+        assert_eq!(g["runs"].as_array().unwrap().len(), 24);
+        let k = &g["scale_factor_pulse_per_arcsec"];
+        assert!(rel(f(&k["value"]), 2.1442501069) < 2e-5, "{k}");
+        assert!(f(&k["stderr"]) > 0.0);
+        for (key, value) in truth {
+            let e = &g[key];
+            for field in ["value", "stderr"] {
+                assert!(e[field].is_f64(), "{key}.{field}: {e}");
+            }
+            let (lo, hi) = (f(&e["ci95"][0]), f(&e["ci95"][1]));
+            assert!(lo < f(&e["value"]) && f(&e["value"]) < hi, "{key}: {e}");
+            covered += (lo <= value && value <= hi) as usize;
+            // Far from the truth would be a scale error, not chance.
+            assert!((f(&e["value"]) - value).abs() < 6.0 * f(&e["stderr"]), "{key}: {e}");
+        }
+        let rep = &g["repeatability"];
+        for term in [
+            "alpha_per_s",
+            "thermal_delay_s",
+            "dsfc0_ppm",
+            "dsfc1_ppm_per_h",
+            "dsfc2_ppm",
+            "dtheta_arcsec_per_h",
+        ] {
+            for key in ["pooled", "ci95", "between_run_sd", "within_run_sd", "i2"] {
+                assert!(!rep[term][key].is_null(), "{term}.{key}: {}", rep[term]);
+            }
+            let i2 = f(&rep[term]["i2"]);
+            assert!((0.0..=1.0).contains(&i2));
+        }
+    }
+    // 12 intervals at 95%: at least 9 hold the truth unless something is off.
+    assert!(covered >= 9, "{covered} of 12 intervals hold the truth");
+    // Every run has a direction and an absolute scale factor.
+    for r in doc["runs"].as_array().unwrap() {
+        assert!(matches!(r["direction"].as_str(), Some("cw" | "ccw")));
+        assert!(f(&r["scale_factor_pulse_per_arcsec"]["stderr"]) > 0.0);
+    }
+    // The same metadata from the comment lines alone (no manifest).
+    let mut args = vec!["campaign", "--json"];
+    args.extend(files.iter().map(String::as_str));
+    let alone: Value = serde_json::from_slice(&run(&args).stdout).unwrap();
+    assert_eq!(alone["gyros"], doc["gyros"]);
+    // Control charts with three gyros.
+    assert!(!doc["charts"].as_array().unwrap().is_empty());
+}
+
+#[test]
+fn bad_metadata_is_named_and_the_other_files_are_kept() {
+    let dir = scratch("errors");
+    let files = simulated_campaign(&dir, 1);
+    // A manifest naming a missing file, and a direction that is no word.
+    let manifest = dir.join("bad_manifest.csv");
+    let first = Path::new(&files[0]).file_name().unwrap().to_str().unwrap().to_string();
+    std::fs::write(
+        &manifest,
+        format!("file,serial,direction\n{first},G1,\nmissing.csv,G1,cw\n"),
+    )
+    .unwrap();
+    let mut args = vec!["campaign", "--json", "--manifest", manifest.to_str().unwrap()];
+    args.extend(files.iter().map(String::as_str));
+    let out = run(&args);
+    assert!(!out.status.success());
+    let doc: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(doc["runs"].as_array().unwrap().len(), 24, "no good file is lost");
+    let errors = doc["errors"].as_array().unwrap();
+    assert_eq!(errors.len(), 1, "{errors:?}");
+    assert_eq!(errors[0]["value"], "missing.csv");
+    assert_eq!(errors[0]["line"], 3);
+    assert!(errors[0]["file"].as_str().unwrap().ends_with("bad_manifest.csv"));
+    // Run 1 is in G1 (the manifest's serial over the comment line's).
+    assert_eq!(doc["gyros"][0]["serial"], "G1");
+
+    std::fs::write(&manifest, format!("file,direction\n{first},sideways\n")).unwrap();
+    let out = run(&["campaign", "--json", "--manifest", manifest.to_str().unwrap(), &files[0]]);
+    assert!(!out.status.success());
+    let doc: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let e = &doc["errors"][0];
+    assert_eq!((e["line"].as_u64(), e["value"].as_str()), (Some(2), Some("sideways")));
+    assert!(e["expected"].as_str().unwrap().contains("ccw"), "{e}");
+
+    // A direction that disagrees with the counts; a soak that is no number;
+    // counts that change sign.
+    let text = std::fs::read_to_string(&files[0]).unwrap();
+    let ccw = text.contains("# direction = ccw");
+    let wrong = dir.join("wrong_direction.csv");
+    std::fs::write(
+        &wrong,
+        text.replacen(
+            if ccw { "# direction = ccw" } else { "# direction = cw" },
+            if ccw { "# direction = cw" } else { "# direction = ccw" },
+            1,
+        ),
+    )
+    .unwrap();
+    let soak = dir.join("bad_soak.csv");
+    std::fs::write(&soak, text.replacen("# soak_c = ", "# soak_c = warm", 1)).unwrap();
+    let mixed = dir.join("mixed_sign.csv");
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let row = lines.iter().position(|l| l.starts_with(char::is_numeric)).unwrap() + 5;
+    let count = lines[row].rsplit(',').next().unwrap().to_string();
+    let flipped = if let Some(c) = count.strip_prefix('-') { c.to_string() } else { format!("-{count}") };
+    lines[row] = lines[row].replacen(&count, &flipped, 1);
+    std::fs::write(&mixed, lines.join("\n") + "\n").unwrap();
+    let out = run(&[
+        "campaign",
+        "--json",
+        wrong.to_str().unwrap(),
+        soak.to_str().unwrap(),
+        mixed.to_str().unwrap(),
+        &files[1],
+    ]);
+    let doc: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(doc["runs"].as_array().unwrap().len(), 1);
+    let errors = doc["errors"].as_array().unwrap();
+    assert_eq!(errors.len(), 3, "{errors:?}");
+    assert!(errors[0]["expected"].as_str().unwrap().contains("disagrees with the sign of the counts"), "{}", errors[0]);
+    assert_eq!(errors[1]["line"], 4);
+    assert!(errors[1]["value"].as_str().unwrap().starts_with("warm"));
+    assert_eq!(errors[2]["line"].as_u64(), Some(row as u64 + 1));
+    assert!(errors[2]["expected"].as_str().unwrap().contains("one way"), "{}", errors[2]);
+}
+
+/// Reads a Parquet file with pyarrow (independent of the Rust writer) and
+/// returns {"rows", "columns", "metadata", "data": {column: [values]}}.
+fn read_with_pyarrow(path: &Path) -> Value {
+    let script = r#"
+import json, sys
+import pyarrow.parquet as pq
+f = pq.ParquetFile(sys.argv[1])
+t = f.read()
+meta = {k.decode(): v.decode() for k, v in (f.metadata.metadata or {}).items()}
+def clean(v):
+    return None if isinstance(v, float) and v != v else v
+print(json.dumps({"rows": t.num_rows, "columns": t.schema.names, "metadata": meta,
+                  "types": {f.name: str(f.type) for f in t.schema},
+                  "data": {n: [clean(v) for v in t.column(n).to_pylist()] for n in t.schema.names}}))
+"#;
+    let out = Command::new("python3")
+        .args(["-c", script, path.to_str().unwrap()])
+        .output()
+        .expect("python3 runs");
+    assert!(
+        out.status.success(),
+        "pyarrow could not read {} (is it installed? scripts/setup.sh test installs it): {}",
+        path.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+#[test]
+fn parquet_files_read_back_with_pyarrow() {
+    let dir = scratch("parquet");
+    let files = simulated_campaign(&dir, 1);
+    let bad = dir.join("bad.csv");
+    std::fs::write(&bad, "# kn = 2.1442501069\nperiod_s,count\n1.4,2779232\nnan,2779230\n").unwrap();
+    // analyze --parquet: one row per file, the bad one as an error row.
+    let parquet = dir.join("analyze.parquet");
+    let mut args = vec!["analyze", "--json", "--latitude-deg", "28.2", "--gyro-serial", "G-7", "--parquet", parquet.to_str().unwrap()];
+    args.extend(files[..4].iter().map(String::as_str));
+    args.push(bad.to_str().unwrap());
+    let out = run(&args);
+    assert!(!out.status.success(), "the bad file fails the command");
+    let report: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let table = read_with_pyarrow(&parquet);
+    assert_eq!(table["rows"], 5);
+    assert_eq!(table["metadata"]["format"], "rlg-sfc-fleet/1");
+    let data = &table["data"];
+    assert_eq!(data["status"].as_array().unwrap().iter().filter(|s| *s == "ok").count(), 4);
+    assert_eq!(data["status"][4], "error");
+    assert_eq!(data["error_line"][4], 4);
+    assert!(data["error"][4].as_str().unwrap().contains("bad.csv"));
+    assert_eq!(table["types"]["dsfc1_ppm_per_h"], "double");
+    assert_eq!(table["types"]["revolutions"], "int64");
+    let inputs = report["provenance"]["inputs"].as_array().unwrap();
+    for k in 0..4 {
+        let run = &report["runs"][k];
+        assert_eq!(data["file"][k], files[k].as_str());
+        assert_eq!(data["serial"][k], "G-7");
+        assert_eq!(data["software_version"][k], report["provenance"]["version"]);
+        assert_eq!(data["sha256"][k], inputs[k]["sha256"]);
+        assert_eq!(data["settings_latitude_deg"][k], 28.2);
+        // Every number exactly as in the JSON report.
+        for key in ["dsfc1_ppm_per_h", "alpha_per_s", "mean_rate_deg_h", "thermal_delay_s"] {
+            assert_eq!(data[key][k], run[key], "{key}");
+        }
+        assert_eq!(data["uncertainty_dsfc1_ppm_per_h_stderr"][k], run["uncertainty"]["dsfc1_ppm_per_h"]["stderr"]);
+        assert_eq!(data["uncertainty_dsfc1_ppm_per_h_ci95_hi"][k], run["uncertainty"]["dsfc1_ppm_per_h"]["ci95"][1]);
+        assert_eq!(data["terms_exponential_supported"][k], run["terms"]["exponential"]["supported"]);
+        assert_eq!(data["direction"][k], run["direction"]);
+        assert_eq!(data["earth_bias_deg_h"][k], run["earth"]["bias_deg_h"]);
+    }
+    // campaign --parquet: the campaign's columns beside them.
+    let parquet = dir.join("campaign.parquet");
+    let mut args = vec!["campaign", "--json", "--parquet", parquet.to_str().unwrap()];
+    args.extend(files.iter().map(String::as_str));
+    let out = run(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let doc: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let table = read_with_pyarrow(&parquet);
+    assert_eq!(table["rows"], 24);
+    let data = &table["data"];
+    for (k, r) in doc["runs"].as_array().unwrap().iter().enumerate() {
+        assert_eq!(data["serial"][k], r["serial"]);
+        assert_eq!(data["campaign_direction"][k], r["direction"]);
+        assert_eq!(data["campaign_soak_c"][k], r["soak_c"]);
+        assert_eq!(data["campaign_scale_factor_pulse_per_arcsec_value"][k], r["scale_factor_pulse_per_arcsec"]["value"]);
+        assert_eq!(data["campaign_scale_factor_pulse_per_arcsec_stderr"][k], r["scale_factor_pulse_per_arcsec"]["stderr"]);
+    }
+}
+
+#[test]
+fn counter_clockwise_runs_are_the_clockwise_run_negated() {
+    // The same counts negated: the same terms, the direction ccw, and the
+    // Earth-rate bias from −Ω_m.
+    let dir = scratch("ccw");
+    let out = run(&["simulate", "--revolutions", "3000", "--seed", "4"]);
+    let text = String::from_utf8(out.stdout).unwrap();
+    let negated: String = text
+        .lines()
+        .map(|l| {
+            if l.starts_with(char::is_numeric) {
+                let (head, count) = l.rsplit_once(',').unwrap();
+                format!("{head},-{count}\n")
+            } else {
+                format!("{l}\n")
+            }
+        })
+        .collect();
+    let (cw, ccw) = (dir.join("cw.csv"), dir.join("ccw.csv"));
+    std::fs::write(&cw, &text).unwrap();
+    std::fs::write(&ccw, &negated).unwrap();
+    let out = run(&["analyze", "--json", "--latitude-deg", "30", cw.to_str().unwrap(), ccw.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let doc: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (a, b) = (&doc["runs"][0], &doc["runs"][1]);
+    assert_eq!((a["direction"].as_str(), b["direction"].as_str()), (Some("cw"), Some("ccw")));
+    for key in ["dsfc0_ppm", "dsfc1_ppm_per_h", "dsfc2_ppm", "alpha_per_s", "mean_rate_deg_h"] {
+        assert_eq!(a[key], b[key], "{key}");
+    }
+    let omega_e = 15.041_067 * 30f64.to_radians().sin();
+    let m = f(&a["mean_rate_deg_h"]);
+    assert!((f(&a["earth"]["bias_deg_h"]) - (m - omega_e)).abs() < 1e-9);
+    assert!((f(&b["earth"]["bias_deg_h"]) - (-m - omega_e)).abs() < 1e-9);
+    assert!(b["notes"].to_string().contains("counter-clockwise"));
+}
