@@ -22,6 +22,44 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 reps="${BENCH_REPS:-3}"
+
+# scripts/bench.sh campaign — only the campaign case: a 200-run campaign's
+# Parquet (and JSON) against analysing the same 200 files with analyze --json.
+if [ "${1:-}" = "campaign" ]; then
+  cargo build --release
+  cli=target/release/rlg-sfc
+  dir=target/bench-data/campaign
+  if [ "$(ls "$dir"/SIM-*.csv 2>/dev/null | wc -l)" -lt 200 ]; then
+    rm -rf "$dir"
+    "$cli" simulate --campaign "$dir" --gyros 9 --seed 1 # 216 runs of 1 h (1000–4000 revolutions)
+  fi
+  mapfile -t files < <(ls "$dir"/SIM-*.csv | head -200)
+  out=target/bench-data/campaign.parquet
+  median() { sort -n | awk '{ v[NR] = $1 } END { print v[int((NR + 1) / 2)] }'; }
+  time_of() { # median wall seconds of "$@" over $reps runs
+    for _ in $(seq "$reps"); do
+      local t0 t1
+      t0=$(date +%s.%N); "$@" > /dev/null 2>&1 || true; t1=$(date +%s.%N)
+      echo "$t1 - $t0" | bc -l
+    done | median
+  }
+  base=$(time_of "$cli" analyze --json "${files[@]}")
+  camp_json=$(time_of "$cli" campaign --json "${files[@]}")
+  camp_parquet=$(time_of "$cli" campaign --parquet "$out" "${files[@]}")
+  analyze_parquet=$(time_of "$cli" analyze --json --parquet "$out.analyze" "${files[@]}")
+  size=$(stat -c %s "$out")
+  {
+    echo "| 200 runs of 1 h ($(du -sh "$dir" | cut -f1) of CSV), median of $reps | wall s | ratio to analyze --json |"
+    echo "|---|---|---|"
+    printf '| analyze --json (baseline) | %.2f | 1.00 |\n' "$base"
+    printf '| analyze --json --parquet | %.2f | %.2f |\n' "$analyze_parquet" "$(echo "$analyze_parquet / $base" | bc -l)"
+    printf '| campaign --json | %.2f | %.2f |\n' "$camp_json" "$(echo "$camp_json / $base" | bc -l)"
+    printf '| campaign --parquet | %.2f | %.2f |\n' "$camp_parquet" "$(echo "$camp_parquet / $base" | bc -l)"
+    echo
+    echo "Parquet file: $size bytes for 200 rows."
+  } | tee bench/CAMPAIGN.md
+  exit 0
+fi
 py_reps="${BENCH_PY_REPS:-2}"
 data=target/bench-data
 mkdir -p "$data"

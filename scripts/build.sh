@@ -13,7 +13,7 @@ scripts/wasm_opt.sh www/pkg/rlg_sfc_bg.wasm
 rm -rf dist
 mkdir -p dist/www/pkg
 cp index.html dist/
-cp www/app.js www/engine.js www/protocol.js www/worker.js www/style.css dist/www/
+cp www/app.js www/engine.js www/protocol.js www/worker.js www/campaign.js www/campaign_worker.js www/style.css dist/www/
 cp www/pkg/rlg_sfc.js www/pkg/rlg_sfc_bg.wasm dist/www/pkg/
 python3 scripts/single_file.py
 raw=$(du -cb --exclude=rlg-sfc.html dist | tail -1 | cut -f1)

@@ -61,6 +61,8 @@ csp = (
 html = re.sub(r'<meta http-equiv="Content-Security-Policy" content="[^"]*">',
               '<meta http-equiv="Content-Security-Policy" content="%s">' % csp, html)
 html = html.replace('<link rel="stylesheet" href="www/style.css">', "<style>%s</style>" % css)
+# The campaign view needs a module worker (an http origin): not in the single file.
+html = drop_import(html, '<script type="module" src="www/campaign.js"></script>', "", "index.html")
 html = html.replace('<script type="module" src="www/app.js"></script>',
                     "<script>%s</script>\n<script type=\"module\">%s</script>" % (boot, module))
 if re.search(r'(src|href)="(?!data:)[^"#]', html):

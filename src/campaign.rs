@@ -6,7 +6,7 @@
 //! from the others ([`RunMeta`]: serial, direction, turntable rate, soak
 //! temperature, turn-on), from a manifest ([`read_manifest`]) or the
 //! file's comment lines ([`meta_of_comments`]). Definitions: docs/DESIGN.md
-//! §9.
+//! §5.
 //!
 //! **Absolute scale factor of a run.** The known input over the kept
 //! revolutions is the turntable's n·1 296 000″ in the run's sense plus the
@@ -49,7 +49,8 @@
 //! typical within-run variance (Higgins & Thompson 2002).
 //!
 //! **Across gyros.** Per term, one point per gyro with its centre line (the
-//! median) and limits (median ± 3 × 1.4826 × MAD); gyros outside are flagged.
+//! median) and limits (median ± 3 × 1.4826 × MAD); gyros outside are flagged
+//! (from six gyros on).
 
 use crate::allan::chi2_quantile;
 use crate::analysis::RunAnalysis;
@@ -1106,6 +1107,11 @@ pub struct ControlChart {
 /// Robust control limits: 3 normal-equivalent MADs around the median.
 pub const CONTROL_LIMIT_SIGMAS: f64 = 3.0;
 
+/// Gyros needed before a point is flagged: the MAD of fewer is too
+/// uncertain a σ (of 4 normal values it is below half the true σ one time
+/// in four), so smaller fleets get the chart without flags.
+pub const MIN_GYROS_TO_FLAG: usize = 6;
+
 /// The control chart of `values` (serial, value), `None` for fewer than
 /// three gyros (no spread to chart against).
 pub fn control_chart(term: &str, values: &[(String, f64)]) -> Option<ControlChart> {
@@ -1128,7 +1134,9 @@ pub fn control_chart(term: &str, values: &[(String, f64)]) -> Option<ControlChar
             .map(|(serial, value)| ChartPoint {
                 serial: serial.clone(),
                 value: *value,
-                outlier: sigma > 0.0 && (*value < limits[0] || *value > limits[1]),
+                outlier: finite.len() >= MIN_GYROS_TO_FLAG
+                    && sigma > 0.0
+                    && (*value < limits[0] || *value > limits[1]),
             })
             .collect(),
     })

@@ -11,8 +11,10 @@
 //! the screening's rows) into its length (`…_count`). A file that failed
 //! is a row too, with `status` "error" and the error's fields.
 
-use crate::campaign::{Campaign, CampaignRun};
+use crate::campaign::{campaign, campaign_file, Campaign, CampaignRun, Manifest};
 use crate::error::Error;
+use crate::ingest::ColumnMapping;
+use crate::settings::Settings;
 use crate::format::sig;
 use crate::provenance::{InputFile, Provenance};
 use crate::report::RunReport;
@@ -305,6 +307,94 @@ pub fn fleet_table(rows: &[FleetRow<'_>], provenance: &Provenance) -> Table {
     table
 }
 
+/// A campaign being gathered file by file (the command line's loop and the
+/// page's): each file's campaign run and report, or its error, in order;
+/// the manifest's entries naming no file are errors at the end.
+#[derive(Debug, Clone)]
+pub struct CampaignBuilder {
+    settings: Settings,
+    mapping: ColumnMapping,
+    manifest: Option<Manifest>,
+    files: Vec<(String, Option<InputFile>, std::result::Result<(CampaignRun, RunReport), Error>)>,
+}
+
+impl CampaignBuilder {
+    pub fn new(settings: Settings, mapping: ColumnMapping, manifest: Option<Manifest>) -> Self {
+        CampaignBuilder {
+            settings,
+            mapping,
+            manifest,
+            files: Vec::new(),
+        }
+    }
+
+    /// Reads, analyses and adds one file (its bytes, or why they could not
+    /// be read); returns its error, if any.
+    pub fn add(
+        &mut self,
+        name: &str,
+        bytes: std::result::Result<&[u8], Error>,
+        record: Option<InputFile>,
+    ) -> Option<&Error> {
+        let given = self
+            .manifest
+            .as_ref()
+            .and_then(|m| m.entry_for(name))
+            .map(|e| e.meta.clone());
+        let outcome = bytes
+            .and_then(|b| campaign_file(name, b, given.as_ref(), &self.mapping, &self.settings))
+            // The report is kept, the analysis (its series) freed.
+            .map(|(run, analysis)| (run, RunReport::from(&analysis)));
+        self.files.push((name.to_string(), record, outcome));
+        self.files.last().and_then(|(_, _, o)| o.as_ref().err())
+    }
+
+    pub fn len(&self) -> usize {
+        self.files.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.files.is_empty()
+    }
+
+    /// Every input read whole, for the provenance.
+    pub fn inputs(&self) -> Vec<InputFile> {
+        self.files.iter().filter_map(|(_, r, _)| r.clone()).collect()
+    }
+
+    /// The campaign of the files so far (and the manifest's missing files).
+    pub fn campaign(&self) -> Campaign {
+        let mut runs = Vec::new();
+        let mut errors = Vec::new();
+        for (_, _, outcome) in &self.files {
+            match outcome {
+                Ok((run, _)) => runs.push(run.clone()),
+                Err(e) => errors.push(e.clone()),
+            }
+        }
+        if let Some(m) = &self.manifest {
+            let names: Vec<String> = self.files.iter().map(|(n, _, _)| n.clone()).collect();
+            errors.extend(m.missing(&names));
+        }
+        campaign(runs, errors)
+    }
+
+    /// The fleet table of the files so far, one row each.
+    pub fn fleet_table(&self, provenance: &Provenance) -> Table {
+        let rows: Vec<FleetRow> = self
+            .files
+            .iter()
+            .map(|(name, record, outcome)| FleetRow {
+                file: name,
+                input: record.as_ref(),
+                outcome: outcome.as_ref().map(|(_, r)| r),
+                campaign: outcome.as_ref().ok().map(|(c, _)| c),
+            })
+            .collect();
+        fleet_table(&rows, provenance)
+    }
+}
+
 /// The table as a Parquet file: one row group, plain encoding, no
 /// compression, every column optional (DOUBLE, INT64, BOOLEAN, or
 /// BYTE_ARRAY as UTF-8 strings), `metadata` as the file's key-value
@@ -469,7 +559,7 @@ pub fn campaign_text(c: &Campaign) -> String {
             ch.points
                 .iter()
                 .filter(|p| p.outlier)
-                .map(move |p| format!("{} {} = {}", p.serial, ch.term, sig(p.value, 4)))
+                .map(move |p| format!("{} {} = {}", p.serial, ch.term, sig(p.value, 8)))
         })
         .collect();
     if !flagged.is_empty() {
@@ -485,6 +575,114 @@ pub fn campaign_text(c: &Campaign) -> String {
         out.push('\n');
     }
     out
+}
+
+/// One control chart as inline SVG: the gyros' points, the centre line and
+/// the limits; points outside in red, every point titled with its serial.
+fn chart_svg(chart: &crate::campaign::ControlChart) -> String {
+    use std::fmt::Write as _;
+    let (w, h, left, right, top, bottom) = (640.0, 220.0, 90.0, 20.0, 16.0, 40.0);
+    let values = chart.points.iter().map(|p| p.value).chain(chart.limits);
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(v), h.max(v)));
+    let pad = if hi > lo { 0.08 * (hi - lo) } else { lo.abs().max(1.0) * 0.1 };
+    let (lo, hi) = (lo - pad, hi + pad);
+    let y = |v: f64| top + (hi - v) / (hi - lo) * (h - top - bottom);
+    let n = chart.points.len().max(1) as f64;
+    let x = |k: usize| left + (k as f64 + 0.5) / n * (w - left - right);
+    let mut svg = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" viewBox=\"0 0 {w} {h}\" width=\"{w}\" height=\"{h}\" role=\"img\" aria-label=\"control chart of {}\" font-family=\"sans-serif\" font-size=\"11\">", crate::html::escape(&chart.term));
+    let line = |svg: &mut String, v: f64, dash: &str, label: &str| {
+        let _ = write!(svg, "<line x1=\"{left}\" x2=\"{}\" y1=\"{:.1}\" y2=\"{:.1}\" stroke=\"#888\" stroke-dasharray=\"{dash}\"/><text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>", w - right, y(v), y(v), left - 4.0, y(v) + 4.0, crate::html::escape(label));
+    };
+    line(&mut svg, chart.center, "", &sig(chart.center, 4));
+    line(&mut svg, chart.limits[0], "4 3", &sig(chart.limits[0], 3));
+    line(&mut svg, chart.limits[1], "4 3", &sig(chart.limits[1], 3));
+    for (k, p) in chart.points.iter().enumerate() {
+        let _ = write!(svg, "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"4\" fill=\"{}\"><title>{}: {}</title></circle>", x(k), y(p.value), if p.outlier { "#c0392b" } else { "#2c6fbb" }, crate::html::escape(&p.serial), sig(p.value, 5));
+        if chart.points.len() <= 24 {
+            let _ = write!(svg, "<text x=\"{:.1}\" y=\"{}\" text-anchor=\"middle\">{}</text>", x(k), h - bottom + 16.0, crate::html::escape(&p.serial));
+        }
+    }
+    svg.push_str("</svg>");
+    svg
+}
+
+/// The campaign as a self-contained HTML report: the record, a table per
+/// gyro, the repeatability of the paper's terms, a control chart per term
+/// across gyros, the runs and the errors. Every text from a file is escaped.
+pub fn campaign_html(c: &Campaign, provenance: &Provenance) -> String {
+    use crate::html::{escape, STYLE};
+    use std::fmt::Write as _;
+    let mut h = String::new();
+    let _ = write!(h, "<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>rlg-sfc campaign report</title><style>{STYLE}</style></head><body><h1>Test campaign: scale-factor report</h1>");
+    let _ = write!(h, "<table class=\"record\"><tr><th>software</th><td>{} {}</td></tr><tr><th>created (UTC)</th><td>{}</td></tr><tr><th>format</th><td>{}</td></tr><tr><th>runs</th><td>{} analysed, {} errors</td></tr><tr><th>operator</th><td>{}</td></tr></table>",
+        provenance.software, provenance.version, escape(&provenance.created_utc), c.format, c.runs.len(), c.errors.len(),
+        provenance.operator.as_deref().map(escape).unwrap_or_else(|| "–".into()));
+    let est = |e: Option<Estimate>| match e {
+        Some(e) => format!("<td class=\"v\">{}</td><td class=\"v\">{}</td><td class=\"v\">{} … {}</td>", sig(e.value, 5), sig(e.stderr, 2), sig(e.ci95[0], 3), sig(e.ci95[1], 3)),
+        None => "<td class=\"v\">–</td><td></td><td></td>".into(),
+    };
+    for g in &c.gyros {
+        let _ = write!(h, "<h2>Gyro {}</h2><p class=\"note\">{} runs; rates {} deg/s; directions {}; soaks {} °C{}</p>",
+            escape(&g.serial), g.runs.len(),
+            g.rates_deg_s.iter().map(|r| sig(*r, 4)).collect::<Vec<_>>().join(", "),
+            g.directions.iter().map(|d| d.name()).collect::<Vec<_>>().join(", "),
+            if g.soaks_c.is_empty() { "–".into() } else { g.soaks_c.iter().map(|t| sig(*t, 4)).collect::<Vec<_>>().join(", ") },
+            g.degrees_of_freedom.map(|d| format!("; {d} degrees of freedom")).unwrap_or_default());
+        h.push_str("<table><tr><th>quantity</th><th>value</th><th>± 1σ</th><th>95% interval</th></tr>");
+        let k = match g.scale_factor_pulse_per_arcsec {
+            Some(k) => format!("<td class=\"v\">{}</td><td class=\"v\">{}</td><td></td>", sig(k.value, 11), sig(k.stderr, 2)),
+            None => "<td class=\"v\">–</td><td></td><td></td>".into(),
+        };
+        let _ = write!(h, "<tr><td>scale factor (pulse/arcsec)</td>{k}</tr>");
+        for (name, e) in [
+            ("nonlinearity (ppm)", g.nonlinearity_ppm),
+            ("asymmetry cw − ccw (ppm)", g.asymmetry_ppm),
+            ("temperature coefficient (ppm/°C)", g.temperature_coefficient_ppm_per_c),
+            ("rate slope (ppm per deg/s)", g.rate_slope_ppm_per_deg_s),
+            ("run-to-run σ (ppm)", g.between_run_sd_ppm),
+        ] {
+            let _ = write!(h, "<tr><td>{name}</td>{}</tr>", est(e));
+        }
+        h.push_str("</table><table><tr><th>term</th><th>pooled</th><th>95% (Knapp–Hartung)</th><th>between-run sd</th><th>its 95%</th><th>within-run sd</th><th>I²</th></tr>");
+        for (term, p) in &g.pooled {
+            match p {
+                Some(p) => {
+                    let _ = write!(h, "<tr><td>{term}</td><td class=\"v\">{}</td><td class=\"v\">{} … {}</td><td class=\"v\">{}</td><td class=\"v\">{} … {}</td><td class=\"v\">{}</td><td class=\"v\">{:.0}%</td></tr>",
+                        sig(p.pooled, 5), sig(p.ci95[0], 3), sig(p.ci95[1], 3), sig(p.between_run_sd, 3), sig(p.between_run_sd_ci95[0], 2), sig(p.between_run_sd_ci95[1], 2), sig(p.within_run_sd, 3), 100.0 * p.i2);
+                }
+                None => {
+                    let _ = write!(h, "<tr><td>{term}</td><td class=\"v\">–</td><td></td><td></td><td></td><td></td><td></td></tr>");
+                }
+            }
+        }
+        h.push_str("</table>");
+    }
+    if !c.charts.is_empty() {
+        h.push_str("<h2>Across gyros: control charts</h2><p class=\"note\">Centre line the median, limits median ± 3 robust σ (1.4826 × MAD); gyros outside in red.</p>");
+        for chart in &c.charts {
+            let out: Vec<String> = chart.points.iter().filter(|p| p.outlier).map(|p| escape(&p.serial)).collect();
+            let _ = write!(h, "<figure><figcaption>{}{}</figcaption>{}</figure>", escape(&chart.term),
+                if out.is_empty() { String::new() } else { format!(" — outside: {}", out.join(", ")) }, chart_svg(chart));
+        }
+    }
+    h.push_str("<h2>Runs</h2><table><tr><th>file</th><th>serial</th><th>dir.</th><th>rate (deg/s)</th><th>soak (°C)</th><th>turn-on</th><th>K − K_n (ppm)</th></tr>");
+    for r in &c.runs {
+        let _ = write!(h, "<tr><td>{}</td><td>{}</td><td>{}</td><td class=\"v\">{}</td><td class=\"v\">{}</td><td>{}</td><td class=\"v\">{}</td></tr>",
+            escape(&r.name), escape(&r.serial), r.direction.name(), sig(r.rate_deg_s, 5),
+            r.soak_c.map(|t| sig(t, 4)).unwrap_or_else(|| "–".into()),
+            r.turn_on.as_deref().map(escape).unwrap_or_else(|| "–".into()),
+            r.scale_factor_error_ppm.map(|e| sig(e, 4)).unwrap_or_else(|| "–".into()));
+    }
+    h.push_str("</table>");
+    if !c.errors.is_empty() {
+        h.push_str("<h2>Errors</h2><ul>");
+        for e in &c.errors {
+            let _ = write!(h, "<li>{}</li>", escape(&e.to_string()));
+        }
+        h.push_str("</ul>");
+    }
+    h.push_str("</body></html>\n");
+    h
 }
 
 #[cfg(test)]

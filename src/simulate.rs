@@ -234,7 +234,7 @@ impl SimulatedRun {
     }
 }
 
-/// A simulated test campaign (docs/DESIGN.md §9): `gyros` gyros, each run
+/// A simulated test campaign (docs/DESIGN.md §5): `gyros` gyros, each run
 /// at every turntable rate, in both directions (or clockwise only), at
 /// every soak temperature, `turn_ons` times each (a power cycle between
 /// runs), with a known scale-factor model per run:

@@ -830,3 +830,85 @@ fn font_string<S: BackendTextStyle>(style: &S) -> String {
         style.family().as_str()
     )
 }
+
+/// The page's campaign view: files added one at a time (so the page can
+/// show progress between them), an optional manifest, and the campaign's
+/// JSON, fleet CSV and HTML report ([`crate::fleet::CampaignBuilder`]).
+#[wasm_bindgen(js_name = Campaign)]
+pub struct WebCampaign {
+    inner: crate::fleet::CampaignBuilder,
+    settings: Settings,
+}
+
+#[wasm_bindgen(js_class = Campaign)]
+impl WebCampaign {
+    /// A campaign with the latitude (deg; `undefined` for each file's
+    /// `# latitude` line) and K_n (pulse/arcsec; `undefined` for each
+    /// file's `# kn` line); the other settings are the defaults.
+    #[wasm_bindgen(constructor)]
+    pub fn new(latitude_deg: Option<f64>, kn_pulse_per_arcsec: Option<f64>) -> Result<WebCampaign, JsError> {
+        let settings = Settings {
+            latitude_deg,
+            kn_pulse_per_arcsec,
+            ..Settings::default()
+        };
+        settings
+            .check()
+            .map_err(|problem| JsError::new(&problem.to_string()))?;
+        Ok(WebCampaign {
+            inner: crate::fleet::CampaignBuilder::new(settings.clone(), Default::default(), None),
+            settings,
+        })
+    }
+
+    /// Reads the manifest (CSV or JSON); an error names its line and value.
+    /// Call before the files.
+    #[wasm_bindgen(js_name = setManifest)]
+    pub fn set_manifest(&mut self, name: &str, bytes: &[u8]) -> Result<(), JsError> {
+        let manifest = crate::campaign::read_manifest(name, bytes)
+            .map_err(|e| JsError::new(&e.to_string()))?;
+        self.inner = crate::fleet::CampaignBuilder::new(
+            self.settings.clone(),
+            Default::default(),
+            Some(manifest),
+        );
+        Ok(())
+    }
+
+    /// Reads and analyses one file; returns its error's message, or
+    /// `undefined` when it joined the campaign.
+    #[wasm_bindgen(js_name = addFile)]
+    pub fn add_file(&mut self, name: &str, bytes: &[u8]) -> Option<String> {
+        let record = crate::provenance::InputFile::of(name, bytes);
+        let refused = check_file_size(name, bytes.len() as u64).err();
+        let input = match &refused {
+            Some(e) => Err(e.clone()),
+            None => Ok(bytes),
+        };
+        self.inner.add(name, input, Some(record)).map(|e| e.to_string())
+    }
+
+    /// Files added so far.
+    pub fn len(&self) -> usize {
+        self.inner.len()
+    }
+
+    /// The campaign document (`rlg-sfc-campaign/1`) as JSON.
+    pub fn json(&self) -> String {
+        self.inner.campaign().to_json()
+    }
+
+    fn provenance(&self) -> crate::provenance::Provenance {
+        crate::provenance::Provenance::new(now_utc(), &self.settings, self.inner.inputs())
+    }
+
+    /// The fleet table (one row per file) as CSV.
+    pub fn csv(&self) -> String {
+        self.inner.fleet_table(&self.provenance()).to_csv()
+    }
+
+    /// The campaign's self-contained HTML report.
+    pub fn html(&self) -> String {
+        crate::fleet::campaign_html(&self.inner.campaign(), &self.provenance())
+    }
+}

@@ -8,7 +8,7 @@
 // Run: node tests/e2e/e2e.mjs   (after scripts/build.sh and cargo build --release)
 import { chromium } from 'playwright-core';
 import { createServer } from 'node:http';
-import { readFile, mkdir, writeFile, mkdtemp, truncate } from 'node:fs/promises';
+import { readFile, readdir, mkdir, writeFile, mkdtemp, truncate } from 'node:fs/promises';
 import { execFileSync } from 'node:child_process';
 import { tmpdir } from 'node:os';
 import { createHash } from 'node:crypto';
@@ -476,6 +476,49 @@ try {
       assert.deepEqual(errors, []);
     });
     await page.screenshot({ path: path.join(out, 'page-batch.png'), caret: 'initial' });
+    await context.close();
+  }
+
+  // ---- the campaign view: 200 runs and their manifest, with progress ------------
+  {
+    const dir = path.join(work, 'campaign');
+    execFileSync(cli, ['simulate', '--campaign', dir, '--gyros', '9', '--seed', '2']);
+    const files = (await readdir(dir)).filter((f) => f.startsWith('SIM-')).sort().slice(0, 200).map((f) => path.join(dir, f));
+    const cliCampaign = JSON.parse(execFileSync(cli, ['campaign', '--json', '--manifest', path.join(dir, 'manifest.csv'), ...files], { maxBuffer: 1 << 28 }).toString().replace(/^[^{]*/, ''));
+    const context = await browser.newContext({ viewport: { width: 1400, height: 1000 }, acceptDownloads: true });
+    const page = await context.newPage();
+    const errors = [];
+    page.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
+    page.on('pageerror', (e) => errors.push(String(e)));
+    await page.goto(origin + '/');
+    await page.waitForSelector('body[data-state="ready"]', { timeout: 30_000 });
+    await page.waitForSelector('#campaign:not([hidden])');
+    await page.setInputFiles('#campaign-files', files);
+    await page.setInputFiles('#campaign-manifest', [path.join(dir, 'manifest.csv')]);
+    const t0 = Date.now();
+    await page.click('#campaign-form button[type="submit"]');
+    // Progress: the bar moves while the worker analyses the files.
+    await page.waitForFunction(() => { const b = document.getElementById('campaign-progress'); return !b.hidden && b.value > 0 && b.value < b.max; }, null, { timeout: 60_000 });
+    const midway = await page.$eval('#campaign-status', (s) => s.textContent);
+    await page.waitForFunction(() => document.getElementById('campaign').dataset.runs === '200', null, { timeout: 300_000 });
+    const seconds = (Date.now() - t0) / 1000;
+    console.log(`info campaign of 200 runs on the page: ${seconds.toFixed(1)} s`);
+    const [download] = await Promise.all([page.waitForEvent('download'), page.click('#campaign-json')]);
+    const pageCampaign = JSON.parse(await readFile(await download.path(), 'utf8'));
+    const [htmlDownload] = await Promise.all([page.waitForEvent('download'), page.click('#campaign-html')]);
+    const campaignHtml = await readFile(await htmlDownload.path(), 'utf8');
+    const gyroTables = await page.$$eval('.campaign-gyro', (s) => s.length);
+    await page.screenshot({ path: path.join(out, 'page-campaign.png'), caret: 'initial', fullPage: true });
+    check('a 200-run campaign with its manifest is analysed on the page with progress, as the CLI does', () => {
+      assert.match(midway, /Analysed \d+ of 200 runs/);
+      assert.equal(pageCampaign.format, 'rlg-sfc-campaign/1');
+      assert.equal(pageCampaign.runs.length, 200);
+      assert.equal(gyroTables, pageCampaign.gyros.length);
+      closeEnough(pageCampaign.gyros, cliCampaign.gyros, 'gyros');
+      assert.match(campaignHtml, /Test campaign: scale-factor report/);
+      assert.ok(!/(src|href)=["']?(https?:)?\/\//i.test(campaignHtml), 'external reference in the campaign report');
+      assert.deepEqual(errors, []);
+    });
     await context.close();
   }
 

@@ -1,7 +1,10 @@
 //! The command line: arguments → [`rlg_sfc::pipeline`] → text, JSON, CSV and SVG.
 
 use clap::{Args, Parser, Subcommand};
-use rlg_sfc::fleet::{campaign_text, fleet_table, parquet_metadata, to_parquet, FleetRow};
+use rlg_sfc::fleet::{
+    campaign_html, campaign_text, fleet_table, parquet_metadata, to_parquet, CampaignBuilder,
+    FleetRow, Table,
+};
 use rlg_sfc::html::html_report;
 use rlg_sfc::ingest::{ColumnMapping, Run};
 use rlg_sfc::model::SavedModel;
@@ -143,6 +146,9 @@ struct CampaignArgs {
     /// Write the fleet table (one row per file, with the campaign's columns) as Parquet.
     #[arg(long, value_name = "OUT.parquet")]
     parquet: Option<PathBuf>,
+    /// Write the campaign's self-contained HTML report (tables per gyro, control charts).
+    #[arg(long, value_name = "OUT.html")]
+    html: Option<PathBuf>,
     /// Operator, recorded in the provenance.
     #[arg(long, value_name = "TEXT")]
     operator: Option<String>,
@@ -703,8 +709,12 @@ fn simulate_campaign_command(args: &SimulateArgs, dir: &std::path::Path) -> Exit
 
 /// Writes the fleet table of `rows` as Parquet; says why not on stderr.
 fn write_parquet(path: &std::path::Path, rows: &[FleetRow], provenance: &Provenance) -> bool {
-    let table = fleet_table(rows, provenance);
-    match to_parquet(&table, &parquet_metadata(provenance)) {
+    write_table(path, &fleet_table(rows, provenance), provenance)
+}
+
+/// Writes `table` as Parquet; says why not on stderr.
+fn write_table(path: &std::path::Path, table: &Table, provenance: &Provenance) -> bool {
+    match to_parquet(table, &parquet_metadata(provenance)) {
         Ok(bytes) => match std::fs::write(path, bytes) {
             Ok(()) => true,
             Err(e) => {
@@ -720,7 +730,7 @@ fn write_parquet(path: &std::path::Path, rows: &[FleetRow], provenance: &Provena
 }
 
 fn campaign_command(args: &CampaignArgs) -> ExitCode {
-    use rlg_sfc::campaign::{campaign, campaign_file, read_manifest, Manifest};
+    use rlg_sfc::campaign::{campaign, read_manifest};
     let settings = settings_of(&args.input);
     let mapping = mapping_of(&args.input);
     let manifest = match &args.manifest {
@@ -742,54 +752,27 @@ fn campaign_command(args: &CampaignArgs) -> ExitCode {
         }
         None => None,
     };
-    let names: Vec<String> = args.input.files.iter().map(|p| p.display().to_string()).collect();
-    let mut runs = Vec::new();
-    let mut reports = Vec::new();
-    let mut errors = Vec::new();
-    let mut records = Vec::new();
-    // (file index, run index or error index)
-    let mut order: Vec<(usize, Result<usize, usize>)> = Vec::new();
-    for (k, (path, name)) in args.input.files.iter().zip(&names).enumerate() {
-        let (bytes, record) = rlg_sfc::input::read_text_path_recorded(name, path);
-        records.push(record);
-        let given = manifest.as_ref().and_then(|m: &Manifest| m.entry_for(name)).map(|e| &e.meta);
-        match bytes.and_then(|b| campaign_file(name, &b, given, &mapping, &settings)) {
-            Ok((run, analysis)) => {
-                // The report is kept, the analysis (its series) freed.
-                reports.push(rlg_sfc::report::RunReport::from(&analysis));
-                runs.push(run);
-                order.push((k, Ok(runs.len() - 1)));
-            }
-            Err(e) => {
-                errors.push(e);
-                order.push((k, Err(errors.len() - 1)));
-            }
-        }
+    let mut builder = CampaignBuilder::new(settings.clone(), mapping, manifest);
+    for path in &args.input.files {
+        let name = path.display().to_string();
+        let (bytes, record) = rlg_sfc::input::read_text_path_recorded(&name, path);
+        builder.add(&name, bytes.as_deref().map_err(Clone::clone), record);
     }
-    if let Some(m) = &manifest {
-        errors.extend(m.missing(&names));
-    }
-    for e in &errors {
+    let c = builder.campaign();
+    for e in &c.errors {
         eprintln!("error: {e}");
     }
-    let mut failed = !errors.is_empty();
-    let provenance = Provenance::new(now_utc(), &settings, records.iter().flatten().cloned().collect())
+    let mut failed = !c.errors.is_empty();
+    let provenance = Provenance::new(now_utc(), &settings, builder.inputs())
         .with_record(None, args.operator.as_deref());
-    let c = campaign(runs, errors);
     if let Some(path) = &args.parquet {
-        let rows: Vec<FleetRow> = order
-            .iter()
-            .map(|&(k, at)| FleetRow {
-                file: &names[k],
-                input: records[k].as_ref(),
-                outcome: match at {
-                    Ok(j) => Ok(&reports[j]),
-                    Err(j) => Err(&c.errors[j]),
-                },
-                campaign: at.ok().map(|j| &c.runs[j]),
-            })
-            .collect();
-        failed |= !write_parquet(path, &rows, &provenance);
+        failed |= !write_table(path, &builder.fleet_table(&provenance), &provenance);
+    }
+    if let Some(path) = &args.html {
+        if let Err(e) = std::fs::write(path, campaign_html(&c, &provenance)) {
+            eprintln!("error: cannot write {}: {e}", path.display());
+            failed = true;
+        }
     }
     if args.json {
         emit(&format!("{}\n", c.to_json()));
