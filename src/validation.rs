@@ -4,7 +4,11 @@
 //! the naive `s²(JᵀJ)⁻¹` intervals.
 //!
 //! `rlg-sfc validate --runs 200` runs the full study; the test suite runs a
-//! small version with a loose band.
+//! small version with a loose band. `rlg-sfc validate --runs 0 --campaigns
+//! 1000` runs the campaign study ([`campaign_study`]): simulated campaigns
+//! through the campaign command's path, the gyros' nonlinearity, asymmetry,
+//! temperature coefficient, run-to-run σ and pooled ΔSFC1 against their
+//! truth.
 
 use crate::campaign::{campaign, campaign_file};
 use crate::ingest::ColumnMapping;
