@@ -229,6 +229,16 @@ pub fn flatten(prefix: &str, value: &Value, out: &mut Vec<(String, Cell)>) {
     }
 }
 
+/// `value` as a JSON tree, through its pretty JSON text: the serialiser the
+/// reports already use, so the page's module holds no second one (a
+/// `serde_json::to_value` of the run report added ≈ 100 kB of wasm).
+fn json_value<T: serde::Serialize>(value: &T) -> Value {
+    serde_json::to_string_pretty(value)
+        .ok()
+        .and_then(|text| serde_json::from_str(&text).ok())
+        .unwrap_or(Value::Null)
+}
+
 /// What one row of the fleet export is made of.
 pub struct FleetRow<'a> {
     /// The file's name as given.
@@ -254,7 +264,7 @@ pub fn fleet_table(rows: &[FleetRow<'_>], provenance: &Provenance) -> Table {
     let mut settings = Vec::new();
     flatten(
         "settings",
-        &serde_json::to_value(&provenance.settings).unwrap_or(Value::Null),
+        &json_value(&provenance.settings),
         &mut settings,
     );
     for row in rows {
@@ -278,7 +288,7 @@ pub fn fleet_table(rows: &[FleetRow<'_>], provenance: &Provenance) -> Table {
         cells.extend(head.iter().cloned());
         cells.extend(settings.iter().cloned());
         if let Some(c) = row.campaign {
-            let mut v = serde_json::to_value(c).unwrap_or(Value::Null);
+            let mut v = json_value(c);
             if let Value::Object(map) = &mut v {
                 // Its name is the file's; its terms are the report's.
                 map.remove("name");
@@ -290,14 +300,14 @@ pub fn fleet_table(rows: &[FleetRow<'_>], provenance: &Provenance) -> Table {
         match row.outcome {
             Ok(report) => flatten(
                 "",
-                &serde_json::to_value(report).unwrap_or(Value::Null),
+                &json_value(report),
                 &mut cells,
             ),
             Err(e) => {
                 cells.push(("error".into(), Cell::Text(e.to_string())));
                 flatten(
                     "error",
-                    &serde_json::to_value(e).unwrap_or(Value::Null),
+                    &json_value(e),
                     &mut cells,
                 );
             }

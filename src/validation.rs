@@ -502,6 +502,9 @@ pub fn campaign_study(spec: &CampaignSpec, campaigns: usize) -> CampaignStudy {
 /// The campaign study as text, one line per quantity.
 pub fn format_campaign_study(s: &CampaignStudy) -> String {
     let line = |name: &str, c: &IntervalCoverage| {
+        if c.trials == 0 {
+            return format!("  {name:<44}     –  (the design does not give it)\n");
+        }
         format!(
             "  {name:<44} {:>5.1}%  ({}/{})\n",
             100.0 * c.fraction(),

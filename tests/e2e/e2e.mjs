@@ -484,7 +484,13 @@ try {
     const dir = path.join(work, 'campaign');
     execFileSync(cli, ['simulate', '--campaign', dir, '--gyros', '9', '--seed', '2']);
     const files = (await readdir(dir)).filter((f) => f.startsWith('SIM-')).sort().slice(0, 200).map((f) => path.join(dir, f));
-    const cliCampaign = JSON.parse(execFileSync(cli, ['campaign', '--json', '--manifest', path.join(dir, 'manifest.csv'), ...files], { maxBuffer: 1 << 28 }).toString().replace(/^[^{]*/, ''));
+    // The manifest of these 200 files (one naming a file not given is an error).
+    const names = new Set(files.map((f) => path.basename(f)));
+    const manifestLines = (await readFile(path.join(dir, 'manifest.csv'), 'utf8')).trim().split('\n');
+    const manifest = path.join(dir, 'manifest-200.csv');
+    await writeFile(manifest, [manifestLines[0], ...manifestLines.slice(1).filter((l) => names.has(l.split(',')[0]))].join('\n') + '\n');
+    // Run from the folder with bare names, as the page knows its files.
+    const cliCampaign = JSON.parse(execFileSync(cli, ['campaign', '--json', '--manifest', manifest, ...files.map((f) => path.basename(f))], { cwd: dir, maxBuffer: 1 << 28 }).toString());
     const context = await browser.newContext({ viewport: { width: 1400, height: 1000 }, acceptDownloads: true });
     const page = await context.newPage();
     const errors = [];
@@ -494,7 +500,7 @@ try {
     await page.waitForSelector('body[data-state="ready"]', { timeout: 30_000 });
     await page.waitForSelector('#campaign:not([hidden])');
     await page.setInputFiles('#campaign-files', files);
-    await page.setInputFiles('#campaign-manifest', [path.join(dir, 'manifest.csv')]);
+    await page.setInputFiles('#campaign-manifest', [manifest]);
     const t0 = Date.now();
     await page.click('#campaign-form button[type="submit"]');
     // Progress: the bar moves while the worker analyses the files.
