@@ -536,9 +536,18 @@ pub struct CampaignRun {
     pub scale_factor_pulse_per_arcsec: Option<ValueStderr>,
     /// 10⁶·(K/K_n − 1) (ppm).
     pub scale_factor_error_ppm: Option<f64>,
-    /// The six pooled terms: value and standard error (null without one).
-    pub terms: Vec<(&'static str, f64, Option<f64>)>,
+    /// The six pooled terms ([`POOLED_TERMS`], in order): value and
+    /// standard error (null without one).
+    pub terms: Vec<TermValue>,
     pub notes: Vec<String>,
+}
+
+/// One term of a run with its standard error.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TermValue {
+    pub term: &'static str,
+    pub value: f64,
+    pub stderr: Option<f64>,
 }
 
 /// The campaign run of an analysed run, or why it cannot be one (its
@@ -616,14 +625,19 @@ pub fn campaign_run(analysis: &RunAnalysis, meta: &RunMeta) -> Result<CampaignRu
     let u = analysis.uncertainty.as_ref();
     let t = &analysis.terms;
     let stderr = |f: fn(&crate::uncertainty::Uncertainties) -> Estimate| u.map(|u| f(u).stderr);
-    let terms = vec![
-        ("alpha_per_s", t.alpha_per_s, stderr(|u| u.alpha_per_s)),
-        ("thermal_delay_s", t.thermal_delay_s, stderr(|u| u.thermal_delay_s)),
-        ("dsfc0_ppm", t.dsfc0_ppm, stderr(|u| u.dsfc0_ppm)),
-        ("dsfc1_ppm_per_h", t.dsfc1_ppm_per_h, stderr(|u| u.dsfc1_ppm_per_h)),
-        ("dsfc2_ppm", t.dsfc2_ppm, stderr(|u| u.dsfc2_ppm)),
-        ("dtheta_arcsec_per_h", t.dtheta_arcsec_per_h, stderr(|u| u.dtheta_arcsec_per_h)),
+    let values = [
+        (t.alpha_per_s, stderr(|u| u.alpha_per_s)),
+        (t.thermal_delay_s, stderr(|u| u.thermal_delay_s)),
+        (t.dsfc0_ppm, stderr(|u| u.dsfc0_ppm)),
+        (t.dsfc1_ppm_per_h, stderr(|u| u.dsfc1_ppm_per_h)),
+        (t.dsfc2_ppm, stderr(|u| u.dsfc2_ppm)),
+        (t.dtheta_arcsec_per_h, stderr(|u| u.dtheta_arcsec_per_h)),
     ];
+    let terms = POOLED_TERMS
+        .iter()
+        .zip(values)
+        .map(|(&term, (value, stderr))| TermValue { term, value, stderr })
+        .collect();
     Ok(CampaignRun {
         name: analysis.name.clone(),
         serial: meta.serial.clone().unwrap_or_else(|| "unnamed".into()),
@@ -1042,7 +1056,7 @@ pub fn gyro_summary(serial: &str, runs: &[&CampaignRun]) -> GyroSummary {
         .map(|(j, &term)| {
             let (v, s): (Vec<f64>, Vec<f64>) = runs
                 .iter()
-                .map(|r| (r.terms[j].1, r.terms[j].2.unwrap_or(f64::NAN)))
+                .map(|r| (r.terms[j].value, r.terms[j].stderr.unwrap_or(f64::NAN)))
                 .unzip();
             (term, pool(&v, &s))
         })
