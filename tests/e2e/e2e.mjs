@@ -78,19 +78,19 @@ function check(name, fn) {
   try { fn(); console.log(`ok   ${name}`); } catch (e) { failures.push(name); console.log(`FAIL ${name}\n     ${e.message.split('\n').join('\n     ')}`); }
 }
 
-function closeEnough(a, b, where = '') {
+function closeEnough(a, b, where = '', relative = 1e-6) {
   if (typeof a === 'number' && typeof b === 'number') {
     // wasm's exp() and glibc's differ in the last bit; ill-conditioned
     // coefficients (a 3-term fit with a long time constant) amplify that to
     // ~1e-7 relative, well inside what the data determine.
-    const tol = 1e-6 * Math.max(1e-300, Math.abs(a), Math.abs(b));
+    const tol = relative * Math.max(1e-300, Math.abs(a), Math.abs(b));
     assert.ok(Math.abs(a - b) <= tol, `${where}: ${a} vs ${b}`);
   } else if (Array.isArray(a)) {
     assert.equal(a.length, b.length, `${where}: length`);
-    a.forEach((v, i) => closeEnough(v, b[i], `${where}[${i}]`));
+    a.forEach((v, i) => closeEnough(v, b[i], `${where}[${i}]`, relative));
   } else if (a && typeof a === 'object') {
     assert.deepEqual(Object.keys(a).sort(), Object.keys(b).sort(), `${where}: keys`);
-    for (const k of Object.keys(a)) closeEnough(a[k], b[k], `${where}.${k}`);
+    for (const k of Object.keys(a)) closeEnough(a[k], b[k], `${where}.${k}`, relative);
   } else {
     assert.equal(a, b, where);
   }
@@ -520,7 +520,9 @@ try {
       assert.equal(pageCampaign.format, 'rlg-sfc-campaign/1');
       assert.equal(pageCampaign.runs.length, 200);
       assert.equal(gyroTables, pageCampaign.gyros.length);
-      closeEnough(pageCampaign.gyros, cliCampaign.gyros, 'gyros');
+      // 1e-4: the pooled α of hour-long runs (α barely identified) carries
+      // wasm's and glibc's last-bit exp() differences up to ~1e-5.
+      closeEnough(pageCampaign.gyros, cliCampaign.gyros, 'gyros', 1e-4);
       assert.match(campaignHtml, /Test campaign: scale-factor report/);
       assert.ok(!/(src|href)=["']?(https?:)?\/\//i.test(campaignHtml), 'external reference in the campaign report');
       assert.deepEqual(errors, []);
