@@ -30,13 +30,15 @@
 //! | | [`analysis`] | stages 3–7 on one run → [`analysis::RunAnalysis`] |
 //! | | [`model`] | a saved ΔSFC(t) model and the correction of another run |
 //! | | [`pipeline`] | the one orchestrator: file → screening → analysis or correction |
-//! | | [`validation`] | the Monte Carlo coverage study on [`simulate`]d runs |
+//! | | [`campaign`] | many runs of one or more gyros → nonlinearity, asymmetry, temperature coefficient, pooled terms |
+//! | | [`validation`] | the Monte Carlo coverage studies on [`simulate`]d runs and campaigns |
 //!
 //! Below the stages: [`units`], [`format`] (the one number formatter),
 //! [`stats`] (medians), [`error`] ([`Error`] with an [`ErrorKind`] and the
 //! file, line, column and value), [`settings`] (K_n, θ and their check),
 //! and the loops' helpers [`passes`], [`parallel`], [`exp`].
 //! Above them, the presentation: [`report`] (JSON, text table, series CSV),
+//! [`fleet`] (the campaign's table and the one-row-per-run export, CSV and Parquet),
 //! [`plot`] (the figures, over any plotters backend), [`html`] (the
 //! self-contained report) and [`session`] (the page's state and views).
 //! The shells are thin: the command-line tool (`src/bin/rlg-sfc.rs`) and
@@ -77,10 +79,12 @@ pub mod allan;
 pub mod analysis;
 pub mod model;
 pub mod pipeline;
+pub mod campaign;
 pub mod validation;
 
 // Presentation.
 pub mod report;
+pub mod fleet;
 pub mod plot;
 pub mod html;
 pub mod session;

@@ -46,10 +46,11 @@ const LAYERS: &[(&str, &[&str])] = &[
     ("one run's analysis: stages 3–7", &["analysis"]),
     ("saved models and correction", &["model"]),
     ("the orchestrator", &["pipeline"]),
+    ("across runs: test campaigns", &["campaign"]),
     ("the Monte Carlo study", &["validation"]),
     (
         "presentation: words and pictures",
-        &["report", "plot", "html", "session"],
+        &["report", "fleet", "plot", "html", "session"],
     ),
     ("the page's bindings", &["web"]),
 ];

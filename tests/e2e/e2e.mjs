@@ -8,7 +8,7 @@
 // Run: node tests/e2e/e2e.mjs   (after scripts/build.sh and cargo build --release)
 import { chromium } from 'playwright-core';
 import { createServer } from 'node:http';
-import { readFile, mkdir, writeFile, mkdtemp, truncate } from 'node:fs/promises';
+import { readFile, readdir, mkdir, writeFile, mkdtemp, truncate } from 'node:fs/promises';
 import { execFileSync } from 'node:child_process';
 import { tmpdir } from 'node:os';
 import { createHash } from 'node:crypto';
@@ -78,19 +78,19 @@ function check(name, fn) {
   try { fn(); console.log(`ok   ${name}`); } catch (e) { failures.push(name); console.log(`FAIL ${name}\n     ${e.message.split('\n').join('\n     ')}`); }
 }
 
-function closeEnough(a, b, where = '') {
+function closeEnough(a, b, where = '', relative = 1e-6) {
   if (typeof a === 'number' && typeof b === 'number') {
     // wasm's exp() and glibc's differ in the last bit; ill-conditioned
     // coefficients (a 3-term fit with a long time constant) amplify that to
     // ~1e-7 relative, well inside what the data determine.
-    const tol = 1e-6 * Math.max(1e-300, Math.abs(a), Math.abs(b));
+    const tol = relative * Math.max(1e-300, Math.abs(a), Math.abs(b));
     assert.ok(Math.abs(a - b) <= tol, `${where}: ${a} vs ${b}`);
   } else if (Array.isArray(a)) {
     assert.equal(a.length, b.length, `${where}: length`);
-    a.forEach((v, i) => closeEnough(v, b[i], `${where}[${i}]`));
+    a.forEach((v, i) => closeEnough(v, b[i], `${where}[${i}]`, relative));
   } else if (a && typeof a === 'object') {
     assert.deepEqual(Object.keys(a).sort(), Object.keys(b).sort(), `${where}: keys`);
-    for (const k of Object.keys(a)) closeEnough(a[k], b[k], `${where}.${k}`);
+    for (const k of Object.keys(a)) closeEnough(a[k], b[k], `${where}.${k}`, relative);
   } else {
     assert.equal(a, b, where);
   }
@@ -476,6 +476,57 @@ try {
       assert.deepEqual(errors, []);
     });
     await page.screenshot({ path: path.join(out, 'page-batch.png'), caret: 'initial' });
+    await context.close();
+  }
+
+  // ---- the campaign view: 200 runs and their manifest, with progress ------------
+  {
+    const dir = path.join(work, 'campaign');
+    execFileSync(cli, ['simulate', '--campaign', dir, '--gyros', '9', '--seed', '2']);
+    const files = (await readdir(dir)).filter((f) => f.startsWith('SIM-')).sort().slice(0, 200).map((f) => path.join(dir, f));
+    // The manifest of these 200 files (one naming a file not given is an error).
+    const names = new Set(files.map((f) => path.basename(f)));
+    const manifestLines = (await readFile(path.join(dir, 'manifest.csv'), 'utf8')).trim().split('\n');
+    const manifest = path.join(dir, 'manifest-200.csv');
+    await writeFile(manifest, [manifestLines[0], ...manifestLines.slice(1).filter((l) => names.has(l.split(',')[0]))].join('\n') + '\n');
+    // Run from the folder with bare names, as the page knows its files.
+    const cliCampaign = JSON.parse(execFileSync(cli, ['campaign', '--json', '--manifest', manifest, ...files.map((f) => path.basename(f))], { cwd: dir, maxBuffer: 1 << 28 }).toString());
+    const context = await browser.newContext({ viewport: { width: 1400, height: 1000 }, acceptDownloads: true });
+    const page = await context.newPage();
+    const errors = [];
+    page.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
+    page.on('pageerror', (e) => errors.push(String(e)));
+    await page.goto(origin + '/');
+    await page.waitForSelector('body[data-state="ready"]', { timeout: 30_000 });
+    await page.waitForSelector('#campaign:not([hidden])');
+    await page.setInputFiles('#campaign-files', files);
+    await page.setInputFiles('#campaign-manifest', [manifest]);
+    const t0 = Date.now();
+    await page.click('#campaign-form button[type="submit"]');
+    // Progress: the bar moves while the worker analyses the files.
+    await page.waitForFunction(() => { const b = document.getElementById('campaign-progress'); return !b.hidden && b.value > 0 && b.value < b.max; }, null, { timeout: 60_000 });
+    const midway = await page.$eval('#campaign-status', (s) => s.textContent);
+    await page.waitForFunction(() => document.getElementById('campaign').dataset.runs === '200', null, { timeout: 300_000 });
+    const seconds = (Date.now() - t0) / 1000;
+    console.log(`info campaign of 200 runs on the page: ${seconds.toFixed(1)} s`);
+    const [download] = await Promise.all([page.waitForEvent('download'), page.click('#campaign-json')]);
+    const pageCampaign = JSON.parse(await readFile(await download.path(), 'utf8'));
+    const [htmlDownload] = await Promise.all([page.waitForEvent('download'), page.click('#campaign-html')]);
+    const campaignHtml = await readFile(await htmlDownload.path(), 'utf8');
+    const gyroTables = await page.$$eval('.campaign-gyro', (s) => s.length);
+    await page.screenshot({ path: path.join(out, 'page-campaign.png'), caret: 'initial', fullPage: true });
+    check('a 200-run campaign with its manifest is analysed on the page with progress, as the CLI does', () => {
+      assert.match(midway, /Analysed \d+ of 200 runs/);
+      assert.equal(pageCampaign.format, 'rlg-sfc-campaign/1');
+      assert.equal(pageCampaign.runs.length, 200);
+      assert.equal(gyroTables, pageCampaign.gyros.length);
+      // 1e-4: the pooled α of hour-long runs (α barely identified) carries
+      // wasm's and glibc's last-bit exp() differences up to ~1e-5.
+      closeEnough(pageCampaign.gyros, cliCampaign.gyros, 'gyros', 1e-4);
+      assert.match(campaignHtml, /Test campaign: scale-factor report/);
+      assert.ok(!/(src|href)=["']?(https?:)?\/\//i.test(campaignHtml), 'external reference in the campaign report');
+      assert.deepEqual(errors, []);
+    });
     await context.close();
   }
 
