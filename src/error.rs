@@ -43,6 +43,8 @@ pub enum ErrorKind {
     /// rlg-sfc itself failed on this file (a trap of the page's engine, which
     /// restarted without it): a bug to report, not a problem of the file.
     Internal,
+    /// The same bytes as a file already loaded (compared by SHA-256).
+    Duplicate,
 }
 
 /// A rejected input or an analysis that cannot proceed.

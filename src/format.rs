@@ -37,6 +37,56 @@ pub fn seconds(value_s: f64) -> String {
     }
 }
 
+/// A value with its standard uncertainty, both rounded to the uncertainty:
+/// σ to two significant digits and the value to the same decimal place, in
+/// one notation (plain, or one exponent for both outside [`sig`]'s plain
+/// range). Returns (value, σ, decimals); `decimals` formats other numbers of
+/// the same quantity (an interval's ends) with [`fixed`]. Without a usable
+/// σ the value gets `fallback_digits` significant digits and σ is empty.
+pub fn with_uncertainty(value: f64, sigma: f64, fallback_digits: usize) -> (String, String, Decimals) {
+    if !(value.is_finite() && sigma.is_finite() && sigma > 0.0) {
+        return (sig(value, fallback_digits), String::new(), Decimals::Sig(fallback_digits));
+    }
+    let sigma_magnitude = sigma.log10().floor() as i32;
+    let top = value.abs().max(sigma).log10().floor() as i32;
+    let decimals = if PLAIN_MAGNITUDES.contains(&top) && PLAIN_MAGNITUDES.contains(&sigma_magnitude) {
+        Decimals::Plain((1 - sigma_magnitude).max(0) as usize)
+    } else {
+        Decimals::Exponent { exponent: top, mantissa: (1 + top - sigma_magnitude).max(1) as usize }
+    };
+    (fixed(value, decimals), fixed(sigma, decimals), decimals)
+}
+
+/// How [`with_uncertainty`] rounded a quantity.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Decimals {
+    /// Plain notation with this many decimals.
+    Plain(usize),
+    /// `m.mmme±x` with this exponent and this many mantissa decimals.
+    Exponent { exponent: i32, mantissa: usize },
+    /// No uncertainty: [`sig`] with this many significant digits.
+    Sig(usize),
+}
+
+/// `value` rounded as [`with_uncertainty`] rounded its quantity.
+pub fn fixed(value: f64, decimals: Decimals) -> String {
+    if !value.is_finite() {
+        return format!("{value}");
+    }
+    let text = match decimals {
+        Decimals::Plain(d) => format!("{value:.d$}"),
+        Decimals::Exponent { exponent, mantissa } => {
+            format!("{:.*}e{exponent}", mantissa, value / 10f64.powi(exponent))
+        }
+        Decimals::Sig(d) => return sig(value, d),
+    };
+    // "-0.00" reads as a sign that is not there.
+    match text.strip_prefix('-') {
+        Some(rest) if !rest.split('e').next().unwrap_or("").contains(|c: char| ('1'..='9').contains(&c)) => rest.to_string(),
+        _ => text,
+    }
+}
+
 /// A pulse count as read: whole counts without a decimal point.
 pub fn count(value: f64) -> String {
     if value.fract() == 0.0 && value.abs() < 1e15 {
@@ -92,6 +142,19 @@ mod tests {
         assert_eq!(sig(1e300, 4), "1.000e300");
         assert_eq!(sig(-0.0, 4), "0");
         assert_eq!(sig(f64::NAN, 4), "NaN");
+    }
+
+    #[test]
+    fn values_rounded_to_their_uncertainty() {
+        assert_eq!(with_uncertainty(0.000_499_1, 0.000_12, 4).0, "0.00050");
+        assert_eq!(with_uncertainty(0.000_499_1, 0.000_12, 4).1, "0.00012");
+        assert_eq!(with_uncertainty(2083.33, 512.0, 4), ("2083".into(), "512".into(), Decimals::Plain(0)));
+        assert_eq!(with_uncertainty(-0.1234, 0.0456, 3).0, "-0.123");
+        assert_eq!(with_uncertainty(1.234e-6, 2.3e-8, 3).0, "1.234e-6");
+        assert_eq!(with_uncertainty(1.234e-6, 2.3e-8, 3).1, "0.023e-6");
+        assert_eq!(with_uncertainty(0.5, f64::NAN, 3), ("0.500".into(), String::new(), Decimals::Sig(3)));
+        let (_, _, d) = with_uncertainty(-0.001, 0.5, 3);
+        assert_eq!(fixed(-0.001, d), "0.00");
     }
 
     #[test]

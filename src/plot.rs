@@ -7,13 +7,16 @@
 
 use crate::allan::AllanPoint;
 use crate::analysis::RunAnalysis;
+use crate::format::{fixed, sig, Decimals};
 use crate::stats::{moving_average, std_dev};
 use crate::uncertainty::{bands_at, Estimate, Z95};
 use crate::units::ARCSEC_PER_REV;
+use plotters::coord::ranged1d::{BoldPoints, Ranged};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
+use serde::Serialize;
 
 /// The Okabe–Ito palette: distinguishable with every common colour-vision deficiency.
 pub mod palette {
@@ -40,7 +43,12 @@ pub struct Theme {
     pub grid: RGBColor,
     /// Colour of raw data drawn under fits.
     pub data: RGBColor,
+    /// Backend pixels per CSS pixel: device pixel ratio × `oversample`.
     pub scale: f64,
+    /// Backend pixels per device pixel: more than 1 on a backend that draws
+    /// at sub-pixel precision (the page's canvas), so that curves are smooth
+    /// lines rather than steps of whole pixels.
+    pub oversample: f64,
 }
 
 impl Theme {
@@ -51,6 +59,7 @@ impl Theme {
             grid: RGBColor(0xE4, 0xE4, 0xE4),
             data: RGBColor(0x9A, 0x9A, 0x9A),
             scale,
+            oversample: 1.0,
         }
     }
 
@@ -61,6 +70,16 @@ impl Theme {
             grid: RGBColor(0x33, 0x36, 0x3D),
             data: RGBColor(0x80, 0x84, 0x8C),
             scale,
+            oversample: 1.0,
+        }
+    }
+
+    /// The same theme on a backend with `oversample` pixels per device pixel.
+    pub fn oversampled(self, oversample: f64) -> Self {
+        Theme {
+            scale: self.scale * oversample,
+            oversample,
+            ..self
         }
     }
 
@@ -127,7 +146,7 @@ impl Figure {
         match self {
             Figure::Rate => "Fig. 2-like: output rate and its mean Ω_m",
             Figure::Theta4 => "Fig. 3a-like: angle-time curve Θ(t) and 4-term fit",
-            Figure::Theta3 => "Fig. 3b-like: angle-time curve Θ(t) and 3-term fit (b2 = 0)",
+            Figure::Theta3 => "Fig. 3b-like: angle-time curve Θ(t) and 3-term fit (ΔSFC1 = 0)",
             Figure::SfcChange => "Fig. 4a-like: scale-factor change dΘ/dt + Ω_m",
             Figure::Corrected => "Fig. 4b-like: corrected output",
             Figure::SfcTerms => "Eq. 10: ΔSFC(t) and its three terms",
@@ -178,6 +197,11 @@ fn trend_window(n: usize) -> usize {
 }
 
 fn padded_range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
+    padded_range_by(values, 0.05)
+}
+
+/// The range of the finite `values`, widened by `pad` of its span each side.
+fn padded_range_by(values: impl Iterator<Item = f64>, pad: f64) -> std::ops::Range<f64> {
     let (lo, hi) = values
         .filter(|v| v.is_finite())
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
@@ -187,7 +211,7 @@ fn padded_range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
         return -1.0..1.0;
     }
     let pad = if hi > lo {
-        0.05 * (hi - lo)
+        pad * (hi - lo)
     } else {
         lo.abs().max(1.0) * 0.05
     };
@@ -195,7 +219,7 @@ fn padded_range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
 }
 
 /// Error of a drawing, as text (the page shows it; the CLI prints it).
-pub type PlotResult = Result<(), String>;
+pub type PlotResult<T = ()> = Result<T, String>;
 
 fn err<E: std::fmt::Debug>(e: E) -> String {
     format!("drawing failed: {e:?}")
@@ -207,9 +231,10 @@ fn hours(t_s: &[f64]) -> Vec<f64> {
     t_s.iter().map(|t| t / HOUR_S).collect()
 }
 
-/// A line series in hours from a function of t (s), sampled at `columns` points.
-fn curve(t0_s: f64, t1_s: f64, columns: usize, f: impl Fn(f64) -> f64) -> Vec<(f64, f64)> {
-    let m = columns.max(2);
+/// A line series in hours from a function of t (s), sampled at `samples`
+/// points (two per device pixel: smooth, not per-pixel steps).
+fn curve(t0_s: f64, t1_s: f64, samples: usize, f: impl Fn(f64) -> f64) -> Vec<(f64, f64)> {
+    let m = samples.max(2);
     (0..m)
         .map(|k| {
             let t = t0_s + (t1_s - t0_s) * k as f64 / (m - 1) as f64;
@@ -218,7 +243,286 @@ fn curve(t0_s: f64, t1_s: f64, columns: usize, f: impl Fn(f64) -> f64) -> Vec<(f
         .collect()
 }
 
+/// At most `max` of the points (x, y), evenly spaced in index: the faint
+/// per-revolution dots under a moving mean.
+fn subsample(x: &[f64], y: &[f64], max: usize) -> Vec<(f64, f64)> {
+    let n = x.len().min(y.len());
+    let step = n.div_ceil(max.max(1)).max(1);
+    (0..n).step_by(step).map(|i| (x[i], y[i])).collect()
+}
+
 type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Where a figure's parts are, in the backend's pixels: what the page needs
+/// to turn a pointer position into a time (drag-zoom, readout) and what the
+/// tests check (the legend outside the data, the tick labels).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct FigureLayout {
+    pub panels: Vec<PanelLayout>,
+    /// `[x0, y0, x1, y1]` of the legend band, above every panel.
+    pub legend: Option<[f64; 4]>,
+}
+
+/// One plotting area of a figure.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PanelLayout {
+    /// `[x0, y0, x1, y1]` of the plotting area (inside the axes).
+    pub rect: [f64; 4],
+    pub x_range: [f64; 2],
+    pub y_range: [f64; 2],
+    /// The x axis is the run's time in hours (zoom and readout apply).
+    pub time_axis: bool,
+    pub x_ticks: Vec<String>,
+    pub y_ticks: Vec<String>,
+}
+
+impl FigureLayout {
+    /// The layout in units `k` times the backend's pixels (1 / scale: CSS px).
+    pub fn scaled(mut self, k: f64) -> Self {
+        let s = |r: &mut [f64; 4]| r.iter_mut().for_each(|v| *v *= k);
+        self.panels.iter_mut().for_each(|p| s(&mut p.rect));
+        self.legend.iter_mut().for_each(s);
+        self
+    }
+
+    fn push<DB: DrawingBackend, X: Ranged<ValueType = f64>, Y: Ranged<ValueType = f64>>(
+        &mut self,
+        chart: &ChartContext<'_, DB, Cartesian2d<X, Y>>,
+        time_axis: bool,
+        x_ticks: Vec<String>,
+        y_ticks: Vec<String>,
+    ) {
+        let (px, py) = chart.plotting_area().get_pixel_range();
+        let (x, y) = (chart.x_range(), chart.y_range());
+        self.panels.push(PanelLayout {
+            rect: [px.start as f64, py.start as f64, px.end as f64, py.end as f64],
+            x_range: [x.start, x.end],
+            y_range: [y.start, y.end],
+            time_axis,
+            x_ticks,
+            y_ticks,
+        });
+    }
+}
+
+/// Tick labels that differ from each other: the fewest decimals (or
+/// mantissa digits, for magnitudes outside 1e-3 … 1e6) that tell every key
+/// point apart, in [`crate::format::fixed`]'s one notation.
+fn tick_decimals(keys: &[f64], log: bool) -> Decimals {
+    let top = keys.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let candidate = |d: usize| {
+        if log {
+            Decimals::Sig(d + 1)
+        } else if top == 0.0 || (1e-3..1e6).contains(&top) {
+            Decimals::Plain(d)
+        } else {
+            Decimals::Exponent {
+                exponent: top.log10().floor() as i32,
+                mantissa: d,
+            }
+        }
+    };
+    (0..=12)
+        .map(candidate)
+        .find(|&d| {
+            let labels: Vec<String> = keys.iter().map(|&v| tick_text(v, d)).collect();
+            labels.iter().enumerate().all(|(i, l)| !labels[..i].contains(l))
+        })
+        .unwrap_or(candidate(12))
+}
+
+fn tick_text(v: f64, d: Decimals) -> String {
+    // Ticks at zero come out as ±1e-17 from the floating-point steps.
+    if v.abs() < 1e-12 {
+        return "0".into();
+    }
+    fixed(v, d)
+}
+
+/// The key points plotters labels on a linear axis with `n` labels.
+fn linear_keys(range: &std::ops::Range<f64>, n: usize) -> Vec<f64> {
+    RangedCoordf64::from(range.clone()).key_points(BoldPoints(n))
+}
+
+/// An axis of a panel: its range, title and how many labels.
+struct Axis<'s> {
+    range: std::ops::Range<f64>,
+    desc: &'s str,
+    /// 0: no labels (a panel above another that shares its x axis).
+    labels: usize,
+}
+
+impl Axis<'_> {
+    fn keys(&self) -> Vec<f64> {
+        linear_keys(&self.range, self.labels.max(1))
+    }
+    fn decimals(&self) -> Decimals {
+        tick_decimals(&self.keys(), false)
+    }
+}
+
+/// Width of a y axis's label area wide enough for the labels of every
+/// axis in `axes` (so that stacked panels line up).
+fn y_label_width<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    theme: &Theme,
+    axes: &[&Axis],
+) -> u32 {
+    let font = theme.font(TICK_PT);
+    let widest = axes
+        .iter()
+        .flat_map(|a| {
+            let d = a.decimals();
+            a.keys().into_iter().map(move |v| tick_text(v, d))
+        })
+        .filter_map(|t| area.estimate_text_size(&t, &font).ok())
+        .map(|(w, _)| w)
+        .max()
+        .unwrap_or(0);
+    widest + theme.px(DESC_PT + 16.0)
+}
+
+/// Sizes of the figures' text (CSS px at scale 1).
+const TICK_PT: f64 = 12.0;
+const DESC_PT: f64 = 12.5;
+const LEGEND_PT: f64 = 12.0;
+
+/// One chart panel: axes with units, unique tick labels, mesh; recorded in
+/// `layout`.
+fn panel<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    theme: &Theme,
+    (x, y): (Axis, Axis),
+    y_area: u32,
+    time_axis: bool,
+    layout: &mut FigureLayout,
+) -> Result<Chart<'a, DB>, String> {
+    let (xd, yd) = (x.decimals(), y.decimals());
+    let x_area = if x.labels == 0 {
+        theme.px(6.0)
+    } else {
+        theme.px(TICK_PT + DESC_PT + 16.0)
+    };
+    let mut chart = ChartBuilder::on(area)
+        .margin(theme.px(8.0))
+        .margin_top(theme.px(4.0))
+        .x_label_area_size(x_area)
+        .y_label_area_size(y_area)
+        .build_cartesian_2d(x.range.clone(), y.range.clone())
+        .map_err(err)?;
+    let no_x_text = x.labels == 0;
+    chart
+        .configure_mesh()
+        .light_line_style(theme.background)
+        .bold_line_style(theme.grid)
+        .axis_style(theme.foreground)
+        .label_style(theme.font(TICK_PT))
+        .axis_desc_style(theme.font(DESC_PT))
+        .x_desc(x.desc)
+        .y_desc(y.desc)
+        .x_labels(x.labels.max(1))
+        .y_labels(y.labels)
+        .x_label_formatter(&|v| if no_x_text { String::new() } else { tick_text(*v, xd) })
+        .y_label_formatter(&|v| tick_text(*v, yd))
+        .draw()
+        .map_err(err)?;
+    let x_ticks = if no_x_text {
+        Vec::new()
+    } else {
+        x.keys().into_iter().map(|v| tick_text(v, xd)).collect()
+    };
+    let y_ticks = y.keys().into_iter().map(|v| tick_text(v, yd)).collect();
+    layout.push(&chart, time_axis, x_ticks, y_ticks);
+    Ok(chart)
+}
+
+/// A legend entry: a line swatch, or dots for faint per-revolution data.
+struct Entry {
+    label: String,
+    color: RGBColor,
+    dots: bool,
+}
+
+fn line_entry(label: impl Into<String>, color: RGBColor) -> Entry {
+    Entry {
+        label: label.into(),
+        color,
+        dots: false,
+    }
+}
+
+fn dots_entry(label: impl Into<String>, color: RGBColor) -> Entry {
+    Entry {
+        label: label.into(),
+        color,
+        dots: true,
+    }
+}
+
+/// Draws the legend as a band above the data, its entries flowing in rows
+/// across the width, and returns the area left below it: no legend covers a
+/// curve. Drawn by hand (not with plotters' series labels) so that all text
+/// is measured by the backend itself: on a canvas that is `measureText`,
+/// which needs no DOM and no inline styles.
+fn legend_band<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    entries: &[Entry],
+    theme: &Theme,
+    layout: &mut FigureLayout,
+) -> PlotResult<DrawingArea<DB, Shift>> {
+    if entries.is_empty() {
+        return Ok(area.clone());
+    }
+    let font = theme.font(LEGEND_PT);
+    let pad = theme.px(8.0) as i32;
+    let swatch = theme.px(20.0) as i32;
+    let gap = theme.px(6.0) as i32;
+    let spacing = theme.px(18.0) as i32;
+    let line_h = theme.px(LEGEND_PT + 6.0) as i32;
+    let (area_w, _) = area.dim_in_pixel();
+    let usable = area_w as i32 - 2 * pad;
+    // Flow the entries into rows: (x, row) of each.
+    let mut places = Vec::with_capacity(entries.len());
+    let (mut x, mut row) = (0i32, 0i32);
+    for e in entries {
+        let (w, _) = area.estimate_text_size(&e.label, &font).map_err(err)?;
+        let width = swatch + gap + w as i32;
+        if x > 0 && x + width > usable {
+            x = 0;
+            row += 1;
+        }
+        places.push((x, row));
+        x += width + spacing;
+    }
+    let band_h = (row + 1) * line_h + pad;
+    let (band, rest) = area.split_vertically(band_h as u32);
+    for (e, &(x, row)) in entries.iter().zip(&places) {
+        let x0 = pad + x;
+        let y = pad / 2 + row * line_h + line_h / 2;
+        if e.dots {
+            for k in 0..4 {
+                band.draw(&Circle::new(
+                    (x0 + swatch * k / 3, y + if k % 2 == 0 { -1 } else { 1 } * theme.px(2.0) as i32),
+                    theme.px(1.6),
+                    e.color.filled(),
+                ))
+                .map_err(err)?;
+            }
+        } else {
+            band.draw(&PathElement::new(
+                vec![(x0, y), (x0 + swatch, y)],
+                e.color.stroke_width(theme.px(3.0)),
+            ))
+            .map_err(err)?;
+        }
+        let style = font.clone().pos(Pos::new(HPos::Left, VPos::Center));
+        band.draw(&Text::new(e.label.clone(), (x0 + swatch + gap, y), style))
+            .map_err(err)?;
+    }
+    let (bx, by) = band.get_pixel_range();
+    layout.legend = Some([bx.start as f64, by.start as f64, bx.end as f64, by.end as f64]);
+    Ok(rest)
+}
 
 /// The 95% band of the 4-term fit (`value`: Θ in arcsec, or dΘ/dt + `offset`
 /// in deg/h) as (t in h, lower, upper), sampled at `columns` points; empty
@@ -261,12 +565,11 @@ fn draw_band<'a, DB: DrawingBackend + 'a>(
     {
         return Ok(());
     }
-    // A band far wider than the axes (a badly determined fit) would map to
-    // pixels beyond i32 and overflow in plotters: clip it to the axes, with
-    // a margin so that no edge of the polygon shows.
+    // Clipped to the axes: nothing is drawn outside the plotting area (the
+    // canvas does not clip), and a band far wider than the axes (a badly
+    // determined fit) does not map to pixels beyond i32.
     let y = chart.y_range();
-    let margin = (y.end - y.start).abs();
-    let (lo, hi) = (y.start.min(y.end) - margin, y.start.max(y.end) + margin);
+    let (lo, hi) = (y.start.min(y.end), y.start.max(y.end));
     if !(lo.is_finite() && hi.is_finite() && lo < hi) {
         return Ok(());
     }
@@ -282,125 +585,13 @@ fn draw_band<'a, DB: DrawingBackend + 'a>(
     Ok(())
 }
 
-/// One chart panel: title, axes with units, mesh.
-fn panel<'a, DB: DrawingBackend>(
-    area: &'a DrawingArea<DB, Shift>,
-    theme: &Theme,
-    caption: Option<&str>,
-    x: std::ops::Range<f64>,
-    y: std::ops::Range<f64>,
-    x_desc: &str,
-    y_desc: &str,
-) -> Result<Chart<'a, DB>, String> {
-    let mut builder = ChartBuilder::on(area);
-    builder
-        .margin(theme.px(8.0))
-        .x_label_area_size(theme.px(34.0))
-        .y_label_area_size(theme.px(62.0));
-    if let Some(c) = caption {
-        builder.caption(c, theme.font(14.0));
-    }
-    let mut chart = builder.build_cartesian_2d(x, y).map_err(err)?;
-    chart
-        .configure_mesh()
-        .light_line_style(theme.background)
-        .bold_line_style(theme.grid)
-        .axis_style(theme.foreground)
-        .label_style(theme.font(11.0))
-        .axis_desc_style(theme.font(12.0))
-        .x_desc(x_desc)
-        .y_desc(y_desc)
-        .x_labels(8)
-        .y_labels(6)
-        .y_label_formatter(&|v| short_number(*v))
-        .x_label_formatter(&|v| short_number(*v))
-        .draw()
-        .map_err(err)?;
-    Ok(chart)
-}
-
-/// Axis tick text with few digits.
-fn short_number(v: f64) -> String {
-    // Ticks at zero come out as ±1e-17 from the floating-point steps.
-    if v.abs() < 1e-12 {
-        return "0".into();
-    }
-    let a = v.abs();
-    if !(1e-3..1e5).contains(&a) {
-        format!("{v:.1e}")
-    } else if a >= 100.0 {
-        format!("{v:.0}")
-    } else if a >= 1.0 {
-        format!("{v:.2}")
-            .trim_end_matches('0')
-            .trim_end_matches('.')
-            .to_string()
-    } else {
-        let s = format!("{v:.4}");
-        s.trim_end_matches('0').trim_end_matches('.').to_string()
-    }
-}
-
-/// A legend in the upper right of the plotting area: (label, colour) per
-/// series. Drawn by hand (not with plotters' series labels) so that all text
-/// is measured by the backend itself: on a canvas that is `measureText`,
-/// which needs no DOM and no inline styles.
-fn legend<DB: DrawingBackend>(
-    area: &DrawingArea<DB, Shift>,
-    entries: &[(String, RGBColor)],
-    theme: &Theme,
-) -> PlotResult {
-    if entries.is_empty() {
-        return Ok(());
-    }
-    let font = theme.font(11.0);
-    let pad = theme.px(6.0) as i32;
-    let swatch = theme.px(18.0) as i32;
-    let gap = theme.px(4.0) as i32;
-    let mut width = 0i32;
-    let mut line_h = 0i32;
-    for (label, _) in entries {
-        let (w, h) = area.estimate_text_size(label, &font).map_err(err)?;
-        width = width.max(w as i32);
-        line_h = line_h.max(h as i32);
-    }
-    line_h += gap;
-    let (area_w, _) = area.dim_in_pixel();
-    let box_w = pad * 3 + swatch + width;
-    let box_h = pad * 2 + line_h * entries.len() as i32 - gap;
-    let x0 = (area_w as i32 - box_w - pad).max(0);
-    let y0 = pad;
-    area.draw(&Rectangle::new(
-        [(x0, y0), (x0 + box_w, y0 + box_h)],
-        theme.background.mix(0.88).filled(),
-    ))
-    .map_err(err)?;
-    area.draw(&Rectangle::new(
-        [(x0, y0), (x0 + box_w, y0 + box_h)],
-        theme.grid.stroke_width(theme.px(1.0)),
-    ))
-    .map_err(err)?;
-    for (k, (label, color)) in entries.iter().enumerate() {
-        let y = y0 + pad + line_h * k as i32 + (line_h - gap) / 2;
-        area.draw(&PathElement::new(
-            vec![(x0 + pad, y), (x0 + pad + swatch, y)],
-            color.stroke_width(theme.px(2.5)),
-        ))
-        .map_err(err)?;
-        let style = font.clone().pos(Pos::new(HPos::Left, VPos::Center));
-        area.draw(&Text::new(label.clone(), (x0 + pad * 2 + swatch, y), style))
-            .map_err(err)?;
-    }
-    Ok(())
-}
-
 /// Draws one figure of one run filling `area`.
 pub fn draw_figure<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     figure: Figure,
     a: &RunAnalysis,
     theme: &Theme,
-) -> PlotResult {
+) -> PlotResult<FigureLayout> {
     draw_figure_window(area, figure, a, theme, None)
 }
 
@@ -424,7 +615,7 @@ impl<'a> Span<'a> {
             Some((t0, t1)) if t1 > t0 => {
                 let i0 = a.time_s.partition_point(|&t| t < t0);
                 let i1 = a.time_s.partition_point(|&t| t <= t1);
-                if i1 >= i0 + 10 {
+                if i1 >= i0 + WINDOW_MIN_REVOLUTIONS {
                     (i0, i1)
                 } else {
                     (0, n)
@@ -443,6 +634,31 @@ impl<'a> Span<'a> {
     }
 }
 
+/// Fewest revolutions a window must hold to be drawn.
+const WINDOW_MIN_REVOLUTIONS: usize = 10;
+
+/// Why a window (s) cannot be drawn from run `a` ([`Span::of`] then draws
+/// the whole run), or `None` when it can.
+pub fn window_problem(a: &RunAnalysis, (t0, t1): (f64, f64)) -> Option<String> {
+    let h = |t: f64| crate::format::sig(t / HOUR_S, 4);
+    let (first, last) = (*a.time_s.first()?, *a.time_s.last()?);
+    if !(t0.is_finite() && t1.is_finite() && t1 > t0) {
+        return Some("the time window needs \"from\" below \"to\", in hours".into());
+    }
+    let inside = a.time_s.partition_point(|&t| t <= t1) - a.time_s.partition_point(|&t| t < t0);
+    if inside >= WINDOW_MIN_REVOLUTIONS {
+        return None;
+    }
+    Some(format!(
+        "the window {} … {} h holds {inside} revolution{} of this run (it runs {} … {} h; at least {WINDOW_MIN_REVOLUTIONS} are needed): the figures show the whole run",
+        h(t0),
+        h(t1),
+        if inside == 1 { "" } else { "s" },
+        h(first),
+        h(last)
+    ))
+}
+
 /// Draws one figure of one run over a time window (s) of it.
 pub fn draw_figure_window<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
@@ -450,10 +666,11 @@ pub fn draw_figure_window<DB: DrawingBackend>(
     a: &RunAnalysis,
     theme: &Theme,
     window_s: Option<(f64, f64)>,
-) -> PlotResult {
+) -> PlotResult<FigureLayout> {
     area.fill(&theme.background).map_err(err)?;
     let (width, _) = area.dim_in_pixel();
-    let columns = (width as usize).max(50);
+    // Data are decimated to device pixels; curves get two samples each.
+    let columns = ((width as f64 / theme.oversample) as usize).max(50);
     let w = &Span::of(a, window_s);
     match figure {
         Figure::Rate => draw_rate(area, a, w, theme, columns),
@@ -470,44 +687,93 @@ fn line_style(color: RGBColor, theme: &Theme, width: f64) -> ShapeStyle {
     color.stroke_width(theme.px(width))
 }
 
+/// Faint dots of per-revolution values, those inside the y range only.
+fn draw_dots<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    points: &[(f64, f64)],
+    color: RGBColor,
+    theme: &Theme,
+) -> PlotResult {
+    let y = chart.y_range();
+    chart
+        .draw_series(
+            points
+                .iter()
+                .filter(|p| y.contains(&p.1))
+                .map(|&p| Circle::new(p, theme.px(1.1), color.mix(0.45).filled())),
+        )
+        .map_err(err)?;
+    Ok(())
+}
+
+/// The y range of a rate figure: on the moving means (the drift), with the
+/// per-revolution values included only when their spread is not much wider
+/// (else the quantisation spread would fill the axes and hide the drift).
+fn drift_range(trends: &[&[f64]], raw: &[f64], extra: &[f64]) -> (std::ops::Range<f64>, bool) {
+    let trend = padded_range_by(
+        trends
+            .iter()
+            .flat_map(|t| t.iter().copied())
+            .chain(extra.iter().copied()),
+        0.25,
+    );
+    let all = padded_range(raw.iter().copied().chain([trend.start, trend.end]));
+    if all.end - all.start <= 4.0 * (trend.end - trend.start) {
+        (all, true)
+    } else {
+        (trend, false)
+    }
+}
+
 fn draw_rate<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     a: &RunAnalysis,
     w: &Span,
     theme: &Theme,
     columns: usize,
-) -> PlotResult {
+) -> PlotResult<FigureLayout> {
+    let mut layout = FigureLayout::default();
     let th = hours(w.time_s);
-    let raw = decimate_min_max(&th, w.rate_deg_h, columns);
-    let trend = moving_average(w.rate_deg_h, trend_window(w.time_s.len()));
+    let window = trend_window(w.time_s.len());
+    let trend = moving_average(w.rate_deg_h, window);
     let trend_pts = decimate_min_max(&th, &trend, columns);
+    let m = a.mean_rate_deg_h;
     let x = padded_range(th.iter().copied());
-    let y = padded_range(raw.iter().map(|p| p.1));
-    let mut chart = panel(area, theme, None, x.clone(), y, "t (h)", "ω (deg/h)")?;
-    let mut entries = Vec::new();
-    chart
-        .draw_series(LineSeries::new(raw, line_style(theme.data, theme, 1.0)))
-        .map_err(err)?;
-    entries.push(("ω per revolution".to_string(), theme.data));
+    let (y, whole) = drift_range(&[&trend], w.rate_deg_h, &[m]);
+    let sd = std_dev(w.rate_deg_h);
+    let entries = [
+        dots_entry(
+            format!(
+                "ω per revolution (σ {} deg/h{})",
+                sig(sd, 3),
+                if whole { "" } else { ", beyond the axes" }
+            ),
+            theme.data,
+        ),
+        line_entry(format!("moving mean ({window} rev)"), palette::BLUE),
+        line_entry(format!("Ω_m = {} deg/h", sig(m, 6)), palette::VERMILLION),
+    ];
+    let rest = legend_band(area, &entries, theme, &mut layout)?;
+    let (xa, ya) = (
+        Axis { range: x.clone(), desc: "t (h)", labels: 8 },
+        Axis { range: y, desc: "ω (deg/h)", labels: 6 },
+    );
+    let y_area = y_label_width(&rest, theme, &[&ya]);
+    let mut chart = panel(&rest, theme, (xa, ya), y_area, true, &mut layout)?;
+    draw_dots(&mut chart, &subsample(&th, w.rate_deg_h, 3 * columns), theme.data, theme)?;
     chart
         .draw_series(LineSeries::new(
             trend_pts,
             line_style(palette::BLUE, theme, 2.0),
         ))
         .map_err(err)?;
-    entries.push((
-        format!("moving mean ({} rev)", trend_window(w.time_s.len())),
-        palette::BLUE,
-    ));
-    let m = a.mean_rate_deg_h;
     chart
         .draw_series(LineSeries::new(
             vec![(x.start, m), (x.end, m)],
             line_style(palette::VERMILLION, theme, 1.5),
         ))
         .map_err(err)?;
-    entries.push((format!("Ω_m = {:.4} deg/h", m), palette::VERMILLION));
-    legend(&chart.plotting_area().strip_coord_spec(), &entries, theme)
+    Ok(layout)
 }
 
 fn draw_theta<DB: DrawingBackend>(
@@ -517,38 +783,65 @@ fn draw_theta<DB: DrawingBackend>(
     theme: &Theme,
     columns: usize,
     four: bool,
-) -> PlotResult {
+) -> PlotResult<FigureLayout> {
+    let mut layout = FigureLayout::default();
     let fit = if four { &a.fit4 } else { &a.fit3 };
-    let (h, _) = area.dim_in_pixel();
-    let _ = h;
-    let (top, bottom) = area.split_vertically(area.dim_in_pixel().1 * 64 / 100);
     let th = hours(w.time_s);
     let data = decimate_min_max(&th, w.theta_arcsec, columns);
     let (t0, t1) = (w.t0_s, w.t1_s);
-    let fitted = curve(t0, t1, columns, |t| fit.model.value_arcsec(t));
+    let fitted = curve(t0, t1, 2 * columns, |t| fit.model.value_arcsec(t));
+    let b = if four { band(a, w, columns, false, 0.0) } else { Vec::new() };
     let x = padded_range(th.iter().copied());
-    let y = padded_range(data.iter().map(|p| p.1).chain(fitted.iter().map(|p| p.1)));
-    let mut chart = panel(&top, theme, None, x.clone(), y, "", "Θ (arcsec)")?;
+    let y = padded_range(
+        data.iter()
+            .map(|p| p.1)
+            .chain(fitted.iter().map(|p| p.1))
+            .chain(b.iter().flat_map(|p| [p.1, p.2])),
+    );
     let mut entries = Vec::new();
-    if four {
-        let b = band(a, w, columns / 2, false, 0.0);
-        draw_band(&mut chart, &b, palette::VERMILLION)?;
-        if !b.is_empty() {
-            entries.push((
-                "95% band of the fit (noise model)".to_string(),
-                palette::VERMILLION_BAND,
-            ));
-        }
+    if !b.is_empty() {
+        entries.push(line_entry(
+            "95% band of the fit (noise model)",
+            palette::VERMILLION_BAND,
+        ));
     }
+    entries.push(line_entry("Θ(t), Eq. 6", palette::BLUE));
+    entries.push(line_entry(
+        format!(
+            "{}-term fit, RMS {} arcsec",
+            if four { 4 } else { 3 },
+            sig(fit.rms_arcsec, 3)
+        ),
+        palette::VERMILLION,
+    ));
+    entries.push(line_entry("residual Θ − fit", palette::GREEN));
+    let rest = legend_band(area, &entries, theme, &mut layout)?;
+    let residual: Vec<f64> = w
+        .time_s
+        .iter()
+        .zip(w.theta_arcsec)
+        .map(|(&t, &y)| y - fit.model.value_arcsec(t))
+        .collect();
+    let res = decimate_min_max(&th, &residual, columns);
+    let yr = padded_range(res.iter().map(|p| p.1).chain([0.0]));
+    // The residual panel: 40% of the height, at least 90 px (CSS).
+    let h = rest.dim_in_pixel().1;
+    let bottom_h = (h * 40 / 100).max(theme.px(90.0)).min(h / 2);
+    let (top, bottom) = rest.split_vertically(h - bottom_h);
+    let top_axes = (
+        Axis { range: x.clone(), desc: "", labels: 0 },
+        Axis { range: y, desc: "Θ (arcsec)", labels: 5 },
+    );
+    let bottom_axes = (
+        Axis { range: x.clone(), desc: "t (h)", labels: 8 },
+        Axis { range: yr, desc: "residual (arcsec)", labels: 3 },
+    );
+    let y_area = y_label_width(&rest, theme, &[&top_axes.1, &bottom_axes.1]);
+    let mut chart = panel(&top, theme, top_axes, y_area, true, &mut layout)?;
+    draw_band(&mut chart, &b, palette::VERMILLION)?;
     chart
         .draw_series(LineSeries::new(data, line_style(palette::BLUE, theme, 1.5)))
         .map_err(err)?;
-    entries.push(("Θ(t), Eq. 6".to_string(), palette::BLUE));
-    let label = if four {
-        format!("4-term fit, RMS {:.3} arcsec", fit.rms_arcsec)
-    } else {
-        format!("3-term fit, RMS {:.3} arcsec", fit.rms_arcsec)
-    };
     chart
         .draw_series(DashedLineSeries::new(
             fitted,
@@ -557,25 +850,7 @@ fn draw_theta<DB: DrawingBackend>(
             line_style(palette::VERMILLION, theme, 2.0),
         ))
         .map_err(err)?;
-    entries.push((label.to_string(), palette::VERMILLION));
-    legend(&chart.plotting_area().strip_coord_spec(), &entries, theme)?;
-    let residual: Vec<f64> = w
-        .time_s
-        .iter()
-        .zip(w.theta_arcsec)
-        .map(|(&t, &y)| y - fit.model.value_arcsec(t))
-        .collect();
-    let res = decimate_min_max(&th, &residual, columns);
-    let yr = padded_range(res.iter().map(|p| p.1));
-    let mut chart = panel(
-        &bottom,
-        theme,
-        None,
-        x.clone(),
-        yr,
-        "t (h)",
-        "residual (arcsec)",
-    )?;
+    let mut chart = panel(&bottom, theme, bottom_axes, y_area, true, &mut layout)?;
     chart
         .draw_series(LineSeries::new(
             vec![(x.start, 0.0), (x.end, 0.0)],
@@ -585,7 +860,7 @@ fn draw_theta<DB: DrawingBackend>(
     chart
         .draw_series(LineSeries::new(res, line_style(palette::GREEN, theme, 1.0)))
         .map_err(err)?;
-    Ok(())
+    Ok(layout)
 }
 
 fn draw_sfc_change<DB: DrawingBackend>(
@@ -594,47 +869,55 @@ fn draw_sfc_change<DB: DrawingBackend>(
     w: &Span,
     theme: &Theme,
     columns: usize,
-) -> PlotResult {
+) -> PlotResult<FigureLayout> {
+    let mut layout = FigureLayout::default();
     let th = hours(w.time_s);
     let window = trend_window(w.time_s.len());
     let trend = moving_average(w.rate_deg_h, window);
     let trend_pts = decimate_min_max(&th, &trend, columns);
     let (t0, t1) = (w.t0_s, w.t1_s);
-    let model = curve(t0, t1, columns, |t| {
+    let model = curve(t0, t1, 2 * columns, |t| {
         a.fit4.model.slope_arcsec_per_s(t) + a.mean_rate_deg_h
     });
+    let b = band(a, w, columns, true, a.mean_rate_deg_h);
     let x = padded_range(th.iter().copied());
     let y = padded_range(
         trend_pts
             .iter()
             .map(|p| p.1)
-            .chain(model.iter().map(|p| p.1)),
+            .chain(model.iter().map(|p| p.1))
+            .chain(b.iter().flat_map(|p| [p.1, p.2])),
     );
-    let mut chart = panel(area, theme, None, x, y, "t (h)", "rate (deg/h)")?;
     let mut entries = Vec::new();
-    let b = band(a, w, columns / 2, true, a.mean_rate_deg_h);
-    draw_band(&mut chart, &b, palette::VERMILLION)?;
     if !b.is_empty() {
-        entries.push((
-            "95% band of dΘ/dt (noise model)".to_string(),
+        entries.push(line_entry(
+            "95% band of dΘ/dt (noise model)",
             palette::VERMILLION_BAND,
         ));
     }
+    entries.push(line_entry(format!("ω, moving mean ({window} rev)"), theme.data));
+    entries.push(line_entry("dΘ/dt + Ω_m (Eq. 9)", palette::VERMILLION));
+    let rest = legend_band(area, &entries, theme, &mut layout)?;
+    let (xa, ya) = (
+        Axis { range: x, desc: "t (h)", labels: 8 },
+        Axis { range: y, desc: "rate (deg/h)", labels: 6 },
+    );
+    let y_area = y_label_width(&rest, theme, &[&ya]);
+    let mut chart = panel(&rest, theme, (xa, ya), y_area, true, &mut layout)?;
+    draw_band(&mut chart, &b, palette::VERMILLION)?;
     chart
         .draw_series(LineSeries::new(
             trend_pts,
             line_style(theme.data, theme, 1.5),
         ))
         .map_err(err)?;
-    entries.push((format!("ω, moving mean ({window} rev)"), theme.data));
     chart
         .draw_series(LineSeries::new(
             model,
             line_style(palette::VERMILLION, theme, 2.5),
         ))
         .map_err(err)?;
-    entries.push(("dΘ/dt + Ω_m (Eq. 9)".to_string(), palette::VERMILLION));
-    legend(&chart.plotting_area().strip_coord_spec(), &entries, theme)
+    Ok(layout)
 }
 
 fn draw_corrected<DB: DrawingBackend>(
@@ -642,53 +925,58 @@ fn draw_corrected<DB: DrawingBackend>(
     w: &Span,
     theme: &Theme,
     columns: usize,
-) -> PlotResult {
+) -> PlotResult<FigureLayout> {
+    let mut layout = FigureLayout::default();
     let th = hours(w.time_s);
     let window = trend_window(w.time_s.len());
     let before = moving_average(w.rate_deg_h, window);
     let after = moving_average(w.corrected_rate_deg_h, window);
-    let raw = decimate_min_max(&th, w.corrected_rate_deg_h, columns);
     let before_pts = decimate_min_max(&th, &before, columns);
     let after_pts = decimate_min_max(&th, &after, columns);
     let x = padded_range(th.iter().copied());
-    let y = padded_range(raw.iter().map(|p| p.1));
+    let (y, whole) = drift_range(&[&before, &after], w.corrected_rate_deg_h, &[]);
     let sd_before = std_dev(w.rate_deg_h);
     let sd_after = std_dev(w.corrected_rate_deg_h);
-    let sd_before_trend = std_dev(&before);
-    let sd_after_trend = std_dev(&after);
-    let mut chart = panel(area, theme, None, x, y, "t (h)", "ω − dΘ/dt (deg/h)")?;
-    let mut entries = Vec::new();
-    chart
-        .draw_series(LineSeries::new(raw, line_style(theme.data, theme, 1.0)))
-        .map_err(err)?;
-    entries.push((
-        format!(
-            "corrected, σ {:.3} deg/h (before {:.3})",
-            sd_after, sd_before
+    let entries = [
+        dots_entry(
+            format!(
+                "corrected per revolution, σ {} deg/h (before {}){}",
+                sig(sd_after, 3),
+                sig(sd_before, 3),
+                if whole { "" } else { ", beyond the axes" }
+            ),
+            theme.data,
         ),
-        theme.data,
-    ));
+        line_entry(
+            format!("before, moving mean: σ {} deg/h", sig(std_dev(&before), 3)),
+            palette::ORANGE,
+        ),
+        line_entry(
+            format!("after, moving mean: σ {} deg/h", sig(std_dev(&after), 3)),
+            palette::BLUE,
+        ),
+    ];
+    let rest = legend_band(area, &entries, theme, &mut layout)?;
+    let (xa, ya) = (
+        Axis { range: x, desc: "t (h)", labels: 8 },
+        Axis { range: y, desc: "ω − dΘ/dt (deg/h)", labels: 6 },
+    );
+    let y_area = y_label_width(&rest, theme, &[&ya]);
+    let mut chart = panel(&rest, theme, (xa, ya), y_area, true, &mut layout)?;
+    draw_dots(&mut chart, &subsample(&th, w.corrected_rate_deg_h, 3 * columns), theme.data, theme)?;
     chart
         .draw_series(LineSeries::new(
             before_pts,
             line_style(palette::ORANGE, theme, 2.0),
         ))
         .map_err(err)?;
-    entries.push((
-        format!("before, moving mean: σ {:.4} deg/h", sd_before_trend),
-        palette::ORANGE,
-    ));
     chart
         .draw_series(LineSeries::new(
             after_pts,
             line_style(palette::BLUE, theme, 2.0),
         ))
         .map_err(err)?;
-    entries.push((
-        format!("after, moving mean: σ {:.4} deg/h", sd_after_trend),
-        palette::BLUE,
-    ));
-    legend(&chart.plotting_area().strip_coord_spec(), &entries, theme)
+    Ok(layout)
 }
 
 fn draw_sfc_terms<DB: DrawingBackend>(
@@ -697,16 +985,18 @@ fn draw_sfc_terms<DB: DrawingBackend>(
     w: &Span,
     theme: &Theme,
     columns: usize,
-) -> PlotResult {
+) -> PlotResult<FigureLayout> {
+    let mut layout = FigureLayout::default();
     let terms = a.terms;
     let (t0, t1) = (w.t0_s, w.t1_s);
-    let sum = curve(t0, t1, columns, |t| {
+    let samples = 2 * columns;
+    let sum = curve(t0, t1, samples, |t| {
         let (c, l, e) = terms.at(t);
         c + l + e
     });
     let constant = curve(t0, t1, 2, |t| terms.at(t).0);
     let linear = curve(t0, t1, 2, |t| terms.at(t).1);
-    let exponential = curve(t0, t1, columns, |t| terms.at(t).2);
+    let exponential = curve(t0, t1, samples, |t| terms.at(t).2);
     let x = padded_range([t0 / HOUR_S, t1 / HOUR_S].into_iter());
     let y = padded_range(
         sum.iter()
@@ -716,34 +1006,42 @@ fn draw_sfc_terms<DB: DrawingBackend>(
             .map(|p| p.1)
             .chain([0.0]),
     );
-    let mut chart = panel(area, theme, None, x, y.clone(), "t (h)", "ΔSFC (ppm)")?;
-    let mut entries = Vec::new();
     let series: [(Vec<(f64, f64)>, RGBColor, String, f64); 4] = [
         (
             constant,
             palette::GREEN,
-            format!("ΔSFC0 = {:.4} ppm", terms.dsfc0_ppm),
+            format!("ΔSFC0 = {} ppm", sig(terms.dsfc0_ppm, 4)),
             1.5,
         ),
         (
             linear,
             palette::ORANGE,
-            format!("ΔSFC1·t, ΔSFC1 = {:.4} ppm/h", terms.dsfc1_ppm_per_h),
+            format!("ΔSFC1·t, ΔSFC1 = {} ppm/h", sig(terms.dsfc1_ppm_per_h, 4)),
             1.5,
         ),
         (
             exponential,
             palette::PURPLE,
-            format!("ΔSFC2·e^(−αt), ΔSFC2 = {:.4} ppm", terms.dsfc2_ppm),
+            format!("ΔSFC2·e^(−αt), ΔSFC2 = {} ppm", sig(terms.dsfc2_ppm, 4)),
             1.5,
         ),
         (sum, palette::BLUE, "ΔSFC(t), sum".to_string(), 2.5),
     ];
-    for (pts, color, label, width) in series {
+    let entries: Vec<Entry> = series
+        .iter()
+        .map(|(_, color, label, _)| line_entry(label.clone(), *color))
+        .collect();
+    let rest = legend_band(area, &entries, theme, &mut layout)?;
+    let (xa, ya) = (
+        Axis { range: x, desc: "t (h)", labels: 8 },
+        Axis { range: y.clone(), desc: "ΔSFC (ppm)", labels: 6 },
+    );
+    let y_area = y_label_width(&rest, theme, &[&ya]);
+    let mut chart = panel(&rest, theme, (xa, ya), y_area, true, &mut layout)?;
+    for (pts, color, _, width) in series {
         chart
             .draw_series(LineSeries::new(pts, line_style(color, theme, width)))
             .map_err(err)?;
-        entries.push((label.to_string(), color));
     }
     let tau_h = terms.thermal_delay_s / HOUR_S;
     if tau_h.is_finite() && tau_h > t0 / HOUR_S && tau_h < t1 / HOUR_S {
@@ -755,29 +1053,31 @@ fn draw_sfc_terms<DB: DrawingBackend>(
                 line_style(theme.foreground, theme, 1.0),
             ))
             .map_err(err)?;
-        let style = theme.font(11.0).pos(Pos::new(HPos::Left, VPos::Top));
+        let style = theme.font(TICK_PT).pos(Pos::new(HPos::Left, VPos::Top));
         chart
             .draw_series(std::iter::once(Text::new(
-                format!(" 1/α = {:.0} s", terms.thermal_delay_s),
+                format!(" 1/α = {} s", sig(terms.thermal_delay_s, 4)),
                 (tau_h, y.end),
                 style,
             )))
             .map_err(err)?;
     }
-    legend(&chart.plotting_area().strip_coord_spec(), &entries, theme)
+    Ok(layout)
 }
 
 /// Overlapping Allan deviation (deg/h) vs τ (s) on log-log axes, with 95%
-/// intervals (χ², equivalent degrees of freedom), before and after.
+/// intervals (χ², equivalent degrees of freedom), before and after. Drawn
+/// from the whole run (a time window does not apply).
 pub fn draw_allan<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     before: &[AllanPoint],
     after: &[AllanPoint],
     theme: &Theme,
-) -> PlotResult {
+) -> PlotResult<FigureLayout> {
+    let mut layout = FigureLayout::default();
     let all = || before.iter().chain(after);
     if all().next().is_none() {
-        return Ok(());
+        return Ok(layout);
     }
     let (t_lo, t_hi) = all().fold((f64::INFINITY, 0.0f64), |(a, b), p| {
         (a.min(p.tau_s), b.max(p.tau_s))
@@ -799,10 +1099,35 @@ pub fn draw_allan<DB: DrawingBackend>(
                 .to_string(),
         );
     }
-    let mut chart = ChartBuilder::on(area)
+    let curves = [
+        (before, palette::ORANGE, "before correction"),
+        (after, palette::BLUE, "after correction"),
+    ];
+    let entries: Vec<Entry> = curves
+        .iter()
+        .filter(|c| !c.0.is_empty())
+        .map(|(_, color, label)| line_entry(format!("{label} (95% intervals)"), *color))
+        .collect();
+    let rest = legend_band(area, &entries, theme, &mut layout)?;
+    let log_keys = |r: &std::ops::Range<f64>, n: usize| {
+        let coord: LogCoord<f64> = r.clone().log_scale().into();
+        coord.key_points(BoldPoints(n))
+    };
+    let (xk, yk) = (log_keys(&x, 8), log_keys(&y, 6));
+    let (xd, yd) = (tick_decimals(&xk, true), tick_decimals(&yk, true));
+    let font = theme.font(TICK_PT);
+    let y_area = yk
+        .iter()
+        .filter_map(|&v| rest.estimate_text_size(&tick_text(v, yd), &font).ok())
+        .map(|(w, _)| w)
+        .max()
+        .unwrap_or(0)
+        + theme.px(DESC_PT + 16.0);
+    let mut chart = ChartBuilder::on(&rest)
         .margin(theme.px(8.0))
-        .x_label_area_size(theme.px(34.0))
-        .y_label_area_size(theme.px(62.0))
+        .margin_top(theme.px(4.0))
+        .x_label_area_size(theme.px(TICK_PT + DESC_PT + 16.0))
+        .y_label_area_size(y_area)
         .build_cartesian_2d(x.log_scale(), y.clone().log_scale())
         .map_err(err)?;
     chart
@@ -810,19 +1135,17 @@ pub fn draw_allan<DB: DrawingBackend>(
         .light_line_style(theme.background)
         .bold_line_style(theme.grid)
         .axis_style(theme.foreground)
-        .label_style(theme.font(11.0))
-        .axis_desc_style(theme.font(12.0))
+        .label_style(theme.font(TICK_PT))
+        .axis_desc_style(theme.font(DESC_PT))
         .x_desc("averaging time τ (s)")
         .y_desc("Allan deviation σ(τ) (deg/h)")
-        .x_label_formatter(&|v| short_number(*v))
-        .y_label_formatter(&|v| short_number(*v))
+        .x_labels(8)
+        .y_labels(6)
+        .x_label_formatter(&|v| tick_text(*v, xd))
+        .y_label_formatter(&|v| tick_text(*v, yd))
         .draw()
         .map_err(err)?;
-    let mut entries = Vec::new();
-    for (points, color, label) in [
-        (before, palette::ORANGE, "before correction"),
-        (after, palette::BLUE, "after correction"),
-    ] {
+    for (points, color, _) in curves {
         if points.is_empty() {
             continue;
         }
@@ -844,30 +1167,38 @@ pub fn draw_allan<DB: DrawingBackend>(
                 line_style(color, theme, 2.0),
             ))
             .map_err(err)?;
-        entries.push((format!("{label} (95% intervals)"), color));
     }
-    legend(&chart.plotting_area().strip_coord_spec(), &entries, theme)
+    layout.push(
+        &chart,
+        false,
+        xk.iter().map(|&v| tick_text(v, xd)).collect(),
+        yk.iter().map(|&v| tick_text(v, yd)).collect(),
+    );
+    Ok(layout)
 }
 
 /// Several runs: their ΔSFC(t) curves overlaid (left) and α, 1/α, ΔSFC0/1/2
-/// per run as points (right).
+/// per run as points labelled with the run's number in the comparison
+/// table (right).
 pub fn draw_comparison<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     runs: &[&RunAnalysis],
     theme: &Theme,
-) -> PlotResult {
+) -> PlotResult<FigureLayout> {
+    let mut layout = FigureLayout::default();
     area.fill(&theme.background).map_err(err)?;
     if runs.is_empty() {
-        return Ok(());
+        return Ok(layout);
     }
+    let color = |k: usize| palette::SERIES[k % palette::SERIES.len()];
     let (w, _) = area.dim_in_pixel();
     let (left, right) = area.split_horizontally(w * 55 / 100);
-    let columns = (w as usize / 2).max(50);
+    let columns = (w as f64 / 2.0 / theme.oversample) as usize;
     let curves: Vec<Vec<(f64, f64)>> = runs
         .iter()
         .map(|a| {
             let terms = a.terms;
-            curve(a.time_s[0], a.duration_s(), columns, move |t| {
+            curve(a.time_s[0], a.duration_s(), 2 * columns.max(50), move |t| {
                 let (c, l, e) = terms.at(t);
                 c + l + e
             })
@@ -875,26 +1206,29 @@ pub fn draw_comparison<DB: DrawingBackend>(
         .collect();
     let x = padded_range(curves.iter().flatten().map(|p| p.0));
     let y = padded_range(curves.iter().flatten().map(|p| p.1));
-    let mut chart = panel(
-        &left,
-        theme,
-        Some("ΔSFC(t) per run"),
-        x,
-        y,
-        "t (h)",
-        "ΔSFC (ppm)",
-    )?;
-    let mut entries = Vec::new();
+    // Run names for up to 12 runs; beyond, the numbers (as in the table).
+    let entries: Vec<Entry> = if runs.len() <= 12 {
+        runs.iter()
+            .enumerate()
+            .map(|(k, a)| line_entry(format!("{} {}", k + 1, crate::error::shorten_text(&a.name)), color(k)))
+            .collect()
+    } else {
+        vec![line_entry(
+            format!("{} runs: colours and numbers as in the table", runs.len()),
+            theme.foreground,
+        )]
+    };
+    let rest = legend_band(&left, &entries, theme, &mut layout)?;
+    let (xa, ya) = (
+        Axis { range: x, desc: "t (h)", labels: 8 },
+        Axis { range: y, desc: "ΔSFC (ppm)", labels: 6 },
+    );
+    let y_area = y_label_width(&rest, theme, &[&ya]);
+    let mut chart = panel(&rest, theme, (xa, ya), y_area, false, &mut layout)?;
     for (k, pts) in curves.into_iter().enumerate() {
-        let color = palette::SERIES[k % palette::SERIES.len()];
-        let name = runs[k].name.clone();
         chart
-            .draw_series(LineSeries::new(pts, line_style(color, theme, 1.5)))
+            .draw_series(LineSeries::new(pts, line_style(color(k), theme, 1.5)))
             .map_err(err)?;
-        entries.push((name.to_string(), color));
-    }
-    if runs.len() <= 12 {
-        legend(&chart.plotting_area().strip_coord_spec(), &entries, theme)?;
     }
     type Pick = fn(&RunAnalysis) -> Option<Estimate>;
     let quantities: [(&str, Pick); 5] = [
@@ -913,36 +1247,54 @@ pub fn draw_comparison<DB: DrawingBackend>(
         |a| a.terms.dsfc1_ppm_per_h,
         |a| a.terms.dsfc2_ppm,
     ];
+    let n = runs.len();
+    // Run numbers under the points: every one up to 20 runs, then every k-th.
+    let every = n.div_ceil(20).max(1);
     let cells = right.split_evenly((quantities.len(), 1));
-    for ((cell, (label, pick)), value_of) in cells.iter().zip(quantities).zip(values_of) {
+    let last = cells.len() - 1;
+    for (i, ((cell, (label, pick)), value_of)) in cells.iter().zip(quantities).zip(values_of).enumerate() {
         let values: Vec<f64> = runs.iter().map(|a| value_of(a)).collect();
         // 95% intervals as error bars, where the run has them.
         let bars: Vec<Option<[f64; 2]>> = runs.iter().map(|a| pick(a).map(|e| e.ci95)).collect();
-        let x = -0.5..(runs.len() as f64 - 0.5);
+        let x = -0.5..(n as f64 - 0.5);
         let y = padded_range(
             values
                 .iter()
                 .copied()
                 .chain(bars.iter().flatten().flat_map(|b| [b[0], b[1]])),
         );
+        let ya = Axis { range: y.clone(), desc: label, labels: 3 };
+        let yd = ya.decimals();
+        let y_area = y_label_width(cell, theme, &[&ya]);
+        let numbered = i == last;
         let mut chart = ChartBuilder::on(cell)
             .margin(theme.px(4.0))
-            .x_label_area_size(theme.px(6.0))
-            .y_label_area_size(theme.px(62.0))
+            .x_label_area_size(if numbered { theme.px(TICK_PT + DESC_PT + 12.0) } else { theme.px(4.0) })
+            .y_label_area_size(y_area)
             .build_cartesian_2d(x, y)
             .map_err(err)?;
+        let run_label = |v: &f64| {
+            let k = v.round();
+            if (v - k).abs() < 1e-6 && k >= 0.0 && (k as usize) < n && (k as usize) % every == 0 {
+                format!("{}", k as usize + 1)
+            } else {
+                String::new()
+            }
+        };
         chart
             .configure_mesh()
             .disable_x_mesh()
-            .disable_x_axis()
             .light_line_style(theme.background)
             .bold_line_style(theme.grid)
             .axis_style(theme.foreground)
-            .label_style(theme.font(10.0))
-            .axis_desc_style(theme.font(11.0))
+            .label_style(theme.font(TICK_PT - 1.0))
+            .axis_desc_style(theme.font(DESC_PT - 1.0))
+            .x_labels(if numbered { n.min(20) + 1 } else { 1 })
+            .x_label_formatter(&|v| if numbered { run_label(v) } else { String::new() })
+            .x_desc(if numbered { "run (number in the table)" } else { "" })
             .y_desc(label)
             .y_labels(3)
-            .y_label_formatter(&|v| short_number(*v))
+            .y_label_formatter(&|v| tick_text(*v, yd))
             .draw()
             .map_err(err)?;
         chart
@@ -957,8 +1309,7 @@ pub fn draw_comparison<DB: DrawingBackend>(
                                 lo,
                                 v,
                                 hi,
-                                palette::SERIES[k % palette::SERIES.len()]
-                                    .stroke_width(theme.px(1.5)),
+                                color(k).stroke_width(theme.px(1.5)),
                                 theme.px(8.0),
                             )
                         })
@@ -967,15 +1318,17 @@ pub fn draw_comparison<DB: DrawingBackend>(
             .map_err(err)?;
         chart
             .draw_series(values.iter().enumerate().map(|(k, &v)| {
-                Circle::new(
-                    (k as f64, v),
-                    theme.px(4.0),
-                    palette::SERIES[k % palette::SERIES.len()].filled(),
-                )
+                Circle::new((k as f64, v), theme.px(4.0), color(k).filled())
             }))
             .map_err(err)?;
+        layout.push(
+            &chart,
+            false,
+            Vec::new(),
+            ya.keys().into_iter().map(|v| tick_text(v, yd)).collect(),
+        );
     }
-    Ok(())
+    Ok(layout)
 }
 
 /// Nominal counts per revolution for a K_n (pulses), for axis notes.

@@ -620,9 +620,9 @@ pub fn table_rows(r: &RunReport) -> Vec<Row> {
     if let Some(v) = &r.terms {
         rows.push(Row {
             quantity: if r.estimator == "ml" {
-                "b2 term (signed √LR)"
+                "ΔSFC1 term, b2 (signed √LR)"
             } else {
-                "b2 term (Wald z)"
+                "ΔSFC1 term, b2 (Wald z)"
             },
             value: statistic(v.quadratic.z),
             uncertainty: v.quadratic.message.clone(),
@@ -630,9 +630,9 @@ pub fn table_rows(r: &RunReport) -> Vec<Row> {
         });
         rows.push(Row {
             quantity: if r.estimator == "ml" {
-                "exponential term (signed √LR)"
+                "ΔSFC2 term (signed √LR)"
             } else {
-                "exponential term (Wald z)"
+                "ΔSFC2 term (Wald z)"
             },
             value: statistic(v.exponential.z),
             uncertainty: v.exponential.message.clone(),

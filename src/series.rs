@@ -99,7 +99,7 @@ pub fn output_rate_of(run: &Run, settings: &Settings) -> Result<(Vec<f64>, Optio
                 (None, None) => {
                     return Err(Error::file(ErrorKind::Settings,
                         name,
-                        "no nominal scale factor K_n for this count run; give it with --kn PULSE_PER_ARCSEC (on the page: the K_n field), or add a comment line \"# kn = 2.1442501069\" to the file",
+                        "no nominal scale factor K_n for this count run; set K_n (pulse/arcsec), or add a comment line \"# kn = 2.1442501069\" to the file",
                     ))
                 }
             };

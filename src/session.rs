@@ -4,7 +4,7 @@
 
 use crate::analysis::RunAnalysis;
 use crate::error::{Error, ErrorKind};
-use crate::format::sig;
+use crate::format::{fixed, sig, with_uncertainty};
 use crate::html::html_report;
 use crate::ingest::{read_run, ColumnMapping, Run, RunReader};
 use crate::model::{Correction, SavedModel};
@@ -126,6 +126,32 @@ pub struct Card {
     /// The same quantity by the other estimator ("maximum likelihood: v ± σ
     /// unit" or "paper: …"), empty when there is none.
     pub other: String,
+    /// What the run says about the term the number comes from.
+    pub verdict: Verdict,
+    /// Why, in words, when the verdict is not [`Verdict::Ok`].
+    pub reason: String,
+}
+
+/// A card's verdict, from the term it comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Verdict {
+    Ok,
+    /// The term is not supported by the run (its test failed).
+    NotSupported,
+    /// α cannot be told from the run.
+    NotIdentifiable,
+    /// The fit ended at a limit (no verdicts were made).
+    Doubtful,
+}
+
+/// The term of the model a card's number comes from.
+#[derive(Debug, Clone, Copy)]
+enum CardTerm {
+    Constant,
+    Quadratic,
+    Exponential,
+    Alpha,
 }
 
 /// Everything the page shows for one run besides the figures.
@@ -145,6 +171,21 @@ pub struct RunView {
     /// The verdict on each term, in words.
     pub verdicts: Vec<String>,
     pub noise: String,
+    /// A text alternative for each figure: (figure id, what it shows).
+    pub figure_text: Vec<(String, String)>,
+}
+
+/// The hover readout: one revolution's time and values.
+#[derive(Debug, Clone, Serialize)]
+pub struct Readout {
+    /// 1-based, as in the series CSV.
+    pub revolution: usize,
+    pub t_h: f64,
+    pub rate_deg_h: f64,
+    pub theta_arcsec: f64,
+    /// Θ minus the 4-term fit.
+    pub residual_arcsec: f64,
+    pub corrected_rate_deg_h: f64,
 }
 
 /// A run corrected with a saved model: (quantity, before, after, unit) rows.
@@ -169,8 +210,25 @@ pub struct FigureRecord {
 #[derive(Debug, Clone, Serialize)]
 pub struct ComparisonView {
     pub columns: Vec<String>,
-    pub rows: Vec<Vec<String>>,
+    pub rows: Vec<ComparisonRow>,
     pub footer: Vec<Vec<String>>,
+}
+
+/// One analysed run in the comparison: its number in the dot plots, and
+/// each quantity as "value ± σ" with its verdict.
+#[derive(Debug, Clone, Serialize)]
+pub struct ComparisonRow {
+    pub id: u32,
+    pub number: usize,
+    pub name: String,
+    pub cells: Vec<ComparisonCell>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct ComparisonCell {
+    pub text: String,
+    pub verdict: Verdict,
+    pub reason: String,
 }
 
 impl Session {
@@ -234,6 +292,24 @@ impl Session {
     ) -> u32 {
         let id = self.next_id;
         self.next_id += 1;
+        // The same file twice would be compared with itself.
+        let same = input.as_ref().and_then(|i| {
+            self.entries
+                .iter()
+                .find(|e| !e.example && e.input.as_ref().is_some_and(|o| o.sha256 == i.sha256))
+        });
+        let run = match same {
+            Some(other) if !example => Err(Error::file(
+                ErrorKind::Duplicate,
+                name,
+                format!(
+                    "the same bytes as {} (SHA-256 {}…), which is already loaded; not analysed twice",
+                    other.name,
+                    &other.input.as_ref().map_or("", |i| &i.sha256[..12])
+                ),
+            )),
+            _ => run,
+        };
         let mut entry = Entry {
             id,
             name: name.to_string(),
@@ -325,29 +401,40 @@ impl Session {
         let a = entry.outcome.as_ref().ok()?;
         let r = RunReport::from(a);
         let u = r.uncertainty.as_ref();
+        let verdict_of = |term: CardTerm| card_verdict(a, term);
         let card = |label: &str,
+                    term: CardTerm,
                     e: Option<&Estimate>,
                     value: f64,
                     digits: usize,
                     unit: &str,
-                    detail: String| Card {
-            label: label.into(),
-            value: sig(value, digits),
-            plus_minus: e
-                .map(|e| format!("± {}", sig(e.stderr, 2)))
-                .unwrap_or_default(),
-            interval: e
-                .map(|e| {
-                    format!(
-                        "95% interval {} … {} {unit}",
-                        sig(e.ci95[0], digits),
-                        sig(e.ci95[1], digits)
-                    )
-                })
-                .unwrap_or_default(),
-            unit: unit.into(),
-            detail,
-            other: String::new(),
+                    detail: String| {
+            let (value, sigma, decimals) =
+                with_uncertainty(value, e.map_or(f64::NAN, |e| e.stderr), digits);
+            let (verdict, reason) = verdict_of(term);
+            Card {
+                label: label.into(),
+                value,
+                plus_minus: if sigma.is_empty() {
+                    String::new()
+                } else {
+                    format!("± {sigma}")
+                },
+                interval: e
+                    .map(|e| {
+                        format!(
+                            "95% interval {} … {} {unit}",
+                            fixed(e.ci95[0], decimals),
+                            fixed(e.ci95[1], decimals)
+                        )
+                    })
+                    .unwrap_or_default(),
+                unit: unit.into(),
+                detail,
+                other: String::new(),
+                verdict,
+                reason,
+            }
         };
         // The other estimate of each card's quantity (the report's "ml", or
         // its "paper" when the maximum-likelihood one is reported).
@@ -362,13 +449,12 @@ impl Session {
             other
                 .map(|(label, e)| {
                     let (value, u) = pick(e);
-                    match u {
-                        Some(u) => format!(
-                            "{label}: {} ± {} {unit}",
-                            sig(value, digits),
-                            sig(u.stderr, 2)
-                        ),
-                        None => format!("{label}: {} {unit}", sig(value, digits)),
+                    let (value, sigma, _) =
+                        with_uncertainty(value, u.map_or(f64::NAN, |u| u.stderr), digits);
+                    if sigma.is_empty() {
+                        format!("{label}: {value} {unit}")
+                    } else {
+                        format!("{label}: {value} ± {sigma} {unit}")
                     }
                 })
                 .unwrap_or_default()
@@ -376,6 +462,7 @@ impl Session {
         let cards = vec![
             card(
                 "α",
+                CardTerm::Alpha,
                 u.map(|u| &u.alpha_per_s),
                 r.alpha_per_s,
                 4,
@@ -384,6 +471,7 @@ impl Session {
             ),
             card(
                 "thermal delay 1/α",
+                CardTerm::Alpha,
                 u.map(|u| &u.thermal_delay_s),
                 r.thermal_delay_s,
                 4,
@@ -392,6 +480,7 @@ impl Session {
             ),
             card(
                 "ΔSFC0",
+                CardTerm::Constant,
                 u.map(|u| &u.dsfc0_ppm),
                 r.dsfc0_ppm,
                 3,
@@ -400,6 +489,7 @@ impl Session {
             ),
             card(
                 "ΔSFC1",
+                CardTerm::Quadratic,
                 u.map(|u| &u.dsfc1_ppm_per_h),
                 r.dsfc1_ppm_per_h,
                 3,
@@ -408,6 +498,7 @@ impl Session {
             ),
             card(
                 "ΔSFC2",
+                CardTerm::Exponential,
                 u.map(|u| &u.dsfc2_ppm),
                 r.dsfc2_ppm,
                 3,
@@ -416,6 +507,7 @@ impl Session {
             ),
             card(
                 "dθ",
+                CardTerm::Quadratic,
                 u.map(|u| &u.dtheta_arcsec_per_h),
                 r.dtheta_arcsec_per_h,
                 3,
@@ -505,6 +597,7 @@ impl Session {
                 .chain(r.earth.as_ref().map(crate::report::earth_rate_line))
                 .chain(crate::report::lock_in_line(&r))
                 .collect(),
+            figure_text: figure_text(a),
             noise: format!(
                 "noise of Θ from the residuals: white angle noise {} arcsec per revolution, angle random walk {} deg/√h (maximum likelihood, white + random-walk model)",
                 sig(a.noise.white_angle_noise_arcsec, 3),
@@ -513,9 +606,41 @@ impl Session {
         })
     }
 
+    /// The revolution of run `id` nearest to `t_s`: what the hover readout
+    /// shows.
+    pub fn readout(&self, id: u32, t_s: f64) -> Option<Readout> {
+        let a = self.analysis(id)?;
+        let n = a.time_s.len();
+        if n == 0 || !t_s.is_finite() {
+            return None;
+        }
+        let i = a.time_s.partition_point(|&t| t < t_s).min(n - 1);
+        let i = if i > 0 && (t_s - a.time_s[i - 1]) < (a.time_s[i] - t_s) { i - 1 } else { i };
+        let t = a.time_s[i];
+        Some(Readout {
+            revolution: i + 1,
+            t_h: t / 3600.0,
+            rate_deg_h: a.rate_deg_h[i],
+            theta_arcsec: a.theta_arcsec[i],
+            residual_arcsec: a.theta_arcsec[i] - a.fit4.model.value_arcsec(t),
+            corrected_rate_deg_h: a.corrected_rate_deg_h[i],
+        })
+    }
+
+    /// Why the figures of run `id` cannot show the window `t0_s … t1_s`
+    /// (they then show the whole run), or `None` when they can.
+    pub fn window_problem(&self, id: u32, t0_s: f64, t1_s: f64) -> Option<String> {
+        crate::plot::window_problem(self.analysis(id)?, (t0_s, t1_s))
+    }
+
     /// The table across analysed runs, with mean and standard deviation.
     pub fn comparison(&self) -> ComparisonView {
-        let reports: Vec<RunReport> = self.analysed().into_iter().map(RunReport::from).collect();
+        let analysed: Vec<(u32, &RunAnalysis)> = self
+            .entries
+            .iter()
+            .filter_map(|e| e.outcome.as_ref().ok().map(|a| (e.id, a)))
+            .collect();
+        let reports: Vec<RunReport> = analysed.iter().map(|(_, a)| RunReport::from(*a)).collect();
         let quantities: [(&str, fn(&RunReport) -> f64, usize); 6] = [
             ("α (1/s)", |r| r.alpha_per_s, 4),
             ("1/α (s)", |r| r.thermal_delay_s, 4),
@@ -524,14 +649,52 @@ impl Session {
             ("ΔSFC2 (ppm)", |r| r.dsfc2_ppm, 3),
             ("dθ (″/h)", |r| r.dtheta_arcsec_per_h, 3),
         ];
+        let terms = [
+            CardTerm::Alpha,
+            CardTerm::Alpha,
+            CardTerm::Constant,
+            CardTerm::Quadratic,
+            CardTerm::Exponential,
+            CardTerm::Quadratic,
+        ];
+        // Run-to-run spread beside the uncertainty each run reports.
+        let stderr_of: [fn(&RunReport) -> Option<f64>; 6] = [
+            |r| r.uncertainty.map(|u| u.alpha_per_s.stderr),
+            |r| r.uncertainty.map(|u| u.thermal_delay_s.stderr),
+            |r| r.uncertainty.map(|u| u.dsfc0_ppm.stderr),
+            |r| r.uncertainty.map(|u| u.dsfc1_ppm_per_h.stderr),
+            |r| r.uncertainty.map(|u| u.dsfc2_ppm.stderr),
+            |r| r.uncertainty.map(|u| u.dtheta_arcsec_per_h.stderr),
+        ];
         let mut columns = vec!["run".to_string()];
         columns.extend(quantities.iter().map(|q| q.0.to_string()));
         let rows = reports
             .iter()
-            .map(|r| {
-                let mut row = vec![r.name.clone()];
-                row.extend(quantities.iter().map(|(_, f, d)| sig(f(r), *d)));
-                row
+            .zip(&analysed)
+            .enumerate()
+            .map(|(k, (r, &(id, a)))| ComparisonRow {
+                id,
+                number: k + 1,
+                name: r.name.clone(),
+                cells: quantities
+                    .iter()
+                    .zip(&stderr_of)
+                    .zip(terms)
+                    .map(|(((_, f, d), se), term)| {
+                        let (value, sigma, _) =
+                            with_uncertainty(f(r), se(r).unwrap_or(f64::NAN), *d);
+                        let (verdict, reason) = card_verdict(a, term);
+                        ComparisonCell {
+                            text: if sigma.is_empty() {
+                                value
+                            } else {
+                                format!("{value} ± {sigma}")
+                            },
+                            verdict,
+                            reason,
+                        }
+                    })
+                    .collect(),
             })
             .collect();
         let spreads: Vec<Option<Spread>> = quantities
@@ -548,15 +711,6 @@ impl Session {
             }));
             row
         };
-        // Run-to-run spread beside the uncertainty each run reports.
-        let stderr_of: [fn(&RunReport) -> Option<f64>; 6] = [
-            |r| r.uncertainty.map(|u| u.alpha_per_s.stderr),
-            |r| r.uncertainty.map(|u| u.thermal_delay_s.stderr),
-            |r| r.uncertainty.map(|u| u.dsfc0_ppm.stderr),
-            |r| r.uncertainty.map(|u| u.dsfc1_ppm_per_h.stderr),
-            |r| r.uncertainty.map(|u| u.dsfc2_ppm.stderr),
-            |r| r.uncertainty.map(|u| u.dtheta_arcsec_per_h.stderr),
-        ];
         let mut reported = vec!["reported σ (RMS over runs)".to_string()];
         reported.extend(stderr_of.iter().zip(&quantities).map(|(f, q)| {
             let s: Vec<f64> = reports.iter().filter_map(f).collect();
@@ -797,6 +951,57 @@ impl Session {
     pub fn html_report(&self, created_utc: &str) -> String {
         html_report(&self.record(created_utc), &self.analysed())
     }
+}
+
+/// A number's verdict: what the run says about the term it comes from
+/// (ΔSFC1 and dθ from b2, ΔSFC2 from the exponential, α and 1/α from the
+/// time constant), or the fit's problem when no verdicts were made.
+fn card_verdict(a: &RunAnalysis, term: CardTerm) -> (Verdict, String) {
+    match (&a.verdicts, term) {
+        (_, CardTerm::Constant) => (Verdict::Ok, String::new()),
+        (Some(v), CardTerm::Alpha) if !v.alpha_identifiable => {
+            (Verdict::NotIdentifiable, v.alpha_message.clone())
+        }
+        (Some(v), CardTerm::Quadratic) if !v.quadratic.supported => {
+            (Verdict::NotSupported, v.quadratic.message.clone())
+        }
+        (Some(v), CardTerm::Exponential) if !v.exponential.supported => {
+            (Verdict::NotSupported, v.exponential.message.clone())
+        }
+        (None, CardTerm::Alpha | CardTerm::Exponential) => match fit_warning(a) {
+            Some(w) => (Verdict::Doubtful, w),
+            None => (Verdict::Ok, String::new()),
+        },
+        _ => (Verdict::Ok, String::new()),
+    }
+}
+
+/// What each figure of a run shows, in words (the figures' text alternatives).
+fn figure_text(a: &RunAnalysis) -> Vec<(String, String)> {
+    use crate::plot::Figure;
+    let h = |t: f64| sig(t / 3600.0, 3);
+    let span = format!(
+        "{} revolutions over {} … {} h",
+        a.revolutions(),
+        h(a.time_s.first().copied().unwrap_or(0.0)),
+        h(a.time_s.last().copied().unwrap_or(0.0))
+    );
+    let t = &a.terms;
+    Figure::ALL
+        .iter()
+        .map(|&f| {
+            let text = match f {
+                Figure::Rate => format!("Output rate ω per revolution, {span}, with its moving mean; mean output Ω_m = {} deg/h.", sig(a.mean_rate_deg_h, 6)),
+                Figure::Theta4 => format!("Angle-time curve Θ(t), {span}, with the 4-term fit (RMS {} arcsec) and its residuals below.", sig(a.fit4.rms_arcsec, 3)),
+                Figure::Theta3 => format!("Angle-time curve Θ(t), {span}, with the 3-term fit (RMS {} arcsec) and its residuals below.", sig(a.fit3.rms_arcsec, 3)),
+                Figure::SfcChange => "Scale-factor change dΘ/dt + Ω_m of the 4-term fit over the moving mean of ω, with its 95% band.".to_string(),
+                Figure::Corrected => "Output corrected by dΘ/dt: per-revolution values and the moving means before and after the correction.".to_string(),
+                Figure::SfcTerms => format!("ΔSFC(t) and its terms: ΔSFC0 = {} ppm, ΔSFC1 = {} ppm/h, ΔSFC2 = {} ppm, 1/α = {} s.", sig(t.dsfc0_ppm, 3), sig(t.dsfc1_ppm_per_h, 3), sig(t.dsfc2_ppm, 3), sig(t.thermal_delay_s, 4)),
+                Figure::Allan => "Allan deviation of the output rate against the averaging time, before and after the correction, with 95% intervals; drawn from the whole run.".to_string(),
+            };
+            (f.id().to_string(), text)
+        })
+        .collect()
 }
 
 fn fit_warning(a: &RunAnalysis) -> Option<String> {

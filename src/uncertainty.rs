@@ -455,10 +455,10 @@ pub fn verdicts(
         threshold: Z95,
         supported: quadratic_supported,
         message: if quadratic_supported {
-            format!("b2 term supported (|z| = {} > {:.2}): keep the 4-term model, as the paper argues from Fig. 3b", crate::format::statistic(z_b2.abs()), Z95)
+            format!("ΔSFC1 term (b2) supported (|z| = {} > {:.2}): keep the 4-term model, as the paper argues from Fig. 3b", crate::format::statistic(z_b2.abs()), Z95)
         } else {
             format!(
-                "b2 term not supported by this run (|z| = {} ≤ {:.2})",
+                "ΔSFC1 term (b2) not supported by this run (|z| = {} ≤ {:.2})",
                 crate::format::statistic(z_b2.abs()),
                 Z95
             )
@@ -495,14 +495,14 @@ pub fn verdicts(
         supported: exponential_supported,
         message: if exponential_supported {
             format!(
-                "exponential term supported (|z| = {} > {EXPONENTIAL_Z_THRESHOLD})",
+                "ΔSFC2 term (exponential) supported (|z| = {} > {EXPONENTIAL_Z_THRESHOLD})",
                 crate::format::statistic(z_exp)
             )
         } else if !alpha_identifiable {
-            "exponential term not supported by this run: α is not identifiable".to_string()
+            "ΔSFC2 term (exponential) not supported by this run: α is not identifiable".to_string()
         } else {
             format!(
-                "exponential term not supported by this run (|z| = {} ≤ {EXPONENTIAL_Z_THRESHOLD})",
+                "ΔSFC2 term (exponential) not supported by this run (|z| = {} ≤ {EXPONENTIAL_Z_THRESHOLD})",
                 crate::format::statistic(z_exp)
             )
         },
@@ -610,13 +610,13 @@ pub fn ml_estimate(
                 supported,
                 message: if supported {
                     format!(
-                        "b2 term supported (likelihood ratio 2Δℓ = {}, p = {} < {ML_B2_P}): keep the 4-term model",
+                        "ΔSFC1 term (b2) supported (likelihood ratio 2Δℓ = {}, p = {} < {ML_B2_P}): keep the 4-term model",
                         crate::format::statistic(lr.statistic),
                         sig(lr.p_value, 2)
                     )
                 } else {
                     format!(
-                        "b2 term not supported by this run (likelihood ratio 2Δℓ = {}, p = {} ≥ {ML_B2_P})",
+                        "ΔSFC1 term (b2) not supported by this run (likelihood ratio 2Δℓ = {}, p = {} ≥ {ML_B2_P})",
                         crate::format::statistic(lr.statistic),
                         sig(lr.p_value, 2)
                     )
@@ -628,7 +628,7 @@ pub fn ml_estimate(
             z: 0.0,
             threshold: Z95,
             supported: false,
-            message: "b2 term not fitted".to_string(),
+            message: "ΔSFC1 term (b2) not fitted".to_string(),
             p_value: None,
         },
     };
@@ -668,10 +668,10 @@ pub fn ml_estimate(
         threshold: EXPONENTIAL_Z_THRESHOLD,
         supported: exponential_supported,
         message: if !alpha_identifiable {
-            "exponential term not supported by this run: α is not identifiable".to_string()
+            "ΔSFC2 term (exponential) not supported by this run: α is not identifiable".to_string()
         } else {
             format!(
-                "exponential term {} (likelihood ratio 2Δℓ = {}, p ≤ {} by Davies' bound; threshold {ML_EXPONENTIAL_P})",
+                "ΔSFC2 term (exponential) {} (likelihood ratio 2Δℓ = {}, p ≤ {} by Davies' bound; threshold {ML_EXPONENTIAL_P})",
                 if exponential_supported { "supported" } else { "not supported by this run" },
                 crate::format::statistic(lr.statistic),
                 sig(lr.p_value, 2)

@@ -5,7 +5,8 @@
 
 use crate::ingest::{check_file_size, RunReader};
 use crate::plot::{
-    draw_allan, draw_comparison, draw_figure_window, estimated_text_size, Figure, Theme,
+    draw_allan, draw_comparison, draw_figure_window, estimated_text_size, Figure, FigureLayout,
+    Theme,
 };
 use crate::provenance::{now_utc, InputHasher};
 use crate::session::Session;
@@ -14,6 +15,10 @@ use crate::session::Session;
 const EXPORT_CSS_SIZE: (f64, f64) = (800.0, 500.0);
 /// Height of its title band (CSS px).
 const EXPORT_HEADER_CSS: f64 = 66.0;
+/// Backend pixels per device pixel on a canvas: plotters draws at whole
+/// backend pixels, so curves land on quarter device pixels (smooth, not
+/// stepped).
+const OVERSAMPLE: f64 = 4.0;
 use crate::settings::Settings;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -191,6 +196,20 @@ impl WebSession {
         to_js(&self.inner.comparison())
     }
 
+    /// The revolution of run `id` nearest to `t_h` hours: `{revolution, t_h,
+    /// rate_deg_h, theta_arcsec, residual_arcsec, corrected_rate_deg_h}`, or
+    /// `undefined`.
+    pub fn readout(&self, id: u32, t_h: f64) -> Result<JsValue, JsError> {
+        to_js(&self.inner.readout(id, t_h * 3600.0))
+    }
+
+    /// Why the figures of run `id` cannot show `t0_h … t1_h` (they show the
+    /// whole run), or `undefined` when they can.
+    #[wasm_bindgen(js_name = windowProblem)]
+    pub fn window_problem(&self, id: u32, t0_h: f64, t1_h: f64) -> Option<String> {
+        self.inner.window_problem(id, t0_h * 3600.0, t1_h * 3600.0)
+    }
+
     /// Figure ids and titles, in page order.
     pub fn figures() -> Result<JsValue, JsError> {
         let list: Vec<(&str, &str)> = Figure::ALL.iter().map(|f| (f.id(), f.title())).collect();
@@ -335,7 +354,8 @@ impl WebSession {
     /// `OffscreenCanvas`) of CSS size `css_width × css_height`, with a backing
     /// store of that size × `pixel_ratio` so it is crisp on HiDPI screens.
     /// `t0_h`/`t1_h` restrict the time figures to a window (hours), drawn
-    /// from the full-resolution data.
+    /// from the full-resolution data. Returns where the panels and the
+    /// legend are, in CSS px (`plot::FigureLayout`).
     #[allow(clippy::too_many_arguments)]
     pub fn draw(
         &self,
@@ -348,7 +368,7 @@ impl WebSession {
         dark: bool,
         t0_h: Option<f64>,
         t1_h: Option<f64>,
-    ) -> Result<(), JsError> {
+    ) -> Result<JsValue, JsError> {
         let (figure, analysis) = figure_of_run(&self.inner, id, figure)?;
         let window = match (t0_h, t1_h) {
             (Some(a), Some(b)) => Some((a * 3600.0, b * 3600.0)),
@@ -362,6 +382,7 @@ impl WebSession {
             dark,
             |area, theme| draw_figure_window(area, figure, analysis, theme, window),
         )
+        .and_then(|layout| to_js(&layout))
     }
 
     /// Draws one figure of one run for export on `canvas` (an
@@ -421,7 +442,7 @@ impl WebSession {
         css_height: f64,
         pixel_ratio: f64,
         dark: bool,
-    ) -> Result<(), JsError> {
+    ) -> Result<JsValue, JsError> {
         let runs = self.inner.analysed();
         with_canvas(
             canvas,
@@ -431,6 +452,7 @@ impl WebSession {
             dark,
             |area, theme| draw_comparison(area, &runs, theme),
         )
+        .and_then(|layout| to_js(&layout))
     }
 
     /// Allan deviation before and after the saved model's correction.
@@ -465,19 +487,21 @@ impl WebSession {
                 )
             },
         )
+        .map(|_| ())
     }
 }
 
 /// Sizes `canvas` to CSS size × pixel ratio, wraps its 2D context as a
-/// plotters backend and draws with `f`.
+/// plotters backend of [`OVERSAMPLE`] pixels per device pixel and draws with
+/// `f`; returns `f`'s layout in CSS px.
 fn with_canvas(
     canvas: JsValue,
     css_width: f64,
     css_height: f64,
     pixel_ratio: f64,
     dark: bool,
-    f: impl FnOnce(&DrawingArea<ContextBackend, Shift>, &Theme) -> Result<(), String>,
-) -> Result<(), JsError> {
+    f: impl FnOnce(&DrawingArea<ContextBackend, Shift>, &Theme) -> Result<FigureLayout, String>,
+) -> Result<FigureLayout, JsError> {
     let ratio = if pixel_ratio.is_finite() {
         pixel_ratio.clamp(1.0, 4.0)
     } else {
@@ -496,16 +520,22 @@ fn with_canvas(
     }
     let backend = ContextBackend {
         context: context.unchecked_into(),
-        size: (width, height),
+        size: (
+            (width as f64 * OVERSAMPLE) as u32,
+            (height as f64 * OVERSAMPLE) as u32,
+        ),
     };
     let theme = if dark {
         Theme::dark(ratio)
     } else {
         Theme::light(ratio)
-    };
+    }
+    .oversampled(OVERSAMPLE);
     let area = backend.into_drawing_area();
-    f(&area, &theme).map_err(|e| JsError::new(&e))?;
-    area.present().map_err(|e| JsError::new(&format!("{e:?}")))
+    let layout = f(&area, &theme).map_err(|e| JsError::new(&e))?;
+    area.present()
+        .map_err(|e| JsError::new(&format!("{e:?}")))?;
+    Ok(layout.scaled(1.0 / theme.scale))
 }
 
 #[wasm_bindgen]
@@ -574,6 +604,8 @@ extern "C" {
 /// on an `OffscreenCanvas` inside the page's Web Worker as well as on a
 /// canvas of the page. (plotters-canvas takes only an `HtmlCanvasElement`,
 /// which a worker does not have.) Text is measured by the context itself.
+/// Its pixels are [`OVERSAMPLE`] to a device pixel: every coordinate and
+/// size is divided by it on the way to the context.
 struct ContextBackend {
     context: Context2d,
     size: (u32, u32),
@@ -602,10 +634,22 @@ fn css_color(c: BackendColor) -> String {
     format!("rgba({r},{g},{b},{})", c.alpha)
 }
 
+/// A backend coordinate in device pixels.
+fn dev(v: i32) -> f64 {
+    v as f64 / OVERSAMPLE
+}
+
+/// A backend coordinate on the centre of its device pixel, where a thin
+/// horizontal or vertical line is sharp.
+fn dev_sharp(v: i32) -> f64 {
+    dev(v).floor() + 0.5
+}
+
 impl ContextBackend {
     fn stroke_with(&self, style: &impl BackendStyle) {
         self.context.set_stroke_style(&css_color(style.color()));
-        self.context.set_line_width(style.stroke_width() as f64);
+        self.context
+            .set_line_width(style.stroke_width() as f64 / OVERSAMPLE);
     }
 }
 
@@ -627,7 +671,7 @@ impl DrawingBackend for ContextBackend {
         if color.alpha > 0.0 {
             self.context.set_fill_style(&css_color(color));
             self.context
-                .fill_rect(point.0 as f64, point.1 as f64, 1.0, 1.0);
+                .fill_rect(dev(point.0).floor(), dev(point.1).floor(), 1.0, 1.0);
         }
         Ok(())
     }
@@ -640,23 +684,14 @@ impl DrawingBackend for ContextBackend {
         if style.color().alpha == 0.0 {
             return Ok(());
         }
-        // Half-pixel offsets keep 1-px horizontal and vertical lines sharp.
-        let (fx, fy, tx, ty) = if from.0 == to.0 {
-            (
-                from.0 as f64 + 0.5,
-                from.1 as f64,
-                to.0 as f64 + 0.5,
-                to.1 as f64,
-            )
-        } else if from.1 == to.1 {
-            (
-                from.0 as f64,
-                from.1 as f64 + 0.5,
-                to.0 as f64,
-                to.1 as f64 + 0.5,
-            )
+        // Pixel centres keep thin horizontal and vertical lines sharp.
+        let thin = style.stroke_width() as f64 / OVERSAMPLE <= 1.5;
+        let (fx, fy, tx, ty) = if thin && from.0 == to.0 {
+            (dev_sharp(from.0), dev(from.1), dev_sharp(to.0), dev(to.1))
+        } else if thin && from.1 == to.1 {
+            (dev(from.0), dev_sharp(from.1), dev(to.0), dev_sharp(to.1))
         } else {
-            (from.0 as f64, from.1 as f64, to.0 as f64, to.1 as f64)
+            (dev(from.0), dev(from.1), dev(to.0), dev(to.1))
         };
         self.stroke_with(style);
         self.context.begin_path();
@@ -675,12 +710,7 @@ impl DrawingBackend for ContextBackend {
         if style.color().alpha == 0.0 {
             return Ok(());
         }
-        let (x, y, w, h) = (
-            ul.0 as f64,
-            ul.1 as f64,
-            (br.0 - ul.0) as f64,
-            (br.1 - ul.1) as f64,
-        );
+        let (x, y, w, h) = (dev(ul.0), dev(ul.1), dev(br.0 - ul.0), dev(br.1 - ul.1));
         if fill {
             self.context.set_fill_style(&css_color(style.color()));
             self.context.fill_rect(x, y, w, h);
@@ -702,9 +732,9 @@ impl DrawingBackend for ContextBackend {
         if let Some(first) = points.next() {
             self.stroke_with(style);
             self.context.begin_path();
-            self.context.move_to(first.0 as f64, first.1 as f64);
+            self.context.move_to(dev(first.0), dev(first.1));
             for p in points {
-                self.context.line_to(p.0 as f64, p.1 as f64);
+                self.context.line_to(dev(p.0), dev(p.1));
             }
             self.context.stroke();
         }
@@ -722,9 +752,9 @@ impl DrawingBackend for ContextBackend {
         if let Some(first) = points.next() {
             self.context.set_fill_style(&css_color(style.color()));
             self.context.begin_path();
-            self.context.move_to(first.0 as f64, first.1 as f64);
+            self.context.move_to(dev(first.0), dev(first.1));
             for p in points {
-                self.context.line_to(p.0 as f64, p.1 as f64);
+                self.context.line_to(dev(p.0), dev(p.1));
             }
             self.context.close_path();
             self.context.fill();
@@ -749,9 +779,9 @@ impl DrawingBackend for ContextBackend {
         self.context.begin_path();
         self.context
             .arc(
-                center.0 as f64,
-                center.1 as f64,
-                radius as f64,
+                dev(center.0),
+                dev(center.1),
+                radius as f64 / OVERSAMPLE,
                 0.0,
                 std::f64::consts::TAU,
             )
@@ -780,7 +810,7 @@ impl DrawingBackend for ContextBackend {
             FontTransform::Rotate270 => 270.0,
         }
         .to_radians();
-        let (mut x, mut y) = (pos.0 as f64, pos.1 as f64);
+        let (mut x, mut y) = (dev(pos.0), dev(pos.1));
         if angle != 0.0 {
             self.context.save();
             self.context.translate(x, y);
@@ -812,7 +842,7 @@ impl DrawingBackend for ContextBackend {
         style: &S,
     ) -> Result<(u32, u32), DrawingErrorKind<CanvasError>> {
         self.context.set_font(&font_string(style));
-        let width = self.context.measure_text(text).width();
+        let width = self.context.measure_text(text).width() * OVERSAMPLE;
         let size = style.size();
         if width.is_finite() {
             Ok((width.ceil().max(0.0) as u32, size.ceil().max(0.0) as u32))
@@ -822,11 +852,12 @@ impl DrawingBackend for ContextBackend {
     }
 }
 
+/// The CSS font of a text style, its size in device pixels.
 fn font_string<S: BackendTextStyle>(style: &S) -> String {
     format!(
         "{} {}px {}",
         style.style().as_str(),
-        style.size(),
+        style.size() / OVERSAMPLE,
         style.family().as_str()
     )
 }
