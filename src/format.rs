@@ -43,16 +43,28 @@ pub fn seconds(value_s: f64) -> String {
 /// range). Returns (value, σ, decimals); `decimals` formats other numbers of
 /// the same quantity (an interval's ends) with [`fixed`]. Without a usable
 /// σ the value gets `fallback_digits` significant digits and σ is empty.
-pub fn with_uncertainty(value: f64, sigma: f64, fallback_digits: usize) -> (String, String, Decimals) {
+pub fn with_uncertainty(
+    value: f64,
+    sigma: f64,
+    fallback_digits: usize,
+) -> (String, String, Decimals) {
     if !(value.is_finite() && sigma.is_finite() && sigma > 0.0) {
-        return (sig(value, fallback_digits), String::new(), Decimals::Sig(fallback_digits));
+        return (
+            sig(value, fallback_digits),
+            String::new(),
+            Decimals::Sig(fallback_digits),
+        );
     }
     let sigma_magnitude = sigma.log10().floor() as i32;
     let top = value.abs().max(sigma).log10().floor() as i32;
-    let decimals = if PLAIN_MAGNITUDES.contains(&top) && PLAIN_MAGNITUDES.contains(&sigma_magnitude) {
+    let decimals = if PLAIN_MAGNITUDES.contains(&top) && PLAIN_MAGNITUDES.contains(&sigma_magnitude)
+    {
         Decimals::Plain((1 - sigma_magnitude).max(0) as usize)
     } else {
-        Decimals::Exponent { exponent: top, mantissa: (1 + top - sigma_magnitude).max(1) as usize }
+        Decimals::Exponent {
+            exponent: top,
+            mantissa: (1 + top - sigma_magnitude).max(1) as usize,
+        }
     };
     (fixed(value, decimals), fixed(sigma, decimals), decimals)
 }
@@ -82,7 +94,15 @@ pub fn fixed(value: f64, decimals: Decimals) -> String {
     };
     // "-0.00" reads as a sign that is not there.
     match text.strip_prefix('-') {
-        Some(rest) if !rest.split('e').next().unwrap_or("").contains(|c: char| ('1'..='9').contains(&c)) => rest.to_string(),
+        Some(rest)
+            if !rest
+                .split('e')
+                .next()
+                .unwrap_or("")
+                .contains(|c: char| ('1'..='9').contains(&c)) =>
+        {
+            rest.to_string()
+        }
         _ => text,
     }
 }
@@ -148,11 +168,17 @@ mod tests {
     fn values_rounded_to_their_uncertainty() {
         assert_eq!(with_uncertainty(0.000_499_1, 0.000_12, 4).0, "0.00050");
         assert_eq!(with_uncertainty(0.000_499_1, 0.000_12, 4).1, "0.00012");
-        assert_eq!(with_uncertainty(2083.33, 512.0, 4), ("2083".into(), "512".into(), Decimals::Plain(0)));
+        assert_eq!(
+            with_uncertainty(2083.33, 512.0, 4),
+            ("2083".into(), "512".into(), Decimals::Plain(0))
+        );
         assert_eq!(with_uncertainty(-0.1234, 0.0456, 3).0, "-0.123");
         assert_eq!(with_uncertainty(1.234e-6, 2.3e-8, 3).0, "1.234e-6");
         assert_eq!(with_uncertainty(1.234e-6, 2.3e-8, 3).1, "0.023e-6");
-        assert_eq!(with_uncertainty(0.5, f64::NAN, 3), ("0.500".into(), String::new(), Decimals::Sig(3)));
+        assert_eq!(
+            with_uncertainty(0.5, f64::NAN, 3),
+            ("0.500".into(), String::new(), Decimals::Sig(3))
+        );
         let (_, _, d) = with_uncertainty(-0.001, 0.5, 3);
         assert_eq!(fixed(-0.001, d), "0.00");
     }

@@ -295,7 +295,12 @@ impl FigureLayout {
         let (px, py) = chart.plotting_area().get_pixel_range();
         let (x, y) = (chart.x_range(), chart.y_range());
         self.panels.push(PanelLayout {
-            rect: [px.start as f64, py.start as f64, px.end as f64, py.end as f64],
+            rect: [
+                px.start as f64,
+                py.start as f64,
+                px.end as f64,
+                py.end as f64,
+            ],
             x_range: [x.start, x.end],
             y_range: [y.start, y.end],
             time_axis,
@@ -326,7 +331,10 @@ fn tick_decimals(keys: &[f64], log: bool) -> Decimals {
         .map(candidate)
         .find(|&d| {
             let labels: Vec<String> = keys.iter().map(|&v| tick_text(v, d)).collect();
-            labels.iter().enumerate().all(|(i, l)| !labels[..i].contains(l))
+            labels
+                .iter()
+                .enumerate()
+                .all(|(i, l)| !labels[..i].contains(l))
         })
         .unwrap_or(candidate(12))
 }
@@ -422,7 +430,13 @@ fn panel<'a, DB: DrawingBackend>(
         .y_desc(y.desc)
         .x_labels(x.labels.max(1))
         .y_labels(y.labels)
-        .x_label_formatter(&|v| if no_x_text { String::new() } else { tick_text(*v, xd) })
+        .x_label_formatter(&|v| {
+            if no_x_text {
+                String::new()
+            } else {
+                tick_text(*v, xd)
+            }
+        })
         .y_label_formatter(&|v| tick_text(*v, yd))
         .draw()
         .map_err(err)?;
@@ -502,7 +516,10 @@ fn legend_band<DB: DrawingBackend>(
         if e.dots {
             for k in 0..4 {
                 band.draw(&Circle::new(
-                    (x0 + swatch * k / 3, y + if k % 2 == 0 { -1 } else { 1 } * theme.px(2.0) as i32),
+                    (
+                        x0 + swatch * k / 3,
+                        y + if k % 2 == 0 { -1 } else { 1 } * theme.px(2.0) as i32,
+                    ),
                     theme.px(1.6),
                     e.color.filled(),
                 ))
@@ -520,7 +537,12 @@ fn legend_band<DB: DrawingBackend>(
             .map_err(err)?;
     }
     let (bx, by) = band.get_pixel_range();
-    layout.legend = Some([bx.start as f64, by.start as f64, bx.end as f64, by.end as f64]);
+    layout.legend = Some([
+        bx.start as f64,
+        by.start as f64,
+        bx.end as f64,
+        by.end as f64,
+    ]);
     Ok(rest)
 }
 
@@ -755,12 +777,25 @@ fn draw_rate<DB: DrawingBackend>(
     ];
     let rest = legend_band(area, &entries, theme, &mut layout)?;
     let (xa, ya) = (
-        Axis { range: x.clone(), desc: "t (h)", labels: 8 },
-        Axis { range: y, desc: "ω (deg/h)", labels: 6 },
+        Axis {
+            range: x.clone(),
+            desc: "t (h)",
+            labels: 8,
+        },
+        Axis {
+            range: y,
+            desc: "ω (deg/h)",
+            labels: 6,
+        },
     );
     let y_area = y_label_width(&rest, theme, &[&ya]);
     let mut chart = panel(&rest, theme, (xa, ya), y_area, true, &mut layout)?;
-    draw_dots(&mut chart, &subsample(&th, w.rate_deg_h, 3 * columns), theme.data, theme)?;
+    draw_dots(
+        &mut chart,
+        &subsample(&th, w.rate_deg_h, 3 * columns),
+        theme.data,
+        theme,
+    )?;
     chart
         .draw_series(LineSeries::new(
             trend_pts,
@@ -790,7 +825,11 @@ fn draw_theta<DB: DrawingBackend>(
     let data = decimate_min_max(&th, w.theta_arcsec, columns);
     let (t0, t1) = (w.t0_s, w.t1_s);
     let fitted = curve(t0, t1, 2 * columns, |t| fit.model.value_arcsec(t));
-    let b = if four { band(a, w, columns, false, 0.0) } else { Vec::new() };
+    let b = if four {
+        band(a, w, columns, false, 0.0)
+    } else {
+        Vec::new()
+    };
     let x = padded_range(th.iter().copied());
     let y = padded_range(
         data.iter()
@@ -829,12 +868,28 @@ fn draw_theta<DB: DrawingBackend>(
     let bottom_h = (h * 40 / 100).max(theme.px(90.0)).min(h / 2);
     let (top, bottom) = rest.split_vertically(h - bottom_h);
     let top_axes = (
-        Axis { range: x.clone(), desc: "", labels: 0 },
-        Axis { range: y, desc: "Θ (arcsec)", labels: 5 },
+        Axis {
+            range: x.clone(),
+            desc: "",
+            labels: 0,
+        },
+        Axis {
+            range: y,
+            desc: "Θ (arcsec)",
+            labels: 5,
+        },
     );
     let bottom_axes = (
-        Axis { range: x.clone(), desc: "t (h)", labels: 8 },
-        Axis { range: yr, desc: "residual (arcsec)", labels: 3 },
+        Axis {
+            range: x.clone(),
+            desc: "t (h)",
+            labels: 8,
+        },
+        Axis {
+            range: yr,
+            desc: "residual (arcsec)",
+            labels: 3,
+        },
     );
     let y_area = y_label_width(&rest, theme, &[&top_axes.1, &bottom_axes.1]);
     let mut chart = panel(&top, theme, top_axes, y_area, true, &mut layout)?;
@@ -895,12 +950,23 @@ fn draw_sfc_change<DB: DrawingBackend>(
             palette::VERMILLION_BAND,
         ));
     }
-    entries.push(line_entry(format!("ω, moving mean ({window} rev)"), theme.data));
+    entries.push(line_entry(
+        format!("ω, moving mean ({window} rev)"),
+        theme.data,
+    ));
     entries.push(line_entry("dΘ/dt + Ω_m (Eq. 9)", palette::VERMILLION));
     let rest = legend_band(area, &entries, theme, &mut layout)?;
     let (xa, ya) = (
-        Axis { range: x, desc: "t (h)", labels: 8 },
-        Axis { range: y, desc: "rate (deg/h)", labels: 6 },
+        Axis {
+            range: x,
+            desc: "t (h)",
+            labels: 8,
+        },
+        Axis {
+            range: y,
+            desc: "rate (deg/h)",
+            labels: 6,
+        },
     );
     let y_area = y_label_width(&rest, theme, &[&ya]);
     let mut chart = panel(&rest, theme, (xa, ya), y_area, true, &mut layout)?;
@@ -958,12 +1024,25 @@ fn draw_corrected<DB: DrawingBackend>(
     ];
     let rest = legend_band(area, &entries, theme, &mut layout)?;
     let (xa, ya) = (
-        Axis { range: x, desc: "t (h)", labels: 8 },
-        Axis { range: y, desc: "ω − dΘ/dt (deg/h)", labels: 6 },
+        Axis {
+            range: x,
+            desc: "t (h)",
+            labels: 8,
+        },
+        Axis {
+            range: y,
+            desc: "ω − dΘ/dt (deg/h)",
+            labels: 6,
+        },
     );
     let y_area = y_label_width(&rest, theme, &[&ya]);
     let mut chart = panel(&rest, theme, (xa, ya), y_area, true, &mut layout)?;
-    draw_dots(&mut chart, &subsample(&th, w.corrected_rate_deg_h, 3 * columns), theme.data, theme)?;
+    draw_dots(
+        &mut chart,
+        &subsample(&th, w.corrected_rate_deg_h, 3 * columns),
+        theme.data,
+        theme,
+    )?;
     chart
         .draw_series(LineSeries::new(
             before_pts,
@@ -1033,8 +1112,16 @@ fn draw_sfc_terms<DB: DrawingBackend>(
         .collect();
     let rest = legend_band(area, &entries, theme, &mut layout)?;
     let (xa, ya) = (
-        Axis { range: x, desc: "t (h)", labels: 8 },
-        Axis { range: y.clone(), desc: "ΔSFC (ppm)", labels: 6 },
+        Axis {
+            range: x,
+            desc: "t (h)",
+            labels: 8,
+        },
+        Axis {
+            range: y.clone(),
+            desc: "ΔSFC (ppm)",
+            labels: 6,
+        },
     );
     let y_area = y_label_width(&rest, theme, &[&ya]);
     let mut chart = panel(&rest, theme, (xa, ya), y_area, true, &mut layout)?;
@@ -1210,7 +1297,12 @@ pub fn draw_comparison<DB: DrawingBackend>(
     let entries: Vec<Entry> = if runs.len() <= 12 {
         runs.iter()
             .enumerate()
-            .map(|(k, a)| line_entry(format!("{} {}", k + 1, crate::error::shorten_text(&a.name)), color(k)))
+            .map(|(k, a)| {
+                line_entry(
+                    format!("{} {}", k + 1, crate::error::shorten_text(&a.name)),
+                    color(k),
+                )
+            })
             .collect()
     } else {
         vec![line_entry(
@@ -1220,8 +1312,16 @@ pub fn draw_comparison<DB: DrawingBackend>(
     };
     let rest = legend_band(&left, &entries, theme, &mut layout)?;
     let (xa, ya) = (
-        Axis { range: x, desc: "t (h)", labels: 8 },
-        Axis { range: y, desc: "ΔSFC (ppm)", labels: 6 },
+        Axis {
+            range: x,
+            desc: "t (h)",
+            labels: 8,
+        },
+        Axis {
+            range: y,
+            desc: "ΔSFC (ppm)",
+            labels: 6,
+        },
     );
     let y_area = y_label_width(&rest, theme, &[&ya]);
     let mut chart = panel(&rest, theme, (xa, ya), y_area, false, &mut layout)?;
@@ -1252,7 +1352,9 @@ pub fn draw_comparison<DB: DrawingBackend>(
     let every = n.div_ceil(20).max(1);
     let cells = right.split_evenly((quantities.len(), 1));
     let last = cells.len() - 1;
-    for (i, ((cell, (label, pick)), value_of)) in cells.iter().zip(quantities).zip(values_of).enumerate() {
+    for (i, ((cell, (label, pick)), value_of)) in
+        cells.iter().zip(quantities).zip(values_of).enumerate()
+    {
         let values: Vec<f64> = runs.iter().map(|a| value_of(a)).collect();
         // 95% intervals as error bars, where the run has them.
         let bars: Vec<Option<[f64; 2]>> = runs.iter().map(|a| pick(a).map(|e| e.ci95)).collect();
@@ -1263,13 +1365,21 @@ pub fn draw_comparison<DB: DrawingBackend>(
                 .copied()
                 .chain(bars.iter().flatten().flat_map(|b| [b[0], b[1]])),
         );
-        let ya = Axis { range: y.clone(), desc: label, labels: 3 };
+        let ya = Axis {
+            range: y.clone(),
+            desc: label,
+            labels: 3,
+        };
         let yd = ya.decimals();
         let y_area = y_label_width(cell, theme, &[&ya]);
         let numbered = i == last;
         let mut chart = ChartBuilder::on(cell)
             .margin(theme.px(4.0))
-            .x_label_area_size(if numbered { theme.px(TICK_PT + DESC_PT + 12.0) } else { theme.px(4.0) })
+            .x_label_area_size(if numbered {
+                theme.px(TICK_PT + DESC_PT + 12.0)
+            } else {
+                theme.px(4.0)
+            })
             .y_label_area_size(y_area)
             .build_cartesian_2d(x, y)
             .map_err(err)?;
@@ -1290,8 +1400,18 @@ pub fn draw_comparison<DB: DrawingBackend>(
             .label_style(theme.font(TICK_PT - 1.0))
             .axis_desc_style(theme.font(DESC_PT - 1.0))
             .x_labels(if numbered { n.min(20) + 1 } else { 1 })
-            .x_label_formatter(&|v| if numbered { run_label(v) } else { String::new() })
-            .x_desc(if numbered { "run (number in the table)" } else { "" })
+            .x_label_formatter(&|v| {
+                if numbered {
+                    run_label(v)
+                } else {
+                    String::new()
+                }
+            })
+            .x_desc(if numbered {
+                "run (number in the table)"
+            } else {
+                ""
+            })
             .y_desc(label)
             .y_labels(3)
             .y_label_formatter(&|v| tick_text(*v, yd))
@@ -1317,9 +1437,12 @@ pub fn draw_comparison<DB: DrawingBackend>(
             )
             .map_err(err)?;
         chart
-            .draw_series(values.iter().enumerate().map(|(k, &v)| {
-                Circle::new((k as f64, v), theme.px(4.0), color(k).filled())
-            }))
+            .draw_series(
+                values
+                    .iter()
+                    .enumerate()
+                    .map(|(k, &v)| Circle::new((k as f64, v), theme.px(4.0), color(k).filled())),
+            )
             .map_err(err)?;
         layout.push(
             &chart,

@@ -615,7 +615,11 @@ impl Session {
             return None;
         }
         let i = a.time_s.partition_point(|&t| t < t_s).min(n - 1);
-        let i = if i > 0 && (t_s - a.time_s[i - 1]) < (a.time_s[i] - t_s) { i - 1 } else { i };
+        let i = if i > 0 && (t_s - a.time_s[i - 1]) < (a.time_s[i] - t_s) {
+            i - 1
+        } else {
+            i
+        };
         let t = a.time_s[i];
         Some(Readout {
             revolution: i + 1,
