@@ -450,26 +450,41 @@ fn panel<'a, DB: DrawingBackend>(
     Ok(chart)
 }
 
-/// A legend entry: a line swatch, or dots for faint per-revolution data.
+/// A legend entry: a line swatch, dots for faint per-revolution data, or
+/// none (a note on what is not drawn).
 struct Entry {
     label: String,
     color: RGBColor,
-    dots: bool,
+    swatch: Swatch,
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Swatch {
+    Line,
+    Dots,
+    None,
 }
 
 fn line_entry(label: impl Into<String>, color: RGBColor) -> Entry {
     Entry {
         label: label.into(),
         color,
-        dots: false,
+        swatch: Swatch::Line,
     }
 }
 
-fn dots_entry(label: impl Into<String>, color: RGBColor) -> Entry {
+/// The per-revolution values under a moving mean: faint dots, or (when
+/// their spread would hide the drift) a note that they are off the axes.
+fn per_revolution_entry(what: &str, sd: f64, drawn: bool, color: RGBColor) -> Entry {
+    let sd = sig(sd, 3);
     Entry {
-        label: label.into(),
+        label: if drawn {
+            format!("{what} per revolution, σ {sd} deg/h")
+        } else {
+            format!("{what} per revolution: σ {sd} deg/h, beyond these axes (scaled to the drift)")
+        },
         color,
-        dots: true,
+        swatch: if drawn { Swatch::Dots } else { Swatch::None },
     }
 }
 
@@ -500,7 +515,11 @@ fn legend_band<DB: DrawingBackend>(
     let (mut x, mut row) = (0i32, 0i32);
     for e in entries {
         let (w, _) = area.estimate_text_size(&e.label, &font).map_err(err)?;
-        let width = swatch + gap + w as i32;
+        let width = if e.swatch == Swatch::None {
+            w as i32
+        } else {
+            swatch + gap + w as i32
+        };
         if x > 0 && x + width > usable {
             x = 0;
             row += 1;
@@ -513,7 +532,12 @@ fn legend_band<DB: DrawingBackend>(
     for (e, &(x, row)) in entries.iter().zip(&places) {
         let x0 = pad + x;
         let y = pad / 2 + row * line_h + line_h / 2;
-        if e.dots {
+        let text_x = if e.swatch == Swatch::None {
+            x0
+        } else {
+            x0 + swatch + gap
+        };
+        if e.swatch == Swatch::Dots {
             for k in 0..4 {
                 band.draw(&Circle::new(
                     (
@@ -525,7 +549,7 @@ fn legend_band<DB: DrawingBackend>(
                 ))
                 .map_err(err)?;
             }
-        } else {
+        } else if e.swatch == Swatch::Line {
             band.draw(&PathElement::new(
                 vec![(x0, y), (x0 + swatch, y)],
                 e.color.stroke_width(theme.px(3.0)),
@@ -533,7 +557,7 @@ fn legend_band<DB: DrawingBackend>(
             .map_err(err)?;
         }
         let style = font.clone().pos(Pos::new(HPos::Left, VPos::Center));
-        band.draw(&Text::new(e.label.clone(), (x0 + swatch + gap, y), style))
+        band.draw(&Text::new(e.label.clone(), (text_x, y), style))
             .map_err(err)?;
     }
     let (bx, by) = band.get_pixel_range();
@@ -764,14 +788,7 @@ fn draw_rate<DB: DrawingBackend>(
     let (y, whole) = drift_range(&[&trend], w.rate_deg_h, &[m]);
     let sd = std_dev(w.rate_deg_h);
     let entries = [
-        dots_entry(
-            format!(
-                "ω per revolution (σ {} deg/h{})",
-                sig(sd, 3),
-                if whole { "" } else { ", beyond the axes" }
-            ),
-            theme.data,
-        ),
+        per_revolution_entry("ω", sd, whole, theme.data),
         line_entry(format!("moving mean ({window} rev)"), palette::BLUE),
         line_entry(format!("Ω_m = {} deg/h", sig(m, 6)), palette::VERMILLION),
     ];
@@ -790,12 +807,14 @@ fn draw_rate<DB: DrawingBackend>(
     );
     let y_area = y_label_width(&rest, theme, &[&ya]);
     let mut chart = panel(&rest, theme, (xa, ya), y_area, true, &mut layout)?;
-    draw_dots(
-        &mut chart,
-        &subsample(&th, w.rate_deg_h, 3 * columns),
-        theme.data,
-        theme,
-    )?;
+    if whole {
+        draw_dots(
+            &mut chart,
+            &subsample(&th, w.rate_deg_h, 3 * columns),
+            theme.data,
+            theme,
+        )?;
+    }
     chart
         .draw_series(LineSeries::new(
             trend_pts,
@@ -1004,13 +1023,10 @@ fn draw_corrected<DB: DrawingBackend>(
     let sd_before = std_dev(w.rate_deg_h);
     let sd_after = std_dev(w.corrected_rate_deg_h);
     let entries = [
-        dots_entry(
-            format!(
-                "corrected per revolution, σ {} deg/h (before {}){}",
-                sig(sd_after, 3),
-                sig(sd_before, 3),
-                if whole { "" } else { ", beyond the axes" }
-            ),
+        per_revolution_entry(
+            &format!("corrected ω (before: σ {} deg/h)", sig(sd_before, 3)),
+            sd_after,
+            whole,
             theme.data,
         ),
         line_entry(
@@ -1037,12 +1053,14 @@ fn draw_corrected<DB: DrawingBackend>(
     );
     let y_area = y_label_width(&rest, theme, &[&ya]);
     let mut chart = panel(&rest, theme, (xa, ya), y_area, true, &mut layout)?;
-    draw_dots(
-        &mut chart,
-        &subsample(&th, w.corrected_rate_deg_h, 3 * columns),
-        theme.data,
-        theme,
-    )?;
+    if whole {
+        draw_dots(
+            &mut chart,
+            &subsample(&th, w.corrected_rate_deg_h, 3 * columns),
+            theme.data,
+            theme,
+        )?;
+    }
     chart
         .draw_series(LineSeries::new(
             before_pts,

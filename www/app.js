@@ -22,9 +22,48 @@ let latestExports = null;
 let changesSent = 0;
 const CHANGES = new Set(['files', 'cancel', 'remove', 'select', 'settings', 'window', 'record', 'model', 'clearModel', 'failed', 'canvases']);
 
+// The one polite live region: each message is said once, when it is new
+// (the run list, cards and warnings are rebuilt on every update and are
+// not live themselves).
+let lastAnnounced = '';
+function announce(text) {
+  if (!text || text === lastAnnounced) return;
+  lastAnnounced = text;
+  $('announce').textContent = text;
+}
+
+// The short status line above the results; red only when rlg-sfc itself
+// cannot go on (a file's problem is shown at the file, in the run list).
 function setStatus(text, bad = false) {
   statusLine.textContent = text;
   statusLine.classList.toggle('bad', bad);
+  announce(text);
+}
+
+// The status line for the runs as they are now.
+function runsStatus() {
+  const list = current?.list ?? [];
+  const good = list.filter((r) => r.ok).length;
+  const bad = list.length - good;
+  if (!list.length) return 'No runs loaded: drop CSV runs anywhere on the page.';
+  return `${good} run${good === 1 ? '' : 's'} analysed${bad ? `; ${bad} file${bad === 1 ? '' : 's'} not analysed (the reason is in the run list)` : ''}.`;
+}
+
+// Restores the keyboard focus after a list is rebuilt: to the control with
+// the same `data-focus` key, or (its run removed) to the one now in its place.
+function keepFocus(container, rebuild) {
+  const active = document.activeElement;
+  const key = container.contains(active) ? active?.dataset?.focus : undefined;
+  const all = () => [...container.querySelectorAll('[data-focus]')];
+  const index = key ? all().findIndex((n) => n.dataset.focus === key) : -1;
+  rebuild();
+  if (!key) return;
+  const same = all().find((n) => n.dataset.focus === key);
+  if (same) { same.focus(); return; }
+  const kind = key.split(':')[0];
+  const peers = all().filter((n) => n.dataset.focus.startsWith(kind + ':'));
+  const next = peers[Math.min(Math.max(0, Math.floor(index / 2)), peers.length - 1)] ?? all()[0];
+  (next ?? $('file-input')).focus();
 }
 
 globalThis.rlgSfcPanic = (message) => setStatus(message, true);
@@ -103,13 +142,20 @@ function cssSize(canvas) {
 
 let resizeObserver = null;
 
+const TALL = new Set(['theta4', 'theta3']);
+const figureTitles = new Map(); // figure id -> title
+
 function buildFigures(figures) {
   const box = $('figures');
   for (const [id, title] of figures) {
-    const canvas = el('canvas', { class: 'plot', id: `fig-${id}`, role: 'img', 'aria-label': title });
+    figureTitles.set(id, title);
+    const canvas = el('canvas', { class: TALL.has(id) ? 'plot tall' : 'plot', id: `fig-${id}`, role: 'img', 'aria-label': title });
     const png = el('button', { type: 'button', class: 'png', 'aria-label': `Download PNG: ${title}`, onclick: () => engine.post(toEngine.png(`fig-${id}`)) }, 'PNG');
-    box.append(el('figure', { class: 'figure' }, el('figcaption', {}, el('span', {}, title), png), canvas));
+    const canvasBox = el('div', { class: 'canvas-box', dataset: { key: `fig-${id}` } }, canvas);
+    const readout = el('p', { class: 'readout', id: `readout-${id}` });
+    box.append(el('figure', { class: 'figure' }, el('figcaption', {}, el('span', {}, title), png), canvasBox, readout));
     canvasKeys.set(canvas, `fig-${id}`);
+    wirePointer(canvasBox);
   }
   canvasKeys.set($('compare-canvas'), 'compare');
   canvasKeys.set($('model-allan'), 'model-allan');
@@ -155,6 +201,81 @@ function handOverCanvases(fresh = false) {
     transfer.push(offscreen);
   }
   engine.post(toEngine.canvases(list, sizes, window.devicePixelRatio || 1, darkQuery.matches), transfer);
+}
+
+// ---- zoom by drag, readout on hover --------------------------------------------
+
+const layouts = new Map(); // engine key -> the figure's layout (CSS px), as last drawn
+
+// The time-axis panel of a figure under a pointer at CSS x, y of its canvas.
+function timePanel(key, x, y) {
+  return layouts.get(key)?.panels.find((p) => p.time_axis && x >= p.rect[0] && x <= p.rect[2] && y >= p.rect[1] - 4 && y <= p.rect[3] + 40);
+}
+
+const hoursAt = (p, x) => p.x_range[0] + ((x - p.rect[0]) / (p.rect[2] - p.rect[0])) * (p.x_range[1] - p.x_range[0]);
+
+let readoutFor = null; // the figure key whose readout is awaited
+let readoutFrame = 0;
+
+function wirePointer(box) {
+  const key = box.dataset.key;
+  const selection = el('div', { class: 'selection', hidden: '' });
+  const cursor = el('div', { class: 'cursor', hidden: '' });
+  box.append(selection, cursor);
+  let drag = null; // { panel, x0 }
+  const local = (e) => { const r = box.getBoundingClientRect(); return [e.clientX - r.left, e.clientY - r.top]; };
+  box.addEventListener('pointerdown', (e) => {
+    const [x, y] = local(e);
+    const panel = timePanel(key, x, y);
+    if (!panel || e.button !== 0) return;
+    drag = { panel, x0: x };
+    box.setPointerCapture(e.pointerId);
+    e.preventDefault();
+  });
+  box.addEventListener('pointermove', (e) => {
+    const [x, y] = local(e);
+    if (drag) {
+      const [a, b] = [Math.max(drag.panel.rect[0], Math.min(drag.x0, x)), Math.min(drag.panel.rect[2], Math.max(drag.x0, x))];
+      selection.hidden = false;
+      selection.style.left = `${a}px`;
+      selection.style.width = `${b - a}px`;
+    }
+    const panel = drag?.panel ?? timePanel(key, x, y);
+    cursor.hidden = !panel;
+    if (!panel) return;
+    const cx = Math.max(panel.rect[0], Math.min(panel.rect[2], x));
+    cursor.style.left = `${cx}px`;
+    readoutFor = key;
+    cancelAnimationFrame(readoutFrame);
+    readoutFrame = requestAnimationFrame(() => engine.post(toEngine.readout(hoursAt(panel, cx))));
+  });
+  const end = (e) => {
+    if (!drag) return;
+    const [x] = local(e);
+    const { panel, x0 } = drag;
+    drag = null;
+    selection.hidden = true;
+    if (Math.abs(x - x0) < 5) return;
+    const clamp = (v) => Math.max(panel.rect[0], Math.min(panel.rect[2], v));
+    zoomTo([hoursAt(panel, clamp(Math.min(x0, x))), hoursAt(panel, clamp(Math.max(x0, x)))]);
+  };
+  box.addEventListener('pointerup', end);
+  box.addEventListener('pointercancel', () => { drag = null; selection.hidden = true; });
+  box.addEventListener('pointerleave', () => { if (!drag) cursor.hidden = true; });
+  box.addEventListener('dblclick', () => zoomTo(null));
+}
+
+function zoomTo(hours) {
+  $('window-error').textContent = '';
+  engine.post(toEngine.window(hours));
+}
+
+function showReadout(r) {
+  const box = readoutFor && $(`readout-${readoutFor.replace(/^fig-/, '')}`);
+  document.querySelectorAll('.figure .readout').forEach((p) => { if (p !== box) p.textContent = ''; });
+  if (!box || !r) return;
+  const n = (v, d) => Number(v).toFixed(d);
+  box.textContent = `rev. ${r.revolution} · t = ${n(r.t_h, 4)} h · ω = ${n(r.rate_deg_h, 3)} deg/h · Θ = ${n(r.theta_arcsec, 3)} arcsec · residual ${n(r.residual_arcsec, 4)} arcsec · corrected ω ${n(r.corrected_rate_deg_h, 3)} deg/h`;
 }
 
 // ---- recovery -------------------------------------------------------------------
@@ -219,20 +340,26 @@ function markRemoved(name) {
 
 function renderList(state, queueItems = lastQueue) {
   const list = $('run-list');
+  keepFocus(list, () => fillList(list, state, queueItems));
+}
+
+function fillList(list, state, queueItems) {
   list.replaceChildren();
   for (const run of state.list) {
     const item = el('li', { class: 'run-item' + (run.id === state.selected ? ' selected' : ''), dataset: { runId: run.id, ok: run.ok } });
     const select = el('button', {
       type: 'button', class: 'select ' + (run.ok ? 'mark-ok' : 'mark-bad'),
       'aria-current': run.id === state.selected ? 'true' : 'false',
+      dataset: { focus: `select:${run.id}` },
       onclick: () => engine.post(toEngine.select(run.id)),
     }, run.name);
     const remove = el('button', {
       type: 'button', class: 'remove', 'aria-label': `Remove ${run.name}`, title: 'Remove this run',
+      dataset: { focus: `remove:${run.id}` },
       onclick: () => { markRemoved(run.name); engine.post(toEngine.remove(run.id)); },
     }, '×');
     item.append(select, remove, el('span', { class: 'meta' }, run.summary));
-    if (run.error) item.append(el('span', { class: 'err', role: 'alert' }, run.error));
+    if (run.error) item.append(el('span', { class: 'err' }, run.error));
     if (run.warning) item.append(el('span', { class: 'warn' }, run.warning));
     list.append(item);
   }
@@ -250,20 +377,46 @@ function renderRun(view) {
   if (!view) return;
   $('run-name').textContent = view.name;
   $('example-badge').hidden = !view.example;
-  $('kn-note').textContent = view.kn_warning ? `${view.kn_note}. Warning: ${view.kn_warning}.` : view.kn_note;
-  $('kn-note').classList.toggle('warn', Boolean(view.kn_warning));
-  $('warnings').replaceChildren(...view.warnings.map((w) => el('li', { role: 'alert' }, w)));
-  $('cards').replaceChildren(...view.cards.map((c) => el('div', { class: 'card', title: c.interval || c.detail, tabindex: '0' },
-    el('div', { class: 'label' }, c.label),
-    el('div', { class: 'value' }, c.value, el('span', { class: 'unit' }, c.unit)),
-    c.plus_minus ? el('div', { class: 'pm' }, `${c.plus_minus} ${c.unit}`) : null,
-    el('div', { class: 'detail' }, c.interval || c.detail),
-    c.interval ? el('div', { class: 'detail' }, c.detail) : null,
-    c.other ? el('div', { class: 'detail other' }, c.other) : null)));
+  lastKnNote = view.kn_warning ? `${view.kn_note}. Warning: ${view.kn_warning}.` : view.kn_note;
+  lastKnWarn = Boolean(view.kn_warning);
+  if (!settingsProblem) showKnNote(lastKnNote, lastKnWarn);
+  if (view.kn_warning) announce(`K_n warning: ${view.kn_warning}`);
+  $('warnings').replaceChildren(...view.warnings.map((w) => el('li', {}, w)));
+  $('cards').replaceChildren(...view.cards.map(card));
+  for (const [id, text] of view.figure_text) {
+    const canvas = [...canvasKeys].find(([, k]) => k === `fig-${id}`)?.[0];
+    if (canvas) canvas.setAttribute('aria-label', `${figureTitles.get(id) ?? id}. ${text}`);
+  }
   $('numbers').tBodies[0].replaceChildren(...view.rows.map((r) =>
     el('tr', {}, el('td', {}, r.quantity), el('td', { class: 'v' }, r.value), el('td', {}, r.unit), el('td', { class: 'unc' }, r.uncertainty))));
   $('verdicts').replaceChildren(...view.verdicts.map((v) => el('li', {}, v)), el('li', {}, view.noise));
   $('notes').replaceChildren(...view.notes.map((n) => el('li', {}, n)));
+}
+
+const VERDICT_FLAGS = { not_supported: 'not supported', not_identifiable: 'not identifiable', doubtful: 'doubtful' };
+
+// A headline number: value and unit inside the card, rounded to its
+// uncertainty; a number from a term the run does not support (or an α it
+// cannot identify) is marked, with the reason.
+function card(c) {
+  const flag = VERDICT_FLAGS[c.verdict];
+  return el('div', { class: flag ? 'card unsure' : 'card', role: 'listitem', dataset: { verdict: c.verdict } },
+    el('div', { class: 'label' }, el('span', {}, c.label), flag ? el('span', { class: 'flag' }, flag) : null),
+    el('div', { class: 'value' }, el('span', { class: 'num' }, c.value), el('span', { class: 'unit' }, c.unit)),
+    c.plus_minus ? el('div', { class: 'pm' }, `${c.plus_minus} ${c.unit}`) : null,
+    flag ? el('div', { class: 'reason' }, c.reason) : null,
+    el('div', { class: 'detail' }, c.interval || c.detail),
+    c.interval ? el('div', { class: 'detail' }, c.detail) : null,
+    c.other ? el('div', { class: 'detail other' }, c.other) : null);
+}
+
+let lastKnNote = '';
+let lastKnWarn = false;
+let settingsProblem = null; // the field whose value cannot be used, if any
+
+function showKnNote(text, warn) {
+  $('kn-note').textContent = text;
+  $('kn-note').classList.toggle('warn', warn);
 }
 
 function renderModel(view) {
@@ -271,25 +424,38 @@ function renderModel(view) {
   $('clear-model').hidden = !view;
   if (!view) return;
   $('model-source').textContent = view.error ? `${view.source}: ${view.error}` : view.source;
-  $('model-warnings').replaceChildren(...view.warnings.map((w) => el('li', { role: 'alert' }, w)));
+  $('model-warnings').replaceChildren(...view.warnings.map((w) => el('li', {}, w)));
   $('model-table').tBodies[0].replaceChildren(...view.rows.map(([q, before, after, unit]) =>
     el('tr', {}, el('td', {}, q), el('td', { class: 'v' }, before), el('td', { class: 'v' }, after), el('td', {}, unit))));
 }
 
-function renderComparison(cmp) {
+function renderComparison(cmp, selected) {
   const show = cmp.rows.length >= 2;
   $('comparison').hidden = !show;
+  document.body.classList.toggle('comparing', show);
   if (!show) return;
   const table = $('compare-table');
-  table.tHead.replaceChildren(el('tr', {}, ...cmp.columns.map((c, i) => el('th', { scope: 'col', class: i ? 'v' : '' }, c))));
-  const row = (cells) => el('tr', {}, ...cells.map((c, i) => el('td', { class: i ? 'v' : '' }, c)));
-  table.tBodies[0].replaceChildren(...cmp.rows.map(row));
-  table.tFoot.replaceChildren(...cmp.footer.map(row));
+  table.tHead.replaceChildren(el('tr', {}, el('th', { scope: 'col' }, '#'), ...cmp.columns.map((c, i) => el('th', { scope: 'col', class: i ? 'v' : '' }, c))));
+  const rows = cmp.rows.map((r) => el('tr', { class: r.id === selected ? 'selected' : '', dataset: { runId: r.id } },
+    el('td', {}, el('span', { class: `swatch c${(r.number - 1) % 7}`, 'aria-hidden': 'true' }), String(r.number)),
+    el('th', { scope: 'row' }, el('button', {
+      type: 'button', class: 'select-run', 'aria-current': r.id === selected ? 'true' : 'false',
+      dataset: { focus: `cmp:${r.id}` }, onclick: () => engine.post(toEngine.select(r.id)),
+    }, r.name)),
+    ...r.cells.map((c) => el('td', { class: c.verdict === 'ok' ? 'v' : 'v unsure', title: c.reason || null }, c.text,
+      c.verdict === 'ok' ? null : el('span', { class: 'visually-hidden' }, ` (${VERDICT_FLAGS[c.verdict]}: ${c.reason})`)))));
+  const foot = (cells) => el('tr', {}, el('td', {}), ...cells.map((c, i) => el(i ? 'td' : 'th', i ? { class: 'v' } : { scope: 'row' }, c)));
+  keepFocus(table, () => {
+    table.tBodies[0].replaceChildren(...rows);
+    table.tFoot.replaceChildren(...cmp.footer.map(foot));
+  });
 }
 
 function renderWindow(win) {
-  $('window-from').value = win ? String(win[0]) : '';
-  $('window-to').value = win ? String(win[1]) : '';
+  const h = (v) => String(Number(v.toPrecision(6)));
+  $('window-from').value = win ? h(win[0]) : '';
+  $('window-to').value = win ? h(win[1]) : '';
+  $('window-note').textContent = win ? `Figures zoomed to ${h(win[0])} … ${h(win[1])} h (double-click a figure or choose "Whole run" to undo); the numbers are the whole run's.` : '';
 }
 
 function render(state) {
@@ -307,9 +473,11 @@ function render(state) {
   renderList(state);
   renderRun(state.view);
   renderModel(state.model);
-  renderComparison(state.comparison);
+  renderComparison(state.comparison, state.selected);
   renderWindow(state.window);
   document.body.dataset.runs = String(state.list.length);
+  if (state.reason === 'remove') setStatus(runsStatus());
+  if (state.reason === 'select' || state.reason === 'window') $('window-error').textContent = '';
 }
 
 // ---- progress -------------------------------------------------------------------
@@ -358,7 +526,8 @@ function onMessage(msg) {
         break;
       }
       document.body.dataset.state = 'ready';
-      setStatus(`Example analysed in ${Math.round(msg.ms)} ms${engine.inWorker ? ' (in a background worker)' : ''}. Drop your own CSV runs anywhere on the page.`);
+      statusLine.title = `Example analysed in ${Math.round(msg.ms)} ms${engine.inWorker ? ' in a background worker' : ''}.`;
+      setStatus('Showing a simulated example run. Drop your own CSV runs anywhere on the page.');
       break;
     case 'state':
       render(msg);
@@ -367,12 +536,19 @@ function onMessage(msg) {
       renderQueue(msg.items);
       break;
     case 'drawn':
-      if (msg.errors.length) setStatus(`Figures: ${msg.errors.join('; ')}`, true);
-      // The backing-store size of each figure (CSS size × devicePixelRatio).
+      if (msg.errors.length) setStatus(`A figure could not be drawn: ${msg.errors.join('; ')}`);
+      // The backing-store size of each figure (CSS size × devicePixelRatio),
+      // and where its panels are (for zoom and readout, and the tests).
       for (const [key, w, h] of msg.backing) {
         const canvas = [...canvasKeys].find(([, k]) => k === key)?.[0];
         if (canvas) canvas.dataset.backing = `${w}x${h}`;
       }
+      for (const [key, layout] of Object.entries(msg.layouts ?? {})) {
+        layouts.set(key, layout);
+        const canvas = [...canvasKeys].find(([, k]) => k === key)?.[0];
+        if (canvas) canvas.dataset.layout = JSON.stringify(layout);
+      }
+      document.body.dataset.drawn = String(Number(document.body.dataset.drawn ?? 0) + 1);
       break;
     case 'batch': {
       const ms = Math.round(performance.now() - batchStarted);
@@ -380,14 +556,16 @@ function onMessage(msg) {
       document.body.dataset.lastMs = String(ms);
       document.body.dataset.phasesMs = JSON.stringify(Object.fromEntries(Object.entries(msg.phases ?? {}).map(([k, v]) => [k, Math.round(v)])));
       document.body.dataset.state = 'ready';
-      const runs = current?.list.length ?? 0;
-      const bad = current?.list.filter((r) => !r.ok).length ?? 0;
-      setStatus(`${msg.analysed + msg.failed} file${msg.analysed + msg.failed === 1 ? '' : 's'} analysed and drawn in ${ms} ms; ${runs - bad} of ${runs} runs OK${bad ? ` — ${bad} could not be analysed (see the run list)` : ''}.`, bad > 0);
+      statusLine.title = `The last ${msg.analysed + msg.failed} file${msg.analysed + msg.failed === 1 ? '' : 's'} read, analysed and drawn in ${ms} ms.`;
+      setStatus(runsStatus());
       break;
     }
     case 'settings':
       showSettingsProblem(null, '');
-      setStatus(`Re-analysed with ${msg.kn === undefined ? 'K_n from each file' : `K_n = ${msg.kn}`}, θ = ${msg.theta}° and the ${msg.estimator === 'ml' ? 'maximum-likelihood' : 'paper\'s'} estimate in ${Math.round(msg.ms)} ms.`);
+      setStatus(`Re-analysed with ${msg.kn === undefined ? 'K_n from each file' : `K_n = ${msg.kn}`}, θ = ${msg.theta}° and the ${msg.estimator === 'ml' ? 'maximum-likelihood' : 'paper\'s'} estimate.`);
+      break;
+    case 'readout':
+      showReadout(msg.readout);
       break;
     case 'export':
       downloadBlob(exportNames(msg.kind, msg.name), new Blob([msg.text], { type: exportTypes[msg.kind] }));
@@ -400,6 +578,8 @@ function onMessage(msg) {
       break;
     case 'error':
       if (['kn', 'theta', 'latitude', 'lock_in', 'settings'].includes(msg.where)) showSettingsProblem(msg.where, msg.message);
+      else if (msg.where === 'window') { $('window-error').textContent = msg.message; announce(msg.message); }
+      else if (msg.where === 'model') { $('model-error').textContent = msg.message; announce(msg.message); }
       else setStatus(msg.message, true);
       break;
     default:
@@ -450,8 +630,18 @@ function postSettings() {
   ));
 }
 
+// A setting that cannot be used: said at its field, once; the numbers stay
+// those of the last usable settings, and the K_n note and the status say so.
 function showSettingsProblem(field, message) {
+  settingsProblem = field;
   $('param-error').textContent = message;
+  if (field) {
+    showKnNote(`Not applied: the numbers shown are from the last usable settings (${lastKnNote}).`, true);
+    setStatus('Settings not applied: see the message under Parameters.');
+    announce(message);
+  } else {
+    showKnNote(lastKnNote, lastKnWarn);
+  }
   $('kn').setAttribute('aria-invalid', String(field === 'kn'));
   $('theta-deg').setAttribute('aria-invalid', String(field === 'theta'));
   $('latitude-deg').setAttribute('aria-invalid', String(field === 'latitude'));
@@ -462,11 +652,12 @@ function onWindow(event) {
   event.preventDefault();
   const from = parseNumber($('window-from').value);
   const to = parseNumber($('window-to').value);
-  if (from === undefined && to === undefined) return engine.post(toEngine.window(null));
+  if (from === undefined && to === undefined) return zoomTo(null);
   if (!(Number.isFinite(from) && Number.isFinite(to) && to > from)) {
-    return setStatus('The time window needs two numbers in hours, "from" below "to".', true);
+    $('window-error').textContent = 'The time window needs two numbers in hours, "from" below "to".';
+    return announce($('window-error').textContent);
   }
-  engine.post(toEngine.window([from, to]));
+  zoomTo([from, to]);
 }
 
 function wireDragAndDrop() {
@@ -492,7 +683,10 @@ function wireControls() {
   $('lock-in-deg-h').addEventListener('input', onSettings);
   $('estimator').addEventListener('change', onSettings);
   $('window-form').addEventListener('submit', onWindow);
-  $('window-reset').addEventListener('click', () => engine.post(toEngine.window(null)));
+  $('window-reset').addEventListener('click', () => zoomTo(null));
+  // Printed in the light theme, whatever the screen's.
+  window.addEventListener('beforeprint', () => engine.post(toEngine.theme(false)));
+  window.addEventListener('afterprint', () => engine.post(toEngine.theme(darkQuery.matches)));
   $('cancel').addEventListener('click', () => {
     for (const q of lastQueue) { const e = sentFiles.find((s) => s.key === q.key); if (e) e.removed = true; }
     engine.post(toEngine.cancel());
@@ -512,6 +706,7 @@ function wireControls() {
     const file = e.target.files?.[0];
     e.target.value = '';
     if (!file) return;
+    $('model-error').textContent = '';
     $('model-note').textContent = `Model ${file.name} applied to every run; see "Corrected with a saved model" above the figures.`;
     lastModel = { name: file.name, text: await file.text() };
     engine.post(toEngine.model(lastModel.name, lastModel.text));

@@ -77,6 +77,7 @@ export function createEngine(post) {
   function draw() {
     const started = performance.now();
     const errors = [];
+    const layouts = {}; // key -> where its panels and legend are (CSS px)
     const size = (key) => sizes[key] ?? [640, 380];
     const run = views.run;
     for (const [key, canvas] of canvases) {
@@ -84,9 +85,9 @@ export function createEngine(post) {
       if (w < 10 || h < 10) continue;
       try {
         if (key.startsWith('fig-') && run !== null) {
-          session.draw(run, key.slice(4), canvas, w, h, ratio, dark, windowH?.[0], windowH?.[1]);
+          layouts[key] = session.draw(run, key.slice(4), canvas, w, h, ratio, dark, windowH?.[0], windowH?.[1]);
         } else if (key === 'compare' && views.comparisonRuns >= 2) {
-          session.drawComparison(canvas, w, h, ratio, dark);
+          layouts[key] = session.drawComparison(canvas, w, h, ratio, dark);
         } else if (key === 'model-allan' && run !== null && views.model && !views.model.error) {
           session.drawModelAllan(run, canvas, w, h, ratio, dark);
         }
@@ -95,7 +96,7 @@ export function createEngine(post) {
       }
     }
     const backing = [...canvases].map(([key, c]) => [key, c.width, c.height]);
-    post(fromEngine.drawn(performance.now() - started, errors, backing));
+    post(fromEngine.drawn(performance.now() - started, errors, backing, layouts));
   }
 
   function publish(reason) {
@@ -316,9 +317,20 @@ export function createEngine(post) {
         dark = msg.dark;
         draw();
         break;
-      case 'window':
+      case 'window': {
+        // A window the run cannot show is said at the window form; the
+        // figures stay as they were.
+        const problem = msg.window && views.run !== null ? session.windowProblem(views.run, msg.window[0], msg.window[1]) : undefined;
+        if (problem) {
+          post(fromEngine.error(problem, 'window'));
+          break;
+        }
         windowH = msg.window;
         publish('window');
+        break;
+      }
+      case 'readout':
+        post(fromEngine.readout(views.run === null ? null : session.readout(views.run, msg.hours) ?? null));
         break;
       case 'export': {
         const id = selected;

@@ -27,6 +27,8 @@ export const toEngine = Object.freeze({
   window: (hours) => ({ type: 'window', window: hours }),
   /** A download: 'json' | 'html' | 'csv' | 'model'. */
   export: (kind) => ({ type: 'export', kind }),
+  /** The values of the selected run's revolution nearest to `hours` (the hover readout). */
+  readout: (hours) => ({ type: 'readout', hours }),
   /** One figure as PNG. */
   png: (key) => ({ type: 'png', key }),
   /** The record's optional gyro serial number and operator (every export carries them). */
@@ -51,8 +53,10 @@ export const fromEngine = Object.freeze({
   state: (fields) => ({ type: 'state', ...fields }),
   /** Files waiting or being read: [{key, name, size, state, fraction}]. */
   queue: (items) => ({ type: 'queue', items }),
-  /** Figures drawn in `ms`; errors per figure; each canvas's backing-store size. */
-  drawn: (ms, errors, backing) => ({ type: 'drawn', ms, errors, backing }),
+  /** Figures drawn in `ms`; errors per figure; each canvas's backing-store size; where each figure's panels and legend are ({key: layout}, CSS px). */
+  drawn: (ms, errors, backing, layouts) => ({ type: 'drawn', ms, errors, backing, layouts }),
+  /** The hover readout: {revolution, t_h, rate_deg_h, theta_arcsec, residual_arcsec, corrected_rate_deg_h}, or null. */
+  readout: (readout) => ({ type: 'readout', readout }),
   /** A batch of files is done. */
   batch: (ms, analysed, failed, phases) => ({ type: 'batch', ms, analysed, failed, phases }),
   /** Settings applied and every run analysed again. */
@@ -65,7 +69,7 @@ export const fromEngine = Object.freeze({
   png: (key, name, blob) => ({ type: 'png', key, name, blob }),
   /** The engine's wasm module trapped (a bug): it takes no more messages; `key`/`name`: the file it was working on, if any. */
   crashed: (message, key, name) => ({ type: 'crashed', message, key, name }),
-  /** Something failed; `where` names the control it belongs to ('settings', 'model') when there is one. */
+  /** Something failed; `where` names the control it belongs to ('kn', 'theta', 'latitude', 'lock_in', 'settings', 'model', 'window') when there is one. */
   error: (message, where) => ({ type: 'error', message, where: where ?? null }),
 });
 
