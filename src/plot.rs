@@ -686,7 +686,7 @@ const WINDOW_MIN_REVOLUTIONS: usize = 10;
 /// Why a window (s) cannot be drawn from run `a` ([`Span::of`] then draws
 /// the whole run), or `None` when it can.
 pub fn window_problem(a: &RunAnalysis, (t0, t1): (f64, f64)) -> Option<String> {
-    let h = |t: f64| crate::format::sig(t / HOUR_S, 4);
+    let h = |t: f64| fixed(t / HOUR_S, Decimals::Plain(3));
     let (first, last) = (*a.time_s.first()?, *a.time_s.last()?);
     if !(t0.is_finite() && t1.is_finite() && t1 > t0) {
         return Some("the time window needs \"from\" below \"to\", in hours".into());

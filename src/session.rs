@@ -862,6 +862,20 @@ impl Session {
         })
     }
 
+    /// The per-revolution series CSV of run `id` as a test record made at
+    /// `created_utc`: `# keyword: text` lines with the provenance (as in a
+    /// PNG export), then [`crate::report::series_csv`].
+    pub fn series_csv(&self, id: u32, created_utc: &str) -> Option<String> {
+        let record = self.figure_record(id, "Per-revolution series", created_utc)?;
+        let mut out: String = record
+            .text
+            .iter()
+            .map(|(k, v)| format!("# {k}: {}\n", v.replace(['\r', '\n'], " ")))
+            .collect();
+        out.push_str(&crate::report::series_csv(self.analysis(id)?));
+        Some(out)
+    }
+
     /// The input record (name, size, SHA-256) of one run.
     pub fn input(&self, id: u32) -> Option<&InputFile> {
         self.entries.iter().find(|e| e.id == id)?.input.as_ref()

@@ -231,12 +231,11 @@ impl WebSession {
             .set_record(gyro_serial.as_deref(), operator.as_deref())
     }
 
-    /// Per-revolution series CSV of one run.
+    /// Per-revolution series CSV of one run, led by its provenance.
     #[wasm_bindgen(js_name = seriesCsv)]
     pub fn series_csv(&self, id: u32) -> Result<String, JsError> {
         self.inner
-            .analysis(id)
-            .map(crate::report::series_csv)
+            .series_csv(id, &now_utc())
             .ok_or_else(|| JsError::new("this run has no analysis"))
     }
 

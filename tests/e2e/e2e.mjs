@@ -2,8 +2,10 @@
 // like a person: the example is shown, runs are uploaded through the file
 // input, the JSON download is compared with the command-line tool's, a bad
 // file shows its error beside a good one, markup in a file name stays text,
-// no request leaves the origin, the console stays clean. Screenshots
-// (normal and deviceScaleFactor 2) go to tests/e2e/out/.
+// no request leaves the origin, the console stays clean; the figures'
+// legends, ticks and zoom, the verdicts on the cards, the comparison of five
+// runs, the layout at 390, 1366 and 1920 px and axe-core's checks. Screenshots
+// (390, 1366 and 1920 px, and deviceScaleFactor 2) go to tests/e2e/out/.
 //
 // Run: node tests/e2e/e2e.mjs   (after scripts/build.sh and cargo build --release)
 import { chromium } from 'playwright-core';
@@ -45,6 +47,13 @@ const sha256 = async (file) => createHash('sha256').update(await readFile(file))
 const run20kSha = await sha256(path.join(work, 'run-20k.csv'));
 const run20kSize = (await readFile(path.join(work, 'run-20k.csv'))).length;
 const rfc3339 = /^\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ$/;
+// A run whose b2 term is not supported (the verdicts' cards), and four more
+// short runs for the comparison; axe-core's script for the checks.
+execFileSync(cli, ['simulate', '--revolutions', '8000', '--seed', '5', '-o', path.join(work, 'warn.csv')]);
+const warnSha = await sha256(path.join(work, 'warn.csv'));
+const fiveMore = ['r1.csv', 'r2.csv', 'r3.csv', 'r4.csv'];
+for (const [k, f] of fiveMore.entries()) execFileSync(cli, ['simulate', '--revolutions', '6000', '--seed', String(21 + k), '-o', path.join(work, f)]);
+const axeSource = await readFile(path.join(root, 'node_modules/axe-core/axe.min.js'), 'utf8');
 
 // The iTXt/tEXt entries and the size of a PNG file.
 function pngInfo(bytes) {
@@ -390,7 +399,7 @@ try {
   check('a file above the size limit is listed with its refusal, not hidden', () => {
     assert.equal(hugeItem[0], 'false');
     assert.match(hugeItem[1], /huge-600MB\.csv.*the file is 600 MB, more than the 512 MB rlg-sfc reads/s);
-    assert.match(statusAfterHuge, /could not be analysed/);
+    assert.match(statusAfterHuge, /not analysed \(the reason is in the run list\)/);
   });
 
   // The engine fails (a trap in its wasm module, made on purpose): the page
@@ -419,6 +428,239 @@ try {
   const unexpected = consoleErrors.filter((m) => !/crash requested by the test hook|RuntimeError: unreachable/.test(m));
   check('no console errors or warnings', () => assert.deepEqual([...new Set(unexpected)].slice(0, 5), []));
   await context.close();
+
+  // ---- the page as a daily tool: verdicts, figures, zoom, many runs, layout, axe ----
+  // Driven at 1366 × 768, then five runs at 390 and 1920 px wide; every
+  // state is checked with axe-core and by the figures' layouts (where each
+  // panel, its tick labels and the legend were drawn, as the engine reports
+  // them to the page for zoom and readout).
+  {
+    const context = await browser.newContext({ viewport: { width: 1366, height: 768 }, acceptDownloads: true });
+    const page = await context.newPage();
+    const errors = [];
+    page.on('pageerror', (e) => errors.push(String(e)));
+    page.on('console', (m) => { if (m.type() === 'error' || m.type() === 'warning') errors.push(m.text()); });
+    await page.goto(origin + '/');
+    await page.waitForSelector('body[data-state="ready"]', { timeout: 30_000 });
+    await page.waitForFunction(() => document.querySelectorAll('canvas[data-layout]').length >= 7, null, { timeout: 20_000 });
+
+    const axe = async (where) => {
+      await page.evaluate(axeSource);
+      const violations = await page.evaluate(async () => (await globalThis.axe.run(document, { resultTypes: ['violations'] })).violations
+        .map((v) => `${v.id} (${v.impact}): ${v.nodes.slice(0, 3).map((n) => n.target.join(' ')).join(', ')}`));
+      check(`axe-core reports no violations: ${where}`, () => assert.deepEqual(violations, []));
+    };
+    // Waits for the figures drawn after `act` (the engine's `drawn` message).
+    const redrawn = async (act) => {
+      const before = Number(await page.getAttribute('body', 'data-drawn'));
+      await act();
+      await page.waitForFunction((n) => Number(document.body.dataset.drawn) > n && document.body.dataset.state === 'ready', before, { timeout: 60_000 });
+      await page.waitForTimeout(150);
+    };
+    const layouts = () => page.$$eval('canvas[data-layout]', (cs) => cs.filter((c) => c.offsetParent !== null).map((c) => ({ id: c.id, ...JSON.parse(c.dataset.layout) })));
+    const overlap = (a, b) => a[0] < b[2] && b[0] < a[2] && a[1] < b[3] && b[1] < a[3];
+    const layoutProblems = (list) => list.flatMap((f) => [
+      ...(f.legend ? f.panels.filter((p) => overlap(f.legend, p.rect)).map(() => `${f.id}: the legend overlaps a plotting area`) : []),
+      ...f.panels.flatMap((p, k) => [p.x_ticks, p.y_ticks].flatMap((ticks) => {
+        const shown = ticks.filter((t) => t !== '');
+        return shown.length === new Set(shown).size ? [] : [`${f.id} panel ${k}: duplicate tick labels ${JSON.stringify(shown)}`];
+      })),
+    ]);
+    const checkFigures = async (where) => {
+      const list = await layouts();
+      check(`legends outside the data and unique tick labels in every figure: ${where}`, () => {
+        assert.ok(list.length >= 7, `${list.length} figures`);
+        assert.ok(list.filter((f) => f.id.startsWith('fig-') && f.id !== 'fig-allan').every((f) => f.legend), 'a figure without its legend');
+        assert.deepEqual(layoutProblems(list), []);
+      });
+      return list;
+    };
+
+    // The example.
+    await checkFigures('the example');
+    const a11y = await page.evaluate(() => ({
+      tabbableCards: document.querySelectorAll('#cards [tabindex]').length,
+      alerts: document.querySelectorAll('li[role=alert], [role=alert]').length,
+      live: document.querySelectorAll('[aria-live="polite"]').length,
+      unlabelledFigures: [...document.querySelectorAll('#figures canvas')].filter((c) => (c.getAttribute('aria-label') ?? '').length < 60).map((c) => c.id),
+    }));
+    check('cards are not tab stops, errors are not alerts rebuilt on every update, one polite live region, figures have text alternatives', () => {
+      assert.deepEqual(a11y, { tabbableCards: 0, alerts: 0, live: 1, unlabelledFigures: [] });
+    });
+    await axe('the example');
+    await page.screenshot({ path: path.join(out, 'page-1366.png'), caret: 'initial' });
+
+    // A run whose terms are not all supported, beside a file that fails.
+    await redrawn(() => page.setInputFiles('#file-input', [path.join(work, 'warn.csv'), path.join(work, 'bad.csv')]));
+    const cardsNow = await page.$$eval('#cards .card', (cs) => cs.map((c) => ({ label: c.querySelector('.label span').textContent, verdict: c.dataset.verdict, value: c.querySelector('.num').textContent, pm: c.querySelector('.pm')?.textContent ?? '', reason: c.querySelector('.reason')?.textContent ?? '', flag: c.querySelector('.flag')?.textContent ?? '', inside: c.querySelector('.unit').getBoundingClientRect().right <= c.getBoundingClientRect().right })));
+    const statusWarn = await page.evaluate(() => [document.getElementById('status').textContent, document.getElementById('status').classList.contains('bad')]);
+    check('cards show their verdict: the ΔSFC1 and dθ cards of a run that does not support b2 are marked with the reason', () => {
+      const by = Object.fromEntries(cardsNow.map((c) => [c.label, c]));
+      for (const label of ['ΔSFC1', 'dθ']) {
+        assert.equal(by[label].verdict, 'not_supported', JSON.stringify(by[label]));
+        assert.equal(by[label].flag, 'not supported');
+        assert.match(by[label].reason, /ΔSFC1 term \(b2\) not supported by this run \(\|z\| = [\d.]+ ≤ 1\.96\)/);
+      }
+      assert.equal(by['ΔSFC0'].verdict, 'ok');
+      assert.ok(cardsNow.every((c) => c.inside), 'a unit outside its card');
+      assert.ok(!cardsNow.some((c) => /b2|b3/.test(c.label)), 'b2/b3 as a card name');
+    });
+    check('values are rounded to their uncertainty, in one notation', () => {
+      for (const c of cardsNow) {
+        const sigma = c.pm.replace(/^± /, '').split(' ')[0];
+        const decimals = (t) => (t.split('e')[0].split('.')[1] ?? '').length;
+        assert.equal(decimals(c.value), decimals(sigma), JSON.stringify(c));
+        assert.ok(!/e/.test(c.value + sigma) || (/e/.test(c.value) && /e/.test(sigma)), JSON.stringify(c));
+      }
+    });
+    check('a failed file is shown at the file, not as a red status for the good run', () => {
+      assert.equal(statusWarn[1], false, statusWarn[0]);
+      assert.match(statusWarn[0], /^1 run analysed; 1 file not analysed/);
+    });
+    await checkFigures('a run with warnings');
+    await axe('a run with warnings and a failed file');
+
+    // Zoom by drag on the first figure: every figure of time follows (the
+    // Allan deviation is the whole run's, as its caption says).
+    const before = await layouts();
+    const rate = before.find((f) => f.id === 'fig-rate').panels[0];
+    await page.locator('#fig-rate').scrollIntoViewIfNeeded();
+    const box = await page.locator('#fig-rate').boundingBox();
+    const at = (fraction) => box.x + rate.rect[0] + fraction * (rate.rect[2] - rate.rect[0]);
+    const yMid = box.y + (rate.rect[1] + rate.rect[3]) / 2;
+    await page.mouse.move(at(0.3), yMid);
+    await page.waitForFunction(() => document.getElementById('readout-rate').textContent !== '', null, { timeout: 10_000 });
+    const readout = await page.textContent('#readout-rate');
+    check('a hover readout gives t, ω, Θ and the residual', () => assert.match(readout, /t = [\d.]+ h · ω = -?[\d.]+ deg\/h · Θ = -?[\d.]+ arcsec · residual -?[\d.]+ arcsec/));
+    const t = (fraction) => rate.x_range[0] + ((at(fraction) - box.x - rate.rect[0]) / (rate.rect[2] - rate.rect[0])) * (rate.x_range[1] - rate.x_range[0]);
+    await redrawn(async () => {
+      await page.mouse.down();
+      await page.mouse.move(at(0.45), yMid, { steps: 4 });
+      await page.mouse.move(at(0.6), yMid, { steps: 4 });
+      await page.mouse.up();
+    });
+    const zoomed = await layouts();
+    const windowShown = await page.evaluate(() => [document.getElementById('window-from').value, document.getElementById('window-to').value, document.getElementById('window-note').textContent]);
+    check('zoom by drag changes every figure\'s window (all time axes; the Allan deviation stays the whole run\'s)', () => {
+      const [a, b] = [t(0.3), t(0.6)];
+      let timeAxes = 0;
+      for (const f of zoomed.filter((f) => f.id.startsWith('fig-'))) {
+        for (const p of f.panels.filter((p) => p.time_axis)) {
+          timeAxes++;
+          const pad = 0.1 * (b - a);
+          assert.ok(p.x_range[0] >= a - pad && p.x_range[1] <= b + pad && p.x_range[0] < a + pad && p.x_range[1] > b - pad, `${f.id}: ${p.x_range} for ${a}…${b}`);
+        }
+      }
+      assert.equal(timeAxes, 8, 'time axes of the six time figures (two in each Θ figure)');
+      assert.deepEqual(zoomed.find((f) => f.id === 'fig-allan').panels[0].x_range, before.find((f) => f.id === 'fig-allan').panels[0].x_range);
+      assert.ok(Math.abs(Number(windowShown[0]) - a) < 0.01 && Math.abs(Number(windowShown[1]) - b) < 0.01, JSON.stringify(windowShown));
+      assert.match(windowShown[2], /the numbers are the whole run's/);
+    });
+    await checkFigures('zoomed by drag');
+    await redrawn(() => page.dblclick('#fig-theta4'));
+    const reset = await layouts();
+    check('a double-click shows the whole run again', () => {
+      assert.deepEqual(reset.find((f) => f.id === 'fig-rate').panels[0].x_range, rate.x_range);
+    });
+    // A narrow window: tick labels stay unique (2, 2.005, 2.01 … not 2, 2, 2.01).
+    await page.fill('#window-from', '2');
+    await page.fill('#window-to', '2.02');
+    await redrawn(() => page.click('#window-form button[type=submit]'));
+    await checkFigures('zoomed to 2 … 2.02 h');
+    // A window outside the run: said at the window, the figures unchanged.
+    await page.fill('#window-from', '50');
+    await page.fill('#window-to', '60');
+    await page.click('#window-form button[type=submit]');
+    await page.waitForFunction(() => document.getElementById('window-error').textContent !== '', null, { timeout: 10_000 });
+    const outside = await page.textContent('#window-error');
+    check('a window outside the run gets a clear message at the window', () => assert.match(outside, /the window 50\.000 … 60\.000 h holds 0 revolutions of this run \(it runs 0\.000 … 3\.\d{3} h; at least 10 are needed\): the figures show the whole run/));
+    await redrawn(() => page.click('#window-reset'));
+    const afterReset = await page.textContent('#window-error');
+    check('the window message goes when the window is reset', () => assert.equal(afterReset, ''));
+
+    // The series CSV is a test record too.
+    const [csvDownload] = await Promise.all([page.waitForEvent('download'), page.click('#download-csv')]);
+    const csvText = await readFile(await csvDownload.path(), 'utf8');
+    check('the series CSV export carries the provenance', () => {
+      const head = csvText.split('\n').slice(0, 8).join('\n');
+      assert.match(head, /^# Title: Per-revolution series — warn\.csv/);
+      assert.match(head, /# Software: rlg-sfc \d/);
+      assert.match(head, /# Creation Time: \d{4}-\d\d-\d\dT/);
+      assert.ok(head.includes(warnSha), head);
+      assert.match(head, /# Description: K_n = .* θ = 1°, paper estimate/);
+      assert.ok(csvText.includes('\nrevolution,t_s,period_s'));
+    });
+
+    // Five runs: the comparison is the main view; its rows select the run.
+    await redrawn(() => page.setInputFiles('#file-input', fiveMore.map((f) => path.join(work, f))));
+    const order = await page.evaluate(() => {
+      const c = document.getElementById('comparison');
+      return [!c.hidden, c.compareDocumentPosition(document.getElementById('run-view')) === Node.DOCUMENT_POSITION_FOLLOWING];
+    });
+    const compare = await page.$$eval('#compare-table tbody tr', (rows) => rows.map((r) => [...r.cells].map((c) => c.textContent)));
+    check('with two or more runs the comparison leads, with ± and marked verdicts per run', () => {
+      assert.deepEqual(order, [true, true]);
+      assert.equal(compare.length, 5, JSON.stringify(compare));
+      assert.ok(compare.every((r) => r.slice(2).every((c) => /±/.test(c))), JSON.stringify(compare[0]));
+      assert.ok(compare.some((r) => r.some((c) => /not supported/.test(c))), 'a marked verdict');
+    });
+    // A row's button selects its run; the focus stays on it.
+    await page.focus('#compare-table tbody tr:nth-child(3) button.select-run');
+    const third = await page.textContent('#compare-table tbody tr:nth-child(3) button.select-run');
+    await redrawn(() => page.keyboard.press('Enter'));
+    const selected = await page.evaluate(() => [document.getElementById('run-name').textContent, document.activeElement?.textContent, document.activeElement?.closest('table')?.id]);
+    check('a comparison row selects its run and keeps the focus', () => assert.deepEqual(selected, [third, third, 'compare-table']));
+    // The same file again: recognised by its SHA-256, not compared with itself.
+    await page.setInputFiles('#file-input', [path.join(work, fiveMore[0])]);
+    await page.waitForFunction(() => document.body.dataset.state === 'ready' && document.querySelectorAll('#run-list li').length === 7, null, { timeout: 60_000 });
+    const duplicate = await page.$eval('#run-list li:last-child', (li) => [li.dataset.ok, li.textContent]);
+    const compareAfterDuplicate = await page.$$eval('#compare-table tbody tr', (rows) => rows.length);
+    check('the same file loaded twice is recognised by its content hash', () => {
+      assert.equal(duplicate[0], 'false');
+      assert.match(duplicate[1], /the same bytes as r1\.csv \(SHA-256 [0-9a-f]{12}…\), which is already loaded/);
+      assert.equal(compareAfterDuplicate, 5);
+    });
+    await checkFigures('five runs');
+    await axe('five runs');
+    await page.screenshot({ path: path.join(out, 'page-1366-runs.png'), fullPage: true, caret: 'initial' });
+    // Removing a run from the keyboard keeps the focus in the run list.
+    await page.focus('#run-list li:nth-child(3) button.remove');
+    await page.keyboard.press('Enter');
+    await page.waitForFunction(() => document.querySelectorAll('#run-list li').length === 6, null, { timeout: 20_000 });
+    const afterRemove = await page.evaluate(() => [document.activeElement?.closest('#run-list') !== null, document.activeElement?.dataset.focus ?? '', document.getElementById('status').textContent]);
+    check('removing a run keeps the focus in the run list, and the status is current', () => {
+      assert.ok(afterRemove[0], JSON.stringify(afterRemove));
+      assert.match(afterRemove[1], /^remove:/);
+      assert.match(afterRemove[2], /^4 runs analysed; 2 files not analysed/);
+    });
+    check('no page errors at 1366 px', () => assert.deepEqual(errors, []));
+    await context.close();
+
+    // Five runs on a phone, and on a wide screen.
+    for (const [width, height, name] of [[390, 844, 'page-390.png'], [1920, 1080, 'page-1920.png']]) {
+      const ctx = await browser.newContext({ viewport: { width, height } });
+      const p = await ctx.newPage();
+      await p.goto(origin + '/');
+      await p.waitForSelector('body[data-state="ready"]', { timeout: 30_000 });
+      await p.setInputFiles('#file-input', [path.join(work, 'warn.csv'), ...fiveMore.slice(0, 4).map((f) => path.join(work, f))]);
+      await p.waitForFunction(() => document.body.dataset.state === 'ready' && document.querySelectorAll('#compare-table tbody tr').length === 5, null, { timeout: 60_000 });
+      await p.waitForTimeout(800);
+      const geometry = await p.evaluate(() => ({
+        scroll: document.documentElement.scrollWidth - window.innerWidth,
+        resultsFirst: document.querySelector('.main').getBoundingClientRect().top < document.querySelector('.side').getBoundingClientRect().top,
+        figure: document.getElementById('fig-rate').getBoundingClientRect().width,
+        removeButtons: [...document.querySelectorAll('#run-list button.remove')].every((b) => b.getBoundingClientRect().right <= window.innerWidth),
+      }));
+      check(`five runs at ${width} px: no sideways scroll${width < 900 ? ', results first' : ', figures use the width'}`, () => {
+        assert.equal(geometry.scroll, 0, JSON.stringify(geometry));
+        assert.ok(geometry.removeButtons, 'a remove button off screen');
+        if (width < 900) assert.ok(geometry.resultsFirst, JSON.stringify(geometry));
+        else assert.ok(geometry.figure >= 600, JSON.stringify(geometry));
+      });
+      await p.screenshot({ path: path.join(out, name), fullPage: width < 900, caret: 'initial' });
+      await ctx.close();
+    }
+  }
 
   // ---- a million revolutions, and a batch of 50 runs -----------------------------
   // Measured, not asserted: how long from the drop to every number and figure,
