@@ -192,6 +192,28 @@ impl Run {
     pub fn is_empty(&self) -> bool {
         self.period_s.is_empty()
     }
+
+    /// The revolutions `rows` of this run as a run of their own, named
+    /// `name` (a window fitted on its own).
+    pub fn rows(&self, rows: std::ops::Range<usize>, name: &str) -> Run {
+        let cut = |v: &Vec<f64>| v[rows.clone()].to_vec();
+        let mut line = RowLines::new();
+        for row in rows.clone() {
+            line.push(self.line.line(row));
+        }
+        Run {
+            name: name.to_string(),
+            form: self.form,
+            period_s: cut(&self.period_s),
+            count: self.count.as_ref().map(cut),
+            rate_deg_h: self.rate_deg_h.as_ref().map(cut),
+            file_time_s: self.file_time_s.as_ref().map(cut),
+            line,
+            kn_from_file: self.kn_from_file,
+            latitude_from_file: self.latitude_from_file,
+            notes: self.notes.clone(),
+        }
+    }
 }
 
 /// Parsed table: numeric rows with their line numbers.

@@ -330,7 +330,9 @@ fn tick_decimals(keys: &[f64], log: bool) -> Decimals {
     (0..=12)
         .map(candidate)
         .find(|&d| {
-            let labels: Vec<String> = keys.iter().map(|&v| tick_text(v, d)).collect();
+            // Compared as rounded (a tick at zero is shown as "0", but
+            // "0" beside "0.0" for 0.001 would not tell them apart).
+            let labels: Vec<String> = keys.iter().map(|&v| fixed(v, d)).collect();
             labels
                 .iter()
                 .enumerate()
@@ -475,13 +477,13 @@ fn line_entry(label: impl Into<String>, color: RGBColor) -> Entry {
 
 /// The per-revolution values under a moving mean: faint dots, or (when
 /// their spread would hide the drift) a note that they are off the axes.
-fn per_revolution_entry(what: &str, sd: f64, drawn: bool, color: RGBColor) -> Entry {
+fn per_revolution_entry(what: &str, sd: f64, note: &str, drawn: bool, color: RGBColor) -> Entry {
     let sd = sig(sd, 3);
     Entry {
         label: if drawn {
-            format!("{what} per revolution, σ {sd} deg/h")
+            format!("{what} per revolution, σ {sd} deg/h{note}")
         } else {
-            format!("{what} per revolution: σ {sd} deg/h, beyond these axes (scaled to the drift)")
+            format!("{what} per revolution: σ {sd} deg/h{note}, beyond these axes (scaled to the drift)")
         },
         color,
         swatch: if drawn { Swatch::Dots } else { Swatch::None },
@@ -788,7 +790,7 @@ fn draw_rate<DB: DrawingBackend>(
     let (y, whole) = drift_range(&[&trend], w.rate_deg_h, &[m]);
     let sd = std_dev(w.rate_deg_h);
     let entries = [
-        per_revolution_entry("ω", sd, whole, theme.data),
+        per_revolution_entry("ω", sd, "", whole, theme.data),
         line_entry(format!("moving mean ({window} rev)"), palette::BLUE),
         line_entry(format!("Ω_m = {} deg/h", sig(m, 6)), palette::VERMILLION),
     ];
@@ -1024,8 +1026,9 @@ fn draw_corrected<DB: DrawingBackend>(
     let sd_after = std_dev(w.corrected_rate_deg_h);
     let entries = [
         per_revolution_entry(
-            &format!("corrected ω (before: σ {} deg/h)", sig(sd_before, 3)),
+            "corrected ω",
             sd_after,
+            &format!(" (before {})", sig(sd_before, 3)),
             whole,
             theme.data,
         ),
@@ -1296,9 +1299,15 @@ pub fn draw_comparison<DB: DrawingBackend>(
         return Ok(layout);
     }
     let color = |k: usize| palette::SERIES[k % palette::SERIES.len()];
-    let (w, _) = area.dim_in_pixel();
-    let (left, right) = area.split_horizontally(w * 55 / 100);
-    let columns = (w as f64 / 2.0 / theme.oversample) as usize;
+    // Side by side; stacked (curves above the dot plots) on a narrow canvas.
+    let (w, h) = area.dim_in_pixel();
+    let narrow = (w as f64) < 640.0 * theme.scale;
+    let (left, right) = if narrow {
+        area.split_vertically(h * 45 / 100)
+    } else {
+        area.split_horizontally(w * 55 / 100)
+    };
+    let columns = (left.dim_in_pixel().0 as f64 / theme.oversample) as usize;
     let curves: Vec<Vec<(f64, f64)>> = runs
         .iter()
         .map(|a| {
@@ -1426,7 +1435,7 @@ pub fn draw_comparison<DB: DrawingBackend>(
                 }
             })
             .x_desc(if numbered {
-                "run (number in the table)"
+                "run (# in the table)"
             } else {
                 ""
             })

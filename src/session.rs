@@ -631,6 +631,53 @@ impl Session {
         })
     }
 
+    /// Fits the revolutions of run `id` within `t0_s … t1_s` as a new run
+    /// of their own (named and noted as a window fit, in the page, the JSON
+    /// and the report); returns its id, or why it cannot be made.
+    pub fn fit_window(&mut self, id: u32, t0_s: f64, t1_s: f64) -> Result<u32, String> {
+        let entry = self
+            .entries
+            .iter()
+            .find(|e| e.id == id)
+            .ok_or("no such run")?;
+        if let Some(problem) = self.window_problem(id, t0_s, t1_s) {
+            return Err(problem);
+        }
+        let run = entry.run().map_err(|e| e.to_string())?;
+        // Revolution i ends at t_i = T_1 + … + T_i, as in the analysis.
+        let mut t = 0.0;
+        let ends: Vec<f64> = run
+            .period_s
+            .iter()
+            .map(|p| {
+                t += p;
+                t
+            })
+            .collect();
+        let i0 = ends.partition_point(|&t| t < t0_s);
+        let i1 = ends.partition_point(|&t| t <= t1_s);
+        let h = |t: f64| crate::format::fixed(t / 3600.0, crate::format::Decimals::Plain(3));
+        let name = format!("{} — window fit {} … {} h", entry.name, h(t0_s), h(t1_s));
+        let mut window = run.rows(i0..i1, &name);
+        window.notes.insert(
+            0,
+            format!(
+                "window fit: a new analysis of revolutions {} … {} of {}{} (t = {} … {} h) only",
+                i0 + 1,
+                i1,
+                entry.name,
+                entry
+                    .input
+                    .as_ref()
+                    .map(|i| format!(", SHA-256 {}", i.sha256))
+                    .unwrap_or_default(),
+                h(t0_s),
+                h(t1_s)
+            ),
+        );
+        Ok(self.push_run(&name, Ok(window), false, None))
+    }
+
     /// Why the figures of run `id` cannot show the window `t0_s … t1_s`
     /// (they then show the whole run), or `None` when they can.
     pub fn window_problem(&self, id: u32, t0_s: f64, t1_s: f64) -> Option<String> {

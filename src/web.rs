@@ -203,6 +203,15 @@ impl WebSession {
         to_js(&self.inner.readout(id, t_h * 3600.0))
     }
 
+    /// Fits run `id`'s revolutions within `t0_h … t1_h` as a new run;
+    /// returns its id (an error says why not).
+    #[wasm_bindgen(js_name = fitWindow)]
+    pub fn fit_window(&mut self, id: u32, t0_h: f64, t1_h: f64) -> Result<u32, JsError> {
+        self.inner
+            .fit_window(id, t0_h * 3600.0, t1_h * 3600.0)
+            .map_err(|e| JsError::new(&e))
+    }
+
     /// Why the figures of run `id` cannot show `t0_h … t1_h` (they show the
     /// whole run), or `undefined` when they can.
     #[wasm_bindgen(js_name = windowProblem)]

@@ -20,7 +20,7 @@ let batch = 0;
 // them (`seq`); otherwise the download asks the engine.
 let latestExports = null;
 let changesSent = 0;
-const CHANGES = new Set(['files', 'cancel', 'remove', 'select', 'settings', 'window', 'record', 'model', 'clearModel', 'failed', 'canvases']);
+const CHANGES = new Set(['files', 'cancel', 'remove', 'select', 'settings', 'window', 'fitWindow', 'record', 'model', 'clearModel', 'failed', 'canvases']);
 
 // The one polite live region: each message is said once, when it is new
 // (the run list, cards and warnings are rebuilt on every update and are
@@ -455,6 +455,7 @@ function renderWindow(win) {
   const h = (v) => String(Number(v.toPrecision(6)));
   $('window-from').value = win ? h(win[0]) : '';
   $('window-to').value = win ? h(win[1]) : '';
+  $('window-fit').disabled = !win;
   $('window-note').textContent = win ? `Figures zoomed to ${h(win[0])} … ${h(win[1])} h (double-click a figure or choose "Whole run" to undo); the numbers are the whole run's.` : '';
 }
 
@@ -477,6 +478,7 @@ function render(state) {
   renderWindow(state.window);
   document.body.dataset.runs = String(state.list.length);
   if (state.reason === 'remove') setStatus(runsStatus());
+  if (state.reason === 'fit') setStatus(`${runsStatus()} The window fit is shown: ${state.view?.name ?? ''}.`);
   if (state.reason === 'select' || state.reason === 'window') $('window-error').textContent = '';
 }
 
@@ -684,6 +686,7 @@ function wireControls() {
   $('estimator').addEventListener('change', onSettings);
   $('window-form').addEventListener('submit', onWindow);
   $('window-reset').addEventListener('click', () => zoomTo(null));
+  $('window-fit').addEventListener('click', () => { $('window-error').textContent = ''; engine.post(toEngine.fitWindow()); });
   // Printed in the light theme, whatever the screen's.
   window.addEventListener('beforeprint', () => engine.post(toEngine.theme(false)));
   window.addEventListener('afterprint', () => engine.post(toEngine.theme(darkQuery.matches)));

@@ -329,6 +329,17 @@ export function createEngine(post) {
         publish('window');
         break;
       }
+      case 'fitWindow': {
+        if (views.run === null || !windowH) break;
+        try {
+          selected = session.fitWindow(views.run, windowH[0], windowH[1]);
+          windowH = null;
+          publish('fit');
+        } catch (e) {
+          post(fromEngine.error(e.message ?? String(e), 'window'));
+        }
+        break;
+      }
       case 'readout':
         post(fromEngine.readout(views.run === null ? null : session.readout(views.run, msg.hours) ?? null));
         break;

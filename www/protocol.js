@@ -27,6 +27,8 @@ export const toEngine = Object.freeze({
   window: (hours) => ({ type: 'window', window: hours }),
   /** A download: 'json' | 'html' | 'csv' | 'model'. */
   export: (kind) => ({ type: 'export', kind }),
+  /** Analyse the selected run's revolutions within the window shown as a new run (a window fit). */
+  fitWindow: () => ({ type: 'fitWindow' }),
   /** The values of the selected run's revolution nearest to `hours` (the hover readout). */
   readout: (hours) => ({ type: 'readout', hours }),
   /** One figure as PNG. */

@@ -591,6 +591,29 @@ try {
       assert.ok(csvText.includes('\nrevolution,t_s,period_s'));
     });
 
+    // "Fit this window": a new analysis of the window's revolutions, a run of
+    // its own, labelled as a window fit in the list, the JSON and the report.
+    await page.fill('#window-from', '1');
+    await page.fill('#window-to', '2');
+    await redrawn(() => page.click('#window-form button[type=submit]'));
+    await redrawn(() => page.click('#window-fit'));
+    const fitName = await page.textContent('#run-name');
+    const [fitJsonDownload] = await Promise.all([page.waitForEvent('download'), page.click('#download-json')]);
+    const fitJson = JSON.parse(await readFile(await fitJsonDownload.path(), 'utf8'));
+    const [fitHtmlDownload] = await Promise.all([page.waitForEvent('download'), page.click('#download-html')]);
+    const fitHtml = await readFile(await fitHtmlDownload.path(), 'utf8');
+    check('a window fit is a new analysis, labelled as such in the page, the JSON and the report', () => {
+      assert.equal(fitName, 'warn.csv — window fit 1.000 … 2.000 h');
+      const run = fitJson.runs.find((r) => r.name === fitName);
+      assert.ok(run, JSON.stringify(fitJson.runs.map((r) => r.name)));
+      assert.ok(run.notes.some((n) => new RegExp(`^window fit: a new analysis of revolutions \\d+ … \\d+ of warn\\.csv, SHA-256 ${warnSha} \\(t = 1\\.000 … 2\\.000 h\\) only`).test(n)), JSON.stringify(run.notes));
+      const whole = fitJson.runs.find((r) => r.name === 'warn.csv');
+      assert.ok(run.revolutions > 2000 && run.revolutions < whole.revolutions / 2, `${run.revolutions} of ${whole.revolutions}`);
+      assert.ok(fitHtml.includes('warn.csv — window fit 1.000 … 2.000 h') && fitHtml.includes('window fit: a new analysis'));
+    });
+    await page.click('#run-list li:last-child button.remove');
+    await page.waitForFunction(() => document.querySelectorAll('#run-list li').length === 2 && document.getElementById('run-name').textContent === 'warn.csv', null, { timeout: 20_000 });
+
     // Five runs: the comparison is the main view; its rows select the run.
     await redrawn(() => page.setInputFiles('#file-input', fiveMore.map((f) => path.join(work, f))));
     const order = await page.evaluate(() => {
