@@ -512,26 +512,55 @@ fn legend_band<DB: DrawingBackend>(
     let line_h = theme.px(LEGEND_PT + 6.0) as i32;
     let (area_w, _) = area.dim_in_pixel();
     let usable = area_w as i32 - 2 * pad;
-    // Flow the entries into rows: (x, row) of each.
+    let text_width = |t: &str| {
+        area.estimate_text_size(t, &font)
+            .map(|(w, _)| w as i32)
+            .map_err(err)
+    };
+    // Flow the entries into rows: (x, row, its label's lines) of each; a
+    // label wider than the band is wrapped at spaces onto rows of its own.
     let mut places = Vec::with_capacity(entries.len());
     let (mut x, mut row) = (0i32, 0i32);
     for e in entries {
-        let (w, _) = area.estimate_text_size(&e.label, &font).map_err(err)?;
-        let width = if e.swatch == Swatch::None {
-            w as i32
+        let indent = if e.swatch == Swatch::None {
+            0
         } else {
-            swatch + gap + w as i32
+            swatch + gap
         };
-        if x > 0 && x + width > usable {
+        let mut lines: Vec<String> = vec![String::new()];
+        for word in e.label.split(' ') {
+            let last = lines.last_mut().expect("one line");
+            let longer = if last.is_empty() {
+                word.to_string()
+            } else {
+                format!("{last} {word}")
+            };
+            if !last.is_empty() && indent + text_width(&longer)? > usable {
+                lines.push(word.to_string());
+            } else {
+                *last = longer;
+            }
+        }
+        let mut width = 0;
+        for l in &lines {
+            width = width.max(indent + text_width(l)?);
+        }
+        if x > 0 && (x + width > usable || lines.len() > 1) {
             x = 0;
             row += 1;
         }
-        places.push((x, row));
-        x += width + spacing;
+        let rows = lines.len() as i32;
+        places.push((x, row, lines));
+        if rows > 1 {
+            row += rows - 1;
+            x = usable;
+        } else {
+            x += width + spacing;
+        }
     }
     let band_h = (row + 1) * line_h + pad;
     let (band, rest) = area.split_vertically(band_h as u32);
-    for (e, &(x, row)) in entries.iter().zip(&places) {
+    for (e, (x, row, lines)) in entries.iter().zip(&places) {
         let x0 = pad + x;
         let y = pad / 2 + row * line_h + line_h / 2;
         let text_x = if e.swatch == Swatch::None {
@@ -559,8 +588,14 @@ fn legend_band<DB: DrawingBackend>(
             .map_err(err)?;
         }
         let style = font.clone().pos(Pos::new(HPos::Left, VPos::Center));
-        band.draw(&Text::new(e.label.clone(), (text_x, y), style))
+        for (k, line) in lines.iter().enumerate() {
+            band.draw(&Text::new(
+                line.clone(),
+                (text_x, y + k as i32 * line_h),
+                style.clone(),
+            ))
             .map_err(err)?;
+        }
     }
     let (bx, by) = band.get_pixel_range();
     layout.legend = Some([
@@ -1434,11 +1469,7 @@ pub fn draw_comparison<DB: DrawingBackend>(
                     String::new()
                 }
             })
-            .x_desc(if numbered {
-                "run (# in the table)"
-            } else {
-                ""
-            })
+            .x_desc(if numbered { "run (# in the table)" } else { "" })
             .y_desc(label)
             .y_labels(3)
             .y_label_formatter(&|v| tick_text(*v, yd))
@@ -1690,6 +1721,55 @@ mod tests {
             &[],
             &Theme::light(1.0),
         );
+    }
+
+    #[test]
+    fn legends_sit_above_the_panels_and_tick_labels_are_unique_at_any_zoom() {
+        use crate::simulate::{simulate, SimulationSpec};
+        let spec = SimulationSpec {
+            revolutions: 6000,
+            ..SimulationSpec::paper_like(3)
+        };
+        let mut session = crate::session::Session::new();
+        let id = session.add_file("run.csv", simulate(&spec).to_csv().into_bytes());
+        let a = session.analysis(id).unwrap();
+        let overlap =
+            |a: &[f64; 4], b: &[f64; 4]| a[0] < b[2] && b[0] < a[2] && a[1] < b[3] && b[1] < a[3];
+        for window in [None, Some((2.0 * HOUR_S, 2.02 * HOUR_S))] {
+            for figure in Figure::ALL {
+                let mut svg = String::new();
+                let area = svg_area(&mut svg, 640, 400);
+                let layout =
+                    draw_figure_window(&area, figure, a, &Theme::light(1.0), window).unwrap();
+                let legend = layout.legend.expect("a legend");
+                assert!(!layout.panels.is_empty());
+                for p in &layout.panels {
+                    assert!(
+                        !overlap(&legend, &p.rect),
+                        "{figure:?}: legend over a panel"
+                    );
+                    for ticks in [&p.x_ticks, &p.y_ticks] {
+                        let shown: Vec<&String> = ticks.iter().filter(|t| !t.is_empty()).collect();
+                        let mut unique = shown.clone();
+                        unique.dedup();
+                        assert_eq!(shown, unique, "{figure:?} {window:?}: repeated tick labels");
+                    }
+                }
+                assert_eq!(
+                    layout.panels.iter().any(|p| p.time_axis),
+                    figure != Figure::Allan
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn tick_labels_tell_close_ticks_apart() {
+        let keys = linear_keys(&(2.0..2.02), 8);
+        let d = tick_decimals(&keys, false);
+        let labels: Vec<String> = keys.iter().map(|&v| tick_text(v, d)).collect();
+        assert!(labels.windows(2).all(|w| w[0] != w[1]), "{labels:?}");
+        assert_eq!(tick_decimals(&[0.0, 0.001], false), Decimals::Plain(3));
     }
 
     #[test]

@@ -714,7 +714,7 @@ function wireControls() {
     lastModel = { name: file.name, text: await file.text() };
     engine.post(toEngine.model(lastModel.name, lastModel.text));
   });
-  $('clear-model').addEventListener('click', () => { lastModel = null; engine.post(toEngine.clearModel()); });
+  $('clear-model').addEventListener('click', () => { lastModel = null; $('model-error').textContent = ''; engine.post(toEngine.clearModel()); });
 }
 
 function main() {

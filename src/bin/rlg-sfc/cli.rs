@@ -303,6 +303,10 @@ fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
     let mut failed = false;
     for e in outcomes.iter().filter_map(|o| o.as_ref().err()) {
         eprintln!("error: {e}");
+        // The message names the setting; here is how to give it.
+        if e.kind == rlg_sfc::error::ErrorKind::Settings {
+            eprintln!("  (on the command line: --kn PULSE_PER_ARCSEC, --theta-deg DEG)");
+        }
         failed = true;
     }
     let provenance = Provenance::new(
