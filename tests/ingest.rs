@@ -1128,7 +1128,10 @@ fn missing_kn_for_a_count_run_says_how_to_give_it() {
     ] {
         let e = reject_analysis("nokn.csv", &text, &Settings::default());
         assert_eq!(e.file, "nokn.csv");
-        assert_says(&e, &["nokn.csv", "K_n", "--kn", "# kn ="]);
+        assert_says(&e, &["nokn.csv", "K_n", "set K_n (pulse/arcsec)", "# kn ="]);
+        // The same words on the page and the command line: the command line
+        // adds its flag (tests/cli.rs), the page has its K_n field.
+        assert!(!e.to_string().contains("--kn"), "{e}");
     }
 }
 
