@@ -919,9 +919,9 @@ fn draw_theta<DB: DrawingBackend>(
         .collect();
     let res = decimate_min_max(&th, &residual, columns);
     let yr = padded_range(res.iter().map(|p| p.1).chain([0.0]));
-    // The residual panel: 40% of the height, at least 90 px (CSS).
+    // The residual panel: 45% of the height, at least 120 px (CSS).
     let h = rest.dim_in_pixel().1;
-    let bottom_h = (h * 40 / 100).max(theme.px(90.0)).min(h / 2);
+    let bottom_h = (h * 45 / 100).max(theme.px(120.0)).min(h / 2);
     let (top, bottom) = rest.split_vertically(h - bottom_h);
     let top_axes = (
         Axis {
@@ -943,7 +943,7 @@ fn draw_theta<DB: DrawingBackend>(
         },
         Axis {
             range: yr,
-            desc: "residual (arcsec)",
+            desc: "residual (″)",
             labels: 3,
         },
     );

@@ -142,14 +142,13 @@ function cssSize(canvas) {
 
 let resizeObserver = null;
 
-const TALL = new Set(['theta4', 'theta3']);
 const figureTitles = new Map(); // figure id -> title
 
 function buildFigures(figures) {
   const box = $('figures');
   for (const [id, title] of figures) {
     figureTitles.set(id, title);
-    const canvas = el('canvas', { class: TALL.has(id) ? 'plot tall' : 'plot', id: `fig-${id}`, role: 'img', 'aria-label': title });
+    const canvas = el('canvas', { class: 'plot', id: `fig-${id}`, role: 'img', 'aria-label': title });
     const png = el('button', { type: 'button', class: 'png', 'aria-label': `Download PNG: ${title}`, onclick: () => engine.post(toEngine.png(`fig-${id}`)) }, 'PNG');
     const canvasBox = el('div', { class: 'canvas-box', dataset: { key: `fig-${id}` } }, canvas);
     const readout = el('p', { class: 'readout', id: `readout-${id}` });
