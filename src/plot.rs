@@ -1412,7 +1412,15 @@ pub fn draw_comparison<DB: DrawingBackend>(
     let n = runs.len();
     // Run numbers under the points: every one up to 20 runs, then every k-th.
     let every = n.div_ceil(20).max(1);
-    let cells = right.split_evenly((quantities.len(), 1));
+    // One cell per quantity, the last one taller by the run numbers under it;
+    // each named in a line above its plot (a rotated title would not fit a
+    // short cell).
+    let numbers_h = theme.px(TICK_PT + DESC_PT + 12.0);
+    let caption_h = theme.px(TICK_PT + 6.0);
+    let plot_h =
+        (right.dim_in_pixel().1.saturating_sub(numbers_h) / quantities.len() as u32) as i32;
+    let breaks: Vec<i32> = (1..quantities.len() as i32).map(|k| k * plot_h).collect();
+    let cells = right.split_by_breakpoints::<i32, i32, _, _>([], breaks);
     let last = cells.len() - 1;
     for (i, ((cell, (label, pick)), value_of)) in
         cells.iter().zip(quantities).zip(values_of).enumerate()
@@ -1433,15 +1441,18 @@ pub fn draw_comparison<DB: DrawingBackend>(
             labels: 3,
         };
         let yd = ya.decimals();
-        let y_area = y_label_width(cell, theme, &[&ya]);
+        let y_area = y_label_width(cell, theme, &[&ya]) - theme.px(DESC_PT);
+        cell.draw(&Text::new(
+            label.to_string(),
+            (y_area as i32, theme.px(3.0) as i32),
+            theme.font(TICK_PT).pos(Pos::new(HPos::Left, VPos::Top)),
+        ))
+        .map_err(err)?;
         let numbered = i == last;
         let mut chart = ChartBuilder::on(cell)
             .margin(theme.px(4.0))
-            .x_label_area_size(if numbered {
-                theme.px(TICK_PT + DESC_PT + 12.0)
-            } else {
-                theme.px(4.0)
-            })
+            .margin_top(caption_h)
+            .x_label_area_size(if numbered { numbers_h } else { theme.px(4.0) })
             .y_label_area_size(y_area)
             .build_cartesian_2d(x, y)
             .map_err(err)?;
@@ -1470,7 +1481,6 @@ pub fn draw_comparison<DB: DrawingBackend>(
                 }
             })
             .x_desc(if numbered { "run (# in the table)" } else { "" })
-            .y_desc(label)
             .y_labels(3)
             .y_label_formatter(&|v| tick_text(*v, yd))
             .draw()

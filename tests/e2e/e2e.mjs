@@ -681,6 +681,7 @@ try {
         else assert.ok(geometry.figure >= 600, JSON.stringify(geometry));
       });
       await p.screenshot({ path: path.join(out, name), fullPage: width < 900, caret: 'initial' });
+      if (width < 900) await p.screenshot({ path: path.join(out, name.replace('.png', '-top.png')), caret: 'initial' });
       await ctx.close();
     }
   }
