@@ -733,7 +733,7 @@ pub fn window_problem(a: &RunAnalysis, (t0, t1): (f64, f64)) -> Option<String> {
         return None;
     }
     Some(format!(
-        "the window {} … {} h holds {inside} revolution{} of this run (it runs {} … {} h; at least {WINDOW_MIN_REVOLUTIONS} are needed): the figures show the whole run",
+        "the window {} … {} h holds {inside} revolution{} of this run (it runs {} … {} h; at least {WINDOW_MIN_REVOLUTIONS} are needed)",
         h(t0),
         h(t1),
         if inside == 1 { "" } else { "s" },

@@ -573,7 +573,9 @@ try {
     await page.click('#window-form button[type=submit]');
     await page.waitForFunction(() => document.getElementById('window-error').textContent !== '', null, { timeout: 10_000 });
     const outside = await page.textContent('#window-error');
-    check('a window outside the run gets a clear message at the window', () => assert.match(outside, /the window 50\.000 … 60\.000 h holds 0 revolutions of this run \(it runs 0\.000 … 3\.\d{3} h; at least 10 are needed\): the figures show the whole run/));
+    const stillZoomed = (await layouts()).find((f) => f.id === 'fig-rate').panels[0].x_range;
+    check('a window outside the run leaves the figures as they were', () => assert.ok(stillZoomed[0] > 1.99 && stillZoomed[1] < 2.03, String(stillZoomed)));
+    check('a window outside the run gets a clear message at the window', () => assert.match(outside, /the window 50\.000 … 60\.000 h holds 0 revolutions of this run \(it runs 0\.000 … 3\.\d{3} h; at least 10 are needed\)$/));
     await redrawn(() => page.click('#window-reset'));
     const afterReset = await page.textContent('#window-error');
     check('the window message goes when the window is reset', () => assert.equal(afterReset, ''));
