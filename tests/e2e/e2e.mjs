@@ -728,6 +728,14 @@ try {
     const millionMs = Number(await page.getAttribute('body', 'data-last-ms'));
     const millionRevs = await page.$eval('#numbers tbody', (b) => [...b.rows].find((r) => r.cells[0].textContent === 'revolutions').cells[1].textContent);
     const millionPhases = await page.getAttribute('body', 'data-phases-ms');
+    const millionAlpha = await page.evaluate(() => ({
+      notIdentifiable: [...document.querySelectorAll('#warnings li')].some((li) => /α not identifiable/.test(li.textContent)),
+      cards: [...document.querySelectorAll('#cards .card')].slice(0, 2).map((c) => c.dataset.verdict),
+    }));
+    check('the α and 1/α cards carry the run\'s verdict on α', () => {
+      assert.deepEqual(millionAlpha.cards, millionAlpha.notIdentifiable ? ['not_identifiable', 'not_identifiable'] : ['ok', 'ok'], JSON.stringify(millionAlpha));
+    });
+    console.log(`info 1 000 000 revolutions: α ${millionAlpha.notIdentifiable ? 'not identifiable' : 'identifiable'}`);
     console.log(`info 1 000 000 revolutions (${(await readFile(path.join(work, 'run-1M.csv'))).length / 1e6} MB): ${millionMs} ms from drop to all numbers and figures (in the worker, ms: ${millionPhases}); longest main-thread frame gap ${Math.round(million.maxGap)} ms`);
     await watch();
     const t0 = Date.now();
