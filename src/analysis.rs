@@ -21,8 +21,9 @@ use crate::series::{
 use crate::settings::{check_latitude, check_lock_in, check_theta, Estimator, KnSource, Settings};
 use crate::stats::median_of_mapped;
 use crate::terms::SfcTerms;
+use crate::thermal::{fit_thermal_model, TemperatureAnalysis, ThermalModel, TimeModelFit};
 use crate::uncertainty::{
-    estimate_noise_of, ml_estimate, parameter_covariance, uncertainties, verdicts, MlEstimate,
+    estimate_noise_of, estimate_noise_with_likelihood_of, ml_estimate, parameter_covariance, uncertainties, verdicts, MlEstimate,
     NoiseModel, ParameterCovariance, TermVerdicts, Uncertainties,
 };
 use crate::units::ARCSEC_PER_REV;
@@ -101,6 +102,13 @@ pub struct RunAnalysis {
     /// The exact lock-in scale-factor term √(1 − (Ω₁/KΩ_r)²) − 1 (ppm);
     /// `None` without a threshold or when Ω_r is inside the lock-in band.
     pub lock_in_sfc_ppm: Option<f64>,
+    /// The temperature columns, τ_T of the first and its ratio to 1/α
+    /// ([`crate::thermal`]); `None` without a temperature column.
+    pub temperature: Option<TemperatureAnalysis>,
+    /// The thermal scale-factor model fitted on the same Θ and compared
+    /// with the time model; `None` without a temperature column (or when
+    /// the temperature is constant).
+    pub thermal_model: Option<ThermalModel>,
 }
 
 /// The paper's estimate (Eq. 7 by unweighted least squares) of the terms,
@@ -194,18 +202,20 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         ));
     }
     let revolutions = run.len();
-    let (run_name, form, run_notes, period_s, mut lender) = match source {
+    let (run_name, form, run_notes, period_s, temperatures, mut lender) = match source {
         Source::Borrowed(r) => (
             r.name.clone(),
             r.form,
             r.notes.clone(),
             r.period_s.clone(),
+            r.temperature.clone(),
             None,
         ),
-        Source::Owned(r) => (r.name, r.form, r.notes, r.period_s, None),
+        Source::Owned(r) => (r.name, r.form, r.notes, r.period_s, r.temperature, None),
         Source::Lent(r) => {
             let periods = std::mem::take(&mut r.period_s);
-            (r.name.clone(), r.form, r.notes.clone(), periods, Some(r))
+            let temperatures = r.temperature.clone();
+            (r.name.clone(), r.form, r.notes.clone(), periods, temperatures, Some(r))
         }
     };
     // A failure from here on gives lent periods back.
@@ -509,6 +519,48 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
             crate::format::sig(rotation_rate_arcsec_s, 6)
         ));
     }
+    // The thermal model, on the same Θ, against the paper's least-squares
+    // fit (crate::thermal).
+    let (temperature, thermal_model) = match temperatures {
+        Some(t) if t.values_c.iter().all(|v| v.len() == revolutions) => {
+            let temperature = TemperatureAnalysis::new(
+                t.columns,
+                t.values_c,
+                &time_s,
+                range,
+                terms.thermal_delay_s,
+                uncertainty.as_ref().map(|u| u.thermal_delay_s.ci95),
+            );
+            if let Some(note) = &temperature.note {
+                notes.push(format!("temperature: {note}"));
+            }
+            let (_, log_likelihood) = estimate_noise_with_likelihood_of(
+                |i| theta[i] - fit4.model.value_arcsec(time_s[i]),
+                &period_s,
+            );
+            let model = fit_thermal_model(
+                &time_s,
+                &period_s,
+                &theta,
+                temperature.primary_c(),
+                rotation_rate_arcsec_s,
+                TimeModelFit {
+                    log_likelihood,
+                    rms_arcsec: fit4.rms_arcsec,
+                },
+            );
+            match &model {
+                Some(m) => notes.extend(m.notes.iter().map(|n| format!("thermal model: {n}"))),
+                None => notes.push("thermal model not fitted: the temperature is constant, or its columns are singular with the time's".to_string()),
+            }
+            (Some(temperature), model)
+        }
+        Some(_) => {
+            notes.push("the temperature columns do not have one value per revolution: not analysed".to_string());
+            (None, None)
+        }
+        None => (None, None),
+    };
     Ok(RunAnalysis {
         name: run_name.clone(),
         form,
@@ -544,5 +596,7 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         earth,
         lock_in_ppm: lock_in.map(|l| l.0),
         lock_in_sfc_ppm: lock_in.and_then(|l| l.1),
+        temperature,
+        thermal_model,
     })
 }

@@ -55,6 +55,9 @@ pub enum Terms {
     Four,
     /// `b0 + b1 t + b3 e^(−αt)`, b2 = 0 (Fig. 3b).
     Three,
+    /// `b0 + b3 e^(−αt)`: a first-order response settling to b0 (the
+    /// temperature of [`crate::thermal`]).
+    Constant,
 }
 
 impl Terms {
@@ -63,6 +66,7 @@ impl Terms {
         match self {
             Terms::Four => 3,
             Terms::Three => 2,
+            Terms::Constant => 1,
         }
     }
     /// Number of fitted parameters including α.
@@ -127,6 +131,7 @@ impl ScaledModel {
         match terms {
             Terms::Four => vec![c0, c1, c2, c3, self.a.ln()],
             Terms::Three => vec![c0, c1, c3, self.a.ln()],
+            Terms::Constant => vec![c0, c3, self.a.ln()],
         }
     }
 
@@ -135,6 +140,7 @@ impl ScaledModel {
         let c = match terms {
             Terms::Four => [p[0], p[1], p[2], p[3]],
             Terms::Three => [p[0], p[1], 0.0, p[2]],
+            Terms::Constant => [p[0], 0.0, 0.0, p[1]],
         };
         let a = p[p.len() - 1].exp();
         ScaledModel { c, a, ..*self }
@@ -319,6 +325,7 @@ fn basis(terms: Terms, u: f64, a: f64, out: &mut [f64]) {
             out[3] = g;
         }
         Terms::Three => out[2] = g,
+        Terms::Constant => out[1] = g,
     }
 }
 
@@ -506,6 +513,32 @@ fn solve_linear(terms: Terms, data: &Scaled, a: f64, stride: usize) -> (Vec<f64>
     (c, rss)
 }
 
+/// `RSS(α) = min_b ‖y − A(α) b‖²` (units of y²) on every point at a
+/// fixed α: the profile of a fit's residual over α, for a
+/// profile-likelihood interval ([`crate::thermal`]). `None` where
+/// [`fit_exp_poly`] would refuse the data.
+pub fn rss_at_alpha(t_s: &[f64], y: &[f64], terms: Terms, alpha_per_s: f64) -> Option<f64> {
+    let n = t_s.len();
+    if n < 2 || y.len() != n {
+        return None;
+    }
+    let y_scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let half_span_s = 0.5 * (t_s[n - 1] - t_s[0]);
+    if !(half_span_s > 0.0 && y_scale > 0.0 && y_scale.is_finite()) {
+        return None;
+    }
+    let data = Scaled {
+        t_s,
+        theta_arcsec: y,
+        stride: 1,
+        t_origin_s: t_s[0],
+        half_span_s,
+        y_scale_arcsec: y_scale,
+    };
+    let (_, rss) = solve_linear(terms, &data, alpha_per_s * half_span_s, 1);
+    Some(rss * y_scale * y_scale)
+}
+
 /// Back substitution that tolerates an exactly singular R (zero pivots give 0).
 pub(crate) fn solve_upper(r: &DMatrix<f64>, z: &DVector<f64>) -> Vec<f64> {
     let p = r.nrows();
@@ -653,6 +686,10 @@ pub fn fit_exp_poly(
             c[1] = params[1];
             c[3] = params[2];
         }
+        Terms::Constant => {
+            c[0] = params[0];
+            c[3] = params[1];
+        }
     }
     let model = ScaledModel {
         t_origin_s,
@@ -716,6 +753,7 @@ fn jacobian_qr_and_curvature(
                 params[0] + u * (params[1] + u * params[2])
             }
             Terms::Three => params[0] + u * params[1],
+            Terms::Constant => params[0],
         } + c3 * g;
         row[p] = g;
         row[p + 1] = -c3 * a * (u + 1.0) * g;
@@ -767,6 +805,7 @@ fn residual_sum_of_squares(terms: Terms, data: &Scaled, params: &[f64]) -> f64 {
             let poly = match terms {
                 Terms::Four => params[0] + u * (params[1] + u * params[2]),
                 Terms::Three => params[0] + u * params[1],
+                Terms::Constant => params[0],
             };
             let r = y - poly - c3 * exp(-a * (u + 1.0));
             r * r

@@ -34,6 +34,8 @@ pub enum ColumnRole {
     Rate,
     /// A row number; ignored.
     Index,
+    /// A temperature (°C, or in the unit of its header: K, °F).
+    Temperature,
 }
 
 impl ColumnRole {
@@ -66,6 +68,10 @@ impl ColumnRole {
             "rate" | "omega" | "output" | "output_rate" | "gyro_rate" | "w" => ColumnRole::Rate,
             "i" | "index" | "idx" | "rev" | "revs" | "revolution" | "revolutions" | "cycle"
             | "sample" | "row" | "k" | "no" | "nr" | "number" => ColumnRole::Index,
+            _ if is_temperature_name(&lower) => {
+                temperature_unit_of(header)?;
+                return Some((ColumnRole::Temperature, 1.0));
+            }
             _ => return None,
         };
         let factor = match role {
@@ -82,9 +88,89 @@ impl ColumnRole {
             ColumnRole::Period => "period",
             ColumnRole::Rate => "rate",
             ColumnRole::Index => "index",
+            ColumnRole::Temperature => "temperature",
         }
     }
 }
+
+/// Whether a header's name (lower case, `_` for spaces) names a
+/// temperature: `temp`, `temperature`, `temp_c`, `temp1`, `temp_gyro`,
+/// `gyro_temp`, `T_gyro`, `t_block` (a `t_` name of a gyro's part; time and
+/// period names are matched before).
+fn is_temperature_name(name: &str) -> bool {
+    let stem = strip_temperature_unit(name).0;
+    const PARTS: [&str; 16] = [
+        "gyro", "block", "sensor", "case", "cavity", "body", "board", "amb", "ambient", "base",
+        "mount", "rlg", "x", "y", "z", "g",
+    ];
+    stem.starts_with("temp")
+        || stem.ends_with("_temp")
+        || stem.ends_with("_temperature")
+        || stem.contains("_temp_")
+        || stem == "tmp"
+        || stem
+            .strip_prefix("t_")
+            .is_some_and(|part| PARTS.contains(&part.trim_end_matches(|c: char| c.is_ascii_digit())))
+}
+
+/// Splits a temperature unit suffix off a name: `temp_c` → (`temp`, `c`).
+fn strip_temperature_unit(name: &str) -> (&str, &str) {
+    for suffix in ["_degc", "_deg_c", "_degf", "_c", "_k", "_f"] {
+        if let Some(stem) = name.strip_suffix(suffix) {
+            if !stem.is_empty() {
+                return (stem, &suffix[1..]);
+            }
+        }
+    }
+    (name, "")
+}
+
+/// The unit of a temperature column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum TemperatureUnit {
+    Celsius,
+    Kelvin,
+    Fahrenheit,
+}
+
+impl TemperatureUnit {
+    /// From a header's unit (lower case); none is °C. `None` for a unit
+    /// that is not a temperature's.
+    fn of(unit: &str) -> Option<TemperatureUnit> {
+        match unit.trim() {
+            "" | "c" | "°c" | "degc" | "deg_c" | "deg c" | "celsius" | "℃" | "dgc" => {
+                Some(TemperatureUnit::Celsius)
+            }
+            "k" | "kelvin" => Some(TemperatureUnit::Kelvin),
+            "f" | "°f" | "degf" | "deg_f" | "fahrenheit" | "℉" => Some(TemperatureUnit::Fahrenheit),
+            _ => None,
+        }
+    }
+
+    fn to_celsius(self, v: f64) -> f64 {
+        match self {
+            TemperatureUnit::Celsius => v,
+            TemperatureUnit::Kelvin => v - 273.15,
+            TemperatureUnit::Fahrenheit => (v - 32.0) * (5.0 / 9.0),
+        }
+    }
+}
+
+/// The unit of a header's temperature column: in brackets, else a name
+/// suffix (`temp_k`), else °C. `None` for a unit that is not a
+/// temperature's.
+fn temperature_unit_of(header: &str) -> Option<TemperatureUnit> {
+    let (base, unit) = split_unit(header);
+    if !unit.is_empty() {
+        return TemperatureUnit::of(&unit);
+    }
+    let lower = base.to_lowercase().replace([' ', '-', '.'], "_");
+    TemperatureUnit::of(strip_temperature_unit(&lower).1)
+}
+
+/// Lowest and highest temperature rlg-sfc reads as a gyro's (°C): beyond
+/// them a column is in another unit or is not a temperature.
+pub const TEMPERATURE_RANGE_C: (f64, f64) = (-100.0, 200.0);
 
 /// Splits `"Time (s)"` into `("Time", "s")`, `"rate [deg/h]"` into
 /// `("rate", "deg/h")`.
@@ -157,6 +243,9 @@ pub struct ColumnMapping {
     pub count: Option<usize>,
     pub period: Option<usize>,
     pub rate: Option<usize>,
+    /// The temperature column (°C); the only one read when given.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub temperature: Option<usize>,
 }
 
 /// One run as read from its file, before analysis.
@@ -179,8 +268,36 @@ pub struct Run {
     pub kn_from_file: Option<f64>,
     /// Latitude of the test site from a `# latitude = …` comment line (deg).
     pub latitude_from_file: Option<f64>,
+    /// The temperature columns, row for row with the periods; `None`
+    /// without one.
+    pub temperature: Option<Temperatures>,
     /// What was inferred or dropped while reading, in plain words.
     pub notes: Vec<String>,
+}
+
+/// A run's temperature columns (°C), one value per revolution each, at the
+/// end of the revolution.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Temperatures {
+    /// The columns' names (header, or `#k` for a mapped column without
+    /// one); the first is the one the thermal analysis uses.
+    pub columns: Vec<String>,
+    /// The values of each column (°C).
+    pub values_c: Vec<Vec<f64>>,
+}
+
+impl Temperatures {
+    /// The analysed column (°C).
+    pub fn primary_c(&self) -> &[f64] {
+        self.values_c.first().map_or(&[], |v| v.as_slice())
+    }
+
+    /// Keeps the rows from `from` on (time stamps consumed the first).
+    fn drop_first(&mut self, from: usize) {
+        for v in &mut self.values_c {
+            v.drain(..from.min(v.len()));
+        }
+    }
 }
 
 impl Run {
@@ -1218,11 +1335,14 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
     }
     let by_header = roles
         .iter()
-        .any(|r| matches!(r, Some((role, _)) if *role != ColumnRole::Index));
+        .any(|r| matches!(r, Some((role, _)) if *role != ColumnRole::Index && *role != ColumnRole::Temperature));
     if !by_header {
         let inferred = infer_roles(&columns);
         let mut said = Vec::new();
         for (k, role) in inferred.iter().enumerate() {
+            if matches!(roles[k], Some((ColumnRole::Temperature, _))) {
+                continue;
+            }
             if let Some(role) = role {
                 roles[k] = Some((*role, 1.0));
                 said.push(format!("column {} = {}", k + 1, role.label()));
@@ -1247,6 +1367,7 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
         (ColumnRole::Count, mapping.count),
         (ColumnRole::Period, mapping.period),
         (ColumnRole::Rate, mapping.rate),
+        (ColumnRole::Temperature, mapping.temperature),
     ] {
         if let Some(c) = column {
             if c == 0 || c > width {
@@ -1304,6 +1425,27 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
     let count_v = count.map(&mut take);
     let period_v = period.map(&mut take);
     let rate_v = rate.map(&mut take);
+    let temperature_columns: Vec<usize> = (0..width)
+        .filter(|&k| matches!(roles[k], Some((ColumnRole::Temperature, _))))
+        .collect();
+    let mut temperature = (!temperature_columns.is_empty()).then(|| Temperatures {
+        columns: temperature_columns.iter().map(|&k| column_label(&headers, k)).collect(),
+        values_c: temperature_columns
+            .iter()
+            .map(|&k| {
+                let unit = headers
+                    .as_ref()
+                    .and_then(|h| h.get(k))
+                    .and_then(|h| temperature_unit_of(h))
+                    .unwrap_or(TemperatureUnit::Celsius);
+                let mut values = take((k, 1.0));
+                if unit != TemperatureUnit::Celsius {
+                    values.iter_mut().for_each(|v| *v = unit.to_celsius(*v));
+                }
+                values
+            })
+            .collect(),
+    });
     let mut lines = lines;
     let header_line = lines.first().unwrap_or(1).saturating_sub(1).max(1);
     let described = describe_columns(&headers, &roles);
@@ -1321,6 +1463,9 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
             let (period_s, keep_from) = periods_from_time_stamps(name, t, &lines, &column, &mut notes)?;
             lines.drop_first(keep_from);
             counts.drain(..keep_from);
+            if let Some(t) = temperature.as_mut() {
+                t.drop_first(keep_from);
+            }
             check_period_unit(name, &period_s, &lines, &column, "time")?;
             check_counts(name, &counts, &lines, &label(count.unwrap_or_default()))?;
             (RunForm::CountTime, period_s, Some(counts), None)
@@ -1330,6 +1475,9 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
             let (period_s, keep_from) = periods_from_time_stamps(name, t, &lines, &column, &mut notes)?;
             lines.drop_first(keep_from);
             rates.drain(..keep_from);
+            if let Some(t) = temperature.as_mut() {
+                t.drop_first(keep_from);
+            }
             check_period_unit(name, &period_s, &lines, &column, "time")?;
             (RunForm::TimeRate, period_s, None, Some(rates))
         }
@@ -1353,6 +1501,9 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
         t.drain(..skip);
     }
     let file_time_s = time_s;
+    if let Some(t) = &temperature {
+        check_temperatures(name, t, &lines)?;
+    }
     let line = lines;
     if let Some(h) = &headers {
         let ignored: Vec<&str> = h
@@ -1376,8 +1527,29 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
         line,
         kn_from_file: None,
         latitude_from_file: None,
+        temperature,
         notes,
     })
+}
+
+/// Refuses a temperature that is not a gyro's (outside
+/// [`TEMPERATURE_RANGE_C`]), at its line: a column in another unit than
+/// its header says, or not a temperature.
+fn check_temperatures(name: &str, t: &Temperatures, lines: &RowLines) -> Result<()> {
+    let (lo, hi) = TEMPERATURE_RANGE_C;
+    for (column, values) in t.columns.iter().zip(&t.values_c) {
+        if let Some(k) = values.iter().position(|v| !(*v >= lo && *v <= hi)) {
+            return Err(Error::at_value(
+                ErrorKind::Value,
+                name,
+                lines.line(k),
+                column,
+                &crate::format::given(values[k]),
+                "a temperature between -100 and 200 °C (a column in K or °F needs its unit in the header, e.g. \"temp (K)\" or \"temp_f\")",
+            ));
+        }
+    }
+    Ok(())
 }
 
 fn describe_columns(headers: &Option<Vec<String>>, roles: &[Option<(ColumnRole, f64)>]) -> String {

@@ -26,6 +26,7 @@
 //! | 5 | [`terms`] | Eq. 10: ΔSFC0, ΔSFC1, ΔSFC2, 1/α, dθ → [`terms::SfcTerms`] |
 //! | | [`earth`] | the Earth rate Ω_E·sin φ, the bias Ω_m − Ω_e and its tilt; the lock-in term of Eq. 1 |
 //! | 6 | [`uncertainty`] | noise model, covariance, intervals, verdicts |
+//! | | [`thermal`] | temperature: τ_T of a first-order response; ΔSFC(T, Ṫ) fitted on Θ and compared with Eq. 7 |
 //! | 7 | [`allan`] | Allan deviation before and after the correction |
 //! | | [`analysis`] | stages 3–7 on one run → [`analysis::RunAnalysis`] |
 //! | | [`model`] | a saved ΔSFC(t) model and the correction of another run |
@@ -73,6 +74,7 @@ pub mod ml;
 pub mod terms;
 pub mod earth;
 pub mod uncertainty;
+pub mod thermal;
 pub mod allan;
 pub mod analysis;
 pub mod model;

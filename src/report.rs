@@ -6,6 +6,7 @@
 use crate::allan::{AllanPoint, NoiseFigures};
 use crate::analysis::RunAnalysis;
 use crate::earth::EarthRate;
+use crate::thermal::{PreferredModel, TemperatureAnalysis, ThermalModel};
 use crate::error::Error;
 use crate::fit::{ExpPolyFit, FitStatus, Terms};
 use crate::format::{sig, statistic};
@@ -117,6 +118,17 @@ pub struct RunReport {
     pub lock_in_ppm: Option<f64>,
     /// The exact lock-in scale-factor term √(1 − (Ω₁/KΩ_r)²) − 1 (ppm).
     pub lock_in_sfc_ppm: Option<f64>,
+    /// `{columns, tau_t_s, tau_t_ci95, t0_c, t_inf_c, rms_c,
+    /// ratio_to_thermal_delay, ratio_ci95, residual_lag1, status, note}`:
+    /// the first-order fit of the temperature and τ_T / (1/α); null
+    /// without a temperature column.
+    pub temperature: Option<TemperatureAnalysis>,
+    /// `{c0_ppm, c_t_ppm_per_c, c_tdot_ppm_s_per_c, dsfc1_ppm_per_h,
+    /// t_ref_c, uncertainty, correlation_c_t_c_tdot, comparison, preferred,
+    /// notes}`: ΔSFC = c₀ + c_T(T − T_ref) + c_Ṫ dT/dt + ΔSFC1·t fitted on
+    /// the same Θ, compared with the time model; null without a
+    /// temperature column.
+    pub thermal_model: Option<ThermalModel>,
 }
 
 /// One estimate of the paper's quantities, with its noise, intervals and
@@ -280,6 +292,8 @@ impl From<&RunAnalysis> for RunReport {
             earth: a.earth,
             lock_in_ppm: a.lock_in_ppm,
             lock_in_sfc_ppm: a.lock_in_sfc_ppm,
+            temperature: a.temperature.clone(),
+            thermal_model: a.thermal_model.clone(),
         }
     }
 }
@@ -443,6 +457,45 @@ pub fn earth_rate_line(e: &EarthRate) -> String {
     )
 }
 
+/// The thermal line of a run, in words: τ_T beside 1/α and their ratio,
+/// and which model the run supports; `None` without a temperature.
+pub fn thermal_line(r: &RunReport) -> Option<String> {
+    let t = r.temperature.as_ref()?;
+    let tau = match (t.tau_t_s, t.tau_t_ci95) {
+        (Some(tau), Some(ci)) => format!(
+            "τ_T = {} s (95%: {} … {}) beside 1/α = {} s",
+            sig(tau, 4),
+            sig(ci[0], 4),
+            sig(ci[1], 4),
+            sig(r.thermal_delay_s, 4)
+        ),
+        (Some(tau), None) => format!(
+            "τ_T ≈ {} s (not identifiable) beside 1/α = {} s",
+            sig(tau, 3),
+            sig(r.thermal_delay_s, 4)
+        ),
+        (None, _) => format!("no τ_T (the temperature is flat); 1/α = {} s", sig(r.thermal_delay_s, 4)),
+    };
+    let ratio = match (t.ratio_to_thermal_delay, t.ratio_ci95) {
+        (Some(q), Some(ci)) => format!(", τ_T/(1/α) = {} (95%: {} … {})", sig(q, 3), sig(ci[0], 3), sig(ci[1], 3)),
+        (Some(q), None) => format!(", τ_T/(1/α) ≈ {}", sig(q, 3)),
+        _ => String::new(),
+    };
+    let model = match &r.thermal_model {
+        Some(m) => format!(
+            "; the run supports the {} model (BIC {} thermal against {} time)",
+            match m.preferred {
+                PreferredModel::Thermal => "thermal",
+                PreferredModel::Time => "time",
+            },
+            sig(m.comparison.bic_thermal, 7),
+            sig(m.comparison.bic_time, 7)
+        ),
+        None => String::new(),
+    };
+    Some(format!("Temperature ({}): {tau}{ratio}{model}", t.columns.join(", ")))
+}
+
 /// The lock-in line of a run, in words, when a threshold was given.
 pub fn lock_in_line(r: &RunReport) -> Option<String> {
     let ppm = r.lock_in_ppm?;
@@ -564,6 +617,60 @@ pub fn table_rows(r: &RunReport) -> Vec<Row> {
             |u| &u.dtheta_arcsec_per_h,
         ),
     ]);
+    if let Some(t) = &r.temperature {
+        if let Some(tau) = t.tau_t_s {
+            rows.push(Row {
+                quantity: "thermal time constant τ_T",
+                value: sig(tau, 4),
+                uncertainty: t
+                    .tau_t_ci95
+                    .map(|ci| format!("95%: {} … {}", sig(ci[0], 4), sig(ci[1], 4)))
+                    .unwrap_or_else(|| "not identifiable".to_string()),
+                unit: "s",
+            });
+        }
+        if let Some(q) = t.ratio_to_thermal_delay {
+            rows.push(Row {
+                quantity: "τ_T / (1/α)",
+                value: sig(q, 3),
+                uncertainty: t
+                    .ratio_ci95
+                    .map(|ci| format!("95%: {} … {}", sig(ci[0], 3), sig(ci[1], 3)))
+                    .unwrap_or_default(),
+                unit: "",
+            });
+        }
+        rows.push(row("temperature T₀ → T∞", format!("{} → {}", sig(t.t0_c, 4), sig(t.t_inf_c, 4)), "°C"));
+    }
+    if let Some(m) = &r.thermal_model {
+        let u = &m.uncertainty;
+        rows.push(Row {
+            quantity: "thermal c_T",
+            value: sig(m.c_t_ppm_per_c, 4),
+            uncertainty: uncertainty_text(&u.c_t_ppm_per_c, 3),
+            unit: "ppm/°C",
+        });
+        rows.push(Row {
+            quantity: "thermal c_Ṫ",
+            value: sig(m.c_tdot_ppm_s_per_c, 4),
+            uncertainty: uncertainty_text(&u.c_tdot_ppm_s_per_c, 3),
+            unit: "ppm·s/°C",
+        });
+        rows.push(Row {
+            quantity: "thermal ΔSFC1",
+            value: sig(m.dsfc1_ppm_per_h, 4),
+            uncertainty: uncertainty_text(&u.dsfc1_ppm_per_h, 3),
+            unit: "ppm/h",
+        });
+        rows.push(row(
+            "model the run supports (BIC)",
+            match m.preferred {
+                PreferredModel::Thermal => "thermal".to_string(),
+                PreferredModel::Time => "time".to_string(),
+            },
+            "",
+        ));
+    }
     if let Some(l) = r.lock_in_ppm {
         rows.push(row("lock-in term (Ω₁/KΩ_r)², Eq. 1", sig(l, 3), "ppm"));
     }
@@ -699,7 +806,14 @@ pub fn text_report(report: &Report) -> String {
 /// scale-factor change and the corrected rate.
 pub fn series_csv(a: &RunAnalysis) -> String {
     let mut out = String::with_capacity(a.revolutions() * 120);
-    out.push_str("revolution,t_s,period_s,rate_deg_h,theta_arcsec,fit4_arcsec,fit3_arcsec,residual4_arcsec,residual3_arcsec,sfc_change_deg_h,corrected_rate_deg_h\n");
+    out.push_str("revolution,t_s,period_s,rate_deg_h,theta_arcsec,fit4_arcsec,fit3_arcsec,residual4_arcsec,residual3_arcsec,sfc_change_deg_h,corrected_rate_deg_h");
+    // With a temperature: the analysed column (°C) last.
+    let temperature = a
+        .temperature
+        .as_ref()
+        .map(|t| t.primary_c())
+        .filter(|t| t.len() == a.revolutions());
+    out.push_str(if temperature.is_some() { ",temperature_c\n" } else { "\n" });
     for i in 0..a.revolutions() {
         let t = a.time_s[i];
         let f4 = a.fit4.model.value_arcsec(t);
@@ -719,6 +833,10 @@ pub fn series_csv(a: &RunAnalysis) -> String {
             a.fit4.model.slope_arcsec_per_s(t),
             a.corrected_rate_deg_h[i]
         );
+        if let Some(temp) = temperature {
+            out.pop();
+            let _ = writeln!(out, ",{}", temp[i]);
+        }
     }
     out
 }

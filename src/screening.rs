@@ -97,7 +97,7 @@
 
 use crate::error::{Error, ErrorKind};
 use crate::format;
-use crate::ingest::{RowLines, Run, RunForm};
+use crate::ingest::{RowLines, Run, RunForm, Temperatures};
 use crate::passes::{for_each_block, for_each_row, rows_where};
 use crate::stats::{median, median_of, median_of_mapped};
 use crate::units::ARCSEC_PER_REV;
@@ -1241,8 +1241,18 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         && run.line.len() == n
         && run.count.is_some() == counts.is_some()
         && run.rate_deg_h.as_ref().is_some_and(|r| r.len() == n) == counts.is_none()
-        && run.file_time_s.as_ref().map_or(true, |t| t.len() == n);
+        && run.file_time_s.as_ref().map_or(true, |t| t.len() == n)
+        && run
+            .temperature
+            .as_ref()
+            .map_or(true, |t| t.values_c.iter().all(|v| v.len() == n));
     let rows_cap = if unchanged { 0 } else { n + 8 };
+    // A row's temperatures: as read, or for a merged row the period-weighted
+    // mean of the two (as its rate).
+    let temperature_in = run
+        .temperature
+        .as_ref()
+        .filter(|t| t.values_c.iter().all(|v| v.len() == n));
     let mut out = Run {
         name: run.name.clone(),
         form: run.form,
@@ -1256,7 +1266,22 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         line: RowLines::new(),
         kn_from_file: run.kn_from_file,
         latitude_from_file: run.latitude_from_file,
+        temperature: temperature_in.map(|t| Temperatures {
+            columns: t.columns.clone(),
+            values_c: t.values_c.iter().map(|_| Vec::with_capacity(rows_cap)).collect(),
+        }),
         notes: run.notes.clone(),
+    };
+    let push_temperature = |out: &mut Run, k: usize, merged: bool| {
+        if let (Some(to), Some(from)) = (out.temperature.as_mut(), temperature_in) {
+            for (o, v) in to.values_c.iter_mut().zip(&from.values_c) {
+                o.push(if merged {
+                    (v[k] * period[k] + v[k + 1] * period[k + 1]) / (period[k] + period[k + 1])
+                } else {
+                    v[k]
+                });
+            }
+        }
     };
     let mut source_row = Vec::with_capacity(rows_cap);
     let rate_in = run.rate_deg_h.as_deref().filter(|r| r.len() == n);
@@ -1287,7 +1312,10 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         let r = rate_in.map(|r| r[k]);
         let ft = file_time.map(|t| t[k]);
         match plan[k] {
-            Plan::Keep => push(&mut out, &mut source_row, k, period[k], c, r, ft),
+            Plan::Keep => {
+                push(&mut out, &mut source_row, k, period[k], c, r, ft);
+                push_temperature(&mut out, k, false);
+            }
             Plan::Split => {
                 split += 1;
                 let half_t = period[k] / 2.0;
@@ -1304,7 +1332,9 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                     r,
                     ft.map(|t| t - half_t),
                 );
+                push_temperature(&mut out, k, false);
                 push(&mut out, &mut source_row, k, half_t, c.map(|_| hi), r, ft);
+                push_temperature(&mut out, k, false);
             }
             Plan::MergeNext => {
                 merged += 1;
@@ -1320,6 +1350,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                     r2,
                     file_time.map(|t| t[k + 1]),
                 );
+                push_temperature(&mut out, k, true);
             }
             Plan::Exclude => {
                 excluded += 1;
@@ -1963,6 +1994,7 @@ mod tests {
             line: (0..n as u64).map(|k| k + 2).collect(),
             kn_from_file: Some(2.1442501069),
             latitude_from_file: None,
+            temperature: None,
             notes: vec![],
         }
     }

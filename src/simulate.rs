@@ -11,9 +11,13 @@
 //!   spikes.
 //!
 //! The scale factor is `K = K_n (1 + ΔSFC(t))` with Eq. (10):
-//! `ΔSFC(t) = ΔSFC0 + ΔSFC1·t + ΔSFC2·e^(−αt)`.
+//! `ΔSFC(t) = ΔSFC0 + ΔSFC1·t + ΔSFC2·e^(−αt)`, and with a [`ThermalSpec`]
+//! the thermal terms `c_T·(T − T_ref) + c_Ṫ·dT/dt` of a block temperature
+//! T that follows the ambient (with a laboratory's air-conditioning cycle)
+//! and its own heating with time constant τ_T (first order, solved in
+//! closed form), read by a sensor with noise and 0.01 °C quantisation.
 
-use crate::ingest::{Run, RunForm};
+use crate::ingest::{Run, RunForm, Temperatures};
 use crate::units::ARCSEC_PER_REV;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -53,6 +57,122 @@ pub struct SimulationSpec {
     /// Spikes: (0-based revolution index, size in deg/h).
     pub spikes: Vec<(usize, f64)>,
     pub seed: u64,
+    /// The block's temperature and its scale-factor terms; `None`: no
+    /// temperature column, and the run is as without this field.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thermal: Option<ThermalSpec>,
+}
+
+/// The thermal model of a simulated run. The block temperature obeys
+/// `τ_T·dT/dt = T_amb(t) + ΔT_self − T` with
+/// `T_amb(t) = ambient + A·sin(2πt/P + φ)` and `T(0) = start`; its scale
+/// factor has `c_T·(T − T_ref) + c_Ṫ·dT/dt` besides Eq. (10)'s terms.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ThermalSpec {
+    /// Mean ambient temperature (°C).
+    pub ambient_c: f64,
+    /// Amplitude A of the ambient's cycle (°C); 0 for a steady ambient.
+    pub ambient_cycle_c: f64,
+    /// Period P of the ambient's cycle (s).
+    pub ambient_cycle_period_s: f64,
+    /// Phase φ of the cycle at t = 0 (rad).
+    pub ambient_cycle_phase_rad: f64,
+    /// Block temperature at power-on (°C).
+    pub start_c: f64,
+    /// Rise ΔT_self of the running block above ambient, when settled (°C).
+    pub self_heating_c: f64,
+    /// Thermal time constant τ_T (s).
+    pub tau_t_s: f64,
+    /// c_T (ppm/°C).
+    pub c_t_ppm_per_c: f64,
+    /// c_Ṫ (ppm·s/°C).
+    pub c_tdot_ppm_s_per_c: f64,
+    /// T_ref of c_T (°C).
+    pub t_ref_c: f64,
+    /// White noise of the sensor (°C RMS) before quantisation.
+    pub sensor_noise_c: f64,
+    /// Quantisation step of the sensor (°C); 0 for none.
+    pub sensor_resolution_c: f64,
+}
+
+/// How a simulated run starts, for [`SimulationSpec::paper_like_thermal`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ThermalStart {
+    /// Power-on at ambient temperature (22 °C).
+    Cold,
+    /// Power-on shortly after a run: the block is still 9 °C above ambient.
+    Warm,
+    /// A cold start in a room at 27 °C.
+    OtherAmbient,
+}
+
+impl ThermalSpec {
+    /// A block like the paper's gyro's: 12 °C of self-heating with
+    /// τ_T = 2083 s (the paper's 1/α) in a 22 °C room whose air
+    /// conditioning cycles by ±2 °C in 2 h; c_T and c_Ṫ such that a cold
+    /// start gives the paper's ΔSFC2 = −0.0835 ppm (c_T − c_Ṫ/τ_T =
+    /// 0.0835/12 ppm/°C); a 0.005 °C sensor with 0.01 °C steps.
+    pub fn paper_like(start: ThermalStart) -> ThermalSpec {
+        let tau_t_s = 2083.0;
+        let c_tdot_ppm_s_per_c = 4.0;
+        let (ambient_c, start_c, phase) = match start {
+            ThermalStart::Cold => (22.0, 22.0, 0.0),
+            ThermalStart::Warm => (22.0, 31.0, 1.0),
+            ThermalStart::OtherAmbient => (27.0, 27.0, 2.5),
+        };
+        ThermalSpec {
+            ambient_c,
+            ambient_cycle_c: 2.0,
+            ambient_cycle_period_s: 7200.0,
+            ambient_cycle_phase_rad: phase,
+            start_c,
+            self_heating_c: 12.0,
+            tau_t_s,
+            c_t_ppm_per_c: 0.0835 / 12.0 + c_tdot_ppm_s_per_c / tau_t_s,
+            c_tdot_ppm_s_per_c,
+            t_ref_c: 25.0,
+            sensor_noise_c: 0.005,
+            sensor_resolution_c: 0.01,
+        }
+    }
+
+    /// The block temperature T(t) (°C), dT/dt (°C/s) and ∫₀ᵗ(T − T_ref)ds
+    /// (°C·s), in closed form: `T = E + g·sin(ωt + φ − ψ) + C·e^(−t/τ)`
+    /// with E = ambient + ΔT_self, g = A/√(1 + ω²τ²), ψ = atan(ωτ).
+    pub fn block(&self, t_s: f64) -> (f64, f64, f64) {
+        let tau = self.tau_t_s;
+        let omega = if self.ambient_cycle_period_s > 0.0 {
+            std::f64::consts::TAU / self.ambient_cycle_period_s
+        } else {
+            0.0
+        };
+        let equilibrium = self.ambient_c + self.self_heating_c;
+        let g = self.ambient_cycle_c / (1.0 + (omega * tau).powi(2)).sqrt();
+        let psi = (omega * tau).atan();
+        let phase = self.ambient_cycle_phase_rad - psi;
+        let c = self.start_c - equilibrium - g * phase.sin();
+        let decay = (-t_s / tau).exp();
+        let temperature = equilibrium + g * (omega * t_s + phase).sin() + c * decay;
+        let rate = g * omega * (omega * t_s + phase).cos() - c / tau * decay;
+        let cycle_integral = if omega > 0.0 {
+            g / omega * (phase.cos() - (omega * t_s + phase).cos())
+        } else {
+            0.0
+        };
+        let integral = (equilibrium - self.t_ref_c) * t_s
+            + cycle_integral
+            + c * tau * -(-t_s / tau).exp_m1();
+        (temperature, rate, integral)
+    }
+
+    /// ∫₀ᵗ of the thermal terms of ΔSFC (a fraction times s):
+    /// `c_T ∫(T − T_ref) + c_Ṫ (T(t) − T(0))`.
+    fn sfc_integral(&self, t_s: f64) -> f64 {
+        let (temperature, _, integral) = self.block(t_s);
+        1e-6 * (self.c_t_ppm_per_c * integral
+            + self.c_tdot_ppm_s_per_c * (temperature - self.start_c))
+    }
 }
 
 impl SimulationSpec {
@@ -78,6 +198,17 @@ impl SimulationSpec {
             missed_triggers: Vec::new(),
             spikes: Vec::new(),
             seed,
+            thermal: None,
+        }
+    }
+
+    /// [`Self::paper_like`] with its exponential made thermal: ΔSFC2 = 0
+    /// and the block of [`ThermalSpec::paper_like`] (a temperature column).
+    pub fn paper_like_thermal(seed: u64, start: ThermalStart) -> Self {
+        SimulationSpec {
+            dsfc2_ppm: 0.0,
+            thermal: Some(ThermalSpec::paper_like(start)),
+            ..Self::paper_like(seed)
         }
     }
 
@@ -92,7 +223,8 @@ impl SimulationSpec {
         } else {
             c2 * t_s
         };
-        c0 * t_s + 0.5 * c1 * t_s * t_s + exp_part
+        let thermal = self.thermal.as_ref().map_or(0.0, |th| th.sfc_integral(t_s));
+        c0 * t_s + 0.5 * c1 * t_s * t_s + exp_part + thermal
     }
 }
 
@@ -105,6 +237,9 @@ pub struct SimulatedRun {
     pub period_s: Vec<f64>,
     /// Pulse counts (pulses).
     pub count: Vec<u64>,
+    /// The temperature sensor's reading at each time stamp (°C), with a
+    /// [`ThermalSpec`].
+    pub temperature_c: Option<Vec<f64>>,
     pub spec: SimulationSpec,
 }
 
@@ -136,6 +271,10 @@ pub fn simulate(spec: &SimulationSpec) -> SimulatedRun {
     let mut time_s = Vec::with_capacity(n);
     let mut period_s = Vec::with_capacity(n);
     let mut count = Vec::with_capacity(n);
+    // The sensor's noise has a generator of its own: the counts are drawn
+    // as without it.
+    let mut sensor_rng = ChaCha8Rng::seed_from_u64(spec.seed ^ 0x7e3a_5c1d_9b2f_4e68);
+    let mut temperature_c = spec.thermal.as_ref().map(|_| Vec::with_capacity(n));
     for k in 1..=n {
         let z: f64 = normal.sample(&mut rng);
         let true_period = spec.period_s * (1.0 + spec.period_jitter_relative * z);
@@ -159,6 +298,15 @@ pub fn simulate(spec: &SimulationSpec) -> SimulatedRun {
         count.push((counter - previous_counter) as u64);
         period_s.push(stamp - previous_stamp);
         time_s.push(stamp);
+        if let (Some(th), Some(out)) = (&spec.thermal, temperature_c.as_mut()) {
+            let z: f64 = normal.sample(&mut sensor_rng);
+            let reading = th.block(true_t).0 + th.sensor_noise_c * z;
+            out.push(if th.sensor_resolution_c > 0.0 {
+                (reading / th.sensor_resolution_c).round() * th.sensor_resolution_c
+            } else {
+                reading
+            });
+        }
         previous_counter = counter;
         previous_stamp = stamp;
     }
@@ -183,11 +331,15 @@ pub fn simulate(spec: &SimulationSpec) -> SimulatedRun {
         count.remove(k + 1);
         period_s.remove(k + 1);
         time_s.remove(k + 1);
+        if let Some(t) = temperature_c.as_mut() {
+            t.remove(k);
+        }
     }
     SimulatedRun {
         time_s,
         period_s,
         count,
+        temperature_c,
         spec: spec.clone(),
     }
 }
@@ -205,22 +357,36 @@ impl SimulatedRun {
             line: (0..self.count.len() as u64).map(|k| k + 3).collect(),
             kn_from_file: Some(self.spec.kn_pulse_per_arcsec),
             latitude_from_file: None,
+            temperature: self.temperature_c.as_ref().map(|t| Temperatures {
+                columns: vec!["temp_c".to_string()],
+                values_c: vec![t.clone()],
+            }),
             notes: Vec::new(),
         }
     }
 
     /// The run as a CSV file: a `# kn = …` comment, a header and one row per
-    /// revolution (`time_s,period_s,count`).
+    /// revolution (`time_s,period_s,count`, and `temp_c` with a thermal
+    /// model).
     pub fn to_csv(&self) -> String {
-        let mut out = String::with_capacity(self.count.len() * 32 + 256);
+        let mut out = String::with_capacity(self.count.len() * 40 + 256);
+        let temperature = self.temperature_c.as_deref();
         out.push_str(&format!(
-            "# rlg-sfc simulated run: {} revolutions, seed {}\n# kn = {}\ntime_s,period_s,count\n",
+            "# rlg-sfc simulated run: {} revolutions, seed {}\n# kn = {}\ntime_s,period_s,count{}\n",
             self.count.len(),
             self.spec.seed,
-            self.spec.kn_pulse_per_arcsec
+            self.spec.kn_pulse_per_arcsec,
+            if temperature.is_some() { ",temp_c" } else { "" }
         ));
-        for ((t, p), c) in self.time_s.iter().zip(&self.period_s).zip(&self.count) {
-            out.push_str(&format!("{t:.7},{p:.7},{c}\n"));
+        let decimals = match &self.spec.thermal {
+            Some(th) if th.sensor_resolution_c >= 0.01 => 2,
+            _ => 4,
+        };
+        for (k, ((t, p), c)) in self.time_s.iter().zip(&self.period_s).zip(&self.count).enumerate() {
+            match temperature {
+                Some(temp) => out.push_str(&format!("{t:.7},{p:.7},{c},{:.*}\n", decimals, temp[k])),
+                None => out.push_str(&format!("{t:.7},{p:.7},{c}\n")),
+            }
         }
         out
     }

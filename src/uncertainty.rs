@@ -138,6 +138,17 @@ pub fn estimate_noise(residual_arcsec: &[f64], period_s: &[f64]) -> NoiseModel {
 /// `residual_arcsec(i)`, for i < `period_s.len()`: a long run's residuals
 /// are only visited in the blocks the estimate uses, never stored.
 pub fn estimate_noise_of(residual_arcsec: impl Fn(usize) -> f64, period_s: &[f64]) -> NoiseModel {
+    estimate_noise_with_likelihood_of(residual_arcsec, period_s).0
+}
+
+/// [`estimate_noise_of`], and the maximised Gaussian log-likelihood of the
+/// residuals' differences under that noise model (the differences it uses:
+/// all of them, or the blocks of a long run), for comparing models fitted
+/// to the same curve ([`crate::thermal`]).
+pub fn estimate_noise_with_likelihood_of(
+    residual_arcsec: impl Fn(usize) -> f64,
+    period_s: &[f64],
+) -> (NoiseModel, f64) {
     let n = period_s.len();
     // The differences r_i − r_{i−1} from i = 1: the first residual r_0 is
     // not a difference of two noise samples (Θ_0 = 0 is fixed and b0 moves
@@ -199,11 +210,16 @@ pub fn estimate_noise_of(residual_arcsec: impl Fn(usize) -> f64, period_s: &[f64
         brent_minimize(&f, grid[best - 1], grid[best], grid[best + 1], 1e-6, 60)
     };
     let rho = ln_rho.exp();
-    let (_, s2) = profile_neg_log_likelihood(&e, period_s, &segment_starts, rho);
-    NoiseModel {
+    let (neg_log_likelihood, s2) = profile_neg_log_likelihood(&e, period_s, &segment_starts, rho);
+    // The profile omits ½m(1 + ln 2π) (m differences).
+    let m = e.len() as f64;
+    let log_likelihood =
+        -neg_log_likelihood - 0.5 * m * (1.0 + (2.0 * std::f64::consts::PI).ln());
+    let noise = NoiseModel {
         white_angle_noise_arcsec: s2.sqrt(),
         random_walk_arcsec2_per_s: rho * s2,
-    }
+    };
+    (noise, log_likelihood)
 }
 
 /// Covariance of the 4-term fit's parameters `(c0, c1, c2, c3, ln a)` in the
@@ -227,6 +243,56 @@ fn triangular_inverse(r: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     r.solve_upper_triangular(&DMatrix::identity(p, p))
 }
 
+/// The sandwich covariance `C = (JᵀJ)⁻¹ JᵀΣJ (JᵀJ)⁻¹` of a least-squares
+/// estimate under `Σ = σ_φ² I + q·min(t_i, t_j)` (module docs), for the
+/// `k` columns of J given row by row (`row(i, out)`, i < `period_s.len()`),
+/// with `white` = σ_φ² and `q` in the squared units of the data; returns
+/// C and (JᵀJ)⁻¹. `None` when J is singular.
+pub fn sandwich_covariance(
+    k: usize,
+    period_s: &[f64],
+    row: impl Fn(usize, &mut [f64]) + Sync,
+    white: f64,
+    q: f64,
+) -> Option<(DMatrix<f64>, DMatrix<f64>)> {
+    let n = period_s.len();
+    // R of J (white noise) and R_w of the random walk's rows, at once.
+    let (r, r_walk) = crate::parallel::join(
+        || {
+            let mut out = vec![0.0; k];
+            let mut qr = StreamingQr::new(k);
+            for i in 0..n {
+                row(i, &mut out);
+                qr.push_row(&out);
+            }
+            qr.finish()
+        },
+        || {
+            // Random walk: rows √T_k c_k with c_k = Σ_{i≥k} J_i.
+            let mut out = vec![0.0; k];
+            let mut suffix = vec![0.0; k];
+            let mut walk = StreamingQr::new(k);
+            let mut scaled = vec![0.0; k];
+            for i in (0..n).rev() {
+                row(i, &mut out);
+                let w = period_s[i].sqrt();
+                for j in 0..k {
+                    suffix[j] += out[j];
+                    scaled[j] = w * suffix[j];
+                }
+                walk.push_row(&scaled);
+            }
+            walk.finish()
+        },
+    );
+    let r_inv = triangular_inverse(&r)?;
+    // (JᵀJ)⁻¹ = R⁻¹R⁻ᵀ;  R⁻¹(R⁻ᵀ M R⁻¹)R⁻ᵀ = HᵀH with H = R_w R⁻¹ R⁻ᵀ.
+    let jtj_inv = &r_inv * r_inv.transpose();
+    let h = &r_walk * &jtj_inv;
+    let covariance = &jtj_inv * white + h.transpose() * &h * q;
+    Some((covariance, jtj_inv))
+}
+
 /// The sandwich covariance of a 4-term fit for the noise `noise`.
 pub fn parameter_covariance(
     fit: &ExpPolyFit,
@@ -240,46 +306,13 @@ pub fn parameter_covariance(
     let params = model.parameters(terms);
     let poly = k - 2;
     let a = params[k - 1].exp();
-    let jacobian = |t: f64, row: &mut [f64]| {
-        jacobian_row_at(terms, model.u(t), &params[..=poly], a, row);
+    let jacobian = |i: usize, row: &mut [f64]| {
+        jacobian_row_at(terms, model.u(t_s[i]), &params[..=poly], a, row);
     };
-    // R of J (white noise) and R_w of the random walk's rows, at once.
-    let (r, r_walk) = crate::parallel::join(
-        || {
-            let mut row = vec![0.0; k];
-            let mut qr = StreamingQr::new(k);
-            for &t in t_s {
-                jacobian(t, &mut row);
-                qr.push_row(&row);
-            }
-            qr.finish()
-        },
-        || {
-            // Random walk: rows √T_k c_k with c_k = Σ_{i≥k} J_i.
-            let mut row = vec![0.0; k];
-            let mut suffix = vec![0.0; k];
-            let mut walk = StreamingQr::new(k);
-            let mut scaled = vec![0.0; k];
-            for i in (0..t_s.len()).rev() {
-                jacobian(t_s[i], &mut row);
-                let w = period_s[i].sqrt();
-                for j in 0..k {
-                    suffix[j] += row[j];
-                    scaled[j] = w * suffix[j];
-                }
-                walk.push_row(&scaled);
-            }
-            walk.finish()
-        },
-    );
-    let r_inv = triangular_inverse(&r)?;
     let y2 = model.y_scale_arcsec * model.y_scale_arcsec;
     let white = noise.white_angle_noise_arcsec.powi(2) / y2;
     let q = noise.random_walk_arcsec2_per_s / y2;
-    // (JᵀJ)⁻¹ = R⁻¹R⁻ᵀ;  R⁻¹(R⁻ᵀ M R⁻¹)R⁻ᵀ = HᵀH with H = R_w R⁻¹ R⁻ᵀ.
-    let jtj_inv = &r_inv * r_inv.transpose();
-    let h = &r_walk * &jtj_inv;
-    let covariance = &jtj_inv * white + h.transpose() * &h * q;
+    let (covariance, jtj_inv) = sandwich_covariance(k, period_s, jacobian, white, q)?;
     let n = t_s.len() as f64;
     let s2 = fit.rss_arcsec2 / y2 / (n - k as f64).max(1.0);
     Some(ParameterCovariance {

@@ -42,6 +42,10 @@ const LAYERS: &[(&str, &[&str])] = &[
         &["terms", "earth"],
     ),
     ("stage 6, uncertainty", &["uncertainty"]),
+    (
+        "the thermal model: τ_T and ΔSFC(T, Ṫ) on the same Θ",
+        &["thermal"],
+    ),
     ("stage 7, Allan deviation", &["allan"]),
     ("one run's analysis: stages 3–7", &["analysis"]),
     ("saved models and correction", &["model"]),

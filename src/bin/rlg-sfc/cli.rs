@@ -90,6 +90,11 @@ struct InputArgs {
     /// Column (1-based) holding the output rate (deg/h).
     #[arg(long, value_name = "COL", value_parser = column_number())]
     rate_col: Option<usize>,
+    /// Column (1-based) holding the gyro's temperature (°C): the only one
+    /// read (without it, columns named temp, temperature, temp_c, T_gyro, …
+    /// are read, and the first is analysed).
+    #[arg(long, value_name = "COL", value_parser = column_number())]
+    temperature_col: Option<usize>,
     /// Run files (CSV, one row per revolution).
     #[arg(required = true)]
     files: Vec<PathBuf>,
@@ -172,9 +177,33 @@ struct SimulateArgs {
     /// Random seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// A thermal run with a temperature column (temp_c): the paper's
+    /// exponential made thermal (τ_T = 2083 s, 12 °C of self-heating, a
+    /// ±2 °C air-conditioning cycle of 2 h), from a cold start at 22 °C, a
+    /// warm restart (31 °C) or a cold start at another ambient (27 °C).
+    #[arg(long, value_enum)]
+    thermal: Option<ThermalStartArg>,
     /// Output file (default: stdout).
     #[arg(long, short)]
     output: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum ThermalStartArg {
+    Cold,
+    Warm,
+    OtherAmbient,
+}
+
+impl From<ThermalStartArg> for rlg_sfc::simulate::ThermalStart {
+    fn from(a: ThermalStartArg) -> Self {
+        use rlg_sfc::simulate::ThermalStart;
+        match a {
+            ThermalStartArg::Cold => ThermalStart::Cold,
+            ThermalStartArg::Warm => ThermalStart::Warm,
+            ThermalStartArg::OtherAmbient => ThermalStart::OtherAmbient,
+        }
+    }
 }
 
 /// Most revolutions `simulate` writes: about 330 MB of CSV, within what
@@ -256,6 +285,7 @@ fn mapping_of(input: &InputArgs) -> ColumnMapping {
         count: input.count_col,
         period: input.period_col,
         rate: input.rate_col,
+        temperature: input.temperature_col,
     }
 }
 
@@ -557,7 +587,10 @@ fn validate_command(args: &ValidateArgs) -> ExitCode {
 }
 
 fn simulate_command(args: &SimulateArgs) -> ExitCode {
-    let mut spec = SimulationSpec::paper_like(args.seed);
+    let mut spec = match args.thermal {
+        Some(start) => SimulationSpec::paper_like_thermal(args.seed, start.into()),
+        None => SimulationSpec::paper_like(args.seed),
+    };
     spec.revolutions = args.revolutions;
     let csv = simulate(&spec).to_csv();
     match &args.output {

@@ -1,0 +1,754 @@
+//! Temperature and the scale factor: the paper's thermal explanation put to
+//! the test (docs/DESIGN.md, "The thermal model").
+//!
+//! The paper reads the exponential of Eq. (7) as the cavity loss settling
+//! after start-up ("1/α is the thermal delay time") and the linear term as
+//! the installation angle moving with thermal deformation. With a
+//! temperature column this module gives
+//!
+//! 1. **the thermal time constant**: the record fitted to the first-order
+//!    response `T(t) = T∞ − (T∞ − T₀)·e^(−t/τ_T)` by the variable
+//!    projection of [`crate::fit`] (its `b0 + b3 e^(−αt)` form, no initial
+//!    guess), with a 95% profile-likelihood interval of τ_T; the residuals'
+//!    lag-1 autocorrelation ρ₁ widens it (effective sample size
+//!    n(1 − ρ₁)/(1 + ρ₁)) and, above [`NOT_FIRST_ORDER_RHO`], says that the
+//!    record is not a first-order response;
+//! 2. **the thermal scale-factor model**
+//!    `ΔSFC(t) = c₀ + c_T·(T(t) − T_ref) + c_Ṫ·dT/dt + ΔSFC1·t`. The output
+//!    deviation is ω − Ω_m = Ω_r·ΔSFC(t) − const, so the angle-time curve
+//!    (Eq. 6) is *linear* in the regressors
+//!    `{1, t, ∫₀ᵗ(T − T_ref)ds, T(t) − T(0), t²}`:
+//!    `Θ = b0 + b1 t + b_T ∫(T − T_ref) + b_Ṫ (T − T₀) + b2 t²`, with
+//!    c_T = b_T/Ω_r, c_Ṫ = b_Ṫ/Ω_r, c₀ = b1/Ω_r (relative to the run's mean,
+//!    as ΔSFC0) and ΔSFC1 = 2 b2/Ω_r as Eq. (10). It is fitted on the same
+//!    Θ by Householder QR of scaled columns ([`crate::fit::StreamingQr`]),
+//!    its covariance is the sandwich of [`crate::uncertainty`] under the
+//!    same two-component noise model, and
+//! 3. **the comparison** with the paper's time model by the Gaussian
+//!    likelihood of both fits' residuals under their own noise model
+//!    ([`crate::uncertainty::estimate_noise_with_likelihood_of`]), AIC, BIC
+//!    and the residual RMS; the run supports the model of lower BIC.
+//!
+//! For a temperature that is exactly one exponential, dT/dt = (T∞ − T)/τ_T
+//! and ∫(T − T_ref) = (T∞ − T_ref)t − τ_T(T − T₀): c_T and c_Ṫ are then not
+//! separable (only c_T − c_Ṫ/τ_T is), and the report says so. A varying
+//! ambient (a laboratory's air-conditioning cycle) separates them.
+
+use crate::fit::{
+    fit_exp_poly, rss_at_alpha, solve_upper, FitError, FitStatus, StreamingQr, Terms,
+    TimeConstantRange,
+};
+use crate::format::sig;
+use crate::uncertainty::{estimate_noise_with_likelihood_of, sandwich_covariance, Estimate};
+use nalgebra::DVector;
+use serde::{Deserialize, Serialize};
+
+/// Residual lag-1 autocorrelation above which a temperature record is not
+/// a first-order response (for white sensor noise ρ₁ ≈ 0 ± 1/√n).
+pub const NOT_FIRST_ORDER_RHO: f64 = 0.5;
+/// Smallest temperature change over a run (°C) from which a time constant
+/// is fitted: a few steps of a 0.01 °C sensor.
+pub const MIN_TEMPERATURE_CHANGE_C: f64 = 0.05;
+/// χ²₁ 95% quantile: the profile-likelihood threshold.
+const CHI2_1_95: f64 = 3.841_458_820_694_124;
+
+/// How the first-order response describes the temperature record.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ResponseStatus {
+    /// A first-order response, τ_T inside the searched range.
+    Fits,
+    /// The residuals are correlated: not a first-order response (an
+    /// ambient that moves, a heater switching, a restart); τ_T is that of
+    /// the best single exponential.
+    NotFirstOrder,
+    /// The best time constant is the longest searched: the record does not
+    /// settle within the run (a ramp).
+    NoSettling,
+    /// The best time constant is the shortest searched: settled from the
+    /// start.
+    Settled,
+    /// The temperature hardly changes: no time constant.
+    Flat,
+}
+
+/// The first-order fit of the temperature record.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TemperatureResponse {
+    /// τ_T (s); `None` for a flat record.
+    pub tau_t_s: Option<f64>,
+    /// 95% profile-likelihood interval of τ_T (s); `None` when τ_T is not
+    /// identifiable (at the end of the searched range, or flat).
+    pub tau_t_ci95: Option<[f64; 2]>,
+    /// T₀ = T(0) of the fitted response (°C).
+    pub t0_c: f64,
+    /// T∞ (°C).
+    pub t_inf_c: f64,
+    /// RMS of the residuals (°C).
+    pub rms_c: f64,
+    /// Lag-1 autocorrelation of the residuals.
+    pub residual_lag1: f64,
+    pub status: ResponseStatus,
+    /// Why τ_T is doubtful, in words; `None` when it fits.
+    pub note: Option<String>,
+}
+
+/// Fits T(t) = T∞ − (T∞ − T₀)·e^(−t/τ_T) to a temperature record (°C) at
+/// the times `time_s`, searching τ_T over `range` (as 1/α).
+pub fn fit_temperature_response(
+    time_s: &[f64],
+    temperature_c: &[f64],
+    range: TimeConstantRange,
+) -> TemperatureResponse {
+    let n = temperature_c.len().min(time_s.len());
+    let (lo, hi) = temperature_c[..n]
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    let mean = temperature_c[..n].iter().sum::<f64>() / n.max(1) as f64;
+    let flat = |note: String| TemperatureResponse {
+        tau_t_s: None,
+        tau_t_ci95: None,
+        t0_c: mean,
+        t_inf_c: mean,
+        rms_c: crate::stats::std_dev(&temperature_c[..n]),
+        residual_lag1: 0.0,
+        status: ResponseStatus::Flat,
+        note: Some(note),
+    };
+    if !(hi - lo >= MIN_TEMPERATURE_CHANGE_C) {
+        return flat(format!(
+            "the temperature changes by only {} °C over the run (less than {MIN_TEMPERATURE_CHANGE_C} °C): no thermal time constant",
+            sig(hi - lo, 2)
+        ));
+    }
+    let fit = match fit_exp_poly(&time_s[..n], &temperature_c[..n], Terms::Constant, range) {
+        Ok(f) => f,
+        Err(FitError::TooFewPoints { .. } | FitError::NoVariation | FitError::NotFinite) => {
+            return flat("the temperature record cannot be fitted (too few or non-finite values)".to_string())
+        }
+    };
+    let value = |t: f64| fit.model.value_arcsec(t);
+    let (mut sum_sq, mut lag, mut previous) = (0.0, 0.0, None::<f64>);
+    for (&t, &y) in time_s[..n].iter().zip(&temperature_c[..n]) {
+        let r = y - value(t);
+        sum_sq += r * r;
+        if let Some(p) = previous {
+            lag += p * r;
+        }
+        previous = Some(r);
+    }
+    let rho1 = if sum_sq > 0.0 { lag / sum_sq } else { 0.0 };
+    let rms_c = (sum_sq / n as f64).sqrt();
+    let t0_c = fit.b0_arcsec + fit.b3_arcsec;
+    let t_inf_c = fit.b0_arcsec;
+    let tau = 1.0 / fit.alpha_per_s;
+    let edge = match fit.status {
+        FitStatus::AlphaAtLongestTimeConstant => Some((
+            ResponseStatus::NoSettling,
+            format!(
+                "the temperature does not settle within the run (from {} to {} °C, no curvature a time constant shorter than {} s explains): no thermal time constant",
+                sig(temperature_c[0], 4),
+                sig(temperature_c[n - 1], 4),
+                sig(range.longest_s, 3)
+            ),
+        )),
+        FitStatus::AlphaAtShortestTimeConstant => Some((
+            ResponseStatus::Settled,
+            "the temperature is settled from the start of the run: no thermal time constant".to_string(),
+        )),
+        _ => None,
+    };
+    if let Some((status, note)) = edge {
+        return TemperatureResponse {
+            tau_t_s: Some(tau),
+            tau_t_ci95: None,
+            t0_c,
+            t_inf_c,
+            rms_c,
+            residual_lag1: rho1,
+            status,
+            note: Some(note),
+        };
+    }
+    // Profile likelihood of ln α with the effective sample size of
+    // AR(1)-correlated residuals.
+    let n_eff = (n as f64 * (1.0 - rho1) / (1.0 + rho1)).clamp(2.0, n as f64);
+    let rss_min = fit.rss_arcsec2;
+    let ln_alpha = fit.alpha_per_s.ln();
+    let excess = |x: f64| -> f64 {
+        match rss_at_alpha(&time_s[..n], &temperature_c[..n], Terms::Constant, x.exp()) {
+            Some(rss) => n_eff * (rss.max(rss_min) / rss_min).ln() - CHI2_1_95,
+            None => f64::INFINITY,
+        }
+    };
+    let bounds = ((1.0 / range.longest_s).ln(), (1.0 / range.shortest_s).ln());
+    let side = |dir: f64| -> Option<f64> {
+        let end = if dir < 0.0 { bounds.0 } else { bounds.1 };
+        let (mut inside, mut step) = (ln_alpha, 0.01);
+        let mut outside = None;
+        for _ in 0..200 {
+            let x = if dir < 0.0 {
+                (inside - step).max(end)
+            } else {
+                (inside + step).min(end)
+            };
+            if excess(x) >= 0.0 {
+                outside = Some(x);
+                break;
+            }
+            inside = x;
+            if x == end {
+                return None;
+            }
+            step *= 1.5;
+        }
+        let mut out = outside?;
+        for _ in 0..50 {
+            let mid = 0.5 * (inside + out);
+            if excess(mid) >= 0.0 {
+                out = mid;
+            } else {
+                inside = mid;
+            }
+            if (out - inside).abs() < 1e-6 {
+                break;
+            }
+        }
+        Some(0.5 * (inside + out))
+    };
+    let (alpha_lo, alpha_hi) = (side(-1.0), side(1.0));
+    let tau_t_ci95 = match (alpha_lo, alpha_hi) {
+        (Some(a), Some(b)) => Some([1.0 / b.exp(), 1.0 / a.exp()]),
+        _ => None,
+    };
+    let (status, note) = if rho1 > NOT_FIRST_ORDER_RHO {
+        (
+            ResponseStatus::NotFirstOrder,
+            Some(format!(
+                "the temperature is not a first-order response (residuals correlated: lag-1 autocorrelation {}, RMS {} °C): τ_T is that of the best single exponential, its interval widened for the correlation",
+                sig(rho1, 3),
+                sig(rms_c, 2)
+            )),
+        )
+    } else if tau_t_ci95.is_none() {
+        (
+            ResponseStatus::Fits,
+            Some("τ_T's interval reaches the end of the searched range: τ_T is poorly determined".to_string()),
+        )
+    } else {
+        (ResponseStatus::Fits, None)
+    };
+    TemperatureResponse {
+        tau_t_s: Some(tau),
+        tau_t_ci95,
+        t0_c,
+        t_inf_c,
+        rms_c,
+        residual_lag1: rho1,
+        status,
+        note,
+    }
+}
+
+/// A run's temperature: its columns, the first-order fit of the analysed
+/// one (the first), and τ_T against the thermal delay time 1/α.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TemperatureAnalysis {
+    /// The temperature columns read; the first is analysed.
+    pub columns: Vec<String>,
+    pub tau_t_s: Option<f64>,
+    pub tau_t_ci95: Option<[f64; 2]>,
+    pub t0_c: f64,
+    pub t_inf_c: f64,
+    pub rms_c: f64,
+    /// τ_T / (1/α): does the scale factor settle with the temperature?
+    pub ratio_to_thermal_delay: Option<f64>,
+    pub ratio_ci95: Option<[f64; 2]>,
+    pub residual_lag1: f64,
+    pub status: ResponseStatus,
+    pub note: Option<String>,
+    /// The columns' values (°C), row for row with the analysis's time.
+    #[serde(skip)]
+    pub values_c: Vec<Vec<f64>>,
+}
+
+impl TemperatureAnalysis {
+    /// The analysis of temperature columns `columns` / `values_c` (the
+    /// first analysed) at the times `time_s`, with the run's thermal delay
+    /// time 1/α and its interval.
+    pub fn new(
+        columns: Vec<String>,
+        values_c: Vec<Vec<f64>>,
+        time_s: &[f64],
+        range: TimeConstantRange,
+        thermal_delay_s: f64,
+        thermal_delay_ci95: Option<[f64; 2]>,
+    ) -> TemperatureAnalysis {
+        let response =
+            fit_temperature_response(time_s, values_c.first().map_or(&[], |v| v), range);
+        let (ratio, ratio_ci95) = match (response.tau_t_s, response.tau_t_ci95, thermal_delay_ci95) {
+            (Some(tau), Some(ci), Some(delay_ci)) => {
+                ratio_with_interval(tau, ci, thermal_delay_s, delay_ci)
+            }
+            (Some(tau), _, _) => (tau / thermal_delay_s, None),
+            _ => (f64::NAN, None),
+        };
+        TemperatureAnalysis {
+            columns,
+            tau_t_s: response.tau_t_s,
+            tau_t_ci95: response.tau_t_ci95,
+            t0_c: response.t0_c,
+            t_inf_c: response.t_inf_c,
+            rms_c: response.rms_c,
+            ratio_to_thermal_delay: ratio.is_finite().then_some(ratio),
+            ratio_ci95,
+            residual_lag1: response.residual_lag1,
+            status: response.status,
+            note: response.note,
+            values_c,
+        }
+    }
+
+    /// The analysed column (°C).
+    pub fn primary_c(&self) -> &[f64] {
+        self.values_c.first().map_or(&[], |v| v.as_slice())
+    }
+}
+
+/// The thermal scale-factor terms, as a saved model carries them:
+/// `ΔSFC(t) = c₀ + c_T·(T − T_ref) + c_Ṫ·dT/dt + ΔSFC1·t` (ppm).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ThermalTerms {
+    /// c₀ (ppm), relative to the fitted run's mean output (as ΔSFC0).
+    pub c0_ppm: f64,
+    /// c_T (ppm/°C).
+    pub c_t_ppm_per_c: f64,
+    /// c_Ṫ (ppm per °C/s, i.e. ppm·s/°C).
+    pub c_tdot_ppm_s_per_c: f64,
+    /// ΔSFC1 (ppm/h): the installation-angle term, linear in time.
+    pub dsfc1_ppm_per_h: f64,
+    /// T_ref (°C): the fitted run's time-weighted mean temperature.
+    pub t_ref_c: f64,
+}
+
+impl ThermalTerms {
+    /// The mean ΔSFC over each revolution (ppm) of a run with periods
+    /// `period_s` and end-of-revolution temperatures `temperature_c`
+    /// (smoothed as for the fit, [`smoothed_temperature_c`]):
+    /// `c₀ + c_T(T̄_i − T_ref) + c_Ṫ(T_i − T_{i−1})/T_i + ΔSFC1·t̄_i`, with
+    /// T̄_i, t̄_i the revolution's mid values (T₀ taken as T₁): the
+    /// increments of the model of Θ, so the correction of the run the
+    /// terms came from is ω_i − (its fitted dΘ)/T_i.
+    pub fn dsfc_ppm_per_revolution(&self, period_s: &[f64], temperature_c: &[f64]) -> Vec<f64> {
+        let n = period_s.len().min(temperature_c.len());
+        let duration_s: f64 = period_s[..n].iter().sum();
+        let smoothed = smoothed_temperature_c(&temperature_c[..n], smoothing_window(n, duration_s));
+        let temperature_c = &smoothed[..];
+        let mut out = Vec::with_capacity(n);
+        let (mut t_end, mut previous) = (0.0, temperature_c.first().copied().unwrap_or(0.0));
+        for (&p, &temp) in period_s.iter().zip(temperature_c) {
+            let mid_t = t_end + 0.5 * p;
+            t_end += p;
+            out.push(
+                self.c0_ppm
+                    + self.c_t_ppm_per_c * (0.5 * (previous + temp) - self.t_ref_c)
+                    + self.c_tdot_ppm_s_per_c * (temp - previous) / p
+                    + self.dsfc1_ppm_per_h * mid_t / 3600.0,
+            );
+            previous = temp;
+        }
+        out
+    }
+}
+
+/// Uncertainties of the thermal model's coefficients.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ThermalUncertainty {
+    pub c0_ppm: Estimate,
+    pub c_t_ppm_per_c: Estimate,
+    pub c_tdot_ppm_s_per_c: Estimate,
+    pub dsfc1_ppm_per_h: Estimate,
+}
+
+/// The time model (Eq. 7) against the thermal model on the same Θ.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ModelComparison {
+    /// Gaussian log-likelihood of each fit's residual differences under its
+    /// own noise model (white angle noise + angle random walk).
+    pub log_likelihood_time: f64,
+    pub log_likelihood_thermal: f64,
+    /// Parameters counted: 5 of the fit and 2 of the noise, each.
+    pub parameters_time: usize,
+    pub parameters_thermal: usize,
+    pub aic_time: f64,
+    pub aic_thermal: f64,
+    pub bic_time: f64,
+    pub bic_thermal: f64,
+    /// RMS of the Θ residuals (arcsec).
+    pub rms_time_arcsec: f64,
+    pub rms_thermal_arcsec: f64,
+}
+
+/// Which model a run supports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PreferredModel {
+    Time,
+    Thermal,
+}
+
+/// The thermal scale-factor model fitted to one run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ThermalModel {
+    pub c0_ppm: f64,
+    pub c_t_ppm_per_c: f64,
+    pub c_tdot_ppm_s_per_c: f64,
+    pub dsfc1_ppm_per_h: f64,
+    pub t_ref_c: f64,
+    pub uncertainty: ThermalUncertainty,
+    /// Correlation of the c_T and c_Ṫ estimates.
+    pub correlation_c_t_c_tdot: f64,
+    pub comparison: ModelComparison,
+    /// The model of lower BIC.
+    pub preferred: PreferredModel,
+    /// Doubts, in words.
+    pub notes: Vec<String>,
+}
+
+impl ThermalModel {
+    pub fn terms(&self) -> ThermalTerms {
+        ThermalTerms {
+            c0_ppm: self.c0_ppm,
+            c_t_ppm_per_c: self.c_t_ppm_per_c,
+            c_tdot_ppm_s_per_c: self.c_tdot_ppm_s_per_c,
+            dsfc1_ppm_per_h: self.dsfc1_ppm_per_h,
+            t_ref_c: self.t_ref_c,
+        }
+    }
+}
+
+/// What the comparison needs of the time model's fit on the same Θ.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TimeModelFit {
+    pub log_likelihood: f64,
+    pub rms_arcsec: f64,
+}
+
+/// Revolutions of the local-linear smoothing of the temperature before the
+/// thermal model's regressors are formed, as a duration (s): the sensor's
+/// noise and 0.01 °C steps would otherwise enter T − T₀ as white noise of
+/// Θ (errors in the regressor) and cost the model its likelihood; a
+/// gyro's temperature does not move in a minute.
+pub const SMOOTHING_S: f64 = 60.0;
+
+/// The temperature record smoothed by a local straight line through the
+/// `window` nearest revolutions (by index; the window kept whole at the
+/// ends, so a warm-up's slope is not biased there), in O(n).
+pub fn smoothed_temperature_c(temperature_c: &[f64], window: usize) -> Vec<f64> {
+    let n = temperature_c.len();
+    let w = window.clamp(1, n.max(1));
+    if w < 3 {
+        return temperature_c.to_vec();
+    }
+    // Prefix sums of y and k·y (k the index) for every window's line.
+    let mut sy = Vec::with_capacity(n + 1);
+    let mut sky = Vec::with_capacity(n + 1);
+    sy.push(0.0);
+    sky.push(0.0);
+    for (k, &y) in temperature_c.iter().enumerate() {
+        sy.push(sy[k] + y);
+        sky.push(sky[k] + k as f64 * y);
+    }
+    let half = w / 2;
+    (0..n)
+        .map(|i| {
+            let lo = i.saturating_sub(half).min(n - w);
+            let hi = lo + w;
+            let m = w as f64;
+            // Index centred on the window: mean k̄, Σ(k − k̄)² = m(m² − 1)/12.
+            let k_mean = lo as f64 + 0.5 * (m - 1.0);
+            let sum_y = sy[hi] - sy[lo];
+            let sum_ky = sky[hi] - sky[lo];
+            let slope = (sum_ky - k_mean * sum_y) / (m * (m * m - 1.0) / 12.0);
+            sum_y / m + slope * (i as f64 - k_mean)
+        })
+        .collect()
+}
+
+/// The smoothing window (revolutions) of [`SMOOTHING_S`] for a run of
+/// `revolutions` in `duration_s`: odd, at most a fiftieth of the run.
+pub fn smoothing_window(revolutions: usize, duration_s: f64) -> usize {
+    let per_revolution = duration_s / revolutions.max(1) as f64;
+    let w = ((SMOOTHING_S / per_revolution).round() as usize).min(revolutions / 50);
+    w | 1
+}
+
+/// |correlation| of c_T and c_Ṫ above which the run is said not to separate them.
+pub const INSEPARABLE_CORRELATION: f64 = 0.99;
+
+/// The regressors' columns of the thermal model at revolution i, scaled to
+/// O(1): `[1, u, u², I_i/s_I, D_i/s_D]` with u as in [`crate::fit`],
+/// `I_i = Σ_{j≤i} ½(T_{j−1} + T_j − 2T_ref)·T_j` (trapezoids, T₀ := T₁)
+/// and `D_i = T_i − T₁`, T the smoothed record ([`smoothed_temperature_c`]).
+struct Regressors<'a> {
+    time_s: &'a [f64],
+    temperature_c: &'a [f64],
+    integral_c_s: Vec<f64>,
+    t_origin_s: f64,
+    half_span_s: f64,
+    integral_scale: f64,
+    difference_scale: f64,
+}
+
+impl Regressors<'_> {
+    fn row(&self, i: usize, out: &mut [f64]) {
+        let u = (self.time_s[i] - self.t_origin_s) / self.half_span_s - 1.0;
+        out[0] = 1.0;
+        out[1] = u;
+        out[2] = u * u;
+        out[3] = self.integral_c_s[i] / self.integral_scale;
+        out[4] = (self.temperature_c[i] - self.temperature_c[0]) / self.difference_scale;
+    }
+}
+
+/// Fits the thermal model to the angle-time curve Θ (arcsec) of a run with
+/// times `time_s`, periods `period_s` and temperatures `temperature_c`
+/// (°C), rotation rate Ω_r (arcsec/s), and compares it with the time
+/// model's fit. `None` when the columns are singular (a constant
+/// temperature) or the numbers are not finite.
+pub fn fit_thermal_model(
+    time_s: &[f64],
+    period_s: &[f64],
+    theta_arcsec: &[f64],
+    temperature_c: &[f64],
+    rotation_rate_arcsec_s: f64,
+    time_model: TimeModelFit,
+) -> Option<ThermalModel> {
+    let n = time_s.len();
+    if n < 12 || period_s.len() != n || theta_arcsec.len() != n || temperature_c.len() != n {
+        return None;
+    }
+    let duration_s = time_s[n - 1];
+    let smoothed = smoothed_temperature_c(temperature_c, smoothing_window(n, duration_s));
+    let temperature_c = &smoothed[..];
+    let t_ref_c = temperature_c
+        .iter()
+        .zip(period_s)
+        .map(|(t, p)| t * p)
+        .sum::<f64>()
+        / period_s.iter().sum::<f64>();
+    let mut integral_c_s = Vec::with_capacity(n);
+    let (mut sum, mut previous) = (0.0, temperature_c[0]);
+    for (&temp, &p) in temperature_c.iter().zip(period_s) {
+        sum += (0.5 * (previous + temp) - t_ref_c) * p;
+        previous = temp;
+        integral_c_s.push(sum);
+    }
+    let max_abs = |v: &mut dyn Iterator<Item = f64>| v.fold(0.0f64, |m, x| m.max(x.abs()));
+    let integral_scale = max_abs(&mut integral_c_s.iter().copied());
+    let difference_scale = max_abs(&mut temperature_c.iter().map(|t| t - temperature_c[0]));
+    let y_scale = max_abs(&mut theta_arcsec.iter().copied());
+    let half_span_s = 0.5 * (time_s[n - 1] - time_s[0]);
+    if !(integral_scale > 0.0 && difference_scale > 0.0 && y_scale > 0.0 && half_span_s > 0.0)
+        || !(integral_scale.is_finite() && difference_scale.is_finite() && y_scale.is_finite())
+    {
+        return None;
+    }
+    let x = Regressors {
+        time_s,
+        temperature_c,
+        integral_c_s,
+        t_origin_s: time_s[0],
+        half_span_s,
+        integral_scale,
+        difference_scale,
+    };
+    // Least squares by QR of [J | y] (never normal equations).
+    const K: usize = 5;
+    let mut qr = StreamingQr::new(K + 1);
+    let mut row = [0.0; K + 1];
+    for i in 0..n {
+        x.row(i, &mut row[..K]);
+        row[K] = theta_arcsec[i] / y_scale;
+        qr.push_row(&row);
+    }
+    let r = qr.finish();
+    let rk = r.view((0, 0), (K, K)).into_owned();
+    let scale = (0..K).map(|i| rk[(i, i)].abs()).fold(0.0, f64::max);
+    if (0..K).any(|i| !(rk[(i, i)].abs() > scale * 1e-12)) {
+        return None;
+    }
+    let c = solve_upper(&rk, &r.view((0, K), (K, 1)).column(0).into_owned());
+    let model_at = |i: usize| {
+        let mut j = [0.0; K];
+        x.row(i, &mut j);
+        y_scale * j.iter().zip(&c).map(|(a, b)| a * b).sum::<f64>()
+    };
+    let residual = |i: usize| theta_arcsec[i] - model_at(i);
+    let rss: f64 = (0..n).map(|i| residual(i).powi(2)).sum();
+    let (noise, log_likelihood) = estimate_noise_with_likelihood_of(residual, period_s);
+    let y2 = y_scale * y_scale;
+    let (cov, _) = sandwich_covariance(
+        K,
+        period_s,
+        |i, out| x.row(i, out),
+        noise.white_angle_noise_arcsec.powi(2) / y2,
+        noise.random_walk_arcsec2_per_s / y2,
+    )?;
+    // The coefficients, linear in c: value = gᵀc for each.
+    let omega = rotation_rate_arcsec_s;
+    let h = half_span_s;
+    let tc = x.t_origin_s + h;
+    let ppm = 1e6 * y_scale / omega;
+    let gradients: [[f64; K]; 4] = [
+        // c₀ = b1/Ω_r, b1 = s(c1/h − 2 c2 tc/h²).
+        [0.0, ppm / h, -2.0 * ppm * tc / (h * h), 0.0, 0.0],
+        [0.0, 0.0, 0.0, ppm / integral_scale, 0.0],
+        [0.0, 0.0, 0.0, 0.0, ppm / difference_scale],
+        // ΔSFC1 = 2 b2/Ω_r (per hour), b2 = s c2/h².
+        [0.0, 0.0, 2.0 * 3600.0 * ppm / (h * h), 0.0, 0.0],
+    ];
+    let estimate = |g: &[f64; K]| {
+        let gv = DVector::from_row_slice(g);
+        let value = g.iter().zip(&c).map(|(a, b)| a * b).sum::<f64>();
+        let variance = (gv.transpose() * &cov * &gv)[(0, 0)].max(0.0);
+        Estimate::symmetric(value, variance.sqrt())
+    };
+    let [c0, c_t, c_tdot, dsfc1] = gradients.map(|g| estimate(&g));
+    let correlation = cov[(3, 4)] / (cov[(3, 3)] * cov[(4, 4)]).sqrt();
+    let values = [c0.value, c_t.value, c_tdot.value, dsfc1.value];
+    if !values.iter().all(|v| v.is_finite()) || !log_likelihood.is_finite() {
+        return None;
+    }
+    let m = (n - 1) as f64;
+    let (k_time, k_thermal) = (7usize, 7usize);
+    let comparison = ModelComparison {
+        log_likelihood_time: time_model.log_likelihood,
+        log_likelihood_thermal: log_likelihood,
+        parameters_time: k_time,
+        parameters_thermal: k_thermal,
+        aic_time: 2.0 * k_time as f64 - 2.0 * time_model.log_likelihood,
+        aic_thermal: 2.0 * k_thermal as f64 - 2.0 * log_likelihood,
+        bic_time: k_time as f64 * m.ln() - 2.0 * time_model.log_likelihood,
+        bic_thermal: k_thermal as f64 * m.ln() - 2.0 * log_likelihood,
+        rms_time_arcsec: time_model.rms_arcsec,
+        rms_thermal_arcsec: (rss / n as f64).sqrt(),
+    };
+    let preferred = if comparison.bic_thermal < comparison.bic_time {
+        PreferredModel::Thermal
+    } else {
+        PreferredModel::Time
+    };
+    let mut notes = Vec::new();
+    if correlation.abs() > INSEPARABLE_CORRELATION {
+        notes.push(format!(
+            "c_T and c_Ṫ are not separated by this run (correlation {}): its temperature is close to one exponential, for which ∫(T − T_ref)dt = (T∞ − T_ref)t − τ_T(T − T₀); only c_T − c_Ṫ/τ_T is well determined",
+            sig(correlation, 4)
+        ));
+    }
+    Some(ThermalModel {
+        c0_ppm: c0.value,
+        c_t_ppm_per_c: c_t.value,
+        c_tdot_ppm_s_per_c: c_tdot.value,
+        dsfc1_ppm_per_h: dsfc1.value,
+        t_ref_c,
+        uncertainty: ThermalUncertainty {
+            c0_ppm: c0,
+            c_t_ppm_per_c: c_t,
+            c_tdot_ppm_s_per_c: c_tdot,
+            dsfc1_ppm_per_h: dsfc1,
+        },
+        correlation_c_t_c_tdot: correlation,
+        comparison,
+        preferred,
+        notes,
+    })
+}
+
+/// τ_T / (1/α) with its 95% interval, from the two intervals taken as
+/// independent normal in the logarithm (half-width / 1.96 each).
+pub fn ratio_with_interval(
+    tau_t_s: f64,
+    tau_t_ci95: [f64; 2],
+    thermal_delay_s: f64,
+    thermal_delay_ci95: [f64; 2],
+) -> (f64, Option<[f64; 2]>) {
+    let ratio = tau_t_s / thermal_delay_s;
+    let se = |ci: [f64; 2]| (ci[1] / ci[0]).ln() / (2.0 * crate::uncertainty::Z95);
+    let (a, b) = (se(tau_t_ci95), se(thermal_delay_ci95));
+    let s = (a * a + b * b).sqrt();
+    let ci = (s.is_finite() && ratio > 0.0 && ratio.is_finite()).then(|| {
+        let z = crate::uncertainty::Z95 * s;
+        [ratio * (-z).exp(), ratio * z.exp()]
+    });
+    (ratio, ci)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A first-order record without noise gives its τ_T back.
+    #[test]
+    fn exact_response_is_recovered() {
+        let time_s: Vec<f64> = (1..=5000).map(|i| i as f64 * 1.5).collect();
+        let temp: Vec<f64> = time_s
+            .iter()
+            .map(|t| 35.0 - 12.0 * (-t / 1800.0).exp() + 1e-4 * ((t * 7.3).sin()))
+            .collect();
+        let r = fit_temperature_response(
+            &time_s,
+            &temp,
+            TimeConstantRange::for_run(1.5, 7500.0),
+        );
+        assert_eq!(r.status, ResponseStatus::Fits, "{r:?}");
+        let tau = r.tau_t_s.unwrap();
+        assert!((tau / 1800.0 - 1.0).abs() < 1e-3, "{tau}");
+        assert!((r.t_inf_c - 35.0).abs() < 1e-3 && (r.t0_c - 23.0).abs() < 1e-3, "{r:?}");
+        let ci = r.tau_t_ci95.unwrap();
+        assert!(ci[0] < tau && tau < ci[1], "{ci:?}");
+    }
+
+    /// A ramp does not settle, a constant is flat, a sinusoid is not first-order.
+    #[test]
+    fn records_that_do_not_fit_say_so() {
+        let time_s: Vec<f64> = (1..=4000).map(|i| i as f64 * 1.5).collect();
+        let range = TimeConstantRange::for_run(1.5, 6000.0);
+        let flat: Vec<f64> = time_s.iter().map(|_| 25.0).collect();
+        assert_eq!(fit_temperature_response(&time_s, &flat, range).status, ResponseStatus::Flat);
+        let cycle: Vec<f64> = time_s
+            .iter()
+            .map(|t| 30.0 - 5.0 * (-t / 1000.0).exp() + 0.5 * (t / 300.0).sin())
+            .collect();
+        let r = fit_temperature_response(&time_s, &cycle, range);
+        assert_eq!(r.status, ResponseStatus::NotFirstOrder, "{r:?}");
+        assert!(r.note.unwrap().contains("not a first-order"));
+    }
+
+    #[test]
+    fn smoothing_keeps_a_line_and_quiets_noise() {
+        let line: Vec<f64> = (0..200).map(|k| 20.0 + 0.01 * k as f64).collect();
+        let s = smoothed_temperature_c(&line, 21);
+        assert!(s.iter().zip(&line).all(|(a, b)| (a - b).abs() < 1e-9));
+        let zigzag: Vec<f64> = (0..200).map(|k| if k % 2 == 0 { 0.01 } else { 0.0 }).collect();
+        let s = smoothed_temperature_c(&zigzag, 21);
+        assert!(s[100..].iter().all(|v| (v - 0.005).abs() < 1e-3), "{:?}", &s[100..110]);
+    }
+
+    #[test]
+    fn correction_of_a_constant_temperature_is_the_constant_and_linear_terms() {
+        let terms = ThermalTerms {
+            c0_ppm: 0.1,
+            c_t_ppm_per_c: 0.01,
+            c_tdot_ppm_s_per_c: 5.0,
+            dsfc1_ppm_per_h: 0.0036,
+            t_ref_c: 20.0,
+        };
+        let d = terms.dsfc_ppm_per_revolution(&[2.0, 2.0], &[30.0, 30.0]);
+        // 0.1 + 0.01·10 + 0.0036·(t̄/3600): t̄ = 1 s, 3 s.
+        assert!((d[0] - (0.2 + 1e-6)).abs() < 1e-12 && (d[1] - (0.2 + 3e-6)).abs() < 1e-12);
+    }
+}
