@@ -527,6 +527,7 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
                 t.columns,
                 t.values_c,
                 &time_s,
+                &period_s,
                 range,
                 terms.thermal_delay_s,
                 uncertainty.as_ref().map(|u| u.thermal_delay_s.ci95),

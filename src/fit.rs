@@ -513,32 +513,6 @@ fn solve_linear(terms: Terms, data: &Scaled, a: f64, stride: usize) -> (Vec<f64>
     (c, rss)
 }
 
-/// `RSS(α) = min_b ‖y − A(α) b‖²` (units of y²) on every point at a
-/// fixed α: the profile of a fit's residual over α, for a
-/// profile-likelihood interval ([`crate::thermal`]). `None` where
-/// [`fit_exp_poly`] would refuse the data.
-pub fn rss_at_alpha(t_s: &[f64], y: &[f64], terms: Terms, alpha_per_s: f64) -> Option<f64> {
-    let n = t_s.len();
-    if n < 2 || y.len() != n {
-        return None;
-    }
-    let y_scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let half_span_s = 0.5 * (t_s[n - 1] - t_s[0]);
-    if !(half_span_s > 0.0 && y_scale > 0.0 && y_scale.is_finite()) {
-        return None;
-    }
-    let data = Scaled {
-        t_s,
-        theta_arcsec: y,
-        stride: 1,
-        t_origin_s: t_s[0],
-        half_span_s,
-        y_scale_arcsec: y_scale,
-    };
-    let (_, rss) = solve_linear(terms, &data, alpha_per_s * half_span_s, 1);
-    Some(rss * y_scale * y_scale)
-}
-
 /// Back substitution that tolerates an exactly singular R (zero pivots give 0).
 pub(crate) fn solve_upper(r: &DMatrix<f64>, z: &DVector<f64>) -> Vec<f64> {
     let p = r.nrows();

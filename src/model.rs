@@ -6,6 +6,13 @@
 //! correction of revolution i is `ω_i − ΔSFC(t_i)·Ω_r`, with the new run's
 //! own Ω_r; for the run the model came from this is exactly
 //! `ω_i − dΘ/dt(t_i)` (Fig. 4b).
+//!
+//! A *thermal* model ([`SavedModel::thermal`], from
+//! [`SavedModel::from_analysis_thermal`]) carries
+//! `ΔSFC = c₀ + c_T(T − T_ref) + c_Ṫ dT/dt + ΔSFC1·t`
+//! ([`crate::thermal`]) and corrects a new run with the new run's own
+//! temperatures: a warm restart or a run at another ambient is corrected
+//! for the heat it actually had, not for the warm-up of the model's run.
 
 use crate::allan::{allan_curve, noise_figures, AllanPoint, NoiseFigures};
 use crate::analysis::RunAnalysis;
@@ -18,6 +25,7 @@ use crate::series::{cumulative_time_s, output_rate_of};
 use crate::settings::{Estimator, Settings};
 use crate::stats::{moving_average, std_dev};
 use crate::terms::DsfcModel;
+use crate::thermal::ThermalTerms;
 use crate::units::ARCSEC_PER_REV;
 use serde::{Deserialize, Serialize};
 
@@ -57,6 +65,19 @@ pub struct SavedModel {
     /// before it was recorded have none).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub provenance: Option<ModelProvenance>,
+    /// The thermal terms: a thermal model corrects with them and the new
+    /// run's temperatures instead of `terms` (absent from time models).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thermal: Option<SavedThermal>,
+}
+
+/// A saved model's thermal terms and the temperatures they were fitted over.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SavedThermal {
+    pub terms: ThermalTerms,
+    /// Lowest and highest temperature of the model's run (°C).
+    pub temperature_range_c: [f64; 2],
 }
 
 impl SavedModel {
@@ -92,7 +113,33 @@ impl SavedModel {
             units,
             estimator: a.estimator,
             provenance: None,
+            thermal: None,
         }
+    }
+
+    /// The thermal model of an analysed run (its time terms kept beside);
+    /// `None` when the run has no thermal model.
+    pub fn from_analysis_thermal(a: &RunAnalysis) -> Option<SavedModel> {
+        let m = a.thermal_model.as_ref()?;
+        let t = a.temperature.as_ref()?.primary_c();
+        let range = t.iter().fold([f64::INFINITY, f64::NEG_INFINITY], |[lo, hi], &v| {
+            [lo.min(v), hi.max(v)]
+        });
+        let mut model = SavedModel::from_analysis(a);
+        for (k, v) in [
+            ("c0_ppm", "ppm"),
+            ("c_t_ppm_per_c", "ppm/°C"),
+            ("c_tdot_ppm_s_per_c", "ppm·s/°C"),
+            ("t_ref_c", "°C"),
+            ("temperature_range_c", "°C"),
+        ] {
+            model.units.insert(k.to_string(), v.to_string());
+        }
+        model.thermal = Some(SavedThermal {
+            terms: m.terms(),
+            temperature_range_c: range,
+        });
+        Some(model)
     }
 
     /// The model with its provenance.
@@ -139,6 +186,17 @@ impl SavedModel {
             ("the model", Some(&value)),
             ("\"terms\"", value.get("terms")),
             ("\"conditions\"", value.get("conditions")),
+            (
+                "\"thermal\"",
+                value.get("thermal").filter(|v| !v.is_null()).map_or(Some(&value), Some),
+            ),
+            (
+                "\"thermal.terms\"",
+                value
+                    .get("thermal")
+                    .filter(|v| !v.is_null())
+                    .map_or(Some(&value), |v| v.get("terms")),
+            ),
         ] {
             if !v.is_some_and(serde_json::Value::is_object) {
                 return Err(Error::file(ErrorKind::Model,
@@ -242,7 +300,24 @@ impl SavedModel {
                 "a finite mean rate in deg/h".into(),
             ),
         ];
-        for (field, value, ok, expected) in checks {
+        let thermal_checks: Vec<(&str, f64, bool, String)> = match &self.thermal {
+            None => Vec::new(),
+            Some(th) => {
+                let (lo, hi) = crate::ingest::TEMPERATURE_RANGE_C;
+                let r = th.temperature_range_c;
+                let x = &th.terms;
+                vec![
+                    ("thermal.terms.c0_ppm", x.c0_ppm, within(x.c0_ppm.abs(), 0.0, 1e6), "a c₀ within ±10⁶ ppm".into()),
+                    ("thermal.terms.c_t_ppm_per_c", x.c_t_ppm_per_c, within(x.c_t_ppm_per_c.abs(), 0.0, 1e4), "a c_T within ±10⁴ ppm/°C".into()),
+                    ("thermal.terms.c_tdot_ppm_s_per_c", x.c_tdot_ppm_s_per_c, within(x.c_tdot_ppm_s_per_c.abs(), 0.0, 1e8), "a c_Ṫ within ±10⁸ ppm·s/°C".into()),
+                    ("thermal.terms.dsfc1_ppm_per_h", x.dsfc1_ppm_per_h, within(x.dsfc1_ppm_per_h.abs(), 0.0, 1e6), "a ΔSFC1 within ±10⁶ ppm/h".into()),
+                    ("thermal.terms.t_ref_c", x.t_ref_c, within(x.t_ref_c, lo, hi), format!("a reference temperature between {lo} and {hi} °C")),
+                    ("thermal.temperature_range_c[0]", r[0], within(r[0], lo, hi) && r[0] <= r[1], format!("the lowest temperature of the model's run, between {lo} and {hi} °C and not above the highest")),
+                    ("thermal.temperature_range_c[1]", r[1], within(r[1], lo, hi), format!("the highest temperature of the model's run, between {lo} and {hi} °C")),
+                ]
+            }
+        };
+        for (field, value, ok, expected) in checks.into_iter().chain(thermal_checks) {
             if !ok {
                 return Err(Error::file(
                     ErrorKind::Model,
@@ -319,13 +394,43 @@ pub fn apply_model(model: &SavedModel, run: &Run, settings: &Settings) -> Result
             ),
         ));
     }
-    let corrected: Vec<f64> = rate
-        .iter()
-        .zip(&time_s)
-        .map(|(&w, &t)| w - model.dsfc_ppm(t) * 1e-6 * rotation_rate_arcsec_s)
-        .collect();
-    let c = &model.conditions;
     let mut warnings = Vec::new();
+    let corrected: Vec<f64> = match &model.thermal {
+        None => rate
+            .iter()
+            .zip(&time_s)
+            .map(|(&w, &t)| w - model.dsfc_ppm(t) * 1e-6 * rotation_rate_arcsec_s)
+            .collect(),
+        Some(th) => {
+            let Some(temperature) = run.temperature.as_ref().filter(|t| t.primary_c().len() == run.len()) else {
+                return Err(Error::file(
+                    ErrorKind::Model,
+                    &run.name,
+                    format!(
+                        "{} holds a thermal model, which corrects with the run's own temperatures, but this file has no temperature column; expected a column named temp, temperature, temp_c or T_gyro (or choose it with --temperature-col; on the page: name it in the header), or correct with a time model",
+                        model.source_run
+                    ),
+                ));
+            };
+            let t = temperature.primary_c();
+            let (lo, hi) = t.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+            let [model_lo, model_hi] = th.temperature_range_c;
+            if lo < model_lo - 1.0 || hi > model_hi + 1.0 {
+                warnings.push(format!(
+                    "this run's temperatures ({} … {} °C) reach beyond the model's ({} … {} °C): the thermal terms are extrapolated",
+                    sig(lo, 4),
+                    sig(hi, 4),
+                    sig(model_lo, 4),
+                    sig(model_hi, 4)
+                ));
+            }
+            rate.iter()
+                .zip(th.terms.dsfc_ppm_per_revolution(&run.period_s, t))
+                .map(|(&w, d)| w - d * 1e-6 * rotation_rate_arcsec_s)
+                .collect()
+        }
+    };
+    let c = &model.conditions;
     let rotation_rate_deg_s = rotation_rate_arcsec_s / 3600.0;
     let rate_change = rotation_rate_deg_s / c.rotation_rate_deg_s - 1.0;
     if rate_change.abs() > 0.005 {
@@ -337,7 +442,7 @@ pub fn apply_model(model: &SavedModel, run: &Run, settings: &Settings) -> Result
             100.0 * rate_change
         ));
     }
-    if duration_s > 1.2 * c.duration_s {
+    if model.thermal.is_none() && duration_s > 1.2 * c.duration_s {
         warnings.push(format!(
             "this run ({} s) is longer than the model's ({} s): the linear term is extrapolated beyond what was fitted",
             sig(duration_s, 4),

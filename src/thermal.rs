@@ -9,10 +9,14 @@
 //! 1. **the thermal time constant**: the record fitted to the first-order
 //!    response `T(t) = T∞ − (T∞ − T₀)·e^(−t/τ_T)` by the variable
 //!    projection of [`crate::fit`] (its `b0 + b3 e^(−αt)` form, no initial
-//!    guess), with a 95% profile-likelihood interval of τ_T; the residuals'
-//!    lag-1 autocorrelation ρ₁ widens it (effective sample size
-//!    n(1 − ρ₁)/(1 + ρ₁)) and, above [`NOT_FIRST_ORDER_RHO`], says that the
-//!    record is not a first-order response;
+//!    guess), with the 95% interval of τ_T, normal in ln τ_T: from
+//!    s²(JᵀJ)⁻¹ when the residuals pass as white (|ρ₁|√n ≤ [`WHITE_RHO_Z`],
+//!    ρ₁ their lag-1 autocorrelation), else from the sandwich covariance
+//!    under white noise + a random walk of the residuals (the paper fit's
+//!    method, [`crate::uncertainty`]: an undithered sensor's 0.01 °C steps
+//!    leave correlated residuals that a white-noise interval would trust); a
+//!    residual lag-1 autocorrelation above [`NOT_FIRST_ORDER_RHO`] says that
+//!    the record is not a first-order response;
 //! 2. **the thermal scale-factor model**
 //!    `ΔSFC(t) = c₀ + c_T·(T(t) − T_ref) + c_Ṫ·dT/dt + ΔSFC1·t`. The output
 //!    deviation is ω − Ω_m = Ω_r·ΔSFC(t) − const, so the angle-time curve
@@ -35,22 +39,25 @@
 //! ambient (a laboratory's air-conditioning cycle) separates them.
 
 use crate::fit::{
-    fit_exp_poly, rss_at_alpha, solve_upper, FitError, FitStatus, StreamingQr, Terms,
+    fit_exp_poly, jacobian_row_at, solve_upper, FitError, FitStatus, StreamingQr, Terms,
     TimeConstantRange,
 };
 use crate::format::sig;
-use crate::uncertainty::{estimate_noise_with_likelihood_of, sandwich_covariance, Estimate};
+use crate::uncertainty::{
+    estimate_noise_of, estimate_noise_with_likelihood_of, sandwich_covariance, Estimate,
+    MAX_TIME_CONSTANT_SPREAD, Z95,
+};
 use nalgebra::DVector;
 use serde::{Deserialize, Serialize};
 
 /// Residual lag-1 autocorrelation above which a temperature record is not
 /// a first-order response (for white sensor noise ρ₁ ≈ 0 ± 1/√n).
 pub const NOT_FIRST_ORDER_RHO: f64 = 0.5;
+/// |ρ₁|·√n up to which the temperature residuals count as white noise.
+pub const WHITE_RHO_Z: f64 = 3.0;
 /// Smallest temperature change over a run (°C) from which a time constant
 /// is fitted: a few steps of a 0.01 °C sensor.
 pub const MIN_TEMPERATURE_CHANGE_C: f64 = 0.05;
-/// χ²₁ 95% quantile: the profile-likelihood threshold.
-const CHI2_1_95: f64 = 3.841_458_820_694_124;
 
 /// How the first-order response describes the temperature record.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -97,10 +104,11 @@ pub struct TemperatureResponse {
 /// the times `time_s`, searching τ_T over `range` (as 1/α).
 pub fn fit_temperature_response(
     time_s: &[f64],
+    period_s: &[f64],
     temperature_c: &[f64],
     range: TimeConstantRange,
 ) -> TemperatureResponse {
-    let n = temperature_c.len().min(time_s.len());
+    let n = temperature_c.len().min(time_s.len()).min(period_s.len());
     let (lo, hi) = temperature_c[..n]
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
@@ -172,57 +180,33 @@ pub fn fit_temperature_response(
             note: Some(note),
         };
     }
-    // Profile likelihood of ln α with the effective sample size of
-    // AR(1)-correlated residuals.
-    let n_eff = (n as f64 * (1.0 - rho1) / (1.0 + rho1)).clamp(2.0, n as f64);
-    let rss_min = fit.rss_arcsec2;
-    let ln_alpha = fit.alpha_per_s.ln();
-    let excess = |x: f64| -> f64 {
-        match rss_at_alpha(&time_s[..n], &temperature_c[..n], Terms::Constant, x.exp()) {
-            Some(rss) => n_eff * (rss.max(rss_min) / rss_min).ln() - CHI2_1_95,
-            None => f64::INFINITY,
-        }
-    };
-    let bounds = ((1.0 / range.longest_s).ln(), (1.0 / range.shortest_s).ln());
-    let side = |dir: f64| -> Option<f64> {
-        let end = if dir < 0.0 { bounds.0 } else { bounds.1 };
-        let (mut inside, mut step) = (ln_alpha, 0.01);
-        let mut outside = None;
-        for _ in 0..200 {
-            let x = if dir < 0.0 {
-                (inside - step).max(end)
-            } else {
-                (inside + step).min(end)
-            };
-            if excess(x) >= 0.0 {
-                outside = Some(x);
-                break;
-            }
-            inside = x;
-            if x == end {
-                return None;
-            }
-            step *= 1.5;
-        }
-        let mut out = outside?;
-        for _ in 0..50 {
-            let mid = 0.5 * (inside + out);
-            if excess(mid) >= 0.0 {
-                out = mid;
-            } else {
-                inside = mid;
-            }
-            if (out - inside).abs() < 1e-6 {
-                break;
-            }
-        }
-        Some(0.5 * (inside + out))
-    };
-    let (alpha_lo, alpha_hi) = (side(-1.0), side(1.0));
-    let tau_t_ci95 = match (alpha_lo, alpha_hi) {
-        (Some(a), Some(b)) => Some([1.0 / b.exp(), 1.0 / a.exp()]),
-        _ => None,
-    };
+    // The interval as the paper fit's (crate::uncertainty): the sandwich
+    // covariance of (c₀, c₃, ln a) under white noise + a random walk of
+    // the temperature residuals, normal in ln α = ln a − ln h.
+    let params = fit.model.parameters(Terms::Constant);
+    let a = params[2].exp();
+    let noise = estimate_noise_of(|i| temperature_c[i] - value(time_s[i]), &period_s[..n]);
+    let y2 = fit.model.y_scale_arcsec.powi(2);
+    let covariance = sandwich_covariance(
+        3,
+        &period_s[..n],
+        |i, out| {
+            jacobian_row_at(Terms::Constant, fit.model.u(time_s[i]), &params[..2], a, out);
+        },
+        noise.white_angle_noise_arcsec.powi(2) / y2,
+        noise.random_walk_arcsec2_per_s / y2,
+    );
+    // Residuals that pass as white (|ρ₁|√n ≤ 3) take the white-noise
+    // covariance s²(JᵀJ)⁻¹: a spurious random walk estimated from white
+    // residuals would widen the interval (1.5× on the validation's runs).
+    let white = rho1.abs() * (n as f64).sqrt() <= WHITE_RHO_Z;
+    let s2 = sum_sq / y2 / (n as f64 - 3.0).max(1.0);
+    let tau_t_ci95 = covariance
+        .map(|(c, jtj_inv)| if white { jtj_inv[(2, 2)] * s2 } else { c[(2, 2)] })
+        .map(|v| v.max(0.0).sqrt())
+        .filter(|se| se.is_finite())
+        .map(|se| [tau * (-Z95 * se).exp(), tau * (Z95 * se).exp()])
+        .filter(|ci| ci[1] / ci[0] <= MAX_TIME_CONSTANT_SPREAD);
     let (status, note) = if rho1 > NOT_FIRST_ORDER_RHO {
         (
             ResponseStatus::NotFirstOrder,
@@ -235,7 +219,7 @@ pub fn fit_temperature_response(
     } else if tau_t_ci95.is_none() {
         (
             ResponseStatus::Fits,
-            Some("τ_T's interval reaches the end of the searched range: τ_T is poorly determined".to_string()),
+            Some(format!("τ_T is not identifiable: its 95% interval spans more than a factor {MAX_TIME_CONSTANT_SPREAD}")),
         )
     } else {
         (ResponseStatus::Fits, None)
@@ -282,12 +266,13 @@ impl TemperatureAnalysis {
         columns: Vec<String>,
         values_c: Vec<Vec<f64>>,
         time_s: &[f64],
+        period_s: &[f64],
         range: TimeConstantRange,
         thermal_delay_s: f64,
         thermal_delay_ci95: Option<[f64; 2]>,
     ) -> TemperatureAnalysis {
         let response =
-            fit_temperature_response(time_s, values_c.first().map_or(&[], |v| v), range);
+            fit_temperature_response(time_s, period_s, values_c.first().map_or(&[], |v| v), range);
         let (ratio, ratio_ci95) = match (response.tau_t_s, response.tau_t_ci95, thermal_delay_ci95) {
             (Some(tau), Some(ci), Some(delay_ci)) => {
                 ratio_with_interval(tau, ci, thermal_delay_s, delay_ci)
@@ -699,8 +684,10 @@ mod tests {
             .iter()
             .map(|t| 35.0 - 12.0 * (-t / 1800.0).exp() + 1e-4 * ((t * 7.3).sin()))
             .collect();
+        let period_s = vec![1.5; time_s.len()];
         let r = fit_temperature_response(
             &time_s,
+            &period_s,
             &temp,
             TimeConstantRange::for_run(1.5, 7500.0),
         );
@@ -717,13 +704,14 @@ mod tests {
     fn records_that_do_not_fit_say_so() {
         let time_s: Vec<f64> = (1..=4000).map(|i| i as f64 * 1.5).collect();
         let range = TimeConstantRange::for_run(1.5, 6000.0);
+        let p = vec![1.5; time_s.len()];
         let flat: Vec<f64> = time_s.iter().map(|_| 25.0).collect();
-        assert_eq!(fit_temperature_response(&time_s, &flat, range).status, ResponseStatus::Flat);
+        assert_eq!(fit_temperature_response(&time_s, &p, &flat, range).status, ResponseStatus::Flat);
         let cycle: Vec<f64> = time_s
             .iter()
             .map(|t| 30.0 - 5.0 * (-t / 1000.0).exp() + 0.5 * (t / 300.0).sin())
             .collect();
-        let r = fit_temperature_response(&time_s, &cycle, range);
+        let r = fit_temperature_response(&time_s, &p, &cycle, range);
         assert_eq!(r.status, ResponseStatus::NotFirstOrder, "{r:?}");
         assert!(r.note.unwrap().contains("not a first-order"));
     }

@@ -405,3 +405,228 @@ pub fn format_estimator_study(studies: &[RegimeStudy]) -> String {
     }
     out
 }
+
+// ---------------------------------------------------------------------------
+// The thermal model (crate::thermal): coverage of τ_T, c_T, c_Ṫ and the
+// correction of one run with another's model.
+
+/// Counts of how often a 95% interval holds the truth.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct IntervalCoverage {
+    pub covered: usize,
+    pub runs: usize,
+    /// Σz² of z = (estimate − truth)/stderr (for τ_T in ln τ_T).
+    pub sum_z2: f64,
+}
+
+impl IntervalCoverage {
+    fn add(&mut self, ci95: Option<[f64; 2]>, z: f64, truth: f64) {
+        self.runs += 1;
+        if let Some([lo, hi]) = ci95 {
+            self.covered += (lo <= truth && truth <= hi) as usize;
+        }
+        if z.is_finite() {
+            self.sum_z2 += z * z;
+        }
+    }
+
+    pub fn fraction(&self) -> f64 {
+        self.covered as f64 / self.runs.max(1) as f64
+    }
+
+    pub fn rms_z(&self) -> f64 {
+        (self.sum_z2 / self.runs.max(1) as f64).sqrt()
+    }
+}
+
+/// Coverage of the thermal quantities over a set of simulated runs.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct ThermalCoverage {
+    pub runs: usize,
+    pub failed: usize,
+    pub tau_t_s: IntervalCoverage,
+    pub c_t_ppm_per_c: IntervalCoverage,
+    pub c_tdot_ppm_s_per_c: IntervalCoverage,
+    /// Runs whose temperature was judged a first-order response.
+    pub first_order: usize,
+    /// Runs that support the thermal model (lower BIC).
+    pub thermal_preferred: usize,
+}
+
+/// Thermal runs of the study: the paper-like thermal run
+/// ([`crate::simulate::ThermalSpec::paper_like`]) with τ_T of 1000, 2083
+/// or 4000 s, a sensor noise of 0.005, 0.01 or 0.02 °C (dithering its
+/// 0.01 °C steps), cold, warm or
+/// other-ambient starts and 12 000, 19 615 or 30 000 revolutions; with the
+/// ambient's ±2 °C cycle (`cycling`, which separates c_T from c_Ṫ) or a
+/// steady ambient (the temperature a first-order response, for τ_T).
+pub fn thermal_study_specs(runs: usize, first_seed: u64, cycling: bool) -> Vec<SimulationSpec> {
+    use crate::simulate::ThermalStart;
+    const TAU_S: [f64; 3] = [1000.0, 2083.0, 4000.0];
+    const SENSOR_C: [f64; 3] = [0.005, 0.01, 0.02];
+    const STARTS: [ThermalStart; 3] = [ThermalStart::Cold, ThermalStart::Warm, ThermalStart::OtherAmbient];
+    const REVOLUTIONS: [usize; 3] = [12_000, 19_615, 30_000];
+    (0..runs)
+        .map(|k| {
+            let mut spec = SimulationSpec::paper_like_thermal(first_seed + k as u64, STARTS[(k / 3) % 3]);
+            spec.revolutions = REVOLUTIONS[(k / 27) % 3];
+            if let Some(th) = spec.thermal.as_mut() {
+                th.tau_t_s = TAU_S[k % 3];
+                th.sensor_noise_c = SENSOR_C[(k / 9) % 3];
+                if !cycling {
+                    th.ambient_cycle_c = 0.0;
+                }
+            }
+            spec
+        })
+        .collect()
+}
+
+/// Analyses each thermal run and counts how often the 95% intervals of
+/// τ_T, c_T and c_Ṫ hold the simulated values.
+pub fn thermal_coverage_study(specs: &[SimulationSpec]) -> ThermalCoverage {
+    use crate::thermal::{PreferredModel, ResponseStatus};
+    let mut study = ThermalCoverage::default();
+    for spec in specs {
+        study.runs += 1;
+        let Some(truth) = spec.thermal.clone() else {
+            study.failed += 1;
+            continue;
+        };
+        let run = simulate(spec).to_run("mc-thermal.csv");
+        let Ok(a) = analyze_run_owned(run, &Settings::default()) else {
+            study.failed += 1;
+            continue;
+        };
+        let (Some(t), Some(m)) = (&a.temperature, &a.thermal_model) else {
+            study.failed += 1;
+            continue;
+        };
+        let z_tau = match (t.tau_t_s, t.tau_t_ci95) {
+            (Some(tau), Some([lo, hi])) => {
+                (tau / truth.tau_t_s).ln() / ((hi / lo).ln() / (2.0 * crate::uncertainty::Z95))
+            }
+            _ => f64::NAN,
+        };
+        study.tau_t_s.add(t.tau_t_ci95, z_tau, truth.tau_t_s);
+        for (coverage, e, value) in [
+            (&mut study.c_t_ppm_per_c, &m.uncertainty.c_t_ppm_per_c, truth.c_t_ppm_per_c),
+            (
+                &mut study.c_tdot_ppm_s_per_c,
+                &m.uncertainty.c_tdot_ppm_s_per_c,
+                truth.c_tdot_ppm_s_per_c,
+            ),
+        ] {
+            coverage.add(Some(e.ci95), (e.value - value) / e.stderr, value);
+        }
+        study.first_order += (t.status == ResponseStatus::Fits) as usize;
+        study.thermal_preferred += (m.preferred == PreferredModel::Thermal) as usize;
+    }
+    study
+}
+
+/// The thermal study as a readable table.
+pub fn format_thermal_study(s: &ThermalCoverage) -> String {
+    let mut out = format!(
+        "runs: {} (failed: {}); temperature a first-order response: {}; thermal model preferred (BIC): {}\nquantity            95% coverage         RMS of (estimate − truth)/stderr\n",
+        s.runs, s.failed, s.first_order, s.thermal_preferred
+    );
+    for (name, c) in [
+        ("τ_T (ln)", &s.tau_t_s),
+        ("c_T", &s.c_t_ppm_per_c),
+        ("c_Ṫ", &s.c_tdot_ppm_s_per_c),
+    ] {
+        out.push_str(&format!(
+            "{name:<20}{:>6.1}% ({}/{}){:>20.2}\n",
+            100.0 * c.fraction(),
+            c.covered,
+            c.runs,
+            c.rms_z()
+        ));
+    }
+    out
+}
+
+/// One triple of the cross-run check: the corrected drift (1σ of the
+/// moving mean over 1/200 of the run, deg/h, [`crate::model::Correction`])
+/// of a warm-restart run and of a run at another ambient, each corrected
+/// with the thermal and the time model of a cold-start run, and with its
+/// own best fit (the better of its own thermal and time models).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CrossRunCase {
+    pub own_best_deg_h: f64,
+    pub thermal_from_cold_deg_h: f64,
+    pub time_from_cold_deg_h: f64,
+    pub uncorrected_deg_h: f64,
+}
+
+/// The cross-run check over `triples` seeds: (warm restart, other ambient).
+pub fn cross_run_study(triples: usize, first_seed: u64) -> Vec<(CrossRunCase, CrossRunCase)> {
+    use crate::model::SavedModel;
+    use crate::pipeline::{analyze_run, correct_run};
+    use crate::simulate::ThermalStart;
+    let settings = Settings::default();
+    let run_of = |seed: u64, start: ThermalStart| {
+        simulate(&SimulationSpec::paper_like_thermal(seed, start)).to_run("cross.csv")
+    };
+    let models = |run: &crate::ingest::Run| -> Option<(SavedModel, SavedModel)> {
+        let a = analyze_run(run, &settings).ok()?;
+        Some((SavedModel::from_analysis_thermal(&a)?, SavedModel::from_analysis(&a)))
+    };
+    let drift = |model: &SavedModel, run: &crate::ingest::Run| {
+        correct_run(model, run, &settings).map(|c| (c.trend_after_deg_h, c.trend_before_deg_h))
+    };
+    let case = |cold: &(SavedModel, SavedModel), run: &crate::ingest::Run| -> Option<CrossRunCase> {
+        let own = models(run)?;
+        let (own_thermal, before) = drift(&own.0, run).ok()?;
+        let (own_time, _) = drift(&own.1, run).ok()?;
+        Some(CrossRunCase {
+            own_best_deg_h: own_thermal.min(own_time),
+            thermal_from_cold_deg_h: drift(&cold.0, run).ok()?.0,
+            time_from_cold_deg_h: drift(&cold.1, run).ok()?.0,
+            uncorrected_deg_h: before,
+        })
+    };
+    (0..triples as u64)
+        .filter_map(|k| {
+            let seed = first_seed + 3 * k;
+            let cold = models(&run_of(seed, ThermalStart::Cold))?;
+            let warm = case(&cold, &run_of(seed + 1, ThermalStart::Warm))?;
+            let other = case(&cold, &run_of(seed + 2, ThermalStart::OtherAmbient))?;
+            Some((warm, other))
+        })
+        .collect()
+}
+
+/// The cross-run check as a readable table: medians over the triples of
+/// each corrected drift and of its ratio to the run's own best fit.
+pub fn format_cross_run_study(cases: &[(CrossRunCase, CrossRunCase)]) -> String {
+    let median = |f: &dyn Fn(&CrossRunCase) -> f64, which: usize| {
+        crate::stats::median_of(cases.iter().map(|c| f(if which == 0 { &c.0 } else { &c.1 })))
+    };
+    let mut out = format!(
+        "triples: {} (cold start → warm restart, other ambient); corrected drift = 1σ of the moving mean over 1/200 of the run (deg/h), medians\nrun              uncorrected   own best fit   thermal model (cold)   time model (cold)   thermal/own   time/own   thermal ≤ 1.5× own\n",
+        cases.len()
+    );
+    for (which, name) in [(0, "warm restart"), (1, "other ambient")] {
+        let within = cases
+            .iter()
+            .filter(|c| {
+                let c = if which == 0 { &c.0 } else { &c.1 };
+                c.thermal_from_cold_deg_h <= 1.5 * c.own_best_deg_h
+            })
+            .count();
+        out.push_str(&format!(
+            "{name:<16}{:>12.4}{:>15.4}{:>23.4}{:>20.4}{:>14.2}{:>11.2}{:>12}/{}\n",
+            median(&|c| c.uncorrected_deg_h, which),
+            median(&|c| c.own_best_deg_h, which),
+            median(&|c| c.thermal_from_cold_deg_h, which),
+            median(&|c| c.time_from_cold_deg_h, which),
+            median(&|c| c.thermal_from_cold_deg_h / c.own_best_deg_h, which),
+            median(&|c| c.time_from_cold_deg_h / c.own_best_deg_h, which),
+            within,
+            cases.len()
+        ));
+    }
+    out
+}

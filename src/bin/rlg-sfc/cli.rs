@@ -113,6 +113,11 @@ struct AnalyzeArgs {
     /// Save the fitted scale-factor model of the first run (for `rlg-sfc correct`).
     #[arg(long, value_name = "MODEL.json")]
     save_model: Option<PathBuf>,
+    /// Which model --save-model saves: the time model of Eq. (10), or the
+    /// thermal model ΔSFC(T, dT/dt) of a run with a temperature column
+    /// (`correct` then uses the new run's temperatures).
+    #[arg(long, value_enum, default_value_t = ModelKind::Time)]
+    model_kind: ModelKind,
     /// Write the self-contained HTML report (numbers and SVG figures).
     #[arg(long, value_name = "OUT.html")]
     html: Option<PathBuf>,
@@ -167,6 +172,17 @@ struct ValidateArgs {
     /// 0 skips it.
     #[arg(long, default_value_t = 40, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(0..=100_000))]
     estimator_runs: usize,
+    /// Simulated thermal runs for the coverage of τ_T, c_T and c_Ṫ (each of
+    /// two sets: steady and cycling ambient); 0 skips it.
+    #[arg(long, default_value_t = 200, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(0..=100_000))]
+    thermal_runs: usize,
+    /// Seeds (cold start, warm restart, other ambient) of the cross-run
+    /// correction check; 0 skips it.
+    #[arg(long, default_value_t = 20, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(0..=10_000))]
+    cross_runs: usize,
+    /// Only the thermal studies (--thermal-runs, --cross-runs).
+    #[arg(long)]
+    thermal_only: bool,
 }
 
 #[derive(Args)]
@@ -186,6 +202,12 @@ struct SimulateArgs {
     /// Output file (default: stdout).
     #[arg(long, short)]
     output: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum ModelKind {
+    Time,
+    Thermal,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -375,11 +397,26 @@ fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
             .find_map(|(o, r)| o.as_ref().ok().map(|a| (a, r)))
         {
             Some((first, record)) => {
-                let model = SavedModel::from_analysis(first)
-                    .with_provenance(ModelProvenance::of(&provenance, record.clone()));
-                if let Err(e) = std::fs::write(path, model.to_json()) {
-                    eprintln!("error: cannot write {}: {e}", path.display());
-                    failed = true;
+                let model = match args.model_kind {
+                    ModelKind::Time => Some(SavedModel::from_analysis(first)),
+                    ModelKind::Thermal => SavedModel::from_analysis_thermal(first),
+                };
+                match model {
+                    Some(model) => {
+                        let model = model
+                            .with_provenance(ModelProvenance::of(&provenance, record.clone()));
+                        if let Err(e) = std::fs::write(path, model.to_json()) {
+                            eprintln!("error: cannot write {}: {e}", path.display());
+                            failed = true;
+                        }
+                    }
+                    None => {
+                        eprintln!(
+                            "error: {}: no thermal model to save: the run has no temperature column (named temp, temperature, temp_c, T_gyro, … or chosen with --temperature-col), or its temperature is constant",
+                            first.name
+                        );
+                        failed = true;
+                    }
                 }
             }
             None => {
@@ -540,10 +577,44 @@ fn figure_stems(runs: &[&rlg_sfc::analysis::RunAnalysis]) -> Vec<String> {
     out
 }
 
+/// The thermal model's studies: coverage of τ_T, c_T, c_Ṫ and the
+/// cross-run correction.
+fn thermal_validation(args: &ValidateArgs) {
+    use rlg_sfc::validation::{
+        cross_run_study, format_cross_run_study, format_thermal_study, thermal_coverage_study,
+        thermal_study_specs,
+    };
+    if args.thermal_runs > 0 {
+        for (cycling, title) in [
+            (false, "steady ambient (the temperature a first-order response: τ_T)"),
+            (true, "ambient cycling ±2 °C in 2 h (separates c_T from c_Ṫ)"),
+        ] {
+            let seed = args.seed.wrapping_add(if cycling { 600_000 } else { 500_000 });
+            emit(&format!("\nThermal runs, {title}: τ_T 1000/2083/4000 s, sensor 0.005/0.01/0.02 °C (0.01 °C steps), cold/warm/other-ambient starts, 12000/19615/30000 revolutions\n"));
+            emit(&format_thermal_study(&thermal_coverage_study(&thermal_study_specs(
+                args.thermal_runs,
+                seed,
+                cycling,
+            ))));
+        }
+    }
+    if args.cross_runs > 0 {
+        emit("\nCross-run correction: the models of a cold-start run applied to a warm restart and to a run at another ambient\n");
+        emit(&format_cross_run_study(&cross_run_study(
+            args.cross_runs,
+            args.seed.wrapping_add(700_000),
+        )));
+    }
+}
+
 fn validate_command(args: &ValidateArgs) -> ExitCode {
     use rlg_sfc::validation::{
         coverage_study, format_study, no_exponential_rejection, paper_like_kept, study_specs,
     };
+    if args.thermal_only {
+        thermal_validation(args);
+        return ExitCode::SUCCESS;
+    }
     let study = coverage_study(&study_specs(args.runs, args.seed));
     emit("Varied runs (white angle noise 0.2/0.4/0.8″, ARW 0.0007/0.002/0.004 deg/√h, 1/α 1000/2083/4000 s, 12000/19615/30000 revolutions)\n");
     emit(&format_study(&study));
@@ -583,6 +654,7 @@ fn validate_command(args: &ValidateArgs) -> ExitCode {
             .collect();
         emit(&format_estimator_study(&studies));
     }
+    thermal_validation(args);
     ExitCode::SUCCESS
 }
 
