@@ -1095,11 +1095,12 @@ mod tests {
 
     #[test]
     fn jacobian_matches_finite_differences() {
-        for terms in [Terms::Four, Terms::Three] {
+        for terms in [Terms::Four, Terms::Three, Terms::Constant] {
             let k = terms.parameters();
             let params: Vec<f64> = match terms {
                 Terms::Four => vec![0.3, -0.7, 0.2, 1.1, 0.9f64.ln()],
                 Terms::Three => vec![0.3, -0.7, 1.1, 2.5f64.ln()],
+                Terms::Constant => vec![0.3, 1.1, 1.7f64.ln()],
             };
             let p = terms.poly_columns();
             for &u in &[-1.0, -0.3, 0.4, 1.0] {

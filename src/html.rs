@@ -150,7 +150,7 @@ pub fn html_report(report: &Report, runs: &[&RunAnalysis]) -> String {
         for note in &r.notes {
             let _ = write!(h, "<p class=\"note\">{}</p>", escape(note));
         }
-        for figure in Figure::ALL {
+        for figure in Figure::of_run(a) {
             if let Ok(svg) = figure_svg(
                 figure,
                 a,

@@ -1909,7 +1909,36 @@ mod tests {
                 "{header}"
             );
         }
-        assert_eq!(ColumnRole::from_header("temperature_C"), None);
+        for header in [
+            "temperature_C",
+            "temp",
+            "Temperature (°C)",
+            "temp_c",
+            "T_gyro",
+            "gyro_temp",
+            "temp (K)",
+            "temp_f",
+            "t_block",
+            "temp1",
+        ] {
+            assert_eq!(
+                ColumnRole::from_header(header),
+                Some((ColumnRole::Temperature, 1.0)),
+                "{header}"
+            );
+        }
+        // Not a temperature's unit, or not a temperature's name.
+        for header in ["temp (psi)", "t_rel", "tempo_x (s)"] {
+            assert_ne!(
+                ColumnRole::from_header(header).map(|r| r.0),
+                Some(ColumnRole::Temperature),
+                "{header}"
+            );
+        }
+        assert_eq!(temperature_unit_of("temp (K)"), Some(TemperatureUnit::Kelvin));
+        assert_eq!(temperature_unit_of("temp_f"), Some(TemperatureUnit::Fahrenheit));
+        assert_eq!(temperature_unit_of("T_gyro"), Some(TemperatureUnit::Celsius));
+        assert!((TemperatureUnit::Fahrenheit.to_celsius(212.0) - 100.0).abs() < 1e-12);
     }
 
     #[test]

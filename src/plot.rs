@@ -92,6 +92,9 @@ pub enum Figure {
     SfcTerms,
     /// Allan deviation of the output rate before and after the correction.
     Allan,
+    /// The temperature columns and the first-order response fitted to the
+    /// first, τ_T beside 1/α (runs with a temperature column only).
+    Temperature,
 }
 
 impl Figure {
@@ -115,11 +118,25 @@ impl Figure {
             Figure::Corrected => "corrected",
             Figure::SfcTerms => "sfc-terms",
             Figure::Allan => "allan",
+            Figure::Temperature => "temperature",
         }
     }
 
     pub fn from_id(id: &str) -> Option<Figure> {
-        Figure::ALL.into_iter().find(|f| f.id() == id)
+        Figure::ALL
+            .into_iter()
+            .chain([Figure::Temperature])
+            .find(|f| f.id() == id)
+    }
+
+    /// The figures of a run: [`Figure::ALL`], and the temperature figure
+    /// when the run has a temperature column.
+    pub fn of_run(a: &RunAnalysis) -> Vec<Figure> {
+        let mut figures = Figure::ALL.to_vec();
+        if a.temperature.is_some() {
+            figures.push(Figure::Temperature);
+        }
+        figures
     }
 
     /// Title as on the page, naming the paper's figure it reproduces.
@@ -132,6 +149,7 @@ impl Figure {
             Figure::Corrected => "Fig. 4b-like: corrected output",
             Figure::SfcTerms => "Eq. 10: ΔSFC(t) and its three terms",
             Figure::Allan => "Allan deviation of the output, before and after the correction",
+            Figure::Temperature => "Temperature and its first-order response (τ_T beside 1/α)",
         }
     }
 }
@@ -463,7 +481,98 @@ pub fn draw_figure_window<DB: DrawingBackend>(
         Figure::Corrected => draw_corrected(area, w, theme, columns),
         Figure::SfcTerms => draw_sfc_terms(area, a, w, theme, columns),
         Figure::Allan => draw_allan(area, &a.allan_before, &a.allan_after, theme),
+        Figure::Temperature => draw_temperature(area, a, w, theme, columns),
     }
+}
+
+/// The temperature columns (°C) over the window, the first-order response
+/// T∞ − (T∞ − T₀)e^(−t/τ_T) fitted to the first, and τ_T and 1/α marked.
+fn draw_temperature<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    a: &RunAnalysis,
+    w: &Span,
+    theme: &Theme,
+    columns: usize,
+) -> PlotResult {
+    let Some(t) = &a.temperature else {
+        let style = theme.font(13.0).pos(Pos::new(HPos::Center, VPos::Center));
+        let (wd, ht) = area.dim_in_pixel();
+        return area
+            .draw(&Text::new(
+                "no temperature column in this run".to_string(),
+                (wd as i32 / 2, ht as i32 / 2),
+                style,
+            ))
+            .map_err(err);
+    };
+    let i0 = a.time_s.partition_point(|&x| x < w.t0_s);
+    let i1 = a.time_s.partition_point(|&x| x <= w.t1_s).max(i0 + 1);
+    let th = hours(w.time_s);
+    let lines: Vec<Vec<(f64, f64)>> = t
+        .values_c
+        .iter()
+        .filter(|v| v.len() == a.time_s.len())
+        .map(|v| decimate_min_max(&th, &v[i0..i1], columns))
+        .collect();
+    let response = t.tau_t_s.map(|tau| {
+        curve(w.t0_s, w.t1_s, columns, |x| {
+            t.t_inf_c - (t.t_inf_c - t.t0_c) * (-x / tau).exp()
+        })
+    });
+    let x = padded_range(th.iter().copied());
+    let y = padded_range(
+        lines
+            .iter()
+            .flatten()
+            .chain(response.iter().flatten())
+            .map(|p| p.1),
+    );
+    let mut chart = panel(area, theme, None, x, y.clone(), "t (h)", "T (°C)")?;
+    let mut entries = Vec::new();
+    for (k, (pts, name)) in lines.into_iter().zip(&t.columns).enumerate() {
+        let color = if k == 0 { theme.data } else { palette::SERIES[(k + 1) % palette::SERIES.len()] };
+        chart
+            .draw_series(LineSeries::new(pts, line_style(color, theme, 1.0)))
+            .map_err(err)?;
+        entries.push((format!("{name} (°C)"), color));
+    }
+    if let (Some(pts), Some(tau)) = (response, t.tau_t_s) {
+        chart
+            .draw_series(LineSeries::new(pts, line_style(palette::VERMILLION, theme, 2.0)))
+            .map_err(err)?;
+        entries.push((
+            format!("first-order response, τ_T = {:.0} s", tau),
+            palette::VERMILLION,
+        ));
+    }
+    let style = theme.font(11.0).pos(Pos::new(HPos::Left, VPos::Top));
+    for (value_s, label) in [
+        (t.tau_t_s, "τ_T"),
+        (Some(a.terms.thermal_delay_s), "1/α"),
+    ] {
+        let Some(v) = value_s else { continue };
+        let v_h = v / HOUR_S;
+        if !(v_h.is_finite() && v_h > w.t0_s / HOUR_S && v_h < w.t1_s / HOUR_S) {
+            continue;
+        }
+        chart
+            .draw_series(DashedLineSeries::new(
+                vec![(v_h, y.start), (v_h, y.end)],
+                theme.px(4.0),
+                theme.px(4.0),
+                line_style(theme.foreground, theme, 1.0),
+            ))
+            .map_err(err)?;
+        let at = if label == "τ_T" { y.start + 0.1 * (y.end - y.start) } else { y.end };
+        chart
+            .draw_series(std::iter::once(Text::new(
+                format!(" {label} = {:.0} s", v),
+                (v_h, at),
+                style.clone(),
+            )))
+            .map_err(err)?;
+    }
+    legend(&chart.plotting_area().strip_coord_spec(), &entries, theme)
 }
 
 fn line_style(color: RGBColor, theme: &Theme, width: f64) -> ShapeStyle {

@@ -13,7 +13,7 @@ use crate::provenance::{InputFile, ModelProvenance, Provenance};
 use crate::report::report_of;
 use crate::report::{table_rows, Report, Row, RunReport, Spread};
 use crate::settings::{KnSource, Settings};
-use crate::simulate::{simulate, SimulationSpec};
+use crate::simulate::{simulate, SimulationSpec, ThermalStart};
 use crate::uncertainty::{fit_status_problem, Estimate};
 use serde::Serialize;
 use std::borrow::Cow;
@@ -145,6 +145,8 @@ pub struct RunView {
     /// The verdict on each term, in words.
     pub verdicts: Vec<String>,
     pub noise: String,
+    /// Whether the run has a temperature column (its figure is shown).
+    pub has_temperature: bool,
 }
 
 /// A run corrected with a saved model: (quantity, before, after, unit) rows.
@@ -184,9 +186,15 @@ impl Session {
         self.push(name, bytes, false)
     }
 
-    /// Adds the embedded example: a simulated paper-like run.
+    /// Adds the embedded example: a simulated paper-like run with a
+    /// temperature column (its exponential thermal: a cold start, τ_T =
+    /// 2083 s) at the paper's test site's latitude (28.2° N, where
+    /// Ω_e = 7.1 deg/h).
     pub fn add_example(&mut self) -> u32 {
-        let csv = simulate(&SimulationSpec::paper_like(1)).to_csv();
+        let csv = format!(
+            "# latitude = 28.2\n{}",
+            simulate(&SimulationSpec::paper_like_thermal(1, ThermalStart::Cold)).to_csv()
+        );
         self.push(
             "example: simulated paper-like run.csv",
             csv.into_bytes(),
@@ -460,11 +468,51 @@ impl Session {
                 "″/h",
             ),
         ];
-        let cards: Vec<Card> = cards
+        let mut cards: Vec<Card> = cards
             .into_iter()
             .zip(others)
             .map(|(card, other)| Card { other, ..card })
             .collect();
+        // τ_T beside 1/α, with a temperature column.
+        if let Some(t) = &r.temperature {
+            let tau = t.tau_t_s.map_or("–".to_string(), |v| sig(v, 4));
+            cards.insert(
+                2,
+                Card {
+                    label: "thermal time constant τ_T".into(),
+                    value: tau,
+                    plus_minus: String::new(),
+                    interval: t
+                        .tau_t_ci95
+                        .map(|ci| format!("95% interval {} … {} s", sig(ci[0], 4), sig(ci[1], 4)))
+                        .unwrap_or_default(),
+                    unit: "s".into(),
+                    detail: match (t.ratio_to_thermal_delay, t.ratio_ci95) {
+                        (Some(q), Some(ci)) => format!(
+                            "τ_T/(1/α) = {} (95%: {} … {})",
+                            sig(q, 3),
+                            sig(ci[0], 3),
+                            sig(ci[1], 3)
+                        ),
+                        (Some(q), None) => format!("τ_T/(1/α) ≈ {}", sig(q, 3)),
+                        _ => t.note.clone().unwrap_or_default(),
+                    },
+                    other: r
+                        .thermal_model
+                        .as_ref()
+                        .map(|m| {
+                            format!(
+                                "the run supports the {} model",
+                                match m.preferred {
+                                    crate::thermal::PreferredModel::Thermal => "thermal",
+                                    crate::thermal::PreferredModel::Time => "time",
+                                }
+                            )
+                        })
+                        .unwrap_or_default(),
+                },
+            );
+        }
         let kn_note = match (a.kn_source, a.kn_pulse_per_arcsec) {
             (KnSource::User, Some(kn)) => format!("K_n = {kn} pulse/arcsec from the K_n field"),
             (KnSource::File, Some(kn)) => format!(
@@ -504,12 +552,14 @@ impl Session {
                 .flat_map(|v| [v.quadratic.message.clone(), v.exponential.message.clone(), v.alpha_message.clone()])
                 .chain(r.earth.as_ref().map(crate::report::earth_rate_line))
                 .chain(crate::report::lock_in_line(&r))
+                .chain(crate::report::thermal_line(&r))
                 .collect(),
             noise: format!(
                 "noise of Θ from the residuals: white angle noise {} arcsec per revolution, angle random walk {} deg/√h (maximum likelihood, white + random-walk model)",
                 sig(a.noise.white_angle_noise_arcsec, 3),
                 sig(a.noise.arw_deg_per_sqrt_h(), 3)
             ),
+            has_temperature: a.temperature.is_some(),
         })
     }
 

@@ -193,7 +193,13 @@ impl WebSession {
 
     /// Figure ids and titles, in page order.
     pub fn figures() -> Result<JsValue, JsError> {
-        let list: Vec<(&str, &str)> = Figure::ALL.iter().map(|f| (f.id(), f.title())).collect();
+        // The temperature figure last; the page shows it for runs with a
+        // temperature column (the run view's `has_temperature`).
+        let list: Vec<(&str, &str)> = Figure::ALL
+            .iter()
+            .chain(&[Figure::Temperature])
+            .map(|f| (f.id(), f.title()))
+            .collect();
         to_js(&list)
     }
 

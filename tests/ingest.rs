@@ -369,24 +369,35 @@ fn exact_variants_give_the_same_numbers_as_the_plain_comma_version() {
         let run = read(what, &bytes);
         assert_eq!(run.form, RunForm::CountPeriod, "{what}");
         assert_same_run(what, &run, &plain, 0.0);
-        let r = report(what, &bytes, &ColumnMapping::default(), &kn_settings());
+        let mut r = report(what, &bytes, &ColumnMapping::default(), &kn_settings());
+        if what.starts_with("Latin-1") {
+            // Its third column is read as the temperature: that aside, the
+            // same numbers.
+            assert!(r["temperature"].is_object(), "{what}: {}", r["temperature"]);
+            r["temperature"] = serde_json::Value::Null;
+            r["thermal_model"] = serde_json::Value::Null;
+            if let Some(notes) = r["notes"].as_array_mut() {
+                notes.retain(|n| {
+                    !n.as_str()
+                        .is_some_and(|s| s.starts_with("temperature") || s.starts_with("thermal model"))
+                });
+            }
+        }
         assert_same_report(what, &r, &plain_report, 0.0);
     }
 }
 
 #[test]
-fn latin1_header_is_decoded_and_the_extra_column_named_in_a_note() {
+fn latin1_header_is_decoded_and_read_as_the_temperature() {
     let d = data();
     let (_, bytes) = exact_variants(&d)
         .into_iter()
         .find(|(w, _)| w.starts_with("Latin-1"))
         .unwrap();
     let run = read("latin1.csv", &bytes);
-    assert!(
-        run.notes.iter().any(|n| n.contains("température (°C)")),
-        "{:?}",
-        run.notes
-    );
+    let t = run.temperature.expect("a temperature column");
+    assert_eq!(t.columns, vec!["température (°C)".to_string()]);
+    assert_eq!(t.values_c[0][..4], [25.0, 26.0, 27.0, 25.0]);
 }
 
 #[test]

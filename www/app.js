@@ -250,6 +250,9 @@ function renderRun(view) {
   if (!view) return;
   $('run-name').textContent = view.name;
   $('example-badge').hidden = !view.example;
+  // The temperature figure, for runs with a temperature column only.
+  const temperatureFigure = $('fig-temperature')?.closest('figure');
+  if (temperatureFigure) temperatureFigure.hidden = !view.has_temperature;
   $('kn-note').textContent = view.kn_warning ? `${view.kn_note}. Warning: ${view.kn_warning}.` : view.kn_note;
   $('kn-note').classList.toggle('warn', Boolean(view.kn_warning));
   $('warnings').replaceChildren(...view.warnings.map((w) => el('li', { role: 'alert' }, w)));

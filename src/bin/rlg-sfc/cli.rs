@@ -526,7 +526,7 @@ fn plot_command(args: &PlotArgs) -> ExitCode {
         }
     };
     for (a, stem) in analysed.iter().zip(figure_stems(&analysed)) {
-        for figure in Figure::ALL {
+        for figure in Figure::of_run(a) {
             write(
                 format!("{stem}-{}.svg", figure.id()),
                 figure_svg(figure, a, args.width, args.height, &theme),
