@@ -23,8 +23,9 @@ use crate::stats::median_of_mapped;
 use crate::terms::SfcTerms;
 use crate::thermal::{fit_thermal_model, TemperatureAnalysis, ThermalModel, TimeModelFit};
 use crate::uncertainty::{
-    estimate_noise_of, estimate_noise_with_likelihood_of, ml_estimate, parameter_covariance, uncertainties, verdicts, MlEstimate,
-    NoiseModel, ParameterCovariance, TermVerdicts, Uncertainties,
+    estimate_noise_of, estimate_noise_with_likelihood_of, ml_estimate, parameter_covariance,
+    uncertainties, verdicts, MlEstimate, NoiseModel, ParameterCovariance, TermVerdicts,
+    Uncertainties,
 };
 use crate::units::ARCSEC_PER_REV;
 
@@ -215,7 +216,14 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         Source::Lent(r) => {
             let periods = std::mem::take(&mut r.period_s);
             let temperatures = r.temperature.clone();
-            (r.name.clone(), r.form, r.notes.clone(), periods, temperatures, Some(r))
+            (
+                r.name.clone(),
+                r.form,
+                r.notes.clone(),
+                periods,
+                temperatures,
+                Some(r),
+            )
         }
     };
     // A failure from here on gives lent periods back.
@@ -557,7 +565,10 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
             (Some(temperature), model)
         }
         Some(_) => {
-            notes.push("the temperature columns do not have one value per revolution: not analysed".to_string());
+            notes.push(
+                "the temperature columns do not have one value per revolution: not analysed"
+                    .to_string(),
+            );
             (None, None)
         }
         None => (None, None),

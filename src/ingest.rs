@@ -108,9 +108,9 @@ fn is_temperature_name(name: &str) -> bool {
         || stem.ends_with("_temperature")
         || stem.contains("_temp_")
         || stem == "tmp"
-        || stem
-            .strip_prefix("t_")
-            .is_some_and(|part| PARTS.contains(&part.trim_end_matches(|c: char| c.is_ascii_digit())))
+        || stem.strip_prefix("t_").is_some_and(|part| {
+            PARTS.contains(&part.trim_end_matches(|c: char| c.is_ascii_digit()))
+        })
 }
 
 /// Splits a temperature unit suffix off a name: `temp_c` → (`temp`, `c`).
@@ -142,7 +142,9 @@ impl TemperatureUnit {
                 Some(TemperatureUnit::Celsius)
             }
             "k" | "kelvin" => Some(TemperatureUnit::Kelvin),
-            "f" | "°f" | "degf" | "deg_f" | "fahrenheit" | "℉" => Some(TemperatureUnit::Fahrenheit),
+            "f" | "°f" | "degf" | "deg_f" | "fahrenheit" | "℉" => {
+                Some(TemperatureUnit::Fahrenheit)
+            }
             _ => None,
         }
     }
@@ -1429,7 +1431,10 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
         .filter(|&k| matches!(roles[k], Some((ColumnRole::Temperature, _))))
         .collect();
     let mut temperature = (!temperature_columns.is_empty()).then(|| Temperatures {
-        columns: temperature_columns.iter().map(|&k| column_label(&headers, k)).collect(),
+        columns: temperature_columns
+            .iter()
+            .map(|&k| column_label(&headers, k))
+            .collect(),
         values_c: temperature_columns
             .iter()
             .map(|&k| {
@@ -1935,9 +1940,18 @@ mod tests {
                 "{header}"
             );
         }
-        assert_eq!(temperature_unit_of("temp (K)"), Some(TemperatureUnit::Kelvin));
-        assert_eq!(temperature_unit_of("temp_f"), Some(TemperatureUnit::Fahrenheit));
-        assert_eq!(temperature_unit_of("T_gyro"), Some(TemperatureUnit::Celsius));
+        assert_eq!(
+            temperature_unit_of("temp (K)"),
+            Some(TemperatureUnit::Kelvin)
+        );
+        assert_eq!(
+            temperature_unit_of("temp_f"),
+            Some(TemperatureUnit::Fahrenheit)
+        );
+        assert_eq!(
+            temperature_unit_of("T_gyro"),
+            Some(TemperatureUnit::Celsius)
+        );
         assert!((TemperatureUnit::Fahrenheit.to_celsius(212.0) - 100.0).abs() < 1e-12);
     }
 

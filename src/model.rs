@@ -122,9 +122,11 @@ impl SavedModel {
     pub fn from_analysis_thermal(a: &RunAnalysis) -> Option<SavedModel> {
         let m = a.thermal_model.as_ref()?;
         let t = a.temperature.as_ref()?.primary_c();
-        let range = t.iter().fold([f64::INFINITY, f64::NEG_INFINITY], |[lo, hi], &v| {
-            [lo.min(v), hi.max(v)]
-        });
+        let range = t
+            .iter()
+            .fold([f64::INFINITY, f64::NEG_INFINITY], |[lo, hi], &v| {
+                [lo.min(v), hi.max(v)]
+            });
         let mut model = SavedModel::from_analysis(a);
         for (k, v) in [
             ("c0_ppm", "ppm"),
@@ -188,7 +190,10 @@ impl SavedModel {
             ("\"conditions\"", value.get("conditions")),
             (
                 "\"thermal\"",
-                value.get("thermal").filter(|v| !v.is_null()).map_or(Some(&value), Some),
+                value
+                    .get("thermal")
+                    .filter(|v| !v.is_null())
+                    .map_or(Some(&value), Some),
             ),
             (
                 "\"thermal.terms\"",
@@ -402,7 +407,11 @@ pub fn apply_model(model: &SavedModel, run: &Run, settings: &Settings) -> Result
             .map(|(&w, &t)| w - model.dsfc_ppm(t) * 1e-6 * rotation_rate_arcsec_s)
             .collect(),
         Some(th) => {
-            let Some(temperature) = run.temperature.as_ref().filter(|t| t.primary_c().len() == run.len()) else {
+            let Some(temperature) = run
+                .temperature
+                .as_ref()
+                .filter(|t| t.primary_c().len() == run.len())
+            else {
                 return Err(Error::file(
                     ErrorKind::Model,
                     &run.name,
@@ -413,7 +422,11 @@ pub fn apply_model(model: &SavedModel, run: &Run, settings: &Settings) -> Result
                 ));
             };
             let t = temperature.primary_c();
-            let (lo, hi) = t.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+            let (lo, hi) = t
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                    (a.min(v), b.max(v))
+                });
             let [model_lo, model_hi] = th.temperature_range_c;
             if lo < model_lo - 1.0 || hi > model_hi + 1.0 {
                 warnings.push(format!(

@@ -530,7 +530,11 @@ fn draw_temperature<DB: DrawingBackend>(
     let mut chart = panel(area, theme, None, x, y.clone(), "t (h)", "T (°C)")?;
     let mut entries = Vec::new();
     for (k, (pts, name)) in lines.into_iter().zip(&t.columns).enumerate() {
-        let color = if k == 0 { theme.data } else { palette::SERIES[(k + 1) % palette::SERIES.len()] };
+        let color = if k == 0 {
+            theme.data
+        } else {
+            palette::SERIES[(k + 1) % palette::SERIES.len()]
+        };
         chart
             .draw_series(LineSeries::new(pts, line_style(color, theme, 1.0)))
             .map_err(err)?;
@@ -538,7 +542,10 @@ fn draw_temperature<DB: DrawingBackend>(
     }
     if let (Some(pts), Some(tau)) = (response, t.tau_t_s) {
         chart
-            .draw_series(LineSeries::new(pts, line_style(palette::VERMILLION, theme, 2.0)))
+            .draw_series(LineSeries::new(
+                pts,
+                line_style(palette::VERMILLION, theme, 2.0),
+            ))
             .map_err(err)?;
         entries.push((
             format!("first-order response, τ_T = {:.0} s", tau),
@@ -546,10 +553,7 @@ fn draw_temperature<DB: DrawingBackend>(
         ));
     }
     let style = theme.font(11.0).pos(Pos::new(HPos::Left, VPos::Top));
-    for (value_s, label) in [
-        (t.tau_t_s, "τ_T"),
-        (Some(a.terms.thermal_delay_s), "1/α"),
-    ] {
+    for (value_s, label) in [(t.tau_t_s, "τ_T"), (Some(a.terms.thermal_delay_s), "1/α")] {
         let Some(v) = value_s else { continue };
         let v_h = v / HOUR_S;
         if !(v_h.is_finite() && v_h > w.t0_s / HOUR_S && v_h < w.t1_s / HOUR_S) {
@@ -563,7 +567,11 @@ fn draw_temperature<DB: DrawingBackend>(
                 line_style(theme.foreground, theme, 1.0),
             ))
             .map_err(err)?;
-        let at = if label == "τ_T" { y.start + 0.1 * (y.end - y.start) } else { y.end };
+        let at = if label == "τ_T" {
+            y.start + 0.1 * (y.end - y.start)
+        } else {
+            y.end
+        };
         chart
             .draw_series(std::iter::once(Text::new(
                 format!(" {label} = {:.0} s", v),

@@ -6,7 +6,6 @@
 use crate::allan::{AllanPoint, NoiseFigures};
 use crate::analysis::RunAnalysis;
 use crate::earth::EarthRate;
-use crate::thermal::{PreferredModel, TemperatureAnalysis, ThermalModel};
 use crate::error::Error;
 use crate::fit::{ExpPolyFit, FitStatus, Terms};
 use crate::format::{sig, statistic};
@@ -18,6 +17,7 @@ use crate::series::KnCheck;
 use crate::settings::KnSource;
 use crate::stats::std_dev;
 use crate::terms::SfcTerms;
+use crate::thermal::{PreferredModel, TemperatureAnalysis, ThermalModel};
 use crate::uncertainty::{Estimate, NoiseModel, TermVerdicts, Uncertainties};
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -474,10 +474,18 @@ pub fn thermal_line(r: &RunReport) -> Option<String> {
             sig(tau, 3),
             sig(r.thermal_delay_s, 4)
         ),
-        (None, _) => format!("no τ_T (the temperature is flat); 1/α = {} s", sig(r.thermal_delay_s, 4)),
+        (None, _) => format!(
+            "no τ_T (the temperature is flat); 1/α = {} s",
+            sig(r.thermal_delay_s, 4)
+        ),
     };
     let ratio = match (t.ratio_to_thermal_delay, t.ratio_ci95) {
-        (Some(q), Some(ci)) => format!(", τ_T/(1/α) = {} (95%: {} … {})", sig(q, 3), sig(ci[0], 3), sig(ci[1], 3)),
+        (Some(q), Some(ci)) => format!(
+            ", τ_T/(1/α) = {} (95%: {} … {})",
+            sig(q, 3),
+            sig(ci[0], 3),
+            sig(ci[1], 3)
+        ),
         (Some(q), None) => format!(", τ_T/(1/α) ≈ {}", sig(q, 3)),
         _ => String::new(),
     };
@@ -493,7 +501,10 @@ pub fn thermal_line(r: &RunReport) -> Option<String> {
         ),
         None => String::new(),
     };
-    Some(format!("Temperature ({}): {tau}{ratio}{model}", t.columns.join(", ")))
+    Some(format!(
+        "Temperature ({}): {tau}{ratio}{model}",
+        t.columns.join(", ")
+    ))
 }
 
 /// The lock-in line of a run, in words, when a threshold was given.
@@ -640,7 +651,11 @@ pub fn table_rows(r: &RunReport) -> Vec<Row> {
                 unit: "",
             });
         }
-        rows.push(row("temperature T₀ → T∞", format!("{} → {}", sig(t.t0_c, 4), sig(t.t_inf_c, 4)), "°C"));
+        rows.push(row(
+            "temperature T₀ → T∞",
+            format!("{} → {}", sig(t.t0_c, 4), sig(t.t_inf_c, 4)),
+            "°C",
+        ));
     }
     if let Some(m) = &r.thermal_model {
         let u = &m.uncertainty;
@@ -813,7 +828,11 @@ pub fn series_csv(a: &RunAnalysis) -> String {
         .as_ref()
         .map(|t| t.primary_c())
         .filter(|t| t.len() == a.revolutions());
-    out.push_str(if temperature.is_some() { ",temperature_c\n" } else { "\n" });
+    out.push_str(if temperature.is_some() {
+        ",temperature_c\n"
+    } else {
+        "\n"
+    });
     for i in 0..a.revolutions() {
         let t = a.time_s[i];
         let f4 = a.fit4.model.value_arcsec(t);

@@ -1268,7 +1268,11 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         latitude_from_file: run.latitude_from_file,
         temperature: temperature_in.map(|t| Temperatures {
             columns: t.columns.clone(),
-            values_c: t.values_c.iter().map(|_| Vec::with_capacity(rows_cap)).collect(),
+            values_c: t
+                .values_c
+                .iter()
+                .map(|_| Vec::with_capacity(rows_cap))
+                .collect(),
         }),
         notes: run.notes.clone(),
     };

@@ -160,9 +160,8 @@ impl ThermalSpec {
         } else {
             0.0
         };
-        let integral = (equilibrium - self.t_ref_c) * t_s
-            + cycle_integral
-            + c * tau * -(-t_s / tau).exp_m1();
+        let integral =
+            (equilibrium - self.t_ref_c) * t_s + cycle_integral + c * tau * -(-t_s / tau).exp_m1();
         (temperature, rate, integral)
     }
 
@@ -382,9 +381,17 @@ impl SimulatedRun {
             Some(th) if th.sensor_resolution_c >= 0.01 => 2,
             _ => 4,
         };
-        for (k, ((t, p), c)) in self.time_s.iter().zip(&self.period_s).zip(&self.count).enumerate() {
+        for (k, ((t, p), c)) in self
+            .time_s
+            .iter()
+            .zip(&self.period_s)
+            .zip(&self.count)
+            .enumerate()
+        {
             match temperature {
-                Some(temp) => out.push_str(&format!("{t:.7},{p:.7},{c},{:.*}\n", decimals, temp[k])),
+                Some(temp) => {
+                    out.push_str(&format!("{t:.7},{p:.7},{c},{:.*}\n", decimals, temp[k]))
+                }
                 None => out.push_str(&format!("{t:.7},{p:.7},{c}\n")),
             }
         }

@@ -134,7 +134,10 @@ pub fn fit_temperature_response(
     let fit = match fit_exp_poly(&time_s[..n], &temperature_c[..n], Terms::Constant, range) {
         Ok(f) => f,
         Err(FitError::TooFewPoints { .. } | FitError::NoVariation | FitError::NotFinite) => {
-            return flat("the temperature record cannot be fitted (too few or non-finite values)".to_string())
+            return flat(
+                "the temperature record cannot be fitted (too few or non-finite values)"
+                    .to_string(),
+            )
         }
     };
     let value = |t: f64| fit.model.value_arcsec(t);
@@ -191,7 +194,13 @@ pub fn fit_temperature_response(
         3,
         &period_s[..n],
         |i, out| {
-            jacobian_row_at(Terms::Constant, fit.model.u(time_s[i]), &params[..2], a, out);
+            jacobian_row_at(
+                Terms::Constant,
+                fit.model.u(time_s[i]),
+                &params[..2],
+                a,
+                out,
+            );
         },
         noise.white_angle_noise_arcsec.powi(2) / y2,
         noise.random_walk_arcsec2_per_s / y2,
@@ -202,7 +211,13 @@ pub fn fit_temperature_response(
     let white = rho1.abs() * (n as f64).sqrt() <= WHITE_RHO_Z;
     let s2 = sum_sq / y2 / (n as f64 - 3.0).max(1.0);
     let tau_t_ci95 = covariance
-        .map(|(c, jtj_inv)| if white { jtj_inv[(2, 2)] * s2 } else { c[(2, 2)] })
+        .map(|(c, jtj_inv)| {
+            if white {
+                jtj_inv[(2, 2)] * s2
+            } else {
+                c[(2, 2)]
+            }
+        })
         .map(|v| v.max(0.0).sqrt())
         .filter(|se| se.is_finite())
         .map(|se| [tau * (-Z95 * se).exp(), tau * (Z95 * se).exp()])
@@ -273,7 +288,8 @@ impl TemperatureAnalysis {
     ) -> TemperatureAnalysis {
         let response =
             fit_temperature_response(time_s, period_s, values_c.first().map_or(&[], |v| v), range);
-        let (ratio, ratio_ci95) = match (response.tau_t_s, response.tau_t_ci95, thermal_delay_ci95) {
+        let (ratio, ratio_ci95) = match (response.tau_t_s, response.tau_t_ci95, thermal_delay_ci95)
+        {
             (Some(tau), Some(ci), Some(delay_ci)) => {
                 ratio_with_interval(tau, ci, thermal_delay_s, delay_ci)
             }
@@ -694,7 +710,10 @@ mod tests {
         assert_eq!(r.status, ResponseStatus::Fits, "{r:?}");
         let tau = r.tau_t_s.unwrap();
         assert!((tau / 1800.0 - 1.0).abs() < 1e-3, "{tau}");
-        assert!((r.t_inf_c - 35.0).abs() < 1e-3 && (r.t0_c - 23.0).abs() < 1e-3, "{r:?}");
+        assert!(
+            (r.t_inf_c - 35.0).abs() < 1e-3 && (r.t0_c - 23.0).abs() < 1e-3,
+            "{r:?}"
+        );
         let ci = r.tau_t_ci95.unwrap();
         assert!(ci[0] < tau && tau < ci[1], "{ci:?}");
     }
@@ -706,7 +725,10 @@ mod tests {
         let range = TimeConstantRange::for_run(1.5, 6000.0);
         let p = vec![1.5; time_s.len()];
         let flat: Vec<f64> = time_s.iter().map(|_| 25.0).collect();
-        assert_eq!(fit_temperature_response(&time_s, &p, &flat, range).status, ResponseStatus::Flat);
+        assert_eq!(
+            fit_temperature_response(&time_s, &p, &flat, range).status,
+            ResponseStatus::Flat
+        );
         let cycle: Vec<f64> = time_s
             .iter()
             .map(|t| 30.0 - 5.0 * (-t / 1000.0).exp() + 0.5 * (t / 300.0).sin())
@@ -721,9 +743,15 @@ mod tests {
         let line: Vec<f64> = (0..200).map(|k| 20.0 + 0.01 * k as f64).collect();
         let s = smoothed_temperature_c(&line, 21);
         assert!(s.iter().zip(&line).all(|(a, b)| (a - b).abs() < 1e-9));
-        let zigzag: Vec<f64> = (0..200).map(|k| if k % 2 == 0 { 0.01 } else { 0.0 }).collect();
+        let zigzag: Vec<f64> = (0..200)
+            .map(|k| if k % 2 == 0 { 0.01 } else { 0.0 })
+            .collect();
         let s = smoothed_temperature_c(&zigzag, 21);
-        assert!(s[100..].iter().all(|v| (v - 0.005).abs() < 1e-3), "{:?}", &s[100..110]);
+        assert!(
+            s[100..].iter().all(|v| (v - 0.005).abs() < 1e-3),
+            "{:?}",
+            &s[100..110]
+        );
     }
 
     #[test]

@@ -213,8 +213,7 @@ pub fn estimate_noise_with_likelihood_of(
     let (neg_log_likelihood, s2) = profile_neg_log_likelihood(&e, period_s, &segment_starts, rho);
     // The profile omits ½m(1 + ln 2π) (m differences).
     let m = e.len() as f64;
-    let log_likelihood =
-        -neg_log_likelihood - 0.5 * m * (1.0 + (2.0 * std::f64::consts::PI).ln());
+    let log_likelihood = -neg_log_likelihood - 0.5 * m * (1.0 + (2.0 * std::f64::consts::PI).ln());
     let noise = NoiseModel {
         white_angle_noise_arcsec: s2.sqrt(),
         random_walk_arcsec2_per_s: rho * s2,

@@ -464,11 +464,16 @@ pub fn thermal_study_specs(runs: usize, first_seed: u64, cycling: bool) -> Vec<S
     use crate::simulate::ThermalStart;
     const TAU_S: [f64; 3] = [1000.0, 2083.0, 4000.0];
     const SENSOR_C: [f64; 3] = [0.005, 0.01, 0.02];
-    const STARTS: [ThermalStart; 3] = [ThermalStart::Cold, ThermalStart::Warm, ThermalStart::OtherAmbient];
+    const STARTS: [ThermalStart; 3] = [
+        ThermalStart::Cold,
+        ThermalStart::Warm,
+        ThermalStart::OtherAmbient,
+    ];
     const REVOLUTIONS: [usize; 3] = [12_000, 19_615, 30_000];
     (0..runs)
         .map(|k| {
-            let mut spec = SimulationSpec::paper_like_thermal(first_seed + k as u64, STARTS[(k / 3) % 3]);
+            let mut spec =
+                SimulationSpec::paper_like_thermal(first_seed + k as u64, STARTS[(k / 3) % 3]);
             spec.revolutions = REVOLUTIONS[(k / 27) % 3];
             if let Some(th) = spec.thermal.as_mut() {
                 th.tau_t_s = TAU_S[k % 3];
@@ -510,7 +515,11 @@ pub fn thermal_coverage_study(specs: &[SimulationSpec]) -> ThermalCoverage {
         };
         study.tau_t_s.add(t.tau_t_ci95, z_tau, truth.tau_t_s);
         for (coverage, e, value) in [
-            (&mut study.c_t_ppm_per_c, &m.uncertainty.c_t_ppm_per_c, truth.c_t_ppm_per_c),
+            (
+                &mut study.c_t_ppm_per_c,
+                &m.uncertainty.c_t_ppm_per_c,
+                truth.c_t_ppm_per_c,
+            ),
             (
                 &mut study.c_tdot_ppm_s_per_c,
                 &m.uncertainty.c_tdot_ppm_s_per_c,
@@ -571,22 +580,26 @@ pub fn cross_run_study(triples: usize, first_seed: u64) -> Vec<(CrossRunCase, Cr
     };
     let models = |run: &crate::ingest::Run| -> Option<(SavedModel, SavedModel)> {
         let a = analyze_run(run, &settings).ok()?;
-        Some((SavedModel::from_analysis_thermal(&a)?, SavedModel::from_analysis(&a)))
+        Some((
+            SavedModel::from_analysis_thermal(&a)?,
+            SavedModel::from_analysis(&a),
+        ))
     };
     let drift = |model: &SavedModel, run: &crate::ingest::Run| {
         correct_run(model, run, &settings).map(|c| (c.trend_after_deg_h, c.trend_before_deg_h))
     };
-    let case = |cold: &(SavedModel, SavedModel), run: &crate::ingest::Run| -> Option<CrossRunCase> {
-        let own = models(run)?;
-        let (own_thermal, before) = drift(&own.0, run).ok()?;
-        let (own_time, _) = drift(&own.1, run).ok()?;
-        Some(CrossRunCase {
-            own_best_deg_h: own_thermal.min(own_time),
-            thermal_from_cold_deg_h: drift(&cold.0, run).ok()?.0,
-            time_from_cold_deg_h: drift(&cold.1, run).ok()?.0,
-            uncorrected_deg_h: before,
-        })
-    };
+    let case =
+        |cold: &(SavedModel, SavedModel), run: &crate::ingest::Run| -> Option<CrossRunCase> {
+            let own = models(run)?;
+            let (own_thermal, before) = drift(&own.0, run).ok()?;
+            let (own_time, _) = drift(&own.1, run).ok()?;
+            Some(CrossRunCase {
+                own_best_deg_h: own_thermal.min(own_time),
+                thermal_from_cold_deg_h: drift(&cold.0, run).ok()?.0,
+                time_from_cold_deg_h: drift(&cold.1, run).ok()?.0,
+                uncorrected_deg_h: before,
+            })
+        };
     (0..triples as u64)
         .filter_map(|k| {
             let seed = first_seed + 3 * k;
@@ -602,7 +615,11 @@ pub fn cross_run_study(triples: usize, first_seed: u64) -> Vec<(CrossRunCase, Cr
 /// each corrected drift and of its ratio to the run's own best fit.
 pub fn format_cross_run_study(cases: &[(CrossRunCase, CrossRunCase)]) -> String {
     let median = |f: &dyn Fn(&CrossRunCase) -> f64, which: usize| {
-        crate::stats::median_of(cases.iter().map(|c| f(if which == 0 { &c.0 } else { &c.1 })))
+        crate::stats::median_of(
+            cases
+                .iter()
+                .map(|c| f(if which == 0 { &c.0 } else { &c.1 })),
+        )
     };
     let mut out = format!(
         "triples: {} (cold start → warm restart, other ambient); corrected drift = 1σ of the moving mean over 1/200 of the run (deg/h), medians\nrun              uncorrected   own best fit   thermal model (cold)   time model (cold)   thermal/own   time/own   thermal ≤ 1.5× own\n",

@@ -378,8 +378,9 @@ fn exact_variants_give_the_same_numbers_as_the_plain_comma_version() {
             r["thermal_model"] = serde_json::Value::Null;
             if let Some(notes) = r["notes"].as_array_mut() {
                 notes.retain(|n| {
-                    !n.as_str()
-                        .is_some_and(|s| s.starts_with("temperature") || s.starts_with("thermal model"))
+                    !n.as_str().is_some_and(|s| {
+                        s.starts_with("temperature") || s.starts_with("thermal model")
+                    })
                 });
             }
         }

@@ -403,8 +403,8 @@ fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
                 };
                 match model {
                     Some(model) => {
-                        let model = model
-                            .with_provenance(ModelProvenance::of(&provenance, record.clone()));
+                        let model =
+                            model.with_provenance(ModelProvenance::of(&provenance, record.clone()));
                         if let Err(e) = std::fs::write(path, model.to_json()) {
                             eprintln!("error: cannot write {}: {e}", path.display());
                             failed = true;
@@ -586,16 +586,22 @@ fn thermal_validation(args: &ValidateArgs) {
     };
     if args.thermal_runs > 0 {
         for (cycling, title) in [
-            (false, "steady ambient (the temperature a first-order response: τ_T)"),
-            (true, "ambient cycling ±2 °C in 2 h (separates c_T from c_Ṫ)"),
+            (
+                false,
+                "steady ambient (the temperature a first-order response: τ_T)",
+            ),
+            (
+                true,
+                "ambient cycling ±2 °C in 2 h (separates c_T from c_Ṫ)",
+            ),
         ] {
-            let seed = args.seed.wrapping_add(if cycling { 600_000 } else { 500_000 });
+            let seed = args
+                .seed
+                .wrapping_add(if cycling { 600_000 } else { 500_000 });
             emit(&format!("\nThermal runs, {title}: τ_T 1000/2083/4000 s, sensor 0.005/0.01/0.02 °C (0.01 °C steps), cold/warm/other-ambient starts, 12000/19615/30000 revolutions\n"));
-            emit(&format_thermal_study(&thermal_coverage_study(&thermal_study_specs(
-                args.thermal_runs,
-                seed,
-                cycling,
-            ))));
+            emit(&format_thermal_study(&thermal_coverage_study(
+                &thermal_study_specs(args.thermal_runs, seed, cycling),
+            )));
         }
     }
     if args.cross_runs > 0 {

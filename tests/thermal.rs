@@ -1,0 +1,225 @@
+//! The thermal analysis: temperature columns, τ_T, the thermal model
+//! ΔSFC(T, Ṫ) against an independent computation, the thermal saved model
+//! and its correction, and runs without temperature as before.
+
+mod common;
+
+use common::{fixture_dir, rel};
+use rlg_sfc::ingest::{read_run, ColumnMapping};
+use rlg_sfc::model::{apply_model, SavedModel};
+use rlg_sfc::pipeline::analyze_run;
+use rlg_sfc::report::report_of;
+use rlg_sfc::screening::{screen, ScreenOptions};
+use rlg_sfc::settings::Settings;
+use rlg_sfc::simulate::{simulate, SimulationSpec, ThermalStart};
+use rlg_sfc::validation::{cross_run_study, thermal_coverage_study, thermal_study_specs};
+
+fn thermal_fixture() -> (Vec<u8>, serde_json::Value) {
+    let dir = fixture_dir("thermal");
+    let bytes = std::fs::read(dir.join("input.csv")).expect("input.csv");
+    let expected = std::fs::read_to_string(dir.join("expected.json")).expect("expected.json");
+    (bytes, serde_json::from_str(&expected).expect("JSON"))
+}
+
+/// τ_T, T₀, T∞ and the thermal model's coefficients against
+/// tests/fixtures/thermal/make_thermal_reference.py (scipy curve_fit for
+/// τ_T, numpy lstsq for the model; relative tolerance 1e-6, both solve the
+/// same least-squares problems to ~1e-9).
+#[test]
+fn thermal_terms_match_the_independent_computation() {
+    let (bytes, want) = thermal_fixture();
+    let run = read_run("input.csv", &bytes, &ColumnMapping::default()).expect("read");
+    let a = analyze_run(&run, &Settings::default()).expect("analysed");
+    let t = a.temperature.as_ref().expect("temperature analysed");
+    let m = a.thermal_model.as_ref().expect("thermal model fitted");
+    let close = |what: &str, got: f64, tol: f64| {
+        let w = want[what].as_f64().expect(what);
+        assert!(rel(got, w) < tol, "{what}: {got} against {w}");
+    };
+    close("tau_t_s", t.tau_t_s.expect("τ_T"), 1e-6);
+    close("t0_c", t.t0_c, 1e-6);
+    close("t_inf_c", t.t_inf_c, 1e-6);
+    close("t_ref_c", m.t_ref_c, 1e-9);
+    close("c_t_ppm_per_c", m.c_t_ppm_per_c, 1e-6);
+    close("c_tdot_ppm_s_per_c", m.c_tdot_ppm_s_per_c, 1e-6);
+    close("dsfc1_ppm_per_h", m.dsfc1_ppm_per_h, 1e-6);
+    close("c0_ppm", m.c0_ppm, 1e-4);
+    assert_eq!(t.columns, vec!["temp_c".to_string()]);
+}
+
+/// A run without temperature reports `temperature: null` and
+/// `thermal_model: null`, and its numbers do not depend on the thermal code
+/// (the same report as the run with its temperature column dropped).
+#[test]
+fn a_run_without_temperature_reports_null() {
+    let (bytes, _) = thermal_fixture();
+    let text = String::from_utf8(bytes).unwrap();
+    let without: String = text
+        .lines()
+        .map(|l| match l.starts_with('#') {
+            true => l.to_string(),
+            false => l.rsplit_once(',').map_or(l, |(head, _)| head).to_string(),
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let run = read_run("plain.csv", without.as_bytes(), &ColumnMapping::default()).unwrap();
+    assert!(run.temperature.is_none());
+    let outcome = analyze_run(&run, &Settings::default());
+    let json: serde_json::Value = serde_json::from_str(&report_of([&outcome]).to_json()).unwrap();
+    assert!(json["runs"][0]["temperature"].is_null());
+    assert!(json["runs"][0]["thermal_model"].is_null());
+    let with = read_run("with.csv", text.as_bytes(), &ColumnMapping::default()).unwrap();
+    let a_with = analyze_run(&with, &Settings::default()).unwrap();
+    let a_without = outcome.unwrap();
+    // Bit for bit: the temperature adds, it changes nothing else.
+    assert_eq!(a_with.terms, a_without.terms);
+    assert_eq!(a_with.uncertainty, a_without.uncertainty);
+    assert_eq!(a_with.corrected_rate_deg_h, a_without.corrected_rate_deg_h);
+}
+
+/// Screening carries the temperature through a split missed trigger, row
+/// for row with the periods.
+#[test]
+fn screening_carries_the_temperature_through_a_missed_trigger() {
+    let mut spec = SimulationSpec::paper_like_thermal(5, ThermalStart::Cold);
+    spec.revolutions = 3000;
+    spec.missed_triggers = vec![1000];
+    let sim = simulate(&spec);
+    let run = sim.to_run("missed.csv");
+    let t_in = run.temperature.as_ref().unwrap().primary_c().to_vec();
+    assert_eq!(t_in.len(), 2999);
+    let s = screen(&run, run.kn_from_file, &ScreenOptions::default());
+    let cleaned = s.usable_run().expect("usable");
+    let t_out = cleaned
+        .temperature
+        .as_ref()
+        .expect("temperature kept")
+        .primary_c();
+    assert_eq!(cleaned.len(), 3000, "the missed trigger is split");
+    assert_eq!(t_out.len(), cleaned.len());
+    assert_eq!(t_out[1000], t_in[1000]);
+    assert_eq!(t_out[1001], t_in[1000]);
+    assert_eq!(t_out[1002], t_in[1001]);
+}
+
+/// Temperatures outside −100…200 °C are refused at their line; a header in
+/// K is converted.
+#[test]
+fn temperature_units_and_implausible_values() {
+    let rows = |unit: &str, v: f64| {
+        let mut t = format!("# kn = 2.1442501069\nperiod_s,count,{unit}\n");
+        let base = if unit.contains('K') { 298.15 } else { 25.0 };
+        for i in 0..200 {
+            let temp = if i == 57 { v } else { base };
+            t.push_str(&format!("1.48,{},{temp}\n", 2778970 + (i % 7)));
+        }
+        t
+    };
+    let run = read_run(
+        "k.csv",
+        rows("temp (K)", 298.15).as_bytes(),
+        &ColumnMapping::default(),
+    )
+    .unwrap();
+    assert!((run.temperature.unwrap().primary_c()[0] - 25.0).abs() < 1e-9);
+    let e = read_run(
+        "c.csv",
+        rows("temp_c", 500.0).as_bytes(),
+        &ColumnMapping::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("c.csv") && e.contains("line 60") && e.contains("500"),
+        "{e}"
+    );
+    assert!(e.contains("between -100 and 200 °C"), "{e}");
+}
+
+/// A thermal model corrects with the new run's temperatures; a run without
+/// them is refused with a message that says what is missing; a model file
+/// with an implausible thermal term is refused.
+#[test]
+fn thermal_saved_model_round_trip_and_refusals() {
+    let (bytes, _) = thermal_fixture();
+    let run = read_run("input.csv", &bytes, &ColumnMapping::default()).unwrap();
+    let a = analyze_run(&run, &Settings::default()).unwrap();
+    let json = SavedModel::from_analysis_thermal(&a)
+        .expect("thermal model")
+        .to_json();
+    let model = SavedModel::from_json("thermal.json", &json).expect("reads back");
+    assert!(model.thermal.is_some());
+    let warm = simulate(&SimulationSpec {
+        revolutions: 4000,
+        ..SimulationSpec::paper_like_thermal(8, ThermalStart::Warm)
+    })
+    .to_run("warm.csv");
+    let c = apply_model(&model, &warm, &Settings::default()).expect("corrected");
+    // (How well it corrects: the cross-run test below, on full-length runs.)
+    assert!(c
+        .corrected_rate_deg_h
+        .iter()
+        .zip(&c.rate_deg_h)
+        .any(|(a, b)| a != b));
+    assert!((c.rate_noise_after_deg_h / c.rate_noise_before_deg_h - 1.0).abs() < 0.01);
+    let plain = simulate(&SimulationSpec {
+        revolutions: 400,
+        ..SimulationSpec::paper_like(3)
+    })
+    .to_run("plain.csv");
+    let e = apply_model(&model, &plain, &Settings::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("plain.csv") && e.contains("no temperature column"),
+        "{e}"
+    );
+    let bad = json.replacen("\"c_t_ppm_per_c\": ", "\"c_t_ppm_per_c\": 1e9, \"x\": ", 1);
+    assert!(SavedModel::from_json("bad.json", &bad).is_err());
+    let value: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let mut huge = value.clone();
+    huge["thermal"]["terms"]["c_t_ppm_per_c"] = serde_json::json!(1e9);
+    let e = SavedModel::from_json("huge.json", &huge.to_string())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("huge.json") && e.contains("thermal.terms.c_t_ppm_per_c"),
+        "{e}"
+    );
+    let mut unknown = value;
+    unknown["thermal"]["terms"]["c_x"] = serde_json::json!(1.0);
+    assert!(SavedModel::from_json("unknown.json", &unknown.to_string()).is_err());
+}
+
+/// A small version of `rlg-sfc validate --thermal-only` (README: 200 runs
+/// each): the intervals hold the truth about 95% of the time (loose band
+/// for 27 runs: at least 22).
+#[test]
+fn thermal_intervals_cover_the_truth() {
+    let steady = thermal_coverage_study(&thermal_study_specs(27, 910_000, false));
+    assert_eq!(steady.failed, 0);
+    assert!(steady.tau_t_s.covered >= 22, "{steady:?}");
+    let cycling = thermal_coverage_study(&thermal_study_specs(27, 920_000, true));
+    assert_eq!(cycling.failed, 0);
+    assert!(cycling.c_t_ppm_per_c.covered >= 22, "{cycling:?}");
+    assert!(cycling.c_tdot_ppm_s_per_c.covered >= 22, "{cycling:?}");
+    assert!(cycling.thermal_preferred >= 24, "{cycling:?}");
+}
+
+/// The cross-run check on two seeds: the cold start's thermal model
+/// corrects a warm restart within 1.5× of its own best fit, its time model
+/// does not do as well.
+#[test]
+fn a_cold_start_thermal_model_corrects_a_warm_restart() {
+    let cases = cross_run_study(2, 930_000);
+    assert_eq!(cases.len(), 2);
+    for (warm, other) in cases {
+        for c in [warm, other] {
+            assert!(c.thermal_from_cold_deg_h <= 1.5 * c.own_best_deg_h, "{c:?}");
+        }
+        assert!(
+            warm.time_from_cold_deg_h > 1.15 * warm.thermal_from_cold_deg_h,
+            "{warm:?}"
+        );
+    }
+}
