@@ -188,11 +188,11 @@ impl Session {
 
     /// Adds the embedded example: a simulated paper-like run with a
     /// temperature column (its exponential thermal: a cold start, τ_T =
-    /// 2083 s) at the paper's test site's latitude (28.2° N, where
+    /// 2083 s) at the paper's test site's latitude (28.1669° N, where
     /// Ω_e = 7.1 deg/h).
     pub fn add_example(&mut self) -> u32 {
         let csv = format!(
-            "# latitude = 28.2\n{}",
+            "# latitude = 28.1669\n{}",
             simulate(&SimulationSpec::paper_like_thermal(1, ThermalStart::Cold)).to_csv()
         );
         self.push(

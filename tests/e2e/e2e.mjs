@@ -143,8 +143,30 @@ try {
   check('opens with the example analysed and labelled', () => {
     assert.match(exampleName, /example/);
     assert.ok(badgeVisible);
-    assert.equal(cards.length, 6);
+    // The six of Eq. 10 and τ_T (the example has a temperature column).
+    assert.equal(cards.length, 7);
     assert.ok(cards.some((c) => /thermal delay/.test(c)));
+  });
+  // The example's temperature: its figure, τ_T beside 1/α, the Earth-rate line.
+  const exampleThermal = await page.evaluate(() => ({
+    figureShown: !document.getElementById('fig-temperature').closest('figure').hidden,
+    backing: document.getElementById('fig-temperature').dataset.backing,
+    verdicts: [...document.querySelectorAll('#verdicts li')].map((li) => li.textContent),
+    rows: [...document.querySelectorAll('#numbers tbody tr')].map((tr) => tr.textContent),
+  }));
+  check('the example shows its temperature figure, τ_T beside 1/α and the Earth-rate line', () => {
+    assert.ok(exampleThermal.figureShown);
+    assert.ok(exampleThermal.backing && !exampleThermal.backing.startsWith('0x'), exampleThermal.backing);
+    assert.ok(cards.some((c) => /thermal time constant τ_T/.test(c) && /τ_T\/\(1\/α\)/.test(c)), JSON.stringify(cards));
+    assert.ok(exampleThermal.verdicts.some((v) => /^Earth rate: Ω_e = Ω_E·sin φ = 7\.100 deg\/h/.test(v)), JSON.stringify(exampleThermal.verdicts));
+    assert.ok(exampleThermal.verdicts.some((v) => /^Temperature \(temp_c\): τ_T = .* beside 1\/α = /.test(v)), JSON.stringify(exampleThermal.verdicts));
+    assert.ok(exampleThermal.rows.some((r) => /thermal time constant τ_T/.test(r)));
+  });
+  const [temperaturePng] = await Promise.all([page.waitForEvent('download'), page.click('#fig-temperature ~ * button.png, figure:has(#fig-temperature) button.png')]);
+  const temperaturePngInfo = pngInfo(await readFile(await temperaturePng.path()));
+  check('the example\'s temperature figure exports as PNG', () => {
+    assert.deepEqual([temperaturePngInfo.width, temperaturePngInfo.height], [1600, 1000]);
+    assert.ok(/Temperature/.test(temperaturePngInfo.text.Title), JSON.stringify(temperaturePngInfo.text));
   });
   await page.screenshot({ path: path.join(out, 'page.png'), fullPage: true, caret: 'initial' });
 
@@ -164,8 +186,10 @@ try {
     assert.match(bad.text, /bad\.csv, line 3, column "count": found "27x9000"; expected a finite number/);
   });
   const selectedName = await page.textContent('#run-name');
+  const temperatureHidden = await page.evaluate(() => document.getElementById('fig-temperature').closest('figure').hidden);
   check('the uploaded run is selected and the example is gone', () => {
     assert.match(selectedName, /run-20k\.csv/);
+    assert.ok(temperatureHidden, 'a run without temperature has no temperature figure');
     assert.ok(!items.some((i) => /example/.test(i.text)), JSON.stringify(items));
   });
 
