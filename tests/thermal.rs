@@ -223,3 +223,62 @@ fn a_cold_start_thermal_model_corrects_a_warm_restart() {
         );
     }
 }
+
+/// The page's example (a thermal cold start at the paper's latitude) carries
+/// its temperature, τ_T beside 1/α and the Earth-rate line into the run
+/// view and every export: JSON, series CSV, HTML report (with the
+/// temperature figure); the PNG is drawn by the same figure (end-to-end test).
+#[test]
+fn the_example_carries_its_temperature_into_every_export() {
+    use rlg_sfc::plot::{figure_svg, Figure, Theme};
+    use rlg_sfc::report::series_csv;
+    use rlg_sfc::session::Session;
+    let mut session = Session::new();
+    let id = session.add_example();
+    let view = session.run_view(id).expect("view");
+    assert!(view.has_temperature);
+    assert!(view
+        .cards
+        .iter()
+        .any(|c| c.label.contains("τ_T") && c.detail.contains("τ_T/(1/α)")));
+    assert!(view
+        .verdicts
+        .iter()
+        .any(|v| v.starts_with("Earth rate: Ω_e = Ω_E·sin φ = 7.100 deg/h")));
+    assert!(view
+        .verdicts
+        .iter()
+        .any(|v| v.starts_with("Temperature (temp_c): τ_T = ")));
+    let json: serde_json::Value =
+        serde_json::from_str(&session.record("2026-01-01T00:00:00Z").to_json()).unwrap();
+    let run = &json["runs"][0];
+    assert!(run["temperature"]["tau_t_s"]
+        .as_f64()
+        .is_some_and(|t| t > 1000.0 && t < 4000.0));
+    assert!(
+        run["thermal_model"]["preferred"] == "thermal",
+        "{}",
+        run["thermal_model"]
+    );
+    assert!(run["earth"]["earth_rate_deg_h"].as_f64().is_some());
+    let a = session.analysis(id).expect("analysis");
+    let csv = series_csv(a);
+    assert!(csv.lines().next().unwrap().ends_with(",temperature_c"));
+    assert_eq!(csv.lines().nth(1).unwrap().split(',').count(), 12);
+    let html = session.html_report("2026-01-01T00:00:00Z");
+    assert!(
+        html.contains(Figure::Temperature.title()),
+        "no temperature figure"
+    );
+    assert!(html.contains("thermal time constant τ_T") && html.contains("Earth rate"));
+    assert!(Figure::of_run(a).contains(&Figure::Temperature));
+    assert!(figure_svg(Figure::Temperature, a, 800, 500, &Theme::light(1.0)).is_ok());
+    // A run without temperature has the figures it had.
+    let plain = simulate(&SimulationSpec {
+        revolutions: 2000,
+        ..SimulationSpec::paper_like(2)
+    })
+    .to_run("plain.csv");
+    let p = analyze_run(&plain, &Settings::default()).unwrap();
+    assert_eq!(Figure::of_run(&p), Figure::ALL.to_vec());
+}
