@@ -282,3 +282,73 @@ fn the_example_carries_its_temperature_into_every_export() {
     let p = analyze_run(&plain, &Settings::default()).unwrap();
     assert_eq!(Figure::of_run(&p), Figure::ALL.to_vec());
 }
+
+/// The command line: `simulate --thermal`, `analyze --save-model
+/// --model-kind thermal`, `correct` with the new run's temperatures, and
+/// the refusal of a thermal model for a run without temperature.
+#[test]
+fn the_command_line_saves_and_applies_a_thermal_model() {
+    use std::process::Command;
+    const BIN: &str = env!("CARGO_BIN_EXE_rlg-sfc");
+    let dir = std::env::temp_dir().join(format!("rlg-sfc-thermal-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = |args: &[&str]| {
+        Command::new(BIN)
+            .args(args)
+            .current_dir(&dir)
+            .output()
+            .unwrap()
+    };
+    for (start, seed, name) in [("cold", "1", "cold.csv"), ("warm", "2", "warm.csv")] {
+        let out = run(&[
+            "simulate",
+            "--thermal",
+            start,
+            "--seed",
+            seed,
+            "--revolutions",
+            "6000",
+            "-o",
+            name,
+        ]);
+        assert!(out.status.success(), "{out:?}");
+    }
+    let plain = run(&["simulate", "--revolutions", "600", "-o", "plain.csv"]);
+    assert!(plain.status.success());
+    let head = std::fs::read_to_string(dir.join("cold.csv")).unwrap();
+    assert!(
+        head.lines().nth(2) == Some("time_s,period_s,count,temp_c"),
+        "{head:.200}"
+    );
+    let saved = run(&[
+        "analyze",
+        "--save-model",
+        "m.json",
+        "--model-kind",
+        "thermal",
+        "cold.csv",
+    ]);
+    assert!(saved.status.success(), "{saved:?}");
+    let model = std::fs::read_to_string(dir.join("m.json")).unwrap();
+    assert!(model.contains("\"thermal\""));
+    let corrected = run(&["correct", "--model", "m.json", "--json", "warm.csv"]);
+    assert!(corrected.status.success(), "{corrected:?}");
+    let refused = run(&["correct", "--model", "m.json", "plain.csv"]);
+    assert!(!refused.status.success());
+    let e = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        e.contains("plain.csv") && e.contains("no temperature column"),
+        "{e}"
+    );
+    let no_thermal = run(&[
+        "analyze",
+        "--save-model",
+        "n.json",
+        "--model-kind",
+        "thermal",
+        "plain.csv",
+    ]);
+    assert!(!no_thermal.status.success());
+    assert!(String::from_utf8_lossy(&no_thermal.stderr).contains("no thermal model to save"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
