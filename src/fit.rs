@@ -55,6 +55,9 @@ pub enum Terms {
     Four,
     /// `b0 + b1 t + b3 e^(−αt)`, b2 = 0 (Fig. 3b).
     Three,
+    /// `b0 + b3 e^(−αt)`: a first-order response settling to b0 (the
+    /// temperature of [`crate::thermal`]).
+    Constant,
 }
 
 impl Terms {
@@ -63,6 +66,7 @@ impl Terms {
         match self {
             Terms::Four => 3,
             Terms::Three => 2,
+            Terms::Constant => 1,
         }
     }
     /// Number of fitted parameters including α.
@@ -127,6 +131,7 @@ impl ScaledModel {
         match terms {
             Terms::Four => vec![c0, c1, c2, c3, self.a.ln()],
             Terms::Three => vec![c0, c1, c3, self.a.ln()],
+            Terms::Constant => vec![c0, c3, self.a.ln()],
         }
     }
 
@@ -135,6 +140,7 @@ impl ScaledModel {
         let c = match terms {
             Terms::Four => [p[0], p[1], p[2], p[3]],
             Terms::Three => [p[0], p[1], 0.0, p[2]],
+            Terms::Constant => [p[0], 0.0, 0.0, p[1]],
         };
         let a = p[p.len() - 1].exp();
         ScaledModel { c, a, ..*self }
@@ -319,6 +325,7 @@ fn basis(terms: Terms, u: f64, a: f64, out: &mut [f64]) {
             out[3] = g;
         }
         Terms::Three => out[2] = g,
+        Terms::Constant => out[1] = g,
     }
 }
 
@@ -653,6 +660,10 @@ pub fn fit_exp_poly(
             c[1] = params[1];
             c[3] = params[2];
         }
+        Terms::Constant => {
+            c[0] = params[0];
+            c[3] = params[1];
+        }
     }
     let model = ScaledModel {
         t_origin_s,
@@ -716,6 +727,7 @@ fn jacobian_qr_and_curvature(
                 params[0] + u * (params[1] + u * params[2])
             }
             Terms::Three => params[0] + u * params[1],
+            Terms::Constant => params[0],
         } + c3 * g;
         row[p] = g;
         row[p + 1] = -c3 * a * (u + 1.0) * g;
@@ -767,6 +779,7 @@ fn residual_sum_of_squares(terms: Terms, data: &Scaled, params: &[f64]) -> f64 {
             let poly = match terms {
                 Terms::Four => params[0] + u * (params[1] + u * params[2]),
                 Terms::Three => params[0] + u * params[1],
+                Terms::Constant => params[0],
             };
             let r = y - poly - c3 * exp(-a * (u + 1.0));
             r * r
@@ -1082,11 +1095,12 @@ mod tests {
 
     #[test]
     fn jacobian_matches_finite_differences() {
-        for terms in [Terms::Four, Terms::Three] {
+        for terms in [Terms::Four, Terms::Three, Terms::Constant] {
             let k = terms.parameters();
             let params: Vec<f64> = match terms {
                 Terms::Four => vec![0.3, -0.7, 0.2, 1.1, 0.9f64.ln()],
                 Terms::Three => vec![0.3, -0.7, 1.1, 2.5f64.ln()],
+                Terms::Constant => vec![0.3, 1.1, 1.7f64.ln()],
             };
             let p = terms.poly_columns();
             for &u in &[-1.0, -0.3, 0.4, 1.0] {

@@ -34,6 +34,8 @@ pub enum ColumnRole {
     Rate,
     /// A row number; ignored.
     Index,
+    /// A temperature (°C, or in the unit of its header: K, °F).
+    Temperature,
 }
 
 impl ColumnRole {
@@ -66,6 +68,10 @@ impl ColumnRole {
             "rate" | "omega" | "output" | "output_rate" | "gyro_rate" | "w" => ColumnRole::Rate,
             "i" | "index" | "idx" | "rev" | "revs" | "revolution" | "revolutions" | "cycle"
             | "sample" | "row" | "k" | "no" | "nr" | "number" => ColumnRole::Index,
+            _ if is_temperature_name(&lower) => {
+                temperature_unit_of(header)?;
+                return Some((ColumnRole::Temperature, 1.0));
+            }
             _ => return None,
         };
         let factor = match role {
@@ -82,9 +88,91 @@ impl ColumnRole {
             ColumnRole::Period => "period",
             ColumnRole::Rate => "rate",
             ColumnRole::Index => "index",
+            ColumnRole::Temperature => "temperature",
         }
     }
 }
+
+/// Whether a header's name (lower case, `_` for spaces) names a
+/// temperature: `temp`, `temperature`, `temp_c`, `temp1`, `temp_gyro`,
+/// `gyro_temp`, `T_gyro`, `t_block` (a `t_` name of a gyro's part; time and
+/// period names are matched before).
+fn is_temperature_name(name: &str) -> bool {
+    let stem = strip_temperature_unit(name).0;
+    const PARTS: [&str; 16] = [
+        "gyro", "block", "sensor", "case", "cavity", "body", "board", "amb", "ambient", "base",
+        "mount", "rlg", "x", "y", "z", "g",
+    ];
+    stem.starts_with("temp")
+        || stem.ends_with("_temp")
+        || stem.ends_with("_temperature")
+        || stem.contains("_temp_")
+        || stem == "tmp"
+        || stem.strip_prefix("t_").is_some_and(|part| {
+            PARTS.contains(&part.trim_end_matches(|c: char| c.is_ascii_digit()))
+        })
+}
+
+/// Splits a temperature unit suffix off a name: `temp_c` → (`temp`, `c`).
+fn strip_temperature_unit(name: &str) -> (&str, &str) {
+    for suffix in ["_degc", "_deg_c", "_degf", "_c", "_k", "_f"] {
+        if let Some(stem) = name.strip_suffix(suffix) {
+            if !stem.is_empty() {
+                return (stem, &suffix[1..]);
+            }
+        }
+    }
+    (name, "")
+}
+
+/// The unit of a temperature column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum TemperatureUnit {
+    Celsius,
+    Kelvin,
+    Fahrenheit,
+}
+
+impl TemperatureUnit {
+    /// From a header's unit (lower case); none is °C. `None` for a unit
+    /// that is not a temperature's.
+    fn of(unit: &str) -> Option<TemperatureUnit> {
+        match unit.trim() {
+            "" | "c" | "°c" | "degc" | "deg_c" | "deg c" | "celsius" | "℃" | "dgc" => {
+                Some(TemperatureUnit::Celsius)
+            }
+            "k" | "kelvin" => Some(TemperatureUnit::Kelvin),
+            "f" | "°f" | "degf" | "deg_f" | "fahrenheit" | "℉" => {
+                Some(TemperatureUnit::Fahrenheit)
+            }
+            _ => None,
+        }
+    }
+
+    fn to_celsius(self, v: f64) -> f64 {
+        match self {
+            TemperatureUnit::Celsius => v,
+            TemperatureUnit::Kelvin => v - 273.15,
+            TemperatureUnit::Fahrenheit => (v - 32.0) * (5.0 / 9.0),
+        }
+    }
+}
+
+/// The unit of a header's temperature column: in brackets, else a name
+/// suffix (`temp_k`), else °C. `None` for a unit that is not a
+/// temperature's.
+fn temperature_unit_of(header: &str) -> Option<TemperatureUnit> {
+    let (base, unit) = split_unit(header);
+    if !unit.is_empty() {
+        return TemperatureUnit::of(&unit);
+    }
+    let lower = base.to_lowercase().replace([' ', '-', '.'], "_");
+    TemperatureUnit::of(strip_temperature_unit(&lower).1)
+}
+
+/// Lowest and highest temperature rlg-sfc reads as a gyro's (°C): beyond
+/// them a column is in another unit or is not a temperature.
+pub const TEMPERATURE_RANGE_C: (f64, f64) = (-100.0, 200.0);
 
 /// Splits `"Time (s)"` into `("Time", "s")`, `"rate [deg/h]"` into
 /// `("rate", "deg/h")`.
@@ -157,12 +245,22 @@ pub struct ColumnMapping {
     pub count: Option<usize>,
     pub period: Option<usize>,
     pub rate: Option<usize>,
+    /// The temperature column (°C); the only one read when given.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub temperature: Option<usize>,
 }
 
 impl ColumnMapping {
     /// Whether the mapping chooses 1-based column `column` for a role.
     fn chooses(&self, column: usize) -> bool {
-        [self.time, self.count, self.period, self.rate].contains(&Some(column))
+        [
+            self.time,
+            self.count,
+            self.period,
+            self.rate,
+            self.temperature,
+        ]
+        .contains(&Some(column))
     }
 }
 
@@ -171,12 +269,12 @@ fn header_roles(headers: &[String]) -> Vec<Option<(ColumnRole, f64)>> {
     headers.iter().map(|h| ColumnRole::from_header(h)).collect()
 }
 
-/// Whether a header names the run's columns (an index alone does not);
-/// otherwise the roles are inferred from the values.
+/// Whether a header names the run's columns (an index or a temperature
+/// alone does not); otherwise the roles are inferred from the values.
 fn named_by_header(roles: &[Option<(ColumnRole, f64)>]) -> bool {
-    roles
-        .iter()
-        .any(|r| matches!(r, Some((role, _)) if *role != ColumnRole::Index))
+    roles.iter().any(|r| {
+        matches!(r, Some((role, _)) if *role != ColumnRole::Index && *role != ColumnRole::Temperature)
+    })
 }
 
 /// Columns whose values are read when the roles are inferred from the
@@ -185,19 +283,20 @@ fn named_by_header(roles: &[Option<(ColumnRole, f64)>]) -> bool {
 /// numbers would take four times the file's size.
 pub const INFERRED_COLUMNS: usize = 8;
 
-/// The columns a table stores, of `width`: those the header names, or
-/// without one the first [`INFERRED_COLUMNS`], and any the column mapping
-/// chooses. The others are checked as numbers but not kept.
+/// The columns a table stores, of `width`: those the header names (a
+/// temperature too), the first [`INFERRED_COLUMNS`] when the roles are
+/// inferred, and any the column mapping chooses. The others are checked as
+/// numbers but not kept.
 fn stored_columns(headers: Option<&[String]>, width: usize, mapping: &ColumnMapping) -> Vec<bool> {
     let roles = headers.map(header_roles);
     let by_header = roles.as_deref().is_some_and(named_by_header);
     (0..width)
         .map(|k| {
             mapping.chooses(k + 1)
-                || match &roles {
-                    Some(roles) if by_header => roles.get(k).is_some_and(Option::is_some),
-                    _ => k < INFERRED_COLUMNS,
-                }
+                || roles
+                    .as_ref()
+                    .is_some_and(|r| r.get(k).is_some_and(Option::is_some))
+                || (!by_header && k < INFERRED_COLUMNS)
         })
         .collect()
 }
@@ -239,8 +338,36 @@ pub struct Run {
     /// The file's counts were negative (a counter-clockwise run) and are
     /// held here as −N_i (see `check_counts`).
     pub counts_negated: bool,
+    /// The temperature columns, row for row with the periods; `None`
+    /// without one.
+    pub temperature: Option<Temperatures>,
     /// What was inferred or dropped while reading, in plain words.
     pub notes: Vec<String>,
+}
+
+/// A run's temperature columns (°C), one value per revolution each, at the
+/// end of the revolution.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Temperatures {
+    /// The columns' names (header, or `#k` for a mapped column without
+    /// one); the first is the one the thermal analysis uses.
+    pub columns: Vec<String>,
+    /// The values of each column (°C).
+    pub values_c: Vec<Vec<f64>>,
+}
+
+impl Temperatures {
+    /// The analysed column (°C).
+    pub fn primary_c(&self) -> &[f64] {
+        self.values_c.first().map_or(&[], |v| v.as_slice())
+    }
+
+    /// Keeps the rows from `from` on (time stamps consumed the first).
+    fn drop_first(&mut self, from: usize) {
+        for v in &mut self.values_c {
+            v.drain(..from.min(v.len()));
+        }
+    }
 }
 
 impl Run {
@@ -271,6 +398,11 @@ impl Run {
             line,
             kn_from_file: self.kn_from_file,
             latitude_from_file: self.latitude_from_file,
+            counts_negated: self.counts_negated,
+            temperature: self.temperature.as_ref().map(|t| Temperatures {
+                columns: t.columns.clone(),
+                values_c: t.values_c.iter().map(cut).collect(),
+            }),
             notes: self.notes.clone(),
         }
     }
@@ -1333,6 +1465,9 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
         let inferred = infer_roles(&columns);
         let mut said = Vec::new();
         for (k, role) in inferred.iter().enumerate() {
+            if matches!(roles[k], Some((ColumnRole::Temperature, _))) {
+                continue;
+            }
             if let Some(role) = role {
                 roles[k] = Some((*role, 1.0));
                 said.push(format!("column {} = {}", k + 1, role.label()));
@@ -1369,6 +1504,7 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
         (ColumnRole::Count, mapping.count),
         (ColumnRole::Period, mapping.period),
         (ColumnRole::Rate, mapping.rate),
+        (ColumnRole::Temperature, mapping.temperature),
     ] {
         if let Some(c) = column {
             if c == 0 || c > width {
@@ -1426,6 +1562,30 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
     let count_v = count.map(&mut take);
     let period_v = period.map(&mut take);
     let rate_v = rate.map(&mut take);
+    let temperature_columns: Vec<usize> = (0..width)
+        .filter(|&k| matches!(roles[k], Some((ColumnRole::Temperature, _))))
+        .collect();
+    let mut temperature = (!temperature_columns.is_empty()).then(|| Temperatures {
+        columns: temperature_columns
+            .iter()
+            .map(|&k| column_label(&headers, k))
+            .collect(),
+        values_c: temperature_columns
+            .iter()
+            .map(|&k| {
+                let unit = headers
+                    .as_ref()
+                    .and_then(|h| h.get(k))
+                    .and_then(|h| temperature_unit_of(h))
+                    .unwrap_or(TemperatureUnit::Celsius);
+                let mut values = take((k, 1.0));
+                if unit != TemperatureUnit::Celsius {
+                    values.iter_mut().for_each(|v| *v = unit.to_celsius(*v));
+                }
+                values
+            })
+            .collect(),
+    });
     let mut lines = lines;
     let header_line = lines.first().unwrap_or(1).saturating_sub(1).max(1);
     let described = describe_columns(&headers, &roles);
@@ -1444,6 +1604,9 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
             let (period_s, keep_from) = periods_from_time_stamps(name, t, &lines, &column, &mut notes)?;
             lines.drop_first(keep_from);
             counts.drain(..keep_from);
+            if let Some(t) = temperature.as_mut() {
+                t.drop_first(keep_from);
+            }
             check_period_unit(name, &period_s, &lines, &column, "time")?;
             negated = check_counts(name, &mut counts, &lines, &label(count.unwrap_or_default()), &mut notes)?;
             (RunForm::CountTime, period_s, Some(counts), None)
@@ -1453,6 +1616,9 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
             let (period_s, keep_from) = periods_from_time_stamps(name, t, &lines, &column, &mut notes)?;
             lines.drop_first(keep_from);
             rates.drain(..keep_from);
+            if let Some(t) = temperature.as_mut() {
+                t.drop_first(keep_from);
+            }
             check_period_unit(name, &period_s, &lines, &column, "time")?;
             (RunForm::TimeRate, period_s, None, Some(rates))
         }
@@ -1476,6 +1642,9 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
         t.drain(..skip);
     }
     let file_time_s = time_s;
+    if let Some(t) = &temperature {
+        check_temperatures(name, t, &lines)?;
+    }
     let line = lines;
     if let Some(h) = &headers {
         let ignored: Vec<&str> = h
@@ -1500,8 +1669,29 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
         kn_from_file: None,
         latitude_from_file: None,
         counts_negated: negated,
+        temperature,
         notes,
     })
+}
+
+/// Refuses a temperature that is not a gyro's (outside
+/// [`TEMPERATURE_RANGE_C`]), at its line: a column in another unit than
+/// its header says, or not a temperature.
+fn check_temperatures(name: &str, t: &Temperatures, lines: &RowLines) -> Result<()> {
+    let (lo, hi) = TEMPERATURE_RANGE_C;
+    for (column, values) in t.columns.iter().zip(&t.values_c) {
+        if let Some(k) = values.iter().position(|v| !(*v >= lo && *v <= hi)) {
+            return Err(Error::at_value(
+                ErrorKind::Value,
+                name,
+                lines.line(k),
+                column,
+                &crate::format::given(values[k]),
+                "a temperature between -100 and 200 °C (a column in K or °F needs its unit in the header, e.g. \"temp (K)\" or \"temp_f\")",
+            ));
+        }
+    }
+    Ok(())
 }
 
 fn describe_columns(headers: &Option<Vec<String>>, roles: &[Option<(ColumnRole, f64)>]) -> String {
@@ -1891,7 +2081,45 @@ mod tests {
                 "{header}"
             );
         }
-        assert_eq!(ColumnRole::from_header("temperature_C"), None);
+        for header in [
+            "temperature_C",
+            "temp",
+            "Temperature (°C)",
+            "temp_c",
+            "T_gyro",
+            "gyro_temp",
+            "temp (K)",
+            "temp_f",
+            "t_block",
+            "temp1",
+        ] {
+            assert_eq!(
+                ColumnRole::from_header(header),
+                Some((ColumnRole::Temperature, 1.0)),
+                "{header}"
+            );
+        }
+        // Not a temperature's unit, or not a temperature's name.
+        for header in ["temp (psi)", "t_rel", "tempo_x (s)"] {
+            assert_ne!(
+                ColumnRole::from_header(header).map(|r| r.0),
+                Some(ColumnRole::Temperature),
+                "{header}"
+            );
+        }
+        assert_eq!(
+            temperature_unit_of("temp (K)"),
+            Some(TemperatureUnit::Kelvin)
+        );
+        assert_eq!(
+            temperature_unit_of("temp_f"),
+            Some(TemperatureUnit::Fahrenheit)
+        );
+        assert_eq!(
+            temperature_unit_of("T_gyro"),
+            Some(TemperatureUnit::Celsius)
+        );
+        assert!((TemperatureUnit::Fahrenheit.to_celsius(212.0) - 100.0).abs() < 1e-12);
     }
 
     #[test]

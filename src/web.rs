@@ -221,7 +221,13 @@ impl WebSession {
 
     /// Figure ids and titles, in page order.
     pub fn figures() -> Result<JsValue, JsError> {
-        let list: Vec<(&str, &str)> = Figure::ALL.iter().map(|f| (f.id(), f.title())).collect();
+        // The temperature figure last; the page shows it for runs with a
+        // temperature column (the run view's `has_temperature`).
+        let list: Vec<(&str, &str)> = Figure::ALL
+            .iter()
+            .chain(&[Figure::Temperature])
+            .map(|f| (f.id(), f.title()))
+            .collect();
         to_js(&list)
     }
 
@@ -885,7 +891,10 @@ impl WebCampaign {
     /// `# latitude` line) and K_n (pulse/arcsec; `undefined` for each
     /// file's `# kn` line); the other settings are the defaults.
     #[wasm_bindgen(constructor)]
-    pub fn new(latitude_deg: Option<f64>, kn_pulse_per_arcsec: Option<f64>) -> Result<WebCampaign, JsError> {
+    pub fn new(
+        latitude_deg: Option<f64>,
+        kn_pulse_per_arcsec: Option<f64>,
+    ) -> Result<WebCampaign, JsError> {
         let settings = Settings {
             latitude_deg,
             kn_pulse_per_arcsec,
@@ -924,7 +933,9 @@ impl WebCampaign {
             Some(e) => Err(e.clone()),
             None => Ok(bytes),
         };
-        self.inner.add(name, input, Some(record)).map(|e| e.to_string())
+        self.inner
+            .add(name, input, Some(record))
+            .map(|e| e.to_string())
     }
 
     /// Files added so far.

@@ -376,6 +376,9 @@ function renderRun(view) {
   if (!view) return;
   $('run-name').textContent = view.name;
   $('example-badge').hidden = !view.example;
+  // The temperature figure, for runs with a temperature column only.
+  const temperatureFigure = $('fig-temperature')?.closest('figure');
+  if (temperatureFigure) temperatureFigure.hidden = !view.has_temperature;
   lastKnNote = view.kn_warning ? `${view.kn_note}. Warning: ${view.kn_warning}.` : view.kn_note;
   lastKnWarn = Boolean(view.kn_warning);
   if (!settingsProblem) showKnNote(lastKnNote, lastKnWarn);

@@ -98,6 +98,11 @@ struct InputArgs {
     /// Column (1-based) holding the output rate (deg/h).
     #[arg(long, value_name = "COL", value_parser = column_number())]
     rate_col: Option<usize>,
+    /// Column (1-based) holding the gyro's temperature (°C): the only one
+    /// read (without it, columns named temp, temperature, temp_c, T_gyro, …
+    /// are read, and the first is analysed).
+    #[arg(long, value_name = "COL", value_parser = column_number())]
+    temperature_col: Option<usize>,
     /// Run files (CSV, one row per revolution).
     #[arg(required = true)]
     files: Vec<PathBuf>,
@@ -116,6 +121,11 @@ struct AnalyzeArgs {
     /// Save the fitted scale-factor model of the first run (for `rlg-sfc correct`).
     #[arg(long, value_name = "MODEL.json")]
     save_model: Option<PathBuf>,
+    /// Which model --save-model saves: the time model of Eq. (10), or the
+    /// thermal model ΔSFC(T, dT/dt) of a run with a temperature column
+    /// (`correct` then uses the new run's temperatures).
+    #[arg(long, value_enum, default_value_t = ModelKind::Time)]
+    model_kind: ModelKind,
     /// Write the self-contained HTML report (numbers and SVG figures).
     #[arg(long, value_name = "OUT.html")]
     html: Option<PathBuf>,
@@ -203,6 +213,17 @@ struct ValidateArgs {
     /// 0 skips it.
     #[arg(long, default_value_t = 40, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(0..=100_000))]
     estimator_runs: usize,
+    /// Simulated thermal runs for the coverage of τ_T, c_T and c_Ṫ (each of
+    /// two sets: steady and cycling ambient); 0 skips it.
+    #[arg(long, default_value_t = 200, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(0..=100_000))]
+    thermal_runs: usize,
+    /// Seeds (cold start, warm restart, other ambient) of the cross-run
+    /// correction check; 0 skips it.
+    #[arg(long, default_value_t = 20, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(0..=10_000))]
+    cross_runs: usize,
+    /// Only the thermal studies (--thermal-runs, --cross-runs).
+    #[arg(long)]
+    thermal_only: bool,
 }
 
 #[derive(Args)]
@@ -213,6 +234,12 @@ struct SimulateArgs {
     /// Random seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// A thermal run with a temperature column (temp_c): the paper's
+    /// exponential made thermal (τ_T = 2083 s, 12 °C of self-heating, a
+    /// ±2 °C air-conditioning cycle of 2 h), from a cold start at 22 °C, a
+    /// warm restart (31 °C) or a cold start at another ambient (27 °C).
+    #[arg(long, value_enum)]
+    thermal: Option<ThermalStartArg>,
     /// Output file (default: stdout).
     #[arg(long, short)]
     output: Option<PathBuf>,
@@ -228,6 +255,30 @@ struct SimulateArgs {
     /// Duration of each campaign run (s).
     #[arg(long, default_value_t = 3600.0, value_parser = positive_number)]
     run_duration_s: f64,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum ModelKind {
+    Time,
+    Thermal,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum ThermalStartArg {
+    Cold,
+    Warm,
+    OtherAmbient,
+}
+
+impl From<ThermalStartArg> for rlg_sfc::simulate::ThermalStart {
+    fn from(a: ThermalStartArg) -> Self {
+        use rlg_sfc::simulate::ThermalStart;
+        match a {
+            ThermalStartArg::Cold => ThermalStart::Cold,
+            ThermalStartArg::Warm => ThermalStart::Warm,
+            ThermalStartArg::OtherAmbient => ThermalStart::OtherAmbient,
+        }
+    }
 }
 
 /// Most revolutions `simulate` writes: about 330 MB of CSV, within what
@@ -309,6 +360,7 @@ fn mapping_of(input: &InputArgs) -> ColumnMapping {
         count: input.count_col,
         period: input.period_col,
         rate: input.rate_col,
+        temperature: input.temperature_col,
     }
 }
 
@@ -423,11 +475,26 @@ fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
             .find_map(|(o, r)| o.as_ref().ok().map(|a| (a, r)))
         {
             Some((first, record)) => {
-                let model = SavedModel::from_analysis(first)
-                    .with_provenance(ModelProvenance::of(&provenance, record.clone()));
-                if let Err(e) = std::fs::write(path, model.to_json()) {
-                    eprintln!("error: cannot write {}: {e}", path.display());
-                    failed = true;
+                let model = match args.model_kind {
+                    ModelKind::Time => Some(SavedModel::from_analysis(first)),
+                    ModelKind::Thermal => SavedModel::from_analysis_thermal(first),
+                };
+                match model {
+                    Some(model) => {
+                        let model =
+                            model.with_provenance(ModelProvenance::of(&provenance, record.clone()));
+                        if let Err(e) = std::fs::write(path, model.to_json()) {
+                            eprintln!("error: cannot write {}: {e}", path.display());
+                            failed = true;
+                        }
+                    }
+                    None => {
+                        eprintln!(
+                            "error: {}: no thermal model to save: the run has no temperature column (named temp, temperature, temp_c, T_gyro, … or chosen with --temperature-col), or its temperature is constant",
+                            first.name
+                        );
+                        failed = true;
+                    }
                 }
             }
             None => {
@@ -537,7 +604,7 @@ fn plot_command(args: &PlotArgs) -> ExitCode {
         }
     };
     for (a, stem) in analysed.iter().zip(figure_stems(&analysed)) {
-        for figure in Figure::ALL {
+        for figure in Figure::of_run(a) {
             write(
                 format!("{stem}-{}.svg", figure.id()),
                 figure_svg(figure, a, args.width, args.height, &theme),
@@ -592,22 +659,67 @@ fn figure_stems(runs: &[&rlg_sfc::analysis::RunAnalysis]) -> Vec<String> {
 /// scale-factor statistics rest on the run-to-run scatter, not the run's
 /// length, so short runs keep a thousand campaigns to minutes.
 const CAMPAIGN_STUDY_RUN_S: f64 = 900.0;
+/// The thermal model's studies: coverage of τ_T, c_T, c_Ṫ and the
+/// cross-run correction.
+fn thermal_validation(args: &ValidateArgs) {
+    use rlg_sfc::validation::{
+        cross_run_study, format_cross_run_study, format_thermal_study, thermal_coverage_study,
+        thermal_study_specs,
+    };
+    if args.thermal_runs > 0 {
+        for (cycling, title) in [
+            (
+                false,
+                "steady ambient (the temperature a first-order response: τ_T)",
+            ),
+            (
+                true,
+                "ambient cycling ±2 °C in 2 h (separates c_T from c_Ṫ)",
+            ),
+        ] {
+            let seed = args
+                .seed
+                .wrapping_add(if cycling { 600_000 } else { 500_000 });
+            emit(&format!("\nThermal runs, {title}: τ_T 1000/2083/4000 s, sensor 0.005/0.01/0.02 °C (0.01 °C steps), cold/warm/other-ambient starts, 12000/19615/30000 revolutions\n"));
+            emit(&format_thermal_study(&thermal_coverage_study(
+                &thermal_study_specs(args.thermal_runs, seed, cycling),
+            )));
+        }
+    }
+    if args.cross_runs > 0 {
+        emit("\nCross-run correction: the models of a cold-start run applied to a warm restart and to a run at another ambient\n");
+        emit(&format_cross_run_study(&cross_run_study(
+            args.cross_runs,
+            args.seed.wrapping_add(700_000),
+        )));
+    }
+}
 
 fn validate_command(args: &ValidateArgs) -> ExitCode {
     use rlg_sfc::validation::{
         coverage_study, format_study, no_exponential_rejection, paper_like_kept, study_specs,
     };
+    if args.thermal_only {
+        thermal_validation(args);
+        return ExitCode::SUCCESS;
+    }
     if args.campaigns > 0 {
-        use rlg_sfc::validation::{campaign_study, format_campaign_study};
         use rlg_sfc::simulate::CampaignSpec;
+        use rlg_sfc::validation::{campaign_study, format_campaign_study};
         let mut spec = CampaignSpec::typical(1, args.seed.wrapping_add(500_000));
         spec.duration_s = CAMPAIGN_STUDY_RUN_S;
         emit("Acceptance campaigns: one gyro, 3 rates × 2 directions × 2 soaks × 2 turn-ons = 24 runs of 15 min; nonlinearity 2 ppm, asymmetry 1 ppm, 0.05 ppm/°C, run-to-run σ 0.5 ppm\n");
-        emit(&format_campaign_study(&campaign_study(&spec, args.campaigns)));
+        emit(&format_campaign_study(&campaign_study(
+            &spec,
+            args.campaigns,
+        )));
         let repeat = CampaignSpec::repeatability(args.seed.wrapping_add(600_000));
         let repeat_campaigns = args.campaigns.div_ceil(4);
         emit("\nRepeatability campaigns: 8 turn-ons of paper-like 8 h runs; ΔSFC1 between-run sd 0.001 ppm/h, σ 0.5 ppm\n");
-        emit(&format_campaign_study(&campaign_study(&repeat, repeat_campaigns)));
+        emit(&format_campaign_study(&campaign_study(
+            &repeat,
+            repeat_campaigns,
+        )));
         if args.runs == 0 {
             return ExitCode::SUCCESS;
         }
@@ -655,6 +767,7 @@ fn validate_command(args: &ValidateArgs) -> ExitCode {
             .collect();
         emit(&format_estimator_study(&studies));
     }
+    thermal_validation(args);
     ExitCode::SUCCESS
 }
 
@@ -662,7 +775,10 @@ fn simulate_command(args: &SimulateArgs) -> ExitCode {
     if let Some(dir) = &args.campaign {
         return simulate_campaign_command(args, dir);
     }
-    let mut spec = SimulationSpec::paper_like(args.seed);
+    let mut spec = match args.thermal {
+        Some(start) => SimulationSpec::paper_like_thermal(args.seed, start.into()),
+        None => SimulationSpec::paper_like(args.seed),
+    };
     spec.revolutions = args.revolutions;
     let csv = simulate(&spec).to_csv();
     match &args.output {
@@ -694,14 +810,22 @@ fn simulate_campaign_command(args: &SimulateArgs, dir: &std::path::Path) -> Exit
                 if r.counter_clockwise { "ccw" } else { "cw" },
                 r.rate_deg_s,
                 r.soak_c,
-                r.name.rsplit("_on").next().unwrap_or("1").trim_end_matches(".csv")
+                r.name
+                    .rsplit("_on")
+                    .next()
+                    .unwrap_or("1")
+                    .trim_end_matches(".csv")
             ));
         }
         std::fs::write(dir.join("manifest.csv"), manifest)
     };
     match write() {
         Ok(()) => {
-            eprintln!("wrote {} runs and manifest.csv to {}", runs.len(), dir.display());
+            eprintln!(
+                "wrote {} runs and manifest.csv to {}",
+                runs.len(),
+                dir.display()
+            );
             ExitCode::SUCCESS
         }
         Err(e) => {
@@ -727,7 +851,10 @@ fn write_table(path: &std::path::Path, table: &Table, provenance: &Provenance) -
             }
         },
         Err(e) => {
-            eprintln!("error: cannot make the Parquet file {}: {e}", path.display());
+            eprintln!(
+                "error: cannot make the Parquet file {}: {e}",
+                path.display()
+            );
             false
         }
     }
