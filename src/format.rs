@@ -57,9 +57,9 @@ pub fn with_uncertainty(
     }
     let sigma_magnitude = sigma.log10().floor() as i32;
     let top = value.abs().max(sigma).log10().floor() as i32;
-    // Plain while the value is and σ needs at most 8 decimals (0.000467 ±
-    // 0.000067, not 4.67e-4 beside 0.00050).
-    let decimals = if PLAIN_MAGNITUDES.contains(&top) && 1 - sigma_magnitude <= 8 {
+    // Plain while σ needs at most 8 decimals (0.000467 ± 0.000067, not
+    // 4.67e-4 beside 0.00050; 0.000001 ± 0.000022 in a column of such).
+    let decimals = if top <= *PLAIN_MAGNITUDES.end() && 1 - sigma_magnitude <= 8 {
         Decimals::Plain((1 - sigma_magnitude).max(0) as usize)
     } else {
         Decimals::Exponent {
@@ -175,6 +175,7 @@ mod tests {
         );
         assert_eq!(with_uncertainty(-0.1234, 0.0456, 3).0, "-0.123");
         assert_eq!(with_uncertainty(4.67e-4, 6.7e-5, 3).1, "0.000067");
+        assert_eq!(with_uncertainty(1.0e-6, 2.2e-5, 3).0, "0.000001");
         assert_eq!(with_uncertainty(1.234e-6, 2.3e-8, 3).0, "1.234e-6");
         assert_eq!(with_uncertainty(1.234e-6, 2.3e-8, 3).1, "0.023e-6");
         assert_eq!(

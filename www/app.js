@@ -438,12 +438,12 @@ function renderComparison(cmp, selected) {
   const rows = cmp.rows.map((r) => el('tr', { class: r.id === selected ? 'selected' : '', dataset: { runId: r.id } },
     el('td', {}, el('span', { class: `swatch c${(r.number - 1) % 7}`, 'aria-hidden': 'true' }), String(r.number)),
     el('th', { scope: 'row' }, el('button', {
-      type: 'button', class: 'select-run', 'aria-current': r.id === selected ? 'true' : 'false',
+      type: 'button', class: 'select-run', 'aria-current': r.id === selected ? 'true' : 'false', title: r.name,
       dataset: { focus: `cmp:${r.id}` }, onclick: () => engine.post(toEngine.select(r.id)),
     }, r.name)),
     ...r.cells.map((c) => el('td', { class: c.verdict === 'ok' ? 'v' : 'v unsure', title: c.reason || null }, c.text,
       c.verdict === 'ok' ? null : el('span', { class: 'visually-hidden' }, ` (${VERDICT_FLAGS[c.verdict]}: ${c.reason})`)))));
-  const foot = (cells) => el('tr', {}, el('td', {}), ...cells.map((c, i) => el(i ? 'td' : 'th', i ? { class: 'v' } : { scope: 'row' }, c)));
+  const foot = (cells) => el('tr', {}, ...cells.map((c, i) => el(i ? 'td' : 'th', i ? { class: 'v' } : { scope: 'row', colspan: '2' }, c)));
   keepFocus(table, () => {
     table.tBodies[0].replaceChildren(...rows);
     table.tFoot.replaceChildren(...cmp.footer.map(foot));
