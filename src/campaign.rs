@@ -305,13 +305,17 @@ pub struct Manifest {
 }
 
 /// The column names a manifest may have, for messages.
-const MANIFEST_COLUMNS: &str =
-    "file, and any of serial, direction, rate_deg_s, soak_c, turn_on";
+const MANIFEST_COLUMNS: &str = "file, and any of serial, direction, rate_deg_s, soak_c, turn_on";
 
 /// Reads a manifest (CSV or JSON, told by its first non-blank character).
 pub fn read_manifest(name: &str, bytes: &[u8]) -> Result<Manifest> {
-    let text = std::str::from_utf8(bytes)
-        .map_err(|_| Error::file(ErrorKind::NotText, name, "a manifest in UTF-8 text (CSV or JSON)"))?;
+    let text = std::str::from_utf8(bytes).map_err(|_| {
+        Error::file(
+            ErrorKind::NotText,
+            name,
+            "a manifest in UTF-8 text (CSV or JSON)",
+        )
+    })?;
     let text = text.trim_start_matches('\u{feff}');
     let entries = match text.trim_start().chars().next() {
         Some('[') | Some('{') => manifest_json(name, text)?,
@@ -349,7 +353,11 @@ fn normalized_key(key: &str) -> String {
 fn manifest_csv(name: &str, text: &str) -> Result<Vec<ManifestEntry>> {
     let delimiter = if text.lines().next().is_some_and(|h| h.contains('\t')) {
         b'\t'
-    } else if text.lines().next().is_some_and(|h| h.contains(';') && !h.contains(',')) {
+    } else if text
+        .lines()
+        .next()
+        .is_some_and(|h| h.contains(';') && !h.contains(','))
+    {
         b';'
     } else {
         b','
@@ -468,9 +476,9 @@ fn manifest_json(name: &str, text: &str) -> Result<Vec<ManifestEntry>> {
                 meta.set(field, &text, &place_of(key))?;
             }
         }
-        let file = file.filter(|f| !f.is_empty()).ok_or_else(|| {
-            place_of("file").error("", "the name of a run file in \"file\"")
-        })?;
+        let file = file
+            .filter(|f| !f.is_empty())
+            .ok_or_else(|| place_of("file").error("", "the name of a run file in \"file\""))?;
         entries.push(ManifestEntry { file, line, meta });
     }
     Ok(entries)
@@ -492,7 +500,11 @@ impl Manifest {
         let base = |p: &str| p.rsplit(['/', '\\']).next().unwrap_or(p).to_string();
         self.entries
             .iter()
-            .filter(|e| !files.iter().any(|f| *f == e.file || base(f) == base(&e.file)))
+            .filter(|e| {
+                !files
+                    .iter()
+                    .any(|f| *f == e.file || base(f) == base(&e.file))
+            })
             .map(|e| {
                 Error::at_value(
                     ErrorKind::Io,
@@ -636,7 +648,11 @@ pub fn campaign_run(analysis: &RunAnalysis, meta: &RunMeta) -> Result<CampaignRu
     let terms = POOLED_TERMS
         .iter()
         .zip(values)
-        .map(|(&term, (value, stderr))| TermValue { term, value, stderr })
+        .map(|(&term, (value, stderr))| TermValue {
+            term,
+            value,
+            stderr,
+        })
         .collect();
     Ok(CampaignRun {
         name: analysis.name.clone(),
@@ -720,7 +736,11 @@ pub fn scale_model(points: &[ScalePoint]) -> Option<ScaleModel> {
         && points.iter().any(|p| p.direction == Direction::Ccw);
     let all_soaked = points.iter().all(|p| p.soak_c.is_some());
     let mut soaks: Vec<f64> = points.iter().filter_map(|p| p.soak_c).collect();
-    let distinct_soaks = if all_soaked { distinct(&mut soaks, 1e-6) } else { 0 };
+    let distinct_soaks = if all_soaked {
+        distinct(&mut soaks, 1e-6)
+    } else {
+        0
+    };
     let (lo, hi) = (rates[0], rates[rates.len() - 1]);
     let (mid, half) = (0.5 * (lo + hi), 0.5 * (hi - lo));
     let soak_mean = if all_soaked {
@@ -750,7 +770,11 @@ pub fn scale_model(points: &[ScalePoint]) -> Option<ScaleModel> {
         cols.push(Col::Temp);
     }
     let row_of = |p: &ScalePoint, c: Col| {
-        let x = if half > 0.0 { (p.rate_deg_s - mid) / half } else { 0.0 };
+        let x = if half > 0.0 {
+            (p.rate_deg_s - mid) / half
+        } else {
+            0.0
+        };
         match c {
             Col::One => 1.0,
             Col::Rate => x,
@@ -759,7 +783,8 @@ pub fn scale_model(points: &[ScalePoint]) -> Option<ScaleModel> {
             Col::Temp => p.soak_c.unwrap_or(soak_mean) - soak_mean,
         }
     };
-    let fit = |cols: &[Col]| least_squares(points, cols.len(), |p, j| row_of(p, cols[j]), |p| p.y_ppm);
+    let fit =
+        |cols: &[Col]| least_squares(points, cols.len(), |p, j| row_of(p, cols[j]), |p| p.y_ppm);
     // A column the design cannot separate (rank) is dropped, last first.
     let mut ls = fit(&cols);
     while ls.is_none() && cols.len() > 1 {
@@ -812,7 +837,12 @@ pub fn scale_model(points: &[ScalePoint]) -> Option<ScaleModel> {
                 q
             })
             .collect();
-        let line = least_squares(&adjusted, 2, |p, j| [1.0, p.rate_deg_s - mid][j], |p| p.y_ppm);
+        let line = least_squares(
+            &adjusted,
+            2,
+            |p, j| [1.0, p.rate_deg_s - mid][j],
+            |p| p.y_ppm,
+        );
         line.map_or(f64::NAN, |l| {
             adjusted
                 .iter()
@@ -935,7 +965,11 @@ fn tau2_at(y: &[f64], s: &[f64], target: f64) -> f64 {
     }
     let k = y.len() as f64;
     let mean = y.iter().sum::<f64>() / k;
-    let spread = y.iter().map(|v| (v - mean).powi(2)).sum::<f64>().max(f64::MIN_POSITIVE);
+    let spread = y
+        .iter()
+        .map(|v| (v - mean).powi(2))
+        .sum::<f64>()
+        .max(f64::MIN_POSITIVE);
     let mut hi = spread / target.max(1e-3) + s.iter().fold(0.0f64, |m, s| m.max(s * s));
     while generalised_q(y, s, hi).0 > target {
         hi *= 2.0;
@@ -989,7 +1023,11 @@ pub fn pool(values: &[f64], stderrs: &[f64]) -> Option<Pooled> {
             tau2_at(&y, &s, chi2_quantile(0.025, df)).sqrt(),
         ],
         within_run_sd: typical.sqrt(),
-        i2: if q_fixed > df { (q_fixed - df) / q_fixed } else { 0.0 },
+        i2: if q_fixed > df {
+            (q_fixed - df) / q_fixed
+        } else {
+            0.0
+        },
         q: q_fixed,
         q_p_value,
         runs: k,
@@ -1267,9 +1305,18 @@ mod tests {
         assert_eq!(m.rate_deg_s, Some(200.0));
         let e = meta_of_comments("a.csv", b"# kn = 2\n# direction = up\n").unwrap_err();
         let text = e.to_string();
-        assert!(text.contains("a.csv") && text.contains("line 2") && text.contains("up") && text.contains("ccw"), "{text}");
+        assert!(
+            text.contains("a.csv")
+                && text.contains("line 2")
+                && text.contains("up")
+                && text.contains("ccw"),
+            "{text}"
+        );
         let e = meta_of_comments("b.csv", b"# soak_c = hot\n").unwrap_err();
-        assert!(e.to_string().contains("hot") && e.to_string().contains("°C"), "{e}");
+        assert!(
+            e.to_string().contains("hot") && e.to_string().contains("°C"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -1282,12 +1329,16 @@ mod tests {
         let missing = m.missing(&["a.csv".into()]);
         assert_eq!(missing.len(), 1);
         assert!(missing[0].to_string().contains("b.csv"), "{}", missing[0]);
-        let json = br#"{"runs": [{"file": "a.csv", "serial": "G2", "soak_c": 25, "direction": "-1"}]}"#;
+        let json =
+            br#"{"runs": [{"file": "a.csv", "serial": "G2", "soak_c": 25, "direction": "-1"}]}"#;
         let m = read_manifest("m.json", json).unwrap();
         assert_eq!(m.entries[0].meta.soak_c, Some(25.0));
         assert_eq!(m.entries[0].meta.direction, Some(Direction::Ccw));
         let e = read_manifest("m.csv", b"file,direction\na.csv,sideways\n").unwrap_err();
-        assert!(e.to_string().contains("line 2") && e.to_string().contains("sideways"), "{e}");
+        assert!(
+            e.to_string().contains("line 2") && e.to_string().contains("sideways"),
+            "{e}"
+        );
         let e = read_manifest("m.csv", b"name,serial\na.csv,G1\n").unwrap_err();
         assert!(e.to_string().contains("file"), "{e}");
     }
@@ -1305,7 +1356,10 @@ mod tests {
                     let scatter = if k % 2 == 0 { 1e-3 } else { -1e-3 };
                     k += 1;
                     points.push(ScalePoint {
-                        y_ppm: 3.0 + 0.01 * (rate - 250.0) + 2.0 * x * x + 0.75 * dir.sign()
+                        y_ppm: 3.0
+                            + 0.01 * (rate - 250.0)
+                            + 2.0 * x * x
+                            + 0.75 * dir.sign()
                             + 0.05 * (soak - 20.0)
                             + scatter,
                         rate_deg_s: rate,
@@ -1322,9 +1376,21 @@ mod tests {
         assert!((m.rate_slope_ppm_per_deg_s.unwrap().value - 0.01).abs() < 1e-4);
         assert_eq!(m.degrees_of_freedom, 18 - 5);
         // One rate, one direction: only the offset and σ.
-        let flat: Vec<ScalePoint> = points.iter().filter(|p| p.rate_deg_s == 100.0 && p.direction == Direction::Cw).copied().map(|mut p| { p.soak_c = None; p }).collect();
+        let flat: Vec<ScalePoint> = points
+            .iter()
+            .filter(|p| p.rate_deg_s == 100.0 && p.direction == Direction::Cw)
+            .copied()
+            .map(|mut p| {
+                p.soak_c = None;
+                p
+            })
+            .collect();
         let m = scale_model(&flat).unwrap();
-        assert!(m.nonlinearity_ppm.is_none() && m.asymmetry_ppm.is_none() && m.temperature_coefficient_ppm_per_c.is_none());
+        assert!(
+            m.nonlinearity_ppm.is_none()
+                && m.asymmetry_ppm.is_none()
+                && m.temperature_coefficient_ppm_per_c.is_none()
+        );
         assert!(m.between_run_sd_ppm.is_some());
     }
 
@@ -1346,7 +1412,12 @@ mod tests {
             .map(|(k, v)| (format!("G{k}"), *v))
             .collect();
         let c = control_chart("x", &values).unwrap();
-        let flagged: Vec<&str> = c.points.iter().filter(|p| p.outlier).map(|p| p.serial.as_str()).collect();
+        let flagged: Vec<&str> = c
+            .points
+            .iter()
+            .filter(|p| p.outlier)
+            .map(|p| p.serial.as_str())
+            .collect();
         assert_eq!(flagged, ["G5"]);
     }
 }

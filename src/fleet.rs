@@ -13,11 +13,11 @@
 
 use crate::campaign::{campaign, campaign_file, Campaign, CampaignRun, Manifest};
 use crate::error::Error;
-use crate::ingest::ColumnMapping;
-use crate::settings::Settings;
 use crate::format::sig;
+use crate::ingest::ColumnMapping;
 use crate::provenance::{InputFile, Provenance};
 use crate::report::RunReport;
+use crate::settings::Settings;
 use crate::uncertainty::Estimate;
 use serde_json::Value;
 use std::collections::HashMap;
@@ -63,7 +63,11 @@ impl Values {
     /// As text (a column that holds numbers in one row and words in another).
     fn into_text(self) -> Values {
         let rows = self.len();
-        Values::Text((0..rows).map(|k| Some(self.text(k)).filter(|t| !t.is_empty())).collect())
+        Values::Text(
+            (0..rows)
+                .map(|k| Some(self.text(k)).filter(|t| !t.is_empty()))
+                .collect(),
+        )
     }
 }
 
@@ -126,10 +130,12 @@ impl Table {
                 (Values::Bool(v), Cell::Bool(x)) => v.push(Some(x)),
                 (Values::Text(v), other) => v.push(Some(cell_text(&other))),
                 (column @ Values::Int(_), Cell::Float(x)) => {
-                    let Values::Int(ints) = std::mem::replace(column, Values::Bool(Vec::new())) else {
+                    let Values::Int(ints) = std::mem::replace(column, Values::Bool(Vec::new()))
+                    else {
                         unreachable!("matched as Int")
                     };
-                    let mut floats: Vec<Option<f64>> = ints.iter().map(|i| i.map(|i| i as f64)).collect();
+                    let mut floats: Vec<Option<f64>> =
+                        ints.iter().map(|i| i.map(|i| i as f64)).collect();
                     floats.push(Some(x));
                     *column = Values::Float(floats);
                 }
@@ -165,7 +171,11 @@ impl Table {
         out.push_str(&header.join(","));
         out.push('\n');
         for k in 0..self.rows {
-            let row: Vec<String> = self.columns.iter().map(|c| quote(&c.values.text(k))).collect();
+            let row: Vec<String> = self
+                .columns
+                .iter()
+                .map(|c| quote(&c.values.text(k)))
+                .collect();
             out.push_str(&row.join(","));
             out.push('\n');
         }
@@ -255,18 +265,18 @@ pub struct FleetRow<'a> {
 pub fn fleet_table(rows: &[FleetRow<'_>], provenance: &Provenance) -> Table {
     let mut table = Table::default();
     let mut head = Vec::new();
-    flatten("", &serde_json::json!({
-        "software": provenance.software,
-        "software_version": provenance.version,
-        "created_utc": provenance.created_utc,
-        "operator": provenance.operator,
-    }), &mut head);
-    let mut settings = Vec::new();
     flatten(
-        "settings",
-        &json_value(&provenance.settings),
-        &mut settings,
+        "",
+        &serde_json::json!({
+            "software": provenance.software,
+            "software_version": provenance.version,
+            "created_utc": provenance.created_utc,
+            "operator": provenance.operator,
+        }),
+        &mut head,
     );
+    let mut settings = Vec::new();
+    flatten("settings", &json_value(&provenance.settings), &mut settings);
     for row in rows {
         let text = |s: &str| Cell::Text(s.to_string());
         let serial = row
@@ -298,18 +308,10 @@ pub fn fleet_table(rows: &[FleetRow<'_>], provenance: &Provenance) -> Table {
             flatten("campaign", &v, &mut cells);
         }
         match row.outcome {
-            Ok(report) => flatten(
-                "",
-                &json_value(report),
-                &mut cells,
-            ),
+            Ok(report) => flatten("", &json_value(report), &mut cells),
             Err(e) => {
                 cells.push(("error".into(), Cell::Text(e.to_string())));
-                flatten(
-                    "error",
-                    &json_value(e),
-                    &mut cells,
-                );
+                flatten("error", &json_value(e), &mut cells);
             }
         }
         table.push_row(cells);
@@ -325,7 +327,11 @@ pub struct CampaignBuilder {
     settings: Settings,
     mapping: ColumnMapping,
     manifest: Option<Manifest>,
-    files: Vec<(String, Option<InputFile>, std::result::Result<(CampaignRun, RunReport), Error>)>,
+    files: Vec<(
+        String,
+        Option<InputFile>,
+        std::result::Result<(CampaignRun, RunReport), Error>,
+    )>,
 }
 
 impl CampaignBuilder {
@@ -369,7 +375,10 @@ impl CampaignBuilder {
 
     /// Every input read whole, for the provenance.
     pub fn inputs(&self) -> Vec<InputFile> {
-        self.files.iter().filter_map(|(_, r, _)| r.clone()).collect()
+        self.files
+            .iter()
+            .filter_map(|(_, r, _)| r.clone())
+            .collect()
     }
 
     /// The campaign of the files so far (and the manifest's missing files).
@@ -446,7 +455,11 @@ pub fn to_parquet(table: &Table, metadata: &[(&str, String)]) -> Result<Vec<u8>,
     );
     let properties = WriterProperties::builder()
         .set_compression(Compression::UNCOMPRESSED)
-        .set_created_by(format!("{} {}", crate::provenance::SOFTWARE, crate::provenance::VERSION))
+        .set_created_by(format!(
+            "{} {}",
+            crate::provenance::SOFTWARE,
+            crate::provenance::VERSION
+        ))
         .set_key_value_metadata(Some(
             metadata
                 .iter()
@@ -455,7 +468,8 @@ pub fn to_parquet(table: &Table, metadata: &[(&str, String)]) -> Result<Vec<u8>,
         ))
         .build();
     let mut bytes = Vec::new();
-    let mut writer = SerializedFileWriter::new(&mut bytes, schema, Arc::new(properties)).map_err(e)?;
+    let mut writer =
+        SerializedFileWriter::new(&mut bytes, schema, Arc::new(properties)).map_err(e)?;
     let mut group = writer.next_row_group().map_err(e)?;
     for column in &table.columns {
         let Some(mut out) = group.next_column().map_err(e)? else {
@@ -468,21 +482,27 @@ pub fn to_parquet(table: &Table, metadata: &[(&str, String)]) -> Result<Vec<u8>,
         match &column.values {
             Values::Float(v) => {
                 let (values, def) = levels(v);
-                out.typed::<DoubleType>().write_batch(&values, Some(&def), None)
+                out.typed::<DoubleType>()
+                    .write_batch(&values, Some(&def), None)
             }
             Values::Int(v) => {
                 let (values, def) = levels(v);
-                out.typed::<Int64Type>().write_batch(&values, Some(&def), None)
+                out.typed::<Int64Type>()
+                    .write_batch(&values, Some(&def), None)
             }
             Values::Bool(v) => {
                 let (values, def) = levels(v);
-                out.typed::<BoolType>().write_batch(&values, Some(&def), None)
+                out.typed::<BoolType>()
+                    .write_batch(&values, Some(&def), None)
             }
             Values::Text(v) => {
                 let (values, def) = levels(v);
-                let values: Vec<ByteArray> =
-                    values.into_iter().map(|s| ByteArray::from(s.into_bytes())).collect();
-                out.typed::<ByteArrayType>().write_batch(&values, Some(&def), None)
+                let values: Vec<ByteArray> = values
+                    .into_iter()
+                    .map(|s| ByteArray::from(s.into_bytes()))
+                    .collect();
+                out.typed::<ByteArrayType>()
+                    .write_batch(&values, Some(&def), None)
             }
         }
         .map_err(e)?;
@@ -497,7 +517,10 @@ pub fn to_parquet(table: &Table, metadata: &[(&str, String)]) -> Result<Vec<u8>,
 pub fn parquet_metadata(provenance: &Provenance) -> Vec<(&'static str, String)> {
     vec![
         ("format", FLEET_FORMAT.to_string()),
-        ("software", format!("{} {}", provenance.software, provenance.version)),
+        (
+            "software",
+            format!("{} {}", provenance.software, provenance.version),
+        ),
         ("created_utc", provenance.created_utc.clone()),
     ]
 }
@@ -546,7 +569,9 @@ pub fn campaign_text(c: &Campaign) -> String {
         for (name, value) in rows {
             out.push_str(&format!("  {name:<34} {value}\n"));
         }
-        out.push_str("  repeatability (random effects): pooled [95%]; between-run sd; within-run sd; I²\n");
+        out.push_str(
+            "  repeatability (random effects): pooled [95%]; between-run sd; within-run sd; I²\n",
+        );
         for (term, p) in &g.pooled {
             match p {
                 Some(p) => out.push_str(&format!(
@@ -593,8 +618,14 @@ fn chart_svg(chart: &crate::campaign::ControlChart) -> String {
     use std::fmt::Write as _;
     let (w, h, left, right, top, bottom) = (640.0, 220.0, 90.0, 20.0, 16.0, 40.0);
     let values = chart.points.iter().map(|p| p.value).chain(chart.limits);
-    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(v), h.max(v)));
-    let pad = if hi > lo { 0.08 * (hi - lo) } else { lo.abs().max(1.0) * 0.1 };
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+        (l.min(v), h.max(v))
+    });
+    let pad = if hi > lo {
+        0.08 * (hi - lo)
+    } else {
+        lo.abs().max(1.0) * 0.1
+    };
     let (lo, hi) = (lo - pad, hi + pad);
     let y = |v: f64| top + (hi - v) / (hi - lo) * (h - top - bottom);
     let n = chart.points.len().max(1) as f64;
@@ -607,9 +638,23 @@ fn chart_svg(chart: &crate::campaign::ControlChart) -> String {
     line(&mut svg, chart.limits[0], "4 3", &sig(chart.limits[0], 3));
     line(&mut svg, chart.limits[1], "4 3", &sig(chart.limits[1], 3));
     for (k, p) in chart.points.iter().enumerate() {
-        let _ = write!(svg, "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"4\" fill=\"{}\"><title>{}: {}</title></circle>", x(k), y(p.value), if p.outlier { "#c0392b" } else { "#2c6fbb" }, crate::html::escape(&p.serial), sig(p.value, 5));
+        let _ = write!(
+            svg,
+            "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"4\" fill=\"{}\"><title>{}: {}</title></circle>",
+            x(k),
+            y(p.value),
+            if p.outlier { "#c0392b" } else { "#2c6fbb" },
+            crate::html::escape(&p.serial),
+            sig(p.value, 5)
+        );
         if chart.points.len() <= 24 {
-            let _ = write!(svg, "<text x=\"{:.1}\" y=\"{}\" text-anchor=\"middle\">{}</text>", x(k), h - bottom + 16.0, crate::html::escape(&p.serial));
+            let _ = write!(
+                svg,
+                "<text x=\"{:.1}\" y=\"{}\" text-anchor=\"middle\">{}</text>",
+                x(k),
+                h - bottom + 16.0,
+                crate::html::escape(&p.serial)
+            );
         }
     }
     svg.push_str("</svg>");
@@ -628,7 +673,13 @@ pub fn campaign_html(c: &Campaign, provenance: &Provenance) -> String {
         provenance.software, provenance.version, escape(&provenance.created_utc), c.format, c.runs.len(), c.errors.len(),
         provenance.operator.as_deref().map(escape).unwrap_or_else(|| "–".into()));
     let est = |e: Option<Estimate>| match e {
-        Some(e) => format!("<td class=\"v\">{}</td><td class=\"v\">{}</td><td class=\"v\">{} … {}</td>", sig(e.value, 5), sig(e.stderr, 2), sig(e.ci95[0], 3), sig(e.ci95[1], 3)),
+        Some(e) => format!(
+            "<td class=\"v\">{}</td><td class=\"v\">{}</td><td class=\"v\">{} … {}</td>",
+            sig(e.value, 5),
+            sig(e.stderr, 2),
+            sig(e.ci95[0], 3),
+            sig(e.ci95[1], 3)
+        ),
         None => "<td class=\"v\">–</td><td></td><td></td>".into(),
     };
     for g in &c.gyros {
@@ -638,16 +689,25 @@ pub fn campaign_html(c: &Campaign, provenance: &Provenance) -> String {
             g.directions.iter().map(|d| d.name()).collect::<Vec<_>>().join(", "),
             if g.soaks_c.is_empty() { "–".into() } else { g.soaks_c.iter().map(|t| sig(*t, 4)).collect::<Vec<_>>().join(", ") },
             g.degrees_of_freedom.map(|d| format!("; {d} degrees of freedom")).unwrap_or_default());
-        h.push_str("<table><tr><th>quantity</th><th>value</th><th>± 1σ</th><th>95% interval</th></tr>");
+        h.push_str(
+            "<table><tr><th>quantity</th><th>value</th><th>± 1σ</th><th>95% interval</th></tr>",
+        );
         let k = match g.scale_factor_pulse_per_arcsec {
-            Some(k) => format!("<td class=\"v\">{}</td><td class=\"v\">{}</td><td></td>", sig(k.value, 11), sig(k.stderr, 2)),
+            Some(k) => format!(
+                "<td class=\"v\">{}</td><td class=\"v\">{}</td><td></td>",
+                sig(k.value, 11),
+                sig(k.stderr, 2)
+            ),
             None => "<td class=\"v\">–</td><td></td><td></td>".into(),
         };
         let _ = write!(h, "<tr><td>scale factor (pulse/arcsec)</td>{k}</tr>");
         for (name, e) in [
             ("nonlinearity (ppm)", g.nonlinearity_ppm),
             ("asymmetry cw − ccw (ppm)", g.asymmetry_ppm),
-            ("temperature coefficient (ppm/°C)", g.temperature_coefficient_ppm_per_c),
+            (
+                "temperature coefficient (ppm/°C)",
+                g.temperature_coefficient_ppm_per_c,
+            ),
             ("rate slope (ppm per deg/s)", g.rate_slope_ppm_per_deg_s),
             ("run-to-run σ (ppm)", g.between_run_sd_ppm),
         ] {
@@ -670,9 +730,23 @@ pub fn campaign_html(c: &Campaign, provenance: &Provenance) -> String {
     if !c.charts.is_empty() {
         h.push_str("<h2>Across gyros: control charts</h2><p class=\"note\">Centre line the median, limits median ± 3 robust σ (1.4826 × MAD); gyros outside in red.</p>");
         for chart in &c.charts {
-            let out: Vec<String> = chart.points.iter().filter(|p| p.outlier).map(|p| escape(&p.serial)).collect();
-            let _ = write!(h, "<figure><figcaption>{}{}</figcaption>{}</figure>", escape(&chart.term),
-                if out.is_empty() { String::new() } else { format!(" — outside: {}", out.join(", ")) }, chart_svg(chart));
+            let out: Vec<String> = chart
+                .points
+                .iter()
+                .filter(|p| p.outlier)
+                .map(|p| escape(&p.serial))
+                .collect();
+            let _ = write!(
+                h,
+                "<figure><figcaption>{}{}</figcaption>{}</figure>",
+                escape(&chart.term),
+                if out.is_empty() {
+                    String::new()
+                } else {
+                    format!(" — outside: {}", out.join(", "))
+                },
+                chart_svg(chart)
+            );
         }
     }
     h.push_str("<h2>Runs</h2><table><tr><th>file</th><th>serial</th><th>dir.</th><th>rate (deg/s)</th><th>soak (°C)</th><th>turn-on</th><th>K − K_n (ppm)</th></tr>");
@@ -703,11 +777,24 @@ mod tests {
     fn rows_with_different_columns_line_up() {
         let mut t = Table::default();
         t.push_row(vec![("a".into(), Cell::Float(1.0))]);
-        t.push_row(vec![("b".into(), Cell::Text("x".into())), ("a".into(), Cell::Int(2))]);
+        t.push_row(vec![
+            ("b".into(), Cell::Text("x".into())),
+            ("a".into(), Cell::Int(2)),
+        ]);
         t.push_row(vec![("a".into(), Cell::Text("three".into()))]);
         assert_eq!(t.rows, 3);
-        assert_eq!(t.column("a").unwrap().values, Values::Text(vec![Some("1e0".into()), Some("2e0".into()), Some("three".into())]));
-        assert_eq!(t.column("b").unwrap().values, Values::Text(vec![None, Some("x".into()), None]));
+        assert_eq!(
+            t.column("a").unwrap().values,
+            Values::Text(vec![
+                Some("1e0".into()),
+                Some("2e0".into()),
+                Some("three".into())
+            ])
+        );
+        assert_eq!(
+            t.column("b").unwrap().values,
+            Values::Text(vec![None, Some("x".into()), None])
+        );
         assert_eq!(t.to_csv(), "a,b\n1e0,\n2e0,x\nthree,\n");
     }
 
@@ -717,7 +804,17 @@ mod tests {
         let v = serde_json::json!({"u": {"x_ppm": {"value": 1.0, "ci95": [0.5, 1.5]}}, "notes": ["a", "b"], "allan": [{"t": 1}], "n": 3, "none": null});
         flatten("", &v, &mut cells);
         let names: Vec<&str> = cells.iter().map(|(n, _)| n.as_str()).collect();
-        assert_eq!(names, ["allan_count", "n", "notes", "u_x_ppm_ci95_lo", "u_x_ppm_ci95_hi", "u_x_ppm_value"]);
+        assert_eq!(
+            names,
+            [
+                "allan_count",
+                "n",
+                "notes",
+                "u_x_ppm_ci95_lo",
+                "u_x_ppm_ci95_hi",
+                "u_x_ppm_value"
+            ]
+        );
         assert_eq!(cells[5].1, Cell::Float(1.0));
         assert_eq!(cells[1].1, Cell::Int(3));
     }

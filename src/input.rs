@@ -100,7 +100,13 @@ pub fn read_manifest_path(name: &str, path: &Path) -> Result<Vec<u8>> {
     if size.is_some_and(|s| s > MAX_MANIFEST_BYTES) {
         return Err(too_large(name, "manifest", MAX_MANIFEST_BYTES, size));
     }
-    read_bounded(name, "manifest", file, MAX_MANIFEST_BYTES, size.unwrap_or(0))
+    read_bounded(
+        name,
+        "manifest",
+        file,
+        MAX_MANIFEST_BYTES,
+        size.unwrap_or(0),
+    )
 }
 
 /// Reads a run from any stream (see the module's description);

@@ -352,11 +352,21 @@ pub fn simulate_campaign(spec: &CampaignSpec) -> Vec<CampaignRunTruth> {
     let (lo, hi) = spec
         .rates_deg_s
         .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &r| (l.min(r), h.max(r)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &r| {
+            (l.min(r), h.max(r))
+        });
     let (mid, half) = (0.5 * (lo + hi), 0.5 * (hi - lo));
-    let soaks = if spec.soaks_c.is_empty() { vec![20.0] } else { spec.soaks_c.clone() };
+    let soaks = if spec.soaks_c.is_empty() {
+        vec![20.0]
+    } else {
+        spec.soaks_c.clone()
+    };
     let soak_mean = soaks.iter().sum::<f64>() / soaks.len() as f64;
-    let directions: &[bool] = if spec.both_directions { &[false, true] } else { &[false] };
+    let directions: &[bool] = if spec.both_directions {
+        &[false, true]
+    } else {
+        &[false]
+    };
     let earth = EARTH_RATE_DEG_H * spec.latitude_deg.to_radians().sin();
     let mut out = Vec::new();
     let mut seed = spec.seed.wrapping_mul(1_000_003);
@@ -378,7 +388,8 @@ pub fn simulate_campaign(spec: &CampaignSpec) -> Vec<CampaignRunTruth> {
                             + 0.5 * spec.asymmetry_ppm * s
                             + spec.temperature_coefficient_ppm_per_c * (soak - soak_mean)
                             + spec.between_run_sd_ppm * e;
-                        let dsfc1 = spec.base.dsfc1_ppm_per_h + spec.dsfc1_between_run_sd_ppm_per_h * e1;
+                        let dsfc1 =
+                            spec.base.dsfc1_ppm_per_h + spec.dsfc1_between_run_sd_ppm_per_h * e1;
                         seed = seed.wrapping_add(1);
                         let period_s = 360.0 / rate;
                         let run_spec = SimulationSpec {

@@ -338,7 +338,13 @@ mod tests {
     #[test]
     fn student_t_quantiles_match_the_tables() {
         // Two-sided 95% points t_{0.975, ν} (any statistics table; scipy.stats.t.ppf).
-        for (df, t) in [(1.0, 12.706_204_736), (2.0, 4.302_652_730), (4.0, 2.776_445_105), (10.0, 2.228_138_852), (100.0, 1.983_971_519)] {
+        for (df, t) in [
+            (1.0, 12.706_204_736),
+            (2.0, 4.302_652_730),
+            (4.0, 2.776_445_105),
+            (10.0, 2.228_138_852),
+            (100.0, 1.983_971_519),
+        ] {
             let q = student_t_quantile(0.975, df);
             assert!((q - t).abs() < 1e-8 * t, "df {df}: {q} vs {t}");
             assert!((student_t_cdf(-t, df) - 0.025).abs() < 1e-10);

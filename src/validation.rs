@@ -477,19 +477,27 @@ pub fn campaign_study(spec: &CampaignSpec, campaigns: usize) -> CampaignStudy {
         for g in &c.gyros {
             study.gyros += 1;
             let ci = |e: Option<Estimate>| e.map(|e| e.ci95);
-            study.nonlinearity_ppm.add(ci(g.nonlinearity_ppm), spec.nonlinearity_ppm);
-            study.asymmetry_ppm.add(ci(g.asymmetry_ppm), spec.asymmetry_ppm);
+            study
+                .nonlinearity_ppm
+                .add(ci(g.nonlinearity_ppm), spec.nonlinearity_ppm);
+            study
+                .asymmetry_ppm
+                .add(ci(g.asymmetry_ppm), spec.asymmetry_ppm);
             study.temperature_coefficient_ppm_per_c.add(
                 ci(g.temperature_coefficient_ppm_per_c),
                 spec.temperature_coefficient_ppm_per_c,
             );
-            study.between_run_sd_ppm.add(ci(g.between_run_sd_ppm), spec.between_run_sd_ppm);
+            study
+                .between_run_sd_ppm
+                .add(ci(g.between_run_sd_ppm), spec.between_run_sd_ppm);
             let dsfc1 = g
                 .pooled
                 .iter()
                 .find(|(term, _)| *term == "dsfc1_ppm_per_h")
                 .and_then(|(_, p)| *p);
-            study.dsfc1_pooled.add(dsfc1.map(|p| p.ci95), spec.base.dsfc1_ppm_per_h);
+            study
+                .dsfc1_pooled
+                .add(dsfc1.map(|p| p.ci95), spec.base.dsfc1_ppm_per_h);
             study.dsfc1_between_run_sd.add(
                 dsfc1.map(|p| p.between_run_sd_ci95),
                 spec.dsfc1_between_run_sd_ppm_per_h,
@@ -516,11 +524,23 @@ pub fn format_campaign_study(s: &CampaignStudy) -> String {
         "{} campaigns, {} gyros, {} runs ({} failed); 95% intervals holding the truth:\n",
         s.campaigns, s.gyros, s.runs, s.failed_runs
     );
-    out.push_str(&line("nonlinearity_ppm (t, n − p dof)", &s.nonlinearity_ppm));
+    out.push_str(&line(
+        "nonlinearity_ppm (t, n − p dof)",
+        &s.nonlinearity_ppm,
+    ));
     out.push_str(&line("asymmetry_ppm (t)", &s.asymmetry_ppm));
-    out.push_str(&line("temperature_coefficient_ppm_per_c (t)", &s.temperature_coefficient_ppm_per_c));
+    out.push_str(&line(
+        "temperature_coefficient_ppm_per_c (t)",
+        &s.temperature_coefficient_ppm_per_c,
+    ));
     out.push_str(&line("between_run_sd_ppm (χ²)", &s.between_run_sd_ppm));
-    out.push_str(&line("dsfc1_ppm_per_h pooled (Knapp–Hartung)", &s.dsfc1_pooled));
-    out.push_str(&line("dsfc1_ppm_per_h between_run_sd (Q-profile)", &s.dsfc1_between_run_sd));
+    out.push_str(&line(
+        "dsfc1_ppm_per_h pooled (Knapp–Hartung)",
+        &s.dsfc1_pooled,
+    ));
+    out.push_str(&line(
+        "dsfc1_ppm_per_h between_run_sd (Q-profile)",
+        &s.dsfc1_between_run_sd,
+    ));
     out
 }

@@ -846,7 +846,10 @@ impl WebCampaign {
     /// `# latitude` line) and K_n (pulse/arcsec; `undefined` for each
     /// file's `# kn` line); the other settings are the defaults.
     #[wasm_bindgen(constructor)]
-    pub fn new(latitude_deg: Option<f64>, kn_pulse_per_arcsec: Option<f64>) -> Result<WebCampaign, JsError> {
+    pub fn new(
+        latitude_deg: Option<f64>,
+        kn_pulse_per_arcsec: Option<f64>,
+    ) -> Result<WebCampaign, JsError> {
         let settings = Settings {
             latitude_deg,
             kn_pulse_per_arcsec,
@@ -885,7 +888,9 @@ impl WebCampaign {
             Some(e) => Err(e.clone()),
             None => Ok(bytes),
         };
-        self.inner.add(name, input, Some(record)).map(|e| e.to_string())
+        self.inner
+            .add(name, input, Some(record))
+            .map(|e| e.to_string())
     }
 
     /// Files added so far.

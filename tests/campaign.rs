@@ -19,7 +19,9 @@ fn reference() -> Value {
 }
 
 fn scratch(test: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("campaign").join(test);
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join("campaign")
+        .join(test);
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
@@ -67,16 +69,31 @@ fn scale_model_matches_numpy_least_squares() {
             })
             .collect();
         let m = scale_model(&points).unwrap();
-        assert_eq!(m.degrees_of_freedom as u64, case["degrees_of_freedom"].as_u64().unwrap());
-        close_estimate("nonlinearity", m.nonlinearity_ppm, &case["nonlinearity_ppm"]);
+        assert_eq!(
+            m.degrees_of_freedom as u64,
+            case["degrees_of_freedom"].as_u64().unwrap()
+        );
+        close_estimate(
+            "nonlinearity",
+            m.nonlinearity_ppm,
+            &case["nonlinearity_ppm"],
+        );
         close_estimate("asymmetry", m.asymmetry_ppm, &case["asymmetry_ppm"]);
         close_estimate(
             "temperature coefficient",
             m.temperature_coefficient_ppm_per_c,
             &case["temperature_coefficient_ppm_per_c"],
         );
-        close_estimate("rate slope", m.rate_slope_ppm_per_deg_s, &case["rate_slope_ppm_per_deg_s"]);
-        close_estimate("between-run sd", m.between_run_sd_ppm, &case["between_run_sd_ppm"]);
+        close_estimate(
+            "rate slope",
+            m.rate_slope_ppm_per_deg_s,
+            &case["rate_slope_ppm_per_deg_s"],
+        );
+        close_estimate(
+            "between-run sd",
+            m.between_run_sd_ppm,
+            &case["between_run_sd_ppm"],
+        );
     }
 }
 
@@ -103,10 +120,18 @@ fn random_effects_pool_matches_scipy() {
                 what("between-run sd")
             );
         }
-        close(&what("within_run_sd"), p.within_run_sd, &case["within_run_sd"]);
+        close(
+            &what("within_run_sd"),
+            p.within_run_sd,
+            &case["within_run_sd"],
+        );
         close(&what("i2"), p.i2, &case["i2"]);
         close(&what("q"), p.q, &case["q"]);
-        assert!(rel(p.q_p_value, f(&case["q_p_value"])) < 1e-8, "{}", what("q p-value"));
+        assert!(
+            rel(p.q_p_value, f(&case["q_p_value"])) < 1e-8,
+            "{}",
+            what("q p-value")
+        );
     }
 }
 
@@ -127,7 +152,11 @@ fn simulated_campaign(dir: &Path, gyros: usize) -> Vec<String> {
         "--seed",
         "11",
     ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let mut files: Vec<String> = std::fs::read_dir(dir)
         .unwrap()
         .map(|e| e.unwrap().path().display().to_string())
@@ -143,10 +172,19 @@ fn campaign_json_has_the_keys_and_recovers_the_simulated_terms() {
     let dir = scratch("json");
     let files = simulated_campaign(&dir, 3);
     let manifest = dir.join("manifest.csv");
-    let mut args = vec!["campaign", "--json", "--manifest", manifest.to_str().unwrap()];
+    let mut args = vec![
+        "campaign",
+        "--json",
+        "--manifest",
+        manifest.to_str().unwrap(),
+    ];
     args.extend(files.iter().map(String::as_str));
     let out = run(&args);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let doc: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(doc["format"], "rlg-sfc-campaign/1");
     assert_eq!(doc["runs"].as_array().unwrap().len(), 72);
@@ -176,7 +214,10 @@ fn campaign_json_has_the_keys_and_recovers_the_simulated_terms() {
             assert!(lo < f(&e["value"]) && f(&e["value"]) < hi, "{key}: {e}");
             covered += (lo <= value && value <= hi) as usize;
             // Far from the truth would be a scale error, not chance.
-            assert!((f(&e["value"]) - value).abs() < 6.0 * f(&e["stderr"]), "{key}: {e}");
+            assert!(
+                (f(&e["value"]) - value).abs() < 6.0 * f(&e["stderr"]),
+                "{key}: {e}"
+            );
         }
         let rep = &g["repeatability"];
         for term in [
@@ -216,32 +257,58 @@ fn bad_metadata_is_named_and_the_other_files_are_kept() {
     let files = simulated_campaign(&dir, 1);
     // A manifest naming a missing file, and a direction that is no word.
     let manifest = dir.join("bad_manifest.csv");
-    let first = Path::new(&files[0]).file_name().unwrap().to_str().unwrap().to_string();
+    let first = Path::new(&files[0])
+        .file_name()
+        .unwrap()
+        .to_str()
+        .unwrap()
+        .to_string();
     std::fs::write(
         &manifest,
         format!("file,serial,direction\n{first},G1,\nmissing.csv,G1,cw\n"),
     )
     .unwrap();
-    let mut args = vec!["campaign", "--json", "--manifest", manifest.to_str().unwrap()];
+    let mut args = vec![
+        "campaign",
+        "--json",
+        "--manifest",
+        manifest.to_str().unwrap(),
+    ];
     args.extend(files.iter().map(String::as_str));
     let out = run(&args);
     assert!(!out.status.success());
     let doc: Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(doc["runs"].as_array().unwrap().len(), 24, "no good file is lost");
+    assert_eq!(
+        doc["runs"].as_array().unwrap().len(),
+        24,
+        "no good file is lost"
+    );
     let errors = doc["errors"].as_array().unwrap();
     assert_eq!(errors.len(), 1, "{errors:?}");
     assert_eq!(errors[0]["value"], "missing.csv");
     assert_eq!(errors[0]["line"], 3);
-    assert!(errors[0]["file"].as_str().unwrap().ends_with("bad_manifest.csv"));
+    assert!(errors[0]["file"]
+        .as_str()
+        .unwrap()
+        .ends_with("bad_manifest.csv"));
     // Run 1 is in G1 (the manifest's serial over the comment line's).
     assert_eq!(doc["gyros"][0]["serial"], "G1");
 
     std::fs::write(&manifest, format!("file,direction\n{first},sideways\n")).unwrap();
-    let out = run(&["campaign", "--json", "--manifest", manifest.to_str().unwrap(), &files[0]]);
+    let out = run(&[
+        "campaign",
+        "--json",
+        "--manifest",
+        manifest.to_str().unwrap(),
+        &files[0],
+    ]);
     assert!(!out.status.success());
     let doc: Value = serde_json::from_slice(&out.stdout).unwrap();
     let e = &doc["errors"][0];
-    assert_eq!((e["line"].as_u64(), e["value"].as_str()), (Some(2), Some("sideways")));
+    assert_eq!(
+        (e["line"].as_u64(), e["value"].as_str()),
+        (Some(2), Some("sideways"))
+    );
     assert!(e["expected"].as_str().unwrap().contains("ccw"), "{e}");
 
     // A direction that disagrees with the counts; a soak that is no number;
@@ -252,8 +319,16 @@ fn bad_metadata_is_named_and_the_other_files_are_kept() {
     std::fs::write(
         &wrong,
         text.replacen(
-            if ccw { "# direction = ccw" } else { "# direction = cw" },
-            if ccw { "# direction = cw" } else { "# direction = ccw" },
+            if ccw {
+                "# direction = ccw"
+            } else {
+                "# direction = cw"
+            },
+            if ccw {
+                "# direction = cw"
+            } else {
+                "# direction = ccw"
+            },
             1,
         ),
     )
@@ -262,9 +337,17 @@ fn bad_metadata_is_named_and_the_other_files_are_kept() {
     std::fs::write(&soak, text.replacen("# soak_c = ", "# soak_c = warm", 1)).unwrap();
     let mixed = dir.join("mixed_sign.csv");
     let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
-    let row = lines.iter().position(|l| l.starts_with(char::is_numeric)).unwrap() + 5;
+    let row = lines
+        .iter()
+        .position(|l| l.starts_with(char::is_numeric))
+        .unwrap()
+        + 5;
     let count = lines[row].rsplit(',').next().unwrap().to_string();
-    let flipped = if let Some(c) = count.strip_prefix('-') { c.to_string() } else { format!("-{count}") };
+    let flipped = if let Some(c) = count.strip_prefix('-') {
+        c.to_string()
+    } else {
+        format!("-{count}")
+    };
     lines[row] = lines[row].replacen(&count, &flipped, 1);
     std::fs::write(&mixed, lines.join("\n") + "\n").unwrap();
     let out = run(&[
@@ -279,11 +362,22 @@ fn bad_metadata_is_named_and_the_other_files_are_kept() {
     assert_eq!(doc["runs"].as_array().unwrap().len(), 1);
     let errors = doc["errors"].as_array().unwrap();
     assert_eq!(errors.len(), 3, "{errors:?}");
-    assert!(errors[0]["expected"].as_str().unwrap().contains("disagrees with the sign of the counts"), "{}", errors[0]);
+    assert!(
+        errors[0]["expected"]
+            .as_str()
+            .unwrap()
+            .contains("disagrees with the sign of the counts"),
+        "{}",
+        errors[0]
+    );
     assert_eq!(errors[1]["line"], 4);
     assert!(errors[1]["value"].as_str().unwrap().starts_with("warm"));
     assert_eq!(errors[2]["line"].as_u64(), Some(row as u64 + 1));
-    assert!(errors[2]["expected"].as_str().unwrap().contains("one way"), "{}", errors[2]);
+    assert!(
+        errors[2]["expected"].as_str().unwrap().contains("one way"),
+        "{}",
+        errors[2]
+    );
 }
 
 /// Reads a Parquet file with pyarrow (independent of the Rust writer) and
@@ -319,10 +413,23 @@ fn parquet_files_read_back_with_pyarrow() {
     let dir = scratch("parquet");
     let files = simulated_campaign(&dir, 1);
     let bad = dir.join("bad.csv");
-    std::fs::write(&bad, "# kn = 2.1442501069\nperiod_s,count\n1.4,2779232\nnan,2779230\n").unwrap();
+    std::fs::write(
+        &bad,
+        "# kn = 2.1442501069\nperiod_s,count\n1.4,2779232\nnan,2779230\n",
+    )
+    .unwrap();
     // analyze --parquet: one row per file, the bad one as an error row.
     let parquet = dir.join("analyze.parquet");
-    let mut args = vec!["analyze", "--json", "--latitude-deg", "28.2", "--gyro-serial", "G-7", "--parquet", parquet.to_str().unwrap()];
+    let mut args = vec![
+        "analyze",
+        "--json",
+        "--latitude-deg",
+        "28.2",
+        "--gyro-serial",
+        "G-7",
+        "--parquet",
+        parquet.to_str().unwrap(),
+    ];
     args.extend(files[..4].iter().map(String::as_str));
     args.push(bad.to_str().unwrap());
     let out = run(&args);
@@ -332,7 +439,15 @@ fn parquet_files_read_back_with_pyarrow() {
     assert_eq!(table["rows"], 5);
     assert_eq!(table["metadata"]["format"], "rlg-sfc-fleet/1");
     let data = &table["data"];
-    assert_eq!(data["status"].as_array().unwrap().iter().filter(|s| *s == "ok").count(), 4);
+    assert_eq!(
+        data["status"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|s| *s == "ok")
+            .count(),
+        4
+    );
     assert_eq!(data["status"][4], "error");
     assert_eq!(data["error_line"][4], 4);
     assert!(data["error"][4].as_str().unwrap().contains("bad.csv"));
@@ -347,12 +462,26 @@ fn parquet_files_read_back_with_pyarrow() {
         assert_eq!(data["sha256"][k], inputs[k]["sha256"]);
         assert_eq!(data["settings_latitude_deg"][k], 28.2);
         // Every number exactly as in the JSON report.
-        for key in ["dsfc1_ppm_per_h", "alpha_per_s", "mean_rate_deg_h", "thermal_delay_s"] {
+        for key in [
+            "dsfc1_ppm_per_h",
+            "alpha_per_s",
+            "mean_rate_deg_h",
+            "thermal_delay_s",
+        ] {
             assert_eq!(data[key][k], run[key], "{key}");
         }
-        assert_eq!(data["uncertainty_dsfc1_ppm_per_h_stderr"][k], run["uncertainty"]["dsfc1_ppm_per_h"]["stderr"]);
-        assert_eq!(data["uncertainty_dsfc1_ppm_per_h_ci95_hi"][k], run["uncertainty"]["dsfc1_ppm_per_h"]["ci95"][1]);
-        assert_eq!(data["terms_exponential_supported"][k], run["terms"]["exponential"]["supported"]);
+        assert_eq!(
+            data["uncertainty_dsfc1_ppm_per_h_stderr"][k],
+            run["uncertainty"]["dsfc1_ppm_per_h"]["stderr"]
+        );
+        assert_eq!(
+            data["uncertainty_dsfc1_ppm_per_h_ci95_hi"][k],
+            run["uncertainty"]["dsfc1_ppm_per_h"]["ci95"][1]
+        );
+        assert_eq!(
+            data["terms_exponential_supported"][k],
+            run["terms"]["exponential"]["supported"]
+        );
         assert_eq!(data["direction"][k], run["direction"]);
         assert_eq!(data["earth_bias_deg_h"][k], run["earth"]["bias_deg_h"]);
     }
@@ -361,7 +490,11 @@ fn parquet_files_read_back_with_pyarrow() {
     let mut args = vec!["campaign", "--json", "--parquet", parquet.to_str().unwrap()];
     args.extend(files.iter().map(String::as_str));
     let out = run(&args);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let doc: Value = serde_json::from_slice(&out.stdout).unwrap();
     let table = read_with_pyarrow(&parquet);
     assert_eq!(table["rows"], 24);
@@ -370,8 +503,14 @@ fn parquet_files_read_back_with_pyarrow() {
         assert_eq!(data["serial"][k], r["serial"]);
         assert_eq!(data["campaign_direction"][k], r["direction"]);
         assert_eq!(data["campaign_soak_c"][k], r["soak_c"]);
-        assert_eq!(data["campaign_scale_factor_pulse_per_arcsec_value"][k], r["scale_factor_pulse_per_arcsec"]["value"]);
-        assert_eq!(data["campaign_scale_factor_pulse_per_arcsec_stderr"][k], r["scale_factor_pulse_per_arcsec"]["stderr"]);
+        assert_eq!(
+            data["campaign_scale_factor_pulse_per_arcsec_value"][k],
+            r["scale_factor_pulse_per_arcsec"]["value"]
+        );
+        assert_eq!(
+            data["campaign_scale_factor_pulse_per_arcsec_stderr"][k],
+            r["scale_factor_pulse_per_arcsec"]["stderr"]
+        );
     }
 }
 
@@ -396,12 +535,32 @@ fn counter_clockwise_runs_are_the_clockwise_run_negated() {
     let (cw, ccw) = (dir.join("cw.csv"), dir.join("ccw.csv"));
     std::fs::write(&cw, &text).unwrap();
     std::fs::write(&ccw, &negated).unwrap();
-    let out = run(&["analyze", "--json", "--latitude-deg", "30", cw.to_str().unwrap(), ccw.to_str().unwrap()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = run(&[
+        "analyze",
+        "--json",
+        "--latitude-deg",
+        "30",
+        cw.to_str().unwrap(),
+        ccw.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let doc: Value = serde_json::from_slice(&out.stdout).unwrap();
     let (a, b) = (&doc["runs"][0], &doc["runs"][1]);
-    assert_eq!((a["direction"].as_str(), b["direction"].as_str()), (Some("cw"), Some("ccw")));
-    for key in ["dsfc0_ppm", "dsfc1_ppm_per_h", "dsfc2_ppm", "alpha_per_s", "mean_rate_deg_h"] {
+    assert_eq!(
+        (a["direction"].as_str(), b["direction"].as_str()),
+        (Some("cw"), Some("ccw"))
+    );
+    for key in [
+        "dsfc0_ppm",
+        "dsfc1_ppm_per_h",
+        "dsfc2_ppm",
+        "alpha_per_s",
+        "mean_rate_deg_h",
+    ] {
         assert_eq!(a[key], b[key], "{key}");
     }
     let omega_e = 15.041_067 * 30f64.to_radians().sin();

@@ -594,16 +594,22 @@ fn validate_command(args: &ValidateArgs) -> ExitCode {
         coverage_study, format_study, no_exponential_rejection, paper_like_kept, study_specs,
     };
     if args.campaigns > 0 {
-        use rlg_sfc::validation::{campaign_study, format_campaign_study};
         use rlg_sfc::simulate::CampaignSpec;
+        use rlg_sfc::validation::{campaign_study, format_campaign_study};
         let mut spec = CampaignSpec::typical(1, args.seed.wrapping_add(500_000));
         spec.duration_s = CAMPAIGN_STUDY_RUN_S;
         emit("Acceptance campaigns: one gyro, 3 rates × 2 directions × 2 soaks × 2 turn-ons = 24 runs of 15 min; nonlinearity 2 ppm, asymmetry 1 ppm, 0.05 ppm/°C, run-to-run σ 0.5 ppm\n");
-        emit(&format_campaign_study(&campaign_study(&spec, args.campaigns)));
+        emit(&format_campaign_study(&campaign_study(
+            &spec,
+            args.campaigns,
+        )));
         let repeat = CampaignSpec::repeatability(args.seed.wrapping_add(600_000));
         let repeat_campaigns = args.campaigns.div_ceil(4);
         emit("\nRepeatability campaigns: 8 turn-ons of paper-like 8 h runs; ΔSFC1 between-run sd 0.001 ppm/h, σ 0.5 ppm\n");
-        emit(&format_campaign_study(&campaign_study(&repeat, repeat_campaigns)));
+        emit(&format_campaign_study(&campaign_study(
+            &repeat,
+            repeat_campaigns,
+        )));
         if args.runs == 0 {
             return ExitCode::SUCCESS;
         }
@@ -690,14 +696,22 @@ fn simulate_campaign_command(args: &SimulateArgs, dir: &std::path::Path) -> Exit
                 if r.counter_clockwise { "ccw" } else { "cw" },
                 r.rate_deg_s,
                 r.soak_c,
-                r.name.rsplit("_on").next().unwrap_or("1").trim_end_matches(".csv")
+                r.name
+                    .rsplit("_on")
+                    .next()
+                    .unwrap_or("1")
+                    .trim_end_matches(".csv")
             ));
         }
         std::fs::write(dir.join("manifest.csv"), manifest)
     };
     match write() {
         Ok(()) => {
-            eprintln!("wrote {} runs and manifest.csv to {}", runs.len(), dir.display());
+            eprintln!(
+                "wrote {} runs and manifest.csv to {}",
+                runs.len(),
+                dir.display()
+            );
             ExitCode::SUCCESS
         }
         Err(e) => {
@@ -723,7 +737,10 @@ fn write_table(path: &std::path::Path, table: &Table, provenance: &Provenance) -
             }
         },
         Err(e) => {
-            eprintln!("error: cannot make the Parquet file {}: {e}", path.display());
+            eprintln!(
+                "error: cannot make the Parquet file {}: {e}",
+                path.display()
+            );
             false
         }
     }
