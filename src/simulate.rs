@@ -334,6 +334,8 @@ pub struct CampaignRunTruth {
     pub counter_clockwise: bool,
     pub rate_deg_s: f64,
     pub soak_c: f64,
+    /// 1, 2, …: the gyro's power cycle.
+    pub turn_on: usize,
     /// The run's ΔSFC0 (ppm): the scale-factor model's value for this run.
     pub dsfc0_ppm: f64,
     /// The run's ΔSFC1 (ppm/h).
@@ -418,6 +420,7 @@ pub fn simulate_campaign(spec: &CampaignSpec) -> Vec<CampaignRunTruth> {
                             counter_clockwise: ccw,
                             rate_deg_s: rate,
                             soak_c: soak,
+                            turn_on,
                             dsfc0_ppm: dsfc0,
                             dsfc1_ppm_per_h: dsfc1,
                             csv: header + &run.to_csv_signed(ccw),

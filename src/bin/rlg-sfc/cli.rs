@@ -696,11 +696,7 @@ fn simulate_campaign_command(args: &SimulateArgs, dir: &std::path::Path) -> Exit
                 if r.counter_clockwise { "ccw" } else { "cw" },
                 r.rate_deg_s,
                 r.soak_c,
-                r.name
-                    .rsplit("_on")
-                    .next()
-                    .unwrap_or("1")
-                    .trim_end_matches(".csv")
+                r.turn_on
             ));
         }
         std::fs::write(dir.join("manifest.csv"), manifest)
