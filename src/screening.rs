@@ -1245,7 +1245,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         && run
             .temperature
             .as_ref()
-            .map_or(true, |t| t.values_c.iter().all(|v| v.len() == n));
+            .is_none_or(|t| t.values_c.iter().all(|v| v.len() == n));
     let rows_cap = if unchanged { 0 } else { n + 8 };
     // A row's temperatures: as read, or for a merged row the period-weighted
     // mean of the two (as its rate).

@@ -571,9 +571,9 @@ pub fn fit_thermal_model(
     const K: usize = 5;
     let mut qr = StreamingQr::new(K + 1);
     let mut row = [0.0; K + 1];
-    for i in 0..n {
+    for (i, theta) in theta_arcsec.iter().enumerate() {
         x.row(i, &mut row[..K]);
-        row[K] = theta_arcsec[i] / y_scale;
+        row[K] = theta / y_scale;
         qr.push_row(&row);
     }
     let r = qr.finish();
