@@ -1114,9 +1114,9 @@ fn figure_text(a: &RunAnalysis) -> Vec<(String, String)> {
         h(a.time_s.last().copied().unwrap_or(0.0))
     );
     let t = &a.terms;
-    Figure::ALL
-        .iter()
-        .map(|&f| {
+    Figure::of_run(a)
+        .into_iter()
+        .map(|f| {
             let text = match f {
                 Figure::Rate => format!("Output rate ω per revolution, {span}, with its moving mean; mean output Ω_m = {} deg/h.", sig(a.mean_rate_deg_h, 6)),
                 Figure::Theta4 => format!("Angle-time curve Θ(t), {span}, with the 4-term fit (RMS {} arcsec) and its residuals below.", sig(a.fit4.rms_arcsec, 3)),

@@ -9,6 +9,12 @@
 
 const $ = (id) => document.getElementById(id);
 
+/** Says `message` once through the page's one polite live region. */
+function announce(message) {
+  const region = $('announce');
+  if (region && message) region.textContent = message;
+}
+
 function text(tag, content, className) {
   const el = document.createElement(tag);
   el.textContent = content;
@@ -146,12 +152,14 @@ function setUp() {
         bar.hidden = true;
         const doc = JSON.parse(data.json);
         status.textContent = `Campaign analysed: ${doc.runs.length} runs in ${(data.ms / 1000).toFixed(1)} s.`;
+        announce(status.textContent);
         section.dataset.runs = String(doc.runs.length);
         render(doc);
         downloads.hidden = false;
       } else if (data.type === 'failed') {
         bar.hidden = true;
         status.textContent = `The campaign could not be analysed: ${data.message}`;
+        announce(status.textContent);
       }
     };
     worker.onerror = (event) => { status.textContent = `The campaign worker failed: ${event.message ?? 'unknown error'}`; };
