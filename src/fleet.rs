@@ -418,7 +418,6 @@ impl CampaignBuilder {
 /// compression, every column optional (DOUBLE, INT64, BOOLEAN, or
 /// BYTE_ARRAY as UTF-8 strings), `metadata` as the file's key-value
 /// metadata.
-#[cfg(not(target_arch = "wasm32"))]
 pub fn to_parquet(table: &Table, metadata: &[(&str, String)]) -> Result<Vec<u8>, String> {
     use parquet::basic::{Compression, LogicalType, Repetition, Type as Physical};
     use parquet::data_type::{BoolType, ByteArray, ByteArrayType, DoubleType, Int64Type};

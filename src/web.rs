@@ -957,6 +957,17 @@ impl WebCampaign {
         self.inner.fleet_table(&self.provenance()).to_csv()
     }
 
+    /// The fleet table as a Parquet file (the command line's
+    /// `--parquet`), or an error saying why it could not be written.
+    pub fn parquet(&self) -> Result<Vec<u8>, JsError> {
+        let provenance = self.provenance();
+        crate::fleet::to_parquet(
+            &self.inner.fleet_table(&provenance),
+            &crate::fleet::parquet_metadata(&provenance),
+        )
+        .map_err(|e| JsError::new(&format!("the Parquet file could not be written: {e}")))
+    }
+
     /// The campaign's self-contained HTML report.
     pub fn html(&self) -> String {
         crate::fleet::campaign_html(&self.inner.campaign(), &self.provenance())

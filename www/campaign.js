@@ -3,9 +3,9 @@
 // temperature coefficient and the pooled repeatability of the paper's
 // terms; across gyros the control-chart flags. The files are analysed in
 // a Web Worker (www/campaign_worker.js), one at a time, with progress.
-// Downloads: the campaign JSON, the fleet table as CSV (one row per run;
-// Parquet comes from the command line, `rlg-sfc campaign --parquet`) and
-// the HTML report.
+// Downloads: the campaign JSON, the fleet table (one row per run) as CSV
+// and as Parquet (the file `rlg-sfc campaign --parquet` writes) and the
+// HTML report.
 
 const $ = (id) => document.getElementById(id);
 
@@ -167,6 +167,11 @@ function setUp() {
   });
   $('campaign-json').addEventListener('click', () => last && download('rlg-sfc-campaign.json', 'application/json', last.json));
   $('campaign-csv').addEventListener('click', () => last && download('rlg-sfc-fleet.csv', 'text/csv', last.csv));
+  $('campaign-parquet').addEventListener('click', () => {
+    if (!last) return;
+    if (last.parquet) download('rlg-sfc-fleet.parquet', 'application/vnd.apache.parquet', last.parquet);
+    else announce(last.parquetError ?? 'The Parquet file could not be written.');
+  });
   $('campaign-html').addEventListener('click', () => last && download('rlg-sfc-campaign.html', 'text/html', last.html));
 }
 

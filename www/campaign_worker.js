@@ -18,7 +18,14 @@ self.onmessage = async (event) => {
       const error = campaign.addFile(file.name, new Uint8Array(await file.arrayBuffer()));
       self.postMessage({ type: 'progress', done: k + 1, total: files.length, name: file.name, error: error ?? null });
     }
-    self.postMessage({ type: 'done', json: campaign.json(), csv: campaign.csv(), html: campaign.html(), ms: performance.now() - t0 });
+    let parquet = null;
+    let parquetError = null;
+    try {
+      parquet = campaign.parquet();
+    } catch (e) {
+      parquetError = String(e?.message ?? e);
+    }
+    self.postMessage({ type: 'done', json: campaign.json(), csv: campaign.csv(), html: campaign.html(), parquet, parquetError, ms: performance.now() - t0 }, parquet ? [parquet.buffer] : []);
     campaign.free();
   } catch (e) {
     self.postMessage({ type: 'failed', message: String(e?.message ?? e) });

@@ -813,8 +813,24 @@ try {
     const pageCampaign = JSON.parse(await readFile(await download.path(), 'utf8'));
     const [htmlDownload] = await Promise.all([page.waitForEvent('download'), page.click('#campaign-html')]);
     const campaignHtml = await readFile(await htmlDownload.path(), 'utf8');
+    const [parquetDownload] = await Promise.all([page.waitForEvent('download'), page.click('#campaign-parquet')]);
+    // Read back by pyarrow, independent of the Rust writer.
+    const fleet = JSON.parse(execFileSync('python3', ['-c', [
+      'import json, sys, pyarrow.parquet as pq',
+      'f = pq.ParquetFile(sys.argv[1]); t = f.read()',
+      'meta = {k.decode(): v.decode() for k, v in (f.metadata.metadata or {}).items()}',
+      'print(json.dumps({"rows": t.num_rows, "format": meta.get("format"), "file": t.column("file").to_pylist(), "sha256": t.column("sha256").to_pylist(), "status": t.column("status").to_pylist()}))',
+    ].join('\n'), await parquetDownload.path()]).toString());
+    const fileHashes = new Map(await Promise.all(files.map(async (f) => [path.basename(f), await sha256(f)])));
     const gyroTables = await page.$$eval('.campaign-gyro', (s) => s.length);
     await page.screenshot({ path: path.join(out, 'page-campaign.png'), caret: 'initial', fullPage: true });
+    check('the page writes the campaign\'s fleet table as Parquet: pyarrow reads one row per file with its SHA-256', () => {
+      assert.equal(fleet.format, 'rlg-sfc-fleet/1');
+      assert.equal(fleet.rows, 200);
+      assert.deepEqual([...fleet.file].sort(), [...fileHashes.keys()].sort());
+      fleet.file.forEach((name, k) => assert.equal(fleet.sha256[k], fileHashes.get(name), name));
+      assert.ok(fleet.status.every((s) => s === 'ok'), fleet.status.join());
+    });
     check('a 200-run campaign with its manifest is analysed on the page with progress, as the CLI does', () => {
       assert.match(midway, /Analysed \d+ of 200 runs/);
       assert.equal(pageCampaign.format, 'rlg-sfc-campaign/1');
