@@ -544,7 +544,11 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
                 &time_s,
                 &period_s,
                 range,
-                terms.thermal_delay_s,
+                // No ratio to a 1/α the run cannot determine.
+                term_verdicts
+                    .as_ref()
+                    .is_some_and(|v| v.alpha_identifiable)
+                    .then_some(terms.thermal_delay_s),
                 uncertainty.as_ref().map(|u| u.thermal_delay_s.ci95),
             );
             if let Some(note) = &temperature.note {

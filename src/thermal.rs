@@ -283,17 +283,17 @@ impl TemperatureAnalysis {
         time_s: &[f64],
         period_s: &[f64],
         range: TimeConstantRange,
-        thermal_delay_s: f64,
+        thermal_delay_s: Option<f64>,
         thermal_delay_ci95: Option<[f64; 2]>,
     ) -> TemperatureAnalysis {
         let response =
             fit_temperature_response(time_s, period_s, values_c.first().map_or(&[], |v| v), range);
-        let (ratio, ratio_ci95) = match (response.tau_t_s, response.tau_t_ci95, thermal_delay_ci95)
-        {
-            (Some(tau), Some(ci), Some(delay_ci)) => {
-                ratio_with_interval(tau, ci, thermal_delay_s, delay_ci)
-            }
-            (Some(tau), _, _) => (tau / thermal_delay_s, None),
+        let (ratio, ratio_ci95) = match (response.tau_t_s, response.tau_t_ci95, thermal_delay_s) {
+            (Some(tau), Some(ci), Some(delay_s)) => match thermal_delay_ci95 {
+                Some(delay_ci) => ratio_with_interval(tau, ci, delay_s, delay_ci),
+                None => (tau / delay_s, None),
+            },
+            (Some(tau), None, Some(delay_s)) => (tau / delay_s, None),
             _ => (f64::NAN, None),
         };
         TemperatureAnalysis {

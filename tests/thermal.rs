@@ -352,3 +352,29 @@ fn the_command_line_saves_and_applies_a_thermal_model() {
     assert!(String::from_utf8_lossy(&no_thermal.stderr).contains("no thermal model to save"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// τ_T/(1/α) only where 1/α is determined: on a five-day run the hour-long
+/// transient is lost in the random walk (α at the end of its search), so
+/// the ratio is null while τ_T itself is still given; the paper-like
+/// eight-hour run has both.
+#[test]
+fn no_ratio_to_a_thermal_delay_the_run_cannot_determine() {
+    let mut spec = SimulationSpec::paper_like_thermal(1, ThermalStart::Cold);
+    spec.revolutions = 300_000;
+    let outcome = analyze_run(&simulate(&spec).to_run("long.csv"), &Settings::default());
+    let report = serde_json::to_value(report_of([&outcome])).unwrap();
+    let run = &report["runs"][0];
+    assert_eq!(
+        run["terms"]["alpha_identifiable"], false,
+        "{}",
+        run["terms"]
+    );
+    assert!(run["temperature"]["tau_t_s"].is_number());
+    assert!(run["temperature"]["ratio_to_thermal_delay"].is_null());
+    assert!(run["temperature"]["ratio_ci95"].is_null());
+
+    let short = SimulationSpec::paper_like_thermal(3, ThermalStart::Cold);
+    let a = analyze_run(&simulate(&short).to_run("short.csv"), &Settings::default()).unwrap();
+    let t = a.temperature.as_ref().unwrap();
+    assert!(t.ratio_to_thermal_delay.is_some_and(f64::is_finite));
+}
