@@ -380,7 +380,23 @@ struct Axis<'s> {
     labels: usize,
 }
 
-impl Axis<'_> {
+impl<'s> Axis<'s> {
+    /// The run's time in hours, as every time figure has it.
+    fn time_h(range: std::ops::Range<f64>) -> Axis<'static> {
+        Axis {
+            range,
+            desc: "t (h)",
+            labels: 8,
+        }
+    }
+    /// A value axis with six labels.
+    fn values(range: std::ops::Range<f64>, desc: &'s str) -> Axis<'s> {
+        Axis {
+            range,
+            desc,
+            labels: 6,
+        }
+    }
     fn keys(&self) -> Vec<f64> {
         linear_keys(&self.range, self.labels.max(1))
     }
@@ -547,6 +563,7 @@ fn legend_band<DB: DrawingBackend>(
         };
         let mut lines: Vec<String> = vec![String::new()];
         for word in e.label.split(' ') {
+            // Cannot fail: `lines` starts with one line and only grows.
             let last = lines.last_mut().expect("one line");
             let longer = if last.is_empty() {
                 word.to_string()
@@ -849,18 +866,7 @@ fn draw_temperature<DB: DrawingBackend>(
         ));
     }
     let rest = legend_band(area, &entries, theme, &mut layout)?;
-    let (xa, ya) = (
-        Axis {
-            range: x,
-            desc: "t (h)",
-            labels: 8,
-        },
-        Axis {
-            range: y.clone(),
-            desc: "T (°C)",
-            labels: 6,
-        },
-    );
+    let (xa, ya) = (Axis::time_h(x), Axis::values(y.clone(), "T (°C)"));
     let y_area = y_label_width(&rest, theme, &[&ya]);
     let mut chart = panel(&rest, theme, (xa, ya), y_area, true, &mut layout)?;
     for (k, pts) in lines.into_iter().enumerate() {
@@ -971,18 +977,7 @@ fn draw_rate<DB: DrawingBackend>(
         line_entry(format!("Ω_m = {} deg/h", sig(m, 6)), palette::VERMILLION),
     ];
     let rest = legend_band(area, &entries, theme, &mut layout)?;
-    let (xa, ya) = (
-        Axis {
-            range: x.clone(),
-            desc: "t (h)",
-            labels: 8,
-        },
-        Axis {
-            range: y,
-            desc: "ω (deg/h)",
-            labels: 6,
-        },
-    );
+    let (xa, ya) = (Axis::time_h(x.clone()), Axis::values(y, "ω (deg/h)"));
     let y_area = y_label_width(&rest, theme, &[&ya]);
     let mut chart = panel(&rest, theme, (xa, ya), y_area, true, &mut layout)?;
     if whole {
@@ -1077,11 +1072,7 @@ fn draw_theta<DB: DrawingBackend>(
         },
     );
     let bottom_axes = (
-        Axis {
-            range: x.clone(),
-            desc: "t (h)",
-            labels: 8,
-        },
+        Axis::time_h(x.clone()),
         Axis {
             range: yr,
             desc: "residual (″)",
@@ -1153,18 +1144,7 @@ fn draw_sfc_change<DB: DrawingBackend>(
     ));
     entries.push(line_entry("dΘ/dt + Ω_m (Eq. 9)", palette::VERMILLION));
     let rest = legend_band(area, &entries, theme, &mut layout)?;
-    let (xa, ya) = (
-        Axis {
-            range: x,
-            desc: "t (h)",
-            labels: 8,
-        },
-        Axis {
-            range: y,
-            desc: "rate (deg/h)",
-            labels: 6,
-        },
-    );
+    let (xa, ya) = (Axis::time_h(x), Axis::values(y, "rate (deg/h)"));
     let y_area = y_label_width(&rest, theme, &[&ya]);
     let mut chart = panel(&rest, theme, (xa, ya), y_area, true, &mut layout)?;
     draw_band(&mut chart, &b, palette::VERMILLION)?;
@@ -1218,18 +1198,7 @@ fn draw_corrected<DB: DrawingBackend>(
         ),
     ];
     let rest = legend_band(area, &entries, theme, &mut layout)?;
-    let (xa, ya) = (
-        Axis {
-            range: x,
-            desc: "t (h)",
-            labels: 8,
-        },
-        Axis {
-            range: y,
-            desc: "ω − dΘ/dt (deg/h)",
-            labels: 6,
-        },
-    );
+    let (xa, ya) = (Axis::time_h(x), Axis::values(y, "ω − dΘ/dt (deg/h)"));
     let y_area = y_label_width(&rest, theme, &[&ya]);
     let mut chart = panel(&rest, theme, (xa, ya), y_area, true, &mut layout)?;
     if whole {
@@ -1308,18 +1277,7 @@ fn draw_sfc_terms<DB: DrawingBackend>(
         .map(|(_, color, label, _)| line_entry(label.clone(), *color))
         .collect();
     let rest = legend_band(area, &entries, theme, &mut layout)?;
-    let (xa, ya) = (
-        Axis {
-            range: x,
-            desc: "t (h)",
-            labels: 8,
-        },
-        Axis {
-            range: y.clone(),
-            desc: "ΔSFC (ppm)",
-            labels: 6,
-        },
-    );
+    let (xa, ya) = (Axis::time_h(x), Axis::values(y.clone(), "ΔSFC (ppm)"));
     let y_area = y_label_width(&rest, theme, &[&ya]);
     let mut chart = panel(&rest, theme, (xa, ya), y_area, true, &mut layout)?;
     for (pts, color, _, width) in series {
@@ -1514,18 +1472,7 @@ pub fn draw_comparison<DB: DrawingBackend>(
         )]
     };
     let rest = legend_band(&left, &entries, theme, &mut layout)?;
-    let (xa, ya) = (
-        Axis {
-            range: x,
-            desc: "t (h)",
-            labels: 8,
-        },
-        Axis {
-            range: y,
-            desc: "ΔSFC (ppm)",
-            labels: 6,
-        },
-    );
+    let (xa, ya) = (Axis::time_h(x), Axis::values(y, "ΔSFC (ppm)"));
     let y_area = y_label_width(&rest, theme, &[&ya]);
     let mut chart = panel(&rest, theme, (xa, ya), y_area, false, &mut layout)?;
     for (k, pts) in curves.into_iter().enumerate() {
