@@ -757,13 +757,7 @@ pub fn campaign_html(c: &Campaign, provenance: &Provenance) -> String {
             r.scale_factor_error_ppm.map(|e| sig(e, 4)).unwrap_or_else(|| "–".into()));
     }
     h.push_str("</table>");
-    if !c.errors.is_empty() {
-        h.push_str("<h2>Errors</h2><ul>");
-        for e in &c.errors {
-            let _ = write!(h, "<li>{}</li>", escape(&e.to_string()));
-        }
-        h.push_str("</ul>");
-    }
+    crate::html::error_list(&mut h, "Errors", &c.errors);
     h.push_str("</body></html>\n");
     h
 }

@@ -167,15 +167,21 @@ pub fn html_report(report: &Report, runs: &[&RunAnalysis]) -> String {
             }
         }
     }
-    if !report.errors.is_empty() {
-        h.push_str("<h2>Files not analysed</h2><ul>");
-        for e in &report.errors {
-            let _ = write!(h, "<li>{}</li>", escape(&e.to_string()));
-        }
-        h.push_str("</ul>");
-    }
+    error_list(&mut h, "Files not analysed", &report.errors);
     h.push_str("</body></html>\n");
     h
+}
+
+/// A heading and one list item per error (escaped), when there are any.
+pub fn error_list(h: &mut String, heading: &str, errors: &[crate::error::Error]) {
+    if errors.is_empty() {
+        return;
+    }
+    let _ = write!(h, "<h2>{}</h2><ul>", escape(heading));
+    for e in errors {
+        let _ = write!(h, "<li>{}</li>", escape(&e.to_string()));
+    }
+    h.push_str("</ul>");
 }
 
 #[cfg(test)]
