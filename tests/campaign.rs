@@ -220,14 +220,7 @@ fn campaign_json_has_the_keys_and_recovers_the_simulated_terms() {
             );
         }
         let rep = &g["repeatability"];
-        for term in [
-            "alpha_per_s",
-            "thermal_delay_s",
-            "dsfc0_ppm",
-            "dsfc1_ppm_per_h",
-            "dsfc2_ppm",
-            "dtheta_arcsec_per_h",
-        ] {
+        for term in common::ESTIMATE_KEYS {
             for key in ["pooled", "ci95", "between_run_sd", "within_run_sd", "i2"] {
                 assert!(!rep[term][key].is_null(), "{term}.{key}: {}", rep[term]);
             }

@@ -11,6 +11,8 @@ use rlg_sfc::settings::{Estimator, Settings};
 use rlg_sfc::simulate::{simulate, SimulationSpec};
 use serde_json::Value;
 
+mod common;
+
 fn report(
     spec: &SimulationSpec,
     settings: &Settings,
@@ -41,14 +43,7 @@ fn both_estimates_are_reported_and_the_setting_chooses_the_top_level() {
     assert_eq!(paper["estimator"], "paper");
     assert!(paper.get("paper").is_none());
     let ml = &paper["ml"];
-    for key in [
-        "alpha_per_s",
-        "thermal_delay_s",
-        "dsfc0_ppm",
-        "dsfc1_ppm_per_h",
-        "dsfc2_ppm",
-        "dtheta_arcsec_per_h",
-    ] {
+    for key in common::ESTIMATE_KEYS {
         assert!(ml[key].is_number(), "ml.{key}: {ml}");
         for field in ["value", "stderr"] {
             assert!(

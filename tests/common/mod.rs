@@ -28,6 +28,17 @@ pub const RESULT_KEYS: [&str; 10] = [
 ];
 
 /// The coefficients of a fit (`fit4`, `fit3`) in the JSON report.
+/// The six quantities each estimate, the ML one and a campaign's pooled
+/// repeatability report, as the issues name them.
+pub const ESTIMATE_KEYS: [&str; 6] = [
+    "alpha_per_s",
+    "thermal_delay_s",
+    "dsfc0_ppm",
+    "dsfc1_ppm_per_h",
+    "dsfc2_ppm",
+    "dtheta_arcsec_per_h",
+];
+
 pub const FIT_KEYS: [&str; 6] = [
     "b0_arcsec",
     "b1_arcsec_per_s",
