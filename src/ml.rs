@@ -250,6 +250,15 @@ pub struct ProfileInterval {
     pub upper: Option<f64>,
 }
 
+/// Profile-likelihood intervals of the quantities that are linear in the
+/// data at fixed α (see [`MlFit::linear_ci95`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LinearIntervals {
+    pub b1_arcsec_per_s: Option<[f64; 2]>,
+    pub b2_arcsec_per_s2: Option<[f64; 2]>,
+    pub alpha_b3_arcsec_per_s: Option<[f64; 2]>,
+}
+
 /// A likelihood-ratio test of a nested model.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct LikelihoodRatio {
@@ -317,6 +326,12 @@ pub struct MlFit {
     /// Whether the profile re-maximised ρ at every α (true up to
     /// [`EXACT_PROFILE_MAX_POINTS`] revolutions) or held it at ρ̂.
     pub profile_exact_in_noise: bool,
+    /// 95% profile-likelihood intervals of b1 (arcsec/s), b2 (arcsec/s²)
+    /// and α·b3 (arcsec/s; ΔSFC2 = −α·b3/Ω_r), α re-maximised at every
+    /// value (see [`linear_profile_intervals`]); `None` for b2 in the
+    /// three-term model. They carry α's non-linearity into ΔSFC0/1/2 and
+    /// dθ, which the delta method does not.
+    pub linear_ci95: LinearIntervals,
     /// 4-term against b2 = 0 (χ²₁); `None` for the three-term model.
     pub lr_b2: Option<LikelihoodRatio>,
     /// Against b3 = 0 (no exponential). α does not exist under the null, so
@@ -459,6 +474,7 @@ pub fn fit_ml_model(
     // At an end of the range the maximum is not a stationary point; the
     // interval is then open on that side.
     let alpha_ci = profile_interval(&series, mean, &best, range, exact, &mut counter, &mut warm);
+    let linear_ci95 = linear_profile_intervals(&series, mean, &best, alpha_ci, range, &mut counter, &mut warm);
 
     // Nested models for the likelihood-ratio tests.
     let lr_b2 = match mean {
@@ -568,6 +584,7 @@ pub fn fit_ml_model(
         &series,
         &best,
         alpha_ci,
+        linear_ci95,
         exact,
         lr_b2,
         lr_exponential,
@@ -1994,6 +2011,277 @@ fn profile_interval(
     ProfileInterval { lower, upper }
 }
 
+/// Steps of the grid in ln a over α's profile interval on which
+/// [`linear_profile_intervals`] scans.
+const LINEAR_PROFILE_GRID: usize = 24;
+
+/// The quantities of [`MlFit::linear_ci95`], linear in the data at fixed α.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LinearQuantity {
+    /// b1 (arcsec/s): ΔSFC0 = b1/Ω_r.
+    B1,
+    /// b2 (arcsec/s²): ΔSFC1 = 2b2/Ω_r, and dθ.
+    B2,
+    /// α·b3 (arcsec/s): ΔSFC2 = −α·b3/Ω_r.
+    AlphaB3,
+}
+
+/// The GLS fit at fixed (a, κ), seen from the three linear quantities: ℓ,
+/// RSS, each quantity's estimate ĉ and gᵀVg (V = (X_wᵀX_w)⁻¹).
+struct Conditional {
+    log_likelihood: f64,
+    rss: f64,
+    centre: [f64; 3],
+    gvg: [f64; 3],
+}
+
+fn conditional_at(series: &Series, mean: Mean, a: f64, kappa: f64, warm: &mut Warm) -> Option<Conditional> {
+    let four = match mean {
+        Mean::Four => true,
+        Mean::Three => false,
+        _ => return None,
+    };
+    let h = series.h_s;
+    let e = evaluate(series, mean, a, kappa, true, Some(warm));
+    let jr = e.jacobian_r?;
+    // Columns of the mean model in the (X1, X2, X3) order of R.
+    let cols: &[usize] = if four { &[0, 1, 2] } else { &[0, 2] };
+    let gradients = [
+        [1.0 / h, -4.0 / h, 0.0],
+        [0.0, 4.0 / (h * h), 0.0],
+        [0.0, 0.0, a / h],
+    ];
+    let mut out = Conditional {
+        log_likelihood: e.log_likelihood,
+        rss: e.rss,
+        centre: [f64::NAN; 3],
+        gvg: [f64::NAN; 3],
+    };
+    for (k, g) in gradients.iter().enumerate() {
+        if !four && k == 1 {
+            continue;
+        }
+        // gᵀVg = |R⁻ᵀg|² by forward substitution over the present columns.
+        let mut y = [0.0f64; 3];
+        let mut gvg = 0.0;
+        for (i, &ci) in cols.iter().enumerate() {
+            let mut v = g[ci];
+            for (j, &cj) in cols.iter().enumerate().take(i) {
+                v -= jr[cj][ci] * y[j];
+            }
+            let d = jr[ci][ci];
+            if d == 0.0 || !d.is_finite() {
+                return None;
+            }
+            y[i] = v / d;
+            gvg += y[i] * y[i];
+        }
+        out.centre[k] = (0..3).map(|i| g[i] * e.beta[i]).sum();
+        out.gvg[k] = gvg;
+    }
+    Some(out)
+}
+
+/// Steps of the grid in ln a over the whole search range on which
+/// [`linear_profile_deviance`] looks for the best α.
+const DEVIANCE_GRID: usize = 64;
+
+/// The signed root of the profile deviance of one linear quantity at
+/// `value`: `sign(ĉ − value)·√(2(ℓ_max − max_α ℓ(α, value)))`, κ held at
+/// the fit's κ̂ as in [`MlFit::linear_ci95`] (|r| ≤ 1.96 inside that
+/// interval). It is the likelihood's own z: N(0, 1) at the truth when the
+/// likelihood-ratio statistic is χ²₁, where (ĉ − c)/stderr is not (α far
+/// from its asymptotic normal form). For a Monte Carlo check of the
+/// intervals; the data and range as given to [`fit_ml_model`].
+#[allow(clippy::too_many_arguments)]
+pub fn linear_profile_deviance(
+    model: MlModel,
+    time_s: &[f64],
+    period_s: &[f64],
+    increment_arcsec: &[f64],
+    tau_range_s: (f64, f64),
+    fit: &MlFit,
+    quantity: LinearQuantity,
+    value: f64,
+) -> Result<f64, MlError> {
+    let series = Series::new(time_s, period_s, increment_arcsec)?;
+    let mean = match model {
+        MlModel::FourTerm => Mean::Four,
+        MlModel::ThreeTerm => Mean::Three,
+    };
+    let k = match quantity {
+        LinearQuantity::B1 => 0,
+        LinearQuantity::B2 => 1,
+        LinearQuantity::AlphaB3 => 2,
+    };
+    let sigma2 = fit.sigma_phi_arcsec * fit.sigma_phi_arcsec;
+    let kappa = fit.q_arcsec2_per_s * series.mean_period_s / sigma2;
+    let (lo, hi) = ((series.h_s / tau_range_s.1).ln(), (series.h_s / tau_range_s.0).ln());
+    if !(kappa.is_finite() && kappa > 0.0 && lo.is_finite() && hi > lo && value.is_finite()) {
+        return Err(MlError::InvalidParameters);
+    }
+    let n = series.len() as f64;
+    let mut warm = Warm::default();
+    let mut at = |ln_a: f64| -> f64 {
+        match conditional_at(&series, mean, ln_a.exp(), kappa, &mut warm) {
+            Some(c) if c.gvg[k] > 0.0 && c.centre[k].is_finite() => {
+                let shift = (value - c.centre[k]).powi(2) / (c.gvg[k] * c.rss);
+                c.log_likelihood - 0.5 * n * shift.ln_1p()
+            }
+            _ => f64::NEG_INFINITY,
+        }
+    };
+    let fitted_ln_a = (fit.alpha_per_s * series.h_s).ln();
+    let grid: Vec<f64> = (0..=DEVIANCE_GRID)
+        .map(|j| lo + (hi - lo) * j as f64 / DEVIANCE_GRID as f64)
+        .chain(std::iter::once(fitted_ln_a).filter(|v| v.is_finite()))
+        .collect();
+    let values: Vec<f64> = grid.iter().map(|&x| at(x)).collect();
+    let (best, mut top) = values
+        .iter()
+        .copied()
+        .enumerate()
+        .max_by(|p, q| p.1.total_cmp(&q.1))
+        .ok_or(MlError::InvalidParameters)?;
+    // Brent on the grid neighbours of the best point.
+    if best < DEVIANCE_GRID {
+        let step = (hi - lo) / DEVIANCE_GRID as f64;
+        let (a, b) = ((grid[best] - step).max(lo), (grid[best] + step).min(hi));
+        let mut dummy = 0usize;
+        let mut f = |x: f64| {
+            dummy += 1;
+            at(x)
+        };
+        let (_, v) = brent_max(&mut f, a, b, grid[best].clamp(a, b), 1e-6, 60);
+        top = top.max(v);
+    }
+    let centre = match k {
+        0 => fit.b1_arcsec_per_s,
+        1 => fit.b2_arcsec_per_s2,
+        _ => fit.alpha_per_s * fit.b3_arcsec,
+    };
+    let deviance = (2.0 * (fit.log_likelihood - top)).max(0.0);
+    Ok((centre - value).signum() * deviance.sqrt())
+}
+
+/// 95% profile-likelihood intervals of b1, b2 and α·b3 with α free.
+///
+/// At fixed α (and ρ) the model is linear in the b's and the likelihood,
+/// with σ_φ² profiled, is exactly `ℓ(α) − n/2·ln(1 + (c − ĉ(α))²/(gᵀVg·RSS))`
+/// for the constraint gᵀβ = c (V = (X_wᵀX_w)⁻¹ from the same R). The set
+/// {c : 2(ℓ_max − max_α ℓ(α, c)) ≤ 3.84} is therefore the union over α of
+/// `ĉ(α) ± √(gᵀVg·RSS·(e^(2(ℓ(α) − ℓ_max + 1.92)/n) − 1))`, non-empty only
+/// inside α's own profile interval: its ends are the extremes of those
+/// bounds over α, found on a grid in ln α refined by a parabola. ρ is
+/// held at ρ̂ (the noise is asymptotically orthogonal to the mean). Where α
+/// is well determined this is the delta-method interval; where it is not
+/// (short runs, long time constants, high ARW) the interval follows the
+/// trade-off between b2 and the exponential that moves ΔSFC1 and ΔSFC2.
+fn linear_profile_intervals(
+    series: &Series,
+    mean: Mean,
+    best: &Best,
+    alpha_ci: ProfileInterval,
+    range: LnARange,
+    counter: &mut Counter,
+    warm: &mut Warm,
+) -> LinearIntervals {
+    let none = LinearIntervals {
+        b1_arcsec_per_s: None,
+        b2_arcsec_per_s2: None,
+        alpha_b3_arcsec_per_s: None,
+    };
+    let four = match mean {
+        Mean::Four => true,
+        Mean::Three => false,
+        _ => return none,
+    };
+    let n = series.len() as f64;
+    let h = series.h_s;
+    let ll_max = best.eval.log_likelihood;
+    let kappa = best.ln_kappa.exp();
+    let half_chi2 = 0.5 * CHI2_1_95;
+    let lo = alpha_ci.lower.map_or(range.lo, |a| (a * h).ln()).max(range.lo);
+    let hi = alpha_ci.upper.map_or(range.hi, |a| (a * h).ln()).min(range.hi);
+    if !(lo.is_finite() && hi.is_finite() && hi >= lo) {
+        return none;
+    }
+    let mut calls = 0usize;
+    // For each of the three quantities, (lower, upper) bound at this ln a
+    // (NaN where the set is empty).
+    let mut bounds_at = |ln_a: f64, calls: &mut usize| -> [[f64; 2]; 3] {
+        *calls += 1;
+        let mut out = [[f64::NAN; 2]; 3];
+        let Some(c) = conditional_at(series, mean, ln_a.exp(), kappa, warm) else {
+            return out;
+        };
+        let slack = 2.0 * (c.log_likelihood - ll_max + half_chi2) / n;
+        if !(slack >= 0.0) {
+            return out;
+        }
+        let scale = c.rss * slack.exp_m1();
+        for k in 0..3 {
+            let half = (c.gvg[k] * scale).sqrt();
+            if c.centre[k].is_finite() && half.is_finite() {
+                out[k] = [c.centre[k] - half, c.centre[k] + half];
+            }
+        }
+        out
+    };
+    let grid: Vec<f64> = (0..=LINEAR_PROFILE_GRID)
+        .map(|k| lo + (hi - lo) * k as f64 / LINEAR_PROFILE_GRID as f64)
+        .chain(std::iter::once(best.ln_a))
+        .collect();
+    let values: Vec<[[f64; 2]; 3]> = grid.iter().map(|&x| bounds_at(x, &mut calls)).collect();
+    let mut intervals = [None; 3];
+    for (k, interval) in intervals.iter_mut().enumerate() {
+        let mut ends = [f64::NAN; 2];
+        for (side, end) in ends.iter_mut().enumerate() {
+            // The sign that turns the bound into one to maximise.
+            let sign = if side == 0 { -1.0 } else { 1.0 };
+            let score = |v: &[[f64; 2]; 3]| {
+                let b = v[k][side];
+                if b.is_finite() {
+                    sign * b
+                } else {
+                    f64::NEG_INFINITY
+                }
+            };
+            let Some((at, best_score)) = values
+                .iter()
+                .enumerate()
+                .map(|(i, v)| (i, score(v)))
+                .filter(|(_, s)| s.is_finite())
+                .max_by(|p, q| p.1.total_cmp(&q.1))
+            else {
+                continue;
+            };
+            let mut top = best_score;
+            if (1..LINEAR_PROFILE_GRID).contains(&at) {
+                // One evaluation at the vertex of the parabola through the
+                // grid neighbours (the bounds are smooth in ln a there).
+                let (f0, f1, f2) = (score(&values[at - 1]), best_score, score(&values[at + 1]));
+                let curvature = f0 - 2.0 * f1 + f2;
+                if f0.is_finite() && f2.is_finite() && curvature < 0.0 {
+                    let step = grid[at + 1] - grid[at];
+                    let x = grid[at] + 0.5 * step * (f0 - f2) / curvature;
+                    top = top.max(score(&bounds_at(x, &mut calls)));
+                }
+            }
+            *end = sign * top;
+        }
+        if ends.iter().all(|v| v.is_finite()) && ends[0] <= ends[1] {
+            *interval = Some(ends);
+        }
+    }
+    counter.full += calls;
+    LinearIntervals {
+        b1_arcsec_per_s: intervals[0],
+        b2_arcsec_per_s2: intervals[1],
+        alpha_b3_arcsec_per_s: intervals[2],
+    }
+}
+
 /// Total arc length of the unit vector of the whitened, projected
 /// exponential column over the α grid: the V of Davies' bound
 /// `P(sup LR > u) ≤ P(χ²₁ > u) + V e^(−u/2)/π`.
@@ -2146,6 +2434,7 @@ fn assemble(
     series: &Series,
     best: &Best,
     alpha_ci95_per_s: ProfileInterval,
+    linear_ci95: LinearIntervals,
     exact: bool,
     lr_b2: Option<LikelihoodRatio>,
     lr_exponential: LikelihoodRatio,
@@ -2186,6 +2475,7 @@ fn assemble(
         covariance,
         alpha_ci95_per_s,
         profile_exact_in_noise: exact,
+        linear_ci95,
         lr_b2,
         lr_exponential,
         status: best.status,

@@ -338,6 +338,18 @@ impl Estimate {
         }
     }
 
+    /// (value − truth) in units of the interval's half-width towards
+    /// `truth` over 1.96: the z of a symmetric interval, `|z| ≤ 1.96` exactly
+    /// when the interval covers `truth` whatever its shape.
+    pub fn z_of(&self, truth: f64) -> f64 {
+        let half = if truth < self.value {
+            self.value - self.ci95[0]
+        } else {
+            self.ci95[1] - self.value
+        };
+        (self.value - truth) * Z95 / half
+    }
+
     /// Whether `truth` lies in the 95% interval.
     pub fn covers(&self, truth: f64) -> bool {
         self.ci95[0] <= truth && truth <= self.ci95[1]
@@ -564,9 +576,26 @@ pub struct MlEstimate {
     pub verdicts: TermVerdicts,
 }
 
+/// An estimate whose 95% interval is a profile-likelihood interval of a
+/// coefficient scaled by `factor` (the delta-method one without it).
+fn profiled(value: f64, stderr: f64, coefficient_ci: Option<[f64; 2]>, factor: f64) -> Estimate {
+    match coefficient_ci {
+        Some([lo, hi]) if (lo * factor).is_finite() && (hi * factor).is_finite() => {
+            let (a, b) = (lo * factor, hi * factor);
+            Estimate {
+                value,
+                stderr,
+                ci95: [a.min(b), a.max(b)],
+            }
+        }
+        _ => Estimate::symmetric(value, stderr),
+    }
+}
+
 /// Eq. (10), intervals and verdicts of a maximum-likelihood fit (see
-/// [`crate::ml`]): delta-method standard errors from `(JᵀΣ⁻¹J)⁻¹`, α's and
-/// 1/α's intervals from the profile likelihood (an end open within the
+/// [`crate::ml`]): delta-method standard errors from `(JᵀΣ⁻¹J)⁻¹`, every
+/// interval from the profile likelihood (ΔSFC0/1/2 and dθ through
+/// [`crate::ml::MlFit::linear_ci95`]; α's and 1/α's (an end open within the
 /// search range is put at the range's end), verdicts from the likelihood
 /// ratios.
 pub fn ml_estimate(
@@ -611,12 +640,19 @@ pub fn ml_estimate(
                 stderr: alpha_se / (fit.alpha_per_s * fit.alpha_per_s),
                 ci95: [1.0 / alpha_ci[1], 1.0 / alpha_ci[0]],
             },
-            dsfc0_ppm: Estimate::symmetric(terms.dsfc0_ppm, se([1e6 / omega, 0.0, 0.0, 0.0])),
-            dsfc1_ppm_per_h: Estimate::symmetric(
+            dsfc0_ppm: profiled(
+                terms.dsfc0_ppm,
+                se([1e6 / omega, 0.0, 0.0, 0.0]),
+                fit.linear_ci95.b1_arcsec_per_s,
+                1e6 / omega,
+            ),
+            dsfc1_ppm_per_h: profiled(
                 terms.dsfc1_ppm_per_h,
                 se([0.0, 2.0 * per_h * 1e6 / omega, 0.0, 0.0]),
+                fit.linear_ci95.b2_arcsec_per_s2,
+                2.0 * per_h * 1e6 / omega,
             ),
-            dsfc2_ppm: Estimate::symmetric(
+            dsfc2_ppm: profiled(
                 terms.dsfc2_ppm,
                 se([
                     0.0,
@@ -624,10 +660,14 @@ pub fn ml_estimate(
                     -fit.alpha_per_s * 1e6 / omega,
                     -fit.b3_arcsec * 1e6 / omega,
                 ]),
+                fit.linear_ci95.alpha_b3_arcsec_per_s,
+                -1e6 / omega,
             ),
-            dtheta_arcsec_per_h: Estimate::symmetric(
+            dtheta_arcsec_per_h: profiled(
                 terms.dtheta_arcsec_per_h,
                 se([0.0, 2.0 * per_h / omega * dtheta_per_dsfc1, 0.0, 0.0]),
+                fit.linear_ci95.b2_arcsec_per_s2,
+                2.0 * per_h / omega * dtheta_per_dsfc1,
             ),
         }
     });

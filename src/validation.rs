@@ -11,7 +11,9 @@
 //! truth.
 
 use crate::campaign::{campaign, campaign_file};
+use crate::analysis::RunAnalysis;
 use crate::ingest::ColumnMapping;
+use crate::ml::{MlFit, MlParameters};
 use crate::pipeline::analyze_run_owned;
 use crate::settings::Settings;
 use crate::simulate::{simulate, simulate_campaign, CampaignSpec, SimulationSpec};
@@ -257,6 +259,12 @@ pub struct EstimatorRecord {
 
 impl EstimatorRecord {
     fn add(&mut self, e: &Estimate, truth: f64, bound_variance: f64) {
+        self.add_scored(e, truth, bound_variance, e.z_of(truth));
+    }
+
+    /// [`Self::add`] with the z given (for the maximum-likelihood estimate:
+    /// the signed root of the profile deviance at the truth).
+    fn add_scored(&mut self, e: &Estimate, truth: f64, bound_variance: f64, z: f64) {
         let error = e.value - truth;
         if !(error.is_finite() && bound_variance.is_finite()) {
             return;
@@ -265,7 +273,6 @@ impl EstimatorRecord {
         self.covered += e.covers(truth) as usize;
         self.sum_error += error;
         self.sum_error2 += error * error;
-        let z = error / e.stderr;
         self.sum_z2 += if z.is_finite() { z * z } else { 0.0 };
         self.sum_bound_variance += bound_variance;
     }
@@ -275,7 +282,12 @@ impl EstimatorRecord {
         self.covered as f64 / self.runs.max(1) as f64
     }
 
-    /// RMS of (estimate − truth)/stderr: 1 when the standard errors are right.
+    /// RMS of z: 1 when the intervals are right. z is (estimate − truth)
+    /// over the 95% half-width towards the truth, times 1.96
+    /// ([`Estimate::z_of`]; (estimate − truth)/stderr for a symmetric
+    /// interval) for the paper's estimate, and the signed root of the
+    /// profile deviance at the truth for the maximum-likelihood one (whose
+    /// intervals are the deviance's: |z| ≤ 1.96 exactly when they cover).
     pub fn rms_z(&self) -> f64 {
         (self.sum_z2 / self.runs.max(1) as f64).sqrt()
     }
@@ -303,15 +315,30 @@ pub struct RegimeStudy {
     pub ml: [EstimatorRecord; 3],
     /// Runs whose whitened increments failed the noise-model check.
     pub noise_model_rejected: usize,
+    /// The simulated α (1/s).
+    pub alpha_per_s: f64,
+}
+
+impl RegimeStudy {
+    /// The Cramér–Rao standard deviation of α over α: where it is a large
+    /// fraction (tens of per cent) the estimate is far from its asymptotic
+    /// normal form (α̂ ranges over factors, b2 trades off against the
+    /// exponential) and no estimator attains the bound's variance, while
+    /// likelihood intervals can still cover.
+    pub fn alpha_bound_relative_sd(&self) -> f64 {
+        let r = &self.ml[0];
+        (r.sum_bound_variance / r.runs.max(1) as f64).sqrt() / self.alpha_per_s
+    }
 }
 
 /// Simulates `runs` seeds of a regime, analyses each with both estimators
 /// and compares them with each other and with the Cramér–Rao bound of the
 /// simulated noise model.
 pub fn estimator_study(regime: &Regime, runs: usize, first_seed: u64) -> RegimeStudy {
-    use crate::ml::{cramer_rao_bound, MlParameters};
+    use crate::ml::cramer_rao_bound;
     let mut study = RegimeStudy {
         name: regime.name.to_string(),
+        alpha_per_s: regime.spec.alpha_per_s,
         ..RegimeStudy::default()
     };
     for k in 0..runs {
@@ -367,6 +394,7 @@ pub fn estimator_study(regime: &Regime, runs: usize, first_seed: u64) -> RegimeS
             quadratic_form([0.0, 0.0, -spec.alpha_per_s * 1e6 / omega, -b3 * 1e6 / omega]),
         ];
         let truths = [spec.alpha_per_s, spec.dsfc1_ppm_per_h, spec.dsfc2_ppm];
+        let ml_z = ml_deviance_z(&a, &ml.fit, &truth);
         for (k, (p, m)) in [
             (paper.alpha_per_s, ml_u.alpha_per_s),
             (paper.dsfc1_ppm_per_h, ml_u.dsfc1_ppm_per_h),
@@ -376,11 +404,43 @@ pub fn estimator_study(regime: &Regime, runs: usize, first_seed: u64) -> RegimeS
         .enumerate()
         {
             study.paper[k].add(&p, truths[k], bound[k]);
-            study.ml[k].add(&m, truths[k], bound[k]);
+            study.ml[k].add_scored(&m, truths[k], bound[k], ml_z[k]);
         }
         study.noise_model_rejected += (!ml.fit.whiteness.noise_model_holds) as usize;
     }
     study
+}
+
+/// The signed roots of the profile deviance of the maximum-likelihood fit at
+/// the truth, for α (κ re-maximised, as its interval), ΔSFC1 (b2) and ΔSFC2
+/// (α·b3; the sign of ΔSFC2's is flipped, which z² does not see); NaN where
+/// one cannot be computed.
+fn ml_deviance_z(a: &RunAnalysis, fit: &MlFit, truth: &MlParameters) -> [f64; 3] {
+    use crate::ml::{alpha_profile, linear_profile_deviance, LinearQuantity, MlModel};
+    let mut increment_arcsec = Vec::with_capacity(a.theta_arcsec.len());
+    let mut previous = 0.0;
+    for &v in &a.theta_arcsec {
+        increment_arcsec.push(v - previous);
+        previous = v;
+    }
+    let range = (a.time_constant_range.shortest_s, a.time_constant_range.longest_s);
+    let (t, p, d) = (&a.time_s, &a.period_s, &increment_arcsec);
+    let alpha_z = alpha_profile(MlModel::FourTerm, t, p, d, &[truth.alpha_per_s])
+        .ok()
+        .and_then(|v| v.first().copied())
+        .map(|ll| {
+            (fit.alpha_per_s - truth.alpha_per_s).signum()
+                * (2.0 * (fit.log_likelihood - ll)).max(0.0).sqrt()
+        })
+        .unwrap_or(f64::NAN);
+    let linear = |q: LinearQuantity, value: f64| {
+        linear_profile_deviance(MlModel::FourTerm, t, p, d, range, fit, q, value).unwrap_or(f64::NAN)
+    };
+    [
+        alpha_z,
+        linear(LinearQuantity::B2, truth.b2_arcsec_per_s2),
+        linear(LinearQuantity::AlphaB3, truth.alpha_per_s * truth.b3_arcsec),
+    ]
 }
 
 /// The estimator study as a readable table: per regime and quantity, each
@@ -392,8 +452,12 @@ pub fn format_estimator_study(studies: &[RegimeStudy]) -> String {
     );
     for s in studies {
         out.push_str(&format!(
-            "{} ({} runs, {} failed, noise model rejected in {})\n",
-            s.name, s.runs, s.failed, s.noise_model_rejected
+            "{} ({} runs, {} failed, noise model rejected in {}; Cramér–Rao sd of α {:.0}% of α)\n",
+            s.name,
+            s.runs,
+            s.failed,
+            s.noise_model_rejected,
+            100.0 * s.alpha_bound_relative_sd()
         ));
         for (k, name) in ["α", "ΔSFC1", "ΔSFC2"].iter().enumerate() {
             let (p, m) = (&s.paper[k], &s.ml[k]);

@@ -127,6 +127,27 @@ fn matches_the_dense_reference(case: &str) {
             other => panic!("{name}: {other:?}"),
         }
     }
+    // Profile intervals of b1, b2 and α·b3 (make_linear_ci_reference.py
+    // re-maximises κ and searches α by Nelder–Mead at each value; rlg-sfc
+    // holds κ at κ̂ and scans α on a grid): each end within 2% of the
+    // interval's width.
+    let dir = format!("{}/tests/fixtures/ml/{case}/", env!("CARGO_MANIFEST_DIR"));
+    let linear: Value = serde_json::from_str(
+        &std::fs::read_to_string(format!("{dir}linear_ci95.json")).expect("linear_ci95.json"),
+    )
+    .expect("json");
+    for (name, got) in [
+        ("b1_arcsec_per_s", fit.linear_ci95.b1_arcsec_per_s),
+        ("b2_arcsec_per_s2", fit.linear_ci95.b2_arcsec_per_s2),
+        ("alpha_b3_arcsec_per_s", fit.linear_ci95.alpha_b3_arcsec_per_s),
+    ] {
+        let got = got.unwrap_or_else(|| panic!("{name}: no interval"));
+        let end = |k: usize| linear[name][k].as_f64().unwrap_or_else(|| panic!("{name}[{k}]"));
+        let want = [end(0), end(1)];
+        let width = want[1] - want[0];
+        close(&format!("{name}.lower"), got[0], want[0], 0.02 * width);
+        close(&format!("{name}.upper"), got[1], want[1], 0.02 * width);
+    }
     let lr_b2 = fit.lr_b2.expect("lr_b2");
     close("lr_b2", lr_b2.statistic, num(&e, &["lr_b2"]), 0.01);
     close(
