@@ -21,17 +21,18 @@ fn main() {
     let a = analyze(&s.run, &Settings::default()).expect("analysed");
     println!("analyze (all)  {:>8.1} ms", t.elapsed().as_secs_f64() * 1e3);
     let range = TimeConstantRange::for_run(1.48, a.duration_s());
+    let theta = a.theta_arcsec();
     let t = Instant::now();
-    let _ = fit_exp_poly(&a.time_s, &a.theta_arcsec, Terms::Four, range);
+    let _ = fit_exp_poly(&a.time_s, &theta, Terms::Four, range);
     println!("  fit4         {:>8.1} ms", t.elapsed().as_secs_f64() * 1e3);
     let t = Instant::now();
-    let _ = fit_exp_poly(&a.time_s, &a.theta_arcsec, Terms::Three, range);
+    let _ = fit_exp_poly(&a.time_s, &theta, Terms::Three, range);
     println!("  fit3         {:>8.1} ms", t.elapsed().as_secs_f64() * 1e3);
     let t = Instant::now();
     let r: Vec<f64> = a
         .time_s
         .iter()
-        .zip(&a.theta_arcsec)
+        .zip(&theta)
         .map(|(&t, &y)| y - a.fit4.model.value_arcsec(t))
         .collect();
     let noise = rlg_sfc::uncertainty::estimate_noise(&r, &a.period_s);

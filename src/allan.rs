@@ -404,6 +404,37 @@ fn prefix_sums(rate: &[f64]) -> Option<Vec<f64>> {
     Some(s)
 }
 
+/// [`prefix_sums`] of the `n` values `y(0), y(1), …` (each asked for once,
+/// in order), for a series that is made as it is summed rather than
+/// stored (the corrected rate): the same sums, bit for bit, as of the
+/// values collected first, in one array of n + 1 values.
+fn prefix_sums_of(n: usize, mut y: impl FnMut(usize) -> f64) -> Option<Vec<f64>> {
+    let mut s = Vec::new();
+    s.try_reserve_exact(n + 1).ok()?;
+    s.push(0.0);
+    let (mut finite, mut sum) = (true, 0.0);
+    for_each_block(0..n, |b| {
+        for i in b {
+            let v = y(i);
+            finite &= v.is_finite();
+            sum += v;
+            s.push(v);
+        }
+    });
+    if n == 0 || !finite {
+        return None;
+    }
+    let mean = sum / n as f64;
+    let mut acc = 0.0;
+    for_each_block(1..n + 1, |b| {
+        for v in &mut s[b] {
+            acc += *v - mean;
+            *v = acc;
+        }
+    });
+    Some(s)
+}
+
 /// Σ d_k² over k = 0, stride, 2·stride, … with k + 2m ≤ n, where
 /// `d_k = (S_{k+2m} − 2S_{k+m} + S_k)/m`; returns (sum, count).
 fn sum_sq_diffs(s: &[f64], m: usize, stride: usize) -> (f64, usize) {
@@ -552,12 +583,28 @@ pub fn allan_curve(rate: &[f64], tau0_s: f64) -> Vec<AllanPoint> {
     if !valid_tau0(tau0_s) {
         return Vec::new();
     }
-    let Some(s) = prefix_sums(rate) else {
+    curve_from_prefix(prefix_sums(rate), tau0_s)
+}
+
+/// [`allan_curve`] of the `n` rates `rate(0), rate(1), …`, made as they
+/// are summed (each asked for once, in order) instead of read from a
+/// stored series: the same curve, bit for bit, as of the rates collected
+/// first, without the series beside the curve's prefix sums.
+pub fn allan_curve_of(n: usize, rate: impl FnMut(usize) -> f64, tau0_s: f64) -> Vec<AllanPoint> {
+    if !valid_tau0(tau0_s) {
+        return Vec::new();
+    }
+    curve_from_prefix(prefix_sums_of(n, rate), tau0_s)
+}
+
+/// [`allan_curve`] from the prefix sums of the rates (`None`: no curve).
+fn curve_from_prefix(s: Option<Vec<f64>>, tau0_s: f64) -> Vec<AllanPoint> {
+    let Some(s) = s else {
         return Vec::new();
     };
     let (total, mut buf) = (sum_all(&s), Vec::new());
     let mut noise: Option<PowerLawNoise> = None;
-    octave_factors(rate.len())
+    octave_factors(s.len() - 1)
         .into_iter()
         .filter_map(|m| {
             // Once random-walk FM, nothing redder is left to find.

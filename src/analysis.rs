@@ -7,7 +7,7 @@
 //! assembled into one [`RunAnalysis`]. Definitions and units:
 //! docs/DESIGN.md §1.
 
-use crate::allan::{allan_curve, noise_figures, AllanPoint, NoiseFigures};
+use crate::allan::{allan_curve, allan_curve_of, noise_figures, AllanPoint, NoiseFigures};
 use crate::earth::{earth_rate, lock_in_ppm, lock_in_sfc_ppm, EarthRate};
 use crate::error::{Error, ErrorKind, Result};
 use crate::fit::{self, ExpPolyFit, FitError, Terms, TimeConstantRange};
@@ -46,10 +46,12 @@ pub struct RunAnalysis {
     /// t_i = T_1 + … + T_i (s).
     pub time_s: Vec<f64>,
     pub period_s: Vec<f64>,
-    /// ω_i (deg/h), Eq. (4).
+    /// ω_i (deg/h), Eq. (4). Θ_i (Eq. 6) and the corrected output are
+    /// not stored (a long run's analysis holds three columns, not five):
+    /// [`RunAnalysis::theta_arcsec`] and
+    /// [`RunAnalysis::corrected_rate_deg_h`] make them, bit for bit as the
+    /// analysis used them.
     pub rate_deg_h: Vec<f64>,
-    /// Θ_i (arcsec), Eq. (6).
-    pub theta_arcsec: Vec<f64>,
     /// Ω_m (deg/h).
     pub mean_rate_deg_h: f64,
     /// Ω_r (arcsec/s).
@@ -58,8 +60,9 @@ pub struct RunAnalysis {
     pub fit3: ExpPolyFit,
     /// Eq. (10) from the 4-term fit: the reported terms.
     pub terms: SfcTerms,
-    /// ω_i − dΘ/dt(t_i) (deg/h), Fig. 4(b).
-    pub corrected_rate_deg_h: Vec<f64>,
+    /// The slope dΘ/dt that the corrected output ω_i − dΘ/dt(t_i) (deg/h,
+    /// Fig. 4b) takes off: the chosen estimate's.
+    pub corrected_by: CorrectionSlope,
     pub notes: Vec<String>,
     /// Search range used for 1/α.
     pub time_constant_range: TimeConstantRange,
@@ -125,6 +128,22 @@ pub struct PaperEstimate {
     pub verdicts: Option<TermVerdicts>,
 }
 
+/// The fitted slope dΘ/dt (arcsec/s) that the corrected output takes off
+/// the rate (deg/h and arcsec/s are numerically identical,
+/// [`crate::units`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CorrectionSlope {
+    /// The 4-term fit's (`fit4`, the paper's estimate).
+    Fit4,
+    /// The maximum-likelihood terms' `b1 + 2 b2 t − α b3 e^(−αt)`.
+    Ml {
+        b1_arcsec_per_s: f64,
+        b2_arcsec_per_s2: f64,
+        b3_arcsec: f64,
+        alpha_per_s: f64,
+    },
+}
+
 impl RunAnalysis {
     pub fn revolutions(&self) -> usize {
         self.time_s.len()
@@ -132,6 +151,62 @@ impl RunAnalysis {
 
     pub fn duration_s(&self) -> f64 {
         self.time_s.last().copied().unwrap_or(0.0)
+    }
+
+    /// dΘ/dt (arcsec/s) at `t_s` of the estimate the corrected output uses.
+    pub fn correction_slope_arcsec_per_s(&self, t_s: f64) -> f64 {
+        slope_of(self.corrected_by, &self.fit4, t_s)
+    }
+
+    /// ω_i − dΘ/dt(t_i) (deg/h) of revolution `i` (0-based), Fig. 4(b).
+    pub fn corrected_rate_deg_h_at(&self, i: usize) -> f64 {
+        self.rate_deg_h[i] - self.correction_slope_arcsec_per_s(self.time_s[i])
+    }
+
+    /// ω_i − dΘ/dt(t_i) (deg/h) of every revolution, Fig. 4(b).
+    pub fn corrected_rate_deg_h(&self) -> Vec<f64> {
+        let mut corrected = Vec::with_capacity(self.revolutions());
+        for_each_block(0..self.revolutions(), |b| {
+            corrected.extend(b.map(|i| self.corrected_rate_deg_h_at(i)))
+        });
+        corrected
+    }
+
+    /// Θ_i (arcsec) of every revolution, Eq. (6), as the fits saw it.
+    pub fn theta_arcsec(&self) -> Vec<f64> {
+        angle_time_curve_arcsec(&self.rate_deg_h, &self.period_s, self.mean_rate_deg_h)
+    }
+
+    /// Θ_i (arcsec), Eq. (6), one revolution after the other (the running
+    /// sum of [`RunAnalysis::theta_arcsec`], without storing it).
+    pub fn theta_arcsec_iter(&self) -> impl Iterator<Item = f64> + '_ {
+        let mean = self.mean_rate_deg_h;
+        self.rate_deg_h
+            .iter()
+            .zip(&self.period_s)
+            .scan(0.0, move |theta, (&r, &t)| {
+                *theta += (r - mean) * t;
+                Some(*theta)
+            })
+    }
+
+    /// Θ_i (arcsec) of revolution `i` (0-based; O(i)).
+    pub fn theta_arcsec_at(&self, i: usize) -> f64 {
+        self.theta_arcsec_iter().nth(i).unwrap_or(0.0)
+    }
+}
+
+/// dΘ/dt (arcsec/s) at `t_s` of the slope `by`, `fit4` being the run's
+/// 4-term fit.
+fn slope_of(by: CorrectionSlope, fit4: &ExpPolyFit, t_s: f64) -> f64 {
+    match by {
+        CorrectionSlope::Fit4 => fit4.model.slope_arcsec_per_s(t_s),
+        CorrectionSlope::Ml {
+            b1_arcsec_per_s: b1,
+            b2_arcsec_per_s2: b2,
+            b3_arcsec: b3,
+            alpha_per_s: alpha,
+        } => b1 + 2.0 * b2 * t_s - alpha * b3 * (-alpha * t_s).exp(),
     }
 }
 
@@ -280,31 +355,11 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
             ),
         })
     };
-    // fit4 → noise → covariance on one thread; fit3, the Allan curve of the
-    // rate and the maximum-likelihood fit (which need no fit4) on the other;
-    // see [`crate::parallel`].
+    // fit4 → noise → covariance on one thread; fit3 and the
+    // maximum-likelihood fit (which need no fit4) on the other; see
+    // [`crate::parallel`]. The Allan curves come once Θ is no longer
+    // needed (below), so that a long run holds at most four columns.
     let tau0_s = duration_s / revolutions as f64;
-    let corrected_by = |slope_arcsec_per_s: &dyn Fn(f64) -> f64| {
-        let mut corrected_rate_deg_h: Vec<f64> = Vec::with_capacity(revolutions);
-        for_each_block(0..revolutions, |b| {
-            corrected_rate_deg_h.extend(
-                rate_deg_h[b.clone()]
-                    .iter()
-                    .zip(&time_s[b])
-                    .map(|(&w, &t)| w - slope_arcsec_per_s(t)),
-            )
-        });
-        let allan_after = allan_curve(&corrected_rate_deg_h, tau0_s);
-        (corrected_rate_deg_h, allan_after)
-    };
-    let after_fit4 = |fit4: &ExpPolyFit| {
-        if settings.estimator == Estimator::Ml {
-            // Corrected below, with the maximum-likelihood terms.
-            (Vec::new(), Vec::new())
-        } else {
-            corrected_by(&|t| fit4.model.slope_arcsec_per_s(t))
-        }
-    };
     let noise_of = |fit4: &ExpPolyFit| {
         let noise = estimate_noise_of(|i| theta[i] - fit4.model.value_arcsec(time_s[i]), &period_s);
         let covariance = parameter_covariance(fit4, &time_s, &period_s, &noise);
@@ -333,21 +388,19 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
             (range.shortest_s, range.longest_s),
         ))
     };
-    let (four, (fit3, allan_before, ml_fit)) = crate::parallel::join(
+    let (four, (fit3, ml_fit)) = crate::parallel::join(
         || {
             let fit4 = fit_or_explain(Terms::Four)?;
-            let (after, noise) = crate::parallel::join(|| after_fit4(&fit4), || noise_of(&fit4));
-            Ok::<_, Error>((fit4, after, noise))
+            let noise = noise_of(&fit4);
+            Ok::<_, Error>((fit4, noise))
         },
         || {
             let fit3 = fit_or_explain(Terms::Three);
-            let allan_before = allan_curve(&rate_deg_h, tau0_s);
-            (fit3, allan_before, ml_of())
+            (fit3, ml_of())
         },
     );
-    let (fit4, (corrected_rate_deg_h, allan_after), (noise, covariance), fit3) = match (four, fit3)
-    {
-        (Ok((fit4, after, noise)), Ok(fit3)) => (fit4, after, noise, fit3),
+    let (fit4, (noise, covariance), fit3) = match (four, fit3) {
+        (Ok((fit4, noise)), Ok(fit3)) => (fit4, noise, fit3),
         (Err(e), _) | (_, Err(e)) => return fail(e, period_s, lender.take()),
     };
     let terms = SfcTerms::from_fit(&fit4, rotation_rate_arcsec_s, settings.theta_deg);
@@ -451,19 +504,14 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         uncertainty,
         verdicts: term_verdicts,
     };
-    let (estimator, paper, corrected_rate_deg_h, allan_after, naive_uncertainty) = match (
-        &ml,
-        settings.estimator,
-    ) {
+    let (estimator, paper, corrected_by, naive_uncertainty) = match (&ml, settings.estimator) {
         (Some(m), Estimator::Ml) => {
-            let b = (
-                m.fit.b1_arcsec_per_s,
-                m.fit.b2_arcsec_per_s2,
-                m.fit.b3_arcsec,
-                m.fit.alpha_per_s,
-            );
-            let (corrected, allan_after) =
-                corrected_by(&|t| b.0 + 2.0 * b.1 * t - b.3 * b.2 * (-b.3 * t).exp());
+            let by = CorrectionSlope::Ml {
+                b1_arcsec_per_s: m.fit.b1_arcsec_per_s,
+                b2_arcsec_per_s2: m.fit.b2_arcsec_per_s2,
+                b3_arcsec: m.fit.b3_arcsec,
+                alpha_per_s: m.fit.alpha_per_s,
+            };
             let paper = std::mem::replace(
                 &mut estimate,
                 PaperEstimate {
@@ -473,29 +521,24 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
                     verdicts: Some(m.verdicts.clone()),
                 },
             );
-            (Estimator::Ml, Some(paper), corrected, allan_after, None)
+            (Estimator::Ml, Some(paper), by, None)
         }
         (None, Estimator::Ml) => {
             notes.push("the maximum-likelihood estimate was asked for but could not be made: the paper's estimate is reported".to_string());
-            let (corrected, allan_after) = corrected_by(&|t| fit4.model.slope_arcsec_per_s(t));
             (
                 Estimator::Paper,
                 None,
-                corrected,
-                allan_after,
+                CorrectionSlope::Fit4,
                 naive_uncertainty,
             )
         }
         (_, Estimator::Paper) => (
             Estimator::Paper,
             None,
-            corrected_rate_deg_h,
-            allan_after,
+            CorrectionSlope::Fit4,
             naive_uncertainty,
         ),
     };
-    let allan_noise_before = noise_figures(&allan_before);
-    let allan_noise_after = noise_figures(&allan_after);
     let PaperEstimate {
         terms,
         noise,
@@ -584,6 +627,18 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         }
         None => (None, None),
     };
+    // Θ is not needed any more: the Allan curves of the output rate before
+    // and after the correction, one after the other, each from prefix sums
+    // of its own (the corrected rate is made inside them, not stored).
+    drop(theta);
+    let allan_before = allan_curve(&rate_deg_h, tau0_s);
+    let allan_after = allan_curve_of(
+        revolutions,
+        |i| rate_deg_h[i] - slope_of(corrected_by, &fit4, time_s[i]),
+        tau0_s,
+    );
+    let allan_noise_before = noise_figures(&allan_before);
+    let allan_noise_after = noise_figures(&allan_after);
     Ok(RunAnalysis {
         name: run_name.clone(),
         form,
@@ -593,13 +648,12 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         time_s,
         period_s,
         rate_deg_h,
-        theta_arcsec: theta,
         mean_rate_deg_h: mean_rate,
         rotation_rate_arcsec_s,
         fit4,
         fit3,
         terms,
-        corrected_rate_deg_h,
+        corrected_by,
         notes,
         time_constant_range: range,
         noise,

@@ -720,14 +720,18 @@ pub struct Span<'a> {
     pub t1_s: f64,
     pub time_s: &'a [f64],
     pub rate_deg_h: &'a [f64],
-    pub theta_arcsec: &'a [f64],
-    pub corrected_rate_deg_h: &'a [f64],
+    /// Θ over the window; empty unless the figure draws it (the analysis
+    /// does not store Θ, [`RunAnalysis::theta_arcsec`]).
+    pub theta_arcsec: Vec<f64>,
+    /// The corrected rate over the window; empty unless the figure draws it.
+    pub corrected_rate_deg_h: Vec<f64>,
 }
 
 impl<'a> Span<'a> {
     /// The revolutions with `t0 ≤ t ≤ t1` (s), or the whole run when the
-    /// window is absent or holds fewer than 10 revolutions.
-    pub fn of(a: &'a RunAnalysis, window_s: Option<(f64, f64)>) -> Span<'a> {
+    /// window is absent or holds fewer than 10 revolutions, with Θ and the
+    /// corrected rate made only for a figure that draws them.
+    pub fn of(a: &'a RunAnalysis, window_s: Option<(f64, f64)>, figure: Figure) -> Span<'a> {
         let n = a.time_s.len();
         let (i0, i1) = match window_s {
             Some((t0, t1)) if t1 > t0 => {
@@ -746,8 +750,16 @@ impl<'a> Span<'a> {
             t1_s: a.time_s[i1 - 1],
             time_s: &a.time_s[i0..i1],
             rate_deg_h: &a.rate_deg_h[i0..i1],
-            theta_arcsec: &a.theta_arcsec[i0..i1],
-            corrected_rate_deg_h: &a.corrected_rate_deg_h[i0..i1],
+            theta_arcsec: match figure {
+                Figure::Theta4 | Figure::Theta3 => {
+                    a.theta_arcsec_iter().skip(i0).take(i1 - i0).collect()
+                }
+                _ => Vec::new(),
+            },
+            corrected_rate_deg_h: match figure {
+                Figure::Corrected => (i0..i1).map(|i| a.corrected_rate_deg_h_at(i)).collect(),
+                _ => Vec::new(),
+            },
         }
     }
 }
@@ -789,7 +801,7 @@ pub fn draw_figure_window<DB: DrawingBackend>(
     let (width, _) = area.dim_in_pixel();
     // Data are decimated to device pixels; curves get two samples each.
     let columns = ((width as f64 / theme.oversample) as usize).max(50);
-    let w = &Span::of(a, window_s);
+    let w = &Span::of(a, window_s, figure);
     match figure {
         Figure::Rate => draw_rate(area, a, w, theme, columns),
         Figure::Theta4 => draw_theta(area, a, w, theme, columns, true),
@@ -1014,7 +1026,7 @@ fn draw_theta<DB: DrawingBackend>(
     let mut layout = FigureLayout::default();
     let fit = if four { &a.fit4 } else { &a.fit3 };
     let th = hours(w.time_s);
-    let data = decimate_min_max(&th, w.theta_arcsec, columns);
+    let data = decimate_min_max(&th, &w.theta_arcsec, columns);
     let (t0, t1) = (w.t0_s, w.t1_s);
     let fitted = curve(t0, t1, 2 * columns, |t| fit.model.value_arcsec(t));
     let b = if four {
@@ -1050,7 +1062,7 @@ fn draw_theta<DB: DrawingBackend>(
     let residual: Vec<f64> = w
         .time_s
         .iter()
-        .zip(w.theta_arcsec)
+        .zip(&w.theta_arcsec)
         .map(|(&t, &y)| y - fit.model.value_arcsec(t))
         .collect();
     let res = decimate_min_max(&th, &residual, columns);
@@ -1173,13 +1185,13 @@ fn draw_corrected<DB: DrawingBackend>(
     let th = hours(w.time_s);
     let window = trend_window(w.time_s.len());
     let before = moving_average(w.rate_deg_h, window);
-    let after = moving_average(w.corrected_rate_deg_h, window);
+    let after = moving_average(&w.corrected_rate_deg_h, window);
     let before_pts = decimate_min_max(&th, &before, columns);
     let after_pts = decimate_min_max(&th, &after, columns);
     let x = padded_range(th.iter().copied());
-    let (y, whole) = drift_range(&[&before, &after], w.corrected_rate_deg_h, &[]);
+    let (y, whole) = drift_range(&[&before, &after], &w.corrected_rate_deg_h, &[]);
     let sd_before = std_dev(w.rate_deg_h);
-    let sd_after = std_dev(w.corrected_rate_deg_h);
+    let sd_after = std_dev(&w.corrected_rate_deg_h);
     let entries = [
         per_revolution_entry(
             "corrected ω",
@@ -1204,7 +1216,7 @@ fn draw_corrected<DB: DrawingBackend>(
     if whole {
         draw_dots(
             &mut chart,
-            &subsample(&th, w.corrected_rate_deg_h, 3 * columns),
+            &subsample(&th, &w.corrected_rate_deg_h, 3 * columns),
             theme.data,
             theme,
         )?;

@@ -243,7 +243,7 @@ impl From<&RunAnalysis> for RunReport {
             rotation_rate_arcsec_s: a.rotation_rate_arcsec_s,
             mean_rate_deg_h: a.mean_rate_deg_h,
             rate_noise_deg_h: std_dev(&a.rate_deg_h),
-            corrected_noise_deg_h: std_dev(&a.corrected_rate_deg_h),
+            corrected_noise_deg_h: std_dev(&a.corrected_rate_deg_h()),
             fit4: (&a.fit4).into(),
             fit3: (&a.fit3).into(),
             dsfc0_ppm: t.dsfc0_ppm,
@@ -825,44 +825,56 @@ pub fn text_report(report: &Report) -> String {
 /// The per-revolution series as CSV: t, file time, rate, Θ, both fits, the
 /// scale-factor change and the corrected rate.
 pub fn series_csv(a: &RunAnalysis) -> String {
-    let mut out = String::with_capacity(a.revolutions() * 120);
-    out.push_str("revolution,t_s,period_s,rate_deg_h,theta_arcsec,fit4_arcsec,fit3_arcsec,residual4_arcsec,residual3_arcsec,sfc_change_deg_h,corrected_rate_deg_h");
+    let mut out = Vec::with_capacity(a.revolutions() * 120);
+    // Writing to a Vec cannot fail.
+    let _ = write_series_csv(a, &mut out);
+    String::from_utf8(out).unwrap_or_default()
+}
+
+/// [`series_csv`] written to `out` a row at a time (a long run's series is
+/// never held whole: give a buffered writer).
+pub fn write_series_csv(a: &RunAnalysis, out: &mut impl std::io::Write) -> std::io::Result<()> {
+    let mut line = String::with_capacity(256);
+    line.push_str("revolution,t_s,period_s,rate_deg_h,theta_arcsec,fit4_arcsec,fit3_arcsec,residual4_arcsec,residual3_arcsec,sfc_change_deg_h,corrected_rate_deg_h");
     // With a temperature: the analysed column (°C) last.
     let temperature = a
         .temperature
         .as_ref()
         .map(|t| t.primary_c())
         .filter(|t| t.len() == a.revolutions());
-    out.push_str(if temperature.is_some() {
+    line.push_str(if temperature.is_some() {
         ",temperature_c\n"
     } else {
         "\n"
     });
-    for i in 0..a.revolutions() {
+    out.write_all(line.as_bytes())?;
+    for (i, theta) in (0..a.revolutions()).zip(a.theta_arcsec_iter()) {
+        line.clear();
         let t = a.time_s[i];
         let f4 = a.fit4.model.value_arcsec(t);
         let f3 = a.fit3.model.value_arcsec(t);
         let _ = writeln!(
-            out,
+            line,
             "{},{},{},{},{},{},{},{},{},{},{}",
             i + 1,
             t,
             a.period_s[i],
             a.rate_deg_h[i],
-            a.theta_arcsec[i],
+            theta,
             f4,
             f3,
-            a.theta_arcsec[i] - f4,
-            a.theta_arcsec[i] - f3,
+            theta - f4,
+            theta - f3,
             a.fit4.model.slope_arcsec_per_s(t),
-            a.corrected_rate_deg_h[i]
+            a.corrected_rate_deg_h_at(i)
         );
         if let Some(temp) = temperature {
-            out.pop();
-            let _ = writeln!(out, ",{}", temp[i]);
+            line.pop();
+            let _ = writeln!(line, ",{}", temp[i]);
         }
+        out.write_all(line.as_bytes())?;
     }
-    out
+    Ok(())
 }
 
 #[cfg(test)]

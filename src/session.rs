@@ -683,13 +683,14 @@ impl Session {
             i
         };
         let t = a.time_s[i];
+        let theta_arcsec = a.theta_arcsec_at(i);
         Some(Readout {
             revolution: i + 1,
             t_h: t / 3600.0,
             rate_deg_h: a.rate_deg_h[i],
-            theta_arcsec: a.theta_arcsec[i],
-            residual_arcsec: a.theta_arcsec[i] - a.fit4.model.value_arcsec(t),
-            corrected_rate_deg_h: a.corrected_rate_deg_h[i],
+            theta_arcsec,
+            residual_arcsec: theta_arcsec - a.fit4.model.value_arcsec(t),
+            corrected_rate_deg_h: a.corrected_rate_deg_h_at(i),
         })
     }
 

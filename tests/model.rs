@@ -30,7 +30,7 @@ fn a_saved_model_corrects_another_run_with_the_same_terms() {
     );
     // About as good as the second run's own fit.
     let own = analyze(&second, &Settings::default()).expect("second run analysed");
-    let own_trend = RunAnalysisTrend::of(&own.corrected_rate_deg_h);
+    let own_trend = RunAnalysisTrend::of(&own.corrected_rate_deg_h());
     assert!(
         corrected.trend_after_deg_h < 1.5 * own_trend,
         "{} vs own {own_trend}",

@@ -74,7 +74,10 @@ fn a_run_without_temperature_reports_null() {
     // Bit for bit: the temperature adds, it changes nothing else.
     assert_eq!(a_with.terms, a_without.terms);
     assert_eq!(a_with.uncertainty, a_without.uncertainty);
-    assert_eq!(a_with.corrected_rate_deg_h, a_without.corrected_rate_deg_h);
+    assert_eq!(
+        a_with.corrected_rate_deg_h(),
+        a_without.corrected_rate_deg_h()
+    );
 }
 
 /// Screening carries the temperature through a split missed trigger, row

@@ -12,9 +12,10 @@ use rlg_sfc::pipeline::{analyze_run_owned, correct_run, FileOutcome};
 use rlg_sfc::plot::{comparison_svg, figure_svg, Figure, Theme};
 use rlg_sfc::provenance::{now_utc, InputFile, ModelProvenance, Provenance};
 use rlg_sfc::report::report_of;
-use rlg_sfc::report::{series_csv, text_report};
+use rlg_sfc::report::{text_report, write_series_csv};
 use rlg_sfc::settings::{Estimator, Settings};
 use rlg_sfc::simulate::{simulate, SimulationSpec};
+use std::io::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -457,7 +458,7 @@ fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
     if let Some(path) = &args.series {
         match outcomes.iter().find_map(|o| o.as_ref().ok()) {
             Some(first) => {
-                if let Err(e) = std::fs::write(path, series_csv(first)) {
+                if let Err(e) = write_file_with(path, |out| write_series_csv(first, out)) {
                     eprintln!("error: cannot write {}: {e}", path.display());
                     failed = true;
                 }
@@ -564,19 +565,34 @@ fn correct_command(args: &CorrectArgs) -> ExitCode {
         }
     }
     if let (Some(path), Some(c)) = (&args.series, corrections.first()) {
-        let mut csv = String::from("t_s,rate_deg_h,corrected_rate_deg_h\n");
-        for i in 0..c.time_s.len() {
-            csv.push_str(&format!(
-                "{},{},{}\n",
-                c.time_s[i], c.rate_deg_h[i], c.corrected_rate_deg_h[i]
-            ));
-        }
-        if let Err(e) = std::fs::write(path, csv) {
+        let written = write_file_with(path, |out| {
+            out.write_all(b"t_s,rate_deg_h,corrected_rate_deg_h\n")?;
+            for i in 0..c.time_s.len() {
+                writeln!(
+                    out,
+                    "{},{},{}",
+                    c.time_s[i], c.rate_deg_h[i], c.corrected_rate_deg_h[i]
+                )?;
+            }
+            Ok(())
+        });
+        if let Err(e) = written {
             eprintln!("error: cannot write {}: {e}", path.display());
             failed = true;
         }
     }
     exit_code(failed)
+}
+
+/// Creates the file at `path` and writes it through a buffer with `write`
+/// (a long series is never held whole in memory).
+fn write_file_with(
+    path: &std::path::Path,
+    write: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
+) -> std::io::Result<()> {
+    let mut out = std::io::BufWriter::new(std::fs::File::create(path)?);
+    write(&mut out)?;
+    out.flush()
 }
 
 fn plot_command(args: &PlotArgs) -> ExitCode {
