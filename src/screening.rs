@@ -887,10 +887,10 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
     }
 
     // 3. Spikes: rate against its running median, robust σ.
-    let npos = rows_where(0..n, |k| plan[k] == Plan::Keep && class[k] == Class::Normal);
+    let npos = RowList::of(n, |k| plan[k] == Plan::Keep && class[k] == Class::Normal);
     let mut nrate: Vec<f64> = Vec::with_capacity(npos.len());
     for_each_block(0..npos.len(), |block| {
-        nrate.extend(npos[block].iter().map(|&k| rate_of(k, 1.0)))
+        nrate.extend(block.map(|j| rate_of(npos.get(j), 1.0)))
     });
     let half = (options.spike_window / 2).max(2);
     let mut buf = Vec::with_capacity(2 * half + 1);
@@ -903,7 +903,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
             .zip(&nrate[block])
             .for_each(|(m, w)| *m = w - *m)
     });
-    let local = |j: usize| local_median(&npos, &nrate, npos[j], half, &mut Vec::new());
+    let local = |j: usize| local_median(&npos, &nrate, npos.get(j), half, &mut Vec::new());
     let quantum = match counts {
         Some(_) => 1.0 / (kn_used * t_med),
         None => 0.0,
@@ -927,15 +927,15 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
             if taken[j] {
                 continue;
             }
-            let k = npos[j];
+            let k = npos.get(j);
             let e_k = res[j] * period[k];
             // An opposite excess next door that cancels at least half: a pair.
             let mut partner: Option<(usize, f64)> = None;
             for jp in [j.wrapping_sub(1), j + 1] {
-                if jp >= npos.len() || taken[jp] || npos[jp].abs_diff(k) != 1 {
+                if jp >= npos.len() || taken[jp] || npos.get(jp).abs_diff(k) != 1 {
                     continue;
                 }
-                let e_p = res[jp] * period[npos[jp]];
+                let e_p = res[jp] * period[npos.get(jp)];
                 let sum = (e_k + e_p).abs();
                 if e_p * e_k < 0.0
                     && res[jp].abs() > 0.5 * threshold
@@ -971,16 +971,16 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                 }
                 Some((jp, _)) => {
                     taken[jp] = true;
-                    let kp = npos[jp];
+                    let kp = npos.get(jp);
                     plan[k] = spike_action.0;
                     plan[kp] = spike_action.0;
                     let (a, b) = if k < kp { (j, jp) } else { (jp, j) };
-                    let (ka, kb) = (npos[a], npos[b]);
+                    let (ka, kb) = (npos.get(a), npos.get(b));
                     let pair_rate =
                         (nrate[a] * period[ka] + nrate[b] * period[kb]) / (period[ka] + period[kb]);
                     let (la, lb) = (f.line(ka), f.line(kb));
                     for (x, other) in [(a, lb), (b, la)] {
-                        let kx = npos[x];
+                        let kx = npos.get(x);
                         f.row(
                             kx,
                             DefectKind::Spike,
@@ -1004,21 +1004,29 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
 
     // 3b. Two runs pasted together: the output rate jumps back toward the
     // rate the run started at (rows kept so far, spikes out).
-    let restart_rows = rows_where(0..npos.len(), |j| plan[npos[j]] == Plan::Keep);
-    let rate_jump = if restart_rows.len() >= 400 {
+    // The normal rows kept so far (j of npos), visited in order, not stored.
+    let restart_kept = |j: usize| plan[npos.get(j)] == Plan::Keep;
+    let restart_count = (0..npos.len()).filter(|&j| restart_kept(j)).count();
+    let rate_jump = if restart_count >= 400 {
         // Long runs are searched in blocks of `b` consecutive kept rows
         // (their time-weighted mean rate and summed period: the same
         // angle-time curve sampled every b rows), at most RESTART_MAX_POINTS
         // of them, so that a million-row run costs no more than a 50 000-row
         // one and keeps no row-length copies.
-        let b = restart_rows.len().div_ceil(RESTART_MAX_POINTS).max(1);
+        let b = restart_count.div_ceil(RESTART_MAX_POINTS).max(1);
         let (mut r, mut p) = (Vec::new(), Vec::new());
-        for block in restart_rows.chunks(b) {
-            let (mut angle, mut time) = (0.0, 0.0);
-            for &j in block {
-                angle += nrate[j] * period[npos[j]];
-                time += period[npos[j]];
+        let (mut angle, mut time, mut in_block) = (0.0, 0.0, 0);
+        for j in (0..npos.len()).filter(|&j| restart_kept(j)) {
+            angle += nrate[j] * period[npos.get(j)];
+            time += period[npos.get(j)];
+            in_block += 1;
+            if in_block == b {
+                r.push(angle / time);
+                p.push(time);
+                (angle, time, in_block) = (0.0, 0.0, 0);
             }
+        }
+        if in_block > 0 {
             r.push(angle / time);
             p.push(time);
         }
@@ -1027,9 +1035,13 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
             None => 0.0,
         };
         rate_restart(&r, &p, quantum_arcsec).map(|mut x| {
-            x.at = (x.at * b).min(restart_rows.len() - 1);
+            x.at = (x.at * b).min(restart_count - 1);
             x.window *= b;
-            (npos[restart_rows[x.at]], x)
+            let j = (0..npos.len())
+                .filter(|&j| restart_kept(j))
+                .nth(x.at)
+                .unwrap_or(0);
+            (npos.get(j), x)
         })
     } else {
         None
@@ -1914,12 +1926,56 @@ fn running_medians_block(nrate: &[f64], half: usize, start: usize, out: &mut [f6
     }
 }
 
+/// Rows of a run that a pass keeps, ascending: every row as a rule, which
+/// is then not stored (the list of a million-row run's rows is 8 MB).
+enum RowList {
+    /// Rows 0 … n − 1.
+    All(usize),
+    Some(Vec<usize>),
+}
+
+impl RowList {
+    /// The rows k < n for which `wanted(k)` holds.
+    fn of(n: usize, wanted: impl Fn(usize) -> bool) -> RowList {
+        let mut all = true;
+        for_each_block(0..n, |b| all = all && b.into_iter().all(&wanted));
+        if all {
+            RowList::All(n)
+        } else {
+            RowList::Some(rows_where(0..n, wanted))
+        }
+    }
+
+    fn len(&self) -> usize {
+        match self {
+            RowList::All(n) => *n,
+            RowList::Some(rows) => rows.len(),
+        }
+    }
+
+    /// The row of entry `j` (< `len()`).
+    fn get(&self, j: usize) -> usize {
+        match self {
+            RowList::All(_) => j,
+            RowList::Some(rows) => rows[j],
+        }
+    }
+
+    /// How many entries are rows below `k`.
+    fn position(&self, k: usize) -> usize {
+        match self {
+            RowList::All(n) => k.min(*n),
+            RowList::Some(rows) => rows.partition_point(|&i| i < k),
+        }
+    }
+}
+
 /// Median of the rates of the normal rows nearest to row `k` (up to
 /// 2·`half` of them, row `k` itself left out).
-fn local_median(npos: &[usize], nrate: &[f64], k: usize, half: usize, buf: &mut Vec<f64>) -> f64 {
+fn local_median(npos: &RowList, nrate: &[f64], k: usize, half: usize, buf: &mut Vec<f64>) -> f64 {
     let len = npos.len();
-    let p = npos.partition_point(|&i| i < k);
-    let own = usize::from(p < len && npos[p] == k);
+    let p = npos.position(k);
+    let own = usize::from(p < len && npos.get(p) == k);
     let want = (2 * half).min(len - own);
     if want == 0 {
         return f64::NAN;
@@ -2051,11 +2107,10 @@ mod tests {
                         _ => (next() * 8.0).round() - 4.0,
                     })
                     .collect();
-                let npos: Vec<usize> = (0..len).map(|j| 3 * j + 1).collect();
+                let npos = RowList::Some((0..len).map(|j| 3 * j + 1).collect());
                 let mut buf = Vec::new();
-                let slow: Vec<u64> = npos
-                    .iter()
-                    .map(|&k| local_median(&npos, &rates, k, half, &mut buf).to_bits())
+                let slow: Vec<u64> = (0..npos.len())
+                    .map(|j| local_median(&npos, &rates, npos.get(j), half, &mut buf).to_bits())
                     .collect();
                 let fast: Vec<u64> = running_medians(&rates, half)
                     .iter()
