@@ -28,6 +28,7 @@ use crate::terms::DsfcModel;
 use crate::thermal::ThermalTerms;
 use crate::units::ARCSEC_PER_REV;
 use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 
 /// Format tag of the model file.
 pub const MODEL_FORMAT: &str = "rlg-sfc-model/1";
@@ -376,7 +377,24 @@ pub struct Correction {
 /// Applies `model` to `run` as it is, without screening it: use
 /// [`crate::pipeline::correct_run`], which screens first.
 pub fn apply_model(model: &SavedModel, run: &Run, settings: &Settings) -> Result<Correction> {
-    let (rate, kn, _) = output_rate_of(run, settings)?;
+    apply_model_to(model, Cow::Borrowed(run), settings)
+}
+
+/// [`apply_model`] of a run not needed afterwards (the command line's
+/// path): its counts are freed once the rates are made and the rest of it
+/// once the corrected rates are, instead of a long run staying in memory
+/// beside its correction. The same numbers.
+pub fn apply_model_owned(model: &SavedModel, run: Run, settings: &Settings) -> Result<Correction> {
+    apply_model_to(model, Cow::Owned(run), settings)
+}
+
+fn apply_model_to(model: &SavedModel, mut run: Cow<'_, Run>, settings: &Settings) -> Result<Correction> {
+    let (rate, kn, _) = output_rate_of(&run, settings)?;
+    if let Cow::Owned(r) = &mut run {
+        // Not needed once the rates are made.
+        r.count = None;
+        r.file_time_s = None;
+    }
     if run.len() < 3 {
         return Err(Error::file(
             ErrorKind::TooFew,
@@ -477,14 +495,18 @@ pub fn apply_model(model: &SavedModel, run: &Run, settings: &Settings) -> Result
             ));
         }
     }
-    let window = (run.len() / 200).max(5);
-    let tau0 = duration_s / run.len() as f64;
+    let revolutions = run.len();
+    let name = run.name.clone();
+    // An owned run is freed here: the rest needs only the rates.
+    drop(run);
+    let window = (revolutions / 200).max(5);
+    let tau0 = duration_s / revolutions as f64;
     let allan_before = allan_curve(&rate, tau0);
     let allan_after = allan_curve(&corrected, tau0);
     Ok(Correction {
-        name: run.name.clone(),
+        name,
         model_source: model.source_run.clone(),
-        revolutions: run.len(),
+        revolutions,
         duration_s,
         rotation_rate_deg_s,
         rate_noise_before_deg_h: std_dev(&rate),

@@ -7,7 +7,7 @@
 use crate::analysis::{analyze, analyze_lending, analyze_owned, RunAnalysis};
 use crate::error::Error;
 use crate::ingest::{read_run, ColumnMapping, Run};
-use crate::model::{apply_model, Correction, SavedModel};
+use crate::model::{apply_model, apply_model_owned, Correction, SavedModel};
 use crate::screening::{screen, ScreenOptions, Screening, ScreeningReport};
 use crate::settings::Settings;
 use std::borrow::Cow;
@@ -116,6 +116,26 @@ pub fn correct_run(
 ) -> Result<Correction, Error> {
     let (cleaned, screening) = screened(run, settings)?;
     let mut correction = apply_model(model, cleaned.as_ref().unwrap_or(run), settings)?;
+    correction.screening = Some(screening);
+    Ok(correction)
+}
+
+/// [`correct_run`] of a run not needed afterwards (the command line's
+/// path, see [`apply_model_owned`]): the same numbers, without a long
+/// run's columns staying in memory beside its correction.
+pub fn correct_run_owned(
+    model: &SavedModel,
+    run: Run,
+    settings: &Settings,
+) -> Result<Correction, Error> {
+    let (cleaned, screening) = screened(&run, settings)?;
+    let mut correction = match cleaned {
+        Some(cleaned) => {
+            drop(run);
+            apply_model_owned(model, cleaned, settings)?
+        }
+        None => apply_model_owned(model, run, settings)?,
+    };
     correction.screening = Some(screening);
     Ok(correction)
 }

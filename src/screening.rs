@@ -888,27 +888,30 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
 
     // 3. Spikes: rate against its running median, robust σ.
     let npos = RowList::of(n, |k| plan[k] == Plan::Keep && class[k] == Class::Normal);
-    let mut nrate: Vec<f64> = Vec::with_capacity(npos.len());
-    for_each_block(0..npos.len(), |block| {
-        nrate.extend(block.map(|j| rate_of(npos.get(j), 1.0)))
-    });
+    // Their rates, made where they are read (the same bits each time), not
+    // stored beside the run.
+    let nrate = RatesOf {
+        len: npos.len(),
+        rate: |j: usize| rate_of(npos.get(j), 1.0),
+    };
+    let nrate = &nrate;
     let half = (options.spike_window / 2).max(2);
     let mut buf = Vec::with_capacity(2 * half + 1);
     // Residuals about the running median, in the medians' own buffer; the
     // few messages that quote a median compute it again (same bits).
-    let mut res = running_medians(&nrate, half);
+    let mut res = running_medians(nrate, half);
     for_each_block(0..res.len(), |block| {
         res[block.clone()]
             .iter_mut()
-            .zip(&nrate[block])
-            .for_each(|(m, w)| *m = w - *m)
+            .zip(block)
+            .for_each(|(m, j)| *m = nrate.rate(j) - *m)
     });
-    let local = |j: usize| local_median(&npos, &nrate, npos.get(j), half, &mut Vec::new());
+    let local = |j: usize| local_median(&npos, nrate, npos.get(j), half, &mut Vec::new());
     let quantum = match counts {
         Some(_) => 1.0 / (kn_used * t_med),
         None => 0.0,
     };
-    let sigma = robust_sigma(&res, quantum, &nrate);
+    let sigma = robust_sigma(&res, quantum, nrate);
     let threshold = k_thr * sigma;
     let spike_action = if options.exclude_spikes {
         (Plan::Exclude, RowAction::Excluded)
@@ -960,7 +963,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                         spike_action.1,
                         format!(
                             "rate {} deg/h is {} deg/h from the running median {} deg/h ({thr_text}), {}: an isolated spike ({} arcsec in the angle); {verb}{}",
-                            format::sig(nrate[j], 6),
+                            format::sig(nrate.rate(j), 6),
                             format::signed(res[j]),
                             format::sig(local(j), 6),
                             count_text(k),
@@ -977,7 +980,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                     let (a, b) = if k < kp { (j, jp) } else { (jp, j) };
                     let (ka, kb) = (npos.get(a), npos.get(b));
                     let pair_rate =
-                        (nrate[a] * period[ka] + nrate[b] * period[kb]) / (period[ka] + period[kb]);
+                        (nrate.rate(a) * period[ka] + nrate.rate(b) * period[kb]) / (period[ka] + period[kb]);
                     let (la, lb) = (f.line(ka), f.line(kb));
                     for (x, other) in [(a, lb), (b, la)] {
                         let kx = npos.get(x);
@@ -987,7 +990,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                             spike_action.1,
                             format!(
                                 "rate {} deg/h is {} deg/h from the running median {} deg/h ({thr_text}), {}; with line {other} it forms an opposite pair ({} and {} arcsec) whose mean rate {} deg/h is normal: one bad readout of the cumulative counter at the trigger between lines {la} and {lb}; both rows {verb}, the angle after the pair is unaffected",
-                                format::sig(nrate[x], 6),
+                                format::sig(nrate.rate(x), 6),
                                 format::signed(res[x]),
                                 format::sig(local(x), 6),
                                 count_text(kx),
@@ -1017,7 +1020,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         let (mut r, mut p) = (Vec::new(), Vec::new());
         let (mut angle, mut time, mut in_block) = (0.0, 0.0, 0);
         for j in (0..npos.len()).filter(|&j| restart_kept(j)) {
-            angle += nrate[j] * period[npos.get(j)];
+            angle += nrate.rate(j) * period[npos.get(j)];
             time += period[npos.get(j)];
             in_block += 1;
             if in_block == b {
@@ -1055,7 +1058,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         let m = revolutions_in(period[k], t_med);
         let mf = m as f64;
         let w = rate_of(k, mf);
-        let lm = local_median(&npos, &nrate, k, half, &mut buf);
+        let lm = local_median(&npos, nrate, k, half, &mut buf);
         let dev = w - lm;
         let base = format!(
             "period {} s and {} are {}× and {}× the medians ({med_text}): a missed trigger, the row holds {m} revolutions",
@@ -1807,7 +1810,7 @@ fn rate_restart(rate: &[f64], period: &[f64], quantum_arcsec: f64) -> Option<Res
 /// `copy_within` per step), O(n log w) instead of a selection per row. The
 /// rates are sorted as integer keys in `f64::total_cmp`'s order, so the
 /// order statistics, and the bits, are those of the selection (tested).
-fn running_medians(nrate: &[f64], half: usize) -> Vec<f64> {
+fn running_medians(nrate: &(impl Rates + ?Sized), half: usize) -> Vec<f64> {
     let len = nrate.len();
     if len < 100_000 {
         let mut out = vec![0.0; len];
@@ -1827,14 +1830,14 @@ fn running_medians(nrate: &[f64], half: usize) -> Vec<f64> {
 
 /// [`running_medians`] of the rows from `start` on, one per element of `out`
 /// (in short calls: see [`crate::passes`]; each block fills its own window).
-fn running_medians_into(nrate: &[f64], half: usize, start: usize, out: &mut [f64]) {
+fn running_medians_into(nrate: &(impl Rates + ?Sized), half: usize, start: usize, out: &mut [f64]) {
     crate::passes::for_each_block(0..out.len(), |block| {
         running_medians_block(nrate, half, start + block.start, &mut out[block])
     });
 }
 
 /// [`running_medians_into`] for one block of rows.
-fn running_medians_block(nrate: &[f64], half: usize, start: usize, out: &mut [f64]) {
+fn running_medians_block(nrate: &(impl Rates + ?Sized), half: usize, start: usize, out: &mut [f64]) {
     let len = nrate.len();
     let rows = start..start + out.len();
     let want = (2 * half).min(len.saturating_sub(1));
@@ -1880,7 +1883,7 @@ fn running_medians_block(nrate: &[f64], half: usize, start: usize, out: &mut [f6
             // The new rate takes the old one's place and moves to its own,
             // the rates in between shifting by one (fewer steps, as a rule,
             // than a second binary search and a move).
-            let (old, new) = (key(nrate[lo]), key(nrate[hi]));
+            let (old, new) = (key(nrate.rate(lo)), key(nrate.rate(hi)));
             let mut at = position(&window, old);
             if new > old {
                 while at + 1 < span && window[at + 1] < new {
@@ -1898,19 +1901,19 @@ fn running_medians_block(nrate: &[f64], half: usize, start: usize, out: &mut [f6
             hi += 1;
         }
         while hi < new_hi {
-            let k = key(nrate[hi]);
+            let k = key(nrate.rate(hi));
             window.insert(position(&window, k), k);
             hi += 1;
         }
         while lo < new_lo {
-            let at = position(&window, key(nrate[lo]));
+            let at = position(&window, key(nrate.rate(lo)));
             window.remove(at);
             lo += 1;
         }
         // The median of the window without row j's own rate: the i-th
         // smallest of the rest is window[i] when that is below the own rate
         // (i lies before the own rate's place), else window[i + 1].
-        let own = key(nrate[j]);
+        let own = key(nrate.rate(j));
         let rest = |i: usize| {
             value(if window[i] < own {
                 window[i]
@@ -1923,6 +1926,37 @@ fn running_medians_block(nrate: &[f64], half: usize, start: usize, out: &mut [f6
         } else {
             0.5 * (rest(m / 2 - 1) + rest(m / 2))
         };
+    }
+}
+
+/// The rates of the normal rows, `rate(j)` for entry j < `len()`: a
+/// stored column or rates made where they are read ([`RatesOf`]).
+trait Rates: Sync {
+    fn len(&self) -> usize;
+    fn rate(&self, j: usize) -> f64;
+}
+
+impl Rates for [f64] {
+    fn len(&self) -> usize {
+        <[f64]>::len(self)
+    }
+    fn rate(&self, j: usize) -> f64 {
+        self[j]
+    }
+}
+
+/// `len` rates made by `rate(j)` when they are read.
+struct RatesOf<F> {
+    len: usize,
+    rate: F,
+}
+
+impl<F: Fn(usize) -> f64 + Sync> Rates for RatesOf<F> {
+    fn len(&self) -> usize {
+        self.len
+    }
+    fn rate(&self, j: usize) -> f64 {
+        (self.rate)(j)
     }
 }
 
@@ -1972,7 +2006,13 @@ impl RowList {
 
 /// Median of the rates of the normal rows nearest to row `k` (up to
 /// 2·`half` of them, row `k` itself left out).
-fn local_median(npos: &RowList, nrate: &[f64], k: usize, half: usize, buf: &mut Vec<f64>) -> f64 {
+fn local_median(
+    npos: &RowList,
+    nrate: &(impl Rates + ?Sized),
+    k: usize,
+    half: usize,
+    buf: &mut Vec<f64>,
+) -> f64 {
     let len = npos.len();
     let p = npos.position(k);
     let own = usize::from(p < len && npos.get(p) == k);
@@ -1988,7 +2028,7 @@ fn local_median(npos: &RowList, nrate: &[f64], k: usize, half: usize, buf: &mut 
         if own == 1 && i == p {
             continue;
         }
-        buf.push(nrate[i]);
+        buf.push(nrate.rate(i));
     }
     median(buf)
 }
@@ -1996,7 +2036,7 @@ fn local_median(npos: &RowList, nrate: &[f64], k: usize, half: usize, buf: &mut 
 /// 1.4826·MAD of the residuals; the mean absolute deviation when the MAD
 /// is zero (quantized data); never below a quarter of one pulse in rate
 /// units (or a relative 1e−9 of the rates for rate runs).
-fn robust_sigma(res: &[f64], quantum: f64, rates: &[f64]) -> f64 {
+fn robust_sigma(res: &[f64], quantum: f64, rates: &(impl Rates + ?Sized)) -> f64 {
     // Medians over the residuals themselves (all finite, as a rule).
     let finite = kept(res, f64::is_finite);
     if finite.is_empty() {
@@ -2012,10 +2052,9 @@ fn robust_sigma(res: &[f64], quantum: f64, rates: &[f64]) -> f64 {
     // The rates' typical size, for a floor far below any noise: from at
     // most 65 536 of them.
     let level = median(
-        &mut rates
-            .iter()
+        &mut (0..rates.len())
             .step_by((rates.len() >> 16).max(1))
-            .map(|v| v.abs())
+            .map(|j| rates.rate(j).abs())
             .filter(|v| v.is_finite())
             .collect::<Vec<_>>(),
     );
@@ -2110,9 +2149,9 @@ mod tests {
                 let npos = RowList::Some((0..len).map(|j| 3 * j + 1).collect());
                 let mut buf = Vec::new();
                 let slow: Vec<u64> = (0..npos.len())
-                    .map(|j| local_median(&npos, &rates, npos.get(j), half, &mut buf).to_bits())
+                    .map(|j| local_median(&npos, &rates[..], npos.get(j), half, &mut buf).to_bits())
                     .collect();
-                let fast: Vec<u64> = running_medians(&rates, half)
+                let fast: Vec<u64> = running_medians(&rates[..], half)
                     .iter()
                     .map(|v| v.to_bits())
                     .collect();
@@ -2121,8 +2160,8 @@ mod tests {
                 let cut = len / 3;
                 let mut parts = vec![0.0; len];
                 let (a, b) = parts.split_at_mut(cut);
-                running_medians_into(&rates, half, 0, a);
-                running_medians_into(&rates, half, cut, b);
+                running_medians_into(&rates[..], half, 0, a);
+                running_medians_into(&rates[..], half, cut, b);
                 let parts: Vec<u64> = parts.iter().map(|v| v.to_bits()).collect();
                 assert_eq!(parts, slow, "len {len} half {half} in parts");
             }

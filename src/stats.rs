@@ -154,16 +154,23 @@ pub fn std_dev(values: &[f64]) -> f64 {
 pub fn moving_average(y: &[f64], window: usize) -> Vec<f64> {
     let n = y.len();
     let half = window / 2;
-    let mut prefix = Vec::with_capacity(n + 1);
-    prefix.push(0.0);
-    for v in y {
-        prefix.push(prefix[prefix.len() - 1] + v);
-    }
+    // The prefix sums S_k = y_0 + … + y_{k−1} at the window's two ends,
+    // each a running sum (the same bits as a stored prefix array, without
+    // its n + 1 values).
+    let prefix_at = |(at, sum): &mut (usize, f64), k: usize| {
+        while *at < k {
+            *sum += y[*at];
+            *at += 1;
+        }
+        *sum
+    };
+    let (mut lo_end, mut hi_end) = ((0, 0.0), (0, 0.0));
     (0..n)
         .map(|i| {
             let lo = i.saturating_sub(half);
             let hi = (i + half + 1).min(n);
-            (prefix[hi] - prefix[lo]) / (hi - lo) as f64
+            let upper = prefix_at(&mut hi_end, hi);
+            (upper - prefix_at(&mut lo_end, lo)) / (hi - lo) as f64
         })
         .collect()
 }

@@ -95,7 +95,7 @@ impl NoiseModel {
 /// predecessor is not in the data).
 fn profile_neg_log_likelihood(
     e: &[f64],
-    period_s: &[f64],
+    period_s: &[&[f64]],
     segment_starts: &[usize],
     rho: f64,
 ) -> (f64, f64) {
@@ -107,7 +107,8 @@ fn profile_neg_log_likelihood(
     // stays far inside f64's range (one ln per row was half the time).
     let mut product = 1.0;
     let mut starts = segment_starts.iter().copied().peekable();
-    for (i, (&ei, &t)) in e.iter().zip(period_s).enumerate() {
+    let periods = period_s.iter().flat_map(|p| p.iter());
+    for (i, (&ei, &t)) in e.iter().zip(periods).enumerate() {
         // LDLᵀ of the tridiagonal covariance: one reciprocal per row.
         if starts.peek() == Some(&i) {
             starts.next();
@@ -159,28 +160,31 @@ pub fn estimate_noise_with_likelihood_of(
     // far more information on two variances than needed; their likelihoods
     // add (differences are correlated only with their neighbours, so
     // separate blocks are independent).
+    // The periods of the differences: slices of the run's, not copied.
     let (e, period_s, segment_starts) = if n > 200_000 {
         let block = 25_000;
         let step = n / 8;
         let mut eb = Vec::with_capacity(8 * block);
-        let mut pb = Vec::with_capacity(8 * block);
+        let mut pb: Vec<&[f64]> = Vec::with_capacity(8);
         let mut starts = Vec::with_capacity(8);
         for b in 0..8 {
             let start = b * step;
             starts.push(eb.len());
             eb.extend((start + 1..start + block).map(difference));
-            pb.extend_from_slice(&period_s[start + 1..start + block]);
+            pb.push(&period_s[start + 1..start + block]);
         }
         (eb, pb, starts)
     } else {
         (
             (1..n).map(difference).collect(),
-            period_s.get(1..).unwrap_or_default().to_vec(),
+            vec![period_s.get(1..).unwrap_or_default()],
             vec![0],
         )
     };
     let period_s = &period_s[..];
-    let mean_period = period_s.iter().sum::<f64>() / period_s.len().max(1) as f64;
+    let periods = period_s.iter().map(|p| p.len()).sum::<usize>();
+    let mean_period =
+        period_s.iter().flat_map(|p| p.iter()).sum::<f64>() / periods.max(1) as f64;
     // ρ·T from 1e-7 (white noise only) to 1e3 (random walk only).
     let lo = (1e-7 / mean_period).ln();
     let hi = (1e3 / mean_period).ln();

@@ -8,7 +8,7 @@ use rlg_sfc::fleet::{
 use rlg_sfc::html::html_report;
 use rlg_sfc::ingest::{ColumnMapping, Run};
 use rlg_sfc::model::SavedModel;
-use rlg_sfc::pipeline::{analyze_run_owned, correct_run, FileOutcome};
+use rlg_sfc::pipeline::{analyze_run_owned, correct_run_owned, FileOutcome};
 use rlg_sfc::plot::{comparison_svg, figure_svg, Figure, Theme};
 use rlg_sfc::provenance::{now_utc, InputFile, ModelProvenance, Provenance};
 use rlg_sfc::report::report_of;
@@ -524,7 +524,7 @@ fn correct_command(args: &CorrectArgs) -> ExitCode {
     let mut corrections = Vec::new();
     for path in &args.input.files {
         let result =
-            read_input_run(path, &mapping).and_then(|run| correct_run(&model, &run, &settings));
+            read_input_run(path, &mapping).and_then(|run| correct_run_owned(&model, run, &settings));
         match result {
             Ok(c) => corrections.push(c),
             Err(e) => {
