@@ -503,6 +503,9 @@ fn apply_model_to(model: &SavedModel, mut run: Cow<'_, Run>, settings: &Settings
     let tau0 = duration_s / revolutions as f64;
     let allan_before = allan_curve(&rate, tau0);
     let allan_after = allan_curve(&corrected, tau0);
+    // One moving mean at a time (each as long as the run).
+    let trend_before_deg_h = std_dev(&moving_average(&rate, window));
+    let trend_after_deg_h = std_dev(&moving_average(&corrected, window));
     Ok(Correction {
         name,
         model_source: model.source_run.clone(),
@@ -511,8 +514,8 @@ fn apply_model_to(model: &SavedModel, mut run: Cow<'_, Run>, settings: &Settings
         rotation_rate_deg_s,
         rate_noise_before_deg_h: std_dev(&rate),
         rate_noise_after_deg_h: std_dev(&corrected),
-        trend_before_deg_h: std_dev(&moving_average(&rate, window)),
-        trend_after_deg_h: std_dev(&moving_average(&corrected, window)),
+        trend_before_deg_h,
+        trend_after_deg_h,
         noise_before: noise_figures(&allan_before),
         noise_after: noise_figures(&allan_after),
         allan_before,

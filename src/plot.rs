@@ -8,7 +8,7 @@
 use crate::allan::AllanPoint;
 use crate::analysis::RunAnalysis;
 use crate::format::{fixed, sig, Decimals};
-use crate::stats::{moving_average, std_dev};
+use crate::stats::{moving_average, moving_average_of, std_dev, std_dev_of};
 use crate::uncertainty::{bands_at, Estimate, Z95};
 use crate::units::ARCSEC_PER_REV;
 use plotters::coord::ranged1d::{BoldPoints, Ranged};
@@ -173,14 +173,75 @@ impl Figure {
     }
 }
 
+/// Per-revolution values read by index: a stored column, or values made
+/// where they are read ([`SamplesOf`]: hours from seconds, residuals,
+/// corrected rates), so that a figure of a long run holds no copy of them.
+pub trait Samples {
+    fn len(&self) -> usize;
+    fn at(&self, i: usize) -> f64;
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+impl Samples for [f64] {
+    fn len(&self) -> usize {
+        <[f64]>::len(self)
+    }
+    fn at(&self, i: usize) -> f64 {
+        self[i]
+    }
+}
+
+impl Samples for Vec<f64> {
+    fn len(&self) -> usize {
+        Vec::len(self)
+    }
+    fn at(&self, i: usize) -> f64 {
+        self[i]
+    }
+}
+
+/// `len` values, the i-th made by `value(i)` each time it is read.
+pub struct SamplesOf<F> {
+    pub len: usize,
+    pub value: F,
+}
+
+impl<F: Fn(usize) -> f64> Samples for SamplesOf<F> {
+    fn len(&self) -> usize {
+        self.len
+    }
+    fn at(&self, i: usize) -> f64 {
+        (self.value)(i)
+    }
+}
+
+/// The times `t_s` in hours, made where they are read.
+fn hours(t_s: &[f64]) -> SamplesOf<impl Fn(usize) -> f64 + '_> {
+    SamplesOf {
+        len: t_s.len(),
+        value: move |i| t_s[i] / HOUR_S,
+    }
+}
+
+/// The values of `x`, in order.
+fn values(x: &(impl Samples + ?Sized)) -> impl Iterator<Item = f64> + '_ {
+    (0..x.len()).map(move |i| x.at(i))
+}
+
 /// Min/max decimation: at most two points per pixel column, in time order,
 /// keeping every column's extremes.
-pub fn decimate_min_max(x: &[f64], y: &[f64], columns: usize) -> Vec<(f64, f64)> {
+pub fn decimate_min_max(
+    x: &(impl Samples + ?Sized),
+    y: &(impl Samples + ?Sized),
+    columns: usize,
+) -> Vec<(f64, f64)> {
     let n = x.len().min(y.len());
     if n <= 2 * columns.max(1) {
-        return x.iter().zip(y).map(|(&a, &b)| (a, b)).collect();
+        return (0..n).map(|i| (x.at(i), y.at(i))).collect();
     }
-    let (x0, x1) = (x[0], x[n - 1]);
+    let (x0, x1) = (x.at(0), x.at(n - 1));
     let width = (x1 - x0).max(f64::MIN_POSITIVE);
     let mut out = Vec::with_capacity(2 * columns + 2);
     let mut i = 0;
@@ -188,12 +249,17 @@ pub fn decimate_min_max(x: &[f64], y: &[f64], columns: usize) -> Vec<(f64, f64)>
         let edge = x0 + width * (c + 1) as f64 / columns as f64;
         let start = i;
         let (mut lo, mut hi) = (i, i);
-        while i < n && (x[i] <= edge || c + 1 == columns) {
-            if y[i] < y[lo] {
-                lo = i;
+        let (mut y_lo, mut y_hi) = (f64::NAN, f64::NAN);
+        while i < n && (x.at(i) <= edge || c + 1 == columns) {
+            let yi = y.at(i);
+            if i == start {
+                (y_lo, y_hi) = (yi, yi);
             }
-            if y[i] > y[hi] {
-                hi = i;
+            if yi < y_lo {
+                (lo, y_lo) = (i, yi);
+            }
+            if yi > y_hi {
+                (hi, y_hi) = (i, yi);
             }
             i += 1;
         }
@@ -201,9 +267,9 @@ pub fn decimate_min_max(x: &[f64], y: &[f64], columns: usize) -> Vec<(f64, f64)>
             continue;
         }
         let (a, b) = if lo <= hi { (lo, hi) } else { (hi, lo) };
-        out.push((x[a], y[a]));
+        out.push((x.at(a), y.at(a)));
         if b != a {
-            out.push((x[b], y[b]));
+            out.push((x.at(b), y.at(b)));
         }
     }
     out
@@ -220,11 +286,22 @@ fn padded_range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
 
 /// The range of the finite `values`, widened by `pad` of its span each side.
 fn padded_range_by(values: impl Iterator<Item = f64>, pad: f64) -> std::ops::Range<f64> {
-    let (lo, hi) = values
+    padded_bounds(finite_bounds(values, None), pad)
+}
+
+/// The least and greatest of the finite `values`, and of `so_far` (the
+/// bounds of values before them), (∞, −∞) when there are none.
+fn finite_bounds(values: impl Iterator<Item = f64>, so_far: Option<(f64, f64)>) -> (f64, f64) {
+    values
         .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        .fold(so_far.unwrap_or((f64::INFINITY, f64::NEG_INFINITY)), |(a, b), v| {
             (a.min(v), b.max(v))
-        });
+        })
+}
+
+/// The range `lo … hi` of [`finite_bounds`], widened by `pad` of its span
+/// each side.
+fn padded_bounds((lo, hi): (f64, f64), pad: f64) -> std::ops::Range<f64> {
     if !lo.is_finite() {
         return -1.0..1.0;
     }
@@ -245,9 +322,6 @@ fn err<E: std::fmt::Debug>(e: E) -> String {
 
 const HOUR_S: f64 = 3600.0;
 
-fn hours(t_s: &[f64]) -> Vec<f64> {
-    t_s.iter().map(|t| t / HOUR_S).collect()
-}
 
 /// A line series in hours from a function of t (s), sampled at `samples`
 /// points (two per device pixel: smooth, not per-pixel steps).
@@ -263,10 +337,14 @@ fn curve(t0_s: f64, t1_s: f64, samples: usize, f: impl Fn(f64) -> f64) -> Vec<(f
 
 /// At most `max` of the points (x, y), evenly spaced in index: the faint
 /// per-revolution dots under a moving mean.
-fn subsample(x: &[f64], y: &[f64], max: usize) -> Vec<(f64, f64)> {
+fn subsample(
+    x: &(impl Samples + ?Sized),
+    y: &(impl Samples + ?Sized),
+    max: usize,
+) -> Vec<(f64, f64)> {
     let n = x.len().min(y.len());
     let step = n.div_ceil(max.max(1)).max(1);
-    (0..n).step_by(step).map(|i| (x[i], y[i])).collect()
+    (0..n).step_by(step).map(|i| (x.at(i), y.at(i))).collect()
 }
 
 type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
@@ -723,14 +801,14 @@ pub struct Span<'a> {
     /// Θ over the window; empty unless the figure draws it (the analysis
     /// does not store Θ, [`RunAnalysis::theta_arcsec`]).
     pub theta_arcsec: Vec<f64>,
-    /// The corrected rate over the window; empty unless the figure draws it.
-    pub corrected_rate_deg_h: Vec<f64>,
+    /// The revolutions of the window (0-based, end excluded).
+    pub rows: std::ops::Range<usize>,
 }
 
 impl<'a> Span<'a> {
     /// The revolutions with `t0 ≤ t ≤ t1` (s), or the whole run when the
-    /// window is absent or holds fewer than 10 revolutions, with Θ and the
-    /// corrected rate made only for a figure that draws them.
+    /// window is absent or holds fewer than 10 revolutions, with Θ made only
+    /// for a figure that draws it.
     pub fn of(a: &'a RunAnalysis, window_s: Option<(f64, f64)>, figure: Figure) -> Span<'a> {
         let n = a.time_s.len();
         let (i0, i1) = match window_s {
@@ -756,10 +834,7 @@ impl<'a> Span<'a> {
                 }
                 _ => Vec::new(),
             },
-            corrected_rate_deg_h: match figure {
-                Figure::Corrected => (i0..i1).map(|i| a.corrected_rate_deg_h_at(i)).collect(),
-                _ => Vec::new(),
-            },
+            rows: i0..i1,
         }
     }
 }
@@ -807,7 +882,7 @@ pub fn draw_figure_window<DB: DrawingBackend>(
         Figure::Theta4 => draw_theta(area, a, w, theme, columns, true),
         Figure::Theta3 => draw_theta(area, a, w, theme, columns, false),
         Figure::SfcChange => draw_sfc_change(area, a, w, theme, columns),
-        Figure::Corrected => draw_corrected(area, w, theme, columns),
+        Figure::Corrected => draw_corrected(area, a, w, theme, columns),
         Figure::SfcTerms => draw_sfc_terms(area, a, w, theme, columns),
         Figure::Allan => draw_allan(area, &a.allan_before, &a.allan_after, theme),
         Figure::Temperature => draw_temperature(area, a, w, theme, columns),
@@ -849,7 +924,7 @@ fn draw_temperature<DB: DrawingBackend>(
             t.t_inf_c - (t.t_inf_c - t.t0_c) * (-x / tau).exp()
         })
     });
-    let x = padded_range(th.iter().copied());
+    let x = padded_range(values(&th));
     let y = padded_range(
         lines
             .iter()
@@ -952,14 +1027,23 @@ fn draw_dots<'a, DB: DrawingBackend + 'a>(
 /// per-revolution values included only when their spread is not much wider
 /// (else the quantisation spread would fill the axes and hide the drift).
 fn drift_range(trends: &[&[f64]], raw: &[f64], extra: &[f64]) -> (std::ops::Range<f64>, bool) {
-    let trend = padded_range_by(
+    let bounds = finite_bounds(
         trends
             .iter()
             .flat_map(|t| t.iter().copied())
             .chain(extra.iter().copied()),
-        0.25,
+        None,
     );
-    let all = padded_range(raw.iter().copied().chain([trend.start, trend.end]));
+    drift_range_of(bounds, raw.iter().copied())
+}
+
+/// [`drift_range`] from the trends' [`finite_bounds`] and the raw values.
+fn drift_range_of(
+    trend_bounds: (f64, f64),
+    raw: impl Iterator<Item = f64>,
+) -> (std::ops::Range<f64>, bool) {
+    let trend = padded_bounds(trend_bounds, 0.25);
+    let all = padded_range(raw.chain([trend.start, trend.end]));
     if all.end - all.start <= 4.0 * (trend.end - trend.start) {
         (all, true)
     } else {
@@ -980,7 +1064,7 @@ fn draw_rate<DB: DrawingBackend>(
     let trend = moving_average(w.rate_deg_h, window);
     let trend_pts = decimate_min_max(&th, &trend, columns);
     let m = a.mean_rate_deg_h;
-    let x = padded_range(th.iter().copied());
+    let x = padded_range(values(&th));
     let (y, whole) = drift_range(&[&trend], w.rate_deg_h, &[m]);
     let sd = std_dev(w.rate_deg_h);
     let entries = [
@@ -1034,7 +1118,7 @@ fn draw_theta<DB: DrawingBackend>(
     } else {
         Vec::new()
     };
-    let x = padded_range(th.iter().copied());
+    let x = padded_range(values(&th));
     let y = padded_range(
         data.iter()
             .map(|p| p.1)
@@ -1059,12 +1143,10 @@ fn draw_theta<DB: DrawingBackend>(
     ));
     entries.push(line_entry("residual Θ − fit", palette::GREEN));
     let rest = legend_band(area, &entries, theme, &mut layout)?;
-    let residual: Vec<f64> = w
-        .time_s
-        .iter()
-        .zip(&w.theta_arcsec)
-        .map(|(&t, &y)| y - fit.model.value_arcsec(t))
-        .collect();
+    let residual = SamplesOf {
+        len: w.time_s.len().min(w.theta_arcsec.len()),
+        value: |i: usize| w.theta_arcsec[i] - fit.model.value_arcsec(w.time_s[i]),
+    };
     let res = decimate_min_max(&th, &residual, columns);
     let yr = padded_range(res.iter().map(|p| p.1).chain([0.0]));
     // The residual panel: 45% of the height, at least 120 px (CSS).
@@ -1135,7 +1217,7 @@ fn draw_sfc_change<DB: DrawingBackend>(
         a.fit4.model.slope_arcsec_per_s(t) + a.mean_rate_deg_h
     });
     let b = band(a, w, columns, true, a.mean_rate_deg_h);
-    let x = padded_range(th.iter().copied());
+    let x = padded_range(values(&th));
     let y = padded_range(
         trend_pts
             .iter()
@@ -1177,6 +1259,7 @@ fn draw_sfc_change<DB: DrawingBackend>(
 
 fn draw_corrected<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
+    a: &RunAnalysis,
     w: &Span,
     theme: &Theme,
     columns: usize,
@@ -1184,14 +1267,27 @@ fn draw_corrected<DB: DrawingBackend>(
     let mut layout = FigureLayout::default();
     let th = hours(w.time_s);
     let window = trend_window(w.time_s.len());
+    // The corrected rate made where it is read, and one moving mean at a
+    // time: a long run's figure holds one column beside the analysis.
+    let first = w.rows.start;
+    let corrected = SamplesOf {
+        len: w.rows.len(),
+        value: |i: usize| a.corrected_rate_deg_h_at(first + i),
+    };
     let before = moving_average(w.rate_deg_h, window);
-    let after = moving_average(&w.corrected_rate_deg_h, window);
     let before_pts = decimate_min_max(&th, &before, columns);
+    let before_sd = std_dev(&before);
+    let before_range = finite_bounds(before.iter().copied(), None);
+    drop(before);
+    let after = moving_average_of(corrected.len, |i| corrected.at(i), window);
     let after_pts = decimate_min_max(&th, &after, columns);
-    let x = padded_range(th.iter().copied());
-    let (y, whole) = drift_range(&[&before, &after], &w.corrected_rate_deg_h, &[]);
+    let after_sd = std_dev(&after);
+    let trends = finite_bounds(after.iter().copied(), Some(before_range));
+    drop(after);
+    let x = padded_range(values(&th));
+    let (y, whole) = drift_range_of(trends, values(&corrected));
     let sd_before = std_dev(w.rate_deg_h);
-    let sd_after = std_dev(&w.corrected_rate_deg_h);
+    let sd_after = std_dev_of(corrected.len, |i| corrected.at(i));
     let entries = [
         per_revolution_entry(
             "corrected ω",
@@ -1201,11 +1297,11 @@ fn draw_corrected<DB: DrawingBackend>(
             theme.data,
         ),
         line_entry(
-            format!("before, moving mean: σ {} deg/h", sig(std_dev(&before), 3)),
+            format!("before, moving mean: σ {} deg/h", sig(before_sd, 3)),
             palette::ORANGE,
         ),
         line_entry(
-            format!("after, moving mean: σ {} deg/h", sig(std_dev(&after), 3)),
+            format!("after, moving mean: σ {} deg/h", sig(after_sd, 3)),
             palette::BLUE,
         ),
     ];
@@ -1216,7 +1312,7 @@ fn draw_corrected<DB: DrawingBackend>(
     if whole {
         draw_dots(
             &mut chart,
-            &subsample(&th, &w.corrected_rate_deg_h, 3 * columns),
+            &subsample(&th, &corrected, 3 * columns),
             theme.data,
             theme,
         )?;

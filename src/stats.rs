@@ -136,6 +136,27 @@ pub fn median_of(values: impl Iterator<Item = f64>) -> f64 {
 
 /// Sample standard deviation (n − 1) of a series: the "noise" of Fig. 2 and 4b.
 pub fn std_dev(values: &[f64]) -> f64 {
+    std_dev_of(values.len(), |i| values[i])
+}
+
+/// [`std_dev`] of the `n` values `value(0), value(1), …`, made where they
+/// are read (each twice) instead of stored: the same bits.
+pub fn std_dev_of(n: usize, value: impl Fn(usize) -> f64) -> f64 {
+    let values = |b: std::ops::Range<usize>| b.map(&value);
+    let n_values = n;
+    let n = n_values as f64;
+    let (mut sum, mut squares) = (0.0, 0.0);
+    for_each_block(0..n_values, |b| sum = values(b).fold(sum, |acc, v| acc + v));
+    let mean = sum / n;
+    for_each_block(0..n_values, |b| {
+        squares = values(b).fold(squares, |acc, v| acc + (v - mean).powi(2))
+    });
+    (squares / (n - 1.0).max(1.0)).sqrt()
+}
+
+/// The former body of [`std_dev`], kept for the comparison in the tests.
+#[cfg(test)]
+fn std_dev_stored(values: &[f64]) -> f64 {
     let n = values.len() as f64;
     let (mut sum, mut squares) = (0.0, 0.0);
     for_each_block(0..values.len(), |b| {
@@ -152,14 +173,19 @@ pub fn std_dev(values: &[f64]) -> f64 {
 
 /// Centred moving average over `window` points (shrinking at the ends).
 pub fn moving_average(y: &[f64], window: usize) -> Vec<f64> {
-    let n = y.len();
+    moving_average_of(y.len(), |i| y[i], window)
+}
+
+/// [`moving_average`] of the `n` values `y(0), y(1), …`, made where they are
+/// read (each twice, in order) instead of stored: the same bits.
+pub fn moving_average_of(n: usize, y: impl Fn(usize) -> f64, window: usize) -> Vec<f64> {
     let half = window / 2;
     // The prefix sums S_k = y_0 + … + y_{k−1} at the window's two ends,
     // each a running sum (the same bits as a stored prefix array, without
     // its n + 1 values).
     let prefix_at = |(at, sum): &mut (usize, f64), k: usize| {
         while *at < k {
-            *sum += y[*at];
+            *sum += y(*at);
             *at += 1;
         }
         *sum
@@ -341,6 +367,29 @@ pub fn student_t_quantile(p: f64, df: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn made_values_give_the_stored_values_bits() {
+        let mut next = crate::test_rng::xorshift64(7);
+        let y: Vec<f64> = (0..5000).map(|_| 8.3 + (next() % 1000) as f64 * 1e-3).collect();
+        assert_eq!(std_dev(&y).to_bits(), std_dev_stored(&y).to_bits());
+        // The moving mean from a stored prefix array, as it was computed.
+        for window in [1, 5, 24, 999] {
+            let half = window / 2;
+            let mut prefix = vec![0.0];
+            for v in &y {
+                prefix.push(prefix[prefix.len() - 1] + v);
+            }
+            let stored: Vec<u64> = (0..y.len())
+                .map(|i| {
+                    let (lo, hi) = (i.saturating_sub(half), (i + half + 1).min(y.len()));
+                    ((prefix[hi] - prefix[lo]) / (hi - lo) as f64).to_bits()
+                })
+                .collect();
+            let made: Vec<u64> = moving_average(&y, window).iter().map(|v| v.to_bits()).collect();
+            assert_eq!(made, stored, "window {window}");
+        }
+    }
 
     #[test]
     fn student_t_quantiles_match_the_tables() {
