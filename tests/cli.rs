@@ -1041,6 +1041,49 @@ fn earth_rate_and_lock_in_from_the_command_line_and_the_file() {
 /// Runs the binary and returns its output and its peak resident memory
 /// (bytes), from the kernel's accounting of the child (`wait4`).
 #[cfg(target_os = "linux")]
+/// Separates the arguments in [`MEASURE_ARGS`].
+const MEASURE_SEPARATOR: char = '\u{1f}';
+
+/// The environment variable that makes [`measure_apart`] measure a command.
+const MEASURE_ARGS: &str = "RLG_SFC_MEASURE_ARGS";
+
+/// [`run_measured`] from a small process of its own (this test binary run
+/// again for [`measure_apart`] alone): whether the command succeeded, its
+/// stderr and its peak. A child started from this process reports at
+/// least this process's own peak, which the other tests and the files
+/// built here make far larger than a short file's limit (Linux counts
+/// the peak of the memory a child leaves at exec, here shared with the
+/// parent, in the child's ru_maxrss).
+fn run_measured_apart(args: &[&str]) -> (bool, String, u64) {
+    let joined = args.join(&MEASURE_SEPARATOR.to_string());
+    let out = Command::new(std::env::current_exe().unwrap())
+        .args(["--exact", "measure_apart", "--nocapture", "--test-threads=1"])
+        .env(MEASURE_ARGS, joined)
+        .output()
+        .unwrap();
+    let stdout = text(&out.stdout);
+    let line = stdout
+        .lines()
+        .find_map(|l| l.split_once("measured ").map(|(_, m)| m))
+        .unwrap_or_else(|| panic!("no measurement: {stdout}{}", text(&out.stderr)));
+    let (success, peak) = line.split_once(' ').unwrap();
+    (success == "ok", text(&out.stderr), peak.parse().unwrap())
+}
+
+/// Measures the command in [`MEASURE_ARGS`] (see [`run_measured_apart`]);
+/// nothing without it.
+#[test]
+fn measure_apart() {
+    let Ok(joined) = std::env::var(MEASURE_ARGS) else {
+        return;
+    };
+    let args: Vec<&str> = joined.split(MEASURE_SEPARATOR).collect();
+    let (out, peak_bytes) = run_measured(&args);
+    eprint!("{}", text(&out.stderr));
+    let success = if out.status.success() { "ok" } else { "failed" };
+    println!("measured {success} {peak_bytes}");
+}
+
 fn run_measured(args: &[&str]) -> (Output, u64) {
     use std::io::Read;
     let mut child = Command::new(BIN)
@@ -1162,4 +1205,53 @@ fn peak_memory_stays_under_three_times_the_file() {
     );
     let report: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(report["runs"][0]["estimator"], "ml");
+
+    // The shortest rows a run can have: the million revolutions as period
+    // (4 significant digits) and count, 14 bytes a row with the newline
+    // (`1.479,2778971`), through every command that reads a whole run.
+    let short = dir.join("million_short.csv");
+    let mut text_short = String::new();
+    for line in std::fs::read_to_string(&million).unwrap().lines() {
+        if line.starts_with('#') {
+            text_short += &format!("{line}\n");
+        } else if line.starts_with("time_s") {
+            text_short += "period_s,count\n";
+        } else {
+            let fields: Vec<&str> = line.split(',').collect();
+            let period: f64 = fields[1].parse().unwrap();
+            text_short += &format!("{period:.3},{}\n", fields[2]);
+        }
+    }
+    std::fs::write(&short, &text_short).unwrap();
+    let size = text_short.len() as f64;
+    let rows = text_short.lines().filter(|l| !l.starts_with(['#', 'p'])).count();
+    assert!(rows >= 1_000_000 && size / rows as f64 <= 14.0 + 1e-3);
+    let model = dir.join("million_model.json");
+    let saved = run(&[
+        "analyze",
+        "--save-model",
+        model.to_str().unwrap(),
+        million.to_str().unwrap(),
+    ]);
+    assert!(saved.status.success(), "{}", text(&saved.stderr));
+    let series = dir.join("million_short_series.csv");
+    let figures = dir.join("million_short_figures");
+    let short_path = short.to_str().unwrap();
+    for args in [
+        vec!["analyze", "--json", short_path],
+        vec!["analyze", "--json", "--series", series.to_str().unwrap(), short_path],
+        vec!["plot", "--out-dir", figures.to_str().unwrap(), short_path],
+        vec!["correct", "--model", model.to_str().unwrap(), short_path],
+    ] {
+        let (success, stderr, peak_bytes) = run_measured_apart(&args);
+        assert!(success, "{args:?}: {stderr}");
+        assert!(
+            (peak_bytes as f64) < 3.0 * size,
+            "{args:?} on 1M revolutions of 14-byte rows: peak {peak_bytes} bytes for a file of {size}"
+        );
+    }
+    assert_eq!(
+        std::fs::read_to_string(&series).unwrap().lines().count(),
+        rows + 1
+    );
 }
