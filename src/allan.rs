@@ -158,7 +158,7 @@
 //! - E. B. Wilson, M. M. Hilferty, "The distribution of chi-square",
 //!   PNAS 17 (1931).
 
-use crate::passes::for_each_block;
+use crate::passes::{for_each_block, ROWS_PER_CALL};
 use serde::{Deserialize, Serialize};
 
 /// IEEE Std 952/647 factor between the flicker floor and the bias
@@ -602,14 +602,14 @@ fn curve_from_prefix(s: Option<Vec<f64>>, tau0_s: f64) -> Vec<AllanPoint> {
     let Some(s) = s else {
         return Vec::new();
     };
-    let (total, mut buf) = (sum_all(&s), Vec::new());
+    let total = sum_all(&s);
     let mut noise: Option<PowerLawNoise> = None;
     octave_factors(s.len() - 1)
         .into_iter()
         .filter_map(|m| {
             // Once random-walk FM, nothing redder is left to find.
             if noise != Some(PowerLawNoise::RandomWalkFm) {
-                if let Some(id) = lag1_noise_id_from_prefix(&s, total, m, &mut buf) {
+                if let Some(id) = lag1_noise_id_from_prefix(&s, total, m) {
                     noise = Some(match noise {
                         Some(prev) if prev.alpha() < id.noise.alpha() => prev,
                         _ => id.noise,
@@ -666,18 +666,12 @@ pub struct NoiseId {
 /// a value is not finite or the data are constant. O(n).
 pub fn lag1_noise_id(rate: &[f64], m: usize) -> Option<NoiseId> {
     let s = prefix_sums(rate)?;
-    lag1_noise_id_from_prefix(&s, sum_all(&s), m, &mut Vec::new())
+    lag1_noise_id_from_prefix(&s, sum_all(&s), m)
 }
 
 /// [`lag1_noise_id`] from the prefix sums `s` and `total = Σ_j S_j`
-/// ([`sum_all`]); `buf` is scratch space, used only if differences are
-/// needed.
-fn lag1_noise_id_from_prefix(
-    s: &[f64],
-    total: f64,
-    m: usize,
-    buf: &mut Vec<f64>,
-) -> Option<NoiseId> {
+/// ([`sum_all`]).
+fn lag1_noise_id_from_prefix(s: &[f64], total: f64, m: usize) -> Option<NoiseId> {
     let n = s.len() - 1;
     if m == 0 || n / m < NOISE_ID_MIN_AVERAGES {
         return None;
@@ -757,10 +751,19 @@ fn lag1_noise_id_from_prefix(
     if !(den > 0.0 && r1.is_finite()) {
         return None;
     }
+    // Red noise needs differences of the residuals at lag m: level d is
+    // z_d(j) = z_{d−1}(j + m) − z_{d−1}(j) for j < L − d·m (z_0 = u), made
+    // from the prefix sums where it is read, not stored. (A line
+    // differenced is a constant, which the mean removes.)
+    let residual = |k: usize| resid(k, s[k + m], s[k]);
     let mut d = 0;
     loop {
         if d > 0 {
-            r1 = lag_autocorrelation(buf, m)?;
+            r1 = lag_autocorrelation(
+                len.saturating_sub(d * m),
+                |j| differenced(&residual, d, m, j),
+                m,
+            )?;
         }
         let rho = r1 / (1.0 + r1);
         if rho < 0.25 || d >= NOISE_ID_MAX_DIFFERENCES {
@@ -774,24 +777,17 @@ fn lag1_noise_id_from_prefix(
                 d,
             });
         }
-        if d == 0 {
-            // Differences are needed (red noise): now store the residuals.
-            buf.clear();
-            buf.extend((0..len).map(|k| resid(k, s[k + m], s[k])));
-        }
-        // Next difference at lag m, in place, m values at a time: each
-        // chunk reads the next one before that is overwritten. (A line
-        // differenced is a constant, which the mean removes.)
-        let keep = buf.len() - m;
-        for j in (0..keep).step_by(m) {
-            let w = m.min(keep - j);
-            let (lo, hi) = buf.split_at_mut(j + m);
-            for (x, y) in lo[j..j + w].iter_mut().zip(&hi[..w]) {
-                *x = y - *x;
-            }
-        }
-        buf.truncate(keep);
         d += 1;
+    }
+}
+
+/// Entry `j` of the series `z0` differenced `d` times at lag `m`:
+/// `z_d(j) = z_{d−1}(j + m) − z_{d−1}(j)`.
+fn differenced(z0: &impl Fn(usize) -> f64, d: usize, m: usize, j: usize) -> f64 {
+    if d == 0 {
+        z0(j)
+    } else {
+        differenced(z0, d - 1, m, j + m) - differenced(z0, d - 1, m, j)
     }
 }
 
@@ -827,23 +823,37 @@ fn sum_pairs(a: &[f64], b: &[f64], f: impl Fn(f64, f64) -> f64) -> f64 {
 /// Autocorrelation of `z` at lag `lag` about its mean:
 /// `Σ_{k<L−lag} (z_k − z̄)(z_{k+lag} − z̄) / Σ_{k<L} (z_k − z̄)²`. None if
 /// `z` is not longer than `lag` or has no variance.
-fn lag_autocorrelation(z: &[f64], lag: usize) -> Option<f64> {
-    let len = z.len();
+///
+/// The `len` values are `z(0), z(1), …`, made where they are read (a block
+/// at a time, into buffers on the stack) instead of stored.
+fn lag_autocorrelation(len: usize, z: impl Fn(usize) -> f64, lag: usize) -> Option<f64> {
     if len <= lag {
         return None;
     }
+    let (mut at, mut at_lag) = ([0.0f64; ROWS_PER_CALL], [0.0f64; ROWS_PER_CALL]);
+    let fill = |buf: &mut [f64; ROWS_PER_CALL], b: std::ops::Range<usize>| -> usize {
+        let n = b.len();
+        for (v, k) in buf.iter_mut().zip(b) {
+            *v = z(k);
+        }
+        n
+    };
     let mut sum = 0.0;
-    for_each_block(0..len, |b| sum += sum_pairs(&z[b.clone()], &z[b], |u, _| u));
+    for_each_block(0..len, |b| {
+        let n = fill(&mut at, b);
+        sum += sum_pairs(&at[..n], &at[..n], |u, _| u)
+    });
     let mean = sum / len as f64;
     let (mut num, mut den) = (0.0, 0.0);
     for_each_block(0..len, |b| {
-        let u = &z[b.clone()];
+        let n = fill(&mut at, b);
+        let u = &at[..n];
         den += sum_pairs(u, u, |x, _| (x - mean) * (x - mean));
     });
     for_each_block(0..len - lag, |b| {
-        num += sum_pairs(&z[b.clone()], &z[b.start + lag..b.end + lag], |x, y| {
-            (x - mean) * (y - mean)
-        });
+        let n = fill(&mut at, b.clone());
+        fill(&mut at_lag, b.start + lag..b.end + lag);
+        num += sum_pairs(&at[..n], &at_lag[..n], |x, y| (x - mean) * (y - mean));
     });
     let r = num / den;
     (den > 0.0 && r.is_finite()).then_some(r)
