@@ -65,8 +65,9 @@
 //!
 //! All of it is read from the prefix sums: the line from sums that
 //! telescope (O(m)), the correlation in one pass over `S_k, S_{k+m},
-//! S_{k+2m}` (about the cost of the variance itself); only red noise that
-//! needs differences stores the series. O(n) per point.
+//! S_{k+2m}` (about the cost of the variance itself), and the differences
+//! red noise needs from the same sums where they are read (nothing as long
+//! as the run is stored beside the prefix sums). O(n) per point.
 //!
 //! # Equivalent degrees of freedom
 //!
