@@ -65,8 +65,9 @@
 //!
 //! All of it is read from the prefix sums: the line from sums that
 //! telescope (O(m)), the correlation in one pass over `S_k, S_{k+m},
-//! S_{k+2m}` (about the cost of the variance itself); only red noise that
-//! needs differences stores the series. O(n) per point.
+//! S_{k+2m}` (about the cost of the variance itself), and the differences
+//! red noise needs from the same sums where they are read (nothing as long
+//! as the run is stored beside the prefix sums). O(n) per point.
 //!
 //! # Equivalent degrees of freedom
 //!
@@ -158,7 +159,7 @@
 //! - E. B. Wilson, M. M. Hilferty, "The distribution of chi-square",
 //!   PNAS 17 (1931).
 
-use crate::passes::for_each_block;
+use crate::passes::{for_each_block, ROWS_PER_CALL};
 use serde::{Deserialize, Serialize};
 
 /// IEEE Std 952/647 factor between the flicker floor and the bias
@@ -404,6 +405,37 @@ fn prefix_sums(rate: &[f64]) -> Option<Vec<f64>> {
     Some(s)
 }
 
+/// [`prefix_sums`] of the `n` values `y(0), y(1), …` (each asked for once,
+/// in order), for a series that is made as it is summed rather than
+/// stored (the corrected rate): the same sums, bit for bit, as of the
+/// values collected first, in one array of n + 1 values.
+fn prefix_sums_of(n: usize, mut y: impl FnMut(usize) -> f64) -> Option<Vec<f64>> {
+    let mut s = Vec::new();
+    s.try_reserve_exact(n + 1).ok()?;
+    s.push(0.0);
+    let (mut finite, mut sum) = (true, 0.0);
+    for_each_block(0..n, |b| {
+        for i in b {
+            let v = y(i);
+            finite &= v.is_finite();
+            sum += v;
+            s.push(v);
+        }
+    });
+    if n == 0 || !finite {
+        return None;
+    }
+    let mean = sum / n as f64;
+    let mut acc = 0.0;
+    for_each_block(1..n + 1, |b| {
+        for v in &mut s[b] {
+            acc += *v - mean;
+            *v = acc;
+        }
+    });
+    Some(s)
+}
+
 /// Σ d_k² over k = 0, stride, 2·stride, … with k + 2m ≤ n, where
 /// `d_k = (S_{k+2m} − 2S_{k+m} + S_k)/m`; returns (sum, count).
 fn sum_sq_diffs(s: &[f64], m: usize, stride: usize) -> (f64, usize) {
@@ -552,17 +584,33 @@ pub fn allan_curve(rate: &[f64], tau0_s: f64) -> Vec<AllanPoint> {
     if !valid_tau0(tau0_s) {
         return Vec::new();
     }
-    let Some(s) = prefix_sums(rate) else {
+    curve_from_prefix(prefix_sums(rate), tau0_s)
+}
+
+/// [`allan_curve`] of the `n` rates `rate(0), rate(1), …`, made as they
+/// are summed (each asked for once, in order) instead of read from a
+/// stored series: the same curve, bit for bit, as of the rates collected
+/// first, without the series beside the curve's prefix sums.
+pub fn allan_curve_of(n: usize, rate: impl FnMut(usize) -> f64, tau0_s: f64) -> Vec<AllanPoint> {
+    if !valid_tau0(tau0_s) {
+        return Vec::new();
+    }
+    curve_from_prefix(prefix_sums_of(n, rate), tau0_s)
+}
+
+/// [`allan_curve`] from the prefix sums of the rates (`None`: no curve).
+fn curve_from_prefix(s: Option<Vec<f64>>, tau0_s: f64) -> Vec<AllanPoint> {
+    let Some(s) = s else {
         return Vec::new();
     };
-    let (total, mut buf) = (sum_all(&s), Vec::new());
+    let total = sum_all(&s);
     let mut noise: Option<PowerLawNoise> = None;
-    octave_factors(rate.len())
+    octave_factors(s.len() - 1)
         .into_iter()
         .filter_map(|m| {
             // Once random-walk FM, nothing redder is left to find.
             if noise != Some(PowerLawNoise::RandomWalkFm) {
-                if let Some(id) = lag1_noise_id_from_prefix(&s, total, m, &mut buf) {
+                if let Some(id) = lag1_noise_id_from_prefix(&s, total, m) {
                     noise = Some(match noise {
                         Some(prev) if prev.alpha() < id.noise.alpha() => prev,
                         _ => id.noise,
@@ -619,18 +667,12 @@ pub struct NoiseId {
 /// a value is not finite or the data are constant. O(n).
 pub fn lag1_noise_id(rate: &[f64], m: usize) -> Option<NoiseId> {
     let s = prefix_sums(rate)?;
-    lag1_noise_id_from_prefix(&s, sum_all(&s), m, &mut Vec::new())
+    lag1_noise_id_from_prefix(&s, sum_all(&s), m)
 }
 
 /// [`lag1_noise_id`] from the prefix sums `s` and `total = Σ_j S_j`
-/// ([`sum_all`]); `buf` is scratch space, used only if differences are
-/// needed.
-fn lag1_noise_id_from_prefix(
-    s: &[f64],
-    total: f64,
-    m: usize,
-    buf: &mut Vec<f64>,
-) -> Option<NoiseId> {
+/// ([`sum_all`]).
+fn lag1_noise_id_from_prefix(s: &[f64], total: f64, m: usize) -> Option<NoiseId> {
     let n = s.len() - 1;
     if m == 0 || n / m < NOISE_ID_MIN_AVERAGES {
         return None;
@@ -710,10 +752,19 @@ fn lag1_noise_id_from_prefix(
     if !(den > 0.0 && r1.is_finite()) {
         return None;
     }
+    // Red noise needs differences of the residuals at lag m: level d is
+    // z_d(j) = z_{d−1}(j + m) − z_{d−1}(j) for j < L − d·m (z_0 = u), made
+    // from the prefix sums where it is read, not stored. (A line
+    // differenced is a constant, which the mean removes.)
+    let residual = |k: usize| resid(k, s[k + m], s[k]);
     let mut d = 0;
     loop {
         if d > 0 {
-            r1 = lag_autocorrelation(buf, m)?;
+            r1 = lag_autocorrelation(
+                len.saturating_sub(d * m),
+                |j| differenced(&residual, d, m, j),
+                m,
+            )?;
         }
         let rho = r1 / (1.0 + r1);
         if rho < 0.25 || d >= NOISE_ID_MAX_DIFFERENCES {
@@ -727,24 +778,17 @@ fn lag1_noise_id_from_prefix(
                 d,
             });
         }
-        if d == 0 {
-            // Differences are needed (red noise): now store the residuals.
-            buf.clear();
-            buf.extend((0..len).map(|k| resid(k, s[k + m], s[k])));
-        }
-        // Next difference at lag m, in place, m values at a time: each
-        // chunk reads the next one before that is overwritten. (A line
-        // differenced is a constant, which the mean removes.)
-        let keep = buf.len() - m;
-        for j in (0..keep).step_by(m) {
-            let w = m.min(keep - j);
-            let (lo, hi) = buf.split_at_mut(j + m);
-            for (x, y) in lo[j..j + w].iter_mut().zip(&hi[..w]) {
-                *x = y - *x;
-            }
-        }
-        buf.truncate(keep);
         d += 1;
+    }
+}
+
+/// Entry `j` of the series `z0` differenced `d` times at lag `m`:
+/// `z_d(j) = z_{d−1}(j + m) − z_{d−1}(j)`.
+fn differenced(z0: &impl Fn(usize) -> f64, d: usize, m: usize, j: usize) -> f64 {
+    if d == 0 {
+        z0(j)
+    } else {
+        differenced(z0, d - 1, m, j + m) - differenced(z0, d - 1, m, j)
     }
 }
 
@@ -780,23 +824,37 @@ fn sum_pairs(a: &[f64], b: &[f64], f: impl Fn(f64, f64) -> f64) -> f64 {
 /// Autocorrelation of `z` at lag `lag` about its mean:
 /// `Σ_{k<L−lag} (z_k − z̄)(z_{k+lag} − z̄) / Σ_{k<L} (z_k − z̄)²`. None if
 /// `z` is not longer than `lag` or has no variance.
-fn lag_autocorrelation(z: &[f64], lag: usize) -> Option<f64> {
-    let len = z.len();
+///
+/// The `len` values are `z(0), z(1), …`, made where they are read (a block
+/// at a time, into buffers on the stack) instead of stored.
+fn lag_autocorrelation(len: usize, z: impl Fn(usize) -> f64, lag: usize) -> Option<f64> {
     if len <= lag {
         return None;
     }
+    let (mut at, mut at_lag) = ([0.0f64; ROWS_PER_CALL], [0.0f64; ROWS_PER_CALL]);
+    let fill = |buf: &mut [f64; ROWS_PER_CALL], b: std::ops::Range<usize>| -> usize {
+        let n = b.len();
+        for (v, k) in buf.iter_mut().zip(b) {
+            *v = z(k);
+        }
+        n
+    };
     let mut sum = 0.0;
-    for_each_block(0..len, |b| sum += sum_pairs(&z[b.clone()], &z[b], |u, _| u));
+    for_each_block(0..len, |b| {
+        let n = fill(&mut at, b);
+        sum += sum_pairs(&at[..n], &at[..n], |u, _| u)
+    });
     let mean = sum / len as f64;
     let (mut num, mut den) = (0.0, 0.0);
     for_each_block(0..len, |b| {
-        let u = &z[b.clone()];
+        let n = fill(&mut at, b);
+        let u = &at[..n];
         den += sum_pairs(u, u, |x, _| (x - mean) * (x - mean));
     });
     for_each_block(0..len - lag, |b| {
-        num += sum_pairs(&z[b.clone()], &z[b.start + lag..b.end + lag], |x, y| {
-            (x - mean) * (y - mean)
-        });
+        let n = fill(&mut at, b.clone());
+        fill(&mut at_lag, b.start + lag..b.end + lag);
+        num += sum_pairs(&at[..n], &at_lag[..n], |x, y| (x - mean) * (y - mean));
     });
     let r = num / den;
     (den > 0.0 && r.is_finite()).then_some(r)
