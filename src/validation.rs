@@ -417,9 +417,9 @@ pub fn estimator_study(regime: &Regime, runs: usize, first_seed: u64) -> RegimeS
 /// one cannot be computed.
 fn ml_deviance_z(a: &RunAnalysis, fit: &MlFit, truth: &MlParameters) -> [f64; 3] {
     use crate::ml::{alpha_profile, linear_profile_deviance, LinearQuantity, MlModel};
-    let mut increment_arcsec = Vec::with_capacity(a.theta_arcsec.len());
+    let mut increment_arcsec = Vec::with_capacity(a.revolutions());
     let mut previous = 0.0;
-    for &v in &a.theta_arcsec {
+    for v in a.theta_arcsec_iter() {
         increment_arcsec.push(v - previous);
         previous = v;
     }
