@@ -2191,11 +2191,9 @@ fn linear_profile_intervals(
         b2_arcsec_per_s2: None,
         alpha_b3_arcsec_per_s: None,
     };
-    let four = match mean {
-        Mean::Four => true,
-        Mean::Three => false,
-        _ => return none,
-    };
+    if !mean.has_exponential() {
+        return none;
+    }
     let n = series.len() as f64;
     let h = series.h_s;
     let ll_max = best.eval.log_likelihood;
