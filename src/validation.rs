@@ -244,7 +244,7 @@ pub fn estimator_regimes() -> Vec<Regime> {
 }
 
 /// One estimator's record of one quantity over a regime's runs.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct EstimatorRecord {
     pub runs: usize,
     pub covered: usize,
@@ -255,6 +255,9 @@ pub struct EstimatorRecord {
     /// Σ of the Cramér–Rao variance at the truth (the same for both
     /// estimators; kept per record for the ratio).
     pub sum_bound_variance: f64,
+    /// |estimate − truth| of every run, for the median.
+    #[serde(skip)]
+    pub abs_errors: Vec<f64>,
 }
 
 impl EstimatorRecord {
@@ -275,6 +278,7 @@ impl EstimatorRecord {
         self.sum_error2 += error * error;
         self.sum_z2 += if z.is_finite() { z * z } else { 0.0 };
         self.sum_bound_variance += bound_variance;
+        self.abs_errors.push(error.abs());
     }
 
     /// Fraction of the 95% intervals that contain the truth.
@@ -295,6 +299,12 @@ impl EstimatorRecord {
     /// √(mean squared error) across the runs.
     pub fn spread(&self) -> f64 {
         (self.sum_error2 / self.runs.max(1) as f64).sqrt()
+    }
+
+    /// Median |estimate − truth|: the spread of the bulk of the runs, which
+    /// a few runs with α̂ at an end of its range do not move.
+    pub fn median_abs_error(&self) -> f64 {
+        crate::stats::median(&mut self.abs_errors.clone())
     }
 
     /// Cramér–Rao variance over the observed mean squared error (1 for an
@@ -448,7 +458,7 @@ fn ml_deviance_z(a: &RunAnalysis, fit: &MlFit, truth: &MlParameters) -> [f64; 3]
 /// the spreads.
 pub fn format_estimator_study(studies: &[RegimeStudy]) -> String {
     let mut out = String::from(
-        "regime / quantity              paper: coverage  RMS z  efficiency | ML: coverage  RMS z  efficiency | spread ML/paper\n",
+        "regime / quantity              paper: coverage  RMS z  efficiency | ML: coverage  RMS z  efficiency | spread ML/paper: RMS  median\n",
     );
     for s in studies {
         out.push_str(&format!(
@@ -462,14 +472,15 @@ pub fn format_estimator_study(studies: &[RegimeStudy]) -> String {
         for (k, name) in ["α", "ΔSFC1", "ΔSFC2"].iter().enumerate() {
             let (p, m) = (&s.paper[k], &s.ml[k]);
             out.push_str(&format!(
-                "  {name:<29}{:>14.1}% {:>6.2} {:>11.2} | {:>11.1}% {:>6.2} {:>11.2} | {:>8.2}\n",
+                "  {name:<29}{:>14.1}% {:>6.2} {:>11.2} | {:>11.1}% {:>6.2} {:>11.2} | {:>19.2} {:>7.2}\n",
                 100.0 * p.coverage(),
                 p.rms_z(),
                 p.efficiency(),
                 100.0 * m.coverage(),
                 m.rms_z(),
                 m.efficiency(),
-                m.spread() / p.spread()
+                m.spread() / p.spread(),
+                m.median_abs_error() / p.median_abs_error()
             ));
         }
     }

@@ -342,33 +342,70 @@ function renderList(state, queueItems = lastQueue) {
   keepFocus(list, () => fillList(list, state, queueItems));
 }
 
+// The run list's items by key, with what they show: a redraw (once a frame
+// while a batch is read) replaces only the items that changed, so that a
+// drop of hundreds of files does not rebuild and re-lay out hundreds of
+// items every frame.
+const listItems = new Map();
+
+function listItem(key, shown, make) {
+  const have = listItems.get(key);
+  if (have && have.shown === shown) return have.node;
+  const node = make();
+  listItems.set(key, { shown, node });
+  return node;
+}
+
 function fillList(list, state, queueItems) {
-  list.replaceChildren();
+  const wanted = [];
   for (const run of state.list) {
-    const item = el('li', { class: 'run-item' + (run.id === state.selected ? ' selected' : ''), dataset: { runId: run.id, ok: run.ok } });
-    const select = el('button', {
-      type: 'button', class: 'select ' + (run.ok ? 'mark-ok' : 'mark-bad'),
-      'aria-current': run.id === state.selected ? 'true' : 'false',
-      dataset: { focus: `select:${run.id}` },
-      onclick: () => engine.post(toEngine.select(run.id)),
-    }, run.name);
-    const remove = el('button', {
-      type: 'button', class: 'remove', 'aria-label': `Remove ${run.name}`, title: 'Remove this run',
-      dataset: { focus: `remove:${run.id}` },
-      onclick: () => { markRemoved(run.name); engine.post(toEngine.remove(run.id)); },
-    }, '×');
-    item.append(select, remove, el('span', { class: 'meta' }, run.summary));
-    if (run.error) item.append(el('span', { class: 'err' }, run.error));
-    if (run.warning) item.append(el('span', { class: 'warn' }, run.warning));
-    list.append(item);
+    const selected = run.id === state.selected;
+    const shown = JSON.stringify([run.name, run.ok, selected, run.summary, run.error, run.warning]);
+    wanted.push(listItem(`run:${run.id}`, shown, () => runItem(run, selected)));
   }
   for (const q of queueItems) {
     const label = q.state === 'reading' ? `reading ${Math.round(100 * q.fraction)}%` : q.state === 'analysing' ? 'analysing…' : 'waiting';
-    list.append(el('li', { class: 'run-item pending', dataset: { pending: q.key } },
-      el('span', { class: 'select' }, q.name),
-      el('button', { type: 'button', class: 'remove', 'aria-label': `Cancel ${q.name}`, title: 'Cancel', onclick: () => { const e = sentFiles.find((s) => s.key === q.key); if (e) e.removed = true; engine.post(toEngine.cancel(q.key)); } }, '×'),
-      el('span', { class: 'meta' }, `${(q.size / 1e6).toFixed(1)} MB · ${label}`)));
+    wanted.push(listItem(`pending:${q.key}`, JSON.stringify([q.name, q.size, label]), () => pendingItem(q, label)));
   }
+  const keep = new Set(wanted);
+  for (const [key, { node }] of listItems) if (!keep.has(node)) listItems.delete(key);
+  // Put the wanted items in order, moving only those out of place.
+  let at = list.firstChild;
+  for (const node of wanted) {
+    if (node === at) at = at.nextSibling;
+    else list.insertBefore(node, at);
+  }
+  while (at) {
+    const next = at.nextSibling;
+    at.remove();
+    at = next;
+  }
+}
+
+function runItem(run, selected) {
+  const item = el('li', { class: 'run-item' + (selected ? ' selected' : ''), dataset: { runId: run.id, ok: run.ok } });
+  const select = el('button', {
+    type: 'button', class: 'select ' + (run.ok ? 'mark-ok' : 'mark-bad'),
+    'aria-current': selected ? 'true' : 'false',
+    dataset: { focus: `select:${run.id}` },
+    onclick: () => engine.post(toEngine.select(run.id)),
+  }, run.name);
+  const remove = el('button', {
+    type: 'button', class: 'remove', 'aria-label': `Remove ${run.name}`, title: 'Remove this run',
+    dataset: { focus: `remove:${run.id}` },
+    onclick: () => { markRemoved(run.name); engine.post(toEngine.remove(run.id)); },
+  }, '×');
+  item.append(select, remove, el('span', { class: 'meta' }, run.summary));
+  if (run.error) item.append(el('span', { class: 'err' }, run.error));
+  if (run.warning) item.append(el('span', { class: 'warn' }, run.warning));
+  return item;
+}
+
+function pendingItem(q, label) {
+  return el('li', { class: 'run-item pending', dataset: { pending: q.key } },
+    el('span', { class: 'select' }, q.name),
+    el('button', { type: 'button', class: 'remove', 'aria-label': `Cancel ${q.name}`, title: 'Cancel', onclick: () => { const e = sentFiles.find((s) => s.key === q.key); if (e) e.removed = true; engine.post(toEngine.cancel(q.key)); } }, '×'),
+    el('span', { class: 'meta' }, `${(q.size / 1e6).toFixed(1)} MB · ${label}`));
 }
 
 function renderRun(view) {

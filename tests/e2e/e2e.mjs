@@ -776,6 +776,26 @@ try {
       assert.deepEqual(errors, []);
     });
     await page.screenshot({ path: path.join(out, 'page-batch.png'), caret: 'initial' });
+    // 200 short runs dropped at once: the main thread lists and queues them
+    // without a long stall (a batch of 200 once froze it for 2.1 s).
+    const manyDir = path.join(work, 'many');
+    await mkdir(manyDir, { recursive: true });
+    const manyFiles = [];
+    for (let k = 0; k < 200; k++) {
+      const f = path.join(manyDir, `short-${String(k).padStart(3, '0')}.csv`);
+      execFileSync(cli, ['simulate', '--revolutions', '1500', '--seed', String(500 + k), '-o', f]);
+      manyFiles.push(f);
+    }
+    await watch();
+    const t1 = Date.now();
+    await page.setInputFiles('#file-input', manyFiles);
+    await page.waitForFunction(() => document.body.dataset.state === 'ready' && document.querySelectorAll('#run-list li[data-ok="true"]').length >= 251, null, { timeout: 300_000 });
+    const many = await stop();
+    console.log(`info 200 runs of 1500 revolutions dropped at once: ${Date.now() - t1} ms for the batch; longest main-thread frame gap ${Math.round(many.maxGap)} ms`);
+    check('200 files dropped at once are all analysed and the main thread never stalls for a second', () => {
+      assert.ok(many.maxGap < 1000, `longest frame gap ${many.maxGap} ms`);
+      assert.deepEqual(errors, []);
+    });
     await context.close();
   }
 

@@ -523,8 +523,8 @@ fn correct_command(args: &CorrectArgs) -> ExitCode {
     let mut failed = false;
     let mut corrections = Vec::new();
     for path in &args.input.files {
-        let result =
-            read_input_run(path, &mapping).and_then(|run| correct_run_owned(&model, run, &settings));
+        let result = read_input_run(path, &mapping)
+            .and_then(|run| correct_run_owned(&model, run, &settings));
         match result {
             Ok(c) => corrections.push(c),
             Err(e) => {
@@ -712,9 +712,6 @@ fn thermal_validation(args: &ValidateArgs) {
 }
 
 fn validate_command(args: &ValidateArgs) -> ExitCode {
-    use rlg_sfc::validation::{
-        coverage_study, format_study, no_exponential_rejection, paper_like_kept, study_specs,
-    };
     if args.thermal_only {
         thermal_validation(args);
         return ExitCode::SUCCESS;
@@ -736,14 +733,29 @@ fn validate_command(args: &ValidateArgs) -> ExitCode {
             &repeat,
             repeat_campaigns,
         )));
-        if args.runs == 0 {
+        if args.runs == 0 && args.estimator_runs == 0 {
             return ExitCode::SUCCESS;
         }
         emit("\n");
     }
-    if args.runs == 0 {
-        return ExitCode::SUCCESS;
+    if args.runs > 0 {
+        coverage_validation(args);
     }
+    if args.estimator_runs > 0 {
+        estimator_validation(args);
+    }
+    if args.runs > 0 || args.estimator_runs > 0 {
+        thermal_validation(args);
+    }
+    ExitCode::SUCCESS
+}
+
+/// The coverage study of the paper's intervals and the verdict checks
+/// (`--runs`).
+fn coverage_validation(args: &ValidateArgs) {
+    use rlg_sfc::validation::{
+        coverage_study, format_study, no_exponential_rejection, paper_like_kept, study_specs,
+    };
     let study = coverage_study(&study_specs(args.runs, args.seed));
     emit("Varied runs (white angle noise 0.2/0.4/0.8″, ARW 0.0007/0.002/0.004 deg/√h, 1/α 1000/2083/4000 s, 12000/19615/30000 revolutions)\n");
     emit(&format_study(&study));
@@ -767,24 +779,25 @@ fn validate_command(args: &ValidateArgs) -> ExitCode {
         "paper-like runs, exponential and b2 both kept: {:.1}% ({kept}/{analysed})\n",
         100.0 * kept as f64 / analysed.max(1) as f64
     ));
-    if args.estimator_runs > 0 {
-        use rlg_sfc::validation::{estimator_regimes, estimator_study, format_estimator_study};
-        emit(&format!("\nEstimators: the paper's least squares against maximum likelihood of the increments, {} runs per regime; efficiency = Cramér–Rao variance / mean squared error\n", args.estimator_runs));
-        let studies: Vec<_> = estimator_regimes()
-            .iter()
-            .enumerate()
-            .map(|(k, regime)| {
-                estimator_study(
-                    regime,
-                    args.estimator_runs,
-                    args.seed + 400_000 + 10_000 * k as u64,
-                )
-            })
-            .collect();
-        emit(&format_estimator_study(&studies));
-    }
-    thermal_validation(args);
-    ExitCode::SUCCESS
+}
+
+/// The estimator study (`--estimator-runs`): both estimators against the
+/// Cramér–Rao bound in every regime.
+fn estimator_validation(args: &ValidateArgs) {
+    use rlg_sfc::validation::{estimator_regimes, estimator_study, format_estimator_study};
+    emit(&format!("\nEstimators: the paper's least squares against maximum likelihood of the increments, {} runs per regime; efficiency = Cramér–Rao variance / mean squared error\n", args.estimator_runs));
+    let studies: Vec<_> = estimator_regimes()
+        .iter()
+        .enumerate()
+        .map(|(k, regime)| {
+            estimator_study(
+                regime,
+                args.estimator_runs,
+                args.seed + 400_000 + 10_000 * k as u64,
+            )
+        })
+        .collect();
+    emit(&format_estimator_study(&studies));
 }
 
 fn simulate_command(args: &SimulateArgs) -> ExitCode {
