@@ -12,7 +12,7 @@ use crate::earth::{earth_rate, lock_in_ppm, lock_in_sfc_ppm, EarthRate};
 use crate::error::{Error, ErrorKind, Result};
 use crate::fit::{self, ExpPolyFit, FitError, Terms, TimeConstantRange};
 use crate::ingest::{Run, RunForm};
-use crate::ml::fit_ml;
+use crate::ml::fit_ml_of_curve;
 use crate::passes::for_each_block;
 use crate::screening::ScreeningReport;
 use crate::series::{
@@ -365,28 +365,19 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         let covariance = parameter_covariance(fit4, &time_s, &period_s, &noise);
         (noise, covariance)
     };
-    // The increments d_i = Θ_i − Θ_{i−1} = (ω_i − Ω_m)·T_i of the paper's curve.
+    // Of the increments d_i = Θ_i − Θ_{i−1} = (ω_i − Ω_m)·T_i of the
+    // paper's curve, taken from Θ where the fit uses them.
     let ml_wanted =
         settings.estimator == Estimator::Ml || revolutions <= ML_BY_DEFAULT_MAX_REVOLUTIONS;
     let ml_of = || {
-        if !ml_wanted {
-            return None;
-        }
-        let mut increment_arcsec = Vec::with_capacity(revolutions);
-        let mut previous = 0.0;
-        for_each_block(0..revolutions, |b| {
-            increment_arcsec.extend(theta[b].iter().map(|&v| {
-                let d = v - previous;
-                previous = v;
-                d
-            }))
-        });
-        Some(fit_ml(
-            &time_s,
-            &period_s,
-            &increment_arcsec,
-            (range.shortest_s, range.longest_s),
-        ))
+        ml_wanted.then(|| {
+            fit_ml_of_curve(
+                &time_s,
+                &period_s,
+                &theta,
+                (range.shortest_s, range.longest_s),
+            )
+        })
     };
     let (four, (fit3, ml_fit)) = crate::parallel::join(
         || {

@@ -425,7 +425,30 @@ pub fn fit_ml_model(
     increment_arcsec: &[f64],
     tau_range_s: (f64, f64),
 ) -> Result<MlFit, MlError> {
-    let series = Series::new(time_s, period_s, increment_arcsec)?;
+    fit_series(
+        model,
+        &Series::new(time_s, period_s, increment_arcsec, false)?,
+        tau_range_s,
+    )
+}
+
+/// [`fit_ml`] from the angle-time curve Θ_i (arcsec) itself: the
+/// increments d_i = Θ_i − Θ_{i−1} (Θ_0 = 0) are taken where they are used,
+/// bit for bit as the caller would make them, without an array of them.
+pub fn fit_ml_of_curve(
+    time_s: &[f64],
+    period_s: &[f64],
+    theta_arcsec: &[f64],
+    tau_range_s: (f64, f64),
+) -> Result<MlFit, MlError> {
+    fit_series(
+        MlModel::FourTerm,
+        &Series::new(time_s, period_s, theta_arcsec, true)?,
+        tau_range_s,
+    )
+}
+
+fn fit_series(model: MlModel, series: &Series, tau_range_s: (f64, f64)) -> Result<MlFit, MlError> {
     let (tau_short_s, tau_long_s) = tau_range_s;
     if !(tau_short_s.is_finite()
         && tau_long_s.is_finite()
@@ -434,14 +457,15 @@ pub fn fit_ml_model(
     {
         return Err(MlError::InvalidRange);
     }
-    if !series.d.iter().any(|&v| v != 0.0) {
+    if !(0..series.len()).any(|i| series.d(i) != 0.0) {
         return Err(MlError::NoVariation);
     }
     let range = LnARange {
         lo: (series.h_s / tau_long_s).ln(),
         hi: (series.h_s / tau_short_s).ln(),
     };
-    let coarse = series.aggregated(AGGREGATED_POINTS);
+    let blocks = series.aggregated(AGGREGATED_POINTS);
+    let coarse = blocks.as_ref().map(|b| b.series(series));
     let mut counter = Counter::default();
     let mean = match model {
         MlModel::FourTerm => Mean::Four,
@@ -450,7 +474,7 @@ pub fn fit_ml_model(
 
     // The model itself.
     let kappa_start = KappaStart::Moments {
-        sigma2_full: moment_sigma2(&series.d),
+        sigma2_full: moment_sigma2(series),
     };
     let mut warm = Warm::default();
     let best = fit_mean(
@@ -464,7 +488,13 @@ pub fn fit_ml_model(
     );
     let n = series.len();
     let sigma2 = best.eval.rss / n as f64;
-    let mean_d2 = series.d.iter().map(|v| v * v).sum::<f64>() / n as f64;
+    let mean_d2 = (0..n)
+        .map(|i| {
+            let v = series.d(i);
+            v * v
+        })
+        .sum::<f64>()
+        / n as f64;
     if !(sigma2 > 1e-24 * mean_d2) || !best.eval.log_likelihood.is_finite() {
         return Err(MlError::NoVariation);
     }
@@ -607,7 +637,7 @@ pub fn cramer_rao_bound(
     q_arcsec2_per_s: f64,
 ) -> Result<[[f64; 4]; 4], MlError> {
     let zeros = vec![0.0; time_s.len()];
-    let series = Series::new(time_s, period_s, &zeros)?;
+    let series = Series::new(time_s, period_s, &zeros, false)?;
     let sigma2 = sigma_phi_arcsec * sigma_phi_arcsec;
     if !(sigma2 > 0.0
         && sigma2.is_finite()
@@ -638,8 +668,8 @@ pub fn alpha_profile(
     increment_arcsec: &[f64],
     alpha_per_s: &[f64],
 ) -> Result<Vec<f64>, MlError> {
-    let series = Series::new(time_s, period_s, increment_arcsec)?;
-    if !series.d.iter().any(|&v| v != 0.0) {
+    let series = Series::new(time_s, period_s, increment_arcsec, false)?;
+    if !(0..series.len()).any(|i| series.d(i) != 0.0) {
         return Err(MlError::NoVariation);
     }
     let mean = match model {
@@ -672,31 +702,64 @@ pub fn alpha_profile(
 // Data
 
 /// The increments in scaled time, and the block sums of the coarse search.
+/// The full series borrows the caller's columns and scales them where they
+/// are used (a million-row run keeps no scaled copies).
 struct Series<'a> {
-    /// s_i = (t_i − t_0)/h ∈ (0, 1], end of increment i (s_0 = 0).
-    s: Vec<f64>,
-    /// T_i/h: the b1 column.
-    x1: Vec<f64>,
-    /// d_i (arcsec): the caller's increments, or their block sums.
-    d: std::borrow::Cow<'a, [f64]>,
+    /// t_i (s), or for block sums s_i itself (`origin` 0, `unit` 1).
+    time: &'a [f64],
+    /// T_i (s), or for block sums their sum over h.
+    period: &'a [f64],
+    /// The caller's increments, their block sums, or the curve Θ whose
+    /// differences they are (`differenced`).
+    d: &'a [f64],
+    differenced: bool,
+    /// s_i = (time_i − origin)/unit, x1_i = period_i/unit.
+    origin: f64,
+    unit: f64,
     h_s: f64,
     t0_s: f64,
     /// T̄ (s) of the full series: κ = ρ·T̄.
     mean_period_s: f64,
 }
 
+/// The owned columns of block sums, which a coarse [`Series`] borrows.
+struct Blocks {
+    s: Vec<f64>,
+    x1: Vec<f64>,
+    d: Vec<f64>,
+}
+
+impl Blocks {
+    fn series<'b>(&'b self, full: &Series) -> Series<'b> {
+        Series {
+            time: &self.s,
+            period: &self.x1,
+            d: &self.d,
+            differenced: false,
+            origin: 0.0,
+            unit: 1.0,
+            h_s: full.h_s,
+            t0_s: full.t0_s,
+            mean_period_s: full.mean_period_s,
+        }
+    }
+}
+
 impl<'a> Series<'a> {
+    /// The series of increments `values`, or of the differences of the
+    /// curve `values` when `differenced`.
     fn new(
-        time_s: &[f64],
-        period_s: &[f64],
-        increment_arcsec: &'a [f64],
+        time_s: &'a [f64],
+        period_s: &'a [f64],
+        values: &'a [f64],
+        differenced: bool,
     ) -> Result<Series<'a>, MlError> {
         let n = time_s.len();
-        if period_s.len() != n || increment_arcsec.len() != n {
+        if period_s.len() != n || values.len() != n {
             return Err(MlError::LengthMismatch {
                 time: n,
                 period: period_s.len(),
-                increment: increment_arcsec.len(),
+                increment: values.len(),
             });
         }
         if n < MIN_REVOLUTIONS {
@@ -706,10 +769,7 @@ impl<'a> Series<'a> {
             });
         }
         for i in 0..n {
-            if !(time_s[i].is_finite()
-                && period_s[i].is_finite()
-                && increment_arcsec[i].is_finite())
-            {
+            if !(time_s[i].is_finite() && period_s[i].is_finite() && values[i].is_finite()) {
                 return Err(MlError::NotFinite { row: i });
             }
             if !(period_s[i] > 0.0) {
@@ -725,18 +785,51 @@ impl<'a> Series<'a> {
         if !(h_s > 0.0 && h_s.is_finite() && total_period_s.is_finite()) {
             return Err(MlError::TimeNotIncreasing { row: 0 });
         }
-        Ok(Series {
-            s: time_s.iter().map(|t| (t - t0_s) / h_s).collect(),
-            x1: period_s.iter().map(|p| p / h_s).collect(),
-            d: std::borrow::Cow::Borrowed(increment_arcsec),
+        let series = Series {
+            time: time_s,
+            period: period_s,
+            d: values,
+            differenced,
+            origin: t0_s,
+            unit: h_s,
             h_s,
             t0_s,
             mean_period_s: total_period_s / n as f64,
-        })
+        };
+        // Differences of finite values can still overflow.
+        if differenced {
+            if let Some(row) = (0..n).find(|&i| !series.d(i).is_finite()) {
+                return Err(MlError::NotFinite { row });
+            }
+        }
+        Ok(series)
     }
 
     fn len(&self) -> usize {
         self.d.len()
+    }
+
+    /// s_i = (t_i − t_0)/h ∈ (0, 1], end of increment i (s_0 = 0).
+    #[inline(always)]
+    fn s(&self, i: usize) -> f64 {
+        (self.time[i] - self.origin) / self.unit
+    }
+
+    /// T_i/h: the b1 column.
+    #[inline(always)]
+    fn x1(&self, i: usize) -> f64 {
+        self.period[i] / self.unit
+    }
+
+    /// d_i (arcsec).
+    #[inline(always)]
+    fn d(&self, i: usize) -> f64 {
+        if self.differenced {
+            let previous = if i == 0 { 0.0 } else { self.d[i - 1] };
+            self.d[i] - previous
+        } else {
+            self.d[i]
+        }
     }
 
     /// Block sums to at most `target` points; `None` when the series is
@@ -744,7 +837,7 @@ impl<'a> Series<'a> {
     /// from the first revolution (the exponential lives at the start: a
     /// time constant of a few revolutions stays resolved), half uniformly.
     /// Any partition keeps the model and the noise form exact.
-    fn aggregated(&self, target: usize) -> Option<Series<'static>> {
+    fn aggregated(&self, target: usize) -> Option<Blocks> {
         let n = self.len();
         let half = (target / 2).max(1);
         if n <= target + target / 2 {
@@ -766,19 +859,12 @@ impl<'a> Series<'a> {
             if end <= begin {
                 continue;
             }
-            s.push(self.s[end - 1]);
-            x1.push(self.x1[begin..end].iter().sum());
-            d.push(self.d[begin..end].iter().sum());
+            s.push(self.s(end - 1));
+            x1.push((begin..end).map(|i| self.x1(i)).sum());
+            d.push((begin..end).map(|i| self.d(i)).sum());
             begin = end;
         }
-        Some(Series {
-            s,
-            x1,
-            d: std::borrow::Cow::Owned(d),
-            h_s: self.h_s,
-            t0_s: self.t0_s,
-            mean_period_s: self.mean_period_s,
-        })
+        Some(Blocks { s, x1, d })
     }
 }
 
@@ -935,7 +1021,7 @@ fn sweep<const W: usize>(
     let c = kappa * series.h_s / series.mean_period_s; // κ·T_i/T̄ = c·x1_i
     let (mut log_det, mut product) = (0.0f64, 1.0f64);
     for i in 0..series.len() {
-        let diag = 2.0 + c * series.x1[i];
+        let diag = 2.0 + c * series.x1(i);
         let dd = diag - inv_prev; // D_i ≥ 1
         let inv = 1.0 / dd;
         let scale = inv.sqrt();
@@ -976,8 +1062,8 @@ impl Ldl {
         self.inv.reserve(n);
         let mut inv_prev = 0.0f64;
         let (mut log_det, mut product) = (0.0f64, 1.0f64);
-        for &x1 in &series.x1 {
-            let dd = 2.0 + c * x1 - inv_prev;
+        for i in 0..n {
+            let dd = 2.0 + c * series.x1(i) - inv_prev;
             let inv = 1.0 / dd;
             self.inv.push(inv);
             inv_prev = inv;
@@ -1251,9 +1337,11 @@ fn evaluate(
     warm: Option<&mut Warm>,
 ) -> Eval {
     let n = series.len();
-    let s = &series.s;
-    let x1 = &series.x1;
-    let d = &series.d;
+    let (s, x1, d) = (
+        |i: usize| series.s(i),
+        |i: usize| series.x1(i),
+        |i: usize| series.d(i),
+    );
     let derivative = derivative || (warm.is_some() && mean.has_exponential());
     let plain = |ll, rss, beta, llr| Eval {
         log_likelihood: ll,
@@ -1271,7 +1359,7 @@ fn evaluate(
                 || {
                     let mut ex = ExpColumns::new(a);
                     let mut qc = QuadColumn::new();
-                    move |i| [x1[i], qc.next(s[i]), ex.next(s[i]).0, d[i]]
+                    move |i| [x1(i), qc.next(s(i)), ex.next(s(i)).0, d(i)]
                 },
                 None,
             );
@@ -1286,8 +1374,8 @@ fn evaluate(
                     let mut ex = ExpColumns::new(a);
                     let mut qc = QuadColumn::new();
                     move |i| {
-                        let (x3, dx3) = ex.next(s[i]);
-                        [x1[i], qc.next(s[i]), x3, dx3, d[i]]
+                        let (x3, dx3) = ex.next(s(i));
+                        [x1(i), qc.next(s(i)), x3, dx3, d(i)]
                     }
                 },
                 warm.map(|w| (&mut w.four, &mut w.ldl)),
@@ -1314,7 +1402,7 @@ fn evaluate(
                 kappa,
                 || {
                     let mut ex = ExpColumns::new(a);
-                    move |i| [x1[i], ex.next(s[i]).0, d[i]]
+                    move |i| [x1(i), ex.next(s(i)).0, d(i)]
                 },
                 None,
             );
@@ -1328,8 +1416,8 @@ fn evaluate(
                 || {
                     let mut ex = ExpColumns::new(a);
                     move |i| {
-                        let (x3, dx3) = ex.next(s[i]);
-                        [x1[i], x3, dx3, d[i]]
+                        let (x3, dx3) = ex.next(s(i));
+                        [x1(i), x3, dx3, d(i)]
                     }
                 },
                 warm.map(|w| (&mut w.three, &mut w.ldl)),
@@ -1361,7 +1449,7 @@ fn evaluate(
                 kappa,
                 || {
                     let mut qc = QuadColumn::new();
-                    move |i| [x1[i], qc.next(s[i]), d[i]]
+                    move |i| [x1(i), qc.next(s(i)), d(i)]
                 },
                 warm.map(|w| (&mut w.quadratic, &mut w.ldl)),
             );
@@ -1372,7 +1460,7 @@ fn evaluate(
             let (r, ld) = pass::<2, _>(
                 series,
                 kappa,
-                || |i| [x1[i], d[i]],
+                || |i| [x1(i), d(i)],
                 warm.map(|w| (&mut w.linear, &mut w.ldl)),
             );
             let (ll, rss, c, llr) = finish(n, &r, 1, ld);
@@ -1653,18 +1741,20 @@ enum KappaStart {
 /// σ_φ² from the lag structure of the second differences of d, which the
 /// smooth terms do not reach: with g_i = d_{i+1} − d_i, E g² = 6σ_φ² + 2qT
 /// and E g_i g_{i+1} = −4σ_φ² − qT, so σ_φ² = −(E g² + 2 E g_i g_{i+1})/2.
-fn moment_sigma2(d: &[f64]) -> f64 {
-    let (mut g0, mut g1, mut count) = (0.0f64, 0.0f64, 0usize);
-    for w in d.windows(3) {
+fn moment_sigma2(series: &Series) -> f64 {
+    let n = series.len();
+    if n < 3 {
+        return 0.0;
+    }
+    let (mut g0, mut g1) = (0.0f64, 0.0f64);
+    let mut w = [0.0, series.d(0), series.d(1)];
+    for i in 2..n {
+        w = [w[1], w[2], series.d(i)];
         let (ga, gb) = (w[1] - w[0], w[2] - w[1]);
         g0 += ga * ga;
         g1 += ga * gb;
-        count += 1;
     }
-    if count == 0 {
-        return 0.0;
-    }
-    -(g0 + 2.0 * g1) / (2.0 * count as f64)
+    -(g0 + 2.0 * g1) / (2.0 * (n - 2) as f64)
 }
 
 /// Coarse search on the block sums (or the series itself when short), then
@@ -2104,7 +2194,7 @@ pub fn linear_profile_deviance(
     quantity: LinearQuantity,
     value: f64,
 ) -> Result<f64, MlError> {
-    let series = Series::new(time_s, period_s, increment_arcsec)?;
+    let series = Series::new(time_s, period_s, increment_arcsec, false)?;
     let mean = match model {
         MlModel::FourTerm => Mean::Four,
         MlModel::ThreeTerm => Mean::Three,
@@ -2294,8 +2384,7 @@ fn davies_arc_length(
         .ceil()
         .max(2.0) as usize;
     let kappa = ln_kappa.exp();
-    let s = &series.s;
-    let x1 = &series.x1;
+    let (s, x1) = (|i: usize| series.s(i), |i: usize| series.x1(i));
     let mut total = 0.0;
     let mut ln_a_prev = range.lo;
     for k in 1..=steps {
@@ -2310,7 +2399,7 @@ fn davies_arc_length(
                 let (r, _) = pass_givens::<4>(
                     series,
                     kappa,
-                    |i| [x1[i], qc.next(s[i]), e0.next(s[i]).0, e1.next(s[i]).0],
+                    |i| [x1(i), qc.next(s(i)), e0.next(s(i)).0, e1.next(s(i)).0],
                     None,
                 );
                 (r[2][2], r[2][3], r[3][3])
@@ -2319,7 +2408,7 @@ fn davies_arc_length(
                 let (r, _) = pass_givens::<3>(
                     series,
                     kappa,
-                    |i| [x1[i], e0.next(s[i]).0, e1.next(s[i]).0],
+                    |i| [x1(i), e0.next(s(i)).0, e1.next(s(i)).0],
                     None,
                 );
                 (r[1][1], r[1][2], r[2][2])
@@ -2505,17 +2594,17 @@ fn whiteness_of_fit(
     let mut sums = WhitenessSums::new(series.len());
     let (mut z, mut inv_prev) = (0.0f64, 0.0f64);
     for i in 0..series.len() {
-        let s = series.s[i];
-        let mut fitted = beta[0] * series.x1[i];
+        let (s, x1) = (series.s(i), series.x1(i));
+        let mut fitted = beta[0] * x1;
         if matches!(mean, Mean::Four | Mean::Quadratic) {
             fitted += beta[1] * qc.next(s);
         }
         if mean.has_exponential() {
             fitted += beta[2] * ex.next(s).0;
         }
-        let dd = 2.0 + c * series.x1[i] - inv_prev;
+        let dd = 2.0 + c * x1 - inv_prev;
         let inv = 1.0 / dd;
-        z = (series.d[i] - fitted) + z * inv_prev;
+        z = (series.d(i) - fitted) + z * inv_prev;
         sums.push(z * inv.sqrt() / sigma);
         inv_prev = inv;
     }
@@ -2827,7 +2916,7 @@ mod tests {
     #[test]
     fn tridiagonal_pass_matches_the_dense_likelihood() {
         let (time, period, d) = run(60, 3, 0.4, 0.0144);
-        let series = Series::new(&time, &period, &d).unwrap();
+        let series = Series::new(&time, &period, &d, false).unwrap();
         for &(alpha, sigma2, q) in &[(4.8e-4, 0.16, 0.0144), (1e-2, 0.3, 1e-4), (1e-5, 0.01, 0.5)] {
             let kappa = q * series.mean_period_s / sigma2;
             let e = evaluate(&series, Mean::Four, alpha * series.h_s, kappa, false, None);
@@ -2863,13 +2952,13 @@ mod tests {
     #[test]
     fn derivative_column_matches_finite_differences() {
         let (time, period, d) = run(50, 9, 0.4, 0.0144);
-        let series = Series::new(&time, &period, &d).unwrap();
+        let series = Series::new(&time, &period, &d, false).unwrap();
         let a = 4.8e-4 * series.h_s;
         let h = 1e-3 * a;
         let mut plus = ExpColumns::new(a + h);
         let mut minus = ExpColumns::new(a - h);
         let mut at = ExpColumns::new(a);
-        for &s in &series.s {
+        for s in (0..series.len()).map(|i| series.s(i)) {
             let fd = (plus.next(s).0 - minus.next(s).0) / (2.0 * h);
             let (_, dx3) = at.next(s);
             assert!((fd - dx3).abs() < 1e-7 * dx3.abs().max(1e-12), "{fd} {dx3}");
@@ -2880,28 +2969,61 @@ mod tests {
     fn block_sums_keep_the_model() {
         // The block sum of increments is the increment between block ends.
         let (time, period, d) = run(10_000, 5, 0.4, 0.0144);
-        let series = Series::new(&time, &period, &d).unwrap();
+        let series = Series::new(&time, &period, &d, false).unwrap();
         let small = series.aggregated(1000).unwrap();
-        assert!(small.len() <= 1000);
+        assert!(small.s.len() <= 1000);
         let a = 2.0;
         let mut fine = ExpColumns::new(a);
         let mut coarse = ExpColumns::new(a);
         let (mut sum, mut j) = (0.0, 0);
-        for &s in &series.s {
+        for s in (0..series.len()).map(|i| series.s(i)) {
             sum += fine.next(s).0;
-            if j < small.len() && s == small.s[j] {
+            if j < small.s.len() && s == small.s[j] {
                 let x = coarse.next(small.s[j]).0;
                 assert!((x - sum).abs() < 1e-12, "{x} {sum}");
                 sum = 0.0;
                 j += 1;
             }
         }
-        assert_eq!(j, small.len());
+        assert_eq!(j, small.s.len());
         // The first blocks are single revolutions.
-        assert_eq!(small.s[0], series.s[0]);
-        assert_eq!(small.s[1], series.s[1]);
+        assert_eq!(small.s[0], series.s(0));
+        assert_eq!(small.s[1], series.s(1));
         let total: f64 = small.d.iter().sum::<f64>() - d.iter().sum::<f64>();
         assert!(total.abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_curve_gives_the_fit_of_its_increments() {
+        let (time, period, d) = run(3000, 13, 0.4, 0.0144);
+        let theta: Vec<f64> = d
+            .iter()
+            .scan(0.0, |t, &v| {
+                *t += v;
+                Some(*t)
+            })
+            .collect();
+        let mut previous = 0.0;
+        let increments: Vec<f64> = theta
+            .iter()
+            .map(|&v| {
+                let d = v - previous;
+                previous = v;
+                d
+            })
+            .collect();
+        let r = (4.4, 1e6);
+        assert_eq!(
+            fit_ml_of_curve(&time, &period, &theta, r),
+            fit_ml(&time, &period, &increments, r)
+        );
+        let mut bad = theta.clone();
+        bad[9] = f64::MAX;
+        bad[10] = -f64::MAX;
+        assert_eq!(
+            fit_ml_of_curve(&time, &period, &bad, r),
+            Err(MlError::NotFinite { row: 10 })
+        );
     }
 
     #[test]
@@ -3052,7 +3174,7 @@ mod bench {
         let d: Vec<f64> = (0..n)
             .map(|i| ((i * 7919) % 1000) as f64 * 1e-3 - 0.5)
             .collect();
-        let series = Series::new(&time, &period, &d).unwrap();
+        let series = Series::new(&time, &period, &d, false).unwrap();
         let a = 4.8e-4 * series.h_s;
         let time_it = |name: &str, f: &dyn Fn() -> f64| {
             let t = std::time::Instant::now();
@@ -3099,14 +3221,14 @@ mod bench {
             l.log_det
         });
         time_it("series", &|| {
-            Series::new(&time, &period, &d)
+            Series::new(&time, &period, &d, false)
                 .map(|s| s.h_s)
                 .unwrap_or(0.0)
         });
         time_it("exp only", &|| {
             let mut e = ExpColumns::new(a);
-            series.s.iter().map(|&s| e.next(s).0).sum()
+            (0..series.len()).map(|i| e.next(series.s(i)).0).sum()
         });
-        time_it("moments", &|| moment_sigma2(&series.d));
+        time_it("moments", &|| moment_sigma2(&series));
     }
 }
