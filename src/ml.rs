@@ -150,6 +150,11 @@ const CHI2_1_95: f64 = 3.841_458_820_694_124;
 pub const EXACT_PROFILE_MAX_POINTS: usize = 50_000;
 /// Lags of the Ljung–Box test.
 pub const LJUNG_BOX_LAGS: usize = 10;
+/// Longest series whose LDLᵀ factor is kept between passes ([`Ldl`], 8
+/// bytes an increment); longer ones redo its recurrence in every pass,
+/// which costs little beside the row's exponential and keeps a million-row
+/// fit within the analysis's own columns.
+const LDL_CACHE_MAX_POINTS: usize = 250_000;
 /// Significance below which the noise model is declared not to hold.
 pub const NOISE_MODEL_ALPHA: f64 = 0.01;
 
@@ -1001,7 +1006,7 @@ fn sweep<const W: usize>(
 ) -> f64 {
     let mut z = [0.0f64; W];
     let mut inv_prev = 0.0f64; // 1/D_{i−1}; no coupling before the first
-    if let Some(cache) = ldl {
+    if let Some(cache) = ldl.filter(|_| series.len() <= LDL_CACHE_MAX_POINTS) {
         if cache.kappa != kappa || cache.inv.len() != series.len() {
             cache.fill(series, kappa);
         }
@@ -1044,7 +1049,7 @@ fn sweep<const W: usize>(
 
 /// The LDLᵀ factor of A(κ) on every increment, kept for the passes at the
 /// same κ (the Gauss–Newton steps and the profile of α change only α): its
-/// recurrence, a division in a chain, is then not redone.
+/// recurrence, a division in a chain, is then not redone (up to [`LDL_CACHE_MAX_POINTS`]).
 #[derive(Debug, Default, Clone)]
 struct Ldl {
     kappa: f64,
@@ -1240,6 +1245,39 @@ impl ExpColumns {
     }
 }
 
+/// s_i of rows taken in order, each computed a row ahead: its division
+/// then overlaps the previous row's work instead of delaying the row's
+/// exponential (out of order it is computed where it is asked for).
+struct ScaledTime<'s, 'a> {
+    series: &'s Series<'a>,
+    next_row: usize,
+    next: f64,
+}
+
+impl<'s, 'a> ScaledTime<'s, 'a> {
+    fn new(series: &'s Series<'a>) -> Self {
+        ScaledTime {
+            series,
+            next_row: 0,
+            next: series.s(0),
+        }
+    }
+
+    #[inline(always)]
+    fn at(&mut self, i: usize) -> f64 {
+        let s = if i == self.next_row {
+            self.next
+        } else {
+            self.series.s(i)
+        };
+        self.next_row = i + 1;
+        if self.next_row < self.series.len() {
+            self.next = self.series.s(self.next_row);
+        }
+        s
+    }
+}
+
 /// The quadratic column X2_i = u_i² − u_{i−1}², u = 2s − 1.
 struct QuadColumn {
     u_prev: f64,
@@ -1337,11 +1375,7 @@ fn evaluate(
     warm: Option<&mut Warm>,
 ) -> Eval {
     let n = series.len();
-    let (s, x1, d) = (
-        |i: usize| series.s(i),
-        |i: usize| series.x1(i),
-        |i: usize| series.d(i),
-    );
+    let (x1, d) = (|i: usize| series.x1(i), |i: usize| series.d(i));
     let derivative = derivative || (warm.is_some() && mean.has_exponential());
     let plain = |ll, rss, beta, llr| Eval {
         log_likelihood: ll,
@@ -1357,9 +1391,13 @@ fn evaluate(
                 series,
                 kappa,
                 || {
-                    let mut ex = ExpColumns::new(a);
-                    let mut qc = QuadColumn::new();
-                    move |i| [x1(i), qc.next(s(i)), ex.next(s(i)).0, d(i)]
+                    let (mut ex, mut qc) = (ExpColumns::new(a), QuadColumn::new());
+                    let mut s = ScaledTime::new(series);
+                    #[inline(always)]
+                    move |i| {
+                        let s = s.at(i);
+                        [x1(i), qc.next(s), ex.next(s).0, d(i)]
+                    }
                 },
                 None,
             );
@@ -1371,11 +1409,13 @@ fn evaluate(
                 series,
                 kappa,
                 || {
-                    let mut ex = ExpColumns::new(a);
-                    let mut qc = QuadColumn::new();
+                    let (mut ex, mut qc) = (ExpColumns::new(a), QuadColumn::new());
+                    let mut s = ScaledTime::new(series);
+                    #[inline(always)]
                     move |i| {
-                        let (x3, dx3) = ex.next(s(i));
-                        [x1(i), qc.next(s(i)), x3, dx3, d(i)]
+                        let s = s.at(i);
+                        let (x3, dx3) = ex.next(s);
+                        [x1(i), qc.next(s), x3, dx3, d(i)]
                     }
                 },
                 warm.map(|w| (&mut w.four, &mut w.ldl)),
@@ -1402,7 +1442,9 @@ fn evaluate(
                 kappa,
                 || {
                     let mut ex = ExpColumns::new(a);
-                    move |i| [x1(i), ex.next(s(i)).0, d(i)]
+                    let mut s = ScaledTime::new(series);
+                    #[inline(always)]
+                    move |i| [x1(i), ex.next(s.at(i)).0, d(i)]
                 },
                 None,
             );
@@ -1415,8 +1457,10 @@ fn evaluate(
                 kappa,
                 || {
                     let mut ex = ExpColumns::new(a);
+                    let mut s = ScaledTime::new(series);
+                    #[inline(always)]
                     move |i| {
-                        let (x3, dx3) = ex.next(s(i));
+                        let (x3, dx3) = ex.next(s.at(i));
                         [x1(i), x3, dx3, d(i)]
                     }
                 },
@@ -1449,7 +1493,9 @@ fn evaluate(
                 kappa,
                 || {
                     let mut qc = QuadColumn::new();
-                    move |i| [x1(i), qc.next(s(i)), d(i)]
+                    let mut s = ScaledTime::new(series);
+                    #[inline(always)]
+                    move |i| [x1(i), qc.next(s.at(i)), d(i)]
                 },
                 warm.map(|w| (&mut w.quadratic, &mut w.ldl)),
             );
@@ -1460,7 +1506,10 @@ fn evaluate(
             let (r, ld) = pass::<2, _>(
                 series,
                 kappa,
-                || |i| [x1(i), d(i)],
+                || {
+                    #[inline(always)]
+                    |i| [x1(i), d(i)]
+                },
                 warm.map(|w| (&mut w.linear, &mut w.ldl)),
             );
             let (ll, rss, c, llr) = finish(n, &r, 1, ld);
