@@ -1098,7 +1098,14 @@ fn pass_givens<const W: usize>(
         Givens::<W>::new(),
         Givens::<W>::new(),
     ];
-    let log_det = sweep(series, kappa, row, |i, w| qr[i & 3].push(w), ldl);
+    let log_det = sweep(
+        series,
+        kappa,
+        row,
+        #[inline(always)]
+        |i, w| qr[i & 3].push(w),
+        ldl,
+    );
     let [mut total, q1, q2, q3] = qr;
     for part in [q1, q2, q3] {
         for row in part.finish() {
@@ -1121,6 +1128,7 @@ fn pass_preconditioned<const W: usize>(
         series,
         kappa,
         row,
+        #[inline(always)]
         |_, w| {
             let mut u = [0.0f64; W];
             for j in 0..W {
