@@ -1239,6 +1239,7 @@ fn peak_memory_stays_under_three_times_the_file() {
     let short_path = short.to_str().unwrap();
     for args in [
         vec!["analyze", "--json", short_path],
+        vec!["analyze", "--estimator", "ml", "--json", short_path],
         vec!["analyze", "--json", "--series", series.to_str().unwrap(), short_path],
         vec!["plot", "--out-dir", figures.to_str().unwrap(), short_path],
         vec!["correct", "--model", model.to_str().unwrap(), short_path],
