@@ -483,7 +483,7 @@ fn fit_series(model: MlModel, series: &Series, tau_range_s: (f64, f64)) -> Resul
     };
     let mut warm = Warm::default();
     let best = fit_mean(
-        &series,
+        series,
         coarse.as_ref(),
         mean,
         range,
@@ -508,8 +508,8 @@ fn fit_series(model: MlModel, series: &Series, tau_range_s: (f64, f64)) -> Resul
     let exact = n <= EXACT_PROFILE_MAX_POINTS;
     // At an end of the range the maximum is not a stationary point; the
     // interval is then open on that side.
-    let alpha_ci = profile_interval(&series, mean, &best, range, exact, &mut counter, &mut warm);
-    let linear_ci95 = linear_profile_intervals(&series, mean, &best, alpha_ci, range, &mut counter, &mut warm);
+    let alpha_ci = profile_interval(series, mean, &best, range, exact, &mut counter, &mut warm);
+    let linear_ci95 = linear_profile_intervals(series, mean, &best, alpha_ci, range, &mut counter, &mut warm);
 
     // Nested models for the likelihood-ratio tests.
     let lr_b2 = match mean {
@@ -519,7 +519,7 @@ fn fit_series(model: MlModel, series: &Series, tau_range_s: (f64, f64)) -> Resul
                 coarse: best.coarse_ln_kappa,
             };
             let nested = fit_mean(
-                &series,
+                series,
                 coarse.as_ref(),
                 Mean::Three,
                 range,
@@ -538,7 +538,7 @@ fn fit_series(model: MlModel, series: &Series, tau_range_s: (f64, f64)) -> Resul
     };
     let no_exp = mean.without_exponential();
     let nested = fit_noise_only(
-        &series,
+        series,
         coarse.as_ref(),
         no_exp,
         &best,
@@ -547,7 +547,7 @@ fn fit_series(model: MlModel, series: &Series, tau_range_s: (f64, f64)) -> Resul
     );
     let stat = (2.0 * (best.eval.log_likelihood - nested.eval.log_likelihood)).max(0.0);
     let davies_length = davies_arc_length(
-        coarse.as_ref().unwrap_or(&series),
+        coarse.as_ref().unwrap_or(series),
         no_exp,
         nested.ln_kappa,
         range,
@@ -562,7 +562,7 @@ fn fit_series(model: MlModel, series: &Series, tau_range_s: (f64, f64)) -> Resul
 
     // Whiteness of the whitened residuals.
     let whiteness = whiteness_of_fit(
-        &series,
+        series,
         mean,
         best.ln_a.exp(),
         best.ln_kappa.exp(),
@@ -582,7 +582,7 @@ fn fit_series(model: MlModel, series: &Series, tau_range_s: (f64, f64)) -> Resul
     let f0 = best.eval.restricted_log_likelihood;
     let mut at = |lk: f64, warm: &mut Warm| {
         calls += 1;
-        evaluate(&series, mean, a_hat, lk.exp(), false, Some(warm)).restricted_log_likelihood
+        evaluate(series, mean, a_hat, lk.exp(), false, Some(warm)).restricted_log_likelihood
     };
     let (fm, fp) = (at(lk_hat - delta, &mut warm), at(lk_hat + delta, &mut warm));
     let curvature = fm - 2.0 * f0 + fp;
@@ -595,12 +595,12 @@ fn fit_series(model: MlModel, series: &Series, tau_range_s: (f64, f64)) -> Resul
         (lk_hat + step).clamp(KAPPA_MIN.ln(), KAPPA_MAX.ln())
     } else {
         refine_kappa_by(
-            &series, mean, a_hat, lk_hat, delta, 2e-3, &mut calls, &mut warm, true,
+            series, mean, a_hat, lk_hat, delta, 2e-3, &mut calls, &mut warm, true,
         )
         .0
     };
     let reml = evaluate(
-        &series,
+        series,
         mean,
         best.ln_a.exp(),
         ln_kappa_reml.exp(),
@@ -616,7 +616,7 @@ fn fit_series(model: MlModel, series: &Series, tau_range_s: (f64, f64)) -> Resul
 
     Ok(assemble(
         model,
-        &series,
+        series,
         &best,
         alpha_ci,
         linear_ci95,
