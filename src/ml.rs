@@ -150,6 +150,11 @@ const CHI2_1_95: f64 = 3.841_458_820_694_124;
 pub const EXACT_PROFILE_MAX_POINTS: usize = 50_000;
 /// Lags of the Ljung–Box test.
 pub const LJUNG_BOX_LAGS: usize = 10;
+/// Longest series whose LDLᵀ factor is kept between passes ([`Ldl`], 8
+/// bytes an increment); longer ones redo its recurrence in every pass,
+/// which costs little beside the row's exponential and keeps a million-row
+/// fit within the analysis's own columns.
+const LDL_CACHE_MAX_POINTS: usize = 250_000;
 /// Significance below which the noise model is declared not to hold.
 pub const NOISE_MODEL_ALPHA: f64 = 0.01;
 
@@ -425,7 +430,30 @@ pub fn fit_ml_model(
     increment_arcsec: &[f64],
     tau_range_s: (f64, f64),
 ) -> Result<MlFit, MlError> {
-    let series = Series::new(time_s, period_s, increment_arcsec)?;
+    fit_series(
+        model,
+        &Series::new(time_s, period_s, increment_arcsec, false)?,
+        tau_range_s,
+    )
+}
+
+/// [`fit_ml`] from the angle-time curve Θ_i (arcsec) itself: the
+/// increments d_i = Θ_i − Θ_{i−1} (Θ_0 = 0) are taken where they are used,
+/// bit for bit as the caller would make them, without an array of them.
+pub fn fit_ml_of_curve(
+    time_s: &[f64],
+    period_s: &[f64],
+    theta_arcsec: &[f64],
+    tau_range_s: (f64, f64),
+) -> Result<MlFit, MlError> {
+    fit_series(
+        MlModel::FourTerm,
+        &Series::new(time_s, period_s, theta_arcsec, true)?,
+        tau_range_s,
+    )
+}
+
+fn fit_series(model: MlModel, series: &Series, tau_range_s: (f64, f64)) -> Result<MlFit, MlError> {
     let (tau_short_s, tau_long_s) = tau_range_s;
     if !(tau_short_s.is_finite()
         && tau_long_s.is_finite()
@@ -434,14 +462,15 @@ pub fn fit_ml_model(
     {
         return Err(MlError::InvalidRange);
     }
-    if !series.d.iter().any(|&v| v != 0.0) {
+    if !(0..series.len()).any(|i| series.d(i) != 0.0) {
         return Err(MlError::NoVariation);
     }
     let range = LnARange {
         lo: (series.h_s / tau_long_s).ln(),
         hi: (series.h_s / tau_short_s).ln(),
     };
-    let coarse = series.aggregated(AGGREGATED_POINTS);
+    let blocks = series.aggregated(AGGREGATED_POINTS);
+    let coarse = blocks.as_ref().map(|b| b.series(series));
     let mut counter = Counter::default();
     let mean = match model {
         MlModel::FourTerm => Mean::Four,
@@ -450,11 +479,11 @@ pub fn fit_ml_model(
 
     // The model itself.
     let kappa_start = KappaStart::Moments {
-        sigma2_full: moment_sigma2(&series.d),
+        sigma2_full: moment_sigma2(series),
     };
     let mut warm = Warm::default();
     let best = fit_mean(
-        &series,
+        series,
         coarse.as_ref(),
         mean,
         range,
@@ -464,7 +493,13 @@ pub fn fit_ml_model(
     );
     let n = series.len();
     let sigma2 = best.eval.rss / n as f64;
-    let mean_d2 = series.d.iter().map(|v| v * v).sum::<f64>() / n as f64;
+    let mean_d2 = (0..n)
+        .map(|i| {
+            let v = series.d(i);
+            v * v
+        })
+        .sum::<f64>()
+        / n as f64;
     if !(sigma2 > 1e-24 * mean_d2) || !best.eval.log_likelihood.is_finite() {
         return Err(MlError::NoVariation);
     }
@@ -473,8 +508,8 @@ pub fn fit_ml_model(
     let exact = n <= EXACT_PROFILE_MAX_POINTS;
     // At an end of the range the maximum is not a stationary point; the
     // interval is then open on that side.
-    let alpha_ci = profile_interval(&series, mean, &best, range, exact, &mut counter, &mut warm);
-    let linear_ci95 = linear_profile_intervals(&series, mean, &best, alpha_ci, range, &mut counter, &mut warm);
+    let alpha_ci = profile_interval(series, mean, &best, range, exact, &mut counter, &mut warm);
+    let linear_ci95 = linear_profile_intervals(series, mean, &best, alpha_ci, range, &mut counter, &mut warm);
 
     // Nested models for the likelihood-ratio tests.
     let lr_b2 = match mean {
@@ -484,7 +519,7 @@ pub fn fit_ml_model(
                 coarse: best.coarse_ln_kappa,
             };
             let nested = fit_mean(
-                &series,
+                series,
                 coarse.as_ref(),
                 Mean::Three,
                 range,
@@ -503,7 +538,7 @@ pub fn fit_ml_model(
     };
     let no_exp = mean.without_exponential();
     let nested = fit_noise_only(
-        &series,
+        series,
         coarse.as_ref(),
         no_exp,
         &best,
@@ -512,7 +547,7 @@ pub fn fit_ml_model(
     );
     let stat = (2.0 * (best.eval.log_likelihood - nested.eval.log_likelihood)).max(0.0);
     let davies_length = davies_arc_length(
-        coarse.as_ref().unwrap_or(&series),
+        coarse.as_ref().unwrap_or(series),
         no_exp,
         nested.ln_kappa,
         range,
@@ -527,7 +562,7 @@ pub fn fit_ml_model(
 
     // Whiteness of the whitened residuals.
     let whiteness = whiteness_of_fit(
-        &series,
+        series,
         mean,
         best.ln_a.exp(),
         best.ln_kappa.exp(),
@@ -547,7 +582,7 @@ pub fn fit_ml_model(
     let f0 = best.eval.restricted_log_likelihood;
     let mut at = |lk: f64, warm: &mut Warm| {
         calls += 1;
-        evaluate(&series, mean, a_hat, lk.exp(), false, Some(warm)).restricted_log_likelihood
+        evaluate(series, mean, a_hat, lk.exp(), false, Some(warm)).restricted_log_likelihood
     };
     let (fm, fp) = (at(lk_hat - delta, &mut warm), at(lk_hat + delta, &mut warm));
     let curvature = fm - 2.0 * f0 + fp;
@@ -560,12 +595,12 @@ pub fn fit_ml_model(
         (lk_hat + step).clamp(KAPPA_MIN.ln(), KAPPA_MAX.ln())
     } else {
         refine_kappa_by(
-            &series, mean, a_hat, lk_hat, delta, 2e-3, &mut calls, &mut warm, true,
+            series, mean, a_hat, lk_hat, delta, 2e-3, &mut calls, &mut warm, true,
         )
         .0
     };
     let reml = evaluate(
-        &series,
+        series,
         mean,
         best.ln_a.exp(),
         ln_kappa_reml.exp(),
@@ -581,7 +616,7 @@ pub fn fit_ml_model(
 
     Ok(assemble(
         model,
-        &series,
+        series,
         &best,
         alpha_ci,
         linear_ci95,
@@ -607,7 +642,7 @@ pub fn cramer_rao_bound(
     q_arcsec2_per_s: f64,
 ) -> Result<[[f64; 4]; 4], MlError> {
     let zeros = vec![0.0; time_s.len()];
-    let series = Series::new(time_s, period_s, &zeros)?;
+    let series = Series::new(time_s, period_s, &zeros, false)?;
     let sigma2 = sigma_phi_arcsec * sigma_phi_arcsec;
     if !(sigma2 > 0.0
         && sigma2.is_finite()
@@ -638,8 +673,8 @@ pub fn alpha_profile(
     increment_arcsec: &[f64],
     alpha_per_s: &[f64],
 ) -> Result<Vec<f64>, MlError> {
-    let series = Series::new(time_s, period_s, increment_arcsec)?;
-    if !series.d.iter().any(|&v| v != 0.0) {
+    let series = Series::new(time_s, period_s, increment_arcsec, false)?;
+    if !(0..series.len()).any(|i| series.d(i) != 0.0) {
         return Err(MlError::NoVariation);
     }
     let mean = match model {
@@ -672,31 +707,64 @@ pub fn alpha_profile(
 // Data
 
 /// The increments in scaled time, and the block sums of the coarse search.
+/// The full series borrows the caller's columns and scales them where they
+/// are used (a million-row run keeps no scaled copies).
 struct Series<'a> {
-    /// s_i = (t_i − t_0)/h ∈ (0, 1], end of increment i (s_0 = 0).
-    s: Vec<f64>,
-    /// T_i/h: the b1 column.
-    x1: Vec<f64>,
-    /// d_i (arcsec): the caller's increments, or their block sums.
-    d: std::borrow::Cow<'a, [f64]>,
+    /// t_i (s), or for block sums s_i itself (`origin` 0, `unit` 1).
+    time: &'a [f64],
+    /// T_i (s), or for block sums their sum over h.
+    period: &'a [f64],
+    /// The caller's increments, their block sums, or the curve Θ whose
+    /// differences they are (`differenced`).
+    d: &'a [f64],
+    differenced: bool,
+    /// s_i = (time_i − origin)/unit, x1_i = period_i/unit.
+    origin: f64,
+    unit: f64,
     h_s: f64,
     t0_s: f64,
     /// T̄ (s) of the full series: κ = ρ·T̄.
     mean_period_s: f64,
 }
 
+/// The owned columns of block sums, which a coarse [`Series`] borrows.
+struct Blocks {
+    s: Vec<f64>,
+    x1: Vec<f64>,
+    d: Vec<f64>,
+}
+
+impl Blocks {
+    fn series<'b>(&'b self, full: &Series) -> Series<'b> {
+        Series {
+            time: &self.s,
+            period: &self.x1,
+            d: &self.d,
+            differenced: false,
+            origin: 0.0,
+            unit: 1.0,
+            h_s: full.h_s,
+            t0_s: full.t0_s,
+            mean_period_s: full.mean_period_s,
+        }
+    }
+}
+
 impl<'a> Series<'a> {
+    /// The series of increments `values`, or of the differences of the
+    /// curve `values` when `differenced`.
     fn new(
-        time_s: &[f64],
-        period_s: &[f64],
-        increment_arcsec: &'a [f64],
+        time_s: &'a [f64],
+        period_s: &'a [f64],
+        values: &'a [f64],
+        differenced: bool,
     ) -> Result<Series<'a>, MlError> {
         let n = time_s.len();
-        if period_s.len() != n || increment_arcsec.len() != n {
+        if period_s.len() != n || values.len() != n {
             return Err(MlError::LengthMismatch {
                 time: n,
                 period: period_s.len(),
-                increment: increment_arcsec.len(),
+                increment: values.len(),
             });
         }
         if n < MIN_REVOLUTIONS {
@@ -706,10 +774,7 @@ impl<'a> Series<'a> {
             });
         }
         for i in 0..n {
-            if !(time_s[i].is_finite()
-                && period_s[i].is_finite()
-                && increment_arcsec[i].is_finite())
-            {
+            if !(time_s[i].is_finite() && period_s[i].is_finite() && values[i].is_finite()) {
                 return Err(MlError::NotFinite { row: i });
             }
             if !(period_s[i] > 0.0) {
@@ -725,18 +790,51 @@ impl<'a> Series<'a> {
         if !(h_s > 0.0 && h_s.is_finite() && total_period_s.is_finite()) {
             return Err(MlError::TimeNotIncreasing { row: 0 });
         }
-        Ok(Series {
-            s: time_s.iter().map(|t| (t - t0_s) / h_s).collect(),
-            x1: period_s.iter().map(|p| p / h_s).collect(),
-            d: std::borrow::Cow::Borrowed(increment_arcsec),
+        let series = Series {
+            time: time_s,
+            period: period_s,
+            d: values,
+            differenced,
+            origin: t0_s,
+            unit: h_s,
             h_s,
             t0_s,
             mean_period_s: total_period_s / n as f64,
-        })
+        };
+        // Differences of finite values can still overflow.
+        if differenced {
+            if let Some(row) = (0..n).find(|&i| !series.d(i).is_finite()) {
+                return Err(MlError::NotFinite { row });
+            }
+        }
+        Ok(series)
     }
 
     fn len(&self) -> usize {
         self.d.len()
+    }
+
+    /// s_i = (t_i − t_0)/h ∈ (0, 1], end of increment i (s_0 = 0).
+    #[inline(always)]
+    fn s(&self, i: usize) -> f64 {
+        (self.time[i] - self.origin) / self.unit
+    }
+
+    /// T_i/h: the b1 column.
+    #[inline(always)]
+    fn x1(&self, i: usize) -> f64 {
+        self.period[i] / self.unit
+    }
+
+    /// d_i (arcsec).
+    #[inline(always)]
+    fn d(&self, i: usize) -> f64 {
+        if self.differenced {
+            let previous = if i == 0 { 0.0 } else { self.d[i - 1] };
+            self.d[i] - previous
+        } else {
+            self.d[i]
+        }
     }
 
     /// Block sums to at most `target` points; `None` when the series is
@@ -744,7 +842,7 @@ impl<'a> Series<'a> {
     /// from the first revolution (the exponential lives at the start: a
     /// time constant of a few revolutions stays resolved), half uniformly.
     /// Any partition keeps the model and the noise form exact.
-    fn aggregated(&self, target: usize) -> Option<Series<'static>> {
+    fn aggregated(&self, target: usize) -> Option<Blocks> {
         let n = self.len();
         let half = (target / 2).max(1);
         if n <= target + target / 2 {
@@ -766,19 +864,12 @@ impl<'a> Series<'a> {
             if end <= begin {
                 continue;
             }
-            s.push(self.s[end - 1]);
-            x1.push(self.x1[begin..end].iter().sum());
-            d.push(self.d[begin..end].iter().sum());
+            s.push(self.s(end - 1));
+            x1.push((begin..end).map(|i| self.x1(i)).sum());
+            d.push((begin..end).map(|i| self.d(i)).sum());
             begin = end;
         }
-        Some(Series {
-            s,
-            x1,
-            d: std::borrow::Cow::Owned(d),
-            h_s: self.h_s,
-            t0_s: self.t0_s,
-            mean_period_s: self.mean_period_s,
-        })
+        Some(Blocks { s, x1, d })
     }
 }
 
@@ -915,7 +1006,7 @@ fn sweep<const W: usize>(
 ) -> f64 {
     let mut z = [0.0f64; W];
     let mut inv_prev = 0.0f64; // 1/D_{i−1}; no coupling before the first
-    if let Some(cache) = ldl {
+    if let Some(cache) = ldl.filter(|_| series.len() <= LDL_CACHE_MAX_POINTS) {
         if cache.kappa != kappa || cache.inv.len() != series.len() {
             cache.fill(series, kappa);
         }
@@ -935,7 +1026,7 @@ fn sweep<const W: usize>(
     let c = kappa * series.h_s / series.mean_period_s; // κ·T_i/T̄ = c·x1_i
     let (mut log_det, mut product) = (0.0f64, 1.0f64);
     for i in 0..series.len() {
-        let diag = 2.0 + c * series.x1[i];
+        let diag = 2.0 + c * series.x1(i);
         let dd = diag - inv_prev; // D_i ≥ 1
         let inv = 1.0 / dd;
         let scale = inv.sqrt();
@@ -958,7 +1049,7 @@ fn sweep<const W: usize>(
 
 /// The LDLᵀ factor of A(κ) on every increment, kept for the passes at the
 /// same κ (the Gauss–Newton steps and the profile of α change only α): its
-/// recurrence, a division in a chain, is then not redone.
+/// recurrence, a division in a chain, is then not redone (up to [`LDL_CACHE_MAX_POINTS`]).
 #[derive(Debug, Default, Clone)]
 struct Ldl {
     kappa: f64,
@@ -976,8 +1067,8 @@ impl Ldl {
         self.inv.reserve(n);
         let mut inv_prev = 0.0f64;
         let (mut log_det, mut product) = (0.0f64, 1.0f64);
-        for &x1 in &series.x1 {
-            let dd = 2.0 + c * x1 - inv_prev;
+        for i in 0..n {
+            let dd = 2.0 + c * series.x1(i) - inv_prev;
             let inv = 1.0 / dd;
             self.inv.push(inv);
             inv_prev = inv;
@@ -1007,7 +1098,14 @@ fn pass_givens<const W: usize>(
         Givens::<W>::new(),
         Givens::<W>::new(),
     ];
-    let log_det = sweep(series, kappa, row, |i, w| qr[i & 3].push(w), ldl);
+    let log_det = sweep(
+        series,
+        kappa,
+        row,
+        #[inline(always)]
+        |i, w| qr[i & 3].push(w),
+        ldl,
+    );
     let [mut total, q1, q2, q3] = qr;
     for part in [q1, q2, q3] {
         for row in part.finish() {
@@ -1030,6 +1128,7 @@ fn pass_preconditioned<const W: usize>(
         series,
         kappa,
         row,
+        #[inline(always)]
         |_, w| {
             let mut u = [0.0f64; W];
             for j in 0..W {
@@ -1154,6 +1253,39 @@ impl ExpColumns {
     }
 }
 
+/// s_i of rows taken in order, each computed a row ahead: its division
+/// then overlaps the previous row's work instead of delaying the row's
+/// exponential (out of order it is computed where it is asked for).
+struct ScaledTime<'s, 'a> {
+    series: &'s Series<'a>,
+    next_row: usize,
+    next: f64,
+}
+
+impl<'s, 'a> ScaledTime<'s, 'a> {
+    fn new(series: &'s Series<'a>) -> Self {
+        ScaledTime {
+            series,
+            next_row: 0,
+            next: series.s(0),
+        }
+    }
+
+    #[inline(always)]
+    fn at(&mut self, i: usize) -> f64 {
+        let s = if i == self.next_row {
+            self.next
+        } else {
+            self.series.s(i)
+        };
+        self.next_row = i + 1;
+        if self.next_row < self.series.len() {
+            self.next = self.series.s(self.next_row);
+        }
+        s
+    }
+}
+
 /// The quadratic column X2_i = u_i² − u_{i−1}², u = 2s − 1.
 struct QuadColumn {
     u_prev: f64,
@@ -1251,9 +1383,7 @@ fn evaluate(
     warm: Option<&mut Warm>,
 ) -> Eval {
     let n = series.len();
-    let s = &series.s;
-    let x1 = &series.x1;
-    let d = &series.d;
+    let (x1, d) = (|i: usize| series.x1(i), |i: usize| series.d(i));
     let derivative = derivative || (warm.is_some() && mean.has_exponential());
     let plain = |ll, rss, beta, llr| Eval {
         log_likelihood: ll,
@@ -1269,9 +1399,13 @@ fn evaluate(
                 series,
                 kappa,
                 || {
-                    let mut ex = ExpColumns::new(a);
-                    let mut qc = QuadColumn::new();
-                    move |i| [x1[i], qc.next(s[i]), ex.next(s[i]).0, d[i]]
+                    let (mut ex, mut qc) = (ExpColumns::new(a), QuadColumn::new());
+                    let mut s = ScaledTime::new(series);
+                    #[inline(always)]
+                    move |i| {
+                        let s = s.at(i);
+                        [x1(i), qc.next(s), ex.next(s).0, d(i)]
+                    }
                 },
                 None,
             );
@@ -1283,11 +1417,13 @@ fn evaluate(
                 series,
                 kappa,
                 || {
-                    let mut ex = ExpColumns::new(a);
-                    let mut qc = QuadColumn::new();
+                    let (mut ex, mut qc) = (ExpColumns::new(a), QuadColumn::new());
+                    let mut s = ScaledTime::new(series);
+                    #[inline(always)]
                     move |i| {
-                        let (x3, dx3) = ex.next(s[i]);
-                        [x1[i], qc.next(s[i]), x3, dx3, d[i]]
+                        let s = s.at(i);
+                        let (x3, dx3) = ex.next(s);
+                        [x1(i), qc.next(s), x3, dx3, d(i)]
                     }
                 },
                 warm.map(|w| (&mut w.four, &mut w.ldl)),
@@ -1314,7 +1450,9 @@ fn evaluate(
                 kappa,
                 || {
                     let mut ex = ExpColumns::new(a);
-                    move |i| [x1[i], ex.next(s[i]).0, d[i]]
+                    let mut s = ScaledTime::new(series);
+                    #[inline(always)]
+                    move |i| [x1(i), ex.next(s.at(i)).0, d(i)]
                 },
                 None,
             );
@@ -1327,9 +1465,11 @@ fn evaluate(
                 kappa,
                 || {
                     let mut ex = ExpColumns::new(a);
+                    let mut s = ScaledTime::new(series);
+                    #[inline(always)]
                     move |i| {
-                        let (x3, dx3) = ex.next(s[i]);
-                        [x1[i], x3, dx3, d[i]]
+                        let (x3, dx3) = ex.next(s.at(i));
+                        [x1(i), x3, dx3, d(i)]
                     }
                 },
                 warm.map(|w| (&mut w.three, &mut w.ldl)),
@@ -1361,7 +1501,9 @@ fn evaluate(
                 kappa,
                 || {
                     let mut qc = QuadColumn::new();
-                    move |i| [x1[i], qc.next(s[i]), d[i]]
+                    let mut s = ScaledTime::new(series);
+                    #[inline(always)]
+                    move |i| [x1(i), qc.next(s.at(i)), d(i)]
                 },
                 warm.map(|w| (&mut w.quadratic, &mut w.ldl)),
             );
@@ -1372,7 +1514,10 @@ fn evaluate(
             let (r, ld) = pass::<2, _>(
                 series,
                 kappa,
-                || |i| [x1[i], d[i]],
+                || {
+                    #[inline(always)]
+                    |i| [x1(i), d(i)]
+                },
                 warm.map(|w| (&mut w.linear, &mut w.ldl)),
             );
             let (ll, rss, c, llr) = finish(n, &r, 1, ld);
@@ -1653,18 +1798,20 @@ enum KappaStart {
 /// σ_φ² from the lag structure of the second differences of d, which the
 /// smooth terms do not reach: with g_i = d_{i+1} − d_i, E g² = 6σ_φ² + 2qT
 /// and E g_i g_{i+1} = −4σ_φ² − qT, so σ_φ² = −(E g² + 2 E g_i g_{i+1})/2.
-fn moment_sigma2(d: &[f64]) -> f64 {
-    let (mut g0, mut g1, mut count) = (0.0f64, 0.0f64, 0usize);
-    for w in d.windows(3) {
+fn moment_sigma2(series: &Series) -> f64 {
+    let n = series.len();
+    if n < 3 {
+        return 0.0;
+    }
+    let (mut g0, mut g1) = (0.0f64, 0.0f64);
+    let mut w = [0.0, series.d(0), series.d(1)];
+    for i in 2..n {
+        w = [w[1], w[2], series.d(i)];
         let (ga, gb) = (w[1] - w[0], w[2] - w[1]);
         g0 += ga * ga;
         g1 += ga * gb;
-        count += 1;
     }
-    if count == 0 {
-        return 0.0;
-    }
-    -(g0 + 2.0 * g1) / (2.0 * count as f64)
+    -(g0 + 2.0 * g1) / (2.0 * (n - 2) as f64)
 }
 
 /// Coarse search on the block sums (or the series itself when short), then
@@ -2104,7 +2251,7 @@ pub fn linear_profile_deviance(
     quantity: LinearQuantity,
     value: f64,
 ) -> Result<f64, MlError> {
-    let series = Series::new(time_s, period_s, increment_arcsec)?;
+    let series = Series::new(time_s, period_s, increment_arcsec, false)?;
     let mean = match model {
         MlModel::FourTerm => Mean::Four,
         MlModel::ThreeTerm => Mean::Three,
@@ -2294,8 +2441,7 @@ fn davies_arc_length(
         .ceil()
         .max(2.0) as usize;
     let kappa = ln_kappa.exp();
-    let s = &series.s;
-    let x1 = &series.x1;
+    let (s, x1) = (|i: usize| series.s(i), |i: usize| series.x1(i));
     let mut total = 0.0;
     let mut ln_a_prev = range.lo;
     for k in 1..=steps {
@@ -2310,7 +2456,7 @@ fn davies_arc_length(
                 let (r, _) = pass_givens::<4>(
                     series,
                     kappa,
-                    |i| [x1[i], qc.next(s[i]), e0.next(s[i]).0, e1.next(s[i]).0],
+                    |i| [x1(i), qc.next(s(i)), e0.next(s(i)).0, e1.next(s(i)).0],
                     None,
                 );
                 (r[2][2], r[2][3], r[3][3])
@@ -2319,7 +2465,7 @@ fn davies_arc_length(
                 let (r, _) = pass_givens::<3>(
                     series,
                     kappa,
-                    |i| [x1[i], e0.next(s[i]).0, e1.next(s[i]).0],
+                    |i| [x1(i), e0.next(s(i)).0, e1.next(s(i)).0],
                     None,
                 );
                 (r[1][1], r[1][2], r[2][2])
@@ -2505,17 +2651,17 @@ fn whiteness_of_fit(
     let mut sums = WhitenessSums::new(series.len());
     let (mut z, mut inv_prev) = (0.0f64, 0.0f64);
     for i in 0..series.len() {
-        let s = series.s[i];
-        let mut fitted = beta[0] * series.x1[i];
+        let (s, x1) = (series.s(i), series.x1(i));
+        let mut fitted = beta[0] * x1;
         if matches!(mean, Mean::Four | Mean::Quadratic) {
             fitted += beta[1] * qc.next(s);
         }
         if mean.has_exponential() {
             fitted += beta[2] * ex.next(s).0;
         }
-        let dd = 2.0 + c * series.x1[i] - inv_prev;
+        let dd = 2.0 + c * x1 - inv_prev;
         let inv = 1.0 / dd;
-        z = (series.d[i] - fitted) + z * inv_prev;
+        z = (series.d(i) - fitted) + z * inv_prev;
         sums.push(z * inv.sqrt() / sigma);
         inv_prev = inv;
     }
@@ -2827,7 +2973,7 @@ mod tests {
     #[test]
     fn tridiagonal_pass_matches_the_dense_likelihood() {
         let (time, period, d) = run(60, 3, 0.4, 0.0144);
-        let series = Series::new(&time, &period, &d).unwrap();
+        let series = Series::new(&time, &period, &d, false).unwrap();
         for &(alpha, sigma2, q) in &[(4.8e-4, 0.16, 0.0144), (1e-2, 0.3, 1e-4), (1e-5, 0.01, 0.5)] {
             let kappa = q * series.mean_period_s / sigma2;
             let e = evaluate(&series, Mean::Four, alpha * series.h_s, kappa, false, None);
@@ -2863,13 +3009,13 @@ mod tests {
     #[test]
     fn derivative_column_matches_finite_differences() {
         let (time, period, d) = run(50, 9, 0.4, 0.0144);
-        let series = Series::new(&time, &period, &d).unwrap();
+        let series = Series::new(&time, &period, &d, false).unwrap();
         let a = 4.8e-4 * series.h_s;
         let h = 1e-3 * a;
         let mut plus = ExpColumns::new(a + h);
         let mut minus = ExpColumns::new(a - h);
         let mut at = ExpColumns::new(a);
-        for &s in &series.s {
+        for s in (0..series.len()).map(|i| series.s(i)) {
             let fd = (plus.next(s).0 - minus.next(s).0) / (2.0 * h);
             let (_, dx3) = at.next(s);
             assert!((fd - dx3).abs() < 1e-7 * dx3.abs().max(1e-12), "{fd} {dx3}");
@@ -2880,28 +3026,61 @@ mod tests {
     fn block_sums_keep_the_model() {
         // The block sum of increments is the increment between block ends.
         let (time, period, d) = run(10_000, 5, 0.4, 0.0144);
-        let series = Series::new(&time, &period, &d).unwrap();
+        let series = Series::new(&time, &period, &d, false).unwrap();
         let small = series.aggregated(1000).unwrap();
-        assert!(small.len() <= 1000);
+        assert!(small.s.len() <= 1000);
         let a = 2.0;
         let mut fine = ExpColumns::new(a);
         let mut coarse = ExpColumns::new(a);
         let (mut sum, mut j) = (0.0, 0);
-        for &s in &series.s {
+        for s in (0..series.len()).map(|i| series.s(i)) {
             sum += fine.next(s).0;
-            if j < small.len() && s == small.s[j] {
+            if j < small.s.len() && s == small.s[j] {
                 let x = coarse.next(small.s[j]).0;
                 assert!((x - sum).abs() < 1e-12, "{x} {sum}");
                 sum = 0.0;
                 j += 1;
             }
         }
-        assert_eq!(j, small.len());
+        assert_eq!(j, small.s.len());
         // The first blocks are single revolutions.
-        assert_eq!(small.s[0], series.s[0]);
-        assert_eq!(small.s[1], series.s[1]);
+        assert_eq!(small.s[0], series.s(0));
+        assert_eq!(small.s[1], series.s(1));
         let total: f64 = small.d.iter().sum::<f64>() - d.iter().sum::<f64>();
         assert!(total.abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_curve_gives_the_fit_of_its_increments() {
+        let (time, period, d) = run(3000, 13, 0.4, 0.0144);
+        let theta: Vec<f64> = d
+            .iter()
+            .scan(0.0, |t, &v| {
+                *t += v;
+                Some(*t)
+            })
+            .collect();
+        let mut previous = 0.0;
+        let increments: Vec<f64> = theta
+            .iter()
+            .map(|&v| {
+                let d = v - previous;
+                previous = v;
+                d
+            })
+            .collect();
+        let r = (4.4, 1e6);
+        assert_eq!(
+            fit_ml_of_curve(&time, &period, &theta, r),
+            fit_ml(&time, &period, &increments, r)
+        );
+        let mut bad = theta.clone();
+        bad[9] = f64::MAX;
+        bad[10] = -f64::MAX;
+        assert_eq!(
+            fit_ml_of_curve(&time, &period, &bad, r),
+            Err(MlError::NotFinite { row: 10 })
+        );
     }
 
     #[test]
@@ -3052,7 +3231,7 @@ mod bench {
         let d: Vec<f64> = (0..n)
             .map(|i| ((i * 7919) % 1000) as f64 * 1e-3 - 0.5)
             .collect();
-        let series = Series::new(&time, &period, &d).unwrap();
+        let series = Series::new(&time, &period, &d, false).unwrap();
         let a = 4.8e-4 * series.h_s;
         let time_it = |name: &str, f: &dyn Fn() -> f64| {
             let t = std::time::Instant::now();
@@ -3099,14 +3278,14 @@ mod bench {
             l.log_det
         });
         time_it("series", &|| {
-            Series::new(&time, &period, &d)
+            Series::new(&time, &period, &d, false)
                 .map(|s| s.h_s)
                 .unwrap_or(0.0)
         });
         time_it("exp only", &|| {
             let mut e = ExpColumns::new(a);
-            series.s.iter().map(|&s| e.next(s).0).sum()
+            (0..series.len()).map(|i| e.next(series.s(i)).0).sum()
         });
-        time_it("moments", &|| moment_sigma2(&series.d));
+        time_it("moments", &|| moment_sigma2(&series));
     }
 }
