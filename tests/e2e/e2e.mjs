@@ -789,6 +789,8 @@ try {
     await watch();
     const t1 = Date.now();
     await page.setInputFiles('#file-input', manyFiles);
+    await page.waitForSelector('#run-list li.pending', { timeout: 60_000 });
+    await page.screenshot({ path: path.join(out, 'page-many.png'), caret: 'initial' });
     await page.waitForFunction(() => document.body.dataset.state === 'ready' && document.querySelectorAll('#run-list li[data-ok="true"]').length >= 251, null, { timeout: 300_000 });
     const many = await stop();
     console.log(`info 200 runs of 1500 revolutions dropped at once: ${Date.now() - t1} ms for the batch; longest main-thread frame gap ${Math.round(many.maxGap)} ms`);
