@@ -783,13 +783,27 @@ fn lag1_noise_id_from_prefix(s: &[f64], total: f64, m: usize) -> Option<NoiseId>
 }
 
 /// Entry `j` of the series `z0` differenced `d` times at lag `m`:
-/// `z_d(j) = z_{d−1}(j + m) − z_{d−1}(j)`.
+/// `z_d(j) = z_{d−1}(j + m) − z_{d−1}(j)`. The levels used
+/// (d ≤ [`NOISE_ID_MAX_DIFFERENCES`]) are spelled out, each `z0` read once
+/// and the same operations in the same order as the recursion: a
+/// recursive call cannot be inlined, and this is read several times for
+/// every τ-average of a red-noise τ.
+#[inline(always)]
 fn differenced(z0: &impl Fn(usize) -> f64, d: usize, m: usize, j: usize) -> f64 {
-    if d == 0 {
-        z0(j)
-    } else {
-        differenced(z0, d - 1, m, j + m) - differenced(z0, d - 1, m, j)
+    match d {
+        0 => z0(j),
+        1 => z0(j + m) - z0(j),
+        2 => {
+            let (z_j, z_m, z_2m) = (z0(j), z0(j + m), z0(j + 2 * m));
+            (z_2m - z_m) - (z_m - z_j)
+        }
+        _ => differenced_deeper(z0, d, m, j),
     }
+}
+
+/// [`differenced`] beyond the levels spelled out.
+fn differenced_deeper(z0: &impl Fn(usize) -> f64, d: usize, m: usize, j: usize) -> f64 {
+    differenced(z0, d - 1, m, j + m) - differenced(z0, d - 1, m, j)
 }
 
 /// Σ_j x_j.
