@@ -509,7 +509,15 @@ fn fit_series(model: MlModel, series: &Series, tau_range_s: (f64, f64)) -> Resul
     // At an end of the range the maximum is not a stationary point; the
     // interval is then open on that side.
     let alpha_ci = profile_interval(series, mean, &best, range, exact, &mut counter, &mut warm);
-    let linear_ci95 = linear_profile_intervals(series, mean, &best, alpha_ci, range, &mut counter, &mut warm);
+    let linear_ci95 = linear_profile_intervals(
+        series,
+        mean,
+        &best,
+        alpha_ci,
+        range,
+        &mut counter,
+        &mut warm,
+    );
 
     // Nested models for the likelihood-ratio tests.
     let lr_b2 = match mean {
@@ -2182,7 +2190,13 @@ struct Conditional {
     gvg: [f64; 3],
 }
 
-fn conditional_at(series: &Series, mean: Mean, a: f64, kappa: f64, warm: &mut Warm) -> Option<Conditional> {
+fn conditional_at(
+    series: &Series,
+    mean: Mean,
+    a: f64,
+    kappa: f64,
+    warm: &mut Warm,
+) -> Option<Conditional> {
     let four = match mean {
         Mean::Four => true,
         Mean::Three => false,
@@ -2263,7 +2277,10 @@ pub fn linear_profile_deviance(
     };
     let sigma2 = fit.sigma_phi_arcsec * fit.sigma_phi_arcsec;
     let kappa = fit.q_arcsec2_per_s * series.mean_period_s / sigma2;
-    let (lo, hi) = ((series.h_s / tau_range_s.1).ln(), (series.h_s / tau_range_s.0).ln());
+    let (lo, hi) = (
+        (series.h_s / tau_range_s.1).ln(),
+        (series.h_s / tau_range_s.0).ln(),
+    );
     if !(kappa.is_finite() && kappa > 0.0 && lo.is_finite() && hi > lo && value.is_finite()) {
         return Err(MlError::InvalidParameters);
     }
@@ -2346,8 +2363,14 @@ fn linear_profile_intervals(
     let ll_max = best.eval.log_likelihood;
     let kappa = best.ln_kappa.exp();
     let half_chi2 = 0.5 * CHI2_1_95;
-    let lo = alpha_ci.lower.map_or(range.lo, |a| (a * h).ln()).max(range.lo);
-    let hi = alpha_ci.upper.map_or(range.hi, |a| (a * h).ln()).min(range.hi);
+    let lo = alpha_ci
+        .lower
+        .map_or(range.lo, |a| (a * h).ln())
+        .max(range.lo);
+    let hi = alpha_ci
+        .upper
+        .map_or(range.hi, |a| (a * h).ln())
+        .min(range.hi);
     if !(lo.is_finite() && hi.is_finite() && hi >= lo) {
         return none;
     }

@@ -388,7 +388,11 @@ pub fn apply_model_owned(model: &SavedModel, run: Run, settings: &Settings) -> R
     apply_model_to(model, Cow::Owned(run), settings)
 }
 
-fn apply_model_to(model: &SavedModel, mut run: Cow<'_, Run>, settings: &Settings) -> Result<Correction> {
+fn apply_model_to(
+    model: &SavedModel,
+    mut run: Cow<'_, Run>,
+    settings: &Settings,
+) -> Result<Correction> {
     let (rate, kn, _) = output_rate_of(&run, settings)?;
     if let Cow::Owned(r) = &mut run {
         // Not needed once the rates are made.

@@ -292,11 +292,10 @@ fn padded_range_by(values: impl Iterator<Item = f64>, pad: f64) -> std::ops::Ran
 /// The least and greatest of the finite `values`, and of `so_far` (the
 /// bounds of values before them), (∞, −∞) when there are none.
 fn finite_bounds(values: impl Iterator<Item = f64>, so_far: Option<(f64, f64)>) -> (f64, f64) {
-    values
-        .filter(|v| v.is_finite())
-        .fold(so_far.unwrap_or((f64::INFINITY, f64::NEG_INFINITY)), |(a, b), v| {
-            (a.min(v), b.max(v))
-        })
+    values.filter(|v| v.is_finite()).fold(
+        so_far.unwrap_or((f64::INFINITY, f64::NEG_INFINITY)),
+        |(a, b), v| (a.min(v), b.max(v)),
+    )
 }
 
 /// The range `lo … hi` of [`finite_bounds`], widened by `pad` of its span
@@ -321,7 +320,6 @@ fn err<E: std::fmt::Debug>(e: E) -> String {
 }
 
 const HOUR_S: f64 = 3600.0;
-
 
 /// A line series in hours from a function of t (s), sampled at `samples`
 /// points (two per device pixel: smooth, not per-pixel steps).

@@ -979,8 +979,8 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                     plan[kp] = spike_action.0;
                     let (a, b) = if k < kp { (j, jp) } else { (jp, j) };
                     let (ka, kb) = (npos.get(a), npos.get(b));
-                    let pair_rate =
-                        (nrate.rate(a) * period[ka] + nrate.rate(b) * period[kb]) / (period[ka] + period[kb]);
+                    let pair_rate = (nrate.rate(a) * period[ka] + nrate.rate(b) * period[kb])
+                        / (period[ka] + period[kb]);
                     let (la, lb) = (f.line(ka), f.line(kb));
                     for (x, other) in [(a, lb), (b, la)] {
                         let kx = npos.get(x);
@@ -1837,7 +1837,12 @@ fn running_medians_into(nrate: &(impl Rates + ?Sized), half: usize, start: usize
 }
 
 /// [`running_medians_into`] for one block of rows.
-fn running_medians_block(nrate: &(impl Rates + ?Sized), half: usize, start: usize, out: &mut [f64]) {
+fn running_medians_block(
+    nrate: &(impl Rates + ?Sized),
+    half: usize,
+    start: usize,
+    out: &mut [f64],
+) {
     let len = nrate.len();
     let rows = start..start + out.len();
     let want = (2 * half).min(len.saturating_sub(1));

@@ -371,7 +371,9 @@ mod tests {
     #[test]
     fn made_values_give_the_stored_values_bits() {
         let mut next = crate::test_rng::xorshift64(7);
-        let y: Vec<f64> = (0..5000).map(|_| 8.3 + (next() % 1000) as f64 * 1e-3).collect();
+        let y: Vec<f64> = (0..5000)
+            .map(|_| 8.3 + (next() % 1000) as f64 * 1e-3)
+            .collect();
         assert_eq!(std_dev(&y).to_bits(), std_dev_stored(&y).to_bits());
         // The moving mean from a stored prefix array, as it was computed.
         for window in [1, 5, 24, 999] {
@@ -386,7 +388,10 @@ mod tests {
                     ((prefix[hi] - prefix[lo]) / (hi - lo) as f64).to_bits()
                 })
                 .collect();
-            let made: Vec<u64> = moving_average(&y, window).iter().map(|v| v.to_bits()).collect();
+            let made: Vec<u64> = moving_average(&y, window)
+                .iter()
+                .map(|v| v.to_bits())
+                .collect();
             assert_eq!(made, stored, "window {window}");
         }
     }

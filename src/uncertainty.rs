@@ -183,8 +183,7 @@ pub fn estimate_noise_with_likelihood_of(
     };
     let period_s = &period_s[..];
     let periods = period_s.iter().map(|p| p.len()).sum::<usize>();
-    let mean_period =
-        period_s.iter().flat_map(|p| p.iter()).sum::<f64>() / periods.max(1) as f64;
+    let mean_period = period_s.iter().flat_map(|p| p.iter()).sum::<f64>() / periods.max(1) as f64;
     // ρ·T from 1e-7 (white noise only) to 1e3 (random walk only).
     let lo = (1e-7 / mean_period).ln();
     let hi = (1e3 / mean_period).ln();

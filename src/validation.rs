@@ -10,8 +10,8 @@
 //! temperature coefficient, run-to-run σ and pooled ΔSFC1 against their
 //! truth.
 
-use crate::campaign::{campaign, campaign_file};
 use crate::analysis::RunAnalysis;
+use crate::campaign::{campaign, campaign_file};
 use crate::ingest::ColumnMapping;
 use crate::ml::{MlFit, MlParameters};
 use crate::pipeline::analyze_run_owned;
@@ -433,7 +433,10 @@ fn ml_deviance_z(a: &RunAnalysis, fit: &MlFit, truth: &MlParameters) -> [f64; 3]
         increment_arcsec.push(v - previous);
         previous = v;
     }
-    let range = (a.time_constant_range.shortest_s, a.time_constant_range.longest_s);
+    let range = (
+        a.time_constant_range.shortest_s,
+        a.time_constant_range.longest_s,
+    );
     let (t, p, d) = (&a.time_s, &a.period_s, &increment_arcsec);
     let alpha_z = alpha_profile(MlModel::FourTerm, t, p, d, &[truth.alpha_per_s])
         .ok()
@@ -444,7 +447,8 @@ fn ml_deviance_z(a: &RunAnalysis, fit: &MlFit, truth: &MlParameters) -> [f64; 3]
         })
         .unwrap_or(f64::NAN);
     let linear = |q: LinearQuantity, value: f64| {
-        linear_profile_deviance(MlModel::FourTerm, t, p, d, range, fit, q, value).unwrap_or(f64::NAN)
+        linear_profile_deviance(MlModel::FourTerm, t, p, d, range, fit, q, value)
+            .unwrap_or(f64::NAN)
     };
     [
         alpha_z,

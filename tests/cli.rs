@@ -1057,7 +1057,12 @@ const MEASURE_ARGS: &str = "RLG_SFC_MEASURE_ARGS";
 fn run_measured_apart(args: &[&str]) -> (bool, String, u64) {
     let joined = args.join(&MEASURE_SEPARATOR.to_string());
     let out = Command::new(std::env::current_exe().unwrap())
-        .args(["--exact", "measure_apart", "--nocapture", "--test-threads=1"])
+        .args([
+            "--exact",
+            "measure_apart",
+            "--nocapture",
+            "--test-threads=1",
+        ])
         .env(MEASURE_ARGS, joined)
         .output()
         .unwrap();
@@ -1224,7 +1229,10 @@ fn peak_memory_stays_under_three_times_the_file() {
     }
     std::fs::write(&short, &text_short).unwrap();
     let size = text_short.len() as f64;
-    let rows = text_short.lines().filter(|l| !l.starts_with(['#', 'p'])).count();
+    let rows = text_short
+        .lines()
+        .filter(|l| !l.starts_with(['#', 'p']))
+        .count();
     assert!(rows >= 1_000_000 && size / rows as f64 <= 14.0 + 1e-3);
     let model = dir.join("million_model.json");
     let saved = run(&[
@@ -1240,7 +1248,13 @@ fn peak_memory_stays_under_three_times_the_file() {
     for args in [
         vec!["analyze", "--json", short_path],
         vec!["analyze", "--estimator", "ml", "--json", short_path],
-        vec!["analyze", "--json", "--series", series.to_str().unwrap(), short_path],
+        vec![
+            "analyze",
+            "--json",
+            "--series",
+            series.to_str().unwrap(),
+            short_path,
+        ],
         vec!["plot", "--out-dir", figures.to_str().unwrap(), short_path],
         vec!["correct", "--model", model.to_str().unwrap(), short_path],
     ] {

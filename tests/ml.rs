@@ -139,10 +139,17 @@ fn matches_the_dense_reference(case: &str) {
     for (name, got) in [
         ("b1_arcsec_per_s", fit.linear_ci95.b1_arcsec_per_s),
         ("b2_arcsec_per_s2", fit.linear_ci95.b2_arcsec_per_s2),
-        ("alpha_b3_arcsec_per_s", fit.linear_ci95.alpha_b3_arcsec_per_s),
+        (
+            "alpha_b3_arcsec_per_s",
+            fit.linear_ci95.alpha_b3_arcsec_per_s,
+        ),
     ] {
         let got = got.unwrap_or_else(|| panic!("{name}: no interval"));
-        let end = |k: usize| linear[name][k].as_f64().unwrap_or_else(|| panic!("{name}[{k}]"));
+        let end = |k: usize| {
+            linear[name][k]
+                .as_f64()
+                .unwrap_or_else(|| panic!("{name}[{k}]"))
+        };
         let want = [end(0), end(1)];
         let width = want[1] - want[0];
         close(&format!("{name}.lower"), got[0], want[0], 0.02 * width);
