@@ -384,25 +384,7 @@ pub fn confidence_interval(adev: f64, edf: f64, coverage: f64) -> [f64; 2] {
 /// Centred prefix sums `S_0 = 0, S_k = Σ_{i<k} (y_i − ȳ)`; None if the data
 /// are empty or not all finite.
 fn prefix_sums(rate: &[f64]) -> Option<Vec<f64>> {
-    let (mut finite, mut sum) = (true, 0.0);
-    for_each_block(0..rate.len(), |b| {
-        finite &= rate[b.clone()].iter().all(|v| v.is_finite());
-        sum = rate[b].iter().fold(sum, |acc, v| acc + v);
-    });
-    if rate.is_empty() || !finite {
-        return None;
-    }
-    let mean = sum / rate.len() as f64;
-    let mut s = Vec::with_capacity(rate.len() + 1);
-    let mut acc = 0.0;
-    s.push(0.0);
-    for_each_block(0..rate.len(), |b| {
-        s.extend(rate[b].iter().map(|&y| {
-            acc += y - mean;
-            acc
-        }))
-    });
-    Some(s)
+    prefix_sums_of(rate.len(), |i| rate[i])
 }
 
 /// [`prefix_sums`] of the `n` values `y(0), y(1), …` (each asked for once,

@@ -27,9 +27,10 @@ pub const RESULT_KEYS: [&str; 10] = [
     "dtheta_arcsec_per_h",
 ];
 
-/// The coefficients of a fit (`fit4`, `fit3`) in the JSON report.
 /// The six quantities each estimate, the ML one and a campaign's pooled
-/// repeatability report, as the issues name them.
+/// repeatability report, as the issues name them (spelled out here, not
+/// taken from `campaign::POOLED_TERMS`: the tests check the report against
+/// the names it must have, not against itself).
 pub const ESTIMATE_KEYS: [&str; 6] = [
     "alpha_per_s",
     "thermal_delay_s",
@@ -39,6 +40,7 @@ pub const ESTIMATE_KEYS: [&str; 6] = [
     "dtheta_arcsec_per_h",
 ];
 
+/// The coefficients of a fit (`fit4`, `fit3`) in the JSON report.
 pub const FIT_KEYS: [&str; 6] = [
     "b0_arcsec",
     "b1_arcsec_per_s",

@@ -717,14 +717,18 @@ try {
   // and the longest main-thread stall while the worker reads and fits.
   {
     execFileSync(cli, ['simulate', '--revolutions', '1000000', '--seed', '12', '-o', path.join(work, 'run-1M.csv')]);
-    const batchDir = path.join(work, 'batch');
-    await mkdir(batchDir, { recursive: true });
-    const batchFiles = [];
-    for (let k = 0; k < 50; k++) {
-      const f = path.join(batchDir, `run-${String(k).padStart(2, '0')}.csv`);
-      execFileSync(cli, ['simulate', '--revolutions', '20000', '--seed', String(100 + k), '-o', f]);
-      batchFiles.push(f);
-    }
+    // `count` simulated runs of `revolutions` in work/`folder`, seeds from `seed`.
+    const simulatedRuns = async (folder, stem, count, revolutions, seed) => {
+      const dir = path.join(work, folder);
+      await mkdir(dir, { recursive: true });
+      const digits = String(count - 1).length;
+      return Array.from({ length: count }, (_, k) => {
+        const f = path.join(dir, `${stem}-${String(k).padStart(digits, '0')}.csv`);
+        execFileSync(cli, ['simulate', '--revolutions', String(revolutions), '--seed', String(seed + k), '-o', f]);
+        return f;
+      });
+    };
+    const batchFiles = await simulatedRuns('batch', 'run', 50, 20000, 100);
     const context = await browser.newContext({ viewport: { width: 1400, height: 1000 } });
     const page = await context.newPage();
     const errors = [];
@@ -778,14 +782,7 @@ try {
     await page.screenshot({ path: path.join(out, 'page-batch.png'), caret: 'initial' });
     // 200 short runs dropped at once: the main thread lists and queues them
     // without a long stall (a batch of 200 once froze it for 2.1 s).
-    const manyDir = path.join(work, 'many');
-    await mkdir(manyDir, { recursive: true });
-    const manyFiles = [];
-    for (let k = 0; k < 200; k++) {
-      const f = path.join(manyDir, `short-${String(k).padStart(3, '0')}.csv`);
-      execFileSync(cli, ['simulate', '--revolutions', '1500', '--seed', String(500 + k), '-o', f]);
-      manyFiles.push(f);
-    }
+    const manyFiles = await simulatedRuns('many', 'short', 200, 1500, 500);
     await watch();
     const t1 = Date.now();
     await page.setInputFiles('#file-input', manyFiles);
