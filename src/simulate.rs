@@ -175,6 +175,25 @@ impl ThermalSpec {
 }
 
 impl SimulationSpec {
+    /// The white angle noise the simulated counts carry (arcsec RMS): σ_φ
+    /// with the two quantisations that act like it, each uniform over its
+    /// step and independent from one trigger to the next, so each adds
+    /// step²/12 to σ_φ²: the cumulative pulse counter's (step 1/K_n) and
+    /// the timer's time stamps (step Ω_table/f_timer as an angle, since Θ
+    /// subtracts the mean rate times each period). The Cramér–Rao bound of
+    /// a simulated run uses this, not σ_φ alone.
+    pub fn effective_white_angle_noise_arcsec(&self) -> f64 {
+        let counter_step_arcsec = 1.0 / self.kn_pulse_per_arcsec;
+        let timer_step_arcsec = if self.timer_hz > 0.0 {
+            ARCSEC_PER_REV / self.period_s / self.timer_hz
+        } else {
+            0.0
+        };
+        (self.white_angle_noise_arcsec.powi(2)
+            + (counter_step_arcsec.powi(2) + timer_step_arcsec.powi(2)) / 12.0)
+            .sqrt()
+    }
+
     /// A run like the paper's (Qin et al. 2007, Fig. 2 and Eq. 8): 19615
     /// revolutions in 29018 s, K_n = 2.1442501069, Ω_m ≈ 7.365 deg/h, noise
     /// ≈ 0.4 deg/h per revolution, and the scale-factor terms that Eq. (8)
@@ -622,6 +641,37 @@ mod tests {
         for &c in &a.count {
             // 7.4 deg/h × 1.48 s ≈ 11″ ≈ 23 pulses above nominal, a few pulses of noise.
             assert!((c as f64 - nominal - 23.4).abs() < 10.0, "{c}");
+        }
+    }
+
+    /// The increments d_k = N_k/K_n − Ω_m·T_k of a run with no
+    /// scale-factor change, no random walk and no jitter are white angle
+    /// noise alone: variance 2σ², lag-1 covariance −σ², with σ the
+    /// effective noise; σ_φ alone (0.4″ against 0.422″) is 5% off.
+    #[test]
+    fn quantisation_adds_to_the_white_angle_noise_as_stated() {
+        let mut spec = SimulationSpec::paper_like(11);
+        spec.revolutions = 200_000;
+        (spec.dsfc0_ppm, spec.dsfc1_ppm_per_h, spec.dsfc2_ppm) = (0.0, 0.0, 0.0);
+        (spec.arw_deg_per_sqrt_h, spec.period_jitter_relative) = (0.0, 0.0);
+        let run = simulate(&spec);
+        let kn = spec.kn_pulse_per_arcsec;
+        let angle_arcsec: f64 = run.count.iter().map(|&c| c as f64 / kn).sum();
+        let mean_rate_arcsec_s = angle_arcsec / run.period_s.iter().sum::<f64>();
+        let d: Vec<f64> = run
+            .count
+            .iter()
+            .zip(&run.period_s)
+            .map(|(&c, &t)| c as f64 / kn - mean_rate_arcsec_s * t)
+            .collect();
+        let mean = d.iter().sum::<f64>() / d.len() as f64;
+        let n = (d.len() - 1) as f64;
+        let variance = d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+        let lag1 = d.windows(2).map(|w| (w[0] - mean) * (w[1] - mean)).sum::<f64>() / n;
+        let expected = spec.effective_white_angle_noise_arcsec();
+        assert!((expected / 0.4228 - 1.0).abs() < 1e-3, "{expected}");
+        for sigma in [(variance / 2.0).sqrt(), (-lag1).sqrt()] {
+            assert!((sigma / expected - 1.0).abs() < 0.01, "{sigma} against {expected}");
         }
     }
 

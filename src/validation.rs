@@ -383,7 +383,7 @@ pub fn estimator_study(regime: &Regime, runs: usize, first_seed: u64) -> RegimeS
             &a.time_s,
             &a.period_s,
             &truth,
-            spec.white_angle_noise_arcsec,
+            spec.effective_white_angle_noise_arcsec(),
             q,
         ) else {
             study.failed += 1;
