@@ -176,22 +176,15 @@ impl ThermalSpec {
 
 impl SimulationSpec {
     /// The white angle noise the simulated counts carry (arcsec RMS): σ_φ
-    /// with the two quantisations that act like it, each uniform over its
-    /// step and independent from one trigger to the next, so each adds
-    /// step²/12 to σ_φ²: the cumulative pulse counter's (step 1/K_n) and
-    /// the timer's time stamps (step Ω_table/f_timer as an angle, since Θ
-    /// subtracts the mean rate times each period). The Cramér–Rao bound of
-    /// a simulated run uses this, not σ_φ alone.
+    /// with the quantisation of the cumulative pulse counter, uniform over
+    /// its step 1/K_n and independent from one trigger to the next, so it
+    /// adds (1/K_n)²/12 to σ_φ² (0.4″ → 0.422″ for the paper-like run). The
+    /// timer's quantisation of the periods enters Θ only through Ω_m·T_i
+    /// (Eq. 6, Ω_m a few deg/h): about 1e-10″, left out. The Cramér–Rao
+    /// bound of a simulated run uses this, not σ_φ alone.
     pub fn effective_white_angle_noise_arcsec(&self) -> f64 {
         let counter_step_arcsec = 1.0 / self.kn_pulse_per_arcsec;
-        let timer_step_arcsec = if self.timer_hz > 0.0 {
-            ARCSEC_PER_REV / self.period_s / self.timer_hz
-        } else {
-            0.0
-        };
-        (self.white_angle_noise_arcsec.powi(2)
-            + (counter_step_arcsec.powi(2) + timer_step_arcsec.powi(2)) / 12.0)
-            .sqrt()
+        (self.white_angle_noise_arcsec.powi(2) + counter_step_arcsec.powi(2) / 12.0).sqrt()
     }
 
     /// A run like the paper's (Qin et al. 2007, Fig. 2 and Eq. 8): 19615
@@ -644,10 +637,10 @@ mod tests {
         }
     }
 
-    /// The increments d_k = N_k/K_n − Ω_m·T_k of a run with no
-    /// scale-factor change, no random walk and no jitter are white angle
-    /// noise alone: variance 2σ², lag-1 covariance −σ², with σ the
-    /// effective noise; σ_φ alone (0.4″ against 0.422″) is 5% off.
+    /// The increments d_k = (N_k/K_n − 1296000″) − Ω_m·T_k of Θ (Eq. 6) of
+    /// a run with no scale-factor change, no random walk and no jitter are
+    /// white angle noise alone: variance 2σ², lag-1 covariance −σ², with σ
+    /// the effective noise; σ_φ alone (0.4″ against 0.422″) is 5% off.
     #[test]
     fn quantisation_adds_to_the_white_angle_noise_as_stated() {
         let mut spec = SimulationSpec::paper_like(11);
@@ -656,20 +649,21 @@ mod tests {
         (spec.arw_deg_per_sqrt_h, spec.period_jitter_relative) = (0.0, 0.0);
         let run = simulate(&spec);
         let kn = spec.kn_pulse_per_arcsec;
-        let angle_arcsec: f64 = run.count.iter().map(|&c| c as f64 / kn).sum();
+        let gyro_angle_arcsec = |c: u64| c as f64 / kn - ARCSEC_PER_REV;
+        let angle_arcsec: f64 = run.count.iter().map(|&c| gyro_angle_arcsec(c)).sum();
         let mean_rate_arcsec_s = angle_arcsec / run.period_s.iter().sum::<f64>();
         let d: Vec<f64> = run
             .count
             .iter()
             .zip(&run.period_s)
-            .map(|(&c, &t)| c as f64 / kn - mean_rate_arcsec_s * t)
+            .map(|(&c, &t)| gyro_angle_arcsec(c) - mean_rate_arcsec_s * t)
             .collect();
         let mean = d.iter().sum::<f64>() / d.len() as f64;
         let n = (d.len() - 1) as f64;
         let variance = d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
         let lag1 = d.windows(2).map(|w| (w[0] - mean) * (w[1] - mean)).sum::<f64>() / n;
         let expected = spec.effective_white_angle_noise_arcsec();
-        assert!((expected / 0.4228 - 1.0).abs() < 1e-3, "{expected}");
+        assert!((expected / 0.42205 - 1.0).abs() < 1e-4, "{expected}");
         for sigma in [(variance / 2.0).sqrt(), (-lag1).sqrt()] {
             assert!((sigma / expected - 1.0).abs() < 0.01, "{sigma} against {expected}");
         }
