@@ -17,7 +17,7 @@ use crate::ml::{MlFit, MlParameters};
 use crate::pipeline::analyze_run_owned;
 use crate::settings::Settings;
 use crate::simulate::{simulate, simulate_campaign, CampaignSpec, SimulationSpec};
-use crate::uncertainty::{Estimate, Uncertainties};
+use crate::uncertainty::{Estimate, TermVerdicts, Uncertainties};
 use serde::Serialize;
 
 /// The varied cases of the study: noise levels, time constants, lengths.
@@ -325,6 +325,11 @@ pub struct RegimeStudy {
     pub ml: [EstimatorRecord; 3],
     /// Runs whose whitened increments failed the noise-model check.
     pub noise_model_rejected: usize,
+    /// Runs whose own verdict says α is not identifiable, [paper, ML]: the
+    /// report marks their α and 1/α as such, and the few of them with α̂
+    /// far out (at an end of the searched time constants) set most of an
+    /// RMS error where the run barely determines α.
+    pub alpha_not_identifiable: [usize; 2],
     /// The simulated α (1/s).
     pub alpha_per_s: f64,
 }
@@ -417,6 +422,9 @@ pub fn estimator_study(regime: &Regime, runs: usize, first_seed: u64) -> RegimeS
             study.ml[k].add_scored(&m, truths[k], bound[k], ml_z[k]);
         }
         study.noise_model_rejected += (!ml.fit.whiteness.noise_model_holds) as usize;
+        let identifiable = |v: Option<&TermVerdicts>| v.is_some_and(|v| v.alpha_identifiable);
+        study.alpha_not_identifiable[0] += !identifiable(a.verdicts.as_ref()) as usize;
+        study.alpha_not_identifiable[1] += !identifiable(Some(&ml.verdicts)) as usize;
     }
     study
 }
@@ -466,12 +474,14 @@ pub fn format_estimator_study(studies: &[RegimeStudy]) -> String {
     );
     for s in studies {
         out.push_str(&format!(
-            "{} ({} runs, {} failed, noise model rejected in {}; Cramér–Rao sd of α {:.0}% of α)\n",
+            "{} ({} runs, {} failed, noise model rejected in {}; Cramér–Rao sd of α {:.0}% of α; α not identifiable by its verdict: paper {}, ML {})\n",
             s.name,
             s.runs,
             s.failed,
             s.noise_model_rejected,
-            100.0 * s.alpha_bound_relative_sd()
+            100.0 * s.alpha_bound_relative_sd(),
+            s.alpha_not_identifiable[0],
+            s.alpha_not_identifiable[1]
         ));
         for (k, name) in ["α", "ΔSFC1", "ΔSFC2"].iter().enumerate() {
             let (p, m) = (&s.paper[k], &s.ml[k]);
