@@ -2295,11 +2295,17 @@ pub fn linear_profile_deviance(
             _ => f64::NEG_INFINITY,
         }
     };
+    // The grid, with the fitted α among its points in order: the best
+    // point's neighbours bracket the maximum. (Where α is well determined
+    // the maximum is far narrower than a grid step, and α̂ is often the
+    // best point.)
     let fitted_ln_a = (fit.alpha_per_s * series.h_s).ln();
-    let grid: Vec<f64> = (0..=DEVIANCE_GRID)
+    let mut grid: Vec<f64> = (0..=DEVIANCE_GRID)
         .map(|j| lo + (hi - lo) * j as f64 / DEVIANCE_GRID as f64)
-        .chain(std::iter::once(fitted_ln_a).filter(|v| v.is_finite()))
+        .chain(std::iter::once(fitted_ln_a).filter(|v| v.is_finite() && (lo..=hi).contains(v)))
         .collect();
+    grid.sort_by(f64::total_cmp);
+    grid.dedup();
     let values: Vec<f64> = grid.iter().map(|&x| at(x)).collect();
     let (best, mut top) = values
         .iter()
@@ -2307,16 +2313,18 @@ pub fn linear_profile_deviance(
         .enumerate()
         .max_by(|p, q| p.1.total_cmp(&q.1))
         .ok_or(MlError::InvalidParameters)?;
-    // Brent on the grid neighbours of the best point.
-    if best < DEVIANCE_GRID {
-        let step = (hi - lo) / DEVIANCE_GRID as f64;
-        let (a, b) = ((grid[best] - step).max(lo), (grid[best] + step).min(hi));
+    // Brent between the best point's neighbours.
+    let (a, b) = (
+        grid[best.saturating_sub(1)],
+        grid[(best + 1).min(grid.len() - 1)],
+    );
+    if b > a {
         let mut dummy = 0usize;
         let mut f = |x: f64| {
             dummy += 1;
             at(x)
         };
-        let (_, v) = brent_max(&mut f, a, b, grid[best].clamp(a, b), 1e-6, 60);
+        let (_, v) = brent_max(&mut f, a, b, grid[best], 1e-6, 60);
         top = top.max(v);
     }
     let centre = match k {

@@ -661,11 +661,18 @@ mod tests {
         let mean = d.iter().sum::<f64>() / d.len() as f64;
         let n = (d.len() - 1) as f64;
         let variance = d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
-        let lag1 = d.windows(2).map(|w| (w[0] - mean) * (w[1] - mean)).sum::<f64>() / n;
+        let lag1 = d
+            .windows(2)
+            .map(|w| (w[0] - mean) * (w[1] - mean))
+            .sum::<f64>()
+            / n;
         let expected = spec.effective_white_angle_noise_arcsec();
         assert!((expected / 0.42205 - 1.0).abs() < 1e-4, "{expected}");
         for sigma in [(variance / 2.0).sqrt(), (-lag1).sqrt()] {
-            assert!((sigma / expected - 1.0).abs() < 0.01, "{sigma} against {expected}");
+            assert!(
+                (sigma / expected - 1.0).abs() < 0.01,
+                "{sigma} against {expected}"
+            );
         }
     }
 

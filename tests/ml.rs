@@ -573,3 +573,57 @@ fn time_a_million_revolutions() {
         );
     }
 }
+
+/// The signed root of the profile deviance (the likelihood's z, which
+/// `rlg-sfc validate` scores the intervals by) is ±1.96 at the ends of the
+/// profile interval and 0 at the estimate. On low-ARW runs α is so well
+/// determined that the profile in α at a fixed b2 or α·b3 peaks within a
+/// fraction of a grid step: a search that did not refine around the fitted
+/// α when it was the best point found |z| up to 3.2 inside the interval.
+#[test]
+fn profile_deviance_is_1_96_at_the_interval_ends() {
+    use rlg_sfc::ml::{fit_ml_model, linear_profile_deviance, LinearQuantity, MlModel};
+    for seed in 1..=4 {
+        let mut spec = Spec::paper(19_615, 800 + seed);
+        spec.arw_deg_per_sqrt_h = 0.0007;
+        let (time, period, d) = simulate(&spec);
+        let range = range_of(&time);
+        let fit = fit_ml_model(MlModel::FourTerm, &time, &period, &d, range).expect("fit");
+        for (quantity, interval, estimate) in [
+            (
+                LinearQuantity::B2,
+                fit.linear_ci95.b2_arcsec_per_s2,
+                fit.b2_arcsec_per_s2,
+            ),
+            (
+                LinearQuantity::AlphaB3,
+                fit.linear_ci95.alpha_b3_arcsec_per_s,
+                fit.alpha_per_s * fit.b3_arcsec,
+            ),
+        ] {
+            let [lo, hi] = interval.expect("interval");
+            let z = |value: f64| {
+                linear_profile_deviance(
+                    MlModel::FourTerm,
+                    &time,
+                    &period,
+                    &d,
+                    range,
+                    &fit,
+                    quantity,
+                    value,
+                )
+                .expect("deviance")
+            };
+            let label = format!("seed {seed}, {quantity:?}");
+            close(
+                &format!("{label}: z at the estimate"),
+                z(estimate),
+                0.0,
+                0.01,
+            );
+            close(&format!("{label}: z at the lower end"), z(lo), 1.96, 0.03);
+            close(&format!("{label}: z at the upper end"), z(hi), -1.96, 0.03);
+        }
+    }
+}
