@@ -5,7 +5,8 @@
 //   node bench/wasm_bench.mjs RUN.csv [--pkg target/bench-node] [--report OUT.json] [--after-example]
 //
 // Times what the page does with a dropped file: `new Session()`, the file
-// read in 1 MiB chunks into `uploadBegin`/`uploadChunk`/`uploadFinish` (parsed
+// read in 1 MiB chunks into `uploadBeginUnhashed`/`uploadChunk`/`uploadFinishHashed`
+// with node's WebCrypto SHA-256 beside it, as the page's (parsed
 // as it arrives, then both fits + uncertainties; `addFile` with the whole file
 // when the reader leaves it to the general parser, as the page does),
 // `reportJson()`. With `--after-example`, the session first analyses the
@@ -56,7 +57,18 @@ const t2 = performance.now();
 const size = statSync(file).size;
 const fd = openSync(file, "r");
 const chunk = new Uint8Array(1 << 20);
-session.uploadBegin(name, size);
+// As the page: the browser's SHA-256 (node's WebCrypto) beside the
+// engine's parsing, for files up to 64 MB (www/engine.js).
+const subtle = globalThis.crypto?.subtle;
+const digest =
+  subtle && size <= 64 * 1024 * 1024
+    ? subtle
+        .digest("SHA-256", readFileSync(file))
+        .then((d) => Array.from(new Uint8Array(d), (b) => b.toString(16).padStart(2, "0")).join(""))
+        .catch(() => null)
+    : null;
+if (digest) session.uploadBeginUnhashed(name, size);
+else session.uploadBegin(name, size);
 let streamed = true;
 for (;;) {
   const n = readSync(fd, chunk, 0, chunk.length, null);
@@ -68,7 +80,8 @@ for (;;) {
 }
 closeSync(fd);
 if (afterExample) session.removeExamples();
-let id = session.uploadFinish(name);
+const hex = digest ? await digest : undefined;
+let id = hex === undefined ? session.uploadFinish(name) : session.uploadFinishHashed(name, hex ?? "");
 if (id === undefined) id = session.addFile(name, new Uint8Array(readFileSync(file)));
 const t3 = performance.now();
 const bytes = { length: size };

@@ -8,7 +8,7 @@ use crate::plot::{
     draw_allan, draw_comparison, draw_figure_window, estimated_text_size, Figure, FigureLayout,
     Theme,
 };
-use crate::provenance::{now_utc, InputHasher};
+use crate::provenance::{now_utc, InputFile, InputHasher};
 use crate::session::Session;
 
 /// CSS size of an exported figure (drawn at 2×: 1600 × 1000 px).
@@ -70,8 +70,16 @@ fn to_js<T: serde::Serialize>(value: &T) -> Result<JsValue, JsError> {
 #[wasm_bindgen(js_name = Session)]
 pub struct WebSession {
     inner: Session,
-    /// The file being read in chunks, and the SHA-256 of its bytes so far.
-    upload: Option<(RunReader, InputHasher)>,
+    /// The file being read in chunks, and its SHA-256 so far.
+    upload: Option<(RunReader, UploadDigest)>,
+}
+
+/// Who takes the SHA-256 of a file read in chunks.
+enum UploadDigest {
+    /// This module, chunk by chunk.
+    Here(InputHasher),
+    /// The page (`uploadBeginUnhashed`): only the bytes are counted here.
+    Given { size_bytes: u64 },
 }
 
 impl Default for WebSession {
@@ -329,7 +337,24 @@ impl WebSession {
             u64::MAX
         };
         check_file_size(name, size).map_err(|e| JsError::new(&e.to_string()))?;
-        self.upload = Some((self.inner.run_reader(name, size), InputHasher::default()));
+        self.upload = Some((
+            self.inner.run_reader(name, size),
+            UploadDigest::Here(InputHasher::default()),
+        ));
+        Ok(())
+    }
+
+    /// [`Self::upload_begin`] for a page that takes the file's SHA-256
+    /// itself (the browser's own, on another thread, while the chunks are
+    /// parsed here; in WebAssembly the hash would be a fifth of the reading
+    /// time of a large file): the chunks are parsed and counted, and
+    /// `uploadFinishHashed` takes the digest.
+    #[wasm_bindgen(js_name = uploadBeginUnhashed)]
+    pub fn upload_begin_unhashed(&mut self, name: &str, size_bytes: f64) -> Result<(), JsError> {
+        self.upload_begin(name, size_bytes)?;
+        if let Some((_, digest)) = self.upload.as_mut() {
+            *digest = UploadDigest::Given { size_bytes: 0 };
+        }
         Ok(())
     }
 
@@ -346,8 +371,11 @@ impl WebSession {
     #[wasm_bindgen(js_name = uploadChunk)]
     pub fn upload_chunk(&mut self, chunk: &[u8]) -> bool {
         match self.upload.as_mut() {
-            Some((reader, hasher)) => {
-                hasher.update(chunk);
+            Some((reader, digest)) => {
+                match digest {
+                    UploadDigest::Here(hasher) => hasher.update(chunk),
+                    UploadDigest::Given { size_bytes } => *size_bytes += chunk.len() as u64,
+                }
                 reader.push(chunk);
                 !reader.gave_up()
             }
@@ -360,8 +388,35 @@ impl WebSession {
     /// not plain numeric CSV, or has an error to report with its line).
     #[wasm_bindgen(js_name = uploadFinish)]
     pub fn upload_finish(&mut self, name: &str) -> Option<u32> {
-        let (reader, hasher) = self.upload.take()?;
+        let (reader, digest) = self.upload.take()?;
+        let UploadDigest::Here(hasher) = digest else {
+            // Begun without hashing: the digest is uploadFinishHashed's.
+            return None;
+        };
         self.inner.add_read(name, reader, Some(hasher.finish(name)))
+    }
+
+    /// [`Self::upload_finish`] of a file begun with `uploadBeginUnhashed`,
+    /// with its SHA-256 as 64 hex digits. `undefined` as for
+    /// `uploadFinish`, and also when the digest is not 64 hex digits or the
+    /// file was begun otherwise: then give the whole file to `addFile`,
+    /// which hashes it here.
+    #[wasm_bindgen(js_name = uploadFinishHashed)]
+    pub fn upload_finish_hashed(&mut self, name: &str, sha256_hex: &str) -> Option<u32> {
+        let (reader, digest) = self.upload.take()?;
+        let UploadDigest::Given { size_bytes } = digest else {
+            return None;
+        };
+        let hex = sha256_hex.trim().to_ascii_lowercase();
+        if hex.len() != 64 || !hex.bytes().all(|b| b.is_ascii_hexdigit()) {
+            return None;
+        }
+        let input = InputFile {
+            name: name.to_string(),
+            size_bytes,
+            sha256: hex,
+        };
+        self.inner.add_read(name, reader, Some(input))
     }
 
     /// Draws one figure of one run on `canvas` (an `HTMLCanvasElement` or an

@@ -131,6 +131,67 @@ fn a_file_read_in_chunks_matches_the_file_read_whole() {
     assert_eq!(report["errors"][0]["line"], 3);
 }
 
+/// The page may take the SHA-256 itself (`uploadBeginUnhashed`, the
+/// browser's digest): given the right one, the report is the one of the
+/// file hashed here; a digest that is not 64 hex digits, or a finish of the
+/// other kind, leaves the file to `addFile`.
+#[wasm_bindgen_test]
+fn a_digest_from_the_page_gives_the_same_provenance() {
+    let bytes = small_run(6);
+    let mut whole = WebSession::new();
+    whole.add_file("run.csv", bytes.clone());
+    let whole_report: serde_json::Value = serde_json::from_str(&whole.report_json()).expect("JSON");
+    let sha = whole_report["provenance"]["inputs"][0]["sha256"]
+        .as_str()
+        .expect("sha256")
+        .to_string();
+    let upload = |session: &mut WebSession| {
+        session
+            .upload_begin_unhashed("run.csv", bytes.len() as f64)
+            .expect("size is fine");
+        assert!(bytes.chunks(999).all(|piece| session.upload_chunk(piece)));
+    };
+    let mut given = WebSession::new();
+    upload(&mut given);
+    assert!(given
+        .upload_finish_hashed("run.csv", &sha.to_uppercase())
+        .is_some());
+    let mut given_report: serde_json::Value =
+        serde_json::from_str(&given.report_json()).expect("JSON");
+    let mut whole_report = whole_report;
+    for r in [&mut given_report, &mut whole_report] {
+        r["provenance"]["created_utc"] = serde_json::Value::Null;
+    }
+    assert_eq!(given_report, whole_report);
+
+    let mut refused = WebSession::new();
+    for digest in ["", "00", &"g".repeat(64), &format!("{sha}0")] {
+        upload(&mut refused);
+        assert_eq!(
+            refused.upload_finish_hashed("run.csv", digest),
+            None,
+            "{digest:?}"
+        );
+    }
+    upload(&mut refused);
+    assert_eq!(refused.upload_finish("run.csv"), None, "begun unhashed");
+    refused
+        .upload_begin("run.csv", bytes.len() as f64)
+        .expect("size is fine");
+    assert_eq!(
+        refused.upload_finish_hashed("run.csv", &sha),
+        None,
+        "begun hashed"
+    );
+    let refused_report: serde_json::Value =
+        serde_json::from_str(&refused.report_json()).expect("JSON");
+    assert_eq!(
+        refused_report["runs"].as_array().map(Vec::len),
+        Some(0),
+        "nothing was added"
+    );
+}
+
 #[wasm_bindgen_test]
 fn every_figure_draws_on_a_canvas() {
     let mut session = WebSession::new();

@@ -10,6 +10,24 @@ import { checked, fromEngine, toEngine } from './protocol.js';
 
 const CHUNK_REPORT_MS = 60;
 
+// Files up to this size are hashed by the browser (SHA-256 of WebCrypto, on
+// its own thread while the chunks are parsed; in WebAssembly the hash is
+// about a fifth of a large file's reading time); larger ones chunk by chunk
+// in the engine, so that the page never holds a large file whole.
+const BROWSER_DIGEST_MAX_BYTES = 64 * 1024 * 1024;
+
+// The SHA-256 of `file` in hex by the browser, or null (no WebCrypto here,
+// a large file, or a failed read: the engine hashes it instead).
+function browserDigest(file) {
+  const subtle = globalThis.crypto?.subtle;
+  if (!subtle || file.size > BROWSER_DIGEST_MAX_BYTES) return null;
+  return file
+    .arrayBuffer()
+    .then((bytes) => subtle.digest('SHA-256', bytes))
+    .then((digest) => Array.from(new Uint8Array(digest), (b) => b.toString(16).padStart(2, '0')).join(''))
+    .catch(() => null);
+}
+
 // A PNG with iTXt chunks (UTF-8 `[keyword, text]` pairs) before its IEND.
 const CRC_TABLE = Array.from({ length: 256 }, (_, n) => {
   let c = n;
@@ -122,7 +140,9 @@ export function createEngine(post) {
   async function readInto(entry) {
     const { file } = entry;
     if (cancelled.has(entry.key)) return false;
-    session.uploadBegin(file.name, file.size);
+    entry.digest = browserDigest(file);
+    if (entry.digest) session.uploadBeginUnhashed(file.name, file.size);
+    else session.uploadBegin(file.name, file.size);
     const reader = file.stream().getReader();
     let read = 0;
     let lastReport = 0;
@@ -212,7 +232,9 @@ export function createEngine(post) {
             userFilesSeen = true;
             selected = null;
           }
-          let id = session.uploadFinish(entry.file.name);
+          // A file the browser could not hash is read whole and hashed here.
+          const digest = entry.digest ? await entry.digest : undefined;
+          let id = digest === undefined ? session.uploadFinish(entry.file.name) : session.uploadFinishHashed(entry.file.name, digest ?? '');
           if (id === undefined) {
             id = session.addFile(entry.file.name, new Uint8Array(await entry.file.arrayBuffer()));
           }
