@@ -31,6 +31,18 @@ impl InputFile {
         h.update(bytes);
         h.finish(name)
     }
+
+    /// The record of a file of `size_bytes` hashed elsewhere (the page's
+    /// WebCrypto), from its SHA-256 as 64 hex digits of either case, in
+    /// the lower case of [`InputHasher::finish`]; `None` for anything else.
+    pub fn with_sha256(name: &str, size_bytes: u64, sha256_hex: &str) -> Option<InputFile> {
+        let sha256 = sha256_hex.trim().to_ascii_lowercase();
+        (sha256.len() == 64 && sha256.bytes().all(|b| b.is_ascii_hexdigit())).then(|| InputFile {
+            name: name.to_string(),
+            size_bytes,
+            sha256,
+        })
+    }
 }
 
 /// SHA-256 and size of a file that arrives in chunks.
@@ -227,6 +239,18 @@ mod tests {
         assert_eq!(rfc3339_utc(951_782_400_000), "2000-02-29T00:00:00Z");
         assert_eq!(rfc3339_utc(1_714_564_800_999), "2024-05-01T12:00:00Z");
         assert_eq!(rfc3339_utc(-1000), "1969-12-31T23:59:59Z");
+    }
+
+    #[test]
+    fn a_digest_from_elsewhere_is_the_record_of_the_bytes() {
+        let bytes = b"period_s,count\n1.48,2778971\n";
+        let here = InputFile::of("run.csv", bytes);
+        let upper = here.sha256.to_uppercase();
+        let given = InputFile::with_sha256("run.csv", bytes.len() as u64, &upper);
+        assert_eq!(given.as_ref(), Some(&here));
+        for bad in ["", "00", &"g".repeat(64), &format!("{upper}0"), &upper[1..]] {
+            assert_eq!(InputFile::with_sha256("run.csv", 1, bad), None, "{bad:?}");
+        }
     }
 
     #[test]

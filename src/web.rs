@@ -82,6 +82,26 @@ enum UploadDigest {
     Given { size_bytes: u64 },
 }
 
+impl WebSession {
+    /// The reader for a file of `size_bytes` (refused when too large), with
+    /// `digest` taking its SHA-256.
+    fn begin_upload(
+        &mut self,
+        name: &str,
+        size_bytes: f64,
+        digest: UploadDigest,
+    ) -> Result<(), JsError> {
+        let size = if size_bytes.is_finite() && size_bytes >= 0.0 {
+            size_bytes as u64
+        } else {
+            u64::MAX
+        };
+        check_file_size(name, size).map_err(|e| JsError::new(&e.to_string()))?;
+        self.upload = Some((self.inner.run_reader(name, size), digest));
+        Ok(())
+    }
+}
+
 impl Default for WebSession {
     fn default() -> Self {
         Self::new()
@@ -331,17 +351,7 @@ impl WebSession {
     /// Starts reading a file of `size_bytes` in chunks (see `uploadChunk`).
     #[wasm_bindgen(js_name = uploadBegin)]
     pub fn upload_begin(&mut self, name: &str, size_bytes: f64) -> Result<(), JsError> {
-        let size = if size_bytes.is_finite() && size_bytes >= 0.0 {
-            size_bytes as u64
-        } else {
-            u64::MAX
-        };
-        check_file_size(name, size).map_err(|e| JsError::new(&e.to_string()))?;
-        self.upload = Some((
-            self.inner.run_reader(name, size),
-            UploadDigest::Here(InputHasher::default()),
-        ));
-        Ok(())
+        self.begin_upload(name, size_bytes, UploadDigest::Here(InputHasher::default()))
     }
 
     /// [`Self::upload_begin`] for a page that takes the file's SHA-256
@@ -351,11 +361,7 @@ impl WebSession {
     /// `uploadFinishHashed` takes the digest.
     #[wasm_bindgen(js_name = uploadBeginUnhashed)]
     pub fn upload_begin_unhashed(&mut self, name: &str, size_bytes: f64) -> Result<(), JsError> {
-        self.upload_begin(name, size_bytes)?;
-        if let Some((_, digest)) = self.upload.as_mut() {
-            *digest = UploadDigest::Given { size_bytes: 0 };
-        }
-        Ok(())
+        self.begin_upload(name, size_bytes, UploadDigest::Given { size_bytes: 0 })
     }
 
     /// Drops the file being read (the user cancelled it).
@@ -407,15 +413,7 @@ impl WebSession {
         let UploadDigest::Given { size_bytes } = digest else {
             return None;
         };
-        let hex = sha256_hex.trim().to_ascii_lowercase();
-        if hex.len() != 64 || !hex.bytes().all(|b| b.is_ascii_hexdigit()) {
-            return None;
-        }
-        let input = InputFile {
-            name: name.to_string(),
-            size_bytes,
-            sha256: hex,
-        };
+        let input = InputFile::with_sha256(name, size_bytes, sha256_hex)?;
         self.inner.add_read(name, reader, Some(input))
     }
 
