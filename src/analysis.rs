@@ -10,20 +10,21 @@
 use crate::allan::{allan_curve, allan_curve_of, noise_figures, AllanPoint, NoiseFigures};
 use crate::earth::{earth_rate, lock_in_ppm, lock_in_sfc_ppm, EarthRate};
 use crate::error::{Error, ErrorKind, Result};
-use crate::fit::{self, ExpPolyFit, FitError, Terms, TimeConstantRange};
+use crate::fit::{self, ExpPolyFit, FitError, Ordinates, Terms, TimeConstantRange};
 use crate::ingest::{Run, RunForm};
-use crate::ml::fit_ml_of_curve;
+use crate::ml::fit_ml_of_rates;
 use crate::passes::for_each_block;
 use crate::screening::ScreeningReport;
 use crate::series::{
-    angle_time_curve_arcsec, cumulative_time_s, kn_check, mean_rate_deg_h, output_rate_of, KnCheck,
+    angle_time_curve_arcsec, cumulative_time_s, kn_check, mean_rate_deg_h, output_rate_of,
+    total_time_s, AngleTimeCurve, KnCheck,
 };
 use crate::settings::{check_latitude, check_lock_in, check_theta, Estimator, KnSource, Settings};
 use crate::stats::median_of_mapped;
 use crate::terms::SfcTerms;
 use crate::thermal::{fit_thermal_model, TemperatureAnalysis, ThermalModel, TimeModelFit};
 use crate::uncertainty::{
-    estimate_noise_of, estimate_noise_with_likelihood_of, ml_estimate, parameter_covariance,
+    estimate_noise_of_differences, ml_estimate, parameter_covariance,
     uncertainties, verdicts, MlEstimate, NoiseModel, ParameterCovariance, TermVerdicts,
     Uncertainties,
 };
@@ -313,10 +314,13 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         Err(e)
     };
     let name = run_name.as_str();
-    let time_s = cumulative_time_s(&period_s);
+    // At most three columns of a run's length at a time (the periods, the
+    // rates, and the times, the Allan curves' sums or a stored Θ): Θ is
+    // summed as the fits visit it ([`AngleTimeCurve`]), the Allan curve of
+    // the rates comes before the times are made, and the corrected one after
+    // they are dropped (bench/README.md, "Memory").
+    let duration_s = total_time_s(&period_s);
     let mean_rate = mean_rate_deg_h(&rate_deg_h, &period_s);
-    let theta = angle_time_curve_arcsec(&rate_deg_h, &period_s, mean_rate);
-    let duration_s = time_s[time_s.len() - 1];
     let rotation_rate_arcsec_s = ARCSEC_PER_REV * revolutions as f64 / duration_s;
     let median_period_s = median_of_mapped(&period_s, |v| v);
     let range = TimeConstantRange::for_run(median_period_s, duration_s);
@@ -338,9 +342,13 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         );
         return fail(e, period_s, lender.take());
     }
+    let tau0_s = duration_s / revolutions as f64;
+    let allan_before = allan_curve(&rate_deg_h, tau0_s);
+    let time_s = cumulative_time_s(&period_s);
+    let theta = AngleTimeCurve::new(&rate_deg_h, &period_s, mean_rate);
 
     let fit_or_explain = |terms: Terms| -> Result<ExpPolyFit> {
-        fit::fit_exp_poly(&time_s, &theta, terms, range).map_err(|e| match e {
+        fit::fit_exp_poly_of(&time_s, Ordinates::Curve(&theta), terms, range).map_err(|e| match e {
             FitError::TooFewPoints { points, needed } => Error::file(ErrorKind::TooFew,
                 name,
                 format!("{points} revolutions are too few; the fit needs at least {needed}"),
@@ -357,24 +365,38 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
     };
     // fit4 → noise → covariance on one thread; fit3 and the
     // maximum-likelihood fit (which need no fit4) on the other; see
-    // [`crate::parallel`]. The Allan curves come once Θ is no longer
-    // needed (below), so that a long run holds at most four columns.
-    let tau0_s = duration_s / revolutions as f64;
+    // [`crate::parallel`].
+    let residual_differences = |fit4: &ExpPolyFit, rows: std::ops::Range<usize>, out: &mut Vec<f64>| {
+        let residual = |t_s: f64, theta_arcsec: f64| theta_arcsec - fit4.model.value_arcsec(t_s);
+        let from = rows.start - 1;
+        let mut points = time_s[from..rows.end].iter().zip(theta.values_from(from));
+        let Some((&t, y)) = points.next() else {
+            return;
+        };
+        let mut previous = residual(t, y);
+        out.extend(points.map(|(&t, y)| {
+            let r = residual(t, y);
+            let difference = r - previous;
+            previous = r;
+            difference
+        }));
+    };
     let noise_of = |fit4: &ExpPolyFit| {
-        let noise = estimate_noise_of(|i| theta[i] - fit4.model.value_arcsec(time_s[i]), &period_s);
+        let (noise, _) = estimate_noise_of_differences(|rows, out| residual_differences(fit4, rows, out), &period_s);
         let covariance = parameter_covariance(fit4, &time_s, &period_s, &noise);
         (noise, covariance)
     };
     // Of the increments d_i = Θ_i − Θ_{i−1} = (ω_i − Ω_m)·T_i of the
-    // paper's curve, taken from Θ where the fit uses them.
+    // paper's curve, made from the rates where the fit uses them.
     let ml_wanted =
         settings.estimator == Estimator::Ml || revolutions <= ML_BY_DEFAULT_MAX_REVOLUTIONS;
     let ml_of = || {
         ml_wanted.then(|| {
-            fit_ml_of_curve(
+            fit_ml_of_rates(
                 &time_s,
                 &period_s,
-                &theta,
+                &rate_deg_h,
+                mean_rate,
                 (range.shortest_s, range.longest_s),
             )
         })
@@ -588,14 +610,14 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
             if let Some(note) = &temperature.note {
                 notes.push(format!("temperature: {note}"));
             }
-            let (_, log_likelihood) = estimate_noise_with_likelihood_of(
-                |i| theta[i] - fit4.model.value_arcsec(time_s[i]),
+            let (_, log_likelihood) = estimate_noise_of_differences(
+                |rows, out| residual_differences(&fit4, rows, out),
                 &period_s,
             );
             let model = fit_thermal_model(
                 &time_s,
                 &period_s,
-                &theta,
+                &theta.to_vec(),
                 temperature.primary_c(),
                 rotation_rate_arcsec_s,
                 TimeModelFit {
@@ -618,16 +640,22 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         }
         None => (None, None),
     };
-    // Θ is not needed any more: the Allan curves of the output rate before
-    // and after the correction, one after the other, each from prefix sums
-    // of its own (the corrected rate is made inside them, not stored).
+    // The Allan curve of the corrected output rate, from prefix sums of its
+    // own: the corrected rates are made as they are summed, in order, with
+    // the times summed beside them (bit for bit those of `time_s`, which is
+    // dropped meanwhile and made again).
     drop(theta);
-    let allan_before = allan_curve(&rate_deg_h, tau0_s);
+    drop(time_s);
+    let mut t_s = 0.0;
     let allan_after = allan_curve_of(
         revolutions,
-        |i| rate_deg_h[i] - slope_of(corrected_by, &fit4, time_s[i]),
+        |i| {
+            t_s += period_s[i];
+            rate_deg_h[i] - slope_of(corrected_by, &fit4, t_s)
+        },
         tau0_s,
     );
+    let time_s = cumulative_time_s(&period_s);
     let allan_noise_before = noise_figures(&allan_before);
     let allan_noise_after = noise_figures(&allan_after);
     Ok(RunAnalysis {

@@ -38,6 +38,7 @@
 //! 10 (1973).
 
 use crate::exp::exp;
+use crate::series::AngleTimeCurve;
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
@@ -346,13 +347,56 @@ pub fn jacobian_row_at(terms: Terms, u: f64, c: &[f64], a: f64, out: &mut [f64])
     (0..=p).map(|j| c[j] * out[j]).sum()
 }
 
+/// The ordinates Θ_i (arcsec) of a fit: an array, or the run's curve
+/// computed as it is visited.
+#[derive(Clone, Copy)]
+pub enum Ordinates<'a> {
+    Values(&'a [f64]),
+    Curve(&'a AngleTimeCurve<'a>),
+}
+
+impl<'a> Ordinates<'a> {
+    fn len(&self) -> usize {
+        match self {
+            Ordinates::Values(v) => v.len(),
+            Ordinates::Curve(c) => c.len(),
+        }
+    }
+
+    /// Θ_i in order.
+    fn values(&self) -> Either<std::iter::Copied<std::slice::Iter<'a, f64>>, impl Iterator<Item = f64> + 'a> {
+        match *self {
+            Ordinates::Values(v) => Either::Left(v.iter().copied()),
+            Ordinates::Curve(c) => Either::Right(c.values()),
+        }
+    }
+}
+
+/// One of two iterators of the same items.
+enum Either<A, B> {
+    Left(A),
+    Right(B),
+}
+
+impl<T, A: Iterator<Item = T>, B: Iterator<Item = T>> Iterator for Either<A, B> {
+    type Item = T;
+
+    #[inline]
+    fn next(&mut self) -> Option<T> {
+        match self {
+            Either::Left(a) => a.next(),
+            Either::Right(b) => b.next(),
+        }
+    }
+}
+
 /// The scaled data of one fit, u = (t − t₀)/h − 1 ∈ [−1, 1] and y = Θ/max|Θ|,
 /// computed as the points are visited (no scaled copy of a long run), at
 /// every `stride`-th point (the search's subsample).
 #[derive(Clone, Copy)]
 struct Scaled<'a> {
     t_s: &'a [f64],
-    theta_arcsec: &'a [f64],
+    theta: Ordinates<'a>,
     stride: usize,
     t_origin_s: f64,
     half_span_s: f64,
@@ -370,9 +414,9 @@ impl<'a> Scaled<'a> {
         } = *self;
         self.t_s
             .iter()
-            .zip(self.theta_arcsec)
+            .zip(self.theta.values())
             .step_by(self.stride)
-            .map(move |(&t, &y)| ((t - t_origin_s) / half_span_s - 1.0, y / y_scale_arcsec))
+            .map(move |(&t, y)| ((t - t_origin_s) / half_span_s - 1.0, y / y_scale_arcsec))
     }
 
     /// Every `stride`-th of these points.
@@ -380,6 +424,32 @@ impl<'a> Scaled<'a> {
         Scaled {
             stride: self.stride * stride,
             ..self
+        }
+    }
+
+    /// The times and ordinates of every `stride`-th point, stored: a
+    /// subsample visited many times is read from its own arrays, not from
+    /// a curve computed over every point at each visit.
+    fn subsample(&self, stride: usize) -> (Vec<f64>, Vec<f64>) {
+        self.t_s
+            .iter()
+            .zip(self.theta.values())
+            .step_by(self.stride * stride)
+            .map(|(&t, y)| (t, y))
+            .unzip()
+    }
+
+    /// [`Scaled`] of the stored `subsample` of these points (its own
+    /// scaling kept).
+    fn of_subsample<'b>(&self, subsample: &'b (Vec<f64>, Vec<f64>)) -> Scaled<'b>
+    where
+        'a: 'b,
+    {
+        Scaled {
+            t_s: &subsample.0,
+            theta: Ordinates::Values(&subsample.1),
+            stride: 1,
+            ..*self
         }
     }
 }
@@ -536,22 +606,28 @@ pub fn fit_exp_poly(
     terms: Terms,
     range: TimeConstantRange,
 ) -> Result<ExpPolyFit, FitError> {
+    fit_exp_poly_of(t_s, Ordinates::Values(theta_arcsec), terms, range)
+}
+
+/// [`fit_exp_poly`] of any [`Ordinates`]: the run's curve is fitted without
+/// an array of it.
+pub fn fit_exp_poly_of(
+    t_s: &[f64],
+    theta: Ordinates,
+    terms: Terms,
+    range: TimeConstantRange,
+) -> Result<ExpPolyFit, FitError> {
     let n = t_s.len();
     let needed = minimum_points(terms);
-    if n < needed || theta_arcsec.len() != n {
+    if n < needed || theta.len() != n {
         return Err(FitError::TooFewPoints { points: n, needed });
     }
     let (mut finite, mut y_scale_arcsec) = (true, 0.0f64);
-    crate::passes::for_each_block(0..n, |b| {
-        finite &= t_s[b.clone()]
-            .iter()
-            .chain(&theta_arcsec[b.clone()])
-            .all(|v| v.is_finite());
-        y_scale_arcsec = theta_arcsec[b]
-            .iter()
-            // A comparison, not f64::max (a call in wasm); NaN is refused above.
-            .fold(y_scale_arcsec, |m, v| if v.abs() > m { v.abs() } else { m });
-    });
+    for (&t, y) in t_s.iter().zip(theta.values()) {
+        finite &= t.is_finite() && y.is_finite();
+        // A comparison, not f64::max (a call in wasm); NaN is refused below.
+        y_scale_arcsec = if y.abs() > y_scale_arcsec { y.abs() } else { y_scale_arcsec };
+    }
     if !finite {
         return Err(FitError::NotFinite);
     }
@@ -562,7 +638,7 @@ pub fn fit_exp_poly(
     }
     let data = Scaled {
         t_s,
-        theta_arcsec,
+        theta,
         stride: 1,
         t_origin_s,
         half_span_s,
@@ -579,7 +655,10 @@ pub fn fit_exp_poly(
     let grid: Vec<f64> = (0..=steps)
         .map(|k| ln_a_min + (ln_a_max - ln_a_min) * k as f64 / steps as f64)
         .collect();
-    let search = ProjectedSearch::new(terms, &data.every(stride));
+    // The search's subsample, visited at every trial α: stored once.
+    let subsample = data.subsample(stride);
+    let sub = data.of_subsample(&subsample);
+    let search = ProjectedSearch::new(terms, &sub);
     let rss_at = |ln_a: f64| search.rss(ln_a.exp());
     let grid_rss: Vec<f64> = grid.iter().map(|&s| rss_at(s)).collect();
     let best = grid_rss
@@ -616,14 +695,17 @@ pub fn fit_exp_poly(
     let bounds = (ln_a_min, ln_a_max);
     // At an edge α nothing is refined: its coefficients come from every point.
     let linear_stride = if status_edge.is_some() { 1 } else { stride };
-    let (c_start, _) = solve_linear(terms, &data, ln_a_start.exp(), linear_stride);
+    let (c_start, _) = match linear_stride {
+        1 => solve_linear(terms, &data, ln_a_start.exp(), 1),
+        _ => solve_linear(terms, &sub, ln_a_start.exp(), 1),
+    };
     let mut params = c_start;
     params.push(ln_a_start);
     let (params, iterations, hit_limit, left_range) = match status_edge {
         Some(_) => (params, 0, false, None),
         None => {
             let (start, sub_iterations, _, sub_left) = if stride > 1 {
-                levenberg_marquardt(terms, &data.every(stride), params.clone(), bounds)
+                levenberg_marquardt(terms, &sub, params.clone(), bounds)
             } else {
                 (params.clone(), 0, false, Some(FitStatus::IterationLimit))
             };
@@ -674,8 +756,8 @@ pub fn fit_exp_poly(
     };
     let rss_arcsec2: f64 = t_s
         .iter()
-        .zip(theta_arcsec)
-        .map(|(&t, &y)| (y - model.value_arcsec(t)).powi(2))
+        .zip(theta.values())
+        .map(|(&t, y)| (y - model.value_arcsec(t)).powi(2))
         .sum();
     let [b0, b1, b2, b3, alpha] = model.paper_coefficients();
     Ok(ExpPolyFit {
@@ -1146,7 +1228,7 @@ mod tests {
         let (t, y) = quadratic_run(5000);
         let data = Scaled {
             t_s: &t,
-            theta_arcsec: &y,
+            theta: Ordinates::Values(&y),
             stride: 1,
             t_origin_s: t[0],
             half_span_s: 0.5 * (t[t.len() - 1] - t[0]),
@@ -1203,7 +1285,7 @@ mod tests {
         let c_svd = design.svd(true, true).solve(&rhs, 0.0).expect("svd");
         let data = Scaled {
             t_s: &t,
-            theta_arcsec: &y,
+            theta: Ordinates::Values(&y),
             stride: 1,
             t_origin_s: m.t_origin_s,
             half_span_s: m.half_span_s,
@@ -1303,7 +1385,7 @@ mod tests {
             .collect();
         let data = Scaled {
             t_s: &t,
-            theta_arcsec: &y,
+            theta: Ordinates::Values(&y),
             stride: 1,
             t_origin_s: t[0],
             half_span_s: 0.5 * (t[n - 1] - t[0]),
@@ -1376,7 +1458,7 @@ mod tests {
             .collect();
         let data = Scaled {
             t_s: &t,
-            theta_arcsec: &y,
+            theta: Ordinates::Values(&y),
             stride: 1,
             t_origin_s: 0.0,
             half_span_s: half,

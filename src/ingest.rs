@@ -633,6 +633,43 @@ fn short_list(items: &[String], separator: &str) -> String {
 /// Plain numeric files take the fast reader ([`plain`]); anything else, and
 /// every error, the general one.
 pub fn read_run(name: &str, bytes: &[u8], mapping: &ColumnMapping) -> Result<Run> {
+    let text = checked_text(name, bytes)?;
+    let delimiter = sniff_delimiter(text);
+    if let Ok((table, comments)) = read_plain(text, delimiter, mapping).and_then(PlainParts::join) {
+        return run_of(name, table, comments, mapping);
+    }
+    read_general(name, text, delimiter, mapping)
+}
+
+/// [`read_run`] of a text it owns and frees as soon as it can: a large
+/// plain file's text goes once both its halves are read, before they are
+/// joined, so the text and the whole run's columns are never held at once
+/// (the peak memory of reading a file of short rows; bench/README.md).
+pub fn read_run_owned(name: &str, text: Vec<u8>, mapping: &ColumnMapping) -> Result<Run> {
+    let plain = {
+        let bytes = checked_text(name, &text)?;
+        let delimiter = sniff_delimiter(bytes);
+        read_plain(bytes, delimiter, mapping).ok().filter(PlainParts::joins)
+    };
+    match plain {
+        Some(parts) => {
+            drop(text);
+            let (table, comments) = parts.join().map_err(|NotPlain| {
+                // `joins` said it would: not reached.
+                Error::file(ErrorKind::Syntax, name, "the file's two halves could not be joined; please report this file")
+            })?;
+            run_of(name, table, comments, mapping)
+        }
+        None => {
+            let bytes = checked_text(name, &text)?;
+            read_general(name, bytes, sniff_delimiter(bytes), mapping)
+        }
+    }
+}
+
+/// The text of a run file without its byte-order mark, or why it is not one
+/// (too large, empty, binary).
+fn checked_text<'a>(name: &str, bytes: &'a [u8]) -> Result<&'a [u8]> {
     check_file_size(name, bytes.len() as u64)?;
     let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
     if bytes.iter().all(|b| b.is_ascii_whitespace()) {
@@ -648,12 +685,18 @@ pub fn read_run(name: &str, bytes: &[u8], mapping: &ColumnMapping) -> Result<Run
             "this is not a text file (it contains binary data); expected a CSV run with one row per revolution",
         ));
     }
-    let delimiter = sniff_delimiter(bytes);
-    if let Ok((table, comments)) = read_plain(bytes, delimiter, mapping) {
-        let mut run = assign_columns(name, table, mapping)?;
-        comments.fill(&mut run);
-        return Ok(run);
-    }
+    Ok(bytes)
+}
+
+/// The run of a table the fast reader read.
+fn run_of(name: &str, table: Table, comments: FileComments, mapping: &ColumnMapping) -> Result<Run> {
+    let mut run = assign_columns(name, table, mapping)?;
+    comments.fill(&mut run);
+    Ok(run)
+}
+
+/// The general reader (the `csv` crate), which also writes every message.
+fn read_general(name: &str, bytes: &[u8], delimiter: Delimiter, mapping: &ColumnMapping) -> Result<Run> {
     check_line_sizes(name, bytes, delimiter)?;
     let comments = find_comments(name, bytes)?;
     let table = parse_table(name, bytes, delimiter, mapping)?;
@@ -662,13 +705,38 @@ pub fn read_run(name: &str, bytes: &[u8], mapping: &ColumnMapping) -> Result<Run
     Ok(run)
 }
 
+/// A plain file read by the fast reader, in one part or two not yet joined.
+struct PlainParts {
+    table: PlainTable,
+    rest: Option<PlainTable>,
+    ends_with_newline: bool,
+}
+
+impl PlainParts {
+    /// Whether [`PlainParts::join`] gives the table (it gives `NotPlain`
+    /// only when this is false).
+    fn joins(&self) -> bool {
+        self.table.takes(self.rest.as_ref())
+    }
+
+    /// The whole table and its comment lines.
+    fn join(self) -> std::result::Result<(Table, FileComments), NotPlain> {
+        let mut table = self.table;
+        if let Some(rest) = self.rest {
+            table.append(rest)?;
+        }
+        let comments = table.comments();
+        Ok((table.finish(self.ends_with_newline)?, comments))
+    }
+}
+
 /// All of `bytes` through the fast reader; a large file in two halves at
-/// once (see [`crate::parallel`]), joined.
+/// once (see [`crate::parallel`]).
 fn read_plain(
     bytes: &[u8],
     delimiter: Delimiter,
     mapping: &ColumnMapping,
-) -> std::result::Result<(Table, FileComments), NotPlain> {
+) -> std::result::Result<PlainParts, NotPlain> {
     read_plain_parts(bytes, delimiter, mapping, 4 << 20)
 }
 
@@ -678,7 +746,7 @@ fn read_plain_parts(
     delimiter: Delimiter,
     mapping: &ColumnMapping,
     two_parts_bytes: usize,
-) -> std::result::Result<(Table, FileComments), NotPlain> {
+) -> std::result::Result<PlainParts, NotPlain> {
     let mut table = PlainTable::new(delimiter, bytes.len(), mapping);
     let middle = bytes.len() / 2;
     let cut = memchr::memchr(b'\n', &bytes[middle..]).map_or(bytes.len(), |e| middle + e + 1);
@@ -692,8 +760,9 @@ fn read_plain_parts(
             .count()
             > INFERRED_COLUMNS
     };
-    if bytes.len() < two_parts_bytes || wide() {
+    let rest = if bytes.len() < two_parts_bytes || wide() {
         read_lines(&mut table, bytes, 1)?;
+        None
     } else {
         let (first, second) = bytes.split_at(cut);
         let (head, rest) = crate::parallel::join(
@@ -705,10 +774,13 @@ fn read_plain_parts(
             },
         );
         head?;
-        table.append(rest?)?;
-    }
-    let comments = table.comments();
-    Ok((table.finish(bytes.ends_with(b"\n"))?, comments))
+        Some(rest?)
+    };
+    Ok(PlainParts {
+        table,
+        rest,
+        ends_with_newline: bytes.ends_with(b"\n"),
+    })
 }
 
 /// Feeds the lines of `bytes`, the first at 1-based `line`, to `table`.
@@ -1998,8 +2070,15 @@ mod tests {
         for file in differential_corpus() {
             let bytes = file.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(&file);
             let delimiter = sniff_delimiter(bytes);
-            let whole = read_plain(bytes, delimiter, &ColumnMapping::default());
-            let halves = read_plain_parts(bytes, delimiter, &ColumnMapping::default(), 0);
+            let whole =
+                read_plain(bytes, delimiter, &ColumnMapping::default()).and_then(PlainParts::join);
+            let parts = read_plain_parts(bytes, delimiter, &ColumnMapping::default(), 0);
+            // `joins` foretells `join`: the owned reader frees the text on it.
+            let joins = parts.as_ref().map(PlainParts::joins).ok();
+            let halves = parts.and_then(PlainParts::join);
+            if let Some(joins) = joins {
+                assert_eq!(joins, halves.is_ok(), "{}", String::from_utf8_lossy(&file));
+            }
             if let (Ok(w), Ok(h)) = (&whole, &halves) {
                 assert_eq!(
                     (&w.0.columns, &w.0.lines, &w.1),
@@ -2034,6 +2113,7 @@ mod tests {
         let mut streamed = 0;
         for file in differential_corpus() {
             let whole = read_run("f.csv", &file, &mapping);
+            assert_eq!(read_run_owned("f.csv", file.clone(), &mapping), whole);
             for chunk in [1usize, 7, 4096, 1 << 20] {
                 let mut reader = RunReader::new("f.csv", &mapping, file.len() as u64);
                 for piece in file.chunks(chunk) {
@@ -2051,6 +2131,29 @@ mod tests {
             }
         }
         assert!(streamed > 400, "only {streamed} streamed reads");
+    }
+
+    #[test]
+    fn a_large_file_read_owned_is_the_file_read_borrowed() {
+        // Above the size read in two halves at once, whose text the owned
+        // reader frees before joining them.
+        let mut spec = crate::simulate::SimulationSpec::paper_like(5);
+        spec.revolutions = 160_000;
+        let csv = crate::simulate::simulate(&spec).to_csv().into_bytes();
+        assert!(csv.len() > 4 << 20);
+        let mapping = ColumnMapping::default();
+        let borrowed = read_run("big.csv", &csv, &mapping).unwrap();
+        assert_eq!(read_run_owned("big.csv", csv.clone(), &mapping).unwrap(), borrowed);
+        assert_eq!(borrowed.len(), 160_000);
+        // A ragged row in the second half: the halves do not join, and the
+        // general reader names its line, as of the borrowed text.
+        let mut ragged = csv.clone();
+        let at = ragged.len() * 3 / 4;
+        let end = at + memchr::memchr(b'\n', &ragged[at..]).unwrap();
+        ragged.splice(end..end, b",1.0".iter().copied());
+        let borrowed = read_run("ragged.csv", &ragged, &mapping);
+        assert!(borrowed.is_err());
+        assert_eq!(read_run_owned("ragged.csv", ragged, &mapping), borrowed);
     }
 
     #[test]

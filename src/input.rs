@@ -12,13 +12,14 @@
 //! abort.
 //!
 //! The whole text is read into memory and then parsed by
-//! [`crate::ingest::read_run`] (plain files by its fast reader, anything else
+//! [`crate::ingest::read_run_owned`] (plain files by its fast reader, which
+//! frees the text before it joins the halves it read at once; anything else
 //! by the general one), so a quoted field late in a piped file no longer
 //! loses the part already read.
 
 use crate::error::{Error, ErrorKind, Result};
 use crate::ingest::{
-    check_file_size, long_line_error, looks_binary, read_run, ColumnMapping, LongLine, Run,
+    check_file_size, long_line_error, looks_binary, read_run_owned, ColumnMapping, LongLine, Run,
     MAX_FILE_BYTES, MAX_LINE_BYTES,
 };
 use crate::provenance::InputFile;
@@ -64,7 +65,7 @@ pub fn read_run_path_recorded(
     mapping: &ColumnMapping,
 ) -> (Result<Run>, Option<InputFile>) {
     let (text, input) = read_text_path_recorded(name, path);
-    (text.and_then(|text| read_run(name, &text, mapping)), input)
+    (text.and_then(|text| read_run_owned(name, text, mapping)), input)
 }
 
 /// The text of the run file at `path` (opened once, read once, within the
@@ -118,7 +119,7 @@ pub fn read_run_from(
     mapping: &ColumnMapping,
 ) -> Result<Run> {
     let text = read_text(name, reader, size_hint)?;
-    read_run(name, &text, mapping)
+    read_run_owned(name, text, mapping)
 }
 
 /// Reads a whole model file at `path`, at most [`MAX_MODEL_BYTES`].
@@ -359,7 +360,7 @@ mod tests {
         csv.insert(line_start, b'"');
         let comma = line_start + memchr::memchr(b',', &csv[line_start..]).unwrap();
         csv.insert(comma, b'"');
-        let whole = read_run("q.csv", &csv, &ColumnMapping::default()).unwrap();
+        let whole = crate::ingest::read_run("q.csv", &csv, &ColumnMapping::default()).unwrap();
         for step in [1, 7, 4096, 1 << 20] {
             let streamed = read_run_from(
                 "q.csv",

@@ -432,7 +432,7 @@ pub fn fit_ml_model(
 ) -> Result<MlFit, MlError> {
     fit_series(
         model,
-        &Series::new(time_s, period_s, increment_arcsec, false)?,
+        &Series::new(time_s, period_s, increment_arcsec, Increments::Given)?,
         tau_range_s,
     )
 }
@@ -448,7 +448,26 @@ pub fn fit_ml_of_curve(
 ) -> Result<MlFit, MlError> {
     fit_series(
         MlModel::FourTerm,
-        &Series::new(time_s, period_s, theta_arcsec, true)?,
+        &Series::new(time_s, period_s, theta_arcsec, Increments::CurveDifferences)?,
+        tau_range_s,
+    )
+}
+
+/// [`fit_ml`] from the output rates ω_i (deg/h) the curve Θ sums (Eq. 6):
+/// the increments d_i = (ω_i − Ω_m)·T_i (`mean_rate_deg_h` = Ω_m) are made
+/// where they are used, without an array of them or of Θ. They are the
+/// terms of the curve's running sum, so they differ from Θ's differences
+/// ([`fit_ml_of_curve`]) only by the sum's rounding, a few 1e-16 of |Θ|.
+pub fn fit_ml_of_rates(
+    time_s: &[f64],
+    period_s: &[f64],
+    rate_deg_h: &[f64],
+    mean_rate_deg_h: f64,
+    tau_range_s: (f64, f64),
+) -> Result<MlFit, MlError> {
+    fit_series(
+        MlModel::FourTerm,
+        &Series::new(time_s, period_s, rate_deg_h, Increments::OfRates { mean_rate_deg_h })?,
         tau_range_s,
     )
 }
@@ -650,7 +669,7 @@ pub fn cramer_rao_bound(
     q_arcsec2_per_s: f64,
 ) -> Result<[[f64; 4]; 4], MlError> {
     let zeros = vec![0.0; time_s.len()];
-    let series = Series::new(time_s, period_s, &zeros, false)?;
+    let series = Series::new(time_s, period_s, &zeros, Increments::Given)?;
     let sigma2 = sigma_phi_arcsec * sigma_phi_arcsec;
     if !(sigma2 > 0.0
         && sigma2.is_finite()
@@ -681,7 +700,7 @@ pub fn alpha_profile(
     increment_arcsec: &[f64],
     alpha_per_s: &[f64],
 ) -> Result<Vec<f64>, MlError> {
-    let series = Series::new(time_s, period_s, increment_arcsec, false)?;
+    let series = Series::new(time_s, period_s, increment_arcsec, Increments::Given)?;
     if !(0..series.len()).any(|i| series.d(i) != 0.0) {
         return Err(MlError::NoVariation);
     }
@@ -722,10 +741,10 @@ struct Series<'a> {
     time: &'a [f64],
     /// T_i (s), or for block sums their sum over h.
     period: &'a [f64],
-    /// The caller's increments, their block sums, or the curve Θ whose
-    /// differences they are (`differenced`).
+    /// The caller's increments, their block sums, the curve Θ whose
+    /// differences they are, or the rates they are made of (`kind`).
     d: &'a [f64],
-    differenced: bool,
+    kind: Increments,
     /// s_i = (time_i − origin)/unit, x1_i = period_i/unit.
     origin: f64,
     unit: f64,
@@ -748,7 +767,7 @@ impl Blocks {
             time: &self.s,
             period: &self.x1,
             d: &self.d,
-            differenced: false,
+            kind: Increments::Given,
             origin: 0.0,
             unit: 1.0,
             h_s: full.h_s,
@@ -758,14 +777,25 @@ impl Blocks {
     }
 }
 
+/// What the values of a [`Series`] are.
+#[derive(Clone, Copy, PartialEq)]
+enum Increments {
+    /// The increments d_i themselves.
+    Given,
+    /// The curve Θ_i: d_i = Θ_i − Θ_{i−1} (Θ_{−1} = 0).
+    CurveDifferences,
+    /// The output rates ω_i (deg/h): d_i = (ω_i − Ω_m)·T_i, the terms the
+    /// curve of Eq. (6) sums.
+    OfRates { mean_rate_deg_h: f64 },
+}
+
 impl<'a> Series<'a> {
-    /// The series of increments `values`, or of the differences of the
-    /// curve `values` when `differenced`.
+    /// The series of the increments that `values` are or give (`kind`).
     fn new(
         time_s: &'a [f64],
         period_s: &'a [f64],
         values: &'a [f64],
-        differenced: bool,
+        kind: Increments,
     ) -> Result<Series<'a>, MlError> {
         let n = time_s.len();
         if period_s.len() != n || values.len() != n {
@@ -802,15 +832,15 @@ impl<'a> Series<'a> {
             time: time_s,
             period: period_s,
             d: values,
-            differenced,
+            kind,
             origin: t0_s,
             unit: h_s,
             h_s,
             t0_s,
             mean_period_s: total_period_s / n as f64,
         };
-        // Differences of finite values can still overflow.
-        if differenced {
+        // Differences and products of finite values can still overflow.
+        if kind != Increments::Given {
             if let Some(row) = (0..n).find(|&i| !series.d(i).is_finite()) {
                 return Err(MlError::NotFinite { row });
             }
@@ -837,11 +867,13 @@ impl<'a> Series<'a> {
     /// d_i (arcsec).
     #[inline(always)]
     fn d(&self, i: usize) -> f64 {
-        if self.differenced {
-            let previous = if i == 0 { 0.0 } else { self.d[i - 1] };
-            self.d[i] - previous
-        } else {
-            self.d[i]
+        match self.kind {
+            Increments::Given => self.d[i],
+            Increments::CurveDifferences => {
+                let previous = if i == 0 { 0.0 } else { self.d[i - 1] };
+                self.d[i] - previous
+            }
+            Increments::OfRates { mean_rate_deg_h } => (self.d[i] - mean_rate_deg_h) * self.period[i],
         }
     }
 
@@ -2265,7 +2297,7 @@ pub fn linear_profile_deviance(
     quantity: LinearQuantity,
     value: f64,
 ) -> Result<f64, MlError> {
-    let series = Series::new(time_s, period_s, increment_arcsec, false)?;
+    let series = Series::new(time_s, period_s, increment_arcsec, Increments::Given)?;
     let mean = match model {
         MlModel::FourTerm => Mean::Four,
         MlModel::ThreeTerm => Mean::Three,
@@ -3004,7 +3036,7 @@ mod tests {
     #[test]
     fn tridiagonal_pass_matches_the_dense_likelihood() {
         let (time, period, d) = run(60, 3, 0.4, 0.0144);
-        let series = Series::new(&time, &period, &d, false).unwrap();
+        let series = Series::new(&time, &period, &d, Increments::Given).unwrap();
         for &(alpha, sigma2, q) in &[(4.8e-4, 0.16, 0.0144), (1e-2, 0.3, 1e-4), (1e-5, 0.01, 0.5)] {
             let kappa = q * series.mean_period_s / sigma2;
             let e = evaluate(&series, Mean::Four, alpha * series.h_s, kappa, false, None);
@@ -3040,7 +3072,7 @@ mod tests {
     #[test]
     fn derivative_column_matches_finite_differences() {
         let (time, period, d) = run(50, 9, 0.4, 0.0144);
-        let series = Series::new(&time, &period, &d, false).unwrap();
+        let series = Series::new(&time, &period, &d, Increments::Given).unwrap();
         let a = 4.8e-4 * series.h_s;
         let h = 1e-3 * a;
         let mut plus = ExpColumns::new(a + h);
@@ -3057,7 +3089,7 @@ mod tests {
     fn block_sums_keep_the_model() {
         // The block sum of increments is the increment between block ends.
         let (time, period, d) = run(10_000, 5, 0.4, 0.0144);
-        let series = Series::new(&time, &period, &d, false).unwrap();
+        let series = Series::new(&time, &period, &d, Increments::Given).unwrap();
         let small = series.aggregated(1000).unwrap();
         assert!(small.s.len() <= 1000);
         let a = 2.0;
@@ -3111,6 +3143,35 @@ mod tests {
         assert_eq!(
             fit_ml_of_curve(&time, &period, &bad, r),
             Err(MlError::NotFinite { row: 10 })
+        );
+    }
+
+    #[test]
+    fn the_rates_give_the_fit_of_their_increments() {
+        let (time, period, d) = run(3000, 17, 0.4, 0.0144);
+        let mean = 7.31;
+        let rate: Vec<f64> = d.iter().zip(&period).map(|(&d, &t)| mean + d / t).collect();
+        let increments: Vec<f64> = rate.iter().zip(&period).map(|(&r, &t)| (r - mean) * t).collect();
+        let r = (4.4, 1e6);
+        let of_rates = fit_ml_of_rates(&time, &period, &rate, mean, r).unwrap();
+        assert_eq!(of_rates, fit_ml(&time, &period, &increments, r).unwrap());
+        // The curve those increments sum, fitted through its differences:
+        // the same fit but for the running sum's rounding.
+        let theta: Vec<f64> = increments
+            .iter()
+            .scan(0.0, |theta, &d| {
+                *theta += d;
+                Some(*theta)
+            })
+            .collect();
+        let of_curve = fit_ml_of_curve(&time, &period, &theta, r).unwrap();
+        assert!((of_rates.alpha_per_s / of_curve.alpha_per_s - 1.0).abs() < 1e-8);
+        assert!((of_rates.b2_arcsec_per_s2 / of_curve.b2_arcsec_per_s2 - 1.0).abs() < 1e-8);
+        let mut bad = rate.clone();
+        bad[10] = f64::MAX;
+        assert_eq!(
+            fit_ml_of_rates(&time, &period, &bad, -f64::MAX, r),
+            Err(MlError::NotFinite { row: 0 })
         );
     }
 
@@ -3262,7 +3323,7 @@ mod bench {
         let d: Vec<f64> = (0..n)
             .map(|i| ((i * 7919) % 1000) as f64 * 1e-3 - 0.5)
             .collect();
-        let series = Series::new(&time, &period, &d, false).unwrap();
+        let series = Series::new(&time, &period, &d, Increments::Given).unwrap();
         let a = 4.8e-4 * series.h_s;
         let time_it = |name: &str, f: &dyn Fn() -> f64| {
             let t = std::time::Instant::now();
@@ -3309,7 +3370,7 @@ mod bench {
             l.log_det
         });
         time_it("series", &|| {
-            Series::new(&time, &period, &d, false)
+            Series::new(&time, &period, &d, Increments::Given)
                 .map(|s| s.h_s)
                 .unwrap_or(0.0)
         });

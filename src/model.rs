@@ -14,16 +14,16 @@
 //! temperatures: a warm restart or a run at another ambient is corrected
 //! for the heat it actually had, not for the warm-up of the model's run.
 
-use crate::allan::{allan_curve, noise_figures, AllanPoint, NoiseFigures};
+use crate::allan::{allan_curve, allan_curve_of, noise_figures, AllanPoint, NoiseFigures};
 use crate::analysis::RunAnalysis;
 use crate::error::{Error, ErrorKind, Result};
 use crate::format::sig;
 use crate::ingest::Run;
 use crate::provenance::ModelProvenance;
 use crate::screening::ScreeningReport;
-use crate::series::{cumulative_time_s, output_rate_of};
+use crate::series::{cumulative_time_s, output_rate_of, total_time_s};
 use crate::settings::{Estimator, Settings};
-use crate::stats::{moving_average, std_dev};
+use crate::stats::{moving_average_std_dev, std_dev};
 use crate::terms::DsfcModel;
 use crate::thermal::ThermalTerms;
 use crate::units::ARCSEC_PER_REV;
@@ -406,8 +406,11 @@ fn apply_model_to(
             "too few revolutions to correct",
         ));
     }
-    let time_s = cumulative_time_s(&run.period_s);
-    let duration_s = time_s[time_s.len() - 1];
+    // At most three columns of the run's length at a time (rates, periods
+    // or the corrected rates, times or the Allan curve's sums): the Allan
+    // curve of the rates before the times are made, the periods dropped
+    // once a time model has the times.
+    let duration_s = total_time_s(&run.period_s);
     let rotation_rate_arcsec_s = ARCSEC_PER_REV * run.len() as f64 / duration_s;
     let mean_period_s = duration_s / run.len() as f64;
     if !(crate::ingest::MIN_PERIOD_S..=crate::ingest::MAX_PERIOD_S).contains(&mean_period_s) {
@@ -421,13 +424,23 @@ fn apply_model_to(
             ),
         ));
     }
+    let revolutions = run.len();
+    let name = run.name.clone();
+    let tau0 = duration_s / revolutions as f64;
+    let allan_before = allan_curve(&rate, tau0);
+    let time_s = cumulative_time_s(&run.period_s);
     let mut warnings = Vec::new();
-    let corrected: Vec<f64> = match &model.thermal {
-        None => rate
-            .iter()
-            .zip(&time_s)
-            .map(|(&w, &t)| w - model.dsfc_ppm(t) * 1e-6 * rotation_rate_arcsec_s)
-            .collect(),
+    let (corrected, allan_after): (Vec<f64>, _) = match &model.thermal {
+        None => {
+            // An owned run is freed here: the rest needs only the rates and
+            // times; the Allan curve of the corrected rates is made as they
+            // are summed, then they are stored.
+            drop(run);
+            let corrected_at =
+                |i: usize| rate[i] - model.dsfc_ppm(time_s[i]) * 1e-6 * rotation_rate_arcsec_s;
+            let allan_after = allan_curve_of(revolutions, corrected_at, tau0);
+            ((0..revolutions).map(corrected_at).collect(), allan_after)
+        }
         Some(th) => {
             let Some(temperature) = run
                 .temperature
@@ -459,10 +472,14 @@ fn apply_model_to(
                     sig(model_hi, 4)
                 ));
             }
-            rate.iter()
+            let corrected: Vec<f64> = rate
+                .iter()
                 .zip(th.terms.dsfc_ppm_per_revolution(&run.period_s, t))
                 .map(|(&w, d)| w - d * 1e-6 * rotation_rate_arcsec_s)
-                .collect()
+                .collect();
+            drop(run);
+            let allan_after = allan_curve(&corrected, tau0);
+            (corrected, allan_after)
         }
     };
     let c = &model.conditions;
@@ -499,17 +516,10 @@ fn apply_model_to(
             ));
         }
     }
-    let revolutions = run.len();
-    let name = run.name.clone();
-    // An owned run is freed here: the rest needs only the rates.
-    drop(run);
     let window = (revolutions / 200).max(5);
-    let tau0 = duration_s / revolutions as f64;
-    let allan_before = allan_curve(&rate, tau0);
-    let allan_after = allan_curve(&corrected, tau0);
-    // One moving mean at a time (each as long as the run).
-    let trend_before_deg_h = std_dev(&moving_average(&rate, window));
-    let trend_after_deg_h = std_dev(&moving_average(&corrected, window));
+    // The moving means, made as their spread is summed (twice each).
+    let trend_before_deg_h = moving_average_std_dev(&rate, window);
+    let trend_after_deg_h = moving_average_std_dev(&corrected, window);
     Ok(Correction {
         name,
         model_source: model.source_run.clone(),

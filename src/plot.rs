@@ -8,7 +8,7 @@
 use crate::allan::AllanPoint;
 use crate::analysis::RunAnalysis;
 use crate::format::{fixed, sig, Decimals};
-use crate::stats::{moving_average, moving_average_of, std_dev, std_dev_of};
+use crate::stats::{moving_average_values, std_dev, std_dev_of};
 use crate::uncertainty::{bands_at, Estimate, Z95};
 use crate::units::ARCSEC_PER_REV;
 use plotters::coord::ranged1d::{BoldPoints, Ranged};
@@ -238,8 +238,36 @@ pub fn decimate_min_max(
     columns: usize,
 ) -> Vec<(f64, f64)> {
     let n = x.len().min(y.len());
+    decimate_min_max_of(&FirstOf { samples: x, len: n }, (0..n).map(|i| y.at(i)), columns)
+}
+
+/// The first `len` of `samples`.
+struct FirstOf<'a, S: Samples + ?Sized> {
+    samples: &'a S,
+    len: usize,
+}
+
+impl<S: Samples + ?Sized> Samples for FirstOf<'_, S> {
+    fn len(&self) -> usize {
+        self.len
+    }
+    fn at(&self, i: usize) -> f64 {
+        self.samples.at(i)
+    }
+}
+
+/// [`decimate_min_max`] of the values `y` yields in order, one for each of
+/// `x`: a series computed as it is visited, such as Θ
+/// ([`RunAnalysis::theta_arcsec_iter`]), is decimated without storing it.
+pub fn decimate_min_max_of(
+    x: &(impl Samples + ?Sized),
+    y: impl Iterator<Item = f64>,
+    columns: usize,
+) -> Vec<(f64, f64)> {
+    let n = x.len();
+    let mut y = y.take(n);
     if n <= 2 * columns.max(1) {
-        return (0..n).map(|i| (x.at(i), y.at(i))).collect();
+        return y.enumerate().map(|(i, v)| (x.at(i), v)).collect();
     }
     let (x0, x1) = (x.at(0), x.at(n - 1));
     let width = (x1 - x0).max(f64::MIN_POSITIVE);
@@ -251,7 +279,9 @@ pub fn decimate_min_max(
         let (mut lo, mut hi) = (i, i);
         let (mut y_lo, mut y_hi) = (f64::NAN, f64::NAN);
         while i < n && (x.at(i) <= edge || c + 1 == columns) {
-            let yi = y.at(i);
+            let Some(yi) = y.next() else {
+                break;
+            };
             if i == start {
                 (y_lo, y_hi) = (yi, yi);
             }
@@ -266,10 +296,14 @@ pub fn decimate_min_max(
         if i == start {
             continue;
         }
-        let (a, b) = if lo <= hi { (lo, hi) } else { (hi, lo) };
-        out.push((x.at(a), y.at(a)));
+        let ((a, ya), (b, yb)) = if lo <= hi {
+            ((lo, y_lo), (hi, y_hi))
+        } else {
+            ((hi, y_hi), (lo, y_lo))
+        };
+        out.push((x.at(a), ya));
         if b != a {
-            out.push((x.at(b), y.at(b)));
+            out.push((x.at(b), yb));
         }
     }
     out
@@ -796,18 +830,14 @@ pub struct Span<'a> {
     pub t1_s: f64,
     pub time_s: &'a [f64],
     pub rate_deg_h: &'a [f64],
-    /// Θ over the window; empty unless the figure draws it (the analysis
-    /// does not store Θ, [`RunAnalysis::theta_arcsec`]).
-    pub theta_arcsec: Vec<f64>,
     /// The revolutions of the window (0-based, end excluded).
     pub rows: std::ops::Range<usize>,
 }
 
 impl<'a> Span<'a> {
     /// The revolutions with `t0 ≤ t ≤ t1` (s), or the whole run when the
-    /// window is absent or holds fewer than 10 revolutions, with Θ made only
-    /// for a figure that draws it.
-    pub fn of(a: &'a RunAnalysis, window_s: Option<(f64, f64)>, figure: Figure) -> Span<'a> {
+    /// window is absent or holds fewer than 10 revolutions.
+    pub fn of(a: &'a RunAnalysis, window_s: Option<(f64, f64)>) -> Span<'a> {
         let n = a.time_s.len();
         let (i0, i1) = match window_s {
             Some((t0, t1)) if t1 > t0 => {
@@ -826,12 +856,6 @@ impl<'a> Span<'a> {
             t1_s: a.time_s[i1 - 1],
             time_s: &a.time_s[i0..i1],
             rate_deg_h: &a.rate_deg_h[i0..i1],
-            theta_arcsec: match figure {
-                Figure::Theta4 | Figure::Theta3 => {
-                    a.theta_arcsec_iter().skip(i0).take(i1 - i0).collect()
-                }
-                _ => Vec::new(),
-            },
             rows: i0..i1,
         }
     }
@@ -874,7 +898,7 @@ pub fn draw_figure_window<DB: DrawingBackend>(
     let (width, _) = area.dim_in_pixel();
     // Data are decimated to device pixels; curves get two samples each.
     let columns = ((width as f64 / theme.oversample) as usize).max(50);
-    let w = &Span::of(a, window_s, figure);
+    let w = &Span::of(a, window_s);
     match figure {
         Figure::Rate => draw_rate(area, a, w, theme, columns),
         Figure::Theta4 => draw_theta(area, a, w, theme, columns, true),
@@ -1024,15 +1048,35 @@ fn draw_dots<'a, DB: DrawingBackend + 'a>(
 /// The y range of a rate figure: on the moving means (the drift), with the
 /// per-revolution values included only when their spread is not much wider
 /// (else the quantisation spread would fill the axes and hide the drift).
-fn drift_range(trends: &[&[f64]], raw: &[f64], extra: &[f64]) -> (std::ops::Range<f64>, bool) {
-    let bounds = finite_bounds(
-        trends
-            .iter()
-            .flat_map(|t| t.iter().copied())
-            .chain(extra.iter().copied()),
-        None,
+/// One pass over a trend computed as it is visited (a moving mean, never
+/// stored): its points decimated to `columns`, its [`finite_bounds`] joined
+/// with `so_far`, and its sum.
+fn trend_pass(
+    th: &(impl Samples + ?Sized),
+    trend: impl Iterator<Item = f64>,
+    columns: usize,
+    so_far: Option<(f64, f64)>,
+) -> (Vec<(f64, f64)>, (f64, f64), f64) {
+    let (mut bounds, mut sum) = (so_far.unwrap_or((f64::INFINITY, f64::NEG_INFINITY)), 0.0);
+    let points = decimate_min_max_of(
+        th,
+        trend.inspect(|&v| {
+            if v.is_finite() {
+                bounds = (bounds.0.min(v), bounds.1.max(v));
+            }
+            sum += v;
+        }),
+        columns,
     );
-    drift_range_of(bounds, raw.iter().copied())
+    (points, bounds, sum)
+}
+
+/// The standard deviation of `trend` ([`std_dev`], bit for bit) from its
+/// `sum` ([`trend_pass`]) and a second visit.
+fn trend_std_dev(trend: impl Iterator<Item = f64>, sum: f64, count: usize) -> f64 {
+    let mean = sum / count as f64;
+    let squares = trend.fold(0.0, |acc, v| acc + (v - mean).powi(2));
+    (squares / (count as f64 - 1.0).max(1.0)).sqrt()
 }
 
 /// [`drift_range`] from the trends' [`finite_bounds`] and the raw values.
@@ -1059,11 +1103,14 @@ fn draw_rate<DB: DrawingBackend>(
     let mut layout = FigureLayout::default();
     let th = hours(w.time_s);
     let window = trend_window(w.time_s.len());
-    let trend = moving_average(w.rate_deg_h, window);
-    let trend_pts = decimate_min_max(&th, &trend, columns);
+    let trend = moving_average_values(w.rate_deg_h.len(), |i| w.rate_deg_h[i], window);
+    let (trend_pts, trend_bounds, _) = trend_pass(&th, trend, columns, None);
     let m = a.mean_rate_deg_h;
     let x = padded_range(values(&th));
-    let (y, whole) = drift_range(&[&trend], w.rate_deg_h, &[m]);
+    let (y, whole) = drift_range_of(
+        finite_bounds([m].into_iter(), Some(trend_bounds)),
+        w.rate_deg_h.iter().copied(),
+    );
     let sd = std_dev(w.rate_deg_h);
     let entries = [
         per_revolution_entry("ω", sd, "", whole, theme.data),
@@ -1108,7 +1155,10 @@ fn draw_theta<DB: DrawingBackend>(
     let mut layout = FigureLayout::default();
     let fit = if four { &a.fit4 } else { &a.fit3 };
     let th = hours(w.time_s);
-    let data = decimate_min_max(&th, &w.theta_arcsec, columns);
+    // Θ over the window, summed as it is drawn (the analysis does not store
+    // it, [`RunAnalysis::theta_arcsec`]).
+    let theta = || a.theta_arcsec_iter().skip(w.rows.start);
+    let data = decimate_min_max_of(&th, theta(), columns);
     let (t0, t1) = (w.t0_s, w.t1_s);
     let fitted = curve(t0, t1, 2 * columns, |t| fit.model.value_arcsec(t));
     let b = if four {
@@ -1141,11 +1191,10 @@ fn draw_theta<DB: DrawingBackend>(
     ));
     entries.push(line_entry("residual Θ − fit", palette::GREEN));
     let rest = legend_band(area, &entries, theme, &mut layout)?;
-    let residual = SamplesOf {
-        len: w.time_s.len().min(w.theta_arcsec.len()),
-        value: |i: usize| w.theta_arcsec[i] - fit.model.value_arcsec(w.time_s[i]),
-    };
-    let res = decimate_min_max(&th, &residual, columns);
+    let residual = theta()
+        .zip(w.time_s)
+        .map(|(y, &t)| y - fit.model.value_arcsec(t));
+    let res = decimate_min_max_of(&th, residual, columns);
     let yr = padded_range(res.iter().map(|p| p.1).chain([0.0]));
     // The residual panel: 45% of the height, at least 120 px (CSS).
     let h = rest.dim_in_pixel().1;
@@ -1208,8 +1257,8 @@ fn draw_sfc_change<DB: DrawingBackend>(
     let mut layout = FigureLayout::default();
     let th = hours(w.time_s);
     let window = trend_window(w.time_s.len());
-    let trend = moving_average(w.rate_deg_h, window);
-    let trend_pts = decimate_min_max(&th, &trend, columns);
+    let trend = moving_average_values(w.rate_deg_h.len(), |i| w.rate_deg_h[i], window);
+    let (trend_pts, _, _) = trend_pass(&th, trend, columns, None);
     let (t0, t1) = (w.t0_s, w.t1_s);
     let model = curve(t0, t1, 2 * columns, |t| {
         a.fit4.model.slope_arcsec_per_s(t) + a.mean_rate_deg_h
@@ -1272,16 +1321,12 @@ fn draw_corrected<DB: DrawingBackend>(
         len: w.rows.len(),
         value: |i: usize| a.corrected_rate_deg_h_at(first + i),
     };
-    let before = moving_average(w.rate_deg_h, window);
-    let before_pts = decimate_min_max(&th, &before, columns);
-    let before_sd = std_dev(&before);
-    let before_range = finite_bounds(before.iter().copied(), None);
-    drop(before);
-    let after = moving_average_of(corrected.len, |i| corrected.at(i), window);
-    let after_pts = decimate_min_max(&th, &after, columns);
-    let after_sd = std_dev(&after);
-    let trends = finite_bounds(after.iter().copied(), Some(before_range));
-    drop(after);
+    let before = || moving_average_values(w.rate_deg_h.len(), |i| w.rate_deg_h[i], window);
+    let (before_pts, before_range, before_sum) = trend_pass(&th, before(), columns, None);
+    let before_sd = trend_std_dev(before(), before_sum, corrected.len);
+    let after = || moving_average_values(corrected.len, |i| corrected.at(i), window);
+    let (after_pts, trends, after_sum) = trend_pass(&th, after(), columns, Some(before_range));
+    let after_sd = trend_std_dev(after(), after_sum, corrected.len);
     let x = padded_range(values(&th));
     let (y, whole) = drift_range_of(trends, values(&corrected));
     let sd_before = std_dev(w.rate_deg_h);
@@ -1978,7 +2023,7 @@ mod tests {
 
     #[test]
     fn moving_average_of_constant() {
-        assert!(moving_average(&[2.0; 50], 7)
+        assert!(crate::stats::moving_average(&[2.0; 50], 7)
             .iter()
             .all(|&v| (v - 2.0).abs() < 1e-15));
     }

@@ -70,6 +70,90 @@ pub fn angle_time_curve_arcsec(
     curve
 }
 
+/// Rows between the stored sums of an [`AngleTimeCurve`].
+const CURVE_CHECKPOINT_ROWS: usize = 4096;
+
+/// The angle-time curve Θ_i of Eq. (6), computed as it is visited from the
+/// rates and periods it sums: the values of [`angle_time_curve_arcsec`],
+/// bit for bit, without its array. The running sum is kept every
+/// [`CURVE_CHECKPOINT_ROWS`] rows (2 kB for a million revolutions), so a
+/// visit may start anywhere. The fits of a long run hold the rates, periods
+/// and times, not Θ as well (a quarter less memory; bench/README.md).
+#[derive(Debug, Clone)]
+pub struct AngleTimeCurve<'a> {
+    rate_deg_h: &'a [f64],
+    period_s: &'a [f64],
+    mean_rate_deg_h: f64,
+    /// The sum before row k·[`CURVE_CHECKPOINT_ROWS`].
+    checkpoints: Vec<f64>,
+}
+
+impl<'a> AngleTimeCurve<'a> {
+    /// Θ of `rate_deg_h` and `period_s` about Ω_m = `mean_rate_deg_h`.
+    pub fn new(rate_deg_h: &'a [f64], period_s: &'a [f64], mean_rate_deg_h: f64) -> Self {
+        let rows = rate_deg_h.len().min(period_s.len());
+        let (rate_deg_h, period_s) = (&rate_deg_h[..rows], &period_s[..rows]);
+        let mut checkpoints = Vec::with_capacity(rows / CURVE_CHECKPOINT_ROWS + 1);
+        let mut theta = 0.0;
+        for (rates, periods) in rate_deg_h
+            .chunks(CURVE_CHECKPOINT_ROWS)
+            .zip(period_s.chunks(CURVE_CHECKPOINT_ROWS))
+        {
+            checkpoints.push(theta);
+            theta = rates
+                .iter()
+                .zip(periods)
+                .fold(theta, |theta, (&r, &t)| theta + (r - mean_rate_deg_h) * t);
+        }
+        AngleTimeCurve {
+            rate_deg_h,
+            period_s,
+            mean_rate_deg_h,
+            checkpoints,
+        }
+    }
+
+    /// Revolutions.
+    pub fn len(&self) -> usize {
+        self.rate_deg_h.len()
+    }
+
+    /// True when there are none.
+    pub fn is_empty(&self) -> bool {
+        self.rate_deg_h.is_empty()
+    }
+
+    /// Θ_i (arcsec) for i = `start`, `start` + 1, … to the end.
+    pub fn values_from(&self, start: usize) -> impl Iterator<Item = f64> + 'a {
+        let mean = self.mean_rate_deg_h;
+        let start = start.min(self.len());
+        let from = start / CURVE_CHECKPOINT_ROWS * CURVE_CHECKPOINT_ROWS;
+        let theta = self
+            .checkpoints
+            .get(start / CURVE_CHECKPOINT_ROWS)
+            .copied()
+            .unwrap_or(0.0);
+        self.rate_deg_h[from..]
+            .iter()
+            .zip(&self.period_s[from..])
+            .scan(theta, move |theta, (&r, &t)| {
+                *theta += (r - mean) * t;
+                Some(*theta)
+            })
+            .skip(start - from)
+    }
+
+    /// Θ_i (arcsec) of every revolution, in order.
+    pub fn values(&self) -> impl Iterator<Item = f64> + 'a {
+        self.values_from(0)
+    }
+
+    /// Θ as an array: [`angle_time_curve_arcsec`].
+    pub fn to_vec(&self) -> Vec<f64> {
+        angle_time_curve_arcsec(self.rate_deg_h, self.period_s, self.mean_rate_deg_h)
+    }
+}
+
 /// t_i = T_1 + … + T_i (s).
 pub fn cumulative_time_s(period_s: &[f64]) -> Vec<f64> {
     let mut time = Vec::with_capacity(period_s.len());
@@ -81,6 +165,15 @@ pub fn cumulative_time_s(period_s: &[f64]) -> Vec<f64> {
         }))
     });
     time
+}
+
+/// t_n = T_1 + … + T_n (s): the last of [`cumulative_time_s`], bit for bit.
+pub fn total_time_s(period_s: &[f64]) -> f64 {
+    let mut t = 0.0;
+    for_each_block(0..period_s.len(), |b| {
+        t = period_s[b].iter().fold(t, |t, &p| t + p);
+    });
+    t
 }
 
 /// The output rate ω_i (deg/h) of a run (Eq. 4, or as given for the rate
@@ -235,6 +328,29 @@ mod tests {
         let m = mean_rate_deg_h(&rate, &period);
         let theta = angle_time_curve_arcsec(&rate, &period, m);
         assert!(theta[3].abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_curve_visited_is_the_curve_stored() {
+        // Rates and periods with many significant digits, so that any other
+        // order of the sums would show in the last bits.
+        let rows = 3 * CURVE_CHECKPOINT_ROWS + 123;
+        let rate: Vec<f64> = (0..rows)
+            .map(|i| 7.0 + (i as f64 * 0.7311).sin() * 0.0123 + 1e-3 * (i % 17) as f64)
+            .collect();
+        let period: Vec<f64> = (0..rows)
+            .map(|i| 1.48 + 1e-7 * (i as f64 * 1.618).cos())
+            .collect();
+        let m = mean_rate_deg_h(&rate, &period);
+        let stored = angle_time_curve_arcsec(&rate, &period, m);
+        let curve = AngleTimeCurve::new(&rate, &period, m);
+        assert_eq!(curve.len(), rows);
+        assert_eq!(curve.values().collect::<Vec<_>>(), stored);
+        for start in [0, 1, CURVE_CHECKPOINT_ROWS - 1, CURVE_CHECKPOINT_ROWS, 2 * CURVE_CHECKPOINT_ROWS + 7, rows - 1, rows] {
+            let visited: Vec<f64> = curve.values_from(start).collect();
+            assert_eq!(visited, stored[start..], "from row {start}");
+        }
+        assert_eq!(curve.to_vec(), stored);
     }
 
     #[test]

@@ -6,7 +6,7 @@ use crate::analysis::RunAnalysis;
 use crate::error::{Error, ErrorKind};
 use crate::format::{fixed, sig, with_uncertainty};
 use crate::html::html_report;
-use crate::ingest::{read_run, ColumnMapping, Run, RunReader};
+use crate::ingest::{read_run_owned, ColumnMapping, Run, RunReader};
 use crate::model::{Correction, SavedModel};
 use crate::pipeline::{analyze_run_lending, correct_run, FileOutcome};
 use crate::provenance::{InputFile, ModelProvenance, Provenance};
@@ -286,8 +286,7 @@ impl Session {
 
     fn push(&mut self, name: &str, bytes: Vec<u8>, example: bool) -> u32 {
         let input = InputFile::of(name, &bytes);
-        let run = read_run(name, &bytes, &self.mapping);
-        drop(bytes);
+        let run = read_run_owned(name, bytes, &self.mapping);
         self.push_run(name, run, example, Some(input))
     }
 

@@ -179,11 +179,31 @@ pub fn moving_average(y: &[f64], window: usize) -> Vec<f64> {
 /// [`moving_average`] of the `n` values `y(0), y(1), …`, made where they are
 /// read (each twice, in order) instead of stored: the same bits.
 pub fn moving_average_of(n: usize, y: impl Fn(usize) -> f64, window: usize) -> Vec<f64> {
+    moving_average_values(n, y, window).collect()
+}
+
+/// [`std_dev`] of [`moving_average`], the moving means made as they are
+/// summed (twice) instead of stored: the same bits.
+pub fn moving_average_std_dev(y: &[f64], window: usize) -> f64 {
+    let n = y.len();
+    let means = || moving_average_values(n, |i| y[i], window);
+    let (sum, count) = means().fold((0.0, 0usize), |(acc, k), v| (acc + v, k + 1));
+    let mean = sum / count as f64;
+    let squares = means().fold(0.0, |acc, v| acc + (v - mean).powi(2));
+    (squares / (count as f64 - 1.0).max(1.0)).sqrt()
+}
+
+/// The values of [`moving_average_of`], in order, made as they are visited.
+pub fn moving_average_values<Y: Fn(usize) -> f64>(
+    n: usize,
+    y: Y,
+    window: usize,
+) -> impl Iterator<Item = f64> {
     let half = window / 2;
     // The prefix sums S_k = y_0 + … + y_{k−1} at the window's two ends,
     // each a running sum (the same bits as a stored prefix array, without
     // its n + 1 values).
-    let prefix_at = |(at, sum): &mut (usize, f64), k: usize| {
+    let prefix_at = move |(at, sum): &mut (usize, f64), k: usize| {
         while *at < k {
             *sum += y(*at);
             *at += 1;
@@ -191,14 +211,12 @@ pub fn moving_average_of(n: usize, y: impl Fn(usize) -> f64, window: usize) -> V
         *sum
     };
     let (mut lo_end, mut hi_end) = ((0, 0.0), (0, 0.0));
-    (0..n)
-        .map(|i| {
-            let lo = i.saturating_sub(half);
-            let hi = (i + half + 1).min(n);
-            let upper = prefix_at(&mut hi_end, hi);
-            (upper - prefix_at(&mut lo_end, lo)) / (hi - lo) as f64
-        })
-        .collect()
+    (0..n).map(move |i| {
+        let lo = i.saturating_sub(half);
+        let hi = (i + half + 1).min(n);
+        let upper = prefix_at(&mut hi_end, hi);
+        (upper - prefix_at(&mut lo_end, lo)) / (hi - lo) as f64
+    })
 }
 
 // ---------------------------------------------------------------------------
@@ -393,6 +411,11 @@ mod tests {
                 .map(|v| v.to_bits())
                 .collect();
             assert_eq!(made, stored, "window {window}");
+            assert_eq!(
+                moving_average_std_dev(&y, window).to_bits(),
+                std_dev(&moving_average(&y, window)).to_bits(),
+                "window {window}"
+            );
         }
     }
 

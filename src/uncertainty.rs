@@ -150,12 +150,25 @@ pub fn estimate_noise_with_likelihood_of(
     residual_arcsec: impl Fn(usize) -> f64,
     period_s: &[f64],
 ) -> (NoiseModel, f64) {
+    estimate_noise_of_differences(
+        |rows, out| out.extend(rows.map(|i| residual_arcsec(i) - residual_arcsec(i - 1))),
+        period_s,
+    )
+}
+
+/// [`estimate_noise_with_likelihood_of`] from the residuals' differences
+/// r_i − r_{i−1}: `differences(rows, out)` appends those of `rows` (from
+/// row 1 on) to `out`, for residuals best computed in order (those of the
+/// run's curve, [`crate::series::AngleTimeCurve`]).
+pub fn estimate_noise_of_differences(
+    differences: impl Fn(std::ops::Range<usize>, &mut Vec<f64>),
+    period_s: &[f64],
+) -> (NoiseModel, f64) {
     let n = period_s.len();
     // The differences r_i − r_{i−1} from i = 1: the first residual r_0 is
     // not a difference of two noise samples (Θ_0 = 0 is fixed and b0 moves
     // the fitted curve off zero at t = 0), and taken as one it biased the
     // random walk high by 5% on average.
-    let difference = |i: usize| residual_arcsec(i) - residual_arcsec(i - 1);
     // Beyond 200 000 revolutions, eight evenly spaced blocks of 25 000 carry
     // far more information on two variances than needed; their likelihoods
     // add (differences are correlated only with their neighbours, so
@@ -170,16 +183,14 @@ pub fn estimate_noise_with_likelihood_of(
         for b in 0..8 {
             let start = b * step;
             starts.push(eb.len());
-            eb.extend((start + 1..start + block).map(difference));
+            differences(start + 1..start + block, &mut eb);
             pb.push(&period_s[start + 1..start + block]);
         }
         (eb, pb, starts)
     } else {
-        (
-            (1..n).map(difference).collect(),
-            vec![period_s.get(1..).unwrap_or_default()],
-            vec![0],
-        )
+        let mut e = Vec::with_capacity(n.saturating_sub(1));
+        differences(1..n.max(1), &mut e);
+        (e, vec![period_s.get(1..).unwrap_or_default()], vec![0])
     };
     let period_s = &period_s[..];
     let periods = period_s.iter().map(|p| p.len()).sum::<usize>();

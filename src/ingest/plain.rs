@@ -75,6 +75,14 @@ impl PlainTable {
         }
     }
 
+    /// Whether [`PlainTable::append`] of `rest` (if any) and then
+    /// [`PlainTable::finish`] give a table.
+    pub(super) fn takes(&self, rest: Option<&PlainTable>) -> bool {
+        let rows = !self.lines.is_empty() || rest.is_some_and(|r| !r.lines.is_empty());
+        let columns = rest.is_none_or(|r| r.columns.is_empty() || r.columns.len() == self.columns.len());
+        rows && columns
+    }
+
     /// Appends the rows of `rest`, the continuation that read the lines
     /// after this table's.
     pub(super) fn append(&mut self, rest: PlainTable) -> Result<(), NotPlain> {
