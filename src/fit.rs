@@ -623,11 +623,15 @@ pub fn fit_exp_poly_of(
         return Err(FitError::TooFewPoints { points: n, needed });
     }
     let (mut finite, mut y_scale_arcsec) = (true, 0.0f64);
-    for (&t, y) in t_s.iter().zip(theta.values()) {
-        finite &= t.is_finite() && y.is_finite();
-        // A comparison, not f64::max (a call in wasm); NaN is refused below.
-        y_scale_arcsec = if y.abs() > y_scale_arcsec { y.abs() } else { y_scale_arcsec };
-    }
+    let mut points = t_s.iter().zip(theta.values());
+    // In calls of a block each (see crate::passes).
+    crate::passes::for_each_block(0..n, |b| {
+        for (&t, y) in points.by_ref().take(b.len()) {
+            finite &= t.is_finite() && y.is_finite();
+            // A comparison, not f64::max (a call in wasm); NaN is refused below.
+            y_scale_arcsec = if y.abs() > y_scale_arcsec { y.abs() } else { y_scale_arcsec };
+        }
+    });
     if !finite {
         return Err(FitError::NotFinite);
     }
