@@ -391,7 +391,18 @@ fn prefix_sums(rate: &[f64]) -> Option<Vec<f64>> {
 /// in order), for a series that is made as it is summed rather than
 /// stored (the corrected rate): the same sums, bit for bit, as of the
 /// values collected first, in one array of n + 1 values.
-fn prefix_sums_of(n: usize, mut y: impl FnMut(usize) -> f64) -> Option<Vec<f64>> {
+fn prefix_sums_of(n: usize, y: impl FnMut(usize) -> f64) -> Option<Vec<f64>> {
+    prefix_sums_and_spread_of(n, y, false).map(|(s, _)| s)
+}
+
+/// [`prefix_sums_of`], and when `spread` the standard deviation of the
+/// values ([`crate::stats::std_dev`], bit for bit), taken while they are
+/// stored, before they are summed.
+fn prefix_sums_and_spread_of(
+    n: usize,
+    mut y: impl FnMut(usize) -> f64,
+    spread: bool,
+) -> Option<(Vec<f64>, f64)> {
     let mut s = Vec::new();
     s.try_reserve_exact(n + 1).ok()?;
     s.push(0.0);
@@ -407,6 +418,7 @@ fn prefix_sums_of(n: usize, mut y: impl FnMut(usize) -> f64) -> Option<Vec<f64>>
     if n == 0 || !finite {
         return None;
     }
+    let std_dev = if spread { crate::stats::std_dev(&s[1..]) } else { f64::NAN };
     let mean = sum / n as f64;
     let mut acc = 0.0;
     for_each_block(1..n + 1, |b| {
@@ -415,7 +427,7 @@ fn prefix_sums_of(n: usize, mut y: impl FnMut(usize) -> f64) -> Option<Vec<f64>>
             *v = acc;
         }
     });
-    Some(s)
+    Some((s, std_dev))
 }
 
 /// Σ d_k² over k = 0, stride, 2·stride, … with k + 2m ≤ n, where
@@ -578,6 +590,24 @@ pub fn allan_curve_of(n: usize, rate: impl FnMut(usize) -> f64, tau0_s: f64) -> 
         return Vec::new();
     }
     curve_from_prefix(prefix_sums_of(n, rate), tau0_s)
+}
+
+/// [`allan_curve_of`], and the standard deviation of the rates
+/// ([`crate::stats::std_dev`] of them, bit for bit) from the same visit;
+/// `None` when there is no curve (too few rates, τ0 ≤ 0, a value not
+/// finite).
+pub fn allan_curve_and_std_dev_of(
+    n: usize,
+    rate: impl FnMut(usize) -> f64,
+    tau0_s: f64,
+) -> (Vec<AllanPoint>, Option<f64>) {
+    if !valid_tau0(tau0_s) {
+        return (Vec::new(), None);
+    }
+    match prefix_sums_and_spread_of(n, rate, true) {
+        Some((s, std_dev)) => (curve_from_prefix(Some(s), tau0_s), Some(std_dev)),
+        None => (Vec::new(), None),
+    }
 }
 
 /// [`allan_curve`] from the prefix sums of the rates (`None`: no curve).

@@ -7,7 +7,7 @@
 //! assembled into one [`RunAnalysis`]. Definitions and units:
 //! docs/DESIGN.md §1.
 
-use crate::allan::{allan_curve, allan_curve_of, noise_figures, AllanPoint, NoiseFigures};
+use crate::allan::{allan_curve, allan_curve_and_std_dev_of, noise_figures, AllanPoint, NoiseFigures};
 use crate::earth::{earth_rate, lock_in_ppm, lock_in_sfc_ppm, EarthRate};
 use crate::error::{Error, ErrorKind, Result};
 use crate::fit::{self, ExpPolyFit, FitError, Ordinates, Terms, TimeConstantRange};
@@ -20,7 +20,7 @@ use crate::series::{
     total_time_s, AngleTimeCurve, KnCheck,
 };
 use crate::settings::{check_latitude, check_lock_in, check_theta, Estimator, KnSource, Settings};
-use crate::stats::median_of_mapped;
+use crate::stats::{median_of_mapped, std_dev_of};
 use crate::terms::SfcTerms;
 use crate::thermal::{fit_thermal_model, TemperatureAnalysis, ThermalModel, TimeModelFit};
 use crate::uncertainty::{
@@ -80,6 +80,9 @@ pub struct RunAnalysis {
     /// the run.
     pub allan_before: Vec<AllanPoint>,
     pub allan_after: Vec<AllanPoint>,
+    /// 1σ of the corrected output rate ω_i − dΘ/dt(t_i) (deg/h), taken
+    /// with `allan_after` (the corrected rates are not stored).
+    pub corrected_noise_deg_h: f64,
     /// Noise figures read from those curves (IEEE Std 647/952 conventions).
     pub allan_noise_before: Option<NoiseFigures>,
     pub allan_noise_after: Option<NoiseFigures>,
@@ -647,15 +650,19 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
     drop(theta);
     drop(time_s);
     let mut t_s = 0.0;
-    let allan_after = allan_curve_of(
+    let corrected_at = |i: usize, t_s: f64| rate_deg_h[i] - slope_of(corrected_by, &fit4, t_s);
+    let (allan_after, corrected_noise_deg_h) = allan_curve_and_std_dev_of(
         revolutions,
         |i| {
             t_s += period_s[i];
-            rate_deg_h[i] - slope_of(corrected_by, &fit4, t_s)
+            corrected_at(i, t_s)
         },
         tau0_s,
     );
     let time_s = cumulative_time_s(&period_s);
+    // No curve (a value not finite): the spread the long way.
+    let corrected_noise_deg_h = corrected_noise_deg_h
+        .unwrap_or_else(|| std_dev_of(revolutions, |i| corrected_at(i, time_s[i])));
     let allan_noise_before = noise_figures(&allan_before);
     let allan_noise_after = noise_figures(&allan_after);
     Ok(RunAnalysis {
@@ -682,6 +689,7 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         verdicts: term_verdicts,
         allan_before,
         allan_after,
+        corrected_noise_deg_h,
         allan_noise_before,
         allan_noise_after,
         screening: None,

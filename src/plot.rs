@@ -1330,7 +1330,11 @@ fn draw_corrected<DB: DrawingBackend>(
     let x = padded_range(values(&th));
     let (y, whole) = drift_range_of(trends, values(&corrected));
     let sd_before = std_dev(w.rate_deg_h);
-    let sd_after = std_dev_of(corrected.len, |i| corrected.at(i));
+    let sd_after = if w.rows.len() == a.revolutions() {
+        a.corrected_noise_deg_h
+    } else {
+        std_dev_of(corrected.len, |i| corrected.at(i))
+    };
     let entries = [
         per_revolution_entry(
             "corrected ω",

@@ -15,7 +15,7 @@ use crate::provenance::Provenance;
 use crate::screening::ScreeningReport;
 use crate::series::KnCheck;
 use crate::settings::KnSource;
-use crate::stats::{std_dev, std_dev_of};
+use crate::stats::std_dev;
 use crate::terms::SfcTerms;
 use crate::thermal::{PreferredModel, TemperatureAnalysis, ThermalModel};
 use crate::uncertainty::{Estimate, NoiseModel, TermVerdicts, Uncertainties};
@@ -243,7 +243,7 @@ impl From<&RunAnalysis> for RunReport {
             rotation_rate_arcsec_s: a.rotation_rate_arcsec_s,
             mean_rate_deg_h: a.mean_rate_deg_h,
             rate_noise_deg_h: std_dev(&a.rate_deg_h),
-            corrected_noise_deg_h: std_dev_of(a.revolutions(), |i| a.corrected_rate_deg_h_at(i)),
+            corrected_noise_deg_h: a.corrected_noise_deg_h,
             fit4: (&a.fit4).into(),
             fit3: (&a.fit3).into(),
             dsfc0_ppm: t.dsfc0_ppm,

@@ -177,7 +177,7 @@ pub fn moving_average(y: &[f64], window: usize) -> Vec<f64> {
 }
 
 /// [`moving_average`] of the `n` values `y(0), y(1), …`, made where they are
-/// read (each twice, in order) instead of stored: the same bits.
+/// read (each once, in order) instead of stored: the same bits.
 pub fn moving_average_of(n: usize, y: impl Fn(usize) -> f64, window: usize) -> Vec<f64> {
     moving_average_values(n, y, window).collect()
 }
@@ -193,7 +193,8 @@ pub fn moving_average_std_dev(y: &[f64], window: usize) -> f64 {
     (squares / (count as f64 - 1.0).max(1.0)).sqrt()
 }
 
-/// The values of [`moving_average_of`], in order, made as they are visited.
+/// The values of [`moving_average_of`], in order, made as they are visited:
+/// each `y(i)` is asked for once, and kept while the window holds it.
 pub fn moving_average_values<Y: Fn(usize) -> f64>(
     n: usize,
     y: Y,
@@ -202,20 +203,28 @@ pub fn moving_average_values<Y: Fn(usize) -> f64>(
     let half = window / 2;
     // The prefix sums S_k = y_0 + … + y_{k−1} at the window's two ends,
     // each a running sum (the same bits as a stored prefix array, without
-    // its n + 1 values).
-    let prefix_at = move |(at, sum): &mut (usize, f64), k: usize| {
-        while *at < k {
-            *sum += y(*at);
-            *at += 1;
-        }
-        *sum
-    };
-    let (mut lo_end, mut hi_end) = ((0, 0.0), (0, 0.0));
+    // its n + 1 values); the upper end runs at most 2·half + 1 values ahead
+    // of the lower, which reads them back from a ring of 2·half + 2.
+    let span = (2 * half + 2).min(n + 1);
+    let mut ring = vec![0.0; span];
+    let (mut hi_at, mut hi_slot, mut hi_sum) = (0usize, 0usize, 0.0);
+    let (mut lo_at, mut lo_slot, mut lo_sum) = (0usize, 0usize, 0.0);
     (0..n).map(move |i| {
         let lo = i.saturating_sub(half);
         let hi = (i + half + 1).min(n);
-        let upper = prefix_at(&mut hi_end, hi);
-        (upper - prefix_at(&mut lo_end, lo)) / (hi - lo) as f64
+        while hi_at < hi {
+            let v = y(hi_at);
+            ring[hi_slot] = v;
+            hi_sum += v;
+            hi_at += 1;
+            hi_slot = if hi_slot + 1 == span { 0 } else { hi_slot + 1 };
+        }
+        while lo_at < lo {
+            lo_sum += ring[lo_slot];
+            lo_at += 1;
+            lo_slot = if lo_slot + 1 == span { 0 } else { lo_slot + 1 };
+        }
+        (hi_sum - lo_sum) / (hi - lo) as f64
     })
 }
 

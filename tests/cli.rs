@@ -1212,8 +1212,8 @@ fn peak_memory_stays_under_three_times_the_file() {
     assert_eq!(report["runs"][0]["estimator"], "ml");
 
     // The shortest rows a run can have: the million revolutions as period
-    // (4 significant digits) and count, 14 bytes a row with the newline
-    // (`1.479,2778971`), through every command that reads a whole run.
+    // (3 significant digits) and count, 13 bytes a row with the newline
+    // (`1.48,2778971`), through every command that reads a whole run.
     let short = dir.join("million_short.csv");
     let mut text_short = String::new();
     for line in std::fs::read_to_string(&million).unwrap().lines() {
@@ -1224,7 +1224,7 @@ fn peak_memory_stays_under_three_times_the_file() {
         } else {
             let fields: Vec<&str> = line.split(',').collect();
             let period: f64 = fields[1].parse().unwrap();
-            text_short += &format!("{period:.3},{}\n", fields[2]);
+            text_short += &format!("{period:.2},{}\n", fields[2]);
         }
     }
     std::fs::write(&short, &text_short).unwrap();
@@ -1233,7 +1233,7 @@ fn peak_memory_stays_under_three_times_the_file() {
         .lines()
         .filter(|l| !l.starts_with(['#', 'p']))
         .count();
-    assert!(rows >= 1_000_000 && size / rows as f64 <= 14.0 + 1e-3);
+    assert!(rows >= 1_000_000 && size / rows as f64 <= 13.0 + 1e-3);
     let model = dir.join("million_model.json");
     let saved = run(&[
         "analyze",
@@ -1244,6 +1244,7 @@ fn peak_memory_stays_under_three_times_the_file() {
     assert!(saved.status.success(), "{}", text(&saved.stderr));
     let series = dir.join("million_short_series.csv");
     let figures = dir.join("million_short_figures");
+    let html = dir.join("million_short.html");
     let short_path = short.to_str().unwrap();
     for args in [
         vec!["analyze", "--json", short_path],
@@ -1255,6 +1256,7 @@ fn peak_memory_stays_under_three_times_the_file() {
             series.to_str().unwrap(),
             short_path,
         ],
+        vec!["analyze", "--html", html.to_str().unwrap(), short_path],
         vec!["plot", "--out-dir", figures.to_str().unwrap(), short_path],
         vec!["correct", "--model", model.to_str().unwrap(), short_path],
     ] {
@@ -1262,7 +1264,7 @@ fn peak_memory_stays_under_three_times_the_file() {
         assert!(success, "{args:?}: {stderr}");
         assert!(
             (peak_bytes as f64) < 3.0 * size,
-            "{args:?} on 1M revolutions of 14-byte rows: peak {peak_bytes} bytes for a file of {size}"
+            "{args:?} on 1M revolutions of 13-byte rows: peak {peak_bytes} bytes for a file of {size}"
         );
     }
     assert_eq!(

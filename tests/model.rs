@@ -30,6 +30,12 @@ fn a_saved_model_corrects_another_run_with_the_same_terms() {
     );
     // About as good as the second run's own fit.
     let own = analyze(&second, &Settings::default()).expect("second run analysed");
+    // The corrected output's spread, taken beside its Allan curve, is the
+    // spread of the corrected rates made again (they are not stored).
+    assert_eq!(
+        own.corrected_noise_deg_h.to_bits(),
+        rlg_sfc::stats::std_dev(&own.corrected_rate_deg_h()).to_bits()
+    );
     let own_trend = RunAnalysisTrend::of(&own.corrected_rate_deg_h());
     assert!(
         corrected.trend_after_deg_h < 1.5 * own_trend,
