@@ -620,7 +620,7 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
             let model = fit_thermal_model(
                 &time_s,
                 &period_s,
-                &theta.to_vec(),
+                &theta,
                 temperature.primary_c(),
                 rotation_rate_arcsec_s,
                 TimeModelFit {

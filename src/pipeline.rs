@@ -30,7 +30,7 @@ pub fn analyze_file(
 /// analysis carries the screening.
 pub fn analyze_run(run: &Run, settings: &Settings) -> FileOutcome {
     let (cleaned, screening) = screened(run, settings)?;
-    with_screening(cleaned, screening, settings, || analyze(run, settings))
+    with_screening(cleaned, screening, run.notes.len(), settings, || analyze(run, settings))
 }
 
 /// [`analyze_run`] of a run not needed afterwards (the command line's
@@ -38,7 +38,8 @@ pub fn analyze_run(run: &Run, settings: &Settings) -> FileOutcome {
 /// columns staying in memory beside its analysis.
 pub fn analyze_run_owned(run: Run, settings: &Settings) -> FileOutcome {
     let (cleaned, screening) = screened(&run, settings)?;
-    with_screening(cleaned, screening, settings, || {
+    let own_notes = run.notes.len();
+    with_screening(cleaned, screening, own_notes, settings, || {
         analyze_owned(run, settings)
     })
 }
@@ -50,7 +51,8 @@ pub fn analyze_run_owned(run: Run, settings: &Settings) -> FileOutcome {
 /// from the cleaned copy and kept whole.
 pub fn analyze_run_lending(run: &mut Run, settings: &Settings) -> FileOutcome {
     let (cleaned, screening) = screened(run, settings)?;
-    with_screening(cleaned, screening, settings, || {
+    let own_notes = run.notes.len();
+    with_screening(cleaned, screening, own_notes, settings, || {
         analyze_lending(run, settings)
     })
 }
@@ -58,19 +60,29 @@ pub fn analyze_run_lending(run: &mut Run, settings: &Settings) -> FileOutcome {
 /// The analysis after [`screened`]: of the cleaned copy when the screening
 /// made one, else `as_read()` (the run itself, borrowed, owned or lent),
 /// carrying the screening's report.
+///
+/// A run the screening left as it is but noted something on is analysed
+/// as read, and the analysis's first `own_notes` notes (the run's own,
+/// which every analysis starts with) give way to the screening's list.
 fn with_screening(
-    cleaned: Option<Run>,
+    cleaned: Cleaned,
     screening: ScreeningReport,
+    own_notes: usize,
     settings: &Settings,
     as_read: impl FnOnce() -> Result<RunAnalysis, Error>,
 ) -> FileOutcome {
     let mut analysis = match cleaned {
-        Some(cleaned) => {
+        Cleaned::Copy(cleaned) => {
             // An owned run (in `as_read`) is freed before the copy is analysed.
             drop(as_read);
             analyze_owned(cleaned, settings)?
         }
-        None => as_read()?,
+        Cleaned::AsRead => as_read()?,
+        Cleaned::AsReadWithNotes(notes) => {
+            let mut analysis = as_read()?;
+            analysis.notes.splice(..own_notes.min(analysis.notes.len()), notes);
+            analysis
+        }
     };
     analysis.screening = Some(screening);
     Ok(analysis)
@@ -79,10 +91,11 @@ fn with_screening(
 /// The screening of a run with the K_n in use: the cleaned copy when it
 /// made one (`None` when the run is usable as it is) and its report, or
 /// why the run cannot be analysed.
-fn screened(run: &Run, settings: &Settings) -> Result<(Option<Run>, ScreeningReport), Error> {
+fn screened(run: &Run, settings: &Settings) -> Result<(Cleaned, ScreeningReport), Error> {
     let kn = settings.kn_pulse_per_arcsec.or(run.kn_from_file);
     let Screening {
         run: cleaned,
+        notes,
         rows,
         findings,
         summary,
@@ -92,9 +105,10 @@ fn screened(run: &Run, settings: &Settings) -> Result<(Option<Run>, ScreeningRep
     if let Some(e) = rejection {
         return Err(e);
     }
-    let cleaned = match cleaned {
-        Cow::Owned(cleaned) => Some(cleaned),
-        Cow::Borrowed(_) => None,
+    let cleaned = match (cleaned, notes) {
+        (Cow::Owned(cleaned), _) => Cleaned::Copy(cleaned),
+        (Cow::Borrowed(_), Some(notes)) => Cleaned::AsReadWithNotes(notes),
+        (Cow::Borrowed(_), None) => Cleaned::AsRead,
     };
     Ok((
         cleaned,
@@ -106,6 +120,16 @@ fn screened(run: &Run, settings: &Settings) -> Result<(Option<Run>, ScreeningRep
     ))
 }
 
+/// What the screening leaves to analyse.
+enum Cleaned {
+    /// The cleaned copy (rows split, merged or excluded).
+    Copy(Run),
+    /// The run as read.
+    AsRead,
+    /// The run as read, with these notes (its own and the screening's).
+    AsReadWithNotes(Vec<String>),
+}
+
 /// Screens a run exactly as [`analyze_run`] does and corrects the rows it
 /// keeps with a saved model; the correction carries the screening, so the
 /// report lists every row excluded, split or merged.
@@ -115,7 +139,13 @@ pub fn correct_run(
     settings: &Settings,
 ) -> Result<Correction, Error> {
     let (cleaned, screening) = screened(run, settings)?;
-    let mut correction = apply_model(model, cleaned.as_ref().unwrap_or(run), settings)?;
+    let cleaned = match &cleaned {
+        Cleaned::Copy(cleaned) => cleaned,
+        // The notes are the report's (in `screening`); the correction has
+        // warnings of its own.
+        Cleaned::AsRead | Cleaned::AsReadWithNotes(_) => run,
+    };
+    let mut correction = apply_model(model, cleaned, settings)?;
     correction.screening = Some(screening);
     Ok(correction)
 }
@@ -130,11 +160,11 @@ pub fn correct_run_owned(
 ) -> Result<Correction, Error> {
     let (cleaned, screening) = screened(&run, settings)?;
     let mut correction = match cleaned {
-        Some(cleaned) => {
+        Cleaned::Copy(cleaned) => {
             drop(run);
             apply_model_owned(model, cleaned, settings)?
         }
-        None => apply_model_owned(model, run, settings)?,
+        Cleaned::AsRead | Cleaned::AsReadWithNotes(_) => apply_model_owned(model, run, settings)?,
     };
     correction.screening = Some(screening);
     Ok(correction)

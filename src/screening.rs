@@ -279,8 +279,12 @@ pub struct ScreenSummary {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Screening<'a> {
     /// The cleaned run: analyse this one. The input itself (borrowed, not
-    /// copied) when no row changed and nothing was noted, or when rejected.
+    /// copied) when no row changed, or when rejected.
     pub run: Cow<'a, Run>,
+    /// The notes the run is analysed with when no row changed but the
+    /// screening noted something (the input's notes, then its own): the
+    /// input is not copied to carry them.
+    pub notes: Option<Vec<String>>,
     /// For each row of `run`, the 0-based row of the input it came from
     /// (split rows appear twice, merged rows name the first); `None` when
     /// row k is input row k (see [`Screening::source_row`]).
@@ -442,6 +446,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         });
         Screening {
             run: Cow::Borrowed(run),
+            notes: None,
             source_rows: None,
             rows: f.rows,
             findings,
@@ -657,6 +662,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         let rows = std::mem::take(&mut f.rows);
         return Screening {
             run: Cow::Borrowed(run),
+            notes: None,
             source_rows: None,
             rows,
             findings: f.findings,
@@ -1463,16 +1469,15 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         None => Error::file(ErrorKind::Defects, name, r.detail.clone()),
     });
     let noted = out.notes.len() > run.notes.len();
-    let (run_out, source_rows) = if rejection.is_some() || (unchanged && !noted) {
-        (Cow::Borrowed(run), None)
+    let (run_out, notes, source_rows) = if rejection.is_some() || (unchanged && !noted) {
+        (Cow::Borrowed(run), None, None)
     } else if unchanged {
-        let mut copy = run.clone();
-        copy.notes = out.notes;
-        (Cow::Owned(copy), None)
+        (Cow::Borrowed(run), Some(out.notes), None)
     } else {
-        (Cow::Owned(out), Some(source_row))
+        (Cow::Owned(out), None, Some(source_row))
     };
     Screening {
+        notes,
         summary: ScreenSummary {
             rows_in: n,
             rows_out,

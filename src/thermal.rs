@@ -43,8 +43,9 @@ use crate::fit::{
     TimeConstantRange,
 };
 use crate::format::sig;
+use crate::series::AngleTimeCurve;
 use crate::uncertainty::{
-    estimate_noise_of, estimate_noise_with_likelihood_of, sandwich_covariance, Estimate,
+    estimate_noise_of, estimate_noise_of_differences, sandwich_covariance, Estimate,
     MAX_TIME_CONSTANT_SPREAD, Z95,
 };
 use nalgebra::DVector;
@@ -454,25 +455,33 @@ pub fn smoothed_temperature_c(temperature_c: &[f64], window: usize) -> Vec<f64> 
     if w < 3 {
         return temperature_c.to_vec();
     }
-    // Prefix sums of y and k·y (k the index) for every window's line.
-    let mut sy = Vec::with_capacity(n + 1);
-    let mut sky = Vec::with_capacity(n + 1);
-    sy.push(0.0);
-    sky.push(0.0);
-    for (k, &y) in temperature_c.iter().enumerate() {
-        sy.push(sy[k] + y);
-        sky.push(sky[k] + k as f64 * y);
-    }
+    // The prefix sums of y and k·y (k the index) at each window's two ends,
+    // as running sums (the same bits as stored prefix arrays, without their
+    // 2(n + 1) values): both ends move forward, the lower end w behind.
+    let (mut hi_at, mut sy_hi, mut sky_hi) = (0usize, 0.0, 0.0);
+    let (mut lo_at, mut sy_lo, mut sky_lo) = (0usize, 0.0, 0.0);
     let half = w / 2;
     (0..n)
         .map(|i| {
             let lo = i.saturating_sub(half).min(n - w);
             let hi = lo + w;
+            while hi_at < hi {
+                let y = temperature_c[hi_at];
+                sy_hi += y;
+                sky_hi += hi_at as f64 * y;
+                hi_at += 1;
+            }
+            while lo_at < lo {
+                let y = temperature_c[lo_at];
+                sy_lo += y;
+                sky_lo += lo_at as f64 * y;
+                lo_at += 1;
+            }
             let m = w as f64;
             // Index centred on the window: mean k̄, Σ(k − k̄)² = m(m² − 1)/12.
             let k_mean = lo as f64 + 0.5 * (m - 1.0);
-            let sum_y = sy[hi] - sy[lo];
-            let sum_ky = sky[hi] - sky[lo];
+            let sum_y = sy_hi - sy_lo;
+            let sum_ky = sky_hi - sky_lo;
             let slope = (sum_ky - k_mean * sum_y) / (m * (m * m - 1.0) / 12.0);
             sum_y / m + slope * (i as f64 - k_mean)
         })
@@ -523,13 +532,13 @@ impl Regressors<'_> {
 pub fn fit_thermal_model(
     time_s: &[f64],
     period_s: &[f64],
-    theta_arcsec: &[f64],
+    theta: &AngleTimeCurve,
     temperature_c: &[f64],
     rotation_rate_arcsec_s: f64,
     time_model: TimeModelFit,
 ) -> Option<ThermalModel> {
     let n = time_s.len();
-    if n < 12 || period_s.len() != n || theta_arcsec.len() != n || temperature_c.len() != n {
+    if n < 12 || period_s.len() != n || theta.len() != n || temperature_c.len() != n {
         return None;
     }
     let duration_s = time_s[n - 1];
@@ -551,7 +560,7 @@ pub fn fit_thermal_model(
     let max_abs = |v: &mut dyn Iterator<Item = f64>| v.fold(0.0f64, |m, x| m.max(x.abs()));
     let integral_scale = max_abs(&mut integral_c_s.iter().copied());
     let difference_scale = max_abs(&mut temperature_c.iter().map(|t| t - temperature_c[0]));
-    let y_scale = max_abs(&mut theta_arcsec.iter().copied());
+    let y_scale = max_abs(&mut theta.values());
     let half_span_s = 0.5 * (time_s[n - 1] - time_s[0]);
     if !(integral_scale > 0.0 && difference_scale > 0.0 && y_scale > 0.0 && half_span_s > 0.0)
         || !(integral_scale.is_finite() && difference_scale.is_finite() && y_scale.is_finite())
@@ -571,7 +580,7 @@ pub fn fit_thermal_model(
     const K: usize = 5;
     let mut qr = StreamingQr::new(K + 1);
     let mut row = [0.0; K + 1];
-    for (i, theta) in theta_arcsec.iter().enumerate() {
+    for (i, theta) in theta.values().enumerate() {
         x.row(i, &mut row[..K]);
         row[K] = theta / y_scale;
         qr.push_row(&row);
@@ -588,9 +597,28 @@ pub fn fit_thermal_model(
         x.row(i, &mut j);
         y_scale * j.iter().zip(&c).map(|(a, b)| a * b).sum::<f64>()
     };
-    let residual = |i: usize| theta_arcsec[i] - model_at(i);
-    let rss: f64 = (0..n).map(|i| residual(i).powi(2)).sum();
-    let (noise, log_likelihood) = estimate_noise_with_likelihood_of(residual, period_s);
+    // Θ − model, row `i` on, summed as it is visited.
+    let residuals_from = |i: usize| {
+        theta
+            .values_from(i)
+            .zip(i..)
+            .map(|(theta, i)| theta - model_at(i))
+    };
+    let rss: f64 = residuals_from(0).map(|r| r.powi(2)).sum();
+    let (noise, log_likelihood) = estimate_noise_of_differences(
+        |rows, out| {
+            let mut residuals = residuals_from(rows.start - 1).take(rows.len() + 1);
+            let Some(mut previous) = residuals.next() else {
+                return;
+            };
+            out.extend(residuals.map(|r| {
+                let difference = r - previous;
+                previous = r;
+                difference
+            }));
+        },
+        period_s,
+    );
     let y2 = y_scale * y_scale;
     let (cov, _) = sandwich_covariance(
         K,
