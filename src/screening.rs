@@ -298,6 +298,12 @@ pub struct Screening<'a> {
 }
 
 impl Screening<'_> {
+    /// The notes the cleaned run is analysed with: the run's own, then the
+    /// screening's.
+    pub fn notes(&self) -> &[String] {
+        self.notes.as_deref().unwrap_or(&self.run.notes)
+    }
+
     /// The 0-based input row that row `k` of the cleaned run came from.
     pub fn source_row(&self, k: usize) -> usize {
         self.source_rows.as_ref().map_or(k, |rows| rows[k])

@@ -499,6 +499,79 @@ pub fn smoothing_window(revolutions: usize, duration_s: f64) -> usize {
 /// |correlation| of c_T and c_Ṫ above which the run is said not to separate them.
 pub const INSEPARABLE_CORRELATION: f64 = 0.99;
 
+/// Revolutions between the stored sums of a [`TemperatureIntegral`].
+const INTEGRAL_BLOCK_ROWS: usize = 4096;
+
+/// `I_i = Σ_{j≤i} ½(T_{j−1} + T_j − 2T_ref)·T_j` (°C·s, trapezoids, T₀ :=
+/// T₁) of every revolution, made a block at a time from the running sum
+/// kept at each block's start, instead of stored: the same bits as the
+/// running sum, in either direction of visit (the sandwich covariance goes
+/// back from the end), for one column's memory less.
+struct TemperatureIntegral<'a> {
+    temperature_c: &'a [f64],
+    period_s: &'a [f64],
+    t_ref_c: f64,
+    /// The sum before row k·[`INTEGRAL_BLOCK_ROWS`].
+    checkpoints: Vec<f64>,
+    /// The two blocks last made (index and values; the sandwich covariance
+    /// visits forward and backward at once), the older first.
+    blocks: std::sync::Mutex<[(usize, Vec<f64>); 2]>,
+}
+
+impl<'a> TemperatureIntegral<'a> {
+    /// The integral of `temperature_c` (°C) over revolutions of `period_s`
+    /// about `t_ref_c`, and its largest magnitude.
+    fn new(temperature_c: &'a [f64], period_s: &'a [f64], t_ref_c: f64) -> (Self, f64) {
+        let n = temperature_c.len().min(period_s.len());
+        let mut checkpoints = Vec::with_capacity(n / INTEGRAL_BLOCK_ROWS + 1);
+        let (mut sum, mut previous, mut largest) = (0.0, temperature_c[0], 0.0f64);
+        for (k, (&temp, &p)) in temperature_c[..n].iter().zip(&period_s[..n]).enumerate() {
+            if k % INTEGRAL_BLOCK_ROWS == 0 {
+                checkpoints.push(sum);
+            }
+            sum += (0.5 * (previous + temp) - t_ref_c) * p;
+            previous = temp;
+            largest = largest.max(sum.abs());
+        }
+        let integral = TemperatureIntegral {
+            temperature_c: &temperature_c[..n],
+            period_s: &period_s[..n],
+            t_ref_c,
+            checkpoints,
+            blocks: std::sync::Mutex::new([(usize::MAX, Vec::new()), (usize::MAX, Vec::new())]),
+        };
+        (integral, largest)
+    }
+
+    /// I_i.
+    fn at(&self, i: usize) -> f64 {
+        let b = i / INTEGRAL_BLOCK_ROWS;
+        let offset = i - b * INTEGRAL_BLOCK_ROWS;
+        // A poisoned lock (a panic elsewhere) still holds valid blocks.
+        let mut blocks = self.blocks.lock().unwrap_or_else(|e| e.into_inner());
+        if blocks[1].0 == b {
+            return blocks[1].1[offset];
+        }
+        if blocks[0].0 != b {
+            let start = b * INTEGRAL_BLOCK_ROWS;
+            let end = (start + INTEGRAL_BLOCK_ROWS).min(self.temperature_c.len());
+            let mut sum = self.checkpoints.get(b).copied().unwrap_or(0.0);
+            let mut previous = self.temperature_c[start.saturating_sub(1)];
+            let values = &mut blocks[0].1;
+            values.clear();
+            for (&temp, &p) in self.temperature_c[start..end].iter().zip(&self.period_s[start..end]) {
+                sum += (0.5 * (previous + temp) - self.t_ref_c) * p;
+                previous = temp;
+                values.push(sum);
+            }
+            blocks[0].0 = b;
+        }
+        // The block asked for is now the newer.
+        blocks.swap(0, 1);
+        blocks[1].1[offset]
+    }
+}
+
 /// The regressors' columns of the thermal model at revolution i, scaled to
 /// O(1): `[1, u, u², I_i/s_I, D_i/s_D]` with u as in [`crate::fit`],
 /// `I_i = Σ_{j≤i} ½(T_{j−1} + T_j − 2T_ref)·T_j` (trapezoids, T₀ := T₁)
@@ -506,7 +579,7 @@ pub const INSEPARABLE_CORRELATION: f64 = 0.99;
 struct Regressors<'a> {
     time_s: &'a [f64],
     temperature_c: &'a [f64],
-    integral_c_s: Vec<f64>,
+    integral_c_s: TemperatureIntegral<'a>,
     t_origin_s: f64,
     half_span_s: f64,
     integral_scale: f64,
@@ -519,7 +592,7 @@ impl Regressors<'_> {
         out[0] = 1.0;
         out[1] = u;
         out[2] = u * u;
-        out[3] = self.integral_c_s[i] / self.integral_scale;
+        out[3] = self.integral_c_s.at(i) / self.integral_scale;
         out[4] = (self.temperature_c[i] - self.temperature_c[0]) / self.difference_scale;
     }
 }
@@ -550,15 +623,8 @@ pub fn fit_thermal_model(
         .map(|(t, p)| t * p)
         .sum::<f64>()
         / period_s.iter().sum::<f64>();
-    let mut integral_c_s = Vec::with_capacity(n);
-    let (mut sum, mut previous) = (0.0, temperature_c[0]);
-    for (&temp, &p) in temperature_c.iter().zip(period_s) {
-        sum += (0.5 * (previous + temp) - t_ref_c) * p;
-        previous = temp;
-        integral_c_s.push(sum);
-    }
+    let (integral_c_s, integral_scale) = TemperatureIntegral::new(temperature_c, period_s, t_ref_c);
     let max_abs = |v: &mut dyn Iterator<Item = f64>| v.fold(0.0f64, |m, x| m.max(x.abs()));
-    let integral_scale = max_abs(&mut integral_c_s.iter().copied());
     let difference_scale = max_abs(&mut temperature_c.iter().map(|t| t - temperature_c[0]));
     let y_scale = max_abs(&mut theta.values());
     let half_span_s = 0.5 * (time_s[n - 1] - time_s[0]);

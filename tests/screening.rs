@@ -192,7 +192,7 @@ fn missed_triggers_and_spikes_together() {
     // The run's notes list every row touched, with its line.
     for r in &s.rows {
         assert!(
-            s.run.notes.iter().any(|n| n.contains(&r.detail)),
+            s.notes().iter().any(|n| n.contains(&r.detail)),
             "missing note for line {}",
             r.line
         );
@@ -269,8 +269,7 @@ fn a_counter_reset_row_is_excluded_with_a_note() {
         .iter()
         .any(|f| f.kind == RunIssue::CounterRestart && f.line == Some(r.line) && !f.fatal));
     assert!(s
-        .run
-        .notes
+        .notes()
         .iter()
         .any(|n| n.contains(&format!("line {}", r.line)) && n.contains("counter")));
     assert!(s.is_usable());
@@ -549,7 +548,15 @@ fn concatenated_runs_are_reported() {
                 "seeds {sa}+{sb}: found at line {line}, the second run starts at {start}"
             );
             assert!(f[0].detail.contains("split it at line"), "{}", f[0].detail);
-            assert!(s.run.notes.iter().any(|n| n.contains("concatenated runs")));
+            assert!(s.notes().iter().any(|n| n.contains("concatenated runs")));
+            // The run is analysed as read (no row changed) with the note,
+            // once, after the run's own notes, borrowed or owned alike.
+            let borrowed = rlg_sfc::pipeline::analyze_run(&run, &settings()).unwrap();
+            let owned = rlg_sfc::pipeline::analyze_run_owned(run.clone(), &settings()).unwrap();
+            assert_eq!(borrowed.notes, owned.notes);
+            assert_eq!(borrowed.notes[..run.notes.len()], run.notes[..]);
+            let pasted_notes = borrowed.notes.iter().filter(|n| n.contains("concatenated runs"));
+            assert_eq!(pasted_notes.count(), 1, "{:?}", borrowed.notes);
         }
         // Time stamps that start again: refused, at the first row of the
         // second run.
@@ -619,8 +626,7 @@ fn small_rate_steps_are_reported() {
                 f[0]
             );
             assert!(s
-                .run
-                .notes
+                .notes()
                 .iter()
                 .any(|n| n.contains("turntable rate steps")));
         }
