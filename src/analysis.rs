@@ -17,7 +17,7 @@ use crate::passes::for_each_block;
 use crate::screening::ScreeningReport;
 use crate::series::{
     angle_time_curve_arcsec, cumulative_time_s, kn_check, mean_rate_deg_h, output_rate_of,
-    total_time_s, AngleTimeCurve, KnCheck,
+    counts_of_rates, counts_recoverable, total_time_s, AngleTimeCurve, KnCheck,
 };
 use crate::settings::{check_latitude, check_lock_in, check_theta, Estimator, KnSource, Settings};
 use crate::stats::{median_of_mapped, std_dev_of};
@@ -83,6 +83,9 @@ pub struct RunAnalysis {
     /// 1σ of the corrected output rate ω_i − dΘ/dt(t_i) (deg/h), taken
     /// with `allan_after` (the corrected rates are not stored).
     pub corrected_noise_deg_h: f64,
+    /// The lent run's counts were taken with its periods: they are
+    /// [`RunAnalysis::lent_counts`] (see [`analyze_lending`]).
+    pub counts_lent: bool,
     /// Noise figures read from those curves (IEEE Std 647/952 conventions).
     pub allan_noise_before: Option<NoiseFigures>,
     pub allan_noise_after: Option<NoiseFigures>,
@@ -176,6 +179,13 @@ impl RunAnalysis {
         corrected
     }
 
+    /// The counts a lent run gave with its periods ([`analyze_lending`]),
+    /// made again from the rates, bit for bit; `None` when it kept them.
+    pub fn lent_counts(&self) -> Option<Vec<f64>> {
+        let kn = self.kn_pulse_per_arcsec.filter(|_| self.counts_lent)?;
+        Some(counts_of_rates(&self.rate_deg_h, &self.period_s, kn))
+    }
+
     /// Θ_i (arcsec) of every revolution, Eq. (6), as the fits saw it.
     pub fn theta_arcsec(&self) -> Vec<f64> {
         angle_time_curve_arcsec(&self.rate_deg_h, &self.period_s, self.mean_rate_deg_h)
@@ -233,8 +243,11 @@ pub fn analyze_owned(run: Run, settings: &Settings) -> Result<RunAnalysis> {
 /// on success its periods move into the analysis's `period_s` (bit for
 /// bit) and `run.period_s` is left empty, so that a long run's periods are
 /// not held twice; give them back (e.g. `std::mem::take(&mut
-/// analysis.period_s)`) before the run is used again. On failure the run
-/// is as it was.
+/// analysis.period_s)`) before the run is used again. Counts that the
+/// rates give back to the pulse (whole pulses, as counters count) go with
+/// the periods (`run.count` is left `None`, `counts_lent` set): give them
+/// back with [`RunAnalysis::lent_counts`] first. On failure the run is as
+/// it was.
 pub fn analyze_lending(run: &mut Run, settings: &Settings) -> Result<RunAnalysis> {
     analyze_source(Source::Lent(run), settings)
 }
@@ -286,6 +299,7 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         ));
     }
     let revolutions = run.len();
+    let mut counts_lent = false;
     let (run_name, form, run_notes, period_s, temperatures, mut lender) = match source {
         Source::Borrowed(r) => (
             r.name.clone(),
@@ -298,6 +312,16 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         Source::Owned(r) => (r.name, r.form, r.notes, r.period_s, r.temperature, None),
         Source::Lent(r) => {
             let periods = std::mem::take(&mut r.period_s);
+            // Counts that the rates give back to the pulse go too: the
+            // keeper of the run has them again from the analysis
+            // ([`RunAnalysis::lent_counts`]), so that a long run is not
+            // held as counts and rates at once.
+            if let (Some(kn), Some(count)) = (kn, r.count.as_deref()) {
+                if counts_recoverable(count, &rate_deg_h, &periods, kn) {
+                    r.count = None;
+                    counts_lent = true;
+                }
+            }
             let temperatures = r.temperature.clone();
             (
                 r.name.clone(),
@@ -309,9 +333,12 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
             )
         }
     };
-    // A failure from here on gives lent periods back.
+    // A failure from here on gives lent periods (and counts) back.
     let fail = |e: Error, period_s: Vec<f64>, lender: Option<&mut Run>| {
         if let Some(r) = lender {
+            if counts_lent {
+                r.count = Some(counts_of_rates(&rate_deg_h, &period_s, kn.unwrap_or(f64::NAN)));
+            }
             r.period_s = period_s;
         }
         Err(e)
@@ -690,6 +717,7 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         allan_before,
         allan_after,
         corrected_noise_deg_h,
+        counts_lent,
         allan_noise_before,
         allan_noise_after,
         screening: None,

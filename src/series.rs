@@ -35,6 +35,39 @@ pub fn output_rate_deg_h(count: &[f64], period_s: &[f64], kn_pulse_per_arcsec: f
     rate
 }
 
+/// The whole-pulse count N_i that gives the rate ω_i (deg/h) of Eq. (4)
+/// over a revolution of `period_s` with `kn_pulse_per_arcsec`: the count
+/// of [`output_rate_deg_h`] made again, to the pulse.
+pub fn count_of_rate(rate_deg_h: f64, period_s: f64, kn_pulse_per_arcsec: f64) -> f64 {
+    (rate_deg_h * (kn_pulse_per_arcsec * period_s) + kn_pulse_per_arcsec * ARCSEC_PER_REV).round()
+}
+
+/// Whether every count is [`count_of_rate`] of its rate, bit for bit (whole
+/// pulses, as counters give): the counts can then be dropped beside the
+/// rates and made again from them ([`counts_of_rates`]).
+pub fn counts_recoverable(
+    count: &[f64],
+    rate_deg_h: &[f64],
+    period_s: &[f64],
+    kn_pulse_per_arcsec: f64,
+) -> bool {
+    count.len() == rate_deg_h.len()
+        && count.len() == period_s.len()
+        && count
+            .iter()
+            .zip(rate_deg_h.iter().zip(period_s))
+            .all(|(n, (&w, &t))| n.to_bits() == count_of_rate(w, t, kn_pulse_per_arcsec).to_bits())
+}
+
+/// The counts of the rates ([`count_of_rate`] of each).
+pub fn counts_of_rates(rate_deg_h: &[f64], period_s: &[f64], kn_pulse_per_arcsec: f64) -> Vec<f64> {
+    rate_deg_h
+        .iter()
+        .zip(period_s)
+        .map(|(&w, &t)| count_of_rate(w, t, kn_pulse_per_arcsec))
+        .collect()
+}
+
 /// Ω_m = Σ ω_i T_i / Σ T_i (deg/h): time-weighted, so Θ ends at 0.
 pub fn mean_rate_deg_h(rate_deg_h: &[f64], period_s: &[f64]) -> f64 {
     let (mut weighted, mut total) = (0.0, 0.0);

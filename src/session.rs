@@ -25,7 +25,9 @@ struct Entry {
     /// The run as read (kept instead of the file's bytes, which are
     /// larger), to be analysed again when K_n or θ change. Its periods are
     /// the analysis's `period_s` when the screening left the run as it was
-    /// (`run.period_s` is then empty, see [`Entry::run`]).
+    /// (`run.period_s` is then empty, see [`Entry::run`]), and its counts,
+    /// when whole pulses, are the analysis's rates made back into counts
+    /// (`run.count` is then `None`, [`RunAnalysis::lent_counts`]).
     run: Result<Run, Error>,
     example: bool,
     outcome: FileOutcome,
@@ -49,6 +51,9 @@ impl Entry {
         );
         if let (Ok(run), Ok(mut last)) = (self.run.as_mut(), last) {
             if run.period_s.is_empty() {
+                if let Some(counts) = last.lent_counts() {
+                    run.count = Some(counts);
+                }
                 run.period_s = std::mem::take(&mut last.period_s);
             }
         }
@@ -65,6 +70,7 @@ impl Entry {
         Ok(match &self.outcome {
             Ok(analysis) if run.period_s.is_empty() => Cow::Owned(Run {
                 period_s: analysis.period_s.clone(),
+                count: analysis.lent_counts().or_else(|| run.count.clone()),
                 ..run.clone()
             }),
             _ => Cow::Borrowed(run),
@@ -1218,6 +1224,10 @@ mod tests {
             entry.run.as_ref().unwrap().period_s.is_empty(),
             "periods held twice"
         );
+        assert!(
+            entry.run.as_ref().unwrap().count.is_none(),
+            "counts held beside the rates"
+        );
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(
             bits(&session.analysis(id).unwrap().period_s),
@@ -1243,6 +1253,7 @@ mod tests {
             session.set_settings(settings);
             let entry = &session.entries[0];
             assert!(entry.run.as_ref().unwrap().period_s.is_empty());
+            assert!(entry.run.as_ref().unwrap().count.is_none());
             assert_eq!(json(&entry.outcome), fresh(&settings));
         }
 
