@@ -418,7 +418,11 @@ fn prefix_sums_and_spread_of(
     if n == 0 || !finite {
         return None;
     }
-    let std_dev = if spread { crate::stats::std_dev(&s[1..]) } else { f64::NAN };
+    let std_dev = if spread {
+        crate::stats::std_dev(&s[1..])
+    } else {
+        f64::NAN
+    };
     let mean = sum / n as f64;
     let mut acc = 0.0;
     for_each_block(1..n + 1, |b| {

@@ -7,7 +7,9 @@
 //! assembled into one [`RunAnalysis`]. Definitions and units:
 //! docs/DESIGN.md §1.
 
-use crate::allan::{allan_curve, allan_curve_and_std_dev_of, noise_figures, AllanPoint, NoiseFigures};
+use crate::allan::{
+    allan_curve, allan_curve_and_std_dev_of, noise_figures, AllanPoint, NoiseFigures,
+};
 use crate::earth::{earth_rate, lock_in_ppm, lock_in_sfc_ppm, EarthRate};
 use crate::error::{Error, ErrorKind, Result};
 use crate::fit::{self, ExpPolyFit, FitError, Ordinates, Terms, TimeConstantRange};
@@ -16,17 +18,16 @@ use crate::ml::fit_ml_of_rates;
 use crate::passes::for_each_block;
 use crate::screening::ScreeningReport;
 use crate::series::{
-    angle_time_curve_arcsec, cumulative_time_s, kn_check, mean_rate_deg_h, output_rate_of,
-    counts_of_rates, counts_recoverable, total_time_s, AngleTimeCurve, KnCheck,
+    angle_time_curve_arcsec, counts_of_rates, counts_recoverable, cumulative_time_s, kn_check,
+    mean_rate_deg_h, output_rate_of, total_time_s, AngleTimeCurve, KnCheck,
 };
 use crate::settings::{check_latitude, check_lock_in, check_theta, Estimator, KnSource, Settings};
 use crate::stats::{median_of_mapped, std_dev_of};
 use crate::terms::SfcTerms;
 use crate::thermal::{fit_thermal_model, TemperatureAnalysis, ThermalModel, TimeModelFit};
 use crate::uncertainty::{
-    estimate_noise_of_differences, ml_estimate, parameter_covariance,
-    uncertainties, verdicts, MlEstimate, NoiseModel, ParameterCovariance, TermVerdicts,
-    Uncertainties,
+    estimate_noise_of_differences, ml_estimate, parameter_covariance, uncertainties, verdicts,
+    MlEstimate, NoiseModel, ParameterCovariance, TermVerdicts, Uncertainties,
 };
 use crate::units::ARCSEC_PER_REV;
 
@@ -337,7 +338,11 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
     let fail = |e: Error, period_s: Vec<f64>, lender: Option<&mut Run>| {
         if let Some(r) = lender {
             if counts_lent {
-                r.count = Some(counts_of_rates(&rate_deg_h, &period_s, kn.unwrap_or(f64::NAN)));
+                r.count = Some(counts_of_rates(
+                    &rate_deg_h,
+                    &period_s,
+                    kn.unwrap_or(f64::NAN),
+                ));
             }
             r.period_s = period_s;
         }
@@ -348,7 +353,7 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
     // rates, and the times, the Allan curves' sums or a stored Θ): Θ is
     // summed as the fits visit it ([`AngleTimeCurve`]), the Allan curve of
     // the rates comes before the times are made, and the corrected one after
-    // they are dropped (bench/README.md, "Memory").
+    // they are dropped (bench/README.md, item 26).
     let duration_s = total_time_s(&period_s);
     let mean_rate = mean_rate_deg_h(&rate_deg_h, &period_s);
     let rotation_rate_arcsec_s = ARCSEC_PER_REV * revolutions as f64 / duration_s;
@@ -396,7 +401,9 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
     // fit4 → noise → covariance on one thread; fit3 and the
     // maximum-likelihood fit (which need no fit4) on the other; see
     // [`crate::parallel`].
-    let residual_differences = |fit4: &ExpPolyFit, rows: std::ops::Range<usize>, out: &mut Vec<f64>| {
+    let residual_differences = |fit4: &ExpPolyFit,
+                                rows: std::ops::Range<usize>,
+                                out: &mut Vec<f64>| {
         let residual = |t_s: f64, theta_arcsec: f64| theta_arcsec - fit4.model.value_arcsec(t_s);
         let from = rows.start - 1;
         let mut points = time_s[from..rows.end].iter().zip(theta.values_from(from));
@@ -412,7 +419,10 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         }));
     };
     let noise_of = |fit4: &ExpPolyFit| {
-        let (noise, _) = estimate_noise_of_differences(|rows, out| residual_differences(fit4, rows, out), &period_s);
+        let (noise, _) = estimate_noise_of_differences(
+            |rows, out| residual_differences(fit4, rows, out),
+            &period_s,
+        );
         let covariance = parameter_covariance(fit4, &time_s, &period_s, &noise);
         (noise, covariance)
     };

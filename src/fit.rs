@@ -364,7 +364,9 @@ impl<'a> Ordinates<'a> {
     }
 
     /// Θ_i in order.
-    fn values(&self) -> Either<std::iter::Copied<std::slice::Iter<'a, f64>>, impl Iterator<Item = f64> + 'a> {
+    fn values(
+        &self,
+    ) -> Either<std::iter::Copied<std::slice::Iter<'a, f64>>, impl Iterator<Item = f64> + 'a> {
         match *self {
             Ordinates::Values(v) => Either::Left(v.iter().copied()),
             Ordinates::Curve(c) => Either::Right(c.values()),
@@ -629,7 +631,11 @@ pub fn fit_exp_poly_of(
         for (&t, y) in points.by_ref().take(b.len()) {
             finite &= t.is_finite() && y.is_finite();
             // A comparison, not f64::max (a call in wasm); NaN is refused below.
-            y_scale_arcsec = if y.abs() > y_scale_arcsec { y.abs() } else { y_scale_arcsec };
+            y_scale_arcsec = if y.abs() > y_scale_arcsec {
+                y.abs()
+            } else {
+                y_scale_arcsec
+            };
         }
     });
     if !finite {

@@ -644,19 +644,25 @@ pub fn read_run(name: &str, bytes: &[u8], mapping: &ColumnMapping) -> Result<Run
 /// [`read_run`] of a text it owns and frees as soon as it can: a large
 /// plain file's text goes once both its halves are read, before they are
 /// joined, so the text and the whole run's columns are never held at once
-/// (the peak memory of reading a file of short rows; bench/README.md).
+/// (the peak memory of reading a file of short rows; bench/README.md, item 26).
 pub fn read_run_owned(name: &str, text: Vec<u8>, mapping: &ColumnMapping) -> Result<Run> {
     let plain = {
         let bytes = checked_text(name, &text)?;
         let delimiter = sniff_delimiter(bytes);
-        read_plain(bytes, delimiter, mapping).ok().filter(PlainParts::joins)
+        read_plain(bytes, delimiter, mapping)
+            .ok()
+            .filter(PlainParts::joins)
     };
     match plain {
         Some(parts) => {
             drop(text);
             let (table, comments) = parts.join().map_err(|NotPlain| {
                 // `joins` said it would: not reached.
-                Error::file(ErrorKind::Syntax, name, "the file's two halves could not be joined; please report this file")
+                Error::file(
+                    ErrorKind::Syntax,
+                    name,
+                    "the file's two halves could not be joined; please report this file",
+                )
             })?;
             run_of(name, table, comments, mapping)
         }
@@ -689,14 +695,24 @@ fn checked_text<'a>(name: &str, bytes: &'a [u8]) -> Result<&'a [u8]> {
 }
 
 /// The run of a table the fast reader read.
-fn run_of(name: &str, table: Table, comments: FileComments, mapping: &ColumnMapping) -> Result<Run> {
+fn run_of(
+    name: &str,
+    table: Table,
+    comments: FileComments,
+    mapping: &ColumnMapping,
+) -> Result<Run> {
     let mut run = assign_columns(name, table, mapping)?;
     comments.fill(&mut run);
     Ok(run)
 }
 
 /// The general reader (the `csv` crate), which also writes every message.
-fn read_general(name: &str, bytes: &[u8], delimiter: Delimiter, mapping: &ColumnMapping) -> Result<Run> {
+fn read_general(
+    name: &str,
+    bytes: &[u8],
+    delimiter: Delimiter,
+    mapping: &ColumnMapping,
+) -> Result<Run> {
     check_line_sizes(name, bytes, delimiter)?;
     let comments = find_comments(name, bytes)?;
     let table = parse_table(name, bytes, delimiter, mapping)?;
@@ -2143,7 +2159,10 @@ mod tests {
         assert!(csv.len() > 4 << 20);
         let mapping = ColumnMapping::default();
         let borrowed = read_run("big.csv", &csv, &mapping).unwrap();
-        assert_eq!(read_run_owned("big.csv", csv.clone(), &mapping).unwrap(), borrowed);
+        assert_eq!(
+            read_run_owned("big.csv", csv.clone(), &mapping).unwrap(),
+            borrowed
+        );
         assert_eq!(borrowed.len(), 160_000);
         // A ragged row in the second half: the halves do not join, and the
         // general reader names its line, as of the borrowed text.

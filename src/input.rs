@@ -65,7 +65,10 @@ pub fn read_run_path_recorded(
     mapping: &ColumnMapping,
 ) -> (Result<Run>, Option<InputFile>) {
     let (text, input) = read_text_path_recorded(name, path);
-    (text.and_then(|text| read_run_owned(name, text, mapping)), input)
+    (
+        text.and_then(|text| read_run_owned(name, text, mapping)),
+        input,
+    )
 }
 
 /// The text of the run file at `path` (opened once, read once, within the

@@ -467,7 +467,12 @@ pub fn fit_ml_of_rates(
 ) -> Result<MlFit, MlError> {
     fit_series(
         MlModel::FourTerm,
-        &Series::new(time_s, period_s, rate_deg_h, Increments::OfRates { mean_rate_deg_h })?,
+        &Series::new(
+            time_s,
+            period_s,
+            rate_deg_h,
+            Increments::OfRates { mean_rate_deg_h },
+        )?,
         tau_range_s,
     )
 }
@@ -873,7 +878,9 @@ impl<'a> Series<'a> {
                 let previous = if i == 0 { 0.0 } else { self.d[i - 1] };
                 self.d[i] - previous
             }
-            Increments::OfRates { mean_rate_deg_h } => (self.d[i] - mean_rate_deg_h) * self.period[i],
+            Increments::OfRates { mean_rate_deg_h } => {
+                (self.d[i] - mean_rate_deg_h) * self.period[i]
+            }
         }
     }
 
@@ -3151,7 +3158,11 @@ mod tests {
         let (time, period, d) = run(3000, 17, 0.4, 0.0144);
         let mean = 7.31;
         let rate: Vec<f64> = d.iter().zip(&period).map(|(&d, &t)| mean + d / t).collect();
-        let increments: Vec<f64> = rate.iter().zip(&period).map(|(&r, &t)| (r - mean) * t).collect();
+        let increments: Vec<f64> = rate
+            .iter()
+            .zip(&period)
+            .map(|(&r, &t)| (r - mean) * t)
+            .collect();
         let r = (4.4, 1e6);
         let of_rates = fit_ml_of_rates(&time, &period, &rate, mean, r).unwrap();
         assert_eq!(of_rates, fit_ml(&time, &period, &increments, r).unwrap());

@@ -30,7 +30,9 @@ pub fn analyze_file(
 /// analysis carries the screening.
 pub fn analyze_run(run: &Run, settings: &Settings) -> FileOutcome {
     let (cleaned, screening) = screened(run, settings)?;
-    with_screening(cleaned, screening, run.notes.len(), settings, || analyze(run, settings))
+    with_screening(cleaned, screening, run.notes.len(), settings, || {
+        analyze(run, settings)
+    })
 }
 
 /// [`analyze_run`] of a run not needed afterwards (the command line's
@@ -80,7 +82,9 @@ fn with_screening(
         Cleaned::AsRead => as_read()?,
         Cleaned::AsReadWithNotes(notes) => {
             let mut analysis = as_read()?;
-            analysis.notes.splice(..own_notes.min(analysis.notes.len()), notes);
+            analysis
+                .notes
+                .splice(..own_notes.min(analysis.notes.len()), notes);
             analysis
         }
     };

@@ -238,7 +238,11 @@ pub fn decimate_min_max(
     columns: usize,
 ) -> Vec<(f64, f64)> {
     let n = x.len().min(y.len());
-    decimate_min_max_of(&FirstOf { samples: x, len: n }, (0..n).map(|i| y.at(i)), columns)
+    decimate_min_max_of(
+        &FirstOf { samples: x, len: n },
+        (0..n).map(|i| y.at(i)),
+        columns,
+    )
 }
 
 /// The first `len` of `samples`.

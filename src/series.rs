@@ -111,7 +111,7 @@ const CURVE_CHECKPOINT_ROWS: usize = 4096;
 /// bit for bit, without its array. The running sum is kept every
 /// [`CURVE_CHECKPOINT_ROWS`] rows (2 kB for a million revolutions), so a
 /// visit may start anywhere. The fits of a long run hold the rates, periods
-/// and times, not Θ as well (a quarter less memory; bench/README.md).
+/// and times, not Θ as well (a quarter less memory; bench/README.md, item 26).
 #[derive(Debug, Clone)]
 pub struct AngleTimeCurve<'a> {
     rate_deg_h: &'a [f64],
@@ -379,7 +379,15 @@ mod tests {
         let curve = AngleTimeCurve::new(&rate, &period, m);
         assert_eq!(curve.len(), rows);
         assert_eq!(curve.values().collect::<Vec<_>>(), stored);
-        for start in [0, 1, CURVE_CHECKPOINT_ROWS - 1, CURVE_CHECKPOINT_ROWS, 2 * CURVE_CHECKPOINT_ROWS + 7, rows - 1, rows] {
+        for start in [
+            0,
+            1,
+            CURVE_CHECKPOINT_ROWS - 1,
+            CURVE_CHECKPOINT_ROWS,
+            2 * CURVE_CHECKPOINT_ROWS + 7,
+            rows - 1,
+            rows,
+        ] {
             let visited: Vec<f64> = curve.values_from(start).collect();
             assert_eq!(visited, stored[start..], "from row {start}");
         }

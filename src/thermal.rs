@@ -559,7 +559,10 @@ impl<'a> TemperatureIntegral<'a> {
             let mut previous = self.temperature_c[start.saturating_sub(1)];
             let values = &mut blocks[0].1;
             values.clear();
-            for (&temp, &p) in self.temperature_c[start..end].iter().zip(&self.period_s[start..end]) {
+            for (&temp, &p) in self.temperature_c[start..end]
+                .iter()
+                .zip(&self.period_s[start..end])
+            {
                 sum += (0.5 * (previous + temp) - self.t_ref_c) * p;
                 previous = temp;
                 values.push(sum);

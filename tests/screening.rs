@@ -555,7 +555,10 @@ fn concatenated_runs_are_reported() {
             let owned = rlg_sfc::pipeline::analyze_run_owned(run.clone(), &settings()).unwrap();
             assert_eq!(borrowed.notes, owned.notes);
             assert_eq!(borrowed.notes[..run.notes.len()], run.notes[..]);
-            let pasted_notes = borrowed.notes.iter().filter(|n| n.contains("concatenated runs"));
+            let pasted_notes = borrowed
+                .notes
+                .iter()
+                .filter(|n| n.contains("concatenated runs"));
             assert_eq!(pasted_notes.count(), 1, "{:?}", borrowed.notes);
         }
         // Time stamps that start again: refused, at the first row of the
@@ -625,10 +628,7 @@ fn small_rate_steps_are_reported() {
                 "{:?}",
                 f[0]
             );
-            assert!(s
-                .notes()
-                .iter()
-                .any(|n| n.contains("turntable rate steps")));
+            assert!(s.notes().iter().any(|n| n.contains("turntable rate steps")));
         }
         // Below the floor (3e-6): nothing.
         let run = with_period_step(seed, 12000, 3e-6);

@@ -79,7 +79,8 @@ impl PlainTable {
     /// [`PlainTable::finish`] give a table.
     pub(super) fn takes(&self, rest: Option<&PlainTable>) -> bool {
         let rows = !self.lines.is_empty() || rest.is_some_and(|r| !r.lines.is_empty());
-        let columns = rest.is_none_or(|r| r.columns.is_empty() || r.columns.len() == self.columns.len());
+        let columns =
+            rest.is_none_or(|r| r.columns.is_empty() || r.columns.len() == self.columns.len());
         rows && columns
     }
 
