@@ -26,7 +26,7 @@ use crate::stats::{median_of_mapped, std_dev_of};
 use crate::terms::SfcTerms;
 use crate::thermal::{fit_thermal_model, TemperatureAnalysis, ThermalModel, TimeModelFit};
 use crate::uncertainty::{
-    estimate_noise_of_differences, ml_estimate, parameter_covariance, uncertainties, verdicts,
+    estimate_noise_of_residuals_from, ml_estimate, parameter_covariance, uncertainties, verdicts,
     MlEstimate, NoiseModel, ParameterCovariance, TermVerdicts, Uncertainties,
 };
 use crate::units::ARCSEC_PER_REV;
@@ -401,30 +401,18 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
     // fit4 → noise → covariance on one thread; fit3 and the
     // maximum-likelihood fit (which need no fit4) on the other; see
     // [`crate::parallel`].
-    let residual_differences = |fit4: &ExpPolyFit,
-                                rows: std::ops::Range<usize>,
-                                out: &mut Vec<f64>| {
-        let residual = |t_s: f64, theta_arcsec: f64| theta_arcsec - fit4.model.value_arcsec(t_s);
-        let from = rows.start - 1;
-        let mut points = time_s[from..rows.end].iter().zip(theta.values_from(from));
-        let Some((&t, y)) = points.next() else {
-            return;
-        };
-        let mut previous = residual(t, y);
-        out.extend(points.map(|(&t, y)| {
-            let r = residual(t, y);
-            let difference = r - previous;
-            previous = r;
-            difference
-        }));
-    };
+    // The noise model of the 4-term residuals Θ_i − fit(t_i), and its
+    // likelihood (for the thermal model's comparison).
     let noise_of = |fit4: &ExpPolyFit| {
-        let (noise, _) = estimate_noise_of_differences(
-            |rows, out| residual_differences(fit4, rows, out),
-            &period_s,
-        );
+        let residuals_from = |i: usize| {
+            time_s[i..]
+                .iter()
+                .zip(theta.values_from(i))
+                .map(|(&t, y)| y - fit4.model.value_arcsec(t))
+        };
+        let (noise, log_likelihood) = estimate_noise_of_residuals_from(residuals_from, &period_s);
         let covariance = parameter_covariance(fit4, &time_s, &period_s, &noise);
-        (noise, covariance)
+        (noise, log_likelihood, covariance)
     };
     // Of the increments d_i = Θ_i − Θ_{i−1} = (ω_i − Ω_m)·T_i of the
     // paper's curve, made from the rates where the fit uses them.
@@ -452,7 +440,7 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
             (fit3, ml_of())
         },
     );
-    let (fit4, (noise, covariance), fit3) = match (four, fit3) {
+    let (fit4, (noise, fit4_log_likelihood, covariance), fit3) = match (four, fit3) {
         (Ok((fit4, noise)), Ok(fit3)) => (fit4, noise, fit3),
         (Err(e), _) | (_, Err(e)) => return fail(e, period_s, lender.take()),
     };
@@ -650,10 +638,6 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
             if let Some(note) = &temperature.note {
                 notes.push(format!("temperature: {note}"));
             }
-            let (_, log_likelihood) = estimate_noise_of_differences(
-                |rows, out| residual_differences(&fit4, rows, out),
-                &period_s,
-            );
             let model = fit_thermal_model(
                 &time_s,
                 &period_s,
@@ -661,7 +645,7 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
                 temperature.primary_c(),
                 rotation_rate_arcsec_s,
                 TimeModelFit {
-                    log_likelihood,
+                    log_likelihood: fit4_log_likelihood,
                     rms_arcsec: fit4.rms_arcsec,
                 },
             );

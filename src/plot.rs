@@ -8,7 +8,7 @@
 use crate::allan::AllanPoint;
 use crate::analysis::RunAnalysis;
 use crate::format::{fixed, sig, Decimals};
-use crate::stats::{moving_average_values, std_dev, std_dev_of};
+use crate::stats::{moving_average_values, std_dev, std_dev_given_sum, std_dev_of};
 use crate::uncertainty::{bands_at, Estimate, Z95};
 use crate::units::ARCSEC_PER_REV;
 use plotters::coord::ranged1d::{BoldPoints, Ranged};
@@ -1049,9 +1049,6 @@ fn draw_dots<'a, DB: DrawingBackend + 'a>(
     Ok(())
 }
 
-/// The y range of a rate figure: on the moving means (the drift), with the
-/// per-revolution values included only when their spread is not much wider
-/// (else the quantisation spread would fill the axes and hide the drift).
 /// One pass over a trend computed as it is visited (a moving mean, never
 /// stored): its points decimated to `columns`, its [`finite_bounds`] joined
 /// with `so_far`, and its sum.
@@ -1075,15 +1072,10 @@ fn trend_pass(
     (points, bounds, sum)
 }
 
-/// The standard deviation of `trend` ([`std_dev`], bit for bit) from its
-/// `sum` ([`trend_pass`]) and a second visit.
-fn trend_std_dev(trend: impl Iterator<Item = f64>, sum: f64, count: usize) -> f64 {
-    let mean = sum / count as f64;
-    let squares = trend.fold(0.0, |acc, v| acc + (v - mean).powi(2));
-    (squares / (count as f64 - 1.0).max(1.0)).sqrt()
-}
-
-/// [`drift_range`] from the trends' [`finite_bounds`] and the raw values.
+/// The y range of a rate figure from the trends' (the moving means, the
+/// drift) [`finite_bounds`] and the raw values: the per-revolution values
+/// are included only when their spread is not much wider (else the
+/// quantisation spread would fill the axes and hide the drift).
 fn drift_range_of(
     trend_bounds: (f64, f64),
     raw: impl Iterator<Item = f64>,
@@ -1327,10 +1319,10 @@ fn draw_corrected<DB: DrawingBackend>(
     };
     let before = || moving_average_values(w.rate_deg_h.len(), |i| w.rate_deg_h[i], window);
     let (before_pts, before_range, before_sum) = trend_pass(&th, before(), columns, None);
-    let before_sd = trend_std_dev(before(), before_sum, corrected.len);
+    let before_sd = std_dev_given_sum(before(), before_sum, corrected.len);
     let after = || moving_average_values(corrected.len, |i| corrected.at(i), window);
     let (after_pts, trends, after_sum) = trend_pass(&th, after(), columns, Some(before_range));
-    let after_sd = trend_std_dev(after(), after_sum, corrected.len);
+    let after_sd = std_dev_given_sum(after(), after_sum, corrected.len);
     let x = padded_range(values(&th));
     let (y, whole) = drift_range_of(trends, values(&corrected));
     let sd_before = std_dev(w.rate_deg_h);

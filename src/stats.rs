@@ -188,8 +188,14 @@ pub fn moving_average_std_dev(y: &[f64], window: usize) -> f64 {
     let n = y.len();
     let means = || moving_average_values(n, |i| y[i], window);
     let (sum, count) = means().fold((0.0, 0usize), |(acc, k), v| (acc + v, k + 1));
+    std_dev_given_sum(means(), sum, count)
+}
+
+/// [`std_dev`] of the `count` values `values` yields, whose `sum` (in
+/// order) is known from a first visit: the same bits.
+pub fn std_dev_given_sum(values: impl Iterator<Item = f64>, sum: f64, count: usize) -> f64 {
     let mean = sum / count as f64;
-    let squares = means().fold(0.0, |acc, v| acc + (v - mean).powi(2));
+    let squares = values.fold(0.0, |acc, v| acc + (v - mean).powi(2));
     (squares / (count as f64 - 1.0).max(1.0)).sqrt()
 }
 

@@ -45,7 +45,7 @@ use crate::fit::{
 use crate::format::sig;
 use crate::series::AngleTimeCurve;
 use crate::uncertainty::{
-    estimate_noise_of, estimate_noise_of_differences, sandwich_covariance, Estimate,
+    estimate_noise_of, estimate_noise_of_residuals_from, sandwich_covariance, Estimate,
     MAX_TIME_CONSTANT_SPREAD, Z95,
 };
 use nalgebra::DVector;
@@ -499,6 +499,12 @@ pub fn smoothing_window(revolutions: usize, duration_s: f64) -> usize {
 /// |correlation| of c_T and c_Ṫ above which the run is said not to separate them.
 pub const INSEPARABLE_CORRELATION: f64 = 0.99;
 
+/// One revolution's term ½(T_{j−1} + T_j − 2T_ref)·T_j (°C·s) of a
+/// [`TemperatureIntegral`].
+fn trapezoid(previous_c: f64, temperature_c: f64, t_ref_c: f64, period_s: f64) -> f64 {
+    (0.5 * (previous_c + temperature_c) - t_ref_c) * period_s
+}
+
 /// Revolutions between the stored sums of a [`TemperatureIntegral`].
 const INTEGRAL_BLOCK_ROWS: usize = 4096;
 
@@ -529,7 +535,7 @@ impl<'a> TemperatureIntegral<'a> {
             if k % INTEGRAL_BLOCK_ROWS == 0 {
                 checkpoints.push(sum);
             }
-            sum += (0.5 * (previous + temp) - t_ref_c) * p;
+            sum += trapezoid(previous, temp, t_ref_c, p);
             previous = temp;
             largest = largest.max(sum.abs());
         }
@@ -563,7 +569,7 @@ impl<'a> TemperatureIntegral<'a> {
                 .iter()
                 .zip(&self.period_s[start..end])
             {
-                sum += (0.5 * (previous + temp) - self.t_ref_c) * p;
+                sum += trapezoid(previous, temp, self.t_ref_c, p);
                 previous = temp;
                 values.push(sum);
             }
@@ -674,20 +680,7 @@ pub fn fit_thermal_model(
             .map(|(theta, i)| theta - model_at(i))
     };
     let rss: f64 = residuals_from(0).map(|r| r.powi(2)).sum();
-    let (noise, log_likelihood) = estimate_noise_of_differences(
-        |rows, out| {
-            let mut residuals = residuals_from(rows.start - 1).take(rows.len() + 1);
-            let Some(mut previous) = residuals.next() else {
-                return;
-            };
-            out.extend(residuals.map(|r| {
-                let difference = r - previous;
-                previous = r;
-                difference
-            }));
-        },
-        period_s,
-    );
+    let (noise, log_likelihood) = estimate_noise_of_residuals_from(residuals_from, period_s);
     let y2 = y_scale * y_scale;
     let (cov, _) = sandwich_covariance(
         K,

@@ -156,11 +156,33 @@ pub fn estimate_noise_with_likelihood_of(
     )
 }
 
+/// [`estimate_noise_with_likelihood_of`] of residuals best computed in
+/// order (those of the run's curve, [`crate::series::AngleTimeCurve`]):
+/// `residuals_from(i)` yields r_i, r_{i+1}, … to the end of the run.
+pub fn estimate_noise_of_residuals_from<I: Iterator<Item = f64>>(
+    residuals_from: impl Fn(usize) -> I,
+    period_s: &[f64],
+) -> (NoiseModel, f64) {
+    estimate_noise_of_differences(
+        |rows, out| {
+            let mut residuals = residuals_from(rows.start - 1).take(rows.len() + 1);
+            let Some(mut previous) = residuals.next() else {
+                return;
+            };
+            out.extend(residuals.map(|r| {
+                let difference = r - previous;
+                previous = r;
+                difference
+            }));
+        },
+        period_s,
+    )
+}
+
 /// [`estimate_noise_with_likelihood_of`] from the residuals' differences
 /// r_i − r_{i−1}: `differences(rows, out)` appends those of `rows` (from
-/// row 1 on) to `out`, for residuals best computed in order (those of the
-/// run's curve, [`crate::series::AngleTimeCurve`]).
-pub fn estimate_noise_of_differences(
+/// row 1 on) to `out`.
+fn estimate_noise_of_differences(
     differences: impl Fn(std::ops::Range<usize>, &mut Vec<f64>),
     period_s: &[f64],
 ) -> (NoiseModel, f64) {
