@@ -8,7 +8,7 @@
 use crate::allan::AllanPoint;
 use crate::analysis::RunAnalysis;
 use crate::format::{fixed, sig, Decimals};
-use crate::stats::{moving_average_values, std_dev, std_dev_given_sum, std_dev_of};
+use crate::stats::{moving_average_values, std_dev, std_dev_of};
 use crate::uncertainty::{bands_at, Estimate, Z95};
 use crate::units::ARCSEC_PER_REV;
 use plotters::coord::ranged1d::{BoldPoints, Ranged};
@@ -1049,39 +1049,107 @@ fn draw_dots<'a, DB: DrawingBackend + 'a>(
     Ok(())
 }
 
+/// The mean and standard deviation of values seen once each, in order,
+/// from sums shifted by the first finite value (`s₁ = Σ(v − K)`,
+/// `s₂ = Σ(v − K)²`, `σ² = (s₂ − s₁²/n)/(n − 1)`): one visit instead of the
+/// two of [`crate::stats::std_dev_given_sum`], for the moving means of a figure's legend,
+/// whose values are made where they are read. K near the values keeps the
+/// difference of the sums free of cancellation (the legend shows 3 digits).
+#[derive(Debug, Default, Clone, Copy)]
+struct Spread {
+    shift: Option<f64>,
+    count: usize,
+    sum: f64,
+    squares: f64,
+}
+
+impl Spread {
+    fn add(&mut self, v: f64) {
+        let k = *self
+            .shift
+            .get_or_insert(if v.is_finite() { v } else { 0.0 });
+        let d = v - k;
+        self.count += 1;
+        self.sum += d;
+        self.squares += d * d;
+    }
+
+    /// The sample standard deviation (NaN where a value was not finite).
+    fn std_dev(&self) -> f64 {
+        let n = self.count as f64;
+        // Rounding may leave the difference a hair below zero; a NaN stays.
+        let centred = self.squares - self.sum * self.sum / n.max(1.0);
+        let centred = if centred < 0.0 { 0.0 } else { centred };
+        (centred / (n - 1.0).max(1.0)).sqrt()
+    }
+}
+
+/// The least and greatest finite value of `y(i)` seen so far, kept while
+/// `y` is read by a pass that asks for each value once (a moving mean), so
+/// that the raw values' range needs no pass of its own.
+struct WatchedBounds<Y> {
+    y: Y,
+    bounds: std::cell::Cell<(f64, f64)>,
+}
+
+impl<Y: Fn(usize) -> f64> WatchedBounds<Y> {
+    fn new(y: Y) -> Self {
+        WatchedBounds {
+            y,
+            bounds: std::cell::Cell::new((f64::INFINITY, f64::NEG_INFINITY)),
+        }
+    }
+
+    fn at(&self, i: usize) -> f64 {
+        let v = (self.y)(i);
+        if v.is_finite() {
+            let (lo, hi) = self.bounds.get();
+            self.bounds.set((lo.min(v), hi.max(v)));
+        }
+        v
+    }
+}
+
 /// One pass over a trend computed as it is visited (a moving mean, never
 /// stored): its points decimated to `columns`, its [`finite_bounds`] joined
-/// with `so_far`, and its sum.
+/// with `so_far`, and its [`Spread`].
 fn trend_pass(
     th: &(impl Samples + ?Sized),
     trend: impl Iterator<Item = f64>,
     columns: usize,
     so_far: Option<(f64, f64)>,
-) -> (Vec<(f64, f64)>, (f64, f64), f64) {
-    let (mut bounds, mut sum) = (so_far.unwrap_or((f64::INFINITY, f64::NEG_INFINITY)), 0.0);
+) -> (Vec<(f64, f64)>, (f64, f64), Spread) {
+    let (mut bounds, mut spread) = (
+        so_far.unwrap_or((f64::INFINITY, f64::NEG_INFINITY)),
+        Spread::default(),
+    );
     let points = decimate_min_max_of(
         th,
         trend.inspect(|&v| {
             if v.is_finite() {
                 bounds = (bounds.0.min(v), bounds.1.max(v));
             }
-            sum += v;
+            spread.add(v);
         }),
         columns,
     );
-    (points, bounds, sum)
+    (points, bounds, spread)
 }
 
 /// The y range of a rate figure from the trends' (the moving means, the
-/// drift) [`finite_bounds`] and the raw values: the per-revolution values
-/// are included only when their spread is not much wider (else the
-/// quantisation spread would fill the axes and hide the drift).
+/// drift) [`finite_bounds`] and the raw values' (`raw_bounds`): the
+/// per-revolution values are included only when their spread is not much
+/// wider (else the quantisation spread would fill the axes and hide the
+/// drift).
 fn drift_range_of(
     trend_bounds: (f64, f64),
-    raw: impl Iterator<Item = f64>,
+    raw_bounds: (f64, f64),
 ) -> (std::ops::Range<f64>, bool) {
     let trend = padded_bounds(trend_bounds, 0.25);
-    let all = padded_range(raw.chain([trend.start, trend.end]));
+    let all = padded_bounds(
+        finite_bounds([trend.start, trend.end].into_iter(), Some(raw_bounds)),
+        0.05,
+    );
     if all.end - all.start <= 4.0 * (trend.end - trend.start) {
         (all, true)
     } else {
@@ -1099,13 +1167,14 @@ fn draw_rate<DB: DrawingBackend>(
     let mut layout = FigureLayout::default();
     let th = hours(w.time_s);
     let window = trend_window(w.time_s.len());
-    let trend = moving_average_values(w.rate_deg_h.len(), |i| w.rate_deg_h[i], window);
+    let raw = WatchedBounds::new(|i: usize| w.rate_deg_h[i]);
+    let trend = moving_average_values(w.rate_deg_h.len(), |i| raw.at(i), window);
     let (trend_pts, trend_bounds, _) = trend_pass(&th, trend, columns, None);
     let m = a.mean_rate_deg_h;
     let x = padded_range(values(&th));
     let (y, whole) = drift_range_of(
         finite_bounds([m].into_iter(), Some(trend_bounds)),
-        w.rate_deg_h.iter().copied(),
+        raw.bounds.get(),
     );
     let sd = std_dev(w.rate_deg_h);
     let entries = [
@@ -1317,14 +1386,17 @@ fn draw_corrected<DB: DrawingBackend>(
         len: w.rows.len(),
         value: |i: usize| a.corrected_rate_deg_h_at(first + i),
     };
-    let before = || moving_average_values(w.rate_deg_h.len(), |i| w.rate_deg_h[i], window);
-    let (before_pts, before_range, before_sum) = trend_pass(&th, before(), columns, None);
-    let before_sd = std_dev_given_sum(before(), before_sum, corrected.len);
-    let after = || moving_average_values(corrected.len, |i| corrected.at(i), window);
-    let (after_pts, trends, after_sum) = trend_pass(&th, after(), columns, Some(before_range));
-    let after_sd = std_dev_given_sum(after(), after_sum, corrected.len);
+    // One visit of each moving mean: its points, bounds and spread; the
+    // corrected rates' own range is kept as the mean reads them.
+    let before = moving_average_values(w.rate_deg_h.len(), |i| w.rate_deg_h[i], window);
+    let (before_pts, before_range, before_spread) = trend_pass(&th, before, columns, None);
+    let before_sd = before_spread.std_dev();
+    let raw = WatchedBounds::new(|i: usize| corrected.at(i));
+    let after = moving_average_values(corrected.len, |i| raw.at(i), window);
+    let (after_pts, trends, after_spread) = trend_pass(&th, after, columns, Some(before_range));
+    let after_sd = after_spread.std_dev();
     let x = padded_range(values(&th));
-    let (y, whole) = drift_range_of(trends, values(&corrected));
+    let (y, whole) = drift_range_of(trends, raw.bounds.get());
     let sd_before = std_dev(w.rate_deg_h);
     let sd_after = if w.rows.len() == a.revolutions() {
         a.corrected_noise_deg_h
@@ -2026,5 +2098,52 @@ mod tests {
         assert!(crate::stats::moving_average(&[2.0; 50], 7)
             .iter()
             .all(|&v| (v - 2.0).abs() < 1e-15));
+    }
+
+    #[test]
+    fn one_visit_spread_is_the_two_pass_standard_deviation() {
+        // A drifting moving mean of rates near 10⁴ deg/h with a spread of
+        // 10⁻² (the corrected figure's legend), a constant, a NaN, and too
+        // few values: the shifted one-visit sums give std_dev to 1e−9
+        // relative (the legend shows 3 digits), NaN where it does.
+        let mut state = 11u64;
+        let mut next = move || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 33) as f64 / (1u64 << 31) as f64 - 0.5
+        };
+        let drifting: Vec<f64> = (0..200_000)
+            .map(|i| 1.0e4 + 0.02 * next() + 1e-7 * i as f64)
+            .collect();
+        for values in [drifting, vec![3.5; 1000], vec![-7.25, 1e-3]] {
+            let mut spread = Spread::default();
+            values.iter().for_each(|&v| spread.add(v));
+            let (one, two) = (spread.std_dev(), std_dev(&values));
+            assert!(
+                (one - two).abs() <= 1e-9 * two.max(1e-300),
+                "{one} vs {two}"
+            );
+        }
+        let mut spread = Spread::default();
+        [1.0, f64::NAN, 2.0].into_iter().for_each(|v| spread.add(v));
+        assert!(spread.std_dev().is_nan());
+        let mut single = Spread::default();
+        single.add(4.0);
+        assert_eq!(single.std_dev(), 0.0);
+    }
+
+    #[test]
+    fn watched_bounds_see_each_value_the_moving_mean_reads() {
+        let y = [3.0, f64::NAN, -2.0, 8.0, f64::INFINITY, 1.0];
+        let raw = WatchedBounds::new(|i: usize| y[i]);
+        let means: Vec<f64> = moving_average_values(y.len(), |i| raw.at(i), 3).collect();
+        assert_eq!(means.len(), y.len());
+        assert_eq!(raw.bounds.get(), (-2.0, 8.0));
+        assert_eq!(
+            raw.bounds.get(),
+            finite_bounds(y.iter().copied(), None),
+            "the same bounds as a pass of their own"
+        );
     }
 }
