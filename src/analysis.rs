@@ -26,8 +26,9 @@ use crate::stats::{median_of_mapped, std_dev_of};
 use crate::terms::SfcTerms;
 use crate::thermal::{fit_thermal_model, TemperatureAnalysis, ThermalModel, TimeModelFit};
 use crate::uncertainty::{
-    estimate_noise_of_residuals_from, ml_estimate, parameter_covariance, uncertainties, verdicts,
-    MlEstimate, NoiseModel, ParameterCovariance, TermVerdicts, Uncertainties,
+    estimate_noise_of_residuals_from, estimator_check, ml_estimate, parameter_covariance,
+    uncertainties, verdicts, EstimatorCheck, MlEstimate, NoiseModel, ParameterCovariance,
+    TermVerdicts, Uncertainties,
 };
 use crate::units::ARCSEC_PER_REV;
 
@@ -94,6 +95,9 @@ pub struct RunAnalysis {
     pub screening: Option<ScreeningReport>,
     /// The K_n used beside the K_n the counts imply (count runs).
     pub kn_check: Option<KnCheck>,
+    /// The paper's estimate against the maximum-likelihood one, where both
+    /// are made ([`crate::uncertainty::estimator_check`]).
+    pub estimator_check: Option<EstimatorCheck>,
     /// Which estimate fills `terms`, `noise`, `uncertainty`, `verdicts` and
     /// the corrected output.
     pub estimator: Estimator,
@@ -539,6 +543,16 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
             None
         }
     };
+    // The paper's estimate against the efficient one, where both exist.
+    let estimator_checked = match (&uncertainty, &term_verdicts, &ml) {
+        (Some(u), Some(v), Some(m)) => {
+            estimator_check(u, v, m, settings.estimator == Estimator::Ml)
+        }
+        _ => None,
+    };
+    if let Some(warning) = estimator_checked.as_ref().and_then(|c| c.warning.clone()) {
+        notes.push(warning);
+    }
     let mut estimate = PaperEstimate {
         terms,
         noise,
@@ -716,6 +730,7 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         allan_noise_after,
         screening: None,
         kn_check: kn_checked,
+        estimator_check: estimator_checked,
         estimator,
         ml,
         paper,

@@ -18,7 +18,7 @@ use crate::settings::KnSource;
 use crate::stats::std_dev;
 use crate::terms::SfcTerms;
 use crate::thermal::{PreferredModel, TemperatureAnalysis, ThermalModel};
-use crate::uncertainty::{Estimate, NoiseModel, TermVerdicts, Uncertainties};
+use crate::uncertainty::{Estimate, EstimatorCheck, NoiseModel, TermVerdicts, Uncertainties};
 use serde::Serialize;
 use std::fmt::Write as _;
 
@@ -99,6 +99,12 @@ pub struct RunReport {
     /// The K_n used beside the K_n the counts imply, with a warning when
     /// they differ by more than 1e-3 (count runs; null for rate runs).
     pub kn_check: Option<KnCheck>,
+    /// The paper's estimate against the maximum-likelihood one (Hausman's
+    /// test on α and ΔSFC2: `alpha_z`, `dsfc2_z`, `threshold_z`, and a
+    /// `warning` when the paper's intervals are too narrow for the run);
+    /// null where either is not made, the noise model fails or α is not
+    /// identifiable.
+    pub estimator_check: Option<EstimatorCheck>,
     /// Which estimate fills the numbers above: "paper" (least squares of
     /// Θ, Eq. 7) or "ml" (maximum likelihood of its increments).
     pub estimator: &'static str,
@@ -271,6 +277,7 @@ impl From<&RunAnalysis> for RunReport {
             screening: a.screening.clone(),
             notes: a.notes.clone(),
             kn_check: a.kn_check.clone(),
+            estimator_check: a.estimator_check.clone(),
             estimator: a.estimator.name(),
             ml: a.ml.as_ref().map(|m| MlReport {
                 estimate: EstimateReport::of(

@@ -629,6 +629,7 @@ impl Session {
             ),
             _ => "rates given in deg/h: K_n not needed".to_string(),
         };
+        let estimator_warning = a.estimator_check.as_ref().and_then(|c| c.warning.as_ref());
         Some(RunView {
             id,
             name: entry.name.clone(),
@@ -641,9 +642,16 @@ impl Session {
                 .as_ref()
                 .and_then(|c| c.warning.clone())
                 .unwrap_or_default(),
-            notes: a.notes.clone(),
+            // The estimators' disagreement is a warning (below), not a note.
+            notes: a
+                .notes
+                .iter()
+                .filter(|n| Some(*n) != estimator_warning)
+                .cloned()
+                .collect(),
             // With verdicts, they say what is doubtful (α's message covers a
-            // fit that ended at the edge of the search); without, the status.
+            // fit that ended at the edge of the search); without, the status;
+            // then the paper's intervals found too narrow by maximum likelihood.
             warnings: match &a.verdicts {
                 Some(v) => [
                     (!v.alpha_identifiable).then(|| v.alpha_message.clone()),
@@ -652,9 +660,12 @@ impl Session {
                 ]
                 .into_iter()
                 .flatten()
-                .collect(),
+                .collect::<Vec<String>>(),
                 None => fit_warning(a).into_iter().collect(),
-            },
+            }
+            .into_iter()
+            .chain(estimator_warning.cloned())
+            .collect(),
             verdicts: a
                 .verdicts
                 .iter()

@@ -612,6 +612,102 @@ pub struct MlEstimate {
     pub verdicts: TermVerdicts,
 }
 
+/// Two-sided 1% point of the standard normal: the threshold of
+/// [`estimator_check`].
+pub const ESTIMATOR_CHECK_Z: f64 = 2.575_829_303_548_901;
+
+/// The paper's estimate against the maximum-likelihood one of the same run
+/// (a Hausman test). Both estimate the same α and ΔSFC2; where the noise
+/// model holds, maximum likelihood is efficient, so the difference of the
+/// two has the variance σ²_paper − σ²_ML (Hausman, Econometrica 46, 1978).
+/// A difference far beyond it says the paper's standard errors are too
+/// small for this run: on runs whose exponential decays early (1/α ≈ 1000
+/// s) the least squares of Θ sometimes takes part of the angle random walk
+/// for the exponential, lands at a third of the true α and reports an
+/// interval that excludes it (README, "Two estimators").
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EstimatorCheck {
+    /// (ln α̂_paper − ln α̂_ML) / √(σ²_paper − σ²_ML), with the relative
+    /// standard errors of α and the difference's variance at least a
+    /// quarter of the paper's; `None` where it cannot be formed.
+    pub alpha_z: Option<f64>,
+    /// (ΔSFC2_paper − ΔSFC2_ML) / √(σ²_paper − σ²_ML), likewise.
+    pub dsfc2_z: Option<f64>,
+    /// |z| above which the estimates disagree ([`ESTIMATOR_CHECK_Z`]).
+    pub threshold_z: f64,
+    /// A sentence when α's or ΔSFC2's |z| exceeds the threshold, or null.
+    pub warning: Option<String>,
+}
+
+/// The least variance of the estimators' difference, as a fraction of the
+/// paper's (see [`estimator_check`]).
+const DIFFERENCE_FLOOR: f64 = 0.25;
+
+/// [`EstimatorCheck`] of the paper's uncertainties against the maximum-
+/// likelihood ones; `None` where it does not apply: the noise model fails
+/// the whiteness test (maximum likelihood is then not the efficient
+/// reference), or either estimator calls α not identifiable (its intervals
+/// already say so). `ml_reported`: maximum likelihood fills the report.
+pub fn estimator_check(
+    paper: &Uncertainties,
+    paper_verdicts: &TermVerdicts,
+    ml: &MlEstimate,
+    ml_reported: bool,
+) -> Option<EstimatorCheck> {
+    let ml_u = ml.uncertainty.as_ref()?;
+    if !ml.fit.whiteness.noise_model_holds
+        || !paper_verdicts.alpha_identifiable
+        || !ml.verdicts.alpha_identifiable
+    {
+        return None;
+    }
+    // The difference's variance, at least DIFFERENCE_FLOOR of the paper's:
+    // where the paper's estimate is nearly as precise as maximum
+    // likelihood's (short runs), σ²_paper − σ²_ML is a small difference of
+    // two estimates made at different α̂ and alone would make z large.
+    let z = |d: f64, var_paper: f64, var_ml: f64| {
+        let v = (var_paper - var_ml).max(DIFFERENCE_FLOOR * var_paper);
+        let z = d / v.sqrt();
+        (v > 0.0 && z.is_finite()).then_some(z)
+    };
+    let (pa, ma) = (&paper.alpha_per_s, &ml_u.alpha_per_s);
+    let alpha_z = (pa.value > 0.0 && ma.value > 0.0)
+        .then(|| {
+            z(
+                (pa.value / ma.value).ln(),
+                (pa.stderr / pa.value).powi(2),
+                (ma.stderr / ma.value).powi(2),
+            )
+        })
+        .flatten();
+    let (p2, m2) = (&paper.dsfc2_ppm, &ml_u.dsfc2_ppm);
+    let dsfc2_z = z(p2.value - m2.value, p2.stderr.powi(2), m2.stderr.powi(2));
+    let beyond = |z: Option<f64>| z.is_some_and(|z| z.abs() > ESTIMATOR_CHECK_Z);
+    let warning = (beyond(alpha_z) || beyond(dsfc2_z)).then(|| {
+        let shown = |name: &str, z: Option<f64>| z.map(|z| format!("{name} z = {}", sig(z, 2)));
+        let zs: Vec<String> = [shown("α", alpha_z), shown("ΔSFC2", dsfc2_z)]
+            .into_iter()
+            .flatten()
+            .collect();
+        format!(
+            "the paper's estimate differs from the maximum-likelihood one by more than the paper's own standard errors allow ({}; |z| > {} fails at 1%, Hausman's test): its intervals of α, 1/α and ΔSFC2 are likely too narrow for this run, where the least squares of Θ may take part of the angle random walk for the exponential; {}",
+            zs.join(", "),
+            sig(ESTIMATOR_CHECK_Z, 3),
+            if ml_reported {
+                "the maximum-likelihood estimate reported here is the one to use"
+            } else {
+                "use the maximum-likelihood estimate (--estimator ml; the page's estimator switch)"
+            }
+        )
+    });
+    Some(EstimatorCheck {
+        alpha_z,
+        dsfc2_z,
+        threshold_z: ESTIMATOR_CHECK_Z,
+        warning,
+    })
+}
+
 /// An estimate whose 95% interval is a profile-likelihood interval of a
 /// coefficient scaled by `factor` (the delta-method one without it).
 fn profiled(value: f64, stderr: f64, coefficient_ci: Option<[f64; 2]>, factor: f64) -> Estimate {

@@ -332,6 +332,12 @@ pub struct RegimeStudy {
     pub alpha_not_identifiable: [usize; 2],
     /// The simulated α (1/s).
     pub alpha_per_s: f64,
+    /// Runs whose [`crate::uncertainty::estimator_check`] warned that the
+    /// paper's intervals are too narrow, and the paper's [α, ΔSFC2]
+    /// intervals that held the truth on the warned runs and on the others.
+    pub paper_warned: usize,
+    pub paper_covered_warned: [usize; 2],
+    pub paper_covered_unwarned: [usize; 2],
 }
 
 impl RegimeStudy {
@@ -422,6 +428,22 @@ pub fn estimator_study(regime: &Regime, runs: usize, first_seed: u64) -> RegimeS
             study.ml[k].add_scored(&m, truths[k], bound[k], ml_z[k]);
         }
         study.noise_model_rejected += (!ml.fit.whiteness.noise_model_holds) as usize;
+        let warned = a
+            .estimator_check
+            .as_ref()
+            .is_some_and(|c| c.warning.is_some());
+        study.paper_warned += warned as usize;
+        let covered = [
+            paper.alpha_per_s.covers(truths[0]) as usize,
+            paper.dsfc2_ppm.covers(truths[2]) as usize,
+        ];
+        let tally = if warned {
+            &mut study.paper_covered_warned
+        } else {
+            &mut study.paper_covered_unwarned
+        };
+        tally[0] += covered[0];
+        tally[1] += covered[1];
         let identifiable = |v: Option<&TermVerdicts>| v.is_some_and(|v| v.alpha_identifiable);
         study.alpha_not_identifiable[0] += !identifiable(a.verdicts.as_ref()) as usize;
         study.alpha_not_identifiable[1] += !identifiable(Some(&ml.verdicts)) as usize;
@@ -482,6 +504,22 @@ pub fn format_estimator_study(studies: &[RegimeStudy]) -> String {
             100.0 * s.alpha_bound_relative_sd(),
             s.alpha_not_identifiable[0],
             s.alpha_not_identifiable[1]
+        ));
+        let scored = s.runs - s.failed;
+        let share = |covered: usize, of: usize| {
+            if of == 0 {
+                "—".to_string()
+            } else {
+                format!("{:.1}%", 100.0 * covered as f64 / of as f64)
+            }
+        };
+        let (w, u) = (s.paper_warned, scored.saturating_sub(s.paper_warned));
+        out.push_str(&format!(
+            "  the paper's estimate against ML (Hausman, 1%): warned on {w} of {scored} runs; paper coverage of α, ΔSFC2 on the warned {}, {} and on the others {}, {}\n",
+            share(s.paper_covered_warned[0], w),
+            share(s.paper_covered_warned[1], w),
+            share(s.paper_covered_unwarned[0], u),
+            share(s.paper_covered_unwarned[1], u)
         ));
         for (k, name) in ["α", "ΔSFC1", "ΔSFC2"].iter().enumerate() {
             let (p, m) = (&s.paper[k], &s.ml[k]);
