@@ -1221,6 +1221,33 @@ mod tests {
     }
 
     #[test]
+    fn the_estimators_disagreement_is_a_warning_on_the_page() {
+        // 1/α = 1000 s, seed 1002: the paper's least squares finds a fifth
+        // of α (tests/estimators.rs); seed 1000: the estimates agree.
+        let fast = |seed| SimulationSpec {
+            alpha_per_s: 1.0 / 1000.0,
+            ..SimulationSpec::paper_like(seed)
+        };
+        let mut session = Session::new();
+        let miss = session.add_file("miss.csv", csv(&fast(1002)));
+        let agree = session.add_file("agree.csv", csv(&fast(1000)));
+        let view = session.run_view(miss).unwrap();
+        let warned: Vec<&String> = view
+            .warnings
+            .iter()
+            .filter(|w| w.contains("Hausman"))
+            .collect();
+        assert_eq!(warned.len(), 1, "{:?}", view.warnings);
+        assert!(
+            !view.notes.iter().any(|n| n.contains("Hausman")),
+            "shown once, among the warnings: {:?}",
+            view.notes
+        );
+        let view = session.run_view(agree).unwrap();
+        assert!(!view.warnings.iter().any(|w| w.contains("Hausman")));
+    }
+
+    #[test]
     fn a_run_lends_its_periods_to_its_analysis_and_gets_them_back() {
         let spec = SimulationSpec {
             revolutions: 6000,
