@@ -1262,7 +1262,7 @@ fn parse_table(
         }));
         if headers.is_none() && columns.is_empty() {
             if numbers.iter().any(|n| n.is_none()) {
-                headers = Some(fields.iter().map(|f| decode_text(f)).collect());
+                headers = Some(fields.iter().map(decode_text).collect());
                 width = fields.len();
                 continue;
             }
@@ -1965,7 +1965,7 @@ fn periods_from_time_stamps(
                 lines.line(k),
                 column,
                 &crate::format::given(time_s[k]),
-                &format!(
+                format!(
                     "time stamps that increase (the line before has {})",
                     crate::format::given(time_s[k - 1])
                 ),
@@ -2009,7 +2009,7 @@ mod tests {
                 let path = entry.path();
                 if path.is_dir() {
                     walk(&path, out);
-                } else if path.metadata().map_or(false, |m| m.len() < 4 << 20) {
+                } else if path.metadata().is_ok_and(|m| m.len() < 4 << 20) {
                     out.push(std::fs::read(&path).unwrap());
                 }
             }
@@ -2068,7 +2068,7 @@ mod tests {
                 .to_vec();
             for _ in 0..1 + next() % 3 {
                 let at = (next() % (file.len() as u64 + 1)) as usize;
-                if next() % 3 == 0 && at < file.len() {
+                if next().is_multiple_of(3) && at < file.len() {
                     file.remove(at);
                 } else {
                     let s = inserts[(next() % inserts.len() as u64) as usize];

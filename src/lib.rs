@@ -54,6 +54,11 @@
 //! assert!(result.terms.thermal_delay_s > 1000.0 && result.terms.thermal_delay_s < 4000.0);
 //! ```
 
+// `!(x > 0.0)` is the NaN-rejecting test throughout: a NaN fails every
+// comparison, so it lands on the refusing side, which a `partial_cmp`
+// match would spell out at length and hide.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 // Leaf modules: constants, numbers, errors, settings, loops.
 pub mod error;
 pub mod exp;

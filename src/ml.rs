@@ -2794,7 +2794,7 @@ impl WhitenessSums {
             // Complete blocks only, as `chunks_exact`.
             if i < (self.n / *b) * *b {
                 *running += e;
-                if (i + 1) % *b == 0 {
+                if (i + 1).is_multiple_of(*b) {
                     *total += *running * *running / *b as f64;
                     *running = 0.0;
                 }

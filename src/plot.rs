@@ -1769,7 +1769,11 @@ pub fn draw_comparison<DB: DrawingBackend>(
             .map_err(err)?;
         let run_label = |v: &f64| {
             let k = v.round();
-            if (v - k).abs() < 1e-6 && k >= 0.0 && (k as usize) < n && (k as usize) % every == 0 {
+            if (v - k).abs() < 1e-6
+                && k >= 0.0
+                && (k as usize) < n
+                && (k as usize).is_multiple_of(every)
+            {
                 format!("{}", k as usize + 1)
             } else {
                 String::new()

@@ -1268,7 +1268,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         && run.line.len() == n
         && run.count.is_some() == counts.is_some()
         && run.rate_deg_h.as_ref().is_some_and(|r| r.len() == n) == counts.is_none()
-        && run.file_time_s.as_ref().map_or(true, |t| t.len() == n)
+        && run.file_time_s.as_ref().is_none_or(|t| t.len() == n)
         && run
             .temperature
             .as_ref()

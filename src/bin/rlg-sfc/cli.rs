@@ -908,7 +908,7 @@ fn campaign_command(args: &CampaignArgs) -> ExitCode {
         }
         None => None,
     };
-    let mut builder = CampaignBuilder::new(settings.clone(), mapping, manifest);
+    let mut builder = CampaignBuilder::new(settings, mapping, manifest);
     for path in &args.input.files {
         let name = path.display().to_string();
         let (bytes, record) = rlg_sfc::input::read_text_path_recorded(&name, path);
