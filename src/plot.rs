@@ -330,10 +330,19 @@ fn padded_range_by(values: impl Iterator<Item = f64>, pad: f64) -> std::ops::Ran
 /// The least and greatest of the finite `values`, and of `so_far` (the
 /// bounds of values before them), (∞, −∞) when there are none.
 fn finite_bounds(values: impl Iterator<Item = f64>, so_far: Option<(f64, f64)>) -> (f64, f64) {
-    values.filter(|v| v.is_finite()).fold(
+    values.fold(
         so_far.unwrap_or((f64::INFINITY, f64::NEG_INFINITY)),
-        |(a, b), v| (a.min(v), b.max(v)),
+        widened,
     )
+}
+
+/// The bounds `(lo, hi)` widened to hold `v`, when `v` is finite.
+fn widened((lo, hi): (f64, f64), v: f64) -> (f64, f64) {
+    if v.is_finite() {
+        (lo.min(v), hi.max(v))
+    } else {
+        (lo, hi)
+    }
 }
 
 /// The range `lo … hi` of [`finite_bounds`], widened by `pad` of its span
@@ -1052,9 +1061,10 @@ fn draw_dots<'a, DB: DrawingBackend + 'a>(
 /// The mean and standard deviation of values seen once each, in order,
 /// from sums shifted by the first finite value (`s₁ = Σ(v − K)`,
 /// `s₂ = Σ(v − K)²`, `σ² = (s₂ − s₁²/n)/(n − 1)`): one visit instead of the
-/// two of [`crate::stats::std_dev_given_sum`], for the moving means of a figure's legend,
-/// whose values are made where they are read. K near the values keeps the
-/// difference of the sums free of cancellation (the legend shows 3 digits).
+/// two of [`crate::stats::std_dev_given_sum`], for the moving means of a
+/// figure's legend, whose values are made where they are read. K near the
+/// values keeps the difference of the sums free of cancellation (the legend
+/// shows 3 digits).
 #[derive(Debug, Default, Clone, Copy)]
 struct Spread {
     shift: Option<f64>,
@@ -1102,10 +1112,7 @@ impl<Y: Fn(usize) -> f64> WatchedBounds<Y> {
 
     fn at(&self, i: usize) -> f64 {
         let v = (self.y)(i);
-        if v.is_finite() {
-            let (lo, hi) = self.bounds.get();
-            self.bounds.set((lo.min(v), hi.max(v)));
-        }
+        self.bounds.set(widened(self.bounds.get(), v));
         v
     }
 }
@@ -1126,9 +1133,7 @@ fn trend_pass(
     let points = decimate_min_max_of(
         th,
         trend.inspect(|&v| {
-            if v.is_finite() {
-                bounds = (bounds.0.min(v), bounds.1.max(v));
-            }
+            bounds = widened(bounds, v);
             spread.add(v);
         }),
         columns,
