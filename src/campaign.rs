@@ -82,6 +82,9 @@ pub const POOLED_TERMS: [&str; 6] = [
     "dtheta_arcsec_per_h",
 ];
 
+/// The pooled terms that cannot be negative (a decay rate and its time).
+const POSITIVE_TERMS: [&str; 2] = ["alpha_per_s", "thermal_delay_s"];
+
 /// The turntable's sense against the gyro's positive input axis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -377,12 +380,14 @@ fn manifest_csv(name: &str, text: &str) -> Result<Vec<ManifestEntry>> {
             format!("a CSV manifest with the same number of fields on every row ({e})"),
         )
     };
-    let headers: Vec<String> = reader
+    // As written (for messages) and normalised (to recognise them).
+    let written: Vec<String> = reader
         .headers()
         .map_err(syntax)?
         .iter()
-        .map(normalized_key)
+        .map(|h| h.trim().to_string())
         .collect();
+    let headers: Vec<String> = written.iter().map(|h| normalized_key(h)).collect();
     let file_column = headers
         .iter()
         .position(|h| matches!(h.as_str(), "file" | "filename" | "path" | "run"))
@@ -416,7 +421,7 @@ fn manifest_csv(name: &str, text: &str) -> Result<Vec<ManifestEntry>> {
                 let place = Place {
                     file: name,
                     line,
-                    column: headers[k].clone(),
+                    column: written[k].clone(),
                 };
                 meta.set(field, value, &place)?;
             }
@@ -447,7 +452,13 @@ fn manifest_json(name: &str, text: &str) -> Result<Vec<ManifestEntry>> {
                 ))
             }
         },
-        _ => unreachable!("told by the first character"),
+        _ => {
+            return Err(Error::file(
+                ErrorKind::Syntax,
+                name,
+                "a JSON manifest: a list of run objects, or {\"runs\": [...]}",
+            ))
+        }
     };
     let mut entries = Vec::new();
     for (k, item) in list.iter().enumerate() {
@@ -1096,7 +1107,12 @@ pub fn gyro_summary(serial: &str, runs: &[&CampaignRun]) -> GyroSummary {
                 .iter()
                 .map(|r| (r.terms[j].value, r.terms[j].stderr.unwrap_or(f64::NAN)))
                 .unzip();
-            (term, pool(&v, &s))
+            let mut pooled = pool(&v, &s);
+            // α and 1/α are positive: the t interval's lower end is held at 0.
+            if let Some(p) = pooled.as_mut().filter(|_| POSITIVE_TERMS.contains(&term)) {
+                p.ci95[0] = p.ci95[0].max(0.0);
+            }
+            (term, pooled)
         })
         .collect();
     let repeatability = pooled

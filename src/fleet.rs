@@ -12,7 +12,7 @@
 //! is a row too, with `status` "error" and the error's fields.
 
 use crate::campaign::{campaign, campaign_file, Campaign, CampaignRun, Manifest};
-use crate::error::Error;
+use crate::error::{Error, ErrorKind};
 use crate::format::sig;
 use crate::ingest::ColumnMapping;
 use crate::provenance::{InputFile, Provenance};
@@ -357,10 +357,30 @@ impl CampaignBuilder {
             .as_ref()
             .and_then(|m| m.entry_for(name))
             .map(|e| e.meta.clone());
-        let outcome = bytes
-            .and_then(|b| campaign_file(name, b, given.as_ref(), &self.mapping, &self.settings))
-            // The report is kept, the analysis (its series) freed.
-            .map(|(run, analysis)| (run, RunReport::from(&analysis)));
+        // The same file twice would be pooled as two independent runs (a
+        // run-to-run σ of 0 and a scale factor known to 1e-21).
+        let same = record.as_ref().and_then(|r| {
+            self.files
+                .iter()
+                .find(|(_, o, _)| o.as_ref().is_some_and(|o| o.sha256 == r.sha256))
+        });
+        let duplicate = same.map(|(other, _, _)| {
+            Error::file(
+                ErrorKind::Duplicate,
+                name,
+                format!(
+                    "the same bytes as {other} (SHA-256 {}…), which is already in the campaign; not counted twice",
+                    record.as_ref().map_or("", |r| &r.sha256[..r.sha256.len().min(12)])
+                ),
+            )
+        });
+        let outcome = match duplicate {
+            Some(e) => Err(e),
+            None => bytes,
+        }
+        .and_then(|b| campaign_file(name, b, given.as_ref(), &self.mapping, &self.settings))
+        // The report is kept, the analysis (its series) freed.
+        .map(|(run, analysis)| (run, RunReport::from(&analysis)));
         self.files.push((name.to_string(), record, outcome));
         self.files.last().and_then(|(_, _, o)| o.as_ref().err())
     }

@@ -28,9 +28,10 @@ pub fn sig(value: f64, digits: usize) -> String {
 }
 
 /// A time or period in seconds to the microsecond (the resolution of the
-/// files' time stamps), or [`sig`] for absurd magnitudes.
+/// files' time stamps), or [`sig`] for absurd magnitudes (below a
+/// millisecond, where six decimals would hide the value, or above 1e9 s).
 pub fn seconds(value_s: f64) -> String {
-    if value_s.is_finite() && value_s.abs() < 1e9 {
+    if value_s.is_finite() && value_s.abs() < 1e9 && (value_s == 0.0 || value_s.abs() >= 1e-3) {
         format!("{value_s:.6}")
     } else {
         sig(value_s, 7)

@@ -691,7 +691,21 @@ fn checked_text<'a>(name: &str, bytes: &'a [u8]) -> Result<&'a [u8]> {
             "this is not a text file (it contains binary data); expected a CSV run with one row per revolution",
         ));
     }
+    if looks_json(bytes) {
+        return Err(Error::file(ErrorKind::Syntax,
+            name,
+            "this is a JSON document (a saved model, a report or a campaign manifest?), not a run; expected a CSV run with one row per revolution (e.g. \"period_s,count\")",
+        ));
+    }
     Ok(bytes)
+}
+
+/// Whether `bytes` are one JSON object or array (a file of rlg-sfc's own
+/// given where a run belongs).
+fn looks_json(bytes: &[u8]) -> bool {
+    let first = bytes.iter().find(|b| !b.is_ascii_whitespace());
+    matches!(first, Some(b'{' | b'['))
+        && serde_json::from_slice::<serde::de::IgnoredAny>(bytes).is_ok()
 }
 
 /// The run of a table the fast reader read.
@@ -985,12 +999,16 @@ pub(crate) fn looks_binary(bytes: &[u8]) -> bool {
 }
 
 /// The settings a file gives in its comment lines: the first `# kn = …`
-/// and the first `# latitude = …` (later lines of the same key are not
-/// read).
+/// and the first `# latitude = …` (a later K_n line that disagrees is
+/// kept for a note; later latitude lines are not read).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub(crate) struct FileComments {
     /// K_n (pulse/arcsec).
     pub kn: Option<f64>,
+    /// The line of the K_n used.
+    pub kn_line: u64,
+    /// The first later `# kn` line with another K_n: (line, K_n).
+    pub kn_conflict: Option<(u64, f64)>,
     /// Latitude of the test site (deg).
     pub latitude_deg: Option<f64>,
 }
@@ -1012,11 +1030,19 @@ impl FileComments {
         };
         let value = value.split_whitespace().next().unwrap_or("");
         if key == "kn" || key.starts_with("kn(") || key.starts_with("kn[") {
-            if self.kn.is_some() {
+            if let Some(first) = self.kn {
+                if let Ok(kn) = value.parse::<f64>() {
+                    if kn != first && self.kn_conflict.is_none() {
+                        self.kn_conflict = Some((line, kn));
+                    }
+                }
                 return Ok(());
             }
             match value.parse::<f64>() {
-                Ok(kn) if kn.is_finite() && kn > 0.0 => self.kn = Some(kn),
+                Ok(kn) if kn.is_finite() && kn > 0.0 => {
+                    self.kn = Some(kn);
+                    self.kn_line = line;
+                }
                 _ => {
                     return Err(Error::at_value(
                         ErrorKind::Value,
@@ -1051,8 +1077,18 @@ impl FileComments {
 
     /// The first of each key in `other` that this one lacks.
     pub(crate) fn or(self, other: FileComments) -> FileComments {
+        let other_disagrees = match (self.kn, other.kn) {
+            (Some(a), Some(b)) if a != b => Some((other.kn_line, b)),
+            _ => None,
+        };
         FileComments {
             kn: self.kn.or(other.kn),
+            kn_line: if self.kn.is_some() {
+                self.kn_line
+            } else {
+                other.kn_line
+            },
+            kn_conflict: self.kn_conflict.or(other_disagrees).or(other.kn_conflict),
             latitude_deg: self.latitude_deg.or(other.latitude_deg),
         }
     }
@@ -1061,6 +1097,14 @@ impl FileComments {
     fn fill(self, run: &mut Run) {
         run.kn_from_file = self.kn;
         run.latitude_from_file = self.latitude_deg;
+        if let (Some(kn), Some((line, other))) = (self.kn, self.kn_conflict) {
+            run.notes.push(format!(
+                "the file's K_n lines disagree: line {} gives {} pulse/arcsec, line {line} {}; the first is used where K_n comes from the file",
+                self.kn_line,
+                crate::format::given(kn),
+                crate::format::given(other)
+            ));
+        }
     }
 }
 
@@ -1084,9 +1128,6 @@ fn find_comments(name: &str, bytes: &[u8]) -> Result<FileComments> {
             continue;
         }
         comments.read_line(name, raw, index as u64 + 1)?;
-        if comments.kn.is_some() && comments.latitude_deg.is_some() {
-            break;
-        }
     }
     Ok(comments)
 }
@@ -1857,7 +1898,7 @@ fn check_period_unit(
             name,
             lines.first().unwrap_or(1),
             column,
-            &format!("{}", period_s[0]),
+            &crate::format::given(period_s[0]),
             format!(
                 "revolution periods in seconds; the median period read as seconds is {} s, a turntable at {} deg/s, which looks like minutes ({} s per revolution): if so, name the column \"{stem}_min\" or \"{stem} (min)\"",
                 crate::format::sig(med, 4),
@@ -1888,7 +1929,7 @@ fn check_period_unit(
         name,
         lines.first().unwrap_or(1),
         column,
-        &format!("{}", period_s[0]),
+        &crate::format::given(period_s[0]),
         format!(
             "revolution periods in seconds between {} ms and {} s; the median period read as seconds is {} s, {looks_like}",
             MIN_PERIOD_S * 1e3,

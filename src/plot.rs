@@ -716,9 +716,19 @@ fn legend_band<DB: DrawingBackend>(
             x += width + spacing;
         }
     }
-    let band_h = (row + 1) * line_h + pad;
+    // At most half the figure's height: in a small figure the rows that do
+    // not fit are left out, so that the panels keep the rest.
+    let (_, area_h) = area.dim_in_pixel();
+    let max_rows = ((area_h as i32 / 2 - pad) / line_h).max(1);
+    let band_h = ((row + 1).min(max_rows) * line_h + pad).clamp(0, area_h as i32 / 2);
+    for (_, first_row, lines) in places.iter_mut() {
+        lines.truncate((max_rows - *first_row).max(0) as usize);
+    }
     let (band, rest) = area.split_vertically(band_h as u32);
     for (e, (x, row, lines)) in entries.iter().zip(&places) {
+        if lines.is_empty() {
+            continue;
+        }
         let x0 = pad + x;
         let y = pad / 2 + row * line_h + line_h / 2;
         let text_x = if e.swatch == Swatch::None {

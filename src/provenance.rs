@@ -215,11 +215,14 @@ pub fn now_utc() -> String {
     }
     #[cfg(not(target_arch = "wasm32"))]
     {
+        // 0 … 253402300799: 1970-01-01 to 9999-12-31, the years RFC 3339
+        // can write; another value is not a time and the clock is used.
         if let Some(secs) = std::env::var("SOURCE_DATE_EPOCH")
             .ok()
             .and_then(|s| s.trim().parse::<i64>().ok())
+            .filter(|s| (0..=253_402_300_799).contains(s))
         {
-            return rfc3339_utc(secs.saturating_mul(1000));
+            return rfc3339_utc(secs * 1000);
         }
         let ms = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)

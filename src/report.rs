@@ -437,13 +437,24 @@ fn row(quantity: &'static str, value: String, unit: &'static str) -> Row {
     }
 }
 
-/// "± σ (95%: lo … hi)" with `digits` significant digits.
+/// "± σ (95%: lo … hi)" with `digits` significant digits; an open end
+/// (null in the JSON) is ∞, an unknown one "–".
 pub fn uncertainty_text(e: &Estimate, digits: usize) -> String {
+    let end = |v: f64| match v {
+        v if v.is_finite() => sig(v, digits),
+        v if v == f64::INFINITY => "∞".to_string(),
+        v if v == f64::NEG_INFINITY => "−∞".to_string(),
+        _ => "–".to_string(),
+    };
     format!(
         "± {} (95%: {} … {})",
-        sig(e.stderr, 2),
-        sig(e.ci95[0], digits),
-        sig(e.ci95[1], digits)
+        if e.stderr.is_finite() {
+            sig(e.stderr, 2)
+        } else {
+            "–".to_string()
+        },
+        end(e.ci95[0]),
+        end(e.ci95[1])
     )
 }
 
@@ -792,7 +803,13 @@ pub fn text_report(report: &Report) -> String {
             let _ = writeln!(out, "  {}", v.alpha_message);
         }
         if r.fit4.status != FitStatus::Converged {
-            let _ = writeln!(out, "  warning: 4-term fit {:?}", r.fit4.status);
+            let why = match r.fit4.status {
+                FitStatus::AlphaAtShortestTimeConstant => "the best time constant is the shortest searched (three revolutions): α is not identifiable",
+                FitStatus::AlphaAtLongestTimeConstant => "the best time constant is the longest searched (100 × the run): the exponential cannot be told from the polynomial; α is not identifiable",
+                FitStatus::IterationLimit => "the search for α stopped at its iteration limit; the result is the best point found",
+                FitStatus::Converged => "",
+            };
+            let _ = writeln!(out, "  warning: 4-term fit: {why}");
         }
         for note in &r.notes {
             let _ = writeln!(out, "  note: {note}");
@@ -832,7 +849,7 @@ pub fn text_report(report: &Report) -> String {
 /// The per-revolution series as CSV: t, file time, rate, Θ, both fits, the
 /// scale-factor change and the corrected rate.
 pub fn series_csv(a: &RunAnalysis) -> String {
-    let mut out = Vec::with_capacity(a.revolutions() * 120);
+    let mut out = Vec::with_capacity(a.revolutions().saturating_mul(120));
     // Writing to a Vec cannot fail.
     let _ = write_series_csv(a, &mut out);
     String::from_utf8(out).unwrap_or_default()
@@ -841,47 +858,92 @@ pub fn series_csv(a: &RunAnalysis) -> String {
 /// [`series_csv`] written to `out` a row at a time (a long run's series is
 /// never held whole: give a buffered writer).
 pub fn write_series_csv(a: &RunAnalysis, out: &mut impl std::io::Write) -> std::io::Result<()> {
-    let mut line = String::with_capacity(256);
-    line.push_str("revolution,t_s,period_s,rate_deg_h,theta_arcsec,fit4_arcsec,fit3_arcsec,residual4_arcsec,residual3_arcsec,sfc_change_deg_h,corrected_rate_deg_h");
-    // With a temperature: the analysed column (°C) last.
-    let temperature = a
-        .temperature
+    let mut cursor = SeriesCsvCursor::default();
+    out.write_all(cursor.header(a).as_bytes())?;
+    cursor.write_rows(a, usize::MAX, out)
+}
+
+/// The series CSV of [`series_csv`] made a part at a time, for exports
+/// that cannot hold it whole (the page's: a 10-million-revolution series
+/// is about 1.9 GB, beyond one WebAssembly allocation and one JavaScript
+/// string). Θ is carried from part to part, so the parts joined are
+/// [`series_csv`] byte for byte.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct SeriesCsvCursor {
+    /// The next revolution to write (0-based).
+    next_row: usize,
+    /// Θ (arcsec) after the rows written.
+    theta_arcsec: f64,
+}
+
+impl SeriesCsvCursor {
+    /// The header line of run `a`'s series.
+    pub fn header(&self, a: &RunAnalysis) -> String {
+        let mut line = String::from("revolution,t_s,period_s,rate_deg_h,theta_arcsec,fit4_arcsec,fit3_arcsec,residual4_arcsec,residual3_arcsec,sfc_change_deg_h,corrected_rate_deg_h");
+        line.push_str(if series_temperature(a).is_some() {
+            ",temperature_c\n"
+        } else {
+            "\n"
+        });
+        line
+    }
+
+    /// Whether every row of `a` has been written.
+    pub fn is_done(&self, a: &RunAnalysis) -> bool {
+        self.next_row >= a.revolutions()
+    }
+
+    /// Writes the next `max_rows` rows (fewer at the end) of `a`'s series.
+    pub fn write_rows(
+        &mut self,
+        a: &RunAnalysis,
+        max_rows: usize,
+        out: &mut impl std::io::Write,
+    ) -> std::io::Result<()> {
+        let temperature = series_temperature(a);
+        let n = a.revolutions();
+        let end = self.next_row.saturating_add(max_rows).min(n);
+        let mut line = String::with_capacity(256);
+        for i in self.next_row..end {
+            line.clear();
+            self.theta_arcsec += (a.rate_deg_h[i] - a.mean_rate_deg_h) * a.period_s[i];
+            let theta = self.theta_arcsec;
+            let t = a.time_s[i];
+            let f4 = a.fit4.model.value_arcsec(t);
+            let f3 = a.fit3.model.value_arcsec(t);
+            let _ = write!(
+                line,
+                "{},{},{},{},{},{},{},{},{},{},{}",
+                i + 1,
+                t,
+                a.period_s[i],
+                a.rate_deg_h[i],
+                theta,
+                f4,
+                f3,
+                theta - f4,
+                theta - f3,
+                a.fit4.model.slope_arcsec_per_s(t),
+                a.corrected_rate_deg_h_at(i)
+            );
+            if let Some(temp) = temperature {
+                let _ = write!(line, ",{}", temp[i]);
+            }
+            line.push('\n');
+            out.write_all(line.as_bytes())?;
+            self.next_row = i + 1;
+        }
+        Ok(())
+    }
+}
+
+/// The analysed temperature column (°C) of `a`'s series, when it has one
+/// of the run's length.
+fn series_temperature(a: &RunAnalysis) -> Option<&[f64]> {
+    a.temperature
         .as_ref()
         .map(|t| t.primary_c())
-        .filter(|t| t.len() == a.revolutions());
-    line.push_str(if temperature.is_some() {
-        ",temperature_c\n"
-    } else {
-        "\n"
-    });
-    out.write_all(line.as_bytes())?;
-    for (i, theta) in (0..a.revolutions()).zip(a.theta_arcsec_iter()) {
-        line.clear();
-        let t = a.time_s[i];
-        let f4 = a.fit4.model.value_arcsec(t);
-        let f3 = a.fit3.model.value_arcsec(t);
-        let _ = writeln!(
-            line,
-            "{},{},{},{},{},{},{},{},{},{},{}",
-            i + 1,
-            t,
-            a.period_s[i],
-            a.rate_deg_h[i],
-            theta,
-            f4,
-            f3,
-            theta - f4,
-            theta - f3,
-            a.fit4.model.slope_arcsec_per_s(t),
-            a.corrected_rate_deg_h_at(i)
-        );
-        if let Some(temp) = temperature {
-            line.pop();
-            let _ = writeln!(line, ",{}", temp[i]);
-        }
-        out.write_all(line.as_bytes())?;
-    }
-    Ok(())
+        .filter(|t| t.len() == a.revolutions())
 }
 
 #[cfg(test)]

@@ -989,16 +989,32 @@ impl Session {
     }
 
     /// The per-revolution series CSV of run `id` as a test record made at
-    /// `created_utc`: `# keyword: text` lines with the provenance (as in a
-    /// PNG export), then [`crate::report::series_csv`].
+    /// `created_utc`: [`Self::series_csv_head`], then the rows of
+    /// [`crate::report::series_csv`].
     pub fn series_csv(&self, id: u32, created_utc: &str) -> Option<String> {
+        let mut cursor = crate::report::SeriesCsvCursor::default();
+        let mut out = self.series_csv_head(id, created_utc, &cursor)?.into_bytes();
+        // Writing to a Vec cannot fail.
+        let _ = cursor.write_rows(self.analysis(id)?, usize::MAX, &mut out);
+        String::from_utf8(out).ok()
+    }
+
+    /// The lines of run `id`'s series CSV before its rows: `# keyword:
+    /// text` lines with the provenance (as in a PNG export), then the
+    /// column header of `cursor`.
+    pub fn series_csv_head(
+        &self,
+        id: u32,
+        created_utc: &str,
+        cursor: &crate::report::SeriesCsvCursor,
+    ) -> Option<String> {
         let record = self.figure_record(id, "Per-revolution series", created_utc)?;
         let mut out: String = record
             .text
             .iter()
             .map(|(k, v)| format!("# {k}: {}\n", v.replace(['\r', '\n'], " ")))
             .collect();
-        out.push_str(&crate::report::series_csv(self.analysis(id)?));
+        out.push_str(&cursor.header(self.analysis(id)?));
         Some(out)
     }
 
@@ -1245,6 +1261,44 @@ mod tests {
         );
         let view = session.run_view(agree).unwrap();
         assert!(!view.warnings.iter().any(|w| w.contains("Hausman")));
+    }
+
+    #[test]
+    fn the_series_csv_in_parts_is_the_series_csv() {
+        use crate::report::SeriesCsvCursor;
+        let mut session = Session::new();
+        let id = session.add_example();
+        let whole = session.series_csv(id, "2026-01-01T00:00:00Z").unwrap();
+        let a = session.analysis(id).unwrap();
+        // The rows as the analysis's own Θ gives them.
+        let theta: Vec<f64> = a.theta_arcsec_iter().collect();
+        let rows: Vec<&str> = whole.lines().filter(|l| !l.starts_with('#')).collect();
+        assert_eq!(rows.len(), a.revolutions() + 1);
+        for i in [0, 1, a.revolutions() / 2, a.revolutions() - 1] {
+            let field: f64 = rows[i + 1].split(',').nth(4).unwrap().parse().unwrap();
+            assert_eq!(field, theta[i], "row {i}");
+        }
+        // Parts of 7 rows (and one of the rest) joined: the same bytes.
+        let mut cursor = SeriesCsvCursor::default();
+        let mut joined = session
+            .series_csv_head(id, "2026-01-01T00:00:00Z", &cursor)
+            .unwrap()
+            .into_bytes();
+        let mut parts = 0;
+        while !cursor.is_done(a) {
+            cursor.write_rows(a, 7, &mut joined).unwrap();
+            parts += 1;
+        }
+        assert_eq!(parts, a.revolutions().div_ceil(7));
+        assert_eq!(String::from_utf8(joined).unwrap(), whole);
+        assert_eq!(whole, {
+            let head = session
+                .series_csv_head(id, "2026-01-01T00:00:00Z", &SeriesCsvCursor::default())
+                .unwrap();
+            let body = crate::report::series_csv(a);
+            // series_csv has the column header too: once.
+            head + body.split_once('\n').unwrap().1
+        });
     }
 
     #[test]

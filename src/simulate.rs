@@ -510,6 +510,18 @@ impl CampaignSpec {
             * if self.both_directions { 2 } else { 1 }
             * self.turn_ons
     }
+
+    /// Revolutions of the whole campaign (every gyro's runs).
+    pub fn total_revolutions(&self) -> f64 {
+        let per_configuration: f64 = self
+            .rates_deg_s
+            .iter()
+            .map(|&rate| (self.duration_s * rate / 360.0).round())
+            .sum();
+        per_configuration
+            * (self.runs_per_gyro() / self.rates_deg_s.len().max(1)) as f64
+            * self.gyros as f64
+    }
 }
 
 /// One simulated campaign run: its file name and text, and its truth.

@@ -717,10 +717,20 @@ fn profiled(value: f64, stderr: f64, coefficient_ci: Option<[f64; 2]>, factor: f
             Estimate {
                 value,
                 stderr,
-                ci95: [a.min(b), a.max(b)],
+                ci95: holding(value, [a.min(b), a.max(b)]),
             }
         }
         _ => Estimate::symmetric(value, stderr),
+    }
+}
+
+/// `ci` widened to hold `value`: an interval found on a grid, or at an end
+/// of the searched time constants, can miss its own estimate by rounding.
+fn holding(value: f64, ci: [f64; 2]) -> [f64; 2] {
+    if value.is_finite() {
+        [ci[0].min(value), ci[1].max(value)]
+    } else {
+        ci
     }
 }
 
@@ -765,12 +775,15 @@ pub fn ml_estimate(
             alpha_per_s: Estimate {
                 value: fit.alpha_per_s,
                 stderr: alpha_se,
-                ci95: alpha_ci,
+                ci95: holding(fit.alpha_per_s, alpha_ci),
             },
             thermal_delay_s: Estimate {
                 value: 1.0 / fit.alpha_per_s,
                 stderr: alpha_se / (fit.alpha_per_s * fit.alpha_per_s),
-                ci95: [1.0 / alpha_ci[1], 1.0 / alpha_ci[0]],
+                ci95: holding(
+                    1.0 / fit.alpha_per_s,
+                    [1.0 / alpha_ci[1], 1.0 / alpha_ci[0]],
+                ),
             },
             dsfc0_ppm: profiled(
                 terms.dsfc0_ppm,

@@ -9,6 +9,7 @@ use crate::plot::{
     Theme,
 };
 use crate::provenance::{now_utc, InputFile, InputHasher};
+use crate::report::SeriesCsvCursor;
 use crate::session::Session;
 
 /// CSS size of an exported figure (drawn at 2×: 1600 × 1000 px).
@@ -72,6 +73,8 @@ pub struct WebSession {
     inner: Session,
     /// The file being read in chunks, and its SHA-256 so far.
     upload: Option<(RunReader, UploadDigest)>,
+    /// The run whose series CSV is being exported, and where.
+    series_export: Option<(u32, SeriesCsvCursor)>,
 }
 
 /// Who takes the SHA-256 of a file read in chunks.
@@ -91,13 +94,13 @@ impl WebSession {
         size_bytes: f64,
         digest: UploadDigest,
     ) -> Result<(), JsError> {
-        let size = if size_bytes.is_finite() && size_bytes >= 0.0 {
-            size_bytes as u64
-        } else {
-            u64::MAX
-        };
-        check_file_size(name, size).map_err(|e| JsError::new(&e.to_string()))?;
-        self.upload = Some((self.inner.run_reader(name, size), digest));
+        if !(size_bytes.is_finite() && size_bytes >= 0.0) {
+            return Err(JsError::new(&format!(
+                "{name}: the file's size ({size_bytes}) is not a number of bytes; expected 0 or more"
+            )));
+        }
+        check_file_size(name, size_bytes as u64).map_err(|e| JsError::new(&e.to_string()))?;
+        self.upload = Some((self.inner.run_reader(name, size_bytes as u64), digest));
         Ok(())
     }
 }
@@ -115,6 +118,7 @@ impl WebSession {
         WebSession {
             inner: Session::new(),
             upload: None,
+            series_export: None,
         }
     }
 
@@ -274,12 +278,39 @@ impl WebSession {
             .set_record(gyro_serial.as_deref(), operator.as_deref())
     }
 
-    /// Per-revolution series CSV of one run, led by its provenance.
-    #[wasm_bindgen(js_name = seriesCsv)]
-    pub fn series_csv(&self, id: u32) -> Result<String, JsError> {
-        self.inner
-            .series_csv(id, &now_utc())
-            .ok_or_else(|| JsError::new("this run has no analysis"))
+    /// Begins the per-revolution series CSV of one run: returns its first
+    /// part (the provenance lines and the column header); the rows follow
+    /// from [`Self::series_csv_next`]. Made in parts because a long run's
+    /// series (about 190 bytes a revolution) outgrows one JavaScript string
+    /// from about 2.8 million revolutions.
+    #[wasm_bindgen(js_name = seriesCsvBegin)]
+    pub fn series_csv_begin(&mut self, id: u32) -> Result<String, JsError> {
+        let cursor = SeriesCsvCursor::default();
+        let head = self
+            .inner
+            .series_csv_head(id, &now_utc(), &cursor)
+            .ok_or_else(|| JsError::new("this run has no analysis"))?;
+        self.series_export = Some((id, cursor));
+        Ok(head)
+    }
+
+    /// The next part of the series begun by [`Self::series_csv_begin`]: at
+    /// most `max_rows` rows (at least one), or `undefined` after the last
+    /// row (or when no export was begun, or its run has been removed).
+    #[wasm_bindgen(js_name = seriesCsvNext)]
+    pub fn series_csv_next(&mut self, max_rows: u32) -> Option<String> {
+        let (id, cursor) = self.series_export.as_mut()?;
+        let analysis = match self.inner.analysis(*id) {
+            Some(a) if !cursor.is_done(a) => a,
+            _ => {
+                self.series_export = None;
+                return None;
+            }
+        };
+        let mut part = Vec::new();
+        // Writing to a Vec cannot fail.
+        let _ = cursor.write_rows(analysis, max_rows.max(1) as usize, &mut part);
+        String::from_utf8(part).ok()
     }
 
     /// The saved-model JSON of one run (for "Save model").

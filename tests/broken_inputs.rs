@@ -48,6 +48,43 @@ fn broken_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/broken")
 }
 
+/// Every `{value, stderr, ci95}` of the report (the paper's, the
+/// maximum-likelihood and the naive uncertainties alike): an interval that
+/// holds its own estimate, ends in order, stderr not negative.
+fn intervals_hold_their_values(v: &serde_json::Value, at: &str, problems: &mut Vec<String>) {
+    match v {
+        serde_json::Value::Object(map) => {
+            if let (Some(value), Some(ci)) = (
+                map.get("value").and_then(|x| x.as_f64()),
+                map.get("ci95").and_then(|x| x.as_array()),
+            ) {
+                let ends: Vec<Option<f64>> = ci.iter().map(|x| x.as_f64()).collect();
+                if let [Some(lo), Some(hi)] = ends[..] {
+                    if !(lo <= value && value <= hi) {
+                        problems.push(format!("{at}: ci95 [{lo}, {hi}] does not hold {value}"));
+                    }
+                }
+                if map
+                    .get("stderr")
+                    .and_then(|x| x.as_f64())
+                    .is_some_and(|s| s < 0.0)
+                {
+                    problems.push(format!("{at}: negative stderr"));
+                }
+            }
+            for (k, x) in map {
+                intervals_hold_their_values(x, &format!("{at}.{k}"), problems);
+            }
+        }
+        serde_json::Value::Array(items) => {
+            for (i, x) in items.iter().enumerate() {
+                intervals_hold_their_values(x, &format!("{at}[{i}]"), problems);
+            }
+        }
+        _ => {}
+    }
+}
+
 /// `key: value` lines; repeated keys collect; `#` starts a comment.
 fn expectations(text: &str) -> BTreeMap<String, Vec<String>> {
     let mut map: BTreeMap<String, Vec<String>> = BTreeMap::new();
@@ -244,7 +281,7 @@ fn check(case: &Case) -> Vec<String> {
     // The report of any outcome is valid JSON and renders as text.
     let report = report_of([&outcome]);
     match serde_json::from_str::<serde_json::Value>(&report.to_json()) {
-        Ok(v) if v.is_object() => {}
+        Ok(v) if v.is_object() => intervals_hold_their_values(&v, "", &mut problems),
         _ => problems.push("the JSON report does not parse".to_string()),
     }
     let text = text_report(&report);

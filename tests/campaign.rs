@@ -227,6 +227,9 @@ fn campaign_json_has_the_keys_and_recovers_the_simulated_terms() {
             let i2 = f(&rep[term]["i2"]);
             assert!((0.0..=1.0).contains(&i2));
         }
+        for term in ["alpha_per_s", "thermal_delay_s"] {
+            assert!(f(&rep[term]["ci95"][0]) >= 0.0, "{term}: {}", rep[term]);
+        }
     }
     // 12 intervals at 95%: at least 9 hold the truth unless something is off.
     assert!(covered >= 9, "{covered} of 12 intervals hold the truth");
@@ -242,6 +245,73 @@ fn campaign_json_has_the_keys_and_recovers_the_simulated_terms() {
     assert_eq!(alone["gyros"], doc["gyros"]);
     // Control charts with three gyros.
     assert!(!doc["charts"].as_array().unwrap().is_empty());
+}
+
+#[test]
+fn the_same_file_twice_is_counted_once() {
+    let dir = scratch("duplicates");
+    let files = simulated_campaign(&dir, 1);
+    // One file again, by its own path and as a copy under another name.
+    let copy = dir.join("copy_of_first.csv");
+    std::fs::copy(&files[0], &copy).unwrap();
+    let mut args = vec!["campaign", "--json"];
+    args.extend(files.iter().map(String::as_str));
+    args.push(&files[0]);
+    args.push(copy.to_str().unwrap());
+    let out = run(&args);
+    assert!(
+        !out.status.success(),
+        "a refused file fails the exit status"
+    );
+    let doc: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(doc["runs"].as_array().unwrap().len(), 24, "each run once");
+    let errors = doc["errors"].as_array().unwrap();
+    assert_eq!(errors.len(), 2, "{errors:?}");
+    for e in errors {
+        let message = e["expected"].as_str().unwrap_or_default();
+        assert_eq!(e["kind"], "duplicate", "{e}");
+        assert!(
+            message.contains("the same bytes as") && message.contains(&files[0]),
+            "{e}"
+        );
+    }
+}
+
+#[test]
+fn simulated_campaigns_are_bounded() {
+    let dir = scratch("bounded");
+    for bad in ["0", "nan", "1e12", "86401", "9"] {
+        let out = run(&[
+            "simulate",
+            "--campaign",
+            dir.to_str().unwrap(),
+            "--run-duration-s",
+            bad,
+        ]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{bad}: {stderr}");
+        assert!(
+            stderr.contains("expected") && stderr.contains("86400"),
+            "{bad}: {stderr}"
+        );
+    }
+    // 1000 gyros of day-long runs: about 1.5 billion revolutions.
+    let out = run(&[
+        "simulate",
+        "--campaign",
+        dir.to_str().unwrap(),
+        "--gyros",
+        "1000",
+        "--run-duration-s",
+        "86400",
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("million revolutions, more than"),
+        "{stderr}"
+    );
+    assert!(!dir.join("manifest.csv").exists(), "nothing written");
 }
 
 #[test]
@@ -303,6 +373,17 @@ fn bad_metadata_is_named_and_the_other_files_are_kept() {
         (Some(2), Some("sideways"))
     );
     assert!(e["expected"].as_str().unwrap().contains("ccw"), "{e}");
+    // The column is named as the manifest writes it.
+    std::fs::write(&manifest, format!("file,Soak_C\n{first},NaN\n")).unwrap();
+    let out = run(&[
+        "campaign",
+        "--json",
+        "--manifest",
+        manifest.to_str().unwrap(),
+        &files[0],
+    ]);
+    let doc: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(doc["errors"][0]["column"], "Soak_C", "{}", doc["errors"]);
 
     // A direction that disagrees with the counts; a soak that is no number;
     // counts that change sign.

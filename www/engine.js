@@ -10,6 +10,10 @@ import { checked, fromEngine, toEngine } from './protocol.js';
 
 const CHUNK_REPORT_MS = 60;
 
+// Revolutions per part of a series CSV download (about 10 MB of text): a
+// long run's series is larger than one JavaScript string can be.
+const SERIES_ROWS_PER_PART = 50_000;
+
 // Files up to this size are hashed by the browser (SHA-256 of WebCrypto, on
 // its own thread while the chunks are parsed; in WebAssembly the hash is
 // about a fifth of a large file's reading time); larger ones chunk by chunk
@@ -59,6 +63,12 @@ export async function withPngText(blob, entries) {
 
 export function createEngine(post) {
   let session = null;
+  // The series CSV of run `id` as a Blob of parts, never one string.
+  function seriesBlob(id) {
+    const parts = [session.seriesCsvBegin(id)];
+    for (let part; (part = session.seriesCsvNext(SERIES_ROWS_PER_PART)) !== undefined; ) parts.push(new Blob([part]));
+    return new Blob(parts, { type: 'text/csv' });
+  }
   const canvases = new Map(); // key -> OffscreenCanvas
   let sizes = {}; // key -> [css width, css height]
   let ratio = 1;
@@ -372,7 +382,7 @@ export function createEngine(post) {
           const text = {
             json: () => session.reportJson(),
             html: () => session.htmlReport(),
-            csv: () => session.seriesCsv(id),
+            csv: () => seriesBlob(id),
             model: () => session.modelJson(id),
           }[msg.kind]();
           post(fromEngine.export(msg.kind, name, text));

@@ -63,7 +63,7 @@ export const fromEngine = Object.freeze({
   batch: (ms, analysed, failed, phases) => ({ type: 'batch', ms, analysed, failed, phases }),
   /** Settings applied and every run analysed again. */
   settings: (ms, kn, theta, estimator, latitude, lockIn) => ({ type: 'settings', ms, kn, theta, estimator, latitude, lockIn }),
-  /** The text of a download. */
+  /** A download: its text, or a Blob (the series CSV, made in parts). */
   export: (kind, name, text) => ({ type: 'export', kind, name, text }),
   /** The JSON report and the selected run's model, ready for a download within the click; `seq` is the last page message handled. */
   exports: (seq, json, model, name) => ({ type: 'exports', seq, json, model, name }),

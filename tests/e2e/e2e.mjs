@@ -615,6 +615,10 @@ try {
       assert.ok(head.includes(warnSha), head);
       assert.match(head, /# Description: K_n = .* θ = 1°, paper estimate/);
       assert.ok(csvText.includes('\nrevolution,t_s,period_s'));
+      // The header and one row per revolution (made in parts, joined).
+      const rows = csvText.trimEnd().split('\n').filter((l) => !l.startsWith('#'));
+      assert.equal(rows.length, 8001);
+      assert.match(rows[8000], /^8000,/);
     });
 
     // "Fit this window": a new analysis of the window's revolutions, a run of

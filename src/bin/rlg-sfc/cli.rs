@@ -253,8 +253,8 @@ struct SimulateArgs {
     /// directions × 2 soaks × 2 turn-ons).
     #[arg(long, default_value_t = 1, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=1000))]
     gyros: usize,
-    /// Duration of each campaign run (s).
-    #[arg(long, default_value_t = 3600.0, value_parser = positive_number)]
+    /// Duration of each campaign run (s), 10 to 86400 (a day).
+    #[arg(long, default_value_t = 3600.0, value_parser = run_duration)]
     run_duration_s: f64,
 }
 
@@ -292,6 +292,21 @@ fn positive_number(text: &str) -> Result<f64, String> {
     rlg_sfc::settings::check_kn(v).map_err(|problem| problem.to_string())?;
     Ok(v)
 }
+
+/// `--run-duration-s`: 10 s to a day.
+fn run_duration(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(v) if (10.0..=86_400.0).contains(&v) => Ok(v),
+        Ok(v) => Err(format!(
+            "{v} s is not a campaign run's duration; expected 10 to 86400 s (a day)"
+        )),
+        Err(e) => Err(format!("{e}; expected a duration in s, 10 to 86400")),
+    }
+}
+
+/// Most revolutions of a simulated campaign, all its runs together (about
+/// 2 GB of CSV, held until written).
+const MAX_CAMPAIGN_REVOLUTIONS: f64 = 60e6;
 
 /// `--estimator`: "paper" or "ml".
 fn estimator_name(text: &str) -> Result<Estimator, String> {
@@ -826,6 +841,18 @@ fn simulate_command(args: &SimulateArgs) -> ExitCode {
 fn simulate_campaign_command(args: &SimulateArgs, dir: &std::path::Path) -> ExitCode {
     let mut spec = rlg_sfc::simulate::CampaignSpec::typical(args.gyros, args.seed);
     spec.duration_s = args.run_duration_s;
+    let total = spec.total_revolutions();
+    if !(total <= MAX_CAMPAIGN_REVOLUTIONS) {
+        eprintln!(
+            "error: {} gyros × {} runs of {} s are about {} million revolutions, more than the {} million `simulate --campaign` writes at once; expected fewer gyros or shorter runs",
+            spec.gyros,
+            spec.runs_per_gyro(),
+            spec.duration_s,
+            rlg_sfc::format::sig(total / 1e6, 3),
+            MAX_CAMPAIGN_REVOLUTIONS / 1e6
+        );
+        return ExitCode::FAILURE;
+    }
     let runs = rlg_sfc::simulate::simulate_campaign(&spec);
     let write = || -> std::io::Result<()> {
         std::fs::create_dir_all(dir)?;
