@@ -1678,6 +1678,10 @@ pub const SMALL_STEP_RELATIVE: f64 = 1e-5;
 /// Rows count as written twice when there are more than `E + 5√E + 2`
 /// repeats and more than 2E (a constant run repeats every row at every
 /// lag, and is not a run of duplicates).
+///
+/// A row written twice is a whole revolution: two equal rows of about half
+/// the median period each are the halves of one revolution split by an
+/// extra trigger (merged later), not a repeat.
 fn duplicate_rows(period: &[f64], values: &[f64], class: &[Class]) -> Option<Vec<usize>> {
     let n = period.len();
     if n < 4 || values.len() != n {
@@ -1689,7 +1693,12 @@ fn duplicate_rows(period: &[f64], values: &[f64], class: &[Class]) -> Option<Vec
             && class[a] != Class::Invalid
             && class[b] != Class::Invalid
     };
-    let dups = rows_where(1..n, |k| same(k, k - 1));
+    let mut dups = rows_where(1..n, |k| same(k, k - 1));
+    if dups.len() < 3 {
+        return None;
+    }
+    let shortest_whole_s = 0.75 * median_of_mapped(period, |t| t);
+    dups.retain(|&k| period[k] > shortest_whole_s);
     if dups.len() < 3 {
         return None;
     }

@@ -60,6 +60,12 @@ pub const WHITE_RHO_Z: f64 = 3.0;
 /// is fitted: a few steps of a 0.01 °C sensor.
 pub const MIN_TEMPERATURE_CHANGE_C: f64 = 0.05;
 
+/// The largest change of the temperature between consecutive revolutions
+/// (°C) taken as a temperature: a gyro's case and sensor change by
+/// hundredths of a degree a second, a step of 5 °C in one revolution is a
+/// misread value or another quantity.
+pub const MAX_TEMPERATURE_STEP_C: f64 = 5.0;
+
 /// How the first-order response describes the temperature record.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -126,6 +132,21 @@ pub fn fit_temperature_response(
         status: ResponseStatus::Flat,
         note: Some(note),
     };
+    // No gyro warms or cools by degrees within a revolution: such steps are
+    // a misread column or another quantity, not a temperature to fit.
+    let (step_at, step_c) = (1..n)
+        .map(|k| (k, (temperature_c[k] - temperature_c[k - 1]).abs()))
+        .fold(
+            (0, 0.0f64),
+            |best, (k, d)| if d > best.1 { (k, d) } else { best },
+        );
+    if step_c > MAX_TEMPERATURE_STEP_C {
+        return flat(format!(
+            "the temperature jumps by {} °C from one revolution to the next (revolution {}), more than the {MAX_TEMPERATURE_STEP_C} °C a gyro's temperature can change within a revolution: check the column (a misread or another quantity); no thermal time constant",
+            sig(step_c, 3),
+            step_at + 1
+        ));
+    }
     if !(hi - lo >= MIN_TEMPERATURE_CHANGE_C) {
         return flat(format!(
             "the temperature changes by only {} °C over the run (less than {MIN_TEMPERATURE_CHANGE_C} °C): no thermal time constant",
