@@ -503,7 +503,7 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
     let ml = match ml_fit {
         None => {
             notes.push(format!(
-                "maximum-likelihood estimate not made: runs over {} revolutions get it when it is the chosen estimator (--estimator ml, or the page's estimator switch); it costs about a second per million revolutions",
+                "maximum-likelihood estimate not made: runs over {} revolutions get it when it is the chosen estimator (--estimator ml, or the page's estimator switch); it costs a few seconds per million revolutions",
                 ML_BY_DEFAULT_MAX_REVOLUTIONS
             ));
             None

@@ -1163,7 +1163,8 @@ pub struct ChartPoint {
 }
 
 /// A control chart of one term across gyros: centre line (median), limits
-/// median ± 3 × 1.4826 × MAD, the points and which are outside.
+/// median ± 3 × 1.4826 × MAD (× 1.2533 × the mean absolute deviation where
+/// the MAD is 0), the points and which are outside.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ControlChart {
     pub term: String,
@@ -1190,7 +1191,14 @@ pub fn control_chart(term: &str, values: &[(String, f64)]) -> Option<ControlChar
     let mut v: Vec<f64> = finite.iter().map(|(_, v)| *v).collect();
     let center = median(&mut v);
     let mut dev: Vec<f64> = v.iter().map(|x| (x - center).abs()).collect();
-    let sigma = 1.4826 * median(&mut dev);
+    let mean_deviation = dev.iter().sum::<f64>() / dev.len() as f64;
+    // Where more than half the gyros give the same value the MAD is 0 and
+    // would make the limits a line: then the mean absolute deviation from
+    // the median (× √(π/2), its normal σ) sets them.
+    let sigma = match 1.4826 * median(&mut dev) {
+        mad if mad > 0.0 => mad,
+        _ => (std::f64::consts::PI / 2.0).sqrt() * mean_deviation,
+    };
     let half = CONTROL_LIMIT_SIGMAS * sigma;
     let limits = [center - half, center + half];
     Some(ControlChart {
@@ -1435,5 +1443,26 @@ mod tests {
             .map(|p| p.serial.as_str())
             .collect();
         assert_eq!(flagged, ["G5"]);
+    }
+
+    #[test]
+    fn a_chart_of_mostly_equal_values_has_limits_and_flags_the_odd_one() {
+        // Five gyros alike to the last bit (the MAD is 0), one a pulse off.
+        let values: Vec<(String, f64)> = [2.0, 2.0, 2.0, 2.0, 2.0, 2.0 + 1e-6]
+            .iter()
+            .enumerate()
+            .map(|(k, v)| (format!("G{k}"), *v))
+            .collect();
+        let c = control_chart("x", &values).unwrap();
+        assert!(c.limits[0] < 2.0 && 2.0 < c.limits[1], "{:?}", c.limits);
+        for p in &c.points {
+            let outside = p.value < c.limits[0] || p.value > c.limits[1];
+            assert_eq!(p.outlier, outside, "{p:?} against {:?}", c.limits);
+        }
+        assert!(c.points[5].outlier);
+        // All alike: no spread, no flags.
+        let same: Vec<(String, f64)> = (0..6).map(|k| (format!("G{k}"), 2.0)).collect();
+        let c = control_chart("x", &same).unwrap();
+        assert!(c.points.iter().all(|p| !p.outlier));
     }
 }
