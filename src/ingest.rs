@@ -76,6 +76,7 @@ impl ColumnRole {
         };
         let factor = match role {
             ColumnRole::Time | ColumnRole::Period => unit_to_seconds(&unit)?,
+            ColumnRole::Rate => unit_to_deg_per_h(&unit)?,
             _ => 1.0,
         };
         Some((role, factor))
@@ -194,6 +195,11 @@ fn strip_unit_suffix(name: &str) -> (&str, String) {
         "_deg_per_h",
         "_deg_h",
         "_dph",
+        "_deg_per_s",
+        "_deg_s",
+        "_dps",
+        "_rad_per_s",
+        "_rad_s",
         "_pulses",
         "_pulse",
         "_sec",
@@ -209,6 +215,21 @@ fn strip_unit_suffix(name: &str) -> (&str, String) {
         }
     }
     (name, String::new())
+}
+
+/// deg/h per unit of a rate column (1″/s is 1 deg/h); `None` for a unit
+/// rlg-sfc cannot use, so that a rate in another unit is never taken for
+/// deg/h.
+fn unit_to_deg_per_h(unit: &str) -> Option<f64> {
+    match unit {
+        "" | "deg/h" | "deg_h" | "deg_per_h" | "°/h" | "dph" | "deg/hr" | "arcsec/s" | "″/s"
+        | "\"/s" => Some(1.0),
+        "deg/s" | "deg_s" | "deg_per_s" | "°/s" | "dps" => Some(3600.0),
+        "deg/min" | "°/min" => Some(60.0),
+        "rad/s" | "rad_s" | "rad_per_s" => Some(3600.0 * 180.0 / std::f64::consts::PI),
+        "rad/h" => Some(180.0 / std::f64::consts::PI),
+        _ => None,
+    }
 }
 
 /// Seconds per unit of a time column; `None` for a unit rlg-sfc cannot use.
@@ -1749,11 +1770,13 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
                 t.drop_first(keep_from);
             }
             check_period_unit(name, &period_s, &lines, &column, "time")?;
+            note_smooth_rates(&rates, &label(rate.unwrap_or_default()), &mut notes);
             (RunForm::TimeRate, period_s, None, Some(rates))
         }
         (None, Some(period_s), _, Some(rates)) => {
             check_periods(name, &period_s, &lines, &label(period.unwrap_or_default()))?;
             check_period_unit(name, &period_s, &lines, &label(period.unwrap_or_default()), "period")?;
+            note_smooth_rates(&rates, &label(rate.unwrap_or_default()), &mut notes);
             (RunForm::TimeRate, period_s, None, Some(rates))
         }
         _ => {
@@ -1801,6 +1824,31 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
         temperature,
         notes,
     })
+}
+
+/// Below this robust scatter of the rate from one revolution to the next
+/// (deg/h) a rate column is smoother than a ring laser gyro can be: its
+/// per-revolution rate carries the angle random walk and the white angle
+/// noise (≥ 0.004 deg/h at a 60 s revolution for the quietest gyros, 0.1–0.3
+/// at 1.5 s, where one pulse alone is 0.3 deg/h), while the same run in
+/// deg/s scatters by 3·10⁻⁵–10⁻⁴.
+pub const SMOOTH_RATE_SCATTER_DEG_H: f64 = 5e-4;
+
+/// Notes a rate column that scatters less than [`SMOOTH_RATE_SCATTER_DEG_H`]
+/// between revolutions (1.4826 × the MAD of consecutive differences, /√2):
+/// deg/s taken for deg/h, most likely, which scales every ΔSFC by 1/3600.
+fn note_smooth_rates(rates: &[f64], column: &str, notes: &mut Vec<String>) {
+    if rates.len() < 10 {
+        return;
+    }
+    let diffs: Vec<f64> = rates.windows(2).map(|w| (w[1] - w[0]).abs()).collect();
+    let scatter = 1.4826 * median_of_mapped(&diffs, |v| v) / std::f64::consts::SQRT_2;
+    if scatter > 0.0 && scatter < SMOOTH_RATE_SCATTER_DEG_H {
+        notes.push(format!(
+            "the rates of column {column} scatter by only {} deg/h from one revolution to the next, less than any ring laser gyro's noise per revolution in deg/h: if the column is in deg/s, name it \"rate_deg_s\" or \"rate (deg/s)\" (taken as deg/h, every ΔSFC is 3600 times too small)",
+            crate::format::sig(scatter, 2)
+        ));
+    }
 }
 
 /// Refuses a temperature that is not a gyro's (outside
@@ -2235,6 +2283,10 @@ mod tests {
             ("rate", ColumnRole::Rate, 1.0),
             ("rate_deg_h", ColumnRole::Rate, 1.0),
             ("Rate (deg/h)", ColumnRole::Rate, 1.0),
+            ("rate (deg/s)", ColumnRole::Rate, 3600.0),
+            ("rate_deg_s", ColumnRole::Rate, 3600.0),
+            ("omega [°/s]", ColumnRole::Rate, 3600.0),
+            ("rate (arcsec/s)", ColumnRole::Rate, 1.0),
             ("rev", ColumnRole::Index, 1.0),
         ];
         for (header, role, factor) in cases {

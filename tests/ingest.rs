@@ -655,6 +655,61 @@ fn time_rate_variants_give_the_same_numbers() {
 }
 
 #[test]
+fn a_rate_in_deg_per_s_is_read_in_its_unit_or_noted() {
+    let d = data();
+    let none = Settings::default();
+    let want = report(
+        "plain_rate.csv",
+        d.plain_rate(),
+        &ColumnMapping::default(),
+        &none,
+    );
+    // The same rates in deg/s (the shortest text of ω/3600).
+    let per_s = |i: usize| format!("{}", d.rate[i].parse::<f64>().unwrap() / 3600.0);
+    for header in ["time_s,rate (deg/s)", "time_s,rate_deg_s", "t,omega [°/s]"] {
+        let text = d.table(Some(header), "\n", |i| {
+            format!("{},{}", d.time[i], per_s(i))
+        });
+        let got = report(header, &text, &ColumnMapping::default(), &none);
+        for key in [
+            "dsfc1_ppm_per_h",
+            "dsfc2_ppm",
+            "alpha_per_s",
+            "mean_rate_deg_h",
+        ] {
+            let (a, b) = (got[key].as_f64().unwrap(), want[key].as_f64().unwrap());
+            assert!(rel(a, b) < 1e-9, "{header}: {key} {a:e} against {b:e}");
+        }
+    }
+    // A unit rlg-sfc cannot convert is no rate column (never taken for deg/h).
+    let text = d.table(Some("time_s,rate (mV)"), "\n", |i| {
+        format!("{},{}", d.time[i], d.rate[i])
+    });
+    let e = read_run("mv.csv", text.as_bytes(), &ColumnMapping::default()).unwrap_err();
+    assert!(
+        e.to_string().contains("cannot tell what the columns hold"),
+        "{e}"
+    );
+    // Unlabelled deg/s: analysed as deg/h, with a note saying what it looks like.
+    let text = d.table(Some("time_s,rate"), "\n", |i| {
+        format!("{},{}", d.time[i], per_s(i))
+    });
+    let got = report("unlabelled.csv", &text, &ColumnMapping::default(), &none);
+    let noted = got["notes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|n| n.as_str().unwrap().contains("if the column is in deg/s"));
+    assert!(noted, "{}", got["notes"]);
+    let noted_in_deg_h = want["notes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|n| n.as_str().unwrap().contains("if the column is in deg/s"));
+    assert!(!noted_in_deg_h, "{}", want["notes"]);
+}
+
+#[test]
 fn explicit_column_mapping_overrides_headers_and_inference() {
     let d = data();
     let plain = read("plain.csv", d.plain());
