@@ -842,7 +842,7 @@ fn simulate_campaign_command(args: &SimulateArgs, dir: &std::path::Path) -> Exit
     let mut spec = rlg_sfc::simulate::CampaignSpec::typical(args.gyros, args.seed);
     spec.duration_s = args.run_duration_s;
     let total = spec.total_revolutions();
-    if !(total <= MAX_CAMPAIGN_REVOLUTIONS) {
+    if total.is_nan() || total > MAX_CAMPAIGN_REVOLUTIONS {
         eprintln!(
             "error: {} gyros × {} runs of {} s are about {} million revolutions, more than the {} million `simulate --campaign` writes at once; expected fewer gyros or shorter runs",
             spec.gyros,
