@@ -348,8 +348,8 @@ fuzz_target!(|input: Input| {
     if let Ok(a) = &outcome {
         // Invariants of a result that the page shows.
         assert_eq!(a.time_s.len(), a.rate_deg_h.len());
-        assert_eq!(a.time_s.len(), a.theta_arcsec.len());
-        assert_eq!(a.time_s.len(), a.corrected_rate_deg_h.len());
+        assert_eq!(a.time_s.len(), a.theta_arcsec().len());
+        assert_eq!(a.time_s.len(), a.corrected_rate_deg_h().len());
         if input.figure != 0 {
             let figure = Figure::ALL[input.figure as usize % Figure::ALL.len()];
             let _ = figure_svg(figure, a, 240, 160, &Theme::light(1.0));
