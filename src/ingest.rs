@@ -1834,6 +1834,9 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
 /// deg/s scatters by 3·10⁻⁵–10⁻⁴.
 pub const SMOOTH_RATE_SCATTER_DEG_H: f64 = 5e-4;
 
+/// Most pairs of consecutive rates [`note_smooth_rates`] takes the scatter of.
+const SMOOTH_RATE_PAIRS: usize = 32_768;
+
 /// Notes a rate column that scatters less than [`SMOOTH_RATE_SCATTER_DEG_H`]
 /// between revolutions (1.4826 × the MAD of consecutive differences, /√2):
 /// deg/s taken for deg/h, most likely, which scales every ΔSFC by 1/3600.
@@ -1841,8 +1844,15 @@ fn note_smooth_rates(rates: &[f64], column: &str, notes: &mut Vec<String>) {
     if rates.len() < 10 {
         return;
     }
-    let diffs: Vec<f64> = rates.windows(2).map(|w| (w[1] - w[0]).abs()).collect();
-    let scatter = 1.4826 * median_of_mapped(&diffs, |v| v) / std::f64::consts::SQRT_2;
+    // Up to SMOOTH_RATE_PAIRS consecutive pairs, evenly spread: every pair
+    // of a run up to that length, and no column-length copy of a longer
+    // run's differences (ingest holds the columns already).
+    let pairs = rates.len() - 1;
+    let mut diffs: Vec<f64> = (0..pairs)
+        .step_by(pairs.div_ceil(SMOOTH_RATE_PAIRS))
+        .map(|k| (rates[k + 1] - rates[k]).abs())
+        .collect();
+    let scatter = 1.4826 * crate::stats::median(&mut diffs) / std::f64::consts::SQRT_2;
     if scatter > 0.0 && scatter < SMOOTH_RATE_SCATTER_DEG_H {
         notes.push(format!(
             "the rates of column {column} scatter by only {} deg/h from one revolution to the next, less than any ring laser gyro's noise per revolution in deg/h: if the column is in deg/s, name it \"rate_deg_s\" or \"rate (deg/s)\" (taken as deg/h, every ΔSFC is 3600 times too small)",

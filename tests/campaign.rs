@@ -357,14 +357,18 @@ fn bad_metadata_is_named_and_the_other_files_are_kept() {
     // Run 1 is in G1 (the manifest's serial over the comment line's).
     assert_eq!(doc["gyros"][0]["serial"], "G1");
 
+    // The campaign of the first file under `manifest` as it is now.
+    let with_manifest = || {
+        run(&[
+            "campaign",
+            "--json",
+            "--manifest",
+            manifest.to_str().unwrap(),
+            &files[0],
+        ])
+    };
     std::fs::write(&manifest, format!("file,direction\n{first},sideways\n")).unwrap();
-    let out = run(&[
-        "campaign",
-        "--json",
-        "--manifest",
-        manifest.to_str().unwrap(),
-        &files[0],
-    ]);
+    let out = with_manifest();
     assert!(!out.status.success());
     let doc: Value = serde_json::from_slice(&out.stdout).unwrap();
     let e = &doc["errors"][0];
@@ -375,13 +379,7 @@ fn bad_metadata_is_named_and_the_other_files_are_kept() {
     assert!(e["expected"].as_str().unwrap().contains("ccw"), "{e}");
     // The column is named as the manifest writes it.
     std::fs::write(&manifest, format!("file,Soak_C\n{first},NaN\n")).unwrap();
-    let out = run(&[
-        "campaign",
-        "--json",
-        "--manifest",
-        manifest.to_str().unwrap(),
-        &files[0],
-    ]);
+    let out = with_manifest();
     let doc: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(doc["errors"][0]["column"], "Soak_C", "{}", doc["errors"]);
 
