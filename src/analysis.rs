@@ -258,6 +258,9 @@ pub fn analyze_lending(run: &mut Run, settings: &Settings) -> Result<RunAnalysis
 }
 
 /// A run to analyse, and what becomes of its periods.
+// One lives at a time, on the stack, for one analysis: boxing the run
+// would buy nothing.
+#[allow(clippy::large_enum_variant)]
 enum Source<'a> {
     /// Copied into the analysis.
     Borrowed(&'a Run),

@@ -85,6 +85,20 @@ impl Error {
         }
     }
 
+    /// A file with the same bytes (`sha256`, hex) as `other`, already in
+    /// `held_in` ("the campaign", …): `not_what` says what is not done
+    /// twice ("analysed", "counted").
+    pub fn duplicate(file: &str, other: &str, sha256: &str, held_in: &str, not_what: &str) -> Self {
+        Error::file(
+            ErrorKind::Duplicate,
+            file,
+            format!(
+                "the same bytes as {other} (SHA-256 {}…), which is already {held_in}; not {not_what} twice",
+                &sha256[..sha256.len().min(12)]
+            ),
+        )
+    }
+
     /// An error about one line of the file.
     pub fn at_line(kind: ErrorKind, file: &str, line: u64, expected: impl Into<String>) -> Self {
         Error {

@@ -12,7 +12,7 @@
 //! is a row too, with `status` "error" and the error's fields.
 
 use crate::campaign::{campaign, campaign_file, Campaign, CampaignRun, Manifest};
-use crate::error::{Error, ErrorKind};
+use crate::error::Error;
 use crate::format::sig;
 use crate::ingest::ColumnMapping;
 use crate::provenance::{InputFile, Provenance};
@@ -327,12 +327,16 @@ pub struct CampaignBuilder {
     settings: Settings,
     mapping: ColumnMapping,
     manifest: Option<Manifest>,
-    files: Vec<(
-        String,
-        Option<InputFile>,
-        std::result::Result<(CampaignRun, RunReport), Error>,
-    )>,
+    files: Vec<GatheredFile>,
 }
+
+/// One file given to a [`CampaignBuilder`]: its name, the file (kept for
+/// its provenance) and its campaign run and report, or its error.
+type GatheredFile = (
+    String,
+    Option<InputFile>,
+    std::result::Result<(CampaignRun, RunReport), Error>,
+);
 
 impl CampaignBuilder {
     pub fn new(settings: Settings, mapping: ColumnMapping, manifest: Option<Manifest>) -> Self {
@@ -365,13 +369,12 @@ impl CampaignBuilder {
                 .find(|(_, o, _)| o.as_ref().is_some_and(|o| o.sha256 == r.sha256))
         });
         let duplicate = same.map(|(other, _, _)| {
-            Error::file(
-                ErrorKind::Duplicate,
+            Error::duplicate(
                 name,
-                format!(
-                    "the same bytes as {other} (SHA-256 {}…), which is already in the campaign; not counted twice",
-                    record.as_ref().map_or("", |r| &r.sha256[..r.sha256.len().min(12)])
-                ),
+                other,
+                record.as_ref().map_or("", |r| &r.sha256),
+                "in the campaign",
+                "counted",
             )
         });
         let outcome = match duplicate {

@@ -125,6 +125,8 @@ fn screened(run: &Run, settings: &Settings) -> Result<(Cleaned, ScreeningReport)
 }
 
 /// What the screening leaves to analyse.
+// One lives at a time, on the stack: boxing the copy would buy nothing.
+#[allow(clippy::large_enum_variant)]
 enum Cleaned {
     /// The cleaned copy (rows split, merged or excluded).
     Copy(Run),

@@ -1489,7 +1489,9 @@ fn draw_sfc_terms<DB: DrawingBackend>(
             .map(|p| p.1)
             .chain([0.0]),
     );
-    let series: [(Vec<(f64, f64)>, RGBColor, String, f64); 4] = [
+    // (points, colour, legend, line width) of each component.
+    type Component = (Vec<(f64, f64)>, RGBColor, String, f64);
+    let series: [Component; 4] = [
         (
             constant,
             palette::GREEN,
@@ -1970,6 +1972,8 @@ mod text_measure {
     }
 }
 
+// The type is the backend's own: naming it would only repeat it.
+#[allow(clippy::type_complexity)]
 fn svg_area(
     svg: &mut String,
     width: u32,

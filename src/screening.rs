@@ -1627,9 +1627,9 @@ fn rate_steps(
         let mut after: f64 = p[s..e].iter().map(|v| (v - l2).abs()).sum();
         let mut before = 0.0;
         let (mut at, mut cost) = (s, after);
-        for k in s..e {
-            before += (p[k] - l1).abs();
-            after -= (p[k] - l2).abs();
+        for (k, v) in p.iter().enumerate().take(e).skip(s) {
+            before += (v - l1).abs();
+            after -= (v - l2).abs();
             if before + after < cost {
                 cost = before + after;
                 at = k + 1;

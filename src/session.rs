@@ -312,14 +312,12 @@ impl Session {
                 .find(|e| !e.example && e.input.as_ref().is_some_and(|o| o.sha256 == i.sha256))
         });
         let run = match same {
-            Some(other) if !example => Err(Error::file(
-                ErrorKind::Duplicate,
+            Some(other) if !example => Err(Error::duplicate(
                 name,
-                format!(
-                    "the same bytes as {} (SHA-256 {}…), which is already loaded; not analysed twice",
-                    other.name,
-                    &other.input.as_ref().map_or("", |i| &i.sha256[..12])
-                ),
+                &other.name,
+                other.input.as_ref().map_or("", |i| &i.sha256),
+                "loaded",
+                "analysed",
             )),
             _ => run,
         };
@@ -771,7 +769,9 @@ impl Session {
             .filter_map(|e| e.outcome.as_ref().ok().map(|a| (e.id, a)))
             .collect();
         let reports: Vec<RunReport> = analysed.iter().map(|(_, a)| RunReport::from(*a)).collect();
-        let quantities: [(&str, fn(&RunReport) -> f64, usize); 6] = [
+        // (heading, value of a run, significant digits).
+        type Quantity = (&'static str, fn(&RunReport) -> f64, usize);
+        let quantities: [Quantity; 6] = [
             ("α (1/s)", |r| r.alpha_per_s, 4),
             ("1/α (s)", |r| r.thermal_delay_s, 4),
             ("ΔSFC0 (ppm)", |r| r.dsfc0_ppm, 3),

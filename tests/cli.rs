@@ -1089,6 +1089,9 @@ fn measure_apart() {
     println!("measured {success} {peak_bytes}");
 }
 
+// The child is reaped by `wait4` (which also gives its peak memory), not by
+// `Child::wait`.
+#[allow(clippy::zombie_processes)]
 fn run_measured(args: &[&str]) -> (Output, u64) {
     use std::io::Read;
     let mut child = Command::new(BIN)

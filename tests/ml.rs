@@ -6,7 +6,10 @@
 use rlg_sfc::ml::{cramer_rao_bound, fit_ml, MlParameters};
 use serde_json::Value;
 
-fn fixture(case: &str) -> ((Vec<f64>, Vec<f64>, Vec<f64>), Value) {
+/// Time stamps (s), periods (s) and increments (arcsec) of a fixture.
+type Columns = (Vec<f64>, Vec<f64>, Vec<f64>);
+
+fn fixture(case: &str) -> (Columns, Value) {
     let dir = format!("{}/tests/fixtures/ml/{case}/", env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(format!("{dir}input.csv")).expect("input.csv");
     let (mut t, mut p, mut d) = (vec![], vec![], vec![]);

@@ -128,7 +128,8 @@ fn correct_screens_like_analyze() {
         .as_ref()
         .is_some_and(|s| s.rows.is_empty()));
     let k = 7000;
-    let damaged: [(&str, DefectKind, RowAction, Box<dyn Fn(&mut Vec<[f64; 3]>)>); 3] = [
+    type Damage = Box<dyn Fn(&mut Vec<[f64; 3]>)>;
+    let damaged: [(&str, DefectKind, RowAction, Damage); 3] = [
         (
             "missed-trigger.csv",
             DefectKind::MissedTrigger,

@@ -89,7 +89,8 @@ fn check_case(case: &str) {
     let mut failures = Vec::new();
     for (key, r, p, d) in &diffs {
         eprintln!("{case:>11} {key:<24} rust {r:<24e} python {p:<24e} rel {d:.2e}");
-        if !(*d <= REL_TOL) {
+        // NaN fails too.
+        if d.is_nan() || *d > REL_TOL {
             failures.push(format!("{key}: rust {r:e} vs python {p:e} (rel {d:.2e})"));
         }
     }
