@@ -957,7 +957,20 @@ pub struct Pooled {
     pub q: f64,
     pub q_p_value: f64,
     pub runs: usize,
+    /// Runs left out: their weight 1/(s² + τ²) was under
+    /// [`NEGLIGIBLE_WEIGHT`] of the largest (a run that does not determine
+    /// the term, such as 1/α = 2.9e6 ± 3.3e9 s, adds nothing to the pooled
+    /// value but would add a degree of freedom to its t interval).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub left_out: usize,
 }
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
+}
+
+/// Share of the largest weight below which a run is left out of a pool.
+pub const NEGLIGIBLE_WEIGHT: f64 = 0.01;
 
 /// The generalised Q(τ²) = Σ w(y − μ_w)² with w = 1/(s² + τ²), and μ_w, Σw.
 fn generalised_q(y: &[f64], s: &[f64], tau2: f64) -> (f64, f64, f64) {
@@ -1004,12 +1017,34 @@ fn tau2_at(y: &[f64], s: &[f64], target: f64) -> f64 {
 /// module's description); `None` for fewer than two usable runs (finite
 /// value, positive finite standard error).
 pub fn pool(values: &[f64], stderrs: &[f64]) -> Option<Pooled> {
-    let (y, s): (Vec<f64>, Vec<f64>) = values
+    let (mut y, mut s): (Vec<f64>, Vec<f64>) = values
         .iter()
         .zip(stderrs)
         .filter(|(v, s)| v.is_finite() && s.is_finite() && **s > 0.0)
         .map(|(v, s)| (*v, *s))
         .unzip();
+    // Runs of negligible weight (at the τ² of all) are left out.
+    let mut left_out = 0;
+    if y.len() >= 2 {
+        let tau2 = tau2_at(&y, &s, (y.len() - 1) as f64);
+        let weight = |s: f64| 1.0 / (s * s + tau2);
+        let w_max = s.iter().map(|&s| weight(s)).fold(0.0, f64::max);
+        let keep: Vec<bool> = s
+            .iter()
+            .map(|&s| weight(s) >= NEGLIGIBLE_WEIGHT * w_max)
+            .collect();
+        left_out = keep.iter().filter(|k| !**k).count();
+        if left_out > 0 {
+            let kept = |v: &[f64]| -> Vec<f64> {
+                v.iter()
+                    .zip(&keep)
+                    .filter(|(_, &k)| k)
+                    .map(|(x, _)| *x)
+                    .collect()
+            };
+            (y, s) = (kept(&y), kept(&s));
+        }
+    }
     let k = y.len();
     if k < 2 {
         return None;
@@ -1042,6 +1077,7 @@ pub fn pool(values: &[f64], stderrs: &[f64]) -> Option<Pooled> {
         q: q_fixed,
         q_p_value,
         runs: k,
+        left_out,
     })
 }
 
@@ -1305,6 +1341,22 @@ impl Campaign {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_run_of_negligible_weight_is_left_out_of_the_pool() {
+        let (values, stderrs) = ([1500.0, 1530.0, 1560.0], [100.0, 120.0, 110.0]);
+        let three = pool(&values, &stderrs).unwrap();
+        assert_eq!((three.runs, three.left_out), (3, 0));
+        // A fourth run that does not determine the term (1/α = 2.9e6 ±
+        // 3.3e9 s): the same pooled value and interval, not a narrower one.
+        let four = pool(
+            &[1500.0, 1530.0, 1560.0, 2.9e6],
+            &[100.0, 120.0, 110.0, 3.3e9],
+        )
+        .unwrap();
+        assert_eq!((four.runs, four.left_out), (3, 1));
+        assert_eq!(four.ci95, three.ci95);
+    }
 
     #[test]
     fn directions_read_as_words_and_signs() {

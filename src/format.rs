@@ -87,6 +87,21 @@ pub fn fixed(value: f64, decimals: Decimals) -> String {
     if !value.is_finite() {
         return format!("{value}");
     }
+    // A number far above the quantity's own magnitude (the end of an
+    // interval that reaches the end of a search range, 6.9e27 1/s) in
+    // [`sig`]'s notation, not as 28 digits.
+    let magnitude = if value == 0.0 {
+        i32::MIN
+    } else {
+        value.abs().log10().floor() as i32
+    };
+    match decimals {
+        Decimals::Plain(_) if magnitude > *PLAIN_MAGNITUDES.end() => return sig(value, 4),
+        Decimals::Exponent { exponent, .. } if magnitude > exponent.saturating_add(2) => {
+            return sig(value, 4)
+        }
+        _ => {}
+    }
     let text = match decimals {
         Decimals::Plain(d) => format!("{value:.d$}"),
         Decimals::Exponent { exponent, mantissa } => {
@@ -185,6 +200,18 @@ mod tests {
         );
         let (_, _, d) = with_uncertainty(-0.001, 0.5, 3);
         assert_eq!(fixed(-0.001, d), "0.00");
+    }
+
+    #[test]
+    fn an_interval_end_far_beyond_its_quantity_keeps_to_a_few_digits() {
+        // α = 3.4e-7 ± 0.00039 1/s with a profile interval reaching 6.9e27.
+        let (_, _, d) = with_uncertainty(3.4e-7, 3.9e-4, 4);
+        assert_eq!(d, Decimals::Plain(5));
+        assert_eq!(fixed(6.856_25e27, d), "6.856e27");
+        assert_eq!(fixed(1234.5, d), "1234.50000");
+        let (_, _, d) = with_uncertainty(1.234e-6, 2.3e-8, 3);
+        assert_eq!(fixed(4.786e35, d), "4.786e35");
+        assert_eq!(fixed(1.3e-6, d), "1.300e-6");
     }
 
     #[test]

@@ -1257,6 +1257,8 @@ fn parse_table(
     let mut headers: Option<Vec<String>> = None;
     let mut columns: Vec<Vec<f64>> = Vec::new();
     let mut stored: Vec<bool> = Vec::new();
+    // Temperature columns (by their header): their unreadable cells are gaps.
+    let mut soft: Vec<bool> = Vec::new();
     let mut lines = RowLines::new();
     let mut notes = Vec::new();
     let mut record = csv::ByteRecord::new();
@@ -1336,6 +1338,15 @@ fn parse_table(
         if columns.is_empty() {
             columns = vec![Vec::new(); width];
             stored = stored_columns(headers.as_deref(), width, mapping);
+            let roles = headers.as_deref().map(header_roles);
+            soft = (0..width)
+                .map(|k| {
+                    let by_header = roles.as_ref().is_some_and(|r| {
+                        matches!(r.get(k), Some(Some((ColumnRole::Temperature, _))))
+                    });
+                    mapping.temperature == Some(k + 1) || (by_header && !mapping.chooses(k + 1))
+                })
+                .collect();
             first_data_line = line;
         }
         if fields.len() != width {
@@ -1368,6 +1379,13 @@ fn parse_table(
         for (k, (field, number)) in fields.iter().zip(&numbers).enumerate() {
             match number {
                 Some(v) if v.is_finite() => {}
+                // A column that is not read (no role, not mapped) may hold
+                // anything: a date, a status word, nothing.
+                _ if !stored.get(k).copied().unwrap_or(true) => {}
+                // A temperature cell that is empty or not a number is a
+                // gap in that column (dropped with a note after reading),
+                // not a reason to refuse the run.
+                _ if soft.get(k).copied().unwrap_or(false) => {}
                 _ => {
                     let column = column_label(&headers, k);
                     bad = Some(Error::at_value(
@@ -1515,9 +1533,9 @@ fn truncated_last_row_note(lines: &RowLines) -> String {
 }
 
 fn column_label(headers: &Option<Vec<String>>, k: usize) -> String {
-    match headers {
-        Some(h) => h.get(k).cloned().unwrap_or_else(|| format!("#{}", k + 1)),
-        None => format!("#{}", k + 1),
+    match headers.as_ref().and_then(|h| h.get(k)) {
+        Some(h) if !h.trim().is_empty() => h.clone(),
+        _ => format!("#{}", k + 1),
     }
 }
 
@@ -1736,6 +1754,30 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
             })
             .collect(),
     });
+    // A temperature column with empty or unreadable cells (a sensor
+    // dropout) is left out, with a note; the run is analysed without it.
+    if let Some(t) = temperature.as_mut() {
+        let mut k = 0;
+        while k < t.columns.len() {
+            let gaps = t.values_c[k].iter().filter(|v| !v.is_finite()).count();
+            match t.values_c[k].iter().position(|v| !v.is_finite()) {
+                Some(first) => {
+                    notes.push(format!(
+                        "temperature column {}: {gaps} empty or unreadable cell{} (the first at line {}): the column is not used",
+                        t.columns[k],
+                        if gaps == 1 { "" } else { "s" },
+                        lines.line(first)
+                    ));
+                    t.columns.remove(k);
+                    t.values_c.remove(k);
+                }
+                None => k += 1,
+            }
+        }
+    }
+    if temperature.as_ref().is_some_and(|t| t.columns.is_empty()) {
+        temperature = None;
+    }
     let mut lines = lines;
     let header_line = lines.first().unwrap_or(1).saturating_sub(1).max(1);
     let described = describe_columns(&headers, &roles);
@@ -1799,14 +1841,19 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
     }
     let line = lines;
     if let Some(h) = &headers {
-        let ignored: Vec<&str> = h
+        let ignored: Vec<String> = h
             .iter()
             .enumerate()
             .filter(|(k, _)| roles[*k].is_none())
-            .map(|(_, s)| s.as_str())
+            .map(|(k, s)| {
+                if s.trim().is_empty() {
+                    format!("#{} (no name)", k + 1)
+                } else {
+                    s.clone()
+                }
+            })
             .collect();
         if !ignored.is_empty() {
-            let ignored: Vec<String> = ignored.iter().map(|s| s.to_string()).collect();
             notes.push(format!("ignored columns: {}", short_list(&ignored, ", ")));
         }
     }

@@ -317,6 +317,31 @@ pub struct Spread {
     pub std: Option<f64>,
     pub min: f64,
     pub max: f64,
+    /// Runs left out because they do not identify the quantity (their own
+    /// verdicts say so: [`crate::uncertainty::TermVerdicts::identifies`]).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub left_out: usize,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
+}
+
+/// The values of `key` (a key of [`Uncertainties`]) over the runs that
+/// identify it, and how many runs were left out: a run whose α is not
+/// identifiable has a 1/α, a ΔSFC2 (and, at a long time constant, a ΔSFC0
+/// and ΔSFC1) that say nothing, and would move a mean by any amount.
+pub fn identified_values(
+    runs: &[RunReport],
+    key: &str,
+    value: fn(&RunReport) -> f64,
+) -> (Vec<f64>, usize) {
+    let (kept, left): (Vec<&RunReport>, Vec<&RunReport>) = runs.iter().partition(|r| {
+        r.terms
+            .as_ref()
+            .is_none_or(|v| v.identifies(key, r.thermal_delay_s, r.duration_s))
+    });
+    (kept.into_iter().map(value).collect(), left.len())
 }
 
 impl Spread {
@@ -333,7 +358,19 @@ impl Spread {
             std,
             min: values.iter().copied().fold(f64::INFINITY, f64::min),
             max: values.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            left_out: 0,
         })
+    }
+
+    /// The spread of `key` over the runs that identify it
+    /// ([`identified_values`]); `None` when none does.
+    pub fn of_identified(
+        runs: &[RunReport],
+        key: &str,
+        value: fn(&RunReport) -> f64,
+    ) -> Option<Spread> {
+        let (values, left_out) = identified_values(runs, key, value);
+        Spread::of(&values).map(|s| Spread { left_out, ..s })
     }
 }
 
@@ -352,16 +389,16 @@ pub struct Summary {
 
 impl Summary {
     pub fn of(runs: &[RunReport], failed: usize) -> Summary {
-        let pick = |f: fn(&RunReport) -> f64| Spread::of(&runs.iter().map(f).collect::<Vec<_>>());
+        let pick = |key, f| Spread::of_identified(runs, key, f);
         Summary {
             runs_analysed: runs.len(),
             runs_failed: failed,
-            alpha_per_s: pick(|r| r.alpha_per_s),
-            thermal_delay_s: pick(|r| r.thermal_delay_s),
-            dsfc0_ppm: pick(|r| r.dsfc0_ppm),
-            dsfc1_ppm_per_h: pick(|r| r.dsfc1_ppm_per_h),
-            dsfc2_ppm: pick(|r| r.dsfc2_ppm),
-            dtheta_arcsec_per_h: pick(|r| r.dtheta_arcsec_per_h),
+            alpha_per_s: pick("alpha_per_s", |r| r.alpha_per_s),
+            thermal_delay_s: pick("thermal_delay_s", |r| r.thermal_delay_s),
+            dsfc0_ppm: pick("dsfc0_ppm", |r| r.dsfc0_ppm),
+            dsfc1_ppm_per_h: pick("dsfc1_ppm_per_h", |r| r.dsfc1_ppm_per_h),
+            dsfc2_ppm: pick("dsfc2_ppm", |r| r.dsfc2_ppm),
+            dtheta_arcsec_per_h: pick("dtheta_arcsec_per_h", |r| r.dtheta_arcsec_per_h),
         }
     }
 }
@@ -613,16 +650,29 @@ pub fn table_rows(r: &RunReport) -> Vec<Row> {
         rows.push(row(label[5], sig(f.rms_arcsec, 3), "arcsec"));
     }
     let u = r.uncertainty.as_ref();
+    let identifies = |key: &str| {
+        r.terms
+            .as_ref()
+            .is_none_or(|v| v.identifies(key, r.thermal_delay_s, r.duration_s))
+    };
     let with = |quantity: &'static str,
                 value: f64,
                 digits: usize,
                 unit: &'static str,
+                key: &str,
                 pick: fn(&Uncertainties) -> &Estimate| Row {
         quantity,
         value: sig(value, digits),
-        uncertainty: u
-            .map(|u| uncertainty_text(pick(u), digits))
-            .unwrap_or_default(),
+        uncertainty: format!(
+            "{}{}",
+            u.map(|u| uncertainty_text(pick(u), digits))
+                .unwrap_or_default(),
+            if identifies(key) {
+                ""
+            } else {
+                " not identifiable"
+            }
+        ),
         unit,
     };
     rows.extend([
@@ -631,16 +681,31 @@ pub fn table_rows(r: &RunReport) -> Vec<Row> {
             r.dsfc0_ppm,
             4,
             "ppm",
+            "dsfc0_ppm",
             |u| &u.dsfc0_ppm,
         ),
-        with("ΔSFC1", r.dsfc1_ppm_per_h, 4, "ppm/h", |u| {
-            &u.dsfc1_ppm_per_h
+        with(
+            "ΔSFC1",
+            r.dsfc1_ppm_per_h,
+            4,
+            "ppm/h",
+            "dsfc1_ppm_per_h",
+            |u| &u.dsfc1_ppm_per_h,
+        ),
+        with("ΔSFC2", r.dsfc2_ppm, 4, "ppm", "dsfc2_ppm", |u| {
+            &u.dsfc2_ppm
         }),
-        with("ΔSFC2", r.dsfc2_ppm, 4, "ppm", |u| &u.dsfc2_ppm),
-        with("α", r.alpha_per_s, 4, "1/s", |u| &u.alpha_per_s),
-        with("thermal delay time 1/α", r.thermal_delay_s, 4, "s", |u| {
-            &u.thermal_delay_s
+        with("α", r.alpha_per_s, 4, "1/s", "alpha_per_s", |u| {
+            &u.alpha_per_s
         }),
+        with(
+            "thermal delay time 1/α",
+            r.thermal_delay_s,
+            4,
+            "s",
+            "thermal_delay_s",
+            |u| &u.thermal_delay_s,
+        ),
         row("thermal delay time 1/α", sig(r.thermal_delay_min, 4), "min"),
         row("installation angle θ", sig(r.theta_deg, 4), "deg"),
         with(
@@ -648,6 +713,7 @@ pub fn table_rows(r: &RunReport) -> Vec<Row> {
             r.dtheta_arcsec_per_h,
             3,
             "arcsec/h",
+            "dtheta_arcsec_per_h",
             |u| &u.dtheta_arcsec_per_h,
         ),
     ]);
@@ -831,15 +897,27 @@ pub fn text_report(report: &Report) -> String {
             ("ΔSFC2", "ppm", &s.dsfc2_ppm),
             ("dθ", "arcsec/h", &s.dtheta_arcsec_per_h),
         ] {
-            if let Some(sp) = spread {
-                let _ = writeln!(
-                    out,
-                    "  {label:<8} {} ± {} {unit}   ({} … {})",
-                    sig(sp.mean, 4),
-                    sp.std.map(|v| sig(v, 2)).unwrap_or_else(|| "–".into()),
-                    sig(sp.min, 4),
-                    sig(sp.max, 4)
-                );
+            match spread {
+                Some(sp) => {
+                    let _ = writeln!(
+                        out,
+                        "  {label:<8} {} ± {} {unit}   ({} … {}){}",
+                        sig(sp.mean, 4),
+                        sp.std.map(|v| sig(v, 2)).unwrap_or_else(|| "–".into()),
+                        sig(sp.min, 4),
+                        sig(sp.max, 4),
+                        match sp.left_out {
+                            0 => String::new(),
+                            k => format!(
+                                "; {k} run{} left out: not identifiable there",
+                                if k == 1 { "" } else { "s" }
+                            ),
+                        }
+                    );
+                }
+                None => {
+                    let _ = writeln!(out, "  {label:<8} – (no run identifies it)");
+                }
             }
         }
     }

@@ -226,6 +226,9 @@ pub enum RunIssue {
     /// A turntable faster than 1000 deg/s (period under 0.36 s): the
     /// period or time column may be in another unit.
     FastTurntable,
+    /// The rows are in reverse order (an export sorted newest first): the
+    /// time stamps fall by one period from row to row.
+    ReversedRows,
 }
 
 /// A finding about the run as a whole.
@@ -1131,6 +1134,29 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
     let mut time_restart = false;
     if run.form == RunForm::CountPeriod {
         if let Some(t) = file_time {
+            // Time stamps that fall by about a period on nearly every row:
+            // the rows are in reverse order, and the periods' order with
+            // them (the fit would run the warm-up backwards). Refused.
+            let falling = rows_where(1..n, |k| {
+                let step = t[k - 1] - t[k];
+                step > 0.5 * t_med && step < 1.5 * t_med
+            });
+            if n > 10 && falling.len() * 10 > 9 * (n - 1) {
+                f.run_finding(
+                    RunIssue::ReversedRows,
+                    Some(1),
+                    true,
+                    format!(
+                        "the rows are in reverse order: the time stamps fall by about one period from row to row ({} of {} rows; line {} has {} s, line {} has {} s); expected the first revolution first: sort the file by time (oldest first)",
+                        falling.len(),
+                        n - 1,
+                        f.line(0),
+                        format::sig(t[0], 9),
+                        f.line(1),
+                        format::sig(t[1], 9)
+                    ),
+                );
+            }
             // Time stamps that start again from the first one's: a second
             // run pasted after the first. Unambiguous: refused.
             let t0 = t[0];

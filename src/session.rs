@@ -769,15 +769,20 @@ impl Session {
             .filter_map(|e| e.outcome.as_ref().ok().map(|a| (e.id, a)))
             .collect();
         let reports: Vec<RunReport> = analysed.iter().map(|(_, a)| RunReport::from(*a)).collect();
-        // (heading, value of a run, significant digits).
-        type Quantity = (&'static str, fn(&RunReport) -> f64, usize);
+        // (heading, value of a run, significant digits, report key).
+        type Quantity = (&'static str, fn(&RunReport) -> f64, usize, &'static str);
         let quantities: [Quantity; 6] = [
-            ("α (1/s)", |r| r.alpha_per_s, 4),
-            ("1/α (s)", |r| r.thermal_delay_s, 4),
-            ("ΔSFC0 (ppm)", |r| r.dsfc0_ppm, 3),
-            ("ΔSFC1 (ppm/h)", |r| r.dsfc1_ppm_per_h, 3),
-            ("ΔSFC2 (ppm)", |r| r.dsfc2_ppm, 3),
-            ("dθ (″/h)", |r| r.dtheta_arcsec_per_h, 3),
+            ("α (1/s)", |r| r.alpha_per_s, 4, "alpha_per_s"),
+            ("1/α (s)", |r| r.thermal_delay_s, 4, "thermal_delay_s"),
+            ("ΔSFC0 (ppm)", |r| r.dsfc0_ppm, 3, "dsfc0_ppm"),
+            ("ΔSFC1 (ppm/h)", |r| r.dsfc1_ppm_per_h, 3, "dsfc1_ppm_per_h"),
+            ("ΔSFC2 (ppm)", |r| r.dsfc2_ppm, 3, "dsfc2_ppm"),
+            (
+                "dθ (″/h)",
+                |r| r.dtheta_arcsec_per_h,
+                3,
+                "dtheta_arcsec_per_h",
+            ),
         ];
         let terms = [
             CardTerm::Alpha,
@@ -810,7 +815,7 @@ impl Session {
                     .iter()
                     .zip(&stderr_of)
                     .zip(terms)
-                    .map(|(((_, f, d), se), term)| {
+                    .map(|(((_, f, d, _), se), term)| {
                         let (value, sigma, _) =
                             with_uncertainty(f(r), se(r).unwrap_or(f64::NAN), *d);
                         let (verdict, reason) = card_verdict(a, term);
@@ -829,7 +834,7 @@ impl Session {
             .collect();
         let spreads: Vec<Option<Spread>> = quantities
             .iter()
-            .map(|(_, f, _)| Spread::of(&reports.iter().map(f).collect::<Vec<_>>()))
+            .map(|&(_, f, _, key)| Spread::of_identified(&reports, key, f))
             .collect();
         let line = |label: &str, pick: &dyn Fn(&Spread) -> Option<f64>| {
             let mut row = vec![label.to_string()];
@@ -853,11 +858,19 @@ impl Session {
                 )
             }
         }));
-        let footer = vec![
+        let mut footer = vec![
             line("mean", &|s| Some(s.mean)),
             line("standard deviation (run to run)", &|s| s.std),
             reported,
         ];
+        if spreads.iter().flatten().any(|s| s.left_out > 0) {
+            let mut left = vec!["runs left out (not identifiable there)".to_string()];
+            left.extend(spreads.iter().map(|s| {
+                s.as_ref()
+                    .map_or_else(|| "all".to_string(), |s| s.left_out.to_string())
+            }));
+            footer.push(left);
+        }
         ComparisonView {
             columns,
             rows,
@@ -1117,7 +1130,13 @@ impl Session {
 /// (ΔSFC1 and dθ from b2, ΔSFC2 from the exponential, α and 1/α from the
 /// time constant), or the fit's problem when no verdicts were made.
 fn card_verdict(a: &RunAnalysis, term: CardTerm) -> (Verdict, String) {
+    let tau = a.terms.thermal_delay_s;
     match (&a.verdicts, term) {
+        (Some(v), CardTerm::Constant | CardTerm::Quadratic)
+            if !v.polynomial_identified(tau, a.duration_s()) =>
+        {
+            (Verdict::NotIdentifiable, v.polynomial_message(tau))
+        }
         (_, CardTerm::Constant) => (Verdict::Ok, String::new()),
         (Some(v), CardTerm::Alpha) if !v.alpha_identifiable => {
             (Verdict::NotIdentifiable, v.alpha_message.clone())
@@ -1189,6 +1208,52 @@ mod tests {
 
     fn json(outcome: &FileOutcome) -> String {
         report_of([outcome]).to_json()
+    }
+
+    #[test]
+    fn a_run_without_an_identifiable_alpha_marks_its_polynomial_terms_and_leaves_the_summary() {
+        // No scale-factor change at all: the 4-term fit's α runs to the
+        // longest time constant and b3·e^(−αt) takes over b1 and b2.
+        let flat = SimulationSpec {
+            dsfc1_ppm_per_h: 0.0,
+            dsfc2_ppm: 0.0,
+            ..SimulationSpec::paper_like(3)
+        };
+        let mut session = Session::new();
+        let paper = session.add_file("paper.csv", csv(&SimulationSpec::paper_like(1)));
+        let id = session.add_file("flat.csv", csv(&flat));
+        let view = session.run_view(id).unwrap();
+        let verdict = |label: &str| {
+            view.cards
+                .iter()
+                .find(|c| c.label.starts_with(label))
+                .map(|c| (c.verdict, c.reason.clone()))
+                .unwrap()
+        };
+        let (alpha, reason) = verdict("α");
+        assert_eq!(alpha, Verdict::NotIdentifiable, "{reason}");
+        let a = session.analysis(id).unwrap();
+        let long = a.terms.thermal_delay_s >= 0.1 * a.duration_s();
+        for label in ["ΔSFC0", "ΔSFC1", "dθ"] {
+            let (v, reason) = verdict(label);
+            assert_eq!(
+                v == Verdict::NotIdentifiable,
+                long,
+                "{label}: {v:?} {reason}"
+            );
+            if long {
+                assert!(reason.contains("trades off against b1 and b2"), "{reason}");
+            }
+        }
+        // The paper-like run alone makes the summary's 1/α and ΔSFC2.
+        let reports: Vec<RunReport> = [paper, id]
+            .iter()
+            .map(|&i| RunReport::from(session.analysis(i).unwrap()))
+            .collect();
+        let summary = crate::report::Summary::of(&reports, 0);
+        let tau = summary.thermal_delay_s.unwrap();
+        assert_eq!(tau.left_out, 1);
+        assert_eq!(tau.mean, reports[0].thermal_delay_s);
     }
 
     #[test]

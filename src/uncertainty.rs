@@ -505,6 +505,42 @@ pub struct TermVerdicts {
     pub alpha_message: String,
 }
 
+/// Fraction of the run below which a time constant that is not
+/// identifiable counts as short: the exponential is gone within the first
+/// part of the run and leaves b1 and b2 to the polynomial.
+pub const SHORT_TIME_CONSTANT_FRACTION: f64 = 0.1;
+
+impl TermVerdicts {
+    /// Whether the run determines b1 and b2 (ΔSFC0, ΔSFC1, dθ; Eq. 10).
+    /// Not when α is not identifiable at a long time constant: then
+    /// `b3·e^(−αt) ≈ b3 − αb3·t + ½α²b3·t²` trades off against b1 and b2,
+    /// and their values are whatever the exponential left (a run with no
+    /// scale-factor change at all gave ΔSFC0 = −297 ± 673 907 ppm).
+    pub fn polynomial_identified(&self, thermal_delay_s: f64, duration_s: f64) -> bool {
+        self.alpha_identifiable || thermal_delay_s < SHORT_TIME_CONSTANT_FRACTION * duration_s
+    }
+
+    /// Whether the run determines the reported quantity `key` (a key of
+    /// [`Uncertainties`]): α, 1/α and ΔSFC2 need an identifiable α, the
+    /// others [`TermVerdicts::polynomial_identified`].
+    pub fn identifies(&self, key: &str, thermal_delay_s: f64, duration_s: f64) -> bool {
+        match key {
+            "alpha_per_s" | "thermal_delay_s" | "dsfc2_ppm" => self.alpha_identifiable,
+            _ => self.polynomial_identified(thermal_delay_s, duration_s),
+        }
+    }
+
+    /// Why b1 and b2 are not identified (see
+    /// [`TermVerdicts::polynomial_identified`]).
+    pub fn polynomial_message(&self, thermal_delay_s: f64) -> String {
+        format!(
+            "not identifiable: α is not (1/α = {} s), and at so long a time constant b3·e^(−αt) ≈ b3 − αb3·t + ½α²b3·t² trades off against b1 and b2, so ΔSFC0, ΔSFC1 and dθ are whatever the exponential leaves ({})",
+            sig(thermal_delay_s, 3),
+            self.alpha_message
+        )
+    }
+}
+
 /// What is wrong with a fit that did not converge to an interior minimum.
 pub fn fit_status_problem(status: FitStatus) -> Option<&'static str> {
     match status {
@@ -576,14 +612,14 @@ pub fn verdicts(
         message: if exponential_supported {
             format!(
                 "ΔSFC2 term (exponential) supported (|z| = {} > {EXPONENTIAL_Z_THRESHOLD})",
-                crate::format::statistic(z_exp)
+                crate::format::statistic(z_exp.abs())
             )
         } else if !alpha_identifiable {
             "ΔSFC2 term (exponential) not supported by this run: α is not identifiable".to_string()
         } else {
             format!(
                 "ΔSFC2 term (exponential) not supported by this run (|z| = {} ≤ {EXPONENTIAL_Z_THRESHOLD})",
-                crate::format::statistic(z_exp)
+                crate::format::statistic(z_exp.abs())
             )
         },
         p_value: None,
