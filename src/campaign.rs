@@ -57,7 +57,9 @@ use crate::analysis::RunAnalysis;
 use crate::earth::{mean_rate_stderr_deg_h, vertical_earth_rate_deg_h};
 use crate::error::{Error, ErrorKind, Result};
 use crate::fit::StreamingQr;
-use crate::ingest::{comment_key_value, ColumnMapping, RunForm};
+use crate::ingest::{
+    comment_key_value, meta_field_of as field_of, ColumnMapping, MetaField as Field, RunForm,
+};
 use crate::pipeline::analyze_file;
 use crate::settings::Settings;
 use crate::stats::{median, student_t_quantile};
@@ -70,7 +72,7 @@ pub const CAMPAIGN_FORMAT: &str = "rlg-sfc-campaign/1";
 
 /// Relative difference between a given turntable rate and the one the
 /// periods measure above which the run is refused (a mislabelled file).
-pub const RATE_TOLERANCE: f64 = 0.01;
+pub const RATE_TOLERANCE: f64 = crate::ingest::RATE_COMMENT_TOLERANCE;
 
 /// The terms pooled across a gyro's runs, with their report keys.
 pub const POOLED_TERMS: [&str; 6] = [
@@ -85,47 +87,7 @@ pub const POOLED_TERMS: [&str; 6] = [
 /// The pooled terms that cannot be negative (a decay rate and its time).
 const POSITIVE_TERMS: [&str; 2] = ["alpha_per_s", "thermal_delay_s"];
 
-/// The turntable's sense against the gyro's positive input axis.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Direction {
-    /// Clockwise: positive counts, the gyro's positive sense.
-    Cw,
-    /// Counter-clockwise: negative counts.
-    Ccw,
-}
-
-impl Direction {
-    /// `cw`/`clockwise`/`+`/`+1`/`positive` or `ccw`/`counterclockwise`/
-    /// `counter-clockwise`/`acw`/`-`/`-1`/`negative`, any case.
-    pub fn from_text(text: &str) -> Option<Direction> {
-        let raw = text.trim();
-        let word = raw.to_lowercase().replace(['-', '_', ' '], "");
-        match (raw, word.as_str()) {
-            ("-1" | "-", _) => Some(Direction::Ccw),
-            (_, "cw" | "clockwise" | "+1" | "+" | "positive") => Some(Direction::Cw),
-            (_, "ccw" | "counterclockwise" | "anticlockwise" | "acw" | "negative") => {
-                Some(Direction::Ccw)
-            }
-            _ => None,
-        }
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Direction::Cw => "cw",
-            Direction::Ccw => "ccw",
-        }
-    }
-
-    /// s = +1 for cw, −1 for ccw.
-    pub fn sign(self) -> f64 {
-        match self {
-            Direction::Cw => 1.0,
-            Direction::Ccw => -1.0,
-        }
-    }
-}
+pub use crate::settings::Direction;
 
 /// What the words of a direction may be, for messages.
 const DIRECTION_WORDS: &str = "cw or ccw (also clockwise, counter-clockwise, +1, -1)";
@@ -162,33 +124,6 @@ impl RunMeta {
             turn_on: self.turn_on.or(other.turn_on),
             direction_source,
         }
-    }
-}
-
-/// The campaign field a key names (comment line or manifest column), keys
-/// lower-cased without `_`, `-` and spaces.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Field {
-    Serial,
-    Direction,
-    RateDegS,
-    SoakC,
-    TurnOn,
-}
-
-fn field_of(key: &str) -> Option<Field> {
-    let key = key.replace('-', "");
-    match key.as_str() {
-        "serial" | "gyroserial" | "serialnumber" | "gyro" | "sn" => Some(Field::Serial),
-        "direction" | "dir" | "sense" => Some(Field::Direction),
-        "ratedegs" | "ratedeg/s" | "rate(deg/s)" | "turntableratedegs" | "tableratedegs" => {
-            Some(Field::RateDegS)
-        }
-        "soakc" | "soak" | "soak(c)" | "soaktemperaturec" | "temperaturec" | "soaktempc" => {
-            Some(Field::SoakC)
-        }
-        "turnon" | "turnonid" | "poweron" => Some(Field::TurnOn),
-        _ => None,
     }
 }
 

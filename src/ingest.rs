@@ -737,7 +737,7 @@ fn run_of(
     mapping: &ColumnMapping,
 ) -> Result<Run> {
     let mut run = assign_columns(name, table, mapping)?;
-    comments.fill(&mut run);
+    comments.fill(&mut run)?;
     Ok(run)
 }
 
@@ -752,7 +752,7 @@ fn read_general(
     let comments = find_comments(name, bytes)?;
     let table = parse_table(name, bytes, delimiter, mapping)?;
     let mut run = assign_columns(name, table, mapping)?;
-    comments.fill(&mut run);
+    comments.fill(&mut run)?;
     Ok(run)
 }
 
@@ -934,10 +934,8 @@ impl RunReader {
         let comments = table.comments();
         let table = table.finish(ends_with_newline).ok()?;
         Some(
-            assign_columns(&self.name, table, &self.mapping).map(|mut run| {
-                comments.fill(&mut run);
-                run
-            }),
+            assign_columns(&self.name, table, &self.mapping)
+                .and_then(|mut run| comments.fill(&mut run).map(|()| run)),
         )
     }
 
@@ -1022,7 +1020,7 @@ pub(crate) fn looks_binary(bytes: &[u8]) -> bool {
 /// The settings a file gives in its comment lines: the first `# kn = …`
 /// and the first `# latitude = …` (a later K_n line that disagrees is
 /// kept for a note; later latitude lines are not read).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub(crate) struct FileComments {
     /// K_n (pulse/arcsec).
     pub kn: Option<f64>,
@@ -1032,6 +1030,16 @@ pub(crate) struct FileComments {
     pub kn_conflict: Option<(u64, f64)>,
     /// Latitude of the test site (deg).
     pub latitude_deg: Option<f64>,
+    /// The line of the latitude used.
+    pub latitude_line: u64,
+    /// The first later latitude line with another value: (line, latitude).
+    pub latitude_conflict: Option<(u64, f64)>,
+    /// The first line of each campaign key (`# direction`, `# rate_deg_s`,
+    /// `# serial`, …): (field, line, value as written).
+    pub meta: Vec<(MetaField, u64, String)>,
+    /// A later line of a campaign key with another value: (field, line,
+    /// value), at most one per field.
+    pub meta_conflicts: Vec<(MetaField, u64, String)>,
 }
 
 impl FileComments {
@@ -1043,6 +1051,10 @@ impl FileComments {
         let Some((key, value)) = comment_key_value(raw) else {
             return Ok(());
         };
+        if let Some(field) = meta_field_of(&key) {
+            self.read_meta(field, &value, line);
+            return Ok(());
+        }
         let unit_of = |stem: &str| {
             key == stem
                 || key.strip_prefix(stem).is_some_and(|rest| {
@@ -1076,11 +1088,19 @@ impl FileComments {
                 }
             }
         } else if unit_of("latitude") || unit_of("lat") {
-            if self.latitude_deg.is_some() {
+            if let Some(first) = self.latitude_deg {
+                if let Ok(v) = value.parse::<f64>() {
+                    if v != first && self.latitude_conflict.is_none() {
+                        self.latitude_conflict = Some((line, v));
+                    }
+                }
                 return Ok(());
             }
             match value.parse::<f64>() {
-                Ok(v) if crate::settings::check_latitude(v).is_ok() => self.latitude_deg = Some(v),
+                Ok(v) if crate::settings::check_latitude(v).is_ok() => {
+                    self.latitude_deg = Some(v);
+                    self.latitude_line = line;
+                }
                 _ => {
                     return Err(Error::at_value(
                         ErrorKind::Value,
@@ -1096,13 +1116,36 @@ impl FileComments {
         Ok(())
     }
 
+    /// A campaign key's line (`# direction = ccw`): the first of each key
+    /// is kept, a later one with another value noted.
+    fn read_meta(&mut self, field: MetaField, value: &str, line: u64) {
+        let value = value.trim();
+        if value.is_empty() {
+            return;
+        }
+        match self.meta.iter().find(|(f, _, _)| *f == field) {
+            None => self.meta.push((field, line, value.to_string())),
+            Some((_, _, first)) => {
+                if !first.eq_ignore_ascii_case(value)
+                    && !self.meta_conflicts.iter().any(|(f, _, _)| *f == field)
+                {
+                    self.meta_conflicts.push((field, line, value.to_string()));
+                }
+            }
+        }
+    }
+
     /// The first of each key in `other` that this one lacks.
     pub(crate) fn or(self, other: FileComments) -> FileComments {
         let other_disagrees = match (self.kn, other.kn) {
             (Some(a), Some(b)) if a != b => Some((other.kn_line, b)),
             _ => None,
         };
-        FileComments {
+        let latitude_disagrees = match (self.latitude_deg, other.latitude_deg) {
+            (Some(a), Some(b)) if a != b => Some((other.latitude_line, b)),
+            _ => None,
+        };
+        let mut merged = FileComments {
             kn: self.kn.or(other.kn),
             kn_line: if self.kn.is_some() {
                 self.kn_line
@@ -1111,11 +1154,28 @@ impl FileComments {
             },
             kn_conflict: self.kn_conflict.or(other_disagrees).or(other.kn_conflict),
             latitude_deg: self.latitude_deg.or(other.latitude_deg),
+            latitude_line: if self.latitude_deg.is_some() {
+                self.latitude_line
+            } else {
+                other.latitude_line
+            },
+            latitude_conflict: self
+                .latitude_conflict
+                .or(latitude_disagrees)
+                .or(other.latitude_conflict),
+            meta: self.meta,
+            meta_conflicts: self.meta_conflicts,
+        };
+        for (field, line, value) in other.meta.iter().chain(&other.meta_conflicts) {
+            merged.read_meta(*field, value, *line);
         }
+        merged
     }
 
-    /// Puts these settings into the run read from the same file.
-    fn fill(self, run: &mut Run) {
+    /// Puts these settings into the run read from the same file; a
+    /// `# direction` or `# rate_deg_s` line that the run contradicts is an
+    /// error (a comment block copied from another run's file).
+    fn fill(self, run: &mut Run) -> Result<()> {
         run.kn_from_file = self.kn;
         run.latitude_from_file = self.latitude_deg;
         if let (Some(kn), Some((line, other))) = (self.kn, self.kn_conflict) {
@@ -1126,6 +1186,124 @@ impl FileComments {
                 crate::format::given(other)
             ));
         }
+        if let (Some(lat), Some((line, other))) = (self.latitude_deg, self.latitude_conflict) {
+            run.notes.push(format!(
+                "the file's latitude lines disagree: line {} gives {}°, line {line} {}°; the first is used where the latitude comes from the file (two files appended?)",
+                self.latitude_line,
+                crate::format::given(lat),
+                crate::format::given(other)
+            ));
+        }
+        for (field, line, other) in &self.meta_conflicts {
+            if let Some((_, first_line, first)) = self.meta.iter().find(|(f, _, _)| f == field) {
+                run.notes.push(format!(
+                    "the file's {} lines disagree: line {first_line} gives {first}, line {line} {other}; the first is used (two files appended?)",
+                    field.comment_key()
+                ));
+            }
+        }
+        let name = run.name.clone();
+        for (field, line, value) in &self.meta {
+            match field {
+                MetaField::Direction if run.form != RunForm::TimeRate => {
+                    let counted = if run.counts_negated {
+                        crate::settings::Direction::Ccw
+                    } else {
+                        crate::settings::Direction::Cw
+                    };
+                    if let Some(d) = crate::settings::Direction::from_text(value) {
+                        if d != counted {
+                            return Err(Error::at_value(
+                                ErrorKind::Value,
+                                &name,
+                                *line,
+                                "# direction",
+                                value,
+                                format!(
+                                    "a direction that matches the counts: {} disagrees with the sign of the counts, {} counts are a {} run (give the direction that matches the counts, or none: it is taken from their sign)",
+                                    d.name(),
+                                    if run.counts_negated { "negative" } else { "positive" },
+                                    counted.name()
+                                ),
+                            ));
+                        }
+                    }
+                }
+                MetaField::RateDegS => {
+                    let given = value
+                        .split_whitespace()
+                        .next()
+                        .and_then(|v| v.parse::<f64>().ok());
+                    let mean_period_s =
+                        run.period_s.iter().sum::<f64>() / run.period_s.len().max(1) as f64;
+                    let measured = 360.0 / mean_period_s;
+                    if let Some(given) = given.filter(|g| g.is_finite() && *g > 0.0) {
+                        if measured.is_finite()
+                            && (given / measured - 1.0).abs() > RATE_COMMENT_TOLERANCE
+                        {
+                            return Err(Error::at_value(
+                                ErrorKind::Value,
+                                &name,
+                                *line,
+                                "# rate_deg_s",
+                                value,
+                                format!(
+                                    "the turntable rate the periods measure, {} deg/s (within {}%): is the comment line for another file, or are the periods in another unit, or is a row more than one revolution?",
+                                    crate::format::sig(measured, 6),
+                                    RATE_COMMENT_TOLERANCE * 100.0
+                                ),
+                            ));
+                        }
+                    }
+                }
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The campaign field a key names (comment line or manifest column), keys
+/// lower-cased without `_`, `-` and spaces.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum MetaField {
+    Serial,
+    Direction,
+    RateDegS,
+    SoakC,
+    TurnOn,
+}
+
+impl MetaField {
+    /// The comment key as the README writes it.
+    pub(crate) fn comment_key(self) -> &'static str {
+        match self {
+            MetaField::Serial => "# serial",
+            MetaField::Direction => "# direction",
+            MetaField::RateDegS => "# rate_deg_s",
+            MetaField::SoakC => "# soak_c",
+            MetaField::TurnOn => "# turn_on",
+        }
+    }
+}
+
+/// Relative difference between a `# rate_deg_s` line and the rate the
+/// periods measure above which the file is refused (as a campaign's).
+pub const RATE_COMMENT_TOLERANCE: f64 = 0.01;
+
+pub(crate) fn meta_field_of(key: &str) -> Option<MetaField> {
+    let key = key.replace('-', "");
+    match key.as_str() {
+        "serial" | "gyroserial" | "serialnumber" | "gyro" | "sn" => Some(MetaField::Serial),
+        "direction" | "dir" | "sense" => Some(MetaField::Direction),
+        "ratedegs" | "ratedeg/s" | "rate(deg/s)" | "turntableratedegs" | "tableratedegs" => {
+            Some(MetaField::RateDegS)
+        }
+        "soakc" | "soak" | "soak(c)" | "soaktemperaturec" | "temperaturec" | "soaktempc" => {
+            Some(MetaField::SoakC)
+        }
+        "turnon" | "turnonid" | "poweron" => Some(MetaField::TurnOn),
+        _ => None,
     }
 }
 
@@ -2015,13 +2193,27 @@ fn check_period_unit(
     if (MIN_PERIOD_S..=MAX_PERIOD_S).contains(&med) {
         return Ok(());
     }
-    let looks_like = if (MIN_PERIOD_S..=MAX_PERIOD_S).contains(&(med * 1e-3)) {
+    // "Periods" that rise on nearly every row are time stamps (a column
+    // mix-up), whatever their unit.
+    let rising = period_s.windows(2).filter(|w| w[1] > w[0]).count();
+    let looks_like = if stem == "period"
+        && period_s.len() > 10
+        && rising * 100 >= 99 * (period_s.len() - 1)
+    {
+        format!(
+            "but the column rises on {rising} of {} rows, from {} to {}, as time stamps do: if it holds the time of each revolution, name it \"time_s\" (or choose it with the column mapping options)",
+            period_s.len() - 1,
+            crate::format::sig(period_s[0], 6),
+            crate::format::sig(period_s[period_s.len() - 1], 6)
+        )
+    } else if (MIN_PERIOD_S..=MAX_PERIOD_S).contains(&(med * 1e-3)) {
         format!(
             "which looks like milliseconds: if so, name the column \"{stem}_ms\" or \"{stem} (ms)\""
         )
     } else if (MIN_PERIOD_S..=MAX_PERIOD_S).contains(&(med * 1e-6)) {
         format!(
-            "which looks like microseconds: if so, name the column \"{stem}_us\" or \"{stem} (us)\""
+            "which looks like microseconds: if so, name the column \"{stem}_us\" or \"{stem} (us)\" (if it counts the ticks of a timer instead, divide by the timer's frequency: a 10 MHz timer gives {} s)",
+            crate::format::sig(med * 1e-7, 4)
         )
     } else if med < MIN_PERIOD_S {
         format!(

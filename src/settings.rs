@@ -224,3 +224,45 @@ mod tests {
         );
     }
 }
+
+/// The turntable's sense against the gyro's positive input axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Direction {
+    /// Clockwise: positive counts, the gyro's positive sense.
+    Cw,
+    /// Counter-clockwise: negative counts.
+    Ccw,
+}
+
+impl Direction {
+    /// `cw`/`clockwise`/`+`/`+1`/`positive` or `ccw`/`counterclockwise`/
+    /// `counter-clockwise`/`acw`/`-`/`-1`/`negative`, any case.
+    pub fn from_text(text: &str) -> Option<Direction> {
+        let raw = text.trim();
+        let word = raw.to_lowercase().replace(['-', '_', ' '], "");
+        match (raw, word.as_str()) {
+            ("-1" | "-", _) => Some(Direction::Ccw),
+            (_, "cw" | "clockwise" | "+1" | "+" | "positive") => Some(Direction::Cw),
+            (_, "ccw" | "counterclockwise" | "anticlockwise" | "acw" | "negative") => {
+                Some(Direction::Ccw)
+            }
+            _ => None,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Direction::Cw => "cw",
+            Direction::Ccw => "ccw",
+        }
+    }
+
+    /// s = +1 for cw, −1 for ccw.
+    pub fn sign(self) -> f64 {
+        match self {
+            Direction::Cw => 1.0,
+            Direction::Ccw => -1.0,
+        }
+    }
+}

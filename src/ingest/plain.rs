@@ -102,14 +102,14 @@ impl PlainTable {
             }
             self.lines.append(&rest.lines);
         }
-        self.comments = self.comments.or(rest.comments);
+        self.comments = std::mem::take(&mut self.comments).or(rest.comments);
         Ok(())
     }
 
     /// K_n and the latitude from the first `# kn = …` and `# latitude = …`
     /// comment lines.
     pub(super) fn comments(&self) -> FileComments {
-        self.comments
+        self.comments.clone()
     }
 
     /// Reads one line (`raw` without its `\n`) at 1-based line `line`.
