@@ -1566,13 +1566,14 @@ fn parse_table(
                 _ if soft.get(k).copied().unwrap_or(false) => {}
                 _ => {
                     let column = column_label(&headers, k);
+                    let text = decode_text(field);
                     bad = Some(Error::at_value(
                         ErrorKind::Value,
                         name,
                         line,
                         &column,
-                        &decode_text(field),
-                        "a finite number",
+                        &text,
+                        number_expected(&text, headers.as_deref(), delimiter),
                     ));
                     break;
                 }
@@ -1611,6 +1612,35 @@ fn parse_table(
         lines,
         notes,
     })
+}
+
+/// What a field that is not a number should have been, with the likeliest
+/// reason when the text shows one: a date-time, the header again (two
+/// files appended), a decimal comma outside a `;` file.
+fn number_expected(text: &str, headers: Option<&[String]>, delimiter: Delimiter) -> String {
+    let t = text.trim();
+    let bytes = t.as_bytes();
+    let date_like = bytes.len() >= 8
+        && bytes[..4].iter().all(u8::is_ascii_digit)
+        && matches!(bytes[4], b'-' | b'/' | b'.');
+    let clock_like = t.split(':').count() >= 3
+        && t.split(':')
+            .all(|p| !p.is_empty() && p.chars().all(|c| c.is_ascii_digit() || c == '.'));
+    if date_like || clock_like {
+        "a finite number (date-times and clock times are not read: write the time as seconds since the start, e.g. a column \"time_s\", or leave the column out)".to_string()
+    } else if headers.is_some_and(|h| {
+        h.iter()
+            .any(|h| !h.trim().is_empty() && h.trim().eq_ignore_ascii_case(t))
+    }) {
+        "a finite number; this line repeats the header (two files appended? analyse them separately)".to_string()
+    } else if delimiter != Delimiter::Semicolon
+        && t.contains(',')
+        && t.replacen(',', ".", 1).parse::<f64>().is_ok()
+    {
+        "a finite number with a decimal point (a decimal comma is read only in files separated by ';')".to_string()
+    } else {
+        "a finite number".to_string()
+    }
 }
 
 /// The fields of one record as byte slices, without a per-row allocation.
@@ -1845,13 +1875,31 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
             ));
         }
     }
-    for (role, column) in [
+    let mapped = [
         (ColumnRole::Time, mapping.time),
         (ColumnRole::Count, mapping.count),
         (ColumnRole::Period, mapping.period),
         (ColumnRole::Rate, mapping.rate),
         (ColumnRole::Temperature, mapping.temperature),
-    ] {
+    ];
+    for (i, (role, column)) in mapped.iter().enumerate() {
+        if let Some((other, _)) = mapped[..i]
+            .iter()
+            .find(|(_, c)| column.is_some() && c == column)
+        {
+            return Err(Error::file(
+                ErrorKind::Columns,
+                name,
+                format!(
+                    "column {} was chosen for two roles, the {} and the {}; expected one column per role",
+                    column.unwrap_or(0),
+                    other.label(),
+                    role.label()
+                ),
+            ));
+        }
+    }
+    for (role, column) in mapped {
         if let Some(c) = column {
             if c == 0 || c > width {
                 return Err(Error::file(
@@ -1867,6 +1915,16 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
                 if matches!(r, Some((existing, _)) if *existing == role) {
                     *r = None;
                 }
+            }
+            if let Some((named, _)) =
+                roles[c - 1].filter(|(named, _)| *named != role && *named != ColumnRole::Index)
+            {
+                notes.push(format!(
+                    "column {c} ({}) is read as the {} (column mapping), not as the {} its header names",
+                    column_label(&headers, c - 1),
+                    role.label(),
+                    named.label()
+                ));
             }
             roles[c - 1] = Some((role, 1.0));
         }
@@ -1961,6 +2019,12 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
     let described = describe_columns(&headers, &roles);
     let mut negated = false;
 
+    // A rate column beside counts is not used (the rates come from the
+    // counts): said, so that a rate column meant to be the data is not
+    // silently passed over.
+    let unused_rate = rate
+        .filter(|_| count_v.is_some())
+        .map(|(k, _)| column_label(&headers, k));
     let (form, period_s, count_v, rate_v) = match (count_v, period_v, time_s.as_deref(), rate_v) {
         (Some(mut counts), Some(period_s), _, _) => {
             check_periods(name, &period_s, &lines, &label(period.unwrap_or_default()))?;
@@ -2009,6 +2073,11 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
             ))
         }
     };
+    if let Some(column) = unused_rate {
+        notes.push(format!(
+            "column {column} (a rate) is not used: the rates come from the counts and periods"
+        ));
+    }
     if let Some(t) = time_s.as_mut() {
         let skip = t.len() - period_s.len();
         t.drain(..skip);
@@ -2251,6 +2320,32 @@ fn check_counts(
     notes: &mut Vec<String>,
 ) -> Result<bool> {
     let negative = counts.first().is_some_and(|&c| c < 0.0);
+    // A counter's readings instead of the pulses of each revolution: the
+    // column rises on every row, by about its first value, to many times
+    // that value.
+    let n = counts.len();
+    if n > 10 {
+        let rising = counts
+            .windows(2)
+            .filter(|w| w[1].abs() > w[0].abs())
+            .count();
+        let (first, last) = (counts[0].abs(), counts[n - 1].abs());
+        if rising * 100 >= 99 * (n - 1) && last > 0.5 * n as f64 * first && first > 0.0 {
+            return Err(Error::at_value(
+                ErrorKind::Value,
+                name,
+                lines.line(n - 1),
+                column,
+                &crate::format::count(counts[n - 1]),
+                format!(
+                    "the pulses of each revolution, but the column rises on {rising} of {} rows, from {} on line {} to this, as a counter's readings do: give the differences of consecutive readings (the pulses per revolution) instead",
+                    n - 1,
+                    crate::format::count(counts[0]),
+                    lines.line(0)
+                ),
+            ));
+        }
+    }
     for (k, &c) in counts.iter().enumerate() {
         if c.fract() != 0.0 || c == 0.0 || (c < 0.0) != negative || !c.is_finite() {
             let expected = if c.fract() == 0.0 && c != 0.0 && c.is_finite() {
@@ -2267,7 +2362,7 @@ fn check_counts(
                 name,
                 lines.line(k),
                 column,
-                &crate::format::given(c),
+                &crate::format::count(c),
                 expected,
             ));
         }
