@@ -84,6 +84,10 @@ pub enum Decimals {
 
 /// `value` rounded as [`with_uncertainty`] rounded its quantity.
 pub fn fixed(value: f64, decimals: Decimals) -> String {
+    if value.is_infinite() {
+        // The open end of an interval.
+        return if value > 0.0 { "∞" } else { "−∞" }.to_string();
+    }
     if !value.is_finite() {
         return format!("{value}");
     }
@@ -212,6 +216,7 @@ mod tests {
         let (_, _, d) = with_uncertainty(1.234e-6, 2.3e-8, 3);
         assert_eq!(fixed(4.786e35, d), "4.786e35");
         assert_eq!(fixed(1.3e-6, d), "1.300e-6");
+        assert_eq!(fixed(f64::INFINITY, d), "∞");
     }
 
     #[test]

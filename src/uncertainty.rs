@@ -534,9 +534,8 @@ impl TermVerdicts {
     /// [`TermVerdicts::polynomial_identified`]).
     pub fn polynomial_message(&self, thermal_delay_s: f64) -> String {
         format!(
-            "not identifiable: α is not (1/α = {} s), and at so long a time constant b3·e^(−αt) ≈ b3 − αb3·t + ½α²b3·t² trades off against b1 and b2, so ΔSFC0, ΔSFC1 and dθ are whatever the exponential leaves ({})",
-            sig(thermal_delay_s, 3),
-            self.alpha_message
+            "not identifiable: α is not (1/α = {} s), and at so long a time constant b3·e^(−αt) ≈ b3 − αb3·t + ½α²b3·t² trades off against b1 and b2",
+            sig(thermal_delay_s, 3)
         )
     }
 }
