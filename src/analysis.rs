@@ -38,9 +38,9 @@ use crate::units::ARCSEC_PER_REV;
 /// natively, more than the rest of the analysis).
 pub const ML_BY_DEFAULT_MAX_REVOLUTIONS: usize = 200_000;
 
-/// Largest tilt of the sensitive axis (deg) that the bias against the Earth
-/// rate may imply before a note: a turntable mount is off by arcminutes.
-pub const MAX_PLAUSIBLE_TILT_DEG: f64 = 5.0;
+/// The mean output may be between 1/5 and 5 times the Earth rate its axis
+/// sees (where that is at least 1 deg/h) before a note.
+pub const EARTH_RATE_RATIO_LIMIT: f64 = 5.0;
 
 /// Everything computed for one run.
 #[derive(Debug, Clone, PartialEq)]
@@ -620,20 +620,23 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
             duration_s,
         )
     });
-    // A bias that would need the axis tilted by degrees is more likely a
-    // wrong latitude, direction or period unit than a mount (the paper's
-    // 0.265 deg/h is a tilt of 0.07°).
+    // A mean output of a fraction or a multiple of the Earth rate is more
+    // likely a wrong latitude, direction or period unit than a gyro (the
+    // paper's is 1.04 Ω_e; a scale-factor error of 1 ppm at 250 deg/s adds
+    // only 0.9 deg/h).
     if let Some(e) = earth.as_ref() {
-        let tilt_deg = e.implied_tilt_arcsec.map(|t| t / 3600.0);
+        let ratio = input_sign * mean_rate / e.earth_rate_deg_h;
         let significant = !(e.bias_ci95[0] <= 0.0 && 0.0 <= e.bias_ci95[1]);
-        if let Some(tilt) = tilt_deg.filter(|t| significant && t.abs() > MAX_PLAUSIBLE_TILT_DEG) {
+        if significant
+            && e.earth_rate_deg_h.abs() >= 1.0
+            && !(1.0 / EARTH_RATE_RATIO_LIMIT..=EARTH_RATE_RATIO_LIMIT).contains(&ratio)
+        {
             notes.push(format!(
-                "the mean output Ω_m = {} deg/h is {} deg/h from the Earth rate Ω_e = {} deg/h at latitude {}°: as a tilt of the sensitive axis that is {}°, more than a mount is off; check the latitude, the direction of rotation and the unit of the periods (periods 10× too long make Ω_m 10× too small)",
+                "the mean output Ω_m = {} deg/h is {}× the Earth rate Ω_e = {} deg/h at latitude {}°, which a gyro's bias does not explain: check the latitude, the direction of rotation and the unit of the periods (periods 10× too long make Ω_m 10× too small)",
                 crate::format::sig(input_sign * mean_rate, 5),
-                crate::format::sig(e.bias_deg_h, 3),
+                crate::format::sig(ratio, 3),
                 crate::format::sig(e.earth_rate_deg_h, 4),
-                crate::format::given(e.latitude_deg),
-                crate::format::sig(tilt, 3)
+                crate::format::given(e.latitude_deg)
             ));
         }
     }

@@ -58,9 +58,10 @@ use crate::earth::{mean_rate_stderr_deg_h, vertical_earth_rate_deg_h};
 use crate::error::{Error, ErrorKind, Result};
 use crate::fit::StreamingQr;
 use crate::ingest::{
-    comment_key_value, meta_field_of as field_of, ColumnMapping, MetaField as Field, RunForm,
+    comment_key_value, meta_field_of as field_of, read_run, ColumnMapping, MetaField as Field,
+    RunForm,
 };
-use crate::pipeline::analyze_file;
+use crate::pipeline::analyze_run_owned;
 use crate::settings::Settings;
 use crate::stats::{median, student_t_quantile};
 use crate::uncertainty::Estimate;
@@ -89,8 +90,7 @@ const POSITIVE_TERMS: [&str; 2] = ["alpha_per_s", "thermal_delay_s"];
 
 pub use crate::settings::Direction;
 
-/// What the words of a direction may be, for messages.
-const DIRECTION_WORDS: &str = "cw or ccw (also clockwise, counter-clockwise, +1, -1)";
+use crate::settings::DIRECTION_WORDS;
 
 /// What distinguishes a run in a campaign; `None` where not given.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
@@ -632,8 +632,18 @@ pub fn campaign_file(
     settings: &Settings,
 ) -> Result<(CampaignRun, RunAnalysis)> {
     let comments = meta_of_comments(name, bytes)?;
+    let mut run = read_run(name, bytes, mapping)?;
+    // The manifest's value wins over the file's comment line, which is then
+    // not checked against the run.
+    run.comment_errors.retain(|(field, _)| {
+        given.is_none_or(|g| match field {
+            Field::Direction => g.direction.is_none(),
+            Field::RateDegS => g.rate_deg_s.is_none(),
+            _ => true,
+        })
+    });
     let meta = given.cloned().unwrap_or_default().or(comments);
-    let analysis = analyze_file(name, bytes, mapping, settings)?;
+    let analysis = analyze_run_owned(run, settings)?;
     let run = campaign_run(&analysis, &meta)?;
     Ok((run, analysis))
 }
@@ -1276,6 +1286,42 @@ impl Campaign {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_manifest_value_wins_over_a_contradicting_comment_line() {
+        let spec = crate::simulate::SimulationSpec {
+            revolutions: 3000,
+            ..crate::simulate::SimulationSpec::paper_like(2)
+        };
+        // A comment block copied from a counter-clockwise run at 100 deg/s
+        // above a clockwise run at 243 deg/s.
+        let text = format!(
+            "# direction = ccw\n# rate_deg_s = 100\n{}",
+            crate::simulate::simulate(&spec).to_csv()
+        );
+        let (mapping, settings) = (ColumnMapping::default(), Settings::default());
+        let alone = campaign_file("copied.csv", text.as_bytes(), None, &mapping, &settings);
+        let e = alone.err().expect("refused without a manifest");
+        assert_eq!(
+            (e.line, e.column.as_deref()),
+            (Some(1), Some("# direction")),
+            "{e}"
+        );
+        let manifest = RunMeta {
+            direction: Some(Direction::Cw),
+            rate_deg_s: Some(243.2),
+            ..RunMeta::default()
+        };
+        let (run, _) = campaign_file(
+            "copied.csv",
+            text.as_bytes(),
+            Some(&manifest),
+            &mapping,
+            &settings,
+        )
+        .expect("the manifest's values win");
+        assert_eq!(run.direction, Direction::Cw);
+    }
 
     #[test]
     fn a_run_of_negligible_weight_is_left_out_of_the_pool() {

@@ -364,6 +364,13 @@ pub struct Run {
     pub temperature: Option<Temperatures>,
     /// What was inferred or dropped while reading, in plain words.
     pub notes: Vec<String>,
+    /// Comment lines the file contradicts or that cannot be read (a
+    /// `# direction` against the sign of the counts, a `# rate_deg_s` the
+    /// periods do not measure, an unreadable value), each with its error:
+    /// the pipeline refuses the run with the first, unless a campaign's
+    /// manifest gives that key itself (its value wins).
+    #[serde(skip)]
+    pub comment_errors: Vec<(MetaField, Error)>,
 }
 
 /// A run's temperature columns (°C), one value per revolution each, at the
@@ -420,6 +427,7 @@ impl Run {
             kn_from_file: self.kn_from_file,
             latitude_from_file: self.latitude_from_file,
             counts_negated: self.counts_negated,
+            comment_errors: self.comment_errors.clone(),
             temperature: self.temperature.as_ref().map(|t| Temperatures {
                 columns: t.columns.clone(),
                 values_c: t.values_c.iter().map(cut).collect(),
@@ -1126,7 +1134,7 @@ impl FileComments {
         match self.meta.iter().find(|(f, _, _)| *f == field) {
             None => self.meta.push((field, line, value.to_string())),
             Some((_, _, first)) => {
-                if !first.eq_ignore_ascii_case(value)
+                if !field.same_value(first, value)
                     && !self.meta_conflicts.iter().any(|(f, _, _)| *f == field)
                 {
                     self.meta_conflicts.push((field, line, value.to_string()));
@@ -1202,63 +1210,15 @@ impl FileComments {
                 ));
             }
         }
-        let name = run.name.clone();
-        for (field, line, value) in &self.meta {
-            match field {
-                MetaField::Direction if run.form != RunForm::TimeRate => {
-                    let counted = if run.counts_negated {
-                        crate::settings::Direction::Ccw
-                    } else {
-                        crate::settings::Direction::Cw
-                    };
-                    if let Some(d) = crate::settings::Direction::from_text(value) {
-                        if d != counted {
-                            return Err(Error::at_value(
-                                ErrorKind::Value,
-                                &name,
-                                *line,
-                                "# direction",
-                                value,
-                                format!(
-                                    "a direction that matches the counts: {} disagrees with the sign of the counts, {} counts are a {} run (give the direction that matches the counts, or none: it is taken from their sign)",
-                                    d.name(),
-                                    if run.counts_negated { "negative" } else { "positive" },
-                                    counted.name()
-                                ),
-                            ));
-                        }
-                    }
-                }
-                MetaField::RateDegS => {
-                    let given = value
-                        .split_whitespace()
-                        .next()
-                        .and_then(|v| v.parse::<f64>().ok());
-                    let mean_period_s =
-                        run.period_s.iter().sum::<f64>() / run.period_s.len().max(1) as f64;
-                    let measured = 360.0 / mean_period_s;
-                    if let Some(given) = given.filter(|g| g.is_finite() && *g > 0.0) {
-                        if measured.is_finite()
-                            && (given / measured - 1.0).abs() > RATE_COMMENT_TOLERANCE
-                        {
-                            return Err(Error::at_value(
-                                ErrorKind::Value,
-                                &name,
-                                *line,
-                                "# rate_deg_s",
-                                value,
-                                format!(
-                                    "the turntable rate the periods measure, {} deg/s (within {}%): is the comment line for another file, or are the periods in another unit, or is a row more than one revolution?",
-                                    crate::format::sig(measured, 6),
-                                    RATE_COMMENT_TOLERANCE * 100.0
-                                ),
-                            ));
-                        }
-                    }
-                }
-                _ => {}
-            }
-        }
+        run.comment_errors = self
+            .meta
+            .iter()
+            .filter_map(|(field, line, value)| {
+                check_comment(run, *field, *line, value)
+                    .err()
+                    .map(|e| (*field, e))
+            })
+            .collect();
         Ok(())
     }
 }
@@ -1266,7 +1226,7 @@ impl FileComments {
 /// The campaign field a key names (comment line or manifest column), keys
 /// lower-cased without `_`, `-` and spaces.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) enum MetaField {
+pub enum MetaField {
     Serial,
     Direction,
     RateDegS,
@@ -1285,6 +1245,101 @@ impl MetaField {
             MetaField::TurnOn => "# turn_on",
         }
     }
+}
+
+impl MetaField {
+    /// Whether two values of this key say the same (`20` and `20.0`, `cw`
+    /// and `clockwise`).
+    fn same_value(self, a: &str, b: &str) -> bool {
+        let number = |v: &str| {
+            v.split_whitespace()
+                .next()
+                .and_then(|t| t.parse::<f64>().ok())
+        };
+        match self {
+            MetaField::RateDegS | MetaField::SoakC => match (number(a), number(b)) {
+                (Some(x), Some(y)) => x == y,
+                _ => a.eq_ignore_ascii_case(b),
+            },
+            MetaField::Direction => {
+                match (
+                    crate::settings::Direction::from_text(a),
+                    crate::settings::Direction::from_text(b),
+                ) {
+                    (Some(x), Some(y)) => x == y,
+                    _ => a.eq_ignore_ascii_case(b),
+                }
+            }
+            MetaField::Serial | MetaField::TurnOn => a.trim() == b.trim(),
+        }
+    }
+}
+
+/// A `# direction` or `# rate_deg_s` comment line against the run read
+/// from the same file: its value must read, and agree with the sign of the
+/// counts or the rate the periods measure (their median, which a stall or
+/// a missed trigger does not move).
+fn check_comment(run: &Run, field: MetaField, line: u64, value: &str) -> Result<()> {
+    let error = |column: &str, expected: String| {
+        Err(Error::at_value(
+            ErrorKind::Value,
+            &run.name,
+            line,
+            column,
+            value,
+            expected,
+        ))
+    };
+    match field {
+        MetaField::Direction => {
+            let Some(d) = crate::settings::Direction::from_text(value) else {
+                return error("# direction", crate::settings::DIRECTION_WORDS.to_string());
+            };
+            let counted = if run.counts_negated {
+                crate::settings::Direction::Ccw
+            } else {
+                crate::settings::Direction::Cw
+            };
+            if run.form != RunForm::TimeRate && d != counted {
+                return error(
+                    "# direction",
+                    format!(
+                        "a direction that matches the counts: {} disagrees with the sign of the counts, {} counts are a {} run (give the direction that matches the counts, or none: it is taken from their sign)",
+                        d.name(),
+                        if run.counts_negated { "negative" } else { "positive" },
+                        counted.name()
+                    ),
+                );
+            }
+        }
+        MetaField::RateDegS => {
+            let given = value
+                .split_whitespace()
+                .next()
+                .and_then(|v| v.parse::<f64>().ok())
+                .filter(|g| g.is_finite() && *g > 0.0);
+            let Some(given) = given else {
+                return error(
+                    "# rate_deg_s",
+                    "the turntable rate in deg/s, a number above 0, e.g. \"# rate_deg_s = 200\""
+                        .to_string(),
+                );
+            };
+            let measured = 360.0 / median_of_mapped(&run.period_s, |v| v);
+            if measured.is_finite() && (given / measured - 1.0).abs() > RATE_COMMENT_TOLERANCE {
+                return error(
+                    "# rate_deg_s",
+                    format!(
+                        "the turntable rate the periods measure, {} deg/s (within {}%): is the comment line for another file, or are the periods in another unit, or is a row more than one revolution?",
+                        crate::format::sig(measured, 6),
+                        RATE_COMMENT_TOLERANCE * 100.0
+                    ),
+                );
+            }
+        }
+        _ => {}
+    }
+    Ok(())
 }
 
 /// Relative difference between a `# rate_deg_s` line and the rate the
@@ -1502,8 +1557,15 @@ fn parse_table(
                 .ok()
                 .and_then(|t| parse_number(t, delimiter))
         }));
+        // An empty last field on every line is a trailing delimiter.
+        let trailing_empty = fields.len() > 1
+            && fields
+                .iter()
+                .last()
+                .is_some_and(|f| f.trim_ascii().is_empty());
         if headers.is_none() && columns.is_empty() {
-            if numbers.iter().any(|n| n.is_none()) {
+            let named = numbers.len() - usize::from(trailing_empty);
+            if numbers[..named].iter().any(|n| n.is_none()) {
                 headers = Some(fields.iter().map(decode_text).collect());
                 width = fields.len();
                 continue;
@@ -1511,6 +1573,9 @@ fn parse_table(
             width = fields.len();
             columns = vec![Vec::new(); width];
             stored = stored_columns(None, width, mapping);
+            if trailing_empty && !mapping.chooses(width) {
+                stored[width - 1] = false;
+            }
             first_data_line = line;
         }
         if columns.is_empty() {
@@ -2117,6 +2182,7 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
         counts_negated: negated,
         temperature,
         notes,
+        comment_errors: Vec::new(),
     })
 }
 

@@ -96,6 +96,10 @@ fn with_screening(
 /// made one (`None` when the run is usable as it is) and its report, or
 /// why the run cannot be analysed.
 fn screened(run: &Run, settings: &Settings) -> Result<(Cleaned, ScreeningReport), Error> {
+    // A comment line the file contradicts (see `Run::comment_errors`).
+    if let Some((_, e)) = run.comment_errors.first() {
+        return Err(e.clone());
+    }
     let kn = settings.kn_pulse_per_arcsec.or(run.kn_from_file);
     let Screening {
         run: cleaned,

@@ -337,9 +337,13 @@ pub fn identified_values(
     value: fn(&RunReport) -> f64,
 ) -> (Vec<f64>, usize) {
     let (kept, left): (Vec<&RunReport>, Vec<&RunReport>) = runs.iter().partition(|r| {
-        r.terms
-            .as_ref()
-            .is_none_or(|v| v.identifies(key, r.thermal_delay_s, r.duration_s))
+        r.terms.as_ref().is_none_or(|v| {
+            let tau = crate::uncertainty::longest_thermal_delay_s(
+                r.thermal_delay_s,
+                r.uncertainty.as_ref(),
+            );
+            v.identifies(key, tau, r.duration_s)
+        })
     });
     (kept.into_iter().map(value).collect(), left.len())
 }
@@ -651,9 +655,13 @@ pub fn table_rows(r: &RunReport) -> Vec<Row> {
     }
     let u = r.uncertainty.as_ref();
     let identifies = |key: &str| {
-        r.terms
-            .as_ref()
-            .is_none_or(|v| v.identifies(key, r.thermal_delay_s, r.duration_s))
+        r.terms.as_ref().is_none_or(|v| {
+            let tau = crate::uncertainty::longest_thermal_delay_s(
+                r.thermal_delay_s,
+                r.uncertainty.as_ref(),
+            );
+            v.identifies(key, tau, r.duration_s)
+        })
     };
     let with = |quantity: &'static str,
                 value: f64,

@@ -1320,6 +1320,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         kn_from_file: run.kn_from_file,
         latitude_from_file: run.latitude_from_file,
         counts_negated: run.counts_negated,
+        comment_errors: run.comment_errors.clone(),
         temperature: temperature_in.map(|t| Temperatures {
             columns: t.columns.clone(),
             values_c: t
@@ -2145,6 +2146,7 @@ mod tests {
             line: (0..n as u64).map(|k| k + 2).collect(),
             kn_from_file: Some(2.1442501069),
             latitude_from_file: None,
+            comment_errors: Vec::new(),
             counts_negated: false,
             temperature: None,
             notes: vec![],

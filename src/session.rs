@@ -1131,11 +1131,12 @@ impl Session {
 /// time constant), or the fit's problem when no verdicts were made.
 fn card_verdict(a: &RunAnalysis, term: CardTerm) -> (Verdict, String) {
     let tau = a.terms.thermal_delay_s;
+    let longest = crate::uncertainty::longest_thermal_delay_s(tau, a.uncertainty.as_ref());
     match (&a.verdicts, term) {
         (Some(v), CardTerm::Constant | CardTerm::Quadratic)
-            if !v.polynomial_identified(tau, a.duration_s()) =>
+            if !v.polynomial_identified(longest, a.duration_s()) =>
         {
-            (Verdict::NotIdentifiable, v.polynomial_message(tau))
+            (Verdict::NotIdentifiable, v.polynomial_message(tau, longest))
         }
         (_, CardTerm::Constant) => (Verdict::Ok, String::new()),
         (Some(v), CardTerm::Alpha) if !v.alpha_identifiable => {

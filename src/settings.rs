@@ -266,3 +266,6 @@ impl Direction {
         }
     }
 }
+
+/// What the words of a direction may be, for messages.
+pub const DIRECTION_WORDS: &str = "cw or ccw (also clockwise, counter-clockwise, +1, -1)";

@@ -368,6 +368,7 @@ impl SimulatedRun {
             line: (0..self.count.len() as u64).map(|k| k + 3).collect(),
             kn_from_file: Some(self.spec.kn_pulse_per_arcsec),
             latitude_from_file: None,
+            comment_errors: Vec::new(),
             counts_negated: false,
             temperature: self.temperature_c.as_ref().map(|t| Temperatures {
                 columns: vec!["temp_c".to_string()],

@@ -510,9 +510,21 @@ pub struct TermVerdicts {
 /// part of the run and leaves b1 and b2 to the polynomial.
 pub const SHORT_TIME_CONSTANT_FRACTION: f64 = 0.1;
 
+/// The longest time constant a run allows (s): the larger of the estimate
+/// and the upper end of its 95% interval (an estimate of 40 s whose
+/// interval reaches 3·10⁵ s allows a long one).
+pub fn longest_thermal_delay_s(thermal_delay_s: f64, u: Option<&Uncertainties>) -> f64 {
+    match u.map(|u| u.thermal_delay_s.ci95[1]) {
+        Some(upper) if !(upper <= thermal_delay_s) => upper,
+        _ => thermal_delay_s,
+    }
+}
+
 impl TermVerdicts {
-    /// Whether the run determines b1 and b2 (ΔSFC0, ΔSFC1, dθ; Eq. 10).
-    /// Not when α is not identifiable at a long time constant: then
+    /// Whether the run determines b1 and b2 (ΔSFC0, ΔSFC1, dθ; Eq. 10);
+    /// `thermal_delay_s` the longest time constant the run allows
+    /// ([`longest_thermal_delay_s`]). Not when α is not identifiable at a
+    /// long time constant: then
     /// `b3·e^(−αt) ≈ b3 − αb3·t + ½α²b3·t²` trades off against b1 and b2,
     /// and their values are whatever the exponential left (a run with no
     /// scale-factor change at all gave ΔSFC0 = −297 ± 673 907 ppm).
@@ -532,9 +544,14 @@ impl TermVerdicts {
 
     /// Why b1 and b2 are not identified (see
     /// [`TermVerdicts::polynomial_identified`]).
-    pub fn polynomial_message(&self, thermal_delay_s: f64) -> String {
+    pub fn polynomial_message(&self, thermal_delay_s: f64, longest_s: f64) -> String {
+        let allowed = if longest_s > thermal_delay_s {
+            format!(", and the run allows {} s", sig(longest_s, 3))
+        } else {
+            String::new()
+        };
         format!(
-            "not identifiable: α is not (1/α = {} s), and at so long a time constant b3·e^(−αt) ≈ b3 − αb3·t + ½α²b3·t² trades off against b1 and b2",
+            "not identifiable: α is not (1/α = {} s{allowed}), and at so long a time constant b3·e^(−αt) ≈ b3 − αb3·t + ½α²b3·t² trades off against b1 and b2",
             sig(thermal_delay_s, 3)
         )
     }
