@@ -1,6 +1,8 @@
 //! The parameters a user sets — the nominal scale factor K_n and the
 //! installation angle θ — and the one check of both, shared by the
-//! analysis, the command line and the page.
+//! analysis, the command line and the page; and the turntable's
+//! [`Direction`], which a file's comment line, a campaign's manifest or the
+//! sign of the counts gives.
 
 use serde::Serialize;
 
