@@ -2,8 +2,9 @@
 //!
 //! Accepted, because labs write all of it: comma, semicolon (with decimal
 //! commas), tab or runs of spaces as delimiter; an optional header; a UTF-8
-//! BOM; CRLF; comment lines starting with `#` (a `# kn = 2.1442501069` line
-//! gives K_n); a truncated last line (dropped, with a note). Non-UTF-8
+//! BOM; CRLF; Excel's `sep=,` first line (skipped, with a note); comment
+//! lines starting with `#` (a `# kn = 2.1442501069` line gives K_n); a
+//! truncated last line (dropped, with a note). Non-UTF-8
 //! headers are read as Latin-1.
 //!
 //! Three forms of run (see [`RunForm`]): count + period, count + time stamps,
@@ -1546,6 +1547,11 @@ fn parse_table(
         if fields.iter().all(|f| f.is_empty()) {
             continue;
         }
+        // Excel's "sep=," first line names the delimiter; it is no header.
+        if headers.is_none() && columns.is_empty() && is_excel_sep_line(&fields) {
+            notes.push(format!("line {line}: Excel's \"sep=\" line, skipped"));
+            continue;
+        }
         // A bad row is only an error when another row follows it; a bad last
         // row without an end of line is a truncated write.
         if let Some(err) = pending_bad.take() {
@@ -1677,6 +1683,17 @@ fn parse_table(
         lines,
         notes,
     })
+}
+
+/// Excel's first line `sep=,` (or `sep=;`, `sep=\t`): one field that starts
+/// with `sep=`, the rest of the line empty.
+fn is_excel_sep_line(fields: &FieldList<'_>) -> bool {
+    let mut it = fields.iter();
+    let first = it.next().map(<[u8]>::trim_ascii).unwrap_or(b"");
+    first.len() <= 5
+        && first.len() >= 4
+        && first[..4].eq_ignore_ascii_case(b"sep=")
+        && it.all(|f| f.trim_ascii().is_empty())
 }
 
 /// What a field that is not a number should have been, with the likeliest

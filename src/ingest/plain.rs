@@ -143,8 +143,14 @@ impl PlainTable {
         if trimmed.is_empty() {
             return Ok(());
         }
-        if trimmed[0] == b'#' {
-            // A comment for the K_n scan but data for csv: leave it to csv.
+        if trimmed[0] == b'#'
+            || (self.headers.is_none()
+                && self.columns.is_empty()
+                && trimmed.len() >= 4
+                && trimmed[..4].eq_ignore_ascii_case(b"sep="))
+        {
+            // A comment for the K_n scan but data for csv, or Excel's
+            // "sep=" line: leave it to csv.
             return Err(NotPlain);
         }
         let delimiter = self.delimiter;
