@@ -1301,7 +1301,7 @@ mod tests {
         );
         let (mapping, settings) = (ColumnMapping::default(), Settings::default());
         let alone = campaign_file("copied.csv", text.as_bytes(), None, &mapping, &settings);
-        let e = alone.err().expect("refused without a manifest");
+        let e = alone.expect_err("refused without a manifest");
         assert_eq!(
             (e.line, e.column.as_deref()),
             (Some(1), Some("# direction")),
