@@ -513,11 +513,7 @@ pub struct TermValue {
 /// its periods).
 pub fn campaign_run(analysis: &RunAnalysis, meta: &RunMeta) -> Result<CampaignRun> {
     let name = analysis.name.as_str();
-    let counted = if analysis.counts_negated {
-        Direction::Ccw
-    } else {
-        Direction::Cw
-    };
+    let counted = Direction::of_counts(analysis.counts_negated);
     let direction = match meta.direction {
         Some(d) if d != counted && analysis.form != RunForm::TimeRate => {
             return Err(Error::file(

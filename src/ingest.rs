@@ -746,7 +746,7 @@ fn run_of(
     mapping: &ColumnMapping,
 ) -> Result<Run> {
     let mut run = assign_columns(name, table, mapping)?;
-    comments.fill(&mut run)?;
+    comments.fill(&mut run);
     Ok(run)
 }
 
@@ -761,7 +761,7 @@ fn read_general(
     let comments = find_comments(name, bytes)?;
     let table = parse_table(name, bytes, delimiter, mapping)?;
     let mut run = assign_columns(name, table, mapping)?;
-    comments.fill(&mut run)?;
+    comments.fill(&mut run);
     Ok(run)
 }
 
@@ -943,8 +943,10 @@ impl RunReader {
         let comments = table.comments();
         let table = table.finish(ends_with_newline).ok()?;
         Some(
-            assign_columns(&self.name, table, &self.mapping)
-                .and_then(|mut run| comments.fill(&mut run).map(|()| run)),
+            assign_columns(&self.name, table, &self.mapping).map(|mut run| {
+                comments.fill(&mut run);
+                run
+            }),
         )
     }
 
@@ -1026,29 +1028,56 @@ pub(crate) fn looks_binary(bytes: &[u8]) -> bool {
         .any(|&b| b == 0 || (b < 0x20 && !matches!(b, b'\t' | b'\n' | b'\r' | 0x0c)))
 }
 
-/// The settings a file gives in its comment lines: the first `# kn = …`
-/// and the first `# latitude = …` (a later K_n line that disagrees is
-/// kept for a note; later latitude lines are not read).
+/// The settings a file gives in its comment lines: the first `# kn = …`,
+/// the first `# latitude = …` and the first line of each campaign key (a
+/// later line of a key that disagrees is kept for a note).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub(crate) struct FileComments {
     /// K_n (pulse/arcsec).
-    pub kn: Option<f64>,
-    /// The line of the K_n used.
-    pub kn_line: u64,
-    /// The first later `# kn` line with another K_n: (line, K_n).
-    pub kn_conflict: Option<(u64, f64)>,
+    pub kn: FirstValue,
     /// Latitude of the test site (deg).
-    pub latitude_deg: Option<f64>,
-    /// The line of the latitude used.
-    pub latitude_line: u64,
-    /// The first later latitude line with another value: (line, latitude).
-    pub latitude_conflict: Option<(u64, f64)>,
+    pub latitude: FirstValue,
     /// The first line of each campaign key (`# direction`, `# rate_deg_s`,
     /// `# serial`, …): (field, line, value as written).
     pub meta: Vec<(MetaField, u64, String)>,
     /// A later line of a campaign key with another value: (field, line,
     /// value), at most one per field.
     pub meta_conflicts: Vec<(MetaField, u64, String)>,
+}
+
+/// The first value of a numeric comment key, its line, and the first later
+/// line with another value (kept for a note).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(crate) struct FirstValue {
+    pub value: Option<f64>,
+    pub line: u64,
+    pub conflict: Option<(u64, f64)>,
+}
+
+impl FirstValue {
+    /// A later line's value: noted when it differs from the first.
+    fn later(&mut self, value: f64, line: u64) {
+        if self.value.is_some_and(|first| first != value) && self.conflict.is_none() {
+            self.conflict = Some((line, value));
+        }
+    }
+
+    /// The first of the two, `other` read after `self`.
+    fn or(self, other: FirstValue) -> FirstValue {
+        let other_disagrees = match (self.value, other.value) {
+            (Some(a), Some(b)) if a != b => Some((other.line, b)),
+            _ => None,
+        };
+        FirstValue {
+            value: self.value.or(other.value),
+            line: if self.value.is_some() {
+                self.line
+            } else {
+                other.line
+            },
+            conflict: self.conflict.or(other_disagrees).or(other.conflict),
+        }
+    }
 }
 
 impl FileComments {
@@ -1072,18 +1101,19 @@ impl FileComments {
         };
         let value = value.split_whitespace().next().unwrap_or("");
         if key == "kn" || key.starts_with("kn(") || key.starts_with("kn[") {
-            if let Some(first) = self.kn {
+            if self.kn.value.is_some() {
                 if let Ok(kn) = value.parse::<f64>() {
-                    if kn != first && self.kn_conflict.is_none() {
-                        self.kn_conflict = Some((line, kn));
-                    }
+                    self.kn.later(kn, line);
                 }
                 return Ok(());
             }
             match value.parse::<f64>() {
                 Ok(kn) if kn.is_finite() && kn > 0.0 => {
-                    self.kn = Some(kn);
-                    self.kn_line = line;
+                    self.kn = FirstValue {
+                        value: Some(kn),
+                        line,
+                        conflict: None,
+                    };
                 }
                 _ => {
                     return Err(Error::at_value(
@@ -1097,18 +1127,19 @@ impl FileComments {
                 }
             }
         } else if unit_of("latitude") || unit_of("lat") {
-            if let Some(first) = self.latitude_deg {
+            if self.latitude.value.is_some() {
                 if let Ok(v) = value.parse::<f64>() {
-                    if v != first && self.latitude_conflict.is_none() {
-                        self.latitude_conflict = Some((line, v));
-                    }
+                    self.latitude.later(v, line);
                 }
                 return Ok(());
             }
             match value.parse::<f64>() {
                 Ok(v) if crate::settings::check_latitude(v).is_ok() => {
-                    self.latitude_deg = Some(v);
-                    self.latitude_line = line;
+                    self.latitude = FirstValue {
+                        value: Some(v),
+                        line,
+                        conflict: None,
+                    };
                 }
                 _ => {
                     return Err(Error::at_value(
@@ -1146,32 +1177,9 @@ impl FileComments {
 
     /// The first of each key in `other` that this one lacks.
     pub(crate) fn or(self, other: FileComments) -> FileComments {
-        let other_disagrees = match (self.kn, other.kn) {
-            (Some(a), Some(b)) if a != b => Some((other.kn_line, b)),
-            _ => None,
-        };
-        let latitude_disagrees = match (self.latitude_deg, other.latitude_deg) {
-            (Some(a), Some(b)) if a != b => Some((other.latitude_line, b)),
-            _ => None,
-        };
         let mut merged = FileComments {
             kn: self.kn.or(other.kn),
-            kn_line: if self.kn.is_some() {
-                self.kn_line
-            } else {
-                other.kn_line
-            },
-            kn_conflict: self.kn_conflict.or(other_disagrees).or(other.kn_conflict),
-            latitude_deg: self.latitude_deg.or(other.latitude_deg),
-            latitude_line: if self.latitude_deg.is_some() {
-                self.latitude_line
-            } else {
-                other.latitude_line
-            },
-            latitude_conflict: self
-                .latitude_conflict
-                .or(latitude_disagrees)
-                .or(other.latitude_conflict),
+            latitude: self.latitude.or(other.latitude),
             meta: self.meta,
             meta_conflicts: self.meta_conflicts,
         };
@@ -1181,24 +1189,25 @@ impl FileComments {
         merged
     }
 
-    /// Puts these settings into the run read from the same file; a
-    /// `# direction` or `# rate_deg_s` line that the run contradicts is an
-    /// error (a comment block copied from another run's file).
-    fn fill(self, run: &mut Run) -> Result<()> {
-        run.kn_from_file = self.kn;
-        run.latitude_from_file = self.latitude_deg;
-        if let (Some(kn), Some((line, other))) = (self.kn, self.kn_conflict) {
+    /// Puts these settings into the run read from the same file, with a
+    /// note for each key whose lines disagree; the `# direction` and
+    /// `# rate_deg_s` lines the run contradicts go into
+    /// [`Run::comment_errors`] (the pipeline refuses the run with them).
+    fn fill(self, run: &mut Run) {
+        run.kn_from_file = self.kn.value;
+        run.latitude_from_file = self.latitude.value;
+        if let (Some(kn), Some((line, other))) = (self.kn.value, self.kn.conflict) {
             run.notes.push(format!(
                 "the file's K_n lines disagree: line {} gives {} pulse/arcsec, line {line} {}; the first is used where K_n comes from the file",
-                self.kn_line,
+                self.kn.line,
                 crate::format::given(kn),
                 crate::format::given(other)
             ));
         }
-        if let (Some(lat), Some((line, other))) = (self.latitude_deg, self.latitude_conflict) {
+        if let (Some(lat), Some((line, other))) = (self.latitude.value, self.latitude.conflict) {
             run.notes.push(format!(
                 "the file's latitude lines disagree: line {} gives {}°, line {line} {}°; the first is used where the latitude comes from the file (two files appended?)",
-                self.latitude_line,
+                self.latitude.line,
                 crate::format::given(lat),
                 crate::format::given(other)
             ));
@@ -1220,7 +1229,6 @@ impl FileComments {
                     .map(|e| (*field, e))
             })
             .collect();
-        Ok(())
     }
 }
 
@@ -1296,11 +1304,7 @@ fn check_comment(run: &Run, field: MetaField, line: u64, value: &str) -> Result<
             let Some(d) = crate::settings::Direction::from_text(value) else {
                 return error("# direction", crate::settings::DIRECTION_WORDS.to_string());
             };
-            let counted = if run.counts_negated {
-                crate::settings::Direction::Ccw
-            } else {
-                crate::settings::Direction::Cw
-            };
+            let counted = crate::settings::Direction::of_counts(run.counts_negated);
             if run.form != RunForm::TimeRate && d != counted {
                 return error(
                     "# direction",
@@ -1390,7 +1394,7 @@ fn find_comments(name: &str, bytes: &[u8]) -> Result<FileComments> {
 /// K_n from the first `# kn = …` comment line of a file.
 #[cfg(test)]
 fn find_kn_comment(name: &str, bytes: &[u8]) -> Result<Option<f64>> {
-    find_comments(name, bytes).map(|c| c.kn)
+    find_comments(name, bytes).map(|c| c.kn.value)
 }
 
 /// Text of a line: UTF-8 when it is, otherwise Latin-1.
@@ -2774,11 +2778,11 @@ mod tests {
     fn latitude_comment_is_found_and_checked() {
         let text = b"# K_n: 2.1442501069\n# latitude = 28.2 deg N\nperiod,count\n1.48,2779123\n";
         let comments = find_comments("a.csv", text).unwrap();
-        assert_eq!(comments.kn, Some(2.1442501069));
-        assert_eq!(comments.latitude_deg, Some(28.2));
+        assert_eq!(comments.kn.value, Some(2.1442501069));
+        assert_eq!(comments.latitude.value, Some(28.2));
         let text = b"# lat(deg): -33.9\nperiod,count\n1.48,2779123\n";
         assert_eq!(
-            find_comments("a.csv", text).unwrap().latitude_deg,
+            find_comments("a.csv", text).unwrap().latitude.value,
             Some(-33.9)
         );
         let e = find_comments("a.csv", b"# latitude = 95\nperiod,count\n").unwrap_err();
@@ -2786,7 +2790,7 @@ mod tests {
         // A later line of the same key is not read.
         let text = b"# latitude = 28.2\n# latitude = 95\n";
         assert_eq!(
-            find_comments("a.csv", text).unwrap().latitude_deg,
+            find_comments("a.csv", text).unwrap().latitude.value,
             Some(28.2)
         );
         // Comment text that only mentions a latitude is no setting.

@@ -327,6 +327,22 @@ fn is_zero(n: &usize) -> bool {
     *n == 0
 }
 
+impl RunReport {
+    /// Whether this run determines the quantity `key` (a key of
+    /// [`Uncertainties`]) by its own verdicts
+    /// ([`crate::uncertainty::TermVerdicts::identifies`], with the longest
+    /// time constant its interval allows); a run without verdicts does.
+    pub fn identifies(&self, key: &str) -> bool {
+        self.terms.as_ref().is_none_or(|v| {
+            let tau = crate::uncertainty::longest_thermal_delay_s(
+                self.thermal_delay_s,
+                self.uncertainty.as_ref(),
+            );
+            v.identifies(key, tau, self.duration_s)
+        })
+    }
+}
+
 /// The values of `key` (a key of [`Uncertainties`]) over the runs that
 /// identify it, and how many runs were left out: a run whose α is not
 /// identifiable has a 1/α, a ΔSFC2 (and, at a long time constant, a ΔSFC0
@@ -336,15 +352,8 @@ pub fn identified_values(
     key: &str,
     value: fn(&RunReport) -> f64,
 ) -> (Vec<f64>, usize) {
-    let (kept, left): (Vec<&RunReport>, Vec<&RunReport>) = runs.iter().partition(|r| {
-        r.terms.as_ref().is_none_or(|v| {
-            let tau = crate::uncertainty::longest_thermal_delay_s(
-                r.thermal_delay_s,
-                r.uncertainty.as_ref(),
-            );
-            v.identifies(key, tau, r.duration_s)
-        })
-    });
+    let (kept, left): (Vec<&RunReport>, Vec<&RunReport>) =
+        runs.iter().partition(|r| r.identifies(key));
     (kept.into_iter().map(value).collect(), left.len())
 }
 
@@ -654,15 +663,6 @@ pub fn table_rows(r: &RunReport) -> Vec<Row> {
         rows.push(row(label[5], sig(f.rms_arcsec, 3), "arcsec"));
     }
     let u = r.uncertainty.as_ref();
-    let identifies = |key: &str| {
-        r.terms.as_ref().is_none_or(|v| {
-            let tau = crate::uncertainty::longest_thermal_delay_s(
-                r.thermal_delay_s,
-                r.uncertainty.as_ref(),
-            );
-            v.identifies(key, tau, r.duration_s)
-        })
-    };
     let with = |quantity: &'static str,
                 value: f64,
                 digits: usize,
@@ -675,7 +675,7 @@ pub fn table_rows(r: &RunReport) -> Vec<Row> {
             "{}{}",
             u.map(|u| uncertainty_text(pick(u), digits))
                 .unwrap_or_default(),
-            if identifies(key) {
+            if r.identifies(key) {
                 ""
             } else {
                 " not identifiable"

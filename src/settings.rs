@@ -260,6 +260,16 @@ impl Direction {
         }
     }
 
+    /// The direction the sign of the counts gives: negative (held negated)
+    /// counts are a counter-clockwise run.
+    pub fn of_counts(counts_negated: bool) -> Direction {
+        if counts_negated {
+            Direction::Ccw
+        } else {
+            Direction::Cw
+        }
+    }
+
     /// s = +1 for cw, −1 for ccw.
     pub fn sign(self) -> f64 {
         match self {
