@@ -145,8 +145,9 @@ const KAPPA_MAX: f64 = 1e9;
 pub const MIN_REVOLUTIONS: usize = 16;
 /// χ²₁ 95% point: the profile-likelihood threshold.
 const CHI2_1_95: f64 = 3.841_458_820_694_124;
-/// Up to this many revolutions the profile of α re-maximises ρ at every α;
-/// above, ρ is held at ρ̂ (the error is O(1/n) in 2Δℓ, see [`MlFit`]).
+/// Up to this many revolutions the profiles of α and of the linear
+/// quantities re-maximise ρ at every α; above, ρ is held at ρ̂ (the error
+/// is O(1/n) in 2Δℓ, see [`MlFit`]).
 pub const EXACT_PROFILE_MAX_POINTS: usize = 50_000;
 /// Lags of the Ljung–Box test.
 pub const LJUNG_BOX_LAGS: usize = 10;
@@ -328,8 +329,9 @@ pub struct MlFit {
     pub covariance: Option<[[f64; 4]; 4]>,
     /// α's 95% interval (1/s) by profile likelihood.
     pub alpha_ci95_per_s: ProfileInterval,
-    /// Whether the profile re-maximised ρ at every α (true up to
-    /// [`EXACT_PROFILE_MAX_POINTS`] revolutions) or held it at ρ̂.
+    /// Whether the profiles (of α and of `linear_ci95`) re-maximised ρ at
+    /// every α (true up to [`EXACT_PROFILE_MAX_POINTS`] revolutions) or held
+    /// it at ρ̂.
     pub profile_exact_in_noise: bool,
     /// 95% profile-likelihood intervals of b1 (arcsec/s), b2 (arcsec/s²)
     /// and α·b3 (arcsec/s; ΔSFC2 = −α·b3/Ω_r), α re-maximised at every
@@ -539,6 +541,7 @@ fn fit_series(model: MlModel, series: &Series, tau_range_s: (f64, f64)) -> Resul
         &best,
         alpha_ci,
         range,
+        exact,
         &mut counter,
         &mut warm,
     );
@@ -2207,7 +2210,7 @@ fn profile_interval(
 
 /// Steps of the grid in ln a over α's profile interval on which
 /// [`linear_profile_intervals`] scans.
-const LINEAR_PROFILE_GRID: usize = 24;
+const LINEAR_PROFILE_GRID: usize = 16;
 
 /// The quantities of [`MlFit::linear_ci95`], linear in the data at fixed α.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -2287,9 +2290,10 @@ fn conditional_at(
 const DEVIANCE_GRID: usize = 64;
 
 /// The signed root of the profile deviance of one linear quantity at
-/// `value`: `sign(ĉ − value)·√(2(ℓ_max − max_α ℓ(α, value)))`, κ held at
-/// the fit's κ̂ as in [`MlFit::linear_ci95`] (|r| ≤ 1.96 inside that
-/// interval). It is the likelihood's own z: N(0, 1) at the truth when the
+/// `value`: `sign(ĉ − value)·√(2(ℓ_max − max_α ℓ(α, value)))`, with κ as in
+/// [`MlFit::linear_ci95`]: re-maximised at each α up to
+/// [`EXACT_PROFILE_MAX_POINTS`] revolutions, else held at κ̂ (|r| ≤ 1.96
+/// inside that interval). It is the likelihood's own z: N(0, 1) at the truth when the
 /// likelihood-ratio statistic is χ²₁, where (ĉ − c)/stderr is not (α far
 /// from its asymptotic normal form). For a Monte Carlo check of the
 /// intervals; the data and range as given to [`fit_ml_model`].
@@ -2324,16 +2328,9 @@ pub fn linear_profile_deviance(
         return Err(MlError::InvalidParameters);
     }
     let n = series.len() as f64;
+    let exact = series.len() <= EXACT_PROFILE_MAX_POINTS;
     let mut warm = Warm::default();
-    let mut at = |ln_a: f64| -> f64 {
-        match conditional_at(&series, mean, ln_a.exp(), kappa, &mut warm) {
-            Some(c) if c.gvg[k] > 0.0 && c.centre[k].is_finite() => {
-                let shift = (value - c.centre[k]).powi(2) / (c.gvg[k] * c.rss);
-                c.log_likelihood - 0.5 * n * shift.ln_1p()
-            }
-            _ => f64::NEG_INFINITY,
-        }
-    };
+    let mut calls = 0usize;
     // The grid, with the fitted α among its points in order: the best
     // point's neighbours bracket the maximum. (Where α is well determined
     // the maximum is far narrower than a grid step, and α̂ is often the
@@ -2345,7 +2342,42 @@ pub fn linear_profile_deviance(
         .collect();
     grid.sort_by(f64::total_cmp);
     grid.dedup();
-    let values: Vec<f64> = grid.iter().map(|&x| at(x)).collect();
+    // ln κ as in `linear_profile_intervals`: re-maximised at each grid point
+    // (each from the last), interpolated between them.
+    let mut ln_kappa_at = kappa.ln();
+    let ln_kappas: Vec<f64> = grid
+        .iter()
+        .map(|&ln_a| {
+            if exact {
+                ln_kappa_at = refine_kappa(
+                    &series,
+                    mean,
+                    ln_a.exp(),
+                    ln_kappa_at,
+                    0.05,
+                    1e-3,
+                    &mut calls,
+                    &mut warm,
+                )
+                .0;
+            }
+            ln_kappa_at
+        })
+        .collect();
+    let mut at = |ln_a: f64, ln_kappa: f64| -> f64 {
+        match conditional_at(&series, mean, ln_a.exp(), ln_kappa.exp(), &mut warm) {
+            Some(c) if c.gvg[k] > 0.0 && c.centre[k].is_finite() => {
+                let shift = (value - c.centre[k]).powi(2) / (c.gvg[k] * c.rss);
+                c.log_likelihood - 0.5 * n * shift.ln_1p()
+            }
+            _ => f64::NEG_INFINITY,
+        }
+    };
+    let values: Vec<f64> = grid
+        .iter()
+        .zip(&ln_kappas)
+        .map(|(&x, &lk)| at(x, lk))
+        .collect();
     let (best, mut top) = values
         .iter()
         .copied()
@@ -2353,17 +2385,12 @@ pub fn linear_profile_deviance(
         .max_by(|p, q| p.1.total_cmp(&q.1))
         .ok_or(MlError::InvalidParameters)?;
     // Brent between the best point's neighbours.
-    let (a, b) = (
-        grid[best.saturating_sub(1)],
-        grid[(best + 1).min(grid.len() - 1)],
-    );
-    if b > a {
-        let mut dummy = 0usize;
-        let mut f = |x: f64| {
-            dummy += 1;
-            at(x)
-        };
-        let (_, v) = brent_max(&mut f, a, b, grid[best], 1e-6, 60);
+    let (i0, i1) = (best.saturating_sub(1), (best + 1).min(grid.len() - 1));
+    if grid[i1] > grid[i0] {
+        let (x0, x1) = (grid[i0], grid[i1]);
+        let (k0, k1) = (ln_kappas[i0], ln_kappas[i1]);
+        let mut f = |x: f64| at(x, k0 + (k1 - k0) * (x - x0) / (x1 - x0));
+        let (_, v) = brent_max(&mut f, x0, x1, grid[best], 1e-6, 60);
         top = top.max(v);
     }
     let centre = match k {
@@ -2383,8 +2410,16 @@ pub fn linear_profile_deviance(
 /// {c : 2(ℓ_max − max_α ℓ(α, c)) ≤ 3.84} is therefore the union over α of
 /// `ĉ(α) ± √(gᵀVg·RSS·(e^(2(ℓ(α) − ℓ_max + 1.92)/n) − 1))`, non-empty only
 /// inside α's own profile interval: its ends are the extremes of those
-/// bounds over α, found on a grid in ln α refined by a parabola. ρ is
-/// held at ρ̂ (the noise is asymptotically orthogonal to the mean). Where α
+/// bounds over α, found on a grid in ln α and refined by Brent between the
+/// best point's neighbours. ρ is re-maximised at each grid point (`exact`:
+/// runs up to [`EXACT_PROFILE_MAX_POINTS`] revolutions; interpolated in
+/// between) or held at ρ̂ (the noise is asymptotically orthogonal to the
+/// mean). Held at ρ̂ and refined by a parabola, the intervals of ΔSFC1 and
+/// ΔSFC2 covered 92.9% and 92.8% at 1/α = 8000 s (1000 simulated runs),
+/// their misses mostly on one side of runs whose α interval reaches far
+/// out, where the data take another ρ and a bound's extreme lies within a
+/// grid step of that interval's end (the half-width falls to 0 there like
+/// a square root). Where α
 /// is well determined this is the delta-method interval; where it is not
 /// (short runs, long time constants, high ARW) the interval follows the
 /// trade-off between b2 and the exponential that moves ΔSFC1 and ΔSFC2.
@@ -2394,6 +2429,7 @@ fn linear_profile_intervals(
     best: &Best,
     alpha_ci: ProfileInterval,
     range: LnARange,
+    exact: bool,
     counter: &mut Counter,
     warm: &mut Warm,
 ) -> LinearIntervals {
@@ -2408,7 +2444,6 @@ fn linear_profile_intervals(
     let n = series.len() as f64;
     let h = series.h_s;
     let ll_max = best.eval.log_likelihood;
-    let kappa = best.ln_kappa.exp();
     let half_chi2 = 0.5 * CHI2_1_95;
     let lo = alpha_ci
         .lower
@@ -2422,12 +2457,41 @@ fn linear_profile_intervals(
         return none;
     }
     let mut calls = 0usize;
-    // For each of the three quantities, (lower, upper) bound at this ln a
+    // The grid in order, α̂ among its points.
+    let mut grid: Vec<f64> = (0..=LINEAR_PROFILE_GRID)
+        .map(|k| lo + (hi - lo) * k as f64 / LINEAR_PROFILE_GRID as f64)
+        .chain(std::iter::once(best.ln_a).filter(|x| (lo..=hi).contains(x)))
+        .collect();
+    grid.sort_by(f64::total_cmp);
+    grid.dedup();
+    // ln κ re-maximised at each grid point (as for α's own interval) where
+    // the run is short enough, each from the last; else κ̂.
+    let mut ln_kappa_at = best.ln_kappa;
+    let ln_kappas: Vec<f64> = grid
+        .iter()
+        .map(|&ln_a| {
+            if exact {
+                ln_kappa_at = refine_kappa(
+                    series,
+                    mean,
+                    ln_a.exp(),
+                    ln_kappa_at,
+                    0.05,
+                    1e-3,
+                    &mut calls,
+                    warm,
+                )
+                .0;
+            }
+            ln_kappa_at
+        })
+        .collect();
+    // For each of the three quantities, (lower, upper) bound at (ln a, ln κ)
     // (NaN where the set is empty).
-    let mut bounds_at = |ln_a: f64, calls: &mut usize| -> [[f64; 2]; 3] {
+    let mut bounds_at = |ln_a: f64, ln_kappa: f64, calls: &mut usize| -> [[f64; 2]; 3] {
         *calls += 1;
         let mut out = [[f64::NAN; 2]; 3];
-        let Some(c) = conditional_at(series, mean, ln_a.exp(), kappa, warm) else {
+        let Some(c) = conditional_at(series, mean, ln_a.exp(), ln_kappa.exp(), warm) else {
             return out;
         };
         let slack = 2.0 * (c.log_likelihood - ll_max + half_chi2) / n;
@@ -2443,11 +2507,11 @@ fn linear_profile_intervals(
         }
         out
     };
-    let grid: Vec<f64> = (0..=LINEAR_PROFILE_GRID)
-        .map(|k| lo + (hi - lo) * k as f64 / LINEAR_PROFILE_GRID as f64)
-        .chain(std::iter::once(best.ln_a))
+    let values: Vec<[[f64; 2]; 3]> = grid
+        .iter()
+        .zip(&ln_kappas)
+        .map(|(&x, &lk)| bounds_at(x, lk, &mut calls))
         .collect();
-    let values: Vec<[[f64; 2]; 3]> = grid.iter().map(|&x| bounds_at(x, &mut calls)).collect();
     let mut intervals = [None; 3];
     for (k, interval) in intervals.iter_mut().enumerate() {
         let mut ends = [f64::NAN; 2];
@@ -2471,17 +2535,23 @@ fn linear_profile_intervals(
             else {
                 continue;
             };
+            // Brent between the best point's neighbours, ln κ interpolated
+            // between theirs (its error enters ℓ at second order). Near an
+            // end of α's interval the half-width falls to 0 like a square
+            // root, and the extreme of a bound is often within a grid step
+            // of it, where a parabola through the grid points misses it (by
+            // 6% of the interval's width on a run at 1/α = 8000 s).
+            let (i0, i1) = (at.saturating_sub(1), (at + 1).min(grid.len() - 1));
             let mut top = best_score;
-            if (1..LINEAR_PROFILE_GRID).contains(&at) {
-                // One evaluation at the vertex of the parabola through the
-                // grid neighbours (the bounds are smooth in ln a there).
-                let (f0, f1, f2) = (score(&values[at - 1]), best_score, score(&values[at + 1]));
-                let curvature = f0 - 2.0 * f1 + f2;
-                if f0.is_finite() && f2.is_finite() && curvature < 0.0 {
-                    let step = grid[at + 1] - grid[at];
-                    let x = grid[at] + 0.5 * step * (f0 - f2) / curvature;
-                    top = top.max(score(&bounds_at(x, &mut calls)));
-                }
+            if grid[i1] > grid[i0] {
+                let (x0, x1) = (grid[i0], grid[i1]);
+                let (k0, k1) = (ln_kappas[i0], ln_kappas[i1]);
+                let mut f = |x: f64| {
+                    let lk = k0 + (k1 - k0) * (x - x0) / (x1 - x0);
+                    score(&bounds_at(x, lk, &mut calls))
+                };
+                let (_, v) = brent_max(&mut f, x0, x1, grid[at], 1e-4, 20);
+                top = top.max(v);
             }
             *end = sign * top;
         }

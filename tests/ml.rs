@@ -132,8 +132,9 @@ fn matches_the_dense_reference(case: &str) {
     }
     // Profile intervals of b1, b2 and α·b3 (make_linear_ci_reference.py
     // re-maximises κ and searches α by Nelder–Mead at each value; rlg-sfc
-    // holds κ at κ̂ and scans α on a grid): each end within 2% of the
-    // interval's width.
+    // takes κ at its maximum for each α of the unconstrained fit and scans
+    // α on a grid refined by Brent): each end within 0.5% of the interval's
+    // width (measured: 0.3% at most).
     let dir = format!("{}/tests/fixtures/ml/{case}/", env!("CARGO_MANIFEST_DIR"));
     let linear: Value = serde_json::from_str(
         &std::fs::read_to_string(format!("{dir}linear_ci95.json")).expect("linear_ci95.json"),
@@ -155,8 +156,8 @@ fn matches_the_dense_reference(case: &str) {
         };
         let want = [end(0), end(1)];
         let width = want[1] - want[0];
-        close(&format!("{name}.lower"), got[0], want[0], 0.02 * width);
-        close(&format!("{name}.upper"), got[1], want[1], 0.02 * width);
+        close(&format!("{name}.lower"), got[0], want[0], 0.005 * width);
+        close(&format!("{name}.upper"), got[1], want[1], 0.005 * width);
     }
     let lr_b2 = fit.lr_b2.expect("lr_b2");
     close("lr_b2", lr_b2.statistic, num(&e, &["lr_b2"]), 0.01);
@@ -583,12 +584,24 @@ fn time_a_million_revolutions() {
 /// determined that the profile in α at a fixed b2 or α·b3 peaks within a
 /// fraction of a grid step: a search that did not refine around the fitted
 /// α when it was the best point found |z| up to 3.2 inside the interval.
+/// At a long time constant (1/α = 8000 s, the paper's ΔSFC2) α is barely
+/// determined, ρ̂ moves along α's profile, and both re-maximise it.
 #[test]
 fn profile_deviance_is_1_96_at_the_interval_ends() {
     use rlg_sfc::ml::{fit_ml_model, linear_profile_deviance, LinearQuantity, MlModel};
-    for seed in 1..=4 {
+    let low_arw = (1..=4).map(|seed| {
         let mut spec = Spec::paper(19_615, 800 + seed);
         spec.arw_deg_per_sqrt_h = 0.0007;
+        spec
+    });
+    let long_time_constant = (1..=3).map(|seed| {
+        let mut spec = Spec::paper(19_615, 810 + seed);
+        spec.b3_arcsec *= spec.alpha_per_s * 8000.0;
+        spec.alpha_per_s = 1.0 / 8000.0;
+        spec
+    });
+    for spec in low_arw.chain(long_time_constant) {
+        let seed = spec.seed;
         let (time, period, d) = simulate(&spec);
         let range = range_of(&time);
         let fit = fit_ml_model(MlModel::FourTerm, &time, &period, &d, range).expect("fit");
@@ -625,8 +638,8 @@ fn profile_deviance_is_1_96_at_the_interval_ends() {
                 0.0,
                 0.01,
             );
-            close(&format!("{label}: z at the lower end"), z(lo), 1.96, 0.03);
-            close(&format!("{label}: z at the upper end"), z(hi), -1.96, 0.03);
+            close(&format!("{label}: z at the lower end"), z(lo), 1.96, 0.005);
+            close(&format!("{label}: z at the upper end"), z(hi), -1.96, 0.005);
         }
     }
 }
