@@ -229,6 +229,12 @@ pub enum RunIssue {
     /// The rows are in reverse order (an export sorted newest first): the
     /// time stamps fall by one period from row to row.
     ReversedRows,
+    /// The rows are out of time order (shuffled, or sorted by another
+    /// column): the time stamps fall on many rows, not back to the start.
+    UnorderedRows,
+    /// The rate column rises (or falls) on nearly every row: an angle
+    /// summed over the run, not a rate.
+    CumulativeRate,
 }
 
 /// A finding about the run as a whole.
@@ -617,6 +623,33 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
             None => values[k],
         }
     };
+
+    // 0b. A "rate" column that rises (or falls) on nearly every row is an
+    // angle summed over the run, not a rate: the output rate scatters up
+    // and down from revolution to revolution (its noise dwarfs the drift
+    // between neighbours). Refused.
+    if let Some(r) = file_rates.filter(|r| r.len() == n && n > 20) {
+        let rising = (1..n).filter(|&k| r[k] > r[k - 1]).count();
+        let falling = (1..n).filter(|&k| r[k] < r[k - 1]).count();
+        let monotone = rising.max(falling);
+        if monotone * 100 >= 98 * (n - 1) {
+            let last = n - 1;
+            f.run_finding(
+                RunIssue::CumulativeRate,
+                Some(0),
+                true,
+                format!(
+                    "the rate column {} on {monotone} of {} rows (from {} at line {} to {} at line {}), like an angle summed over the run, not a rate; expected the output rate (deg/h) of each revolution, which scatters up and down from row to row: give the rate column, or the pulse counts and periods",
+                    if rising >= falling { "rises" } else { "falls" },
+                    n - 1,
+                    format::sig(r[0], 6),
+                    f.line(0),
+                    format::sig(r[last], 6),
+                    f.line(last)
+                ),
+            );
+        }
+    }
 
     // 1. A turntable rate that changes mid-run: reject.
     let (steps, small_steps, drift) = if valid_count == n {
@@ -1141,7 +1174,8 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                 let step = t[k - 1] - t[k];
                 step > 0.5 * t_med && step < 1.5 * t_med
             });
-            if n > 10 && falling.len() * 10 > 9 * (n - 1) {
+            let reversed = n > 10 && falling.len() * 10 > 9 * (n - 1);
+            if reversed {
                 f.run_finding(
                     RunIssue::ReversedRows,
                     Some(1),
@@ -1160,9 +1194,35 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
             // Time stamps that start again from the first one's: a second
             // run pasted after the first. Unambiguous: refused.
             let t0 = t[0];
-            let restarts = rows_where(1..n, |k| {
-                t[k] < t[k - 1] && t[k] - t0 <= 10.0 * t_med && t[k - 1] - t0 > 20.0 * t_med
-            });
+            let restart_at = |k: usize| t[k] - t0 <= 10.0 * t_med && t[k - 1] - t0 > 20.0 * t_med;
+            // Time stamps that fall elsewhere on a tenth of the rows or more:
+            // the rows are shuffled or sorted by another column (the periods'
+            // order is lost with them). Refused, and not called concatenated
+            // runs, however many rows land near the first time stamp.
+            let unordered = rows_where(1..n, |k| t[k] < t[k - 1] - 0.5 * t_med && !restart_at(k));
+            let shuffled = !reversed && n > 10 && unordered.len() * 10 >= n - 1;
+            if shuffled {
+                let k = unordered[0];
+                f.run_finding(
+                    RunIssue::UnorderedRows,
+                    Some(k),
+                    true,
+                    format!(
+                        "line {}: the rows are not in time order: the time stamps fall on {} of {} rows (here to {} s after {} s on line {}), as when a file is shuffled or sorted by another column; expected the first revolution first and a period per row: sort the file by time (oldest first)",
+                        f.line(k),
+                        unordered.len(),
+                        n - 1,
+                        format::sig(t[k], 9),
+                        format::sig(t[k - 1], 9),
+                        f.line(k - 1)
+                    ),
+                );
+            }
+            let restarts = if shuffled {
+                Vec::new()
+            } else {
+                rows_where(1..n, |k| t[k] < t[k - 1] && restart_at(k))
+            };
             for &k in &restarts {
                 let line = f.line(k);
                 time_restart = true;
