@@ -407,6 +407,10 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
                 name,
                 "the angle-time curve has non-finite values; check for zero or absurd periods and counts",
             ),
+            FitError::InvalidRange => Error::file(ErrorKind::NoInformation,
+                name,
+                format!("the time constants to search ({} … {} s) are not a range; expected finite, with the shortest above 0 and below the longest", range.shortest_s, range.longest_s),
+            ),
         })
     };
     // fit4 → noise → covariance on one thread; fit3 and the

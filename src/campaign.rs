@@ -266,15 +266,17 @@ pub fn read_manifest(name: &str, bytes: &[u8]) -> Result<Manifest> {
             ))
         }
     };
-    for (k, e) in entries.iter().enumerate() {
-        if let Some(first) = entries[..k].iter().find(|f| f.file == e.file) {
+    let mut first_line_of: std::collections::HashMap<&str, u64> =
+        std::collections::HashMap::with_capacity(entries.len());
+    for e in &entries {
+        if let Some(first) = first_line_of.insert(e.file.as_str(), e.line) {
             return Err(Error::at_value(
                 ErrorKind::Value,
                 name,
                 e.line,
                 "file",
                 &e.file,
-                format!("each run file named once (already on line {})", first.line),
+                format!("each run file named once (already on line {first})"),
             ));
         }
     }

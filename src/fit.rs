@@ -202,9 +202,15 @@ pub struct ExpPolyFit {
 /// Why a fit could not be attempted at all.
 #[derive(Debug, Clone, PartialEq)]
 pub enum FitError {
-    TooFewPoints { points: usize, needed: usize },
+    TooFewPoints {
+        points: usize,
+        needed: usize,
+    },
     NoVariation,
     NotFinite,
+    /// The searched time constants are not a range (both finite, 0 <
+    /// shortest < longest).
+    InvalidRange,
 }
 
 /// Minimum points for a fit: parameters + 5 degrees of freedom.
@@ -623,6 +629,17 @@ pub fn fit_exp_poly_of(
     let needed = minimum_points(terms);
     if n < needed || theta.len() != n {
         return Err(FitError::TooFewPoints { points: n, needed });
+    }
+    let TimeConstantRange {
+        shortest_s,
+        longest_s,
+    } = range;
+    if !(shortest_s.is_finite()
+        && longest_s.is_finite()
+        && shortest_s > 0.0
+        && longest_s > shortest_s)
+    {
+        return Err(FitError::InvalidRange);
     }
     let (mut finite, mut y_scale_arcsec) = (true, 0.0f64);
     let mut points = t_s.iter().zip(theta.values());

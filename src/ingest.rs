@@ -411,7 +411,11 @@ impl Run {
 
     /// The revolutions `rows` of this run as a run of their own, named
     /// `name` (a window fitted on its own).
+    /// Rows beyond the run, or a range that ends before it starts, are left
+    /// out (an empty run).
     pub fn rows(&self, rows: std::ops::Range<usize>, name: &str) -> Run {
+        let end = rows.end.min(self.len());
+        let rows = rows.start.min(end)..end;
         let cut = |v: &Vec<f64>| v[rows.clone()].to_vec();
         let mut line = RowLines::new();
         for row in rows.clone() {

@@ -901,7 +901,7 @@ impl<'a> Series<'a> {
         let nf = n as f64;
         let mut ends: Vec<usize> = (1..=half)
             .map(|j| (nf.powf(j as f64 / half as f64).round() as usize).clamp(1, n))
-            .chain((1..=half).map(|j| (n * j).div_ceil(half)))
+            .chain((1..=half).map(|j| n.saturating_mul(j).div_ceil(half).min(n)))
             .collect();
         ends.sort_unstable();
         ends.dedup();

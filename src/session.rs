@@ -720,6 +720,12 @@ impl Session {
         if let Some(problem) = self.window_problem(id, t0_s, t1_s) {
             return Err(problem);
         }
+        // The window's own check needs an analysis; these hold without one.
+        if !(t0_s.is_finite() && t1_s.is_finite() && t1_s > t0_s) {
+            return Err(format!(
+                "window {t0_s} … {t1_s} s: expected a start before the end, both finite"
+            ));
+        }
         let run = entry.run().map_err(|e| e.to_string())?;
         // Revolution i ends at t_i = T_1 + … + T_i, as in the analysis.
         let mut t = 0.0;
@@ -1209,6 +1215,27 @@ mod tests {
 
     fn json(outcome: &FileOutcome) -> String {
         report_of([outcome]).to_json()
+    }
+
+    /// A window on a run that was read but not analysed (no K_n) has no
+    /// analysis to check it against: a reversed or non-finite window is an
+    /// error, not a slice out of order (a panic, and the page's engine
+    /// with it).
+    #[test]
+    fn a_window_on_an_unanalysed_run_is_checked_by_itself() {
+        let text = String::from_utf8(csv(&SimulationSpec::paper_like(2))).unwrap();
+        let without_kn: String = text
+            .lines()
+            .filter(|l| !l.starts_with("# kn"))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        let mut session = Session::new();
+        let id = session.add_file("no_kn.csv", without_kn.into_bytes());
+        assert!(session.analysis(id).is_none());
+        for (t0, t1) in [(3600.0, 1800.0), (f64::NAN, 10.0), (0.0, f64::INFINITY)] {
+            let e = session.fit_window(id, t0, t1).unwrap_err();
+            assert!(!e.is_empty(), "{t0} … {t1}");
+        }
     }
 
     #[test]

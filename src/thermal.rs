@@ -155,7 +155,12 @@ pub fn fit_temperature_response(
     }
     let fit = match fit_exp_poly(&time_s[..n], &temperature_c[..n], Terms::Constant, range) {
         Ok(f) => f,
-        Err(FitError::TooFewPoints { .. } | FitError::NoVariation | FitError::NotFinite) => {
+        Err(
+            FitError::TooFewPoints { .. }
+            | FitError::NoVariation
+            | FitError::NotFinite
+            | FitError::InvalidRange,
+        ) => {
             return flat(
                 "the temperature record cannot be fitted (too few or non-finite values)"
                     .to_string(),

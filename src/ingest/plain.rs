@@ -237,7 +237,7 @@ impl PlainTable {
     /// line's length, with 3% to spare (the columns are the run's largest
     /// memory; doubling a short guess would hold twice what is needed).
     fn reserve(&mut self, line_bytes: usize) {
-        let rows = (self.rows_hint / line_bytes.max(4)) * 103 / 100 + 16;
+        let rows = (self.rows_hint / line_bytes.max(4)).saturating_mul(103) / 100 + 16;
         let rows = rows.min(1 << 26);
         for column in self
             .columns
