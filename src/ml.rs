@@ -2285,6 +2285,30 @@ fn conditional_at(
     Some(out)
 }
 
+/// ln κ at each point of an ordered grid in ln a: re-maximised (`exact`),
+/// each from the last, starting at `start`; else `start` throughout.
+#[allow(clippy::too_many_arguments)]
+fn ln_kappa_along(
+    series: &Series,
+    mean: Mean,
+    grid: &[f64],
+    start: f64,
+    exact: bool,
+    calls: &mut usize,
+    warm: &mut Warm,
+) -> Vec<f64> {
+    let mut ln_kappa = start;
+    grid.iter()
+        .map(|&ln_a| {
+            if exact {
+                ln_kappa =
+                    refine_kappa(series, mean, ln_a.exp(), ln_kappa, 0.05, 1e-3, calls, warm).0;
+            }
+            ln_kappa
+        })
+        .collect()
+}
+
 /// Steps of the grid in ln a over the whole search range on which
 /// [`linear_profile_deviance`] looks for the best α.
 const DEVIANCE_GRID: usize = 64;
@@ -2342,28 +2366,16 @@ pub fn linear_profile_deviance(
         .collect();
     grid.sort_by(f64::total_cmp);
     grid.dedup();
-    // ln κ as in `linear_profile_intervals`: re-maximised at each grid point
-    // (each from the last), interpolated between them.
-    let mut ln_kappa_at = kappa.ln();
-    let ln_kappas: Vec<f64> = grid
-        .iter()
-        .map(|&ln_a| {
-            if exact {
-                ln_kappa_at = refine_kappa(
-                    &series,
-                    mean,
-                    ln_a.exp(),
-                    ln_kappa_at,
-                    0.05,
-                    1e-3,
-                    &mut calls,
-                    &mut warm,
-                )
-                .0;
-            }
-            ln_kappa_at
-        })
-        .collect();
+    // ln κ as in `linear_profile_intervals`.
+    let ln_kappas = ln_kappa_along(
+        &series,
+        mean,
+        &grid,
+        kappa.ln(),
+        exact,
+        &mut calls,
+        &mut warm,
+    );
     let mut at = |ln_a: f64, ln_kappa: f64| -> f64 {
         match conditional_at(&series, mean, ln_a.exp(), ln_kappa.exp(), &mut warm) {
             Some(c) if c.gvg[k] > 0.0 && c.centre[k].is_finite() => {
@@ -2464,28 +2476,7 @@ fn linear_profile_intervals(
         .collect();
     grid.sort_by(f64::total_cmp);
     grid.dedup();
-    // ln κ re-maximised at each grid point (as for α's own interval) where
-    // the run is short enough, each from the last; else κ̂.
-    let mut ln_kappa_at = best.ln_kappa;
-    let ln_kappas: Vec<f64> = grid
-        .iter()
-        .map(|&ln_a| {
-            if exact {
-                ln_kappa_at = refine_kappa(
-                    series,
-                    mean,
-                    ln_a.exp(),
-                    ln_kappa_at,
-                    0.05,
-                    1e-3,
-                    &mut calls,
-                    warm,
-                )
-                .0;
-            }
-            ln_kappa_at
-        })
-        .collect();
+    let ln_kappas = ln_kappa_along(series, mean, &grid, best.ln_kappa, exact, &mut calls, warm);
     // For each of the three quantities, (lower, upper) bound at (ln a, ln κ)
     // (NaN where the set is empty).
     let mut bounds_at = |ln_a: f64, ln_kappa: f64, calls: &mut usize| -> [[f64; 2]; 3] {
