@@ -624,15 +624,29 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         }
     };
 
-    // 0b. A "rate" column that rises (or falls) on nearly every row is an
-    // angle summed over the run, not a rate: the output rate scatters up
+    // 0b. A "rate" column that rises (or falls) on nearly every row, by
+    // steps that do not shrink, from about one step's worth, is an angle
+    // summed over the run, not a rate: a measured output rate scatters up
     // and down from revolution to revolution (its noise dwarfs the drift
-    // between neighbours). Refused.
+    // between neighbours), and a noise-free one (a simulation) settles or
+    // ramps from far above its step. Refused.
     if let Some(r) = file_rates.filter(|r| r.len() == n && n > 20) {
         let rising = (1..n).filter(|&k| r[k] > r[k - 1]).count();
         let falling = (1..n).filter(|&k| r[k] < r[k - 1]).count();
         let monotone = rising.max(falling);
-        if monotone * 100 >= 98 * (n - 1) {
+        let summed = monotone * 100 >= 98 * (n - 1) && {
+            let tenth = ((n - 1) / 10).max(1);
+            let step_median = |rows: std::ops::Range<usize>| {
+                median(&mut rows.map(|k| (r[k] - r[k - 1]).abs()).collect::<Vec<f64>>())
+            };
+            let (early, late, all) = (
+                step_median(1..1 + tenth),
+                step_median(n - tenth..n),
+                step_median(1..n),
+            );
+            late > early / 3.0 && late < 3.0 * early && r[0].abs() <= 10.0 * all
+        };
+        if summed {
             let last = n - 1;
             f.run_finding(
                 RunIssue::CumulativeRate,
