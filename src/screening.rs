@@ -1769,7 +1769,7 @@ fn rate_steps(
 }
 
 /// The quantum of periods that take a few distinct values only (time
-/// stamps of a coarse clock, or stored as float32: 1/1024 s from 2¹⁴ s on),
+/// stamps of a coarse clock, or stored as float32: 1/512 s from 2¹⁴ s on),
 /// the smallest gap between them; `None` when they are not quantised (at
 /// least one distinct value in eight).
 fn period_quantum(block: &[f64]) -> Option<f64> {
