@@ -2431,10 +2431,11 @@ pub fn linear_profile_deviance(
 /// their misses mostly on one side of runs whose α interval reaches far
 /// out, where the data take another ρ and a bound's extreme lies within a
 /// grid step of that interval's end (the half-width falls to 0 there like
-/// a square root). Where α
-/// is well determined this is the delta-method interval; where it is not
-/// (short runs, long time constants, high ARW) the interval follows the
-/// trade-off between b2 and the exponential that moves ΔSFC1 and ΔSFC2.
+/// a square root). Where α is well determined this is the delta-method
+/// interval; where it is not (short runs, long time constants, high ARW)
+/// the interval follows the trade-off between b2 and the exponential that
+/// moves ΔSFC1 and ΔSFC2.
+#[allow(clippy::too_many_arguments)]
 fn linear_profile_intervals(
     series: &Series,
     mean: Mean,

@@ -1214,7 +1214,16 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
             // order is lost with them). Refused, and not called concatenated
             // runs, however many rows land near the first time stamp.
             let unordered = rows_where(1..n, |k| t[k] < t[k - 1] - 0.5 * t_med && !restart_at(k));
-            let shuffled = !reversed && n > 10 && unordered.len() * 10 >= n - 1;
+            // Only when the time stamps, put in order, step by about a
+            // period: a wrapping counter or a seconds-of-minute column falls
+            // as often, is no ordering of this run, and is noted below as a
+            // time column the periods disagree with (it is not used).
+            let shuffled = !reversed && unordered.len() >= 3 && unordered.len() * 10 >= n - 1 && {
+                let mut sorted: Vec<f64> = t.iter().copied().filter(|v| v.is_finite()).collect();
+                sorted.sort_by(f64::total_cmp);
+                let mut steps: Vec<f64> = sorted.windows(2).map(|w| w[1] - w[0]).collect();
+                (median(&mut steps) - t_med).abs() <= 0.1 * t_med
+            };
             if shuffled {
                 let k = unordered[0];
                 f.run_finding(
@@ -1672,14 +1681,10 @@ fn rate_steps(
     }
     let bounds =
         |i: usize| -> (usize, usize) { (i * b, if i + 1 == nb { n } else { (i + 1) * b }) };
-    let quantum = {
-        let (s, e) = bounds(nb / 2);
-        period_quantum(&p[s..e])
-    };
     let med: Vec<f64> = (0..nb)
         .map(|i| {
             let (s, e) = bounds(i);
-            block_centre(&p[s..e], quantum.is_some())
+            median(&mut p[s..e].to_vec())
         })
         .collect();
     let mut d: Vec<f64> = Vec::with_capacity(n - 1);
@@ -1689,10 +1694,6 @@ fn rate_steps(
     let md = median_of_mapped(&d, |v| v);
     let sigma = 1.4826 * median_of_mapped(&d, |v| (v - md).abs()) / std::f64::consts::SQRT_2;
     let noise = 1.2533 * sigma / (b as f64).sqrt() * std::f64::consts::SQRT_2;
-    // Quantised periods: a block's mean is within about a quantum over the
-    // block's length of the truth (differences of rounded time stamps
-    // telescope), whatever the white spread says.
-    let noise = noise.max(quantum.map_or(0.0, |q| 2.0 * q / b as f64));
     let thr = (tol * t_med).max(10.0 * noise);
     // The smaller steps that are still reported (not rejected): 10× the
     // white noise of the block medians, 6× the robust spread of the
@@ -1745,8 +1746,8 @@ fn rate_steps(
             }
         }
         let at = at.clamp(1, n - 1);
-        let before_s = block_centre(&p[at.saturating_sub(b)..at], quantum.is_some());
-        let after_s = block_centre(&p[at..(at + b).min(n)], quantum.is_some());
+        let before_s = median(&mut p[at.saturating_sub(b)..at].to_vec());
+        let after_s = median(&mut p[at..(at + b).min(n)].to_vec());
         let step = RateStep {
             at,
             before_s,
@@ -1766,44 +1767,6 @@ fn rate_steps(
         None
     };
     (steps, small, drift)
-}
-
-/// The quantum of periods that take a few distinct values only (time
-/// stamps of a coarse clock, or stored as float32: 1/512 s from 2¹⁴ s on),
-/// the smallest gap between them; `None` when they are not quantised (at
-/// least one distinct value in eight).
-fn period_quantum(block: &[f64]) -> Option<f64> {
-    let mut v: Vec<f64> = block.iter().copied().filter(|x| x.is_finite()).collect();
-    v.sort_by(f64::total_cmp);
-    v.dedup();
-    if v.len() < 2 || v.len() > 3.max(block.len() / 8) {
-        return None;
-    }
-    v.windows(2)
-        .map(|w| w[1] - w[0])
-        .filter(|g| *g > 0.0)
-        .min_by(f64::total_cmp)
-}
-
-/// A block's typical period for the rate-step test: its median; for
-/// quantised periods the mean of those within 25% of it (a missed or extra
-/// trigger doubles or halves one), as the median jumps from one level to
-/// the next when their proportions drift by a few rows (float32 time
-/// stamps gave a false 0.066% step where their resolution halves).
-fn block_centre(block: &[f64], quantised: bool) -> f64 {
-    let m = median(&mut block.to_vec());
-    if !quantised || !m.is_finite() {
-        return m;
-    }
-    let (sum, count) = block
-        .iter()
-        .filter(|v| (*v - m).abs() <= 0.25 * m.abs())
-        .fold((0.0, 0usize), |(s, c), v| (s + v, c + 1));
-    if count > 0 {
-        sum / count as f64
-    } else {
-        m
-    }
 }
 
 /// Below this period (s) the turntable turns faster than 1000 deg/s: warned.
@@ -2439,42 +2402,5 @@ mod tests {
         let (steps, _, _) = rate_steps(&p, 1e-3, 1.48);
         assert_eq!(steps.len(), 1);
         assert_eq!(steps[0].at, 613);
-    }
-
-    /// Periods from time stamps stored as float32: from 2¹⁴ s on they are
-    /// multiples of 1/512 s, the median of a block jumps between two levels
-    /// and had reported a 0.066% step; the real steps are still found.
-    #[test]
-    fn float32_time_stamps_make_no_rate_step() {
-        let periods = |step_at: Option<usize>, step: f64| -> Vec<f64> {
-            let mut t = 0.0f64;
-            let mut previous = 0.0f64;
-            (0..19_615)
-                .map(|k| {
-                    let wobble = 1e-5 * (((k * 7919) % 101) as f64 / 50.0 - 1.0);
-                    let scale = if step_at.is_some_and(|at| k >= at) {
-                        step
-                    } else {
-                        1.0
-                    };
-                    t += 1.479_38 * (1.0 + wobble) * scale;
-                    let stored = t as f32 as f64;
-                    let p = stored - previous;
-                    previous = stored;
-                    p
-                })
-                .collect()
-        };
-        let (steps, small, drift) = rate_steps(&periods(None, 1.0), 1e-3, 1.479_38);
-        assert!(
-            steps.is_empty() && small.is_empty() && drift.is_none(),
-            "{steps:?} {small:?}"
-        );
-        for (step, rejected) in [(1.002, true), (1.0003, false)] {
-            let (steps, small, _) = rate_steps(&periods(Some(9800), step), 1e-3, 1.479_38);
-            let found = if rejected { &steps } else { &small };
-            assert_eq!(found.len(), 1, "step {step}: {steps:?} {small:?}");
-            assert!(found[0].at.abs_diff(9800) < 50, "{:?}", found[0]);
-        }
     }
 }
