@@ -892,8 +892,8 @@ const WINDOW_MIN_REVOLUTIONS: usize = 10;
 pub fn window_problem(a: &RunAnalysis, (t0, t1): (f64, f64)) -> Option<String> {
     let h = |t: f64| fixed(t / HOUR_S, Decimals::Plain(3));
     let (first, last) = (*a.time_s.first()?, *a.time_s.last()?);
-    if !(t0.is_finite() && t1.is_finite() && t1 > t0) {
-        return Some("the time window needs \"from\" below \"to\", in hours".into());
+    if let Some(problem) = window_order_problem((t0, t1)) {
+        return Some(problem);
     }
     let inside = a.time_s.partition_point(|&t| t <= t1) - a.time_s.partition_point(|&t| t < t0);
     if inside >= WINDOW_MIN_REVOLUTIONS {
@@ -907,6 +907,16 @@ pub fn window_problem(a: &RunAnalysis, (t0, t1): (f64, f64)) -> Option<String> {
         h(first),
         h(last)
     ))
+}
+
+/// Why a time window (s) is no window at all, whatever the run: an end
+/// that is not finite, or "from" not below "to".
+pub fn window_order_problem((t0, t1): (f64, f64)) -> Option<String> {
+    if t0.is_finite() && t1.is_finite() && t1 > t0 {
+        None
+    } else {
+        Some("the time window needs \"from\" below \"to\", in hours".into())
+    }
 }
 
 /// Draws one figure of one run over a time window (s) of it.

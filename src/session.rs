@@ -720,11 +720,9 @@ impl Session {
         if let Some(problem) = self.window_problem(id, t0_s, t1_s) {
             return Err(problem);
         }
-        // The window's own check needs an analysis; these hold without one.
-        if !(t0_s.is_finite() && t1_s.is_finite() && t1_s > t0_s) {
-            return Err(format!(
-                "window {t0_s} … {t1_s} s: expected a start before the end, both finite"
-            ));
+        // `window_problem` needs an analysis; the order check holds without.
+        if let Some(problem) = crate::plot::window_order_problem((t0_s, t1_s)) {
+            return Err(problem);
         }
         let run = entry.run().map_err(|e| e.to_string())?;
         // Revolution i ends at t_i = T_1 + … + T_i, as in the analysis.
