@@ -20,7 +20,7 @@ cd "$(dirname "$0")/../fuzz"
 export RUSTC_BOOTSTRAP=1
 SAN="${FUZZ_SANITIZER:-none}"
 FLAGS=(-s "$SAN" -a)
-ALL_TARGETS=(ingest analyze structured model reader settings)
+ALL_TARGETS=(ingest analyze structured model reader settings manifest)
 
 if ! cargo fuzz --version >/dev/null 2>&1; then
     echo "cargo-fuzz is missing: cargo install cargo-fuzz" >&2
@@ -41,6 +41,8 @@ if [ "$mode" = replay ]; then
         if [ "$t" = structured ]; then
             # The structured target's own inputs (arbitrary-crate bytes).
             inputs=(../tests/fixtures/broken/*/structured.bin)
+        elif [ "$t" = manifest ]; then
+            inputs=(seeds/manifest/* ../tests/fixtures/broken/*/input.*)
         elif [ "$t" = model ]; then
             # Model files as well as the run inputs.
             inputs=(../tests/fixtures/broken/*/model.json ../tests/fixtures/broken/*/input.* seeds/csv/*)
@@ -72,6 +74,7 @@ for t in "${targets[@]}"; do
     seeds=seeds/csv
     [ "$t" = structured ] && seeds=seeds/structured && mkdir -p "$seeds"
     [ "$t" = model ] && seeds=seeds/model
+    [ "$t" = manifest ] && seeds=seeds/manifest
     echo "== $t for ${seconds}s"
     log="logs/$t-$(date +%Y%m%dT%H%M%S).log"
     # -jobs=1 runs the fuzzer in a child whose output goes to fuzz-0.log.

@@ -7,6 +7,11 @@
 //! NaN, ±inf, zeros, huge (1e308) and tiny values, negative values,
 //! duplicated rows, swapped (non-monotonic) time stamps, missed triggers,
 //! spikes, dropped or extra fields, odd text. So most inputs reach the fit.
+//! A temperature column may stand beside the run, its header naming a unit
+//! in one of many spellings (or a word that only starts like one: `tempo`,
+//! `template`), and comment lines may give K_n, the latitude, the soak
+//! temperature, the rate or the direction with units, hemispheres, degrees
+//! and minutes, or text.
 #![no_main]
 
 use arbitrary::Arbitrary;
@@ -72,6 +77,48 @@ enum Defect {
     Comment(u16),
 }
 
+/// A temperature column's header: (the header, its values' scale and
+/// offset from °C).
+const TEMPERATURE_HEADERS: &[(&str, f64, f64)] = &[
+    ("temp", 1.0, 0.0),
+    ("temp_c", 1.0, 0.0),
+    ("Temperature (°C)", 1.0, 0.0),
+    ("temp (K)", 1.0, 273.15),
+    ("temp_kelvin", 1.0, 273.15),
+    ("temp °F", 1.8, 32.0),
+    ("temp/°F", 1.8, 32.0),
+    ("tempF", 1.8, 32.0),
+    ("temp_fahrenheit", 1.8, 32.0),
+    ("Temperature (°F)", 1.8, 32.0),
+    ("temp (mV)", 1.0, 0.0),
+    ("tempo", 1.0, 0.0),
+    ("template", 1.0, 0.0),
+    ("temp_id", 1.0, 0.0),
+    ("T_gyro", 1.0, 0.0),
+];
+
+/// Comment lines with a value and a unit, a hemisphere or text.
+const COMMENT_LINES: &[&str] = &[
+    "# latitude = 33.86 S",
+    "# latitude = 28.2 N",
+    "# latitude = 28 10",
+    "# latitude = 0.4916 rad",
+    "# latitude = 33°51.6' S",
+    "# latitude = 95",
+    "# latitude = -12.5 deg",
+    "# soak = 140 °F",
+    "# soak = 333.15 K",
+    "# soak_c = 60",
+    "# soak = warm",
+    "# rate_deg_s = 243.2",
+    "# rate_deg_s = 4.2 rad/s",
+    "# direction = ccw",
+    "# dir = /data/2026/run1",
+    "# kn = 2.1442501069 pulse/arcsec",
+    "# kn = 2.1442501069 furlongs",
+    "# serial = \u{1b}[2J forged",
+];
+
 #[derive(Arbitrary, Debug)]
 struct Input {
     form: Form,
@@ -98,6 +145,13 @@ struct Input {
     /// Draw one figure (slow): 0 = none.
     figure: u8,
     theta_deg: i8,
+    /// A temperature column: its header from [`TEMPERATURE_HEADERS`]
+    /// (taken modulo its length), or none.
+    temperature: Option<u8>,
+    /// Comment lines from [`COMMENT_LINES`] above the header.
+    comments: Vec<u8>,
+    /// Arbitrary text after a comment line's value.
+    comment_tail: Option<String>,
 }
 
 /// SplitMix64: a small deterministic noise source.
@@ -170,6 +224,16 @@ fn csv_of(input: &Input) -> Vec<u8> {
         };
         (header, (0..n).map(row).collect())
     };
+    let mut header = header.map(str::to_string);
+    if let (Some(pick), Some(h)) = (input.temperature, header.as_mut()) {
+        let (name, scale, offset) = TEMPERATURE_HEADERS[pick as usize % TEMPERATURE_HEADERS.len()];
+        h.push(',');
+        h.push_str(name);
+        for (i, row) in rows.iter_mut().enumerate() {
+            let celsius = 22.0 + 12.0 * (1.0 - (-(i as f64) / 200.0).exp());
+            row.push(format!("{:.3}", celsius * scale + offset));
+        }
+    }
     let mut comment_after = vec![false; rows.len()];
 
     for defect in input.defects.iter().take(16) {
@@ -298,6 +362,13 @@ fn csv_of(input: &Input) -> Vec<u8> {
     }
     if input.kn_comment {
         out.push_str("# kn = 2.1442501069");
+        out.push_str(eol);
+    }
+    for (k, pick) in input.comments.iter().take(6).enumerate() {
+        out.push_str(COMMENT_LINES[*pick as usize % COMMENT_LINES.len()]);
+        if let (0, Some(tail)) = (k, &input.comment_tail) {
+            out.extend(tail.chars().take(24));
+        }
         out.push_str(eol);
     }
     if let Some(h) = header {
