@@ -145,16 +145,19 @@ fn shorten(value: &str) -> String {
 
 impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}", self.file)?;
+        // Names and texts from files with their control characters
+        // escaped, as the value is by `{:?}`: a message is one line.
+        use crate::format::shown;
+        write!(f, "{}", shown(&self.file))?;
         if let Some(line) = self.line {
             write!(f, ", line {line}")?;
         }
         if let Some(column) = &self.column {
-            write!(f, ", column \"{column}\"")?;
+            write!(f, ", column \"{}\"", shown(column))?;
         }
         match &self.value {
-            Some(value) => write!(f, ": found {value:?}; expected {}", self.expected),
-            None => write!(f, ": {}", self.expected),
+            Some(value) => write!(f, ": found {value:?}; expected {}", shown(&self.expected)),
+            None => write!(f, ": {}", shown(&self.expected)),
         }
     }
 }

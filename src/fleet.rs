@@ -569,7 +569,12 @@ pub fn campaign_text(c: &Campaign) -> String {
         c.errors.len()
     ));
     for g in &c.gyros {
-        out.push_str(&format!("\nGyro {} ({} runs", g.serial, g.runs.len()));
+        // Serials from files with their control characters escaped.
+        out.push_str(&format!(
+            "\nGyro {} ({} runs",
+            crate::format::shown(&g.serial),
+            g.runs.len()
+        ));
         if let Some(dof) = g.degrees_of_freedom {
             out.push_str(&format!(", {dof} degrees of freedom"));
         }
@@ -613,10 +618,14 @@ pub fn campaign_text(c: &Campaign) -> String {
         .charts
         .iter()
         .flat_map(|ch| {
-            ch.points
-                .iter()
-                .filter(|p| p.outlier)
-                .map(move |p| format!("{} {} = {}", p.serial, ch.term, sig(p.value, 8)))
+            ch.points.iter().filter(|p| p.outlier).map(move |p| {
+                format!(
+                    "{} {} = {}",
+                    crate::format::shown(&p.serial),
+                    ch.term,
+                    sig(p.value, 8)
+                )
+            })
         })
         .collect();
     if !flagged.is_empty() {

@@ -169,6 +169,43 @@ pub fn statistic(z: f64) -> String {
     }
 }
 
+/// Whether [`shown`] escapes `c`: a control character, or an invisible
+/// bidirectional or zero-width mark.
+pub fn hidden(c: char) -> bool {
+    c.is_control()
+        || matches!(c, '\u{200b}'..='\u{200f}' | '\u{202a}'..='\u{202e}' | '\u{2060}'..='\u{2069}' | '\u{feff}')
+}
+
+/// `c` as [`shown`] writes a character it escapes other than `\n`, `\r`,
+/// `\t`: `\u{1b}`.
+pub fn escaped(c: char) -> String {
+    format!("\\u{{{:x}}}", c as u32)
+}
+
+/// Text from a file or the command line (a name, a serial, a comment's
+/// value) as it may be shown on a terminal: control characters (C0, DEL,
+/// C1: an escape sequence, a bell, a newline that would forge a line of the
+/// report) and the invisible bidirectional and zero-width marks (that make
+/// a line read other than it is) written as `\n`, `\r`, `\t` or
+/// `\u{1b}` (as Rust writes them). Text without any of them is returned
+/// as it is.
+pub fn shown(text: &str) -> std::borrow::Cow<'_, str> {
+    if !text.chars().any(hidden) {
+        return std::borrow::Cow::Borrowed(text);
+    }
+    let mut out = String::with_capacity(text.len() + 8);
+    for c in text.chars() {
+        match c {
+            '\n' => out.push_str("\\n"),
+            '\r' => out.push_str("\\r"),
+            '\t' => out.push_str("\\t"),
+            c if hidden(c) => out.push_str(&escaped(c)),
+            c => out.push(c),
+        }
+    }
+    std::borrow::Cow::Owned(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -228,5 +265,16 @@ mod tests {
         assert_eq!(count(1e300), "1e300");
         assert_eq!(signed(0.5), "+0.5000");
         assert_eq!(signed(-2.0), "-2.000");
+    }
+
+    #[test]
+    fn control_characters_are_shown_escaped() {
+        assert_eq!(shown("RLG-0042"), "RLG-0042");
+        assert_eq!(shown("ΔSFC °C ±"), "ΔSFC °C ±");
+        assert_eq!(shown("a\nGyro X"), "a\\nGyro X");
+        assert_eq!(shown("\u{1b}[31mred\u{7}"), "\\u{1b}[31mred\\u{7}");
+        assert_eq!(shown("x\r\ty\u{0}"), "x\\r\\ty\\u{0}");
+        assert_eq!(shown("\u{9b}\u{7f}"), "\\u{9b}\\u{7f}");
+        assert_eq!(shown("abc\u{202e}fed"), "abc\\u{202e}fed");
     }
 }

@@ -20,6 +20,11 @@ pub fn escape(text: &str) -> String {
             '&' => out.push_str("&amp;"),
             '"' => out.push_str("&quot;"),
             '\'' => out.push_str("&#39;"),
+            // Control characters and invisible direction marks shown as
+            // escapes (the HTML parser would drop or misplace them).
+            c if !matches!(c, '\n' | '\r' | '\t') && crate::format::hidden(c) => {
+                out.push_str(&crate::format::escaped(c))
+            }
             _ => out.push(c),
         }
     }

@@ -8,7 +8,7 @@ use crate::analysis::RunAnalysis;
 use crate::earth::EarthRate;
 use crate::error::Error;
 use crate::fit::{ExpPolyFit, FitStatus, Terms};
-use crate::format::{sig, statistic};
+use crate::format::{shown, sig, statistic};
 use crate::ingest::RunForm;
 use crate::ml::MlFit;
 use crate::provenance::Provenance;
@@ -865,16 +865,20 @@ pub fn table_rows(r: &RunReport) -> Vec<Row> {
 pub fn text_report(report: &Report) -> String {
     let mut out = String::new();
     for r in &report.runs {
-        let _ = writeln!(out, "{}", r.name);
+        // Every text from a file with its control characters escaped.
+        let _ = writeln!(out, "{}", shown(&r.name));
         for row in table_rows(r) {
             let _ = writeln!(
                 out,
                 "  {:<36} {:>16} {:<12} {}",
-                row.quantity, row.value, row.unit, row.uncertainty
+                row.quantity,
+                row.value,
+                row.unit,
+                shown(&row.uncertainty)
             );
         }
         if let Some(v) = &r.terms {
-            let _ = writeln!(out, "  {}", v.alpha_message);
+            let _ = writeln!(out, "  {}", shown(&v.alpha_message));
         }
         if r.fit4.status != FitStatus::Converged {
             let why = match r.fit4.status {
@@ -886,7 +890,7 @@ pub fn text_report(report: &Report) -> String {
             let _ = writeln!(out, "  warning: 4-term fit: {why}");
         }
         for note in &r.notes {
-            let _ = writeln!(out, "  note: {note}");
+            let _ = writeln!(out, "  note: {}", shown(note));
         }
         out.push('\n');
     }

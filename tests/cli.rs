@@ -1275,3 +1275,441 @@ fn peak_memory_stays_under_three_times_the_file() {
         rows + 1
     );
 }
+
+// ---------------------------------------------------------------------------
+// Outputs never over inputs, written whole; copies analysed once; text from
+// files shown with its control characters escaped.
+
+/// A simulated run of 2000 revolutions with `seed` at `path`.
+fn simulated_run(path: &Path, seed: &str) -> PathBuf {
+    let out = run(&[
+        "simulate",
+        "--revolutions",
+        "2000",
+        "--seed",
+        seed,
+        "-o",
+        path.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    path.to_path_buf()
+}
+
+/// Runs `args` (paths as `&Path`), expecting the refusal of an output
+/// that is an input or another output: a failure naming `words`, nothing
+/// on stdout, and every file of `kept` unchanged.
+fn assert_refused(args: &[&str], words: &[&str], kept: &[&Path]) {
+    let before: Vec<Vec<u8>> = kept.iter().map(|p| std::fs::read(p).unwrap()).collect();
+    let out = run(args);
+    let stderr = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
+    assert!(out.stdout.is_empty(), "{args:?}: {}", text(&out.stdout));
+    for word in words {
+        assert!(stderr.contains(word), "{args:?}: no {word:?} in {stderr}");
+    }
+    assert!(stderr.contains("the same file"), "{args:?}: {stderr}");
+    for (path, bytes) in kept.iter().zip(&before) {
+        assert_eq!(
+            &std::fs::read(path).unwrap(),
+            bytes,
+            "{args:?} changed {}",
+            path.display()
+        );
+    }
+}
+
+#[test]
+fn an_output_that_is_an_input_or_another_output_is_refused_before_anything() {
+    let dir = scratch("output_onto_input");
+    let a = simulated_run(&dir.join("a.csv"), "1");
+    let b = simulated_run(&dir.join("b.csv"), "2");
+    let (a_s, b_s) = (a.to_str().unwrap(), b.to_str().unwrap());
+    // Another spelling of a.csv, a link to it, a hard link to it.
+    let a_dot = dir.join(".").join("a.csv");
+    let a_dot_s = a_dot.to_str().unwrap();
+    let link = dir.join("link.csv");
+    let hard = dir.join("hard.csv");
+    let _ = std::fs::remove_file(&link);
+    let _ = std::fs::remove_file(&hard);
+    std::os::unix::fs::symlink(&a, &link).unwrap();
+    std::fs::hard_link(&a, &hard).unwrap();
+    let (link_s, hard_s) = (link.to_str().unwrap(), hard.to_str().unwrap());
+    for option in ["--html", "--parquet", "--series", "--save-model"] {
+        assert_refused(
+            &["analyze", option, a_s, a_s],
+            &[option, a_s, "the input file"],
+            &[&a],
+        );
+        assert_refused(&["analyze", option, a_dot_s, a_s], &[option], &[&a]);
+        assert_refused(&["analyze", option, link_s, a_s], &[option], &[&a]);
+        assert_refused(&["analyze", option, hard_s, a_s], &[option], &[&a]);
+    }
+    // b.csv is not analysed, then replaced.
+    assert_refused(
+        &["analyze", "--series", b_s, a_s, b_s],
+        &["--series", b_s],
+        &[&a, &b],
+    );
+    // Two outputs on one path, there or not yet (another spelling).
+    let x = dir.join("x.out");
+    let _ = std::fs::remove_file(&x);
+    let x_other = dir.join("sub").join("..").join("x.out");
+    std::fs::create_dir_all(dir.join("sub")).unwrap();
+    let x_s = x.to_str().unwrap();
+    for (first, second) in [("--html", "--parquet"), ("--series", "--save-model")] {
+        assert_refused(
+            &[
+                "analyze",
+                first,
+                x_s,
+                second,
+                x_other.to_str().unwrap(),
+                a_s,
+            ],
+            &[first, second],
+            &[&a],
+        );
+        assert!(!x.exists(), "nothing is written");
+    }
+    std::fs::write(&x, "a previous report").unwrap();
+    assert_refused(
+        &["analyze", "--html", x_s, "--parquet", x_s, a_s],
+        &[
+            "--html",
+            "--parquet",
+            "one output would overwrite the other",
+        ],
+        &[&x],
+    );
+    // correct: the model is an input.
+    let model = dir.join("model.json");
+    let out = run(&["analyze", "--save-model", model.to_str().unwrap(), a_s]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let model_s = model.to_str().unwrap();
+    assert_refused(
+        &["correct", "--model", model_s, "--series", model_s, a_s],
+        &["--series", "the input --model", model_s],
+        &[&model, &a],
+    );
+    assert_refused(
+        &["correct", "--model", model_s, "--series", b_s, a_s, b_s],
+        &["--series", b_s],
+        &[&model, &a, &b],
+    );
+    // campaign: the manifest and the runs are inputs.
+    let manifest = dir.join("m.csv");
+    std::fs::write(&manifest, format!("file,serial\n{a_s},G1\n")).unwrap();
+    let m_s = manifest.to_str().unwrap();
+    for option in ["--parquet", "--html"] {
+        assert_refused(
+            &["campaign", "--manifest", m_s, option, m_s, a_s],
+            &[option, "the input --manifest", m_s],
+            &[&manifest, &a],
+        );
+        assert_refused(
+            &["campaign", "--manifest", m_s, option, a_s, a_s],
+            &[option, "the input file"],
+            &[&manifest, &a],
+        );
+    }
+    // A device is no clash: /dev/null as two outputs still works.
+    let out = run(&[
+        "analyze",
+        "--series",
+        "/dev/null",
+        "--html",
+        "/dev/null",
+        a_s,
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+}
+
+#[test]
+fn stdin_and_fifos_as_an_input_and_an_output_are_refused_without_reading() {
+    let dir = scratch("output_onto_stream");
+    let a = simulated_run(&dir.join("a.csv"), "1");
+    let before = std::fs::read(&a).unwrap();
+    // /dev/stdin redirected from a.csv is a.csv.
+    let out = shell(
+        r#""$B" analyze --html "$A" /dev/stdin < "$A""#,
+        &[("A", &a)],
+        60,
+    );
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
+    assert!(text(&out.stderr).contains("the same file"));
+    assert_eq!(std::fs::read(&a).unwrap(), before);
+    // A FIFO given as the input and the output: refused before it is
+    // opened (opening it would wait for a writer).
+    let fifo = dir.join("fifo");
+    let _ = std::fs::remove_file(&fifo);
+    let out = shell(
+        r#"mkfifo "$F" && "$B" analyze --series "$F" "$F""#,
+        &[("F", &fifo)],
+        60,
+    );
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
+    assert!(text(&out.stderr).contains("--series"));
+    assert!(text(&out.stderr).contains("the same file"));
+}
+
+#[test]
+fn plot_does_not_write_a_figure_over_an_input() {
+    let dir = scratch("figure_onto_input");
+    // The second run's file has the name of the first run's Allan figure.
+    let a = simulated_run(&dir.join("run.csv"), "1");
+    let b = simulated_run(&dir.join("run-allan.svg"), "2");
+    let before = std::fs::read(&b).unwrap();
+    let out = run(&[
+        "plot",
+        "--width",
+        "320",
+        "--height",
+        "200",
+        "--out-dir",
+        dir.to_str().unwrap(),
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+    ]);
+    let stderr = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("run-allan.svg"), "{stderr}");
+    assert!(stderr.contains("the same file"), "{stderr}");
+    assert_eq!(std::fs::read(&b).unwrap(), before, "the input is kept");
+    // The other figures are written.
+    assert!(dir.join("run-rate.svg").exists());
+    assert!(dir.join("run-allan-rate.svg").exists());
+}
+
+/// Files of `dir` whose name contains `part`.
+fn files_named(dir: &Path, part: &str) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains(part))
+        .collect()
+}
+
+#[test]
+fn a_write_that_fails_half_way_leaves_the_previous_file() {
+    let dir = scratch("atomic");
+    let a = simulated_run(&dir.join("a.csv"), "1");
+    let series = dir.join("series.csv");
+    let html = dir.join("report.html");
+    // The series is about 300 kB; the limit on file size (in blocks of
+    // 512 or 1024 bytes) stops the write at 16 kB, as a full disk would
+    // (SIGXFSZ ignored, so the write fails with EFBIG instead).
+    for (option, path) in [("--series", &series), ("--html", &html)] {
+        std::fs::write(path, "the previous file\n").unwrap();
+        let out = shell_with(
+            "bash",
+            &format!(r#"trap '' XFSZ; ulimit -f 16; exec "$B" analyze {option} "$O" "$A""#),
+            &[("A", &a), ("O", path)],
+            60,
+        );
+        let stderr = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{option}: {stderr}");
+        assert!(stderr.contains("cannot write"), "{option}: {stderr}");
+        assert_eq!(
+            std::fs::read_to_string(path).unwrap(),
+            "the previous file\n",
+            "{option}"
+        );
+        assert_eq!(files_named(&dir, "tmp"), Vec::<String>::new(), "{option}");
+        // Without the limit the file is replaced whole.
+        let out = run(&[
+            "analyze",
+            option,
+            path.to_str().unwrap(),
+            a.to_str().unwrap(),
+        ]);
+        assert!(out.status.success(), "{}", text(&out.stderr));
+    }
+    let (header, rows) = read_series(&series);
+    assert_eq!(header[0], "revolution");
+    assert_eq!(rows.len(), 2000);
+    assert!(std::fs::read_to_string(&html)
+        .unwrap()
+        .trim_end()
+        .ends_with("</html>"));
+    assert_eq!(files_named(&dir, "tmp"), Vec::<String>::new());
+}
+
+#[test]
+fn a_copy_of_a_run_is_analysed_once() {
+    let dir = scratch("copy");
+    let a = simulated_run(&dir.join("a.csv"), "1");
+    let b = simulated_run(&dir.join("b.csv"), "2");
+    let copy = dir.join("copy.csv");
+    std::fs::copy(&a, &copy).unwrap();
+    let (a_s, b_s, c_s) = (
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        copy.to_str().unwrap(),
+    );
+    // The text report of a, b and the copy is that of a and b.
+    let two = run(&["analyze", a_s, b_s]);
+    assert!(two.status.success());
+    let three = run(&["analyze", a_s, b_s, c_s]);
+    assert_eq!(text(&three.stdout), text(&two.stdout));
+    assert_eq!(three.status.code(), Some(1));
+    let stderr = text(&three.stderr);
+    assert!(stderr.contains(c_s), "{stderr}");
+    assert!(
+        stderr.contains(&format!("the same bytes as {a_s}")),
+        "{stderr}"
+    );
+    assert!(stderr.contains(&sha256_of(&a)[..12]), "{stderr}");
+    // In JSON: two runs, the copy an error, a summary of two.
+    let json = run(&["analyze", "--json", a_s, c_s, b_s, a_s]);
+    let report: Value = serde_json::from_slice(&json.stdout).unwrap();
+    assert_eq!(report["runs"].as_array().unwrap().len(), 2);
+    assert_eq!(report["summary"]["runs_analysed"], 2);
+    let errors = report["errors"].as_array().unwrap();
+    assert_eq!(errors.len(), 2, "{errors:?}");
+    assert_eq!(report["errors"][0]["file"], c_s);
+    assert_eq!(report["errors"][1]["file"], a_s);
+}
+
+#[test]
+fn control_characters_from_files_are_shown_escaped_in_text() {
+    let dir = scratch("escapes");
+    // A file name with an escape sequence and a newline forging a line.
+    let forged = dir.join("run\u{1b}[2J\nGyro FORGED.csv");
+    simulated_run(&forged, "1");
+    let out = run(&["analyze", forged.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    assert!(!stdout.contains('\u{1b}'), "{stdout}");
+    assert!(
+        !stdout.lines().any(|l| l.starts_with("Gyro FORGED")),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("run\\u{1b}[2J\\nGyro FORGED.csv"),
+        "{stdout}"
+    );
+    // In an error message.
+    let missing = dir.join("gone\u{7}\u{1b}]0;title\u{7}.csv");
+    let out = run(&["analyze", missing.to_str().unwrap()]);
+    let stderr = text(&out.stderr);
+    assert!(
+        !stderr.contains('\u{1b}') && !stderr.contains('\u{7}'),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("gone\\u{7}\\u{1b}]0;title\\u{7}.csv"),
+        "{stderr}"
+    );
+    // A campaign's serials from a JSON manifest, in text and in HTML.
+    let runs = dir.join("campaign");
+    let _ = std::fs::remove_dir_all(&runs);
+    let out = run(&[
+        "simulate",
+        "--campaign",
+        runs.to_str().unwrap(),
+        "--run-duration-s",
+        "600",
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let csv = std::fs::read_to_string(runs.join("manifest.csv")).unwrap();
+    let mut files = Vec::new();
+    let entries: Vec<Value> = csv
+        .lines()
+        .skip(1)
+        .map(|line| {
+            let f: Vec<&str> = line.split(',').collect();
+            files.push(runs.join(f[0]).to_str().unwrap().to_string());
+            serde_json::json!({
+                "file": f[0],
+                "serial": "G1\u{1b}[1A\nGyro FORGED (24 runs)",
+                "direction": f[2],
+                "rate_deg_s": f[3].parse::<f64>().unwrap(),
+                "soak_c": f[4].parse::<f64>().unwrap(),
+                "turn_on": f[5].parse::<u64>().unwrap(),
+            })
+        })
+        .collect();
+    let manifest = dir.join("m.json");
+    std::fs::write(&manifest, serde_json::to_string(&entries).unwrap()).unwrap();
+    let html = dir.join("campaign.html");
+    let mut args = vec![
+        "campaign",
+        "--manifest",
+        manifest.to_str().unwrap(),
+        "--html",
+        html.to_str().unwrap(),
+    ];
+    args.extend(files.iter().map(String::as_str));
+    let out = run(&args);
+    let stdout = text(&out.stdout);
+    assert!(out.status.success(), "{}\n{stdout}", text(&out.stderr));
+    assert!(
+        stdout.contains("Gyro G1\\u{1b}[1A\\nGyro FORGED (24 runs) (24 runs"),
+        "{stdout}"
+    );
+    assert!(!stdout.contains('\u{1b}'), "{stdout}");
+    assert!(
+        !stdout.lines().any(|l| l.starts_with("Gyro FORGED")),
+        "{stdout}"
+    );
+    let page = std::fs::read_to_string(&html).unwrap();
+    assert!(!page.contains('\u{1b}'));
+    assert!(page.contains("G1\\u{1b}[1A"));
+}
+
+#[test]
+fn validate_with_nothing_to_run_is_an_error() {
+    for args in [
+        vec!["validate", "--runs", "0", "--estimator-runs", "0"],
+        vec![
+            "validate",
+            "--runs",
+            "0",
+            "--estimator-runs",
+            "0",
+            "--campaigns",
+            "0",
+            "--thermal-runs",
+            "0",
+            "--cross-runs",
+            "0",
+        ],
+        vec![
+            "validate",
+            "--thermal-only",
+            "--thermal-runs",
+            "0",
+            "--cross-runs",
+            "0",
+        ],
+    ] {
+        let out = run(&args);
+        let stderr = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
+        assert!(stderr.contains("nothing to run"), "{args:?}: {stderr}");
+        assert!(out.stdout.is_empty(), "{args:?}");
+    }
+}
+
+#[test]
+fn simulate_campaign_refuses_the_options_it_does_not_use() {
+    let dir = scratch("simulate_campaign_options");
+    let runs = dir.join("runs");
+    let file = dir.join("one.csv");
+    let _ = std::fs::remove_dir_all(&runs);
+    let (runs_s, file_s) = (runs.to_str().unwrap(), file.to_str().unwrap());
+    for (extra, option) in [
+        (vec!["--thermal", "cold"], "--thermal"),
+        (vec!["-o", file_s], "--output"),
+        (vec!["--revolutions", "500"], "--revolutions"),
+    ] {
+        let mut args = vec!["simulate", "--campaign", runs_s, "--run-duration-s", "60"];
+        args.extend(extra);
+        let out = run(&args);
+        let stderr = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(option), "{args:?}: {stderr}");
+        assert!(stderr.contains("--campaign"), "{args:?}: {stderr}");
+        assert!(!runs.exists() && !file.exists(), "{args:?}");
+    }
+}

@@ -1,10 +1,12 @@
 //! The command line: arguments → [`rlg_sfc::pipeline`] → text, JSON, CSV and SVG.
 
+use crate::output;
 use clap::{Args, Parser, Subcommand};
 use rlg_sfc::fleet::{
     campaign_html, campaign_text, fleet_table, parquet_metadata, to_parquet, CampaignBuilder,
     FleetRow, Table,
 };
+use rlg_sfc::format::shown;
 use rlg_sfc::html::html_report;
 use rlg_sfc::ingest::{ColumnMapping, Run};
 use rlg_sfc::model::SavedModel;
@@ -230,7 +232,7 @@ struct ValidateArgs {
 #[derive(Args)]
 struct SimulateArgs {
     /// Revolutions to simulate, 10 to 10000000 (a larger run would be more than rlg-sfc reads).
-    #[arg(long, default_value_t = 19615, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(10..=MAX_SIMULATED_REVOLUTIONS))]
+    #[arg(long, default_value_t = 19615, conflicts_with = "campaign", value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(10..=MAX_SIMULATED_REVOLUTIONS))]
     revolutions: usize,
     /// Random seed.
     #[arg(long, default_value_t = 1)]
@@ -239,10 +241,12 @@ struct SimulateArgs {
     /// exponential made thermal (τ_T = 2083 s, 12 °C of self-heating, a
     /// ±2 °C air-conditioning cycle of 2 h), from a cold start at 22 °C, a
     /// warm restart (31 °C) or a cold start at another ambient (27 °C).
-    #[arg(long, value_enum)]
+    /// (Not with --campaign, whose runs are not thermal.)
+    #[arg(long, value_enum, conflicts_with = "campaign")]
     thermal: Option<ThermalStartArg>,
-    /// Output file (default: stdout).
-    #[arg(long, short)]
+    /// Output file (default: stdout); not with --campaign, which writes
+    /// into its folder.
+    #[arg(long, short, conflicts_with = "campaign")]
     output: Option<PathBuf>,
     /// Write a simulated test campaign into this folder instead: one CSV
     /// per run (with `# serial`, `# direction`, `# rate_deg_s`, `# soak_c`,
@@ -370,6 +374,11 @@ fn emit(text: &str) {
     }
 }
 
+/// A path as shown in a message: its control characters escaped.
+fn shown_path(path: &std::path::Path) -> String {
+    shown(&path.display().to_string()).into_owned()
+}
+
 fn mapping_of(input: &InputArgs) -> ColumnMapping {
     ColumnMapping {
         time: input.time_col,
@@ -391,26 +400,71 @@ fn settings_of(input: &InputArgs) -> Settings {
 }
 
 fn read_and_analyse(input: &InputArgs) -> Vec<FileOutcome> {
-    read_and_analyse_recorded(input).0
+    read_and_analyse_recorded(input, false).0
 }
 
 /// Each file's outcome, and the record (name, size, SHA-256) of the bytes
-/// read, for the provenance.
-fn read_and_analyse_recorded(input: &InputArgs) -> (Vec<FileOutcome>, Vec<Option<InputFile>>) {
+/// read, for the provenance. With `once`, a file with the same bytes as an
+/// earlier one (a copy, or the same file twice) is not analysed again: its
+/// outcome is an error that names the first.
+fn read_and_analyse_recorded(
+    input: &InputArgs,
+    once: bool,
+) -> (Vec<FileOutcome>, Vec<Option<InputFile>>) {
     let settings = settings_of(input);
     let mapping = mapping_of(input);
-    input
-        .files
-        .iter()
-        .map(|path| {
-            let (run, record) =
-                rlg_sfc::input::read_run_path_recorded(&path.display().to_string(), path, &mapping);
-            (
-                run.and_then(|run| analyze_run_owned(run, &settings)),
-                record,
-            )
-        })
-        .unzip()
+    let mut outcomes = Vec::with_capacity(input.files.len());
+    let mut records: Vec<Option<InputFile>> = Vec::with_capacity(input.files.len());
+    for path in &input.files {
+        let name = path.display().to_string();
+        let (run, record) = rlg_sfc::input::read_run_path_recorded(&name, path, &mapping);
+        let first = record.as_ref().filter(|_| once).and_then(|r| {
+            records
+                .iter()
+                .flatten()
+                .find(|earlier| earlier.sha256 == r.sha256)
+        });
+        let outcome = match first {
+            Some(first) => Err(rlg_sfc::error::Error::duplicate(
+                &name,
+                &first.name,
+                &first.sha256,
+                "in this analysis",
+                "analysed",
+            )),
+            None => run.and_then(|run| analyze_run_owned(run, &settings)),
+        };
+        outcomes.push(outcome);
+        records.push(record);
+    }
+    (outcomes, records)
+}
+
+/// The files a command reads: its run files, and `more` (such as
+/// `--model`), for [`output::Paths`].
+fn read_paths<'a>(
+    input: &'a InputArgs,
+    more: impl IntoIterator<Item = (&'a str, &'a std::path::Path)>,
+) -> output::Paths {
+    output::Paths::new(
+        more.into_iter()
+            .chain(input.files.iter().map(|p| ("", p.as_path()))),
+    )
+}
+
+/// Refuses a command whose outputs are its inputs or one another, before
+/// anything is read: says why on stderr.
+fn outputs_refused<'a>(
+    paths: &mut output::Paths,
+    outputs: impl IntoIterator<Item = (&'a str, Option<&'a PathBuf>)>,
+) -> bool {
+    match paths.outputs(outputs) {
+        Ok(()) => false,
+        Err(problem) => {
+            eprintln!("error: {problem}");
+            true
+        }
+    }
 }
 
 /// Reads one run file: opened once and read once, whatever it is (a
@@ -420,7 +474,18 @@ fn read_input_run(path: &std::path::Path, mapping: &ColumnMapping) -> rlg_sfc::R
 }
 
 fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
-    let (outcomes, records) = read_and_analyse_recorded(&args.input);
+    if outputs_refused(
+        &mut read_paths(&args.input, []),
+        [
+            ("--html", args.html.as_ref()),
+            ("--parquet", args.parquet.as_ref()),
+            ("--series", args.series.as_ref()),
+            ("--save-model", args.save_model.as_ref()),
+        ],
+    ) {
+        return ExitCode::FAILURE;
+    }
+    let (outcomes, records) = read_and_analyse_recorded(&args.input, true);
     let mut failed = false;
     for e in outcomes.iter().filter_map(|o| o.as_ref().err()) {
         eprintln!("error: {e}");
@@ -439,8 +504,8 @@ fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
     let report = report_of(&outcomes).with_provenance(provenance.clone());
     if let Some(path) = &args.html {
         let analysed: Vec<_> = outcomes.iter().filter_map(|o| o.as_ref().ok()).collect();
-        if let Err(e) = std::fs::write(path, html_report(&report, &analysed)) {
-            eprintln!("error: cannot write {}: {e}", path.display());
+        if let Err(e) = output::write(path, html_report(&report, &analysed)) {
+            eprintln!("error: cannot write {}: {e}", shown_path(path));
             failed = true;
         }
     }
@@ -473,8 +538,8 @@ fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
     if let Some(path) = &args.series {
         match outcomes.iter().find_map(|o| o.as_ref().ok()) {
             Some(first) => {
-                if let Err(e) = write_file_with(path, |out| write_series_csv(first, out)) {
-                    eprintln!("error: cannot write {}: {e}", path.display());
+                if let Err(e) = output::write_with(path, |out| write_series_csv(first, out)) {
+                    eprintln!("error: cannot write {}: {e}", shown_path(path));
                     failed = true;
                 }
             }
@@ -499,15 +564,15 @@ fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
                     Some(model) => {
                         let model =
                             model.with_provenance(ModelProvenance::of(&provenance, record.clone()));
-                        if let Err(e) = std::fs::write(path, model.to_json()) {
-                            eprintln!("error: cannot write {}: {e}", path.display());
+                        if let Err(e) = output::write(path, model.to_json()) {
+                            eprintln!("error: cannot write {}: {e}", shown_path(path));
                             failed = true;
                         }
                     }
                     None => {
                         eprintln!(
                             "error: {}: no thermal model to save: the run has no temperature column (named temp, temperature, temp_c, T_gyro, … or chosen with --temperature-col), or its temperature is constant",
-                            first.name
+                            shown(&first.name)
                         );
                         failed = true;
                     }
@@ -523,6 +588,12 @@ fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
 }
 
 fn correct_command(args: &CorrectArgs) -> ExitCode {
+    if outputs_refused(
+        &mut read_paths(&args.input, [("--model", args.model.as_path())]),
+        [("--series", args.series.as_ref())],
+    ) {
+        return ExitCode::FAILURE;
+    }
     let model_name = args.model.display().to_string();
     let model = match rlg_sfc::input::read_model_path(&model_name, &args.model)
         .and_then(|bytes| SavedModel::from_json_bytes(&model_name, &bytes))
@@ -560,7 +631,7 @@ fn correct_command(args: &CorrectArgs) -> ExitCode {
         for c in &corrections {
             emit(&format!(
                 "{} corrected with the model of {}\n  per-revolution noise   {:.4} → {:.4} deg/h\n  drift (moving mean σ)  {:.4} → {:.4} deg/h\n",
-                c.name, c.model_source, c.rate_noise_before_deg_h, c.rate_noise_after_deg_h, c.trend_before_deg_h, c.trend_after_deg_h
+                shown(&c.name), shown(&c.model_source), c.rate_noise_before_deg_h, c.rate_noise_after_deg_h, c.trend_before_deg_h, c.trend_after_deg_h
             ));
             if let (Some(b), Some(a)) = (&c.noise_before, &c.noise_after) {
                 emit(&format!(
@@ -569,18 +640,18 @@ fn correct_command(args: &CorrectArgs) -> ExitCode {
                 ));
             }
             for w in &c.warnings {
-                emit(&format!("  warning: {w}\n"));
+                emit(&format!("  warning: {}\n", shown(w)));
             }
             for finding in c.screening.iter().flat_map(|s| &s.rows) {
-                emit(&format!("  screening: {}\n", finding.detail));
+                emit(&format!("  screening: {}\n", shown(&finding.detail)));
             }
             for finding in c.screening.iter().flat_map(|s| &s.findings) {
-                emit(&format!("  screening: {}\n", finding.detail));
+                emit(&format!("  screening: {}\n", shown(&finding.detail)));
             }
         }
     }
     if let (Some(path), Some(c)) = (&args.series, corrections.first()) {
-        let written = write_file_with(path, |out| {
+        let written = output::write_with(path, |out| {
             out.write_all(b"t_s,rate_deg_h,corrected_rate_deg_h\n")?;
             for i in 0..c.time_s.len() {
                 writeln!(
@@ -592,25 +663,17 @@ fn correct_command(args: &CorrectArgs) -> ExitCode {
             Ok(())
         });
         if let Err(e) = written {
-            eprintln!("error: cannot write {}: {e}", path.display());
+            eprintln!("error: cannot write {}: {e}", shown_path(path));
             failed = true;
         }
     }
     exit_code(failed)
 }
 
-/// Creates the file at `path` and writes it through a buffer with `write`
-/// (a long series is never held whole in memory).
-fn write_file_with(
-    path: &std::path::Path,
-    write: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
-) -> std::io::Result<()> {
-    let mut out = std::io::BufWriter::new(std::fs::File::create(path)?);
-    write(&mut out)?;
-    out.flush()
-}
-
 fn plot_command(args: &PlotArgs) -> ExitCode {
+    // The figures' names are known only from the runs: each is checked
+    // before it is written.
+    let inputs = read_paths(&args.input, []);
     let outcomes = read_and_analyse(&args.input);
     let mut failed = false;
     for e in outcomes.iter().filter_map(|o| o.as_ref().err()) {
@@ -618,7 +681,7 @@ fn plot_command(args: &PlotArgs) -> ExitCode {
         failed = true;
     }
     if let Err(e) = std::fs::create_dir_all(&args.out_dir) {
-        eprintln!("error: cannot create {}: {e}", args.out_dir.display());
+        eprintln!("error: cannot create {}: {e}", shown_path(&args.out_dir));
         return ExitCode::FAILURE;
     }
     let theme = Theme::light(1.0);
@@ -626,10 +689,14 @@ fn plot_command(args: &PlotArgs) -> ExitCode {
         outcomes.iter().filter_map(|o| o.as_ref().ok()).collect();
     let mut write = |file: String, svg: Result<String, String>| {
         let path = args.out_dir.join(file);
-        match svg.and_then(|s| std::fs::write(&path, s).map_err(|e| e.to_string())) {
-            Ok(()) => emit(&format!("{}\n", path.display())),
+        let written = inputs
+            .check_late("the figure", &path)
+            .and_then(|()| svg)
+            .and_then(|s| output::write(&path, s).map_err(|e| e.to_string()));
+        match written {
+            Ok(()) => emit(&format!("{}\n", shown_path(&path))),
             Err(e) => {
-                eprintln!("error: {}: {e}", path.display());
+                eprintln!("error: {}: {e}", shown_path(&path));
                 failed = true;
             }
         }
@@ -676,8 +743,10 @@ fn figure_stems(runs: &[&rlg_sfc::analysis::RunAnalysis]) -> Vec<String> {
         }
         if chosen != *stem {
             eprintln!(
-                "note: figures of {} are written as {chosen}-*.svg ({stem}-*.svg are another run's)",
-                runs[k].name
+                "note: figures of {} are written as {}-*.svg ({}-*.svg are another run's)",
+                shown(&runs[k].name),
+                shown(&chosen),
+                shown(stem)
             );
         }
         taken.insert(chosen.clone());
@@ -727,6 +796,23 @@ fn thermal_validation(args: &ValidateArgs) {
 }
 
 fn validate_command(args: &ValidateArgs) -> ExitCode {
+    // The thermal studies run alone with --thermal-only, else after the
+    // coverage or the estimator study.
+    let thermal = args.thermal_runs > 0 || args.cross_runs > 0;
+    let nothing = if args.thermal_only {
+        !thermal
+    } else {
+        args.runs == 0 && args.estimator_runs == 0 && args.campaigns == 0
+    };
+    if nothing {
+        if args.thermal_only {
+            eprintln!("error: nothing to run: --thermal-only with --thermal-runs 0 and --cross-runs 0; expected --thermal-runs N or --cross-runs N above 0");
+        } else {
+            eprintln!("error: nothing to run: --runs, --estimator-runs and --campaigns are all 0{}; expected at least one of them above 0 (or --thermal-only for the thermal studies alone)",
+                if thermal { " (the thermal studies run after --runs or --estimator-runs)" } else { "" });
+        }
+        return ExitCode::FAILURE;
+    }
     if args.thermal_only {
         thermal_validation(args);
         return ExitCode::SUCCESS;
@@ -827,8 +913,8 @@ fn simulate_command(args: &SimulateArgs) -> ExitCode {
     let csv = simulate(&spec).to_csv();
     match &args.output {
         Some(path) => {
-            if let Err(e) = std::fs::write(path, csv) {
-                eprintln!("error: cannot write {}: {e}", path.display());
+            if let Err(e) = output::write(path, csv) {
+                eprintln!("error: cannot write {}: {e}", shown_path(path));
                 return ExitCode::FAILURE;
             }
         }
@@ -858,7 +944,7 @@ fn simulate_campaign_command(args: &SimulateArgs, dir: &std::path::Path) -> Exit
         std::fs::create_dir_all(dir)?;
         let mut manifest = String::from("file,serial,direction,rate_deg_s,soak_c,turn_on\n");
         for r in &runs {
-            std::fs::write(dir.join(&r.name), &r.csv)?;
+            output::write(&dir.join(&r.name), &r.csv)?;
             manifest.push_str(&format!(
                 "{},{},{},{},{},{}\n",
                 r.name,
@@ -869,19 +955,22 @@ fn simulate_campaign_command(args: &SimulateArgs, dir: &std::path::Path) -> Exit
                 r.turn_on
             ));
         }
-        std::fs::write(dir.join("manifest.csv"), manifest)
+        output::write(&dir.join("manifest.csv"), manifest)
     };
     match write() {
         Ok(()) => {
             eprintln!(
                 "wrote {} runs and manifest.csv to {}",
                 runs.len(),
-                dir.display()
+                shown_path(dir)
             );
             ExitCode::SUCCESS
         }
         Err(e) => {
-            eprintln!("error: cannot write the campaign to {}: {e}", dir.display());
+            eprintln!(
+                "error: cannot write the campaign to {}: {e}",
+                shown_path(dir)
+            );
             ExitCode::FAILURE
         }
     }
@@ -895,17 +984,17 @@ fn write_parquet(path: &std::path::Path, rows: &[FleetRow], provenance: &Provena
 /// Writes `table` as Parquet; says why not on stderr.
 fn write_table(path: &std::path::Path, table: &Table, provenance: &Provenance) -> bool {
     match to_parquet(table, &parquet_metadata(provenance)) {
-        Ok(bytes) => match std::fs::write(path, bytes) {
+        Ok(bytes) => match output::write(path, bytes) {
             Ok(()) => true,
             Err(e) => {
-                eprintln!("error: cannot write {}: {e}", path.display());
+                eprintln!("error: cannot write {}: {e}", shown_path(path));
                 false
             }
         },
         Err(e) => {
             eprintln!(
                 "error: cannot make the Parquet file {}: {e}",
-                path.display()
+                shown_path(path)
             );
             false
         }
@@ -914,6 +1003,18 @@ fn write_table(path: &std::path::Path, table: &Table, provenance: &Provenance) -
 
 fn campaign_command(args: &CampaignArgs) -> ExitCode {
     use rlg_sfc::campaign::{campaign, read_manifest};
+    if outputs_refused(
+        &mut read_paths(
+            &args.input,
+            args.manifest.iter().map(|m| ("--manifest", m.as_path())),
+        ),
+        [
+            ("--parquet", args.parquet.as_ref()),
+            ("--html", args.html.as_ref()),
+        ],
+    ) {
+        return ExitCode::FAILURE;
+    }
     let settings = settings_of(&args.input);
     let mapping = mapping_of(&args.input);
     let manifest = match &args.manifest {
@@ -952,8 +1053,8 @@ fn campaign_command(args: &CampaignArgs) -> ExitCode {
         failed |= !write_table(path, &builder.fleet_table(&provenance), &provenance);
     }
     if let Some(path) = &args.html {
-        if let Err(e) = std::fs::write(path, campaign_html(&c, &provenance)) {
-            eprintln!("error: cannot write {}: {e}", path.display());
+        if let Err(e) = output::write(path, campaign_html(&c, &provenance)) {
+            eprintln!("error: cannot write {}: {e}", shown_path(path));
             failed = true;
         }
     }
