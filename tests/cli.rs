@@ -1697,6 +1697,7 @@ fn simulate_campaign_refuses_the_options_it_does_not_use() {
     let runs = dir.join("runs");
     let file = dir.join("one.csv");
     let _ = std::fs::remove_dir_all(&runs);
+    let _ = std::fs::remove_file(&file);
     let (runs_s, file_s) = (runs.to_str().unwrap(), file.to_str().unwrap());
     for (extra, option) in [
         (vec!["--thermal", "cold"], "--thermal"),

@@ -691,7 +691,7 @@ fn plot_command(args: &PlotArgs) -> ExitCode {
         let path = args.out_dir.join(file);
         let written = inputs
             .check_late("the figure", &path)
-            .and_then(|()| svg)
+            .and(svg)
             .and_then(|s| output::write(&path, s).map_err(|e| e.to_string()));
         match written {
             Ok(()) => emit(&format!("{}\n", shown_path(&path))),
