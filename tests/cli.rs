@@ -1438,6 +1438,38 @@ fn stdin_and_fifos_as_an_input_and_an_output_are_refused_without_reading() {
     assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
     assert!(text(&out.stderr).contains("the same file"));
     assert_eq!(std::fs::read(&a).unwrap(), before);
+    // Standard output appended to the input, or redirected to another
+    // output's file.
+    let out = shell(r#""$B" analyze "$A" >> "$A""#, &[("A", &a)], 60);
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
+    assert!(text(&out.stderr).contains("standard output is the input file"));
+    assert_eq!(std::fs::read(&a).unwrap(), before);
+    let html = dir.join("r.html");
+    let out = shell(
+        r#""$B" analyze --html "$H" "$A" > "$H""#,
+        &[("A", &a), ("H", &html)],
+        60,
+    );
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
+    assert!(text(&out.stderr).contains("standard output and --html"));
+    // Outputs named by descriptors still write into the stream, in turn.
+    let both = dir.join("both.txt");
+    let out = shell_with(
+        "bash",
+        r#"set -o pipefail; "$B" analyze --html /dev/stdout --series /dev/fd/1 "$A" | cat > "$O""#,
+        &[("A", &a), ("O", &both)],
+        60,
+    );
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let written = std::fs::read_to_string(&both).unwrap();
+    assert!(written.contains("</html>") && written.contains("revolution,t_s,"));
+    let out = shell(
+        r#""$B" simulate --revolutions 100 -o /dev/stdout > "$O""#,
+        &[("O", &both)],
+        60,
+    );
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert_eq!(std::fs::read_to_string(&both).unwrap().lines().count(), 103);
     // A FIFO given as the input and the output: refused before it is
     // opened (opening it would wait for a writer).
     let fifo = dir.join("fifo");

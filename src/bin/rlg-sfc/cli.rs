@@ -452,13 +452,16 @@ fn read_paths<'a>(
     )
 }
 
-/// Refuses a command whose outputs are its inputs or one another, before
-/// anything is read: says why on stderr.
+/// Refuses a command whose outputs (standard output too) are its inputs
+/// or one another, before anything is read: says why on stderr.
 fn outputs_refused<'a>(
     paths: &mut output::Paths,
     outputs: impl IntoIterator<Item = (&'a str, Option<&'a PathBuf>)>,
 ) -> bool {
-    match paths.outputs(outputs) {
+    match paths
+        .outputs(outputs)
+        .and_then(|()| paths.standard_output())
+    {
         Ok(()) => false,
         Err(problem) => {
             eprintln!("error: {problem}");
@@ -673,7 +676,10 @@ fn correct_command(args: &CorrectArgs) -> ExitCode {
 fn plot_command(args: &PlotArgs) -> ExitCode {
     // The figures' names are known only from the runs: each is checked
     // before it is written.
-    let inputs = read_paths(&args.input, []);
+    let mut inputs = read_paths(&args.input, []);
+    if outputs_refused(&mut inputs, []) {
+        return ExitCode::FAILURE;
+    }
     let outcomes = read_and_analyse(&args.input);
     let mut failed = false;
     for e in outcomes.iter().filter_map(|o| o.as_ref().err()) {

@@ -13,7 +13,9 @@
 //! A regular file (or a path not there yet) is written to a temporary file
 //! beside it and renamed into place, so a write that fails half-way (a full
 //! disk) leaves the previous file as it was; a FIFO or a device is written
-//! directly (renaming over it would replace it with a file).
+//! directly (renaming over it would replace it with a file), and so is a
+//! path that names a descriptor (`/dev/stdout`, `/dev/fd/1`) whatever it is
+//! redirected to.
 
 use std::fs::{File, Metadata};
 use std::io::{BufWriter, Write};
@@ -130,9 +132,42 @@ impl Paths {
         Ok(())
     }
 
+    /// Adds standard output (the text or JSON report), refused when it is
+    /// redirected to an input (`>> run.csv`) or to another output's file.
+    /// An output named by a descriptor (`/dev/stdout`, `/dev/fd/1`) is
+    /// written into the same stream, as asked.
+    pub fn standard_output(&mut self) -> Result<(), String> {
+        let path = Path::new("/dev/stdout");
+        if !cfg!(unix) {
+            return Ok(());
+        }
+        let Some(id @ Identity::File(_)) = identity(path) else {
+            return Ok(());
+        };
+        if let Some((what, why)) = self
+            .same_file(&id, None)
+            .filter(|(_, why)| why.contains("input"))
+        {
+            return Err(format!(
+                "standard output is {what} (the same file): {why}; nothing was read or written; expected standard output redirected elsewhere"
+            ));
+        }
+        if let Some((other, other_path, _)) = self
+            .outputs
+            .iter()
+            .find(|(_, p, o)| *o == id && !names_a_descriptor(p))
+        {
+            return Err(format!(
+                "standard output and {other} {} are the same file: one output would overwrite the other; nothing was read or written; expected standard output redirected elsewhere, or another path for {other}",
+                shown(other_path)
+            ));
+        }
+        Ok(())
+    }
+
     /// Why the output `path` of `arg` may not be written, if it may not.
     fn clash(&self, arg: &str, path: &Path, id: &Identity) -> Option<String> {
-        let (what, why) = self.same_file(id)?;
+        let (what, why) = self.same_file(id, Some(path))?;
         Some(format!(
             "{arg} {} is {what} (the same file): {why}; nothing was read or written; expected {} for {arg}",
             shown(path),
@@ -140,8 +175,11 @@ impl Paths {
         ))
     }
 
-    /// Which input or output `path` is, and what writing it would do.
-    fn same_file(&self, id: &Identity) -> Option<(String, &'static str)> {
+    /// Which input or output the file `id` is, and what writing it would
+    /// do. Two outputs named by descriptors (`--html /dev/stdout --series
+    /// /dev/stdout`) write one stream in turn, as asked: no clash.
+    fn same_file(&self, id: &Identity, path: Option<&Path>) -> Option<(String, &'static str)> {
+        let descriptor = path.is_some_and(names_a_descriptor);
         if let Some((input, input_path, _)) = self.inputs.iter().find(|(_, _, i)| i == id) {
             let what = if input.is_empty() {
                 format!("the input file {}", shown(input_path))
@@ -152,7 +190,7 @@ impl Paths {
         }
         self.outputs
             .iter()
-            .find(|(_, _, o)| o == id)
+            .find(|(_, p, o)| o == id && !(descriptor && names_a_descriptor(p)))
             .map(|(other, other_path, _)| {
                 (
                     format!("also {other} {}", shown(other_path)),
@@ -164,7 +202,7 @@ impl Paths {
     /// Refuses `path`, an output found only after the inputs were read
     /// (`what`: "the figure"), when it is one of the inputs.
     pub fn check_late(&self, what: &str, path: &Path) -> Result<(), String> {
-        match identity(path).and_then(|id| self.same_file(&id)) {
+        match identity(path).and_then(|id| self.same_file(&id, Some(path))) {
             Some((input, _)) => Err(format!(
                 "{what} {} is {input} (the same file): not written, so as not to destroy the input; expected another --out-dir",
                 shown(path)
@@ -172,6 +210,13 @@ impl Paths {
             None => Ok(()),
         }
     }
+}
+
+/// Whether `path` names an open descriptor or a device (`/dev/stdout`,
+/// `/dev/fd/3`, `/proc/self/fd/1`), which is written where it is, even
+/// when it is a regular file: a rename would detach it from the stream.
+fn names_a_descriptor(path: &Path) -> bool {
+    cfg!(unix) && (path.starts_with("/dev") || path.starts_with("/proc"))
 }
 
 /// A path as shown in a message.
@@ -197,10 +242,11 @@ pub fn write_with(
     let link = std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink());
     // A FIFO or a device; or a link to nothing yet, whose file is made
     // where it points.
-    let direct = match &existing {
-        Some(meta) => !meta.file_type().is_file(),
-        None => link,
-    };
+    let direct = names_a_descriptor(path)
+        || match &existing {
+            Some(meta) => !meta.file_type().is_file(),
+            None => link,
+        };
     if direct {
         let mut out = BufWriter::new(File::create(path)?);
         write(&mut out)?;
@@ -321,7 +367,7 @@ mod tests {
             assert_eq!(mode & 0o777, 0o640);
             assert_eq!(entries(&dir), ["link.json", "model.json"]);
         }
-        // A new file in the current directory (a bare name).
+        // A new file.
         let new = dir.join("new.csv");
         write(&new, "a,b\n").unwrap();
         assert_eq!(std::fs::read_to_string(&new).unwrap(), "a,b\n");
