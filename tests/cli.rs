@@ -1620,6 +1620,27 @@ fn control_characters_from_files_are_shown_escaped_in_text() {
         stdout.contains("run\\u{1b}[2J\\nGyro FORGED.csv"),
         "{stdout}"
     );
+    // A quoted header with a newline in it: an ignored column, noted.
+    let plain = std::fs::read_to_string(&forged).unwrap();
+    let quoted: String = plain
+        .lines()
+        .map(|l| {
+            if l.starts_with('#') {
+                format!("{l}\n")
+            } else if l.starts_with("time_s") {
+                format!("{l},\"junk\nGyro FORGED\"\n")
+            } else {
+                format!("{l},1\n")
+            }
+        })
+        .collect();
+    let header = dir.join("header.csv");
+    std::fs::write(&header, quoted).unwrap();
+    let out = run(&["analyze", header.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    assert!(stdout.contains("junk\\nGyro FORGED"), "{stdout}");
+    assert!(!stdout.lines().any(|l| l.starts_with("Gyro FORGED")), "{stdout}");
     // In an error message.
     let missing = dir.join("gone\u{7}\u{1b}]0;title\u{7}.csv");
     let out = run(&["analyze", missing.to_str().unwrap()]);
