@@ -1640,7 +1640,10 @@ fn control_characters_from_files_are_shown_escaped_in_text() {
     assert!(out.status.success(), "{}", text(&out.stderr));
     let stdout = text(&out.stdout);
     assert!(stdout.contains("junk\\nGyro FORGED"), "{stdout}");
-    assert!(!stdout.lines().any(|l| l.starts_with("Gyro FORGED")), "{stdout}");
+    assert!(
+        !stdout.lines().any(|l| l.starts_with("Gyro FORGED")),
+        "{stdout}"
+    );
     // In an error message.
     let missing = dir.join("gone\u{7}\u{1b}]0;title\u{7}.csv");
     let out = run(&["analyze", missing.to_str().unwrap()]);
@@ -1765,5 +1768,14 @@ fn simulate_campaign_refuses_the_options_it_does_not_use() {
         assert!(stderr.contains(option), "{args:?}: {stderr}");
         assert!(stderr.contains("--campaign"), "{args:?}: {stderr}");
         assert!(!runs.exists() && !file.exists(), "{args:?}");
+    }
+    // And the campaign's options without --campaign.
+    for option in ["--gyros", "--run-duration-s"] {
+        let value = if option == "--gyros" { "3" } else { "600" };
+        let out = run(&["simulate", option, value, "-o", file_s]);
+        let stderr = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{option}: {stderr}");
+        assert!(stderr.contains("--campaign"), "{option}: {stderr}");
+        assert!(!file.exists(), "{option}");
     }
 }

@@ -254,12 +254,14 @@ struct SimulateArgs {
     #[arg(long, value_name = "DIR")]
     campaign: Option<PathBuf>,
     /// Gyros of the simulated campaign (24 runs each: 3 rates × 2
-    /// directions × 2 soaks × 2 turn-ons).
-    #[arg(long, default_value_t = 1, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=1000))]
-    gyros: usize,
-    /// Duration of each campaign run (s), 10 to 86400 (a day).
-    #[arg(long, default_value_t = 3600.0, value_parser = run_duration)]
-    run_duration_s: f64,
+    /// directions × 2 soaks × 2 turn-ons), 1 to 1000 [default: 1]; only
+    /// with --campaign.
+    #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=1000))]
+    gyros: Option<usize>,
+    /// Duration of each campaign run (s), 10 to 86400 (a day) [default:
+    /// 3600]; only with --campaign.
+    #[arg(long, value_parser = run_duration)]
+    run_duration_s: Option<f64>,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -908,6 +910,14 @@ fn estimator_validation(args: &ValidateArgs) {
 }
 
 fn simulate_command(args: &SimulateArgs) -> ExitCode {
+    let campaign_only = [
+        ("--gyros", args.gyros.is_some()),
+        ("--run-duration-s", args.run_duration_s.is_some()),
+    ];
+    if let (None, Some((option, _))) = (&args.campaign, campaign_only.iter().find(|(_, g)| *g)) {
+        eprintln!("error: {option} is an option of a simulated campaign; expected --campaign DIR with it, or {option} left out for one run");
+        return ExitCode::from(2);
+    }
     if let Some(dir) = &args.campaign {
         return simulate_campaign_command(args, dir);
     }
@@ -931,8 +941,8 @@ fn simulate_command(args: &SimulateArgs) -> ExitCode {
 
 /// `simulate --campaign DIR`: the files of a simulated campaign and their manifest.
 fn simulate_campaign_command(args: &SimulateArgs, dir: &std::path::Path) -> ExitCode {
-    let mut spec = rlg_sfc::simulate::CampaignSpec::typical(args.gyros, args.seed);
-    spec.duration_s = args.run_duration_s;
+    let mut spec = rlg_sfc::simulate::CampaignSpec::typical(args.gyros.unwrap_or(1), args.seed);
+    spec.duration_s = args.run_duration_s.unwrap_or(3600.0);
     let total = spec.total_revolutions();
     if total.is_nan() || total > MAX_CAMPAIGN_REVOLUTIONS {
         eprintln!(
