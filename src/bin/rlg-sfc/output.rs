@@ -285,10 +285,20 @@ fn temporary_beside(target: &Path) -> std::io::Result<(PathBuf, File)> {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
-    let stem: String = target
+    // At most 64 bytes of the name, so that the temporary name stays
+    // within a file system's 255.
+    let mut stem = String::new();
+    for c in target
         .file_name()
-        .map(|n| n.to_string_lossy().chars().take(64).collect())
-        .unwrap_or_default();
+        .unwrap_or_default()
+        .to_string_lossy()
+        .chars()
+    {
+        if stem.len() + c.len_utf8() > 64 {
+            break;
+        }
+        stem.push(c);
+    }
     loop {
         let n = NEXT.fetch_add(1, Ordering::Relaxed);
         let temp = dir.join(format!(".{stem}.{}.{n}.rlg-sfc-tmp", std::process::id()));
@@ -367,7 +377,10 @@ mod tests {
             assert_eq!(mode & 0o777, 0o640);
             assert_eq!(entries(&dir), ["link.json", "model.json"]);
         }
-        // A new file.
+        // A new file, and one whose name is as long as a name can be.
+        let long = dir.join("é".repeat(120) + ".csv");
+        write(&long, "x").unwrap();
+        assert_eq!(std::fs::read_to_string(&long).unwrap(), "x");
         let new = dir.join("new.csv");
         write(&new, "a,b\n").unwrap();
         assert_eq!(std::fs::read_to_string(&new).unwrap(), "a,b\n");
