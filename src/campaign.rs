@@ -58,8 +58,8 @@ use crate::earth::{mean_rate_stderr_deg_h, vertical_earth_rate_deg_h};
 use crate::error::{Error, ErrorKind, Result};
 use crate::fit::StreamingQr;
 use crate::ingest::{
-    comment_key_value, meta_field_of as field_of, read_run, ColumnMapping, MetaField as Field,
-    RunForm,
+    comment_field, comment_key_value, meta_field_of as field_of, read_run, ColumnMapping,
+    MetaField as Field, RunForm,
 };
 use crate::pipeline::analyze_run_owned;
 use crate::settings::Settings;
@@ -135,12 +135,11 @@ impl RunMeta {
         if value.is_empty() {
             return Ok(());
         }
-        let number = |what: &str, ok: &dyn Fn(f64) -> bool| -> Result<f64> {
-            let token = value.split_whitespace().next().unwrap_or("");
-            match token.parse::<f64>() {
-                Ok(v) if v.is_finite() && ok(v) => Ok(v),
-                _ => Err(place.error(value, what)),
-            }
+        // Read with its unit (`140 °F`, `3.4907 rad/s`), or refused.
+        let number = || {
+            field
+                .number(value)
+                .ok_or_else(|| place.error(value, field.expected()))
         };
         match field {
             Field::Serial => self.serial = Some(value.to_string()),
@@ -152,18 +151,8 @@ impl RunMeta {
                 );
                 self.direction_source = Some(place.describe());
             }
-            Field::RateDegS => {
-                self.rate_deg_s = Some(number(
-                    "the turntable rate in deg/s, a number above 0, e.g. \"# rate_deg_s = 200\"",
-                    &|v| v > 0.0,
-                )?)
-            }
-            Field::SoakC => {
-                self.soak_c = Some(number(
-                    "the soak temperature in °C between −273.15 and 1000, e.g. \"# soak_c = 60\"",
-                    &|v| (-273.15..=1000.0).contains(&v),
-                )?)
-            }
+            Field::RateDegS => self.rate_deg_s = Some(number()?),
+            Field::SoakC => self.soak_c = Some(number()?),
         }
         Ok(())
     }
@@ -207,7 +196,7 @@ pub fn meta_of_comments(name: &str, bytes: &[u8]) -> Result<RunMeta> {
         let Some((key, value)) = comment_key_value(raw) else {
             continue;
         };
-        let Some(field) = field_of(&key) else {
+        let Some(field) = comment_field(&key, &value) else {
             continue;
         };
         if seen.contains(&field) {
@@ -217,7 +206,7 @@ pub fn meta_of_comments(name: &str, bytes: &[u8]) -> Result<RunMeta> {
         let place = Place {
             file: name,
             line: index as u64 + 1,
-            column: format!("# {key}"),
+            column: field.comment_key().to_string(),
         };
         meta.set(field, &value, &place)?;
     }
@@ -354,7 +343,8 @@ fn manifest_csv(name: &str, text: &str) -> Result<Vec<ManifestEntry>> {
         }
         let mut meta = RunMeta::default();
         for (k, value) in record.iter().enumerate() {
-            if let Some(field) = fields[k] {
+            // A `dir` column of directories is no direction.
+            if let Some(field) = fields[k].filter(|_| comment_field(&headers[k], value).is_some()) {
                 let place = Place {
                     file: name,
                     line,
@@ -420,7 +410,7 @@ fn manifest_json(name: &str, text: &str) -> Result<Vec<ManifestEntry>> {
             let norm = normalized_key(key);
             if matches!(norm.as_str(), "file" | "filename" | "path" | "run") {
                 file = Some(text);
-            } else if let Some(field) = field_of(&norm) {
+            } else if let Some(field) = comment_field(&norm, &text) {
                 meta.set(field, &text, &place_of(key))?;
             }
         }

@@ -14,6 +14,7 @@
 
 mod lines;
 mod plain;
+mod values;
 pub use lines::RowLines;
 
 use crate::error::{Error, ErrorKind, Result};
@@ -69,11 +70,12 @@ impl ColumnRole {
             "rate" | "omega" | "output" | "output_rate" | "gyro_rate" | "w" => ColumnRole::Rate,
             "i" | "index" | "idx" | "rev" | "revs" | "revolution" | "revolutions" | "cycle"
             | "sample" | "row" | "k" | "no" | "nr" | "number" => ColumnRole::Index,
-            _ if is_temperature_name(&lower) => {
-                temperature_unit_of(header)?;
-                return Some((ColumnRole::Temperature, 1.0));
+            _ => {
+                return match temperature_header(header) {
+                    Some(Ok(_)) => Some((ColumnRole::Temperature, 1.0)),
+                    _ => None,
+                }
             }
-            _ => return None,
         };
         let factor = match role {
             ColumnRole::Time | ColumnRole::Period => unit_to_seconds(&unit)?,
@@ -95,36 +97,136 @@ impl ColumnRole {
     }
 }
 
-/// Whether a header's name (lower case, `_` for spaces) names a
-/// temperature: `temp`, `temperature`, `temp_c`, `temp1`, `temp_gyro`,
-/// `gyro_temp`, `T_gyro`, `t_block` (a `t_` name of a gyro's part; time and
-/// period names are matched before).
-fn is_temperature_name(name: &str) -> bool {
-    let stem = strip_temperature_unit(name).0;
-    const PARTS: [&str; 16] = [
-        "gyro", "block", "sensor", "case", "cavity", "body", "board", "amb", "ambient", "base",
-        "mount", "rlg", "x", "y", "z", "g",
-    ];
-    stem.starts_with("temp")
-        || stem.ends_with("_temp")
-        || stem.ends_with("_temperature")
-        || stem.contains("_temp_")
-        || stem == "tmp"
-        || stem.strip_prefix("t_").is_some_and(|part| {
-            PARTS.contains(&part.trim_end_matches(|c: char| c.is_ascii_digit()))
-        })
+/// Words of a temperature's location that may follow its name
+/// (`temp_gyro`, `T_block2`, `temp_case_1`).
+const TEMPERATURE_PARTS: [&str; 38] = [
+    "gyro", "block", "sensor", "case", "cavity", "body", "board", "amb", "ambient", "base",
+    "mount", "rlg", "x", "y", "z", "g", "laser", "mirror", "housing", "chamber", "oven", "room",
+    "air", "plate", "table", "int", "internal", "ext", "external", "inner", "outer", "top",
+    "bottom", "a", "b", "ch", "channel", "probe",
+];
+
+/// Words that name a temperature (`Température` of a Latin-1 header
+/// decodes to `température`).
+const TEMPERATURE_WORDS: [&str; 6] = [
+    "temp",
+    "temperature",
+    "tmp",
+    "température",
+    "temperatura",
+    "temperatur",
+];
+
+/// A header's words: split on `_`, `-`, `.`, `/`, spaces and camelCase
+/// (`tempF` → `temp`, `F`; `gyroTemp` → `gyro`, `Temp`), before a `°`,
+/// `℃` or `℉`, lower-cased.
+fn header_words(text: &str) -> Vec<String> {
+    let mut words: Vec<String> = Vec::new();
+    let mut word = String::new();
+    let chars: Vec<char> = text.chars().collect();
+    for (i, &c) in chars.iter().enumerate() {
+        if matches!(c, '_' | '-' | '.' | '/' | ' ' | '\t' | ',' | '"') {
+            if !word.is_empty() {
+                words.push(std::mem::take(&mut word));
+            }
+            continue;
+        }
+        let camel = c.is_uppercase()
+            && i > 0
+            && (chars[i - 1].is_lowercase()
+                || (chars[i - 1].is_uppercase()
+                    && chars.get(i + 1).is_some_and(|n| n.is_lowercase())));
+        if (camel || matches!(c, '°' | '℃' | '℉')) && !word.is_empty() && !word.ends_with('°')
+        {
+            words.push(std::mem::take(&mut word));
+        }
+        word.extend(c.to_lowercase());
+    }
+    if !word.is_empty() {
+        words.push(word);
+    }
+    words
 }
 
-/// Splits a temperature unit suffix off a name: `temp_c` → (`temp`, `c`).
-fn strip_temperature_unit(name: &str) -> (&str, &str) {
-    for suffix in ["_degc", "_deg_c", "_degf", "_c", "_k", "_f"] {
-        if let Some(stem) = name.strip_suffix(suffix) {
-            if !stem.is_empty() {
-                return (stem, &suffix[1..]);
-            }
+/// What a header says of a temperature: `None` when it does not name
+/// one; else its unit, or `Err(unit as written)` for a temperature whose
+/// unit rlg-sfc cannot place (`temp (mV)`), which is never taken for °C.
+///
+/// A temperature is named by a whole word (`temp`, `temperature`, `tmp`,
+/// `Temperature`, `gyro_temp`, `temp1`, `temp_gyro`) or by `t` and a gyro's
+/// part (`T_gyro`, `t_block`), optionally with unit words (`temp_c`,
+/// `temp °F`, `temp/F`, `tempF`, `temp degF`, `temp_kelvin`) or a unit in
+/// brackets (`temp [F]`, `T_gyro (K)`, `Temperature (°F)`). `tempo`,
+/// `template`, `temp_id` or `temps` are no temperatures.
+fn temperature_header(header: &str) -> Option<std::result::Result<TemperatureUnit, ()>> {
+    let (base, bracket) = split_unit(header);
+    let words = header_words(&base);
+    let stem = |w: &str| w.trim_end_matches(|c: char| c.is_ascii_digit()).to_string();
+    let number = |w: &str| w.chars().all(|c| c.is_ascii_digit());
+    let is_part = |w: &str| number(w) || TEMPERATURE_PARTS.contains(&stem(w).as_str());
+    let named = |w: &str| {
+        TEMPERATURE_WORDS.contains(&stem(w).as_str()) || fused_temperature_unit(w).is_some()
+    };
+    // After the name: parts (`temp_gyro_2`), or after `t` one part
+    // (`T_block2`); then unit words.
+    let (after, mut unit, parts_allowed) = match words.iter().position(|w| named(w)) {
+        Some(k) => (
+            k + 1,
+            fused_temperature_unit(&words[k]).map(str::to_string),
+            usize::MAX,
+        ),
+        None if words.first().is_some_and(|w| w == "t")
+            && words.get(1).is_some_and(|w| !number(w) && is_part(w)) =>
+        {
+            (2, None, 0)
         }
+        None => return None,
+    };
+    let mut parts = 0;
+    let mut k = after;
+    while k < words.len() {
+        let w = words[k].as_str();
+        let (written, used) = if matches!(w, "deg" | "degree" | "degrees" | "°") {
+            match words.get(k + 1) {
+                Some(next) if TemperatureUnit::of(next).is_some() => (next.clone(), 2),
+                _ => (w.to_string(), 1),
+            }
+        } else if TemperatureUnit::of(w).is_some() {
+            (w.to_string(), 1)
+        } else if number(w) || (is_part(w) && unit.is_none() && parts < parts_allowed) {
+            parts += 1;
+            k += 1;
+            continue;
+        } else {
+            return None;
+        };
+        if unit.is_some() {
+            // Two units (`temp_c_f`): not one rlg-sfc can place.
+            return Some(Err(()));
+        }
+        unit = Some(written);
+        k += used;
     }
-    (name, "")
+    let of = |u: &str| TemperatureUnit::of(u).ok_or(());
+    Some(match (bracket.is_empty(), unit) {
+        (false, Some(u)) => match (of(&u), of(&bracket)) {
+            (Ok(a), Ok(b)) if a == b => Ok(a),
+            _ => Err(()),
+        },
+        (false, None) => of(&bracket),
+        (true, Some(u)) => of(&u),
+        (true, None) => Ok(TemperatureUnit::Celsius),
+    })
+}
+
+/// The unit of a temperature word written with it: `tempc`, `tempf`,
+/// `tempk`, `tempdegc`.
+fn fused_temperature_unit(word: &str) -> Option<&str> {
+    ["temperature", "temp"].iter().find_map(|stem| {
+        let rest = word.strip_prefix(stem)?;
+        let unit = rest.strip_prefix("deg").unwrap_or(rest);
+        matches!(unit, "c" | "f" | "k").then_some(unit)
+    })
 }
 
 /// The unit of a temperature column.
@@ -139,12 +241,18 @@ impl TemperatureUnit {
     /// From a header's unit (lower case); none is °C. `None` for a unit
     /// that is not a temperature's.
     fn of(unit: &str) -> Option<TemperatureUnit> {
-        match unit.trim() {
-            "" | "c" | "°c" | "degc" | "deg_c" | "deg c" | "celsius" | "℃" | "dgc" => {
+        let unit = unit
+            .trim()
+            .to_lowercase()
+            .replace([' ', '_', '.', '-'], "")
+            .replace("degrees", "deg")
+            .replace("degree", "deg");
+        match unit.as_str() {
+            "" | "c" | "°c" | "degc" | "celsius" | "degcelsius" | "℃" | "dgc" => {
                 Some(TemperatureUnit::Celsius)
             }
-            "k" | "kelvin" => Some(TemperatureUnit::Kelvin),
-            "f" | "°f" | "degf" | "deg_f" | "fahrenheit" | "℉" => {
+            "k" | "kelvin" | "degk" | "°k" => Some(TemperatureUnit::Kelvin),
+            "f" | "°f" | "degf" | "fahrenheit" | "degfahrenheit" | "℉" => {
                 Some(TemperatureUnit::Fahrenheit)
             }
             _ => None,
@@ -160,16 +268,18 @@ impl TemperatureUnit {
     }
 }
 
-/// The unit of a header's temperature column: in brackets, else a name
-/// suffix (`temp_k`), else °C. `None` for a unit that is not a
-/// temperature's.
-fn temperature_unit_of(header: &str) -> Option<TemperatureUnit> {
-    let (base, unit) = split_unit(header);
-    if !unit.is_empty() {
-        return TemperatureUnit::of(&unit);
+/// The unit of a temperature column from its header ([`temperature_header`]);
+/// a header that does not name a temperature (a column chosen with the
+/// column mapping) is in °C unless a unit in brackets says otherwise.
+/// `Err` for a unit that is not a temperature's.
+fn temperature_unit_of(header: &str) -> std::result::Result<TemperatureUnit, ()> {
+    match temperature_header(header) {
+        Some(unit) => unit,
+        None => {
+            let (_, unit) = split_unit(header);
+            TemperatureUnit::of(&unit).ok_or(())
+        }
     }
-    let lower = base.to_lowercase().replace([' ', '-', '.'], "_");
-    TemperatureUnit::of(strip_temperature_unit(&lower).1)
 }
 
 /// Lowest and highest temperature rlg-sfc reads as a gyro's (°C): beyond
@@ -720,6 +830,23 @@ fn checked_text<'a>(name: &str, bytes: &'a [u8]) -> Result<&'a [u8]> {
         ));
     }
     if looks_binary(bytes) {
+        if let Some((line, byte)) = stray_control_byte(bytes) {
+            return Err(Error::at_line(
+                ErrorKind::NotText,
+                name,
+                line,
+                format!(
+                    "this is not a text file: line {line} holds the control character 0x{byte:02X}{}, which text does not; expected a CSV run with one row per revolution (remove the character from the line)",
+                    match byte {
+                        0 => " (NUL)",
+                        7 => " (BEL)",
+                        8 => " (backspace)",
+                        0x1b => " (escape)",
+                        _ => "",
+                    }
+                ),
+            ));
+        }
         return Err(Error::file(ErrorKind::NotText,
             name,
             "this is not a text file (it contains binary data); expected a CSV run with one row per revolution",
@@ -1032,6 +1159,27 @@ pub(crate) fn looks_binary(bytes: &[u8]) -> bool {
         .any(|&b| b == 0 || (b < 0x20 && !matches!(b, b'\t' | b'\n' | b'\r' | 0x0c)))
 }
 
+/// The line and byte of the first control character of a text file that
+/// holds a few (at most [`STRAY_CONTROL_BYTES`] in the head
+/// [`looks_binary`] reads, on lines of text): a BEL or NUL typed or pasted
+/// into a line, not binary data.
+fn stray_control_byte(bytes: &[u8]) -> Option<(u64, u8)> {
+    let head = &bytes[..bytes.len().min(8192)];
+    let control = |b: u8| b == 0 || (b < 0x20 && !matches!(b, b'\t' | b'\n' | b'\r' | 0x0c));
+    if head.iter().filter(|&&b| control(b)).count() > STRAY_CONTROL_BYTES
+        || std::str::from_utf8(head).is_err()
+            && head.iter().filter(|&&b| b >= 0x80).count() > head.len() / 4
+    {
+        return None;
+    }
+    let at = head.iter().position(|&b| control(b))?;
+    let line = memchr::memchr_iter(b'\n', &head[..at]).count() as u64 + 1;
+    Some((line, head[at]))
+}
+
+/// Most control characters a text file may hold for [`stray_control_byte`].
+const STRAY_CONTROL_BYTES: usize = 3;
+
 /// The settings a file gives in its comment lines: the first `# kn = …`,
 /// the first `# latitude = …` and the first line of each campaign key (a
 /// later line of a key that disagrees is kept for a note).
@@ -1093,26 +1241,36 @@ impl FileComments {
         let Some((key, value)) = comment_key_value(raw) else {
             return Ok(());
         };
-        if let Some(field) = meta_field_of(&key) {
+        if let Some(field) = comment_field(&key, &value) {
             self.read_meta(field, &value, line);
             return Ok(());
         }
-        let unit_of = |stem: &str| {
-            key == stem
-                || key.strip_prefix(stem).is_some_and(|rest| {
-                    rest.starts_with('(') || rest.starts_with('[') || rest == "deg"
-                })
+        // The unit a key gives: `kn (pulse/arcsec)`, `latitude [deg]`,
+        // `latitude_deg` (keys come without `_` and spaces).
+        let key_unit = |stem: &str| -> Option<String> {
+            let rest = key.strip_prefix(stem)?;
+            if rest.is_empty() {
+                return Some(String::new());
+            }
+            if rest == "deg" {
+                return Some("deg".to_string());
+            }
+            let inner = rest
+                .strip_prefix('(')
+                .and_then(|r| r.strip_suffix(')'))
+                .or_else(|| rest.strip_prefix('[').and_then(|r| r.strip_suffix(']')))?;
+            Some(inner.to_string())
         };
-        let value = value.split_whitespace().next().unwrap_or("");
-        if key == "kn" || key.starts_with("kn(") || key.starts_with("kn[") {
+        if let Some(unit) = key_unit("kn") {
+            let kn = values::kn_pulse_per_arcsec(&value, &unit);
             if self.kn.value.is_some() {
-                if let Ok(kn) = value.parse::<f64>() {
+                if let Some(kn) = kn {
                     self.kn.later(kn, line);
                 }
                 return Ok(());
             }
-            match value.parse::<f64>() {
-                Ok(kn) if kn.is_finite() && kn > 0.0 => {
+            match kn {
+                Some(kn) if crate::settings::check_kn(kn).is_ok() => {
                     self.kn = FirstValue {
                         value: Some(kn),
                         line,
@@ -1125,20 +1283,21 @@ impl FileComments {
                         name,
                         line,
                         "# kn",
-                        value,
-                        "a positive K_n in pulse/arcsec, e.g. \"# kn = 2.1442501069\"",
+                        &value,
+                        values::KN_FORMS,
                     ))
                 }
             }
-        } else if unit_of("latitude") || unit_of("lat") {
+        } else if let Some(unit) = key_unit("latitude").or_else(|| key_unit("lat")) {
+            let latitude = values::latitude_deg(&value, &unit);
             if self.latitude.value.is_some() {
-                if let Ok(v) = value.parse::<f64>() {
+                if let Some(v) = latitude {
                     self.latitude.later(v, line);
                 }
                 return Ok(());
             }
-            match value.parse::<f64>() {
-                Ok(v) if crate::settings::check_latitude(v).is_ok() => {
+            match latitude {
+                Some(v) if crate::settings::check_latitude(v).is_ok() => {
                     self.latitude = FirstValue {
                         value: Some(v),
                         line,
@@ -1151,8 +1310,8 @@ impl FileComments {
                         name,
                         line,
                         "# latitude",
-                        value,
-                        "the test site's latitude in degrees from −90 to 90, e.g. \"# latitude = 28.2\"",
+                        &value,
+                        values::LATITUDE_FORMS,
                     ))
                 }
             }
@@ -1264,13 +1423,8 @@ impl MetaField {
     /// Whether two values of this key say the same (`20` and `20.0`, `cw`
     /// and `clockwise`).
     fn same_value(self, a: &str, b: &str) -> bool {
-        let number = |v: &str| {
-            v.split_whitespace()
-                .next()
-                .and_then(|t| t.parse::<f64>().ok())
-        };
         match self {
-            MetaField::RateDegS | MetaField::SoakC => match (number(a), number(b)) {
+            MetaField::RateDegS | MetaField::SoakC => match (self.number(a), self.number(b)) {
                 (Some(x), Some(y)) => x == y,
                 _ => a.eq_ignore_ascii_case(b),
             },
@@ -1284,6 +1438,29 @@ impl MetaField {
                 }
             }
             MetaField::Serial | MetaField::TurnOn => a.trim() == b.trim(),
+        }
+    }
+
+    /// The number a `# rate_deg_s` (deg/s, above 0) or `# soak_c` (°C,
+    /// −273.15 to 1000) value gives, read with its unit (`3.4907 rad/s`,
+    /// `140 °F`); `None` for a value that does not read as one, or for a
+    /// text key.
+    pub(crate) fn number(self, value: &str) -> Option<f64> {
+        match self {
+            MetaField::RateDegS => values::rate_deg_s(value).filter(|v| v.is_finite() && *v > 0.0),
+            MetaField::SoakC => values::temperature_c(value)
+                .filter(|v| v.is_finite() && (-273.15..=1000.0).contains(v)),
+            _ => None,
+        }
+    }
+
+    /// What a value of this key may be, for messages.
+    pub(crate) fn expected(self) -> &'static str {
+        match self {
+            MetaField::RateDegS => values::RATE_FORMS,
+            MetaField::SoakC => values::SOAK_FORMS,
+            MetaField::Direction => crate::settings::DIRECTION_WORDS,
+            MetaField::Serial | MetaField::TurnOn => "a text",
         }
     }
 }
@@ -1322,17 +1499,8 @@ fn check_comment(run: &Run, field: MetaField, line: u64, value: &str) -> Result<
             }
         }
         MetaField::RateDegS => {
-            let given = value
-                .split_whitespace()
-                .next()
-                .and_then(|v| v.parse::<f64>().ok())
-                .filter(|g| g.is_finite() && *g > 0.0);
-            let Some(given) = given else {
-                return error(
-                    "# rate_deg_s",
-                    "the turntable rate in deg/s, a number above 0, e.g. \"# rate_deg_s = 200\""
-                        .to_string(),
-                );
+            let Some(given) = field.number(value) else {
+                return error("# rate_deg_s", values::RATE_FORMS.to_string());
             };
             let measured = 360.0 / median_of_mapped(&run.period_s, |v| v);
             if measured.is_finite() && (given / measured - 1.0).abs() > RATE_COMMENT_TOLERANCE {
@@ -1355,17 +1523,33 @@ fn check_comment(run: &Run, field: MetaField, line: u64, value: &str) -> Result<
 /// periods measure above which the file is refused (as a campaign's).
 pub const RATE_COMMENT_TOLERANCE: f64 = 0.01;
 
+/// The campaign field a comment line (or a manifest's cell) gives, by its
+/// key and value: [`meta_field_of`], except that `dir` is the direction
+/// only when its value reads as one or is a word (`cww` is refused as a
+/// direction): `# dir = /data/2026/run1` names a directory.
+pub(crate) fn comment_field(key: &str, value: &str) -> Option<MetaField> {
+    let field = meta_field_of(key)?;
+    if key == "dir"
+        && crate::settings::Direction::from_text(value).is_none()
+        && !value
+            .trim()
+            .chars()
+            .all(|c| c.is_alphabetic() || c == '-' || c == ' ')
+    {
+        return None;
+    }
+    Some(field)
+}
+
 pub(crate) fn meta_field_of(key: &str) -> Option<MetaField> {
     let key = key.replace('-', "");
     match key.as_str() {
         "serial" | "gyroserial" | "serialnumber" | "gyro" | "sn" => Some(MetaField::Serial),
         "direction" | "dir" | "sense" => Some(MetaField::Direction),
-        "ratedegs" | "ratedeg/s" | "rate(deg/s)" | "turntableratedegs" | "tableratedegs" => {
-            Some(MetaField::RateDegS)
-        }
-        "soakc" | "soak" | "soak(c)" | "soaktemperaturec" | "temperaturec" | "soaktempc" => {
-            Some(MetaField::SoakC)
-        }
+        "ratedegs" | "ratedeg/s" | "rate(deg/s)" | "rate(°/s)" | "turntableratedegs"
+        | "tableratedegs" | "turntablerate" | "tablerate" => Some(MetaField::RateDegS),
+        "soakc" | "soak" | "soak(c)" | "soak(°c)" | "soaktemperaturec" | "temperaturec"
+        | "soaktempc" | "soaktemperature" | "soaktemp" => Some(MetaField::SoakC),
         "turnon" | "turnonid" | "poweron" => Some(MetaField::TurnOn),
         _ => None,
     }
@@ -2059,6 +2243,25 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
     let temperature_columns: Vec<usize> = (0..width)
         .filter(|&k| matches!(roles[k], Some((ColumnRole::Temperature, _))))
         .collect();
+    // A column chosen as the temperature whose header gives a unit that
+    // is not a temperature's is refused, not taken for °C.
+    let mut temperature_units = Vec::with_capacity(temperature_columns.len());
+    for &k in &temperature_columns {
+        let header = headers.as_ref().and_then(|h| h.get(k));
+        match header.map_or(Ok(TemperatureUnit::Celsius), |h| temperature_unit_of(h)) {
+            Ok(unit) => temperature_units.push(unit),
+            Err(()) => {
+                return Err(Error::at_value(
+                    ErrorKind::Columns,
+                    name,
+                    header_line_of(&lines),
+                    &column_label(&headers, k),
+                    header.map_or("", |h| h.as_str()),
+                    TEMPERATURE_UNITS_EXPECTED,
+                ))
+            }
+        }
+    }
     let mut temperature = (!temperature_columns.is_empty()).then(|| Temperatures {
         columns: temperature_columns
             .iter()
@@ -2066,12 +2269,8 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
             .collect(),
         values_c: temperature_columns
             .iter()
-            .map(|&k| {
-                let unit = headers
-                    .as_ref()
-                    .and_then(|h| h.get(k))
-                    .and_then(|h| temperature_unit_of(h))
-                    .unwrap_or(TemperatureUnit::Celsius);
+            .zip(&temperature_units)
+            .map(|(&k, &unit)| {
                 let mut values = take((k, 1.0));
                 if unit != TemperatureUnit::Celsius {
                     values.iter_mut().for_each(|v| *v = unit.to_celsius(*v));
@@ -2105,7 +2304,7 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
         temperature = None;
     }
     let mut lines = lines;
-    let header_line = lines.first().unwrap_or(1).saturating_sub(1).max(1);
+    let header_line = header_line_of(&lines);
     let described = describe_columns(&headers, &roles);
     let mut negated = false;
 
@@ -2173,8 +2372,11 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
         t.drain(..skip);
     }
     let file_time_s = time_s;
-    if let Some(t) = &temperature {
-        check_temperatures(name, t, &lines)?;
+    if let Some(t) = temperature.as_mut() {
+        check_temperatures(name, t, &lines, &mut notes)?;
+    }
+    if temperature.as_ref().is_some_and(|t| t.columns.is_empty()) {
+        temperature = None;
     }
     let line = lines;
     if let Some(h) = &headers {
@@ -2192,6 +2394,13 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
             .collect();
         if !ignored.is_empty() {
             notes.push(format!("ignored columns: {}", short_list(&ignored, ", ")));
+        }
+        for (k, header) in h.iter().enumerate() {
+            if roles[k].is_none() && temperature_header(header) == Some(Err(())) {
+                notes.push(format!(
+                    "column {header} names a temperature in a unit rlg-sfc does not read: the column is not used (expected {TEMPERATURE_UNITS_EXPECTED})"
+                ));
+            }
         }
     }
     Ok(Run {
@@ -2247,12 +2456,20 @@ fn note_smooth_rates(rates: &[f64], column: &str, notes: &mut Vec<String>) {
 }
 
 /// Refuses a temperature that is not a gyro's (outside
-/// [`TEMPERATURE_RANGE_C`]), at its line: a column in another unit than
-/// its header says, or not a temperature.
-fn check_temperatures(name: &str, t: &Temperatures, lines: &RowLines) -> Result<()> {
+/// [`TEMPERATURE_RANGE_C`]) in the analysed (first) column, at its line: a
+/// column in another unit than its header says, or not a temperature.
+/// Another column with such a value is left out, with a note naming its
+/// line, as one with an empty cell is.
+fn check_temperatures(
+    name: &str,
+    t: &mut Temperatures,
+    lines: &RowLines,
+    notes: &mut Vec<String>,
+) -> Result<()> {
     let (lo, hi) = TEMPERATURE_RANGE_C;
-    for (column, values) in t.columns.iter().zip(&t.values_c) {
-        if let Some(k) = values.iter().position(|v| !(*v >= lo && *v <= hi)) {
+    let outside = |values: &[f64]| values.iter().position(|v| !(*v >= lo && *v <= hi));
+    if let (Some(column), Some(values)) = (t.columns.first(), t.values_c.first()) {
+        if let Some(k) = outside(values) {
             return Err(Error::at_value(
                 ErrorKind::Value,
                 name,
@@ -2263,8 +2480,32 @@ fn check_temperatures(name: &str, t: &Temperatures, lines: &RowLines) -> Result<
             ));
         }
     }
+    let mut c = 1;
+    while c < t.columns.len() {
+        match outside(&t.values_c[c]) {
+            Some(k) => {
+                notes.push(format!(
+                    "temperature column {}: {} °C at line {} is not a gyro's temperature (between -100 and 200 °C; a column in K or °F needs its unit in the header): the column is not used",
+                    t.columns[c],
+                    crate::format::given(t.values_c[c][k]),
+                    lines.line(k)
+                ));
+                t.columns.remove(c);
+                t.values_c.remove(c);
+            }
+            None => c += 1,
+        }
+    }
     Ok(())
 }
+
+/// The line of a table's header: the one above its first row.
+fn header_line_of(lines: &RowLines) -> u64 {
+    lines.first().unwrap_or(1).saturating_sub(1).max(1)
+}
+
+/// What a temperature column's header must give as its unit.
+const TEMPERATURE_UNITS_EXPECTED: &str = "a temperature in °C, K or °F, its unit in the header (e.g. \"temp_c\", \"temp (K)\", \"temp °F\"; none is °C)";
 
 fn describe_columns(headers: &Option<Vec<String>>, roles: &[Option<(ColumnRole, f64)>]) -> String {
     let mut text = roles
@@ -2757,19 +2998,94 @@ mod tests {
                 "{header}"
             );
         }
-        assert_eq!(
-            temperature_unit_of("temp (K)"),
-            Some(TemperatureUnit::Kelvin)
-        );
+        assert_eq!(temperature_unit_of("temp (K)"), Ok(TemperatureUnit::Kelvin));
         assert_eq!(
             temperature_unit_of("temp_f"),
-            Some(TemperatureUnit::Fahrenheit)
+            Ok(TemperatureUnit::Fahrenheit)
         );
-        assert_eq!(
-            temperature_unit_of("T_gyro"),
-            Some(TemperatureUnit::Celsius)
-        );
+        assert_eq!(temperature_unit_of("T_gyro"), Ok(TemperatureUnit::Celsius));
         assert!((TemperatureUnit::Fahrenheit.to_celsius(212.0) - 100.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn temperature_headers_are_read_with_their_unit() {
+        use TemperatureUnit::{Celsius, Fahrenheit, Kelvin};
+        for (header, unit) in [
+            ("temp °F", Fahrenheit),
+            ("temp/°F", Fahrenheit),
+            ("tempF", Fahrenheit),
+            ("TempF", Fahrenheit),
+            ("tempf", Fahrenheit),
+            ("temp_fahrenheit", Fahrenheit),
+            ("temp/F", Fahrenheit),
+            ("temp degF", Fahrenheit),
+            ("temp deg F", Fahrenheit),
+            ("temp [F]", Fahrenheit),
+            ("temp°F", Fahrenheit),
+            ("Temperature (°F)", Fahrenheit),
+            ("gyro_temp_f", Fahrenheit),
+            ("T_gyro (K)", Kelvin),
+            ("temp_kelvin", Kelvin),
+            ("TempK", Kelvin),
+            ("temp K", Kelvin),
+            ("T_block_k", Kelvin),
+            ("temp(°C)", Celsius),
+            ("temp_celsius", Celsius),
+            ("temp_deg_c", Celsius),
+            ("Temperature_C", Celsius),
+            ("temp", Celsius),
+            ("temp1", Celsius),
+            ("temp_gyro_2", Celsius),
+            ("gyroTemp", Celsius),
+            ("RLG Temp", Celsius),
+            ("T_gyro", Celsius),
+            ("t_block2", Celsius),
+            ("température (°C)", Celsius),
+            ("tmp", Celsius),
+        ] {
+            assert_eq!(temperature_header(header), Some(Ok(unit)), "{header}");
+            assert_eq!(
+                ColumnRole::from_header(header),
+                Some((ColumnRole::Temperature, 1.0)),
+                "{header}"
+            );
+        }
+        // A temperature in a unit rlg-sfc cannot place: never °C.
+        for header in [
+            "temp (mV)",
+            "temp [°R]",
+            "temp_deg",
+            "temp_c (K)",
+            "temp_c_f",
+            "Temperature (V)",
+        ] {
+            assert_eq!(temperature_header(header), Some(Err(())), "{header}");
+            assert_eq!(ColumnRole::from_header(header), None, "{header}");
+        }
+        // Not temperatures: whole words only.
+        for header in [
+            "tempo",
+            "template",
+            "temp_id",
+            "temporary",
+            "temps",
+            "attempt",
+            "temp_s",
+            "temp_rate",
+            "t_rel",
+            "tempo_x (s)",
+        ] {
+            assert_eq!(temperature_header(header), None, "{header}");
+            assert_ne!(
+                ColumnRole::from_header(header).map(|r| r.0),
+                Some(ColumnRole::Temperature),
+                "{header}"
+            );
+        }
+        // A column chosen as the temperature: its bracketed unit counts.
+        assert_eq!(temperature_unit_of("sensor3 (K)"), Ok(Kelvin));
+        assert_eq!(temperature_unit_of("sensor3"), Ok(Celsius));
+        assert_eq!(temperature_unit_of("sensor3 (mV)"), Err(()));
     }
 
     #[test]

@@ -96,6 +96,15 @@ fn with_screening(
 /// made one (`None` when the run is usable as it is) and its report, or
 /// why the run cannot be analysed.
 fn screened(run: &Run, settings: &Settings) -> Result<(Cleaned, ScreeningReport), Error> {
+    // A setting that cannot be used is refused as the setting, before a
+    // row is screened with it (`K_n = 1e-320` overflows the rates).
+    if let Err(problem) = settings.check() {
+        return Err(Error::file(
+            crate::error::ErrorKind::Settings,
+            &run.name,
+            problem.to_string(),
+        ));
+    }
     // A comment line the file contradicts (see `Run::comment_errors`).
     if let Some((_, e)) = run.comment_errors.first() {
         return Err(e.clone());
@@ -111,6 +120,20 @@ fn screened(run: &Run, settings: &Settings) -> Result<(Cleaned, ScreeningReport)
         ..
     } = screen(run, kn, &ScreenOptions::default());
     if let Some(e) = rejection {
+        // A run too short to fit is that, whatever the screening of its
+        // few rows makes of them (3 good revolutions are no "100 %
+        // defective" run).
+        let needed = crate::fit::minimum_points(crate::fit::Terms::Four);
+        if run.len() < needed {
+            return Err(Error::file(
+                crate::error::ErrorKind::TooFew,
+                &run.name,
+                format!(
+                    "{} revolutions are too few; the 4-term fit needs at least {needed}",
+                    run.len()
+                ),
+            ));
+        }
         return Err(e);
     }
     let cleaned = match (cleaned, notes) {

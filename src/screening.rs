@@ -1524,13 +1524,28 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
     let excluded_defects = excluded - dropped_duplicates;
     let n_real = n - dropped_duplicates;
     if excluded_defects as f64 > max_frac * n_real as f64 && excluded_defects > 0 {
+        // The lines of the defective rows, the first few of them.
+        const SHOWN: usize = 5;
+        let defective: Vec<usize> = (0..n)
+            .filter(|&k| plan[k] == Plan::Exclude && class[k] != Class::Duplicate)
+            .collect();
+        let mut lines = defective
+            .iter()
+            .take(SHOWN)
+            .map(|&k| run.line.line(k).to_string())
+            .collect::<Vec<_>>()
+            .join(", ");
+        if defective.len() > SHOWN {
+            lines.push_str(&format!(" and {} more", defective.len() - SHOWN));
+        }
         f.run_finding(
             RunIssue::TooManyDefects,
-            None,
+            defective.first().copied(),
             true,
             format!(
-                "{excluded_defects} of {n_real} rows ({:.2} %) are defective and would be excluded, more than the {:.2} % that isolated defects explain; check the acquisition (trigger, counter, time base) before analysing this run",
+                "{excluded_defects} of {n_real} rows ({:.2} %) are defective and would be excluded (line{} {lines}), more than the {:.2} % that isolated defects explain; check the acquisition (trigger, counter, time base) before analysing this run",
                 100.0 * excluded_defects as f64 / n_real as f64,
+                if defective.len() == 1 { "" } else { "s" },
                 100.0 * max_frac
             ),
         );

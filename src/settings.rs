@@ -100,11 +100,21 @@ pub enum SettingProblem {
 impl std::fmt::Display for SettingProblem {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match *self {
-            SettingProblem::Kn(kn) => write!(
-                f,
-                "K_n = {} cannot be used; expected a positive scale factor in pulse/arcsec, e.g. 2.1442501069",
-                crate::format::sig(kn, 6)
-            ),
+            SettingProblem::Kn(kn) => {
+                write!(
+                    f,
+                    "K_n = {} cannot be used; expected a positive scale factor in pulse/arcsec, e.g. 2.1442501069",
+                    crate::format::sig(kn, 6)
+                )?;
+                if kn > 0.0 && kn < MIN_KN_PULSE_PER_ARCSEC {
+                    write!(
+                        f,
+                        " (at least {} pulse/arcsec, about one pulse per revolution: a smaller K_n is no gyro's)",
+                        crate::format::given(MIN_KN_PULSE_PER_ARCSEC)
+                    )?;
+                }
+                Ok(())
+            }
             SettingProblem::Theta(theta) => write!(
                 f,
                 "installation angle θ = {}° cannot be used; expected an angle between {}° and 90° in size, positive or negative (the paper uses 1°)",
@@ -126,8 +136,13 @@ impl std::fmt::Display for SettingProblem {
 }
 
 /// Whether `kn` (pulse/arcsec) can be a nominal scale factor.
+/// Smallest K_n rlg-sfc takes (pulse/arcsec): about one pulse per
+/// revolution (1 296 000″). A smaller one, down to a subnormal `1e-320`,
+/// is a typing error; the rates it gives overflow.
+pub const MIN_KN_PULSE_PER_ARCSEC: f64 = 1e-6;
+
 pub fn check_kn(kn: f64) -> Result<(), SettingProblem> {
-    if kn.is_finite() && kn > 0.0 {
+    if kn.is_finite() && kn >= MIN_KN_PULSE_PER_ARCSEC {
         Ok(())
     } else {
         Err(SettingProblem::Kn(kn))
@@ -185,9 +200,12 @@ mod tests {
     #[test]
     fn settings_are_checked() {
         assert!(Settings::default().check().is_ok());
-        for bad in [0.0, -2.1, f64::NAN, f64::INFINITY] {
+        for bad in [0.0, -2.1, f64::NAN, f64::INFINITY, 1e-320, 1e-300, 1e-7] {
             assert!(matches!(check_kn(bad), Err(SettingProblem::Kn(_))), "{bad}");
         }
+        assert!(check_kn(1e-6).is_ok() && check_kn(2.1442501069).is_ok());
+        let message = SettingProblem::Kn(1e-320).to_string();
+        assert!(message.contains("at least 1e-6"), "{message}");
         for bad in [0.0, 90.0, -90.0, 1e-320, f64::NAN, 1e308] {
             assert!(check_theta(bad).is_err(), "{bad}");
         }
