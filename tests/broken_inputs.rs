@@ -16,6 +16,9 @@
 //! mean_period_s: 1.48       # ok: the run's mean period, to 1e-3 s
 //! min_revolutions: 250      # ok: at least this many revolutions used
 //! revolutions: 300          # ok: exactly this many revolutions used
+//! latitude_deg: -33.86      # ok: the latitude in use (the file's), to 1e-4°
+//! temperature_columns: temp_c  # ok: the temperature columns analysed (", "), or none
+//! temperature_mean_c: 21.9  # ok: the mean of the analysed temperature (°C), to 1e-3
 //! correct: error            # `correct_run` with a saved model: error or ok
 //! ```
 //!
@@ -400,6 +403,32 @@ fn check(case: &Case) -> Vec<String> {
                 let m: usize = m.parse().unwrap();
                 if a.revolutions() < m {
                     problems.push(format!("{} revolutions used, expected ≥ {m}", a.revolutions()));
+                }
+            }
+            if let Some(l) = one(e, "latitude_deg") {
+                let l: f64 = l.parse().unwrap();
+                match a.earth.as_ref().map(|e| e.latitude_deg) {
+                    Some(got) if (got - l).abs() <= 1e-4 => {}
+                    got => problems.push(format!("latitude {got:?}°, expected {l}°")),
+                }
+            }
+            if let Some(c) = one(e, "temperature_columns") {
+                let got = a
+                    .temperature
+                    .as_ref()
+                    .map_or("none".to_string(), |t| t.columns.join(", "));
+                if got != c {
+                    problems.push(format!("temperature columns {got:?}, expected {c:?}"));
+                }
+            }
+            if let Some(m) = one(e, "temperature_mean_c") {
+                let m: f64 = m.parse().unwrap();
+                let mean = a.temperature.as_ref().and_then(|t| t.values_c.first()).map(|v| {
+                    v.iter().sum::<f64>() / v.len() as f64
+                });
+                match mean {
+                    Some(got) if (got - m).abs() <= 1e-3 => {}
+                    got => problems.push(format!("mean temperature {got:?} °C, expected {m} °C")),
                 }
             }
             if !(a.terms.alpha_per_s.is_finite() && a.terms.dsfc1_ppm_per_h.is_finite()) {

@@ -1221,3 +1221,220 @@ fn errors_serialise_with_their_fields() {
     assert_eq!(v["column"], "period_s");
     assert_eq!(v["value"], "nan");
 }
+
+/// 300 revolutions of 1.48 s, `period_s,count`, from the broken-input
+/// catalogue (a clean run).
+fn clean_run_csv() -> String {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/broken/comment-dir-path/input.csv"
+    );
+    let text = std::fs::read_to_string(path).expect("the catalogue's clean run");
+    // Without its comment line and header.
+    text.lines().skip(2).map(|l| format!("{l}\n")).collect()
+}
+
+#[test]
+fn campaign_comment_values_are_read_with_their_unit_or_refused_at_their_line() {
+    use rlg_sfc::campaign::{meta_of_comments, Direction};
+    // (140 − 32)·5/9 = 60 °C; 333.15 K − 273.15 = 60 °C; 3.4906585 rad/s ·
+    // 180/π = 200.0000 deg/s; 33.3333 rpm · 6 = 200 deg/s.
+    for (soak, want) in [
+        ("60", 60.0),
+        ("60 °C", 60.0),
+        ("140 °F", 60.0),
+        ("333.15 K", 60.0),
+    ] {
+        for key in ["soak", "soak_c"] {
+            let text = format!("# {key} = {soak}\nperiod_s,count\n");
+            let meta = meta_of_comments("a.csv", text.as_bytes()).unwrap();
+            let got = meta.soak_c.unwrap();
+            assert!((got - want).abs() < 1e-9, "# {key} = {soak}: {got}");
+        }
+    }
+    for (rate, want) in [
+        ("200 deg/s", 200.0),
+        ("3.4906585 rad/s", 200.0),
+        ("33.3333333 rpm", 200.0),
+    ] {
+        let text = format!("# rate_deg_s = {rate}\n");
+        let got = meta_of_comments("a.csv", text.as_bytes())
+            .unwrap()
+            .rate_deg_s
+            .unwrap();
+        assert!((got - want).abs() < 1e-5, "{rate}: {got}");
+    }
+    // Text after the number that is no unit: refused at the line, naming
+    // the key as the README writes it (not "# soakc").
+    for (line, key, value) in [
+        ("# soak_c = 60 mV", "# soak_c", "60 mV"),
+        ("# soak = 60 approx", "# soak_c", "60 approx"),
+        ("# rate_deg_s = 200 deg", "# rate_deg_s", "200 deg"),
+    ] {
+        let text = format!("# lab\n{line}\n");
+        let e = meta_of_comments("a.csv", text.as_bytes()).unwrap_err();
+        assert_eq!(e.line, Some(2), "{line}: {e}");
+        assert_eq!(e.column.as_deref(), Some(key), "{line}: {e}");
+        assert_eq!(e.value.as_deref(), Some(value), "{line}: {e}");
+        assert!(!e.to_string().contains("soakc"), "{e}");
+    }
+    // `dir` naming a directory is no direction; `dir = ccw` is, and a
+    // direction word that is no direction is still refused.
+    let meta = meta_of_comments("a.csv", b"# dir = /data/2026/run1\n").unwrap();
+    assert_eq!(meta.direction, None);
+    let meta = meta_of_comments("a.csv", b"# dir = C:\\runs\\run1\n").unwrap();
+    assert_eq!(meta.direction, None);
+    let meta = meta_of_comments("a.csv", b"# dir = ccw\n").unwrap();
+    assert_eq!(meta.direction, Some(Direction::Ccw));
+    assert!(meta_of_comments("a.csv", b"# dir = cww\n").is_err());
+    assert!(meta_of_comments("a.csv", b"# direction = /data/run1\n").is_err());
+}
+
+#[test]
+fn manifest_values_are_read_with_their_unit() {
+    use rlg_sfc::campaign::read_manifest;
+    // 140 °F = 60 °C; 4.2454 rad/s · 180/π = 243.2435 deg/s.
+    let m = read_manifest(
+        "m.csv",
+        b"file,soak_c,rate_deg_s,dir\na.csv,140 \xc2\xb0F,4.2454 rad/s,/data/a\nb.csv,60,200,ccw\n",
+    )
+    .unwrap();
+    let a = &m.entries[0].meta;
+    assert!((a.soak_c.unwrap() - 60.0).abs() < 1e-9);
+    assert!((a.rate_deg_s.unwrap() - 4.2454 * 180.0 / std::f64::consts::PI).abs() < 1e-9);
+    assert_eq!(a.direction, None);
+    assert!(m.entries[1].meta.direction.is_some());
+    let e = read_manifest("m.csv", b"file,soak_c\na.csv,60 parsecs\n").unwrap_err();
+    assert_eq!(
+        (e.line, e.column.as_deref()),
+        (Some(2), Some("soak_c")),
+        "{e}"
+    );
+}
+
+#[test]
+fn latitude_and_kn_comment_lines_are_read_with_their_unit_or_refused() {
+    let run = clean_run_csv();
+    let read = |comment: &str| {
+        read_run(
+            "a.csv",
+            format!("{comment}\nperiod_s,count\n{run}").as_bytes(),
+            &ColumnMapping::default(),
+        )
+    };
+    // South negative; 28°10′ = 28 + 10/60.
+    for (comment, want) in [
+        ("# latitude = 33.86 S", -33.86),
+        ("# latitude = 33°51.6' S", -33.86),
+        ("# latitude = -33.86", -33.86),
+        ("# latitude = 28 10", 28.0 + 10.0 / 60.0),
+        (
+            "# lat (rad) = 0.4916",
+            0.4916 * 180.0 / std::f64::consts::PI,
+        ),
+    ] {
+        let got = read(comment).unwrap().latitude_from_file.unwrap();
+        assert!((got - want).abs() < 1e-9, "{comment}: {got}");
+    }
+    for comment in [
+        "# latitude = 33.86 E",
+        "# latitude = 28.2 approx",
+        "# latitude = -33.86 S",
+    ] {
+        let e = read(comment).unwrap_err();
+        assert_eq!(
+            (e.line, e.column.as_deref()),
+            (Some(1), Some("# latitude")),
+            "{e}"
+        );
+        assert!(e.to_string().contains("33.86 S"), "the forms: {e}");
+    }
+    // 7719.30038484 pulse/deg / 3600 = 2.1442501069 pulse/arcsec.
+    let kn = read("# kn = 7719.30038484 pulse/deg")
+        .unwrap()
+        .kn_from_file
+        .unwrap();
+    assert!((kn - 2.1442501069).abs() < 1e-12, "{kn}");
+    let e = read("# kn = 2.1442501069 nominal").unwrap_err();
+    assert_eq!(
+        (e.line, e.column.as_deref()),
+        (Some(1), Some("# kn")),
+        "{e}"
+    );
+    // A subnormal K_n in the file is refused at its line.
+    let e = read("# kn = 1e-320").unwrap_err();
+    assert_eq!(e.line, Some(1), "{e}");
+}
+
+#[test]
+fn a_subnormal_kn_setting_is_refused_as_the_setting_not_a_row() {
+    let run = format!("period_s,count\n{}", clean_run_csv());
+    for kn in [1e-320, 1e-300, 0.0] {
+        let settings = Settings {
+            kn_pulse_per_arcsec: Some(kn),
+            ..Settings::default()
+        };
+        let e = analyze_file(
+            "a.csv",
+            run.as_bytes(),
+            &ColumnMapping::default(),
+            &settings,
+        )
+        .err()
+        .expect("refused");
+        assert_eq!(e.line, None, "{kn}: {e}");
+        assert!(e.to_string().contains("K_n"), "{kn}: {e}");
+    }
+}
+
+#[test]
+fn a_control_character_in_a_text_line_is_refused_at_its_line() {
+    let run = clean_run_csv();
+    for (byte, name) in [(0x07u8, "0x07 (BEL)"), (0x00, "0x00 (NUL)")] {
+        let mut text = b"# lab 3\nperiod_s,count\n".to_vec();
+        text.extend_from_slice(run.lines().next().unwrap().as_bytes());
+        text.push(b'\n');
+        text.extend_from_slice(b"# operator = Li");
+        text.push(byte);
+        text.push(b'\n');
+        text.extend_from_slice(run.as_bytes());
+        let e = read_run("a.csv", &text, &ColumnMapping::default()).unwrap_err();
+        assert_eq!(e.line, Some(4), "{e}");
+        assert!(e.to_string().contains(name), "{e}");
+    }
+    // Binary data stays binary, with no line.
+    let mut png = b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR".to_vec();
+    png.extend(0u8..=255);
+    let e = read_run("a.png", &png, &ColumnMapping::default()).unwrap_err();
+    assert_eq!(e.line, None, "{e}");
+    assert!(e.to_string().contains("binary data"), "{e}");
+}
+
+#[test]
+fn a_mapped_temperature_column_in_another_unit_is_refused() {
+    let run: String = clean_run_csv()
+        .lines()
+        .map(|l| format!("{l},21.9\n"))
+        .collect();
+    let mapping = ColumnMapping {
+        temperature: Some(3),
+        ..ColumnMapping::default()
+    };
+    let e = read_run(
+        "a.csv",
+        format!("period_s,count,probe (mV)\n{run}").as_bytes(),
+        &mapping,
+    )
+    .unwrap_err();
+    assert_eq!(e.column.as_deref(), Some("probe (mV)"), "{e}");
+    // In K by its bracket: 295.05 K = 21.9 °C.
+    let run_k = run.replace(",21.9\n", ",295.05\n");
+    let r = read_run(
+        "a.csv",
+        format!("period_s,count,probe (K)\n{run_k}").as_bytes(),
+        &mapping,
+    )
+    .unwrap();
+    let t = r.temperature.unwrap();
+    assert!((t.values_c[0][0] - 21.9).abs() < 1e-9);
+}
