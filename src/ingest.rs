@@ -80,6 +80,12 @@ impl ColumnRole {
         let factor = match role {
             ColumnRole::Time | ColumnRole::Period => unit_to_seconds(&unit)?,
             ColumnRole::Rate => unit_to_deg_per_h(&unit)?,
+            // Pulses, whole: a count in another unit (`count (kpulses)`)
+            // is not taken for pulses.
+            ColumnRole::Count => match unit.as_str() {
+                "" | "pulses" | "pulse" | "counts" | "count" | "cts" | "1" | "-" | "#" | "p" => 1.0,
+                _ => return None,
+            },
             _ => 1.0,
         };
         Some((role, factor))
@@ -2487,7 +2493,8 @@ fn check_temperatures(
                 notes.push(format!(
                     "temperature column {}: {} °C at line {} is not a gyro's temperature (between -100 and 200 °C; a column in K or °F needs its unit in the header): the column is not used",
                     t.columns[c],
-                    crate::format::given(t.values_c[c][k]),
+                    // Converted from K or °F: to the µK.
+                    crate::format::given((t.values_c[c][k] * 1e6).round() / 1e6),
                     lines.line(k)
                 ));
                 t.columns.remove(c);
@@ -2964,6 +2971,8 @@ mod tests {
             ("omega [°/s]", ColumnRole::Rate, 3600.0),
             ("rate (arcsec/s)", ColumnRole::Rate, 1.0),
             ("rev", ColumnRole::Index, 1.0),
+            ("count (pulses)", ColumnRole::Count, 1.0),
+            ("n_pulses", ColumnRole::Count, 1.0),
         ];
         for (header, role, factor) in cases {
             assert_eq!(
@@ -2989,6 +2998,10 @@ mod tests {
                 Some((ColumnRole::Temperature, 1.0)),
                 "{header}"
             );
+        }
+        // A count in a unit that is not pulses is no count.
+        for header in ["count (kpulses)", "pulses [k]", "N (Hz)"] {
+            assert_eq!(ColumnRole::from_header(header), None, "{header}");
         }
         // Not a temperature's unit, or not a temperature's name.
         for header in ["temp (psi)", "t_rel", "tempo_x (s)"] {

@@ -101,12 +101,18 @@ impl std::fmt::Display for SettingProblem {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match *self {
             SettingProblem::Kn(kn) => {
+                let tiny = kn > 0.0 && kn < MIN_KN_PULSE_PER_ARCSEC;
                 write!(
                     f,
                     "K_n = {} cannot be used; expected a positive scale factor in pulse/arcsec, e.g. 2.1442501069",
-                    crate::format::sig(kn, 6)
+                    // As given: a subnormal's digits are not all exact.
+                    if tiny {
+                        crate::format::given(kn)
+                    } else {
+                        crate::format::sig(kn, 6)
+                    }
                 )?;
-                if kn > 0.0 && kn < MIN_KN_PULSE_PER_ARCSEC {
+                if tiny {
                     write!(
                         f,
                         " (at least {} pulse/arcsec, about one pulse per revolution: a smaller K_n is no gyro's)",
@@ -206,6 +212,7 @@ mod tests {
         assert!(check_kn(1e-6).is_ok() && check_kn(2.1442501069).is_ok());
         let message = SettingProblem::Kn(1e-320).to_string();
         assert!(message.contains("at least 1e-6"), "{message}");
+        assert!(message.contains("K_n = 1e-320 "), "{message}");
         for bad in [0.0, 90.0, -90.0, 1e-320, f64::NAN, 1e308] {
             assert!(check_theta(bad).is_err(), "{bad}");
         }

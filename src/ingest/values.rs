@@ -100,7 +100,7 @@ pub(crate) fn latitude_deg(value: &str, key_unit: &str) -> Option<f64> {
             }
         }
     }
-    let angle = angle_deg(&text, key_unit)?;
+    let angle = angle_deg(text, key_unit)?;
     let latitude = match south {
         Some(_) if angle < 0.0 || text.starts_with(['-', '+']) => return None,
         Some(true) => -angle,
@@ -317,8 +317,8 @@ mod tests {
             assert!(close(rate_deg_s(text), want), "{text}");
         }
         assert!(close(
-            rate_deg_s("3.4906585039886591 rad/s"),
-            3.4906585039886591 * 180.0 / std::f64::consts::PI
+            rate_deg_s("3.490658503988659 rad/s"),
+            3.490_658_503_988_659 * 180.0 / std::f64::consts::PI
         ));
         for bad in ["200 foo", "200 deg", "fast"] {
             assert_eq!(rate_deg_s(bad), None, "{bad}");
