@@ -1374,14 +1374,15 @@ fn a_subnormal_kn_setting_is_refused_as_the_setting_not_a_row() {
             kn_pulse_per_arcsec: Some(kn),
             ..Settings::default()
         };
-        let e = analyze_file(
+        let outcome = analyze_file(
             "a.csv",
             run.as_bytes(),
             &ColumnMapping::default(),
             &settings,
-        )
-        .err()
-        .expect("refused");
+        );
+        let Err(e) = outcome else {
+            panic!("K_n = {kn} analysed");
+        };
         assert_eq!(e.line, None, "{kn}: {e}");
         assert!(e.to_string().contains("K_n"), "{kn}: {e}");
     }
