@@ -83,7 +83,8 @@ impl ColumnRole {
             // Pulses, whole: a count in another unit (`count (kpulses)`)
             // is not taken for pulses.
             ColumnRole::Count => match unit.as_str() {
-                "" | "pulses" | "pulse" | "counts" | "count" | "cts" | "1" | "-" | "#" | "p" => 1.0,
+                "" | "pulses" | "pulse" | "counts" | "count" | "cts" | "n" | "1" | "-" | "#"
+                | "p" => 1.0,
                 _ => return None,
             },
             _ => 1.0,
@@ -2973,6 +2974,7 @@ mod tests {
             ("rev", ColumnRole::Index, 1.0),
             ("count (pulses)", ColumnRole::Count, 1.0),
             ("n_pulses", ColumnRole::Count, 1.0),
+            ("Counts (N)", ColumnRole::Count, 1.0),
         ];
         for (header, role, factor) in cases {
             assert_eq!(
