@@ -683,20 +683,32 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
             if let Some(note) = &temperature.note {
                 notes.push(format!("temperature: {note}"));
             }
-            let model = fit_thermal_model(
-                &time_s,
-                &period_s,
-                &theta,
-                temperature.primary_c(),
-                rotation_rate_arcsec_s,
-                TimeModelFit {
-                    log_likelihood: fit4_log_likelihood,
-                    rms_arcsec: fit4.rms_arcsec,
-                },
-            );
-            match &model {
-                Some(m) => notes.extend(m.notes.iter().map(|n| format!("thermal model: {n}"))),
-                None => notes.push("thermal model not fitted: the temperature is constant, or its columns are singular with the time's".to_string()),
+            // A temperature that jumps (crate::thermal::temperature_jump)
+            // is not taken as one: no model is fitted on it (nor saved, nor
+            // applied by `correct`).
+            let jump = crate::thermal::temperature_jump(temperature.primary_c());
+            let model = match jump {
+                Some(_) => None,
+                None => fit_thermal_model(
+                    &time_s,
+                    &period_s,
+                    &theta,
+                    temperature.primary_c(),
+                    rotation_rate_arcsec_s,
+                    TimeModelFit {
+                        log_likelihood: fit4_log_likelihood,
+                        rms_arcsec: fit4.rms_arcsec,
+                    },
+                ),
+            };
+            match (&model, jump) {
+                (Some(m), _) => notes.extend(m.notes.iter().map(|n| format!("thermal model: {n}"))),
+                (None, Some(jump)) => notes.push(format!(
+                    "thermal model not fitted: the temperature jumps by {} °C at revolution {} (see the temperature note)",
+                    crate::format::sig(jump.step_c(), 3),
+                    jump.revolution + 1
+                )),
+                (None, None) => notes.push("thermal model not fitted: the temperature is constant, or its columns are singular with the time's".to_string()),
             }
             (Some(temperature), model)
         }

@@ -70,6 +70,28 @@ pub struct SavedModel {
     /// run's temperatures instead of `terms` (absent from time models).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub thermal: Option<SavedThermal>,
+    /// The runs a joint thermal model was fitted on, each named with its
+    /// file record ([`SavedModel::from_analyses_thermal`]); absent from a
+    /// model of one run, whose run is `source_run` and `provenance.source`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub sources: Vec<ModelSource>,
+}
+
+/// One run of a joint thermal model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelSource {
+    /// The run's name.
+    pub run: String,
+    /// The file it was read from (name, size, SHA-256), when from a file.
+    #[serde(default)]
+    pub file: Option<crate::provenance::InputFile>,
+    pub revolutions: usize,
+    pub duration_s: f64,
+    /// Lowest and highest temperature of the run (°C).
+    pub temperature_range_c: [f64; 2],
+    /// The run's own c₀ (ppm), relative to its mean output.
+    pub c0_ppm: f64,
 }
 
 /// A saved model's thermal terms and the temperatures they were fitted over.
@@ -77,8 +99,16 @@ pub struct SavedModel {
 #[serde(deny_unknown_fields)]
 pub struct SavedThermal {
     pub terms: ThermalTerms,
-    /// Lowest and highest temperature of the model's run (°C).
+    /// Lowest and highest temperature of the model's run (°C): of the
+    /// rows the fit used.
     pub temperature_range_c: [f64; 2],
+    /// Covariance of (c₀, c_T, c_Ṫ, ΔSFC1) in ppm, ppm/°C, ppm·s/°C and
+    /// ppm/h (row and column in that order), from which `correct` gives
+    /// the 1σ of the correction it applies to a run's own temperatures
+    /// (`correction_sd_deg_h`); files saved before it was recorded have
+    /// none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub covariance_ppm: Option<[[f64; 4]; 4]>,
 }
 
 impl SavedModel {
@@ -115,6 +145,7 @@ impl SavedModel {
             estimator: a.estimator,
             provenance: None,
             thermal: None,
+            sources: Vec::new(),
         }
     }
 
@@ -123,12 +154,17 @@ impl SavedModel {
     pub fn from_analysis_thermal(a: &RunAnalysis) -> Option<SavedModel> {
         let m = a.thermal_model.as_ref()?;
         let t = a.temperature.as_ref()?.primary_c();
-        let range = t
-            .iter()
-            .fold([f64::INFINITY, f64::NEG_INFINITY], |[lo, hi], &v| {
-                [lo.min(v), hi.max(v)]
-            });
         let mut model = SavedModel::from_analysis(a);
+        model.add_thermal_units();
+        model.thermal = Some(SavedThermal {
+            terms: m.terms(),
+            temperature_range_c: range_of(t),
+            covariance_ppm: Some(m.covariance_ppm),
+        });
+        Some(model)
+    }
+
+    fn add_thermal_units(&mut self) {
         for (k, v) in [
             ("c0_ppm", "ppm"),
             ("c_t_ppm_per_c", "ppm/°C"),
@@ -136,13 +172,96 @@ impl SavedModel {
             ("t_ref_c", "°C"),
             ("temperature_range_c", "°C"),
         ] {
-            model.units.insert(k.to_string(), v.to_string());
+            self.units.insert(k.to_string(), v.to_string());
         }
+    }
+
+    /// Why an analysed run has no thermal model to save, in words (the
+    /// analysis's own reason): a temperature the analysis did not take (a
+    /// jump), else no temperature column or a constant one.
+    pub fn thermal_refusal(a: &RunAnalysis) -> String {
+        match a
+            .temperature
+            .as_ref()
+            .and_then(|t| crate::thermal::temperature_jump(t.primary_c()))
+        {
+            Some(jump) => format!(
+                "the analysis did not take its temperature: {}",
+                jump.describe()
+            ),
+            None => "the run has no temperature column (named temp, temperature, temp_c, T_gyro, … or chosen with --temperature-col), or its temperature is constant".to_string(),
+        }
+    }
+
+    /// One thermal model of several analysed runs
+    /// ([`crate::thermal::fit_joint_thermal_model`]: c_T, c_Ṫ and ΔSFC1
+    /// shared, each run its own offset), with every run named in
+    /// `sources` (`files[k]` the file record of `analyses[k]`). The time
+    /// terms and conditions are the first run's; c₀ is the runs' c₀
+    /// weighted by duration; the temperature range spans all runs. Every
+    /// run must have a thermal model of its own (a temperature the
+    /// analysis took); else the reason, naming the run.
+    pub fn from_analyses_thermal(
+        analyses: &[&RunAnalysis],
+        files: &[Option<crate::provenance::InputFile>],
+    ) -> std::result::Result<SavedModel, String> {
+        let first = analyses.first().ok_or("no run was analysed")?;
+        let mut temperatures = Vec::with_capacity(analyses.len());
+        for a in analyses {
+            match (&a.thermal_model, &a.temperature) {
+                (Some(_), Some(t)) => temperatures.push(t.primary_c()),
+                _ => return Err(format!("{}: {}", a.name, Self::thermal_refusal(a))),
+            }
+        }
+        let curves: Vec<crate::thermal::JointRun<'_>> = analyses
+            .iter()
+            .zip(&temperatures)
+            .map(|(a, t)| crate::thermal::JointRun {
+                time_s: &a.time_s,
+                period_s: &a.period_s,
+                theta: crate::series::AngleTimeCurve::new(
+                    &a.rate_deg_h,
+                    &a.period_s,
+                    a.mean_rate_deg_h,
+                ),
+                temperature_c: t,
+                rotation_rate_arcsec_s: a.rotation_rate_arcsec_s,
+            })
+            .collect();
+        let joint = crate::thermal::fit_joint_thermal_model(&curves).ok_or_else(|| {
+            "the joint thermal fit of these runs is singular (their temperatures cannot be told from their times) or not finite".to_string()
+        })?;
+        let ranges: Vec<[f64; 2]> = temperatures.iter().map(|t| range_of(t)).collect();
+        let range = ranges
+            .iter()
+            .fold([f64::INFINITY, f64::NEG_INFINITY], |[lo, hi], r| {
+                [lo.min(r[0]), hi.max(r[1])]
+            });
+        let mut model = SavedModel::from_analysis(first);
+        model.add_thermal_units();
+        model.source_run = analyses
+            .iter()
+            .map(|a| a.name.as_str())
+            .collect::<Vec<_>>()
+            .join(" + ");
         model.thermal = Some(SavedThermal {
-            terms: m.terms(),
+            terms: joint.terms,
             temperature_range_c: range,
+            covariance_ppm: Some(joint.covariance_ppm),
         });
-        Some(model)
+        model.sources = analyses
+            .iter()
+            .enumerate()
+            .map(|(k, a)| ModelSource {
+                run: a.name.clone(),
+                file: files.get(k).cloned().flatten(),
+                revolutions: a.revolutions(),
+                duration_s: a.duration_s(),
+                temperature_range_c: ranges[k],
+                c0_ppm: joint.c0_per_run_ppm[k],
+            })
+            .collect();
+        Ok(model)
     }
 
     /// The model with its provenance.
@@ -335,6 +454,22 @@ impl SavedModel {
                 ));
             }
         }
+        if let Some(cov) = self.thermal.as_ref().and_then(|t| t.covariance_ppm) {
+            for (a, row) in cov.iter().enumerate() {
+                for (b, &v) in row.iter().enumerate() {
+                    if !v.is_finite() || (a == b && v < 0.0) {
+                        return Err(Error::file(
+                            ErrorKind::Model,
+                            name,
+                            format!(
+                                "the model's thermal.covariance_ppm[{a}][{b}] = {} cannot be used; expected a covariance (finite numbers, variances not negative)",
+                                sig(v, 6)
+                            ),
+                        ));
+                    }
+                }
+            }
+        }
         Ok(())
     }
 
@@ -342,6 +477,15 @@ impl SavedModel {
     pub fn dsfc_ppm(&self, t_s: f64) -> f64 {
         self.terms.total_ppm(t_s)
     }
+}
+
+/// Lowest and highest of `values`.
+fn range_of(values: &[f64]) -> [f64; 2] {
+    values
+        .iter()
+        .fold([f64::INFINITY, f64::NEG_INFINITY], |[lo, hi], &v| {
+            [lo.min(v), hi.max(v)]
+        })
 }
 
 /// A run corrected with a saved model.
@@ -358,6 +502,12 @@ pub struct Correction {
     /// 1σ of the moving mean (1/200 of the run): the drift the correction removes (deg/h).
     pub trend_before_deg_h: f64,
     pub trend_after_deg_h: f64,
+    /// RMS over the run of the 1σ of the removed rate's variation (deg/h),
+    /// from the thermal model's covariance and this run's temperatures
+    /// ([`crate::thermal::ThermalTerms::correction_spread_ppm`]); only for a
+    /// thermal model that carries its covariance.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub correction_sd_deg_h: Option<f64>,
     pub allan_before: Vec<AllanPoint>,
     pub allan_after: Vec<AllanPoint>,
     pub noise_before: Option<NoiseFigures>,
@@ -430,6 +580,7 @@ fn apply_model_to(
     let allan_before = allan_curve(&rate, tau0);
     let time_s = cumulative_time_s(&run.period_s);
     let mut warnings = Vec::new();
+    let mut correction_sd_deg_h = None;
     let (corrected, allan_after): (Vec<f64>, _) = match &model.thermal {
         None => {
             // An owned run is freed here: the rest needs only the rates and
@@ -457,6 +608,29 @@ fn apply_model_to(
                 ));
             };
             let t = temperature.primary_c();
+            // The temperature screened as the analysis screens it: a jump
+            // it does not take as a temperature is not corrected with.
+            if let Some(jump) = crate::thermal::temperature_jump(t) {
+                let column = temperature
+                    .columns
+                    .first()
+                    .map_or("temperature", |c| c.as_str());
+                let expected = format!(
+                    "a temperature the thermal model can correct with, but {}; the analysis does not take such a record as a temperature (`rlg-sfc analyze` says so): correct the column, or correct with a time model",
+                    jump.describe()
+                );
+                return Err(match run.line.get(jump.revolution) {
+                    Some(line) => Error::at_value(
+                        ErrorKind::Value,
+                        &run.name,
+                        line,
+                        column,
+                        &crate::format::given(jump.to_c),
+                        expected,
+                    ),
+                    None => Error::file(ErrorKind::Value, &run.name, expected),
+                });
+            }
             let (lo, hi) = t
                 .iter()
                 .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
@@ -471,6 +645,19 @@ fn apply_model_to(
                     sig(model_lo, 4),
                     sig(model_hi, 4)
                 ));
+            }
+            if let Some(cov) = &th.covariance_ppm {
+                let spread = th.terms.correction_spread_ppm(cov, &run.period_s, t);
+                let to_deg_h = 1e-6 * rotation_rate_arcsec_s;
+                let (sd, variation) = (spread.sd_ppm * to_deg_h, spread.variation_ppm * to_deg_h);
+                correction_sd_deg_h = Some(sd);
+                if sd > crate::thermal::CORRECTION_SD_WARN_FRACTION * variation {
+                    warnings.push(format!(
+                        "the thermal correction of this run is uncertain: its 1σ from the model's covariance is {} deg/h (RMS over the run), not small beside the {} deg/h of drift it removes (RMS of the removed rate's variation); the model's coefficients are not determined for this run's temperature history (a model of one cold start cannot separate c_T from c_Ṫ): fit one model to runs of different temperature histories (`rlg-sfc analyze --save-model m.json --model-kind thermal a.csv b.csv`)",
+                        sig(sd, 3),
+                        sig(variation, 3)
+                    ));
+                }
             }
             let corrected: Vec<f64> = rate
                 .iter()
@@ -530,6 +717,7 @@ fn apply_model_to(
         rate_noise_after_deg_h: std_dev(&corrected),
         trend_before_deg_h,
         trend_after_deg_h,
+        correction_sd_deg_h,
         noise_before: noise_figures(&allan_before),
         noise_after: noise_figures(&allan_after),
         allan_before,

@@ -66,6 +66,50 @@ pub const MIN_TEMPERATURE_CHANGE_C: f64 = 0.05;
 /// misread value or another quantity.
 pub const MAX_TEMPERATURE_STEP_C: f64 = 5.0;
 
+/// The largest change of a temperature record between consecutive
+/// revolutions, where it is more than [`MAX_TEMPERATURE_STEP_C`]: a glitch,
+/// a misread value or another quantity, which the analysis does not take
+/// as a temperature (no τ_T, no thermal model) and a thermal model does not
+/// correct with. The one screening of the temperature, for `analyze` and
+/// `correct` alike.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TemperatureJump {
+    /// 0-based revolution at which the temperature arrives after the jump.
+    pub revolution: usize,
+    /// The temperature before and after the jump (°C).
+    pub from_c: f64,
+    pub to_c: f64,
+}
+
+impl TemperatureJump {
+    /// The jump's size (°C).
+    pub fn step_c(&self) -> f64 {
+        (self.to_c - self.from_c).abs()
+    }
+
+    /// The jump in words, the analysis's note.
+    pub fn describe(&self) -> String {
+        format!(
+            "the temperature jumps by {} °C from one revolution to the next (revolution {}), more than the {MAX_TEMPERATURE_STEP_C} °C a gyro's temperature can change within a revolution: check the column (a misread or another quantity)",
+            sig(self.step_c(), 3),
+            self.revolution + 1
+        )
+    }
+}
+
+/// The first step of `temperature_c` between consecutive revolutions of
+/// more than [`MAX_TEMPERATURE_STEP_C`] (for a glitch: the step into it),
+/// else `None`.
+pub fn temperature_jump(temperature_c: &[f64]) -> Option<TemperatureJump> {
+    (1..temperature_c.len())
+        .find(|&k| (temperature_c[k] - temperature_c[k - 1]).abs() > MAX_TEMPERATURE_STEP_C)
+        .map(|k| TemperatureJump {
+            revolution: k,
+            from_c: temperature_c[k - 1],
+            to_c: temperature_c[k],
+        })
+}
+
 /// How the first-order response describes the temperature record.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -134,18 +178,8 @@ pub fn fit_temperature_response(
     };
     // No gyro warms or cools by degrees within a revolution: such steps are
     // a misread column or another quantity, not a temperature to fit.
-    let (step_at, step_c) = (1..n)
-        .map(|k| (k, (temperature_c[k] - temperature_c[k - 1]).abs()))
-        .fold(
-            (0, 0.0f64),
-            |best, (k, d)| if d > best.1 { (k, d) } else { best },
-        );
-    if step_c > MAX_TEMPERATURE_STEP_C {
-        return flat(format!(
-            "the temperature jumps by {} °C from one revolution to the next (revolution {}), more than the {MAX_TEMPERATURE_STEP_C} °C a gyro's temperature can change within a revolution: check the column (a misread or another quantity); no thermal time constant",
-            sig(step_c, 3),
-            step_at + 1
-        ));
+    if let Some(jump) = temperature_jump(&temperature_c[..n]) {
+        return flat(format!("{}; no thermal time constant", jump.describe()));
     }
     if !(hi - lo >= MIN_TEMPERATURE_CHANGE_C) {
         return flat(format!(
@@ -392,6 +426,87 @@ impl ThermalTerms {
     }
 }
 
+/// How well thermal terms of known covariance correct one run
+/// ([`ThermalTerms::correction_spread_ppm`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CorrectionSpread {
+    /// RMS over the run of the 1σ of the removed ΔSFC's variation about
+    /// its mean over the run (ppm): √(mean_i J̃_i C J̃_iᵀ).
+    pub sd_ppm: f64,
+    /// RMS of the removed ΔSFC's variation about its mean (ppm): the drift
+    /// the correction removes.
+    pub variation_ppm: f64,
+}
+
+/// [`CorrectionSpread::sd_ppm`] above this fraction of
+/// [`CorrectionSpread::variation_ppm`] is not small beside the drift the
+/// correction removes: `correct` warns.
+pub const CORRECTION_SD_WARN_FRACTION: f64 = 0.5;
+
+impl ThermalTerms {
+    /// The spread of the correction [`ThermalTerms::dsfc_ppm_per_revolution`]
+    /// of a run (same arguments) under the coefficients' covariance
+    /// `covariance_ppm` (of c₀, c_T, c_Ṫ, ΔSFC1): with `J_i` the row
+    /// `[1, T̄_i − T_ref, (T_i − T_{i−1})/T_i, t̄_i/3600]` of revolution i and
+    /// J̃_i = J_i − mean J (a constant offset of the correction is the mean
+    /// rate's, not drift, and leaves c₀ out), the RMS of the 1σ
+    /// √(J̃_i C J̃_iᵀ) and the RMS of J̃_i·c.
+    pub fn correction_spread_ppm(
+        &self,
+        covariance_ppm: &[[f64; 4]; 4],
+        period_s: &[f64],
+        temperature_c: &[f64],
+    ) -> CorrectionSpread {
+        let n = period_s.len().min(temperature_c.len());
+        let duration_s: f64 = period_s[..n].iter().sum();
+        let smoothed = smoothed_temperature_c(&temperature_c[..n], smoothing_window(n, duration_s));
+        let rows = |f: &mut dyn FnMut([f64; 4])| {
+            let (mut t_end, mut previous) = (0.0, smoothed.first().copied().unwrap_or(0.0));
+            for (&p, &temp) in period_s[..n].iter().zip(&smoothed) {
+                let mid_t = t_end + 0.5 * p;
+                t_end += p;
+                f([
+                    1.0,
+                    0.5 * (previous + temp) - self.t_ref_c,
+                    (temp - previous) / p,
+                    mid_t / 3600.0,
+                ]);
+                previous = temp;
+            }
+        };
+        let mut mean = [0.0; 4];
+        rows(&mut |j| mean.iter_mut().zip(j).for_each(|(m, v)| *m += v));
+        mean.iter_mut().for_each(|m| *m /= n.max(1) as f64);
+        let mut s = [[0.0; 4]; 4];
+        rows(&mut |j| {
+            let d: Vec<f64> = j.iter().zip(&mean).map(|(a, b)| a - b).collect();
+            for a in 0..4 {
+                for b in 0..4 {
+                    s[a][b] += d[a] * d[b];
+                }
+            }
+        });
+        let c = [
+            self.c0_ppm,
+            self.c_t_ppm_per_c,
+            self.c_tdot_ppm_s_per_c,
+            self.dsfc1_ppm_per_h,
+        ];
+        let (mut variance, mut variation) = (0.0, 0.0);
+        for a in 0..4 {
+            for b in 0..4 {
+                let s_ab = s[a][b] / n.max(1) as f64;
+                variance += covariance_ppm[a][b] * s_ab;
+                variation += c[a] * c[b] * s_ab;
+            }
+        }
+        CorrectionSpread {
+            sd_ppm: variance.max(0.0).sqrt(),
+            variation_ppm: variation.max(0.0).sqrt(),
+        }
+    }
+}
+
 /// Uncertainties of the thermal model's coefficients.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ThermalUncertainty {
@@ -439,6 +554,11 @@ pub struct ThermalModel {
     pub uncertainty: ThermalUncertainty,
     /// Correlation of the c_T and c_Ṫ estimates.
     pub correlation_c_t_c_tdot: f64,
+    /// Covariance of (c₀, c_T, c_Ṫ, ΔSFC1) in their units (ppm, ppm/°C,
+    /// ppm·s/°C, ppm/h), under the same noise model as `uncertainty`: what
+    /// a saved model carries to say how well it corrects another run.
+    #[serde(skip)]
+    pub covariance_ppm: [[f64; 4]; 4],
     pub comparison: ModelComparison,
     /// The model of lower BIC.
     pub preferred: PreferredModel,
@@ -735,6 +855,7 @@ pub fn fit_thermal_model(
         Estimate::symmetric(value, variance.sqrt())
     };
     let [c0, c_t, c_tdot, dsfc1] = gradients.map(|g| estimate(&g));
+    let covariance_ppm = coefficient_covariance(&gradients, &cov);
     let correlation = cov[(3, 4)] / (cov[(3, 3)] * cov[(4, 4)]).sqrt();
     let values = [c0.value, c_t.value, c_tdot.value, dsfc1.value];
     if !values.iter().all(|v| v.is_finite()) || !log_likelihood.is_finite() {
@@ -779,8 +900,270 @@ pub fn fit_thermal_model(
             dsfc1_ppm_per_h: dsfc1,
         },
         correlation_c_t_c_tdot: correlation,
+        covariance_ppm,
         comparison,
         preferred,
+        notes,
+    })
+}
+
+/// The covariance `G C Gᵀ` of the coefficients whose gradients (rows of G)
+/// are `gradients`, from the covariance `cov` of the fit's parameters.
+fn coefficient_covariance<const K: usize>(
+    gradients: &[[f64; K]; 4],
+    cov: &nalgebra::DMatrix<f64>,
+) -> [[f64; 4]; 4] {
+    let mut out = [[0.0; 4]; 4];
+    for (a, ga) in gradients.iter().enumerate() {
+        let ga = DVector::from_row_slice(ga);
+        for (b, gb) in gradients.iter().enumerate() {
+            let gb = DVector::from_row_slice(gb);
+            out[a][b] = (ga.transpose() * cov * &gb)[(0, 0)];
+        }
+    }
+    out
+}
+
+/// One run of a joint thermal fit ([`fit_joint_thermal_model`]): its
+/// times, periods, angle-time curve Θ (arcsec), temperatures (°C, as read:
+/// smoothed here as for [`fit_thermal_model`]) and Ω_r (arcsec/s).
+pub struct JointRun<'a> {
+    pub time_s: &'a [f64],
+    pub period_s: &'a [f64],
+    pub theta: AngleTimeCurve<'a>,
+    pub temperature_c: &'a [f64],
+    pub rotation_rate_arcsec_s: f64,
+}
+
+/// The thermal model fitted to several runs at once: c_T, c_Ṫ and ΔSFC1
+/// shared, an offset (c₀ and Θ's constant) of each run's own.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointThermalModel {
+    /// c_T, c_Ṫ, ΔSFC1, T_ref (the period-weighted mean temperature of all
+    /// runs) and, as c₀, the runs' c₀ weighted by their durations.
+    pub terms: ThermalTerms,
+    pub uncertainty: ThermalUncertainty,
+    /// Covariance of (c₀, c_T, c_Ṫ, ΔSFC1) as [`ThermalModel::covariance_ppm`].
+    pub covariance_ppm: [[f64; 4]; 4],
+    pub correlation_c_t_c_tdot: f64,
+    /// Each run's c₀ (ppm), relative to its own mean output.
+    pub c0_per_run_ppm: Vec<f64>,
+    /// Doubts, in words.
+    pub notes: Vec<String>,
+}
+
+/// Fits `ΔSFC = c₀,k + c_T(T − T_ref) + c_Ṫ dT/dt + ΔSFC1·t` to the runs
+/// `runs` jointly: each run's Θ/Ω_r (ppm·s, so that runs at other rotation
+/// rates share the same coefficients) is linear in its own `{1, t}` and
+/// the shared `{t², ∫(T − T_ref), T − T₀}`, one stacked least-squares
+/// problem of scaled columns solved by Householder QR (never normal
+/// equations), as [`fit_thermal_model`] for one run. The covariance is the
+/// sandwich `A⁻¹ (Σ_k J_kᵀ Σ_k J_k) A⁻¹` with each run's own white +
+/// random-walk noise (estimated from its residuals) and the runs
+/// independent. Runs of different temperature histories (a cold start and
+/// an ambient step or cycle, soaks at two temperatures) separate c_T from
+/// c_Ṫ where one exponential cannot. `None` when the columns are singular
+/// or a number is not finite.
+pub fn fit_joint_thermal_model(runs: &[JointRun<'_>]) -> Option<JointThermalModel> {
+    let r_count = runs.len();
+    if r_count == 0
+        || runs.iter().any(|r| {
+            let n = r.time_s.len();
+            n < 12
+                || r.period_s.len() != n
+                || r.theta.len() != n
+                || r.temperature_c.len() != n
+                || !(r.rotation_rate_arcsec_s > 0.0)
+        })
+    {
+        return None;
+    }
+    let smoothed: Vec<Vec<f64>> = runs
+        .iter()
+        .map(|r| {
+            let n = r.time_s.len();
+            smoothed_temperature_c(r.temperature_c, smoothing_window(n, r.time_s[n - 1]))
+        })
+        .collect();
+    let (weighted, total): (f64, f64) = runs
+        .iter()
+        .zip(&smoothed)
+        .flat_map(|(r, t)| t.iter().zip(r.period_s))
+        .fold((0.0, 0.0), |(a, b), (t, p)| (a + t * p, b + p));
+    let t_ref_c = weighted / total;
+    let integrals: Vec<(TemperatureIntegral<'_>, f64)> = runs
+        .iter()
+        .zip(&smoothed)
+        .map(|(r, t)| TemperatureIntegral::new(t, r.period_s, t_ref_c))
+        .collect();
+    let max_abs = |v: &mut dyn Iterator<Item = f64>| v.fold(0.0f64, |m, x| m.max(x.abs()));
+    let integral_scale = integrals.iter().map(|i| i.1).fold(0.0, f64::max);
+    let difference_scale = smoothed
+        .iter()
+        .map(|t| max_abs(&mut t.iter().map(|v| v - t[0])))
+        .fold(0.0, f64::max);
+    // Θ/Ω_r in ppm·s.
+    let ppm_s = |r: &JointRun<'_>| 1e6 / r.rotation_rate_arcsec_s;
+    let y_scale = runs
+        .iter()
+        .map(|r| ppm_s(r) * max_abs(&mut r.theta.values()))
+        .fold(0.0, f64::max);
+    let span_s = runs
+        .iter()
+        .map(|r| r.time_s[r.time_s.len() - 1])
+        .fold(0.0, f64::max);
+    if !(integral_scale > 0.0 && difference_scale > 0.0 && y_scale > 0.0 && span_s > 0.0)
+        || !(integral_scale.is_finite() && difference_scale.is_finite() && y_scale.is_finite())
+    {
+        return None;
+    }
+    // Columns: run k's 1 and t/S at 2k, 2k + 1; then (t/S)², I/s_I, D/s_D.
+    let k_all = 2 * r_count + 3;
+    let shared = 2 * r_count;
+    let row = |k: usize, i: usize, out: &mut [f64]| {
+        let r = &runs[k];
+        out.iter_mut().for_each(|v| *v = 0.0);
+        let v = r.time_s[i] / span_s;
+        out[2 * k] = 1.0;
+        out[2 * k + 1] = v;
+        out[shared] = v * v;
+        out[shared + 1] = integrals[k].0.at(i) / integral_scale;
+        out[shared + 2] = (smoothed[k][i] - smoothed[k][0]) / difference_scale;
+    };
+    let mut qr = StreamingQr::new(k_all + 1);
+    let mut buf = vec![0.0; k_all + 1];
+    for (k, r) in runs.iter().enumerate() {
+        let scale = ppm_s(r) / y_scale;
+        for (i, theta) in r.theta.values().enumerate() {
+            row(k, i, &mut buf[..k_all]);
+            buf[k_all] = theta * scale;
+            qr.push_row(&buf);
+        }
+    }
+    let rr = qr.finish();
+    let a_r = rr.view((0, 0), (k_all, k_all)).into_owned();
+    let largest = (0..k_all).map(|i| a_r[(i, i)].abs()).fold(0.0, f64::max);
+    if (0..k_all).any(|i| !(a_r[(i, i)].abs() > largest * 1e-12)) {
+        return None;
+    }
+    let c = solve_upper(
+        &a_r,
+        &rr.view((0, k_all), (k_all, 1)).column(0).into_owned(),
+    );
+    let a_inv = a_r.solve_upper_triangular(&nalgebra::DMatrix::identity(k_all, k_all))?;
+    let ata_inv = &a_inv * a_inv.transpose();
+    // The meat Σ_k (w_k R_kᵀR_k + q_k R_w,kᵀR_w,k) as R_Mᵀ R_M, from the QR
+    // of the stacked √w_k R_k and √q_k R_w,k (crate::uncertainty's
+    // sandwich, run by run).
+    let mut meat = StreamingQr::new(k_all);
+    for (k, r) in runs.iter().enumerate() {
+        let n = r.time_s.len();
+        let to_ppm = ppm_s(r);
+        let model_at = |i: usize| {
+            let mut j = vec![0.0; k_all];
+            row(k, i, &mut j);
+            y_scale * j.iter().zip(&c).map(|(a, b)| a * b).sum::<f64>() / to_ppm
+        };
+        let residuals_from = |i: usize| {
+            r.theta
+                .values_from(i)
+                .zip(i..)
+                .map(|(theta, i)| theta - model_at(i))
+        };
+        let (noise, log_likelihood) = estimate_noise_of_residuals_from(residuals_from, r.period_s);
+        if !log_likelihood.is_finite() {
+            return None;
+        }
+        // The run's noise in the scaled units of the stacked fit.
+        let y2 = (y_scale / to_ppm).powi(2);
+        let white = noise.white_angle_noise_arcsec.powi(2) / y2;
+        let q = noise.random_walk_arcsec2_per_s / y2;
+        let (mut own, mut walk) = (StreamingQr::new(k_all), StreamingQr::new(k_all));
+        let (mut out, mut suffix, mut scaled) =
+            (vec![0.0; k_all], vec![0.0; k_all], vec![0.0; k_all]);
+        for i in 0..n {
+            row(k, i, &mut out);
+            own.push_row(&out);
+        }
+        for i in (0..n).rev() {
+            row(k, i, &mut out);
+            let w = r.period_s[i].sqrt();
+            for j in 0..k_all {
+                suffix[j] += out[j];
+                scaled[j] = w * suffix[j];
+            }
+            walk.push_row(&scaled);
+        }
+        let (own, walk) = (own.finish(), walk.finish());
+        for (m, f) in [(own, white.max(0.0).sqrt()), (walk, q.max(0.0).sqrt())] {
+            for i in 0..k_all {
+                let scaled_row: Vec<f64> = (0..k_all).map(|j| f * m[(i, j)]).collect();
+                meat.push_row(&scaled_row);
+            }
+        }
+    }
+    let h = meat.finish() * &ata_inv;
+    let cov = h.transpose() * &h;
+    // The coefficients, linear in c (ppm units): c₀,k = y s_k/S,
+    // ΔSFC1 = 2·3600·y q/S², c_T = y b_T/s_I, c_Ṫ = y b_D/s_D.
+    let durations: Vec<f64> = runs.iter().map(|r| r.time_s[r.time_s.len() - 1]).collect();
+    let total_s: f64 = durations.iter().sum();
+    let mut gradients = vec![vec![0.0; k_all]; 4];
+    for (k, d) in durations.iter().enumerate() {
+        gradients[0][2 * k + 1] = y_scale / span_s * d / total_s;
+    }
+    gradients[1][shared + 1] = y_scale / integral_scale;
+    gradients[2][shared + 2] = y_scale / difference_scale;
+    gradients[3][shared] = 2.0 * 3600.0 * y_scale / (span_s * span_s);
+    let value = |g: &[f64]| g.iter().zip(&c).map(|(a, b)| a * b).sum::<f64>();
+    let mut covariance_ppm = [[0.0; 4]; 4];
+    for a in 0..4 {
+        for b in 0..4 {
+            let (ga, gb) = (
+                DVector::from_column_slice(&gradients[a]),
+                DVector::from_column_slice(&gradients[b]),
+            );
+            covariance_ppm[a][b] = (ga.transpose() * &cov * gb)[(0, 0)];
+        }
+    }
+    let estimate =
+        |k: usize| Estimate::symmetric(value(&gradients[k]), covariance_ppm[k][k].max(0.0).sqrt());
+    let [c0, c_t, c_tdot, dsfc1] = [0, 1, 2, 3].map(estimate);
+    let c0_per_run_ppm: Vec<f64> = (0..r_count)
+        .map(|k| y_scale * c[2 * k + 1] / span_s)
+        .collect();
+    let correlation = covariance_ppm[1][2] / (covariance_ppm[1][1] * covariance_ppm[2][2]).sqrt();
+    if ![c0.value, c_t.value, c_tdot.value, dsfc1.value]
+        .iter()
+        .chain(&c0_per_run_ppm)
+        .all(|v| v.is_finite())
+    {
+        return None;
+    }
+    let mut notes = Vec::new();
+    if correlation.abs() > INSEPARABLE_CORRELATION {
+        notes.push(format!(
+            "c_T and c_Ṫ are not separated by these runs (correlation {}): their temperatures are close to exponentials of one time constant; only c_T − c_Ṫ/τ_T is well determined",
+            sig(correlation, 4)
+        ));
+    }
+    Some(JointThermalModel {
+        terms: ThermalTerms {
+            c0_ppm: c0.value,
+            c_t_ppm_per_c: c_t.value,
+            c_tdot_ppm_s_per_c: c_tdot.value,
+            dsfc1_ppm_per_h: dsfc1.value,
+            t_ref_c,
+        },
+        uncertainty: ThermalUncertainty {
+            c0_ppm: c0,
+            c_t_ppm_per_c: c_t,
+            c_tdot_ppm_s_per_c: c_tdot,
+            dsfc1_ppm_per_h: dsfc1,
+        },
+        covariance_ppm,
+        correlation_c_t_c_tdot: correlation,
+        c0_per_run_ppm,
         notes,
     })
 }

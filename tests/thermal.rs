@@ -381,3 +381,441 @@ fn no_ratio_to_a_thermal_delay_the_run_cannot_determine() {
     let t = a.temperature.as_ref().unwrap();
     assert!(t.ratio_to_thermal_delay.is_some_and(f64::is_finite));
 }
+
+/// A thermal run's CSV with the temperature of data row `row` (0-based)
+/// changed by `by_c`, as a misread sensor gives it.
+fn with_temperature_glitch(csv: &str, row: usize, by_c: f64) -> String {
+    let mut data = 0usize;
+    let mut out = String::new();
+    for line in csv.lines() {
+        let fields: Vec<&str> = line.split(',').collect();
+        let numeric = fields.len() == 4 && fields.iter().all(|f| f.parse::<f64>().is_ok());
+        if numeric {
+            if data == row {
+                let t: f64 = fields[3].parse().unwrap();
+                out.push_str(&format!(
+                    "{},{},{},{}\n",
+                    fields[0],
+                    fields[1],
+                    fields[2],
+                    t + by_c
+                ));
+            } else {
+                out.push_str(line);
+                out.push('\n');
+            }
+            data += 1;
+        } else {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    assert!(data > row, "the run has {data} rows");
+    out
+}
+
+/// `correct` screens the temperature as `analyze` does: a 7 °C glitch in
+/// one row, which the analysis does not take as a temperature (a step of
+/// more than 5 °C between revolutions), is not corrected with: the run is
+/// refused at the glitch's line, column and value (it used to be corrected,
+/// its drift doubled, with exit 0 and no word). The analysis fits no
+/// thermal model on it and says why.
+#[test]
+fn correct_screens_the_temperature_as_analyze_does() {
+    use rlg_sfc::pipeline::correct_run;
+    let settings = Settings::default();
+    let spec = |seed| SimulationSpec {
+        revolutions: 6000,
+        ..SimulationSpec::paper_like_thermal(seed, ThermalStart::Cold)
+    };
+    let model_run = simulate(&spec(41)).to_run("model.csv");
+    let a = analyze_run(&model_run, &settings).expect("analysed");
+    let model = SavedModel::from_analysis_thermal(&a).expect("thermal model");
+    let csv = with_temperature_glitch(&simulate(&spec(42)).to_csv(), 3000, 7.0);
+    let glitch = read_run("glitch.csv", csv.as_bytes(), &ColumnMapping::default()).unwrap();
+    let analysed = analyze_run(&glitch, &settings).expect("analysed");
+    assert!(analysed.thermal_model.is_none());
+    assert!(
+        analysed
+            .notes
+            .iter()
+            .any(|n| n.starts_with("thermal model not fitted: the temperature jumps by ")),
+        "{:?}",
+        analysed.notes
+    );
+    assert!(
+        analysed.notes.iter().any(|n| n.contains("revolution 3001")),
+        "{:?}",
+        analysed.notes
+    );
+    let e = correct_run(&model, &glitch, &settings)
+        .unwrap_err()
+        .to_string();
+    // The row's line: the header lines before the data, then row 3000.
+    let header_lines = csv
+        .lines()
+        .take_while(|l| !l.starts_with(|c: char| c.is_ascii_digit()))
+        .count();
+    let line = format!("line {}", header_lines + 3001);
+    assert!(
+        e.contains("glitch.csv")
+            && e.contains(&line)
+            && e.contains("temp_c")
+            && e.contains("jumps by "),
+        "{e}"
+    );
+}
+
+/// A thermal model is not saved from a temperature the analysis does not
+/// take: a 150 °C spike in one row (it used to widen the saved range to
+/// 22–179 °C) makes `analyze --save-model --model-kind thermal` exit
+/// non-zero with the reason and write nothing; the clean run's model saves
+/// the range of the temperatures the fit used (all its rows).
+#[test]
+fn no_thermal_model_is_saved_from_a_temperature_the_analysis_refuses() {
+    use std::process::Command;
+    const BIN: &str = env!("CARGO_BIN_EXE_rlg-sfc");
+    let dir = std::env::temp_dir().join(format!("rlg-sfc-thermal-spike-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let spec = SimulationSpec {
+        revolutions: 6000,
+        ..SimulationSpec::paper_like_thermal(43, ThermalStart::Cold)
+    };
+    let clean = simulate(&spec).to_csv();
+    std::fs::write(dir.join("clean.csv"), &clean).unwrap();
+    std::fs::write(
+        dir.join("spike.csv"),
+        with_temperature_glitch(&clean, 2000, 150.0),
+    )
+    .unwrap();
+    let run = |args: &[&str]| {
+        Command::new(BIN)
+            .args(args)
+            .current_dir(&dir)
+            .output()
+            .unwrap()
+    };
+    let out = run(&[
+        "analyze",
+        "--save-model",
+        "s.json",
+        "--model-kind",
+        "thermal",
+        "spike.csv",
+    ]);
+    assert!(!out.status.success(), "{out:?}");
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        e.contains(
+            "spike.csv: no thermal model to save: the analysis did not take its temperature"
+        ) && e.contains("revolution 2001"),
+        "{e}"
+    );
+    assert!(!dir.join("s.json").exists());
+    let out = run(&[
+        "analyze",
+        "--save-model",
+        "c.json",
+        "--model-kind",
+        "thermal",
+        "clean.csv",
+    ]);
+    assert!(out.status.success(), "{out:?}");
+    let model: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("c.json")).unwrap()).unwrap();
+    // The range by hand from the CSV's temperature column.
+    let temps: Vec<f64> = clean
+        .lines()
+        .filter_map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f.len() == 4).then(|| f[3].parse::<f64>().ok()).flatten()
+        })
+        .collect();
+    assert_eq!(temps.len(), 6000);
+    let lo = temps.iter().cloned().fold(f64::INFINITY, f64::min);
+    let hi = temps.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let range = &model["thermal"]["temperature_range_c"];
+    assert!(
+        (range[0].as_f64().unwrap() - lo).abs() < 1e-9
+            && (range[1].as_f64().unwrap() - hi).abs() < 1e-9,
+        "{range} vs {lo} … {hi}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A paper-like thermal run of `start` with its ambient cycle of
+/// `cycle_c` (°C; 0 for a steady room).
+fn thermal_run(seed: u64, start: ThermalStart, cycle_c: f64, name: &str) -> rlg_sfc::ingest::Run {
+    let mut spec = SimulationSpec::paper_like_thermal(seed, start);
+    if let Some(th) = spec.thermal.as_mut() {
+        th.ambient_cycle_c = cycle_c;
+    }
+    simulate(&spec).to_run(name)
+}
+
+/// The saved model carries the covariance of (c₀, c_T, c_Ṫ, ΔSFC1), whose
+/// diagonal is the reported uncertainties; `correct` gives
+/// `correction_sd_deg_h`, here against an independent computation with
+/// nalgebra: J̃ the rows `[1, T̄_i − T_ref, ΔT_i/T_i, t̄_i/3600]` of the
+/// smoothed temperature (centred on their mean over the run: a constant
+/// offset is the mean rate's, not drift), σ_i² = J̃_i C J̃_iᵀ, the RMS of
+/// σ_i times Ω_r·10⁻⁶ (deg/h). A model file without a covariance (saved
+/// before it was recorded) still loads and corrects, without the field.
+#[test]
+fn the_correction_carries_the_models_covariance_onto_the_run() {
+    use nalgebra::{DMatrix, RowDVector};
+    use rlg_sfc::thermal::{smoothed_temperature_c, smoothing_window};
+    let settings = Settings::default();
+    let cold = thermal_run(51, ThermalStart::Cold, 2.0, "cold.csv");
+    let a = analyze_run(&cold, &settings).expect("analysed");
+    let m = a.thermal_model.as_ref().expect("thermal model");
+    let model = SavedModel::from_analysis_thermal(&a).expect("thermal model");
+    let th = model.thermal.expect("thermal terms");
+    let cov = th.covariance_ppm.expect("covariance saved");
+    let u = &m.uncertainty;
+    for (k, se) in [
+        u.c0_ppm,
+        u.c_t_ppm_per_c,
+        u.c_tdot_ppm_s_per_c,
+        u.dsfc1_ppm_per_h,
+    ]
+    .iter()
+    .enumerate()
+    {
+        assert!(
+            (cov[k][k].sqrt() / se.stderr - 1.0).abs() < 1e-9,
+            "{k}: {cov:?} {se:?}"
+        );
+    }
+    let corr = cov[1][2] / (cov[1][1] * cov[2][2]).sqrt();
+    assert!((corr - m.correlation_c_t_c_tdot).abs() < 1e-9);
+    let warm = thermal_run(52, ThermalStart::Warm, 2.0, "warm.csv");
+    let c = apply_model(&model, &warm, &settings).expect("corrected");
+    let sd = c.correction_sd_deg_h.expect("a thermal correction's σ");
+    // Independent: the rows, centred, and J̃ C J̃ᵀ by nalgebra.
+    let n = warm.period_s.len();
+    let duration: f64 = warm.period_s.iter().sum();
+    let t = smoothed_temperature_c(
+        warm.temperature.as_ref().unwrap().primary_c(),
+        smoothing_window(n, duration),
+    );
+    let mut j = DMatrix::<f64>::zeros(n, 4);
+    let (mut end, mut previous) = (0.0, t[0]);
+    for (i, (&p, &ti)) in warm.period_s.iter().zip(&t).enumerate() {
+        let mid = end + 0.5 * p;
+        end += p;
+        j.set_row(
+            i,
+            &RowDVector::from_row_slice(&[
+                1.0,
+                0.5 * (previous + ti) - th.terms.t_ref_c,
+                (ti - previous) / p,
+                mid / 3600.0,
+            ]),
+        );
+        previous = ti;
+    }
+    let mean = j.row_mean();
+    for i in 0..n {
+        let centred = j.row(i) - &mean;
+        j.set_row(i, &centred);
+    }
+    let c_matrix = DMatrix::from_fn(4, 4, |r, s| cov[r][s]);
+    let per_row = (&j * &c_matrix).component_mul(&j);
+    let variance = per_row.sum() / n as f64;
+    let omega_r = 1_296_000.0 * n as f64 / duration;
+    let want = variance.sqrt() * omega_r * 1e-6;
+    assert!((sd / want - 1.0).abs() < 1e-9, "{sd} vs {want}");
+    assert!(sd > 0.0 && sd < 0.5 * c.trend_before_deg_h, "{sd} {c:?}");
+    let json = serde_json::to_value(&c).unwrap();
+    assert!(json["correction_sd_deg_h"].as_f64() == Some(sd));
+    // An old model file: no covariance, no field.
+    let mut old: serde_json::Value =
+        serde_json::from_str(&SavedModel::from_analysis_thermal(&a).unwrap().to_json()).unwrap();
+    old["thermal"]
+        .as_object_mut()
+        .unwrap()
+        .remove("covariance_ppm")
+        .expect("the field was there");
+    let old = SavedModel::from_json("old.json", &old.to_string()).expect("old file loads");
+    let c = apply_model(&old, &warm, &settings).expect("corrected");
+    assert!(c.correction_sd_deg_h.is_none());
+    assert!(serde_json::to_value(&c)
+        .unwrap()
+        .get("correction_sd_deg_h")
+        .is_none());
+    // A time model's correction has no such field either.
+    let time = SavedModel::from_analysis(&a);
+    let c = apply_model(&time, &warm, &settings).expect("corrected");
+    assert!(serde_json::to_value(&c)
+        .unwrap()
+        .get("correction_sd_deg_h")
+        .is_none());
+}
+
+/// The joint thermal fit of one run is the run's own thermal fit (the same
+/// least-squares problem in other columns, the same noise model): the
+/// coefficients and their standard errors agree to rounding.
+#[test]
+fn a_joint_fit_of_one_run_is_its_own_fit() {
+    use rlg_sfc::series::AngleTimeCurve;
+    use rlg_sfc::thermal::{fit_joint_thermal_model, JointRun};
+    let run = thermal_run(53, ThermalStart::Cold, 2.0, "one.csv");
+    let a = analyze_run(&run, &Settings::default()).expect("analysed");
+    let own = a.thermal_model.as_ref().expect("thermal model");
+    let joint = fit_joint_thermal_model(&[JointRun {
+        time_s: &a.time_s,
+        period_s: &a.period_s,
+        theta: AngleTimeCurve::new(&a.rate_deg_h, &a.period_s, a.mean_rate_deg_h),
+        temperature_c: a.temperature.as_ref().unwrap().primary_c(),
+        rotation_rate_arcsec_s: a.rotation_rate_arcsec_s,
+    }])
+    .expect("joint fit");
+    let close = |x: f64, y: f64, scale: f64| (x - y).abs() <= 1e-6 * scale;
+    let (u, v) = (&own.uncertainty, &joint.uncertainty);
+    for (x, y) in [
+        (u.c0_ppm, v.c0_ppm),
+        (u.c_t_ppm_per_c, v.c_t_ppm_per_c),
+        (u.c_tdot_ppm_s_per_c, v.c_tdot_ppm_s_per_c),
+        (u.dsfc1_ppm_per_h, v.dsfc1_ppm_per_h),
+    ] {
+        assert!(
+            close(x.value, y.value, x.stderr) && close(x.stderr, y.stderr, x.stderr),
+            "{x:?} {y:?}"
+        );
+    }
+    assert!((own.t_ref_c - joint.terms.t_ref_c).abs() < 1e-9);
+    assert!((own.correlation_c_t_c_tdot - joint.correlation_c_t_c_tdot).abs() < 1e-6);
+}
+
+/// A cold start in a steady room is one exponential and cannot separate
+/// c_T from c_Ṫ; fitted jointly with a cold start in a room whose ambient
+/// cycles (c_T, c_Ṫ, ΔSFC1 shared, each run its own offset) the two are
+/// recovered within 4σ of the simulated truth, and the joint model
+/// corrects a third run (a warm restart at another ambient) better than
+/// the steady cold start's own model, which `correct` says is uncertain on
+/// that run.
+#[test]
+fn a_joint_thermal_model_separates_what_one_cold_start_cannot() {
+    let settings = Settings::default();
+    let truth = rlg_sfc::simulate::ThermalSpec::paper_like(ThermalStart::Cold);
+    let steady = thermal_run(61, ThermalStart::Cold, 0.0, "steady.csv");
+    let cycling = thermal_run(62, ThermalStart::OtherAmbient, 2.0, "cycling.csv");
+    let third = thermal_run(63, ThermalStart::Warm, 2.0, "third.csv");
+    let a = analyze_run(&steady, &settings).expect("analysed");
+    let b = analyze_run(&cycling, &settings).expect("analysed");
+    let one = a.thermal_model.as_ref().expect("thermal model");
+    assert!(one.correlation_c_t_c_tdot.abs() > 0.99, "{one:?}");
+    let joint = SavedModel::from_analyses_thermal(&[&a, &b], &[None, None]).expect("joint model");
+    assert_eq!(joint.source_run, "steady.csv + cycling.csv");
+    assert_eq!(joint.sources.len(), 2);
+    assert_eq!(joint.sources[1].run, "cycling.csv");
+    let th = joint.thermal.expect("thermal terms");
+    let cov = th.covariance_ppm.expect("covariance");
+    let z_t = (th.terms.c_t_ppm_per_c - truth.c_t_ppm_per_c) / cov[1][1].sqrt();
+    let z_tdot = (th.terms.c_tdot_ppm_s_per_c - truth.c_tdot_ppm_s_per_c) / cov[2][2].sqrt();
+    assert!(
+        z_t.abs() < 4.0 && z_tdot.abs() < 4.0,
+        "{z_t} {z_tdot} {th:?}"
+    );
+    // Separated: c_Ṫ ten times better determined than by the steady run.
+    assert!(
+        cov[2][2].sqrt() < 0.1 * one.uncertainty.c_tdot_ppm_s_per_c.stderr,
+        "{cov:?} {one:?}"
+    );
+    let json = joint.to_json();
+    let joint = SavedModel::from_json("joint.json", &json).expect("reads back");
+    let single = SavedModel::from_analysis_thermal(&a).expect("thermal model");
+    let by_joint = apply_model(&joint, &third, &settings).expect("corrected");
+    let by_single = apply_model(&single, &third, &settings).expect("corrected");
+    assert!(
+        by_joint.trend_after_deg_h < by_single.trend_after_deg_h,
+        "{} vs {}",
+        by_joint.trend_after_deg_h,
+        by_single.trend_after_deg_h
+    );
+    let uncertain = |c: &rlg_sfc::model::Correction| {
+        c.warnings
+            .iter()
+            .any(|w| w.contains("thermal correction of this run is uncertain"))
+    };
+    assert!(
+        uncertain(&by_single) && !uncertain(&by_joint),
+        "{:?} {:?}",
+        by_single.warnings,
+        by_joint.warnings
+    );
+    assert!(by_single.correction_sd_deg_h > by_joint.correction_sd_deg_h);
+}
+
+/// The command line: several files given to `--save-model --model-kind
+/// thermal` make one joint model naming every run and its file; a time
+/// model of several files is the first run's, with a warning that says so;
+/// `correct` with the thermal model reports its 1σ in the text and JSON.
+#[test]
+fn the_command_line_saves_a_joint_thermal_model() {
+    use std::process::Command;
+    const BIN: &str = env!("CARGO_BIN_EXE_rlg-sfc");
+    let dir = std::env::temp_dir().join(format!("rlg-sfc-thermal-joint-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = |args: &[&str]| {
+        Command::new(BIN)
+            .args(args)
+            .current_dir(&dir)
+            .output()
+            .unwrap()
+    };
+    for (start, seed, name) in [
+        ("cold", "1", "a.csv"),
+        ("other-ambient", "2", "b.csv"),
+        ("warm", "3", "c.csv"),
+    ] {
+        let out = run(&[
+            "simulate",
+            "--thermal",
+            start,
+            "--seed",
+            seed,
+            "--revolutions",
+            "6000",
+            "-o",
+            name,
+        ]);
+        assert!(out.status.success(), "{out:?}");
+    }
+    let out = run(&[
+        "analyze",
+        "--save-model",
+        "m.json",
+        "--model-kind",
+        "thermal",
+        "a.csv",
+        "b.csv",
+    ]);
+    assert!(out.status.success(), "{out:?}");
+    let model: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("m.json")).unwrap()).unwrap();
+    assert_eq!(model["source_run"], "a.csv + b.csv");
+    let sources = model["sources"].as_array().expect("sources");
+    assert_eq!(sources.len(), 2);
+    for (s, name) in sources.iter().zip(["a.csv", "b.csv"]) {
+        assert_eq!(s["run"], name);
+        assert_eq!(s["file"]["sha256"].as_str().map(str::len), Some(64), "{s}");
+    }
+    let out = run(&["analyze", "--save-model", "t.json", "a.csv", "b.csv"]);
+    assert!(out.status.success(), "{out:?}");
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(e.contains("warning: --save-model saves the time model of the first analysed run, a.csv, only; the other 1 runs"), "{e}");
+    let out = run(&["correct", "--model", "m.json", "--json", "c.csv"]);
+    assert!(out.status.success(), "{out:?}");
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(json["corrections"][0]["correction_sd_deg_h"]
+        .as_f64()
+        .is_some_and(|v| v > 0.0));
+    let out = run(&["correct", "--model", "m.json", "c.csv"]);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("thermal correction 1σ"));
+    let out = run(&["correct", "--model", "t.json", "--json", "c.csv"]);
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(json["corrections"][0].get("correction_sd_deg_h").is_none());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -485,30 +485,59 @@ fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
         }
     }
     if let Some(path) = &args.save_model {
-        match outcomes
+        let analysed: Vec<_> = outcomes
             .iter()
             .zip(&records)
-            .find_map(|(o, r)| o.as_ref().ok().map(|a| (a, r)))
-        {
-            Some((first, record)) => {
+            .filter_map(|(o, r)| o.as_ref().ok().map(|a| (a, r)))
+            .collect();
+        match analysed.first() {
+            Some(&(first, record)) => {
+                // Several runs: one thermal model of them all (joint fit),
+                // or, for a time model (one run's warm-up), the first run's
+                // with a warning naming it.
                 let model = match args.model_kind {
-                    ModelKind::Time => Some(SavedModel::from_analysis(first)),
-                    ModelKind::Thermal => SavedModel::from_analysis_thermal(first),
+                    ModelKind::Time => {
+                        if analysed.len() > 1 {
+                            eprintln!(
+                                "warning: --save-model saves the time model of the first analysed run, {}, only; the other {} runs are not in it (a time model is one run's warm-up; --model-kind thermal fits one model to all the runs)",
+                                first.name,
+                                analysed.len() - 1
+                            );
+                        }
+                        Ok(SavedModel::from_analysis(first))
+                    }
+                    ModelKind::Thermal if analysed.len() > 1 => {
+                        let runs: Vec<_> = analysed.iter().map(|(a, _)| *a).collect();
+                        let files: Vec<_> = analysed.iter().map(|(_, r)| (*r).clone()).collect();
+                        SavedModel::from_analyses_thermal(&runs, &files)
+                            .map_err(|e| format!("no thermal model to save: {e}"))
+                    }
+                    ModelKind::Thermal => {
+                        SavedModel::from_analysis_thermal(first).ok_or_else(|| {
+                            format!(
+                                "{}: no thermal model to save: {}",
+                                first.name,
+                                SavedModel::thermal_refusal(first)
+                            )
+                        })
+                    }
                 };
                 match model {
-                    Some(model) => {
-                        let model =
-                            model.with_provenance(ModelProvenance::of(&provenance, record.clone()));
+                    Ok(model) => {
+                        // A joint model names each run's file in `sources`.
+                        let source = if model.sources.is_empty() {
+                            record.clone()
+                        } else {
+                            None
+                        };
+                        let model = model.with_provenance(ModelProvenance::of(&provenance, source));
                         if let Err(e) = std::fs::write(path, model.to_json()) {
                             eprintln!("error: cannot write {}: {e}", path.display());
                             failed = true;
                         }
                     }
-                    None => {
-                        eprintln!(
-                            "error: {}: no thermal model to save: the run has no temperature column (named temp, temperature, temp_c, T_gyro, … or chosen with --temperature-col), or its temperature is constant",
-                            first.name
-                        );
+                    Err(reason) => {
+                        eprintln!("error: {reason}");
                         failed = true;
                     }
                 }
@@ -562,6 +591,12 @@ fn correct_command(args: &CorrectArgs) -> ExitCode {
                 "{} corrected with the model of {}\n  per-revolution noise   {:.4} → {:.4} deg/h\n  drift (moving mean σ)  {:.4} → {:.4} deg/h\n",
                 c.name, c.model_source, c.rate_noise_before_deg_h, c.rate_noise_after_deg_h, c.trend_before_deg_h, c.trend_after_deg_h
             ));
+            if let Some(sd) = c.correction_sd_deg_h {
+                emit(&format!(
+                    "  thermal correction 1σ  {sd:.4} deg/h (RMS over the run)
+"
+                ));
+            }
             if let (Some(b), Some(a)) = (&c.noise_before, &c.noise_after) {
                 emit(&format!(
                     "  Allan: ARW {:.4} → {:.4} deg/√h, bias instability {:.4} → {:.4} deg/h, white angle noise {:.3} → {:.3} arcsec\n",
