@@ -322,7 +322,16 @@ impl SavedModel {
                     .filter(|v| !v.is_null())
                     .map_or(Some(&value), |v| v.get("terms")),
             ),
-        ] {
+        ]
+        .into_iter()
+        .chain(
+            value
+                .get("sources")
+                .and_then(serde_json::Value::as_array)
+                .into_iter()
+                .flatten()
+                .map(|v| ("an entry of \"sources\"", Some(v))),
+        ) {
             if !v.is_some_and(serde_json::Value::is_object) {
                 return Err(Error::file(ErrorKind::Model,
                     name,
@@ -467,6 +476,29 @@ impl SavedModel {
                             ),
                         ));
                     }
+                }
+            }
+        }
+        let (lo, hi) = crate::ingest::TEMPERATURE_RANGE_C;
+        for (k, source) in self.sources.iter().enumerate() {
+            let r = source.temperature_range_c;
+            let checks = [
+                ("revolutions", source.revolutions as f64, source.revolutions > 0, "at least one revolution"),
+                ("duration_s", source.duration_s, source.duration_s > 0.0 && source.duration_s.is_finite(), "a positive duration in seconds"),
+                ("temperature_range_c[0]", r[0], r[0] >= lo && r[0] <= r[1], "the run's lowest temperature, between -100 and 200 °C and not above its highest"),
+                ("temperature_range_c[1]", r[1], r[1] >= lo && r[1] <= hi, "the run's highest temperature, between -100 and 200 °C"),
+                ("c0_ppm", source.c0_ppm, source.c0_ppm.is_finite() && source.c0_ppm.abs() <= 1e6, "a c₀ within ±10⁶ ppm"),
+            ];
+            for (field, value, ok, expected) in checks {
+                if !ok {
+                    return Err(Error::file(
+                        ErrorKind::Model,
+                        name,
+                        format!(
+                            "the model's sources[{k}].{field} = {} cannot be used; expected {expected}",
+                            sig(value, 6)
+                        ),
+                    ));
                 }
             }
         }

@@ -725,6 +725,38 @@ fn a_joint_thermal_model_separates_what_one_cold_start_cannot() {
     );
     let json = joint.to_json();
     let joint = SavedModel::from_json("joint.json", &json).expect("reads back");
+    // The reader is as strict with `sources` as with the rest.
+    let value: serde_json::Value = serde_json::from_str(&json).unwrap();
+    for (edit, words) in [
+        (
+            &(|v: &mut serde_json::Value| v["sources"][0]["x"] = serde_json::json!(1))
+                as &dyn Fn(&mut serde_json::Value),
+            "unknown field",
+        ),
+        (
+            &|v: &mut serde_json::Value| {
+                v["sources"][1] = serde_json::json!(["b", null, 1, 1.0, [20, 30], 0.0])
+            },
+            "an entry of \"sources\" is not a JSON object",
+        ),
+        (
+            &|v: &mut serde_json::Value| v["sources"][1]["c0_ppm"] = serde_json::json!(1e9),
+            "sources[1].c0_ppm",
+        ),
+        (
+            &|v: &mut serde_json::Value| {
+                v["thermal"]["covariance_ppm"][2][2] = serde_json::json!(-1.0)
+            },
+            "thermal.covariance_ppm[2][2]",
+        ),
+    ] {
+        let mut bad = value.clone();
+        edit(&mut bad);
+        let e = SavedModel::from_json("bad.json", &bad.to_string())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("bad.json") && e.contains(words), "{e}");
+    }
     let single = SavedModel::from_analysis_thermal(&a).expect("thermal model");
     let by_joint = apply_model(&joint, &third, &settings).expect("corrected");
     let by_single = apply_model(&single, &third, &settings).expect("corrected");
