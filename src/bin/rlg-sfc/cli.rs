@@ -522,6 +522,12 @@ fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
                         })
                     }
                 };
+                // A model that `correct` would refuse is not written.
+                let model = model.and_then(|m| {
+                    m.validate(&m.source_run)
+                        .map(|()| m)
+                        .map_err(|e| format!("no model saved: {e}"))
+                });
                 match model {
                     Ok(model) => {
                         // A joint model names each run's file in `sources`.
