@@ -93,6 +93,17 @@ pub struct ThermalSpec {
     pub sensor_noise_c: f64,
     /// Quantisation step of the sensor (°C); 0 for none.
     pub sensor_resolution_c: f64,
+    /// A step of the ambient (°C) at [`ThermalSpec::ambient_step_at_s`]
+    /// (a door opened, the air conditioning set anew); 0 for none.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub ambient_step_c: f64,
+    /// When the ambient steps (s from power-on).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub ambient_step_at_s: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 /// How a simulated run starts, for [`SimulationSpec::paper_like_thermal`].
@@ -134,13 +145,32 @@ impl ThermalSpec {
             t_ref_c: 25.0,
             sensor_noise_c: 0.005,
             sensor_resolution_c: 0.01,
+            ambient_step_c: 0.0,
+            ambient_step_at_s: 0.0,
         }
     }
 
     /// The block temperature T(t) (°C), dT/dt (°C/s) and ∫₀ᵗ(T − T_ref)ds
     /// (°C·s), in closed form: `T = E + g·sin(ωt + φ − ψ) + C·e^(−t/τ)`
-    /// with E = ambient + ΔT_self, g = A/√(1 + ω²τ²), ψ = atan(ωτ).
+    /// with E = ambient + ΔT_self, g = A/√(1 + ω²τ²), ψ = atan(ωτ), and
+    /// for an ambient step S at t_s the response `S(1 − e^(−(t − t_s)/τ))`
+    /// from t_s on.
     pub fn block(&self, t_s: f64) -> (f64, f64, f64) {
+        let (temperature, rate, integral) = self.block_without_step(t_s);
+        let since = t_s - self.ambient_step_at_s;
+        if self.ambient_step_c == 0.0 || since <= 0.0 {
+            return (temperature, rate, integral);
+        }
+        let (s, tau) = (self.ambient_step_c, self.tau_t_s);
+        let rise = -(-since / tau).exp_m1();
+        (
+            temperature + s * rise,
+            rate + s / tau * (-since / tau).exp(),
+            integral + s * (since - tau * rise),
+        )
+    }
+
+    fn block_without_step(&self, t_s: f64) -> (f64, f64, f64) {
         let tau = self.tau_t_s;
         let omega = if self.ambient_cycle_period_s > 0.0 {
             std::f64::consts::TAU / self.ambient_cycle_period_s

@@ -851,3 +851,113 @@ fn the_command_line_saves_a_joint_thermal_model() {
     assert!(json["corrections"][0].get("correction_sd_deg_h").is_none());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A run of the paper-like block in a steady room at `ambient_c`, started
+/// at `start_c`, whose ambient steps by `step_c` at `step_at_s`.
+fn step_run(
+    seed: u64,
+    ambient_c: f64,
+    start_c: f64,
+    step_c: f64,
+    step_at_s: f64,
+    name: &str,
+) -> rlg_sfc::ingest::Run {
+    let mut spec = SimulationSpec::paper_like_thermal(seed, ThermalStart::Cold);
+    let th = spec.thermal.as_mut().unwrap();
+    th.ambient_c = ambient_c;
+    th.start_c = start_c;
+    th.ambient_cycle_c = 0.0;
+    th.ambient_step_c = step_c;
+    th.ambient_step_at_s = step_at_s;
+    simulate(&spec).to_run(name)
+}
+
+/// The simulated ambient step against a numerical solution of
+/// τ_T dT/dt = T_amb(t) + ΔT_self − T (RK4, 0.5 s steps) and its
+/// integral (trapezoids).
+#[test]
+fn a_simulated_ambient_step_is_the_first_order_response() {
+    let mut th = rlg_sfc::simulate::ThermalSpec::paper_like(ThermalStart::Cold);
+    th.ambient_cycle_c = 0.0;
+    th.ambient_step_c = 3.0;
+    th.ambient_step_at_s = 5000.0;
+    // The ambient of each 0.5 s interval is that of its middle: the step
+    // falls on an interval's end, so the integration sees it exactly.
+    let ambient = |t: f64| th.ambient_c + if t > 5000.0 { 3.0 } else { 0.0 };
+    let f = |a: f64, temp: f64| (a + th.self_heating_c - temp) / th.tau_t_s;
+    let (mut t, mut temp, mut integral, h) = (0.0, th.start_c, 0.0, 0.5);
+    while t < 12_000.0 - 1e-9 {
+        let a = ambient(t + h / 2.0);
+        let k1 = f(a, temp);
+        let k2 = f(a, temp + h / 2.0 * k1);
+        let k3 = f(a, temp + h / 2.0 * k2);
+        let k4 = f(a, temp + h * k3);
+        let next = temp + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+        integral += 0.5 * h * (temp + next - 2.0 * th.t_ref_c);
+        temp = next;
+        t += h;
+        if (t - 4000.0).abs() < 1e-9 || (t - 12_000.0).abs() < 1e-9 {
+            let (want_t, want_rate, want_integral) = th.block(t);
+            assert!((want_t - temp).abs() < 1e-6, "{t}: {want_t} vs {temp}");
+            assert!((want_rate - f(ambient(t), temp)).abs() < 1e-6, "{t}");
+            assert!(
+                (want_integral - integral).abs() < 1e-2,
+                "{t}: {want_integral} vs {integral}"
+            );
+        }
+    }
+}
+
+/// The case of a test engineer: the model of a cold start in a constant
+/// room (one exponential: c_T and c_Ṫ not separated) applied to a run in a
+/// warmer room with a 3 °C ambient step is uncertain there, and `correct`
+/// says so; one model fitted jointly to the cold start and a run with an
+/// ambient step recovers c_T and c_Ṫ within 4σ and corrects the third run
+/// better, without that warning.
+#[test]
+fn a_joint_thermal_model_of_a_cold_start_and_an_ambient_step() {
+    let settings = Settings::default();
+    let truth = rlg_sfc::simulate::ThermalSpec::paper_like(ThermalStart::Cold);
+    let cold = step_run(71, 22.0, 22.0, 0.0, 0.0, "cold.csv");
+    let step = step_run(72, 22.0, 22.0, 3.0, 14_000.0, "step.csv");
+    let warmer = step_run(73, 26.0, 26.0, 3.0, 9_000.0, "warmer.csv");
+    let a = analyze_run(&cold, &settings).expect("analysed");
+    let b = analyze_run(&step, &settings).expect("analysed");
+    assert!(
+        a.thermal_model
+            .as_ref()
+            .unwrap()
+            .correlation_c_t_c_tdot
+            .abs()
+            > 0.99
+    );
+    let joint = SavedModel::from_analyses_thermal(&[&a, &b], &[None, None]).expect("joint model");
+    let th = joint.thermal.expect("thermal terms");
+    let cov = th.covariance_ppm.expect("covariance");
+    let z_t = (th.terms.c_t_ppm_per_c - truth.c_t_ppm_per_c) / cov[1][1].sqrt();
+    let z_tdot = (th.terms.c_tdot_ppm_s_per_c - truth.c_tdot_ppm_s_per_c) / cov[2][2].sqrt();
+    assert!(
+        z_t.abs() < 4.0 && z_tdot.abs() < 4.0,
+        "{z_t} {z_tdot} {th:?}"
+    );
+    let single = SavedModel::from_analysis_thermal(&a).expect("thermal model");
+    let by_joint = apply_model(&joint, &warmer, &settings).expect("corrected");
+    let by_single = apply_model(&single, &warmer, &settings).expect("corrected");
+    let uncertain = |c: &rlg_sfc::model::Correction| {
+        c.warnings
+            .iter()
+            .any(|w| w.contains("thermal correction of this run is uncertain"))
+    };
+    assert!(
+        by_joint.trend_after_deg_h < by_single.trend_after_deg_h
+            && uncertain(&by_single)
+            && !uncertain(&by_joint),
+        "joint {} {:?} {:?}; single {} {:?} {:?}",
+        by_joint.trend_after_deg_h,
+        by_joint.correction_sd_deg_h,
+        by_joint.warnings,
+        by_single.trend_after_deg_h,
+        by_single.correction_sd_deg_h,
+        by_single.warnings
+    );
+}
