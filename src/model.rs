@@ -200,11 +200,13 @@ impl SavedModel {
     /// terms and conditions are the first run's; c₀ is the runs' c₀
     /// weighted by duration; the temperature range spans all runs. Every
     /// run must have a thermal model of its own (a temperature the
-    /// analysis took); else the reason, naming the run.
+    /// analysis took); else the reason, naming the run. Returned beside the
+    /// model: the joint fit's doubts, in words (c_T and c_Ṫ still not
+    /// separated).
     pub fn from_analyses_thermal(
         analyses: &[&RunAnalysis],
         files: &[Option<crate::provenance::InputFile>],
-    ) -> std::result::Result<SavedModel, String> {
+    ) -> std::result::Result<(SavedModel, Vec<String>), String> {
         let first = analyses.first().ok_or("no run was analysed")?;
         let mut temperatures = Vec::with_capacity(analyses.len());
         for a in analyses {
@@ -261,7 +263,7 @@ impl SavedModel {
                 c0_ppm: joint.c0_per_run_ppm[k],
             })
             .collect();
-        Ok(model)
+        Ok((model, joint.notes))
     }
 
     /// The model with its provenance.

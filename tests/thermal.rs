@@ -706,7 +706,9 @@ fn a_joint_thermal_model_separates_what_one_cold_start_cannot() {
     let b = analyze_run(&cycling, &settings).expect("analysed");
     let one = a.thermal_model.as_ref().expect("thermal model");
     assert!(one.correlation_c_t_c_tdot.abs() > 0.99, "{one:?}");
-    let joint = SavedModel::from_analyses_thermal(&[&a, &b], &[None, None]).expect("joint model");
+    let joint = SavedModel::from_analyses_thermal(&[&a, &b], &[None, None])
+        .expect("joint model")
+        .0;
     assert_eq!(joint.source_run, "steady.csv + cycling.csv");
     assert_eq!(joint.sources.len(), 2);
     assert_eq!(joint.sources[1].run, "cycling.csv");
@@ -931,7 +933,30 @@ fn a_joint_thermal_model_of_a_cold_start_and_an_ambient_step() {
             .abs()
             > 0.99
     );
-    let joint = SavedModel::from_analyses_thermal(&[&a, &b], &[None, None]).expect("joint model");
+    // Two cold starts in the same steady room do not separate them either,
+    // and the joint fit says so; a run without a temperature is refused,
+    // by name.
+    let again = analyze_run(&step_run(74, 22.0, 22.0, 0.0, 0.0, "again.csv"), &settings).unwrap();
+    let (_, notes) = SavedModel::from_analyses_thermal(&[&a, &again], &[None, None]).unwrap();
+    assert!(
+        notes
+            .iter()
+            .any(|n| n.contains("c_T and c_Ṫ are not separated by these runs")),
+        "{notes:?}"
+    );
+    let plain = SimulationSpec {
+        revolutions: 2000,
+        ..SimulationSpec::paper_like(75)
+    };
+    let plain = analyze_run(&simulate(&plain).to_run("plain.csv"), &settings).unwrap();
+    let e = SavedModel::from_analyses_thermal(&[&a, &plain], &[None, None]).unwrap_err();
+    assert!(
+        e.starts_with("plain.csv: the run has no temperature column"),
+        "{e}"
+    );
+    let joint = SavedModel::from_analyses_thermal(&[&a, &b], &[None, None])
+        .expect("joint model")
+        .0;
     let th = joint.thermal.expect("thermal terms");
     let cov = th.covariance_ppm.expect("covariance");
     let z_t = (th.terms.c_t_ppm_per_c - truth.c_t_ppm_per_c) / cov[1][1].sqrt();

@@ -510,6 +510,12 @@ fn analyze_command(args: &AnalyzeArgs) -> ExitCode {
                         let runs: Vec<_> = analysed.iter().map(|(a, _)| *a).collect();
                         let files: Vec<_> = analysed.iter().map(|(_, r)| (*r).clone()).collect();
                         SavedModel::from_analyses_thermal(&runs, &files)
+                            .map(|(model, notes)| {
+                                for note in notes {
+                                    eprintln!("warning: the joint thermal model: {note}");
+                                }
+                                model
+                            })
                             .map_err(|e| format!("no thermal model to save: {e}"))
                     }
                     ModelKind::Thermal => {
