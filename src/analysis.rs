@@ -129,8 +129,10 @@ pub struct RunAnalysis {
     /// ([`crate::thermal`]); `None` without a temperature column.
     pub temperature: Option<TemperatureAnalysis>,
     /// The thermal scale-factor model fitted on the same Θ and compared
-    /// with the time model; `None` without a temperature column (or when
-    /// the temperature is constant).
+    /// with the time model; `None` without a temperature column, when the
+    /// temperature is constant, or when it jumps by more than
+    /// [`crate::thermal::MAX_TEMPERATURE_STEP_C`] between revolutions (not
+    /// taken as a temperature; the notes say so).
     pub thermal_model: Option<ThermalModel>,
 }
 

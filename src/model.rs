@@ -13,6 +13,10 @@
 //! ([`crate::thermal`]) and corrects a new run with the new run's own
 //! temperatures: a warm restart or a run at another ambient is corrected
 //! for the heat it actually had, not for the warm-up of the model's run.
+//! It carries the covariance of its coefficients, from which the
+//! correction of a run gets its own 1σ (`correction_sd_deg_h`); a joint
+//! thermal model of several runs ([`SavedModel::from_analyses_thermal`])
+//! names each of them in `sources`.
 
 use crate::allan::{allan_curve, allan_curve_of, noise_figures, AllanPoint, NoiseFigures};
 use crate::analysis::RunAnalysis;
