@@ -1081,6 +1081,14 @@ impl Session {
                         "deg/h".to_string(),
                     ),
                 ];
+                if let Some(sd) = c.correction_sd_deg_h {
+                    rows.push((
+                        "thermal correction 1σ (RMS over the run)".into(),
+                        String::new(),
+                        sig(sd, 3),
+                        "deg/h".into(),
+                    ));
+                }
                 if let (Some(b), Some(a)) = (&c.noise_before, &c.noise_after) {
                     rows.push((
                         "Allan: angle random walk".into(),
@@ -1447,6 +1455,37 @@ mod tests {
         let expected = correct_run(&saved, &as_read, &session.settings()).unwrap();
         let corrected = session.correction(id).unwrap().unwrap();
         assert_eq!(format!("{corrected:?}"), format!("{expected:?}"));
+    }
+
+    /// The page shows a thermal correction's 1σ (a row of its own, with
+    /// the warnings the correction carries).
+    #[test]
+    fn the_page_shows_a_thermal_corrections_sigma() {
+        use crate::simulate::ThermalStart;
+        let spec = |seed| SimulationSpec {
+            revolutions: 4000,
+            ..SimulationSpec::paper_like_thermal(seed, ThermalStart::Cold)
+        };
+        let model_run = simulate(&spec(1)).to_run("model.csv");
+        let a = analyze_run(&model_run, &Settings::default()).unwrap();
+        let model = SavedModel::from_analysis_thermal(&a).unwrap().to_json();
+        let mut session = Session::new();
+        let id = session.add_file("run.csv", csv(&spec(2)));
+        session.set_model("model.json", &model).unwrap();
+        let sd = session
+            .correction(id)
+            .unwrap()
+            .unwrap()
+            .correction_sd_deg_h
+            .unwrap();
+        let view = session.model_view(id).unwrap();
+        assert!(
+            view.rows
+                .iter()
+                .any(|r| r.0.starts_with("thermal correction 1σ") && r.2 == sig(sd, 3)),
+            "{:?}",
+            view.rows
+        );
     }
 
     #[test]
