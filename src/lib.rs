@@ -33,6 +33,8 @@
 //! | | [`pipeline`] | the one orchestrator: file → screening → analysis or correction |
 //! | | [`campaign`] | many runs of one or more gyros → nonlinearity, asymmetry, temperature coefficient, pooled terms |
 //! | | [`validation`] | the Monte Carlo coverage studies on [`simulate`]d runs and campaigns |
+//! | | [`plan`] | the next run's duration: predicted σ of each term (the Cramér–Rao bound) against duration |
+//! | | [`watch`] | a run still being written: the rows so far analysed, the targets met or the time until they are |
 //!
 //! Below the stages: [`units`], [`format`] (the one number formatter),
 //! [`stats`] (medians), [`error`] ([`Error`] with an [`ErrorKind`] and the
@@ -88,6 +90,8 @@ pub mod model;
 pub mod pipeline;
 pub mod campaign;
 pub mod validation;
+pub mod plan;
+pub mod watch;
 
 // Presentation.
 pub mod report;

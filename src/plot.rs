@@ -18,6 +18,9 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use serde::Serialize;
 
+mod plan_figure;
+pub use plan_figure::{draw_plan, plan_figure_terms, plan_svg};
+
 /// The Okabe–Ito palette: distinguishable with every common colour-vision deficiency.
 pub mod palette {
     use plotters::style::RGBColor;

@@ -1053,3 +1053,105 @@ mod tests {
         assert_eq!((s.min, s.max), (1.0, 3.0));
     }
 }
+
+/// A plan as text: the basis, the predicted σ of each term against the
+/// duration, and the recommended duration.
+pub fn plan_text(p: &crate::plan::Plan) -> String {
+    use crate::format::sig;
+    use crate::terms::Term;
+    use std::fmt::Write as _;
+    let b = &p.basis;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "Plan from {}: {} s a revolution, white angle noise {}″, ARW {} deg/√h, α {} 1/s (1/α {} s), ΔSFC2 {} ppm, θ {}°",
+        b.source,
+        sig(b.period_s, 4),
+        sig(b.white_angle_noise_arcsec, 3),
+        sig(b.arw_deg_per_sqrt_h, 3),
+        sig(b.alpha_per_s, 3),
+        sig(1.0 / b.alpha_per_s, 4),
+        sig(b.dsfc2_ppm, 3),
+        sig(b.theta_deg, 3)
+    );
+    if let Some(ci) = b.alpha_ci95_per_s {
+        let _ = writeln!(
+            out,
+            "  widened by the basis's uncertainty: the largest bound over α {} … {} 1/s and ΔSFC2 at its interval's end nearest zero",
+            sig(ci[0], 3),
+            sig(ci[1], 3)
+        );
+    }
+    let _ = writeln!(
+        out,
+        "Predicted standard deviation (maximum likelihood at the Cramér–Rao bound):"
+    );
+    let mut header = format!("{:>8}", "hours");
+    for t in Term::ALL {
+        let _ = write!(header, " {:>12}", format!("{} {}", t.label(), t.unit()));
+    }
+    let _ = writeln!(out, "{header}  α identifiable");
+    let mut lower_limits = false;
+    for (i, d) in p.durations_h.iter().enumerate() {
+        let mut row = format!("{:>8}", sig(*d, 3));
+        let mark = if p.bound_holds[i] { "" } else { "≥" };
+        lower_limits |= !p.bound_holds[i];
+        for t in Term::ALL {
+            let _ = write!(
+                row,
+                " {:>12}",
+                format!("{mark}{}", sig(p.predicted_sd[t.key()][i], 2))
+            );
+        }
+        let _ = writeln!(row, "  {}", if p.identifiable[i] { "yes" } else { "no" });
+        out.push_str(&row);
+    }
+    if lower_limits {
+        let _ = writeln!(
+            out,
+            "≥: σ(α) is over {}% of α there, the estimates spread wider than the bound, which is a lower limit.",
+            crate::plan::BOUND_HOLDS_ALPHA_RELATIVE_SD * 100.0
+        );
+    }
+    match p.identifiable_from_h {
+        Some(h) => {
+            let _ = writeln!(out, "α is identifiable from {} h on.", sig(h, 3));
+        }
+        None => {
+            let _ = writeln!(
+                out,
+                "α is not identifiable within {} h.",
+                crate::plan::PLAN_RANGE_H.1
+            );
+        }
+    }
+    if let Some(r) = &p.recommended {
+        let targets: Vec<String> = r
+            .targets
+            .iter()
+            .map(|(k, v)| format!("{k} ≤ {}", sig(*v, 3)))
+            .collect();
+        match (r.duration_h, r.limited_by) {
+            (Some(h), Some(limit)) => {
+                let _ = writeln!(
+                    out,
+                    "Recommended: {} h ({}), limited by {limit}.",
+                    sig(h, 3),
+                    targets.join(", ")
+                );
+            }
+            (_, limit) => {
+                let _ = writeln!(
+                    out,
+                    "Recommended: no run of up to {} h meets {}{}.",
+                    crate::plan::PLAN_RANGE_H.1,
+                    targets.join(", "),
+                    limit
+                        .map(|l| format!(" (not met: {l})"))
+                        .unwrap_or_default()
+                );
+            }
+        }
+    }
+    out
+}

@@ -109,3 +109,73 @@ impl DsfcModel {
         constant + linear + exponential
     }
 }
+
+/// The six quantities a run's analysis reports for Eq. (10), in the order
+/// of its tables: their keys (as in the JSON report), labels and units.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Term {
+    Alpha,
+    ThermalDelay,
+    Dsfc0,
+    Dsfc1,
+    Dsfc2,
+    Dtheta,
+}
+
+impl Term {
+    /// Every term, in the report's order.
+    pub const ALL: [Term; 6] = [
+        Term::Alpha,
+        Term::ThermalDelay,
+        Term::Dsfc0,
+        Term::Dsfc1,
+        Term::Dsfc2,
+        Term::Dtheta,
+    ];
+
+    /// The key of the JSON report (`dsfc1_ppm_per_h`).
+    pub fn key(self) -> &'static str {
+        match self {
+            Term::Alpha => "alpha_per_s",
+            Term::ThermalDelay => "thermal_delay_s",
+            Term::Dsfc0 => "dsfc0_ppm",
+            Term::Dsfc1 => "dsfc1_ppm_per_h",
+            Term::Dsfc2 => "dsfc2_ppm",
+            Term::Dtheta => "dtheta_arcsec_per_h",
+        }
+    }
+
+    /// The term of a key.
+    pub fn from_key(key: &str) -> Option<Term> {
+        Term::ALL.into_iter().find(|t| t.key() == key)
+    }
+
+    /// The label as the page and the reports write it.
+    pub fn label(self) -> &'static str {
+        match self {
+            Term::Alpha => "α",
+            Term::ThermalDelay => "1/α",
+            Term::Dsfc0 => "ΔSFC0",
+            Term::Dsfc1 => "ΔSFC1",
+            Term::Dsfc2 => "ΔSFC2",
+            Term::Dtheta => "dθ",
+        }
+    }
+
+    /// The unit.
+    pub fn unit(self) -> &'static str {
+        match self {
+            Term::Alpha => "1/s",
+            Term::ThermalDelay => "s",
+            Term::Dsfc0 => "ppm",
+            Term::Dsfc1 => "ppm/h",
+            Term::Dsfc2 => "ppm",
+            Term::Dtheta => "arcsec/h",
+        }
+    }
+
+    /// Position in [`Term::ALL`].
+    pub fn index(self) -> usize {
+        self as usize
+    }
+}

@@ -52,6 +52,7 @@ const LAYERS: &[(&str, &[&str])] = &[
     ("the orchestrator", &["pipeline"]),
     ("across runs: test campaigns", &["campaign"]),
     ("the Monte Carlo study", &["validation"]),
+    ("planning the next run and watching it", &["plan", "watch"]),
     (
         "presentation: words and pictures",
         &["report", "fleet", "plot", "html", "session"],

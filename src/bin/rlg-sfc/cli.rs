@@ -55,6 +55,14 @@ enum Command {
     /// asymmetry, temperature coefficient and the pooled repeatability of
     /// the paper's terms; across gyros control charts.
     Campaign(CampaignArgs),
+    /// Plan the next run: the predicted σ of α, 1/α, ΔSFC0/1/2 and dθ
+    /// against its duration (0.5–48 h), and the shortest duration that
+    /// meets the targets.
+    Plan(crate::plan_cli::PlanArgs),
+    /// Follow a run file that is still being written: at every update the
+    /// rows so far analysed, the estimates with their intervals, and the
+    /// time until the targets (--until) are met; exits 0 when they are.
+    Watch(crate::watch_cli::WatchArgs),
 }
 
 #[derive(Args)]
@@ -974,6 +982,8 @@ pub fn main() -> ExitCode {
         Command::Simulate(args) => simulate_command(args),
         Command::Validate(args) => validate_command(args),
         Command::Campaign(args) => campaign_command(args),
+        Command::Plan(args) => crate::plan_cli::plan_command(args, emit),
+        Command::Watch(args) => crate::watch_cli::watch_command(args, emit),
     };
     if STDOUT_FAILED.load(std::sync::atomic::Ordering::Relaxed) {
         return ExitCode::FAILURE;

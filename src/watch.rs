@@ -1,0 +1,225 @@
+//! Watching a run the test station is still writing: the rows so far,
+//! complete lines only, analysed at each update, the estimates with their
+//! intervals, whether the targets are met and the predicted time until they
+//! are ([`crate::plan`]).
+//!
+//! The core holds no file: the shell (`rlg-sfc watch`) reads what was
+//! appended and hands it to a [`Follower`], which keeps the bytes up to the
+//! last complete line and holds back a partial last line until its newline
+//! arrives.
+
+use crate::analysis::RunAnalysis;
+use crate::error::{ErrorKind, Result};
+use crate::ingest::ColumnMapping;
+use crate::pipeline::analyze_file;
+use crate::plan::{basis_of_run, plan, PlanBasis, Target};
+use crate::settings::Settings;
+use crate::terms::Term;
+use crate::uncertainty::{Estimate, Uncertainties};
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// The bytes of a growing file, split at its last complete line.
+#[derive(Debug, Default, Clone)]
+pub struct Follower {
+    /// Complete lines, each ending in `\n`.
+    complete: Vec<u8>,
+    /// A last line without its newline yet.
+    partial: Vec<u8>,
+    /// Rows (complete lines) at the last update.
+    lines_at_update: usize,
+    lines: usize,
+}
+
+impl Follower {
+    /// Takes bytes appended to the file; returns the number of complete
+    /// lines they finished.
+    pub fn push(&mut self, bytes: &[u8]) -> usize {
+        let Some(last_newline) = bytes.iter().rposition(|&b| b == b'\n') else {
+            self.partial.extend_from_slice(bytes);
+            return 0;
+        };
+        let finished = bytes[..=last_newline]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count();
+        self.complete.append(&mut self.partial);
+        self.complete.extend_from_slice(&bytes[..=last_newline]);
+        self.partial.extend_from_slice(&bytes[last_newline + 1..]);
+        self.lines += finished;
+        finished
+    }
+
+    /// Forgets everything: the file shrank or was replaced.
+    pub fn restart(&mut self) {
+        *self = Follower::default();
+    }
+
+    /// The complete lines so far.
+    pub fn text(&self) -> &[u8] {
+        &self.complete
+    }
+
+    /// Bytes read so far, the partial line included (the offset to read on
+    /// from).
+    pub fn bytes_read(&self) -> u64 {
+        (self.complete.len() + self.partial.len()) as u64
+    }
+
+    /// Whether complete lines arrived since the last [`Self::mark_updated`].
+    pub fn has_new_lines(&self) -> bool {
+        self.lines > self.lines_at_update
+    }
+
+    /// Marks the lines so far as analysed.
+    pub fn mark_updated(&mut self) {
+        self.lines_at_update = self.lines;
+    }
+}
+
+/// One update of a watched run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct WatchUpdate {
+    /// Revolutions analysed (after the screening).
+    pub revolutions: usize,
+    /// The run's duration so far (s).
+    pub duration_s: f64,
+    /// Which estimate the numbers are: `ml`, or `paper` where the run has no
+    /// maximum-likelihood estimate.
+    pub estimator: &'static str,
+    /// Each term's estimate, standard error and 95% interval.
+    pub estimates: BTreeMap<&'static str, Estimate>,
+    /// Whether α is identifiable by this estimate's verdict.
+    pub alpha_identifiable: bool,
+    /// Predicted hours until every target is met (the plan from the run so
+    /// far); 0 when they are; `None` when the run cannot predict it yet (α
+    /// not identifiable) or no run of up to 48 h would meet them.
+    pub eta_h: Option<f64>,
+    /// Every target met by the analysis of the rows so far.
+    pub done: bool,
+}
+
+/// What an update found: an analysis, or a run too short to analyse yet.
+#[derive(Debug, Clone, PartialEq)]
+pub enum WatchState {
+    Analysed(Box<WatchUpdate>),
+    /// Too few rows yet (the reason, for the shell to show).
+    Waiting(String),
+}
+
+/// The estimate of each term.
+fn estimates_of(u: &Uncertainties) -> BTreeMap<&'static str, Estimate> {
+    Term::ALL
+        .iter()
+        .map(|t| {
+            let e = match t {
+                Term::Alpha => u.alpha_per_s,
+                Term::ThermalDelay => u.thermal_delay_s,
+                Term::Dsfc0 => u.dsfc0_ppm,
+                Term::Dsfc1 => u.dsfc1_ppm_per_h,
+                Term::Dsfc2 => u.dsfc2_ppm,
+                Term::Dtheta => u.dtheta_arcsec_per_h,
+            };
+            (t.key(), e)
+        })
+        .collect()
+}
+
+/// Whether `targets` are met: each term's standard error at most its
+/// target, and α identifiable for α, 1/α and ΔSFC2.
+pub fn targets_met(
+    estimates: &BTreeMap<&'static str, Estimate>,
+    alpha_identifiable: bool,
+    targets: &[Target],
+) -> bool {
+    targets.iter().all(|t| {
+        let needs_alpha = matches!(t.term, Term::Alpha | Term::ThermalDelay | Term::Dsfc2);
+        estimates
+            .get(t.term.key())
+            .is_some_and(|e| e.stderr.is_finite() && e.stderr <= t.sd)
+            && (alpha_identifiable || !needs_alpha)
+    })
+}
+
+/// The update of one analysed run.
+pub fn update_of(a: &RunAnalysis, targets: &[Target]) -> Option<WatchUpdate> {
+    let (estimator, u, alpha_identifiable) = match a.ml.as_ref() {
+        Some(ml) => (
+            "ml",
+            ml.uncertainty.as_ref()?,
+            ml.verdicts.alpha_identifiable,
+        ),
+        None => (
+            "paper",
+            a.uncertainty.as_ref()?,
+            a.verdicts.as_ref().is_some_and(|v| v.alpha_identifiable),
+        ),
+    };
+    let estimates = estimates_of(u);
+    let done = !targets.is_empty() && targets_met(&estimates, alpha_identifiable, targets);
+    let duration_s = a.duration_s();
+    let eta_h = if done {
+        Some(0.0)
+    } else if targets.is_empty() {
+        None
+    } else {
+        basis_of_run(a)
+            .ok()
+            .and_then(|inputs| PlanBasis::new(inputs).ok())
+            .and_then(|basis| plan(basis, &[], targets).recommended)
+            .and_then(|r| r.duration_h)
+            .map(|h| (h - duration_s / 3600.0).max(0.0))
+    };
+    Some(WatchUpdate {
+        revolutions: a.revolutions(),
+        duration_s,
+        estimator,
+        estimates,
+        alpha_identifiable,
+        eta_h,
+        done,
+    })
+}
+
+/// Analyses the complete lines so far. A run still too short (or without
+/// rows yet) is [`WatchState::Waiting`]; any other problem is an error.
+pub fn analyse_so_far(
+    name: &str,
+    follower: &Follower,
+    mapping: &ColumnMapping,
+    settings: &Settings,
+    targets: &[Target],
+) -> Result<WatchState> {
+    match analyze_file(name, follower.text(), mapping, settings) {
+        Ok(a) => Ok(match update_of(&a, targets) {
+            Some(u) => WatchState::Analysed(Box::new(u)),
+            None => WatchState::Waiting("no uncertainty yet (a singular fit)".to_string()),
+        }),
+        Err(e) if matches!(e.kind, ErrorKind::TooFew | ErrorKind::Empty) => {
+            Ok(WatchState::Waiting(e.to_string()))
+        }
+        Err(e) => Err(e),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_partial_last_line_waits_for_its_newline() {
+        let mut f = Follower::default();
+        assert_eq!(f.push(b"period_s,count\n1.48,2778"), 1);
+        assert_eq!(f.text(), b"period_s,count\n");
+        assert!(f.has_new_lines());
+        f.mark_updated();
+        assert_eq!(f.push(b"971"), 0);
+        assert!(!f.has_new_lines());
+        assert_eq!(f.push(b"\n1.48,2778970\n1.4"), 2);
+        assert_eq!(f.text(), b"period_s,count\n1.48,2778971\n1.48,2778970\n");
+        assert_eq!(f.bytes_read(), 44);
+        f.restart();
+        assert_eq!(f.text(), b"");
+        assert_eq!(f.bytes_read(), 0);
+    }
+}

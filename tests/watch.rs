@@ -1,0 +1,222 @@
+//! `rlg-sfc watch` on a file another process appends to in chunks, each
+//! ending inside a row: every update reported, no partial row read, the
+//! stop at the first update where the analysis of the rows so far meets
+//! the target; a file that shrinks or is replaced is a restart.
+
+use rlg_sfc::ingest::ColumnMapping;
+use rlg_sfc::plan::{predict, PlanBasis, PlanInputs, Target};
+use rlg_sfc::settings::Settings;
+use rlg_sfc::simulate::{simulate, SimulationSpec};
+use rlg_sfc::terms::Term;
+use rlg_sfc::watch::{analyse_so_far, Follower, WatchState};
+use serde_json::Value;
+use std::io::{BufRead, BufReader, Write};
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc::{channel, Receiver};
+use std::time::Duration;
+
+const BIN: &str = env!("CARGO_BIN_EXE_rlg-sfc");
+
+fn scratch(test: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join("watch")
+        .join(test);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Starts `rlg-sfc watch` and a thread that passes on its stdout lines.
+fn start(args: &[&str]) -> (Child, Receiver<String>) {
+    let mut child = Command::new(BIN)
+        .arg("watch")
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("rlg-sfc runs");
+    let stdout = child.stdout.take().unwrap();
+    let (tx, rx) = channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines() {
+            let Ok(line) = line else { break };
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    (child, rx)
+}
+
+fn next_json(rx: &Receiver<String>) -> Value {
+    let line = rx
+        .recv_timeout(Duration::from_secs(120))
+        .expect("an update within 120 s");
+    serde_json::from_str(&line).unwrap_or_else(|e| panic!("{line}: {e}"))
+}
+
+/// Waits for the update that holds `revolutions`; any update before it
+/// holds fewer (a read that caught a chunk half-written) and is checked
+/// like it.
+fn update_with(rx: &Receiver<String>, revolutions: u64) -> Value {
+    loop {
+        let u = next_json(rx);
+        let n = u["revolutions"].as_u64().expect("an update");
+        assert!(
+            n <= revolutions,
+            "{n} revolutions reported, {revolutions} written"
+        );
+        if n == revolutions {
+            return u;
+        }
+    }
+}
+
+#[test]
+fn a_file_appended_in_chunks_is_followed_to_its_target() {
+    let dir = scratch("chunks");
+    let spec = SimulationSpec::paper_like(7);
+    let csv = simulate(&spec).to_csv().into_bytes();
+    // The target: the predicted σ of ΔSFC1 at 5 h of this gyro.
+    let basis = PlanBasis::new(PlanInputs {
+        white_angle_noise_arcsec: spec.effective_white_angle_noise_arcsec(),
+        ..PlanInputs::paper_like()
+    })
+    .unwrap();
+    let target_sd = predict(&basis, 5.0).sd[Term::Dsfc1.index()];
+    let target = Target {
+        term: Term::Dsfc1,
+        sd: target_sd,
+    };
+    let until = format!("dsfc1_ppm_per_h={target_sd}");
+
+    // Chunks of about 1500 rows, each cut 7 bytes into the next row.
+    let newlines: Vec<usize> = csv
+        .iter()
+        .enumerate()
+        .filter(|(_, &b)| b == b'\n')
+        .map(|(i, _)| i)
+        .collect();
+    let header_lines = 3;
+    let mut cuts: Vec<usize> = (header_lines + 1500..newlines.len())
+        .step_by(1500)
+        .map(|k| newlines[k] + 8)
+        .collect();
+    cuts.push(csv.len());
+
+    // Offline: the analysis of each chunk's complete rows, and the first
+    // chunk whose analysis meets the target.
+    let mut follower = Follower::default();
+    let mut offline = Vec::new();
+    let mut previous = 0;
+    for &cut in &cuts {
+        follower.push(&csv[previous..cut]);
+        previous = cut;
+        let state = analyse_so_far(
+            "run.csv",
+            &follower,
+            &ColumnMapping::default(),
+            &Settings::default(),
+            &[target],
+        )
+        .unwrap();
+        let WatchState::Analysed(u) = state else {
+            panic!("analysed")
+        };
+        offline.push(u);
+    }
+    let stop = offline
+        .iter()
+        .position(|u| u.done)
+        .expect("the target is met within the run");
+    assert!(stop > 0, "the target is met only after some chunks");
+
+    let path = dir.join("run.csv");
+    let mut file = std::fs::File::create(&path).unwrap();
+    let (mut child, rx) = start(&[
+        path.to_str().unwrap(),
+        "--interval-s",
+        "0.05",
+        "--json",
+        "--until",
+        &until,
+    ]);
+    let mut previous = 0;
+    for (k, &cut) in cuts.iter().enumerate() {
+        file.write_all(&csv[previous..cut]).unwrap();
+        file.flush().unwrap();
+        previous = cut;
+        let expected = &offline[k];
+        let u = update_with(&rx, expected.revolutions as u64);
+        // The same numbers as the analysis of the same complete rows: no
+        // partial row was read.
+        let value = u["estimates"]["dsfc1_ppm_per_h"]["value"].as_f64().unwrap();
+        let stderr = u["estimates"]["dsfc1_ppm_per_h"]["stderr"]
+            .as_f64()
+            .unwrap();
+        assert_eq!(
+            value, expected.estimates["dsfc1_ppm_per_h"].value,
+            "chunk {k}"
+        );
+        assert_eq!(
+            stderr, expected.estimates["dsfc1_ppm_per_h"].stderr,
+            "chunk {k}"
+        );
+        assert_eq!(u["done"].as_bool(), Some(expected.done), "chunk {k}");
+        assert!(u["duration_s"].as_f64().unwrap() > 0.0);
+        if k == stop {
+            break;
+        }
+        assert!(u["eta_h"].is_null() || u["eta_h"].as_f64().unwrap() >= 0.0);
+    }
+    let status = child.wait().unwrap();
+    assert_eq!(
+        status.code(),
+        Some(0),
+        "watch exits 0 at the update that meets the target"
+    );
+}
+
+#[test]
+fn a_file_that_shrinks_or_is_replaced_is_a_restart() {
+    let dir = scratch("restart");
+    let csv = simulate(&SimulationSpec {
+        revolutions: 400,
+        ..SimulationSpec::paper_like(3)
+    })
+    .to_csv();
+    let lines: Vec<&str> = csv.lines().collect();
+    let rows = |n: usize| lines[..3 + n].join("\n") + "\n";
+    let path = dir.join("run.csv");
+    std::fs::write(&path, rows(300)).unwrap();
+    let (mut child, rx) = start(&[path.to_str().unwrap(), "--interval-s", "0.05", "--json"]);
+    assert_eq!(update_with(&rx, 300)["revolutions"], 300);
+    // Shrunk: the station started the file again.
+    std::fs::write(&path, rows(100)).unwrap();
+    let restart = next_json(&rx);
+    assert_eq!(restart["restart"], "the file shrank", "{restart}");
+    assert_eq!(update_with(&rx, 100)["revolutions"], 100);
+    // Replaced by another file of the same name (and a longer one).
+    let other = dir.join("run.csv.new");
+    std::fs::write(&other, rows(200)).unwrap();
+    std::fs::rename(&other, &path).unwrap();
+    let restart = next_json(&rx);
+    assert_eq!(restart["restart"], "the file was replaced", "{restart}");
+    assert_eq!(update_with(&rx, 200)["revolutions"], 200);
+    let _ = child.kill();
+    let _ = child.wait();
+    // Without targets met, --max-updates stops it with exit 3.
+    let (mut child, rx) = start(&[
+        path.to_str().unwrap(),
+        "--interval-s",
+        "0.05",
+        "--json",
+        "--max-updates",
+        "1",
+        "--until",
+        "dsfc1_ppm_per_h=1e-9",
+    ]);
+    assert_eq!(update_with(&rx, 200)["done"], false);
+    assert_eq!(child.wait().unwrap().code(), Some(3));
+}
