@@ -434,45 +434,44 @@ fn revolutions_of(basis: &PlanBasis, duration_h: f64) -> usize {
     ((duration_h * 3600.0 / basis.period_s).floor() as usize).clamp(10, 50_000_000)
 }
 
-/// The prediction at `revolutions`, from the largest bound over the
-/// corners, and α identifiable by the rule the ML verdict uses (1/α at
-/// least three revolutions and within the run, its 95% interval spanning at
-/// most a factor [`MAX_TIME_CONSTANT_SPREAD`]).
-fn prediction_of(basis: &PlanBasis, revolutions: usize, sd: [f64; 6]) -> Prediction {
-    let alpha = basis.alpha_per_s;
-    let alpha_sd = sd[Term::Alpha.index()];
+/// Whether α is identifiable with standard deviation `alpha_sd` at
+/// `revolutions`, by the rule the ML verdict uses (1/α at least three
+/// revolutions and within the run, its 95% interval spanning at most a
+/// factor [`MAX_TIME_CONSTANT_SPREAD`]).
+fn identifiable(basis: &PlanBasis, revolutions: usize, alpha: f64, alpha_sd: f64) -> bool {
     let tau = 1.0 / alpha;
     let duration_s = revolutions as f64 * basis.period_s;
     let lower = alpha - Z95 * alpha_sd;
-    let alpha_identifiable = tau >= 3.0 * basis.period_s
+    tau >= 3.0 * basis.period_s
         && tau <= duration_s
         && lower > 0.0
-        && (alpha + Z95 * alpha_sd) <= MAX_TIME_CONSTANT_SPREAD * lower;
-    Prediction {
-        sd,
-        alpha_identifiable,
-        bound_holds: alpha_sd <= BOUND_HOLDS_ALPHA_RELATIVE_SD * alpha,
-    }
+        && (alpha + Z95 * alpha_sd) <= MAX_TIME_CONSTANT_SPREAD * lower
 }
 
-/// The predictions at `revolutions` (ascending, unique).
+/// The predictions at `revolutions` (ascending, unique): each σ the
+/// largest over the basis's corners, α identifiable and the bound holding
+/// only where they do at every corner (whichever of them is the truth).
 fn predictions_at(basis: &PlanBasis, revolutions: &[usize]) -> Vec<Prediction> {
-    let mut sd = vec![[0.0f64; 6]; revolutions.len()];
+    let mut out: Vec<Prediction> = revolutions
+        .iter()
+        .map(|_| Prediction {
+            sd: [0.0; 6],
+            alpha_identifiable: true,
+            bound_holds: true,
+        })
+        .collect();
     for (alpha, dsfc2) in basis.corners() {
-        for (max, b) in sd
-            .iter_mut()
-            .zip(bounds_along(basis, alpha, dsfc2, revolutions))
-        {
+        let bounds = bounds_along(basis, alpha, dsfc2, revolutions);
+        for ((p, b), &n) in out.iter_mut().zip(bounds).zip(revolutions) {
             for k in 0..6 {
-                max[k] = max[k].max(b[k]);
+                p.sd[k] = p.sd[k].max(b[k]);
             }
+            let alpha_sd = b[Term::Alpha.index()];
+            p.alpha_identifiable &= identifiable(basis, n, alpha, alpha_sd);
+            p.bound_holds &= alpha_sd <= BOUND_HOLDS_ALPHA_RELATIVE_SD * alpha;
         }
     }
-    revolutions
-        .iter()
-        .zip(sd)
-        .map(|(&n, sd)| prediction_of(basis, n, sd))
-        .collect()
+    out
 }
 
 /// The prediction for a run of `duration_h`: the largest bound over the

@@ -223,3 +223,86 @@ mod tests {
         assert_eq!(f.bytes_read(), 0);
     }
 }
+
+/// Coverage of the maximum-likelihood 95% intervals at the update where a
+/// watched run first meets its targets (optional stopping), beside their
+/// coverage at the same runs' full length.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct StoppingStudy {
+    pub runs: usize,
+    /// Runs that met the targets before their end.
+    pub stopped: usize,
+    /// Mean duration at the stop (h).
+    pub mean_stop_h: f64,
+    /// Intervals of [α, ΔSFC1, ΔSFC2] at the stop that hold the truth.
+    pub covered_at_stop: [usize; 3],
+    /// The same at a fixed duration: each run analysed at the mean stop
+    /// duration of the runs before it (the first at its own stop), whether
+    /// or not it has met its targets there.
+    pub covered_fixed: [usize; 3],
+    pub fixed_runs: usize,
+}
+
+/// Simulates `runs` seeds of `spec` (its revolutions are the longest a run
+/// may last), watches each with updates every `update_revolutions` until
+/// `targets` are met, and counts the intervals that hold the truth at the
+/// stop and at a fixed duration.
+pub fn stopping_study(
+    spec: &crate::simulate::SimulationSpec,
+    targets: &[Target],
+    update_revolutions: usize,
+    runs: usize,
+    first_seed: u64,
+) -> StoppingStudy {
+    use crate::simulate::simulate;
+    // A run of n revolutions of a seed is the first n of a longer one of
+    // the same seed (the simulation draws its noise revolution by
+    // revolution), so each update analyses the rows written so far.
+    let mut study = StoppingStudy::default();
+    let truth = [spec.alpha_per_s, spec.dsfc1_ppm_per_h, spec.dsfc2_ppm];
+    let keys = [Term::Alpha, Term::Dsfc1, Term::Dsfc2].map(|t| t.key());
+    let mut stop_h_sum = 0.0;
+    let settings = Settings::default();
+    for k in 0..runs {
+        let mut s = spec.clone();
+        s.seed = first_seed + k as u64;
+        study.runs += 1;
+        let analyse = |revolutions: usize| {
+            let mut part = s.clone();
+            part.revolutions = revolutions;
+            let run = simulate(&part).to_run("watched.csv");
+            crate::pipeline::analyze_run_owned(run, &settings)
+                .ok()
+                .and_then(|a| update_of(&a, targets))
+        };
+        let mut n = update_revolutions;
+        let mut stop = None;
+        while n <= spec.revolutions {
+            if let Some(u) = analyse(n).filter(|u| u.done) {
+                stop = Some((n, u));
+                break;
+            }
+            n += update_revolutions;
+        }
+        let Some((n_stop, u)) = stop else { continue };
+        study.stopped += 1;
+        let stop_h = n_stop as f64 * spec.period_s / 3600.0;
+        let fixed_n = if study.stopped == 1 {
+            n_stop
+        } else {
+            (stop_h_sum / (study.stopped - 1) as f64 * 3600.0 / spec.period_s).round() as usize
+        };
+        stop_h_sum += stop_h;
+        for i in 0..3 {
+            study.covered_at_stop[i] += u.estimates[keys[i]].covers(truth[i]) as usize;
+        }
+        if let Some(f) = analyse(fixed_n.max(update_revolutions)) {
+            study.fixed_runs += 1;
+            for i in 0..3 {
+                study.covered_fixed[i] += f.estimates[keys[i]].covers(truth[i]) as usize;
+            }
+        }
+    }
+    study.mean_stop_h = stop_h_sum / study.stopped.max(1) as f64;
+    study
+}

@@ -75,6 +75,8 @@ pub struct WebSession {
     upload: Option<(RunReader, UploadDigest)>,
     /// The run whose series CSV is being exported, and where.
     series_export: Option<(u32, SeriesCsvCursor)>,
+    /// The last plan made (`planView`), which `drawPlan` draws.
+    plan: Option<crate::plan::Plan>,
 }
 
 /// Who takes the SHA-256 of a file read in chunks.
@@ -119,7 +121,43 @@ impl WebSession {
             inner: Session::new(),
             upload: None,
             series_export: None,
+            plan: None,
         }
+    }
+
+    /// The "Plan the next run" panel of run `id` for targets `{key: text}`
+    /// as typed; keeps the plan for `drawPlan`.
+    #[wasm_bindgen(js_name = planView)]
+    pub fn plan_view(&mut self, id: u32, targets: JsValue) -> Result<JsValue, JsError> {
+        let targets: std::collections::BTreeMap<String, String> =
+            serde_wasm_bindgen::from_value(targets).map_err(|e| JsError::new(&e.to_string()))?;
+        let targets: Vec<(String, String)> = targets.into_iter().collect();
+        self.plan = self.inner.plan(id, &targets).ok();
+        to_js(&self.inner.plan_view(id, &targets))
+    }
+
+    /// Draws the last plan (`planView`) on `canvas`; its layout in CSS px.
+    #[wasm_bindgen(js_name = drawPlan)]
+    pub fn draw_plan(
+        &self,
+        canvas: JsValue,
+        css_width: f64,
+        css_height: f64,
+        pixel_ratio: f64,
+        dark: bool,
+    ) -> Result<JsValue, JsError> {
+        let Some(plan) = self.plan.as_ref() else {
+            return Err(JsError::new("no plan to draw"));
+        };
+        let layout = with_canvas(
+            canvas,
+            css_width,
+            css_height,
+            pixel_ratio,
+            dark,
+            |area, theme| crate::plot::draw_plan(area, plan, theme),
+        )?;
+        to_js(&layout)
     }
 
     /// Adds the embedded example run; returns its id.

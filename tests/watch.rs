@@ -220,3 +220,80 @@ fn a_file_that_shrinks_or_is_replaced_is_a_restart() {
     assert_eq!(update_with(&rx, 200)["done"], false);
     assert_eq!(child.wait().unwrap().code(), Some(3));
 }
+
+/// A prefix of a simulated run is the shorter run of the same seed, as the
+/// stopping study assumes.
+#[test]
+fn a_shorter_simulated_run_is_the_prefix_of_a_longer_one() {
+    let long = simulate(&SimulationSpec {
+        revolutions: 3000,
+        ..SimulationSpec::paper_like(9)
+    });
+    let short = simulate(&SimulationSpec {
+        revolutions: 1200,
+        ..SimulationSpec::paper_like(9)
+    });
+    let long_csv = long.to_csv();
+    let short_csv = short.to_csv();
+    let rows = |csv: &str| {
+        csv.lines()
+            .skip(3)
+            .take(1200)
+            .map(str::to_string)
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(rows(&long_csv), rows(&short_csv));
+}
+
+/// Optional stopping: the coverage of the ML intervals at the first update
+/// that meets a ΔSFC1 target, beside a fixed duration. Slow (200 watched
+/// runs, about 4 CPU-minutes); run by hand:
+/// `cargo test --profile test-release --test watch -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn coverage_at_the_stop() {
+    use rlg_sfc::watch::stopping_study;
+    let spec = SimulationSpec {
+        arw_deg_per_sqrt_h: 0.0015,
+        alpha_per_s: 1e-3,
+        dsfc2_ppm: -0.2,
+        revolutions: (12.0 * 3600.0 / SimulationSpec::paper_like(0).period_s) as usize,
+        ..SimulationSpec::paper_like(0)
+    };
+    let basis = PlanBasis::new(PlanInputs {
+        white_angle_noise_arcsec: spec.effective_white_angle_noise_arcsec(),
+        arw_deg_per_sqrt_h: spec.arw_deg_per_sqrt_h,
+        alpha_per_s: spec.alpha_per_s,
+        dsfc2_ppm: spec.dsfc2_ppm,
+        ..PlanInputs::paper_like()
+    })
+    .unwrap();
+    let target = Target {
+        term: Term::Dsfc1,
+        sd: predict(&basis, 5.0).sd[Term::Dsfc1.index()],
+    };
+    let update = (0.25 * 3600.0 / spec.period_s) as usize;
+    let runs = 200;
+    let (a, b) = std::thread::scope(|scope| {
+        let h = scope.spawn(|| stopping_study(&spec, &[target], update, runs / 2, 50_000));
+        (
+            stopping_study(&spec, &[target], update, runs / 2, 60_000),
+            h.join().unwrap(),
+        )
+    });
+    let stopped = a.stopped + b.stopped;
+    let fixed = a.fixed_runs + b.fixed_runs;
+    let mean_stop_h =
+        (a.mean_stop_h * a.stopped as f64 + b.mean_stop_h * b.stopped as f64) / stopped as f64;
+    eprintln!("{stopped} of {runs} runs stopped, mean stop {mean_stop_h:.2} h");
+    for (k, name) in ["α", "ΔSFC1", "ΔSFC2"].iter().enumerate() {
+        let at_stop = (a.covered_at_stop[k] + b.covered_at_stop[k]) as f64 / stopped as f64;
+        let at_fixed = (a.covered_fixed[k] + b.covered_fixed[k]) as f64 / fixed as f64;
+        eprintln!(
+            "{name}: coverage at the stop {:.1}%, at a fixed duration {:.1}%",
+            100.0 * at_stop,
+            100.0 * at_fixed
+        );
+        assert!(at_stop >= 0.9, "{name}: {at_stop}");
+    }
+}

@@ -158,6 +158,7 @@ function buildFigures(figures) {
   }
   canvasKeys.set($('compare-canvas'), 'compare');
   canvasKeys.set($('model-allan'), 'model-allan');
+  canvasKeys.set($('plan-canvas'), 'plan');
   let pending = {};
   let frame = 0;
   resizeObserver = new ResizeObserver((entries) => {
@@ -608,6 +609,9 @@ function onMessage(msg) {
     case 'readout':
       showReadout(msg.readout);
       break;
+    case 'plan':
+      showPlan(msg.view);
+      break;
     case 'export':
       downloadBlob(exportNames(msg.kind, msg.name), new Blob([msg.text], { type: exportTypes[msg.kind] }));
       break;
@@ -627,6 +631,43 @@ function onMessage(msg) {
       break;
   }
 }
+
+// ---- plan the next run --------------------------------------------------------------
+
+const planInputs = () => [...$('plan-form').querySelectorAll('input[data-term]')];
+
+// The panel's targets as typed ({term key: text}); the engine checks them.
+function planTargets() {
+  return Object.fromEntries(planInputs().map((input) => [input.dataset.term, input.value]));
+}
+
+function sendPlan() {
+  engine?.post($('plan-box').open ? toEngine.plan(planTargets()) : toEngine.plan(null));
+}
+
+function showPlan(view) {
+  const result = $('plan-result');
+  const error = $('plan-error');
+  for (const input of planInputs()) input.removeAttribute('aria-invalid');
+  if (!view) {
+    result.textContent = '';
+    error.textContent = '';
+    return;
+  }
+  result.textContent = view.ok ? view.text : '';
+  error.textContent = view.ok ? '' : view.text;
+  if (!view.ok && view.field) $(`plan-${view.field}`)?.setAttribute('aria-invalid', 'true');
+  document.body.dataset.planH = view.recommended_h ?? '';
+  if (view.ok) $('plan-canvas').setAttribute('aria-label', view.figure_label);
+  announce(view.text);
+}
+
+$('plan-box').addEventListener('toggle', sendPlan);
+$('plan-form').addEventListener('submit', (event) => {
+  event.preventDefault();
+  sendPlan();
+});
+$('plan-form').addEventListener('change', sendPlan);
 
 // ---- input ------------------------------------------------------------------------
 

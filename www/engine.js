@@ -81,7 +81,9 @@ export function createEngine(post) {
   let userFilesSeen = false;
   // The views of the last full state: what `draw` draws from, so that an
   // update computes each view (a model view corrects the whole run) once.
-  let views = { run: null, view: null, model: null, comparisonRuns: 0 };
+  let views = { run: null, view: null, model: null, comparisonRuns: 0, plan: null };
+  // The plan panel's targets while it is open ({term key: text}), else null.
+  let planTargets = null;
 
   const postQueue = () => post(fromEngine.queue(queue.map(({ key, file, state, fraction }) => ({ key, name: file.name, size: file.size, state, fraction }))));
 
@@ -98,7 +100,7 @@ export function createEngine(post) {
     }
     const model = selected === null ? null : session.modelView(selected) ?? null;
     const comparison = session.comparison();
-    views = { run: view ? selected : null, view, model, comparisonRuns: comparison.rows.length };
+    views = { run: view ? selected : null, view, model, comparisonRuns: comparison.rows.length, plan: views.plan };
     return fromEngine.state({ reason, selected, window: windowH, list: session.list(), view, comparison, model });
   }
 
@@ -118,6 +120,8 @@ export function createEngine(post) {
           layouts[key] = session.drawComparison(canvas, w, h, ratio, dark);
         } else if (key === 'model-allan' && run !== null && views.model && !views.model.error) {
           session.drawModelAllan(run, canvas, w, h, ratio, dark);
+        } else if (key === 'plan' && planTargets !== null && views.plan?.ok) {
+          layouts[key] = session.drawPlan(canvas, w, h, ratio, dark);
         }
       } catch (e) {
         errors.push(`${key}: ${e.message ?? e}`);
@@ -127,9 +131,17 @@ export function createEngine(post) {
     post(fromEngine.drawn(performance.now() - started, errors, backing, layouts));
   }
 
+  // The plan of the selected run for the open panel's targets.
+  function planNow() {
+    if (planTargets === null) return;
+    views.plan = views.run === null ? null : session.planView(views.run, planTargets);
+    post(fromEngine.plan(views.plan));
+  }
+
   function publish(reason) {
     post(state(reason));
     postExports();
+    planNow();
     draw();
   }
 
@@ -419,6 +431,11 @@ export function createEngine(post) {
         break;
       case 'failed':
         session.addFailed(msg.name, msg.message);
+        break;
+      case 'plan':
+        planTargets = msg.targets;
+        planNow();
+        draw();
         break;
       case 'crashTest':
         session.crashForTest();

@@ -41,6 +41,8 @@ export const toEngine = Object.freeze({
   clearModel: () => ({ type: 'clearModel' }),
   /** List a file on which a previous engine failed, with that failure. */
   failed: (name, message) => ({ type: 'failed', name, message }),
+  /** Plan the next run from the selected run: targets {term key: σ as typed}; `null` closes the panel. */
+  plan: (targets) => ({ type: 'plan', targets }),
   /** Make the engine fail (the end-to-end test's check of the restart; sent only with #test-hooks). */
   crashTest: () => ({ type: 'crashTest' }),
 });
@@ -69,6 +71,8 @@ export const fromEngine = Object.freeze({
   exports: (seq, json, model, name) => ({ type: 'exports', seq, json, model, name }),
   /** A figure's PNG. */
   png: (key, name, blob) => ({ type: 'png', key, name, blob }),
+  /** The "Plan the next run" panel: {ok, text, field, recommended_h, limited_by, identifiable_from_h, run_duration_h, figure_label}. */
+  plan: (view) => ({ type: 'plan', view }),
   /** The engine's wasm module trapped (a bug): it takes no more messages; `key`/`name`: the file it was working on, if any. */
   crashed: (message, key, name) => ({ type: 'crashed', message, key, name }),
   /** Something failed; `where` names the control it belongs to ('kn', 'theta', 'latitude', 'lock_in', 'settings', 'model', 'window') when there is one. */

@@ -93,7 +93,7 @@ fn draw_term<DB: DrawingBackend>(
         let coord: LogCoord<f64> = r.clone().log_scale().into();
         coord.key_points(BoldPoints(n))
     };
-    let (xk, yk) = (log_keys(&x, 6), log_keys(&y, 5));
+    let (xk, yk) = (log_keys(&x, 12), log_keys(&y, 5));
     let (xd, yd) = (tick_decimals(&xk, true), tick_decimals(&yk, true));
     let font = theme.font(TICK_PT);
     let y_area = yk
@@ -119,7 +119,7 @@ fn draw_term<DB: DrawingBackend>(
         .axis_desc_style(theme.font(DESC_PT))
         .x_desc("run duration (h)")
         .y_desc(format!("σ of {} ({})", term.label(), term.unit()))
-        .x_labels(6)
+        .x_labels(12)
         .y_labels(5)
         .x_label_formatter(&|v| tick_text(*v, xd))
         .y_label_formatter(&|v| tick_text(*v, yd))

@@ -202,6 +202,47 @@ try {
     assert.ok(!items.some((i) => /example/.test(i.text)), JSON.stringify(items));
   });
 
+  // ---- plan the next run -------------------------------------------------------
+  // The panel, opened, a target typed: the recommended duration is the CLI's
+  // (`rlg-sfc plan --from`, the same run), the figure drawn with a panel per
+  // term; a target that cannot be used is reported at its field.
+  const cliPlan = JSON.parse(execFileSync(cli, ['plan', '--json', '--from', 'run-20k.csv', '--target', 'dsfc1_ppm_per_h=0.002'], { cwd: work }).toString());
+  await page.click('#plan-box summary');
+  await page.fill('#plan-dsfc1_ppm_per_h', '0.002');
+  await page.click('#plan-form button[type="submit"]');
+  await page.waitForFunction(() => /Recommended|No run/.test(document.getElementById('plan-result').textContent), null, { timeout: 30_000 });
+  await page.waitForFunction(() => JSON.parse(document.getElementById('plan-canvas').dataset.layout ?? '{"panels":[]}').panels.length >= 3, null, { timeout: 30_000 });
+  const planShown = await page.evaluate(() => ({
+    text: document.getElementById('plan-result').textContent,
+    hours: Number(document.body.dataset.planH),
+    layout: JSON.parse(document.getElementById('plan-canvas').dataset.layout),
+    label: document.getElementById('plan-canvas').getAttribute('aria-label'),
+  }));
+  check('the plan panel gives the CLI\'s recommended duration and draws σ against duration', () => {
+    assert.ok(cliPlan.recommended.duration_h > 0, JSON.stringify(cliPlan.recommended));
+    closeEnough(planShown.hours, cliPlan.recommended.duration_h, 'recommended duration (h)', 2e-3);
+    assert.match(planShown.text, /Recommended: a run of [\d.]+ h, limited by ΔSFC1\./);
+    assert.match(planShown.text, /This run: [\d.]+ h\./);
+    assert.ok(planShown.layout.panels.length >= 3, JSON.stringify(planShown.layout.panels.length));
+    for (const p of planShown.layout.panels) assert.ok(new Set(p.x_ticks).size === p.x_ticks.length && new Set(p.y_ticks).size === p.y_ticks.length, JSON.stringify(p));
+    assert.match(planShown.label, /against the run's duration/);
+  });
+  await page.$eval('#plan-box', (el) => el.scrollIntoView());
+  await page.locator('#plan-box').screenshot({ path: path.join(out, 'plan-panel.png') });
+  await page.fill('#plan-dsfc1_ppm_per_h', '-1');
+  await page.click('#plan-form button[type="submit"]');
+  await page.waitForFunction(() => document.getElementById('plan-error').textContent !== '', null, { timeout: 30_000 });
+  const planProblem = await page.evaluate(() => ({
+    error: document.getElementById('plan-error').textContent,
+    invalid: document.getElementById('plan-dsfc1_ppm_per_h').getAttribute('aria-invalid'),
+  }));
+  check('a target that cannot be used is reported at its field', () => {
+    assert.match(planProblem.error, /'-1' for dsfc1_ppm_per_h: a standard deviation above 0 in ppm\/h/);
+    assert.equal(planProblem.invalid, 'true');
+  });
+  await page.fill('#plan-dsfc1_ppm_per_h', '');
+  await page.click('#plan-box summary');
+
   // ---- download-json equals the CLI's JSON ------------------------------------
   // The record's optional fields reach every export.
   await page.fill('#gyro-serial', 'RLG-0042 ☆');
