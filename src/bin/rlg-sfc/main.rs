@@ -6,6 +6,10 @@
 mod cli;
 #[cfg(not(target_arch = "wasm32"))]
 mod output;
+#[cfg(not(target_arch = "wasm32"))]
+mod plan_cli;
+#[cfg(not(target_arch = "wasm32"))]
+mod watch_cli;
 
 #[cfg(not(target_arch = "wasm32"))]
 fn main() -> std::process::ExitCode {
