@@ -4,7 +4,10 @@
 use clap::Args;
 use rlg_sfc::ingest::ColumnMapping;
 use rlg_sfc::pipeline::analyze_run_owned;
-use rlg_sfc::plan::{basis_of_run, plan, PlanBasis, PlanInputs, Target, PLAN_DURATIONS_H};
+use rlg_sfc::plan::{
+    basis_of_run, figure_durations_h, plan, PlanBasis, PlanInputs, Target, PLAN_DURATIONS_H,
+};
+use rlg_sfc::plot::{plan_svg, Theme};
 use rlg_sfc::report::plan_text;
 use rlg_sfc::settings::Settings;
 use std::path::PathBuf;
@@ -46,6 +49,9 @@ pub struct PlanArgs {
     /// Print the plan as JSON ({"format": "rlg-sfc-plan/1", …}).
     #[arg(long)]
     json: bool,
+    /// Write the plan's figure (predicted σ against duration) as SVG.
+    #[arg(long, value_name = "OUT.svg")]
+    svg: Option<PathBuf>,
 }
 
 fn inputs_of(args: &PlanArgs) -> Result<PlanInputs, String> {
@@ -81,17 +87,37 @@ fn inputs_of(args: &PlanArgs) -> Result<PlanInputs, String> {
     Ok(inputs)
 }
 
+fn say(text: &str) {
+    let _ = std::io::Write::write_all(&mut std::io::stderr(), format!("{text}\n").as_bytes());
+}
+
 pub fn plan_command(args: &PlanArgs, emit: impl Fn(&str)) -> ExitCode {
+    // Outputs (the figure, standard output) never over the basis run.
+    let mut paths = crate::output::Paths::new(args.from.iter().map(|p| ("--from", p.as_path())));
+    if let Err(problem) = paths
+        .outputs([("--svg", args.svg.as_ref())])
+        .and_then(|()| paths.standard_output())
+    {
+        say(&format!("error: {problem}"));
+        return ExitCode::FAILURE;
+    }
     let basis = match inputs_of(args).and_then(|i| PlanBasis::new(i).map_err(|e| e.to_string())) {
         Ok(b) => b,
         Err(e) => {
-            let _ = std::io::Write::write_all(
-                &mut std::io::stderr(),
-                format!("error: {e}\n").as_bytes(),
-            );
+            say(&format!("error: {}", rlg_sfc::format::shown(&e)));
             return ExitCode::FAILURE;
         }
     };
+    if let Some(path) = &args.svg {
+        let figure = plan(basis.clone(), &figure_durations_h(), &args.target);
+        let written = plan_svg(&figure, 960, 420, &Theme::light(1.0))
+            .map_err(|e| e.to_string())
+            .and_then(|svg| crate::output::write(path, svg).map_err(|e| e.to_string()));
+        if let Err(e) = written {
+            say(&format!("error: cannot write {}: {e}", rlg_sfc::format::shown(&path.display().to_string())));
+            return ExitCode::FAILURE;
+        }
+    }
     let p = plan(basis, &PLAN_DURATIONS_H, &args.target);
     if args.json {
         emit(&format!("{}\n", p.to_json()));

@@ -143,13 +143,19 @@ fn update_text(u: &WatchUpdate, targets: &[Target]) -> String {
 }
 
 pub fn watch_command(args: &WatchArgs, emit: impl Fn(&str)) -> ExitCode {
-    let name = args.file.display().to_string();
+    let name = rlg_sfc::format::shown(&args.file.display().to_string()).into_owned();
     let settings = Settings {
         kn_pulse_per_arcsec: args.kn,
         theta_deg: args.theta_deg,
         ..Settings::default()
     };
     if let Err(problem) = settings.check() {
+        note(&format!("error: {problem}"));
+        return ExitCode::FAILURE;
+    }
+    // Standard output never into the file being watched.
+    let mut paths = crate::output::Paths::new([("", args.file.as_path())]);
+    if let Err(problem) = paths.standard_output() {
         note(&format!("error: {problem}"));
         return ExitCode::FAILURE;
     }
