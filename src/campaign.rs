@@ -233,13 +233,306 @@ pub struct ManifestEntry {
     pub meta: RunMeta,
 }
 
+/// A text of a manifest row kept in the manifest's one buffer: its start
+/// and length in bytes (`len` [`Span::NONE`] for a value not given).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Span {
+    start: u32,
+    len: u32,
+}
+
+impl Span {
+    const NONE: u32 = u32::MAX;
+    const ABSENT: Span = Span {
+        start: 0,
+        len: Span::NONE,
+    };
+}
+
+/// A manifest row as held: its texts in the manifest's buffer and its
+/// numbers (NaN where not given), so that a row of a few bytes costs a
+/// few dozen, not the hundreds of a [`ManifestEntry`] of its own strings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Row {
+    file: Span,
+    serial: Span,
+    turn_on: Span,
+    rate_deg_s: f64,
+    soak_c: f64,
+    line: u32,
+    direction: Option<Direction>,
+}
+
 /// A manifest: CSV with a header naming `file` and any of `serial`,
 /// `direction`, `rate_deg_s`, `soak_c`, `turn_on`; or JSON, a list (or
 /// `{"runs": [...]}`) of objects with the same keys.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Manifest {
     pub name: String,
-    pub entries: Vec<ManifestEntry>,
+    /// Every text of the rows, one after the other.
+    texts: String,
+    rows: Vec<Row>,
+    /// The rows' indices in the order of their file names' last component,
+    /// then the whole name, then the row (the lookup of a file by name).
+    by_name: Vec<u32>,
+}
+
+/// The last component of a path (`A/run.csv` → `run.csv`).
+fn base_name(p: &str) -> &str {
+    p.rsplit(['/', '\\']).next().unwrap_or(p)
+}
+
+/// The manifest row a file is matched to ([`Manifest::match_file`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ManifestMatch {
+    /// The row's index in the manifest.
+    pub row: usize,
+    /// Matched by the same name as given, not by its last component only.
+    pub exact: bool,
+    pub entry: ManifestEntry,
+}
+
+/// Manifest rows naming no given file that are listed one by one; the rest
+/// are counted in one more error (a manifest of a million rows given with
+/// three files would otherwise make a million errors).
+pub const MAX_MISSING_LISTED: usize = 100;
+
+impl Manifest {
+    fn with_name(name: &str) -> Manifest {
+        Manifest {
+            name: name.to_string(),
+            ..Manifest::default()
+        }
+    }
+
+    fn keep(&mut self, text: Option<&str>) -> Span {
+        match text {
+            None => Span::ABSENT,
+            Some(t) => {
+                let start = self.texts.len() as u32;
+                self.texts.push_str(t);
+                Span {
+                    start,
+                    len: t.len() as u32,
+                }
+            }
+        }
+    }
+
+    fn text(&self, span: Span) -> Option<&str> {
+        (span.len != Span::NONE)
+            .then(|| &self.texts[span.start as usize..(span.start + span.len) as usize])
+    }
+
+    fn push(&mut self, file: &str, line: u64, meta: RunMeta) {
+        let row = Row {
+            file: self.keep(Some(file)),
+            serial: self.keep(meta.serial.as_deref()),
+            turn_on: self.keep(meta.turn_on.as_deref()),
+            rate_deg_s: meta.rate_deg_s.unwrap_or(f64::NAN),
+            soak_c: meta.soak_c.unwrap_or(f64::NAN),
+            line: line as u32,
+            direction: meta.direction,
+        };
+        self.rows.push(row);
+    }
+
+    fn file_of(&self, k: usize) -> &str {
+        self.text(self.rows[k].file).unwrap_or("")
+    }
+
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        self.rows.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.rows.is_empty()
+    }
+
+    /// Row `k` (0-based) with its metadata.
+    pub fn entry(&self, k: usize) -> ManifestEntry {
+        let row = &self.rows[k];
+        let number = |v: f64| (!v.is_nan()).then_some(v);
+        ManifestEntry {
+            file: self.file_of(k).to_string(),
+            line: row.line as u64,
+            meta: RunMeta {
+                serial: self.text(row.serial).map(str::to_string),
+                direction: row.direction,
+                rate_deg_s: number(row.rate_deg_s),
+                soak_c: number(row.soak_c),
+                turn_on: self.text(row.turn_on).map(str::to_string),
+                direction_source: row
+                    .direction
+                    .map(|_| format!("{} line {}", self.name, row.line)),
+            },
+        }
+    }
+
+    /// Every row, in order.
+    pub fn entries(&self) -> impl Iterator<Item = ManifestEntry> + '_ {
+        (0..self.len()).map(|k| self.entry(k))
+    }
+
+    /// Sorts the lookup by name and refuses a file named twice (the first
+    /// repeat in the manifest's order, naming the line it repeats).
+    fn index(&mut self) -> Result<()> {
+        let mut by_name: Vec<u32> = (0..self.rows.len() as u32).collect();
+        by_name.sort_unstable_by(|&a, &b| {
+            let (fa, fb) = (self.file_of(a as usize), self.file_of(b as usize));
+            base_name(fa)
+                .cmp(base_name(fb))
+                .then_with(|| fa.cmp(fb))
+                .then(a.cmp(&b))
+        });
+        // The first row (in the manifest's order) repeating an earlier one,
+        // and the first row of its name.
+        let mut repeat: Option<(u32, u32)> = None;
+        let mut i = 0;
+        while i < by_name.len() {
+            let file = self.file_of(by_name[i] as usize);
+            let mut j = i + 1;
+            while j < by_name.len() && self.file_of(by_name[j] as usize) == file {
+                j += 1;
+            }
+            if j - i >= 2 && repeat.is_none_or(|(second, _)| by_name[i + 1] < second) {
+                repeat = Some((by_name[i + 1], by_name[i]));
+            }
+            i = j;
+        }
+        if let Some((second, first)) = repeat {
+            return Err(Error::at_value(
+                ErrorKind::Value,
+                &self.name,
+                self.rows[second as usize].line as u64,
+                "file",
+                self.file_of(second as usize),
+                format!(
+                    "each run file named once (already on line {})",
+                    self.rows[first as usize].line
+                ),
+            ));
+        }
+        self.by_name = by_name;
+        Ok(())
+    }
+
+    /// The rows whose file name's last component is `base`, in order.
+    fn rows_named(&self, base: &str) -> &[u32] {
+        let lo = self
+            .by_name
+            .partition_point(|&k| base_name(self.file_of(k as usize)) < base);
+        let hi = self
+            .by_name
+            .partition_point(|&k| base_name(self.file_of(k as usize)) <= base);
+        &self.by_name[lo..hi]
+    }
+
+    /// The row naming `file`: the one with the same name, else the one
+    /// with the same last component; an error when that is two rows
+    /// (`A/run.csv` and `B/run.csv` for a file given as `run.csv`), which
+    /// would otherwise give the file the metadata of either.
+    pub fn match_file(&self, file: &str) -> Result<Option<ManifestMatch>> {
+        let named = self.rows_named(base_name(file));
+        if let Some(&k) = named.iter().find(|&&k| self.file_of(k as usize) == file) {
+            return Ok(Some(ManifestMatch {
+                row: k as usize,
+                exact: true,
+                entry: self.entry(k as usize),
+            }));
+        }
+        match named {
+            [] => Ok(None),
+            [k] => Ok(Some(ManifestMatch {
+                row: *k as usize,
+                exact: false,
+                entry: self.entry(*k as usize),
+            })),
+            [_, _, ..] => {
+                let mut rows: Vec<u32> = named.to_vec();
+                rows.sort_unstable();
+                let (first, second) = (rows[0] as usize, rows[1] as usize);
+                Err(Error::at_value(
+                    ErrorKind::Value,
+                    &self.name,
+                    self.rows[second].line as u64,
+                    "file",
+                    self.file_of(second),
+                    format!(
+                        "one manifest row per run file, but the file {file} matches this row and line {} ({}) by its name alone{}; name it in the manifest as it is given to the campaign",
+                        self.rows[first].line,
+                        self.file_of(first),
+                        if named.len() > 2 {
+                            format!(" (and {} more rows)", named.len() - 2)
+                        } else {
+                            String::new()
+                        }
+                    ),
+                ))
+            }
+        }
+    }
+
+    /// The entry naming `file` ([`Self::match_file`]; none where that is
+    /// ambiguous).
+    pub fn entry_for(&self, file: &str) -> Option<ManifestEntry> {
+        self.match_file(file).ok().flatten().map(|m| m.entry)
+    }
+
+    /// The error of row `row` matching two different files, `first` and
+    /// `second` (`run.csv` for both `A/run.csv` and `B/run.csv`).
+    pub fn ambiguous_row(&self, row: usize, first: &str, second: &str) -> Error {
+        Error::at_value(
+            ErrorKind::Value,
+            &self.name,
+            self.rows[row].line as u64,
+            "file",
+            self.file_of(row),
+            format!(
+                "a row naming one run file, but it matches both {first} and {second} (by their name alone, in different folders); give each file its own row, named as it is given to the campaign"
+            ),
+        )
+    }
+
+    /// Rows naming none of `files`: an error each (a manifest naming a
+    /// missing file), the first [`MAX_MISSING_LISTED`] of them, then one
+    /// counting the rest.
+    pub fn missing(&self, files: &[String]) -> Vec<Error> {
+        let given: std::collections::HashSet<&str> = files.iter().map(|f| base_name(f)).collect();
+        let mut out = Vec::new();
+        let (mut more, mut last_line) = (0usize, 0u64);
+        for k in 0..self.rows.len() {
+            let file = self.file_of(k);
+            if given.contains(base_name(file)) {
+                continue;
+            }
+            let line = self.rows[k].line as u64;
+            if out.len() < MAX_MISSING_LISTED {
+                out.push(Error::at_value(
+                    ErrorKind::Io,
+                    &self.name,
+                    line,
+                    "file",
+                    file,
+                    "a run file given to the campaign (this one was not among the files)",
+                ));
+            } else {
+                more += 1;
+                last_line = line;
+            }
+        }
+        if more > 0 {
+            out.push(Error::file(
+                ErrorKind::Io,
+                &self.name,
+                format!(
+                    "{more} more rows (up to line {last_line}) name run files not given to the campaign (only the first {MAX_MISSING_LISTED} are listed); expected every row's file among the files, or a manifest of the files given"
+                ),
+            ));
+        }
+        out
+    }
 }
 
 /// The column names a manifest may have, for messages.
@@ -247,6 +540,7 @@ const MANIFEST_COLUMNS: &str = "file, and any of serial, direction, rate_deg_s, 
 
 /// Reads a manifest (CSV or JSON, told by its first non-blank character).
 pub fn read_manifest(name: &str, bytes: &[u8]) -> Result<Manifest> {
+    crate::input::check_manifest_size(name, bytes.len() as u64)?;
     let text = std::str::from_utf8(bytes).map_err(|_| {
         Error::file(
             ErrorKind::NotText,
@@ -255,9 +549,10 @@ pub fn read_manifest(name: &str, bytes: &[u8]) -> Result<Manifest> {
         )
     })?;
     let text = text.trim_start_matches('\u{feff}');
-    let entries = match text.trim_start().chars().next() {
-        Some('[') | Some('{') => manifest_json(name, text)?,
-        Some(_) => manifest_csv(name, text)?,
+    let mut manifest = Manifest::with_name(name);
+    match text.trim_start().chars().next() {
+        Some('[') | Some('{') => manifest_json(&mut manifest, text)?,
+        Some(_) => manifest_csv(&mut manifest, text)?,
         None => {
             return Err(Error::file(
                 ErrorKind::Empty,
@@ -266,31 +561,45 @@ pub fn read_manifest(name: &str, bytes: &[u8]) -> Result<Manifest> {
             ))
         }
     };
-    let mut first_line_of: std::collections::HashMap<&str, u64> =
-        std::collections::HashMap::with_capacity(entries.len());
-    for e in &entries {
-        if let Some(first) = first_line_of.insert(e.file.as_str(), e.line) {
-            return Err(Error::at_value(
-                ErrorKind::Value,
-                name,
-                e.line,
-                "file",
-                &e.file,
-                format!("each run file named once (already on line {first})"),
-            ));
-        }
-    }
-    Ok(Manifest {
-        name: name.to_string(),
-        entries,
-    })
+    manifest.texts.shrink_to_fit();
+    manifest.rows.shrink_to_fit();
+    manifest.index()?;
+    Ok(manifest)
 }
 
 fn normalized_key(key: &str) -> String {
     key.trim().to_lowercase().replace(['_', ' '], "")
 }
 
-fn manifest_csv(name: &str, text: &str) -> Result<Vec<ManifestEntry>> {
+/// What a manifest column or key (normalised) gives: the file, or a field.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Key {
+    File,
+    Meta(Field),
+}
+
+fn key_of(normalized: &str) -> Option<Key> {
+    if matches!(normalized, "file" | "filename" | "path" | "run") {
+        Some(Key::File)
+    } else {
+        field_of(normalized).map(Key::Meta)
+    }
+}
+
+/// The message of two manifest columns or keys that give the same value.
+fn same_key_expected(first: &str, second: &str, key: Key) -> String {
+    let what = match key {
+        Key::File => "the run file".to_string(),
+        Key::Meta(field) => field.comment_key().trim_start_matches("# ").to_string(),
+    };
+    format!(
+        "each value given once: \"{first}\" and \"{second}\" both give {what} (one of the two would be used without a word); keep one"
+    )
+}
+
+fn manifest_csv(manifest: &mut Manifest, text: &str) -> Result<()> {
+    let name = manifest.name.clone();
+    let name = name.as_str();
     let delimiter = if text.lines().next().is_some_and(|h| h.contains('\t')) {
         b'\t'
     } else if text
@@ -325,9 +634,35 @@ fn manifest_csv(name: &str, text: &str) -> Result<Vec<ManifestEntry>> {
         .map(|h| h.trim().to_string())
         .collect();
     let headers: Vec<String> = written.iter().map(|h| normalized_key(h)).collect();
-    let file_column = headers
+    let keys: Vec<Option<Key>> = headers.iter().map(|h| key_of(h)).collect();
+    let header_line = reader
+        .headers()
+        .map_err(syntax)?
+        .position()
+        .map_or(1, |p| p.line());
+    // Two columns of one value: the later would win without a word (the
+    // file is the first column naming it, as `file` before `run`, unless
+    // both are spelt alike).
+    for k in 0..keys.len() {
+        let clash = (0..k).find(|&j| match (keys[j], keys[k]) {
+            (Some(Key::Meta(a)), Some(Key::Meta(b))) => a == b,
+            (Some(Key::File), Some(Key::File)) => headers[j] == headers[k],
+            _ => false,
+        });
+        if let (Some(j), Some(key)) = (clash, keys[k]) {
+            return Err(Error::at_value(
+                ErrorKind::Columns,
+                name,
+                header_line,
+                &written[k],
+                &written[k],
+                same_key_expected(&written[j], &written[k], key),
+            ));
+        }
+    }
+    let file_column = keys
         .iter()
-        .position(|h| matches!(h.as_str(), "file" | "filename" | "path" | "run"))
+        .position(|&k| k == Some(Key::File))
         .ok_or_else(|| {
             Error::at_line(
                 ErrorKind::Columns,
@@ -336,12 +671,15 @@ fn manifest_csv(name: &str, text: &str) -> Result<Vec<ManifestEntry>> {
                 format!("a header naming the columns {MANIFEST_COLUMNS}"),
             )
         })?;
-    let fields: Vec<Option<Field>> = headers.iter().map(|h| field_of(h)).collect();
-    let mut entries = Vec::new();
-    for record in reader.records() {
-        let record = record.map_err(syntax)?;
+    let mut record = csv::StringRecord::new();
+    loop {
+        match reader.read_record(&mut record) {
+            Ok(true) => {}
+            Ok(false) => break,
+            Err(e) => return Err(syntax(e)),
+        }
         let line = record.position().map(|p| p.line()).unwrap_or(0);
-        let file = record.get(file_column).unwrap_or("").to_string();
+        let file = record.get(file_column).unwrap_or("");
         if file.is_empty() {
             return Err(Error::at_value(
                 ErrorKind::Value,
@@ -354,7 +692,7 @@ fn manifest_csv(name: &str, text: &str) -> Result<Vec<ManifestEntry>> {
         }
         let mut meta = RunMeta::default();
         for (k, value) in record.iter().enumerate() {
-            if let Some(field) = fields[k] {
+            if let Some(Key::Meta(field)) = keys[k] {
                 let place = Place {
                     file: name,
                     line,
@@ -363,108 +701,553 @@ fn manifest_csv(name: &str, text: &str) -> Result<Vec<ManifestEntry>> {
                 meta.set(field, value, &place)?;
             }
         }
-        entries.push(ManifestEntry { file, line, meta });
+        manifest.push(file, line, meta);
     }
-    Ok(entries)
+    Ok(())
 }
 
-fn manifest_json(name: &str, text: &str) -> Result<Vec<ManifestEntry>> {
-    let value: serde_json::Value = serde_json::from_str(text).map_err(|e| {
-        Error::at_line(
-            ErrorKind::Syntax,
-            name,
-            e.line() as u64,
-            format!("a JSON manifest, a list of {{\"file\": …, \"serial\": …}} objects ({e})"),
-        )
-    })?;
-    let list = match &value {
-        serde_json::Value::Array(list) => list,
-        serde_json::Value::Object(o) => match o.get("runs") {
-            Some(serde_json::Value::Array(list)) => list,
-            _ => {
-                return Err(Error::file(
-                    ErrorKind::Syntax,
-                    name,
-                    "a JSON manifest: a list of run objects, or {\"runs\": [...]}",
-                ))
+/// The JSON manifest's reading, streamed: each run object becomes a row as
+/// it is read (no tree of the document is built), and a key given twice in
+/// any object is refused.
+mod json {
+    use super::{key_of, normalized_key, same_key_expected, Field, Key, Manifest, Place, RunMeta};
+    use crate::error::{Error, ErrorKind, Result};
+    use serde::de::{self, DeserializeSeed, Deserializer, MapAccess, SeqAccess, Visitor};
+    use std::cell::RefCell;
+    use std::collections::HashSet;
+    use std::fmt;
+    use std::hash::{BuildHasher, Hash, Hasher};
+
+    /// What stopped the reading, beyond JSON syntax: a key given twice (its
+    /// line comes from the parser), or an error of its own.
+    enum Problem {
+        Repeated { path: String, expected: String },
+        Done(Error),
+    }
+
+    struct State<'m> {
+        manifest: &'m mut Manifest,
+        problem: Option<Problem>,
+    }
+
+    type Shared<'s, 'm> = &'s RefCell<State<'m>>;
+
+    fn stop<E: de::Error>(state: Shared<'_, '_>, problem: Problem) -> E {
+        state.borrow_mut().problem = Some(problem);
+        E::custom("stopped")
+    }
+
+    const SHAPE: &str = "a JSON manifest: a list of run objects, or {\"runs\": [...]}";
+
+    /// The keys of one object, as two 64-bit hashes each (16 bytes a key,
+    /// whatever its length).
+    struct KeySet {
+        seen: HashSet<(u64, u64)>,
+        hasher: std::collections::hash_map::RandomState,
+    }
+
+    impl KeySet {
+        fn new() -> KeySet {
+            KeySet {
+                seen: HashSet::new(),
+                hasher: std::collections::hash_map::RandomState::new(),
             }
-        },
-        _ => {
-            return Err(Error::file(
-                ErrorKind::Syntax,
-                name,
-                "a JSON manifest: a list of run objects, or {\"runs\": [...]}",
-            ))
         }
-    };
-    let mut entries = Vec::new();
-    for (k, item) in list.iter().enumerate() {
+
+        /// Whether `key` is new in this object.
+        fn insert(&mut self, key: &str) -> bool {
+            let hash = |salt: u8| {
+                let mut h = self.hasher.build_hasher();
+                salt.hash(&mut h);
+                key.hash(&mut h);
+                h.finish()
+            };
+            let pair = (hash(0), hash(1));
+            self.seen.insert(pair)
+        }
+    }
+
+    fn repeated<E: de::Error>(state: Shared<'_, '_>, path: &str, key: &str) -> E {
+        stop(
+            state,
+            Problem::Repeated {
+                path: path.to_string(),
+                expected: format!(
+                    "each key once in an object, but \"{}\" is given again (only one of its values would be used, without a word)",
+                    crate::error::shorten_text(key)
+                ),
+            },
+        )
+    }
+
+    fn join(path: &str, key: &str) -> String {
+        if path.is_empty() {
+            key.to_string()
+        } else {
+            format!("{path}.{key}")
+        }
+    }
+
+    /// Reads the manifest's JSON `text` into `manifest`'s rows.
+    pub(super) fn read(manifest: &mut Manifest, text: &str) -> Result<()> {
+        let name = manifest.name.clone();
+        let state = RefCell::new(State {
+            manifest,
+            problem: None,
+        });
+        let mut deserializer = serde_json::Deserializer::from_str(text);
+        let outcome = Top { state: &state }
+            .deserialize(&mut deserializer)
+            .and_then(|()| deserializer.end());
+        let problem = state.into_inner().problem;
+        match (outcome, problem) {
+            (Ok(()), _) => Ok(()),
+            (Err(_), Some(Problem::Done(e))) => Err(e),
+            (Err(e), Some(Problem::Repeated { path, expected })) => Err(Error {
+                column: Some(path),
+                ..Error::at_line(ErrorKind::Syntax, &name, e.line() as u64, expected)
+            }),
+            (Err(e), None) => Err(Error::at_line(
+                ErrorKind::Syntax,
+                &name,
+                e.line() as u64,
+                format!("a JSON manifest, a list of {{\"file\": …, \"serial\": …}} objects ({e})"),
+            )),
+        }
+    }
+
+    /// The document: a list of runs, or an object with `"runs"`.
+    struct Top<'s, 'm> {
+        state: Shared<'s, 'm>,
+    }
+
+    impl<'de> DeserializeSeed<'de> for Top<'_, '_> {
+        type Value = ();
+        fn deserialize<D: Deserializer<'de>>(self, d: D) -> std::result::Result<(), D::Error> {
+            d.deserialize_any(self)
+        }
+    }
+
+    impl<'de> Visitor<'de> for Top<'_, '_> {
+        type Value = ();
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str(SHAPE)
+        }
+        fn visit_seq<A: SeqAccess<'de>>(self, seq: A) -> std::result::Result<(), A::Error> {
+            Runs { state: self.state }.visit_seq(seq)
+        }
+        fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> std::result::Result<(), A::Error> {
+            let mut keys = KeySet::new();
+            let mut runs = false;
+            while let Some(key) = map.next_key::<String>()? {
+                if !keys.insert(&key) {
+                    return Err(repeated(self.state, &key, &key));
+                }
+                if key == "runs" {
+                    runs = true;
+                    map.next_value_seed(RunsValue { state: self.state })?;
+                } else {
+                    map.next_value_seed(Skip {
+                        state: self.state,
+                        path: key,
+                    })?;
+                }
+            }
+            if !runs {
+                return Err(self.shape());
+            }
+            Ok(())
+        }
+        fn visit_bool<E: de::Error>(self, _: bool) -> std::result::Result<(), E> {
+            Err(self.shape())
+        }
+        fn visit_i64<E: de::Error>(self, _: i64) -> std::result::Result<(), E> {
+            Err(self.shape())
+        }
+        fn visit_u64<E: de::Error>(self, _: u64) -> std::result::Result<(), E> {
+            Err(self.shape())
+        }
+        fn visit_f64<E: de::Error>(self, _: f64) -> std::result::Result<(), E> {
+            Err(self.shape())
+        }
+        fn visit_str<E: de::Error>(self, _: &str) -> std::result::Result<(), E> {
+            Err(self.shape())
+        }
+        fn visit_unit<E: de::Error>(self) -> std::result::Result<(), E> {
+            Err(self.shape())
+        }
+    }
+
+    impl Top<'_, '_> {
+        fn shape<E: de::Error>(&self) -> E {
+            let name = self.state.borrow().manifest.name.clone();
+            stop(
+                self.state,
+                Problem::Done(Error::file(ErrorKind::Syntax, &name, SHAPE)),
+            )
+        }
+    }
+
+    /// The value of `"runs"`: a list, or the document's shape is wrong.
+    struct RunsValue<'s, 'm> {
+        state: Shared<'s, 'm>,
+    }
+
+    impl<'de> DeserializeSeed<'de> for RunsValue<'_, '_> {
+        type Value = ();
+        fn deserialize<D: Deserializer<'de>>(self, d: D) -> std::result::Result<(), D::Error> {
+            let state = self.state;
+            // Anything but a list: consumed (its keys checked), then refused.
+            match d.deserialize_any(Either { state }) {
+                Ok(true) => Ok(()),
+                Ok(false) => Err(Top { state }.shape()),
+                Err(e) => Err(e),
+            }
+        }
+    }
+
+    /// A list read as the runs (`true`), or any other value skipped (`false`).
+    struct Either<'s, 'm> {
+        state: Shared<'s, 'm>,
+    }
+
+    impl<'de> Visitor<'de> for Either<'_, '_> {
+        type Value = bool;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str("a list of run objects")
+        }
+        fn visit_seq<A: SeqAccess<'de>>(self, seq: A) -> std::result::Result<bool, A::Error> {
+            Runs { state: self.state }.visit_seq(seq).map(|()| true)
+        }
+        fn visit_map<A: MapAccess<'de>>(self, map: A) -> std::result::Result<bool, A::Error> {
+            Skip {
+                state: self.state,
+                path: "runs".into(),
+            }
+            .visit_map(map)
+            .map(|_| false)
+        }
+        fn visit_bool<E: de::Error>(self, _: bool) -> std::result::Result<bool, E> {
+            Ok(false)
+        }
+        fn visit_i64<E: de::Error>(self, _: i64) -> std::result::Result<bool, E> {
+            Ok(false)
+        }
+        fn visit_u64<E: de::Error>(self, _: u64) -> std::result::Result<bool, E> {
+            Ok(false)
+        }
+        fn visit_f64<E: de::Error>(self, _: f64) -> std::result::Result<bool, E> {
+            Ok(false)
+        }
+        fn visit_str<E: de::Error>(self, _: &str) -> std::result::Result<bool, E> {
+            Ok(false)
+        }
+        fn visit_unit<E: de::Error>(self) -> std::result::Result<bool, E> {
+            Ok(false)
+        }
+    }
+
+    /// The list of run objects.
+    struct Runs<'s, 'm> {
+        state: Shared<'s, 'm>,
+    }
+
+    impl<'de> Runs<'_, '_> {
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> std::result::Result<(), A::Error> {
+            let mut k = 0usize;
+            while seq
+                .next_element_seed(Item {
+                    state: self.state,
+                    k,
+                })?
+                .is_some()
+            {
+                k += 1;
+            }
+            Ok(())
+        }
+    }
+
+    /// One run object (the `k`-th, 0-based).
+    struct Item<'s, 'm> {
+        state: Shared<'s, 'm>,
+        k: usize,
+    }
+
+    impl<'de> DeserializeSeed<'de> for Item<'_, '_> {
+        type Value = ();
+        fn deserialize<D: Deserializer<'de>>(self, d: D) -> std::result::Result<(), D::Error> {
+            let state = self.state;
+            let k = self.k;
+            match d.deserialize_any(Value {
+                state,
+                path: format!("runs[{k}]"),
+                object: Some(k),
+            })? {
+                Scalar::Object => Ok(()),
+                other => {
+                    let name = state.borrow().manifest.name.clone();
+                    let place = Place {
+                        file: &name,
+                        line: k as u64 + 1,
+                        column: format!("runs[{k}]."),
+                    };
+                    Err(stop(
+                        state,
+                        Problem::Done(
+                            place.error(&other.json_text(), "an object {\"file\": …, …}"),
+                        ),
+                    ))
+                }
+            }
+        }
+    }
+
+    /// A value as read: what a key's text is made of.
+    enum Scalar {
+        Null,
+        Text(String),
+        Number(serde_json::Number),
+        Bool(bool),
+        /// A list or an object: its JSON (the first characters).
+        Compound(String),
+        /// A run object, read into a row.
+        Object,
+    }
+
+    impl Scalar {
+        /// The value's text as the manifest's values are read (a number as
+        /// JSON writes it, `20`, `20.0`).
+        fn text(&self) -> Option<String> {
+            match self {
+                Scalar::Null | Scalar::Object => None,
+                Scalar::Text(s) => Some(s.clone()),
+                Scalar::Number(n) => Some(n.to_string()),
+                Scalar::Bool(b) => Some(b.to_string()),
+                Scalar::Compound(t) => Some(t.clone()),
+            }
+        }
+
+        /// The value as compact JSON.
+        fn json_text(&self) -> String {
+            match self {
+                Scalar::Null | Scalar::Object => "null".into(),
+                Scalar::Text(s) => serde_json::to_string(s).unwrap_or_default(),
+                Scalar::Number(n) => n.to_string(),
+                Scalar::Bool(b) => b.to_string(),
+                Scalar::Compound(t) => t.clone(),
+            }
+        }
+    }
+
+    /// Characters of a list or object kept for a message (more than the
+    /// 60 an error shows).
+    const KEPT_CHARS: usize = 200;
+
+    /// A value: scalars as they are, lists and objects as their JSON's
+    /// first characters (keys checked); with `object` set, an object is the
+    /// run object of that index and read into a row.
+    struct Value<'s, 'm> {
+        state: Shared<'s, 'm>,
+        path: String,
+        object: Option<usize>,
+    }
+
+    impl<'de> DeserializeSeed<'de> for Value<'_, '_> {
+        type Value = Scalar;
+        fn deserialize<D: Deserializer<'de>>(self, d: D) -> std::result::Result<Scalar, D::Error> {
+            d.deserialize_any(self)
+        }
+    }
+
+    fn keep_text(out: &mut String, part: &str) {
+        if out.chars().count() < KEPT_CHARS {
+            out.push_str(part);
+        }
+    }
+
+    impl<'de> Visitor<'de> for Value<'_, '_> {
+        type Value = Scalar;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str("a JSON value")
+        }
+        fn visit_bool<E: de::Error>(self, v: bool) -> std::result::Result<Scalar, E> {
+            Ok(Scalar::Bool(v))
+        }
+        fn visit_i64<E: de::Error>(self, v: i64) -> std::result::Result<Scalar, E> {
+            Ok(Scalar::Number(v.into()))
+        }
+        fn visit_u64<E: de::Error>(self, v: u64) -> std::result::Result<Scalar, E> {
+            Ok(Scalar::Number(v.into()))
+        }
+        fn visit_f64<E: de::Error>(self, v: f64) -> std::result::Result<Scalar, E> {
+            Ok(serde_json::Number::from_f64(v).map_or(Scalar::Null, Scalar::Number))
+        }
+        fn visit_str<E: de::Error>(self, v: &str) -> std::result::Result<Scalar, E> {
+            Ok(Scalar::Text(v.to_string()))
+        }
+        fn visit_string<E: de::Error>(self, v: String) -> std::result::Result<Scalar, E> {
+            Ok(Scalar::Text(v))
+        }
+        fn visit_unit<E: de::Error>(self) -> std::result::Result<Scalar, E> {
+            Ok(Scalar::Null)
+        }
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> std::result::Result<Scalar, A::Error> {
+            let mut out = String::from("[");
+            let mut k = 0usize;
+            while let Some(v) = seq.next_element_seed(Value {
+                state: self.state,
+                path: format!("{}[{k}]", self.path),
+                object: None,
+            })? {
+                if k > 0 {
+                    keep_text(&mut out, ",");
+                }
+                keep_text(&mut out, &v.json_text());
+                k += 1;
+            }
+            keep_text(&mut out, "]");
+            Ok(Scalar::Compound(out))
+        }
+        fn visit_map<A: MapAccess<'de>>(self, map: A) -> std::result::Result<Scalar, A::Error> {
+            match self.object {
+                Some(k) => run_object(self.state, k, map).map(|()| Scalar::Object),
+                None => Skip {
+                    state: self.state,
+                    path: self.path,
+                }
+                .visit_map(map),
+            }
+        }
+    }
+
+    /// A value read only for its keys (a key given twice anywhere is
+    /// refused), kept as the first characters of its JSON.
+    struct Skip<'s, 'm> {
+        state: Shared<'s, 'm>,
+        path: String,
+    }
+
+    impl<'de> DeserializeSeed<'de> for Skip<'_, '_> {
+        type Value = Scalar;
+        fn deserialize<D: Deserializer<'de>>(self, d: D) -> std::result::Result<Scalar, D::Error> {
+            d.deserialize_any(Value {
+                state: self.state,
+                path: self.path,
+                object: None,
+            })
+        }
+    }
+
+    impl<'de> Skip<'_, '_> {
+        fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> std::result::Result<Scalar, A::Error> {
+            let mut keys = KeySet::new();
+            let mut out = String::from("{");
+            let mut first = true;
+            while let Some(key) = map.next_key::<String>()? {
+                if !keys.insert(&key) {
+                    return Err(repeated(self.state, &join(&self.path, &key), &key));
+                }
+                let v = map.next_value_seed(Skip {
+                    state: self.state,
+                    path: join(&self.path, &key),
+                })?;
+                if !first {
+                    keep_text(&mut out, ",");
+                }
+                first = false;
+                keep_text(&mut out, &serde_json::to_string(&key).unwrap_or_default());
+                keep_text(&mut out, ":");
+                keep_text(&mut out, &v.json_text());
+            }
+            keep_text(&mut out, "}");
+            Ok(Scalar::Compound(out))
+        }
+    }
+
+    /// Run object `k`: its keys (each once, and no two naming one value),
+    /// read in their sorted order as before, into a manifest row.
+    fn run_object<'de, A: MapAccess<'de>>(
+        state: Shared<'_, '_>,
+        k: usize,
+        mut map: A,
+    ) -> std::result::Result<(), A::Error> {
+        let path = format!("runs[{k}]");
+        let mut keys = KeySet::new();
+        let mut known: Vec<(String, Key, Scalar)> = Vec::new();
+        while let Some(key) = map.next_key::<String>()? {
+            if !keys.insert(&key) {
+                return Err(repeated(state, &join(&path, &key), &key));
+            }
+            match key_of(&normalized_key(&key)) {
+                Some(which) => {
+                    if let Some((other, _, _)) = known.iter().find(|(_, w, _)| *w == which) {
+                        let expected = same_key_expected(other, &key, which);
+                        return Err(stop(
+                            state,
+                            Problem::Repeated {
+                                path: join(&path, &key),
+                                expected,
+                            },
+                        ));
+                    }
+                    let value = map.next_value_seed(Value {
+                        state,
+                        path: join(&path, &key),
+                        object: None,
+                    })?;
+                    known.push((key, which, value));
+                }
+                None => {
+                    map.next_value_seed(Skip {
+                        state,
+                        path: join(&path, &key),
+                    })?;
+                }
+            }
+        }
+        known.sort_by(|a, b| a.0.cmp(&b.0));
+        let name = state.borrow().manifest.name.clone();
         let line = k as u64 + 1;
         let place_of = |key: &str| Place {
-            file: name,
+            file: &name,
             line,
             column: format!("runs[{k}].{key}"),
         };
-        let serde_json::Value::Object(object) = item else {
-            return Err(place_of("").error(&item.to_string(), "an object {\"file\": …, …}"));
-        };
         let mut file = None;
         let mut meta = RunMeta::default();
-        for (key, v) in object {
-            let text = match v {
-                serde_json::Value::String(s) => s.clone(),
-                serde_json::Value::Number(n) => n.to_string(),
-                serde_json::Value::Null => continue,
-                other => other.to_string(),
+        for (key, which, value) in &known {
+            let Some(text) = value.text() else {
+                continue;
             };
-            let norm = normalized_key(key);
-            if matches!(norm.as_str(), "file" | "filename" | "path" | "run") {
-                file = Some(text);
-            } else if let Some(field) = field_of(&norm) {
-                meta.set(field, &text, &place_of(key))?;
+            // A list or an object is no name: refused where it would be
+            // taken as one (the others refuse it as their value).
+            if matches!(value, Scalar::Compound(_))
+                && matches!(which, Key::File | Key::Meta(Field::Serial | Field::TurnOn))
+            {
+                let e = place_of(key).error(&text, "a text or a number, not a JSON list or object");
+                return Err(stop(state, Problem::Done(e)));
+            }
+            match which {
+                Key::File => file = Some(text),
+                Key::Meta(field) => {
+                    if let Err(e) = meta.set(*field, &text, &place_of(key)) {
+                        return Err(stop(state, Problem::Done(e)));
+                    }
+                }
             }
         }
-        let file = file
-            .filter(|f| !f.is_empty())
-            .ok_or_else(|| place_of("file").error("", "the name of a run file in \"file\""))?;
-        entries.push(ManifestEntry { file, line, meta });
+        let Some(file) = file.filter(|f| !f.is_empty()) else {
+            let e = place_of("file").error("", "the name of a run file in \"file\"");
+            return Err(stop(state, Problem::Done(e)));
+        };
+        state.borrow_mut().manifest.push(&file, line, meta);
+        Ok(())
     }
-    Ok(entries)
 }
 
-impl Manifest {
-    /// The entry naming `file`: the same path, or the same last component.
-    pub fn entry_for(&self, file: &str) -> Option<&ManifestEntry> {
-        let base = |p: &str| p.rsplit(['/', '\\']).next().unwrap_or(p).to_string();
-        self.entries
-            .iter()
-            .find(|e| e.file == file)
-            .or_else(|| self.entries.iter().find(|e| base(&e.file) == base(file)))
-    }
-
-    /// Entries naming none of `files`: an error each (a manifest naming a
-    /// missing file).
-    pub fn missing(&self, files: &[String]) -> Vec<Error> {
-        let base = |p: &str| p.rsplit(['/', '\\']).next().unwrap_or(p).to_string();
-        self.entries
-            .iter()
-            .filter(|e| {
-                !files
-                    .iter()
-                    .any(|f| *f == e.file || base(f) == base(&e.file))
-            })
-            .map(|e| {
-                Error::at_value(
-                    ErrorKind::Io,
-                    &self.name,
-                    e.line,
-                    "file",
-                    &e.file,
-                    "a run file given to the campaign (this one was not among the files)",
-                )
-            })
-            .collect()
-    }
+fn manifest_json(manifest: &mut Manifest, text: &str) -> Result<()> {
+    json::read(manifest, text)
 }
 
 /// A value with its standard error.
@@ -499,7 +1282,12 @@ pub struct CampaignRun {
     /// The six pooled terms ([`POOLED_TERMS`], in order): value and
     /// standard error (null without one).
     pub terms: Vec<TermValue>,
+    /// The file's own notes (its comment lines disagreeing with each
+    /// other, as `analyze` says), then the campaign's.
     pub notes: Vec<String>,
+    /// How many of `notes`, the first, are the file's own.
+    #[serde(skip)]
+    pub file_notes: usize,
 }
 
 /// One term of a run with its standard error.
@@ -616,6 +1404,7 @@ pub fn campaign_run(analysis: &RunAnalysis, meta: &RunMeta) -> Result<CampaignRu
         scale_factor_pulse_per_arcsec: scale_factor,
         terms,
         notes,
+        file_notes: 0,
     })
 }
 
@@ -641,8 +1430,16 @@ pub fn campaign_file(
         })
     });
     let meta = given.cloned().unwrap_or_default().or(comments);
+    let file_notes: Vec<String> = run
+        .notes
+        .iter()
+        .filter(|n| crate::ingest::is_comment_conflict_note(n))
+        .cloned()
+        .collect();
     let analysis = analyze_run_owned(run, settings)?;
-    let run = campaign_run(&analysis, &meta)?;
+    let mut run = campaign_run(&analysis, &meta)?;
+    run.file_notes = file_notes.len();
+    run.notes.splice(0..0, file_notes);
     Ok((run, analysis))
 }
 
@@ -1378,8 +2175,8 @@ mod tests {
     fn manifests_read_as_csv_and_json_with_errors_naming_the_line() {
         let csv = b"file,serial,direction,soak_c\na.csv,G1,cw,20\nb.csv,G1,ccw,60\n";
         let m = read_manifest("m.csv", csv).unwrap();
-        assert_eq!(m.entries.len(), 2);
-        assert_eq!(m.entries[1].meta.direction, Some(Direction::Ccw));
+        assert_eq!(m.len(), 2);
+        assert_eq!(m.entry(1).meta.direction, Some(Direction::Ccw));
         assert_eq!(m.entry_for("dir/b.csv").map(|e| e.line), Some(3));
         let missing = m.missing(&["a.csv".into()]);
         assert_eq!(missing.len(), 1);
@@ -1387,8 +2184,8 @@ mod tests {
         let json =
             br#"{"runs": [{"file": "a.csv", "serial": "G2", "soak_c": 25, "direction": "-1"}]}"#;
         let m = read_manifest("m.json", json).unwrap();
-        assert_eq!(m.entries[0].meta.soak_c, Some(25.0));
-        assert_eq!(m.entries[0].meta.direction, Some(Direction::Ccw));
+        assert_eq!(m.entry(0).meta.soak_c, Some(25.0));
+        assert_eq!(m.entry(0).meta.direction, Some(Direction::Ccw));
         let e = read_manifest("m.csv", b"file,direction\na.csv,sideways\n").unwrap_err();
         assert!(
             e.to_string().contains("line 2") && e.to_string().contains("sideways"),

@@ -157,24 +157,28 @@ impl Table {
     }
 
     /// The table as CSV (a header, one line per row; numbers in full
-    /// precision, null empty).
+    /// precision, null empty). Every text cell goes through
+    /// [`crate::format::csv_text_cell`] (a serial `=HYPERLINK(…)` is
+    /// written `"'=HYPERLINK(…)"`, never a formula); numbers and booleans
+    /// are written as they are.
     pub fn to_csv(&self) -> String {
+        use crate::format::csv_text_cell;
         let mut out = String::new();
-        let quote = |t: &str| {
-            if t.contains([',', '"', '\n', '\r']) {
-                format!("\"{}\"", t.replace('"', "\"\""))
-            } else {
-                t.to_string()
-            }
-        };
-        let header: Vec<String> = self.columns.iter().map(|c| quote(&c.name)).collect();
+        let header: Vec<String> = self
+            .columns
+            .iter()
+            .map(|c| csv_text_cell(&c.name).into_owned())
+            .collect();
         out.push_str(&header.join(","));
         out.push('\n');
         for k in 0..self.rows {
             let row: Vec<String> = self
                 .columns
                 .iter()
-                .map(|c| quote(&c.values.text(k)))
+                .map(|c| match &c.values {
+                    Values::Text(v) => csv_text_cell(v[k].as_deref().unwrap_or("")).into_owned(),
+                    other => other.text(k),
+                })
                 .collect();
             out.push_str(&row.join(","));
             out.push('\n');
@@ -328,6 +332,9 @@ pub struct CampaignBuilder {
     mapping: ColumnMapping,
     manifest: Option<Manifest>,
     files: Vec<GatheredFile>,
+    /// Of each file, the manifest row it was given and whether by its
+    /// whole name (else by its last component).
+    rows: Vec<Option<(usize, bool)>>,
 }
 
 /// One file given to a [`CampaignBuilder`]: its name, the file (kept for
@@ -345,6 +352,7 @@ impl CampaignBuilder {
             mapping,
             manifest,
             files: Vec::new(),
+            rows: Vec::new(),
         }
     }
 
@@ -356,11 +364,12 @@ impl CampaignBuilder {
         bytes: std::result::Result<&[u8], Error>,
         record: Option<InputFile>,
     ) -> Option<&Error> {
-        let given = self
-            .manifest
-            .as_ref()
-            .and_then(|m| m.entry_for(name))
-            .map(|e| e.meta.clone());
+        let matched = self.manifest.as_ref().map(|m| m.match_file(name));
+        let (given, row, mut refused) = match matched {
+            Some(Ok(Some(m))) => (Some(m.entry.meta), Some((m.row, m.exact)), None),
+            Some(Err(e)) => (None, None, Some(e)),
+            None | Some(Ok(None)) => (None, None, None),
+        };
         // The same file twice would be pooled as two independent runs (a
         // run-to-run σ of 0 and a scale factor known to 1e-21).
         let same = record.as_ref().and_then(|r| {
@@ -377,14 +386,39 @@ impl CampaignBuilder {
                 "counted",
             )
         });
+        // One row matched by two files (`run.csv` by `A/run.csv` and
+        // `B/run.csv`) describes neither for sure: each file it matched by
+        // its last component alone is refused, naming both.
+        let row = row.filter(|_| duplicate.is_none());
+        if let (Some((row, exact)), Some(manifest)) = (row, &self.manifest) {
+            for (k, earlier) in self.rows.iter().enumerate() {
+                let Some((earlier_row, earlier_exact)) = *earlier else {
+                    continue;
+                };
+                if earlier_row != row || (exact && earlier_exact) {
+                    continue;
+                }
+                let other = &self.files[k].0;
+                if !exact && refused.is_none() {
+                    refused = Some(manifest.ambiguous_row(row, other, name));
+                }
+                if !earlier_exact && self.files[k].2.is_ok() {
+                    self.files[k].2 = Err(manifest.ambiguous_row(row, other, name));
+                }
+            }
+        }
         let outcome = match duplicate {
             Some(e) => Err(e),
-            None => bytes,
+            None => bytes.and_then(|b| match refused {
+                Some(e) => Err(e),
+                None => Ok(b),
+            }),
         }
         .and_then(|b| campaign_file(name, b, given.as_ref(), &self.mapping, &self.settings))
         // The report is kept, the analysis (its series) freed.
         .map(|(run, analysis)| (run, RunReport::from(&analysis)));
         self.files.push((name.to_string(), record, outcome));
+        self.rows.push(row);
         self.files.last().and_then(|(_, _, o)| o.as_ref().err())
     }
 
@@ -625,6 +659,17 @@ pub fn campaign_text(c: &Campaign) -> String {
             out.push_str(&format!("  {f}\n"));
         }
     }
+    let file_notes: Vec<(&str, &String)> = c
+        .runs
+        .iter()
+        .flat_map(|r| r.notes[..r.file_notes].iter().map(|n| (r.name.as_str(), n)))
+        .collect();
+    if !file_notes.is_empty() {
+        out.push_str("\nNotes on the files:\n");
+        for (file, note) in file_notes {
+            out.push_str(&format!("  {file}: {note}\n"));
+        }
+    }
     for e in &c.errors {
         out.push_str(&format!("\nerror: {e}"));
     }
@@ -780,6 +825,22 @@ pub fn campaign_html(c: &Campaign, provenance: &Provenance) -> String {
             r.scale_factor_error_ppm.map(|e| sig(e, 4)).unwrap_or_else(|| "–".into()));
     }
     h.push_str("</table>");
+    let file_notes: Vec<String> = c
+        .runs
+        .iter()
+        .flat_map(|r| {
+            r.notes[..r.file_notes]
+                .iter()
+                .map(|n| format!("<li>{}: {}</li>", escape(&r.name), escape(n)))
+        })
+        .collect();
+    if !file_notes.is_empty() {
+        let _ = write!(
+            h,
+            "<h2>Notes on the files</h2><ul>{}</ul>",
+            file_notes.concat()
+        );
+    }
     crate::html::error_list(&mut h, "Errors", &c.errors);
     h.push_str("</body></html>\n");
     h

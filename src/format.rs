@@ -160,6 +160,94 @@ pub fn given(value: f64) -> String {
     }
 }
 
+/// Whether `text` is a plain decimal number (`-0.5`, `+1e3`, `2.5e-7`):
+/// a spreadsheet reads it as that number, not as a formula.
+fn plain_number(text: &str) -> bool {
+    let b = text.as_bytes();
+    let mut i = usize::from(matches!(b.first(), Some(b'+' | b'-')));
+    let digits = |i: &mut usize| {
+        let start = *i;
+        while *i < b.len() && b[*i].is_ascii_digit() {
+            *i += 1;
+        }
+        *i - start
+    };
+    let mut mantissa = digits(&mut i);
+    if b.get(i) == Some(&b'.') {
+        i += 1;
+        mantissa += digits(&mut i);
+    }
+    if mantissa == 0 {
+        return false;
+    }
+    if matches!(b.get(i), Some(b'e' | b'E')) {
+        i += 1;
+        if matches!(b.get(i), Some(b'+' | b'-')) {
+            i += 1;
+        }
+        if digits(&mut i) == 0 {
+            return false;
+        }
+    }
+    i == b.len()
+}
+
+/// Whether a spreadsheet opening a CSV file would evaluate the cell
+/// `text` (OWASP's CSV injection): it begins with a tab, CR or LF, or —
+/// after spaces and a quote opening a field — with `=`, `+`, `-` or `@`
+/// (or their full-width forms), unless it is a plain number.
+fn formula_like(text: &str) -> bool {
+    if text.starts_with(['\t', '\r', '\n']) {
+        return true;
+    }
+    let rest = text.trim_start_matches([' ', '"']);
+    rest.starts_with([
+        '=', '+', '-', '@', '\u{ff1d}', '\u{ff0b}', '\u{ff0d}', '\u{ff20}',
+    ]) && !plain_number(rest.trim_end())
+}
+
+/// One text cell of a CSV file rlg-sfc writes (a serial, an operator, a
+/// file name, a note): a cell a spreadsheet would take for a formula
+/// (`=HYPERLINK(…)`, `@SUM(…)`, `+…`, `-…`, a leading tab or CR) gets a
+/// `'` before it and is quoted, as OWASP advises, and a cell holding a
+/// delimiter (`,`, `;`, a tab), a quote or a line break is quoted (`"`
+/// doubled). Numbers are written as numbers, never through this: `-0.5`
+/// stays `-0.5` (a text that is a plain number is also left as it is).
+pub fn csv_text_cell(text: &str) -> std::borrow::Cow<'_, str> {
+    let guard = formula_like(text);
+    if guard || text.contains([',', '"', ';', '\t', '\n', '\r']) {
+        let quoted = text.replace('"', "\"\"");
+        std::borrow::Cow::Owned(format!("\"{}{quoted}\"", if guard { "'" } else { "" }))
+    } else {
+        std::borrow::Cow::Borrowed(text)
+    }
+}
+
+/// A comment line (`# file: run.csv`) of a CSV file rlg-sfc writes, kept
+/// one line a `#`-comment reader skips: each part a spreadsheet would split
+/// it into (at `,`, `;` or a tab) that it would take for a formula gets a
+/// `'` before it, as in [`csv_text_cell`]; line breaks become spaces.
+pub fn csv_comment_line(line: &str) -> String {
+    let line = line.replace(['\r', '\n'], " ");
+    let mut out = String::with_capacity(line.len() + 2);
+    let mut start = 0;
+    for (end, _) in line
+        .match_indices([',', ';', '\t'])
+        .chain([(line.len(), "")])
+    {
+        let part = &line[start..end];
+        if start > 0 && formula_like(part) {
+            out.push('\'');
+        }
+        out.push_str(part);
+        if end < line.len() {
+            out.push_str(&line[end..end + 1]);
+        }
+        start = end + 1;
+    }
+    out
+}
+
 /// A test statistic: one decimal, or [`sig`] with 3 digits when huge.
 pub fn statistic(z: f64) -> String {
     if z.abs() < 1e6 {

@@ -1236,6 +1236,14 @@ impl FileComments {
     }
 }
 
+/// Whether `note` (one of [`Run::notes`]) is one of the file's comment
+/// lines disagreeing with each other (two `# kn`, `# latitude` or campaign
+/// key lines with different values), as [`FileComments`] writes them: the
+/// campaign carries these into its runs.
+pub fn is_comment_conflict_note(note: &str) -> bool {
+    note.starts_with("the file's ") && note.contains(" lines disagree: line ")
+}
+
 /// The campaign field a key names (comment line or manifest column), keys
 /// lower-cased without `_`, `-` and spaces.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -97,6 +97,20 @@ pub fn read_text_path_recorded(name: &str, path: &Path) -> (Result<Vec<u8>>, Opt
 /// Largest campaign manifest rlg-sfc reads (bytes).
 pub const MAX_MANIFEST_BYTES: u64 = 16 * 1024 * 1024;
 
+/// Refuses a manifest of `size_bytes` above [`MAX_MANIFEST_BYTES`] (the
+/// page's, whose bytes are given whole).
+pub fn check_manifest_size(name: &str, size_bytes: u64) -> Result<()> {
+    if size_bytes > MAX_MANIFEST_BYTES {
+        return Err(too_large(
+            name,
+            "manifest",
+            MAX_MANIFEST_BYTES,
+            Some(size_bytes),
+        ));
+    }
+    Ok(())
+}
+
 /// Reads a whole campaign manifest at `path`, at most [`MAX_MANIFEST_BYTES`].
 pub fn read_manifest_path(name: &str, path: &Path) -> Result<Vec<u8>> {
     let file = open(name, path, "manifest")?;
@@ -311,6 +325,8 @@ fn too_large(name: &str, what: &str, limit: u64, size: Option<u64>) -> Error {
     };
     let advice = if what == "model file" {
         "; expected a model saved by rlg-sfc (a few kB)"
+    } else if what == "manifest" {
+        "; a manifest has one short row per run file (16 MB would be some 400 000 runs): check that the file given as the manifest is one (not a run, a report or a table), or split the campaign into several manifests"
     } else {
         "; split the run into parts (e.g. one file per hour) and analyse them separately"
     };

@@ -1029,7 +1029,12 @@ impl Session {
         let mut out: String = record
             .text
             .iter()
-            .map(|(k, v)| format!("# {k}: {}\n", v.replace(['\r', '\n'], " ")))
+            .map(|(k, v)| {
+                format!(
+                    "{}\n",
+                    crate::format::csv_comment_line(&format!("# {k}: {v}"))
+                )
+            })
             .collect();
         out.push_str(&cursor.header(self.analysis(id)?));
         Some(out)

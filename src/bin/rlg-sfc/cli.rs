@@ -861,8 +861,8 @@ fn simulate_campaign_command(args: &SimulateArgs, dir: &std::path::Path) -> Exit
             std::fs::write(dir.join(&r.name), &r.csv)?;
             manifest.push_str(&format!(
                 "{},{},{},{},{},{}\n",
-                r.name,
-                r.serial,
+                rlg_sfc::format::csv_text_cell(&r.name),
+                rlg_sfc::format::csv_text_cell(&r.serial),
                 if r.counter_clockwise { "ccw" } else { "cw" },
                 r.rate_deg_s,
                 r.soak_c,
