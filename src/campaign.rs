@@ -483,15 +483,24 @@ impl Manifest {
     /// The error of row `row` matching two different files, `first` and
     /// `second` (`run.csv` for both `A/run.csv` and `B/run.csv`).
     pub fn ambiguous_row(&self, row: usize, first: &str, second: &str) -> Error {
+        let named = self.file_of(row);
+        let expected = if named == first || named == second {
+            let other = if named == first { second } else { first };
+            format!(
+                "a row naming one run file: it names {named}, but {other} has the same name in another folder and would be given this row's values; give {other} its own row, named as it is given to the campaign"
+            )
+        } else {
+            format!(
+                "a row naming one run file, but it matches both {first} and {second} (by their name alone, in different folders); give each file its own row, named as it is given to the campaign"
+            )
+        };
         Error::at_value(
             ErrorKind::Value,
             &self.name,
             self.rows[row].line as u64,
             "file",
-            self.file_of(row),
-            format!(
-                "a row naming one run file, but it matches both {first} and {second} (by their name alone, in different folders); give each file its own row, named as it is given to the campaign"
-            ),
+            named,
+            expected,
         )
     }
 

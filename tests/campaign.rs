@@ -641,3 +641,308 @@ fn counter_clockwise_runs_are_the_clockwise_run_negated() {
     assert!((f(&b["earth"]["bias_deg_h"]) - (-m - omega_e)).abs() < 1e-9);
     assert!(b["notes"].to_string().contains("counter-clockwise"));
 }
+
+/// A simulated run of `revolutions` with `seed` at `path`, with `head`
+/// (comment lines) before it.
+fn simulated_run(path: &Path, seed: u64, head: &str) {
+    let out = run(&[
+        "simulate",
+        "--revolutions",
+        "3000",
+        "--seed",
+        &seed.to_string(),
+    ]);
+    assert!(out.status.success());
+    std::fs::write(
+        path,
+        format!("{head}{}", String::from_utf8(out.stdout).unwrap()),
+    )
+    .unwrap();
+}
+
+fn stderr_of(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+#[test]
+fn a_manifest_key_given_twice_is_refused_naming_it_and_its_line() {
+    let dir = scratch("repeated_keys");
+    let file = dir.join("run.csv");
+    simulated_run(&file, 3, "");
+    let file = file.to_str().unwrap();
+    // Each case: the manifest, and what its error must name (the line is
+    // the one of the repeated key, counted by hand in the text).
+    let cases: Vec<(&str, String, Vec<&str>)> = vec![
+        // The second "runs" replaced the first: the whole manifest gone.
+        (
+            "runs.json",
+            format!(
+                "{{\"runs\": [{{\"file\": \"{file}\", \"serial\": \"G1\"}}],\n\"runs\": []}}\n"
+            ),
+            vec!["line 2", "\"runs\"", "given again"],
+        ),
+        (
+            "serial.json",
+            format!("[{{\"file\": \"{file}\",\n \"serial\": \"G1\",\n \"serial\": \"G2\"}}]\n"),
+            vec!["line 3", "runs[0].serial", "given again"],
+        ),
+        // Deep inside a key the reader does not use.
+        (
+            "nested.json",
+            format!("[{{\"file\": \"{file}\", \"extra\": {{\"a\": 1,\n\n \"a\": 2}}}}]\n"),
+            vec!["line 3", "runs[0].extra.a", "given again"],
+        ),
+        // Two spellings of one key.
+        (
+            "spelling.json",
+            format!("[{{\"file\": \"{file}\", \"soak_c\": 20, \"Soak C\": 60}}]\n"),
+            vec!["line 1", "\"soak_c\"", "\"Soak C\"", "soak_c"],
+        ),
+        // Two columns of one value in a CSV manifest.
+        (
+            "columns.csv",
+            format!("file,serial,sn\n{file},G1,G2\n"),
+            vec!["line 1", "\"serial\"", "\"sn\""],
+        ),
+    ];
+    for (name, text, words) in cases {
+        let manifest = dir.join(name);
+        std::fs::write(&manifest, text).unwrap();
+        let out = run(&["campaign", "--manifest", manifest.to_str().unwrap(), file]);
+        assert!(!out.status.success(), "{name}: accepted");
+        let stderr = stderr_of(&out);
+        assert!(stderr.contains(name), "{name}: {stderr}");
+        for word in words {
+            assert!(stderr.contains(word), "{name}: lacks {word:?}: {stderr}");
+        }
+    }
+    // Keys given once each, the same manifest otherwise: accepted.
+    let manifest = dir.join("once.json");
+    std::fs::write(
+        &manifest,
+        format!("{{\"runs\": [{{\"file\": \"{file}\", \"serial\": \"G1\", \"extra\": {{\"a\": 1, \"b\": [{{\"a\": 2}}]}}}}], \"note\": 1}}\n"),
+    )
+    .unwrap();
+    let out = run(&[
+        "campaign",
+        "--json",
+        "--manifest",
+        manifest.to_str().unwrap(),
+        file,
+    ]);
+    assert!(out.status.success(), "{}", stderr_of(&out));
+    let doc: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(doc["runs"][0]["serial"], "G1");
+}
+
+#[test]
+fn a_manifest_row_matching_two_files_is_refused_naming_both() {
+    let dir = scratch("ambiguous_rows");
+    for sub in ["A", "B"] {
+        std::fs::create_dir_all(dir.join(sub)).unwrap();
+    }
+    let (a, b) = (dir.join("A/run.csv"), dir.join("B/run.csv"));
+    simulated_run(&a, 1, "");
+    simulated_run(&b, 2, "");
+    let (a, b) = (a.to_str().unwrap(), b.to_str().unwrap());
+    let campaign = |manifest_text: &str, files: &[&str]| {
+        let manifest = dir.join("manifest.csv");
+        std::fs::write(&manifest, manifest_text).unwrap();
+        let mut args = vec![
+            "campaign",
+            "--json",
+            "--manifest",
+            manifest.to_str().unwrap(),
+        ];
+        args.extend(files);
+        let out = run(&args);
+        let doc: Value = serde_json::from_slice(&out.stdout).unwrap();
+        (out.status.success(), doc)
+    };
+    // A name-only row: neither file is given G1 (it names neither for sure).
+    let (ok, doc) = campaign("file,serial\nrun.csv,G1\n", &[a, b]);
+    assert!(!ok);
+    assert_eq!(doc["runs"].as_array().unwrap().len(), 0, "{doc}");
+    let errors = doc["errors"].as_array().unwrap();
+    assert_eq!(errors.len(), 2, "{errors:?}");
+    for e in errors {
+        assert_eq!(
+            (e["line"].as_u64(), e["value"].as_str()),
+            (Some(2), Some("run.csv")),
+            "{e}"
+        );
+        let message = e["expected"].as_str().unwrap();
+        assert!(message.contains(a) && message.contains(b), "{e}");
+    }
+    // A row naming one of them by its path: that one keeps it, the other
+    // (same name, another folder) is refused, whichever comes first.
+    for files in [[a, b], [b, a]] {
+        let (ok, doc) = campaign(&format!("file,serial\n{a},G1\n"), &files);
+        assert!(!ok);
+        let runs = doc["runs"].as_array().unwrap();
+        assert_eq!(runs.len(), 1, "{doc}");
+        assert_eq!(
+            (runs[0]["name"].as_str(), runs[0]["serial"].as_str()),
+            (Some(a), Some("G1"))
+        );
+        let errors = doc["errors"].as_array().unwrap();
+        assert_eq!(errors.len(), 1, "{errors:?}");
+        assert!(
+            errors[0]["expected"].as_str().unwrap().contains(b),
+            "{errors:?}"
+        );
+    }
+    // A file given by another spelling that matches two rows by its name.
+    let (ok, doc) = campaign(
+        &format!("file,serial\n{a},G1\n{b},G2\n"),
+        &[&format!("{}/A/./run.csv", dir.display())],
+    );
+    assert!(!ok);
+    assert_eq!(doc["runs"].as_array().unwrap().len(), 0, "{doc}");
+    let e = &doc["errors"][0];
+    assert_eq!(e["line"].as_u64(), Some(3), "{e}");
+    assert!(e["expected"].as_str().unwrap().contains("line 2"), "{e}");
+    // Each file its own row: both runs, no error.
+    let (ok, doc) = campaign(&format!("file,serial\n{a},G1\n{b},G2\n"), &[a, b]);
+    assert!(ok, "{doc}");
+    let serials: Vec<&str> = doc["runs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["serial"].as_str().unwrap())
+        .collect();
+    assert_eq!(serials, ["G1", "G2"]);
+}
+
+#[test]
+fn the_files_disagreeing_comment_lines_are_noted_in_the_campaign() {
+    let dir = scratch("comment_notes");
+    let file = dir.join("appended.csv");
+    // Two files' comment blocks, one after the other.
+    simulated_run(
+        &file,
+        5,
+        "# serial = RLG-07\n# turn_on = 1\n# serial = RLG-08\n",
+    );
+    let file = file.to_str().unwrap();
+    // analyze's note, word for word (the message of two comment lines that
+    // disagree: the first line's value is used).
+    let note = "the file's # serial lines disagree: line 1 gives RLG-07, line 3 RLG-08; the first is used (two files appended?)";
+    let analyze = run(&["analyze", file]);
+    assert!(
+        String::from_utf8_lossy(&analyze.stdout).contains(note)
+            || stderr_of(&analyze).contains(note)
+    );
+    let out = run(&["campaign", "--json", file]);
+    assert!(out.status.success(), "{}", stderr_of(&out));
+    let doc: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(doc["runs"][0]["serial"], "RLG-07");
+    assert_eq!(doc["runs"][0]["notes"][0], note, "{}", doc["runs"][0]);
+    let html = dir.join("campaign.html");
+    let out = run(&["campaign", "--html", html.to_str().unwrap(), file]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains(&format!("{file}: {note}")), "{text}");
+    let page = std::fs::read_to_string(&html).unwrap();
+    assert!(
+        page.contains("the file&#39;s # serial lines disagree: line 1 gives RLG-07, line 3 RLG-08"),
+        "no note in the HTML"
+    );
+    // A file whose lines agree: no such note.
+    let quiet = dir.join("quiet.csv");
+    simulated_run(&quiet, 5, "# serial = RLG-07\n# serial = RLG-07\n");
+    let out = run(&["campaign", "--json", quiet.to_str().unwrap()]);
+    let doc: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(
+        !doc["runs"][0]["notes"].to_string().contains("disagree"),
+        "{doc}"
+    );
+}
+
+#[test]
+fn a_manifest_over_16_mb_is_refused_with_advice_for_a_manifest() {
+    let dir = scratch("huge_manifest");
+    let file = dir.join("run.csv");
+    simulated_run(&file, 3, "");
+    let manifest = dir.join("manifest.csv");
+    let mut text = String::from("file,serial\n");
+    while text.len() <= 16 * 1024 * 1024 {
+        text.push_str("some_run_file_name.csv,G1\n");
+    }
+    std::fs::write(&manifest, &text).unwrap();
+    let out = run(&[
+        "campaign",
+        "--manifest",
+        manifest.to_str().unwrap(),
+        file.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let stderr = stderr_of(&out);
+    assert!(
+        stderr.contains("manifest.csv") && stderr.contains("16 MB"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("one short row per run file"), "{stderr}");
+    assert!(
+        !stderr.contains("split the run"),
+        "advice for a run file: {stderr}"
+    );
+}
+
+/// Peak memory of a campaign with a 12 MB manifest (of short rows, one
+/// naming the file given) stays under 10× the manifest + 50 MB, as CSV and
+/// as JSON (0.7 and 0.6 GB before: every row's own strings, a JSON tree of
+/// the document and an error per row naming no file).
+#[cfg(target_os = "linux")]
+#[test]
+fn a_12_mb_manifest_is_read_within_ten_times_its_size() {
+    let dir = scratch("manifest_memory");
+    let file = dir.join("run.csv");
+    simulated_run(&file, 3, "");
+    let file = file.to_str().unwrap();
+    let target = 12_000_000;
+    let mut csv = format!("file,serial,direction\n{file},G1,cw\n");
+    let mut json = format!("[{{\"file\":\"{file}\",\"serial\":\"G1\",\"direction\":\"cw\"}}");
+    let mut k = 0u64;
+    while csv.len() < target {
+        csv.push_str(&format!("r{k},G{},cw\n", k % 7));
+        k += 1;
+    }
+    let mut k = 0u64;
+    while json.len() < target {
+        json.push_str(&format!(",{{\"file\":\"r{k}\"}}"));
+        k += 1;
+    }
+    json.push_str("]\n");
+    for (name, text) in [("m.csv", csv), ("m.json", json)] {
+        let manifest = dir.join(name);
+        std::fs::write(&manifest, &text).unwrap();
+        let size = text.len() as f64;
+        for json_out in [false, true] {
+            let mut args = vec!["campaign", "--manifest", manifest.to_str().unwrap()];
+            if json_out {
+                args.push("--json");
+            }
+            args.push(file);
+            let (success, stderr, peak_bytes) = common::measure::run_measured_apart(&args);
+            // The rows naming no given file fail the campaign; the run is in it.
+            assert!(!success);
+            assert!(
+                stderr.contains("more rows"),
+                "{name}: {}",
+                &stderr[stderr.len().saturating_sub(2000)..]
+            );
+            let limit = 10.0 * size + 50e6;
+            assert!(
+                (peak_bytes as f64) < limit,
+                "{args:?}: peak {peak_bytes} bytes for a manifest of {size} (limit {limit})"
+            );
+        }
+    }
+}
+
+/// Measures the command [`common::measure::run_measured_apart`] hands over.
+#[cfg(target_os = "linux")]
+#[test]
+fn measure_apart() {
+    common::measure::measure_apart(BIN);
+}

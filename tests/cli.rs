@@ -1038,90 +1038,24 @@ fn earth_rate_and_lock_in_from_the_command_line_and_the_file() {
     }
 }
 
-/// Runs the binary and returns its output and its peak resident memory
-/// (bytes), from the kernel's accounting of the child (`wait4`).
+/// [`common::measure::run_measured_apart`] (the command measured from a
+/// small process of its own, this binary's [`measure_apart`]).
 #[cfg(target_os = "linux")]
-/// Separates the arguments in [`MEASURE_ARGS`].
-const MEASURE_SEPARATOR: char = '\u{1f}';
-
-/// The environment variable that makes [`measure_apart`] measure a command.
-const MEASURE_ARGS: &str = "RLG_SFC_MEASURE_ARGS";
-
-/// [`run_measured`] from a small process of its own (this test binary run
-/// again for [`measure_apart`] alone): whether the command succeeded, its
-/// stderr and its peak. A child started from this process reports at
-/// least this process's own peak, which the other tests and the files
-/// built here make far larger than a short file's limit (Linux counts
-/// the peak of the memory a child leaves at exec, here shared with the
-/// parent, in the child's ru_maxrss).
 fn run_measured_apart(args: &[&str]) -> (bool, String, u64) {
-    let joined = args.join(&MEASURE_SEPARATOR.to_string());
-    let out = Command::new(std::env::current_exe().unwrap())
-        .args([
-            "--exact",
-            "measure_apart",
-            "--nocapture",
-            "--test-threads=1",
-        ])
-        .env(MEASURE_ARGS, joined)
-        .output()
-        .unwrap();
-    let stdout = text(&out.stdout);
-    let line = stdout
-        .lines()
-        .find_map(|l| l.split_once("measured ").map(|(_, m)| m))
-        .unwrap_or_else(|| panic!("no measurement: {stdout}{}", text(&out.stderr)));
-    let (success, peak) = line.split_once(' ').unwrap();
-    (success == "ok", text(&out.stderr), peak.parse().unwrap())
+    common::measure::run_measured_apart(args)
 }
 
-/// Measures the command in [`MEASURE_ARGS`] (see [`run_measured_apart`]);
-/// nothing without it.
+/// Measures the command [`run_measured_apart`] hands over; nothing without it.
+#[cfg(target_os = "linux")]
 #[test]
 fn measure_apart() {
-    let Ok(joined) = std::env::var(MEASURE_ARGS) else {
-        return;
-    };
-    let args: Vec<&str> = joined.split(MEASURE_SEPARATOR).collect();
-    let (out, peak_bytes) = run_measured(&args);
-    eprint!("{}", text(&out.stderr));
-    let success = if out.status.success() { "ok" } else { "failed" };
-    println!("measured {success} {peak_bytes}");
+    common::measure::measure_apart(BIN);
 }
 
-// The child is reaped by `wait4` (which also gives its peak memory), not by
-// `Child::wait`.
-#[allow(clippy::zombie_processes)]
+/// The binary's output and peak resident memory ([`common::measure::run_measured`]).
+#[cfg(target_os = "linux")]
 fn run_measured(args: &[&str]) -> (Output, u64) {
-    use std::io::Read;
-    let mut child = Command::new(BIN)
-        .args(args)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap_or_else(|e| panic!("cannot run {BIN}: {e}"));
-    let (mut out, mut err) = (child.stdout.take().unwrap(), child.stderr.take().unwrap());
-    let reader = std::thread::spawn(move || {
-        let mut text = Vec::new();
-        err.read_to_end(&mut text).unwrap();
-        text
-    });
-    let mut stdout = Vec::new();
-    out.read_to_end(&mut stdout).unwrap();
-    let stderr = reader.join().unwrap();
-    let mut status = 0i32;
-    // SAFETY: an all-zero rusage is a valid value; wait4 fills it for our child.
-    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
-    let pid = child.id() as libc::pid_t;
-    let waited = unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
-    assert_eq!(waited, pid, "wait4 failed");
-    use std::os::unix::process::ExitStatusExt;
-    let output = Output {
-        status: std::process::ExitStatus::from_raw(status),
-        stdout,
-        stderr,
-    };
-    (output, usage.ru_maxrss as u64 * 1024)
+    common::measure::run_measured(BIN, args)
 }
 
 /// Peak memory stays under 3× the file on accepted inputs that used to

@@ -4,6 +4,9 @@
 
 use std::path::PathBuf;
 
+#[cfg(target_os = "linux")]
+pub mod measure;
+
 /// |a − b| relative to the larger magnitude; 0 when equal (also for 0, 0).
 pub fn rel(a: f64, b: f64) -> f64 {
     if a == b {
