@@ -876,6 +876,93 @@ mod tests {
     }
 
     #[test]
+    fn csv_text_cells_never_reach_a_spreadsheet_as_formulas() {
+        let mut t = Table::default();
+        t.push_row(vec![
+            (
+                "file".into(),
+                Cell::Text("=HYPERLINK(\"http://e.x\",\"open\")".into()),
+            ),
+            ("serial".into(), Cell::Text("@SUM(A1)".into())),
+            ("operator".into(), Cell::Text("+cmd".into())),
+            ("notes".into(), Cell::Text("-x; \ty".into())),
+            ("value".into(), Cell::Float(-0.5)),
+            ("count".into(), Cell::Int(-3)),
+        ]);
+        t.push_row(vec![
+            ("file".into(), Cell::Text("\tTAB".into())),
+            ("serial".into(), Cell::Text("-12".into())),
+            ("operator".into(), Cell::Text("\rCR".into())),
+            ("notes".into(), Cell::Text("ok".into())),
+        ]);
+        // Written by hand: a quote before each formula, the cell quoted;
+        // the numbers (and the serial that is a plain number) as they are.
+        assert_eq!(
+            t.to_csv(),
+            "file,serial,operator,notes,value,count\n\
+             \"'=HYPERLINK(\"\"http://e.x\"\",\"\"open\"\")\",\"'@SUM(A1)\",\"'+cmd\",\"'-x; \ty\",-5e-1,-3\n\
+             \"'\tTAB\",-12,\"'\rCR\",ok,,\n"
+        );
+        // The table itself (and so the Parquet file) keeps the raw text.
+        assert_eq!(
+            t.column("serial").unwrap().values,
+            Values::Text(vec![Some("@SUM(A1)".into()), Some("-12".into())])
+        );
+    }
+
+    #[test]
+    fn the_campaigns_fleet_csv_neutralises_hostile_serials_operators_and_names() {
+        let csv = crate::simulate::simulate(&crate::simulate::SimulationSpec {
+            revolutions: 3000,
+            ..crate::simulate::SimulationSpec::paper_like(2)
+        })
+        .to_csv();
+        let name = "=HYPERLINK(\"http://e.x\",\"run\").csv";
+        let manifest = crate::campaign::read_manifest(
+            "m.csv",
+            format!(
+                "file,serial,turn_on\n\"{}\",@SUM(1+1),-1+1\n",
+                name.replace('"', "\"\"")
+            )
+            .as_bytes(),
+        )
+        .unwrap();
+        let mut builder = CampaignBuilder::new(
+            Settings::default(),
+            ColumnMapping::default(),
+            Some(manifest),
+        );
+        let record = InputFile::of(name, csv.as_bytes());
+        assert!(builder
+            .add(name, Ok(csv.as_bytes()), Some(record))
+            .is_none());
+        let provenance = Provenance::new(
+            "2026-12-24T00:00:00Z".into(),
+            &Settings::default(),
+            builder.inputs(),
+        )
+        .with_record(None, Some("+operator"));
+        let table = builder.fleet_table(&provenance);
+        let text = table.to_csv();
+        for raw in [",=HYPERLINK", ",@SUM", ",+operator", ",-1+1"] {
+            assert!(!text.contains(raw), "{raw} reaches the spreadsheet: {text}");
+        }
+        for guarded in [
+            "\"'=HYPERLINK(\"\"http://e.x\"\"",
+            "\"'@SUM(1+1)\"",
+            "\"'+operator\"",
+            "\"'-1+1\"",
+        ] {
+            assert!(text.contains(guarded), "lacks {guarded}: {text}");
+        }
+        // The Parquet file's table keeps them as given.
+        let Some(Values::Text(serials)) = table.column("serial").map(|c| c.values.clone()) else {
+            panic!("no serial column");
+        };
+        assert_eq!(serials, [Some("@SUM(1+1)".to_string())]);
+    }
+
+    #[test]
     fn json_flattens_into_named_columns() {
         let mut cells = Vec::new();
         let v = serde_json::json!({"u": {"x_ppm": {"value": 1.0, "ci95": [0.5, 1.5]}}, "notes": ["a", "b"], "allan": [{"t": 1}], "n": 3, "none": null});

@@ -308,6 +308,48 @@ mod tests {
     }
 
     #[test]
+    fn csv_cells_a_spreadsheet_would_evaluate_are_quoted_text() {
+        // OWASP's leading characters, each written by hand as expected.
+        for (cell, written) in [
+            (
+                "=HYPERLINK(\"http://x\",\"y\")",
+                "\"'=HYPERLINK(\"\"http://x\"\",\"\"y\"\")\"",
+            ),
+            ("@SUM(A1:A9)", "\"'@SUM(A1:A9)\""),
+            ("+1+cmd|' /C calc'!A0", "\"'+1+cmd|' /C calc'!A0\""),
+            ("-2+3", "\"'-2+3\""),
+            ("\tcmd", "\"'\tcmd\""),
+            ("\rcmd", "\"'\rcmd\""),
+            ("  =1+1", "\"'  =1+1\""),
+            ("\"=1+1", "\"'\"\"=1+1\""),
+            ("\u{ff1d}1+1", "\"'\u{ff1d}1+1\""),
+        ] {
+            assert_eq!(csv_text_cell(cell), written, "{cell:?}");
+        }
+        // Plain numbers and ordinary text stay as they are; delimiters are
+        // quoted.
+        for cell in ["-0.5", "+1e3", "-2.5e-7", "RLG-07", "run 1.csv", "", "a=b"] {
+            assert_eq!(csv_text_cell(cell), cell, "{cell:?}");
+        }
+        assert_eq!(csv_text_cell("a,b"), "\"a,b\"");
+        assert_eq!(csv_text_cell("a; b"), "\"a; b\"");
+        assert_eq!(csv_text_cell("say \"hi\""), "\"say \"\"hi\"\"\"");
+        assert_eq!(csv_text_cell("-"), "\"'-\"");
+        assert_eq!(csv_text_cell("-1e"), "\"'-1e\"");
+    }
+
+    #[test]
+    fn a_csv_comment_line_splits_into_no_formula() {
+        assert_eq!(csv_comment_line("# Source: run.csv"), "# Source: run.csv");
+        assert_eq!(
+            csv_comment_line("# Source: x,=HYPERLINK(\"u\"); @SUM(1)\t-1+2,-0.5"),
+            "# Source: x,'=HYPERLINK(\"u\");' @SUM(1)\t'-1+2,-0.5"
+        );
+        assert_eq!(csv_comment_line("# Title: a\r\n=b"), "# Title: a  =b");
+        assert_eq!(csv_comment_line("# a,\"=1\""), "# a,'\"=1\"");
+    }
+
+    #[test]
     fn seconds_counts_and_signs() {
         assert_eq!(seconds(1.48), "1.480000");
         assert_eq!(seconds(1e308), "1.000000e308");

@@ -1360,6 +1360,36 @@ mod tests {
     }
 
     #[test]
+    fn the_series_csvs_provenance_lines_carry_no_formula() {
+        let mut session = Session::new();
+        session.set_record(Some("@SUM(1)"), Some("-2+3"));
+        let name = "x,=HYPERLINK(\"http://e.x\");+1.csv";
+        let id = session.add_file(name, csv(&SimulationSpec::paper_like(1)));
+        let text = session.series_csv(id, "2026-01-01T00:00:00Z").unwrap();
+        let head: Vec<&str> = text.lines().take_while(|l| l.starts_with('#')).collect();
+        let source = head.iter().find(|l| l.starts_with("# Source: ")).unwrap();
+        // Split as a spreadsheet would, every part after the first begins
+        // with a quote where it would have been a formula.
+        assert!(
+            source.starts_with("# Source: x,'=HYPERLINK(\"http://e.x\");'+1.csv ("),
+            "{source}"
+        );
+        for line in &head {
+            for part in line.split([',', ';', '\t']).skip(1) {
+                let part = part.trim_start_matches([' ', '"']);
+                assert!(
+                    !part.starts_with(['=', '+', '-', '@']),
+                    "{part:?} of {line:?}"
+                );
+            }
+        }
+        assert!(
+            head.iter().any(|l| l.starts_with("# Author: -2+3")),
+            "{head:?}"
+        );
+    }
+
+    #[test]
     fn the_series_csv_in_parts_is_the_series_csv() {
         use crate::report::SeriesCsvCursor;
         let mut session = Session::new();

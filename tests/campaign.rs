@@ -924,17 +924,18 @@ fn a_12_mb_manifest_is_read_within_ten_times_its_size() {
             }
             args.push(file);
             let (success, stderr, peak_bytes) = common::measure::run_measured_apart(&args);
-            // The rows naming no given file fail the campaign; the run is in it.
+            let limit = 10.0 * size + 50e6;
+            assert!(
+                (peak_bytes as f64) < limit,
+                "{args:?}: peak {peak_bytes} bytes for a manifest of {size} (limit {limit})"
+            );
+            // The rows naming no given file fail the campaign, counted
+            // after the first ones.
             assert!(!success);
             assert!(
                 stderr.contains("more rows"),
                 "{name}: {}",
                 &stderr[stderr.len().saturating_sub(2000)..]
-            );
-            let limit = 10.0 * size + 50e6;
-            assert!(
-                (peak_bytes as f64) < limit,
-                "{args:?}: peak {peak_bytes} bytes for a manifest of {size} (limit {limit})"
             );
         }
     }
