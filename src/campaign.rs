@@ -484,7 +484,11 @@ impl Manifest {
     /// `second` (`run.csv` for both `A/run.csv` and `B/run.csv`).
     pub fn ambiguous_row(&self, row: usize, first: &str, second: &str) -> Error {
         let named = self.file_of(row);
-        let expected = if named == first || named == second {
+        let expected = if first == second {
+            format!(
+                "a row naming one run file, but two different files (different bytes) are named {first}; give them different names, each with its own row"
+            )
+        } else if named == first || named == second {
             let other = if named == first { second } else { first };
             format!(
                 "a row naming one run file: it names {named}, but {other} has the same name in another folder and would be given this row's values; give {other} its own row, named as it is given to the campaign"

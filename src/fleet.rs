@@ -395,14 +395,17 @@ impl CampaignBuilder {
                 let Some((earlier_row, earlier_exact)) = *earlier else {
                     continue;
                 };
-                if earlier_row != row || (exact && earlier_exact) {
+                if earlier_row != row {
                     continue;
                 }
+                // A file named as the row names it keeps the row from one
+                // that only shares its last component; two files of one
+                // name (the page's, from two folders) both lose it.
                 let other = &self.files[k].0;
-                if !exact && refused.is_none() {
+                if !(exact && !earlier_exact) && refused.is_none() {
                     refused = Some(manifest.ambiguous_row(row, other, name));
                 }
-                if !earlier_exact && self.files[k].2.is_ok() {
+                if !(earlier_exact && !exact) && self.files[k].2.is_ok() {
                     self.files[k].2 = Err(manifest.ambiguous_row(row, other, name));
                 }
             }
@@ -908,6 +911,38 @@ mod tests {
             t.column("serial").unwrap().values,
             Values::Text(vec![Some("@SUM(A1)".into()), Some("-12".into())])
         );
+    }
+
+    #[test]
+    fn one_manifest_row_for_two_different_files_of_one_name_gives_neither_its_values() {
+        // The page's files carry their names only: run.csv from two folders.
+        let run = |seed: u64| {
+            crate::simulate::simulate(&crate::simulate::SimulationSpec {
+                revolutions: 3000,
+                seed,
+                ..crate::simulate::SimulationSpec::paper_like(2)
+            })
+            .to_csv()
+        };
+        let (a, b) = (run(1), run(2));
+        let manifest =
+            crate::campaign::read_manifest("m.csv", b"file,serial\nrun.csv,G1\n").unwrap();
+        let mut builder = CampaignBuilder::new(
+            Settings::default(),
+            ColumnMapping::default(),
+            Some(manifest),
+        );
+        for bytes in [&a, &b] {
+            let record = InputFile::of("run.csv", bytes.as_bytes());
+            builder.add("run.csv", Ok(bytes.as_bytes()), Some(record));
+        }
+        let c = builder.campaign();
+        assert!(c.runs.is_empty(), "{:?}", c.runs);
+        assert_eq!(c.errors.len(), 2, "{:?}", c.errors);
+        for e in &c.errors {
+            assert_eq!((e.file.as_str(), e.line), ("m.csv", Some(2)), "{e}");
+            assert!(e.expected.contains("two different files"), "{e}");
+        }
     }
 
     #[test]
