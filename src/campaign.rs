@@ -639,43 +639,48 @@ fn manifest_csv(manifest: &mut Manifest, text: &str) -> Result<()> {
             format!("a CSV manifest with the same number of fields on every row ({e})"),
         )
     };
-    // As written (for messages) and normalised (to recognise them).
-    let written: Vec<String> = reader
-        .headers()
-        .map_err(syntax)?
-        .iter()
-        .map(|h| h.trim().to_string())
-        .collect();
-    let headers: Vec<String> = written.iter().map(|h| normalized_key(h)).collect();
-    let keys: Vec<Option<Key>> = headers.iter().map(|h| key_of(h)).collect();
     let header_line = reader
         .headers()
         .map_err(syntax)?
         .position()
         .map_or(1, |p| p.line());
-    // Two columns of one value: the later would win without a word (the
-    // file is the first column naming it, as `file` before `run`, unless
-    // both are spelt alike).
-    for k in 0..keys.len() {
-        let clash = (0..k).find(|&j| match (keys[j], keys[k]) {
-            (Some(Key::Meta(a)), Some(Key::Meta(b))) => a == b,
-            (Some(Key::File), Some(Key::File)) => headers[j] == headers[k],
-            _ => false,
-        });
-        if let (Some(j), Some(key)) = (clash, keys[k]) {
+    // The recognised columns, in order: index, what it gives, its name as
+    // written (for messages) and normalised (only these are kept: a header
+    // of a million other names costs no more than its record).
+    let mut columns: Vec<(usize, Key, String, String)> = Vec::new();
+    for (k, h) in reader.headers().map_err(syntax)?.iter().enumerate() {
+        let normalized = normalized_key(h);
+        let Some(key) = key_of(&normalized) else {
+            continue;
+        };
+        let written = h.trim().to_string();
+        // Two columns of one value: the later would win without a word
+        // (the file is the first column naming it, as `file` before `run`,
+        // unless both are spelt alike). A handful are recognised before
+        // one repeats another.
+        let clash = columns
+            .iter()
+            .find(|(_, other, _, other_normalized)| match (*other, key) {
+                (Key::Meta(a), Key::Meta(b)) => a == b,
+                (Key::File, Key::File) => *other_normalized == normalized,
+                _ => false,
+            });
+        if let Some((_, _, first, _)) = clash {
             return Err(Error::at_value(
                 ErrorKind::Columns,
                 name,
                 header_line,
-                &written[k],
-                &written[k],
-                same_key_expected(&written[j], &written[k], key),
+                &written,
+                &written,
+                same_key_expected(first, &written, key),
             ));
         }
+        columns.push((k, key, written, normalized));
     }
-    let file_column = keys
+    let file_column = columns
         .iter()
-        .position(|&k| k == Some(Key::File))
+        .find(|(_, key, _, _)| *key == Key::File)
+        .map(|(k, _, _, _)| *k)
         .ok_or_else(|| {
             Error::at_line(
                 ErrorKind::Columns,
@@ -704,14 +709,14 @@ fn manifest_csv(manifest: &mut Manifest, text: &str) -> Result<()> {
             ));
         }
         let mut meta = RunMeta::default();
-        for (k, value) in record.iter().enumerate() {
-            if let Some(Key::Meta(field)) = keys[k] {
+        for (k, key, written, _) in &columns {
+            if let (Key::Meta(field), Some(value)) = (key, record.get(*k)) {
                 let place = Place {
                     file: name,
                     line,
-                    column: written[k].clone(),
+                    column: written.clone(),
                 };
-                meta.set(field, value, &place)?;
+                meta.set(*field, value, &place)?;
             }
         }
         manifest.push(file, line, meta);
