@@ -402,10 +402,12 @@ impl CampaignBuilder {
                 // that only shares its last component; two files of one
                 // name (the page's, from two folders) both lose it.
                 let other = &self.files[k].0;
-                if !(exact && !earlier_exact) && refused.is_none() {
+                let keeps_row = exact && !earlier_exact;
+                let earlier_keeps_row = earlier_exact && !exact;
+                if !keeps_row && refused.is_none() {
                     refused = Some(manifest.ambiguous_row(row, other, name));
                 }
-                if !(earlier_exact && !exact) && self.files[k].2.is_ok() {
+                if !earlier_keeps_row && self.files[k].2.is_ok() {
                     self.files[k].2 = Err(manifest.ambiguous_row(row, other, name));
                 }
             }
