@@ -58,8 +58,8 @@ use crate::earth::{mean_rate_stderr_deg_h, vertical_earth_rate_deg_h};
 use crate::error::{Error, ErrorKind, Result};
 use crate::fit::StreamingQr;
 use crate::ingest::{
-    comment_key_value, meta_field_of as field_of, read_run, ColumnMapping, MetaField as Field,
-    RunForm,
+    comment_field, comment_key_value, meta_field_of as field_of, read_run, ColumnMapping,
+    MetaField as Field, RunForm,
 };
 use crate::pipeline::analyze_run_owned;
 use crate::settings::Settings;
@@ -135,12 +135,11 @@ impl RunMeta {
         if value.is_empty() {
             return Ok(());
         }
-        let number = |what: &str, ok: &dyn Fn(f64) -> bool| -> Result<f64> {
-            let token = value.split_whitespace().next().unwrap_or("");
-            match token.parse::<f64>() {
-                Ok(v) if v.is_finite() && ok(v) => Ok(v),
-                _ => Err(place.error(value, what)),
-            }
+        // Read with its unit (`140 °F`, `3.4907 rad/s`), or refused.
+        let number = || {
+            field
+                .number(value)
+                .ok_or_else(|| place.error(value, field.expected()))
         };
         match field {
             Field::Serial => self.serial = Some(value.to_string()),
@@ -152,18 +151,8 @@ impl RunMeta {
                 );
                 self.direction_source = Some(place.describe());
             }
-            Field::RateDegS => {
-                self.rate_deg_s = Some(number(
-                    "the turntable rate in deg/s, a number above 0, e.g. \"# rate_deg_s = 200\"",
-                    &|v| v > 0.0,
-                )?)
-            }
-            Field::SoakC => {
-                self.soak_c = Some(number(
-                    "the soak temperature in °C between −273.15 and 1000, e.g. \"# soak_c = 60\"",
-                    &|v| (-273.15..=1000.0).contains(&v),
-                )?)
-            }
+            Field::RateDegS => self.rate_deg_s = Some(number()?),
+            Field::SoakC => self.soak_c = Some(number()?),
         }
         Ok(())
     }
@@ -207,7 +196,7 @@ pub fn meta_of_comments(name: &str, bytes: &[u8]) -> Result<RunMeta> {
         let Some((key, value)) = comment_key_value(raw) else {
             continue;
         };
-        let Some(field) = field_of(&key) else {
+        let Some(field) = comment_field(&key, &value) else {
             continue;
         };
         if seen.contains(&field) {
@@ -217,7 +206,7 @@ pub fn meta_of_comments(name: &str, bytes: &[u8]) -> Result<RunMeta> {
         let place = Place {
             file: name,
             line: index as u64 + 1,
-            column: format!("# {key}"),
+            column: field.comment_key().to_string(),
         };
         meta.set(field, &value, &place)?;
     }
@@ -660,11 +649,7 @@ fn manifest_csv(manifest: &mut Manifest, text: &str) -> Result<()> {
         // one repeats another.
         let clash = columns
             .iter()
-            .find(|(_, other, _, other_normalized)| match (*other, key) {
-                (Key::Meta(a), Key::Meta(b)) => a == b,
-                (Key::File, Key::File) => *other_normalized == normalized,
-                _ => false,
-            });
+            .find(|(_, _, _, other_normalized)| *other_normalized == normalized);
         if let Some((_, _, first, _)) = clash {
             return Err(Error::at_value(
                 ErrorKind::Columns,
@@ -709,15 +694,38 @@ fn manifest_csv(manifest: &mut Manifest, text: &str) -> Result<()> {
             ));
         }
         let mut meta = RunMeta::default();
-        for (k, key, written, _) in &columns {
-            if let (Key::Meta(field), Some(value)) = (key, record.get(*k)) {
-                let place = Place {
-                    file: name,
-                    line,
-                    column: written.clone(),
-                };
-                meta.set(*field, value, &place)?;
+        // Which column gave each field, for a second one giving it too.
+        let mut given_by: Vec<(Field, &str)> = Vec::new();
+        for (k, key, written, normalized) in &columns {
+            let (Key::Meta(_), Some(value)) = (key, record.get(*k)) else {
+                continue;
+            };
+            // A `dir` column of directories is no direction.
+            let Some(field) = comment_field(normalized, value) else {
+                continue;
+            };
+            if value.trim().is_empty() {
+                continue;
             }
+            // Two columns of one value in a row: the later would win
+            // without a word.
+            if let Some((_, first)) = given_by.iter().find(|(f, _)| *f == field) {
+                return Err(Error::at_value(
+                    ErrorKind::Columns,
+                    name,
+                    line,
+                    written,
+                    value,
+                    same_key_expected(first, written, Key::Meta(field)),
+                ));
+            }
+            given_by.push((field, written));
+            let place = Place {
+                file: name,
+                line,
+                column: written.clone(),
+            };
+            meta.set(field, value, &place)?;
         }
         manifest.push(file, line, meta);
     }
@@ -730,6 +738,7 @@ fn manifest_csv(manifest: &mut Manifest, text: &str) -> Result<()> {
 mod json {
     use super::{key_of, normalized_key, same_key_expected, Field, Key, Manifest, Place, RunMeta};
     use crate::error::{Error, ErrorKind, Result};
+    use crate::ingest::comment_field;
     use serde::de::{self, DeserializeSeed, Deserializer, MapAccess, SeqAccess, Visitor};
     use std::cell::RefCell;
     use std::collections::HashSet;
@@ -1197,9 +1206,17 @@ mod json {
             if !keys.insert(&key) {
                 return Err(repeated(state, &join(&path, &key), &key));
             }
-            match key_of(&normalized_key(&key)) {
+            let normalized = normalized_key(&key);
+            match key_of(&normalized) {
                 Some(which) => {
-                    if let Some((other, _, _)) = known.iter().find(|(_, w, _)| *w == which) {
+                    // One spelling twice (`serial`, `Serial`), or two names
+                    // of the file; two names of a field are told by their
+                    // values (a `dir` of directories is no direction).
+                    let clash = known.iter().find(|(other, w, _)| {
+                        normalized_key(other) == normalized
+                            || (*w == Key::File && which == Key::File)
+                    });
+                    if let Some((other, _, _)) = clash {
                         let expected = same_key_expected(other, &key, which);
                         return Err(stop(
                             state,
@@ -1234,6 +1251,7 @@ mod json {
         };
         let mut file = None;
         let mut meta = RunMeta::default();
+        let mut given_by: Vec<(Field, &str)> = Vec::new();
         for (key, which, value) in &known {
             let Some(text) = value.text() else {
                 continue;
@@ -1248,8 +1266,26 @@ mod json {
             }
             match which {
                 Key::File => file = Some(text),
-                Key::Meta(field) => {
-                    if let Err(e) = meta.set(*field, &text, &place_of(key)) {
+                Key::Meta(_) => {
+                    // A `dir` of directories is no direction.
+                    let Some(field) = comment_field(&normalized_key(key), &text) else {
+                        continue;
+                    };
+                    if text.trim().is_empty() {
+                        continue;
+                    }
+                    if let Some((_, first)) = given_by.iter().find(|(f, _)| *f == field) {
+                        let expected = same_key_expected(first, key, Key::Meta(field));
+                        return Err(stop(
+                            state,
+                            Problem::Repeated {
+                                path: join(&path, key),
+                                expected,
+                            },
+                        ));
+                    }
+                    given_by.push((field, key));
+                    if let Err(e) = meta.set(field, &text, &place_of(key)) {
                         return Err(stop(state, Problem::Done(e)));
                     }
                 }

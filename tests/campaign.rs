@@ -698,11 +698,23 @@ fn a_manifest_key_given_twice_is_refused_naming_it_and_its_line() {
             format!("[{{\"file\": \"{file}\", \"soak_c\": 20, \"Soak C\": 60}}]\n"),
             vec!["line 1", "\"soak_c\"", "\"Soak C\"", "soak_c"],
         ),
-        // Two columns of one value in a CSV manifest.
+        // Two names of one value.
+        (
+            "aliases.json",
+            format!("[{{\"file\": \"{file}\", \"sn\": \"G2\", \"serial\": \"G1\"}}]\n"),
+            vec!["line 1", "runs[0].sn", "\"serial\" and \"sn\""],
+        ),
+        // Two columns of one value in a CSV manifest, in a row giving both.
         (
             "columns.csv",
-            format!("file,serial,sn\n{file},G1,G2\n"),
-            vec!["line 1", "\"serial\"", "\"sn\""],
+            format!("file,serial,sn\n{file},,G1\n{file}x,G2,G3\n"),
+            vec!["line 3", "\"serial\"", "\"sn\""],
+        ),
+        // One column twice.
+        (
+            "spelt_twice.csv",
+            format!("file,Soak_C,soak c\n{file},20,20\n"),
+            vec!["line 1", "\"Soak_C\"", "\"soak c\""],
         ),
     ];
     for (name, text, words) in cases {
@@ -716,6 +728,15 @@ fn a_manifest_key_given_twice_is_refused_naming_it_and_its_line() {
             assert!(stderr.contains(word), "{name}: lacks {word:?}: {stderr}");
         }
     }
+    // A `dir` column of folders beside the direction: no second direction.
+    let manifest = dir.join("dir.csv");
+    std::fs::write(
+        &manifest,
+        format!("file,dir,direction,serial\n{file},/data/2026/run1,cw,G1\n"),
+    )
+    .unwrap();
+    let out = run(&["campaign", "--manifest", manifest.to_str().unwrap(), file]);
+    assert!(out.status.success(), "{}", stderr_of(&out));
     // Keys given once each, the same manifest otherwise: accepted.
     let manifest = dir.join("once.json");
     std::fs::write(
