@@ -1299,11 +1299,11 @@ fn manifest_values_are_read_with_their_unit() {
         b"file,soak_c,rate_deg_s,dir\na.csv,140 \xc2\xb0F,4.2454 rad/s,/data/a\nb.csv,60,200,ccw\n",
     )
     .unwrap();
-    let a = &m.entries[0].meta;
+    let a = m.entry(0).meta;
     assert!((a.soak_c.unwrap() - 60.0).abs() < 1e-9);
     assert!((a.rate_deg_s.unwrap() - 4.2454 * 180.0 / std::f64::consts::PI).abs() < 1e-9);
     assert_eq!(a.direction, None);
-    assert!(m.entries[1].meta.direction.is_some());
+    assert!(m.entry(1).meta.direction.is_some());
     let e = read_manifest("m.csv", b"file,soak_c\na.csv,60 parsecs\n").unwrap_err();
     assert_eq!(
         (e.line, e.column.as_deref()),
