@@ -157,24 +157,28 @@ impl Table {
     }
 
     /// The table as CSV (a header, one line per row; numbers in full
-    /// precision, null empty).
+    /// precision, null empty). Every text cell goes through
+    /// [`crate::format::csv_text_cell`] (a serial `=HYPERLINK(…)` is
+    /// written `"'=HYPERLINK(…)"`, never a formula); numbers and booleans
+    /// are written as they are.
     pub fn to_csv(&self) -> String {
+        use crate::format::csv_text_cell;
         let mut out = String::new();
-        let quote = |t: &str| {
-            if t.contains([',', '"', '\n', '\r']) {
-                format!("\"{}\"", t.replace('"', "\"\""))
-            } else {
-                t.to_string()
-            }
-        };
-        let header: Vec<String> = self.columns.iter().map(|c| quote(&c.name)).collect();
+        let header: Vec<String> = self
+            .columns
+            .iter()
+            .map(|c| csv_text_cell(&c.name).into_owned())
+            .collect();
         out.push_str(&header.join(","));
         out.push('\n');
         for k in 0..self.rows {
             let row: Vec<String> = self
                 .columns
                 .iter()
-                .map(|c| quote(&c.values.text(k)))
+                .map(|c| match &c.values {
+                    Values::Text(v) => csv_text_cell(v[k].as_deref().unwrap_or("")).into_owned(),
+                    other => other.text(k),
+                })
                 .collect();
             out.push_str(&row.join(","));
             out.push('\n');
@@ -328,6 +332,9 @@ pub struct CampaignBuilder {
     mapping: ColumnMapping,
     manifest: Option<Manifest>,
     files: Vec<GatheredFile>,
+    /// Of each file, the manifest row it was given and whether by its
+    /// whole name (else by its last component).
+    rows: Vec<Option<(usize, bool)>>,
 }
 
 /// One file given to a [`CampaignBuilder`]: its name, the file (kept for
@@ -345,6 +352,7 @@ impl CampaignBuilder {
             mapping,
             manifest,
             files: Vec::new(),
+            rows: Vec::new(),
         }
     }
 
@@ -356,11 +364,12 @@ impl CampaignBuilder {
         bytes: std::result::Result<&[u8], Error>,
         record: Option<InputFile>,
     ) -> Option<&Error> {
-        let given = self
-            .manifest
-            .as_ref()
-            .and_then(|m| m.entry_for(name))
-            .map(|e| e.meta.clone());
+        let matched = self.manifest.as_ref().map(|m| m.match_file(name));
+        let (given, row, mut refused) = match matched {
+            Some(Ok(Some(m))) => (Some(m.entry.meta), Some((m.row, m.exact)), None),
+            Some(Err(e)) => (None, None, Some(e)),
+            None | Some(Ok(None)) => (None, None, None),
+        };
         // The same file twice would be pooled as two independent runs (a
         // run-to-run σ of 0 and a scale factor known to 1e-21).
         let same = record.as_ref().and_then(|r| {
@@ -377,14 +386,44 @@ impl CampaignBuilder {
                 "counted",
             )
         });
+        // One row matched by two files (`run.csv` by `A/run.csv` and
+        // `B/run.csv`) describes neither for sure: each file it matched by
+        // its last component alone is refused, naming both.
+        let row = row.filter(|_| duplicate.is_none());
+        if let (Some((row, exact)), Some(manifest)) = (row, &self.manifest) {
+            for (k, earlier) in self.rows.iter().enumerate() {
+                let Some((earlier_row, earlier_exact)) = *earlier else {
+                    continue;
+                };
+                if earlier_row != row {
+                    continue;
+                }
+                // A file named as the row names it keeps the row from one
+                // that only shares its last component; two files of one
+                // name (the page's, from two folders) both lose it.
+                let other = &self.files[k].0;
+                let keeps_row = exact && !earlier_exact;
+                let earlier_keeps_row = earlier_exact && !exact;
+                if !keeps_row && refused.is_none() {
+                    refused = Some(manifest.ambiguous_row(row, other, name));
+                }
+                if !earlier_keeps_row && self.files[k].2.is_ok() {
+                    self.files[k].2 = Err(manifest.ambiguous_row(row, other, name));
+                }
+            }
+        }
         let outcome = match duplicate {
             Some(e) => Err(e),
-            None => bytes,
+            None => bytes.and_then(|b| match refused {
+                Some(e) => Err(e),
+                None => Ok(b),
+            }),
         }
         .and_then(|b| campaign_file(name, b, given.as_ref(), &self.mapping, &self.settings))
         // The report is kept, the analysis (its series) freed.
         .map(|(run, analysis)| (run, RunReport::from(&analysis)));
         self.files.push((name.to_string(), record, outcome));
+        self.rows.push(row);
         self.files.last().and_then(|(_, _, o)| o.as_ref().err())
     }
 
@@ -634,6 +673,17 @@ pub fn campaign_text(c: &Campaign) -> String {
             out.push_str(&format!("  {f}\n"));
         }
     }
+    let file_notes: Vec<(&str, &String)> = c
+        .runs
+        .iter()
+        .flat_map(|r| r.notes[..r.file_notes].iter().map(|n| (r.name.as_str(), n)))
+        .collect();
+    if !file_notes.is_empty() {
+        out.push_str("\nNotes on the files:\n");
+        for (file, note) in file_notes {
+            out.push_str(&format!("  {file}: {note}\n"));
+        }
+    }
     for e in &c.errors {
         out.push_str(&format!("\nerror: {e}"));
     }
@@ -789,6 +839,22 @@ pub fn campaign_html(c: &Campaign, provenance: &Provenance) -> String {
             r.scale_factor_error_ppm.map(|e| sig(e, 4)).unwrap_or_else(|| "–".into()));
     }
     h.push_str("</table>");
+    let file_notes: Vec<String> = c
+        .runs
+        .iter()
+        .flat_map(|r| {
+            r.notes[..r.file_notes]
+                .iter()
+                .map(|n| format!("<li>{}: {}</li>", escape(&r.name), escape(n)))
+        })
+        .collect();
+    if !file_notes.is_empty() {
+        let _ = write!(
+            h,
+            "<h2>Notes on the files</h2><ul>{}</ul>",
+            file_notes.concat()
+        );
+    }
     crate::html::error_list(&mut h, "Errors", &c.errors);
     h.push_str("</body></html>\n");
     h
@@ -821,6 +887,125 @@ mod tests {
             Values::Text(vec![None, Some("x".into()), None])
         );
         assert_eq!(t.to_csv(), "a,b\n1e0,\n2e0,x\nthree,\n");
+    }
+
+    #[test]
+    fn csv_text_cells_never_reach_a_spreadsheet_as_formulas() {
+        let mut t = Table::default();
+        t.push_row(vec![
+            (
+                "file".into(),
+                Cell::Text("=HYPERLINK(\"http://e.x\",\"open\")".into()),
+            ),
+            ("serial".into(), Cell::Text("@SUM(A1)".into())),
+            ("operator".into(), Cell::Text("+cmd".into())),
+            ("notes".into(), Cell::Text("-x; \ty".into())),
+            ("value".into(), Cell::Float(-0.5)),
+            ("count".into(), Cell::Int(-3)),
+        ]);
+        t.push_row(vec![
+            ("file".into(), Cell::Text("\tTAB".into())),
+            ("serial".into(), Cell::Text("-12".into())),
+            ("operator".into(), Cell::Text("\rCR".into())),
+            ("notes".into(), Cell::Text("ok".into())),
+        ]);
+        // Written by hand: a quote before each formula, the cell quoted;
+        // the numbers (and the serial that is a plain number) as they are.
+        assert_eq!(
+            t.to_csv(),
+            "file,serial,operator,notes,value,count\n\
+             \"'=HYPERLINK(\"\"http://e.x\"\",\"\"open\"\")\",\"'@SUM(A1)\",\"'+cmd\",\"'-x; \ty\",-5e-1,-3\n\
+             \"'\tTAB\",-12,\"'\rCR\",ok,,\n"
+        );
+        // The table itself (and so the Parquet file) keeps the raw text.
+        assert_eq!(
+            t.column("serial").unwrap().values,
+            Values::Text(vec![Some("@SUM(A1)".into()), Some("-12".into())])
+        );
+    }
+
+    #[test]
+    fn one_manifest_row_for_two_different_files_of_one_name_gives_neither_its_values() {
+        // The page's files carry their names only: run.csv from two folders.
+        let run = |seed: u64| {
+            crate::simulate::simulate(&crate::simulate::SimulationSpec {
+                revolutions: 3000,
+                seed,
+                ..crate::simulate::SimulationSpec::paper_like(2)
+            })
+            .to_csv()
+        };
+        let (a, b) = (run(1), run(2));
+        let manifest =
+            crate::campaign::read_manifest("m.csv", b"file,serial\nrun.csv,G1\n").unwrap();
+        let mut builder = CampaignBuilder::new(
+            Settings::default(),
+            ColumnMapping::default(),
+            Some(manifest),
+        );
+        for bytes in [&a, &b] {
+            let record = InputFile::of("run.csv", bytes.as_bytes());
+            builder.add("run.csv", Ok(bytes.as_bytes()), Some(record));
+        }
+        let c = builder.campaign();
+        assert!(c.runs.is_empty(), "{:?}", c.runs);
+        assert_eq!(c.errors.len(), 2, "{:?}", c.errors);
+        for e in &c.errors {
+            assert_eq!((e.file.as_str(), e.line), ("m.csv", Some(2)), "{e}");
+            assert!(e.expected.contains("two different files"), "{e}");
+        }
+    }
+
+    #[test]
+    fn the_campaigns_fleet_csv_neutralises_hostile_serials_operators_and_names() {
+        let csv = crate::simulate::simulate(&crate::simulate::SimulationSpec {
+            revolutions: 3000,
+            ..crate::simulate::SimulationSpec::paper_like(2)
+        })
+        .to_csv();
+        let name = "=HYPERLINK(\"http://e.x\",\"run\").csv";
+        let manifest = crate::campaign::read_manifest(
+            "m.csv",
+            format!(
+                "file,serial,turn_on\n\"{}\",@SUM(1+1),-1+1\n",
+                name.replace('"', "\"\"")
+            )
+            .as_bytes(),
+        )
+        .unwrap();
+        let mut builder = CampaignBuilder::new(
+            Settings::default(),
+            ColumnMapping::default(),
+            Some(manifest),
+        );
+        let record = InputFile::of(name, csv.as_bytes());
+        assert!(builder
+            .add(name, Ok(csv.as_bytes()), Some(record))
+            .is_none());
+        let provenance = Provenance::new(
+            "2026-12-24T00:00:00Z".into(),
+            &Settings::default(),
+            builder.inputs(),
+        )
+        .with_record(None, Some("+operator"));
+        let table = builder.fleet_table(&provenance);
+        let text = table.to_csv();
+        for raw in [",=HYPERLINK", ",@SUM", ",+operator", ",-1+1"] {
+            assert!(!text.contains(raw), "{raw} reaches the spreadsheet: {text}");
+        }
+        for guarded in [
+            "\"'=HYPERLINK(\"\"http://e.x\"\"",
+            "\"'@SUM(1+1)\"",
+            "\"'+operator\"",
+            "\"'-1+1\"",
+        ] {
+            assert!(text.contains(guarded), "lacks {guarded}: {text}");
+        }
+        // The Parquet file's table keeps them as given.
+        let Some(Values::Text(serials)) = table.column("serial").map(|c| c.values.clone()) else {
+            panic!("no serial column");
+        };
+        assert_eq!(serials, [Some("@SUM(1+1)".to_string())]);
     }
 
     #[test]

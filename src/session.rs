@@ -1029,7 +1029,12 @@ impl Session {
         let mut out: String = record
             .text
             .iter()
-            .map(|(k, v)| format!("# {k}: {}\n", v.replace(['\r', '\n'], " ")))
+            .map(|(k, v)| {
+                format!(
+                    "{}\n",
+                    crate::format::csv_comment_line(&format!("# {k}: {v}"))
+                )
+            })
             .collect();
         out.push_str(&cursor.header(self.analysis(id)?));
         Some(out)
@@ -1360,6 +1365,36 @@ mod tests {
         );
         let view = session.run_view(agree).unwrap();
         assert!(!view.warnings.iter().any(|w| w.contains("Hausman")));
+    }
+
+    #[test]
+    fn the_series_csvs_provenance_lines_carry_no_formula() {
+        let mut session = Session::new();
+        session.set_record(Some("@SUM(1)"), Some("-2+3"));
+        let name = "x,=HYPERLINK(\"http://e.x\");+1.csv";
+        let id = session.add_file(name, csv(&SimulationSpec::paper_like(1)));
+        let text = session.series_csv(id, "2026-01-01T00:00:00Z").unwrap();
+        let head: Vec<&str> = text.lines().take_while(|l| l.starts_with('#')).collect();
+        let source = head.iter().find(|l| l.starts_with("# Source: ")).unwrap();
+        // Split as a spreadsheet would, every part after the first begins
+        // with a quote where it would have been a formula.
+        assert!(
+            source.starts_with("# Source: x,'=HYPERLINK(\"http://e.x\");'+1.csv ("),
+            "{source}"
+        );
+        for line in &head {
+            for part in line.split([',', ';', '\t']).skip(1) {
+                let part = part.trim_start_matches([' ', '"']);
+                assert!(
+                    !part.starts_with(['=', '+', '-', '@']),
+                    "{part:?} of {line:?}"
+                );
+            }
+        }
+        assert!(
+            head.iter().any(|l| l.starts_with("# Author: -2+3")),
+            "{head:?}"
+        );
     }
 
     #[test]
