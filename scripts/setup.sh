@@ -24,7 +24,7 @@ if [ ! -x node_modules/.bin/wasm-opt ] || [ ! -d node_modules/playwright-core ] 
 fi
 
 if [ "$what" = "test" ]; then
-  # pyarrow: the independent Parquet reader of tests/campaign.rs; duckdb: the README's query.
+  # pyarrow: the independent Parquet reader of tests/campaign.rs; duckdb: the query in docs/CAMPAIGNS.md.
   if ! python3 -c "import pyarrow, duckdb" 2>/dev/null; then
     echo "setup: installing pyarrow and duckdb (pip)"
     python3 -m pip install --quiet pyarrow duckdb 2>/dev/null \

@@ -1422,7 +1422,7 @@ pub enum MetaField {
 }
 
 impl MetaField {
-    /// The comment key as the README writes it.
+    /// The comment key as the docs write it.
     pub(crate) fn comment_key(self) -> &'static str {
         match self {
             MetaField::Serial => "# serial",

@@ -676,7 +676,7 @@ pub const ESTIMATOR_CHECK_Z: f64 = 2.575_829_303_548_901;
 /// small for this run: on runs whose exponential decays early (1/α ≈ 1000
 /// s) the least squares of Θ sometimes takes part of the angle random walk
 /// for the exponential, lands at a third of the true α and reports an
-/// interval that excludes it (README, "Two estimators").
+/// interval that excludes it (docs/METHODS.md, "Two estimators").
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct EstimatorCheck {
     /// (ln α̂_paper − ln α̂_ML) / √(σ²_paper − σ²_ML), with the relative

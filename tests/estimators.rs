@@ -1,5 +1,5 @@
 //! The two estimates of the ΔSFC terms in the report: the paper's least
-//! squares and maximum likelihood of the increments (README, "Two
+//! squares and maximum likelihood of the increments (docs/METHODS.md, "Two
 //! estimators"). Each run carries both; `--estimator ml` (the `estimator`
 //! setting) moves the maximum-likelihood one to the top; a run whose noise
 //! is not white angle noise + angle random walk is said to be one.
@@ -131,7 +131,7 @@ fn a_run_the_noise_model_does_not_describe_is_said_to_be_one() {
     );
 }
 
-/// The estimator study's run with 1/α = 1000 s (docs: README, "Two
+/// The estimator study's run with 1/α = 1000 s (docs/METHODS.md, "Two
 /// estimators"), seed `seed`.
 fn fast_decay(seed: u64) -> SimulationSpec {
     let mut spec = SimulationSpec::paper_like(seed);
@@ -208,7 +208,7 @@ fn the_estimator_check_warns_where_the_paper_intervals_miss() {
     // quantities warns on about 2% of runs (5% in the 200-run study);
     // runs with 1/α = 1000 s: the warned runs are those whose paper
     // intervals of α miss (39% coverage on the warned against 98% on the
-    // others in the 200-run study, README).
+    // others in the 200-run study, docs/METHODS.md).
     let tally = |spec: &dyn Fn(u64) -> SimulationSpec| {
         let (mut warned, mut covered_warned, mut covered_others) = (0, 0, 0);
         for seed in 1000..1030 {

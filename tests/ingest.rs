@@ -1265,7 +1265,7 @@ fn campaign_comment_values_are_read_with_their_unit_or_refused_at_their_line() {
         assert!((got - want).abs() < 1e-5, "{rate}: {got}");
     }
     // Text after the number that is no unit: refused at the line, naming
-    // the key as the README writes it (not "# soakc").
+    // the key as the docs write it (not "# soakc").
     for (line, key, value) in [
         ("# soak_c = 60 mV", "# soak_c", "60 mV"),
         ("# soak = 60 approx", "# soak_c", "60 approx"),

@@ -1,5 +1,5 @@
 //! Fast Monte Carlo check of the 95% intervals and the verdicts (the full
-//! study is `rlg-sfc validate --runs 200`; its figures are in the README).
+//! study is `rlg-sfc validate --runs 200`; its figures are in docs/METHODS.md).
 //!
 //! With 27 runs the binomial spread of a 95% coverage is ±4%, so the bands
 //! here are loose: they catch an interval that is badly wrong (as the naive

@@ -11,7 +11,7 @@
 //! walks and three durations, 200 seeds each. The spread
 //! of 200 estimates has a relative standard error of about 1/√400 = 5%,
 //! so the 15% tolerance is three of them; the estimator's efficiency on
-//! such runs is 0.85–1.13 (README, "Two estimators"), a σ ratio of
+//! such runs is 0.85–1.13 (docs/METHODS.md, "Two estimators"), a σ ratio of
 //! 0.92–1.06.
 
 use rlg_sfc::pipeline::analyze_run_owned;

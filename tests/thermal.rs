@@ -194,7 +194,7 @@ fn thermal_saved_model_round_trip_and_refusals() {
     assert!(SavedModel::from_json("unknown.json", &unknown.to_string()).is_err());
 }
 
-/// A small version of `rlg-sfc validate --thermal-only` (README: 200 runs
+/// A small version of `rlg-sfc validate --thermal-only` (docs/THERMAL.md: 200 runs
 /// each): the intervals hold the truth about 95% of the time (loose band
 /// for 27 runs: at least 22).
 #[test]
