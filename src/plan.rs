@@ -463,8 +463,8 @@ fn predictions_at(basis: &PlanBasis, revolutions: &[usize]) -> Vec<Prediction> {
     for (alpha, dsfc2) in basis.corners() {
         let bounds = bounds_along(basis, alpha, dsfc2, revolutions);
         for ((p, b), &n) in out.iter_mut().zip(bounds).zip(revolutions) {
-            for k in 0..6 {
-                p.sd[k] = p.sd[k].max(b[k]);
+            for (max, v) in p.sd.iter_mut().zip(b) {
+                *max = max.max(v);
             }
             let alpha_sd = b[Term::Alpha.index()];
             p.alpha_identifiable &= identifiable(basis, n, alpha, alpha_sd);

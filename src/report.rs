@@ -1036,28 +1036,6 @@ fn series_temperature(a: &RunAnalysis) -> Option<&[f64]> {
         .filter(|t| t.len() == a.revolutions())
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn significant_digits() {
-        assert_eq!(sig(4.8123e-4, 4), "0.0004812");
-        assert_eq!(sig(4.8123e-5, 4), "4.812e-5");
-        assert_eq!(sig(2083.33, 4), "2083");
-        assert_eq!(sig(-0.014612, 3), "-0.0146");
-        assert_eq!(sig(0.0, 3), "0");
-    }
-
-    #[test]
-    fn spread_uses_n_minus_one() {
-        let s = Spread::of(&[1.0, 2.0, 3.0]).unwrap();
-        assert_eq!(s.mean, 2.0);
-        assert_eq!(s.std, Some(1.0));
-        assert_eq!((s.min, s.max), (1.0, 3.0));
-    }
-}
-
 /// A plan as text: the basis, the predicted σ of each term against the
 /// duration, and the recommended duration.
 pub fn plan_text(p: &crate::plan::Plan) -> String {
@@ -1158,4 +1136,26 @@ pub fn plan_text(p: &crate::plan::Plan) -> String {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn significant_digits() {
+        assert_eq!(sig(4.8123e-4, 4), "0.0004812");
+        assert_eq!(sig(4.8123e-5, 4), "4.812e-5");
+        assert_eq!(sig(2083.33, 4), "2083");
+        assert_eq!(sig(-0.014612, 3), "-0.0146");
+        assert_eq!(sig(0.0, 3), "0");
+    }
+
+    #[test]
+    fn spread_uses_n_minus_one() {
+        let s = Spread::of(&[1.0, 2.0, 3.0]).unwrap();
+        assert_eq!(s.mean, 2.0);
+        assert_eq!(s.std, Some(1.0));
+        assert_eq!((s.min, s.max), (1.0, 3.0));
+    }
 }

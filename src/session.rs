@@ -1213,6 +1213,132 @@ fn fit_warning(a: &RunAnalysis) -> Option<String> {
     fit_status_problem(a.fit4.status).map(str::to_string)
 }
 
+/// The "Plan the next run" panel of a run: the recommended duration in
+/// words, or why there is none, and the figure's text alternative.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PlanView {
+    /// The plan could be made (the figure is drawn).
+    pub ok: bool,
+    /// What the plan says, in a sentence or two.
+    pub text: String,
+    /// Which input field a problem belongs to (a term key), if any.
+    pub field: Option<String>,
+    pub recommended_h: Option<f64>,
+    pub limited_by: Option<String>,
+    pub identifiable_from_h: Option<f64>,
+    pub run_duration_h: Option<f64>,
+    /// The figure's text alternative.
+    pub figure_label: String,
+}
+
+impl PlanView {
+    fn problem(text: String, field: Option<String>) -> PlanView {
+        PlanView {
+            ok: false,
+            text,
+            field,
+            recommended_h: None,
+            limited_by: None,
+            identifiable_from_h: None,
+            run_duration_h: None,
+            figure_label: String::new(),
+        }
+    }
+}
+
+impl Session {
+    /// The plan of the next run from run `id`, for the page's figure
+    /// ([`crate::plan::figure_durations_h`]); targets as typed, `(key,
+    /// text)`, empty texts skipped. `Err((message, field))`.
+    pub fn plan(
+        &self,
+        id: u32,
+        targets: &[(String, String)],
+    ) -> Result<crate::plan::Plan, (String, Option<String>)> {
+        use crate::plan::{basis_of_run, figure_durations_h, plan, PlanBasis, Target};
+        let a = self
+            .analysis(id)
+            .ok_or_else(|| ("no analysed run is selected".to_string(), None))?;
+        let mut parsed = Vec::new();
+        for (key, text) in targets {
+            let text = text.trim();
+            if text.is_empty() {
+                continue;
+            }
+            let t = Target::parse(&format!("{key}={text}")).map_err(|e| (e, Some(key.clone())))?;
+            parsed.push(t);
+        }
+        let inputs = basis_of_run(a).map_err(|why| {
+            (
+                format!("This run cannot be the basis of a plan: {why}."),
+                None,
+            )
+        })?;
+        let basis = PlanBasis::new(inputs).map_err(|e| (e.to_string(), None))?;
+        Ok(plan(basis, &figure_durations_h(), &parsed))
+    }
+
+    /// The panel's words for [`Session::plan`].
+    pub fn plan_view(&self, id: u32, targets: &[(String, String)]) -> PlanView {
+        let p = match self.plan(id, targets) {
+            Ok(p) => p,
+            Err((text, field)) => return PlanView::problem(text, field),
+        };
+        let identifiable = match p.identifiable_from_h {
+            Some(h) => format!("α is identifiable from a run of {} h on.", sig(h, 2)),
+            None => format!(
+                "α is not identifiable in a run of up to {} h.",
+                crate::plan::PLAN_RANGE_H.1
+            ),
+        };
+        let this_run = p
+            .basis
+            .run_duration_h
+            .map(|h| format!(" This run: {} h.", sig(h, 3)))
+            .unwrap_or_default();
+        let recommendation = match &p.recommended {
+            None => {
+                "Give the largest σ you accept for a term to get the shortest run that meets it."
+                    .to_string()
+            }
+            Some(r) => match (r.duration_h, r.limited_by) {
+                (Some(h), Some(limit)) => format!(
+                    "Recommended: a run of {} h, limited by {}.",
+                    sig(h, 3),
+                    crate::terms::Term::from_key(limit).map_or(limit, |t| t.label())
+                ),
+                (_, limit) => format!(
+                    "No run of up to {} h meets the targets{}.",
+                    crate::plan::PLAN_RANGE_H.1,
+                    limit
+                        .and_then(crate::terms::Term::from_key)
+                        .map(|t| format!(" (not met: {})", t.label()))
+                        .unwrap_or_default()
+                ),
+            },
+        };
+        let terms: Vec<&str> = crate::plot::plan_figure_terms(&p)
+            .iter()
+            .map(|t| t.label())
+            .collect();
+        PlanView {
+            ok: true,
+            text: format!("{recommendation} {identifiable}{this_run}"),
+            field: None,
+            recommended_h: p.recommended.as_ref().and_then(|r| r.duration_h),
+            limited_by: p.recommended.as_ref().and_then(|r| r.limited_by).map(str::to_string),
+            identifiable_from_h: p.identifiable_from_h,
+            run_duration_h: p.basis.run_duration_h,
+            figure_label: format!(
+                "Predicted standard deviation of {} against the run's duration from {} to {} h (log axes). {recommendation}",
+                terms.join(", "),
+                crate::plan::PLAN_RANGE_H.0,
+                crate::plan::PLAN_RANGE_H.1
+            ),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1558,131 +1684,5 @@ mod tests {
         let entry = session.entries.iter().find(|e| e.id == id).unwrap();
         assert!(entry.outcome.is_err());
         assert_eq!(entry.run.as_ref().unwrap(), &as_read);
-    }
-}
-
-/// The "Plan the next run" panel of a run: the recommended duration in
-/// words, or why there is none, and the figure's text alternative.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct PlanView {
-    /// The plan could be made (the figure is drawn).
-    pub ok: bool,
-    /// What the plan says, in a sentence or two.
-    pub text: String,
-    /// Which input field a problem belongs to (a term key), if any.
-    pub field: Option<String>,
-    pub recommended_h: Option<f64>,
-    pub limited_by: Option<String>,
-    pub identifiable_from_h: Option<f64>,
-    pub run_duration_h: Option<f64>,
-    /// The figure's text alternative.
-    pub figure_label: String,
-}
-
-impl PlanView {
-    fn problem(text: String, field: Option<String>) -> PlanView {
-        PlanView {
-            ok: false,
-            text,
-            field,
-            recommended_h: None,
-            limited_by: None,
-            identifiable_from_h: None,
-            run_duration_h: None,
-            figure_label: String::new(),
-        }
-    }
-}
-
-impl Session {
-    /// The plan of the next run from run `id`, for the page's figure
-    /// ([`crate::plan::figure_durations_h`]); targets as typed, `(key,
-    /// text)`, empty texts skipped. `Err((message, field))`.
-    pub fn plan(
-        &self,
-        id: u32,
-        targets: &[(String, String)],
-    ) -> Result<crate::plan::Plan, (String, Option<String>)> {
-        use crate::plan::{basis_of_run, figure_durations_h, plan, PlanBasis, Target};
-        let a = self
-            .analysis(id)
-            .ok_or_else(|| ("no analysed run is selected".to_string(), None))?;
-        let mut parsed = Vec::new();
-        for (key, text) in targets {
-            let text = text.trim();
-            if text.is_empty() {
-                continue;
-            }
-            let t = Target::parse(&format!("{key}={text}")).map_err(|e| (e, Some(key.clone())))?;
-            parsed.push(t);
-        }
-        let inputs = basis_of_run(a).map_err(|why| {
-            (
-                format!("This run cannot be the basis of a plan: {why}."),
-                None,
-            )
-        })?;
-        let basis = PlanBasis::new(inputs).map_err(|e| (e.to_string(), None))?;
-        Ok(plan(basis, &figure_durations_h(), &parsed))
-    }
-
-    /// The panel's words for [`Session::plan`].
-    pub fn plan_view(&self, id: u32, targets: &[(String, String)]) -> PlanView {
-        let p = match self.plan(id, targets) {
-            Ok(p) => p,
-            Err((text, field)) => return PlanView::problem(text, field),
-        };
-        let identifiable = match p.identifiable_from_h {
-            Some(h) => format!("α is identifiable from a run of {} h on.", sig(h, 2)),
-            None => format!(
-                "α is not identifiable in a run of up to {} h.",
-                crate::plan::PLAN_RANGE_H.1
-            ),
-        };
-        let this_run = p
-            .basis
-            .run_duration_h
-            .map(|h| format!(" This run: {} h.", sig(h, 3)))
-            .unwrap_or_default();
-        let recommendation = match &p.recommended {
-            None => {
-                "Give the largest σ you accept for a term to get the shortest run that meets it."
-                    .to_string()
-            }
-            Some(r) => match (r.duration_h, r.limited_by) {
-                (Some(h), Some(limit)) => format!(
-                    "Recommended: a run of {} h, limited by {}.",
-                    sig(h, 3),
-                    crate::terms::Term::from_key(limit).map_or(limit, |t| t.label())
-                ),
-                (_, limit) => format!(
-                    "No run of up to {} h meets the targets{}.",
-                    crate::plan::PLAN_RANGE_H.1,
-                    limit
-                        .and_then(crate::terms::Term::from_key)
-                        .map(|t| format!(" (not met: {})", t.label()))
-                        .unwrap_or_default()
-                ),
-            },
-        };
-        let terms: Vec<&str> = crate::plot::plan_figure_terms(&p)
-            .iter()
-            .map(|t| t.label())
-            .collect();
-        PlanView {
-            ok: true,
-            text: format!("{recommendation} {identifiable}{this_run}"),
-            field: None,
-            recommended_h: p.recommended.as_ref().and_then(|r| r.duration_h),
-            limited_by: p.recommended.as_ref().and_then(|r| r.limited_by).map(str::to_string),
-            identifiable_from_h: p.identifiable_from_h,
-            run_duration_h: p.basis.run_duration_h,
-            figure_label: format!(
-                "Predicted standard deviation of {} against the run's duration from {} to {} h (log axes). {recommendation}",
-                terms.join(", "),
-                crate::plan::PLAN_RANGE_H.0,
-                crate::plan::PLAN_RANGE_H.1
-            ),
-        }
     }
 }

@@ -202,28 +202,6 @@ pub fn analyse_so_far(
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_partial_last_line_waits_for_its_newline() {
-        let mut f = Follower::default();
-        assert_eq!(f.push(b"period_s,count\n1.48,2778"), 1);
-        assert_eq!(f.text(), b"period_s,count\n");
-        assert!(f.has_new_lines());
-        f.mark_updated();
-        assert_eq!(f.push(b"971"), 0);
-        assert!(!f.has_new_lines());
-        assert_eq!(f.push(b"\n1.48,2778970\n1.4"), 2);
-        assert_eq!(f.text(), b"period_s,count\n1.48,2778971\n1.48,2778970\n");
-        assert_eq!(f.bytes_read(), 44);
-        f.restart();
-        assert_eq!(f.text(), b"");
-        assert_eq!(f.bytes_read(), 0);
-    }
-}
-
 /// Coverage of the maximum-likelihood 95% intervals at the update where a
 /// watched run first meets its targets (optional stopping), beside their
 /// coverage at the same runs' full length.
@@ -305,4 +283,26 @@ pub fn stopping_study(
     }
     study.mean_stop_h = stop_h_sum / study.stopped.max(1) as f64;
     study
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_partial_last_line_waits_for_its_newline() {
+        let mut f = Follower::default();
+        assert_eq!(f.push(b"period_s,count\n1.48,2778"), 1);
+        assert_eq!(f.text(), b"period_s,count\n");
+        assert!(f.has_new_lines());
+        f.mark_updated();
+        assert_eq!(f.push(b"971"), 0);
+        assert!(!f.has_new_lines());
+        assert_eq!(f.push(b"\n1.48,2778970\n1.4"), 2);
+        assert_eq!(f.text(), b"period_s,count\n1.48,2778971\n1.48,2778970\n");
+        assert_eq!(f.bytes_read(), 44);
+        f.restart();
+        assert_eq!(f.text(), b"");
+        assert_eq!(f.bytes_read(), 0);
+    }
 }

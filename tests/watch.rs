@@ -304,18 +304,44 @@ fn coverage_at_the_stop() {
 fn plan_and_watch_never_write_over_their_input() {
     let dir = scratch("outputs");
     let run = dir.join("run.csv");
-    let csv = simulate(&SimulationSpec { revolutions: 400, ..SimulationSpec::paper_like(4) }).to_csv();
+    let csv = simulate(&SimulationSpec {
+        revolutions: 400,
+        ..SimulationSpec::paper_like(4)
+    })
+    .to_csv();
     std::fs::write(&run, &csv).unwrap();
     let out = Command::new(BIN)
-        .args(["plan", "--from", run.to_str().unwrap(), "--svg", run.to_str().unwrap()])
+        .args([
+            "plan",
+            "--from",
+            run.to_str().unwrap(),
+            "--svg",
+            run.to_str().unwrap(),
+        ])
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--svg"), "{}", String::from_utf8_lossy(&out.stderr));
-    for args in [vec!["plan", "--from", run.to_str().unwrap()], vec!["watch", run.to_str().unwrap()]] {
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("--svg"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for args in [
+        vec!["plan", "--from", run.to_str().unwrap()],
+        vec!["watch", run.to_str().unwrap()],
+    ] {
         let file = std::fs::OpenOptions::new().append(true).open(&run).unwrap();
-        let status = Command::new(BIN).args(&args).stdout(file).stderr(Stdio::null()).status().unwrap();
+        let status = Command::new(BIN)
+            .args(&args)
+            .stdout(file)
+            .stderr(Stdio::null())
+            .status()
+            .unwrap();
         assert_eq!(status.code(), Some(1), "{args:?}");
     }
-    assert_eq!(std::fs::read_to_string(&run).unwrap(), csv, "the run is as it was");
+    assert_eq!(
+        std::fs::read_to_string(&run).unwrap(),
+        csv,
+        "the run is as it was"
+    );
 }

@@ -147,8 +147,8 @@ fn draw_term<DB: DrawingBackend>(
             chart
                 .draw_series(DashedLineSeries::new(
                     segment,
-                    theme.px(6.0) as u32,
-                    theme.px(4.0) as u32,
+                    theme.px(6.0),
+                    theme.px(4.0),
                     line_style(theme.data, theme, 2.0),
                 ))
                 .map_err(err)?;

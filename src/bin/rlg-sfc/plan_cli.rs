@@ -114,7 +114,10 @@ pub fn plan_command(args: &PlanArgs, emit: impl Fn(&str)) -> ExitCode {
             .map_err(|e| e.to_string())
             .and_then(|svg| crate::output::write(path, svg).map_err(|e| e.to_string()));
         if let Err(e) = written {
-            say(&format!("error: cannot write {}: {e}", rlg_sfc::format::shown(&path.display().to_string())));
+            say(&format!(
+                "error: cannot write {}: {e}",
+                rlg_sfc::format::shown(&path.display().to_string())
+            ));
             return ExitCode::FAILURE;
         }
     }
