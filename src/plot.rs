@@ -1604,42 +1604,20 @@ pub fn draw_allan<DB: DrawingBackend>(
         .map(|(_, color, label)| line_entry(format!("{label} (95% intervals)"), *color))
         .collect();
     let rest = legend_band(area, &entries, theme, &mut layout)?;
-    let log_keys = |r: &std::ops::Range<f64>, n: usize| {
-        let coord: LogCoord<f64> = r.clone().log_scale().into();
-        coord.key_points(BoldPoints(n))
-    };
-    let (xk, yk) = (log_keys(&x, 8), log_keys(&y, 6));
-    let (xd, yd) = (tick_decimals(&xk, true), tick_decimals(&yk, true));
-    let font = theme.font(TICK_PT);
-    let y_area = yk
-        .iter()
-        .filter_map(|&v| rest.estimate_text_size(&tick_text(v, yd), &font).ok())
-        .map(|(w, _)| w)
-        .max()
-        .unwrap_or(0)
-        + theme.px(DESC_PT + 16.0);
-    let mut chart = ChartBuilder::on(&rest)
-        .margin(theme.px(8.0))
-        .margin_top(theme.px(4.0))
-        .x_label_area_size(theme.px(TICK_PT + DESC_PT + 16.0))
-        .y_label_area_size(y_area)
-        .build_cartesian_2d(x.log_scale(), y.clone().log_scale())
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .light_line_style(theme.background)
-        .bold_line_style(theme.grid)
-        .axis_style(theme.foreground)
-        .label_style(theme.font(TICK_PT))
-        .axis_desc_style(theme.font(DESC_PT))
-        .x_desc("averaging time τ (s)")
-        .y_desc("Allan deviation σ(τ) (deg/h)")
-        .x_labels(8)
-        .y_labels(6)
-        .x_label_formatter(&|v| tick_text(*v, xd))
-        .y_label_formatter(&|v| tick_text(*v, yd))
-        .draw()
-        .map_err(err)?;
+    let (mut chart, ticks) = log_log_chart(
+        &rest,
+        LogAxis {
+            range: x,
+            desc: "averaging time τ (s)",
+            labels: 8,
+        },
+        LogAxis {
+            range: y.clone(),
+            desc: "Allan deviation σ(τ) (deg/h)",
+            labels: 6,
+        },
+        theme,
+    )?;
     for (points, color, _) in curves {
         if points.is_empty() {
             continue;
@@ -1663,13 +1641,72 @@ pub fn draw_allan<DB: DrawingBackend>(
             ))
             .map_err(err)?;
     }
-    layout.push(
-        &chart,
-        false,
+    layout.push(&chart, false, ticks.0, ticks.1);
+    Ok(layout)
+}
+
+/// One log axis of [`log_log_chart`]: its range, description and the
+/// number of labels asked for.
+struct LogAxis<'a> {
+    range: std::ops::Range<f64>,
+    desc: &'a str,
+    labels: usize,
+}
+
+/// A chart with log x and y axes, its mesh drawn, the y label area as
+/// wide as its widest tick; returns the chart and the tick texts (x, y)
+/// for the layout.
+#[allow(clippy::type_complexity)]
+fn log_log_chart<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    x: LogAxis,
+    y: LogAxis,
+    theme: &Theme,
+) -> PlotResult<(
+    ChartContext<'a, DB, Cartesian2d<LogCoord<f64>, LogCoord<f64>>>,
+    (Vec<String>, Vec<String>),
+)> {
+    let log_keys = |r: &std::ops::Range<f64>, n: usize| {
+        let coord: LogCoord<f64> = r.clone().log_scale().into();
+        coord.key_points(BoldPoints(n))
+    };
+    let (xk, yk) = (log_keys(&x.range, x.labels), log_keys(&y.range, y.labels));
+    let (xd, yd) = (tick_decimals(&xk, true), tick_decimals(&yk, true));
+    let font = theme.font(TICK_PT);
+    let y_area = yk
+        .iter()
+        .filter_map(|&v| area.estimate_text_size(&tick_text(v, yd), &font).ok())
+        .map(|(w, _)| w)
+        .max()
+        .unwrap_or(0)
+        + theme.px(DESC_PT + 16.0);
+    let mut chart = ChartBuilder::on(area)
+        .margin(theme.px(8.0))
+        .margin_top(theme.px(4.0))
+        .x_label_area_size(theme.px(TICK_PT + DESC_PT + 16.0))
+        .y_label_area_size(y_area)
+        .build_cartesian_2d(x.range.log_scale(), y.range.log_scale())
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .light_line_style(theme.background)
+        .bold_line_style(theme.grid)
+        .axis_style(theme.foreground)
+        .label_style(theme.font(TICK_PT))
+        .axis_desc_style(theme.font(DESC_PT))
+        .x_desc(x.desc)
+        .y_desc(y.desc)
+        .x_labels(x.labels)
+        .y_labels(y.labels)
+        .x_label_formatter(&|v| tick_text(*v, xd))
+        .y_label_formatter(&|v| tick_text(*v, yd))
+        .draw()
+        .map_err(err)?;
+    let ticks = (
         xk.iter().map(|&v| tick_text(v, xd)).collect(),
         yk.iter().map(|&v| tick_text(v, yd)).collect(),
     );
-    Ok(layout)
+    Ok((chart, ticks))
 }
 
 /// Several runs: their ΔSFC(t) curves overlaid (left) and α, 1/α, ΔSFC0/1/2

@@ -3,12 +3,11 @@
 //! current run's duration and the recommended one marked.
 
 use super::{
-    err, legend_band, line_entry, line_style, palette, svg_area, tick_decimals, tick_text,
-    FigureLayout, PlotResult, Theme, DESC_PT, TICK_PT,
+    err, legend_band, line_entry, line_style, log_log_chart, palette, svg_area, FigureLayout,
+    LogAxis, PlotResult, Theme,
 };
 use crate::plan::{Plan, PLAN_RANGE_H};
 use crate::terms::Term;
-use plotters::coord::ranged1d::{BoldPoints, Ranged};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -89,42 +88,21 @@ fn draw_term<DB: DrawingBackend>(
     }
     let x = PLAN_RANGE_H.0..PLAN_RANGE_H.1;
     let y = (lo / 1.5)..(hi * 1.5);
-    let log_keys = |r: &std::ops::Range<f64>, n: usize| {
-        let coord: LogCoord<f64> = r.clone().log_scale().into();
-        coord.key_points(BoldPoints(n))
-    };
-    let (xk, yk) = (log_keys(&x, 12), log_keys(&y, 5));
-    let (xd, yd) = (tick_decimals(&xk, true), tick_decimals(&yk, true));
-    let font = theme.font(TICK_PT);
-    let y_area = yk
-        .iter()
-        .filter_map(|&v| area.estimate_text_size(&tick_text(v, yd), &font).ok())
-        .map(|(w, _)| w)
-        .max()
-        .unwrap_or(0)
-        + theme.px(DESC_PT + 16.0);
-    let mut chart = ChartBuilder::on(area)
-        .margin(theme.px(8.0))
-        .margin_top(theme.px(4.0))
-        .x_label_area_size(theme.px(TICK_PT + DESC_PT + 16.0))
-        .y_label_area_size(y_area)
-        .build_cartesian_2d(x.clone().log_scale(), y.clone().log_scale())
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .light_line_style(theme.background)
-        .bold_line_style(theme.grid)
-        .axis_style(theme.foreground)
-        .label_style(theme.font(TICK_PT))
-        .axis_desc_style(theme.font(DESC_PT))
-        .x_desc("run duration (h)")
-        .y_desc(format!("σ of {} ({})", term.label(), term.unit()))
-        .x_labels(12)
-        .y_labels(5)
-        .x_label_formatter(&|v| tick_text(*v, xd))
-        .y_label_formatter(&|v| tick_text(*v, yd))
-        .draw()
-        .map_err(err)?;
+    let y_desc = format!("σ of {} ({})", term.label(), term.unit());
+    let (mut chart, ticks) = log_log_chart(
+        area,
+        LogAxis {
+            range: x.clone(),
+            desc: "run duration (h)",
+            labels: 12,
+        },
+        LogAxis {
+            range: y.clone(),
+            desc: &y_desc,
+            labels: 5,
+        },
+        theme,
+    )?;
     // The curve in runs of solid (the bound holds) and dashed (a lower limit).
     let points: Vec<(f64, f64, bool)> = plan
         .durations_h
@@ -179,12 +157,7 @@ fn draw_term<DB: DrawingBackend>(
             ))
             .map_err(err)?;
     }
-    layout.push(
-        &chart,
-        false,
-        xk.iter().map(|&v| tick_text(v, xd)).collect(),
-        yk.iter().map(|&v| tick_text(v, yd)).collect(),
-    );
+    layout.push(&chart, false, ticks.0, ticks.1);
     Ok(())
 }
 
