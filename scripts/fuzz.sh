@@ -20,7 +20,7 @@ cd "$(dirname "$0")/../fuzz"
 export RUSTC_BOOTSTRAP=1
 SAN="${FUZZ_SANITIZER:-none}"
 FLAGS=(-s "$SAN" -a)
-ALL_TARGETS=(ingest analyze structured model reader settings manifest)
+ALL_TARGETS=(ingest analyze structured model reader settings manifest outputs)
 
 if ! cargo fuzz --version >/dev/null 2>&1; then
     echo "cargo-fuzz is missing: cargo install cargo-fuzz" >&2

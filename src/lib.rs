@@ -74,6 +74,8 @@ pub mod units;
 
 // The stages, in the paper's order.
 pub mod input;
+#[cfg(not(target_arch = "wasm32"))]
+pub mod output;
 pub mod ingest;
 pub mod simulate;
 pub mod screening;

@@ -28,7 +28,7 @@ const LAYERS: &[(&str, &[&str])] = &[
     ),
     (
         "stage 1, ingest: file → Run (read once, bounded)",
-        &["input", "ingest"],
+        &["input", "output", "ingest"],
     ),
     ("simulated runs (make Runs)", &["simulate"]),
     ("stage 2, screening: Run → Screening", &["screening"]),

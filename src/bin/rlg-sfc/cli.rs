@@ -1,6 +1,5 @@
 //! The command line: arguments → [`rlg_sfc::pipeline`] → text, JSON, CSV and SVG.
 
-use crate::output;
 use clap::{Args, Parser, Subcommand};
 use rlg_sfc::fleet::{
     campaign_html, campaign_text, fleet_table, parquet_metadata, to_parquet, CampaignBuilder,
@@ -10,6 +9,7 @@ use rlg_sfc::format::shown;
 use rlg_sfc::html::html_report;
 use rlg_sfc::ingest::{ColumnMapping, Run};
 use rlg_sfc::model::SavedModel;
+use rlg_sfc::output;
 use rlg_sfc::pipeline::{analyze_run_owned, correct_run_owned, FileOutcome};
 use rlg_sfc::plot::{comparison_svg, figure_svg, Figure, Theme};
 use rlg_sfc::provenance::{now_utc, InputFile, ModelProvenance, Provenance};

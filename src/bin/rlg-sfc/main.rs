@@ -5,8 +5,6 @@
 #[cfg(not(target_arch = "wasm32"))]
 mod cli;
 #[cfg(not(target_arch = "wasm32"))]
-mod output;
-#[cfg(not(target_arch = "wasm32"))]
 mod plan_cli;
 #[cfg(not(target_arch = "wasm32"))]
 mod watch_cli;

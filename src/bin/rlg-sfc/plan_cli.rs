@@ -93,7 +93,7 @@ fn say(text: &str) {
 
 pub fn plan_command(args: &PlanArgs, emit: impl Fn(&str)) -> ExitCode {
     // Outputs (the figure, standard output) never over the basis run.
-    let mut paths = crate::output::Paths::new(args.from.iter().map(|p| ("--from", p.as_path())));
+    let mut paths = rlg_sfc::output::Paths::new(args.from.iter().map(|p| ("--from", p.as_path())));
     if let Err(problem) = paths
         .outputs([("--svg", args.svg.as_ref())])
         .and_then(|()| paths.standard_output())
@@ -112,7 +112,7 @@ pub fn plan_command(args: &PlanArgs, emit: impl Fn(&str)) -> ExitCode {
         let figure = plan(basis.clone(), &figure_durations_h(), &args.target);
         let written = plan_svg(&figure, 960, 420, &Theme::light(1.0))
             .map_err(|e| e.to_string())
-            .and_then(|svg| crate::output::write(path, svg).map_err(|e| e.to_string()));
+            .and_then(|svg| rlg_sfc::output::write(path, svg).map_err(|e| e.to_string()));
         if let Err(e) = written {
             say(&format!(
                 "error: cannot write {}: {e}",

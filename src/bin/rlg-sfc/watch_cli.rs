@@ -154,7 +154,7 @@ pub fn watch_command(args: &WatchArgs, emit: impl Fn(&str)) -> ExitCode {
         return ExitCode::FAILURE;
     }
     // Standard output never into the file being watched.
-    let mut paths = crate::output::Paths::new([("", args.file.as_path())]);
+    let mut paths = rlg_sfc::output::Paths::new([("", args.file.as_path())]);
     if let Err(problem) = paths.standard_output() {
         note(&format!("error: {problem}"));
         return ExitCode::FAILURE;

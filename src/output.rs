@@ -1,4 +1,4 @@
-//! Where the command line writes: every output path checked against the
+//! Where the command line writes (native only): every output path checked against the
 //! inputs and the other outputs before anything is read, and every file
 //! written whole or not at all.
 //!
@@ -46,6 +46,22 @@ fn file_id(path: &Path, _meta: &Metadata) -> Option<FileId> {
     std::fs::canonicalize(path).ok()
 }
 
+/// Where a chain of symbolic links from `path` ends (at most 40 links, as
+/// the system follows), for a path whose file is not there yet.
+fn link_target(path: &Path) -> PathBuf {
+    let mut path = path.to_path_buf();
+    for _ in 0..40 {
+        let Ok(target) = std::fs::read_link(&path) else {
+            break;
+        };
+        path = match path.parent() {
+            Some(dir) if target.is_relative() => dir.join(target),
+            _ => target,
+        };
+    }
+    path
+}
+
 /// Whether writing `meta`'s file cannot destroy what was read from it.
 fn is_device(meta: &Metadata) -> bool {
     #[cfg(unix)]
@@ -68,6 +84,9 @@ fn identity(path: &Path) -> Option<Identity> {
         Ok(meta) if is_device(&meta) => None,
         Ok(meta) => file_id(path, &meta).map(Identity::File),
         Err(_) => {
+            // A link to nothing yet makes its file where it points: two
+            // links to one place are one output.
+            let path = link_target(path);
             let name = path.file_name()?;
             let parent = match path.parent() {
                 Some(p) if !p.as_os_str().is_empty() => p,
@@ -221,7 +240,7 @@ fn names_a_descriptor(path: &Path) -> bool {
 
 /// A path as shown in a message.
 fn shown(path: &Path) -> String {
-    rlg_sfc::format::shown(&path.display().to_string()).into_owned()
+    crate::format::shown(&path.display().to_string()).into_owned()
 }
 
 /// Writes `bytes` to `path` whole or not at all (see the module's description).
@@ -412,6 +431,18 @@ mod tests {
         paths.output("--parquet", &out).unwrap();
         let problem = paths.output("--html", &other).unwrap_err();
         assert!(problem.contains("--parquet"), "{problem}");
+        // Two links to one file not there yet are one output.
+        #[cfg(unix)]
+        {
+            let a = dir.join("a-link.html");
+            let b = dir.join("b-link.html");
+            std::os::unix::fs::symlink("target.html", &a).unwrap();
+            std::os::unix::fs::symlink(dir.join("sub/../target.html"), &b).unwrap();
+            let mut two = Paths::new([("", run.as_path())]);
+            two.output("--html", &a).unwrap();
+            let problem = two.output("--series", &b).unwrap_err();
+            assert!(problem.contains("--html"), "{problem}");
+        }
         // Other paths and devices are fine.
         paths.output("--html", &dir.join("r.html")).unwrap();
         paths.output("--series", Path::new("/dev/null")).unwrap();
