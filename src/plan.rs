@@ -316,53 +316,98 @@ fn bounds_along(
     let Some(&n_max) = checkpoints.last() else {
         return Vec::new();
     };
-    let period = basis.period_s;
-    let t_max = n_max as f64 * period;
-    let omega = basis.rotation_rate_arcsec_s();
-    let b3 = -dsfc2_ppm * omega / (alpha * 1e6);
-    let sigma2 = basis.white_angle_noise_arcsec.powi(2);
-    let diagonal = 2.0 * sigma2 + basis.random_walk_arcsec2_per_s() * period;
-    let off_diagonal = -sigma2;
-    let du = period / t_max;
-    let a = alpha * t_max;
-    let step = (-a * du).exp();
-    let mut r = [[0.0f64; 4]; 4];
-    let (mut pivot, mut z_prev) = (diagonal, [0.0f64; 4]);
-    let (mut u_prev, mut e_prev) = (0.0f64, 1.0f64);
-    let mut out = Vec::with_capacity(checkpoints.len());
-    let mut next = 0;
-    for i in 1..=n_max {
-        let u = i as f64 * du;
+    let mut stream = BoundStream::new(basis, alpha, dsfc2_ppm, n_max);
+    checkpoints.iter().map(|&n| stream.bounds_at(n)).collect()
+}
+
+/// [`bounds_along`] one checkpoint at a time: the whitened rows of one
+/// (α, ΔSFC2) folded into R up to the revolution asked for, so that a
+/// search may stop at the first duration it needs.
+struct BoundStream<'b> {
+    basis: &'b PlanBasis,
+    alpha: f64,
+    b3: f64,
+    /// Time of the longest run (s), which scales u = t/t_max.
+    t_max: f64,
+    du: f64,
+    a: f64,
+    step: f64,
+    diagonal: f64,
+    off_diagonal: f64,
+    r: [[f64; 4]; 4],
+    pivot: f64,
+    z_prev: [f64; 4],
+    u_prev: f64,
+    e_prev: f64,
+    /// Revolutions folded so far.
+    folded: usize,
+}
+
+impl<'b> BoundStream<'b> {
+    fn new(basis: &'b PlanBasis, alpha: f64, dsfc2_ppm: f64, n_max: usize) -> Self {
+        let period = basis.period_s;
+        let t_max = n_max as f64 * period;
+        let sigma2 = basis.white_angle_noise_arcsec.powi(2);
+        let du = period / t_max;
+        let a = alpha * t_max;
+        let diagonal = 2.0 * sigma2 + basis.random_walk_arcsec2_per_s() * period;
+        BoundStream {
+            basis,
+            alpha,
+            b3: -dsfc2_ppm * basis.rotation_rate_arcsec_s() / (alpha * 1e6),
+            t_max,
+            du,
+            a,
+            step: (-a * du).exp(),
+            diagonal,
+            off_diagonal: -sigma2,
+            r: [[0.0; 4]; 4],
+            pivot: diagonal,
+            z_prev: [0.0; 4],
+            u_prev: 0.0,
+            e_prev: 1.0,
+            folded: 0,
+        }
+    }
+
+    /// The six terms' bounds of a run of `n` revolutions (at least those
+    /// folded so far).
+    fn bounds_at(&mut self, n: usize) -> [f64; 6] {
+        while self.folded < n {
+            self.fold_next();
+        }
+        term_bounds(&self.r, self.basis, self.alpha, self.b3, self.t_max)
+    }
+
+    fn fold_next(&mut self) {
+        let i = self.folded + 1;
+        let u = i as f64 * self.du;
         // e^(−a·u) by its recurrence, made exact again every 1024 steps.
         let e = if i % 1024 == 0 {
-            (-a * u).exp()
+            (-self.a * u).exp()
         } else {
-            e_prev * step
+            self.e_prev * self.step
         };
         let x = [
-            du,
-            u * u - u_prev * u_prev,
-            e - e_prev,
-            -b3 * (u * e - u_prev * e_prev),
+            self.du,
+            u * u - self.u_prev * self.u_prev,
+            e - self.e_prev,
+            -self.b3 * (u * e - self.u_prev * self.e_prev),
         ];
         let mut z = x;
         if i > 1 {
-            let l = off_diagonal / pivot;
-            pivot = diagonal - l * off_diagonal;
+            let l = self.off_diagonal / self.pivot;
+            self.pivot = self.diagonal - l * self.off_diagonal;
             for k in 0..4 {
-                z[k] -= l * z_prev[k];
+                z[k] -= l * self.z_prev[k];
             }
         }
-        z_prev = z;
-        let w = 1.0 / pivot.sqrt();
-        givens_fold(&mut r, z.map(|v| v * w));
-        (u_prev, e_prev) = (u, e);
-        while next < checkpoints.len() && checkpoints[next] == i {
-            out.push(term_bounds(&r, basis, alpha, b3, t_max));
-            next += 1;
-        }
+        self.z_prev = z;
+        let w = 1.0 / self.pivot.sqrt();
+        givens_fold(&mut self.r, z.map(|v| v * w));
+        (self.u_prev, self.e_prev) = (u, e);
+        self.folded = i;
     }
-    out
 }
 
 /// Folds one row into the upper triangle `r` (Givens rotations).
@@ -452,26 +497,48 @@ fn identifiable(basis: &PlanBasis, revolutions: usize, alpha: f64, alpha_sd: f64
 /// largest over the basis's corners, α identifiable and the bound holding
 /// only where they do at every corner (whichever of them is the truth).
 fn predictions_at(basis: &PlanBasis, revolutions: &[usize]) -> Vec<Prediction> {
-    let mut out: Vec<Prediction> = revolutions
-        .iter()
-        .map(|_| Prediction {
+    let Some(&n_max) = revolutions.last() else {
+        return Vec::new();
+    };
+    let mut predictor = Predictor::new(basis, n_max);
+    revolutions.iter().map(|&n| predictor.at(n)).collect()
+}
+
+/// Predictions at ascending revolutions, every corner's [`BoundStream`]
+/// advanced together.
+struct Predictor<'b> {
+    basis: &'b PlanBasis,
+    corners: Vec<BoundStream<'b>>,
+}
+
+impl<'b> Predictor<'b> {
+    /// Time is scaled by a run of `n_max` revolutions, the longest asked.
+    fn new(basis: &'b PlanBasis, n_max: usize) -> Self {
+        let corners = basis
+            .corners()
+            .into_iter()
+            .map(|(alpha, dsfc2)| BoundStream::new(basis, alpha, dsfc2, n_max))
+            .collect();
+        Predictor { basis, corners }
+    }
+
+    fn at(&mut self, n: usize) -> Prediction {
+        let mut p = Prediction {
             sd: [0.0; 6],
             alpha_identifiable: true,
             bound_holds: true,
-        })
-        .collect();
-    for (alpha, dsfc2) in basis.corners() {
-        let bounds = bounds_along(basis, alpha, dsfc2, revolutions);
-        for ((p, b), &n) in out.iter_mut().zip(bounds).zip(revolutions) {
+        };
+        for corner in &mut self.corners {
+            let b = corner.bounds_at(n);
             for (max, v) in p.sd.iter_mut().zip(b) {
                 *max = max.max(v);
             }
-            let alpha_sd = b[Term::Alpha.index()];
-            p.alpha_identifiable &= identifiable(basis, n, alpha, alpha_sd);
+            let (alpha, alpha_sd) = (corner.alpha, b[Term::Alpha.index()]);
+            p.alpha_identifiable &= identifiable(self.basis, n, alpha, alpha_sd);
             p.bound_holds &= alpha_sd <= BOUND_HOLDS_ALPHA_RELATIVE_SD * alpha;
         }
+        p
     }
-    out
 }
 
 /// The prediction for a run of `duration_h`: the largest bound over the
@@ -524,6 +591,25 @@ impl Target {
     }
 }
 
+/// A grid of durations 0.1% apart over [`PLAN_RANGE_H`], in revolutions.
+fn grid_revolutions(basis: &PlanBasis) -> Vec<usize> {
+    let (lo, hi) = (
+        revolutions_of(basis, PLAN_RANGE_H.0),
+        revolutions_of(basis, PLAN_RANGE_H.1),
+    );
+    let mut revolutions = Vec::new();
+    let mut n = lo as f64;
+    while (n.ceil() as usize) < hi {
+        let k = n.ceil() as usize;
+        if revolutions.last() != Some(&k) {
+            revolutions.push(k);
+        }
+        n *= 1.001;
+    }
+    revolutions.push(hi);
+    revolutions
+}
+
 /// Predictions on a grid of durations 0.1% apart over [`PLAN_RANGE_H`]
 /// (in revolutions), for the shortest duration that meets a condition.
 struct Curve {
@@ -535,20 +621,7 @@ impl Curve {
     /// The grid, with the predictions at `extra` revolutions besides it
     /// (the table's durations), all in one pass.
     fn new(basis: &PlanBasis, extra: &[usize]) -> (Curve, Vec<Prediction>) {
-        let (lo, hi) = (
-            revolutions_of(basis, PLAN_RANGE_H.0),
-            revolutions_of(basis, PLAN_RANGE_H.1),
-        );
-        let mut revolutions = Vec::new();
-        let mut n = lo as f64;
-        while (n.ceil() as usize) < hi {
-            let k = n.ceil() as usize;
-            if revolutions.last() != Some(&k) {
-                revolutions.push(k);
-            }
-            n *= 1.001;
-        }
-        revolutions.push(hi);
+        let revolutions = grid_revolutions(basis);
         let mut all: Vec<usize> = revolutions.iter().chain(extra).copied().collect();
         all.sort_unstable();
         all.dedup();
@@ -639,10 +712,40 @@ pub fn plan(basis: PlanBasis, durations_h: &[f64], targets: &[Target]) -> Plan {
 }
 
 fn recommend(basis: &PlanBasis, curve: &Curve, targets: &[Target]) -> Recommendation {
-    let per_target: Vec<(Target, Option<f64>)> = targets
+    let per_target = targets
         .iter()
-        .map(|t| (*t, curve.shortest_h(basis, |p| t.met_by(p))))
+        .map(|t| curve.shortest_h(basis, |p| t.met_by(p)))
         .collect();
+    recommendation_of(targets, per_target)
+}
+
+/// The recommended duration alone ([`Plan::recommended`] without the rest
+/// of the plan), the grid walked only as far as the last target needs:
+/// what a watched run asks at every update. The same numbers, bit for bit,
+/// as [`plan`]'s (time scaled by the grid's longest run as there).
+pub fn recommendation(basis: &PlanBasis, targets: &[Target]) -> Recommendation {
+    let grid = grid_revolutions(basis);
+    let mut predictor = Predictor::new(basis, grid.last().copied().unwrap_or(10));
+    let mut per_target: Vec<Option<f64>> = vec![None; targets.len()];
+    for &n in &grid {
+        if per_target.iter().all(Option::is_some) {
+            break;
+        }
+        let p = predictor.at(n);
+        for (t, first) in targets.iter().zip(&mut per_target) {
+            if first.is_none() && t.met_by(&p) {
+                *first = Some(n as f64 * basis.period_s / 3600.0);
+            }
+        }
+    }
+    recommendation_of(targets, per_target)
+}
+
+/// The recommendation from each target's shortest duration (h), `None`
+/// where it is not met within [`PLAN_RANGE_H`].
+fn recommendation_of(targets: &[Target], shortest_h: Vec<Option<f64>>) -> Recommendation {
+    let per_target: Vec<(Target, Option<f64>)> =
+        targets.iter().copied().zip(shortest_h).collect();
     let unmet = per_target.iter().find(|(_, d)| d.is_none());
     let longest = per_target
         .iter()
@@ -839,6 +942,31 @@ mod tests {
         let r = plan(b, &PLAN_DURATIONS_H, &[tiny]).recommended.unwrap();
         assert_eq!(r.duration_h, None);
         assert_eq!(r.limited_by, Some("dsfc1_ppm_per_h"));
+    }
+
+    #[test]
+    fn the_recommendation_alone_is_the_plans_bit_for_bit() {
+        // A basis with intervals: several corners advanced together.
+        let mut inputs = PlanInputs::paper_like();
+        inputs.alpha_ci95_per_s = Some([3.0e-4, 7.0e-4]);
+        inputs.dsfc2_ci95_ppm = Some([-0.12, -0.05]);
+        let b = PlanBasis::new(inputs).unwrap();
+        let at = |h: f64, term: Term| Target {
+            term,
+            sd: predict(&b, h).sd[term.index()],
+        };
+        let sets = [
+            vec![at(3.0, Term::Dsfc1)],
+            vec![at(5.0, Term::Alpha), at(2.0, Term::Dsfc0)],
+            vec![at(30.0, Term::Dsfc2), at(1.0, Term::Dtheta)],
+            vec![Target { term: Term::Dsfc1, sd: 1e-12 }],
+        ];
+        for targets in sets {
+            let whole = plan(b.clone(), &PLAN_DURATIONS_H, &targets)
+                .recommended
+                .unwrap();
+            assert_eq!(recommendation(&b, &targets), whole, "{targets:?}");
+        }
     }
 
     #[test]

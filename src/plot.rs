@@ -1666,9 +1666,14 @@ fn log_log_chart<'a, DB: DrawingBackend>(
     ChartContext<'a, DB, Cartesian2d<LogCoord<f64>, LogCoord<f64>>>,
     (Vec<String>, Vec<String>),
 )> {
+    // plotters may give a decade twice (9.999… and 10 from two steps); one
+    // of each is labelled.
     let log_keys = |r: &std::ops::Range<f64>, n: usize| {
         let coord: LogCoord<f64> = r.clone().log_scale().into();
-        coord.key_points(BoldPoints(n))
+        let mut keys = coord.key_points(BoldPoints(n));
+        keys.sort_by(f64::total_cmp);
+        keys.dedup_by(|b, a| (*b - *a).abs() <= 1e-9 * a.abs().max(b.abs()));
+        keys
     };
     let (xk, yk) = (log_keys(&x.range, x.labels), log_keys(&y.range, y.labels));
     let (xd, yd) = (tick_decimals(&xk, true), tick_decimals(&yk, true));
@@ -2153,6 +2158,26 @@ mod tests {
                     layout.panels.iter().any(|p| p.time_axis),
                     figure != Figure::Allan
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn the_plans_log_axes_label_each_decade_once_and_briefly() {
+        use crate::plan::{figure_durations_h, plan, PlanBasis, PlanInputs};
+        let basis = PlanBasis::new(PlanInputs::paper_like()).unwrap();
+        let p = plan(basis, &figure_durations_h(), &[]);
+        let mut svg = String::new();
+        let area = svg_area(&mut svg, 1200, 420);
+        let layout = plan_figure::draw_plan(&area, &p, &Theme::light(1.0)).unwrap();
+        assert!(layout.panels.len() >= 3);
+        for panel in &layout.panels {
+            for ticks in [&panel.x_ticks, &panel.y_ticks] {
+                let mut unique = ticks.clone();
+                unique.sort();
+                unique.dedup();
+                assert_eq!(unique.len(), ticks.len(), "repeated: {ticks:?}");
+                assert!(ticks.iter().all(|t| t.len() <= 6), "long: {ticks:?}");
             }
         }
     }

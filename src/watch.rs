@@ -12,7 +12,7 @@ use crate::analysis::RunAnalysis;
 use crate::error::{ErrorKind, Result};
 use crate::ingest::ColumnMapping;
 use crate::pipeline::analyze_file;
-use crate::plan::{basis_of_run, plan, PlanBasis, Target};
+use crate::plan::{basis_of_run, recommendation, PlanBasis, Target};
 use crate::settings::Settings;
 use crate::terms::Term;
 use crate::uncertainty::{Estimate, Uncertainties};
@@ -166,8 +166,7 @@ pub fn update_of(a: &RunAnalysis, targets: &[Target]) -> Option<WatchUpdate> {
         basis_of_run(a)
             .ok()
             .and_then(|inputs| PlanBasis::new(inputs).ok())
-            .and_then(|basis| plan(basis, &[], targets).recommended)
-            .and_then(|r| r.duration_h)
+            .and_then(|basis| recommendation(&basis, targets).duration_h)
             .map(|h| (h - duration_s / 3600.0).max(0.0))
     };
     Some(WatchUpdate {
