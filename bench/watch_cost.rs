@@ -23,12 +23,14 @@ fn main() {
     let csv = simulate(&spec).to_csv().into_bytes();
     let settings = Settings::default();
     let mapping = ColumnMapping::default();
-    // A target the run meets near its end, so that every update predicts.
-    let targets = [Target::parse("dsfc1_ppm_per_h=0.0004").expect("a target")];
-
     let t = Instant::now();
     let whole = analyze_file("run.csv", &csv, &mapping, &settings).expect("analysed");
     let once_s = t.elapsed().as_secs_f64();
+    // A target the run meets near its end (its own ΔSFC1 standard error,
+    // 2% wider), so that every update predicts the time to it.
+    let sd = update_of(&whole, &[]).expect("an estimate").estimates["dsfc1_ppm_per_h"].stderr;
+    let target_text = format!("dsfc1_ppm_per_h={}", 1.02 * sd);
+    let targets = [Target::parse(&target_text).expect("a target")];
     let t = Instant::now();
     let _ = update_of(&whole, &targets);
     let predict_once_s = t.elapsed().as_secs_f64();
@@ -70,7 +72,7 @@ fn main() {
     }
     let watch_s = analysis_s + predict_s;
     println!("run: {revolutions} revolutions, {:.2} h, an update every {update_s} s ({rows_per_update} rows): {updates} updates", revolutions as f64 * spec.period_s / 3600.0);
-    println!("target {} met at {:?} h", "dsfc1_ppm_per_h=0.0004", done_at);
+    println!("target {target_text} met at {done_at:?} h");
     println!("analysing the whole run once     {:>9.3} s", once_s);
     println!("  its time-to-target prediction  {:>9.3} s", predict_once_s);
     println!("watching it: analyses            {:>9.3} s", analysis_s);

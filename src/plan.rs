@@ -307,6 +307,7 @@ pub struct Prediction {
 /// (RᵀR)⁻¹, each term's variance |R⁻ᵀg|² for its gradient g. Time is
 /// scaled by the longest run (u = t/t_max; c1 = b1·t_max, c2 = b2·t_max²,
 /// a = α·t_max) so the four columns are of one size.
+#[cfg(test)]
 fn bounds_along(
     basis: &PlanBasis,
     alpha: f64,

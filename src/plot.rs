@@ -1677,6 +1677,8 @@ fn log_log_chart<'a, DB: DrawingBackend>(
     };
     let (xk, yk) = (log_keys(&x.range, x.labels), log_keys(&y.range, y.labels));
     let (xd, yd) = (tick_decimals(&xk, true), tick_decimals(&yk, true));
+    let (x_shown, y_shown) = (log_labelled(&xk), log_labelled(&yk));
+    let (x_last, y_last) = (std::cell::Cell::new(f64::NAN), std::cell::Cell::new(f64::NAN));
     let font = theme.font(TICK_PT);
     let y_area = yk
         .iter()
@@ -1703,15 +1705,65 @@ fn log_log_chart<'a, DB: DrawingBackend>(
         .y_desc(y.desc)
         .x_labels(x.labels)
         .y_labels(y.labels)
-        .x_label_formatter(&|v| tick_text(*v, xd))
-        .y_label_formatter(&|v| tick_text(*v, yd))
+        // plotters's repeated key is not labelled again on top of its twin.
+        .x_label_formatter(&|v| labelled_once(&x_last, *v, xd, x_shown))
+        .y_label_formatter(&|v| labelled_once(&y_last, *v, yd, y_shown))
         .draw()
         .map_err(err)?;
-    let ticks = (
-        xk.iter().map(|&v| tick_text(v, xd)).collect(),
-        yk.iter().map(|&v| tick_text(v, yd)).collect(),
-    );
+    let shown = |keys: &[f64], d, all| {
+        keys.iter()
+            .map(|&v| log_tick_text(v, d, all))
+            .filter(|t| !t.is_empty())
+            .collect()
+    };
+    let ticks = (shown(&xk, xd, x_shown), shown(&yk, yd, y_shown));
     Ok((chart, ticks))
+}
+
+/// Which ticks of a log axis carry a label: all of them, or where the
+/// axis has more than three ticks a decade (1, 2, …, 9, 10, 20, …, whose
+/// labels run together), those at 1, 2 and 5 of each decade.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum LogLabels {
+    All,
+    OneTwoFive,
+}
+
+fn log_labelled(keys: &[f64]) -> LogLabels {
+    let decades = |v: f64| v.log10().floor();
+    let span = match (keys.first(), keys.last()) {
+        (Some(&lo), Some(&hi)) if lo > 0.0 && hi > 0.0 => decades(hi) - decades(lo) + 1.0,
+        _ => return LogLabels::All,
+    };
+    if keys.len() as f64 > 3.0 * span {
+        LogLabels::OneTwoFive
+    } else {
+        LogLabels::All
+    }
+}
+
+/// The label of plotters's key `v`, empty when it repeats the key before
+/// (`last`, the key labelled last).
+fn labelled_once(last: &std::cell::Cell<f64>, v: f64, d: Decimals, labels: LogLabels) -> String {
+    let repeated = (v - last.get()).abs() <= 1e-9 * v.abs();
+    last.set(v);
+    if repeated {
+        String::new()
+    } else {
+        log_tick_text(v, d, labels)
+    }
+}
+
+/// A log axis's tick label by [`LogLabels`] (empty where none is shown).
+fn log_tick_text(v: f64, d: Decimals, labels: LogLabels) -> String {
+    let mantissa = v / 10f64.powf(v.log10().floor());
+    let one_two_five = [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .any(|m| (mantissa - m).abs() < 1e-6 * m);
+    match labels {
+        LogLabels::OneTwoFive if !one_two_five => String::new(),
+        _ => tick_text(v, d),
+    }
 }
 
 /// Several runs: their ΔSFC(t) curves overlaid (left) and α, 1/α, ΔSFC0/1/2

@@ -228,6 +228,9 @@ try {
     assert.match(planShown.label, /against the run's duration/);
   });
   await page.$eval('#plan-box', (el) => el.scrollIntoView());
+  // The worker's canvas shows what it drew once the worker is idle (it is
+  // still making the new run's downloads): the screenshot is for looking at.
+  await page.waitForTimeout(1500);
   await page.locator('#plan-box').screenshot({ path: path.join(out, 'plan-panel.png') });
   await page.fill('#plan-dsfc1_ppm_per_h', '-1');
   await page.click('#plan-form button[type="submit"]');
