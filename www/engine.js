@@ -74,6 +74,8 @@ export function createEngine(post) {
   let ratio = 1;
   let dark = false;
   let selected = null;
+  // The drops (their batch numbers) whose first good file has been shown.
+  const dropsShown = new Set();
   let windowH = null; // [t0, t1] in hours, or null for the whole run
   const queue = []; // { key, file, state, fraction }
   const cancelled = new Set();
@@ -266,7 +268,10 @@ export function createEngine(post) {
           const isOk = (runId) => list.some((r) => r.id === runId && r.ok);
           const ok = isOk(id);
           const before = selected;
-          if (ok && (selected === null || !isOk(selected))) selected = id;
+          // The first good file of each drop is shown: the run just handed over.
+          const drop = entry.key.split('-')[0];
+          if (ok && (!dropsShown.has(drop) || selected === null || !isOk(selected))) selected = id;
+          if (ok) dropsShown.add(drop);
           ok ? analysed++ : failed++;
           // The run list follows every file, the selected run's numbers when
           // the selection changes; the comparison and the figures come at the

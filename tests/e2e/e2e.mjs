@@ -690,6 +690,8 @@ try {
 
     // Five runs: the comparison is the main view; its rows select the run.
     await redrawn(() => page.setInputFiles('#file-input', fiveMore.map((f) => path.join(work, f))));
+    const shownAfterDrop = await page.textContent('#run-name');
+    check('a drop shows its first file, not the run shown before it', () => assert.equal(shownAfterDrop, fiveMore[0]));
     const order = await page.evaluate(() => {
       const c = document.getElementById('comparison');
       return [!c.hidden, c.compareDocumentPosition(document.getElementById('run-view')) === Node.DOCUMENT_POSITION_FOLLOWING];
