@@ -16,7 +16,9 @@ use std::time::Instant;
 
 fn main() {
     let mut args = std::env::args().skip(1);
-    let revolutions: usize = args.next().map_or(19_615, |v| v.parse().expect("revolutions"));
+    let revolutions: usize = args
+        .next()
+        .map_or(19_615, |v| v.parse().expect("revolutions"));
     let update_s: f64 = args.next().map_or(60.0, |v| v.parse().expect("seconds"));
     let mut spec = SimulationSpec::paper_like(1);
     spec.revolutions = revolutions;

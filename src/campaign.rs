@@ -2001,6 +2001,10 @@ pub struct ControlChart {
     pub center: f64,
     pub limits: [f64; 2],
     pub points: Vec<ChartPoint>,
+    /// Whether points outside the limits are flagged: only from
+    /// [`MIN_GYROS_TO_FLAG`] gyros on; below that the limits are drawn for
+    /// reference and no point is an outlier, wherever it lies.
+    pub flags_outliers: bool,
 }
 
 /// Robust control limits: 3 normal-equivalent MADs around the median.
@@ -2031,6 +2035,7 @@ pub fn control_chart(term: &str, values: &[(String, f64)]) -> Option<ControlChar
     };
     let half = CONTROL_LIMIT_SIGMAS * sigma;
     let limits = [center - half, center + half];
+    let flags_outliers = finite.len() >= MIN_GYROS_TO_FLAG;
     Some(ControlChart {
         term: term.to_string(),
         center,
@@ -2040,11 +2045,12 @@ pub fn control_chart(term: &str, values: &[(String, f64)]) -> Option<ControlChar
             .map(|(serial, value)| ChartPoint {
                 serial: serial.clone(),
                 value: *value,
-                outlier: finite.len() >= MIN_GYROS_TO_FLAG
+                outlier: flags_outliers
                     && sigma > 0.0
                     && (*value < limits[0] || *value > limits[1]),
             })
             .collect(),
+        flags_outliers,
     })
 }
 
@@ -2325,6 +2331,22 @@ mod tests {
             .map(|p| p.serial.as_str())
             .collect();
         assert_eq!(flagged, ["G5"]);
+        assert!(c.flags_outliers);
+    }
+
+    #[test]
+    fn a_chart_of_fewer_than_six_gyros_flags_none_and_says_so() {
+        let values: Vec<(String, f64)> = [1.0, 1.1, 0.9, 1.05, 5.0]
+            .iter()
+            .enumerate()
+            .map(|(k, v)| (format!("G{k}"), *v))
+            .collect();
+        let c = control_chart("x", &values).unwrap();
+        // G4 lies outside the limits drawn, and is not called an outlier:
+        // the chart says it flags none.
+        assert!(c.points[4].value > c.limits[1], "{:?}", c.limits);
+        assert!(!c.flags_outliers);
+        assert!(c.points.iter().all(|p| !p.outlier));
     }
 
     #[test]

@@ -809,7 +809,16 @@ pub fn campaign_html(c: &Campaign, provenance: &Provenance) -> String {
         h.push_str("</table>");
     }
     if !c.charts.is_empty() {
-        h.push_str("<h2>Across gyros: control charts</h2><p class=\"note\">Centre line the median, limits median ± 3 robust σ (1.4826 × MAD); gyros outside in red.</p>");
+        h.push_str("<h2>Across gyros: control charts</h2><p class=\"note\">Centre line the median, limits median ± 3 robust σ (1.4826 × MAD); gyros outside in red.");
+        if c.charts.iter().any(|chart| !chart.flags_outliers) {
+            let _ = write!(
+                h,
+                " With {} gyros no gyro is flagged: the robust σ of fewer than {} is too uncertain, so the limits are drawn for reference only.",
+                c.gyros.len(),
+                crate::campaign::MIN_GYROS_TO_FLAG
+            );
+        }
+        h.push_str("</p>");
         for chart in &c.charts {
             let out: Vec<String> = chart
                 .points

@@ -745,8 +745,7 @@ pub fn recommendation(basis: &PlanBasis, targets: &[Target]) -> Recommendation {
 /// The recommendation from each target's shortest duration (h), `None`
 /// where it is not met within [`PLAN_RANGE_H`].
 fn recommendation_of(targets: &[Target], shortest_h: Vec<Option<f64>>) -> Recommendation {
-    let per_target: Vec<(Target, Option<f64>)> =
-        targets.iter().copied().zip(shortest_h).collect();
+    let per_target: Vec<(Target, Option<f64>)> = targets.iter().copied().zip(shortest_h).collect();
     let unmet = per_target.iter().find(|(_, d)| d.is_none());
     let longest = per_target
         .iter()
@@ -960,7 +959,10 @@ mod tests {
             vec![at(3.0, Term::Dsfc1)],
             vec![at(5.0, Term::Alpha), at(2.0, Term::Dsfc0)],
             vec![at(30.0, Term::Dsfc2), at(1.0, Term::Dtheta)],
-            vec![Target { term: Term::Dsfc1, sd: 1e-12 }],
+            vec![Target {
+                term: Term::Dsfc1,
+                sd: 1e-12,
+            }],
         ];
         for targets in sets {
             let whole = plan(b.clone(), &PLAN_DURATIONS_H, &targets)

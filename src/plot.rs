@@ -1678,7 +1678,10 @@ fn log_log_chart<'a, DB: DrawingBackend>(
     let (xk, yk) = (log_keys(&x.range, x.labels), log_keys(&y.range, y.labels));
     let (xd, yd) = (tick_decimals(&xk, true), tick_decimals(&yk, true));
     let (x_shown, y_shown) = (log_labelled(&xk), log_labelled(&yk));
-    let (x_last, y_last) = (std::cell::Cell::new(f64::NAN), std::cell::Cell::new(f64::NAN));
+    let (x_last, y_last) = (
+        std::cell::Cell::new(f64::NAN),
+        std::cell::Cell::new(f64::NAN),
+    );
     let font = theme.font(TICK_PT);
     let y_area = yk
         .iter()

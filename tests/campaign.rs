@@ -233,6 +233,38 @@ fn campaign_json_has_the_keys_and_recovers_the_simulated_terms() {
     }
     // 12 intervals at 95%: at least 9 hold the truth unless something is off.
     assert!(covered >= 9, "{covered} of 12 intervals hold the truth");
+    // Three gyros: the control limits are drawn, no gyro is flagged, and
+    // the charts say so (the page's sentence and the report's note read it).
+    let charts = doc["charts"].as_array().unwrap();
+    assert!(!charts.is_empty());
+    for c in charts {
+        assert_eq!(c["flags_outliers"], false, "{}", c["term"]);
+        assert!(c["points"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|p| p["outlier"] == false));
+    }
+    let html = dir.join("campaign.html");
+    let mut args = vec![
+        "campaign",
+        "--html",
+        html.to_str().unwrap(),
+        "--manifest",
+        manifest.to_str().unwrap(),
+    ];
+    args.extend(files.iter().map(String::as_str));
+    let out = run(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report = std::fs::read_to_string(&html).unwrap();
+    assert!(
+        report.contains("With 3 gyros no gyro is flagged: the robust σ of fewer than 6 is too uncertain, so the limits are drawn for reference only."),
+        "the report's note on the control charts"
+    );
     // Every run has a direction and an absolute scale factor.
     for r in doc["runs"].as_array().unwrap() {
         assert!(matches!(r["direction"].as_str(), Some("cw" | "ccw")));

@@ -83,7 +83,13 @@ function render(doc) {
   }
   const flagged = doc.charts.flatMap((c) => c.points.filter((p) => p.outlier).map((p) => `${p.serial}: ${c.term} = ${sig(p.value, 8)}`));
   if (doc.charts.length) {
-    out.append(text('p', flagged.length ? `Outside the control limits (median ± 3 robust σ across gyros): ${flagged.join('; ')}` : 'No gyro outside the control limits.', 'hint'));
+    const unflagged = doc.charts.some((c) => !c.flags_outliers);
+    const verdict = flagged.length
+      ? `Outside the control limits (median ± 3 robust σ across gyros): ${flagged.join('; ')}`
+      : unflagged
+        ? `With ${doc.gyros.length} gyros no gyro is flagged: the robust σ of so few is too uncertain, so the control limits are drawn for reference only.`
+        : 'No gyro outside the control limits.';
+    out.append(text('p', verdict, 'hint'));
   }
   if (doc.errors.length) {
     const ul = document.createElement('ul');
