@@ -384,7 +384,7 @@ impl<'b> BoundStream<'b> {
         let i = self.folded + 1;
         let u = i as f64 * self.du;
         // e^(−a·u) by its recurrence, made exact again every 1024 steps.
-        let e = if i % 1024 == 0 {
+        let e = if i.is_multiple_of(1024) {
             (-self.a * u).exp()
         } else {
             self.e_prev * self.step
@@ -399,8 +399,8 @@ impl<'b> BoundStream<'b> {
         if i > 1 {
             let l = self.off_diagonal / self.pivot;
             self.pivot = self.diagonal - l * self.off_diagonal;
-            for k in 0..4 {
-                z[k] -= l * self.z_prev[k];
+            for (zk, previous) in z.iter_mut().zip(&self.z_prev) {
+                *zk -= l * previous;
             }
         }
         self.z_prev = z;
