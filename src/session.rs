@@ -840,33 +840,31 @@ impl Session {
             .iter()
             .map(|&(_, f, _, key)| Spread::of_identified(&reports, key, f))
             .collect();
-        let line = |label: &str, pick: &dyn Fn(&Spread) -> Option<f64>| {
-            let mut row = vec![label.to_string()];
-            row.extend(spreads.iter().zip(&quantities).map(|(s, q)| {
-                s.as_ref()
-                    .and_then(pick)
-                    .map(|v| sig(v, q.2))
-                    .unwrap_or_else(|| "–".into())
-            }));
-            row
-        };
+        // The σ each run reports, RMS over the runs the spread counts (those
+        // that identify the quantity, as the mean and the standard deviation).
+        let reported_sd: Vec<Option<f64>> = stderr_of
+            .iter()
+            .zip(&quantities)
+            .map(|(se, &(_, _, _, key))| {
+                let s: Vec<f64> = reports
+                    .iter()
+                    .filter(|r| r.identifies(key))
+                    .filter_map(se)
+                    .collect();
+                (!s.is_empty())
+                    .then(|| (s.iter().map(|v| v * v).sum::<f64>() / s.len() as f64).sqrt())
+            })
+            .collect();
+        let mut mean_row = vec!["mean".to_string()];
+        let mut std_row = vec!["standard deviation (run to run)".to_string()];
         let mut reported = vec!["reported σ (RMS over runs)".to_string()];
-        reported.extend(stderr_of.iter().zip(&quantities).map(|(f, q)| {
-            let s: Vec<f64> = reports.iter().filter_map(f).collect();
-            if s.is_empty() {
-                "–".to_string()
-            } else {
-                sig(
-                    (s.iter().map(|v| v * v).sum::<f64>() / s.len() as f64).sqrt(),
-                    q.2.min(3),
-                )
-            }
-        }));
-        let mut footer = vec![
-            line("mean", &|s| Some(s.mean)),
-            line("standard deviation (run to run)", &|s| s.std),
-            reported,
-        ];
+        for ((spread, sd), q) in spreads.iter().zip(&reported_sd).zip(&quantities) {
+            let (mean, std) = summary_cells(spread.as_ref(), *sd, q.2);
+            mean_row.push(mean);
+            std_row.push(std);
+            reported.push(sd.map_or_else(|| "–".to_string(), |v| sigma_text(v, q.2)));
+        }
+        let mut footer = vec![mean_row, std_row, reported];
         if spreads.iter().flatten().any(|s| s.left_out > 0) {
             let mut left = vec!["runs left out (not identifiable there)".to_string()];
             left.extend(spreads.iter().map(|s| {
@@ -1143,6 +1141,37 @@ impl Session {
     }
 }
 
+/// The comparison's mean and run-to-run standard deviation of one
+/// quantity, rounded as the cards are: σ to two significant digits, the
+/// mean to its decimal (to the reported σ's where there is one run).
+fn summary_cells(
+    spread: Option<&Spread>,
+    reported_sd: Option<f64>,
+    digits: usize,
+) -> (String, String) {
+    let Some(s) = spread else {
+        return ("–".to_string(), "–".to_string());
+    };
+    let scale = s
+        .std
+        .filter(|v| *v > 0.0)
+        .or(reported_sd)
+        .unwrap_or(f64::NAN);
+    let (mean, _, _) = with_uncertainty(s.mean, scale, digits);
+    let std = s
+        .std
+        .map_or_else(|| "–".to_string(), |v| sigma_text(v, digits));
+    (mean, std)
+}
+
+/// A standard deviation to two significant digits (0 as "0").
+fn sigma_text(v: f64, digits: usize) -> String {
+    match with_uncertainty(v, v, digits).1 {
+        t if t.is_empty() => sig(v, 2),
+        t => t,
+    }
+}
+
 /// A number's verdict: what the run says about the term it comes from
 /// (ΔSFC1 and dθ from b2, ΔSFC2 from the exponential, α and 1/α from the
 /// time constant), or the fit's problem when no verdicts were made.
@@ -1372,6 +1401,66 @@ mod tests {
         for (t0, t1) in [(3600.0, 1800.0), (f64::NAN, 10.0), (0.0, f64::INFINITY)] {
             let e = session.fit_window(id, t0, t1).unwrap_err();
             assert!(!e.is_empty(), "{t0} … {t1}");
+        }
+    }
+
+    #[test]
+    fn the_comparisons_summary_rows_are_rounded_to_their_spread() {
+        let mut session = Session::new();
+        for seed in [3, 4, 5] {
+            let spec = SimulationSpec {
+                revolutions: 8000,
+                ..SimulationSpec::paper_like(seed)
+            };
+            session.add_file(
+                &format!("run{seed}.csv"),
+                simulate(&spec).to_csv().into_bytes(),
+            );
+        }
+        let view = session.comparison();
+        assert_eq!(view.rows.len(), 3);
+        let [mean, std, reported] = [&view.footer[0], &view.footer[1], &view.footer[2]];
+        for k in 1..view.columns.len() {
+            let digits = |t: &str| {
+                t.chars()
+                    .filter(|c| c.is_ascii_digit())
+                    .skip_while(|&c| c == '0')
+                    .count()
+            };
+            if std[k] != "–" {
+                // σ to two significant digits (whole numbers at least, as
+                // the cards show 767 s), the mean to the same decimal.
+                let whole = !std[k].contains('.');
+                assert!(
+                    digits(&std[k]) <= 2 || whole,
+                    "{}: std {}",
+                    view.columns[k],
+                    std[k]
+                );
+                let decimals = |t: &str| {
+                    t.split_once('.').map_or(0, |(_, d)| {
+                        d.chars().take_while(char::is_ascii_digit).count()
+                    })
+                };
+                if !std[k].contains('e') {
+                    assert_eq!(
+                        decimals(&mean[k]),
+                        decimals(&std[k]),
+                        "{}: {} ± {}",
+                        view.columns[k],
+                        mean[k],
+                        std[k]
+                    );
+                }
+            }
+            if reported[k] != "–" {
+                assert!(
+                    digits(&reported[k]) <= 2 || !reported[k].contains('.'),
+                    "{}: reported {}",
+                    view.columns[k],
+                    reported[k]
+                );
+            }
         }
     }
 
