@@ -269,9 +269,8 @@ export function createEngine(post) {
           const ok = isOk(id);
           const before = selected;
           // The first good file of each drop is shown: the run just handed over.
-          const drop = entry.key.split('-')[0];
-          if (ok && (!dropsShown.has(drop) || selected === null || !isOk(selected))) selected = id;
-          if (ok) dropsShown.add(drop);
+          if (ok && (!dropsShown.has(entry.batch) || selected === null || !isOk(selected))) selected = id;
+          if (ok) dropsShown.add(entry.batch);
           ok ? analysed++ : failed++;
           // The run list follows every file, the selected run's numbers when
           // the selection changes; the comparison and the figures come at the
@@ -325,7 +324,7 @@ export function createEngine(post) {
         break;
       }
       case 'files':
-        for (const [k, file] of msg.files.entries()) queue.push({ key: `${msg.batch}-${k}`, file, state: 'waiting', fraction: 0 });
+        for (const [k, file] of msg.files.entries()) queue.push({ key: `${msg.batch}-${k}`, batch: msg.batch, file, state: 'waiting', fraction: 0 });
         postQueue();
         work();
         break;
