@@ -61,7 +61,12 @@ pub fn with_uncertainty(
     // Plain while σ needs at most 8 decimals (0.000467 ± 0.000067, not
     // 4.67e-4 beside 0.00050; 0.000001 ± 0.000022 in a column of such).
     let decimals = if top <= *PLAIN_MAGNITUDES.end() && 1 - sigma_magnitude <= 8 {
-        Decimals::Plain((1 - sigma_magnitude).max(0) as usize)
+        if sigma_magnitude >= 2 {
+            // σ of 767 s is "770", not three digits: whole tens (or hundreds…).
+            Decimals::Tens((sigma_magnitude - 1) as u32)
+        } else {
+            Decimals::Plain((1 - sigma_magnitude).max(0) as usize)
+        }
     } else {
         Decimals::Exponent {
             exponent: top,
@@ -76,6 +81,8 @@ pub fn with_uncertainty(
 pub enum Decimals {
     /// Plain notation with this many decimals.
     Plain(usize),
+    /// Plain notation rounded to a multiple of 10^k (k ≥ 1), no decimals.
+    Tens(u32),
     /// `m.mmme±x` with this exponent and this many mantissa decimals.
     Exponent { exponent: i32, mantissa: usize },
     /// No uncertainty: [`sig`] with this many significant digits.
@@ -100,7 +107,9 @@ pub fn fixed(value: f64, decimals: Decimals) -> String {
         value.abs().log10().floor() as i32
     };
     match decimals {
-        Decimals::Plain(_) if magnitude > *PLAIN_MAGNITUDES.end() => return sig(value, 4),
+        Decimals::Plain(_) | Decimals::Tens(_) if magnitude > *PLAIN_MAGNITUDES.end() => {
+            return sig(value, 4)
+        }
         Decimals::Exponent { exponent, .. } if magnitude > exponent.saturating_add(2) => {
             return sig(value, 4)
         }
@@ -108,6 +117,10 @@ pub fn fixed(value: f64, decimals: Decimals) -> String {
     }
     let text = match decimals {
         Decimals::Plain(d) => format!("{value:.d$}"),
+        Decimals::Tens(k) => {
+            let step = 10f64.powi(k as i32);
+            format!("{:.0}", (value / step).round() * step)
+        }
         Decimals::Exponent { exponent, mantissa } => {
             format!("{:.*}e{exponent}", mantissa, value / 10f64.powi(exponent))
         }
@@ -316,8 +329,12 @@ mod tests {
         assert_eq!(with_uncertainty(0.000_499_1, 0.000_12, 4).1, "0.00012");
         assert_eq!(
             with_uncertainty(2083.33, 512.0, 4),
-            ("2083".into(), "512".into(), Decimals::Plain(0))
+            ("2080".into(), "510".into(), Decimals::Tens(1))
         );
+        assert_eq!(with_uncertainty(2379.4, 767.2, 4).1, "770");
+        assert_eq!(with_uncertainty(123_456.0, 1595.0, 4).0, "123500");
+        assert_eq!(with_uncertainty(-44.0, 1_169_744.0, 4).0, "0");
+        assert_eq!(with_uncertainty(52.3, 99.4, 4), ("52".into(), "99".into(), Decimals::Plain(0)));
         assert_eq!(with_uncertainty(-0.1234, 0.0456, 3).0, "-0.123");
         assert_eq!(with_uncertainty(4.67e-4, 6.7e-5, 3).1, "0.000067");
         assert_eq!(with_uncertainty(1.0e-6, 2.2e-5, 3).0, "0.000001");

@@ -122,6 +122,9 @@ pub struct RunListItem {
 #[derive(Debug, Clone, Serialize)]
 pub struct Card {
     pub label: String,
+    /// The quantity's symbol alone ("1/α" for "thermal delay 1/α"), for
+    /// the one-line strip of terms.
+    pub symbol: String,
     pub value: String,
     /// "± σ" under the noise model (empty without uncertainties).
     pub plus_minus: String,
@@ -413,7 +416,8 @@ impl Session {
         let r = RunReport::from(a);
         let u = r.uncertainty.as_ref();
         let verdict_of = |term: CardTerm| card_verdict(a, term);
-        let card = |label: &str,
+        let card = |symbol: &str,
+                    label: &str,
                     term: CardTerm,
                     e: Option<&Estimate>,
                     value: f64,
@@ -425,6 +429,7 @@ impl Session {
             let (verdict, reason) = verdict_of(term);
             Card {
                 label: label.into(),
+                symbol: symbol.into(),
                 value,
                 plus_minus: if sigma.is_empty() {
                     String::new()
@@ -473,6 +478,7 @@ impl Session {
         let cards = vec![
             card(
                 "α",
+                "α",
                 CardTerm::Alpha,
                 u.map(|u| &u.alpha_per_s),
                 r.alpha_per_s,
@@ -481,6 +487,7 @@ impl Session {
                 "exponential rate (Eq. 7)".into(),
             ),
             card(
+                "1/α",
                 "thermal delay 1/α",
                 CardTerm::Alpha,
                 u.map(|u| &u.thermal_delay_s),
@@ -491,6 +498,7 @@ impl Session {
             ),
             card(
                 "ΔSFC0",
+                "ΔSFC0",
                 CardTerm::Constant,
                 u.map(|u| &u.dsfc0_ppm),
                 r.dsfc0_ppm,
@@ -499,6 +507,7 @@ impl Session {
                 "relative to the run mean".into(),
             ),
             card(
+                "ΔSFC1",
                 "ΔSFC1",
                 CardTerm::Quadratic,
                 u.map(|u| &u.dsfc1_ppm_per_h),
@@ -509,6 +518,7 @@ impl Session {
             ),
             card(
                 "ΔSFC2",
+                "ΔSFC2",
                 CardTerm::Exponential,
                 u.map(|u| &u.dsfc2_ppm),
                 r.dsfc2_ppm,
@@ -517,6 +527,7 @@ impl Session {
                 "exponential term".into(),
             ),
             card(
+                "dθ",
                 "dθ",
                 CardTerm::Quadratic,
                 u.map(|u| &u.dtheta_arcsec_per_h),
@@ -575,6 +586,7 @@ impl Session {
                 2,
                 Card {
                     label: "thermal time constant τ_T".into(),
+                    symbol: "τ_T".into(),
                     value: tau,
                     plus_minus: String::new(),
                     interval: t

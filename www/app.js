@@ -422,6 +422,7 @@ function renderRun(view) {
   if (!settingsProblem) showKnNote(lastKnNote, lastKnWarn);
   if (view.kn_warning) announce(`K_n warning: ${view.kn_warning}`);
   $('warnings').replaceChildren(...view.warnings.map((w) => el('li', {}, w)));
+  $('terms').replaceChildren(...view.cards.map(term));
   $('cards').replaceChildren(...view.cards.map(card));
   for (const [id, text] of view.figure_text) {
     const canvas = [...canvasKeys].find(([, k]) => k === `fig-${id}`)?.[0];
@@ -448,6 +449,21 @@ function card(c) {
     el('div', { class: 'detail' }, c.interval || c.detail),
     c.interval ? el('div', { class: 'detail' }, c.detail) : null,
     c.other ? el('div', { class: 'detail other' }, c.other) : null);
+}
+
+// A term on one line of the strip: symbol, value ± σ, unit and verdict. A
+// value its verdict does not support is shown small and grey, flagged; the
+// reasons are in the cards of the disclosure below.
+function term(c) {
+  const flag = VERDICT_FLAGS[c.verdict];
+  const said = flag ? `${flag}: ${c.reason}` : 'supported by the run';
+  return el('li', { class: flag ? 'term unsure' : 'term', dataset: { verdict: c.verdict }, title: `${c.label}: ${said}` },
+    el('span', { class: 'sym' }, c.symbol),
+    el('span', { class: 'num' }, c.value),
+    c.plus_minus ? el('span', { class: 'pm' }, c.plus_minus) : null,
+    el('span', { class: 'unit' }, c.unit),
+    el('span', { class: flag ? 'mark bad' : 'mark ok' }, flag ?? '✓'),
+    el('span', { class: 'visually-hidden' }, ` (${c.label}; ${said})`));
 }
 
 let lastKnNote = '';
@@ -492,7 +508,9 @@ function renderComparison(cmp, selected) {
 }
 
 function renderWindow(win) {
-  const h = (v) => String(Number(v.toPrecision(6)));
+  // To a thousandth of the window's width: 0.310 h, not 0.310205.
+  const decimals = win ? Math.max(0, Math.min(6, Math.ceil(-Math.log10(Math.max(win[1] - win[0], 1e-9) / 1000)))) : 0;
+  const h = (v) => v.toFixed(decimals);
   $('window-from').value = win ? h(win[0]) : '';
   $('window-to').value = win ? h(win[1]) : '';
   $('window-fit').disabled = !win;

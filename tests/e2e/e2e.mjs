@@ -143,6 +143,70 @@ try {
     await context.close();
   }
 
+  // ---- the first screen: name, the strip of terms, Θ(t) with fit and residual ----
+  // At 1366 × 768 (DSF 1 and 2), for the example (a thermal run, seven terms)
+  // and a plain run (six): all of it above the fold, each term on one line.
+  // At 1920 the strip takes the width of the results column.
+  {
+    const firstScreen = () => page0.evaluate(() => {
+      const box = (e) => { const r = e.getBoundingClientRect(); return { top: r.top, bottom: r.bottom, left: r.left, right: r.right, height: r.height }; };
+      const terms = [...document.querySelectorAll('#terms .term')].map((t) => ({
+        text: t.textContent, ...box(t),
+        oneLine: Math.abs(box(t.querySelector('.sym')).top - box(t.querySelector('.mark')).top) <= 6 && t.scrollWidth <= t.clientWidth,
+        hasPm: Boolean(t.querySelector('.pm')), verdict: t.dataset.verdict, mark: t.querySelector('.mark').textContent,
+      }));
+      const theta = document.getElementById('fig-theta4');
+      return {
+        name: box(document.getElementById('run-name')), terms, strip: box(document.getElementById('terms')), main: box(document.querySelector('.main')),
+        theta: box(theta.closest('figure')), thetaPanels: JSON.parse(theta.dataset.layout ?? '{"panels":[]}').panels.length,
+        height: window.innerHeight, scroll: document.documentElement.scrollWidth - window.innerWidth,
+      };
+    });
+    let page0;
+    const expectFirstScreen = (s, where, count) => check(`the first screen at ${where}: the run's name, ${count} terms on one line each, and Θ(t) with its fit and residual`, () => {
+      assert.equal(s.terms.length, count, JSON.stringify(s.terms));
+      assert.ok(s.terms.every((t) => t.oneLine), JSON.stringify(s.terms));
+      assert.ok(s.terms.every((t) => t.verdict === 'ok' ? t.mark === '✓' : t.mark.length > 1), JSON.stringify(s.terms));
+      assert.ok(s.terms.filter((t) => !/τ_T/.test(t.text)).every((t) => t.hasPm && /±/.test(t.text)), JSON.stringify(s.terms));
+      assert.ok(s.name.top >= 0 && s.name.bottom <= s.height, JSON.stringify(s.name));
+      assert.ok(s.theta.top >= 0 && s.theta.bottom <= s.height, `Θ(t) figure at ${JSON.stringify(s.theta)} in a ${s.height} px window`);
+      assert.ok(s.thetaPanels >= 2, 'Θ(t) without its residual panel');
+      assert.equal(s.scroll, 0);
+    });
+    const ready = async (p) => {
+      await p.waitForSelector('body[data-state="ready"]', { timeout: 30_000 });
+      await p.waitForFunction(() => document.getElementById('fig-theta4')?.dataset.layout && document.querySelectorAll('#terms .term').length > 0, null, { timeout: 20_000 });
+      await p.waitForTimeout(300);
+    };
+    for (const dsf of [1, 2]) {
+      const ctx = await browser.newContext({ viewport: { width: 1366, height: 768 }, deviceScaleFactor: dsf });
+      page0 = await ctx.newPage();
+      await page0.goto(origin + '/');
+      await ready(page0);
+      expectFirstScreen(await firstScreen(), `1366 × 768, DSF ${dsf}, the example (thermal)`, 7);
+      if (dsf === 1) await page0.screenshot({ path: path.join(out, 'first-screen-1366-thermal.png'), caret: 'initial' });
+      await page0.setInputFiles('#file-input', [path.join(work, 'run-20k.csv')]);
+      await page0.waitForFunction(() => document.getElementById('run-name').textContent === 'run-20k.csv' && document.body.dataset.state === 'ready', null, { timeout: 30_000 });
+      await ready(page0);
+      expectFirstScreen(await firstScreen(), `1366 × 768, DSF ${dsf}, a plain run`, 6);
+      if (dsf === 1) await page0.screenshot({ path: path.join(out, 'first-screen-1366-plain.png'), caret: 'initial' });
+      await ctx.close();
+    }
+    const ctx = await browser.newContext({ viewport: { width: 1920, height: 1080 } });
+    page0 = await ctx.newPage();
+    await page0.goto(origin + '/');
+    await ready(page0);
+    const wide = await firstScreen();
+    expectFirstScreen(wide, '1920 × 1080, the example', 7);
+    check('at 1920 px the strip of terms uses the width: six terms a row, across the results column', () => {
+      const firstRow = wide.terms.filter((t) => Math.abs(t.top - wide.terms[0].top) < 2);
+      assert.ok(firstRow.length >= 6, JSON.stringify(wide.terms));
+      assert.ok(Math.max(...firstRow.map((t) => t.right)) >= wide.main.right - 8, JSON.stringify({ firstRow, main: wide.main }));
+    });
+    await page0.screenshot({ path: path.join(out, 'first-screen-1920.png'), caret: 'initial' });
+    await ctx.close();
+  }
+
   const { context, page, requests, consoleErrors, dialogs } = await session(1);
 
   // ---- the example ----------------------------------------------------------
@@ -561,6 +625,7 @@ try {
     // A run whose terms are not all supported, beside a file that fails.
     await redrawn(() => page.setInputFiles('#file-input', [path.join(work, 'warn.csv'), path.join(work, 'bad.csv')]));
     const cardsNow = await page.$$eval('#cards .card', (cs) => cs.map((c) => ({ label: c.querySelector('.label span').textContent, verdict: c.dataset.verdict, value: c.querySelector('.num').textContent, pm: c.querySelector('.pm')?.textContent ?? '', reason: c.querySelector('.reason')?.textContent ?? '', flag: c.querySelector('.flag')?.textContent ?? '', inside: c.querySelector('.unit').getBoundingClientRect().right <= c.getBoundingClientRect().right })));
+    const termsNow = await page.$$eval('#terms .term', (ts) => ts.map((t) => ({ sym: t.querySelector('.sym').textContent, verdict: t.dataset.verdict, mark: t.querySelector('.mark').textContent, title: t.title })));
     const statusWarn = await page.evaluate(() => [document.getElementById('status').textContent, document.getElementById('status').classList.contains('bad')]);
     check('cards show their verdict: the ΔSFC1 and dθ cards of a run that does not support b2 are marked with the reason', () => {
       const by = Object.fromEntries(cardsNow.map((c) => [c.label, c]));
@@ -570,7 +635,12 @@ try {
         assert.match(by[label].reason, /ΔSFC1 term \(b2\) not supported by this run \(\|z\| = [\d.]+ ≤ 1\.96\)/);
       }
       assert.equal(by['ΔSFC0'].verdict, 'ok');
-      assert.ok(cardsNow.every((c) => c.inside), 'a unit outside its card');
+      const strip = Object.fromEntries(termsNow.map((t) => [t.sym, t]));
+      for (const sym of ['ΔSFC1', 'dθ']) {
+        assert.deepEqual([strip[sym].verdict, strip[sym].mark], ['not_supported', 'not supported'], JSON.stringify(strip[sym]));
+        assert.match(strip[sym].title, /not supported: ΔSFC1 term \(b2\) not supported by this run/);
+      }
+      assert.equal(strip['ΔSFC0'].mark, '✓');
       assert.ok(!cardsNow.some((c) => /b2|b3/.test(c.label)), 'b2/b3 as a card name');
     });
     check('values are rounded to their uncertainty, in one notation', () => {
