@@ -171,6 +171,19 @@ impl RunAnalysis {
         self.time_s.last().copied().unwrap_or(0.0)
     }
 
+    /// Whether the run identifies the quantity `key` (a key of
+    /// [`crate::uncertainty::Uncertainties`]), as its report says
+    /// ([`crate::report::RunReport::identifies`]); a run without verdicts does.
+    pub fn identifies(&self, key: &str) -> bool {
+        self.verdicts.as_ref().is_none_or(|v| {
+            let tau = crate::uncertainty::longest_thermal_delay_s(
+                self.terms.thermal_delay_s,
+                self.uncertainty.as_ref(),
+            );
+            v.identifies(key, tau, self.duration_s())
+        })
+    }
+
     /// dΘ/dt (arcsec/s) at `t_s` of the estimate the corrected output uses.
     pub fn correction_slope_arcsec_per_s(&self, t_s: f64) -> f64 {
         slope_of(self.corrected_by, &self.fit4, t_s)

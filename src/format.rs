@@ -141,6 +141,16 @@ pub fn fixed(value: f64, decimals: Decimals) -> String {
     }
 }
 
+/// A noise coefficient of the Allan fit to 3 significant digits, or "not
+/// resolved" where the fit put it at zero (the curve does not show it).
+pub fn noise_coefficient(value: f64) -> String {
+    if value == 0.0 {
+        "not resolved".to_string()
+    } else {
+        sig(value, 3)
+    }
+}
+
 /// A pulse count as read: whole counts without a decimal point.
 pub fn count(value: f64) -> String {
     if value.fract() == 0.0 && value.abs() < 1e15 {
@@ -321,6 +331,12 @@ mod tests {
         assert_eq!(sig(1e300, 4), "1.000e300");
         assert_eq!(sig(-0.0, 4), "0");
         assert_eq!(sig(f64::NAN, 4), "NaN");
+    }
+
+    #[test]
+    fn a_noise_coefficient_the_fit_put_at_zero_is_not_resolved() {
+        assert_eq!(noise_coefficient(0.0), "not resolved");
+        assert_eq!(noise_coefficient(0.012_34), "0.0123");
     }
 
     #[test]

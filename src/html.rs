@@ -37,7 +37,7 @@ h1{font-size:1.5rem}h2{font-size:1.2rem;margin-top:2.5rem;border-bottom:1px soli
 table{border-collapse:collapse;font-variant-numeric:tabular-nums;margin:.5rem 0}
 td,th{padding:.2rem .7rem;border-bottom:1px solid #e4e4e4;text-align:left}td.v{text-align:right}
 .note{color:#555;font-size:.9em}figure{margin:1rem 0;break-inside:avoid}figcaption{font-weight:600}
-table.record th{font-weight:600;color:#444;padding-left:0}td.hash{font-family:ui-monospace,monospace;font-size:.85em;word-break:break-all}
+table.record th{font-weight:600;color:#444;padding-left:0}td.hash{font-family:ui-monospace,monospace;font-size:.78em;white-space:nowrap}
 svg{max-width:100%;height:auto}
 @media print{body{margin:0;max-width:none;padding:0;font-size:11pt}h2{break-after:avoid}}";
 
@@ -58,7 +58,7 @@ fn provenance_header(h: &mut String, p: &Provenance, report: &Report) {
     let dash = |v: &Option<String>| v.as_deref().map(escape).unwrap_or_else(|| "–".into());
     let kn = match p.settings.kn_pulse_per_arcsec {
         Some(kn) => format!("{kn} pulse/arcsec (set by the user)"),
-        None => "from each file's <code># kn = …</code> line".into(),
+        None => "from the K_n comment line of each file (# kn = …)".into(),
     };
     let estimator = match p.settings.estimator {
         "ml" => "maximum likelihood of the increments of Θ",

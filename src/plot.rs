@@ -31,8 +31,6 @@ pub mod palette {
     pub const BLUE: RGBColor = RGBColor(0x00, 0x72, 0xB2);
     pub const VERMILLION: RGBColor = RGBColor(0xD5, 0x5E, 0x00);
     pub const PURPLE: RGBColor = RGBColor(0xCC, 0x79, 0xA7);
-    /// Vermillion at about a third of its strength, for confidence bands in legends.
-    pub const VERMILLION_BAND: RGBColor = RGBColor(0xEE, 0xBE, 0x99);
     /// Series colours in order of use.
     pub const SERIES: [RGBColor; 7] = [BLUE, VERMILLION, GREEN, ORANGE, PURPLE, SKY_BLUE, YELLOW];
 }
@@ -55,6 +53,15 @@ pub struct Theme {
 }
 
 impl Theme {
+    /// A band's colour in a legend: `color` at 40% over the background (a
+    /// band is drawn at 25%; a thin legend line needs a little more), so
+    /// that the swatch matches the band in the light and the dark theme.
+    pub fn band_legend(&self, color: RGBColor) -> RGBColor {
+        let blend = |c: u8, b: u8| (0.4 * f64::from(c) + 0.6 * f64::from(b)) as u8;
+        let bg = self.background;
+        RGBColor(blend(color.0, bg.0), blend(color.1, bg.1), blend(color.2, bg.2))
+    }
+
     pub fn light(scale: f64) -> Self {
         Theme {
             background: WHITE,
@@ -1270,7 +1277,7 @@ fn draw_theta<DB: DrawingBackend>(
     if !b.is_empty() {
         entries.push(line_entry(
             "95% band of the fit (noise model)",
-            palette::VERMILLION_BAND,
+            theme.band_legend(palette::VERMILLION),
         ));
     }
     entries.push(line_entry("Θ(t), Eq. 6", palette::BLUE));
@@ -1369,7 +1376,7 @@ fn draw_sfc_change<DB: DrawingBackend>(
     if !b.is_empty() {
         entries.push(line_entry(
             "95% band of dΘ/dt (noise model)",
-            palette::VERMILLION_BAND,
+            theme.band_legend(palette::VERMILLION),
         ));
     }
     entries.push(line_entry(
@@ -1783,6 +1790,9 @@ pub fn draw_comparison<DB: DrawingBackend>(
         return Ok(layout);
     }
     let color = |k: usize| palette::SERIES[k % palette::SERIES.len()];
+    // Past the seven colours, runs are told apart by their line (dashed,
+    // then dotted) and marker (ring, then cross), as the table's swatches.
+    let cycle = |k: usize| k / palette::SERIES.len();
     // Side by side; stacked (curves above the dot plots) on a narrow canvas.
     let (w, h) = area.dim_in_pixel();
     let narrow = (w as f64) < 640.0 * theme.scale;
@@ -1826,9 +1836,13 @@ pub fn draw_comparison<DB: DrawingBackend>(
     let y_area = y_label_width(&rest, theme, &[&ya]);
     let mut chart = panel(&rest, theme, (xa, ya), y_area, false, &mut layout)?;
     for (k, pts) in curves.into_iter().enumerate() {
-        chart
-            .draw_series(LineSeries::new(pts, line_style(color(k), theme, 1.5)))
-            .map_err(err)?;
+        let style = line_style(color(k), theme, 1.5);
+        match cycle(k) {
+            0 => chart.draw_series(LineSeries::new(pts, style)),
+            1 => chart.draw_series(DashedLineSeries::new(pts, theme.px(7.0), theme.px(4.0), style)),
+            _ => chart.draw_series(DashedLineSeries::new(pts, theme.px(2.0), theme.px(3.0), style)),
+        }
+        .map_err(err)?;
     }
     type Pick = fn(&RunAnalysis) -> Option<Estimate>;
     let quantities: [(&str, Pick); 5] = [
@@ -1860,10 +1874,20 @@ pub fn draw_comparison<DB: DrawingBackend>(
     let breaks: Vec<i32> = (1..quantities.len() as i32).map(|k| k * plot_h).collect();
     let cells = right.split_by_breakpoints::<i32, i32, _, _>([], breaks);
     let last = cells.len() - 1;
-    for (i, ((cell, (label, pick)), value_of)) in
-        cells.iter().zip(quantities).zip(values_of).enumerate()
+    let keys = ["alpha_per_s", "thermal_delay_s", "dsfc0_ppm", "dsfc1_ppm_per_h", "dsfc2_ppm"];
+    for (i, (((cell, (label, pick)), value_of), key)) in
+        cells.iter().zip(quantities).zip(values_of).zip(keys).enumerate()
     {
         let values: Vec<f64> = runs.iter().map(|a| value_of(a)).collect();
+        // The mean over the runs that identify the quantity (the table's).
+        let identified: Vec<f64> = runs
+            .iter()
+            .zip(&values)
+            .filter(|(a, _)| a.identifies(key))
+            .map(|(_, &v)| v)
+            .collect();
+        let mean = (!identified.is_empty())
+            .then(|| identified.iter().sum::<f64>() / identified.len() as f64);
         // 95% intervals as error bars, where the run has them.
         let bars: Vec<Option<[f64; 2]>> = runs.iter().map(|a| pick(a).map(|e| e.ci95)).collect();
         let x = -0.5..(n as f64 - 0.5);
@@ -1876,12 +1900,16 @@ pub fn draw_comparison<DB: DrawingBackend>(
         let ya = Axis {
             range: y.clone(),
             desc: label,
-            labels: 3,
+            labels: 4,
         };
         let yd = ya.decimals();
         let y_area = y_label_width(cell, theme, &[&ya]) - theme.px(DESC_PT);
         cell.draw(&Text::new(
-            label.to_string(),
+            if mean.is_some() {
+                format!("{label}, dashed: mean")
+            } else {
+                label.to_string()
+            },
             (y_area as i32, theme.px(3.0) as i32),
             theme.font(TICK_PT).pos(Pos::new(HPos::Left, VPos::Top)),
         ))
@@ -1923,7 +1951,7 @@ pub fn draw_comparison<DB: DrawingBackend>(
                 }
             })
             .x_desc(if numbered { "run (# in the table)" } else { "" })
-            .y_labels(3)
+            .y_labels(4)
             .y_label_formatter(&|v| tick_text(*v, yd))
             .draw()
             .map_err(err)?;
@@ -1946,14 +1974,26 @@ pub fn draw_comparison<DB: DrawingBackend>(
                     }),
             )
             .map_err(err)?;
-        chart
-            .draw_series(
-                values
-                    .iter()
-                    .enumerate()
-                    .map(|(k, &v)| Circle::new((k as f64, v), theme.px(4.0), color(k).filled())),
-            )
+        if let Some(m) = mean {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    [(-0.5, m), (n as f64 - 0.5, m)],
+                    theme.px(5.0),
+                    theme.px(4.0),
+                    line_style(theme.foreground, theme, 1.0),
+                ))
+                .map_err(err)?;
+        }
+        let r = theme.px(4.0);
+        for (k, &v) in values.iter().enumerate() {
+            let at = (k as f64, v);
+            match cycle(k) {
+                0 => chart.draw_series([Circle::new(at, r, color(k).filled())]),
+                1 => chart.draw_series([Circle::new(at, r, color(k).stroke_width(theme.px(1.5)))]),
+                _ => chart.draw_series([Cross::new(at, r, color(k).stroke_width(theme.px(1.5)))]),
+            }
             .map_err(err)?;
+        }
         layout.push(
             &chart,
             false,
@@ -2131,6 +2171,18 @@ pub fn comparison_svg(
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn a_bands_legend_swatch_is_the_band_over_the_themes_background() {
+        // On white, 40% vermillion is the swatch the light figures have had.
+        assert_eq!(Theme::light(1.0).band_legend(palette::VERMILLION), RGBColor(0xEE, 0xBE, 0x99));
+        // On the dark background a dark red-brown, not light peach.
+        let dark = Theme::dark(1.0);
+        let swatch = dark.band_legend(palette::VERMILLION);
+        let luminance = |c: RGBColor| 0.2126 * f64::from(c.0) + 0.7152 * f64::from(c.1) + 0.0722 * f64::from(c.2);
+        assert!(luminance(swatch) < luminance(palette::VERMILLION), "{swatch:?}");
+        assert!(luminance(swatch) > luminance(dark.background), "{swatch:?}");
+    }
+
     use super::*;
 
     #[test]

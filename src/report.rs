@@ -8,7 +8,7 @@ use crate::analysis::RunAnalysis;
 use crate::earth::EarthRate;
 use crate::error::Error;
 use crate::fit::{ExpPolyFit, FitStatus, Terms};
-use crate::format::{shown, sig, statistic};
+use crate::format::{noise_coefficient, shown, sig, statistic};
 use crate::ingest::RunForm;
 use crate::ml::MlFit;
 use crate::provenance::Provenance;
@@ -831,9 +831,9 @@ pub fn table_rows(r: &RunReport) -> Vec<Row> {
                     "Allan: white angle noise, after correction",
                 ]
             };
-            rows.push(row(q[0], sig(f.arw_deg_per_sqrt_h, 3), "deg/√h"));
-            rows.push(row(q[1], sig(f.bias_instability_deg_h, 3), "deg/h"));
-            rows.push(row(q[2], sig(f.white_angle_noise_arcsec, 3), "arcsec"));
+            rows.push(row(q[0], noise_coefficient(f.arw_deg_per_sqrt_h), "deg/√h"));
+            rows.push(row(q[1], noise_coefficient(f.bias_instability_deg_h), "deg/h"));
+            rows.push(row(q[2], noise_coefficient(f.white_angle_noise_arcsec), "arcsec"));
         }
     }
     if let Some(v) = &r.terms {

@@ -4,7 +4,7 @@
 
 use crate::analysis::RunAnalysis;
 use crate::error::{Error, ErrorKind};
-use crate::format::{fixed, sig, with_uncertainty};
+use crate::format::{fixed, noise_coefficient, sig, with_uncertainty};
 use crate::html::html_report;
 use crate::ingest::{read_run_owned, ColumnMapping, Run, RunReader};
 use crate::model::{Correction, SavedModel};
@@ -676,10 +676,12 @@ impl Session {
             .into_iter()
             .chain(estimator_warning.cloned())
             .collect(),
+            // The terms' tests are rows of the table (their Wald z beside
+            // the verdict); the list holds what the table does not.
             verdicts: a
                 .verdicts
                 .iter()
-                .flat_map(|v| [v.quadratic.message.clone(), v.exponential.message.clone(), v.alpha_message.clone()])
+                .map(|v| v.alpha_message.clone())
                 .chain(r.earth.as_ref().map(crate::report::earth_rate_line))
                 .chain(crate::report::lock_in_line(&r))
                 .chain(crate::report::thermal_line(&r))
@@ -1107,20 +1109,20 @@ impl Session {
                 if let (Some(b), Some(a)) = (&c.noise_before, &c.noise_after) {
                     rows.push((
                         "Allan: angle random walk".into(),
-                        sig(b.arw_deg_per_sqrt_h, 3),
-                        sig(a.arw_deg_per_sqrt_h, 3),
+                        noise_coefficient(b.arw_deg_per_sqrt_h),
+                        noise_coefficient(a.arw_deg_per_sqrt_h),
                         "deg/√h".into(),
                     ));
                     rows.push((
                         "Allan: bias instability".into(),
-                        sig(b.bias_instability_deg_h, 3),
-                        sig(a.bias_instability_deg_h, 3),
+                        noise_coefficient(b.bias_instability_deg_h),
+                        noise_coefficient(a.bias_instability_deg_h),
                         "deg/h".into(),
                     ));
                     rows.push((
                         "Allan: white angle noise".into(),
-                        sig(b.white_angle_noise_arcsec, 3),
-                        sig(a.white_angle_noise_arcsec, 3),
+                        noise_coefficient(b.white_angle_noise_arcsec),
+                        noise_coefficient(a.white_angle_noise_arcsec),
                         "arcsec".into(),
                     ));
                 }
@@ -1558,6 +1560,11 @@ mod tests {
             .rows
             .iter()
             .any(|r| r.quantity == "bias Ω_m − Ω_e" && !r.uncertainty.is_empty()));
+        // Each verdict is said once: the terms' tests in the table only.
+        for row in view.rows.iter().filter(|r| r.quantity.contains("Wald z")) {
+            assert!(!view.verdicts.contains(&row.uncertainty), "{row:?}");
+        }
+        assert!(view.rows.iter().any(|r| r.quantity.contains("Wald z")));
         // Cards and the other rows are as before.
         assert_eq!(view.cards.len(), before.cards.len());
         for (a, b) in view.cards.iter().zip(&before.cards) {

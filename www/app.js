@@ -104,7 +104,19 @@ function numbered(message) {
   return { ...message, seq: changesSent };
 }
 
-const exportNames = (kind, name) => ({ json: 'rlg-sfc-report.json', html: 'rlg-sfc-report.html', csv: `${stem(name)}-series.csv`, model: `${stem(name)}-model.json` })[kind];
+// A download's name says whose record it is: the gyro's serial (when
+// given), the run (and how many more the report holds) and the UTC date,
+// e.g. RLG-0042_run-7_2026-12-25-report.json.
+function recordStem(name, whole) {
+  const serial = stem($('gyro-serial').value.trim()).replace(/^_+|_+$/g, '').slice(0, 40);
+  const more = whole ? (current?.list ?? []).filter((r) => r.ok).length - 1 : 0;
+  const run = more > 0 ? `${stem(name)}+${more}` : stem(name);
+  return [serial, run, new Date().toISOString().slice(0, 10)].filter(Boolean).join('_');
+}
+const exportNames = (kind, name) => ({
+  json: `${recordStem(name, true)}-report.json`, html: `${recordStem(name, true)}-report.html`,
+  csv: `${recordStem(name, false)}-series.csv`, model: `${recordStem(name, false)}-model.json`,
+})[kind];
 const exportTypes = { json: 'application/json', html: 'text/html', csv: 'text/csv', model: 'application/json' };
 
 // A download started within the click from the texts the page holds, or
@@ -151,8 +163,7 @@ function buildFigures(figures) {
     const canvas = el('canvas', { class: 'plot', id: `fig-${id}`, role: 'img', 'aria-label': title });
     const png = el('button', { type: 'button', class: 'png', 'aria-label': `Download PNG: ${title}`, onclick: () => engine.post(toEngine.png(`fig-${id}`)) }, 'PNG');
     const canvasBox = el('div', { class: 'canvas-box', dataset: { key: `fig-${id}` } }, canvas);
-    const readout = el('p', { class: 'readout', id: `readout-${id}` });
-    box.append(el('figure', { class: 'figure' }, el('figcaption', {}, el('span', {}, title), png), canvasBox, readout));
+    box.append(el('figure', { class: 'figure' }, el('figcaption', {}, el('span', {}, title), png), canvasBox));
     canvasKeys.set(canvas, `fig-${id}`);
     wirePointer(canvasBox);
   }
@@ -217,11 +228,38 @@ const hoursAt = (p, x) => p.x_range[0] + ((x - p.rect[0]) / (p.rect[2] - p.rect[
 let readoutFor = null; // the figure key whose readout is awaited
 let readoutFrame = 0;
 
+// Each time figure's crosshair and floating readout, by engine key: the
+// pointer over one time axis shows the same instant in every time figure.
+const pointerMarks = new Map(); // key -> { cursor, readout }
+
+// Shows the crosshair at `hours` in every time figure (none for null);
+// the figure under the pointer has it at the pointer's x already.
+function showCrosshairs(hours, exceptKey) {
+  for (const [key, { cursor, readout }] of pointerMarks) {
+    if (key === exceptKey) continue;
+    readout.hidden = true;
+    const panel = hours === null ? null : layouts.get(key)?.panels.find((p) => p.time_axis);
+    const [t0, t1] = panel?.x_range ?? [0, 0];
+    cursor.hidden = !panel || hours < t0 || hours > t1;
+    if (!cursor.hidden) cursor.style.left = `${panel.rect[0] + ((hours - t0) / (t1 - t0)) * (panel.rect[2] - panel.rect[0])}px`;
+  }
+}
+
+// The readout floats beside the pointer, on the side with room.
+function placeReadout(readout, box, x, y) {
+  const width = box.clientWidth;
+  readout.style.left = x < width * 0.6 ? `${x + 14}px` : '';
+  readout.style.right = x < width * 0.6 ? '' : `${width - x + 14}px`;
+  readout.style.top = `${Math.max(0, y - 44)}px`;
+}
+
 function wirePointer(box) {
   const key = box.dataset.key;
   const selection = el('div', { class: 'selection', hidden: '' });
   const cursor = el('div', { class: 'cursor', hidden: '' });
-  box.append(selection, cursor);
+  const readout = el('p', { class: 'readout', id: `readout-${key.replace(/^fig-/, '')}`, hidden: '', 'aria-hidden': 'true' });
+  box.append(selection, cursor, readout);
+  pointerMarks.set(key, { cursor, readout });
   let drag = null; // { panel, x0 }
   const local = (e) => { const r = box.getBoundingClientRect(); return [e.clientX - r.left, e.clientY - r.top]; };
   box.addEventListener('pointerdown', (e) => {
@@ -242,9 +280,11 @@ function wirePointer(box) {
     }
     const panel = drag?.panel ?? timePanel(key, x, y);
     cursor.hidden = !panel;
-    if (!panel) return;
+    if (!panel) { readout.hidden = true; showCrosshairs(null); return; }
     const cx = Math.max(panel.rect[0], Math.min(panel.rect[2], x));
     cursor.style.left = `${cx}px`;
+    placeReadout(readout, box, cx, y);
+    showCrosshairs(hoursAt(panel, cx), key);
     readoutFor = key;
     cancelAnimationFrame(readoutFrame);
     readoutFrame = requestAnimationFrame(() => engine.post(toEngine.readout(hoursAt(panel, cx))));
@@ -261,7 +301,13 @@ function wirePointer(box) {
   };
   box.addEventListener('pointerup', end);
   box.addEventListener('pointercancel', () => { drag = null; selection.hidden = true; });
-  box.addEventListener('pointerleave', () => { if (!drag) cursor.hidden = true; });
+  box.addEventListener('pointerleave', () => {
+    if (drag) return;
+    cursor.hidden = true;
+    readout.hidden = true;
+    readoutFor = null;
+    showCrosshairs(null);
+  });
   box.addEventListener('dblclick', () => zoomTo(null));
 }
 
@@ -271,11 +317,11 @@ function zoomTo(hours) {
 }
 
 function showReadout(r) {
-  const box = readoutFor && $(`readout-${readoutFor.replace(/^fig-/, '')}`);
-  document.querySelectorAll('.figure .readout').forEach((p) => { if (p !== box) p.textContent = ''; });
-  if (!box || !r) return;
+  const box = readoutFor && pointerMarks.get(readoutFor)?.readout;
+  if (!box || !r || pointerMarks.get(readoutFor).cursor.hidden) return;
   const n = (v, d) => Number(v).toFixed(d);
   box.textContent = `rev. ${r.revolution} · t = ${n(r.t_h, 4)} h · ω = ${n(r.rate_deg_h, 3)} deg/h · Θ = ${n(r.theta_arcsec, 3)} arcsec · residual ${n(r.residual_arcsec, 4)} arcsec · corrected ω ${n(r.corrected_rate_deg_h, 3)} deg/h`;
+  box.hidden = false;
 }
 
 // ---- recovery -------------------------------------------------------------------
@@ -493,7 +539,7 @@ function renderComparison(cmp, selected) {
   const table = $('compare-table');
   table.tHead.replaceChildren(el('tr', {}, el('th', { scope: 'col' }, '#'), ...cmp.columns.map((c, i) => el('th', { scope: 'col', class: i ? 'v' : '' }, c))));
   const rows = cmp.rows.map((r) => el('tr', { class: r.id === selected ? 'selected' : '', dataset: { runId: r.id } },
-    el('td', {}, el('span', { class: `swatch c${(r.number - 1) % 7}`, 'aria-hidden': 'true' }), String(r.number)),
+    el('td', {}, el('span', { class: `swatch c${(r.number - 1) % 7} ${['', 'ring', 'cross'][Math.min(2, Math.floor((r.number - 1) / 7))]}`, 'aria-hidden': 'true' }), String(r.number)),
     el('th', { scope: 'row' }, el('button', {
       type: 'button', class: 'select-run', 'aria-current': r.id === selected ? 'true' : 'false', title: r.name,
       dataset: { focus: `cmp:${r.id}` }, onclick: () => engine.post(toEngine.select(r.id)),
@@ -771,12 +817,62 @@ function wireDragAndDrop() {
     e.preventDefault();
     depth = 0;
     overlay.hidden = true;
-    if (e.dataTransfer?.files?.length) addFiles(e.dataTransfer.files);
+    // Entries are taken within the event (they are gone after it); a
+    // folder is read through, its files in name order.
+    const entries = [...(e.dataTransfer?.items ?? [])].map((item) => item.webkitGetAsEntry?.()).filter(Boolean);
+    if (entries.some((entry) => entry.isDirectory)) {
+      filesOfEntries(entries).then(route, (err) => setStatus(`The dropped folder could not be read: ${err.message ?? err}`, true));
+    } else if (e.dataTransfer?.files?.length) {
+      route([...e.dataTransfer.files]);
+    }
   });
 }
 
+// Every file under the dropped entries (folders read through).
+async function filesOfEntries(entries) {
+  const files = [];
+  const readAll = (reader) => new Promise((resolve, reject) => {
+    const all = [];
+    const next = () => reader.readEntries((batch) => (batch.length ? (all.push(...batch), next()) : resolve(all)), reject);
+    next();
+  });
+  const visit = async (entry) => {
+    if (entry.isFile) files.push(await new Promise((resolve, reject) => entry.file(resolve, reject)));
+    else if (entry.isDirectory) for (const child of await readAll(entry.createReader())) await visit(child);
+  };
+  for (const entry of entries) await visit(entry);
+  return files.sort((a, b) => a.name.localeCompare(b.name, undefined, { numeric: true }));
+}
+
+// A campaign's manifest: a JSON file, or a CSV named as one.
+const isManifest = (file) => /\.json$/i.test(file.name) || /manifest.*\.csv$/i.test(file.name);
+
+// Runs go to the run view; files with a manifest are a test campaign,
+// and go to the campaign view (www/campaign.js listens).
+function route(files) {
+  const manifest = files.find(isManifest);
+  if (!manifest) { addFiles(files); return; }
+  const runs = files.filter((f) => f !== manifest && !isManifest(f));
+  if ($('campaign').hidden) {
+    setStatus(`${manifest.name} is a campaign manifest, but the campaign view needs the page served (make serve), not opened as a file: the runs are analysed one by one.`, true);
+    addFiles(runs);
+    return;
+  }
+  setStatus(`${manifest.name} is a campaign manifest: ${runs.length} run file${runs.length === 1 ? '' : 's'} went to the test campaign below.`);
+  document.dispatchEvent(new CustomEvent('rlg-sfc:campaign', { detail: { files: runs, manifest } }));
+}
+
 function wireControls() {
-  $('file-input').addEventListener('change', (e) => { addFiles(e.target.files); e.target.value = ''; });
+  $('file-input').addEventListener('change', (e) => { route([...e.target.files]); e.target.value = ''; });
+  // The views at the top: the campaign's heading takes the focus.
+  $('nav-campaign').addEventListener('click', (e) => {
+    e.preventDefault();
+    if ($('campaign').hidden) { setStatus('The campaign view needs the page served (make serve), not opened as a file.', true); return; }
+    $('campaign').scrollIntoView({ block: 'start' });
+    const heading = $('h-campaign');
+    heading.tabIndex = -1;
+    heading.focus({ preventScroll: true });
+  });
   $('kn').addEventListener('input', onSettings);
   $('theta-deg').addEventListener('input', onSettings);
   $('latitude-deg').addEventListener('input', onSettings);

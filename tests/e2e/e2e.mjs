@@ -317,6 +317,7 @@ try {
   await page.waitForTimeout(400);
   const [download] = await Promise.all([page.waitForEvent('download'), page.click('#download-json')]);
   const pageJson = JSON.parse(await readFile(await download.path(), 'utf8'));
+  check('a report download is named from the serial, the run and the date', () => assert.match(download.suggestedFilename(), /^RLG-0042_run-20k_\d{4}-\d{2}-\d{2}-report\.json$/));
   check('download-json gives the CLI\'s JSON for the uploaded run', () => {
     assert.equal(pageJson.runs.length, 1);
     // `iterations` is a diagnostic: wasm's and glibc's exp() differ in the last
@@ -444,7 +445,7 @@ try {
   check('ten quick clicks on Save model give ten downloads, each a model with its provenance', () => {
     assert.equal(quick.length, 10, JSON.stringify(quickNames));
     assert.deepEqual(linkClicks, Array(10).fill(true), 'each download starts within its click');
-    assert.ok(quickNames.every((n) => n === 'run-20k-model.json'), JSON.stringify(quickNames));
+    assert.ok(quickNames.every((n) => /^RLG-0042_run-20k_\d{4}-\d{2}-\d{2}-model\.json$/.test(n)), JSON.stringify(quickNames));
     assert.ok(quickModels.every((m) => m.provenance?.source?.sha256 === run20kSha), JSON.stringify(quickModels[0]?.provenance));
   });
   const [modelDownload] = await Promise.all([page.waitForEvent('download'), page.click('#save-model')]);
@@ -669,7 +670,26 @@ try {
     await page.mouse.move(at(0.3), yMid);
     await page.waitForFunction(() => document.getElementById('readout-rate').textContent !== '', null, { timeout: 10_000 });
     const readout = await page.textContent('#readout-rate');
+    const hover = await page.evaluate(() => {
+      const shown = (e) => e && !e.hidden && e.getBoundingClientRect().width > 0;
+      const figureOf = (id) => document.getElementById(id).closest('figure');
+      return {
+        floating: getComputedStyle(document.getElementById('readout-rate')).position === 'absolute',
+        readoutInside: (() => { const r = document.getElementById('readout-rate').getBoundingClientRect(); const f = figureOf('fig-rate').getBoundingClientRect(); return r.top >= f.top && r.bottom <= f.bottom; })(),
+        crosshairs: [...document.querySelectorAll('#figures .canvas-box')].filter((b) => shown(b.querySelector('.cursor'))).map((b) => b.dataset.key),
+        rateFigureHeight: figureOf('fig-rate').getBoundingClientRect().height,
+      };
+    });
+    await page.mouse.move(5, 5);
+    const afterLeave = await page.evaluate(() => ({ readoutHidden: document.getElementById('readout-rate').hidden, crosshairs: [...document.querySelectorAll('#figures .cursor')].filter((c) => !c.hidden).length }));
     check('a hover readout gives t, ω, Θ and the residual', () => assert.match(readout, /t = [\d.]+ h · ω = -?[\d.]+ deg\/h · Θ = -?[\d.]+ arcsec · residual -?[\d.]+ arcsec/));
+    check('the readout floats beside the pointer, the same instant is marked in every time figure, and both go when the pointer leaves', () => {
+      assert.ok(hover.floating && hover.readoutInside, JSON.stringify(hover));
+      for (const key of ['fig-rate', 'fig-theta4', 'fig-theta3', 'fig-sfc-change', 'fig-corrected']) assert.ok(hover.crosshairs.includes(key), JSON.stringify(hover));
+      assert.ok(!hover.crosshairs.includes('fig-allan'), 'a crosshair on the Allan deviation, which has no time axis');
+      assert.deepEqual(afterLeave, { readoutHidden: true, crosshairs: 0 });
+    });
+    await page.mouse.move(at(0.3), yMid);
     const t = (fraction) => rate.x_range[0] + ((at(fraction) - box.x - rate.rect[0]) / (rate.rect[2] - rate.rect[0])) * (rate.x_range[1] - rate.x_range[0]);
     await redrawn(async () => {
       await page.mouse.down();
@@ -893,6 +913,13 @@ try {
     const batchPhases = await page.getAttribute('body', 'data-phases-ms');
     console.log(`info 50 runs of 20 000 revolutions: ${Date.now() - t0} ms for the batch (in the worker, ms: ${batchPhases}); longest main-thread frame gap ${Math.round(batchStats.maxGap)} ms`);
     const compareRows = await page.$$eval('#compare-table tbody tr', (rows) => rows.length);
+    const swatches = await page.$$eval('#compare-table tbody .swatch', (ss) => ss.map((s) => s.className));
+    check('past seven runs the comparison tells runs apart by marker as well as colour (ring for 8–14, cross for 15–21)', () => {
+      assert.match(swatches[0], /c0 $/);
+      assert.match(swatches[7], /c0 ring/);
+      assert.match(swatches[14], /c0 cross/);
+      assert.match(swatches[8], /c1 ring/);
+    });
     check('a 1M-revolution run and a 50-run batch are analysed in the worker with a progress bar', () => {
       assert.equal(millionRevs, '1000000');
       assert.ok(million.progressSeen && batchStats.progressSeen, 'progress bar shown');
