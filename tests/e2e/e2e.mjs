@@ -762,6 +762,13 @@ try {
     await redrawn(() => page.click('#window-form button[type=submit]'));
     await redrawn(() => page.click('#window-fit'));
     const fitName = await page.textContent('#run-name');
+    const fitTerms = await page.$$eval('#terms .term', (ts) => ts.map((t) => ({ verdict: t.dataset.verdict, size: parseFloat(getComputedStyle(t.querySelector('.num')).fontSize), weight: Number(getComputedStyle(t.querySelector('.num')).fontWeight) })));
+    check('a number its verdict does not support is not a headline: small and plain beside the supported ones', () => {
+      const body = 15; // px, the page's text
+      for (const t of fitTerms.filter((t) => t.verdict !== 'ok')) assert.ok(t.size < body && t.weight < 600, JSON.stringify(fitTerms));
+      for (const t of fitTerms.filter((t) => t.verdict === 'ok')) assert.ok(t.size >= 13.5 && t.weight >= 600, JSON.stringify(fitTerms));
+    });
+    console.log(`info the window fit's terms: ${fitTerms.map((t) => t.verdict).join(', ')}`);
     const [fitJsonDownload] = await Promise.all([page.waitForEvent('download'), page.click('#download-json')]);
     const fitJson = JSON.parse(await readFile(await fitJsonDownload.path(), 'utf8'));
     const [fitHtmlDownload] = await Promise.all([page.waitForEvent('download'), page.click('#download-html')]);
@@ -821,6 +828,26 @@ try {
       assert.ok(afterRemove[0], JSON.stringify(afterRemove));
       assert.match(afterRemove[1], /^remove:/);
       assert.match(afterRemove[2], /^4 runs analysed; 2 files not analysed/);
+    });
+    // A choice of files with a campaign manifest goes to the test campaign,
+    // and "Test campaign" at the top leads there.
+    await page.evaluate(() => {
+      globalThis.campaignHandOver = null;
+      document.addEventListener('rlg-sfc:campaign', (e) => { globalThis.campaignHandOver = { manifest: e.detail.manifest?.name, files: e.detail.files.map((f) => f.name) }; });
+    });
+    const runsBefore = await page.$$eval('#run-list li', (l) => l.length);
+    await writeFile(path.join(work, 'manifest.csv'), 'file,serial,rate_deg_s,direction\nr1.csv,G1,243,cw\nr2.csv,G1,243,ccw\n');
+    await page.setInputFiles('#file-input', [path.join(work, 'manifest.csv'), path.join(work, 'r1.csv'), path.join(work, 'r2.csv')]);
+    await page.waitForFunction(() => globalThis.campaignHandOver !== null, null, { timeout: 10_000 });
+    const handOver = await page.evaluate(() => ({ detail: globalThis.campaignHandOver, status: document.getElementById('status').textContent, runs: document.querySelectorAll('#run-list li').length }));
+    await page.click('#nav-campaign');
+    const jumped = await page.evaluate(() => ({ focus: document.activeElement?.id, top: document.getElementById('campaign').getBoundingClientRect().top, height: window.innerHeight }));
+    check('files with a campaign manifest go to the test campaign, not the run list, and "Test campaign" at the top leads there', () => {
+      assert.deepEqual(handOver.detail, { manifest: 'manifest.csv', files: ['r1.csv', 'r2.csv'] });
+      assert.equal(handOver.runs, runsBefore);
+      assert.match(handOver.status, /manifest\.csv is a campaign manifest: 2 run files went to the test campaign/);
+      assert.equal(jumped.focus, 'h-campaign');
+      assert.ok(jumped.top >= -2 && jumped.top < jumped.height - 40, JSON.stringify(jumped));
     });
     check('no page errors at 1366 px', () => assert.deepEqual(errors, []));
     await context.close();
