@@ -9,7 +9,7 @@
 // P0 (optional) is the pandas+scipy script's hand-made guess
 // "b0,b1,b2,b3,alpha" for a run that does not look like the paper's.
 import { spawnSync } from "node:child_process";
-import { existsSync, readFileSync, statSync, writeFileSync } from "node:fs";
+import { existsSync, readFileSync, readdirSync, statSync, writeFileSync } from "node:fs";
 import { cpus, totalmem } from "node:os";
 
 const args = process.argv.slice(2);
@@ -18,12 +18,23 @@ let pyReps = 2;
 let python = true;
 let out = "bench/RESULTS.md";
 const cases = [];
+// The baseline build (scripts/bench.sh builds it from a git ref into
+// target/bench-baseline/): its CLI and stage_times example, timed beside
+// this tree's, interleaved repetition by repetition.
+let baselineDir = null;
+let baselineLabel = "baseline";
+let campaignDir = null;
+let thermalFile = null;
 for (let i = 0; i < args.length; i++) {
   const a = args[i];
   if (a === "--reps") reps = Number(args[++i]);
   else if (a === "--py-reps") pyReps = Number(args[++i]);
   else if (a === "--no-python") python = false;
   else if (a === "--out") out = args[++i];
+  else if (a === "--baseline-dir") baselineDir = args[++i];
+  else if (a === "--baseline-label") baselineLabel = args[++i];
+  else if (a === "--campaign-dir") campaignDir = args[++i];
+  else if (a === "--thermal-file") thermalFile = args[++i];
   else if (a === "--case") {
     const [label, file, p0] = args[++i].split(":");
     cases.push({ label, file, p0 });
@@ -81,9 +92,9 @@ function best(n, f) {
   return b;
 }
 
-function native(file, env = {}) {
+function native(file, env = {}, cli = CLI) {
   return best(reps, () => {
-    const r = run(CLI, ["analyze", "--json", file], env);
+    const r = run(cli, ["analyze", "--json", file], env);
     // Exit status 1 only flags warnings per run; the report is on stdout.
     let report;
     try {
@@ -152,18 +163,20 @@ for (const c of cases) {
   const bytes = statSync(c.file).size;
   process.stderr.write(`bench: ${c.label} (${c.file}, ${(bytes / 1e6).toFixed(1)} MB)…\n`);
   const n = native(c.file);
+  const b = baselineDir ? native(c.file, {}, `${baselineDir}/rlg-sfc`) : null;
   const n1 = native(c.file, { RLG_SFC_THREADS: "1" });
   const w = wasm(c.file);
   const wp = wasm(c.file, ["--after-example"]);
   const p = pythonOk ? scipy(c.file, c.p0) : null;
-  results.push({ c, bytes, n, n1, w, wp, p });
+  results.push({ c, bytes, n, b, n1, w, wp, p });
 }
 
 const f = (x, d = 3) => (x == null || Number.isNaN(x) ? "—" : x.toFixed(d));
 const ratio = (a, b) => (a == null || b == null ? "—" : (a / b).toFixed(1) + "×");
-say("| run | revolutions | file MB | native s | native 1 thread s | wasm s (+load) | wasm/native (/1 thread) | wasm after the example s | its wasm/native (/1 thread) | pandas+scipy s (analysis) | scipy/native | native peak RSS (× file) | wasm node peak RSS (× file; above node's own) | wasm linear memory (× file) |");
-say("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
-for (const { c, bytes, n, n1, w, wp, p } of results) {
+say("| run | revolutions | file MB | native s | baseline s | native/baseline | native 1 thread s | wasm s (+load) | wasm/native (/1 thread) | wasm after the example s | its wasm/native (/1 thread) | pandas+scipy s (analysis) | scipy/native | native peak RSS (× file) | wasm node peak RSS (× file; above node's own) | wasm linear memory (× file) |");
+say("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+for (const { c, bytes, n, b, n1, w, wp, p } of results) {
+  const bs = !b || b.failed ? null : b.seconds;
   const mbFile = bytes / 1e6;
   const revs = n.run?.revolutions ?? "?";
   const ns = n.failed ? null : n.seconds;
@@ -178,7 +191,7 @@ for (const { c, bytes, n, n1, w, wp, p } of results) {
     : `${(w.maxRssKb / 1024).toFixed(0)} MB (${((w.maxRssKb * 1024) / bytes).toFixed(2)}×; ${(((w.maxRssKb - w.baselineKb) * 1024) / bytes).toFixed(2)}×)`;
   const wm = w.failed || w.wasmMemoryKb == null ? "—" : `${(w.wasmMemoryKb / 1024).toFixed(0)} MB (${((w.wasmMemoryKb * 1024) / bytes).toFixed(2)}×)`;
   say(
-    `| ${c.label} | ${revs} | ${mbFile.toFixed(1)} | ${f(ns)} | ${f(n1s)} | ${f(ws)} (+${f(w.loadSeconds, 3)}) | ${ratio(ws, ns)} (${ratio(ws, n1s)}) | ${f(wps)} | ${ratio(wps, ns)} (${ratio(wps, n1s)}) | ${p ? (p.failed ? "failed" : `${f(ps, 2)} (${f(pa, 2)})`) : "skipped"} | ${ratio(ps, ns)} | ${nr} | ${wr} | ${wm} |`,
+    `| ${c.label} | ${revs} | ${mbFile.toFixed(1)} | ${f(ns)} | ${f(bs)} | ${bs ? (ns / bs).toFixed(2) + "×" : "—"} | ${f(n1s)} | ${f(ws)} (+${f(w.loadSeconds, 3)}) | ${ratio(ws, ns)} (${ratio(ws, n1s)}) | ${f(wps)} | ${ratio(wps, ns)} (${ratio(wps, n1s)}) | ${p ? (p.failed ? "failed" : `${f(ps, 2)} (${f(pa, 2)})`) : "skipped"} | ${ratio(ps, ns)} | ${nr} | ${wr} | ${wm} |`,
   );
 }
 say();
@@ -223,7 +236,77 @@ for (const { c, n, w, p } of results) {
 say();
 say(allAgree ? "All three agree on α to ≤ 1e-6 relative." : "NOT all three agree on α to 1e-6 relative on every run: see the verdict column.");
 say();
+if (baselineDir) baselineTables();
 say("Goals (issue 5): CLI ≥ 50× faster than pandas+scipy on 1M revolutions; wasm within 2× of native; peak memory well under 3× the file size.");
+
+// ---------------------------------------------------------------- baseline
+// Each capability and each stage timed for this tree and the baseline build
+// in the same sitting, their runs interleaved, best of `reps`: the ratio
+// gives a regression its address. A capability the baseline lacks is "—".
+function baselineTables() {
+  const both = (argv, env = {}) => {
+    let cur = null;
+    let base = null;
+    for (let k = 0; k < reps; k++) {
+      for (const [cli, keep] of [[CLI, (r) => (cur = !cur || r.seconds < cur.seconds ? r : cur)], [`${baselineDir}/rlg-sfc`, (r) => (base = !base || r.seconds < base.seconds ? r : base)]]) {
+        const r = run(cli, argv(), env);
+        keep({ seconds: r.seconds, ok: r.status === 0 || (r.status === 1 && r.stdout.length > 0) });
+      }
+    }
+    return { cur: cur.ok ? cur.seconds : null, base: base.ok ? base.seconds : null };
+  };
+  const caps = [];
+  const big = cases.find((c) => /1M paper/.test(c.label)) ?? cases[cases.length - 1];
+  const small = cases[0];
+  caps.push([`analyze --json, ${small.label}`, both(() => ["analyze", "--json", small.file])]);
+  caps.push([`analyze --json, ${big.label}`, both(() => ["analyze", "--json", big.file])]);
+  caps.push([`analyze --json --estimator ml, ${big.label}`, both(() => ["analyze", "--json", "--estimator", "ml", big.file])]);
+  if (thermalFile) caps.push(["analyze --json, a thermal run (temperature column)", both(() => ["analyze", "--json", thermalFile])]);
+  caps.push([`plot (SVG figures), ${small.label}`, both(() => ["plot", "--out-dir", `target/bench-plot-${process.pid}`, small.file])]);
+  if (campaignDir) {
+    const files = readdirSync(campaignDir).filter((f) => f.endsWith(".csv") && f !== "manifest.csv").map((f) => `${campaignDir}/${f}`);
+    const manifest = `${campaignDir}/manifest.csv`;
+    caps.push([`campaign --json, ${files.length} runs, both cores`, both(() => ["campaign", "--json", "--manifest", manifest, ...files])]);
+    caps.push([`campaign --json, ${files.length} runs, RLG_SFC_THREADS=1`, both(() => ["campaign", "--json", "--manifest", manifest, ...files], { RLG_SFC_THREADS: "1" })]);
+  }
+  say(`## Against the baseline build (${baselineLabel})`);
+  say();
+  say(`Both builds in this sitting, their runs interleaved, best of ${reps}; wall time of the whole process. "—": the baseline cannot do it.`);
+  say();
+  say("| capability | baseline s | this tree s | this tree / baseline |");
+  say("|---|---:|---:|---:|");
+  for (const [label, t] of caps) say(`| ${label} | ${f(t.base)} | ${f(t.cur)} | ${t.base && t.cur ? (t.cur / t.base).toFixed(2) + "×" : "—"} |`);
+  say();
+  const stagesOf = (bin, file) => {
+    if (!existsSync(bin)) return null;
+    const r = run(bin, [file]);
+    if (r.status !== 0) return null;
+    return new Map([...r.stdout.matchAll(/^(.+?)\s+([\d.]+) ms$/gm)].map((m) => [m[1].trim(), Number(m[2])]));
+  };
+  const bestStages = (bin, file) => {
+    let bestMap = null;
+    for (let k = 0; k < reps; k++) {
+      const m = stagesOf(bin, file);
+      if (!m) return null;
+      bestMap = bestMap ? new Map([...bestMap].map(([k2, v]) => [k2, Math.min(v, m.get(k2) ?? v)])) : m;
+    }
+    return bestMap;
+  };
+  for (const c of [small, big]) {
+    const cur = bestStages("target/release/examples/stage_times", c.file);
+    const base = bestStages(`${baselineDir}/stage_times`, c.file);
+    if (!cur) continue;
+    say(`Stages of one analysis, ${c.label} (examples/stage_times.rs of each build, ms, best of ${reps}; indented stages are parts of "analyze (all)", timed again on their own):`);
+    say();
+    say("| stage | baseline ms | this tree ms | this tree / baseline |");
+    say("|---|---:|---:|---:|");
+    for (const [stage, ms] of cur) {
+      const b0 = base?.get(stage);
+      say(`| ${stage} | ${b0 == null ? "—" : b0.toFixed(1)} | ${ms.toFixed(1)} | ${b0 ? (ms / b0).toFixed(2) + "×" : "—"} |`);
+    }
+    say();
+  }
+}
 
 writeFileSync(out, lines.join("\n") + "\n");
 process.stderr.write(`bench: wrote ${out}\n`);

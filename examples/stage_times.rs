@@ -1,4 +1,6 @@
 //! Times each stage of the pipeline on one file: `cargo run --release --example stage_times -- FILE`.
+//! One line a stage, `label  N ms` (bench/run_bench.mjs reads them, for the
+//! working tree and for the baseline build, into its per-stage table).
 use rlg_sfc::analysis::analyze;
 use rlg_sfc::fit::{fit_exp_poly, Terms, TimeConstantRange};
 use rlg_sfc::ingest::{read_run, ColumnMapping};
@@ -44,7 +46,22 @@ fn main() {
     let _ = rlg_sfc::allan::allan_curve(&a.rate_deg_h, 1.48);
     println!("  allan (one)  {:>8.1} ms", t.elapsed().as_secs_f64() * 1e3);
     let t = Instant::now();
+    let _ = rlg_sfc::ml::fit_ml_of_rates(
+        &a.time_s,
+        &a.period_s,
+        &a.rate_deg_h,
+        a.mean_rate_deg_h,
+        (range.shortest_s, range.longest_s),
+    );
+    println!("  ml           {:>8.1} ms", t.elapsed().as_secs_f64() * 1e3);
+    let t = Instant::now();
     let rep = rlg_sfc::report::RunReport::from(&a);
     let _ = rlg_sfc::report::Report::new(vec![rep], vec![]).to_json();
     println!("report+json    {:>8.1} ms", t.elapsed().as_secs_f64() * 1e3);
+    let t = Instant::now();
+    let theme = rlg_sfc::plot::Theme::light(1.0);
+    for figure in rlg_sfc::plot::Figure::of_run(&a) {
+        let _ = rlg_sfc::plot::figure_svg(figure, &a, 720, 430, &theme);
+    }
+    println!("figures (SVG)  {:>8.1} ms", t.elapsed().as_secs_f64() * 1e3);
 }

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# make bench — the benchmark of issue 5: native CLI vs the page's wasm under
-# node vs the engineer's pandas + scipy script, on the same simulated runs,
-# side by side on this machine. Prints a table and writes bench/RESULTS.md.
+# make bench — native CLI vs the page's wasm under node vs the engineer's
+# pandas + scipy script vs a baseline build of rlg-sfc (below), on the same
+# simulated runs, side by side on this machine: per run, per capability and
+# per stage. Prints the tables and writes bench/RESULTS.md.
 #
 #   scripts/bench.sh            (BENCH_REPS=3, BENCH_PY_REPS=2 by default)
 #   BENCH_REPS=5 BENCH_PY_REPS=1 scripts/bench.sh
@@ -92,6 +93,45 @@ else
   echo "bench: could not build the example that writes the stretched run; skipping it" >&2
 fi
 
+# The baseline build, timed beside this tree: BENCH_BASE=<git ref>, or the
+# last tag, or (on a branch) its merge base with main, or the reference
+# build named in bench/BASELINE. Built from `git archive` of the ref into
+# target/bench-baseline/ (its own target directory, kept between runs).
+# BENCH_BASE=none skips it.
+baseline_flags=()
+base_ref="${BENCH_BASE:-$(git describe --tags --abbrev=0 2>/dev/null || true)}"
+if [ -z "$base_ref" ]; then
+  if git rev-parse -q --verify main >/dev/null && [ "$(git rev-parse HEAD)" != "$(git rev-parse main)" ]; then
+    base_ref=$(git merge-base HEAD main)
+  else
+    base_ref=$(awk 'NR == 1 { print $1 }' bench/BASELINE)
+  fi
+fi
+if [ "$base_ref" != none ]; then
+  base_sha=$(git rev-parse --short "$base_ref^{commit}")
+  base_root=target/bench-baseline
+  base_src="$base_root/src-$base_sha"
+  if [ ! -s "$base_src/Cargo.toml" ]; then
+    rm -rf "$base_src" && mkdir -p "$base_src"
+    git archive "$base_sha" | tar -x -C "$base_src"
+  fi
+  echo "bench: building the baseline $base_ref ($base_sha) in $base_src" >&2
+  cargo build --release --manifest-path "$base_src/Cargo.toml" --target-dir "$base_root/target" --bin rlg-sfc
+  cargo build --release --manifest-path "$base_src/Cargo.toml" --target-dir "$base_root/target" --example stage_times 2>/dev/null ||
+    echo "bench: the baseline has no stage_times example that builds: its stage column stays empty" >&2
+  base_bin="$base_root/bin-$base_sha"
+  mkdir -p "$base_bin"
+  cp "$base_root/target/release/rlg-sfc" "$base_bin/"
+  [ -x "$base_root/target/release/examples/stage_times" ] && cp "$base_root/target/release/examples/stage_times" "$base_bin/"
+  baseline_flags=(--baseline-dir "$base_bin" --baseline-label "$base_ref ($base_sha)")
+fi
+cargo build --release --example stage_times
+[ -s "$data/thermal_warm.csv" ] || "$cli" simulate --thermal warm --seed 1 -o "$data/thermal_warm.csv"
+if [ ! -s "$data/campaign24/manifest.csv" ]; then
+  rm -rf "$data/campaign24"
+  "$cli" simulate --campaign "$data/campaign24" --gyros 1 --seed 1 # 24 runs of one gyro
+fi
+
 py_flag=()
 if [ -n "${BENCH_NO_PYTHON:-}" ]; then
   py_flag=(--no-python)
@@ -101,6 +141,7 @@ elif ! python3 -c "import numpy, pandas, scipy" 2>/dev/null; then
 fi
 
 node bench/run_bench.mjs --reps "$reps" --py-reps "$py_reps" "${py_flag[@]}" --out bench/RESULTS.md \
+  "${baseline_flags[@]}" --thermal-file "$data/thermal_warm.csv" --campaign-dir "$data/campaign24" \
   --case "20k paper-like:$data/run_20000.csv" \
   --case "1M paper-like:$data/run_1000000.csv" \
   "${stretched[@]}"

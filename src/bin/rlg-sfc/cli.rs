@@ -423,18 +423,24 @@ fn read_and_analyse_recorded(
 ) -> (Vec<FileOutcome>, Vec<Option<InputFile>>) {
     let settings = settings_of(input);
     let mapping = mapping_of(input);
-    let mut outcomes = Vec::with_capacity(input.files.len());
-    let mut records: Vec<Option<InputFile>> = Vec::with_capacity(input.files.len());
-    for path in &input.files {
+    // The files over the cores, in their order; a copy's analysis is then
+    // replaced by the error that names the first (it costs its time, as
+    // copies are rare, but not its place in the output).
+    let read_and_analysed = rlg_sfc::parallel::map_in_order(&input.files, |path| {
         let name = path.display().to_string();
         let (run, record) = rlg_sfc::input::read_run_path_recorded(&name, path, &mapping);
+        (name, run.and_then(|run| analyze_run_owned(run, &settings)), record)
+    });
+    let mut outcomes = Vec::with_capacity(input.files.len());
+    let mut records: Vec<Option<InputFile>> = Vec::with_capacity(input.files.len());
+    for (name, outcome, record) in read_and_analysed {
         let first = record.as_ref().filter(|_| once).and_then(|r| {
             records
                 .iter()
                 .flatten()
                 .find(|earlier| earlier.sha256 == r.sha256)
         });
-        let outcome = match first {
+        outcomes.push(match first {
             Some(first) => Err(rlg_sfc::error::Error::duplicate(
                 &name,
                 &first.name,
@@ -442,9 +448,8 @@ fn read_and_analyse_recorded(
                 "in this analysis",
                 "analysed",
             )),
-            None => run.and_then(|run| analyze_run_owned(run, &settings)),
-        };
-        outcomes.push(outcome);
+            None => outcome,
+        });
         records.push(record);
     }
     (outcomes, records)
