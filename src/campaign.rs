@@ -46,11 +46,15 @@
 //! degrees of freedom (variance factor at least 1), τ's interval by the
 //! Q-profile (the generalised Q at the χ²_{k−1} 2.5% and 97.5% points),
 //! I² = (Q − (k − 1))/Q from the fixed-effect Q, and the within-run sd the
-//! typical within-run variance (Higgins & Thompson 2002).
+//! typical within-run variance (Higgins & Thompson 2002). α and 1/α are
+//! one quantity: ln α is pooled (each run's σ of ln α is σ_α/α) and α =
+//! e^μ, 1/α = e^−μ with their intervals transformed ([`pool_ln`]), so both
+//! hold the same runs and one is the other's reciprocal.
 //!
 //! **Across gyros.** Per term, one point per gyro with its centre line (the
 //! median) and limits (median ± 3 × 1.4826 × MAD); gyros outside are flagged
-//! (from six gyros on).
+//! (from six gyros on). α and 1/α are charted on the ln scale, so their
+//! limits are positive.
 
 use crate::allan::chi2_quantile;
 use crate::analysis::RunAnalysis;
@@ -1751,12 +1755,62 @@ pub struct Pooled {
     pub q: f64,
     pub q_p_value: f64,
     pub runs: usize,
+    /// For α and 1/α: the pool on the ln scale ([`pool_ln`]), from which
+    /// the fields above are derived; `None` for a term pooled as it is.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ln: Option<LnPooled>,
     /// Runs left out: their weight 1/(s² + τ²) was under
     /// [`NEGLIGIBLE_WEIGHT`] of the largest (a run that does not determine
     /// the term, such as 1/α = 2.9e6 ± 3.3e9 s, adds nothing to the pooled
     /// value but would add a degree of freedom to its t interval).
     #[serde(skip_serializing_if = "is_zero")]
     pub left_out: usize,
+}
+
+/// A pool of ln α (dimensionless): μ, its standard error and interval,
+/// τ, I²-free summary of the scale the α and 1/α pools are derived from.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LnPooled {
+    pub pooled: f64,
+    pub stderr: f64,
+    pub ci95: [f64; 2],
+    pub between_run_sd: f64,
+}
+
+/// α and 1/α pooled as one quantity: ln α_i with σ_i/α_i (the same for
+/// ln(1/α) = −ln α), so both pools hold the same runs. Returns the pools
+/// of α and of 1/α, each exp(±μ) with its interval transformed and its
+/// standard errors and spreads by the delta method (value × the ln-scale
+/// σ); `None` for fewer than two usable runs (α ≤ 0 is not usable).
+pub fn pool_ln(alpha_per_s: &[f64], stderr_per_s: &[f64]) -> Option<(Pooled, Pooled)> {
+    let (ln_alpha, ln_stderr): (Vec<f64>, Vec<f64>) = alpha_per_s
+        .iter()
+        .zip(stderr_per_s)
+        .map(|(&a, &s)| if a > 0.0 { (a.ln(), s / a) } else { (f64::NAN, f64::NAN) })
+        .unzip();
+    let ln = pool(&ln_alpha, &ln_stderr)?;
+    Some((exp_of_pool(&ln, 1.0), exp_of_pool(&ln, -1.0)))
+}
+
+/// The pool of exp(sign·x) from the pool of x (see [`pool_ln`]).
+fn exp_of_pool(ln: &Pooled, sign: f64) -> Pooled {
+    let value = (sign * ln.pooled).exp();
+    let ends = [(sign * ln.ci95[0]).exp(), (sign * ln.ci95[1]).exp()];
+    Pooled {
+        pooled: value,
+        stderr: value * ln.stderr,
+        ci95: [ends[0].min(ends[1]), ends[0].max(ends[1])],
+        between_run_sd: value * ln.between_run_sd,
+        between_run_sd_ci95: ln.between_run_sd_ci95.map(|t| value * t),
+        within_run_sd: value * ln.within_run_sd,
+        ln: Some(LnPooled {
+            pooled: ln.pooled,
+            stderr: ln.stderr,
+            ci95: ln.ci95,
+            between_run_sd: ln.between_run_sd,
+        }),
+        ..*ln
+    }
 }
 
 fn is_zero(n: &usize) -> bool {
@@ -1871,6 +1925,7 @@ pub fn pool(values: &[f64], stderrs: &[f64]) -> Option<Pooled> {
         q: q_fixed,
         q_p_value,
         runs: k,
+        ln: None,
         left_out,
     })
 }
@@ -1929,15 +1984,29 @@ pub fn gyro_summary(serial: &str, runs: &[&CampaignRun]) -> GyroSummary {
         (_, _, [only]) => only.scale_factor_pulse_per_arcsec,
         _ => None,
     };
+    let column = |j: usize| -> (Vec<f64>, Vec<f64>) {
+        runs.iter()
+            .map(|r| (r.terms[j].value, r.terms[j].stderr.unwrap_or(f64::NAN)))
+            .unzip()
+    };
+    // α and 1/α: one pool of ln α, so that both hold the same runs and
+    // 1/α is the reciprocal of α (POOLED_TERMS[0] is α).
+    let (alpha, delay) = {
+        let (v, s) = column(0);
+        pool_ln(&v, &s).unzip()
+    };
     let pooled: Vec<(&'static str, Option<Pooled>)> = POOLED_TERMS
         .iter()
         .enumerate()
         .map(|(j, &term)| {
-            let (v, s): (Vec<f64>, Vec<f64>) = runs
-                .iter()
-                .map(|r| (r.terms[j].value, r.terms[j].stderr.unwrap_or(f64::NAN)))
-                .unzip();
-            let mut pooled = pool(&v, &s);
+            let mut pooled = match term {
+                "alpha_per_s" => alpha,
+                "thermal_delay_s" => delay,
+                _ => {
+                    let (v, s) = column(j);
+                    pool(&v, &s)
+                }
+            };
             // α and 1/α are positive: the t interval's lower end is held at 0.
             if let Some(p) = pooled.as_mut().filter(|_| POSITIVE_TERMS.contains(&term)) {
                 p.ci95[0] = p.ci95[0].max(0.0);
@@ -2005,6 +2074,11 @@ pub struct ControlChart {
     /// [`MIN_GYROS_TO_FLAG`] gyros on; below that the limits are drawn for
     /// reference and no point is an outlier, wherever it lies.
     pub flags_outliers: bool,
+    /// Charted on the ln scale (α and 1/α, which cannot be negative): the
+    /// centre and limits are exp of the ln values' median ± 3 robust σ, so
+    /// the lower limit is above 0 and the limits are a factor apart.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub log_scale: bool,
 }
 
 /// Robust control limits: 3 normal-equivalent MADs around the median.
@@ -2051,7 +2125,24 @@ pub fn control_chart(term: &str, values: &[(String, f64)]) -> Option<ControlChar
             })
             .collect(),
         flags_outliers,
+        log_scale: false,
     })
+}
+
+/// The control chart of positive `values` on the ln scale (see
+/// [`ControlChart::log_scale`]); values ≤ 0 are left off.
+pub fn control_chart_ln(term: &str, values: &[(String, f64)]) -> Option<ControlChart> {
+    let positive: Vec<&(String, f64)> = values.iter().filter(|(_, v)| *v > 0.0).collect();
+    let ln: Vec<(String, f64)> = positive.iter().map(|(s, v)| (s.clone(), v.ln())).collect();
+    let mut chart = control_chart(term, &ln)?;
+    chart.center = chart.center.exp();
+    chart.limits = chart.limits.map(f64::exp);
+    // The points as given (ln and exp would not give them back exactly).
+    for (p, (_, v)) in chart.points.iter_mut().zip(&positive) {
+        p.value = *v;
+    }
+    chart.log_scale = true;
+    Some(chart)
 }
 
 /// The whole campaign: gyros (in order of first appearance), runs, the
@@ -2127,7 +2218,12 @@ fn charts_of(gyros: &[GyroSummary]) -> Vec<ControlChart> {
                 .zip(&per_gyro)
                 .filter_map(|(g, v)| v[j].1.map(|x| (g.serial.clone(), x)))
                 .collect();
-            control_chart(&first[j].0, &values)
+            let term = first[j].0.as_str();
+            if POSITIVE_TERMS.contains(&term) {
+                control_chart_ln(term, &values)
+            } else {
+                control_chart(term, &values)
+            }
         })
         .collect()
 }
@@ -2314,6 +2410,42 @@ mod tests {
         assert!((p.pooled - 1.0).abs() < 1e-12);
         assert!(pool(&[1.0], &[0.1]).is_none());
         assert!(pool(&[1.0, f64::NAN], &[0.1, 0.1]).is_none());
+    }
+
+    #[test]
+    fn alpha_and_its_delay_are_one_pool_of_ln_alpha() {
+        // Equal σ of ln α (10% each): the pooled ln α is the plain mean of
+        // ln 0.001 and ln 0.004, whatever τ, so α is their geometric mean
+        // √(0.001 · 0.004) = 0.002 1/s and 1/α = 500 s; α ≤ 0 is unusable.
+        let alpha = [0.001, 0.004, -0.001];
+        let sigma = [0.0001, 0.0004, 0.0001];
+        let (a, d) = pool_ln(&alpha, &sigma).unwrap();
+        assert!((a.pooled - 0.002).abs() < 1e-15, "{a:?}");
+        assert!((d.pooled - 500.0).abs() < 1e-9, "{d:?}");
+        assert_eq!((a.runs, d.runs), (2, 2));
+        // The intervals are each other's reciprocals, the lower end above 0.
+        assert!((a.ci95[0] * d.ci95[1] - 1.0).abs() < 1e-12);
+        assert!((a.ci95[1] * d.ci95[0] - 1.0).abs() < 1e-12);
+        assert!(a.ci95[0] > 0.0 && d.ci95[0] > 0.0);
+        assert!((a.stderr / a.pooled - a.ln.unwrap().stderr).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_positive_quantity_is_charted_on_the_ln_scale() {
+        // ln of 1, 10, 100: median ln 10, MAD ln 10; the limits are
+        // 10 ÷× 10^(3 · 1.4826), their product 10² and both above 0.
+        let values: Vec<(String, f64)> = [1.0, 10.0, 100.0]
+            .iter()
+            .enumerate()
+            .map(|(k, v)| (format!("G{k}"), *v))
+            .collect();
+        let c = control_chart_ln("thermal_delay_s", &values).unwrap();
+        assert!(c.log_scale);
+        assert!((c.center - 10.0).abs() < 1e-12);
+        assert!(c.limits[0] > 0.0);
+        assert!((c.limits[0] * c.limits[1] - 100.0).abs() < 1e-9);
+        assert!((c.limits[1] / 10f64.powf(1.0 + 3.0 * 1.4826) - 1.0).abs() < 1e-12);
+        assert_eq!(c.points[2].value, 100.0);
     }
 
     #[test]
