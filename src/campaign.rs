@@ -1783,11 +1783,7 @@ pub struct LnPooled {
 /// standard errors and spreads by the delta method (value × the ln-scale
 /// σ); `None` for fewer than two usable runs (α ≤ 0 is not usable).
 pub fn pool_ln(alpha_per_s: &[f64], stderr_per_s: &[f64]) -> Option<(Pooled, Pooled)> {
-    let (ln_alpha, ln_stderr): (Vec<f64>, Vec<f64>) = alpha_per_s
-        .iter()
-        .zip(stderr_per_s)
-        .map(|(&a, &s)| if a > 0.0 { (a.ln(), s / a) } else { (f64::NAN, f64::NAN) })
-        .unzip();
+    let (ln_alpha, ln_stderr) = ln_alpha(alpha_per_s, stderr_per_s);
     let ln = pool(&ln_alpha, &ln_stderr)?;
     Some((exp_of_pool(&ln, 1.0), exp_of_pool(&ln, -1.0)))
 }
@@ -1861,38 +1857,57 @@ fn tau2_at(y: &[f64], s: &[f64], target: f64) -> f64 {
     0.5 * (lo + hi)
 }
 
+/// Which runs a [`pool`] of `values` holds: those with a finite value and
+/// a positive finite standard error, less those of negligible weight
+/// 1/(s² + τ²) (under [`NEGLIGIBLE_WEIGHT`] of the largest at the τ² of
+/// all usable runs).
+pub fn pooled_runs(values: &[f64], stderrs: &[f64]) -> Vec<bool> {
+    let mut keep: Vec<bool> = values
+        .iter()
+        .zip(stderrs)
+        .map(|(v, s)| v.is_finite() && s.is_finite() && *s > 0.0)
+        .collect();
+    let pick = |x: &[f64], keep: &[bool]| -> Vec<f64> {
+        x.iter().zip(keep).filter(|(_, &k)| k).map(|(x, _)| *x).collect()
+    };
+    let (y, s) = (pick(values, &keep), pick(stderrs, &keep));
+    if y.len() < 2 {
+        return keep;
+    }
+    let tau2 = tau2_at(&y, &s, (y.len() - 1) as f64);
+    let weight = |s: f64| 1.0 / (s * s + tau2);
+    let w_max = s.iter().map(|&s| weight(s)).fold(0.0, f64::max);
+    for (k, s) in keep.iter_mut().zip(stderrs) {
+        *k = *k && weight(*s) >= NEGLIGIBLE_WEIGHT * w_max;
+    }
+    keep
+}
+
+/// The ln α and its standard error σ_α/α of each run (NaN for α ≤ 0),
+/// what [`pool_ln`] pools.
+pub fn ln_alpha(alpha_per_s: &[f64], stderr_per_s: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    alpha_per_s
+        .iter()
+        .zip(stderr_per_s)
+        .map(|(&a, &s)| if a > 0.0 { (a.ln(), s / a) } else { (f64::NAN, f64::NAN) })
+        .unzip()
+}
+
 /// Pools values with their standard errors (random effects, see the
 /// module's description); `None` for fewer than two usable runs (finite
 /// value, positive finite standard error).
 pub fn pool(values: &[f64], stderrs: &[f64]) -> Option<Pooled> {
-    let (mut y, mut s): (Vec<f64>, Vec<f64>) = values
-        .iter()
-        .zip(stderrs)
-        .filter(|(v, s)| v.is_finite() && s.is_finite() && **s > 0.0)
-        .map(|(v, s)| (*v, *s))
-        .unzip();
-    // Runs of negligible weight (at the τ² of all) are left out.
-    let mut left_out = 0;
-    if y.len() >= 2 {
-        let tau2 = tau2_at(&y, &s, (y.len() - 1) as f64);
-        let weight = |s: f64| 1.0 / (s * s + tau2);
-        let w_max = s.iter().map(|&s| weight(s)).fold(0.0, f64::max);
-        let keep: Vec<bool> = s
-            .iter()
-            .map(|&s| weight(s) >= NEGLIGIBLE_WEIGHT * w_max)
-            .collect();
-        left_out = keep.iter().filter(|k| !**k).count();
-        if left_out > 0 {
-            let kept = |v: &[f64]| -> Vec<f64> {
-                v.iter()
-                    .zip(&keep)
-                    .filter(|(_, &k)| k)
-                    .map(|(x, _)| *x)
-                    .collect()
-            };
-            (y, s) = (kept(&y), kept(&s));
-        }
-    }
+    let usable = |(v, s): (&f64, &f64)| v.is_finite() && s.is_finite() && *s > 0.0;
+    let in_pool = pooled_runs(values, stderrs);
+    let pick = |x: &[f64]| -> Vec<f64> {
+        x.iter()
+            .zip(&in_pool)
+            .filter(|(_, &k)| k)
+            .map(|(x, _)| *x)
+            .collect()
+    };
+    let (y, s) = (pick(values), pick(stderrs));
+    let left_out = values.iter().zip(stderrs).filter(|&r| usable(r)).count() - y.len();
     let k = y.len();
     if k < 2 {
         return None;

@@ -694,11 +694,18 @@ pub fn campaign_text(c: &Campaign) -> String {
 }
 
 /// One control chart as inline SVG: the gyros' points, the centre line and
-/// the limits; points outside in red, every point titled with its serial.
+/// the limits labelled with their values (rounded to the limits' spread, so
+/// no two read the same), points outside in red, every point titled with
+/// its serial; α and 1/α on a log axis.
 fn chart_svg(chart: &crate::campaign::ControlChart) -> String {
+    use crate::campaign_view::{chart_decimals, label_of};
+    use crate::format::fixed;
     use std::fmt::Write as _;
-    let (w, h, left, right, top, bottom) = (640.0, 220.0, 90.0, 20.0, 16.0, 40.0);
-    let values = chart.points.iter().map(|p| p.value).chain(chart.limits);
+    let (w, h, left, right, top, bottom) = (640.0, 220.0, 110.0, 20.0, 16.0, 40.0);
+    let d = chart_decimals(chart);
+    let (label, unit) = label_of(&chart.term);
+    let scale = |v: f64| if chart.log_scale { v.ln() } else { v };
+    let values = chart.points.iter().map(|p| scale(p.value)).chain(chart.limits.map(scale));
     let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
         (l.min(v), h.max(v))
     });
@@ -708,25 +715,28 @@ fn chart_svg(chart: &crate::campaign::ControlChart) -> String {
         lo.abs().max(1.0) * 0.1
     };
     let (lo, hi) = (lo - pad, hi + pad);
-    let y = |v: f64| top + (hi - v) / (hi - lo) * (h - top - bottom);
+    let y = |v: f64| top + (hi - scale(v)) / (hi - lo) * (h - top - bottom);
     let n = chart.points.len().max(1) as f64;
     let x = |k: usize| left + (k as f64 + 0.5) / n * (w - left - right);
-    let mut svg = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" viewBox=\"0 0 {w} {h}\" width=\"{w}\" height=\"{h}\" role=\"img\" aria-label=\"control chart of {}\" font-family=\"sans-serif\" font-size=\"11\">", crate::html::escape(&chart.term));
+    let mut svg = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" viewBox=\"0 0 {w} {h}\" width=\"{w}\" height=\"{h}\" role=\"img\" aria-label=\"control chart of {} ({}) across gyros: centre {}, limits {} and {}{}\" font-family=\"sans-serif\" font-size=\"11\">",
+        crate::html::escape(label), crate::html::escape(unit), fixed(chart.center, d), fixed(chart.limits[0], d), fixed(chart.limits[1], d),
+        if chart.log_scale { ", log scale" } else { "" });
     let line = |svg: &mut String, v: f64, dash: &str, label: &str| {
         let _ = write!(svg, "<line x1=\"{left}\" x2=\"{}\" y1=\"{:.1}\" y2=\"{:.1}\" stroke=\"#888\" stroke-dasharray=\"{dash}\"/><text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>", w - right, y(v), y(v), left - 4.0, y(v) + 4.0, crate::html::escape(label));
     };
-    line(&mut svg, chart.center, "", &sig(chart.center, 4));
-    line(&mut svg, chart.limits[0], "4 3", &sig(chart.limits[0], 3));
-    line(&mut svg, chart.limits[1], "4 3", &sig(chart.limits[1], 3));
+    line(&mut svg, chart.center, "", &format!("centre {}", fixed(chart.center, d)));
+    line(&mut svg, chart.limits[0], "4 3", &format!("LCL {}", fixed(chart.limits[0], d)));
+    line(&mut svg, chart.limits[1], "4 3", &format!("UCL {}", fixed(chart.limits[1], d)));
     for (k, p) in chart.points.iter().enumerate() {
         let _ = write!(
             svg,
-            "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"4\" fill=\"{}\"><title>{}: {}</title></circle>",
+            "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"4\" fill=\"{}\"><title>{}: {} {}</title></circle>",
             x(k),
             y(p.value),
             if p.outlier { "#c0392b" } else { "#2c6fbb" },
             crate::html::escape(&p.serial),
-            sig(p.value, 5)
+            fixed(p.value, d),
+            crate::html::escape(unit)
         );
         if chart.points.len() <= 24 {
             let _ = write!(
@@ -742,127 +752,144 @@ fn chart_svg(chart: &crate::campaign::ControlChart) -> String {
     svg
 }
 
-/// The campaign as a self-contained HTML report: the record, a table per
-/// gyro, the repeatability of the paper's terms, a control chart per term
-/// across gyros, the runs and the errors. Every text from a file is escaped.
+/// A figure's SVG with its text alternative on the `<svg>` element.
+fn labelled_svg(svg: &str, alt: &str) -> String {
+    svg.replacen(
+        "<svg ",
+        &format!("<svg role=\"img\" aria-label=\"{}\" ", crate::html::escape(alt)),
+        1,
+    )
+}
+
+/// Width (px) of the report's campaign figures.
+const REPORT_FIGURE_WIDTH: u32 = 900;
+
+/// A table of `head` and `rows`, every cell escaped; cells after the first
+/// right-aligned numbers.
+fn html_table(h: &mut String, head: &[&str], rows: &[Vec<String>]) {
+    use crate::html::escape;
+    h.push_str("<table><tr>");
+    for c in head {
+        h.push_str(&format!("<th>{}</th>", escape(c)));
+    }
+    h.push_str("</tr>");
+    for r in rows {
+        h.push_str("<tr>");
+        for (k, c) in r.iter().enumerate() {
+            let class = if k > 0 { " class=\"v\"" } else { "" };
+            h.push_str(&format!("<td{class}>{}</td>", escape(c)));
+        }
+        h.push_str("</tr>");
+    }
+    h.push_str("</table>");
+}
+
+/// "label (unit)".
+fn labelled(label: &str, unit: &str) -> String {
+    if unit.is_empty() {
+        label.to_string()
+    } else {
+        format!("{label} ({unit})")
+    }
+}
+
+/// The campaign as a self-contained HTML report: the record; per gyro its
+/// quantities, its figures (scale factor against rate with the
+/// nonlinearity, cw against ccw, against soak temperature, the forest plot
+/// of the pooled terms), the pooled terms and its runs; a control chart per
+/// quantity across gyros; the notes and the errors. Labelled and rounded as
+/// the page's view ([`crate::campaign_view`]); every text from a file is
+/// escaped.
 pub fn campaign_html(c: &Campaign, provenance: &Provenance) -> String {
+    use crate::campaign_figures::{campaign_figure_svg, CampaignFigure};
     use crate::html::{escape, STYLE};
     use std::fmt::Write as _;
+    let view = crate::campaign_view::campaign_view(c);
     let mut h = String::new();
     let _ = write!(h, "<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>rlg-sfc campaign report</title><style>{STYLE}</style></head><body><h1>Test campaign: scale-factor report</h1>");
     let _ = write!(h, "<table class=\"record\"><tr><th>software</th><td>{} {}</td></tr><tr><th>created (UTC)</th><td>{}</td></tr><tr><th>format</th><td>{}</td></tr><tr><th>runs</th><td>{} analysed, {} errors</td></tr><tr><th>operator</th><td>{}</td></tr></table>",
         provenance.software, provenance.version, escape(&provenance.created_utc), c.format, c.runs.len(), c.errors.len(),
         provenance.operator.as_deref().map(escape).unwrap_or_else(|| "–".into()));
-    let est = |e: Option<Estimate>| match e {
-        Some(e) => format!(
-            "<td class=\"v\">{}</td><td class=\"v\">{}</td><td class=\"v\">{} … {}</td>",
-            sig(e.value, 5),
-            sig(e.stderr, 2),
-            sig(e.ci95[0], 3),
-            sig(e.ci95[1], 3)
-        ),
-        None => "<td class=\"v\">–</td><td></td><td></td>".into(),
-    };
-    for g in &c.gyros {
-        let _ = write!(h, "<h2>Gyro {}</h2><p class=\"note\">{} runs; rates {} deg/s; directions {}; soaks {} °C{}</p>",
-            escape(&g.serial), g.runs.len(),
-            g.rates_deg_s.iter().map(|r| sig(*r, 4)).collect::<Vec<_>>().join(", "),
-            g.directions.iter().map(|d| d.name()).collect::<Vec<_>>().join(", "),
-            if g.soaks_c.is_empty() { "–".into() } else { g.soaks_c.iter().map(|t| sig(*t, 4)).collect::<Vec<_>>().join(", ") },
-            g.degrees_of_freedom.map(|d| format!("; {d} degrees of freedom")).unwrap_or_default());
-        h.push_str(
-            "<table><tr><th>quantity</th><th>value</th><th>± 1σ</th><th>95% interval</th></tr>",
-        );
-        let k = match g.scale_factor_pulse_per_arcsec {
-            Some(k) => format!(
-                "<td class=\"v\">{}</td><td class=\"v\">{}</td><td></td>",
-                sig(k.value, 11),
-                sig(k.stderr, 2)
-            ),
-            None => "<td class=\"v\">–</td><td></td><td></td>".into(),
-        };
-        let _ = write!(h, "<tr><td>scale factor (pulse/arcsec)</td>{k}</tr>");
-        for (name, e) in [
-            ("nonlinearity (ppm)", g.nonlinearity_ppm),
-            ("asymmetry cw − ccw (ppm)", g.asymmetry_ppm),
-            (
-                "temperature coefficient (ppm/°C)",
-                g.temperature_coefficient_ppm_per_c,
-            ),
-            ("rate slope (ppm per deg/s)", g.rate_slope_ppm_per_deg_s),
-            ("run-to-run σ (ppm)", g.between_run_sd_ppm),
-        ] {
-            let _ = write!(h, "<tr><td>{name}</td>{}</tr>", est(e));
-        }
-        h.push_str("</table><table><tr><th>term</th><th>pooled</th><th>95% (Knapp–Hartung)</th><th>between-run sd</th><th>its 95%</th><th>within-run sd</th><th>I²</th></tr>");
-        for (term, p) in &g.pooled {
-            match p {
-                Some(p) => {
-                    let _ = write!(h, "<tr><td>{term}</td><td class=\"v\">{}</td><td class=\"v\">{} … {}</td><td class=\"v\">{}</td><td class=\"v\">{} … {}</td><td class=\"v\">{}</td><td class=\"v\">{:.0}%</td></tr>",
-                        sig(p.pooled, 5), sig(p.ci95[0], 3), sig(p.ci95[1], 3), sig(p.between_run_sd, 3), sig(p.between_run_sd_ci95[0], 2), sig(p.between_run_sd_ci95[1], 2), sig(p.within_run_sd, 3), 100.0 * p.i2);
+    let theme = crate::plot::Theme::light(1.0);
+    for (k, g) in view.gyros.iter().enumerate() {
+        let _ = write!(h, "<h2>{}</h2><p class=\"note\">{}</p>", escape(&g.title), escape(&g.facts));
+        let rows: Vec<Vec<String>> = g
+            .quantities
+            .iter()
+            .map(|q| vec![labelled(&q.label, &q.unit), q.value.clone(), q.sigma.clone(), q.interval.clone()])
+            .collect();
+        html_table(&mut h, &["quantity", "value", "± 1σ", "95% interval"], &rows);
+        for card in &g.figures {
+            let figure = CampaignFigure::from_id(card.id);
+            match (&card.note, figure) {
+                (None, Some(f)) => {
+                    if let Ok(svg) = campaign_figure_svg(c, k, f, REPORT_FIGURE_WIDTH, &theme) {
+                        let _ = write!(h, "<figure><figcaption>{}</figcaption>{}</figure>", escape(card.title), labelled_svg(&svg, &card.alt));
+                    }
                 }
-                None => {
-                    let _ = write!(h, "<tr><td>{term}</td><td class=\"v\">–</td><td></td><td></td><td></td><td></td><td></td></tr>");
+                (Some(note), _) => {
+                    let _ = write!(h, "<p class=\"note\"><strong>{}</strong>: {}</p>", escape(card.title), escape(note));
                 }
+                _ => {}
             }
         }
-        h.push_str("</table>");
+        let rows: Vec<Vec<String>> = g
+            .pooled
+            .iter()
+            .map(|p| {
+                vec![
+                    labelled(&p.label, &p.unit),
+                    p.value.clone(),
+                    p.sigma.clone(),
+                    p.interval.clone(),
+                    p.between_run_sd.clone(),
+                    p.within_run_sd.clone(),
+                    p.i2.clone(),
+                    p.runs.clone(),
+                ]
+            })
+            .collect();
+        h.push_str("<h3>Repeatability of the terms (random effects)</h3>");
+        html_table(&mut h, &["term", "pooled", "± 1σ", "95% (Knapp–Hartung)", "between-run sd", "within-run sd", "I²", "runs pooled"], &rows);
+        h.push_str("<p class=\"note\">α and 1/α are one pool of ln α (each run's σ of ln α is σ_α/α), so both hold the same runs and 1/α is α's reciprocal; a run whose weight is under 1% of the largest is left out of a pool.</p>");
+        let rows: Vec<Vec<String>> = g
+            .runs
+            .iter()
+            .map(|r| {
+                vec![
+                    r.file.clone(),
+                    r.error_ppm.clone(),
+                    r.sigma_ppm.clone(),
+                    r.rate_deg_s.clone(),
+                    r.direction.to_string(),
+                    r.soak_c.clone(),
+                    r.turn_on.clone(),
+                ]
+            })
+            .collect();
+        h.push_str("<h3>Runs</h3>");
+        html_table(&mut h, &["file", "K − K_n (ppm)", "± 1σ (ppm)", "rate (deg/s)", "direction", "soak (°C)", "turn-on"], &rows);
     }
     if !c.charts.is_empty() {
-        h.push_str("<h2>Across gyros: control charts</h2><p class=\"note\">Centre line the median, limits median ± 3 robust σ (1.4826 × MAD); gyros outside in red.");
-        if c.charts.iter().any(|chart| !chart.flags_outliers) {
+        let _ = write!(h, "<h2>Across gyros: control charts</h2><p class=\"note\">{}</p>", escape(view.charts_note.as_deref().unwrap_or("")));
+        for (chart, row) in c.charts.iter().zip(&view.charts) {
             let _ = write!(
                 h,
-                " With {} gyros no gyro is flagged: the robust σ of fewer than {} is too uncertain, so the limits are drawn for reference only.",
-                c.gyros.len(),
-                crate::campaign::MIN_GYROS_TO_FLAG
-            );
-        }
-        h.push_str("</p>");
-        for chart in &c.charts {
-            let out: Vec<String> = chart
-                .points
-                .iter()
-                .filter(|p| p.outlier)
-                .map(|p| escape(&p.serial))
-                .collect();
-            let _ = write!(
-                h,
-                "<figure><figcaption>{}{}</figcaption>{}</figure>",
-                escape(&chart.term),
-                if out.is_empty() {
+                "<figure><figcaption>{}{}{}</figcaption>{}</figure>",
+                escape(&labelled(&row.label, &row.unit)),
+                if row.outside.is_empty() {
                     String::new()
                 } else {
-                    format!(" — outside: {}", out.join(", "))
+                    format!(" — outside: {}", escape(&row.outside.join(", ")))
                 },
+                row.note.as_deref().map(|n| format!(" — {}", escape(n))).unwrap_or_default(),
                 chart_svg(chart)
             );
         }
     }
-    h.push_str("<h2>Runs</h2><table><tr><th>file</th><th>serial</th><th>dir.</th><th>rate (deg/s)</th><th>soak (°C)</th><th>turn-on</th><th>K − K_n (ppm)</th></tr>");
-    for r in &c.runs {
-        let _ = write!(h, "<tr><td>{}</td><td>{}</td><td>{}</td><td class=\"v\">{}</td><td class=\"v\">{}</td><td>{}</td><td class=\"v\">{}</td></tr>",
-            escape(&r.name), escape(&r.serial), r.direction.name(), sig(r.rate_deg_s, 5),
-            r.soak_c.map(|t| sig(t, 4)).unwrap_or_else(|| "–".into()),
-            r.turn_on.as_deref().map(escape).unwrap_or_else(|| "–".into()),
-            r.scale_factor_error_ppm.map(|e| sig(e, 4)).unwrap_or_else(|| "–".into()));
-    }
-    h.push_str("</table>");
-    let file_notes: Vec<String> = c
-        .runs
-        .iter()
-        .flat_map(|r| {
-            r.notes[..r.file_notes]
-                .iter()
-                .map(|n| format!("<li>{}: {}</li>", escape(&r.name), escape(n)))
-        })
-        .collect();
-    if !file_notes.is_empty() {
-        let _ = write!(
-            h,
-            "<h2>Notes on the files</h2><ul>{}</ul>",
-            file_notes.concat()
-        );
+    if !view.file_notes.is_empty() {
+        let items: String = view.file_notes.iter().map(|n| format!("<li>{}</li>", escape(n))).collect();
+        let _ = write!(h, "<h2>Notes on the files</h2><ul>{items}</ul>");
     }
     crate::html::error_list(&mut h, "Errors", &c.errors);
     h.push_str("</body></html>\n");

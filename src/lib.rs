@@ -98,6 +98,8 @@ pub mod watch;
 // Presentation.
 pub mod report;
 pub mod fleet;
+pub mod campaign_figures;
+pub mod campaign_view;
 pub mod plot;
 pub mod html;
 pub mod session;

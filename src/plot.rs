@@ -86,11 +86,11 @@ impl Theme {
         }
     }
 
-    fn px(&self, v: f64) -> u32 {
+    pub(crate) fn px(&self, v: f64) -> u32 {
         (v * self.scale).round().max(1.0) as u32
     }
 
-    fn font(&self, size: f64) -> TextStyle<'static> {
+    pub(crate) fn font(&self, size: f64) -> TextStyle<'static> {
         ("sans-serif", size * self.scale)
             .into_font()
             .color(&self.foreground)
@@ -332,7 +332,7 @@ fn padded_range_by(values: impl Iterator<Item = f64>, pad: f64) -> std::ops::Ran
 
 /// The least and greatest of the finite `values`, and of `so_far` (the
 /// bounds of values before them), (∞, −∞) when there are none.
-fn finite_bounds(values: impl Iterator<Item = f64>, so_far: Option<(f64, f64)>) -> (f64, f64) {
+pub(crate) fn finite_bounds(values: impl Iterator<Item = f64>, so_far: Option<(f64, f64)>) -> (f64, f64) {
     values.fold(
         so_far.unwrap_or((f64::INFINITY, f64::NEG_INFINITY)),
         widened,
@@ -350,7 +350,7 @@ fn widened((lo, hi): (f64, f64), v: f64) -> (f64, f64) {
 
 /// The range `lo … hi` of [`finite_bounds`], widened by `pad` of its span
 /// each side.
-fn padded_bounds((lo, hi): (f64, f64), pad: f64) -> std::ops::Range<f64> {
+pub(crate) fn padded_bounds((lo, hi): (f64, f64), pad: f64) -> std::ops::Range<f64> {
     if !lo.is_finite() {
         return -1.0..1.0;
     }
@@ -365,7 +365,7 @@ fn padded_bounds((lo, hi): (f64, f64), pad: f64) -> std::ops::Range<f64> {
 /// Error of a drawing, as text (the page shows it; the CLI prints it).
 pub type PlotResult<T = ()> = Result<T, String>;
 
-fn err<E: std::fmt::Debug>(e: E) -> String {
+pub(crate) fn err<E: std::fmt::Debug>(e: E) -> String {
     format!("drawing failed: {e:?}")
 }
 
@@ -395,7 +395,7 @@ fn subsample(
     (0..n).step_by(step).map(|i| (x.at(i), y.at(i))).collect()
 }
 
-type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+pub(crate) type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
 /// Where a figure's parts are, in the backend's pixels: what the page needs
 /// to turn a pointer position into a time (drag-zoom, readout) and what the
@@ -457,7 +457,7 @@ impl FigureLayout {
 /// Tick labels that differ from each other: the fewest decimals (or
 /// mantissa digits, for magnitudes outside 1e-3 … 1e6) that tell every key
 /// point apart, in [`crate::format::fixed`]'s one notation.
-fn tick_decimals(keys: &[f64], log: bool) -> Decimals {
+pub(crate) fn tick_decimals(keys: &[f64], log: bool) -> Decimals {
     let top = keys.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     let candidate = |d: usize| {
         if log {
@@ -485,7 +485,7 @@ fn tick_decimals(keys: &[f64], log: bool) -> Decimals {
         .unwrap_or(candidate(12))
 }
 
-fn tick_text(v: f64, d: Decimals) -> String {
+pub(crate) fn tick_text(v: f64, d: Decimals) -> String {
     // Ticks at zero come out as ±1e-17 from the floating-point steps.
     if v.abs() < 1e-12 {
         return "0".into();
@@ -494,16 +494,16 @@ fn tick_text(v: f64, d: Decimals) -> String {
 }
 
 /// The key points plotters labels on a linear axis with `n` labels.
-fn linear_keys(range: &std::ops::Range<f64>, n: usize) -> Vec<f64> {
+pub(crate) fn linear_keys(range: &std::ops::Range<f64>, n: usize) -> Vec<f64> {
     RangedCoordf64::from(range.clone()).key_points(BoldPoints(n))
 }
 
 /// An axis of a panel: its range, title and how many labels.
-struct Axis<'s> {
-    range: std::ops::Range<f64>,
-    desc: &'s str,
+pub(crate) struct Axis<'s> {
+    pub(crate) range: std::ops::Range<f64>,
+    pub(crate) desc: &'s str,
     /// 0: no labels (a panel above another that shares its x axis).
-    labels: usize,
+    pub(crate) labels: usize,
 }
 
 impl<'s> Axis<'s> {
@@ -516,7 +516,7 @@ impl<'s> Axis<'s> {
         }
     }
     /// A value axis with six labels.
-    fn values(range: std::ops::Range<f64>, desc: &'s str) -> Axis<'s> {
+    pub(crate) fn values(range: std::ops::Range<f64>, desc: &'s str) -> Axis<'s> {
         Axis {
             range,
             desc,
@@ -526,14 +526,14 @@ impl<'s> Axis<'s> {
     fn keys(&self) -> Vec<f64> {
         linear_keys(&self.range, self.labels.max(1))
     }
-    fn decimals(&self) -> Decimals {
+    pub(crate) fn decimals(&self) -> Decimals {
         tick_decimals(&self.keys(), false)
     }
 }
 
 /// Width of a y axis's label area wide enough for the labels of every
 /// axis in `axes` (so that stacked panels line up).
-fn y_label_width<DB: DrawingBackend>(
+pub(crate) fn y_label_width<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     theme: &Theme,
     axes: &[&Axis],
@@ -553,13 +553,13 @@ fn y_label_width<DB: DrawingBackend>(
 }
 
 /// Sizes of the figures' text (CSS px at scale 1).
-const TICK_PT: f64 = 12.0;
-const DESC_PT: f64 = 12.5;
+pub(crate) const TICK_PT: f64 = 12.0;
+pub(crate) const DESC_PT: f64 = 12.5;
 const LEGEND_PT: f64 = 12.0;
 
 /// One chart panel: axes with units, unique tick labels, mesh; recorded in
 /// `layout`.
-fn panel<'a, DB: DrawingBackend>(
+pub(crate) fn panel<'a, DB: DrawingBackend>(
     area: &'a DrawingArea<DB, Shift>,
     theme: &Theme,
     (x, y): (Axis, Axis),
@@ -614,7 +614,7 @@ fn panel<'a, DB: DrawingBackend>(
 
 /// A legend entry: a line swatch, dots for faint per-revolution data, or
 /// none (a note on what is not drawn).
-struct Entry {
+pub(crate) struct Entry {
     label: String,
     color: RGBColor,
     swatch: Swatch,
@@ -627,7 +627,7 @@ enum Swatch {
     None,
 }
 
-fn line_entry(label: impl Into<String>, color: RGBColor) -> Entry {
+pub(crate) fn line_entry(label: impl Into<String>, color: RGBColor) -> Entry {
     Entry {
         label: label.into(),
         color,
@@ -655,7 +655,7 @@ fn per_revolution_entry(what: &str, sd: f64, note: &str, drawn: bool, color: RGB
 /// curve. Drawn by hand (not with plotters' series labels) so that all text
 /// is measured by the backend itself: on a canvas that is `measureText`,
 /// which needs no DOM and no inline styles.
-fn legend_band<DB: DrawingBackend>(
+pub(crate) fn legend_band<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     entries: &[Entry],
     theme: &Theme,
@@ -1058,7 +1058,7 @@ fn draw_temperature<DB: DrawingBackend>(
     Ok(layout)
 }
 
-fn line_style(color: RGBColor, theme: &Theme, width: f64) -> ShapeStyle {
+pub(crate) fn line_style(color: RGBColor, theme: &Theme, width: f64) -> ShapeStyle {
     color.stroke_width(theme.px(width))
 }
 
@@ -2084,7 +2084,7 @@ mod text_measure {
 
 // The type is the backend's own: naming it would only repeat it.
 #[allow(clippy::type_complexity)]
-fn svg_area(
+pub(crate) fn svg_area(
     svg: &mut String,
     width: u32,
     height: u32,

@@ -1005,6 +1005,9 @@ fn font_string<S: BackendTextStyle>(style: &S) -> String {
 pub struct WebCampaign {
     inner: crate::fleet::CampaignBuilder,
     settings: Settings,
+    /// The campaign of the files so far, made once for its view, figures
+    /// and downloads; cleared by a new file or manifest.
+    done: std::cell::OnceCell<crate::campaign::Campaign>,
 }
 
 #[wasm_bindgen(js_class = Campaign)]
@@ -1028,6 +1031,7 @@ impl WebCampaign {
         Ok(WebCampaign {
             inner: crate::fleet::CampaignBuilder::new(settings.clone(), Default::default(), None),
             settings,
+            done: Default::default(),
         })
     }
 
@@ -1042,6 +1046,7 @@ impl WebCampaign {
             Default::default(),
             Some(manifest),
         );
+        self.done.take();
         Ok(())
     }
 
@@ -1055,9 +1060,47 @@ impl WebCampaign {
             Some(e) => Err(e.clone()),
             None => Ok(bytes),
         };
+        self.done.take();
         self.inner
             .add(name, input, Some(record))
             .map(|e| e.to_string())
+    }
+
+    fn campaign(&self) -> &crate::campaign::Campaign {
+        self.done.get_or_init(|| self.inner.campaign())
+    }
+
+    /// The campaign's view model (labelled, rounded cells; the figures of
+    /// each gyro) as JSON ([`crate::campaign_view::CampaignView`]).
+    #[wasm_bindgen(js_name = viewJson)]
+    pub fn view_json(&self) -> String {
+        serde_json::to_string(&crate::campaign_view::campaign_view(self.campaign()))
+            .unwrap_or_else(|e| format!("{{\"error\":\"{e}\"}}"))
+    }
+
+    /// Draws `figure` (`rate`, `direction`, `soak`, `forest`) of gyro
+    /// number `gyro` on `canvas` (an `OffscreenCanvas` or a canvas) of CSS
+    /// width `css_width`; returns the CSS height it chose.
+    #[wasm_bindgen(js_name = drawFigure)]
+    pub fn draw_figure(
+        &self,
+        gyro: usize,
+        figure: &str,
+        canvas: JsValue,
+        css_width: f64,
+        pixel_ratio: f64,
+        dark: bool,
+    ) -> Result<f64, JsError> {
+        use crate::campaign_figures::{draw_campaign_figure, CampaignFigure};
+        let figure = CampaignFigure::from_id(figure)
+            .ok_or_else(|| JsError::new(&format!("no campaign figure \"{figure}\"")))?;
+        let width = if css_width.is_finite() { css_width.clamp(200.0, 4000.0) } else { 800.0 };
+        let height = figure.height_css(width);
+        let campaign = self.campaign();
+        with_canvas(canvas, width, height, pixel_ratio, dark, |area, theme| {
+            draw_campaign_figure(area, campaign, gyro, figure, theme)
+        })?;
+        Ok(height)
     }
 
     /// Files added so far.
@@ -1067,7 +1110,7 @@ impl WebCampaign {
 
     /// The campaign document (`rlg-sfc-campaign/1`) as JSON.
     pub fn json(&self) -> String {
-        self.inner.campaign().to_json()
+        self.campaign().to_json()
     }
 
     fn provenance(&self) -> crate::provenance::Provenance {
@@ -1092,6 +1135,6 @@ impl WebCampaign {
 
     /// The campaign's self-contained HTML report.
     pub fn html(&self) -> String {
-        crate::fleet::campaign_html(&self.inner.campaign(), &self.provenance())
+        crate::fleet::campaign_html(self.campaign(), &self.provenance())
     }
 }

@@ -55,7 +55,15 @@ const LAYERS: &[(&str, &[&str])] = &[
     ("planning the next run and watching it", &["plan", "watch"]),
     (
         "presentation: words and pictures",
-        &["report", "fleet", "plot", "html", "session"],
+        &[
+            "report",
+            "fleet",
+            "plot",
+            "html",
+            "session",
+            "campaign_figures",
+            "campaign_view",
+        ],
     ),
     ("the page's bindings", &["web"]),
 ];

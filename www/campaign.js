@@ -1,13 +1,22 @@
 // The campaign view: many runs of one or more gyros (and optionally a
 // manifest) → per gyro the scale factor, nonlinearity, asymmetry,
 // temperature coefficient and the pooled repeatability of the paper's
-// terms; across gyros the control-chart flags. The files are analysed in
-// a Web Worker (www/campaign_worker.js), one at a time, with progress.
+// terms, with its figures; across gyros the control charts. The files are
+// analysed in a Web Worker (www/campaign_worker.js), one at a time, with
+// progress and Cancel; the worker keeps the campaign and draws its figures
+// (ImageBitmaps drawn here on canvases). Every number comes from Rust
+// already labelled and rounded (the campaign's view model, Campaign.viewJson).
 // Downloads: the campaign JSON, the fleet table (one row per run) as CSV
 // and as Parquet (the file `rlg-sfc campaign --parquet` writes) and the
 // HTML report.
+//
+// Other code may start a campaign with
+//   document.dispatchEvent(new CustomEvent('rlg-sfc:campaign', { detail: { files, manifest } }))
+// (files: File[], manifest: File | null): the view shows, takes the files
+// and analyses them.
 
 const $ = (id) => document.getElementById(id);
+const darkQuery = window.matchMedia('(prefers-color-scheme: dark)');
 
 /** Says `message` once through the page's one polite live region. */
 function announce(message) {
@@ -20,11 +29,6 @@ function text(tag, content, className) {
   el.textContent = content;
   if (className) el.className = className;
   return el;
-}
-
-function sig(v, digits = 4) {
-  if (v === null || v === undefined || !Number.isFinite(v)) return '–';
-  return Number(v.toPrecision(digits)).toString();
 }
 
 function download(name, type, content) {
@@ -44,58 +48,96 @@ function row(cells, header = false) {
   return tr;
 }
 
-function table(head, rows) {
+/** A numbers table in its own horizontal scroller (a wide table never
+ * widens the page). */
+function table(head, rows, caption) {
   const t = document.createElement('table');
   t.className = 'numbers';
+  if (caption) t.append(text('caption', caption));
   const thead = document.createElement('thead');
   thead.append(row(head, true));
   const tbody = document.createElement('tbody');
   rows.forEach((r) => tbody.append(row(r)));
   t.append(thead, tbody);
-  return t;
+  const box = document.createElement('div');
+  box.className = 'campaign-table';
+  box.append(t);
+  return box;
 }
 
-function estimateCells(e) {
-  return e ? [sig(e.value, 5), sig(e.stderr, 2), `${sig(e.ci95[0], 3)} … ${sig(e.ci95[1], 3)}`] : ['–', '', ''];
+const labelled = (label, unit) => (unit ? `${label} (${unit})` : label);
+
+function figureCard(gyro, card) {
+  const figure = document.createElement('figure');
+  figure.className = 'campaign-figure';
+  figure.dataset.figure = card.id;
+  figure.append(text('figcaption', card.title));
+  if (!card.drawn) {
+    figure.append(text('p', card.note, 'hint'));
+    figure.dataset.drawn = 'false';
+    return figure;
+  }
+  const canvas = document.createElement('canvas');
+  canvas.className = 'campaign-plot';
+  canvas.setAttribute('role', 'img');
+  canvas.setAttribute('aria-label', card.alt);
+  canvas.dataset.gyro = String(gyro);
+  canvas.dataset.figure = card.id;
+  figure.append(canvas);
+  return figure;
 }
 
-function render(doc) {
+function gyroSection(g, k) {
+  const section = document.createElement('section');
+  section.className = 'campaign-gyro';
+  section.setAttribute('aria-labelledby', `campaign-gyro-${k}`);
+  const h = text('h3', g.title);
+  h.id = `campaign-gyro-${k}`;
+  section.append(h, text('p', g.facts, 'hint'));
+  section.append(table(['quantity', 'value', '± 1σ', '95% interval'],
+    g.quantities.map((q) => [labelled(q.label, q.unit), q.value, q.sigma, q.interval])));
+  const figures = document.createElement('div');
+  figures.className = 'campaign-figures';
+  g.figures.forEach((card) => figures.append(figureCard(k, card)));
+  section.append(figures);
+  section.append(table(['term', 'pooled', '± 1σ', '95% (Knapp–Hartung)', 'between-run sd', 'within-run sd', 'I²', 'runs pooled'],
+    g.pooled.map((p) => [labelled(p.label, p.unit), p.value, p.sigma, p.interval, p.between_run_sd, p.within_run_sd, p.i2, p.runs]),
+    'Repeatability of the terms (random effects)'));
+  section.append(text('p', 'α and 1/α are one pool of ln α (each run\'s σ of ln α is σ_α/α), so both hold the same runs and 1/α is α\'s reciprocal; a run whose weight is under 1% of the largest is left out of a pool.', 'hint'));
+  const runs = document.createElement('details');
+  runs.append(text('summary', `Runs of gyro ${g.serial} (${g.runs.length})`));
+  runs.append(table(['file', 'K − K_n (ppm)', '± 1σ (ppm)', 'rate (deg/s)', 'direction', 'soak (°C)', 'turn-on'],
+    g.runs.map((r) => [r.file, r.error_ppm, r.sigma_ppm, r.rate_deg_s, r.direction, r.soak_c, r.turn_on])));
+  section.append(runs);
+  return section;
+}
+
+function chartsSection(view) {
+  const section = document.createElement('section');
+  section.className = 'campaign-charts';
+  section.append(text('h3', 'Across gyros: control charts'));
+  if (view.charts_note) section.append(text('p', view.charts_note, 'hint'));
+  section.append(table(['quantity', 'centre (median)', 'lower limit', 'upper limit', 'gyros', 'outside'],
+    view.charts.map((c) => [labelled(c.label, c.unit) + (c.note ? `, ${c.note}` : ''), c.center, c.lower, c.upper, c.points.join('; '), c.outside.length ? c.outside.join(', ') : 'none'])));
+  if (view.flagged.length) section.append(text('p', `Outside the control limits: ${view.flagged.join('; ')}`, 'hint warn'));
+  return section;
+}
+
+function render(view) {
   const out = $('campaign-result');
-  out.replaceChildren();
-  out.append(text('p', `${doc.gyros.length} gyro(s), ${doc.runs.length} runs, ${doc.errors.length} error(s).`, 'hint'));
-  for (const g of doc.gyros) {
-    const section = document.createElement('section');
-    section.className = 'campaign-gyro';
-    section.append(text('h3', `Gyro ${g.serial} — ${g.runs.length} runs`));
-    const k = g.scale_factor_pulse_per_arcsec;
-    section.append(table(['quantity', 'value', '± 1σ', '95% interval'], [
-      ['scale factor (pulse/arcsec)', k ? sig(k.value, 11) : '–', k ? sig(k.stderr, 2) : '', ''],
-      ['nonlinearity (ppm)', ...estimateCells(g.nonlinearity_ppm)],
-      ['asymmetry cw − ccw (ppm)', ...estimateCells(g.asymmetry_ppm)],
-      ['temperature coefficient (ppm/°C)', ...estimateCells(g.temperature_coefficient_ppm_per_c)],
-      ['run-to-run σ (ppm)', ...estimateCells(g.between_run_sd_ppm)],
-    ]));
-    const rep = Object.entries(g.repeatability).map(([term, p]) => (p
-      ? [term, sig(p.pooled, 5), `${sig(p.ci95[0], 3)} … ${sig(p.ci95[1], 3)}`, sig(p.between_run_sd, 3), sig(p.within_run_sd, 3), `${Math.round(100 * p.i2)}%`]
-      : [term, '–', '', '', '', '']));
-    section.append(table(['term', 'pooled', '95% (Knapp–Hartung)', 'between-run sd', 'within-run sd', 'I²'], rep));
-    out.append(section);
+  out.replaceChildren(text('p', view.summary, 'hint'));
+  view.gyros.forEach((g, k) => out.append(gyroSection(g, k)));
+  if (view.charts.length) out.append(chartsSection(view));
+  if (view.file_notes.length) {
+    const ul = document.createElement('ul');
+    view.file_notes.forEach((n) => ul.append(text('li', n)));
+    out.append(text('h3', 'Notes on the files'), ul);
   }
-  const flagged = doc.charts.flatMap((c) => c.points.filter((p) => p.outlier).map((p) => `${p.serial}: ${c.term} = ${sig(p.value, 8)}`));
-  if (doc.charts.length) {
-    const unflagged = doc.charts.some((c) => !c.flags_outliers);
-    const verdict = flagged.length
-      ? `Outside the control limits (median ± 3 robust σ across gyros): ${flagged.join('; ')}`
-      : unflagged
-        ? `With ${doc.gyros.length} gyros no gyro is flagged: the robust σ of so few is too uncertain, so the control limits are drawn for reference only.`
-        : 'No gyro outside the control limits.';
-    out.append(text('p', verdict, 'hint'));
-  }
-  if (doc.errors.length) {
+  if (view.errors.length) {
     const ul = document.createElement('ul');
     ul.className = 'warnings';
-    doc.errors.forEach((e) => ul.append(text('li', `${e.file}${e.line ? `, line ${e.line}` : ''}: ${e.expected}${e.value !== null && e.value !== undefined ? ` (found "${e.value}")` : ''}`)));
-    out.append(ul);
+    view.errors.forEach((e) => ul.append(text('li', e)));
+    out.append(text('h3', 'Errors'), ul);
   }
 }
 
@@ -108,31 +150,87 @@ function setUp() {
   section.hidden = false;
   let worker = null;
   let last = null;
+  let analysing = false;
   const status = $('campaign-status');
   const bar = $('campaign-progress');
   const downloads = $('campaign-downloads');
   const zone = $('campaign-drop');
-  let dropped = [];
-  const chosenFiles = () => (dropped.length ? dropped : [...$('campaign-files').files]);
+  const filesInput = $('campaign-files');
+  const manifestInput = $('campaign-manifest');
+  const submit = $('campaign-form').querySelector('button[type="submit"]');
+  const cancel = $('campaign-cancel');
   const describe = () => {
-    const n = chosenFiles().length;
-    zone.textContent = n ? `${n} run file(s) chosen` : 'Drop the campaign\'s run files here (or choose them below)';
+    const n = filesInput.files.length;
+    const m = manifestInput.files[0];
+    zone.textContent = n
+      ? `${n} run file${n === 1 ? '' : 's'} chosen${m ? `, manifest ${m.name}` : ''}`
+      : 'Drop the campaign\'s run files here, with its manifest (or choose them below)';
   };
+  const setFiles = (files, manifest) => {
+    const dt = new DataTransfer();
+    files.forEach((f) => dt.items.add(f));
+    filesInput.files = dt.files;
+    const dm = new DataTransfer();
+    if (manifest) dm.items.add(manifest);
+    manifestInput.files = dm.files;
+    describe();
+  };
+  const isManifest = (f) => /manifest\.(csv|json)$/i.test(f.name);
+  const isRun = (f) => /\.(csv|txt|dat|tsv)$/i.test(f.name);
   // Drops here are the campaign's, not the single-run view's.
   for (const kind of ['dragenter', 'dragover']) zone.addEventListener(kind, (e) => { e.preventDefault(); e.stopPropagation(); });
   zone.addEventListener('drop', (e) => {
     e.preventDefault();
     e.stopPropagation();
     const files = [...(e.dataTransfer?.files ?? [])];
-    const manifest = files.find((f) => /manifest\.(csv|json)$/i.test(f.name));
-    dropped = files.filter((f) => f !== manifest && /\.(csv|txt|dat|tsv)$/i.test(f.name));
-    if (manifest) { const dt = new DataTransfer(); dt.items.add(manifest); $('campaign-manifest').files = dt.files; }
-    describe();
+    const manifest = files.find(isManifest) ?? manifestInput.files[0] ?? null;
+    setFiles(files.filter((f) => !isManifest(f) && isRun(f)), manifest);
   });
-  $('campaign-files').addEventListener('change', () => { dropped = []; describe(); });
-  $('campaign-form').addEventListener('submit', (e) => {
-    e.preventDefault();
-    const files = chosenFiles();
+  filesInput.addEventListener('change', describe);
+  manifestInput.addEventListener('change', describe);
+
+  // The figures: drawn by the worker at the canvas's width, redrawn when
+  // the width or the colour scheme changes.
+  let drawn = new Map();
+  const canvases = () => [...$('campaign-result').querySelectorAll('canvas.campaign-plot')];
+  const drawFigures = () => {
+    if (!worker || !last) return;
+    const ratio = window.devicePixelRatio || 1;
+    const dark = darkQuery.matches;
+    const requests = canvases()
+      .map((c) => ({ key: `${c.dataset.gyro}/${c.dataset.figure}`, gyro: Number(c.dataset.gyro), figure: c.dataset.figure, width: Math.round(c.clientWidth || c.parentElement.clientWidth) }))
+      .filter((r) => r.width > 0 && drawn.get(r.key) !== `${r.width}/${ratio}/${dark}`);
+    requests.forEach((r) => drawn.set(r.key, `${r.width}/${ratio}/${dark}`));
+    if (requests.length) worker.postMessage({ type: 'draw', requests, ratio, dark });
+  };
+  const showFigure = ({ key, bitmap, height, error }) => {
+    const canvas = canvases().find((c) => `${c.dataset.gyro}/${c.dataset.figure}` === key);
+    if (!canvas) { bitmap?.close(); return; }
+    if (error) {
+      canvas.replaceWith(text('p', `The figure could not be drawn: ${error}`, 'error'));
+      return;
+    }
+    canvas.width = bitmap.width;
+    canvas.height = bitmap.height;
+    canvas.style.height = `${height}px`;
+    canvas.getContext('2d').drawImage(bitmap, 0, 0);
+    bitmap.close();
+    canvas.dataset.drawn = 'true';
+    const all = canvases();
+    if (all.every((c) => c.dataset.drawn === 'true')) section.dataset.figures = String(all.length);
+  };
+  let resizeTimer = 0;
+  new ResizeObserver(() => { clearTimeout(resizeTimer); resizeTimer = setTimeout(drawFigures, 150); }).observe($('campaign-result'));
+  darkQuery.addEventListener('change', drawFigures);
+
+  const finish = () => {
+    analysing = false;
+    bar.hidden = true;
+    cancel.hidden = true;
+    submit.disabled = false;
+  };
+  const start = () => {
+    const files = [...filesInput.files];
     if (!files.length) { status.textContent = 'Choose or drop the run files first.'; return; }
     const latitudeText = $('campaign-latitude').value.trim();
     const latitude = latitudeText === '' ? undefined : Number(latitudeText.replace(',', '.'));
@@ -142,9 +240,16 @@ function setUp() {
     }
     worker?.terminate();
     worker = new Worker(new URL('./campaign_worker.js', import.meta.url), { type: 'module' });
+    last = null;
+    drawn = new Map();
+    delete section.dataset.runs;
+    delete section.dataset.figures;
     bar.max = files.length;
     bar.value = 0;
     bar.hidden = false;
+    cancel.hidden = false;
+    submit.disabled = true;
+    analysing = true;
     downloads.hidden = true;
     status.textContent = `Analysing ${files.length} runs…`;
     let failed = 0;
@@ -155,21 +260,43 @@ function setUp() {
         status.textContent = `Analysed ${data.done} of ${data.total} runs (${data.name}${data.error ? ': error' : ''})${failed ? `, ${failed} error(s)` : ''}…`;
       } else if (data.type === 'done') {
         last = data;
-        bar.hidden = true;
-        const doc = JSON.parse(data.json);
-        status.textContent = `Campaign analysed: ${doc.runs.length} runs in ${(data.ms / 1000).toFixed(1)} s.`;
+        finish();
+        const view = JSON.parse(data.view);
+        status.textContent = `Campaign analysed: ${view.summary} ${(data.ms / 1000).toFixed(1)} s.`;
         announce(status.textContent);
-        section.dataset.runs = String(doc.runs.length);
-        render(doc);
+        render(view);
+        section.dataset.runs = String(JSON.parse(data.json).runs.length);
         downloads.hidden = false;
+        requestAnimationFrame(drawFigures);
+      } else if (data.type === 'figure') {
+        showFigure(data);
       } else if (data.type === 'failed') {
-        bar.hidden = true;
+        finish();
         status.textContent = `The campaign could not be analysed: ${data.message}`;
         announce(status.textContent);
       }
     };
-    worker.onerror = (event) => { status.textContent = `The campaign worker failed: ${event.message ?? 'unknown error'}`; };
-    worker.postMessage({ type: 'start', files, manifest: $('campaign-manifest').files[0] ?? null, latitude, kn: undefined });
+    worker.onerror = (event) => { finish(); status.textContent = `The campaign worker failed: ${event.message ?? 'unknown error'}`; };
+    worker.postMessage({ type: 'start', files, manifest: manifestInput.files[0] ?? null, latitude, kn: undefined });
+  };
+  $('campaign-form').addEventListener('submit', (e) => { e.preventDefault(); start(); });
+  cancel.addEventListener('click', () => {
+    if (!analysing) return;
+    worker?.terminate();
+    worker = null;
+    const done = bar.value;
+    finish();
+    status.textContent = `Analysis cancelled after ${done} of ${bar.max} runs; nothing was kept.`;
+    announce(status.textContent);
+    submit.focus();
+  });
+  document.addEventListener('rlg-sfc:campaign', (event) => {
+    const files = [...(event.detail?.files ?? [])];
+    const manifest = event.detail?.manifest ?? files.find(isManifest) ?? null;
+    setFiles(files.filter((f) => f !== manifest && !isManifest(f) && isRun(f)), manifest);
+    section.scrollIntoView({ block: 'start' });
+    $('h-campaign').focus({ preventScroll: true });
+    start();
   });
   $('campaign-json').addEventListener('click', () => last && download('rlg-sfc-campaign.json', 'application/json', last.json));
   $('campaign-csv').addEventListener('click', () => last && download('rlg-sfc-fleet.csv', 'text/csv', last.csv));
@@ -179,6 +306,7 @@ function setUp() {
     else announce(last.parquetError ?? 'The Parquet file could not be written.');
   });
   $('campaign-html').addEventListener('click', () => last && download('rlg-sfc-campaign.html', 'text/html', last.html));
+  describe();
 }
 
 setUp();
