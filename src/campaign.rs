@@ -1868,7 +1868,11 @@ pub fn pooled_runs(values: &[f64], stderrs: &[f64]) -> Vec<bool> {
         .map(|(v, s)| v.is_finite() && s.is_finite() && *s > 0.0)
         .collect();
     let pick = |x: &[f64], keep: &[bool]| -> Vec<f64> {
-        x.iter().zip(keep).filter(|(_, &k)| k).map(|(x, _)| *x).collect()
+        x.iter()
+            .zip(keep)
+            .filter(|(_, &k)| k)
+            .map(|(x, _)| *x)
+            .collect()
     };
     let (y, s) = (pick(values, &keep), pick(stderrs, &keep));
     if y.len() < 2 {
@@ -1889,7 +1893,13 @@ pub fn ln_alpha(alpha_per_s: &[f64], stderr_per_s: &[f64]) -> (Vec<f64>, Vec<f64
     alpha_per_s
         .iter()
         .zip(stderr_per_s)
-        .map(|(&a, &s)| if a > 0.0 { (a.ln(), s / a) } else { (f64::NAN, f64::NAN) })
+        .map(|(&a, &s)| {
+            if a > 0.0 {
+                (a.ln(), s / a)
+            } else {
+                (f64::NAN, f64::NAN)
+            }
+        })
         .unzip()
 }
 

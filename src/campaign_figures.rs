@@ -416,7 +416,9 @@ fn draw_runs<'a, DB: DrawingBackend + 'a>(
         } else {
             let style = CCW.stroke_width(theme.px(1.5));
             chart
-                .draw_series(std::iter::once(EmptyElement::at((x, y)) + Rectangle::new([(-r, -r), (r, r)], style)))
+                .draw_series(std::iter::once(
+                    EmptyElement::at((x, y)) + Rectangle::new([(-r, -r), (r, r)], style),
+                ))
                 .map_err(err)?;
         }
     }
@@ -463,7 +465,10 @@ fn draw_rate<DB: DrawingBackend>(
         .map(|k| lo + (hi - lo) * k as f64 / 100.0)
         .map(|r| (r, m.mu + m.rate_part(r)))
         .collect();
-    let residuals: Vec<(f64, f64, f64)> = adjusted.iter().map(|&(r, y, s)| (r, y - a - b * r, s)).collect();
+    let residuals: Vec<(f64, f64, f64)> = adjusted
+        .iter()
+        .map(|&(r, y, s)| (r, y - a - b * r, s))
+        .collect();
     let nonlinearity: Vec<(f64, f64)> = curve.iter().map(|&(r, y)| (r, y - a - b * r)).collect();
     let mut entries = direction_entries(vec![
         line_entry("least-squares line", theme.foreground),
@@ -480,7 +485,12 @@ fn draw_rate<DB: DrawingBackend>(
     };
     let x = range_of(xy.iter().map(|p| p.0));
     let y_top = range_of(xy.iter().map(|p| p.1).chain(curve.iter().map(|p| p.1)));
-    let y_bottom = range_of(residuals.iter().map(|p| p.1).chain(nonlinearity.iter().map(|p| p.1)));
+    let y_bottom = range_of(
+        residuals
+            .iter()
+            .map(|p| p.1)
+            .chain(nonlinearity.iter().map(|p| p.1)),
+    );
     let (ya, yb) = (
         Axis::values(y_top, "K − K_ref (ppm)"),
         Axis::values(y_bottom, "residual (ppm)"),
@@ -499,7 +509,10 @@ fn draw_rate<DB: DrawingBackend>(
         ))
         .map_err(err)?;
     chart
-        .draw_series(LineSeries::new(curve, line_style(palette::GREEN, theme, 2.0)))
+        .draw_series(LineSeries::new(
+            curve,
+            line_style(palette::GREEN, theme, 2.0),
+        ))
         .map_err(err)?;
     draw_runs(&mut chart, &adjusted, theme)?;
     let xa = Axis::values(x.clone(), "input rate (deg/s)");
@@ -511,7 +524,10 @@ fn draw_rate<DB: DrawingBackend>(
         ))
         .map_err(err)?;
     chart
-        .draw_series(LineSeries::new(nonlinearity, line_style(palette::GREEN, theme, 2.0)))
+        .draw_series(LineSeries::new(
+            nonlinearity,
+            line_style(palette::GREEN, theme, 2.0),
+        ))
         .map_err(err)?;
     draw_runs(&mut chart, &residuals, theme)?;
     Ok(layout)
@@ -625,7 +641,10 @@ fn draw_soak<DB: DrawingBackend>(
     let y_area = y_label_width(&rest, theme, &[&ya]);
     let mut chart = panel(&rest, theme, (xa, ya), y_area, false, &mut layout)?;
     chart
-        .draw_series(LineSeries::new(line, line_style(palette::GREEN, theme, 2.0)))
+        .draw_series(LineSeries::new(
+            line,
+            line_style(palette::GREEN, theme, 2.0),
+        ))
         .map_err(err)?;
     draw_runs(&mut chart, &points, theme)?;
     Ok(layout)
@@ -691,8 +710,14 @@ fn draw_forest<DB: DrawingBackend>(
     let mut layout = FigureLayout::default();
     let entries = vec![
         line_entry("run in the pool, with its 95% interval", palette::BLUE),
-        line_entry("pooled value and its 95% band (Knapp–Hartung)", palette::VERMILLION),
-        line_entry("grey dot: a run left out (weight under 1% of the largest)", theme.data),
+        line_entry(
+            "pooled value and its 95% band (Knapp–Hartung)",
+            palette::VERMILLION,
+        ),
+        line_entry(
+            "grey dot: a run left out (weight under 1% of the largest)",
+            theme.data,
+        ),
     ];
     let rest = legend_band(area, &entries, theme, &mut layout)?;
     let (w, _) = rest.dim_in_pixel();
@@ -713,7 +738,11 @@ fn forest_panel<DB: DrawingBackend>(
 ) -> PlotResult {
     let Some(p) = f.pooled(term) else {
         area.draw_text(
-            &format!("{} ({}): fewer than two runs to pool", term_label(term), term.unit()),
+            &format!(
+                "{} ({}): fewer than two runs to pool",
+                term_label(term),
+                term.unit()
+            ),
             &theme.font(TICK_PT),
             (theme.px(10.0) as i32, theme.px(20.0) as i32),
         )
@@ -807,7 +836,11 @@ fn forest_panel<DB: DrawingBackend>(
         }
         if x.contains(&r.value) {
             chart
-                .draw_series(std::iter::once(Circle::new((r.value, y), theme.px(2.5), color.filled())))
+                .draw_series(std::iter::once(Circle::new(
+                    (r.value, y),
+                    theme.px(2.5),
+                    color.filled(),
+                )))
                 .map_err(err)?;
         }
     }

@@ -188,9 +188,10 @@ pub fn campaign_view(c: &Campaign) -> CampaignView {
         .flat_map(|ch| {
             let (label, unit) = label_of(&ch.term);
             let d = chart_decimals(ch);
-            ch.points.iter().filter(|p| p.outlier).map(move |p| {
-                format!("{}: {label} = {} {unit}", p.serial, fixed(p.value, d))
-            })
+            ch.points
+                .iter()
+                .filter(|p| p.outlier)
+                .map(move |p| format!("{}: {label} = {} {unit}", p.serial, fixed(p.value, d)))
         })
         .collect();
     CampaignView {
@@ -209,7 +210,11 @@ pub fn campaign_view(c: &Campaign) -> CampaignView {
         file_notes: c
             .runs
             .iter()
-            .flat_map(|r| r.notes[..r.file_notes].iter().map(move |n| format!("{}: {n}", r.name)))
+            .flat_map(|r| {
+                r.notes[..r.file_notes]
+                    .iter()
+                    .map(move |n| format!("{}: {n}", r.name))
+            })
             .collect(),
         errors: c.errors.iter().map(|e| e.to_string()).collect(),
     }
@@ -244,7 +249,10 @@ fn gyro_view(c: &Campaign, k: usize) -> GyroView {
     for (key, e) in [
         ("nonlinearity_ppm", g.nonlinearity_ppm),
         ("asymmetry_ppm", g.asymmetry_ppm),
-        ("temperature_coefficient_ppm_per_c", g.temperature_coefficient_ppm_per_c),
+        (
+            "temperature_coefficient_ppm_per_c",
+            g.temperature_coefficient_ppm_per_c,
+        ),
         ("rate_slope_ppm_per_deg_s", g.rate_slope_ppm_per_deg_s),
         ("between_run_sd_ppm", g.between_run_sd_ppm),
     ] {
@@ -253,7 +261,11 @@ fn gyro_view(c: &Campaign, k: usize) -> GyroView {
     let pooled = POOLED_TERMS
         .iter()
         .map(|key| {
-            let p = g.pooled.iter().find(|(k, _)| k == key).and_then(|(_, p)| p.as_ref());
+            let p = g
+                .pooled
+                .iter()
+                .find(|(k, _)| k == key)
+                .and_then(|(_, p)| p.as_ref());
             pooled_row(key, p, runs.len())
         })
         .collect();
@@ -284,7 +296,11 @@ fn gyro_view(c: &Campaign, k: usize) -> GyroView {
         facts: format!(
             "Input rates {} deg/s; directions {}; soak temperatures {}{}.",
             list(&g.rates_deg_s, 4),
-            g.directions.iter().map(|d| d.name()).collect::<Vec<_>>().join(", "),
+            g.directions
+                .iter()
+                .map(|d| d.name())
+                .collect::<Vec<_>>()
+                .join(", "),
             soaks,
             g.degrees_of_freedom
                 .map(|d| format!("; scale-factor model with {d} degrees of freedom"))
@@ -298,8 +314,7 @@ fn gyro_view(c: &Campaign, k: usize) -> GyroView {
 }
 
 fn run_row(r: &crate::campaign::CampaignRun) -> RunRow {
-    let (error_ppm, sigma_ppm) = match (r.scale_factor_error_ppm, r.scale_factor_pulse_per_arcsec)
-    {
+    let (error_ppm, sigma_ppm) = match (r.scale_factor_error_ppm, r.scale_factor_pulse_per_arcsec) {
         (Some(e), Some(k)) => {
             let sigma = k.stderr / k.value * crate::units::PPM;
             let (v, s, _) = with_uncertainty(e, sigma, 4);

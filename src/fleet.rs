@@ -705,7 +705,11 @@ fn chart_svg(chart: &crate::campaign::ControlChart) -> String {
     let d = chart_decimals(chart);
     let (label, unit) = label_of(&chart.term);
     let scale = |v: f64| if chart.log_scale { v.ln() } else { v };
-    let values = chart.points.iter().map(|p| scale(p.value)).chain(chart.limits.map(scale));
+    let values = chart
+        .points
+        .iter()
+        .map(|p| scale(p.value))
+        .chain(chart.limits.map(scale));
     let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
         (l.min(v), h.max(v))
     });
@@ -724,9 +728,24 @@ fn chart_svg(chart: &crate::campaign::ControlChart) -> String {
     let line = |svg: &mut String, v: f64, dash: &str, label: &str| {
         let _ = write!(svg, "<line x1=\"{left}\" x2=\"{}\" y1=\"{:.1}\" y2=\"{:.1}\" stroke=\"#888\" stroke-dasharray=\"{dash}\"/><text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>", w - right, y(v), y(v), left - 4.0, y(v) + 4.0, crate::html::escape(label));
     };
-    line(&mut svg, chart.center, "", &format!("centre {}", fixed(chart.center, d)));
-    line(&mut svg, chart.limits[0], "4 3", &format!("LCL {}", fixed(chart.limits[0], d)));
-    line(&mut svg, chart.limits[1], "4 3", &format!("UCL {}", fixed(chart.limits[1], d)));
+    line(
+        &mut svg,
+        chart.center,
+        "",
+        &format!("centre {}", fixed(chart.center, d)),
+    );
+    line(
+        &mut svg,
+        chart.limits[0],
+        "4 3",
+        &format!("LCL {}", fixed(chart.limits[0], d)),
+    );
+    line(
+        &mut svg,
+        chart.limits[1],
+        "4 3",
+        &format!("UCL {}", fixed(chart.limits[1], d)),
+    );
     for (k, p) in chart.points.iter().enumerate() {
         let _ = write!(
             svg,
@@ -756,7 +775,10 @@ fn chart_svg(chart: &crate::campaign::ControlChart) -> String {
 fn labelled_svg(svg: &str, alt: &str) -> String {
     svg.replacen(
         "<svg ",
-        &format!("<svg role=\"img\" aria-label=\"{}\" ", crate::html::escape(alt)),
+        &format!(
+            "<svg role=\"img\" aria-label=\"{}\" ",
+            crate::html::escape(alt)
+        ),
         1,
     )
 }
@@ -812,23 +834,49 @@ pub fn campaign_html(c: &Campaign, provenance: &Provenance) -> String {
         provenance.operator.as_deref().map(escape).unwrap_or_else(|| "–".into()));
     let theme = crate::plot::Theme::light(1.0);
     for (k, g) in view.gyros.iter().enumerate() {
-        let _ = write!(h, "<h2>{}</h2><p class=\"note\">{}</p>", escape(&g.title), escape(&g.facts));
+        let _ = write!(
+            h,
+            "<h2>{}</h2><p class=\"note\">{}</p>",
+            escape(&g.title),
+            escape(&g.facts)
+        );
         let rows: Vec<Vec<String>> = g
             .quantities
             .iter()
-            .map(|q| vec![labelled(&q.label, &q.unit), q.value.clone(), q.sigma.clone(), q.interval.clone()])
+            .map(|q| {
+                vec![
+                    labelled(&q.label, &q.unit),
+                    q.value.clone(),
+                    q.sigma.clone(),
+                    q.interval.clone(),
+                ]
+            })
             .collect();
-        html_table(&mut h, &["quantity", "value", "± 1σ", "95% interval"], &rows);
+        html_table(
+            &mut h,
+            &["quantity", "value", "± 1σ", "95% interval"],
+            &rows,
+        );
         for card in &g.figures {
             let figure = CampaignFigure::from_id(card.id);
             match (&card.note, figure) {
                 (None, Some(f)) => {
                     if let Ok(svg) = campaign_figure_svg(c, k, f, REPORT_FIGURE_WIDTH, &theme) {
-                        let _ = write!(h, "<figure><figcaption>{}</figcaption>{}</figure>", escape(card.title), labelled_svg(&svg, &card.alt));
+                        let _ = write!(
+                            h,
+                            "<figure><figcaption>{}</figcaption>{}</figure>",
+                            escape(card.title),
+                            labelled_svg(&svg, &card.alt)
+                        );
                     }
                 }
                 (Some(note), _) => {
-                    let _ = write!(h, "<p class=\"note\"><strong>{}</strong>: {}</p>", escape(card.title), escape(note));
+                    let _ = write!(
+                        h,
+                        "<p class=\"note\"><strong>{}</strong>: {}</p>",
+                        escape(card.title),
+                        escape(note)
+                    );
                 }
                 _ => {}
             }
@@ -850,7 +898,20 @@ pub fn campaign_html(c: &Campaign, provenance: &Provenance) -> String {
             })
             .collect();
         h.push_str("<h3>Repeatability of the terms (random effects)</h3>");
-        html_table(&mut h, &["term", "pooled", "± 1σ", "95% (Knapp–Hartung)", "between-run sd", "within-run sd", "I²", "runs pooled"], &rows);
+        html_table(
+            &mut h,
+            &[
+                "term",
+                "pooled",
+                "± 1σ",
+                "95% (Knapp–Hartung)",
+                "between-run sd",
+                "within-run sd",
+                "I²",
+                "runs pooled",
+            ],
+            &rows,
+        );
         h.push_str("<p class=\"note\">α and 1/α are one pool of ln α (each run's σ of ln α is σ_α/α), so both hold the same runs and 1/α is α's reciprocal; a run whose weight is under 1% of the largest is left out of a pool.</p>");
         let rows: Vec<Vec<String>> = g
             .runs
@@ -868,10 +929,26 @@ pub fn campaign_html(c: &Campaign, provenance: &Provenance) -> String {
             })
             .collect();
         h.push_str("<h3>Runs</h3>");
-        html_table(&mut h, &["file", "K − K_n (ppm)", "± 1σ (ppm)", "rate (deg/s)", "direction", "soak (°C)", "turn-on"], &rows);
+        html_table(
+            &mut h,
+            &[
+                "file",
+                "K − K_n (ppm)",
+                "± 1σ (ppm)",
+                "rate (deg/s)",
+                "direction",
+                "soak (°C)",
+                "turn-on",
+            ],
+            &rows,
+        );
     }
     if !c.charts.is_empty() {
-        let _ = write!(h, "<h2>Across gyros: control charts</h2><p class=\"note\">{}</p>", escape(view.charts_note.as_deref().unwrap_or("")));
+        let _ = write!(
+            h,
+            "<h2>Across gyros: control charts</h2><p class=\"note\">{}</p>",
+            escape(view.charts_note.as_deref().unwrap_or(""))
+        );
         for (chart, row) in c.charts.iter().zip(&view.charts) {
             let _ = write!(
                 h,
@@ -882,13 +959,20 @@ pub fn campaign_html(c: &Campaign, provenance: &Provenance) -> String {
                 } else {
                     format!(" — outside: {}", escape(&row.outside.join(", ")))
                 },
-                row.note.as_deref().map(|n| format!(" — {}", escape(n))).unwrap_or_default(),
+                row.note
+                    .as_deref()
+                    .map(|n| format!(" — {}", escape(n)))
+                    .unwrap_or_default(),
                 chart_svg(chart)
             );
         }
     }
     if !view.file_notes.is_empty() {
-        let items: String = view.file_notes.iter().map(|n| format!("<li>{}</li>", escape(n))).collect();
+        let items: String = view
+            .file_notes
+            .iter()
+            .map(|n| format!("<li>{}</li>", escape(n)))
+            .collect();
         let _ = write!(h, "<h2>Notes on the files</h2><ul>{items}</ul>");
     }
     crate::html::error_list(&mut h, "Errors", &c.errors);

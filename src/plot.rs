@@ -332,7 +332,10 @@ fn padded_range_by(values: impl Iterator<Item = f64>, pad: f64) -> std::ops::Ran
 
 /// The least and greatest of the finite `values`, and of `so_far` (the
 /// bounds of values before them), (∞, −∞) when there are none.
-pub(crate) fn finite_bounds(values: impl Iterator<Item = f64>, so_far: Option<(f64, f64)>) -> (f64, f64) {
+pub(crate) fn finite_bounds(
+    values: impl Iterator<Item = f64>,
+    so_far: Option<(f64, f64)>,
+) -> (f64, f64) {
     values.fold(
         so_far.unwrap_or((f64::INFINITY, f64::NEG_INFINITY)),
         widened,

@@ -1094,7 +1094,11 @@ impl WebCampaign {
         use crate::campaign_figures::{draw_campaign_figure, CampaignFigure};
         let figure = CampaignFigure::from_id(figure)
             .ok_or_else(|| JsError::new(&format!("no campaign figure \"{figure}\"")))?;
-        let width = if css_width.is_finite() { css_width.clamp(200.0, 4000.0) } else { 800.0 };
+        let width = if css_width.is_finite() {
+            css_width.clamp(200.0, 4000.0)
+        } else {
+            800.0
+        };
         let height = figure.height_css(width);
         let campaign = self.campaign();
         with_canvas(canvas, width, height, pixel_ratio, dark, |area, theme| {

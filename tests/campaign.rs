@@ -1000,3 +1000,263 @@ fn a_12_mb_manifest_is_read_within_ten_times_its_size() {
 fn measure_apart() {
     common::measure::measure_apart(BIN);
 }
+
+/// The campaign of `files` (the files' own comment lines give serial,
+/// direction, rate and soak), built as the page builds it.
+fn campaign_of(files: &[String]) -> rlg_sfc::campaign::Campaign {
+    use rlg_sfc::provenance::InputFile;
+    let mut builder = rlg_sfc::fleet::CampaignBuilder::new(
+        rlg_sfc::settings::Settings::default(),
+        Default::default(),
+        None,
+    );
+    for file in files {
+        let bytes = std::fs::read(file).unwrap();
+        let record = InputFile::of(file, &bytes);
+        assert!(
+            builder.add(file, Ok(&bytes), Some(record)).is_none(),
+            "{file}"
+        );
+    }
+    builder.campaign()
+}
+
+/// Decimals of a number as text ("0.0050" → 4).
+fn decimals(text: &str) -> usize {
+    text.split_once('.').map_or(0, |(_, d)| d.len())
+}
+
+/// Significant digits of a number as text ("0.0050" → 2, "205" → 3).
+fn significant(text: &str) -> usize {
+    let digits: String = text.chars().filter(|c| c.is_ascii_digit()).collect();
+    digits.trim_start_matches('0').len()
+}
+
+/// A value shown rounded to its σ (the run view's rule): σ to two
+/// significant digits (or to the unit, from σ ≥ 10), the value to σ's
+/// decimal, and the text within half a last digit of the number.
+fn assert_rounded(what: &str, value: &str, sigma: &str, number: f64) {
+    assert_eq!(
+        decimals(value),
+        decimals(sigma),
+        "{what}: {value} ± {sigma}"
+    );
+    if decimals(sigma) > 0 {
+        assert_eq!(significant(sigma), 2, "{what}: σ {sigma}");
+    }
+    let shown: f64 = value.parse().unwrap_or_else(|_| panic!("{what}: {value}"));
+    let half = 0.5 * 10f64.powi(-(decimals(value) as i32));
+    assert!(
+        (shown - number).abs() <= half * (1.0 + 1e-9),
+        "{what}: {value} for {number}"
+    );
+}
+
+#[test]
+fn alpha_and_the_thermal_delay_are_pooled_as_one_ln_alpha() {
+    // The pool of ln α, made here from each run's α and σ_α with `pool`
+    // (itself checked against scipy above): α = e^μ, 1/α = e^−μ, the same
+    // runs in both, the intervals each other's reciprocals.
+    let dir = scratch("ln-alpha");
+    let files = simulated_campaign(&dir, 1);
+    let c = campaign_of(&files);
+    let g = &c.gyros[0];
+    let (ln, ln_s): (Vec<f64>, Vec<f64>) = c
+        .runs
+        .iter()
+        .map(|r| {
+            let a = r.terms[0];
+            assert_eq!(a.term, "alpha_per_s");
+            let s = a.stderr.unwrap_or(f64::NAN);
+            if a.value > 0.0 {
+                (a.value.ln(), s / a.value)
+            } else {
+                (f64::NAN, f64::NAN)
+            }
+        })
+        .unzip();
+    let want = pool(&ln, &ln_s).unwrap();
+    let got = |term: &str| {
+        g.pooled
+            .iter()
+            .find(|(k, _)| *k == term)
+            .unwrap()
+            .1
+            .unwrap()
+    };
+    let (alpha, delay) = (got("alpha_per_s"), got("thermal_delay_s"));
+    assert!(rel(alpha.pooled, want.pooled.exp()) < 1e-12);
+    assert!(rel(delay.pooled, (-want.pooled).exp()) < 1e-12);
+    assert!(rel(alpha.pooled * delay.pooled, 1.0) < 1e-12);
+    assert_eq!((alpha.runs, delay.runs), (want.runs, want.runs));
+    assert_eq!(alpha.left_out, delay.left_out);
+    assert!(rel(alpha.ci95[0], want.ci95[0].exp()) < 1e-12);
+    assert!(rel(delay.ci95[0] * alpha.ci95[1], 1.0) < 1e-12);
+    // The document says how: the ln-scale pool beside the derived values.
+    let doc: Value = serde_json::from_str(&c.to_json()).unwrap();
+    let rep = &doc["gyros"][0]["repeatability"];
+    assert!(rel(f(&rep["thermal_delay_s"]["ln"]["pooled"]), want.pooled) < 1e-12);
+    assert_eq!(rep["alpha_per_s"]["runs"], rep["thermal_delay_s"]["runs"]);
+}
+
+#[test]
+fn the_campaign_view_is_labelled_and_rounded_as_the_run_view() {
+    let dir = scratch("view");
+    let files = simulated_campaign(&dir, 1);
+    let c = campaign_of(&files);
+    let view = rlg_sfc::campaign_view::campaign_view(&c);
+    let g = &view.gyros[0];
+    let text = serde_json::to_string(&view).unwrap();
+    for raw in [
+        "alpha_per_s",
+        "dsfc1_ppm_per_h",
+        "scale_factor_pulse_per_arcsec",
+        "thermal_delay_s",
+    ] {
+        // Only the charts' `key` may name them (none here: one gyro).
+        assert!(!text.contains(raw), "raw key {raw} in the view");
+    }
+    let labels: Vec<&str> = g.pooled.iter().map(|p| p.label.as_str()).collect();
+    assert_eq!(
+        labels,
+        ["α", "thermal delay 1/α", "ΔSFC0", "ΔSFC1", "ΔSFC2", "dθ"]
+    );
+    let units: Vec<&str> = g.pooled.iter().map(|p| p.unit.as_str()).collect();
+    assert_eq!(units, ["1/s", "s", "ppm", "ppm/h", "ppm", "arcsec/h"]);
+    let s = &c.gyros[0];
+    let k = s.scale_factor_pulse_per_arcsec.unwrap();
+    assert_eq!(g.quantities[0].unit, "pulse/arcsec");
+    assert_rounded("K", &g.quantities[0].value, &g.quantities[0].sigma, k.value);
+    for (row, e) in g.quantities[1..].iter().zip([
+        s.nonlinearity_ppm,
+        s.asymmetry_ppm,
+        s.temperature_coefficient_ppm_per_c,
+        s.rate_slope_ppm_per_deg_s,
+        s.between_run_sd_ppm,
+    ]) {
+        let e = e.unwrap();
+        assert_rounded(&row.label, &row.value, &row.sigma, e.value);
+        assert!(!row.value.contains('e'), "{}: {}", row.label, row.value);
+    }
+    for (row, (_, p)) in g.pooled.iter().zip(&s.pooled) {
+        let p = p.unwrap();
+        assert_rounded(&row.label, &row.value, &row.sigma, p.pooled);
+        assert_eq!(row.runs, format!("{} of 24", p.runs));
+    }
+    // α and 1/α: the same runs, said so.
+    assert_eq!(g.pooled[0].runs, g.pooled[1].runs);
+    assert!(g.pooled[1].note.as_deref().unwrap().contains("ln α"));
+    // The runs' table: K − K_n rounded to its σ, the rate as set.
+    assert_eq!(g.runs.len(), 24);
+    for (row, r) in g.runs.iter().zip(c.runs.iter()) {
+        let k = r.scale_factor_pulse_per_arcsec.unwrap();
+        let sigma_ppm = k.stderr / k.value * 1e6;
+        assert_rounded(
+            &row.file,
+            &row.error_ppm,
+            &row.sigma_ppm,
+            r.scale_factor_error_ppm.unwrap(),
+        );
+        assert!(rel(row.sigma_ppm.parse().unwrap(), sigma_ppm) < 0.05);
+        assert!(
+            ["100", "250", "400"].contains(&row.rate_deg_s.as_str()),
+            "{}",
+            row.rate_deg_s
+        );
+    }
+    // All four figures are drawn for a gyro with three rates, both
+    // directions and two soaks.
+    assert!(g.figures.iter().all(|f| f.drawn), "{:?}", g.figures);
+}
+
+#[test]
+fn a_gyro_with_one_rate_and_one_direction_says_so_instead_of_an_empty_figure() {
+    let dir = scratch("one-rate");
+    let files: Vec<String> = simulated_campaign(&dir, 1)
+        .into_iter()
+        .filter(|f| f.contains("_r100_cw_"))
+        .collect();
+    assert_eq!(files.len(), 4);
+    let c = campaign_of(&files);
+    let view = rlg_sfc::campaign_view::campaign_view(&c);
+    let note = |id: &str| {
+        let card = view.gyros[0].figures.iter().find(|f| f.id == id).unwrap();
+        (card.drawn, card.note.clone().unwrap_or_default())
+    };
+    assert_eq!(
+        note("rate"),
+        (
+            false,
+            "One input rate (100 deg/s): no scale factor against rate to draw.".into()
+        )
+    );
+    assert_eq!(
+        note("direction"),
+        (false, "Only cw runs: no cw against ccw to draw.".into())
+    );
+    assert_eq!(note("soak"), (true, String::new()));
+    // The HTML report: the sentence instead of the figure; the drawn
+    // figures are SVG images with their text alternative.
+    let html = rlg_sfc::fleet::campaign_html(
+        &c,
+        &rlg_sfc::provenance::Provenance::new(
+            "2026-12-25T00:00:00Z".into(),
+            &rlg_sfc::settings::Settings::default(),
+            Vec::new(),
+        ),
+    );
+    assert!(html.contains("One input rate (100 deg/s): no scale factor against rate to draw."));
+    assert_eq!(
+        html.matches("<svg role=\"img\" aria-label=\"").count(),
+        2,
+        "soak and forest"
+    );
+}
+
+#[test]
+fn the_control_charts_limits_read_apart_and_the_delays_are_positive() {
+    let dir = scratch("charts");
+    let files = simulated_campaign(&dir, 3);
+    let c = campaign_of(&files);
+    let view = rlg_sfc::campaign_view::campaign_view(&c);
+    assert_eq!(view.charts.len(), c.charts.len());
+    for (row, chart) in view.charts.iter().zip(&c.charts) {
+        assert!(
+            !row.label.is_empty() && !row.label.contains('_'),
+            "{}",
+            row.key
+        );
+        assert!(
+            row.center != row.lower && row.center != row.upper,
+            "{row:?}"
+        );
+        let (lower, upper): (f64, f64) = (row.lower.parse().unwrap(), row.upper.parse().unwrap());
+        // Rounded, but within a tenth of the half-width of the limits.
+        let half = 0.5 * (chart.limits[1] - chart.limits[0]);
+        assert!((lower - chart.limits[0]).abs() < 0.1 * half, "{row:?}");
+        assert!((upper - chart.limits[1]).abs() < 0.1 * half, "{row:?}");
+    }
+    for term in ["alpha_per_s", "thermal_delay_s"] {
+        let chart = c.charts.iter().find(|ch| ch.term == term).unwrap();
+        assert!(chart.log_scale && chart.limits[0] > 0.0, "{chart:?}");
+        // The ln scale: the limits a factor apart around the centre.
+        assert!(
+            rel(
+                chart.limits[0] * chart.limits[1],
+                chart.center * chart.center
+            ) < 1e-9
+        );
+    }
+    let html = rlg_sfc::fleet::campaign_html(
+        &c,
+        &rlg_sfc::provenance::Provenance::new(
+            "2026-12-25T00:00:00Z".into(),
+            &rlg_sfc::settings::Settings::default(),
+            Vec::new(),
+        ),
+    );
+    // 4 figures a gyro, a control chart a quantity.
+    assert_eq!(html.matches("<svg role=\"img\" aria-label=\"").count(), 12);
+    assert!(html.contains("aria-label=\"control chart of thermal delay 1/α (s)"));
+    assert!(!html.contains(">scale_factor_pulse_per_arcsec<"));
+}
