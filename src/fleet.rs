@@ -13,12 +13,10 @@
 
 use crate::campaign::{campaign, campaign_file, Campaign, CampaignRun, Manifest};
 use crate::error::Error;
-use crate::format::sig;
 use crate::ingest::ColumnMapping;
 use crate::provenance::{InputFile, Provenance};
 use crate::report::RunReport;
 use crate::settings::Settings;
-use crate::uncertainty::Estimate;
 use serde_json::Value;
 use std::collections::HashMap;
 
@@ -589,14 +587,6 @@ pub fn parquet_metadata(provenance: &Provenance) -> Vec<(&'static str, String)> 
 /// Version of the fleet table's layout (the Parquet file's `format` key).
 pub const FLEET_FORMAT: &str = "rlg-sfc-fleet/1";
 
-/// A `{value, stderr, ci95}` as "value ± stderr", or "—".
-fn estimate_text(e: Option<Estimate>) -> String {
-    match e {
-        Some(e) => format!("{} ± {}", sig(e.value, 4), sig(e.stderr, 2)),
-        None => "—".into(),
-    }
-}
-
 /// The campaign as text: a table per gyro, the control charts' outliers,
 /// then the errors.
 pub fn campaign_text(c: &Campaign) -> String {
@@ -607,65 +597,57 @@ pub fn campaign_text(c: &Campaign) -> String {
         c.runs.len(),
         c.errors.len()
     ));
-    for g in &c.gyros {
+    let view = crate::campaign_view::campaign_view(c);
+    for v in &view.gyros {
+        let pm = |value: &str, sigma: &str| {
+            if sigma.is_empty() {
+                value.to_string()
+            } else {
+                format!("{value} ± {sigma}")
+            }
+        };
         // Serials from files with their control characters escaped.
         out.push_str(&format!(
-            "\nGyro {} ({} runs",
-            crate::format::shown(&g.serial),
-            g.runs.len()
+            "\n{}\n  {}\n",
+            crate::format::shown(&v.title),
+            v.facts
         ));
-        if let Some(dof) = g.degrees_of_freedom {
-            out.push_str(&format!(", {dof} degrees of freedom"));
-        }
-        out.push_str(")\n");
-        let k = g
-            .scale_factor_pulse_per_arcsec
-            .map(|k| format!("{} ± {}", sig(k.value, 11), sig(k.stderr, 2)))
-            .unwrap_or_else(|| "—".into());
-        let rows = [
-            ("scale factor (pulse/arcsec)", k),
-            ("nonlinearity (ppm)", estimate_text(g.nonlinearity_ppm)),
-            ("asymmetry cw − ccw (ppm)", estimate_text(g.asymmetry_ppm)),
-            (
-                "temperature coefficient (ppm/°C)",
-                estimate_text(g.temperature_coefficient_ppm_per_c),
-            ),
-            ("run-to-run σ (ppm)", estimate_text(g.between_run_sd_ppm)),
-        ];
-        for (name, value) in rows {
-            out.push_str(&format!("  {name:<34} {value}\n"));
+        for q in &v.quantities {
+            let name = labelled(&q.label, &q.unit);
+            let interval = if q.interval.is_empty() {
+                String::new()
+            } else {
+                format!(" [{}]", q.interval)
+            };
+            out.push_str(&format!(
+                "  {name:<34} {}{interval}\n",
+                pm(&q.value, &q.sigma)
+            ));
         }
         out.push_str(
-            "  repeatability (random effects): pooled [95%]; between-run sd; within-run sd; I²\n",
+            "  repeatability (random effects): pooled ± 1σ [95%]; between-run sd; within-run sd; I²; runs pooled\n",
         );
-        for (term, p) in &g.pooled {
-            match p {
-                Some(p) => out.push_str(&format!(
-                    "    {term:<22} {} [{} … {}]; {}; {}; {:.0}%\n",
-                    sig(p.pooled, 4),
-                    sig(p.ci95[0], 3),
-                    sig(p.ci95[1], 3),
-                    sig(p.between_run_sd, 2),
-                    sig(p.within_run_sd, 2),
-                    100.0 * p.i2
-                )),
-                None => out.push_str(&format!("    {term:<22} —\n")),
+        for p in &v.pooled {
+            let name = labelled(&p.label, &p.unit);
+            if p.sigma.is_empty() {
+                out.push_str(&format!("    {name:<26} —; {} runs\n", p.runs));
+            } else {
+                out.push_str(&format!(
+                    "    {name:<26} {} [{}]; {}; {}; {}; {} runs\n",
+                    pm(&p.value, &p.sigma),
+                    p.interval,
+                    p.between_run_sd,
+                    p.within_run_sd,
+                    p.i2,
+                    p.runs
+                ));
             }
         }
     }
-    let flagged: Vec<String> = c
-        .charts
+    let flagged: Vec<String> = view
+        .flagged
         .iter()
-        .flat_map(|ch| {
-            ch.points.iter().filter(|p| p.outlier).map(move |p| {
-                format!(
-                    "{} {} = {}",
-                    crate::format::shown(&p.serial),
-                    ch.term,
-                    sig(p.value, 8)
-                )
-            })
-        })
+        .map(|f| crate::format::shown(f).into_owned())
         .collect();
     if !flagged.is_empty() {
         out.push_str("\nOutside the control limits (median ± 3 robust σ across gyros):\n");

@@ -1041,7 +1041,10 @@ fn assert_rounded(what: &str, value: &str, sigma: &str, number: f64) {
         decimals(sigma),
         "{what}: {value} ± {sigma}"
     );
-    if decimals(sigma) > 0 {
+    // Two significant digits, or three where σ rounded up to the next
+    // decade (0.00998 → "0.0100").
+    let digits: String = sigma.chars().filter(|c| c.is_ascii_digit()).collect();
+    if decimals(sigma) > 0 && digits.trim_start_matches('0') != "100" {
         assert_eq!(significant(sigma), 2, "{what}: σ {sigma}");
     }
     let shown: f64 = value.parse().unwrap_or_else(|_| panic!("{what}: {value}"));

@@ -912,6 +912,107 @@ try {
       assert.ok(!/(src|href)=["']?(https?:)?\/\//i.test(campaignHtml), 'external reference in the campaign report');
       assert.deepEqual(errors, []);
     });
+    // The figures: every figure a gyro can have is a canvas with a text
+    // alternative and drawn pixels; the others say why not.
+    await page.waitForFunction(() => document.getElementById('campaign').dataset.figures, null, { timeout: 120_000 });
+    const figures = await page.$$eval('#campaign-result .campaign-figure', (all) => all.map((f) => {
+      const canvas = f.querySelector('canvas');
+      if (!canvas) return { id: f.dataset.figure, note: f.querySelector('p')?.textContent ?? '' };
+      const { data } = canvas.getContext('2d').getImageData(0, 0, canvas.width, canvas.height);
+      const colours = new Set();
+      let inked = 0;
+      for (let k = 0; k < data.length; k += 4 * 7) {
+        colours.add((data[k] << 16) | (data[k + 1] << 8) | data[k + 2]);
+        if (data[k] + data[k + 1] + data[k + 2] < 600) inked++;
+      }
+      return { id: f.dataset.figure, role: canvas.getAttribute('role'), label: canvas.getAttribute('aria-label') ?? '', colours: colours.size, inked: inked / (data.length / 28), width: canvas.width };
+    }));
+    const campaignText = await page.$eval('#campaign-result', (r) => r.innerText);
+    const rounded = await page.$$eval('#campaign-result .campaign-gyro table', (tables) => tables.flatMap((t) => {
+      const head = [...t.tHead.rows[0].cells].map((c) => c.textContent);
+      const [v, s] = [head.findIndex((h) => /^(value|pooled|K − K_n)/.test(h)), head.indexOf(head.find((h) => h.startsWith('± 1σ')))];
+      if (v < 0 || s < 0) return [];
+      return [...t.tBodies[0].rows].map((r) => [r.cells[0].textContent, r.cells[v].textContent, r.cells[s].textContent]).filter((r) => r[2]);
+    }));
+    check('the campaign view draws the five items of a scale-factor test per gyro: K against rate with the nonlinearity, cw against ccw, K against soak, the forest plot, the runs\' table', () => {
+      assert.equal(figures.length, 4 * pageCampaign.gyros.length);
+      for (const f of figures.filter((x) => x.role !== undefined)) {
+        assert.equal(f.role, 'img', f.id);
+        assert.ok(f.label.length > 30 && !/_per_|_ppm|_arcsec/.test(f.label), `${f.id}: ${f.label}`);
+        assert.ok(f.colours >= 4 && f.inked > 0.005, `${f.id}: ${f.colours} colours, ${f.inked} inked`);
+      }
+      assert.ok(figures.filter((f) => f.role === 'img').length >= 3 * pageCampaign.gyros.length, JSON.stringify(figures.map((f) => f.id + (f.note ?? ''))));
+      figures.filter((f) => f.note !== undefined).forEach((f) => assert.match(f.note, /^(One|Only|No|Too few|Fewer)/, f.id));
+      assert.equal(campaignText.match(/Runs of gyro/g)?.length, pageCampaign.gyros.length);
+    });
+    check('the campaign view is labelled (no raw keys) and rounded as the run view (σ to two digits, the value to its decimal)', () => {
+      for (const raw of ['alpha_per_s', 'thermal_delay_s', 'dsfc1_ppm_per_h', 'scale_factor_pulse_per_arcsec', '_ppm_per_c']) assert.ok(!campaignText.includes(raw), raw);
+      for (const label of ['thermal delay 1/α (s)', 'ΔSFC1 (ppm/h)', 'α (1/s)', 'scale factor K (pulse/arcsec)', 'runs pooled']) assert.ok(campaignText.includes(label), label);
+      assert.ok(rounded.length > 10 * pageCampaign.gyros.length, `${rounded.length} rounded cells`);
+      const decimals = (t) => (t.split('.')[1] ?? '').length;
+      for (const [what, value, sigma] of rounded) {
+        assert.ok(!/e/.test(value + sigma), `${what}: ${value} ± ${sigma}`);
+        assert.equal(decimals(value), decimals(sigma), `${what}: ${value} ± ${sigma}`);
+        // Two significant digits, or "100" where σ rounded up to the next decade (0.00998 → 0.0100).
+        if (decimals(sigma)) assert.match(sigma.replace(/\D/g, '').replace(/^0+/, ''), /^(\d\d|100)$/, `${what}: σ ${sigma}`);
+      }
+    });
+    check('α and 1/α of each gyro are one pool: the same runs, one the other\'s reciprocal', () => {
+      for (const g of pageCampaign.gyros) {
+        const [a, d] = [g.repeatability.alpha_per_s, g.repeatability.thermal_delay_s];
+        if (!a) continue;
+        assert.equal(a.runs, d.runs, g.serial);
+        assert.ok(Math.abs(a.pooled * d.pooled - 1) < 1e-9, `${g.serial}: ${a.pooled} × ${d.pooled}`);
+      }
+      for (const c of pageCampaign.charts.filter((c) => ['alpha_per_s', 'thermal_delay_s'].includes(c.term))) assert.ok(c.log_scale && c.limits[0] > 0, c.term);
+    });
+    await page.evaluate(axeSource);
+    const campaignViolations = await page.evaluate(async () => (await globalThis.axe.run(document.getElementById('campaign'), { resultTypes: ['violations'] })).violations
+      .map((v) => `${v.id} (${v.impact}): ${v.nodes.slice(0, 3).map((n) => n.target.join(' ')).join(', ')}`));
+    check('axe-core reports no violations: the campaign view with its figures', () => assert.deepEqual(campaignViolations, []));
+    await page.$eval('#campaign', (s) => s.scrollIntoView());
+    await page.screenshot({ path: path.join(out, 'campaign-1366.png'), caret: 'initial' });
+    // A phone: no sideways scroll, the figures redrawn at its width.
+    await page.setViewportSize({ width: 390, height: 844 });
+    await page.waitForFunction(() => [...document.querySelectorAll('canvas.campaign-plot')].every((c) => c.width > 0 && c.width <= 390 * (window.devicePixelRatio || 1)), null, { timeout: 60_000 });
+    const phone = await page.evaluate(() => ({ scroll: document.documentElement.scrollWidth, wide: [...document.querySelectorAll('#campaign *')].filter((e) => e.getBoundingClientRect().right > 391 && !e.closest('.campaign-table')).map((e) => e.tagName + '.' + e.className).slice(0, 5) }));
+    await page.$eval('.campaign-figures', (s) => s.scrollIntoView());
+    await page.screenshot({ path: path.join(out, 'campaign-390.png'), caret: 'initial' });
+    check('the campaign view at 390 px does not scroll sideways (wide tables scroll in their own box)', () => {
+      assert.ok(phone.scroll <= 390, `scrollWidth ${phone.scroll}`);
+      assert.deepEqual(phone.wide, []);
+    });
+    await page.setViewportSize({ width: 1400, height: 1000 });
+    // Cancel during the analysis: the worker stops, nothing is shown as done.
+    await page.click('#campaign-form button[type="submit"]');
+    await page.waitForFunction(() => { const b = document.getElementById('campaign-progress'); return !b.hidden && b.value > 0; }, null, { timeout: 60_000 });
+    const cancelVisible = await page.isVisible('#campaign-cancel');
+    await page.click('#campaign-cancel');
+    await page.waitForTimeout(1500);
+    const cancelled = await page.evaluate(() => ({ status: document.getElementById('campaign-status').textContent, bar: document.getElementById('campaign-progress').hidden, runs: document.getElementById('campaign').dataset.runs, submit: document.querySelector('#campaign-form button[type="submit"]').disabled, cancel: document.getElementById('campaign-cancel').hidden }));
+    check('Cancel stops a campaign analysis: the status says so, the form is ready again', () => {
+      assert.ok(cancelVisible, 'Cancel shown during the analysis');
+      assert.match(cancelled.status, /^Analysis cancelled after \d+ of 200 runs/);
+      assert.deepEqual([cancelled.bar, cancelled.runs, cancelled.submit, cancelled.cancel], [true, undefined, false, true]);
+    });
+    // The page's drop handler (app.js) hands a dropped campaign over with
+    // the rlg-sfc:campaign event: Files built in the page, one gyro's runs.
+    const oneGyro = files.filter((f) => path.basename(f).startsWith('SIM-001_'));
+    const contents = await Promise.all(oneGyro.map(async (f) => [path.basename(f), await readFile(f, 'utf8')]));
+    await page.evaluate((list) => {
+      window.scrollTo(0, 0);
+      const files = list.map(([name, body]) => new File([body], name, { type: 'text/csv' }));
+      document.dispatchEvent(new CustomEvent('rlg-sfc:campaign', { detail: { files, manifest: null } }));
+    }, contents);
+    await page.waitForFunction((n) => document.getElementById('campaign').dataset.runs === String(n), oneGyro.length, { timeout: 120_000 });
+    const handed = await page.evaluate(() => ({ focus: document.activeElement?.id, chosen: document.getElementById('campaign-files').files.length, top: document.getElementById('campaign').getBoundingClientRect().top, gyros: document.querySelectorAll('.campaign-gyro').length }));
+    check('the rlg-sfc:campaign event shows the campaign view, puts the files in its form, focuses its heading and analyses them', () => {
+      assert.equal(handed.chosen, oneGyro.length);
+      assert.equal(handed.focus, 'h-campaign');
+      assert.equal(handed.gyros, 1);
+      assert.ok(handed.top < 1000, `the section's top at ${handed.top}`);
+      assert.deepEqual(errors, []);
+    });
     await context.close();
   }
 
