@@ -650,6 +650,17 @@ fn draw_soak<DB: DrawingBackend>(
     Ok(layout)
 }
 
+/// The label of a log10 tick: "1e6" at a decade far from 1, else the
+/// value to two digits.
+fn log_tick(log10: f64) -> String {
+    let decade = log10.round();
+    if (log10 - decade).abs() < 1e-9 && !(-2.0..=3.0).contains(&decade) {
+        format!("1e{decade}")
+    } else {
+        sig(10f64.powf(log10), 2)
+    }
+}
+
 /// One run's value and 95% interval of a term, on the axis's scale (ln
 /// for 1/α), and whether the pool holds it.
 struct ForestRow {
@@ -769,10 +780,13 @@ fn forest_panel<DB: DrawingBackend>(
     let n = rows.len().max(1) as f64;
     let (v, s, _) = with_uncertainty(p.pooled, p.stderr, 4);
     let desc = format!(
-        "{} ({}){}: {v} ± {s}, I² {:.0}%, {} of {} runs",
+        "{} ({}){}",
         term_label(term),
         term.unit(),
-        if log { ", log scale" } else { "" },
+        if log { ", log scale" } else { "" }
+    );
+    let caption = format!(
+        "pooled {v} ± {s} · I² {:.0}% · {} of {} runs",
         100.0 * p.i2,
         p.runs,
         rows.len()
@@ -781,6 +795,7 @@ fn forest_panel<DB: DrawingBackend>(
     let xd = tick_decimals(&keys, false);
     let mut chart = ChartBuilder::on(area)
         .margin(theme.px(8.0))
+        .caption(caption, theme.font(TICK_PT))
         .x_label_area_size(theme.px(TICK_PT + DESC_PT + 16.0))
         .y_label_area_size(theme.px(8.0))
         .build_cartesian_2d(x.clone(), 0.0..n + 1.0)
@@ -794,11 +809,11 @@ fn forest_panel<DB: DrawingBackend>(
         .label_style(theme.font(TICK_PT))
         .axis_desc_style(theme.font(TICK_PT))
         .x_desc(desc)
-        .x_labels(if log { 6 } else { 4 })
+        .x_labels(if log { 5 } else { 4 })
         .y_labels(0)
         .x_label_formatter(&|v| {
             if log {
-                sig(10f64.powf(*v), 2)
+                log_tick(*v)
             } else {
                 tick_text(*v, xd)
             }

@@ -125,7 +125,7 @@ function chartsSection(view) {
 
 function render(view) {
   const out = $('campaign-result');
-  out.replaceChildren(text('p', view.summary, 'hint'));
+  out.replaceChildren();
   view.gyros.forEach((g, k) => out.append(gyroSection(g, k)));
   if (view.charts.length) out.append(chartsSection(view));
   if (view.file_notes.length) {
