@@ -1634,7 +1634,7 @@ fn control_characters_from_files_are_shown_escaped_in_text() {
     let stdout = text(&out.stdout);
     assert!(out.status.success(), "{}\n{stdout}", text(&out.stderr));
     assert!(
-        stdout.contains("Gyro G1\\u{1b}[1A\\nGyro FORGED (24 runs) (24 runs"),
+        stdout.contains("Gyro G1\\u{1b}[1A\\nGyro FORGED (24 runs) — 24 runs"),
         "{stdout}"
     );
     assert!(!stdout.contains('\u{1b}'), "{stdout}");
