@@ -707,27 +707,20 @@ fn chart_svg(chart: &crate::campaign::ControlChart) -> String {
     let mut svg = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" viewBox=\"0 0 {w} {h}\" width=\"{w}\" height=\"{h}\" role=\"img\" aria-label=\"control chart of {} ({}) across gyros: centre {}, limits {} and {}{}\" font-family=\"sans-serif\" font-size=\"11\">",
         crate::html::escape(label), crate::html::escape(unit), fixed(chart.center, d), fixed(chart.limits[0], d), fixed(chart.limits[1], d),
         if chart.log_scale { ", log scale" } else { "" });
-    let line = |svg: &mut String, v: f64, dash: &str, label: &str| {
-        let _ = write!(svg, "<line x1=\"{left}\" x2=\"{}\" y1=\"{:.1}\" y2=\"{:.1}\" stroke=\"#888\" stroke-dasharray=\"{dash}\"/><text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>", w - right, y(v), y(v), left - 4.0, y(v) + 4.0, crate::html::escape(label));
+    // Each line at its value; its label at least a line of text from the
+    // centre's (limits close to the centre would print over each other).
+    let line = |svg: &mut String, v: f64, label_y: f64, dash: &str, label: &str| {
+        let _ = write!(svg, "<line x1=\"{left}\" x2=\"{}\" y1=\"{:.1}\" y2=\"{:.1}\" stroke=\"#888\" stroke-dasharray=\"{dash}\"/><text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>", w - right, y(v), y(v), left - 4.0, label_y + 4.0, crate::html::escape(label));
     };
-    line(
-        &mut svg,
-        chart.center,
-        "",
-        &format!("centre {}", fixed(chart.center, d)),
-    );
-    line(
-        &mut svg,
-        chart.limits[0],
-        "4 3",
-        &format!("LCL {}", fixed(chart.limits[0], d)),
-    );
-    line(
-        &mut svg,
-        chart.limits[1],
-        "4 3",
-        &format!("UCL {}", fixed(chart.limits[1], d)),
-    );
+    let centre_y = y(chart.center);
+    let lower_y = y(chart.limits[0]).max(centre_y + 13.0);
+    let upper_y = y(chart.limits[1]).min(centre_y - 13.0);
+    let centre = format!("centre {}", fixed(chart.center, d));
+    line(&mut svg, chart.center, centre_y, "", &centre);
+    let lcl = format!("LCL {}", fixed(chart.limits[0], d));
+    line(&mut svg, chart.limits[0], lower_y, "4 3", &lcl);
+    let ucl = format!("UCL {}", fixed(chart.limits[1], d));
+    line(&mut svg, chart.limits[1], upper_y, "4 3", &ucl);
     for (k, p) in chart.points.iter().enumerate() {
         let _ = write!(
             svg,
