@@ -824,7 +824,7 @@ fn forest_panel<DB: DrawingBackend>(
     chart
         .draw_series(std::iter::once(Rectangle::new(
             [(clip(band.0), 0.0), (clip(band.1), n + 1.0)],
-            palette::VERMILLION_BAND.mix(0.6).filled(),
+            theme.band_legend(palette::VERMILLION).mix(0.6).filled(),
         )))
         .map_err(err)?;
     chart

@@ -337,11 +337,10 @@ pub struct CampaignBuilder {
 
 /// One file given to a [`CampaignBuilder`]: its name, the file (kept for
 /// its provenance) and its campaign run and report, or its error.
-type GatheredFile = (
-    String,
-    Option<InputFile>,
-    std::result::Result<(CampaignRun, RunReport), Error>,
-);
+type GatheredFile = (String, Option<InputFile>, Analysed);
+
+/// A file's campaign run and report, or why it has none.
+pub type Analysed = std::result::Result<(CampaignRun, RunReport), Error>;
 
 impl CampaignBuilder {
     pub fn new(settings: Settings, mapping: ColumnMapping, manifest: Option<Manifest>) -> Self {
@@ -362,11 +361,39 @@ impl CampaignBuilder {
         bytes: std::result::Result<&[u8], Error>,
         record: Option<InputFile>,
     ) -> Option<&Error> {
+        let read = bytes.map(|b| self.analyse(name, b));
+        self.add_analysed(name, read, record)
+    }
+
+    /// The work of [`CampaignBuilder::add`] that takes the time, alone: the
+    /// file's campaign run and report, with what its manifest row gives.
+    /// It changes nothing, so many files can be analysed at once (the
+    /// command line's threads) and then added in order.
+    pub fn analyse(&self, name: &str, bytes: &[u8]) -> Analysed {
+        let given = match self.manifest.as_ref().map(|m| m.match_file(name)) {
+            Some(Ok(Some(m))) => Some(m.entry.meta),
+            _ => None,
+        };
+        campaign_file(name, bytes, given.as_ref(), &self.mapping, &self.settings)
+            // The report is kept, the analysis (its series) freed.
+            .map(|(run, analysis)| (run, RunReport::from(&analysis)))
+    }
+
+    /// Adds one file as [`CampaignBuilder::add`] does, from its
+    /// [`CampaignBuilder::analyse`] (or why its bytes could not be read): a
+    /// copy of an earlier file or a file refused by the manifest gets its
+    /// error instead of the analysis. Returns its error, if any.
+    pub fn add_analysed(
+        &mut self,
+        name: &str,
+        read: std::result::Result<Analysed, Error>,
+        record: Option<InputFile>,
+    ) -> Option<&Error> {
         let matched = self.manifest.as_ref().map(|m| m.match_file(name));
-        let (given, row, mut refused) = match matched {
-            Some(Ok(Some(m))) => (Some(m.entry.meta), Some((m.row, m.exact)), None),
-            Some(Err(e)) => (None, None, Some(e)),
-            None | Some(Ok(None)) => (None, None, None),
+        let (row, mut refused) = match matched {
+            Some(Ok(Some(m))) => (Some((m.row, m.exact)), None),
+            Some(Err(e)) => (None, Some(e)),
+            None | Some(Ok(None)) => (None, None),
         };
         // The same file twice would be pooled as two independent runs (a
         // run-to-run σ of 0 and a scale factor known to 1e-21).
@@ -410,16 +437,10 @@ impl CampaignBuilder {
                 }
             }
         }
-        let outcome = match duplicate {
-            Some(e) => Err(e),
-            None => bytes.and_then(|b| match refused {
-                Some(e) => Err(e),
-                None => Ok(b),
-            }),
-        }
-        .and_then(|b| campaign_file(name, b, given.as_ref(), &self.mapping, &self.settings))
-        // The report is kept, the analysis (its series) freed.
-        .map(|(run, analysis)| (run, RunReport::from(&analysis)));
+        let outcome = match (duplicate, read, refused) {
+            (Some(e), _, _) | (None, Err(e), _) | (None, Ok(_), Some(e)) => Err(e),
+            (None, Ok(analysed), None) => analysed,
+        };
         self.files.push((name.to_string(), record, outcome));
         self.rows.push(row);
         self.files.last().and_then(|(_, _, o)| o.as_ref().err())

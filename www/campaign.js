@@ -298,14 +298,21 @@ function setUp() {
     $('h-campaign').focus({ preventScroll: true });
     start();
   });
-  $('campaign-json').addEventListener('click', () => last && download('rlg-sfc-campaign.json', 'application/json', last.json));
-  $('campaign-csv').addEventListener('click', () => last && download('rlg-sfc-fleet.csv', 'text/csv', last.csv));
+  // Named from the gyros' serials and the UTC date: SIM-001+2_2026-12-25-campaign.json.
+  const named = (what) => {
+    const serials = last?.view ? JSON.parse(last.view).gyros.map((g) => String(g.serial)) : [];
+    const safe = (t) => t.replace(/[^A-Za-z0-9._-]+/g, '_').replace(/^_+|_+$/g, '').slice(0, 40);
+    const who = serials.length ? `${safe(serials[0]) || 'gyro'}${serials.length > 1 ? `+${serials.length - 1}` : ''}` : 'campaign';
+    return `${who}_${new Date().toISOString().slice(0, 10)}-${what}`;
+  };
+  $('campaign-json').addEventListener('click', () => last && download(named('campaign.json'), 'application/json', last.json));
+  $('campaign-csv').addEventListener('click', () => last && download(named('fleet.csv'), 'text/csv', last.csv));
   $('campaign-parquet').addEventListener('click', () => {
     if (!last) return;
-    if (last.parquet) download('rlg-sfc-fleet.parquet', 'application/vnd.apache.parquet', last.parquet);
+    if (last.parquet) download(named('fleet.parquet'), 'application/vnd.apache.parquet', last.parquet);
     else announce(last.parquetError ?? 'The Parquet file could not be written.');
   });
-  $('campaign-html').addEventListener('click', () => last && download('rlg-sfc-campaign.html', 'text/html', last.html));
+  $('campaign-html').addEventListener('click', () => last && download(named('campaign.html'), 'text/html', last.html));
   describe();
 }
 

@@ -1007,6 +1007,11 @@ try {
     const [htmlDownload] = await Promise.all([page.waitForEvent('download'), page.click('#campaign-html')]);
     const campaignHtml = await readFile(await htmlDownload.path(), 'utf8');
     const [parquetDownload] = await Promise.all([page.waitForEvent('download'), page.click('#campaign-parquet')]);
+    check('the campaign\'s downloads are named from the gyros\' serials and the date', () => {
+      for (const [d, what] of [[download, 'campaign.json'], [htmlDownload, 'campaign.html'], [parquetDownload, 'fleet.parquet']]) {
+        assert.match(d.suggestedFilename(), new RegExp(`^SIM-\\d+\\+8_\\d{4}-\\d{2}-\\d{2}-${what.replace('.', '\\.')}$`));
+      }
+    });
     // Read back by pyarrow, independent of the Rust writer.
     const fleet = JSON.parse(execFileSync('python3', ['-c', [
       'import json, sys, pyarrow.parquet as pq',

@@ -1113,10 +1113,15 @@ fn campaign_command(args: &CampaignArgs) -> ExitCode {
         None => None,
     };
     let mut builder = CampaignBuilder::new(settings, mapping, manifest);
-    for path in &args.input.files {
+    // The files read and analysed over the cores, then added in order.
+    let read = rlg_sfc::parallel::map_in_order(&args.input.files, |path| {
         let name = path.display().to_string();
         let (bytes, record) = rlg_sfc::input::read_text_path_recorded(&name, path);
-        builder.add(&name, bytes.as_deref().map_err(Clone::clone), record);
+        let read = bytes.map(|b| builder.analyse(&name, &b));
+        (name, read, record)
+    });
+    for (name, read, record) in read {
+        builder.add_analysed(&name, read, record);
     }
     let c = builder.campaign();
     for e in &c.errors {
