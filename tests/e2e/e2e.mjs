@@ -362,6 +362,14 @@ try {
     assert.equal(png.text.Author, 'A. <Tester>');
   });
   const shown = await page.$$eval('#numbers tbody tr', (rows) => Object.fromEntries(rows.map((r) => [r.cells[0].textContent + ' ' + r.cells[2].textContent, r.cells[1].textContent])));
+  // "All numbers" opened: no number or unit broken across lines.
+  await page.click('#table-box summary');
+  const brokenCells = await page.$$eval('#numbers tbody tr', (rows) => {
+    const lines = (e) => { const r = document.createRange(); r.selectNodeContents(e); return new Set([...r.getClientRects()].map((b) => Math.round(b.top))).size; };
+    return rows.flatMap((r) => [r.cells[1], r.cells[2]].filter((c) => c.textContent && lines(c) > 1).map((c) => c.textContent));
+  });
+  await page.click('#table-box summary');
+  check('"All numbers" keeps every value and unit on one line (K_n and pulse/arcsec whole)', () => assert.deepEqual(brokenCells, []));
   check('the page table shows the CLI numbers', () => {
     const alpha = Number(shown['α 1/s']);
     assert.ok(Math.abs(alpha / cliJson.runs[0].alpha_per_s - 1) < 1e-3, `${alpha} vs ${cliJson.runs[0].alpha_per_s}`);
@@ -501,6 +509,15 @@ try {
     await view.setViewportSize({ width: 720, height: 1000 });
     await view.goto('file://' + path.join(out, 'report.html'));
     await view.screenshot({ path: path.join(out, 'report-top.png') });
+    const reportLines = await view.evaluate(() => {
+      const lines = (e) => { const r = document.createRange(); r.selectNodeContents(e); return new Set([...r.getClientRects()].map((b) => Math.round(b.top))).size; };
+      const kn = [...document.querySelectorAll('table.record tr')].find((tr) => tr.cells[0]?.textContent === 'K_n')?.cells[1];
+      return { hashes: [...document.querySelectorAll('td.hash')].map(lines), kn: kn ? [kn.textContent, lines(kn)] : null };
+    });
+    check('the HTML report prints each SHA-256 on one line and its K_n source in words', () => {
+      assert.ok(reportLines.hashes.length > 0 && reportLines.hashes.every((n) => n === 1), JSON.stringify(reportLines));
+      assert.ok(reportLines.kn && !/<code>/.test(reportLines.kn[0]) && reportLines.kn[1] === 1, JSON.stringify(reportLines));
+    });
     await view.$eval('figure', (f) => f.scrollIntoView());
     await view.screenshot({ path: path.join(out, 'report-figure.png') });
     await view.close();
@@ -699,6 +716,8 @@ try {
     });
     const zoomed = await layouts();
     const windowShown = await page.evaluate(() => [document.getElementById('window-from').value, document.getElementById('window-to').value, document.getElementById('window-note').textContent]);
+    const windowFieldsFit = await page.evaluate(() => ['window-from', 'window-to'].map((id) => { const e = document.getElementById(id); return e.scrollWidth <= e.clientWidth; }));
+    check('a dragged window\'s hours fit their fields (rounded to the window)', () => assert.deepEqual(windowFieldsFit, [true, true], JSON.stringify(windowShown)));
     check('zoom by drag changes every figure\'s window (all time axes; the Allan deviation stays the whole run\'s)', () => {
       const [a, b] = [t(0.3), t(0.6)];
       let timeAxes = 0;
@@ -815,6 +834,16 @@ try {
       assert.equal(duplicate[0], 'false');
       assert.match(duplicate[1], /the same bytes as r1\.csv \(SHA-256 [0-9a-f]{12}…\), which is already loaded/);
       assert.equal(compareAfterDuplicate, 5);
+    });
+    const compareFit = await page.evaluate(() => {
+      const box = document.querySelector('#comparison .table-scroll');
+      const layout = JSON.parse(document.getElementById('compare-canvas').dataset.layout ?? '{"panels":[]}');
+      return { scroll: box.scrollWidth - box.clientWidth, dotTicks: layout.panels.slice(1).map((p) => p.y_ticks.filter((t) => t !== '').length) };
+    });
+    check('at 1366 px the comparison table fits its box, and each dot plot has at least three ticks', () => {
+      assert.ok(compareFit.scroll <= 0, JSON.stringify(compareFit));
+      assert.equal(compareFit.dotTicks.length, 5, JSON.stringify(compareFit));
+      assert.ok(compareFit.dotTicks.every((n) => n >= 3), JSON.stringify(compareFit));
     });
     await checkFigures('five runs');
     await axe('five runs');
