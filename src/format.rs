@@ -350,7 +350,10 @@ mod tests {
         assert_eq!(with_uncertainty(2379.4, 767.2, 4).1, "770");
         assert_eq!(with_uncertainty(123_456.0, 1595.0, 4).0, "123500");
         assert_eq!(with_uncertainty(-44.0, 1_169_744.0, 4).0, "0");
-        assert_eq!(with_uncertainty(52.3, 99.4, 4), ("52".into(), "99".into(), Decimals::Plain(0)));
+        assert_eq!(
+            with_uncertainty(52.3, 99.4, 4),
+            ("52".into(), "99".into(), Decimals::Plain(0))
+        );
         assert_eq!(with_uncertainty(-0.1234, 0.0456, 3).0, "-0.123");
         assert_eq!(with_uncertainty(4.67e-4, 6.7e-5, 3).1, "0.000067");
         assert_eq!(with_uncertainty(1.0e-6, 2.2e-5, 3).0, "0.000001");

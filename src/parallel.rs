@@ -60,7 +60,10 @@ fn spread<T: Sync, R: Send>(items: &[T], f: &(impl Fn(&T) -> R + Sync), threads:
             .collect();
         workers
             .into_iter()
-            .flat_map(|w| w.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
+            .flat_map(|w| {
+                w.join()
+                    .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+            })
             .collect()
     });
     done.sort_unstable_by_key(|(k, _)| *k);

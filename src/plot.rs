@@ -59,7 +59,11 @@ impl Theme {
     pub fn band_legend(&self, color: RGBColor) -> RGBColor {
         let blend = |c: u8, b: u8| (0.4 * f64::from(c) + 0.6 * f64::from(b)) as u8;
         let bg = self.background;
-        RGBColor(blend(color.0, bg.0), blend(color.1, bg.1), blend(color.2, bg.2))
+        RGBColor(
+            blend(color.0, bg.0),
+            blend(color.1, bg.1),
+            blend(color.2, bg.2),
+        )
     }
 
     pub fn light(scale: f64) -> Self {
@@ -1842,8 +1846,18 @@ pub fn draw_comparison<DB: DrawingBackend>(
         let style = line_style(color(k), theme, 1.5);
         match cycle(k) {
             0 => chart.draw_series(LineSeries::new(pts, style)),
-            1 => chart.draw_series(DashedLineSeries::new(pts, theme.px(7.0), theme.px(4.0), style)),
-            _ => chart.draw_series(DashedLineSeries::new(pts, theme.px(2.0), theme.px(3.0), style)),
+            1 => chart.draw_series(DashedLineSeries::new(
+                pts,
+                theme.px(7.0),
+                theme.px(4.0),
+                style,
+            )),
+            _ => chart.draw_series(DashedLineSeries::new(
+                pts,
+                theme.px(2.0),
+                theme.px(3.0),
+                style,
+            )),
         }
         .map_err(err)?;
     }
@@ -1877,9 +1891,19 @@ pub fn draw_comparison<DB: DrawingBackend>(
     let breaks: Vec<i32> = (1..quantities.len() as i32).map(|k| k * plot_h).collect();
     let cells = right.split_by_breakpoints::<i32, i32, _, _>([], breaks);
     let last = cells.len() - 1;
-    let keys = ["alpha_per_s", "thermal_delay_s", "dsfc0_ppm", "dsfc1_ppm_per_h", "dsfc2_ppm"];
-    for (i, (((cell, (label, pick)), value_of), key)) in
-        cells.iter().zip(quantities).zip(values_of).zip(keys).enumerate()
+    let keys = [
+        "alpha_per_s",
+        "thermal_delay_s",
+        "dsfc0_ppm",
+        "dsfc1_ppm_per_h",
+        "dsfc2_ppm",
+    ];
+    for (i, (((cell, (label, pick)), value_of), key)) in cells
+        .iter()
+        .zip(quantities)
+        .zip(values_of)
+        .zip(keys)
+        .enumerate()
     {
         let values: Vec<f64> = runs.iter().map(|a| value_of(a)).collect();
         // The mean over the runs that identify the quantity (the table's).
@@ -2177,12 +2201,20 @@ mod tests {
     #[test]
     fn a_bands_legend_swatch_is_the_band_over_the_themes_background() {
         // On white, 40% vermillion is the swatch the light figures have had.
-        assert_eq!(Theme::light(1.0).band_legend(palette::VERMILLION), RGBColor(0xEE, 0xBE, 0x99));
+        assert_eq!(
+            Theme::light(1.0).band_legend(palette::VERMILLION),
+            RGBColor(0xEE, 0xBE, 0x99)
+        );
         // On the dark background a dark red-brown, not light peach.
         let dark = Theme::dark(1.0);
         let swatch = dark.band_legend(palette::VERMILLION);
-        let luminance = |c: RGBColor| 0.2126 * f64::from(c.0) + 0.7152 * f64::from(c.1) + 0.0722 * f64::from(c.2);
-        assert!(luminance(swatch) < luminance(palette::VERMILLION), "{swatch:?}");
+        let luminance = |c: RGBColor| {
+            0.2126 * f64::from(c.0) + 0.7152 * f64::from(c.1) + 0.0722 * f64::from(c.2)
+        };
+        assert!(
+            luminance(swatch) < luminance(palette::VERMILLION),
+            "{swatch:?}"
+        );
         assert!(luminance(swatch) > luminance(dark.background), "{swatch:?}");
     }
 

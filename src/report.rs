@@ -832,8 +832,16 @@ pub fn table_rows(r: &RunReport) -> Vec<Row> {
                 ]
             };
             rows.push(row(q[0], noise_coefficient(f.arw_deg_per_sqrt_h), "deg/√h"));
-            rows.push(row(q[1], noise_coefficient(f.bias_instability_deg_h), "deg/h"));
-            rows.push(row(q[2], noise_coefficient(f.white_angle_noise_arcsec), "arcsec"));
+            rows.push(row(
+                q[1],
+                noise_coefficient(f.bias_instability_deg_h),
+                "deg/h",
+            ));
+            rows.push(row(
+                q[2],
+                noise_coefficient(f.white_angle_noise_arcsec),
+                "arcsec",
+            ));
         }
     }
     if let Some(v) = &r.terms {

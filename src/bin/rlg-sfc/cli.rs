@@ -429,7 +429,11 @@ fn read_and_analyse_recorded(
     let read_and_analysed = rlg_sfc::parallel::map_in_order(&input.files, |path| {
         let name = path.display().to_string();
         let (run, record) = rlg_sfc::input::read_run_path_recorded(&name, path, &mapping);
-        (name, run.and_then(|run| analyze_run_owned(run, &settings)), record)
+        (
+            name,
+            run.and_then(|run| analyze_run_owned(run, &settings)),
+            record,
+        )
     });
     let mut outcomes = Vec::with_capacity(input.files.len());
     let mut records: Vec<Option<InputFile>> = Vec::with_capacity(input.files.len());
