@@ -175,13 +175,13 @@ impl RunAnalysis {
     /// [`crate::uncertainty::Uncertainties`]), as its report says
     /// ([`crate::report::RunReport::identifies`]); a run without verdicts does.
     pub fn identifies(&self, key: &str) -> bool {
-        self.verdicts.as_ref().is_none_or(|v| {
-            let tau = crate::uncertainty::longest_thermal_delay_s(
-                self.terms.thermal_delay_s,
-                self.uncertainty.as_ref(),
-            );
-            v.identifies(key, tau, self.duration_s())
-        })
+        crate::uncertainty::TermVerdicts::run_identifies(
+            self.verdicts.as_ref(),
+            key,
+            self.terms.thermal_delay_s,
+            self.uncertainty.as_ref(),
+            self.duration_s(),
+        )
     }
 
     /// dΘ/dt (arcsec/s) at `t_s` of the estimate the corrected output uses.

@@ -333,13 +333,13 @@ impl RunReport {
     /// ([`crate::uncertainty::TermVerdicts::identifies`], with the longest
     /// time constant its interval allows); a run without verdicts does.
     pub fn identifies(&self, key: &str) -> bool {
-        self.terms.as_ref().is_none_or(|v| {
-            let tau = crate::uncertainty::longest_thermal_delay_s(
-                self.thermal_delay_s,
-                self.uncertainty.as_ref(),
-            );
-            v.identifies(key, tau, self.duration_s)
-        })
+        crate::uncertainty::TermVerdicts::run_identifies(
+            self.terms.as_ref(),
+            key,
+            self.thermal_delay_s,
+            self.uncertainty.as_ref(),
+            self.duration_s,
+        )
     }
 }
 

@@ -535,6 +535,23 @@ impl TermVerdicts {
     /// Whether the run determines the reported quantity `key` (a key of
     /// [`Uncertainties`]): α, 1/α and ΔSFC2 need an identifiable α, the
     /// others [`TermVerdicts::polynomial_identified`].
+    /// Whether a run with these verdicts (none: it does) identifies `key`,
+    /// at the longest time constant its interval of 1/α allows: the one
+    /// rule of [`crate::report::RunReport::identifies`] and
+    /// [`crate::analysis::RunAnalysis::identifies`].
+    pub fn run_identifies(
+        verdicts: Option<&TermVerdicts>,
+        key: &str,
+        thermal_delay_s: f64,
+        uncertainty: Option<&Uncertainties>,
+        duration_s: f64,
+    ) -> bool {
+        verdicts.is_none_or(|v| {
+            let tau = longest_thermal_delay_s(thermal_delay_s, uncertainty);
+            v.identifies(key, tau, duration_s)
+        })
+    }
+
     pub fn identifies(&self, key: &str, thermal_delay_s: f64, duration_s: f64) -> bool {
         match key {
             "alpha_per_s" | "thermal_delay_s" | "dsfc2_ppm" => self.alpha_identifiable,

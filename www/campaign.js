@@ -262,6 +262,7 @@ function setUp() {
         last = data;
         finish();
         const view = JSON.parse(data.view);
+        last.serials = view.gyros.map((g) => String(g.serial));
         status.textContent = `Campaign analysed: ${view.summary} ${(data.ms / 1000).toFixed(1)} s.`;
         announce(status.textContent);
         render(view);
@@ -300,7 +301,7 @@ function setUp() {
   });
   // Named from the gyros' serials and the UTC date: SIM-001+2_2026-12-25-campaign.json.
   const named = (what) => {
-    const serials = last?.view ? JSON.parse(last.view).gyros.map((g) => String(g.serial)) : [];
+    const serials = last?.serials ?? [];
     const safe = (t) => t.replace(/[^A-Za-z0-9._-]+/g, '_').replace(/^_+|_+$/g, '').slice(0, 40);
     const who = serials.length ? `${safe(serials[0]) || 'gyro'}${serials.length > 1 ? `+${serials.length - 1}` : ''}` : 'campaign';
     return `${who}_${new Date().toISOString().slice(0, 10)}-${what}`;
