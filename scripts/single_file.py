@@ -7,6 +7,7 @@ The page's Content-Security-Policy stays strict: the inline script and
 style are allowed by their SHA-256 hashes, not by 'unsafe-inline'.
 """
 import base64
+import gzip
 import hashlib
 import re
 import sys
@@ -20,7 +21,7 @@ app = (root / "www" / "app.js").read_text(encoding="utf-8")
 engine = (root / "www" / "engine.js").read_text(encoding="utf-8")
 protocol = (root / "www" / "protocol.js").read_text(encoding="utf-8")
 glue = (root / "www" / "pkg" / "rlg_sfc.js").read_text(encoding="utf-8")
-wasm = (root / "www" / "pkg" / "rlg_sfc_bg.wasm").read_bytes()
+wasm = (root / "www" / "pkg" / "rlg_sfc_bg.wasm").read_bytes()  # the run view's module
 
 # The bindings, the protocol, the engine and the app become one module: imports between
 # them turn into plain declarations. From file:// the app runs the engine on
@@ -46,7 +47,13 @@ if re.search(r"^export ", glue, flags=re.M):
     sys.exit("single_file.py: unexpected export left in the bindings")
 # The bindings would fetch the wasm relative to import.meta.url when called
 # without a module; the app passes the inline bytes instead.
-boot = "globalThis.rlgSfcWasm = Uint8Array.from(atob(\"%s\"), (c) => c.charCodeAt(0));" % base64.b64encode(wasm).decode("ascii")
+# The module is stored gzipped (a third of its size) and inflated by the
+# browser's own DecompressionStream: rlgSfcWasm is a promise of its bytes.
+boot = (
+    "globalThis.rlgSfcWasm = new Response(new Blob([Uint8Array.from(atob(\"%s\"), (c) => c.charCodeAt(0))])"
+    ".stream().pipeThrough(new DecompressionStream('gzip'))).arrayBuffer();"
+    % base64.b64encode(gzip.compress(wasm, 9, mtime=0)).decode("ascii")
+)
 module = glue + "\n" + protocol + "\n" + engine + "\n" + app
 
 

@@ -1,8 +1,10 @@
-// The campaign view's Web Worker: its own wasm instance; reads and analyses
+// The campaign view's Web Worker: its own wasm instance of the campaign's
+// module (pkg/rlg_sfc_campaign.js, the run view's module with the campaign
+// and the Parquet writer, fetched only when a campaign starts); reads and analyses
 // the campaign's files one at a time and says after each how far it is,
 // then keeps the campaign and draws its figures on request (each an
 // OffscreenCanvas sent back as an ImageBitmap). Cancel terminates it.
-import init, { Campaign } from './pkg/rlg_sfc.js';
+import init, { Campaign } from './pkg/rlg_sfc_campaign.js';
 
 let ready = null;
 let campaign = null;

@@ -304,7 +304,7 @@ export function createEngine(post) {
     switch (checked(toEngine, msg).type) {
       case 'init':
         try {
-          await init(msg.wasm ? { module_or_path: msg.wasm } : undefined);
+          await init(msg.wasm ? { module_or_path: await msg.wasm } : undefined);
         } catch (e) {
           // The module uses WebAssembly SIMD: a browser without it fails here.
           throw new Error(`this browser cannot run rlg-sfc's WebAssembly module (it needs WebAssembly SIMD: Chrome or Edge 91+, Firefox 89+, Safari 16.4+): ${e.message ?? e}`);

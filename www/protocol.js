@@ -5,7 +5,7 @@
 
 /** Page → engine. */
 export const toEngine = Object.freeze({
-  /** Load the wasm module (`wasm`: its bytes, inline in the single file). */
+  /** Load the wasm module (`wasm`: a promise of its bytes, inline in the single file). */
   init: (wasm) => ({ type: 'init', wasm }),
   /** The figures' canvases (transferred), their CSS sizes, devicePixelRatio and theme; analyses the example. */
   canvases: (canvases, sizes, ratio, dark) => ({ type: 'canvases', canvases, sizes, ratio, dark }),
