@@ -93,9 +93,9 @@
 //! likelihoods of different mean models are not comparable).
 //!
 //! **Cost.** The coarse search costs a few hundred passes over at most
-//! [`AGGREGATED_POINTS`] block sums; on every increment about 30 passes
-//! remain (measured on 1M revolutions: 28, 0.6 s of CPU in release on a
-//! loaded 2-core machine). After the first, each pass on every increment
+//! [`AGGREGATED_POINTS`] block sums; the fit on every increment about ten
+//! more, and the profile intervals about three a point of their profiles
+//! ([`KappaProfile`], [`refine_bound`]). After the first, each pass on every increment
 //! is preconditioned by the previous R (see [`pass`]), and passes at an
 //! unchanged ρ reuse its LDLᵀ factor.
 //!
@@ -534,14 +534,24 @@ fn fit_series(model: MlModel, series: &Series, tau_range_s: (f64, f64)) -> Resul
     let exact = n <= EXACT_PROFILE_MAX_POINTS;
     // At an end of the range the maximum is not a stationary point; the
     // interval is then open on that side.
-    let alpha_ci = profile_interval(series, mean, &best, range, exact, &mut counter, &mut warm);
+    let mut kappa_profile = KappaProfile::new(best.ln_a, best.ln_kappa);
+    let alpha_ci = profile_interval(
+        series,
+        mean,
+        &best,
+        range,
+        exact,
+        &mut kappa_profile,
+        &mut counter,
+        &mut warm,
+    );
     let linear_ci95 = linear_profile_intervals(
         series,
         mean,
         &best,
         alpha_ci,
         range,
-        exact,
+        exact.then_some(&mut kappa_profile),
         &mut counter,
         &mut warm,
     );
@@ -1798,6 +1808,110 @@ fn refine_kappa_by(
     parabolic_max(&mut f, start, delta, KAPPA_MIN.ln(), KAPPA_MAX.ln(), tol)
 }
 
+/// ρ re-maximised along a profile in α (the profile interval of α and the
+/// grid of the linear quantities' intervals): ln κ̂(a) is smooth in ln a,
+/// so each point starts from the trend of the nearest points already seen
+/// and takes one Newton step in ln κ, its slope from ℓ at the prediction
+/// ± [`KAPPA_STEP`], its curvature that of the last point (the curvature
+/// changes slowly along a); ℓ and the b's then come from one evaluation at
+/// the step's end. Three passes a point, where successive parabolas took
+/// five or more; a step longer than 2·[`KAPPA_STEP`] (a poor prediction)
+/// falls back to them.
+struct KappaProfile {
+    /// (ln a, ln κ̂) of the points so far.
+    seen: Vec<(f64, f64)>,
+    /// ∂²ℓ/∂(ln κ)² at the last point (negative), when known.
+    curvature: Option<f64>,
+}
+
+/// The spacing in ln κ of [`KappaProfile`]'s slope (that of the
+/// successive parabolas it replaces).
+const KAPPA_STEP: f64 = 0.05;
+/// How far (in ln κ) [`KappaProfile`]'s step may be from the vertex of the
+/// parabola through its three evaluations before the vertex is evaluated.
+const KAPPA_TOL: f64 = 1e-5;
+
+impl KappaProfile {
+    /// A profile through the maximum (ln â, ln κ̂).
+    fn new(ln_a: f64, ln_kappa: f64) -> Self {
+        KappaProfile {
+            seen: vec![(ln_a, ln_kappa)],
+            curvature: None,
+        }
+    }
+
+    /// ln κ̂ at `ln_a` extrapolated linearly from the two seen points nearest to it.
+    fn predict(&self, ln_a: f64) -> f64 {
+        let mut near: Vec<(f64, f64)> = self.seen.clone();
+        near.sort_by(|p, q| (p.0 - ln_a).abs().total_cmp(&(q.0 - ln_a).abs()));
+        match near.as_slice() {
+            [] => 0.0,
+            [(_, k)] => *k,
+            [(x0, k0), (x1, k1), ..] if (x1 - x0).abs() > 1e-12 => {
+                k0 + (k1 - k0) * (ln_a - x0) / (x1 - x0)
+            }
+            [(_, k0), ..] => *k0,
+        }
+    }
+
+    /// (ln κ̂, the evaluation there) at `ln_a`.
+    fn at(
+        &mut self,
+        series: &Series,
+        mean: Mean,
+        ln_a: f64,
+        calls: &mut usize,
+        warm: &mut Warm,
+    ) -> (f64, Eval) {
+        let (lo, hi) = (KAPPA_MIN.ln(), KAPPA_MAX.ln());
+        let a = ln_a.exp();
+        let delta = KAPPA_STEP;
+        let p = self.predict(ln_a).clamp(lo + delta, hi - delta);
+        let f = |lk: f64, calls: &mut usize, warm: &mut Warm| {
+            *calls += 1;
+            evaluate(series, mean, a, lk.exp(), false, Some(warm))
+        };
+        let (fm, fp) = (
+            f(p - delta, calls, warm).log_likelihood,
+            f(p + delta, calls, warm).log_likelihood,
+        );
+        let curvature = match self.curvature {
+            Some(c) => c,
+            None => (fp - 2.0 * f(p, calls, warm).log_likelihood + fm) / (delta * delta),
+        };
+        let step = -0.5 * (fp - fm) / delta / curvature;
+        let newton = curvature < 0.0 && step.abs() <= 2.0 * delta;
+        let v = if newton {
+            (p + step).clamp(lo, hi)
+        } else {
+            refine_kappa(series, mean, a, p, delta, 1e-3, calls, warm).0
+        };
+        let mut e = f(v, calls, warm);
+        // The parabola through the three points: the next curvature, and
+        // the vertex, evaluated where the step missed it by more than
+        // KAPPA_TOL (ĉ(α) and RSS move with κ at first order).
+        let mut v = v;
+        self.curvature = None;
+        if newton {
+            let (x, y) = ([p - delta, v, p + delta], [fm, e.log_likelihood, fp]);
+            let d01 = (y[1] - y[0]) / (x[1] - x[0]);
+            let d12 = (y[2] - y[1]) / (x[2] - x[1]);
+            let c = 2.0 * (d12 - d01) / (x[2] - x[0]);
+            if c.is_finite() && c < 0.0 {
+                self.curvature = Some(c);
+                let vertex = 0.5 * (x[0] + x[1]) - d01 / c;
+                let near = (vertex - p).abs() <= 2.0 * delta;
+                if vertex.is_finite() && near && (vertex - v).abs() > KAPPA_TOL {
+                    v = vertex.clamp(lo, hi);
+                    e = f(v, calls, warm);
+                }
+            }
+        }
+        self.seen.push((ln_a, v));
+        (v, e)
+    }
+}
+
 /// max over ln κ of ℓ at fixed a: successive parabolas from `guess` (first
 /// spacing `half_width`, at most 0.5), or Brent over the whole range when
 /// there is no guess.
@@ -2089,31 +2203,26 @@ fn fit_noise_only(
 /// α's 95% profile-likelihood interval: the ln a where
 /// `2(ℓ_max − ℓ_prof) = 3.84`, found by the secant method on the signed
 /// root `√(2(ℓ_max − ℓ_prof)) − 1.96`, which is nearly linear in ln a.
+#[allow(clippy::too_many_arguments)]
 fn profile_interval(
     series: &Series,
     mean: Mean,
     best: &Best,
     range: LnARange,
     exact: bool,
+    kappa_profile: &mut KappaProfile,
     counter: &mut Counter,
     warm: &mut Warm,
 ) -> ProfileInterval {
     let ll_max = best.eval.log_likelihood;
     let z = CHI2_1_95.sqrt();
     let mut calls = 0usize;
-    let root = |ln_a: f64, calls: &mut usize, warm: &mut Warm| -> f64 {
+    let mut root = |ln_a: f64, calls: &mut usize, warm: &mut Warm| -> f64 {
         let ll = if exact {
-            refine_kappa(
-                series,
-                mean,
-                ln_a.exp(),
-                best.ln_kappa,
-                0.05,
-                1e-3,
-                calls,
-                warm,
-            )
-            .1
+            kappa_profile
+                .at(series, mean, ln_a, calls, warm)
+                .1
+                .log_likelihood
         } else {
             *calls += 1;
             evaluate(
@@ -2141,7 +2250,7 @@ fn profile_interval(
         .filter(|v| v.is_finite() && *v > 0.0)
         .unwrap_or(0.05)
         .clamp(1e-8, 2.0);
-    let side = |dir: f64, calls: &mut usize, warm: &mut Warm| -> Option<f64> {
+    let mut side = |dir: f64, calls: &mut usize, warm: &mut Warm| -> Option<f64> {
         let x0 = best.ln_a;
         let end = if dir < 0.0 { range.lo } else { range.hi };
         // Bracket: inside (h < 0) at x_in, outside (h > 0) at x_out.
@@ -2209,8 +2318,11 @@ fn profile_interval(
 }
 
 /// Steps of the grid in ln a over α's profile interval on which
-/// [`linear_profile_intervals`] scans.
-const LINEAR_PROFILE_GRID: usize = 16;
+/// [`linear_profile_intervals`] scans. Its pieces are smooth in ln a and
+/// interpolated between grid points ([`refine_bound`]): on the 93 runs of
+/// the coverage study's design, every end within 1.0e−4 of its interval's
+/// width of a 16-step grid refined by Brent on exact evaluations.
+const LINEAR_PROFILE_GRID: usize = 8;
 
 /// The quantities of [`MlFit::linear_ci95`], linear in the data at fixed α.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -2225,6 +2337,7 @@ pub enum LinearQuantity {
 
 /// The GLS fit at fixed (a, κ), seen from the three linear quantities: ℓ,
 /// RSS, each quantity's estimate ĉ and gᵀVg (V = (X_wᵀX_w)⁻¹).
+#[derive(Debug, Clone, Copy)]
 struct Conditional {
     log_likelihood: f64,
     rss: f64,
@@ -2239,13 +2352,22 @@ fn conditional_at(
     kappa: f64,
     warm: &mut Warm,
 ) -> Option<Conditional> {
+    conditional_of(
+        series,
+        mean,
+        a,
+        &evaluate(series, mean, a, kappa, true, Some(warm)),
+    )
+}
+
+/// [`Conditional`] of an evaluation at `a` made with its Jacobian's R.
+fn conditional_of(series: &Series, mean: Mean, a: f64, e: &Eval) -> Option<Conditional> {
     let four = match mean {
         Mean::Four => true,
         Mean::Three => false,
         _ => return None,
     };
     let h = series.h_s;
-    let e = evaluate(series, mean, a, kappa, true, Some(warm));
     let jr = e.jacobian_r?;
     // Columns of the mean model in the (X1, X2, X3) order of R.
     let cols: &[usize] = if four { &[0, 1, 2] } else { &[0, 2] };
@@ -2366,7 +2488,8 @@ pub fn linear_profile_deviance(
         .collect();
     grid.sort_by(f64::total_cmp);
     grid.dedup();
-    // ln κ as in `linear_profile_intervals`.
+    // ln κ re-maximised by successive parabolas at every grid point (this
+    // is the check of `linear_profile_intervals`, which predicts it).
     let ln_kappas = ln_kappa_along(
         &series,
         mean,
@@ -2422,11 +2545,11 @@ pub fn linear_profile_deviance(
 /// {c : 2(ℓ_max − max_α ℓ(α, c)) ≤ 3.84} is therefore the union over α of
 /// `ĉ(α) ± √(gᵀVg·RSS·(e^(2(ℓ(α) − ℓ_max + 1.92)/n) − 1))`, non-empty only
 /// inside α's own profile interval: its ends are the extremes of those
-/// bounds over α, found on a grid in ln α and refined by Brent between the
-/// best point's neighbours. ρ is re-maximised at each grid point (`exact`:
-/// runs up to [`EXACT_PROFILE_MAX_POINTS`] revolutions; interpolated in
-/// between) or held at ρ̂ (the noise is asymptotically orthogonal to the
-/// mean). Held at ρ̂ and refined by a parabola, the intervals of ΔSFC1 and
+/// bounds over α, found on a grid in ln α and refined between the best
+/// point's neighbours ([`refine_bound`]). ρ is re-maximised at each grid
+/// point (`kappa_profile`: runs up to [`EXACT_PROFILE_MAX_POINTS`]
+/// revolutions; interpolated in between) or held at ρ̂ (the noise is
+/// asymptotically orthogonal to the mean). Held at ρ̂ and refined by a parabola, the intervals of ΔSFC1 and
 /// ΔSFC2 covered 92.9% and 92.8% at 1/α = 8000 s (1000 simulated runs),
 /// their misses mostly on one side of runs whose α interval reaches far
 /// out, where the data take another ρ and a bound's extreme lies within a
@@ -2442,7 +2565,7 @@ fn linear_profile_intervals(
     best: &Best,
     alpha_ci: ProfileInterval,
     range: LnARange,
-    exact: bool,
+    mut kappa_profile: Option<&mut KappaProfile>,
     counter: &mut Counter,
     warm: &mut Warm,
 ) -> LinearIntervals {
@@ -2477,75 +2600,57 @@ fn linear_profile_intervals(
         .collect();
     grid.sort_by(f64::total_cmp);
     grid.dedup();
-    let ln_kappas = ln_kappa_along(series, mean, &grid, best.ln_kappa, exact, &mut calls, warm);
-    // For each of the three quantities, (lower, upper) bound at (ln a, ln κ)
-    // (NaN where the set is empty).
-    let mut bounds_at = |ln_a: f64, ln_kappa: f64, calls: &mut usize| -> [[f64; 2]; 3] {
-        *calls += 1;
-        let mut out = [[f64::NAN; 2]; 3];
-        let Some(c) = conditional_at(series, mean, ln_a.exp(), ln_kappa.exp(), warm) else {
-            return out;
-        };
-        let slack = 2.0 * (c.log_likelihood - ll_max + half_chi2) / n;
-        if !(slack >= 0.0) {
-            return out;
-        }
-        let scale = c.rss * slack.exp_m1();
-        for k in 0..3 {
-            let half = (c.gvg[k] * scale).sqrt();
-            if c.centre[k].is_finite() && half.is_finite() {
-                out[k] = [c.centre[k] - half, c.centre[k] + half];
-            }
-        }
-        out
-    };
-    let values: Vec<[[f64; 2]; 3]> = grid
+    // The conditional fit at each grid point, ρ re-maximised or held at ρ̂.
+    let (ln_kappas, fits): (Vec<f64>, Vec<Option<Conditional>>) = grid
         .iter()
-        .zip(&ln_kappas)
-        .map(|(&x, &lk)| bounds_at(x, lk, &mut calls))
-        .collect();
+        .map(|&x| match kappa_profile.as_deref_mut() {
+            Some(profile) => {
+                let (lk, e) = profile.at(series, mean, x, &mut calls, warm);
+                (lk, conditional_of(series, mean, x.exp(), &e))
+            }
+            None => {
+                calls += 1;
+                let c = conditional_at(series, mean, x.exp(), best.ln_kappa.exp(), warm);
+                (best.ln_kappa, c)
+            }
+        })
+        .unzip();
+    let bounds = LinearBounds {
+        ll_max,
+        half_chi2,
+        n,
+    };
     let mut intervals = [None; 3];
     for (k, interval) in intervals.iter_mut().enumerate() {
         let mut ends = [f64::NAN; 2];
         for (side, end) in ends.iter_mut().enumerate() {
             // The sign that turns the bound into one to maximise.
             let sign = if side == 0 { -1.0 } else { 1.0 };
-            let score = |v: &[[f64; 2]; 3]| {
-                let b = v[k][side];
-                if b.is_finite() {
-                    sign * b
-                } else {
-                    f64::NEG_INFINITY
-                }
-            };
-            let Some((at, best_score)) = values
+            let score = |c: &Conditional| bounds.score(c, k, sign);
+            let Some((at, best_score)) = fits
                 .iter()
                 .enumerate()
-                .map(|(i, v)| (i, score(v)))
+                .filter_map(|(i, c)| Some((i, score(c.as_ref()?))))
                 .filter(|(_, s)| s.is_finite())
                 .max_by(|p, q| p.1.total_cmp(&q.1))
             else {
                 continue;
             };
-            // Brent between the best point's neighbours, ln κ interpolated
-            // between theirs (its error enters ℓ at second order). Near an
-            // end of α's interval the half-width falls to 0 like a square
-            // root, and the extreme of a bound is often within a grid step
-            // of it, where a parabola through the grid points misses it (by
-            // 6% of the interval's width on a run at 1/α = 8000 s).
-            let (i0, i1) = (at.saturating_sub(1), (at + 1).min(grid.len() - 1));
-            let mut top = best_score;
-            if grid[i1] > grid[i0] {
-                let (x0, x1) = (grid[i0], grid[i1]);
-                let (k0, k1) = (ln_kappas[i0], ln_kappas[i1]);
-                let mut f = |x: f64| {
-                    let lk = k0 + (k1 - k0) * (x - x0) / (x1 - x0);
-                    score(&bounds_at(x, lk, &mut calls))
-                };
-                let (_, v) = brent_max(&mut f, x0, x1, grid[at], 1e-4, 20);
-                top = top.max(v);
-            }
-            *end = sign * top;
+            let mut exact_score = |x: f64, lk: f64, calls: &mut usize| {
+                *calls += 1;
+                conditional_at(series, mean, x.exp(), lk.exp(), warm)
+                    .map_or(f64::NEG_INFINITY, |c| score(&c))
+            };
+            *end = sign
+                * refine_bound(
+                    &grid,
+                    &ln_kappas,
+                    &fits,
+                    at,
+                    best_score,
+                    |c| score(c),
+                    &mut |x, lk| exact_score(x, lk, &mut calls),
+                );
         }
         if ends.iter().all(|v| v.is_finite()) && ends[0] <= ends[1] {
             *interval = Some(ends);
@@ -2557,6 +2662,103 @@ fn linear_profile_intervals(
         b2_arcsec_per_s2: intervals[1],
         alpha_b3_arcsec_per_s: intervals[2],
     }
+}
+
+/// The bounds of the linear quantities at one conditional fit:
+/// `ĉ(α) ± √(gᵀVg·RSS·(e^(2(ℓ(α) − ℓ_max + 1.92)/n) − 1))`.
+struct LinearBounds {
+    ll_max: f64,
+    half_chi2: f64,
+    n: f64,
+}
+
+impl LinearBounds {
+    /// `sign`·(the bound of quantity `k` on the side of `sign`); −∞ where
+    /// the set is empty (ℓ below ℓ_max − 1.92) or a piece is not finite.
+    fn score(&self, c: &Conditional, k: usize, sign: f64) -> f64 {
+        let slack = 2.0 * (c.log_likelihood - self.ll_max + self.half_chi2) / self.n;
+        let half = (c.gvg[k] * c.rss * slack.exp_m1()).sqrt();
+        let bound = c.centre[k] + sign * half;
+        if slack >= 0.0 && bound.is_finite() {
+            sign * bound
+        } else {
+            f64::NEG_INFINITY
+        }
+    }
+}
+
+/// The largest score between the neighbours of grid point `at` (the best
+/// on the grid, `best_score`). The pieces of the conditional fit (ℓ, RSS,
+/// ĉ, gᵀVg and ln κ̂) are smooth in ln a; only the square root that makes
+/// the bound is not (near an end of α's interval the half-width falls to
+/// 0 like a square root, and a bound's extreme is often within a grid step
+/// of it, where a parabola through the grid points of the bound itself
+/// misses it: by 6% of the interval's width on a run at 1/α = 8000 s). So
+/// the pieces are interpolated by the polynomial through the five nearest
+/// grid points, the bound made of them is maximised by Brent at no cost in
+/// passes, and the maximiser is evaluated once (`exact`). Where the
+/// interpolation cannot be made, or its maximiser scores −∞, Brent runs
+/// on exact evaluations (ln κ interpolated linearly).
+fn refine_bound(
+    grid: &[f64],
+    ln_kappas: &[f64],
+    fits: &[Option<Conditional>],
+    at: usize,
+    best_score: f64,
+    score: impl Fn(&Conditional) -> f64,
+    exact: &mut dyn FnMut(f64, f64) -> f64,
+) -> f64 {
+    let (i0, i1) = (at.saturating_sub(1), (at + 1).min(grid.len() - 1));
+    if grid[i1] <= grid[i0] {
+        return best_score;
+    }
+    let (x0, x1) = (grid[i0], grid[i1]);
+    let from = at.saturating_sub(2).min(grid.len().saturating_sub(5));
+    let stencil: Vec<(f64, f64, Conditional)> = (from..(from + 5).min(grid.len()))
+        .filter_map(|i| Some((grid[i], ln_kappas[i], fits[i]?)))
+        .collect();
+    if stencil.len() >= 4 {
+        let xs: Vec<f64> = stencil.iter().map(|s| s.0).collect();
+        let piece = |f: &dyn Fn(&(f64, f64, Conditional)) -> f64, x: f64| {
+            let ys: Vec<f64> = stencil.iter().map(f).collect();
+            lagrange(&xs, &ys, x)
+        };
+        let model = |x: f64| -> (Conditional, f64) {
+            let c = Conditional {
+                log_likelihood: piece(&|s| s.2.log_likelihood, x),
+                rss: piece(&|s| s.2.rss.ln(), x).exp(),
+                centre: [0, 1, 2].map(|k| piece(&|s| s.2.centre[k], x)),
+                gvg: [0, 1, 2].map(|k| piece(&|s| s.2.gvg[k].ln(), x).exp()),
+            };
+            (c, piece(&|s| s.1, x))
+        };
+        let mut f = |x: f64| score(&model(x).0);
+        let span = x1 - x0;
+        let (x, _) = brent_max(&mut f, x0, x1, grid[at], 1e-7 * span, 100);
+        let v = exact(x, model(x).1);
+        if v.is_finite() {
+            return best_score.max(v);
+        }
+    }
+    let (k0, k1) = (ln_kappas[i0], ln_kappas[i1]);
+    let mut f = |x: f64| exact(x, k0 + (k1 - k0) * (x - x0) / (x1 - x0));
+    let (_, v) = brent_max(&mut f, x0, x1, grid[at], 1e-4, 20);
+    best_score.max(v)
+}
+
+/// The polynomial through (xs, ys) at x (Lagrange's form; a few points).
+fn lagrange(xs: &[f64], ys: &[f64], x: f64) -> f64 {
+    let mut total = 0.0;
+    for (i, (&xi, &yi)) in xs.iter().zip(ys).enumerate() {
+        let mut w = 1.0;
+        for (j, &xj) in xs.iter().enumerate() {
+            if j != i {
+                w *= (x - xj) / (xi - xj);
+            }
+        }
+        total += w * yi;
+    }
+    total
 }
 
 /// Total arc length of the unit vector of the whitened, projected

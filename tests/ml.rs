@@ -133,7 +133,7 @@ fn matches_the_dense_reference(case: &str) {
     // Profile intervals of b1, b2 and α·b3 (make_linear_ci_reference.py
     // re-maximises κ and searches α by Nelder–Mead at each value; rlg-sfc
     // takes κ at its maximum for each α of the unconstrained fit and scans
-    // α on a grid refined by Brent): each end within 0.5% of the interval's
+    // α on a grid, refined by interpolation): each end within 0.5% of the interval's
     // width (measured: 0.3% at most).
     let dir = format!("{}/tests/fixtures/ml/{case}/", env!("CARGO_MANIFEST_DIR"));
     let linear: Value = serde_json::from_str(
