@@ -38,7 +38,7 @@ impl WebCampaign {
             .check()
             .map_err(|problem| JsError::new(&problem.to_string()))?;
         Ok(WebCampaign {
-            inner: crate::fleet::CampaignBuilder::new(settings.clone(), Default::default(), None),
+            inner: crate::fleet::CampaignBuilder::new(settings, Default::default(), None),
             settings,
             done: Default::default(),
         })
@@ -50,11 +50,8 @@ impl WebCampaign {
     pub fn set_manifest(&mut self, name: &str, bytes: &[u8]) -> Result<(), JsError> {
         let manifest = crate::campaign::read_manifest(name, bytes)
             .map_err(|e| JsError::new(&e.to_string()))?;
-        self.inner = crate::fleet::CampaignBuilder::new(
-            self.settings.clone(),
-            Default::default(),
-            Some(manifest),
-        );
+        self.inner =
+            crate::fleet::CampaignBuilder::new(self.settings, Default::default(), Some(manifest));
         self.done.take();
         Ok(())
     }
