@@ -145,3 +145,31 @@ node bench/run_bench.mjs --reps "$reps" --py-reps "$py_reps" "${py_flag[@]}" --o
   --case "20k paper-like:$data/run_20000.csv" \
   --case "1M paper-like:$data/run_1000000.csv" \
   "${stretched[@]}"
+
+# The page itself (bench/page_bench.mjs): this tree's dist/ in headless
+# Chromium, appended to RESULTS.md. Needs /usr/bin/chromium and
+# playwright-core (scripts/setup.sh test); BENCH_NO_PAGE=1 skips it.
+if [ -z "${BENCH_NO_PAGE:-}" ] && [ -x /usr/bin/chromium ] && [ -d node_modules/playwright-core ]; then
+  echo "bench: building the page (scripts/build.sh) and timing it in Chromium" >&2
+  scripts/build.sh >&2
+  page=$(node bench/page_bench.mjs dist "$data/run_1000000.csv" "${BENCH_PAGE_REPS:-5}")
+  single=$(stat -c %s dist/rlg-sfc.html)
+  node -e '
+    const p = JSON.parse(process.argv[1]);
+    const single = Number(process.argv[2]);
+    const row = (what, v, goal) => `| ${what} | ${v} | ${goal} |`;
+    console.log([
+      "",
+      `## The page (bench/page_bench.mjs, headless Chromium, best of ${p.reps}, each in a fresh context)`,
+      "",
+      "| what | this tree | goal |",
+      "|---|---:|---:|",
+      row("navigation → ready with its example analysed and shown", `${p.bestReadyMs} ms (${p.readyMs.join(", ")})`, "≤ 500 ms"),
+      row("1M-revolution file handed over → its run shown", `${p.bestShownMs} ms (${p.shownMs.join(", ")})`, "≤ 1000 ms"),
+      row("bytes fetched on navigation, gzipped", `${(p.firstLoadGzipBytes / 1000).toFixed(0)} KB`, "≤ 450 KB"),
+      row("the single offline file", `${(single / 1e6).toFixed(2)} MB`, "≤ 1.3 MB"),
+      "",
+      "The benchmark builds only this tree'"'"'s page. For comparison, the build of 2026-12-16 (bench/BASELINE) was timed on this machine at 0.39–0.56 s from navigation to its example listed and 1.15–1.66 s for the 1M file, with 346 KB gzipped on navigation and a 1.1 MB single file.",
+    ].join("\n"));
+  ' "$page" "$single" | tee -a bench/RESULTS.md
+fi

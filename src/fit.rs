@@ -38,6 +38,7 @@
 //! 10 (1973).
 
 use crate::exp::exp;
+use crate::optimize::{brent_minimize, Tolerance};
 use crate::series::AngleTimeCurve;
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
@@ -705,14 +706,17 @@ pub fn fit_exp_poly_of(
     };
     let ln_a_start = match status_edge {
         Some(_) => grid[best],
-        None => brent_minimize(
-            &rss_at,
-            grid[best - 1],
-            grid[best],
-            grid[best + 1],
-            1e-10,
-            200,
-        ),
+        None => {
+            brent_minimize(
+                &mut |x| rss_at(x),
+                grid[best - 1],
+                grid[best + 1],
+                grid[best],
+                Tolerance::relative(1e-10),
+                200,
+            )
+            .0
+        }
     };
 
     // 4. Joint refinement of all parameters: Levenberg–Marquardt on the
@@ -1112,90 +1116,6 @@ fn levenberg_marquardt(
         }
     }
     (params, MAX_ITERATIONS, true, None)
-}
-
-/// Brent's minimisation of `f` on [lo, hi] starting from `mid`.
-pub(crate) fn brent_minimize(
-    f: &dyn Fn(f64) -> f64,
-    lo: f64,
-    mid: f64,
-    hi: f64,
-    tol: f64,
-    max_iter: usize,
-) -> f64 {
-    const GOLD: f64 = 0.381_966_011_250_105_1;
-    let (mut a, mut b) = (lo, hi);
-    let (mut x, mut w, mut v) = (mid, mid, mid);
-    let mut fx = f(x);
-    let (mut fw, mut fv) = (fx, fx);
-    let (mut d, mut e) = (0.0f64, 0.0f64);
-    for _ in 0..max_iter {
-        let m = 0.5 * (a + b);
-        let tol1 = tol * x.abs() + 1e-12;
-        let tol2 = 2.0 * tol1;
-        if (x - m).abs() <= tol2 - 0.5 * (b - a) {
-            break;
-        }
-        let mut golden = true;
-        if e.abs() > tol1 {
-            let r = (x - w) * (fx - fv);
-            let mut q = (x - v) * (fx - fw);
-            let mut p = (x - v) * q - (x - w) * r;
-            q = 2.0 * (q - r);
-            if q > 0.0 {
-                p = -p;
-            }
-            q = q.abs();
-            if p.abs() < (0.5 * q * e).abs() && p > q * (a - x) && p < q * (b - x) {
-                e = d;
-                d = p / q;
-                let u = x + d;
-                if u - a < tol2 || b - u < tol2 {
-                    d = if x < m { tol1 } else { -tol1 };
-                }
-                golden = false;
-            }
-        }
-        if golden {
-            e = if x < m { b - x } else { a - x };
-            d = GOLD * e;
-        }
-        let u = if d.abs() >= tol1 {
-            x + d
-        } else {
-            x + tol1.copysign(d)
-        };
-        let fu = f(u);
-        if fu <= fx {
-            if u < x {
-                b = x
-            } else {
-                a = x
-            }
-            v = w;
-            fv = fw;
-            w = x;
-            fw = fx;
-            x = u;
-            fx = fu;
-        } else {
-            if u < x {
-                a = u
-            } else {
-                b = u
-            }
-            if fu <= fw || w == x {
-                v = w;
-                fv = fw;
-                w = u;
-                fw = fu;
-            } else if fu <= fv || v == x || v == w {
-                v = u;
-                fv = fu;
-            }
-        }
-    }
-    x
 }
 
 #[cfg(test)]

@@ -39,7 +39,8 @@
 //! Below the stages: [`units`], [`format`] (the one number formatter),
 //! [`stats`] (medians), [`error`] ([`Error`] with an [`ErrorKind`] and the
 //! file, line, column and value), [`settings`] (K_n, θ and their check),
-//! and the loops' helpers [`passes`], [`parallel`], [`exp`].
+//! the loops' helpers [`passes`], [`parallel`], [`exp`], and Brent's
+//! minimisation [`optimize`].
 //! Above them, the presentation: [`report`] (JSON, text table, series CSV),
 //! [`fleet`] (the campaign's table and the one-row-per-run export, CSV and Parquet),
 //! [`plot`] (the figures, over any plotters backend), [`html`] (the
@@ -64,6 +65,7 @@
 // Leaf modules: constants, numbers, errors, settings, loops.
 pub mod error;
 pub mod exp;
+pub mod optimize;
 pub mod format;
 pub mod parallel;
 pub mod passes;

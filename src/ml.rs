@@ -128,6 +128,7 @@
 // formulas of the small triangular algebra.
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 
+use crate::optimize::{brent_minimize, Tolerance};
 use serde::Serialize;
 use std::fmt;
 
@@ -1611,81 +1612,15 @@ fn brent_max(
     tol: f64,
     max_iter: usize,
 ) -> (f64, f64) {
-    const GOLD: f64 = 0.381_966_011_250_105_1;
-    let (mut a, mut b) = (lo.min(hi), lo.max(hi));
-    let mut x = x0.clamp(a, b);
-    let (mut w, mut v) = (x, x);
-    let mut fx = -f(x);
-    let (mut fw, mut fv) = (fx, fx);
-    let (mut d, mut e) = (0.0f64, 0.0f64);
-    for _ in 0..max_iter {
-        let m = 0.5 * (a + b);
-        let tol1 = tol;
-        let tol2 = 2.0 * tol1;
-        if (x - m).abs() <= tol2 - 0.5 * (b - a) {
-            break;
-        }
-        let mut golden = true;
-        if e.abs() > tol1 {
-            let r = (x - w) * (fx - fv);
-            let mut q = (x - v) * (fx - fw);
-            let mut p = (x - v) * q - (x - w) * r;
-            q = 2.0 * (q - r);
-            if q > 0.0 {
-                p = -p;
-            }
-            q = q.abs();
-            if p.abs() < (0.5 * q * e).abs() && p > q * (a - x) && p < q * (b - x) {
-                e = d;
-                d = p / q;
-                let u = x + d;
-                if u - a < tol2 || b - u < tol2 {
-                    d = if x < m { tol1 } else { -tol1 };
-                }
-                golden = false;
-            }
-        }
-        if golden {
-            e = if x < m { b - x } else { a - x };
-            d = GOLD * e;
-        }
-        let u = if d.abs() >= tol1 {
-            x + d
-        } else {
-            x + tol1.copysign(d)
-        };
-        let fu = -f(u);
-        // NaN is not produced (evaluate returns −∞ instead); compare as is.
-        if fu <= fx {
-            if u < x {
-                b = x
-            } else {
-                a = x
-            }
-            v = w;
-            fv = fw;
-            w = x;
-            fw = fx;
-            x = u;
-            fx = fu;
-        } else {
-            if u < x {
-                a = u
-            } else {
-                b = u
-            }
-            if fu <= fw || w == x {
-                v = w;
-                fv = fw;
-                w = u;
-                fw = fu;
-            } else if fu <= fv || v == x || v == w {
-                v = u;
-                fv = fu;
-            }
-        }
-    }
-    (x, -fx)
+    let (x, neg) = brent_minimize(
+        &mut |x| -f(x),
+        lo,
+        hi,
+        x0,
+        Tolerance::absolute(tol),
+        max_iter,
+    );
+    (x, -neg)
 }
 
 /// Successive parabolic interpolation maximising f near x0 (first points

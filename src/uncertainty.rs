@@ -52,11 +52,10 @@
 //! Design notes §3; Qin, Huang, Wang (2007) Eq. (7), (10); IEEE Std 647
 //! (noise terms of laser gyros).
 
-use crate::fit::{
-    brent_minimize, jacobian_row, jacobian_row_at, ExpPolyFit, FitStatus, StreamingQr, Terms,
-};
+use crate::fit::{jacobian_row, jacobian_row_at, ExpPolyFit, FitStatus, StreamingQr, Terms};
 use crate::format::sig;
 use crate::ml::{LikelihoodRatio, MlFit, MlStatus};
+use crate::optimize::{brent_minimize, Tolerance};
 use crate::terms::SfcTerms;
 use crate::units::ARCSEC_PER_RAD;
 use nalgebra::DMatrix;
@@ -243,7 +242,16 @@ fn estimate_noise_of_differences(
     let ln_rho = if best == 0 || best == steps {
         grid[best]
     } else {
-        brent_minimize(&f, grid[best - 1], grid[best], grid[best + 1], 1e-6, 60)
+        let (lo, hi) = (grid[best - 1], grid[best + 1]);
+        brent_minimize(
+            &mut |x| f(x),
+            lo,
+            hi,
+            grid[best],
+            Tolerance::relative(1e-6),
+            60,
+        )
+        .0
     };
     let rho = ln_rho.exp();
     let (neg_log_likelihood, s2) = profile_neg_log_likelihood(&e, period_s, &segment_starts, rho);

@@ -21,6 +21,7 @@ const LAYERS: &[(&str, &[&str])] = &[
             "parallel",
             "exp_table",
             "exp",
+            "optimize",
             "stats",
             "settings",
             "provenance",
