@@ -1749,9 +1749,11 @@ fn refine_kappa_by(
 /// and takes one Newton step in ln κ, its slope from ℓ at the prediction
 /// ± [`KAPPA_STEP`], its curvature that of the last point (the curvature
 /// changes slowly along a); ℓ and the b's then come from one evaluation at
-/// the step's end. Three passes a point, where successive parabolas took
-/// five or more; a step longer than 2·[`KAPPA_STEP`] (a poor prediction)
-/// falls back to them.
+/// the step's end, and the vertex of the parabola through the three
+/// evaluations is evaluated instead where the step missed it by more than
+/// [`KAPPA_TOL`]. Three or four passes a point, where successive parabolas
+/// took five or more; a step longer than 2·[`KAPPA_STEP`] (a poor
+/// prediction) falls back to them.
 struct KappaProfile {
     /// (ln a, ln κ̂) of the points so far.
     seen: Vec<(f64, f64)>,
