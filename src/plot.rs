@@ -1861,22 +1861,41 @@ pub fn draw_comparison<DB: DrawingBackend>(
         }
         .map_err(err)?;
     }
+    // Each quantity: its label, its key (of Uncertainties, for whether a
+    // run identifies it), its estimate with interval, and its value.
     type Pick = fn(&RunAnalysis) -> Option<Estimate>;
-    let quantities: [(&str, Pick); 5] = [
-        ("α (1/s)", |a| a.uncertainty.map(|u| u.alpha_per_s)),
-        ("1/α (s)", |a| a.uncertainty.map(|u| u.thermal_delay_s)),
-        ("ΔSFC0 (ppm)", |a| a.uncertainty.map(|u| u.dsfc0_ppm)),
-        ("ΔSFC1 (ppm/h)", |a| {
-            a.uncertainty.map(|u| u.dsfc1_ppm_per_h)
-        }),
-        ("ΔSFC2 (ppm)", |a| a.uncertainty.map(|u| u.dsfc2_ppm)),
-    ];
-    let values_of: [fn(&RunAnalysis) -> f64; 5] = [
-        |a| a.terms.alpha_per_s,
-        |a| a.terms.thermal_delay_s,
-        |a| a.terms.dsfc0_ppm,
-        |a| a.terms.dsfc1_ppm_per_h,
-        |a| a.terms.dsfc2_ppm,
+    type Value = fn(&RunAnalysis) -> f64;
+    let quantities: [(&str, &str, Pick, Value); 5] = [
+        (
+            "α (1/s)",
+            "alpha_per_s",
+            |a| a.uncertainty.map(|u| u.alpha_per_s),
+            |a| a.terms.alpha_per_s,
+        ),
+        (
+            "1/α (s)",
+            "thermal_delay_s",
+            |a| a.uncertainty.map(|u| u.thermal_delay_s),
+            |a| a.terms.thermal_delay_s,
+        ),
+        (
+            "ΔSFC0 (ppm)",
+            "dsfc0_ppm",
+            |a| a.uncertainty.map(|u| u.dsfc0_ppm),
+            |a| a.terms.dsfc0_ppm,
+        ),
+        (
+            "ΔSFC1 (ppm/h)",
+            "dsfc1_ppm_per_h",
+            |a| a.uncertainty.map(|u| u.dsfc1_ppm_per_h),
+            |a| a.terms.dsfc1_ppm_per_h,
+        ),
+        (
+            "ΔSFC2 (ppm)",
+            "dsfc2_ppm",
+            |a| a.uncertainty.map(|u| u.dsfc2_ppm),
+            |a| a.terms.dsfc2_ppm,
+        ),
     ];
     let n = runs.len();
     // Run numbers under the points: every one up to 20 runs, then every k-th.
@@ -1891,20 +1910,7 @@ pub fn draw_comparison<DB: DrawingBackend>(
     let breaks: Vec<i32> = (1..quantities.len() as i32).map(|k| k * plot_h).collect();
     let cells = right.split_by_breakpoints::<i32, i32, _, _>([], breaks);
     let last = cells.len() - 1;
-    let keys = [
-        "alpha_per_s",
-        "thermal_delay_s",
-        "dsfc0_ppm",
-        "dsfc1_ppm_per_h",
-        "dsfc2_ppm",
-    ];
-    for (i, (((cell, (label, pick)), value_of), key)) in cells
-        .iter()
-        .zip(quantities)
-        .zip(values_of)
-        .zip(keys)
-        .enumerate()
-    {
+    for (i, (cell, (label, key, pick, value_of))) in cells.iter().zip(quantities).enumerate() {
         let values: Vec<f64> = runs.iter().map(|a| value_of(a)).collect();
         // The mean over the runs that identify the quantity (the table's).
         let identified: Vec<f64> = runs
