@@ -39,7 +39,7 @@ protocol = re.sub(r"^export (const|function) ", r"\1 ", protocol, flags=re.M)
 if re.search(r"^export ", protocol, flags=re.M):
     sys.exit("single_file.py: unexpected export left in www/protocol.js")
 app = drop_import(app, "import { createEngine } from './engine.js';", "", "www/app.js")
-app = drop_import(app, "import { checked, fromEngine, toEngine } from './protocol.js';", "", "www/app.js")
+app = drop_import(app, "import { checked, fromEngine, isCampaignManifest, toEngine } from './protocol.js';", "", "www/app.js")
 glue = re.sub(r"^export \{[^}]*\};?\s*$", "", glue, flags=re.M)
 glue = re.sub(r"^export default [^;]+;\s*$", "", glue, flags=re.M)
 glue = re.sub(r"^export (class|function|const|let|async function) ", r"\1 ", glue, flags=re.M)

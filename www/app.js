@@ -4,7 +4,7 @@
 // into the page, always as text (never as HTML), so file contents cannot run
 // as code.
 import { createEngine } from './engine.js';
-import { checked, fromEngine, toEngine } from './protocol.js';
+import { checked, fromEngine, isCampaignManifest, toEngine } from './protocol.js';
 
 const $ = (id) => document.getElementById(id);
 const statusLine = $('status');
@@ -844,15 +844,12 @@ async function filesOfEntries(entries) {
   return files.sort((a, b) => a.name.localeCompare(b.name, undefined, { numeric: true }));
 }
 
-// A campaign's manifest: a JSON file, or a CSV named as one.
-const isManifest = (file) => /\.json$/i.test(file.name) || /manifest.*\.csv$/i.test(file.name);
-
 // Runs go to the run view; files with a manifest are a test campaign,
 // and go to the campaign view (www/campaign.js listens).
 function route(files) {
-  const manifest = files.find(isManifest);
+  const manifest = files.find(isCampaignManifest);
   if (!manifest) { addFiles(files); return; }
-  const runs = files.filter((f) => f !== manifest && !isManifest(f));
+  const runs = files.filter((f) => f !== manifest && !isCampaignManifest(f));
   if ($('campaign').hidden) {
     setStatus(`${manifest.name} is a campaign manifest, but the campaign view needs the page served (make serve), not opened as a file: the runs are analysed one by one.`, true);
     addFiles(runs);

@@ -14,6 +14,7 @@
 //   document.dispatchEvent(new CustomEvent('rlg-sfc:campaign', { detail: { files, manifest } }))
 // (files: File[], manifest: File | null): the view shows, takes the files
 // and analyses them.
+import { isCampaignManifest } from './protocol.js';
 
 const $ = (id) => document.getElementById(id);
 const darkQuery = window.matchMedia('(prefers-color-scheme: dark)');
@@ -175,7 +176,6 @@ function setUp() {
     manifestInput.files = dm.files;
     describe();
   };
-  const isManifest = (f) => /manifest\.(csv|json)$/i.test(f.name);
   const isRun = (f) => /\.(csv|txt|dat|tsv)$/i.test(f.name);
   // Drops here are the campaign's, not the single-run view's.
   for (const kind of ['dragenter', 'dragover']) zone.addEventListener(kind, (e) => { e.preventDefault(); e.stopPropagation(); });
@@ -183,8 +183,8 @@ function setUp() {
     e.preventDefault();
     e.stopPropagation();
     const files = [...(e.dataTransfer?.files ?? [])];
-    const manifest = files.find(isManifest) ?? manifestInput.files[0] ?? null;
-    setFiles(files.filter((f) => !isManifest(f) && isRun(f)), manifest);
+    const manifest = files.find(isCampaignManifest) ?? manifestInput.files[0] ?? null;
+    setFiles(files.filter((f) => !isCampaignManifest(f) && isRun(f)), manifest);
   });
   filesInput.addEventListener('change', describe);
   manifestInput.addEventListener('change', describe);
@@ -293,8 +293,8 @@ function setUp() {
   });
   document.addEventListener('rlg-sfc:campaign', (event) => {
     const files = [...(event.detail?.files ?? [])];
-    const manifest = event.detail?.manifest ?? files.find(isManifest) ?? null;
-    setFiles(files.filter((f) => f !== manifest && !isManifest(f) && isRun(f)), manifest);
+    const manifest = event.detail?.manifest ?? files.find(isCampaignManifest) ?? null;
+    setFiles(files.filter((f) => f !== manifest && !isCampaignManifest(f) && isRun(f)), manifest);
     section.scrollIntoView({ block: 'start' });
     $('h-campaign').focus({ preventScroll: true });
     start();

@@ -86,3 +86,8 @@ export function checked(table, msg) {
   }
   return msg;
 }
+
+/** The page's hand-over to the campaign view (the `rlg-sfc:campaign`
+ * event, www/campaign.js): which of the files given is the campaign's
+ * manifest: a JSON file, or a CSV named as one. Both views use this rule. */
+export const isCampaignManifest = (file) => /\.json$/i.test(file.name) || /manifest.*\.csv$/i.test(file.name);
