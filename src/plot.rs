@@ -1783,6 +1783,32 @@ fn log_tick_text(v: f64, d: Decimals, labels: LogLabels) -> String {
     }
 }
 
+/// The colour of run `k` in the comparison (the table's swatch).
+fn run_color(k: usize) -> RGBColor {
+    palette::SERIES[k % palette::SERIES.len()]
+}
+
+/// Past the seven colours, runs are told apart by their line (dashed, then
+/// dotted) and marker (ring, then cross), as the table's swatches: 0, 1, 2….
+fn run_cycle(k: usize) -> usize {
+    k / palette::SERIES.len()
+}
+
+/// The height of the run numbers under the comparison's last dot plot.
+fn run_numbers_height(theme: &Theme) -> u32 {
+    theme.px(TICK_PT + DESC_PT + 12.0)
+}
+
+/// One quantity of the comparison's dot plots: its label, its key (of
+/// Uncertainties, for whether a run identifies it), its estimate with
+/// interval, and its value.
+type ComparedQuantity = (
+    &'static str,
+    &'static str,
+    fn(&RunAnalysis) -> Option<Estimate>,
+    fn(&RunAnalysis) -> f64,
+);
+
 /// Several runs: their ΔSFC(t) curves overlaid (left) and α, 1/α, ΔSFC0/1/2
 /// per run as points labelled with the run's number in the comparison
 /// table (right).
@@ -1796,10 +1822,7 @@ pub fn draw_comparison<DB: DrawingBackend>(
     if runs.is_empty() {
         return Ok(layout);
     }
-    let color = |k: usize| palette::SERIES[k % palette::SERIES.len()];
-    // Past the seven colours, runs are told apart by their line (dashed,
-    // then dotted) and marker (ring, then cross), as the table's swatches.
-    let cycle = |k: usize| k / palette::SERIES.len();
+    let color = run_color;
     // Side by side; stacked (curves above the dot plots) on a narrow canvas.
     let (w, h) = area.dim_in_pixel();
     let narrow = (w as f64) < 640.0 * theme.scale;
@@ -1844,7 +1867,7 @@ pub fn draw_comparison<DB: DrawingBackend>(
     let mut chart = panel(&rest, theme, (xa, ya), y_area, false, &mut layout)?;
     for (k, pts) in curves.into_iter().enumerate() {
         let style = line_style(color(k), theme, 1.5);
-        match cycle(k) {
+        match run_cycle(k) {
             0 => chart.draw_series(LineSeries::new(pts, style)),
             1 => chart.draw_series(DashedLineSeries::new(
                 pts,
@@ -1861,11 +1884,7 @@ pub fn draw_comparison<DB: DrawingBackend>(
         }
         .map_err(err)?;
     }
-    // Each quantity: its label, its key (of Uncertainties, for whether a
-    // run identifies it), its estimate with interval, and its value.
-    type Pick = fn(&RunAnalysis) -> Option<Estimate>;
-    type Value = fn(&RunAnalysis) -> f64;
-    let quantities: [(&str, &str, Pick, Value); 5] = [
+    let quantities: [ComparedQuantity; 5] = [
         (
             "α (1/s)",
             "alpha_per_s",
@@ -1897,144 +1916,162 @@ pub fn draw_comparison<DB: DrawingBackend>(
             |a| a.terms.dsfc2_ppm,
         ),
     ];
-    let n = runs.len();
-    // Run numbers under the points: every one up to 20 runs, then every k-th.
-    let every = n.div_ceil(20).max(1);
     // One cell per quantity, the last one taller by the run numbers under it;
     // each named in a line above its plot (a rotated title would not fit a
     // short cell).
-    let numbers_h = theme.px(TICK_PT + DESC_PT + 12.0);
-    let caption_h = theme.px(TICK_PT + 6.0);
-    let plot_h =
-        (right.dim_in_pixel().1.saturating_sub(numbers_h) / quantities.len() as u32) as i32;
+    let plot_h = (right
+        .dim_in_pixel()
+        .1
+        .saturating_sub(run_numbers_height(theme))
+        / quantities.len() as u32) as i32;
     let breaks: Vec<i32> = (1..quantities.len() as i32).map(|k| k * plot_h).collect();
     let cells = right.split_by_breakpoints::<i32, i32, _, _>([], breaks);
     let last = cells.len() - 1;
-    for (i, (cell, (label, key, pick, value_of))) in cells.iter().zip(quantities).enumerate() {
-        let values: Vec<f64> = runs.iter().map(|a| value_of(a)).collect();
-        // The mean over the runs that identify the quantity (the table's).
-        let identified: Vec<f64> = runs
+    for (i, (cell, quantity)) in cells.iter().zip(quantities).enumerate() {
+        dot_plot(cell, runs, quantity, i == last, theme, &mut layout)?;
+    }
+    Ok(layout)
+}
+
+/// One quantity of the comparison in `cell`: each run's value with its 95%
+/// interval, the mean of the runs that identify it dashed; run numbers
+/// under the last (`numbered`) cell.
+fn dot_plot<DB: DrawingBackend>(
+    cell: &DrawingArea<DB, Shift>,
+    runs: &[&RunAnalysis],
+    (label, key, pick, value_of): ComparedQuantity,
+    numbered: bool,
+    theme: &Theme,
+    layout: &mut FigureLayout,
+) -> PlotResult<()> {
+    let color = run_color;
+    let n = runs.len();
+    // Run numbers under the points: every one up to 20 runs, then every k-th.
+    let every = n.div_ceil(20).max(1);
+    let numbers_h = run_numbers_height(theme);
+    let caption_h = theme.px(TICK_PT + 6.0);
+    let values: Vec<f64> = runs.iter().map(|a| value_of(a)).collect();
+    // The mean over the runs that identify the quantity (the table's).
+    let identified: Vec<f64> = runs
+        .iter()
+        .zip(&values)
+        .filter(|(a, _)| a.identifies(key))
+        .map(|(_, &v)| v)
+        .collect();
+    let mean =
+        (!identified.is_empty()).then(|| identified.iter().sum::<f64>() / identified.len() as f64);
+    // 95% intervals as error bars, where the run has them.
+    let bars: Vec<Option<[f64; 2]>> = runs.iter().map(|a| pick(a).map(|e| e.ci95)).collect();
+    let x = -0.5..(n as f64 - 0.5);
+    let y = padded_range(
+        values
             .iter()
-            .zip(&values)
-            .filter(|(a, _)| a.identifies(key))
-            .map(|(_, &v)| v)
-            .collect();
-        let mean = (!identified.is_empty())
-            .then(|| identified.iter().sum::<f64>() / identified.len() as f64);
-        // 95% intervals as error bars, where the run has them.
-        let bars: Vec<Option<[f64; 2]>> = runs.iter().map(|a| pick(a).map(|e| e.ci95)).collect();
-        let x = -0.5..(n as f64 - 0.5);
-        let y = padded_range(
-            values
-                .iter()
-                .copied()
-                .chain(bars.iter().flatten().flat_map(|b| [b[0], b[1]])),
-        );
-        let ya = Axis {
-            range: y.clone(),
-            desc: label,
-            labels: 4,
-        };
-        let yd = ya.decimals();
-        let y_area = y_label_width(cell, theme, &[&ya]) - theme.px(DESC_PT);
-        cell.draw(&Text::new(
-            if mean.is_some() {
-                format!("{label}, dashed: mean")
-            } else {
-                label.to_string()
-            },
-            (y_area as i32, theme.px(3.0) as i32),
-            theme.font(TICK_PT).pos(Pos::new(HPos::Left, VPos::Top)),
-        ))
+            .copied()
+            .chain(bars.iter().flatten().flat_map(|b| [b[0], b[1]])),
+    );
+    let ya = Axis {
+        range: y.clone(),
+        desc: label,
+        labels: 4,
+    };
+    let yd = ya.decimals();
+    let y_area = y_label_width(cell, theme, &[&ya]) - theme.px(DESC_PT);
+    cell.draw(&Text::new(
+        if mean.is_some() {
+            format!("{label}, dashed: mean")
+        } else {
+            label.to_string()
+        },
+        (y_area as i32, theme.px(3.0) as i32),
+        theme.font(TICK_PT).pos(Pos::new(HPos::Left, VPos::Top)),
+    ))
+    .map_err(err)?;
+    let mut chart = ChartBuilder::on(cell)
+        .margin(theme.px(4.0))
+        .margin_top(caption_h)
+        .x_label_area_size(if numbered { numbers_h } else { theme.px(4.0) })
+        .y_label_area_size(y_area)
+        .build_cartesian_2d(x, y)
         .map_err(err)?;
-        let numbered = i == last;
-        let mut chart = ChartBuilder::on(cell)
-            .margin(theme.px(4.0))
-            .margin_top(caption_h)
-            .x_label_area_size(if numbered { numbers_h } else { theme.px(4.0) })
-            .y_label_area_size(y_area)
-            .build_cartesian_2d(x, y)
-            .map_err(err)?;
-        let run_label = |v: &f64| {
-            let k = v.round();
-            if (v - k).abs() < 1e-6
-                && k >= 0.0
-                && (k as usize) < n
-                && (k as usize).is_multiple_of(every)
-            {
-                format!("{}", k as usize + 1)
+    let run_label = |v: &f64| {
+        let k = v.round();
+        if (v - k).abs() < 1e-6
+            && k >= 0.0
+            && (k as usize) < n
+            && (k as usize).is_multiple_of(every)
+        {
+            format!("{}", k as usize + 1)
+        } else {
+            String::new()
+        }
+    };
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .light_line_style(theme.background)
+        .bold_line_style(theme.grid)
+        .axis_style(theme.foreground)
+        .label_style(theme.font(TICK_PT - 1.0))
+        .axis_desc_style(theme.font(DESC_PT - 1.0))
+        .x_labels(if numbered { n.min(20) + 1 } else { 1 })
+        .x_label_formatter(&|v| {
+            if numbered {
+                run_label(v)
             } else {
                 String::new()
             }
-        };
+        })
+        .x_desc(if numbered { "run (# in the table)" } else { "" })
+        .y_labels(4)
+        .y_label_formatter(&|v| tick_text(*v, yd))
+        .draw()
+        .map_err(err)?;
+    chart
+        .draw_series(
+            bars.iter()
+                .zip(&values)
+                .enumerate()
+                .filter_map(|(k, (b, &v))| {
+                    b.map(|[lo, hi]| {
+                        ErrorBar::new_vertical(
+                            k as f64,
+                            lo,
+                            v,
+                            hi,
+                            color(k).stroke_width(theme.px(1.5)),
+                            theme.px(8.0),
+                        )
+                    })
+                }),
+        )
+        .map_err(err)?;
+    if let Some(m) = mean {
         chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .light_line_style(theme.background)
-            .bold_line_style(theme.grid)
-            .axis_style(theme.foreground)
-            .label_style(theme.font(TICK_PT - 1.0))
-            .axis_desc_style(theme.font(DESC_PT - 1.0))
-            .x_labels(if numbered { n.min(20) + 1 } else { 1 })
-            .x_label_formatter(&|v| {
-                if numbered {
-                    run_label(v)
-                } else {
-                    String::new()
-                }
-            })
-            .x_desc(if numbered { "run (# in the table)" } else { "" })
-            .y_labels(4)
-            .y_label_formatter(&|v| tick_text(*v, yd))
-            .draw()
+            .draw_series(DashedLineSeries::new(
+                [(-0.5, m), (n as f64 - 0.5, m)],
+                theme.px(5.0),
+                theme.px(4.0),
+                line_style(theme.foreground, theme, 1.0),
+            ))
             .map_err(err)?;
-        chart
-            .draw_series(
-                bars.iter()
-                    .zip(&values)
-                    .enumerate()
-                    .filter_map(|(k, (b, &v))| {
-                        b.map(|[lo, hi]| {
-                            ErrorBar::new_vertical(
-                                k as f64,
-                                lo,
-                                v,
-                                hi,
-                                color(k).stroke_width(theme.px(1.5)),
-                                theme.px(8.0),
-                            )
-                        })
-                    }),
-            )
-            .map_err(err)?;
-        if let Some(m) = mean {
-            chart
-                .draw_series(DashedLineSeries::new(
-                    [(-0.5, m), (n as f64 - 0.5, m)],
-                    theme.px(5.0),
-                    theme.px(4.0),
-                    line_style(theme.foreground, theme, 1.0),
-                ))
-                .map_err(err)?;
-        }
-        let r = theme.px(4.0);
-        for (k, &v) in values.iter().enumerate() {
-            let at = (k as f64, v);
-            match cycle(k) {
-                0 => chart.draw_series([Circle::new(at, r, color(k).filled())]),
-                1 => chart.draw_series([Circle::new(at, r, color(k).stroke_width(theme.px(1.5)))]),
-                _ => chart.draw_series([Cross::new(at, r, color(k).stroke_width(theme.px(1.5)))]),
-            }
-            .map_err(err)?;
-        }
-        layout.push(
-            &chart,
-            false,
-            Vec::new(),
-            ya.keys().into_iter().map(|v| tick_text(v, yd)).collect(),
-        );
     }
-    Ok(layout)
+    let r = theme.px(4.0);
+    for (k, &v) in values.iter().enumerate() {
+        let at = (k as f64, v);
+        match run_cycle(k) {
+            0 => chart.draw_series([Circle::new(at, r, color(k).filled())]),
+            1 => chart.draw_series([Circle::new(at, r, color(k).stroke_width(theme.px(1.5)))]),
+            _ => chart.draw_series([Cross::new(at, r, color(k).stroke_width(theme.px(1.5)))]),
+        }
+        .map_err(err)?;
+    }
+    layout.push(
+        &chart,
+        false,
+        Vec::new(),
+        ya.keys().into_iter().map(|v| tick_text(v, yd)).collect(),
+    );
+    Ok(())
 }
 
 /// Nominal counts per revolution for a K_n (pulses), for axis notes.
