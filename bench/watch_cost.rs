@@ -1,25 +1,28 @@
 //! What watching a run costs beside analysing it once:
-//! `cargo run --release --example watch_cost -- [REVOLUTIONS] [UPDATE_S]`
+//! `cargo run --release --example watch_cost -- [REVOLUTIONS] [UPDATE_S] [--check]`
 //! (defaults: the paper-like run of 19 615 revolutions, 8.06 h, updated
 //! every 60 s of its time). The run's CSV is handed over in chunks of
 //! `UPDATE_S` of rows, each cut in the middle of a line, and every update
-//! is what `rlg-sfc watch` makes of it ([`analyse_so_far`]); its CPU time is
-//! split into the analysis of the rows so far and the time-to-target
-//! prediction.
+//! is what `rlg-sfc watch` makes of it ([`Watcher`]), timed up to the
+//! update that meets the target. `--check` also analyses every update in
+//! full ([`analyse_so_far`]) and compares the carried updates with it.
 use rlg_sfc::ingest::ColumnMapping;
 use rlg_sfc::pipeline::analyze_file;
 use rlg_sfc::plan::Target;
 use rlg_sfc::settings::Settings;
 use rlg_sfc::simulate::{simulate, SimulationSpec};
-use rlg_sfc::watch::{update_of, Follower};
+use rlg_sfc::watch::{
+    analyse_so_far, update_of, Follower, UpdateKind, WatchState, WatchUpdate, Watcher,
+};
 use std::time::Instant;
 
 fn main() {
-    let mut args = std::env::args().skip(1);
+    let mut args = std::env::args().skip(1).filter(|a| a != "--check");
     let revolutions: usize = args
         .next()
         .map_or(19_615, |v| v.parse().expect("revolutions"));
     let update_s: f64 = args.next().map_or(60.0, |v| v.parse().expect("seconds"));
+    let check = std::env::args().any(|a| a == "--check");
     let mut spec = SimulationSpec::paper_like(1);
     spec.revolutions = revolutions;
     let csv = simulate(&spec).to_csv().into_bytes();
@@ -45,7 +48,11 @@ fn main() {
         .map(|(i, _)| i + 1)
         .collect();
     let mut follower = Follower::default();
-    let (mut analysis_s, mut predict_s, mut updates, mut done_at) = (0.0, 0.0, 0, None);
+    let mut watcher = Watcher::new("run.csv", &mapping, &settings, &targets);
+    let (mut watch_s, mut updates, mut done_at) = (0.0, 0, None);
+    let (mut full_done_at, mut worst, mut late) = (None, Worst::default(), Worst::default());
+    let mut previous_full: Option<WatchUpdate> = None;
+    let mut jumps = Worst::default();
     let mut sent = 0;
     let mut k = rows_per_update;
     while sent < csv.len() {
@@ -61,27 +68,112 @@ fn main() {
         }
         follower.mark_updated();
         let t = Instant::now();
-        let analysed = analyze_file("run.csv", follower.text(), &mapping, &settings);
-        analysis_s += t.elapsed().as_secs_f64();
-        let Ok(a) = analysed else { continue };
-        let t = Instant::now();
-        let update = update_of(&a, &targets);
-        predict_s += t.elapsed().as_secs_f64();
+        let state = watcher.update(&follower);
+        watch_s += t.elapsed().as_secs_f64();
+        let Ok(WatchState::Analysed(u)) = state else {
+            continue;
+        };
         updates += 1;
-        if done_at.is_none() && update.as_ref().is_some_and(|u| u.done) {
-            done_at = Some(a.duration_s() / 3600.0);
+        if check {
+            if let Ok(WatchState::Analysed(f)) =
+                analyse_so_far("run.csv", &follower, &mapping, &settings, &targets)
+            {
+                worst.compare(&u, &f);
+                if 2 * u.revolutions >= revolutions {
+                    late.compare(&u, &f);
+                    // The full analysis's own change from one update to the next.
+                    if let Some(p) = &previous_full {
+                        let mut as_appended = p.clone();
+                        as_appended.analysis = UpdateKind::Appended;
+                        jumps.compare(&as_appended, &f);
+                    }
+                }
+                previous_full = Some((*f).clone());
+                if std::env::var("WATCH_SHOW")
+                    .ok()
+                    .and_then(|v| v.parse::<usize>().ok())
+                    == Some(u.revolutions)
+                {
+                    eprintln!("appended/full: {u:#?}\n{f:#?}");
+                }
+                if full_done_at.is_none() && f.done {
+                    full_done_at = Some(updates);
+                }
+            }
+        }
+        if u.done && done_at.is_none() {
+            done_at = Some((updates, u.duration_s / 3600.0));
+            if !check {
+                break;
+            }
         }
     }
-    let watch_s = analysis_s + predict_s;
-    println!("run: {revolutions} revolutions, {:.2} h, an update every {update_s} s ({rows_per_update} rows): {updates} updates", revolutions as f64 * spec.period_s / 3600.0);
-    println!("target {target_text} met at {done_at:?} h");
+    let hours = revolutions as f64 * spec.period_s / 3600.0;
+    println!("run: {revolutions} revolutions, {hours:.2} h, an update every {update_s} s ({rows_per_update} rows): {updates} updates to the stop");
+    println!("target {target_text} met at update and hour {done_at:?}");
     println!("analysing the whole run once     {:>9.3} s", once_s);
     println!("  its time-to-target prediction  {:>9.3} s", predict_once_s);
-    println!("watching it: analyses            {:>9.3} s", analysis_s);
-    println!("             predictions         {:>9.3} s", predict_s);
-    println!("             in all              {:>9.3} s  ({:.0}× one analysis; {:.3}% of one core over the run's {:.2} h)",
+    println!(
+        "watching it to the stop          {:>9.3} s  ({:.1}× one analysis; {} full analyses, {} appended updates)",
         watch_s,
         watch_s / once_s,
-        100.0 * watch_s / (revolutions as f64 * spec.period_s),
-        revolutions as f64 * spec.period_s / 3600.0);
+        watcher.full_analyses,
+        watcher.appended_updates
+    );
+    if check {
+        println!(
+            "the full analysis at every update first meets the target at update {full_done_at:?}"
+        );
+        println!("appended updates against the full analysis of the same rows, where it finds α identifiable:");
+        worst.print("all");
+        late.print("in the run's second half");
+        println!("the full analysis of one update against that of the update before it, in the run's second half:");
+        jumps.print("consecutive full analyses");
+    }
+}
+
+/// The largest differences of appended updates from full analyses, per
+/// term, over the updates whose full analysis finds α identifiable (before
+/// that the terms that need α are not estimates to compare).
+#[derive(Default)]
+struct Worst {
+    per_term: std::collections::BTreeMap<&'static str, [f64; 6]>,
+    compared: usize,
+}
+
+impl Worst {
+    fn compare(&mut self, u: &WatchUpdate, full: &WatchUpdate) {
+        if u.analysis != UpdateKind::Appended || !full.alpha_identifiable {
+            return;
+        }
+        self.compared += 1;
+        for (key, e) in &u.estimates {
+            let f = &full.estimates[key];
+            let w = self.per_term.entry(key).or_default();
+            let d = [
+                (e.value - f.value).abs() / f.stderr,
+                (e.stderr / f.stderr - 1.0).abs(),
+                (0..2)
+                    .map(|j| (e.ci95[j] - f.ci95[j]).abs() / f.stderr)
+                    .fold(0.0, f64::max),
+            ];
+            for j in 0..3 {
+                if d[j] > w[j] {
+                    w[j] = d[j];
+                    w[3 + j] = u.revolutions as f64;
+                }
+            }
+        }
+    }
+
+    fn print(&self, what: &str) {
+        println!("  {what}: {} updates", self.compared);
+        println!("  term                 |Δvalue|/stderr  |stderr ratio − 1|  |Δ ci95 end|/stderr");
+        for (key, w) in &self.per_term {
+            println!(
+                "  {key:<20} {:>15.3} {:>18.4} {:>20.3}   (at {} {} {} revolutions)",
+                w[0], w[1], w[2], w[3], w[4], w[5]
+            );
+        }
+    }
 }

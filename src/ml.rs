@@ -128,7 +128,10 @@
 // formulas of the small triangular algebra.
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 
+mod held;
+
 use crate::optimize::{brent_minimize, Tolerance};
+pub use held::{HeldFit, Refused, HELD_OUTLIER_SIGMA};
 use serde::Serialize;
 use std::fmt;
 
@@ -971,6 +974,7 @@ impl Mean {
 // One O(n) pass: LDLᵀ, whitening sweep, Givens QR
 
 /// Upper-triangular R of the whitened columns `[X… | d]`, one row at a time.
+#[derive(Clone)]
 struct Givens<const W: usize> {
     r: [[f64; W]; W],
     /// Σ of the squared last entries (the residual sum of squares).
@@ -1289,6 +1293,7 @@ struct Warm {
 
 /// The exponential columns at scaled rate a: X3_i = e^(−a s_i) − e^(−a s_{i−1})
 /// and its derivative ∂X3/∂a = s_{i−1}e^(−a s_{i−1}) − s_i e^(−a s_i).
+#[derive(Clone)]
 struct ExpColumns {
     a: f64,
     e_prev: f64,
@@ -1348,6 +1353,7 @@ impl<'s, 'a> ScaledTime<'s, 'a> {
 }
 
 /// The quadratic column X2_i = u_i² − u_{i−1}², u = 2s − 1.
+#[derive(Clone)]
 struct QuadColumn {
     u_prev: f64,
 }

@@ -6,16 +6,25 @@
 //! The core holds no file: the shell (`rlg-sfc watch`) reads what was
 //! appended and hands it to a [`Follower`], which keeps the bytes up to the
 //! last complete line and holds back a partial last line until its newline
-//! arrives.
+//! arrives. A [`Watcher`] makes each update: a full analysis of the rows so
+//! far (the one `analyze` makes) on a geometric ladder of run lengths, and
+//! between the rungs the last full fit carried on over the appended rows
+//! alone ([`crate::ml::HeldFit`]), so that watching a run costs a few full
+//! analyses, not one an update. Whether the targets are met is always said
+//! by a full analysis.
 
 use crate::analysis::RunAnalysis;
 use crate::error::{ErrorKind, Result};
-use crate::ingest::ColumnMapping;
-use crate::pipeline::analyze_file;
+use crate::fit::TimeConstantRange;
+use crate::ingest::{read_run, ColumnMapping};
+use crate::ml::{HeldFit, MlFit};
+use crate::pipeline::{analyze_file, analyze_run_owned};
 use crate::plan::{basis_of_run, recommendation, PlanBasis, Target};
+use crate::series::output_rate_of;
 use crate::settings::Settings;
 use crate::terms::Term;
-use crate::uncertainty::{Estimate, Uncertainties};
+use crate::uncertainty::{ml_estimate, Estimate, MlEstimate, Uncertainties};
+use crate::units::ARCSEC_PER_REV;
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -77,11 +86,26 @@ impl Follower {
     }
 }
 
+/// What an update's numbers are.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum UpdateKind {
+    /// The full analysis of the rows so far, as `analyze` makes it.
+    Full,
+    /// The last full fit carried on over the rows appended since
+    /// ([`crate::ml::HeldFit`]): α and the noise ratio held, b1, b2, b3,
+    /// σ_φ and the standard errors from every row, the intervals carried
+    /// over, the time to the targets the last full analysis's.
+    Appended,
+}
+
 /// One update of a watched run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct WatchUpdate {
     /// Revolutions analysed (after the screening).
     pub revolutions: usize,
+    /// A full analysis or the last one carried on.
+    pub analysis: UpdateKind,
     /// The run's duration so far (s).
     pub duration_s: f64,
     /// Which estimate the numbers are: `ml`, or `paper` where the run has no
@@ -160,17 +184,12 @@ pub fn update_of(a: &RunAnalysis, targets: &[Target]) -> Option<WatchUpdate> {
     let duration_s = a.duration_s();
     let eta_h = if done {
         Some(0.0)
-    } else if targets.is_empty() {
-        None
     } else {
-        basis_of_run(a)
-            .ok()
-            .and_then(|inputs| PlanBasis::new(inputs).ok())
-            .and_then(|basis| recommendation(&basis, targets).duration_h)
-            .map(|h| (h - duration_s / 3600.0).max(0.0))
+        recommended_duration_h(a, targets).map(|h| (h - duration_s / 3600.0).max(0.0))
     };
     Some(WatchUpdate {
         revolutions: a.revolutions(),
+        analysis: UpdateKind::Full,
         duration_s,
         estimator,
         estimates,
@@ -178,6 +197,19 @@ pub fn update_of(a: &RunAnalysis, targets: &[Target]) -> Option<WatchUpdate> {
         eta_h,
         done,
     })
+}
+
+/// The shortest run (h) that meets `targets` by the plan from this run;
+/// `None` without targets, when the run cannot predict it (α not
+/// identifiable) or when no run of up to 48 h would meet them.
+fn recommended_duration_h(a: &RunAnalysis, targets: &[Target]) -> Option<f64> {
+    if targets.is_empty() {
+        return None;
+    }
+    basis_of_run(a)
+        .ok()
+        .and_then(|inputs| PlanBasis::new(inputs).ok())
+        .and_then(|basis| recommendation(&basis, targets).duration_h)
 }
 
 /// Analyses the complete lines so far. A run still too short (or without
@@ -199,6 +231,224 @@ pub fn analyse_so_far(
         }
         Err(e) => Err(e),
     }
+}
+
+/// A full analysis is made when the run has grown by this factor since the
+/// last one: the full analyses of a run of n revolutions then cost about
+/// `FULL_LADDER/(FULL_LADDER − 1)` = 5 analyses of n, however often it is
+/// updated.
+pub const FULL_LADDER: f64 = 1.25;
+/// The ladder while α is not identifiable: b3 then trades against b1 and
+/// b2, and the next rows can move every term far.
+pub const UNSETTLED_LADDER: f64 = 1.1;
+
+/// An appended update whose standard error of a targeted term is within
+/// this fraction above its target hands over to a full analysis, which
+/// alone says a target is met. The carried standard errors of ΔSFC0/1
+/// and α stay within 15% of the full analysis's in the second half of the
+/// paper-like run (bench/watch_cost.rs `--check`, docs/CLI.md), so the
+/// stop is the full analysis's.
+pub const NEAR_TARGET: f64 = 0.25;
+
+/// An appended update whose Gauss–Newton step of α from the held value
+/// exceeds this many standard errors of α hands over to a full analysis:
+/// the rows since have moved α too far for the held fit's linearisation.
+pub const ALPHA_STEP_SE: f64 = 0.5;
+
+/// The last full analysis, carried on over the rows appended since.
+struct Carried {
+    held: HeldFit,
+    full: MlFit,
+    /// Bytes of the follower's complete lines already taken.
+    taken_bytes: usize,
+    /// The lines before the first data row (header and comment lines),
+    /// which the appended lines are read under.
+    header: Vec<u8>,
+    revolutions_at_full: usize,
+    /// The full analysis found α identifiable.
+    settled: bool,
+    median_period_s: f64,
+    recommended_h: Option<f64>,
+    /// The settings with the full analysis's K_n.
+    settings: Settings,
+}
+
+/// Makes the updates of one watched run (see the module's doc).
+pub struct Watcher {
+    name: String,
+    mapping: ColumnMapping,
+    settings: Settings,
+    targets: Vec<Target>,
+    carried: Option<Carried>,
+    /// Full analyses and appended updates made so far.
+    pub full_analyses: usize,
+    pub appended_updates: usize,
+}
+
+impl Watcher {
+    pub fn new(
+        name: &str,
+        mapping: &ColumnMapping,
+        settings: &Settings,
+        targets: &[Target],
+    ) -> Self {
+        Watcher {
+            name: name.to_string(),
+            mapping: mapping.clone(),
+            settings: *settings,
+            targets: targets.to_vec(),
+            carried: None,
+            full_analyses: 0,
+            appended_updates: 0,
+        }
+    }
+
+    /// Forgets the run: the file shrank or was replaced.
+    pub fn restart(&mut self) {
+        self.carried = None;
+    }
+
+    /// The update of the follower's complete lines: the last full fit
+    /// carried on where it can, else a full analysis. A run still too short
+    /// (or without rows yet) is [`WatchState::Waiting`]; any other problem
+    /// is an error.
+    pub fn update(&mut self, follower: &Follower) -> Result<WatchState> {
+        if let Some(u) = self.appended(follower.text()) {
+            self.appended_updates += 1;
+            return Ok(WatchState::Analysed(Box::new(u)));
+        }
+        self.full(follower.text())
+    }
+
+    fn full(&mut self, text: &[u8]) -> Result<WatchState> {
+        self.carried = None;
+        self.full_analyses += 1;
+        let analysed = read_run(&self.name, text, &self.mapping).and_then(|run| {
+            let header_bytes = run.line.first().map_or(0, |line| line_start(text, line));
+            analyze_run_owned(run, &self.settings).map(|a| (a, header_bytes))
+        });
+        let (a, header_bytes) = match analysed {
+            Ok(ok) => ok,
+            Err(e) if matches!(e.kind, ErrorKind::TooFew | ErrorKind::Empty) => {
+                return Ok(WatchState::Waiting(e.to_string()))
+            }
+            Err(e) => return Err(e),
+        };
+        let Some(update) = update_of(&a, &self.targets) else {
+            return Ok(WatchState::Waiting(
+                "no uncertainty yet (a singular fit)".to_string(),
+            ));
+        };
+        if !update.done {
+            self.carried = self.carry(&a, &text[..header_bytes], text.len());
+        }
+        Ok(WatchState::Analysed(Box::new(update)))
+    }
+
+    /// The held fit of a full analysis's maximum-likelihood estimate.
+    fn carry(&self, a: &RunAnalysis, header: &[u8], taken_bytes: usize) -> Option<Carried> {
+        let ml = a.ml.as_ref()?;
+        let t0_s = a.time_s.first()? - a.period_s.first()?;
+        let mut held = HeldFit::new(&ml.fit, t0_s, a.duration_s() - t0_s, a.mean_rate_deg_h)?;
+        for (&p, &r) in a.period_s.iter().zip(&a.rate_deg_h) {
+            held.push_fitted(p, r);
+        }
+        Some(Carried {
+            held,
+            full: ml.fit.clone(),
+            taken_bytes,
+            header: header.to_vec(),
+            revolutions_at_full: a.revolutions(),
+            settled: ml.verdicts.alpha_identifiable,
+            median_period_s: crate::stats::median_of_mapped(&a.period_s, |v| v),
+            recommended_h: recommended_duration_h(a, &self.targets),
+            settings: Settings {
+                kn_pulse_per_arcsec: a.kn_pulse_per_arcsec,
+                ..self.settings
+            },
+        })
+    }
+
+    /// The appended update, or `None` where a full analysis is due: no
+    /// carried fit, the run past the ladder's next rung, appended rows that
+    /// do not read or that the held fit refuses, or a target within reach.
+    fn appended(&mut self, text: &[u8]) -> Option<WatchUpdate> {
+        let c = self.carried.as_mut()?;
+        let appended = text.get(c.taken_bytes..)?;
+        let mut fragment = c.header.clone();
+        fragment.extend_from_slice(appended);
+        let run = read_run(&self.name, &fragment, &self.mapping).ok()?;
+        let rows = c.held.revolutions() + run.period_s.len();
+        let ladder = if c.settled {
+            FULL_LADDER
+        } else {
+            UNSETTLED_LADDER
+        };
+        if rows as f64 >= ladder * c.revolutions_at_full as f64 {
+            return None;
+        }
+        let (rates, _, _) = output_rate_of(&run, &c.settings).ok()?;
+        for (&p, &r) in run.period_s.iter().zip(&rates) {
+            c.held.push(p, r).ok()?;
+        }
+        c.taken_bytes = text.len();
+        let estimate = carried_estimate(c, self.settings.theta_deg)?;
+        let u = estimate.uncertainty.as_ref()?;
+        let estimates = estimates_of(u);
+        let identifiable = estimate.verdicts.alpha_identifiable;
+        let within_reach = self.targets.iter().any(|t| {
+            estimates
+                .get(t.term.key())
+                .is_some_and(|e| !(e.stderr > (1.0 + NEAR_TARGET) * t.sd))
+        });
+        if within_reach {
+            return None;
+        }
+        let duration_s = c.held.duration_s();
+        Some(WatchUpdate {
+            revolutions: c.held.revolutions(),
+            analysis: UpdateKind::Appended,
+            duration_s,
+            estimator: "ml",
+            estimates,
+            alpha_identifiable: identifiable,
+            eta_h: c.recommended_h.map(|h| (h - duration_s / 3600.0).max(0.0)),
+            done: false,
+        })
+    }
+}
+
+/// The carried fit's estimate, with the run's rotation rate, time
+/// constants and verdicts at its length so far; `None` when α has moved
+/// more than [`ALPHA_STEP_SE`] standard errors from the held value.
+fn carried_estimate(c: &Carried, theta_deg: f64) -> Option<MlEstimate> {
+    let (fit, alpha_step_se) = c.held.fit(&c.full)?;
+    if !(alpha_step_se <= ALPHA_STEP_SE) {
+        return None;
+    }
+    let duration_s = c.held.duration_s();
+    let rotation_rate_arcsec_s = ARCSEC_PER_REV * c.held.revolutions() as f64 / duration_s;
+    let range = TimeConstantRange::for_run(c.median_period_s, duration_s);
+    Some(ml_estimate(
+        fit,
+        rotation_rate_arcsec_s,
+        theta_deg,
+        c.median_period_s,
+        duration_s,
+        (range.shortest_s, range.longest_s),
+    ))
+}
+
+/// The byte offset where 1-based `line` starts.
+fn line_start(text: &[u8], line: u64) -> usize {
+    if line <= 1 {
+        return 0;
+    }
+    text.iter()
+        .enumerate()
+        .filter(|(_, &b)| b == b'\n')
+        .nth(line as usize - 2)
+        .map_or(text.len(), |(i, _)| i + 1)
 }
 
 /// Coverage of the maximum-likelihood 95% intervals at the update where a

@@ -1,14 +1,16 @@
 //! `rlg-sfc watch` on a file another process appends to in chunks, each
 //! ending inside a row: every update reported, no partial row read, the
-//! stop at the first update where the analysis of the rows so far meets
-//! the target; a file that shrinks or is replaced is a restart.
+//! stop within one update of the first where the full analysis of the rows
+//! so far meets the target; a file that shrinks or is replaced is a
+//! restart; the updates between full analyses (the last full fit carried
+//! on) against the full analysis of the same rows.
 
 use rlg_sfc::ingest::ColumnMapping;
 use rlg_sfc::plan::{predict, PlanBasis, PlanInputs, Target};
 use rlg_sfc::settings::Settings;
 use rlg_sfc::simulate::{simulate, SimulationSpec};
 use rlg_sfc::terms::Term;
-use rlg_sfc::watch::{analyse_so_far, Follower, WatchState};
+use rlg_sfc::watch::{analyse_so_far, Follower, UpdateKind, WatchState, Watcher};
 use serde_json::Value;
 use std::io::{BufRead, BufReader, Write};
 use std::path::PathBuf;
@@ -91,7 +93,7 @@ fn a_file_appended_in_chunks_is_followed_to_its_target() {
     };
     let until = format!("dsfc1_ppm_per_h={target_sd}");
 
-    // Chunks of about 1500 rows, each cut 7 bytes into the next row.
+    // Chunks of about 500 rows, each cut 7 bytes into the next row.
     let newlines: Vec<usize> = csv
         .iter()
         .enumerate()
@@ -99,8 +101,8 @@ fn a_file_appended_in_chunks_is_followed_to_its_target() {
         .map(|(i, _)| i)
         .collect();
     let header_lines = 3;
-    let mut cuts: Vec<usize> = (header_lines + 1500..newlines.len())
-        .step_by(1500)
+    let mut cuts: Vec<usize> = (header_lines + 500..newlines.len())
+        .step_by(500)
         .map(|k| newlines[k] + 8)
         .collect();
     cuts.push(csv.len());
@@ -142,33 +144,33 @@ fn a_file_appended_in_chunks_is_followed_to_its_target() {
         "--until",
         &until,
     ]);
+    // Every update the command reports, until the one that meets the
+    // target (a read can catch a chunk half-written: an update of fewer
+    // rows, reported like any other).
+    let mut reported: Vec<Value> = Vec::new();
+    let mut stopped_at = None;
     let mut previous = 0;
-    for (k, &cut) in cuts.iter().enumerate() {
+    'chunks: for (k, &cut) in cuts.iter().enumerate() {
         file.write_all(&csv[previous..cut]).unwrap();
         file.flush().unwrap();
         previous = cut;
-        let expected = &offline[k];
-        let u = update_with(&rx, expected.revolutions as u64);
-        // The same numbers as the analysis of the same complete rows: no
-        // partial row was read.
-        let value = u["estimates"]["dsfc1_ppm_per_h"]["value"].as_f64().unwrap();
-        let stderr = u["estimates"]["dsfc1_ppm_per_h"]["stderr"]
-            .as_f64()
-            .unwrap();
-        assert_eq!(
-            value, expected.estimates["dsfc1_ppm_per_h"].value,
-            "chunk {k}"
-        );
-        assert_eq!(
-            stderr, expected.estimates["dsfc1_ppm_per_h"].stderr,
-            "chunk {k}"
-        );
-        assert_eq!(u["done"].as_bool(), Some(expected.done), "chunk {k}");
-        assert!(u["duration_s"].as_f64().unwrap() > 0.0);
-        if k == stop {
-            break;
+        let rows = offline[k].revolutions as u64;
+        loop {
+            let u = next_json(&rx);
+            let n = u["revolutions"].as_u64().expect("an update");
+            assert!(n <= rows, "{n} revolutions reported, {rows} written");
+            assert!(u["duration_s"].as_f64().unwrap() > 0.0);
+            assert!(u["eta_h"].is_null() || u["eta_h"].as_f64().unwrap() >= 0.0);
+            let done = u["done"].as_bool() == Some(true);
+            reported.push(u);
+            if done {
+                stopped_at = Some(k);
+                break 'chunks;
+            }
+            if n == rows {
+                break;
+            }
         }
-        assert!(u["eta_h"].is_null() || u["eta_h"].as_f64().unwrap() >= 0.0);
     }
     let status = child.wait().unwrap();
     assert_eq!(
@@ -176,6 +178,51 @@ fn a_file_appended_in_chunks_is_followed_to_its_target() {
         Some(0),
         "watch exits 0 at the update that meets the target"
     );
+    // Within one update of the first chunk whose full analysis meets it.
+    let stopped_at = stopped_at.expect("the target met");
+    assert!(
+        stopped_at == stop || stopped_at == stop + 1,
+        "stopped at chunk {stopped_at}, the full analysis meets the target at chunk {stop}"
+    );
+    let last = reported.last().unwrap();
+    assert_eq!(
+        last["analysis"], "full",
+        "a full analysis says the target is met"
+    );
+    assert_eq!(
+        last["estimates"]["dsfc1_ppm_per_h"]["stderr"].as_f64(),
+        Some(offline[stopped_at].estimates["dsfc1_ppm_per_h"].stderr),
+        "the stop's numbers are those of the full analysis of the same rows"
+    );
+
+    // The same updates made offline from exactly the complete rows each
+    // one reports: no partial row was read, and the command's numbers are
+    // the core's to the last digit.
+    let mut follower = Follower::default();
+    let mut watcher = Watcher::new(
+        "run.csv",
+        &ColumnMapping::default(),
+        &Settings::default(),
+        &[target],
+    );
+    let mut sent = 0;
+    let mut appended = 0;
+    for u in &reported {
+        let n = u["revolutions"].as_u64().unwrap() as usize;
+        let cut = newlines[header_lines + n - 1] + 1;
+        follower.push(&csv[sent..cut]);
+        sent = cut;
+        let WatchState::Analysed(mine) = watcher.update(&follower).unwrap() else {
+            panic!("analysed")
+        };
+        assert_eq!(
+            &serde_json::to_value(&mine).unwrap(),
+            u,
+            "the update at {n} revolutions"
+        );
+        appended += (u["analysis"] == "appended") as usize;
+    }
+    assert!(appended > 0, "some updates carry the last full fit on");
 }
 
 #[test]
@@ -344,4 +391,150 @@ fn plan_and_watch_never_write_over_their_input() {
         csv,
         "the run is as it was"
     );
+}
+
+/// The updates between full analyses against the full analysis of the
+/// same rows, on a simulated paper-like run handed over 300 rows at a time
+/// (bench/watch_cost.rs `--check` measures the same at 41 rows an update:
+/// docs/CLI.md, Watch). In the run's second half, where α is settled, each
+/// carried estimate is within half a standard error of the full
+/// analysis's and its standard error within 25% (the full analysis's own
+/// change from one update to the next is up to 0.7 standard errors and
+/// 17% there); the stop is within one update of the full analysis's.
+#[test]
+fn carried_updates_follow_the_full_analysis() {
+    let spec = SimulationSpec::paper_like(11);
+    let csv = simulate(&spec).to_csv().into_bytes();
+    let ends: Vec<usize> = csv
+        .iter()
+        .enumerate()
+        .filter(|(_, &b)| b == b'\n')
+        .map(|(i, _)| i + 1)
+        .collect();
+    let header_lines = 3;
+    let whole = analyse_so_far(
+        "run.csv",
+        &{
+            let mut f = Follower::default();
+            f.push(&csv);
+            f
+        },
+        &ColumnMapping::default(),
+        &Settings::default(),
+        &[],
+    )
+    .unwrap();
+    let WatchState::Analysed(whole) = whole else {
+        panic!("analysed")
+    };
+    // A target the run meets late: its own ΔSFC1 standard error, 5% wider.
+    let target = Target {
+        term: Term::Dsfc1,
+        sd: 1.05 * whole.estimates["dsfc1_ppm_per_h"].stderr,
+    };
+    let (mapping, settings) = (ColumnMapping::default(), Settings::default());
+    let mut watcher = Watcher::new("run.csv", &mapping, &settings, &[target]);
+    let mut follower = Follower::default();
+    let (mut sent, mut carried, mut compared) = (0, 0, 0);
+    let (mut worst_z, mut worst_ratio) = (0.0f64, 0.0f64);
+    let (mut watched_stop, mut full_stop) = (None, None);
+    let rows = ends.len() - header_lines;
+    for (update, n) in (300..=rows).step_by(300).enumerate() {
+        let cut = ends[header_lines + n - 1];
+        follower.push(&csv[sent..cut]);
+        sent = cut;
+        let WatchState::Analysed(u) = watcher.update(&follower).unwrap() else {
+            panic!("analysed")
+        };
+        let WatchState::Analysed(f) =
+            analyse_so_far("run.csv", &follower, &mapping, &settings, &[target]).unwrap()
+        else {
+            panic!("analysed")
+        };
+        assert_eq!(u.revolutions, f.revolutions);
+        if f.done && full_stop.is_none() {
+            full_stop = Some(update);
+        }
+        if u.done && watched_stop.is_none() {
+            watched_stop = Some(update);
+        }
+        if u.analysis == UpdateKind::Full {
+            assert_eq!(u, f, "a full update is the full analysis");
+            continue;
+        }
+        carried += 1;
+        if 2 * n < rows || !f.alpha_identifiable {
+            continue;
+        }
+        compared += 1;
+        for (key, e) in &u.estimates {
+            let full = &f.estimates[key];
+            worst_z = worst_z.max((e.value - full.value).abs() / full.stderr);
+            worst_ratio = worst_ratio.max((e.stderr / full.stderr - 1.0).abs());
+            assert!(e.ci95[0] <= e.value && e.value <= e.ci95[1]);
+        }
+    }
+    eprintln!("{compared} carried updates compared: at most {worst_z} standard errors from the full analysis, standard errors within {worst_ratio}");
+    assert!(
+        worst_z <= 0.5,
+        "{worst_z} standard errors from the full analysis"
+    );
+    assert!(
+        worst_ratio <= 0.4,
+        "standard errors {worst_ratio} off the full analysis's"
+    );
+    assert!(carried >= 20, "{carried} carried updates");
+    assert!(compared >= 10, "{compared} compared");
+    let (w, f) = (watched_stop.expect("stopped"), full_stop.expect("met"));
+    assert!(
+        w == f || w == f + 1,
+        "stopped at update {w}, the full analysis meets the target at {f}"
+    );
+}
+
+/// At its own rung the carried fit is the full fit: built from a full
+/// analysis's rows, its Gauss–Newton step of α is under 1% of α's
+/// standard error (the full fit's α is its optimum to that tolerance), its
+/// b1, b2 and b3 are within 1% of a standard error of the full fit's, the
+/// variances within 1% and σ_φ the same.
+#[test]
+fn the_carried_fit_at_its_rung_is_the_full_fit() {
+    use rlg_sfc::ml::HeldFit;
+    for (seed, n) in [(11, 6000), (12, 12_000)] {
+        let mut spec = SimulationSpec::paper_like(seed);
+        spec.revolutions = n;
+        let run = simulate(&spec).to_run("r.csv");
+        let a = rlg_sfc::pipeline::analyze_run_owned(run, &Settings::default()).unwrap();
+        let ml = a.ml.as_ref().expect("an ML estimate");
+        let t0 = a.time_s[0] - a.period_s[0];
+        let mut held = HeldFit::new(&ml.fit, t0, a.duration_s() - t0, a.mean_rate_deg_h).unwrap();
+        for (&p, &r) in a.period_s.iter().zip(&a.rate_deg_h) {
+            held.push_fitted(p, r);
+        }
+        let (fit, step_se) = held.fit(&ml.fit).unwrap();
+        assert!(
+            step_se < 0.01,
+            "seed {seed}: α's step {step_se} standard errors"
+        );
+        let (c0, c1) = (ml.fit.covariance.unwrap(), fit.covariance.unwrap());
+        let values = [
+            (ml.fit.b1_arcsec_per_s, fit.b1_arcsec_per_s),
+            (ml.fit.b2_arcsec_per_s2, fit.b2_arcsec_per_s2),
+            (ml.fit.b3_arcsec, fit.b3_arcsec),
+        ];
+        for (k, (full, carried)) in values.into_iter().enumerate() {
+            let z = (full - carried).abs() / c0[k][k].sqrt();
+            assert!(z < 0.01, "seed {seed}: term {k} {z} standard errors apart");
+            assert!(
+                (c1[k][k] / c0[k][k] - 1.0).abs() < 1e-2,
+                "seed {seed}: variance {k}"
+            );
+        }
+        assert!(
+            (c1[3][3] / c0[3][3] - 1.0).abs() < 1e-2,
+            "seed {seed}: α's variance"
+        );
+        assert_eq!(held.revolutions(), a.revolutions());
+        assert!((fit.sigma_phi_arcsec / ml.fit.sigma_phi_arcsec - 1.0).abs() < 1e-9);
+    }
 }

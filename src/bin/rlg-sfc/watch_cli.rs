@@ -1,5 +1,5 @@
 //! `rlg-sfc watch`: follows a run file the test station is still writing
-//! and analyses the rows so far at every update ([`rlg_sfc::watch`]).
+//! and reports the rows so far at every update ([`rlg_sfc::watch::Watcher`]).
 
 use clap::Args;
 use rlg_sfc::format::sig;
@@ -7,7 +7,7 @@ use rlg_sfc::ingest::ColumnMapping;
 use rlg_sfc::plan::Target;
 use rlg_sfc::settings::Settings;
 use rlg_sfc::terms::Term;
-use rlg_sfc::watch::{analyse_so_far, Follower, WatchState, WatchUpdate};
+use rlg_sfc::watch::{Follower, UpdateKind, WatchState, WatchUpdate, Watcher};
 use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -113,10 +113,14 @@ fn read_appended(
 
 fn update_text(u: &WatchUpdate, targets: &[Target]) -> String {
     let mut out = format!(
-        "{} revolutions, {} h ({} estimate):",
+        "{} revolutions, {} h ({} estimate{}):",
         u.revolutions,
         sig(u.duration_s / 3600.0, 3),
-        u.estimator
+        u.estimator,
+        match u.analysis {
+            UpdateKind::Full => "",
+            UpdateKind::Appended => ", the last full fit carried on",
+        }
     );
     for t in Term::ALL {
         let e = &u.estimates[t.key()];
@@ -161,6 +165,7 @@ pub fn watch_command(args: &WatchArgs, emit: impl Fn(&str)) -> ExitCode {
     }
     let mapping = ColumnMapping::default();
     let mut follower = Follower::default();
+    let mut watcher = Watcher::new(&name, &mapping, &settings, &args.until);
     let mut seen = None;
     let mut updates = 0u64;
     let mut said_missing = false;
@@ -171,6 +176,7 @@ pub fn watch_command(args: &WatchArgs, emit: impl Fn(&str)) -> ExitCode {
                     Restart::Shrank => "the file shrank",
                     Restart::Replaced => "the file was replaced",
                 };
+                watcher.restart();
                 note(&format!(
                     "{name}: restart: {why}; reading it again from its first line"
                 ));
@@ -193,7 +199,7 @@ pub fn watch_command(args: &WatchArgs, emit: impl Fn(&str)) -> ExitCode {
         if follower.has_new_lines() {
             follower.mark_updated();
             updates += 1;
-            match analyse_so_far(&name, &follower, &mapping, &settings, &args.until) {
+            match watcher.update(&follower) {
                 Ok(WatchState::Analysed(u)) => {
                     if args.json {
                         emit(&format!(
