@@ -1293,7 +1293,6 @@ struct Warm {
 
 /// The exponential columns at scaled rate a: X3_i = e^(−a s_i) − e^(−a s_{i−1})
 /// and its derivative ∂X3/∂a = s_{i−1}e^(−a s_{i−1}) − s_i e^(−a s_i).
-#[derive(Clone)]
 struct ExpColumns {
     a: f64,
     e_prev: f64,

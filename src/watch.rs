@@ -238,22 +238,20 @@ pub fn analyse_so_far(
 /// `FULL_LADDER/(FULL_LADDER − 1)` = 5 analyses of n, however often it is
 /// updated.
 pub const FULL_LADDER: f64 = 1.25;
-/// The ladder while α is not identifiable: b3 then trades against b1 and
-/// b2, and the next rows can move every term far.
-pub const UNSETTLED_LADDER: f64 = 1.1;
 
 /// An appended update whose standard error of a targeted term is within
 /// this fraction above its target hands over to a full analysis, which
-/// alone says a target is met. The carried standard errors of ΔSFC0/1
-/// and α stay within 15% of the full analysis's in the second half of the
-/// paper-like run (bench/watch_cost.rs `--check`, docs/CLI.md), so the
-/// stop is the full analysis's.
-pub const NEAR_TARGET: f64 = 0.25;
+/// alone says a target is met. The carried standard errors stay within
+/// 2.5% of the full analysis's in the second half of the paper-like run
+/// and within 8.5% in its first (bench/watch_cost.rs `--check`,
+/// docs/CLI.md), so the stop is the full analysis's.
+pub const NEAR_TARGET: f64 = 0.1;
 
-/// An appended update whose Gauss–Newton step of α from the held value
-/// exceeds this many standard errors of α hands over to a full analysis:
-/// the rows since have moved α too far for the held fit's linearisation.
-pub const ALPHA_STEP_SE: f64 = 0.5;
+/// An appended update whose α has moved from the full fit's by more than
+/// this many of its standard errors hands over to a full analysis: the
+/// profile intervals, carried over in the full fit's shape, and ρ, held,
+/// are then no longer those of the rows so far.
+pub const ALPHA_MOVE_SE: f64 = 1.0;
 
 /// The last full analysis, carried on over the rows appended since.
 struct Carried {
@@ -265,8 +263,6 @@ struct Carried {
     /// which the appended lines are read under.
     header: Vec<u8>,
     revolutions_at_full: usize,
-    /// The full analysis found α identifiable.
-    settled: bool,
     median_period_s: f64,
     recommended_h: Option<f64>,
     /// The settings with the full analysis's K_n.
@@ -359,7 +355,6 @@ impl Watcher {
             taken_bytes,
             header: header.to_vec(),
             revolutions_at_full: a.revolutions(),
-            settled: ml.verdicts.alpha_identifiable,
             median_period_s: crate::stats::median_of_mapped(&a.period_s, |v| v),
             recommended_h: recommended_duration_h(a, &self.targets),
             settings: Settings {
@@ -379,18 +374,11 @@ impl Watcher {
         fragment.extend_from_slice(appended);
         let run = read_run(&self.name, &fragment, &self.mapping).ok()?;
         let rows = c.held.revolutions() + run.period_s.len();
-        let ladder = if c.settled {
-            FULL_LADDER
-        } else {
-            UNSETTLED_LADDER
-        };
-        if rows as f64 >= ladder * c.revolutions_at_full as f64 {
+        if rows as f64 >= FULL_LADDER * c.revolutions_at_full as f64 {
             return None;
         }
         let (rates, _, _) = output_rate_of(&run, &c.settings).ok()?;
-        for (&p, &r) in run.period_s.iter().zip(&rates) {
-            c.held.push(p, r).ok()?;
-        }
+        c.held.push_appended(&run.period_s, &rates).ok()?;
         c.taken_bytes = text.len();
         let estimate = carried_estimate(c, self.settings.theta_deg)?;
         let u = estimate.uncertainty.as_ref()?;
@@ -420,10 +408,10 @@ impl Watcher {
 
 /// The carried fit's estimate, with the run's rotation rate, time
 /// constants and verdicts at its length so far; `None` when α has moved
-/// more than [`ALPHA_STEP_SE`] standard errors from the held value.
+/// more than [`ALPHA_MOVE_SE`] standard errors from the full fit's.
 fn carried_estimate(c: &Carried, theta_deg: f64) -> Option<MlEstimate> {
-    let (fit, alpha_step_se) = c.held.fit(&c.full)?;
-    if !(alpha_step_se <= ALPHA_STEP_SE) {
+    let (fit, alpha_moved_se) = c.held.fit(&c.full)?;
+    if !(alpha_moved_se <= ALPHA_MOVE_SE) {
         return None;
     }
     let duration_s = c.held.duration_s();

@@ -394,17 +394,54 @@ fn plan_and_watch_never_write_over_their_input() {
 }
 
 /// The updates between full analyses against the full analysis of the
-/// same rows, on a simulated paper-like run handed over 300 rows at a time
+/// same rows, on simulated paper-like runs handed over 300 rows at a time
 /// (bench/watch_cost.rs `--check` measures the same at 41 rows an update:
-/// docs/CLI.md, Watch). In the run's second half, where α is settled, each
-/// carried estimate is within half a standard error of the full
-/// analysis's and its standard error within 25% (the full analysis's own
-/// change from one update to the next is up to 0.7 standard errors and
-/// 17% there); the stop is within one update of the full analysis's.
+/// docs/CLI.md, Watch). Wherever the full analysis finds α identifiable,
+/// each carried estimate is within 0.1 standard errors of the full
+/// analysis's and its standard error within 15%; in the run's second half
+/// within 0.05 and 5% (measured: 0.001 and 1.1%). The full analysis's own
+/// change from one update to the next is up to 0.7 standard errors and 17%
+/// there. The stop is within one update of the full analysis's.
 #[test]
 fn carried_updates_follow_the_full_analysis() {
-    let spec = SimulationSpec::paper_like(11);
-    let csv = simulate(&spec).to_csv().into_bytes();
+    for seed in [11, 23] {
+        let spec = SimulationSpec::paper_like(seed);
+        let csv = simulate(&spec).to_csv().into_bytes();
+        let worst = watch_beside_full(&csv, seed);
+        eprintln!(
+            "seed {seed}: {} carried updates compared; at most {:.4} standard errors from the full analysis and standard errors within {:.4} (second half {:.4}, {:.4})",
+            worst.compared, worst.z[0], worst.ratio[0], worst.z[1], worst.ratio[1]
+        );
+        assert!(
+            worst.compared >= 10,
+            "seed {seed}: {} compared",
+            worst.compared
+        );
+        assert!(
+            worst.z[0] <= 0.1 && worst.ratio[0] <= 0.15,
+            "seed {seed}: {worst:?}"
+        );
+        assert!(
+            worst.z[1] <= 0.05 && worst.ratio[1] <= 0.05,
+            "seed {seed}: {worst:?}"
+        );
+    }
+}
+
+/// The largest differences of carried updates from the full analysis: over
+/// the updates where it finds α identifiable, and over those in the run's
+/// second half.
+#[derive(Debug, Default)]
+struct Worst {
+    compared: usize,
+    z: [f64; 2],
+    ratio: [f64; 2],
+}
+
+/// Watches `csv` 300 rows at a time beside the full analysis of each
+/// update, checks the full updates and the stop, and measures the carried
+/// ones.
+fn watch_beside_full(csv: &[u8], seed: u64) -> Worst {
     let ends: Vec<usize> = csv
         .iter()
         .enumerate()
@@ -412,19 +449,12 @@ fn carried_updates_follow_the_full_analysis() {
         .map(|(i, _)| i + 1)
         .collect();
     let header_lines = 3;
-    let whole = analyse_so_far(
-        "run.csv",
-        &{
-            let mut f = Follower::default();
-            f.push(&csv);
-            f
-        },
-        &ColumnMapping::default(),
-        &Settings::default(),
-        &[],
-    )
-    .unwrap();
-    let WatchState::Analysed(whole) = whole else {
+    let (mapping, settings) = (ColumnMapping::default(), Settings::default());
+    let mut whole = Follower::default();
+    whole.push(csv);
+    let WatchState::Analysed(whole) =
+        analyse_so_far("run.csv", &whole, &mapping, &settings, &[]).unwrap()
+    else {
         panic!("analysed")
     };
     // A target the run meets late: its own ΔSFC1 standard error, 5% wider.
@@ -432,11 +462,9 @@ fn carried_updates_follow_the_full_analysis() {
         term: Term::Dsfc1,
         sd: 1.05 * whole.estimates["dsfc1_ppm_per_h"].stderr,
     };
-    let (mapping, settings) = (ColumnMapping::default(), Settings::default());
     let mut watcher = Watcher::new("run.csv", &mapping, &settings, &[target]);
     let mut follower = Follower::default();
-    let (mut sent, mut carried, mut compared) = (0, 0, 0);
-    let (mut worst_z, mut worst_ratio) = (0.0f64, 0.0f64);
+    let (mut sent, mut carried, mut worst) = (0, 0, Worst::default());
     let (mut watched_stop, mut full_stop) = (None, None);
     let rows = ends.len() - header_lines;
     for (update, n) in (300..=rows).step_by(300).enumerate() {
@@ -463,33 +491,28 @@ fn carried_updates_follow_the_full_analysis() {
             continue;
         }
         carried += 1;
-        if 2 * n < rows || !f.alpha_identifiable {
+        if !f.alpha_identifiable {
             continue;
         }
-        compared += 1;
+        worst.compared += 1;
         for (key, e) in &u.estimates {
             let full = &f.estimates[key];
-            worst_z = worst_z.max((e.value - full.value).abs() / full.stderr);
-            worst_ratio = worst_ratio.max((e.stderr / full.stderr - 1.0).abs());
-            assert!(e.ci95[0] <= e.value && e.value <= e.ci95[1]);
+            let z = (e.value - full.value).abs() / full.stderr;
+            let ratio = (e.stderr / full.stderr - 1.0).abs();
+            for half in 0..=usize::from(2 * n >= rows) {
+                worst.z[half] = worst.z[half].max(z);
+                worst.ratio[half] = worst.ratio[half].max(ratio);
+            }
+            assert!(e.ci95[0] <= e.value && e.value <= e.ci95[1], "{key} at {n}");
         }
     }
-    eprintln!("{compared} carried updates compared: at most {worst_z} standard errors from the full analysis, standard errors within {worst_ratio}");
-    assert!(
-        worst_z <= 0.5,
-        "{worst_z} standard errors from the full analysis"
-    );
-    assert!(
-        worst_ratio <= 0.4,
-        "standard errors {worst_ratio} off the full analysis's"
-    );
-    assert!(carried >= 20, "{carried} carried updates");
-    assert!(compared >= 10, "{compared} compared");
+    assert!(carried >= 20, "seed {seed}: {carried} carried updates");
     let (w, f) = (watched_stop.expect("stopped"), full_stop.expect("met"));
     assert!(
         w == f || w == f + 1,
-        "stopped at update {w}, the full analysis meets the target at {f}"
+        "seed {seed}: stopped at update {w}, the full analysis meets the target at {f}"
     );
+    worst
 }
 
 /// At its own rung the carried fit is the full fit: built from a full

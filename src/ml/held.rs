@@ -1,40 +1,63 @@
 //! A four-term maximum-likelihood fit carried on over revolutions appended
-//! after it, its non-linear parameters held: α, and the noise ratio
-//! ρ = q/σ_φ² that fixes the whitening. At fixed (α, ρ) the model of the
-//! increments is linear and the whitening is a forward recurrence, so the
-//! fit of all the rows so far is the fit of the old rows plus one O(1)
-//! step a new row: the LDLᵀ recurrence and the whitened columns go on from
-//! the last row, and the Givens QR of `[X1, X2, X3, ∂X3/∂a | d]` takes the
-//! new whitened row. What `rlg-sfc watch` reports between its full
-//! analyses ([`crate::watch`]).
+//! after it, its noise ratio ρ = q/σ_φ² held. At fixed ρ the whitening of
+//! the increments is a forward recurrence, so the fit of all the rows so
+//! far is the fit of the old rows plus one O(1) step a new row: the LDLᵀ
+//! recurrence and the whitened columns go on from the last row, and a
+//! Givens QR takes the new whitened row. What `rlg-sfc watch` reports
+//! between its full analyses ([`crate::watch`]).
 //!
-//! Only b1, b2, b3, σ_φ and the covariance move; α, ρ and the profile
-//! intervals' shape stay those of the full fit (the intervals are carried
-//! over scaled by the standard errors' ratio, see [`HeldFit::fit`]).
+//! α moves too: the QR holds the columns `E_k = Δ(s^k e^(−a s))`,
+//! k = 0..=[`TAYLOR_TERMS`], at the full fit's scaled α = a, so that the
+//! exponential column at a + δ and its derivative are their Taylor sums,
+//! `X3(a+δ) = Σ (−δ)^k/k! E_k` and `∂X3/∂a = −Σ (−δ)^k/k! E_{k+1}`, and
+//! the R of the fit at any a + δ is the R of `R·M(δ)` — a few hundred
+//! flops, not a pass. α is re-fitted by Brent on that profile (|δ|·s at
+//! most [`TAYLOR_REACH`], where the series' rest is below 1e−8), then b1,
+//! b2, b3, σ_φ and the covariance at it. The profile intervals keep the
+//! full fit's shape, scaled by the standard errors' ratio
+//! ([`HeldFit::fit`]); ρ, the likelihood-ratio tests and the model check
+//! stay the full fit's.
 
-use super::{
-    covariance_from_r, solve_upper, ExpColumns, Givens, Mean, MlFit, MlModel, MlStatus, QuadColumn,
-};
+use super::{covariance_from_r, solve_upper, Givens, Mean, MlFit, MlModel, MlStatus, QuadColumn};
+use crate::optimize::{brent_minimize, Tolerance};
 
 /// A whitened residual beyond this many σ_φ makes [`HeldFit::push`] refuse
 /// the row: the held fit does not screen, so a spike, a restart or a
 /// changed unit goes to a full analysis instead.
 pub const HELD_OUTLIER_SIGMA: f64 = 8.0;
 
+/// Highest power k of the columns `E_k`.
+pub const TAYLOR_TERMS: usize = 14;
+/// The largest |δ|·s the Taylor sums are taken to: the first term left out
+/// is then at most 1.5¹⁴/14! ≈ 3e−9 of the column.
+pub const TAYLOR_REACH: f64 = 1.5;
+
+/// Width of the QR: X1, X2, E_0..=E_14, d.
+const WIDTH: usize = TAYLOR_TERMS + 4;
+
+/// The recurrences of one row to the next.
+#[derive(Clone)]
+struct RowState {
+    time_s: f64,
+    inv_prev: f64,
+    z: [f64; WIDTH],
+    /// s^k e^(−a s) of the previous row (s = 0: 1, 0, 0, …).
+    powers_prev: [f64; TAYLOR_TERMS + 1],
+    quad: QuadColumn,
+}
+
 /// Rows of a run taken as the continuation of a maximum-likelihood fit.
 #[derive(Clone)]
 pub struct HeldFit {
+    /// The full fit's scaled α (α·h).
+    a: f64,
     rho_per_s: f64,
     t0_s: f64,
     h_s: f64,
     /// Ω_m of the full fit (deg/h): d_i = (ω_i − Ω_m)·T_i.
     reference_rate_deg_h: f64,
-    time_s: f64,
-    inv_prev: f64,
-    z: [f64; 5],
-    exp: ExpColumns,
-    quad: QuadColumn,
-    givens: Givens<5>,
+    row: RowState,
+    givens: Givens<WIDTH>,
     revolutions: usize,
     /// Σ ω_i T_i and Σ T_i: the run's mean rate so far.
     weighted_rate: f64,
@@ -48,6 +71,12 @@ pub enum Refused {
     NotFinite,
     /// A whitened residual beyond [`HELD_OUTLIER_SIGMA`].
     Outlier { sigma: f64 },
+}
+
+/// The fit at one scaled α: R of `[X1, X2, X3, ∂X3/∂a | d]`.
+struct AtAlpha {
+    r: [[f64; 5]; 5],
+    rss: f64,
 }
 
 impl HeldFit {
@@ -65,16 +94,21 @@ impl HeldFit {
                 .all(|v| v.is_finite())
             && h_s > 0.0
             && rho_per_s >= 0.0;
+        let mut powers_prev = [0.0; TAYLOR_TERMS + 1];
+        powers_prev[0] = 1.0;
         ok.then(|| HeldFit {
+            a,
             rho_per_s,
             t0_s,
             h_s,
             reference_rate_deg_h,
-            time_s: t0_s,
-            inv_prev: 0.0,
-            z: [0.0; 5],
-            exp: ExpColumns::new(a),
-            quad: QuadColumn::new(),
+            row: RowState {
+                time_s: t0_s,
+                inv_prev: 0.0,
+                z: [0.0; WIDTH],
+                powers_prev,
+                quad: QuadColumn::new(),
+            },
             givens: Givens::new(),
             revolutions: 0,
             weighted_rate: 0.0,
@@ -97,113 +131,158 @@ impl HeldFit {
         self.weighted_rate / self.total_period_s
     }
 
-    /// The whitened row of the next revolution, and the state it leaves.
-    fn next_row(&self, period_s: f64, rate_deg_h: f64) -> ([f64; 5], HeldFit) {
-        let mut next = self.clone();
+    /// The whitened row of the next revolution, and the recurrences' state
+    /// it leaves.
+    fn next_row(&self, period_s: f64, rate_deg_h: f64) -> ([f64; WIDTH], RowState) {
+        let mut next = self.row.clone();
         next.time_s += period_s;
         let s = (next.time_s - self.t0_s) / self.h_s;
-        let (x3, dx3) = next.exp.next(s);
-        let x = [
-            period_s / self.h_s,
-            next.quad.next(s),
-            x3,
-            dx3,
-            (rate_deg_h - self.reference_rate_deg_h) * period_s,
-        ];
-        let inv = 1.0 / (2.0 + self.rho_per_s * period_s - self.inv_prev);
+        let mut x = [0.0; WIDTH];
+        x[0] = period_s / self.h_s;
+        x[1] = next.quad.next(s);
+        let mut power = crate::exp::exp(-self.a * s);
+        for k in 0..=TAYLOR_TERMS {
+            x[2 + k] = power - self.row.powers_prev[k];
+            next.powers_prev[k] = power;
+            power *= s;
+        }
+        x[WIDTH - 1] = (rate_deg_h - self.reference_rate_deg_h) * period_s;
+        let inv = 1.0 / (2.0 + self.rho_per_s * period_s - self.row.inv_prev);
         let scale = inv.sqrt();
-        let mut w = [0.0; 5];
-        for j in 0..5 {
-            next.z[j] = x[j] + self.z[j] * self.inv_prev;
+        let mut w = [0.0; WIDTH];
+        for j in 0..WIDTH {
+            next.z[j] = x[j] + self.row.z[j] * self.row.inv_prev;
             w[j] = next.z[j] * scale;
         }
         next.inv_prev = inv;
-        next.revolutions += 1;
-        next.weighted_rate += rate_deg_h * period_s;
-        next.total_period_s += period_s;
         (w, next)
+    }
+
+    fn take(&mut self, w: [f64; WIDTH], row: RowState, period_s: f64, rate_deg_h: f64) {
+        self.givens.push(w);
+        self.row = row;
+        self.revolutions += 1;
+        self.weighted_rate += rate_deg_h * period_s;
+        self.total_period_s += period_s;
     }
 
     /// Takes the rows of the full fit itself, in order (no check).
     pub fn push_fitted(&mut self, period_s: f64, rate_deg_h: f64) {
-        let (w, mut next) = self.next_row(period_s, rate_deg_h);
-        next.givens.push(w);
-        *self = next;
+        let (w, row) = self.next_row(period_s, rate_deg_h);
+        self.take(w, row, period_s, rate_deg_h);
     }
 
-    /// Takes an appended revolution, or refuses it (and is left as it was)
-    /// when it is not finite or its whitened residual from the fit so far
-    /// is beyond [`HELD_OUTLIER_SIGMA`] σ_φ.
-    pub fn push(&mut self, period_s: f64, rate_deg_h: f64) -> Result<(), Refused> {
-        if !(period_s > 0.0 && period_s.is_finite() && rate_deg_h.is_finite()) {
-            return Err(Refused::NotFinite);
-        }
-        let (w, mut next) = self.next_row(period_s, rate_deg_h);
-        if let Some((beta, sigma)) = self.coefficients() {
-            let residual = w[4] - w[0] * beta[0] - w[1] * beta[1] - w[2] * beta[2];
-            if !(residual.abs() <= HELD_OUTLIER_SIGMA * sigma) {
-                return Err(Refused::Outlier {
-                    sigma: residual.abs() / sigma,
-                });
+    /// Takes appended revolutions, or refuses the first that is not finite
+    /// or whose whitened residual from the fit before them (at the held α)
+    /// is beyond [`HELD_OUTLIER_SIGMA`] σ_φ; the rows before it are taken.
+    pub fn push_appended(&mut self, period_s: &[f64], rate_deg_h: &[f64]) -> Result<(), Refused> {
+        let check = self.at(0.0).and_then(|f| {
+            let beta = solve_upper(&f.r, 3, 4);
+            let sigma = (f.rss / (self.revolutions - Mean::Four.parameters()) as f64).sqrt();
+            (sigma > 0.0 && sigma.is_finite()).then_some((beta, sigma))
+        });
+        for (&p, &r) in period_s.iter().zip(rate_deg_h) {
+            if !(p > 0.0 && p.is_finite() && r.is_finite()) {
+                return Err(Refused::NotFinite);
             }
+            let (w, row) = self.next_row(p, r);
+            if let Some((beta, sigma)) = check {
+                let residual = w[WIDTH - 1] - w[0] * beta[0] - w[1] * beta[1] - w[2] * beta[2];
+                if !(residual.abs() <= HELD_OUTLIER_SIGMA * sigma) {
+                    return Err(Refused::Outlier {
+                        sigma: residual.abs() / sigma,
+                    });
+                }
+            }
+            self.take(w, row, p, r);
         }
-        next.givens.push(w);
-        *self = next;
         Ok(())
     }
 
-    /// Scaled (β1, β2, β3) and σ_φ (restricted) of the rows so far.
-    fn coefficients(&self) -> Option<([f64; 5], f64)> {
-        let n = self.revolutions;
-        if n <= Mean::Four.parameters() {
+    /// The fit at scaled α `a + delta`, from the Taylor sums of the
+    /// exponential columns; `None` with too few rows.
+    fn at(&self, delta: f64) -> Option<AtAlpha> {
+        if self.revolutions <= Mean::Four.parameters() {
             return None;
         }
-        let r = self.givens.clone().finish();
-        let beta = solve_upper(&r, 3, 4);
+        let rz = self.givens.clone().finish();
+        // c_k = (−δ)^k/k!
+        let mut c = [0.0; TAYLOR_TERMS];
+        let mut term = 1.0;
+        for (k, ck) in c.iter_mut().enumerate() {
+            *ck = term;
+            term *= -delta / (k + 1) as f64;
+        }
+        let mut out = Givens::<5>::new();
+        for row in &rz {
+            let mut x3 = 0.0;
+            let mut dx3 = 0.0;
+            for k in 0..TAYLOR_TERMS {
+                x3 += c[k] * row[2 + k];
+                dx3 -= c[k] * row[3 + k];
+            }
+            out.push([row[0], row[1], x3, dx3, row[WIDTH - 1]]);
+        }
+        let r = out.finish();
         let rss = r[3][4] * r[3][4] + r[4][4] * r[4][4];
-        let sigma = (rss / (n - Mean::Four.parameters()) as f64).sqrt();
-        (sigma > 0.0 && sigma.is_finite()).then_some((beta, sigma))
+        Some(AtAlpha { r, rss })
     }
 
-    /// `full` brought to the rows so far, and the Gauss–Newton step of α
-    /// from the held value in units of its standard error (how far the
-    /// rows since have moved α: the linearisation is good while it is
-    /// small). b1, b2, b3 and α by one Gauss–Newton step from the held α
-    /// (the derivative column is in the same QR; b1 referred to the run's
-    /// mean rate so far; a fit at α's search end keeps α), σ_φ and
-    /// q = ρσ_φ² from the residuals at the held α, the covariance from the
-    /// information of every row, and each profile interval carried over:
-    /// the same shape about the new estimate, scaled by the ratio of the
-    /// new standard error to the full fit's. The likelihood-ratio tests,
-    /// the model check and the status stay the full fit's.
+    /// `full` brought to the rows so far, and α's move from the full fit in
+    /// units of its standard error. α by Brent on the profile at the held ρ
+    /// (within [`TAYLOR_REACH`]; a fit at α's search end keeps α), b1, b2
+    /// and b3 by generalised least squares at it (b1 referred to the run's
+    /// mean rate so far), σ_φ and q = ρσ_φ² from the residuals, the
+    /// covariance from the information of every row, and each profile
+    /// interval carried over: the same shape about the new estimate, scaled
+    /// by the ratio of the new standard error to the full fit's. `None`
+    /// when the profile's best α is at the edge of the Taylor sums' reach
+    /// (α has moved too far for them) or the information is singular.
     pub fn fit(&self, full: &MlFit) -> Option<(MlFit, f64)> {
-        let (beta, sigma_reml) = self.coefficients()?;
         let n = self.revolutions;
-        let r = self.givens.clone().finish();
+        let h = self.h_s;
+        let s_max = (self.row.time_s - self.t0_s) / h;
+        let reach = TAYLOR_REACH / s_max.max(1.0);
+        let delta = if full.status == MlStatus::Converged {
+            let mut rss = |d: f64| self.at(d).map_or(f64::INFINITY, |f| f.rss);
+            let (best, _) = brent_minimize(
+                &mut rss,
+                -reach.min(self.a),
+                reach,
+                0.0,
+                Tolerance::absolute(1e-9 * self.a.max(1.0)),
+                100,
+            );
+            if (best - reach).abs() < 1e-3 * reach
+                || (best + reach.min(self.a)).abs() < 1e-3 * reach
+            {
+                return None;
+            }
+            best
+        } else {
+            0.0
+        };
+        let at = self.at(delta)?;
+        let beta = solve_upper(&at.r, 3, 4);
+        let sigma2_reml = at.rss / (n - Mean::Four.parameters()) as f64;
         let mut jr = [[0.0; 4]; 4];
         for (i, row) in jr.iter_mut().enumerate() {
-            row.copy_from_slice(&r[i][..4]);
+            row.copy_from_slice(&at.r[i][..4]);
         }
-        let h = self.h_s;
-        let stepped = solve_upper(&r, 4, 4);
-        let (beta, alpha_step_per_s) = if full.status == MlStatus::Converged && stepped[2] != 0.0 {
-            (stepped, stepped[3] / stepped[2] / h)
-        } else {
-            (beta, 0.0)
-        };
-        let covariance = covariance_from_r(&jr, Mean::Four, beta[2], sigma_reml * sigma_reml, h)?;
+        let covariance = covariance_from_r(&jr, Mean::Four, beta[2], sigma2_reml, h)?;
+        let alpha_per_s = (self.a + delta) / h;
         let alpha_se = covariance[3][3].max(0.0).sqrt();
-        let step_in_se = (alpha_step_per_s / alpha_se).abs();
+        let moved_se = ((alpha_per_s - full.alpha_per_s) / alpha_se).abs();
         let shift = self.mean_rate_deg_h() - self.reference_rate_deg_h;
         let mut fit = full.clone();
         fit.revolutions = n;
         fit.b1_arcsec_per_s = (beta[0] - 4.0 * beta[1]) / h - shift;
         fit.b2_arcsec_per_s2 = 4.0 * beta[1] / (h * h);
         fit.b3_arcsec = beta[2];
-        fit.alpha_per_s = full.alpha_per_s + alpha_step_per_s;
-        let sigma2 = sigma_reml * sigma_reml * (n - Mean::Four.parameters()) as f64 / n as f64;
+        fit.alpha_per_s = alpha_per_s;
+        let sigma2 = at.rss / n as f64;
         fit.sigma_phi_arcsec = sigma2.sqrt();
-        fit.sigma_phi_reml_arcsec = sigma_reml;
+        fit.sigma_phi_reml_arcsec = sigma2_reml.sqrt();
         fit.q_arcsec2_per_s = self.rho_per_s * sigma2;
         fit.q_reml_arcsec2_per_s =
             full.q_reml_arcsec2_per_s / full.q_arcsec2_per_s * fit.q_arcsec2_per_s;
@@ -213,8 +292,8 @@ impl HeldFit {
         fit.coarse_passes = 0;
         Some((
             fit,
-            if step_in_se.is_finite() {
-                step_in_se
+            if moved_se.is_finite() {
+                moved_se
             } else {
                 f64::INFINITY
             },
