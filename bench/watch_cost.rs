@@ -52,6 +52,7 @@ fn main() {
     let (mut watch_s, mut updates, mut done_at) = (0.0, 0, None);
     let (mut full_done_at, mut worst, mut late) = (None, Worst::default(), Worst::default());
     let mut previous_full: Option<WatchUpdate> = None;
+    let mut every_update_in_full_s = 0.0;
     let mut jumps = Worst::default();
     let mut sent = 0;
     let mut k = rows_per_update;
@@ -75,9 +76,10 @@ fn main() {
         };
         updates += 1;
         if check {
-            if let Ok(WatchState::Analysed(f)) =
-                analyse_so_far("run.csv", &follower, &mapping, &settings, &targets)
-            {
+            let t = Instant::now();
+            let full = analyse_so_far("run.csv", &follower, &mapping, &settings, &targets);
+            every_update_in_full_s += t.elapsed().as_secs_f64();
+            if let Ok(WatchState::Analysed(f)) = full {
                 worst.compare(&u, &f);
                 if 2 * u.revolutions >= revolutions {
                     late.compare(&u, &f);
@@ -103,9 +105,9 @@ fn main() {
         }
         if u.done && done_at.is_none() {
             done_at = Some((updates, u.duration_s / 3600.0));
-            if !check {
-                break;
-            }
+        }
+        if done_at.is_some() && (!check || full_done_at.is_some()) {
+            break;
         }
     }
     let hours = revolutions as f64 * spec.period_s / 3600.0;
@@ -122,7 +124,7 @@ fn main() {
     );
     if check {
         println!(
-            "the full analysis at every update first meets the target at update {full_done_at:?}"
+            "the full analysis at every update first meets the target at update {full_done_at:?}; analysing every update in full to there took {every_update_in_full_s:.3} s"
         );
         println!("appended updates against the full analysis of the same rows, where it finds α identifiable:");
         worst.print("all");

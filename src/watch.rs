@@ -240,12 +240,16 @@ pub fn analyse_so_far(
 pub const FULL_LADDER: f64 = 1.25;
 
 /// An appended update whose standard error of a targeted term is within
-/// this fraction above its target hands over to a full analysis, which
-/// alone says a target is met. The carried standard errors stay within
-/// 2.5% of the full analysis's in the second half of the paper-like run
-/// and within 8.5% in its first (bench/watch_cost.rs `--check`,
-/// docs/CLI.md), so the stop is the full analysis's.
+/// this fraction above its target re-fits ρ over every row too
+/// ([`HeldFit::refitted`]). The carried standard errors stay within 2.5%
+/// of the full analysis's in the second half of the paper-like run and
+/// within 8.5% in its first (bench/watch_cost.rs `--check`, docs/CLI.md).
 pub const NEAR_TARGET: f64 = 0.1;
+
+/// Once ρ is re-fitted near a target, an update whose standard error of a
+/// targeted term is within this fraction above its target is a full
+/// analysis, which alone says a target is met.
+pub const FULL_MARGIN: f64 = 0.01;
 
 /// An appended update whose α has moved from the full fit's by more than
 /// this many of its standard errors hands over to a full analysis: the
@@ -267,6 +271,10 @@ struct Carried {
     recommended_h: Option<f64>,
     /// The settings with the full analysis's K_n.
     settings: Settings,
+    /// Every row so far (the full analysis's and those appended), for
+    /// [`HeldFit::refitted`].
+    period_s: Vec<f64>,
+    rate_deg_h: Vec<f64>,
 }
 
 /// Makes the updates of one watched run (see the module's doc).
@@ -361,6 +369,8 @@ impl Watcher {
                 kn_pulse_per_arcsec: a.kn_pulse_per_arcsec,
                 ..self.settings
             },
+            period_s: a.period_s.clone(),
+            rate_deg_h: a.rate_deg_h.clone(),
         })
     }
 
@@ -379,18 +389,25 @@ impl Watcher {
         }
         let (rates, _, _) = output_rate_of(&run, &c.settings).ok()?;
         c.held.push_appended(&run.period_s, &rates).ok()?;
+        c.period_s.extend_from_slice(&run.period_s);
+        c.rate_deg_h.extend_from_slice(&rates);
         c.taken_bytes = text.len();
-        let estimate = carried_estimate(c, self.settings.theta_deg)?;
-        let u = estimate.uncertainty.as_ref()?;
-        let estimates = estimates_of(u);
-        let identifiable = estimate.verdicts.alpha_identifiable;
-        let within_reach = self.targets.iter().any(|t| {
-            estimates
-                .get(t.term.key())
-                .is_some_and(|e| !(e.stderr > (1.0 + NEAR_TARGET) * t.sd))
-        });
-        if within_reach {
-            return None;
+        let (mut estimates, mut identifiable) = carried_estimates(c, self.settings.theta_deg)?;
+        // Near a target: ρ re-fitted over every row too, and a full
+        // analysis once that estimate is within FULL_MARGIN of a target.
+        let within = |estimates: &BTreeMap<&'static str, Estimate>, margin: f64| {
+            self.targets.iter().any(|t| {
+                estimates
+                    .get(t.term.key())
+                    .is_some_and(|e| !(e.stderr > (1.0 + margin) * t.sd))
+            })
+        };
+        if within(&estimates, NEAR_TARGET) {
+            c.held = c.held.refitted(&c.full, &c.period_s, &c.rate_deg_h)?;
+            (estimates, identifiable) = carried_estimates(c, self.settings.theta_deg)?;
+            if within(&estimates, FULL_MARGIN) {
+                return None;
+            }
         }
         let duration_s = c.held.duration_s();
         Some(WatchUpdate {
@@ -404,6 +421,16 @@ impl Watcher {
             done: false,
         })
     }
+}
+
+/// Each term's carried estimate, and whether α is identifiable by it.
+fn carried_estimates(
+    c: &Carried,
+    theta_deg: f64,
+) -> Option<(BTreeMap<&'static str, Estimate>, bool)> {
+    let estimate = carried_estimate(c, theta_deg)?;
+    let u = estimate.uncertainty.as_ref()?;
+    Some((estimates_of(u), estimate.verdicts.alpha_identifiable))
 }
 
 /// The carried fit's estimate, with the run's rotation rate, time

@@ -32,6 +32,9 @@ pub const TAYLOR_TERMS: usize = 14;
 /// is then at most 1.5¹⁴/14! ≈ 3e−9 of the column.
 pub const TAYLOR_REACH: f64 = 1.5;
 
+/// How far [`HeldFit::refitted`] moves ln ρ from the held value.
+pub const RHO_REACH: f64 = 1.0;
+
 /// Width of the QR: X1, X2, E_0..=E_14, d.
 const WIDTH: usize = TAYLOR_TERMS + 4;
 
@@ -114,6 +117,103 @@ impl HeldFit {
             weighted_rate: 0.0,
             total_period_s: 0.0,
         })
+    }
+
+    /// The same fit centred again at scaled α `a` and noise ratio
+    /// `rho_per_s`, over `period_s` and `rate_deg_h` (every row so far).
+    fn recentred(&self, a: f64, rho_per_s: f64, period_s: &[f64], rate_deg_h: &[f64]) -> HeldFit {
+        let mut powers_prev = [0.0; TAYLOR_TERMS + 1];
+        powers_prev[0] = 1.0;
+        let mut fit = HeldFit {
+            a,
+            rho_per_s,
+            row: RowState {
+                time_s: self.t0_s,
+                inv_prev: 0.0,
+                z: [0.0; WIDTH],
+                powers_prev,
+                quad: QuadColumn::new(),
+            },
+            givens: Givens::new(),
+            revolutions: 0,
+            weighted_rate: 0.0,
+            total_period_s: 0.0,
+            ..*self
+        };
+        for (&p, &r) in period_s.iter().zip(rate_deg_h) {
+            fit.push_fitted(p, r);
+        }
+        fit
+    }
+
+    /// The fit with ρ re-fitted too, over `period_s` and `rate_deg_h`
+    /// (every row so far, the ones it holds): ρ by Brent on its profile
+    /// likelihood at the carried α (ln ρ within ±[`RHO_REACH`] of the
+    /// held one, one O(n) pass a point), then α again at the new ρ. What
+    /// the full fit would find where α and ρ have not moved far (the noise
+    /// parameters are nearly orthogonal to α); `None` at the edge of that
+    /// reach.
+    pub fn refitted(&self, full: &MlFit, period_s: &[f64], rate_deg_h: &[f64]) -> Option<HeldFit> {
+        let (fit, _) = self.fit(full)?;
+        let a = fit.alpha_per_s * self.h_s;
+        let ln_rho = self.rho_per_s.ln();
+        if !ln_rho.is_finite() {
+            return None;
+        }
+        let mut minus_ll = |ln_r: f64| -self.profile_in_rho(a, ln_r.exp(), period_s, rate_deg_h);
+        let (best, _) = brent_minimize(
+            &mut minus_ll,
+            ln_rho - RHO_REACH,
+            ln_rho + RHO_REACH,
+            ln_rho,
+            Tolerance::absolute(1e-4),
+            40,
+        );
+        if (best - ln_rho).abs() > 0.99 * RHO_REACH {
+            return None;
+        }
+        Some(self.recentred(a, best.exp(), period_s, rate_deg_h))
+    }
+
+    /// ℓ at scaled α `a` and noise ratio ρ, the b's profiled, up to a
+    /// constant: `−n/2·ln RSS_w − ½ log det A(ρ)`.
+    fn profile_in_rho(&self, a: f64, rho_per_s: f64, period_s: &[f64], rate_deg_h: &[f64]) -> f64 {
+        let (mut z, mut inv_prev) = ([0.0f64; 4], 0.0f64);
+        let (mut time_s, mut e_prev, mut u_prev) = (self.t0_s, 1.0f64, -1.0f64);
+        let (mut log_det, mut givens) = (0.0f64, Givens::<4>::new());
+        for (&p, &r) in period_s.iter().zip(rate_deg_h) {
+            time_s += p;
+            let s = (time_s - self.t0_s) / self.h_s;
+            let e = crate::exp::exp(-a * s);
+            let u = 2.0 * s - 1.0;
+            let x = [
+                p / self.h_s,
+                (u - u_prev) * (u + u_prev),
+                e - e_prev,
+                (r - self.reference_rate_deg_h) * p,
+            ];
+            (e_prev, u_prev) = (e, u);
+            let dd = 2.0 + rho_per_s * p - inv_prev;
+            log_det += dd.ln();
+            let inv = 1.0 / dd;
+            let scale = inv.sqrt();
+            let mut w = [0.0; 4];
+            for j in 0..4 {
+                z[j] = x[j] + z[j] * inv_prev;
+                w[j] = z[j] * scale;
+            }
+            inv_prev = inv;
+            givens.push(w);
+        }
+        let r = givens.finish();
+        let rss = r[3][3] * r[3][3];
+        let n = period_s.len() as f64;
+        let ll = -0.5 * n * rss.ln() - 0.5 * log_det;
+        if ll.is_finite() {
+            ll
+        } else {
+            f64::NEG_INFINITY
+        }
     }
 
     /// Revolutions taken.
