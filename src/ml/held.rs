@@ -21,7 +21,7 @@
 use super::{covariance_from_r, solve_upper, Givens, Mean, MlFit, MlModel, MlStatus, QuadColumn};
 use crate::optimize::{brent_minimize, Tolerance};
 
-/// A whitened residual beyond this many σ_φ makes [`HeldFit::push`] refuse
+/// A whitened residual beyond this many σ_φ makes [`HeldFit::push_appended`] refuse
 /// the row: the held fit does not screen, so a spike, a restart or a
 /// changed unit goes to a full analysis instead.
 pub const HELD_OUTLIER_SIGMA: f64 = 8.0;
