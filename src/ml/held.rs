@@ -97,9 +97,14 @@ impl HeldFit {
                 .all(|v| v.is_finite())
             && h_s > 0.0
             && rho_per_s >= 0.0;
+        ok.then(|| HeldFit::empty(a, rho_per_s, t0_s, h_s, reference_rate_deg_h))
+    }
+
+    /// A fit centred at scaled α `a` and noise ratio `rho_per_s`, before any row.
+    fn empty(a: f64, rho_per_s: f64, t0_s: f64, h_s: f64, reference_rate_deg_h: f64) -> HeldFit {
         let mut powers_prev = [0.0; TAYLOR_TERMS + 1];
         powers_prev[0] = 1.0;
-        ok.then(|| HeldFit {
+        HeldFit {
             a,
             rho_per_s,
             t0_s,
@@ -116,30 +121,13 @@ impl HeldFit {
             revolutions: 0,
             weighted_rate: 0.0,
             total_period_s: 0.0,
-        })
+        }
     }
 
     /// The same fit centred again at scaled α `a` and noise ratio
     /// `rho_per_s`, over `period_s` and `rate_deg_h` (every row so far).
     fn recentred(&self, a: f64, rho_per_s: f64, period_s: &[f64], rate_deg_h: &[f64]) -> HeldFit {
-        let mut powers_prev = [0.0; TAYLOR_TERMS + 1];
-        powers_prev[0] = 1.0;
-        let mut fit = HeldFit {
-            a,
-            rho_per_s,
-            row: RowState {
-                time_s: self.t0_s,
-                inv_prev: 0.0,
-                z: [0.0; WIDTH],
-                powers_prev,
-                quad: QuadColumn::new(),
-            },
-            givens: Givens::new(),
-            revolutions: 0,
-            weighted_rate: 0.0,
-            total_period_s: 0.0,
-            ..*self
-        };
+        let mut fit = HeldFit::empty(a, rho_per_s, self.t0_s, self.h_s, self.reference_rate_deg_h);
         for (&p, &r) in period_s.iter().zip(rate_deg_h) {
             fit.push_fitted(p, r);
         }
