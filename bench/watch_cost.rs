@@ -53,6 +53,7 @@ fn main() {
     let (mut full_done_at, mut worst, mut late) = (None, Worst::default(), Worst::default());
     let mut previous_full: Option<WatchUpdate> = None;
     let mut every_update_in_full_s = 0.0;
+    let (mut full_updates_s, mut refit_updates_s, mut appended_updates_s) = (0.0, 0.0, 0.0);
     let mut jumps = Worst::default();
     let mut sent = 0;
     let mut k = rows_per_update;
@@ -70,10 +71,31 @@ fn main() {
         follower.mark_updated();
         let t = Instant::now();
         let state = watcher.update(&follower);
-        watch_s += t.elapsed().as_secs_f64();
+        let update_s = t.elapsed().as_secs_f64();
+        watch_s += update_s;
         let Ok(WatchState::Analysed(u)) = state else {
             continue;
         };
+        match u.analysis {
+            UpdateKind::Full => {
+                full_updates_s += update_s;
+                if std::env::var_os("WATCH_FULL").is_some() {
+                    eprintln!("full at {} rows: {:.3} s", u.revolutions, update_s);
+                }
+            }
+            UpdateKind::Refitted => {
+                refit_updates_s += update_s;
+                if std::env::var_os("WATCH_FULL").is_some() {
+                    eprintln!("refit at {} rows: {:.4} s", u.revolutions, update_s);
+                }
+            }
+            UpdateKind::Appended => {
+                appended_updates_s += update_s;
+                if std::env::var_os("WATCH_FULL").is_some() && update_s > 1e-3 {
+                    eprintln!("appended at {} rows: {:.4} s", u.revolutions, update_s);
+                }
+            }
+        }
         updates += 1;
         if check {
             let t = Instant::now();
@@ -116,12 +138,16 @@ fn main() {
     println!("analysing the whole run once     {:>9.3} s", once_s);
     println!("  its time-to-target prediction  {:>9.3} s", predict_once_s);
     println!(
-        "watching it to the stop          {:>9.3} s  ({:.1}× one analysis; {} full analyses, {} appended updates)",
+        "watching it to the stop          {:>9.3} s  ({:.1}× one analysis; {} full analyses, {} refits, {} appended updates)",
         watch_s,
         watch_s / once_s,
         watcher.full_analyses,
+        watcher.refits,
         watcher.appended_updates
     );
+    println!("  in its full updates            {full_updates_s:>9.3} s");
+    println!("  in its refits                  {refit_updates_s:>9.3} s");
+    println!("  in its appended updates        {appended_updates_s:>9.3} s");
     if check {
         println!(
             "the full analysis at every update first meets the target at update {full_done_at:?}; analysing every update in full to there took {every_update_in_full_s:.3} s"
@@ -145,7 +171,7 @@ struct Worst {
 
 impl Worst {
     fn compare(&mut self, u: &WatchUpdate, full: &WatchUpdate) {
-        if u.analysis != UpdateKind::Appended || !full.alpha_identifiable {
+        if u.analysis == UpdateKind::Full || !full.alpha_identifiable {
             return;
         }
         self.compared += 1;

@@ -483,7 +483,70 @@ pub fn fit_ml_of_rates(
     )
 }
 
+/// How [`refit_ml_of_rates`] searches for α.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RefitSearch {
+    /// From the previous fit's α and ρ: a few passes on every increment to
+    /// the optimum, no coarse search.
+    FromPrevious,
+    /// Over the whole range of time constants, without a guess, as a first
+    /// fit searches.
+    Global,
+}
+
+/// A fit's search, and whether its likelihood-ratio tests are its own.
+#[derive(Clone, Copy)]
+enum Search<'f> {
+    /// A first fit: the coarse search, and the tests of its own.
+    First,
+    /// A refit of a run that has grown since `previous`: the tests are
+    /// `previous`'s.
+    Again {
+        previous: &'f MlFit,
+        search: RefitSearch,
+    },
+}
+
 fn fit_series(model: MlModel, series: &Series, tau_range_s: (f64, f64)) -> Result<MlFit, MlError> {
+    fit_series_by(model, series, tau_range_s, Search::First)
+}
+
+/// [`fit_ml_of_rates`] of a run that has grown since `previous`, a fit of
+/// its first revolutions: α searched by `search` (from `previous`'s α and
+/// ρ, a few passes instead of the coarse search), then the same profile
+/// intervals, noise and model check; the likelihood-ratio tests stay
+/// `previous`'s. What `rlg-sfc watch` refits as the run grows
+/// ([`crate::watch`]).
+pub fn refit_ml_of_rates(
+    time_s: &[f64],
+    period_s: &[f64],
+    rate_deg_h: &[f64],
+    mean_rate_deg_h: f64,
+    tau_range_s: (f64, f64),
+    previous: &MlFit,
+    search: RefitSearch,
+) -> Result<MlFit, MlError> {
+    let model = previous.model;
+    let series = Series::new(
+        time_s,
+        period_s,
+        rate_deg_h,
+        Increments::OfRates { mean_rate_deg_h },
+    )?;
+    fit_series_by(
+        model,
+        &series,
+        tau_range_s,
+        Search::Again { previous, search },
+    )
+}
+
+fn fit_series_by(
+    model: MlModel,
+    series: &Series,
+    tau_range_s: (f64, f64),
+    search: Search,
+) -> Result<MlFit, MlError> {
     let (tau_short_s, tau_long_s) = tau_range_s;
     if !(tau_short_s.is_finite()
         && tau_long_s.is_finite()
@@ -499,7 +562,13 @@ fn fit_series(model: MlModel, series: &Series, tau_range_s: (f64, f64)) -> Resul
         lo: (series.h_s / tau_long_s).ln(),
         hi: (series.h_s / tau_short_s).ln(),
     };
-    let blocks = series.aggregated(AGGREGATED_POINTS);
+    let blocks = match search {
+        Search::Again {
+            search: RefitSearch::FromPrevious,
+            ..
+        } => None,
+        _ => series.aggregated(AGGREGATED_POINTS),
+    };
     let coarse = blocks.as_ref().map(|b| b.series(series));
     let mut counter = Counter::default();
     let mean = match model {
@@ -512,15 +581,30 @@ fn fit_series(model: MlModel, series: &Series, tau_range_s: (f64, f64)) -> Resul
         sigma2_full: moment_sigma2(series),
     };
     let mut warm = Warm::default();
-    let best = fit_mean(
-        series,
-        coarse.as_ref(),
-        mean,
-        range,
-        kappa_start,
-        &mut counter,
-        &mut warm,
-    );
+    let best = match search {
+        Search::Again {
+            previous,
+            search: RefitSearch::FromPrevious,
+        } => refine_on_every_increment(
+            series,
+            None,
+            mean,
+            range,
+            start_of(previous, series, range),
+            kappa_start,
+            &mut counter,
+            &mut warm,
+        ),
+        _ => fit_mean(
+            series,
+            coarse.as_ref(),
+            mean,
+            range,
+            kappa_start,
+            &mut counter,
+            &mut warm,
+        ),
+    };
     let n = series.len();
     let sigma2 = best.eval.rss / n as f64;
     let mean_d2 = (0..n)
@@ -535,7 +619,7 @@ fn fit_series(model: MlModel, series: &Series, tau_range_s: (f64, f64)) -> Resul
     }
 
     // The profile interval of α.
-    let exact = n <= EXACT_PROFILE_MAX_POINTS;
+    let exact = n <= EXACT_PROFILE_MAX_POINTS && matches!(search, Search::First);
     // At an end of the range the maximum is not a stationary point; the
     // interval is then open on that side.
     let mut kappa_profile = KappaProfile::new(best.ln_a, best.ln_kappa);
@@ -561,52 +645,17 @@ fn fit_series(model: MlModel, series: &Series, tau_range_s: (f64, f64)) -> Resul
     );
 
     // Nested models for the likelihood-ratio tests.
-    let lr_b2 = match mean {
-        Mean::Four => {
-            let start = KappaStart::Shift {
-                full: best.ln_kappa,
-                coarse: best.coarse_ln_kappa,
-            };
-            let nested = fit_mean(
-                series,
-                coarse.as_ref(),
-                Mean::Three,
-                range,
-                start,
-                &mut counter,
-                &mut warm,
-            );
-            let stat = (2.0 * (best.eval.log_likelihood - nested.eval.log_likelihood)).max(0.0);
-            Some(LikelihoodRatio {
-                statistic: stat,
-                p_value: chi2_sf(stat, 1.0),
-                nested_log_likelihood: nested.eval.log_likelihood,
-            })
-        }
-        _ => None,
-    };
-    let no_exp = mean.without_exponential();
-    let nested = fit_noise_only(
-        series,
-        coarse.as_ref(),
-        no_exp,
-        &best,
-        &mut counter,
-        &mut warm,
-    );
-    let stat = (2.0 * (best.eval.log_likelihood - nested.eval.log_likelihood)).max(0.0);
-    let davies_length = davies_arc_length(
-        coarse.as_ref().unwrap_or(series),
-        no_exp,
-        nested.ln_kappa,
-        range,
-        &mut counter,
-    );
-    let lr_exponential = LikelihoodRatio {
-        statistic: stat,
-        p_value: (chi2_sf(stat, 1.0) + davies_length / std::f64::consts::PI * (-0.5 * stat).exp())
-            .min(1.0),
-        nested_log_likelihood: nested.eval.log_likelihood,
+    let (lr_b2, lr_exponential) = match search {
+        Search::First => likelihood_ratio_tests(
+            series,
+            coarse.as_ref(),
+            mean,
+            &best,
+            range,
+            &mut counter,
+            &mut warm,
+        ),
+        Search::Again { previous, .. } => (previous.lr_b2, previous.lr_exponential),
     };
 
     // Whiteness of the whitened residuals.
@@ -623,45 +672,7 @@ fn fit_series(model: MlModel, series: &Series, tau_range_s: (f64, f64)) -> Resul
     // The restricted (REML) noise at the ML α: the linear terms integrated
     // out, which removes the downward bias of q̂ where few frequencies
     // carry the random walk.
-    // It is within O(p/n) of the ML ρ̂: one parabola through ρ̂ and ρ̂e^(±0.03)
-    // (ℓ_R at ρ̂ comes with the ML evaluation), the full search only if the
-    // vertex lands farther out.
-    let mut calls = 0usize;
-    let (a_hat, lk_hat, delta) = (best.ln_a.exp(), best.ln_kappa, 0.03);
-    let f0 = best.eval.restricted_log_likelihood;
-    let mut at = |lk: f64, warm: &mut Warm| {
-        calls += 1;
-        evaluate(series, mean, a_hat, lk.exp(), false, Some(warm)).restricted_log_likelihood
-    };
-    let (fm, fp) = (at(lk_hat - delta, &mut warm), at(lk_hat + delta, &mut warm));
-    let curvature = fm - 2.0 * f0 + fp;
-    let step = if curvature < 0.0 {
-        0.5 * delta * (fm - fp) / curvature
-    } else {
-        f64::INFINITY
-    };
-    let ln_kappa_reml = if step.abs() <= 3.0 * delta {
-        (lk_hat + step).clamp(KAPPA_MIN.ln(), KAPPA_MAX.ln())
-    } else {
-        refine_kappa_by(
-            series, mean, a_hat, lk_hat, delta, 2e-3, &mut calls, &mut warm, true,
-        )
-        .0
-    };
-    let reml = evaluate(
-        series,
-        mean,
-        best.ln_a.exp(),
-        ln_kappa_reml.exp(),
-        false,
-        Some(&mut warm),
-    );
-    counter.full += calls + 1;
-    let sigma2_reml = reml.rss / (n.saturating_sub(mean.parameters())).max(1) as f64;
-    let noise_reml = (
-        sigma2_reml,
-        ln_kappa_reml.exp() * sigma2_reml / series.mean_period_s,
-    );
+    let noise_reml = restricted_noise(series, mean, &best, &mut counter, &mut warm);
 
     Ok(assemble(
         model,
@@ -676,6 +687,121 @@ fn fit_series(model: MlModel, series: &Series, tau_range_s: (f64, f64)) -> Resul
         noise_reml,
         &counter,
     ))
+}
+
+/// The start of a refit [`RefitSearch::FromPrevious`]: `previous`'s α and κ = ρ·T̄ in this
+/// series's scaling, inside the searched range, and its status.
+fn start_of(previous: &MlFit, series: &Series, range: LnARange) -> (f64, f64, MlStatus) {
+    let ln_a = (previous.alpha_per_s * series.h_s)
+        .ln()
+        .clamp(range.lo, range.hi);
+    let sigma2 = previous.sigma_phi_arcsec * previous.sigma_phi_arcsec;
+    let ln_kappa = (previous.q_arcsec2_per_s / sigma2 * series.mean_period_s).ln();
+    let ln_kappa = if ln_kappa.is_nan() {
+        KAPPA_MIN.ln()
+    } else {
+        ln_kappa.clamp(KAPPA_MIN.ln(), KAPPA_MAX.ln())
+    };
+    let ln_a = if ln_a.is_nan() { range.lo } else { ln_a };
+    (ln_a, ln_kappa, previous.status)
+}
+
+/// The likelihood-ratio tests of b2 (4-term against b2 = 0; `None` for the
+/// three-term model) and of the exponential (against b3 = 0, Davies'
+/// bound).
+fn likelihood_ratio_tests(
+    series: &Series,
+    coarse: Option<&Series>,
+    mean: Mean,
+    best: &Best,
+    range: LnARange,
+    counter: &mut Counter,
+    warm: &mut Warm,
+) -> (Option<LikelihoodRatio>, LikelihoodRatio) {
+    let lr_b2 = match mean {
+        Mean::Four => {
+            let start = KappaStart::Shift {
+                full: best.ln_kappa,
+                coarse: best.coarse_ln_kappa,
+            };
+            let nested = fit_mean(series, coarse, Mean::Three, range, start, counter, warm);
+            let stat = (2.0 * (best.eval.log_likelihood - nested.eval.log_likelihood)).max(0.0);
+            Some(LikelihoodRatio {
+                statistic: stat,
+                p_value: chi2_sf(stat, 1.0),
+                nested_log_likelihood: nested.eval.log_likelihood,
+            })
+        }
+        _ => None,
+    };
+    let no_exp = mean.without_exponential();
+    let nested = fit_noise_only(series, coarse, no_exp, best, counter, warm);
+    let stat = (2.0 * (best.eval.log_likelihood - nested.eval.log_likelihood)).max(0.0);
+    let davies_length = davies_arc_length(
+        coarse.unwrap_or(series),
+        no_exp,
+        nested.ln_kappa,
+        range,
+        counter,
+    );
+    let lr_exponential = LikelihoodRatio {
+        statistic: stat,
+        p_value: (chi2_sf(stat, 1.0) + davies_length / std::f64::consts::PI * (-0.5 * stat).exp())
+            .min(1.0),
+        nested_log_likelihood: nested.eval.log_likelihood,
+    };
+
+    (lr_b2, lr_exponential)
+}
+
+/// σ_φ² and q (arcsec²/s) of the restricted likelihood at the ML α.
+fn restricted_noise(
+    series: &Series,
+    mean: Mean,
+    best: &Best,
+    counter: &mut Counter,
+    warm: &mut Warm,
+) -> (f64, f64) {
+    let n = series.len();
+    // It is within O(p/n) of the ML ρ̂: one parabola through ρ̂ and ρ̂e^(±0.03)
+    // (ℓ_R at ρ̂ comes with the ML evaluation), the full search only if the
+    // vertex lands farther out.
+    let mut calls = 0usize;
+    let (a_hat, lk_hat, delta) = (best.ln_a.exp(), best.ln_kappa, 0.03);
+    let f0 = best.eval.restricted_log_likelihood;
+    let mut at = |lk: f64, warm: &mut Warm| {
+        calls += 1;
+        evaluate(series, mean, a_hat, lk.exp(), false, Some(warm)).restricted_log_likelihood
+    };
+    let (fm, fp) = (at(lk_hat - delta, warm), at(lk_hat + delta, warm));
+    let curvature = fm - 2.0 * f0 + fp;
+    let step = if curvature < 0.0 {
+        0.5 * delta * (fm - fp) / curvature
+    } else {
+        f64::INFINITY
+    };
+    let ln_kappa_reml = if step.abs() <= 3.0 * delta {
+        (lk_hat + step).clamp(KAPPA_MIN.ln(), KAPPA_MAX.ln())
+    } else {
+        refine_kappa_by(
+            series, mean, a_hat, lk_hat, delta, 2e-3, &mut calls, warm, true,
+        )
+        .0
+    };
+    let reml = evaluate(
+        series,
+        mean,
+        best.ln_a.exp(),
+        ln_kappa_reml.exp(),
+        false,
+        Some(warm),
+    );
+    counter.full += calls + 1;
+    let sigma2_reml = reml.rss / (n.saturating_sub(mean.parameters())).max(1) as f64;
+    (
+        sigma2_reml,
+        ln_kappa_reml.exp() * sigma2_reml / series.mean_period_s,
+    )
 }
 
 /// The Cramér–Rao bound `(JᵀΣ⁻¹J)⁻¹` of (b1, b2, b3, α) for the four-term
@@ -1931,6 +2057,29 @@ fn fit_mean(
     counter: &mut Counter,
     warm: &mut Warm,
 ) -> Best {
+    let (ln_a, ln_kappa, status) = coarse_search(series, coarse, mean, range, counter);
+    refine_on_every_increment(
+        series,
+        coarse,
+        mean,
+        range,
+        (ln_a, ln_kappa, status),
+        kappa_start,
+        counter,
+        warm,
+    )
+}
+
+/// The best (ln a, ln κ) of a grid over ln a, ρ profiled at each point,
+/// refined by Brent between its neighbours: on the block sums, or on the
+/// series itself when short.
+fn coarse_search(
+    series: &Series,
+    coarse: Option<&Series>,
+    mean: Mean,
+    range: LnARange,
+    counter: &mut Counter,
+) -> (f64, f64, MlStatus) {
     let small = coarse.unwrap_or(series);
     let mut small_calls = 0usize;
 
@@ -2002,7 +2151,23 @@ fn fit_mean(
     }
     counter.coarse += if coarse.is_some() { small_calls } else { 0 };
     counter.full += if coarse.is_some() { 0 } else { small_calls };
+    (ln_a, ln_kappa, status)
+}
 
+/// From a start (ln a, ln κ, status), of the block sums or given: ρ by
+/// parabolas at that α, then Gauss–Newton steps in α, on every increment.
+#[allow(clippy::too_many_arguments)]
+fn refine_on_every_increment(
+    series: &Series,
+    coarse: Option<&Series>,
+    mean: Mean,
+    range: LnARange,
+    start: (f64, f64, MlStatus),
+    kappa_start: KappaStart,
+    counter: &mut Counter,
+    warm: &mut Warm,
+) -> Best {
+    let (mut ln_a, mut ln_kappa, status) = start;
     // 3. Every increment: ρ by parabolic interpolation at this α, from a
     //    start that knows the white noise (which the block sums hardly
     //    see), then Gauss–Newton in α.

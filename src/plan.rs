@@ -800,19 +800,30 @@ pub fn basis_of_run(
     a: &crate::analysis::RunAnalysis,
 ) -> std::result::Result<PlanInputs, BasisRefusal> {
     let ml = a.ml.as_ref().ok_or(BasisRefusal::NoMlEstimate)?;
+    basis_of_estimate(&a.name, ml, a.revolutions(), a.duration_s(), a.theta_deg)
+}
+
+/// The basis of a maximum-likelihood estimate of a run of `revolutions`
+/// lasting `duration_s` (what [`basis_of_run`] takes from an analysis).
+pub fn basis_of_estimate(
+    source: &str,
+    ml: &crate::uncertainty::MlEstimate,
+    revolutions: usize,
+    duration_s: f64,
+    theta_deg: f64,
+) -> std::result::Result<PlanInputs, BasisRefusal> {
     let u = ml.uncertainty.as_ref().ok_or(BasisRefusal::NoUncertainty)?;
     if !ml.verdicts.alpha_identifiable {
         return Err(BasisRefusal::AlphaNotIdentifiable);
     }
-    let duration_s = a.duration_s();
     Ok(PlanInputs {
-        source: a.name.clone(),
-        rate_deg_s: 360.0 * a.revolutions() as f64 / duration_s,
+        source: source.to_string(),
+        rate_deg_s: 360.0 * revolutions as f64 / duration_s,
         white_angle_noise_arcsec: ml.fit.sigma_phi_reml_arcsec,
         arw_deg_per_sqrt_h: ml.fit.q_reml_arcsec2_per_s.max(0.0).sqrt() / 60.0,
         alpha_per_s: ml.terms.alpha_per_s,
         dsfc2_ppm: ml.terms.dsfc2_ppm,
-        theta_deg: a.theta_deg,
+        theta_deg,
         alpha_ci95_per_s: Some(u.alpha_per_s.ci95),
         dsfc2_ci95_ppm: Some(u.dsfc2_ppm.ci95),
         run_duration_h: Some(duration_s / 3600.0),

@@ -17,10 +17,10 @@ use crate::analysis::RunAnalysis;
 use crate::error::{ErrorKind, Result};
 use crate::fit::TimeConstantRange;
 use crate::ingest::{read_run, ColumnMapping};
-use crate::ml::{HeldFit, MlFit};
+use crate::ml::{refit_ml_of_rates, HeldFit, MlFit, RefitSearch};
 use crate::pipeline::{analyze_file, analyze_run_owned};
-use crate::plan::{basis_of_run, recommendation, PlanBasis, Target};
-use crate::series::output_rate_of;
+use crate::plan::{basis_of_estimate, basis_of_run, recommendation, PlanBasis, Target};
+use crate::series::{cumulative_time_s, mean_rate_deg_h, output_rate_of, total_time_s};
 use crate::settings::Settings;
 use crate::terms::Term;
 use crate::uncertainty::{ml_estimate, Estimate, MlEstimate, Uncertainties};
@@ -92,6 +92,11 @@ impl Follower {
 pub enum UpdateKind {
     /// The full analysis of the rows so far, as `analyze` makes it.
     Full,
+    /// The maximum-likelihood fit of every row so far started at the last
+    /// fit's α and ρ ([`refit_ml_of_rates`]): its own profile intervals,
+    /// noise and time to the targets; the likelihood-ratio tests the last
+    /// full analysis's.
+    Refitted,
     /// The last full fit carried on over the rows appended since
     /// ([`crate::ml::HeldFit`]): α and the noise ratio held, b1, b2, b3,
     /// σ_φ and the standard errors from every row, the intervals carried
@@ -167,6 +172,15 @@ pub fn targets_met(
 
 /// The update of one analysed run.
 pub fn update_of(a: &RunAnalysis, targets: &[Target]) -> Option<WatchUpdate> {
+    update_with(a, targets, recommended_duration_h(a, targets))
+}
+
+/// [`update_of`] with the run's recommended duration (h) already known.
+fn update_with(
+    a: &RunAnalysis,
+    targets: &[Target],
+    recommended_h: Option<f64>,
+) -> Option<WatchUpdate> {
     let (estimator, u, alpha_identifiable) = match a.ml.as_ref() {
         Some(ml) => (
             "ml",
@@ -185,7 +199,7 @@ pub fn update_of(a: &RunAnalysis, targets: &[Target]) -> Option<WatchUpdate> {
     let eta_h = if done {
         Some(0.0)
     } else {
-        recommended_duration_h(a, targets).map(|h| (h - duration_s / 3600.0).max(0.0))
+        eta_h(recommended_h, duration_s)
     };
     Some(WatchUpdate {
         revolutions: a.revolutions(),
@@ -233,46 +247,66 @@ pub fn analyse_so_far(
     }
 }
 
-/// A full analysis is made when the run has grown by this factor since the
-/// last one: the full analyses of a run of n revolutions then cost about
-/// `FULL_LADDER/(FULL_LADDER − 1)` = 5 analyses of n, however often it is
-/// updated.
+/// A rung of the ladder: the run has grown by this factor since the last
+/// fit of every row (a full analysis or a refit). Once α is identifiable a
+/// rung is a refit started at the last fit ([`refit_ml_of_rates`]), before
+/// that a full analysis; between the rungs the last fit is carried on.
 pub const FULL_LADDER: f64 = 1.25;
 
 /// An appended update whose standard error of a targeted term is within
 /// this fraction above its target re-fits ρ over every row too
-/// ([`HeldFit::refitted`]). The carried standard errors stay within 2.5%
-/// of the full analysis's in the second half of the paper-like run and
-/// within 8.5% in its first (bench/watch_cost.rs `--check`, docs/CLI.md).
+/// ([`HeldFit::refitted`]), whenever the run has grown by
+/// [`NEAR_RHO_LADDER`] since ρ was last fitted.
 pub const NEAR_TARGET: f64 = 0.1;
 
-/// Once ρ is re-fitted near a target, an update whose standard error of a
-/// targeted term is within this fraction above its target is a full
-/// analysis, which alone says a target is met.
-pub const FULL_MARGIN: f64 = 0.01;
+/// Near a target, ρ is re-fitted when the run has grown by this factor since
+/// it was last fitted.
+pub const NEAR_RHO_LADDER: f64 = 1.02;
 
-/// An appended update whose α has moved from the full fit's by more than
-/// this many of its standard errors hands over to a full analysis: the
-/// profile intervals, carried over in the full fit's shape, and ρ, held,
-/// are then no longer those of the rows so far.
+/// Near a target, an update whose standard error of a targeted term is
+/// within this fraction above its target is a full analysis, which alone
+/// says a target is met.
+pub const FULL_MARGIN: f64 = 0.0;
+
+/// Where the last plan met no target within its range (or could not be
+/// made), a refit plans again only once the run has grown by this factor.
+pub const UNMET_PLAN_LADDER: f64 = 2.0;
+
+/// An appended update whose α has moved from the last fit's by more than
+/// this many of its standard errors is a refit (or, α not identifiable,
+/// a full analysis): the profile intervals, carried over in that fit's
+/// shape, and ρ, held, are then no longer those of the rows so far.
 pub const ALPHA_MOVE_SE: f64 = 1.0;
 
-/// The last full analysis, carried on over the rows appended since.
+/// The last fit of every row (a full analysis or a refit), carried on over
+/// the rows appended since.
 struct Carried {
     held: HeldFit,
-    full: MlFit,
+    /// The last fit of every row.
+    fit: MlFit,
+    /// Whether that fit's estimate finds α identifiable.
+    identifiable: bool,
+    /// Each term's standard error by the last fit over the carried fit's at
+    /// the same rows: the carried standard errors' level is that of the held
+    /// ρ, their change from row to row the run's, so that the standard
+    /// error a fit would find is the carried one times this.
+    calibration: BTreeMap<&'static str, f64>,
     /// Bytes of the follower's complete lines already taken.
     taken_bytes: usize,
     /// The lines before the first data row (header and comment lines),
     /// which the appended lines are read under.
     header: Vec<u8>,
-    revolutions_at_full: usize,
+    /// Revolutions at the last fit of every row, and at the last fit of ρ.
+    revolutions_at_fit: usize,
+    revolutions_at_rho_fit: usize,
+    /// Revolutions when the time to the targets was last planned.
+    revolutions_at_plan: usize,
     median_period_s: f64,
     recommended_h: Option<f64>,
     /// The settings with the full analysis's K_n.
     settings: Settings,
     /// Every row so far (the full analysis's and those appended), for
-    /// [`HeldFit::refitted`].
+    /// the refits.
     period_s: Vec<f64>,
     rate_deg_h: Vec<f64>,
 }
@@ -284,8 +318,9 @@ pub struct Watcher {
     settings: Settings,
     targets: Vec<Target>,
     carried: Option<Carried>,
-    /// Full analyses and appended updates made so far.
+    /// Full analyses, refits and appended updates made so far.
     pub full_analyses: usize,
+    pub refits: usize,
     pub appended_updates: usize,
 }
 
@@ -303,6 +338,7 @@ impl Watcher {
             targets: targets.to_vec(),
             carried: None,
             full_analyses: 0,
+            refits: 0,
             appended_updates: 0,
         }
     }
@@ -312,13 +348,16 @@ impl Watcher {
         self.carried = None;
     }
 
-    /// The update of the follower's complete lines: the last full fit
-    /// carried on where it can, else a full analysis. A run still too short
-    /// (or without rows yet) is [`WatchState::Waiting`]; any other problem
-    /// is an error.
+    /// The update of the follower's complete lines: the last fit carried on
+    /// or refitted where it can, else a full analysis. A run still too
+    /// short (or without rows yet) is [`WatchState::Waiting`]; any other
+    /// problem is an error.
     pub fn update(&mut self, follower: &Follower) -> Result<WatchState> {
         if let Some(u) = self.appended(follower.text()) {
-            self.appended_updates += 1;
+            match u.analysis {
+                UpdateKind::Refitted => self.refits += 1,
+                _ => self.appended_updates += 1,
+            }
             return Ok(WatchState::Analysed(Box::new(u)));
         }
         self.full(follower.text())
@@ -338,88 +377,227 @@ impl Watcher {
             }
             Err(e) => return Err(e),
         };
-        let Some(update) = update_of(&a, &self.targets) else {
+        let recommended_h = recommended_duration_h(&a, &self.targets);
+        let Some(update) = update_with(&a, &self.targets, recommended_h) else {
             return Ok(WatchState::Waiting(
                 "no uncertainty yet (a singular fit)".to_string(),
             ));
         };
         if !update.done {
-            self.carried = self.carry(&a, &text[..header_bytes], text.len());
+            self.carried = self.carry(
+                &a,
+                &update,
+                &text[..header_bytes],
+                text.len(),
+                recommended_h,
+            );
         }
         Ok(WatchState::Analysed(Box::new(update)))
     }
 
     /// The held fit of a full analysis's maximum-likelihood estimate.
-    fn carry(&self, a: &RunAnalysis, header: &[u8], taken_bytes: usize) -> Option<Carried> {
+    fn carry(
+        &self,
+        a: &RunAnalysis,
+        update: &WatchUpdate,
+        header: &[u8],
+        taken_bytes: usize,
+        recommended_h: Option<f64>,
+    ) -> Option<Carried> {
         let ml = a.ml.as_ref()?;
         let t0_s = a.time_s.first()? - a.period_s.first()?;
         let mut held = HeldFit::new(&ml.fit, t0_s, a.duration_s() - t0_s, a.mean_rate_deg_h)?;
         for (&p, &r) in a.period_s.iter().zip(&a.rate_deg_h) {
             held.push_fitted(p, r);
         }
-        Some(Carried {
+        let mut c = Carried {
             held,
-            full: ml.fit.clone(),
+            fit: ml.fit.clone(),
+            identifiable: update.alpha_identifiable,
+            calibration: BTreeMap::new(),
             taken_bytes,
             header: header.to_vec(),
-            revolutions_at_full: a.revolutions(),
+            revolutions_at_fit: a.revolutions(),
+            revolutions_at_rho_fit: a.revolutions(),
+            revolutions_at_plan: a.revolutions(),
             median_period_s: crate::stats::median_of_mapped(&a.period_s, |v| v),
-            recommended_h: recommended_duration_h(a, &self.targets),
+            recommended_h,
             settings: Settings {
                 kn_pulse_per_arcsec: a.kn_pulse_per_arcsec,
                 ..self.settings
             },
             period_s: a.period_s.clone(),
             rate_deg_h: a.rate_deg_h.clone(),
-        })
+        };
+        c.calibrate(&update.estimates, self.settings.theta_deg);
+        Some(c)
     }
 
-    /// The appended update, or `None` where a full analysis is due: no
-    /// carried fit, the run past the ladder's next rung, appended rows that
-    /// do not read or that the held fit refuses, or a target within reach.
+    /// The update of the appended rows, or `None` where a full analysis is
+    /// due: no carried fit, appended rows that do not read or that the held
+    /// fit refuses, a rung or a moved α before α is identifiable, a refit
+    /// that fails or finds α no longer identifiable, or a target within
+    /// [`FULL_MARGIN`].
     fn appended(&mut self, text: &[u8]) -> Option<WatchUpdate> {
         let c = self.carried.as_mut()?;
         let appended = text.get(c.taken_bytes..)?;
         let mut fragment = c.header.clone();
         fragment.extend_from_slice(appended);
         let run = read_run(&self.name, &fragment, &self.mapping).ok()?;
-        let rows = c.held.revolutions() + run.period_s.len();
-        if rows as f64 >= FULL_LADDER * c.revolutions_at_full as f64 {
-            return None;
-        }
         let (rates, _, _) = output_rate_of(&run, &c.settings).ok()?;
         c.held.push_appended(&run.period_s, &rates).ok()?;
         c.period_s.extend_from_slice(&run.period_s);
         c.rate_deg_h.extend_from_slice(&rates);
         c.taken_bytes = text.len();
-        let (mut estimates, mut identifiable) = carried_estimates(c, self.settings.theta_deg)?;
+        let theta_deg = self.settings.theta_deg;
+        let rows = c.held.revolutions();
+        let carried = if rows as f64 >= FULL_LADDER * c.revolutions_at_fit as f64 {
+            None
+        } else {
+            // A carried fit finding α identifiable where the last fit did
+            // not is refitted too.
+            carried_estimates(c, theta_deg).filter(|(_, id)| *id || !c.identifiable)
+        };
+        let Some((mut estimates, mut identifiable)) = carried else {
+            return refit(c, theta_deg, &self.targets);
+        };
         // Near a target: ρ re-fitted over every row too, and a full
         // analysis once that estimate is within FULL_MARGIN of a target.
-        let within = |estimates: &BTreeMap<&'static str, Estimate>, margin: f64| {
+        let within = |c: &Carried, estimates: &BTreeMap<&'static str, Estimate>, margin: f64| {
             self.targets.iter().any(|t| {
+                let key = t.term.key();
+                let level = c.calibration.get(key).copied().unwrap_or(1.0);
                 estimates
-                    .get(t.term.key())
-                    .is_some_and(|e| !(e.stderr > (1.0 + margin) * t.sd))
+                    .get(key)
+                    .is_some_and(|e| !(e.stderr * level > (1.0 + margin) * t.sd))
             })
         };
-        if within(&estimates, NEAR_TARGET) {
-            c.held = c.held.refitted(&c.full, &c.period_s, &c.rate_deg_h)?;
-            (estimates, identifiable) = carried_estimates(c, self.settings.theta_deg)?;
-            if within(&estimates, FULL_MARGIN) {
-                return None;
-            }
+        if within(c, &estimates, NEAR_TARGET)
+            && rows as f64 >= NEAR_RHO_LADDER * c.revolutions_at_rho_fit as f64
+        {
+            c.held = c.held.refitted(&c.fit, &c.period_s, &c.rate_deg_h)?;
+            c.revolutions_at_rho_fit = rows;
+            (estimates, identifiable) = carried_estimates(c, theta_deg)?;
+        }
+        if within(c, &estimates, FULL_MARGIN) {
+            return None;
         }
         let duration_s = c.held.duration_s();
         Some(WatchUpdate {
-            revolutions: c.held.revolutions(),
+            revolutions: rows,
             analysis: UpdateKind::Appended,
             duration_s,
             estimator: "ml",
             estimates,
             alpha_identifiable: identifiable,
-            eta_h: c.recommended_h.map(|h| (h - duration_s / 3600.0).max(0.0)),
+            eta_h: eta_h(c.recommended_h, duration_s),
             done: false,
         })
+    }
+}
+
+/// Hours left of a run recommended to last `recommended_h`, `duration_s` in.
+fn eta_h(recommended_h: Option<f64>, duration_s: f64) -> Option<f64> {
+    recommended_h.map(|h| (h - duration_s / 3600.0).max(0.0))
+}
+
+/// The refit of every row so far ([`refit_ml_of_rates`]), which then
+/// carries on: started at the carried fit where that found α identifiable,
+/// else searched over every time constant. `None` (a full analysis) when
+/// it fails, when a refit from the carried fit finds α no longer
+/// identifiable, or when it meets a target.
+fn refit(c: &mut Carried, theta_deg: f64, targets: &[Target]) -> Option<WatchUpdate> {
+    let search = if c.identifiable {
+        RefitSearch::FromPrevious
+    } else {
+        RefitSearch::Global
+    };
+    let time_s = cumulative_time_s(&c.period_s);
+    let duration_s = total_time_s(&c.period_s);
+    let mean_rate = mean_rate_deg_h(&c.rate_deg_h, &c.period_s);
+    let median_period_s = crate::stats::median_of_mapped(&c.period_s, |v| v);
+    let range = TimeConstantRange::for_run(median_period_s, duration_s);
+    let tau_range_s = (range.shortest_s, range.longest_s);
+    let fit = refit_ml_of_rates(
+        &time_s,
+        &c.period_s,
+        &c.rate_deg_h,
+        mean_rate,
+        tau_range_s,
+        &c.fit,
+        search,
+    )
+    .ok()?;
+    let revolutions = c.period_s.len();
+    let rotation_rate_arcsec_s = ARCSEC_PER_REV * revolutions as f64 / duration_s;
+    let estimate = ml_estimate(
+        fit.clone(),
+        rotation_rate_arcsec_s,
+        theta_deg,
+        median_period_s,
+        duration_s,
+        tau_range_s,
+    );
+    let estimates = estimates_of(estimate.uncertainty.as_ref()?);
+    let identifiable = estimate.verdicts.alpha_identifiable;
+    let lost = search == RefitSearch::FromPrevious && !identifiable;
+    if lost || targets_met(&estimates, identifiable, targets) {
+        return None;
+    }
+    // A plan that meets no target within its range streams its longest
+    // run: made again only once the run has doubled since.
+    let plan_due = c.recommended_h.is_some()
+        || revolutions as f64 >= UNMET_PLAN_LADDER * c.revolutions_at_plan as f64;
+    let recommended_h = if targets.is_empty() || !plan_due {
+        c.recommended_h
+    } else {
+        c.revolutions_at_plan = revolutions;
+        basis_of_estimate("", &estimate, revolutions, duration_s, theta_deg)
+            .ok()
+            .and_then(|inputs| PlanBasis::new(inputs).ok())
+            .and_then(|basis| recommendation(&basis, targets).duration_h)
+    };
+    let t0_s = time_s.first()? - c.period_s.first()?;
+    let mut held = HeldFit::new(&fit, t0_s, duration_s - t0_s, mean_rate)?;
+    for (&p, &r) in c.period_s.iter().zip(&c.rate_deg_h) {
+        held.push_fitted(p, r);
+    }
+    c.held = held;
+    c.fit = fit;
+    c.identifiable = identifiable;
+    c.revolutions_at_fit = revolutions;
+    c.revolutions_at_rho_fit = revolutions;
+    c.median_period_s = median_period_s;
+    c.recommended_h = recommended_h;
+    c.calibrate(&estimates, theta_deg);
+    Some(WatchUpdate {
+        revolutions,
+        analysis: UpdateKind::Refitted,
+        duration_s,
+        estimator: "ml",
+        estimates,
+        alpha_identifiable: identifiable,
+        eta_h: eta_h(recommended_h, duration_s),
+        done: false,
+    })
+}
+
+impl Carried {
+    /// The calibration of the carried standard errors to `estimates`, those
+    /// of the fit of the rows it holds.
+    fn calibrate(&mut self, estimates: &BTreeMap<&'static str, Estimate>, theta_deg: f64) {
+        let carried = carried_estimates(self, theta_deg).map(|(e, _)| e);
+        self.calibration = estimates
+            .iter()
+            .map(|(&key, e)| {
+                let ratio = carried
+                    .as_ref()
+                    .and_then(|c| c.get(key))
+                    .map(|c| e.stderr / c.stderr)
+                    .filter(|r| r.is_finite() && *r > 0.0);
+                (key, ratio.unwrap_or(1.0))
+            })
+            .collect();
     }
 }
 
@@ -435,9 +613,9 @@ fn carried_estimates(
 
 /// The carried fit's estimate, with the run's rotation rate, time
 /// constants and verdicts at its length so far; `None` when α has moved
-/// more than [`ALPHA_MOVE_SE`] standard errors from the full fit's.
+/// more than [`ALPHA_MOVE_SE`] standard errors from the last fit's.
 fn carried_estimate(c: &Carried, theta_deg: f64) -> Option<MlEstimate> {
-    let (fit, alpha_moved_se) = c.held.fit(&c.full)?;
+    let (fit, alpha_moved_se) = c.held.fit(&c.fit)?;
     if !(alpha_moved_se <= ALPHA_MOVE_SE) {
         return None;
     }

@@ -561,3 +561,93 @@ fn the_carried_fit_at_its_rung_is_the_full_fit() {
         assert!((fit.sigma_phi_arcsec / ml.fit.sigma_phi_arcsec - 1.0).abs() < 1e-9);
     }
 }
+
+/// A refit of a grown run from the fit of its first 80% of revolutions
+/// (`ml::refit_ml_of_rates`, no coarse search) finds the optimum the first
+/// fit of every revolution finds by its global search: α and b1–b3 within
+/// 0.002 of a standard error, the standard errors within 0.1%, and,
+/// though the first fit's profiles re-maximise ρ where the refit's hold it
+/// at ρ̂, the intervals' ends of α and b2 within 0.5% of their width
+/// (measured: 8e-4, 2e-4, 7e-4); the likelihood-ratio tests the shorter
+/// fit's.
+#[test]
+fn a_refit_from_a_shorter_fit_is_the_first_fit_of_the_grown_run() {
+    use rlg_sfc::fit::TimeConstantRange;
+    use rlg_sfc::ml::{fit_ml_of_rates, refit_ml_of_rates, MlFit, RefitSearch};
+    use rlg_sfc::series::{cumulative_time_s, mean_rate_deg_h};
+    let fit_of = |period: &[f64], rate: &[f64], previous: Option<&MlFit>| {
+        let time = cumulative_time_s(period);
+        let range = TimeConstantRange::for_run(
+            rlg_sfc::stats::median_of_mapped(period, |v| v),
+            *time.last().unwrap(),
+        );
+        let tau = (range.shortest_s, range.longest_s);
+        let mean = mean_rate_deg_h(rate, period);
+        match previous {
+            None => fit_ml_of_rates(&time, period, rate, mean, tau),
+            Some(p) => {
+                refit_ml_of_rates(&time, period, rate, mean, tau, p, RefitSearch::FromPrevious)
+            }
+        }
+        .unwrap()
+    };
+    for (seed, n) in [(31, 12_000), (32, 19_615)] {
+        let mut spec = SimulationSpec::paper_like(seed);
+        spec.revolutions = n;
+        let run = simulate(&spec).to_run("r.csv");
+        let a = rlg_sfc::pipeline::analyze_run_owned(run, &Settings::default()).unwrap();
+        let (period, rate) = (&a.period_s, &a.rate_deg_h);
+        let m = n * 4 / 5;
+        let shorter = fit_of(&period[..m], &rate[..m], None);
+        let first = fit_of(period, rate, None);
+        let refit = fit_of(period, rate, Some(&shorter));
+        assert!(refit.full_passes < first.full_passes / 2 && refit.coarse_passes == 0);
+        let (se, se_refit) = (first.stderr().unwrap(), refit.stderr().unwrap());
+        let pairs = [
+            (first.b1_arcsec_per_s, refit.b1_arcsec_per_s),
+            (first.b2_arcsec_per_s2, refit.b2_arcsec_per_s2),
+            (first.b3_arcsec, refit.b3_arcsec),
+            (first.alpha_per_s, refit.alpha_per_s),
+        ];
+        let mut worst = [0.0f64; 3];
+        for (k, (x, y)) in pairs.into_iter().enumerate() {
+            let z = (x - y).abs() / se[k];
+            worst[0] = worst[0].max(z);
+            worst[1] = worst[1].max((se_refit[k] / se[k] - 1.0).abs());
+            assert!(
+                z < 2e-3,
+                "seed {seed}: parameter {k} {z} standard errors apart"
+            );
+            let r = (se_refit[k] / se[k] - 1.0).abs();
+            assert!(
+                r < 1e-3,
+                "seed {seed}: parameter {k}'s standard error {r} apart"
+            );
+        }
+        let (ci, ci_refit) = (first.alpha_ci95_per_s, refit.alpha_ci95_per_s);
+        let width = ci.upper.unwrap() - ci.lower.unwrap();
+        for (end, end_refit) in [(ci.lower, ci_refit.lower), (ci.upper, ci_refit.upper)] {
+            let off = (end.unwrap() - end_refit.unwrap()).abs() / width;
+            worst[2] = worst[2].max(off);
+            assert!(
+                off < 5e-3,
+                "seed {seed}: α's interval end {off} of its width apart"
+            );
+        }
+        let b2 = first.linear_ci95.b2_arcsec_per_s2.unwrap();
+        let b2_refit = refit.linear_ci95.b2_arcsec_per_s2.unwrap();
+        for j in 0..2 {
+            let off = (b2[j] - b2_refit[j]).abs() / (b2[1] - b2[0]);
+            worst[2] = worst[2].max(off);
+            assert!(
+                off < 5e-3,
+                "seed {seed}: b2's interval end {off} of its width apart"
+            );
+        }
+        assert_eq!(refit.lr_exponential, shorter.lr_exponential);
+        eprintln!(
+            "seed {seed}: refit {} passes against {} + {} coarse; at most {:.1e} standard errors, standard errors {:.1e}, interval ends {:.1e} of the width apart",
+            refit.full_passes, first.full_passes, first.coarse_passes, worst[0], worst[1], worst[2]
+        );
+    }
+}

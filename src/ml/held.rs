@@ -316,6 +316,34 @@ impl HeldFit {
         Some(AtAlpha { r, rss })
     }
 
+    /// The move δ of scaled α to the profile's best within [`TAYLOR_REACH`]
+    /// (0 for a `full` fit at its search's end); `Err` with the end of the
+    /// reach where the best lies there (α has moved too far for the sums).
+    fn alpha_step(&self, full: &MlFit) -> Result<f64, f64> {
+        if full.status != MlStatus::Converged {
+            return Ok(0.0);
+        }
+        let s_max = (self.row.time_s - self.t0_s) / self.h_s;
+        let reach = TAYLOR_REACH / s_max.max(1.0);
+        let (lo, hi) = (-reach.min(self.a), reach);
+        let mut rss = |d: f64| self.at(d).map_or(f64::INFINITY, |f| f.rss);
+        let (best, _) = brent_minimize(
+            &mut rss,
+            lo,
+            hi,
+            0.0,
+            Tolerance::absolute(1e-9 * self.a.max(1.0)),
+            100,
+        );
+        if (best - hi).abs() < 1e-3 * reach {
+            Err(hi)
+        } else if (best - lo).abs() < 1e-3 * reach {
+            Err(lo)
+        } else {
+            Ok(best)
+        }
+    }
+
     /// `full` brought to the rows so far, and α's move from the full fit in
     /// units of its standard error. α by Brent on the profile at the held ρ
     /// (within [`TAYLOR_REACH`]; a fit at α's search end keeps α), b1, b2
@@ -329,27 +357,7 @@ impl HeldFit {
     pub fn fit(&self, full: &MlFit) -> Option<(MlFit, f64)> {
         let n = self.revolutions;
         let h = self.h_s;
-        let s_max = (self.row.time_s - self.t0_s) / h;
-        let reach = TAYLOR_REACH / s_max.max(1.0);
-        let delta = if full.status == MlStatus::Converged {
-            let mut rss = |d: f64| self.at(d).map_or(f64::INFINITY, |f| f.rss);
-            let (best, _) = brent_minimize(
-                &mut rss,
-                -reach.min(self.a),
-                reach,
-                0.0,
-                Tolerance::absolute(1e-9 * self.a.max(1.0)),
-                100,
-            );
-            if (best - reach).abs() < 1e-3 * reach
-                || (best + reach.min(self.a)).abs() < 1e-3 * reach
-            {
-                return None;
-            }
-            best
-        } else {
-            0.0
-        };
+        let delta = self.alpha_step(full).ok()?;
         let at = self.at(delta)?;
         let beta = solve_upper(&at.r, 3, 4);
         let sigma2_reml = at.rss / (n - Mean::Four.parameters()) as f64;

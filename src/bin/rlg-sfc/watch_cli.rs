@@ -119,7 +119,8 @@ fn update_text(u: &WatchUpdate, targets: &[Target]) -> String {
         u.estimator,
         match u.analysis {
             UpdateKind::Full => "",
-            UpdateKind::Appended => ", the last full fit carried on",
+            UpdateKind::Refitted => ", every row refitted from the last fit",
+            UpdateKind::Appended => ", the last fit carried on",
         }
     );
     for t in Term::ALL {
