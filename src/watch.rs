@@ -6,17 +6,19 @@
 //! The core holds no file: the shell (`rlg-sfc watch`) reads what was
 //! appended and hands it to a [`Follower`], which keeps the bytes up to the
 //! last complete line and holds back a partial last line until its newline
-//! arrives. A [`Watcher`] makes each update: a full analysis of the rows so
-//! far (the one `analyze` makes) on a geometric ladder of run lengths, and
-//! between the rungs the last full fit carried on over the appended rows
-//! alone ([`crate::ml::HeldFit`]), so that watching a run costs a few full
-//! analyses, not one an update. Whether the targets are met is always said
-//! by a full analysis.
+//! arrives. A [`Watcher`] makes each update from the last fit of every row
+//! so far: the first is a full analysis (the one `analyze` makes); on a
+//! geometric ladder of run lengths, and when α moves, the rows are fitted
+//! again from that fit ([`refit_ml_of_rates`]: a few passes, no coarse
+//! search once α is identifiable); between, the last fit is carried on over
+//! the appended rows alone ([`crate::ml::HeldFit`]). Watching a run thus
+//! costs a few analyses of it, not one an update. Whether the targets are
+//! met is always said by a full analysis.
 
 use crate::analysis::RunAnalysis;
 use crate::error::{ErrorKind, Result};
 use crate::fit::TimeConstantRange;
-use crate::ingest::{read_run, ColumnMapping};
+use crate::ingest::{read_run, ColumnMapping, Run, RunForm};
 use crate::ml::{refit_ml_of_rates, HeldFit, MlFit, RefitSearch};
 use crate::pipeline::{analyze_file, analyze_run_owned};
 use crate::plan::{basis_of_estimate, basis_of_run, recommendation, PlanBasis, Target};
@@ -97,10 +99,11 @@ pub enum UpdateKind {
     /// noise and time to the targets; the likelihood-ratio tests the last
     /// full analysis's.
     Refitted,
-    /// The last full fit carried on over the rows appended since
-    /// ([`crate::ml::HeldFit`]): α and the noise ratio held, b1, b2, b3,
-    /// σ_φ and the standard errors from every row, the intervals carried
-    /// over, the time to the targets the last full analysis's.
+    /// The last fit (full or refitted) carried on over the rows appended
+    /// since ([`crate::ml::HeldFit`]): the noise ratio held, α re-fitted
+    /// near the last one, b1, b2, b3, σ_φ and the standard errors from
+    /// every row, the intervals carried over, the time to the targets the
+    /// last fit's.
     Appended,
 }
 
@@ -109,7 +112,7 @@ pub enum UpdateKind {
 pub struct WatchUpdate {
     /// Revolutions analysed (after the screening).
     pub revolutions: usize,
-    /// A full analysis or the last one carried on.
+    /// A full analysis, a refit, or the last fit carried on.
     pub analysis: UpdateKind,
     /// The run's duration so far (s).
     pub duration_s: f64,
@@ -268,6 +271,10 @@ pub const NEAR_RHO_LADDER: f64 = 1.02;
 /// says a target is met.
 pub const FULL_MARGIN: f64 = 0.0;
 
+/// A carried fit that finds α identifiable where the last fit did not is
+/// refitted once the run has grown by this factor since that fit.
+pub const IDENTIFIED_RECHECK: f64 = 1.05;
+
 /// Where the last plan met no target within its range (or could not be
 /// made), a refit plans again only once the run has grown by this factor.
 pub const UNMET_PLAN_LADDER: f64 = 2.0;
@@ -293,9 +300,8 @@ struct Carried {
     calibration: BTreeMap<&'static str, f64>,
     /// Bytes of the follower's complete lines already taken.
     taken_bytes: usize,
-    /// The lines before the first data row (header and comment lines),
-    /// which the appended lines are read under.
-    header: Vec<u8>,
+    /// What the appended lines are read under.
+    lines: AppendedLines,
     /// Revolutions at the last fit of every row, and at the last fit of ρ.
     revolutions_at_fit: usize,
     revolutions_at_rho_fit: usize,
@@ -367,10 +373,10 @@ impl Watcher {
         self.carried = None;
         self.full_analyses += 1;
         let analysed = read_run(&self.name, text, &self.mapping).and_then(|run| {
-            let header_bytes = run.line.first().map_or(0, |line| line_start(text, line));
-            analyze_run_owned(run, &self.settings).map(|a| (a, header_bytes))
+            let lines = AppendedLines::of(&run, text);
+            analyze_run_owned(run, &self.settings).map(|a| (a, lines))
         });
-        let (a, header_bytes) = match analysed {
+        let (a, lines) = match analysed {
             Ok(ok) => ok,
             Err(e) if matches!(e.kind, ErrorKind::TooFew | ErrorKind::Empty) => {
                 return Ok(WatchState::Waiting(e.to_string()))
@@ -384,13 +390,7 @@ impl Watcher {
             ));
         };
         if !update.done {
-            self.carried = self.carry(
-                &a,
-                &update,
-                &text[..header_bytes],
-                text.len(),
-                recommended_h,
-            );
+            self.carried = self.carry(&a, &update, lines, text.len(), recommended_h);
         }
         Ok(WatchState::Analysed(Box::new(update)))
     }
@@ -400,7 +400,7 @@ impl Watcher {
         &self,
         a: &RunAnalysis,
         update: &WatchUpdate,
-        header: &[u8],
+        lines: AppendedLines,
         taken_bytes: usize,
         recommended_h: Option<f64>,
     ) -> Option<Carried> {
@@ -416,7 +416,7 @@ impl Watcher {
             identifiable: update.alpha_identifiable,
             calibration: BTreeMap::new(),
             taken_bytes,
-            header: header.to_vec(),
+            lines,
             revolutions_at_fit: a.revolutions(),
             revolutions_at_rho_fit: a.revolutions(),
             revolutions_at_plan: a.revolutions(),
@@ -441,9 +441,8 @@ impl Watcher {
     fn appended(&mut self, text: &[u8]) -> Option<WatchUpdate> {
         let c = self.carried.as_mut()?;
         let appended = text.get(c.taken_bytes..)?;
-        let mut fragment = c.header.clone();
-        fragment.extend_from_slice(appended);
-        let run = read_run(&self.name, &fragment, &self.mapping).ok()?;
+        let run = read_run(&self.name, &c.lines.fragment(appended), &self.mapping).ok()?;
+        c.lines.took(appended);
         let (rates, _, _) = output_rate_of(&run, &c.settings).ok()?;
         c.held.push_appended(&run.period_s, &rates).ok()?;
         c.period_s.extend_from_slice(&run.period_s);
@@ -455,8 +454,9 @@ impl Watcher {
             None
         } else {
             // A carried fit finding α identifiable where the last fit did
-            // not is refitted too.
-            carried_estimates(c, theta_deg).filter(|(_, id)| *id || !c.identifiable)
+            // not is refitted too, once the run has grown a little.
+            let recheck = rows as f64 >= IDENTIFIED_RECHECK * c.revolutions_at_fit as f64;
+            carried_estimates(c, theta_deg).filter(|(_, id)| !(*id && !c.identifiable && recheck))
         };
         let Some((mut estimates, mut identifiable)) = carried else {
             return refit(c, theta_deg, &self.targets);
@@ -541,7 +541,8 @@ fn refit(c: &mut Carried, theta_deg: f64, targets: &[Target]) -> Option<WatchUpd
     let estimates = estimates_of(estimate.uncertainty.as_ref()?);
     let identifiable = estimate.verdicts.alpha_identifiable;
     let lost = search == RefitSearch::FromPrevious && !identifiable;
-    if lost || targets_met(&estimates, identifiable, targets) {
+    let met = !targets.is_empty() && targets_met(&estimates, identifiable, targets);
+    if lost || met {
         return None;
     }
     // A plan that meets no target within its range streams its longest
@@ -630,6 +631,81 @@ fn carried_estimate(c: &Carried, theta_deg: f64) -> Option<MlEstimate> {
         duration_s,
         (range.shortest_s, range.longest_s),
     ))
+}
+
+/// The lines the appended ones are read under: the file's lines before its
+/// first data row (header and comment lines), and, for a run whose periods
+/// are the differences of its time stamps, the last data row taken, which
+/// is then the appended rows' time origin.
+struct AppendedLines {
+    header: Vec<u8>,
+    origin: Option<Vec<u8>>,
+}
+
+impl AppendedLines {
+    /// Those of `run`, read from `text`.
+    fn of(run: &Run, text: &[u8]) -> AppendedLines {
+        let first = run.line.first().map_or(0, |line| line_start(text, line));
+        let stamped = run.form == RunForm::CountTime
+            || (run.form == RunForm::TimeRate && run.file_time_s.is_some());
+        if !stamped {
+            return AppendedLines {
+                header: text[..first].to_vec(),
+                origin: None,
+            };
+        }
+        // A first row that is the time origin, not a revolution, is the
+        // last data line before the first revolution's.
+        let before = &text[..first];
+        let header = match last_data_line(before) {
+            Some(origin)
+                if run.period_s.first() != run.file_time_s.as_ref().and_then(|t| t.first()) =>
+            {
+                &before[..before.len() - origin.len()]
+            }
+            _ => before,
+        };
+        AppendedLines {
+            header: header.to_vec(),
+            origin: last_data_line(text).map(<[u8]>::to_vec),
+        }
+    }
+
+    /// The text that reads as the rows of `appended`.
+    fn fragment(&self, appended: &[u8]) -> Vec<u8> {
+        let mut fragment = self.header.clone();
+        if let Some(origin) = &self.origin {
+            fragment.extend_from_slice(origin);
+        }
+        fragment.extend_from_slice(appended);
+        fragment
+    }
+
+    /// `appended` taken: its last data row the next time origin.
+    fn took(&mut self, appended: &[u8]) {
+        if let (Some(origin), Some(last)) = (self.origin.as_mut(), last_data_line(appended)) {
+            *origin = last.to_vec();
+        }
+    }
+}
+
+/// The last line of `text` (with its newline) that is neither blank nor a
+/// `#` comment.
+fn last_data_line(text: &[u8]) -> Option<&[u8]> {
+    let mut end = text.len();
+    while end > 0 {
+        let start = text[..end - 1]
+            .iter()
+            .rposition(|&b| b == b'\n')
+            .map_or(0, |i| i + 1);
+        let line = &text[start..end];
+        let content = line.trim_ascii();
+        if !content.is_empty() && !content.starts_with(b"#") {
+            return Some(line);
+        }
+        end = start;
+    }
+    None
 }
 
 /// The byte offset where 1-based `line` starts.

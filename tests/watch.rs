@@ -651,3 +651,100 @@ fn a_refit_from_a_shorter_fit_is_the_first_fit_of_the_grown_run() {
         );
     }
 }
+
+/// A file of time stamps (each revolution's period the difference of two
+/// rows) is followed row for row: every update, full, refitted or carried,
+/// holds the revolutions and duration of the full analysis of the same
+/// rows, and where that finds α identifiable its ΔSFC1 is within 0.1
+/// standard errors of it.
+#[test]
+fn a_file_of_time_stamps_is_followed_row_for_row() {
+    // A simulated paper-like run written as time stamps and counts, its
+    // first row the time origin.
+    let mut spec = SimulationSpec::paper_like(41);
+    spec.revolutions = 12_000;
+    let sim = simulate(&spec);
+    let origin_s = 1000.0;
+    let mut text = format!(
+        "# kn = {}\ntime_s,count\n{origin_s:.7},{}\n",
+        spec.kn_pulse_per_arcsec, sim.count[0]
+    );
+    for (t, c) in sim.time_s.iter().zip(&sim.count) {
+        text.push_str(&format!("{:.7},{c}\n", origin_s + t));
+    }
+    let (kinds, compared) = follow_row_for_row(&text.into_bytes(), 600);
+    eprintln!("time stamps and counts: update kinds {kinds:?}; {compared} compared");
+    for kind in ["Appended", "Full", "Refitted"] {
+        assert!(kinds.contains(kind), "{kinds:?}");
+    }
+    assert!(compared >= 10, "{compared} compared");
+    // Time stamps and rates without a header (the first row a revolution
+    // of its own).
+    let rates = std::fs::read(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/time_rate/input.csv"),
+    )
+    .unwrap();
+    let (kinds, _) = follow_row_for_row(&rates, 1000);
+    eprintln!("time stamps and rates: update kinds {kinds:?}");
+    assert!(kinds.contains("Appended"), "{kinds:?}");
+}
+
+/// Hands `csv` to a watcher `first` rows, then 300 at a time, checks each
+/// update against the full analysis of the same rows (see
+/// [`a_file_of_time_stamps_is_followed_row_for_row`]), and returns the
+/// kinds of update made and how many were compared where α is identifiable.
+fn follow_row_for_row(csv: &[u8], first: usize) -> (std::collections::BTreeSet<String>, usize) {
+    let ends: Vec<usize> = csv
+        .iter()
+        .enumerate()
+        .filter(|(_, &b)| b == b'\n')
+        .map(|(i, _)| i + 1)
+        .collect();
+    let (mapping, settings) = (ColumnMapping::default(), Settings::default());
+    let mut watcher = Watcher::new("run.csv", &mapping, &settings, &[]);
+    let mut follower = Follower::default();
+    let (mut sent, mut kinds, mut compared) = (0, std::collections::BTreeSet::new(), 0);
+    for rows in (first..ends.len()).step_by(300) {
+        let cut = ends[rows];
+        follower.push(&csv[sent..cut]);
+        sent = cut;
+        let WatchState::Analysed(u) = watcher.update(&follower).unwrap() else {
+            panic!("analysed at {rows} rows")
+        };
+        let WatchState::Analysed(f) =
+            analyse_so_far("run.csv", &follower, &mapping, &settings, &[]).unwrap()
+        else {
+            panic!("analysed")
+        };
+        kinds.insert(format!("{:?}", u.analysis));
+        assert_eq!(
+            u.revolutions, f.revolutions,
+            "at {rows} rows ({:?})",
+            u.analysis
+        );
+        assert!(
+            (u.duration_s - f.duration_s).abs() < 1e-9 * f.duration_s,
+            "at {rows} rows ({:?}): {} s against {} s",
+            u.analysis,
+            u.duration_s,
+            f.duration_s
+        );
+        if !f.alpha_identifiable {
+            continue;
+        }
+        compared += 1;
+        let (e, full) = (
+            &u.estimates["dsfc1_ppm_per_h"],
+            &f.estimates["dsfc1_ppm_per_h"],
+        );
+        assert!(
+            (e.value - full.value).abs() <= 0.1 * full.stderr,
+            "at {rows} rows ({:?}): ΔSFC1 {} against {} ± {}",
+            u.analysis,
+            e.value,
+            full.value,
+            full.stderr
+        );
+    }
+    (kinds, compared)
+}

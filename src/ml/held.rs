@@ -4,7 +4,7 @@
 //! far is the fit of the old rows plus one O(1) step a new row: the LDLᵀ
 //! recurrence and the whitened columns go on from the last row, and a
 //! Givens QR takes the new whitened row. What `rlg-sfc watch` reports
-//! between its full analyses ([`crate::watch`]).
+//! between its fits of every row ([`crate::watch`]).
 //!
 //! α moves too: the QR holds the columns `E_k = Δ(s^k e^(−a s))`,
 //! k = 0..=[`TAYLOR_TERMS`], at the full fit's scaled α = a, so that the
