@@ -51,6 +51,15 @@ fn start(args: &[&str]) -> (Child, Receiver<String>) {
     (child, rx)
 }
 
+/// The byte offset after each newline of `csv`.
+fn line_ends(csv: &[u8]) -> Vec<usize> {
+    csv.iter()
+        .enumerate()
+        .filter(|(_, &b)| b == b'\n')
+        .map(|(i, _)| i + 1)
+        .collect()
+}
+
 fn next_json(rx: &Receiver<String>) -> Value {
     let line = rx
         .recv_timeout(Duration::from_secs(120))
@@ -94,12 +103,7 @@ fn a_file_appended_in_chunks_is_followed_to_its_target() {
     let until = format!("dsfc1_ppm_per_h={target_sd}");
 
     // Chunks of about 500 rows, each cut 7 bytes into the next row.
-    let newlines: Vec<usize> = csv
-        .iter()
-        .enumerate()
-        .filter(|(_, &b)| b == b'\n')
-        .map(|(i, _)| i)
-        .collect();
+    let newlines: Vec<usize> = line_ends(&csv).into_iter().map(|end| end - 1).collect();
     let header_lines = 3;
     let mut cuts: Vec<usize> = (header_lines + 500..newlines.len())
         .step_by(500)
@@ -442,12 +446,7 @@ struct Worst {
 /// update, checks the full updates and the stop, and measures the carried
 /// ones.
 fn watch_beside_full(csv: &[u8], seed: u64) -> Worst {
-    let ends: Vec<usize> = csv
-        .iter()
-        .enumerate()
-        .filter(|(_, &b)| b == b'\n')
-        .map(|(i, _)| i + 1)
-        .collect();
+    let ends = line_ends(csv);
     let header_lines = 3;
     let (mapping, settings) = (ColumnMapping::default(), Settings::default());
     let mut whole = Follower::default();
@@ -694,12 +693,7 @@ fn a_file_of_time_stamps_is_followed_row_for_row() {
 /// [`a_file_of_time_stamps_is_followed_row_for_row`]), and returns the
 /// kinds of update made and how many were compared where α is identifiable.
 fn follow_row_for_row(csv: &[u8], first: usize) -> (std::collections::BTreeSet<String>, usize) {
-    let ends: Vec<usize> = csv
-        .iter()
-        .enumerate()
-        .filter(|(_, &b)| b == b'\n')
-        .map(|(i, _)| i + 1)
-        .collect();
+    let ends = line_ends(csv);
     let (mapping, settings) = (ColumnMapping::default(), Settings::default());
     let mut watcher = Watcher::new("run.csv", &mapping, &settings, &[]);
     let mut follower = Follower::default();
