@@ -21,7 +21,7 @@ use crate::fit::TimeConstantRange;
 use crate::ingest::{read_run, ColumnMapping, Run, RunForm};
 use crate::ml::{refit_ml_of_rates, HeldFit, MlFit, RefitSearch};
 use crate::pipeline::{analyze_file, analyze_run_owned};
-use crate::plan::{basis_of_estimate, basis_of_run, recommendation, PlanBasis, Target};
+use crate::plan::{basis_of_estimate, basis_of_run, recommendation, PlanBasis, PlanInputs, Target};
 use crate::series::{cumulative_time_s, mean_rate_deg_h, output_rate_of, total_time_s};
 use crate::settings::Settings;
 use crate::terms::Term;
@@ -220,11 +220,16 @@ fn update_with(
 /// `None` without targets, when the run cannot predict it (α not
 /// identifiable) or when no run of up to 48 h would meet them.
 fn recommended_duration_h(a: &RunAnalysis, targets: &[Target]) -> Option<f64> {
+    planned_duration_h(basis_of_run(a).ok(), targets)
+}
+
+/// The shortest run (h) that meets `targets` by the plan from `inputs`;
+/// `None` without targets or inputs, or when no run of up to 48 h would.
+fn planned_duration_h(inputs: Option<PlanInputs>, targets: &[Target]) -> Option<f64> {
     if targets.is_empty() {
         return None;
     }
-    basis_of_run(a)
-        .ok()
+    inputs
         .and_then(|inputs| PlanBasis::new(inputs).ok())
         .and_then(|basis| recommendation(&basis, targets).duration_h)
 }
@@ -251,9 +256,10 @@ pub fn analyse_so_far(
 }
 
 /// A rung of the ladder: the run has grown by this factor since the last
-/// fit of every row (a full analysis or a refit). Once α is identifiable a
-/// rung is a refit started at the last fit ([`refit_ml_of_rates`]), before
-/// that a full analysis; between the rungs the last fit is carried on.
+/// fit of every row (a full analysis or a refit). A rung is a refit
+/// ([`refit_ml_of_rates`]): started at the last fit once α is identifiable,
+/// over every time constant before; between the rungs the last fit is
+/// carried on.
 pub const FULL_LADDER: f64 = 1.25;
 
 /// An appended update whose standard error of a targeted term is within
@@ -280,8 +286,7 @@ pub const IDENTIFIED_RECHECK: f64 = 1.05;
 pub const UNMET_PLAN_LADDER: f64 = 2.0;
 
 /// An appended update whose α has moved from the last fit's by more than
-/// this many of its standard errors is a refit (or, α not identifiable,
-/// a full analysis): the profile intervals, carried over in that fit's
+/// this many of its standard errors is a refit: the profile intervals, carried over in that fit's
 /// shape, and ρ, held, are then no longer those of the rows so far.
 pub const ALPHA_MOVE_SE: f64 = 1.0;
 
@@ -406,10 +411,14 @@ impl Watcher {
     ) -> Option<Carried> {
         let ml = a.ml.as_ref()?;
         let t0_s = a.time_s.first()? - a.period_s.first()?;
-        let mut held = HeldFit::new(&ml.fit, t0_s, a.duration_s() - t0_s, a.mean_rate_deg_h)?;
-        for (&p, &r) in a.period_s.iter().zip(&a.rate_deg_h) {
-            held.push_fitted(p, r);
-        }
+        let held = held_over(
+            &ml.fit,
+            t0_s,
+            a.duration_s(),
+            a.mean_rate_deg_h,
+            &a.period_s,
+            &a.rate_deg_h,
+        )?;
         let mut c = Carried {
             held,
             fit: ml.fit.clone(),
@@ -435,9 +444,8 @@ impl Watcher {
 
     /// The update of the appended rows, or `None` where a full analysis is
     /// due: no carried fit, appended rows that do not read or that the held
-    /// fit refuses, a rung or a moved α before α is identifiable, a refit
-    /// that fails or finds α no longer identifiable, or a target within
-    /// [`FULL_MARGIN`].
+    /// fit refuses, a refit that fails, finds α no longer identifiable or
+    /// meets a target, or a target within [`FULL_MARGIN`].
     fn appended(&mut self, text: &[u8]) -> Option<WatchUpdate> {
         let c = self.carried.as_mut()?;
         let appended = text.get(c.taken_bytes..)?;
@@ -494,6 +502,23 @@ impl Watcher {
             done: false,
         })
     }
+}
+
+/// The held fit of `fit` over the rows it was made of (the run from `t0_s`
+/// to `end_s`, its mean rate `mean_rate_deg_h`).
+fn held_over(
+    fit: &MlFit,
+    t0_s: f64,
+    end_s: f64,
+    mean_rate_deg_h: f64,
+    period_s: &[f64],
+    rate_deg_h: &[f64],
+) -> Option<HeldFit> {
+    let mut held = HeldFit::new(fit, t0_s, end_s - t0_s, mean_rate_deg_h)?;
+    for (&p, &r) in period_s.iter().zip(rate_deg_h) {
+        held.push_fitted(p, r);
+    }
+    Some(held)
 }
 
 /// Hours left of a run recommended to last `recommended_h`, `duration_s` in.
@@ -553,17 +578,18 @@ fn refit(c: &mut Carried, theta_deg: f64, targets: &[Target]) -> Option<WatchUpd
         c.recommended_h
     } else {
         c.revolutions_at_plan = revolutions;
-        basis_of_estimate("", &estimate, revolutions, duration_s, theta_deg)
-            .ok()
-            .and_then(|inputs| PlanBasis::new(inputs).ok())
-            .and_then(|basis| recommendation(&basis, targets).duration_h)
+        let inputs = basis_of_estimate("", &estimate, revolutions, duration_s, theta_deg);
+        planned_duration_h(inputs.ok(), targets)
     };
     let t0_s = time_s.first()? - c.period_s.first()?;
-    let mut held = HeldFit::new(&fit, t0_s, duration_s - t0_s, mean_rate)?;
-    for (&p, &r) in c.period_s.iter().zip(&c.rate_deg_h) {
-        held.push_fitted(p, r);
-    }
-    c.held = held;
+    c.held = held_over(
+        &fit,
+        t0_s,
+        duration_s,
+        mean_rate,
+        &c.period_s,
+        &c.rate_deg_h,
+    )?;
     c.fit = fit;
     c.identifiable = identifiable;
     c.revolutions_at_fit = revolutions;
