@@ -369,13 +369,30 @@ enum Class {
     PeriodOutlier,
 }
 
+impl Class {
+    /// Whether the row's values can be used at all (not invalid, not a row
+    /// written twice).
+    fn is_usable(self) -> bool {
+        !matches!(self, Class::Invalid | Class::Duplicate)
+    }
+}
+
+/// Where the findings go, in the order the detectors make them.
 struct Finder<'a> {
     run: &'a Run,
     rows: Vec<RowFinding>,
     findings: Vec<RunFinding>,
 }
 
-impl Finder<'_> {
+impl<'a> Finder<'a> {
+    fn new(run: &'a Run) -> Self {
+        Finder {
+            run,
+            rows: Vec::new(),
+            findings: Vec::new(),
+        }
+    }
+
     fn line(&self, k: usize) -> u64 {
         self.run.line.line(k)
     }
@@ -400,6 +417,282 @@ impl Finder<'_> {
             detail,
         });
     }
+
+    fn flagged(&self) -> usize {
+        self.rows
+            .iter()
+            .filter(|r| r.action == RowAction::Flagged)
+            .count()
+    }
+}
+
+/// The columns the screening reads, one value per row each.
+struct Columns<'a> {
+    run: &'a Run,
+    n: usize,
+    period: &'a [f64],
+    /// The pulse counts, when the rates are made from them.
+    counts: Option<&'a [f64]>,
+    /// The file's rates, when there are no counts to make them from.
+    file_rates: Option<&'a [f64]>,
+    /// The counts, or else the file's rates.
+    values: &'a [f64],
+    /// The time column, when it has a stamp for every row.
+    file_time: Option<&'a [f64]>,
+}
+
+impl<'a> Columns<'a> {
+    /// The run's columns, or why it cannot be screened.
+    fn of(run: &'a Run) -> Result<Self, String> {
+        let n = run.len();
+        let counts: Option<&[f64]> = match (run.form, &run.count, &run.rate_deg_h) {
+            (RunForm::TimeRate, _, Some(_)) => None,
+            (_, Some(c), _) => Some(c.as_slice()),
+            _ => None,
+        };
+        let file_rates = if counts.is_none() {
+            run.rate_deg_h.as_deref()
+        } else {
+            None
+        };
+        if n == 0 {
+            return Err("the run has no revolutions".to_string());
+        }
+        let values: &[f64] = match (counts, file_rates) {
+            (Some(c), _) => c,
+            (None, Some(r)) => r,
+            (None, None) => return Err("the run has neither counts nor rates".to_string()),
+        };
+        if values.len() != n {
+            return Err(format!(
+                "the run has {n} periods but {} {}; every row needs both",
+                values.len(),
+                if counts.is_some() { "counts" } else { "rates" }
+            ));
+        }
+        Ok(Columns {
+            run,
+            n,
+            period: &run.period_s,
+            counts,
+            file_rates,
+            values,
+            file_time: run.file_time_s.as_deref().filter(|t| t.len() == n),
+        })
+    }
+
+    /// What the value column holds, in words.
+    fn value_name(&self) -> &'static str {
+        if self.counts.is_some() {
+            "count"
+        } else {
+            "rate"
+        }
+    }
+}
+
+/// The rows whose values can be used (see [`Class::is_usable`]): every row,
+/// as a rule, so the list of them is only kept when some are not.
+struct UsableRows(Option<Vec<usize>>);
+
+impl UsableRows {
+    fn of(class: &[Class]) -> Self {
+        let some_not = class.iter().any(|c| !c.is_usable());
+        UsableRows(some_not.then(|| (0..class.len()).filter(|&k| class[k].is_usable()).collect()))
+    }
+
+    fn len(&self, n: usize) -> usize {
+        self.0.as_ref().map_or(n, Vec::len)
+    }
+
+    /// The row of entry `i`.
+    fn row(&self, i: usize) -> usize {
+        self.0.as_ref().map_or(i, |v| v[i])
+    }
+}
+
+/// The run's scale: its median period and count and the K_n of the rates.
+struct Scale {
+    median_period_s: f64,
+    median_count: Option<f64>,
+    basis: RateBasis,
+    /// The K_n of `basis` (NaN for file rates).
+    kn_used: f64,
+}
+
+impl Scale {
+    /// The medians of the usable rows, or the rate basis alone when there
+    /// are none to take them from.
+    fn of(
+        cols: &Columns,
+        class: &[Class],
+        usable: &UsableRows,
+        kn: Option<f64>,
+    ) -> Result<Scale, RateBasis> {
+        let (period, counts, n) = (cols.period, cols.counts, cols.n);
+        let is_usable = |k: &usize| class[*k].is_usable();
+        // Every row usable and every count positive, as a rule: medians of
+        // the columns themselves.
+        let (t_med, n_med) = match usable.0 {
+            None => (
+                median_of_mapped(period, |v| v),
+                counts.map(|c| median_of_mapped(&kept(c, |v| v > 0.0), |v| v)),
+            ),
+            Some(_) => (
+                median_of((0..n).filter(is_usable).map(|k| period[k])),
+                counts.map(|c| {
+                    median_of((0..n).filter(is_usable).map(|k| c[k]).filter(|&v| v > 0.0))
+                }),
+            ),
+        };
+        let basis = match counts {
+            None => RateBasis::FileRates,
+            Some(_) => match kn.or(cols.run.kn_from_file) {
+                Some(k) if k.is_finite() && k > 0.0 => RateBasis::Kn {
+                    kn_pulse_per_arcsec: k,
+                },
+                _ => RateBasis::EstimatedKn {
+                    kn_pulse_per_arcsec: n_med.unwrap_or(f64::NAN) / ARCSEC_PER_REV,
+                },
+            },
+        };
+        if !(t_med.is_finite() && t_med > 0.0) || n_med.is_some_and(|m| !(m.is_finite() && m > 0.0))
+        {
+            return Err(basis);
+        }
+        let kn_used = match basis {
+            RateBasis::Kn {
+                kn_pulse_per_arcsec,
+            }
+            | RateBasis::EstimatedKn {
+                kn_pulse_per_arcsec,
+            } => kn_pulse_per_arcsec,
+            RateBasis::FileRates => f64::NAN,
+        };
+        Ok(Scale {
+            median_period_s: t_med,
+            median_count: n_med,
+            basis,
+            kn_used,
+        })
+    }
+}
+
+/// What the detectors after the scale read: the columns, the scale and the
+/// options made sane.
+struct Context<'a> {
+    cols: Columns<'a>,
+    t_med: f64,
+    n_med: Option<f64>,
+    basis: RateBasis,
+    kn_used: f64,
+    options: ScreenOptions,
+    /// The spike threshold k, in robust standard deviations.
+    spike_k: f64,
+    /// How near a whole number of revolutions a ratio must be (relative).
+    tol: f64,
+    /// The medians in words, for the findings that quote them.
+    med_text: String,
+}
+
+impl<'a> std::ops::Deref for Context<'a> {
+    type Target = Columns<'a>;
+    fn deref(&self) -> &Columns<'a> {
+        &self.cols
+    }
+}
+
+impl<'a> Context<'a> {
+    fn new(cols: Columns<'a>, scale: Scale, options: &ScreenOptions) -> Self {
+        let defaults = ScreenOptions::default();
+        let spike_k =
+            if options.spike_threshold_mad.is_finite() && options.spike_threshold_mad > 0.0 {
+                options.spike_threshold_mad
+            } else {
+                defaults.spike_threshold_mad
+            };
+        let tol = if options.ratio_tolerance.is_finite() && options.ratio_tolerance > 0.0 {
+            options.ratio_tolerance.min(0.25)
+        } else {
+            defaults.ratio_tolerance
+        };
+        let t_med = scale.median_period_s;
+        let med_text = match scale.median_count {
+            Some(nm) => format!(
+                "median period {} s, median count {}",
+                format::seconds(t_med),
+                format::count(nm)
+            ),
+            None => format!("median period {} s", format::seconds(t_med)),
+        };
+        Context {
+            cols,
+            t_med,
+            n_med: scale.median_count,
+            basis: scale.basis,
+            kn_used: scale.kn_used,
+            options: *options,
+            spike_k,
+            tol,
+            med_text,
+        }
+    }
+
+    /// Rate of row `k` holding `m` revolutions (deg/h, Eq. 4 per revolution).
+    fn rate_of(&self, k: usize, m: f64) -> f64 {
+        match self.counts {
+            Some(c) => (c[k] - m * self.kn_used * ARCSEC_PER_REV) / (self.kn_used * self.period[k]),
+            None => self.values[k],
+        }
+    }
+
+    /// The one-revolution rates of `rows`, made where they are read (the
+    /// same bits each time), not stored beside the run.
+    fn rates_of<'b>(&'b self, rows: &'b RowList) -> RatesOf<impl Fn(usize) -> f64 + Sync + 'b> {
+        RatesOf {
+            len: rows.len(),
+            rate: move |j: usize| self.rate_of(rows.get(j), 1.0),
+        }
+    }
+
+    /// Whether ratio `x` is within the tolerance of `target`.
+    fn near(&self, x: f64, target: f64) -> bool {
+        (x / target - 1.0).abs() <= self.tol
+    }
+
+    /// The whole number ≥ 2 of periods that `r` is near, if any; rounded
+    /// only off the common path (in wasm `round` is a call).
+    fn multiple_of(&self, r: f64) -> Option<f64> {
+        Some(r.round()).filter(|&m| m >= 2.0 && self.near(r, m))
+    }
+
+    /// Row `k`'s value in words ("count N" or "rate R deg/h").
+    fn count_text(&self, k: usize) -> String {
+        match self.counts {
+            Some(c) => format!("count {}", format::count(c[k])),
+            None => format!("rate {} deg/h", format::sig(self.values[k], 6)),
+        }
+    }
+}
+
+/// Time missing before a row: found in the periods or in the time stamps.
+struct Gap {
+    row: usize,
+    missing_s: f64,
+    /// Where it shows, in words.
+    what: String,
+}
+
+/// What the spike test found the rates' noise to be, for the tests after it.
+struct Spikes {
+    /// The normal rows kept before the test (the rows of its rates).
+    normal: RowList,
+    /// Half the running median's window.
+    half: usize,
+    sigma: f64,
+    threshold: f64,
+    /// The threshold in words.
+    threshold_text: String,
 }
 
 /// Screens a run for defects (see the module documentation for the rules).
@@ -408,103 +701,104 @@ impl Finder<'_> {
 /// that an estimate from the counts (only the spread of the rates matters
 /// here). Never panics, whatever the run holds.
 pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Screening<'a> {
-    let n = run.len();
-    let name = run.name.as_str();
-    let mut f = Finder {
-        run,
-        rows: Vec::new(),
-        findings: Vec::new(),
+    let mut f = Finder::new(run);
+    let cols = match Columns::of(run) {
+        Ok(cols) => cols,
+        Err(detail) => return unscreenable(f, detail, RateBasis::FileRates),
     };
-    let period = &run.period_s;
-    let counts: Option<&[f64]> = match (run.form, &run.count, &run.rate_deg_h) {
-        (RunForm::TimeRate, _, Some(_)) => None,
-        (_, Some(c), _) => Some(c.as_slice()),
-        _ => None,
-    };
-    let file_rates: Option<&[f64]> = if counts.is_none() {
-        run.rate_deg_h.as_deref()
-    } else {
-        None
-    };
-    let k_thr = if options.spike_threshold_mad.is_finite() && options.spike_threshold_mad > 0.0 {
-        options.spike_threshold_mad
-    } else {
-        ScreenOptions::default().spike_threshold_mad
-    };
-    let tol = if options.ratio_tolerance.is_finite() && options.ratio_tolerance > 0.0 {
-        options.ratio_tolerance.min(0.25)
-    } else {
-        ScreenOptions::default().ratio_tolerance
-    };
-
-    let empty_summary = |basis: RateBasis| ScreenSummary {
-        rows_in: n,
-        rows_out: n,
-        split: 0,
-        merged: 0,
-        excluded: 0,
-        flagged: 0,
-        median_period_s: f64::NAN,
-        median_count: None,
-        rate_basis: basis,
-        rate_sigma_deg_h: f64::NAN,
-        spike_threshold_deg_h: f64::NAN,
-        closed_time_s: 0.0,
-    };
-    let unscreened = |f: Finder, detail: String, basis: RateBasis| {
-        let mut findings = f.findings;
-        findings.push(RunFinding {
-            kind: RunIssue::Unscreenable,
-            line: None,
-            fatal: true,
-            detail: detail.clone(),
-        });
-        Screening {
-            run: Cow::Borrowed(run),
-            notes: None,
-            source_rows: None,
-            rows: f.rows,
-            findings,
-            rejection: Some(Error::file(ErrorKind::Defects, name, detail)),
-            summary: empty_summary(basis),
+    let mut class = invalid_values(&cols, &mut f);
+    rows_written_twice(&cols, &mut class, &mut f);
+    let usable = UsableRows::of(&class);
+    let scale = match Scale::of(&cols, &class, &usable, kn) {
+        Ok(scale) => scale,
+        Err(basis) => {
+            let detail = "no row has a usable period and count; expected one row per revolution";
+            return unscreenable(f, detail.to_string(), basis);
         }
     };
-    if n == 0 {
-        return unscreened(
-            f,
-            "the run has no revolutions".to_string(),
-            RateBasis::FileRates,
-        );
+    let cx = Context::new(cols, scale, options);
+    cumulative_rate(&cx, &mut f);
+    if let Some(rejection) = turntable_rate(&cx, &usable, &mut f) {
+        let summary = ScreenSummary {
+            median_period_s: cx.t_med,
+            median_count: cx.n_med,
+            ..ScreenSummary::unscreened(cx.n, cx.basis)
+        };
+        return rejected(f, Some(rejection), summary);
     }
-    let values: &[f64] = match (counts, file_rates) {
-        (Some(c), _) => c,
-        (None, Some(r)) => r,
-        (None, None) => {
-            return unscreened(
-                f,
-                "the run has neither counts nor rates".to_string(),
-                RateBasis::FileRates,
-            )
-        }
-    };
-    if values.len() != n {
-        return unscreened(
-            f,
-            format!(
-                "the run has {n} periods but {} {}; every row needs both",
-                values.len(),
-                if counts.is_some() { "counts" } else { "rates" }
-            ),
-            RateBasis::FileRates,
-        );
+    classify_rows(&cx, &mut class);
+    let mut plan: Vec<Plan> = class
+        .iter()
+        .map(|c| {
+            if c.is_usable() {
+                Plan::Keep
+            } else {
+                Plan::Exclude
+            }
+        })
+        .collect();
+    extra_triggers(&cx, &class, &mut plan, &mut f);
+    let mut gaps = unusual_rows(&cx, &class, &mut plan, &mut f);
+    let spikes = spikes(&cx, &class, &mut plan, &mut f);
+    let rate_jump = rate_jump(&cx, &spikes, &plan);
+    missed_triggers(&cx, &class, &spikes, &mut plan, &mut f);
+    let time_restart = time_column(&cx, &class, &mut gaps, &mut f);
+    if let (Some((k, jump)), false) = (rate_jump, time_restart) {
+        rate_restart_finding(k, &jump, &mut f);
     }
-    let file_time = run.file_time_s.as_deref().filter(|t| t.len() == n);
+    gap_policy(&cx, &gaps, &mut f);
+    let cleaned = cleaned_run(&cx, &class, &plan, &gaps);
+    defect_budget(&cx, &class, &plan, &cleaned, &mut f);
+    summarise(cx, spikes, cleaned, f)
+}
 
-    // 0. Values that cannot be used at all.
-    let mut class = vec![Class::Normal; n];
-    for_each_row(0..n, |k| {
-        let t = period[k];
-        let v = values[k];
+impl ScreenSummary {
+    /// The summary of a run screened no further than its scale.
+    fn unscreened(n: usize, basis: RateBasis) -> Self {
+        ScreenSummary {
+            rows_in: n,
+            rows_out: n,
+            split: 0,
+            merged: 0,
+            excluded: 0,
+            flagged: 0,
+            median_period_s: f64::NAN,
+            median_count: None,
+            rate_basis: basis,
+            rate_sigma_deg_h: f64::NAN,
+            spike_threshold_deg_h: f64::NAN,
+            closed_time_s: 0.0,
+        }
+    }
+}
+
+/// The screening of a run rejected before its rows were planned.
+fn rejected<'a>(f: Finder<'a>, rejection: Option<Error>, summary: ScreenSummary) -> Screening<'a> {
+    Screening {
+        run: Cow::Borrowed(f.run),
+        notes: None,
+        source_rows: None,
+        rows: f.rows,
+        findings: f.findings,
+        rejection,
+        summary,
+    }
+}
+
+/// The screening of a run whose columns cannot be screened: `detail` says why.
+fn unscreenable(mut f: Finder<'_>, detail: String, basis: RateBasis) -> Screening<'_> {
+    let rejection = Error::file(ErrorKind::Defects, f.run.name.as_str(), detail.clone());
+    f.run_finding(RunIssue::Unscreenable, None, true, detail);
+    let n = f.run.len();
+    rejected(f, Some(rejection), ScreenSummary::unscreened(n, basis))
+}
+
+/// Values that cannot be used at all: excluded.
+fn invalid_values(cols: &Columns, f: &mut Finder) -> Vec<Class> {
+    let mut class = vec![Class::Normal; cols.n];
+    for_each_row(0..cols.n, |k| {
+        let t = cols.period[k];
+        let v = cols.values[k];
         if !(t.is_finite() && t > 0.0) {
             class[k] = Class::Invalid;
             f.row(
@@ -515,165 +809,123 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
             );
         } else if !v.is_finite() {
             class[k] = Class::Invalid;
-            let what = if counts.is_some() { "count" } else { "rate" };
             f.row(
                 k,
                 DefectKind::Invalid,
                 RowAction::Excluded,
-                format!("{what} {v} is not a number: excluded"),
+                format!("{} {v} is not a number: excluded", cols.value_name()),
             );
         }
     });
-    // 0b. Rows written twice (see `duplicate_rows`): dropped, reported.
-    // Only where the periods are a column of their own: periods from time
-    // stamps make a repeated row a zero period, which reading refuses.
-    let duplicates = if run.form == RunForm::CountPeriod {
-        duplicate_rows(period, values, &class)
-    } else {
-        None
+    class
+}
+
+/// Rows written twice (see `duplicate_rows`): dropped, reported. Only where
+/// the periods are a column of their own: periods from time stamps make a
+/// repeated row a zero period, which reading refuses.
+fn rows_written_twice(cols: &Columns, class: &mut [Class], f: &mut Finder) {
+    if cols.run.form != RunForm::CountPeriod {
+        return;
+    }
+    let Some(dups) = duplicate_rows(cols.period, cols.values, class) else {
+        return;
     };
-    if let Some(dups) = &duplicates {
-        let what = if counts.is_some() { "count" } else { "rate" };
-        for &k in dups {
-            class[k] = Class::Duplicate;
-            let prev = f.line(k - 1);
-            f.row(
-                k,
-                DefectKind::Duplicate,
-                RowAction::Excluded,
-                format!(
-                    "period {} s and {what} {} repeat line {prev} exactly: the row is written twice; dropped (it is not a revolution of its own)",
-                    format::seconds(period[k]),
-                    match counts {
-                        Some(_) => format::count(values[k]),
-                        None => format::sig(values[k], 9),
-                    }
-                ),
-            );
-        }
-        let (k0, d) = (dups[0], dups.len());
-        let pattern = if 2 * d + 2 >= n {
-            "every row is written twice".to_string()
-        } else {
-            format!("{d} of {n} rows repeat the row before them")
-        };
-        f.run_finding(
-            RunIssue::DuplicateRows,
-            Some(k0),
-            false,
+    let (n, period, values, what) = (cols.n, cols.period, cols.values, cols.value_name());
+    for &k in &dups {
+        class[k] = Class::Duplicate;
+        let prev = f.line(k - 1);
+        f.row(
+            k,
+            DefectKind::Duplicate,
+            RowAction::Excluded,
             format!(
-                "line {}: {pattern} (period and {what} identical to the previous row, from line {} on), far more often than chance (rows 2 apart agree on {} rows): rows written twice by the acquisition or the export; the {d} repeated rows are dropped, which would otherwise add revolutions that never happened (each doubles the weight of its neighbour and stretches the time axis, e.g. doubling 1/α for a fully doubled file); check the export",
-                f.line(k0),
-                f.line(k0),
-                lag_matches(period, values, 2)
+                "period {} s and {what} {} repeat line {prev} exactly: the row is written twice; dropped (it is not a revolution of its own)",
+                format::seconds(period[k]),
+                match cols.counts {
+                    Some(_) => format::count(values[k]),
+                    None => format::sig(values[k], 9),
+                }
             ),
         );
     }
-    // The rows with usable values: every row, as a rule, so the list of
-    // them is only kept when some are not.
-    let is_valid = |k: &usize| !matches!(class[*k], Class::Invalid | Class::Duplicate);
-    let valid: Option<Vec<usize>> = (class.contains(&Class::Invalid)
-        || class.contains(&Class::Duplicate))
-    .then(|| (0..n).filter(is_valid).collect());
-    let valid_count = valid.as_ref().map_or(n, Vec::len);
-    let valid_row = |i: usize| valid.as_ref().map_or(i, |v| v[i]);
-    // Every row valid and every count positive, as a rule: medians of the
-    // columns themselves.
-    let (t_med, n_med) = match valid {
-        None => (
-            median_of_mapped(period, |v| v),
-            counts.map(|c| median_of_mapped(&kept(c, |v| v > 0.0), |v| v)),
-        ),
-        Some(_) => (
-            median_of((0..n).filter(is_valid).map(|k| period[k])),
-            counts.map(|c| median_of((0..n).filter(is_valid).map(|k| c[k]).filter(|&v| v > 0.0))),
-        ),
+    let (k0, d) = (dups[0], dups.len());
+    let pattern = if 2 * d + 2 >= n {
+        "every row is written twice".to_string()
+    } else {
+        format!("{d} of {n} rows repeat the row before them")
     };
-    let basis = match counts {
-        None => RateBasis::FileRates,
-        Some(_) => match kn.or(run.kn_from_file) {
-            Some(k) if k.is_finite() && k > 0.0 => RateBasis::Kn {
-                kn_pulse_per_arcsec: k,
-            },
-            _ => RateBasis::EstimatedKn {
-                kn_pulse_per_arcsec: n_med.unwrap_or(f64::NAN) / ARCSEC_PER_REV,
-            },
-        },
+    f.run_finding(
+        RunIssue::DuplicateRows,
+        Some(k0),
+        false,
+        format!(
+            "line {}: {pattern} (period and {what} identical to the previous row, from line {} on), far more often than chance (rows 2 apart agree on {} rows): rows written twice by the acquisition or the export; the {d} repeated rows are dropped, which would otherwise add revolutions that never happened (each doubles the weight of its neighbour and stretches the time axis, e.g. doubling 1/α for a fully doubled file); check the export",
+            f.line(k0),
+            f.line(k0),
+            lag_matches(period, values, 2)
+        ),
+    );
+}
+
+/// A "rate" column that rises (or falls) on nearly every row, by steps that
+/// do not shrink, from about one step's worth, is an angle summed over the
+/// run, not a rate: a measured output rate scatters up and down from
+/// revolution to revolution (its noise dwarfs the drift between
+/// neighbours), and a noise-free one (a simulation) settles or ramps from
+/// far above its step. Refused.
+fn cumulative_rate(cols: &Columns, f: &mut Finder) {
+    let n = cols.n;
+    let Some(r) = cols.file_rates.filter(|r| r.len() == n && n > 20) else {
+        return;
     };
-    if !(t_med.is_finite() && t_med > 0.0) || n_med.is_some_and(|m| !(m.is_finite() && m > 0.0)) {
-        return unscreened(
-            f,
-            "no row has a usable period and count; expected one row per revolution".to_string(),
-            basis,
+    let rising = (1..n).filter(|&k| r[k] > r[k - 1]).count();
+    let falling = (1..n).filter(|&k| r[k] < r[k - 1]).count();
+    let monotone = rising.max(falling);
+    let summed = monotone * 100 >= 98 * (n - 1) && {
+        let tenth = ((n - 1) / 10).max(1);
+        let step_median = |rows: std::ops::Range<usize>| {
+            median(&mut rows.map(|k| (r[k] - r[k - 1]).abs()).collect::<Vec<f64>>())
+        };
+        let (early, late, all) = (
+            step_median(1..1 + tenth),
+            step_median(n - tenth..n),
+            step_median(1..n),
+        );
+        late > early / 3.0 && late < 3.0 * early && r[0].abs() <= 10.0 * all
+    };
+    if summed {
+        let last = n - 1;
+        f.run_finding(
+            RunIssue::CumulativeRate,
+            Some(0),
+            true,
+            format!(
+                "the rate column {} on {monotone} of {} rows (from {} at line {} to {} at line {}), like an angle summed over the run, not a rate; expected the output rate (deg/h) of each revolution, which scatters up and down from row to row: give the rate column, or the pulse counts and periods",
+                if rising >= falling { "rises" } else { "falls" },
+                n - 1,
+                format::sig(r[0], 6),
+                f.line(0),
+                format::sig(r[last], 6),
+                f.line(last)
+            ),
         );
     }
-    let kn_used = match basis {
-        RateBasis::Kn {
-            kn_pulse_per_arcsec,
-        }
-        | RateBasis::EstimatedKn {
-            kn_pulse_per_arcsec,
-        } => kn_pulse_per_arcsec,
-        RateBasis::FileRates => f64::NAN,
-    };
-    // Rate of a row holding m revolutions (deg/h, Eq. 4 per revolution).
-    let rate_of = |k: usize, m: f64| -> f64 {
-        match counts {
-            Some(c) => (c[k] - m * kn_used * ARCSEC_PER_REV) / (kn_used * period[k]),
-            None => values[k],
-        }
-    };
+}
 
-    // 0b. A "rate" column that rises (or falls) on nearly every row, by
-    // steps that do not shrink, from about one step's worth, is an angle
-    // summed over the run, not a rate: a measured output rate scatters up
-    // and down from revolution to revolution (its noise dwarfs the drift
-    // between neighbours), and a noise-free one (a simulation) settles or
-    // ramps from far above its step. Refused.
-    if let Some(r) = file_rates.filter(|r| r.len() == n && n > 20) {
-        let rising = (1..n).filter(|&k| r[k] > r[k - 1]).count();
-        let falling = (1..n).filter(|&k| r[k] < r[k - 1]).count();
-        let monotone = rising.max(falling);
-        let summed = monotone * 100 >= 98 * (n - 1) && {
-            let tenth = ((n - 1) / 10).max(1);
-            let step_median = |rows: std::ops::Range<usize>| {
-                median(&mut rows.map(|k| (r[k] - r[k - 1]).abs()).collect::<Vec<f64>>())
-            };
-            let (early, late, all) = (
-                step_median(1..1 + tenth),
-                step_median(n - tenth..n),
-                step_median(1..n),
-            );
-            late > early / 3.0 && late < 3.0 * early && r[0].abs() <= 10.0 * all
-        };
-        if summed {
-            let last = n - 1;
-            f.run_finding(
-                RunIssue::CumulativeRate,
-                Some(0),
-                true,
-                format!(
-                    "the rate column {} on {monotone} of {} rows (from {} at line {} to {} at line {}), like an angle summed over the run, not a rate; expected the output rate (deg/h) of each revolution, which scatters up and down from row to row: give the rate column, or the pulse counts and periods",
-                    if rising >= falling { "rises" } else { "falls" },
-                    n - 1,
-                    format::sig(r[0], 6),
-                    f.line(0),
-                    format::sig(r[last], 6),
-                    f.line(last)
-                ),
-            );
-        }
-    }
-
-    // 1. A turntable rate that changes mid-run: reject.
+/// The turntable rate: small steps and a fast turntable are warned of, a
+/// slow drift noted; a step beyond the tolerance rejects the run, and the
+/// error of its first such step is returned (the screening stops there).
+fn turntable_rate(cx: &Context, usable: &UsableRows, f: &mut Finder) -> Option<Error> {
+    let (n, t_med) = (cx.n, cx.t_med);
+    let valid_count = usable.len(n);
     let (steps, small_steps, drift) = if valid_count == n {
-        rate_steps(period, options.rate_change_tolerance, t_med)
+        rate_steps(cx.period, cx.options.rate_change_tolerance, t_med)
     } else {
-        let valid_periods: Vec<f64> = (0..n).filter(is_valid).map(|k| period[k]).collect();
-        rate_steps(&valid_periods, options.rate_change_tolerance, t_med)
+        let valid_periods: Vec<f64> = (0..valid_count).map(|i| cx.period[usable.row(i)]).collect();
+        rate_steps(&valid_periods, cx.options.rate_change_tolerance, t_med)
     };
     for s in &small_steps {
-        let k = valid_row(s.at);
+        let k = usable.row(s.at);
         let line = f.line(k);
         let rel = s.after_s / s.before_s - 1.0;
         let detail = format!(
@@ -682,7 +934,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
             format::seconds(s.after_s),
             rel * 100.0,
             format::sig(s.significance, 3),
-            format::sig(options.rate_change_tolerance * 100.0, 3),
+            format::sig(cx.options.rate_change_tolerance * 100.0, 3),
         );
         f.run_finding(RunIssue::RateChange, Some(k), false, detail);
     }
@@ -695,14 +947,14 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                 "the median period {} s is a turntable at {} deg/s, faster than 1000 deg/s: check the unit of the {} column (minutes or milliseconds read as seconds give such rates); the analysis goes on with the periods as read",
                 format::seconds(t_med),
                 format::sig(360.0 / t_med, 4),
-                if run.form == RunForm::CountPeriod { "period" } else { "time" }
+                if cx.run.form == RunForm::CountPeriod { "period" } else { "time" }
             ),
         );
     }
     if !steps.is_empty() {
         let mut first: Option<Error> = None;
         for s in &steps {
-            let k = valid_row(s.at);
+            let k = usable.row(s.at);
             let line = f.line(k);
             let detail = format!(
                 "line {line}: the turntable rate changes: the period is {} s ({} deg/s) before line {line} and {} s ({} deg/s) from it on, a change of {:+.3} %; the analysis assumes one turntable rate (one Ω_r, and K_n errors cancel through Ω_m only at one rate), so this run is not analysed as one: split the file at line {line} and analyse the parts separately",
@@ -713,25 +965,12 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                 (s.after_s / s.before_s - 1.0) * 100.0
             );
             f.run_finding(RunIssue::RateChange, Some(k), true, detail.clone());
-            first.get_or_insert_with(|| line_error(name, line, &detail));
+            first.get_or_insert_with(|| line_error(cx.run.name.as_str(), line, &detail));
         }
-        let rows = std::mem::take(&mut f.rows);
-        return Screening {
-            run: Cow::Borrowed(run),
-            notes: None,
-            source_rows: None,
-            rows,
-            findings: f.findings,
-            rejection: first,
-            summary: ScreenSummary {
-                median_period_s: t_med,
-                median_count: n_med,
-                ..empty_summary(basis)
-            },
-        };
+        return first;
     }
     if let Some(d) = drift {
-        let (k0, k1) = (valid_row(0), valid_row(valid_count - 1));
+        let (k0, k1) = (usable.row(0), usable.row(valid_count - 1));
         let detail = format!(
             "the turntable period drifts from {} s at the start (line {}) to {} s at the end (line {}), {:+.3} %, without a step; Ω_r is taken as one number, so small K_n errors no longer cancel exactly",
             format::seconds(d.0),
@@ -742,32 +981,33 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         );
         f.run_finding(RunIssue::RateDrift, None, false, detail);
     }
+    None
+}
 
-    // 2. Rows by their period and count ratios.
-    let near = |x: f64, target: f64| (x / target - 1.0).abs() <= tol;
-    // The whole number ≥ 2 of periods that r is near, if any; rounded only
-    // off the common path (in wasm `round` is a call).
-    let multiple_of = |r: f64| Some(r.round()).filter(|&m| m >= 2.0 && near(r, m));
-    for_each_row(0..n, |k| {
-        if matches!(class[k], Class::Invalid | Class::Duplicate) {
+/// The usable rows by their period and count ratios (the rules of the
+/// module documentation's table).
+fn classify_rows(cx: &Context, class: &mut [Class]) {
+    let (period, t_med) = (cx.period, cx.t_med);
+    for_each_row(0..cx.n, |k| {
+        if !class[k].is_usable() {
             return;
         }
         let r = period[k] / t_med;
-        class[k] = match (counts, n_med) {
+        class[k] = match (cx.counts, cx.n_med) {
             (Some(c), Some(nm)) => {
                 let cr = c[k] / nm;
                 if c[k] <= 0.0 {
                     Class::CounterReset
-                } else if near(r, 1.0) && near(cr, 1.0) {
+                } else if cx.near(r, 1.0) && cx.near(cr, 1.0) {
                     Class::Normal
-                } else if multiple_of(r).is_some_and(|m| near(cr, m)) {
+                } else if cx.multiple_of(r).is_some_and(|m| cx.near(cr, m)) {
                     Class::Multi
-                } else if near(r, 1.0) && !(0.5..=1.5).contains(&cr) {
+                } else if cx.near(r, 1.0) && !(0.5..=1.5).contains(&cr) {
                     Class::CounterReset
-                } else if near(r, 1.0) {
+                } else if cx.near(r, 1.0) {
                     // A count far off but not absurd: the spike test decides.
                     Class::Normal
-                } else if near(cr, 1.0) && r > 1.0 {
+                } else if cx.near(cr, 1.0) && r > 1.0 {
                     Class::Gap
                 } else if r < 1.0 && cr < 1.0 {
                     Class::Partial
@@ -776,9 +1016,12 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                 }
             }
             _ => {
-                if near(r, 1.0) {
+                if cx.near(r, 1.0) {
                     Class::Normal
-                } else if multiple_of(r).is_some_and(|m| m - 1.0 <= options.max_gap_revolutions) {
+                } else if cx
+                    .multiple_of(r)
+                    .is_some_and(|m| m - 1.0 <= cx.options.max_gap_revolutions)
+                {
                     Class::Multi
                 } else if r < 1.0 {
                     Class::Partial
@@ -788,219 +1031,245 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
             }
         };
     });
-    let mut plan = vec![Plan::Keep; n];
-    for_each_row(0..n, |k| {
-        if matches!(class[k], Class::Invalid | Class::Duplicate) {
-            plan[k] = Plan::Exclude;
-        }
-    });
-    let count_text = |k: usize| -> String {
-        match counts {
-            Some(c) => format!("count {}", format::count(c[k])),
-            None => format!("rate {} deg/h", format::sig(values[k], 6)),
-        }
-    };
-    let med_text = match n_med {
-        Some(nm) => format!(
-            "median period {} s, median count {}",
-            format::seconds(t_med),
-            format::count(nm)
-        ),
-        None => format!("median period {} s", format::seconds(t_med)),
-    };
+}
 
-    // Extra triggers: two consecutive partial rows that make one revolution.
-    let partial = rows_where(0..n.saturating_sub(1), |k| {
+/// Extra triggers: two consecutive partial rows that make one revolution,
+/// merged.
+fn extra_triggers(cx: &Context, class: &[Class], plan: &mut [Plan], f: &mut Finder) {
+    let (period, t_med, counts) = (cx.period, cx.t_med, cx.counts);
+    let partial = rows_where(0..cx.n.saturating_sub(1), |k| {
         class[k] == Class::Partial && class[k + 1] == Class::Partial
     });
     let mut next_free = 0;
     for k in partial {
-        if k >= next_free {
-            let r = (period[k] + period[k + 1]) / t_med;
-            let one = match (counts, n_med) {
-                (Some(c), Some(nm)) => near(r, 1.0) && near((c[k] + c[k + 1]) / nm, 1.0),
-                _ => near(r, 1.0),
-            };
-            if one {
-                plan[k] = Plan::MergeNext;
-                plan[k + 1] = Plan::Consumed;
-                let next_line = f.line(k + 1);
-                let together = match counts {
-                    Some(c) => format!(
-                        "{} s and {} pulses",
-                        format::seconds(period[k] + period[k + 1]),
-                        format::count(c[k] + c[k + 1])
-                    ),
-                    None => format!("{} s", format::seconds(period[k] + period[k + 1])),
-                };
-                f.row(
-                    k,
-                    DefectKind::ExtraTrigger,
-                    RowAction::MergedWithNext,
-                    format!(
-                        "period {} s, {} and line {next_line}: period {} s, {} are two parts of one revolution ({med_text}); together {together}: an extra trigger, merged into one row",
-                        format::seconds(period[k]), count_text(k), format::seconds(period[k + 1]), count_text(k + 1)
-                    ),
-                );
-                next_free = k + 2;
-            }
+        if k < next_free {
+            continue;
         }
+        let r = (period[k] + period[k + 1]) / t_med;
+        let one = match (counts, cx.n_med) {
+            (Some(c), Some(nm)) => cx.near(r, 1.0) && cx.near((c[k] + c[k + 1]) / nm, 1.0),
+            _ => cx.near(r, 1.0),
+        };
+        if !one {
+            continue;
+        }
+        plan[k] = Plan::MergeNext;
+        plan[k + 1] = Plan::Consumed;
+        let next_line = f.line(k + 1);
+        let together = match counts {
+            Some(c) => format!(
+                "{} s and {} pulses",
+                format::seconds(period[k] + period[k + 1]),
+                format::count(c[k] + c[k + 1])
+            ),
+            None => format!("{} s", format::seconds(period[k] + period[k + 1])),
+        };
+        f.row(
+            k,
+            DefectKind::ExtraTrigger,
+            RowAction::MergedWithNext,
+            format!(
+                "period {} s, {} and line {next_line}: period {} s, {} are two parts of one revolution ({}); together {together}: an extra trigger, merged into one row",
+                format::seconds(period[k]), cx.count_text(k), format::seconds(period[k + 1]), cx.count_text(k + 1), cx.med_text
+            ),
+        );
+        next_free = k + 2;
     }
+}
 
-    // Gaps (missing time) found so far or below: (row, missing seconds).
-    let mut gaps: Vec<(usize, f64, String)> = Vec::new();
-    let unusual = rows_where(0..n, |k| {
+/// Counter resets, partial revolutions, period outliers and gaps in the
+/// periods: excluded. Returns the gaps (the time missing before each).
+fn unusual_rows(cx: &Context, class: &[Class], plan: &mut [Plan], f: &mut Finder) -> Vec<Gap> {
+    let mut gaps = Vec::new();
+    let unusual = rows_where(0..cx.n, |k| {
         plan[k] == Plan::Keep && !matches!(class[k], Class::Normal | Class::Multi)
     });
     for k in unusual {
-        let r = period[k] / t_med;
         match class[k] {
-            Class::CounterReset => {
-                plan[k] = Plan::Exclude;
-                let c = counts.map(|c| c[k]).unwrap_or(f64::NAN);
-                let nm = n_med.unwrap_or(f64::NAN);
-                let why = if c <= 0.0 {
-                    "is not positive".to_string()
-                } else {
-                    format!(
-                        "is {}× the median {}",
-                        format::sig(c / nm, 3),
-                        format::count(nm)
-                    )
-                };
-                f.row(
-                    k,
-                    DefectKind::CounterReset,
-                    RowAction::Excluded,
-                    format!(
-                        "count {} {why} for a normal period of {} s: the pulse counter restarted or was misread; the row is excluded and the angle continues from the next row",
-                        format::count(c),
-                        format::seconds(period[k])
-                    ),
-                );
-                let line = f.line(k);
-                f.run_finding(
-                    RunIssue::CounterRestart,
-                    Some(k),
-                    false,
-                    format!(
-                        "line {line}: the pulse counter restarted or was misread (count {}, median {}); the row is excluded",
-                        format::count(c),
-                        format::count(nm)
-                    ),
-                );
-            }
+            Class::CounterReset => counter_reset(cx, k, f),
             Class::Partial => {
-                plan[k] = Plan::Exclude;
+                let detail = partial_text(cx, k);
                 f.row(
                     k,
                     DefectKind::PartialRevolution,
                     RowAction::Excluded,
-                    format!(
-                        "period {} s ({}× the median) and {} are less than one revolution ({med_text}) and the next row does not complete it: excluded",
-                        format::seconds(period[k]),
-                        format::sig(r, 3),
-                        count_text(k)
-                    ),
+                    detail,
                 );
             }
             Class::PeriodOutlier => {
-                plan[k] = Plan::Exclude;
-                f.row(
-                    k,
-                    DefectKind::PeriodOutlier,
-                    RowAction::Excluded,
-                    format!(
-                        "period {} s is {}× the median but {} does not match it ({med_text}): the period or the count is wrong; excluded",
-                        format::seconds(period[k]),
-                        format::sig(r, 3),
-                        count_text(k)
-                    ),
-                );
+                let detail = period_outlier_text(cx, k);
+                f.row(k, DefectKind::PeriodOutlier, RowAction::Excluded, detail);
             }
-            Class::Gap => {
-                plan[k] = Plan::Exclude;
-                let missing = period[k] - t_med;
-                let what = match counts {
-                    Some(_) => format!("but {} is one revolution's", count_text(k)),
-                    None => "and matches no whole number of revolutions".to_string(),
-                };
-                f.row(
-                    k,
-                    DefectKind::Gap,
-                    RowAction::Excluded,
-                    format!(
-                        "period {} s is {}× the median {} s {what}: about {} s ({} revolutions) are missing before this row; excluded",
-                        format::seconds(period[k]),
-                        format::sig(r, 3),
-                        format::seconds(t_med),
-                        format::sig(missing, 4),
-                        format::sig(missing / t_med, 3)
-                    ),
-                );
-                gaps.push((
-                    k,
-                    missing,
-                    format!("the period {} s of this row", format::seconds(period[k])),
-                ));
-            }
-            _ => {}
+            Class::Gap => gaps.push(period_gap(cx, k, f)),
+            _ => continue,
         }
+        plan[k] = Plan::Exclude;
     }
+    gaps
+}
 
-    // 3. Spikes: rate against its running median, robust σ.
-    let npos = RowList::of(n, |k| plan[k] == Plan::Keep && class[k] == Class::Normal);
-    // Their rates, made where they are read (the same bits each time), not
-    // stored beside the run.
-    let nrate = RatesOf {
-        len: npos.len(),
-        rate: |j: usize| rate_of(npos.get(j), 1.0),
+/// A count that is not positive or far from one revolution's at a normal
+/// period: a row finding and a run finding.
+fn counter_reset(cx: &Context, k: usize, f: &mut Finder) {
+    let c = cx.counts.map(|c| c[k]).unwrap_or(f64::NAN);
+    let nm = cx.n_med.unwrap_or(f64::NAN);
+    let why = if c <= 0.0 {
+        "is not positive".to_string()
+    } else {
+        format!(
+            "is {}× the median {}",
+            format::sig(c / nm, 3),
+            format::count(nm)
+        )
     };
-    let nrate = &nrate;
-    let half = (options.spike_window / 2).max(2);
-    let mut buf = Vec::with_capacity(2 * half + 1);
-    // Residuals about the running median, in the medians' own buffer; the
-    // few messages that quote a median compute it again (same bits).
-    let mut res = running_medians(nrate, half);
-    for_each_block(0..res.len(), |block| {
-        res[block.clone()]
-            .iter_mut()
-            .zip(block)
-            .for_each(|(m, j)| *m = nrate.rate(j) - *m)
-    });
-    let local = |j: usize| local_median(&npos, nrate, npos.get(j), half, &mut Vec::new());
-    let quantum = match counts {
-        Some(_) => 1.0 / (kn_used * t_med),
+    f.row(
+        k,
+        DefectKind::CounterReset,
+        RowAction::Excluded,
+        format!(
+            "count {} {why} for a normal period of {} s: the pulse counter restarted or was misread; the row is excluded and the angle continues from the next row",
+            format::count(c),
+            format::seconds(cx.period[k])
+        ),
+    );
+    let line = f.line(k);
+    f.run_finding(
+        RunIssue::CounterRestart,
+        Some(k),
+        false,
+        format!(
+            "line {line}: the pulse counter restarted or was misread (count {}, median {}); the row is excluded",
+            format::count(c),
+            format::count(nm)
+        ),
+    );
+}
+
+/// A row of less than one revolution that the next does not complete.
+fn partial_text(cx: &Context, k: usize) -> String {
+    format!(
+            "period {} s ({}× the median) and {} are less than one revolution ({}) and the next row does not complete it: excluded",
+            format::seconds(cx.period[k]),
+            format::sig(cx.period[k] / cx.t_med, 3),
+            cx.count_text(k),
+            cx.med_text
+        )
+}
+
+/// A period that does not agree with the row's count.
+fn period_outlier_text(cx: &Context, k: usize) -> String {
+    format!(
+        "period {} s is {}× the median but {} does not match it ({}): the period or the count is wrong; excluded",
+        format::seconds(cx.period[k]),
+        format::sig(cx.period[k] / cx.t_med, 3),
+        cx.count_text(k),
+        cx.med_text
+    )
+}
+
+/// A period too long for its count: time missing before the row.
+fn period_gap(cx: &Context, k: usize, f: &mut Finder) -> Gap {
+    let (period, t_med) = (cx.period, cx.t_med);
+    let r = period[k] / t_med;
+    let missing = period[k] - t_med;
+    let what = match cx.counts {
+        Some(_) => format!("but {} is one revolution's", cx.count_text(k)),
+        None => "and matches no whole number of revolutions".to_string(),
+    };
+    f.row(
+        k,
+        DefectKind::Gap,
+        RowAction::Excluded,
+        format!(
+            "period {} s is {}× the median {} s {what}: about {} s ({} revolutions) are missing before this row; excluded",
+            format::seconds(period[k]),
+            format::sig(r, 3),
+            format::seconds(t_med),
+            format::sig(missing, 4),
+            format::sig(missing / t_med, 3)
+        ),
+    );
+    Gap {
+        row: k,
+        missing_s: missing,
+        what: format!("the period {} s of this row", format::seconds(period[k])),
+    }
+}
+
+/// Spikes: the rate of each normal row against its running median, in
+/// robust standard deviations; isolated spikes and opposite pairs.
+fn spikes(cx: &Context, class: &[Class], plan: &mut [Plan], f: &mut Finder) -> Spikes {
+    let normal = RowList::of(cx.n, |k| plan[k] == Plan::Keep && class[k] == Class::Normal);
+    let half = (cx.options.spike_window / 2).max(2);
+    let quantum = match cx.counts {
+        Some(_) => 1.0 / (cx.kn_used * cx.t_med),
         None => 0.0,
     };
-    let sigma = robust_sigma(&res, quantum, nrate);
-    let threshold = k_thr * sigma;
-    let spike_action = if options.exclude_spikes {
-        (Plan::Exclude, RowAction::Excluded)
-    } else {
-        (Plan::Keep, RowAction::Flagged)
+    let (res, sigma) = {
+        let nrate = &cx.rates_of(&normal);
+        // Residuals about the running median, in the medians' own buffer;
+        // the few messages that quote a median compute it again (same bits).
+        let mut res = running_medians(nrate, half);
+        for_each_block(0..res.len(), |block| {
+            res[block.clone()]
+                .iter_mut()
+                .zip(block)
+                .for_each(|(m, j)| *m = nrate.rate(j) - *m)
+        });
+        let sigma = robust_sigma(&res, quantum, nrate);
+        (res, sigma)
     };
-    let thr_text = format!(
+    let threshold = cx.spike_k * sigma;
+    let threshold_text = format!(
         "threshold {} × {} = {} deg/h",
-        format::sig(k_thr, 3),
+        format::sig(cx.spike_k, 3),
         format::sig(sigma, 3),
         format::sig(threshold, 3)
     );
-    if threshold.is_finite() && npos.len() >= 3 {
-        let mut taken = vec![false; npos.len()];
-        for j in rows_where(0..npos.len(), |j| res[j].abs() > threshold) {
+    let spikes = Spikes {
+        normal,
+        half,
+        sigma,
+        threshold,
+        threshold_text,
+    };
+    if threshold.is_finite() && spikes.normal.len() >= 3 {
+        let test = SpikeTest {
+            cx,
+            spikes: &spikes,
+            res: &res,
+        };
+        test.mark(plan, f);
+    }
+    spikes
+}
+
+/// The spike test's rows and residuals, while it marks them.
+struct SpikeTest<'a, 'c> {
+    cx: &'a Context<'c>,
+    spikes: &'a Spikes,
+    /// Rate minus running median, per entry of `normal` (deg/h).
+    res: &'a [f64],
+}
+
+impl SpikeTest<'_, '_> {
+    fn mark(&self, plan: &mut [Plan], f: &mut Finder) {
+        let (normal, res, threshold) = (&self.spikes.normal, self.res, self.spikes.threshold);
+        let period = self.cx.period;
+        let mut taken = vec![false; normal.len()];
+        for j in rows_where(0..normal.len(), |j| res[j].abs() > threshold) {
             if taken[j] {
                 continue;
             }
-            let k = npos.get(j);
+            let k = normal.get(j);
             let e_k = res[j] * period[k];
             // An opposite excess next door that cancels at least half: a pair.
             let mut partner: Option<(usize, f64)> = None;
             for jp in [j.wrapping_sub(1), j + 1] {
-                if jp >= npos.len() || taken[jp] || npos.get(jp).abs_diff(k) != 1 {
+                if jp >= normal.len() || taken[jp] || normal.get(jp).abs_diff(k) != 1 {
                     continue;
                 }
-                let e_p = res[jp] * period[npos.get(jp)];
+                let e_p = res[jp] * period[normal.get(jp)];
                 let sum = (e_k + e_p).abs();
                 if e_p * e_k < 0.0
                     && res[jp].abs() > 0.5 * threshold
@@ -1011,129 +1280,194 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                 }
             }
             taken[j] = true;
-            let verb = if options.exclude_spikes {
-                "excluded"
-            } else {
-                "flagged and kept (spike exclusion is off)"
-            };
             match partner {
-                None => {
-                    plan[k] = spike_action.0;
-                    f.row(
-                        k,
-                        DefectKind::Spike,
-                        spike_action.1,
-                        format!(
-                            "rate {} deg/h is {} deg/h from the running median {} deg/h ({thr_text}), {}: an isolated spike ({} arcsec in the angle); {verb}{}",
-                            format::sig(nrate.rate(j), 6),
-                            format::signed(res[j]),
-                            format::sig(local(j), 6),
-                            count_text(k),
-                            format::signed(e_k),
-                            if options.exclude_spikes { ", so the angle-time curve carries no step from it" } else { "" }
-                        ),
-                    );
-                }
+                None => self.isolated(j, plan, f),
                 Some((jp, _)) => {
                     taken[jp] = true;
-                    let kp = npos.get(jp);
-                    plan[k] = spike_action.0;
-                    plan[kp] = spike_action.0;
-                    let (a, b) = if k < kp { (j, jp) } else { (jp, j) };
-                    let (ka, kb) = (npos.get(a), npos.get(b));
-                    let pair_rate = (nrate.rate(a) * period[ka] + nrate.rate(b) * period[kb])
-                        / (period[ka] + period[kb]);
-                    let (la, lb) = (f.line(ka), f.line(kb));
-                    for (x, other) in [(a, lb), (b, la)] {
-                        let kx = npos.get(x);
-                        f.row(
-                            kx,
-                            DefectKind::Spike,
-                            spike_action.1,
-                            format!(
-                                "rate {} deg/h is {} deg/h from the running median {} deg/h ({thr_text}), {}; with line {other} it forms an opposite pair ({} and {} arcsec) whose mean rate {} deg/h is normal: one bad readout of the cumulative counter at the trigger between lines {la} and {lb}; both rows {verb}, the angle after the pair is unaffected",
-                                format::sig(nrate.rate(x), 6),
-                                format::signed(res[x]),
-                                format::sig(local(x), 6),
-                                count_text(kx),
-                                format::signed(res[a] * period[ka]),
-                                format::signed(res[b] * period[kb]),
-                                format::sig(pair_rate, 6)
-                            ),
-                        );
-                    }
+                    self.pair(j, jp, plan, f);
                 }
             }
         }
     }
 
-    // 3b. Two runs pasted together: the output rate jumps back toward the
-    // rate the run started at (rows kept so far, spikes out).
-    // The normal rows kept so far (j of npos), visited in order, not stored.
-    let restart_kept = |j: usize| plan[npos.get(j)] == Plan::Keep;
-    let restart_count = (0..npos.len()).filter(|&j| restart_kept(j)).count();
-    let rate_jump = if restart_count >= 400 {
-        // Long runs are searched in blocks of `b` consecutive kept rows
-        // (their time-weighted mean rate and summed period: the same
-        // angle-time curve sampled every b rows), at most RESTART_MAX_POINTS
-        // of them, so that a million-row run costs no more than a 50 000-row
-        // one and keeps no row-length copies.
-        let b = restart_count.div_ceil(RESTART_MAX_POINTS).max(1);
-        let (mut r, mut p) = (Vec::new(), Vec::new());
-        let (mut angle, mut time, mut in_block) = (0.0, 0.0, 0);
-        for j in (0..npos.len()).filter(|&j| restart_kept(j)) {
-            angle += nrate.rate(j) * period[npos.get(j)];
-            time += period[npos.get(j)];
-            in_block += 1;
-            if in_block == b {
-                r.push(angle / time);
-                p.push(time);
-                (angle, time, in_block) = (0.0, 0.0, 0);
-            }
+    /// What a spike row becomes: excluded, or flagged and kept.
+    fn action(&self) -> (Plan, RowAction, &'static str) {
+        if self.cx.options.exclude_spikes {
+            (Plan::Exclude, RowAction::Excluded, "excluded")
+        } else {
+            (
+                Plan::Keep,
+                RowAction::Flagged,
+                "flagged and kept (spike exclusion is off)",
+            )
         }
-        if in_block > 0 {
+    }
+
+    fn local(&self, j: usize) -> f64 {
+        let normal = &self.spikes.normal;
+        let rates = self.cx.rates_of(normal);
+        local_median(
+            normal,
+            &rates,
+            normal.get(j),
+            self.spikes.half,
+            &mut Vec::new(),
+        )
+    }
+
+    fn isolated(&self, j: usize, plan: &mut [Plan], f: &mut Finder) {
+        let (cx, res) = (self.cx, self.res);
+        let (to, action, verb) = self.action();
+        let k = self.spikes.normal.get(j);
+        plan[k] = to;
+        f.row(
+            k,
+            DefectKind::Spike,
+            action,
+            format!(
+                "rate {} deg/h is {} deg/h from the running median {} deg/h ({}), {}: an isolated spike ({} arcsec in the angle); {verb}{}",
+                format::sig(cx.rate_of(k, 1.0), 6),
+                format::signed(res[j]),
+                format::sig(self.local(j), 6),
+                self.spikes.threshold_text,
+                cx.count_text(k),
+                format::signed(res[j] * cx.period[k]),
+                if cx.options.exclude_spikes { ", so the angle-time curve carries no step from it" } else { "" }
+            ),
+        );
+    }
+
+    fn pair(&self, j: usize, jp: usize, plan: &mut [Plan], f: &mut Finder) {
+        let (cx, res, normal, period) = (self.cx, self.res, &self.spikes.normal, self.cx.period);
+        let (to, action, verb) = self.action();
+        let (k, kp) = (normal.get(j), normal.get(jp));
+        plan[k] = to;
+        plan[kp] = to;
+        let (a, b) = if k < kp { (j, jp) } else { (jp, j) };
+        let (ka, kb) = (normal.get(a), normal.get(b));
+        let pair_rate = (cx.rate_of(ka, 1.0) * period[ka] + cx.rate_of(kb, 1.0) * period[kb])
+            / (period[ka] + period[kb]);
+        let (la, lb) = (f.line(ka), f.line(kb));
+        for (x, other) in [(a, lb), (b, la)] {
+            let kx = normal.get(x);
+            f.row(
+                kx,
+                DefectKind::Spike,
+                action,
+                format!(
+                    "rate {} deg/h is {} deg/h from the running median {} deg/h ({}), {}; with line {other} it forms an opposite pair ({} and {} arcsec) whose mean rate {} deg/h is normal: one bad readout of the cumulative counter at the trigger between lines {la} and {lb}; both rows {verb}, the angle after the pair is unaffected",
+                    format::sig(cx.rate_of(kx, 1.0), 6),
+                    format::signed(res[x]),
+                    format::sig(self.local(x), 6),
+                    self.spikes.threshold_text,
+                    cx.count_text(kx),
+                    format::signed(res[a] * period[ka]),
+                    format::signed(res[b] * period[kb]),
+                    format::sig(pair_rate, 6)
+                ),
+            );
+        }
+    }
+}
+
+/// Two runs pasted together: the output rate jumps back toward the rate
+/// the run started at (normal rows kept so far, spikes out). Returns the
+/// row it jumps at and the jump.
+fn rate_jump(cx: &Context, spikes: &Spikes, plan: &[Plan]) -> Option<(usize, Restart)> {
+    let normal = &spikes.normal;
+    let nrate = cx.rates_of(normal);
+    // The normal rows kept so far (j of `normal`), visited in order, not stored.
+    let kept_entry = |j: &usize| plan[normal.get(*j)] == Plan::Keep;
+    let kept_count = (0..normal.len()).filter(kept_entry).count();
+    if kept_count < 400 {
+        return None;
+    }
+    // Long runs are searched in blocks of `b` consecutive kept rows (their
+    // time-weighted mean rate and summed period: the same angle-time curve
+    // sampled every b rows), at most RESTART_MAX_POINTS of them, so that a
+    // million-row run costs no more than a 50 000-row one and keeps no
+    // row-length copies.
+    let b = kept_count.div_ceil(RESTART_MAX_POINTS).max(1);
+    let (mut r, mut p) = (Vec::new(), Vec::new());
+    let (mut angle, mut time, mut in_block) = (0.0, 0.0, 0);
+    for j in (0..normal.len()).filter(kept_entry) {
+        angle += nrate.rate(j) * cx.period[normal.get(j)];
+        time += cx.period[normal.get(j)];
+        in_block += 1;
+        if in_block == b {
             r.push(angle / time);
             p.push(time);
+            (angle, time, in_block) = (0.0, 0.0, 0);
         }
-        let quantum_arcsec = match counts {
-            Some(_) => 1.0 / kn_used,
-            None => 0.0,
-        };
-        rate_restart(&r, &p, quantum_arcsec).map(|mut x| {
-            x.at = (x.at * b).min(restart_count - 1);
-            x.window *= b;
-            let j = (0..npos.len())
-                .filter(|&j| restart_kept(j))
-                .nth(x.at)
-                .unwrap_or(0);
-            (npos.get(j), x)
-        })
-    } else {
-        None
+    }
+    if in_block > 0 {
+        r.push(angle / time);
+        p.push(time);
+    }
+    let quantum_arcsec = match cx.counts {
+        Some(_) => 1.0 / cx.kn_used,
+        None => 0.0,
     };
+    rate_restart(&r, &p, quantum_arcsec).map(|mut x| {
+        x.at = (x.at * b).min(kept_count - 1);
+        x.window *= b;
+        let j = (0..normal.len()).filter(kept_entry).nth(x.at).unwrap_or(0);
+        (normal.get(j), x)
+    })
+}
 
-    // Missed triggers: split (m = 2 and a normal rate) or exclude.
-    for k in rows_where(0..n, |k| class[k] == Class::Multi) {
+/// The warning of a rate that jumps back at row `k` (when the time stamps
+/// did not already refuse concatenated runs).
+fn rate_restart_finding(k: usize, x: &Restart, f: &mut Finder) {
+    let line = f.line(k);
+    f.run_finding(
+        RunIssue::ConcatenatedRuns,
+        Some(k),
+        false,
+        format!(
+            "line {line}: concatenated runs? the output rate jumps at about line {line} from {} deg/h to {} deg/h, back toward the {} deg/h the run started at ({} robust standard deviations of the slope change over {} rows; a continuous run stays below {}): a second run pasted after the first (its warm-up starts again) looks like this; one fit across both mixes two warm-ups and its α and ΔSFC are wrong: if the file holds two runs, split it at line {line} and analyse the parts separately",
+            format::sig(x.before, 5),
+            format::sig(x.after, 5),
+            format::sig(x.start, 5),
+            format::sig(x.z.abs(), 3),
+            x.window,
+            format::sig(RESTART_Z, 2)
+        ),
+    );
+}
+
+/// Missed triggers: split (m = 2 and a normal rate) or exclude.
+fn missed_triggers(
+    cx: &Context,
+    class: &[Class],
+    spikes: &Spikes,
+    plan: &mut [Plan],
+    f: &mut Finder,
+) {
+    let (period, t_med, counts) = (cx.period, cx.t_med, cx.counts);
+    let nrate = cx.rates_of(&spikes.normal);
+    let threshold = spikes.threshold;
+    let mut buf = Vec::with_capacity(2 * spikes.half + 1);
+    for k in rows_where(0..cx.n, |k| class[k] == Class::Multi) {
         if plan[k] != Plan::Keep {
             continue;
         }
         let m = revolutions_in(period[k], t_med);
-        let mf = m as f64;
-        let w = rate_of(k, mf);
-        let lm = local_median(&npos, nrate, k, half, &mut buf);
-        let dev = w - lm;
+        let w = cx.rate_of(k, m as f64);
+        let dev = w - local_median(&spikes.normal, &nrate, k, spikes.half, &mut buf);
         let base = format!(
-            "period {} s and {} are {}× and {}× the medians ({med_text}): a missed trigger, the row holds {m} revolutions",
+            "period {} s and {} are {}× and {}× the medians ({}): a missed trigger, the row holds {m} revolutions",
             format::seconds(period[k]),
-            count_text(k),
+            cx.count_text(k),
             format::sig(period[k] / t_med, 4),
-            match (counts, n_med) {
+            match (counts, cx.n_med) {
                 (Some(c), Some(nm)) => format::sig(c[k] / nm, 4),
                 _ => "—".to_string(),
-            }
+            },
+            cx.med_text
         );
         let rate_ok = !(dev.abs() > threshold) || !threshold.is_finite();
-        if m == 2 && rate_ok && options.split_missed_triggers {
+        if m == 2 && rate_ok && cx.options.split_missed_triggers {
             plan[k] = Plan::Split;
             let halves = match counts {
                 Some(c) => {
@@ -1144,7 +1478,7 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
                         format::count(hi)
                     )
                 }
-                None => format!("with the rate {} deg/h", format::sig(values[k], 6)),
+                None => format!("with the rate {} deg/h", format::sig(cx.values[k], 6)),
             };
             f.row(
                 k,
@@ -1159,9 +1493,10 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
             plan[k] = Plan::Exclude;
             let why = if !rate_ok {
                 format!(
-                    "but its rate per revolution {} deg/h is {} deg/h from the running median ({thr_text}): excluded",
+                    "but its rate per revolution {} deg/h is {} deg/h from the running median ({}): excluded",
                     format::sig(w, 6),
-                    format::signed(dev)
+                    format::signed(dev),
+                    spikes.threshold_text
                 )
             } else if m != 2 {
                 "; more than one missed trigger in a row: excluded".to_string()
@@ -1176,203 +1511,253 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
             );
         }
     }
+}
 
-    // 4. The time column against the periods (count + period runs).
-    let mut time_restart = false;
-    if run.form == RunForm::CountPeriod {
-        if let Some(t) = file_time {
-            // Time stamps that fall by about a period on nearly every row:
-            // the rows are in reverse order, and the periods' order with
-            // them (the fit would run the warm-up backwards). Refused.
-            let falling = rows_where(1..n, |k| {
-                let step = t[k - 1] - t[k];
-                step > 0.5 * t_med && step < 1.5 * t_med
-            });
-            let reversed = n > 10 && falling.len() * 10 > 9 * (n - 1);
-            if reversed {
-                f.run_finding(
-                    RunIssue::ReversedRows,
-                    Some(1),
-                    true,
-                    format!(
-                        "the rows are in reverse order: the time stamps fall by about one period from row to row ({} of {} rows; line {} has {} s, line {} has {} s); expected the first revolution first: sort the file by time (oldest first)",
-                        falling.len(),
-                        n - 1,
-                        f.line(0),
-                        format::sig(t[0], 9),
-                        f.line(1),
-                        format::sig(t[1], 9)
-                    ),
-                );
-            }
-            // Time stamps that start again from the first one's: a second
-            // run pasted after the first. Unambiguous: refused.
-            let t0 = t[0];
-            let restart_at = |k: usize| t[k] - t0 <= 10.0 * t_med && t[k - 1] - t0 > 20.0 * t_med;
-            // Time stamps that fall elsewhere on a tenth of the rows or more:
-            // the rows are shuffled or sorted by another column (the periods'
-            // order is lost with them). Refused, and not called concatenated
-            // runs, however many rows land near the first time stamp.
-            let unordered = rows_where(1..n, |k| t[k] < t[k - 1] - 0.5 * t_med && !restart_at(k));
-            // Only when the time stamps, put in order, step by about a
-            // period: a wrapping counter or a seconds-of-minute column falls
-            // as often, is no ordering of this run, and is noted below as a
-            // time column the periods disagree with (it is not used).
-            let shuffled = !reversed && unordered.len() >= 3 && unordered.len() * 10 >= n - 1 && {
-                let mut sorted: Vec<f64> = t.iter().copied().filter(|v| v.is_finite()).collect();
-                sorted.sort_by(f64::total_cmp);
-                let mut steps: Vec<f64> = sorted.windows(2).map(|w| w[1] - w[0]).collect();
-                (median(&mut steps) - t_med).abs() <= 0.1 * t_med
-            };
-            if shuffled {
-                let k = unordered[0];
-                f.run_finding(
-                    RunIssue::UnorderedRows,
-                    Some(k),
-                    true,
-                    format!(
-                        "line {}: the rows are not in time order: the time stamps fall on {} of {} rows (here to {} s after {} s on line {}), as when a file is shuffled or sorted by another column; expected the first revolution first and a period per row: sort the file by time (oldest first)",
-                        f.line(k),
-                        unordered.len(),
-                        n - 1,
-                        format::sig(t[k], 9),
-                        format::sig(t[k - 1], 9),
-                        f.line(k - 1)
-                    ),
-                );
-            }
-            let restarts = if shuffled {
-                Vec::new()
-            } else {
-                rows_where(1..n, |k| t[k] < t[k - 1] && restart_at(k))
-            };
-            for &k in &restarts {
-                let line = f.line(k);
-                time_restart = true;
-                f.run_finding(
-                    RunIssue::ConcatenatedRuns,
-                    Some(k),
-                    true,
-                    format!(
-                        "line {line}: concatenated runs: the time stamps start again at {} s after {} s on line {} (the first row's is {} s): a second run is pasted after the first; one fit across both would mix two warm-ups (two runs of 2000 s each gave 1/α 811 s against 2513 s for either half): split the file at line {line} and analyse the parts separately",
-                        format::sig(t[k], 6),
-                        format::sig(t[k - 1], 9),
-                        f.line(k - 1),
-                        format::sig(t0, 6)
-                    ),
-                );
-            }
-            let excess = |k: usize| (t[k] - t[k - 1]) - period[k];
-            let stamp: Vec<(usize, f64)> = rows_where(1..n, |k| {
-                t[k].is_finite()
-                    && t[k - 1].is_finite()
-                    && period[k].is_finite()
-                    && class[k] != Class::Duplicate
-                    && restarts.binary_search(&k).is_err()
-                    && excess(k).abs() > 0.5 * t_med
-            })
-            .into_iter()
-            .map(|k| (k, excess(k)))
-            .collect();
-            let many = stamp.len() > 10.max(n / 100);
-            if many {
-                let (k0, e0) = stamp[0];
-                let detail = format!(
-                    "the time column disagrees with the periods on {} rows (first at line {}: the time stamps step by {} s where the period is {} s); it is not used (the time axis comes from the periods)",
-                    stamp.len(),
-                    f.line(k0),
-                    format::sig(e0 + period[k0], 6),
-                    format::seconds(period[k0])
-                );
-                f.run_finding(RunIssue::TimeColumn, Some(k0), false, detail);
-            } else {
-                for (k, excess) in stamp {
-                    let prev_line = f.line(k - 1);
-                    if excess > 0.0 {
-                        f.row(
-                            k,
-                            DefectKind::Gap,
-                            RowAction::Flagged,
-                            format!(
-                                "the time stamps jump from {} s (line {prev_line}) to {} s, {} s more than this row's period {} s: about {} revolutions are missing before it (or the clock jumped)",
-                                format::sig(t[k - 1], 9),
-                                format::sig(t[k], 9),
-                                format::sig(excess, 4),
-                                format::seconds(period[k]),
-                                format::sig(excess / t_med, 3)
-                            ),
-                        );
-                        gaps.push((
-                            k,
-                            excess,
-                            format!(
-                                "the time stamps jump from {} s to {} s",
-                                format::sig(t[k - 1], 9),
-                                format::sig(t[k], 9)
-                            ),
-                        ));
-                    } else {
-                        f.row(
-                            k,
-                            DefectKind::TimeStamp,
-                            RowAction::Flagged,
-                            format!(
-                                "the time stamp {} s is {} s after the one on line {prev_line} ({} s) but the period is {} s: the time column is wrong here; it is not used (the time axis comes from the periods)",
-                                format::sig(t[k], 9),
-                                format::sig(t[k] - t[k - 1], 6),
-                                format::sig(t[k - 1], 9),
-                                format::seconds(period[k])
-                            ),
-                        );
-                    }
-                }
-            }
-        }
+/// The time column against the periods (count + period runs): rows in
+/// reverse or no time order, time stamps that start again, and stamps that
+/// step by more or less than the period. Returns whether the stamps start
+/// again (concatenated runs, refused).
+fn time_column(cx: &Context, class: &[Class], gaps: &mut Vec<Gap>, f: &mut Finder) -> bool {
+    let (Some(t), RunForm::CountPeriod) = (cx.file_time, cx.run.form) else {
+        return false;
+    };
+    let reversed = reversed_rows(cx, t, f);
+    let shuffled = !reversed && unordered_rows(cx, t, f);
+    let restarts = if shuffled {
+        Vec::new()
+    } else {
+        time_restarts(cx, t, f)
+    };
+    stamp_steps(cx, t, class, &restarts, gaps, f);
+    !restarts.is_empty()
+}
+
+/// Time stamps that fall by about a period on nearly every row: the rows
+/// are in reverse order, and the periods' order with them (the fit would
+/// run the warm-up backwards). Refused.
+fn reversed_rows(cx: &Context, t: &[f64], f: &mut Finder) -> bool {
+    let (n, t_med) = (cx.n, cx.t_med);
+    let falling = rows_where(1..n, |k| {
+        let step = t[k - 1] - t[k];
+        step > 0.5 * t_med && step < 1.5 * t_med
+    });
+    let reversed = n > 10 && falling.len() * 10 > 9 * (n - 1);
+    if reversed {
+        f.run_finding(
+            RunIssue::ReversedRows,
+            Some(1),
+            true,
+            format!(
+                "the rows are in reverse order: the time stamps fall by about one period from row to row ({} of {} rows; line {} has {} s, line {} has {} s); expected the first revolution first: sort the file by time (oldest first)",
+                falling.len(),
+                n - 1,
+                f.line(0),
+                format::sig(t[0], 9),
+                f.line(1),
+                format::sig(t[1], 9)
+            ),
+        );
     }
-    if let (Some((k, x)), false) = (rate_jump, time_restart) {
+    reversed
+}
+
+/// Whether the time stamp of row `k` starts again from the first one's
+/// (after having left it).
+fn restarts_at(t: &[f64], t_med: f64, k: usize) -> bool {
+    t[k] - t[0] <= 10.0 * t_med && t[k - 1] - t[0] > 20.0 * t_med
+}
+
+/// Time stamps that fall elsewhere on a tenth of the rows or more: the rows
+/// are shuffled or sorted by another column (the periods' order is lost
+/// with them). Refused, and not called concatenated runs, however many rows
+/// land near the first time stamp. Only when the time stamps, put in order,
+/// step by about a period: a wrapping counter or a seconds-of-minute column
+/// falls as often, is no ordering of this run, and is noted as a time
+/// column the periods disagree with (it is not used).
+fn unordered_rows(cx: &Context, t: &[f64], f: &mut Finder) -> bool {
+    let (n, t_med) = (cx.n, cx.t_med);
+    let unordered = rows_where(1..n, |k| {
+        t[k] < t[k - 1] - 0.5 * t_med && !restarts_at(t, t_med, k)
+    });
+    let shuffled = unordered.len() >= 3 && unordered.len() * 10 >= n - 1 && {
+        let mut sorted: Vec<f64> = t.iter().copied().filter(|v| v.is_finite()).collect();
+        sorted.sort_by(f64::total_cmp);
+        let mut steps: Vec<f64> = sorted.windows(2).map(|w| w[1] - w[0]).collect();
+        (median(&mut steps) - t_med).abs() <= 0.1 * t_med
+    };
+    if shuffled {
+        let k = unordered[0];
+        f.run_finding(
+            RunIssue::UnorderedRows,
+            Some(k),
+            true,
+            format!(
+                "line {}: the rows are not in time order: the time stamps fall on {} of {} rows (here to {} s after {} s on line {}), as when a file is shuffled or sorted by another column; expected the first revolution first and a period per row: sort the file by time (oldest first)",
+                f.line(k),
+                unordered.len(),
+                n - 1,
+                format::sig(t[k], 9),
+                format::sig(t[k - 1], 9),
+                f.line(k - 1)
+            ),
+        );
+    }
+    shuffled
+}
+
+/// Time stamps that start again from the first one's: a second run pasted
+/// after the first. Unambiguous: refused. Returns the rows they restart at.
+fn time_restarts(cx: &Context, t: &[f64], f: &mut Finder) -> Vec<usize> {
+    let restarts = rows_where(1..cx.n, |k| t[k] < t[k - 1] && restarts_at(t, cx.t_med, k));
+    for &k in &restarts {
         let line = f.line(k);
         f.run_finding(
             RunIssue::ConcatenatedRuns,
             Some(k),
-            false,
+            true,
             format!(
-                "line {line}: concatenated runs? the output rate jumps at about line {line} from {} deg/h to {} deg/h, back toward the {} deg/h the run started at ({} robust standard deviations of the slope change over {} rows; a continuous run stays below {}): a second run pasted after the first (its warm-up starts again) looks like this; one fit across both mixes two warm-ups and its α and ΔSFC are wrong: if the file holds two runs, split it at line {line} and analyse the parts separately",
-                format::sig(x.before, 5),
-                format::sig(x.after, 5),
-                format::sig(x.start, 5),
-                format::sig(x.z.abs(), 3),
-                x.window,
-                format::sig(RESTART_Z, 2)
+                "line {line}: concatenated runs: the time stamps start again at {} s after {} s on line {} (the first row's is {} s): a second run is pasted after the first; one fit across both would mix two warm-ups (two runs of 2000 s each gave 1/α 811 s against 2513 s for either half): split the file at line {line} and analyse the parts separately",
+                format::sig(t[k], 6),
+                format::sig(t[k - 1], 9),
+                f.line(k - 1),
+                format::sig(t[0], 6)
             ),
         );
     }
-    // Gap policy: close and report short gaps, reject long ones.
-    let max_gap = options.max_gap_revolutions.max(0.0);
-    for (k, missing, what) in &gaps {
-        let revs = missing / t_med;
+    restarts
+}
+
+/// Time stamps that step by more than the period (a gap, flagged) or less
+/// (a wrong stamp, flagged); on many rows, one finding that the time column
+/// is not used.
+fn stamp_steps(
+    cx: &Context,
+    t: &[f64],
+    class: &[Class],
+    restarts: &[usize],
+    gaps: &mut Vec<Gap>,
+    f: &mut Finder,
+) {
+    let (n, period, t_med) = (cx.n, cx.period, cx.t_med);
+    let excess = |k: usize| (t[k] - t[k - 1]) - period[k];
+    let stamp: Vec<(usize, f64)> = rows_where(1..n, |k| {
+        t[k].is_finite()
+            && t[k - 1].is_finite()
+            && period[k].is_finite()
+            && class[k] != Class::Duplicate
+            && restarts.binary_search(&k).is_err()
+            && excess(k).abs() > 0.5 * t_med
+    })
+    .into_iter()
+    .map(|k| (k, excess(k)))
+    .collect();
+    if stamp.len() > 10.max(n / 100) {
+        let (k0, e0) = stamp[0];
+        let detail = format!(
+            "the time column disagrees with the periods on {} rows (first at line {}: the time stamps step by {} s where the period is {} s); it is not used (the time axis comes from the periods)",
+            stamp.len(),
+            f.line(k0),
+            format::sig(e0 + period[k0], 6),
+            format::seconds(period[k0])
+        );
+        f.run_finding(RunIssue::TimeColumn, Some(k0), false, detail);
+        return;
+    }
+    for (k, excess) in stamp {
+        let prev_line = f.line(k - 1);
+        if excess > 0.0 {
+            f.row(
+                k,
+                DefectKind::Gap,
+                RowAction::Flagged,
+                format!(
+                    "the time stamps jump from {} s (line {prev_line}) to {} s, {} s more than this row's period {} s: about {} revolutions are missing before it (or the clock jumped)",
+                    format::sig(t[k - 1], 9),
+                    format::sig(t[k], 9),
+                    format::sig(excess, 4),
+                    format::seconds(period[k]),
+                    format::sig(excess / t_med, 3)
+                ),
+            );
+            gaps.push(Gap {
+                row: k,
+                missing_s: excess,
+                what: format!(
+                    "the time stamps jump from {} s to {} s",
+                    format::sig(t[k - 1], 9),
+                    format::sig(t[k], 9)
+                ),
+            });
+        } else {
+            f.row(
+                k,
+                DefectKind::TimeStamp,
+                RowAction::Flagged,
+                format!(
+                    "the time stamp {} s is {} s after the one on line {prev_line} ({} s) but the period is {} s: the time column is wrong here; it is not used (the time axis comes from the periods)",
+                    format::sig(t[k], 9),
+                    format::sig(t[k] - t[k - 1], 6),
+                    format::sig(t[k - 1], 9),
+                    format::seconds(period[k])
+                ),
+            );
+        }
+    }
+}
+
+/// Gap policy: close and report short gaps, reject long ones.
+fn gap_policy(cx: &Context, gaps: &[Gap], f: &mut Finder) {
+    let max_gap = cx.options.max_gap_revolutions.max(0.0);
+    for gap in gaps {
+        let (k, missing, what) = (gap.row, gap.missing_s, &gap.what);
+        let revs = missing / cx.t_med;
         let fatal = !(revs <= max_gap);
-        let line = f.line(*k);
+        let line = f.line(k);
         let detail = if fatal {
             format!(
                 "line {line}: {what}: {} s (about {} revolutions) are missing from the run, more than the {} revolutions that can be closed; the fit needs a continuous time axis and closing the gap would shift every later revolution by {} s: split the file at line {line} and analyse the parts separately",
-                format::sig(*missing, 4),
+                format::sig(missing, 4),
                 format::sig(revs, 3),
                 format::sig(max_gap, 3),
-                format::sig(*missing, 4)
+                format::sig(missing, 4)
             )
         } else {
             format!(
                 "line {line}: {what}: {} s (about {} revolutions) are missing; the time axis closes the gap, so later revolutions are {} s earlier than in the file",
-                format::sig(*missing, 4),
+                format::sig(missing, 4),
                 format::sig(revs, 3),
-                format::sig(*missing, 4)
+                format::sig(missing, 4)
             )
         };
-        f.run_finding(RunIssue::TimeGap, Some(*k), fatal, detail);
+        f.run_finding(RunIssue::TimeGap, Some(k), fatal, detail);
     }
+}
 
-    // 5. The cleaned run: the input itself when every row is kept as it is
-    // (the usual case; no copy of a long run), else built row by row.
+/// The cleaned run and what cleaning did.
+struct Cleaned {
+    /// Whether every row is kept as it is: the input is then the cleaned
+    /// run, and `run` holds its notes but no rows.
+    unchanged: bool,
+    run: Run,
+    /// For each row of `run`, its row of the input.
+    source_row: Vec<usize>,
+    split: usize,
+    merged: usize,
+    excluded: usize,
+    /// Rows excluded as written twice (not defects of the measurement).
+    dropped_duplicates: usize,
+    /// Time the time axis loses to excluded rows and closed gaps (s).
+    closed_s: f64,
+}
+
+/// The cleaned run: the input itself when every row is kept as it is
+/// (the usual case; no copy of a long run), else built row by row.
+fn cleaned_run(cx: &Context, class: &[Class], plan: &[Plan], gaps: &[Gap]) -> Cleaned {
+    let (run, n, counts) = (cx.run, cx.n, cx.counts);
+    let temperature_in = run
+        .temperature
+        .as_ref()
+        .filter(|t| t.values_c.iter().all(|v| v.len() == n));
     let unchanged = plan.iter().all(|p| *p == Plan::Keep)
         && run.line.len() == n
         && run.count.is_some() == counts.is_some()
@@ -1382,58 +1767,101 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
             .temperature
             .as_ref()
             .is_none_or(|t| t.values_c.iter().all(|v| v.len() == n));
-    let rows_cap = if unchanged { 0 } else { n + 8 };
-    // A row's temperatures: as read, or for a merged row the period-weighted
-    // mean of the two (as its rate).
-    let temperature_in = run
-        .temperature
-        .as_ref()
-        .filter(|t| t.values_c.iter().all(|v| v.len() == n));
-    let mut out = Run {
-        name: run.name.clone(),
-        form: run.form,
-        period_s: Vec::with_capacity(rows_cap),
-        count: counts.map(|_| Vec::with_capacity(rows_cap)),
-        rate_deg_h: match (counts, &run.rate_deg_h) {
-            (None, Some(_)) => Some(Vec::with_capacity(rows_cap)),
-            _ => None,
-        },
-        file_time_s: file_time.map(|_| Vec::with_capacity(rows_cap)),
-        line: RowLines::new(),
-        kn_from_file: run.kn_from_file,
-        latitude_from_file: run.latitude_from_file,
-        counts_negated: run.counts_negated,
-        comment_errors: run.comment_errors.clone(),
-        temperature: temperature_in.map(|t| Temperatures {
-            columns: t.columns.clone(),
-            values_c: t
-                .values_c
-                .iter()
-                .map(|_| Vec::with_capacity(rows_cap))
-                .collect(),
-        }),
-        notes: run.notes.clone(),
-    };
-    let push_temperature = |out: &mut Run, k: usize, merged: bool| {
-        if let (Some(to), Some(from)) = (out.temperature.as_mut(), temperature_in) {
-            for (o, v) in to.values_c.iter_mut().zip(&from.values_c) {
-                o.push(if merged {
-                    (v[k] * period[k] + v[k + 1] * period[k + 1]) / (period[k] + period[k + 1])
-                } else {
-                    v[k]
-                });
+    let mut out = RowsOut::new(cx, temperature_in, if unchanged { 0 } else { n + 8 });
+    let (mut split, mut merged, mut excluded) = (0, 0, 0);
+    let (mut dropped_duplicates, mut closed_s) = (0, 0.0);
+    let period = cx.period;
+    for k in (0..n).filter(|_| !unchanged) {
+        match plan[k] {
+            Plan::Keep => out.keep(k),
+            Plan::Split => {
+                split += 1;
+                out.split(k);
             }
+            Plan::MergeNext => {
+                merged += 1;
+                out.merge(k);
+            }
+            Plan::Exclude => {
+                excluded += 1;
+                if class[k] == Class::Duplicate {
+                    // Not a revolution: no time is lost with it.
+                    dropped_duplicates += 1;
+                } else if period[k].is_finite() && period[k] > 0.0 {
+                    closed_s += period[k];
+                }
+            }
+            Plan::Consumed => {}
         }
-    };
-    let mut source_row = Vec::with_capacity(rows_cap);
-    let rate_in = run.rate_deg_h.as_deref().filter(|r| r.len() == n);
-    let push = |out: &mut Run,
-                source_row: &mut Vec<usize>,
-                k: usize,
-                t: f64,
-                v: Option<f64>,
-                r: Option<f64>,
-                ft: Option<f64>| {
+    }
+    // File-time gaps of count + period runs close the time axis too.
+    for gap in gaps {
+        if class[gap.row] != Class::Gap {
+            closed_s += gap.missing_s;
+        }
+    }
+    Cleaned {
+        unchanged,
+        run: out.run,
+        source_row: out.source_row,
+        split,
+        merged,
+        excluded,
+        dropped_duplicates,
+        closed_s,
+    }
+}
+
+/// The cleaned run as it is built, row by row.
+struct RowsOut<'a> {
+    cx: &'a Context<'a>,
+    temperature_in: Option<&'a Temperatures>,
+    rate_in: Option<&'a [f64]>,
+    run: Run,
+    source_row: Vec<usize>,
+}
+
+impl<'a> RowsOut<'a> {
+    fn new(cx: &'a Context<'a>, temperature_in: Option<&'a Temperatures>, rows: usize) -> Self {
+        let (run, n, counts) = (cx.run, cx.n, cx.counts);
+        let out = Run {
+            name: run.name.clone(),
+            form: run.form,
+            period_s: Vec::with_capacity(rows),
+            count: counts.map(|_| Vec::with_capacity(rows)),
+            rate_deg_h: match (counts, &run.rate_deg_h) {
+                (None, Some(_)) => Some(Vec::with_capacity(rows)),
+                _ => None,
+            },
+            file_time_s: cx.file_time.map(|_| Vec::with_capacity(rows)),
+            line: RowLines::new(),
+            kn_from_file: run.kn_from_file,
+            latitude_from_file: run.latitude_from_file,
+            counts_negated: run.counts_negated,
+            comment_errors: run.comment_errors.clone(),
+            temperature: temperature_in.map(|t| Temperatures {
+                columns: t.columns.clone(),
+                values_c: t
+                    .values_c
+                    .iter()
+                    .map(|_| Vec::with_capacity(rows))
+                    .collect(),
+            }),
+            notes: run.notes.clone(),
+        };
+        RowsOut {
+            cx,
+            temperature_in,
+            rate_in: run.rate_deg_h.as_deref().filter(|r| r.len() == n),
+            run: out,
+            source_row: Vec::with_capacity(rows),
+        }
+    }
+
+    /// One row from input row `k`: period `t`, count `v`, rate `r`, time
+    /// stamp `ft` (each pushed where the cleaned run has the column).
+    fn push(&mut self, k: usize, t: f64, v: Option<f64>, r: Option<f64>, ft: Option<f64>) {
+        let out = &mut self.run;
         out.period_s.push(t);
         if let (Some(c), Some(v)) = (out.count.as_mut(), v) {
             c.push(v);
@@ -1444,184 +1872,217 @@ pub fn screen<'a>(run: &'a Run, kn: Option<f64>, options: &ScreenOptions) -> Scr
         if let (Some(tt), Some(ft)) = (out.file_time_s.as_mut(), ft) {
             tt.push(ft);
         }
-        out.line.push(run.line.line(k));
-        source_row.push(k);
-    };
-    let (mut split, mut merged, mut excluded, mut closed) = (0usize, 0usize, 0usize, 0.0f64);
-    let mut dropped_duplicates = 0usize;
-    for k in (0..n).filter(|_| !unchanged) {
-        let c = counts.map(|c| c[k]);
-        let r = rate_in.map(|r| r[k]);
-        let ft = file_time.map(|t| t[k]);
-        match plan[k] {
-            Plan::Keep => {
-                push(&mut out, &mut source_row, k, period[k], c, r, ft);
-                push_temperature(&mut out, k, false);
+        out.line.push(self.cx.run.line.line(k));
+        self.source_row.push(k);
+    }
+
+    /// Row `k`'s temperatures: as read, or for a merged row the
+    /// period-weighted mean of the two (as its rate).
+    fn push_temperature(&mut self, k: usize, merged: bool) {
+        let period = self.cx.period;
+        if let (Some(to), Some(from)) = (self.run.temperature.as_mut(), self.temperature_in) {
+            for (o, v) in to.values_c.iter_mut().zip(&from.values_c) {
+                o.push(if merged {
+                    (v[k] * period[k] + v[k + 1] * period[k + 1]) / (period[k] + period[k + 1])
+                } else {
+                    v[k]
+                });
             }
-            Plan::Split => {
-                split += 1;
-                let half_t = period[k] / 2.0;
-                let (lo, hi) = match c {
-                    Some(c) => split_count(c),
-                    None => (f64::NAN, f64::NAN),
-                };
-                push(
-                    &mut out,
-                    &mut source_row,
-                    k,
-                    half_t,
-                    c.map(|_| lo),
-                    r,
-                    ft.map(|t| t - half_t),
-                );
-                push_temperature(&mut out, k, false);
-                push(&mut out, &mut source_row, k, half_t, c.map(|_| hi), r, ft);
-                push_temperature(&mut out, k, false);
-            }
-            Plan::MergeNext => {
-                merged += 1;
-                let t2 = period[k] + period[k + 1];
-                let c2 = counts.map(|c| c[k] + c[k + 1]);
-                let r2 = rate_in.map(|r| (r[k] * period[k] + r[k + 1] * period[k + 1]) / t2);
-                push(
-                    &mut out,
-                    &mut source_row,
-                    k,
-                    t2,
-                    c2,
-                    r2,
-                    file_time.map(|t| t[k + 1]),
-                );
-                push_temperature(&mut out, k, true);
-            }
-            Plan::Exclude => {
-                excluded += 1;
-                if class[k] == Class::Duplicate {
-                    // Not a revolution: no time is lost with it.
-                    dropped_duplicates += 1;
-                } else if period[k].is_finite() && period[k] > 0.0 {
-                    closed += period[k];
-                }
-            }
-            Plan::Consumed => {}
         }
     }
-    // File-time gaps of count + period runs close the time axis too.
-    for (k, missing, _) in &gaps {
-        if class[*k] != Class::Gap {
-            closed += missing;
-        }
+
+    fn keep(&mut self, k: usize) {
+        let cx = self.cx;
+        let (c, r, ft) = (
+            cx.counts.map(|c| c[k]),
+            self.rate_in.map(|r| r[k]),
+            cx.file_time.map(|t| t[k]),
+        );
+        self.push(k, cx.period[k], c, r, ft);
+        self.push_temperature(k, false);
     }
-    let flagged = f
-        .rows
+
+    /// A missed trigger in two rows of half the period each (see the
+    /// module documentation).
+    fn split(&mut self, k: usize) {
+        let cx = self.cx;
+        let (c, r, ft) = (
+            cx.counts.map(|c| c[k]),
+            self.rate_in.map(|r| r[k]),
+            cx.file_time.map(|t| t[k]),
+        );
+        let half_t = cx.period[k] / 2.0;
+        let (lo, hi) = match c {
+            Some(c) => split_count(c),
+            None => (f64::NAN, f64::NAN),
+        };
+        self.push(k, half_t, c.map(|_| lo), r, ft.map(|t| t - half_t));
+        self.push_temperature(k, false);
+        self.push(k, half_t, c.map(|_| hi), r, ft);
+        self.push_temperature(k, false);
+    }
+
+    /// An extra trigger: rows `k` and `k + 1` in one.
+    fn merge(&mut self, k: usize) {
+        let (cx, period) = (self.cx, self.cx.period);
+        let t2 = period[k] + period[k + 1];
+        let c2 = cx.counts.map(|c| c[k] + c[k + 1]);
+        let r2 = self
+            .rate_in
+            .map(|r| (r[k] * period[k] + r[k + 1] * period[k + 1]) / t2);
+        self.push(k, t2, c2, r2, cx.file_time.map(|t| t[k + 1]));
+        self.push_temperature(k, true);
+    }
+}
+
+/// Too many defects: not isolated any more. Dropped duplicates are not
+/// defects of the measurement: not counted.
+fn defect_budget(cx: &Context, class: &[Class], plan: &[Plan], cleaned: &Cleaned, f: &mut Finder) {
+    let max_frac = cx.options.max_excluded_fraction;
+    let excluded_defects = cleaned.excluded - cleaned.dropped_duplicates;
+    let n_real = cx.n - cleaned.dropped_duplicates;
+    if !(excluded_defects as f64 > max_frac * n_real as f64 && excluded_defects > 0) {
+        return;
+    }
+    // The lines of the defective rows, the first few of them.
+    const SHOWN: usize = 5;
+    let defective: Vec<usize> = (0..cx.n)
+        .filter(|&k| plan[k] == Plan::Exclude && class[k] != Class::Duplicate)
+        .collect();
+    let mut lines = defective
         .iter()
-        .filter(|r| r.action == RowAction::Flagged)
-        .count();
-
-    // 6. Too many defects: not isolated any more.
-    // Dropped duplicates are not defects of the measurement: not counted.
-    let max_frac = options.max_excluded_fraction;
-    let excluded_defects = excluded - dropped_duplicates;
-    let n_real = n - dropped_duplicates;
-    if excluded_defects as f64 > max_frac * n_real as f64 && excluded_defects > 0 {
-        // The lines of the defective rows, the first few of them.
-        const SHOWN: usize = 5;
-        let defective: Vec<usize> = (0..n)
-            .filter(|&k| plan[k] == Plan::Exclude && class[k] != Class::Duplicate)
-            .collect();
-        let mut lines = defective
-            .iter()
-            .take(SHOWN)
-            .map(|&k| run.line.line(k).to_string())
-            .collect::<Vec<_>>()
-            .join(", ");
-        if defective.len() > SHOWN {
-            lines.push_str(&format!(" and {} more", defective.len() - SHOWN));
-        }
-        f.run_finding(
-            RunIssue::TooManyDefects,
-            defective.first().copied(),
-            true,
-            format!(
-                "{excluded_defects} of {n_real} rows ({:.2} %) are defective and would be excluded (line{} {lines}), more than the {:.2} % that isolated defects explain; check the acquisition (trigger, counter, time base) before analysing this run",
-                100.0 * excluded_defects as f64 / n_real as f64,
-                if defective.len() == 1 { "" } else { "s" },
-                100.0 * max_frac
-            ),
-        );
+        .take(SHOWN)
+        .map(|&k| cx.run.line.line(k).to_string())
+        .collect::<Vec<_>>()
+        .join(", ");
+    if defective.len() > SHOWN {
+        lines.push_str(&format!(" and {} more", defective.len() - SHOWN));
     }
+    f.run_finding(
+        RunIssue::TooManyDefects,
+        defective.first().copied(),
+        true,
+        format!(
+            "{excluded_defects} of {n_real} rows ({:.2} %) are defective and would be excluded (line{} {lines}), more than the {:.2} % that isolated defects explain; check the acquisition (trigger, counter, time base) before analysing this run",
+            100.0 * excluded_defects as f64 / n_real as f64,
+            if defective.len() == 1 { "" } else { "s" },
+            100.0 * max_frac
+        ),
+    );
+}
 
+/// The screening's notes for the cleaned run: what it did, the K_n it
+/// assumed, the first rows it touched and its run findings.
+fn screening_notes(
+    cx: &Context,
+    spikes: &Spikes,
+    cleaned: &Cleaned,
+    rows_out: usize,
+    f: &Finder,
+) -> Vec<String> {
+    let mut notes = Vec::new();
+    let Cleaned {
+        split,
+        merged,
+        excluded,
+        dropped_duplicates,
+        closed_s,
+        ..
+    } = *cleaned;
+    let mut note = format!(
+        "screening: {} rows in, {rows_out} used: {split} missed trigger(s) split in two, {merged} extra trigger(s) merged, {excluded} row(s) excluded{}, {} flagged (spike threshold {} deg/h)",
+        cx.n,
+        if dropped_duplicates > 0 {
+            format!(" ({dropped_duplicates} of them rows written twice)")
+        } else {
+            String::new()
+        },
+        f.flagged(),
+        format::sig(spikes.threshold, 3)
+    );
+    if closed_s > 0.0 {
+        note.push_str(&format!(
+            "; the time axis closes up {} s where rows are excluded or missing",
+            format::sig(closed_s, 4)
+        ));
+    }
+    notes.push(note);
+    if let RateBasis::EstimatedKn {
+        kn_pulse_per_arcsec,
+    } = cx.basis
+    {
+        notes.push(format!(
+            "screening: no K_n known, rates for the spike test use K = median count/1296000 = {} pulse/arcsec",
+            format::sig(kn_pulse_per_arcsec, 11)
+        ));
+    }
+    const SHOWN: usize = 20;
+    for r in f.rows.iter().take(SHOWN) {
+        notes.push(format!("screening: {}", r.detail));
+    }
+    if f.rows.len() > SHOWN {
+        notes.push(format!(
+            "screening: … and {} more rows (see the screening findings)",
+            f.rows.len() - SHOWN
+        ));
+    }
+    for r in &f.findings {
+        if r.kind != RunIssue::CounterRestart {
+            notes.push(format!("screening: {}", r.detail));
+        }
+    }
+    notes
+}
+
+/// The outcome: the cleaned run (or the input), its notes, the findings and
+/// the first fatal one as the rejection.
+fn summarise<'a>(
+    cx: Context<'a>,
+    spikes: Spikes,
+    mut cleaned: Cleaned,
+    mut f: Finder<'a>,
+) -> Screening<'a> {
+    let (run, n) = (cx.run, cx.n);
     f.rows.sort_by_key(|r| r.row);
-    let rows_out = if unchanged { n } else { out.len() };
+    let rows_out = if cleaned.unchanged {
+        n
+    } else {
+        cleaned.run.len()
+    };
+    let flagged = f.flagged();
+    // The input's notes, then the screening's.
+    let mut notes = std::mem::take(&mut cleaned.run.notes);
     if !f.rows.is_empty() || !f.findings.is_empty() {
-        let mut note = format!(
-            "screening: {n} rows in, {rows_out} used: {split} missed trigger(s) split in two, {merged} extra trigger(s) merged, {excluded} row(s) excluded{}, {flagged} flagged (spike threshold {} deg/h)",
-            if dropped_duplicates > 0 {
-                format!(" ({dropped_duplicates} of them rows written twice)")
-            } else {
-                String::new()
-            },
-            format::sig(threshold, 3)
-        );
-        if closed > 0.0 {
-            note.push_str(&format!(
-                "; the time axis closes up {} s where rows are excluded or missing",
-                format::sig(closed, 4)
-            ));
-        }
-        out.notes.push(note);
-        if let RateBasis::EstimatedKn {
-            kn_pulse_per_arcsec,
-        } = basis
-        {
-            out.notes.push(format!(
-                "screening: no K_n known, rates for the spike test use K = median count/1296000 = {} pulse/arcsec",
-                format::sig(kn_pulse_per_arcsec, 11)
-            ));
-        }
-        const SHOWN: usize = 20;
-        for r in f.rows.iter().take(SHOWN) {
-            out.notes.push(format!("screening: {}", r.detail));
-        }
-        if f.rows.len() > SHOWN {
-            out.notes.push(format!(
-                "screening: … and {} more rows (see the screening findings)",
-                f.rows.len() - SHOWN
-            ));
-        }
-        for r in &f.findings {
-            if r.kind != RunIssue::CounterRestart {
-                out.notes.push(format!("screening: {}", r.detail));
-            }
-        }
+        notes.extend(screening_notes(&cx, &spikes, &cleaned, rows_out, &f));
     }
     let rejection = f.findings.iter().find(|r| r.fatal).map(|r| match r.line {
-        Some(line) => line_error(name, line, &r.detail),
-        None => Error::file(ErrorKind::Defects, name, r.detail.clone()),
+        Some(line) => line_error(run.name.as_str(), line, &r.detail),
+        None => Error::file(ErrorKind::Defects, run.name.as_str(), r.detail.clone()),
     });
-    let noted = out.notes.len() > run.notes.len();
-    let (run_out, notes, source_rows) = if rejection.is_some() || (unchanged && !noted) {
+    let noted = notes.len() > run.notes.len();
+    let (run_out, notes, source_rows) = if rejection.is_some() || (cleaned.unchanged && !noted) {
         (Cow::Borrowed(run), None, None)
-    } else if unchanged {
-        (Cow::Borrowed(run), Some(out.notes), None)
+    } else if cleaned.unchanged {
+        (Cow::Borrowed(run), Some(notes), None)
     } else {
-        (Cow::Owned(out), None, Some(source_row))
+        cleaned.run.notes = notes;
+        (Cow::Owned(cleaned.run), None, Some(cleaned.source_row))
     };
     Screening {
         notes,
         summary: ScreenSummary {
             rows_in: n,
             rows_out,
-            split,
-            merged,
-            excluded,
+            split: cleaned.split,
+            merged: cleaned.merged,
+            excluded: cleaned.excluded,
             flagged,
-            median_period_s: t_med,
-            median_count: n_med,
-            rate_basis: basis,
-            rate_sigma_deg_h: sigma,
-            spike_threshold_deg_h: threshold,
-            closed_time_s: closed,
+            median_period_s: cx.t_med,
+            median_count: cx.n_med,
+            rate_basis: cx.basis,
+            rate_sigma_deg_h: spikes.sigma,
+            spike_threshold_deg_h: spikes.threshold,
+            closed_time_s: cleaned.closed_s,
         },
         run: run_out,
         source_rows,
