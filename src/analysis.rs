@@ -13,8 +13,8 @@ use crate::allan::{
 use crate::earth::{earth_rate, lock_in_ppm, lock_in_sfc_ppm, EarthRate};
 use crate::error::{Error, ErrorKind, Result};
 use crate::fit::{self, ExpPolyFit, FitError, Ordinates, Terms, TimeConstantRange};
-use crate::ingest::{Run, RunForm};
-use crate::ml::fit_ml_of_rates;
+use crate::ingest::{Run, RunForm, Temperatures};
+use crate::ml::{fit_ml_of_rates, MlError, MlFit};
 use crate::passes::for_each_block;
 use crate::screening::ScreeningReport;
 use crate::series::{
@@ -291,14 +291,85 @@ enum Source<'a> {
     Lent(&'a mut Run),
 }
 
+impl Source<'_> {
+    fn run(&self) -> &Run {
+        match self {
+            Source::Borrowed(r) => r,
+            Source::Owned(r) => r,
+            Source::Lent(r) => r,
+        }
+    }
+}
+
+/// A run's columns and words, taken for its analysis, with its rates and
+/// K_n.
+struct Taken {
+    name: String,
+    form: RunForm,
+    notes: Vec<String>,
+    period_s: Vec<f64>,
+    /// ω_i (deg/h), Eq. (4).
+    rate_deg_h: Vec<f64>,
+    kn: Option<f64>,
+    kn_source: KnSource,
+    kn_checked: Option<KnCheck>,
+    temperatures: Option<Temperatures>,
+    latitude_deg: Option<f64>,
+    latitude_from_file: bool,
+    counts_negated: bool,
+    /// The lender's counts went with its periods ([`analyze_lending`]).
+    counts_lent: bool,
+}
+
+/// An analysis that failed after the columns were taken: the error, and
+/// what a lender gets back.
+struct Failed {
+    error: Error,
+    period_s: Vec<f64>,
+    /// The rates and K_n that make a lender's counts again.
+    rate_deg_h: Vec<f64>,
+    kn: Option<f64>,
+    counts_lent: bool,
+}
+
+impl Failed {
+    /// The error, once a lender has its periods back (and its counts, when
+    /// they were lent).
+    fn give_back(self, lender: Option<&mut Run>) -> Error {
+        if let Some(lender) = lender {
+            if self.counts_lent {
+                let kn = self.kn.unwrap_or(f64::NAN);
+                lender.count = Some(counts_of_rates(&self.rate_deg_h, &self.period_s, kn));
+            }
+            lender.period_s = self.period_s;
+        }
+        self.error
+    }
+}
+
+impl Taken {
+    fn failed(self, error: Error) -> Box<Failed> {
+        Box::new(Failed {
+            error,
+            period_s: self.period_s,
+            rate_deg_h: self.rate_deg_h,
+            kn: self.kn,
+            counts_lent: self.counts_lent,
+        })
+    }
+}
+
 fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis> {
-    let run: &Run = match &source {
-        Source::Borrowed(r) => r,
-        Source::Owned(r) => r,
-        Source::Lent(r) => r,
-    };
+    let (taken, lender) = take(source, settings)?;
+    analyze_taken(taken, settings).map_err(|failed| failed.give_back(lender))
+}
+
+/// The run's settings checked, its rates made and its columns taken
+/// (moved, copied or lent as the source says), with the lender when it is
+/// lent.
+fn take<'a>(source: Source<'a>, settings: &Settings) -> Result<(Taken, Option<&'a mut Run>)> {
+    let run = source.run();
     let name = run.name.as_str();
-    let counts_negated = run.counts_negated;
     if let Err(problem) = check_theta(settings.theta_deg)
         .and(settings.latitude_deg.map_or(Ok(()), check_latitude))
         .and(settings.lock_in_deg_h.map_or(Ok(()), check_lock_in))
@@ -325,9 +396,9 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
             ),
         ));
     }
-    let revolutions = run.len();
+    let counts_negated = run.counts_negated;
     let mut counts_lent = false;
-    let (run_name, form, run_notes, period_s, temperatures, mut lender) = match source {
+    let (name, form, notes, period_s, temperatures, lender) = match source {
         Source::Borrowed(r) => (
             r.name.clone(),
             r.form,
@@ -360,33 +431,216 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
             )
         }
     };
-    // A failure from here on gives lent periods (and counts) back.
-    let fail = |e: Error, period_s: Vec<f64>, lender: Option<&mut Run>| {
-        if let Some(r) = lender {
-            if counts_lent {
-                r.count = Some(counts_of_rates(
-                    &rate_deg_h,
-                    &period_s,
-                    kn.unwrap_or(f64::NAN),
-                ));
-            }
-            r.period_s = period_s;
-        }
-        Err(e)
+    let taken = Taken {
+        name,
+        form,
+        notes,
+        period_s,
+        rate_deg_h,
+        kn,
+        kn_source,
+        kn_checked,
+        temperatures,
+        latitude_deg,
+        latitude_from_file,
+        counts_negated,
+        counts_lent,
     };
-    let name = run_name.as_str();
-    // At most three columns of a run's length at a time (the periods, the
-    // rates, and the times, the Allan curves' sums or a stored Θ): Θ is
-    // summed as the fits visit it ([`AngleTimeCurve`]), the Allan curve of
-    // the rates comes before the times are made, and the corrected one after
-    // they are dropped (bench/README.md, item 26).
-    let duration_s = total_time_s(&period_s);
-    let mean_rate = mean_rate_deg_h(&rate_deg_h, &period_s);
-    let rotation_rate_arcsec_s = ARCSEC_PER_REV * revolutions as f64 / duration_s;
-    let median_period_s = median_of_mapped(&period_s, |v| v);
-    let range = TimeConstantRange::for_run(median_period_s, duration_s);
-    // Equal rates (every row identical) leave only rounding noise in Θ, from
-    // which the fit would report a confident α; refuse instead.
+    Ok((taken, lender))
+}
+
+/// The run's figures that every stage reads.
+#[derive(Debug, Clone, Copy)]
+struct RunFigures {
+    revolutions: usize,
+    duration_s: f64,
+    /// Ω_m (deg/h).
+    mean_rate_deg_h: f64,
+    /// Ω_r (arcsec/s).
+    rotation_rate_arcsec_s: f64,
+    median_period_s: f64,
+    range: TimeConstantRange,
+    /// The mean period, the Allan curves' τ₀ (s).
+    tau0_s: f64,
+}
+
+impl RunFigures {
+    fn of(period_s: &[f64], rate_deg_h: &[f64]) -> Self {
+        let revolutions = period_s.len();
+        let duration_s = total_time_s(period_s);
+        let median_period_s = median_of_mapped(period_s, |v| v);
+        RunFigures {
+            revolutions,
+            duration_s,
+            mean_rate_deg_h: mean_rate_deg_h(rate_deg_h, period_s),
+            rotation_rate_arcsec_s: ARCSEC_PER_REV * revolutions as f64 / duration_s,
+            median_period_s,
+            range: TimeConstantRange::for_run(median_period_s, duration_s),
+            tau0_s: duration_s / revolutions as f64,
+        }
+    }
+}
+
+/// Stages 3–7 on the taken columns: the series, both fits, the paper's and
+/// the maximum-likelihood estimates and the choice between them, the Earth
+/// rate and lock-in, the thermal model, the Allan deviation.
+// At most three columns of a run's length at a time (the periods, the
+// rates, and the times, the Allan curves' sums or a stored Θ): Θ is summed
+// as the fits visit it ([`AngleTimeCurve`]), the Allan curve of the rates
+// comes before the times are made, and the corrected one after they are
+// dropped (bench/README.md, item 26).
+fn analyze_taken(
+    mut taken: Taken,
+    settings: &Settings,
+) -> std::result::Result<RunAnalysis, Box<Failed>> {
+    let figures = RunFigures::of(&taken.period_s, &taken.rate_deg_h);
+    if let Err(e) = refuse_equal_rates(&taken.name, &taken.rate_deg_h) {
+        return Err(taken.failed(e));
+    }
+    let allan_before = allan_curve(&taken.rate_deg_h, figures.tau0_s);
+    let temperatures = taken.temperatures.take();
+    let (rate_deg_h, period_s) = (&taken.rate_deg_h, &taken.period_s);
+    let time_s = cumulative_time_s(period_s);
+    let theta = AngleTimeCurve::new(rate_deg_h, period_s, figures.mean_rate_deg_h);
+    let series = Series {
+        name: &taken.name,
+        time_s: &time_s,
+        period_s,
+        rate_deg_h,
+        theta: &theta,
+        figures,
+    };
+    let fitted = match fit_both(&series, settings).and_then(|f| {
+        f.check_finite(&series)?;
+        Ok(f)
+    }) {
+        Ok(fitted) => fitted,
+        Err(e) => return Err(taken.failed(e)),
+    };
+    let mut notes = Vec::new();
+    if let Some(warning) = taken.kn_checked.as_ref().and_then(|c| c.warning.clone()) {
+        notes.push(warning);
+    }
+    if taken.kn_source == KnSource::File {
+        notes.push(format!(
+            "K_n = {} pulse/arcsec from the file's comment line",
+            crate::format::given(taken.kn.unwrap_or(0.0))
+        ));
+    }
+    let Fitted {
+        fit4,
+        fit3,
+        paper: paper_estimate,
+        naive_uncertainty,
+        covariance,
+        fit4_log_likelihood,
+        ml: ml_fit,
+    } = fitted;
+    let ml = ml_estimate_of(ml_fit, &figures, settings, &mut notes);
+    // The paper's estimate against the efficient one, where both exist.
+    let estimator_checked = match (&paper_estimate.uncertainty, &paper_estimate.verdicts, &ml) {
+        (Some(u), Some(v), Some(m)) => {
+            estimator_check(u, v, m, settings.estimator == Estimator::Ml)
+        }
+        _ => None,
+    };
+    if let Some(warning) = estimator_checked.as_ref().and_then(|c| c.warning.clone()) {
+        notes.push(warning);
+    }
+    let chosen = choose_estimate(
+        paper_estimate,
+        naive_uncertainty,
+        ml.as_ref(),
+        settings,
+        &mut notes,
+    );
+    let earth = earth_rate_of(&taken, &figures, &chosen.estimate.noise, &mut notes);
+    let lock_in = lock_in_of(settings, figures.rotation_rate_arcsec_s, &mut notes);
+    let (temperature, thermal_model) = match temperatures {
+        Some(t) => thermal_of(
+            t,
+            &series,
+            &chosen.estimate,
+            &fit4,
+            fit4_log_likelihood,
+            &mut notes,
+        ),
+        None => (None, None),
+    };
+    drop(theta);
+    drop(time_s);
+    let corrected = corrected_allan(
+        period_s,
+        rate_deg_h,
+        chosen.corrected_by,
+        &fit4,
+        figures.tau0_s,
+    );
+    let PaperEstimate {
+        terms,
+        noise,
+        uncertainty,
+        verdicts: term_verdicts,
+    } = chosen.estimate;
+    let mut all_notes = std::mem::take(&mut taken.notes);
+    all_notes.extend(notes);
+    Ok(RunAnalysis {
+        name: taken.name,
+        form: taken.form,
+        kn_pulse_per_arcsec: taken.kn,
+        kn_source: taken.kn_source,
+        theta_deg: settings.theta_deg,
+        time_s: corrected.time_s,
+        period_s: taken.period_s,
+        rate_deg_h: taken.rate_deg_h,
+        mean_rate_deg_h: figures.mean_rate_deg_h,
+        rotation_rate_arcsec_s: figures.rotation_rate_arcsec_s,
+        fit4,
+        fit3,
+        terms,
+        corrected_by: chosen.corrected_by,
+        notes: all_notes,
+        time_constant_range: figures.range,
+        noise,
+        covariance,
+        uncertainty,
+        naive_uncertainty: chosen.naive_uncertainty,
+        verdicts: term_verdicts,
+        allan_noise_before: noise_figures(&allan_before),
+        allan_noise_after: noise_figures(&corrected.allan),
+        allan_before,
+        allan_after: corrected.allan,
+        corrected_noise_deg_h: corrected.noise_deg_h,
+        counts_lent: taken.counts_lent,
+        screening: None,
+        kn_check: taken.kn_checked,
+        estimator_check: estimator_checked,
+        estimator: chosen.estimator,
+        ml,
+        paper: chosen.paper,
+        earth,
+        lock_in_ppm: lock_in.map(|l| l.0),
+        lock_in_sfc_ppm: lock_in.and_then(|l| l.1),
+        counts_negated: taken.counts_negated,
+        temperature,
+        thermal_model,
+    })
+}
+
+/// The series the fits and the thermal model read: t_i, T_i, ω_i and Θ_i
+/// (Eq. 4 and 6), with the run's figures.
+struct Series<'a> {
+    name: &'a str,
+    time_s: &'a [f64],
+    period_s: &'a [f64],
+    rate_deg_h: &'a [f64],
+    theta: &'a AngleTimeCurve<'a>,
+    figures: RunFigures,
+}
+
+/// Equal rates (every row identical) leave only rounding noise in Θ, from
+/// which the fit would report a confident α: refused.
+fn refuse_equal_rates(name: &str, rate_deg_h: &[f64]) -> Result<()> {
     let (mut lowest, mut highest) = (f64::INFINITY, f64::NEG_INFINITY);
     for_each_block(0..rate_deg_h.len(), |b| {
         (lowest, highest) = rate_deg_h[b]
@@ -397,246 +651,286 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
             });
     });
     if highest - lowest <= 64.0 * f64::EPSILON * lowest.abs().max(highest.abs()) {
-        let e = Error::file(ErrorKind::NoInformation,
+        return Err(Error::file(ErrorKind::NoInformation,
             name,
             format!("every revolution gives the same rate ({} deg/h), so the angle-time curve is flat: the run carries no information on the scale factor", crate::format::sig(lowest, 6)),
-        );
-        return fail(e, period_s, lender.take());
+        ));
     }
-    let tau0_s = duration_s / revolutions as f64;
-    let allan_before = allan_curve(&rate_deg_h, tau0_s);
-    let time_s = cumulative_time_s(&period_s);
-    let theta = AngleTimeCurve::new(&rate_deg_h, &period_s, mean_rate);
+    Ok(())
+}
 
-    let fit_or_explain = |terms: Terms| -> Result<ExpPolyFit> {
-        fit::fit_exp_poly_of(&time_s, Ordinates::Curve(&theta), terms, range).map_err(|e| match e {
-            FitError::TooFewPoints { points, needed } => Error::file(ErrorKind::TooFew,
-                name,
-                format!("{points} revolutions are too few; the fit needs at least {needed}"),
-            ),
-            FitError::NoVariation => Error::file(ErrorKind::NoInformation,
-                name,
-                "the angle-time curve is flat (every revolution gives the same rate): the run carries no information on the scale factor",
-            ),
-            FitError::NotFinite => Error::file(ErrorKind::NoInformation,
-                name,
-                "the angle-time curve has non-finite values; check for zero or absurd periods and counts",
-            ),
-            FitError::InvalidRange => Error::file(ErrorKind::NoInformation,
-                name,
-                format!("the time constants to search ({} … {} s) are not a range; expected finite, with the shortest above 0 and below the longest", range.shortest_s, range.longest_s),
-            ),
-        })
+/// The fit of `terms` terms (Eq. 7), or its failure in the user's words.
+fn fit_or_explain(series: &Series, terms: Terms) -> Result<ExpPolyFit> {
+    let (name, range) = (series.name, series.figures.range);
+    fit::fit_exp_poly_of(series.time_s, Ordinates::Curve(series.theta), terms, range).map_err(|e| match e {
+        FitError::TooFewPoints { points, needed } => Error::file(ErrorKind::TooFew,
+            name,
+            format!("{points} revolutions are too few; the fit needs at least {needed}"),
+        ),
+        FitError::NoVariation => Error::file(ErrorKind::NoInformation,
+            name,
+            "the angle-time curve is flat (every revolution gives the same rate): the run carries no information on the scale factor",
+        ),
+        FitError::NotFinite => Error::file(ErrorKind::NoInformation,
+            name,
+            "the angle-time curve has non-finite values; check for zero or absurd periods and counts",
+        ),
+        FitError::InvalidRange => Error::file(ErrorKind::NoInformation,
+            name,
+            format!("the time constants to search ({} … {} s) are not a range; expected finite, with the shortest above 0 and below the longest", range.shortest_s, range.longest_s),
+        ),
+    })
+}
+
+/// The noise model of the 4-term residuals Θ_i − fit(t_i), its likelihood
+/// (for the thermal model's comparison) and the parameters' covariance.
+fn noise_of(series: &Series, fit4: &ExpPolyFit) -> (NoiseModel, f64, Option<ParameterCovariance>) {
+    let residuals_from = |i: usize| {
+        series.time_s[i..]
+            .iter()
+            .zip(series.theta.values_from(i))
+            .map(|(&t, y)| y - fit4.model.value_arcsec(t))
     };
-    // fit4 → noise → covariance on one thread; fit3 and the
-    // maximum-likelihood fit (which need no fit4) on the other; see
-    // [`crate::parallel`].
-    // The noise model of the 4-term residuals Θ_i − fit(t_i), and its
-    // likelihood (for the thermal model's comparison).
-    let noise_of = |fit4: &ExpPolyFit| {
-        let residuals_from = |i: usize| {
-            time_s[i..]
-                .iter()
-                .zip(theta.values_from(i))
-                .map(|(&t, y)| y - fit4.model.value_arcsec(t))
-        };
-        let (noise, log_likelihood) = estimate_noise_of_residuals_from(residuals_from, &period_s);
-        let covariance = parameter_covariance(fit4, &time_s, &period_s, &noise);
-        (noise, log_likelihood, covariance)
-    };
+    let (noise, log_likelihood) = estimate_noise_of_residuals_from(residuals_from, series.period_s);
+    let covariance = parameter_covariance(fit4, series.time_s, series.period_s, &noise);
+    (noise, log_likelihood, covariance)
+}
+
+/// Whether the maximum-likelihood estimate is made: when it is the chosen
+/// one, and for every run up to [`ML_BY_DEFAULT_MAX_REVOLUTIONS`].
+fn ml_wanted(series: &Series, settings: &Settings) -> bool {
+    settings.estimator == Estimator::Ml
+        || series.figures.revolutions <= ML_BY_DEFAULT_MAX_REVOLUTIONS
+}
+
+/// Both fits of Eq. 7 and the paper's estimate from the 4-term one, with
+/// the maximum-likelihood fit of the increments where it is wanted.
+struct Fitted {
+    fit4: ExpPolyFit,
+    fit3: ExpPolyFit,
+    paper: PaperEstimate,
+    naive_uncertainty: Option<Uncertainties>,
+    covariance: Option<ParameterCovariance>,
+    fit4_log_likelihood: f64,
+    /// `None` where it is not wanted ([`ml_wanted`]).
+    ml: Option<std::result::Result<MlFit, MlError>>,
+}
+
+/// fit4 → noise → covariance on one thread; fit3 and the maximum-likelihood
+/// fit (which need no fit4) on the other ([`crate::parallel`]); then the
+/// paper's terms (Eq. 10), intervals and verdicts.
+fn fit_both(series: &Series, settings: &Settings) -> Result<Fitted> {
+    let figures = series.figures;
     // Of the increments d_i = Θ_i − Θ_{i−1} = (ω_i − Ω_m)·T_i of the
     // paper's curve, made from the rates where the fit uses them.
-    let ml_wanted =
-        settings.estimator == Estimator::Ml || revolutions <= ML_BY_DEFAULT_MAX_REVOLUTIONS;
     let ml_of = || {
-        ml_wanted.then(|| {
+        ml_wanted(series, settings).then(|| {
             fit_ml_of_rates(
-                &time_s,
-                &period_s,
-                &rate_deg_h,
-                mean_rate,
-                (range.shortest_s, range.longest_s),
+                series.time_s,
+                series.period_s,
+                series.rate_deg_h,
+                figures.mean_rate_deg_h,
+                (figures.range.shortest_s, figures.range.longest_s),
             )
         })
     };
-    let (four, (fit3, ml_fit)) = crate::parallel::join(
+    let (four, (fit3, ml)) = crate::parallel::join(
         || {
-            let fit4 = fit_or_explain(Terms::Four)?;
-            let noise = noise_of(&fit4);
+            let fit4 = fit_or_explain(series, Terms::Four)?;
+            let noise = noise_of(series, &fit4);
             Ok::<_, Error>((fit4, noise))
         },
-        || {
-            let fit3 = fit_or_explain(Terms::Three);
-            (fit3, ml_of())
-        },
+        || (fit_or_explain(series, Terms::Three), ml_of()),
     );
-    let (fit4, (noise, fit4_log_likelihood, covariance), fit3) = match (four, fit3) {
-        (Ok((fit4, noise)), Ok(fit3)) => (fit4, noise, fit3),
-        (Err(e), _) | (_, Err(e)) => return fail(e, period_s, lender.take()),
-    };
-    let terms = SfcTerms::from_fit(&fit4, rotation_rate_arcsec_s, settings.theta_deg);
-    let derived = [
-        terms.dsfc0_ppm,
-        terms.dsfc1_ppm_per_h,
-        terms.dsfc2_ppm,
-        terms.alpha_per_s,
-        terms.thermal_delay_s,
-        terms.dtheta_arcsec_per_h,
-        fit4.rms_arcsec,
-        fit3.rms_arcsec,
-        rotation_rate_arcsec_s,
-        mean_rate,
-    ];
-    if derived.iter().any(|v| !v.is_finite()) {
-        let e = Error::file(
-            ErrorKind::NoInformation,
-            name,
-            "the fit of this run gives non-finite numbers (an overflow from absurd counts, periods or rates); check the file's values and units",
-        );
-        return fail(e, period_s, lender.take());
-    }
-    let uncertainty = covariance.as_ref().map(|c| {
-        uncertainties(
-            &fit4,
-            &c.covariance,
-            rotation_rate_arcsec_s,
-            settings.theta_deg,
-        )
-    });
+    let ((fit4, (noise, fit4_log_likelihood, covariance)), fit3) = (four?, fit3?);
+    let (rotation, theta_deg) = (figures.rotation_rate_arcsec_s, settings.theta_deg);
+    let terms = SfcTerms::from_fit(&fit4, rotation, theta_deg);
+    let uncertainty = covariance
+        .as_ref()
+        .map(|c| uncertainties(&fit4, &c.covariance, rotation, theta_deg));
     let naive_uncertainty = covariance
         .as_ref()
-        .map(|c| uncertainties(&fit4, &c.naive, rotation_rate_arcsec_s, settings.theta_deg));
+        .map(|c| uncertainties(&fit4, &c.naive, rotation, theta_deg));
     let term_verdicts = match (&covariance, &uncertainty) {
         (Some(c), Some(u)) => Some(verdicts(
             &fit4,
             &c.covariance,
             u,
-            median_period_s,
-            duration_s,
+            figures.median_period_s,
+            figures.duration_s,
         )),
         _ => None,
     };
-    let mut notes = run_notes;
-    if let Some(warning) = kn_checked.as_ref().and_then(|c| c.warning.clone()) {
-        notes.push(warning);
+    Ok(Fitted {
+        fit4,
+        fit3,
+        paper: PaperEstimate {
+            terms,
+            noise,
+            uncertainty,
+            verdicts: term_verdicts,
+        },
+        naive_uncertainty,
+        covariance,
+        fit4_log_likelihood,
+        ml,
+    })
+}
+
+impl Fitted {
+    /// Refuses a fit whose numbers overflowed (absurd counts, periods or
+    /// rates).
+    fn check_finite(&self, series: &Series) -> Result<()> {
+        let terms = &self.paper.terms;
+        let derived = [
+            terms.dsfc0_ppm,
+            terms.dsfc1_ppm_per_h,
+            terms.dsfc2_ppm,
+            terms.alpha_per_s,
+            terms.thermal_delay_s,
+            terms.dtheta_arcsec_per_h,
+            self.fit4.rms_arcsec,
+            self.fit3.rms_arcsec,
+            series.figures.rotation_rate_arcsec_s,
+            series.figures.mean_rate_deg_h,
+        ];
+        if derived.iter().any(|v| !v.is_finite()) {
+            return Err(Error::file(
+                ErrorKind::NoInformation,
+                series.name,
+                "the fit of this run gives non-finite numbers (an overflow from absurd counts, periods or rates); check the file's values and units",
+            ));
+        }
+        Ok(())
     }
-    if kn_source == KnSource::File {
-        notes.push(format!(
-            "K_n = {} pulse/arcsec from the file's comment line",
-            crate::format::given(kn.unwrap_or(0.0))
-        ));
-    }
-    let ml = match ml_fit {
+}
+
+/// The maximum-likelihood estimate (Eq. 10 from its fit), or the note of
+/// why there is none: not wanted, failed, or not finite. A fit whose
+/// whitened increments are not white is kept with a note.
+fn ml_estimate_of(
+    fit: Option<std::result::Result<MlFit, MlError>>,
+    figures: &RunFigures,
+    settings: &Settings,
+    notes: &mut Vec<String>,
+) -> Option<MlEstimate> {
+    let fit = match fit {
         None => {
             notes.push(format!(
                 "maximum-likelihood estimate not made: runs over {} revolutions get it when it is the chosen estimator (--estimator ml, or the page's estimator switch); it costs a few seconds per million revolutions",
                 ML_BY_DEFAULT_MAX_REVOLUTIONS
             ));
-            None
-        }
-        Some(Ok(fit)) => {
-            let estimate = ml_estimate(
-                fit,
-                rotation_rate_arcsec_s,
-                settings.theta_deg,
-                median_period_s,
-                duration_s,
-                (range.shortest_s, range.longest_s),
-            );
-            let finite = [
-                estimate.terms.dsfc0_ppm,
-                estimate.terms.dsfc1_ppm_per_h,
-                estimate.terms.dsfc2_ppm,
-                estimate.terms.alpha_per_s,
-            ]
-            .iter()
-            .all(|v| v.is_finite());
-            if !finite {
-                notes.push("maximum-likelihood estimate: not finite for this run; only the paper's estimate is given".to_string());
-                None
-            } else {
-                if !estimate.fit.whiteness.noise_model_holds {
-                    notes.push(format!(
-                        "maximum-likelihood estimate: the noise model (white angle noise + angle random walk) does not hold for this run (whitened increments fail the whiteness test, p = {}): its intervals are over-confident; bias instability or an unmodelled rate change is likely",
-                        crate::format::sig(estimate.fit.whiteness.p_value, 2)
-                    ));
-                }
-                Some(estimate)
-            }
+            return None;
         }
         Some(Err(e)) => {
             notes.push(format!("maximum-likelihood estimate not made: {e}"));
-            None
+            return None;
         }
+        Some(Ok(fit)) => fit,
     };
-    // The paper's estimate against the efficient one, where both exist.
-    let estimator_checked = match (&uncertainty, &term_verdicts, &ml) {
-        (Some(u), Some(v), Some(m)) => {
-            estimator_check(u, v, m, settings.estimator == Estimator::Ml)
-        }
-        _ => None,
-    };
-    if let Some(warning) = estimator_checked.as_ref().and_then(|c| c.warning.clone()) {
-        notes.push(warning);
+    let estimate = ml_estimate(
+        fit,
+        figures.rotation_rate_arcsec_s,
+        settings.theta_deg,
+        figures.median_period_s,
+        figures.duration_s,
+        (figures.range.shortest_s, figures.range.longest_s),
+    );
+    let finite = [
+        estimate.terms.dsfc0_ppm,
+        estimate.terms.dsfc1_ppm_per_h,
+        estimate.terms.dsfc2_ppm,
+        estimate.terms.alpha_per_s,
+    ]
+    .iter()
+    .all(|v| v.is_finite());
+    if !finite {
+        notes.push("maximum-likelihood estimate: not finite for this run; only the paper's estimate is given".to_string());
+        return None;
     }
-    let mut estimate = PaperEstimate {
-        terms,
-        noise,
-        uncertainty,
-        verdicts: term_verdicts,
+    if !estimate.fit.whiteness.noise_model_holds {
+        notes.push(format!(
+            "maximum-likelihood estimate: the noise model (white angle noise + angle random walk) does not hold for this run (whitened increments fail the whiteness test, p = {}): its intervals are over-confident; bias instability or an unmodelled rate change is likely",
+            crate::format::sig(estimate.fit.whiteness.p_value, 2)
+        ));
+    }
+    Some(estimate)
+}
+
+/// The estimate that fills the report, as the settings choose it.
+struct Chosen {
+    estimator: Estimator,
+    estimate: PaperEstimate,
+    /// The paper's estimate, kept when the maximum-likelihood one is chosen.
+    paper: Option<PaperEstimate>,
+    corrected_by: CorrectionSlope,
+    /// The paper's naive intervals, when its estimate is the chosen one.
+    naive_uncertainty: Option<Uncertainties>,
+}
+
+/// The chosen estimate: the maximum-likelihood one when asked for and made
+/// (the paper's kept beside it), else the paper's (with a note when the
+/// other was asked for).
+fn choose_estimate(
+    paper: PaperEstimate,
+    naive_uncertainty: Option<Uncertainties>,
+    ml: Option<&MlEstimate>,
+    settings: &Settings,
+    notes: &mut Vec<String>,
+) -> Chosen {
+    let paper_chosen = |paper| Chosen {
+        estimator: Estimator::Paper,
+        estimate: paper,
+        paper: None,
+        corrected_by: CorrectionSlope::Fit4,
+        naive_uncertainty,
     };
-    let (estimator, paper, corrected_by, naive_uncertainty) = match (&ml, settings.estimator) {
-        (Some(m), Estimator::Ml) => {
-            let by = CorrectionSlope::Ml {
+    match (ml, settings.estimator) {
+        (Some(m), Estimator::Ml) => Chosen {
+            estimator: Estimator::Ml,
+            estimate: PaperEstimate {
+                terms: m.terms,
+                noise: m.noise,
+                uncertainty: m.uncertainty,
+                verdicts: Some(m.verdicts.clone()),
+            },
+            paper: Some(paper),
+            corrected_by: CorrectionSlope::Ml {
                 b1_arcsec_per_s: m.fit.b1_arcsec_per_s,
                 b2_arcsec_per_s2: m.fit.b2_arcsec_per_s2,
                 b3_arcsec: m.fit.b3_arcsec,
                 alpha_per_s: m.fit.alpha_per_s,
-            };
-            let paper = std::mem::replace(
-                &mut estimate,
-                PaperEstimate {
-                    terms: m.terms,
-                    noise: m.noise,
-                    uncertainty: m.uncertainty,
-                    verdicts: Some(m.verdicts.clone()),
-                },
-            );
-            (Estimator::Ml, Some(paper), by, None)
-        }
+            },
+            naive_uncertainty: None,
+        },
         (None, Estimator::Ml) => {
             notes.push("the maximum-likelihood estimate was asked for but could not be made: the paper's estimate is reported".to_string());
-            (
-                Estimator::Paper,
-                None,
-                CorrectionSlope::Fit4,
-                naive_uncertainty,
-            )
+            paper_chosen(paper)
         }
-        (_, Estimator::Paper) => (
-            Estimator::Paper,
-            None,
-            CorrectionSlope::Fit4,
-            naive_uncertainty,
-        ),
-    };
-    let PaperEstimate {
-        terms,
-        noise,
-        uncertainty,
-        verdicts: term_verdicts,
-    } = estimate;
+        (_, Estimator::Paper) => paper_chosen(paper),
+    }
+}
+
+/// The Earth rate at the latitude (the setting, else the file's), with a
+/// note when the mean output is far from it or the latitude is the file's.
+fn earth_rate_of(
+    taken: &Taken,
+    figures: &RunFigures,
+    noise: &NoiseModel,
+    notes: &mut Vec<String>,
+) -> Option<EarthRate> {
+    let mean_rate = figures.mean_rate_deg_h;
     // Ω_r in arcsec/s is Ω_r in deg/h (crate::units). A counter-clockwise
     // run, held as −N, has Ω_m = −(Ω_e + drift): the Earth rate is compared
     // with −Ω_m.
-    let input_sign = if counts_negated { -1.0 } else { 1.0 };
-    let earth = latitude_deg.map(|latitude| {
+    let input_sign = if taken.counts_negated { -1.0 } else { 1.0 };
+    let earth = taken.latitude_deg.map(|latitude| {
         earth_rate(
             latitude,
             input_sign * mean_rate,
             noise.white_angle_noise_arcsec,
             noise.random_walk_arcsec2_per_s,
-            duration_s,
+            figures.duration_s,
         )
     });
     // A mean output of a fraction or a multiple of the Earth rate is more
@@ -659,12 +953,22 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
             ));
         }
     }
-    if latitude_from_file {
+    if taken.latitude_from_file {
         notes.push(format!(
             "latitude {}° from the file's comment line",
-            crate::format::given(latitude_deg.unwrap_or(0.0))
+            crate::format::given(taken.latitude_deg.unwrap_or(0.0))
         ));
     }
+    earth
+}
+
+/// The lock-in term (Ω₁/KΩ_r)² of Eq. (1) and the exact one (ppm) for the
+/// threshold given, with a note when the gyro would be locked in.
+fn lock_in_of(
+    settings: &Settings,
+    rotation_rate_arcsec_s: f64,
+    notes: &mut Vec<String>,
+) -> Option<(f64, Option<f64>)> {
     let lock_in = settings.lock_in_deg_h.map(|l| {
         (
             lock_in_ppm(l, rotation_rate_arcsec_s),
@@ -678,73 +982,97 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
             crate::format::sig(rotation_rate_arcsec_s, 6)
         ));
     }
-    // The thermal model, on the same Θ, against the paper's least-squares
-    // fit (crate::thermal).
-    let (temperature, thermal_model) = match temperatures {
-        Some(t) if t.values_c.iter().all(|v| v.len() == revolutions) => {
-            let temperature = TemperatureAnalysis::new(
-                t.columns,
-                t.values_c,
-                &time_s,
-                &period_s,
-                range,
-                // No ratio to a 1/α the run cannot determine.
-                term_verdicts
-                    .as_ref()
-                    .is_some_and(|v| v.alpha_identifiable)
-                    .then_some(terms.thermal_delay_s),
-                uncertainty.as_ref().map(|u| u.thermal_delay_s.ci95),
-            );
-            if let Some(note) = &temperature.note {
-                notes.push(format!("temperature: {note}"));
-            }
-            // A temperature that jumps (crate::thermal::temperature_jump)
-            // is not taken as one: no model is fitted on it (nor saved, nor
-            // applied by `correct`).
-            let jump = crate::thermal::temperature_jump(temperature.primary_c());
-            let model = match jump {
-                Some(_) => None,
-                None => fit_thermal_model(
-                    &time_s,
-                    &period_s,
-                    &theta,
-                    temperature.primary_c(),
-                    rotation_rate_arcsec_s,
-                    TimeModelFit {
-                        log_likelihood: fit4_log_likelihood,
-                        rms_arcsec: fit4.rms_arcsec,
-                    },
-                ),
-            };
-            match (&model, jump) {
-                (Some(m), _) => notes.extend(m.notes.iter().map(|n| format!("thermal model: {n}"))),
-                (None, Some(jump)) => notes.push(format!(
-                    "thermal model not fitted: the temperature jumps by {} °C at revolution {} (see the temperature note)",
-                    crate::format::sig(jump.step_c(), 3),
-                    jump.revolution + 1
-                )),
-                (None, None) => notes.push("thermal model not fitted: the temperature is constant, or its columns are singular with the time's".to_string()),
-            }
-            (Some(temperature), model)
-        }
-        Some(_) => {
-            notes.push(
-                "the temperature columns do not have one value per revolution: not analysed"
-                    .to_string(),
-            );
-            (None, None)
-        }
-        None => (None, None),
+    lock_in
+}
+
+/// The temperature's analysis and the thermal model on the same Θ, against
+/// the paper's least-squares fit ([`crate::thermal`]), with their notes.
+fn thermal_of(
+    t: Temperatures,
+    series: &Series,
+    chosen: &PaperEstimate,
+    fit4: &ExpPolyFit,
+    fit4_log_likelihood: f64,
+    notes: &mut Vec<String>,
+) -> (Option<TemperatureAnalysis>, Option<ThermalModel>) {
+    let figures = series.figures;
+    if !t.values_c.iter().all(|v| v.len() == figures.revolutions) {
+        notes.push(
+            "the temperature columns do not have one value per revolution: not analysed"
+                .to_string(),
+        );
+        return (None, None);
+    }
+    let temperature = TemperatureAnalysis::new(
+        t.columns,
+        t.values_c,
+        series.time_s,
+        series.period_s,
+        figures.range,
+        // No ratio to a 1/α the run cannot determine.
+        chosen
+            .verdicts
+            .as_ref()
+            .is_some_and(|v| v.alpha_identifiable)
+            .then_some(chosen.terms.thermal_delay_s),
+        chosen.uncertainty.as_ref().map(|u| u.thermal_delay_s.ci95),
+    );
+    if let Some(note) = &temperature.note {
+        notes.push(format!("temperature: {note}"));
+    }
+    // A temperature that jumps (crate::thermal::temperature_jump) is not
+    // taken as one: no model is fitted on it (nor saved, nor applied by
+    // `correct`).
+    let jump = crate::thermal::temperature_jump(temperature.primary_c());
+    let model = match jump {
+        Some(_) => None,
+        None => fit_thermal_model(
+            series.time_s,
+            series.period_s,
+            series.theta,
+            temperature.primary_c(),
+            figures.rotation_rate_arcsec_s,
+            TimeModelFit {
+                log_likelihood: fit4_log_likelihood,
+                rms_arcsec: fit4.rms_arcsec,
+            },
+        ),
     };
-    // The Allan curve of the corrected output rate, from prefix sums of its
-    // own: the corrected rates are made as they are summed, in order, with
-    // the times summed beside them (bit for bit those of `time_s`, which is
-    // dropped meanwhile and made again).
-    drop(theta);
-    drop(time_s);
+    match (&model, jump) {
+        (Some(m), _) => notes.extend(m.notes.iter().map(|n| format!("thermal model: {n}"))),
+        (None, Some(jump)) => notes.push(format!(
+            "thermal model not fitted: the temperature jumps by {} °C at revolution {} (see the temperature note)",
+            crate::format::sig(jump.step_c(), 3),
+            jump.revolution + 1
+        )),
+        (None, None) => notes.push("thermal model not fitted: the temperature is constant, or its columns are singular with the time's".to_string()),
+    }
+    (Some(temperature), model)
+}
+
+/// The corrected output's Allan curve and spread, and the times.
+struct Corrected {
+    allan: Vec<AllanPoint>,
+    /// 1σ of ω_i − dΘ/dt(t_i) (deg/h).
+    noise_deg_h: f64,
+    time_s: Vec<f64>,
+}
+
+/// The Allan curve of the corrected output rate (Fig. 4b), from prefix
+/// sums of its own: the corrected rates are made as they are summed, in
+/// order, with the times summed beside them (bit for bit those of
+/// `cumulative_time_s`, made again after).
+fn corrected_allan(
+    period_s: &[f64],
+    rate_deg_h: &[f64],
+    corrected_by: CorrectionSlope,
+    fit4: &ExpPolyFit,
+    tau0_s: f64,
+) -> Corrected {
+    let revolutions = period_s.len();
     let mut t_s = 0.0;
-    let corrected_at = |i: usize, t_s: f64| rate_deg_h[i] - slope_of(corrected_by, &fit4, t_s);
-    let (allan_after, corrected_noise_deg_h) = allan_curve_and_std_dev_of(
+    let corrected_at = |i: usize, t_s: f64| rate_deg_h[i] - slope_of(corrected_by, fit4, t_s);
+    let (allan, noise_deg_h) = allan_curve_and_std_dev_of(
         revolutions,
         |i| {
             t_s += period_s[i];
@@ -752,51 +1080,13 @@ fn analyze_source(source: Source<'_>, settings: &Settings) -> Result<RunAnalysis
         },
         tau0_s,
     );
-    let time_s = cumulative_time_s(&period_s);
+    let time_s = cumulative_time_s(period_s);
     // No curve (a value not finite): the spread the long way.
-    let corrected_noise_deg_h = corrected_noise_deg_h
-        .unwrap_or_else(|| std_dev_of(revolutions, |i| corrected_at(i, time_s[i])));
-    let allan_noise_before = noise_figures(&allan_before);
-    let allan_noise_after = noise_figures(&allan_after);
-    Ok(RunAnalysis {
-        name: run_name.clone(),
-        form,
-        kn_pulse_per_arcsec: kn,
-        kn_source,
-        theta_deg: settings.theta_deg,
+    let noise_deg_h =
+        noise_deg_h.unwrap_or_else(|| std_dev_of(revolutions, |i| corrected_at(i, time_s[i])));
+    Corrected {
+        allan,
+        noise_deg_h,
         time_s,
-        period_s,
-        rate_deg_h,
-        mean_rate_deg_h: mean_rate,
-        rotation_rate_arcsec_s,
-        fit4,
-        fit3,
-        terms,
-        corrected_by,
-        notes,
-        time_constant_range: range,
-        noise,
-        covariance,
-        uncertainty,
-        naive_uncertainty,
-        verdicts: term_verdicts,
-        allan_before,
-        allan_after,
-        corrected_noise_deg_h,
-        counts_lent,
-        allan_noise_before,
-        allan_noise_after,
-        screening: None,
-        kn_check: kn_checked,
-        estimator_check: estimator_checked,
-        estimator,
-        ml,
-        paper,
-        earth,
-        lock_in_ppm: lock_in.map(|l| l.0),
-        lock_in_sfc_ppm: lock_in.and_then(|l| l.1),
-        counts_negated,
-        temperature,
-        thermal_model,
-    })
+    }
 }
