@@ -403,14 +403,18 @@ impl ColumnMapping {
     }
 }
 
+/// A column's role and the factor that scales its values to the role's
+/// unit, or `None` for a column not read.
+type Role = Option<(ColumnRole, f64)>;
+
 /// The roles a header row names, with each name's unit factor.
-fn header_roles(headers: &[String]) -> Vec<Option<(ColumnRole, f64)>> {
+fn header_roles(headers: &[String]) -> Vec<Role> {
     headers.iter().map(|h| ColumnRole::from_header(h)).collect()
 }
 
 /// Whether a header names the run's columns (an index or a temperature
 /// alone does not); otherwise the roles are inferred from the values.
-fn named_by_header(roles: &[Option<(ColumnRole, f64)>]) -> bool {
+fn named_by_header(roles: &[Role]) -> bool {
     roles.iter().any(|r| {
         matches!(r, Some((role, _)) if *role != ColumnRole::Index && *role != ColumnRole::Temperature)
     })
@@ -2110,49 +2114,144 @@ fn infer_roles(columns: &[Vec<f64>]) -> Vec<Option<ColumnRole>> {
     roles
 }
 
+/// Which column holds what, then the run those columns make: the roles
+/// from the header (else inferred from the values), the column mapping
+/// over them, the data columns and temperatures taken out of the table,
+/// and the run's form from the data columns there are.
 fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<Run> {
     let Table {
         headers,
-        columns,
-        lines,
+        mut columns,
+        mut lines,
         mut notes,
     } = table;
-    let width = columns.len();
-    let mut roles: Vec<Option<(ColumnRole, f64)>> = vec![None; width];
-
+    let mut roles = column_roles(&headers, &columns, &mut notes);
+    apply_mapping(name, &headers, mapping, &mut roles, &mut notes)?;
+    let find = |role| find_role(name, &headers, &roles, role);
+    let found = [
+        find(ColumnRole::Time)?,
+        find(ColumnRole::Count)?,
+        find(ColumnRole::Period)?,
+        find(ColumnRole::Rate)?,
+    ];
+    let [time, count, period, rate] = found;
+    // The columns are moved out of the table and scaled in place, not copied.
+    let mut take = |found: Option<(usize, f64)>| found.map(|c| take_column(&mut columns, c));
+    let data = DataColumns {
+        time_s: take(time),
+        count: take(count),
+        period_s: take(period),
+        rate_deg_h: take(rate),
+    };
+    let label = |found: Option<(usize, f64)>| column_label(&headers, found.unwrap_or_default().0);
+    let labels = DataLabels {
+        time: label(time),
+        count: label(count),
+        period: label(period),
+        rate: label(rate),
+    };
+    let mut temperature =
+        temperatures_of(name, &headers, &lines, &roles, &mut columns, &mut notes)?;
+    let (header_line, described) = (header_line_of(&lines), describe_columns(&headers, &roles));
+    // A rate column beside counts is not used (the rates come from the
+    // counts): said, so that a rate column meant to be the data is not
+    // silently passed over.
+    let unused_rate = rate
+        .filter(|_| data.count.is_some())
+        .map(|(k, _)| column_label(&headers, k));
+    let formed = form_of(
+        name,
+        data,
+        &labels,
+        &mut lines,
+        &mut temperature,
+        &mut notes,
+    )
+    .map_err(|e| e.unwrap_or_else(|| no_form_error(name, header_line, &described)))?;
+    if let Some(column) = unused_rate {
+        notes.push(format!(
+            "column {column} (a rate) is not used: the rates come from the counts and periods"
+        ));
+    }
+    if let Some(t) = temperature.as_mut() {
+        check_temperatures(name, t, &lines, &mut notes)?;
+    }
+    if temperature.as_ref().is_some_and(|t| t.columns.is_empty()) {
+        temperature = None;
+    }
     if let Some(h) = &headers {
+        note_ignored_columns(h, &roles, &mut notes);
+    }
+    Ok(Run {
+        name: name.to_string(),
+        form: formed.form,
+        period_s: formed.period_s,
+        count: formed.count,
+        rate_deg_h: formed.rate_deg_h,
+        file_time_s: formed.file_time_s,
+        line: lines,
+        kn_from_file: None,
+        latitude_from_file: None,
+        counts_negated: formed.counts_negated,
+        temperature,
+        notes,
+        comment_errors: Vec::new(),
+    })
+}
+
+/// The error of columns that make no run: `described` says what they are.
+fn no_form_error(name: &str, header_line: u64, described: &str) -> Error {
+    Error::at_line(ErrorKind::Columns,
+        name,
+        header_line,
+        format!(
+            "cannot tell what the columns hold ({described}); expected count + period, count + time, or time + rate (deg/h) columns, e.g. a header \"period_s,count\"; name them in a header or choose them with the column mapping options"
+        ),
+    )
+}
+
+/// The roles the header names, or (when it names none of the data
+/// columns) the roles inferred from the values, with a note saying so.
+fn column_roles(
+    headers: &Option<Vec<String>>,
+    columns: &[Vec<f64>],
+    notes: &mut Vec<String>,
+) -> Vec<Role> {
+    let width = columns.len();
+    let mut roles: Vec<Role> = vec![None; width];
+    if let Some(h) = headers {
         for (k, role) in header_roles(h).into_iter().enumerate() {
             roles[k] = role;
         }
     }
-    let by_header = named_by_header(&roles);
-    if !by_header {
-        let inferred = infer_roles(&columns);
-        let mut said = Vec::new();
-        for (k, role) in inferred.iter().enumerate() {
-            if matches!(roles[k], Some((ColumnRole::Temperature, _))) {
-                continue;
-            }
-            if let Some(role) = role {
-                roles[k] = Some((*role, 1.0));
-                said.push(format!("column {} = {}", k + 1, role.label()));
-            }
-        }
-        let reason = if headers.is_some() {
-            "no header name was recognised"
-        } else {
-            "no header"
-        };
-        notes.push(format!(
-            "{reason}; inferred from the values: {} (override with the column mapping options)",
-            if said.is_empty() {
-                "nothing".to_string()
-            } else {
-                said.join(", ")
-            }
-        ));
+    if named_by_header(&roles) {
+        return roles;
     }
-    if !by_header && width > INFERRED_COLUMNS {
+    let inferred = infer_roles(columns);
+    let mut said = Vec::new();
+    for (k, role) in inferred.iter().enumerate() {
+        if matches!(roles[k], Some((ColumnRole::Temperature, _))) {
+            continue;
+        }
+        if let Some(role) = role {
+            roles[k] = Some((*role, 1.0));
+            said.push(format!("column {} = {}", k + 1, role.label()));
+        }
+    }
+    let reason = if headers.is_some() {
+        "no header name was recognised"
+    } else {
+        "no header"
+    };
+    notes.push(format!(
+        "{reason}; inferred from the values: {} (override with the column mapping options)",
+        if said.is_empty() {
+            "nothing".to_string()
+        } else {
+            said.join(", ")
+        }
+    ));
+    if width > INFERRED_COLUMNS {
         let unread = columns[INFERRED_COLUMNS..]
             .iter()
             .filter(|c| c.is_empty())
@@ -2164,6 +2263,20 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
             ));
         }
     }
+    roles
+}
+
+/// The column mapping over the roles: a mapped column takes its role from
+/// any other column (with a note where it overrides its header's name).
+/// Refused: one column for two roles, a column the file does not have.
+fn apply_mapping(
+    name: &str,
+    headers: &Option<Vec<String>>,
+    mapping: &ColumnMapping,
+    roles: &mut [Role],
+    notes: &mut Vec<String>,
+) -> Result<()> {
+    let width = roles.len();
     let mapped = [
         (ColumnRole::Time, mapping.time),
         (ColumnRole::Count, mapping.count),
@@ -2188,78 +2301,89 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
             ));
         }
     }
-    for (role, column) in mapped {
-        if let Some(c) = column {
-            if c == 0 || c > width {
-                return Err(Error::file(
-                    ErrorKind::Columns,
-                    name,
-                    format!(
-                        "the {} column was set to {c}, but the file has columns 1 to {width}",
-                        role.label()
-                    ),
-                ));
-            }
-            for r in roles.iter_mut() {
-                if matches!(r, Some((existing, _)) if *existing == role) {
-                    *r = None;
-                }
-            }
-            if let Some((named, _)) =
-                roles[c - 1].filter(|(named, _)| *named != role && *named != ColumnRole::Index)
-            {
-                notes.push(format!(
-                    "column {c} ({}) is read as the {} (column mapping), not as the {} its header names",
-                    column_label(&headers, c - 1),
-                    role.label(),
-                    named.label()
-                ));
-            }
-            roles[c - 1] = Some((role, 1.0));
-        }
-    }
-
-    let find = |role: ColumnRole| -> Result<Option<(usize, f64)>> {
-        let found: Vec<usize> = (0..width)
-            .filter(|&k| matches!(roles[k], Some((r, _)) if r == role))
-            .collect();
-        match found.len() {
-            0 => Ok(None),
-            1 => Ok(Some((found[0], roles[found[0]].map(|r| r.1).unwrap_or(1.0)))),
-            _ => Err(Error::file(ErrorKind::Columns,
+    for (role, c) in mapped.into_iter().filter_map(|(role, c)| Some((role, c?))) {
+        if c == 0 || c > width {
+            return Err(Error::file(
+                ErrorKind::Columns,
                 name,
                 format!(
-                    "columns {} all look like the {} column; choose one with the column mapping options",
-                    short_list(&found.iter().map(|k| column_label(&headers, *k)).collect::<Vec<_>>(), ", "),
+                    "the {} column was set to {c}, but the file has columns 1 to {width}",
                     role.label()
                 ),
-            )),
+            ));
         }
-    };
-    let time = find(ColumnRole::Time)?;
-    let count = find(ColumnRole::Count)?;
-    let period = find(ColumnRole::Period)?;
-    let rate = find(ColumnRole::Rate)?;
+        for r in roles.iter_mut() {
+            if matches!(r, Some((existing, _)) if *existing == role) {
+                *r = None;
+            }
+        }
+        if let Some((named, _)) =
+            roles[c - 1].filter(|(named, _)| *named != role && *named != ColumnRole::Index)
+        {
+            notes.push(format!(
+                "column {c} ({}) is read as the {} (column mapping), not as the {} its header names",
+                column_label(headers, c - 1),
+                role.label(),
+                named.label()
+            ));
+        }
+        roles[c - 1] = Some((role, 1.0));
+    }
+    Ok(())
+}
 
-    // The columns are moved out of the table and scaled in place, not copied.
-    let mut columns = columns;
-    let mut take = |(k, factor): (usize, f64)| -> Vec<f64> {
-        let mut values = std::mem::take(&mut columns[k]);
-        if factor != 1.0 {
-            values.iter_mut().for_each(|v| *v *= factor);
-        }
-        values
-    };
-    let label = |(k, _): (usize, f64)| column_label(&headers, k);
-    let mut time_s = time.map(&mut take);
-    let count_v = count.map(&mut take);
-    let period_v = period.map(&mut take);
-    let rate_v = rate.map(&mut take);
-    let temperature_columns: Vec<usize> = (0..width)
+/// The one column of `role` (with its unit factor), none, or an error
+/// naming the columns that all claim it.
+fn find_role(
+    name: &str,
+    headers: &Option<Vec<String>>,
+    roles: &[Role],
+    role: ColumnRole,
+) -> Result<Option<(usize, f64)>> {
+    let found: Vec<usize> = (0..roles.len())
+        .filter(|&k| matches!(roles[k], Some((r, _)) if r == role))
+        .collect();
+    match found.len() {
+        0 => Ok(None),
+        1 => Ok(Some((found[0], roles[found[0]].map(|r| r.1).unwrap_or(1.0)))),
+        _ => Err(Error::file(ErrorKind::Columns,
+            name,
+            format!(
+                "columns {} all look like the {} column; choose one with the column mapping options",
+                short_list(&found.iter().map(|k| column_label(headers, *k)).collect::<Vec<_>>(), ", "),
+                role.label()
+            ),
+        )),
+    }
+}
+
+/// Column `k` moved out of the table, scaled by `factor`.
+fn take_column(columns: &mut [Vec<f64>], (k, factor): (usize, f64)) -> Vec<f64> {
+    let mut values = std::mem::take(&mut columns[k]);
+    if factor != 1.0 {
+        values.iter_mut().for_each(|v| *v *= factor);
+    }
+    values
+}
+
+/// The temperature columns (in °C), taken out of the table. A column whose
+/// header gives a unit that is not a temperature's is refused, not taken
+/// for °C; one with empty or unreadable cells (a sensor dropout) is left
+/// out with a note, and the run is analysed without it.
+fn temperatures_of(
+    name: &str,
+    headers: &Option<Vec<String>>,
+    lines: &RowLines,
+    roles: &[Role],
+    columns: &mut [Vec<f64>],
+    notes: &mut Vec<String>,
+) -> Result<Option<Temperatures>> {
+    let temperature_columns: Vec<usize> = (0..roles.len())
         .filter(|&k| matches!(roles[k], Some((ColumnRole::Temperature, _))))
         .collect();
-    // A column chosen as the temperature whose header gives a unit that
-    // is not a temperature's is refused, not taken for °C.
+    if temperature_columns.is_empty() {
+        return Ok(None);
+    }
     let mut temperature_units = Vec::with_capacity(temperature_columns.len());
     for &k in &temperature_columns {
         let header = headers.as_ref().and_then(|h| h.get(k));
@@ -2269,170 +2393,193 @@ fn assign_columns(name: &str, table: Table, mapping: &ColumnMapping) -> Result<R
                 return Err(Error::at_value(
                     ErrorKind::Columns,
                     name,
-                    header_line_of(&lines),
-                    &column_label(&headers, k),
+                    header_line_of(lines),
+                    &column_label(headers, k),
                     header.map_or("", |h| h.as_str()),
                     TEMPERATURE_UNITS_EXPECTED,
                 ))
             }
         }
     }
-    let mut temperature = (!temperature_columns.is_empty()).then(|| Temperatures {
+    let mut t = Temperatures {
         columns: temperature_columns
             .iter()
-            .map(|&k| column_label(&headers, k))
+            .map(|&k| column_label(headers, k))
             .collect(),
         values_c: temperature_columns
             .iter()
             .zip(&temperature_units)
             .map(|(&k, &unit)| {
-                let mut values = take((k, 1.0));
+                let mut values = take_column(columns, (k, 1.0));
                 if unit != TemperatureUnit::Celsius {
                     values.iter_mut().for_each(|v| *v = unit.to_celsius(*v));
                 }
                 values
             })
             .collect(),
-    });
-    // A temperature column with empty or unreadable cells (a sensor
-    // dropout) is left out, with a note; the run is analysed without it.
-    if let Some(t) = temperature.as_mut() {
-        let mut k = 0;
-        while k < t.columns.len() {
-            let gaps = t.values_c[k].iter().filter(|v| !v.is_finite()).count();
-            match t.values_c[k].iter().position(|v| !v.is_finite()) {
-                Some(first) => {
-                    notes.push(format!(
-                        "temperature column {}: {gaps} empty or unreadable cell{} (the first at line {}): the column is not used",
-                        t.columns[k],
-                        if gaps == 1 { "" } else { "s" },
-                        lines.line(first)
-                    ));
-                    t.columns.remove(k);
-                    t.values_c.remove(k);
-                }
-                None => k += 1,
+    };
+    let mut k = 0;
+    while k < t.columns.len() {
+        let gaps = t.values_c[k].iter().filter(|v| !v.is_finite()).count();
+        match t.values_c[k].iter().position(|v| !v.is_finite()) {
+            Some(first) => {
+                notes.push(format!(
+                    "temperature column {}: {gaps} empty or unreadable cell{} (the first at line {}): the column is not used",
+                    t.columns[k],
+                    if gaps == 1 { "" } else { "s" },
+                    lines.line(first)
+                ));
+                t.columns.remove(k);
+                t.values_c.remove(k);
             }
+            None => k += 1,
         }
     }
-    if temperature.as_ref().is_some_and(|t| t.columns.is_empty()) {
-        temperature = None;
-    }
-    let mut lines = lines;
-    let header_line = header_line_of(&lines);
-    let described = describe_columns(&headers, &roles);
-    let mut negated = false;
+    Ok((!t.columns.is_empty()).then_some(t))
+}
 
-    // A rate column beside counts is not used (the rates come from the
-    // counts): said, so that a rate column meant to be the data is not
-    // silently passed over.
-    let unused_rate = rate
-        .filter(|_| count_v.is_some())
-        .map(|(k, _)| column_label(&headers, k));
-    let (form, period_s, count_v, rate_v) = match (count_v, period_v, time_s.as_deref(), rate_v) {
+/// The data columns taken out of the table, in the roles' units.
+struct DataColumns {
+    time_s: Option<Vec<f64>>,
+    count: Option<Vec<f64>>,
+    period_s: Option<Vec<f64>>,
+    rate_deg_h: Option<Vec<f64>>,
+}
+
+/// The data columns' labels, for the messages.
+struct DataLabels {
+    time: String,
+    count: String,
+    period: String,
+    rate: String,
+}
+
+/// The run's data, in its form.
+struct Formed {
+    form: RunForm,
+    period_s: Vec<f64>,
+    count: Option<Vec<f64>>,
+    rate_deg_h: Option<Vec<f64>>,
+    /// The time stamps of the rows kept.
+    file_time_s: Option<Vec<f64>>,
+    counts_negated: bool,
+}
+
+/// The run's form from the data columns there are (count and period,
+/// count and time stamps, time stamps and rate, period and rate), each
+/// column checked. Periods from time stamps drop the rows before the first
+/// period (from `lines` and the temperatures too). `Err(None)`: no form
+/// fits.
+fn form_of(
+    name: &str,
+    data: DataColumns,
+    labels: &DataLabels,
+    lines: &mut RowLines,
+    temperature: &mut Option<Temperatures>,
+    notes: &mut Vec<String>,
+) -> std::result::Result<Formed, Option<Error>> {
+    let DataColumns {
+        time_s,
+        count,
+        period_s,
+        rate_deg_h,
+    } = data;
+    let mut negated = false;
+    let (form, period_s, count, rate_deg_h) = match (count, period_s, time_s.as_deref(), rate_deg_h)
+    {
         (Some(mut counts), Some(period_s), _, _) => {
-            check_periods(name, &period_s, &lines, &label(period.unwrap_or_default()))?;
-            check_period_unit(name, &period_s, &lines, &label(period.unwrap_or_default()), "period")?;
-            negated = check_counts(name, &mut counts, &lines, &label(count.unwrap_or_default()), &mut notes)?;
+            check_period_column(name, &period_s, lines, &labels.period)?;
+            negated = check_counts(name, &mut counts, lines, &labels.count, notes)?;
             counts.shrink_to_fit();
             (RunForm::CountPeriod, period_s, Some(counts), None)
         }
         (Some(mut counts), None, Some(t), _) => {
-            let column = label(time.unwrap_or_default());
-            let (period_s, keep_from) = periods_from_time_stamps(name, t, &lines, &column, &mut notes)?;
-            lines.drop_first(keep_from);
+            let (period_s, keep_from) =
+                periods_of_stamps(name, t, lines, &labels.time, temperature, notes)?;
             counts.drain(..keep_from);
-            if let Some(t) = temperature.as_mut() {
-                t.drop_first(keep_from);
-            }
-            check_period_unit(name, &period_s, &lines, &column, "time")?;
-            negated = check_counts(name, &mut counts, &lines, &label(count.unwrap_or_default()), &mut notes)?;
+            negated = check_counts(name, &mut counts, lines, &labels.count, notes)?;
             (RunForm::CountTime, period_s, Some(counts), None)
         }
         (None, _, Some(t), Some(mut rates)) => {
-            let column = label(time.unwrap_or_default());
-            let (period_s, keep_from) = periods_from_time_stamps(name, t, &lines, &column, &mut notes)?;
-            lines.drop_first(keep_from);
+            let (period_s, keep_from) =
+                periods_of_stamps(name, t, lines, &labels.time, temperature, notes)?;
             rates.drain(..keep_from);
-            if let Some(t) = temperature.as_mut() {
-                t.drop_first(keep_from);
-            }
-            check_period_unit(name, &period_s, &lines, &column, "time")?;
-            note_smooth_rates(&rates, &label(rate.unwrap_or_default()), &mut notes);
+            note_smooth_rates(&rates, &labels.rate, notes);
             (RunForm::TimeRate, period_s, None, Some(rates))
         }
         (None, Some(period_s), _, Some(rates)) => {
-            check_periods(name, &period_s, &lines, &label(period.unwrap_or_default()))?;
-            check_period_unit(name, &period_s, &lines, &label(period.unwrap_or_default()), "period")?;
-            note_smooth_rates(&rates, &label(rate.unwrap_or_default()), &mut notes);
+            check_period_column(name, &period_s, lines, &labels.period)?;
+            note_smooth_rates(&rates, &labels.rate, notes);
             (RunForm::TimeRate, period_s, None, Some(rates))
         }
-        _ => {
-            return Err(Error::at_line(ErrorKind::Columns,
-                name,
-                header_line,
-                format!(
-                    "cannot tell what the columns hold ({described}); expected count + period, count + time, or time + rate (deg/h) columns, e.g. a header \"period_s,count\"; name them in a header or choose them with the column mapping options"
-                ),
-            ))
-        }
+        _ => return Err(None),
     };
-    if let Some(column) = unused_rate {
-        notes.push(format!(
-            "column {column} (a rate) is not used: the rates come from the counts and periods"
-        ));
-    }
-    if let Some(t) = time_s.as_mut() {
+    let file_time_s = time_s.map(|mut t| {
         let skip = t.len() - period_s.len();
         t.drain(..skip);
-    }
-    let file_time_s = time_s;
-    if let Some(t) = temperature.as_mut() {
-        check_temperatures(name, t, &lines, &mut notes)?;
-    }
-    if temperature.as_ref().is_some_and(|t| t.columns.is_empty()) {
-        temperature = None;
-    }
-    let line = lines;
-    if let Some(h) = &headers {
-        let ignored: Vec<String> = h
-            .iter()
-            .enumerate()
-            .filter(|(k, _)| roles[*k].is_none())
-            .map(|(k, s)| {
-                if s.trim().is_empty() {
-                    format!("#{} (no name)", k + 1)
-                } else {
-                    s.clone()
-                }
-            })
-            .collect();
-        if !ignored.is_empty() {
-            notes.push(format!("ignored columns: {}", short_list(&ignored, ", ")));
-        }
-        for (k, header) in h.iter().enumerate() {
-            if roles[k].is_none() && temperature_header(header) == Some(Err(())) {
-                notes.push(format!(
-                    "column {header} names a temperature in a unit rlg-sfc does not read: the column is not used (expected {TEMPERATURE_UNITS_EXPECTED})"
-                ));
-            }
-        }
-    }
-    Ok(Run {
-        name: name.to_string(),
+        t
+    });
+    Ok(Formed {
         form,
         period_s,
-        count: count_v,
-        rate_deg_h: rate_v,
+        count,
+        rate_deg_h,
         file_time_s,
-        line,
-        kn_from_file: None,
-        latitude_from_file: None,
         counts_negated: negated,
-        temperature,
-        notes,
-        comment_errors: Vec::new(),
     })
+}
+
+/// A period column's values and unit checked.
+fn check_period_column(name: &str, period_s: &[f64], lines: &RowLines, column: &str) -> Result<()> {
+    check_periods(name, period_s, lines, column)?;
+    check_period_unit(name, period_s, lines, column, "period")
+}
+
+/// The periods between time stamps and the first row they keep; the rows
+/// before it dropped from `lines` and the temperatures, the periods' unit
+/// checked.
+fn periods_of_stamps(
+    name: &str,
+    time_s: &[f64],
+    lines: &mut RowLines,
+    column: &str,
+    temperature: &mut Option<Temperatures>,
+    notes: &mut Vec<String>,
+) -> Result<(Vec<f64>, usize)> {
+    let (period_s, keep_from) = periods_from_time_stamps(name, time_s, lines, column, notes)?;
+    lines.drop_first(keep_from);
+    if let Some(t) = temperature.as_mut() {
+        t.drop_first(keep_from);
+    }
+    check_period_unit(name, &period_s, lines, column, "time")?;
+    Ok((period_s, keep_from))
+}
+
+/// Notes of the header's columns that are not read, and of temperature
+/// columns in a unit rlg-sfc does not read.
+fn note_ignored_columns(headers: &[String], roles: &[Role], notes: &mut Vec<String>) {
+    let ignored: Vec<String> = headers
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| roles[*k].is_none())
+        .map(|(k, s)| {
+            if s.trim().is_empty() {
+                format!("#{} (no name)", k + 1)
+            } else {
+                s.clone()
+            }
+        })
+        .collect();
+    if !ignored.is_empty() {
+        notes.push(format!("ignored columns: {}", short_list(&ignored, ", ")));
+    }
+    for (k, header) in headers.iter().enumerate() {
+        if roles[k].is_none() && temperature_header(header) == Some(Err(())) {
+            notes.push(format!(
+                "column {header} names a temperature in a unit rlg-sfc does not read: the column is not used (expected {TEMPERATURE_UNITS_EXPECTED})"
+            ));
+        }
+    }
 }
 
 /// Below this robust scatter of the rate from one revolution to the next
@@ -2523,7 +2670,7 @@ fn header_line_of(lines: &RowLines) -> u64 {
 /// What a temperature column's header must give as its unit.
 const TEMPERATURE_UNITS_EXPECTED: &str = "a temperature in °C, K or °F, its unit in the header (e.g. \"temp_c\", \"temp (K)\", \"temp °F\"; none is °C)";
 
-fn describe_columns(headers: &Option<Vec<String>>, roles: &[Option<(ColumnRole, f64)>]) -> String {
+fn describe_columns(headers: &Option<Vec<String>>, roles: &[Role]) -> String {
     let mut text = roles
         .iter()
         .enumerate()
