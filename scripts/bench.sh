@@ -21,6 +21,7 @@
 # Never installs Python packages: without numpy+pandas+scipy the pandas+scipy column is skipped.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+. scripts/baseline.sh
 
 reps="${BENCH_REPS:-3}"
 
@@ -110,11 +111,7 @@ fi
 if [ "$base_ref" != none ]; then
   base_sha=$(git rev-parse --short "$base_ref^{commit}")
   base_root=target/bench-baseline
-  base_src="$base_root/src-$base_sha"
-  if [ ! -s "$base_src/Cargo.toml" ]; then
-    rm -rf "$base_src" && mkdir -p "$base_src"
-    git archive "$base_sha" | tar -x -C "$base_src"
-  fi
+  base_src=$(baseline_source "$base_sha" "$base_root")
   echo "bench: building the baseline $base_ref ($base_sha) in $base_src" >&2
   cargo build --release --manifest-path "$base_src/Cargo.toml" --target-dir "$base_root/target" --bin rlg-sfc
   cargo build --release --manifest-path "$base_src/Cargo.toml" --target-dir "$base_root/target" --example stage_times 2>/dev/null ||

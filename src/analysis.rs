@@ -348,6 +348,22 @@ impl Failed {
 }
 
 impl Taken {
+    /// The K_n check's warning, and where K_n came from when it is the
+    /// file's.
+    fn kn_notes(&self) -> Vec<String> {
+        let mut notes = Vec::new();
+        if let Some(warning) = self.kn_checked.as_ref().and_then(|c| c.warning.clone()) {
+            notes.push(warning);
+        }
+        if self.kn_source == KnSource::File {
+            notes.push(format!(
+                "K_n = {} pulse/arcsec from the file's comment line",
+                crate::format::given(self.kn.unwrap_or(0.0))
+            ));
+        }
+        notes
+    }
+
     fn failed(self, error: Error) -> Box<Failed> {
         Box::new(Failed {
             error,
@@ -517,16 +533,7 @@ fn analyze_taken(
         Ok(fitted) => fitted,
         Err(e) => return Err(taken.failed(e)),
     };
-    let mut notes = Vec::new();
-    if let Some(warning) = taken.kn_checked.as_ref().and_then(|c| c.warning.clone()) {
-        notes.push(warning);
-    }
-    if taken.kn_source == KnSource::File {
-        notes.push(format!(
-            "K_n = {} pulse/arcsec from the file's comment line",
-            crate::format::given(taken.kn.unwrap_or(0.0))
-        ));
-    }
+    let mut notes = taken.kn_notes();
     let Fitted {
         fit4,
         fit3,
@@ -537,16 +544,7 @@ fn analyze_taken(
         ml: ml_fit,
     } = fitted;
     let ml = ml_estimate_of(ml_fit, &figures, settings, &mut notes);
-    // The paper's estimate against the efficient one, where both exist.
-    let estimator_checked = match (&paper_estimate.uncertainty, &paper_estimate.verdicts, &ml) {
-        (Some(u), Some(v), Some(m)) => {
-            estimator_check(u, v, m, settings.estimator == Estimator::Ml)
-        }
-        _ => None,
-    };
-    if let Some(warning) = estimator_checked.as_ref().and_then(|c| c.warning.clone()) {
-        notes.push(warning);
-    }
+    let estimator_checked = check_estimators(&paper_estimate, ml.as_ref(), settings, &mut notes);
     let chosen = choose_estimate(
         paper_estimate,
         naive_uncertainty,
@@ -855,6 +853,26 @@ fn ml_estimate_of(
         ));
     }
     Some(estimate)
+}
+
+/// The paper's estimate against the efficient one, where both exist, with
+/// the check's warning.
+fn check_estimators(
+    paper: &PaperEstimate,
+    ml: Option<&MlEstimate>,
+    settings: &Settings,
+    notes: &mut Vec<String>,
+) -> Option<EstimatorCheck> {
+    let checked = match (&paper.uncertainty, &paper.verdicts, ml) {
+        (Some(u), Some(v), Some(m)) => {
+            estimator_check(u, v, m, settings.estimator == Estimator::Ml)
+        }
+        _ => None,
+    };
+    if let Some(warning) = checked.as_ref().and_then(|c| c.warning.clone()) {
+        notes.push(warning);
+    }
+    checked
 }
 
 /// The estimate that fills the report, as the settings choose it.
