@@ -365,7 +365,8 @@ enum Plan {
 }
 
 /// The classification of a row by its period and count ratios (one byte a
-/// row: a multi-revolution row's count is [`revolutions_in`] it).
+/// row: the revolutions a multi-revolution row holds are
+/// `statistics::revolutions_in` of its period).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Class {
     Normal,
@@ -663,8 +664,8 @@ pub const FAST_PERIOD_S: f64 = 0.36;
 /// errors, 1e-4 by 0.3 and 1e-3 by 3 (measured; docs in the module).
 pub const SMALL_STEP_RELATIVE: f64 = 1e-5;
 
-/// Threshold of [`rate_restart`], in robust standard deviations. Clean
-/// paper-like runs reach 4.5 (8 seeds), two of them pasted 10–16.
+/// Threshold of `statistics::rate_restart`, in robust standard deviations.
+/// Clean paper-like runs reach 4.5 (8 seeds), two of them pasted 10–16.
 pub const RESTART_Z: f64 = 8.0;
 
 /// An error at `line` whose detail already starts "line N: " (for the

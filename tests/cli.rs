@@ -1052,11 +1052,6 @@ fn measure_apart() {
     common::measure::measure_apart(BIN);
 }
 
-/// The binary's output and peak resident memory ([`common::measure::run_measured`]).
-#[cfg(target_os = "linux")]
-fn run_measured(args: &[&str]) -> (Output, u64) {
-    common::measure::run_measured(BIN, args)
-}
 
 /// Peak memory stays under 3× the file on accepted inputs that used to
 /// amplify it: a run with a thousand one-digit extra columns (7× before:
@@ -1099,14 +1094,16 @@ fn peak_memory_stays_under_three_times_the_file() {
         text(&narrow_json.stderr)
     );
     let narrow_report: Value = serde_json::from_slice(&narrow_json.stdout).unwrap();
+    // The files are written: their text is not kept in this process, whose
+    // peak a child started from it reports at least (see
+    // `common::measure::run_measured_apart`, which the peaks below are
+    // measured with).
+    drop((with_header, without_header));
     for path in [&wide, &wide_headerless] {
-        let (out, peak_bytes) = run_measured(&["analyze", "--json", path.to_str().unwrap()]);
-        assert!(
-            out.status.success(),
-            "{}: {}",
-            path.display(),
-            text(&out.stderr)
-        );
+        let (success, stderr, peak_bytes) =
+            run_measured_apart(&["analyze", "--json", path.to_str().unwrap()]);
+        assert!(success, "{}: {stderr}", path.display());
+        let out = run(&["analyze", "--json", path.to_str().unwrap()]);
         let size = std::fs::metadata(path).unwrap().len();
         assert!(
             (peak_bytes as f64) < 3.0 * size as f64,
@@ -1132,14 +1129,16 @@ fn peak_memory_stays_under_three_times_the_file() {
         .status()
         .unwrap();
     assert!(status.success());
-    let (out, peak_bytes) = run_measured(&[
+    let ml_args = [
         "analyze",
         "--estimator",
         "ml",
         "--json",
         million.to_str().unwrap(),
-    ]);
-    assert!(out.status.success(), "{}", text(&out.stderr));
+    ];
+    let (success, stderr, peak_bytes) = run_measured_apart(&ml_args);
+    assert!(success, "{stderr}");
+    let out = run(&ml_args);
     let size = std::fs::metadata(&million).unwrap().len();
     assert!(
         (peak_bytes as f64) < 3.0 * size as f64,
