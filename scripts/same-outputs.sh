@@ -9,9 +9,10 @@
 # Inputs: every CSV and text fixture under tests/fixtures (the broken ones
 # too) and the hostile runs of scripts/hostile_runs.py, each analysed with
 # the JSON and the text output, with K_n, both estimators, latitude and
-# lock-in, and seven column mappings. The report's `created_utc` line is
-# left out. Prints each input and arguments whose output differs; exits 1
-# if any does.
+# lock-in, and seven column mappings; then the page's views of all of them
+# (examples/session_views.rs). The report's `created_utc` line is left
+# out. Prints each input and arguments whose output differs; exits 1 if any
+# does.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 base_ref="${SAME_BASE:-HEAD}"
@@ -53,5 +54,17 @@ for f in $inputs; do
     fi
   done
 done
+# The page's views of the same inputs (examples/session_views.rs, given to
+# a baseline that predates it), all files in one session.
+cp -n examples/session_views.rs "$base_src/examples/" 2>/dev/null || true
+cargo build --release --manifest-path "$base_src/Cargo.toml" --target-dir "$root/target" --example session_views
+cargo build --release --example session_views
+# shellcheck disable=SC2086
+if ! cmp -s <("$root/target/release/examples/session_views" $inputs 2>&1) \
+  <(target/release/examples/session_views $inputs 2>&1); then
+  differ=$((differ + 1))
+  echo "differs: the page's views (examples/session_views)"
+fi
+compared=$((compared + 1))
 echo "same-outputs: $compared outputs compared with $base_ref ($base_sha), $differ differ"
 [ "$differ" -eq 0 ]

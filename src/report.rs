@@ -16,7 +16,7 @@ use crate::screening::ScreeningReport;
 use crate::series::KnCheck;
 use crate::settings::KnSource;
 use crate::stats::std_dev;
-use crate::terms::SfcTerms;
+use crate::terms::{SfcTerms, Term};
 use crate::thermal::{PreferredModel, TemperatureAnalysis, ThermalModel};
 use crate::uncertainty::{Estimate, EstimatorCheck, NoiseModel, TermVerdicts, Uncertainties};
 use serde::Serialize;
@@ -158,6 +158,18 @@ pub struct EstimateReport {
 }
 
 impl EstimateReport {
+    /// The value of `term` this estimate gives.
+    pub fn value_of(&self, term: Term) -> f64 {
+        match term {
+            Term::Alpha => self.alpha_per_s,
+            Term::ThermalDelay => self.thermal_delay_s,
+            Term::Dsfc0 => self.dsfc0_ppm,
+            Term::Dsfc1 => self.dsfc1_ppm_per_h,
+            Term::Dsfc2 => self.dsfc2_ppm,
+            Term::Dtheta => self.dtheta_arcsec_per_h,
+        }
+    }
+
     fn of(
         t: &SfcTerms,
         uncertainty: Option<Uncertainties>,
@@ -340,6 +352,18 @@ impl RunReport {
             self.uncertainty.as_ref(),
             self.duration_s,
         )
+    }
+
+    /// The value of `term` the report gives.
+    pub fn value_of(&self, term: Term) -> f64 {
+        match term {
+            Term::Alpha => self.alpha_per_s,
+            Term::ThermalDelay => self.thermal_delay_s,
+            Term::Dsfc0 => self.dsfc0_ppm,
+            Term::Dsfc1 => self.dsfc1_ppm_per_h,
+            Term::Dsfc2 => self.dsfc2_ppm,
+            Term::Dtheta => self.dtheta_arcsec_per_h,
+        }
     }
 }
 
@@ -599,6 +623,39 @@ pub fn lock_in_line(r: &RunReport) -> Option<String> {
 
 /// Rows of the per-run table.
 pub fn table_rows(r: &RunReport) -> Vec<Row> {
+    let mut rows = run_rows(r);
+    rows.extend(fit_rows(&r.fit4, &FIT4_LABELS));
+    rows.extend(fit_rows(&r.fit3, &FIT3_LABELS));
+    rows.extend(term_rows(r));
+    if let Some(t) = &r.temperature {
+        rows.extend(temperature_rows(t));
+    }
+    if let Some(m) = &r.thermal_model {
+        rows.extend(thermal_model_rows(m));
+    }
+    if let Some(l) = r.lock_in_ppm {
+        rows.push(row("lock-in term (Ω₁/KΩ_r)², Eq. 1", sig(l, 3), "ppm"));
+    }
+    if let Some(l) = r.lock_in_sfc_ppm {
+        rows.push(row("lock-in SF term √(1−(Ω₁/KΩ_r)²)−1", sig(l, 3), "ppm"));
+    }
+    if let Some(e) = &r.earth {
+        rows.extend(earth_rows(e));
+    }
+    if let Some(f) = &r.allan.noise_before {
+        rows.extend(allan_rows(f, "before correction"));
+    }
+    if let Some(f) = &r.allan.noise_after {
+        rows.extend(allan_rows(f, "after correction"));
+    }
+    if let Some(v) = &r.terms {
+        rows.extend(verdict_rows(v, r.estimator == "ml"));
+    }
+    rows
+}
+
+/// The run's figures and noise, and K_n.
+fn run_rows(r: &RunReport) -> Vec<Row> {
     let mut rows = vec![
         row("revolutions", r.revolutions.to_string(), ""),
         row("duration", sig(r.duration_s, 6), "s"),
@@ -628,225 +685,206 @@ pub fn table_rows(r: &RunReport) -> Vec<Row> {
     if let Some(kn) = r.kn_pulse_per_arcsec {
         rows.push(row("K_n", format!("{kn}"), "pulse/arcsec"));
     }
-    let fits: [(&FitReport, [&'static str; 6]); 2] = [
-        (
-            &r.fit4,
-            [
-                "4-term b0",
-                "4-term b1",
-                "4-term b2",
-                "4-term b3",
-                "4-term α",
-                "4-term fit RMS",
-            ],
-        ),
-        (
-            &r.fit3,
-            [
-                "3-term b0",
-                "3-term b1",
-                "3-term b2",
-                "3-term b3",
-                "3-term α",
-                "3-term fit RMS",
-            ],
-        ),
+    rows
+}
+
+/// A fit's row labels: b0, b1, b2, b3, α and RMS.
+type FitLabels = [&'static str; 6];
+
+const FIT4_LABELS: FitLabels = [
+    "4-term b0",
+    "4-term b1",
+    "4-term b2",
+    "4-term b3",
+    "4-term α",
+    "4-term fit RMS",
+];
+
+const FIT3_LABELS: FitLabels = [
+    "3-term b0",
+    "3-term b1",
+    "3-term b2",
+    "3-term b3",
+    "3-term α",
+    "3-term fit RMS",
+];
+
+/// A fit's coefficients (Eq. 7) and RMS.
+fn fit_rows(f: &FitReport, label: &FitLabels) -> Vec<Row> {
+    let mut rows = vec![
+        row(label[0], sig(f.b0_arcsec, 6), "arcsec"),
+        row(label[1], sig(f.b1_arcsec_per_s, 5), "arcsec/s"),
     ];
-    for (f, label) in fits {
-        rows.push(row(label[0], sig(f.b0_arcsec, 6), "arcsec"));
-        rows.push(row(label[1], sig(f.b1_arcsec_per_s, 5), "arcsec/s"));
-        if f.terms == Terms::Four {
-            rows.push(row(label[2], sig(f.b2_arcsec_per_s2, 4), "arcsec/s²"));
-        }
-        rows.push(row(label[3], sig(f.b3_arcsec, 6), "arcsec"));
-        rows.push(row(label[4], sig(f.alpha_per_s, 4), "1/s"));
-        rows.push(row(label[5], sig(f.rms_arcsec, 3), "arcsec"));
+    if f.terms == Terms::Four {
+        rows.push(row(label[2], sig(f.b2_arcsec_per_s2, 4), "arcsec/s²"));
     }
-    let u = r.uncertainty.as_ref();
-    let with = |quantity: &'static str,
-                value: f64,
-                digits: usize,
-                unit: &'static str,
-                key: &str,
-                pick: fn(&Uncertainties) -> &Estimate| Row {
+    rows.push(row(label[3], sig(f.b3_arcsec, 6), "arcsec"));
+    rows.push(row(label[4], sig(f.alpha_per_s, 4), "1/s"));
+    rows.push(row(label[5], sig(f.rms_arcsec, 3), "arcsec"));
+    rows
+}
+
+/// The terms of Eq. (10) with their intervals, marked where the run does
+/// not identify them, and the installation angle θ.
+fn term_rows(r: &RunReport) -> Vec<Row> {
+    let term_row = |term: Term, quantity: &'static str, digits: usize| Row {
         quantity,
-        value: sig(value, digits),
+        value: sig(r.value_of(term), digits),
         uncertainty: format!(
             "{}{}",
-            u.map(|u| uncertainty_text(pick(u), digits))
+            r.uncertainty
+                .as_ref()
+                .map(|u| uncertainty_text(u.of(term), digits))
                 .unwrap_or_default(),
-            if r.identifies(key) {
+            if r.identifies(term.key()) {
                 ""
             } else {
                 " not identifiable"
             }
         ),
-        unit,
+        unit: term.unit(),
     };
-    rows.extend([
-        with(
-            "ΔSFC0 (relative to the run mean)",
-            r.dsfc0_ppm,
-            4,
-            "ppm",
-            "dsfc0_ppm",
-            |u| &u.dsfc0_ppm,
-        ),
-        with(
-            "ΔSFC1",
-            r.dsfc1_ppm_per_h,
-            4,
-            "ppm/h",
-            "dsfc1_ppm_per_h",
-            |u| &u.dsfc1_ppm_per_h,
-        ),
-        with("ΔSFC2", r.dsfc2_ppm, 4, "ppm", "dsfc2_ppm", |u| {
-            &u.dsfc2_ppm
-        }),
-        with("α", r.alpha_per_s, 4, "1/s", "alpha_per_s", |u| {
-            &u.alpha_per_s
-        }),
-        with(
-            "thermal delay time 1/α",
-            r.thermal_delay_s,
-            4,
-            "s",
-            "thermal_delay_s",
-            |u| &u.thermal_delay_s,
-        ),
+    vec![
+        term_row(Term::Dsfc0, "ΔSFC0 (relative to the run mean)", 4),
+        term_row(Term::Dsfc1, "ΔSFC1", 4),
+        term_row(Term::Dsfc2, "ΔSFC2", 4),
+        term_row(Term::Alpha, "α", 4),
+        term_row(Term::ThermalDelay, "thermal delay time 1/α", 4),
         row("thermal delay time 1/α", sig(r.thermal_delay_min, 4), "min"),
         row("installation angle θ", sig(r.theta_deg, 4), "deg"),
-        with(
-            "installation-angle drift dθ",
-            r.dtheta_arcsec_per_h,
-            3,
-            "arcsec/h",
-            "dtheta_arcsec_per_h",
-            |u| &u.dtheta_arcsec_per_h,
-        ),
-    ]);
-    if let Some(t) = &r.temperature {
-        if let Some(tau) = t.tau_t_s {
-            rows.push(Row {
-                quantity: "thermal time constant τ_T",
-                value: sig(tau, 4),
-                uncertainty: t
-                    .tau_t_ci95
-                    .map(|ci| format!("95%: {} … {}", sig(ci[0], 4), sig(ci[1], 4)))
-                    .unwrap_or_else(|| "not identifiable".to_string()),
-                unit: "s",
-            });
-        }
-        if let Some(q) = t.ratio_to_thermal_delay {
-            rows.push(Row {
-                quantity: "τ_T / (1/α)",
-                value: sig(q, 3),
-                uncertainty: t
-                    .ratio_ci95
-                    .map(|ci| format!("95%: {} … {}", sig(ci[0], 3), sig(ci[1], 3)))
-                    .unwrap_or_default(),
-                unit: "",
-            });
-        }
-        rows.push(row(
-            "temperature T₀ → T∞",
-            format!("{} → {}", sig(t.t0_c, 4), sig(t.t_inf_c, 4)),
-            "°C",
-        ));
+        term_row(Term::Dtheta, "installation-angle drift dθ", 3),
+    ]
+}
+
+/// The temperature's time constant τ_T, its ratio to 1/α, and T₀ → T∞.
+fn temperature_rows(t: &TemperatureAnalysis) -> Vec<Row> {
+    let mut rows = Vec::new();
+    if let Some(tau) = t.tau_t_s {
+        rows.push(Row {
+            quantity: "thermal time constant τ_T",
+            value: sig(tau, 4),
+            uncertainty: t
+                .tau_t_ci95
+                .map(|ci| format!("95%: {} … {}", sig(ci[0], 4), sig(ci[1], 4)))
+                .unwrap_or_else(|| "not identifiable".to_string()),
+            unit: "s",
+        });
     }
-    if let Some(m) = &r.thermal_model {
-        let u = &m.uncertainty;
+    if let Some(q) = t.ratio_to_thermal_delay {
         rows.push(Row {
-            quantity: "thermal c_T",
-            value: sig(m.c_t_ppm_per_c, 4),
-            uncertainty: uncertainty_text(&u.c_t_ppm_per_c, 3),
-            unit: "ppm/°C",
+            quantity: "τ_T / (1/α)",
+            value: sig(q, 3),
+            uncertainty: t
+                .ratio_ci95
+                .map(|ci| format!("95%: {} … {}", sig(ci[0], 3), sig(ci[1], 3)))
+                .unwrap_or_default(),
+            unit: "",
         });
-        rows.push(Row {
-            quantity: "thermal c_Ṫ",
-            value: sig(m.c_tdot_ppm_s_per_c, 4),
-            uncertainty: uncertainty_text(&u.c_tdot_ppm_s_per_c, 3),
-            unit: "ppm·s/°C",
-        });
-        rows.push(Row {
-            quantity: "thermal ΔSFC1",
-            value: sig(m.dsfc1_ppm_per_h, 4),
-            uncertainty: uncertainty_text(&u.dsfc1_ppm_per_h, 3),
-            unit: "ppm/h",
-        });
-        rows.push(row(
-            "model the run supports (BIC)",
-            match m.preferred {
-                PreferredModel::Thermal => "thermal".to_string(),
-                PreferredModel::Time => "time".to_string(),
+    }
+    rows.push(row(
+        "temperature T₀ → T∞",
+        format!("{} → {}", sig(t.t0_c, 4), sig(t.t_inf_c, 4)),
+        "°C",
+    ));
+    rows
+}
+
+/// The thermal model's coefficients, its ΔSFC1 and the model the run
+/// supports.
+fn thermal_model_rows(m: &ThermalModel) -> Vec<Row> {
+    let mut rows = Vec::new();
+    let u = &m.uncertainty;
+    rows.push(Row {
+        quantity: "thermal c_T",
+        value: sig(m.c_t_ppm_per_c, 4),
+        uncertainty: uncertainty_text(&u.c_t_ppm_per_c, 3),
+        unit: "ppm/°C",
+    });
+    rows.push(Row {
+        quantity: "thermal c_Ṫ",
+        value: sig(m.c_tdot_ppm_s_per_c, 4),
+        uncertainty: uncertainty_text(&u.c_tdot_ppm_s_per_c, 3),
+        unit: "ppm·s/°C",
+    });
+    rows.push(Row {
+        quantity: "thermal ΔSFC1",
+        value: sig(m.dsfc1_ppm_per_h, 4),
+        uncertainty: uncertainty_text(&u.dsfc1_ppm_per_h, 3),
+        unit: "ppm/h",
+    });
+    rows.push(row(
+        "model the run supports (BIC)",
+        match m.preferred {
+            PreferredModel::Thermal => "thermal".to_string(),
+            PreferredModel::Time => "time".to_string(),
+        },
+        "",
+    ));
+    rows
+}
+
+/// The Earth rate at the latitude, the bias Ω_m − Ω_e and the tilt it
+/// implies.
+fn earth_rows(e: &EarthRate) -> Vec<Row> {
+    let mut rows = Vec::new();
+    rows.push(row("latitude φ", sig(e.latitude_deg, 6), "deg"));
+    rows.push(row(
+        "Earth rate Ω_e = Ω_E·sin φ",
+        sig(e.earth_rate_deg_h, 5),
+        "deg/h",
+    ));
+    rows.push(Row {
+        quantity: "bias Ω_m − Ω_e",
+        value: sig(e.bias_deg_h, 4),
+        uncertainty: uncertainty_text(
+            &Estimate {
+                value: e.bias_deg_h,
+                stderr: e.bias_stderr_deg_h,
+                ci95: e.bias_ci95,
             },
-            "",
-        ));
+            4,
+        ),
+        unit: "deg/h",
+    });
+    if let Some(t) = e.implied_tilt_arcsec {
+        rows.push(row("tilt in the meridian (all bias)", sig(t, 4), "arcsec"));
     }
-    if let Some(l) = r.lock_in_ppm {
-        rows.push(row("lock-in term (Ω₁/KΩ_r)², Eq. 1", sig(l, 3), "ppm"));
-    }
-    if let Some(l) = r.lock_in_sfc_ppm {
-        rows.push(row("lock-in SF term √(1−(Ω₁/KΩ_r)²)−1", sig(l, 3), "ppm"));
-    }
-    if let Some(e) = &r.earth {
-        rows.push(row("latitude φ", sig(e.latitude_deg, 6), "deg"));
-        rows.push(row(
-            "Earth rate Ω_e = Ω_E·sin φ",
-            sig(e.earth_rate_deg_h, 5),
-            "deg/h",
-        ));
-        rows.push(Row {
-            quantity: "bias Ω_m − Ω_e",
-            value: sig(e.bias_deg_h, 4),
-            uncertainty: uncertainty_text(
-                &Estimate {
-                    value: e.bias_deg_h,
-                    stderr: e.bias_stderr_deg_h,
-                    ci95: e.bias_ci95,
-                },
-                4,
-            ),
-            unit: "deg/h",
-        });
-        if let Some(t) = e.implied_tilt_arcsec {
-            rows.push(row("tilt in the meridian (all bias)", sig(t, 4), "arcsec"));
-        }
-    }
-    for (label, figures) in [
-        ("before correction", &r.allan.noise_before),
-        ("after correction", &r.allan.noise_after),
-    ] {
-        if let Some(f) = figures {
-            let q: [&'static str; 3] = if label.starts_with("before") {
-                [
-                    "Allan: angle random walk, before correction",
-                    "Allan: bias instability, before correction",
-                    "Allan: white angle noise, before correction",
-                ]
-            } else {
-                [
-                    "Allan: angle random walk, after correction",
-                    "Allan: bias instability, after correction",
-                    "Allan: white angle noise, after correction",
-                ]
-            };
-            rows.push(row(q[0], noise_coefficient(f.arw_deg_per_sqrt_h), "deg/√h"));
-            rows.push(row(
-                q[1],
-                noise_coefficient(f.bias_instability_deg_h),
-                "deg/h",
-            ));
-            rows.push(row(
-                q[2],
-                noise_coefficient(f.white_angle_noise_arcsec),
-                "arcsec",
-            ));
-        }
-    }
-    if let Some(v) = &r.terms {
-        rows.push(Row {
-            quantity: if r.estimator == "ml" {
+    rows
+}
+
+/// The Allan noise figures, `when` "before correction" or "after
+/// correction".
+fn allan_rows(f: &NoiseFigures, when: &str) -> [Row; 3] {
+    let q: [&'static str; 3] = if when.starts_with("before") {
+        [
+            "Allan: angle random walk, before correction",
+            "Allan: bias instability, before correction",
+            "Allan: white angle noise, before correction",
+        ]
+    } else {
+        [
+            "Allan: angle random walk, after correction",
+            "Allan: bias instability, after correction",
+            "Allan: white angle noise, after correction",
+        ]
+    };
+    [
+        row(q[0], noise_coefficient(f.arw_deg_per_sqrt_h), "deg/√h"),
+        row(q[1], noise_coefficient(f.bias_instability_deg_h), "deg/h"),
+        row(
+            q[2],
+            noise_coefficient(f.white_angle_noise_arcsec),
+            "arcsec",
+        ),
+    ]
+}
+
+/// The verdicts on the ΔSFC1 and ΔSFC2 terms, with their statistic (the
+/// signed √LR of the maximum-likelihood estimate, else Wald's z).
+fn verdict_rows(v: &TermVerdicts, ml: bool) -> [Row; 2] {
+    [
+        Row {
+            quantity: if ml {
                 "ΔSFC1 term, b2 (signed √LR)"
             } else {
                 "ΔSFC1 term, b2 (Wald z)"
@@ -854,9 +892,9 @@ pub fn table_rows(r: &RunReport) -> Vec<Row> {
             value: statistic(v.quadratic.z),
             uncertainty: v.quadratic.message.clone(),
             unit: "",
-        });
-        rows.push(Row {
-            quantity: if r.estimator == "ml" {
+        },
+        Row {
+            quantity: if ml {
                 "ΔSFC2 term (signed √LR)"
             } else {
                 "ΔSFC2 term (Wald z)"
@@ -864,9 +902,8 @@ pub fn table_rows(r: &RunReport) -> Vec<Row> {
             value: statistic(v.exponential.z),
             uncertainty: v.exponential.message.clone(),
             unit: "",
-        });
-    }
-    rows
+        },
+    ]
 }
 
 /// The readable text report.

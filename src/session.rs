@@ -14,7 +14,8 @@ use crate::report::report_of;
 use crate::report::{table_rows, Report, Row, RunReport, Spread};
 use crate::settings::{KnSource, Settings};
 use crate::simulate::{simulate, SimulationSpec, ThermalStart};
-use crate::uncertainty::{fit_status_problem, Estimate};
+use crate::terms::Term;
+use crate::uncertainty::fit_status_problem;
 use serde::Serialize;
 use std::borrow::Cow;
 
@@ -414,231 +415,11 @@ impl Session {
         let entry = self.entries.iter().find(|e| e.id == id)?;
         let a = entry.outcome.as_ref().ok()?;
         let r = RunReport::from(a);
-        let u = r.uncertainty.as_ref();
-        let verdict_of = |term: CardTerm| card_verdict(a, term);
-        let card = |symbol: &str,
-                    label: &str,
-                    term: CardTerm,
-                    e: Option<&Estimate>,
-                    value: f64,
-                    digits: usize,
-                    unit: &str,
-                    detail: String| {
-            let (value, sigma, decimals) =
-                with_uncertainty(value, e.map_or(f64::NAN, |e| e.stderr), digits);
-            let (verdict, reason) = verdict_of(term);
-            Card {
-                label: label.into(),
-                symbol: symbol.into(),
-                value,
-                plus_minus: if sigma.is_empty() {
-                    String::new()
-                } else {
-                    format!("± {sigma}")
-                },
-                interval: e
-                    .map(|e| {
-                        format!(
-                            "95% interval {} … {} {unit}",
-                            fixed(e.ci95[0], decimals),
-                            fixed(e.ci95[1], decimals)
-                        )
-                    })
-                    .unwrap_or_default(),
-                unit: unit.into(),
-                detail,
-                other: String::new(),
-                verdict,
-                reason,
-            }
-        };
-        // The other estimate of each card's quantity (the report's "ml", or
-        // its "paper" when the maximum-likelihood one is reported).
-        let other: Option<(&str, &crate::report::EstimateReport)> = match (&r.paper, &r.ml) {
-            (Some(p), _) => Some(("paper", p)),
-            (None, Some(m)) => Some(("maximum likelihood", &m.estimate)),
-            _ => None,
-        };
-        let other_text = |pick: fn(&crate::report::EstimateReport) -> (f64, Option<Estimate>),
-                          digits: usize,
-                          unit: &str| {
-            other
-                .map(|(label, e)| {
-                    let (value, u) = pick(e);
-                    let (value, sigma, _) =
-                        with_uncertainty(value, u.map_or(f64::NAN, |u| u.stderr), digits);
-                    if sigma.is_empty() {
-                        format!("{label}: {value} {unit}")
-                    } else {
-                        format!("{label}: {value} ± {sigma} {unit}")
-                    }
-                })
-                .unwrap_or_default()
-        };
-        let cards = vec![
-            card(
-                "α",
-                "α",
-                CardTerm::Alpha,
-                u.map(|u| &u.alpha_per_s),
-                r.alpha_per_s,
-                4,
-                "1/s",
-                "exponential rate (Eq. 7)".into(),
-            ),
-            card(
-                "1/α",
-                "thermal delay 1/α",
-                CardTerm::Alpha,
-                u.map(|u| &u.thermal_delay_s),
-                r.thermal_delay_s,
-                4,
-                "s",
-                format!("{} min", sig(r.thermal_delay_min, 3)),
-            ),
-            card(
-                "ΔSFC0",
-                "ΔSFC0",
-                CardTerm::Constant,
-                u.map(|u| &u.dsfc0_ppm),
-                r.dsfc0_ppm,
-                3,
-                "ppm",
-                "relative to the run mean".into(),
-            ),
-            card(
-                "ΔSFC1",
-                "ΔSFC1",
-                CardTerm::Quadratic,
-                u.map(|u| &u.dsfc1_ppm_per_h),
-                r.dsfc1_ppm_per_h,
-                3,
-                "ppm/h",
-                "linear term".into(),
-            ),
-            card(
-                "ΔSFC2",
-                "ΔSFC2",
-                CardTerm::Exponential,
-                u.map(|u| &u.dsfc2_ppm),
-                r.dsfc2_ppm,
-                3,
-                "ppm",
-                "exponential term".into(),
-            ),
-            card(
-                "dθ",
-                "dθ",
-                CardTerm::Quadratic,
-                u.map(|u| &u.dtheta_arcsec_per_h),
-                r.dtheta_arcsec_per_h,
-                3,
-                "″/h",
-                format!("installation angle θ = {}°", sig(r.theta_deg, 3)),
-            ),
-        ];
-        let others = [
-            other_text(
-                |e| (e.alpha_per_s, e.uncertainty.map(|u| u.alpha_per_s)),
-                4,
-                "1/s",
-            ),
-            other_text(
-                |e| (e.thermal_delay_s, e.uncertainty.map(|u| u.thermal_delay_s)),
-                4,
-                "s",
-            ),
-            other_text(
-                |e| (e.dsfc0_ppm, e.uncertainty.map(|u| u.dsfc0_ppm)),
-                3,
-                "ppm",
-            ),
-            other_text(
-                |e| (e.dsfc1_ppm_per_h, e.uncertainty.map(|u| u.dsfc1_ppm_per_h)),
-                3,
-                "ppm/h",
-            ),
-            other_text(
-                |e| (e.dsfc2_ppm, e.uncertainty.map(|u| u.dsfc2_ppm)),
-                3,
-                "ppm",
-            ),
-            other_text(
-                |e| {
-                    (
-                        e.dtheta_arcsec_per_h,
-                        e.uncertainty.map(|u| u.dtheta_arcsec_per_h),
-                    )
-                },
-                3,
-                "″/h",
-            ),
-        ];
-        let mut cards: Vec<Card> = cards
-            .into_iter()
-            .zip(others)
-            .map(|(card, other)| Card { other, ..card })
-            .collect();
+        let mut cards = term_cards(a, &r);
         // τ_T beside 1/α, with a temperature column.
         if let Some(t) = &r.temperature {
-            let tau = t.tau_t_s.map_or("–".to_string(), |v| sig(v, 4));
-            cards.insert(
-                2,
-                Card {
-                    label: "thermal time constant τ_T".into(),
-                    symbol: "τ_T".into(),
-                    value: tau,
-                    plus_minus: String::new(),
-                    interval: t
-                        .tau_t_ci95
-                        .map(|ci| format!("95% interval {} … {} s", sig(ci[0], 4), sig(ci[1], 4)))
-                        .unwrap_or_default(),
-                    unit: "s".into(),
-                    detail: match (t.ratio_to_thermal_delay, t.ratio_ci95) {
-                        (Some(q), Some(ci)) => format!(
-                            "τ_T/(1/α) = {} (95%: {} … {})",
-                            sig(q, 3),
-                            sig(ci[0], 3),
-                            sig(ci[1], 3)
-                        ),
-                        (Some(q), None) => format!("τ_T/(1/α) ≈ {}", sig(q, 3)),
-                        _ => t.note.clone().unwrap_or_default(),
-                    },
-                    other: r
-                        .thermal_model
-                        .as_ref()
-                        .map(|m| {
-                            format!(
-                                "the run supports the {} model",
-                                match m.preferred {
-                                    crate::thermal::PreferredModel::Thermal => "thermal",
-                                    crate::thermal::PreferredModel::Time => "time",
-                                }
-                            )
-                        })
-                        .unwrap_or_default(),
-                    verdict: if t.status == crate::thermal::ResponseStatus::Fits {
-                        Verdict::Ok
-                    } else {
-                        Verdict::Doubtful
-                    },
-                    reason: if t.status == crate::thermal::ResponseStatus::Fits {
-                        String::new()
-                    } else {
-                        t.note.clone().unwrap_or_else(|| {
-                            "the temperature is not a first-order response".to_string()
-                        })
-                    },
-                },
-            );
+            cards.insert(2, temperature_card(t, &r));
         }
-        let kn_note = match (a.kn_source, a.kn_pulse_per_arcsec) {
-            (KnSource::User, Some(kn)) => format!("K_n = {kn} pulse/arcsec from the K_n field"),
-            (KnSource::File, Some(kn)) => format!(
-                "K_n = {kn} pulse/arcsec from the file's comment line (the K_n field is empty)"
-            ),
-            _ => "rates given in deg/h: K_n not needed".to_string(),
-        };
         let estimator_warning = a.estimator_check.as_ref().and_then(|c| c.warning.as_ref());
         Some(RunView {
             id,
@@ -646,7 +427,7 @@ impl Session {
             example: entry.example,
             cards,
             rows: table_rows(&r),
-            kn_note,
+            kn_note: kn_note(a),
             kn_warning: a
                 .kn_check
                 .as_ref()
@@ -659,23 +440,7 @@ impl Session {
                 .filter(|n| Some(*n) != estimator_warning)
                 .cloned()
                 .collect(),
-            // With verdicts, they say what is doubtful (α's message covers a
-            // fit that ended at the edge of the search); without, the status;
-            // then the paper's intervals found too narrow by maximum likelihood.
-            warnings: match &a.verdicts {
-                Some(v) => [
-                    (!v.alpha_identifiable).then(|| v.alpha_message.clone()),
-                    (v.alpha_identifiable && !v.exponential.supported).then(|| v.exponential.message.clone()),
-                    (!v.quadratic.supported).then(|| v.quadratic.message.clone()),
-                ]
-                .into_iter()
-                .flatten()
-                .collect::<Vec<String>>(),
-                None => fit_warning(a).into_iter().collect(),
-            }
-            .into_iter()
-            .chain(estimator_warning.cloned())
-            .collect(),
+            warnings: view_warnings(a, estimator_warning),
             // The terms' tests are rows of the table (their Wald z beside
             // the verdict); the list holds what the table does not.
             verdicts: a
@@ -1184,6 +949,202 @@ fn sigma_text(v: f64, digits: usize) -> String {
         t if t.is_empty() => sig(v, 2),
         t => t,
     }
+}
+
+/// The page's card of each term of Eq. (10), in [`Term::ALL`]'s order: its
+/// value ± 1σ, its 95% interval, its verdict, and the other estimate's
+/// value beside it.
+fn term_cards(a: &RunAnalysis, r: &RunReport) -> Vec<Card> {
+    // The other estimate of each card's quantity (the report's "ml", or
+    // its "paper" when the maximum-likelihood one is reported).
+    let other: Option<(&str, &crate::report::EstimateReport)> = match (&r.paper, &r.ml) {
+        (Some(p), _) => Some(("paper", p)),
+        (None, Some(m)) => Some(("maximum likelihood", &m.estimate)),
+        _ => None,
+    };
+    Term::ALL
+        .into_iter()
+        .map(|term| {
+            let spec = CardSpec::of(term);
+            let e = r.uncertainty.as_ref().map(|u| u.of(term));
+            let (value, sigma, decimals) = with_uncertainty(
+                r.value_of(term),
+                e.map_or(f64::NAN, |e| e.stderr),
+                spec.digits,
+            );
+            let (verdict, reason) = card_verdict(a, spec.fit_term);
+            let unit = spec.unit;
+            Card {
+                label: spec.label.into(),
+                symbol: term.label().into(),
+                value,
+                plus_minus: if sigma.is_empty() {
+                    String::new()
+                } else {
+                    format!("± {sigma}")
+                },
+                interval: e
+                    .map(|e| {
+                        format!(
+                            "95% interval {} … {} {unit}",
+                            fixed(e.ci95[0], decimals),
+                            fixed(e.ci95[1], decimals)
+                        )
+                    })
+                    .unwrap_or_default(),
+                unit: unit.into(),
+                detail: card_detail(term, r),
+                other: other
+                    .map(|(label, e)| other_estimate_text(label, e, term, &spec))
+                    .unwrap_or_default(),
+                verdict,
+                reason,
+            }
+        })
+        .collect()
+}
+
+/// How a term's card is written: its label, the fit term whose verdict it
+/// carries, its significant digits and its unit.
+struct CardSpec {
+    label: &'static str,
+    fit_term: CardTerm,
+    digits: usize,
+    unit: &'static str,
+}
+
+impl CardSpec {
+    fn of(term: Term) -> CardSpec {
+        let spec = |label, fit_term, digits, unit| CardSpec {
+            label,
+            fit_term,
+            digits,
+            unit,
+        };
+        match term {
+            Term::Alpha => spec("α", CardTerm::Alpha, 4, "1/s"),
+            Term::ThermalDelay => spec("thermal delay 1/α", CardTerm::Alpha, 4, "s"),
+            Term::Dsfc0 => spec("ΔSFC0", CardTerm::Constant, 3, "ppm"),
+            Term::Dsfc1 => spec("ΔSFC1", CardTerm::Quadratic, 3, "ppm/h"),
+            Term::Dsfc2 => spec("ΔSFC2", CardTerm::Exponential, 3, "ppm"),
+            Term::Dtheta => spec("dθ", CardTerm::Quadratic, 3, "″/h"),
+        }
+    }
+}
+
+/// The line under a term's card.
+fn card_detail(term: Term, r: &RunReport) -> String {
+    match term {
+        Term::Alpha => "exponential rate (Eq. 7)".into(),
+        Term::ThermalDelay => format!("{} min", sig(r.thermal_delay_min, 3)),
+        Term::Dsfc0 => "relative to the run mean".into(),
+        Term::Dsfc1 => "linear term".into(),
+        Term::Dsfc2 => "exponential term".into(),
+        Term::Dtheta => format!("installation angle θ = {}°", sig(r.theta_deg, 3)),
+    }
+}
+
+/// The other estimate's value of `term` (± 1σ where it has one), as its
+/// card shows it.
+fn other_estimate_text(
+    label: &str,
+    e: &crate::report::EstimateReport,
+    term: Term,
+    spec: &CardSpec,
+) -> String {
+    let (value, u) = (e.value_of(term), e.uncertainty.map(|u| *u.of(term)));
+    let (value, sigma, _) = with_uncertainty(value, u.map_or(f64::NAN, |u| u.stderr), spec.digits);
+    let unit = spec.unit;
+    if sigma.is_empty() {
+        format!("{label}: {value} {unit}")
+    } else {
+        format!("{label}: {value} ± {sigma} {unit}")
+    }
+}
+
+/// The card of the temperature's time constant τ_T (a run with a
+/// temperature column).
+fn temperature_card(t: &crate::thermal::TemperatureAnalysis, r: &RunReport) -> Card {
+    let tau = t.tau_t_s.map_or("–".to_string(), |v| sig(v, 4));
+    Card {
+        label: "thermal time constant τ_T".into(),
+        symbol: "τ_T".into(),
+        value: tau,
+        plus_minus: String::new(),
+        interval: t
+            .tau_t_ci95
+            .map(|ci| format!("95% interval {} … {} s", sig(ci[0], 4), sig(ci[1], 4)))
+            .unwrap_or_default(),
+        unit: "s".into(),
+        detail: match (t.ratio_to_thermal_delay, t.ratio_ci95) {
+            (Some(q), Some(ci)) => format!(
+                "τ_T/(1/α) = {} (95%: {} … {})",
+                sig(q, 3),
+                sig(ci[0], 3),
+                sig(ci[1], 3)
+            ),
+            (Some(q), None) => format!("τ_T/(1/α) ≈ {}", sig(q, 3)),
+            _ => t.note.clone().unwrap_or_default(),
+        },
+        other: r
+            .thermal_model
+            .as_ref()
+            .map(|m| {
+                format!(
+                    "the run supports the {} model",
+                    match m.preferred {
+                        crate::thermal::PreferredModel::Thermal => "thermal",
+                        crate::thermal::PreferredModel::Time => "time",
+                    }
+                )
+            })
+            .unwrap_or_default(),
+        verdict: if t.status == crate::thermal::ResponseStatus::Fits {
+            Verdict::Ok
+        } else {
+            Verdict::Doubtful
+        },
+        reason: if t.status == crate::thermal::ResponseStatus::Fits {
+            String::new()
+        } else {
+            t.note
+                .clone()
+                .unwrap_or_else(|| "the temperature is not a first-order response".to_string())
+        },
+    }
+}
+
+/// Where the run's K_n came from.
+fn kn_note(a: &RunAnalysis) -> String {
+    match (a.kn_source, a.kn_pulse_per_arcsec) {
+        (KnSource::User, Some(kn)) => format!("K_n = {kn} pulse/arcsec from the K_n field"),
+        (KnSource::File, Some(kn)) => {
+            format!("K_n = {kn} pulse/arcsec from the file's comment line (the K_n field is empty)")
+        }
+        _ => "rates given in deg/h: K_n not needed".to_string(),
+    }
+}
+
+/// The run's warnings: with verdicts, what they find doubtful (α's message
+/// covers a fit that ended at the edge of the search); without, the fit's
+/// status; then the paper's intervals found too narrow by maximum
+/// likelihood.
+fn view_warnings(a: &RunAnalysis, estimator_warning: Option<&String>) -> Vec<String> {
+    match &a.verdicts {
+        Some(v) => [
+            (!v.alpha_identifiable).then(|| v.alpha_message.clone()),
+            (v.alpha_identifiable && !v.exponential.supported)
+                .then(|| v.exponential.message.clone()),
+            (!v.quadratic.supported).then(|| v.quadratic.message.clone()),
+        ]
+        .into_iter()
+        .flatten()
+        .collect::<Vec<String>>(),
+        None => fit_warning(a).into_iter().collect(),
+    }
+    .into_iter()
+    .chain(estimator_warning.cloned())
+    .collect()
 }
 
 /// A number's verdict: what the run says about the term it comes from

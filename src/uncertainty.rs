@@ -56,7 +56,7 @@ use crate::fit::{jacobian_row, jacobian_row_at, ExpPolyFit, FitStatus, Streaming
 use crate::format::sig;
 use crate::ml::{LikelihoodRatio, MlFit, MlStatus};
 use crate::optimize::{brent_minimize, Tolerance};
-use crate::terms::SfcTerms;
+use crate::terms::{SfcTerms, Term};
 use crate::units::ARCSEC_PER_RAD;
 use nalgebra::DMatrix;
 use serde::Serialize;
@@ -409,6 +409,20 @@ pub struct Uncertainties {
     pub dsfc1_ppm_per_h: Estimate,
     pub dsfc2_ppm: Estimate,
     pub dtheta_arcsec_per_h: Estimate,
+}
+
+impl Uncertainties {
+    /// The estimate of `term`.
+    pub fn of(&self, term: Term) -> &Estimate {
+        match term {
+            Term::Alpha => &self.alpha_per_s,
+            Term::ThermalDelay => &self.thermal_delay_s,
+            Term::Dsfc0 => &self.dsfc0_ppm,
+            Term::Dsfc1 => &self.dsfc1_ppm_per_h,
+            Term::Dsfc2 => &self.dsfc2_ppm,
+            Term::Dtheta => &self.dtheta_arcsec_per_h,
+        }
+    }
 }
 
 /// The derived quantities as a function of the scaled parameters.
