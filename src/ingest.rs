@@ -1698,21 +1698,9 @@ fn parse_table(
     delimiter: Delimiter,
     mapping: &ColumnMapping,
 ) -> Result<Table> {
-    let ends_with_newline = bytes.ends_with(b"\n");
-    let mut headers: Option<Vec<String>> = None;
-    let mut columns: Vec<Vec<f64>> = Vec::new();
-    let mut stored: Vec<bool> = Vec::new();
-    // Temperature columns (by their header): their unreadable cells are gaps.
-    let mut soft: Vec<bool> = Vec::new();
-    let mut lines = RowLines::new();
-    let mut notes = Vec::new();
+    let mut table = TableBuilder::new(name, delimiter, mapping);
     let mut record = csv::ByteRecord::new();
-    let mut numbers: Vec<Option<f64>> = Vec::new();
     let mut field_ranges: Vec<std::ops::Range<usize>> = Vec::new();
-    let mut width = 0usize;
-    let mut first_data_line = 0u64;
-    let mut pending_bad: Option<Error> = None;
-
     // One csv reader for the whole file; line numbers are counted from the
     // record's byte offset, because csv's Position::line is wrong for CRLF
     // input and for the first record after a blank or comment line
@@ -1750,150 +1738,233 @@ fn parse_table(
                 .filter_map(|i| record.range(i))
                 .filter(|r| delimiter != Delimiter::Spaces || !r.is_empty()),
         );
-        let all = record.as_slice();
         let fields = FieldList {
-            all,
+            all: record.as_slice(),
             ranges: &field_ranges,
         };
+        table.record(line, &fields)?;
+    }
+    table.finish(bytes.ends_with(b"\n"))
+}
+
+/// The table as it is read, record by record.
+struct TableBuilder<'a> {
+    name: &'a str,
+    delimiter: Delimiter,
+    mapping: &'a ColumnMapping,
+    headers: Option<Vec<String>>,
+    columns: Vec<Vec<f64>>,
+    /// Which columns are stored (`stored_columns`).
+    stored: Vec<bool>,
+    /// Temperature columns (by their header): their unreadable cells are gaps.
+    soft: Vec<bool>,
+    lines: RowLines,
+    notes: Vec<String>,
+    /// The record's fields as numbers.
+    numbers: Vec<Option<f64>>,
+    width: usize,
+    first_data_line: u64,
+    /// A bad row, an error only when another row follows it (a bad last
+    /// row without an end of line is a truncated write).
+    pending_bad: Option<Error>,
+}
+
+impl<'a> TableBuilder<'a> {
+    fn new(name: &'a str, delimiter: Delimiter, mapping: &'a ColumnMapping) -> Self {
+        TableBuilder {
+            name,
+            delimiter,
+            mapping,
+            headers: None,
+            columns: Vec::new(),
+            stored: Vec::new(),
+            soft: Vec::new(),
+            lines: RowLines::new(),
+            notes: Vec::new(),
+            numbers: Vec::new(),
+            width: 0,
+            first_data_line: 0,
+            pending_bad: None,
+        }
+    }
+
+    /// One record of the file at `line`: skipped (blank, Excel's "sep="
+    /// line), the header, or a row, stored or held as bad.
+    fn record(&mut self, line: u64, fields: &FieldList<'_>) -> Result<()> {
         if fields.iter().all(|f| f.is_empty()) {
-            continue;
+            return Ok(());
         }
+        let before_data = self.headers.is_none() && self.columns.is_empty();
         // Excel's "sep=," first line names the delimiter; it is no header.
-        if headers.is_none() && columns.is_empty() && is_excel_sep_line(&fields) {
-            notes.push(format!("line {line}: Excel's \"sep=\" line, skipped"));
-            continue;
+        if before_data && is_excel_sep_line(fields) {
+            self.notes
+                .push(format!("line {line}: Excel's \"sep=\" line, skipped"));
+            return Ok(());
         }
-        // A bad row is only an error when another row follows it; a bad last
-        // row without an end of line is a truncated write.
-        if let Some(err) = pending_bad.take() {
+        if let Some(err) = self.pending_bad.take() {
             return Err(err);
         }
-        numbers.clear();
-        numbers.extend(fields.iter().map(|f| {
+        let delimiter = self.delimiter;
+        self.numbers.clear();
+        self.numbers.extend(fields.iter().map(|f| {
             std::str::from_utf8(f)
                 .ok()
                 .and_then(|t| parse_number(t, delimiter))
         }));
+        if before_data && self.header_or_first_row(line, fields) {
+            return Ok(());
+        }
+        if self.columns.is_empty() {
+            self.start_after_header(line);
+        }
+        self.pending_bad = if fields.len() != self.width {
+            Some(self.width_error(line, fields))
+        } else {
+            self.bad_value(line, fields)
+        };
+        if self.pending_bad.is_none() {
+            store_row(&mut self.columns, &self.numbers, &self.stored, |n| {
+                n.unwrap_or(f64::NAN)
+            });
+            self.lines.push(line);
+        }
+        Ok(())
+    }
+
+    /// The first record: the header when a named field is not a number
+    /// (returns `true`), else the first row of a file without one, whose
+    /// columns start here.
+    fn header_or_first_row(&mut self, line: u64, fields: &FieldList<'_>) -> bool {
         // An empty last field on every line is a trailing delimiter.
         let trailing_empty = fields.len() > 1
             && fields
                 .iter()
                 .last()
                 .is_some_and(|f| f.trim_ascii().is_empty());
-        if headers.is_none() && columns.is_empty() {
-            let named = numbers.len() - usize::from(trailing_empty);
-            if numbers[..named].iter().any(|n| n.is_none()) {
-                headers = Some(fields.iter().map(decode_text).collect());
-                width = fields.len();
-                continue;
-            }
-            width = fields.len();
-            columns = vec![Vec::new(); width];
-            stored = stored_columns(None, width, mapping);
-            if trailing_empty && !mapping.chooses(width) {
-                stored[width - 1] = false;
-            }
-            first_data_line = line;
+        let named = self.numbers.len() - usize::from(trailing_empty);
+        self.width = fields.len();
+        if self.numbers[..named].iter().any(|n| n.is_none()) {
+            self.headers = Some(fields.iter().map(decode_text).collect());
+            return true;
         }
-        if columns.is_empty() {
-            columns = vec![Vec::new(); width];
-            stored = stored_columns(headers.as_deref(), width, mapping);
-            let roles = headers.as_deref().map(header_roles);
-            soft = (0..width)
-                .map(|k| {
-                    let by_header = roles.as_ref().is_some_and(|r| {
-                        matches!(r.get(k), Some(Some((ColumnRole::Temperature, _))))
-                    });
-                    mapping.temperature == Some(k + 1) || (by_header && !mapping.chooses(k + 1))
-                })
-                .collect();
-            first_data_line = line;
+        let width = self.width;
+        self.columns = vec![Vec::new(); width];
+        self.stored = stored_columns(None, width, self.mapping);
+        if trailing_empty && !self.mapping.chooses(width) {
+            self.stored[width - 1] = false;
         }
-        if fields.len() != width {
-            let what = match &headers {
-                Some(_) => "the header".to_string(),
-                None => format!("line {first_data_line}"),
-            };
-            let foreign = [(';', "semicolons"), ('\t', "tabs"), (',', "commas")]
-                .into_iter()
-                .filter(|(c, _)| *c as u8 != delimiter.byte())
-                // Decimal commas are normal in semicolon files.
-                .filter(|(c, _)| !(*c == ',' && delimiter == Delimiter::Semicolon))
-                .find(|(c, _)| fields.iter().any(|f| f.contains(&(*c as u8))))
-                .map(|(_, what)| format!("; this line is written with {what}"))
-                .unwrap_or_default();
-            pending_bad = Some(Error::at_line(
-                ErrorKind::Syntax,
-                name,
-                line,
-                format!(
-                    "{} field{}; expected {width} fields as in {what} (delimiter {}){foreign}",
-                    fields.len(),
-                    if fields.len() == 1 { "" } else { "s" },
-                    delimiter.describe()
-                ),
-            ));
-            continue;
-        }
-        let mut bad = None;
-        for (k, (field, number)) in fields.iter().zip(&numbers).enumerate() {
+        self.first_data_line = line;
+        false
+    }
+
+    /// The columns of a file with a header, at its first row: which are
+    /// stored, and which are temperatures (read softly).
+    fn start_after_header(&mut self, line: u64) {
+        let (width, mapping) = (self.width, self.mapping);
+        self.columns = vec![Vec::new(); width];
+        self.stored = stored_columns(self.headers.as_deref(), width, mapping);
+        let roles = self.headers.as_deref().map(header_roles);
+        self.soft = (0..width)
+            .map(|k| {
+                let by_header = roles
+                    .as_ref()
+                    .is_some_and(|r| matches!(r.get(k), Some(Some((ColumnRole::Temperature, _)))));
+                mapping.temperature == Some(k + 1) || (by_header && !mapping.chooses(k + 1))
+            })
+            .collect();
+        self.first_data_line = line;
+    }
+
+    /// A row with another number of fields than the header (or the first
+    /// row), naming a delimiter it seems to be written with.
+    fn width_error(&self, line: u64, fields: &FieldList<'_>) -> Error {
+        let (width, delimiter) = (self.width, self.delimiter);
+        let what = match &self.headers {
+            Some(_) => "the header".to_string(),
+            None => format!("line {}", self.first_data_line),
+        };
+        let foreign = [(';', "semicolons"), ('\t', "tabs"), (',', "commas")]
+            .into_iter()
+            .filter(|(c, _)| *c as u8 != delimiter.byte())
+            // Decimal commas are normal in semicolon files.
+            .filter(|(c, _)| !(*c == ',' && delimiter == Delimiter::Semicolon))
+            .find(|(c, _)| fields.iter().any(|f| f.contains(&(*c as u8))))
+            .map(|(_, what)| format!("; this line is written with {what}"))
+            .unwrap_or_default();
+        Error::at_line(
+            ErrorKind::Syntax,
+            self.name,
+            line,
+            format!(
+                "{} field{}; expected {width} fields as in {what} (delimiter {}){foreign}",
+                fields.len(),
+                if fields.len() == 1 { "" } else { "s" },
+                delimiter.describe()
+            ),
+        )
+    }
+
+    /// The first field of a stored column that is not a finite number,
+    /// as an error naming it.
+    fn bad_value(&self, line: u64, fields: &FieldList<'_>) -> Option<Error> {
+        for (k, (field, number)) in fields.iter().zip(&self.numbers).enumerate() {
             match number {
                 Some(v) if v.is_finite() => {}
                 // A column that is not read (no role, not mapped) may hold
                 // anything: a date, a status word, nothing.
-                _ if !stored.get(k).copied().unwrap_or(true) => {}
+                _ if !self.stored.get(k).copied().unwrap_or(true) => {}
                 // A temperature cell that is empty or not a number is a
                 // gap in that column (dropped with a note after reading),
                 // not a reason to refuse the run.
-                _ if soft.get(k).copied().unwrap_or(false) => {}
+                _ if self.soft.get(k).copied().unwrap_or(false) => {}
                 _ => {
-                    let column = column_label(&headers, k);
+                    let column = column_label(&self.headers, k);
                     let text = decode_text(field);
-                    bad = Some(Error::at_value(
+                    return Some(Error::at_value(
                         ErrorKind::Value,
-                        name,
+                        self.name,
                         line,
                         &column,
                         &text,
-                        number_expected(&text, headers.as_deref(), delimiter),
+                        number_expected(&text, self.headers.as_deref(), self.delimiter),
                     ));
-                    break;
                 }
             }
         }
-        if let Some(err) = bad {
-            pending_bad = Some(err);
-            continue;
+        None
+    }
+
+    /// The table read: a bad last row is an error when the file ends with
+    /// an end of line, else a truncated write, left out with a note.
+    fn finish(mut self, ends_with_newline: bool) -> Result<Table> {
+        if let Some(err) = self.pending_bad {
+            if ends_with_newline {
+                return Err(err);
+            }
+            self.notes.push(format!(
+                "line {} looks truncated (no end of line) and was ignored: {}",
+                err.line.unwrap_or(0),
+                err.expected
+            ));
+        } else if !ends_with_newline && drop_truncated_last_row(&mut self.columns, &mut self.lines)
+        {
+            self.notes.push(truncated_last_row_note(&self.lines));
         }
-        store_row(&mut columns, &numbers, &stored, |n| n.unwrap_or(f64::NAN));
-        lines.push(line);
-    }
-    if let Some(err) = pending_bad {
-        if ends_with_newline {
-            return Err(err);
+        if self.lines.is_empty() {
+            let expected = if self.headers.is_some() {
+                "the file has a header but no data rows; expected one row per revolution"
+            } else {
+                "the file has no data rows; expected one row per revolution"
+            };
+            return Err(Error::file(ErrorKind::Empty, self.name, expected));
         }
-        notes.push(format!(
-            "line {} looks truncated (no end of line) and was ignored: {}",
-            err.line.unwrap_or(0),
-            err.expected
-        ));
-    } else if !ends_with_newline && drop_truncated_last_row(&mut columns, &mut lines) {
-        notes.push(truncated_last_row_note(&lines));
+        Ok(Table {
+            headers: self.headers,
+            columns: self.columns,
+            lines: self.lines,
+            notes: self.notes,
+        })
     }
-    if lines.is_empty() {
-        let expected = if headers.is_some() {
-            "the file has a header but no data rows; expected one row per revolution"
-        } else {
-            "the file has no data rows; expected one row per revolution"
-        };
-        return Err(Error::file(ErrorKind::Empty, name, expected));
-    }
-    Ok(Table {
-        headers,
-        columns,
-        lines,
-        notes,
-    })
 }
 
 /// Excel's first line `sep=,` (or `sep=;`, `sep=\t`): one field that starts

@@ -1052,7 +1052,6 @@ fn measure_apart() {
     common::measure::measure_apart(BIN);
 }
 
-
 /// Peak memory stays under 3× the file on accepted inputs that used to
 /// amplify it: a run with a thousand one-digit extra columns (7× before:
 /// every field was kept as an 8-byte number), the same without a header,
